@@ -1,0 +1,232 @@
+"""The ``hybrid`` command line.
+
+Commands: ``inspect`` (the grounded model's size), ``replay`` (a plan state by state, with the
+paper's rewards), ``demo`` (the main job on the built-in kitchen), ``domains`` (what is under
+domains/), ``exit-codes``. Every command takes ``--json``. Bad input prints one clear message and
+exits with the code of its error class (``hybrid exit-codes``); no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from hybrid.errors import EXIT_CODES, HybridError
+
+PAPER_PLAN = Path("plans") / "boil-water.paper.plan"
+
+
+def _load(domain: str, problem: str, use_cache: bool = True):
+    from hybrid.domains import resolve
+    from hybrid.model import load_task_with_report
+
+    domain_path, problem_path = resolve(domain, problem)
+    task, report = load_task_with_report(domain_path, problem_path, use_cache=use_cache)
+    return task, report, domain_path, problem_path
+
+
+def _inspect_data(task, report, domain_path, problem_path) -> dict:
+    from hybrid.model.encode import ActionGroups
+
+    groups = ActionGroups.of(task)
+    return {
+        "domain": task.domain_name,
+        "problem": task.problem_name,
+        "domain_file": str(domain_path),
+        "problem_file": str(problem_path),
+        "atoms": len(task.atoms),
+        "operators": len(task.operators),
+        "objects": len(task.objects),
+        "schemas": len(task.schemas),
+        "groups": list(groups.sizes),
+        "group_names": list(groups.names),
+        "requirements": list(task.requirements),
+        "features": list(task.features),
+        "static_predicates": list(task.static_predicates),
+        "conditional_effects": sum(len(op.conditional) for op in task.operators),
+        "initial_state": task.describe(task.initial_state),
+        "goal": [_clause_text(task, pos, neg) for pos, neg in task.goal],
+        "cached": report.cached,
+        "seconds": {k: round(v, 6) for k, v in report.seconds.items()},
+    }
+
+
+def _clause_text(task, pos: int, neg: int) -> str:
+    parts = task.describe(pos) + [f"(not {a})" for a in task.describe(neg)]
+    return parts[0] if len(parts) == 1 else "(and " + " ".join(parts) + ")" if parts else "(and)"
+
+
+def _print_inspect(data: dict) -> None:
+    ms = data["seconds"]
+    print(f"{data['domain']}/{data['problem']}")
+    print(f"  files        {data['domain_file']}  {data['problem_file']}")
+    print(f"  requirements {' '.join(data['requirements']) or '(none declared)'}")
+    print(f"  features     {', '.join(data['features'])}")
+    print(f"  objects      {data['objects']}    schemas {data['schemas']}")
+    print(
+        f"  atoms        {data['atoms']} fluent (static predicates folded away: "
+        f"{', '.join(data['static_predicates']) or 'none'})"
+    )
+    print(f"  operators    {data['operators']} ground, {data['conditional_effects']} conditional effects")
+    print(
+        "  groups       "
+        + " | ".join(f"{n} {s}" for n, s in zip(data["group_names"], data["groups"], strict=True))
+    )
+    print(
+        f"  goal         {' or '.join(data['goal']) if data['goal'] else '(unreachable: statically false)'}"
+    )
+    if data["cached"]:
+        print(f"  loaded from cache in {ms.get('total', 0) * 1000:.1f} ms")
+    else:
+        print(
+            f"  parse {ms.get('parse', 0) * 1000:.1f} ms, ground {ms.get('ground', 0) * 1000:.1f} ms "
+            f"(next load comes from the cache)"
+        )
+
+
+def cmd_inspect(args) -> int:
+    task, report, dpath, ppath = _load(args.domain, args.problem, use_cache=not args.no_cache)
+    data = _inspect_data(task, report, dpath, ppath)
+    if args.atoms:
+        data["atom_list"] = list(task.atom_names)
+    if args.operators:
+        data["operator_list"] = [op.name for op in task.operators]
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    _print_inspect(data)
+    if args.atoms:
+        print("  atom list:")
+        for i, name in enumerate(task.atom_names):
+            print(f"    {i:4d} {name}")
+    if args.operators:
+        print("  operator list:")
+        for i, op in enumerate(task.operators):
+            print(f"    {i:4d} {op.name}")
+    return 0
+
+
+def _print_replay(replay, reward: str) -> None:
+    print(f"replay with {reward} rewards (reward shown before the -0.01 step penalty):")
+    print(f"  S0  {{{', '.join(replay.initial_state)}}}")
+    for step in replay.steps:
+        if not step.applicable:
+            print(f"  step {step.index}: {step.action} is NOT applicable here; replay stops")
+            break
+        change = " ".join([f"+{a}" for a in step.added] + [f"-{a}" for a in step.removed]) or "(no change)"
+        print(f"  {step.action:<30s} r={step.reward_before_penalty:<4g} {change}")
+        print(f"  S{step.index}  {{{', '.join(step.state)}}}")
+    print(
+        f"  valid: {'yes' if replay.valid else 'no'}   reaches the goal: {'yes' if replay.reaches_goal else 'no'}"
+    )
+
+
+def cmd_replay(args) -> int:
+    from hybrid.plans import read_plan
+    from hybrid.replay import replay_plan
+
+    task, _, _, _ = _load(args.domain, args.problem)
+    steps = read_plan(args.plan, task)
+    replay = replay_plan(task, steps, reward=args.reward)
+    if args.json:
+        print(json.dumps({"plan": str(args.plan), "reward": args.reward, **replay.to_dict()}, indent=2))
+    else:
+        _print_replay(replay, args.reward)
+    return 0 if replay.valid else 1
+
+
+def cmd_demo(args) -> int:
+    """The main job: the kitchen's boil-water task, its model, and the paper's sequence replayed."""
+    from hybrid.domains import find_domain
+    from hybrid.plans import read_plan
+    from hybrid.replay import replay_plan
+
+    task, report, dpath, ppath = _load("kitchen", "boil-water")
+    data = _inspect_data(task, report, dpath, ppath)
+    plan_path = find_domain("kitchen").folder / PAPER_PLAN
+    replay = replay_plan(task, read_plan(plan_path, task), reward="intermediate")
+    if args.json:
+        print(json.dumps({"model": data, "plan": str(plan_path), "replay": replay.to_dict()}, indent=2))
+        return 0
+    print("hybrid: the kitchen domain, boiling water (Zamani et al. 2018, Table 1)\n")
+    _print_inspect(data)
+    print()
+    _print_replay(replay, "intermediate")
+    return 0 if replay.valid and replay.reaches_goal else 1
+
+
+def cmd_domains(args) -> int:
+    from hybrid.domains import available_domains
+
+    rows = []
+    for name, entry in available_domains().items():
+        rows.append({"domain": name, "folder": str(entry.folder), "problems": list(entry.problems())})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        for row in rows:
+            print(f"{row['domain']:<14s} {', '.join(row['problems'])}")
+    return 0
+
+
+def cmd_exit_codes(args) -> int:
+    if args.json:
+        print(json.dumps({str(k): v for k, v in EXIT_CODES.items()}, indent=2))
+    else:
+        for code, meaning in EXIT_CODES.items():
+            print(f"{code:3d}  {meaning}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hybrid",
+        description="A neuro-symbolic planner: PDDL -> grounded model -> planner, DQN, comparator.",
+        epilog="Exit codes: `hybrid exit-codes`. Domains are folders under domains/ (see `hybrid domains`).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def add(name: str, func, help_text: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+        p.set_defaults(func=func)
+        return p
+
+    p = add("inspect", cmd_inspect, "show the grounded model of a domain and problem")
+    p.add_argument("domain", help="a domain.pddl path, or a domain name under domains/ (e.g. kitchen)")
+    p.add_argument("problem", help="a problem .pddl path, or a problem name of that domain (e.g. boil-water)")
+    p.add_argument("--no-cache", action="store_true", help="parse and ground even if a cached model exists")
+    p.add_argument("--atoms", action="store_true", help="also list every atom")
+    p.add_argument("--operators", action="store_true", help="also list every ground operator")
+
+    p = add("replay", cmd_replay, "replay a plan file state by state, with the paper's rewards")
+    p.add_argument("domain")
+    p.add_argument("problem")
+    p.add_argument("plan", help="a plan in IPC format, one (action arg ...) per line")
+    p.add_argument("--reward", choices=["intermediate", "terminal"], default="intermediate")
+
+    add("demo", cmd_demo, "the main job: the kitchen's boil-water model and the paper's Table 1 sequence")
+    add("domains", cmd_domains, "list the domains and problems under domains/")
+    add("exit-codes", cmd_exit_codes, "list the exit codes and what they mean")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except HybridError as error:
+        if getattr(args, "json", False):
+            print(json.dumps(error.to_dict(), indent=2))
+        print(f"hybrid: {error}", file=sys.stderr)
+        return error.exit_code
+    except KeyboardInterrupt:
+        print("hybrid: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,229 @@
+"""The gymnasium environment: a task as an RL problem with the paper's rewards.
+
+Observation: ``MultiBinary(n_atoms)``, one bit per ground atom (numpy ``int8``). Action: the
+factored ``MultiDiscrete`` of :class:`~hybrid.model.encode.ActionGroups` (action, object1, ...);
+:class:`FlatActionWrapper` turns it into ``Discrete(n_operators)`` for off-the-shelf agents.
+
+Rewards (Zamani et al. 2018, Sec. 3.3.3): every step pays ``-step_penalty`` (0.01). With
+``reward="terminal"`` the goal pays 1. With ``reward="intermediate"`` the goal pays 1 and, before
+it, each goal atom pays 0.1 the first time in the episode it becomes true, at most k-1 of them
+for a goal of k atoms (atoms already true at reset pay nothing). Episodes end at the goal and are
+truncated after ``max_steps`` (500) steps.
+
+An action that is not applicable, or a group combination that names no ground operator, leaves
+the state unchanged, pays the step penalty and is flagged in ``info["invalid_action"]``
+(``"inapplicable"`` or ``"not_grounded"``); with ``strict=True`` it raises
+:class:`~hybrid.errors.InvalidActionError` instead.
+
+``info`` always holds ``action_mask`` (per group, as gymnasium's MultiDiscrete takes it; for the
+flat wrapper, per operator), ``operator_mask`` (applicable ground operators), ``operator`` (the
+operator applied, or None), ``goal_atoms`` (goal atoms true now) and ``is_success``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from hybrid.errors import InvalidActionError, UsageError
+from hybrid.model.encode import ActionGroups, state_to_vector
+from hybrid.model.task import Task
+
+REWARDS = ("intermediate", "terminal")
+
+
+class HybridEnv(gym.Env):
+    """A :class:`~hybrid.model.task.Task` as a gymnasium environment (see the module docstring)."""
+
+    metadata: ClassVar[dict] = {"render_modes": ["ansi", "human"]}
+
+    def __init__(
+        self,
+        task: Task,
+        reward: str = "intermediate",
+        max_steps: int = 500,
+        step_penalty: float = 0.01,
+        atom_reward: float = 0.1,
+        goal_reward: float = 1.0,
+        strict: bool = False,
+        render_mode: str | None = None,
+    ):
+        if reward not in REWARDS:
+            raise UsageError(f"unknown reward {reward!r}", hint=f"choose one of {', '.join(REWARDS)}")
+        if max_steps < 1:
+            raise UsageError(f"max_steps must be at least 1, got {max_steps}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise UsageError(f"unknown render_mode {render_mode!r}", hint="use 'ansi' or 'human'")
+        if not task.operators:
+            raise UsageError(f"task {task.name} has no applicable ground operator at all")
+        self.task = task
+        self.simulator = task.simulator
+        self.groups = ActionGroups.of(task)
+        self.reward_type = reward
+        self.max_steps = max_steps
+        self.step_penalty = step_penalty
+        self.atom_reward = atom_reward
+        self.goal_reward = goal_reward
+        self.strict = strict
+        self.render_mode = render_mode
+        self.n_atoms = len(task.atoms)
+        self.observation_space = spaces.MultiBinary(self.n_atoms)
+        self.action_space = spaces.MultiDiscrete(
+            np.array([max(1, s) for s in self.groups.sizes], dtype=np.int64)
+        )
+        self._goal_atoms = task.goal_atoms
+        self._max_atom_rewards = max(0, self._goal_atoms.bit_count() - 1)
+        self._group_matrices = self.groups.group_masks_of_operators
+        self._operators = task.operators
+        self.state = task.initial_state
+        self._steps = 0
+        self._seen_goal_atoms = 0
+        self._atom_rewards_paid = 0
+        self._mask = 0
+
+    # -- gymnasium API ------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode at the initial state, or at ``options["state"]`` (an int bitmask)."""
+        super().reset(seed=seed)
+        state = self.task.initial_state
+        if options and "state" in options:
+            state = int(options["state"])
+            if state < 0 or state >= 1 << self.n_atoms:
+                raise UsageError(f"options['state'] is not a state of {self.task.name}")
+        self.state = state
+        self._steps = 0
+        self._seen_goal_atoms = state & self._goal_atoms
+        self._atom_rewards_paid = 0
+        return self._observation(), self._info(None, None)
+
+    def step(self, action):
+        operator = self.groups.decode(action)
+        return self._step_operator(operator, action)
+
+    def _step_operator(self, operator: int | None, action=None):
+        self._steps += 1
+        reward = -self.step_penalty
+        invalid = None
+        if operator is None:
+            invalid = "not_grounded"
+        elif not self._mask >> operator & 1:
+            invalid = "inapplicable"
+        if invalid is not None:
+            if self.strict:
+                what = self.groups.describe(action) if operator is None else self._operators[operator].name
+                raise InvalidActionError(
+                    f"{what} is {'not a ground operator' if operator is None else 'not applicable'} "
+                    f"in {self.task.describe(self.state)}",
+                    hint="use info['action_mask'] / info['operator_mask'] to choose",
+                )
+            operator = None
+        else:
+            self.state = self.simulator.successor(self.state, operator)
+        terminated = self.task.goal_reached(self.state)
+        if terminated:
+            reward += self.goal_reward
+        elif self.reward_type == "intermediate" and invalid is None:
+            new = self.state & self._goal_atoms & ~self._seen_goal_atoms
+            if new:
+                self._seen_goal_atoms |= new
+                count = min(new.bit_count(), self._max_atom_rewards - self._atom_rewards_paid)
+                if count > 0:
+                    self._atom_rewards_paid += count
+                    reward += self.atom_reward * count
+        truncated = not terminated and self._steps >= self.max_steps
+        info = self._info(operator, invalid)
+        return self._observation(), reward, terminated, truncated, info
+
+    def render(self):
+        text = f"step {self._steps}: " + " ".join(self.task.describe(self.state))
+        if self.render_mode == "human":
+            print(text)
+            return None
+        return text
+
+    # -- helpers ------------------------------------------------------------------------------
+    def _observation(self) -> np.ndarray:
+        return state_to_vector(self.state, self.n_atoms)
+
+    def _operator_mask(self) -> np.ndarray:
+        self._mask = self.simulator.applicable_mask(self.state)
+        return state_to_vector(self._mask, len(self._operators))
+
+    def _info(self, operator: int | None, invalid: str | None) -> dict:
+        operator_mask = self._operator_mask()
+        chosen = operator_mask.astype(bool)
+        group_masks = tuple(matrix[chosen].any(axis=0).astype(np.int8) for matrix in self._group_matrices)
+        return {
+            "action_mask": group_masks,
+            "operator_mask": operator_mask,
+            "operator": operator,
+            "invalid_action": invalid,
+            "goal_atoms": (self.state & self._goal_atoms).bit_count(),
+            "is_success": self.task.goal_reached(self.state),
+        }
+
+    def action_masks(self) -> np.ndarray:
+        """Applicable ground operators (the hook sb3-contrib's maskable agents call)."""
+        return state_to_vector(self.simulator.applicable_mask(self.state), len(self._operators)).astype(bool)
+
+
+class FlatActionWrapper(gym.ActionWrapper):
+    """``Discrete(n_operators)`` over ground operators; ``info["action_mask"]`` is per operator."""
+
+    def __init__(self, env: HybridEnv):
+        super().__init__(env)
+        self.action_space = spaces.Discrete(len(env.task.operators))
+
+    def action(self, action):
+        return self.env.unwrapped.groups.encode(int(action))
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.unwrapped._step_operator(int(action))
+        info["action_mask"] = info["operator_mask"]
+        return obs, reward, terminated, truncated, info
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        info["action_mask"] = info["operator_mask"]
+        return obs, info
+
+    def action_masks(self) -> np.ndarray:
+        return self.env.unwrapped.action_masks()
+
+
+def make_env(domain: str = "kitchen", problem: str = "boil-water", flat: bool = False, **kwargs) -> gym.Env:
+    """Build an environment from a domain and problem (names under domains/ or file paths)."""
+    from hybrid.domains import resolve
+    from hybrid.model import load_task
+
+    domain_path, problem_path = resolve(domain, problem)
+    env = HybridEnv(load_task(domain_path, problem_path), **kwargs)
+    return FlatActionWrapper(env) if flat else env
+
+
+_REGISTERED: dict[str, dict] = {
+    "hybrid/Task-v0": {},
+    "hybrid/BoilWater-v0": {"domain": "kitchen", "problem": "boil-water"},
+    "hybrid/MakeRamen-v0": {"domain": "kitchen", "problem": "make-ramen"},
+}
+
+
+def register_envs() -> list[str]:
+    """Register hybrid's environment ids with gymnasium (call it once; nothing happens at import).
+
+    ``gymnasium.make("hybrid/Task-v0", domain=..., problem=...)`` then builds any task;
+    ``hybrid/BoilWater-v0`` and ``hybrid/MakeRamen-v0`` are the paper's two tasks.
+    """
+    for env_id, kwargs in _REGISTERED.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point="hybrid.env:make_env",
+                kwargs=kwargs,
+                max_episode_steps=None,
+                disable_env_checker=False,
+            )
+    return list(_REGISTERED)

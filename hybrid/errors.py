@@ -1,0 +1,179 @@
+"""Errors: one root class, :class:`HybridError`, and one subclass per kind of bad input.
+
+Every stage of the pipeline (parse -> ground -> plan / learn -> compare) raises only these for
+problems in what the user gave it. The CLI maps each class to a documented exit code (see
+``EXIT_CODES`` and docs/cli.md) and prints the message without a traceback. Anything else that
+escapes is a bug in hybrid and is reported as such (exit code 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Location:
+    """Where in a file a problem was found (1-based line and column)."""
+
+    path: str | None = None
+    line: int | None = None
+    column: int | None = None
+
+    def __str__(self) -> str:
+        parts = [self.path or "<string>"]
+        if self.line is not None:
+            parts.append(str(self.line))
+            if self.column is not None:
+                parts.append(str(self.column))
+        return ":".join(parts)
+
+
+class HybridError(Exception):
+    """Root of every error hybrid raises for bad input.
+
+    ``message`` says what is wrong, ``location`` where (file, line, column, when known) and
+    ``hint`` how to fix it.
+    """
+
+    exit_code = 1
+    kind = "error"
+
+    def __init__(self, message: str, *, location: Location | None = None, hint: str | None = None):
+        self.message = message
+        self.location = location
+        self.hint = hint
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        text = self.message
+        if self.location is not None:
+            text = f"{self.location}: {text}"
+        if self.hint:
+            text += f"\n  hint: {self.hint}"
+        return text
+
+    def to_dict(self) -> dict:
+        loc = self.location or Location()
+        return {
+            "error": self.kind,
+            "message": self.message,
+            "path": loc.path,
+            "line": loc.line,
+            "column": loc.column,
+            "hint": self.hint,
+            "exit_code": self.exit_code,
+        }
+
+
+class UsageError(HybridError):
+    """A command was called wrongly: unknown domain or problem name, bad option value."""
+
+    exit_code = 2
+    kind = "usage"
+
+
+class InputFileError(HybridError):
+    """A file the user named cannot be read (missing, a directory, not text)."""
+
+    exit_code = 3
+    kind = "input-file"
+
+
+class PDDLSyntaxError(HybridError):
+    """The PDDL text is malformed: unbalanced parentheses, a missing section, a misplaced token."""
+
+    exit_code = 4
+    kind = "pddl-syntax"
+
+
+class PDDLSemanticError(HybridError):
+    """Well-formed PDDL that does not make sense: an undefined predicate, type or object, a wrong
+    arity, a type mismatch, a problem written for another domain."""
+
+    exit_code = 5
+    kind = "pddl-semantic"
+
+
+class UnsupportedFeatureError(HybridError):
+    """Valid PDDL that uses a feature hybrid does not model (numeric fluents, durative actions...)."""
+
+    exit_code = 6
+    kind = "unsupported"
+
+
+class PlanFileError(HybridError):
+    """A plan file names an unknown action or object, or has the wrong arity."""
+
+    exit_code = 7
+    kind = "plan-file"
+
+
+class InvalidActionError(HybridError):
+    """An environment in strict mode was given an action that is not applicable or not grounded."""
+
+    exit_code = 8
+    kind = "invalid-action"
+
+
+class CacheError(HybridError):
+    """The on-disk model cache could not be written (it is never required for correctness)."""
+
+    exit_code = 9
+    kind = "cache"
+
+
+class UnsolvableError(HybridError):
+    """The planner proved that no plan reaches the goal."""
+
+    exit_code = 10
+    kind = "unsolvable"
+
+
+class SearchLimitError(HybridError):
+    """The planner ran out of its node or time budget before finding or refuting a plan."""
+
+    exit_code = 11
+    kind = "search-limit"
+
+
+EXIT_CODES: dict[int, str] = {
+    0: "success",
+    1: "internal error in hybrid (a bug: please report it with the traceback)",
+    **{
+        cls.exit_code: (cls.__doc__ or "").strip().splitlines()[0]
+        for cls in (
+            UsageError,
+            InputFileError,
+            PDDLSyntaxError,
+            PDDLSemanticError,
+            UnsupportedFeatureError,
+            PlanFileError,
+            InvalidActionError,
+            CacheError,
+            UnsolvableError,
+            SearchLimitError,
+        )
+    },
+}
+
+
+def read_text(path: str | Path, what: str) -> str:
+    """Read a user's text file, turning every OS-level failure into an :class:`InputFileError`."""
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputFileError(
+            f"{what} file not found",
+            location=Location(str(p)),
+            hint="check the path, or name a domain under domains/ (see `hybrid domains`)",
+        ) from None
+    except IsADirectoryError:
+        raise InputFileError(f"{what} path is a directory, not a file", location=Location(str(p))) from None
+    except UnicodeDecodeError as exc:
+        raise InputFileError(
+            f"{what} file is not UTF-8 text (byte {exc.start})", location=Location(str(p))
+        ) from None
+    except OSError as exc:
+        raise InputFileError(f"cannot read {what} file: {exc.strerror}", location=Location(str(p))) from None

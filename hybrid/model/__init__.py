@@ -1,0 +1,73 @@
+"""The shared model: PDDL parsed once, grounded into a frozen :class:`Task` of bitmasks.
+
+``load_task(domain, problem)`` is the entry point: check -> parse (unified-planning) -> ground,
+or one read of the on-disk cache when the same files were loaded before.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hybrid.errors import read_text
+from hybrid.model import cache
+from hybrid.model.ground import ground
+from hybrid.model.parse import Parsed, parse_texts
+from hybrid.model.task import Atom, ConditionalEffect, Operator, Task
+
+__all__ = [
+    "Atom",
+    "ConditionalEffect",
+    "LoadReport",
+    "Operator",
+    "Task",
+    "load_task",
+    "load_task_with_report",
+]
+
+
+@dataclass
+class LoadReport:
+    """How a task was obtained: stage timings in seconds and whether the cache answered."""
+
+    cached: bool
+    seconds: dict[str, float] = field(default_factory=dict)
+    cache_path: str | None = None
+
+
+def load_task_with_report(
+    domain: str | Path, problem: str | Path, use_cache: bool = True
+) -> tuple[Task, LoadReport]:
+    start = time.perf_counter()
+    domain_text = read_text(domain, "domain")
+    problem_text = read_text(problem, "problem")
+    source = {"domain": str(domain), "problem": str(problem)}
+    report = LoadReport(cached=False)
+    key = cache.cache_key(domain_text, problem_text)
+    read_done = time.perf_counter()
+    report.seconds["read"] = read_done - start
+    if use_cache:
+        task = cache.load_cached(key, source)
+        if task is not None:
+            report.cached = True
+            report.seconds["cache"] = time.perf_counter() - read_done
+            report.seconds["total"] = time.perf_counter() - start
+            return task, report
+    parsed: Parsed = parse_texts(domain_text, problem_text, str(domain), str(problem))
+    parse_done = time.perf_counter()
+    report.seconds["parse"] = parse_done - read_done
+    task = ground(parsed.lifted)
+    object.__setattr__(task, "source", source)
+    ground_done = time.perf_counter()
+    report.seconds["ground"] = ground_done - parse_done
+    if use_cache:
+        stored = cache.store(key, task)
+        report.cache_path = str(stored) if stored else None
+    report.seconds["total"] = time.perf_counter() - start
+    return task, report
+
+
+def load_task(domain: str | Path, problem: str | Path, use_cache: bool = True) -> Task:
+    """Load a grounded task from a domain file and a problem file."""
+    return load_task_with_report(domain, problem, use_cache)[0]

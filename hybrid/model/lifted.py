@@ -1,0 +1,67 @@
+"""The lifted model: a domain and problem as plain frozen data, before grounding.
+
+:mod:`hybrid.model.parse` builds it from unified-planning's parsed problem;
+:mod:`hybrid.model.ground` turns it into a :class:`~hybrid.model.task.Task`. Formulas are nested
+tuples, so the grounder can walk them without knowing anything of unified-planning:
+
+``("and", (f, ...))``, ``("or", (f, ...))``, ``("not", f)``, ``("atom", predicate, terms)``,
+``("eq", term, term)``, ``("forall", variables, f)``, ``("exists", variables, f)``,
+``("true",)`` and ``("false",)``; a term is a variable ``"?x"`` or an object name, and
+``variables`` is a tuple of ``(variable, type)`` pairs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+Formula = tuple
+TRUE: Formula = ("true",)
+FALSE: Formula = ("false",)
+
+
+@dataclass(frozen=True)
+class LiftedEffect:
+    """``forall variables: when condition: (not) predicate(terms)``."""
+
+    variables: tuple[tuple[str, str], ...]
+    condition: Formula
+    predicate: str
+    terms: tuple[str, ...]
+    add: bool
+
+
+@dataclass(frozen=True)
+class Schema:
+    """An action schema: name, typed parameters, precondition and effects."""
+
+    name: str
+    parameters: tuple[tuple[str, str], ...]
+    precondition: Formula
+    effects: tuple[LiftedEffect, ...]
+
+
+@dataclass(frozen=True)
+class LiftedProblem:
+    """A domain and one of its problems, names as written in the files (lower-cased)."""
+
+    domain_name: str
+    problem_name: str
+    requirements: tuple[str, ...]
+    features: tuple[str, ...]
+    types: tuple[tuple[str, str | None], ...]  # (type, parent); the root "object" has parent None
+    objects: tuple[tuple[str, str], ...]  # domain constants first, then problem objects
+    predicates: tuple[tuple[str, tuple[str, ...]], ...]  # (name, parameter types)
+    schemas: tuple[Schema, ...]
+    init: frozenset[tuple[str, tuple[str, ...]]]
+    goal: Formula
+
+    def objects_of_type(self) -> dict[str, tuple[str, ...]]:
+        """Every type mapped to its objects, subtypes included, in object order."""
+        parent = dict(self.types)
+        result: dict[str, list[str]] = {name: [] for name, _ in self.types}
+        for obj, obj_type in self.objects:
+            current: str | None = obj_type
+            while current is not None:
+                result.setdefault(current, []).append(obj)
+                current = parent.get(current)
+        return {name: tuple(objs) for name, objs in result.items()}

@@ -1,0 +1,199 @@
+"""The grounded task: atoms and operators as bitmasks, shared by every later stage.
+
+A state is a Python ``int`` whose bit ``i`` says whether ``task.atoms[i]`` holds. An operator has
+one or more precondition clauses (a disjunction; each clause a pair of masks: atoms that must hold,
+atoms that must not), add and delete masks, and conditional effects. Applying an operator evaluates
+every condition in the state before the step, then deletes and adds (an atom both deleted and added
+ends up true, as PDDL says). The planner (:mod:`hybrid.planner`), the simulator (:mod:`hybrid.sim`),
+the environment (:mod:`hybrid.env`) and the comparator all take this same object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+
+@dataclass(frozen=True, slots=True)
+class Atom:
+    """A ground atom such as ``(on kettle sink)``."""
+
+    predicate: str
+    args: tuple[str, ...]
+
+    def __str__(self) -> str:
+        return f"({' '.join((self.predicate, *self.args))})"
+
+
+@dataclass(frozen=True, slots=True)
+class ConditionalEffect:
+    """When every atom of ``condition_true`` holds and none of ``condition_false``: add and delete."""
+
+    condition_true: int
+    condition_false: int
+    add: int
+    delete: int
+
+
+@dataclass(frozen=True, slots=True)
+class Operator:
+    """A ground action. ``preconditions`` is a disjunction of (must-hold, must-not-hold) mask pairs."""
+
+    schema: str
+    args: tuple[str, ...]
+    preconditions: tuple[tuple[int, int], ...]
+    add: int
+    delete: int
+    conditional: tuple[ConditionalEffect, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.preconditions:
+            raise ValueError(f"operator {self.name} has no precondition clause (it could never apply)")
+
+    @property
+    def name(self) -> str:
+        return f"({' '.join((self.schema, *self.args))})"
+
+    def applicable(self, state: int) -> bool:
+        return any(state & pos == pos and not state & neg for pos, neg in self.preconditions)
+
+    def apply(self, state: int) -> int:
+        """The successor state; assumes the operator is applicable."""
+        add, delete = self.add, self.delete
+        for effect in self.conditional:
+            if state & effect.condition_true == effect.condition_true and not state & effect.condition_false:
+                add |= effect.add
+                delete |= effect.delete
+        return (state & ~delete) | add
+
+
+@dataclass(frozen=True, slots=True)
+class Parameter:
+    name: str
+    type: str
+
+
+@dataclass(frozen=True, slots=True)
+class SchemaInfo:
+    """An action schema's signature: what the factored action groups are built from."""
+
+    name: str
+    parameters: tuple[Parameter, ...]
+
+
+@dataclass(frozen=True)
+class Task:
+    """A grounded planning task. Frozen; passes return new objects.
+
+    ``goal`` is a disjunction of (must-hold, must-not-hold) mask pairs, like a precondition; an
+    empty tuple means the goal can never hold (it needs a statically false fact).
+    """
+
+    domain_name: str
+    problem_name: str
+    requirements: tuple[str, ...]
+    features: tuple[str, ...]
+    types: tuple[tuple[str, str | None], ...]
+    objects: tuple[tuple[str, str], ...]
+    predicates: tuple[tuple[str, tuple[str, ...]], ...]
+    static_predicates: tuple[str, ...]
+    schemas: tuple[SchemaInfo, ...]
+    atoms: tuple[Atom, ...]
+    operators: tuple[Operator, ...]
+    initial_state: int
+    goal: tuple[tuple[int, int], ...]
+    source: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        limit = 1 << len(self.atoms)
+        if self.initial_state >= limit:
+            raise ValueError("initial state names atoms beyond the atom list")
+        for op in self.operators:
+            for pos, neg in op.preconditions:
+                if pos & neg:
+                    raise ValueError(f"operator {op.name} has a contradictory precondition clause")
+
+    # -- lookups ------------------------------------------------------------------------------
+    @cached_property
+    def atom_index(self) -> dict[Atom, int]:
+        return {atom: i for i, atom in enumerate(self.atoms)}
+
+    @cached_property
+    def atom_names(self) -> tuple[str, ...]:
+        return tuple(str(a) for a in self.atoms)
+
+    @cached_property
+    def operator_index(self) -> dict[tuple[str, tuple[str, ...]], int]:
+        return {(op.schema, op.args): i for i, op in enumerate(self.operators)}
+
+    @cached_property
+    def goal_atoms(self) -> int:
+        """Mask of the atoms the goal asks to hold (all clauses together)."""
+        mask = 0
+        for pos, _ in self.goal:
+            mask |= pos
+        return mask
+
+    @property
+    def name(self) -> str:
+        return f"{self.domain_name}/{self.problem_name}"
+
+    @cached_property
+    def simulator(self):
+        """The task's :class:`hybrid.sim.Simulator` (tables built on first use)."""
+        from hybrid.sim import Simulator
+
+        return Simulator(self)
+
+    # -- states -------------------------------------------------------------------------------
+    def goal_reached(self, state: int) -> bool:
+        return any(state & pos == pos and not state & neg for pos, neg in self.goal)
+
+    def state_atoms(self, state: int) -> list[Atom]:
+        out, index = [], 0
+        while state:
+            if state & 1:
+                out.append(self.atoms[index])
+            state >>= 1
+            index += 1
+        return out
+
+    def describe(self, state: int) -> list[str]:
+        """A state as readable atoms: ``['(near robot sink)', '(on kettle sink)']``."""
+        return [str(a) for a in self.state_atoms(state)]
+
+    def state_from_atoms(self, atoms) -> int:
+        """A state from atoms given as :class:`Atom`, ``"(on a b)"`` strings or (predicate, args) pairs."""
+        from hybrid.model.encode import parse_atom
+
+        state = 0
+        for atom in atoms:
+            if not isinstance(atom, Atom):
+                atom = parse_atom(atom) if isinstance(atom, str) else Atom(atom[0], tuple(atom[1]))
+            if atom not in self.atom_index:
+                raise KeyError(
+                    f"{atom} is not an atom of {self.name} (static facts and unreachable atoms "
+                    f"are not part of the state)"
+                )
+            state |= 1 << self.atom_index[atom]
+        return state
+
+    def operator(self, name: str) -> int:
+        """The index of an operator given as ``"(keep kettle stovefire2 on)"`` or ``"keep kettle stovefire2 on"``."""
+        parts = name.strip().strip("()").split()
+        key = (parts[0].lower(), tuple(p.lower() for p in parts[1:])) if parts else ("", ())
+        if key not in self.operator_index:
+            raise KeyError(f"no ground operator {name!r} in {self.name}")
+        return self.operator_index[key]
+
+    def summary(self) -> dict:
+        return {
+            "domain": self.domain_name,
+            "problem": self.problem_name,
+            "atoms": len(self.atoms),
+            "operators": len(self.operators),
+            "objects": len(self.objects),
+            "schemas": len(self.schemas),
+            "requirements": list(self.requirements),
+            "features": list(self.features),
+        }

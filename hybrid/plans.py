@@ -1,0 +1,102 @@
+"""Plans as text: the IPC format, one ``(action arg ...)`` per line, ``;`` starts a comment.
+
+:func:`read_plan` turns a plan file into operator indices of a task, with a
+:class:`~hybrid.errors.PlanFileError` naming the line of an unknown action, a wrong arity or an
+unknown object. Whether the plan is *valid* (applicable step by step) is the comparator's
+question, not this module's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from hybrid.errors import Location, PlanFileError, read_text
+from hybrid.model.task import Task
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One line of a plan. ``operator`` is None for a well-typed action the grounder pruned
+    because no reachable state allows it (it can never be applied)."""
+
+    line: int
+    schema: str
+    args: tuple[str, ...]
+    operator: int | None
+
+    @property
+    def name(self) -> str:
+        return f"({' '.join((self.schema, *self.args))})"
+
+
+def parse_plan_text(text: str, task: Task, path: str | None = None) -> list[PlanStep]:
+    schemas = {s.name: s for s in task.schemas}
+    objects = {name for name, _ in task.objects}
+    steps: list[PlanStep] = []
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split(";", 1)[0].strip()
+        if not line:
+            continue
+        where = Location(path, number, 1)
+        if not (line.startswith("(") and line.endswith(")")):
+            # "0: (move a b) [1]" as some planners write it
+            if ":" in line and "(" in line and ")" in line:
+                line = line[line.index("(") : line.rindex(")") + 1]
+            else:
+                raise PlanFileError(f"expected '(action arg ...)', found {raw.strip()!r}", location=where)
+        parts = line[1:-1].lower().split()
+        if not parts:
+            raise PlanFileError("empty action '()'", location=where)
+        name, args = parts[0], tuple(parts[1:])
+        if name not in schemas:
+            raise PlanFileError(
+                f"unknown action '{name}'",
+                location=where,
+                hint="actions of this domain: " + ", ".join(schemas),
+            )
+        schema = schemas[name]
+        if len(args) != len(schema.parameters):
+            signature = " ".join(f"{p.name} - {p.type}" for p in schema.parameters)
+            raise PlanFileError(
+                f"action '{name}' takes {len(schema.parameters)} argument(s), found {len(args)}",
+                location=where,
+                hint=f"it is declared as ({name} {signature})".replace(" )", ")"),
+            )
+        for arg in args:
+            if arg not in objects:
+                raise PlanFileError(f"unknown object '{arg}' in ({name} {' '.join(args)})", location=where)
+        key = (name, args)
+        if key not in task.operator_index:
+            types = dict(task.objects)
+            wrong = [
+                (a, p.type)
+                for a, p in zip(args, schema.parameters, strict=True)
+                if not _is_subtype(task, types[a], p.type)
+            ]
+            if wrong:
+                a, t = wrong[0]
+                raise PlanFileError(
+                    f"'{a}' is of type {types[a]}, but {name} needs a {t} there", location=where
+                )
+        steps.append(PlanStep(number, name, args, task.operator_index.get(key)))
+    return steps
+
+
+def _is_subtype(task: Task, sub: str, sup: str) -> bool:
+    parent = dict(task.types)
+    current: str | None = sub
+    while current is not None:
+        if current == sup:
+            return True
+        current = parent.get(current)
+    return False
+
+
+def read_plan(path: str | Path, task: Task) -> list[PlanStep]:
+    """The steps of a plan file (see :class:`PlanStep`)."""
+    return parse_plan_text(read_text(path, "plan"), task, str(path))
+
+
+def format_plan(task: Task, operators: list[int]) -> str:
+    return "".join(task.operators[i].name + "\n" for i in operators)

@@ -1,0 +1,70 @@
+"""Shared fixtures: the project's domains, the ../shared IPC cases (skipped when absent)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+DOMAINS = ROOT / "domains"
+SHARED = ROOT.parent / "shared"
+IPC = SHARED / "data" / "ipc"
+VEIL = SHARED / "data" / "veil500"
+
+# Tests never touch the user's cache: one fresh folder per test session.
+os.environ["HYBRID_CACHE_DIR"] = tempfile.mkdtemp(prefix="hybrid-test-cache-")
+
+KITCHEN_PROBLEMS = ["boil-water", "make-ramen", "make-affogato", "clean-kitchen", "make-breakfast"]
+
+
+def project_problems() -> list[tuple[str, str]]:
+    """(domain, problem) for every problem under domains/."""
+    out = []
+    for folder in sorted(DOMAINS.iterdir()):
+        if (folder / "domain.pddl").is_file():
+            for problem in sorted((folder / "problems").glob("*.pddl")):
+                out.append((folder.name, problem.stem))
+    return out
+
+
+def ipc_cases() -> list[dict]:
+    table = IPC / "cases.tsv"
+    if not table.is_file():
+        return []
+    with open(table, encoding="utf-8") as handle:
+        return list(csv.DictReader(handle, delimiter="\t"))
+
+
+def ipc_params():
+    cases = ipc_cases()
+    if not cases:
+        return [
+            pytest.param(
+                None, marks=pytest.mark.skip(reason=f"IPC cases not found at {IPC} (../shared/data/ipc)")
+            )
+        ]
+    return [pytest.param(case, id=case["id"]) for case in cases]
+
+
+def ipc_paths(case: dict) -> tuple[Path, Path]:
+    return IPC / case["domain"], IPC / case["problem"]
+
+
+def project_paths(domain: str, problem: str) -> tuple[Path, Path]:
+    return DOMAINS / domain / "domain.pddl", DOMAINS / domain / "problems" / f"{problem}.pddl"
+
+
+@pytest.fixture(scope="session")
+def kitchen_paths():
+    return project_paths("kitchen", "boil-water")
+
+
+@pytest.fixture(scope="session")
+def boil_water():
+    from hybrid.model import load_task
+
+    return load_task(*project_paths("kitchen", "boil-water"))

@@ -1,0 +1,131 @@
+"""The gymnasium environment: check_env, seeding, masks, invalid actions, truncation."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from hybrid.env import FlatActionWrapper, HybridEnv, make_env, register_envs
+from hybrid.errors import InvalidActionError, UsageError
+
+
+@pytest.mark.filterwarnings("ignore:.*different from the unwrapped version")
+@pytest.mark.parametrize("reward", ["intermediate", "terminal"])
+def test_check_env_factored_and_flat(boil_water, reward):
+    check_env(HybridEnv(boil_water, reward=reward), skip_render_check=True)
+    check_env(FlatActionWrapper(HybridEnv(boil_water, reward=reward)), skip_render_check=True)
+
+
+def test_observation_and_masks(boil_water):
+    env = HybridEnv(boil_water)
+    obs, info = env.reset(seed=1)
+    assert obs.dtype == np.int8 and obs.shape == (len(boil_water.atoms),)
+    assert env.observation_space.contains(obs)
+    mask = info["operator_mask"]
+    names = {boil_water.operators[i].name for i in np.nonzero(mask)[0]}
+    assert names == {"(move_to sink)", "(move_to stove)", "(move_to kettle)"}
+    assert len(info["action_mask"]) == 4
+    assert info["action_mask"][0][[s.name for s in boil_water.schemas].index("move_to")] == 1
+    assert info["action_mask"][3].sum() == 0  # no applicable operator uses a preposition yet
+    # gymnasium's masked sampling proposes, group by group, only values some applicable operator takes
+    env.action_space.seed(0)
+    for _ in range(50):
+        sample = env.action_space.sample(mask=info["action_mask"])
+        for group, value in enumerate(sample):
+            if info["action_mask"][group].any():
+                assert info["action_mask"][group][value] == 1
+
+
+def test_invalid_actions_are_flagged_not_ignored(boil_water):
+    env = HybridEnv(boil_water)
+    obs, _ = env.reset(seed=0)
+    grasp = env.groups.encode(boil_water.operator("(grasp kettle)"))  # the robot is not near it
+    obs2, reward, terminated, truncated, info = env.step(grasp)
+    assert info["invalid_action"] == "inapplicable" and info["operator"] is None
+    assert (obs2 == obs).all() and reward == pytest.approx(-0.01) and not terminated and not truncated
+    wrong = env.groups.encode(boil_water.operator("(keep kettle stovefire2 on)"))
+    wrong[3] = 1  # "in"
+    _, reward, _, _, info = env.step(wrong)
+    assert info["invalid_action"] == "not_grounded" and reward == pytest.approx(-0.01)
+
+
+def test_strict_mode_raises(boil_water):
+    env = HybridEnv(boil_water, strict=True)
+    env.reset(seed=0)
+    with pytest.raises(
+        InvalidActionError, match=r"\(grasp kettle\) is not applicable in \['\(on kettle sink\)'\]"
+    ):
+        env.step(env.groups.encode(boil_water.operator("(grasp kettle)")))
+    flat = FlatActionWrapper(HybridEnv(boil_water, strict=True))
+    flat.reset(seed=0)
+    with pytest.raises(InvalidActionError, match="not applicable"):
+        flat.step(boil_water.operator("(turn_sink_knob)"))
+
+
+def test_truncation_after_max_steps(boil_water):
+    env = FlatActionWrapper(HybridEnv(boil_water, max_steps=500))
+    env.reset(seed=0)
+    sink, kettle = boil_water.operator("(move_to sink)"), boil_water.operator("(move_to kettle)")
+    for step in range(1, 501):
+        _, reward, terminated, truncated, _ = env.step(sink if step % 2 else kettle)
+        assert not terminated
+        assert truncated == (step == 500)
+        assert reward == pytest.approx(-0.01)
+
+
+def test_same_seed_same_episode(boil_water):
+    first = _seeded_run(boil_water, 3)
+    assert first == _seeded_run(boil_water, 3)
+    assert first != _seeded_run(boil_water, 4)
+
+
+def _seeded_run(task, seed):
+    env = FlatActionWrapper(HybridEnv(task))
+    obs, info = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    trace = []
+    for _ in range(100):
+        action = env.action_space.sample(mask=info["action_mask"])
+        obs, reward, terminated, truncated, info = env.step(action)
+        trace.append((int(action), round(reward, 6), obs.tobytes()))
+        if terminated or truncated:
+            obs, info = env.reset()
+    return trace
+
+
+def test_reset_from_a_given_state(boil_water):
+    env = HybridEnv(boil_water)
+    start = boil_water.state_from_atoms(
+        ["(near robot stove)", "(grasping robot kettle)", "(state kettle water)"]
+    )
+    _obs, _ = env.reset(seed=0, options={"state": start})
+    assert env.state == start
+    keep = boil_water.operator("(keep kettle stovefire2 on)")
+    _, reward, _, _, _ = env._step_operator(keep)
+    assert reward == pytest.approx(0.1 - 0.01)  # water was already true at reset: only the burner pays
+
+
+def test_bad_arguments(boil_water):
+    with pytest.raises(UsageError, match="unknown reward 'dense'"):
+        HybridEnv(boil_water, reward="dense")
+    with pytest.raises(UsageError, match="max_steps must be at least 1"):
+        HybridEnv(boil_water, max_steps=0)
+
+
+def test_registration_is_explicit():
+    ids = register_envs()
+    assert "hybrid/BoilWater-v0" in ids
+    env = gym.make("hybrid/BoilWater-v0")
+    obs, _info = env.reset(seed=0)
+    assert obs.shape == (16,)
+    flat = gym.make("hybrid/Task-v0", domain="blocksworld", problem="sussman", flat=True)
+    assert isinstance(flat.action_space, gym.spaces.Discrete)
+    assert isinstance(make_env("gripper", "balls-2").unwrapped, HybridEnv)
+
+
+def test_render(boil_water):
+    env = HybridEnv(boil_water, render_mode="ansi")
+    env.reset(seed=0)
+    assert env.render() == "step 0: (on kettle sink)"

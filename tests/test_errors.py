@@ -1,0 +1,291 @@
+"""Bad input: each message is pinned, with its file, line and exit code."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hybrid.errors import (
+    InputFileError,
+    PDDLSemanticError,
+    PDDLSyntaxError,
+    UnsupportedFeatureError,
+    UsageError,
+)
+from hybrid.model import load_task
+
+from .conftest import ROOT, project_paths
+
+DOMAIN, PROBLEM = project_paths("gripper", "balls-2")
+
+
+def _load(tmp_path, domain_edit=None, problem_edit=None):
+    d = DOMAIN.read_text()
+    p = PROBLEM.read_text()
+    if domain_edit is not None:
+        d = d.replace(*domain_edit) if isinstance(domain_edit, tuple) else domain_edit
+    if problem_edit is not None:
+        p = p.replace(*problem_edit) if isinstance(problem_edit, tuple) else problem_edit
+    (tmp_path / "domain.pddl").write_text(d)
+    (tmp_path / "problem.pddl").write_text(p)
+    return load_task(tmp_path / "domain.pddl", tmp_path / "problem.pddl", use_cache=False)
+
+
+CASES = [
+    # (id, error class, domain edit, problem edit, message pattern, file, line)
+    (
+        "unclosed-paren",
+        PDDLSyntaxError,
+        ("(free ?g - gripper)", "(free ?g - gripper"),
+        None,
+        r"'\(' opened here is never closed",
+        "domain",
+        7,
+    ),
+    (
+        "stray-paren",
+        PDDLSyntaxError,
+        None,
+        ("(:goal", ")(:goal"),
+        r"text after the closing '\)'|unexpected '\)'",
+        "problem",
+        6,
+    ),
+    (
+        "undefined-predicate",
+        PDDLSemanticError,
+        ("(at-robby ?to)", "(at-robot ?to)"),
+        None,
+        r"undefined predicate 'at-robot'",
+        "domain",
+        13,
+    ),
+    (
+        "undefined-predicate-in-init",
+        PDDLSemanticError,
+        None,
+        ("(free left)", "(fre left)"),
+        r"undefined predicate 'fre'",
+        "problem",
+        5,
+    ),
+    (
+        "undefined-type",
+        PDDLSemanticError,
+        ("(?from - room ?to - room)", "(?from - place ?to - room)"),
+        None,
+        r"undefined type 'place'",
+        "domain",
+        11,
+    ),
+    (
+        "undefined-object",
+        PDDLSemanticError,
+        None,
+        ("(free left)", "(free lefty)"),
+        r"undefined object 'lefty'",
+        "problem",
+        5,
+    ),
+    (
+        "wrong-arity",
+        PDDLSemanticError,
+        None,
+        ("(free left)", "(free left right)"),
+        r"predicate 'free' takes 1 argument\(s\), found 2",
+        "problem",
+        5,
+    ),
+    (
+        "wrong-arity-in-domain",
+        PDDLSemanticError,
+        ("(not (free ?g))", "(not (free ?g ?r))"),
+        None,
+        r"predicate 'free' takes 1 argument\(s\), found 2",
+        "domain",
+        18,
+    ),
+    (
+        "type-mismatch",
+        PDDLSemanticError,
+        None,
+        ("(free left)", "(free rooma)"),
+        r"argument 1 of 'free' must be of type gripper, but 'rooma' is of type room",
+        "problem",
+        5,
+    ),
+    (
+        "unbound-variable",
+        PDDLSemanticError,
+        ("(at-robby ?to)", "(at-robby ?too)"),
+        None,
+        r"variable \?too is not bound here",
+        "domain",
+        13,
+    ),
+    (
+        "domain-mismatch",
+        PDDLSemanticError,
+        None,
+        ("(:domain gripper)", "(:domain grippers)"),
+        r"this problem is for domain 'grippers', but the domain file defines 'gripper'",
+        "problem",
+        3,
+    ),
+    (
+        "unknown-requirement",
+        PDDLSyntaxError,
+        (":equality", ":equalities"),
+        None,
+        r"unknown requirement ':equalities'",
+        "domain",
+        3,
+    ),
+    (
+        "numeric-requirement",
+        UnsupportedFeatureError,
+        (":equality", ":numeric-fluents"),
+        None,
+        r"unsupported PDDL feature: numeric fluents \(requirement :numeric-fluents\)",
+        "domain",
+        3,
+    ),
+    (
+        "durative-action",
+        UnsupportedFeatureError,
+        ("(:action move", "(:durative-action move"),
+        None,
+        r"unsupported PDDL feature: durative actions",
+        "domain",
+        10,
+    ),
+    (
+        "functions",
+        UnsupportedFeatureError,
+        ("(carry ?b - ball ?g - gripper))", "(carry ?b - ball ?g - gripper)) (:functions (total-cost))"),
+        None,
+        r"numeric fluents \(:functions\)",
+        "domain",
+        8,
+    ),
+    (
+        "numeric-effect",
+        UnsupportedFeatureError,
+        ("(not (at-robby ?from))", "(increase (total-cost) 1)"),
+        None,
+        r"numeric effects \('increase'\)",
+        "domain",
+        13,
+    ),
+    (
+        "nested-when",
+        PDDLSyntaxError,
+        ("(at-robby ?to)", "(when (at-robby ?from) (when (at-robby ?from) (at-robby ?to)))"),
+        None,
+        r"'when' nested inside 'when' is not PDDL",
+        "domain",
+        13,
+    ),
+    (
+        "domain-for-problem",
+        PDDLSyntaxError,
+        None,
+        DOMAIN.read_text(),
+        r"this is a domain file, but a problem file was expected",
+        "problem",
+        2,
+    ),
+    ("empty-file", PDDLSyntaxError, "", None, r"the file is empty", "domain", 1),
+    (
+        "missing-goal",
+        PDDLSyntaxError,
+        None,
+        ("(:goal (and (at ball1 roomb) (at ball2 roomb)))", ""),
+        r"the problem has no \(:goal \.\.\.\) section",
+        "problem",
+        2,
+    ),
+    (
+        "either-type",
+        UnsupportedFeatureError,
+        (
+            "(?b - ball ?r - room ?g - gripper)\n    :precondition (and (at",
+            "(?b - (either ball room) ?r - room ?g - gripper)\n    :precondition (and (at",
+        ),
+        None,
+        r"\(either \.\.\.\) types",
+        "domain",
+        16,
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("case", "cls", "domain_edit", "problem_edit", "pattern", "file", "line"),
+    CASES,
+    ids=[c[0] for c in CASES],
+)
+def test_bad_input_message(tmp_path, case, cls, domain_edit, problem_edit, pattern, file, line):
+    with pytest.raises(cls, match=pattern) as info:
+        _load(tmp_path, domain_edit, problem_edit)
+    error = info.value
+    assert error.location is not None
+    assert error.location.path.endswith(f"{file}.pddl"), error.location
+    assert error.location.line == line, str(error)
+    assert type(error).exit_code == cls.exit_code
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(InputFileError, match="domain file not found") as info:
+        load_task(tmp_path / "nope.pddl", PROBLEM)
+    assert info.value.exit_code == 3
+
+
+def test_object_named_like_a_predicate_is_read(boil_water):
+    """unified-planning alone rejects the preposition 'on' beside the predicate 'on'."""
+    assert ("on", "preposition") in boil_water.objects
+    assert "(keep kettle sink on)" in {op.name for op in boil_water.operators}
+
+
+def _cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "hybrid.cli", *args], capture_output=True, text=True, cwd=ROOT
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "pattern"),
+    [
+        (
+            ["inspect", "kitchen", "boil-waterr"],
+            UsageError.exit_code,
+            "domain 'kitchen' has no problem named 'boil-waterr'",
+        ),
+        (["inspect", "kitchn", "boil-water"], UsageError.exit_code, "no domain named 'kitchn'"),
+        (
+            ["inspect", "missing/domain.pddl", "p.pddl"],
+            UsageError.exit_code,
+            "domain file 'missing/domain.pddl' not found",
+        ),
+    ],
+)
+def test_cli_usage_errors(args, code, pattern):
+    result = _cli(*args)
+    assert result.returncode == code
+    assert pattern in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_cli_pddl_error_has_location_and_no_traceback(tmp_path):
+    (tmp_path / "d.pddl").write_text(DOMAIN.read_text().replace("(at-robby ?to)", "(at-robot ?to)"))
+    result = _cli("inspect", str(tmp_path / "d.pddl"), str(PROBLEM))
+    assert result.returncode == PDDLSemanticError.exit_code == 5
+    assert "d.pddl:13:" in result.stderr and "undefined predicate 'at-robot'" in result.stderr
+    assert "did you mean 'at-robby'?" in result.stderr
+    assert "Traceback" not in result.stderr
+    as_json = _cli("inspect", str(tmp_path / "d.pddl"), str(PROBLEM), "--json")
+    data = json.loads(as_json.stdout)
+    assert data["error"] == "pddl-semantic" and data["line"] == 13 and data["exit_code"] == 5
