@@ -83,6 +83,7 @@ class HybridEnv(gym.Env):
         self._seen_goal_atoms = 0
         self._atom_rewards_paid = 0
         self._mask = 0
+        self._mask_cache: dict[int, tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
 
     # -- gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -148,14 +149,22 @@ class HybridEnv(gym.Env):
     def _observation(self) -> np.ndarray:
         return state_to_vector(self.state, self.n_atoms)
 
-    def _operator_mask(self) -> np.ndarray:
-        self._mask = self.simulator.applicable_mask(self.state)
-        return state_to_vector(self._mask, len(self._operators))
+    def _masks(self, mask: int) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """Operator mask and per-group masks of an applicable set (computed once per distinct set)."""
+        cached = self._mask_cache.get(mask)
+        if cached is None:
+            if len(self._mask_cache) >= 65_536:
+                self._mask_cache.clear()
+            operator_mask = state_to_vector(mask, len(self._operators)).copy()
+            chosen = operator_mask.astype(bool)
+            group_masks = tuple(matrix[chosen].any(axis=0).astype(np.int8) for matrix in self._group_matrices)
+            cached = self._mask_cache[mask] = (operator_mask, group_masks)
+        operator_mask, group_masks = cached
+        return operator_mask.copy(), tuple(g.copy() for g in group_masks)  # callers may keep or change them
 
     def _info(self, operator: int | None, invalid: str | None) -> dict:
-        operator_mask = self._operator_mask()
-        chosen = operator_mask.astype(bool)
-        group_masks = tuple(matrix[chosen].any(axis=0).astype(np.int8) for matrix in self._group_matrices)
+        self._mask = self.simulator.applicable_mask(self.state)
+        operator_mask, group_masks = self._masks(self._mask)
         return {
             "action_mask": group_masks,
             "operator_mask": operator_mask,

@@ -40,7 +40,8 @@ def state_to_vector(state: int, n_atoms: int, dtype=np.int8) -> np.ndarray:
     """A state as a 0/1 vector of length ``n_atoms`` (bit i -> entry i)."""
     n_bytes = max(1, (n_atoms + 7) // 8)
     raw = np.frombuffer(state.to_bytes(n_bytes, "little"), dtype=np.uint8)
-    return np.unpackbits(raw, bitorder="little")[:n_atoms].astype(dtype, copy=False)
+    bits = np.unpackbits(raw, bitorder="little", count=n_atoms)
+    return bits.view(np.int8) if dtype is np.int8 else bits.astype(dtype)
 
 
 def vector_to_state(vector: np.ndarray) -> int:

@@ -1,0 +1,110 @@
+"""The command line as a user calls it: text and --json output."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hybrid.cli import main
+
+from .conftest import ROOT, project_paths
+
+
+def _run(capsys, *args) -> tuple[int, str, str]:
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_inspect_json_has_the_documented_keys(capsys):
+    code, out, _ = _run(capsys, "inspect", "kitchen", "boil-water", "--json")
+    assert code == 0
+    data = json.loads(out)
+    for key in ("atoms", "operators", "groups", "requirements", "seconds", "group_names", "goal"):
+        assert key in data
+    assert data["atoms"] == 16 and data["operators"] == 15
+    assert data["groups"] == [14, 8, 8, 2]
+    assert data["group_names"] == ["action", "object1", "object2", "preposition"]
+    assert ":conditional-effects" in data["requirements"]
+
+
+def test_inspect_by_path_and_uncached(capsys):
+    domain, problem = project_paths("courier", "two-parcels")
+    code, out, _ = _run(capsys, "inspect", str(domain), str(problem), "--json", "--no-cache", "--operators")
+    data = json.loads(out)
+    assert code == 0 and not data["cached"] and "parse" in data["seconds"] and "ground" in data["seconds"]
+    assert "(carry depot shop1)" in data["operator_list"]
+
+
+def test_inspect_text(capsys):
+    code, out, _ = _run(capsys, "inspect", "kitchen", "boil-water", "--atoms")
+    assert code == 0
+    assert "groups       action 14 | object1 8 | object2 8 | preposition 2" in out
+    assert "(state kettle water)" in out
+
+
+def test_demo_replays_table_1(capsys):
+    code, out, _ = _run(capsys, "demo")
+    assert code == 0
+    assert "(keep kettle stovefire2 on)    r=0.1" in out
+    assert "(turn_stove_fire2)             r=1" in out
+    assert "reaches the goal: yes" in out
+    code, out, _ = _run(capsys, "demo", "--json")
+    rewards = [s["reward_before_penalty"] for s in json.loads(out)["replay"]["steps"]]
+    assert rewards == pytest.approx([0, 0.1, 0, 0, 0, 0.1, 0.1, 1])
+
+
+def test_replay_stops_at_an_inapplicable_step(capsys, tmp_path):
+    plan = tmp_path / "bad.plan"
+    plan.write_text("(move_to sink)\n(grasp kettle)\n")
+    code, out, _ = _run(capsys, "replay", "kitchen", "boil-water", str(plan), "--json")
+    data = json.loads(out)
+    assert code == 1 and not data["valid"] and data["steps"][-1]["action"] == "(grasp kettle)"
+
+
+def test_replay_plan_file_errors_name_the_line(capsys, tmp_path):
+    plan = tmp_path / "bad.plan"
+    plan.write_text("; comment\n(move_to sink)\n(move_to fridge)\n")
+    code, _, err = _run(capsys, "replay", "kitchen", "boil-water", str(plan))
+    assert code == 7
+    assert "bad.plan:3:1: unknown object 'fridge' in (move_to fridge)" in err
+    plan.write_text("(move_to sink kettle)\n")
+    code, _, err = _run(capsys, "replay", "kitchen", "boil-water", str(plan))
+    assert "action 'move_to' takes 1 argument(s), found 2" in err and code == 7
+    plan.write_text("(boil kettle)\n")
+    code, _, err = _run(capsys, "replay", "kitchen", "boil-water", str(plan))
+    assert "bad.plan:1:1: unknown action 'boil'" in err
+
+
+def test_domains_lists_every_folder(capsys):
+    code, out, _ = _run(capsys, "domains", "--json")
+    rows = {row["domain"]: row["problems"] for row in json.loads(out)}
+    assert code == 0
+    assert {"kitchen", "blocksworld", "gripper", "courier"} <= set(rows)
+    assert "boil-water" in rows["kitchen"]
+
+
+def test_console_script_and_exit_codes():
+    result = subprocess.run(
+        [sys.executable, "-m", "hybrid.cli", "exit-codes", "--json"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=True,
+    )
+    codes = json.loads(result.stdout)
+    assert codes["5"].startswith("Well-formed PDDL that does not make sense")
+    assert set(codes) >= {"0", "1", "2", "3", "4", "5", "6", "7"}
+
+
+def test_lint_is_clean():
+    ruff = subprocess.run(
+        [sys.executable, "-m", "ruff", "check", "hybrid", "tests", "bench", "baselines"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert ruff.returncode == 0, ruff.stdout + ruff.stderr
