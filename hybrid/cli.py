@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from hybrid.errors import EXIT_CODES, HybridError
+from hybrid.errors import EXIT_CODES, PLAN_NOT_VALID, HybridError
 
 PAPER_PLAN = Path("plans") / "boil-water.paper.plan"
 
@@ -134,7 +134,7 @@ def cmd_replay(args) -> int:
         print(json.dumps({"plan": str(args.plan), "reward": args.reward, **replay.to_dict()}, indent=2))
     else:
         _print_replay(replay, args.reward)
-    return 0 if replay.valid else 1
+    return 0 if replay.valid else PLAN_NOT_VALID
 
 
 def cmd_demo(args) -> int:
@@ -154,7 +154,7 @@ def cmd_demo(args) -> int:
     _print_inspect(data)
     print()
     _print_replay(replay, "intermediate")
-    return 0 if replay.valid and replay.reaches_goal else 1
+    return 0 if replay.valid and replay.reaches_goal else PLAN_NOT_VALID
 
 
 def cmd_domains(args) -> int:

@@ -137,6 +137,8 @@ class SearchLimitError(HybridError):
     kind = "search-limit"
 
 
+PLAN_NOT_VALID = 12  # exit code of replay/demo/compare when a plan does not apply or misses the goal
+
 EXIT_CODES: dict[int, str] = {
     0: "success",
     1: "internal error in hybrid (a bug: please report it with the traceback)",

@@ -62,7 +62,7 @@ def test_replay_stops_at_an_inapplicable_step(capsys, tmp_path):
     plan.write_text("(move_to sink)\n(grasp kettle)\n")
     code, out, _ = _run(capsys, "replay", "kitchen", "boil-water", str(plan), "--json")
     data = json.loads(out)
-    assert code == 1 and not data["valid"] and data["steps"][-1]["action"] == "(grasp kettle)"
+    assert code == 12 and not data["valid"] and data["steps"][-1]["action"] == "(grasp kettle)"
 
 
 def test_replay_plan_file_errors_name_the_line(capsys, tmp_path):
