@@ -7,13 +7,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from hybrid.domains import resolve  # noqa: E402
-from hybrid.model import load_task  # noqa: E402
-from hybrid.model.encode import ActionGroups, TensorView, state_to_vector  # noqa: E402
-from hybrid.plans import read_plan  # noqa: E402
+from hybrid.domains import resolve
+from hybrid.model import load_task
+from hybrid.model.encode import ActionGroups, TensorView, state_to_vector
+from hybrid.plans import read_plan
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -102,7 +102,7 @@ def test_console_script_and_exit_codes():
 
 def test_lint_is_clean():
     ruff = subprocess.run(
-        [sys.executable, "-m", "ruff", "check", "hybrid", "tests", "bench", "baselines"],
+        [sys.executable, "-m", "ruff", "check", "hybrid", "tests", "bench", "baselines", "docs"],
         capture_output=True,
         text=True,
         cwd=ROOT,
