@@ -202,7 +202,26 @@ def bench_loads(domain, problem, repeats: int):
                 checked.domain_text, checked.problem_text
             )
         reader.append(time.perf_counter() - start)
+    grounder = []
+    grounder_note = "up_grounder"
+    for _ in range(repeats):
+        try:
+            from unified_planning.engines import CompilationKind
+            from unified_planning.shortcuts import Compiler
+
+            up_problem = parse_texts(Path(domain).read_text(), Path(problem).read_text()).up_problem
+            start = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                with Compiler(name="up_grounder") as compiler:
+                    compiler.compile(up_problem, CompilationKind.GROUNDING)
+            grounder.append(time.perf_counter() - start)
+        except Exception as exc:  # it crashes on some valid domains
+            grounder_note = f"crashed: {type(exc).__name__}: {str(exc)[:80]}"
+            break
     return {
+        "unified_planning_grounder_ms": 1000 * statistics.median(grounder) if grounder else None,
+        "unified_planning_grounder_note": grounder_note,
         "cold_total_ms": 1000 * statistics.median(s["total"] for s in cold),
         "cold_parse_ms": 1000 * statistics.median(s["parse"] for s in cold),
         "cold_ground_ms": 1000 * statistics.median(s["ground"] for s in cold),
@@ -314,13 +333,15 @@ def markdown(report) -> str:
     lines += [
         "",
         "| task | cold load (parse + ground) ms | of which ground ms | cached load ms "
-        "| unified-planning reader alone ms |",
-        "|---|---|---|---|---|",
+        "| unified-planning reader alone ms | unified-planning grounder ms |",
+        "|---|---|---|---|---|---|",
     ]
     for name, r in report["results"].items():
+        up_ground = r["unified_planning_grounder_ms"]
+        up_ground = f"{up_ground:.1f}" if up_ground is not None else r["unified_planning_grounder_note"]
         lines.append(
             f"| {name} | {r['cold_total_ms']:.1f} | {r['cold_ground_ms']:.1f} | {r['cached_load_ms']:.2f} | "
-            f"{r['unified_planning_reader_ms']:.1f} |"
+            f"{r['unified_planning_reader_ms']:.1f} | {up_ground} |"
         )
     met = report["targets_met_on_boil_water"]
     lines += [
