@@ -51,9 +51,16 @@ def boil_water_encoding(out: Path) -> None:
         for k, word in enumerate(vocab):
             y = 0.95 - k * 0.065
             hit = k == chosen[g]
-            ax.text(x, y, word, ha="center", va="center", fontsize=7,
-                    bbox={"boxstyle": "round,pad=0.2", "fc": "#333333" if hit else "#eeeeee", "ec": "#999999"},
-                    color="white" if hit else "black")
+            ax.text(
+                x,
+                y,
+                word,
+                ha="center",
+                va="center",
+                fontsize=7,
+                bbox={"boxstyle": "round,pad=0.2", "fc": "#333333" if hit else "#eeeeee", "ec": "#999999"},
+                color="white" if hit else "black",
+            )
     ax.set_xlim(-0.6, len(groups.names) - 0.4)
     ax.set_ylim(0.0, 1.08)
 
@@ -71,9 +78,14 @@ def boil_water_encoding(out: Path) -> None:
         ax.set_xticks(range(len(cols)), cols, rotation=90, fontsize=6)
     ax = fig.add_subplot(grid[1, 5])
     ax.axis("off")
-    ax.text(0, 0.5, "Tensor view of S8\n(predicate x argument 1\nx argument 2, Fig. 9)\n\n"
-                    "black: true in S8\ngrey: a fluent atom (a bit)\nwhite: never reachable\n(pruned by grounding)",
-            fontsize=8, va="center")
+    ax.text(
+        0,
+        0.5,
+        "Tensor view of S8\n(predicate x argument 1\nx argument 2, Fig. 9)\n\n"
+        "black: true in S8\ngrey: a fluent atom (a bit)\nwhite: never reachable\n(pruned by grounding)",
+        fontsize=8,
+        va="center",
+    )
     fig.suptitle("hybrid's encoding of kitchen/boil-water", fontsize=12)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110, bbox_inches="tight")

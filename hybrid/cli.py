@@ -1,8 +1,9 @@
 """The ``hybrid`` command line.
 
-Commands: ``inspect`` (the grounded model's size), ``replay`` (a plan state by state, with the
-paper's rewards), ``demo`` (the main job on the built-in kitchen), ``domains`` (what is under
-domains/), ``exit-codes``. Every command takes ``--json``. Bad input prints one clear message and
+Commands: ``inspect`` (the grounded model's size), ``plan`` (an optimal plan), ``compare`` (a plan
+against the optimal one), ``replay`` (a plan state by state, with the paper's rewards), ``explore``
+(the reachable state graph and exact values), ``demo`` (the main job on the built-in kitchen),
+``domains`` (what is under domains/), ``exit-codes``. Every command takes ``--json``. Bad input prints one clear message and
 exits with the code of its error class (``hybrid exit-codes``); no traceback.
 """
 
@@ -13,7 +14,15 @@ import json
 import sys
 from pathlib import Path
 
-from hybrid.errors import EXIT_CODES, PLAN_NOT_VALID, HybridError
+from hybrid.errors import (
+    EXIT_CODES,
+    PLAN_NOT_VALID,
+    HybridError,
+    SearchLimitError,
+    UnsolvableError,
+    UnsupportedFeatureError,
+    UsageError,
+)
 
 PAPER_PLAN = Path("plans") / "boil-water.paper.plan"
 
@@ -157,17 +166,155 @@ def cmd_demo(args) -> int:
     return 0 if replay.valid and replay.reaches_goal else PLAN_NOT_VALID
 
 
+def _task_for(args):
+    """The task named by DOMAIN [PROBLEM] [--objective NAME]."""
+    if getattr(args, "objective", None):
+        from hybrid.objectives import find_objective, task_for_objective
+
+        objective = find_objective(args.domain, args.objective)
+        if args.problem and args.problem != objective.problem:
+            raise UsageError(
+                f"objective {objective.name!r} is on problem {objective.problem!r}, not {args.problem!r}"
+            )
+        return task_for_objective(objective), objective
+    if not args.problem:
+        raise UsageError("name a PROBLEM or an --objective", hint="see `hybrid domains` for both")
+    return _load(args.domain, args.problem)[0], None
+
+
+def cmd_plan(args) -> int:
+    from hybrid.planner import Limits, Status, plan
+
+    task, objective = _task_for(args)
+    options = {"heuristic": args.heuristic} if args.heuristic else {}
+    result = plan(task, args.planner, Limits(nodes=args.node_limit, seconds=args.time_limit), **options)
+    data = result.to_dict(task)
+    data["domain"], data["problem"] = task.domain_name, task.problem_name
+    if objective is not None:
+        data["objective"] = objective.name
+    if result.status is Status.SOLVED and args.out:
+        from hybrid.plans import format_plan
+
+        Path(args.out).write_text(format_plan(task, list(result.plan)))
+    if args.json:
+        print(json.dumps(data, indent=2))
+    elif result.status is Status.SOLVED:
+        for name in data["plan"]:
+            print(name)
+        print(
+            f"; {result.length} steps, {'optimal' if result.optimal else 'not proven optimal'}, "
+            f"{result.planner}, {result.expanded} expanded, {result.seconds * 1000:.1f} ms"
+        )
+    if result.status is Status.SOLVED:
+        return 0
+    error = {
+        Status.UNSOLVABLE: UnsolvableError,
+        Status.LIMIT: SearchLimitError,
+        Status.UNSUPPORTED: UnsupportedFeatureError,
+    }.get(result.status, HybridError)
+    message = f"{result.planner}: {result.status.value}: {result.message}"
+    print(f"hybrid: {message}", file=sys.stderr)
+    return error.exit_code
+
+
+def cmd_compare(args) -> int:
+    from hybrid.compare import compare, render
+    from hybrid.planner import astar
+    from hybrid.plans import read_plan
+
+    task, _ = _task_for(args)
+    steps = read_plan(args.plan, task)
+    reference = optimal_length = None
+    source = ""
+    if args.reference:
+        ref_steps = read_plan(args.reference, task)
+        if any(s.operator is None for s in ref_steps):
+            raise UsageError(f"the reference plan {args.reference} uses an action that can never apply")
+        reference = [s.operator for s in ref_steps]
+        source = str(args.reference)
+        result = astar(task)
+        optimal_length = result.length
+    comparison = compare(task, steps, reference, optimal_length, source)
+    if args.json:
+        print(json.dumps(comparison.to_dict(), indent=2))
+    else:
+        print(render(comparison))
+    return 0 if comparison.valid and comparison.reaches_goal else PLAN_NOT_VALID
+
+
+def cmd_explore(args) -> int:
+    from hybrid.exact import explore, optimal_values
+
+    task, _ = _task_for(args)
+    space = explore(task, max_states=args.max_states)
+    distance = space.distances[task.initial_state]
+    data = {
+        "domain": task.domain_name,
+        "problem": task.problem_name,
+        "states": len(space.states),
+        "transitions": len(space.edges),
+        "goal_states": len(space.goal_states),
+        "initial_distance": distance,
+    }
+    for reward in ("intermediate", "terminal"):
+        values = optimal_values(space, reward=reward, gamma=args.gamma)
+        data[f"initial_value_{reward}"] = round(values.state_values[task.initial_state], 6)
+    if args.graphml:
+        space.write_graphml(args.graphml)
+        data["graphml"] = str(args.graphml)
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(
+            f"{task.name}: {data['states']} reachable states, {data['transitions']} transitions, "
+            f"{data['goal_states']} goal states"
+        )
+        print(f"  distance from the initial state to the goal: {distance}")
+        print(
+            f"  optimal return from the initial state (gamma {args.gamma}): intermediate rewards "
+            f"{data['initial_value_intermediate']:.4f}, terminal only {data['initial_value_terminal']:.4f}"
+        )
+        if args.graphml:
+            print(f"  graph written to {args.graphml}")
+    return 0
+
+
 def cmd_domains(args) -> int:
     from hybrid.domains import available_domains
+    from hybrid.model import load_task
+    from hybrid.objectives import load_objectives
 
     rows = []
     for name, entry in available_domains().items():
-        rows.append({"domain": name, "folder": str(entry.folder), "problems": list(entry.problems())})
+        problems = []
+        for problem, path in entry.problems().items():
+            row = {"problem": problem}
+            try:
+                task = load_task(entry.domain_file, path)
+                row.update(supported=True, atoms=len(task.atoms), operators=len(task.operators))
+            except HybridError as error:
+                row.update(supported=False, reason=str(error).splitlines()[0])
+            problems.append(row)
+        rows.append(
+            {
+                "domain": name,
+                "folder": str(entry.folder),
+                "problems": problems,
+                "objectives": list(load_objectives(entry)),
+            }
+        )
     if args.json:
         print(json.dumps(rows, indent=2))
-    else:
-        for row in rows:
-            print(f"{row['domain']:<14s} {', '.join(row['problems'])}")
+        return 0
+    for row in rows:
+        print(f"{row['domain']}  ({row['folder']})")
+        for p in row["problems"]:
+            if p["supported"]:
+                print(f"  {p['problem']:<18s} {p['atoms']:5d} atoms {p['operators']:6d} operators")
+            else:
+                print(f"  {p['problem']:<18s} unsupported: {p['reason']}")
+        if row["objectives"]:
+            print(f"  objectives: {', '.join(row['objectives'])}")
     return 0
 
 
@@ -207,8 +354,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", help="a plan in IPC format, one (action arg ...) per line")
     p.add_argument("--reward", choices=["intermediate", "terminal"], default="intermediate")
 
+    from hybrid.planner import PLANNERS
+
+    planners = [*PLANNERS, "pyperplan", "pyperplan-astar", "fd"]
+
+    def task_arguments(p):
+        p.add_argument("domain", help="a domain.pddl path or a domain name under domains/")
+        p.add_argument("problem", nargs="?", help="a problem path or name (optional with --objective)")
+        p.add_argument("--objective", help="an objective from the domain's objectives.toml")
+
+    p = add("plan", cmd_plan, "find an optimal plan; prints it in IPC format, one (action arg ...) per line")
+    task_arguments(p)
+    p.add_argument("--planner", choices=planners, default="astar", help="default: astar (hybrid's A*)")
+    p.add_argument("--heuristic", choices=["lmcut", "hmax", "blind"], help="for --planner astar")
+    p.add_argument("--out", help="also write the plan to this file")
+    p.add_argument("--time-limit", type=float, default=300.0, help="seconds (default 300)")
+    p.add_argument("--node-limit", type=int, default=2_000_000, help="expanded nodes (default 2,000,000)")
+
+    p = add("compare", cmd_compare, "compare a plan with an optimal (or given) reference plan")
+    p.add_argument("domain")
+    p.add_argument("problem", nargs="?")
+    p.add_argument("plan", help="the plan to judge, IPC format")
+    p.add_argument("--reference", help="a reference plan file (default: hybrid's optimal plan)")
+    p.add_argument("--objective", help="an objective from the domain's objectives.toml")
+
+    p = add("explore", cmd_explore, "enumerate the reachable states: distances, exact values, GraphML")
+    task_arguments(p)
+    p.add_argument("--graphml", help="write the state graph to this GraphML file")
+    p.add_argument("--gamma", type=float, default=0.9)
+    p.add_argument("--max-states", type=int, default=200_000)
+
     add("demo", cmd_demo, "the main job: the kitchen's boil-water model and the paper's Table 1 sequence")
-    add("domains", cmd_domains, "list the domains and problems under domains/")
+    add("domains", cmd_domains, "list the domains, problems (with sizes, or why unsupported) and objectives")
     add("exit-codes", cmd_exit_codes, "list the exit codes and what they mean")
     return parser
 

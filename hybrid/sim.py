@@ -86,10 +86,28 @@ class Simulator:
 
         self._add = tuple(op.add for op in ops)
         self._keep = tuple(~op.delete for op in ops)
-        self._conditional = tuple(
-            tuple((e.condition_true, e.condition_false, e.add, e.delete) for e in op.conditional)
-            for op in ops
-        )
+        # Conditional effects whose condition is one atom that must hold ("when (in ?x) ...", the
+        # common case) are looked up by that atom's bit among the state's bits; the rest are tested.
+        single: list[tuple[int, dict[int, tuple[int, int]]]] = []
+        general: list[tuple[tuple[int, int, int, int], ...]] = []
+        for op in ops:
+            by_bit: dict[int, tuple[int, int]] = {}
+            rest = []
+            for e in op.conditional:
+                if (
+                    e.condition_false == 0
+                    and e.condition_true
+                    and e.condition_true & (e.condition_true - 1) == 0
+                ):
+                    add, delete = by_bit.get(e.condition_true, (0, 0))
+                    by_bit[e.condition_true] = (add | e.add, delete | e.delete)
+                else:
+                    rest.append((e.condition_true, e.condition_false, e.add, e.delete))
+            single.append((sum(by_bit), by_bit))
+            general.append(tuple(rest))
+        self._single = tuple(single)
+        self._conditional = tuple(general)
+        self._has_conditional = tuple(bool(op.conditional) for op in ops)
 
         # numpy views for batches
         w = self.n_words
@@ -147,12 +165,19 @@ class Simulator:
 
     def successor(self, state: int, operator: int) -> int:
         """The state after applying ``operator`` (which must be applicable) in ``state``."""
-        conditional = self._conditional[operator]
-        if not conditional:
+        if not self._has_conditional[operator]:
             return (state & self._keep[operator]) | self._add[operator]
         add = self._add[operator]
         keep = self._keep[operator]
-        for cond_true, cond_false, cond_add, cond_delete in conditional:
+        single_mask, by_bit = self._single[operator]
+        fired = state & single_mask
+        while fired:
+            low = fired & -fired
+            fired ^= low
+            cond_add, cond_delete = by_bit[low]
+            add |= cond_add
+            keep &= ~cond_delete
+        for cond_true, cond_false, cond_add, cond_delete in self._conditional[operator]:
             if state & cond_true == cond_true and not state & cond_false:
                 add |= cond_add
                 keep &= ~cond_delete

@@ -25,8 +25,8 @@ def test_inspect_json_has_the_documented_keys(capsys):
     data = json.loads(out)
     for key in ("atoms", "operators", "groups", "requirements", "seconds", "group_names", "goal"):
         assert key in data
-    assert data["atoms"] == 16 and data["operators"] == 15
-    assert data["groups"] == [14, 8, 8, 2]
+    assert data["atoms"] == 16 and data["operators"] == 14
+    assert data["groups"] == [13, 8, 8, 2]
     assert data["group_names"] == ["action", "object1", "object2", "preposition"]
     assert ":conditional-effects" in data["requirements"]
 
@@ -42,7 +42,7 @@ def test_inspect_by_path_and_uncached(capsys):
 def test_inspect_text(capsys):
     code, out, _ = _run(capsys, "inspect", "kitchen", "boil-water", "--atoms")
     assert code == 0
-    assert "groups       action 14 | object1 8 | object2 8 | preposition 2" in out
+    assert "groups       action 13 | object1 8 | object2 8 | preposition 2" in out
     assert "(state kettle water)" in out
 
 
@@ -81,10 +81,12 @@ def test_replay_plan_file_errors_name_the_line(capsys, tmp_path):
 
 def test_domains_lists_every_folder(capsys):
     code, out, _ = _run(capsys, "domains", "--json")
-    rows = {row["domain"]: row["problems"] for row in json.loads(out)}
+    rows = {row["domain"]: row for row in json.loads(out)}
     assert code == 0
     assert {"kitchen", "blocksworld", "gripper", "courier"} <= set(rows)
-    assert "boil-water" in rows["kitchen"]
+    problems = {p["problem"]: p for p in rows["kitchen"]["problems"]}
+    assert problems["boil-water"] == {"problem": "boil-water", "supported": True, "atoms": 16, "operators": 14}
+    assert "boil-water" in rows["kitchen"]["objectives"]
 
 
 def test_console_script_and_exit_codes():

@@ -64,12 +64,6 @@
                  (not (near robot ?x))
                  (forall (?t - thing) (and (not (on ?x ?t)) (not (in ?x ?t))))))
 
-  ; Let go of an item; it is then nowhere in particular (as in Tell-Me-Dave).
-  (:action release
-    :parameters (?x - item)
-    :precondition (grasping robot ?x)
-    :effect (not (grasping robot ?x)))
-
   ; Put a held item on or in a thing: (keep kettle stovefire2 on). A burner is reached from the
   ; stove; an appliance with a door must be open. Under a running tap a container fills with
   ; water; on a lit burner an item gets hot.

@@ -1,0 +1,211 @@
+"""The comparator: a learned (or any) plan against the planner's, step by step.
+
+Verdicts: is the plan valid (every step applicable in turn; if not, the first failing step and its
+unmet preconditions), does it reach the goal (if not, which goal literals fail), its length against
+the optimum, its redundant steps (each of which can be removed with the plan still valid and still
+reaching the goal), the first step where it leaves the reference plan, and whether it is an optimal
+plan in another order (a permutation of the reference, or simply another optimal plan).
+Classical semantics: the whole plan is executed, even past the goal.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+
+from hybrid.model.task import Task
+from hybrid.plans import PlanStep
+
+
+@dataclass(frozen=True)
+class Failure:
+    """The first step that cannot be applied."""
+
+    step: int  # 1-based
+    action: str
+    line: int | None
+    missing: list[str]  # atoms that must hold but do not
+    forbidden: list[str]  # atoms that must not hold but do
+    reason: str
+
+
+@dataclass(frozen=True)
+class Divergence:
+    step: int  # 1-based: the first step that differs from the reference
+    learned: str | None  # None: the learned plan ended here
+    reference: str | None  # None: the reference ended here
+    state: list[str]  # the state before that step
+
+
+@dataclass
+class Comparison:
+    valid: bool
+    reaches_goal: bool
+    length: int
+    optimal_length: int | None
+    optimal: bool | None  # valid, reaches the goal, and as short as the optimum
+    length_ratio: float | None
+    first_failure: Failure | None
+    unmet_goal: list[str]
+    redundant_steps: list[int]  # 1-based
+    divergence: Divergence | None
+    same_actions_as_reference: bool  # a permutation of the reference plan
+    reordered_optimal: bool  # optimal, and not the reference plan itself
+    reference: list[str] = field(default_factory=list)
+    reference_source: str = ""
+    final_state: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _run(task: Task, operators: list[int | None]) -> tuple[int, int | None]:
+    """Execute; return (state reached, index of the first step that fails or None)."""
+    state = task.initial_state
+    sim = task.simulator
+    for i, op in enumerate(operators):
+        if op is None or not task.operators[op].applicable(state):
+            return state, i
+        state = sim.successor(state, op)
+    return state, None
+
+
+def _works(task: Task, operators: list[int | None]) -> bool:
+    state, failed = _run(task, operators)
+    return failed is None and task.goal_reached(state)
+
+
+def _unmet(task: Task, clauses, state: int) -> tuple[list[str], list[str]]:
+    """The literals of the clause closest to holding (fewest unmet), as atoms."""
+    best = min(clauses, key=lambda c: (c[0] & ~state).bit_count() + (c[1] & state).bit_count())
+    return task.describe(best[0] & ~state), task.describe(best[1] & state)
+
+
+def compare(
+    task: Task,
+    steps: list[PlanStep],
+    reference: list[int] | None = None,
+    optimal_length: int | None = None,
+    reference_source: str = "",
+) -> Comparison:
+    """Compare a plan with a reference plan (operator indices) and the optimal length.
+
+    Without a reference, hybrid's A* finds an optimal plan and it is the reference.
+    """
+    if reference is None:
+        from hybrid.planner import Status, astar
+
+        result = astar(task)
+        if result.status is Status.SOLVED:
+            reference = list(result.plan)
+            optimal_length = result.length
+            reference_source = reference_source or result.planner
+        else:
+            reference = []
+            reference_source = f"{result.planner}: {result.status.value}"
+    operators = [s.operator for s in steps]
+    state, failed = _run(task, operators)
+    failure = None
+    if failed is not None:
+        step = steps[failed]
+        if step.operator is None:
+            failure = Failure(
+                failed + 1,
+                step.name,
+                step.line,
+                [],
+                [],
+                "no reachable state allows this action (the grounder pruned it)",
+            )
+        else:
+            missing, forbidden = _unmet(task, task.operators[step.operator].preconditions, state)
+            failure = Failure(
+                failed + 1, step.name, step.line, missing, forbidden, "preconditions do not hold"
+            )
+    valid = failure is None
+    reaches = valid and task.goal_reached(state)
+    unmet_goal: list[str] = []
+    if valid and not reaches and task.goal:
+        missing, forbidden = _unmet(task, task.goal, state)
+        unmet_goal = missing + [f"(not {a})" for a in forbidden]
+    redundant = (
+        [i + 1 for i in range(len(operators)) if _works(task, operators[:i] + operators[i + 1 :])]
+        if reaches
+        else []
+    )
+    divergence = None
+    walk = task.initial_state
+    for i in range(max(len(operators), len(reference))):
+        mine = operators[i] if i < len(operators) else None
+        theirs = reference[i] if i < len(reference) else None
+        if i >= len(operators) or i >= len(reference) or mine != theirs:
+            divergence = Divergence(
+                i + 1,
+                steps[i].name if i < len(steps) else None,
+                task.operators[theirs].name if theirs is not None else None,
+                task.describe(walk),
+            )
+            break
+        walk = task.simulator.successor(walk, mine)
+    optimal = None
+    if optimal_length is not None:
+        optimal = reaches and len(operators) == optimal_length
+    same_actions = valid and Counter(operators) == Counter(reference)
+    return Comparison(
+        valid=valid,
+        reaches_goal=reaches,
+        length=len(operators),
+        optimal_length=optimal_length,
+        optimal=optimal,
+        length_ratio=(len(operators) / optimal_length) if optimal_length else None,
+        first_failure=failure,
+        unmet_goal=unmet_goal,
+        redundant_steps=redundant,
+        divergence=divergence,
+        same_actions_as_reference=same_actions,
+        reordered_optimal=bool(optimal) and operators != reference,
+        reference=[task.operators[i].name for i in reference],
+        reference_source=reference_source,
+        final_state=task.describe(state),
+    )
+
+
+def render(comparison: Comparison) -> str:
+    """The verdict in words."""
+    c = comparison
+    lines = []
+    if c.valid:
+        lines.append(f"valid: yes ({c.length} steps)")
+    else:
+        f = c.first_failure
+        where = f" (line {f.line})" if f.line else ""
+        lines.append(f"valid: NO, step {f.step} {f.action}{where} cannot be applied: {f.reason}")
+        if f.missing:
+            lines.append(f"  needs {' '.join(f.missing)}")
+        if f.forbidden:
+            lines.append(f"  must not have {' '.join(f.forbidden)}")
+    if c.valid:
+        lines.append(
+            "reaches the goal: yes"
+            if c.reaches_goal
+            else f"reaches the goal: NO, missing {' '.join(c.unmet_goal)}"
+        )
+    if c.optimal_length is not None:
+        verdict = "yes" if c.optimal else "no"
+        lines.append(
+            f"optimal: {verdict} (length {c.length}, optimum {c.optimal_length}, ratio {c.length_ratio:.2f})"
+        )
+    if c.redundant_steps:
+        lines.append(f"redundant steps (each removable on its own): {', '.join(map(str, c.redundant_steps))}")
+    if c.divergence is None:
+        lines.append("same as the reference plan")
+    else:
+        d = c.divergence
+        lines.append(
+            f"leaves the reference at step {d.step}: {d.learned or '(plan ends)'} "
+            f"instead of {d.reference or '(reference ends)'}"
+        )
+    if c.reordered_optimal:
+        kind = "the reference's actions in another order" if c.same_actions_as_reference else "other actions"
+        lines.append(f"an optimal plan in another order ({kind})")
+    return "\n".join(lines)

@@ -1,0 +1,123 @@
+"""Objectives: named goals on a domain's problems, read from ``domains/<name>/objectives.toml``.
+
+An objective picks a problem and a goal: the problem's own, the state a reference plan ends in
+(the paper derives its goals by executing the annotated minimal sequence), or a list of atoms.
+:func:`task_for_objective` returns the task with that goal; :func:`goal_from_plan` is the
+derivation on its own.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from hybrid.domains import DomainEntry, find_domain
+from hybrid.errors import Location, PDDLSemanticError, PlanFileError, UsageError
+from hybrid.model import load_task
+from hybrid.model.encode import parse_atom
+from hybrid.model.task import Task
+from hybrid.plans import PlanStep, read_plan
+
+
+@dataclass(frozen=True)
+class Objective:
+    name: str
+    domain: str
+    problem: str
+    goal: str | tuple[str, ...]
+    reference_plan: Path | None
+    description: str = ""
+    veil500: str | None = None
+
+
+def load_objectives(entry: DomainEntry) -> dict[str, Objective]:
+    path = entry.folder / "objectives.toml"
+    if not path.is_file():
+        return {}
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"objectives file is not valid TOML: {exc}", location=Location(str(path))) from None
+    out = {}
+    for name, spec in data.items():
+        if not isinstance(spec, dict) or "problem" not in spec:
+            raise UsageError(f"objective [{name}] needs a 'problem'", location=Location(str(path)))
+        goal = spec.get("goal", "problem")
+        if isinstance(goal, list):
+            goal = tuple(goal)
+        elif goal not in ("problem", "plan"):
+            raise UsageError(
+                f'objective [{name}]: goal must be "problem", "plan" or a list of atoms',
+                location=Location(str(path)),
+            )
+        plan = spec.get("reference_plan")
+        if goal == "plan" and not plan:
+            raise UsageError(
+                f'objective [{name}]: goal = "plan" needs a reference_plan', location=Location(str(path))
+            )
+        out[name] = Objective(
+            name,
+            entry.name,
+            spec["problem"],
+            goal,
+            entry.folder / plan if plan else None,
+            spec.get("description", ""),
+            spec.get("veil500"),
+        )
+    return out
+
+
+def find_objective(domain: str, name: str) -> Objective:
+    entry = find_domain(domain)
+    objectives = load_objectives(entry)
+    if name not in objectives:
+        raise UsageError(
+            f"domain {domain!r} has no objective {name!r}",
+            hint=f"its objectives: {', '.join(objectives) or 'none (no objectives.toml)'}",
+        )
+    return objectives[name]
+
+
+def goal_from_plan(task: Task, steps: list[PlanStep]) -> tuple[int, int]:
+    """Execute a reference plan; return (final state, goal mask: every atom true in it)."""
+    state = task.initial_state
+    for step in steps:
+        if step.operator is None or not task.operators[step.operator].applicable(state):
+            raise PlanFileError(
+                f"reference plan step {step.name} does not apply", location=Location(None, step.line)
+            )
+        state = task.simulator.successor(state, step.operator)
+    return state, state
+
+
+def with_goal(task: Task, must_hold: int, must_not_hold: int = 0) -> Task:
+    """The same task with a conjunctive goal given as masks."""
+    return replace(task, goal=((must_hold, must_not_hold),))
+
+
+def task_for_objective(objective: Objective) -> Task:
+    from hybrid.domains import resolve
+
+    task = load_task(*resolve(objective.domain, objective.problem))
+    if objective.goal == "problem":
+        return task
+    if objective.goal == "plan":
+        _, goal = goal_from_plan(task, read_plan(objective.reference_plan, task))
+        return with_goal(task, goal)
+    pos = neg = 0
+    for text in objective.goal:
+        text = text.strip()
+        negative = text.startswith("(not ")
+        atom = parse_atom(text[5:-1] if negative else text)
+        if atom not in task.atom_index:
+            raise PDDLSemanticError(
+                f"objective {objective.name}: {atom} is not an atom of {task.name}",
+                hint="static facts and unreachable atoms cannot be goals",
+            )
+        bit = 1 << task.atom_index[atom]
+        if negative:
+            neg |= bit
+        else:
+            pos |= bit
+    return with_goal(task, pos, neg)

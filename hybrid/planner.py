@@ -1,0 +1,336 @@
+"""Optimal planning on the shared task: breadth-first search and A*.
+
+The planner is the learner's source of goals and optimal reference plans, and the classical
+baseline. Both searches take the same :class:`~hybrid.model.task.Task` as the environment and
+return a frozen :class:`PlanResult`. Breadth-first search is optimal for unit costs; A* is optimal
+with an admissible heuristic (LM-cut, or hmax when the task has conditional effects; see
+:mod:`hybrid.heuristics`) and reopens nodes, so it stays optimal with inconsistent ones.
+"Unsolvable" is only returned after the reachable space is exhausted (A* prunes only states with an
+infinite heuristic, which have no plan), never guessed; running out of nodes or time gives
+``Status.LIMIT``.
+"""
+
+from __future__ import annotations
+
+import enum
+import heapq
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+from hybrid.errors import UsageError
+from hybrid.heuristics import HEURISTICS, INF, heuristic_for
+from hybrid.model.task import Task
+from hybrid.pruning import StubbornSets
+from hybrid.relevance import relevant_projection
+
+
+class Status(enum.Enum):
+    SOLVED = "solved"
+    UNSOLVABLE = "unsolvable"
+    LIMIT = "limit"
+    UNSUPPORTED = "unsupported"
+    ERROR = "error"
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """What a planner found. ``plan`` holds operator indices of the task; it is set exactly when
+    ``status`` is SOLVED; ``optimal`` says the planner proved the plan shortest."""
+
+    status: Status
+    planner: str
+    plan: tuple[int, ...] | None = None
+    optimal: bool = False
+    expanded: int = 0
+    generated: int = 0
+    seconds: float = 0.0
+    message: str = ""
+    stats: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if (self.status is Status.SOLVED) != (self.plan is not None):
+            raise ValueError(f"PlanResult: status {self.status.value} with plan {self.plan!r}")
+        if self.optimal and self.status is not Status.SOLVED:
+            raise ValueError("PlanResult: only a solved result can be optimal")
+
+    @property
+    def length(self) -> int | None:
+        return None if self.plan is None else len(self.plan)
+
+    def plan_names(self, task: Task) -> list[str]:
+        return [task.operators[i].name for i in self.plan or ()]
+
+    def to_dict(self, task: Task) -> dict:
+        return {
+            "status": self.status.value,
+            "planner": self.planner,
+            "plan": self.plan_names(task) if self.plan is not None else None,
+            "length": self.length,
+            "optimal": self.optimal,
+            "expanded": self.expanded,
+            "generated": self.generated,
+            "seconds": round(self.seconds, 6),
+            "message": self.message,
+            **({"stats": self.stats} if self.stats else {}),
+        }
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Search budget: expanded nodes and wall-clock seconds (None: unbounded)."""
+
+    nodes: int | None = 2_000_000
+    seconds: float | None = 300.0
+
+
+def _extract(parents: dict[int, tuple[int, int] | None], state: int) -> tuple[int, ...]:
+    plan = []
+    while (link := parents[state]) is not None:
+        state, op = link
+        plan.append(op)
+    return tuple(reversed(plan))
+
+
+def _projected(search):
+    """Run ``search`` on the relevant projection of the task and map its plan back (see
+    :mod:`hybrid.relevance`); ``prune=False`` searches the whole task."""
+
+    def run(task: Task, limits: Limits = Limits(), start: int | None = None, prune: bool = True, **options):
+        if not prune:
+            return search(task, limits, start=start, **options)
+        began = time.perf_counter()
+        projection = relevant_projection(task)
+        if start is not None:
+            start &= projection.relevant_atoms
+        result = search(projection.task, limits, start=start, **options)
+        plan = projection.original_plan(result.plan) if result.plan is not None else None
+        stats = {
+            **result.stats,
+            "relevant_atoms": projection.relevant_atoms.bit_count(),
+            "relevant_operators": len(projection.operators),
+        }
+        return replace(result, plan=plan, seconds=time.perf_counter() - began, stats=stats)
+
+    run.__name__ = search.__name__
+    run.__doc__ = search.__doc__
+    return run
+
+
+def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce: bool = False) -> PlanResult:
+    """Breadth-first search, layer by layer, with duplicate detection and the goal test at generation;
+    ``reduce`` expands only strong stubborn sets (see :mod:`hybrid.pruning`)."""
+    began = time.perf_counter()
+    sim = task.simulator
+    prune = StubbornSets(task).prune if reduce else None
+    goal = task.goal_reached
+    initial = task.initial_state if start is None else start
+    if goal(initial):
+        return PlanResult(Status.SOLVED, "bfs", (), True, 0, 1, time.perf_counter() - began)
+    parent: dict[int, int | None] = {initial: None}
+    layer = [initial]
+    expanded = 0
+    node_limit = limits.nodes if limits.nodes is not None else INF
+    deadline = began + limits.seconds if limits.seconds is not None else INF
+    applicable_mask, successor = sim.applicable_mask, sim.successor
+    keep, add, has_conditional = sim._keep, sim._add, sim._has_conditional
+    single_goal = len(task.goal) == 1
+    goal_true, goal_false = task.goal[0] if task.goal else (0, 0)
+    while layer:
+        upcoming: list[int] = []
+        for state in layer:
+            expanded += 1
+            mask = applicable_mask(state)
+            if prune is not None:
+                mask = prune(state, mask)
+            while mask:
+                low = mask & -mask
+                mask ^= low
+                op = low.bit_length() - 1
+                child = successor(state, op) if has_conditional[op] else (state & keep[op]) | add[op]
+                if child in parent:
+                    continue
+                parent[child] = state
+                if (
+                    (child & goal_true == goal_true and not child & goal_false)
+                    if single_goal
+                    else goal(child)
+                ):
+                    return PlanResult(
+                        Status.SOLVED,
+                        "bfs",
+                        _path(sim, parent, child),
+                        True,
+                        expanded,
+                        len(parent),
+                        time.perf_counter() - began,
+                    )
+                upcoming.append(child)
+        if expanded >= node_limit or time.perf_counter() > deadline:
+            return PlanResult(
+                Status.LIMIT,
+                "bfs",
+                None,
+                False,
+                expanded,
+                len(parent),
+                time.perf_counter() - began,
+                f"stopped after {expanded} expansions (limit)",
+            )
+        layer = upcoming
+    return PlanResult(
+        Status.UNSOLVABLE,
+        "bfs",
+        None,
+        False,
+        expanded,
+        len(parent),
+        time.perf_counter() - began,
+        f"all {len(parent)} reachable states explored; none satisfies the goal",
+    )
+
+
+def _path(sim, parent: dict[int, int | None], state: int) -> tuple[int, ...]:
+    """The operators along the parent links to ``state`` (the first operator from each parent that
+    produces the child, in operator order, as the search found it)."""
+    plan = []
+    while (previous := parent[state]) is not None:
+        plan.append(next(op for op in sim.applicable(previous) if sim.successor(previous, op) == state))
+        state = previous
+    return tuple(reversed(plan))
+
+
+def _astar(
+    task: Task,
+    limits: Limits = Limits(),
+    heuristic: str | None = None,
+    start: int | None = None,
+    reduce: bool = True,
+) -> PlanResult:
+    """A* with an admissible heuristic (default: LM-cut, see :mod:`hybrid.heuristics`).
+
+    The heuristic of a state is computed when the state is first popped (a child enters the queue
+    with its parent's estimate, a lower bound of its own); a state whose real f is higher goes back
+    into the queue. States are still expanded in order of g + h, so plans stay optimal, and states
+    never popped cost no heuristic call.
+    """
+    began = time.perf_counter()
+    name = heuristic or heuristic_for(task)
+    if name not in HEURISTICS:
+        raise UsageError(f"unknown heuristic {name!r}", hint=f"choose one of {', '.join(HEURISTICS)}")
+    h: Callable[[int], float] = HEURISTICS[name](task)
+    planner = f"astar({name})"
+    sim = task.simulator
+    prune = StubbornSets(task).prune if reduce else None
+    goal = task.goal_reached
+    initial = task.initial_state if start is None else start
+    best_g: dict[int, int] = {initial: 0}
+    parents: dict[int, tuple[int, int] | None] = {initial: None}
+    h_value: dict[int, float] = {}
+    counter = 0
+    heap = [(0, 0, counter, initial)]
+    expanded = evaluations = 0
+    node_limit = limits.nodes if limits.nodes is not None else -1
+    deadline = began + limits.seconds if limits.seconds is not None else INF
+    applicable_mask, successor = sim.applicable_mask, sim.successor
+    while heap:
+        key, negative_g, _, state = heapq.heappop(heap)
+        g = -negative_g
+        if g > best_g[state]:
+            continue  # a stale entry: the state was reached more cheaply since
+        estimate = h_value.get(state)
+        if estimate is None:
+            estimate = h_value[state] = h(state)
+            evaluations += 1
+            if estimate == INF:
+                continue  # no relaxed plan: no plan from here
+            if g + estimate > key:
+                counter += 1
+                heapq.heappush(heap, (g + estimate, negative_g, counter, state))
+                continue
+        if goal(state):
+            return PlanResult(
+                Status.SOLVED,
+                planner,
+                _extract(parents, state),
+                True,
+                expanded,
+                len(best_g),
+                time.perf_counter() - began,
+                stats={"evaluations": evaluations},
+            )
+        expanded += 1
+        if expanded == node_limit or (expanded & 255 == 0 and time.perf_counter() > deadline):
+            return PlanResult(
+                Status.LIMIT,
+                planner,
+                None,
+                False,
+                expanded,
+                len(best_g),
+                time.perf_counter() - began,
+                f"stopped after {expanded} expansions (limit)",
+                {"evaluations": evaluations},
+            )
+        mask = applicable_mask(state)
+        if prune is not None:
+            mask = prune(state, mask)
+        child_g = g + 1
+        child_key = max(key, child_g + estimate - 1)  # h(child) >= h(state) - 1 for unit costs
+        while mask:
+            low = mask & -mask
+            mask ^= low
+            op = low.bit_length() - 1
+            child = successor(state, op)
+            if child_g < best_g.get(child, INF):
+                known = h_value.get(child)
+                if known == INF:
+                    continue
+                best_g[child] = child_g
+                parents[child] = (state, op)
+                counter += 1
+                heapq.heappush(
+                    heap, (child_g + known if known is not None else child_key, -child_g, counter, child)
+                )
+    return PlanResult(
+        Status.UNSOLVABLE,
+        planner,
+        None,
+        False,
+        expanded,
+        len(best_g),
+        time.perf_counter() - began,
+        "every state with a relaxed plan was explored; none satisfies the goal",
+        {"evaluations": evaluations},
+    )
+
+
+bfs = _projected(_bfs)
+astar = _projected(_astar)
+
+PLANNERS: dict[str, Callable[..., PlanResult]] = {"bfs": bfs, "astar": astar}
+
+
+def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **options) -> PlanResult:
+    """Run one of hybrid's own planners (see ``PLANNERS``) or a baseline (``pyperplan``, ``fd``)."""
+    if planner in PLANNERS:
+        return PLANNERS[planner](task, limits, **options)
+    from baselines import BASELINES
+
+    if planner in BASELINES:
+        return BASELINES[planner](task, limits, **options)
+    raise UsageError(
+        f"unknown planner {planner!r}", hint=f"choose one of {', '.join([*PLANNERS, *BASELINES])}"
+    )
+
+
+def execute(task: Task, operators, start: int | None = None) -> list[int]:
+    """The states a sequence of operators visits (it must be applicable step by step)."""
+    state = task.initial_state if start is None else start
+    states = [state]
+    for op in operators:
+        if not task.operators[op].applicable(state):
+            raise ValueError(f"{task.operators[op].name} is not applicable in {task.describe(state)}")
+        state = task.simulator.successor(state, op)
+        states.append(state)
+    return states
