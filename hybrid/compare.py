@@ -3,8 +3,10 @@
 Verdicts: is the plan valid (every step applicable in turn; if not, the first failing step and its
 unmet preconditions), does it reach the goal (if not, which goal literals fail), its length against
 the optimum, its redundant steps (each of which can be removed with the plan still valid and still
-reaching the goal), the first step where it leaves the reference plan, and whether it is an optimal
-plan in another order (a permutation of the reference, or simply another optimal plan).
+reaching the goal), the groups of steps that action elimination removes together (a step and the
+later steps that only served it, Nakhost and Müller 2010), the first step where it leaves the
+reference plan, and whether it is an optimal plan in another order (a permutation of the reference,
+or simply another optimal plan).
 Classical semantics: the whole plan is executed, even past the goal.
 """
 
@@ -48,6 +50,8 @@ class Comparison:
     first_failure: Failure | None
     unmet_goal: list[str]
     redundant_steps: list[int]  # 1-based
+    eliminable: list[list[int]]  # 1-based groups removed together by greedy action elimination
+    reduced_length: int | None  # length after action elimination
     divergence: Divergence | None
     same_actions_as_reference: bool  # a permutation of the reference plan
     reordered_optimal: bool  # optimal, and not the reference plan itself
@@ -133,6 +137,7 @@ def compare(
         if reaches
         else []
     )
+    eliminable, reduced = _action_elimination(task, operators) if reaches else ([], None)
     divergence = None
     walk = task.initial_state
     for i in range(max(len(operators), len(reference))):
@@ -161,6 +166,8 @@ def compare(
         first_failure=failure,
         unmet_goal=unmet_goal,
         redundant_steps=redundant,
+        eliminable=eliminable,
+        reduced_length=reduced,
         divergence=divergence,
         same_actions_as_reference=same_actions,
         reordered_optimal=bool(optimal) and operators != reference,
@@ -168,6 +175,33 @@ def compare(
         reference_source=reference_source,
         final_state=task.describe(state),
     )
+
+
+def _action_elimination(task: Task, operators: list[int | None]) -> tuple[list[list[int]], int]:
+    """Greedy action elimination: try dropping each step together with the later steps that then no
+    longer apply; keep the drop when the rest still reaches the goal."""
+    kept = list(range(len(operators)))  # positions in the original plan
+    groups: list[list[int]] = []
+    i = 0
+    while i < len(kept):
+        state = task.initial_state
+        for position in kept[:i]:
+            state = task.simulator.successor(state, operators[position])
+        dropped = [kept[i]]
+        rest = []
+        for position in kept[i + 1 :]:
+            op = operators[position]
+            if task.operators[op].applicable(state):
+                state = task.simulator.successor(state, op)
+                rest.append(position)
+            else:
+                dropped.append(position)
+        if task.goal_reached(state):
+            groups.append([p + 1 for p in dropped])
+            kept = kept[:i] + rest
+        else:
+            i += 1
+    return groups, len(kept)
 
 
 def render(comparison: Comparison) -> str:
@@ -197,6 +231,9 @@ def render(comparison: Comparison) -> str:
         )
     if c.redundant_steps:
         lines.append(f"redundant steps (each removable on its own): {', '.join(map(str, c.redundant_steps))}")
+    if c.eliminable:
+        groups = "; ".join(", ".join(map(str, g)) for g in c.eliminable)
+        lines.append(f"action elimination removes steps {groups} (length {c.length} -> {c.reduced_length})")
     if c.divergence is None:
         lines.append("same as the reference plan")
     else:

@@ -85,7 +85,12 @@ def test_domains_lists_every_folder(capsys):
     assert code == 0
     assert {"kitchen", "blocksworld", "gripper", "courier"} <= set(rows)
     problems = {p["problem"]: p for p in rows["kitchen"]["problems"]}
-    assert problems["boil-water"] == {"problem": "boil-water", "supported": True, "atoms": 16, "operators": 14}
+    assert problems["boil-water"] == {
+        "problem": "boil-water",
+        "supported": True,
+        "atoms": 16,
+        "operators": 14,
+    }
     assert "boil-water" in rows["kitchen"]["objectives"]
 
 
@@ -110,3 +115,92 @@ def test_lint_is_clean():
         cwd=ROOT,
     )
     assert ruff.returncode == 0, ruff.stdout + ruff.stderr
+
+
+def test_plan_prints_ipc_format_and_json(capsys, tmp_path):
+    out_file = tmp_path / "plan.txt"
+    code, out, _ = _run(capsys, "plan", "kitchen", "--objective", "boil-water", "--out", str(out_file))
+    assert code == 0
+    lines = out.splitlines()
+    assert (
+        lines[0] == "(move_to sink)" and lines[7] == "(turn_stove_fire2)" and lines[8].startswith("; 8 steps")
+    )
+    assert out_file.read_text().splitlines() == lines[:8]
+    code, out, _ = _run(capsys, "plan", "blocksworld", "sussman", "--planner", "bfs", "--json")
+    data = json.loads(out)
+    for key in ("status", "plan", "length", "optimal", "planner", "seconds"):
+        assert key in data
+    assert data["status"] == "solved" and data["length"] == 6 and data["optimal"] and data["planner"] == "bfs"
+
+
+def test_plan_unsolvable_exit_code(capsys, tmp_path):
+    (tmp_path / "d.pddl").write_text(
+        "(define (domain lock) (:predicates (p) (q) (r))"
+        " (:action set-p :parameters () :precondition (r) :effect (and (p) (not (q))))"
+        " (:action set-q :parameters () :precondition (r) :effect (and (q) (not (p)))))"
+    )
+    (tmp_path / "p.pddl").write_text(
+        "(define (problem both) (:domain lock) (:init (r)) (:goal (and (p) (q))))"
+    )
+    code, out, err = _run(capsys, "plan", str(tmp_path / "d.pddl"), str(tmp_path / "p.pddl"), "--json")
+    assert code == 10 and json.loads(out)["status"] == "unsolvable"
+    assert "unsolvable" in err
+    code, _, _ = _run(capsys, "plan", "kitchen", "make-ramen", "--node-limit", "3")
+    assert code == 11
+
+
+def test_compare_json(capsys, tmp_path):
+    plan = tmp_path / "learned.plan"
+    plan.write_text(
+        "(move_to sink)\n(turn_sink_knob)\n(turn_sink_knob)\n(move_to kettle)\n(grasp kettle)\n"
+        "(move_to stove)\n(turn_stove_fire2)\n(keep kettle stovefire2 on)\n"
+    )
+    code, out, _ = _run(capsys, "compare", "kitchen", "boil-water", str(plan), "--json")
+    data = json.loads(out)
+    assert code == 0
+    for key in (
+        "valid",
+        "reaches_goal",
+        "length",
+        "optimal_length",
+        "optimal",
+        "first_failure",
+        "divergence",
+        "redundant_steps",
+    ):
+        assert key in data
+    assert data["optimal"] and data["reordered_optimal"] and data["divergence"]["step"] == 7
+    reference = tmp_path / "reference.plan"
+    reference.write_text((ROOT / "domains/kitchen/plans/boil-water.paper.plan").read_text())
+    code, out, _ = _run(capsys, "compare", "kitchen", "boil-water", str(plan), "--reference", str(reference))
+    assert code == 0 and "an optimal plan in another order" in out
+    plan.write_text("(move_to sink)\n(grasp kettle)\n")
+    code, out, _ = _run(capsys, "compare", "kitchen", "boil-water", str(plan))
+    assert (
+        code == 12
+        and "valid: NO, step 2 (grasp kettle) (line 2)" in out
+        and "needs (near robot kettle)" in out
+    )
+
+
+def test_explore_writes_graphml(capsys, tmp_path):
+    path = tmp_path / "g.graphml"
+    code, out, _ = _run(capsys, "explore", "blocksworld", "sussman", "--graphml", str(path), "--json")
+    data = json.loads(out)
+    assert code == 0 and data["initial_distance"] == 6 and path.is_file()
+    assert data["initial_value_terminal"] == pytest.approx(-0.01 * (1 - 0.9**6) / 0.1 + 0.9**5)
+
+
+def test_domains_reports_unsupported_problems(capsys, tmp_path, monkeypatch):
+    folder = tmp_path / "numbers"
+    (folder / "problems").mkdir(parents=True)
+    (folder / "domain.pddl").write_text(
+        "(define (domain numbers) (:requirements :numeric-fluents) (:predicates (p)))"
+    )
+    (folder / "problems" / "one.pddl").write_text(
+        "(define (problem one) (:domain numbers) (:init) (:goal (p)))"
+    )
+    monkeypatch.setenv("HYBRID_DOMAINS", str(tmp_path))
+    code, out, _ = _run(capsys, "domains")
+    assert code == 0
+    assert "one                unsupported:" in out and "numeric fluents" in out

@@ -102,3 +102,23 @@ def _applicable(simulator, problem, up_state):
             if simulator.is_applicable(up_state, action, params):
                 found.append((action, params))
     return found
+
+
+def validate_with_unified_planning(parsed: Parsed, task: Task, operators: list[int]) -> bool:
+    """unified-planning's PlanValidator on a plan given as operator indices of ``task`` (whose goal
+    must be the problem's own)."""
+    from unified_planning.plans import ActionInstance, SequentialPlan
+    from unified_planning.shortcuts import PlanValidator
+
+    problem = parsed.up_problem
+    to_alias = {original: alias for alias, original in parsed.checked.aliases.items()}
+    actions = []
+    for index in operators:
+        op = task.operators[index]
+        action = problem.action(to_alias.get(op.schema, op.schema))
+        params = [problem.object(to_alias.get(a, a)) for a in op.args]
+        actions.append(ActionInstance(action, params))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with PlanValidator(problem_kind=problem.kind) as validator:
+            return bool(validator.validate(problem, SequentialPlan(actions)))

@@ -1,0 +1,108 @@
+"""The comparator's verdicts on hand-made plans, cross-checked with unified-planning's validator."""
+
+from __future__ import annotations
+
+import pytest
+
+from hybrid.compare import compare, render
+from hybrid.model.parse import parse_files
+from hybrid.plans import parse_plan_text
+from hybrid.testing.crosscheck import validate_with_unified_planning
+
+from .conftest import project_paths
+
+PAPER = """(move_to sink)
+(turn_sink_knob)
+(turn_sink_knob)
+(move_to kettle)
+(grasp kettle)
+(move_to stove)
+(keep kettle stovefire2 on)
+(turn_stove_fire2)
+"""
+REORDERED = PAPER.replace(
+    "(keep kettle stovefire2 on)\n(turn_stove_fire2)\n", "(turn_stove_fire2)\n(keep kettle stovefire2 on)\n"
+)
+REDUNDANT = PAPER.replace("(move_to stove)\n", "(move_to stove)\n(turn_stove_fire1)\n(turn_stove_fire1)\n")
+BROKEN = PAPER.replace("(move_to kettle)\n", "")
+SHORT = PAPER.replace("(turn_stove_fire2)\n", "")
+DETOUR = PAPER.replace("(grasp kettle)\n", "(move_to sink)\n(move_to kettle)\n(grasp kettle)\n")
+TAP_ON = PAPER.replace("(turn_sink_knob)\n(turn_sink_knob)\n", "(turn_sink_knob)\n")
+
+CASES = {
+    "paper": PAPER,
+    "reordered": REORDERED,
+    "redundant": REDUNDANT,
+    "broken": BROKEN,
+    "short": SHORT,
+    "detour": DETOUR,
+    "tap-on": TAP_ON,
+}
+
+
+@pytest.fixture(scope="module")
+def parsed():
+    return parse_files(*project_paths("kitchen", "boil-water"))
+
+
+@pytest.fixture(scope="module")
+def reference(boil_water):
+    return [s.operator for s in parse_plan_text(PAPER, boil_water)]
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_validity_agrees_with_unified_planning(boil_water, parsed, reference, name):
+    steps = parse_plan_text(CASES[name], boil_water)
+    verdict = compare(boil_water, steps, reference, optimal_length=8)
+    ops = [s.operator for s in steps]
+    assert (verdict.valid and verdict.reaches_goal) == validate_with_unified_planning(parsed, boil_water, ops)
+    assert render(verdict)
+
+
+def test_verdicts(boil_water, reference):
+    def judge(text):
+        return compare(boil_water, parse_plan_text(text, boil_water), reference, optimal_length=8)
+
+    paper = judge(PAPER)
+    assert paper.valid and paper.reaches_goal and paper.optimal and paper.divergence is None
+    assert paper.redundant_steps == [] and not paper.reordered_optimal
+
+    reordered = judge(REORDERED)
+    assert reordered.optimal and reordered.reordered_optimal and reordered.same_actions_as_reference
+    assert reordered.divergence.step == 7 and reordered.divergence.learned == "(turn_stove_fire2)"
+
+    redundant = judge(REDUNDANT)
+    assert redundant.valid and redundant.reaches_goal and not redundant.optimal
+    assert redundant.length_ratio == pytest.approx(10 / 8)
+    assert redundant.redundant_steps == [7, 8]  # burner 1 may stay lit: either toggle can go
+    assert redundant.eliminable == [[7], [8]] and redundant.reduced_length == 8
+    detour = judge(DETOUR)
+    assert detour.redundant_steps == [] and detour.length == 10  # no single step can go ...
+    assert detour.eliminable == [[4, 5]] and detour.reduced_length == 8  # ... but a move there and back can
+
+    broken = judge(BROKEN)
+    assert not broken.valid and broken.first_failure.step == 4
+    assert broken.first_failure.action == "(grasp kettle)"
+    assert broken.first_failure.missing == ["(near robot kettle)"]
+    assert broken.first_failure.line == 4
+
+    short = judge(SHORT)
+    assert short.valid and not short.reaches_goal
+    assert short.unmet_goal == ["(state stove stovefire2)"]
+    assert short.divergence.step == 8 and short.divergence.learned is None
+
+    tap = judge(TAP_ON)
+    assert tap.valid and not tap.reaches_goal and tap.unmet_goal == ["(not (state sink_knob tap_on))"]
+
+
+def test_default_reference_is_an_optimal_plan(boil_water):
+    verdict = compare(boil_water, parse_plan_text(REORDERED, boil_water))
+    assert verdict.optimal_length == 8 and verdict.optimal
+    assert verdict.reference_source.startswith("astar")
+
+
+def test_pruned_action_is_invalid_with_a_reason(boil_water):
+    steps = parse_plan_text("(move_to sink)\n(keep kettle stovefire2 in)\n", boil_water)
+    verdict = compare(boil_water, steps, optimal_length=8)
+    assert not verdict.valid and verdict.first_failure.step == 2
+    assert "pruned" in verdict.first_failure.reason

@@ -1,0 +1,136 @@
+"""Optimal planning: known optimal lengths, agreement with exact distances, limits, unsolvability."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from hybrid.exact import explore
+from hybrid.heuristics import RelaxedTask
+from hybrid.model import load_task
+from hybrid.model.parse import parse_files
+from hybrid.planner import Limits, PlanResult, Status, astar, bfs, execute, plan
+from hybrid.relevance import relevant_projection
+from hybrid.testing.crosscheck import validate_with_unified_planning
+
+from .conftest import KITCHEN_PROBLEMS, ipc_params, ipc_paths, project_paths
+
+SMALL = [
+    ("kitchen", "boil-water"),
+    ("blocksworld", "sussman"),
+    ("gripper", "balls-2"),
+    ("courier", "two-parcels"),
+]
+
+
+def test_plan_result_invariant():
+    with pytest.raises(ValueError, match="status solved with plan None"):
+        PlanResult(Status.SOLVED, "x")
+    with pytest.raises(ValueError, match="status unsolvable with plan"):
+        PlanResult(Status.UNSOLVABLE, "x", plan=(1,))
+    with pytest.raises(ValueError, match="only a solved result can be optimal"):
+        PlanResult(Status.LIMIT, "x", optimal=True)
+    assert PlanResult(Status.SOLVED, "x", plan=()).length == 0
+
+
+@pytest.mark.parametrize("case", ipc_params())
+def test_ipc_optimal_lengths_and_validation(case):
+    domain, problem = ipc_paths(case)
+    task = load_task(domain, problem)
+    parsed = parse_files(domain, problem)
+    expected = int(case["optimal_length"])
+    for planner in ("bfs", "astar"):
+        result = plan(task, planner)
+        assert result.status is Status.SOLVED and result.optimal, result
+        assert result.length == expected, f"{planner}: {result.length} != {expected}"
+        states = execute(task, result.plan)
+        assert task.goal_reached(states[-1])
+        assert validate_with_unified_planning(parsed, task, list(result.plan))
+
+
+@pytest.mark.parametrize("problem", KITCHEN_PROBLEMS)
+def test_kitchen_planners_agree(problem):
+    task = load_task(*project_paths("kitchen", problem))
+    lengths = {name: plan(task, name).length for name in ("bfs", "astar")}
+    lengths["astar-hmax"] = astar(task, heuristic="hmax").length
+    lengths["bfs-unpruned"] = bfs(task, prune=False).length
+    assert len(set(lengths.values())) == 1, lengths
+
+
+@pytest.mark.parametrize(("domain", "problem"), SMALL)
+def test_planners_match_exact_distances(domain, problem):
+    task = load_task(*project_paths(domain, problem))
+    space = explore(task)
+    rng = random.Random(0)
+    states = rng.sample(space.states, min(25, len(space.states)))
+    for state in states:
+        distance = space.distances[state]
+        for result in (
+            bfs(task, start=state),
+            astar(task, start=state),
+            astar(task, start=state, reduce=False),
+            astar(task, start=state, heuristic="hmax"),
+            bfs(task, start=state, reduce=True),
+        ):
+            if distance is None:
+                assert result.status is Status.UNSOLVABLE
+            else:
+                assert result.length == distance, (task.describe(state), result.planner)
+                assert task.goal_reached(execute(task, result.plan, start=state)[-1])
+
+
+@pytest.mark.parametrize(("domain", "problem"), SMALL)
+def test_heuristics_are_admissible(domain, problem):
+    task = load_task(*project_paths(domain, problem))
+    space = explore(task)
+    relaxed = RelaxedTask(task)
+    for state in space.states:
+        distance = space.distances[state]
+        lmcut, hmax = relaxed.lmcut(state), relaxed.hmax_value(state)
+        if distance is None:
+            continue
+        assert hmax <= lmcut <= distance, (task.describe(state), hmax, lmcut, distance)
+
+
+def test_relevance_drops_what_the_goal_cannot_use():
+    task = load_task(*project_paths("kitchen", "make-breakfast"))
+    projection = relevant_projection(task)
+    names = {task.operators[i].name for i in projection.operators}
+    assert "(turn_stove_fire2)" not in names
+    assert projection.relevant_atoms.bit_count() < len(task.atoms)
+    assert "(close fridge)" in names  # the goal wants the fridge shut: deleting door_open matters
+
+
+def _lock_domain(tmp_path):
+    domain = tmp_path / "domain.pddl"
+    domain.write_text("""
+(define (domain lock)
+  (:predicates (p) (q) (r))
+  (:action set-p :parameters () :precondition (r) :effect (and (p) (not (q))))
+  (:action set-q :parameters () :precondition (r) :effect (and (q) (not (p)))))
+""")
+    problem = tmp_path / "problem.pddl"
+    problem.write_text("(define (problem both) (:domain lock) (:init (r)) (:goal (and (p) (q))))")
+    return domain, problem
+
+
+def test_unsolvable_is_proven_by_exhaustion(tmp_path):
+    task = load_task(*_lock_domain(tmp_path))
+    assert RelaxedTask(task).lmcut(task.initial_state) == 2  # relaxed-solvable: only search can tell
+    for result in (bfs(task), astar(task), astar(task, heuristic="hmax"), bfs(task, prune=False)):
+        assert result.status is Status.UNSOLVABLE and result.plan is None
+        assert "explored" in result.message
+
+
+def test_node_limit(tmp_path):
+    task = load_task(*project_paths("kitchen", "make-ramen"))
+    result = bfs(task, Limits(nodes=50))
+    assert result.status is Status.LIMIT and result.plan is None
+    assert astar(task, Limits(nodes=5)).status is Status.LIMIT
+
+
+def test_plans_are_deterministic():
+    task = load_task(*project_paths("kitchen", "make-affogato"))
+    assert astar(task).plan == astar(task).plan
+    assert bfs(task).plan == bfs(task).plan
