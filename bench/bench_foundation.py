@@ -353,9 +353,10 @@ def markdown(report) -> str:
     return "\n".join(lines)
 
 
-def write_docs(table: str) -> None:
+def write_docs(table: str, section: str = "foundation") -> None:
+    """Replace the text between the section's markers in docs/benchmarks.md."""
     path = ROOT / "docs" / "benchmarks.md"
-    start, end = "<!-- foundation:start -->", "<!-- foundation:end -->"
+    start, end = f"<!-- {section}:start -->", f"<!-- {section}:end -->"
     text = path.read_text() if path.exists() else f"# Benchmarks\n\n{start}\n{end}\n"
     if start not in text:
         text += f"\n{start}\n{end}\n"

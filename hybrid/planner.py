@@ -134,13 +134,23 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
     deadline = began + limits.seconds if limits.seconds is not None else INF
     applicable_mask, successor = sim.applicable_mask, sim.successor
     keep, add, has_conditional = sim._keep, sim._add, sim._has_conditional
+    tables, open_bits = sim._tables, sim._all_entries & sim._operator_bits
+    simple_clauses = (
+        sim.n_entries == sim.n_operators
+    )  # one clause per operator: the mask is one lookup per byte
     single_goal = len(task.goal) == 1
     goal_true, goal_false = task.goal[0] if task.goal else (0, 0)
     while layer:
         upcoming: list[int] = []
         for state in layer:
             expanded += 1
-            mask = applicable_mask(state)
+            if simple_clauses:  # sim.applicable_mask, inlined in the search's hot loop
+                blocked = 0
+                for shift, table in tables:
+                    blocked |= table[(state >> shift) & 0xFF]
+                mask = open_bits & ~blocked
+            else:
+                mask = applicable_mask(state)
             if prune is not None:
                 mask = prune(state, mask)
             while mask:

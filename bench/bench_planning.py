@@ -1,0 +1,224 @@
+"""Benchmark optimal planning: hybrid's BFS and A* against pyperplan (BFS, A* with LM-cut) and
+Fast Downward (A* with LM-cut, or hmax with conditional effects), side by side in one process.
+
+    .venv/bin/python bench/bench_planning.py [--quick]
+
+Every planner solves the same task (same files; the baselines through unified-planning). Times are
+medians of repeats of the planner call on an already parsed model; hybrid's grounding time is shown
+beside its search so the comparison with pyperplan, which grounds inside its call, can include it.
+Writes bench/results/planning.json and the "planning" table of docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+os.environ.setdefault("HYBRID_CACHE_DIR", tempfile.mkdtemp(prefix="hybrid-bench-cache-"))
+
+from baselines import BASELINES  # noqa: E402
+from hybrid.model.ground import ground  # noqa: E402
+from hybrid.model.parse import parse_files  # noqa: E402
+from hybrid.planner import Limits, Status, astar, bfs  # noqa: E402
+
+IPC = ROOT.parent / "shared" / "data" / "ipc"
+KITCHEN = ["boil-water", "make-ramen", "make-affogato", "clean-kitchen", "make-breakfast"]
+TARGETS = {"kitchen_ms": 50, "vs_pyperplan": 5.0, "vs_fast_downward": 1.0}
+
+
+def timed(run, repeats):
+    results = [run() for _ in range(repeats)]
+    return results[-1], statistics.median(r.seconds for r in results)
+
+
+def cases():
+    out = []
+    for name in KITCHEN:
+        out.append(
+            (
+                f"kitchen/{name}",
+                ROOT / "domains/kitchen/domain.pddl",
+                ROOT / f"domains/kitchen/problems/{name}.pddl",
+                None,
+            )
+        )
+    table = IPC / "cases.tsv"
+    if table.is_file():
+        with open(table) as handle:
+            for row in csv.DictReader(handle, delimiter="\t"):
+                out.append(
+                    (
+                        f"ipc/{row['id']}",
+                        IPC / row["domain"],
+                        IPC / row["problem"],
+                        int(row["optimal_length"]),
+                    )
+                )
+    else:
+        print(f"note: {IPC} not found; kitchen problems only", file=sys.stderr)
+    return out
+
+
+def measure(domain: Path, problem: Path, known: int | None, repeats: int, limits: Limits) -> dict:
+    parsed = parse_files(domain, problem)
+    start = time.perf_counter()
+    task = ground(parsed.lifted)
+    object.__setattr__(task, "source", {"domain": str(domain), "problem": str(problem)})
+    ground_seconds = time.perf_counter() - start
+    strips = not any(op.conditional for op in task.operators) and all(
+        len(op.preconditions) == 1 and not op.preconditions[0][1] for op in task.operators
+    )
+    row = {
+        "atoms": len(task.atoms),
+        "operators": len(task.operators),
+        "known_optimum": known,
+        "ground_ms": 1000 * ground_seconds,
+        "strips": strips,
+    }
+    for label, search in (("bfs", bfs), ("astar", astar)):
+        result, seconds = timed(lambda search=search: search(task, limits), repeats)
+        row[label] = {
+            "status": result.status.value,
+            "length": result.length,
+            "optimal": result.optimal,
+            "ms": 1000 * seconds,
+            "expanded": result.expanded,
+            "planner": result.planner,
+        }
+    for label in ("pyperplan", "pyperplan-astar", "fd"):
+        baseline = BASELINES[label]
+        first = baseline(task, limits, parsed=parsed)
+        seconds = first.seconds
+        if first.status is Status.SOLVED and first.seconds < 1.0 and repeats > 1:
+            _, seconds = timed(lambda baseline=baseline: baseline(task, limits, parsed=parsed), repeats)
+        row[label] = {
+            "status": first.status.value,
+            "length": first.length,
+            "optimal": first.optimal,
+            "ms": 1000 * seconds,
+            "planner": first.planner,
+            "message": first.message[:160],
+        }
+    ours = [row[k]["ms"] for k in ("bfs", "astar") if row[k]["status"] == "solved"]
+    row["hybrid_best_ms"] = min(ours) if ours else None
+    if row["pyperplan"]["status"] == "solved" and row["bfs"]["status"] == "solved":
+        row["bfs_vs_pyperplan_bfs"] = row["pyperplan"]["ms"] / row["bfs"]["ms"]
+        row["bfs_plus_ground_vs_pyperplan_bfs"] = row["pyperplan"]["ms"] / (
+            row["bfs"]["ms"] + row["ground_ms"]
+        )
+    if row["pyperplan-astar"]["status"] == "solved" and row["astar"]["status"] == "solved":
+        row["astar_vs_pyperplan_astar"] = row["pyperplan-astar"]["ms"] / row["astar"]["ms"]
+    if row["fd"]["status"] == "solved" and ours:
+        row["best_vs_fast_downward"] = row["fd"]["ms"] / row["hybrid_best_ms"]
+        row["astar_vs_fast_downward"] = row["fd"]["ms"] / row["astar"]["ms"]
+    lengths = {
+        row[k]["length"]
+        for k in ("bfs", "astar", "pyperplan", "pyperplan-astar", "fd")
+        if row[k]["status"] == "solved"
+    }
+    row["lengths_agree"] = len(lengths) == 1 and (known is None or lengths == {known})
+    print(json.dumps({k: v for k, v in row.items() if not isinstance(v, dict)}), file=sys.stderr, flush=True)
+    return row
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--out", type=Path, default=ROOT / "bench/results/planning.json")
+    parser.add_argument("--no-docs", action="store_true")
+    args = parser.parse_args(argv)
+    repeats = 1 if args.quick else 3
+    limits = Limits(nodes=None, seconds=120)
+    rows = {}
+    all_cases = cases()
+    if args.quick:
+        all_cases = all_cases[:3] + [c for c in all_cases if "gripper-prob01" in c[0]]
+    for name, domain, problem, known in all_cases:
+        print(f"== {name}", file=sys.stderr, flush=True)
+        rows[name] = measure(domain, problem, known, repeats, limits)
+    kitchen = [r for n, r in rows.items() if n.startswith("kitchen/")]
+    strips = [r for n, r in rows.items() if r["strips"] and "bfs_vs_pyperplan_bfs" in r]
+    checks = {
+        "kitchen_astar_under_50ms": all(
+            r["astar"]["ms"] <= TARGETS["kitchen_ms"] and r["astar"]["optimal"] for r in kitchen
+        ),
+        "kitchen_best_under_50ms": all(r["hybrid_best_ms"] <= TARGETS["kitchen_ms"] for r in kitchen),
+        "bfs_5x_pyperplan_bfs_on_strips": all(
+            r["bfs_vs_pyperplan_bfs"] >= TARGETS["vs_pyperplan"] for r in strips
+        ),
+        "astar_5x_pyperplan_astar_on_strips": all(
+            r.get("astar_vs_pyperplan_astar", 0) >= TARGETS["vs_pyperplan"] for r in strips
+        ),
+        "best_faster_than_fast_downward_everywhere": all(
+            r.get("best_vs_fast_downward", 0) > 1 for r in rows.values()
+        ),
+        "all_lengths_agree": all(r["lengths_agree"] for r in rows.values()),
+    }
+    report = {
+        "benchmark": "planning",
+        "date": time.strftime("%Y-%m-%d"),
+        "quick": args.quick,
+        "python": platform.python_version(),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "targets": TARGETS,
+        "checks": checks,
+        "results": rows,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2) + "\n")
+    table = markdown(report)
+    print(table)
+    if not args.no_docs and not args.quick:
+        sys.path.insert(0, str(ROOT / "bench"))
+        from bench_foundation import write_docs
+
+        write_docs(table, "planning")
+    return 0
+
+
+def markdown(report) -> str:
+    def ms(entry):
+        if entry["status"] != "solved":
+            return entry["status"]
+        return f"{entry['ms']:.1f}"
+
+    def ratio(value):
+        return f"{value:.1f}x" if value else "–"
+
+    lines = [
+        f"Run {report['date']}, Python {report['python']}, {report['machine']}; "
+        "`python bench/bench_planning.py`; raw figures in `bench/results/planning.json`. Milliseconds per "
+        "planner call on a parsed model (median of 3); hybrid's grounding is extra and shown apart.",
+        "",
+        "| task | optimum | hybrid bfs | hybrid A* | hybrid ground | pyperplan bfs | pyperplan A*(LM-cut) | Fast "
+        "Downward | pyperplan bfs ÷ hybrid bfs | pyperplan A* ÷ hybrid A* | FD ÷ hybrid best |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in report["results"].items():
+        optimum = r["bfs"]["length"] if r["bfs"]["status"] == "solved" else "?"
+        lines.append(
+            f"| {name} | {optimum} | {ms(r['bfs'])} | {ms(r['astar'])} | {r['ground_ms']:.1f} | "
+            f"{ms(r['pyperplan'])} | {ms(r['pyperplan-astar'])} | {ms(r['fd'])} | "
+            f"{ratio(r.get('bfs_vs_pyperplan_bfs'))} | {ratio(r.get('astar_vs_pyperplan_astar'))} | "
+            f"{ratio(r.get('best_vs_fast_downward'))} |"
+        )
+    lines += [
+        "",
+        "Checks: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in report["checks"].items()) + ".",
+        "pyperplan runs through unified-planning, which cannot compile conditional effects away on these "
+        "domains (its compilers fail), so it is marked unsupported there.",
+    ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
