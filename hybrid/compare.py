@@ -224,11 +224,13 @@ def render(comparison: Comparison) -> str:
             if c.reaches_goal
             else f"reaches the goal: NO, missing {' '.join(c.unmet_goal)}"
         )
-    if c.optimal_length is not None:
+    if c.optimal_length is not None and c.reaches_goal:
         verdict = "yes" if c.optimal else "no"
         lines.append(
             f"optimal: {verdict} (length {c.length}, optimum {c.optimal_length}, ratio {c.length_ratio:.2f})"
         )
+    elif c.optimal_length is not None:
+        lines.append(f"optimal: no (it does not reach the goal; length {c.length}, optimum {c.optimal_length})")
     if c.redundant_steps:
         lines.append(f"redundant steps (each removable on its own): {', '.join(map(str, c.redundant_steps))}")
     if c.eliminable:
