@@ -147,22 +147,44 @@ def cmd_replay(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    """The main job: the kitchen's boil-water task, its model, and the paper's sequence replayed."""
+    """The main job: the kitchen's boil-water task, its model, the paper's sequence replayed, an
+    optimal plan, and the paper's sequence judged against it."""
+    from hybrid.compare import compare, render
     from hybrid.domains import find_domain
+    from hybrid.planner import astar
     from hybrid.plans import read_plan
     from hybrid.replay import replay_plan
 
     task, report, dpath, ppath = _load("kitchen", "boil-water")
     data = _inspect_data(task, report, dpath, ppath)
     plan_path = find_domain("kitchen").folder / PAPER_PLAN
-    replay = replay_plan(task, read_plan(plan_path, task), reward="intermediate")
+    steps = read_plan(plan_path, task)
+    replay = replay_plan(task, steps, reward="intermediate")
+    result = astar(task)
+    verdict = compare(task, steps, list(result.plan), result.length, result.planner)
     if args.json:
-        print(json.dumps({"model": data, "plan": str(plan_path), "replay": replay.to_dict()}, indent=2))
-        return 0
+        print(
+            json.dumps(
+                {
+                    "model": data,
+                    "plan": str(plan_path),
+                    "replay": replay.to_dict(),
+                    "optimal_plan": result.to_dict(task),
+                    "comparison": verdict.to_dict(),
+                },
+                indent=2,
+            )
+        )
+        return 0 if replay.valid and replay.reaches_goal else PLAN_NOT_VALID
     print("hybrid: the kitchen domain, boiling water (Zamani et al. 2018, Table 1)\n")
     _print_inspect(data)
     print()
     _print_replay(replay, "intermediate")
+    print(f"\noptimal plan ({result.planner}, {result.expanded} expanded, {result.seconds * 1000:.1f} ms):")
+    for name in result.plan_names(task):
+        print(f"  {name}")
+    print("\nthe paper's sequence against it:")
+    print("  " + render(verdict).replace("\n", "\n  "))
     return 0 if replay.valid and replay.reaches_goal else PLAN_NOT_VALID
 
 

@@ -230,7 +230,9 @@ def render(comparison: Comparison) -> str:
             f"optimal: {verdict} (length {c.length}, optimum {c.optimal_length}, ratio {c.length_ratio:.2f})"
         )
     elif c.optimal_length is not None:
-        lines.append(f"optimal: no (it does not reach the goal; length {c.length}, optimum {c.optimal_length})")
+        lines.append(
+            f"optimal: no (it does not reach the goal; length {c.length}, optimum {c.optimal_length})"
+        )
     if c.redundant_steps:
         lines.append(f"redundant steps (each removable on its own): {', '.join(map(str, c.redundant_steps))}")
     if c.eliminable:
