@@ -72,7 +72,7 @@ def parse_plan_text(text: str, task: Task, path: str | None = None) -> list[Plan
             wrong = [
                 (a, p.type)
                 for a, p in zip(args, schema.parameters, strict=True)
-                if not _is_subtype(task, types[a], p.type)
+                if not task.is_subtype(types[a], p.type)
             ]
             if wrong:
                 a, t = wrong[0]
@@ -81,16 +81,6 @@ def parse_plan_text(text: str, task: Task, path: str | None = None) -> list[Plan
                 )
         steps.append(PlanStep(number, name, args, task.operator_index.get(key)))
     return steps
-
-
-def _is_subtype(task: Task, sub: str, sup: str) -> bool:
-    parent = dict(task.types)
-    current: str | None = sub
-    while current is not None:
-        if current == sup:
-            return True
-        current = parent.get(current)
-    return False
 
 
 def read_plan(path: str | Path, task: Task) -> list[PlanStep]:

@@ -96,7 +96,7 @@ class TensorView:
                 f"the tensor view needs predicates of at most two arguments; "
                 f"{', '.join(too_wide)} take more (use the flat bit vector instead)"
             )
-        objects_of = _objects_of_type(task)
+        objects_of = task.objects_of_type
         axes = []
         for _, types in fluent:
             first = objects_of.get(types[0], ()) if len(types) > 0 else ("-",)
@@ -126,17 +126,6 @@ class TensorView:
         return vector_to_state(flat[self.flat_index])
 
 
-def _objects_of_type(task: Task) -> dict[str, tuple[str, ...]]:
-    parent = dict(task.types)
-    result: dict[str, list[str]] = {name: [] for name, _ in task.types}
-    for obj, obj_type in task.objects:
-        current: str | None = obj_type
-        while current is not None:
-            result.setdefault(current, []).append(obj)
-            current = parent.get(current)
-    return {k: tuple(v) for k, v in result.items()}
-
-
 # -- factored actions -------------------------------------------------------------------------
 
 
@@ -160,7 +149,7 @@ class ActionGroups:
 
     @classmethod
     def of(cls, task: Task) -> ActionGroups:
-        objects_of = _objects_of_type(task)
+        objects_of = task.objects_of_type
         arity = max((len(s.parameters) for s in task.schemas), default=0)
         object_order = {name: i for i, (name, _) in enumerate(task.objects)}
         vocab: list[tuple[str, ...]] = [tuple(s.name for s in task.schemas)]

@@ -57,11 +57,30 @@ class LiftedProblem:
 
     def objects_of_type(self) -> dict[str, tuple[str, ...]]:
         """Every type mapped to its objects, subtypes included, in object order."""
-        parent = dict(self.types)
-        result: dict[str, list[str]] = {name: [] for name, _ in self.types}
-        for obj, obj_type in self.objects:
-            current: str | None = obj_type
-            while current is not None:
-                result.setdefault(current, []).append(obj)
-                current = parent.get(current)
-        return {name: tuple(objs) for name, objs in result.items()}
+        return objects_by_type(self.types, self.objects)
+
+
+def objects_by_type(types, objects) -> dict[str, tuple[str, ...]]:
+    """Every type mapped to its objects, subtypes included, in object order.
+
+    ``types`` holds (type, parent) pairs, ``objects`` (object, type) pairs.
+    """
+    parent = dict(types)
+    result: dict[str, list[str]] = {name: [] for name, _ in types}
+    for obj, obj_type in objects:
+        current: str | None = obj_type
+        while current is not None:
+            result.setdefault(current, []).append(obj)
+            current = parent.get(current)
+    return {name: tuple(objs) for name, objs in result.items()}
+
+
+def is_subtype(types, sub: str, sup: str) -> bool:
+    """Whether type ``sub`` is ``sup`` or below it in the (type, parent) hierarchy ``types``."""
+    parent = dict(types)
+    current: str | None = sub
+    while current is not None:
+        if current == sup:
+            return True
+        current = parent.get(current)
+    return False

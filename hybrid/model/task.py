@@ -127,6 +127,18 @@ class Task:
         return {(op.schema, op.args): i for i, op in enumerate(self.operators)}
 
     @cached_property
+    def objects_of_type(self) -> dict[str, tuple[str, ...]]:
+        """Every type mapped to its objects, subtypes included, in object order."""
+        from hybrid.model.lifted import objects_by_type
+
+        return objects_by_type(self.types, self.objects)
+
+    def is_subtype(self, sub: str, sup: str) -> bool:
+        from hybrid.model.lifted import is_subtype
+
+        return is_subtype(self.types, sub, sup)
+
+    @cached_property
     def goal_atoms(self) -> int:
         """Mask of the atoms the goal asks to hold (all clauses together)."""
         mask = 0
