@@ -102,24 +102,43 @@ def _solve(
         return PlanResult(
             Status.UNSUPPORTED,
             name,
+            expanded=None,
+            generated=None,
             seconds=time.perf_counter() - start,
             message=f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}",
         )
     seconds = time.perf_counter() - start
     stats = {"compile_seconds": round(compile_seconds, 6), "engine_status": result.status.name}
+    if optimal_claim and result.status is S.SOLVED_SATISFICING:
+        stats["optimality"] = (
+            f"{name} is an A* with an admissible heuristic, so optimal; unified-planning "
+            "says SOLVED_SATISFICING because it runs the engine as a satisficing one"
+        )
     if result.status in (S.SOLVED_OPTIMALLY, S.SOLVED_SATISFICING) and result.plan is not None:
         actions = [back(a) for a in result.plan.actions]
         plan = _to_operators(task, parsed, actions)
         optimal = result.status is S.SOLVED_OPTIMALLY or optimal_claim
-        return PlanResult(Status.SOLVED, name, plan, optimal, seconds=seconds, stats=stats)
+        return PlanResult(Status.SOLVED, name, plan, optimal, None, None, seconds=seconds, stats=stats)
     if result.status is S.UNSOLVABLE_PROVEN:
-        return PlanResult(Status.UNSOLVABLE, name, seconds=seconds, stats=stats, message="proven unsolvable")
+        return PlanResult(
+            Status.UNSOLVABLE, name, None, False, None, None, seconds, "proven unsolvable", stats
+        )
     if result.status is S.TIMEOUT:
-        return PlanResult(Status.LIMIT, name, seconds=seconds, stats=stats, message="time limit")
+        return PlanResult(
+            Status.LIMIT,
+            name,
+            expanded=None,
+            generated=None,
+            seconds=seconds,
+            stats=stats,
+            message="time limit",
+        )
     log = " ".join(" ".join(m.message.split())[-200:] for m in result.log_messages or [])
     return PlanResult(
         Status.UNSUPPORTED if result.status is S.UNSUPPORTED_PROBLEM else Status.ERROR,
         name,
+        expanded=None,
+        generated=None,
         seconds=seconds,
         stats=stats,
         message=f"{result.status.name} {log}".strip(),
@@ -185,6 +204,8 @@ def _pyperplan(
         return PlanResult(
             Status.UNSUPPORTED,
             name,
+            expanded=None,
+            generated=None,
             message=f"could not compile the task to STRIPS for pyperplan: {type(exc).__name__}: "
             f"{' '.join(str(exc).split())[:200]}",
         )

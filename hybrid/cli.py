@@ -18,6 +18,8 @@ from hybrid.errors import (
     EXIT_CODES,
     PLAN_NOT_VALID,
     HybridError,
+    InputFileError,
+    Location,
     SearchLimitError,
     UnsolvableError,
     UnsupportedFeatureError,
@@ -58,6 +60,8 @@ def _inspect_data(task, report, domain_path, problem_path) -> dict:
         "initial_state": task.describe(task.initial_state),
         "goal": [_clause_text(task, pos, neg) for pos, neg in task.goal],
         "cached": report.cached,
+        "cache_path": report.cache_path,
+        "cache_off": report.cache_off,
         "seconds": {k: round(v, 6) for k, v in report.seconds.items()},
     }
 
@@ -89,9 +93,15 @@ def _print_inspect(data: dict) -> None:
     if data["cached"]:
         print(f"  loaded from cache in {ms.get('total', 0) * 1000:.1f} ms")
     else:
+        cache = (
+            "next load comes from the cache"
+            if data["cache_path"]
+            else "cache off"
+            if data["cache_off"]
+            else "the cache could not be written"
+        )
         print(
-            f"  parse {ms.get('parse', 0) * 1000:.1f} ms, ground {ms.get('ground', 0) * 1000:.1f} ms "
-            f"(next load comes from the cache)"
+            f"  parse {ms.get('parse', 0) * 1000:.1f} ms, ground {ms.get('ground', 0) * 1000:.1f} ms ({cache})"
         )
 
 
@@ -188,6 +198,10 @@ def cmd_demo(args) -> int:
     return 0 if replay.valid and replay.reaches_goal else PLAN_NOT_VALID
 
 
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
 def _task_for(args):
     """The task named by DOMAIN [PROBLEM] [--objective NAME]."""
     if getattr(args, "objective", None):
@@ -207,6 +221,12 @@ def _task_for(args):
 def cmd_plan(args) -> int:
     from hybrid.planner import Limits, Status, plan
 
+    if args.heuristic and args.planner != "astar":
+        raise UsageError(f"--heuristic applies to --planner astar, not {args.planner}")
+    if args.node_limit is not None and args.node_limit < 1:
+        raise UsageError(f"--node-limit must be at least 1, got {args.node_limit}")
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise UsageError(f"--time-limit must be positive, got {args.time_limit}")
     task, objective = _task_for(args)
     options = {"heuristic": args.heuristic} if args.heuristic else {}
     result = plan(task, args.planner, Limits(nodes=args.node_limit, seconds=args.time_limit), **options)
@@ -217,15 +237,23 @@ def cmd_plan(args) -> int:
     if result.status is Status.SOLVED and args.out:
         from hybrid.plans import format_plan
 
-        Path(args.out).write_text(format_plan(task, list(result.plan)))
+        try:
+            Path(args.out).write_text(format_plan(task, list(result.plan)))
+        except OSError as exc:
+            raise InputFileError(
+                f"cannot write the plan: {exc.strerror}",
+                location=Location(str(args.out)),
+                hint="check that the folder exists and is writable",
+            ) from None
     if args.json:
         print(json.dumps(data, indent=2))
     elif result.status is Status.SOLVED:
         for name in data["plan"]:
             print(name)
+        expanded = f"{result.expanded} expanded, " if result.expanded is not None else ""
         print(
-            f"; {result.length} steps, {'optimal' if result.optimal else 'not proven optimal'}, "
-            f"{result.planner}, {result.expanded} expanded, {result.seconds * 1000:.1f} ms"
+            f"; {_count(result.length, 'step')}, {'optimal' if result.optimal else 'not proven optimal'}, "
+            f"{result.planner}, {expanded}{result.seconds * 1000:.1f} ms"
         )
     if result.status is Status.SOLVED:
         return 0
@@ -261,12 +289,18 @@ def cmd_compare(args) -> int:
         print(json.dumps(comparison.to_dict(), indent=2))
     else:
         print(render(comparison))
+    if comparison.solvable is False:
+        return UnsolvableError.exit_code
     return 0 if comparison.valid and comparison.reaches_goal else PLAN_NOT_VALID
 
 
 def cmd_explore(args) -> int:
     from hybrid.exact import explore, optimal_values
 
+    if not 0 <= args.gamma < 1:
+        raise UsageError(f"--gamma must be in [0, 1), got {args.gamma}", hint="the paper uses 0.9")
+    if args.max_states < 1:
+        raise UsageError(f"--max-states must be at least 1, got {args.max_states}")
     task, _ = _task_for(args)
     space = explore(task, max_states=args.max_states)
     distance = space.distances[task.initial_state]
@@ -317,12 +351,17 @@ def cmd_domains(args) -> int:
             except HybridError as error:
                 row.update(supported=False, reason=str(error).splitlines()[0])
             problems.append(row)
+        try:
+            objectives, objectives_error = list(load_objectives(entry)), None
+        except HybridError as error:
+            objectives, objectives_error = [], str(error).splitlines()[0]
         rows.append(
             {
                 "domain": name,
                 "folder": str(entry.folder),
                 "problems": problems,
-                "objectives": list(load_objectives(entry)),
+                "objectives": objectives,
+                "objectives_error": objectives_error,
             }
         )
     if args.json:
@@ -337,6 +376,8 @@ def cmd_domains(args) -> int:
                 print(f"  {p['problem']:<18s} unsupported: {p['reason']}")
         if row["objectives"]:
             print(f"  objectives: {', '.join(row['objectives'])}")
+        if row["objectives_error"]:
+            print(f"  objectives: error: {row['objectives_error']}")
     return 0
 
 
@@ -349,13 +390,24 @@ def cmd_exit_codes(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises UsageError, so --json callers get a JSON error too."""
+
+    def error(self, message: str):
+        raise UsageError(f"{self.prog}: {message}", hint=f"see `{self.prog} --help`")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from hybrid import __version__
+
+    parser = _Parser(
         prog="hybrid",
-        description="A neuro-symbolic planner: PDDL -> grounded model -> planner, DQN, comparator.",
+        description="A neuro-symbolic planner: PDDL -> one grounded model -> planners, a gymnasium "
+        "environment, a comparator.",
         epilog="Exit codes: `hybrid exit-codes`. Domains are folders under domains/ (see `hybrid domains`).",
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--version", action="version", version=f"hybrid {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def add(name: str, func, help_text: str) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text)
@@ -413,8 +465,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as error:
+        if "--json" in argv:
+            print(json.dumps(error.to_dict(), indent=2))
+        print(f"hybrid: {error}", file=sys.stderr)
+        return error.exit_code
     try:
         return args.func(args)
     except HybridError as error:

@@ -55,6 +55,7 @@ class Comparison:
     divergence: Divergence | None
     same_actions_as_reference: bool  # a permutation of the reference plan
     reordered_optimal: bool  # optimal, and not the reference plan itself
+    solvable: bool | None = None  # False: the planner proved no plan reaches the goal
     reference: list[str] = field(default_factory=list)
     reference_source: str = ""
     final_state: list[str] = field(default_factory=list)
@@ -96,6 +97,7 @@ def compare(
 
     Without a reference, hybrid's A* finds an optimal plan and it is the reference.
     """
+    solvable: bool | None = None
     if reference is None:
         from hybrid.planner import Status, astar
 
@@ -104,9 +106,13 @@ def compare(
             reference = list(result.plan)
             optimal_length = result.length
             reference_source = reference_source or result.planner
+            solvable = True
         else:
             reference = []
             reference_source = f"{result.planner}: {result.status.value}"
+            solvable = False if result.status is Status.UNSOLVABLE else None
+    else:
+        solvable = True if _works(task, list(reference)) else None
     operators = [s.operator for s in steps]
     state, failed = _run(task, operators)
     failure = None
@@ -132,6 +138,8 @@ def compare(
     if valid and not reaches and task.goal:
         missing, forbidden = _unmet(task, task.goal, state)
         unmet_goal = missing + [f"(not {a})" for a in forbidden]
+    elif valid and not task.goal:
+        unmet_goal = ["(the goal needs a static fact that is false: it can never hold)"]
     redundant = (
         [i + 1 for i in range(len(operators)) if _works(task, operators[:i] + operators[i + 1 :])]
         if reaches
@@ -162,7 +170,7 @@ def compare(
         length=len(operators),
         optimal_length=optimal_length,
         optimal=optimal,
-        length_ratio=(len(operators) / optimal_length) if optimal_length else None,
+        length_ratio=(len(operators) / optimal_length) if optimal_length and reaches else None,
         first_failure=failure,
         unmet_goal=unmet_goal,
         redundant_steps=redundant,
@@ -174,6 +182,7 @@ def compare(
         reference=[task.operators[i].name for i in reference],
         reference_source=reference_source,
         final_state=task.describe(state),
+        solvable=solvable,
     )
 
 
@@ -209,7 +218,7 @@ def render(comparison: Comparison) -> str:
     c = comparison
     lines = []
     if c.valid:
-        lines.append(f"valid: yes ({c.length} steps)")
+        lines.append(f"valid: yes ({c.length} step{'' if c.length == 1 else 's'})")
     else:
         f = c.first_failure
         where = f" (line {f.line})" if f.line else ""
@@ -238,7 +247,9 @@ def render(comparison: Comparison) -> str:
     if c.eliminable:
         groups = "; ".join(", ".join(map(str, g)) for g in c.eliminable)
         lines.append(f"action elimination removes steps {groups} (length {c.length} -> {c.reduced_length})")
-    if c.divergence is None:
+    if c.solvable is False:
+        lines.append(f"the task has no plan: {c.reference_source} (the reachable states were exhausted)")
+    elif c.divergence is None:
         lines.append("same as the reference plan")
     else:
         d = c.divergence

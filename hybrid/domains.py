@@ -11,7 +11,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from hybrid.errors import UsageError
+from hybrid.errors import InputFileError, Location, UsageError
 
 PACKAGE_DOMAINS = Path(__file__).resolve().parent.parent / "domains"
 
@@ -75,16 +75,32 @@ def resolve(domain: str | Path, problem: str | Path) -> tuple[Path, Path]:
     if domain_path.is_dir() and (domain_path / "domain.pddl").is_file():
         entry = DomainEntry(domain_path.name, domain_path)
         domain_path = entry.domain_file
+    elif domain_path.is_dir():
+        raise InputFileError(
+            "this folder has no domain.pddl",
+            location=Location(str(domain_path)),
+            hint="pass the domain file, or a folder holding domain.pddl and problems/",
+        )
     elif not domain_path.is_file():
         if domain_path.suffix == ".pddl" or os.sep in str(domain):
-            raise UsageError(f"domain file {str(domain)!r} not found")
+            raise InputFileError(
+                "domain file not found",
+                location=Location(str(domain)),
+                hint="check the path, or name a domain under domains/ (see `hybrid domains`)",
+            )
         entry = find_domain(str(domain))
         domain_path = entry.domain_file
     problem_path = Path(problem)
     if problem_path.is_file():
         return domain_path, problem_path
+    if problem_path.is_dir():
+        raise InputFileError("the problem path is a folder, not a file", location=Location(str(problem_path)))
     if problem_path.suffix == ".pddl" or os.sep in str(problem):
-        raise UsageError(f"problem file {str(problem)!r} not found")
+        raise InputFileError(
+            "problem file not found",
+            location=Location(str(problem)),
+            hint="check the path, or name a problem of the domain (see `hybrid domains`)",
+        )
     if entry is None:
         entry = DomainEntry(domain_path.parent.name, domain_path.parent)
     problems = entry.problems()

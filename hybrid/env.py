@@ -174,9 +174,15 @@ class HybridEnv(gym.Env):
             "is_success": self.task.goal_reached(self.state),
         }
 
-    def action_masks(self) -> np.ndarray:
-        """Applicable ground operators (the hook sb3-contrib's maskable agents call)."""
+    def operator_mask(self) -> np.ndarray:
+        """Applicable ground operators in the current state, as a bool vector."""
         return state_to_vector(self.simulator.applicable_mask(self.state), len(self._operators)).astype(bool)
+
+    def action_masks(self) -> np.ndarray:
+        """The hook sb3-contrib's maskable agents call: for this MultiDiscrete space, the group masks
+        concatenated (one entry per value of each group); the flat wrapper gives one per operator."""
+        _, group_masks = self._masks(self.simulator.applicable_mask(self.state))
+        return np.concatenate(group_masks).astype(bool)
 
 
 class FlatActionWrapper(gym.ActionWrapper):
@@ -200,7 +206,7 @@ class FlatActionWrapper(gym.ActionWrapper):
         return obs, info
 
     def action_masks(self) -> np.ndarray:
-        return self.env.unwrapped.action_masks()
+        return self.env.unwrapped.operator_mask()
 
 
 def make_env(domain: str = "kitchen", problem: str = "boil-water", flat: bool = False, **kwargs) -> gym.Env:

@@ -116,13 +116,6 @@ class InvalidActionError(HybridError):
     kind = "invalid-action"
 
 
-class CacheError(HybridError):
-    """The on-disk model cache could not be written (it is never required for correctness)."""
-
-    exit_code = 9
-    kind = "cache"
-
-
 class UnsolvableError(HybridError):
     """The planner proved that no plan reaches the goal."""
 
@@ -139,11 +132,16 @@ class SearchLimitError(HybridError):
 
 PLAN_NOT_VALID = 12  # exit code of replay/demo/compare when a plan does not apply or misses the goal
 
+
+def _meaning(cls: type[HybridError]) -> str:
+    return " ".join((cls.__doc__ or "").split())
+
+
 EXIT_CODES: dict[int, str] = {
     0: "success",
     1: "internal error in hybrid (a bug: please report it with the traceback)",
     **{
-        cls.exit_code: (cls.__doc__ or "").strip().splitlines()[0]
+        cls.exit_code: _meaning(cls)
         for cls in (
             UsageError,
             InputFileError,
@@ -152,11 +150,11 @@ EXIT_CODES: dict[int, str] = {
             UnsupportedFeatureError,
             PlanFileError,
             InvalidActionError,
-            CacheError,
             UnsolvableError,
             SearchLimitError,
         )
     },
+    PLAN_NOT_VALID: "The plan is not valid: a step does not apply, or it does not reach the goal (replay, demo, compare).",
 }
 
 
@@ -166,11 +164,12 @@ def read_text(path: str | Path, what: str) -> str:
     try:
         return p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise InputFileError(
-            f"{what} file not found",
-            location=Location(str(p)),
-            hint="check the path, or name a domain under domains/ (see `hybrid domains`)",
-        ) from None
+        hint = "check the path" + (
+            ", or name a domain under domains/ (see `hybrid domains`)"
+            if what in ("domain", "problem")
+            else ""
+        )
+        raise InputFileError(f"{what} file not found", location=Location(str(p)), hint=hint) from None
     except IsADirectoryError:
         raise InputFileError(f"{what} path is a directory, not a file", location=Location(str(p))) from None
     except UnicodeDecodeError as exc:

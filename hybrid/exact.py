@@ -61,6 +61,7 @@ class StateSpace:
         reverse.add_nodes_from(range(len(self.states)))
         reverse.add_edges_from((dst, src) for src, _, dst in self.edges)
         sink = -1
+        reverse.add_node(sink)
         reverse.add_edges_from((sink, g) for g in self.goal_states)
         lengths = nx.single_source_shortest_path_length(reverse, sink)
         return {state: (lengths[i] - 1 if i in lengths else None) for i, state in enumerate(self.states)}
@@ -84,7 +85,7 @@ def explore(task: Task, max_states: int = 200_000, start: int | None = None) -> 
                 if len(states) >= max_states:
                     raise SearchLimitError(
                         f"{task.name} has more than {max_states} reachable states",
-                        hint="exact values are for small tasks; raise max_states if memory allows",
+                        hint="exact values are for small tasks; raise --max-states (max_states=) if memory allows",
                     )
                 j = index[child] = len(states)
                 states.append(child)

@@ -8,6 +8,7 @@ derivation on its own.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -29,33 +30,67 @@ class Objective:
     reference_plan: Path | None
     description: str = ""
     veil500: str | None = None
+    source: str | None = None  # the objectives.toml it came from
+
+
+KEYS = {"problem", "goal", "reference_plan", "description", "veil500"}
 
 
 def load_objectives(entry: DomainEntry) -> dict[str, Objective]:
+    """The objectives of a domain folder (empty when it has no objectives.toml)."""
     path = entry.folder / "objectives.toml"
     if not path.is_file():
         return {}
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"objectives file is not valid TOML: {exc}", location=Location(str(path))) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        text = str(exc)
+        match = re.search(r"line (\d+), column (\d+)", text)
+        where = (
+            Location(str(path), int(match.group(1)), int(match.group(2))) if match else Location(str(path))
+        )
+        raise UsageError(
+            f"objectives file is not valid TOML: {re.sub(r' [(]at line.*', '', text)}", location=where
+        ) from None
+    problems = entry.problems()
     out = {}
     for name, spec in data.items():
-        if not isinstance(spec, dict) or "problem" not in spec:
-            raise UsageError(f"objective [{name}] needs a 'problem'", location=Location(str(path)))
+        where = Location(str(path), _line_of(path, name))
+        if not isinstance(spec, dict):
+            raise UsageError(f'[{name}] must be a table of keys such as problem = "..."', location=where)
+        unknown = sorted(set(spec) - KEYS)
+        if unknown:
+            raise UsageError(
+                f"objective [{name}] has unknown key(s) {', '.join(unknown)}",
+                location=where,
+                hint=f"the keys are {', '.join(sorted(KEYS))}",
+            )
+        if "problem" not in spec:
+            raise UsageError(f"objective [{name}] needs a 'problem'", location=where)
+        if spec["problem"] not in problems:
+            raise UsageError(
+                f"objective [{name}] names problem {spec['problem']!r}, which {entry.name} does not have",
+                location=where,
+                hint=f"its problems: {', '.join(problems) or 'none'}",
+            )
         goal = spec.get("goal", "problem")
         if isinstance(goal, list):
+            for atom in goal:
+                if not isinstance(atom, str) or not re.fullmatch(
+                    r"\(\s*(not\s*\(\s*[^()\s]+[^()]*\)|[^()\s]+[^()]*)\s*\)", atom.strip()
+                ):
+                    raise UsageError(
+                        f'objective [{name}]: {atom!r} is not an atom such as "(on a b)" or "(not (on a b))"',
+                        location=where,
+                    )
             goal = tuple(goal)
         elif goal not in ("problem", "plan"):
             raise UsageError(
-                f'objective [{name}]: goal must be "problem", "plan" or a list of atoms',
-                location=Location(str(path)),
+                f'objective [{name}]: goal must be "problem", "plan" or a list of atoms', location=where
             )
         plan = spec.get("reference_plan")
         if goal == "plan" and not plan:
-            raise UsageError(
-                f'objective [{name}]: goal = "plan" needs a reference_plan', location=Location(str(path))
-            )
+            raise UsageError(f'objective [{name}]: goal = "plan" needs a reference_plan', location=where)
         out[name] = Objective(
             name,
             entry.name,
@@ -64,8 +99,16 @@ def load_objectives(entry: DomainEntry) -> dict[str, Objective]:
             entry.folder / plan if plan else None,
             spec.get("description", ""),
             spec.get("veil500"),
+            str(path),
         )
     return out
+
+
+def _line_of(path: Path, name: str) -> int | None:
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        if line.strip() in (f"[{name}]", f'["{name}"]'):
+            return number
+    return None
 
 
 def find_objective(domain: str, name: str) -> Objective:
@@ -111,9 +154,19 @@ def task_for_objective(objective: Objective) -> Task:
         negative = text.startswith("(not ")
         atom = parse_atom(text[5:-1] if negative else text)
         if atom not in task.atom_index:
+            objects = {name for name, _ in task.objects}
+            unknown = [a for a in atom.args if a not in objects]
+            if unknown:
+                why = f"{', '.join(unknown)} is not an object of {task.name}"
+            elif atom.predicate not in dict(task.predicates):
+                why = f"{atom.predicate} is not a predicate of {task.domain_name}"
+            else:
+                why = "it is a static fact or can never become true"
+            where = None
+            if objective.source:
+                where = Location(objective.source, _line_of(Path(objective.source), objective.name))
             raise PDDLSemanticError(
-                f"objective {objective.name}: {atom} is not an atom of {task.name}",
-                hint="static facts and unreachable atoms cannot be goals",
+                f"objective {objective.name}: {atom} cannot be a goal: {why}", location=where
             )
         bit = 1 << task.atom_index[atom]
         if negative:

@@ -42,8 +42,8 @@ class PlanResult:
     planner: str
     plan: tuple[int, ...] | None = None
     optimal: bool = False
-    expanded: int = 0
-    generated: int = 0
+    expanded: int | None = None  # None: the planner does not say (the baselines)
+    generated: int | None = None
     seconds: float = 0.0
     message: str = ""
     stats: dict = field(default_factory=dict)
@@ -270,7 +270,7 @@ def _astar(
                 stats={"evaluations": evaluations},
             )
         expanded += 1
-        if expanded == node_limit or (expanded & 255 == 0 and time.perf_counter() > deadline):
+        if expanded == node_limit or (expanded & 15 == 0 and time.perf_counter() > deadline):
             return PlanResult(
                 Status.LIMIT,
                 planner,

@@ -204,3 +204,22 @@ def test_domains_reports_unsupported_problems(capsys, tmp_path, monkeypatch):
     code, out, _ = _run(capsys, "domains")
     assert code == 0
     assert "one                unsupported:" in out and "numeric fluents" in out
+
+
+def test_unsolvable_task_in_explore_and_compare(capsys, tmp_path):
+    (tmp_path / "d.pddl").write_text(
+        "(define (domain lock) (:predicates (p) (q) (r))"
+        " (:action set-p :parameters () :precondition (r) :effect (and (p) (not (q))))"
+        " (:action set-q :parameters () :precondition (r) :effect (and (q) (not (p)))))"
+    )
+    (tmp_path / "p.pddl").write_text(
+        "(define (problem both) (:domain lock) (:init (r)) (:goal (and (p) (q))))"
+    )
+    code, out, _ = _run(capsys, "explore", str(tmp_path / "d.pddl"), str(tmp_path / "p.pddl"), "--json")
+    data = json.loads(out)
+    assert code == 0 and data["goal_states"] == 0 and data["initial_distance"] is None
+    (tmp_path / "x.plan").write_text("(set-p)\n")
+    code, out, _ = _run(
+        capsys, "compare", str(tmp_path / "d.pddl"), str(tmp_path / "p.pddl"), str(tmp_path / "x.plan")
+    )
+    assert code == 10 and "the task has no plan" in out and "reaches the goal: NO, missing (q)" in out

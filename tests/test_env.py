@@ -129,3 +129,14 @@ def test_render(boil_water):
     env = HybridEnv(boil_water, render_mode="ansi")
     env.reset(seed=0)
     assert env.render() == "step 0: (on kettle sink)"
+
+
+def test_action_masks_match_the_action_space(boil_water):
+    env = HybridEnv(boil_water)
+    env.reset(seed=0)
+    masks = env.action_masks()
+    assert masks.shape == (sum(env.action_space.nvec),) and masks.dtype == bool
+    flat = FlatActionWrapper(HybridEnv(boil_water))
+    _, info = flat.reset(seed=0)
+    assert (flat.action_masks() == info["action_mask"].astype(bool)).all()
+    assert flat.action_masks().shape == (flat.action_space.n,)

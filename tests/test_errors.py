@@ -267,16 +267,44 @@ def _cli(*args):
         (["inspect", "kitchn", "boil-water"], UsageError.exit_code, "no domain named 'kitchn'"),
         (
             ["inspect", "missing/domain.pddl", "p.pddl"],
+            InputFileError.exit_code,
+            "missing/domain.pddl: domain file not found",
+        ),
+        (["inspect", "/", "p.pddl"], InputFileError.exit_code, "this folder has no domain.pddl"),
+        (
+            ["plan", "kitchen", "boil-water", "--node-limit", "0"],
             UsageError.exit_code,
-            "domain file 'missing/domain.pddl' not found",
+            "--node-limit must be at least 1",
+        ),
+        (
+            ["plan", "kitchen", "boil-water", "--planner", "bfs", "--heuristic", "hmax"],
+            UsageError.exit_code,
+            "--heuristic applies to --planner astar, not bfs",
+        ),
+        (
+            ["explore", "kitchen", "boil-water", "--gamma", "2"],
+            UsageError.exit_code,
+            "--gamma must be in [0, 1)",
+        ),
+        (
+            ["plan", "kitchen", "boil-water", "--out", "/nonexistent-dir/x.plan"],
+            InputFileError.exit_code,
+            "cannot write the plan",
+        ),
+        (
+            ["plan", "kitchen", "boil-water", "--planner", "nope"],
+            UsageError.exit_code,
+            "invalid choice: 'nope'",
         ),
     ],
 )
 def test_cli_usage_errors(args, code, pattern):
     result = _cli(*args)
-    assert result.returncode == code
+    assert result.returncode == code, result.stderr
     assert pattern in result.stderr
     assert "Traceback" not in result.stderr
+    as_json = _cli(*args, "--json")
+    assert json.loads(as_json.stdout)["exit_code"] == code
 
 
 def test_cli_pddl_error_has_location_and_no_traceback(tmp_path):

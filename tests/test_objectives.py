@@ -49,10 +49,34 @@ def test_goal_as_atoms(tmp_path):
     )
     objectives = load_objectives(DomainEntry("kitchen", folder))
     assert astar(task_for_objective(objectives["fill"])).length == 3
-    with pytest.raises(Exception, match=r"\(state kettle coffee\) is not an atom"):
+    with pytest.raises(
+        Exception, match=r"\(state kettle coffee\) cannot be a goal: it is a static fact or can never"
+    ):
         task_for_objective(objectives["bad"])
 
 
 def test_unknown_objective():
     with pytest.raises(UsageError, match="domain 'kitchen' has no objective 'boil-milk'"):
         find_objective("kitchen", "boil-milk")
+
+
+@pytest.mark.parametrize(
+    ("text", "pattern", "line"),
+    [
+        ('[a]\nproblem = "boil-water"\ngaol = "plan"\n', r"objective \[a\] has unknown key\(s\) gaol", 1),
+        ('[a]\nproblem = "boil-watter"\n', r"names problem 'boil-watter', which kitchen does not have", 1),
+        ('[a]\nproblem = "boil-water"\ngoal = ["(on kettle"]\n', r"'\(on kettle' is not an atom", 1),
+        ("[a]\nproblem = boil-water\n", r"not valid TOML", 2),
+    ],
+)
+def test_objective_file_errors(tmp_path, text, pattern, line):
+    folder = tmp_path / "kitchen"
+    (folder / "problems").mkdir(parents=True)
+    (folder / "domain.pddl").write_text((DOMAINS / "kitchen/domain.pddl").read_text())
+    (folder / "problems/boil-water.pddl").write_text(
+        (DOMAINS / "kitchen/problems/boil-water.pddl").read_text()
+    )
+    (folder / "objectives.toml").write_text(text)
+    with pytest.raises(UsageError, match=pattern) as info:
+        load_objectives(DomainEntry("kitchen", folder))
+    assert info.value.location.path.endswith("objectives.toml") and info.value.location.line == line

@@ -33,7 +33,8 @@ class LoadReport:
 
     cached: bool
     seconds: dict[str, float] = field(default_factory=dict)
-    cache_path: str | None = None
+    cache_path: str | None = None  # where the task was written, None when not written
+    cache_off: bool = False
 
 
 def load_task_with_report(
@@ -61,9 +62,11 @@ def load_task_with_report(
     object.__setattr__(task, "source", source)
     ground_done = time.perf_counter()
     report.seconds["ground"] = ground_done - parse_done
-    if use_cache:
+    if use_cache and cache.cache_dir() is not None:
         stored = cache.store(key, task)
         report.cache_path = str(stored) if stored else None
+    else:
+        report.cache_off = True
     report.seconds["total"] = time.perf_counter() - start
     return task, report
 
