@@ -7,7 +7,9 @@ factored ``MultiDiscrete`` of :class:`~hybrid.model.encode.ActionGroups` (action
 Rewards (Zamani et al. 2018, Sec. 3.3.3): every step pays ``-step_penalty`` (0.01). With
 ``reward="terminal"`` the goal pays 1. With ``reward="intermediate"`` the goal pays 1 and, before
 it, each goal atom pays 0.1 the first time in the episode it becomes true, at most k-1 of them
-for a goal of k atoms (atoms already true at reset pay nothing). Episodes end at the goal and are
+for a goal of k atoms (atoms already true at reset pay nothing). The step that reaches the goal pays
+the goal reward only, even when goal atoms become true with it: in the paper's Table 1 the last step,
+which lights the burner, pays 1, not 1.1. An episode ends when a valid step reaches the goal and is
 truncated after ``max_steps`` (500) steps.
 
 An action that is not applicable, or a group combination that names no ground operator, leaves
@@ -108,6 +110,8 @@ class HybridEnv(gym.Env):
         self._steps += 1
         reward = -self.step_penalty
         invalid = None
+        if operator is not None and not 0 <= operator < len(self._operators):
+            operator = None  # an index outside the flat space names no operator
         if operator is None:
             invalid = "not_grounded"
         elif not self._mask >> operator & 1:
@@ -123,7 +127,7 @@ class HybridEnv(gym.Env):
             operator = None
         else:
             self.state = self.simulator.successor(self.state, operator)
-        terminated = self.task.goal_reached(self.state)
+        terminated = invalid is None and self.task.goal_reached(self.state)
         if terminated:
             reward += self.goal_reward
         elif self.reward_type == "intermediate" and invalid is None:

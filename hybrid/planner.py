@@ -3,7 +3,7 @@
 The planner is the learner's source of goals and optimal reference plans, and the classical
 baseline. Both searches take the same :class:`~hybrid.model.task.Task` as the environment and
 return a frozen :class:`PlanResult`. Breadth-first search is optimal for unit costs; A* is optimal
-with an admissible heuristic (LM-cut, or hmax when the task has conditional effects; see
+with an admissible heuristic (LM-cut by default, conditional effects included; see
 :mod:`hybrid.heuristics`) and reopens nodes, so it stays optimal with inconsistent ones.
 "Unsolvable" is only returned after the reachable space is exhausted (A* prunes only states with an
 infinite heuristic, which have no plan), never guessed; running out of nodes or time gives
@@ -144,6 +144,17 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
         upcoming: list[int] = []
         for state in layer:
             expanded += 1
+            if expanded > node_limit or (expanded & 1023 == 0 and time.perf_counter() > deadline):
+                return PlanResult(
+                    Status.LIMIT,
+                    "bfs",
+                    None,
+                    False,
+                    expanded - 1,
+                    len(parent),
+                    time.perf_counter() - began,
+                    f"stopped after {expanded - 1} expansions (limit)",
+                )
             if simple_clauses:  # sim.applicable_mask, inlined in the search's hot loop
                 blocked = 0
                 for shift, table in tables:
@@ -176,17 +187,6 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
                         time.perf_counter() - began,
                     )
                 upcoming.append(child)
-        if expanded >= node_limit or time.perf_counter() > deadline:
-            return PlanResult(
-                Status.LIMIT,
-                "bfs",
-                None,
-                False,
-                expanded,
-                len(parent),
-                time.perf_counter() - began,
-                f"stopped after {expanded} expansions (limit)",
-            )
         layer = upcoming
     return PlanResult(
         Status.UNSOLVABLE,
@@ -219,10 +219,11 @@ def _astar(
 ) -> PlanResult:
     """A* with an admissible heuristic (default: LM-cut, see :mod:`hybrid.heuristics`).
 
-    The heuristic of a state is computed when the state is first popped (a child enters the queue
-    with its parent's estimate, a lower bound of its own); a state whose real f is higher goes back
-    into the queue. States are still expanded in order of g + h, so plans stay optimal, and states
-    never popped cost no heuristic call.
+    The heuristic of a state is computed when the state is first popped; a child enters the queue
+    with a key from its parent's estimate, and a state whose own f is higher goes back into the
+    queue. Every key is at most g + h* of its state (h(parent) <= h*(parent) <= 1 + h*(child)), so
+    no state on an optimal path is passed over and plans stay optimal; states never popped cost no
+    heuristic call.
     """
     began = time.perf_counter()
     name = heuristic or heuristic_for(task)
@@ -252,6 +253,18 @@ def _astar(
         if estimate is None:
             estimate = h_value[state] = h(state)
             evaluations += 1
+            if evaluations & 15 == 0 and time.perf_counter() > deadline:
+                return PlanResult(
+                    Status.LIMIT,
+                    planner,
+                    None,
+                    False,
+                    expanded,
+                    len(best_g),
+                    time.perf_counter() - began,
+                    f"time limit after {expanded} expansions",
+                    {"evaluations": evaluations},
+                )
             if estimate == INF:
                 continue  # no relaxed plan: no plan from here
             if g + estimate > key:
@@ -270,7 +283,7 @@ def _astar(
                 stats={"evaluations": evaluations},
             )
         expanded += 1
-        if expanded == node_limit or (expanded & 15 == 0 and time.perf_counter() > deadline):
+        if expanded >= node_limit or (expanded & 15 == 0 and time.perf_counter() > deadline):
             return PlanResult(
                 Status.LIMIT,
                 planner,
@@ -286,7 +299,7 @@ def _astar(
         if prune is not None:
             mask = prune(state, mask)
         child_g = g + 1
-        child_key = max(key, child_g + estimate - 1)  # h(child) >= h(state) - 1 for unit costs
+        child_key = max(key, child_g + estimate - 1)  # <= g + h*(child), as h(state) <= 1 + h*(child)
         while mask:
             low = mask & -mask
             mask ^= low

@@ -140,3 +140,16 @@ def test_action_masks_match_the_action_space(boil_water):
     _, info = flat.reset(seed=0)
     assert (flat.action_masks() == info["action_mask"].astype(bool)).all()
     assert flat.action_masks().shape == (flat.action_space.n,)
+
+
+def test_invalid_action_in_a_goal_state_does_not_end_the_episode(boil_water):
+    from hybrid.planner import astar, execute
+
+    goal_state = execute(boil_water, astar(boil_water).plan)[-1]
+    env = FlatActionWrapper(HybridEnv(boil_water))
+    env.reset(seed=0, options={"state": goal_state})
+    _, reward, terminated, _, info = env.step(boil_water.operator("(grasp kettle)"))
+    assert info["invalid_action"] == "inapplicable" and not terminated and reward == pytest.approx(-0.01)
+    for bad in (-1, len(boil_water.operators)):
+        _, reward, terminated, _, info = env.step(bad)
+        assert info["invalid_action"] == "not_grounded" and not terminated

@@ -126,8 +126,11 @@ def test_unsolvable_is_proven_by_exhaustion(tmp_path):
 def test_node_limit(tmp_path):
     task = load_task(*project_paths("kitchen", "make-ramen"))
     result = bfs(task, Limits(nodes=50))
-    assert result.status is Status.LIMIT and result.plan is None
+    assert result.status is Status.LIMIT and result.plan is None and result.expanded == 50
     assert astar(task, Limits(nodes=5)).status is Status.LIMIT
+    assert astar(task, Limits(nodes=0)).status is Status.LIMIT
+    assert bfs(task, Limits(seconds=1e-9)).status is Status.LIMIT
+    assert astar(task, Limits(seconds=1e-9)).status is Status.LIMIT
 
 
 def test_plans_are_deterministic():
