@@ -241,7 +241,7 @@ def _astar(
     counter = 0
     heap = [(0, 0, counter, initial)]
     expanded = evaluations = 0
-    node_limit = limits.nodes if limits.nodes is not None else -1
+    node_limit = limits.nodes if limits.nodes is not None else INF
     deadline = began + limits.seconds if limits.seconds is not None else INF
     applicable_mask, successor = sim.applicable_mask, sim.successor
     while heap:

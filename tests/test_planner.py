@@ -133,6 +133,13 @@ def test_node_limit(tmp_path):
     assert astar(task, Limits(seconds=1e-9)).status is Status.LIMIT
 
 
+def test_unbounded_limits():
+    task = load_task(*project_paths("kitchen", "boil-water"))
+    for search in (bfs, astar):
+        result = search(task, Limits(nodes=None, seconds=None))
+        assert result.status is Status.SOLVED and result.length == 8
+
+
 def test_plans_are_deterministic():
     task = load_task(*project_paths("kitchen", "make-affogato"))
     assert astar(task).plan == astar(task).plan
