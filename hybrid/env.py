@@ -104,9 +104,10 @@ class HybridEnv(gym.Env):
 
     def step(self, action):
         operator = self.groups.decode(action)
-        return self._step_operator(operator, action)
+        return self.step_operator(operator, action)
 
-    def _step_operator(self, operator: int | None, action=None):
+    def step_operator(self, operator: int | None, action=None):
+        """``step`` with the ground operator's index instead of a group vector (None: not grounded)."""
         self._steps += 1
         reward = -self.step_penalty
         invalid = None
@@ -200,7 +201,7 @@ class FlatActionWrapper(gym.ActionWrapper):
         return self.env.unwrapped.groups.encode(int(action))
 
     def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.unwrapped._step_operator(int(action))
+        obs, reward, terminated, truncated, info = self.env.unwrapped.step_operator(int(action))
         info["action_mask"] = info["operator_mask"]
         return obs, reward, terminated, truncated, info
 

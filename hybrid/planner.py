@@ -244,6 +244,21 @@ def _astar(
     node_limit = limits.nodes if limits.nodes is not None else INF
     deadline = began + limits.seconds if limits.seconds is not None else INF
     applicable_mask, successor = sim.applicable_mask, sim.successor
+
+    def stopped() -> PlanResult:
+        seconds = time.perf_counter() - began
+        return PlanResult(
+            Status.LIMIT,
+            planner,
+            None,
+            False,
+            expanded,
+            len(best_g),
+            seconds,
+            f"stopped after {expanded} expansions and {seconds:.2f} s (limit)",
+            {"evaluations": evaluations},
+        )
+
     while heap:
         key, negative_g, _, state = heapq.heappop(heap)
         g = -negative_g
@@ -254,17 +269,7 @@ def _astar(
             estimate = h_value[state] = h(state)
             evaluations += 1
             if evaluations & 15 == 0 and time.perf_counter() > deadline:
-                return PlanResult(
-                    Status.LIMIT,
-                    planner,
-                    None,
-                    False,
-                    expanded,
-                    len(best_g),
-                    time.perf_counter() - began,
-                    f"time limit after {expanded} expansions",
-                    {"evaluations": evaluations},
-                )
+                return stopped()
             if estimate == INF:
                 continue  # no relaxed plan: no plan from here
             if g + estimate > key:
@@ -284,17 +289,7 @@ def _astar(
             )
         expanded += 1
         if expanded >= node_limit or (expanded & 15 == 0 and time.perf_counter() > deadline):
-            return PlanResult(
-                Status.LIMIT,
-                planner,
-                None,
-                False,
-                expanded,
-                len(best_g),
-                time.perf_counter() - began,
-                f"stopped after {expanded} expansions (limit)",
-                {"evaluations": evaluations},
-            )
+            return stopped()
         mask = applicable_mask(state)
         if prune is not None:
             mask = prune(state, mask)

@@ -57,7 +57,7 @@ def replay_plan(task: Task, steps: list[PlanStep], reward: str = "intermediate")
                 ReplayStep(number, step.name, False, -env.step_penalty, 0.0, [], [], task.describe(before))
             )
             break
-        _, r, terminated, _, _ = env._step_operator(step.operator)
+        _, r, terminated, _, _ = env.step_operator(step.operator)
         after = env.state
         result.steps.append(
             ReplayStep(

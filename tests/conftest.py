@@ -68,3 +68,17 @@ def boil_water():
     from hybrid.model import load_task
 
     return load_task(*project_paths("kitchen", "boil-water"))
+
+
+LOCK_DOMAIN = """(define (domain lock) (:predicates (p) (q) (r))
+  (:action set-p :parameters () :precondition (r) :effect (and (p) (not (q))))
+  (:action set-q :parameters () :precondition (r) :effect (and (q) (not (p)))))"""
+LOCK_PROBLEM = "(define (problem both) (:domain lock) (:init (r)) (:goal (and (p) (q))))"
+
+
+def write_lock_task(folder: Path) -> tuple[Path, Path]:
+    """A task whose goal has a relaxed plan but no real one (p and q exclude each other)."""
+    domain, problem = folder / "lock-domain.pddl", folder / "lock-problem.pddl"
+    domain.write_text(LOCK_DOMAIN)
+    problem.write_text(LOCK_PROBLEM)
+    return domain, problem

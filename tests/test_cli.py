@@ -10,7 +10,7 @@ import pytest
 
 from hybrid.cli import main
 
-from .conftest import ROOT, project_paths
+from .conftest import ROOT, project_paths, write_lock_task
 
 
 def _run(capsys, *args) -> tuple[int, str, str]:
@@ -134,15 +134,8 @@ def test_plan_prints_ipc_format_and_json(capsys, tmp_path):
 
 
 def test_plan_unsolvable_exit_code(capsys, tmp_path):
-    (tmp_path / "d.pddl").write_text(
-        "(define (domain lock) (:predicates (p) (q) (r))"
-        " (:action set-p :parameters () :precondition (r) :effect (and (p) (not (q))))"
-        " (:action set-q :parameters () :precondition (r) :effect (and (q) (not (p)))))"
-    )
-    (tmp_path / "p.pddl").write_text(
-        "(define (problem both) (:domain lock) (:init (r)) (:goal (and (p) (q))))"
-    )
-    code, out, err = _run(capsys, "plan", str(tmp_path / "d.pddl"), str(tmp_path / "p.pddl"), "--json")
+    domain, problem = write_lock_task(tmp_path)
+    code, out, err = _run(capsys, "plan", str(domain), str(problem), "--json")
     assert code == 10 and json.loads(out)["status"] == "unsolvable"
     assert "unsolvable" in err
     code, _, _ = _run(capsys, "plan", "kitchen", "make-ramen", "--node-limit", "3")
@@ -207,19 +200,10 @@ def test_domains_reports_unsupported_problems(capsys, tmp_path, monkeypatch):
 
 
 def test_unsolvable_task_in_explore_and_compare(capsys, tmp_path):
-    (tmp_path / "d.pddl").write_text(
-        "(define (domain lock) (:predicates (p) (q) (r))"
-        " (:action set-p :parameters () :precondition (r) :effect (and (p) (not (q))))"
-        " (:action set-q :parameters () :precondition (r) :effect (and (q) (not (p)))))"
-    )
-    (tmp_path / "p.pddl").write_text(
-        "(define (problem both) (:domain lock) (:init (r)) (:goal (and (p) (q))))"
-    )
-    code, out, _ = _run(capsys, "explore", str(tmp_path / "d.pddl"), str(tmp_path / "p.pddl"), "--json")
+    domain, problem = write_lock_task(tmp_path)
+    code, out, _ = _run(capsys, "explore", str(domain), str(problem), "--json")
     data = json.loads(out)
     assert code == 0 and data["goal_states"] == 0 and data["initial_distance"] is None
     (tmp_path / "x.plan").write_text("(set-p)\n")
-    code, out, _ = _run(
-        capsys, "compare", str(tmp_path / "d.pddl"), str(tmp_path / "p.pddl"), str(tmp_path / "x.plan")
-    )
+    code, out, _ = _run(capsys, "compare", str(domain), str(problem), str(tmp_path / "x.plan"))
     assert code == 10 and "the task has no plan" in out and "reaches the goal: NO, missing (q)" in out

@@ -103,7 +103,7 @@ def test_reset_from_a_given_state(boil_water):
     _obs, _ = env.reset(seed=0, options={"state": start})
     assert env.state == start
     keep = boil_water.operator("(keep kettle stovefire2 on)")
-    _, reward, _, _, _ = env._step_operator(keep)
+    _, reward, _, _, _ = env.step_operator(keep)
     assert reward == pytest.approx(0.1 - 0.01)  # water was already true at reset: only the burner pays
 
 

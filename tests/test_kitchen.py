@@ -57,7 +57,7 @@ def test_table_1_rewards(boil_water, reward, expected):
     rewards, terminated = [], False
     for action, _ in TABLE_1:
         assert not terminated
-        _, r, terminated, truncated, info = env._step_operator(boil_water.operator(action))
+        _, r, terminated, truncated, info = env.step_operator(boil_water.operator(action))
         assert info["invalid_action"] is None
         assert not truncated
         rewards.append(r)

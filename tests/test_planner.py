@@ -14,7 +14,7 @@ from hybrid.planner import Limits, PlanResult, Status, astar, bfs, execute, plan
 from hybrid.relevance import relevant_projection
 from hybrid.testing.crosscheck import validate_with_unified_planning
 
-from .conftest import KITCHEN_PROBLEMS, ipc_params, ipc_paths, project_paths
+from .conftest import KITCHEN_PROBLEMS, ipc_params, ipc_paths, project_paths, write_lock_task
 
 SMALL = [
     ("kitchen", "boil-water"),
@@ -102,21 +102,8 @@ def test_relevance_drops_what_the_goal_cannot_use():
     assert "(close fridge)" in names  # the goal wants the fridge shut: deleting door_open matters
 
 
-def _lock_domain(tmp_path):
-    domain = tmp_path / "domain.pddl"
-    domain.write_text("""
-(define (domain lock)
-  (:predicates (p) (q) (r))
-  (:action set-p :parameters () :precondition (r) :effect (and (p) (not (q))))
-  (:action set-q :parameters () :precondition (r) :effect (and (q) (not (p)))))
-""")
-    problem = tmp_path / "problem.pddl"
-    problem.write_text("(define (problem both) (:domain lock) (:init (r)) (:goal (and (p) (q))))")
-    return domain, problem
-
-
 def test_unsolvable_is_proven_by_exhaustion(tmp_path):
-    task = load_task(*_lock_domain(tmp_path))
+    task = load_task(*write_lock_task(tmp_path))
     assert RelaxedTask(task).lmcut(task.initial_state) == 2  # relaxed-solvable: only search can tell
     for result in (bfs(task), astar(task), astar(task, heuristic="hmax"), bfs(task, prune=False)):
         assert result.status is Status.UNSOLVABLE and result.plan is None
