@@ -37,6 +37,14 @@ from hybrid.model.task import Task
 REWARDS = ("intermediate", "terminal")
 
 
+def goal_atoms_paid(state: int, seen: int, paid: int, goal_atoms: int, cap: int) -> tuple[int, int, int]:
+    """The intermediate-reward rule: goal atoms true in ``state`` and not seen before in the episode
+    are paid, up to ``cap`` (k - 1) in the whole episode. Returns (atoms paid now, seen, paid)."""
+    new = state & goal_atoms & ~seen
+    count = max(0, min(new.bit_count(), cap - paid))
+    return count, seen | new, paid + count
+
+
 class HybridEnv(gym.Env):
     """A :class:`~hybrid.model.task.Task` as a gymnasium environment (see the module docstring)."""
 
@@ -132,13 +140,14 @@ class HybridEnv(gym.Env):
         if terminated:
             reward += self.goal_reward
         elif self.reward_type == "intermediate" and invalid is None:
-            new = self.state & self._goal_atoms & ~self._seen_goal_atoms
-            if new:
-                self._seen_goal_atoms |= new
-                count = min(new.bit_count(), self._max_atom_rewards - self._atom_rewards_paid)
-                if count > 0:
-                    self._atom_rewards_paid += count
-                    reward += self.atom_reward * count
+            count, self._seen_goal_atoms, self._atom_rewards_paid = goal_atoms_paid(
+                self.state,
+                self._seen_goal_atoms,
+                self._atom_rewards_paid,
+                self._goal_atoms,
+                self._max_atom_rewards,
+            )
+            reward += self.atom_reward * count
         truncated = not terminated and self._steps >= self.max_steps
         info = self._info(operator, invalid)
         return self._observation(), reward, terminated, truncated, info

@@ -24,6 +24,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
+from hybrid.env import goal_atoms_paid
 from hybrid.errors import SearchLimitError
 from hybrid.model.task import Task
 
@@ -140,22 +141,19 @@ def optimal_values(
     goal_atoms = task.goal_atoms
     cap = max(0, goal_atoms.bit_count() - 1)
     intermediate = reward == "intermediate"
-    successors: dict[int, list[tuple[int, int]]] = {}
+    successors: dict[int, dict[int, int]] = {}
     for src, op, dst in space.edges:
-        successors.setdefault(space.states[src], []).append((op, space.states[dst]))
+        successors.setdefault(space.states[src], {})[op] = space.states[dst]
 
     def transition(node, op):
         state, seen, paid = node
-        nxt = next(child for o, child in successors[state] if o == op)
+        nxt = successors[state][op]
         if task.goal_reached(nxt):
             return None, goal_reward - step_penalty, True
-        r = -step_penalty
         if intermediate:
-            new = nxt & goal_atoms & ~seen
-            count = min(new.bit_count(), cap - paid)
-            r += atom_reward * max(0, count)
-            return (nxt, seen | new, paid + max(0, count)), r, False
-        return (nxt, 0, 0), r, False
+            count, seen, paid = goal_atoms_paid(nxt, seen, paid, goal_atoms, cap)
+            return (nxt, seen, paid), atom_reward * count - step_penalty, False
+        return (nxt, 0, 0), -step_penalty, False
 
     def start(state):
         return (state, state & goal_atoms, 0) if intermediate else (state, 0, 0)
@@ -171,7 +169,7 @@ def optimal_values(
     while queue:
         node = queue.popleft()
         i = node_index[node]
-        for op, _ in successors.get(node[0], ()):
+        for op in successors.get(node[0], ()):
             nxt, r, terminal = transition(node, op)
             j = -1
             if not terminal:
@@ -211,7 +209,7 @@ def optimal_values(
     q_values = {}
     for state in space.states:
         node = start(state)
-        for op, _ in successors.get(state, ()):
+        for op in successors.get(state, ()):
             nxt, r, terminal = transition(node, op)
             q_values[(state, op)] = r + (0.0 if terminal else gamma * float(values[node_index[nxt]]))
     return Values(reward, gamma, state_values, q_values, iterations, values, node_index, transition)

@@ -160,9 +160,6 @@ class Simulator:
             mask ^= low
         return tuple(out)
 
-    def is_applicable(self, state: int, operator: int) -> bool:
-        return self.task.operators[operator].applicable(state)
-
     def successor(self, state: int, operator: int) -> int:
         """The state after applying ``operator`` (which must be applicable) in ``state``."""
         if not self._has_conditional[operator]:
@@ -182,9 +179,6 @@ class Simulator:
                 add |= cond_add
                 keep &= ~cond_delete
         return (state & keep) | add
-
-    def goal_reached(self, state: int) -> bool:
-        return self.task.goal_reached(state)
 
     def random_walk(self, rng: random.Random, steps: int, state: int | None = None) -> list[int]:
         """States visited by choosing uniformly among applicable operators (stops at dead ends)."""

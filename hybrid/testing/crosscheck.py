@@ -29,11 +29,9 @@ def crosscheck_with_unified_planning(
     problem = parsed.up_problem
     aliases = parsed.checked.aliases
     to_alias = {original: alias for alias, original in aliases.items()}
-    env = problem.environment
     objects = {original: problem.object(to_alias.get(original, original)) for original, _ in task.objects}
     fluent_exps = [problem.fluent(a.predicate)(*(objects[x] for x in a.args)) for a in task.atoms]
     actions = {to_alias.get(s.name, s.name): s.name for s in task.schemas}
-    statics = set(task.static_predicates)
     mismatches: list[str] = []
     steps = states = 0
 
@@ -81,7 +79,6 @@ def crosscheck_with_unified_planning(
                     if up_state_bits(up_state) != state:
                         mismatches.append(f"successor of {op.name} differs: hybrid {task.describe(state)}")
                         break
-    del env, statics
     return CrossCheckReport(steps, states, mismatches)
 
 
