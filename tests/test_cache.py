@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import shutil
 
+import pytest
+
 from hybrid.model import load_task_with_report
-from hybrid.model.cache import task_from_json, task_to_json
+from hybrid.model.cache import cache_key, task_from_json, task_to_json
 
 from .conftest import project_paths
 
@@ -62,3 +64,27 @@ def test_cache_off(tmp_path, monkeypatch):
 
 def test_json_round_trip(boil_water):
     assert task_from_json(task_to_json(boil_water)) == boil_water
+
+
+@pytest.mark.parametrize(
+    "text", ["null", "[]", "3", '"task"', "[" * 100_000 + "]" * 100_000, '{"format": 1}']
+)
+def test_entry_that_is_not_a_task_is_a_miss_and_rewritten(tmp_path, monkeypatch, text):
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("HYBRID_CACHE_DIR", str(cache))
+    d, p = _copy(tmp_path)
+    original, _ = load_task_with_report(d, p)
+    (entry,) = cache.glob("*.json")
+    entry.write_text(text)
+    again, report = load_task_with_report(d, p)
+    assert not report.cached and again == original
+    assert entry.read_text() != text  # rewritten
+    _, report = load_task_with_report(d, p)
+    assert report.cached
+
+
+def test_key_tells_apart_texts_that_only_differ_in_where_a_nul_falls():
+    domain = "(define (domain d)) ; end"
+    assert cache_key(domain + "\0", "(define (problem p))") != cache_key(domain, "\0(define (problem p))")
+    assert cache_key("ab", "c") != cache_key("a", "bc")
+    assert cache_key("ab", "c") == cache_key("ab", "c")

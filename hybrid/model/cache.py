@@ -2,8 +2,10 @@
 
 A second load of the same domain and problem skips checking, parsing and grounding: the task is
 read back from a JSON file (a safe format: nothing is executed on load). The key is a SHA-256 of
-both files' text and of ``FORMAT``, so an edit to either file, or a new hybrid that grounds
-differently, misses the cache. The folder is ``$HYBRID_CACHE_DIR`` or ``~/.cache/hybrid/tasks``;
+``FORMAT`` and both files' texts, each hashed as its length and then its bytes (so no two different
+pairs of files share a key), and an edit to either file, or a new hybrid that grounds differently,
+misses the cache. An entry that does not read back as a task (damaged, truncated, not a JSON object,
+nested too deeply) is a miss, and the next store rewrites it. The folder is ``$HYBRID_CACHE_DIR`` or ``~/.cache/hybrid/tasks``;
 set ``HYBRID_CACHE_DIR=off`` to disable it.
 """
 
@@ -30,10 +32,13 @@ def cache_dir() -> Path | None:
 
 
 def cache_key(domain_text: str, problem_text: str) -> str:
+    """SHA-256 of the format and both texts, each as its length (8 bytes) then its bytes: a
+    separator could occur inside a text, a length prefix cannot be confused."""
     digest = hashlib.sha256()
     for part in (FORMAT, domain_text, problem_text):
-        digest.update(part.encode("utf-8"))
-        digest.update(b"\0")
+        data = part.encode("utf-8", "surrogatepass")
+        digest.update(len(data).to_bytes(8, "big"))
+        digest.update(data)
     return digest.hexdigest()
 
 
@@ -67,6 +72,10 @@ def task_to_json(task: Task) -> dict:
 
 
 def task_from_json(data: dict, source: dict | None = None) -> Task:
+    """The task stored by :func:`task_to_json`; ValueError (or KeyError, TypeError) when ``data`` is
+    not one."""
+    if not isinstance(data, dict):
+        raise ValueError(f"a cache entry is a JSON object, not {type(data).__name__}")
     if data.get("format") != FORMAT:
         raise ValueError(f"cache format {data.get('format')!r} is not {FORMAT!r}")
     return Task(
@@ -98,7 +107,8 @@ def task_from_json(data: dict, source: dict | None = None) -> Task:
 
 
 def load_cached(key: str, source: dict | None = None) -> Task | None:
-    """The cached task for ``key``, or None when absent or unreadable (a damaged entry is ignored)."""
+    """The cached task for ``key``, or None when absent or when the entry does not read back as a
+    task (it is then a miss, and the caller's :func:`store` replaces it)."""
     folder = cache_dir()
     if folder is None:
         return None
@@ -106,8 +116,8 @@ def load_cached(key: str, source: dict | None = None) -> Task | None:
     try:
         with open(path, encoding="utf-8") as handle:
             return task_from_json(json.load(handle), source)
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError, RecursionError):
+        return None  # json.load raises RecursionError on deeply nested input
 
 
 def store(key: str, task: Task) -> Path | None:
