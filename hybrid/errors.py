@@ -130,6 +130,33 @@ class SearchLimitError(HybridError):
     kind = "search-limit"
 
 
+class PDDLWarning(UserWarning):
+    """PDDL that hybrid reads although the grammar does not allow it (sections out of order, a
+    parent type never declared): what was assumed, where, and how to make the file standard.
+
+    The checker collects these (``Parsed.warnings``, ``LoadReport.warnings``) and
+    :func:`hybrid.model.parse.parse_texts` also issues each through :mod:`warnings`.
+    """
+
+    def __init__(self, message: str, *, location: Location | None = None, hint: str | None = None):
+        self.message = message
+        self.location = location
+        self.hint = hint
+        super().__init__(str(self))
+
+    __str__ = HybridError.__str__
+
+    def to_dict(self) -> dict:
+        loc = self.location or Location()
+        return {
+            "warning": self.message,
+            "path": loc.path,
+            "line": loc.line,
+            "column": loc.column,
+            "hint": self.hint,
+        }
+
+
 PLAN_NOT_VALID = 12  # exit code of replay/demo/compare when a plan does not apply or misses the goal
 
 
@@ -159,10 +186,13 @@ EXIT_CODES: dict[int, str] = {
 
 
 def read_text(path: str | Path, what: str) -> str:
-    """Read a user's text file, turning every OS-level failure into an :class:`InputFileError`."""
+    """Read a user's UTF-8 text file (a byte-order mark is dropped), turning every OS-level
+    failure into an :class:`InputFileError`; a byte that is not UTF-8 is reported with its line
+    and column."""
     p = Path(path)
     try:
-        return p.read_text(encoding="utf-8")
+        data = p.read_bytes()
+        return data.decode("utf-8-sig")
     except FileNotFoundError:
         hint = "check the path" + (
             ", or name a domain under domains/ (see `hybrid domains`)"
@@ -173,8 +203,15 @@ def read_text(path: str | Path, what: str) -> str:
     except IsADirectoryError:
         raise InputFileError(f"{what} path is a directory, not a file", location=Location(str(p))) from None
     except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        line_start = data.rfind(b"\n", 0, exc.start) + 1
+        column = len(data[line_start : exc.start].decode("utf-8", errors="replace")) + 1
         raise InputFileError(
-            f"{what} file is not UTF-8 text (byte {exc.start})", location=Location(str(p))
+            f"{what} file is not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} "
+            "cannot be decoded",
+            location=Location(str(p), line, column),
+            hint="save the file as UTF-8 (PDDL itself is ASCII; look for accented letters or "
+            "typographic quotes, often in comments)",
         ) from None
     except OSError as exc:
         raise InputFileError(f"cannot read {what} file: {exc.strerror}", location=Location(str(p))) from None

@@ -1,7 +1,9 @@
 """The shared model: PDDL parsed once, grounded into a frozen :class:`Task` of bitmasks.
 
-``load_task(domain, problem)`` is the entry point: check -> parse (unified-planning) -> ground,
-or one read of the on-disk cache when the same files were loaded before.
+``load_task(domain, problem)`` is the entry point: read -> check and build the lifted model
+(hybrid's own reader) -> ground, or one read of the on-disk cache when the same files were loaded
+before. Importing this package does not import unified-planning; only the baselines and the
+cross-checks that need its problem object do (``Parsed.up_problem``).
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hybrid.errors import read_text
+from hybrid.errors import PDDLWarning, read_text
 from hybrid.model import cache
 from hybrid.model.ground import ground
 from hybrid.model.parse import Parsed, parse_texts
@@ -35,11 +37,14 @@ class LoadReport:
     seconds: dict[str, float] = field(default_factory=dict)
     cache_path: str | None = None  # where the task was written, None when not written
     cache_off: bool = False
+    # accepted non-standard PDDL (sections out of order...); empty on a cache hit
+    warnings: tuple[PDDLWarning, ...] = ()
 
 
 def load_task_with_report(
     domain: str | Path, problem: str | Path, use_cache: bool = True
 ) -> tuple[Task, LoadReport]:
+    """Load a grounded task and say how: stage timings, cache use, warnings about the files."""
     start = time.perf_counter()
     domain_text = read_text(domain, "domain")
     problem_text = read_text(problem, "problem")
@@ -56,6 +61,7 @@ def load_task_with_report(
             report.seconds["total"] = time.perf_counter() - start
             return task, report
     parsed: Parsed = parse_texts(domain_text, problem_text, str(domain), str(problem))
+    report.warnings = parsed.warnings
     parse_done = time.perf_counter()
     report.seconds["parse"] = parse_done - read_done
     task = ground(parsed.lifted)

@@ -1,25 +1,39 @@
-"""Check a PDDL domain and problem before unified-planning reads them.
+"""Check a PDDL domain and problem and build their lifted model in the same pass.
 
-unified-planning's reader is the model builder, but its messages rarely say which file is wrong
-or what was expected, and it rejects some valid PDDL (an object named like a predicate, such as
-the preposition ``on`` beside the predicate ``on``). This pass walks the S-expression tree of
-both files and:
+Stage one of the pipeline, after :mod:`hybrid.model.sexpr`. This pass walks the S-expression tree
+of both files once and:
 
 * reports malformed sections, undefined predicates, types, objects and variables, wrong arities,
-  type mismatches, a problem written for another domain and unsupported features, each with
-  file, line and column and a hint;
+  type mismatches, a problem written for another domain and unsupported features (numeric
+  fluents, durative actions, probabilistic effects...), each with file, line and column and a hint;
+* accepts what other planners accept although the grammar does not (sections out of order, a
+  parent type that is never declared), with a :class:`~hybrid.errors.PDDLWarning`;
 * lists the requirements the domain declares and the features it uses;
-* renames names that unified-planning cannot tell apart, so that :mod:`hybrid.model.parse` can
-  hand it the text and map the names back afterwards.
+* builds the formulas, effects, initial facts and goal of the lifted model
+  (:mod:`hybrid.model.lifted`) as it checks them, so :mod:`hybrid.model.parse` only assembles them.
+
+unified-planning's reader stays available as an independent judge and for the baselines. It cannot
+hold one name in two namespaces (a type, a predicate, an action and an object all called ``box``),
+nor sections out of order, so :attr:`Checked.reader_texts` gives it the files with every clashing
+name renamed (one alias per kind of name) and sections in grammar order, and
+:attr:`Checked.aliases` maps the aliases back.
 """
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from functools import cached_property
 
-from hybrid.errors import Location, PDDLSemanticError, PDDLSyntaxError, UnsupportedFeatureError
-from hybrid.model.sexpr import Node, SList, Token
+from hybrid.errors import (
+    Location,
+    PDDLSemanticError,
+    PDDLSyntaxError,
+    PDDLWarning,
+    UnsupportedFeatureError,
+)
+from hybrid.model.lifted import TRUE, Formula, LiftedEffect
+from hybrid.model.sexpr import BOM, Node, SList, Token
 
 SUPPORTED_REQUIREMENTS = {
     ":strips",
@@ -48,6 +62,9 @@ UNSUPPORTED_REQUIREMENTS = {
     ":time": "PDDL+ processes and events",
     ":hierarchy": "hierarchical tasks (HDDL)",
     ":method-preconditions": "hierarchical tasks (HDDL)",
+    ":probabilistic-effects": "probabilistic effects",
+    ":rewards": "probabilistic effects",
+    ":non-deterministic": "non-deterministic effects",
 }
 _UNSUPPORTED_SECTIONS = {
     ":functions": "numeric fluents (:functions)",
@@ -60,7 +77,13 @@ _UNSUPPORTED_SECTIONS = {
     ":method": "hierarchical tasks (HDDL)",
     ":metric": "plan metrics (action costs)",
 }
-_DOMAIN_ORDER = [":requirements", ":types", ":constants", ":predicates"]
+_UNSUPPORTED_EFFECTS = {
+    "probabilistic": "probabilistic effects",
+    "oneof": "non-deterministic effects (oneof)",
+}
+# grammar order of the sections; actions (domain) come after all of these
+_DOMAIN_ORDER = (":requirements", ":types", ":constants", ":predicates")
+_PROBLEM_ORDER = (":domain", ":requirements", ":objects", ":init", ":goal")
 _NUMERIC_EFFECTS = {"increase", "decrease", "assign", "scale-up", "scale-down"}
 _NUMERIC_COMPARISONS = {"<", ">", "<=", ">="}
 _NAME = re.compile(r"[a-z][a-z0-9_\-]*\Z")
@@ -78,6 +101,13 @@ _KEYWORDS = {
     "problem",
     "object",
 }
+_CLASSICAL = (
+    "hybrid models classical planning: STRIPS with typing, negative and disjunctive "
+    "preconditions, equality, quantifiers and conditional effects"
+)
+
+Variables = tuple[tuple[str, str], ...]
+Fact = tuple[str, tuple[str, ...]]
 
 
 @dataclass
@@ -92,6 +122,8 @@ class DomainInfo:
     predicates: dict[str, tuple[str, ...]]  # name -> parameter types
     actions: dict[str, tuple[tuple[str, str], ...]]  # name -> ((variable, type), ...)
     features: set[str] = field(default_factory=set)
+    # the lifted actions: name -> (precondition, effects), in declaration order
+    bodies: dict[str, tuple[Formula, tuple[LiftedEffect, ...]]] = field(default_factory=dict)
 
     def is_subtype(self, sub: str, sup: str) -> bool:
         while sub is not None:
@@ -108,6 +140,8 @@ class ProblemInfo:
     domain_name: str
     objects: dict[str, str]  # problem objects only (not domain constants), declaration order
     features: set[str] = field(default_factory=set)
+    init: set[Fact] = field(default_factory=set)  # the true facts
+    goal: Formula = TRUE
 
 
 @dataclass
@@ -120,9 +154,10 @@ class _Refs:
 
 
 class _Checker:
-    def __init__(self, path: str | None):
+    def __init__(self, path: str | None, warnings: list[PDDLWarning] | None = None):
         self.path = path
         self.refs = _Refs()
+        self.warnings: list[PDDLWarning] = [] if warnings is None else warnings
 
     # -- error helpers -------------------------------------------------------------------------
     def where(self, node: Node) -> Location:
@@ -136,29 +171,25 @@ class _Checker:
 
     def unsupported(self, node: Node, feature: str) -> UnsupportedFeatureError:
         return UnsupportedFeatureError(
-            f"unsupported PDDL feature: {feature}",
-            location=self.where(node),
-            hint="hybrid models classical planning: STRIPS with typing, negative and disjunctive "
-            "preconditions, equality, quantifiers and conditional effects",
+            f"unsupported PDDL feature: {feature}", location=self.where(node), hint=_CLASSICAL
         )
+
+    def warn(self, node: Node, message: str, hint: str | None = None) -> None:
+        self.warnings.append(PDDLWarning(message, location=self.where(node), hint=hint))
 
     # -- small pieces ----------------------------------------------------------------------------
     def expect_list(self, node: Node, what: str) -> SList:
-        if not isinstance(node, SList):
+        if type(node) is not SList:
             raise self.syntax(node, f"expected {what} in parentheses, found '{node.text}'")
         return node
 
     def expect_name(self, node: Node, what: str) -> Token:
-        if not isinstance(node, Token):
+        if type(node) is not Token:
             raise self.syntax(node, f"expected {what} (a name), found a '(' list")
         if not _NAME.match(node.text) or (
             node.text in _KEYWORDS and not (what == "type name" and node.text == "object")
         ):
-            raise self.syntax(
-                node,
-                f"'{node.text}' is not a valid {what}",
-                hint="names start with a letter and hold letters, digits, '-' and '_'",
-            )
+            raise self.syntax(node, f"'{node.text}' is not a valid {what}", hint=_name_hint(node.text))
         return node
 
     def typed_list(
@@ -170,13 +201,13 @@ class _Checker:
         i = 0
         while i < len(items):
             item = items[i]
-            if isinstance(item, Token) and item.text == "-":
+            if type(item) is Token and item.text == "-":
                 if not pending:
                     raise self.syntax(item, f"'-' with no {what} before it")
                 if i + 1 >= len(items):
                     raise self.syntax(item, "expected a type after '-'")
                 type_node = items[i + 1]
-                if isinstance(type_node, SList):
+                if type(type_node) is SList:
                     if type_node.head == "either":
                         raise self.unsupported(type_node, "(either ...) types")
                     raise self.syntax(type_node, "expected a type name after '-'")
@@ -192,17 +223,30 @@ class _Checker:
                 pending = []
                 i += 2
                 continue
-            if isinstance(item, SList):
+            if type(item) is SList:
                 raise self.syntax(item, f"expected a {what}, found a '(' list")
             if variables:
                 if not item.text.startswith("?") or not _NAME.match(item.text[1:]):
-                    raise self.syntax(item, f"expected a variable such as ?x, found '{item.text}'")
+                    raise self.syntax(
+                        item,
+                        f"expected a variable such as ?x, found '{item.text}'",
+                        hint=_name_hint(item.text),
+                    )
             else:
                 self.expect_name(item, what)
             pending.append(item)
             i += 1
         result.extend((tok, "object", None) for tok in pending)
         return result
+
+
+def _name_hint(text: str) -> str:
+    """How to fix a token that is not a valid name; a glued dash gets its own advice."""
+    if text.startswith("-") and len(text) > 1:
+        return f"put a space after the dash: '- {text[1:]}' (a dash glued to a name is not a type)"
+    if text.endswith("-") and len(text) > 1:
+        return f"put a space before the dash: '{text[:-1]} -'"
+    return "names start with a letter and hold letters, digits, '-' and '_'"
 
 
 def _suggest(name: str, known, fallback: str) -> str:
@@ -212,6 +256,12 @@ def _suggest(name: str, known, fallback: str) -> str:
     if close:
         return f"did you mean '{close[0]}'?"
     return fallback
+
+
+def _in_grammar_order(sections: list[SList], order: tuple[str, ...]) -> list[SList]:
+    """The sections sorted into ``order`` (stable; anything not in ``order`` after them)."""
+    rank = {head: i for i, head in enumerate(order)}
+    return sorted(sections, key=lambda s: rank.get(s.head, len(order)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -238,23 +288,40 @@ class DomainChecker(_Checker):
             raise self.syntax(header, "expected exactly one name in '(domain NAME)'")
         name = self.expect_name(header.items[1], "domain name").text
         info = DomainInfo(name, self.path, (), {"object": None}, {}, {}, {})
-        seen_order = -1
-        sections = tree.items[2:]
-        for section in sections:
+        sections = []
+        seen: set[str] = set()
+        for section in tree.items[2:]:
             section = self.expect_list(section, "a domain section such as (:predicates ...)")
             head = section.head
             if head in _UNSUPPORTED_SECTIONS:
                 raise self.unsupported(section, _UNSUPPORTED_SECTIONS[head])
             if head in _DOMAIN_ORDER:
-                position = _DOMAIN_ORDER.index(head)
-                if position <= seen_order:
+                if head in seen:
                     raise self.syntax(
                         section,
-                        f"section {head} is out of place",
+                        f"section {head} appears twice",
                         hint="PDDL orders a domain as :requirements, :types, :constants, "
                         ":predicates, then the actions; each section once",
                     )
-                seen_order = position
+                seen.add(head)
+            elif head != ":action":
+                raise self.syntax(
+                    section,
+                    f"unknown domain section '{head or '('}'",
+                    hint="expected one of :requirements :types :constants :predicates :action",
+                )
+            sections.append(section)
+        ordered = _in_grammar_order(sections, _DOMAIN_ORDER)
+        if ordered != sections:
+            moved = next(s for s, o in zip(sections, ordered, strict=True) if s is not o)
+            self.warn(
+                moved,
+                f"section {moved.head} is out of order; read as if in grammar order",
+                hint="PDDL orders a domain as :requirements, :types, :constants, :predicates, "
+                "then the actions; some planners refuse other orders",
+            )
+        for section in ordered:
+            head = section.head
             if head == ":requirements":
                 info.requirements = self.requirements(section)
             elif head == ":types":
@@ -267,22 +334,15 @@ class DomainChecker(_Checker):
                     self.refs.objects.append(tok)
             elif head == ":predicates":
                 self.predicates(section, info)
-            elif head == ":action":
-                seen_order = len(_DOMAIN_ORDER)
-                self.action(section, info)
             else:
-                raise self.syntax(
-                    section,
-                    f"unknown domain section '{head or '('}'",
-                    hint="expected one of :requirements :types :constants :predicates :action",
-                )
+                self.action(section, info)
         self.derive_features(info)
         return info
 
     def requirements(self, section: SList) -> tuple[str, ...]:
         found = []
         for item in section.items[1:]:
-            if not isinstance(item, Token) or not item.text.startswith(":"):
+            if type(item) is not Token or not item.text.startswith(":"):
                 raise self.syntax(item, "expected a requirement such as :strips")
             req = item.text
             if req in UNSUPPORTED_REQUIREMENTS:
@@ -305,11 +365,12 @@ class DomainChecker(_Checker):
             self.refs.types.append(tok)
         for tok, parent, parent_tok in declared:
             if parent_tok is not None and parent not in info.types:
-                raise self.semantic(
+                self.warn(
                     parent_tok,
-                    f"undefined parent type '{parent}'",
+                    f"parent type '{parent}' is not declared; read as a type under object",
                     hint=f"declare '{parent}' in (:types ...) too",
                 )
+                info.types[parent] = "object"
             if tok.text != "object":
                 info.types[tok.text] = parent
         for tok, _, _ in declared:  # cycles
@@ -345,7 +406,7 @@ class DomainChecker(_Checker):
         i = 2
         while i < len(items):
             key = items[i]
-            if not isinstance(key, Token) or not key.text.startswith(":"):
+            if type(key) is not Token or not key.text.startswith(":"):
                 raise self.syntax(key, "expected :parameters, :precondition or :effect")
             if i + 1 >= len(items):
                 raise self.syntax(key, f"{key.text} has no value")
@@ -353,7 +414,11 @@ class DomainChecker(_Checker):
             if key.text == ":parameters":
                 plist = self.expect_list(value, "a parameter list such as (?x ?y - block)")
                 if plist.items and plist.head is not None and not plist.head.startswith("?"):
-                    raise self.syntax(plist.items[0], f"expected a variable such as ?x, found '{plist.head}'")
+                    raise self.syntax(
+                        plist.items[0],
+                        f"expected a variable such as ?x, found '{plist.head}'",
+                        hint=_name_hint(plist.head),
+                    )
                 declared = self.typed_list(plist.items, "parameter", True, info.types)
                 names = [tok.text for tok, _, _ in declared]
                 for tok, _, _ in declared:
@@ -377,70 +442,78 @@ class DomainChecker(_Checker):
             i += 2
         info.actions[name_tok.text] = params
         scope = dict(params)
+        pre = TRUE
         if precondition is not None:
-            self.condition(precondition, info, scope, objects=info.constants)
+            pre = self.condition(precondition, info, scope, objects=info.constants)
+        effects: list[LiftedEffect] = []
         if effect is not None:
-            self.effect(effect, info, scope, inside_when=False)
+            self.effect(effect, info, scope, None, (), {}, effects)
+        info.bodies[name_tok.text] = (pre, tuple(effects))
 
     # -- formulas ------------------------------------------------------------------------------
-    def condition(self, node: Node, info: DomainInfo, scope: dict[str, str], objects: dict[str, str]) -> None:
-        if isinstance(node, Token):
+    def condition(
+        self, node: Node, info: DomainInfo, scope: dict[str, str], objects: dict[str, str]
+    ) -> Formula:
+        """Check a condition and return it as a lifted formula."""
+        if type(node) is Token:
             raise self.syntax(node, f"expected a condition in parentheses, found '{node.text}'")
         head = node.head
         if head is None:
             if not node.items:
-                return  # () is the empty condition
+                return TRUE  # () is the empty condition
             raise self.syntax(node, "expected a predicate or connective after '('")
         args = node.items[1:]
-        if head in ("and", "or"):
-            if head == "or":
-                info.features.add("disjunctive-preconditions")
-            for arg in args:
-                self.condition(arg, info, scope, objects)
-        elif head == "not":
+        if head == "and":
+            return ("and", tuple(self.condition(arg, info, scope, objects) for arg in args))
+        if head == "or":
+            info.features.add("disjunctive-preconditions")
+            return ("or", tuple(self.condition(arg, info, scope, objects) for arg in args))
+        if head == "not":
             if len(args) != 1:
                 raise self.syntax(node, f"'not' takes exactly one condition, found {len(args)}")
             inner = args[0]
-            if isinstance(inner, SList) and inner.head == "=":
+            if type(inner) is SList and inner.head == "=":
                 info.features.add("equality")
             else:
                 info.features.add("negative-preconditions")
-            self.condition(inner, info, scope, objects)
-        elif head == "imply":
+            return ("not", self.condition(inner, info, scope, objects))
+        if head == "imply":
             if len(args) != 2:
                 raise self.syntax(node, f"'imply' takes two conditions, found {len(args)}")
             info.features.add("disjunctive-preconditions")
-            for arg in args:
-                self.condition(arg, info, scope, objects)
-        elif head in ("exists", "forall"):
+            premise, conclusion = (self.condition(arg, info, scope, objects) for arg in args)
+            return ("or", (("not", premise), conclusion))
+        if head in ("exists", "forall"):
             info.features.add("existential-preconditions" if head == "exists" else "universal-preconditions")
-            inner_scope = self.quantified(node, info, scope)
-            self.condition(args[1], info, inner_scope, objects)
-        elif head == "=":
+            variables, inner_scope = self.quantified(node, info, scope)
+            return (head, variables, self.condition(args[1], info, inner_scope, objects))
+        if head == "=":
             info.features.add("equality")
             if len(args) != 2:
                 raise self.syntax(node, f"'=' compares two terms, found {len(args)}")
             for arg in args:
-                if isinstance(arg, SList):
+                if type(arg) is SList:
                     raise self.unsupported(arg, "numeric fluents (a function inside '=')")
-                self.term(arg, scope, objects, None, info, node)
-        elif head in _NUMERIC_COMPARISONS:
+                self.term(arg, scope, objects, None, info)
+            return ("eq", args[0].text, args[1].text)
+        if head in _NUMERIC_COMPARISONS:
             raise self.unsupported(node, f"numeric conditions ('{head}')")
-        elif head == "when":
+        if head == "when":
             raise self.syntax(node, "'when' is an effect, not a condition")
-        else:
-            self.atom(node, info, scope, objects)
+        return self.atom(node, info, scope, objects)
 
-    def quantified(self, node: SList, info: DomainInfo, scope: dict[str, str]) -> dict[str, str]:
+    def quantified(
+        self, node: SList, info: DomainInfo, scope: dict[str, str]
+    ) -> tuple[Variables, dict[str, str]]:
         if len(node.items) != 3:
             raise self.syntax(node, f"expected '({node.head} (?x - type) BODY)'")
         vars_node = self.expect_list(node.items[1], "a variable list such as (?x - block)")
         declared = self.typed_list(vars_node.items, "variable", True, info.types)
         inner = dict(scope)
         inner.update((tok.text, t) for tok, t, _ in declared)
-        return inner
+        return tuple((tok.text, t) for tok, t, _ in declared), inner
 
-    def atom(self, node: SList, info: DomainInfo, scope: dict[str, str], objects: dict[str, str]) -> None:
+    def atom(self, node: SList, info: DomainInfo, scope: dict[str, str], objects: dict[str, str]) -> Formula:
         name_tok = node.items[0]
         name = name_tok.text
         if name not in info.predicates:
@@ -459,9 +532,10 @@ class DomainChecker(_Checker):
                 hint=f"it is declared as ({name} {shown})".replace(f"({name} )", f"({name})"),
             )
         for position, (arg, want) in enumerate(zip(args, expected, strict=True), start=1):
-            if isinstance(arg, SList):
+            if type(arg) is SList:
                 raise self.unsupported(arg, "object or numeric fluents as arguments")
-            self.term(arg, scope, objects, (name, position, want), info, node)
+            self.term(arg, scope, objects, (name, position, want), info)
+        return ("atom", name, tuple(arg.text for arg in args))
 
     def term(
         self,
@@ -470,7 +544,6 @@ class DomainChecker(_Checker):
         objects: dict[str, str],
         slot: tuple[str, int, str] | None,
         info: DomainInfo,
-        atom: SList,
     ) -> None:
         text = tok.text
         if text.startswith("?"):
@@ -507,8 +580,23 @@ class DomainChecker(_Checker):
                     hint=f"pass something of type {want}, or declare {have} as a subtype of {want}",
                 )
 
-    def effect(self, node: Node, info: DomainInfo, scope: dict[str, str], inside_when: bool) -> None:
-        if isinstance(node, Token):
+    def effect(
+        self,
+        node: Node,
+        info: DomainInfo,
+        scope: dict[str, str],
+        condition: Formula | None,
+        variables: Variables,
+        renames: dict[str, str],
+        out: list[LiftedEffect],
+    ) -> None:
+        """Check an effect and append its literals to ``out``, flattened: each under the variables
+        of the ``forall`` around it and the condition of its ``when`` (``None`` outside one).
+
+        A nested ``forall`` that reuses a name already bound gets a fresh one (``renames``), so
+        flattening cannot capture a variable of the ``when`` condition.
+        """
+        if type(node) is Token:
             raise self.syntax(node, f"expected an effect in parentheses, found '{node.text}'")
         head = node.head
         args = node.items[1:]
@@ -518,21 +606,36 @@ class DomainChecker(_Checker):
             raise self.syntax(node, "expected a predicate or 'and', 'not', 'forall', 'when' after '('")
         if head == "and":
             for arg in args:
-                self.effect(arg, info, scope, inside_when)
+                self.effect(arg, info, scope, condition, variables, renames, out)
         elif head == "not":
             if (
                 len(args) != 1
-                or not isinstance(args[0], SList)
+                or type(args[0]) is not SList
                 or args[0].head in (None, "and", "not", "when", "forall")
             ):
                 raise self.syntax(node, "'not' in an effect takes exactly one atom such as (not (on ?x ?y))")
-            self.atom(args[0], info, scope, info.constants)
+            out.append(self.effect_literal(args[0], info, scope, condition, variables, renames, False))
         elif head == "forall":
             info.features.add("conditional-effects")
-            inner = self.quantified(node, info, scope)
-            self.effect(args[1], info, inner, inside_when)
+            declared, inner = self.quantified(node, info, scope)
+            inner_renames = dict(renames)
+            bound = {name for name, _ in variables} | {renames.get(v, v) for v in scope}
+            new_variables = []
+            for name, type_name in declared:
+                lifted_name = name
+                k = 1
+                while lifted_name in bound:
+                    lifted_name = f"{name}_{k}"
+                    k += 1
+                bound.add(lifted_name)
+                if lifted_name != name:
+                    inner_renames[name] = lifted_name
+                else:
+                    inner_renames.pop(name, None)
+                new_variables.append((lifted_name, type_name))
+            self.effect(args[1], info, inner, condition, variables + tuple(new_variables), inner_renames, out)
         elif head == "when":
-            if inside_when:
+            if condition is not None:
                 raise self.syntax(
                     node,
                     "'when' nested inside 'when' is not PDDL",
@@ -541,14 +644,33 @@ class DomainChecker(_Checker):
             if len(args) != 2:
                 raise self.syntax(node, f"'when' takes a condition and an effect, found {len(args)} parts")
             info.features.add("conditional-effects")
-            self.condition(args[0], info, scope, info.constants)
-            self.effect(args[1], info, scope, inside_when=True)
+            when = self.condition(args[0], info, scope, info.constants)
+            if renames:
+                when = _rename_variables(when, renames)
+            self.effect(args[1], info, scope, when, variables, renames, out)
         elif head in _NUMERIC_EFFECTS:
             raise self.unsupported(node, f"numeric effects ('{head}')")
+        elif head in _UNSUPPORTED_EFFECTS:
+            raise self.unsupported(node, _UNSUPPORTED_EFFECTS[head])
         elif head in ("or", "exists", "imply", "="):
             raise self.syntax(node, f"'{head}' cannot appear in an effect")
         else:
-            self.atom(node, info, scope, info.constants)
+            out.append(self.effect_literal(node, info, scope, condition, variables, renames, True))
+
+    def effect_literal(
+        self,
+        node: SList,
+        info: DomainInfo,
+        scope: dict[str, str],
+        condition: Formula | None,
+        variables: Variables,
+        renames: dict[str, str],
+        add: bool,
+    ) -> LiftedEffect:
+        _, predicate, terms = self.atom(node, info, scope, info.constants)
+        if renames:
+            terms = tuple(renames.get(t, t) for t in terms)
+        return LiftedEffect(variables, TRUE if condition is None else condition, predicate, terms, add)
 
     def derive_features(self, info: DomainInfo) -> None:
         if len(info.types) > 1:
@@ -560,6 +682,23 @@ class DomainChecker(_Checker):
         info.features.add("strips")
 
 
+def _rename_variables(formula: Formula, renames: dict[str, str]) -> Formula:
+    """``formula`` with its free variables renamed (a quantifier's own variables are left alone)."""
+    kind = formula[0]
+    if kind == "atom":
+        return ("atom", formula[1], tuple(renames.get(t, t) for t in formula[2]))
+    if kind == "eq":
+        return ("eq", renames.get(formula[1], formula[1]), renames.get(formula[2], formula[2]))
+    if kind in ("and", "or"):
+        return (kind, tuple(_rename_variables(f, renames) for f in formula[1]))
+    if kind == "not":
+        return ("not", _rename_variables(formula[1], renames))
+    if kind in ("forall", "exists"):
+        inner = {k: v for k, v in renames.items() if k not in {name for name, _ in formula[1]}}
+        return (kind, formula[1], _rename_variables(formula[2], inner))
+    return formula
+
+
 # ---------------------------------------------------------------------------------------------
 # Problem
 # ---------------------------------------------------------------------------------------------
@@ -567,7 +706,7 @@ class DomainChecker(_Checker):
 
 class ProblemChecker(_Checker):
     def __init__(self, path: str | None, domain: DomainInfo, domain_checker: DomainChecker):
-        super().__init__(path)
+        super().__init__(path, domain_checker.warnings)
         self.domain = domain
         self.helper = domain_checker  # re-used for formulas, with this file's path
         self.helper.path = path
@@ -592,13 +731,39 @@ class ProblemChecker(_Checker):
         name = self.expect_name(header.items[1], "problem name").text
         info = ProblemInfo(name, self.path, "", {})
         objects: dict[str, str] = dict(self.domain.constants)
-        sections = {}
+        sections: dict[str | None, SList] = {}
         for section in tree.items[2:]:
             section = self.expect_list(section, "a problem section such as (:init ...)")
             head = section.head
             if head in sections:
                 raise self.syntax(section, f"section {head} appears twice")
+            if head in _UNSUPPORTED_SECTIONS:
+                raise self.unsupported(section, _UNSUPPORTED_SECTIONS[head])
+            if head not in _PROBLEM_ORDER:
+                raise self.syntax(
+                    section,
+                    f"unknown problem section '{head or '('}'",
+                    hint="expected one of :domain :requirements :objects :init :goal",
+                )
             sections[head] = section
+        if ":domain" not in sections:
+            raise self.syntax(tree, "the problem has no (:domain NAME) section")
+        if ":goal" not in sections:
+            raise self.syntax(tree, "the problem has no (:goal ...) section")
+        if ":init" not in sections:
+            raise self.syntax(tree, "the problem has no (:init ...) section")
+        written = list(sections.values())
+        ordered = _in_grammar_order(written, _PROBLEM_ORDER)
+        if ordered != written:
+            moved = next(s for s, o in zip(written, ordered, strict=True) if s is not o)
+            self.warn(
+                moved,
+                f"section {moved.head} is out of order; read as if in grammar order",
+                hint="PDDL orders a problem as (:domain ...), :requirements, :objects, :init, :goal; "
+                "some planners (unified-planning's reader among them) refuse other orders",
+            )
+        for section in ordered:
+            head = section.head
             if head == ":domain":
                 if len(section.items) != 2:
                     raise self.syntax(section, "expected '(:domain NAME)'")
@@ -631,64 +796,142 @@ class ProblemChecker(_Checker):
                     objects[tok.text] = type_name
                     self.refs.objects.append(tok)
             elif head == ":init":
-                if ":goal" in sections:
-                    raise self.syntax(section, "section :init must come before :goal")
                 for fact in section.items[1:]:
-                    self.init_fact(fact, objects)
-            elif head == ":goal":
+                    found = self.init_fact(fact, objects)
+                    if found is not None:
+                        info.init.add(found)
+            else:  # :goal
                 if len(section.items) != 2:
                     raise self.syntax(
                         section,
                         "expected exactly one goal condition in (:goal ...)",
                         hint="join several conditions with (and ...)",
                     )
-                self.helper.condition(section.items[1], self.domain, {}, objects)
-            elif head in _UNSUPPORTED_SECTIONS:
-                raise self.unsupported(section, _UNSUPPORTED_SECTIONS[head])
-            else:
-                raise self.syntax(
-                    section,
-                    f"unknown problem section '{head or '('}'",
-                    hint="expected one of :domain :requirements :objects :init :goal",
-                )
-        if ":domain" not in sections:
-            raise self.syntax(tree, "the problem has no (:domain NAME) section")
-        if ":goal" not in sections:
-            raise self.syntax(tree, "the problem has no (:goal ...) section")
-        if ":init" not in sections:
-            raise self.syntax(tree, "the problem has no (:init ...) section")
+                info.goal = self.helper.condition(section.items[1], self.domain, {}, objects)
         info.features |= self.domain.features
         return info
 
-    def init_fact(self, fact: Node, objects: dict[str, str]) -> None:
+    def init_fact(self, fact: Node, objects: dict[str, str]) -> Fact | None:
+        """Check one fact of :init; return it when it is a true fact (a negated one says nothing
+        under the closed-world assumption)."""
         fact = self.expect_list(fact, "a fact such as (on a b)")
         head = fact.head
         if head == "=":
             raise self.unsupported(fact, "numeric fluents (an '=' fact in :init)")
         if head == "at" and "at" not in self.domain.predicates and len(fact.items) == 3:
             raise self.unsupported(fact, "timed initial literals")
-        if head == "not":
+        negated = head == "not"
+        if negated:
             if len(fact.items) != 2:
                 raise self.syntax(fact, "'not' takes exactly one fact")
             fact = self.expect_list(fact.items[1], "a fact")
             head = fact.head
-        if head is None or head in ("and", "or", "forall", "exists", "when", "imply"):
+        if head is None or head in ("and", "or", "forall", "exists", "when", "imply", "not"):
             raise self.syntax(fact, "expected a ground fact such as (on a b) in :init")
         for arg in fact.items[1:]:
-            if isinstance(arg, Token) and arg.text.startswith("?"):
+            if type(arg) is Token and arg.text.startswith("?"):
                 raise self.semantic(arg, f"variable {arg.text} in :init; facts name objects only")
-        self.helper.atom(fact, self.domain, {}, objects)
+        _, predicate, terms = self.helper.atom(fact, self.domain, {}, objects)
+        return None if negated else (predicate, terms)
+
+
+# ---------------------------------------------------------------------------------------------
+# Both files, and the text unified-planning's reader is given
+# ---------------------------------------------------------------------------------------------
+
+# kinds of names in the order they keep their spelling: a predicate is never renamed, a type is
+# renamed when a predicate has its name, an action when a predicate or a type has it, an object
+# when any of the others has it (objects last, so inverting ``aliases`` finds the object's alias)
+_KINDS = ("predicate", "type", "action", "object")
 
 
 @dataclass
 class Checked:
-    """The outcome of checking both files: their descriptions and the text to give unified-planning."""
+    """The outcome of checking both files: their descriptions, the lifted parts built on the way,
+    the warnings, and (computed on first use) the text to give unified-planning's reader."""
 
     domain: DomainInfo
     problem: ProblemInfo
-    domain_text: str
-    problem_text: str
-    aliases: dict[str, str]  # name given to unified-planning -> name in the files
+    warnings: tuple[PDDLWarning, ...]
+    _sources: tuple  # (domain text, tree, refs, problem text, tree, refs)
+
+    @cached_property
+    def renamed(self) -> dict[tuple[str, str], str]:
+        """(kind, name) -> the alias unified-planning is given, for every name it would reject."""
+        domain, problem = self.domain, self.problem
+        names = {
+            "predicate": set(domain.predicates),
+            "type": set(domain.types),
+            "action": set(domain.actions),
+            "object": set(domain.constants) | set(problem.objects),
+        }
+        taken = set().union(*names.values())
+        renamed: dict[tuple[str, str], str] = {}
+        for rank, kind in enumerate(_KINDS):
+            earlier = set().union(*(names[k] for k in _KINDS[:rank]))
+            for name in sorted(names[kind] & earlier):
+                k = 1
+                while f"{name}_{k}" in taken:
+                    k += 1
+                renamed[(kind, name)] = f"{name}_{k}"
+                taken.add(f"{name}_{k}")
+        return renamed
+
+    @cached_property
+    def aliases(self) -> dict[str, str]:
+        """Name given to unified-planning -> name in the files (types, then actions, then objects)."""
+        return {alias: name for (_, name), alias in self.renamed.items()}
+
+    @cached_property
+    def reader_texts(self) -> tuple[str, str]:
+        """Domain and problem text for unified-planning: lower-cased, clashing names renamed,
+        sections in grammar order."""
+        domain_text, domain_tree, domain_refs, problem_text, problem_tree, problem_refs = self._sources
+        return (
+            _reader_text(domain_text, domain_tree, domain_refs, self.renamed, _DOMAIN_ORDER),
+            _reader_text(problem_text, problem_tree, problem_refs, self.renamed, _PROBLEM_ORDER),
+        )
+
+    @property
+    def domain_text(self) -> str:
+        return self.reader_texts[0]
+
+    @property
+    def problem_text(self) -> str:
+        return self.reader_texts[1]
+
+
+def _reader_text(
+    text: str, tree: SList, refs: _Refs, renamed: dict[tuple[str, str], str], order: tuple[str, ...]
+) -> str:
+    edits = sorted(
+        {
+            (tok.offset, tok.text, renamed[(kind, tok.text)])
+            for group, kind in ((refs.objects, "object"), (refs.actions, "action"), (refs.types, "type"))
+            for tok in group
+            if (kind, tok.text) in renamed
+        }
+    )
+
+    def render(start: int, end: int) -> str:
+        # slices of the original text, lowered one by one: offsets stay those of the tokens
+        pieces, last = [], start
+        for offset, name, alias in edits:
+            if start <= offset < end:
+                pieces.append(text[last:offset].lower())
+                pieces.append(alias)
+                last = offset + len(name)
+        pieces.append(text[last:end].lower())
+        return "".join(pieces)
+
+    begin = 1 if text.startswith(BOM) else 0
+    sections = [s for s in tree.items[2:] if type(s) is SList]
+    ordered = _in_grammar_order(sections, order)
+    if ordered == sections or not sections:
+        return render(begin, len(text))
+    first, last = sections[0].open.offset, sections[-1].end
+    middle = "\n".join(render(s.open.offset, s.end) for s in ordered)
+    return render(begin, first) + middle + render(last, len(text))
 
 
 def check_files(
@@ -699,65 +942,12 @@ def check_files(
     problem_text: str,
     problem_path: str | None,
 ) -> Checked:
-    """Check both files; return their descriptions and the texts, renamed where needed."""
+    """Check both files; return their descriptions, lifted parts and warnings."""
     domain_checker = DomainChecker(domain_path)
     domain = domain_checker.check(domain_tree)
     domain_refs = domain_checker.refs
     problem_checker = ProblemChecker(problem_path, domain, domain_checker)
     problem = problem_checker.check(problem_tree)
     problem_refs = problem_checker.refs
-
-    predicates = set(domain.predicates)
-    taken = (
-        predicates | set(domain.types) | set(domain.actions) | set(domain.constants) | set(problem.objects)
-    )
-    aliases: dict[str, str] = {}
-    renamed: dict[str, str] = {}
-
-    def alias_for(name: str) -> str:
-        if name not in renamed:
-            k = 1
-            while f"{name}_{k}" in taken:
-                k += 1
-            renamed[name] = f"{name}_{k}"
-            taken.add(renamed[name])
-            aliases[renamed[name]] = name
-        return renamed[name]
-
-    object_names = set(domain.constants) | set(problem.objects)
-    for name in sorted(object_names & (predicates | set(domain.types) | set(domain.actions))):
-        alias_for(name)
-    for name in sorted(set(domain.actions) & (predicates | set(domain.types))):
-        alias_for(name)
-    for name in sorted(set(domain.types) & predicates):
-        alias_for(name)
-
-    def rewrite(text: str, refs: _Refs) -> str:
-        lowered = text.lower()
-        if not renamed:
-            return lowered
-        edits = []
-        for group, kind in ((refs.objects, "object"), (refs.actions, "action"), (refs.types, "type")):
-            for tok in group:
-                if tok.text in renamed and _kind_clashes(tok.text, kind, domain, object_names):
-                    edits.append(tok)
-        pieces, last = [], 0
-        for tok in sorted(set(edits), key=lambda t: t.offset):
-            pieces.append(lowered[last : tok.offset])
-            pieces.append(renamed[tok.text])
-            last = tok.offset + len(tok.text)
-        pieces.append(lowered[last:])
-        return "".join(pieces)
-
-    return Checked(
-        domain, problem, rewrite(domain_text, domain_refs), rewrite(problem_text, problem_refs), aliases
-    )
-
-
-def _kind_clashes(name: str, kind: str, domain: DomainInfo, object_names: set[str]) -> bool:
-    """Whether a token of this kind is the one that was renamed (predicates are never renamed)."""
-    if kind == "object":
-        return name in object_names
-    if kind == "action":
-        return name not in object_names
-    return name not in object_names and name not in domain.actions
+    sources = (domain_text, domain_tree, domain_refs, problem_text, problem_tree, problem_refs)
+    return Checked(domain, problem, tuple(domain_checker.warnings), sources)

@@ -1,9 +1,19 @@
-"""Parse a PDDL domain and problem with unified-planning's reader into a :class:`LiftedProblem`.
+"""Parse a PDDL domain and problem into a :class:`LiftedProblem`.
 
-Stage one of the pipeline. The files are first checked by :mod:`hybrid.model.check` (which gives
-file/line errors and renames names unified-planning cannot read); the checked text goes to
-unified-planning's ``PDDLReader``; its problem is translated into the plain lifted model that the
-grounder reads. Anything unified-planning raises becomes a :class:`~hybrid.errors.HybridError`.
+Stage one of the pipeline: :mod:`hybrid.model.sexpr` reads each file into a positioned tree,
+:mod:`hybrid.model.check` checks both trees and builds the lifted parts as it goes, and
+:func:`parse_texts` assembles them. unified-planning is not imported on this path.
+
+unified-planning's ``PDDLReader`` stays available, for two uses:
+
+* the baselines (pyperplan, Fast Downward) and the cross-checks need its problem object:
+  :attr:`Parsed.up_problem` reads the checked text (names renamed where unified-planning would
+  reject them, sections in grammar order) on first use;
+* as an independent judge: ``parse_texts(..., reader="unified-planning")`` builds the lifted model
+  from unified-planning's problem instead, and the tests check that both readers give the same
+  grounded task.
+
+Anything unified-planning raises becomes a :class:`~hybrid.errors.HybridError`.
 """
 
 from __future__ import annotations
@@ -11,6 +21,7 @@ from __future__ import annotations
 import re
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 from hybrid.errors import (
@@ -18,12 +29,15 @@ from hybrid.errors import (
     Location,
     PDDLSemanticError,
     PDDLSyntaxError,
+    PDDLWarning,
     UnsupportedFeatureError,
     read_text,
 )
 from hybrid.model.check import Checked, check_files
 from hybrid.model.lifted import FALSE, TRUE, Formula, LiftedEffect, LiftedProblem, Schema
 from hybrid.model.sexpr import parse_sexpr
+
+READERS = ("hybrid", "unified-planning")
 
 _environment = None
 
@@ -45,31 +59,81 @@ def _reader_environment():
 
 @dataclass(frozen=True)
 class Parsed:
-    """The lifted model plus what produced it: the checked files and unified-planning's problem."""
+    """The lifted model plus what produced it: the checked files, their warnings and (read on
+    first use) unified-planning's problem."""
 
     lifted: LiftedProblem
     checked: Checked
-    up_problem: object  # unified_planning.model.Problem, names possibly aliased (see checked.aliases)
+
+    @property
+    def warnings(self) -> tuple[PDDLWarning, ...]:
+        return self.checked.warnings
+
+    @cached_property
+    def up_problem(self):
+        """unified_planning.model.Problem of the same files, names possibly aliased (see
+        ``checked.aliases``); raises a HybridError when unified-planning cannot read them."""
+        return _read_with_unified_planning(self.checked, self.checked.domain.path, self.checked.problem.path)
 
 
 def parse_texts(
-    domain_text: str, problem_text: str, domain_path: str | None = None, problem_path: str | None = None
+    domain_text: str,
+    problem_text: str,
+    domain_path: str | None = None,
+    problem_path: str | None = None,
+    *,
+    reader: str = "hybrid",
 ) -> Parsed:
-    """Check and parse a domain and a problem given as text."""
+    """Check and parse a domain and a problem given as text.
+
+    ``reader`` picks what builds the lifted model: ``"hybrid"`` (the checker's own, the default)
+    or ``"unified-planning"`` (its PDDLReader, on the checked text). Warnings about accepted
+    non-standard PDDL are issued through :mod:`warnings` and kept in ``Parsed.warnings``.
+    """
+    if reader not in READERS:
+        raise ValueError(f"reader must be one of {READERS}, not {reader!r}")
     domain_tree = parse_sexpr(domain_text, domain_path)
     problem_tree = parse_sexpr(problem_text, problem_path)
     checked = check_files(domain_tree, domain_text, domain_path, problem_tree, problem_text, problem_path)
+    for warning in checked.warnings:
+        warnings.warn(warning, stacklevel=2)
+    if reader == "hybrid":
+        return Parsed(_lifted_from_checked(checked), checked)
     up_problem = _read_with_unified_planning(checked, domain_path, problem_path)
-    lifted = _to_lifted(checked, up_problem)
-    return Parsed(lifted, checked, up_problem)
+    parsed = Parsed(_to_lifted(checked, up_problem), checked)
+    parsed.__dict__["up_problem"] = up_problem  # the cached_property's slot
+    return parsed
 
 
-def parse_files(domain_path: str | Path, problem_path: str | Path) -> Parsed:
+def parse_files(domain_path: str | Path, problem_path: str | Path, *, reader: str = "hybrid") -> Parsed:
     """Check and parse a domain file and a problem file."""
     domain_text = read_text(domain_path, "domain")
     problem_text = read_text(problem_path, "problem")
-    return parse_texts(domain_text, problem_text, str(domain_path), str(problem_path))
+    return parse_texts(domain_text, problem_text, str(domain_path), str(problem_path), reader=reader)
 
+
+def _lifted_from_checked(checked: Checked) -> LiftedProblem:
+    domain, problem = checked.domain, checked.problem
+    schemas = tuple(
+        Schema(name, parameters, *domain.bodies[name]) for name, parameters in domain.actions.items()
+    )
+    return LiftedProblem(
+        domain_name=domain.name,
+        problem_name=problem.name,
+        requirements=domain.requirements,
+        features=tuple(sorted(problem.features)),
+        types=tuple(domain.types.items()),
+        objects=tuple(domain.constants.items()) + tuple(problem.objects.items()),
+        predicates=tuple(domain.predicates.items()),
+        schemas=schemas,
+        init=frozenset(problem.init),
+        goal=problem.goal,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# unified-planning's reader
+# ---------------------------------------------------------------------------------------------
 
 _LINE = re.compile(r"line:? (\d+), col:? (\d+)")
 
@@ -77,11 +141,12 @@ _LINE = re.compile(r"line:? (\d+), col:? (\d+)")
 def _read_with_unified_planning(checked: Checked, domain_path: str | None, problem_path: str | None):
     from unified_planning.io import PDDLReader
 
+    domain_text, problem_text = checked.reader_texts
     reader = PDDLReader(environment=_reader_environment())
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return reader.parse_problem_string(checked.domain_text, checked.problem_text)
+            return reader.parse_problem_string(domain_text, problem_text)
     except HybridError:
         raise
     except Exception as exc:  # unified-planning raises many kinds; all are about the input
@@ -89,7 +154,7 @@ def _read_with_unified_planning(checked: Checked, domain_path: str | None, probl
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                PDDLReader(environment=_reader_environment()).parse_problem_string(checked.domain_text, None)
+                PDDLReader(environment=_reader_environment()).parse_problem_string(domain_text, None)
             blamed = problem_path
         except Exception:
             pass
@@ -100,12 +165,14 @@ def _read_with_unified_planning(checked: Checked, domain_path: str | None, probl
         raise error(
             f"unified-planning could not read this file: {text}",
             location=location,
-            hint="hybrid's own checks passed; this may be a construct unified-planning does not "
-            "accept, please report it if the PDDL is valid",
+            hint="hybrid's own checks passed, so hybrid's planners read it; this is a construct "
+            "unified-planning does not accept (the pyperplan and Fast Downward baselines go "
+            "through it), please report it if the PDDL is valid",
         ) from None
 
 
 def _to_lifted(checked: Checked, problem) -> LiftedProblem:
+    """The lifted model from unified-planning's problem (names mapped back to the files')."""
     aliases = checked.aliases
 
     def original(name: str) -> str:
