@@ -1,7 +1,8 @@
 """The gymnasium environment: a task as an RL problem with the paper's rewards.
 
 Observation: ``MultiBinary(n_atoms)``, one bit per ground atom (numpy ``int8``). Action: the
-factored ``MultiDiscrete`` of :class:`~hybrid.model.encode.ActionGroups` (action, object1, ...);
+factored ``MultiDiscrete`` of :class:`~hybrid.model.encode.ActionGroups` (action, object1, ...;
+``groups="grounded"`` keeps only the values some ground operator uses);
 :class:`FlatActionWrapper` turns it into ``Discrete(n_operators)`` for off-the-shelf agents.
 
 Rewards (Zamani et al. 2018, Sec. 3.3.3): every step pays ``-step_penalty`` (0.01). With
@@ -31,7 +32,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hybrid.errors import InvalidActionError, UsageError
-from hybrid.model.encode import ActionGroups, state_to_vector
+from hybrid.model.encode import GROUP_VALUES, ActionGroups, state_to_vector
 from hybrid.model.task import Task
 
 REWARDS = ("intermediate", "terminal")
@@ -60,6 +61,7 @@ class HybridEnv(gym.Env):
         goal_reward: float = 1.0,
         strict: bool = False,
         render_mode: str | None = None,
+        groups: str = "typed",
     ):
         if reward not in REWARDS:
             raise UsageError(f"unknown reward {reward!r}", hint=f"choose one of {', '.join(REWARDS)}")
@@ -71,7 +73,9 @@ class HybridEnv(gym.Env):
             raise UsageError(f"task {task.name} has no applicable ground operator at all")
         self.task = task
         self.simulator = task.simulator
-        self.groups = ActionGroups.of(task)
+        if groups not in GROUP_VALUES:
+            raise UsageError(f"unknown groups {groups!r}", hint=f"choose one of {', '.join(GROUP_VALUES)}")
+        self.groups = ActionGroups.of(task, values=groups)
         self.reward_type = reward
         self.max_steps = max_steps
         self.step_penalty = step_penalty

@@ -128,6 +128,8 @@ class TensorView:
 
 # -- factored actions -------------------------------------------------------------------------
 
+GROUP_VALUES = ("typed", "grounded")
+
 
 @dataclass(frozen=True)
 class ActionGroups:
@@ -148,11 +150,21 @@ class ActionGroups:
         return tuple(len(v) for v in self.vocabulary)
 
     @classmethod
-    def of(cls, task: Task) -> ActionGroups:
+    def of(cls, task: Task, values: str = "typed") -> ActionGroups:
+        """The groups of a task. ``values="typed"`` (the paper's): group i lists every object of the
+        types its position takes, and group 0 every schema; ``"grounded"``: only the schemas and
+        objects that some ground operator uses (a smaller output where statics rule much out)."""
+        if values not in GROUP_VALUES:
+            raise ValueError(f"values must be one of {', '.join(GROUP_VALUES)}, not {values!r}")
         objects_of = task.objects_of_type
         arity = max((len(s.parameters) for s in task.schemas), default=0)
         object_order = {name: i for i, (name, _) in enumerate(task.objects)}
-        vocab: list[tuple[str, ...]] = [tuple(s.name for s in task.schemas)]
+        grounded = values == "grounded"
+        used_schemas = {op.schema for op in task.operators}
+        used_at = [{op.args[k] for op in task.operators if k < len(op.args)} for k in range(arity)]
+        vocab: list[tuple[str, ...]] = [
+            tuple(s.name for s in task.schemas if not grounded or s.name in used_schemas)
+        ]
         position_types: list[set[str]] = []
         for position in range(arity):
             members: set[str] = set()
@@ -162,6 +174,8 @@ class ActionGroups:
                     t = schema.parameters[position].type
                     types.add(t)
                     members.update(objects_of.get(t, ()))
+            if grounded:
+                members &= used_at[position]
             vocab.append(tuple(sorted(members, key=object_order.__getitem__)))
             position_types.append(types)
         names = ["action"]
@@ -172,7 +186,7 @@ class ActionGroups:
                 names.append(next(iter(types)))
             else:
                 names.append(f"object{position + 1}")
-        schema_index = {s.name: i for i, s in enumerate(task.schemas)}
+        schema_index = {name: i for i, name in enumerate(vocab[0])}
         index_in = [{name: i for i, name in enumerate(v)} for v in vocab]
         codes = np.full((len(task.operators), 1 + arity), -1, dtype=np.int64)
         lookup = {}
@@ -180,7 +194,8 @@ class ActionGroups:
             code = [schema_index[op.schema]] + [index_in[k + 1][a] for k, a in enumerate(op.args)]
             codes[op_index, : len(code)] = code
             lookup[tuple(code)] = op_index
-        return cls(tuple(names), tuple(vocab), tuple(len(s.parameters) for s in task.schemas), codes, lookup)
+        arity_of = {s.name: len(s.parameters) for s in task.schemas}
+        return cls(tuple(names), tuple(vocab), tuple(arity_of[name] for name in vocab[0]), codes, lookup)
 
     def encode(self, op_index: int) -> np.ndarray:
         """The group vector of a ground operator, 0 in unused groups (a valid MultiDiscrete sample)."""

@@ -1,0 +1,13 @@
+"""The learner: the paper's factored DQN on the shared model (Zamani et al. 2018, Sec. 3.3).
+
+``train(task, TrainConfig(...))`` runs one agent (:mod:`hybrid.learn.dqn`, top to bottom); its
+parts live once each: the factored Q-networks (:mod:`~hybrid.learn.nets`), replay memories
+(:mod:`~hybrid.learn.replay`), learning targets (:mod:`~hybrid.learn.targets`), action choice and
+masks (:mod:`~hybrid.learn.policy`), run folders (:mod:`~hybrid.learn.runs`) and the policy check
+against exact distances (:mod:`~hybrid.learn.check`).
+"""
+
+from hybrid.learn.config import TrainConfig
+from hybrid.learn.dqn import TrainResult, train
+
+__all__ = ["TrainConfig", "TrainResult", "train"]

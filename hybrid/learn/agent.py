@@ -1,0 +1,139 @@
+"""The factored DQN agent: a Q-network over one task's observations and action groups.
+
+:class:`Agent` is the narrow interface the training loop, the policy check and ``hybrid act``
+share: ``q_values`` (a batch of observations -> Q values), ``act`` (epsilon-greedy), ``update``
+(one gradient step on a replay batch, returning the new priorities) and ``sync_target``.
+:class:`ObservationEncoder` turns the environment's one-bit-per-atom observation into the
+network's input: the same bits, or the paper's tensor (predicate x object x object, flattened).
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch
+
+from hybrid.learn.config import TrainConfig
+from hybrid.learn.nets import build_network
+from hybrid.learn.policy import ActionChooser
+from hybrid.learn.replay import Batch
+from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
+from hybrid.model.encode import ActionGroups, TensorView
+from hybrid.model.task import Task
+
+
+class ObservationEncoder:
+    """atoms: the observation as it is; tensor: scattered into the TensorView's flat positions."""
+
+    def __init__(self, task: Task, kind: str):
+        self.kind = kind
+        n_atoms = len(task.atoms)
+        if kind == "tensor":
+            view = TensorView.of(task)
+            self.flat_index = view.flat_index
+            self.shape = view.shape
+            self.size = int(np.prod(view.shape))
+        else:
+            self.flat_index = None
+            self.shape = (n_atoms,)
+            self.size = n_atoms
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        observation = np.asarray(observation, dtype=np.uint8)
+        if self.flat_index is None:
+            return observation
+        out = np.zeros((*observation.shape[:-1], self.size), dtype=np.uint8)
+        out[..., self.flat_index] = observation
+        return out
+
+
+class Agent:
+    """Network, optional target network, optimizer and action choice for one task."""
+
+    def __init__(self, task: Task, groups: ActionGroups, config: TrainConfig, generator: torch.Generator):
+        self.config = config
+        self.groups = groups
+        self.encoder = ObservationEncoder(task, config.observation)
+        sizes = tuple(max(1, s) for s in groups.sizes)
+        self.network = build_network(config.net, self.encoder.size, sizes, config.width, generator)
+        self.target = copy.deepcopy(self.network) if config.source == "target" else None
+        if self.target is not None:
+            self.target.requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.learning_rate, fused=True)
+        self.index = GroupIndex.of(sizes)
+        self.chooser = ActionChooser(groups, self.network.group_slices, config.mask)
+        self._one = torch.zeros((1, self.encoder.size), dtype=torch.float32)
+
+    # -- acting ------------------------------------------------------------------------------
+    @torch.no_grad()
+    def q_values(self, inputs: np.ndarray) -> np.ndarray:
+        """Q values for a batch of encoded inputs: (batch, total)."""
+        return self.network(torch.from_numpy(np.asarray(inputs, dtype=np.float32))).numpy()
+
+    @torch.no_grad()
+    def q_one(self, encoded: np.ndarray) -> np.ndarray:
+        self._one[0] = torch.from_numpy(encoded)
+        return self.network(self._one)[0].numpy()
+
+    def act(
+        self,
+        encoded: np.ndarray,
+        operator_mask: np.ndarray | None,
+        rng: np.random.Generator,
+        epsilon: float,
+    ) -> np.ndarray:
+        """Epsilon-greedy: a random action with probability epsilon, else the greedy one."""
+        allowed = self.chooser.allowed(operator_mask)
+        if epsilon > 0 and rng.random() < epsilon:
+            return self.chooser.random(rng, allowed)
+        return self.chooser.greedy(self.q_one(encoded), allowed)
+
+    # -- learning ----------------------------------------------------------------------------
+    def update(self, batch: Batch) -> np.ndarray:
+        """One gradient step on a batch; returns each transition's new priority (eq. 10)."""
+        config = self.config
+        observations = torch.from_numpy(batch.observations).float()
+        next_observations = torch.from_numpy(batch.next_observations).float()
+        actions = torch.from_numpy(batch.actions)
+        used = torch.from_numpy(batch.used)
+        q = self.network(observations)
+        q_taken = self.index.taken(q, actions)
+        with torch.no_grad():
+            source = self.target if self.target is not None else self.network
+            q_next = source(next_observations)
+            online = None
+            if config.double:
+                online = self.network(next_observations) if self.target is not None else q_next
+            values = next_state_values(self.index, q_next, used, config.estimate, online)
+        errors = td_errors(
+            q_taken,
+            torch.from_numpy(batch.rewards),
+            torch.from_numpy(batch.terminated),
+            values,
+            used,
+            config.gamma,
+        )
+        loss, priorities = loss_and_priorities(errors, used, torch.from_numpy(batch.weights))
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        return priorities.numpy()
+
+    def sync_target(self) -> None:
+        if self.target is not None:
+            self.target.load_state_dict(self.network.state_dict())
+
+    # -- persistence -------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        out = {"network": self.network.state_dict(), "optimizer": self.optimizer.state_dict()}
+        if self.target is not None:
+            out["target"] = self.target.state_dict()
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        self.network.load_state_dict(state["network"])
+        if "optimizer" in state:
+            self.optimizer.load_state_dict(state["optimizer"])
+        if self.target is not None:
+            self.target.load_state_dict(state.get("target", state["network"]))

@@ -1,0 +1,135 @@
+"""The policy check: the greedy policy from every reachable state, against the exact distances.
+
+A learned plan from the initial state says little about the policy elsewhere. This check runs the
+greedy policy from every reachable state from which the goal can be reached (or from a seeded
+sample of them where the task has more than ``max_states``) and reports the share that reaches the
+goal, the share that reaches it in the optimal number of steps, and the mean excess length over
+the optimum. The distances come from :mod:`hybrid.exact` (breadth-first over the whole state graph)
+or, for sampled states, from the planner. A greedy policy is deterministic: a state visited twice
+is a cycle, and the rollout fails there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from hybrid.errors import SearchLimitError
+from hybrid.model.encode import state_to_vector
+from hybrid.model.task import Task
+
+
+@dataclass
+class PolicyCheck:
+    states: int  # start states checked (goal reachable, goal not already true)
+    sampled: bool  # True: a seeded sample, not every reachable state
+    reaches_goal: float  # share of start states from which the policy reaches the goal
+    optimal: float  # share from which it does so in the optimal number of steps
+    mean_excess: float | None  # mean (steps - optimal steps) over the rollouts that reach the goal
+    dead_ends: int  # reachable states from which no plan reaches the goal (not checked)
+    failures: list[dict] = field(default_factory=list)  # a few start states where the policy fails
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _start_states(task: Task, max_states: int, sample: int, rng: np.random.Generator):
+    """(states, their optimal distances, sampled?, dead ends)."""
+    from hybrid.exact import explore
+
+    try:
+        space = explore(task, max_states=max_states)
+    except SearchLimitError:
+        space = None
+    if space is not None:
+        distances = space.distances
+        starts = [s for s in space.states if distances[s] not in (None, 0)]
+        dead = sum(1 for s in space.states if distances[s] is None)
+        return starts, [distances[s] for s in starts], False, dead
+    from hybrid.planner import plan
+
+    sim = task.simulator
+    seen, starts, lengths, dead = set(), [], [], 0
+    walk_seed = int(rng.integers(2**31))
+    import random
+
+    walker = random.Random(walk_seed)
+    attempts = 0
+    while len(starts) < sample and attempts < 20 * sample:
+        attempts += 1
+        state = sim.random_walk(walker, walker.randint(0, 50))[-1]
+        if state in seen or task.goal_reached(state):
+            continue
+        seen.add(state)
+        result = plan(task, "astar", start=state)
+        if result.plan is None:
+            dead += 1
+            continue
+        starts.append(state)
+        lengths.append(len(result.plan))
+    return starts, lengths, True, dead
+
+
+def check_policy(
+    task: Task,
+    agent,
+    max_steps: int = 500,
+    max_states: int = 20_000,
+    sample: int = 1_000,
+    seed: int = 0,
+) -> PolicyCheck:
+    """Run ``agent``'s greedy policy from every reachable start state (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    starts, distances, sampled, dead = _start_states(task, max_states, sample, rng)
+    sim = task.simulator
+    n_atoms = len(task.atoms)
+    chooser = agent.chooser
+    current = list(starts)
+    visited = [{s} for s in starts]
+    steps = [0] * len(starts)
+    outcome: list[str | None] = [None] * len(starts)  # "goal", "cycle", "cap"
+    active = list(range(len(starts)))
+    while active:
+        inputs = np.stack([agent.encoder(state_to_vector(current[i], n_atoms)) for i in active])
+        q = agent.q_values(inputs)
+        still = []
+        for row, i in enumerate(active):
+            state = current[i]
+            mask = None
+            if chooser.mask == "applicable":
+                mask = state_to_vector(sim.applicable_mask(state), len(task.operators)).astype(bool)
+            action = chooser.greedy(q[row], chooser.allowed(mask))
+            operator = agent.groups.decode(action)
+            steps[i] += 1
+            if operator is not None and task.operators[operator].applicable(state):
+                state = sim.successor(state, operator)
+            current[i] = state
+            if task.goal_reached(state):
+                outcome[i] = "goal"
+            elif state in visited[i]:
+                outcome[i] = "cycle"
+            elif steps[i] >= max_steps:
+                outcome[i] = "cap"
+            else:
+                visited[i].add(state)
+                still.append(i)
+        active = still
+    reached = [i for i, o in enumerate(outcome) if o == "goal"]
+    optimal = [i for i in reached if steps[i] == distances[i]]
+    excess = [steps[i] - distances[i] for i in reached]
+    failures = [
+        {"state": task.describe(starts[i]), "optimal_length": distances[i], "outcome": outcome[i]}
+        for i, o in enumerate(outcome)
+        if o != "goal"
+    ][:5]
+    n = len(starts)
+    return PolicyCheck(
+        states=n,
+        sampled=sampled,
+        reaches_goal=len(reached) / n if n else 0.0,
+        optimal=len(optimal) / n if n else 0.0,
+        mean_excess=float(np.mean(excess)) if excess else None,
+        dead_ends=dead,
+        failures=failures,
+    )

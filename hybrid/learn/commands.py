@@ -1,0 +1,285 @@
+"""The learner's commands: ``hybrid train``, ``hybrid check RUNDIR`` and ``hybrid act RUNDIR``.
+
+:func:`add_commands` adds them to the ``hybrid`` parser (hybrid/cli.py calls it); each command
+prints text or, with ``--json``, one JSON object.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import fields, replace
+from pathlib import Path
+
+from hybrid.errors import PLAN_NOT_VALID, UsageError
+from hybrid.learn.config import TrainConfig
+
+INTERRUPTED = 130
+
+
+def _config_arguments(p) -> None:
+    defaults = TrainConfig()
+    flags = {"reward", "estimate", "source", "net", "memory", "observation", "groups", "mask", "stop"}
+    for f in fields(TrainConfig):
+        if f.name in flags:
+            p.add_argument(
+                f"--{f.name}",
+                choices=f.metadata["choices"],
+                default=None,
+                help=f"default: {getattr(defaults, f.name)}",
+            )
+    p.add_argument("--double", action="store_true", default=None, help="Double DQN")
+    p.add_argument("--width", type=int, help=f"hidden units per layer (default {defaults.width})")
+    p.add_argument("--seed", type=int, help="default 0")
+    p.add_argument("--iterations", type=int, help=f"iteration cap (default {defaults.iterations:,})")
+    p.add_argument("--epsilon", type=float, help=f"default {defaults.epsilon}")
+    p.add_argument(
+        "--learning-rate", type=float, dest="learning_rate", help=f"default {defaults.learning_rate}"
+    )
+
+
+def _config_from(args, base: dict | None = None) -> TrainConfig:
+    data = dict(base or {})
+    for f in fields(TrainConfig):
+        value = getattr(args, f.name, None)
+        if value is not None:
+            data[f.name] = value
+    return TrainConfig.from_dict(data)
+
+
+def _summary(task, result, verdict, policy) -> dict:
+    return {
+        "task": task.name,
+        "success": result.success,
+        "first_success_iteration": result.first_success_iteration,
+        "first_optimal_iteration": result.first_optimal_iteration,
+        "optimal": result.optimal,
+        "optimal_length": result.optimal_length,
+        "plan": result.plan,
+        "verdict": verdict,
+        "policy_check": policy,
+        "iterations": result.iterations,
+        "episodes": result.episodes,
+        "seconds": round(result.seconds, 3),
+        "stopped": result.stopped,
+        "config": result.config,
+        "run_dir": result.run_dir,
+    }
+
+
+def _judge(task, result, run_dir: Path | None):
+    """The comparator's verdict on the learned plan and the policy check, written into the run."""
+    from hybrid.compare import compare
+    from hybrid.learn.check import check_policy
+    from hybrid.plans import format_plan
+
+    operators = [task.operator(name) if name != "<invalid>" else None for name in result.plan]
+    verdict = compare(
+        task, [op for op in operators if op is not None] if None not in operators else operators
+    )
+    policy = check_policy(task, result._agent, max_steps=result._env.max_steps)
+    if run_dir is not None:
+        valid_ops = [op for op in operators if op is not None]
+        (run_dir / "plan.txt").write_text(format_plan(task, valid_ops), encoding="utf-8")
+        (run_dir / "verdict.json").write_text(
+            json.dumps(verdict.to_dict(), indent=2) + "\n", encoding="utf-8"
+        )
+        (run_dir / "check.json").write_text(json.dumps(policy.to_dict(), indent=2) + "\n", encoding="utf-8")
+    return verdict, policy
+
+
+def _print_story(task, data: dict) -> None:
+    print(
+        f"{task.name}: {data['config']['reward'].upper()} reward, {data['config']['estimate']} estimate, "
+        f"{data['config']['memory'].upper()}, {data['config']['net'].upper()}, {data['config']['source']} network, "
+        f"seed {data['config']['seed']}"
+    )
+    first = data["first_success_iteration"]
+    first_opt = data["first_optimal_iteration"]
+    print(
+        f"  trained {data['iterations']:,} iterations ({data['episodes']} episodes) in {data['seconds']:.1f} s; "
+        f"stopped: {data['stopped']}"
+    )
+    print(
+        f"  first test episode at the goal: {'iteration ' + format(first, ',') if first is not None else 'never'}; "
+        f"first optimal: {'iteration ' + format(first_opt, ',') if first_opt is not None else 'never'}"
+    )
+    print(f"  learned plan ({len(data['plan'])} steps; the optimum is {data['optimal_length']}):")
+    for step, name in enumerate(data["plan"][:40], 1):
+        print(f"    {step:3d} {name}")
+    verdict = data["verdict"]
+    words = (
+        "optimal"
+        if verdict["optimal"]
+        else "reaches the goal, not optimal"
+        if verdict["reaches_goal"]
+        else "valid, misses the goal"
+        if verdict["valid"]
+        else "invalid"
+    )
+    print(f"  comparator: {words}")
+    policy = data["policy_check"]
+    if policy["states"]:
+        print(
+            f"  policy check over {policy['states']:,} {'sampled' if policy['sampled'] else 'reachable'} states: "
+            f"{policy['reaches_goal']:.1%} reach the goal, {policy['optimal']:.1%} optimally"
+            + (
+                f", {policy['mean_excess']:.2f} extra steps on average"
+                if policy["mean_excess"] is not None
+                else ""
+            )
+        )
+    if data["run_dir"]:
+        print(
+            f"  run folder: {data['run_dir']}  (hybrid check {data['run_dir']}; hybrid act {data['run_dir']})"
+        )
+
+
+def cmd_train(args) -> int:
+    from hybrid.cli import _task_for
+    from hybrid.learn.dqn import train
+
+    base = None
+    if args.resume:
+        if not args.out:
+            raise UsageError("--resume needs --out, the run folder to continue")
+        from hybrid.learn.runs import read_json
+
+        saved = read_json(Path(args.out) / "config.json", "its config")
+        base = saved["config"]
+    config = _config_from(args, base)
+    task, _ = _task_for(args)
+    result = train(
+        task, config, out=args.out, resume=args.resume, progress=not args.json and sys.stderr.isatty()
+    )
+    if result.stopped == "interrupted":
+        where = f" --out {args.out} --resume" if args.out else " --out DIR (to keep a run that can go on)"
+        print(
+            f"hybrid: interrupted at iteration {result.iterations:,}; what was logged is kept. "
+            f"Continue with: hybrid train {args.domain} {args.problem or ''}{where}",
+            file=sys.stderr,
+        )
+        return INTERRUPTED
+    verdict, policy = _judge(task, result, Path(args.out) if args.out else None)
+    data = _summary(task, result, verdict.to_dict(), policy.to_dict())
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        _print_story(task, data)
+    return 0 if result.success else PLAN_NOT_VALID
+
+
+def _load_run(run_dir: str):
+    """A finished run: its task, config, agent (weights from the checkpoint) and environment."""
+    import torch
+
+    from hybrid.env import HybridEnv
+    from hybrid.learn.agent import Agent
+    from hybrid.learn.runs import load_checkpoint, read_json
+    from hybrid.model import load_task
+
+    folder = Path(run_dir)
+    saved = read_json(folder / "config.json", "its config")
+    config = TrainConfig.from_dict(saved["config"])
+    source = saved["source"]
+    task = load_task(source["domain"], source["problem"])
+    if "goal" in saved:
+        clauses = tuple(
+            (task.state_from_atoms(c["holds"]), task.state_from_atoms(c["not"])) for c in saved["goal"]
+        )
+        task = replace(task, goal=clauses)
+    env = HybridEnv(task, reward=config.env_reward, max_steps=config.max_episode_steps, groups=config.groups)
+    agent = Agent(task, env.groups, config, torch.Generator().manual_seed(config.seed))
+    agent.load_state_dict(load_checkpoint(folder))
+    return task, config, agent, env
+
+
+def cmd_check(args) -> int:
+    from hybrid.compare import compare
+    from hybrid.learn.check import check_policy
+    from hybrid.learn.dqn import greedy_episode
+
+    task, config, agent, env = _load_run(args.run)
+    episode = greedy_episode(env, agent)
+    verdict = compare(task, episode.operators)
+    policy = check_policy(task, agent, max_steps=config.max_episode_steps, seed=config.seed)
+    data = {
+        "task": task.name,
+        "plan": [task.operators[o].name if o is not None else "<invalid>" for o in episode.operators],
+        "verdict": verdict.to_dict(),
+        "policy_check": policy.to_dict(),
+    }
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        from hybrid.compare import render
+
+        print(f"{task.name}: the learned policy from {args.run}")
+        print(render(verdict))
+        print(
+            f"policy check over {policy.states:,} {'sampled' if policy.sampled else 'reachable'} states: "
+            f"{policy.reaches_goal:.1%} reach the goal, {policy.optimal:.1%} optimally"
+            + (f", {policy.mean_excess:.2f} extra steps on average" if policy.mean_excess is not None else "")
+        )
+    return 0 if verdict.reaches_goal else PLAN_NOT_VALID
+
+
+def cmd_act(args) -> int:
+    from hybrid.model.encode import state_to_vector
+
+    task, config, agent, env = _load_run(args.run)
+    observation, info = env.reset()
+    rows = []
+    for step in range(1, (args.steps or config.max_episode_steps) + 1):
+        encoded = agent.encoder(observation)
+        q = agent.q_one(encoded)
+        action = agent.act(encoded, info["operator_mask"], None, 0.0)
+        used = agent.chooser.used(action)
+        chosen_q = [
+            round(float(q[agent.network.group_slices[g]][action[g]]), 4)
+            for g in range(len(action))
+            if used[g]
+        ]
+        state = task.describe(env.state)
+        observation, reward, terminated, truncated, info = env.step(action)
+        rows.append(
+            {
+                "step": step,
+                "state": state,
+                "action": env.groups.describe(action),
+                "q": chosen_q,
+                "reward": round(reward, 4),
+                "invalid": info["invalid_action"],
+            }
+        )
+        if terminated or truncated or info["invalid_action"]:
+            break
+    del state_to_vector
+    success = bool(rows) and info["is_success"]
+    if args.json:
+        print(json.dumps({"task": task.name, "steps": rows, "success": success}, indent=2))
+    else:
+        for row in rows:
+            flag = f"  [{row['invalid']}: the greedy policy is stuck here]" if row["invalid"] else ""
+            print(f"{row['step']:3d} {' '.join(row['state'])}")
+            print(f"    -> {row['action']}  Q {row['q']}  reward {row['reward']:+.2f}{flag}")
+        print("reached the goal" if success else "did not reach the goal")
+    return 0 if success else PLAN_NOT_VALID
+
+
+def add_commands(add, task_arguments) -> None:
+    """Add train, check and act through cli.py's ``add(name, func, help)``."""
+    p = add("train", cmd_train, "train the paper's factored DQN on a task; judge its plan and policy")
+    task_arguments(p)
+    _config_arguments(p)
+    p.add_argument("--out", help="the run folder (config, metrics, checkpoint, plan, verdict)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+
+    p = add(
+        "check", cmd_check, "the policy check of a trained run: every reachable state against the optimum"
+    )
+    p.add_argument("run", help="a run folder written by `hybrid train --out`")
+
+    p = add("act", cmd_act, "replay a trained run's greedy policy state by state, with its Q values")
+    p.add_argument("run", help="a run folder written by `hybrid train --out`")
+    p.add_argument("--steps", type=int, help="at most this many steps (default: the episode cap)")

@@ -1,0 +1,142 @@
+"""The learner's configuration: one frozen dataclass, every field documented, written beside each run.
+
+The defaults are the paper's best configuration (Zamani et al. 2018, Table 4: IR, UER, local
+estimate, DRL2, trainable network) and its hyperparameters (Sec. 3.3, 4.2).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields
+
+from hybrid.errors import UsageError
+from hybrid.learn.nets import NETWORKS
+from hybrid.learn.policy import MASKS
+from hybrid.learn.replay import MEMORIES
+from hybrid.learn.targets import ESTIMATES
+from hybrid.model.encode import GROUP_VALUES
+
+REWARDS = {"ir": "intermediate", "otr": "terminal"}
+SOURCES = ("trainable", "target")
+OBSERVATIONS = ("atoms", "tensor")
+STOP_RULES = ("none", "first-optimal")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    reward: str = field(default="ir", metadata={"choices": tuple(REWARDS)})
+    """ir: 0.1 the first time in an episode a goal atom holds (at most k-1) and 1 at the goal;
+    otr: only the goal's 1. Both pay -0.01 a step."""
+    estimate: str = field(default="local", metadata={"choices": ESTIMATES})
+    """The next-state value: local (max within each group, eq. 8) or global (max over the action's
+    used groups, eq. 6)."""
+    source: str = field(default="trainable", metadata={"choices": SOURCES})
+    """Which network gives V(s'): the trainable network itself, or a target network copied from it
+    every ``target_update`` iterations."""
+    double: bool = False
+    """Double DQN: the trainable network picks the next action, the source network values it."""
+    net: str = field(default="drl2", metadata={"choices": tuple(NETWORKS)})
+    """drl1..drl4: 1 to 4 fully connected ReLU hidden layers."""
+    width: int = 128
+    """Units per hidden layer (the paper does not give it)."""
+    memory: str = field(default="uer", metadata={"choices": tuple(MEMORIES)})
+    """uer: uniform replay; per: rank-based prioritized replay."""
+    observation: str = field(default="atoms", metadata={"choices": OBSERVATIONS})
+    """atoms: one bit per reachable atom (the environment's observation); tensor: the paper's
+    predicate x object x object tensor, flattened, unreachable bits included."""
+    groups: str = field(default="typed", metadata={"choices": GROUP_VALUES})
+    """typed: each object group lists every object of its positions' types (the paper's);
+    grounded: only the schemas and objects some ground operator uses."""
+    mask: str = field(default="none", metadata={"choices": MASKS})
+    """none (the paper's), grounded or applicable: what the greedy and random choices may pick."""
+    epsilon: float = 0.1
+    """Exploration rate of the epsilon-greedy choice."""
+    gamma: float = 0.9
+    """Discount factor."""
+    learning_rate: float = 1e-3
+    """Adam's step size."""
+    batch_size: int = 32
+    """Transitions per update (one update per environment step)."""
+    memory_size: int = 100_000
+    """Replay capacity."""
+    learning_starts: int = 32
+    """Updates begin once the memory holds this many transitions."""
+    target_update: int = 5_000
+    """Iterations between copies into the target network (source=target)."""
+    alpha: float = 0.7
+    """PER's prioritization exponent."""
+    beta_start: float = 0.5
+    """PER's importance-sampling exponent at the start; it grows linearly to ``beta_end``."""
+    beta_end: float = 1.0
+    """... reached at the last iteration (``iterations``)."""
+    resort_every: int = 1_000
+    """PER: the heap is sorted exactly every this many additions."""
+    max_episode_steps: int = 500
+    """Episode length cap; reaching it is truncation, so the last step still bootstraps."""
+    test_every: int = 5
+    """A greedy test episode after every this many training episodes."""
+    iterations: int = 150_000
+    """The run's cap of training iterations (environment steps)."""
+    stop: str = field(default="first-optimal", metadata={"choices": STOP_RULES})
+    """first-optimal: stop at the first test episode whose plan is optimal; none: run to the cap."""
+    seed: int = 0
+    """Seeds the network initialisation (torch.Generator) and exploration and sampling
+    (numpy Generator)."""
+    threads: int = 1
+    """torch threads (one is fastest for these small networks)."""
+    checkpoint_every: int = 10_000
+    """A checkpoint at the first episode end after every this many iterations (and at the end)."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            choices = f.metadata.get("choices")
+            value = getattr(self, f.name)
+            if choices and value not in choices:
+                raise UsageError(f"unknown {f.name} {value!r}", hint=f"choose one of {', '.join(choices)}")
+        positive = (
+            "width",
+            "batch_size",
+            "memory_size",
+            "target_update",
+            "max_episode_steps",
+            "test_every",
+            "iterations",
+            "threads",
+            "checkpoint_every",
+            "resort_every",
+        )
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise UsageError(f"gamma must lie in [0, 1], got {self.gamma}")
+        if self.learning_rate <= 0:
+            raise UsageError(f"learning_rate must be positive, got {self.learning_rate}")
+
+    @property
+    def env_reward(self) -> str:
+        return REWARDS[self.reward]
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> TrainConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise UsageError(f"unknown config field(s) {', '.join(unknown)}")
+        return cls(**data)
+
+    def label(self) -> str:
+        """Short name such as ``IR+L+UER+DRL2+trainable``."""
+        parts = [
+            self.reward.upper(),
+            "G" if self.estimate == "global" else "L",
+            self.memory.upper(),
+            self.net.upper(),
+            self.source + ("+double" if self.double else ""),
+        ]
+        return "+".join(parts)

@@ -1,0 +1,298 @@
+"""The paper's factored DQN, top to bottom: ``train(task, config)`` is the whole algorithm.
+
+One run: build the environment (the paper's rewards, a 500-step cap) and the agent; plan the
+optimal reference plan once (its length is what "optimal" means, its states are where the Q
+estimates are compared with exact values); then, each iteration, choose an epsilon-greedy factored
+action, step, store the transition, and train on one replay batch. Every ``test_every`` episodes a
+greedy test episode from the initial state is run and logged. The run stops at the iteration cap,
+or, with ``stop="first-optimal"``, at the first test episode whose plan is optimal. A run folder
+(:mod:`hybrid.learn.runs`) keeps the config, per-episode metrics and checkpoints; ``resume=True``
+continues from the last checkpoint exactly as if the run had not stopped.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from hybrid.env import HybridEnv
+from hybrid.errors import UsageError
+from hybrid.learn.agent import Agent
+from hybrid.learn.config import TrainConfig
+from hybrid.learn.replay import MEMORIES
+from hybrid.learn.runs import NullRun, RunFolder, load_checkpoint, read_json
+from hybrid.model.task import Task
+
+
+@dataclass
+class Episode:
+    """One episode's outcome; ``operators`` are the steps that applied (None for wasted ones)."""
+
+    reward: float
+    length: int
+    success: bool
+    operators: list[int | None]
+
+
+@dataclass
+class TrainResult:
+    """What a run achieved. Iterations count training steps (test episodes are not counted)."""
+
+    success: bool  # some test episode reached the goal
+    first_success_iteration: int | None
+    first_optimal_iteration: int | None
+    optimal: bool  # the last test episode's plan reached the goal in the optimal length
+    plan: list[str]  # the last test episode's plan (operator names; wasted steps as "<invalid>")
+    optimal_length: int | None
+    iterations: int
+    episodes: int
+    seconds: float
+    stopped: str  # "first-optimal", "cap", "paused" or "interrupted"
+    config: dict = field(default_factory=dict)
+    run_dir: str | None = None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def reference_plan(task: Task) -> tuple[list[int] | None, int | None]:
+    """The planner's optimal plan and its length (None, None when there is none)."""
+    from hybrid.planner import plan
+
+    result = plan(task, "astar")
+    if result.plan is None:
+        return None, None
+    return list(result.plan), len(result.plan)
+
+
+def greedy_episode(env: HybridEnv, agent: Agent, start: int | None = None) -> Episode:
+    """Run the greedy policy (no exploration) for at most ``env.max_steps`` steps.
+
+    The policy is deterministic, so a state seen twice means a cycle that never reaches the goal;
+    the rest of the episode is then accounted for without being simulated (each remaining step pays
+    the step penalty: every atom on the cycle has been seen, so no intermediate reward is left).
+    """
+    options = None if start is None else {"state": start}
+    observation, info = env.reset(options=options)
+    seen = {env.state}
+    total, operators = 0.0, []
+    for step in range(1, env.max_steps + 1):
+        action = agent.act(agent.encoder(observation), info["operator_mask"], None, 0.0)
+        observation, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        operators.append(info["operator"])
+        if terminated:
+            return Episode(total, step, True, operators)
+        if truncated:
+            break
+        if env.state in seen:
+            remaining = env.max_steps - step
+            return Episode(total - env.step_penalty * remaining, env.max_steps, False, operators)
+        seen.add(env.state)
+    return Episode(total, len(operators), False, operators)
+
+
+def state_values(agent: Agent, env: HybridEnv, states: list[int]) -> dict[str, list[float]]:
+    """The network's value of each state: the largest Q over all groups (the global reading) and
+    the largest Q of the action group (the local reading)."""
+    from hybrid.model.encode import state_to_vector
+
+    inputs = np.stack([agent.encoder(state_to_vector(s, env.n_atoms)) for s in states])
+    q = agent.q_values(inputs)
+    action_group = q[:, agent.network.group_slices[0]]
+    return {"global": q.max(axis=1).round(5).tolist(), "local": action_group.max(axis=1).round(5).tolist()}
+
+
+def train(
+    task: Task,
+    config: TrainConfig = TrainConfig(),
+    out: str | Path | None = None,
+    resume: bool = False,
+    progress: bool = False,
+    source: dict | None = None,
+    pause_at: int | None = None,
+) -> TrainResult:
+    """Train one agent on ``task`` (see the module docstring). ``source`` is recorded in config.json.
+
+    ``pause_at``: stop at the first episode end at or after this iteration, with a checkpoint
+    (``stopped="paused"``); ``resume=True`` then goes on exactly as an unpaused run would."""
+    torch.set_num_threads(config.threads)
+    started = time.perf_counter()
+    run = RunFolder(out, resume=resume) if out is not None else NullRun()
+    if resume and out is None:
+        raise UsageError("resume needs the run folder (--out)")
+
+    # -- the environment, the reference, the agent, the memory ---------------------------------
+    env = HybridEnv(task, reward=config.env_reward, max_steps=config.max_episode_steps, groups=config.groups)
+    reference, optimal_length = reference_plan(task)
+    reference_states = [task.initial_state]
+    for op in reference or []:
+        reference_states.append(task.simulator.successor(reference_states[-1], op))
+    reference_states = reference_states[:-1]  # the goal state has no value to estimate
+    generator = torch.Generator().manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    agent = Agent(task, env.groups, config, generator)
+    memory_class = MEMORIES[config.memory]
+    memory_options = (
+        {"alpha": config.alpha, "resort_every": config.resort_every} if memory_class.prioritized else {}
+    )
+    memory = memory_class(config.memory_size, agent.encoder.size, len(agent.chooser.sizes), **memory_options)
+
+    iteration = episode = 0
+    first_success = first_optimal = None
+    last_test: Episode | None = None
+    if resume:
+        trainer = read_json(Path(out) / "trainer.json", "resume needs its trainer state")
+        agent.load_state_dict(load_checkpoint(out))
+        with np.load(Path(out) / "replay.npz") as replay_state:
+            memory.load_state_dict(dict(replay_state))
+        rng.bit_generator.state = trainer["rng"]
+        iteration, episode = trainer["iteration"], trainer["episode"]
+        first_success, first_optimal = trainer["first_success"], trainer["first_optimal"]
+        if trainer.get("last_test"):
+            last_test = Episode(**trainer["last_test"])
+        run.truncate_metrics(iteration)
+    else:
+        goal = [{"holds": task.describe(pos), "not": task.describe(neg)} for pos, neg in task.goal]
+        run.write_config(
+            {
+                "config": config.to_dict(),
+                "task": task.name,
+                "source": source or task.source,
+                "goal": goal,
+                "optimal_length": optimal_length,
+                "groups": list(env.groups.sizes),
+                "group_names": list(env.groups.names),
+                "input_size": agent.encoder.size,
+            }
+        )
+
+    def checkpoint() -> None:
+        trainer = {
+            "iteration": iteration,
+            "episode": episode,
+            "first_success": first_success,
+            "first_optimal": first_optimal,
+            "rng": rng.bit_generator.state,
+            "last_test": asdict(last_test) if last_test else None,
+        }
+        run.save_checkpoint(agent.state_dict(), trainer, memory.state_dict())
+
+    # -- the loop ------------------------------------------------------------------------------
+    stopped = "cap"
+    next_checkpoint = (iteration // config.checkpoint_every + 1) * config.checkpoint_every
+    bar = tqdm(
+        total=config.iterations,
+        initial=iteration,
+        disable=not progress,
+        unit="it",
+        desc="training",
+        dynamic_ncols=True,
+    )
+    try:
+        while iteration < config.iterations:
+            observation, info = env.reset()
+            encoded = agent.encoder(observation)
+            episode_reward, steps, done = 0.0, 0, False
+            while not done and iteration < config.iterations:
+                action = agent.act(encoded, info["operator_mask"], rng, config.epsilon)
+                observation, reward, terminated, truncated, info = env.step(action)
+                next_encoded = agent.encoder(observation)
+                memory.add(encoded, action, agent.chooser.used(action), reward, next_encoded, terminated)
+                encoded = next_encoded
+                iteration += 1
+                steps += 1
+                episode_reward += reward
+                done = terminated or truncated
+                if len(memory) >= config.learning_starts:
+                    beta = config.beta_start + (config.beta_end - config.beta_start) * min(
+                        1.0, iteration / config.iterations
+                    )
+                    batch = memory.sample(config.batch_size, rng, beta)
+                    memory.update_priorities(batch.indices, agent.update(batch))
+                if config.source == "target" and iteration % config.target_update == 0:
+                    agent.sync_target()
+                if iteration % 100 == 0:
+                    bar.update(100 - (bar.n % 100) if bar.n % 100 else 100)
+            episode += 1
+            run.log(
+                {
+                    "kind": "train",
+                    "episode": episode,
+                    "iteration": iteration,
+                    "return": round(episode_reward, 6),
+                    "length": steps,
+                    "success": bool(terminated),
+                }
+            )
+
+            if episode % config.test_every == 0:
+                last_test = greedy_episode(env, agent)
+                optimal = last_test.success and last_test.length == optimal_length
+                if last_test.success and first_success is None:
+                    first_success = iteration
+                if optimal and first_optimal is None:
+                    first_optimal = iteration
+                record = {
+                    "kind": "test",
+                    "episode": episode,
+                    "iteration": iteration,
+                    "return": round(last_test.reward, 6),
+                    "length": last_test.length,
+                    "success": last_test.success,
+                    "optimal": optimal,
+                }
+                if reference_states:
+                    record["values"] = state_values(agent, env, reference_states)
+                run.log(record)
+                bar.set_postfix(
+                    episode=episode, test_return=f"{last_test.reward:.2f}", test_length=last_test.length
+                )
+                if optimal and config.stop == "first-optimal":
+                    stopped = "first-optimal"
+                    break
+            if pause_at is not None and iteration >= pause_at and iteration < config.iterations:
+                stopped = "paused"
+                break
+            if iteration >= next_checkpoint:
+                checkpoint()
+                next_checkpoint = (iteration // config.checkpoint_every + 1) * config.checkpoint_every
+    except KeyboardInterrupt:
+        stopped = "interrupted"
+    finally:
+        bar.close()
+    if stopped == "paused":
+        checkpoint()
+    elif stopped != "interrupted":
+        if last_test is None:
+            last_test = greedy_episode(env, agent)
+        checkpoint()
+    run.flush()
+
+    # -- what the run achieved -----------------------------------------------------------------
+    test = last_test or Episode(0.0, 0, False, [])
+    result = TrainResult(
+        success=first_success is not None,
+        first_success_iteration=first_success,
+        first_optimal_iteration=first_optimal,
+        optimal=bool(test.success and test.length == optimal_length),
+        plan=[task.operators[op].name if op is not None else "<invalid>" for op in test.operators],
+        optimal_length=optimal_length,
+        iterations=iteration,
+        episodes=episode,
+        seconds=time.perf_counter() - started,
+        stopped=stopped,
+        config=config.to_dict(),
+        run_dir=str(run.path) if run.path is not None else None,
+    )
+    if stopped not in ("interrupted", "paused"):
+        run.write_json("result.json", result.to_dict())
+    run.close()
+    result._agent = agent  # for callers in the same process (the policy check, the pipeline)
+    result._env = env
+    return result

@@ -1,0 +1,71 @@
+"""Factored Q-networks (the paper's DRL1..DRL4): a ReLU trunk and one linear output per action group.
+
+The network maps an observation (one bit per atom, or the paper's tensor, flattened) to one block of
+Q values per factored action group: for the kitchen, action, object1, object2 and preposition. It
+returns the blocks concatenated; :attr:`FactoredQNetwork.group_slices` says where each begins.
+Initialisation draws from an explicit ``torch.Generator``, so a seed fixes the weights.
+"""
+
+from __future__ import annotations
+
+import math
+from itertools import pairwise
+
+import torch
+from torch import nn
+
+# name -> number of hidden layers (the paper's DRL1..DRL4)
+NETWORKS: dict[str, int] = {"drl1": 1, "drl2": 2, "drl3": 3, "drl4": 4}
+
+
+class FactoredQNetwork(nn.Module):
+    """``hidden_layers`` fully connected ReLU layers of ``width`` units, then a linear head whose
+    outputs are the groups' Q values side by side (``group_sizes`` of them)."""
+
+    def __init__(
+        self,
+        input_size: int,
+        group_sizes: tuple[int, ...],
+        hidden_layers: int = 2,
+        width: int = 128,
+        generator: torch.Generator | None = None,
+    ):
+        super().__init__()
+        if hidden_layers < 1:
+            raise ValueError("a factored Q-network needs at least one hidden layer")
+        self.input_size = input_size
+        self.group_sizes = tuple(int(s) for s in group_sizes)
+        layers: list[nn.Module] = []
+        size = input_size
+        for _ in range(hidden_layers):
+            layers += [nn.Linear(size, width), nn.ReLU()]
+            size = width
+        self.trunk = nn.Sequential(*layers)
+        self.head = nn.Linear(size, sum(self.group_sizes))
+        offsets = [0]
+        for s in self.group_sizes:
+            offsets.append(offsets[-1] + s)
+        self.group_slices = tuple(slice(a, b) for a, b in pairwise(offsets))
+        self.reset_parameters(generator)
+
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
+        """torch's default Linear initialisation, drawn from ``generator``."""
+        for module in self.modules():
+            if isinstance(module, nn.Linear):
+                nn.init.kaiming_uniform_(module.weight, a=math.sqrt(5), generator=generator)
+                bound = 1.0 / math.sqrt(module.in_features)
+                nn.init.uniform_(module.bias, -bound, bound, generator=generator)
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        return self.head(self.trunk(observations))
+
+    def groups(self, q: torch.Tensor) -> list[torch.Tensor]:
+        """The concatenated output split into its groups."""
+        return [q[..., s] for s in self.group_slices]
+
+
+def build_network(
+    name: str, input_size: int, group_sizes: tuple[int, ...], width: int, generator: torch.Generator
+) -> FactoredQNetwork:
+    """A network from the registry's name (``drl1``..``drl4``)."""
+    return FactoredQNetwork(input_size, group_sizes, NETWORKS[name], width, generator)

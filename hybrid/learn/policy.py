@@ -1,0 +1,88 @@
+"""Choosing a factored action from Q values: greedy and epsilon-greedy, with the masking options.
+
+The paper's greedy choice (Sec. 3.3) takes the best schema in the action group, then the best value
+in each group that schema uses, each group on its own; the combination may name no ground operator
+or an inapplicable one, which the environment counts as a wasted step. ``mask`` restricts both the
+greedy and the random choice:
+
+* ``none`` (the paper's): greedy as above; random: each group uniformly;
+* ``grounded``: only combinations that name a ground operator;
+* ``applicable``: only operators applicable in the state.
+
+Under a mask the greedy choice is the same schema-first, group-by-group argmax, each group taken
+among the values that some allowed operator still has, given the values chosen before it; the
+random choice is uniform over the allowed operators.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hybrid.model.encode import ActionGroups
+
+MASKS = ("none", "grounded", "applicable")
+
+
+class ActionChooser:
+    """Greedy and random factored actions for one task's :class:`ActionGroups`."""
+
+    def __init__(self, groups: ActionGroups, group_slices: tuple[slice, ...], mask: str = "none"):
+        if mask not in MASKS:
+            raise ValueError(f"mask must be one of {', '.join(MASKS)}, not {mask!r}")
+        self.groups = groups
+        self.mask = mask
+        self.slices = group_slices
+        self.sizes = np.array([max(1, s) for s in groups.sizes], dtype=np.int64)
+        self.arity = np.array(groups.schema_arity, dtype=np.int64)
+        self.codes = groups.operator_codes
+        self.n_groups = len(self.sizes)
+        self._all = np.arange(len(self.codes))
+
+    def used(self, action: np.ndarray) -> np.ndarray:
+        """Which groups an action vector uses (the schema's 1 + arity)."""
+        out = np.zeros(self.n_groups, dtype=bool)
+        schema = int(action[0])
+        out[: 1 + (int(self.arity[schema]) if 0 <= schema < len(self.arity) else 0)] = True
+        return out
+
+    def allowed(self, operator_mask: np.ndarray | None) -> np.ndarray | None:
+        """Indices of the operators the mask allows (None: no mask)."""
+        if self.mask == "none":
+            return None
+        if self.mask == "grounded":
+            return self._all
+        return np.flatnonzero(operator_mask)
+
+    def greedy(self, q: np.ndarray, allowed: np.ndarray | None) -> np.ndarray:
+        """The greedy group vector for one state's concatenated Q values."""
+        action = np.zeros(self.n_groups, dtype=np.int64)
+        if allowed is None:
+            schema = int(np.argmax(q[self.slices[0]]))
+            action[0] = schema
+            for k in range(1, 1 + int(self.arity[schema])):
+                action[k] = int(np.argmax(q[self.slices[k]]))
+            return action
+        codes = self.codes[allowed] if len(allowed) else self.codes[:0]
+        if not len(codes):  # nothing allowed: fall back to the unmasked choice (a wasted step)
+            return self.greedy(q, None)
+        for k in range(self.n_groups):
+            column = codes[:, k]
+            if column[0] < 0:  # the chosen schema uses no more groups
+                break
+            values = q[self.slices[k]]
+            best = column[np.argmax(values[column])]
+            action[k] = best
+            codes = codes[column == best]
+        return action
+
+    def random(self, rng: np.random.Generator, allowed: np.ndarray | None) -> np.ndarray:
+        if allowed is None:
+            action = np.zeros(self.n_groups, dtype=np.int64)
+            schema = int(rng.integers(self.sizes[0]))
+            action[0] = schema
+            for k in range(1, 1 + int(self.arity[schema])):
+                action[k] = int(rng.integers(self.sizes[k]))
+            return action
+        if not len(allowed):
+            return self.random(rng, None)
+        return self.groups.encode(int(allowed[rng.integers(len(allowed))]))

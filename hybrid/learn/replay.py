@@ -1,0 +1,237 @@
+"""Replay memories for the learners: uniform (UER) and rank-based prioritized replay (PER).
+
+Both hold transitions in preallocated numpy arrays (a ring of ``capacity`` slots) and hand the
+learner a :class:`Batch`. The rank-based memory follows Schaul et al. (2016) as Zamani et al.
+(2018) use it:
+
+* a transition's priority is its TD error (the learner passes the mean over the groups its action
+  used, the paper's eq. 10); its rank is its place in a binary max-heap of priorities, which stands
+  in for the sorted order and is re-sorted exactly every ``resort_every`` (1,000) additions;
+* rank r is drawn with probability P(r) = r^-alpha / sum_k k^-alpha (alpha 0.7), stratified: the
+  batch's k draws come one from each of k segments of equal probability mass; within a segment
+  the draw follows P exactly (inverse CDF);
+* importance weights (N P)^-beta are divided by the largest possible weight, that of rank N;
+* new transitions enter at the top of the heap with the largest priority seen so far; sampled
+  transitions get their new priorities right after the update (:meth:`update_priorities`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Batch(NamedTuple):
+    """A sampled batch. ``actions`` holds each group's value (0 where unused), ``used`` which groups
+    the action used, ``weights`` the importance weights (ones for uniform replay)."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+    used: np.ndarray
+    rewards: np.ndarray
+    next_observations: np.ndarray
+    terminated: np.ndarray
+    weights: np.ndarray
+    indices: np.ndarray
+
+
+class UniformReplay:
+    """Uniform experience replay (UER): every stored transition equally likely, with replacement."""
+
+    prioritized = False
+
+    def __init__(self, capacity: int, observation_size: int, n_groups: int):
+        if capacity < 1:
+            raise ValueError("replay capacity must be at least 1")
+        self.capacity = capacity
+        self.observations = np.zeros((capacity, observation_size), dtype=np.uint8)
+        self.next_observations = np.zeros((capacity, observation_size), dtype=np.uint8)
+        self.actions = np.zeros((capacity, n_groups), dtype=np.int64)
+        self.used = np.zeros((capacity, n_groups), dtype=bool)
+        self.rewards = np.zeros(capacity, dtype=np.float32)
+        self.terminated = np.zeros(capacity, dtype=bool)
+        self.size = 0
+        self.next_slot = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, observation, action, used, reward: float, next_observation, terminated: bool) -> int:
+        """Store a transition in the oldest slot; returns the slot."""
+        slot = self.next_slot
+        self.observations[slot] = observation
+        self.next_observations[slot] = next_observation
+        self.actions[slot] = action
+        self.used[slot] = used
+        self.rewards[slot] = reward
+        self.terminated[slot] = terminated
+        self.next_slot = (slot + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+        return slot
+
+    def _batch(self, indices: np.ndarray, weights: np.ndarray) -> Batch:
+        return Batch(
+            self.observations[indices],
+            self.actions[indices],
+            self.used[indices],
+            self.rewards[indices],
+            self.next_observations[indices],
+            self.terminated[indices],
+            weights,
+            indices,
+        )
+
+    def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
+        indices = rng.integers(0, self.size, size=batch_size)
+        return self._batch(indices, np.ones(batch_size, dtype=np.float32))
+
+    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        """Uniform replay keeps no priorities."""
+
+    def state_dict(self) -> dict:
+        names = ("observations", "next_observations", "actions", "used", "rewards", "terminated")
+        out = {name: getattr(self, name)[: self.size].copy() for name in names}
+        out.update(size=self.size, next_slot=self.next_slot)
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        size = int(state["size"])
+        for name in ("observations", "next_observations", "actions", "used", "rewards", "terminated"):
+            getattr(self, name)[:size] = state[name]
+        self.size, self.next_slot = size, int(state["next_slot"])
+
+
+class RankBasedReplay(UniformReplay):
+    """Rank-based prioritized replay (PER); see the module docstring."""
+
+    prioritized = True
+
+    def __init__(
+        self,
+        capacity: int,
+        observation_size: int,
+        n_groups: int,
+        alpha: float = 0.7,
+        resort_every: int = 1_000,
+    ):
+        super().__init__(capacity, observation_size, n_groups)
+        self.alpha = alpha
+        self.resort_every = resort_every
+        self.priority = [0.0] * capacity
+        self.heap: list[int] = []  # heap[position] = slot; position 0 has the highest priority
+        self.position = [-1] * capacity  # slot -> position in the heap
+        self.max_priority = 1.0
+        self.additions = 0
+        rank_weight = np.arange(1, capacity + 1, dtype=np.float64) ** -alpha
+        self._rank_weight = rank_weight
+        self._cdf = np.cumsum(rank_weight)
+
+    # -- the heap ---------------------------------------------------------------------------
+    def _swap(self, i: int, j: int) -> None:
+        heap, position = self.heap, self.position
+        heap[i], heap[j] = heap[j], heap[i]
+        position[heap[i]] = i
+        position[heap[j]] = j
+
+    def _sift_up(self, i: int, to_top: bool = False) -> None:
+        heap, priority = self.heap, self.priority
+        while i > 0:
+            parent = (i - 1) >> 1
+            if priority[heap[i]] > priority[heap[parent]] or (
+                to_top and priority[heap[i]] >= priority[heap[parent]]
+            ):
+                self._swap(i, parent)
+                i = parent
+            else:
+                break
+
+    def _sift_down(self, i: int) -> None:
+        heap, priority = self.heap, self.priority
+        n = len(heap)
+        while True:
+            left = 2 * i + 1
+            if left >= n:
+                return
+            best = left
+            right = left + 1
+            if right < n and priority[heap[right]] > priority[heap[left]]:
+                best = right
+            if priority[heap[best]] > priority[heap[i]]:
+                self._swap(i, best)
+                i = best
+            else:
+                return
+
+    def resort(self) -> None:
+        """Sort the heap by priority (a sorted array is a valid heap): ranks become exact."""
+        priority = self.priority
+        self.heap.sort(key=lambda slot: -priority[slot])
+        for i, slot in enumerate(self.heap):
+            self.position[slot] = i
+
+    # -- memory -----------------------------------------------------------------------------
+    def add(self, observation, action, used, reward: float, next_observation, terminated: bool) -> int:
+        slot = super().add(observation, action, used, reward, next_observation, terminated)
+        self.priority[slot] = self.max_priority
+        if self.position[slot] < 0:
+            self.position[slot] = len(self.heap)
+            self.heap.append(slot)
+        self._sift_up(self.position[slot], to_top=True)
+        self.additions += 1
+        if self.additions % self.resort_every == 0:
+            self.resort()
+        return slot
+
+    def rank_probabilities(self, n: int | None = None) -> np.ndarray:
+        """P(rank) for ranks 1..n (n: the memory's size)."""
+        n = self.size if n is None else n
+        return self._rank_weight[:n] / self._cdf[n - 1]
+
+    def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
+        n = self.size
+        total = self._cdf[n - 1]
+        targets = (np.arange(batch_size) + rng.random(batch_size)) * (total / batch_size)
+        ranks = np.minimum(np.searchsorted(self._cdf[:n], targets, side="right"), n - 1)
+        probability = self._rank_weight[ranks] / total
+        weights = (n * probability) ** -beta
+        weights /= (n * self._rank_weight[n - 1] / total) ** -beta  # rank n has the largest weight
+        heap = self.heap
+        indices = np.fromiter((heap[r] for r in ranks), dtype=np.int64, count=batch_size)
+        return self._batch(indices, weights.astype(np.float32))
+
+    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        priority, position = self.priority, self.position
+        for slot, value in zip(indices.tolist(), priorities.tolist(), strict=True):
+            old = priority[slot]
+            priority[slot] = value
+            if value > self.max_priority:
+                self.max_priority = value
+            if value > old:
+                self._sift_up(position[slot])
+            elif value < old:
+                self._sift_down(position[slot])
+
+    def state_dict(self) -> dict:
+        out = super().state_dict()
+        out.update(
+            priority=np.array(self.priority[: self.size]),
+            heap=np.array(self.heap, dtype=np.int64),
+            max_priority=self.max_priority,
+            additions=self.additions,
+        )
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.priority[: self.size] = [float(p) for p in state["priority"]]
+        self.heap = [int(s) for s in state["heap"]]
+        self.position = [-1] * self.capacity
+        for i, slot in enumerate(self.heap):
+            self.position[slot] = i
+        self.max_priority = float(state["max_priority"])
+        self.additions = int(state["additions"])
+
+
+# name -> memory class (the CLI's --memory choices)
+MEMORIES: dict[str, type[UniformReplay]] = {"uer": UniformReplay, "per": RankBasedReplay}

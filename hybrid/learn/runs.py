@@ -1,0 +1,128 @@
+"""Run folders: what a training run leaves behind, and how it is read back.
+
+A run folder holds ``config.json`` (every field of :class:`TrainConfig`, plus the task's files),
+``metrics.jsonl`` (one line per episode, training and test), ``checkpoint.pt`` (state dicts only:
+read with ``torch.load(weights_only=True)``), ``trainer.json`` and ``replay.npz`` (what resuming
+needs: counters, the random generator's state and the replay memory), and at the end ``plan.txt``
+(the learned plan in IPC format), ``verdict.json`` (the comparator's) and ``result.json``.
+:class:`NullRun` stands in when no folder is wanted, so the training loop never asks.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hybrid.errors import InputFileError, UsageError
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+class RunFolder:
+    """Writes a run's files into ``path`` (created; an existing run there needs ``resume``)."""
+
+    def __init__(self, path: str | Path, resume: bool = False):
+        self.path = Path(path)
+        if not resume and (self.path / "config.json").exists():
+            raise UsageError(
+                f"{self.path} already holds a run",
+                hint="pass --resume to continue it, or choose another --out folder",
+            )
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"cannot create the run folder {self.path}: {exc.strerror}") from None
+        self._metrics = None
+
+    def write_config(self, data: dict) -> None:
+        _write_atomic(self.path / "config.json", json.dumps(data, indent=2) + "\n")
+
+    def log(self, record: dict) -> None:
+        if self._metrics is None:
+            self._metrics = open(self.path / "metrics.jsonl", "a", encoding="utf-8")  # noqa: SIM115
+        self._metrics.write(json.dumps(record) + "\n")
+
+    def flush(self) -> None:
+        if self._metrics is not None:
+            self._metrics.flush()
+
+    def truncate_metrics(self, iteration: int) -> None:
+        """On resume: drop the lines written after the checkpoint being resumed from."""
+        path = self.path / "metrics.jsonl"
+        if not path.exists():
+            return
+        kept = [
+            line
+            for line in path.read_text(encoding="utf-8").splitlines()
+            if line.strip() and json.loads(line).get("iteration", 0) <= iteration
+        ]
+        _write_atomic(path, "".join(line + "\n" for line in kept))
+
+    def save_checkpoint(self, agent_state: dict, trainer: dict, replay: dict) -> None:
+        tmp = self.path / "checkpoint.pt.tmp"
+        torch.save(agent_state, tmp)
+        np.savez(self.path / "replay.tmp.npz", **replay)
+        os.replace(self.path / "replay.tmp.npz", self.path / "replay.npz")
+        os.replace(tmp, self.path / "checkpoint.pt")
+        _write_atomic(self.path / "trainer.json", json.dumps(trainer) + "\n")
+        self.flush()
+
+    def write_text(self, name: str, text: str) -> None:
+        _write_atomic(self.path / name, text)
+
+    def write_json(self, name: str, data) -> None:
+        _write_atomic(self.path / name, json.dumps(data, indent=2) + "\n")
+
+    def close(self) -> None:
+        if self._metrics is not None:
+            self._metrics.close()
+            self._metrics = None
+
+
+class NullRun:
+    """A run folder that keeps nothing."""
+
+    path = None
+
+    def write_config(self, data: dict) -> None: ...
+    def log(self, record: dict) -> None: ...
+    def flush(self) -> None: ...
+    def truncate_metrics(self, iteration: int) -> None: ...
+    def save_checkpoint(self, agent_state: dict, trainer: dict, replay: dict) -> None: ...
+    def write_text(self, name: str, text: str) -> None: ...
+    def write_json(self, name: str, data) -> None: ...
+    def close(self) -> None: ...
+
+
+def read_json(path: Path, what: str) -> dict:
+    if not path.is_file():
+        raise InputFileError(
+            f"{path} is missing: this is not a complete run folder ({what})",
+            hint="give the folder that `hybrid train --out` wrote",
+        )
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path} is not valid JSON: {exc}") from None
+
+
+def read_metrics(path: str | Path) -> list[dict]:
+    file = Path(path) / "metrics.jsonl"
+    if not file.exists():
+        return []
+    return [json.loads(line) for line in file.read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    file = Path(path) / "checkpoint.pt"
+    if not file.is_file():
+        raise InputFileError(f"{file} is missing: the run has no checkpoint yet")
+    return torch.load(file, weights_only=True)

@@ -1,0 +1,103 @@
+"""The factored DQN's learning targets, as pure functions of Q values (the paper's Sec. 3.3.4-3.3.5).
+
+Q values come as a ``(batch, total)`` tensor, the groups side by side. :class:`GroupIndex` pads
+them into a ``(batch, groups, largest group)`` tensor so that each group's maximum is one
+operation. For a transition whose action used the groups in ``used``:
+
+* local estimate (eq. 8): V_i(s') = max_a Q_i(s', a), each group on its own;
+* global estimate (eq. 6): V_i(s') = max over the used groups j of max_a Q_j(s', a), one value
+  shared by all of them (eq. 7);
+* Double DQN: the argmax is taken with the online network, its value read from the source
+  network (for the global estimate, the group too is chosen by the online network);
+* target_i = r + gamma V_i(s'), and no bootstrap from a terminal s';
+* loss = mean over the batch of weight x sum over used groups of (target_i - Q_i(s, a_i))^2;
+  the TD error of a transition (eq. 10) is the mean of |target_i - Q_i| over its used groups.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+ESTIMATES = ("local", "global")
+
+
+@dataclass(frozen=True)
+class GroupIndex:
+    """Indices that pad the concatenated groups into equal-width rows (padding reads -inf)."""
+
+    offsets: torch.Tensor  # (groups,) where each group starts in the concatenated output
+    padded: torch.Tensor  # (groups, width) index into [Q, -inf]; width = the largest group
+    total: int
+
+    @classmethod
+    def of(cls, group_sizes: tuple[int, ...]) -> GroupIndex:
+        total = sum(group_sizes)
+        width = max(group_sizes)
+        offsets, rows, start = [], [], 0
+        for size in group_sizes:
+            offsets.append(start)
+            rows.append([start + k if k < size else total for k in range(width)])
+            start += size
+        return cls(torch.tensor(offsets), torch.tensor(rows), total)
+
+    def pad(self, q: torch.Tensor) -> torch.Tensor:
+        """(batch, total) -> (batch, groups, width), -inf beyond each group's size."""
+        filler = torch.full((q.shape[0], 1), float("-inf"), dtype=q.dtype)
+        return torch.cat([q, filler], dim=1)[:, self.padded]
+
+    def taken(self, q: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Q_i(s, a_i) for each group: (batch, groups)."""
+        return q.gather(1, actions + self.offsets)
+
+
+def next_state_values(
+    index: GroupIndex,
+    q_next_source: torch.Tensor,
+    used: torch.Tensor,
+    estimate: str,
+    q_next_online: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """V_i(s') for every group of every transition: (batch, groups). ``q_next_online`` turns on
+    Double DQN (the online network picks, the source network evaluates)."""
+    source = index.pad(q_next_source)
+    if q_next_online is None:
+        group_values = source.max(dim=2).values
+        picker = group_values
+    else:
+        online = index.pad(q_next_online)
+        choice = online.argmax(dim=2, keepdim=True)
+        group_values = source.gather(2, choice).squeeze(2)
+        picker = online.max(dim=2).values
+    if estimate == "local":
+        return group_values
+    if estimate != "global":
+        raise ValueError(f"estimate must be one of {', '.join(ESTIMATES)}, not {estimate!r}")
+    masked = picker.masked_fill(~used, float("-inf"))
+    best_group = masked.argmax(dim=1, keepdim=True)
+    shared = group_values.gather(1, best_group)
+    return shared.expand_as(group_values)
+
+
+def td_errors(
+    q_taken: torch.Tensor,
+    rewards: torch.Tensor,
+    terminated: torch.Tensor,
+    values_next: torch.Tensor,
+    used: torch.Tensor,
+    gamma: float,
+) -> torch.Tensor:
+    """target_i - Q_i(s, a_i), zero in unused groups: (batch, groups)."""
+    alive = (~terminated).to(q_taken.dtype).unsqueeze(1)
+    targets = rewards.unsqueeze(1) + gamma * alive * values_next
+    return (targets - q_taken) * used.to(q_taken.dtype)
+
+
+def loss_and_priorities(
+    errors: torch.Tensor, used: torch.Tensor, weights: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The weighted loss and each transition's mean absolute TD error over its used groups."""
+    loss = (weights * errors.pow(2).sum(dim=1)).mean()
+    priorities = errors.detach().abs().sum(dim=1) / used.sum(dim=1).clamp(min=1)
+    return loss, priorities

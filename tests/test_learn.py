@@ -1,0 +1,277 @@
+"""The learner: replay memories, targets, masking, determinism, resume, a learning threshold."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from hybrid.errors import UsageError
+from hybrid.learn import TrainConfig, train
+from hybrid.learn.nets import FactoredQNetwork
+from hybrid.learn.replay import RankBasedReplay, UniformReplay
+from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
+from hybrid.model import load_task
+from tests.conftest import project_paths
+
+# A corridor of four rooms with a key: the robot must fetch the key in room b, then open the door
+# to reach d. Small enough to learn in seconds; the factored groups are (action, room).
+CORRIDOR_DOMAIN = """(define (domain corridor)
+  (:requirements :typing :negative-preconditions)
+  (:types room)
+  (:predicates (at ?r - room) (next ?a - room ?b - room) (key-in ?r - room) (has-key) (locked ?r - room))
+  (:action go :parameters (?to - room)
+    :precondition (and (not (locked ?to)) (exists (?from - room) (and (at ?from) (next ?from ?to))))
+    :effect (and (at ?to) (forall (?r - room) (when (not (= ?r ?to)) (not (at ?r))))))
+  (:action take :parameters (?r - room) :precondition (and (at ?r) (key-in ?r))
+    :effect (and (has-key) (not (key-in ?r))))
+  (:action unlock :parameters (?r - room)
+    :precondition (and (has-key) (locked ?r) (exists (?from - room) (and (at ?from) (next ?from ?r))))
+    :effect (not (locked ?r))))"""
+CORRIDOR_PROBLEM = """(define (problem fetch) (:domain corridor)
+  (:objects a b c d - room)
+  (:init (at a) (key-in b) (locked d)
+         (next a b) (next b a) (next b c) (next c b) (next c d) (next d c))
+  (:goal (and (at d) (has-key))))"""
+
+
+@pytest.fixture(scope="module")
+def corridor(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("corridor")
+    (folder / "domain.pddl").write_text(
+        CORRIDOR_DOMAIN.replace(
+            ":requirements :typing :negative-preconditions",
+            ":requirements :typing :negative-preconditions "
+            ":equality :universal-preconditions "
+            ":existential-preconditions :conditional-effects",
+        )
+    )
+    (folder / "problem.pddl").write_text(CORRIDOR_PROBLEM)
+    return load_task(folder / "domain.pddl", folder / "problem.pddl")
+
+
+@pytest.fixture(scope="module")
+def boil_water_paper():
+    return load_task(*project_paths("kitchen", "boil-water-paper"))
+
+
+# -- prioritized replay -----------------------------------------------------------------------
+
+
+def _filled(memory, priorities):
+    for i, p in enumerate(priorities):
+        memory.add(np.zeros(2), np.zeros(2, dtype=np.int64), np.array([True, False]), 0.0, np.zeros(2), False)
+        memory.update_priorities(np.array([i]), np.array([p]))
+    return memory
+
+
+def test_per_resort_orders_by_priority_and_heap_holds():
+    rng = np.random.default_rng(0)
+    priorities = rng.random(200)
+    memory = _filled(RankBasedReplay(256, 2, 2, resort_every=10_000), priorities)
+    heap = memory.heap
+    for i in range(1, len(heap)):  # the max-heap property after arbitrary updates
+        assert memory.priority[heap[(i - 1) // 2]] >= memory.priority[heap[i]]
+    memory.resort()
+    assert [memory.priority[s] for s in memory.heap] == sorted(priorities, reverse=True)
+    assert all(memory.position[s] == i for i, s in enumerate(memory.heap))
+
+
+def test_per_resorts_every_n_additions():
+    memory = RankBasedReplay(64, 2, 2, resort_every=8)
+    _filled(memory, np.linspace(0.1, 0.8, 8))  # the 8th addition re-sorts before its own update
+    memory.resort()
+    assert memory.heap[0] == 7  # highest priority first
+
+
+def test_new_transitions_enter_at_the_top():
+    memory = _filled(RankBasedReplay(64, 2, 2), [0.5, 3.0, 0.2])
+    slot = memory.add(
+        np.zeros(2), np.zeros(2, dtype=np.int64), np.array([True, False]), 0.0, np.zeros(2), False
+    )
+    assert memory.heap[0] == slot and memory.priority[slot] == 3.0
+
+
+def test_per_sampling_frequencies_follow_rank_probabilities():
+    """On fixed priorities, each rank is drawn with P(r) = r^-0.7 / sum: a chi-square test at the
+    0.1 % level (the stratified draw is exact within each segment)."""
+    from scipy.stats import chisquare
+
+    n = 50
+    memory = _filled(RankBasedReplay(n, 2, 2, resort_every=10_000), np.arange(n, 0, -1, dtype=float))
+    memory.resort()
+    rng = np.random.default_rng(1)
+    counts = np.zeros(n)
+    rank_of = {slot: r for r, slot in enumerate(memory.heap)}
+    for _ in range(4_000):
+        batch = memory.sample(32, rng)
+        for slot in batch.indices:
+            counts[rank_of[int(slot)]] += 1
+    expected = memory.rank_probabilities() * counts.sum()
+    assert chisquare(counts, expected).pvalue > 1e-3
+    assert counts[0] > counts[-1] * 5  # the top rank is drawn far more often
+
+
+def test_per_importance_weights():
+    n = 20
+    memory = _filled(RankBasedReplay(n, 2, 2), np.arange(n, 0, -1, dtype=float))
+    memory.resort()
+    batch = memory.sample(20, np.random.default_rng(0), beta=0.5)
+    probability = memory.rank_probabilities()
+    rank_of = {slot: r for r, slot in enumerate(memory.heap)}
+    for slot, weight in zip(batch.indices, batch.weights, strict=True):
+        p = probability[rank_of[int(slot)]]
+        assert weight == pytest.approx((n * p) ** -0.5 / (n * probability[-1]) ** -0.5, rel=1e-5)
+    assert batch.weights.max() <= 1.0
+
+
+def test_uniform_replay_wraps_around():
+    memory = UniformReplay(3, 1, 1)
+    for i in range(5):
+        memory.add(np.array([i]), np.array([0]), np.array([True]), float(i), np.array([i]), False)
+    assert len(memory) == 3 and sorted(memory.rewards.tolist()) == [2.0, 3.0, 4.0]
+
+
+# -- targets ----------------------------------------------------------------------------------
+
+
+def test_local_and_global_targets_by_hand():
+    index = GroupIndex.of((3, 2, 2))
+    # one transition; its action used the first two groups
+    q_next = torch.tensor([[0.1, 0.5, 0.2, 0.9, 0.3, 2.0, 0.0]])
+    used = torch.tensor([[True, True, False]])
+    local = next_state_values(index, q_next, used, "local")
+    assert local.tolist() == [[0.5, pytest.approx(0.9), 2.0]]
+    glob = next_state_values(index, q_next, used, "global")
+    assert glob[0, :2].tolist() == [pytest.approx(0.9)] * 2  # max over the used groups only (eq. 6)
+    q_taken = torch.tensor([[0.2, 0.4, 0.0]])
+    errors = td_errors(q_taken, torch.tensor([0.1]), torch.tensor([False]), local, used, 0.9)
+    assert errors[0].tolist() == [
+        pytest.approx(0.1 + 0.9 * 0.5 - 0.2),
+        pytest.approx(0.1 + 0.9 * 0.9 - 0.4),
+        0.0,
+    ]
+    terminal = td_errors(q_taken, torch.tensor([1.0]), torch.tensor([True]), local, used, 0.9)
+    assert terminal[0, :2].tolist() == [pytest.approx(0.8), pytest.approx(0.6)]
+    loss, priority = loss_and_priorities(errors, used, torch.tensor([1.0]))
+    assert loss.item() == pytest.approx(0.35**2 + 0.51**2, rel=1e-5)
+    assert priority.item() == pytest.approx((0.35 + 0.51) / 2, rel=1e-5)
+
+
+def test_double_dqn_evaluates_the_online_choice_with_the_source():
+    index = GroupIndex.of((2, 2))
+    used = torch.tensor([[True, True]])
+    online = torch.tensor([[1.0, 0.0, 0.0, 1.0]])
+    source = torch.tensor([[0.3, 0.7, 0.6, 0.2]])
+    local = next_state_values(index, source, used, "local", online)
+    assert local.tolist() == [[pytest.approx(0.3), pytest.approx(0.2)]]
+
+
+def test_unused_groups_get_no_gradient(boil_water_paper):
+    """An update whose actions use only the action group leaves the object groups' head rows alone."""
+    from hybrid.learn.agent import Agent
+    from hybrid.learn.replay import Batch
+    from hybrid.model.encode import ActionGroups
+
+    groups = ActionGroups.of(boil_water_paper)
+    agent = Agent(boil_water_paper, groups, TrainConfig(), torch.Generator().manual_seed(0))
+    before = agent.network.head.weight.detach().clone()
+    n = agent.encoder.size
+    g = len(groups.sizes)
+    used = np.zeros((4, g), dtype=bool)
+    used[:, 0] = True
+    batch = Batch(
+        np.ones((4, n), np.uint8),
+        np.zeros((4, g), np.int64),
+        used,
+        np.ones(4, np.float32),
+        np.zeros((4, n), np.uint8),
+        np.zeros(4, bool),
+        np.ones(4, np.float32),
+        np.arange(4),
+    )
+    agent.update(batch)
+    after = agent.network.head.weight.detach()
+    rows = agent.network.group_slices
+    assert not torch.equal(before[rows[0]][0], after[rows[0]][0])  # the chosen output moved
+    assert torch.equal(before[rows[0]][1:], after[rows[0]][1:])  # the others in its group did not
+    for s in rows[1:]:
+        assert torch.equal(before[s], after[s])
+
+
+def test_network_initialisation_follows_the_generator():
+    a = FactoredQNetwork(5, (3, 2), 2, 8, torch.Generator().manual_seed(3))
+    b = FactoredQNetwork(5, (3, 2), 2, 8, torch.Generator().manual_seed(3))
+    c = FactoredQNetwork(5, (3, 2), 2, 8, torch.Generator().manual_seed(4))
+    assert all(torch.equal(x, y) for x, y in zip(a.parameters(), b.parameters(), strict=True))
+    assert not torch.equal(a.head.weight, c.head.weight)
+
+
+# -- runs -------------------------------------------------------------------------------------
+
+
+def test_learns_the_corridor(corridor):
+    """A threshold, not a smoke test: the paper's default configuration reaches the goal of a
+    5-step task in a test episode within 6,000 iterations, for 3 seeds out of 3."""
+    for seed in range(3):
+        result = train(corridor, TrainConfig(iterations=6_000, seed=seed, stop="first-optimal"))
+        assert result.success, f"seed {seed}"
+        assert result.optimal_length == 5
+
+
+def test_same_seed_same_numbers(corridor, tmp_path):
+    config = TrainConfig(
+        iterations=1_500,
+        seed=7,
+        stop="none",
+        memory="per",
+        estimate="global",
+        source="target",
+        target_update=200,
+    )
+    train(corridor, config, out=tmp_path / "a")
+    train(corridor, config, out=tmp_path / "b")
+    a = (tmp_path / "a" / "metrics.jsonl").read_text()
+    b = (tmp_path / "b" / "metrics.jsonl").read_text()
+    assert a == b and a.count("\n") > 5
+    other = train(corridor, TrainConfig(iterations=1_500, seed=8, stop="none"), out=tmp_path / "c")
+    assert other.iterations == 1_500
+    assert (tmp_path / "c" / "metrics.jsonl").read_text() != a
+
+
+def test_resume_equals_an_uninterrupted_run(corridor, tmp_path):
+    config = TrainConfig(iterations=3_000, seed=2, stop="none", memory="per", checkpoint_every=1_000)
+    full = train(corridor, config, out=tmp_path / "full")
+    paused = train(corridor, config, out=tmp_path / "part", pause_at=1_500)
+    assert paused.stopped == "paused" and 1_500 <= paused.iterations < 3_000
+    assert not (tmp_path / "part" / "result.json").exists()
+    resumed = train(corridor, config, out=tmp_path / "part", resume=True)
+    assert resumed.iterations == full.iterations == 3_000
+    assert (tmp_path / "part" / "metrics.jsonl").read_text() == (
+        tmp_path / "full" / "metrics.jsonl"
+    ).read_text()
+    assert resumed.plan == full.plan
+
+
+def test_a_run_folder_is_not_overwritten(corridor, tmp_path):
+    train(corridor, TrainConfig(iterations=100, stop="none"), out=tmp_path / "run")
+    with pytest.raises(UsageError, match="already holds a run"):
+        train(corridor, TrainConfig(iterations=100, stop="none"), out=tmp_path / "run")
+
+
+def test_checkpoint_round_trip(corridor, tmp_path):
+    from hybrid.learn.commands import _load_run
+
+    result = train(corridor, TrainConfig(iterations=500, seed=0, stop="none"), out=tmp_path / "run")
+    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=True)
+    assert set(state) >= {"network", "optimizer"}
+    _, _, agent, _ = _load_run(tmp_path / "run")
+    x = np.ones((1, agent.encoder.size), np.float32)
+    assert np.allclose(agent.q_values(x), result._agent.q_values(x))
+
+
+def test_config_errors_are_usage_errors():
+    with pytest.raises(UsageError, match="unknown net 'drl9'"):
+        TrainConfig(net="drl9")
+    with pytest.raises(UsageError, match="epsilon must lie in"):
+        TrainConfig(epsilon=2.0)
