@@ -10,12 +10,22 @@
 
 The plan comes back as unified-planning action instances and is mapped onto the task's operators.
 ``seconds`` is the planner call; compilation time is in ``stats``.
+
+Limits: the time limit counts from the call, reading the files included. Fast Downward gets what
+is left as unified-planning's timeout (its process is stopped then); pyperplan ignores that
+timeout, so it runs, compilation included, in a forked child process that is killed at the limit.
+Fast Downward's translator output goes into the call's private temporary folder, so runs from one
+working folder at the same time do not share it. A plan that maps back to no operator of the task
+(a compiler's own action) is dropped from the plan.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 import time
 import warnings
+from collections.abc import Callable
 
 from hybrid.model.parse import Parsed, parse_files
 from hybrid.model.task import Task
@@ -63,11 +73,12 @@ def _problem_with_task_goal(task: Task, parsed: Parsed):
 
 
 def _to_operators(task: Task, parsed: Parsed, actions) -> tuple[int, ...]:
+    """Operator indices of ``(action, (object, ...))`` names as unified-planning spells them."""
     aliases = parsed.checked.aliases
     plan = []
-    for instance in actions:
-        schema = aliases.get(instance.action.name, instance.action.name)
-        args = tuple(aliases.get(p.object().name, p.object().name) for p in instance.actual_parameters)
+    for action, objects in actions:
+        schema = aliases.get(action, action)
+        args = tuple(aliases.get(o, o) for o in objects)
         key = (schema, args)
         if key not in task.operator_index:
             raise ValueError(
@@ -77,19 +88,36 @@ def _to_operators(task: Task, parsed: Parsed, actions) -> tuple[int, ...]:
     return tuple(plan)
 
 
-def _solve(
-    name: str,
-    engine: str,
-    params: dict,
-    task: Task,
-    problem,
-    parsed: Parsed,
-    limits: Limits,
-    compile_seconds: float,
-    back,
-    optimal_claim: bool,
-) -> PlanResult:
-    from unified_planning.engines import PlanGenerationResultStatus as S
+def _remaining(limits: Limits, began: float) -> float | None:
+    """Seconds left of the limit counted from ``began`` (None: unbounded; never below 0)."""
+    if limits.seconds is None:
+        return None
+    return max(0.0, limits.seconds - (time.perf_counter() - began))
+
+
+def _private_sas_file(planner) -> None:
+    """Keep Fast Downward's translator output in this call's private folder.
+
+    up-fast-downward runs Fast Downward in the caller's working folder, where the translator writes
+    ``output.sas``: two runs from one folder read each other's file (a solvable task came back
+    "proven unsolvable"). unified-planning writes the domain, problem and plan files of a call into a
+    fresh temporary folder; ``--sas-file`` puts output.sas there too.
+    """
+    get_cmd = planner._get_cmd
+
+    def private(domain_filename: str, problem_filename: str, plan_filename: str) -> list[str]:
+        cmd = list(get_cmd(domain_filename, problem_filename, plan_filename))
+        sas_file = os.path.join(os.path.dirname(os.path.abspath(plan_filename)), "output.sas")
+        at = cmd.index("--plan-file")
+        return [*cmd[:at], "--sas-file", sas_file, *cmd[at:]]
+
+    planner._get_cmd = private
+
+
+def _run_engine(engine: str, params: dict, problem, timeout: float | None, back) -> dict:
+    """Run one engine on a unified-planning problem; the outcome as plain data (it may cross a
+    process boundary): ``outcome`` (an engine status name, or "refused"), ``actions`` as
+    ``(action, (object, ...))`` names, ``message``, ``seconds``."""
     from unified_planning.shortcuts import OneshotPlanner
 
     start = time.perf_counter()
@@ -97,52 +125,105 @@ def _solve(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             with OneshotPlanner(name=engine, params=params) as planner:
-                result = planner.solve(problem, timeout=limits.seconds)
+                if hasattr(planner, "_get_cmd"):
+                    _private_sas_file(planner)
+                result = planner.solve(problem, timeout=timeout)
     except Exception as exc:  # an engine that refuses the problem, or crashes on it
-        return PlanResult(
-            Status.UNSUPPORTED,
-            name,
-            expanded=None,
-            generated=None,
-            seconds=time.perf_counter() - start,
-            message=f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}",
-        )
-    seconds = time.perf_counter() - start
-    stats = {"compile_seconds": round(compile_seconds, 6), "engine_status": result.status.name}
-    if optimal_claim and result.status is S.SOLVED_SATISFICING:
+        return {
+            "outcome": "refused",
+            "message": f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}",
+            "seconds": time.perf_counter() - start,
+        }
+    actions = []
+    if result.plan is not None:
+        for instance in result.plan.actions:
+            original = back(instance)
+            if original is None:
+                continue  # a compiler's own action (the disjunction remover's goal action)
+            actions.append((original.action.name, tuple(p.object().name for p in original.actual_parameters)))
+    log = " ".join(" ".join(m.message.split())[-200:] for m in result.log_messages or [])
+    return {
+        "outcome": result.status.name,
+        "actions": actions if result.plan is not None else None,
+        "message": log,
+        "seconds": time.perf_counter() - start,
+    }
+
+
+def _result(
+    name: str, outcome: dict, task: Task, parsed: Parsed, optimal_claim: bool, stats: dict
+) -> PlanResult:
+    """The PlanResult of an engine's outcome (see :func:`_run_engine`)."""
+    seconds = outcome.get("seconds", 0.0)
+    status = outcome["outcome"]
+    if status == "refused":
+        return PlanResult(Status.UNSUPPORTED, name, seconds=seconds, message=outcome["message"], stats=stats)
+    stats = {**stats, "engine_status": status}
+    if status == "time-limit":
+        return PlanResult(Status.LIMIT, name, seconds=seconds, message="time limit", stats=stats)
+    if optimal_claim and status == "SOLVED_SATISFICING":
         stats["optimality"] = (
             f"{name} is an A* with an admissible heuristic, so optimal; unified-planning "
             "says SOLVED_SATISFICING because it runs the engine as a satisficing one"
         )
-    if result.status in (S.SOLVED_OPTIMALLY, S.SOLVED_SATISFICING) and result.plan is not None:
-        actions = [back(a) for a in result.plan.actions]
-        plan = _to_operators(task, parsed, actions)
-        optimal = result.status is S.SOLVED_OPTIMALLY or optimal_claim
+    if status in ("SOLVED_OPTIMALLY", "SOLVED_SATISFICING") and outcome["actions"] is not None:
+        plan = _to_operators(task, parsed, outcome["actions"])
+        optimal = status == "SOLVED_OPTIMALLY" or optimal_claim
         return PlanResult(Status.SOLVED, name, plan, optimal, None, None, seconds=seconds, stats=stats)
-    if result.status is S.UNSOLVABLE_PROVEN:
+    if status == "UNSOLVABLE_PROVEN":
         return PlanResult(
             Status.UNSOLVABLE, name, None, False, None, None, seconds, "proven unsolvable", stats
         )
-    if result.status is S.TIMEOUT:
+    if status == "UNSOLVABLE_INCOMPLETELY":
         return PlanResult(
-            Status.LIMIT,
+            Status.UNSOLVABLE_UNPROVEN,
             name,
-            expanded=None,
-            generated=None,
             seconds=seconds,
+            message="the engine found no plan but does not claim a proof",
             stats=stats,
-            message="time limit",
         )
-    log = " ".join(" ".join(m.message.split())[-200:] for m in result.log_messages or [])
+    if status == "TIMEOUT":
+        return PlanResult(Status.LIMIT, name, seconds=seconds, message="time limit", stats=stats)
     return PlanResult(
-        Status.UNSUPPORTED if result.status is S.UNSUPPORTED_PROBLEM else Status.ERROR,
+        Status.UNSUPPORTED if status == "UNSUPPORTED_PROBLEM" else Status.ERROR,
         name,
-        expanded=None,
-        generated=None,
         seconds=seconds,
         stats=stats,
-        message=f"{result.status.name} {log}".strip(),
+        message=f"{status} {outcome.get('message', '')}".strip(),
     )
+
+
+def _in_child_process(work: Callable[[], dict], timeout: float | None) -> dict:
+    """``work()`` in a forked child process, killed when it runs past ``timeout`` seconds (then the
+    outcome is "time-limit"). pyperplan runs in-process and ignores unified-planning's timeout; a
+    child process is the only way to stop it. Without fork (Windows), it runs here, unbounded."""
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return work()
+    context = multiprocessing.get_context("fork")
+    receive, send = context.Pipe(duplex=False)
+
+    def child() -> None:
+        try:
+            send.send(work())
+        except BaseException as exc:  # the parent must hear from its child whatever happens
+            send.send({"outcome": "refused", "message": f"{type(exc).__name__}: {exc}"[:300]})
+
+    start = time.perf_counter()
+    process = context.Process(target=child, daemon=True)
+    process.start()
+    send.close()
+    try:
+        if receive.poll(timeout):
+            try:
+                return receive.recv()
+            except EOFError:
+                return {"outcome": "ERROR", "message": f"the planner process died (exit {process.exitcode})"}
+        return {"outcome": "time-limit", "seconds": time.perf_counter() - start}
+    finally:
+        if process.is_alive():
+            process.kill()
+        process.join()
+        receive.close()
 
 
 def _compile_for_pyperplan(problem):
@@ -195,22 +276,29 @@ def _compile_for_pyperplan(problem):
 def _pyperplan(
     search: str, heuristic: str | None, task: Task, limits: Limits, parsed: Parsed | None
 ) -> PlanResult:
+    began = time.perf_counter()
     name = f"pyperplan-{search}" + (f"({heuristic})" if heuristic else "")
     parsed = _parsed(task, parsed)
     problem = _problem_with_task_goal(task, parsed)
-    try:
-        problem, back, compile_seconds = _compile_for_pyperplan(problem)
-    except Exception as exc:
-        return PlanResult(
-            Status.UNSUPPORTED,
-            name,
-            expanded=None,
-            generated=None,
-            message=f"could not compile the task to STRIPS for pyperplan: {type(exc).__name__}: "
-            f"{' '.join(str(exc).split())[:200]}",
-        )
     params = {"search": search, "heuristic": heuristic or "blind"}
-    return _solve(name, "pyperplan-opt", params, task, problem, parsed, limits, compile_seconds, back, True)
+
+    def work() -> dict:
+        try:
+            compiled, back, compile_seconds = _compile_for_pyperplan(problem)
+        except Exception as exc:
+            return {
+                "outcome": "refused",
+                "message": "could not compile the task to STRIPS for pyperplan: "
+                f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}",
+            }
+        return {
+            **_run_engine("pyperplan-opt", params, compiled, None, back),
+            "compile_seconds": compile_seconds,
+        }
+
+    outcome = _in_child_process(work, _remaining(limits, began))
+    stats = {"compile_seconds": round(outcome.get("compile_seconds", 0.0), 6)}
+    return _result(name, outcome, task, parsed, True, stats)
 
 
 def pyperplan_bfs(task: Task, limits: Limits = Limits(), parsed: Parsed | None = None, **_) -> PlanResult:
@@ -225,21 +313,17 @@ def pyperplan_astar(task: Task, limits: Limits = Limits(), parsed: Parsed | None
 
 def fast_downward(task: Task, limits: Limits = Limits(), parsed: Parsed | None = None, **_) -> PlanResult:
     """Fast Downward: A* with LM-cut, or with hmax when the task has conditional effects."""
+    began = time.perf_counter()
     parsed = _parsed(task, parsed)
     problem = _problem_with_task_goal(task, parsed)
     if problem.kind.has_conditional_effects():
-        return _solve(
+        name, engine, params, claim = (
             "fd-astar(hmax)",
             "fast-downward",
             {"fast_downward_search_config": "astar(hmax())"},
-            task,
-            problem,
-            parsed,
-            limits,
-            0.0,
-            lambda a: a,
             True,
         )
-    return _solve(
-        "fd-astar(lmcut)", "fast-downward-opt", {}, task, problem, parsed, limits, 0.0, lambda a: a, False
-    )
+    else:
+        name, engine, params, claim = "fd-astar(lmcut)", "fast-downward-opt", {}, False
+    outcome = _run_engine(engine, params, problem, _remaining(limits, began), lambda a: a)
+    return _result(name, outcome, task, parsed, claim, {"compile_seconds": 0.0})

@@ -26,8 +26,12 @@ from hybrid.relevance import relevant_projection
 
 
 class Status(enum.Enum):
+    """What a planner concluded. UNSOLVABLE is a proof (the reachable space was exhausted);
+    UNSOLVABLE_UNPROVEN is a baseline that stopped without a plan and without claiming a proof."""
+
     SOLVED = "solved"
     UNSOLVABLE = "unsolvable"
+    UNSOLVABLE_UNPROVEN = "unsolvable (not proven)"
     LIMIT = "limit"
     UNSUPPORTED = "unsupported"
     ERROR = "error"
@@ -94,7 +98,8 @@ def _extract(parents: dict[int, tuple[int, int] | None], state: int) -> tuple[in
 
 def _projected(search):
     """Run ``search`` on the relevant projection of the task and map its plan back (see
-    :mod:`hybrid.relevance`); ``prune=False`` searches the whole task."""
+    :mod:`hybrid.relevance`); ``prune=False`` searches the whole task. The time limit counts from
+    here: the projection's time is taken off what the search gets."""
 
     def run(task: Task, limits: Limits = Limits(), start: int | None = None, prune: bool = True, **options):
         if not prune:
@@ -103,6 +108,8 @@ def _projected(search):
         projection = relevant_projection(task)
         if start is not None:
             start &= projection.relevant_atoms
+        if limits.seconds is not None:
+            limits = replace(limits, seconds=max(0.0, limits.seconds - (time.perf_counter() - began)))
         result = search(projection.task, limits, start=start, **options)
         plan = projection.original_plan(result.plan) if result.plan is not None else None
         stats = {
@@ -140,11 +147,22 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
     )  # one clause per operator: the mask is one lookup per byte
     single_goal = len(task.goal) == 1
     goal_true, goal_false = task.goal[0] if task.goal else (0, 0)
+    if time.perf_counter() > deadline:  # building the simulator's tables took the budget
+        return PlanResult(
+            Status.LIMIT,
+            "bfs",
+            None,
+            False,
+            0,
+            1,
+            time.perf_counter() - began,
+            "time limit before the search",
+        )
     while layer:
         upcoming: list[int] = []
         for state in layer:
             expanded += 1
-            if expanded > node_limit or (expanded & 1023 == 0 and time.perf_counter() > deadline):
+            if expanded > node_limit or (expanded & 31 == 0 and time.perf_counter() > deadline):
                 return PlanResult(
                     Status.LIMIT,
                     "bfs",
@@ -244,6 +262,7 @@ def _astar(
     node_limit = limits.nodes if limits.nodes is not None else INF
     deadline = began + limits.seconds if limits.seconds is not None else INF
     applicable_mask, successor = sim.applicable_mask, sim.successor
+    sim.applicable_mask(initial)  # build the simulator's tables now, inside the time limit
 
     def stopped() -> PlanResult:
         seconds = time.perf_counter() - began
@@ -259,6 +278,8 @@ def _astar(
             {"evaluations": evaluations},
         )
 
+    if time.perf_counter() > deadline:  # the heuristic's and the simulator's set-up took the budget
+        return stopped()
     while heap:
         key, negative_g, _, state = heapq.heappop(heap)
         g = -negative_g
@@ -268,7 +289,7 @@ def _astar(
         if estimate is None:
             estimate = h_value[state] = h(state)
             evaluations += 1
-            if evaluations & 15 == 0 and time.perf_counter() > deadline:
+            if time.perf_counter() > deadline:  # one LM-cut call can take long on a big task
                 return stopped()
             if estimate == INF:
                 continue  # no relaxed plan: no plan from here
@@ -288,7 +309,7 @@ def _astar(
                 stats={"evaluations": evaluations},
             )
         expanded += 1
-        if expanded >= node_limit or (expanded & 15 == 0 and time.perf_counter() > deadline):
+        if expanded >= node_limit or time.perf_counter() > deadline:
             return stopped()
         mask = applicable_mask(state)
         if prune is not None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from baselines import BASELINES
@@ -9,7 +11,7 @@ from hybrid.model import load_task
 from hybrid.model.parse import parse_files
 from hybrid.planner import Status, astar, execute
 
-from .conftest import ipc_cases, ipc_paths, project_paths
+from .conftest import ipc_cases, ipc_paths, project_paths, write_lock_task
 
 STRIPS = [("blocksworld", "sussman"), ("gripper", "balls-2")]
 
@@ -42,3 +44,57 @@ def test_fast_downward_on_every_ipc_case(case):
     task = load_task(*ipc_paths(case))
     result = BASELINES["fd"](task)
     assert result.status is Status.SOLVED and result.length == int(case["optimal_length"])
+
+
+def test_pyperplan_without_a_proof_says_so(tmp_path, capsys):
+    """pyperplan's UNSOLVABLE_INCOMPLETELY is "unsolvable (not proven)", not an error."""
+    from hybrid.cli import main
+
+    domain, problem = write_lock_task(tmp_path)
+    task = load_task(domain, problem)
+    for planner in ("pyperplan", "pyperplan-astar"):
+        result = BASELINES[planner](task)
+        assert result.status is Status.UNSOLVABLE_UNPROVEN and result.plan is None, result
+        assert result.stats["engine_status"] == "UNSOLVABLE_INCOMPLETELY"
+    assert BASELINES["fd"](task).status is Status.UNSOLVABLE  # Fast Downward proves it
+    code = main(["plan", str(domain), str(problem), "--planner", "pyperplan"])
+    assert code == 11 and "pyperplan-bfs: unsolvable (not proven)" in capsys.readouterr().err
+
+
+FD_IN_A_CHILD = """
+import sys
+from baselines import BASELINES
+from hybrid.model import load_task
+task = load_task(sys.argv[1], sys.argv[2])
+result = BASELINES["fd"](task)
+print(result.status.value, result.length)
+"""
+
+
+def test_fast_downward_twice_at_once_from_one_folder(tmp_path):
+    """Two Fast Downward runs started together from one working folder do not share output.sas."""
+    import subprocess
+    import sys
+
+    from .conftest import ROOT
+
+    domain, problem = project_paths("gripper", "balls-2")
+    script = tmp_path / "fd_once.py"
+    script.write_text(FD_IN_A_CHILD)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    for _ in range(3):
+        runs = [
+            subprocess.Popen(
+                [sys.executable, str(script), str(domain), str(problem)],
+                cwd=tmp_path,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                env=env,
+            )
+            for _ in range(2)
+        ]
+        outputs = [run.communicate(timeout=300) for run in runs]
+        for out, err in outputs:
+            assert out.split() == ["solved", str(astar(load_task(domain, problem)).length)], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fd_once.py"]  # nothing left in the folder
