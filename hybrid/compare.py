@@ -8,15 +8,28 @@ later steps that only served it, Nakhost and Müller 2010), the first step where
 reference plan, and whether it is an optimal plan in another order (a permutation of the reference,
 or simply another optimal plan).
 Classical semantics: the whole plan is executed, even past the goal.
+
+A plan is given as :class:`~hybrid.plans.PlanStep` objects (from a plan file) or as the task's
+operator indices (what ``info["operator"]`` of the environment holds). A given reference plan must
+be valid and reach the goal; otherwise :func:`compare` raises a
+:class:`~hybrid.errors.PlanFileError` saying where it fails.
 """
 
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
+from hybrid.errors import Location, PlanFileError, UsageError
 from hybrid.model.task import Task
 from hybrid.plans import PlanStep
+from hybrid.text import count
+
+UNREACHABLE_GOAL = (
+    "(the goal can never hold: every alternative of it contradicts itself or needs a static fact "
+    "that is false)"
+)
 
 
 @dataclass(frozen=True)
@@ -86,19 +99,75 @@ def _unmet(task: Task, clauses, state: int) -> tuple[list[str], list[str]]:
     return task.describe(best[0] & ~state), task.describe(best[1] & state)
 
 
+def as_steps(task: Task, plan: Sequence[PlanStep | int]) -> list[PlanStep]:
+    """Plan steps from plan-file steps or operator indices (an index becomes a step without a line)."""
+    steps = []
+    for item in plan:
+        if isinstance(item, PlanStep):
+            steps.append(item)
+            continue
+        index = int(item) if hasattr(item, "__index__") else None  # numpy integers too
+        if index is None or not 0 <= index < len(task.operators):
+            raise UsageError(
+                f"plan step {len(steps) + 1} is {item!r}, not an operator of {task.name}",
+                hint=f"give PlanStep objects or operator indices 0..{len(task.operators) - 1}",
+            )
+        op = task.operators[index]
+        steps.append(PlanStep(None, op.schema, tuple(op.args), index))
+    return steps
+
+
+def check_reference(task: Task, steps: list[PlanStep], source: str = "") -> None:
+    """Raise PlanFileError unless the reference plan applies step by step and reaches the goal."""
+    state, failed = _run(task, [s.operator for s in steps])
+    hint = "a reference must be a valid plan that reaches the goal; without one, hybrid's A* gives it"
+    if failed is not None:
+        step = steps[failed]
+        detail = "no reachable state allows it"
+        if step.operator is not None:
+            missing, forbidden = _unmet(task, task.operators[step.operator].preconditions, state)
+            detail = "; ".join(
+                [f"needs {' '.join(missing)}"] * bool(missing)
+                + [f"must not have {' '.join(forbidden)}"] * bool(forbidden)
+            )
+        raise PlanFileError(
+            f"the reference plan is not valid: step {failed + 1} {step.name} cannot be applied ({detail})",
+            location=Location(source or None, step.line, 1 if step.line else None),
+            hint=hint,
+        )
+    if not task.goal_reached(state):
+        missing = UNREACHABLE_GOAL
+        if task.goal:
+            positive, negative = _unmet(task, task.goal, state)
+            missing = " ".join(positive + [f"(not {a})" for a in negative])
+        raise PlanFileError(
+            f"the reference plan does not reach the goal: missing {missing}",
+            location=Location(source or None),
+            hint=hint,
+        )
+
+
 def compare(
     task: Task,
-    steps: list[PlanStep],
-    reference: list[int] | None = None,
+    steps: Sequence[PlanStep | int],
+    reference: Sequence[PlanStep | int] | None = None,
     optimal_length: int | None = None,
     reference_source: str = "",
 ) -> Comparison:
-    """Compare a plan with a reference plan (operator indices) and the optimal length.
+    """Compare a plan with a reference plan and the optimal length.
 
-    Without a reference, hybrid's A* finds an optimal plan and it is the reference.
+    ``steps`` and ``reference`` are plan-file steps or operator indices. Without a reference,
+    hybrid's A* finds an optimal plan and it is the reference; a given reference must be valid and
+    reach the goal (else :class:`~hybrid.errors.PlanFileError`).
     """
+    steps = as_steps(task, steps)
     solvable: bool | None = None
-    if reference is None:
+    if reference is not None:
+        reference_steps = as_steps(task, reference)
+        check_reference(task, reference_steps, reference_source)
+        reference = [s.operator for s in reference_steps]
+        solvable = True
+    else:
         from hybrid.planner import Status, astar
 
         result = astar(task)
@@ -111,8 +180,6 @@ def compare(
             reference = []
             reference_source = f"{result.planner}: {result.status.value}"
             solvable = False if result.status is Status.UNSOLVABLE else None
-    else:
-        solvable = True if _works(task, list(reference)) else None
     operators = [s.operator for s in steps]
     state, failed = _run(task, operators)
     failure = None
@@ -139,7 +206,7 @@ def compare(
         missing, forbidden = _unmet(task, task.goal, state)
         unmet_goal = missing + [f"(not {a})" for a in forbidden]
     elif valid and not task.goal:
-        unmet_goal = ["(the goal needs a static fact that is false: it can never hold)"]
+        unmet_goal = [UNREACHABLE_GOAL]
     redundant = (
         [i + 1 for i in range(len(operators)) if _works(task, operators[:i] + operators[i + 1 :])]
         if reaches
@@ -170,6 +237,7 @@ def compare(
         length=len(operators),
         optimal_length=optimal_length,
         optimal=optimal,
+        # no ratio against an optimum of 0 (the goal holds at the start): "optimal" says it all
         length_ratio=(len(operators) / optimal_length) if optimal_length and reaches else None,
         first_failure=failure,
         unmet_goal=unmet_goal,
@@ -218,7 +286,7 @@ def render(comparison: Comparison) -> str:
     c = comparison
     lines = []
     if c.valid:
-        lines.append(f"valid: yes ({c.length} step{'' if c.length == 1 else 's'})")
+        lines.append(f"valid: yes ({count(c.length, 'step')})")
     else:
         f = c.first_failure
         where = f" (line {f.line})" if f.line else ""
@@ -235,9 +303,8 @@ def render(comparison: Comparison) -> str:
         )
     if c.optimal_length is not None and c.reaches_goal:
         verdict = "yes" if c.optimal else "no"
-        lines.append(
-            f"optimal: {verdict} (length {c.length}, optimum {c.optimal_length}, ratio {c.length_ratio:.2f})"
-        )
+        ratio = f", ratio {c.length_ratio:.2f}" if c.length_ratio is not None else ""
+        lines.append(f"optimal: {verdict} (length {c.length}, optimum {c.optimal_length}{ratio})")
     elif c.optimal_length is not None:
         lines.append(
             f"optimal: no (it does not reach the goal; length {c.length}, optimum {c.optimal_length})"

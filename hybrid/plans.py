@@ -13,14 +13,16 @@ from pathlib import Path
 
 from hybrid.errors import Location, PlanFileError, read_text
 from hybrid.model.task import Task
+from hybrid.text import article, count
 
 
 @dataclass(frozen=True)
 class PlanStep:
     """One line of a plan. ``operator`` is None for a well-typed action the grounder pruned
-    because no reachable state allows it (it can never be applied)."""
+    because no reachable state allows it (it can never be applied); ``line`` is None for a step
+    that does not come from a file."""
 
-    line: int
+    line: int | None
     schema: str
     args: tuple[str, ...]
     operator: int | None
@@ -59,7 +61,7 @@ def parse_plan_text(text: str, task: Task, path: str | None = None) -> list[Plan
         if len(args) != len(schema.parameters):
             signature = " ".join(f"{p.name} - {p.type}" for p in schema.parameters)
             raise PlanFileError(
-                f"action '{name}' takes {len(schema.parameters)} argument(s), found {len(args)}",
+                f"action '{name}' takes {count(len(schema.parameters), 'argument')}, found {len(args)}",
                 location=where,
                 hint=f"it is declared as ({name} {signature})".replace(" )", ")"),
             )
@@ -77,7 +79,7 @@ def parse_plan_text(text: str, task: Task, path: str | None = None) -> list[Plan
             if wrong:
                 a, t = wrong[0]
                 raise PlanFileError(
-                    f"'{a}' is of type {types[a]}, but {name} needs a {t} there", location=where
+                    f"'{a}' is of type {types[a]}, but {name} needs {article(t)} there", location=where
                 )
         steps.append(PlanStep(number, name, args, task.operator_index.get(key)))
     return steps

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from hybrid.compare import compare, render
+from hybrid.errors import PlanFileError, UsageError
 from hybrid.model.parse import parse_files
 from hybrid.plans import parse_plan_text
 from hybrid.testing.crosscheck import validate_with_unified_planning
@@ -106,3 +107,24 @@ def test_pruned_action_is_invalid_with_a_reason(boil_water):
     verdict = compare(boil_water, steps, optimal_length=8)
     assert not verdict.valid and verdict.first_failure.step == 2
     assert "pruned" in verdict.first_failure.reason
+
+
+def test_operator_indices_are_a_plan(boil_water, reference):
+    """What env.step's info["operator"] holds can be judged directly, numpy integers included."""
+    import numpy as np
+
+    from_steps = compare(boil_water, parse_plan_text(PAPER, boil_water), reference, optimal_length=8)
+    from_indices = compare(boil_water, reference, reference, optimal_length=8)
+    from_numpy = compare(boil_water, [np.int64(i) for i in reference], reference, optimal_length=8)
+    assert from_indices.optimal and from_indices.to_dict() == from_steps.to_dict() == from_numpy.to_dict()
+    with pytest.raises(UsageError, match="plan step 2 is 999, not an operator"):
+        compare(boil_water, [reference[0], 999], reference, optimal_length=8)
+
+
+def test_invalid_reference_is_an_error(boil_water, reference):
+    broken = parse_plan_text(BROKEN, boil_water)
+    with pytest.raises(PlanFileError, match=r"ref.plan:4:1: the reference plan is not valid: step 4 "):
+        compare(boil_water, reference, broken, 8, "ref.plan")
+    short = parse_plan_text(SHORT, boil_water)
+    with pytest.raises(PlanFileError, match=r"does not reach the goal: missing \(state stove stovefire2\)"):
+        compare(boil_water, reference, short, 8, "ref.plan")
