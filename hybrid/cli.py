@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -25,8 +26,10 @@ from hybrid.errors import (
     UnsupportedFeatureError,
     UsageError,
 )
+from hybrid.text import count as _count
 
 PAPER_PLAN = Path("plans") / "boil-water.paper.plan"
+SIGPIPE_EXIT = 141  # 128 + SIGPIPE, what a shell reports for a Unix tool whose reader went away
 
 
 def _load(domain: str, problem: str, use_cache: bool = True):
@@ -198,10 +201,6 @@ def cmd_demo(args) -> int:
     return 0 if replay.valid and replay.reaches_goal else PLAN_NOT_VALID
 
 
-def _count(n: int, word: str) -> str:
-    return f"{n} {word}" + ("" if n == 1 else "s")
-
-
 def _task_for(args):
     """The task named by DOMAIN [PROBLEM] [--objective NAME]."""
     if getattr(args, "objective", None):
@@ -259,6 +258,7 @@ def cmd_plan(args) -> int:
         return 0
     error = {
         Status.UNSOLVABLE: UnsolvableError,
+        Status.UNSOLVABLE_UNPROVEN: SearchLimitError,  # stopped without a plan and without a proof
         Status.LIMIT: SearchLimitError,
         Status.UNSUPPORTED: UnsupportedFeatureError,
     }.get(result.status, HybridError)
@@ -268,7 +268,7 @@ def cmd_plan(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from hybrid.compare import compare, render
+    from hybrid.compare import check_reference, compare, render
     from hybrid.planner import astar
     from hybrid.plans import read_plan
 
@@ -277,13 +277,10 @@ def cmd_compare(args) -> int:
     reference = optimal_length = None
     source = ""
     if args.reference:
-        ref_steps = read_plan(args.reference, task)
-        if any(s.operator is None for s in ref_steps):
-            raise UsageError(f"the reference plan {args.reference} uses an action that can never apply")
-        reference = [s.operator for s in ref_steps]
+        reference = read_plan(args.reference, task)
         source = str(args.reference)
-        result = astar(task)
-        optimal_length = result.length
+        check_reference(task, reference, source)  # before the search: a bad reference is an error
+        optimal_length = astar(task).length
     comparison = compare(task, steps, reference, optimal_length, source)
     if args.json:
         print(json.dumps(comparison.to_dict(), indent=2))
@@ -322,10 +319,17 @@ def cmd_explore(args) -> int:
         print(json.dumps(data, indent=2))
     else:
         print(
-            f"{task.name}: {data['states']} reachable states, {data['transitions']} transitions, "
-            f"{data['goal_states']} goal states"
+            f"{task.name}: {_count(data['states'], 'reachable state')}, "
+            f"{_count(data['transitions'], 'transition')}, {_count(data['goal_states'], 'goal state')}"
         )
-        print(f"  distance from the initial state to the goal: {distance}")
+        print(
+            "  distance from the initial state to the goal: "
+            + (
+                str(distance)
+                if distance is not None
+                else "unreachable (no reachable state satisfies the goal)"
+            )
+        )
         print(
             f"  optimal return from the initial state (gamma {args.gamma}): intermediate rewards "
             f"{data['initial_value_intermediate']:.4f}, terminal only {data['initial_value_terminal']:.4f}"
@@ -335,22 +339,33 @@ def cmd_explore(args) -> int:
     return 0
 
 
-def cmd_domains(args) -> int:
-    from hybrid.domains import available_domains
+def _problem_size(domain_file: Path, problem_file: Path) -> dict:
+    """A problem's grounded size, or why it does not load (the error's kind and first line)."""
     from hybrid.model import load_task
+
+    try:
+        task = load_task(domain_file, problem_file)
+    except HybridError as error:
+        return {"supported": False, "error": error.kind, "reason": str(error).splitlines()[0]}
+    return {"supported": True, "atoms": len(task.atoms), "operators": len(task.operators)}
+
+
+REFUSAL_WORDS = {
+    "pddl-syntax": "syntax error",
+    "pddl-semantic": "semantic error",
+    "unsupported": "unsupported",
+    "input-file": "unreadable",
+}
+
+
+def cmd_domains(args) -> int:
+    """The domains, their problems and objectives; ``--sizes`` also grounds every problem (with a
+    progress bar on standard error), which can take long on big domains."""
+    from hybrid.domains import available_domains
     from hybrid.objectives import load_objectives
 
     rows = []
     for name, entry in available_domains().items():
-        problems = []
-        for problem, path in entry.problems().items():
-            row = {"problem": problem}
-            try:
-                task = load_task(entry.domain_file, path)
-                row.update(supported=True, atoms=len(task.atoms), operators=len(task.operators))
-            except HybridError as error:
-                row.update(supported=False, reason=str(error).splitlines()[0])
-            problems.append(row)
         try:
             objectives, objectives_error = list(load_objectives(entry)), None
         except HybridError as error:
@@ -359,25 +374,45 @@ def cmd_domains(args) -> int:
             {
                 "domain": name,
                 "folder": str(entry.folder),
-                "problems": problems,
+                "problems": [{"problem": problem} for problem in entry.problems()],
                 "objectives": objectives,
                 "objectives_error": objectives_error,
+                "_files": (entry.domain_file, entry.problems()),
             }
         )
+    if args.sizes:
+        from tqdm import tqdm
+
+        total = sum(len(row["problems"]) for row in rows)
+        with tqdm(total=total, desc="grounding", unit="problem", file=sys.stderr, disable=None) as bar:
+            for row in rows:
+                domain_file, files = row["_files"]
+                for problem in row["problems"]:
+                    bar.set_postfix_str(f"{row['domain']}/{problem['problem']}", refresh=False)
+                    problem.update(_problem_size(domain_file, files[problem["problem"]]))
+                    bar.update()
+    for row in rows:
+        del row["_files"]
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
     for row in rows:
         print(f"{row['domain']}  ({row['folder']})")
-        for p in row["problems"]:
+        if not args.sizes:
+            print(f"  problems: {', '.join(p['problem'] for p in row['problems']) or '(none)'}")
+        for p in row["problems"] if args.sizes else ():
             if p["supported"]:
-                print(f"  {p['problem']:<18s} {p['atoms']:5d} atoms {p['operators']:6d} operators")
+                print(
+                    f"  {p['problem']:<18s} {_count(p['atoms'], 'atom'):>11s} {_count(p['operators'], 'operator'):>16s}"
+                )
             else:
-                print(f"  {p['problem']:<18s} unsupported: {p['reason']}")
+                print(f"  {p['problem']:<18s} {REFUSAL_WORDS.get(p['error'], p['error'])}: {p['reason']}")
         if row["objectives"]:
             print(f"  objectives: {', '.join(row['objectives'])}")
         if row["objectives_error"]:
             print(f"  objectives: error: {row['objectives_error']}")
+    if not args.sizes and not args.json:
+        print("(`hybrid domains --sizes` also grounds every problem and shows its size)")
     return 0
 
 
@@ -458,14 +493,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gamma", type=float, default=0.9)
     p.add_argument("--max-states", type=int, default=200_000)
 
+    from hybrid.learn.commands import add_commands
+
+    add_commands(add, task_arguments)
+
     add("demo", cmd_demo, "the main job: the kitchen's boil-water model and the paper's Table 1 sequence")
-    add("domains", cmd_domains, "list the domains, problems (with sizes, or why unsupported) and objectives")
+    p = add("domains", cmd_domains, "list the domains, their problems and objectives")
+    p.add_argument(
+        "--sizes",
+        action="store_true",
+        help="also ground every problem: atoms and operators, or why it is refused (can take long)",
+    )
     add("exit-codes", cmd_exit_codes, "list the exit codes and what they mean")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    """Run one command; the exit code (``hybrid exit-codes``). Output cut short by its reader
+    (``hybrid ... | head``) ends quietly with 141, as a Unix tool killed by SIGPIPE does."""
+    try:
+        code = _run(sys.argv[1:] if argv is None else argv)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        # Python's documented recipe: point stdout at /dev/null so the flush at exit is silent.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return SIGPIPE_EXIT
+
+
+def _run(argv: list[str]) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -1,7 +1,10 @@
 """Replay a plan in the environment, state by state, with the rewards each step earns.
 
 Used by ``hybrid replay`` and by the main job (``hybrid demo``), which replays the paper's
-boiling-water sequence (Table 1).
+boiling-water sequence (Table 1). The environment observes the fluent atoms, so a task without any
+(every predicate static: one state only) cannot be replayed; that is an
+:class:`~hybrid.errors.UnsupportedFeatureError` naming the reason, and ``plan``, ``compare`` and
+``explore`` still work on such a task.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from hybrid.env import HybridEnv
+from hybrid.errors import Location, UnsupportedFeatureError
 from hybrid.model.task import Task
 from hybrid.plans import PlanStep
 
@@ -43,6 +47,13 @@ class Replay:
 
 def replay_plan(task: Task, steps: list[PlanStep], reward: str = "intermediate") -> Replay:
     """Run the plan through :class:`HybridEnv`; stops at the first step that cannot apply."""
+    if not task.atoms:
+        raise UnsupportedFeatureError(
+            f"{task.name} has no fluent atom (every predicate is static), so it has one state and "
+            "the environment, which observes one bit per fluent atom, cannot replay it",
+            location=Location(task.source.get("problem")),
+            hint="`hybrid compare` and `hybrid explore` judge plans on such a task",
+        )
     env = HybridEnv(task, reward=reward, max_steps=max(1, len(steps)))
     env.reset(seed=0)
     result = Replay(task.describe(env.state))

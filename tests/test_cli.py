@@ -73,7 +73,7 @@ def test_replay_plan_file_errors_name_the_line(capsys, tmp_path):
     assert "bad.plan:3:1: unknown object 'fridge' in (move_to fridge)" in err
     plan.write_text("(move_to sink kettle)\n")
     code, _, err = _run(capsys, "replay", "kitchen", "boil-water", str(plan))
-    assert "action 'move_to' takes 1 argument(s), found 2" in err and code == 7
+    assert "action 'move_to' takes 1 argument, found 2" in err and code == 7
     plan.write_text("(boil kettle)\n")
     code, _, err = _run(capsys, "replay", "kitchen", "boil-water", str(plan))
     assert "bad.plan:1:1: unknown action 'boil'" in err
@@ -84,6 +84,11 @@ def test_domains_lists_every_folder(capsys):
     rows = {row["domain"]: row for row in json.loads(out)}
     assert code == 0
     assert {"kitchen", "blocksworld", "gripper", "courier"} <= set(rows)
+    assert {"problem": "boil-water"} in rows["kitchen"]["problems"]  # names only: nothing grounded
+    code, out, _ = _run(capsys, "domains")
+    assert code == 0 and "problems: invert-4, sussman, tower-3" in out and "atoms" not in out
+    code, out, _ = _run(capsys, "domains", "--json", "--sizes")
+    rows = {row["domain"]: row for row in json.loads(out)}
     problems = {p["problem"]: p for p in rows["kitchen"]["problems"]}
     assert problems["boil-water"] == {
         "problem": "boil-water",
@@ -176,6 +181,40 @@ def test_compare_json(capsys, tmp_path):
     )
 
 
+def test_counts_are_grammatical(capsys, tmp_path):
+    code, out, _ = _run(capsys, "explore", "blocksworld", "sussman")
+    assert code == 0 and "22 reachable states, 42 transitions, 1 goal state\n" in out
+    plan = tmp_path / "one.plan"
+    plan.write_text("(unstack c a)\n")
+    code, out, _ = _run(capsys, "compare", "blocksworld", "sussman", str(plan))
+    assert "valid: yes (1 step)" in out
+    plan.write_text("(pick-up a b)\n")
+    code, _, err = _run(capsys, "compare", "blocksworld", "sussman", str(plan))
+    assert code == 7 and "takes 1 argument, found 2" in err
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["inspect", "kitchen", "boil-water", "--operators"],
+        ["compare", "kitchen", "boil-water", "domains/kitchen/plans/boil-water.paper.plan", "--json"],
+        ["domains"],
+    ],
+)
+def test_output_into_a_closed_pipe_ends_quietly(command):
+    """`hybrid ... | head`: the reader goes away; no BrokenPipeError traceback, exit 141 like Unix tools."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "hybrid.cli", *command],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+    )
+    process.stdout.close()  # before hybrid writes anything: its first write meets a closed pipe
+    err = process.stderr.read().decode()
+    assert process.wait(timeout=120) == 141, err
+    assert err == ""
+
+
 def test_explore_writes_graphml(capsys, tmp_path):
     path = tmp_path / "g.graphml"
     code, out, _ = _run(capsys, "explore", "blocksworld", "sussman", "--graphml", str(path), "--json")
@@ -193,10 +232,15 @@ def test_domains_reports_unsupported_problems(capsys, tmp_path, monkeypatch):
     (folder / "problems" / "one.pddl").write_text(
         "(define (problem one) (:domain numbers) (:init) (:goal (p)))"
     )
+    (folder / "problems" / "two.pddl").write_text("(define (problem two) (:domain numbers) (:init)")
     monkeypatch.setenv("HYBRID_DOMAINS", str(tmp_path))
-    code, out, _ = _run(capsys, "domains")
+    code, out, _ = _run(capsys, "domains", "--sizes")
     assert code == 0
     assert "one                unsupported:" in out and "numeric fluents" in out
+    assert "two                syntax error:" in out  # named as what it is, not "unsupported"
+    code, out, _ = _run(capsys, "domains", "--sizes", "--json")
+    problems = {p["problem"]: p for p in json.loads(out)[0]["problems"]}
+    assert problems["one"]["error"] == "unsupported" and problems["two"]["error"] == "pddl-syntax"
 
 
 def test_unsolvable_task_in_explore_and_compare(capsys, tmp_path):
@@ -204,6 +248,9 @@ def test_unsolvable_task_in_explore_and_compare(capsys, tmp_path):
     code, out, _ = _run(capsys, "explore", str(domain), str(problem), "--json")
     data = json.loads(out)
     assert code == 0 and data["goal_states"] == 0 and data["initial_distance"] is None
+    code, out, _ = _run(capsys, "explore", str(domain), str(problem))
+    assert "distance from the initial state to the goal: unreachable" in out and "None" not in out
+    assert ", 0 goal states" in out
     (tmp_path / "x.plan").write_text("(set-p)\n")
     code, out, _ = _run(capsys, "compare", str(domain), str(problem), str(tmp_path / "x.plan"))
     assert code == 10 and "the task has no plan" in out and "reaches the goal: NO, missing (q)" in out
