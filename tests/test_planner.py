@@ -80,17 +80,44 @@ def test_planners_match_exact_distances(domain, problem):
                 assert task.goal_reached(execute(task, result.plan, start=state)[-1])
 
 
-@pytest.mark.parametrize(("domain", "problem"), SMALL)
-def test_heuristics_are_admissible(domain, problem):
-    task = load_task(*project_paths(domain, problem))
+# An operator whose conditional effect reads what the same operator adds: q needs two applications.
+# hmax counts both (2); LM-cut's cut charges the operator's shared cost once (1); both are <= 2.
+SELF_ENABLING_DOMAIN = """(define (domain self-enabling) (:requirements :conditional-effects)
+  (:predicates (p) (q))
+  (:action a :parameters () :effect (and (p) (when (p) (q)))))"""
+SELF_ENABLING_PROBLEM = "(define (problem two-steps) (:domain self-enabling) (:init) (:goal (q)))"
+
+
+def _self_enabling_task(folder):
+    (folder / "domain.pddl").write_text(SELF_ENABLING_DOMAIN)
+    (folder / "problem.pddl").write_text(SELF_ENABLING_PROBLEM)
+    return load_task(folder / "domain.pddl", folder / "problem.pddl")
+
+
+def _assert_admissible(task):
+    """hmax and LM-cut are each at most the true distance; neither bounds the other with
+    conditional effects, so their order is not checked."""
     space = explore(task)
     relaxed = RelaxedTask(task)
     for state in space.states:
         distance = space.distances[state]
-        lmcut, hmax = relaxed.lmcut(state), relaxed.hmax_value(state)
         if distance is None:
             continue
-        assert hmax <= lmcut <= distance, (task.describe(state), hmax, lmcut, distance)
+        lmcut, hmax = relaxed.lmcut(state), relaxed.hmax_value(state)
+        assert hmax <= distance and lmcut <= distance, (task.describe(state), hmax, lmcut, distance)
+
+
+@pytest.mark.parametrize(("domain", "problem"), SMALL)
+def test_heuristics_are_admissible(domain, problem):
+    _assert_admissible(load_task(*project_paths(domain, problem)))
+
+
+def test_hmax_may_exceed_lmcut_with_conditional_effects(tmp_path):
+    task = _self_enabling_task(tmp_path)
+    relaxed = RelaxedTask(task)
+    assert (relaxed.hmax_value(task.initial_state), relaxed.lmcut(task.initial_state)) == (2, 1)
+    assert astar(task).length == 2 == astar(task, heuristic="hmax").length
+    _assert_admissible(task)
 
 
 def test_relevance_drops_what_the_goal_cannot_use():
