@@ -27,6 +27,7 @@ import numpy as np
 from hybrid.env import goal_atoms_paid
 from hybrid.errors import SearchLimitError
 from hybrid.model.task import Task
+from hybrid.text import count
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,7 @@ def explore(task: Task, max_states: int = 200_000, start: int | None = None) -> 
             if j is None:
                 if len(states) >= max_states:
                     raise SearchLimitError(
-                        f"{task.name} has more than {max_states} reachable states",
+                        f"{task.name} has more than {count(max_states, 'reachable state')}",
                         hint="exact values are for small tasks; raise --max-states (max_states=) if memory allows",
                     )
                 j = index[child] = len(states)

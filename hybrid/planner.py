@@ -23,6 +23,7 @@ from hybrid.heuristics import HEURISTICS, INF, heuristic_for
 from hybrid.model.task import Task
 from hybrid.pruning import StubbornSets
 from hybrid.relevance import relevant_projection
+from hybrid.text import count
 
 
 class Status(enum.Enum):
@@ -171,7 +172,7 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
                     expanded - 1,
                     len(parent),
                     time.perf_counter() - began,
-                    f"stopped after {expanded - 1} expansions (limit)",
+                    f"stopped after {count(expanded - 1, 'expansion')} (limit)",
                 )
             if simple_clauses:  # sim.applicable_mask, inlined in the search's hot loop
                 blocked = 0
@@ -214,7 +215,7 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
         expanded,
         len(parent),
         time.perf_counter() - began,
-        f"all {len(parent)} reachable states explored; none satisfies the goal",
+        f"all {count(len(parent), 'reachable state')} explored; none satisfies the goal",
     )
 
 
@@ -274,7 +275,7 @@ def _astar(
             expanded,
             len(best_g),
             seconds,
-            f"stopped after {expanded} expansions and {seconds:.2f} s (limit)",
+            f"stopped after {count(expanded, 'expansion')} and {seconds:.2f} s (limit)",
             {"evaluations": evaluations},
         )
 

@@ -141,6 +141,7 @@ def test_node_limit(tmp_path):
     task = load_task(*project_paths("kitchen", "make-ramen"))
     result = bfs(task, Limits(nodes=50))
     assert result.status is Status.LIMIT and result.plan is None and result.expanded == 50
+    assert bfs(task, Limits(nodes=1)).message == "stopped after 1 expansion (limit)"
     assert astar(task, Limits(nodes=5)).status is Status.LIMIT
     assert astar(task, Limits(nodes=0)).status is Status.LIMIT
     assert bfs(task, Limits(seconds=1e-9)).status is Status.LIMIT
