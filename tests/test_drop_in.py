@@ -269,3 +269,16 @@ def test_a_file_that_is_not_utf8_gets_its_line(tmp_path):
         == len(text.split(b"\n")[info.value.location.line - 1].split(b"\xe9")[0]) + 1
     )
     assert info.value.exit_code == 3
+
+
+def test_a_problem_name_that_starts_with_a_digit_is_accepted(tmp_path):
+    """pddlgym's spannerlearning problems are called `0`, `1`...; Fast Downward reads them."""
+    paths = _write(tmp_path, FERRY, IN_ORDER.replace("(problem in-order)", "(problem 0)"))
+    with pytest.warns(PDDLWarning, match=r"problem name '0' does not start with a letter"):
+        task = load_task(*paths, use_cache=False)
+    assert task.problem_name == "0"
+    with pytest.warns(PDDLWarning):
+        parsed = parse_files(*paths)
+    assert parsed.up_problem.name == "problem-0"
+    with pytest.warns(PDDLWarning):
+        _assert_same_task(*_both_readers(*paths))

@@ -87,6 +87,7 @@ _PROBLEM_ORDER = (":domain", ":requirements", ":objects", ":init", ":goal")
 _NUMERIC_EFFECTS = {"increase", "decrease", "assign", "scale-up", "scale-down"}
 _NUMERIC_COMPARISONS = {"<", ">", "<=", ">="}
 _NAME = re.compile(r"[a-z][a-z0-9_\-]*\Z")
+_NUMBERED_NAME = re.compile(r"[0-9][a-z0-9_\-]*\Z")
 _KEYWORDS = {
     "and",
     "or",
@@ -151,6 +152,7 @@ class _Refs:
     objects: list[Token] = field(default_factory=list)
     actions: list[Token] = field(default_factory=list)
     types: list[Token] = field(default_factory=list)
+    replaced: list[tuple[Token, str]] = field(default_factory=list)  # other tokens it must rewrite
 
 
 class _Checker:
@@ -728,7 +730,7 @@ class ProblemChecker(_Checker):
             raise self.syntax(header, f"expected '(problem NAME)', found '({header.head or '...'}'")
         if len(header.items) != 2:
             raise self.syntax(header, "expected exactly one name in '(problem NAME)'")
-        name = self.expect_name(header.items[1], "problem name").text
+        name = self.problem_name(header.items[1])
         info = ProblemInfo(name, self.path, "", {})
         objects: dict[str, str] = dict(self.domain.constants)
         sections: dict[str | None, SList] = {}
@@ -810,6 +812,19 @@ class ProblemChecker(_Checker):
                 info.goal = self.helper.condition(section.items[1], self.domain, {}, objects)
         info.features |= self.domain.features
         return info
+
+    def problem_name(self, node: Node) -> str:
+        """The problem's name; one that starts with a digit (``(problem 0)``) is accepted with a
+        warning, as Fast Downward does, and given a letter for unified-planning's reader."""
+        if type(node) is Token and _NUMBERED_NAME.match(node.text):
+            self.warn(
+                node,
+                f"problem name '{node.text}' does not start with a letter; accepted",
+                hint=f"PDDL names start with a letter, such as 'problem-{node.text}'",
+            )
+            self.refs.replaced.append((node, f"problem-{node.text}"))
+            return node.text
+        return self.expect_name(node, "problem name").text
 
     def init_fact(self, fact: Node, objects: dict[str, str]) -> Fact | None:
         """Check one fact of :init; return it when it is a true fact (a negated one says nothing
@@ -911,6 +926,7 @@ def _reader_text(
             for tok in group
             if (kind, tok.text) in renamed
         }
+        | {(tok.offset, tok.text, replacement) for tok, replacement in refs.replaced}
     )
 
     def render(start: int, end: int) -> str:
