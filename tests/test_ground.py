@@ -104,3 +104,114 @@ def test_disjunctive_and_quantified_preconditions(tmp_path):
     light_l2 = task.operators[task.operator("(light l2)")]
     assert len(light_l2.preconditions) == 1  # (lit l1) only: wired is static
     assert task.operators[task.operator("(finish)")].preconditions[0][0].bit_count() == 3
+
+
+# -- complex conditions (issue 6, item 4) -------------------------------------------------------
+
+REPAIR_DOMAIN = """
+(define (domain repair)
+  (:requirements :typing :negative-preconditions :universal-preconditions :existential-preconditions)
+  (:types bolt part machine)
+  (:predicates (tight ?b - bolt) (mounted ?p - part ?m - machine) (holds ?b - bolt ?p - part) (running ?m - machine))
+  (:action loosen :parameters (?b - bolt) :precondition (tight ?b) :effect (not (tight ?b)))
+  (:action tighten :parameters (?b - bolt) :precondition (not (tight ?b)) :effect (tight ?b))
+  (:action start :parameters (?m - machine)
+    :precondition (and (not (running ?m))
+                       (exists (?p - part) (and (mounted ?p ?m) (forall (?b - bolt) (imply (holds ?b ?p) (tight ?b))))))
+    :effect (running ?m))
+  (:action unmount :parameters (?p - part ?m - machine)
+    :precondition (and (mounted ?p ?m) (forall (?b - bolt) (imply (holds ?b ?p) (not (tight ?b)))))
+    :effect (not (mounted ?p ?m))))
+"""
+
+
+def _repair_problem(bolts: int) -> str:
+    names = " ".join(f"b{i}" for i in range(bolts))
+    holds = " ".join(f"(holds b{i} p1)" for i in range(bolts))
+    tight = " ".join(f"(tight b{i})" for i in range(bolts))
+    return f"""
+(define (problem repair-{bolts}) (:domain repair)
+  (:objects {names} - bolt p1 p2 - part m - machine)
+  (:init {holds} {tight} (mounted p1 m))
+  (:goal (and (running m) (not (mounted p1 m)) (not (tight b0)))))
+"""
+
+
+def test_forall_over_a_static_relation_is_folded_before_dnf(tmp_path):
+    """25 bolts: a lifted DNF of the unmount condition would have 2^25 clauses; folding the static
+    ``holds`` facts under each binding leaves one clause per operator (pddlgym's fridge is this)."""
+    domain, problem = tmp_path / "d.pddl", tmp_path / "p.pddl"
+    domain.write_text(REPAIR_DOMAIN)
+    problem.write_text(_repair_problem(25))
+    task, _ = _crosscheck(domain, problem, walks=3, length=30)
+    unmount = task.operators[task.operator("(unmount p1 m)")]
+    assert len(unmount.preconditions) == 1
+    assert unmount.preconditions[0][1].bit_count() == 25  # every bolt of p1 must be loose
+    assert task.operators[task.operator("(start m)")].preconditions  # p2 has no bolts: always startable
+
+
+WIDE_DOMAIN = """
+(define (domain wide)
+  (:requirements :typing :disjunctive-preconditions :universal-preconditions)
+  (:types cell)
+  (:predicates (red ?c - cell) (blue ?c - cell) (done))
+  (:action paint-red :parameters (?c - cell) :precondition (not (red ?c)) :effect (and (red ?c) (not (blue ?c))))
+  (:action paint-blue :parameters (?c - cell) :precondition (not (blue ?c)) :effect (and (blue ?c) (not (red ?c))))
+  (:action wipe :parameters (?c - cell) :precondition (or (red ?c) (blue ?c)) :effect (and (not (red ?c)) (not (blue ?c))))
+  (:action finish :parameters ()
+    :precondition (forall (?c - cell) (or (red ?c) (blue ?c)))
+    :effect (done)))
+"""
+
+
+def _wide_problem(cells: int, painted: int) -> str:
+    names = " ".join(f"c{i}" for i in range(cells))
+    init = " ".join(f"(red c{i})" for i in range(painted))
+    return f"(define (problem wide-{cells}) (:domain wide) (:objects {names} - cell) (:init {init}) (:goal (done)))"
+
+
+def test_condition_too_wide_for_dnf_is_compiled_with_auxiliary_atoms(tmp_path):
+    """(forall (?c) (or (red ?c) (blue ?c))) over 16 cells has 2^16 > MAX_CLAUSES clauses: each
+    disjunction becomes an auxiliary atom kept equal to it, and plan lengths do not change."""
+    from hybrid.model.ground import AUX_PREDICATE, MAX_CLAUSES
+    from hybrid.planner import plan
+
+    assert MAX_CLAUSES < 2**16
+    domain, problem = tmp_path / "d.pddl", tmp_path / "p.pddl"
+    domain.write_text(WIDE_DOMAIN)
+    problem.write_text(_wide_problem(16, 13))
+    task = ground(parse_files(domain, problem).lifted)
+    aux = [i for i, atom in enumerate(task.atoms) if atom.predicate.startswith(AUX_PREDICATE)]
+    assert len(aux) == 16
+    finish = task.operators[task.operator("(finish)")]
+    assert len(finish.preconditions) == 1 and finish.preconditions[0][0] == sum(1 << i for i in aux)
+    # every auxiliary atom equals its disjunction in every state of random walks
+    cell_bits = {}
+    for i, atom in enumerate(task.atoms):
+        if atom.predicate in ("red", "blue"):
+            cell_bits.setdefault(atom.args[0], 0)
+            cell_bits[atom.args[0]] |= 1 << i
+    for seed in range(5):
+        for state in task.simulator.random_walk(random.Random(seed), 60):
+            painted = sum(1 for mask in cell_bits.values() if state & mask)
+            true_aux = sum(1 for i in aux if state >> i & 1)
+            assert painted == true_aux
+    result = plan(task, "astar")
+    assert result.plan is not None and len(result.plan) == 3 + 1  # paint the 3 bare cells, finish
+    assert plan(task, "bfs").plan is not None and len(plan(task, "bfs").plan) == 4
+
+
+def test_pddlgym_fridge_loads():
+    """The IPC ADL fridge domain as pddlgym ships it: refused before (a condition with more than
+    20,000 DNF clauses); now it grounds in well under a second."""
+    pddlgym = pytest.importorskip("pddlgym", reason="pddlgym is not installed (pip install -e '.[bench]')")
+    from pathlib import Path
+
+    folder = Path(pddlgym.__file__).parent / "pddl"
+    if not (folder / "fridge.pddl").is_file():
+        pytest.skip("this pddlgym has no fridge domain")
+    parsed = parse_files(folder / "fridge.pddl", folder / "fridge" / "problem1.pddl")
+    task = ground(parsed.lifted)
+    assert len(task.atoms) == 80 and len(task.operators) == 160
+    report = crosscheck_with_unified_planning(parsed, task, 2, 20, random.Random(0))
+    assert not report.mismatches, report.mismatches[0]

@@ -1,68 +1,56 @@
 """Ground a lifted problem into a :class:`~hybrid.model.task.Task`.
 
-Stage two of the pipeline. Quantifiers are expanded over the objects of their type; conditions are
-brought to disjunctive normal form once per schema; facts of static predicates (never changed by
-an action) and equalities are evaluated here and folded away. Operators are found by joining each
-precondition clause with the facts reachable so far, repeated to a fixpoint of the delete
-relaxation, so only operators and atoms that some reachable state can use are kept. Atoms are
-ordered by predicate (declaration order) and then by their objects' order, operators by schema and
-then arguments: the same files always give the same task.
+Stage two of the pipeline. Quantifiers are expanded over the objects of their type and, while they
+are, facts of static predicates (never changed by an action) and equalities between objects are
+evaluated and folded away, so a ``forall`` over a static relation shrinks to the objects it holds
+for before anything is multiplied out. Conditions are then brought to disjunctive normal form once
+per schema. When a schema's condition is still too large in that form (a ``forall`` over an
+implication that mentions a parameter), it is grounded one parameter binding at a time instead: the
+binding fixes the static facts, and the ground condition is small. A ground condition that is still
+too large is compiled with auxiliary atoms (see :meth:`_Grounder._compile_wide`): each disjunction
+inside it becomes an atom that every operator keeps equal to the disjunction, so plans and their
+lengths are those of the original task.
+
+Operators are found by a semi-naive, indexed join of each precondition clause with the facts
+reachable so far, repeated to the fixpoint of the delete relaxation: each round joins only with the
+facts new in the round before, and every literal after the first is looked up by its bound
+arguments, so grounding costs about as much as the operators and facts it produces. Only operators
+and atoms that some reachable state can use are kept. Atoms are ordered by predicate (declaration
+order) and then by their objects' order, operators by schema and then arguments: the same files
+always give the same task.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from operator import itemgetter
 
 from hybrid.errors import UnsupportedFeatureError
 from hybrid.model.lifted import LiftedProblem
 from hybrid.model.task import Atom, ConditionalEffect, Operator, Parameter, SchemaInfo, Task
 
-MAX_CLAUSES = 20_000
+MAX_LIFTED_CLAUSES = 512  # above this, a schema's condition is grounded one binding at a time
+MAX_CLAUSES = 20_000  # above this, a ground condition is compiled with auxiliary atoms
+AUX_PREDICATE = "hybrid-aux"  # auxiliary atoms are hybrid-aux-1, hybrid-aux-2, ... (no arguments)
 
 # A literal: (positive, kind, predicate_or_None, terms); kind is "atom" or "eq".
 Literal = tuple[bool, str, str | None, tuple[str, ...]]
 Clause = tuple[Literal, ...]
 GroundAtom = tuple[str, tuple[str, ...]]
+GroundClause = tuple[tuple[GroundAtom, ...], tuple[GroundAtom, ...]]
+
+TRUE = ("true",)
+FALSE = ("false",)
+
+
+class _TooLarge(Exception):
+    """A disjunctive normal form grew past its limit."""
 
 
 # ---------------------------------------------------------------------------------------------
-# Formulas: quantifier expansion, negation normal form, DNF
+# Formulas: negation normal form, DNF
 # ---------------------------------------------------------------------------------------------
-
-
-def _substitute(formula: tuple, binding: dict[str, str]) -> tuple:
-    kind = formula[0]
-    if kind == "atom":
-        return ("atom", formula[1], tuple(binding.get(t, t) for t in formula[2]))
-    if kind == "eq":
-        return ("eq", binding.get(formula[1], formula[1]), binding.get(formula[2], formula[2]))
-    if kind in ("and", "or"):
-        return (kind, tuple(_substitute(f, binding) for f in formula[1]))
-    if kind == "not":
-        return ("not", _substitute(formula[1], binding))
-    if kind in ("forall", "exists"):
-        inner = {k: v for k, v in binding.items() if k not in {name for name, _ in formula[1]}}
-        return (kind, formula[1], _substitute(formula[2], inner))
-    return formula
-
-
-def _expand(formula: tuple, objects_of_type: dict[str, tuple[str, ...]]) -> tuple:
-    """Replace forall/exists by and/or over the objects of each variable's type."""
-    kind = formula[0]
-    if kind in ("and", "or"):
-        return (kind, tuple(_expand(f, objects_of_type) for f in formula[1]))
-    if kind == "not":
-        return ("not", _expand(formula[1], objects_of_type))
-    if kind in ("forall", "exists"):
-        names = [name for name, _ in formula[1]]
-        domains = [objects_of_type.get(t, ()) for _, t in formula[1]]
-        parts = tuple(
-            _expand(_substitute(formula[2], dict(zip(names, combo, strict=True))), objects_of_type)
-            for combo in itertools.product(*domains)
-        )
-        return ("and" if kind == "forall" else "or", parts)
-    return formula
 
 
 def _nnf(formula: tuple, negate: bool = False) -> tuple:
@@ -73,14 +61,14 @@ def _nnf(formula: tuple, negate: bool = False) -> tuple:
         flipped = {"and": "or", "or": "and"}[kind] if negate else kind
         return (flipped, tuple(_nnf(f, negate) for f in formula[1]))
     if kind == "true":
-        return ("false",) if negate else formula
+        return FALSE if negate else formula
     if kind == "false":
-        return ("true",) if negate else formula
+        return TRUE if negate else formula
     return ("not", formula) if negate else formula
 
 
-def _dnf(formula: tuple, where: str) -> list[frozenset[Literal]]:
-    """Clauses (sets of literals) whose disjunction is the NNF formula."""
+def _dnf(formula: tuple, limit: int) -> list[frozenset[Literal]]:
+    """Clauses (sets of literals) whose disjunction is the NNF formula; :class:`_TooLarge` past ``limit``."""
     kind = formula[0]
     if kind == "true":
         return [frozenset()]
@@ -89,19 +77,17 @@ def _dnf(formula: tuple, where: str) -> list[frozenset[Literal]]:
     if kind == "or":
         out: list[frozenset[Literal]] = []
         for f in formula[1]:
-            out.extend(_dnf(f, where))
+            out.extend(_dnf(f, limit))
+            if len(out) > limit:
+                raise _TooLarge
         return _dedupe(out)
     if kind == "and":
         clauses = [frozenset()]
         for f in formula[1]:
-            part = _dnf(f, where)
-            clauses = [a | b for a in clauses for b in part]
-            if len(clauses) > MAX_CLAUSES:
-                raise UnsupportedFeatureError(
-                    f"the condition of {where} has more than {MAX_CLAUSES} clauses in disjunctive normal form",
-                    hint="split the action or rewrite nested or/exists inside forall",
-                )
-            clauses = _dedupe(clauses)
+            part = _dnf(f, limit)
+            if len(clauses) * len(part) > limit:
+                raise _TooLarge
+            clauses = _dedupe([a | b for a in clauses for b in part])
         return clauses
     positive = kind != "not"
     inner = formula if positive else formula[1]
@@ -112,22 +98,214 @@ def _dnf(formula: tuple, where: str) -> list[frozenset[Literal]]:
     raise AssertionError(f"unexpected formula {formula}")  # _nnf leaves only literals here
 
 
-def _dedupe(clauses: list[frozenset[Literal]]) -> list[frozenset[Literal]]:
+def _dedupe(items: Iterable) -> list:
     seen, out = set(), []
-    for c in clauses:
-        if c not in seen:
-            seen.add(c)
-            out.append(c)
+    for item in items:
+        if item not in seen:
+            seen.add(item)
+            out.append(item)
     return out
 
 
-def _normal_form(formula: tuple, objects_of_type, where: str) -> list[frozenset[Literal]]:
-    return _dnf(_nnf(_expand(formula, objects_of_type)), where)
+def _conjunct_literals(formula: tuple) -> Clause:
+    """The literals that every clause of the NNF formula contains (its top-level conjuncts)."""
+    kind = formula[0]
+    if kind == "and":
+        out: list[Literal] = []
+        for f in formula[1]:
+            out.extend(_conjunct_literals(f))
+        return tuple(out)
+    if kind in ("atom", "eq", "not"):
+        clauses = _dnf(formula, 1)
+        return tuple(clauses[0])
+    return ()
+
+
+def _getter(indices: tuple[int, ...]) -> Callable[[tuple], tuple]:
+    """A function picking ``indices`` out of a tuple, always as a tuple."""
+    if not indices:
+        return lambda values: ()
+    if len(indices) == 1:
+        i = indices[0]
+        return lambda values: (values[i],)
+    return itemgetter(*indices)
+
+
+# ---------------------------------------------------------------------------------------------
+# The join
+# ---------------------------------------------------------------------------------------------
+
+
+class _Facts:
+    """Reached facts by predicate, with hash indexes on bound argument positions (built on demand)."""
+
+    def __init__(self) -> None:
+        self.by_predicate: dict[str, set[tuple[str, ...]]] = {}
+        self.indexes: dict[str, dict[tuple[int, ...], dict[tuple[str, ...], list[tuple[str, ...]]]]] = {}
+
+    def add(self, predicate: str, args: tuple[str, ...]) -> bool:
+        known = self.by_predicate.setdefault(predicate, set())
+        if args in known:
+            return False
+        known.add(args)
+        for positions, index in self.indexes.get(predicate, {}).items():
+            index.setdefault(tuple(args[i] for i in positions), []).append(args)
+        return True
+
+    def index(
+        self, predicate: str, positions: tuple[int, ...]
+    ) -> dict[tuple[str, ...], list[tuple[str, ...]]]:
+        by_positions = self.indexes.setdefault(predicate, {})
+        index = by_positions.get(positions)
+        if index is None:
+            index = {}
+            for args in self.by_predicate.get(predicate, ()):
+                index.setdefault(tuple(args[i] for i in positions), []).append(args)
+            by_positions[positions] = index
+        return index
+
+
+class _Join:
+    """All parameter bindings of one schema that satisfy one clause's positive literals (joined with
+    the reached facts) and its static literals and (in)equalities (checked)."""
+
+    def __init__(self, grounder: _Grounder, params: tuple[tuple[str, str], ...], clause: Clause):
+        names = [name for name, _ in params]
+        self.n = len(names)
+        self.position = {name: i for i, name in enumerate(names)}
+        self.domains = [grounder.objects_of_type.get(t, ()) for _, t in params]
+        self.domain_sets = [frozenset(d) for d in self.domains]
+        self.positives = [(lit[2], lit[3]) for lit in clause if lit[0] and lit[1] == "atom"]
+        self.predicates = {pred for pred, _ in self.positives}
+        self.checks = [
+            lit
+            for lit in clause
+            if not (lit[0] and lit[1] == "atom") and (lit[1] == "eq" or lit[2] in grounder.static)
+        ]
+        self.static = grounder.static
+        self.static_facts = grounder.static_facts
+        self.plans = [self._plan(i) for i in range(len(self.positives))]
+
+    def _plan(self, first: int) -> list:
+        """The order of the positive literals when literal ``first`` is matched first, and for each
+        the positions looked up in an index, how to build the key and which variables it binds."""
+
+        def variables(i: int) -> set[int]:
+            return {self.position[t] for t in self.positives[i][1] if t.startswith("?")}
+
+        def known(i: int, bound: set[int]) -> int:
+            terms = self.positives[i][1]
+            return sum(1 for t in terms if not t.startswith("?") or self.position[t] in bound)
+
+        order, bound = [first], variables(first)
+        rest = [i for i in range(len(self.positives)) if i != first]
+        while rest:  # greedy: next the literal with the most bound arguments, static ones first
+            best = min(rest, key=lambda i: (-known(i, bound), self.positives[i][0] not in self.static, i))
+            order.append(best)
+            rest.remove(best)
+            bound |= variables(best)
+        steps = []
+        bound = set()
+        for i in order:
+            pred, terms = self.positives[i]
+            key_positions, key_parts, binds = [], [], []
+            seen_here: dict[int, int] = {}
+            for pos, term in enumerate(terms):
+                if not term.startswith("?"):
+                    key_positions.append(pos)
+                    key_parts.append((False, term))
+                elif self.position[term] in bound:
+                    key_positions.append(pos)
+                    key_parts.append((True, self.position[term]))
+                elif self.position[term] in seen_here:
+                    binds.append((pos, self.position[term], True))  # repeated variable: must be equal
+                else:
+                    seen_here[self.position[term]] = pos
+                    binds.append((pos, self.position[term], False))
+            bound.update(seen_here)
+            steps.append((pred, tuple(key_positions), tuple(key_parts), tuple(binds)))
+        return steps
+
+    def bindings(
+        self, facts: _Facts, first: int, seeds: Iterable[tuple[str, ...]]
+    ) -> Iterable[tuple[str, ...]]:
+        """Bindings whose literal ``first`` matches one of ``seeds`` (the others any reached fact)."""
+        if not self.positives:
+            yield from self._complete([None] * self.n)
+            return
+        steps = self.plans[first]
+        pred, key_positions, key_parts, binds = steps[0]
+        partial = []
+        empty = [None] * self.n
+        for fact in seeds:
+            if any(fact[p] != v for p, (is_var, v) in zip(key_positions, key_parts, strict=True)):
+                continue
+            binding = self._extend(empty, fact, binds)
+            if binding is not None:
+                partial.append(binding)
+        for pred, key_positions, key_parts, binds in steps[1:]:
+            if not partial:
+                return
+            index = facts.index(pred, key_positions)
+            extended = []
+            for binding in partial:
+                key = tuple(binding[v] if is_var else v for is_var, v in key_parts)
+                for fact in index.get(key, ()):
+                    new = self._extend(binding, fact, binds)
+                    if new is not None:
+                        extended.append(new)
+            partial = extended
+        for binding in partial:
+            yield from self._complete(binding)
+
+    def _extend(self, binding: list, fact: tuple[str, ...], binds) -> list | None:
+        new = list(binding)
+        domain_sets = self.domain_sets
+        for pos, var, repeated in binds:
+            value = fact[pos]
+            if repeated:
+                if new[var] != value:
+                    return None
+            elif value not in domain_sets[var]:
+                return None
+            else:
+                new[var] = value
+        return new
+
+    def _complete(self, binding: list) -> Iterable[tuple[str, ...]]:
+        free = [i for i, v in enumerate(binding) if v is None]
+        combos = itertools.product(*(self.domains[i] for i in free)) if free else ((),)
+        position, static_facts = self.position, self.static_facts
+        for combo in combos:
+            full = list(binding)
+            for i, value in zip(free, combo, strict=True):
+                full[i] = value
+            ok = True
+            for positive, kind, pred, terms in self.checks:
+                values = tuple(full[position[t]] if t.startswith("?") else t for t in terms)
+                holds = values[0] == values[1] if kind == "eq" else values in static_facts[pred]
+                if holds != positive:
+                    ok = False
+                    break
+            if ok:
+                yield tuple(full)
 
 
 # ---------------------------------------------------------------------------------------------
 # Grounding
 # ---------------------------------------------------------------------------------------------
+
+
+class _Template:
+    """A lifted clause compiled for fast instantiation: each literal's arguments as tuple indices."""
+
+    def __init__(self, clause: Clause, slots: dict[str, int], constants: dict[str, int], static: set[str]):
+        self.constants = tuple(constants)
+        self.literals = []
+        for positive, kind, pred, terms in clause:
+            indices = tuple(slots[t] if t.startswith("?") else constants[t] for t in terms)
+            code = 2 if kind == "eq" else (1 if pred in static else 0)
+            self.literals.append((code, positive, pred, _getter(indices)))
 
 
 class _Grounder:
@@ -142,145 +320,233 @@ class _Grounder:
         self.init_fluents: set[GroundAtom] = set()
         for pred, args in lifted.init:
             if pred in self.static:
-                self.static_facts[pred].add(args)
+                self.static_facts.setdefault(pred, set()).add(args)
             else:
                 self.init_fluents.add((pred, args))
+        # auxiliary atoms, in creation order (inner ones first), each with its definition in DNF
+        self.aux_definitions: dict[GroundAtom, list[GroundClause]] = {}
+        self.aux_of_clauses: dict[tuple, GroundAtom] = {}
 
-    # -- literal evaluation -------------------------------------------------------------------
-    def _static_value(self, literal: Literal) -> bool | None:
-        """True/False when the ground literal is decided statically, None for a fluent literal."""
-        positive, kind, pred, terms = literal
+    # -- formulas -----------------------------------------------------------------------------
+    def _fold(self, formula: tuple, binding: dict[str, str]) -> tuple:
+        """Substitute ``binding``, expand quantifiers over their objects and fold in what is known
+        statically (static facts, equalities of objects), short-circuiting and/or as it goes."""
+        kind = formula[0]
+        if kind == "atom":
+            terms = tuple(binding.get(t, t) for t in formula[2])
+            if formula[1] in self.static and not any(t.startswith("?") for t in terms):
+                return TRUE if terms in self.static_facts[formula[1]] else FALSE
+            return ("atom", formula[1], terms)
         if kind == "eq":
-            a, b = terms
+            a, b = binding.get(formula[1], formula[1]), binding.get(formula[2], formula[2])
             if a == b:
-                return positive
-            if a.startswith("?") or b.startswith("?"):
-                return None
-            return not positive
-        if pred in self.static:
-            return (terms in self.static_facts[pred]) == positive
-        return None
+                return TRUE
+            if not a.startswith("?") and not b.startswith("?"):
+                return FALSE
+            return ("eq", a, b)
+        if kind == "not":
+            inner = self._fold(formula[1], binding)
+            if inner[0] in ("true", "false"):
+                return FALSE if inner[0] == "true" else TRUE
+            return ("not", inner)
+        if kind in ("and", "or", "forall", "exists"):
+            conjunction = kind in ("and", "forall")
+            if kind in ("and", "or"):
+                parts: Iterable[tuple] = (self._fold(f, binding) for f in formula[1])
+            else:
+                parts = self._expand(formula, binding)
+            absorbing, neutral = ("false", "true") if conjunction else ("true", "false")
+            kept = []
+            for part in parts:
+                if part[0] == absorbing:
+                    return part
+                if part[0] != neutral:
+                    kept.append(part)
+            if not kept:
+                return TRUE if conjunction else FALSE
+            return kept[0] if len(kept) == 1 else ("and" if conjunction else "or", tuple(kept))
+        return formula
 
-    def _simplify(self, clauses: Iterable[frozenset[Literal]]) -> list[tuple[Literal, ...]]:
-        """Drop clauses with a statically false literal and statically true literals from clauses."""
-        out = []
-        for clause in clauses:
-            kept, dead = [], False
-            for literal in clause:
-                if all(not t.startswith("?") for t in literal[3]) or (
-                    literal[1] == "eq" and literal[3][0] == literal[3][1]
-                ):
-                    value = self._static_value(literal)
-                    if value is False:
-                        dead = True
-                        break
-                    if value is True:
-                        continue
-                kept.append(literal)
-            if not dead:
-                out.append(tuple(sorted(kept, key=repr)))
-        return _dedupe_tuples(out)
+    def _expand(self, formula: tuple, binding: dict[str, str]) -> Iterable[tuple]:
+        names = [name for name, _ in formula[1]]
+        domains = [self.objects_of_type.get(t, ()) for _, t in formula[1]]
+        for combo in itertools.product(*domains):
+            local = dict(binding)
+            local.update(zip(names, combo, strict=True))
+            yield self._fold(formula[2], local)
 
-    # -- the join -----------------------------------------------------------------------------
-    def _bindings(
-        self, params: tuple[tuple[str, str], ...], clause: Clause, facts: dict[str, set[tuple[str, ...]]]
-    ) -> Iterable[tuple[str, ...]]:
-        """All parameter tuples for which the clause's positive literals are in ``facts`` and its
-        static negative literals and (in)equalities hold."""
-        names = [name for name, _ in params]
-        position = {name: i for i, name in enumerate(names)}
-        domains = [self.objects_of_type.get(t, ()) for _, t in params]
-        domain_sets = [set(d) for d in domains]
-        positives = [lit for lit in clause if lit[0] and lit[1] == "atom"]
-        positives.sort(key=lambda lit: (lit[2] not in self.static, len(facts.get(lit[2], ()))))
-        checks = [
-            lit
-            for lit in clause
-            if not (lit[0] and lit[1] == "atom") and (lit[1] == "eq" or lit[2] in self.static)
-        ]
-        partial: list[list[str | None]] = [[None] * len(names)]
-        for _, _, pred, terms in positives:
-            extended = []
-            candidates = facts.get(pred, ())
-            for binding in partial:
-                for fact in candidates:
-                    new = binding
-                    ok = True
-                    for term, value in zip(terms, fact, strict=True):
-                        if term.startswith("?"):
-                            i = position[term]
-                            bound = new[i]
-                            if bound is None:
-                                if value not in domain_sets[i]:
-                                    ok = False
-                                    break
-                                if new is binding:
-                                    new = list(binding)
-                                new[i] = value
-                            elif bound != value:
-                                ok = False
-                                break
-                        elif term != value:
-                            ok = False
-                            break
-                    if ok:
-                        extended.append(new if new is not binding else list(binding))
-            partial = extended
-            if not partial:
-                return
-        for binding in partial:
-            free = [i for i, v in enumerate(binding) if v is None]
-            for combo in itertools.product(*(domains[i] for i in free)):
-                full = list(binding)
-                for i, value in zip(free, combo, strict=True):
-                    full[i] = value
-                substitution = dict(zip(names, full, strict=True))
-                if all(self._static_value(_ground_literal(lit, substitution)) is not False for lit in checks):
-                    yield tuple(full)
+    def _lifted_clauses(self, formula: tuple) -> list[Clause] | None:
+        """The DNF clauses of a lifted condition, or None when it is too large to write out liftedly."""
+        try:
+            clauses = _dnf(_nnf(self._fold(formula, {})), MAX_LIFTED_CLAUSES)
+        except _TooLarge:
+            return None
+        return _dedupe(tuple(sorted(c, key=repr)) for c in clauses)
+
+    def _ground_condition(self, formula: tuple, binding: dict[str, str]) -> list[GroundClause]:
+        """The ground DNF of a condition under a full binding; wide parts become auxiliary atoms."""
+        folded = _nnf(self._fold(formula, binding))
+        try:
+            clauses = _dnf(folded, MAX_CLAUSES)
+        except _TooLarge:
+            try:
+                clauses = _dnf(self._compile_wide(folded), MAX_CLAUSES)
+            except _TooLarge:
+                raise UnsupportedFeatureError(
+                    f"a condition has more than {MAX_CLAUSES} alternatives even with auxiliary atoms",
+                    hint="split the action into several actions",
+                ) from None
+        return _dedupe(_ground_clause(c) for c in clauses)
+
+    def _compile_wide(self, formula: tuple) -> tuple:
+        """An equivalent NNF formula with a small DNF: every disjunction under a conjunction is
+        replaced by an auxiliary atom defined as that disjunction (inner ones first)."""
+        kind = formula[0]
+        if kind == "or":
+            return ("or", tuple(self._compile_wide(f) for f in formula[1]))
+        if kind != "and":
+            return formula
+        parts = []
+        for f in formula[1]:
+            part = self._compile_wide(f)
+            try:
+                clauses = _dnf(part, 1)
+            except _TooLarge:
+                parts.append(("atom", self._aux_atom(part), ()))
+                continue
+            parts.extend(_literal_formula(lit) for lit in (clauses[0] if clauses else ()))
+            if not clauses:
+                return FALSE
+        return ("and", tuple(parts))
+
+    def _aux_atom(self, formula: tuple) -> str:
+        """The predicate of the auxiliary atom that stands for ``formula`` (made on first use)."""
+        try:
+            clauses = _dedupe(_ground_clause(c) for c in _dnf(formula, MAX_CLAUSES))
+        except _TooLarge:
+            raise UnsupportedFeatureError(
+                f"a condition has a disjunction with more than {MAX_CLAUSES} clauses in disjunctive "
+                "normal form, even after static facts are folded in",
+                hint="split the action or rewrite nested or/exists inside forall",
+            ) from None
+        key = tuple(clauses)
+        atom = self.aux_of_clauses.get(key)
+        if atom is None:
+            atom = (f"{AUX_PREDICATE}-{len(self.aux_definitions) + 1}", ())
+            self.aux_of_clauses[key] = atom
+            self.aux_definitions[atom] = clauses
+        return atom[0]
+
+    def _reached_aux(self, reached: set[GroundAtom]) -> set[GroundAtom]:
+        """Auxiliary atoms not yet reached whose definition has a clause of reached atoms."""
+        return {
+            atom
+            for atom, clauses in self.aux_definitions.items()
+            if atom not in reached and any(all(a in reached for a in pos) for pos, _ in clauses)
+        }
+
+    def _maintain_aux(self, found: dict) -> None:
+        """Give every operator that may change what an auxiliary atom reads the effects that keep the
+        atom equal to its definition: delete it, and add it when the definition will hold after the
+        step (the definition regressed through the operator's effects; an add wins over a delete)."""
+        readers: dict[GroundAtom, list[GroundAtom]] = {}
+        for aux, clauses in self.aux_definitions.items():
+            for atom in {a for pos, neg in clauses for a in (*pos, *neg)}:
+                readers.setdefault(atom, []).append(aux)
+        for key, (_, effects) in found.items():
+            touched = {aux for _, atom, _ in effects for aux in readers.get(atom, ())}
+            for aux in self.aux_definitions:  # creation order: inner atoms are settled first
+                if aux not in touched:
+                    continue
+                regressed = _regress(self.aux_definitions[aux], effects)
+                try:
+                    conditions = _dedupe(_ground_clause(c) for c in _dnf(_nnf(regressed), MAX_CLAUSES))
+                except _TooLarge:
+                    raise UnsupportedFeatureError(
+                        f"the auxiliary atom for a wide condition cannot be kept up to date by "
+                        f"{key[0]}: too many clauses",
+                        hint="split the action or rewrite nested or/exists inside forall",
+                    ) from None
+                effects.append((None, aux, False))
+                if ((), ()) in conditions:
+                    effects.append((None, aux, True))
+                else:
+                    effects.append((conditions, aux, True))
+                for reader in readers.get(aux, ()):
+                    touched.add(reader)
+
+    def _initial_aux(self) -> set[GroundAtom]:
+        """The auxiliary atoms true in the initial state (inner ones are decided first)."""
+        true = set(self.init_fluents)
+        for atom, clauses in self.aux_definitions.items():
+            if _holds(clauses, true):
+                true.add(atom)
+        return true - self.init_fluents
 
     # -- main ---------------------------------------------------------------------------------
     def run(self) -> Task:
         lifted = self.lifted
-        schema_clauses = []
-        schema_effects = []
+        self.preconditions: list[list[Clause] | None] = []  # None: ground one binding at a time
+        self.joins: list[list[_Join]] = []
+        self.templates: list[list[_Template] | None] = []
+        self.effect_plans: list[list[tuple]] = []
         for schema in lifted.schemas:
-            where = f"action '{schema.name}'"
-            clauses = self._simplify(_normal_form(schema.precondition, self.objects_of_type, where))
-            schema_clauses.append(clauses)
-            effects = []
+            slots = {name: i for i, (name, _) in enumerate(schema.parameters)}
+            clauses = self._lifted_clauses(schema.precondition)
+            self.preconditions.append(clauses)
+            if clauses is None:
+                skeleton = _conjunct_literals(_nnf(self._fold(schema.precondition, {})))
+                self.joins.append([_Join(self, schema.parameters, skeleton)])
+                self.templates.append(None)
+            else:
+                self.joins.append([_Join(self, schema.parameters, c) for c in clauses])
+                self.templates.append(self._templates(clauses, slots))
+            plans = []
             for effect in schema.effects:
-                condition = self._simplify(_normal_form(effect.condition, self.objects_of_type, where))
-                effects.append((effect, condition))
-            schema_effects.append(effects)
+                local = dict(slots)
+                local.update({name: len(slots) + i for i, (name, _) in enumerate(effect.variables)})
+                domains = [self.objects_of_type.get(t, ()) for _, t in effect.variables]
+                condition = self._lifted_clauses(effect.condition)
+                templates = None if condition is None else self._templates(condition, local)
+                constants = _constants(((True, "atom", effect.predicate, effect.terms),), len(local))
+                getter = _getter(tuple(local[t] if t.startswith("?") else constants[t] for t in effect.terms))
+                plans.append((effect, domains, templates, getter, tuple(constants)))
+            self.effect_plans.append(plans)
 
+        facts = _Facts()
+        for pred in self.static:
+            for args in self.static_facts.get(pred, ()):
+                facts.add(pred, args)
         reached: set[GroundAtom] = set(self.init_fluents)
-        facts: dict[str, set[tuple[str, ...]]] = {p: set(a) for p, a in self.static_facts.items()}
         for pred, args in reached:
-            facts.setdefault(pred, set()).add(args)
+            facts.add(pred, args)
         found: dict[tuple[int, tuple[str, ...]], tuple] = {}
+        waiting: dict[tuple[int, tuple[str, ...]], list[GroundClause]] = {}  # bound, not yet reached
+        seen: set[tuple[int, tuple[str, ...]]] = set()
         pending: list[tuple[list, GroundAtom]] = []  # conditional adds not yet reached
-        changed: set[str] | None = None  # None: first round, every clause is joined
+        delta: dict[str, list[tuple[str, ...]]] | None = None  # None: first round, a full join
         while True:
             new_atoms: set[GroundAtom] = set()
             for s_index, schema in enumerate(lifted.schemas):
-                for clause in schema_clauses[s_index]:
-                    if changed is not None and not any(
-                        lit[0] and lit[1] == "atom" and lit[2] in changed for lit in clause
-                    ):
-                        continue
-                    for args in self._bindings(schema.parameters, clause, facts):
+                for join in self.joins[s_index]:
+                    for args in self._round_bindings(join, facts, delta):
                         key = (s_index, args)
-                        if key in found:
+                        if key in found or key in seen:
                             continue
-                        ground = self._instantiate(s_index, args, schema_clauses, schema_effects)
-                        found[key] = ground
-                        for condition, atom, add in ground[1]:
-                            if not add or atom in reached:
-                                continue
-                            if condition is None:
-                                new_atoms.add(atom)
-                            else:
-                                pending.append((condition, atom))
+                        if self.preconditions[s_index] is not None:
+                            found[key] = ground = self._instantiate(s_index, args, None)
+                            _collect_adds(ground, reached, new_atoms, pending)
+                            continue
+                        seen.add(key)
+                        binding = dict(zip((n for n, _ in schema.parameters), args, strict=True))
+                        clauses = self._ground_condition(schema.precondition, binding)
+                        if clauses:
+                            waiting[key] = clauses
+            for key, clauses in list(waiting.items()):
+                if any(all(a in reached for a in pos) for pos, _ in clauses):
+                    del waiting[key]
+                    found[key] = ground = self._instantiate(key[0], key[1], clauses)
+                    _collect_adds(ground, reached, new_atoms, pending)
             still = []
             for condition, atom in pending:
                 if atom in reached or atom in new_atoms:
@@ -290,67 +556,102 @@ class _Grounder:
                 else:
                     still.append((condition, atom))
             pending = still
+            new_atoms |= self._reached_aux(reached | new_atoms)
             new_atoms -= reached
             if not new_atoms:
                 break
             reached |= new_atoms
+            delta = {}
             for pred, args in new_atoms:
-                facts.setdefault(pred, set()).add(args)
-            changed = {pred for pred, _ in new_atoms}
+                if facts.add(pred, args):
+                    delta.setdefault(pred, []).append(args)
         return self._assemble(reached, found)
 
-    def _instantiate(self, s_index: int, args: tuple[str, ...], schema_clauses, schema_effects) -> tuple:
+    def _round_bindings(self, join: _Join, facts: _Facts, delta) -> Iterable[tuple[str, ...]]:
+        """Bindings new in this round: all of them in the first, then those using a new fact."""
+        if delta is None:
+            if not join.positives:
+                yield from join.bindings(facts, 0, ())
+                return
+            # first round: start from the literal with the fewest facts
+            sizes = [len(facts.by_predicate.get(pred, ())) for pred, _ in join.positives]
+            first = min(range(len(sizes)), key=sizes.__getitem__)
+            yield from join.bindings(facts, first, list(facts.by_predicate.get(join.positives[first][0], ())))
+            return
+        if not join.predicates & delta.keys():
+            return
+        for i, (pred, _) in enumerate(join.positives):
+            if pred in delta:
+                yield from join.bindings(facts, i, delta[pred])
+
+    def _templates(self, clauses: list[Clause], slots: dict[str, int]) -> list[_Template]:
+        constants = _constants((lit for c in clauses for lit in c), len(slots))
+        return [_Template(c, slots, constants, self.static) for c in clauses]
+
+    def _instantiate(self, s_index: int, args: tuple[str, ...], clauses: list[GroundClause] | None) -> tuple:
         """Ground clauses and effects of one operator, atoms still as (predicate, args) pairs."""
-        schema = self.lifted.schemas[s_index]
-        substitution = dict(zip((name for name, _ in schema.parameters), args, strict=True))
-        clauses = self._ground_clauses(schema_clauses[s_index], substitution)
+        if clauses is None:
+            clauses = self._ground_templates(self.templates[s_index], args)
         effects = []
-        for effect, condition in schema_effects[s_index]:
-            names = [name for name, _ in effect.variables]
-            domains = [self.objects_of_type.get(t, ()) for _, t in effect.variables]
+        schema = self.lifted.schemas[s_index]
+        binding: dict[str, str] | None = None
+        for effect, domains, templates, getter, constants in self.effect_plans[s_index]:
+            if not domains and templates is not None and len(templates) == 1 and not templates[0].literals:
+                effects.append((None, (effect.predicate, getter(args + constants)), effect.add))
+                continue  # the common case: an unconditional effect on the parameters
             for combo in itertools.product(*domains):
-                local = dict(substitution)
-                local.update(zip(names, combo, strict=True))
-                ground_condition = self._ground_clauses(condition, local)
+                values = args + combo
+                if templates is None:
+                    if binding is None:
+                        binding = dict(zip((n for n, _ in schema.parameters), args, strict=True))
+                    local = dict(binding)
+                    local.update(zip((n for n, _ in effect.variables), combo, strict=True))
+                    ground_condition = self._ground_condition(effect.condition, local)
+                else:
+                    ground_condition = self._ground_templates(templates, values)
                 if not ground_condition:
                     continue  # statically false: this effect never fires
-                atom = (effect.predicate, tuple(local.get(t, t) for t in effect.terms))
+                atom = (effect.predicate, getter(values + constants))
                 if ground_condition == [((), ())]:
                     effects.append((None, atom, effect.add))
                 else:
                     effects.append((ground_condition, atom, effect.add))
         return clauses, effects
 
-    def _ground_clauses(
-        self, clauses, substitution
-    ) -> list[tuple[tuple[GroundAtom, ...], tuple[GroundAtom, ...]]]:
+    def _ground_templates(self, templates: list[_Template], values: tuple[str, ...]) -> list[GroundClause]:
         out = []
-        for clause in clauses:
-            pos, neg, dead = [], [], False
-            for literal in clause:
-                ground = _ground_literal(literal, substitution)
-                value = self._static_value(ground)
-                if value is False:
-                    dead = True
+        static_facts = self.static_facts
+        for template in templates:
+            full = values + template.constants
+            pos, neg = [], []
+            for code, positive, pred, getter in template.literals:
+                terms = getter(full)
+                if code == 0:
+                    (pos if positive else neg).append((pred, terms))
+                elif code == 1:
+                    if (terms in static_facts[pred]) != positive:
+                        break
+                elif (terms[0] == terms[1]) != positive:
                     break
-                if value is True:
-                    continue
-                (pos if ground[0] else neg).append((ground[2], ground[3]))
-            if not dead:
+            else:
                 out.append((tuple(pos), tuple(neg)))
         return out
 
     def _assemble(self, reached: set[GroundAtom], found: dict) -> Task:
         lifted = self.lifted
-        goal_clauses = self._ground_clauses(
-            self._simplify(_normal_form(lifted.goal, self.objects_of_type, "the goal")), {}
-        )
+        goal_clauses = self._ground_condition(lifted.goal, {})
         atom_set = set(reached)
         for pos, _ in goal_clauses:
             atom_set.update(pos)
+        self._maintain_aux(found)
+        aux_order = {atom: i for i, atom in enumerate(self.aux_definitions)}
+        object_order, predicate_order = self.object_order, self.predicate_order
+        aux_rank = len(predicate_order)
 
         def atom_key(atom: GroundAtom):
-            return self.predicate_order[atom[0]], tuple(self.object_order[a] for a in atom[1])
+            if atom in aux_order:
+                return aux_rank, (aux_order[atom],)
+            return predicate_order[atom[0]], tuple(object_order[a] for a in atom[1])
 
         ordered = sorted(atom_set, key=atom_key)
         index = {atom: i for i, atom in enumerate(ordered)}
@@ -359,18 +660,20 @@ class _Grounder:
             """Masks of a ground clause, or None when a positive atom is unreachable."""
             p = n = 0
             for atom in pos:
-                if atom not in index:
+                bit = index.get(atom)
+                if bit is None:
                     return None
-                p |= 1 << index[atom]
+                p |= 1 << bit
             for atom in neg:
-                if atom in index:
-                    n |= 1 << index[atom]
+                bit = index.get(atom)
+                if bit is not None:
+                    n |= 1 << bit
             if p & n:
                 return None
             return p, n
 
         operators = []
-        for s_index, args in sorted(found, key=lambda k: (k[0], tuple(self.object_order[a] for a in k[1]))):
+        for s_index, args in sorted(found, key=lambda k: (k[0], tuple(object_order[a] for a in k[1]))):
             clauses, effects = found[(s_index, args)]
             pre = _clean_clauses(masks(p, n) for p, n in clauses)
             if not pre:
@@ -378,9 +681,10 @@ class _Grounder:
             add = delete = 0
             grouped: dict[tuple[int, int], list[int]] = {}
             for condition, atom, is_add in effects:
-                if atom not in index:
+                bit = index.get(atom)
+                if bit is None:
                     continue  # an add never reached (its condition never holds) or a delete of an absent atom
-                bit = 1 << index[atom]
+                bit = 1 << bit
                 if condition is None:
                     if is_add:
                         add |= bit
@@ -421,6 +725,10 @@ class _Grounder:
         initial = 0
         for atom in self.init_fluents:
             initial |= 1 << index[atom]
+        for atom in self._initial_aux():
+            if atom in index:
+                initial |= 1 << index[atom]
+        predicates = lifted.predicates + tuple((p, ()) for p, _ in self.aux_definitions if (p, ()) in index)
         schemas = tuple(
             SchemaInfo(s.name, tuple(Parameter(n, t) for n, t in s.parameters)) for s in lifted.schemas
         )
@@ -431,7 +739,7 @@ class _Grounder:
             features=lifted.features,
             types=lifted.types,
             objects=lifted.objects,
-            predicates=lifted.predicates,
+            predicates=predicates,
             static_predicates=tuple(name for name, _ in lifted.predicates if name in self.static),
             schemas=schemas,
             atoms=tuple(Atom(p, a) for p, a in ordered),
@@ -441,25 +749,89 @@ class _Grounder:
         )
 
 
-def _ground_literal(literal: Literal, substitution: dict[str, str]) -> Literal:
-    positive, kind, pred, terms = literal
-    return positive, kind, pred, tuple(substitution.get(t, t) for t in terms)
+def _collect_adds(ground: tuple, reached: set, new_atoms: set, pending: list) -> None:
+    """An operator's adds: unconditional ones are reached, conditional ones wait for their condition."""
+    for condition, atom, add in ground[1]:
+        if not add or atom in reached:
+            continue
+        if condition is None:
+            new_atoms.add(atom)
+        else:
+            pending.append((condition, atom))
 
 
-def _dedupe_tuples(items):
-    seen, out = set(), []
-    for item in items:
-        if item not in seen:
-            seen.add(item)
-            out.append(item)
+def _constants(literals: Iterable[Literal], first: int) -> dict[str, int]:
+    """Every constant among the literals' terms, numbered from ``first`` in order of appearance."""
+    out: dict[str, int] = {}
+    for _, _, _, terms in literals:
+        for t in terms:
+            if not t.startswith("?") and t not in out:
+                out[t] = first + len(out)
     return out
+
+
+def _ground_clause(clause: frozenset[Literal]) -> GroundClause:
+    pos = tuple(sorted((lit[2], lit[3]) for lit in clause if lit[0]))
+    neg = tuple(sorted((lit[2], lit[3]) for lit in clause if not lit[0]))
+    return pos, neg
+
+
+def _literal_formula(literal: Literal) -> tuple:
+    positive, kind, pred, terms = literal
+    inner = ("eq", *terms) if kind == "eq" else ("atom", pred, terms)
+    return inner if positive else ("not", inner)
+
+
+def _clauses_formula(clauses: list[GroundClause] | None) -> tuple:
+    """A list of ground clauses (None: always true) as a formula."""
+    if clauses is None:
+        return TRUE
+    return (
+        "or",
+        tuple(
+            ("and", (*(("atom", *a) for a in pos), *(("not", ("atom", *a)) for a in neg)))
+            for pos, neg in clauses
+        ),
+    )
+
+
+def _regress(definition: list[GroundClause], effects: list) -> tuple:
+    """The formula over the state before an operator that says ``definition`` holds after it.
+
+    After the step an atom q holds when an effect adds it, or it held and no effect deletes it.
+    """
+    adds: dict[GroundAtom, list[tuple]] = {}
+    deletes: dict[GroundAtom, list[tuple]] = {}
+    for condition, atom, is_add in effects:
+        (adds if is_add else deletes).setdefault(atom, []).append(_clauses_formula(condition))
+
+    def after(atom: GroundAtom) -> tuple:
+        if atom not in adds and atom not in deletes:
+            return ("atom", *atom)
+        kept: tuple = ("atom", *atom)
+        if atom in deletes:
+            kept = ("and", (kept, ("not", ("or", tuple(deletes[atom])))))
+        return ("or", (*adds.get(atom, ()), kept))
+
+    return (
+        "or",
+        tuple(
+            ("and", (*(after(a) for a in pos), *(("not", after(a)) for a in neg))) for pos, neg in definition
+        ),
+    )
+
+
+def _holds(clauses: list[GroundClause], atoms: set[GroundAtom]) -> bool:
+    return any(all(a in atoms for a in pos) and not any(a in atoms for a in neg) for pos, neg in clauses)
 
 
 def _clean_clauses(clauses) -> tuple[tuple[int, int], ...]:
     """Drop impossible clauses (None) and duplicates; an always-true clause makes the others moot."""
-    kept = _dedupe_tuples(c for c in clauses if c is not None)
+    kept = _dedupe(c for c in clauses if c is not None)
     if (0, 0) in kept:
         return ((0, 0),)
+    if len(kept) == 1:
+        return tuple(kept)
     # drop clauses implied by a weaker one (a subset of its literals)
     out = []
     for c in kept:

@@ -1,0 +1,86 @@
+"""Generated blocksworld and gripper problems of any size, for scaling tests and benchmarks.
+
+Deterministic: the same size (and seed) always gives the same text. The domains are the ones
+shipped in ``domains/blocksworld`` and ``domains/gripper``; only the problem is generated.
+"""
+
+from __future__ import annotations
+
+import itertools
+import random
+from pathlib import Path
+
+DOMAINS = Path(__file__).resolve().parent.parent.parent / "domains"
+
+
+def blocksworld_domain() -> str:
+    return (DOMAINS / "blocksworld" / "domain.pddl").read_text(encoding="utf-8")
+
+
+def gripper_domain() -> str:
+    return (DOMAINS / "gripper" / "domain.pddl").read_text(encoding="utf-8")
+
+
+def _towers(blocks: list[str], rng: random.Random) -> list[list[str]]:
+    order = list(blocks)
+    rng.shuffle(order)
+    towers: list[list[str]] = []
+    for block in order:
+        if towers and rng.random() < 0.6:
+            towers[rng.randrange(len(towers))].append(block)
+        else:
+            towers.append([block])
+    return towers
+
+
+def _tower_facts(towers: list[list[str]]) -> list[str]:
+    facts = []
+    for tower in towers:
+        facts.append(f"(ontable {tower[0]})")
+        facts.extend(f"(on {upper} {lower})" for lower, upper in itertools.pairwise(tower))
+        facts.append(f"(clear {tower[-1]})")
+    return facts
+
+
+def blocksworld_problem(n: int, seed: int = 0) -> str:
+    """``n`` blocks in random towers, to be rearranged into other random towers."""
+    rng = random.Random(seed)
+    blocks = [f"b{i}" for i in range(1, n + 1)]
+    init = [*_tower_facts(_towers(blocks, rng)), "(handempty)"]
+    goal = [f for f in _tower_facts(_towers(blocks, rng)) if f.startswith("(on ")]
+    if not goal:
+        goal = [f"(on {blocks[0]} {blocks[-1]})"] if n > 1 else [f"(clear {blocks[0]})"]
+    return (
+        f"(define (problem blocks-{n}) (:domain blocksworld)\n"
+        f"  (:objects {' '.join(blocks)} - block)\n"
+        f"  (:init {' '.join(init)})\n"
+        f"  (:goal (and {' '.join(goal)})))\n"
+    )
+
+
+def gripper_problem(n: int) -> str:
+    """``n`` balls in room a, to be carried to room b with two grippers."""
+    balls = [f"ball{i}" for i in range(1, n + 1)]
+    init = ["(at-robby rooma)", "(free left)", "(free right)", *(f"(at {b} rooma)" for b in balls)]
+    goal = [f"(at {b} roomb)" for b in balls]
+    return (
+        f"(define (problem gripper-{n}) (:domain gripper)\n"
+        f"  (:objects rooma roomb - room {' '.join(balls)} - ball left right - gripper)\n"
+        f"  (:init {' '.join(init)})\n"
+        f"  (:goal (and {' '.join(goal)})))\n"
+    )
+
+
+def write_problem(folder: Path, family: str, n: int) -> tuple[Path, Path]:
+    """Write ``family`` ("blocksworld" or "gripper") of size ``n`` into ``folder``; (domain, problem)."""
+    if family == "blocksworld":
+        domain_text, problem_text = blocksworld_domain(), blocksworld_problem(n)
+    elif family == "gripper":
+        domain_text, problem_text = gripper_domain(), gripper_problem(n)
+    else:
+        raise ValueError(f"unknown family {family!r}: blocksworld or gripper")
+    folder.mkdir(parents=True, exist_ok=True)
+    domain, problem = folder / f"{family}-domain.pddl", folder / f"{family}-{n}.pddl"
+    domain.write_text(domain_text, encoding="utf-8")
+    problem.write_text(problem_text, encoding="utf-8")
+    return domain, problem
