@@ -150,6 +150,12 @@ def test_one_name_as_type_predicate_action_and_object(tmp_path):
     up = parsed.up_problem
     assert {o.name for o in up.all_objects} == {"box_2", "grab_2"}
     assert {a.name for a in up.actions} == {"grab_1"}
+    checked = parsed.checked
+    assert (checked.reader_name("action", "grab"), checked.reader_name("object", "grab")) == (
+        "grab_1",
+        "grab_2",
+    )
+    assert checked.reader_name("object", "free") == "free"
 
 
 def test_baseline_maps_every_renamed_name_back(tmp_path):
@@ -194,6 +200,17 @@ def test_nested_forall_in_an_effect_is_supported(tmp_path):
     after = op.apply(task.initial_state)
     assert sorted(task.describe(after)) == ["(painted r1 c1)", "(painted r2 c1)"]  # (ready) is static
     assert _plan_length(task) == 1
+
+
+def test_what_unified_planning_cannot_read_is_unsupported_for_the_baselines(tmp_path):
+    """hybrid reads nested forall effects; unified-planning's reader (the baselines') does not:
+    exit 6 naming the reader, not exit 5 as if the PDDL were wrong."""
+    parsed = parse_files(*_write(tmp_path, NESTED_FORALL, NESTED_PROBLEM))
+    with pytest.raises(
+        UnsupportedFeatureError, match=r"unified-planning's reader cannot read this file: Nested forall"
+    ):
+        _ = parsed.up_problem
+    assert UnsupportedFeatureError.exit_code == 6
 
 
 def test_nested_forall_reusing_a_bound_name_does_not_capture(tmp_path):

@@ -907,6 +907,11 @@ class Checked:
             _reader_text(problem_text, problem_tree, problem_refs, self.renamed, _PROBLEM_ORDER),
         )
 
+    def reader_name(self, kind: str, name: str) -> str:
+        """The name unified-planning knows a ``kind`` ("type", "action", "object") of this name by
+        (inverting ``aliases`` is ambiguous when one name is renamed as two kinds)."""
+        return self.renamed.get((kind, name), name)
+
     @property
     def domain_text(self) -> str:
         return self.reader_texts[0]

@@ -27,8 +27,6 @@ from pathlib import Path
 from hybrid.errors import (
     HybridError,
     Location,
-    PDDLSemanticError,
-    PDDLSyntaxError,
     PDDLWarning,
     UnsupportedFeatureError,
     read_text,
@@ -161,13 +159,12 @@ def _read_with_unified_planning(checked: Checked, domain_path: str | None, probl
         text = " ".join(str(exc).split())
         match = _LINE.search(text)
         location = Location(blamed, int(match.group(1)), int(match.group(2))) if match else Location(blamed)
-        error = PDDLSyntaxError if type(exc).__name__.startswith("Parse") else PDDLSemanticError
-        raise error(
-            f"unified-planning could not read this file: {text}",
+        # hybrid's checks passed: the file is PDDL hybrid reads, so this is a limit of the reader
+        raise UnsupportedFeatureError(
+            f"unified-planning's reader cannot read this file: {text}",
             location=location,
-            hint="hybrid's own checks passed, so hybrid's planners read it; this is a construct "
-            "unified-planning does not accept (the pyperplan and Fast Downward baselines go "
-            "through it), please report it if the PDDL is valid",
+            hint="hybrid's own planners (bfs, astar) read it; the pyperplan and Fast Downward "
+            "baselines go through unified-planning, which does not accept this construct",
         ) from None
 
 
