@@ -209,6 +209,51 @@ CASES = [
         2,
     ),
     (
+        "probabilistic-effect",
+        UnsupportedFeatureError,
+        ("(at-robby ?to)", "(probabilistic 0.9 (at-robby ?to))"),
+        None,
+        r"unsupported PDDL feature: probabilistic effects",
+        "domain",
+        13,
+    ),
+    (
+        "probabilistic-requirement",
+        UnsupportedFeatureError,
+        (":equality", ":equality :probabilistic-effects"),
+        None,
+        r"unsupported PDDL feature: probabilistic effects \(requirement :probabilistic-effects\)",
+        "domain",
+        3,
+    ),
+    (
+        "oneof-effect",
+        UnsupportedFeatureError,
+        ("(at-robby ?to)", "(oneof (at-robby ?to) (at-robby ?from))"),
+        None,
+        r"unsupported PDDL feature: non-deterministic effects \(oneof\)",
+        "domain",
+        13,
+    ),
+    (
+        "dash-glued-to-type",
+        PDDLSyntaxError,
+        ("(?from - room ?to - room)", "(?from -room ?to - room)"),
+        None,
+        r"expected a variable such as \?x, found '-room'",
+        "domain",
+        11,
+    ),
+    (
+        "dash-glued-to-object",
+        PDDLSyntaxError,
+        None,
+        ("rooma roomb - room", "rooma roomb -room"),
+        r"'-room' is not a valid object",
+        "problem",
+        4,
+    ),
+    (
         "either-type",
         UnsupportedFeatureError,
         (
@@ -236,6 +281,22 @@ def test_bad_input_message(tmp_path, case, cls, domain_edit, problem_edit, patte
     assert error.location.path.endswith(f"{file}.pddl"), error.location
     assert error.location.line == line, str(error)
     assert type(error).exit_code == cls.exit_code
+
+
+def test_glued_dash_hints_the_space():
+    for case in ("dash-glued-to-type", "dash-glued-to-object"):
+        entry = next(c for c in CASES if c[0] == case)
+        with pytest.raises(PDDLSyntaxError) as info:
+            _load_case(entry)
+        assert info.value.hint.startswith("put a space after the dash: '- room'"), info.value.hint
+
+
+def _load_case(entry):
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as folder:
+        return _load(Path(folder), entry[2], entry[3])
 
 
 def test_missing_file(tmp_path):
