@@ -270,6 +270,13 @@ def test_checkpoint_round_trip(corridor, tmp_path):
     assert np.allclose(agent.q_values(x), result._agent.q_values(x))
 
 
+def test_registries_agree_with_the_config():
+    from hybrid.learn import config, nets, replay
+
+    assert tuple(replay.MEMORIES) == config.MEMORIES
+    assert nets.NETWORKS is config.NETWORKS
+
+
 def test_config_errors_are_usage_errors():
     with pytest.raises(UsageError, match="unknown net 'drl9'"):
         TrainConfig(net="drl9")

@@ -37,6 +37,7 @@
     (supports ?t - thing ?rel - preposition)
     (container ?x - item)
     (has_door ?t - thing)
+    (has_knob ?b - burner)                ; the stove has a knob for this burner
     (heater ?a - appliance)
     (brewer ?a - appliance)
     (liquid ?v - status)
@@ -91,10 +92,11 @@
                    (when (and (not (state sink_knob tap_on)) (on ?x sink) (container ?x))
                          (state ?x water)))))
 
-  ; Each stove knob toggles its burner; lighting it heats what stands on it.
+  ; Each stove knob toggles its burner (the problem says which burners have a knob); lighting
+  ; it heats what stands on it.
   (:action turn_stove_fire1
     :parameters ()
-    :precondition (near robot stove)
+    :precondition (and (near robot stove) (has_knob stovefire1))
     :effect (and (when (not (state stove stovefire1)) (state stove stovefire1))
                  (when (state stove stovefire1) (not (state stove stovefire1)))
                  (forall (?x - item)
@@ -102,7 +104,7 @@
 
   (:action turn_stove_fire2
     :parameters ()
-    :precondition (near robot stove)
+    :precondition (and (near robot stove) (has_knob stovefire2))
     :effect (and (when (not (state stove stovefire2)) (state stove stovefire2))
                  (when (state stove stovefire2) (not (state stove stovefire2)))
                  (forall (?x - item)
@@ -110,7 +112,7 @@
 
   (:action turn_stove_fire3
     :parameters ()
-    :precondition (near robot stove)
+    :precondition (and (near robot stove) (has_knob stovefire3))
     :effect (and (when (not (state stove stovefire3)) (state stove stovefire3))
                  (when (state stove stovefire3) (not (state stove stovefire3)))
                  (forall (?x - item)
@@ -118,7 +120,7 @@
 
   (:action turn_stove_fire4
     :parameters ()
-    :precondition (near robot stove)
+    :precondition (and (near robot stove) (has_knob stovefire4))
     :effect (and (when (not (state stove stovefire4)) (state stove stovefire4))
                  (when (state stove stovefire4) (not (state stove stovefire4)))
                  (forall (?x - item)

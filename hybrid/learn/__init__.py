@@ -8,6 +8,14 @@ against exact distances (:mod:`~hybrid.learn.check`).
 """
 
 from hybrid.learn.config import TrainConfig
-from hybrid.learn.dqn import TrainResult, train
 
 __all__ = ["TrainConfig", "TrainResult", "train"]
+
+
+def __getattr__(name: str):
+    # torch is imported only when training is asked for, so that the command line starts fast
+    if name in ("train", "TrainResult"):
+        from hybrid.learn import dqn
+
+        return getattr(dqn, name)
+    raise AttributeError(f"module 'hybrid.learn' has no attribute {name!r}")

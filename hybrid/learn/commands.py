@@ -73,14 +73,12 @@ def _judge(task, result, run_dir: Path | None):
     from hybrid.learn.check import check_policy
     from hybrid.plans import format_plan
 
-    operators = [task.operator(name) if name != "<invalid>" else None for name in result.plan]
-    verdict = compare(
-        task, [op for op in operators if op is not None] if None not in operators else operators
-    )
+    steps = result._episode.plan_steps(task)
+    verdict = compare(task, steps)
     policy = check_policy(task, result._agent, max_steps=result._env.max_steps)
     if run_dir is not None:
-        valid_ops = [op for op in operators if op is not None]
-        (run_dir / "plan.txt").write_text(format_plan(task, valid_ops), encoding="utf-8")
+        applied = [step.operator for step in steps if step.operator is not None]
+        (run_dir / "plan.txt").write_text(format_plan(task, applied), encoding="utf-8")
         (run_dir / "verdict.json").write_text(
             json.dumps(verdict.to_dict(), indent=2) + "\n", encoding="utf-8"
         )
@@ -201,11 +199,11 @@ def cmd_check(args) -> int:
 
     task, config, agent, env = _load_run(args.run)
     episode = greedy_episode(env, agent)
-    verdict = compare(task, episode.operators)
+    verdict = compare(task, episode.plan_steps(task))
     policy = check_policy(task, agent, max_steps=config.max_episode_steps, seed=config.seed)
     data = {
         "task": task.name,
-        "plan": [task.operators[o].name if o is not None else "<invalid>" for o in episode.operators],
+        "plan": episode.actions,
         "verdict": verdict.to_dict(),
         "policy_check": policy.to_dict(),
     }

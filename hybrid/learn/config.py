@@ -10,11 +10,14 @@ import dataclasses
 from dataclasses import dataclass, field, fields
 
 from hybrid.errors import UsageError
-from hybrid.learn.nets import NETWORKS
-from hybrid.learn.policy import MASKS
-from hybrid.learn.replay import MEMORIES
-from hybrid.learn.targets import ESTIMATES
 from hybrid.model.encode import GROUP_VALUES
+
+# The names users type. Kept here, free of torch, so that the command line starts fast; the
+# modules that implement them (nets, replay, targets, policy) check that they agree.
+NETWORKS = {"drl1": 1, "drl2": 2, "drl3": 3, "drl4": 4}  # name -> hidden layers (the paper's DRL1..4)
+MEMORIES = ("uer", "per")
+ESTIMATES = ("local", "global")
+MASKS = ("none", "grounded", "applicable")
 
 REWARDS = {"ir": "intermediate", "otr": "terminal"}
 SOURCES = ("trainable", "target")
@@ -39,7 +42,7 @@ class TrainConfig:
     """drl1..drl4: 1 to 4 fully connected ReLU hidden layers."""
     width: int = 128
     """Units per hidden layer (the paper does not give it)."""
-    memory: str = field(default="uer", metadata={"choices": tuple(MEMORIES)})
+    memory: str = field(default="uer", metadata={"choices": MEMORIES})
     """uer: uniform replay; per: rank-based prioritized replay."""
     observation: str = field(default="atoms", metadata={"choices": OBSERVATIONS})
     """atoms: one bit per reachable atom (the environment's observation); tensor: the paper's

@@ -31,12 +31,24 @@ from hybrid.model.task import Task
 
 @dataclass
 class Episode:
-    """One episode's outcome; ``operators`` are the steps that applied (None for wasted ones)."""
+    """One episode's outcome. ``actions`` names each step's action, as chosen, and ``operators``
+    the ground operator it names (None: the combination names none)."""
 
     reward: float
     length: int
     success: bool
     operators: list[int | None]
+    actions: list[str] = field(default_factory=list)
+
+    def plan_steps(self, task: Task) -> list:
+        """The episode as plan steps the comparator reads (wasted steps included)."""
+        from hybrid.plans import PlanStep
+
+        out = []
+        for name, operator in zip(self.actions, self.operators, strict=True):
+            schema, *args = name.strip("()").split()
+            out.append(PlanStep(None, schema, tuple(args), operator))
+        return out
 
 
 @dataclass
@@ -47,11 +59,12 @@ class TrainResult:
     first_success_iteration: int | None
     first_optimal_iteration: int | None
     optimal: bool  # the last test episode's plan reached the goal in the optimal length
-    plan: list[str]  # the last test episode's plan (operator names; wasted steps as "<invalid>")
+    plan: list[str]  # the last test episode's actions, as chosen (wasted steps included)
     optimal_length: int | None
     iterations: int
     episodes: int
-    seconds: float
+    seconds: float  # the whole call, reference planning included
+    training_seconds: float  # the training loop alone (what speed is measured on)
     stopped: str  # "first-optimal", "cap", "paused" or "interrupted"
     config: dict = field(default_factory=dict)
     run_dir: str | None = None
@@ -80,21 +93,22 @@ def greedy_episode(env: HybridEnv, agent: Agent, start: int | None = None) -> Ep
     options = None if start is None else {"state": start}
     observation, info = env.reset(options=options)
     seen = {env.state}
-    total, operators = 0.0, []
+    total, operators, actions = 0.0, [], []
     for step in range(1, env.max_steps + 1):
         action = agent.act(agent.encoder(observation), info["operator_mask"], None, 0.0)
+        operators.append(env.groups.decode(action))
+        actions.append(env.groups.describe(action))
         observation, reward, terminated, truncated, info = env.step(action)
         total += reward
-        operators.append(info["operator"])
         if terminated:
-            return Episode(total, step, True, operators)
+            return Episode(total, step, True, operators, actions)
         if truncated:
             break
         if env.state in seen:
             remaining = env.max_steps - step
-            return Episode(total - env.step_penalty * remaining, env.max_steps, False, operators)
+            return Episode(total - env.step_penalty * remaining, env.max_steps, False, operators, actions)
         seen.add(env.state)
-    return Episode(total, len(operators), False, operators)
+    return Episode(total, len(operators), False, operators, actions)
 
 
 def state_values(agent: Agent, env: HybridEnv, states: list[int]) -> dict[str, list[float]]:
@@ -194,6 +208,7 @@ def train(
         desc="training",
         dynamic_ncols=True,
     )
+    loop_started = time.perf_counter()
     try:
         while iteration < config.iterations:
             observation, info = env.reset()
@@ -266,6 +281,7 @@ def train(
         stopped = "interrupted"
     finally:
         bar.close()
+        loop_seconds = time.perf_counter() - loop_started
     if stopped == "paused":
         checkpoint()
     elif stopped != "interrupted":
@@ -281,11 +297,12 @@ def train(
         first_success_iteration=first_success,
         first_optimal_iteration=first_optimal,
         optimal=bool(test.success and test.length == optimal_length),
-        plan=[task.operators[op].name if op is not None else "<invalid>" for op in test.operators],
+        plan=list(test.actions),
         optimal_length=optimal_length,
         iterations=iteration,
         episodes=episode,
         seconds=time.perf_counter() - started,
+        training_seconds=loop_seconds,
         stopped=stopped,
         config=config.to_dict(),
         run_dir=str(run.path) if run.path is not None else None,
@@ -295,4 +312,5 @@ def train(
     run.close()
     result._agent = agent  # for callers in the same process (the policy check, the pipeline)
     result._env = env
+    result._episode = test
     return result

@@ -14,8 +14,7 @@ from itertools import pairwise
 import torch
 from torch import nn
 
-# name -> number of hidden layers (the paper's DRL1..DRL4)
-NETWORKS: dict[str, int] = {"drl1": 1, "drl2": 2, "drl3": 3, "drl4": 4}
+from hybrid.learn.config import NETWORKS
 
 
 class FactoredQNetwork(nn.Module):

@@ -18,9 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hybrid.learn.config import MASKS
 from hybrid.model.encode import ActionGroups
-
-MASKS = ("none", "grounded", "applicable")
 
 
 class ActionChooser:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import torch
 
-ESTIMATES = ("local", "global")
+from hybrid.learn.config import ESTIMATES
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 ; Boiling water at the paper's size (Zamani et al. 2018, Table 1 and Appendix): only the robot, the
 ; kettle, the sink, its knob, the stove and burner 2 take part. Burners 1, 3 and 4 are constants of
-; the domain, so they exist, but nothing can stand on them here; the learner's action groups list
-; only the values some ground operator uses.
+; the domain, so they exist, but here nothing can stand on them and they have no knob, so no
+; action touches them.
 (define (problem boil-water-paper)
   (:domain kitchen)
   (:objects kettle - item)
@@ -10,6 +10,7 @@
     (container kettle)
     (part_of sink_knob sink)
     (part_of stovefire1 stove) (part_of stovefire2 stove) (part_of stovefire3 stove) (part_of stovefire4 stove)
+    (has_knob stovefire2)
     (supports sink on)
     (supports stovefire2 on)
     (liquid water))

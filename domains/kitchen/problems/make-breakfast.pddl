@@ -18,6 +18,7 @@
     ; the kitchen's fixtures
     (part_of sink_knob sink)
     (part_of stovefire1 stove) (part_of stovefire2 stove) (part_of stovefire3 stove) (part_of stovefire4 stove)
+    (has_knob stovefire1) (has_knob stovefire2) (has_knob stovefire3) (has_knob stovefire4)
     (supports sink on)
     (supports stovefire1 on) (supports stovefire2 on) (supports stovefire3 on) (supports stovefire4 on)
     (liquid water) (liquid coffee))

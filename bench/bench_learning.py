@@ -1,0 +1,230 @@
+"""Learning results as distributions over seeds: hybrid's factored DQN beside SB3's agents.
+
+Each job is one (task, agent configuration, seed) run with the iteration cap and the test
+protocol of the paper (a greedy test episode every 5 episodes; success: a test episode reaches the
+goal; first-optimal: the first test plan of optimal length). hybrid's runs end with the policy check
+(the greedy policy from every reachable state against the exact distances). Results are appended
+to bench/results/learning.jsonl as each run finishes, so the benchmark resumes where it stopped;
+the summary (success rate, median and interquartile range of the iterations, policy-check shares)
+goes to bench/results/learning.json and the "learning" section of docs/benchmarks.md.
+
+    .venv/bin/python bench/bench_learning.py                   # the default job list, 2 workers
+    .venv/bin/python bench/bench_learning.py --only default    # one group of jobs
+    .venv/bin/python bench/bench_learning.py --summary         # rewrite the summary only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+RESULTS = ROOT / "bench" / "results" / "learning.jsonl"
+SUMMARY = ROOT / "bench" / "results" / "learning.json"
+
+PAPER_TASKS = ["boil-water-paper", "make-ramen-paper"]
+OUR_TASKS = ["boil-water", "make-ramen"]
+PAPER_BEST = {}  # the paper's default: IR, UER, local, DRL2, trainable (TrainConfig's defaults)
+IR_G_PER_TARGET = {"estimate": "global", "memory": "per", "source": "target"}
+CAP = 150_000
+
+# group -> (agent, tasks, options, seeds)
+GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
+    "default": ("hybrid", PAPER_TASKS, PAPER_BEST, 10),
+    "default-tensor": ("hybrid", PAPER_TASKS, {**PAPER_BEST, "observation": "tensor"}, 10),
+    "ir-g-per-target": ("hybrid", PAPER_TASKS, IR_G_PER_TARGET, 10),
+    "ir-g-per-target-tensor": ("hybrid", PAPER_TASKS, {**IR_G_PER_TARGET, "observation": "tensor"}, 10),
+    "default-ours": ("hybrid", OUR_TASKS, PAPER_BEST, 10),
+    "sb3-dqn": ("sb3-dqn", PAPER_TASKS, {}, 10),
+    "sb3-maskable-ppo": ("sb3-maskable-ppo", PAPER_TASKS, {}, 10),
+}
+
+
+def jobs(groups: list[str], cap: int) -> list[dict]:
+    out = []
+    for group in groups:
+        agent, tasks, options, seeds = GROUPS[group]
+        for task in tasks:
+            for seed in range(seeds):
+                out.append(
+                    {
+                        "group": group,
+                        "agent": agent,
+                        "task": task,
+                        "options": options,
+                        "seed": seed,
+                        "cap": cap,
+                    }
+                )
+    return out
+
+
+def job_key(job: dict) -> str:
+    return f"{job['group']}|{job['task']}|{job['seed']}|{job['cap']}"
+
+
+def run_job(job: dict) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    from hybrid.domains import resolve
+    from hybrid.model import load_task
+
+    task = load_task(*resolve("kitchen", job["task"]))
+    started = time.perf_counter()
+    if job["agent"] == "hybrid":
+        from hybrid.learn import TrainConfig, train
+        from hybrid.learn.check import check_policy
+
+        config = TrainConfig(iterations=job["cap"], seed=job["seed"], **job["options"])
+        result = train(task, config)
+        policy = check_policy(task, result._agent, max_steps=config.max_episode_steps, seed=job["seed"])
+        record = {
+            "success": result.success,
+            "first_success_iteration": result.first_success_iteration,
+            "first_optimal_iteration": result.first_optimal_iteration,
+            "iterations": result.iterations,
+            "policy_reaches_goal": policy.reaches_goal,
+            "policy_optimal": policy.optimal,
+            "policy_states": policy.states,
+            "iterations_per_s": result.iterations / max(result.training_seconds, 1e-9),
+        }
+    else:
+        from baselines.rl import RL_BASELINES
+        from hybrid.learn.dqn import reference_plan
+
+        _, optimal_length = reference_plan(task)
+        run = RL_BASELINES[job["agent"]](
+            task, iterations=job["cap"], seed=job["seed"], optimal_length=optimal_length
+        )
+        record = {
+            "success": run.success,
+            "first_success_iteration": run.first_success_iteration,
+            "first_optimal_iteration": run.first_optimal_iteration,
+            "iterations": run.iterations,
+        }
+    record.update(
+        key=job_key(job),
+        group=job["group"],
+        task=job["task"],
+        seed=job["seed"],
+        cap=job["cap"],
+        seconds=round(time.perf_counter() - started, 2),
+    )
+    return record
+
+
+def done_keys() -> set[str]:
+    if not RESULTS.exists():
+        return set()
+    return {json.loads(line)["key"] for line in RESULTS.read_text().splitlines() if line.strip()}
+
+
+def _quartiles(values: list[int]) -> dict:
+    if not values:
+        return {"median": None, "q1": None, "q3": None}
+    q1, median, q3 = np.percentile(values, [25, 50, 75])
+    return {"median": float(median), "q1": float(q1), "q3": float(q3)}
+
+
+def summarise() -> dict:
+    rows = (
+        [json.loads(line) for line in RESULTS.read_text().splitlines() if line.strip()]
+        if RESULTS.exists()
+        else []
+    )
+    summary: dict[str, dict] = {}
+    for row in rows:
+        summary.setdefault(f"{row['group']}|{row['task']}|{row['cap']}", []).append(row)
+    out = {}
+    for key, runs in sorted(summary.items()):
+        group, task, cap = key.split("|")
+        entry = {
+            "group": group,
+            "task": task,
+            "cap": int(cap),
+            "runs": len(runs),
+            "success_rate": sum(r["success"] for r in runs) / len(runs),
+            "optimal_rate": sum(r["first_optimal_iteration"] is not None for r in runs) / len(runs),
+            "first_success": _quartiles([r["first_success_iteration"] for r in runs if r["success"]]),
+            "first_optimal": _quartiles(
+                [r["first_optimal_iteration"] for r in runs if r["first_optimal_iteration"] is not None]
+            ),
+        }
+        if "policy_optimal" in runs[0]:
+            entry["policy_optimal"] = _quartiles([r["policy_optimal"] for r in runs])
+            entry["policy_reaches_goal"] = _quartiles([r["policy_reaches_goal"] for r in runs])
+        out[key] = entry
+    data = {
+        "benchmark": "learning",
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": f"{platform.machine()}, Python {platform.python_version()}",
+        "results": out,
+    }
+    SUMMARY.write_text(json.dumps(data, indent=2) + "\n")
+    return data
+
+
+def _iqr(q: dict, scale: float = 1000.0, unit: str = "K") -> str:
+    if q["median"] is None:
+        return "—"
+    return f"{q['median'] / scale:.1f}{unit} [{q['q1'] / scale:.1f}–{q['q3'] / scale:.1f}]"
+
+
+def docs_table(data: dict) -> str:
+    lines = [
+        f"Command: `.venv/bin/python bench/bench_learning.py` (latest summary {data['date']}). Each row: "
+        "runs over seeds 0..n-1, stop at the first optimal test episode or the cap; iterations as "
+        "median [interquartile range]; the policy check's share of reachable states solved optimally "
+        "by the greedy policy (median [IQR] over runs).",
+        "",
+        "| agent | task | runs | success | optimal | first success | first optimal | policy: optimal share |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for entry in data["results"].values():
+        policy = entry.get("policy_optimal")
+        policy_text = (
+            f"{policy['median']:.0%} [{policy['q1']:.0%}–{policy['q3']:.0%}]"
+            if policy and policy["median"] is not None
+            else "—"
+        )
+        lines.append(
+            f"| {entry['group']} | {entry['task']} | {entry['runs']} | {entry['success_rate']:.0%} | "
+            f"{entry['optimal_rate']:.0%} | {_iqr(entry['first_success'])} | {_iqr(entry['first_optimal'])} | "
+            f"{policy_text} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="*", choices=list(GROUPS), help="job groups to run (default: all)")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--cap", type=int, default=CAP)
+    parser.add_argument("--summary", action="store_true", help="only rewrite the summary and the docs")
+    args = parser.parse_args()
+    if not args.summary:
+        todo = [j for j in jobs(args.only or list(GROUPS), args.cap) if job_key(j) not in done_keys()]
+        print(f"{len(todo)} runs to do", flush=True)
+        RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        with multiprocessing.get_context("spawn").Pool(args.workers) as pool, open(RESULTS, "a") as out:
+            for record in pool.imap_unordered(run_job, todo):
+                out.write(json.dumps(record) + "\n")
+                out.flush()
+                print(json.dumps(record), flush=True)
+    data = summarise()
+    from bench_foundation import write_docs
+
+    write_docs(docs_table(data), "learning")
+
+
+if __name__ == "__main__":
+    main()
