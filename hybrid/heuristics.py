@@ -1,8 +1,8 @@
 """Admissible heuristics on the shared task, for A*: blind, hmax and LM-cut.
 
 All work on the delete relaxation of the :class:`~hybrid.model.task.Task`: one relaxed action per
-precondition clause of an operator (negative literals are dropped) and one per conditional effect
-(its condition added to the clause). The goal becomes an artificial atom reached at cost 0 from any
+precondition clause of an operator and one per conditional effect (its condition added to the
+clause); a negative literal that something reads is an atom of its own (see :class:`RelaxedTask`). The goal becomes an artificial atom reached at cost 0 from any
 goal clause.
 
 LM-cut (Helmert and Domshlak, 2009) with conditional effects: one application of an operator can
@@ -34,30 +34,58 @@ def _bits(mask: int) -> list[int]:
 
 
 class RelaxedTask:
-    """The delete relaxation as index lists: atoms 0..n-1, then the artificial goal and init atoms."""
+    """The delete relaxation as index lists.
+
+    Atoms 0..n-1 are the task's; a negative literal ``(not p)`` that some precondition, effect
+    condition or the goal reads gets its own atom after them ("p is false", true in a state without
+    p, reached by the operators that delete p), as Fast Downward's translator compiles negative
+    conditions; then come the artificial goal and init atoms. Without those atoms a relaxed plan
+    would never need to undo anything (in the fridge domain: to unscrew before removing a part).
+    """
 
     def __init__(self, task: Task):
         n = len(task.atoms)
-        self.n_atoms = n
-        self.goal_atom = n
-        self.init_atom = n + 1
+        negated = 0  # atoms whose negation is read somewhere
+        for op in task.operators:
+            for _, neg in op.preconditions:
+                negated |= neg
+            for effect in op.conditional:
+                negated |= effect.condition_false
+        for _, neg in task.goal:
+            negated |= neg
+        negated_atoms = _bits(negated)
+        self.negated = negated
+        self.false_atom = {a: n + k for k, a in enumerate(negated_atoms)}  # atom -> its "is false" atom
+        false_atom = self.false_atom
+        size = n + len(negated_atoms)
+        self.n_atoms = size
+        self.goal_atom = size
+        self.init_atom = size + 1
+
+        def atoms(pos: int, neg: int) -> list[int]:
+            return _bits(pos) + [false_atom[a] for a in _bits(neg)]
+
         pre: list[list[int]] = []
         add: list[list[int]] = []
         owner: list[int] = []  # the (operator, clause) budget each relaxed action draws on
         budget: list[int] = []
         for op in task.operators:
-            for pos, _ in op.preconditions:
-                pre.append(_bits(pos) or [self.init_atom])
-                add.append(_bits(op.add))
+            effect_atoms = atoms(op.add, op.delete & negated)
+            for pos, neg in op.preconditions:
+                pre.append(atoms(pos, neg) or [self.init_atom])
+                add.append(effect_atoms)
                 owner.append(len(budget))
                 for effect in op.conditional:
-                    if effect.add:
-                        pre.append(_bits(pos | effect.condition_true) or [self.init_atom])
-                        add.append(_bits(effect.add))
+                    if effect.add or effect.delete & negated:
+                        pre.append(
+                            atoms(pos | effect.condition_true, neg | effect.condition_false)
+                            or [self.init_atom]
+                        )
+                        add.append(atoms(effect.add, effect.delete & negated))
                         owner.append(len(budget))
                 budget.append(1)
-        for pos, _ in task.goal:
-            pre.append(_bits(pos) or [self.init_atom])
+        for pos, neg in task.goal:
+            pre.append(atoms(pos, neg) or [self.init_atom])
             add.append([self.goal_atom])
             owner.append(len(budget))
             budget.append(0)
@@ -67,21 +95,26 @@ class RelaxedTask:
         self.budget = budget
         self.n_actions = len(pre)
         self.pre_count = [len(p) for p in pre]
-        consumers: list[list[int]] = [[] for _ in range(n + 2)]
-        for a, atoms in enumerate(pre):
-            for p in atoms:
+        consumers: list[list[int]] = [[] for _ in range(size + 2)]
+        for a, pre_atoms in enumerate(pre):
+            for p in pre_atoms:
                 consumers[p].append(a)
         self.consumers = consumers
 
-        achievers: list[list[int]] = [[] for _ in range(n + 2)]
-        for a, atoms in enumerate(add):
-            for q in atoms:
+        achievers: list[list[int]] = [[] for _ in range(size + 2)]
+        for a, add_atoms in enumerate(add):
+            for q in add_atoms:
                 achievers[q].append(a)
         self.achievers = achievers
         owned: list[list[int]] = [[] for _ in budget]
         for a, o in enumerate(owner):
             owned[o].append(a)
         self.owned = owned
+
+    def state_atoms(self, state: int) -> list[int]:
+        """The relaxed atoms true in ``state``: its atoms, the negations it makes true, init."""
+        false_atom = self.false_atom
+        return [*_bits(state), *(false_atom[a] for a in _bits(self.negated & ~state)), self.init_atom]
 
     def _hmax(
         self,
@@ -134,7 +167,7 @@ class RelaxedTask:
         return cost
 
     def hmax_value(self, state: int) -> float:
-        return self._hmax([*_bits(state), self.init_atom], self.budget, None)[self.goal_atom]
+        return self._hmax(self.state_atoms(state), self.budget, None)[self.goal_atom]
 
     def _lower(
         self,
@@ -143,10 +176,12 @@ class RelaxedTask:
         pre_max: list[float],
         budget: list[int],
         lowered: list[int],
+        justified: list[list[int]],
     ) -> None:
         """Update hmax (in place) after the owners in ``lowered`` got cheaper: only decreases
-        propagate, in increasing order, from the cheaper actions' effects."""
-        owner, add, pre, consumers, owned = self.owner, self.add, self.pre, self.consumers, self.owned
+        propagate, in increasing order, from the cheaper actions' effects. ``justified[p]`` lists
+        (with stale entries) the actions whose chosen precondition is p; it is kept up to date."""
+        owner, add, pre, owned = self.owner, self.add, self.pre, self.owned
         buckets: dict[int, list[int]] = {}
         for o in lowered:
             for a in owned[o]:
@@ -164,14 +199,16 @@ class RelaxedTask:
                 q = queue.pop()
                 if cost[q] != level:
                     continue
-                for a in consumers[q]:
+                for a in justified[q]:
                     if chosen[a] != q:
                         continue  # q was not a's costliest precondition: a's hmax is unchanged
                     best, best_cost = q, cost[q]
                     for p in pre[a]:
                         if cost[p] > best_cost:
                             best, best_cost = p, cost[p]
-                    chosen[a] = best
+                    if best != q:
+                        chosen[a] = best
+                        justified[best].append(a)
                     if best_cost < pre_max[a]:
                         pre_max[a] = best_cost
                         reach = best_cost + budget[owner[a]]
@@ -184,47 +221,54 @@ class RelaxedTask:
                                     buckets.setdefault(reach, []).append(r)
 
     def lmcut(self, state: int) -> float:
+        """LM-cut of ``state``: hmax once, then cut after cut, each followed by an incremental hmax
+        update. Each cut walks only the justification graph (every action under its chosen
+        precondition), which holds one edge per reached action, not every precondition."""
         budget = list(self.budget)
-        owner, add, consumers, achievers = self.owner, self.add, self.consumers, self.achievers
+        owner, add, achievers = self.owner, self.add, self.achievers
         goal = self.goal_atom
-        start = [*_bits(state), self.init_atom]
+        start = self.state_atoms(state)
         size = self.n_atoms + 2
         chosen = [-1] * self.n_actions
         pre_max: list[float] = [INF] * self.n_actions
         cost = self._hmax(start, budget, chosen, pre_max)
+        if cost[goal] == INF:
+            return INF
+        justified: list[list[int]] = [[] for _ in range(size)]
+        for a, p in enumerate(chosen):
+            if p >= 0:
+                justified[p].append(a)
+        zone = [0] * size  # zone[p] == mark: p is in this cut's goal zone
+        seen = [0] * size
         total = 0
-        while True:
-            if cost[goal] == INF:
-                return INF
-            if cost[goal] == 0:
-                return total
+        mark = 0
+        while cost[goal] != 0:
+            mark += 1
             # the goal zone: atoms from which zero-cost justification edges lead to the goal
-            zone = [False] * size
-            zone[goal] = True
+            zone[goal] = mark
             stack = [goal]
             while stack:
                 q = stack.pop()
                 for a in achievers[q]:
                     p = chosen[a]
-                    if p >= 0 and not zone[p] and budget[owner[a]] == 0:
-                        zone[p] = True
+                    if p >= 0 and zone[p] != mark and budget[owner[a]] == 0:
+                        zone[p] = mark
                         stack.append(p)
             # forward from the state without entering the zone; the cut: edges into the zone
-            seen = [False] * size
             for p in start:
-                seen[p] = True
+                seen[p] = mark
             stack = list(start)
             cut_owners = set()
             while stack:
                 p = stack.pop()
-                for a in consumers[p]:
+                for a in justified[p]:
                     if chosen[a] != p:
-                        continue
+                        continue  # a stale entry: a's chosen precondition changed
                     for q in add[a]:
-                        if zone[q]:
+                        if zone[q] == mark:
                             cut_owners.add(owner[a])
-                        elif not seen[q]:
-                            seen[q] = True
+                        elif seen[q] != mark:
+                            seen[q] = mark
                             stack.append(q)
             if not cut_owners:
                 return total  # cannot happen when the goal's hmax is finite and positive
@@ -232,7 +276,8 @@ class RelaxedTask:
             total += smallest
             for o in cut_owners:
                 budget[o] -= smallest
-            self._lower(cost, chosen, pre_max, budget, list(cut_owners))
+            self._lower(cost, chosen, pre_max, budget, list(cut_owners), justified)
+        return total
 
 
 Heuristic = Callable[[int], float]
