@@ -4,13 +4,15 @@ Everything later (the checker and model builder in :mod:`hybrid.model.check`, th
 lets unified-planning read names it would otherwise reject) works on this tree, so every error can
 point at the file, line and column where the offending token stands.
 
-Tokens and lists are named tuples rather than dataclasses: a file of a few thousand tokens is read
-on every cold load, and building tuples is several times cheaper. They are immutable all the same.
-A UTF-8 byte-order mark at the start of the text is skipped.
+Tokens and lists are named tuples rather than dataclasses, and a token's position (offset, line,
+column) is derived from its index only when asked for: a file is read on every cold load, and this
+keeps reading to one regex pass and one tuple per token. They are immutable all the same. A UTF-8
+byte-order mark at the start of the text is skipped.
 """
 
 from __future__ import annotations
 
+import bisect
 import re
 from typing import NamedTuple
 
@@ -18,28 +20,66 @@ from hybrid.errors import Location, PDDLSyntaxError
 
 # comments, parentheses and names; whitespace is skipped by the regex engine between matches
 _TOKEN = re.compile(r";[^\n]*|[()]|[^\s();]+")
+_NEWLINE = re.compile(r"\n")
 BOM = "\ufeff"
 
 
+class Source:
+    """One file's text. Where each token starts, and where each line starts, are computed on first
+    use (an error, a warning, a rewrite for unified-planning), not while reading."""
+
+    __slots__ = ("_line_starts", "_offsets", "start_at", "text")
+
+    def __init__(self, text: str, start_at: int):
+        self.text = text
+        self.start_at = start_at  # 1 after a byte-order mark
+        self._offsets: list[int] | None = None
+        self._line_starts: list[int] | None = None
+
+    def offset(self, index: int) -> int:
+        """Offset in the text of the token with this index (comments count as tokens)."""
+        if self._offsets is None:
+            self._offsets = [m.start() for m in _TOKEN.finditer(self.text, self.start_at)]
+        return self._offsets[index]
+
+    def line_column(self, offset: int) -> tuple[int, int]:
+        """1-based line and column of an offset."""
+        if self._line_starts is None:
+            self._line_starts = [self.start_at] + [m.end() for m in _NEWLINE.finditer(self.text)]
+        line = bisect.bisect_right(self._line_starts, offset)
+        return line, offset - self._line_starts[line - 1] + 1
+
+
 class Token(NamedTuple):
-    """A name, variable, keyword or number; ``text`` is lower-cased (PDDL is case-insensitive)."""
+    """A name, variable, keyword or number; ``text`` is lower-cased (PDDL is case-insensitive).
+    ``index`` counts the file's tokens; ``offset``, ``line`` and ``column`` are derived from it."""
 
     text: str
-    offset: int
-    line: int
-    column: int
+    index: int
+    source: Source
+
+    @property
+    def offset(self) -> int:
+        return self.source.offset(self.index)
+
+    @property
+    def line(self) -> int:
+        return self.source.line_column(self.offset)[0]
+
+    @property
+    def column(self) -> int:
+        return self.source.line_column(self.offset)[1]
 
     def location(self, path: str | None) -> Location:
-        return Location(path, self.line, self.column)
+        return Location(path, *self.source.line_column(self.offset))
 
 
 class SList(NamedTuple):
-    """A parenthesised list; ``open`` is the position of its ``(``, ``end`` the offset just past
-    its ``)``."""
+    """A parenthesised list; ``open`` is its ``(``, ``close`` the index of its ``)`` token."""
 
     items: tuple[Token | SList, ...]
     open: Token
-    end: int
+    close: int
 
     @property
     def head(self) -> str | None:
@@ -47,6 +87,11 @@ class SList(NamedTuple):
         if self.items and type(self.items[0]) is Token:
             return self.items[0].text
         return None
+
+    @property
+    def end(self) -> int:
+        """The offset just past the closing ``)``."""
+        return self.open.source.offset(self.close) + 1
 
     def location(self, path: str | None) -> Location:
         return self.open.location(path)
@@ -57,45 +102,37 @@ Node = Token | SList
 
 def parse_sexpr(text: str, path: str | None = None) -> SList:
     """Parse one PDDL file into a single top-level list, or raise :class:`PDDLSyntaxError`."""
+    start_at = 1 if text.startswith(BOM) else 0
+    source = Source(text, start_at)
+    # lower-casing changes no token boundary, so token i of the lowered text is token i of the text
+    pieces = _TOKEN.findall(text.lower(), start_at)
     stack: list[tuple[Token, list[Node]]] = []
     top: list[Node] = []
     items = top
-    start_at = 1 if text.startswith(BOM) else 0
-    line, line_start, last = 1, start_at, start_at
-    count = text.count
-    rfind = text.rfind
-    for match in _TOKEN.finditer(text, start_at):
-        piece = match.group()
-        start = match.start()
-        newlines = count("\n", last, start)
-        if newlines:
-            line += newlines
-            line_start = rfind("\n", last, start) + 1
-        last = start
+    for index, piece in enumerate(pieces):
         first = piece[0]
         if first == ";":
             continue
         if first == "(":
-            token = Token("(", start, line, start - line_start + 1)
             items = []
-            stack.append((token, items))
+            stack.append((Token("(", index, source), items))
         elif first == ")":
             if not stack:
                 raise PDDLSyntaxError(
                     "unexpected ')': there is no '(' open here",
-                    location=Location(path, line, start - line_start + 1),
+                    location=Token(")", index, source).location(path),
                     hint="remove this parenthesis or add the missing '(' before it",
                 )
             opener, done = stack.pop()
             items = stack[-1][1] if stack else top
-            items.append(SList(tuple(done), opener, start + 1))
+            items.append(SList(tuple(done), opener, index))
         else:
-            items.append(Token(piece.lower(), start, line, start - line_start + 1))
+            items.append(Token(piece, index, source))
     if stack:
-        opener = _likely_unclosed(text, start_at) or stack[-1][0]
+        unclosed = _likely_unclosed(text, start_at)
         raise PDDLSyntaxError(
             f"'(' opened here is never closed ({len(stack)} unclosed at end of file)",
-            location=opener.location(path),
+            location=Location(path, *unclosed) if unclosed else stack[-1][0].location(path),
             hint="add the missing ')' (PDDL needs every '(' closed)",
         )
     if not top:
@@ -114,10 +151,11 @@ def parse_sexpr(text: str, path: str | None = None) -> SList:
     return first_node
 
 
-def _likely_unclosed(text: str, start_at: int = 0) -> Token | None:
-    """The '(' that most likely lacks its ')': the innermost open list, opened on an earlier line,
-    when a later line starts a list at its column or left of it (indentation says it ended)."""
-    stack: list[Token] = []
+def _likely_unclosed(text: str, start_at: int = 0) -> tuple[int, int] | None:
+    """Line and column of the '(' that most likely lacks its ')': the innermost open list, opened
+    on an earlier line, when a later line starts a list at its column or left of it (indentation
+    says it ended)."""
+    stack: list[tuple[int, int]] = []
     line, line_start, last, first_on_line = 1, start_at, start_at, True
     for match in _TOKEN.finditer(text, start_at):
         piece, start = match.group(), match.start()
@@ -131,9 +169,9 @@ def _likely_unclosed(text: str, start_at: int = 0) -> Token | None:
             continue
         column = start - line_start + 1
         if piece == "(":
-            if first_on_line and stack and stack[-1].line < line and column <= stack[-1].column:
+            if first_on_line and stack and stack[-1][0] < line and column <= stack[-1][1]:
                 return stack[-1]
-            stack.append(Token("(", start, line, column))
+            stack.append((line, column))
         elif piece == ")" and stack:
             stack.pop()
         first_on_line = False
