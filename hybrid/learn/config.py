@@ -47,9 +47,10 @@ class TrainConfig:
     observation: str = field(default="atoms", metadata={"choices": OBSERVATIONS})
     """atoms: one bit per reachable atom (the environment's observation); tensor: the paper's
     predicate x object x object tensor, flattened, unreachable bits included."""
-    groups: str = field(default="typed", metadata={"choices": GROUP_VALUES})
-    """typed: each object group lists every object of its positions' types (the paper's);
-    grounded: only the schemas and objects some ground operator uses."""
+    groups: str = field(default="grounded", metadata={"choices": GROUP_VALUES})
+    """grounded: the action group lists the schemas, and each object group the objects, that some
+    ground operator uses (as the paper's hand-made kitchen groups do); typed: every schema, and
+    every object of the types each position takes (constants included)."""
     mask: str = field(default="none", metadata={"choices": MASKS})
     """none (the paper's), grounded or applicable: what the greedy and random choices may pick."""
     epsilon: float = 0.1

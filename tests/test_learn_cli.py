@@ -1,0 +1,70 @@
+"""`hybrid train`, `hybrid check`, `hybrid act` as a user calls them."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hybrid.cli import main
+
+
+def _run(capsys, *args) -> tuple[int, str, str]:
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """One short boil-water-paper run, shared by the tests below."""
+    folder = tmp_path_factory.mktemp("runs") / "bw"
+    code = main(["train", "kitchen", "boil-water-paper", "--groups", "grounded", "--iterations", "3000",
+                 "--seed", "0", "--out", str(folder), "--json"])
+    return code, folder
+
+
+def test_train_json_has_the_documented_keys(trained, capsys):
+    code, folder = trained
+    capsys.readouterr()
+    data = json.loads((folder / "result.json").read_text())
+    for key in ("success", "first_success_iteration", "optimal", "plan", "iterations", "seconds"):
+        assert key in data
+    assert code in (0, 12)
+    for name in ("config.json", "metrics.jsonl", "checkpoint.pt", "plan.txt", "verdict.json", "check.json"):
+        assert (folder / name).is_file(), name
+    config = json.loads((folder / "config.json").read_text())["config"]
+    assert config["net"] == "drl2" and config["estimate"] == "local" and config["groups"] == "grounded"
+
+
+def test_check_and_act_read_the_run(trained, capsys):
+    _, folder = trained
+    capsys.readouterr()
+    code, out, _ = _run(capsys, "check", str(folder), "--json")
+    data = json.loads(out)
+    assert set(data) >= {"plan", "verdict", "policy_check"}
+    assert data["policy_check"]["states"] > 0
+    assert code == (0 if data["verdict"]["reaches_goal"] else 12)
+    code, out, _ = _run(capsys, "act", str(folder), "--json")
+    steps = json.loads(out)["steps"]
+    assert steps and {"state", "action", "q", "reward"} <= set(steps[0])
+
+
+@pytest.mark.parametrize(
+    ("args", "message", "exit_code"),
+    [
+        (["--net", "drl9"], "invalid choice: 'drl9'", 2),
+        (["--objective", "no-such-objective"], "no-such-objective", None),
+        (["--iterations", "0"], "iterations must be at least 1", 2),
+    ],
+)
+def test_train_bad_options_are_clear_errors(capsys, args, message, exit_code):
+    code, out, err = _run(capsys, "train", "kitchen", "boil-water-paper", *args)
+    assert message in err
+    assert "Traceback" not in err
+    assert code != 0 and (exit_code is None or code == exit_code)
+
+
+def test_check_names_a_missing_run(capsys, tmp_path):
+    code, _, err = _run(capsys, "check", str(tmp_path / "nothing"))
+    assert code == 3 and "not a complete run folder" in err
