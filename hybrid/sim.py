@@ -2,13 +2,22 @@
 
 Pure functions of immutable states. A single state is a Python ``int`` bitmask (see
 :mod:`hybrid.model.task`); a batch is a ``(batch, words)`` ``uint64`` array (see
-:func:`hybrid.model.encode.pack_states`). :class:`Simulator` holds tables precomputed once per task:
+:func:`hybrid.model.encode.pack_states`). :class:`Simulator` holds tables precomputed once per task,
+and its memory grows linearly with the task's (see :meth:`Simulator.memory_footprint`):
 
-* the applicable mask comes from one lookup per byte of the state: for every byte position and
-  value, the set of precondition clauses that byte rules out (atoms required but absent, atoms
-  forbidden but present) is known in advance, so no operator is looked at one by one;
-* a batch is evaluated with numpy over all clauses at once; conditional effects are padded to the
-  largest count per operator.
+* one state, small tasks: the applicable mask comes from one lookup per byte of the state: for
+  every byte position and value, the set of precondition clauses that byte rules out (atoms
+  required but absent, atoms forbidden but present) is known in advance. Those tables take
+  32 bits per (atom, clause) (twice: Python ints for one state, numpy words for batches), so they
+  are built only up to ``TABLE_ATOMS`` atoms, where they take at most ``TABLE_ATOMS * 8`` bytes
+  per clause: linear in the number of clauses;
+* one state, larger tasks: every clause watches one atom it requires (the one the fewest clauses
+  require); only the clauses watched by the state's true atoms (and those requiring nothing) are
+  tested, so the work follows the state's atoms and their clauses, not atoms x operators;
+* a batch, small tasks: the byte tables as numpy words, one gather per (state, byte);
+* a batch, larger tasks: the same watch lists, vectorised: the (state, clause) candidates and then
+  their literals are gathered from flat index arrays, so work and memory are proportional to the
+  candidates' literals. Conditional effects are flat arrays too, indexed by operator.
 
 ``task.simulator`` returns the (cached) simulator of a task.
 """
@@ -16,14 +25,16 @@ Pure functions of immutable states. A single state is a Python ``int`` bitmask (
 from __future__ import annotations
 
 import random
+import sys
 from collections.abc import Sequence
 
 import numpy as np
 
-from hybrid.model.encode import pack_states, words_for
-from hybrid.model.task import Task
+from hybrid.model.encode import pack_states, packed_to_vectors, words_for
+from hybrid.model.task import Task, memory_footprint
 
 _CHUNK = 8
+TABLE_ATOMS = 512  # byte tables only up to this many atoms (beyond, the watch lists are faster)
 
 
 def _subset_or(masks: Sequence[int]) -> list[int]:
@@ -35,8 +46,37 @@ def _subset_or(masks: Sequence[int]) -> list[int]:
     return table
 
 
-def _to_words(value: int, n_words: int) -> list[int]:
-    return [(value >> (64 * k)) & 0xFFFFFFFFFFFFFFFF for k in range(n_words)]
+def _words(values, n_words: int) -> np.ndarray:
+    """Non-negative Python ints as rows of ``n_words`` little-endian uint64 words."""
+    raw = b"".join(v.to_bytes(8 * n_words, "little") for v in values)
+    return np.frombuffer(raw, dtype=np.uint64).reshape(-1, n_words).copy()
+
+
+def _bits(mask: int) -> list[int]:
+    out = []
+    while mask:
+        low = mask & -mask
+        out.append(low.bit_length() - 1)
+        mask ^= low
+    return out
+
+
+def _ranges(starts: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Concatenated ``range(start, start + length)`` for each pair, and the pair each item came from."""
+    total = int(lengths.sum())
+    owner = np.repeat(np.arange(len(lengths)), lengths)
+    if not total:
+        return np.zeros(0, dtype=np.int64), owner
+    offsets = np.cumsum(lengths) - lengths
+    return np.arange(total) - np.repeat(offsets - starts, lengths), owner
+
+
+def _flat(lists: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lists as one flat array with each list's start and length (a CSR layout)."""
+    lengths = np.array([len(x) for x in lists], dtype=np.int64)
+    starts = np.cumsum(lengths) - lengths
+    flat = np.fromiter((v for x in lists for v in x), dtype=np.int64, count=int(lengths.sum()))
+    return flat, starts, lengths
 
 
 class Simulator:
@@ -58,31 +98,34 @@ class Simulator:
         self.n_entries = len(entries)
         self._all_entries = (1 << self.n_entries) - 1
         self._operator_bits = (1 << self.n_operators) - 1
+        self._entry_true = tuple(pos for pos, _, _ in entries)
+        self._entry_false = tuple(neg for _, neg, _ in entries)
 
-        required = [0] * self.n_atoms
-        forbidden = [0] * self.n_atoms
+        # per atom: the entries that require it / forbid it (index lists: linear memory)
+        required: list[list[int]] = [[] for _ in range(self.n_atoms)]
+        forbidden: list[list[int]] = [[] for _ in range(self.n_atoms)]
+        literals: list[list[int]] = []  # per entry: atom for "must hold", ~atom for "must not"
         for e, (pos, neg, _) in enumerate(entries):
-            bit = 1 << e
-            for masks, mask in ((required, pos), (forbidden, neg)):
-                while mask:
-                    low = mask & -mask
-                    masks[low.bit_length() - 1] |= bit
-                    mask ^= low
-        tables = []
-        for start in range(0, self.n_atoms, _CHUNK):
-            req = required[start : start + _CHUNK]
-            forb = forbidden[start : start + _CHUNK]
-            if not any(req) and not any(forb):
-                continue
-            req += [0] * (_CHUNK - len(req))
-            forb += [0] * (_CHUNK - len(forb))
-            blocked_if_set = _subset_or(forb)
-            blocked_if_unset = _subset_or(req)
-            full = (1 << _CHUNK) - 1
-            tables.append(
-                (start, tuple(blocked_if_set[v] | blocked_if_unset[full ^ v] for v in range(1 << _CHUNK)))
-            )
-        self._tables = tuple(tables)
+            pos_atoms, neg_atoms = _bits(pos), _bits(neg)
+            for a in pos_atoms:
+                required[a].append(e)
+            for a in neg_atoms:
+                forbidden[a].append(e)
+            literals.append(pos_atoms + [~a for a in neg_atoms])
+
+        # the watch lists: each entry under its least shared required atom
+        watched: list[list[int]] = [[] for _ in range(self.n_atoms)]
+        unwatched: list[int] = []  # entries that require no atom
+        for e, (pos, _, _) in enumerate(entries):
+            atoms = _bits(pos)
+            if atoms:
+                watched[min(atoms, key=lambda a: (len(required[a]), -a))].append(e)
+            else:
+                unwatched.append(e)
+        self._watched = tuple(tuple(w) for w in watched)
+        self._unwatched = tuple(unwatched)
+
+        self._tables = self._byte_tables(required, forbidden)
 
         self._add = tuple(op.add for op in ops)
         self._keep = tuple(~op.delete for op in ops)
@@ -111,30 +154,75 @@ class Simulator:
 
         # numpy views for batches
         w = self.n_words
-        self.entry_true = np.array([_to_words(p, w) for p, _, _ in entries], dtype=np.uint64).reshape(-1, w)
-        self.entry_false = np.array([_to_words(n, w) for _, n, _ in entries], dtype=np.uint64).reshape(-1, w)
-        self.add_words = np.array([_to_words(op.add, w) for op in ops], dtype=np.uint64).reshape(-1, w)
-        self.delete_words = np.array([_to_words(op.delete, w) for op in ops], dtype=np.uint64).reshape(-1, w)
-        width = max((len(op.conditional) for op in ops), default=0)
-        self.conditional_width = width
-        shape = (len(ops), width, w)
-        self.cond_true = np.zeros(shape, dtype=np.uint64)
-        self.cond_false = np.zeros(shape, dtype=np.uint64)
-        self.cond_add = np.zeros(shape, dtype=np.uint64)
-        self.cond_delete = np.zeros(shape, dtype=np.uint64)
-        self.cond_used = np.zeros((len(ops), width), dtype=bool)
-        for i, op in enumerate(ops):
-            for k, e in enumerate(op.conditional):
-                self.cond_true[i, k] = _to_words(e.condition_true, w)
-                self.cond_false[i, k] = _to_words(e.condition_false, w)
-                self.cond_add[i, k] = _to_words(e.add, w)
-                self.cond_delete[i, k] = _to_words(e.delete, w)
-                self.cond_used[i, k] = True
+        if self._tables is not None:  # the byte tables as (chunk, byte value, entry word) words
+            entry_words = (self.n_entries + 63) // 64
+            raw = b"".join(v.to_bytes(8 * entry_words, "little") for _, table in self._tables for v in table)
+            self._table_words = np.frombuffer(raw, dtype=np.uint64).reshape(
+                len(self._tables), 1 << _CHUNK, entry_words
+            )
+            self._table_bytes = np.array([start // _CHUNK for start, _ in self._tables], dtype=np.int64)
+        self.entry_operator_array = np.array(self.entry_operator, dtype=np.int64)
+        self._watch_flat, self._watch_start, self._watch_length = _flat(watched)
+        self._unwatched_array = np.array(unwatched, dtype=np.int64)
+        flat, self._literal_start, self._literal_length = _flat(literals)
+        self._literal_atom = np.where(flat >= 0, flat, ~flat)
+        self._literal_positive = flat >= 0
+        self.add_words = _words((op.add for op in ops), w)
+        self.delete_words = _words((op.delete for op in ops), w)
+        effects = [(i, e) for i, op in enumerate(ops) for e in op.conditional]
+        self.conditional_width = max((len(op.conditional) for op in ops), default=0)
+        counts = np.array([len(op.conditional) for op in ops], dtype=np.int64)
+        self._cond_start = np.cumsum(counts) - counts
+        self._cond_count = counts
+
+        self.cond_true = _words((e.condition_true for _, e in effects), w)
+        self.cond_false = _words((e.condition_false for _, e in effects), w)
+        self.cond_add = _words((e.add for _, e in effects), w)
+        self.cond_delete = _words((e.delete for _, e in effects), w)
         self.initial_packed = pack_states([task.initial_state], w)[0]
+
+    def _byte_tables(self, required, forbidden):
+        """The byte lookup tables, or None for a task above TABLE_ATOMS atoms."""
+        if self.n_atoms > TABLE_ATOMS:
+            return None
+        chunks = [
+            start
+            for start in range(0, self.n_atoms, _CHUNK)
+            if any(required[a] or forbidden[a] for a in range(start, min(start + _CHUNK, self.n_atoms)))
+        ]
+        tables = []
+        for start in chunks:
+            req, forb = [], []
+            for a in range(start, start + _CHUNK):
+                mask_r = mask_f = 0
+                if a < self.n_atoms:
+                    for e in required[a]:
+                        mask_r |= 1 << e
+                    for e in forbidden[a]:
+                        mask_f |= 1 << e
+                req.append(mask_r)
+                forb.append(mask_f)
+            blocked_if_set = _subset_or(forb)
+            blocked_if_unset = _subset_or(req)
+            full = (1 << _CHUNK) - 1
+            tables.append(
+                (start, tuple(blocked_if_set[v] | blocked_if_unset[full ^ v] for v in range(1 << _CHUNK)))
+            )
+        return tuple(tables)
+
+    def memory_footprint(self) -> int:
+        """Bytes held by the simulator beyond the task itself (what it shares with the task, such
+        as the operators' masks, is not counted again)."""
+        seen: set[int] = set()
+        memory_footprint(self.task, seen)
+        seen.add(id(self.task))
+        return sys.getsizeof(self) + sum(memory_footprint(v, seen) for v in vars(self).values())
 
     # -- one state ----------------------------------------------------------------------------
     def applicable_mask(self, state: int) -> int:
         """Bit i set when operator i is applicable in ``state``."""
+        if self._tables is None:
+            return self._watched_mask(state)
         blocked = 0
         for start, table in self._tables:
             blocked |= table[(state >> start) & 0xFF]
@@ -148,6 +236,28 @@ class Simulator:
                     mask |= 1 << self.entry_operator[index]
                 extra >>= 1
                 index += 1
+        return mask
+
+    def _watched_mask(self, state: int) -> int:
+        """The applicable mask from the watch lists: test only the clauses the state's atoms watch."""
+        watched, entry_true, entry_false, entry_operator = (
+            self._watched,
+            self._entry_true,
+            self._entry_false,
+            self.entry_operator,
+        )
+        mask = 0
+        for e in self._unwatched:
+            if not state & entry_false[e]:
+                mask |= 1 << entry_operator[e]
+        remaining = state
+        while remaining:
+            low = remaining & -remaining
+            remaining ^= low
+            for e in watched[low.bit_length() - 1]:
+                pos = entry_true[e]
+                if state & pos == pos and not state & entry_false[e]:
+                    mask |= 1 << entry_operator[e]
         return mask
 
     def applicable(self, state: int) -> tuple[int, ...]:
@@ -195,44 +305,73 @@ class Simulator:
     # -- batches ------------------------------------------------------------------------------
     def applicable_batch(self, states: np.ndarray) -> np.ndarray:
         """A (batch, words) uint64 array -> a (batch, n_operators) bool array."""
-        states = np.asarray(states, dtype=np.uint64)
-        s = states[:, None, :]
-        ok = ((s & self.entry_true[None]) == self.entry_true[None]).all(-1)
-        ok &= ((s & self.entry_false[None]) == 0).all(-1)
+        states = np.ascontiguousarray(states, dtype=np.uint64).reshape(-1, self.n_words)
+        if self._tables is not None:
+            return self._table_batch(states)
+        return self._watched_batch(states)
+
+    def _table_batch(self, states: np.ndarray) -> np.ndarray:
+        """The byte tables over a batch: one gather per (state, byte), an OR over the bytes."""
+        n = len(states)
+        if not len(self._tables):  # no operator reads any atom
+            blocked = np.zeros((n, self._table_words.shape[2] if self._tables else 0), dtype=np.uint64)
+            ok = np.ones((n, self.n_entries), dtype=bool)
+        else:
+            values = states.view(np.uint8)[:, self._table_bytes]
+            chunks = np.arange(len(self._tables))[None, :]
+            blocked = np.bitwise_or.reduce(self._table_words[chunks, values], axis=1)
+            ok = ~np.unpackbits(
+                blocked.view(np.uint8), axis=1, bitorder="little", count=self.n_entries
+            ).astype(bool)
         if self.n_entries == self.n_operators:
             return ok
         out = ok[:, : self.n_operators].copy()
-        for entry in range(self.n_operators, self.n_entries):
-            out[:, self.entry_operator[entry]] |= ok[:, entry]
+        np.logical_or.at(out.T, self.entry_operator_array[self.n_operators :], ok[:, self.n_operators :].T)
+        return out
+
+    def _watched_batch(self, states: np.ndarray) -> np.ndarray:
+        """The watch lists over a batch: gather (state, clause) candidates, then their literals."""
+        out = np.zeros((len(states), self.n_operators), dtype=bool)
+        if not len(states):
+            return out
+        values = packed_to_vectors(states, self.n_atoms, dtype=bool)
+        rows, atoms = np.divmod(np.flatnonzero(values), self.n_atoms)
+        positions, pair = _ranges(self._watch_start[atoms], self._watch_length[atoms])
+        cand_rows = rows[pair]
+        cand_entries = self._watch_flat[positions]
+        if len(self._unwatched_array):
+            cand_rows = np.concatenate(
+                [cand_rows, np.repeat(np.arange(len(states)), len(self._unwatched_array))]
+            )
+            cand_entries = np.concatenate([cand_entries, np.tile(self._unwatched_array, len(states))])
+        literal, candidate = _ranges(self._literal_start[cand_entries], self._literal_length[cand_entries])
+        holds = values[cand_rows[candidate], self._literal_atom[literal]] == self._literal_positive[literal]
+        failed = np.bincount(candidate[~holds], minlength=len(cand_entries))
+        ok = failed == 0
+        out[cand_rows[ok], self.entry_operator_array[cand_entries[ok]]] = True
         return out
 
     def successor_batch(self, states: np.ndarray, operators: np.ndarray) -> np.ndarray:
         """Successors of a batch: row b is ``operators[b]`` applied to ``states[b]``."""
-        states = np.asarray(states, dtype=np.uint64)
+        states = np.asarray(states, dtype=np.uint64).reshape(-1, self.n_words)
         operators = np.asarray(operators, dtype=np.int64)
         add = self.add_words[operators]
         delete = self.delete_words[operators]
         if self.conditional_width:
-            s = states[:, None, :]
-            cond_true = self.cond_true[operators]
-            fire = ((s & cond_true) == cond_true).all(-1)
-            fire &= ((s & self.cond_false[operators]) == 0).all(-1)
-            fire &= self.cond_used[operators]
-            zero = np.uint64(0)
-            add = add | np.bitwise_or.reduce(
-                np.where(fire[..., None], self.cond_add[operators], zero), axis=1
-            )
-            delete = delete | np.bitwise_or.reduce(
-                np.where(fire[..., None], self.cond_delete[operators], zero), axis=1
-            )
+            effect, row = _ranges(self._cond_start[operators], self._cond_count[operators])
+            if len(effect):
+                s = states[row]
+                cond_true = self.cond_true[effect]
+                fire = ((s & cond_true) == cond_true).all(-1) & ((s & self.cond_false[effect]) == 0).all(-1)
+                np.bitwise_or.at(add, row[fire], self.cond_add[effect[fire]])
+                np.bitwise_or.at(delete, row[fire], self.cond_delete[effect[fire]])
         return (states & ~delete) | add
 
     def goal_reached_batch(self, states: np.ndarray) -> np.ndarray:
-        states = np.asarray(states, dtype=np.uint64)
+        states = np.asarray(states, dtype=np.uint64).reshape(-1, self.n_words)
         result = np.zeros(len(states), dtype=bool)
         for pos, neg in self.task.goal:
-            p = np.array(_to_words(pos, self.n_words), dtype=np.uint64)
-            n = np.array(_to_words(neg, self.n_words), dtype=np.uint64)
+            p, n = _words((pos, neg), self.n_words)
             result |= ((states & p) == p).all(-1) & ((states & n) == 0).all(-1)
         return result
 

@@ -10,7 +10,8 @@ the environment (:mod:`hybrid.env`) and the comparator all take this same object
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import sys
+from dataclasses import dataclass, field, fields, is_dataclass
 from functools import cached_property
 
 
@@ -209,3 +210,31 @@ class Task:
             "requirements": list(self.requirements),
             "features": list(self.features),
         }
+
+
+def memory_footprint(value, seen: set[int] | None = None) -> int:
+    """Bytes held by ``value`` and everything it refers to, each object counted once.
+
+    For a :class:`Task`: its fields (atoms, operators and their masks, names), not the lookups and
+    the simulator it caches on first use (``task.simulator.memory_footprint()`` gives those tables).
+    numpy arrays count their data. ``seen`` (object ids) lets several calls share objects.
+    """
+    seen = set() if seen is None else seen
+    total = 0
+    stack = [value]
+    while stack:
+        item = stack.pop()
+        if id(item) in seen:
+            continue
+        seen.add(id(item))
+        total += sys.getsizeof(item)  # a numpy array that owns its data counts the data too
+        if isinstance(item, (str, int, float, bool, bytes)) or item is None:
+            continue
+        if isinstance(item, (tuple, list, set, frozenset)):
+            stack.extend(item)
+        elif isinstance(item, dict):
+            stack.extend(item.keys())
+            stack.extend(item.values())
+        elif isinstance(item, Task) or is_dataclass(item):
+            stack.extend(getattr(item, f.name) for f in fields(item))
+    return total
