@@ -143,9 +143,8 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
     applicable_mask, successor = sim.applicable_mask, sim.successor
     keep, add, has_conditional = sim._keep, sim._add, sim._has_conditional
     tables, open_bits = sim._tables, sim._all_entries & sim._operator_bits
-    simple_clauses = (
-        sim.n_entries == sim.n_operators
-    )  # one clause per operator: the mask is one lookup per byte
+    # one clause per operator and byte tables built (small tasks): the mask is one lookup per byte
+    simple_clauses = sim.n_entries == sim.n_operators and tables is not None
     single_goal = len(task.goal) == 1
     goal_true, goal_false = task.goal[0] if task.goal else (0, 0)
     if time.perf_counter() > deadline:  # building the simulator's tables took the budget
