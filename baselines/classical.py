@@ -5,7 +5,8 @@
   effects, disjunctions and negative conditions); when a compiler fails the result says so,
   status UNSUPPORTED, with the reason.
 * Fast Downward (up-fast-downward) runs A* with LM-cut; LM-cut refuses conditional effects, so
-  tasks with them run A* with hmax (also optimal). unified-planning only reports an optimal plan
+  tasks with them run A* with hmax (also optimal), and tasks whose conditions its translator turns
+  into axioms run A* with the blind heuristic (the one that supports axioms safely). unified-planning only reports an optimal plan
   when the problem has a quality metric, so plan length is added as one.
 
 The plan comes back as unified-planning action instances and is mapped onto the task's operators.
@@ -312,7 +313,9 @@ def pyperplan_astar(task: Task, limits: Limits = Limits(), parsed: Parsed | None
 
 
 def fast_downward(task: Task, limits: Limits = Limits(), parsed: Parsed | None = None, **_) -> PlanResult:
-    """Fast Downward: A* with LM-cut, or with hmax when the task has conditional effects."""
+    """Fast Downward: A* with LM-cut, or with hmax when the task has conditional effects; A* with
+    the blind heuristic when its translator compiles a condition into axioms, which neither LM-cut
+    nor hmax supports (universal or negated complex conditions, as in the IPC fridge domain)."""
     began = time.perf_counter()
     parsed = _parsed(task, parsed)
     problem = _problem_with_task_goal(task, parsed)
@@ -326,4 +329,8 @@ def fast_downward(task: Task, limits: Limits = Limits(), parsed: Parsed | None =
     else:
         name, engine, params, claim = "fd-astar(lmcut)", "fast-downward-opt", {}, False
     outcome = _run_engine(engine, params, problem, _remaining(limits, began), lambda a: a)
+    if outcome["outcome"] == "UNSUPPORTED_PROBLEM" and "support axioms" in outcome.get("message", ""):
+        name, claim = "fd-astar(blind)", True
+        blind = {"fast_downward_search_config": "astar(blind())"}
+        outcome = _run_engine("fast-downward", blind, problem, _remaining(limits, began), lambda a: a)
     return _result(name, outcome, task, parsed, claim, {"compile_seconds": 0.0})

@@ -98,3 +98,20 @@ def test_fast_downward_twice_at_once_from_one_folder(tmp_path):
         for out, err in outputs:
             assert out.split() == ["solved", str(astar(load_task(domain, problem)).length)], err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fd_once.py"]  # nothing left in the folder
+
+
+AXIOM_DOMAIN = """(define (domain axioms) (:requirements :typing :universal-preconditions)
+  (:types item) (:predicates (done ?x - item) (finished))
+  (:action do :parameters (?x - item) :precondition (not (done ?x)) :effect (done ?x))
+  (:action finish :parameters () :precondition (forall (?x - item) (done ?x)) :effect (finished)))"""
+AXIOM_PROBLEM = "(define (problem two) (:domain axioms) (:objects a b - item) (:init) (:goal (finished)))"
+
+
+def test_fast_downward_when_its_translator_makes_axioms(tmp_path):
+    """LM-cut refuses axioms (the fridge domain's case); A* with the blind heuristic takes them."""
+    (tmp_path / "d.pddl").write_text(AXIOM_DOMAIN)
+    (tmp_path / "p.pddl").write_text(AXIOM_PROBLEM)
+    task = load_task(tmp_path / "d.pddl", tmp_path / "p.pddl")
+    result = BASELINES["fd"](task)
+    assert result.status is Status.SOLVED and result.optimal, result
+    assert result.planner == "fd-astar(blind)" and result.length == 3 == astar(task).length
