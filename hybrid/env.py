@@ -8,7 +8,11 @@ factored ``MultiDiscrete`` of :class:`~hybrid.model.encode.ActionGroups` (action
 Rewards (Zamani et al. 2018, Sec. 3.3.3): every step pays ``-step_penalty`` (0.01). With
 ``reward="terminal"`` the goal pays 1. With ``reward="intermediate"`` the goal pays 1 and, before
 it, each goal atom pays 0.1 the first time in the episode it becomes true, at most k-1 of them
-for a goal of k atoms (atoms already true at reset pay nothing). The step that reaches the goal pays
+for a goal of k atoms (atoms already true at reset pay nothing). That rule can make a longer plan
+pay more than the shortest one (an early intermediate reward is discounted less);
+``reward="potential"`` is hybrid's policy-preserving variant (Ng et al. 1999): each step pays
+``gamma * Phi(s') - Phi(s)`` on top of the terminal-only reward, with Phi(s) = 0.1 per goal atom
+true in s and 0 at the goal, so the optimal policies are those of ``reward="terminal"``. The step that reaches the goal pays
 the goal reward only, even when goal atoms become true with it: in the paper's Table 1 the last step,
 which lights the burner, pays 1, not 1.1. An episode ends when a valid step reaches the goal and is
 truncated after ``max_steps`` (500) steps.
@@ -35,7 +39,12 @@ from hybrid.errors import InvalidActionError, UsageError
 from hybrid.model.encode import GROUP_VALUES, ActionGroups, state_to_vector
 from hybrid.model.task import Task
 
-REWARDS = ("intermediate", "terminal")
+REWARDS = ("intermediate", "terminal", "potential")
+
+
+def shaping_potential(state: int, goal_atoms: int, atom_reward: float) -> float:
+    """Phi(s) of the potential-based reward: ``atom_reward`` per goal atom true in ``state``."""
+    return atom_reward * (state & goal_atoms).bit_count()
 
 
 def goal_atoms_paid(state: int, seen: int, paid: int, goal_atoms: int, cap: int) -> tuple[int, int, int]:
@@ -59,6 +68,7 @@ class HybridEnv(gym.Env):
         step_penalty: float = 0.01,
         atom_reward: float = 0.1,
         goal_reward: float = 1.0,
+        gamma: float = 0.9,
         strict: bool = False,
         render_mode: str | None = None,
         groups: str = "typed",
@@ -81,6 +91,7 @@ class HybridEnv(gym.Env):
         self.step_penalty = step_penalty
         self.atom_reward = atom_reward
         self.goal_reward = goal_reward
+        self.gamma = gamma
         self.strict = strict
         self.render_mode = render_mode
         self.n_atoms = len(task.atoms)
@@ -139,8 +150,13 @@ class HybridEnv(gym.Env):
                 )
             operator = None
         else:
+            before = self.state
             self.state = self.simulator.successor(self.state, operator)
         terminated = invalid is None and self.task.goal_reached(self.state)
+        if self.reward_type == "potential":  # gamma * Phi(s') - Phi(s), with Phi = 0 at the goal
+            after = 0.0 if terminated else self.gamma * shaping_potential(self.state, self._goal_atoms, self.atom_reward)
+            origin = before if invalid is None else self.state
+            reward += after - shaping_potential(origin, self._goal_atoms, self.atom_reward)
         if terminated:
             reward += self.goal_reward
         elif self.reward_type == "intermediate" and invalid is None:

@@ -24,7 +24,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
-from hybrid.env import goal_atoms_paid
+from hybrid.env import goal_atoms_paid, shaping_potential
 from hybrid.errors import SearchLimitError
 from hybrid.model.task import Task
 from hybrid.text import count
@@ -142,6 +142,10 @@ def optimal_values(
     goal_atoms = task.goal_atoms
     cap = max(0, goal_atoms.bit_count() - 1)
     intermediate = reward == "intermediate"
+    potential = reward == "potential"
+
+    def phi(state: int) -> float:
+        return shaping_potential(state, goal_atoms, atom_reward) if potential else 0.0
     successors: dict[int, dict[int, int]] = {}
     for src, op, dst in space.edges:
         successors.setdefault(space.states[src], {})[op] = space.states[dst]
@@ -150,11 +154,11 @@ def optimal_values(
         state, seen, paid = node
         nxt = successors[state][op]
         if task.goal_reached(nxt):
-            return None, goal_reward - step_penalty, True
+            return None, goal_reward - step_penalty - phi(state), True
         if intermediate:
             count, seen, paid = goal_atoms_paid(nxt, seen, paid, goal_atoms, cap)
             return (nxt, seen, paid), atom_reward * count - step_penalty, False
-        return (nxt, 0, 0), -step_penalty, False
+        return (nxt, 0, 0), -step_penalty + gamma * phi(nxt) - phi(state), False
 
     def start(state):
         return (state, state & goal_atoms, 0) if intermediate else (state, 0, 0)
@@ -189,7 +193,7 @@ def optimal_values(
         if include_invalid:
             src.append(i)
             dst.append(i)
-            rew.append(-step_penalty)
+            rew.append(-step_penalty + (gamma - 1.0) * phi(node[0]))
             term.append(False)
     n = len(node_index)
     src_a, dst_a = np.array(src, dtype=np.int64), np.array(dst, dtype=np.int64)

@@ -282,3 +282,34 @@ def test_config_errors_are_usage_errors():
         TrainConfig(net="drl9")
     with pytest.raises(UsageError, match="epsilon must lie in"):
         TrainConfig(epsilon=2.0)
+
+
+# -- rewards ----------------------------------------------------------------------------------
+
+
+def test_potential_reward_keeps_the_terminal_optimum():
+    """Potential-based shaping changes no optimal policy: the exact optimal value under it equals
+    the terminal-only one from every state without goal atoms, and the shortest plan attains it,
+    where the paper's intermediate reward prefers a longer plan (make-ramen-paper)."""
+    from hybrid.env import HybridEnv
+    from hybrid.exact import explore, optimal_values
+    from hybrid.planner import plan
+
+    task = load_task(*project_paths("kitchen", "make-ramen-paper"))
+    space = explore(task)
+    shortest = plan(task, "astar").plan
+    values = {r: optimal_values(space, reward=r) for r in ("intermediate", "terminal", "potential")}
+
+    def plan_return(reward):
+        env = HybridEnv(task, reward=reward)
+        env.reset()
+        total, discount = 0.0, 1.0
+        for op in shortest:
+            total += discount * env.step_operator(op)[1]
+            discount *= 0.9
+        return total
+
+    start = task.initial_state
+    assert values["potential"].state_values[start] == pytest.approx(values["terminal"].state_values[start])
+    assert plan_return("potential") == pytest.approx(values["potential"].state_values[start])
+    assert plan_return("intermediate") < values["intermediate"].state_values[start] - 0.01

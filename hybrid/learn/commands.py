@@ -186,7 +186,13 @@ def _load_run(run_dir: str):
             (task.state_from_atoms(c["holds"]), task.state_from_atoms(c["not"])) for c in saved["goal"]
         )
         task = replace(task, goal=clauses)
-    env = HybridEnv(task, reward=config.env_reward, max_steps=config.max_episode_steps, groups=config.groups)
+    env = HybridEnv(
+        task,
+        reward=config.env_reward,
+        max_steps=config.max_episode_steps,
+        groups=config.groups,
+        gamma=config.gamma,
+    )
     agent = Agent(task, env.groups, config, torch.Generator().manual_seed(config.seed))
     agent.load_state_dict(load_checkpoint(folder))
     return task, config, agent, env

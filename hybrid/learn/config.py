@@ -19,7 +19,7 @@ MEMORIES = ("uer", "per")
 ESTIMATES = ("local", "global")
 MASKS = ("none", "grounded", "applicable")
 
-REWARDS = {"ir": "intermediate", "otr": "terminal"}
+REWARDS = {"ir": "intermediate", "otr": "terminal", "pbr": "potential"}
 SOURCES = ("trainable", "target")
 OBSERVATIONS = ("atoms", "tensor")
 STOP_RULES = ("none", "first-optimal")
@@ -29,7 +29,8 @@ STOP_RULES = ("none", "first-optimal")
 class TrainConfig:
     reward: str = field(default="ir", metadata={"choices": tuple(REWARDS)})
     """ir: 0.1 the first time in an episode a goal atom holds (at most k-1) and 1 at the goal;
-    otr: only the goal's 1. Both pay -0.01 a step."""
+    otr: only the goal's 1; pbr: otr plus potential-based shaping by the goal atoms (hybrid's;
+    it keeps otr's optimal policies). All pay -0.01 a step."""
     estimate: str = field(default="local", metadata={"choices": ESTIMATES})
     """The next-state value: local (max within each group, eq. 8) or global (max over the action's
     used groups, eq. 6)."""

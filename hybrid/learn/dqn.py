@@ -83,6 +83,35 @@ def reference_plan(task: Task) -> tuple[list[int] | None, int | None]:
     return list(result.plan), len(result.plan)
 
 
+def plan_return(env: HybridEnv, plan: list[int] | None, gamma: float) -> float | None:
+    """The discounted return of a plan under the environment's rewards."""
+    if plan is None:
+        return None
+    env.reset()
+    total, discount = 0.0, 1.0
+    for op in plan:
+        total += discount * env.step_operator(op)[1]
+        discount *= gamma
+    return round(total, 6)
+
+
+def exact_values_along(task: Task, plan: list[int] | None, config: TrainConfig, max_states: int = 50_000):
+    """The optimal discounted return of each state along the reference plan (the paper's Fig. 8
+    truth), or None where the task is too large to enumerate."""
+    from hybrid.errors import SearchLimitError
+    from hybrid.exact import explore, optimal_values
+
+    if plan is None:
+        return None
+    try:
+        values = optimal_values(
+            explore(task, max_states=max_states), reward=config.env_reward, gamma=config.gamma
+        )
+    except SearchLimitError:
+        return None
+    return [round(v, 6) for v in values.along(task, plan)[:-1]]
+
+
 def greedy_episode(env: HybridEnv, agent: Agent, start: int | None = None) -> Episode:
     """Run the greedy policy (no exploration) for at most ``env.max_steps`` steps.
 
@@ -142,7 +171,13 @@ def train(
         raise UsageError("resume needs the run folder (--out)")
 
     # -- the environment, the reference, the agent, the memory ---------------------------------
-    env = HybridEnv(task, reward=config.env_reward, max_steps=config.max_episode_steps, groups=config.groups)
+    env = HybridEnv(
+        task,
+        reward=config.env_reward,
+        max_steps=config.max_episode_steps,
+        groups=config.groups,
+        gamma=config.gamma,
+    )
     reference, optimal_length = reference_plan(task)
     reference_states = [task.initial_state]
     for op in reference or []:
@@ -180,6 +215,9 @@ def train(
                 "source": source or task.source,
                 "goal": goal,
                 "optimal_length": optimal_length,
+                "reference_plan": [task.operators[op].name for op in reference or []],
+                "exact_values": exact_values_along(task, reference, config),
+                "reference_return": plan_return(env, reference, config.gamma),
                 "groups": list(env.groups.sizes),
                 "group_names": list(env.groups.names),
                 "input_size": agent.encoder.size,
