@@ -1,7 +1,7 @@
 """Survey: every domain shipped in the pddlgym package, dropped into a domains folder as a new user
 would, loaded, planned optimally by hybrid and by Fast Downward.
 
-    .venv/bin/python bench/pddlgym_survey.py [--time-limit 60] [--only NAME ...] [--no-docs]
+    .venv/bin/python bench/pddlgym_survey.py [--time-limit 60] [--jobs 2] [--only NAME ...] [--no-docs]
 
 pddlgym (the `bench` extra) ships its PDDL in its package folder ``pddl/``: ``NAME.pddl`` beside a
 folder ``NAME/`` of problems (or only ``NAME_test/``). Each domain becomes ``NAME/domain.pddl`` and
@@ -33,6 +33,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -320,7 +321,7 @@ def _verdict(row: Row) -> str:
     return f"hybrid: {row.hybrid.get('status')}, Fast Downward: {row.fast_downward.get('status')}"
 
 
-def write_docs(rows: list[Row], time_limit: float, seconds: float) -> None:
+def write_docs(rows: list[Row], time_limit: float, seconds: float, jobs: int) -> None:
     counts = {
         "domains": len(rows),
         "load": sum(bool(r.load.get("ok")) for r in rows),
@@ -332,7 +333,8 @@ def write_docs(rows: list[Row], time_limit: float, seconds: float) -> None:
     }
     summary = (
         f"Run {time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, {platform.machine()}, "
-        f"{os.cpu_count()} cores; `python bench/pddlgym_survey.py --time-limit {time_limit:g}` "
+        f"{os.cpu_count()} cores shared with other work; `python bench/pddlgym_survey.py --time-limit "
+        f"{time_limit:g} --jobs {jobs}` "
         f"({seconds / 60:.0f} min); raw figures in `bench/results/pddlgym.json`.\n\n"
         f"{counts['domains']} domains: {counts['load']} load, {counts['solved']} solved by hybrid within "
         f"{time_limit:g} s, {counts['agree']} with Fast Downward's optimal length, {counts['differ']} with "
@@ -374,6 +376,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per planner (default 60)")
     parser.add_argument("--only", nargs="*", help="survey only these domains")
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/domains.md")
+    parser.add_argument("--jobs", type=int, default=1, help="domains surveyed at once (default 1)")
     args = parser.parse_args(argv)
     source = pddlgym_folder()
     if source is None:
@@ -383,11 +386,18 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="hybrid-pddlgym-") as work:
         domains = drop_in(source, Path(work) / "domains", args.only)
         env = environment(Path(work) / "domains", Path(work) / "cache")
-        rows = []
-        for number, (name, folder) in enumerate(domains.items(), start=1):
-            row = _scrubbed(survey_domain(name, folder, args.time_limit, env), Path(work))
-            rows.append(row)
-            print(f"[{number}/{len(domains)}] {name}: {_verdict(row)}", file=sys.stderr, flush=True)
+        done = 0
+
+        def run(item: tuple[str, Path]) -> Row:
+            nonlocal done
+            row = _scrubbed(survey_domain(item[0], item[1], args.time_limit, env), Path(work))
+            done += 1
+            print(f"[{done}/{len(domains)}] {item[0]}: {_verdict(row)}", file=sys.stderr, flush=True)
+            return row
+
+        # each domain runs in its own processes; --jobs of them at once (results keep domain order)
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            rows = list(pool.map(run, domains.items()))
     seconds = time.perf_counter() - began
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(
@@ -403,7 +413,7 @@ def main(argv: list[str] | None = None) -> int:
         + "\n"
     )
     if not args.no_docs and not args.only:
-        write_docs(rows, args.time_limit, seconds)
+        write_docs(rows, args.time_limit, seconds, args.jobs)
     print(table(rows))
     return 0
 
