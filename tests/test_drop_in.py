@@ -7,15 +7,18 @@ from __future__ import annotations
 import dataclasses
 import subprocess
 import sys
+import warnings
 
 import pytest
+from hypothesis import HealthCheck, given, settings
 
-from hybrid.errors import InputFileError, PDDLSyntaxError, PDDLWarning, UnsupportedFeatureError
+from hybrid.errors import HybridError, InputFileError, PDDLSyntaxError, PDDLWarning, UnsupportedFeatureError
 from hybrid.model import load_task, load_task_with_report
 from hybrid.model.ground import ground
 from hybrid.model.parse import parse_files, parse_texts
 
 from .conftest import ROOT, ipc_params, ipc_paths, project_paths, project_problems
+from .test_fuzz import mutated
 
 
 def _both_readers(domain_path, problem_path):
@@ -299,3 +302,74 @@ def test_a_problem_name_that_starts_with_a_digit_is_accepted(tmp_path):
     assert parsed.up_problem.name == "problem-0"
     with pytest.warns(PDDLWarning):
         _assert_same_task(*_both_readers(*paths))
+
+
+# -- both readers on mutated files --------------------------------------------------------------
+
+
+@settings(
+    max_examples=80,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+@given(mutated())
+def test_mutated_files_both_readers_agree_when_both_read_them(pair):
+    """Where hybrid's reader and unified-planning's both accept a mutated file, they ground it to
+    the same task; hybrid may accept more (it reads what unified-planning refuses), never less
+    without saying why."""
+    domain, problem = pair
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            ours = ground(parse_texts(domain, problem, "domain.pddl", "problem.pddl").lifted)
+        except HybridError:
+            return
+        try:
+            lifted = parse_texts(
+                domain, problem, "domain.pddl", "problem.pddl", reader="unified-planning"
+            ).lifted
+        except UnsupportedFeatureError:
+            return  # unified-planning's reader refuses it; hybrid's planners still read it
+        _assert_same_task(ours, ground(lifted))
+
+
+def test_action_fields_in_any_order_with_a_warning(tmp_path):
+    domain = FERRY.replace(
+        ":parameters (?from ?to - place) :precondition (at-ferry ?from)\n"
+        "    :effect (and (at-ferry ?to) (not (at-ferry ?from))))",
+        ":effect (and (at-ferry ?to) (not (at-ferry ?from)))\n"
+        "    :precondition (at-ferry ?from) :parameters (?from ?to - place))",
+    )
+    assert domain != FERRY
+    paths = _write(tmp_path, domain, IN_ORDER)
+    with pytest.warns(PDDLWarning, match=r":effect of action 'sail' is out of order") as caught:
+        task = load_task(*paths, use_cache=False)
+    assert caught[0].message.location.line == 4
+    assert "(sail a b)" in {op.name for op in task.operators}
+    with pytest.warns(PDDLWarning):
+        _assert_same_task(*_both_readers(*paths))  # unified-planning gets the fields in order
+
+
+def test_an_action_field_twice_is_an_error(tmp_path):
+    domain = FERRY.replace(
+        ":precondition (at-ferry ?from)", ":precondition (at-ferry ?from) :precondition (at-ferry ?to)"
+    )
+    with pytest.raises(PDDLSyntaxError, match=r":precondition appears twice in action 'sail'"):
+        load_task(*_write(tmp_path, domain, IN_ORDER), use_cache=False)
+
+
+def test_sections_and_fields_out_of_order_together(tmp_path):
+    """Spans nest: an action out of order inside a domain whose sections are out of order."""
+    domain = FERRY.replace(
+        "(:types car place)\n  (:predicates (at ?c - car ?p - place) (at-ferry ?p - place))",
+        "(:predicates (at ?c - car ?p - place) (at-ferry ?p - place))\n  (:types car place)",
+    ).replace(
+        ":parameters (?from ?to - place) :precondition (at-ferry ?from)",
+        ":precondition (at-ferry ?from) :parameters (?from ?to - place)",
+    )
+    paths = _write(tmp_path, domain, GOAL_FIRST)
+    with pytest.warns(PDDLWarning) as caught:
+        ours, theirs = _both_readers(*paths)
+    assert len({str(w.message) for w in caught}) == 3
+    _assert_same_task(ours, theirs)

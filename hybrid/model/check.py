@@ -84,6 +84,7 @@ _UNSUPPORTED_EFFECTS = {
 # grammar order of the sections; actions (domain) come after all of these
 _DOMAIN_ORDER = (":requirements", ":types", ":constants", ":predicates")
 _PROBLEM_ORDER = (":domain", ":requirements", ":objects", ":init", ":goal")
+_ACTION_FIELDS = (":parameters", ":precondition", ":effect")
 _NUMERIC_EFFECTS = {"increase", "decrease", "assign", "scale-up", "scale-down"}
 _NUMERIC_COMPARISONS = {"<", ">", "<=", ">="}
 _NAME = re.compile(r"[a-z][a-z0-9_\-]*\Z")
@@ -153,6 +154,8 @@ class _Refs:
     actions: list[Token] = field(default_factory=list)
     types: list[Token] = field(default_factory=list)
     replaced: list[tuple[Token, str]] = field(default_factory=list)  # other tokens it must rewrite
+    # spans read out of grammar order: (start, end, the pieces' (start, end) in grammar order)
+    reorders: list[tuple[int, int, list[tuple[int, int]]]] = field(default_factory=list)
 
 
 class _Checker:
@@ -178,6 +181,25 @@ class _Checker:
 
     def warn(self, node: Node, message: str, hint: str | None = None) -> None:
         self.warnings.append(PDDLWarning(message, location=self.where(node), hint=hint))
+
+    def reorder_sections(self, written: list[SList], ordered: list[SList]) -> None:
+        """Say that sections are out of grammar order and note them for unified-planning's text."""
+        moved = next(s for s, o in zip(written, ordered, strict=True) if s is not o)
+        kind = "domain" if isinstance(self, DomainChecker) else "problem"
+        self.warn(
+            moved,
+            f"section {moved.head} is out of order; read as if in grammar order",
+            hint=f"PDDL orders a {kind} as "
+            + (
+                ":requirements, :types, :constants, :predicates, then the actions"
+                if kind == "domain"
+                else "(:domain ...), :requirements, :objects, :init, :goal"
+            )
+            + "; some planners (unified-planning's reader among them) refuse other orders",
+        )
+        self.refs.reorders.append(
+            (written[0].open.offset, written[-1].end, [(s.open.offset, s.end) for s in ordered])
+        )
 
     # -- small pieces ----------------------------------------------------------------------------
     def expect_list(self, node: Node, what: str) -> SList:
@@ -315,13 +337,7 @@ class DomainChecker(_Checker):
             sections.append(section)
         ordered = _in_grammar_order(sections, _DOMAIN_ORDER)
         if ordered != sections:
-            moved = next(s for s, o in zip(sections, ordered, strict=True) if s is not o)
-            self.warn(
-                moved,
-                f"section {moved.head} is out of order; read as if in grammar order",
-                hint="PDDL orders a domain as :requirements, :types, :constants, :predicates, "
-                "then the actions; some planners refuse other orders",
-            )
+            self.reorder_sections(sections, ordered)
         for section in ordered:
             head = section.head
             if head == ":requirements":
@@ -405,6 +421,7 @@ class DomainChecker(_Checker):
         params: tuple[tuple[str, str], ...] = ()
         precondition: Node | None = None
         effect: Node | None = None
+        fields: list[tuple[Token, Node]] = []
         i = 2
         while i < len(items):
             key = items[i]
@@ -412,7 +429,10 @@ class DomainChecker(_Checker):
                 raise self.syntax(key, "expected :parameters, :precondition or :effect")
             if i + 1 >= len(items):
                 raise self.syntax(key, f"{key.text} has no value")
+            if any(k.text == key.text for k, _ in fields):
+                raise self.syntax(key, f"{key.text} appears twice in action '{name_tok.text}'")
             value = items[i + 1]
+            fields.append((key, value))
             if key.text == ":parameters":
                 plist = self.expect_list(value, "a parameter list such as (?x ?y - block)")
                 if plist.items and plist.head is not None and not plist.head.startswith("?"):
@@ -442,6 +462,7 @@ class DomainChecker(_Checker):
                     hint="expected :parameters, :precondition or :effect",
                 )
             i += 2
+        self.field_order(name_tok.text, fields)
         info.actions[name_tok.text] = params
         scope = dict(params)
         pre = TRUE
@@ -451,6 +472,27 @@ class DomainChecker(_Checker):
         if effect is not None:
             self.effect(effect, info, scope, None, (), {}, effects)
         info.bodies[name_tok.text] = (pre, tuple(effects))
+
+    def field_order(self, action: str, fields: list[tuple[Token, Node]]) -> None:
+        """Accept an action's fields in any order, with a warning (Fast Downward and
+        unified-planning want :parameters, :precondition, :effect)."""
+        ordered = sorted(fields, key=lambda f: _ACTION_FIELDS.index(f[0].text))
+        if ordered == fields:
+            return
+        moved = next(k for (k, _), (o, _) in zip(fields, ordered, strict=True) if k is not o)
+        self.warn(
+            moved,
+            f"{moved.text} of action '{action}' is out of order; read as if in grammar order",
+            hint="PDDL orders an action's fields :parameters, :precondition, :effect; "
+            "some planners refuse other orders",
+        )
+
+        def end(node: Node) -> int:
+            return node.end if type(node) is SList else node.offset + len(node.text)
+
+        self.refs.reorders.append(
+            (fields[0][0].offset, end(fields[-1][1]), [(k.offset, end(v)) for k, v in ordered])
+        )
 
     # -- formulas ------------------------------------------------------------------------------
     def condition(
@@ -757,13 +799,7 @@ class ProblemChecker(_Checker):
         written = list(sections.values())
         ordered = _in_grammar_order(written, _PROBLEM_ORDER)
         if ordered != written:
-            moved = next(s for s, o in zip(written, ordered, strict=True) if s is not o)
-            self.warn(
-                moved,
-                f"section {moved.head} is out of order; read as if in grammar order",
-                hint="PDDL orders a problem as (:domain ...), :requirements, :objects, :init, :goal; "
-                "some planners (unified-planning's reader among them) refuse other orders",
-            )
+            self.reorder_sections(written, ordered)
         for section in ordered:
             head = section.head
             if head == ":domain":
@@ -868,7 +904,7 @@ class Checked:
     domain: DomainInfo
     problem: ProblemInfo
     warnings: tuple[PDDLWarning, ...]
-    _sources: tuple  # (domain text, tree, refs, problem text, tree, refs)
+    _sources: tuple  # (domain text, refs, problem text, refs)
 
     @cached_property
     def renamed(self) -> dict[tuple[str, str], str]:
@@ -901,10 +937,10 @@ class Checked:
     def reader_texts(self) -> tuple[str, str]:
         """Domain and problem text for unified-planning: lower-cased, clashing names renamed,
         sections in grammar order."""
-        domain_text, domain_tree, domain_refs, problem_text, problem_tree, problem_refs = self._sources
+        domain_text, domain_refs, problem_text, problem_refs = self._sources
         return (
-            _reader_text(domain_text, domain_tree, domain_refs, self.renamed, _DOMAIN_ORDER),
-            _reader_text(problem_text, problem_tree, problem_refs, self.renamed, _PROBLEM_ORDER),
+            _reader_text(domain_text, domain_refs, self.renamed),
+            _reader_text(problem_text, problem_refs, self.renamed),
         )
 
     def reader_name(self, kind: str, name: str) -> str:
@@ -921,9 +957,8 @@ class Checked:
         return self.reader_texts[1]
 
 
-def _reader_text(
-    text: str, tree: SList, refs: _Refs, renamed: dict[tuple[str, str], str], order: tuple[str, ...]
-) -> str:
+def _reader_text(text: str, refs: _Refs, renamed: dict[tuple[str, str], str]) -> str:
+    """The text with every renamed token replaced and every out-of-order span put in order."""
     edits = sorted(
         {
             (tok.offset, tok.text, renamed[(kind, tok.text)])
@@ -933,8 +968,9 @@ def _reader_text(
         }
         | {(tok.offset, tok.text, replacement) for tok, replacement in refs.replaced}
     )
+    reorders = sorted(refs.reorders)
 
-    def render(start: int, end: int) -> str:
+    def plain(start: int, end: int) -> str:
         # slices of the original text, lowered one by one: offsets stay those of the tokens
         pieces, last = [], start
         for offset, name, alias in edits:
@@ -945,14 +981,17 @@ def _reader_text(
         pieces.append(text[last:end].lower())
         return "".join(pieces)
 
-    begin = 1 if text.startswith(BOM) else 0
-    sections = [s for s in tree.items[2:] if type(s) is SList]
-    ordered = _in_grammar_order(sections, order)
-    if ordered == sections or not sections:
-        return render(begin, len(text))
-    first, last = sections[0].open.offset, sections[-1].end
-    middle = "\n".join(render(s.open.offset, s.end) for s in ordered)
-    return render(begin, first) + middle + render(last, len(text))
+    def render(start: int, end: int) -> str:
+        pieces, position = [], start
+        for span_start, span_end, parts in reorders:  # sections contain actions: spans nest
+            if position <= span_start and span_end <= end:
+                pieces.append(plain(position, span_start))
+                pieces.append("\n".join(render(a, b) for a, b in parts))
+                position = span_end
+        pieces.append(plain(position, end))
+        return "".join(pieces)
+
+    return render(1 if text.startswith(BOM) else 0, len(text))
 
 
 def check_files(
@@ -970,5 +1009,5 @@ def check_files(
     problem_checker = ProblemChecker(problem_path, domain, domain_checker)
     problem = problem_checker.check(problem_tree)
     problem_refs = problem_checker.refs
-    sources = (domain_text, domain_tree, domain_refs, problem_text, problem_tree, problem_refs)
+    sources = (domain_text, domain_refs, problem_text, problem_refs)
     return Checked(domain, problem, tuple(domain_checker.warnings), sources)
