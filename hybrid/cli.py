@@ -175,7 +175,10 @@ def cmd_demo(args) -> int:
     replay = replay_plan(task, steps, reward="intermediate")
     result = astar(task)
     verdict = compare(task, steps, list(result.plan), result.length, result.planner)
+    from hybrid.learn.commands import demo_learning, print_demo_learning
+
     if args.json:
+        learned, _ = demo_learning(progress=False, iterations=args.iterations)
         print(
             json.dumps(
                 {
@@ -184,6 +187,7 @@ def cmd_demo(args) -> int:
                     "replay": replay.to_dict(),
                     "optimal_plan": result.to_dict(task),
                     "comparison": verdict.to_dict(),
+                    "learning": learned,
                 },
                 indent=2,
             )
@@ -198,6 +202,10 @@ def cmd_demo(args) -> int:
         print(f"  {name}")
     print("\nthe paper's sequence against it:")
     print("  " + render(verdict).replace("\n", "\n  "))
+    print("\nlearning: the paper's best configuration (IR, UER, local estimate, DRL2, trainable network)")
+    print("on boiling water at the paper's size, until the first optimal test episode:", flush=True)
+    learned, learned_task = demo_learning(progress=sys.stderr.isatty(), iterations=args.iterations)
+    print_demo_learning(learned_task, learned)
     return 0 if replay.valid and replay.reaches_goal else PLAN_NOT_VALID
 
 
@@ -497,7 +505,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_commands(add, task_arguments)
 
-    add("demo", cmd_demo, "the main job: the kitchen's boil-water model and the paper's Table 1 sequence")
+    p = add(
+        "demo",
+        cmd_demo,
+        "the main job: the kitchen's boil-water model, the paper's Table 1 sequence, a trained agent",
+    )
+    p.add_argument("--iterations", type=int, default=20_000, help="training cap of the learning part (default 20,000)")
     p = add("domains", cmd_domains, "list the domains, their problems and objectives")
     p.add_argument(
         "--sizes",

@@ -47,12 +47,14 @@ def test_inspect_text(capsys):
 
 
 def test_demo_replays_table_1(capsys):
-    code, out, _ = _run(capsys, "demo")
+    code, out, _ = _run(capsys, "demo", "--iterations", "300")
     assert code == 0
+    assert "learning: the paper's best configuration" in out and "policy check over" in out
     assert "(keep kettle stovefire2 on)    r=0.1" in out
     assert "(turn_stove_fire2)             r=1" in out
     assert "reaches the goal: yes" in out
-    code, out, _ = _run(capsys, "demo", "--json")
+    code, out, _ = _run(capsys, "demo", "--json", "--iterations", "300")
+    assert json.loads(out)["learning"]["iterations"] <= 300
     rewards = [s["reward_before_penalty"] for s in json.loads(out)["replay"]["steps"]]
     assert rewards == pytest.approx([0, 0.1, 0, 0, 0, 0.1, 0.1, 1])
 
