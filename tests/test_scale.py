@@ -39,7 +39,7 @@ def test_lmcut_reads_negative_conditions(tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("family", "size", "operators"), [("blocksworld", 9, 2 * 9 + 2 * 81), ("gripper", 7, 2 + 8 * 7)]
+    ("family", "size", "operators"), [("blocksworld", 9, 2 * 9 + 2 * 81), ("gripper", 7, 4 + 8 * 7)]
 )
 def test_generated_tasks_match_unified_planning(tmp_path, family, size, operators):
     """The indexed join grounds what unified-planning's simulator applies, state by state."""

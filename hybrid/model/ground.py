@@ -22,6 +22,7 @@ always give the same task.
 
 from __future__ import annotations
 
+import gc
 import itertools
 from collections.abc import Callable, Iterable
 from operator import itemgetter
@@ -449,6 +450,8 @@ class _Grounder:
         """Give every operator that may change what an auxiliary atom reads the effects that keep the
         atom equal to its definition: delete it, and add it when the definition will hold after the
         step (the definition regressed through the operator's effects; an add wins over a delete)."""
+        if not self.aux_definitions:
+            return
         readers: dict[GroundAtom, list[GroundAtom]] = {}
         for aux, clauses in self.aux_definitions.items():
             for atom in {a for pos, neg in clauses for a in (*pos, *neg)}:
@@ -556,7 +559,8 @@ class _Grounder:
                 else:
                     still.append((condition, atom))
             pending = still
-            new_atoms |= self._reached_aux(reached | new_atoms)
+            if self.aux_definitions:
+                new_atoms |= self._reached_aux(reached | new_atoms)
             new_atoms -= reached
             if not new_atoms:
                 break
@@ -655,28 +659,48 @@ class _Grounder:
 
         ordered = sorted(atom_set, key=atom_key)
         index = {atom: i for i, atom in enumerate(ordered)}
+        bit_of = {atom: 1 << i for i, atom in enumerate(ordered)}
 
         def masks(pos, neg) -> tuple[int, int] | None:
             """Masks of a ground clause, or None when a positive atom is unreachable."""
             p = n = 0
             for atom in pos:
-                bit = index.get(atom)
+                bit = bit_of.get(atom)
                 if bit is None:
                     return None
-                p |= 1 << bit
+                p |= bit
             for atom in neg:
-                bit = index.get(atom)
+                bit = bit_of.get(atom)
                 if bit is not None:
-                    n |= 1 << bit
+                    n |= bit
             if p & n:
                 return None
             return p, n
 
         operators = []
+        names = [s.name for s in lifted.schemas]
         for s_index, args in sorted(found, key=lambda k: (k[0], tuple(object_order[a] for a in k[1]))):
             clauses, effects = found[(s_index, args)]
-            pre = _clean_clauses(masks(p, n) for p, n in clauses)
-            if not pre:
+            if len(clauses) == 1:
+                clause = masks(*clauses[0])
+                if clause is None:
+                    continue
+                pre = (clause,)
+            else:
+                pre = _clean_clauses(masks(p, n) for p, n in clauses)
+                if not pre:
+                    continue
+            if all(condition is None for condition, _, _ in effects):  # the common case: STRIPS effects
+                add = delete = 0
+                for _, atom, is_add in effects:
+                    bit = bit_of.get(atom)
+                    if bit is None:
+                        continue
+                    if is_add:
+                        add |= bit
+                    else:
+                        delete |= bit
+                operators.append(Operator(names[s_index], args, pre, add, delete & ~add))
                 continue
             add = delete = 0
             grouped: dict[tuple[int, int], list[int]] = {}
@@ -841,5 +865,15 @@ def _clean_clauses(clauses) -> tuple[tuple[int, int], ...]:
 
 
 def ground(lifted: LiftedProblem) -> Task:
-    """Ground a lifted problem (see the module docstring)."""
-    return _Grounder(lifted).run()
+    """Ground a lifted problem (see the module docstring).
+
+    The cyclic garbage collector is paused meanwhile: grounding makes many small tuples and no
+    cycles, and the collector's passes over them took a third of the time.
+    """
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _Grounder(lifted).run()
+    finally:
+        if collecting:
+            gc.enable()

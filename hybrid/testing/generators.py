@@ -1,7 +1,9 @@
 """Generated blocksworld and gripper problems of any size, for scaling tests and benchmarks.
 
-Deterministic: the same size (and seed) always gives the same text. The domains are the ones
-shipped in ``domains/blocksworld`` and ``domains/gripper``; only the problem is generated.
+Deterministic: the same size (and seed) always gives the same text. Blocksworld is the domain
+shipped in ``domains/blocksworld``; gripper is the IPC 1998 domain with types (the one in
+``domains/gripper`` also forbids moving to the same room with an equality, which pyperplan cannot
+read; moving in place changes nothing, so optimal plans are the same).
 """
 
 from __future__ import annotations
@@ -17,8 +19,28 @@ def blocksworld_domain() -> str:
     return (DOMAINS / "blocksworld" / "domain.pddl").read_text(encoding="utf-8")
 
 
+GRIPPER_DOMAIN = """; Gripper (IPC 1998) with types: a robot with two grippers carries balls between rooms.
+(define (domain gripper)
+  (:requirements :strips :typing)
+  (:types room ball gripper)
+  (:predicates (at-robby ?r - room) (at ?b - ball ?r - room) (free ?g - gripper) (carry ?b - ball ?g - gripper))
+  (:action move
+    :parameters (?from - room ?to - room)
+    :precondition (at-robby ?from)
+    :effect (and (at-robby ?to) (not (at-robby ?from))))
+  (:action pick
+    :parameters (?b - ball ?r - room ?g - gripper)
+    :precondition (and (at ?b ?r) (at-robby ?r) (free ?g))
+    :effect (and (carry ?b ?g) (not (at ?b ?r)) (not (free ?g))))
+  (:action drop
+    :parameters (?b - ball ?r - room ?g - gripper)
+    :precondition (and (carry ?b ?g) (at-robby ?r))
+    :effect (and (at ?b ?r) (free ?g) (not (carry ?b ?g)))))
+"""
+
+
 def gripper_domain() -> str:
-    return (DOMAINS / "gripper" / "domain.pddl").read_text(encoding="utf-8")
+    return GRIPPER_DOMAIN
 
 
 def _towers(blocks: list[str], rng: random.Random) -> list[list[str]]:
