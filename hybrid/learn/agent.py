@@ -93,18 +93,21 @@ class Agent:
     def update(self, batch: Batch) -> np.ndarray:
         """One gradient step on a batch; returns each transition's new priority (eq. 10)."""
         config = self.config
-        observations = torch.from_numpy(batch.observations).float()
-        next_observations = torch.from_numpy(batch.next_observations).float()
+        size = len(batch.rewards)
+        both = torch.from_numpy(np.concatenate((batch.observations, batch.next_observations))).float()
         actions = torch.from_numpy(batch.actions)
         used = torch.from_numpy(batch.used)
-        q = self.network(observations)
+        if self.target is None:  # s and s' in one pass; s' is read without gradient
+            q_both = self.network(both)
+            q, q_next = q_both[:size], q_both[size:].detach()
+            online = q_next if config.double else None
+        else:
+            q = self.network(both[:size])
+            with torch.no_grad():
+                q_next = self.target(both[size:])
+                online = self.network(both[size:]) if config.double else None
         q_taken = self.index.taken(q, actions)
         with torch.no_grad():
-            source = self.target if self.target is not None else self.network
-            q_next = source(next_observations)
-            online = None
-            if config.double:
-                online = self.network(next_observations) if self.target is not None else q_next
             values = next_state_values(self.index, q_next, used, config.estimate, online)
         errors = td_errors(
             q_taken,

@@ -13,6 +13,7 @@ from itertools import pairwise
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from hybrid.learn.config import NETWORKS
 
@@ -41,6 +42,7 @@ class FactoredQNetwork(nn.Module):
             size = width
         self.trunk = nn.Sequential(*layers)
         self.head = nn.Linear(size, sum(self.group_sizes))
+        self._linears = [m for m in self.trunk if isinstance(m, nn.Linear)]
         offsets = [0]
         for s in self.group_sizes:
             offsets.append(offsets[-1] + s)
@@ -56,7 +58,12 @@ class FactoredQNetwork(nn.Module):
                 nn.init.uniform_(module.bias, -bound, bound, generator=generator)
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        return self.head(self.trunk(observations))
+        # the layers called directly: the same computation as self.head(self.trunk(x)) without
+        # the per-module call overhead, which dominates for networks this small
+        x = observations
+        for layer in self._linears:
+            x = torch.relu(F.linear(x, layer.weight, layer.bias))
+        return F.linear(x, self.head.weight, self.head.bias)
 
     def groups(self, q: torch.Tensor) -> list[torch.Tensor]:
         """The concatenated output split into its groups."""
