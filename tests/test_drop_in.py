@@ -205,15 +205,39 @@ def test_nested_forall_in_an_effect_is_supported(tmp_path):
     assert _plan_length(task) == 1
 
 
-def test_what_unified_planning_cannot_read_is_unsupported_for_the_baselines(tmp_path):
-    """hybrid reads nested forall effects; unified-planning's reader (the baselines') does not:
-    exit 6 naming the reader, not exit 5 as if the PDDL were wrong."""
-    parsed = parse_files(*_write(tmp_path, NESTED_FORALL, NESTED_PROBLEM))
+def test_nested_forall_reaches_the_baselines_flattened(tmp_path):
+    """unified-planning's reader refuses a forall nested in a forall; it is given the effect
+    written out flat, so both readers agree and Fast Downward plans it."""
+    paths = _write(tmp_path, NESTED_FORALL, NESTED_PROBLEM)
+    parsed = parse_files(*paths)
+    assert (
+        "(forall (?r - row ?c - col) (when (not (broken ?c)) (painted ?r ?c)))" in parsed.checked.domain_text
+    )
+    _assert_same_task(*_both_readers(*paths))
+    pytest.importorskip("up_fast_downward")
+    from baselines import BASELINES
+    from hybrid.planner import Status
+
+    task = load_task(*paths, use_cache=False)
+    result = BASELINES["fd"](task, parsed=parsed)
+    assert result.status is Status.SOLVED and result.length == 1, result
+
+
+def test_what_unified_planning_cannot_read_is_unsupported_for_the_baselines(tmp_path, monkeypatch):
+    """A file hybrid reads and unified-planning's reader (the baselines') refuses: exit 6 naming
+    the reader, not exit 5 as if the PDDL were wrong."""
+    from unified_planning.io import PDDLReader
+
+    def refuse(self, domain, problem=None):
+        raise ValueError("Nested forall on effects are not supported.")
+
+    monkeypatch.setattr(PDDLReader, "parse_problem_string", refuse)
+    parsed = parse_files(*_write(tmp_path, FERRY, IN_ORDER))
     with pytest.raises(
         UnsupportedFeatureError, match=r"unified-planning's reader cannot read this file: Nested forall"
-    ):
+    ) as info:
         _ = parsed.up_problem
-    assert UnsupportedFeatureError.exit_code == 6
+    assert info.value.exit_code == 6 and "hybrid's own planners" in info.value.hint
 
 
 def test_nested_forall_reusing_a_bound_name_does_not_capture(tmp_path):

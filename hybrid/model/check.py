@@ -156,6 +156,9 @@ class _Refs:
     replaced: list[tuple[Token, str]] = field(default_factory=list)  # other tokens it must rewrite
     # spans read out of grammar order: (start, end, the pieces' (start, end) in grammar order)
     reorders: list[tuple[int, int, list[tuple[int, int]]]] = field(default_factory=list)
+    # effects unified-planning cannot read as written (a forall nested in a forall): (start, end,
+    # action), written out again from the lifted effects, which are flat
+    rewritten_effects: list[tuple[int, int, str]] = field(default_factory=list)
 
 
 class _Checker:
@@ -163,6 +166,7 @@ class _Checker:
         self.path = path
         self.refs = _Refs()
         self.warnings: list[PDDLWarning] = [] if warnings is None else warnings
+        self.nested_forall = False  # whether the effect being read nests a forall in a forall
 
     # -- error helpers -------------------------------------------------------------------------
     def where(self, node: Node) -> Location:
@@ -470,7 +474,10 @@ class DomainChecker(_Checker):
             pre = self.condition(precondition, info, scope, objects=info.constants)
         effects: list[LiftedEffect] = []
         if effect is not None:
+            self.nested_forall = False
             self.effect(effect, info, scope, None, (), {}, effects)
+            if self.nested_forall and type(effect) is SList:
+                self.refs.rewritten_effects.append((effect.open.offset, effect.end, name_tok.text))
         info.bodies[name_tok.text] = (pre, tuple(effects))
 
     def field_order(self, action: str, fields: list[tuple[Token, Node]]) -> None:
@@ -661,6 +668,8 @@ class DomainChecker(_Checker):
             out.append(self.effect_literal(args[0], info, scope, condition, variables, renames, False))
         elif head == "forall":
             info.features.add("conditional-effects")
+            if variables:
+                self.nested_forall = True
             declared, inner = self.quantified(node, info, scope)
             inner_renames = dict(renames)
             bound = {name for name, _ in variables} | {renames.get(v, v) for v in scope}
@@ -938,8 +947,12 @@ class Checked:
         """Domain and problem text for unified-planning: lower-cased, clashing names renamed,
         sections in grammar order."""
         domain_text, domain_refs, problem_text, problem_refs = self._sources
+        rewritten = [
+            (start, end, [_effect_text(self.domain.bodies[action][1], self.reader_name)])
+            for start, end, action in domain_refs.rewritten_effects
+        ]
         return (
-            _reader_text(domain_text, domain_refs, self.renamed),
+            _reader_text(domain_text, domain_refs, self.renamed, rewritten),
             _reader_text(problem_text, problem_refs, self.renamed),
         )
 
@@ -957,8 +970,51 @@ class Checked:
         return self.reader_texts[1]
 
 
-def _reader_text(text: str, refs: _Refs, renamed: dict[tuple[str, str], str]) -> str:
-    """The text with every renamed token replaced and every out-of-order span put in order."""
+def _effect_text(effects: tuple[LiftedEffect, ...], name) -> str:
+    """Flat lifted effects as PDDL, ``(and (forall (VARS) (when COND LITERAL)) ...)``, names as
+    ``name(kind, name)`` gives them (unified-planning's aliases)."""
+
+    def term(t: str) -> str:
+        return t if t.startswith("?") else name("object", t)
+
+    def variables(pairs) -> str:
+        return " ".join(f"{v} - {name('type', t)}" for v, t in pairs)
+
+    def formula(f: Formula) -> str:
+        kind = f[0]
+        if kind == "atom":
+            return "(" + " ".join((f[1], *map(term, f[2]))) + ")"
+        if kind == "eq":
+            return f"(= {term(f[1])} {term(f[2])})"
+        if kind in ("and", "or"):
+            return f"({kind} {' '.join(map(formula, f[1]))})"
+        if kind == "not":
+            return f"(not {formula(f[1])})"
+        if kind in ("forall", "exists"):
+            return f"({kind} ({variables(f[1])}) {formula(f[2])})"
+        return "(and)" if kind == "true" else "(or)"
+
+    parts = []
+    for e in effects:
+        text = formula(("atom", e.predicate, e.terms))
+        if not e.add:
+            text = f"(not {text})"
+        if e.condition != TRUE:
+            text = f"(when {formula(e.condition)} {text})"
+        if e.variables:
+            text = f"(forall ({variables(e.variables)}) {text})"
+        parts.append(text)
+    return f"(and {' '.join(parts)})"
+
+
+def _reader_text(
+    text: str,
+    refs: _Refs,
+    renamed: dict[tuple[str, str], str],
+    replaced_spans: list[tuple[int, int, list]] = (),
+) -> str:
+    """The text with every renamed token replaced, every out-of-order span put in order and each
+    of ``replaced_spans`` (start, end, [new text]) replaced."""
     edits = sorted(
         {
             (tok.offset, tok.text, renamed[(kind, tok.text)])
@@ -968,7 +1024,7 @@ def _reader_text(text: str, refs: _Refs, renamed: dict[tuple[str, str], str]) ->
         }
         | {(tok.offset, tok.text, replacement) for tok, replacement in refs.replaced}
     )
-    reorders = sorted(refs.reorders)
+    reorders = sorted([*refs.reorders, *replaced_spans], key=lambda span: span[:2])
 
     def plain(start: int, end: int) -> str:
         # slices of the original text, lowered one by one: offsets stay those of the tokens
@@ -986,7 +1042,7 @@ def _reader_text(text: str, refs: _Refs, renamed: dict[tuple[str, str], str]) ->
         for span_start, span_end, parts in reorders:  # sections contain actions: spans nest
             if position <= span_start and span_end <= end:
                 pieces.append(plain(position, span_start))
-                pieces.append("\n".join(render(a, b) for a, b in parts))
+                pieces.append("\n".join(part if type(part) is str else render(*part) for part in parts))
                 position = span_end
         pieces.append(plain(position, end))
         return "".join(pieces)
