@@ -8,6 +8,7 @@ escapes is a bug in hybrid and is reported as such (exit code 1).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -135,7 +136,10 @@ class PDDLWarning(UserWarning):
     parent type never declared): what was assumed, where, and how to make the file standard.
 
     The checker collects these (``Parsed.warnings``, ``LoadReport.warnings``) and
-    :func:`hybrid.model.parse.parse_texts` also issues each through :mod:`warnings`.
+    :func:`hybrid.model.parse.parse_texts` also issues each through :mod:`warnings`, located at
+    the PDDL file and line, so Python's default display reads
+    ``problem.pddl:2: PDDLWarning: section :goal is out of order...`` followed by that line.
+    ``str()`` is the message and hint; the place is in ``location``.
     """
 
     def __init__(self, message: str, *, location: Location | None = None, hint: str | None = None):
@@ -144,7 +148,13 @@ class PDDLWarning(UserWarning):
         self.hint = hint
         super().__init__(str(self))
 
-    __str__ = HybridError.__str__
+    def __str__(self) -> str:
+        return self.message + (f"\n  hint: {self.hint}" if self.hint else "")
+
+    def issue(self) -> None:
+        """Give this warning to :mod:`warnings`, at its PDDL file and line."""
+        loc = self.location or Location()
+        warnings.warn_explicit(self, PDDLWarning, loc.path or "<pddl>", loc.line or 0, module="hybrid.pddl")
 
     def to_dict(self) -> dict:
         loc = self.location or Location()

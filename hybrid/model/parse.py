@@ -94,7 +94,7 @@ def parse_texts(
     problem_tree = parse_sexpr(problem_text, problem_path)
     checked = check_files(domain_tree, domain_text, domain_path, problem_tree, problem_text, problem_path)
     for warning in checked.warnings:
-        warnings.warn(warning, stacklevel=2)
+        warning.issue()
     if reader == "hybrid":
         return Parsed(_lifted_from_checked(checked), checked)
     up_problem = _read_with_unified_planning(checked, domain_path, problem_path)
