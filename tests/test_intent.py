@@ -3,6 +3,7 @@ classifiers, cross-validation and the `hybrid intent` commands."""
 
 from __future__ import annotations
 
+import json
 import tomllib
 
 import numpy as np
@@ -20,7 +21,9 @@ from hybrid.intent.corpora import (
     parse_veil500,
     read_veil500,
 )
+from hybrid.intent.evaluate import accuracy, confusion, cross_validate, macro_f1, stratified_folds
 from hybrid.intent.features import Vocabulary, tokenize
+from hybrid.intent.models import MODELS, BagOfWordsNetwork, NetworkConfig, predict
 from tests.conftest import DOMAINS, ROOT, VEIL
 
 needs_veil = pytest.mark.skipif(
@@ -170,3 +173,150 @@ def test_binary_bag_of_words_over_the_training_vocabulary():
     assert matrix.tolist() == [[1, 0, 0, 0, 1, 0], [0, 0, 0, 0, 0, 0]]  # binary, new words ignored
     assert vocabulary.known("The zebra boils the kettle") == ["the", "kettle"]
     assert Vocabulary.fit(["a b", "a c"], min_count=2).words == ("a",)
+
+
+# -- models -------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def kitchen():
+    return builtin_corpus()
+
+
+@pytest.fixture(scope="module")
+def fitted(kitchen):
+    """Each model, trained once on the built-in corpus (the networks for at most 80 epochs: fast)."""
+    from baselines.intent import Perceptron
+
+    models = {name: factory() for name, factory in MODELS.items()}
+    models["mlp"] = BagOfWordsNetwork(NetworkConfig(max_epochs=80))
+    models["perceptron"] = Perceptron(NetworkConfig(hidden=0, max_epochs=80))
+    return {name: model.fit(kitchen.texts, kitchen.objectives, seed=0) for name, model in models.items()}
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_every_model_fits_and_gives_probabilities(name, kitchen, fitted):
+    model = fitted[name]
+    assert model.labels == kitchen.labels
+    probabilities = model.predict_proba(["boil some water", "make me ramen", "zzz"])
+    assert probabilities.shape == (3, len(kitchen.labels))
+    assert np.allclose(probabilities.sum(axis=1), 1.0) and (probabilities >= 0).all()
+    training = accuracy(kitchen.objectives, predict(model, kitchen.texts))
+    assert training >= (0.2 if name == "majority" else 0.8), training
+
+
+@pytest.mark.parametrize("name", ["mlp", "perceptron", "keyword", "tfidf"])
+def test_models_understand_unseen_requests(name, fitted):
+    model = fitted[name]
+    requests = {
+        "please boil the water in the kettle": "boil-water",
+        "cook ramen noodles": "make-ramen",
+        "pour the coffee over the ice cream": "make-affogato",
+        "throw the rubbish in the bin": "clean-kitchen",
+        "cereal and milk for breakfast": "make-breakfast",
+    }
+    assert predict(model, list(requests)) == list(requests.values())
+
+
+def test_mlp_is_the_papers_network(fitted):
+    import torch
+
+    model = fitted["mlp"]
+    layers = [type(layer) for layer in model.network]
+    assert layers == [torch.nn.Linear, torch.nn.ReLU, torch.nn.Dropout, torch.nn.Linear]
+    assert model.network[0].out_features == 50 and model.network[2].p == 0.2
+    assert model.config.validation_fraction == 0.05
+    assert 1 <= model.history["best_epoch"] <= model.history["epochs"] <= model.config.max_epochs
+
+
+def test_mlp_same_seed_same_network_and_global_state_untouched(kitchen):
+    import torch
+
+    config = NetworkConfig(max_epochs=15)
+    before = torch.random.get_rng_state()
+    first = BagOfWordsNetwork(config).fit(kitchen.texts, kitchen.objectives, seed=3)
+    assert torch.equal(torch.random.get_rng_state(), before)
+    second = BagOfWordsNetwork(config).fit(kitchen.texts, kitchen.objectives, seed=3)
+    other = BagOfWordsNetwork(config).fit(kitchen.texts, kitchen.objectives, seed=4)
+    texts = ["boil water", "clean up"]
+    assert np.array_equal(first.predict_proba(texts), second.predict_proba(texts))
+    assert not np.array_equal(first.predict_proba(texts), other.predict_proba(texts))
+
+
+def test_perceptron_has_no_hidden_layer(fitted):
+    import torch
+
+    model = fitted["perceptron"]
+    assert [type(layer) for layer in model.network] == [torch.nn.Dropout, torch.nn.Linear]
+
+
+def test_majority_and_keyword_baselines():
+    from baselines.intent import KeywordBaseline, MajorityClass
+
+    texts = ["boil water", "boil the kettle", "boil it", "make ramen", "ramen now"]
+    labels = ["boil", "boil", "boil", "ramen", "ramen"]
+    assert predict(MajorityClass().fit(texts, labels), ["make ramen"]) == ["boil"]
+    keyword = KeywordBaseline().fit(texts, labels)
+    assert set(keyword.keywords) == {"boil", "ramen"}  # words in >= 2 samples, pointing one way
+    assert predict(keyword, ["ramen please", "boil", "nothing known"]) == ["ramen", "boil", "boil"]
+
+
+def test_classifier_saves_weights_only_and_loads(kitchen, fitted, tmp_path):
+    model = fitted["mlp"]
+    weights, meta = model.save(tmp_path / "clf.pt", {"corpus": kitchen.name})
+    data = json.loads(meta.read_text())
+    assert data["labels"] == list(kitchen.labels) and data["vocabulary"] == list(model.vocabulary.words)
+    assert data["corpus"] == kitchen.name
+    import torch
+
+    assert set(torch.load(weights, weights_only=True)) == set(model.network.state_dict())
+    loaded = BagOfWordsNetwork.load(weights)
+    texts = ["boil water please", "tidy the kitchen"]
+    assert np.allclose(loaded.predict_proba(texts), model.predict_proba(texts))
+    assert BagOfWordsNetwork.load(meta).labels == model.labels
+    with pytest.raises(InputFileError, match="classifier not found"):
+        BagOfWordsNetwork.load(tmp_path / "missing.pt")
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(InputFileError, match="not a hybrid intent classifier"):
+        BagOfWordsNetwork.load(tmp_path / "bad.json")
+
+
+# -- cross-validation ---------------------------------------------------------------------------
+
+
+def test_stratified_folds_partition_and_balance(kitchen):
+    folds = stratified_folds(kitchen.objectives, 5, seed=0)
+    assert sorted(i for fold in folds for i in fold) == list(range(len(kitchen.samples)))
+    for label in kitchen.labels:
+        per_fold = [sum(kitchen.objectives[i] == label for i in fold) for fold in folds]
+        assert max(per_fold) - min(per_fold) <= 1
+    assert max(map(len, folds)) - min(map(len, folds)) <= 1
+    assert folds == stratified_folds(kitchen.objectives, 5, seed=0)
+    assert folds != stratified_folds(kitchen.objectives, 5, seed=1)
+
+
+def test_metrics():
+    truth, guess = ["a", "a", "b", "c"], ["a", "b", "b", "b"]
+    assert accuracy(truth, guess) == 0.5
+    # F1: a 2/3, b 2/4, c 0
+    assert macro_f1(truth, guess, ["a", "b", "c"]) == pytest.approx((2 / 3 + 0.5 + 0) / 3)
+    assert confusion(truth, guess, ["a", "b", "c"]).tolist() == [[1, 1, 0], [0, 1, 0], [0, 1, 0]]
+
+
+def test_cross_validation_summary(kitchen):
+    keyword, majority = cross_validate(kitchen, ["keyword", "majority"], folds=5, seed=0)
+    assert len(keyword.test) == 5 and keyword.confusion.sum() == len(kitchen.samples)
+    summary = majority.summary()
+    assert summary["test_mean"] == pytest.approx(0.2, abs=0.03)  # five balanced objectives
+    assert summary["validation_mean"] is None  # no early-stopping split
+    assert keyword.summary()["test_mean"] > 0.6
+    assert all(true != guess for true, guess, _ in keyword.confused_pairs())
+
+
+@pytest.mark.slow
+@needs_veil
+def test_veil500_targets():
+    """The issue's targets: the paper's MLP >= 89.6 %, the best model >= 93 % (5-fold, seed 0)."""
+    scores = {s.model: s.summary() for s in cross_validate(read_veil500(VEIL), ["mlp", "tfidf"])}
+    assert scores["mlp"]["test_mean"] >= 0.896
+    assert scores["tfidf"]["test_mean"] >= 0.93

@@ -1,0 +1,175 @@
+"""Cross-validation of the intention classifiers (the paper's Table 2 and Fig. 4).
+
+:func:`cross_validate` runs stratified k-fold cross-validation with a fixed seed: per model, the
+train, validation (the networks' 5 % early-stopping split; none for the others) and test
+accuracy of each fold, their mean and standard deviation, macro-F1 and a confusion matrix summed
+over the test folds. :func:`environment_split` does the same once on VEIL-500's own split (train
+on environments 1-8, test on 9 and 10). Accuracies are fractions in [0, 1].
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hybrid.intent.corpora import Corpus
+from hybrid.intent.models import MODELS, IntentModel, predict
+
+
+def stratified_folds(labels: Sequence[str], folds: int, seed: int) -> list[list[int]]:
+    """Sample indices split into ``folds`` test folds, each class spread evenly over them (its
+    samples shuffled by ``numpy.random.default_rng(seed)``, then dealt out in turn)."""
+    rng = np.random.default_rng(seed)
+    out: list[list[int]] = [[] for _ in range(folds)]
+    offset = 0
+    for label in sorted(set(labels)):
+        members = [i for i, x in enumerate(labels) if x == label]
+        for j, index in enumerate(rng.permutation(members).tolist()):
+            out[(offset + j) % folds].append(index)
+        offset += len(members)  # the next class starts where this one stopped: folds stay even in size
+    return [sorted(fold) for fold in out]
+
+
+def accuracy(truth: Sequence[str], guess: Sequence[str]) -> float:
+    return float(np.mean([a == b for a, b in zip(truth, guess, strict=True)])) if truth else math.nan
+
+
+def macro_f1(truth: Sequence[str], guess: Sequence[str], labels: Sequence[str]) -> float:
+    """The mean over ``labels`` of each class's F1 (0 for a class never predicted nor present
+    counts as 0 only if it is present; absent-and-unpredicted classes are left out)."""
+    scores = []
+    for label in labels:
+        tp = sum(a == label and b == label for a, b in zip(truth, guess, strict=True))
+        fp = sum(a != label and b == label for a, b in zip(truth, guess, strict=True))
+        fn = sum(a == label and b != label for a, b in zip(truth, guess, strict=True))
+        if tp + fp + fn == 0:
+            continue
+        scores.append(2 * tp / (2 * tp + fp + fn))
+    return float(np.mean(scores)) if scores else math.nan
+
+
+def confusion(truth: Sequence[str], guess: Sequence[str], labels: Sequence[str]) -> np.ndarray:
+    """counts[i, j]: samples of labels[i] classified as labels[j]."""
+    index = {label: i for i, label in enumerate(labels)}
+    counts = np.zeros((len(labels), len(labels)), dtype=int)
+    for a, b in zip(truth, guess, strict=True):
+        counts[index[a], index[b]] += 1
+    return counts
+
+
+@dataclass
+class ModelScores:
+    """One model's numbers over the folds (fractions)."""
+
+    model: str
+    labels: tuple[str, ...]
+    train: list[float] = field(default_factory=list)
+    validation: list[float] = field(default_factory=list)
+    test: list[float] = field(default_factory=list)
+    macro_f1: list[float] = field(default_factory=list)
+    confusion: np.ndarray | None = None
+    seconds: float = 0.0
+
+    def summary(self) -> dict:
+        def mean_std(values: list[float]) -> tuple[float | None, float | None]:
+            finite = [v for v in values if not math.isnan(v)]
+            if not finite:
+                return None, None
+            return float(np.mean(finite)), float(np.std(finite))
+
+        out: dict = {"model": self.model}
+        for name in ("train", "validation", "test", "macro_f1"):
+            mean, std = mean_std(getattr(self, name))
+            out[f"{name}_mean"], out[f"{name}_std"] = mean, std
+        out["test_folds"] = self.test
+        out["seconds"] = round(self.seconds, 3)
+        out["confusion"] = self.confusion.tolist() if self.confusion is not None else None
+        return out
+
+    def confused_pairs(self, top: int = 5) -> list[tuple[str, str, int]]:
+        """The largest off-diagonal cells: (true objective, predicted objective, count)."""
+        if self.confusion is None:
+            return []
+        cells = [
+            (self.labels[i], self.labels[j], int(self.confusion[i, j]))
+            for i in range(len(self.labels))
+            for j in range(len(self.labels))
+            if i != j and self.confusion[i, j]
+        ]
+        return sorted(cells, key=lambda cell: -cell[2])[:top]
+
+
+def _score(
+    name: str,
+    factory: Callable[[], IntentModel],
+    corpus: Corpus,
+    splits: list[tuple[list[int], list[int]]],
+    seed: int,
+) -> ModelScores:
+    texts, objectives = corpus.texts, corpus.objectives
+    scores = ModelScores(name, corpus.labels)
+    scores.confusion = np.zeros((len(corpus.labels), len(corpus.labels)), dtype=int)
+    start = time.perf_counter()
+    for fold, (train, test) in enumerate(splits):
+        model = factory().fit([texts[i] for i in train], [objectives[i] for i in train], seed=seed + fold)
+        train_truth = [objectives[i] for i in train]
+        test_truth = [objectives[i] for i in test]
+        test_guess = predict(model, [texts[i] for i in test])
+        scores.train.append(accuracy(train_truth, predict(model, [texts[i] for i in train])))
+        scores.validation.append(getattr(model, "history", {}).get("validation_accuracy", math.nan))
+        scores.test.append(accuracy(test_truth, test_guess))
+        scores.macro_f1.append(macro_f1(test_truth, test_guess, corpus.labels))
+        scores.confusion += confusion(test_truth, test_guess, corpus.labels)
+    scores.seconds = time.perf_counter() - start
+    return scores
+
+
+def cross_validate(
+    corpus: Corpus, models: Sequence[str] = tuple(MODELS), folds: int = 5, seed: int = 0
+) -> list[ModelScores]:
+    """Stratified ``folds``-fold cross-validation of each named model, the same folds for all."""
+    test_folds = stratified_folds(corpus.objectives, folds, seed)
+    every = set(range(len(corpus.samples)))
+    splits = [(sorted(every - set(test)), test) for test in test_folds]
+    return [_score(name, MODELS[name], corpus, splits, seed) for name in models]
+
+
+def environment_split(
+    corpus: Corpus, models: Sequence[str] = tuple(MODELS), seed: int = 0
+) -> list[ModelScores]:
+    """Train on environments 1-8, test on 9 and 10 (VEIL-500's own split), once per model."""
+    split = corpus.environment_split()
+    return [_score(name, MODELS[name], corpus, [split], seed) for name in models]
+
+
+def plot_confusion(scores: ModelScores, path: str, title: str | None = None) -> None:
+    """The confusion matrix as a PNG (rows: true objective, columns: predicted; the paper's Fig. 4)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    counts = (
+        scores.confusion if scores.confusion is not None else np.zeros((len(scores.labels),) * 2, dtype=int)
+    )
+    shares = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1)
+    size = 1.0 + 0.6 * len(scores.labels)
+    figure, axes = plt.subplots(figsize=(size + 2.5, size + 1.5))
+    axes.imshow(shares, cmap="Blues", vmin=0, vmax=1)
+    axes.set_xticks(range(len(scores.labels)), scores.labels, rotation=45, ha="right")
+    axes.set_yticks(range(len(scores.labels)), scores.labels)
+    for i in range(len(scores.labels)):
+        for j in range(len(scores.labels)):
+            if counts[i, j]:
+                colour = "white" if shares[i, j] > 0.5 else "black"
+                axes.text(j, i, str(counts[i, j]), ha="center", va="center", color=colour, fontsize=8)
+    axes.set_xlabel("predicted objective")
+    axes.set_ylabel("true objective")
+    axes.set_title(title or f"{scores.model}: test folds summed")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)

@@ -1,0 +1,307 @@
+"""Intention classifiers: texts -> a probability per objective (the paper's Sec. 3.1 and 4.1).
+
+Every model has the same narrow interface (:class:`IntentModel`): ``fit(texts, labels, seed=...)``
+and ``predict_proba(texts)``, its classes in ``labels`` (sorted). ``MODELS`` maps the names the
+command line takes to factories:
+
+- ``mlp``: the paper's network, a binary bag of words -> 50 ReLU units -> 20 % dropout -> softmax,
+  cross-entropy, Adam, early stopping on 5 % of the training split (:class:`BagOfWordsNetwork`);
+- ``perceptron``, ``keyword``, ``majority``: the baselines (:mod:`baselines.intent`);
+- ``tfidf``: TF-IDF of character 2-5-grams with a linear SVM (scikit-learn), the stronger
+  contender trained here (:class:`TfidfCharacters`).
+
+torch and scikit-learn are imported by the models that use them, when they are built. Training is
+seeded (a ``torch.Generator``; a fixed ``random_state``) and single-threaded, so a seed gives the
+same numbers on every run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from hybrid.errors import InputFileError, Location
+from hybrid.intent.features import Vocabulary
+
+FORMAT = "hybrid-intent-1"
+
+
+class IntentModel(Protocol):
+    """What cross-validation and the pipeline need of a classifier."""
+
+    labels: tuple[str, ...]
+
+    def fit(self, texts: Sequence[str], labels: Sequence[str], *, seed: int = 0) -> IntentModel: ...
+
+    def predict_proba(self, texts: Sequence[str]) -> np.ndarray: ...
+
+
+def predict(model: IntentModel, texts: Sequence[str]) -> list[str]:
+    """The most probable objective of each text (the first in label order on a tie)."""
+    return [model.labels[i] for i in np.argmax(model.predict_proba(texts), axis=1)]
+
+
+@contextlib.contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """Run torch on one thread (reproducible, and fair to a loaded machine); restore it after."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """Hyperparameters of the bag-of-words networks (the paper's MLP by default)."""
+
+    hidden: int = 50
+    """ReLU units in the hidden layer; 0 for none (the single-layer perceptron)."""
+    dropout: float = 0.2
+    """Dropout after the hidden layer (and on the input when there is no hidden layer)."""
+    learning_rate: float = 1e-3
+    """Adam's step size."""
+    batch_size: int = 16
+    """Samples per gradient step."""
+    max_epochs: int = 300
+    """A cap on passes over the training samples."""
+    patience: int = 10
+    """Stop after this many epochs without a lower validation loss; keep the best weights."""
+    min_delta: float = 1e-3
+    """A validation loss must fall by more than this to count as lower."""
+    validation_fraction: float = 0.05
+    """The share of the training split held out for early stopping (the paper: 5 %)."""
+
+
+class BagOfWordsNetwork:
+    """A binary bag of words through a small torch network, trained with early stopping.
+
+    After ``fit``: ``vocabulary``, ``labels``, ``network`` (a ``torch.nn.Sequential``), and
+    ``history`` (epochs run, best epoch, validation accuracy at the best epoch).
+    """
+
+    def __init__(self, config: NetworkConfig | None = None) -> None:
+        self.config = config or NetworkConfig()
+        self.labels: tuple[str, ...] = ()
+        self.vocabulary = Vocabulary(())
+        self.network: Any = None
+        self.history: dict[str, float] = {}
+
+    def _build(self, inputs: int, outputs: int, generator: Any) -> Any:
+        import torch
+
+        config = self.config
+        if config.hidden:
+            layers = [
+                torch.nn.Linear(inputs, config.hidden),
+                torch.nn.ReLU(),
+                torch.nn.Dropout(config.dropout),
+                torch.nn.Linear(config.hidden, outputs),
+            ]
+        else:
+            layers = [torch.nn.Dropout(config.dropout), torch.nn.Linear(inputs, outputs)]
+        network = torch.nn.Sequential(*layers)
+        with torch.no_grad():  # initialise from the seeded generator, not torch's global one
+            for layer in network:
+                if isinstance(layer, torch.nn.Linear):
+                    bound = 1.0 / math.sqrt(layer.in_features)
+                    layer.weight.uniform_(-bound, bound, generator=generator)
+                    layer.bias.uniform_(-bound, bound, generator=generator)
+        return network
+
+    def fit(self, texts: Sequence[str], labels: Sequence[str], *, seed: int = 0) -> BagOfWordsNetwork:
+        import torch
+
+        config = self.config
+        generator = torch.Generator().manual_seed(seed)
+        order = torch.randperm(len(texts), generator=generator).tolist()
+        held = max(1, round(config.validation_fraction * len(texts))) if len(texts) > 1 else 0
+        validation, training = order[:held], order[held:]
+        self.labels = tuple(sorted(set(labels)))
+        self.vocabulary = Vocabulary.fit(texts)  # the training fold's words (its validation part too)
+        class_of = {label: i for i, label in enumerate(self.labels)}
+        features = torch.from_numpy(self.vocabulary.transform(texts))
+        targets = torch.tensor([class_of[label] for label in labels])
+        # Dropout draws from torch's global generator: fork it (the caller's state is restored
+        # after) and seed it from this run's generator, so that a seed gives the same network.
+        with one_torch_thread(), torch.random.fork_rng(devices=[]):
+            torch.manual_seed(int(torch.randint(2**62, (1,), generator=generator)))
+            self.network = self._build(len(self.vocabulary), len(self.labels), generator)
+            optimiser = torch.optim.Adam(self.network.parameters(), lr=config.learning_rate)
+            loss_function = torch.nn.CrossEntropyLoss()
+            train_x, train_y = features[training], targets[training]
+            valid_x, valid_y = features[validation], targets[validation]
+            best_loss, best_epoch, best_state, epoch = math.inf, 0, None, 0
+            for epoch in range(1, config.max_epochs + 1):
+                self.network.train()
+                permutation = torch.randperm(len(training), generator=generator)
+                for start in range(0, len(training), config.batch_size):
+                    batch = permutation[start : start + config.batch_size]
+                    optimiser.zero_grad()
+                    loss_function(self.network(train_x[batch]), train_y[batch]).backward()
+                    optimiser.step()
+                if not validation:
+                    best_epoch, best_state = epoch, None
+                    continue
+                self.network.eval()
+                with torch.no_grad():
+                    loss = loss_function(self.network(valid_x), valid_y).item()
+                if loss < best_loss - config.min_delta:
+                    best_loss, best_epoch = loss, epoch
+                    best_state = {k: v.clone() for k, v in self.network.state_dict().items()}
+                elif epoch - best_epoch >= config.patience:
+                    break
+            if best_state is not None:
+                self.network.load_state_dict(best_state)
+            self.network.eval()
+            with torch.no_grad():
+                valid_accuracy = (
+                    (self.network(valid_x).argmax(1) == valid_y).float().mean().item()
+                    if validation
+                    else math.nan
+                )
+        self.history = {"epochs": epoch, "best_epoch": best_epoch, "validation_accuracy": valid_accuracy}
+        return self
+
+    def predict_proba(self, texts: Sequence[str]) -> np.ndarray:
+        import torch
+
+        with one_torch_thread(), torch.no_grad():
+            self.network.eval()
+            logits = self.network(torch.from_numpy(self.vocabulary.transform(texts)))
+            return torch.softmax(logits, dim=1).numpy()
+
+    # -- saving: weights only (a state dict) beside a JSON file with the vocabulary and the labels
+
+    def save(self, path: str | Path, extra: dict | None = None) -> tuple[Path, Path]:
+        """Write ``path`` (the state dict, torch.save) and ``path`` with ``.json`` (vocabulary,
+        labels, config, and ``extra``); returns both paths."""
+        import torch
+
+        weights = Path(path)
+        weights.parent.mkdir(parents=True, exist_ok=True)
+        meta = weights.with_suffix(".json")
+        torch.save(self.network.state_dict(), weights)
+        data = {
+            "format": FORMAT,
+            "weights": weights.name,
+            "config": asdict(self.config),
+            "labels": list(self.labels),
+            "vocabulary": list(self.vocabulary.words),
+            **(extra or {}),
+        }
+        meta.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+        return weights, meta
+
+    @classmethod
+    def load(cls, path: str | Path) -> BagOfWordsNetwork:
+        """A classifier written by :meth:`save` (the weights file or its .json)."""
+        import torch
+
+        weights = Path(path).with_suffix(".pt") if Path(path).suffix == ".json" else Path(path)
+        meta = weights.with_suffix(".json")
+        hint = "train one with `hybrid intent train --out FILE.pt`"
+        try:
+            data = json.loads(meta.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputFileError(
+                f"classifier not found: {meta}", location=Location(str(meta)), hint=hint
+            ) from None
+        except (OSError, ValueError) as error:
+            raise InputFileError(
+                f"cannot read classifier {meta}: {error}", location=Location(str(meta)), hint=hint
+            ) from None
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise InputFileError(
+                f"{meta} is not a hybrid intent classifier (format {FORMAT})",
+                location=Location(str(meta)),
+                hint=hint,
+            )
+        model = cls(NetworkConfig(**data["config"]))
+        model.labels = tuple(data["labels"])
+        model.vocabulary = Vocabulary(tuple(data["vocabulary"]))
+        model.network = model._build(
+            len(model.vocabulary), len(model.labels), torch.Generator().manual_seed(0)
+        )
+        try:
+            state = torch.load(weights, weights_only=True)
+            model.network.load_state_dict(state)
+        except (OSError, RuntimeError, ValueError) as error:
+            raise InputFileError(
+                f"cannot read classifier weights {weights}: {error}",
+                location=Location(str(weights)),
+                hint=hint,
+            ) from None
+        model.network.eval()
+        model.history = dict(data.get("history", {}))
+        return model
+
+
+class TfidfCharacters:
+    """TF-IDF of character 2-5-grams inside words (sublinear counts), a linear SVM on them
+    (scikit-learn's LinearSVC, one against the rest). Character n-grams make it robust to typos and
+    inflections (``boil``, ``boiling``, ``boild``). ``predict_proba`` is the softmax of the SVM's
+    decision values: scores that rank the objectives, not calibrated probabilities."""
+
+    def __init__(self, C: float = 1.0) -> None:
+        self.C = C
+        self.labels: tuple[str, ...] = ()
+        self.pipeline: Any = None
+
+    def fit(self, texts: Sequence[str], labels: Sequence[str], *, seed: int = 0) -> TfidfCharacters:
+        from sklearn.feature_extraction.text import TfidfVectorizer
+        from sklearn.pipeline import make_pipeline
+        from sklearn.svm import LinearSVC
+
+        self.pipeline = make_pipeline(
+            TfidfVectorizer(analyzer="char_wb", ngram_range=(2, 5), sublinear_tf=True),
+            LinearSVC(C=self.C, random_state=seed),
+        )
+        self.pipeline.fit(list(texts), list(labels))
+        self.labels = tuple(self.pipeline.classes_)
+        return self
+
+    def predict_proba(self, texts: Sequence[str]) -> np.ndarray:
+        scores = np.asarray(self.pipeline.decision_function(list(texts)), dtype=float)
+        if scores.ndim == 1:  # two classes: one decision value, for the second
+            scores = np.stack([-scores, scores], axis=1)
+        scores = np.exp(scores - scores.max(axis=1, keepdims=True))
+        return scores / scores.sum(axis=1, keepdims=True)
+
+
+def _perceptron() -> IntentModel:
+    from baselines.intent import Perceptron
+
+    return Perceptron()
+
+
+def _keyword() -> IntentModel:
+    from baselines.intent import KeywordBaseline
+
+    return KeywordBaseline()
+
+
+def _majority() -> IntentModel:
+    from baselines.intent import MajorityClass
+
+    return MajorityClass()
+
+
+MODELS: dict[str, Callable[[], IntentModel]] = {
+    "mlp": BagOfWordsNetwork,
+    "perceptron": _perceptron,
+    "keyword": _keyword,
+    "majority": _majority,
+    "tfidf": TfidfCharacters,
+}
+"""Model names (as the command line takes them) -> a fresh, untrained model."""
