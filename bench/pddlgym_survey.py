@@ -102,6 +102,11 @@ class Row:
     fast_downward: dict = field(default_factory=dict)  # status, length, seconds, planner, via
 
     @property
+    def malformed(self) -> bool:
+        """hybrid finds a syntax error and unified-planning's reader cannot read the files either."""
+        return self.load.get("error") == "pddl-syntax" and self.fast_downward.get("status") == "unreadable"
+
+    @property
     def agrees(self) -> bool | None:
         """Both solved with the same optimal length (None: not both solved)."""
         if self.hybrid.get("status") == "solved" and self.fast_downward.get("status") == "solved":
@@ -307,6 +312,8 @@ def _verdict(row: Row) -> str:
             return "no problem shipped"
         if row.expected_refusal and row.load.get("error") == "unsupported":
             return f"right: {row.expected_refusal} are not modelled"
+        if row.malformed:
+            return "right: a malformed file (unified-planning's reader refuses it too)"
         return "to fix: deterministic PDDL that should load"
     if row.expected_refusal:
         return f"loads, though it uses {row.expected_refusal}"
@@ -338,8 +345,8 @@ def write_docs(rows: list[Row], time_limit: float, seconds: float, jobs: int) ->
         f"({seconds / 60:.0f} min); raw figures in `bench/results/pddlgym.json`.\n\n"
         f"{counts['domains']} domains: {counts['load']} load, {counts['solved']} solved by hybrid within "
         f"{time_limit:g} s, {counts['agree']} with Fast Downward's optimal length, {counts['differ']} with "
-        f"another; {counts['right_refusals']} refused for a feature hybrid does not model, "
-        f"{counts['to_fix']} refused that should load."
+        f"another; {counts['right_refusals']} refused rightly (a feature hybrid does not model, or a "
+        f"malformed file), {counts['to_fix']} refused that should load."
     )
     block = f"{START}\n{summary}\n\n{table(rows)}\n{END}"
     text = DOCS.read_text() if DOCS.is_file() else ""
@@ -362,8 +369,9 @@ machine, shared with other work: read them as orders of magnitude.
 The table is generated: `python bench/pddlgym_survey.py` rewrites it (and
 `bench/results/pddlgym.json`). `tests/test_pddlgym_domains.py` (`pytest -m slow`) checks the same
 verdicts: every domain either plans, with Fast Downward's optimal length where both answer, or is
-refused with the right error class (unsupported, exit 6, for the features hybrid does not model:
-probabilistic effects, derived predicates, numeric fluents, durative actions).
+refused with the right error class: unsupported (exit 6) for the features hybrid does not model
+(probabilistic effects, derived predicates, numeric fluents, durative actions), a syntax error
+(exit 4) for a malformed file, one that unified-planning's reader refuses too.
 
 Many pddlgym domains name their actions as predicates too (`(pickup ?x)` in a precondition, with
 every such literal listed in `:init`, and a `(:actions ...)` section): that is how pddlgym builds its

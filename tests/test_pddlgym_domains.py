@@ -1,5 +1,7 @@
 """Every domain shipped in the pddlgym package, dropped into a domains folder: it plans (with Fast
-Downward's optimal length where both answer) or it is refused with the right error class.
+Downward's optimal length where both answer) or it is refused with the right error class
+(unsupported for a feature hybrid does not model, a syntax error for a file that unified-planning's
+reader cannot read either).
 
 Slow (``pytest -m slow``): one ``hybrid`` process per step, as bench/pddlgym_survey.py runs them
 (that script writes the table of docs/domains.md). Skipped when pddlgym is not installed (it is in
@@ -43,6 +45,8 @@ def test_pddlgym_domain_plans_or_is_refused_rightly(name, tmp_path):
     row = survey.survey_domain(name, folder, TIME_LIMIT, env)
     if row.problem is None:
         pytest.skip("pddlgym ships no problem for this domain")
+    if row.malformed:
+        return  # a syntax error that unified-planning's reader finds too: the right refusal
     if row.expected_refusal:
         assert not row.load["ok"] and row.load["error"] == "unsupported", (row.expected_refusal, row.load)
         return
