@@ -378,3 +378,17 @@ def test_cli_pddl_error_has_location_and_no_traceback(tmp_path):
     as_json = _cli("inspect", str(tmp_path / "d.pddl"), str(PROBLEM), "--json")
     data = json.loads(as_json.stdout)
     assert data["error"] == "pddl-semantic" and data["line"] == 13 and data["exit_code"] == 5
+
+
+def test_unclosed_define_with_hanging_indentation(tmp_path):
+    """Continuation lines indented less than the '(' they continue (pddlgym's navigation
+    domains) do not hide which list is unclosed: here the (define ...) itself."""
+    domain = DOMAIN.read_text().replace(
+        "    :precondition (and (at-robby ?from) (not (= ?from ?to)))",
+        "    :precondition (and (at-robby ?from)\n        (not (= ?from ?to)))",
+    )
+    assert domain.rstrip().endswith(")")
+    domain = domain.rstrip()[:-1]
+    with pytest.raises(PDDLSyntaxError, match=r"'\(' opened here is never closed") as info:
+        _load(tmp_path, domain)
+    assert (info.value.location.line, info.value.location.column) == (2, 1)

@@ -153,10 +153,11 @@ def parse_sexpr(text: str, path: str | None = None) -> SList:
 
 def _likely_unclosed(text: str, start_at: int = 0) -> tuple[int, int] | None:
     """Line and column of the '(' that most likely lacks its ')': the innermost open list, opened
-    on an earlier line, when a later line starts a list at its column or left of it (indentation
-    says it ended)."""
-    stack: list[tuple[int, int]] = []
-    line, line_start, last, first_on_line = 1, start_at, start_at, True
+    on an earlier line, when a later line starts with a list at or left of the indentation of the
+    line that opened it (indentation says it ended; continuation lines indented deeper, as in
+    ``:precondition (and (p)`` followed by ``(q)``, say nothing)."""
+    stack: list[tuple[int, int, int]] = []  # (line, column, indentation of that line)
+    line, line_start, last, first_on_line, indent = 1, start_at, start_at, True, 1
     for match in _TOKEN.finditer(text, start_at):
         piece, start = match.group(), match.start()
         newlines = text.count("\n", last, start)
@@ -168,10 +169,12 @@ def _likely_unclosed(text: str, start_at: int = 0) -> tuple[int, int] | None:
         if piece[0] == ";":
             continue
         column = start - line_start + 1
+        if first_on_line:
+            indent = column
         if piece == "(":
-            if first_on_line and stack and stack[-1][0] < line and column <= stack[-1][1]:
-                return stack[-1]
-            stack.append((line, column))
+            if first_on_line and stack and stack[-1][0] < line and column <= stack[-1][2]:
+                return stack[-1][:2]
+            stack.append((line, column, indent))
         elif piece == ")" and stack:
             stack.pop()
         first_on_line = False
