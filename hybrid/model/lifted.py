@@ -1,13 +1,15 @@
 """The lifted model: a domain and problem as plain frozen data, before grounding.
 
-:mod:`hybrid.model.parse` builds it from unified-planning's parsed problem;
-:mod:`hybrid.model.ground` turns it into a :class:`~hybrid.model.task.Task`. Formulas are nested
+:mod:`hybrid.model.check` builds its parts while checking the files and :mod:`hybrid.model.parse`
+assembles it (or, as the tests' independent judge, builds it from unified-planning's parsed
+problem); :mod:`hybrid.model.ground` turns it into a :class:`~hybrid.model.task.Task`. Formulas are nested
 tuples, so the grounder can walk them without knowing anything of unified-planning:
 
 ``("and", (f, ...))``, ``("or", (f, ...))``, ``("not", f)``, ``("atom", predicate, terms)``,
 ``("eq", term, term)``, ``("forall", variables, f)``, ``("exists", variables, f)``,
 ``("true",)`` and ``("false",)``; a term is a variable ``"?x"`` or an object name, and
-``variables`` is a tuple of ``(variable, type)`` pairs.
+``variables`` is a tuple of ``(variable, type)`` pairs. Effects are flat: each literal carries
+the variables of every ``forall`` around it and the condition of its ``when``.
 """
 
 from __future__ import annotations
