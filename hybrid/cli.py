@@ -505,6 +505,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_commands(add, task_arguments)
 
+    from hybrid.intent.commands import add_commands as add_intent_commands
+
+    add_intent_commands(add, task_arguments)
+
     p = add(
         "demo",
         cmd_demo,

@@ -320,3 +320,84 @@ def test_veil500_targets():
     scores = {s.model: s.summary() for s in cross_validate(read_veil500(VEIL), ["mlp", "tfidf"])}
     assert scores["mlp"]["test_mean"] >= 0.896
     assert scores["tfidf"]["test_mean"] >= 0.93
+
+
+# -- the commands -------------------------------------------------------------------------------
+
+
+def _run(capsys, *args) -> tuple[int, str, str]:
+    from hybrid.cli import main
+
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_intent_cv_json_on_the_builtin_corpus(capsys, tmp_path, monkeypatch):
+    monkeypatch.delenv(ENVIRONMENT_VARIABLE, raising=False)
+    figure = tmp_path / "fig.png"
+    code, out, err = _run(
+        capsys,
+        "intent",
+        "cv",
+        "--json",
+        "--models",
+        "keyword,majority",
+        "--folds",
+        "3",
+        "--figure",
+        str(figure),
+    )
+    assert code == 0, err
+    data = json.loads(out)
+    assert "built-in kitchen corpus" in err  # the notice
+    assert data["unit"] == "fraction" and data["folds"] == 3 and data["corpus"] == BUILTIN_NAME
+    assert set(data["models"]) == {"keyword", "majority"} and data["best"] == "keyword"
+    assert 0 <= data["models"]["keyword"]["test_mean"] <= 1 and data["models"]["keyword"]["test_std"] >= 0
+    assert data["environment_split"] is None  # the built-in corpus has no environments
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_intent_cv_text_with_the_environment_split(capsys, tmp_path):
+    corpus = tmp_path / "data.xml"
+    points = [
+        f"<point><text>{text}</text><environment>kitchen_scenario_environment_number_{env}</environment>"
+        f"<objective>{label}</objective></point>"
+        for env in range(1, 11)
+        for text, label in (("boil the water", "Boiling Water"), ("make ramen", "Making Ramen"))
+    ]
+    corpus.write_text("<root>" + "".join(points) + "</root>")
+    code, out, err = _run(
+        capsys, "intent", "cv", "--corpus", str(corpus), "--models", "keyword", "--no-figure"
+    )
+    assert code == 0, err
+    assert "VEIL-500: 20 samples, 2 objectives" in out
+    assert "train on environments 1-8 (16), test on 9 and 10 (4)" in out
+    assert "keyword     100.0 ±  0.0" in out
+
+
+def test_intent_command_errors(capsys, tmp_path):
+    code, out, err = _run(capsys, "intent", "cv", "--models", "nope", "--json")
+    assert code == 2 and json.loads(out)["error"] == "usage" and "choose from mlp" in err
+    code, _, err = _run(capsys, "intent", "cv", "--corpus", str(tmp_path / "none.xml"))
+    assert code == 3 and "corpus file not found" in err and "Traceback" not in err
+    (tmp_path / "bad.xml").write_text("<root><point>\n</root>")
+    code, _, err = _run(capsys, "intent", "train", "--corpus", str(tmp_path / "bad.xml"))
+    assert code == 3 and "bad.xml:2:" in err and "malformed XML" in err
+
+
+def test_intent_train_saves_a_default_classifier(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("HYBRID_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv(ENVIRONMENT_VARIABLE, raising=False)
+    from hybrid.intent.commands import default_classifier_path
+
+    code, out, err = _run(capsys, "intent", "train", "--model", "perceptron", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["weights"] == str(default_classifier_path(BUILTIN_NAME, "perceptron"))
+    assert data["corpus"] == BUILTIN_NAME and data["train_accuracy"] > 0.9
+    model = BagOfWordsNetwork.load(data["weights"])
+    assert model.labels == builtin_corpus().labels
+    monkeypatch.setenv("HYBRID_CACHE_DIR", "off")
+    code, _, err = _run(capsys, "intent", "train")
+    assert code == 2 and "--out" in err

@@ -1,0 +1,217 @@
+"""The intention commands: ``hybrid intent cv`` and ``hybrid intent train``.
+
+cli.py calls :func:`add_commands` with its ``add(name, func, help)``; torch, scikit-learn and
+matplotlib are imported inside the commands only, so ``import hybrid.cli`` stays light.
+
+- ``cv``: stratified k-fold cross-validation (fixed seed) of every model in ``MODELS``, train /
+  validation / test accuracy as mean and standard deviation (the paper's Table 2) with macro-F1;
+  VEIL-500's own environment split (train 1-8, test 9 and 10); a confusion-matrix PNG of the best
+  model (the paper's Fig. 4). ``--json`` gives fractions in [0, 1].
+- ``train``: fits one network classifier on a whole corpus and saves it (weights-only state dict
+  and a JSON file with vocabulary and labels), by default where :func:`default_classifier_path`
+  says, which is where the pipeline looks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+import time
+from pathlib import Path
+
+from hybrid.errors import UsageError
+from hybrid.intent.corpora import BUILTIN_NAME, Corpus, load_corpus
+
+
+def default_classifier_path(corpus_name: str = BUILTIN_NAME, model: str = "mlp") -> Path | None:
+    """Where ``hybrid intent train`` saves and the pipeline loads a classifier: the cache folder's
+    ``intent/`` (``$HYBRID_CACHE_DIR``), None when caching is off."""
+    from hybrid.model.cache import cache_dir
+
+    folder = cache_dir()
+    if folder is None:
+        return None
+    slug = re.sub(r"[^a-z0-9]+", "-", corpus_name.lower()).strip("-")
+    return folder / "intent" / f"{slug}-{model}.pt"
+
+
+def _corpus(args) -> Corpus:
+    corpus = load_corpus(args.corpus)
+    if corpus.notice:
+        print(f"hybrid: {corpus.notice}", file=sys.stderr)
+    return corpus
+
+
+def _models(text: str | None) -> list[str]:
+    from hybrid.intent.models import MODELS
+
+    if not text:
+        return list(MODELS)
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in MODELS]
+    if unknown or not names:
+        raise UsageError(
+            f"unknown model {', '.join(unknown) or text!r}", hint=f"choose from {', '.join(MODELS)}"
+        )
+    return names
+
+
+def _percent(mean: float | None, std: float | None) -> str:
+    return "      -      " if mean is None else f"{100 * mean:5.1f} ± {100 * (std or 0):4.1f}"
+
+
+def cmd_intent_cv(args) -> int:
+    from hybrid.intent.evaluate import cross_validate, environment_split, plot_confusion
+
+    corpus = _corpus(args)
+    models = _models(args.models)
+    if args.folds < 2 or args.folds > min(corpus.counts.values()):
+        raise UsageError(
+            f"--folds {args.folds}: need 2 to {min(corpus.counts.values())} (the smallest objective's samples)"
+        )
+    started = time.perf_counter()
+    scores = []
+    for name in models:
+        if not args.json:
+            print(f"  cross-validating {name} ...", file=sys.stderr, flush=True)
+        scores.extend(cross_validate(corpus, [name], folds=args.folds, seed=args.seed))
+    has_split = all(sample.environment is not None for sample in corpus.samples)
+    split = environment_split(corpus, models, seed=args.seed) if has_split else []
+    best = max(scores, key=lambda s: s.summary()["test_mean"])
+    figure = (
+        None
+        if args.no_figure
+        else Path(args.figure or f"intent-confusion-{corpus.name.split()[0].lower()}.png")
+    )
+    if figure is not None:
+        figure.parent.mkdir(parents=True, exist_ok=True)
+        plot_confusion(best, str(figure), f"{corpus.name}, {best.model}: {args.folds} test folds summed")
+    data = {
+        "corpus": corpus.name,
+        "samples": len(corpus.samples),
+        "objectives": list(corpus.labels),
+        "folds": args.folds,
+        "seed": args.seed,
+        "unit": "fraction",
+        "models": {s.model: s.summary() for s in scores},
+        "best": best.model,
+        "confused": [list(cell) for cell in best.confused_pairs()],
+        "environment_split": {s.model: s.summary() for s in split} if split else None,
+        "figure": str(figure) if figure else None,
+        "seconds": round(time.perf_counter() - started, 1),
+    }
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    print(f"{corpus.name}: {len(corpus.samples)} samples, {len(corpus.labels)} objectives")
+    print(
+        f"stratified {args.folds}-fold cross-validation, seed {args.seed}; accuracy in % (mean ± std over folds)"
+    )
+    print(f"  {'model':<11} {'train':>13} {'validation':>13} {'test':>13} {'macro-F1':>13}")
+    for s in scores:
+        d = s.summary()
+        print(
+            f"  {s.model:<11} {_percent(d['train_mean'], d['train_std'])} "
+            f"{_percent(d['validation_mean'], d['validation_std'])} {_percent(d['test_mean'], d['test_std'])} "
+            f"{_percent(d['macro_f1_mean'], d['macro_f1_std'])}"
+        )
+    if split:
+        train, test = corpus.environment_split()
+        print(f"environment split: train on environments 1-8 ({len(train)}), test on 9 and 10 ({len(test)})")
+        for s in split:
+            d = s.summary()
+            print(
+                f"  {s.model:<11} test {100 * d['test_mean']:5.1f} %   macro-F1 {100 * d['macro_f1_mean']:5.1f} %"
+            )
+    print(f"most confused by {best.model} (true -> predicted: count):")
+    for true, guess, count in best.confused_pairs():
+        print(f"  {true} -> {guess}: {count}")
+    if figure:
+        print(f"confusion matrix of {best.model}: {figure}")
+    return 0
+
+
+def cmd_intent_train(args) -> int:
+    from hybrid.intent.evaluate import accuracy
+    from hybrid.intent.models import MODELS, BagOfWordsNetwork, predict
+
+    corpus = _corpus(args)
+    if args.model not in ("mlp", "perceptron"):
+        raise UsageError(f"--model {args.model}: only the networks (mlp, perceptron) can be saved")
+    out = Path(args.out) if args.out else default_classifier_path(corpus.name, args.model)
+    if out is None:
+        raise UsageError(
+            "caching is off ($HYBRID_CACHE_DIR), so there is no default place", hint="give --out FILE.pt"
+        )
+    started = time.perf_counter()
+    model = MODELS[args.model]().fit(corpus.texts, corpus.objectives, seed=args.seed)
+    if not isinstance(model, BagOfWordsNetwork):  # the registry's networks all are
+        raise UsageError(f"--model {args.model} cannot be saved")
+    train_accuracy = accuracy(corpus.objectives, predict(model, corpus.texts))
+    extra = {
+        "corpus": corpus.name,
+        "model": args.model,
+        "seed": args.seed,
+        "samples": len(corpus.samples),
+        "train_accuracy": train_accuracy,
+        "history": model.history,
+    }
+    weights, meta = model.save(out, extra)
+    data = {
+        **extra,
+        "weights": str(weights),
+        "meta": str(meta),
+        "seconds": round(time.perf_counter() - started, 2),
+    }
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(
+            f"trained {args.model} on {corpus.name} ({len(corpus.samples)} samples, {len(corpus.labels)} objectives, "
+            f"{len(model.vocabulary)} words) in {data['seconds']} s; training accuracy {100 * train_accuracy:.1f} %"
+        )
+        print(f"saved: {weights} (weights) and {meta} (vocabulary, labels)")
+    return 0
+
+
+def add_commands(add, task_arguments) -> None:
+    """Add ``intent cv`` and ``intent train`` through cli.py's ``add(name, func, help)``."""
+    del task_arguments  # the intent commands take no task
+
+    def show_help(args) -> int:
+        parser.print_help()
+        return 2
+
+    parser = add(
+        "intent", show_help, "intention detection: instructions -> objectives (VEIL-500 or built-in)"
+    )
+    sub = parser.add_subparsers(dest="intent_command", required=True, parser_class=type(parser))
+
+    def sub_command(name: str, func, help_text: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+        p.add_argument(
+            "--corpus",
+            help="VEIL-500's data.xml or its folder (default: $HYBRID_VEIL500, else hybrid's built-in kitchen corpus)",
+        )
+        p.add_argument("--seed", type=int, default=0, help="the folds' and the models' seed (default 0)")
+        p.set_defaults(func=func)
+        return p
+
+    p = sub_command("cv", cmd_intent_cv, "cross-validate the classifiers (the paper's Table 2 and Fig. 4)")
+    p.add_argument("--folds", type=int, default=5, help="default 5")
+    p.add_argument(
+        "--models", help="comma-separated names (default: all: mlp, perceptron, keyword, majority, tfidf)"
+    )
+    p.add_argument(
+        "--figure", help="confusion-matrix PNG of the best model (default: intent-confusion-<corpus>.png)"
+    )
+    p.add_argument("--no-figure", action="store_true", help="do not draw the confusion matrix")
+
+    p = sub_command(
+        "train", cmd_intent_train, "train a classifier on a whole corpus and save it for the pipeline"
+    )
+    p.add_argument("--model", default="mlp", choices=["mlp", "perceptron"], help="default: mlp (the paper's)")
+    p.add_argument("--out", help="the weights file (a .json with vocabulary and labels goes beside it)")
