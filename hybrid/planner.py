@@ -14,8 +14,11 @@ from __future__ import annotations
 
 import enum
 import heapq
+import signal
+import threading
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 from hybrid.errors import UsageError
@@ -97,15 +100,73 @@ def _extract(parents: dict[int, tuple[int, int] | None], state: int) -> tuple[in
     return tuple(reversed(plan))
 
 
-def _projected(search):
+class _TimeUp(Exception):
+    """Raised by the alarm of :func:`_alarm` inside a search that ran past its time limit."""
+
+
+ALARM_GRACE = 0.25  # seconds past the limit before the alarm interrupts what the clock checks missed
+
+
+@contextmanager
+def _alarm(seconds: float | None):
+    """Raise :class:`_TimeUp` in the block once ``seconds`` (plus ``ALARM_GRACE``) have passed.
+
+    The searches check the clock themselves, but between two checks sits work they cannot split:
+    one LM-cut evaluation or the stubborn sets' set-up takes seconds on a task with 100,000
+    operators. A SIGALRM timer interrupts those too. It is used only where it is safe: POSIX, the
+    main thread, and no SIGALRM handler of the caller's installed; elsewhere the clock checks alone
+    hold the limit.
+    """
+    usable = (
+        seconds is not None
+        and hasattr(signal, "setitimer")
+        and threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGALRM) in (signal.SIG_DFL, None)
+    )
+    if not usable:
+        yield
+        return
+    armed = [True]
+
+    def ring(signum, frame):
+        if armed[0]:
+            raise _TimeUp
+
+    previous = signal.signal(signal.SIGALRM, ring)
+    signal.setitimer(signal.ITIMER_REAL, max(seconds, 0.0) + ALARM_GRACE)
+    try:
+        yield
+    finally:
+        try:
+            armed[0] = False
+        finally:  # runs even when the alarm rang just as the block ended
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
+
+
+def _projected(search, name: Callable[[Task, dict], str]):
     """Run ``search`` on the relevant projection of the task and map its plan back (see
     :mod:`hybrid.relevance`); ``prune=False`` searches the whole task. The time limit counts from
-    here: the projection's time is taken off what the search gets."""
+    here: the projection's time is taken off what the search gets, and :func:`_alarm` stops the
+    whole call (projection included) when the search's own clock checks come too late."""
 
     def run(task: Task, limits: Limits = Limits(), start: int | None = None, prune: bool = True, **options):
+        began = time.perf_counter()
+        try:
+            with _alarm(limits.seconds):
+                return _run(task, limits, start, prune, began, options)
+        except _TimeUp:
+            seconds = time.perf_counter() - began
+            return PlanResult(
+                Status.LIMIT,
+                name(task, options),
+                seconds=seconds,
+                message=f"stopped after {seconds:.2f} s (time limit, inside one step of the search)",
+            )
+
+    def _run(task: Task, limits: Limits, start: int | None, prune: bool, began: float, options: dict):
         if not prune:
             return search(task, limits, start=start, **options)
-        began = time.perf_counter()
         projection = relevant_projection(task)
         if start is not None:
             start &= projection.relevant_atoms
@@ -344,8 +405,8 @@ def _astar(
     )
 
 
-bfs = _projected(_bfs)
-astar = _projected(_astar)
+bfs = _projected(_bfs, lambda task, options: "bfs")
+astar = _projected(_astar, lambda task, options: f"astar({options.get('heuristic') or heuristic_for(task)})")
 
 PLANNERS: dict[str, Callable[..., PlanResult]] = {"bfs": bfs, "astar": astar}
 

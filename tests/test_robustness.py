@@ -4,6 +4,7 @@ wrongly (issue 6, items 7 and 8), each run through the command line as a user wo
 from __future__ import annotations
 
 import json
+import signal
 from pathlib import Path
 
 import pytest
@@ -188,3 +189,31 @@ def test_readme_python_examples_run(tmp_path, monkeypatch, capsys):
     out = capsys.readouterr().out
     assert out.startswith("valid: yes") and "optimum 8" in out
     assert (tmp_path / "policy.plan").read_text().count("\n") >= 8
+
+
+def test_time_limit_holds_inside_one_long_step(monkeypatch):
+    """One heuristic call longer than the limit (LM-cut on 100,000 operators takes seconds) is cut
+    short too: the search's clock checks fall between calls, the alarm inside one."""
+    import time
+
+    from hybrid import heuristics
+    from hybrid.planner import Limits, Status, astar
+
+    def slow(task):
+        def h(state):
+            time.sleep(5)
+            return 0
+
+        return h
+
+    monkeypatch.setitem(heuristics.HEURISTICS, "slow", slow)
+    task = load_task(
+        ROOT / "domains/blocksworld/domain.pddl", ROOT / "domains/blocksworld/problems/sussman.pddl"
+    )
+    began = time.perf_counter()
+    result = astar(task, Limits(seconds=0.5), heuristic="slow")
+    elapsed = time.perf_counter() - began
+    assert result.status is Status.LIMIT and result.planner == "astar(slow)", result
+    assert elapsed < 1.5 and "time limit" in result.message
+    assert signal.getsignal(signal.SIGALRM) == signal.SIG_DFL  # the caller's handler is back
+    assert astar(task, Limits(seconds=0.5)).length == 6  # and the next search is not disturbed
