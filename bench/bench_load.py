@@ -251,6 +251,7 @@ def main() -> int:
         "date": time.strftime("%Y-%m-%d"),
         "python": platform.python_version(),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "load_average_1min": round(os.getloadavg()[0], 1),
         "repeats": args.repeats,
         "first_load_in_process_ms": round(first_load_ms, 3),
         "targets": TARGETS,
@@ -278,7 +279,8 @@ def markdown(report) -> str:
 
     p = report["processes"]
     lines = [
-        f"Run {report['date']}, Python {report['python']}, {report['machine']}; "
+        f"Run {report['date']}, Python {report['python']}, {report['machine']} (load average "
+        f"{report['load_average_1min']}: the machine is shared); "
         "`python bench/bench_load.py`; raw figures in `bench/results/load.json`. In-process loads with no "
         f'cache, milliseconds, median of {report["repeats"]}; pymimir parses and grounds (`mode="grounded"`), '
         "pyperplan parses and grounds with its own modules (STRIPS with typing only).",
