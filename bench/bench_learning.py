@@ -39,31 +39,29 @@ CAP = 150_000
 # group -> (agent, tasks, options, seeds)
 GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
     "default": ("hybrid", PAPER_TASKS, PAPER_BEST, 10),
-    "default-tensor": ("hybrid", PAPER_TASKS, {**PAPER_BEST, "observation": "tensor"}, 10),
+    "otr": ("hybrid", PAPER_TASKS, {"reward": "otr"}, 10),
+    "pbr": ("hybrid", PAPER_TASKS, {"reward": "pbr"}, 10),
     "ir-g-per-target": ("hybrid", PAPER_TASKS, IR_G_PER_TARGET, 10),
-    "ir-g-per-target-tensor": ("hybrid", PAPER_TASKS, {**IR_G_PER_TARGET, "observation": "tensor"}, 10),
-    "default-ours": ("hybrid", OUR_TASKS, PAPER_BEST, 10),
     "sb3-dqn": ("sb3-dqn", PAPER_TASKS, {}, 10),
     "sb3-maskable-ppo": ("sb3-maskable-ppo", PAPER_TASKS, {}, 10),
+    "default-tensor": ("hybrid", PAPER_TASKS, {**PAPER_BEST, "observation": "tensor"}, 10),
+    "ir-g-per-target-tensor": ("hybrid", PAPER_TASKS, {**IR_G_PER_TARGET, "observation": "tensor"}, 10),
+    "default-ours": ("hybrid", OUR_TASKS, PAPER_BEST, 10),
+    "otr-ours": ("hybrid", OUR_TASKS, {"reward": "otr"}, 10),
 }
 
 
 def jobs(groups: list[str], cap: int) -> list[dict]:
+    """Seed by seed across the groups, boiling water first: a stopped benchmark has every group
+    with a few seeds rather than a few groups with all of them."""
     out = []
-    for group in groups:
-        agent, tasks, options, seeds = GROUPS[group]
-        for task in tasks:
-            for seed in range(seeds):
-                out.append(
-                    {
-                        "group": group,
-                        "agent": agent,
-                        "task": task,
-                        "options": options,
-                        "seed": seed,
-                        "cap": cap,
-                    }
-                )
+    for task_index in range(2):
+        for seed in range(max(GROUPS[g][3] for g in groups)):
+            for group in groups:
+                agent, tasks, options, seeds = GROUPS[group]
+                if seed < seeds and task_index < len(tasks):
+                    job = {"group": group, "agent": agent, "task": tasks[task_index], "options": options}
+                    out.append({**job, "seed": seed, "cap": cap})
     return out
 
 

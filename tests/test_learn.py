@@ -313,3 +313,21 @@ def test_potential_reward_keeps_the_terminal_optimum():
     assert values["potential"].state_values[start] == pytest.approx(values["terminal"].state_values[start])
     assert plan_return("potential") == pytest.approx(values["potential"].state_values[start])
     assert plan_return("intermediate") < values["intermediate"].state_values[start] - 0.01
+
+
+@pytest.mark.slow
+def test_boil_water_paper_is_learned_by_the_default_configuration():
+    """The paper's best configuration on boiling water at the paper's size: over seeds 0-2, at least
+    two runs reach the goal in a greedy test episode within 20,000 iterations, and each such run's
+    final greedy policy reaches the goal from at least 15 % of the reachable states (the policy
+    check; docs/learning.md gives the distributions over 10 seeds)."""
+    from hybrid.learn.check import check_policy
+
+    task = load_task(*project_paths("kitchen", "boil-water-paper"))
+    succeeded = 0
+    for seed in range(3):
+        result = train(task, TrainConfig(iterations=20_000, seed=seed))
+        if result.success:
+            succeeded += 1
+            assert check_policy(task, result._agent).reaches_goal >= 0.15, f"seed {seed}"
+    assert succeeded >= 2
