@@ -7,6 +7,9 @@ operators that interfere with it; for an inapplicable one, the achievers of one 
 precondition literals (one per clause). Expanding only its applicable operators keeps an optimal
 plan reachable, so optimal searches stay optimal.
 
+Interference masks take operators x operators bits; above ``PRECOMPUTE_OPERATORS`` operators
+they are computed when a state asks for them (pddlgym's footwear has 140,000 operators).
+
 With conditional effects, interference is taken conservatively: two operators interfere when one
 may change an atom the other reads (precondition or effect condition) or may change, so applying
 them in either order gives the same state and neither can disable the other.
@@ -22,6 +25,27 @@ def _bits(mask: int):
         low = mask & -mask
         yield low.bit_length() - 1
         mask ^= low
+
+
+PRECOMPUTE_OPERATORS = 20_000  # up to here every interference mask is built at once (ops^2 bits)
+
+
+class _LazyInterference:
+    """``interferes[o]`` computed on first use, the last CACHE of them kept."""
+
+    CACHE = 4096
+
+    def __init__(self, compute):
+        self.compute = compute
+        self.cache: dict[int, int] = {}
+
+    def __getitem__(self, o: int) -> int:
+        mask = self.cache.get(o)
+        if mask is None:
+            if len(self.cache) >= self.CACHE:
+                self.cache.pop(next(iter(self.cache)))
+            mask = self.cache[o] = self.compute(o)
+        return mask
 
 
 class StubbornSets:
@@ -56,17 +80,25 @@ class StubbornSets:
                 readers[a] |= bit
         self.adders = adders
         self.deleters = deleters
-        interferes = []
-        for o in range(len(ops)):
-            mask = 0
-            for a in _bits(may_add[o] | may_delete[o]):
-                mask |= readers[a] | adders[a] | deleters[a]
-            for a in _bits(reads[o]):
-                mask |= adders[a] | deleters[a]
-            interferes.append(mask & ~(1 << o))
-        self.interferes = interferes
+        self.readers = readers
+        self.changes = [may_add[o] | may_delete[o] for o in range(len(ops))]
+        self.reads = reads
+        if len(ops) <= PRECOMPUTE_OPERATORS:
+            self.interferes = [self._interference(o) for o in range(len(ops))]
+        else:  # ops x ops bits would not fit: computed when asked, the recent ones kept
+            self.interferes = _LazyInterference(self._interference)
         self.preconditions = [op.preconditions for op in ops]
         self.goal = task.goal
+
+    def _interference(self, o: int) -> int:
+        """The operators that interfere with operator ``o`` (as a mask)."""
+        readers, adders, deleters = self.readers, self.adders, self.deleters
+        mask = 0
+        for a in _bits(self.changes[o]):
+            mask |= readers[a] | adders[a] | deleters[a]
+        for a in _bits(self.reads[o]):
+            mask |= adders[a] | deleters[a]
+        return mask & ~(1 << o)
 
     def _enablers(self, clauses, state: int) -> int:
         """Operators that can satisfy one chosen unsatisfied literal of every clause."""

@@ -50,3 +50,25 @@ def test_generated_tasks_match_unified_planning(tmp_path, family, size, operator
     assert len(task.operators) == operators
     report = crosscheck_with_unified_planning(parsed, task, 2, 25, random.Random(0))
     assert not report.mismatches, report.mismatches[0]
+
+
+def test_lazy_interference_prunes_like_the_precomputed_one(monkeypatch):
+    """Above PRECOMPUTE_OPERATORS operators the stubborn sets compute interference on demand
+    (footwear's 140,000 operators would need 2.4 GB of masks); the sets are the same."""
+    import hybrid.pruning
+    from hybrid.model import load_task
+    from hybrid.pruning import StubbornSets
+
+    from .conftest import project_paths
+
+    task = load_task(*project_paths("kitchen", "make-breakfast"))
+    eager = StubbornSets(task)
+    monkeypatch.setattr(hybrid.pruning, "PRECOMPUTE_OPERATORS", 0)
+    lazy = StubbornSets(task)
+    monkeypatch.setattr(hybrid.pruning._LazyInterference, "CACHE", 3)  # eviction exercised too
+    assert not isinstance(lazy.interferes, list)
+    sim = task.simulator
+    for state in sim.random_walk(random.Random(2), 200):
+        mask = sim.applicable_mask(state)
+        if not task.goal_reached(state):
+            assert lazy.prune(state, mask) == eager.prune(state, mask)
