@@ -236,6 +236,15 @@ CASES = [
         13,
     ),
     (
+        "probabilistic-init",
+        UnsupportedFeatureError,
+        None,
+        ("(free left)", "(probabilistic 0.5 (free left))"),
+        r"unsupported PDDL feature: probabilistic effects in :init",
+        "problem",
+        5,
+    ),
+    (
         "dash-glued-to-type",
         PDDLSyntaxError,
         ("(?from - room ?to - room)", "(?from -room ?to - room)"),

@@ -880,6 +880,8 @@ class ProblemChecker(_Checker):
             raise self.unsupported(fact, "numeric fluents (an '=' fact in :init)")
         if head == "at" and "at" not in self.domain.predicates and len(fact.items) == 3:
             raise self.unsupported(fact, "timed initial literals")
+        if head in _UNSUPPORTED_EFFECTS and head not in self.domain.predicates:
+            raise self.unsupported(fact, f"{_UNSUPPORTED_EFFECTS[head]} in :init")
         negated = head == "not"
         if negated:
             if len(fact.items) != 2:
