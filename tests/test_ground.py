@@ -215,3 +215,49 @@ def test_pddlgym_fridge_loads():
     assert len(task.atoms) == 80 and len(task.operators) == 160
     report = crosscheck_with_unified_planning(parsed, task, 2, 20, random.Random(0))
     assert not report.mismatches, report.mismatches[0]
+
+
+ROWS_DOMAIN = """
+(define (domain rows)
+  (:requirements :typing :disjunctive-preconditions :universal-preconditions)
+  (:types row cell)
+  (:predicates (ready ?r - row) (red ?r - row ?c - cell) (blue ?r - row ?c - cell) (done ?r - row))
+  (:action paint :parameters (?r - row ?c - cell) :precondition (ready ?r) :effect (red ?r ?c))
+  (:action tint :parameters (?r - row ?c - cell) :precondition (ready ?r) :effect (blue ?r ?c))
+  (:action finish :parameters (?r - row)
+    :precondition (and (ready ?r) (forall (?c - cell) (or (red ?r ?c) (blue ?r ?c))))
+    :effect (done ?r)))
+"""
+
+
+def test_auxiliary_atoms_do_not_depend_on_hash_seeds(tmp_path):
+    """Auxiliary atoms are made in the join's order, which follows set iteration; their names and
+    order come from what they stand for, so every process grounds the same task."""
+    cells = " ".join(f"c{i}" for i in range(15))
+    rows = " ".join(f"r{i}" for i in range(6))
+    domain, problem = tmp_path / "d.pddl", tmp_path / "p.pddl"
+    domain.write_text(ROWS_DOMAIN)
+    problem.write_text(
+        f"(define (problem rows) (:domain rows) (:objects {rows} - row {cells} - cell)"
+        f" (:init {' '.join(f'(ready r{i})' for i in range(6))}) (:goal (done r3)))"
+    )
+    script = (
+        "import json,sys; from hybrid.model.parse import parse_files; from hybrid.model.ground import ground; "
+        "from hybrid.model.cache import task_to_json; "
+        "t=ground(parse_files(sys.argv[1], sys.argv[2]).lifted); print(json.dumps(task_to_json(t)))"
+    )
+    outputs = set()
+    for seed in ("1", "2", "3", "4"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        result = subprocess.run(
+            [sys.executable, "-c", script, str(domain), str(problem)],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=ROOT,
+            check=True,
+        )
+        outputs.add(result.stdout)
+    assert len(outputs) == 1
+    task = ground(parse_files(domain, problem).lifted)
+    assert sum(a.predicate.startswith("hybrid-aux") for a in task.atoms) == 6 * 15

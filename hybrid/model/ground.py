@@ -438,6 +438,25 @@ class _Grounder:
             self.aux_definitions[atom] = clauses
         return atom[0]
 
+    def _aux_ranks(self) -> dict[GroundAtom, int]:
+        """A rank for every auxiliary atom from what it stands for (inner atoms by their own rank),
+        the same whatever order the join created them in."""
+        key: dict[GroundAtom, tuple] = {}
+
+        def atom_key(atom: GroundAtom) -> tuple:
+            if atom in key:
+                return (1, key[atom])
+            return (0, self.predicate_order[atom[0]], tuple(self.object_order[a] for a in atom[1]))
+
+        for atom, clauses in self.aux_definitions.items():  # creation order: inner atoms first
+            key[atom] = tuple(
+                sorted(
+                    (tuple(sorted(map(atom_key, pos))), tuple(sorted(map(atom_key, neg))))
+                    for pos, neg in clauses
+                )
+            )
+        return {atom: rank for rank, atom in enumerate(sorted(key, key=key.__getitem__))}
+
     def _reached_aux(self, reached: set[GroundAtom]) -> set[GroundAtom]:
         """Auxiliary atoms not yet reached whose definition has a clause of reached atoms."""
         return {
@@ -648,7 +667,7 @@ class _Grounder:
         for pos, _ in goal_clauses:
             atom_set.update(pos)
         self._maintain_aux(found)
-        aux_order = {atom: i for i, atom in enumerate(self.aux_definitions)}
+        aux_order = self._aux_ranks()
         object_order, predicate_order = self.object_order, self.predicate_order
         aux_rank = len(predicate_order)
 
@@ -752,7 +771,10 @@ class _Grounder:
         for atom in self._initial_aux():
             if atom in index:
                 initial |= 1 << index[atom]
-        predicates = lifted.predicates + tuple((p, ()) for p, _ in self.aux_definitions if (p, ()) in index)
+        # auxiliary atoms are named by their rank, so names do not depend on the order of the join
+        aux_name = {atom[0]: f"{AUX_PREDICATE}-{rank + 1}" for atom, rank in aux_order.items()}
+        kept_aux = sorted((rank, atom) for atom, rank in aux_order.items() if atom in index)
+        predicates = lifted.predicates + tuple((aux_name[atom[0]], ()) for _, atom in kept_aux)
         schemas = tuple(
             SchemaInfo(s.name, tuple(Parameter(n, t) for n, t in s.parameters)) for s in lifted.schemas
         )
@@ -766,7 +788,7 @@ class _Grounder:
             predicates=predicates,
             static_predicates=tuple(name for name, _ in lifted.predicates if name in self.static),
             schemas=schemas,
-            atoms=tuple(Atom(p, a) for p, a in ordered),
+            atoms=tuple(Atom(aux_name.get(p, p), a) for p, a in ordered),
             operators=tuple(operators),
             initial_state=initial,
             goal=goal,
