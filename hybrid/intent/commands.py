@@ -176,8 +176,76 @@ def cmd_intent_train(args) -> int:
     return 0
 
 
+def cmd_run(args) -> int:
+    from hybrid.pipeline import LOW_CONFIDENCE, run_pipeline
+
+    config = None
+    if args.iterations is not None:
+        if args.iterations < 1:
+            raise UsageError(f"--iterations must be at least 1, got {args.iterations}")
+        from hybrid.learn import TrainConfig
+
+        config = TrainConfig(iterations=args.iterations)
+    if not 0.0 <= args.threshold <= 1.0:
+        raise UsageError(f"--threshold must be between 0 and 1, got {args.threshold}")
+
+    def notify(message: str) -> None:
+        print(f"hybrid: {message}", file=sys.stderr, flush=True)
+
+    result = run_pipeline(
+        args.instruction,
+        domain=args.domain,
+        config=config,
+        classifier=args.classifier,
+        threshold=args.threshold,
+        progress=not args.json and sys.stderr.isatty(),
+        notify=notify,
+    )
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+        return 0 if result.understood else LOW_CONFIDENCE
+    closest = ", ".join(f"{name} ({score:.0%})" for name, score in result.closest)
+    others = ", ".join(f"{name} {score:.0%}" for name, score in result.closest[1:])
+    if not result.understood:
+        why = (
+            "no word of it is one the classifier knows"
+            if not result.known_words
+            else "no objective is likely enough"
+        )
+        print(f"I could not tell what {args.instruction!r} asks for: {why}.")
+        print(f"The closest objectives: {closest}.")
+        return LOW_CONFIDENCE
+    print(f"{args.instruction!r}: that is {result.objective} ({result.confidence:.0%} sure; next: {others}).")
+    print(f"Goal ({result.domain}, problem {result.problem}): {' '.join(result.goal)}")
+    agent = result.agent
+    if agent.get("cached"):
+        print(f"An agent trained for it before answers ({agent['iterations']:,} training iterations).")
+    else:
+        print(
+            f"An agent trained for it now: {agent['iterations']:,} iterations in {agent['training_seconds']} s "
+            f"(stopped: {agent['stopped']})."
+        )
+    verdict = result.verdict or {}
+    if result.source == "learned":
+        quality = (
+            "an optimal plan"
+            if verdict.get("optimal")
+            else f"a plan (the optimum has {result.optimal_length} steps)"
+        )
+        print(f"Its plan reaches the goal in {len(result.plan)} steps: {quality}.")
+    else:
+        print(
+            f"Its plan cannot be used: {result.fallback} ({len(result.learned_plan)} steps tried). "
+            f"Here is the planner's optimal plan instead ({len(result.plan)} steps):"
+        )
+    for step, name in enumerate(result.plan, 1):
+        print(f"  {step:3d} {name}")
+    print(f"({result.seconds['total']:.2f} s)")
+    return 0
+
+
 def add_commands(add, task_arguments) -> None:
-    """Add ``intent cv`` and ``intent train`` through cli.py's ``add(name, func, help)``."""
+    """Add ``intent cv``, ``intent train`` and ``run`` through cli.py's ``add(name, func, help)``."""
     del task_arguments  # the intent commands take no task
 
     def show_help(args) -> int:
@@ -215,3 +283,20 @@ def add_commands(add, task_arguments) -> None:
     )
     p.add_argument("--model", default="mlp", choices=["mlp", "perceptron"], help="default: mlp (the paper's)")
     p.add_argument("--out", help="the weights file (a .json with vocabulary and labels goes beside it)")
+
+    p = add(
+        "run",
+        cmd_run,
+        "an instruction in words -> objective -> trained agent -> plan, checked against the optimum",
+    )
+    p.add_argument("instruction", help='what to do, e.g. "fill the kettle and boil the water"')
+    p.add_argument(
+        "--domain",
+        default="kitchen",
+        help="the domain whose objectives the instruction names (default kitchen)",
+    )
+    p.add_argument(
+        "--classifier", help="a classifier from `hybrid intent train --out` (default: the built-in one)"
+    )
+    p.add_argument("--threshold", type=float, default=0.5, help="least confidence to act on (default 0.5)")
+    p.add_argument("--iterations", type=int, help="training cap for a new agent (default: TrainConfig's)")

@@ -305,3 +305,60 @@ MODELS: dict[str, Callable[[], IntentModel]] = {
     "tfidf": TfidfCharacters,
 }
 """Model names (as the command line takes them) -> a fresh, untrained model."""
+
+
+class FrozenNetwork:
+    """A trained bag-of-words network for prediction only, in numpy: no torch import, so a
+    command that only classifies starts fast. Built from a :class:`BagOfWordsNetwork` (dropout is
+    the identity at prediction time) and kept as a ``.npz`` beside the classifier's files."""
+
+    def __init__(
+        self, vocabulary: Vocabulary, labels: tuple[str, ...], layers: list[tuple[np.ndarray, np.ndarray]]
+    ):
+        self.vocabulary = vocabulary
+        self.labels = labels
+        self.layers = layers
+
+    @classmethod
+    def from_network(cls, model: BagOfWordsNetwork) -> FrozenNetwork:
+        import torch
+
+        layers = [
+            (layer.weight.detach().numpy().copy(), layer.bias.detach().numpy().copy())
+            for layer in model.network
+            if isinstance(layer, torch.nn.Linear)
+        ]
+        return cls(model.vocabulary, model.labels, layers)
+
+    def fit(self, texts: Sequence[str], labels: Sequence[str], *, seed: int = 0) -> FrozenNetwork:
+        raise TypeError("a FrozenNetwork is trained already: fit a BagOfWordsNetwork and freeze it")
+
+    def predict_proba(self, texts: Sequence[str]) -> np.ndarray:
+        values = self.vocabulary.transform(texts)
+        for i, (weight, bias) in enumerate(self.layers):
+            values = values @ weight.T + bias
+            if i < len(self.layers) - 1:
+                values = np.maximum(values, 0.0)
+        values = np.exp(values - values.max(axis=1, keepdims=True))
+        return values / values.sum(axis=1, keepdims=True)
+
+    def save(self, path: str | Path) -> None:
+        arrays = {
+            f"{kind}{i}": array
+            for i, layer in enumerate(self.layers)
+            for kind, array in zip("wb", layer, strict=True)
+        }
+        with open(path, "wb") as handle:
+            np.savez(
+                handle,
+                labels=np.array(self.labels),
+                vocabulary=np.array(self.vocabulary.words),
+                **arrays,
+            )
+
+    @classmethod
+    def load(cls, path: str | Path) -> FrozenNetwork:
+        with np.load(path, allow_pickle=False) as data:
+            count = sum(1 for key in data.files if key.startswith("w"))
+            layers = [(data[f"w{i}"], data[f"b{i}"]) for i in range(count)]
+            return cls(Vocabulary(tuple(data["vocabulary"].tolist())), tuple(data["labels"].tolist()), layers)

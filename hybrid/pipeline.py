@@ -1,0 +1,290 @@
+"""The pipeline: an instruction in words -> objective -> goal -> trained agent -> plan -> verdict.
+
+The paper's Fig. 1 as one function, :func:`run_pipeline`, each stage timed:
+
+1. ``classify``: the intention classifier (the paper's MLP; by default trained on hybrid's built-in
+   kitchen corpus and kept in the cache) gives each objective a probability. Below
+   ``threshold``, or when the instruction has no word the classifier knows, the pipeline stops and
+   names the closest objectives (``hybrid run`` exits with :data:`LOW_CONFIDENCE`).
+2. ``task``: the objective's goal from the domain's objectives.toml (a classifier trained on
+   VEIL-500 names VEIL-500 objectives: they map through the objectives' ``veil500`` keys).
+3. ``learn``: an agent trained with the default :class:`~hybrid.learn.TrainConfig` (or the given
+   one); the run folder is cached under the cache directory, keyed by the task's content and the
+   config, so a second call replays its learned plan without torch.
+4. ``judge``: the comparator against the planner's optimal plan. A learned plan that is not valid
+   or misses the goal is replaced by the planner's plan, and the result says so
+   (``source == "planner"``, ``fallback`` the reason).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from hybrid.errors import UsageError
+
+LOW_CONFIDENCE = 13
+"""Exit code of ``hybrid run`` when it cannot tell which objective an instruction asks for."""
+THRESHOLD = 0.5
+"""The least probability of the top objective that the pipeline acts on."""
+FORMAT = "hybrid-pipeline-1"
+
+
+@dataclass(frozen=True)
+class Intent:
+    """What the classifier made of an instruction: the top objective, its probability, every
+    objective's score (best first) and the instruction's words that the classifier knows."""
+
+    objective: str
+    confidence: float
+    scores: list[tuple[str, float]]
+    known_words: list[str]
+
+    def confident(self, threshold: float = THRESHOLD) -> bool:
+        return bool(self.known_words) and self.confidence >= threshold
+
+
+@dataclass
+class PipelineResult:
+    """One instruction's way through the pipeline (``to_dict`` is ``hybrid run --json``)."""
+
+    instruction: str
+    objective: str | None
+    confidence: float
+    closest: list[tuple[str, float]]
+    known_words: list[str]
+    understood: bool
+    domain: str
+    problem: str | None = None
+    goal: list[str] = field(default_factory=list)
+    plan: list[str] = field(default_factory=list)
+    source: str | None = None  # "learned" or "planner"
+    fallback: str | None = None  # why the planner's plan replaced the learned one
+    learned_plan: list[str] = field(default_factory=list)
+    optimal_length: int | None = None
+    verdict: dict | None = None  # the comparator on the learned plan
+    agent: dict = field(default_factory=dict)  # cached?, run folder, training summary
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# -- 1. the classifier ---------------------------------------------------------------------------
+
+
+def load_classifier(path: str | Path | None = None, notify: Callable[[str], None] = lambda _: None):
+    """The classifier at ``path`` (``hybrid intent train --out``), or the default one; the default
+    is trained on the built-in corpus and saved the first time. Returns a
+    :class:`~hybrid.intent.models.FrozenNetwork`: a numpy copy of the weights (``.npz``) beside
+    the torch file spares later calls the torch import."""
+    from hybrid.intent.commands import default_classifier_path
+    from hybrid.intent.models import FrozenNetwork
+
+    weights = Path(path) if path is not None else default_classifier_path()
+    frozen = weights.with_suffix(".npz") if weights is not None else None
+    if (
+        frozen is not None
+        and weights is not None
+        and frozen.is_file()
+        and weights.is_file()
+        and frozen.stat().st_mtime >= weights.stat().st_mtime
+    ):
+        return FrozenNetwork.load(frozen)
+    from hybrid.intent.models import BagOfWordsNetwork
+
+    if weights is not None and (path is not None or weights.is_file()):
+        network = BagOfWordsNetwork.load(weights)
+    else:
+        from hybrid.intent.corpora import builtin_corpus
+
+        corpus = builtin_corpus()
+        notify(f"training the default intention classifier on the {corpus.name} corpus (once)")
+        network = BagOfWordsNetwork().fit(corpus.texts, corpus.objectives, seed=0)
+        if weights is not None:
+            network.save(
+                weights, {"corpus": corpus.name, "model": "mlp", "seed": 0, "history": network.history}
+            )
+    model = FrozenNetwork.from_network(network)
+    if frozen is not None:
+        model.save(frozen)
+    return model
+
+
+def classify(model, instruction: str) -> Intent:
+    probabilities = model.predict_proba([instruction])[0]
+    scores = sorted(
+        ((label, float(p)) for label, p in zip(model.labels, probabilities, strict=True)), key=lambda x: -x[1]
+    )
+    return Intent(scores[0][0], scores[0][1], scores, model.vocabulary.known(instruction))
+
+
+# -- 2. the objective's task ---------------------------------------------------------------------
+
+
+def objective_for(domain: str, label: str):
+    """The domain's objective a classifier label names: an objective name, or else the first
+    objective whose ``veil500`` key is the label."""
+    from hybrid.domains import find_domain
+    from hybrid.objectives import load_objectives
+
+    objectives = load_objectives(find_domain(domain))
+    if label in objectives:
+        return objectives[label]
+    for objective in objectives.values():
+        if objective.veil500 and objective.veil500.strip().lower() == label.strip().lower():
+            return objective
+    raise UsageError(
+        f"the classifier chose {label!r}, which is no objective of domain {domain!r}",
+        hint=f"its objectives: {', '.join(objectives) or 'none'}; a classifier for another domain? (--classifier)",
+    )
+
+
+# -- 3. the agent, trained once per task and config ----------------------------------------------
+
+
+def agent_key(objective, config) -> str:
+    """SHA-256 of what the trained agent depends on: the domain and problem texts, the goal (and
+    the reference plan it may come from), the training config and this format."""
+    from hybrid.domains import resolve
+
+    digest = hashlib.sha256()
+    domain_path, problem_path = resolve(objective.domain, objective.problem)
+    parts = [
+        FORMAT,
+        Path(domain_path).read_text(encoding="utf-8"),
+        Path(problem_path).read_text(encoding="utf-8"),
+    ]
+    parts.append(json.dumps(objective.goal))
+    if objective.goal == "plan" and objective.reference_plan is not None:
+        parts.append(Path(objective.reference_plan).read_text(encoding="utf-8"))
+    parts.append(json.dumps(config.to_dict(), sort_keys=True))
+    for part in parts:
+        data = part.encode("utf-8")
+        digest.update(len(data).to_bytes(8, "big"))
+        digest.update(data)
+    return digest.hexdigest()
+
+
+def learned_episode(task, objective, config, progress: bool) -> tuple[list[str], list[int | None], dict]:
+    """The greedy test episode of an agent for ``task`` (action names, operators) and a summary;
+    trained now unless its run folder is in the cache."""
+    from hybrid.model.cache import cache_dir
+
+    folder = cache_dir()
+    run_dir = folder / "agents" / agent_key(objective, config) if folder is not None else None
+    summary_file = run_dir / "pipeline.json" if run_dir is not None else None
+    if summary_file is not None and summary_file.is_file():
+        saved = json.loads(summary_file.read_text(encoding="utf-8"))
+        return (
+            saved["actions"],
+            saved["operators"],
+            {**saved["agent"], "cached": True, "run_dir": str(run_dir)},
+        )
+    if run_dir is not None and run_dir.exists():
+        shutil.rmtree(run_dir)  # a run cut short: this cache entry is ours to redo
+    from hybrid.learn import train
+
+    result = train(task, config, out=run_dir, progress=progress)
+    episode = result._episode
+    agent = {
+        "iterations": result.iterations,
+        "episodes": result.episodes,
+        "training_seconds": round(result.training_seconds, 2),
+        "stopped": result.stopped,
+        "first_optimal_iteration": result.first_optimal_iteration,
+    }
+    if summary_file is not None and result.stopped not in ("interrupted", "paused"):
+        data = {"format": FORMAT, "actions": episode.actions, "operators": episode.operators, "agent": agent}
+        summary_file.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    return (
+        episode.actions,
+        episode.operators,
+        {**agent, "cached": False, "run_dir": str(run_dir) if run_dir else None},
+    )
+
+
+# -- the table of contents -----------------------------------------------------------------------
+
+
+def run_pipeline(
+    instruction: str,
+    domain: str = "kitchen",
+    config=None,
+    classifier: str | Path | None = None,
+    threshold: float = THRESHOLD,
+    progress: bool = False,
+    notify: Callable[[str], None] = lambda _: None,
+) -> PipelineResult:
+    """Instruction -> objective -> goal -> agent -> plan -> verdict (see the module docstring)."""
+    seconds: dict[str, float] = {}
+    started = time.perf_counter()
+    model = load_classifier(classifier, notify)
+    intent = classify(model, instruction)
+    seconds["classify"] = time.perf_counter() - started
+    result = PipelineResult(
+        instruction=instruction,
+        objective=None,
+        confidence=intent.confidence,
+        closest=intent.scores[:3],
+        known_words=intent.known_words,
+        understood=intent.confident(threshold),
+        domain=domain,
+        seconds=seconds,
+    )
+    if not result.understood:
+        return result
+
+    stage = time.perf_counter()
+    from hybrid.objectives import task_for_objective
+
+    objective = objective_for(domain, intent.objective)
+    task = task_for_objective(objective)
+    result.objective, result.problem = objective.name, objective.problem
+    result.goal = goal_atoms(task)
+    seconds["task"] = time.perf_counter() - stage
+
+    stage = time.perf_counter()
+    if config is None:
+        from hybrid.learn import TrainConfig
+
+        config = TrainConfig()
+    actions, operators, result.agent = learned_episode(task, objective, config, progress)
+    seconds["learn"] = time.perf_counter() - stage
+
+    stage = time.perf_counter()
+    from hybrid.compare import compare
+    from hybrid.plans import PlanStep
+
+    steps = []
+    for name, operator in zip(actions, operators, strict=True):
+        schema, *args = name.strip("()").split()
+        steps.append(PlanStep(None, schema, tuple(args), operator))
+    verdict = compare(task, steps)
+    result.verdict = verdict.to_dict()
+    result.learned_plan = list(actions)
+    result.optimal_length = verdict.optimal_length
+    if verdict.valid and verdict.reaches_goal:
+        result.plan, result.source = list(actions), "learned"
+    else:
+        result.plan, result.source = list(verdict.reference), "planner"
+        result.fallback = (
+            "the learned plan is not valid"
+            if not verdict.valid
+            else "the learned plan does not reach the goal"
+        )
+    seconds["judge"] = time.perf_counter() - stage
+    seconds["total"] = time.perf_counter() - started
+    return result
+
+
+def goal_atoms(task) -> list[str]:
+    """The goal as atom names (``(not ...)`` for a negative literal); the first alternative of a
+    disjunctive goal."""
+    holds, forbidden = task.goal[0]
+    return [*task.describe(holds), *(f"(not {atom})" for atom in task.describe(forbidden))]

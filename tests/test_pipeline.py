@@ -1,0 +1,136 @@
+"""The pipeline: instruction -> objective -> goal -> agent -> plan -> verdict, and `hybrid run`."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import hybrid.pipeline as pipeline
+from hybrid.cli import main
+from hybrid.compare import compare
+from hybrid.intent.corpora import builtin_corpus
+from hybrid.intent.models import BagOfWordsNetwork, FrozenNetwork, NetworkConfig
+from hybrid.learn import TrainConfig
+from hybrid.objectives import find_objective, task_for_objective
+from hybrid.planner import astar
+
+TINY = TrainConfig(iterations=200)
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    """A fresh cache folder, holding a quickly trained default classifier."""
+    monkeypatch.setenv("HYBRID_CACHE_DIR", str(tmp_path / "cache"))
+    corpus = builtin_corpus()
+    network = BagOfWordsNetwork(NetworkConfig(max_epochs=80)).fit(corpus.texts, corpus.objectives, seed=0)
+    from hybrid.intent.commands import default_classifier_path
+
+    network.save(default_classifier_path())
+    return tmp_path / "cache"
+
+
+def _run(capsys, *args):
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_frozen_network_predicts_as_the_torch_one(tmp_path):
+    corpus = builtin_corpus()
+    network = BagOfWordsNetwork(NetworkConfig(max_epochs=20)).fit(corpus.texts, corpus.objectives, seed=1)
+    frozen = FrozenNetwork.from_network(network)
+    frozen.save(tmp_path / "clf.npz")
+    loaded = FrozenNetwork.load(tmp_path / "clf.npz")
+    texts = ["boil water", "make me ramen", "unknown words only"]
+    assert np.allclose(loaded.predict_proba(texts), network.predict_proba(texts), atol=1e-5)
+    assert loaded.labels == network.labels and loaded.vocabulary == network.vocabulary
+
+
+def test_default_classifier_is_trained_once_and_frozen(tmp_path, monkeypatch):
+    monkeypatch.setenv("HYBRID_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(
+        "hybrid.intent.models.NetworkConfig", lambda: NetworkConfig(max_epochs=20)
+    )  # the default network, trained briefly
+    messages = []
+    first = pipeline.load_classifier(notify=messages.append)
+    assert len(messages) == 1 and "training the default intention classifier" in messages[0]
+    assert (tmp_path / "intent" / "kitchen-built-in-mlp.pt").is_file()
+    assert (tmp_path / "intent" / "kitchen-built-in-mlp.npz").is_file()
+    second = pipeline.load_classifier(notify=messages.append)
+    assert len(messages) == 1  # loaded, not trained again
+    assert np.allclose(first.predict_proba(["boil"]), second.predict_proba(["boil"]))
+
+
+def test_objective_names_and_veil500_labels():
+    assert pipeline.objective_for("kitchen", "make-ramen").name == "make-ramen"
+    assert pipeline.objective_for("kitchen", "Boiling Water").name == "boil-water"  # the first with it
+    with pytest.raises(pipeline.UsageError, match="no objective of domain 'kitchen'"):
+        pipeline.objective_for("kitchen", "Prepare Room for Party")
+
+
+def test_learned_plan_used_when_it_reaches_the_goal(cache, monkeypatch):
+    task = task_for_objective(find_objective("kitchen", "boil-water"))
+    optimal = list(astar(task).plan)
+    names = [task.operators[i].name for i in optimal]
+    monkeypatch.setattr(pipeline, "learned_episode", lambda *a: (names, optimal, {"cached": True}))
+    result = pipeline.run_pipeline("fill the kettle and boil the water", config=TINY)
+    assert (result.objective, result.source, result.fallback) == ("boil-water", "learned", None)
+    assert result.plan == names and result.verdict["optimal"] and result.confidence >= 0.5
+    assert "(state kettle water)" in result.goal
+
+
+def test_fallback_to_the_planner_and_agent_cache(cache, monkeypatch):
+    result = pipeline.run_pipeline("please boil some water", config=TINY)
+    assert result.objective == "boil-water" and result.agent["cached"] is False
+    task = task_for_objective(find_objective("kitchen", "boil-water"))
+    verdict = compare(task, (result.learned_plan and [_step(task, n) for n in result.learned_plan]) or [])
+    if result.source == "planner":
+        assert result.fallback in (
+            "the learned plan is not valid",
+            "the learned plan does not reach the goal",
+        )
+        assert not (verdict.valid and verdict.reaches_goal)
+    else:
+        assert verdict.valid and verdict.reaches_goal
+    final = compare(task, [_step(task, n) for n in result.plan])
+    assert final.valid and final.reaches_goal  # whatever the source, the plan given works
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("the cached agent should answer")
+
+    monkeypatch.setattr("hybrid.learn.train", no_training)
+    again = pipeline.run_pipeline("boil the kettle", config=TINY)
+    assert again.agent["cached"] is True and again.learned_plan == result.learned_plan
+    other = pipeline.agent_key(find_objective("kitchen", "boil-water"), TrainConfig(iterations=201))
+    assert other != pipeline.agent_key(find_objective("kitchen", "boil-water"), TINY)
+
+
+def _step(task, name):
+    from hybrid.plans import parse_plan_text
+
+    return parse_plan_text(name + "\n", task)[0]
+
+
+def test_run_json_and_low_confidence(cache, capsys):
+    code, out, _ = _run(capsys, "run", "zzz qqq", "--json")
+    data = json.loads(out)
+    assert code == pipeline.LOW_CONFIDENCE == 13
+    assert data["understood"] is False and data["known_words"] == [] and len(data["closest"]) == 3
+    code, out, _ = _run(capsys, "run", "zzz qqq")
+    assert code == 13 and "could not tell" in out and "no word of it" in out
+    assert "The closest objectives:" in out
+
+
+def test_run_story_and_json_keys(cache, capsys):
+    code, out, err = _run(capsys, "run", "make me a bowl of ramen", "--iterations", "200", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert {"objective", "confidence", "plan", "source", "verdict"} <= set(data)
+    assert data["objective"] == "make-ramen" and data["source"] in ("learned", "planner") and data["plan"]
+    code, out, err = _run(capsys, "run", "make me a bowl of ramen", "--iterations", "200")
+    assert code == 0, err
+    assert "that is make-ramen" in out and "An agent trained for it before answers" in out
+    code, _, err = _run(capsys, "run", "boil water", "--threshold", "2")
+    assert code == 2 and "--threshold" in err
