@@ -401,3 +401,17 @@ def test_unclosed_define_with_hanging_indentation(tmp_path):
     with pytest.raises(PDDLSyntaxError, match=r"'\(' opened here is never closed") as info:
         _load(tmp_path, domain)
     assert (info.value.location.line, info.value.location.column) == (2, 1)
+
+
+def test_a_malformed_file_that_declares_an_unsupported_feature_is_refused_for_the_feature(tmp_path):
+    """pddlgym's navigation domains declare :probabilistic-effects and lack a ')': fixing the
+    parenthesis would not make them load, so the feature is named (exit 6), the syntax error too."""
+    domain = DOMAIN.read_text().replace(":equality", ":equality :probabilistic-effects").rstrip()[:-1]
+    with pytest.raises(
+        UnsupportedFeatureError, match=r"probabilistic effects \(requirement :probabilistic-effects\)"
+    ) as info:
+        _load(tmp_path, domain)
+    assert info.value.location.line == 3 and info.value.exit_code == 6
+    assert "also malformed" in info.value.hint and "never closed" in info.value.hint
+    with pytest.raises(PDDLSyntaxError, match=r"never closed"):  # without the requirement: syntax
+        _load(tmp_path, DOMAIN.read_text().rstrip()[:-1])

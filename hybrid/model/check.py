@@ -33,7 +33,7 @@ from hybrid.errors import (
     UnsupportedFeatureError,
 )
 from hybrid.model.lifted import TRUE, Formula, LiftedEffect
-from hybrid.model.sexpr import BOM, Node, SList, Token
+from hybrid.model.sexpr import BOM, Node, SList, Token, tokenize
 
 SUPPORTED_REQUIREMENTS = {
     ":strips",
@@ -266,6 +266,27 @@ class _Checker:
             i += 1
         result.extend((tok, "object", None) for tok in pending)
         return result
+
+
+def declared_unsupported_requirement(text: str, path: str | None) -> UnsupportedFeatureError | None:
+    """The first unsupported requirement a file declares, read from its tokens alone: for a file
+    too malformed to parse, whose refusal should still name the feature (pddlgym's navigation
+    domains declare :probabilistic-effects and lack a ')')."""
+    source, pieces = tokenize(text)
+    for index, piece in enumerate(pieces):
+        if piece != ":requirements" or index == 0 or pieces[index - 1] != "(":
+            continue
+        for offset, requirement in enumerate(pieces[index + 1 :], start=index + 1):
+            if requirement == ")" or not requirement.startswith(":"):
+                break
+            if requirement in UNSUPPORTED_REQUIREMENTS:
+                return UnsupportedFeatureError(
+                    f"unsupported PDDL feature: {UNSUPPORTED_REQUIREMENTS[requirement]} "
+                    f"(requirement {requirement})",
+                    location=Token(requirement, offset, source).location(path),
+                    hint=_CLASSICAL,
+                )
+    return None
 
 
 def _name_hint(text: str) -> str:

@@ -27,11 +27,12 @@ from pathlib import Path
 from hybrid.errors import (
     HybridError,
     Location,
+    PDDLSyntaxError,
     PDDLWarning,
     UnsupportedFeatureError,
     read_text,
 )
-from hybrid.model.check import Checked, check_files
+from hybrid.model.check import Checked, check_files, declared_unsupported_requirement
 from hybrid.model.lifted import FALSE, TRUE, Formula, LiftedEffect, LiftedProblem, Schema
 from hybrid.model.sexpr import parse_sexpr
 
@@ -90,8 +91,8 @@ def parse_texts(
     """
     if reader not in READERS:
         raise ValueError(f"reader must be one of {READERS}, not {reader!r}")
-    domain_tree = parse_sexpr(domain_text, domain_path)
-    problem_tree = parse_sexpr(problem_text, problem_path)
+    domain_tree = _tree(domain_text, domain_path)
+    problem_tree = _tree(problem_text, problem_path)
     checked = check_files(domain_tree, domain_text, domain_path, problem_tree, problem_text, problem_path)
     for warning in checked.warnings:
         warning.issue()
@@ -101,6 +102,22 @@ def parse_texts(
     parsed = Parsed(_to_lifted(checked, up_problem), checked)
     parsed.__dict__["up_problem"] = up_problem  # the cached_property's slot
     return parsed
+
+
+def _tree(text: str, path: str | None):
+    """The file's S-expression tree. A file too malformed to parse that declares a feature hybrid
+    does not model is refused for the feature (exit 6), the syntax error named in the hint:
+    fixing it would not make the file load."""
+    try:
+        return parse_sexpr(text, path)
+    except PDDLSyntaxError as error:
+        unsupported = declared_unsupported_requirement(text, path)
+        if unsupported is None:
+            raise
+        unsupported.hint = (
+            f"{unsupported.hint}. The file is also malformed: {error.location}: {error.message}"
+        )
+        raise unsupported from None
 
 
 def parse_files(domain_path: str | Path, problem_path: str | Path, *, reader: str = "hybrid") -> Parsed:

@@ -100,12 +100,17 @@ class SList(NamedTuple):
 Node = Token | SList
 
 
+def tokenize(text: str) -> tuple[Source, list[str]]:
+    """The file's source and its tokens (comments included), lower-cased."""
+    start_at = 1 if text.startswith(BOM) else 0
+    # lower-casing changes no token boundary, so token i of the lowered text is token i of the text
+    return Source(text, start_at), _TOKEN.findall(text.lower(), start_at)
+
+
 def parse_sexpr(text: str, path: str | None = None) -> SList:
     """Parse one PDDL file into a single top-level list, or raise :class:`PDDLSyntaxError`."""
-    start_at = 1 if text.startswith(BOM) else 0
-    source = Source(text, start_at)
-    # lower-casing changes no token boundary, so token i of the lowered text is token i of the text
-    pieces = _TOKEN.findall(text.lower(), start_at)
+    source, pieces = tokenize(text)
+    start_at = source.start_at
     stack: list[tuple[Token, list[Node]]] = []
     top: list[Node] = []
     items = top
