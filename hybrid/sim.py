@@ -9,8 +9,7 @@ and its memory grows linearly with the task's (see :meth:`Simulator.memory_footp
   every byte position and value, the set of precondition clauses that byte rules out (atoms
   required but absent, atoms forbidden but present) is known in advance. Those tables take
   32 bits per (atom, clause) (twice: Python ints for one state, numpy words for batches), so they
-  are built only up to ``TABLE_ATOMS`` atoms, where they take at most ``TABLE_ATOMS * 8`` bytes
-  per clause: linear in the number of clauses;
+  are built only up to ``TABLE_ATOMS`` atoms and ``TABLE_BYTES`` bytes;
 * one state, larger tasks: every clause watches one atom it requires (the one the fewest clauses
   require); only the clauses watched by the state's true atoms (and those requiring nothing) are
   tested, so the work follows the state's atoms and their clauses, not atoms x operators;
@@ -35,6 +34,7 @@ from hybrid.model.task import Task, memory_footprint
 
 _CHUNK = 8
 TABLE_ATOMS = 512  # byte tables only up to this many atoms (beyond, the watch lists are faster)
+TABLE_BYTES = 32 << 20  # and only while they take at most this much memory
 
 
 def _subset_or(masks: Sequence[int]) -> list[int]:
@@ -182,7 +182,7 @@ class Simulator:
         self.initial_packed = pack_states([task.initial_state], w)[0]
 
     def _byte_tables(self, required, forbidden):
-        """The byte lookup tables, or None for a task above TABLE_ATOMS atoms."""
+        """The byte lookup tables, or None above TABLE_ATOMS atoms or TABLE_BYTES bytes."""
         if self.n_atoms > TABLE_ATOMS:
             return None
         chunks = [
@@ -190,6 +190,8 @@ class Simulator:
             for start in range(0, self.n_atoms, _CHUNK)
             if any(required[a] or forbidden[a] for a in range(start, min(start + _CHUNK, self.n_atoms)))
         ]
+        if len(chunks) * (1 << _CHUNK) * (self.n_entries // 4 + 64) > TABLE_BYTES:
+            return None  # 2 x 32 bits per (atom, clause): Python ints and numpy words
         tables = []
         for start in chunks:
             req, forb = [], []

@@ -111,3 +111,16 @@ def test_empty_batches(boil_water):
     empty = np.zeros((0, sim.n_words), dtype=np.uint64)
     assert sim.applicable_batch(empty).shape == (0, sim.n_operators)
     assert sim.successor_batch(empty, np.zeros(0, dtype=np.int64)).shape == (0, sim.n_words)
+
+
+def test_byte_tables_are_capped(tmp_path, monkeypatch):
+    """Few atoms but many clauses (pddlgym's footwear: 287 atoms, 140,000 operators) would make
+    the byte tables huge: past TABLE_BYTES the watch lists are used instead."""
+    task = load_task(*write_problem(tmp_path, "gripper", 50), use_cache=False)
+    with_tables = Simulator(task)
+    assert with_tables._tables is not None
+    monkeypatch.setattr(hybrid.sim, "TABLE_BYTES", 1 << 16)
+    capped = Simulator(task)
+    assert capped._tables is None
+    assert capped.memory_footprint() < with_tables.memory_footprint()
+    _check(task, steps=100, sim=capped)
