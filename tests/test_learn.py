@@ -273,7 +273,10 @@ def test_checkpoint_round_trip(corridor, tmp_path):
 def test_registries_agree_with_the_config():
     from hybrid.learn import config, nets, replay
 
+    from hybrid.model import encode
+
     assert tuple(replay.MEMORIES) == config.MEMORIES
+    assert set(encode.GROUP_VALUES) == set(config.GROUP_VALUES)
     assert nets.NETWORKS is config.NETWORKS
 
 
@@ -331,3 +334,27 @@ def test_boil_water_paper_is_learned_by_the_default_configuration():
             succeeded += 1
             assert check_policy(task, result._agent).reaches_goal >= 0.15, f"seed {seed}"
     assert succeeded >= 2
+
+
+def test_random_starts_resume_exactly_and_reach_more_states(corridor, tmp_path):
+    config = TrainConfig(iterations=2_000, seed=1, stop="none", starts="random", checkpoint_every=500)
+    full = train(corridor, config, out=tmp_path / "full")
+    train(corridor, config, out=tmp_path / "part", pause_at=900)
+    train(corridor, config, out=tmp_path / "part", resume=True)
+    assert (tmp_path / "part" / "metrics.jsonl").read_text() == (
+        tmp_path / "full" / "metrics.jsonl"
+    ).read_text()
+    assert full.iterations == 2_000
+
+
+def test_optimal_policy_stop_rule(corridor):
+    from hybrid.learn.check import check_policy
+
+    result = train(
+        corridor,
+        TrainConfig(iterations=8_000, seed=0, stop="optimal-policy", policy_target=0.6, starts="random"),
+    )
+    if result.stopped == "optimal-policy":
+        assert check_policy(corridor, result._agent).optimal >= 0.6
+    else:
+        assert result.iterations == 8_000

@@ -59,7 +59,7 @@ def test_check_and_act_read_the_run(trained, capsys):
     ],
 )
 def test_train_bad_options_are_clear_errors(capsys, args, message, exit_code):
-    code, out, err = _run(capsys, "train", "kitchen", "boil-water-paper", *args)
+    code, _, err = _run(capsys, "train", "kitchen", "boil-water-paper", *args)
     assert message in err
     assert "Traceback" not in err
     assert code != 0 and (exit_code is None or code == exit_code)

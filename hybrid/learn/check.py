@@ -71,6 +71,21 @@ def _start_states(task: Task, max_states: int, sample: int, rng: np.random.Gener
     return starts, lengths, True, dead
 
 
+class PolicyChecker:
+    """The start states and their distances, found once; calling it checks an agent's policy."""
+
+    def __init__(
+        self, task: Task, max_steps: int = 500, max_states: int = 20_000, sample: int = 1_000, seed: int = 0
+    ):
+        self.task = task
+        self.max_steps = max_steps
+        rng = np.random.default_rng(seed)
+        self.starts, self.distances, self.sampled, self.dead = _start_states(task, max_states, sample, rng)
+
+    def __call__(self, agent) -> PolicyCheck:
+        return _check(self.task, agent, self.max_steps, self.starts, self.distances, self.sampled, self.dead)
+
+
 def check_policy(
     task: Task,
     agent,
@@ -80,8 +95,10 @@ def check_policy(
     seed: int = 0,
 ) -> PolicyCheck:
     """Run ``agent``'s greedy policy from every reachable start state (see the module docstring)."""
-    rng = np.random.default_rng(seed)
-    starts, distances, sampled, dead = _start_states(task, max_states, sample, rng)
+    return PolicyChecker(task, max_steps, max_states, sample, seed)(agent)
+
+
+def _check(task: Task, agent, max_steps: int, starts, distances, sampled: bool, dead: int) -> PolicyCheck:
     sim = task.simulator
     n_atoms = len(task.atoms)
     chooser = agent.chooser

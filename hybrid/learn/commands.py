@@ -19,7 +19,18 @@ INTERRUPTED = 130
 
 def _config_arguments(p) -> None:
     defaults = TrainConfig()
-    flags = {"reward", "estimate", "source", "net", "memory", "observation", "groups", "mask", "stop"}
+    flags = {
+        "reward",
+        "estimate",
+        "source",
+        "net",
+        "memory",
+        "observation",
+        "groups",
+        "mask",
+        "stop",
+        "starts",
+    }
     for f in fields(TrainConfig):
         if f.name in flags:
             p.add_argument(

@@ -10,7 +10,6 @@ import dataclasses
 from dataclasses import dataclass, field, fields
 
 from hybrid.errors import UsageError
-from hybrid.model.encode import GROUP_VALUES
 
 # The names users type. Kept here, free of torch, so that the command line starts fast; the
 # modules that implement them (nets, replay, targets, policy) check that they agree.
@@ -18,11 +17,13 @@ NETWORKS = {"drl1": 1, "drl2": 2, "drl3": 3, "drl4": 4}  # name -> hidden layers
 MEMORIES = ("uer", "per")
 ESTIMATES = ("local", "global")
 MASKS = ("none", "grounded", "applicable")
+GROUP_VALUES = ("grounded", "typed")  # hybrid.model.encode.GROUP_VALUES (a test keeps them equal)
 
 REWARDS = {"ir": "intermediate", "otr": "terminal", "pbr": "potential"}
 SOURCES = ("trainable", "target")
 OBSERVATIONS = ("atoms", "tensor")
-STOP_RULES = ("none", "first-optimal")
+STOP_RULES = ("none", "first-optimal", "optimal-policy")
+STARTS = ("initial", "random")
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,18 @@ class TrainConfig:
     iterations: int = 150_000
     """The run's cap of training iterations (environment steps)."""
     stop: str = field(default="first-optimal", metadata={"choices": STOP_RULES})
-    """first-optimal: stop at the first test episode whose plan is optimal; none: run to the cap."""
+    """first-optimal: stop at the first test episode whose plan is optimal; optimal-policy: at the
+    first optimal test episode after which the policy check finds the greedy policy optimal from
+    at least ``policy_target`` of the reachable states (checked at optimal test episodes only);
+    none: run to the cap."""
+    policy_target: float = 0.95
+    """The optimal share the optimal-policy stop rule waits for."""
+    starts: str = field(default="initial", metadata={"choices": STARTS})
+    """Where training episodes start: the initial state (the paper's), or a random state reached by
+    a random walk of up to ``start_walk`` applicable steps from it (exploring starts; test
+    episodes always start at the initial state)."""
+    start_walk: int = 30
+    """The longest random walk of random starts."""
     seed: int = 0
     """Seeds the network initialisation (torch.Generator) and exploration and sampling
     (numpy Generator)."""
@@ -115,6 +127,10 @@ class TrainConfig:
                 raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
         if not 0.0 <= self.epsilon <= 1.0:
             raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
+        if not 0.0 <= self.policy_target <= 1.0:
+            raise UsageError(f"policy_target must lie in [0, 1], got {self.policy_target}")
+        if self.start_walk < 0:
+            raise UsageError(f"start_walk must be at least 0, got {self.start_walk}")
         if not 0.0 <= self.gamma <= 1.0:
             raise UsageError(f"gamma must lie in [0, 1], got {self.gamma}")
         if self.learning_rate <= 0:

@@ -12,6 +12,7 @@ continues from the last checkpoint exactly as if the run had not stopped.
 
 from __future__ import annotations
 
+import random
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -185,6 +186,7 @@ def train(
     reference_states = reference_states[:-1]  # the goal state has no value to estimate
     generator = torch.Generator().manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
+    walker = random.Random(int(rng.integers(2**31))) if config.starts == "random" else None
     agent = Agent(task, env.groups, config, generator)
     memory_class = MEMORIES[config.memory]
     memory_options = (
@@ -201,6 +203,9 @@ def train(
         with np.load(Path(out) / "replay.npz") as replay_state:
             memory.load_state_dict(dict(replay_state))
         rng.bit_generator.state = trainer["rng"]
+        if walker is not None:
+            version, internal, gauss = trainer["walker"]
+            walker.setstate((version, tuple(internal), gauss))
         iteration, episode = trainer["iteration"], trainer["episode"]
         first_success, first_optimal = trainer["first_success"], trainer["first_optimal"]
         if trainer.get("last_test"):
@@ -231,6 +236,7 @@ def train(
             "first_success": first_success,
             "first_optimal": first_optimal,
             "rng": rng.bit_generator.state,
+            "walker": walker.getstate() if walker is not None else None,
             "last_test": asdict(last_test) if last_test else None,
         }
         run.save_checkpoint(agent.state_dict(), trainer, memory.state_dict())
@@ -246,10 +252,19 @@ def train(
         desc="training",
         dynamic_ncols=True,
     )
+    checker = None
+    if config.stop == "optimal-policy":
+        from hybrid.learn.check import PolicyChecker
+
+        checker = PolicyChecker(task, max_steps=config.max_episode_steps, seed=config.seed)
     loop_started = time.perf_counter()
     try:
         while iteration < config.iterations:
-            observation, info = env.reset()
+            start = None
+            if walker is not None:  # exploring starts: the end of a random walk, unless it is a goal
+                start = task.simulator.random_walk(walker, walker.randint(0, config.start_walk))[-1]
+                start = None if task.goal_reached(start) else start
+            observation, info = env.reset(options=None if start is None else {"state": start})
             encoded = agent.encoder(observation)
             episode_reward, steps, done = 0.0, 0, False
             while not done and iteration < config.iterations:
@@ -309,6 +324,18 @@ def train(
                 if optimal and config.stop == "first-optimal":
                     stopped = "first-optimal"
                     break
+                if optimal and checker is not None:
+                    share = checker(agent).optimal
+                    record_policy = {
+                        "kind": "policy",
+                        "episode": episode,
+                        "iteration": iteration,
+                        "optimal": share,
+                    }
+                    run.log(record_policy)
+                    if share >= config.policy_target:
+                        stopped = "optimal-policy"
+                        break
             if pause_at is not None and iteration >= pause_at and iteration < config.iterations:
                 stopped = "paused"
                 break
