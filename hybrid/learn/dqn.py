@@ -286,7 +286,7 @@ def train(
                 if config.source == "target" and iteration % config.target_update == 0:
                     agent.sync_target()
                 if iteration % 100 == 0:
-                    bar.update(100 - (bar.n % 100) if bar.n % 100 else 100)
+                    bar.update(iteration - bar.n)
             episode += 1
             run.log(
                 {
@@ -345,6 +345,7 @@ def train(
     except KeyboardInterrupt:
         stopped = "interrupted"
     finally:
+        bar.update(iteration - bar.n)
         bar.close()
         loop_seconds = time.perf_counter() - loop_started
     if stopped == "paused":
