@@ -96,6 +96,11 @@ def _remaining(limits: Limits, began: float) -> float | None:
     return max(0.0, limits.seconds - (time.perf_counter() - began))
 
 
+def _deadline(limits: Limits, began: float) -> float | None:
+    """The ``time.perf_counter()`` value at which the limit counted from ``began`` runs out."""
+    return None if limits.seconds is None else began + limits.seconds
+
+
 def _private_sas_file(planner) -> None:
     """Keep Fast Downward's translator output in this call's private folder.
 
@@ -115,10 +120,11 @@ def _private_sas_file(planner) -> None:
     planner._get_cmd = private
 
 
-def _run_engine(engine: str, params: dict, problem, timeout: float | None, back) -> dict:
-    """Run one engine on a unified-planning problem; the outcome as plain data (it may cross a
-    process boundary): ``outcome`` (an engine status name, or "refused"), ``actions`` as
-    ``(action, (object, ...))`` names, ``message``, ``seconds``."""
+def _run_engine(engine: str, params: dict, problem, deadline: float | None, back) -> dict:
+    """Run one engine on a unified-planning problem until ``deadline`` (a ``time.perf_counter()``
+    value; None: unbounded); the outcome as plain data (it may cross a process boundary):
+    ``outcome`` (an engine status name, or "refused"), ``actions`` as ``(action, (object, ...))``
+    names, ``message``, ``seconds``."""
     from unified_planning.shortcuts import OneshotPlanner
 
     start = time.perf_counter()
@@ -128,6 +134,7 @@ def _run_engine(engine: str, params: dict, problem, timeout: float | None, back)
             with OneshotPlanner(name=engine, params=params) as planner:
                 if hasattr(planner, "_get_cmd"):
                     _private_sas_file(planner)
+                timeout = None if deadline is None else max(0.0, deadline - time.perf_counter())
                 result = planner.solve(problem, timeout=timeout)
     except Exception as exc:  # an engine that refuses the problem, or crashes on it
         return {
@@ -328,9 +335,9 @@ def fast_downward(task: Task, limits: Limits = Limits(), parsed: Parsed | None =
         )
     else:
         name, engine, params, claim = "fd-astar(lmcut)", "fast-downward-opt", {}, False
-    outcome = _run_engine(engine, params, problem, _remaining(limits, began), lambda a: a)
+    outcome = _run_engine(engine, params, problem, _deadline(limits, began), lambda a: a)
     if outcome["outcome"] == "UNSUPPORTED_PROBLEM" and "support axioms" in outcome.get("message", ""):
         name, claim = "fd-astar(blind)", True
         blind = {"fast_downward_search_config": "astar(blind())"}
-        outcome = _run_engine("fast-downward", blind, problem, _remaining(limits, began), lambda a: a)
+        outcome = _run_engine("fast-downward", blind, problem, _deadline(limits, began), lambda a: a)
     return _result(name, outcome, task, parsed, claim, {"compile_seconds": 0.0})
