@@ -132,5 +132,14 @@ def test_run_story_and_json_keys(cache, capsys):
     code, out, err = _run(capsys, "run", "make me a bowl of ramen", "--iterations", "200")
     assert code == 0, err
     assert "that is make-ramen" in out and "An agent trained for it before answers" in out
+    if data["source"] == "planner":
+        assert (
+            "Its plan cannot be used: the learned plan" in out and "the planner's optimal plan instead" in out
+        )
+        failure = data["verdict"]["first_failure"]
+        if failure:
+            assert f"step {failure['step']} {failure['action']} does not apply" in out
+    else:
+        assert "Its plan reaches the goal" in out
     code, _, err = _run(capsys, "run", "boil water", "--threshold", "2")
     assert code == 2 and "--threshold" in err

@@ -234,9 +234,13 @@ def cmd_run(args) -> int:
         )
         print(f"Its plan reaches the goal in {len(result.plan)} steps: {quality}.")
     else:
+        from hybrid.text import count
+
+        failure = verdict.get("first_failure")
+        where = f": step {failure['step']} {failure['action']} does not apply" if failure else ""
         print(
-            f"Its plan cannot be used: {result.fallback} ({len(result.learned_plan)} steps tried). "
-            f"Here is the planner's optimal plan instead ({len(result.plan)} steps):"
+            f"Its plan cannot be used: {result.fallback}{where} ({count(len(result.learned_plan), 'step')} tried). "
+            f"Here is the planner's optimal plan instead ({count(len(result.plan), 'step')}):"
         )
     for step, name in enumerate(result.plan, 1):
         print(f"  {step:3d} {name}")
