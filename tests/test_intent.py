@@ -401,3 +401,16 @@ def test_intent_train_saves_a_default_classifier(capsys, tmp_path, monkeypatch):
     monkeypatch.setenv("HYBRID_CACHE_DIR", "off")
     code, _, err = _run(capsys, "intent", "train")
     assert code == 2 and "--out" in err
+
+
+def test_bench_results_hold_no_corpus_text():
+    """bench/results/intent.json may be committed: aggregate numbers and objective names only."""
+    results = ROOT / "bench" / "results" / "intent.json"
+    if not results.is_file():
+        pytest.skip("bench/results/intent.json not written yet (bench/bench_intent.py)")
+    text = results.read_text(encoding="utf-8").lower()
+    if (VEIL / "data.xml").is_file():
+        corpus = read_veil500(VEIL)
+        segments = {s.lower() for sample in corpus.samples for s in sample.segments if len(s) > 25}
+        assert not [s for s in segments if s in text]
+    assert '"text"' not in text and '"segments"' not in text

@@ -20,16 +20,22 @@ import re
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hybrid.errors import UsageError
-from hybrid.intent.corpora import BUILTIN_NAME, Corpus, load_corpus
+
+if TYPE_CHECKING:
+    from hybrid.intent.corpora import Corpus
 
 
-def default_classifier_path(corpus_name: str = BUILTIN_NAME, model: str = "mlp") -> Path | None:
+def default_classifier_path(corpus_name: str | None = None, model: str = "mlp") -> Path | None:
     """Where ``hybrid intent train`` saves and the pipeline loads a classifier: the cache folder's
-    ``intent/`` (``$HYBRID_CACHE_DIR``), None when caching is off."""
+    ``intent/`` (``$HYBRID_CACHE_DIR``), None when caching is off. The default corpus is the
+    built-in one."""
+    from hybrid.intent.corpora import BUILTIN_NAME
     from hybrid.model.cache import cache_dir
 
+    corpus_name = corpus_name or BUILTIN_NAME
     folder = cache_dir()
     if folder is None:
         return None
@@ -38,6 +44,8 @@ def default_classifier_path(corpus_name: str = BUILTIN_NAME, model: str = "mlp")
 
 
 def _corpus(args) -> Corpus:
+    from hybrid.intent.corpora import load_corpus
+
     corpus = load_corpus(args.corpus)
     if corpus.notice:
         print(f"hybrid: {corpus.notice}", file=sys.stderr)
