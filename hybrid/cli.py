@@ -514,7 +514,9 @@ def build_parser() -> argparse.ArgumentParser:
         cmd_demo,
         "the main job: the kitchen's boil-water model, the paper's Table 1 sequence, a trained agent",
     )
-    p.add_argument("--iterations", type=int, default=20_000, help="training cap of the learning part (default 20,000)")
+    p.add_argument(
+        "--iterations", type=int, default=20_000, help="training cap of the learning part (default 20,000)"
+    )
     p = add("domains", cmd_domains, "list the domains, their problems and objectives")
     p.add_argument(
         "--sizes",
