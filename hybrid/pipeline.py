@@ -26,10 +26,10 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from hybrid.errors import UsageError
+from hybrid.errors import NOT_UNDERSTOOD, UsageError
 
-LOW_CONFIDENCE = 13
-"""Exit code of ``hybrid run`` when it cannot tell which objective an instruction asks for."""
+LOW_CONFIDENCE = NOT_UNDERSTOOD
+"""Exit code of ``hybrid run`` when it cannot tell which objective an instruction asks for (13)."""
 THRESHOLD = 0.5
 """The least probability of the top objective that the pipeline acts on."""
 FORMAT = "hybrid-pipeline-1"

@@ -117,6 +117,9 @@ def test_run_json_and_low_confidence(cache, capsys):
     code, out, _ = _run(capsys, "run", "zzz qqq", "--json")
     data = json.loads(out)
     assert code == pipeline.LOW_CONFIDENCE == 13
+    from hybrid.errors import EXIT_CODES
+
+    assert "not understood" in EXIT_CODES[13]  # listed by `hybrid exit-codes`
     assert data["understood"] is False and data["known_words"] == [] and len(data["closest"]) == 3
     code, out, _ = _run(capsys, "run", "zzz qqq")
     assert code == 13 and "could not tell" in out and "no word of it" in out
