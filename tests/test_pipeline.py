@@ -14,7 +14,8 @@ from hybrid.intent.corpora import builtin_corpus
 from hybrid.intent.models import BagOfWordsNetwork, FrozenNetwork, NetworkConfig
 from hybrid.learn import TrainConfig
 from hybrid.objectives import find_objective, task_for_objective
-from hybrid.planner import astar
+from hybrid.planning.planner import astar
+from tests.conftest import VEIL
 
 TINY = TrainConfig(iterations=200)
 
@@ -146,3 +147,18 @@ def test_run_story_and_json_keys(cache, capsys):
         assert "Its plan reaches the goal" in out
     code, _, err = _run(capsys, "run", "boil water", "--threshold", "2")
     assert code == 2 and "--threshold" in err
+
+
+@pytest.mark.skipif(
+    not (VEIL / "data.xml").is_file(), reason=f"VEIL-500 not found at {VEIL} (../shared/data/veil500)"
+)
+def test_a_veil500_classifier_names_kitchen_objectives_through_their_veil500_keys(cache, capsys, monkeypatch):
+    weights = cache / "veil.pt"
+    code, _, err = _run(capsys, "intent", "train", "--corpus", str(VEIL), "--out", str(weights))
+    assert code == 0, err
+    monkeypatch.setattr(pipeline, "learned_episode", lambda *a: ([], [], {"cached": True}))
+    result = pipeline.run_pipeline(
+        "take the kettle, fill it with water from the sink and boil it on the stove", classifier=weights
+    )
+    assert result.understood and result.objective == "boil-water" and result.closest[0][0] == "Boiling Water"
+    assert result.source == "planner" and result.fallback == "the learned plan does not reach the goal"
