@@ -1,6 +1,6 @@
 """What hybrid is compared against: classical planners run through unified-planning on the same
 files. Each entry of ``BASELINES`` takes a :class:`~hybrid.model.task.Task` and limits and returns
-a :class:`~hybrid.planner.PlanResult`, like hybrid's own planners, so the CLI, the tests and the
+a :class:`~hybrid.planning.planner.PlanResult`, like hybrid's own planners, so the CLI, the tests and the
 benchmarks treat them alike.
 """
 

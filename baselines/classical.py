@@ -30,7 +30,7 @@ from collections.abc import Callable
 
 from hybrid.model.parse import Parsed, parse_files
 from hybrid.model.task import Task
-from hybrid.planner import Limits, PlanResult, Status
+from hybrid.planning.planner import Limits, PlanResult, Status
 
 
 def _parsed(task: Task, parsed: Parsed | None) -> Parsed:

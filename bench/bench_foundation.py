@@ -31,6 +31,7 @@ from hybrid.env import FlatActionWrapper, HybridEnv  # noqa: E402
 from hybrid.model import load_task_with_report  # noqa: E402
 from hybrid.model.encode import pack_states  # noqa: E402
 from hybrid.model.parse import parse_files  # noqa: E402
+from hybrid.sim import simulator_of  # noqa: E402
 
 IPC = ROOT.parent / "shared" / "data" / "ipc"
 TARGETS = {
@@ -48,7 +49,7 @@ def rate(run, seconds: float, repeats: int) -> float:
 
 
 def bench_simulator(task, seconds):
-    sim = task.simulator
+    sim = simulator_of(task)
     rr = random.Random(0).random
 
     def run(budget):
@@ -97,7 +98,7 @@ def bench_env(task, factored: bool):
 
 
 def bench_batch(task, batch: int):
-    sim = task.simulator
+    sim = simulator_of(task)
     rng = random.Random(0)
     states = []
     while len(states) < batch:

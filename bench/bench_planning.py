@@ -28,7 +28,7 @@ os.environ.setdefault("HYBRID_CACHE_DIR", tempfile.mkdtemp(prefix="hybrid-bench-
 from baselines import BASELINES  # noqa: E402
 from hybrid.model.ground import ground  # noqa: E402
 from hybrid.model.parse import parse_files  # noqa: E402
-from hybrid.planner import Limits, Status, astar, bfs  # noqa: E402
+from hybrid.planning.planner import Limits, Status, astar, bfs  # noqa: E402
 
 IPC = ROOT.parent / "shared" / "data" / "ipc"
 KITCHEN = ["boil-water", "make-ramen", "make-affogato", "clean-kitchen", "make-breakfast"]

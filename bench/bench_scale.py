@@ -6,7 +6,7 @@ gripper of growing size, against pyperplan, Fast Downward and pymimir.
 * grounding: hybrid's ``ground`` on an already read lifted model, pyperplan's ``grounding.ground``
   on its parsed problem, pymimir's grounded ``Problem`` (parsing included: it has no separate
   step); the least CPU time of three runs each, in this process.
-* memory: ``memory_footprint(task)`` and ``task.simulator.memory_footprint()``, and for pddlgym's
+* memory: ``memory_footprint(task)`` and ``simulator_of(task).memory_footprint()``, and for pddlgym's
   footwear (when pddlgym is installed) the peak resident memory of a fresh process that loads it
   and builds the simulator.
 * simulator: microseconds per state of ``applicable_mask`` (one Python int at a time) and of
@@ -120,10 +120,11 @@ FOOTWEAR_SCRIPT = """
 import json, resource, sys, time
 from hybrid.model import load_task
 from hybrid.model.task import memory_footprint
+from hybrid.sim import simulator_of
 start = time.perf_counter()
 task = load_task(sys.argv[1], sys.argv[2], use_cache=False)
 loaded = time.perf_counter() - start
-sim = task.simulator
+sim = simulator_of(task)
 print(json.dumps({"atoms": len(task.atoms), "operators": len(task.operators), "load_s": loaded,
                   "task_mb": memory_footprint(task) / 1e6, "simulator_mb": sim.memory_footprint() / 1e6,
                   "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
@@ -196,7 +197,7 @@ def worker(planner: str, domain: str, problem: str, limit: float) -> dict:
     """One search, run in this (child) process; prints nothing but the JSON result."""
     if planner == "hybrid":
         from hybrid.model import load_task
-        from hybrid.planner import Limits, astar
+        from hybrid.planning.planner import Limits, astar
         from hybrid.sim import Simulator  # noqa: F401  (numpy's import is not search time)
 
         task = load_task(domain, problem, use_cache=False)

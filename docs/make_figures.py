@@ -14,6 +14,7 @@ from hybrid.domains import resolve
 from hybrid.model import load_task
 from hybrid.model.encode import ActionGroups, TensorView, state_to_vector
 from hybrid.plans import read_plan
+from hybrid.sim import simulator_of
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -23,7 +24,7 @@ def boil_water_encoding(out: Path) -> None:
     steps = read_plan(ROOT / "domains/kitchen/plans/boil-water.paper.plan", task)
     states = [task.initial_state]
     for step in steps:
-        states.append(task.simulator.successor(states[-1], step.operator))
+        states.append(simulator_of(task).successor(states[-1], step.operator))
     vectors = np.stack([state_to_vector(s, len(task.atoms)) for s in states])
     view = TensorView.of(task)
     groups = ActionGroups.of(task)

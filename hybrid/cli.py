@@ -164,7 +164,7 @@ def cmd_demo(args) -> int:
     optimal plan, and the paper's sequence judged against it."""
     from hybrid.compare import compare, render
     from hybrid.domains import find_domain
-    from hybrid.planner import astar
+    from hybrid.planning.planner import astar
     from hybrid.plans import read_plan
     from hybrid.replay import replay_plan
 
@@ -211,22 +211,14 @@ def cmd_demo(args) -> int:
 
 def _task_for(args):
     """The task named by DOMAIN [PROBLEM] [--objective NAME]."""
-    if getattr(args, "objective", None):
-        from hybrid.objectives import find_objective, task_for_objective
+    from hybrid.objectives import task_named
 
-        objective = find_objective(args.domain, args.objective)
-        if args.problem and args.problem != objective.problem:
-            raise UsageError(
-                f"objective {objective.name!r} is on problem {objective.problem!r}, not {args.problem!r}"
-            )
-        return task_for_objective(objective), objective
-    if not args.problem:
-        raise UsageError("name a PROBLEM or an --objective", hint="see `hybrid domains` for both")
-    return _load(args.domain, args.problem)[0], None
+    return task_named(args.domain, args.problem, getattr(args, "objective", None))
 
 
 def cmd_plan(args) -> int:
-    from hybrid.planner import Limits, Status, plan
+    from hybrid.planning.planner import Limits, Status
+    from hybrid.registry import plan
 
     if args.heuristic and args.planner != "astar":
         raise UsageError(f"--heuristic applies to --planner astar, not {args.planner}")
@@ -277,7 +269,7 @@ def cmd_plan(args) -> int:
 
 def cmd_compare(args) -> int:
     from hybrid.compare import check_reference, compare, render
-    from hybrid.planner import astar
+    from hybrid.planning.planner import astar
     from hybrid.plans import read_plan
 
     task, _ = _task_for(args)
@@ -300,7 +292,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_explore(args) -> int:
-    from hybrid.exact import explore, optimal_values
+    from hybrid.planning.exact import explore, optimal_values
 
     if not 0 <= args.gamma < 1:
         raise UsageError(f"--gamma must be in [0, 1), got {args.gamma}", hint="the paper uses 0.9")
@@ -471,9 +463,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", help="a plan in IPC format, one (action arg ...) per line")
     p.add_argument("--reward", choices=["intermediate", "terminal"], default="intermediate")
 
-    from hybrid.planner import PLANNERS
+    from hybrid.registry import PLANNER_NAMES
 
-    planners = [*PLANNERS, "pyperplan", "pyperplan-astar", "fd"]
+    planners = list(PLANNER_NAMES)
 
     def task_arguments(p):
         p.add_argument("domain", help="a domain.pddl path or a domain name under domains/")

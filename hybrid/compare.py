@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field
 from hybrid.errors import Location, PlanFileError, UsageError
 from hybrid.model.task import Task
 from hybrid.plans import PlanStep
+from hybrid.sim import simulator_of
 from hybrid.text import count
 
 UNREACHABLE_GOAL = (
@@ -80,7 +81,7 @@ class Comparison:
 def _run(task: Task, operators: list[int | None]) -> tuple[int, int | None]:
     """Execute; return (state reached, index of the first step that fails or None)."""
     state = task.initial_state
-    sim = task.simulator
+    sim = simulator_of(task)
     for i, op in enumerate(operators):
         if op is None or not task.operators[op].applicable(state):
             return state, i
@@ -168,7 +169,7 @@ def compare(
         reference = [s.operator for s in reference_steps]
         solvable = True
     else:
-        from hybrid.planner import Status, astar
+        from hybrid.planning.planner import Status, astar
 
         result = astar(task)
         if result.status is Status.SOLVED:
@@ -226,7 +227,7 @@ def compare(
                 task.describe(walk),
             )
             break
-        walk = task.simulator.successor(walk, mine)
+        walk = simulator_of(task).successor(walk, mine)
     optimal = None
     if optimal_length is not None:
         optimal = reaches and len(operators) == optimal_length
@@ -263,13 +264,13 @@ def _action_elimination(task: Task, operators: list[int | None]) -> tuple[list[l
     while i < len(kept):
         state = task.initial_state
         for position in kept[:i]:
-            state = task.simulator.successor(state, operators[position])
+            state = simulator_of(task).successor(state, operators[position])
         dropped = [kept[i]]
         rest = []
         for position in kept[i + 1 :]:
             op = operators[position]
             if task.operators[op].applicable(state):
-                state = task.simulator.successor(state, op)
+                state = simulator_of(task).successor(state, op)
                 rest.append(position)
             else:
                 dropped.append(position)

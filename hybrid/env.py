@@ -38,6 +38,7 @@ from gymnasium import spaces
 from hybrid.errors import InvalidActionError, UsageError
 from hybrid.model.encode import GROUP_VALUES, ActionGroups, state_to_vector
 from hybrid.model.task import Task
+from hybrid.sim import simulator_of
 
 REWARDS = ("intermediate", "terminal", "potential")
 
@@ -82,7 +83,7 @@ class HybridEnv(gym.Env):
         if not task.operators:
             raise UsageError(f"task {task.name} has no applicable ground operator at all")
         self.task = task
-        self.simulator = task.simulator
+        self.simulator = simulator_of(task)
         if groups not in GROUP_VALUES:
             raise UsageError(f"unknown groups {groups!r}", hint=f"choose one of {', '.join(GROUP_VALUES)}")
         self.groups = ActionGroups.of(task, values=groups)

@@ -16,9 +16,9 @@ from pathlib import Path
 from hybrid.domains import DomainEntry, find_domain
 from hybrid.errors import Location, PDDLSemanticError, PlanFileError, UsageError
 from hybrid.model import load_task
-from hybrid.model.encode import parse_atom
-from hybrid.model.task import Task
+from hybrid.model.task import Task, parse_atom
 from hybrid.plans import PlanStep, read_plan
+from hybrid.sim import simulator_of
 
 
 @dataclass(frozen=True)
@@ -130,7 +130,7 @@ def goal_from_plan(task: Task, steps: list[PlanStep]) -> tuple[int, int]:
             raise PlanFileError(
                 f"reference plan step {step.name} does not apply", location=Location(None, step.line)
             )
-        state = task.simulator.successor(state, step.operator)
+        state = simulator_of(task).successor(state, step.operator)
     return state, state
 
 
@@ -174,3 +174,17 @@ def task_for_objective(objective: Objective) -> Task:
         else:
             pos |= bit
     return with_goal(task, pos, neg)
+
+
+def task_named(domain: str, problem: str | None, objective: str | None = None) -> tuple[Task, Objective | None]:
+    """The task a user names as DOMAIN [PROBLEM] [--objective NAME], and the objective if any."""
+    from hybrid.domains import resolve
+
+    if objective:
+        found = find_objective(domain, objective)
+        if problem and problem != found.problem:
+            raise UsageError(f"objective {found.name!r} is on problem {found.problem!r}, not {problem!r}")
+        return task_for_objective(found), found
+    if not problem:
+        raise UsageError("name a PROBLEM or an --objective", hint="see `hybrid domains` for both")
+    return load_task(*resolve(domain, problem)), None

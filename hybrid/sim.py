@@ -18,7 +18,7 @@ and its memory grows linearly with the task's (see :meth:`Simulator.memory_footp
   their literals are gathered from flat index arrays, so work and memory are proportional to the
   candidates' literals. Conditional effects are flat arrays too, indexed by operator.
 
-``task.simulator`` returns the (cached) simulator of a task.
+``simulator_of(task)`` returns a task's simulator, built once and kept with the task.
 """
 
 from __future__ import annotations
@@ -384,11 +384,21 @@ def _nth_set_bit(mask: int, n: int) -> int:
     return (mask & -mask).bit_length() - 1
 
 
+def simulator_of(task: Task) -> Simulator:
+    """The task's simulator, built on first use and kept with the task object (its tables take
+    time to build). The task itself knows nothing of simulators."""
+    simulator = task.__dict__.get("_simulator")
+    if simulator is None:
+        simulator = Simulator(task)
+        object.__setattr__(task, "_simulator", simulator)
+    return simulator
+
+
 def applicable_mask(task: Task, state: int) -> int:
     """Bit i set when operator i of ``task`` is applicable in ``state``."""
-    return task.simulator.applicable_mask(state)
+    return simulator_of(task).applicable_mask(state)
 
 
 def successor(task: Task, state: int, operator: int) -> int:
     """The state after applying operator ``operator`` of ``task`` in ``state``."""
-    return task.simulator.successor(state, operator)
+    return simulator_of(task).successor(state, operator)

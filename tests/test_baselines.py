@@ -9,7 +9,7 @@ import pytest
 from baselines import BASELINES
 from hybrid.model import load_task
 from hybrid.model.parse import parse_files
-from hybrid.planner import Status, astar, execute
+from hybrid.planning.planner import Status, astar, execute
 
 from .conftest import ipc_cases, ipc_paths, project_paths, write_lock_task
 

@@ -75,7 +75,7 @@ def _write(folder, domain, problem, name="x"):
 
 
 def _plan_length(task):
-    from hybrid.planner import Status, astar
+    from hybrid.planning.planner import Status, astar
 
     result = astar(task)
     assert result.status is Status.SOLVED
@@ -164,7 +164,7 @@ def test_one_name_as_type_predicate_action_and_object(tmp_path):
 def test_baseline_maps_every_renamed_name_back(tmp_path):
     pytest.importorskip("up_fast_downward")
     from baselines import BASELINES
-    from hybrid.planner import Status
+    from hybrid.planning.planner import Status
 
     paths = _write(tmp_path, BOXES, BOXES_PROBLEM)
     task = load_task(*paths, use_cache=False)
@@ -216,7 +216,7 @@ def test_nested_forall_reaches_the_baselines_flattened(tmp_path):
     _assert_same_task(*_both_readers(*paths))
     pytest.importorskip("up_fast_downward")
     from baselines import BASELINES
-    from hybrid.planner import Status
+    from hybrid.planning.planner import Status
 
     task = load_task(*paths, use_cache=False)
     result = BASELINES["fd"](task, parsed=parsed)

@@ -13,11 +13,12 @@ from hybrid.model.encode import (
     TensorView,
     pack_states,
     packed_to_vectors,
-    parse_atom,
     state_to_vector,
     unpack_states,
     vector_to_state,
 )
+from hybrid.model.task import parse_atom
+from hybrid.sim import simulator_of
 
 from .conftest import project_paths, project_problems
 
@@ -25,13 +26,13 @@ from .conftest import project_paths, project_problems
 @pytest.mark.parametrize(("domain", "problem"), project_problems())
 def test_vectors_round_trip(domain, problem):
     task = load_task(*project_paths(domain, problem))
-    states = task.simulator.random_walk(random.Random(3), 60)
+    states = simulator_of(task).random_walk(random.Random(3), 60)
     for state in states:
         vector = state_to_vector(state, len(task.atoms))
         assert vector.dtype == np.int8 and vector.shape == (len(task.atoms),)
         assert vector_to_state(vector) == state
         assert task.state_from_atoms(task.describe(state)) == state
-    packed = pack_states(states, task.simulator.n_words)
+    packed = pack_states(states, simulator_of(task).n_words)
     assert unpack_states(packed) == states
     assert (
         packed_to_vectors(packed, len(task.atoms))
@@ -61,7 +62,7 @@ def test_tensor_view_of_boil_water(boil_water):
     i = view.axes[k][0].index("kettle")
     j = view.axes[k][1].index("sink")
     assert tensor[k, i, j] == 1
-    for state in boil_water.simulator.random_walk(random.Random(0), 40):
+    for state in simulator_of(boil_water).random_walk(random.Random(0), 40):
         assert view.state(view.tensor(state)) == state
 
 

@@ -143,7 +143,7 @@ def test_action_masks_match_the_action_space(boil_water):
 
 
 def test_invalid_action_in_a_goal_state_does_not_end_the_episode(boil_water):
-    from hybrid.planner import astar, execute
+    from hybrid.planning.planner import astar, execute
 
     goal_state = execute(boil_water, astar(boil_water).plan)[-1]
     env = FlatActionWrapper(HybridEnv(boil_water))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import networkx as nx
 import pytest
 
-from hybrid.exact import explore, optimal_values
 from hybrid.model import load_task
+from hybrid.planning.exact import explore, optimal_values
 from hybrid.plans import read_plan
 
 from .conftest import DOMAINS, project_paths

@@ -13,6 +13,7 @@ import pytest
 from hybrid.model.cache import task_to_json
 from hybrid.model.ground import ground
 from hybrid.model.parse import parse_files
+from hybrid.sim import simulator_of
 from hybrid.testing.crosscheck import crosscheck_with_unified_planning
 
 from .conftest import ROOT, ipc_params, ipc_paths, project_paths, project_problems
@@ -174,7 +175,7 @@ def test_condition_too_wide_for_dnf_is_compiled_with_auxiliary_atoms(tmp_path):
     """(forall (?c) (or (red ?c) (blue ?c))) over 16 cells has 2^16 > MAX_CLAUSES clauses: each
     disjunction becomes an auxiliary atom kept equal to it, and plan lengths do not change."""
     from hybrid.model.ground import AUX_PREDICATE, MAX_CLAUSES
-    from hybrid.planner import plan
+    from hybrid.registry import plan
 
     assert MAX_CLAUSES < 2**16
     domain, problem = tmp_path / "d.pddl", tmp_path / "p.pddl"
@@ -192,7 +193,7 @@ def test_condition_too_wide_for_dnf_is_compiled_with_auxiliary_atoms(tmp_path):
             cell_bits.setdefault(atom.args[0], 0)
             cell_bits[atom.args[0]] |= 1 << i
     for seed in range(5):
-        for state in task.simulator.random_walk(random.Random(seed), 60):
+        for state in simulator_of(task).random_walk(random.Random(seed), 60):
             painted = sum(1 for mask in cell_bits.values() if state & mask)
             true_aux = sum(1 for i in aux if state >> i & 1)
             assert painted == true_aux

@@ -7,6 +7,7 @@ import pytest
 from hybrid.env import HybridEnv
 from hybrid.model import load_task
 from hybrid.model.encode import ActionGroups
+from hybrid.sim import simulator_of
 
 from .conftest import KITCHEN_PROBLEMS, project_paths
 
@@ -40,7 +41,7 @@ def test_table_1_states(boil_water):
     for action, expected in TABLE_1:
         op = task.operators[task.operator(action)]
         assert op.applicable(state), f"{action} should apply in {task.describe(state)}"
-        state = task.simulator.successor(state, task.operator(action))
+        state = simulator_of(task).successor(state, task.operator(action))
         if expected is not None:
             assert set(task.describe(state)) == expected, action
     final = set(task.describe(state))

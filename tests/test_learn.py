@@ -272,7 +272,6 @@ def test_checkpoint_round_trip(corridor, tmp_path):
 
 def test_registries_agree_with_the_config():
     from hybrid.learn import config, nets, replay
-
     from hybrid.model import encode
 
     assert tuple(replay.MEMORIES) == config.MEMORIES
@@ -295,8 +294,8 @@ def test_potential_reward_keeps_the_terminal_optimum():
     the terminal-only one from every state without goal atoms, and the shortest plan attains it,
     where the paper's intermediate reward prefers a longer plan (make-ramen-paper)."""
     from hybrid.env import HybridEnv
-    from hybrid.exact import explore, optimal_values
-    from hybrid.planner import plan
+    from hybrid.planning.exact import explore, optimal_values
+    from hybrid.registry import plan
 
     task = load_task(*project_paths("kitchen", "make-ramen-paper"))
     space = explore(task)

@@ -7,7 +7,7 @@ import pytest
 from hybrid.domains import DomainEntry
 from hybrid.errors import UsageError
 from hybrid.objectives import find_objective, goal_from_plan, load_objectives, task_for_objective
-from hybrid.planner import astar
+from hybrid.planning.planner import astar
 from hybrid.plans import read_plan
 
 from .conftest import DOMAINS

@@ -6,12 +6,13 @@ import random
 
 import pytest
 
-from hybrid.exact import explore
-from hybrid.heuristics import RelaxedTask
 from hybrid.model import load_task
 from hybrid.model.parse import parse_files
-from hybrid.planner import Limits, PlanResult, Status, astar, bfs, execute, plan
-from hybrid.relevance import relevant_projection
+from hybrid.planning.exact import explore
+from hybrid.planning.heuristics import RelaxedTask
+from hybrid.planning.planner import Limits, PlanResult, Status, astar, bfs, execute
+from hybrid.planning.relevance import relevant_projection
+from hybrid.registry import plan
 from hybrid.testing.crosscheck import validate_with_unified_planning
 
 from .conftest import KITCHEN_PROBLEMS, ipc_params, ipc_paths, project_paths, write_lock_task

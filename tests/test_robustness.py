@@ -114,7 +114,8 @@ def test_type_mismatch_in_a_plan_uses_the_right_article(capsys, tmp_path):
 
 def test_pyperplan_on_a_disjunctive_goal(tmp_path):
     """unified-planning's disjunction remover adds a goal action that maps back to nothing."""
-    from hybrid.planner import Status, execute, plan
+    from hybrid.planning.planner import Status, execute
+    from hybrid.registry import plan
 
     task = load_task(
         _write(tmp_path, "d.pddl", DISJUNCTIVE_DOMAIN), _write(tmp_path, "p.pddl", DISJUNCTIVE_PROBLEM)
@@ -159,7 +160,7 @@ def test_time_limit_holds_within_a_second(tmp_path):
 
     from baselines import BASELINES
     from hybrid.model.parse import parse_files
-    from hybrid.planner import PLANNERS, Limits, Status
+    from hybrid.planning.planner import PLANNERS, Limits, Status
 
     domain = ROOT / "domains/blocksworld/domain.pddl"
     problem = _write(tmp_path, "p.pddl", _random_blocks_problem(40, seed=1))
@@ -196,8 +197,8 @@ def test_time_limit_holds_inside_one_long_step(monkeypatch):
     short too: the search's clock checks fall between calls, the alarm inside one."""
     import time
 
-    from hybrid import heuristics
-    from hybrid.planner import Limits, Status, astar
+    from hybrid.planning import heuristics
+    from hybrid.planning.planner import Limits, Status, astar
 
     def slow(task):
         def h(state):

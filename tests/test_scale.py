@@ -11,10 +11,11 @@ import random
 
 import pytest
 
-from hybrid.heuristics import RelaxedTask
 from hybrid.model.ground import ground
 from hybrid.model.parse import parse_files
-from hybrid.planner import bfs
+from hybrid.planning.heuristics import RelaxedTask
+from hybrid.planning.planner import bfs
+from hybrid.sim import simulator_of
 from hybrid.testing.generators import write_problem
 
 from .test_ground import REPAIR_DOMAIN, _repair_problem
@@ -32,7 +33,7 @@ def test_lmcut_reads_negative_conditions(tmp_path):
     assert optimum == 7
     assert relaxed.lmcut(task.initial_state) == 7
     assert relaxed.hmax_value(task.initial_state) <= 7
-    for state in task.simulator.random_walk(random.Random(1), 40):
+    for state in simulator_of(task).random_walk(random.Random(1), 40):
         h = relaxed.lmcut(state)
         true = bfs(task, start=state).length
         assert h <= true, (task.describe(state), h, true)
@@ -55,19 +56,19 @@ def test_generated_tasks_match_unified_planning(tmp_path, family, size, operator
 def test_lazy_interference_prunes_like_the_precomputed_one(monkeypatch):
     """Above PRECOMPUTE_OPERATORS operators the stubborn sets compute interference on demand
     (footwear's 140,000 operators would need 2.4 GB of masks); the sets are the same."""
-    import hybrid.pruning
+    import hybrid.planning.pruning
     from hybrid.model import load_task
-    from hybrid.pruning import StubbornSets
+    from hybrid.planning.pruning import StubbornSets
 
     from .conftest import project_paths
 
     task = load_task(*project_paths("kitchen", "make-breakfast"))
     eager = StubbornSets(task)
-    monkeypatch.setattr(hybrid.pruning, "PRECOMPUTE_OPERATORS", 0)
+    monkeypatch.setattr(hybrid.planning.pruning, "PRECOMPUTE_OPERATORS", 0)
     lazy = StubbornSets(task)
-    monkeypatch.setattr(hybrid.pruning._LazyInterference, "CACHE", 3)  # eviction exercised too
+    monkeypatch.setattr(hybrid.planning.pruning._LazyInterference, "CACHE", 3)  # eviction exercised too
     assert not isinstance(lazy.interferes, list)
-    sim = task.simulator
+    sim = simulator_of(task)
     for state in sim.random_walk(random.Random(2), 200):
         mask = sim.applicable_mask(state)
         if not task.goal_reached(state):

@@ -11,14 +11,14 @@ import hybrid.sim
 from hybrid.model import load_task
 from hybrid.model.encode import pack_states, unpack_states
 from hybrid.model.task import memory_footprint
-from hybrid.sim import Simulator, applicable_mask, successor
+from hybrid.sim import Simulator, applicable_mask, simulator_of, successor
 from hybrid.testing.generators import write_problem
 
 from .conftest import ipc_params, ipc_paths, project_paths, project_problems
 
 
 def _check(task, seed=0, steps=300, sim=None):
-    sim = sim or task.simulator
+    sim = sim or simulator_of(task)
     rng = random.Random(seed)
     state = task.initial_state
     visited = []
@@ -62,12 +62,12 @@ def test_ipc_cases(case):
 def test_states_are_immutable_ints(boil_water):
     state = boil_water.initial_state
     op = boil_water.operator("(move_to sink)")
-    after = boil_water.simulator.successor(state, op)
+    after = simulator_of(boil_water).successor(state, op)
     assert state == boil_water.initial_state and after != state
 
 
 def test_random_walk_is_seeded(boil_water):
-    sim = boil_water.simulator
+    sim = simulator_of(boil_water)
     assert sim.random_walk(random.Random(7), 50) == sim.random_walk(random.Random(7), 50)
     assert sim.random_walk(random.Random(7), 50) != sim.random_walk(random.Random(8), 50)
 
@@ -107,7 +107,7 @@ def test_simulator_memory_is_linear_in_the_task(tmp_path):
 
 
 def test_empty_batches(boil_water):
-    sim = boil_water.simulator
+    sim = simulator_of(boil_water)
     empty = np.zeros((0, sim.n_words), dtype=np.uint64)
     assert sim.applicable_batch(empty).shape == (0, sim.n_operators)
     assert sim.successor_batch(empty, np.zeros(0, dtype=np.int64)).shape == (0, sim.n_words)

@@ -4,7 +4,7 @@ A learned plan from the initial state says little about the policy elsewhere. Th
 greedy policy from every reachable state from which the goal can be reached (or from a seeded
 sample of them where the task has more than ``max_states``) and reports the share that reaches the
 goal, the share that reaches it in the optimal number of steps, and the mean excess length over
-the optimum. The distances come from :mod:`hybrid.exact` (breadth-first over the whole state graph)
+the optimum. The distances come from :mod:`hybrid.planning.exact` (breadth-first over the whole state graph)
 or, for sampled states, from the planner. A greedy policy is deterministic: a state visited twice
 is a cycle, and the rollout fails there.
 """
@@ -18,6 +18,7 @@ import numpy as np
 from hybrid.errors import SearchLimitError
 from hybrid.model.encode import state_to_vector
 from hybrid.model.task import Task
+from hybrid.sim import simulator_of
 
 
 @dataclass
@@ -36,7 +37,7 @@ class PolicyCheck:
 
 def _start_states(task: Task, max_states: int, sample: int, rng: np.random.Generator):
     """(states, their optimal distances, sampled?, dead ends)."""
-    from hybrid.exact import explore
+    from hybrid.planning.exact import explore
 
     try:
         space = explore(task, max_states=max_states)
@@ -47,9 +48,9 @@ def _start_states(task: Task, max_states: int, sample: int, rng: np.random.Gener
         starts = [s for s in space.states if distances[s] not in (None, 0)]
         dead = sum(1 for s in space.states if distances[s] is None)
         return starts, [distances[s] for s in starts], False, dead
-    from hybrid.planner import plan
+    from hybrid.registry import plan
 
-    sim = task.simulator
+    sim = simulator_of(task)
     seen, starts, lengths, dead = set(), [], [], 0
     walk_seed = int(rng.integers(2**31))
     import random
@@ -99,7 +100,7 @@ def check_policy(
 
 
 def _check(task: Task, agent, max_steps: int, starts, distances, sampled: bool, dead: int) -> PolicyCheck:
-    sim = task.simulator
+    sim = simulator_of(task)
     n_atoms = len(task.atoms)
     chooser = agent.chooser
     current = list(starts)

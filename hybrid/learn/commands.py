@@ -166,8 +166,8 @@ def print_demo_learning(task, data: dict) -> None:
 
 
 def cmd_train(args) -> int:
-    from hybrid.cli import _task_for
     from hybrid.learn.dqn import train
+    from hybrid.objectives import task_named
 
     base = None
     if args.resume:
@@ -178,7 +178,7 @@ def cmd_train(args) -> int:
         saved = read_json(Path(args.out) / "config.json", "its config")
         base = saved["config"]
     config = _config_from(args, base)
-    task, _ = _task_for(args)
+    task, _ = task_named(args.domain, args.problem, args.objective)
     result = train(
         task, config, out=args.out, resume=args.resume, progress=not args.json and sys.stderr.isatty()
     )

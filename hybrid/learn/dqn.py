@@ -28,6 +28,7 @@ from hybrid.learn.config import TrainConfig
 from hybrid.learn.replay import MEMORIES
 from hybrid.learn.runs import NullRun, RunFolder, load_checkpoint, read_json
 from hybrid.model.task import Task
+from hybrid.sim import simulator_of
 
 
 @dataclass
@@ -76,7 +77,7 @@ class TrainResult:
 
 def reference_plan(task: Task) -> tuple[list[int] | None, int | None]:
     """The planner's optimal plan and its length (None, None when there is none)."""
-    from hybrid.planner import plan
+    from hybrid.registry import plan
 
     result = plan(task, "astar")
     if result.plan is None:
@@ -100,7 +101,7 @@ def exact_values_along(task: Task, plan: list[int] | None, config: TrainConfig, 
     """The optimal discounted return of each state along the reference plan (the paper's Fig. 8
     truth), or None where the task is too large to enumerate."""
     from hybrid.errors import SearchLimitError
-    from hybrid.exact import explore, optimal_values
+    from hybrid.planning.exact import explore, optimal_values
 
     if plan is None:
         return None
@@ -182,7 +183,7 @@ def train(
     reference, optimal_length = reference_plan(task)
     reference_states = [task.initial_state]
     for op in reference or []:
-        reference_states.append(task.simulator.successor(reference_states[-1], op))
+        reference_states.append(simulator_of(task).successor(reference_states[-1], op))
     reference_states = reference_states[:-1]  # the goal state has no value to estimate
     generator = torch.Generator().manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
@@ -262,7 +263,7 @@ def train(
         while iteration < config.iterations:
             start = None
             if walker is not None:  # exploring starts: the end of a random walk, unless it is a goal
-                start = task.simulator.random_walk(walker, walker.randint(0, config.start_walk))[-1]
+                start = simulator_of(task).random_walk(walker, walker.randint(0, config.start_walk))[-1]
                 start = None if task.goal_reached(start) else start
             observation, info = env.reset(options=None if start is None else {"state": start})
             encoded = agent.encoder(observation)

@@ -17,16 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
-from hybrid.model.task import Atom, Task
-
-
-def parse_atom(text: str) -> Atom:
-    """``"(on kettle sink)"`` -> ``Atom("on", ("kettle", "sink"))``."""
-    parts = text.strip().strip("()").lower().split()
-    if not parts:
-        raise ValueError(f"not an atom: {text!r}")
-    return Atom(parts[0], tuple(parts[1:]))
-
+from hybrid.model.task import Task
 
 # -- bit vectors ------------------------------------------------------------------------------
 

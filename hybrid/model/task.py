@@ -4,7 +4,7 @@ A state is a Python ``int`` whose bit ``i`` says whether ``task.atoms[i]`` holds
 one or more precondition clauses (a disjunction; each clause a pair of masks: atoms that must hold,
 atoms that must not), add and delete masks, and conditional effects. Applying an operator evaluates
 every condition in the state before the step, then deletes and adds (an atom both deleted and added
-ends up true, as PDDL says). The planner (:mod:`hybrid.planner`), the simulator (:mod:`hybrid.sim`),
+ends up true, as PDDL says). The planner (:mod:`hybrid.planning.planner`), the simulator (:mod:`hybrid.sim`),
 the environment (:mod:`hybrid.env`) and the comparator all take this same object.
 """
 
@@ -24,6 +24,14 @@ class Atom:
 
     def __str__(self) -> str:
         return f"({' '.join((self.predicate, *self.args))})"
+
+
+def parse_atom(text: str) -> Atom:
+    """``"(on kettle sink)"`` -> ``Atom("on", ("kettle", "sink"))``."""
+    parts = text.strip().strip("()").lower().split()
+    if not parts:
+        raise ValueError(f"not an atom: {text!r}")
+    return Atom(parts[0], tuple(parts[1:]))
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,13 +159,6 @@ class Task:
     def name(self) -> str:
         return f"{self.domain_name}/{self.problem_name}"
 
-    @cached_property
-    def simulator(self):
-        """The task's :class:`hybrid.sim.Simulator` (tables built on first use)."""
-        from hybrid.sim import Simulator
-
-        return Simulator(self)
-
     # -- states -------------------------------------------------------------------------------
     def goal_reached(self, state: int) -> bool:
         return any(state & pos == pos and not state & neg for pos, neg in self.goal)
@@ -177,8 +178,6 @@ class Task:
 
     def state_from_atoms(self, atoms) -> int:
         """A state from atoms given as :class:`Atom`, ``"(on a b)"`` strings or (predicate, args) pairs."""
-        from hybrid.model.encode import parse_atom
-
         state = 0
         for atom in atoms:
             if not isinstance(atom, Atom):
@@ -216,7 +215,7 @@ def memory_footprint(value, seen: set[int] | None = None) -> int:
     """Bytes held by ``value`` and everything it refers to, each object counted once.
 
     For a :class:`Task`: its fields (atoms, operators and their masks, names), not the lookups and
-    the simulator it caches on first use (``task.simulator.memory_footprint()`` gives those tables).
+    the simulator kept with it (``simulator_of(task).memory_footprint()`` gives those tables).
     numpy arrays count their data. ``seen`` (object ids) lets several calls share objects.
     """
     seen = set() if seen is None else seen

@@ -27,6 +27,7 @@ import numpy as np
 from hybrid.env import goal_atoms_paid, shaping_potential
 from hybrid.errors import SearchLimitError
 from hybrid.model.task import Task
+from hybrid.sim import simulator_of
 from hybrid.text import count
 
 
@@ -71,7 +72,7 @@ class StateSpace:
 
 def explore(task: Task, max_states: int = 200_000, start: int | None = None) -> StateSpace:
     """Enumerate the reachable states (breadth-first), or raise SearchLimitError beyond ``max_states``."""
-    sim = task.simulator
+    sim = simulator_of(task)
     first = task.initial_state if start is None else start
     index = {first: 0}
     states = [first]

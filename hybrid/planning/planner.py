@@ -4,7 +4,7 @@ The planner is the learner's source of goals and optimal reference plans, and th
 baseline. Both searches take the same :class:`~hybrid.model.task.Task` as the environment and
 return a frozen :class:`PlanResult`. Breadth-first search is optimal for unit costs; A* is optimal
 with an admissible heuristic (LM-cut by default, conditional effects included; see
-:mod:`hybrid.heuristics`) and reopens nodes, so it stays optimal with inconsistent ones.
+:mod:`hybrid.planning.heuristics`) and reopens nodes, so it stays optimal with inconsistent ones.
 "Unsolvable" is only returned after the reachable space is exhausted (A* prunes only states with an
 infinite heuristic, which have no plan), never guessed; running out of nodes or time gives
 ``Status.LIMIT``.
@@ -22,10 +22,11 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 from hybrid.errors import UsageError
-from hybrid.heuristics import HEURISTICS, INF, heuristic_for
 from hybrid.model.task import Task
-from hybrid.pruning import StubbornSets
-from hybrid.relevance import relevant_projection
+from hybrid.planning.heuristics import HEURISTICS, INF, heuristic_for
+from hybrid.planning.pruning import StubbornSets
+from hybrid.planning.relevance import relevant_projection
+from hybrid.sim import simulator_of
 from hybrid.text import count
 
 
@@ -146,7 +147,7 @@ def _alarm(seconds: float | None):
 
 def _projected(search, name: Callable[[Task, dict], str]):
     """Run ``search`` on the relevant projection of the task and map its plan back (see
-    :mod:`hybrid.relevance`); ``prune=False`` searches the whole task. The time limit counts from
+    :mod:`hybrid.planning.relevance`); ``prune=False`` searches the whole task. The time limit counts from
     here: the projection's time is taken off what the search gets, and :func:`_alarm` stops the
     whole call (projection included) when the search's own clock checks come too late."""
 
@@ -188,9 +189,9 @@ def _projected(search, name: Callable[[Task, dict], str]):
 
 def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce: bool = False) -> PlanResult:
     """Breadth-first search, layer by layer, with duplicate detection and the goal test at generation;
-    ``reduce`` expands only strong stubborn sets (see :mod:`hybrid.pruning`)."""
+    ``reduce`` expands only strong stubborn sets (see :mod:`hybrid.planning.pruning`)."""
     began = time.perf_counter()
-    sim = task.simulator
+    sim = simulator_of(task)
     prune = StubbornSets(task).prune if reduce else None
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
@@ -296,7 +297,7 @@ def _astar(
     start: int | None = None,
     reduce: bool = True,
 ) -> PlanResult:
-    """A* with an admissible heuristic (default: LM-cut, see :mod:`hybrid.heuristics`).
+    """A* with an admissible heuristic (default: LM-cut, see :mod:`hybrid.planning.heuristics`).
 
     The heuristic of a state is computed when the state is first popped; a child enters the queue
     with a key from its parent's estimate, and a state whose own f is higher goes back into the
@@ -310,7 +311,7 @@ def _astar(
         raise UsageError(f"unknown heuristic {name!r}", hint=f"choose one of {', '.join(HEURISTICS)}")
     h: Callable[[int], float] = HEURISTICS[name](task)
     planner = f"astar({name})"
-    sim = task.simulator
+    sim = simulator_of(task)
     prune = StubbornSets(task).prune if reduce else None
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
@@ -411,19 +412,6 @@ astar = _projected(_astar, lambda task, options: f"astar({options.get('heuristic
 PLANNERS: dict[str, Callable[..., PlanResult]] = {"bfs": bfs, "astar": astar}
 
 
-def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **options) -> PlanResult:
-    """Run one of hybrid's own planners (see ``PLANNERS``) or a baseline (``pyperplan``, ``fd``)."""
-    if planner in PLANNERS:
-        return PLANNERS[planner](task, limits, **options)
-    from baselines import BASELINES
-
-    if planner in BASELINES:
-        return BASELINES[planner](task, limits, **options)
-    raise UsageError(
-        f"unknown planner {planner!r}", hint=f"choose one of {', '.join([*PLANNERS, *BASELINES])}"
-    )
-
-
 def execute(task: Task, operators, start: int | None = None) -> list[int]:
     """The states a sequence of operators visits (it must be applicable step by step)."""
     state = task.initial_state if start is None else start
@@ -431,6 +419,6 @@ def execute(task: Task, operators, start: int | None = None) -> list[int]:
     for op in operators:
         if not task.operators[op].applicable(state):
             raise ValueError(f"{task.operators[op].name} is not applicable in {task.describe(state)}")
-        state = task.simulator.successor(state, op)
+        state = simulator_of(task).successor(state, op)
         states.append(state)
     return states

@@ -11,7 +11,7 @@ share one cost budget. A cut lowers the budget of each operator it touches once,
 however many of the operator's relaxed actions it holds. Every landmark is still hit by every plan,
 and an operator application is charged at most its cost in total, so the sum stays admissible
 (it is the simple form of the conditional-effect LM-cut; Röger, Pommerening and Helmert 2014 refine
-it by context splitting). A* in :mod:`hybrid.planner` reopens nodes, so consistency is not needed.
+it by context splitting). A* in :mod:`hybrid.planning.planner` reopens nodes, so consistency is not needed.
 """
 
 from __future__ import annotations

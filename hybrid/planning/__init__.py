@@ -1,0 +1,16 @@
+"""Planning on the shared model: search, heuristics, relevance, pruning and exact values.
+
+* :mod:`~hybrid.planning.planner`: ``PlanResult``, ``Status``, ``Limits``; breadth-first search
+  and A* (the ``PLANNERS`` registry), optimal on any task the model holds;
+* :mod:`~hybrid.planning.heuristics`: blind, hmax and LM-cut on the delete relaxation;
+* :mod:`~hybrid.planning.relevance`: projection onto what the goal can use (keeps optimal plans);
+* :mod:`~hybrid.planning.pruning`: strong stubborn sets (partial-order reduction);
+* :mod:`~hybrid.planning.exact`: the reachable state graph, true distances, optimal returns.
+
+Running a planner by name, hybrid's or a baseline's, is :func:`hybrid.registry.plan`: the registry
+sits above both this package and ``baselines/``, so neither imports the other's registry.
+"""
+
+from hybrid.planning.planner import PLANNERS, Limits, PlanResult, Status, astar, bfs, execute
+
+__all__ = ["PLANNERS", "Limits", "PlanResult", "Status", "astar", "bfs", "execute"]
