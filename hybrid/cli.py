@@ -43,6 +43,7 @@ def _load(domain: str, problem: str, use_cache: bool = True):
 
 def _inspect_data(task, report, domain_path, problem_path) -> dict:
     from hybrid.model.encode import ActionGroups
+    from hybrid.model.task import memory_footprint
 
     groups = ActionGroups.of(task)
     return {
@@ -60,6 +61,7 @@ def _inspect_data(task, report, domain_path, problem_path) -> dict:
         "features": list(task.features),
         "static_predicates": list(task.static_predicates),
         "conditional_effects": sum(len(op.conditional) for op in task.operators),
+        "memory_bytes": memory_footprint(task),
         "initial_state": task.describe(task.initial_state),
         "goal": [_clause_text(task, pos, neg) for pos, neg in task.goal],
         "cached": report.cached,
@@ -86,6 +88,13 @@ def _print_inspect(data: dict) -> None:
         f"{', '.join(data['static_predicates']) or 'none'})"
     )
     print(f"  operators    {data['operators']} ground, {data['conditional_effects']} conditional effects")
+    size = data["memory_bytes"]
+    print(
+        f"  memory       {size / 2**20:.1f} MiB"
+        if size >= 2**20
+        else f"  memory       {size / 2**10:.0f} KiB",
+        "(the grounded task)",
+    )
     print(
         "  groups       "
         + " | ".join(f"{n} {s}" for n, s in zip(data["group_names"], data["groups"], strict=True))

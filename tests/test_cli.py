@@ -256,3 +256,8 @@ def test_unsolvable_task_in_explore_and_compare(capsys, tmp_path):
     (tmp_path / "x.plan").write_text("(set-p)\n")
     code, out, _ = _run(capsys, "compare", str(domain), str(problem), str(tmp_path / "x.plan"))
     assert code == 10 and "the task has no plan" in out and "reaches the goal: NO, missing (q)" in out
+
+
+def test_inspect_reports_the_task_memory(capsys):
+    code, out, _ = _run(capsys, "inspect", "kitchen", "boil-water", "--json")
+    assert code == 0 and json.loads(out)["memory_bytes"] > 1000
