@@ -215,6 +215,19 @@ def cmd_demo(args) -> int:
     print("on boiling water at the paper's size, until the first optimal test episode:", flush=True)
     learned, learned_task = demo_learning(progress=sys.stderr.isatty(), iterations=args.iterations)
     print_demo_learning(learned_task, learned)
+    from hybrid.intent.commands import print_story
+    from hybrid.learn.config import TrainConfig
+    from hybrid.pipeline import run_pipeline
+
+    instruction = "please boil some water"
+    print(f'\nfrom an instruction: hybrid run "{instruction}" (an agent trained until its first success)')
+    story = run_pipeline(
+        instruction,
+        config=TrainConfig(iterations=args.iterations, stop="first-success"),
+        progress=sys.stderr.isatty(),
+        notify=lambda message: print(f"hybrid: {message}", file=sys.stderr),
+    )
+    print_story(story, instruction)
     return 0 if replay.valid and replay.reaches_goal else PLAN_NOT_VALID
 
 

@@ -50,6 +50,7 @@ def test_demo_replays_table_1(capsys):
     code, out, _ = _run(capsys, "demo", "--iterations", "300")
     assert code == 0
     assert "learning: the paper's best configuration" in out and "policy check over" in out
+    assert "'please boil some water': that is boil-water" in out
     assert "(keep kettle stovefire2 on)    r=0.1" in out
     assert "(turn_stove_fire2)             r=1" in out
     assert "reaches the goal: yes" in out

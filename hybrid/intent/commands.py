@@ -212,6 +212,13 @@ def cmd_run(args) -> int:
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
         return 0 if result.understood else LOW_CONFIDENCE
+    return print_story(result, args.instruction)
+
+
+def print_story(result, instruction: str) -> int:
+    """The pipeline's answer as a short story; returns the exit code."""
+    from hybrid.pipeline import LOW_CONFIDENCE
+
     closest = ", ".join(f"{name} ({score:.0%})" for name, score in result.closest)
     others = ", ".join(f"{name} {score:.0%}" for name, score in result.closest[1:])
     if not result.understood:
@@ -220,10 +227,10 @@ def cmd_run(args) -> int:
             if not result.known_words
             else "no objective is likely enough"
         )
-        print(f"I could not tell what {args.instruction!r} asks for: {why}.")
+        print(f"I could not tell what {instruction!r} asks for: {why}.")
         print(f"The closest objectives: {closest}.")
         return LOW_CONFIDENCE
-    print(f"{args.instruction!r}: that is {result.objective} ({result.confidence:.0%} sure; next: {others}).")
+    print(f"{instruction!r}: that is {result.objective} ({result.confidence:.0%} sure; next: {others}).")
     print(f"Goal ({result.domain}, problem {result.problem}): {' '.join(result.goal)}")
     agent = result.agent
     if agent.get("cached"):

@@ -22,7 +22,7 @@ GROUP_VALUES = ("grounded", "typed")  # hybrid.model.encode.GROUP_VALUES (a test
 REWARDS = {"ir": "intermediate", "otr": "terminal", "pbr": "potential"}
 SOURCES = ("trainable", "target")
 OBSERVATIONS = ("atoms", "tensor")
-STOP_RULES = ("none", "first-optimal", "optimal-policy")
+STOP_RULES = ("none", "first-optimal", "first-success", "optimal-policy")
 STARTS = ("initial", "random")
 
 
@@ -84,7 +84,8 @@ class TrainConfig:
     iterations: int = 150_000
     """The run's cap of training iterations (environment steps)."""
     stop: str = field(default="first-optimal", metadata={"choices": STOP_RULES})
-    """first-optimal: stop at the first test episode whose plan is optimal; optimal-policy: at the
+    """first-optimal: stop at the first test episode whose plan is optimal; first-success: at the
+    first that reaches the goal at all (what an interactive caller wants); optimal-policy: at the
     first optimal test episode after which the policy check finds the greedy policy optimal from
     at least ``policy_target`` of the reachable states (checked at optimal test episodes only);
     none: run to the cap."""

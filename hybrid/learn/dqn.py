@@ -325,6 +325,9 @@ def train(
                 if optimal and config.stop == "first-optimal":
                     stopped = "first-optimal"
                     break
+                if last_test.success and config.stop == "first-success":
+                    stopped = "first-success"
+                    break
                 if optimal and checker is not None:
                     share = checker(agent).optimal
                     record_policy = {
