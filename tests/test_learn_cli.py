@@ -19,8 +19,22 @@ def _run(capsys, *args) -> tuple[int, str, str]:
 def trained(tmp_path_factory):
     """One short boil-water-paper run, shared by the tests below."""
     folder = tmp_path_factory.mktemp("runs") / "bw"
-    code = main(["train", "kitchen", "boil-water-paper", "--groups", "grounded", "--iterations", "3000",
-                 "--seed", "0", "--out", str(folder), "--json"])
+    code = main(
+        [
+            "train",
+            "kitchen",
+            "boil-water-paper",
+            "--groups",
+            "grounded",
+            "--iterations",
+            "3000",
+            "--seed",
+            "0",
+            "--out",
+            str(folder),
+            "--json",
+        ]
+    )
     return code, folder
 
 
@@ -68,3 +82,41 @@ def test_train_bad_options_are_clear_errors(capsys, args, message, exit_code):
 def test_check_names_a_missing_run(capsys, tmp_path):
     code, _, err = _run(capsys, "check", str(tmp_path / "nothing"))
     assert code == 3 and "not a complete run folder" in err
+
+
+def test_ctrl_c_keeps_a_run_that_resumes(tmp_path):
+    """SIGINT mid-run: exit 130, a checkpoint, and --resume finishes the run."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "run"
+    command = [
+        sys.executable,
+        "-m",
+        "hybrid.cli",
+        "train",
+        "kitchen",
+        "boil-water-paper",
+        "--stop",
+        "none",
+        "--iterations",
+        "200000",
+        "--out",
+        str(folder),
+    ]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (folder / "metrics.jsonl").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert "--resume" in err and (folder / "checkpoint.pt").is_file()
+    saved = json.loads((folder / "config.json").read_text())
+    saved["config"]["iterations"] = json.loads((folder / "trainer.json").read_text())["iteration"] + 300
+    (folder / "config.json").write_text(json.dumps(saved))
+    code = main(["train", "kitchen", "boil-water-paper", "--out", str(folder), "--resume", "--json"])
+    assert code in (0, 12) and (folder / "result.json").is_file()

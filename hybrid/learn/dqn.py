@@ -7,7 +7,9 @@ action, step, store the transition, and train on one replay batch. Every ``test_
 greedy test episode from the initial state is run and logged. The run stops at the iteration cap,
 or, with ``stop="first-optimal"``, at the first test episode whose plan is optimal. A run folder
 (:mod:`hybrid.learn.runs`) keeps the config, per-episode metrics and checkpoints; ``resume=True``
-continues from the last checkpoint exactly as if the run had not stopped.
+continues from the last checkpoint: exactly as if the run had not stopped when the checkpoint was
+written at an episode's end (every ``checkpoint_every`` iterations, or ``pause_at``); after Ctrl-C,
+with a new episode from the point of interruption.
 """
 
 from __future__ import annotations
@@ -352,8 +354,8 @@ def train(
         bar.update(iteration - bar.n)
         bar.close()
         loop_seconds = time.perf_counter() - loop_started
-    if stopped == "paused":
-        checkpoint()
+    if stopped in ("paused", "interrupted"):
+        checkpoint()  # after an interruption the resumed run starts a new episode there
     elif stopped != "interrupted":
         if last_test is None:
             last_test = greedy_episode(env, agent)
