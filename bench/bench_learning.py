@@ -44,6 +44,8 @@ GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
     "ir-g-per-target": ("hybrid", PAPER_TASKS, IR_G_PER_TARGET, 10),
     "sb3-dqn": ("sb3-dqn", PAPER_TASKS, {}, 10),
     "sb3-maskable-ppo": ("sb3-maskable-ppo", PAPER_TASKS, {}, 10),
+    "mask-applicable": ("hybrid", PAPER_TASKS, {"mask": "applicable"}, 10),
+    "pbr-random-starts": ("hybrid", PAPER_TASKS, {"reward": "pbr", "starts": "random"}, 10),
     "default-tensor": ("hybrid", PAPER_TASKS, {**PAPER_BEST, "observation": "tensor"}, 10),
     "ir-g-per-target-tensor": ("hybrid", PAPER_TASKS, {**IR_G_PER_TARGET, "observation": "tensor"}, 10),
     "default-ours": ("hybrid", OUR_TASKS, PAPER_BEST, 10),
