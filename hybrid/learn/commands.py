@@ -203,8 +203,8 @@ def _load_run(run_dir: str):
     """A finished run: its task, config, agent (weights from the checkpoint) and environment."""
     import torch
 
-    from hybrid.env import HybridEnv
     from hybrid.learn.agent import Agent
+    from hybrid.learn.dqn import environment_for
     from hybrid.learn.runs import load_checkpoint, read_json
     from hybrid.model import load_task
 
@@ -218,13 +218,7 @@ def _load_run(run_dir: str):
             (task.state_from_atoms(c["holds"]), task.state_from_atoms(c["not"])) for c in saved["goal"]
         )
         task = replace(task, goal=clauses)
-    env = HybridEnv(
-        task,
-        reward=config.env_reward,
-        max_steps=config.max_episode_steps,
-        groups=config.groups,
-        gamma=config.gamma,
-    )
+    env = environment_for(task, config)
     agent = Agent(task, env.groups, config, torch.Generator().manual_seed(config.seed))
     agent.load_state_dict(load_checkpoint(folder))
     return task, config, agent, env

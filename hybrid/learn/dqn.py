@@ -77,6 +77,13 @@ class TrainResult:
         return asdict(self)
 
 
+def environment_for(task: Task, config: TrainConfig) -> HybridEnv:
+    """The environment a configuration trains in: its reward, episode cap, action groups, gamma."""
+    return HybridEnv(
+        task, reward=config.env_reward, max_steps=config.max_episode_steps, groups=config.groups, gamma=config.gamma
+    )
+
+
 def reference_plan(task: Task) -> tuple[list[int] | None, int | None]:
     """The planner's optimal plan and its length (None, None when there is none)."""
     from hybrid.registry import plan
@@ -175,13 +182,7 @@ def train(
         raise UsageError("resume needs the run folder (--out)")
 
     # -- the environment, the reference, the agent, the memory ---------------------------------
-    env = HybridEnv(
-        task,
-        reward=config.env_reward,
-        max_steps=config.max_episode_steps,
-        groups=config.groups,
-        gamma=config.gamma,
-    )
+    env = environment_for(task, config)
     reference, optimal_length = reference_plan(task)
     reference_states = [task.initial_state]
     for op in reference or []:
