@@ -180,9 +180,14 @@ def _iqr(q: dict, scale: float = 1000.0, unit: str = "K") -> str:
 
 
 def docs_table(data: dict) -> str:
+    cap_values = sorted({e["cap"] for e in data["results"].values()})
+    caps = ", ".join(f"{c:,}" for c in cap_values) or "?"
+    cap_flag = str(cap_values[0]) if len(cap_values) == 1 else "N"
     lines = [
-        f"Command: `.venv/bin/python bench/bench_learning.py` (latest summary {data['date']}). Each row: "
-        "runs over seeds 0..n-1, stop at the first optimal test episode or the cap; iterations as "
+        f"Command: `.venv/bin/python bench/bench_learning.py --cap {cap_flag}` (latest summary {data['date']}). "
+        "Each row: runs over seeds 0..n-1, each stopped at its first optimal test episode or at the cap of "
+        f"{caps} iterations; success: some greedy test episode reached the goal; optimal: one did in the "
+        "planner's optimal length (the paper's success); iterations as "
         "median [interquartile range]; the policy check's share of reachable states solved optimally "
         "by the greedy policy (median [IQR] over runs).",
         "",
