@@ -357,3 +357,48 @@ def test_optimal_policy_stop_rule(corridor):
         assert check_policy(corridor, result._agent).optimal >= 0.6
     else:
         assert result.iterations == 8_000
+
+
+# -- action choice ------------------------------------------------------------------------------
+
+
+def test_masks_restrict_greedy_and_random_choices(boil_water_paper):
+    from hybrid.env import HybridEnv
+    from hybrid.learn.policy import ActionChooser
+
+    env = HybridEnv(boil_water_paper, groups="grounded")
+    _, info = env.reset()
+    groups = env.groups
+    total = sum(groups.sizes)
+    slices, start = [], 0
+    for size in groups.sizes:
+        slices.append(slice(start, start + size))
+        start += size
+    rng = np.random.default_rng(0)
+    applicable = set(np.flatnonzero(info["operator_mask"]).tolist())
+    for mask in ("grounded", "applicable"):
+        chooser = ActionChooser(groups, tuple(slices), mask)
+        allowed = chooser.allowed(info["operator_mask"])
+        for trial in range(50):
+            q = rng.normal(size=total)
+            for action in (chooser.greedy(q, allowed), chooser.random(rng, allowed)):
+                operator = groups.decode(action)
+                assert operator is not None, (mask, trial)
+                if mask == "applicable":
+                    assert operator in applicable
+    # unmasked, the greedy choice is each group's argmax, grounded or not
+    chooser = ActionChooser(groups, tuple(slices), "none")
+    q = np.zeros(total)
+    q[slices[0].start + 1] = 1.0  # grasp
+    q[slices[1].start + 0] = 1.0  # sink: (grasp sink) names no ground operator
+    action = chooser.greedy(q, None)
+    assert groups.describe(action) == "(grasp sink)" and groups.decode(action) is None
+
+
+def test_grounded_groups_keep_only_used_values(boil_water_paper):
+    from hybrid.model.encode import ActionGroups
+
+    typed, grounded = ActionGroups.of(boil_water_paper), ActionGroups.of(boil_water_paper, values="grounded")
+    assert typed.sizes == (13, 8, 8, 2) and grounded.sizes == (5, 3, 2, 1)
+    for op in range(len(boil_water_paper.operators)):  # every operator still has its code
+        assert grounded.decode(grounded.encode(op)) == op
