@@ -212,7 +212,7 @@ def cmd_demo(args) -> int:
     print("\nthe paper's sequence against it:")
     print("  " + render(verdict).replace("\n", "\n  "))
     print("\nlearning: the paper's best configuration (IR, UER, local estimate, DRL2, trainable network)")
-    print("on boiling water at the paper's size, until the first optimal test episode:", flush=True)
+    print("on boiling water at the paper's size, until a greedy test episode reaches the goal:", flush=True)
     learned, learned_task = demo_learning(progress=sys.stderr.isatty(), iterations=args.iterations)
     print_demo_learning(learned_task, learned)
     from hybrid.intent.commands import print_story
@@ -223,7 +223,7 @@ def cmd_demo(args) -> int:
     print(f'\nfrom an instruction: hybrid run "{instruction}" (an agent trained until its first success)')
     story = run_pipeline(
         instruction,
-        config=TrainConfig(iterations=args.iterations, stop="first-success"),
+        config=TrainConfig(iterations=args.iterations // 2, stop="first-success"),
         progress=sys.stderr.isatty(),
         notify=lambda message: print(f"hybrid: {message}", file=sys.stderr),
     )

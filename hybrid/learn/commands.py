@@ -150,13 +150,13 @@ DEMO_ITERATIONS = 20_000
 
 def demo_learning(progress: bool, iterations: int = DEMO_ITERATIONS) -> tuple[dict, object]:
     """The main job's learning part: the paper's best configuration trained on boiling water at the
-    paper's size (seed 0, stop at the first optimal test episode), judged and checked."""
+    paper's size (seed 0) until its first greedy test episode reaches the goal, judged and checked."""
     from hybrid.domains import resolve
     from hybrid.learn.dqn import train
     from hybrid.model import load_task
 
     task = load_task(*resolve("kitchen", DEMO_PROBLEM))
-    result = train(task, TrainConfig(iterations=iterations), progress=progress)
+    result = train(task, TrainConfig(iterations=iterations, stop="first-success"), progress=progress)
     verdict, policy = _judge(task, result, None)
     return _summary(task, result, verdict.to_dict(), policy.to_dict()), task
 
