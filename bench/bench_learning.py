@@ -86,7 +86,7 @@ def run_job(job: dict) -> dict:
 
         config = TrainConfig(iterations=job["cap"], seed=job["seed"], **job["options"])
         result = train(task, config)
-        policy = check_policy(task, result._agent, max_steps=config.max_episode_steps, seed=job["seed"])
+        policy = check_policy(task, result.agent, max_steps=config.max_episode_steps, seed=job["seed"])
         record = {
             "success": result.success,
             "first_success_iteration": result.first_success_iteration,

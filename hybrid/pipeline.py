@@ -191,7 +191,7 @@ def learned_episode(task, objective, config, progress: bool) -> tuple[list[str],
     from hybrid.learn import train
 
     result = train(task, config, out=run_dir, progress=progress)
-    episode = result._episode
+    episode = result.last_episode
     agent = {
         "iterations": result.iterations,
         "episodes": result.episodes,

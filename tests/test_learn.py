@@ -267,7 +267,7 @@ def test_checkpoint_round_trip(corridor, tmp_path):
     assert set(state) >= {"network", "optimizer"}
     _, _, agent, _ = _load_run(tmp_path / "run")
     x = np.ones((1, agent.encoder.size), np.float32)
-    assert np.allclose(agent.q_values(x), result._agent.q_values(x))
+    assert np.allclose(agent.q_values(x), result.agent.q_values(x))
 
 
 def test_registries_agree_with_the_config():
@@ -331,7 +331,7 @@ def test_boil_water_paper_is_learned_by_the_default_configuration():
         result = train(task, TrainConfig(iterations=20_000, seed=seed))
         if result.success:
             succeeded += 1
-            assert check_policy(task, result._agent).reaches_goal >= 0.15, f"seed {seed}"
+            assert check_policy(task, result.agent).reaches_goal >= 0.15, f"seed {seed}"
     assert succeeded >= 2
 
 
@@ -354,7 +354,7 @@ def test_optimal_policy_stop_rule(corridor):
         TrainConfig(iterations=8_000, seed=0, stop="optimal-policy", policy_target=0.6, starts="random"),
     )
     if result.stopped == "optimal-policy":
-        assert check_policy(corridor, result._agent).optimal >= 0.6
+        assert check_policy(corridor, result.agent).optimal >= 0.6
     else:
         assert result.iterations == 8_000
 

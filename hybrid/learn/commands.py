@@ -84,9 +84,9 @@ def _judge(task, result, run_dir: Path | None):
     from hybrid.learn.check import check_policy
     from hybrid.plans import format_plan
 
-    steps = result._episode.plan_steps(task)
+    steps = result.last_episode.plan_steps(task)
     verdict = compare(task, steps)
-    policy = check_policy(task, result._agent, max_steps=result._env.max_steps)
+    policy = check_policy(task, result.agent, max_steps=result.env.max_steps)
     if run_dir is not None:
         applied = [step.operator for step in steps if step.operator is not None]
         (run_dir / "plan.txt").write_text(format_plan(task, applied), encoding="utf-8")
@@ -255,8 +255,6 @@ def cmd_check(args) -> int:
 
 
 def cmd_act(args) -> int:
-    from hybrid.model.encode import state_to_vector
-
     task, config, agent, env = _load_run(args.run)
     observation, info = env.reset()
     rows = []
@@ -284,7 +282,6 @@ def cmd_act(args) -> int:
         )
         if terminated or truncated or info["invalid_action"]:
             break
-    del state_to_vector
     success = bool(rows) and info["is_success"]
     if args.json:
         print(json.dumps({"task": task.name, "steps": rows, "success": success}, indent=2))

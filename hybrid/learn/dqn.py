@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import random
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -72,9 +72,15 @@ class TrainResult:
     stopped: str  # "first-optimal", "cap", "paused" or "interrupted"
     config: dict = field(default_factory=dict)
     run_dir: str | None = None
+    # the trained agent, its environment and its last test episode, for callers in the same
+    # process (the policy check, the pipeline); not part of the result's data
+    agent: Agent | None = field(default=None, repr=False, compare=False)
+    env: HybridEnv | None = field(default=None, repr=False, compare=False)
+    last_episode: Episode | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        live = {"agent", "env", "last_episode"}
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in live}
 
 
 def environment_for(task: Task, config: TrainConfig) -> HybridEnv:
@@ -383,7 +389,5 @@ def train(
     if stopped not in ("interrupted", "paused"):
         run.write_json("result.json", result.to_dict())
     run.close()
-    result._agent = agent  # for callers in the same process (the policy check, the pipeline)
-    result._env = env
-    result._episode = test
+    result.agent, result.env, result.last_episode = agent, env, test
     return result
