@@ -23,7 +23,6 @@ Writes bench/results/scale.json and the "scale" section of docs/benchmarks.md.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import platform
@@ -37,6 +36,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("HYBRID_CACHE_DIR", "off")
+
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_load import quiet_stdout  # noqa: E402
 
 from hybrid.testing.generators import write_problem  # noqa: E402
 
@@ -61,21 +64,6 @@ def best_of(run, repeats: int) -> float:
         run()
         times.append(time.process_time() - start)
     return min(times)
-
-
-@contextlib.contextmanager
-def quiet_stdout():
-    """Silence file descriptor 1 (pymimir's C++ code prints as it grounds and searches)."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    with open(os.devnull, "w") as devnull:
-        os.dup2(devnull.fileno(), 1)
-        try:
-            yield
-        finally:
-            sys.stdout.flush()
-            os.dup2(saved, 1)
-            os.close(saved)
 
 
 # -- grounding and memory ---------------------------------------------------------------------

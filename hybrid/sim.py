@@ -30,7 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from hybrid.model.encode import pack_states, packed_to_vectors, words_for
-from hybrid.model.task import Task, memory_footprint
+from hybrid.model.task import Task, memory_footprint, set_bits
 
 _CHUNK = 8
 TABLE_ATOMS = 512  # byte tables only up to this many atoms (beyond, the watch lists are faster)
@@ -52,13 +52,6 @@ def _words(values, n_words: int) -> np.ndarray:
     return np.frombuffer(raw, dtype=np.uint64).reshape(-1, n_words).copy()
 
 
-def _bits(mask: int) -> list[int]:
-    out = []
-    while mask:
-        low = mask & -mask
-        out.append(low.bit_length() - 1)
-        mask ^= low
-    return out
 
 
 def _ranges(starts: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -106,7 +99,7 @@ class Simulator:
         forbidden: list[list[int]] = [[] for _ in range(self.n_atoms)]
         literals: list[list[int]] = []  # per entry: atom for "must hold", ~atom for "must not"
         for e, (pos, neg, _) in enumerate(entries):
-            pos_atoms, neg_atoms = _bits(pos), _bits(neg)
+            pos_atoms, neg_atoms = set_bits(pos), set_bits(neg)
             for a in pos_atoms:
                 required[a].append(e)
             for a in neg_atoms:
@@ -117,7 +110,7 @@ class Simulator:
         watched: list[list[int]] = [[] for _ in range(self.n_atoms)]
         unwatched: list[int] = []  # entries that require no atom
         for e, (pos, _, _) in enumerate(entries):
-            atoms = _bits(pos)
+            atoms = set_bits(pos)
             if atoms:
                 watched[min(atoms, key=lambda a: (len(required[a]), -a))].append(e)
             else:

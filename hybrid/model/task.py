@@ -26,6 +26,16 @@ class Atom:
         return f"({' '.join((self.predicate, *self.args))})"
 
 
+def set_bits(mask: int) -> list[int]:
+    """The indices of the bits set in ``mask``, lowest first (the atoms of a state, say)."""
+    out = []
+    while mask:
+        low = mask & -mask
+        out.append(low.bit_length() - 1)
+        mask ^= low
+    return out
+
+
 def parse_atom(text: str) -> Atom:
     """``"(on kettle sink)"`` -> ``Atom("on", ("kettle", "sink"))``."""
     parts = text.strip().strip("()").lower().split()

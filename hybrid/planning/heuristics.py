@@ -19,18 +19,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from hybrid.model.task import Task
+from hybrid.model.task import Task, set_bits
 
 INF = math.inf
 
 
-def _bits(mask: int) -> list[int]:
-    out = []
-    while mask:
-        low = mask & -mask
-        out.append(low.bit_length() - 1)
-        mask ^= low
-    return out
 
 
 class RelaxedTask:
@@ -53,7 +46,7 @@ class RelaxedTask:
                 negated |= effect.condition_false
         for _, neg in task.goal:
             negated |= neg
-        negated_atoms = _bits(negated)
+        negated_atoms = set_bits(negated)
         self.negated = negated
         self.false_atom = {a: n + k for k, a in enumerate(negated_atoms)}  # atom -> its "is false" atom
         false_atom = self.false_atom
@@ -63,7 +56,7 @@ class RelaxedTask:
         self.init_atom = size + 1
 
         def atoms(pos: int, neg: int) -> list[int]:
-            return _bits(pos) + [false_atom[a] for a in _bits(neg)]
+            return set_bits(pos) + [false_atom[a] for a in set_bits(neg)]
 
         pre: list[list[int]] = []
         add: list[list[int]] = []
@@ -114,7 +107,7 @@ class RelaxedTask:
     def state_atoms(self, state: int) -> list[int]:
         """The relaxed atoms true in ``state``: its atoms, the negations it makes true, init."""
         false_atom = self.false_atom
-        return [*_bits(state), *(false_atom[a] for a in _bits(self.negated & ~state)), self.init_atom]
+        return [*set_bits(state), *(false_atom[a] for a in set_bits(self.negated & ~state)), self.init_atom]
 
     def _hmax(
         self,
