@@ -329,7 +329,10 @@ def train(
                     record["values"] = state_values(agent, env, reference_states)
                 run.log(record)
                 bar.set_postfix(
-                    episode=episode, test_return=f"{last_test.reward:.2f}", test_length=last_test.length
+                    episode=episode,
+                    epsilon=config.epsilon,
+                    test_return=f"{last_test.reward:.2f}",
+                    test_length=last_test.length,
                 )
                 if optimal and config.stop == "first-optimal":
                     stopped = "first-optimal"
