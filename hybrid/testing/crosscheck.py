@@ -27,11 +27,13 @@ def crosscheck_with_unified_planning(
     from unified_planning.shortcuts import SequentialSimulator
 
     problem = parsed.up_problem
-    aliases = parsed.checked.aliases
-    to_alias = {original: alias for alias, original in aliases.items()}
-    objects = {original: problem.object(to_alias.get(original, original)) for original, _ in task.objects}
+    checked = parsed.checked
+    aliases = checked.aliases  # unique per alias; its inverse is not (one name, two kinds renamed)
+    objects = {
+        original: problem.object(checked.reader_name("object", original)) for original, _ in task.objects
+    }
     fluent_exps = [problem.fluent(a.predicate)(*(objects[x] for x in a.args)) for a in task.atoms]
-    actions = {to_alias.get(s.name, s.name): s.name for s in task.schemas}
+    actions = {checked.reader_name("action", s.name): s.name for s in task.schemas}
     mismatches: list[str] = []
     steps = states = 0
 
@@ -108,12 +110,12 @@ def validate_with_unified_planning(parsed: Parsed, task: Task, operators: list[i
     from unified_planning.shortcuts import PlanValidator
 
     problem = parsed.up_problem
-    to_alias = {original: alias for alias, original in parsed.checked.aliases.items()}
+    reader_name = parsed.checked.reader_name
     actions = []
     for index in operators:
         op = task.operators[index]
-        action = problem.action(to_alias.get(op.schema, op.schema))
-        params = [problem.object(to_alias.get(a, a)) for a in op.args]
+        action = problem.action(reader_name("action", op.schema))
+        params = [problem.object(reader_name("object", a)) for a in op.args]
         actions.append(ActionInstance(action, params))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
