@@ -1,0 +1,167 @@
+"""Executors: where a study's runs are trained. The runner hands one a list of runs and stores each
+result row it yields, in whatever order they finish.
+
+The interface is deliberately the whole list at once (``run(runs) -> iterator of rows``), so that
+an executor may schedule the runs as it likes: the process pool and Ray train one run per task;
+a batched executor (K agents sharing a network shape trained as one computation) would group the
+runs by ``Run.config``'s network fields, train each group together and yield each run's row as its
+agent leaves the batch. Nothing else in the runner changes.
+
+- ``local`` (default): a process pool (spawn), one torch thread per worker; workers die with the
+  study process (Linux: the parent-death signal), so a killed study leaves no orphans behind.
+- ``ray``: Ray tasks (one CPU each) on a local Ray instance or a cluster (``address``); a task
+  whose worker dies is retried by Ray (``max_retries``), and results come back as tasks finish.
+- ``inline``: one run after another in this process (debugging, small tests).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from collections.abc import Iterator, Sequence
+from typing import Protocol
+
+from hybrid.errors import UsageError
+from hybrid.study.job import execute
+from hybrid.study.spec import Run
+
+
+class Executor(Protocol):
+    name: str
+
+    def run(self, runs: Sequence[Run]) -> Iterator[dict]:
+        """Train every run; yield each result row as it is ready (any order)."""
+        ...
+
+    def close(self) -> None:
+        """Stop whatever is still running and release the workers."""
+        ...
+
+
+def _single_thread() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+    os.environ["MKL_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _pool_worker_init() -> None:
+    """Pool workers: one torch thread; die when the study process dies (SIGKILL included)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: orphans finish their run and exit
+        pass
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the study process's to handle
+    _single_thread()
+
+
+class InlineExecutor:
+    """One run after another in this process."""
+
+    name = "inline"
+
+    def __init__(self, workers: int = 1):
+        self.workers = 1
+
+    def run(self, runs: Sequence[Run]) -> Iterator[dict]:
+        for run in runs:
+            yield execute(run)
+
+    def close(self) -> None: ...
+
+
+class LocalExecutor:
+    """A pool of ``workers`` processes, one run each at a time."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or max(1, os.cpu_count() or 1)
+        if self.workers < 1:
+            raise UsageError(f"--workers must be at least 1, got {self.workers}")
+        self._pool = None
+
+    def run(self, runs: Sequence[Run]) -> Iterator[dict]:
+        if not runs:
+            return
+        context = multiprocessing.get_context("spawn")
+        self._pool = context.Pool(min(self.workers, len(runs)), initializer=_pool_worker_init)
+        yield from self._pool.imap_unordered(execute, runs, chunksize=1)
+        self._pool.close()
+        self._pool.join()
+        self._pool = None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+
+def _ray_execute(run: Run) -> dict:
+    _single_thread()
+    return execute(run)
+
+
+class RayExecutor:
+    """Ray tasks, one CPU each: a local instance of ``workers`` CPUs, or the cluster at ``address``."""
+
+    name = "ray"
+
+    def __init__(self, workers: int | None = None, address: str | None = None, max_retries: int = 3):
+        try:
+            import ray
+        except ImportError:
+            raise UsageError(
+                "the ray executor needs Ray", hint="pip install 'hybrid[study]' (or pip install ray)"
+            ) from None
+        self.ray = ray
+        self.workers = workers
+        self.address = address
+        self.max_retries = max_retries
+        self._pending: list = []
+
+    def run(self, runs: Sequence[Run]) -> Iterator[dict]:
+        if not runs:
+            return
+        ray = self.ray
+        if not ray.is_initialized():
+            options = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+            if self.address is None:
+                options["num_cpus"] = self.workers or os.cpu_count() or 1
+            try:
+                ray.init(address=self.address, **options)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise UsageError(
+                    f"cannot reach the Ray cluster at {self.address}: {exc}",
+                    hint="start it with `ray start --head`, or leave out --address for a local instance",
+                ) from None
+        task = ray.remote(num_cpus=1, max_retries=self.max_retries)(_ray_execute)
+        self._pending = [task.remote(run) for run in runs]
+        while self._pending:
+            ready, self._pending = ray.wait(self._pending, num_returns=1)
+            yield ray.get(ready[0])
+
+    def close(self) -> None:
+        for ref in self._pending:
+            self.ray.cancel(ref, force=True)
+        self._pending = []
+        if self.ray.is_initialized():
+            self.ray.shutdown()
+
+
+EXECUTORS = {"local": LocalExecutor, "ray": RayExecutor, "inline": InlineExecutor}
+
+
+def make_executor(name: str, workers: int | None = None, address: str | None = None) -> Executor:
+    if name not in EXECUTORS:
+        raise UsageError(f"unknown executor {name!r}", hint=f"choose one of {', '.join(EXECUTORS)}")
+    if address is not None and name != "ray":
+        raise UsageError("--address is for --executor ray")
+    if name == "ray":
+        return RayExecutor(workers, address)
+    return EXECUTORS[name](workers)
