@@ -335,8 +335,9 @@ def test_boil_water_paper_is_learned_by_the_default_configuration():
     assert succeeded >= 2
 
 
-def test_random_starts_resume_exactly_and_reach_more_states(corridor, tmp_path):
-    config = TrainConfig(iterations=2_000, seed=1, stop="none", starts="random", checkpoint_every=500)
+@pytest.mark.parametrize("starts", ["random", "reachable"])
+def test_exploring_starts_resume_exactly(corridor, tmp_path, starts):
+    config = TrainConfig(iterations=2_000, seed=1, stop="none", starts=starts, checkpoint_every=500)
     full = train(corridor, config, out=tmp_path / "full")
     train(corridor, config, out=tmp_path / "part", pause_at=900)
     train(corridor, config, out=tmp_path / "part", resume=True)
@@ -344,6 +345,29 @@ def test_random_starts_resume_exactly_and_reach_more_states(corridor, tmp_path):
         tmp_path / "full" / "metrics.jsonl"
     ).read_text()
     assert full.iterations == 2_000
+
+
+def test_reachable_starts_are_the_policy_checks_states(corridor):
+    from hybrid.learn.check import PolicyChecker, start_states
+    from hybrid.planning.exact import explore
+
+    found = start_states(corridor)
+    space = explore(corridor)
+    assert not found.sampled and found.dead_ends == 0
+    assert sorted(found.states) == sorted(s for s in space.states if space.distances[s])
+    assert found.distances == [space.distances[s] for s in found.states]
+    assert PolicyChecker(corridor).starts == found.states
+
+
+def test_epsilon_decays_linearly_then_stays():
+    constant = TrainConfig(epsilon=0.1)
+    assert constant.epsilon_at(0) == constant.epsilon_at(10**6) == 0.1
+    decaying = TrainConfig(epsilon=0.1, epsilon_start=1.0, epsilon_decay=1_000)
+    assert decaying.epsilon_at(0) == 1.0
+    assert decaying.epsilon_at(500) == pytest.approx(0.55)
+    assert decaying.epsilon_at(1_000) == decaying.epsilon_at(5_000) == 0.1
+    with pytest.raises(UsageError, match="epsilon_start must lie in"):
+        TrainConfig(epsilon_start=1.5)
 
 
 def test_optimal_policy_stop_rule(corridor):

@@ -35,8 +35,20 @@ class PolicyCheck:
         return asdict(self)
 
 
-def _start_states(task: Task, max_states: int, sample: int, rng: np.random.Generator):
-    """(states, their optimal distances, sampled?, dead ends)."""
+@dataclass(frozen=True)
+class StartStates:
+    """The states a policy is checked from, with their optimal distances to the goal."""
+
+    states: list[int]
+    distances: list[int]
+    sampled: bool  # True: a seeded sample, not every reachable state
+    dead_ends: int  # reachable states from which no plan reaches the goal (left out)
+
+
+def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed: int = 0) -> StartStates:
+    """Every reachable state from which the goal can be reached and does not hold yet, with its
+    exact distance; on a task with more than ``max_states`` states, a seeded sample of ``sample``
+    states at the ends of random walks, with the planner's distances."""
     from hybrid.planning.exact import explore
 
     try:
@@ -47,15 +59,14 @@ def _start_states(task: Task, max_states: int, sample: int, rng: np.random.Gener
         distances = space.distances
         starts = [s for s in space.states if distances[s] not in (None, 0)]
         dead = sum(1 for s in space.states if distances[s] is None)
-        return starts, [distances[s] for s in starts], False, dead
+        return StartStates(starts, [distances[s] for s in starts], False, dead)
+    import random
+
     from hybrid.registry import plan
 
     sim = simulator_of(task)
     seen, starts, lengths, dead = set(), [], [], 0
-    walk_seed = int(rng.integers(2**31))
-    import random
-
-    walker = random.Random(walk_seed)
+    walker = random.Random(int(np.random.default_rng(seed).integers(2**31)))
     attempts = 0
     while len(starts) < sample and attempts < 20 * sample:
         attempts += 1
@@ -69,7 +80,7 @@ def _start_states(task: Task, max_states: int, sample: int, rng: np.random.Gener
             continue
         starts.append(state)
         lengths.append(len(result.plan))
-    return starts, lengths, True, dead
+    return StartStates(starts, lengths, True, dead)
 
 
 class PolicyChecker:
@@ -80,8 +91,13 @@ class PolicyChecker:
     ):
         self.task = task
         self.max_steps = max_steps
-        rng = np.random.default_rng(seed)
-        self.starts, self.distances, self.sampled, self.dead = _start_states(task, max_states, sample, rng)
+        found = start_states(task, max_states, sample, seed)
+        self.starts, self.distances, self.sampled, self.dead = (
+            found.states,
+            found.distances,
+            found.sampled,
+            found.dead_ends,
+        )
 
     def __call__(self, agent) -> PolicyCheck:
         return _check(self.task, agent, self.max_steps, self.starts, self.distances, self.sampled, self.dead)

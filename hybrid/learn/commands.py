@@ -45,6 +45,18 @@ def _config_arguments(p) -> None:
     p.add_argument("--iterations", type=int, help=f"iteration cap (default {defaults.iterations:,})")
     p.add_argument("--epsilon", type=float, help=f"default {defaults.epsilon}")
     p.add_argument(
+        "--epsilon-start",
+        type=float,
+        dest="epsilon_start",
+        help="decay epsilon linearly from this value over --epsilon-decay iterations (default: constant)",
+    )
+    p.add_argument(
+        "--epsilon-decay",
+        type=int,
+        dest="epsilon_decay",
+        help=f"iterations of that decay (default {defaults.epsilon_decay:,})",
+    )
+    p.add_argument(
         "--learning-rate", type=float, dest="learning_rate", help=f"default {defaults.learning_rate}"
     )
 

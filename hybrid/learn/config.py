@@ -23,7 +23,7 @@ REWARDS = {"ir": "intermediate", "otr": "terminal", "pbr": "potential"}
 SOURCES = ("trainable", "target")
 OBSERVATIONS = ("atoms", "tensor")
 STOP_RULES = ("none", "first-optimal", "first-success", "optimal-policy")
-STARTS = ("initial", "random")
+STARTS = ("initial", "random", "reachable")
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,12 @@ class TrainConfig:
     mask: str = field(default="none", metadata={"choices": MASKS})
     """none (the paper's), grounded or applicable: what the greedy and random choices may pick."""
     epsilon: float = 0.1
-    """Exploration rate of the epsilon-greedy choice."""
+    """Exploration rate of the epsilon-greedy choice (after the decay below, if any)."""
+    epsilon_start: float | None = None
+    """If set, epsilon falls linearly from this value to ``epsilon`` over the first
+    ``epsilon_decay`` iterations (as in Mnih et al. 2015); None: constant (the paper's)."""
+    epsilon_decay: int = 10_000
+    """Iterations of the linear epsilon decay."""
     gamma: float = 0.9
     """Discount factor."""
     learning_rate: float = 1e-3
@@ -92,9 +97,11 @@ class TrainConfig:
     policy_target: float = 0.95
     """The optimal share the optimal-policy stop rule waits for."""
     starts: str = field(default="initial", metadata={"choices": STARTS})
-    """Where training episodes start: the initial state (the paper's), or a random state reached by
-    a random walk of up to ``start_walk`` applicable steps from it (exploring starts; test
-    episodes always start at the initial state)."""
+    """Where training episodes start: the initial state (the paper's); ``random``: a random state
+    reached by a random walk of up to ``start_walk`` applicable steps from it; ``reachable``: a
+    state drawn uniformly from the policy check's start states (every reachable state from which
+    the goal can be reached, or a seeded sample of them on large tasks). Test episodes always start
+    at the initial state."""
     start_walk: int = 30
     """The longest random walk of random starts."""
     seed: int = 0
@@ -122,12 +129,15 @@ class TrainConfig:
             "threads",
             "checkpoint_every",
             "resort_every",
+            "epsilon_decay",
         )
         for name in positive:
             if getattr(self, name) < 1:
                 raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
         if not 0.0 <= self.epsilon <= 1.0:
             raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
+        if self.epsilon_start is not None and not 0.0 <= self.epsilon_start <= 1.0:
+            raise UsageError(f"epsilon_start must lie in [0, 1], got {self.epsilon_start}")
         if not 0.0 <= self.policy_target <= 1.0:
             raise UsageError(f"policy_target must lie in [0, 1], got {self.policy_target}")
         if self.start_walk < 0:
@@ -136,6 +146,12 @@ class TrainConfig:
             raise UsageError(f"gamma must lie in [0, 1], got {self.gamma}")
         if self.learning_rate <= 0:
             raise UsageError(f"learning_rate must be positive, got {self.learning_rate}")
+
+    def epsilon_at(self, iteration: int) -> float:
+        """The exploration rate at an iteration (constant unless ``epsilon_start`` is set)."""
+        if self.epsilon_start is None or iteration >= self.epsilon_decay:
+            return self.epsilon
+        return self.epsilon_start + (self.epsilon - self.epsilon_start) * iteration / self.epsilon_decay
 
     @property
     def env_reward(self) -> str:

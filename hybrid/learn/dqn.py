@@ -86,7 +86,11 @@ class TrainResult:
 def environment_for(task: Task, config: TrainConfig) -> HybridEnv:
     """The environment a configuration trains in: its reward, episode cap, action groups, gamma."""
     return HybridEnv(
-        task, reward=config.env_reward, max_steps=config.max_episode_steps, groups=config.groups, gamma=config.gamma
+        task,
+        reward=config.env_reward,
+        max_steps=config.max_episode_steps,
+        groups=config.groups,
+        gamma=config.gamma,
     )
 
 
@@ -197,6 +201,11 @@ def train(
     generator = torch.Generator().manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     walker = random.Random(int(rng.integers(2**31))) if config.starts == "random" else None
+    start_pool = None
+    if config.starts == "reachable":  # the policy check's start states, found the same seeded way
+        from hybrid.learn.check import start_states
+
+        start_pool = start_states(task, seed=config.seed).states
     agent = Agent(task, env.groups, config, generator)
     memory_class = MEMORIES[config.memory]
     memory_options = (
@@ -274,11 +283,13 @@ def train(
             if walker is not None:  # exploring starts: the end of a random walk, unless it is a goal
                 start = simulator_of(task).random_walk(walker, walker.randint(0, config.start_walk))[-1]
                 start = None if task.goal_reached(start) else start
+            elif start_pool:
+                start = start_pool[int(rng.integers(len(start_pool)))]
             observation, info = env.reset(options=None if start is None else {"state": start})
             encoded = agent.encoder(observation)
             episode_reward, steps, done = 0.0, 0, False
             while not done and iteration < config.iterations:
-                action = agent.act(encoded, info["operator_mask"], rng, config.epsilon)
+                action = agent.act(encoded, info["operator_mask"], rng, config.epsilon_at(iteration))
                 observation, reward, terminated, truncated, info = env.step(action)
                 next_encoded = agent.encoder(observation)
                 memory.add(encoded, action, agent.chooser.used(action), reward, next_encoded, terminated)
@@ -330,7 +341,7 @@ def train(
                 run.log(record)
                 bar.set_postfix(
                     episode=episode,
-                    epsilon=config.epsilon,
+                    epsilon=f"{config.epsilon_at(iteration):.2f}",
                     test_return=f"{last_test.reward:.2f}",
                     test_length=last_test.length,
                 )
