@@ -523,6 +523,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_intent_commands(add, task_arguments)
 
+    from hybrid.study.commands import add_commands as add_study_commands
+
+    add_study_commands(add, task_arguments)
+
     p = add(
         "demo",
         cmd_demo,
