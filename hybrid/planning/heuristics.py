@@ -24,8 +24,6 @@ from hybrid.model.task import Task, set_bits
 INF = math.inf
 
 
-
-
 class RelaxedTask:
     """The delete relaxation as index lists.
 
@@ -115,12 +113,13 @@ class RelaxedTask:
         budget: list[int],
         chosen: list[int] | None,
         pre_max: list[float] | None = None,
+        justified: list[list[int]] | None = None,
     ) -> list[float]:
         """hmax of every atom under unit or zero action costs (``budget`` per owner), level by level.
 
         When ``chosen`` is given, it receives each reached action's precondition choice: the
-        precondition that enabled it last, one of highest hmax (LM-cut's justification graph), and
-        ``pre_max`` that precondition's hmax.
+        precondition that enabled it last, one of highest hmax (LM-cut's justification graph),
+        ``pre_max`` that precondition's hmax, and ``justified[p]`` the actions whose choice is p.
         """
         owner, add, consumers = self.owner, self.add, self.consumers
         cost = [INF] * (self.n_atoms + 2)
@@ -144,6 +143,7 @@ class RelaxedTask:
                     if chosen is not None:
                         chosen[a] = p
                         pre_max[a] = level
+                        justified[p].append(a)
                     if budget[owner[a]]:
                         reach = level + 1
                         for q in add[a]:
@@ -215,54 +215,60 @@ class RelaxedTask:
 
     def lmcut(self, state: int) -> float:
         """LM-cut of ``state``: hmax once, then cut after cut, each followed by an incremental hmax
-        update. Each cut walks only the justification graph (every action under its chosen
-        precondition), which holds one edge per reached action, not every precondition."""
+        update (:meth:`_lower`).
+
+        A cut is the set of relaxed actions that lead from ``N0``, the atoms reachable from the
+        state in the justification graph (every reached action under its chosen precondition)
+        without entering the goal zone, into the zone. Instead of walking all of ``N0`` forward from
+        the state after every cut, each cut looks only at the zone's achievers and asks whether
+        their chosen precondition lies in ``N0`` (:meth:`_outside_zone`): every atom cheaper than
+        the goal does (its cheapest justification runs through cheaper atoms only, and zone atoms
+        cost at least the goal's hmax), so only the few others need a backward search. The work per
+        cut is proportional to the zone and its neighbourhood, not to the reached relaxed task, and
+        the cuts are the ones the forward walk finds.
+        """
         budget = list(self.budget)
-        owner, add, achievers = self.owner, self.add, self.achievers
+        owner, achievers = self.owner, self.achievers
         goal = self.goal_atom
         start = self.state_atoms(state)
-        size = self.n_atoms + 2
         chosen = [-1] * self.n_actions
         pre_max: list[float] = [INF] * self.n_actions
-        cost = self._hmax(start, budget, chosen, pre_max)
+        justified: list[list[int]] = [[] for _ in range(self.n_atoms + 2)]
+        cost = self._hmax(start, budget, chosen, pre_max, justified)
         if cost[goal] == INF:
             return INF
-        justified: list[list[int]] = [[] for _ in range(size)]
-        for a, p in enumerate(chosen):
-            if p >= 0:
-                justified[p].append(a)
-        zone = [0] * size  # zone[p] == mark: p is in this cut's goal zone
-        seen = [0] * size
+        # what this cut knows of each atom (see _outside_zone): 3 * cut: in the goal zone;
+        # 3 * cut + 1: reachable from the state outside the zone; 3 * cut + 2: not
+        mark = [0] * (self.n_atoms + 2)
         total = 0
-        mark = 0
+        cut = 0
         while cost[goal] != 0:
-            mark += 1
+            cut += 3
             # the goal zone: atoms from which zero-cost justification edges lead to the goal
-            zone[goal] = mark
-            stack = [goal]
-            while stack:
-                q = stack.pop()
+            mark[goal] = cut
+            zone = [goal]
+            for q in zone:  # grows while it is read
                 for a in achievers[q]:
                     p = chosen[a]
-                    if p >= 0 and zone[p] != mark and budget[owner[a]] == 0:
-                        zone[p] = mark
-                        stack.append(p)
-            # forward from the state without entering the zone; the cut: edges into the zone
-            for p in start:
-                seen[p] = mark
-            stack = list(start)
+                    if p >= 0 and mark[p] != cut and budget[owner[a]] == 0:
+                        mark[p] = cut
+                        zone.append(p)
+            goal_cost = cost[goal]
             cut_owners = set()
-            while stack:
-                p = stack.pop()
-                for a in justified[p]:
-                    if chosen[a] != p:
-                        continue  # a stale entry: a's chosen precondition changed
-                    for q in add[a]:
-                        if zone[q] == mark:
-                            cut_owners.add(owner[a])
-                        elif seen[q] != mark:
-                            seen[q] = mark
-                            stack.append(q)
+            for q in zone:
+                for a in achievers[q]:
+                    p = chosen[a]
+                    if p < 0:
+                        continue  # not reached
+                    known = mark[p]
+                    if known == cut or known == cut + 2:
+                        continue  # inside the zone, or known not to be reachable outside it
+                    if (
+                        cost[p] < goal_cost
+                        or known == cut + 1
+                        or self._outside_zone(p, cut, mark, cost, goal_cost, chosen)
+                    ):
+                        cut_owners.add(owner[a])
             if not cut_owners:
                 return total  # cannot happen when the goal's hmax is finite and positive
             smallest = min(budget[o] for o in cut_owners)
@@ -271,6 +277,36 @@ class RelaxedTask:
                 budget[o] -= smallest
             self._lower(cost, chosen, pre_max, budget, list(cut_owners), justified)
         return total
+
+    def _outside_zone(
+        self, atom: int, cut: int, mark: list[int], cost: list[float], goal_cost: float, chosen: list[int]
+    ) -> bool:
+        """Whether ``atom`` (reached, not in the zone, costing at least the goal) is reachable from
+        the state in the justification graph without entering the zone: a backward search over the
+        chosen preconditions of its achievers, which succeeds at the first atom cheaper than the
+        goal (those all are). ``mark`` caches the answers of this cut (``cut`` is 3 times its number:
+        ``cut`` in the zone, ``cut + 1`` reachable, ``cut + 2`` not); a failed search proves every atom
+        it visited unreachable."""
+        achievers = self.achievers
+        seen = {atom}
+        stack = [atom]
+        while stack:
+            q = stack.pop()
+            for a in achievers[q]:
+                p = chosen[a]
+                if p < 0 or p in seen:
+                    continue
+                known = mark[p]
+                if known == cut or known == cut + 2:
+                    continue  # in the zone, or known unreachable
+                if known == cut + 1 or cost[p] < goal_cost:
+                    mark[atom] = cut + 1
+                    return True
+                seen.add(p)
+                stack.append(p)
+        for q in seen:
+            mark[q] = cut + 2
+        return False
 
 
 Heuristic = Callable[[int], float]

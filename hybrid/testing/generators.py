@@ -1,6 +1,7 @@
-"""Generated blocksworld and gripper problems of any size, for scaling tests and benchmarks.
+"""Generated tasks for tests and benchmarks: blocksworld and gripper problems of any size (PDDL text),
+and random grounded tasks (:func:`random_task`) for checking the heuristics and searches.
 
-Deterministic: the same size (and seed) always gives the same text. Blocksworld is the domain
+Deterministic: the same size (and seed) always gives the same text or task. Blocksworld is the domain
 shipped in ``domains/blocksworld``; gripper is the IPC 1998 domain with types (the one in
 ``domains/gripper`` also forbids moving to the same room with an equality, which pyperplan cannot
 read; moving in place changes nothing, so optimal plans are the same).
@@ -11,6 +12,8 @@ from __future__ import annotations
 import itertools
 import random
 from pathlib import Path
+
+from hybrid.model.task import Atom, ConditionalEffect, Operator, SchemaInfo, Task
 
 DOMAINS = Path(__file__).resolve().parent.parent.parent / "domains"
 
@@ -106,3 +109,68 @@ def write_problem(folder: Path, family: str, n: int) -> tuple[Path, Path]:
     domain.write_text(domain_text, encoding="utf-8")
     problem.write_text(problem_text, encoding="utf-8")
     return domain, problem
+
+
+def _random_mask(rng: random.Random, atoms: int, count: int) -> int:
+    return sum(1 << a for a in rng.sample(range(atoms), min(count, atoms)))
+
+
+def _random_clause(rng: random.Random, atoms: int, negative: float) -> tuple[int, int]:
+    """A consistent (must-hold, must-not-hold) pair of up to 3 literals."""
+    pos = neg = 0
+    for a in rng.sample(range(atoms), rng.randint(0, min(3, atoms))):
+        if rng.random() < negative:
+            neg |= 1 << a
+        else:
+            pos |= 1 << a
+    return pos, neg
+
+
+def random_task(
+    rng: random.Random,
+    atoms: int = 8,
+    operators: int = 10,
+    negative: float = 0.2,
+    conditional: float = 0.2,
+    disjunctive: float = 0.1,
+) -> Task:
+    """A random grounded task of ``atoms`` atoms and ``operators`` operators, drawn from ``rng``.
+
+    Operators have 0-3 precondition literals (a ``negative`` share of them negated), a second
+    precondition clause with probability ``disjunctive``, 1-2 added and 0-2 deleted atoms and, with
+    probability ``conditional``, a conditional effect; the goal is 1-3 atoms and sometimes a negated
+    one (sometimes true at the start, sometimes unreachable). Small enough to enumerate every state, varied enough to reach
+    the corners of the heuristics: negative conditions, conditional effects, disjunctions.
+    """
+    ops = []
+    for index in range(operators):
+        clauses = [_random_clause(rng, atoms, negative)]
+        if rng.random() < disjunctive:
+            clauses.append(_random_clause(rng, atoms, negative))
+        add = _random_mask(rng, atoms, rng.randint(1, 2))
+        delete = _random_mask(rng, atoms, rng.randint(0, 2)) & ~add
+        effects = ()
+        if rng.random() < conditional:
+            condition_true, condition_false = _random_clause(rng, atoms, negative)
+            effect_add = _random_mask(rng, atoms, 1)
+            effect_delete = _random_mask(rng, atoms, rng.randint(0, 1)) & ~effect_add
+            effects = (ConditionalEffect(condition_true, condition_false, effect_add, effect_delete),)
+        ops.append(Operator(f"op{index}", (), tuple(clauses), add, delete, effects))
+    goal = (_random_mask(rng, atoms, rng.randint(1, 3)), 0)
+    if rng.random() < negative:
+        goal = (goal[0], (1 << rng.randrange(atoms)) & ~goal[0])
+    return Task(
+        domain_name="random",
+        problem_name=f"random-{atoms}-{operators}",
+        requirements=(),
+        features=(),
+        types=(("object", None),),
+        objects=(),
+        predicates=tuple((f"p{a}", ()) for a in range(atoms)),
+        static_predicates=(),
+        schemas=tuple(SchemaInfo(f"op{index}", ()) for index in range(operators)),
+        atoms=tuple(Atom(f"p{a}", ()) for a in range(atoms)),
+        operators=tuple(ops),
+        initial_state=_random_mask(rng, atoms, rng.randint(0, atoms // 3)),
+        goal=(goal,),
+    )

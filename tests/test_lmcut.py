@@ -1,0 +1,123 @@
+"""LM-cut against a plain reference, on random tasks: the same values as the forward-walk cut of
+Helmert and Domshlak (2009), admissible, at least hmax without conditional effects, and A* with it
+as short as breadth-first search."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from hybrid.planning.exact import explore
+from hybrid.planning.heuristics import INF, RelaxedTask
+from hybrid.planning.planner import Status, astar, bfs
+from hybrid.testing.generators import random_task
+
+
+def forward_walk_lmcut(relaxed: RelaxedTask, state: int) -> float:
+    """LM-cut as first written here: after every cut, walk the justification graph forward from the
+    state (not entering the goal zone) and cut the edges into the zone. The hmax updates between
+    cuts are the heuristic's own (:meth:`RelaxedTask._lower`), so the values must agree exactly."""
+    budget = list(relaxed.budget)
+    owner, add, achievers = relaxed.owner, relaxed.add, relaxed.achievers
+    goal = relaxed.goal_atom
+    start = relaxed.state_atoms(state)
+    size = relaxed.n_atoms + 2
+    chosen = [-1] * relaxed.n_actions
+    pre_max = [INF] * relaxed.n_actions
+    justified: list[list[int]] = [[] for _ in range(size)]
+    cost = relaxed._hmax(start, budget, chosen, pre_max, justified)
+    if cost[goal] == INF:
+        return INF
+    total = 0
+    while cost[goal] != 0:
+        zone = {goal}
+        stack = [goal]
+        while stack:
+            q = stack.pop()
+            for a in achievers[q]:
+                p = chosen[a]
+                if p >= 0 and p not in zone and budget[owner[a]] == 0:
+                    zone.add(p)
+                    stack.append(p)
+        seen = set(start)
+        stack = list(start)
+        cut = set()
+        while stack:
+            p = stack.pop()
+            for a in justified[p]:
+                if chosen[a] != p:
+                    continue
+                for q in add[a]:
+                    if q in zone:
+                        cut.add(owner[a])
+                    elif q not in seen:
+                        seen.add(q)
+                        stack.append(q)
+        assert cut, "a finite positive hmax always has a cut"
+        smallest = min(budget[o] for o in cut)
+        total += smallest
+        for o in cut:
+            budget[o] -= smallest
+        relaxed._lower(cost, chosen, pre_max, budget, list(cut), justified)
+    return total
+
+
+def _random_tasks(count: int, seed: int):
+    rng = random.Random(seed)
+    for _ in range(count):
+        yield random_task(rng, atoms=rng.randint(4, 10), operators=rng.randint(4, 16))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_lmcut_matches_the_forward_walk_and_is_admissible(seed):
+    checked = 0
+    for task in _random_tasks(60, seed):
+        relaxed = RelaxedTask(task)
+        space = explore(task)
+        plain = not any(op.conditional for op in task.operators)
+        for state in space.states:
+            value, hmax = relaxed.lmcut(state), relaxed.hmax_value(state)
+            assert value == forward_walk_lmcut(relaxed, state), (task.operators, state)
+            distance = space.distances[state]
+            if distance is None:
+                continue  # the relaxation may still find a plan: no bound to check
+            assert value <= distance and hmax <= distance, (task.operators, state, value, distance)
+            if plain:
+                assert hmax <= value, (task.operators, state, hmax, value)
+            checked += 1
+    assert checked > 500  # the generator gives enough solvable states to mean something
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_astar_with_lmcut_is_as_short_as_breadth_first_search(seed):
+    for task in _random_tasks(80, seed + 10):
+        expected = bfs(task, prune=False)
+        for result in (astar(task), astar(task, reduce=False), astar(task, prune=False)):
+            assert result.status is expected.status, (task.operators, result, expected)
+            if expected.status is Status.SOLVED:
+                assert result.length == expected.length, (task.operators, result.planner)
+
+
+def test_lmcut_is_exact_where_every_cut_is_forced():
+    """A chain p0 -> p1 -> ... -> p5 (each operator needs the previous atom): LM-cut finds one
+    landmark per link, 5, the true distance."""
+    from hybrid.model.task import Atom, Operator, SchemaInfo, Task
+
+    ops = tuple(Operator(f"step{i}", (), ((1 << i, 0),), 1 << (i + 1), 0) for i in range(5))
+    task = Task(
+        "chain",
+        "chain-5",
+        (),
+        (),
+        (("object", None),),
+        (),
+        tuple((f"p{i}", ()) for i in range(6)),
+        (),
+        tuple(SchemaInfo(op.schema, ()) for op in ops),
+        tuple(Atom(f"p{i}", ()) for i in range(6)),
+        ops,
+        1,
+        ((1 << 5, 0),),
+    )
+    assert RelaxedTask(task).lmcut(task.initial_state) == 5 == astar(task).length
