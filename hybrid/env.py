@@ -29,13 +29,14 @@ operator applied, or None), ``goal_atoms`` (goal atoms true now) and ``is_succes
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hybrid.errors import InvalidActionError, UsageError
+from hybrid.errors import InvalidActionError, Location, UsageError
 from hybrid.model.encode import GROUP_VALUES, ActionGroups, state_to_vector
 from hybrid.model.task import Task
 from hybrid.sim import simulator_of
@@ -54,6 +55,48 @@ def goal_atoms_paid(state: int, seen: int, paid: int, goal_atoms: int, cap: int)
     new = state & goal_atoms & ~seen
     count = max(0, min(new.bit_count(), cap - paid))
     return count, seen | new, paid + count
+
+
+@dataclass(frozen=True)
+class RewardRule:
+    """The reward of one step, as :class:`HybridEnv` and :class:`~hybrid.vector.HybridVectorEnv`
+    both compute it (one copy or a numpy batch: the arguments may be scalars or arrays).
+
+    ``kind`` is one of :data:`REWARDS`; ``cap`` the most intermediate rewards an episode pays (k - 1
+    for a goal of k atoms)."""
+
+    kind: str
+    step_penalty: float
+    atom_reward: float
+    goal_reward: float
+    gamma: float
+    cap: int
+
+    def paid_now(self, new_atoms, paid):
+        """How many of the goal atoms first seen now are paid, given ``paid`` paid before (0 or more)."""
+        return np.maximum(0, np.minimum(new_atoms, self.cap - paid))
+
+    def reward(self, valid, terminated, goal_atoms_before, goal_atoms_after, atoms_paid):
+        """The step's reward: the step penalty; for ``potential``, gamma Phi(s') - Phi(s) with Phi = 0
+        at the goal; the goal reward at the goal; for ``intermediate``, ``atom_reward`` per atom paid
+        (``atoms_paid``, from :meth:`paid_now`; a valid step that does not reach the goal). Terms that
+        do not apply add an exact 0.0, so one copy and a batch give the same floats."""
+        reward = -self.step_penalty
+        if self.kind == "potential":
+            after = self.gamma * (self.atom_reward * goal_atoms_after) * np.logical_not(terminated)
+            reward = reward + (after - self.atom_reward * goal_atoms_before)
+        reward = reward + self.goal_reward * terminated
+        if self.kind == "intermediate":
+            reward = reward + (self.atom_reward * atoms_paid) * (
+                np.logical_and(valid, np.logical_not(terminated))
+            )
+        return reward
+
+
+def _problem_location(task: Task) -> Location | None:
+    """The task's problem file, when it was loaded from one."""
+    path = task.source.get("problem") if isinstance(task.source, dict) else None
+    return Location(path) if path else None
 
 
 class HybridEnv(gym.Env):
@@ -82,6 +125,13 @@ class HybridEnv(gym.Env):
             raise UsageError(f"unknown render_mode {render_mode!r}", hint="use 'ansi' or 'human'")
         if not task.operators:
             raise UsageError(f"task {task.name} has no applicable ground operator at all")
+        if not task.atoms:
+            raise UsageError(
+                f"task {task.name} has no fluent atom: its single state never changes, so there is "
+                "nothing to observe or learn",
+                location=_problem_location(task),
+                hint="give the domain a predicate that some action adds or deletes",
+            )
         self.task = task
         self.simulator = simulator_of(task)
         if groups not in GROUP_VALUES:
@@ -102,6 +152,7 @@ class HybridEnv(gym.Env):
         )
         self._goal_atoms = task.goal_atoms
         self._max_atom_rewards = max(0, self._goal_atoms.bit_count() - 1)
+        self.rule = RewardRule(reward, step_penalty, atom_reward, goal_reward, gamma, self._max_atom_rewards)
         self._group_matrices = self.groups.group_masks_of_operators
         self._operators = task.operators
         self.state = task.initial_state
@@ -133,7 +184,7 @@ class HybridEnv(gym.Env):
     def step_operator(self, operator: int | None, action=None):
         """``step`` with the ground operator's index instead of a group vector (None: not grounded)."""
         self._steps += 1
-        reward = -self.step_penalty
+        origin = self.state
         invalid = None
         if operator is not None and not 0 <= operator < len(self._operators):
             operator = None  # an index outside the flat space names no operator
@@ -151,24 +202,26 @@ class HybridEnv(gym.Env):
                 )
             operator = None
         else:
-            before = self.state
             self.state = self.simulator.successor(self.state, operator)
         terminated = invalid is None and self.task.goal_reached(self.state)
-        if self.reward_type == "potential":  # gamma * Phi(s') - Phi(s), with Phi = 0 at the goal
-            after = 0.0 if terminated else self.gamma * shaping_potential(self.state, self._goal_atoms, self.atom_reward)
-            origin = before if invalid is None else self.state
-            reward += after - shaping_potential(origin, self._goal_atoms, self.atom_reward)
-        if terminated:
-            reward += self.goal_reward
-        elif self.reward_type == "intermediate" and invalid is None:
-            count, self._seen_goal_atoms, self._atom_rewards_paid = goal_atoms_paid(
+        paid = 0
+        if self.reward_type == "intermediate" and invalid is None and not terminated:
+            paid, self._seen_goal_atoms, self._atom_rewards_paid = goal_atoms_paid(
                 self.state,
                 self._seen_goal_atoms,
                 self._atom_rewards_paid,
                 self._goal_atoms,
                 self._max_atom_rewards,
             )
-            reward += self.atom_reward * count
+        reward = float(
+            self.rule.reward(
+                invalid is None,
+                terminated,
+                (origin & self._goal_atoms).bit_count(),
+                (self.state & self._goal_atoms).bit_count(),
+                paid,
+            )
+        )
         truncated = not terminated and self._steps >= self.max_steps
         info = self._info(operator, invalid)
         return self._observation(), reward, terminated, truncated, info

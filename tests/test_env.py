@@ -153,3 +153,21 @@ def test_invalid_action_in_a_goal_state_does_not_end_the_episode(boil_water):
     for bad in (-1, len(boil_water.operators)):
         _, reward, terminated, _, info = env.step(bad)
         assert info["invalid_action"] == "not_grounded" and not terminated
+
+
+def test_task_without_fluent_atoms_is_a_clear_error(tmp_path):
+    """A task whose only predicate is static has no atom to observe: a UsageError naming the problem
+    file, not gymnasium's ValueError on MultiBinary(0)."""
+    from hybrid.model import load_task
+
+    domain = tmp_path / "domain.pddl"
+    problem = tmp_path / "problem.pddl"
+    domain.write_text(
+        "(define (domain still) (:predicates (p)) (:action wait :parameters () :precondition (p) :effect (and)))"
+    )
+    problem.write_text("(define (problem still-1) (:domain still) (:init (p)) (:goal (p)))")
+    task = load_task(domain, problem, use_cache=False)
+    assert not task.atoms
+    with pytest.raises(UsageError, match="no fluent atom") as caught:
+        HybridEnv(task)
+    assert caught.value.location is not None and caught.value.location.path.endswith("problem.pddl")
