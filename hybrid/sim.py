@@ -35,6 +35,7 @@ from hybrid.model.task import Task, memory_footprint, set_bits
 _CHUNK = 8
 TABLE_ATOMS = 512  # byte tables only up to this many atoms (beyond, the watch lists are faster)
 TABLE_BYTES = 32 << 20  # and only while they take at most this much memory
+_PADDED_EFFECTS = 8  # batches evaluate all conditional effects of an operator at once up to this many
 
 
 def _subset_or(masks: Sequence[int]) -> list[int]:
@@ -50,8 +51,6 @@ def _words(values, n_words: int) -> np.ndarray:
     """Non-negative Python ints as rows of ``n_words`` little-endian uint64 words."""
     raw = b"".join(v.to_bytes(8 * n_words, "little") for v in values)
     return np.frombuffer(raw, dtype=np.uint64).reshape(-1, n_words).copy()
-
-
 
 
 def _ranges(starts: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -172,7 +171,21 @@ class Simulator:
         self.cond_false = _words((e.condition_false for _, e in effects), w)
         self.cond_add = _words((e.add for _, e in effects), w)
         self.cond_delete = _words((e.delete for _, e in effects), w)
+        # the same effects padded to (operator, effect slot, word) when operators have few of them:
+        # a batch then evaluates every slot at once (a padding slot never fires)
+        self._cond_padded = None
+        if 0 < self.conditional_width <= _PADDED_EFFECTS:
+            slot = np.arange(len(effects)) - np.repeat(self._cond_start, counts)
+            owner = np.repeat(np.arange(self.n_operators), counts)
+            # (operator, [true, false, add, delete], slot, word); a padding slot requires and forbids
+            # every bit, so it never fires
+            padded = np.zeros((self.n_operators, 4, self.conditional_width, w), dtype=np.uint64)
+            padded[:, :2] = np.iinfo(np.uint64).max
+            for part, table in enumerate((self.cond_true, self.cond_false, self.cond_add, self.cond_delete)):
+                padded[owner, part, slot] = table
+            self._cond_padded = padded
         self.initial_packed = pack_states([task.initial_state], w)[0]
+        self._goal_words = [(_words((pos,), w)[0], _words((neg,), w)[0]) for pos, neg in task.goal]
 
     def _byte_tables(self, required, forbidden):
         """The byte lookup tables, or None above TABLE_ATOMS atoms or TABLE_BYTES bytes."""
@@ -321,7 +334,12 @@ class Simulator:
         if self.n_entries == self.n_operators:
             return ok
         out = ok[:, : self.n_operators].copy()
-        np.logical_or.at(out.T, self.entry_operator_array[self.n_operators :], ok[:, self.n_operators :].T)
+        extra = self.entry_operator_array[self.n_operators :]
+        if len(extra) <= 64:  # a few operators with several clauses: one OR per extra clause
+            for column, operator in enumerate(extra.tolist(), start=self.n_operators):
+                out[:, operator] |= ok[:, column]
+        else:
+            np.logical_or.at(out.T, extra, ok[:, self.n_operators :].T)
         return out
 
     def _watched_batch(self, states: np.ndarray) -> np.ndarray:
@@ -352,7 +370,19 @@ class Simulator:
         operators = np.asarray(operators, dtype=np.int64)
         add = self.add_words[operators]
         delete = self.delete_words[operators]
-        if self.conditional_width:
+        if self._cond_padded is not None:
+            effects = self._cond_padded[operators]
+            cond_true, cond_false, cond_add, cond_delete = (
+                effects[:, 0],
+                effects[:, 1],
+                effects[:, 2],
+                effects[:, 3],
+            )
+            s = states[:, None, :]
+            fire = (((s & cond_true) == cond_true).all(-1) & ((s & cond_false) == 0).all(-1))[:, :, None]
+            add = add | np.bitwise_or.reduce(np.where(fire, cond_add, 0), axis=1)
+            delete = delete | np.bitwise_or.reduce(np.where(fire, cond_delete, 0), axis=1)
+        elif self.conditional_width:
             effect, row = _ranges(self._cond_start[operators], self._cond_count[operators])
             if len(effect):
                 s = states[row]
@@ -365,8 +395,7 @@ class Simulator:
     def goal_reached_batch(self, states: np.ndarray) -> np.ndarray:
         states = np.asarray(states, dtype=np.uint64).reshape(-1, self.n_words)
         result = np.zeros(len(states), dtype=bool)
-        for pos, neg in self.task.goal:
-            p, n = _words((pos, neg), self.n_words)
+        for p, n in self._goal_words:
             result |= ((states & p) == p).all(-1) & ((states & n) == 0).all(-1)
         return result
 
