@@ -1,0 +1,177 @@
+"""The vector environment: step for step what gymnasium's SyncVectorEnv over HybridEnv gives."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+from hybrid.env import HybridEnv
+from hybrid.errors import UsageError
+from hybrid.model import load_task
+from hybrid.vector import INVALID_ACTIONS, HybridVectorEnv
+from tests.conftest import project_paths
+
+
+@pytest.fixture(scope="module")
+def paper_task():
+    return load_task(*project_paths("kitchen", "boil-water-paper"))
+
+
+@pytest.fixture(scope="module")
+def ramen():
+    return load_task(*project_paths("kitchen", "make-ramen"))
+
+
+class OperatorAsInt(gym.Wrapper):
+    """HybridEnv with info["operator"] -1 instead of None: SyncVectorEnv batches an info key by the
+    type of the first copy's value, and fails when an int is followed by a None."""
+
+    @staticmethod
+    def _fix(info: dict) -> dict:
+        info["operator"] = -1 if info["operator"] is None else info["operator"]
+        return info
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return obs, self._fix(info)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, self._fix(info)
+
+
+def random_actions(env: HybridVectorEnv, masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Half the copies take a random applicable operator, the rest any group vector (mostly wasted)."""
+    n = env.num_envs
+    actions = rng.integers(0, env.single_action_space.nvec, size=(n, len(env.single_action_space.nvec)))
+    for i in range(n):
+        applicable = np.flatnonzero(masks[i])
+        if len(applicable) and rng.random() < 0.6:
+            actions[i] = env.groups.encode(int(applicable[rng.integers(len(applicable))]))
+    return actions
+
+
+def compare_with_sync(task, reward: str, mode: AutoresetMode, steps: int, max_steps: int, n: int = 6) -> dict:
+    kwargs = {"reward": reward, "max_steps": max_steps}
+    vector = HybridVectorEnv(task, n, autoreset_mode=mode, **kwargs)
+    sync = SyncVectorEnv(
+        [lambda: OperatorAsInt(HybridEnv(task, **kwargs)) for _ in range(n)], autoreset_mode=mode
+    )
+    rng = np.random.default_rng(7)
+    obs_v, info_v = vector.reset(seed=3)
+    obs_s, info_s = sync.reset(seed=3)
+    assert np.array_equal(obs_v, obs_s)
+    seen = {"terminated": 0, "truncated": 0, "invalid": 0}
+    for _ in range(steps):
+        assert np.array_equal(info_v["operator_mask"], np.stack(info_s["operator_mask"]))
+        for g, group_mask in enumerate(info_v["action_mask"]):
+            assert np.array_equal(group_mask, np.stack([m[g] for m in info_s["action_mask"]]))
+        actions = random_actions(vector, info_v["operator_mask"], rng)
+        obs_v, rew_v, term_v, trunc_v, info_v = vector.step(actions)
+        obs_s, rew_s, term_s, trunc_s, info_s = sync.step(actions)
+        assert np.array_equal(obs_v, obs_s)
+        assert np.array_equal(rew_v, rew_s)  # the same floats, not just close ones
+        assert np.array_equal(term_v, term_s) and np.array_equal(trunc_v, trunc_s)
+        assert [INVALID_ACTIONS[c] for c in info_v["invalid_action"]] == list(info_s["invalid_action"])
+        assert np.array_equal(info_v["operator"], info_s["operator"])
+        assert np.array_equal(info_v["is_success"], info_s["is_success"])
+        assert np.array_equal(info_v["goal_atoms"], info_s["goal_atoms"])
+        if mode == AutoresetMode.SAME_STEP and "final_obs" in info_s:
+            ended = info_s["_final_obs"]
+            assert np.array_equal(info_v["_final_obs"], ended)
+            assert np.array_equal(info_v["final_obs"][ended], np.stack(info_s["final_obs"][ended]))
+        seen["terminated"] += int(term_v.sum())
+        seen["truncated"] += int(trunc_v.sum())
+        seen["invalid"] += int((info_v["invalid_action"] > 0).sum())
+    return seen
+
+
+@pytest.mark.parametrize("reward", ["intermediate", "terminal", "potential"])
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_agrees_with_sync_vector_env(paper_task, reward, mode):
+    seen = compare_with_sync(paper_task, reward, mode, steps=400, max_steps=15)
+    # the comparison saw every kind of step end
+    assert seen["terminated"] > 0 and seen["truncated"] > 0 and seen["invalid"] > 0
+
+
+def test_agrees_on_a_larger_task(ramen):
+    seen = compare_with_sync(ramen, "intermediate", AutoresetMode.NEXT_STEP, steps=300, max_steps=40, n=4)
+    assert seen["truncated"] > 0 and seen["invalid"] > 0
+
+
+def test_spaces_and_metadata(paper_task):
+    env = HybridVectorEnv(paper_task, 5)
+    assert env.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert obs.shape == (5, len(paper_task.atoms)) and obs.dtype == np.int8
+    env.action_space.seed(0)
+    actions = env.action_space.sample()
+    assert env.action_space.contains(actions)
+    obs, rewards, terminated, truncated, _ = env.step(actions)
+    assert env.observation_space.contains(obs)
+    assert rewards.shape == terminated.shape == truncated.shape == (5,)
+    assert rewards.dtype == np.float64 and terminated.dtype == truncated.dtype == np.bool_
+
+
+def test_seeding_per_copy(paper_task):
+    env = HybridVectorEnv(paper_task, 3)
+    env.reset(seed=10)
+    assert env.np_random_seed == (10, 11, 12)
+    single = HybridEnv(paper_task)
+    single.reset(seed=11)
+    assert env.np_random[1].random() == single.np_random.random()
+    env.reset(seed=[5, None, 6])
+    assert env.np_random_seed[0] == 5 and env.np_random_seed[2] == 6
+
+
+def test_start_states_and_reset_mask(paper_task):
+    from hybrid.sim import simulator_of
+
+    walk = simulator_of(paper_task).random_walk(__import__("random").Random(0), 4)
+    env = HybridVectorEnv(paper_task, 3, autoreset_mode="Disabled")
+    env.reset(seed=0, options={"state": [walk[-1], None, walk[2]]})
+    single = HybridEnv(paper_task)
+    obs, _ = single.reset(options={"state": walk[-1]})
+    assert np.array_equal(env._observations()[0], obs)
+    before = env.states
+    env.reset(options={"reset_mask": np.array([False, False, True])})
+    after = env.states
+    assert np.array_equal(before[:2], after[:2])
+    assert after[2, 0] == paper_task.initial_state
+
+
+def test_disabled_autoreset_refuses_to_step_an_ended_copy(paper_task):
+    env = HybridVectorEnv(paper_task, 2, autoreset_mode="Disabled", max_steps=1)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    with pytest.raises(UsageError, match="autoreset is disabled"):
+        env.step(env.action_space.sample())
+    env.reset(options={"reset_mask": np.array([True, True])})
+    env.step(env.action_space.sample())
+
+
+def test_decode_matches_action_groups(ramen):
+    env = HybridVectorEnv(ramen, 64)
+    rng = np.random.default_rng(0)
+    actions = rng.integers(-1, env.single_action_space.nvec + 1, size=(64, len(env.single_action_space.nvec)))
+    actions[::2] = [env.groups.encode(int(o)) for o in rng.integers(0, len(ramen.operators), 32)]
+    decoded = env.decode(actions)
+    expected = [env.groups.decode(a) for a in actions]
+    assert [None if d < 0 else int(d) for d in decoded] == expected
+
+
+def test_bad_arguments(paper_task):
+    with pytest.raises(UsageError, match="num_envs"):
+        HybridVectorEnv(paper_task, 0)
+    with pytest.raises(UsageError, match="autoreset_mode"):
+        HybridVectorEnv(paper_task, 2, autoreset_mode="sometimes")
+    with pytest.raises(UsageError, match="unknown reward"):
+        HybridVectorEnv(paper_task, 2, reward="nice")
+    env = HybridVectorEnv(paper_task, 2)
+    with pytest.raises(UsageError, match="before reset"):
+        env.step(env.action_space.sample())
+    with pytest.raises(UsageError, match="seeds for 2 copies"):
+        env.reset(seed=[1, 2, 3])
