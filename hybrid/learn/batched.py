@@ -1,0 +1,804 @@
+"""K factored-DQN agents trained as one computation: ``train_batched(task, configs)``.
+
+Each agent is what :func:`hybrid.learn.dqn.train` would train with the same :class:`TrainConfig`
+(and seed); the K of them share every matrix product. The pieces:
+
+* networks: each agent's :class:`~hybrid.learn.agent.Agent` is built as ``train`` builds it (the same
+  ``torch.Generator`` draws, so the same initial weights); their parameters are then stacked along a
+  leading K axis and every layer is one ``torch.baddbmm`` over the K agents, forward and backward.
+  One ``Adam(fused=True)`` steps the stacks: Adam is elementwise and every agent updates at the
+  same iterations, so each agent's slice gets exactly its own run's update. On CPU the batched
+  products give bit-for-bit the single agent's numbers (tests/test_batched.py checks it);
+* acting: one batched forward for the K current states; the unmasked greedy choice (the paper's) is
+  vectorised, masked choices and random actions use each agent's :class:`ActionChooser` with the
+  agent's own numpy Generator, drawn in the order ``train`` draws them;
+* environments: one :class:`~hybrid.vector.HybridVectorEnv` per environment setting (reward kind), with
+  autoreset disabled: an agent's copy is reset when its episode ends, with ``train``'s exploring
+  start when the config asks for one;
+* replay: per-agent ring memories stored side by side (states packed into words, so K large memories
+  fit); uniform draws use each agent's generator as :class:`UniformReplay` does; rank-based PER draws
+  its strata per agent, finds ranks and importance weights for all agents at once, and keeps each
+  agent's binary heap with :class:`RankBasedReplay`'s own heap code;
+* test episodes, stop rules and logs: an agent's stacked weights are copied into its ``Agent`` and
+  :func:`~hybrid.learn.dqn.greedy_episode` runs as in ``train``; an agent that meets its stop rule or
+  its iteration cap leaves the batch (the stacks and Adam's moments shrink to the others).
+
+What is shared in one batch must be equal across its agents (the network's shape, the step's
+hyperparameters: see :data:`SHARED_FIELDS`); :func:`train_batched` splits a list of configurations
+into such batches and runs them one after another. Not supported (a :class:`UsageError`): run folders,
+resume and checkpoints (the study runner stores results itself; ``loggers`` receive the records
+``train`` writes to its metrics file).
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from hybrid.errors import UsageError
+from hybrid.learn.agent import Agent
+from hybrid.learn.config import TrainConfig
+from hybrid.learn.dqn import (
+    Episode,
+    TrainResult,
+    environment_for,
+    greedy_episode,
+    reference_plan,
+    state_values,
+)
+from hybrid.learn.replay import RankBasedReplay
+from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
+from hybrid.model.encode import packed_to_vectors
+from hybrid.model.task import Task
+from hybrid.sim import simulator_of
+from hybrid.vector import HybridVectorEnv
+
+# fields that must be equal within one batch: the network's shape, what one batched step shares
+SHARED_FIELDS = (
+    "net",
+    "width",
+    "observation",
+    "groups",
+    "learning_rate",
+    "batch_size",
+    "memory_size",
+    "learning_starts",
+    "gamma",
+    "max_episode_steps",
+    "threads",
+)
+# fields a copy of the vector environment depends on (one HybridVectorEnv per distinct value)
+ENV_FIELDS = ("reward",)
+
+
+class Logger(Protocol):
+    """Where an agent's records go (a :class:`~hybrid.learn.runs.RunFolder`, a :class:`MemoryLog`)."""
+
+    def log(self, record: dict) -> None: ...
+
+
+class MemoryLog:
+    """The records ``train`` would write to metrics.jsonl, kept in a list."""
+
+    def __init__(self) -> None:
+        self.records: list[dict] = []
+
+    def log(self, record: dict) -> None:
+        self.records.append(record)
+
+
+def batch_key(config: TrainConfig) -> tuple:
+    """Configurations with the same key can share one batch."""
+    return tuple(getattr(config, name) for name in SHARED_FIELDS)
+
+
+def train_batched(
+    task: Task,
+    configs: Sequence[TrainConfig],
+    *,
+    device: str = "cpu",
+    progress: bool = False,
+    loggers: Sequence[Logger] | None = None,
+    max_batch: int | None = None,
+) -> list[TrainResult]:
+    """Train one agent per configuration; ``results[i]`` is what ``train(task, configs[i])`` gives
+    (``seconds`` and ``training_seconds`` are the batch's). Compatible configurations (same
+    :func:`batch_key`) are trained together, at most ``max_batch`` at a time."""
+    configs = list(configs)
+    if not configs:
+        return []
+    if loggers is not None and len(loggers) != len(configs):
+        raise UsageError(f"train_batched got {len(loggers)} loggers for {len(configs)} configurations")
+    for config in configs:
+        if getattr(config, "demonstrations", 0):
+            raise UsageError(
+                "the batched learner does not put demonstrations into its memories yet",
+                hint="train agents with demonstrations one at a time (hybrid train)",
+            )
+    if device != "cpu" and not device.startswith("cuda"):
+        raise UsageError(f"unknown device {device!r}", hint="use cpu or cuda (cuda:N)")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise UsageError(f"device {device!r} asked for, but torch sees no CUDA GPU", hint="use --device cpu")
+    groups: dict[tuple, list[int]] = {}
+    for i, config in enumerate(configs):
+        groups.setdefault(batch_key(config), []).append(i)
+    reference = reference_plan(task)
+    results: list[TrainResult | None] = [None] * len(configs)
+    for members in groups.values():
+        size = max_batch or len(members)
+        for start in range(0, len(members), size):
+            chunk = members[start : start + size]
+            batch = BatchedTrainer(
+                task,
+                [configs[i] for i in chunk],
+                device=device,
+                loggers=[loggers[i] for i in chunk] if loggers is not None else None,
+                reference=reference,
+            )
+            for i, result in zip(chunk, batch.run(progress), strict=True):
+                results[i] = result
+    return [r for r in results if r is not None]
+
+
+@dataclass
+class _AgentState:
+    """One agent's place in its run (what train keeps in local variables)."""
+
+    config: TrainConfig
+    agent: Agent
+    rng: np.random.Generator
+    walker: random.Random | None
+    env_index: int  # which vector environment
+    copy: int  # which copy of it
+    test_env: object
+    logger: Logger | None
+    heap: RankBasedReplay | None
+    episode: int = 0
+    episode_reward: float = 0.0
+    steps: int = 0
+    first_success: int | None = None
+    first_optimal: int | None = None
+    last_test: Episode | None = None
+    stopped: str | None = None
+    checker: object = None
+    result: TrainResult | None = None
+    start_pool: list[int] | None = None
+
+
+class _Heap(RankBasedReplay):
+    """:class:`RankBasedReplay`'s heap and priorities without its transition arrays (the batch
+    stores transitions for all agents side by side)."""
+
+    def __init__(self, capacity: int, alpha: float, resort_every: int):  # no super().__init__: no arrays
+        self.capacity = capacity
+        self.alpha = alpha
+        self.resort_every = resort_every
+        self.priority = [0.0] * capacity
+        self.heap = []
+        self.position = [-1] * capacity
+        self.max_priority = 1.0
+        self.additions = 0
+        self.size = 0
+        self.next_slot = 0
+
+    def add_slot(self, slot: int, size: int) -> None:
+        """The heap half of :meth:`RankBasedReplay.add` for a transition stored in ``slot``."""
+        self.size = size
+        self.priority[slot] = self.max_priority
+        if self.position[slot] < 0:
+            self.position[slot] = len(self.heap)
+            self.heap.append(slot)
+        self._sift_up(self.position[slot], to_top=True)
+        self.additions += 1
+        if self.additions % self.resort_every == 0:
+            self.resort()
+
+
+class _Stacked:
+    """One parameter of the K networks with a leading K axis. Fused Adam computes a tensor's last
+    elements (beyond its largest multiple of the SIMD width) by another code path, whose floats
+    differ in the last bit; a parameter whose size is no multiple of ``ALIGN`` is therefore kept as
+    K tensors (each then ends where the single agent's does) and stacked for each forward pass."""
+
+    ALIGN = 64
+
+    def __init__(self, stacked: torch.Tensor):
+        self.split = stacked[0].numel() % self.ALIGN != 0
+        if self.split:
+            self.parts = [torch.nn.Parameter(t.clone()) for t in stacked]
+        else:
+            self.whole = torch.nn.Parameter(stacked.clone())
+
+    def leaves(self) -> list[torch.nn.Parameter]:
+        return self.parts if self.split else [self.whole]
+
+    def value(self) -> torch.Tensor:
+        return torch.stack(self.parts) if self.split else self.whole
+
+    def agent(self, k: int) -> torch.Tensor:
+        return (self.parts[k] if self.split else self.whole[k]).detach()
+
+    def keep(self, keep: list[int], index: torch.Tensor, state: dict) -> dict:
+        """Keep agents ``keep``; returns the optimizer state of the new leaves."""
+        moved = {}
+        if self.split:
+            self.parts = [self.parts[k] for k in keep]
+            for part in self.parts:
+                if part in state:
+                    moved[part] = state[part]
+            return moved
+        old = self.whole
+        self.whole = torch.nn.Parameter(old.detach()[index].clone())
+        if old in state:
+            s = state[old]
+            moved[self.whole] = {
+                "step": s["step"].clone(),
+                "exp_avg": s["exp_avg"][index].clone(),
+                "exp_avg_sq": s["exp_avg_sq"][index].clone(),
+            }
+        return moved
+
+
+class BatchedTrainer:
+    """One batch of compatible agents (see the module docstring); :meth:`run` trains them."""
+
+    def __init__(
+        self,
+        task: Task,
+        configs: Sequence[TrainConfig],
+        *,
+        device: str = "cpu",
+        loggers: Sequence[Logger] | None = None,
+        reference: tuple[list[int] | None, int | None] | None = None,
+    ):
+        self.started = time.perf_counter()
+        keys = {batch_key(c) for c in configs}
+        if len(keys) != 1:
+            differing = [name for name in SHARED_FIELDS if len({getattr(c, name) for c in configs}) > 1]
+            raise UsageError(
+                f"configurations differ in {', '.join(differing)}, which one batch shares",
+                hint="use train_batched, which splits them into batches",
+            )
+        first = configs[0]
+        torch.set_num_threads(first.threads)
+        self.task = task
+        self.device = torch.device(device)
+        self.reference, self.optimal_length = reference if reference is not None else reference_plan(task)
+        states = [task.initial_state]
+        for op in self.reference or []:
+            states.append(simulator_of(task).successor(states[-1], op))
+        self.reference_states = states[:-1]
+        self.shared = first
+
+        # the vector environments, one per reward kind; each agent owns one copy
+        env_keys: dict[tuple, list[int]] = {}
+        for k, config in enumerate(configs):
+            env_keys.setdefault(tuple(getattr(config, f) for f in ENV_FIELDS), []).append(k)
+        self.envs: list[HybridVectorEnv] = []
+        self.agents: list[_AgentState] = []
+        placement: dict[int, tuple[int, int]] = {}
+        for index, members in enumerate(env_keys.values()):
+            config = configs[members[0]]
+            self.envs.append(
+                HybridVectorEnv(
+                    task,
+                    len(members),
+                    reward=config.env_reward,
+                    max_steps=first.max_episode_steps,
+                    groups=first.groups,
+                    gamma=first.gamma,
+                    autoreset_mode="Disabled",
+                    info=False,
+                )
+            )
+            for copy, k in enumerate(members):
+                placement[k] = (index, copy)
+        pools: dict[int, list[int]] = {}
+        for k, config in enumerate(configs):
+            # exactly train's construction order: the torch.Generator, the numpy Generator, the walker
+            generator = torch.Generator().manual_seed(config.seed)
+            rng = np.random.default_rng(config.seed)
+            walker = random.Random(int(rng.integers(2**31))) if config.starts == "random" else None
+            start_pool = None
+            if config.starts == "reachable":  # the policy check's start states, as train finds them
+                if config.seed not in pools:
+                    from hybrid.learn.check import start_states
+
+                    pools[config.seed] = start_states(task, seed=config.seed).states
+                start_pool = pools[config.seed]
+            test_env = environment_for(task, config)
+            agent = Agent(task, test_env.groups, config, generator)
+            heap = _Heap(1, config.alpha, config.resort_every) if config.memory == "per" else None
+            checker = None
+            if config.stop == "optimal-policy":
+                from hybrid.learn.check import PolicyChecker
+
+                checker = PolicyChecker(task, max_steps=config.max_episode_steps, seed=config.seed)
+            self.agents.append(
+                _AgentState(
+                    config,
+                    agent,
+                    rng,
+                    walker,
+                    *placement[k],
+                    test_env,
+                    loggers[k] if loggers is not None else None,
+                    heap,
+                    checker=checker,
+                    start_pool=start_pool,
+                )
+            )
+        prototype = self.agents[0].agent
+        self.encoder = prototype.encoder
+        self.index = GroupIndex(
+            prototype.index.offsets.to(self.device),
+            prototype.index.padded.to(self.device),
+            prototype.index.total,
+        )
+        self._padded = prototype.index.padded.numpy()
+        self.chooser = prototype.chooser
+        self.slices = prototype.network.group_slices
+        self.n_groups = len(self.chooser.sizes)
+        self._build_stacks()
+        self._build_memory()
+
+    # -- parameters --------------------------------------------------------------------------
+    def _build_stacks(self) -> None:
+        """Stack the agents' weights (K, out, in) and biases (K, out), and their targets'."""
+        networks = [a.agent.network for a in self.agents]
+        self.params: list[_Stacked] = []
+        for i in range(len(networks[0]._linears) + 1):
+            layers = [[*n._linears, n.head][i] for n in networks]
+            self.params.append(_Stacked(torch.stack([m.weight.detach() for m in layers]).to(self.device)))
+            self.params.append(_Stacked(torch.stack([m.bias.detach() for m in layers]).to(self.device)))
+        self.optimizer = torch.optim.Adam(
+            [t for p in self.params for t in p.leaves()], lr=self.shared.learning_rate, fused=True
+        )
+        self.uses_target = any(a.config.source == "target" for a in self.agents)
+        self.targets = [p.value().detach().clone() for p in self.params] if self.uses_target else None
+        self._refresh_flags()
+
+    def _refresh_flags(self) -> None:
+        agents = self.agents
+        device = self.device
+        self.is_target = torch.tensor([a.config.source == "target" for a in agents], device=device)
+        self.is_double = torch.tensor([a.config.double for a in agents], device=device)
+        self.is_global = torch.tensor([a.config.estimate == "global" for a in agents], device=device)
+        self.all_target = bool(self.is_target.all())
+        self.any_double = bool(self.is_double.any())
+        self.estimates = {a.config.estimate for a in agents}
+        self.unmasked = np.array([a.config.mask == "none" for a in agents])
+
+    @staticmethod
+    def _forward(params: Sequence[torch.Tensor], x: torch.Tensor) -> torch.Tensor:
+        """The K networks on (K, rows, inputs): what FactoredQNetwork.forward does, per agent
+        (``params``: weight, bias, weight, bias, ... each with a leading K axis)."""
+        last = len(params) // 2 - 1
+        for i in range(last + 1):
+            x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i].transpose(1, 2))
+            if i < last:
+                x = torch.relu(x)
+        return x
+
+    def _live(self) -> list[torch.Tensor]:
+        return [p.value() for p in self.params]
+
+    def _copy_into_agent(self, k: int) -> None:
+        """Agent k's stacked weights into its own network (for test episodes, checks, the result)."""
+        agent = self.agents[k].agent
+
+        def into(network, values) -> None:
+            tensors = [t for m in [*network._linears, network.head] for t in (m.weight, m.bias)]
+            for tensor, value in zip(tensors, values, strict=True):
+                tensor.copy_(value[k].cpu())
+
+        with torch.no_grad():
+            into(agent.network, [p.value() for p in self.params])
+            if agent.target is not None and self.targets is not None:
+                into(agent.target, self.targets)
+
+    def _keep(self, keep: list[int]) -> None:
+        """Shrink the batch to the agents ``keep`` (indices into the current batch)."""
+        index = torch.tensor(keep, dtype=torch.long, device=self.device)
+        state = self.optimizer.state
+        moved: dict[torch.Tensor, dict] = {}
+        for p in self.params:
+            moved.update(p.keep(keep, index, state))
+        optimizer = torch.optim.Adam(
+            [t for p in self.params for t in p.leaves()], lr=self.shared.learning_rate, fused=True
+        )
+        for tensor, tensor_state in moved.items():
+            optimizer.state[tensor] = tensor_state
+        self.optimizer = optimizer
+        if self.targets is not None:
+            self.targets = [t[index].clone() for t in self.targets]
+        cpu_keep = np.array(keep, dtype=np.int64)
+        self.memory_states = self.memory_states[cpu_keep]
+        self.memory_next = self.memory_next[cpu_keep]
+        self.memory_actions = self.memory_actions[cpu_keep]
+        self.memory_used = self.memory_used[cpu_keep]
+        self.memory_rewards = self.memory_rewards[cpu_keep]
+        self.memory_terminated = self.memory_terminated[cpu_keep]
+        self.current = self.current[cpu_keep]
+        self.masks = self.masks[cpu_keep]
+        self.agents = [self.agents[k] for k in keep]
+        for env_index, env in enumerate(self.envs):  # the vector environments keep the agents' copies
+            members = [a for a in self.agents if a.env_index == env_index]
+            if members:
+                env.keep([a.copy for a in members])
+                for copy, a in enumerate(members):
+                    a.copy = copy
+        self._refresh_flags()
+
+    # -- replay ------------------------------------------------------------------------------
+    def _build_memory(self) -> None:
+        k = len(self.agents)
+        capacity = self.capacity = min(self.shared.memory_size, max(a.config.iterations for a in self.agents))
+        words = self.envs[0].n_words
+        self.memory_states = np.zeros((k, capacity, words), dtype=np.uint64)
+        self.memory_next = np.zeros((k, capacity, words), dtype=np.uint64)
+        self.memory_actions = np.zeros((k, capacity, self.n_groups), dtype=np.int32)
+        self.memory_used = np.zeros((k, capacity, self.n_groups), dtype=bool)
+        self.memory_rewards = np.zeros((k, capacity), dtype=np.float32)
+        self.memory_terminated = np.zeros((k, capacity), dtype=bool)
+        self.memory_size = 0
+        self.next_slot = 0
+        # each heap's ring is the batch's ring: the slot numbers agree with a memory of memory_size
+        # as long as the run is shorter than memory_size, and are memory_size's ring otherwise
+        for a in self.agents:
+            if a.heap is not None:
+                a.heap.capacity = capacity
+                a.heap.priority = [0.0] * capacity
+                a.heap.position = [-1] * capacity
+                weights = np.arange(1, capacity + 1, dtype=np.float64) ** -a.config.alpha
+                a.heap._rank_weight = weights
+                a.heap._cdf = np.cumsum(weights)
+
+    def _store(self, states, actions, used, rewards, next_states, terminated) -> None:
+        slot = self.next_slot
+        self.memory_states[:, slot] = states
+        self.memory_next[:, slot] = next_states
+        self.memory_actions[:, slot] = actions
+        self.memory_used[:, slot] = used
+        self.memory_rewards[:, slot] = rewards
+        self.memory_terminated[:, slot] = terminated
+        self.next_slot = (slot + 1) % self.capacity
+        self.memory_size = min(self.memory_size + 1, self.capacity)
+        for a in self.agents:
+            if a.heap is not None:
+                a.heap.add_slot(slot, self.memory_size)
+
+    def _sample(self, iteration: int) -> tuple[np.ndarray, np.ndarray]:
+        """Each agent's batch indices and importance weights, drawn as its memory would draw them."""
+        n, size = self.memory_size, self.shared.batch_size
+        k = len(self.agents)
+        indices = np.empty((k, size), dtype=np.int64)
+        weights = np.ones((k, size), dtype=np.float32)
+        prioritized = []
+        for i, a in enumerate(self.agents):
+            if a.heap is None:
+                indices[i] = a.rng.integers(0, n, size=size)
+            else:
+                prioritized.append(i)
+        if prioritized:
+            # RankBasedReplay.sample for these agents at once (each draws its own strata)
+            heaps = [self.agents[i].heap for i in prioritized]
+            draws = np.stack([self.agents[i].rng.random(size) for i in prioritized])
+            for row, i in enumerate(prioritized):
+                a = self.agents[i]
+                heap = heaps[row]
+                config = a.config
+                beta = config.beta_start + (config.beta_end - config.beta_start) * min(
+                    1.0, iteration / config.iterations
+                )
+                total = heap._cdf[n - 1]
+                targets = (np.arange(size) + draws[row]) * (total / size)
+                ranks = np.minimum(np.searchsorted(heap._cdf[:n], targets, side="right"), n - 1)
+                probability = heap._rank_weight[ranks] / total
+                w = (n * probability) ** -beta
+                w /= (n * heap._rank_weight[n - 1] / total) ** -beta
+                order = heap.heap
+                indices[i] = np.fromiter((order[r] for r in ranks), dtype=np.int64, count=size)
+                weights[i] = w.astype(np.float32)
+        return indices, weights
+
+    def _update(self, indices: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """One gradient step for every agent (Agent.update, batched); returns (K, batch) priorities."""
+        k, size = indices.shape
+        rows = np.arange(k)[:, None]
+        states = np.concatenate((self.memory_states[rows, indices], self.memory_next[rows, indices]), axis=1)
+        bits = packed_to_vectors(states.reshape(k * 2 * size, -1), self.envs[0].n_atoms, dtype=np.uint8)
+        encoded = self.encoder(bits).reshape(k, 2 * size, -1)
+        device = self.device
+        both = torch.from_numpy(encoded).to(device).float()
+        actions = torch.from_numpy(self.memory_actions[rows, indices].astype(np.int64)).to(device)
+        used = torch.from_numpy(self.memory_used[rows, indices]).to(device)
+        rewards = torch.from_numpy(self.memory_rewards[rows, indices]).to(device)
+        terminated = torch.from_numpy(self.memory_terminated[rows, indices]).to(device)
+        weight = torch.from_numpy(weights).to(device)
+        if self.all_target:  # as Agent.update with a target network: s alone, then s' without gradient
+            live = self._live()
+            q = self._forward(live, both[:, :size])
+            with torch.no_grad():
+                q_next = self._forward(self.targets, both[:, size:])
+                online = self._forward(live, both[:, size:]) if self.any_double else None
+        else:  # s and s' in one pass, s' read without gradient
+            q_both = self._forward(self._live(), both)
+            q, q_next = q_both[:, :size], q_both[:, size:].detach()
+            online = q_next
+            if self.uses_target:
+                with torch.no_grad():
+                    q_target = self._forward(self.targets, both[:, size:])
+                q_next = torch.where(self.is_target[:, None, None], q_target, q_next)
+        flat = k * size
+        q_flat = q.reshape(flat, -1)
+        q_next_flat = q_next.reshape(flat, -1)
+        online_flat = online.reshape(flat, -1) if online is not None else None
+        actions_flat = actions.reshape(flat, -1)
+        used_flat = used.reshape(flat, -1)
+        q_taken = self.index.taken(q_flat, actions_flat)
+        with torch.no_grad():
+            values = None
+            for estimate in self.estimates:
+                plain = next_state_values(self.index, q_next_flat, used_flat, estimate)
+                if self.any_double and online_flat is not None:
+                    doubled = next_state_values(self.index, q_next_flat, used_flat, estimate, online_flat)
+                    double_rows = self.is_double.repeat_interleave(size)[:, None]
+                    plain = torch.where(double_rows, doubled, plain)
+                if values is None:
+                    values = plain
+                else:
+                    global_rows = self.is_global.repeat_interleave(size)[:, None]
+                    local, glob = (values, plain) if estimate == "global" else (plain, values)
+                    values = torch.where(global_rows, glob, local)
+        errors = td_errors(
+            q_taken,
+            rewards.reshape(flat),
+            terminated.reshape(flat),
+            values,
+            used_flat,
+            self.shared.gamma,
+        )
+        # the per-agent loss of loss_and_priorities, summed over agents: each agent's gradient is its own
+        per_agent = (weight * errors.pow(2).sum(dim=1).reshape(k, size)).mean(dim=1)
+        _, priorities = loss_and_priorities(errors, used_flat, weight.reshape(flat))
+        self.optimizer.zero_grad(set_to_none=True)
+        per_agent.sum().backward()
+        self.optimizer.step()
+        return priorities.reshape(k, size).cpu().numpy()
+
+    # -- acting ------------------------------------------------------------------------------
+    def _act(self, epsilon_draws: list[bool]) -> np.ndarray:
+        """Each agent's epsilon-greedy action, as Agent.act chooses it."""
+        k = len(self.agents)
+        actions = np.zeros((k, self.n_groups), dtype=np.int64)
+        greedy_rows = [i for i in range(k) if not epsilon_draws[i]]
+        if greedy_rows:
+            with torch.no_grad():
+                x = torch.from_numpy(self.encoder(self.current_bits)).to(self.device).float().unsqueeze(1)
+                q = self._forward(self._live(), x)[:, 0].cpu().numpy()
+            vector_rows = [i for i in greedy_rows if self.unmasked[i]]
+            if vector_rows:  # the paper's unmasked choice for all of them at once
+                padded = np.concatenate(
+                    (q[vector_rows], np.full((len(vector_rows), 1), -np.inf, np.float32)), axis=1
+                )
+                chosen = padded[:, self._padded].argmax(axis=2)
+                arity = self.chooser.arity[chosen[:, 0]]
+                chosen[np.arange(self.n_groups)[None, :] > arity[:, None]] = 0
+                actions[vector_rows] = chosen
+            for i in greedy_rows:
+                if not self.unmasked[i]:
+                    chooser = self.agents[i].agent.chooser
+                    actions[i] = chooser.greedy(q[i], chooser.allowed(self.masks[i]))
+        for i in range(k):
+            if epsilon_draws[i]:
+                chooser = self.agents[i].agent.chooser
+                actions[i] = chooser.random(self.agents[i].rng, chooser.allowed(self.masks[i]))
+        return actions
+
+    # -- the loop ----------------------------------------------------------------------------
+    def _reset_copies(self, ks: list[int]) -> None:
+        """Start a new training episode for agents ``ks`` (train's exploring start, if any)."""
+        by_env: dict[int, dict[int, int | None]] = {}
+        for i in ks:
+            a = self.agents[i]
+            start = None
+            if a.walker is not None:
+                start = simulator_of(self.task).random_walk(
+                    a.walker, a.walker.randint(0, a.config.start_walk)
+                )[-1]
+                start = None if self.task.goal_reached(start) else start
+            elif a.start_pool:
+                start = a.start_pool[int(a.rng.integers(len(a.start_pool)))]
+            by_env.setdefault(a.env_index, {})[a.copy] = start
+            a.episode_reward, a.steps = 0.0, 0
+        for env_index, starts in by_env.items():
+            env = self.envs[env_index]
+            mask = np.zeros(env.num_envs, dtype=bool)
+            mask[list(starts)] = True
+            state = [starts.get(c) for c in range(env.num_envs)]
+            env.reset(options={"reset_mask": mask, "state": state})
+        self._gather()
+
+    def _gather(self) -> None:
+        """The agents' current packed states, bits and operator masks, from their copies."""
+        self.current = np.stack([self.envs[a.env_index]._states[a.copy] for a in self.agents])
+        self.current_bits = packed_to_vectors(self.current, self.envs[0].n_atoms, dtype=np.uint8)
+        self.masks = np.stack([self.envs[a.env_index]._applicable[a.copy] for a in self.agents])
+
+    def run(self, progress: bool = False) -> list[TrainResult]:
+        agents_at_start = list(self.agents)
+        total = sum(a.config.iterations for a in self.agents)
+        bar = tqdm(
+            total=total, disable=not progress, unit="agent-it", desc=f"training {len(self.agents)} agents"
+        )
+        iteration = 0
+        for env in self.envs:
+            env.reset(seed=[a.config.seed for a in self.agents if self.envs[a.env_index] is env])
+        self._reset_copies(list(range(len(self.agents))))
+        loop_started = time.perf_counter()
+        done_count = 0
+        try:
+            while self.agents:
+                k = len(self.agents)
+                epsilon_draws = []
+                for a in self.agents:
+                    epsilon = a.config.epsilon_at(iteration)
+                    epsilon_draws.append(epsilon > 0 and a.rng.random() < epsilon)
+                actions = self._act(epsilon_draws)
+                used = np.zeros((k, self.n_groups), dtype=bool)
+                used[np.arange(self.n_groups)[None, :] <= self.chooser.arity[actions[:, 0]][:, None]] = True
+                rewards = np.zeros(k)
+                terminated = np.zeros(k, dtype=bool)
+                truncated = np.zeros(k, dtype=bool)
+                for env_index, env in enumerate(self.envs):
+                    rows = [i for i, a in enumerate(self.agents) if a.env_index == env_index]
+                    if not rows:
+                        continue
+                    copies = np.array([self.agents[i].copy for i in rows])
+                    env_actions = np.zeros((env.num_envs, self.n_groups), dtype=np.int64)
+                    env_actions[copies] = actions[rows]
+                    _, r, term, trunc, _ = env.step(env_actions)
+                    rewards[rows], terminated[rows], truncated[rows] = r[copies], term[copies], trunc[copies]
+                before = self.current
+                self._gather()
+                self._store(before, actions, used, rewards, self.current, terminated)
+                iteration += 1
+                for i, a in enumerate(self.agents):
+                    a.steps += 1
+                    a.episode_reward += float(rewards[i])
+                if self.memory_size >= self.shared.learning_starts:
+                    indices, weights = self._sample(iteration)
+                    priorities = self._update(indices, weights)
+                    for i, a in enumerate(self.agents):
+                        if a.heap is not None:
+                            a.heap.update_priorities(indices[i], priorities[i])
+                if self.uses_target:
+                    for i, a in enumerate(self.agents):
+                        if a.config.source == "target" and iteration % a.config.target_update == 0:
+                            with torch.no_grad():
+                                for target, live in zip(self.targets, self.params, strict=True):
+                                    target[i] = live.agent(i)
+                bar.update(len(self.agents))
+                ended = [
+                    i
+                    for i, a in enumerate(self.agents)
+                    if terminated[i] or truncated[i] or iteration >= a.config.iterations
+                ]
+                if ended:
+                    leaving = [i for i in ended if self._end_episode(i, iteration, bool(terminated[i]))]
+                    restart = [i for i in ended if i not in leaving]
+                    if restart:
+                        self._reset_copies(restart)
+                    if leaving:
+                        for i in leaving:
+                            self._finish(i, iteration)
+                        done_count += len(leaving)
+                        self._keep([i for i in range(len(self.agents)) if i not in leaving])
+                        if self.agents:
+                            self._gather()
+        except KeyboardInterrupt:
+            for i in range(len(self.agents)):
+                self.agents[i].stopped = "interrupted"
+                self._finish(i, iteration)
+        finally:
+            bar.close()
+        loop_seconds = time.perf_counter() - loop_started
+        seconds = time.perf_counter() - self.started
+        out = []
+        for a in agents_at_start:
+            result = a.result
+            result.seconds = seconds
+            result.training_seconds = loop_seconds
+            out.append(result)
+        return out
+
+    def _end_episode(self, i: int, iteration: int, terminated: bool) -> bool:
+        """train's episode end for agent i: the train record, a test episode when due, the stop
+        rules. True when the agent leaves the batch."""
+        a = self.agents[i]
+        config = a.config
+        a.episode += 1
+        if a.logger is not None:
+            a.logger.log(
+                {
+                    "kind": "train",
+                    "episode": a.episode,
+                    "iteration": iteration,
+                    "return": round(a.episode_reward, 6),
+                    "length": a.steps,
+                    "success": bool(terminated),
+                }
+            )
+        if a.episode % config.test_every == 0:
+            self._copy_into_agent(i)
+            a.last_test = test = greedy_episode(a.test_env, a.agent)
+            optimal = test.success and test.length == self.optimal_length
+            if test.success and a.first_success is None:
+                a.first_success = iteration
+            if optimal and a.first_optimal is None:
+                a.first_optimal = iteration
+            if a.logger is not None:
+                record = {
+                    "kind": "test",
+                    "episode": a.episode,
+                    "iteration": iteration,
+                    "return": round(test.reward, 6),
+                    "length": test.length,
+                    "success": test.success,
+                    "optimal": optimal,
+                }
+                if self.reference_states:
+                    record["values"] = state_values(a.agent, a.test_env, self.reference_states)
+                a.logger.log(record)
+            if optimal and config.stop == "first-optimal":
+                a.stopped = "first-optimal"
+                return True
+            if test.success and config.stop == "first-success":
+                a.stopped = "first-success"
+                return True
+            if optimal and a.checker is not None:
+                share = a.checker(a.agent).optimal
+                if a.logger is not None:
+                    a.logger.log(
+                        {"kind": "policy", "episode": a.episode, "iteration": iteration, "optimal": share}
+                    )
+                if share >= config.policy_target:
+                    a.stopped = "optimal-policy"
+                    return True
+        if iteration >= config.iterations:
+            a.stopped = "cap"
+            return True
+        return False
+
+    def _finish(self, i: int, iteration: int) -> None:
+        """Agent i's TrainResult, as train builds it."""
+        a = self.agents[i]
+        self._copy_into_agent(i)
+        if a.stopped != "interrupted" and a.last_test is None:
+            a.last_test = greedy_episode(a.test_env, a.agent)
+        test = a.last_test or Episode(0.0, 0, False, [])
+        result = TrainResult(
+            success=a.first_success is not None,
+            first_success_iteration=a.first_success,
+            first_optimal_iteration=a.first_optimal,
+            optimal=bool(test.success and test.length == self.optimal_length),
+            plan=list(test.actions),
+            optimal_length=self.optimal_length,
+            iterations=iteration,
+            episodes=a.episode,
+            seconds=0.0,
+            training_seconds=0.0,
+            stopped=a.stopped or "cap",
+            config=a.config.to_dict(),
+            run_dir=None,
+        )
+        result.agent, result.env, result.last_episode = a.agent, a.test_env, test
+        a.result = result

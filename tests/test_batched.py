@@ -1,0 +1,131 @@
+"""The batched learner: each of K agents trained together is the single-agent learner's run."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from hybrid.errors import UsageError
+from hybrid.learn.batched import BatchedTrainer, MemoryLog, train_batched
+from hybrid.learn.config import TrainConfig
+from hybrid.learn.dqn import train
+from hybrid.model import load_task
+from tests.conftest import project_paths
+
+
+@pytest.fixture(scope="module")
+def paper_task():
+    return load_task(*project_paths("kitchen", "boil-water-paper"))
+
+
+def single_run(task, config):
+    """train() with its metrics records kept (through a monkeypatched NullRun)."""
+    from hybrid.learn import dqn
+
+    records = []
+
+    class Recording(dqn.NullRun):
+        def log(self, record):
+            records.append(record)
+
+    original = dqn.NullRun
+    dqn.NullRun = Recording
+    try:
+        result = train(task, config)
+    finally:
+        dqn.NullRun = original
+    return result, records
+
+
+def weights(agent) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in agent.network.parameters()]
+
+
+def assert_same_run(single, single_records, batched, batched_records):
+    fields = ("iterations", "episodes", "stopped", "success", "first_success_iteration", "optimal", "plan")
+    for name in fields:
+        assert getattr(single, name) == getattr(batched, name), name
+    assert single_records == batched_records
+    for a, b in zip(weights(single.agent), weights(batched.agent), strict=True):
+        assert torch.equal(a, b)  # CPU: bit for bit
+
+
+CASES = {
+    "ir-local-uer-trainable": {},
+    "otr-global-per-target": {
+        "reward": "otr",
+        "estimate": "global",
+        "memory": "per",
+        "source": "target",
+        "target_update": 100,
+    },
+    "pbr-double-masked-random-starts": {
+        "reward": "pbr",
+        "double": True,
+        "mask": "applicable",
+        "starts": "random",
+    },
+    "reachable-starts-epsilon-decay": {"starts": "reachable", "epsilon_start": 1.0, "epsilon_decay": 400},
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_each_agent_is_the_single_agent_run(paper_task, case):
+    """Three seeds of a configuration, batched, against three train() calls: the same records
+    (every train and test episode), the same result and bit-identical weights after ~600 updates."""
+    base = TrainConfig(iterations=640, stop="none", test_every=2, max_episode_steps=60, **CASES[case])
+    configs = [dataclasses.replace(base, seed=s) for s in (0, 1, 2)]
+    logs = [MemoryLog() for _ in configs]
+    results = train_batched(paper_task, configs, loggers=logs)
+    for config, result, log in zip(configs, results, logs, strict=True):
+        single, records = single_run(paper_task, config)
+        assert_same_run(single, records, result, log.records)
+
+
+def test_mixed_factors_in_one_batch_and_agents_leaving(paper_task):
+    """The study's factors side by side in one batch; agents stop at different iterations (their caps
+    and the first-success rule) and leave; each still matches its own single-agent run."""
+    base = TrainConfig(max_episode_steps=40, test_every=1)
+    configs = [
+        dataclasses.replace(base, iterations=300, stop="none", seed=3),
+        dataclasses.replace(base, iterations=500, reward="otr", estimate="global", seed=4),
+        dataclasses.replace(base, iterations=420, memory="per", source="target", target_update=50, seed=5),
+        dataclasses.replace(base, iterations=2000, stop="first-success", mask="applicable", seed=6),
+    ]
+    logs = [MemoryLog() for _ in configs]
+    results = train_batched(paper_task, configs, loggers=logs)
+    assert len({r.iterations for r in results}) > 2
+    for config, result, log in zip(configs, results, logs, strict=True):
+        single, records = single_run(paper_task, config)
+        for name in ("iterations", "episodes", "stopped", "success", "first_success_iteration", "plan"):
+            assert getattr(single, name) == getattr(result, name), (config.label(), name)
+        assert records == log.records
+        # in a mixed batch the target agents' s' pass has twice the rows of train's; the numbers agree
+        # to float precision (bitwise on this CPU in practice, not promised)
+        for a, b in zip(weights(single.agent), weights(result.agent), strict=True):
+            assert torch.allclose(a, b, atol=1e-6)
+
+
+def test_incompatible_configurations_are_split_or_refused(paper_task):
+    a = TrainConfig(iterations=50, stop="none", seed=0)
+    b = dataclasses.replace(a, net="drl1", seed=1)
+    results = train_batched(paper_task, [a, b])
+    assert [r.config["net"] for r in results] == ["drl2", "drl1"]
+    with pytest.raises(UsageError, match="differ in net"):
+        BatchedTrainer(paper_task, [a, b])
+    with pytest.raises(UsageError, match=r"no CUDA GPU|unknown device"):
+        train_batched(paper_task, [a], device="cuda" if not torch.cuda.is_available() else "tpu")
+    with pytest.raises(UsageError, match="loggers"):
+        train_batched(paper_task, [a], loggers=[])
+
+
+def test_result_fields_are_train_results(paper_task):
+    config = TrainConfig(iterations=120, stop="none", seed=0)
+    (result,) = train_batched(paper_task, [config])
+    single, _ = single_run(paper_task, config)
+    assert set(result.to_dict()) == set(single.to_dict())
+    assert result.to_dict()["config"] == single.to_dict()["config"]
+    assert np.isfinite(result.training_seconds)
