@@ -426,3 +426,32 @@ def test_grounded_groups_keep_only_used_values(boil_water_paper):
     assert typed.sizes == (13, 8, 8, 2) and grounded.sizes == (5, 3, 2, 1)
     for op in range(len(boil_water_paper.operators)):  # every operator still has its code
         assert grounded.decode(grounded.encode(op)) == op
+
+
+# -- demonstrations -------------------------------------------------------------------------------
+
+
+def test_demonstrations_are_optimal_plans_reference_first(corridor):
+    from hybrid.learn.demos import add_demonstrations, demonstration_plans
+    from hybrid.learn.dqn import environment_for
+    from hybrid.learn.agent import Agent
+    from hybrid.learn.replay import UniformReplay
+    from hybrid.planning.exact import explore
+    from hybrid.sim import simulator_of
+
+    space = explore(corridor)
+    plans = demonstration_plans(corridor, 4, seed=3)
+    assert len(plans) == 4 and plans[0][0] == corridor.initial_state
+    assert len({start for start, _ in plans}) == 4
+    for start, ops in plans:
+        state = start
+        for op in ops:
+            state = simulator_of(corridor).successor(state, op)
+        assert corridor.goal_reached(state) and len(ops) == space.distances[start]
+    assert plans == demonstration_plans(corridor, 4, seed=3)
+
+    config = TrainConfig()
+    env = environment_for(corridor, config)
+    agent = Agent(corridor, env.groups, config, torch.Generator().manual_seed(0))
+    memory = UniformReplay(100, agent.encoder.size, len(agent.chooser.sizes))
+    assert add_demonstrations(memory, env, agent, plans) == len(memory) == sum(len(p) for _, p in plans)

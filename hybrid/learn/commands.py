@@ -45,6 +45,11 @@ def _config_arguments(p) -> None:
     p.add_argument("--iterations", type=int, help=f"iteration cap (default {defaults.iterations:,})")
     p.add_argument("--epsilon", type=float, help=f"default {defaults.epsilon}")
     p.add_argument(
+        "--demonstrations",
+        type=int,
+        help="put this many of the planner's optimal plans into the replay memory first (default 0)",
+    )
+    p.add_argument(
         "--epsilon-start",
         type=float,
         dest="epsilon_start",

@@ -104,6 +104,9 @@ class TrainConfig:
     at the initial state."""
     start_walk: int = 30
     """The longest random walk of random starts."""
+    demonstrations: int = 0
+    """Optimal plans from the planner put into the replay memory before training (hybrid's
+    option; hybrid.learn.demos): the initial state's plan, then plans from seeded start states."""
     seed: int = 0
     """Seeds the network initialisation (torch.Generator) and exploration and sampling
     (numpy Generator)."""
@@ -136,6 +139,8 @@ class TrainConfig:
                 raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
         if not 0.0 <= self.epsilon <= 1.0:
             raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
+        if self.demonstrations < 0:
+            raise UsageError(f"demonstrations must be at least 0, got {self.demonstrations}")
         if self.epsilon_start is not None and not 0.0 <= self.epsilon_start <= 1.0:
             raise UsageError(f"epsilon_start must lie in [0, 1], got {self.epsilon_start}")
         if not 0.0 <= self.policy_target <= 1.0:

@@ -213,6 +213,11 @@ def train(
     )
     memory = memory_class(config.memory_size, agent.encoder.size, len(agent.chooser.sizes), **memory_options)
 
+    if config.demonstrations and not resume:  # on resume they are in the saved memory already
+        from hybrid.learn.demos import add_demonstrations, demonstration_plans
+
+        add_demonstrations(memory, env, agent, demonstration_plans(task, config.demonstrations, config.seed))
+
     iteration = episode = 0
     first_success = first_optimal = None
     last_test: Episode | None = None

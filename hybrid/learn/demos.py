@@ -1,0 +1,54 @@
+"""Demonstrations: the planner's optimal plans as transitions in the replay memory (hybrid's option).
+
+Q-learning learns the way to a goal only after it has seen the goal. Where a random walk rarely
+finds it (make-ramen-paper: none of 200 factored random walks of 500 steps, docs/learning.md),
+epsilon-greedy exploration may never see it. ``TrainConfig.demonstrations = N`` steps N optimal
+plans through the environment before the first update and puts their transitions into the replay
+memory: the planner's plan from the initial state first, then plans from start states drawn
+without replacement (seeded) from the policy check's start states. The idea is DQfD's (Hester et
+al. 2018) without its margin loss and without keeping them apart: the transitions are ordinary
+ones, with the environment's rewards, and age out of the memory like any other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hybrid.model.task import Task
+
+
+def demonstration_plans(task: Task, count: int, seed: int = 0) -> list[tuple[int, list[int]]]:
+    """Up to ``count`` (start state, optimal operator sequence) pairs, the initial state's first."""
+    from hybrid.learn.check import start_states
+    from hybrid.registry import plan
+
+    if count < 1:
+        return []
+    out = []
+    reference = plan(task, "astar").plan
+    if reference:
+        out.append((task.initial_state, list(reference)))
+    if count > len(out):
+        pool = [s for s in start_states(task, seed=seed).states if s != task.initial_state]
+        picks = np.random.default_rng(seed).permutation(len(pool))[: count - len(out)]
+        for index in picks:
+            found = plan(task, "astar", start=pool[int(index)]).plan
+            if found:
+                out.append((pool[int(index)], list(found)))
+    return out
+
+
+def add_demonstrations(memory, env, agent, plans: list[tuple[int, list[int]]]) -> int:
+    """Step each plan through ``env`` and add its transitions to ``memory``; how many were added."""
+    added = 0
+    for start, operators in plans:
+        observation, _ = env.reset(options={"state": start})
+        encoded = agent.encoder(observation)
+        for operator in operators:
+            action = env.groups.encode(operator)
+            observation, reward, terminated, _, _ = env.step(action)
+            following = agent.encoder(observation)
+            memory.add(encoded, action, agent.chooser.used(action), reward, following, terminated)
+            encoded = following
+            added += 1
+    return added
