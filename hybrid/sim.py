@@ -368,6 +368,8 @@ class Simulator:
         """Successors of a batch: row b is ``operators[b]`` applied to ``states[b]``."""
         states = np.asarray(states, dtype=np.uint64).reshape(-1, self.n_words)
         operators = np.asarray(operators, dtype=np.int64)
+        if self.n_words == 1 and self.conditional_width <= _PADDED_EFFECTS:
+            return self._successor_one_word(states[:, 0], operators)[:, None]
         add = self.add_words[operators]
         delete = self.delete_words[operators]
         if self._cond_padded is not None:
@@ -392,8 +394,29 @@ class Simulator:
                 np.bitwise_or.at(delete, row[fire], self.cond_delete[effect[fire]])
         return (states & ~delete) | add
 
+    def _successor_one_word(self, states: np.ndarray, operators: np.ndarray) -> np.ndarray:
+        """successor_batch for states of one word, as 1-D arrays (no reductions over a word axis)."""
+        add = self.add_words[operators, 0]
+        delete = self.delete_words[operators, 0]
+        if self._cond_padded is not None:
+            effects = self._cond_padded[operators, :, :, 0]  # (batch, part, slot)
+            s = states[:, None]
+            cond_true = effects[:, 0]
+            fire = ((s & cond_true) == cond_true) & ((s & effects[:, 1]) == 0)
+            for slot in range(self.conditional_width):
+                fired = fire[:, slot]
+                add = add | np.where(fired, effects[:, 2, slot], 0)
+                delete = delete | np.where(fired, effects[:, 3, slot], 0)
+        return (states & ~delete) | add
+
     def goal_reached_batch(self, states: np.ndarray) -> np.ndarray:
         states = np.asarray(states, dtype=np.uint64).reshape(-1, self.n_words)
+        if self.n_words == 1:
+            one = states[:, 0]
+            result = np.zeros(len(states), dtype=bool)
+            for p, n in self._goal_words:
+                result |= ((one & p[0]) == p[0]) & ((one & n[0]) == 0)
+            return result
         result = np.zeros(len(states), dtype=bool)
         for p, n in self._goal_words:
             result |= ((states & p) == p).all(-1) & ((states & n) == 0).all(-1)

@@ -225,13 +225,13 @@ class HybridVectorEnv(VectorEnv):
         success = self.simulator.goal_reached_batch(after)
         terminated = valid & success
         goal = self._goal_words
-        goal_before = np.bitwise_count(before & goal).sum(axis=1, dtype=np.int64)
-        goal_after = np.bitwise_count(after & goal).sum(axis=1, dtype=np.int64)
+        goal_before = self._count(before & goal)
+        goal_after = self._count(after & goal)
         paid = 0
         if self.reward_type == "intermediate":
             paying = valid & ~terminated
             new = after & goal & ~self._seen
-            paid = self.rule.paid_now(np.bitwise_count(new).sum(axis=1, dtype=np.int64), self._paid) * paying
+            paid = self.rule.paid_now(self._count(new), self._paid) * paying
             self._seen = np.where(paying[:, None], self._seen | new, self._seen)
             self._paid = self._paid + paid
         rewards = np.asarray(
@@ -262,7 +262,8 @@ class HybridVectorEnv(VectorEnv):
             self._autoreset = np.zeros(n, dtype=bool)
         else:
             self._autoreset = ended
-        info = self._info(applied, invalid)
+        reset_any = bool(resetting.any()) or "final_obs" in info_extra
+        info = self._info(applied, invalid, None if reset_any else success)
         info.update(info_extra)
         return self._observations(), rewards, terminated, truncated, info
 
@@ -355,7 +356,15 @@ class HybridVectorEnv(VectorEnv):
     def _observations(self) -> np.ndarray:
         return packed_to_vectors(self._states, self.n_atoms)
 
-    def _info(self, operators: np.ndarray, invalid: np.ndarray) -> dict[str, Any]:
+    def _count(self, words: np.ndarray) -> np.ndarray:
+        """Set bits per row of a (N, words) array, as int64."""
+        if self.n_words == 1:
+            return np.bitwise_count(words[:, 0]).astype(np.int64)
+        return np.bitwise_count(words).sum(axis=1, dtype=np.int64)
+
+    def _info(
+        self, operators: np.ndarray, invalid: np.ndarray, success: np.ndarray | None = None
+    ) -> dict[str, Any]:
         self._applicable = self.simulator.applicable_batch(self._states)
         operator_mask = self._applicable.view(np.int8).copy()
         if not self.full_info:
@@ -366,6 +375,6 @@ class HybridVectorEnv(VectorEnv):
             "operator_mask": operator_mask,
             "operator": np.asarray(operators, dtype=np.int64),
             "invalid_action": invalid,
-            "goal_atoms": np.bitwise_count(self._states & self._goal_words).sum(axis=1, dtype=np.int64),
-            "is_success": self.simulator.goal_reached_batch(self._states),
+            "goal_atoms": self._count(self._states & self._goal_words),
+            "is_success": self.simulator.goal_reached_batch(self._states) if success is None else success,
         }
