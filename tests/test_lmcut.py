@@ -1,6 +1,6 @@
 """LM-cut against a plain reference, on random tasks: the same values as the forward-walk cut of
-Helmert and Domshlak (2009), admissible, at least hmax without conditional effects, and A* with it
-as short as breadth-first search."""
+Helmert and Domshlak (2009), admissible, at least hmax without conditional effects; the incremental
+form's inherited cuts are landmarks of the child; A* with either as short as breadth-first search."""
 
 from __future__ import annotations
 
@@ -89,11 +89,64 @@ def test_lmcut_matches_the_forward_walk_and_is_admissible(seed):
     assert checked > 500  # the generator gives enough solvable states to mean something
 
 
+def _goal_reachable_without(relaxed: RelaxedTask, state: int, owners) -> bool:
+    """Whether the relaxed goal is reachable from ``state`` when no relaxed action of ``owners``
+    may be used (a plain fixpoint, independent of the heuristic's code)."""
+    excluded = set(owners)
+    reached = set(relaxed.state_atoms(state))
+    changed = True
+    while changed:
+        changed = False
+        for a in range(relaxed.n_actions):
+            if relaxed.owner[a] in excluded or not set(relaxed.pre[a]) <= reached:
+                continue
+            new = set(relaxed.add[a]) - reached
+            if new:
+                reached |= new
+                changed = True
+    return relaxed.goal_atom in reached
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_incremental_lmcut_inherits_landmarks_of_the_child(seed):
+    """Every cut a child inherits from its parent (and every cut it adds) is a landmark of the
+    child's relaxed task: without its relaxed actions the goal is out of reach. The value stays
+    at most the true distance."""
+    checked = 0
+    for task in _random_tasks(50, seed + 20):
+        relaxed = RelaxedTask(task)
+        space = explore(task)
+        index = space.index
+        for source, operator, target in space.edges:
+            parent, child = space.states[source], space.states[target]
+            value, landmarks = relaxed.lmcut_landmarks(parent)
+            if value == INF:
+                continue
+            child_value, child_landmarks = relaxed.lmcut_from(child, landmarks, operator)
+            assert (child_value == INF) == (relaxed.lmcut(child) == INF)
+            if child_value == INF:
+                continue
+            assert child_value == sum(cost for _, cost in child_landmarks)
+            for owners, _ in child_landmarks:
+                assert not _goal_reachable_without(relaxed, child, owners), (task.operators, child, owners)
+            distance = space.distances[child]
+            if distance is not None:
+                assert child_value <= distance, (task.operators, child, child_value, distance)
+            checked += 1
+            assert index[child] == target
+    assert checked > 300
+
+
 @pytest.mark.parametrize("seed", range(2))
 def test_astar_with_lmcut_is_as_short_as_breadth_first_search(seed):
     for task in _random_tasks(80, seed + 10):
         expected = bfs(task, prune=False)
-        for result in (astar(task), astar(task, reduce=False), astar(task, prune=False)):
+        for result in (
+            astar(task),
+            astar(task, heuristic="lmcut-plain"),
+            astar(task, reduce=False),
+            astar(task, prune=False),
+        ):
             assert result.status is expected.status, (task.operators, result, expected)
             if expected.status is Status.SOLVED:
                 assert result.length == expected.length, (task.operators, result.planner)

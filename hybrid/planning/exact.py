@@ -147,6 +147,7 @@ def optimal_values(
 
     def phi(state: int) -> float:
         return shaping_potential(state, goal_atoms, atom_reward) if potential else 0.0
+
     successors: dict[int, dict[int, int]] = {}
     for src, op, dst in space.edges:
         successors.setdefault(space.states[src], {})[op] = space.states[dst]

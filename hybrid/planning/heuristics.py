@@ -12,6 +12,10 @@ however many of the operator's relaxed actions it holds. Every landmark is still
 and an operator application is charged at most its cost in total, so the sum stays admissible
 (it is the simple form of the conditional-effect LM-cut; Röger, Pommerening and Helmert 2014 refine
 it by context splitting). A* in :mod:`hybrid.planning.planner` reopens nodes, so consistency is not needed.
+
+Speed: the cuts look only at the goal zone's neighbourhood (:meth:`RelaxedTask.lmcut`), and A*'s
+default, :class:`IncrementalLMCut`, starts a child's cuts from the landmarks of its parent that the
+operator applied leaves intact (docs/planning.md has the arguments, tests/test_lmcut.py the checks).
 """
 
 from __future__ import annotations
@@ -60,7 +64,9 @@ class RelaxedTask:
         add: list[list[int]] = []
         owner: list[int] = []  # the (operator, clause) budget each relaxed action draws on
         budget: list[int] = []
+        operator_owners: list[frozenset[int]] = []
         for op in task.operators:
+            first = len(budget)
             effect_atoms = atoms(op.add, op.delete & negated)
             for pos, neg in op.preconditions:
                 pre.append(atoms(pos, neg) or [self.init_atom])
@@ -75,6 +81,7 @@ class RelaxedTask:
                         add.append(atoms(effect.add, effect.delete & negated))
                         owner.append(len(budget))
                 budget.append(1)
+            operator_owners.append(frozenset(range(first, len(budget))))
         for pos, neg in task.goal:
             pre.append(atoms(pos, neg) or [self.init_atom])
             add.append([self.goal_atom])
@@ -83,6 +90,7 @@ class RelaxedTask:
         self.pre = pre
         self.add = add
         self.owner = owner
+        self.operator_owners = operator_owners  # operator -> the owners of its relaxed actions
         self.budget = budget
         self.n_actions = len(pre)
         self.pre_count = [len(p) for p in pre]
@@ -111,15 +119,15 @@ class RelaxedTask:
         self,
         state_atoms: list[int],
         budget: list[int],
-        chosen: list[int] | None,
-        pre_max: list[float] | None = None,
-        justified: list[list[int]] | None = None,
+        chosen: list[int],
+        pre_max: list[float],
+        justified: list[list[int]],
     ) -> list[float]:
         """hmax of every atom under unit or zero action costs (``budget`` per owner), level by level.
 
-        When ``chosen`` is given, it receives each reached action's precondition choice: the
-        precondition that enabled it last, one of highest hmax (LM-cut's justification graph),
-        ``pre_max`` that precondition's hmax, and ``justified[p]`` the actions whose choice is p.
+        Fills in each reached action's precondition choice ``chosen``: the precondition that enabled
+        it last, one of highest hmax (LM-cut's justification graph), ``pre_max`` that
+        precondition's hmax, and ``justified[p]`` the actions whose choice is p.
         """
         owner, add, consumers = self.owner, self.add, self.consumers
         cost = [INF] * (self.n_atoms + 2)
@@ -130,20 +138,17 @@ class RelaxedTask:
         level = 0
         while frontier:
             upcoming: list[int] = []
-            i = 0
-            while i < len(frontier):
-                p = frontier[i]
-                i += 1
+            for p in frontier:  # zero-cost actions append to the list being read
                 if cost[p] != level:
                     continue  # reached more cheaply after it was queued
                 for a in consumers[p]:
-                    remaining[a] -= 1
-                    if remaining[a]:
+                    left = remaining[a] - 1
+                    remaining[a] = left
+                    if left:
                         continue
-                    if chosen is not None:
-                        chosen[a] = p
-                        pre_max[a] = level
-                        justified[p].append(a)
+                    chosen[a] = p
+                    pre_max[a] = level
+                    justified[p].append(a)
                     if budget[owner[a]]:
                         reach = level + 1
                         for q in add[a]:
@@ -160,7 +165,10 @@ class RelaxedTask:
         return cost
 
     def hmax_value(self, state: int) -> float:
-        return self._hmax(self.state_atoms(state), self.budget, None)[self.goal_atom]
+        actions = self.n_actions
+        justified: list[list[int]] = [[] for _ in range(self.n_atoms + 2)]
+        cost = self._hmax(self.state_atoms(state), self.budget, [-1] * actions, [INF] * actions, justified)
+        return cost[self.goal_atom]
 
     def _lower(
         self,
@@ -227,7 +235,42 @@ class RelaxedTask:
         cut is proportional to the zone and its neighbourhood, not to the reached relaxed task, and
         the cuts are the ones the forward walk finds.
         """
+        return self._lmcut(state, list(self.budget), 0, None)
+
+    def lmcut_from(
+        self, state: int, parent_landmarks: list[tuple[tuple[int, ...], int]], operator: int
+    ) -> tuple[float, list[tuple[tuple[int, ...], int]]]:
+        """LM-cut of ``state``, reached by ``operator`` from a state whose landmarks (owner tuples
+        and costs) were ``parent_landmarks``, and the landmarks of ``state``.
+
+        A landmark of the parent that holds no relaxed action of ``operator`` is one of ``state``
+        too: a relaxed plan from ``state`` after ``operator`` is one from the parent (the relaxed
+        state after ``operator`` holds ``state``), so it uses the landmark, and not at
+        ``operator``. Those are kept with their costs, taken off the budgets, and the cuts go on
+        from there (Pommerening and Helmert 2013, incremental LM-cut): fewer cuts, the same hmax
+        pass. The sum stays admissible (a cost partitioning over landmarks of ``state``); it can
+        differ from :meth:`lmcut` either way.
+        """
+        touched = self.operator_owners[operator]
         budget = list(self.budget)
+        kept = []
+        total = 0
+        for owners, value in parent_landmarks:
+            if touched.isdisjoint(owners):
+                kept.append((owners, value))
+                total += value
+                for o in owners:
+                    budget[o] -= value
+        value = self._lmcut(state, budget, total, kept)
+        return value, kept
+
+    def lmcut_landmarks(self, state: int) -> tuple[float, list[tuple[tuple[int, ...], int]]]:
+        """LM-cut of ``state`` and its landmarks: (relaxed-action owners, cost) per cut."""
+        found: list[tuple[tuple[int, ...], int]] = []
+        return self._lmcut(state, list(self.budget), 0, found), found
+
+    def _lmcut(self, state: int, budget: list[int], total: int, found: list | None) -> float:
+        """The cuts from ``budget`` on, ``total`` already counted; each cut goes into ``found``."""
         owner, achievers = self.owner, self.achievers
         goal = self.goal_atom
         start = self.state_atoms(state)
@@ -240,7 +283,6 @@ class RelaxedTask:
         # what this cut knows of each atom (see _outside_zone): 3 * cut: in the goal zone;
         # 3 * cut + 1: reachable from the state outside the zone; 3 * cut + 2: not
         mark = [0] * (self.n_atoms + 2)
-        total = 0
         cut = 0
         while cost[goal] != 0:
             cut += 3
@@ -275,6 +317,8 @@ class RelaxedTask:
             total += smallest
             for o in cut_owners:
                 budget[o] -= smallest
+            if found is not None:
+                found.append((tuple(cut_owners), smallest))
             self._lower(cost, chosen, pre_max, budget, list(cut_owners), justified)
         return total
 
@@ -329,7 +373,37 @@ def lmcut(task: Task) -> Heuristic:
     return RelaxedTask(task).lmcut
 
 
-HEURISTICS: dict[str, Callable[[Task], Heuristic]] = {"blind": blind, "hmax": hmax, "lmcut": lmcut}
+class IncrementalLMCut:
+    """LM-cut that keeps every evaluated state's landmarks and starts a child's cuts from those of
+    its parent that the operator applied does not touch (:meth:`RelaxedTask.lmcut_from`).
+
+    A* calls it as ``h(state, parent, operator)`` (``uses_parent``); a state without a known parent
+    gets the full LM-cut."""
+
+    uses_parent = True
+
+    def __init__(self, task: Task):
+        self.relaxed = RelaxedTask(task)
+        # per evaluated state; an inherited landmark is the parent's own tuple, so memory grows by
+        # about one new cut per state
+        self.landmarks: dict[int, tuple[tuple[tuple[int, ...], int], ...]] = {}
+
+    def __call__(self, state: int, parent: int | None = None, operator: int | None = None) -> float:
+        known = self.landmarks.get(parent) if parent is not None else None
+        if known is None:
+            value, found = self.relaxed.lmcut_landmarks(state)
+        else:
+            value, found = self.relaxed.lmcut_from(state, known, operator)
+        self.landmarks[state] = tuple(found)
+        return value
+
+
+HEURISTICS: dict[str, Callable[[Task], Heuristic]] = {
+    "blind": blind,
+    "hmax": hmax,
+    "lmcut": IncrementalLMCut,  # A*'s default: same cuts, fewer of them per state
+    "lmcut-plain": lmcut,  # every state's cuts from scratch (for comparisons)
+}
 
 
 def heuristic_for(task: Task) -> str:

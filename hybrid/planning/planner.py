@@ -309,7 +309,8 @@ def _astar(
     name = heuristic or heuristic_for(task)
     if name not in HEURISTICS:
         raise UsageError(f"unknown heuristic {name!r}", hint=f"choose one of {', '.join(HEURISTICS)}")
-    h: Callable[[int], float] = HEURISTICS[name](task)
+    h: Callable[..., float] = HEURISTICS[name](task)
+    uses_parent = getattr(h, "uses_parent", False)  # h(state, parent, operator): see IncrementalLMCut
     planner = f"astar({name})"
     sim = simulator_of(task)
     prune = StubbornSets(task).prune if reduce else None
@@ -349,7 +350,8 @@ def _astar(
             continue  # a stale entry: the state was reached more cheaply since
         estimate = h_value.get(state)
         if estimate is None:
-            estimate = h_value[state] = h(state)
+            link = parents[state] if uses_parent else None
+            estimate = h_value[state] = h(state) if link is None else h(state, *link)
             evaluations += 1
             if time.perf_counter() > deadline:  # one LM-cut call can take long on a big task
                 return stopped()
