@@ -103,10 +103,8 @@ def test_mixed_factors_in_one_batch_and_agents_leaving(paper_task):
         for name in ("iterations", "episodes", "stopped", "success", "first_success_iteration", "plan"):
             assert getattr(single, name) == getattr(result, name), (config.label(), name)
         assert records == log.records
-        # in a mixed batch the target agents' s' pass has twice the rows of train's; the numbers agree
-        # to float precision (bitwise on this CPU in practice, not promised)
         for a, b in zip(weights(single.agent), weights(result.agent), strict=True):
-            assert torch.allclose(a, b, atol=1e-6)
+            assert torch.equal(a, b)
 
 
 def test_incompatible_configurations_are_split_or_refused(paper_task):

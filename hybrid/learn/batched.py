@@ -201,6 +201,15 @@ class _Heap(RankBasedReplay):
             self.resort()
 
 
+class _DeviceGroupIndex(GroupIndex):
+    """GroupIndex whose -inf padding is made on the Q values' device (GroupIndex.pad makes it on
+    the CPU, which a CUDA tensor cannot be concatenated with)."""
+
+    def pad(self, q: torch.Tensor) -> torch.Tensor:
+        filler = torch.full((q.shape[0], 1), float("-inf"), dtype=q.dtype, device=q.device)
+        return torch.cat([q, filler], dim=1)[:, self.padded]
+
+
 class _Stacked:
     """One parameter of the K networks with a leading K axis. Fused Adam computes a tensor's last
     elements (beyond its largest multiple of the SIMD width) by another code path, whose floats
@@ -337,7 +346,7 @@ class BatchedTrainer:
             )
         prototype = self.agents[0].agent
         self.encoder = prototype.encoder
-        self.index = GroupIndex(
+        self.index = _DeviceGroupIndex(
             prototype.index.offsets.to(self.device),
             prototype.index.padded.to(self.device),
             prototype.index.total,
@@ -529,9 +538,13 @@ class BatchedTrainer:
             with torch.no_grad():
                 q_next = self._forward(self.targets, both[:, size:])
                 online = self._forward(live, both[:, size:]) if self.any_double else None
-        else:  # s and s' in one pass, s' read without gradient
-            q_both = self._forward(self._live(), both)
-            q, q_next = q_both[:, :size], q_both[:, size:].detach()
+        else:  # Agent.update's one pass over s and s' (s' without gradient), as two: the backward
+            # pass then skips the s' rows, whose gradient is zero; the floats are the same (each row's
+            # products do not depend on the others, and the zero rows add nothing to the sums)
+            live = self._live()
+            q = self._forward(live, both[:, :size])
+            with torch.no_grad():
+                q_next = self._forward(live, both[:, size:])
             online = q_next
             if self.uses_target:
                 with torch.no_grad():
