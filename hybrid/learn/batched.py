@@ -360,12 +360,15 @@ class BatchedTrainer:
 
     # -- parameters --------------------------------------------------------------------------
     def _build_stacks(self) -> None:
-        """Stack the agents' weights (K, out, in) and biases (K, out), and their targets'."""
+        """Stack the agents' weights, transposed, as (K, in, out) (a product with a contiguous
+        right-hand side is a quarter faster than with a transposed view, and gives the same floats)
+        and their biases (K, out); and their targets'."""
         networks = [a.agent.network for a in self.agents]
         self.params: list[_Stacked] = []
         for i in range(len(networks[0]._linears) + 1):
             layers = [[*n._linears, n.head][i] for n in networks]
-            self.params.append(_Stacked(torch.stack([m.weight.detach() for m in layers]).to(self.device)))
+            weights = torch.stack([m.weight.detach().t() for m in layers]).contiguous()
+            self.params.append(_Stacked(weights.to(self.device)))
             self.params.append(_Stacked(torch.stack([m.bias.detach() for m in layers]).to(self.device)))
         self.optimizer = torch.optim.Adam(
             [t for p in self.params for t in p.leaves()], lr=self.shared.learning_rate, fused=True
@@ -388,10 +391,10 @@ class BatchedTrainer:
     @staticmethod
     def _forward(params: Sequence[torch.Tensor], x: torch.Tensor) -> torch.Tensor:
         """The K networks on (K, rows, inputs): what FactoredQNetwork.forward does, per agent
-        (``params``: weight, bias, weight, bias, ... each with a leading K axis)."""
+        (``params``: weight (K, in, out), bias (K, out), weight, bias, ...)."""
         last = len(params) // 2 - 1
         for i in range(last + 1):
-            x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i].transpose(1, 2))
+            x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i])
             if i < last:
                 x = torch.relu(x)
         return x
@@ -404,9 +407,10 @@ class BatchedTrainer:
         agent = self.agents[k].agent
 
         def into(network, values) -> None:
-            tensors = [t for m in [*network._linears, network.head] for t in (m.weight, m.bias)]
-            for tensor, value in zip(tensors, values, strict=True):
-                tensor.copy_(value[k].cpu())
+            layers = [*network._linears, network.head]
+            for layer, weight, bias in zip(layers, values[::2], values[1::2], strict=True):
+                layer.weight.copy_(weight[k].t().cpu())
+                layer.bias.copy_(bias[k].cpu())
 
         with torch.no_grad():
             into(agent.network, [p.value() for p in self.params])
