@@ -1,0 +1,200 @@
+"""Benchmark the batched learner: K agents as one computation against one agent and against SB3's DQN.
+
+Agent-iterations per second (one agent's environment step plus its batch-32 update) of
+``train_batched`` at K = 10, 40 and 160 agents (the paper's default configuration, seeds 0..K-1),
+beside the single-agent learner (``train``) and Stable-Baselines3's DQN (hidden layers 128-128, the
+same task), all in the same process with one torch thread, interleaved over rounds (medians; this
+machine is shared). The fraction of the matrix-product FLOP rate: the learner's FLOPs per
+agent-iteration (forward over the batch's s and s', the backward pass, the acting forward), counted
+from the network's shape, times agent-iterations/s, over the rate of a 1,024 x 1,024 float32 matrix
+product measured in the same run.
+
+    .venv/bin/python bench/bench_batched.py            # ~4 minutes
+    .venv/bin/python bench/bench_batched.py --quick    # a smoke run
+
+Writes bench/results/batched.json and the "batched" section of docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_foundation import write_docs  # noqa: E402
+
+from baselines.rl import matched_dqn  # noqa: E402
+from hybrid.domains import resolve  # noqa: E402
+from hybrid.env import FlatActionWrapper, HybridEnv  # noqa: E402
+from hybrid.learn import TrainConfig, train  # noqa: E402
+from hybrid.learn.batched import BatchedTrainer  # noqa: E402
+from hybrid.model import load_task  # noqa: E402
+
+TASKS = {"boil-water": ("kitchen", "boil-water")}
+AGENTS = (10, 40, 160)
+TARGETS = {"agent_iterations_per_s_per_core": 6_000, "vs_sb3": 8.0}
+
+
+def timed(run) -> tuple[float, float, object]:
+    """(wall seconds, CPU seconds of this process, what run() returned)."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = run()
+    return time.perf_counter() - wall, time.process_time() - cpu, out
+
+
+def batched_rate(task, agents: int, iterations: int) -> tuple[tuple[float, float], BatchedTrainer]:
+    """Agent-iterations per wall second and per CPU second of K agents trained as one batch."""
+    base = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9)
+    configs = [dataclasses.replace(base, seed=s) for s in range(agents)]
+    trainer = BatchedTrainer(task, configs)
+    wall, cpu, results = timed(trainer.run)
+    total = sum(r.iterations for r in results)
+    return (total / wall, total / cpu), trainer
+
+
+def single_rate(task, iterations: int) -> tuple[float, float]:
+    """train() alone: its training loop's rate (``training_seconds``: the reference plan and exact
+    values it computes first are left out), per wall second and, scaled by the CPU share this
+    process got during the call, per CPU second."""
+    config = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9)
+    wall, cpu, result = timed(lambda: train(task, config))
+    per_wall = result.iterations / result.training_seconds
+    return per_wall, per_wall * wall / cpu
+
+
+def sb3_rate(task, iterations: int) -> tuple[float, float]:
+    from stable_baselines3 import DQN
+
+    env = FlatActionWrapper(HybridEnv(task))
+    model = DQN(
+        "MlpPolicy", env, policy_kwargs={"net_arch": [128, 128]}, device="cpu", verbose=0, **matched_dqn(0)
+    )
+    model.learn(total_timesteps=200)  # warm-up: allocations and the first updates
+    wall, cpu, _ = timed(lambda: model.learn(total_timesteps=iterations, reset_num_timesteps=False))
+    return iterations / wall, iterations / cpu
+
+
+def matmul_flops(seconds: float = 1.0) -> tuple[float, float]:
+    """FLOP/s of a 1,024 x 1,024 float32 product, per wall second and per CPU second."""
+    a, b = torch.rand(1024, 1024), torch.rand(1024, 1024)
+    torch.mm(a, b)
+    count, start, cpu = 0, time.perf_counter(), time.process_time()
+    while time.perf_counter() - start < seconds:
+        torch.mm(a, b)
+        count += 1
+    flops = count * 2 * 1024**3
+    return flops / (time.perf_counter() - start), flops / (time.process_time() - cpu)
+
+
+def flops_per_agent_iteration(trainer: BatchedTrainer) -> int:
+    """Multiply-adds x 2 of one agent-iteration: forward over s and s' (2 x batch rows), the weight
+    gradients over those rows, the input gradients of every layer but the first, one acting row."""
+    shapes = [tuple(p.value().shape[1:]) for p in trainer.params[::2]]  # (in, out) per layer
+    per_row = sum(o * i for o, i in shapes)
+    rows = 2 * trainer.shared.batch_size
+    first = shapes[0][0] * shapes[0][1]
+    return 2 * (rows * per_row + rows * per_row + rows * (per_row - first) + per_row)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--no-docs", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    iterations = {10: 2_000, 40: 1_500, 160: 600} if not args.quick else {10: 300, 40: 200, 160: 100}
+    single_iterations = 300 if args.quick else 2_000
+    rounds = 1 if args.quick else 2
+    systems = ["single", "sb3_dqn", *(f"batched_{k}" for k in AGENTS)]
+    results = {}
+    for name, (domain, problem) in TASKS.items():
+        task = load_task(*resolve(domain, problem))
+        samples: dict[str, list[tuple[float, float]]] = {key: [] for key in [*systems, "matmul_flops"]}
+        flops = 0
+        for _ in range(rounds):
+            samples["matmul_flops"].append(matmul_flops())
+            samples["single"].append(single_rate(task, single_iterations))
+            samples["sb3_dqn"].append(sb3_rate(task, single_iterations))
+            for k in AGENTS:
+                rate, trainer = batched_rate(task, k, iterations[k])
+                samples[f"batched_{k}"].append(rate)
+                flops = flops_per_agent_iteration(trainer)
+            print(name, {key: [round(x) for x in v[-1]] for key, v in samples.items()}, flush=True)
+        wall = {key: statistics.median(x[0] for x in v) for key, v in samples.items()}
+        cpu = {key: statistics.median(x[1] for x in v) for key, v in samples.items()}
+        results[name] = {
+            "agent_iterations_per_s": {key: round(wall[key], 1) for key in systems},
+            "agent_iterations_per_cpu_s": {key: round(cpu[key], 1) for key in systems},
+            "matmul_gflops_per_cpu_s": round(cpu["matmul_flops"] / 1e9, 2),
+            "flops_per_agent_iteration": flops,
+            "fraction_of_matmul_rate": {
+                f"batched_{k}": round(cpu[f"batched_{k}"] * flops / cpu["matmul_flops"], 3) for k in AGENTS
+            },
+            "vs_single": {f"batched_{k}": round(cpu[f"batched_{k}"] / cpu["single"], 2) for k in AGENTS},
+            "vs_sb3": {f"batched_{k}": round(cpu[f"batched_{k}"] / cpu["sb3_dqn"], 2) for k in AGENTS},
+            "load_average": round(os.getloadavg()[0], 1),
+            "atoms": len(task.atoms),
+        }
+        best = max(cpu[f"batched_{k}"] for k in AGENTS if k >= 40)
+        results[name]["targets_met"] = {
+            "agent_iterations_per_s_per_core": best >= TARGETS["agent_iterations_per_s_per_core"],
+            "vs_sb3": best / cpu["sb3_dqn"] >= TARGETS["vs_sb3"],
+        }
+        print(name, json.dumps(results[name]), flush=True)
+    out = {
+        "benchmark": "batched",
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": f"{platform.machine()}, {platform.python_version()}, torch {torch.__version__}, 1 thread",
+        "iterations": iterations,
+        "single_iterations": single_iterations,
+        "rounds": rounds,
+        "targets": TARGETS,
+        "results": results,
+    }
+    path = ROOT / "bench" / "results" / ("batched_quick.json" if args.quick else "batched.json")
+    path.write_text(json.dumps(out, indent=2) + "\n")
+    if args.no_docs or args.quick:
+        return
+    lines = [
+        f"Command: `.venv/bin/python bench/bench_batched.py` ({out['date']}; {out['machine']}). An agent-iteration "
+        "is one agent's environment step and batch-32 update (the paper's default configuration, hidden "
+        f"128-128); medians of {rounds} interleaved rounds; K agents ran {iterations} iterations each, the "
+        f"single learner and SB3 {single_iterations:,}. Test episodes are included for hybrid, none for SB3. "
+        "Rates per CPU second of the process (what one core gives; the machine is shared, load average "
+        f"{results[next(iter(results))]['load_average']} on 2 cores), wall-clock rates in the JSON.",
+        "",
+        "| task | single (it/s) | SB3 DQN | K=10 | K=40 | K=160 | K=40 / SB3 | K=160 / SB3 | FLOP/agent-it | "
+        "matmul GFLOP/s | share of it K=40 / K=160 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in results.items():
+        rate = r["agent_iterations_per_cpu_s"]
+        share = r["fraction_of_matmul_rate"]
+        lines.append(
+            f"| {name} | {rate['single']:,.0f} | {rate['sb3_dqn']:,.0f} | {rate['batched_10']:,.0f} | "
+            f"{rate['batched_40']:,.0f} | {rate['batched_160']:,.0f} | {r['vs_sb3']['batched_40']:.1f}x | "
+            f"{r['vs_sb3']['batched_160']:.1f}x | {r['flops_per_agent_iteration'] / 1e6:.2f}M | "
+            f"{r['matmul_gflops_per_cpu_s']:.0f} | {share['batched_40']:.0%} / {share['batched_160']:.0%} |"
+        )
+        met = ", ".join(f"{k} {'met' if v else 'missed'}" for k, v in r["targets_met"].items())
+        lines.append("")
+        lines.append(
+            f"Targets on {name} (>= {TARGETS['agent_iterations_per_s_per_core']:,} agent-iterations/s on one core "
+            f"at K >= 40, >= {TARGETS['vs_sb3']:.0f}x SB3): {met}."
+        )
+    write_docs("\n".join(lines), "batched")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,164 @@
+"""Benchmark the vector environment: HybridVectorEnv against gymnasium's SyncVectorEnv over HybridEnv.
+
+Steps per second (copies x batched steps / s) at 1, 64 and 1,024 copies of boil-water and of
+make-ramen, both systems in the same process, interleaved over rounds (medians; this machine is
+shared). Both get the same actions: each copy names a uniformly drawn ground operator (applicable
+or not: a random policy's mix of real and wasted steps), with next-step autoreset and the full info
+(masks per group and per operator). SyncVectorEnv is given HybridEnv behind a one-line wrapper that
+reports ``info["operator"]`` -1 instead of None: gymnasium batches an info key by the type of the
+first copy's value and fails on an int followed by None.
+
+    .venv/bin/python bench/bench_vector.py            # ~1 minute
+    .venv/bin/python bench/bench_vector.py --quick    # a smoke run
+
+Writes bench/results/vector.json and the "vector" section of docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import SyncVectorEnv
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_foundation import write_docs  # noqa: E402
+
+from hybrid.env import HybridEnv  # noqa: E402
+from hybrid.model import load_task  # noqa: E402
+from hybrid.vector import HybridVectorEnv  # noqa: E402
+
+TASKS = {"boil-water": ("kitchen", "boil-water"), "make-ramen": ("kitchen", "make-ramen")}
+COPIES = (1, 64, 1024)
+TARGETS = {"steps_per_s_1024_boil_water": 2_000_000, "vs_sync_1024_boil_water": 20.0}
+
+
+class OperatorAsInt(gym.Wrapper):
+    """info["operator"] as -1 instead of None, so that SyncVectorEnv can batch it."""
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        info["operator"] = -1 if info["operator"] is None else info["operator"]
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info["operator"] = -1 if info["operator"] is None else info["operator"]
+        return obs, reward, terminated, truncated, info
+
+
+def action_pool(env: HybridVectorEnv, n: int, size: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    operators = rng.integers(0, len(env.task.operators), size=(size, n))
+    return np.maximum(env.groups.operator_codes[operators], 0)
+
+
+def rate(env, pool: np.ndarray, seconds: float) -> tuple[float, float]:
+    """Steps per wall-clock second and per CPU second of this process (the machine is shared: the
+    CPU-time rate is what one core gives, the wall-clock rate what this run got)."""
+    env.reset(seed=0)
+    steps, start, cpu = 0, time.perf_counter(), time.process_time()
+    while True:
+        for actions in pool:
+            env.step(actions)
+        steps += len(pool)
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return steps * env.num_envs / elapsed, steps * env.num_envs / (time.process_time() - cpu)
+
+
+def measure(task, n: int, rounds: int, seconds: float) -> dict:
+    vector = HybridVectorEnv(task, n)
+    sync = SyncVectorEnv([lambda: OperatorAsInt(HybridEnv(task)) for _ in range(n)])
+    pool = action_pool(vector, n, max(8, 4096 // n), seed=n)
+    ours, theirs = [], []
+    for _ in range(rounds):
+        ours.append(rate(vector, pool, seconds))
+        theirs.append(rate(sync, pool[: max(2, len(pool) // 8)], seconds))
+    hybrid_wall, sync_wall = (statistics.median(r[0] for r in x) for x in (ours, theirs))
+    hybrid_cpu, sync_cpu = (statistics.median(r[1] for r in x) for x in (ours, theirs))
+    return {
+        "copies": n,
+        "hybrid_steps_per_s": round(hybrid_wall),
+        "sync_steps_per_s": round(sync_wall),
+        "ratio": round(hybrid_wall / sync_wall, 1),
+        "hybrid_steps_per_cpu_s": round(hybrid_cpu),
+        "sync_steps_per_cpu_s": round(sync_cpu),
+        "ratio_cpu": round(hybrid_cpu / sync_cpu, 1),
+    }
+
+
+def table(results: dict, command: str) -> str:
+    lines = [
+        f"Run {time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, {platform.machine()}, "
+        f"one process; `{command}`; raw figures in `bench/results/vector.json`. Environment steps per "
+        "second (copies x batched steps), random ground operators, next-step autoreset, full info; "
+        "median of rounds; per wall-clock second of this run (load average "
+        f"{results['load_average']} on 2 cores) and per CPU second of the process (what one core gives).",
+        "",
+        "| task | copies | HybridVectorEnv steps/s | SyncVectorEnv(HybridEnv) steps/s | ratio | "
+        "HybridVectorEnv steps/CPU-s | SyncVectorEnv steps/CPU-s | ratio |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, rows in results["tasks"].items():
+        for row in rows:
+            lines.append(
+                f"| kitchen/{name} | {row['copies']:,} | {row['hybrid_steps_per_s']:,} | "
+                f"{row['sync_steps_per_s']:,} | {row['ratio']}x | {row['hybrid_steps_per_cpu_s']:,} | "
+                f"{row['sync_steps_per_cpu_s']:,} | {row['ratio_cpu']}x |"
+            )
+    met = ", ".join(f"{k} {'met' if v else 'missed'}" for k, v in results["targets_met"].items())
+    lines += [
+        "",
+        "Targets at 1,024 copies of boil-water (>= 2,000,000 steps/s on one core, judged per CPU second; "
+        f">= 20x SyncVectorEnv): {met}. One copy costs HybridVectorEnv a fixed ~100 numpy calls a step, "
+        "more than one HybridEnv.step: below a few copies, use HybridEnv.",
+    ]
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="one short round (a smoke run)")
+    parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/benchmarks.md")
+    args = parser.parse_args()
+    rounds, seconds = (1, 0.2) if args.quick else (3, 1.5)
+    results: dict = {
+        "python": platform.python_version(),
+        "load_average": round(os.getloadavg()[0], 1),
+        "tasks": {},
+    }
+    for name, (domain, problem) in TASKS.items():
+        task = load_task(
+            ROOT / "domains" / domain / "domain.pddl",
+            ROOT / "domains" / domain / "problems" / f"{problem}.pddl",
+        )
+        results["tasks"][name] = [measure(task, n, rounds, seconds) for n in COPIES]
+        for row in results["tasks"][name]:
+            print(name, row, flush=True)
+    big = results["tasks"]["boil-water"][-1]
+    results["targets_met"] = {
+        "steps_per_s": big["hybrid_steps_per_cpu_s"] >= TARGETS["steps_per_s_1024_boil_water"],
+        "vs_sync": big["ratio"] >= TARGETS["vs_sync_1024_boil_water"],
+    }
+    out = ROOT / "bench" / "results" / "vector.json"
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    command = "python bench/bench_vector.py" + (" --quick" if args.quick else "")
+    if not args.no_docs and not args.quick:
+        write_docs(table(results, command), section="vector")
+    print(table(results, command))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
