@@ -19,6 +19,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
 from collections.abc import Iterator, Sequence
 from typing import Protocol
 
@@ -124,11 +125,15 @@ class RayExecutor:
         self.address = address
         self.max_retries = max_retries
         self._pending: list = []
+        self._stdout = None
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict]:
         if not runs:
             return
         ray = self.ray
+        # Ray's driver prints worker deaths and the like to sys.stdout: send them to stderr while
+        # Ray runs, so that stdout keeps only the command's own output (one JSON object, --json).
+        self._stdout, sys.stdout = sys.stdout, sys.stderr
         if not ray.is_initialized():
             options = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
             if self.address is None:
@@ -152,6 +157,8 @@ class RayExecutor:
         self._pending = []
         if self.ray.is_initialized():
             self.ray.shutdown()
+        if self._stdout is not None:
+            sys.stdout, self._stdout = self._stdout, None
 
 
 EXECUTORS = {"local": LocalExecutor, "ray": RayExecutor, "inline": InlineExecutor}

@@ -1,0 +1,144 @@
+"""The study's commands: ``hybrid study paper|FILE`` and ``hybrid report STUDY``.
+
+:func:`add_commands` adds them to the ``hybrid`` parser (hybrid/cli.py calls it); each prints
+text or, with ``--json``, one JSON object. Exit codes: 0 done (``study``: every run of the study is
+in the store), 2 a bad option or study file (the file and line are named), 3 a store that cannot
+be read, 130 interrupted (what finished is stored; run the same command again to go on).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from hybrid.errors import UsageError
+
+INTERRUPTED = 130
+
+
+def _spec_of(args):
+    from hybrid.study.spec import load_study, paper_study
+
+    if args.study == "paper":
+        spec = paper_study(quick=args.quick, larger=args.larger)
+    else:
+        if args.larger:
+            raise UsageError("--larger is for `hybrid study paper`", hint="list the tasks in the study file")
+        spec = load_study(args.study, quick=args.quick)
+    changes = {}
+    if getattr(args, "trials", None) is not None:
+        if args.trials < 1:
+            raise UsageError(f"--trials must be at least 1, got {args.trials}")
+        changes["trials"] = args.trials
+    if getattr(args, "cap", None) is not None:
+        if args.cap < 1:
+            raise UsageError(f"--cap must be at least 1, got {args.cap}")
+        changes["iterations"] = args.cap
+    if changes:
+        suffix = "".join(f"-{k[0]}{v}" for k, v in sorted(changes.items()))
+        spec = dataclasses.replace(spec, name=spec.name + suffix, **changes)
+    return spec
+
+
+def cmd_study(args) -> int:
+    from hybrid.study.executors import make_executor
+    from hybrid.study.runner import run_study
+    from hybrid.study.store import Store, default_store
+
+    spec = _spec_of(args)
+    store = Store(args.store or default_store(spec))
+    executor = make_executor(args.executor, args.workers, args.address)
+    if args.limit is not None and args.limit < 0:
+        raise UsageError(f"--limit must be at least 0, got {args.limit}")
+    progress = not args.json and sys.stderr.isatty()
+    try:
+        outcome = run_study(spec, store, executor, progress=progress, limit=args.limit)
+    except KeyboardInterrupt:
+        print(
+            f"hybrid: interrupted; {store.count()} results are stored in {store.path}. "
+            "Run the same command again to go on.",
+            file=sys.stderr,
+        )
+        return INTERRUPTED
+    data = outcome.to_dict()
+    data["configurations"] = len(spec.configurations())
+    data["trials"] = spec.trials
+    data["tasks"] = list(spec.tasks)
+    data["cap"] = spec.iterations
+    data["stop"] = spec.stop
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(
+            f"study {spec.name}: {data['configurations']} configurations x {spec.trials} trials x "
+            f"{len(spec.tasks)} tasks = {outcome.runs} runs (cap {spec.iterations:,} iterations, stop: {spec.stop})"
+        )
+        print(
+            f"  {outcome.already_done} were stored already; this call ran {outcome.ran} in {outcome.seconds:.1f} s "
+            f"({outcome.iterations:,} agent-iterations, {outcome.iterations_per_s:,.0f}/s, executor {outcome.executor})"
+        )
+        state = "complete" if outcome.complete else "incomplete: run the same command again to go on"
+        print(f"  store {store.path}: {store.count()} results, {state}")
+        print(f"  report: hybrid report {store.path}")
+    store.close()
+    return 0
+
+
+def _store_path(args) -> Path:
+    from hybrid.study.store import default_store
+
+    given = Path(args.study)
+    if given.suffix in (".sqlite", ".db") or (given.is_file() and given.suffix != ".toml"):
+        return given
+    return default_store(_spec_of(args))
+
+
+def cmd_report(args) -> int:
+    from hybrid.study.report import write_report
+    from hybrid.study.store import Store
+
+    store = Store(_store_path(args), must_exist=True)
+    spec = store.spec()
+    out = Path(args.out) if args.out else Path("reports") / (spec.name if spec else store.path.stem)
+    # the command as a reader would retype it: the store by its name, not this machine's path
+    command = f"hybrid report {store.path.name}" + (f" --out {args.out}" if args.out else "")
+    report = write_report(store, out, command=command)
+    store.close()
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(f"report of {report['study']} ({report['runs']} runs) in {out}:")
+        for name in report["files"]:
+            print(f"  {out / name}")
+        for claim in report["claims"]:
+            print(f"  [{claim['verdict']}] {claim['claim']}: {claim['statistic']}")
+    return 0
+
+
+def add_commands(add, task_arguments) -> None:
+    """Add study and report through cli.py's ``add(name, func, help)``."""
+    p = add(
+        "study", cmd_study, "run a factorial study (the paper's, or a TOML study file) into a result store"
+    )
+    p.add_argument("study", help="`paper` (64 configurations x 10 trials x 2 tasks) or a study file (TOML)")
+    p.add_argument("--quick", action="store_true", help="one trial, a cap of 3,000 iterations (minutes)")
+    p.add_argument("--larger", action="store_true", help="paper: our full-size boil-water and make-ramen")
+    p.add_argument("--trials", type=int, help="override the study's trials (seeds 0..N-1)")
+    p.add_argument("--cap", type=int, help="override the study's iteration cap")
+    p.add_argument("--store", help="the SQLite store (default: studies/<study name>.sqlite)")
+    p.add_argument("--executor", choices=["local", "ray", "inline"], default="local", help="default: local")
+    p.add_argument(
+        "--workers", type=int, help="processes (local) or CPUs of a local Ray (default: all cores)"
+    )
+    p.add_argument("--address", help="a Ray cluster's address (--executor ray; default: a local instance)")
+    p.add_argument("--limit", type=int, help="run at most this many of the missing runs, then stop")
+
+    p = add(
+        "report", cmd_report, "the paper's tables and figures, an ANOVA and its claims, from a study's store"
+    )
+    p.add_argument("study", help="a store (.sqlite), or `paper` / a study file (its default store)")
+    p.add_argument("--out", help="the report folder (default: reports/<study name>)")
+    p.add_argument("--quick", action="store_true", help="with `paper` or a study file: its --quick store")
+    p.add_argument("--larger", action="store_true", help="with `paper`: the --larger study's store")

@@ -1,0 +1,446 @@
+"""The study runner: specs and study files, the SQLite store, resuming after SIGKILL, executors
+(the process pool; Ray in the slow tests, with a worker killed mid-run), and the report."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from hybrid.cli import main
+from hybrid.errors import UsageError
+from hybrid.study.executors import InlineExecutor, LocalExecutor, make_executor
+from hybrid.study.runner import run_study
+from hybrid.study.spec import PAPER_FACTORS, StudyFileError, StudySpec, load_study, paper_study
+from hybrid.study.store import Store
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# A study small enough for the default suite: short episodes, a test episode after each one.
+TINY = textwrap.dedent(
+    """\
+    name = "tiny"
+    tasks = ["kitchen/boil-water-paper"]
+    trials = 2
+    iterations = {cap}
+
+    [factors]
+    reward = ["ir", "otr"]
+    memory = ["uer", "per"]
+
+    [config]
+    width = 16
+    max_episode_steps = 40
+    test_every = 1
+    """
+)
+
+
+def tiny_file(tmp_path: Path, cap: int = 300, trials: int = 2) -> Path:
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY.format(cap=cap).replace("trials = 2", f"trials = {trials}"), encoding="utf-8")
+    return path
+
+
+# -- specs ------------------------------------------------------------------------------------
+
+
+def test_the_paper_study_is_64_configurations_x_10_trials_x_2_tasks():
+    spec = paper_study()
+    runs = spec.runs()
+    assert len(spec.configurations()) == 64 == 2 * 2 * 2 * 4 * 2
+    assert len(runs) == 1280
+    assert len({r.key for r in runs}) == 1280
+    assert {r.seed for r in runs} == set(range(10))
+    assert {r.task for r in runs} == {"kitchen/boil-water-paper", "kitchen/make-ramen-paper"}
+    assert all(r.config["iterations"] == 150_000 and r.config["stop"] == "first-optimal" for r in runs)
+    assert set(runs[0].factors) == set(PAPER_FACTORS)
+    assert [r.key for r in paper_study().runs()] == [r.key for r in runs]  # keys are stable
+    quick = paper_study(quick=True)
+    assert len(quick.runs()) == 128 and quick.iterations == 3_000 and quick.name == "paper-quick"
+    assert paper_study(larger=True).tasks == ("kitchen/boil-water", "kitchen/make-ramen")
+
+
+def test_a_study_file_is_read_with_its_factors_and_fixed_options(tmp_path):
+    spec = load_study(tiny_file(tmp_path))
+    assert spec.name == "tiny" and spec.trials == 2 and spec.iterations == 300
+    assert spec.factors == {"reward": ("ir", "otr"), "memory": ("uer", "per")}
+    runs = spec.runs()
+    assert len(runs) == 8
+    assert all(r.config["width"] == 16 and r.config["test_every"] == 1 for r in runs)
+    assert load_study(tiny_file(tmp_path), quick=True).trials == 1
+
+
+@pytest.mark.parametrize(
+    ("text", "match", "line"),
+    [
+        ('name = "x"\ntrials = 2\nbogus = 1\n', r"unknown key 'bogus'", 3),
+        (
+            'trials = 2\niterations = 10\ntasks = ["kitchen/boil-water-paper"]\n[factors]\nrewards = ["ir"]\n',
+            r"unknown factor 'rewards'",
+            5,
+        ),
+        (
+            'trials = 2\niterations = 10\ntasks = ["kitchen/boil-water-paper"]\n[factors]\nreward = ["ir", "xr"]\n',
+            r"factor reward: unknown reward 'xr'",
+            5,
+        ),
+        (
+            'trials = 0\niterations = 10\ntasks = ["kitchen/boil-water-paper"]\n[factors]\nreward = ["ir"]\n',
+            r"trials must be an integer of at least 1",
+            1,
+        ),
+        (
+            'trials = 2\niterations = 10\ntasks = ["kitchen/no-such-problem"]\n[factors]\nreward = ["ir"]\n',
+            r"task 'kitchen/no-such-problem'",
+            3,
+        ),
+        (
+            'trials = 2\niterations = 10\ntasks = ["kitchen/boil-water-paper"]\n[factors]\nreward = ["ir"]\n'
+            "[config]\nseed = 3\n",
+            r"unknown training option 'seed'",
+            7,
+        ),
+        ("trials = 2\niterations = = 10\n", r"not valid TOML", 2),
+        (
+            'iterations = 10\ntasks = ["kitchen/boil-water-paper"]\n[factors]\nreward = ["ir"]\n',
+            r"trials is required",
+            None,
+        ),
+    ],
+)
+def test_a_bad_study_file_names_the_file_line_and_key(tmp_path, text, match, line):
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(StudyFileError, match=match) as caught:
+        load_study(path)
+    assert caught.value.location.path == str(path)
+    assert caught.value.location.line == line
+    assert caught.value.exit_code == 2
+
+
+def test_the_cli_reports_a_bad_study_file_without_a_traceback(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text("trials = 2\nfactors = 3\n", encoding="utf-8")
+    assert main(["study", str(path), "--json"]) == 2
+    error = json.loads(capsys.readouterr().out)
+    assert error["error"] == "study-file" and error["path"] == str(path) and error["line"] == 2
+
+
+# -- the store --------------------------------------------------------------------------------
+
+
+def _row(key: str, **changes) -> dict:
+    row = {
+        "key": key,
+        "task": "kitchen/boil-water-paper",
+        "seed": 0,
+        "label": "IR",
+        "factors": {"reward": "ir"},
+        "config": {"estimate": "local", "reward": "ir"},
+        "success": 1,
+        "optimal": 1,
+        "first_success_iteration": 100,
+        "first_optimal_iteration": 100,
+        "iterations": 100,
+        "episodes": 3,
+        "seconds": 1.0,
+        "training_seconds": 0.5,
+        "stopped": "first-optimal",
+        "worker": "w",
+        "finished": 0.0,
+        "reference": {"exact_values": None, "optimal_length": 7},
+        "curves": {
+            "train": {"iteration": [50, 100], "return": [0.1, 0.5], "length": [50, 50]},
+            "test": {
+                "iteration": [100],
+                "return": [0.6],
+                "length": [7],
+                "success": [True],
+                "optimal": [True],
+                "values_global": [],
+                "values_local": [],
+            },
+            "atoms": {"names": ["(p)"], "global": [0.2], "local": [0.1]},
+        },
+    }
+    row.update(changes)
+    return row
+
+
+def test_the_store_writes_a_result_once_and_refuses_another_study(tmp_path):
+    store = Store(tmp_path / "s.sqlite")
+    assert store.connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    spec = load_study(tiny_file(tmp_path))
+    store.bind(spec)
+    store.bind(spec)  # the same study again is fine
+    assert store.add(_row("a")) is True
+    assert store.add(_row("a", seed=5)) is False  # the key is stored: not written twice
+    assert store.count() == 1 and store.rows()[0]["seed"] == 0
+    assert store.rows()[0]["curves"]["train"]["return"] == [0.1, 0.5]
+    with pytest.raises(UsageError, match="holds the study 'tiny' with other settings"):
+        store.bind(paper_study(quick=True))
+    with pytest.raises(Exception, match="no study store here"):
+        Store(tmp_path / "missing.sqlite", must_exist=True)
+
+
+def test_make_executor_checks_its_options():
+    assert isinstance(make_executor("local", 2), LocalExecutor)
+    with pytest.raises(UsageError, match="--address is for --executor ray"):
+        make_executor("local", 2, "127.0.0.1:6379")
+    with pytest.raises(UsageError, match="unknown executor"):
+        make_executor("slurm")
+
+
+# -- running ----------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def tiny_store(tmp_path_factory):
+    """The tiny study run in this process (8 runs of 300 iterations)."""
+    folder = tmp_path_factory.mktemp("study")
+    spec = load_study(tiny_file(folder))
+    store = Store(folder / "tiny.sqlite")
+    outcome = run_study(spec, store, InlineExecutor())
+    return spec, store, outcome
+
+
+def test_a_study_stores_one_row_per_run_with_its_curves(tiny_store):
+    spec, store, outcome = tiny_store
+    assert outcome.ran == 8 and outcome.complete and outcome.iterations == 8 * 300
+    rows = store.rows()
+    assert sorted(r["key"] for r in rows) == sorted(r.key for r in spec.runs())
+    row = rows[0]
+    test = row["curves"]["test"]
+    assert len(row["curves"]["train"]["return"]) == row["episodes"]
+    assert len(test["return"]) == len(test["success"]) == len(test["values_local"]) == row["episodes"]
+    assert len(test["values_local"][0]) == row["reference"]["optimal_length"] == 7
+    assert len(row["reference"]["exact_values"]) == 7
+    assert len(row["curves"]["atoms"]["names"]) == len(row["curves"]["atoms"]["global"]) == 10
+
+
+def test_running_a_finished_study_again_runs_nothing(tiny_store):
+    spec, store, _ = tiny_store
+    before = {r["key"]: r["finished"] for r in store.rows(curves=False)}
+    outcome = run_study(spec, store, InlineExecutor())
+    assert outcome.ran == 0 and outcome.already_done == 8 and outcome.complete
+    assert {r["key"]: r["finished"] for r in store.rows(curves=False)} == before
+
+
+def test_the_same_seed_gives_the_same_results_in_a_pool_worker(tiny_store, tmp_path):
+    """A run's numbers do not depend on where it ran: two runs again, in a process pool."""
+    spec, store, _ = tiny_store
+    again = Store(tmp_path / "again.sqlite")
+    run_study(spec, again, LocalExecutor(2), limit=2)
+    stored = {r["key"]: r for r in store.rows()}
+    for row in again.rows():
+        assert row["curves"] == stored[row["key"]]["curves"]
+        assert row["first_optimal_iteration"] == stored[row["key"]]["first_optimal_iteration"]
+
+
+def _wait_for(predicate, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out waiting for {what}")
+        time.sleep(0.2)
+
+
+def _stored(path: Path) -> dict[str, float]:
+    if not path.exists():
+        return {}
+    try:
+        with sqlite3.connect(path, timeout=30) as connection:
+            return dict(connection.execute("SELECT key, finished FROM results"))
+    except sqlite3.OperationalError:  # the table is not there yet
+        return {}
+
+
+def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(tmp_path):
+    study = tiny_file(tmp_path, cap=400, trials=2)
+    store = tmp_path / "killed.sqlite"
+    command = [
+        sys.executable,
+        "-m",
+        "hybrid.cli",
+        "study",
+        str(study),
+        "--store",
+        str(store),
+        "--workers",
+        "2",
+    ]
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        _wait_for(lambda: len(_stored(store)) >= 2, 240, "two stored results")
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+    before = _stored(store)
+    assert 2 <= len(before) < 8, "the study must be killed mid-way for this test to mean anything"
+    finished = subprocess.run([*command, "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert finished.returncode == 0, finished.stderr
+    outcome = json.loads(finished.stdout)
+    after = _stored(store)
+    assert outcome["already_done"] == len(before) and outcome["ran"] == 8 - len(before)
+    assert outcome["complete"] and outcome["duplicates"] == 0
+    assert len(after) == 8
+    assert all(after[key] == when for key, when in before.items())  # kept, not run again
+
+
+def test_hybrid_study_and_report_from_the_command_line(tiny_store, tmp_path, capsys):
+    _, store, _ = tiny_store
+    assert main(["study", str(tiny_file(tmp_path)), "--store", str(store.path), "--json"]) == 0
+    outcome = json.loads(capsys.readouterr().out)
+    assert outcome["ran"] == 0 and outcome["complete"] and outcome["configurations"] == 4
+    out = tmp_path / "report"
+    assert main(["report", str(store.path), "--out", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["runs"] == 8 and (out / "report.md").is_file()
+    for name in report["files"]:
+        assert (out / name).stat().st_size > 0
+    assert {"fig5_success_vs_iterations.png", "fig6_training_reward.png", "fig8_values.png"} <= set(
+        report["files"]
+    )
+    assert len(report["table5"]) == 0  # the tiny study has no estimate factor
+    assert {c["verdict"] for c in report["claims"]} <= {"holds", "does not hold", "not testable"}
+
+
+# -- the report's statistics ------------------------------------------------------------------
+
+
+def _synthetic_store(tmp_path: Path, ir_success: float, otr_success: float) -> Store:
+    """40 runs per reward level with the given success shares (and IR faster when it succeeds)."""
+    spec = StudySpec(
+        name="synthetic",
+        factors={"reward": ("ir", "otr"), "memory": ("uer", "per")},
+        tasks=("kitchen/boil-water-paper",),
+        trials=20,
+        iterations=1000,
+    )
+    store = Store(tmp_path / "synthetic.sqlite")
+    store.bind(spec)
+    for i, run in enumerate(spec.runs()):
+        share = ir_success if run.factors["reward"] == "ir" else otr_success
+        index = run.seed + 20 * (run.factors["memory"] == "per")
+        optimal = index < round(share * 40)
+        speed = (200 if run.factors["reward"] == "ir" else 700) + 13 * (i % 7) if optimal else None
+        store.add(
+            _row(
+                run.key,
+                task=run.task,
+                seed=run.seed,
+                label=run.label,
+                factors=run.factors,
+                config=run.config,
+                optimal=int(optimal),
+                success=int(optimal),
+                first_optimal_iteration=speed,
+                first_success_iteration=speed,
+                finished=float(i),
+            )
+        )
+    return store
+
+
+def test_a_claim_holds_when_the_data_says_so_and_not_otherwise(tmp_path):
+    from hybrid.study.report import write_report
+
+    clear = write_report(_synthetic_store(tmp_path / "a", 0.9, 0.3), tmp_path / "ra")
+    verdicts = {c["claim"]: c for c in clear["claims"]}
+    assert verdicts["IR beats OTR on success"]["verdict"] == "holds"
+    assert verdicts["IR learns faster than OTR"]["verdict"] == "holds"
+    assert "Bonferroni" in verdicts["IR beats OTR on success"]["statistic"]
+    assert verdicts["agents without a target network learn faster"]["verdict"] == "not testable"
+    reward = next(t for t in clear["anova"]["success"]["terms"] if t["term"] == "reward")
+    assert reward["p"] < 0.001 and 0 < reward["eta_p2"] < 1
+
+    equal = write_report(_synthetic_store(tmp_path / "b", 0.5, 0.5), tmp_path / "rb")
+    verdicts = {c["claim"]: c for c in equal["claims"]}
+    assert verdicts["IR beats OTR on success"]["verdict"] == "does not hold"
+
+
+def test_the_report_needs_finished_runs(tmp_path):
+    from hybrid.study.report import write_report
+
+    store = Store(tmp_path / "empty.sqlite")
+    store.bind(paper_study(quick=True))
+    with pytest.raises(UsageError, match="holds no finished runs yet"):
+        write_report(store, tmp_path / "r")
+
+
+# -- Ray (slow: a local Ray instance) ---------------------------------------------------------
+
+
+def _descendants(pid: int) -> list[int]:
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+                children.setdefault(int(fields[1]), []).append(int(entry.name))
+            except (OSError, IndexError):
+                continue
+    out, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            out.append(child)
+            todo.append(child)
+    return out
+
+
+def _ray_workers_running_a_run(pid: int) -> list[int]:
+    out = []
+    for child in _descendants(pid):
+        try:
+            title = Path(f"/proc/{child}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if "ray::_ray_execute" in title:
+            out.append(child)
+    return out
+
+
+@pytest.mark.slow
+def test_ray_runs_a_study_into_the_same_store_and_survives_a_killed_worker(tmp_path):
+    pytest.importorskip("ray")
+    study = tiny_file(tmp_path, cap=1500, trials=2)
+    store = tmp_path / "ray.sqlite"
+    command = [
+        sys.executable,
+        "-m",
+        "hybrid.cli",
+        "study",
+        str(study),
+        "--store",
+        str(store),
+        "--executor",
+        "ray",
+        "--workers",
+        "2",
+        "--json",
+    ]
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for(
+        lambda: _ray_workers_running_a_run(process.pid) or process.poll() is not None, 240, "a Ray worker"
+    )
+    killed = _ray_workers_running_a_run(process.pid)
+    assert killed, "the study ended before a worker could be killed"
+    os.kill(killed[0], signal.SIGKILL)
+    out, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err
+    outcome = json.loads(out)
+    assert outcome["executor"] == "ray" and outcome["complete"] and outcome["ran"] == 8
+    assert outcome["duplicates"] == 0
+    assert len(_stored(store)) == 8
+    # the same study file and store with the local pool: nothing left to run
+    again = subprocess.run([*command[:-5], "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert json.loads(again.stdout)["ran"] == 0
