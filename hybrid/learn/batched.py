@@ -211,42 +211,53 @@ class _DeviceGroupIndex(GroupIndex):
 
 
 class _Stacked:
-    """One parameter of the K networks with a leading K axis. Fused Adam computes a tensor's last
-    elements (beyond its largest multiple of the SIMD width) by another code path, whose floats
-    differ in the last bit; a parameter whose size is no multiple of ``ALIGN`` is therefore kept as
-    K tensors (each then ends where the single agent's does) and stacked for each forward pass."""
+    """One parameter of the K networks with a leading K axis (``whole``, what the forward pass
+    reads). Fused Adam computes a tensor's last elements (beyond its largest multiple of the SIMD
+    width) by another code path, whose floats differ in the last bit; for a parameter whose size is
+    no multiple of ``ALIGN`` the optimizer therefore steps K leaves that alias ``whole``'s rows
+    (each then ends where the single agent's tensor does), with ``whole``'s gradient rows as theirs."""
 
     ALIGN = 64
 
     def __init__(self, stacked: torch.Tensor):
         self.split = stacked[0].numel() % self.ALIGN != 0
-        if self.split:
-            self.parts = [torch.nn.Parameter(t.clone()) for t in stacked]
-        else:
-            self.whole = torch.nn.Parameter(stacked.clone())
+        self.whole = torch.nn.Parameter(stacked.clone())
+        self.parts = self._alias() if self.split else []
+
+    def _alias(self) -> list[torch.nn.Parameter]:
+        return [torch.nn.Parameter(row) for row in self.whole.data]  # rows of whole's storage
 
     def leaves(self) -> list[torch.nn.Parameter]:
         return self.parts if self.split else [self.whole]
 
     def value(self) -> torch.Tensor:
-        return torch.stack(self.parts) if self.split else self.whole
+        return self.whole
 
     def agent(self, k: int) -> torch.Tensor:
-        return (self.parts[k] if self.split else self.whole[k]).detach()
+        return self.whole[k].detach()
+
+    def clear_grad(self) -> None:
+        self.whole.grad = None
+
+    def share_grad(self) -> None:
+        """Hand the aliasing leaves their rows of the gradient (views: nothing is copied)."""
+        if self.split and self.whole.grad is not None:
+            for part, row in zip(self.parts, self.whole.grad, strict=True):
+                part.grad = row
 
     def keep(self, keep: list[int], index: torch.Tensor, state: dict) -> dict:
         """Keep agents ``keep``; returns the optimizer state of the new leaves."""
+        old_whole, old_parts = self.whole, self.parts
+        self.whole = torch.nn.Parameter(old_whole.detach()[index].clone())
         moved = {}
         if self.split:
-            self.parts = [self.parts[k] for k in keep]
-            for part in self.parts:
-                if part in state:
-                    moved[part] = state[part]
+            self.parts = self._alias()
+            for new, k in zip(self.parts, keep, strict=True):
+                if old_parts[k] in state:
+                    moved[new] = state[old_parts[k]]
             return moved
-        old = self.whole
-        self.whole = torch.nn.Parameter(old.detach()[index].clone())
-        if old in state:
-            s = state[old]
+        if old_whole in state:
+            s = state[old_whole]
             moved[self.whole] = {
                 "step": s["step"].clone(),
                 "exp_avg": s["exp_avg"][index].clone(),
@@ -587,7 +598,11 @@ class BatchedTrainer:
         per_agent = (weight * errors.pow(2).sum(dim=1).reshape(k, size)).mean(dim=1)
         _, priorities = loss_and_priorities(errors, used_flat, weight.reshape(flat))
         self.optimizer.zero_grad(set_to_none=True)
+        for p in self.params:
+            p.clear_grad()
         per_agent.sum().backward()
+        for p in self.params:
+            p.share_grad()
         self.optimizer.step()
         return priorities.reshape(k, size).cpu().numpy()
 
