@@ -246,6 +246,32 @@ def test_the_same_seed_gives_the_same_results_in_a_pool_worker(tiny_store, tmp_p
         assert row["first_optimal_iteration"] == stored[row["key"]]["first_optimal_iteration"]
 
 
+def test_the_batched_executor_gives_the_single_agent_rows(tiny_store):
+    """One computation for the 8 runs (one task, one network shape): the same curves, outcomes
+    and references as the single-agent learner's rows, run by run."""
+    from hybrid.study.executors import batches
+    from hybrid.study.job import execute_batch
+
+    spec, store, _ = tiny_store
+    groups = batches(spec.runs(), 40)
+    assert [len(g) for g in groups] == [8]
+    stored = {r["key"]: r for r in store.rows()}
+    for row in execute_batch(groups[0]):
+        single = stored[row["key"]]
+        for field in ("curves", "reference", "first_optimal_iteration", "iterations", "episodes", "stopped"):
+            assert row[field] == single[field], field
+
+
+def test_batches_split_by_task_and_network_shape():
+    from hybrid.study.executors import batches
+
+    groups = batches(paper_study(quick=True).runs(), 10)
+    assert sum(len(g) for g in groups) == 128
+    for group in groups:
+        assert len({(r.task, r.config["net"]) for r in group}) == 1 and len(group) <= 10
+    assert len(batches(paper_study(quick=True).runs(), 1000)) == 8  # 2 tasks x 4 networks
+
+
 def _wait_for(predicate, timeout: float, what: str) -> None:
     deadline = time.monotonic() + timeout
     while not predicate():

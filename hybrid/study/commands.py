@@ -49,7 +49,7 @@ def cmd_study(args) -> int:
 
     spec = _spec_of(args)
     store = Store(args.store or default_store(spec))
-    executor = make_executor(args.executor, args.workers, args.address)
+    executor = make_executor(args.executor, args.workers, args.address, args.batch, args.device)
     if args.limit is not None and args.limit < 0:
         raise UsageError(f"--limit must be at least 0, got {args.limit}")
     progress = not args.json and sys.stderr.isatty()
@@ -128,7 +128,13 @@ def add_commands(add, task_arguments) -> None:
     p.add_argument("--trials", type=int, help="override the study's trials (seeds 0..N-1)")
     p.add_argument("--cap", type=int, help="override the study's iteration cap")
     p.add_argument("--store", help="the SQLite store (default: studies/<study name>.sqlite)")
-    p.add_argument("--executor", choices=["local", "ray", "inline"], default="local", help="default: local")
+    p.add_argument(
+        "--executor", choices=["local", "batched", "ray", "inline"], default="local", help="default: local"
+    )
+    p.add_argument(
+        "--batch", type=int, default=40, help="batched: runs trained as one computation (default 40)"
+    )
+    p.add_argument("--device", default="cpu", help="batched: cpu (default) or cuda")
     p.add_argument(
         "--workers", type=int, help="processes (local) or CPUs of a local Ray (default: all cores)"
     )

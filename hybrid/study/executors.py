@@ -3,14 +3,16 @@ result row it yields, in whatever order they finish.
 
 The interface is deliberately the whole list at once (``run(runs) -> iterator of rows``), so that
 an executor may schedule the runs as it likes: the process pool and Ray train one run per task;
-a batched executor (K agents sharing a network shape trained as one computation) would group the
-runs by ``Run.config``'s network fields, train each group together and yield each run's row as its
-agent leaves the batch. Nothing else in the runner changes.
+the batched executor groups the runs by task and network shape and trains each group as one
+computation. Nothing else in the runner changes.
 
 - ``local`` (default): a process pool (spawn), one torch thread per worker; workers die with the
   study process (Linux: the parent-death signal), so a killed study leaves no orphans behind.
 - ``ray``: Ray tasks (one CPU each) on a local Ray instance or a cluster (``address``); a task
   whose worker dies is retried by Ray (``max_retries``), and results come back as tasks finish.
+- ``batched``: a process pool whose workers each train a group of runs sharing a task and a
+  network shape as one computation (:func:`hybrid.learn.batched.train_batched`); ``--device cuda``
+  puts the group on a GPU.
 - ``inline``: one run after another in this process (debugging, small tests).
 """
 
@@ -161,14 +163,73 @@ class RayExecutor:
             sys.stdout, self._stdout = self._stdout, None
 
 
-EXECUTORS = {"local": LocalExecutor, "ray": RayExecutor, "inline": InlineExecutor}
+def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
+    """The runs grouped by task and network shape (what one batched computation may share:
+    :func:`hybrid.learn.batched.batch_key`), in their order, at most ``size`` a group."""
+    from hybrid.learn.batched import batch_key
+    from hybrid.learn.config import TrainConfig
+
+    groups: dict[tuple, list[Run]] = {}
+    for run in runs:
+        groups.setdefault((run.task, batch_key(TrainConfig.from_dict(run.config))), []).append(run)
+    return [group[i : i + size] for group in groups.values() for i in range(0, len(group), size)]
 
 
-def make_executor(name: str, workers: int | None = None, address: str | None = None) -> Executor:
+def _batch_worker(job: tuple[list[Run], str]) -> list[dict]:
+    from hybrid.study.job import execute_batch
+
+    runs, device = job
+    return execute_batch(runs, device)
+
+
+class BatchedExecutor:
+    """A pool of ``workers`` processes, each training a group of up to ``batch`` runs that share a
+    task and a network shape as one computation (the batched learner). A group's rows come back
+    when the whole group is done, so a killed study loses the groups in flight."""
+
+    name = "batched"
+
+    def __init__(self, workers: int | None = None, batch: int = 40, device: str = "cpu"):
+        if batch < 1:
+            raise UsageError(f"--batch must be at least 1, got {batch}")
+        self.workers = workers or max(1, os.cpu_count() or 1)
+        self.batch = batch
+        self.device = device
+        self._pool = None
+
+    def run(self, runs: Sequence[Run]) -> Iterator[dict]:
+        if not runs:
+            return
+        jobs = [(group, self.device) for group in batches(runs, self.batch)]
+        context = multiprocessing.get_context("spawn")
+        self._pool = context.Pool(min(self.workers, len(jobs)), initializer=_pool_worker_init)
+        for rows in self._pool.imap_unordered(_batch_worker, jobs, chunksize=1):
+            yield from rows
+        self._pool.close()
+        self._pool.join()
+        self._pool = None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+
+EXECUTORS = {"local": LocalExecutor, "batched": BatchedExecutor, "ray": RayExecutor, "inline": InlineExecutor}
+
+
+def make_executor(
+    name: str, workers: int | None = None, address: str | None = None, batch: int = 40, device: str = "cpu"
+) -> Executor:
     if name not in EXECUTORS:
         raise UsageError(f"unknown executor {name!r}", hint=f"choose one of {', '.join(EXECUTORS)}")
     if address is not None and name != "ray":
         raise UsageError("--address is for --executor ray")
+    if device != "cpu" and name != "batched":
+        raise UsageError("--device is for --executor batched", hint="the other executors train on the CPU")
     if name == "ray":
         return RayExecutor(workers, address)
+    if name == "batched":
+        return BatchedExecutor(workers, batch, device)
     return EXECUTORS[name](workers)

@@ -11,6 +11,7 @@ import os
 import socket
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from hybrid.study.spec import Run
@@ -37,35 +38,17 @@ def _curves(metrics: list[dict]) -> dict:
     }
 
 
-def execute(run: Run) -> dict:
-    """Train one run and return its result row (see :mod:`hybrid.study.store`)."""
-    import torch
+def _atom_values(task, result) -> dict:
+    from hybrid.learn.dqn import state_values
 
-    from hybrid.domains import resolve
-    from hybrid.learn.config import TrainConfig
-    from hybrid.learn.dqn import state_values, train
-    from hybrid.learn.runs import read_json, read_metrics
-    from hybrid.model import load_task
-
-    torch.set_num_threads(1)
-    task = load_task(*resolve(*run.domain_problem))
-    config = TrainConfig.from_dict(run.config)
-    with tempfile.TemporaryDirectory(prefix="hybrid-study-") as folder:
-        result = train(task, config, out=folder)
-        metrics = read_metrics(folder)
-        written = read_json(Path(folder) / "config.json", "the run's reference")
-    curves = _curves(metrics)
     singles = [1 << i for i in range(len(task.atoms))]  # the paper's Fig. 10: one atom alone
-    curves["atoms"] = {
-        "names": [str(a) for a in task.atoms],
-        **state_values(result.agent, result.env, singles),
-    }
-    reference = {
-        "optimal_length": written["optimal_length"],
-        "reference_plan": written["reference_plan"],
-        "exact_values": written["exact_values"],
-        "reference_return": written["reference_return"],
-    }
+    return {"names": [str(a) for a in task.atoms], **state_values(result.agent, result.env, singles)}
+
+
+def result_row(run: Run, task, result, metrics: list[dict], reference: dict) -> dict:
+    """The store's row for one run: its outcome, curves and reference."""
+    curves = _curves(metrics)
+    curves["atoms"] = _atom_values(task, result)
     return {
         "key": run.key,
         "task": run.task,
@@ -87,3 +70,62 @@ def execute(run: Run) -> dict:
         "reference": reference,
         "curves": curves,
     }
+
+
+def execute(run: Run) -> dict:
+    """Train one run with the single-agent learner and return its result row."""
+    import torch
+
+    from hybrid.domains import resolve
+    from hybrid.learn.config import TrainConfig
+    from hybrid.learn.dqn import train
+    from hybrid.learn.runs import read_json, read_metrics
+    from hybrid.model import load_task
+
+    torch.set_num_threads(1)
+    task = load_task(*resolve(*run.domain_problem))
+    config = TrainConfig.from_dict(run.config)
+    with tempfile.TemporaryDirectory(prefix="hybrid-study-") as folder:
+        result = train(task, config, out=folder)
+        metrics = read_metrics(folder)
+        written = read_json(Path(folder) / "config.json", "the run's reference")
+    reference = {name: written[name] for name in REFERENCE_FIELDS}
+    return result_row(run, task, result, metrics, reference)
+
+
+REFERENCE_FIELDS = ("optimal_length", "reference_plan", "exact_values", "reference_return")
+
+
+def execute_batch(runs: Sequence[Run], device: str = "cpu") -> list[dict]:
+    """Train runs of one task that share a network shape as one computation
+    (:func:`hybrid.learn.batched.train_batched`); the rows equal :func:`execute`'s on CPU, but for
+    ``seconds`` and ``training_seconds`` (the batch's) and ``worker``."""
+    import torch
+
+    from hybrid.domains import resolve
+    from hybrid.learn.batched import MemoryLog, train_batched
+    from hybrid.learn.config import TrainConfig
+    from hybrid.learn.dqn import environment_for, exact_values_along, plan_return, reference_plan
+    from hybrid.model import load_task
+
+    torch.set_num_threads(1)
+    if len({run.task for run in runs}) != 1:
+        raise ValueError("execute_batch takes the runs of one task")
+    task = load_task(*resolve(*runs[0].domain_problem))
+    configs = [TrainConfig.from_dict(run.config) for run in runs]
+    logs = [MemoryLog() for _ in runs]
+    results = train_batched(task, configs, device=device, loggers=logs)
+    plan, optimal_length = reference_plan(task)
+    references: dict[tuple, dict] = {}
+    rows = []
+    for run, config, result, log in zip(runs, configs, results, logs, strict=True):
+        setting = (config.env_reward, config.gamma, config.max_episode_steps, config.groups)
+        if setting not in references:
+            references[setting] = {
+                "optimal_length": optimal_length,
+                "reference_plan": [task.operators[op].name for op in plan or []],
+                "exact_values": exact_values_along(task, plan, config),
+                "reference_return": plan_return(environment_for(task, config), plan, config.gamma),
+            }
+        rows.append(result_row(run, task, result, log.records, references[setting]))
+    return rows

@@ -69,7 +69,12 @@ class Run:
 
 
 def run_key(task: str, config: dict) -> str:
-    text = json.dumps({"task": task, "config": config}, sort_keys=True)
+    """A hash of the task and the config's fields that differ from TrainConfig's defaults: a
+    learner option added later (with a default that keeps the old behaviour) keeps the keys of a
+    store written before it."""
+    defaults = TrainConfig().to_dict()
+    changed = {k: v for k, v in config.items() if k not in defaults or defaults[k] != v}
+    text = json.dumps({"task": task, "config": changed}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
