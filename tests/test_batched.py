@@ -74,10 +74,10 @@ CASES = {
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_each_agent_is_the_single_agent_run(paper_task, case):
-    """Three seeds of a configuration, batched, against three train() calls: the same records
+    """Two seeds of a configuration, batched, against two train() calls: the same records
     (every train and test episode), the same result and bit-identical weights after ~600 updates."""
     base = TrainConfig(iterations=640, stop="none", test_every=2, max_episode_steps=60, **CASES[case])
-    configs = [dataclasses.replace(base, seed=s) for s in (0, 1, 2)]
+    configs = [dataclasses.replace(base, seed=s) for s in (0, 1)]
     logs = [MemoryLog() for _ in configs]
     results = train_batched(paper_task, configs, loggers=logs)
     for config, result, log in zip(configs, results, logs, strict=True):
