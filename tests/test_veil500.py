@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import pytest
 
-from hybrid.domains import resolve
+from hybrid.domains import find_domain, resolve
 from hybrid.model import load_task
 from hybrid.objectives import find_objective, load_objectives, task_for_objective
-from hybrid.domains import find_domain
 from hybrid.planning.exact import explore
 from hybrid.registry import plan
 
@@ -45,18 +44,34 @@ def test_the_learners_paper_size_kitchen_problems_keep_their_size(problem, atoms
     assert (len(task.atoms), len(task.operators), len(explore(task).states)) == (atoms, operators, states)
 
 
-def test_tellmedave_objectives_cover_the_corpus_and_are_solved_optimally():
+SLOW_OBJECTIVES = {"boiling-water", "making-ramen"}  # 6 s and 30 s of A* with LM-cut here
+
+
+def test_tellmedave_objectives_cover_the_corpus():
     objectives = load_objectives(find_domain("tellmedave"))
     assert {o.veil500 for o in objectives.values()} == CORPUS_OBJECTIVES
-    for objective in objectives.values():
-        task = task_for_objective(objective)
-        result = plan(task)
-        assert result.optimal and result.length, objective.name
-        state = task.initial_state
-        for op in result.plan:
-            assert task.operators[op].applicable(state)
-            state = task.operators[op].apply(state)
-        assert task.goal_reached(state), objective.name
+
+
+def _solved_optimally(name: str) -> None:
+    task = task_for_objective(find_objective("tellmedave", name))
+    result = plan(task)
+    assert result.optimal and result.length, name
+    state = task.initial_state
+    for op in result.plan:
+        assert task.operators[op].applicable(state)
+        state = task.operators[op].apply(state)
+    assert task.goal_reached(state), name
+
+
+@pytest.mark.parametrize("name", sorted(set(load_objectives(find_domain("tellmedave"))) - SLOW_OBJECTIVES))
+def test_tellmedave_objectives_are_solved_optimally(name):
+    _solved_optimally(name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(SLOW_OBJECTIVES))
+def test_tellmedave_slow_objectives_are_solved_optimally(name):
+    _solved_optimally(name)
 
 
 def test_tellmedave_semantics_on_the_small_kitchen():
@@ -72,9 +87,159 @@ def test_tellmedave_semantics_on_the_small_kitchen():
             state = op.apply(state)
         return set(task.describe(state))
 
-    filled = run(["(move_to kettle)", "(grasp kettle)", "(move_to sink)", "(keep kettle sink on)", "(turn sinkknob)"])
+    filled = run(
+        ["(move_to kettle)", "(grasp kettle)", "(move_to sink)", "(keep kettle sink on)", "(turn sinkknob)"]
+    )
     assert "(state kettle water)" in filled and "(state sinkknob switched_on)" in filled
-    heated = run(["(move_to kettle)", "(grasp kettle)", "(move_to stovefire_1)", "(keep kettle stovefire_1 on)", "(turn stoveknob_1)"])
+    heated = run(
+        [
+            "(move_to kettle)",
+            "(grasp kettle)",
+            "(move_to stovefire_1)",
+            "(keep kettle stovefire_1 on)",
+            "(turn stoveknob_1)",
+        ]
+    )
     assert "(state kettle hot)" in heated and "(near robot stove)" in heated
-    assert run(["(move_to icecream_1)", "(grasp icecream_1)"]) is None  # the fridge door is shut
+    assert run(["(move_to microwave)", "(open microwave)", "(open microwave)"]) is None  # already open
     assert run(["(move_to fridge)", "(open fridgeleftdoor)", "(move_to icecream_1)", "(grasp icecream_1)"])
+
+
+# -- the corpus's action words in our names (no corpus needed) ---------------------------------
+
+
+def _room():
+    from hybrid.veil500.rooms import Room, RoomObject
+
+    names = "kettle stovefire_2 stove sink spoon_1 mug_1 tv_1 tv_1remote_1 tv_1remote_1channelupbutton tv_1powerbutton"
+    room = Room(
+        "kitchen1", "kitchen", 1, "kitchen/kitchen1.xml", [RoomObject(n, n, None, {}) for n in names.split()]
+    )
+    room.items = {"kettle", "spoon_1", "mug_1", "tv_1remote_1"}
+    return room
+
+
+@pytest.mark.parametrize(
+    ("words", "action"),
+    [
+        ("keep Kettle On StoveFire_2", "(keep kettle stovefire_2 on)"),
+        ("keep Mug_1 Inside Sink", "(keep mug_1 sink in)"),
+        ("moveto Stove", "(move_to stove)"),
+        ("press Tv_1PowerButton", "(press_button tv_1powerbutton)"),
+        ("press Tv_1Remote_1ChannelUpButton", "(press_channel_up tv_1remote_1channelupbutton)"),
+        ("add IceCreamScoop Mug_1", "(add_scoop spoon_1 mug_1)"),
+        ("pour Mug_1", "(pour_out mug_1)"),
+        ("pour Kettle Mug_1", "(pour kettle mug_1)"),
+    ],
+)
+def test_corpus_actions_in_our_names(words, action):
+    from hybrid.veil500.importer import translate
+
+    assert translate(tuple(words.split()), _room()).action == action
+
+
+@pytest.mark.parametrize(
+    ("words", "note"),
+    [
+        ("wait", "wait: no action of ours"),
+        ("press PowerButton", "no object powerbutton in kitchen1"),
+        ("keep Kettle Near Sink", "keep relation 'Near'"),
+        ("juggle Kettle", "unknown action 'juggle'"),
+    ],
+)
+def test_corpus_actions_without_ours_say_why(words, note):
+    from hybrid.veil500.importer import translate
+
+    step = translate(tuple(words.split()), _room())
+    assert step.action is None and step.note.startswith(note)
+
+
+# -- the corpus at full scale ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def imported(tmp_path_factory):
+    if not (VEIL / "data.xml").is_file():
+        pytest.skip(f"VEIL-500 not found at {VEIL} (../shared/data/veil500)")
+    from hybrid.veil500.importer import import_corpus
+
+    return import_corpus(VEIL, tmp_path_factory.mktemp("veil500"))
+
+
+@needs_veil
+def test_import_writes_20_rooms_and_448_plans(imported):
+    from hybrid.plans import read_plan
+
+    out = imported.folder
+    assert len(list((out / "problems").glob("*.pddl"))) == 20
+    assert len(list((out / "plans").glob("*.plan"))) == len(imported.samples) == 448
+    summary = imported.summary()
+    assert summary["actions"] == 8776 and summary["waits"] == 101 and summary["untranslated"] == 1
+    kitchen = load_task(out / "domain.pddl", out / "problems" / "kitchen1.pddl")
+    assert 36 <= len(kitchen.objects) - 32 <= 41  # the room's objects beside the domain's constants
+    steps = read_plan(
+        out / imported.samples[0].plan_file,
+        load_task(out / "domain.pddl", out / "problems" / f"{imported.samples[0].room}.pddl"),
+    )
+    assert len(steps) == sum(1 for s in imported.samples[0].steps if s.action)
+
+
+@needs_veil
+def test_initial_relations_follow_the_nearest_holder_rule(imported):
+    relations = set(imported.rooms["kitchen1"]["relations"])
+    assert "(in icecream_1 fridge)" in relations  # the ice cream stands in the fridge
+    assert not any(r.endswith(" sink)") or r.endswith(" microwave)") for r in relations)  # excluded
+    assert "(on pillow_1 shelf_1)" in set(imported.rooms["livingroom1"]["relations"])
+
+
+@needs_veil
+def test_partial_corpus_folder_is_a_clear_error(tmp_path, capsys):
+    import shutil
+
+    from hybrid.cli import main
+    from hybrid.errors import InputFileError
+    from hybrid.veil500.importer import import_corpus
+
+    partial = tmp_path / "veil"
+    shutil.copytree(VEIL, partial)
+    (partial / "Environments" / "kitchen" / "kitchen4.xml").unlink()
+    with pytest.raises(InputFileError, match=r"lacks 1 kitchen environment file\(s\): kitchen4.xml"):
+        import_corpus(partial, tmp_path / "out")
+    assert main(["veil500", "import", str(tmp_path / "nowhere"), str(tmp_path / "out")]) == 3
+    assert "Traceback" not in capsys.readouterr().err
+    assert main(["veil500", "replay", str(tmp_path)]) == 3
+    assert "not a VEIL-500 import" in capsys.readouterr().err
+
+
+@needs_veil
+def test_replay_accounts_for_every_sequence(imported):
+    from hybrid.veil500.replay import replay_import
+
+    strict = replay_import(imported.folder)
+    lenient = replay_import(imported.folder, implied_moves=True)
+    assert strict.clean >= 200 and lenient.clean >= 370  # 220 and 380 when written
+    for report in (strict, lenient):
+        assert report.clean + len(report.failures) == 448
+        assert sum(n for _, n, _ in report.causes()) == len(report.failures)
+    for sample in lenient.samples[:60]:  # a clean replay is a valid run of the room's task
+        task = lenient.tasks[sample.sample.room]
+        state = task.initial_state
+        for op in sample.operators:
+            assert task.operators[op].applicable(state)
+            state = task.operators[op].apply(state)
+        assert state == sample.final_state
+        if sample.failure:
+            assert sample.failure.missing and 1 <= sample.failure.step <= len(sample.sample.steps)
+
+
+@needs_veil
+def test_goals_from_annotations_and_the_optimum_beside_them(imported):
+    from hybrid.veil500.goals import goals_report
+
+    report = goals_report(imported.folder, time_limit=2.0, rooms={"livingroom1"})
+    solved = [v for v in report.verdicts if v.optimal_length is not None]
+    assert solved and report.verdicts
+    for verdict in solved:
+        assert verdict.goal and verdict.optimal_length <= verdict.human_length
+        assert verdict.optimal == (verdict.optimal_length == verdict.human_length)
+    assert {row["room"] for row in report.table()} == {"livingroom1"}

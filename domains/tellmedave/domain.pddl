@@ -60,26 +60,22 @@
     (squeezable ?x - item)
     (cutlery ?x - item ?v - status))            ; a fork or spoon, and the status it gives a dish
 
-  ; Go to a thing. The robot is then near it (and near the fixture it is part of) and nothing
-  ; else. As in Tell-Me-Dave, there is no precondition.
+  ; Go to a thing: the robot is then near it, and near the fixture it is part of (a burner's
+  ; stove). As in domainKnowledge.pddl, there is no precondition and the robot stays near what it
+  ; was near before: the original's moveto negates (Near ?o ?other), not (Near Robot ?other),
+  ; and the corpus's sequences rely on it (docs/veil500.md).
   (:action move_to
     :parameters (?t - thing)
     :precondition (and)
     :effect (and (near robot ?t)
-                 (forall (?w - thing) (when (part_of ?t ?w) (near robot ?w)))
-                 (forall (?other - thing)
-                   (when (and (not (= ?other ?t)) (not (part_of ?t ?other)))
-                         (not (near robot ?other))))))
+                 (forall (?w - thing) (when (part_of ?t ?w) (near robot ?w)))))
 
-  ; Pick up an item that is near and not shut away behind a closed door. As in Tell-Me-Dave, the
-  ; item leaves whatever it was on or in, and what was on or in it is no longer so.
+  ; Pick up an item that is near. As in Tell-Me-Dave, the item leaves whatever it was on or in
+  ; (even a closed fridge: the original does not check doors here), and what was on or in it is
+  ; no longer so.
   (:action grasp
     :parameters (?x - item)
-    :precondition (and (near robot ?x)
-                       (not (grasping robot ?x))
-                       (not (exists (?a - thing)
-                              (and (in ?x ?a) (has_door ?a)
-                                   (not (exists (?d - thing) (and (closes ?d ?a) (state ?d open))))))))
+    :precondition (and (near robot ?x) (not (grasping robot ?x)))
     :effect (and (grasping robot ?x)
                  (forall (?t - thing) (and (not (on ?x ?t)) (not (in ?x ?t))))
                  (forall (?y - item) (and (not (on ?y ?x)) (not (in ?y ?x))))))
