@@ -527,6 +527,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_study_commands(add, task_arguments)
 
+    from hybrid.veil500.commands import add_commands as add_veil500_commands
+
+    add_veil500_commands(add, task_arguments)
+
     p = add(
         "demo",
         cmd_demo,
