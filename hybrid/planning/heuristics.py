@@ -388,6 +388,12 @@ class IncrementalLMCut:
         # about one new cut per state
         self.landmarks: dict[int, tuple[tuple[tuple[int, ...], int], ...]] = {}
 
+    def inherited(self, parent: int, operator: int) -> float:
+        """The cost of the landmarks of ``parent`` (evaluated) that a child reached by ``operator``
+        keeps: a lower bound on the child's distance, without a heuristic call."""
+        touched = self.relaxed.operator_owners[operator]
+        return sum(value for owners, value in self.landmarks[parent] if touched.isdisjoint(owners))
+
     def __call__(self, state: int, parent: int | None = None, operator: int | None = None) -> float:
         known = self.landmarks.get(parent) if parent is not None else None
         if known is None:

@@ -303,7 +303,9 @@ def _astar(
     with a key from its parent's estimate, and a state whose own f is higher goes back into the
     queue. Every key is at most g + h* of its state (h(parent) <= h*(parent) <= 1 + h*(child)), so
     no state on an optimal path is passed over and plans stay optimal; states never popped cost no
-    heuristic call.
+    heuristic call. With the incremental LM-cut the key is also at least the cost of the parent's
+    landmarks the child keeps (landmarks of the child: a lower bound on its h*), which costs no
+    heuristic call and sends a child that only wastes a step straight to the next f-layer.
     """
     began = time.perf_counter()
     name = heuristic or heuristic_for(task)
@@ -391,10 +393,14 @@ def _astar(
                     continue
                 best_g[child] = child_g
                 parents[child] = (state, op)
+                if known is not None:
+                    child_f = child_g + known
+                elif uses_parent:  # the parent's landmarks that the child keeps: no heuristic call
+                    child_f = max(child_key, child_g + h.inherited(state, op))
+                else:
+                    child_f = child_key
                 counter += 1
-                heapq.heappush(
-                    heap, (child_g + known if known is not None else child_key, -child_g, counter, child)
-                )
+                heapq.heappush(heap, (child_f, -child_g, counter, child))
     return PlanResult(
         Status.UNSOLVABLE,
         planner,

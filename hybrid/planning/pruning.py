@@ -10,9 +10,14 @@ plan reachable, so optimal searches stay optimal.
 Interference masks take operators x operators bits; above ``PRECOMPUTE_OPERATORS`` operators
 they are computed when a state asks for them (pddlgym's footwear has 140,000 operators).
 
-With conditional effects, interference is taken conservatively: two operators interfere when one
-may change an atom the other reads (precondition or effect condition) or may change, so applying
-them in either order gives the same state and neither can disable the other.
+Interference is the standard one, approximated from the operators alone: two operators interfere
+when one may disable the other (deletes an atom the other's precondition needs, or adds one it
+needs false) or they may not commute (one adds what the other deletes, or one changes an atom an
+effect condition of the other reads). Operators that only add the same atoms, or only enable each
+other, do not interfere: in either order they give the same state and neither disables the other.
+That matters where many operators only add (a robot that stays near every place it visits: its 40
+moves commute, and an earlier, coarser rule that also counted "both change the same atom" and
+"one adds what the other reads" kept them all in every stubborn set).
 """
 
 from __future__ import annotations
@@ -55,34 +60,47 @@ class StubbornSets:
         self.task = task
         n_atoms = len(task.atoms)
         ops = task.operators
-        may_add, may_delete, reads = [], [], []
+        may_add, may_delete, need_true, need_false, condition_reads = [], [], [], [], []
         for op in ops:
-            add, delete, read = op.add, op.delete, 0
+            add, delete, true, false, condition = op.add, op.delete, 0, 0, 0
             for pos, neg in op.preconditions:
-                read |= pos | neg
+                true |= pos
+                false |= neg
             for e in op.conditional:
                 add |= e.add
                 delete |= e.delete
-                read |= e.condition_true | e.condition_false
+                condition |= e.condition_true | e.condition_false
             may_add.append(add)
             may_delete.append(delete)
-            reads.append(read)
+            need_true.append(true)
+            need_false.append(false)
+            condition_reads.append(condition)
         adders = [0] * n_atoms
         deleters = [0] * n_atoms
-        readers = [0] * n_atoms
+        true_readers = [0] * n_atoms  # operators whose precondition needs the atom true
+        false_readers = [0] * n_atoms  # ... needs it false
+        condition_readers = [0] * n_atoms  # operators with an effect condition on the atom
         for o in range(len(ops)):
             bit = 1 << o
-            for a in _bits(may_add[o]):
-                adders[a] |= bit
-            for a in _bits(may_delete[o]):
-                deleters[a] |= bit
-            for a in _bits(reads[o]):
-                readers[a] |= bit
+            for table, mask in (
+                (adders, may_add[o]),
+                (deleters, may_delete[o]),
+                (true_readers, need_true[o]),
+                (false_readers, need_false[o]),
+                (condition_readers, condition_reads[o]),
+            ):
+                for a in _bits(mask):
+                    table[a] |= bit
         self.adders = adders
         self.deleters = deleters
-        self.readers = readers
-        self.changes = [may_add[o] | may_delete[o] for o in range(len(ops))]
-        self.reads = reads
+        self.true_readers = true_readers
+        self.false_readers = false_readers
+        self.condition_readers = condition_readers
+        self.may_add = may_add
+        self.may_delete = may_delete
+        self.need_true = need_true
+        self.need_false = need_false
+        self.condition_reads = condition_reads
         if len(ops) <= PRECOMPUTE_OPERATORS:
             self.interferes = [self._interference(o) for o in range(len(ops))]
         else:  # ops x ops bits would not fit: computed when asked, the recent ones kept
@@ -91,26 +109,44 @@ class StubbornSets:
         self.goal = task.goal
 
     def _interference(self, o: int) -> int:
-        """The operators that interfere with operator ``o`` (as a mask)."""
-        readers, adders, deleters = self.readers, self.adders, self.deleters
+        """The operators that interfere with operator ``o`` (as a mask): those ``o`` may disable or
+        may not commute with, and those that may disable ``o`` or change what its effect
+        conditions read (the relation is symmetric)."""
+        adders, deleters = self.adders, self.deleters
+        true_readers, false_readers, condition_readers = (
+            self.true_readers,
+            self.false_readers,
+            self.condition_readers,
+        )
         mask = 0
-        for a in _bits(self.changes[o]):
-            mask |= readers[a] | adders[a] | deleters[a]
-        for a in _bits(self.reads[o]):
+        for a in _bits(self.may_delete[o]):
+            mask |= true_readers[a] | adders[a] | condition_readers[a]
+        for a in _bits(self.may_add[o]):
+            mask |= false_readers[a] | deleters[a] | condition_readers[a]
+        for a in _bits(self.need_true[o]):
+            mask |= deleters[a]
+        for a in _bits(self.need_false[o]):
+            mask |= adders[a]
+        for a in _bits(self.condition_reads[o]):
             mask |= adders[a] | deleters[a]
         return mask & ~(1 << o)
 
     def _enablers(self, clauses, state: int) -> int:
-        """Operators that can satisfy one chosen unsatisfied literal of every clause."""
+        """Operators that can satisfy one chosen unsatisfied literal of every clause: of each
+        clause's unsatisfied literals, the one with the fewest achievers (the stubborn set grows
+        from these; a goal that twenty pourings could make true but one tap too picks the tap)."""
+        adders, deleters = self.adders, self.deleters
         mask = 0
         for pos, neg in clauses:
-            missing = pos & ~state
-            if missing:
-                mask |= self.adders[(missing & -missing).bit_length() - 1]
-                continue
-            present = neg & state
-            if present:
-                mask |= self.deleters[(present & -present).bit_length() - 1]
+            best = None
+            for a in _bits(pos & ~state):
+                if best is None or adders[a].bit_count() < best.bit_count():
+                    best = adders[a]
+            for a in _bits(neg & state):
+                if best is None or deleters[a].bit_count() < best.bit_count():
+                    best = deleters[a]
+            if best is not None:
+                mask |= best
         return mask
 
     def prune(self, state: int, applicable: int) -> int:
