@@ -65,21 +65,30 @@ class RelaxedTask:
         owner: list[int] = []  # the (operator, clause) budget each relaxed action draws on
         budget: list[int] = []
         operator_owners: list[frozenset[int]] = []
+
+        def relaxed_action(pos: int, neg: int, adds: int, false_adds: int) -> None:
+            """One relaxed action, unless it adds nothing its precondition does not already hold
+            (it could never help: about a third of a Tell-Me-Dave kitchen's) or its condition
+            contradicts itself (an effect condition against its clause: it never fires)."""
+            if pos & neg:
+                return
+            effect = atoms(adds & ~pos, false_adds & ~neg)
+            if effect:
+                pre.append(atoms(pos, neg) or [self.init_atom])
+                add.append(effect)
+                owner.append(len(budget))
+
         for op in task.operators:
             first = len(budget)
-            effect_atoms = atoms(op.add, op.delete & negated)
             for pos, neg in op.preconditions:
-                pre.append(atoms(pos, neg) or [self.init_atom])
-                add.append(effect_atoms)
-                owner.append(len(budget))
+                relaxed_action(pos, neg, op.add, op.delete & negated)
                 for effect in op.conditional:
-                    if effect.add or effect.delete & negated:
-                        pre.append(
-                            atoms(pos | effect.condition_true, neg | effect.condition_false)
-                            or [self.init_atom]
-                        )
-                        add.append(atoms(effect.add, effect.delete & negated))
-                        owner.append(len(budget))
+                    relaxed_action(
+                        pos | effect.condition_true,
+                        neg | effect.condition_false,
+                        effect.add,
+                        effect.delete & negated,
+                    )
                 budget.append(1)
             operator_owners.append(frozenset(range(first, len(budget))))
         for pos, neg in task.goal:
