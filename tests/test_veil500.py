@@ -217,7 +217,7 @@ def test_replay_accounts_for_every_sequence(imported):
 
     strict = replay_import(imported.folder)
     lenient = replay_import(imported.folder, implied_moves=True)
-    assert strict.clean >= 200 and lenient.clean >= 370  # 220 and 380 when written
+    assert strict.clean >= 200 and lenient.clean >= 370  # 223 and 380 when written
     for report in (strict, lenient):
         assert report.clean + len(report.failures) == 448
         assert sum(n for _, n, _ in report.causes()) == len(report.failures)
