@@ -158,6 +158,24 @@ def test_local_and_global_targets_by_hand():
     assert priority.item() == pytest.approx((0.35 + 0.51) / 2, rel=1e-5)
 
 
+def test_mean_target_averages_the_groups_the_next_greedy_action_uses():
+    index = GroupIndex.of((3, 2, 2))
+    # schema 0 takes no object, schema 1 one, schema 2 two
+    schema_groups = torch.tensor([[True, False, False], [True, True, False], [True, True, True]])
+    used = torch.tensor([[True, True, True], [True, False, False]])
+    q_next = torch.tensor(
+        [
+            [0.1, 0.5, 0.2, 0.9, 0.3, 2.0, 0.0],  # greedy schema 1: mean of 0.5 and 0.9
+            [0.1, 0.2, 0.6, 0.9, 0.3, 2.0, 0.0],  # greedy schema 2: mean of 0.6, 0.9 and 2.0
+        ]
+    )
+    values = next_state_values(index, q_next, used, "mean", schema_groups=schema_groups)
+    assert values[0].tolist() == [pytest.approx(0.7)] * 3
+    assert values[1].tolist() == [pytest.approx((0.6 + 0.9 + 2.0) / 3)] * 3
+    with pytest.raises(ValueError, match="schema_groups"):
+        next_state_values(index, q_next, used, "mean")
+
+
 def test_double_dqn_evaluates_the_online_choice_with_the_source():
     index = GroupIndex.of((2, 2))
     used = torch.tensor([[True, True]])
@@ -432,9 +450,9 @@ def test_grounded_groups_keep_only_used_values(boil_water_paper):
 
 
 def test_demonstrations_are_optimal_plans_reference_first(corridor):
+    from hybrid.learn.agent import Agent
     from hybrid.learn.demos import add_demonstrations, demonstration_plans
     from hybrid.learn.dqn import environment_for
-    from hybrid.learn.agent import Agent
     from hybrid.learn.replay import UniformReplay
     from hybrid.planning.exact import explore
     from hybrid.sim import simulator_of
@@ -455,3 +473,72 @@ def test_demonstrations_are_optimal_plans_reference_first(corridor):
     agent = Agent(corridor, env.groups, config, torch.Generator().manual_seed(0))
     memory = UniformReplay(100, agent.encoder.size, len(agent.chooser.sizes))
     assert add_demonstrations(memory, env, agent, plans) == len(memory) == sum(len(p) for _, p in plans)
+
+
+# -- per-schema heads -----------------------------------------------------------------------------
+
+
+def test_per_schema_heads_map_actions_to_their_schemas_groups():
+    from hybrid.learn.agent import HeadLayout
+
+    layout = HeadLayout.of((3, 4, 2), [1, 0, 2], "per-schema")
+    # schema 0 owns one group (its position 1), schema 2 two (positions 1 and 2)
+    assert layout.sizes == (3, 4, 4, 2)
+    actions = torch.tensor([[2, 3, 1], [0, 2, 0], [1, 0, 0]])
+    used = torch.tensor([[True, True, True], [True, True, False], [True, False, False]])
+    outputs, out_used = layout.outputs(actions, used)
+    assert out_used.tolist() == [
+        [True, False, True, True],
+        [True, True, False, False],
+        [True, False, False, False],
+    ]
+    assert outputs.tolist() == [[2, 0, 3, 1], [0, 2, 0, 0], [1, 0, 0, 0]]
+    shared = HeadLayout.of((3, 4, 2), [1, 0, 2], "shared")
+    assert shared.sizes == (3, 4, 2) and shared.outputs(actions, used) == (actions, used)
+
+
+def test_per_schema_heads_update_only_the_chosen_schemas_values(boil_water_paper):
+    """An update on actions of one schema moves that schema's argument values, no other's; the
+    greedy choice reads the chosen schema's own values."""
+    from hybrid.learn.agent import Agent
+    from hybrid.learn.replay import Batch
+    from hybrid.model.encode import ActionGroups
+
+    groups = ActionGroups.of(boil_water_paper)
+    agent = Agent(boil_water_paper, groups, TrainConfig(heads="per-schema"), torch.Generator().manual_seed(0))
+    schema = next(a for a, arity in enumerate(groups.schema_arity) if arity >= 1)
+    n, g = agent.encoder.size, len(groups.sizes)
+    actions = np.zeros((4, g), np.int64)
+    actions[:, 0] = schema
+    used = np.zeros((4, g), dtype=bool)
+    used[:, : 1 + groups.schema_arity[schema]] = True
+    before = agent.network.head.weight.detach().clone()
+    batch = Batch(
+        np.ones((4, n), np.uint8),
+        actions,
+        used,
+        np.ones(4, np.float32),
+        np.zeros((4, n), np.uint8),
+        np.zeros(4, bool),
+        np.ones(4, np.float32),
+        np.arange(4),
+    )
+    agent.update(batch)
+    after = agent.network.head.weight.detach()
+    own = agent.chooser.slice_of(1, schema)
+    assert not torch.equal(before[own][0], after[own][0])
+    for other, arity in enumerate(groups.schema_arity):
+        if other != schema and arity >= 1:
+            assert torch.equal(
+                before[agent.chooser.slice_of(1, other)], after[agent.chooser.slice_of(1, other)]
+            )
+    q = agent.q_one(np.ones(n, np.uint8))
+    greedy = agent.chooser.greedy(q, None)
+    chosen = int(greedy[0])
+    for k in range(1, 1 + groups.schema_arity[chosen]):
+        assert greedy[k] == int(np.argmax(q[agent.chooser.slice_of(k, chosen)]))
+
+
+def test_per_schema_heads_learn_the_corridor(corridor):
+    result = train(corridor, TrainConfig(iterations=6_000, seed=0, heads="per-schema"))
+    assert result.success and result.optimal

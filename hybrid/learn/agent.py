@@ -48,6 +48,60 @@ class ObservationEncoder:
         return out
 
 
+class HeadLayout:
+    """Which output groups the network has, and which an action uses.
+
+    shared (the paper's): the action groups themselves. per-schema: the action group, then for each
+    schema one group per parameter position, as large as that position's action group; an action
+    of schema A uses the action group and A's own groups."""
+
+    def __init__(
+        self,
+        sizes: tuple[int, ...],
+        positions: list[int],
+        used_by_schema: torch.Tensor | None,
+        schema_groups: torch.Tensor | None = None,
+    ):
+        self.sizes = sizes
+        self.positions = torch.tensor(positions)  # output group -> action group it stands for
+        self.used_by_schema = used_by_schema  # (schemas, output groups); None: shared
+        # (schemas, output groups): the output groups an action of each schema uses
+        self.schema_groups = used_by_schema if schema_groups is None else schema_groups
+
+    @classmethod
+    def of(cls, sizes: tuple[int, ...], arity: tuple[int, ...] | list[int], kind: str) -> HeadLayout:
+        if kind == "shared":
+            arities = torch.tensor([int(arity[a]) if a < len(arity) else 0 for a in range(sizes[0])])
+            groups = torch.arange(len(sizes)).unsqueeze(0) <= arities.unsqueeze(1)
+            return cls(sizes, list(range(len(sizes))), None, groups)
+        out_sizes, positions, owners = [sizes[0]], [0], [-1]
+        for schema in range(sizes[0]):
+            for k in range(1, 1 + int(arity[schema]) if schema < len(arity) else 1):
+                out_sizes.append(sizes[k])
+                positions.append(k)
+                owners.append(schema)
+        owner = torch.tensor(owners)
+        used = (owner.unsqueeze(0) == torch.arange(sizes[0]).unsqueeze(1)) | (owner == -1).unsqueeze(0)
+        return cls(tuple(out_sizes), positions, used)
+
+    def schema_slices(self, slices: tuple[slice, ...]) -> list[list[slice]] | None:
+        """For each schema, the output slice of each action group it uses (per-schema only)."""
+        if self.used_by_schema is None:
+            return None
+        out = []
+        for row in self.used_by_schema.tolist():
+            own = [slices[g] for g, u in enumerate(row) if u]  # the action group first, then positions 1..
+            out.append(own + [slices[0]] * (len(self.positions) - len(own)))
+        return out
+
+    def outputs(self, actions: torch.Tensor, used: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Action-group vectors and their used groups -> output-group indices and used groups."""
+        if self.used_by_schema is None:
+            return actions, used
+        out_used = self.used_by_schema[actions[:, 0]]
+        return actions[:, self.positions] * out_used, out_used
+
+
 class Agent:
     """Network, optional target network, optimizer and action choice for one task."""
 
@@ -56,13 +110,18 @@ class Agent:
         self.groups = groups
         self.encoder = ObservationEncoder(task, config.observation)
         sizes = tuple(max(1, s) for s in groups.sizes)
-        self.network = build_network(config.net, self.encoder.size, sizes, config.width, generator)
+        self.heads = HeadLayout.of(sizes, groups.schema_arity, config.heads)
+        self.network = build_network(config.net, self.encoder.size, self.heads.sizes, config.width, generator)
         self.target = copy.deepcopy(self.network) if config.source == "target" else None
         if self.target is not None:
             self.target.requires_grad_(False)
         self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.learning_rate, fused=True)
-        self.index = GroupIndex.of(sizes)
-        self.chooser = ActionChooser(groups, self.network.group_slices, config.mask)
+        self.index = GroupIndex.of(self.heads.sizes)
+        slices = self.network.group_slices
+        per_schema = self.heads.schema_slices(slices)
+        self.chooser = ActionChooser(
+            groups, slices if per_schema is None else (slices[0],), config.mask, head_slices=per_schema
+        )
         self._one = torch.zeros((1, self.encoder.size), dtype=torch.float32)
 
     # -- acting ------------------------------------------------------------------------------
@@ -95,8 +154,7 @@ class Agent:
         config = self.config
         size = len(batch.rewards)
         both = torch.from_numpy(np.concatenate((batch.observations, batch.next_observations))).float()
-        actions = torch.from_numpy(batch.actions)
-        used = torch.from_numpy(batch.used)
+        actions, used = self.heads.outputs(torch.from_numpy(batch.actions), torch.from_numpy(batch.used))
         if self.target is None:  # s and s' in one pass; s' is read without gradient
             q_both = self.network(both)
             q, q_next = q_both[:size], q_both[size:].detach()
@@ -108,7 +166,9 @@ class Agent:
                 online = self.network(both[size:]) if config.double else None
         q_taken = self.index.taken(q, actions)
         with torch.no_grad():
-            values = next_state_values(self.index, q_next, used, config.estimate, online)
+            values = next_state_values(
+                self.index, q_next, used, config.estimate, online, self.heads.schema_groups
+            )
         errors = td_errors(
             q_taken,
             torch.from_numpy(batch.rewards),

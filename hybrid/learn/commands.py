@@ -30,6 +30,7 @@ def _config_arguments(p) -> None:
         "mask",
         "stop",
         "starts",
+        "heads",
     }
     for f in fields(TrainConfig):
         if f.name in flags:
@@ -281,7 +282,7 @@ def cmd_act(args) -> int:
         action = agent.act(encoded, info["operator_mask"], None, 0.0)
         used = agent.chooser.used(action)
         chosen_q = [
-            round(float(q[agent.network.group_slices[g]][action[g]]), 4)
+            round(float(q[agent.chooser.slice_of(g, int(action[0]))][action[g]]), 4)
             for g in range(len(action))
             if used[g]
         ]

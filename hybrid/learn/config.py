@@ -15,7 +15,7 @@ from hybrid.errors import UsageError
 # modules that implement them (nets, replay, targets, policy) check that they agree.
 NETWORKS = {"drl1": 1, "drl2": 2, "drl3": 3, "drl4": 4}  # name -> hidden layers (the paper's DRL1..4)
 MEMORIES = ("uer", "per")
-ESTIMATES = ("local", "global")
+ESTIMATES = ("local", "global", "mean")
 MASKS = ("none", "grounded", "applicable")
 GROUP_VALUES = ("grounded", "typed")  # hybrid.model.encode.GROUP_VALUES (a test keeps them equal)
 
@@ -24,6 +24,7 @@ SOURCES = ("trainable", "target")
 OBSERVATIONS = ("atoms", "tensor")
 STOP_RULES = ("none", "first-optimal", "first-success", "optimal-policy")
 STARTS = ("initial", "random", "reachable")
+HEADS = ("shared", "per-schema")
 
 
 @dataclass(frozen=True)
@@ -33,8 +34,9 @@ class TrainConfig:
     otr: only the goal's 1; pbr: otr plus potential-based shaping by the goal atoms (hybrid's;
     it keeps otr's optimal policies). All pay -0.01 a step."""
     estimate: str = field(default="local", metadata={"choices": ESTIMATES})
-    """The next-state value: local (max within each group, eq. 8) or global (max over the action's
-    used groups, eq. 6)."""
+    """The next-state value: local (max within each group, eq. 8), global (max over the action's
+    used groups, eq. 6), or mean (hybrid's: the mean of the group maxima that the greedy action in
+    s' uses; hybrid.learn.targets)."""
     source: str = field(default="trainable", metadata={"choices": SOURCES})
     """Which network gives V(s'): the trainable network itself, or a target network copied from it
     every ``target_update`` iterations."""
@@ -46,6 +48,10 @@ class TrainConfig:
     """Units per hidden layer (the paper does not give it)."""
     memory: str = field(default="uer", metadata={"choices": MEMORIES})
     """uer: uniform replay; per: rank-based prioritized replay."""
+    heads: str = field(default="shared", metadata={"choices": HEADS})
+    """shared (the paper's): one output group per action group, the objects' values shared by
+    every schema; per-schema (hybrid's): the action group, then one group per (schema, parameter
+    position), so that an object's value is learned for each schema on its own."""
     observation: str = field(default="atoms", metadata={"choices": OBSERVATIONS})
     """atoms: one bit per reachable atom (the environment's observation); tensor: the paper's
     predicate x object x object tensor, flattened, unreachable bits included."""

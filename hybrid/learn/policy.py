@@ -9,7 +9,8 @@ greedy and the random choice:
 * ``grounded``: only combinations that name a ground operator;
 * ``applicable``: only operators applicable in the state.
 
-Under a mask the greedy choice is the same schema-first, group-by-group argmax, each group taken
+With per-schema heads (``TrainConfig.heads``) each schema has its own values of each argument
+group, and the greedy choice reads the chosen schema's. Under a mask the greedy choice is the same schema-first, group-by-group argmax, each group taken
 among the values that some allowed operator still has, given the values chosen before it; the
 random choice is uniform over the allowed operators.
 """
@@ -25,7 +26,15 @@ from hybrid.model.encode import ActionGroups
 class ActionChooser:
     """Greedy and random factored actions for one task's :class:`ActionGroups`."""
 
-    def __init__(self, groups: ActionGroups, group_slices: tuple[slice, ...], mask: str = "none"):
+    def __init__(
+        self,
+        groups: ActionGroups,
+        group_slices: tuple[slice, ...],
+        mask: str = "none",
+        head_slices: list[list[slice]] | None = None,
+    ):
+        """``group_slices``: where each action group's values lie in the Q vector; ``head_slices``
+        (per-schema heads): for each schema, where its own values of each group lie."""
         if mask not in MASKS:
             raise ValueError(f"mask must be one of {', '.join(MASKS)}, not {mask!r}")
         self.groups = groups
@@ -33,9 +42,14 @@ class ActionChooser:
         self.slices = group_slices
         self.sizes = np.array([max(1, s) for s in groups.sizes], dtype=np.int64)
         self.arity = np.array(groups.schema_arity, dtype=np.int64)
+        self.head_slices = head_slices or [list(group_slices)] * int(self.sizes[0])
         self.codes = groups.operator_codes
         self.n_groups = len(self.sizes)
         self._all = np.arange(len(self.codes))
+
+    def slice_of(self, group: int, schema: int) -> slice:
+        """Where the Q values of ``group``'s values lie for an action of ``schema``."""
+        return self.slices[0] if group == 0 else self.head_slices[schema][group]
 
     def used(self, action: np.ndarray) -> np.ndarray:
         """Which groups an action vector uses (the schema's 1 + arity)."""
@@ -58,8 +72,9 @@ class ActionChooser:
         if allowed is None:
             schema = int(np.argmax(q[self.slices[0]]))
             action[0] = schema
+            heads = self.head_slices[schema]
             for k in range(1, 1 + int(self.arity[schema])):
-                action[k] = int(np.argmax(q[self.slices[k]]))
+                action[k] = int(np.argmax(q[heads[k]]))
             return action
         codes = self.codes[allowed] if len(allowed) else self.codes[:0]
         if not len(codes):  # nothing allowed: fall back to the unmasked choice (a wasted step)
@@ -68,7 +83,7 @@ class ActionChooser:
             column = codes[:, k]
             if column[0] < 0:  # the chosen schema uses no more groups
                 break
-            values = q[self.slices[k]]
+            values = q[self.slices[0] if k == 0 else self.head_slices[int(action[0])][k]]
             best = column[np.argmax(values[column])]
             action[k] = best
             codes = codes[column == best]

@@ -7,6 +7,11 @@ operation. For a transition whose action used the groups in ``used``:
 * local estimate (eq. 8): V_i(s') = max_a Q_i(s', a), each group on its own;
 * global estimate (eq. 6): V_i(s') = max over the used groups j of max_a Q_j(s', a), one value
   shared by all of them (eq. 7);
+* mean estimate (hybrid's): V_i(s') = the mean, over the groups that the greedy action in s'
+  uses, of their maxima: one value for all groups, read from the groups that the greedy choice
+  in s' really takes (the common target of Tavakoli et al. 2018's branching networks, over the
+  used groups only). The local estimate reads groups that s' may never train (an object group
+  where the best schema takes no object); this one does not;
 * Double DQN: the argmax is taken with the online network, its value read from the source
   network (for the global estimate, the group too is chosen by the online network);
 * target_i = r + gamma V_i(s'), and no bootstrap from a terminal s';
@@ -58,20 +63,31 @@ def next_state_values(
     used: torch.Tensor,
     estimate: str,
     q_next_online: torch.Tensor | None = None,
+    schema_groups: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """V_i(s') for every group of every transition: (batch, groups). ``q_next_online`` turns on
-    Double DQN (the online network picks, the source network evaluates)."""
+    Double DQN (the online network picks, the source network evaluates); ``schema_groups``
+    (schemas x groups, bool: the groups an action of each schema uses) is what the mean estimate
+    needs."""
     source = index.pad(q_next_source)
     if q_next_online is None:
         group_values = source.max(dim=2).values
         picker = group_values
+        schema = source[:, 0, :].argmax(dim=1)
     else:
         online = index.pad(q_next_online)
         choice = online.argmax(dim=2, keepdim=True)
         group_values = source.gather(2, choice).squeeze(2)
         picker = online.max(dim=2).values
+        schema = choice[:, 0, 0]
     if estimate == "local":
         return group_values
+    if estimate == "mean":
+        if schema_groups is None:
+            raise ValueError("the mean estimate needs schema_groups")
+        taken = schema_groups[schema]
+        mean = group_values.masked_fill(~taken, 0.0).sum(dim=1) / taken.sum(dim=1)
+        return mean.unsqueeze(1).expand_as(group_values)
     if estimate != "global":
         raise ValueError(f"estimate must be one of {', '.join(ESTIMATES)}, not {estimate!r}")
     masked = picker.masked_fill(~used, float("-inf"))
