@@ -131,7 +131,7 @@ def docs_table(data: dict) -> str:
             f"| kill-and-resume check | {'passed' if check['passed'] else 'FAILED'} |",
             "",
             "The full study (1,280 runs, cap 150K, stop at the first optimal test episode) is not timed here: "
-            "it needs up to 192M agent-iterations, about "
+            "it needs up to 192M agent-iterations: at worst about "
             f"{192e6 / max(q['agent_iterations_per_s'], 1) / 3600:.0f} hours at the whole-study rate above on this "
             "shared machine (less as runs stop early; boil-water-paper runs mostly do, make-ramen-paper runs mostly "
             "do not).",
