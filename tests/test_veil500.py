@@ -75,7 +75,7 @@ def test_tellmedave_slow_objectives_are_solved_optimally(name):
 
 
 def test_tellmedave_semantics_on_the_small_kitchen():
-    """The tap fills what stands on the sink; a lit burner heats; a closed fridge keeps its items."""
+    """The tap fills what stands on the sink; a lit burner heats; an open door cannot be opened again."""
     task = task_for_objective(find_objective("tellmedave", "boiling-water"))
 
     def run(names):
@@ -101,7 +101,7 @@ def test_tellmedave_semantics_on_the_small_kitchen():
         ]
     )
     assert "(state kettle hot)" in heated and "(near robot stove)" in heated
-    assert run(["(move_to microwave)", "(open microwave)", "(open microwave)"]) is None  # already open
+    assert run(["(move_to fridge)", "(open fridgeleftdoor)", "(open fridgeleftdoor)"]) is None  # already open
     assert run(["(move_to fridge)", "(open fridgeleftdoor)", "(move_to icecream_1)", "(grasp icecream_1)"])
 
 

@@ -5,7 +5,7 @@
 ;
 ; One schema stands for each family of the original's object-specific actions: `turn ?k` for
 ; turn_SinkKnob and turn_StoveKnob_1..4, `keep ?x ?t ?rel` for keep_On_Sink, keep_In_Microwave,
-; keep_On_StoveFire1..4 and the generic keep, `press_button ?b ?d` for the microwave, fridge, TV
+; keep_On_StoveFire1..4 and the generic keep, `press_button ?b` for the microwave, fridge, TV
 ; and remote power buttons, and so on. What each thing is and can do is a static fact of the
 ; problem (part_of, supports, controls, heats, water_tap, ...), so the same domain serves every
 ; room; docs/veil500.md maps the corpus's action words to these schemas.
@@ -220,10 +220,12 @@
     :effect (and (forall (?v - substance) (when (provides ?x ?v) (state ?to ?v)))
                  (when (goes_in ?x) (and (not (grasping robot ?x)) (in ?x ?to)))))
 
-  ; Add the scoop of ice cream a held spoon carries to a dish.
+  ; Add the scoop of ice cream a held spoon carries to a dish (the original's add_IceCreamScoop
+  ; names Spoon_1).
   (:action add_scoop
     :parameters (?spoon - item ?to - item)
-    :precondition (and (grasping robot ?spoon) (state ?spoon scoops_left) (not (= ?spoon ?to)))
+    :precondition (and (grasping robot ?spoon) (cutlery ?spoon spoon) (state ?spoon scoops_left)
+                       (not (= ?spoon ?to)))
     :effect (and (state ?to icecream) (not (state ?spoon scoops_left))))
 
   ; Scoop with one held item (a spoon) from another that has scoops left (the ice cream).
