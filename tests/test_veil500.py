@@ -176,7 +176,9 @@ def test_import_writes_20_rooms_and_448_plans(imported):
     summary = imported.summary()
     assert summary["actions"] == 8776 and summary["waits"] == 101 and summary["untranslated"] == 1
     kitchen = load_task(out / "domain.pddl", out / "problems" / "kitchen1.pddl")
-    assert 36 <= len(kitchen.objects) - 32 <= 41  # the room's objects beside the domain's constants
+    assert all(36 <= room["objects"] <= 41 for room in imported.rooms.values())
+    names = {name for name, _ in kitchen.objects}
+    assert {"kettle", "stovefire_2", "sinkknob", "fridgeleftdoor"} <= names
     steps = read_plan(
         out / imported.samples[0].plan_file,
         load_task(out / "domain.pddl", out / "problems" / f"{imported.samples[0].room}.pddl"),
