@@ -620,9 +620,10 @@ def write_report(store: Store, out: str | Path, command: str = "hybrid report") 
     ]
     best = [c for c in configs if c["success_rate"] == 1.0][:4] or configs[:4]
     if not any(c["success_rate"] == 1.0 for c in configs):
-        md.insert(
-            -3, "_No configuration found the optimum in every run; the best four by success, then speed:_\n"
-        )
+        md[-2:-2] = [
+            "_No configuration found the optimum in every run; the best four by success, then speed:_",
+            "",
+        ]
     for c in best:
         spread = (
             f"{_kilo(c['speed_mean'])} ± {_kilo(c['speed_std'])}"
