@@ -12,7 +12,7 @@ gripper of growing size, against pyperplan, Fast Downward and pymimir.
 * simulator: microseconds per state of ``applicable_mask`` (one Python int at a time) and of
   ``applicable_batch`` (256 states as one numpy array), the least CPU time of seven runs.
 * search: A* with LM-cut: hybrid (``astar``, its relevance projection and stubborn sets
-  included), pyperplan (``astar`` + ``lmcut``, after its grounding), Fast Downward
+  included; its default incremental LM-cut, and ``lmcut-plain``, every state from scratch), pyperplan (``astar`` + ``lmcut``, after its grounding), Fast Downward
   (``astar(lmcut())``, its own "Search time" line), and pymimir's eager A* with its hmax heuristic
   (pymimir has no LM-cut) and its breadth-first search. Each call runs in a child process
   killed at the limit; a planner that misses the limit on a size is not run on larger ones.
@@ -183,13 +183,14 @@ def measure_simulator(family: str, n: int, folder: Path) -> dict:
 
 def worker(planner: str, domain: str, problem: str, limit: float) -> dict:
     """One search, run in this (child) process; prints nothing but the JSON result."""
-    if planner == "hybrid":
+    if planner in ("hybrid", "hybrid-lmcut-plain"):
         from hybrid.model import load_task
         from hybrid.planning.planner import Limits, astar
         from hybrid.sim import Simulator  # noqa: F401  (numpy's import is not search time)
 
         task = load_task(domain, problem, use_cache=False)
-        result = astar(task, Limits(seconds=limit))
+        heuristic = "lmcut-plain" if planner == "hybrid-lmcut-plain" else "lmcut"
+        result = astar(task, Limits(seconds=limit), heuristic=heuristic)
         return {
             "status": result.status.value,
             "length": result.length,
@@ -246,11 +247,13 @@ def worker(planner: str, domain: str, problem: str, limit: float) -> dict:
         search = re.findall(r"Search time: ([0-9.]+)s", out.stdout)
         length = re.findall(r"Plan length: (\d+) step", out.stdout)
         total = re.findall(r"Total time: ([0-9.]+)s", out.stdout)
+        expanded = re.findall(r"Expanded (\d+) state", out.stdout)
         return {
             "status": "solved" if length else "failed",
             "length": int(length[-1]) if length else None,
             "search_s": float(search[-1]) if search else None,
             "total_s": float(total[-1]) if total else None,
+            "expanded": int(expanded[-1]) if expanded else None,
         }
     raise ValueError(planner)
 
@@ -261,7 +264,7 @@ def fast_downward() -> str:
     return str(Path(up_fast_downward.__file__).parent / "downward" / "fast-downward.py")
 
 
-PLANNERS = ["hybrid", "pyperplan", "fd", "pymimir-astar-hmax", "pymimir-bfs"]
+PLANNERS = ["hybrid", "hybrid-lmcut-plain", "pyperplan", "fd", "pymimir-astar-hmax", "pymimir-bfs"]
 
 
 def run_search(planner: str, domain: Path, problem: Path, limit: float) -> dict:
@@ -429,21 +432,35 @@ def markdown(report: dict) -> str:
             f"{num(r['one_state_us'])} | {num(r['batch_us_per_state'])} | {num(r['batch_speedup'])}x | "
             f"{num(r['task_mb'])} | {num(r['simulator_mb'])} |"
         )
+
+    def ratio(r, other):
+        mine, theirs = r.get("hybrid", {}), r.get(other, {})
+        if mine.get("status") != "solved" or theirs.get("status") != "solved":
+            return "–"
+        if not theirs.get("search_s"):
+            return "–"
+        return f"{mine['search_s'] / theirs['search_s']:.2g}x"
+
     lines += [
         "",
-        f"A* with LM-cut, search seconds (limit {report['search_limit_s']:.0f} s per call; pymimir has no "
-        "LM-cut: its A* runs with hmax, and its breadth-first search is shown too):",
+        f"A* with LM-cut, search seconds (limit {report['search_limit_s']:.0f} s per call; hybrid with its "
+        "incremental LM-cut, A*'s default, and with `lmcut-plain`, every state from scratch; pymimir has no "
+        "LM-cut: its A* runs with hmax, and its breadth-first search is shown too; ratios are hybrid's "
+        "default against the other's search time):",
         "",
-        "| task | optimum | hybrid A* | expanded | pyperplan A* | Fast Downward A* | pymimir A*(hmax) | pymimir bfs |",
-        "|---|---|---|---|---|---|---|---|",
+        "| task | optimum | hybrid A* | expanded | hybrid lmcut-plain | pyperplan A* | Fast Downward A* | "
+        "FD expanded | hybrid ÷ FD | hybrid ÷ pyperplan | pymimir A*(hmax) | pymimir bfs |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in report.get("search", {}).items():
         lengths = {e["length"] for k, e in r.items() if isinstance(e, dict) and e.get("status") == "solved"}
         optimum = next(iter(lengths)) if len(lengths) == 1 else ("disagree" if lengths else "?")
+        plain = r.get("hybrid-lmcut-plain", {"status": "not run"})
         lines.append(
-            f"| {name} | {optimum} | {search_cell(r['hybrid'])} | {r['hybrid'].get('expanded', '–')} | "
-            f"{search_cell(r['pyperplan'])} | {search_cell(r['fd'])} | {search_cell(r['pymimir-astar-hmax'])} | "
-            f"{search_cell(r['pymimir-bfs'])} |"
+            f"| {name} | {optimum} | {search_cell(r['hybrid'])} | {r['hybrid'].get('expanded') or '–'} | "
+            f"{search_cell(plain)} | {search_cell(r['pyperplan'])} | {search_cell(r['fd'])} | "
+            f"{r['fd'].get('expanded') or '–'} | {ratio(r, 'fd')} | {ratio(r, 'pyperplan')} | "
+            f"{search_cell(r['pymimir-astar-hmax'])} | {search_cell(r['pymimir-bfs'])} |"
         )
     lines += [
         "",
