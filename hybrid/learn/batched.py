@@ -107,10 +107,17 @@ def train_batched(
     progress: bool = False,
     loggers: Sequence[Logger] | None = None,
     max_batch: int | None = None,
+    flush_denormal: bool = True,
 ) -> list[TrainResult]:
     """Train one agent per configuration; ``results[i]`` is what ``train(task, configs[i])`` gives
     (``seconds`` and ``training_seconds`` are the batch's). Compatible configurations (same
-    :func:`batch_key`) are trained together, at most ``max_batch`` at a time."""
+    :func:`batch_key`) are trained together, at most ``max_batch`` at a time.
+
+    ``flush_denormal``: during the run, float32 values below 1.2e-38 count as zero (torch's
+    ``set_flush_denormal``, restored afterwards). They arise in Adam's moments of parameters whose
+    gradient is zero (the weights of atoms that never hold), and x86 computes on them slowly: the
+    updates get about 1.5x faster. A difference of that size changes no weight, so the runs stay
+    bit-identical to train()'s in the tests; ``False`` keeps train()'s arithmetic exactly."""
     configs = list(configs)
     if not configs:
         return []
@@ -142,7 +149,7 @@ def train_batched(
                 loggers=[loggers[i] for i in chunk] if loggers is not None else None,
                 reference=reference,
             )
-            for i, result in zip(chunk, batch.run(progress), strict=True):
+            for i, result in zip(chunk, batch.run(progress, flush_denormal=flush_denormal), strict=True):
                 results[i] = result
     return [r for r in results if r is not None]
 
@@ -199,6 +206,11 @@ class _Heap(RankBasedReplay):
         self.additions += 1
         if self.additions % self.resort_every == 0:
             self.resort()
+
+
+def _flushing_denormals() -> bool:
+    """Whether this thread treats float32 denormals as zero now (torch offers no getter)."""
+    return bool(torch.tensor([1e-39], dtype=torch.float32).mul(1.0).item() == 0.0)
 
 
 class _DeviceGroupIndex(GroupIndex):
@@ -665,7 +677,16 @@ class BatchedTrainer:
         self.current_bits = packed_to_vectors(self.current, self.envs[0].n_atoms, dtype=np.uint8)
         self.masks = np.stack([self.envs[a.env_index]._applicable[a.copy] for a in self.agents])
 
-    def run(self, progress: bool = False) -> list[TrainResult]:
+    def run(self, progress: bool = False, flush_denormal: bool = True) -> list[TrainResult]:
+        """Train the batch (see :func:`train_batched` for ``flush_denormal``)."""
+        flushing = _flushing_denormals()
+        torch.set_flush_denormal(flush_denormal)
+        try:
+            return self._run(progress)
+        finally:
+            torch.set_flush_denormal(flushing)
+
+    def _run(self, progress: bool) -> list[TrainResult]:
         agents_at_start = list(self.agents)
         total = sum(a.config.iterations for a in self.agents)
         bar = tqdm(
