@@ -245,3 +245,18 @@ def test_goals_from_annotations_and_the_optimum_beside_them(imported):
         assert verdict.goal and verdict.optimal_length <= verdict.human_length
         assert verdict.optimal == (verdict.optimal_length == verdict.human_length)
     assert {row["room"] for row in report.table()} == {"livingroom1"}
+
+
+@needs_veil
+def test_cli_import_and_replay_print_json(imported, tmp_path, capsys):
+    import json
+
+    from hybrid.cli import main
+
+    assert main(["veil500", "import", str(VEIL), str(tmp_path / "out"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["samples"] == 448
+    assert main(["veil500", "replay", str(imported.folder), "--implied-moves", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["sequences"] == 448 and data["clean"] + data["failed"] == 448
+    assert data["implied_moves"] and data["moves_added"] > 0
+    assert all(f["missing"] and f["cause"] for f in data["failures"])
