@@ -164,15 +164,24 @@ def main() -> None:
     }
     path = ROOT / "bench" / "results" / ("batched_quick.json" if args.quick else "batched.json")
     path.write_text(json.dumps(out, indent=2) + "\n")
-    if args.no_docs or args.quick:
-        return
+    if not (args.no_docs or args.quick):
+        write_docs(section(out), "batched")
+
+
+def section(out: dict) -> str:
+    """The docs/benchmarks.md section of a result (bench/results/batched.json)."""
+    results, rounds, iterations = out["results"], out["rounds"], out["iterations"]
+    single_iterations = out["single_iterations"]
     lines = [
         f"Command: `.venv/bin/python bench/bench_batched.py` ({out['date']}; {out['machine']}). An agent-iteration "
         "is one agent's environment step and batch-32 update (the paper's default configuration, hidden "
-        f"128-128); medians of {rounds} interleaved rounds; K agents ran {iterations} iterations each, the "
+        f"128-128); medians of {rounds} interleaved rounds; iterations per agent: "
+        f"{', '.join(f'K={k}: {int(v):,}' for k, v in iterations.items())}; the "
         f"single learner and SB3 {single_iterations:,}. Test episodes are included for hybrid, none for SB3. "
         "Rates per CPU second of the process (what one core gives; the machine is shared, load average "
-        f"{results[next(iter(results))]['load_average']} on 2 cores), wall-clock rates in the JSON.",
+        f"{results[next(iter(results))]['load_average']} on 2 cores), wall-clock rates in the JSON. The batched "
+        "learner flushes float32 denormals during its run (its default, see docs/vector.md); train() and SB3 "
+        "do not.",
         "",
         "| task | single (it/s) | SB3 DQN | K=10 | K=40 | K=160 | K=40 / SB3 | K=160 / SB3 | FLOP/agent-it | "
         "matmul GFLOP/s | share of it K=40 / K=160 |",
@@ -193,7 +202,7 @@ def main() -> None:
             f"Targets on {name} (>= {TARGETS['agent_iterations_per_s_per_core']:,} agent-iterations/s on one core "
             f"at K >= 40, >= {TARGETS['vs_sb3']:.0f}x SB3): {met}."
         )
-    write_docs("\n".join(lines), "batched")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
