@@ -44,9 +44,6 @@ def test_the_learners_paper_size_kitchen_problems_keep_their_size(problem, atoms
     assert (len(task.atoms), len(task.operators), len(explore(task).states)) == (atoms, operators, states)
 
 
-SLOW_OBJECTIVES = {"boiling-water", "making-ramen"}  # 6 s and 30 s of A* with LM-cut here
-
-
 def test_tellmedave_objectives_cover_the_corpus():
     objectives = load_objectives(find_domain("tellmedave"))
     assert {o.veil500 for o in objectives.values()} == CORPUS_OBJECTIVES
@@ -63,14 +60,8 @@ def _solved_optimally(name: str) -> None:
     assert task.goal_reached(state), name
 
 
-@pytest.mark.parametrize("name", sorted(set(load_objectives(find_domain("tellmedave"))) - SLOW_OBJECTIVES))
+@pytest.mark.parametrize("name", sorted(load_objectives(find_domain("tellmedave"))))
 def test_tellmedave_objectives_are_solved_optimally(name):
-    _solved_optimally(name)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(SLOW_OBJECTIVES))
-def test_tellmedave_slow_objectives_are_solved_optimally(name):
     _solved_optimally(name)
 
 
