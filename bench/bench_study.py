@@ -10,6 +10,7 @@ the check's outcome, the machine's load), the "study" section of docs/benchmarks
 
     nice -n 10 .venv/bin/python bench/bench_study.py --report     # the batched executor (default)
     nice -n 10 .venv/bin/python bench/bench_study.py --executor local   # one run per worker
+    nice -n 10 .venv/bin/python bench/bench_study.py --compare    # local vs batched on 16 runs
     .venv/bin/python bench/bench_study.py --summary                 # rewrite the docs section only
 """
 
@@ -99,6 +100,52 @@ def measure(store: Path, workers: int, kill_fraction: float, executor: str) -> d
     }
 
 
+COMPARE_STUDY = """\
+name = "executors"
+tasks = ["kitchen/boil-water-paper"]
+trials = 1
+iterations = 3000
+
+[factors]
+reward = ["ir", "otr"]
+estimate = ["global", "local"]
+source = ["target", "trainable"]
+memory = ["uer", "per"]
+
+[config]
+net = "drl2"
+"""
+
+
+def compare_executors(workers: int) -> dict:
+    """The same 16 runs (one network shape) through the local pool and the batched executor, one
+    after the other in this process's children, each into a new store; their rows must agree."""
+    folder = Path(tempfile.mkdtemp(prefix="hybrid-study-compare-"))
+    study = folder / "executors.toml"
+    study.write_text(COMPARE_STUDY, encoding="utf-8")
+    out = {"runs": 16, "workers": workers, "load_average_before": round(os.getloadavg()[0], 2)}
+    outcomes = {}
+    for executor, extra in (("local", []), ("batched", ["--batch", "8"])):
+        store = folder / f"{executor}.sqlite"
+        command = [sys.executable, "-m", "hybrid.cli", "study", str(study), "--store", str(store)]
+        command += ["--workers", str(workers), "--executor", executor, *extra, "--json"]
+        started = time.perf_counter()
+        finished = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
+        seconds = time.perf_counter() - started
+        outcomes[executor] = json.loads(finished.stdout)
+        with sqlite3.connect(store) as connection:
+            rows = dict(connection.execute("SELECT key, curves FROM results"))
+        out[executor] = {
+            "wall_s": round(seconds, 1),
+            "agent_iterations": outcomes[executor]["iterations"],
+            "agent_iterations_per_s": round(outcomes[executor]["iterations"] / seconds, 1),
+        }
+        out[executor + "_rows"] = rows
+    out["same_rows"] = out.pop("local_rows") == out.pop("batched_rows")
+    out["batched_vs_local"] = round(out["local"]["wall_s"] / out["batched"]["wall_s"], 2)
+    return out
+
+
 def docs_table(data: dict) -> str:
     q = data["quick"]
     check = q["kill_and_resume"]
@@ -129,6 +176,26 @@ def docs_table(data: dict) -> str:
             f"{check['duplicates']} in {check['resume_s']:.0f} s |",
             f"| stored results kept untouched; study complete | {check['kept_untouched']}; {check['complete']} |",
             f"| kill-and-resume check | {'passed' if check['passed'] else 'FAILED'} |",
+            *(
+                [
+                    "",
+                    f"Executors side by side ({data['compare']['runs']} runs of boil-water-paper, one network shape, "
+                    f"cap 3,000, {data['compare']['workers']} workers, load average "
+                    f"{data['compare']['load_average_before']:.1f}; `--compare`):",
+                    "",
+                    "| executor | wall clock | agent-iterations/s |",
+                    "|---|---|---|",
+                    f"| local (one run per worker) | {data['compare']['local']['wall_s']:.0f} s | "
+                    f"{data['compare']['local']['agent_iterations_per_s']:,.0f} |",
+                    f"| batched (--batch 8: two groups) | {data['compare']['batched']['wall_s']:.0f} s | "
+                    f"{data['compare']['batched']['agent_iterations_per_s']:,.0f} |",
+                    "",
+                    f"Batched / local: {data['compare']['batched_vs_local']:.2f}x faster; the two stores' curves "
+                    f"{'are identical' if data['compare']['same_rows'] else 'DIFFER'} run by run.",
+                ]
+                if "compare" in data
+                else []
+            ),
             "",
             "The full study (1,280 runs, cap 150K, stop at the first optimal test episode) is not timed here: "
             "it needs up to 192M agent-iterations: at worst about "
@@ -147,9 +214,18 @@ def main() -> int:
     parser.add_argument("--store", help="the study's store (default: a new temporary folder)")
     parser.add_argument("--report", action="store_true", help="then write the report into docs/study")
     parser.add_argument("--summary", action="store_true", help="only rewrite the docs section")
+    parser.add_argument(
+        "--compare", action="store_true", help="only time the local and batched executors on 16 runs"
+    )
     args = parser.parse_args()
     if args.summary:
         data = json.loads(RESULTS.read_text())
+    elif args.compare:
+        data = json.loads(RESULTS.read_text())
+        data["compare"] = compare_executors(args.workers)
+        data["compare"]["date"] = time.strftime("%Y-%m-%d")
+        RESULTS.write_text(json.dumps(data, indent=2) + "\n")
+        print(json.dumps(data["compare"], indent=2), flush=True)
     else:
         store = (
             Path(args.store)
