@@ -175,3 +175,12 @@ def test_bad_arguments(paper_task):
         env.step(env.action_space.sample())
     with pytest.raises(UsageError, match="seeds for 2 copies"):
         env.reset(seed=[1, 2, 3])
+
+
+@pytest.mark.parametrize("problem", ["kitchen", "livingroom"])
+def test_agrees_on_states_of_several_words(problem):
+    """Tell Me Dave's rooms: about a hundred atoms (two 64-bit words a state), conditional effects."""
+    task = load_task(*project_paths("tellmedave", problem))
+    assert len(task.atoms) > 64
+    seen = compare_with_sync(task, "intermediate", AutoresetMode.NEXT_STEP, steps=150, max_steps=30, n=4)
+    assert seen["truncated"] > 0 and seen["invalid"] > 0
