@@ -142,3 +142,15 @@ def test_denormal_flushing_is_scoped_to_the_run(paper_task, flush):
     single, _ = single_run(paper_task, config)
     for a, b in zip(weights(single.agent), weights(result.agent), strict=True):
         assert torch.equal(a, b)
+
+
+def test_states_of_several_words():
+    """Tell Me Dave's living room (99 atoms: two-word states in the replay memory, conditional effects)."""
+    task = load_task(*project_paths("tellmedave", "livingroom"))
+    base = TrainConfig(iterations=300, stop="none", max_episode_steps=60, test_every=2)
+    configs = [dataclasses.replace(base, seed=s) for s in (0, 1)]
+    logs = [MemoryLog() for _ in configs]
+    results = train_batched(task, configs, loggers=logs)
+    for config, result, log in zip(configs, results, logs, strict=True):
+        single, records = single_run(task, config)
+        assert_same_run(single, records, result, log.records)
