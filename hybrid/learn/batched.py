@@ -17,17 +17,19 @@ Each agent is what :func:`hybrid.learn.dqn.train` would train with the same :cla
   start when the config asks for one;
 * replay: per-agent ring memories stored side by side (states packed into words, so K large memories
   fit); uniform draws use each agent's generator as :class:`UniformReplay` does; rank-based PER draws
-  its strata per agent, finds ranks and importance weights for all agents at once, and keeps each
-  agent's binary heap with :class:`RankBasedReplay`'s own heap code;
+  each agent's strata, ranks and importance weights as :meth:`RankBasedReplay.sample` does and keeps
+  each agent's binary heap with :class:`RankBasedReplay`'s own heap code (heap updates are sequential
+  within an agent, so they run agent by agent: PER costs about a third of the speed);
+* denormals: flushed to zero during the run unless ``flush_denormal=False`` (see :func:`train_batched`);
 * test episodes, stop rules and logs: an agent's stacked weights are copied into its ``Agent`` and
   :func:`~hybrid.learn.dqn.greedy_episode` runs as in ``train``; an agent that meets its stop rule or
   its iteration cap leaves the batch (the stacks and Adam's moments shrink to the others).
 
 What is shared in one batch must be equal across its agents (the network's shape, the step's
 hyperparameters: see :data:`SHARED_FIELDS`); :func:`train_batched` splits a list of configurations
-into such batches and runs them one after another. Not supported (a :class:`UsageError`): run folders,
-resume and checkpoints (the study runner stores results itself; ``loggers`` receive the records
-``train`` writes to its metrics file).
+into such batches and runs them one after another. There are no run folders, checkpoints or resume
+(the study runner stores results itself; ``loggers`` receive the records ``train`` writes to its
+metrics file); ``demonstrations`` are refused with a :class:`UsageError`.
 """
 
 from __future__ import annotations
@@ -697,7 +699,6 @@ class BatchedTrainer:
             env.reset(seed=[a.config.seed for a in self.agents if self.envs[a.env_index] is env])
         self._reset_copies(list(range(len(self.agents))))
         loop_started = time.perf_counter()
-        done_count = 0
         try:
             while self.agents:
                 k = len(self.agents)
@@ -753,7 +754,6 @@ class BatchedTrainer:
                     if leaving:
                         for i in leaving:
                             self._finish(i, iteration)
-                        done_count += len(leaving)
                         self._keep([i for i in range(len(self.agents)) if i not in leaving])
                         if self.agents:
                             self._gather()
