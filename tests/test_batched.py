@@ -118,6 +118,13 @@ def test_incompatible_configurations_are_split_or_refused(paper_task):
         train_batched(paper_task, [a], device="cuda" if not torch.cuda.is_available() else "tpu")
     with pytest.raises(UsageError, match="loggers"):
         train_batched(paper_task, [a], loggers=[])
+    for option, words in (
+        ({"demonstrations": 5}, "demonstrations"),
+        ({"heads": "per-schema"}, "per-schema heads"),
+        ({"estimate": "mean"}, "the mean estimate"),
+    ):
+        with pytest.raises(UsageError, match=f"does not support {words}"):
+            train_batched(paper_task, [a, dataclasses.replace(a, **option)])
 
 
 def test_result_fields_are_train_results(paper_task):

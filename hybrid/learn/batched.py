@@ -29,7 +29,8 @@ What is shared in one batch must be equal across its agents (the network's shape
 hyperparameters: see :data:`SHARED_FIELDS`); :func:`train_batched` splits a list of configurations
 into such batches and runs them one after another. There are no run folders, checkpoints or resume
 (the study runner stores results itself; ``loggers`` receive the records ``train`` writes to its
-metrics file); ``demonstrations`` are refused with a :class:`UsageError`.
+metrics file); demonstrations, per-schema heads and the mean estimate are refused with a
+:class:`UsageError`.
 """
 
 from __future__ import annotations
@@ -126,10 +127,19 @@ def train_batched(
     if loggers is not None and len(loggers) != len(configs):
         raise UsageError(f"train_batched got {len(loggers)} loggers for {len(configs)} configurations")
     for config in configs:
-        if getattr(config, "demonstrations", 0):
+        unsupported = [
+            text
+            for text, present in (
+                ("demonstrations", config.demonstrations > 0),
+                ("per-schema heads", config.heads != "shared"),
+                ("the mean estimate", config.estimate == "mean"),
+            )
+            if present
+        ]
+        if unsupported:
             raise UsageError(
-                "the batched learner does not put demonstrations into its memories yet",
-                hint="train agents with demonstrations one at a time (hybrid train)",
+                f"the batched learner does not support {', '.join(unsupported)} yet",
+                hint="train such agents one at a time (hybrid train, or the study's local executor)",
             )
     if device != "cpu" and not device.startswith("cuda"):
         raise UsageError(f"unknown device {device!r}", hint="use cpu or cuda (cuda:N)")

@@ -49,7 +49,7 @@ class GroupIndex:
 
     def pad(self, q: torch.Tensor) -> torch.Tensor:
         """(batch, total) -> (batch, groups, width), -inf beyond each group's size."""
-        filler = torch.full((q.shape[0], 1), float("-inf"), dtype=q.dtype)
+        filler = torch.full((q.shape[0], 1), float("-inf"), dtype=q.dtype, device=q.device)
         return torch.cat([q, filler], dim=1)[:, self.padded]
 
     def taken(self, q: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
