@@ -140,12 +140,12 @@ def test_result_fields_are_train_results(paper_task):
 def test_denormal_flushing_is_scoped_to_the_run(paper_task, flush):
     """With or without flushing denormals the agents are their train() runs; the thread's setting
     is what it was before the call."""
-    from hybrid.learn.batched import _flushing_denormals
+    from hybrid.learn.nets import flushing_denormals
 
-    before = _flushing_denormals()
+    before = flushing_denormals()
     config = TrainConfig(iterations=400, stop="none", max_episode_steps=50, seed=7)
     (result,) = train_batched(paper_task, [config], flush_denormal=flush)
-    assert _flushing_denormals() == before
+    assert flushing_denormals() == before
     single, _ = single_run(paper_task, config)
     for a, b in zip(weights(single.agent), weights(result.agent), strict=True):
         assert torch.equal(a, b)

@@ -56,6 +56,7 @@ from hybrid.learn.dqn import (
     reference_plan,
     state_values,
 )
+from hybrid.learn.nets import denormals_flushed
 from hybrid.learn.replay import RankBasedReplay
 from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
 from hybrid.model.encode import packed_to_vectors
@@ -220,20 +221,6 @@ class _Heap(RankBasedReplay):
             self.resort()
 
 
-def _flushing_denormals() -> bool:
-    """Whether this thread treats float32 denormals as zero now (torch offers no getter)."""
-    return bool(torch.tensor([1e-39], dtype=torch.float32).mul(1.0).item() == 0.0)
-
-
-class _DeviceGroupIndex(GroupIndex):
-    """GroupIndex whose -inf padding is made on the Q values' device (GroupIndex.pad makes it on
-    the CPU, which a CUDA tensor cannot be concatenated with)."""
-
-    def pad(self, q: torch.Tensor) -> torch.Tensor:
-        filler = torch.full((q.shape[0], 1), float("-inf"), dtype=q.dtype, device=q.device)
-        return torch.cat([q, filler], dim=1)[:, self.padded]
-
-
 class _Stacked:
     """One parameter of the K networks with a leading K axis (``whole``, what the forward pass
     reads). Fused Adam computes a tensor's last elements (beyond its largest multiple of the SIMD
@@ -381,7 +368,7 @@ class BatchedTrainer:
             )
         prototype = self.agents[0].agent
         self.encoder = prototype.encoder
-        self.index = _DeviceGroupIndex(
+        self.index = GroupIndex(
             prototype.index.offsets.to(self.device),
             prototype.index.padded.to(self.device),
             prototype.index.total,
@@ -691,12 +678,8 @@ class BatchedTrainer:
 
     def run(self, progress: bool = False, flush_denormal: bool = True) -> list[TrainResult]:
         """Train the batch (see :func:`train_batched` for ``flush_denormal``)."""
-        flushing = _flushing_denormals()
-        torch.set_flush_denormal(flush_denormal)
-        try:
+        with denormals_flushed(flush_denormal):
             return self._run(progress)
-        finally:
-            torch.set_flush_denormal(flushing)
 
     def _run(self, progress: bool) -> list[TrainResult]:
         agents_at_start = list(self.agents)

@@ -185,6 +185,13 @@ def train(
 
     ``pause_at``: stop at the first episode end at or after this iteration, with a checkpoint
     (``stopped="paused"``); ``resume=True`` then goes on exactly as an unpaused run would."""
+    from hybrid.learn.nets import denormals_flushed
+
+    with denormals_flushed():  # about 1.5x faster updates, no weight changes in the tests
+        return _train(task, config, out, resume, progress, source, pause_at)
+
+
+def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult:
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
     run = RunFolder(out, resume=resume) if out is not None else NullRun()

@@ -9,6 +9,8 @@ Initialisation draws from an explicit ``torch.Generator``, so a seed fixes the w
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from itertools import pairwise
 
 import torch
@@ -75,3 +77,21 @@ def build_network(
 ) -> FactoredQNetwork:
     """A network from the registry's name (``drl1``..``drl4``)."""
     return FactoredQNetwork(input_size, group_sizes, NETWORKS[name], width, generator)
+
+
+def flushing_denormals() -> bool:
+    """Whether this thread treats float32 denormals as zero now (torch offers no getter)."""
+    return bool(torch.tensor([1e-39], dtype=torch.float32).mul(1.0).item() == 0.0)
+
+
+@contextmanager
+def denormals_flushed(on: bool = True) -> Iterator[None]:
+    """Within the block, float32 values below 1.2e-38 count as zero (torch.set_flush_denormal);
+    the thread's setting is restored afterwards. They arise in Adam's moments of parameters whose
+    gradient is zero (weights of atoms that never hold), and x86 computes on them slowly."""
+    before = flushing_denormals()
+    torch.set_flush_denormal(on)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(before)
