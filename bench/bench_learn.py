@@ -104,7 +104,7 @@ def main() -> None:
         f"Command: `.venv/bin/python bench/bench_learn.py` ({out['date']}; {out['machine']}). One iteration is "
         "one environment step and one batch-32 update; hidden layers 128-128; medians of "
         f"{rounds} interleaved rounds of {iterations:,} iterations. hybrid's figures include its greedy test "
-        "episode every 5 episodes; SB3's include no evaluation.",
+        "episode every 5 episodes; SB3's include no evaluation. train() flushes float32 denormals during its run (hybrid.learn.nets.denormals_flushed); SB3 does not.",
         "",
         "| task | hybrid UER (it/s) | hybrid PER | hybrid UER, tensor input | SB3 DQN (matched) | UER / SB3 | PER cost |",
         "|---|---|---|---|---|---|---|",

@@ -35,6 +35,9 @@ OUR_TASKS = ["boil-water", "make-ramen"]
 PAPER_BEST = {}  # the paper's default: IR, UER, local, DRL2, trainable (TrainConfig's defaults)
 IR_G_PER_TARGET = {"estimate": "global", "memory": "per", "source": "target"}
 CAP = 150_000
+# hybrid's own options (docs/learning.md): potential-based reward, the mean estimate, 50 of the
+# planner's plans in the replay memory before training
+PBR_MEAN_DEMOS = {"reward": "pbr", "estimate": "mean", "demonstrations": 50}
 
 # group -> (agent, tasks, options, seeds)
 GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
@@ -50,6 +53,18 @@ GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
     "ir-g-per-target-tensor": ("hybrid", PAPER_TASKS, {**IR_G_PER_TARGET, "observation": "tensor"}, 10),
     "default-ours": ("hybrid", OUR_TASKS, PAPER_BEST, 10),
     "otr-ours": ("hybrid", OUR_TASKS, {"reward": "otr"}, 10),
+    "demos": ("hybrid", PAPER_TASKS, {"demonstrations": 50}, 10),
+    "pbr-demos": ("hybrid", PAPER_TASKS, {"reward": "pbr", "demonstrations": 50}, 10),
+    "pbr-mean-demos": ("hybrid", PAPER_TASKS, PBR_MEAN_DEMOS, 10),
+    "pbr-mean-demos-everywhere": (
+        "hybrid",
+        PAPER_TASKS[:1],
+        {**PBR_MEAN_DEMOS, "starts": "reachable", "stop": "optimal-policy"},
+        5,
+    ),
+    "pbr-mean-demos-ours": ("hybrid", OUR_TASKS, PBR_MEAN_DEMOS, 10),
+    "mean": ("hybrid", PAPER_TASKS[:1], {"estimate": "mean"}, 10),
+    "pbr-mean": ("hybrid", PAPER_TASKS[:1], {"reward": "pbr", "estimate": "mean"}, 10),
 }
 
 
