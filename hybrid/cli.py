@@ -216,14 +216,16 @@ def cmd_demo(args) -> int:
     learned, learned_task = demo_learning(progress=sys.stderr.isatty(), iterations=args.iterations)
     print_demo_learning(learned_task, learned)
     from hybrid.intent.commands import print_story
-    from hybrid.learn.config import TrainConfig
-    from hybrid.pipeline import run_pipeline
+    from hybrid.pipeline import agent_config, run_pipeline
 
     instruction = "please boil some water"
-    print(f'\nfrom an instruction: hybrid run "{instruction}" (an agent trained until its first success)')
+    print(
+        f'\nfrom an instruction: hybrid run "{instruction}" (an agent with hybrid\'s best options: '
+        "potential-based reward, mean estimate, 50 of the planner's plans in its memory)"
+    )
     story = run_pipeline(
         instruction,
-        config=TrainConfig(iterations=args.iterations // 2, stop="first-success"),
+        config=agent_config(iterations=args.iterations // 2),
         progress=sys.stderr.isatty(),
         notify=lambda message: print(f"hybrid: {message}", file=sys.stderr),
     )

@@ -8,8 +8,8 @@ The paper's Fig. 1 as one function, :func:`run_pipeline`, each stage timed:
    names the closest objectives (``hybrid run`` exits with :data:`LOW_CONFIDENCE`).
 2. ``task``: the objective's goal from the domain's objectives.toml (a classifier trained on
    VEIL-500 names VEIL-500 objectives: they map through the objectives' ``veil500`` keys).
-3. ``learn``: an agent trained with the default :class:`~hybrid.learn.TrainConfig` (or the given
-   one); the run folder is cached under the cache directory, keyed by the task's content and the
+3. ``learn``: an agent trained with hybrid's best learning options (:data:`AGENT_OPTIONS`, on top
+   of :class:`~hybrid.learn.TrainConfig`'s defaults; or the given config); the run folder is cached under the cache directory, keyed by the task's content and the
    config, so a second call replays its learned plan without torch.
 4. ``judge``: the comparator against the planner's optimal plan. A learned plan that is not valid
    or misses the goal is replaced by the planner's plan, and the result says so
@@ -27,6 +27,19 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from hybrid.errors import NOT_UNDERSTOOD, UsageError
+
+# hybrid's best learning options (docs/learning.md, Results): the potential-based reward, the mean
+# estimate and 50 of the planner's plans in the replay memory. The pipeline wants a plan that works;
+# `hybrid train`'s defaults stay the paper's.
+AGENT_OPTIONS = {"reward": "pbr", "estimate": "mean", "demonstrations": 50}
+
+
+def agent_config(**overrides):
+    """The TrainConfig of the pipeline's agents: AGENT_OPTIONS, then ``overrides``."""
+    from hybrid.learn import TrainConfig
+
+    return TrainConfig(**{**AGENT_OPTIONS, **overrides})
+
 
 LOW_CONFIDENCE = NOT_UNDERSTOOD
 """Exit code of ``hybrid run`` when it cannot tell which objective an instruction asks for (13)."""
@@ -251,9 +264,7 @@ def run_pipeline(
 
     stage = time.perf_counter()
     if config is None:
-        from hybrid.learn import TrainConfig
-
-        config = TrainConfig()
+        config = agent_config()
     actions, operators, result.agent = learned_episode(task, objective, config, progress)
     seconds["learn"] = time.perf_counter() - stage
 

@@ -185,15 +185,13 @@ def cmd_intent_train(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from hybrid.pipeline import LOW_CONFIDENCE, run_pipeline
+    from hybrid.pipeline import LOW_CONFIDENCE, agent_config, run_pipeline
 
     config = None
     if args.iterations is not None:
         if args.iterations < 1:
             raise UsageError(f"--iterations must be at least 1, got {args.iterations}")
-        from hybrid.learn import TrainConfig
-
-        config = TrainConfig(iterations=args.iterations)
+        config = agent_config(iterations=args.iterations)
     if not 0.0 <= args.threshold <= 1.0:
         raise UsageError(f"--threshold must be between 0 and 1, got {args.threshold}")
 
