@@ -29,7 +29,9 @@ def demonstration_plans(task: Task, count: int, seed: int = 0) -> list[tuple[int
     if reference:
         out.append((task.initial_state, list(reference)))
     if count > len(out):
-        pool = [s for s in start_states(task, seed=seed).states if s != task.initial_state]
+        # on a task too large to enumerate, sample no more start states than the plans asked for
+        found = start_states(task, sample=count, seed=seed)
+        pool = [s for s in found.states if s != task.initial_state]
         picks = np.random.default_rng(seed).permutation(len(pool))[: count - len(out)]
         for index in picks:
             found = plan(task, "astar", start=pool[int(index)]).plan
