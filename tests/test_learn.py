@@ -389,16 +389,24 @@ def test_epsilon_decays_linearly_then_stays():
 
 
 def test_optimal_policy_stop_rule(corridor):
+    """hybrid's best options, started everywhere, stop at the optimal-policy rule on the corridor in
+    each of three seeds, and the policy check then finds the greedy policy optimal from at least
+    95 % of the reachable states (in these runs: 100 % after about 200 iterations)."""
     from hybrid.learn.check import check_policy
 
-    result = train(
-        corridor,
-        TrainConfig(iterations=8_000, seed=0, stop="optimal-policy", policy_target=0.6, starts="random"),
-    )
-    if result.stopped == "optimal-policy":
-        assert check_policy(corridor, result.agent).optimal >= 0.6
-    else:
-        assert result.iterations == 8_000
+    for seed in range(3):
+        config = TrainConfig(
+            iterations=8_000,
+            seed=seed,
+            stop="optimal-policy",
+            reward="pbr",
+            estimate="mean",
+            starts="reachable",
+            demonstrations=10,
+        )
+        result = train(corridor, config)
+        assert result.stopped == "optimal-policy", f"seed {seed}"
+        assert check_policy(corridor, result.agent).optimal >= 0.95, f"seed {seed}"
 
 
 # -- action choice ------------------------------------------------------------------------------
