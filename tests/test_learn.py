@@ -185,10 +185,25 @@ def test_double_dqn_evaluates_the_online_choice_with_the_source():
     assert local.tolist() == [[pytest.approx(0.3), pytest.approx(0.2)]]
 
 
+def _four_transitions(n_inputs: int, actions: np.ndarray, used: np.ndarray):
+    """A replay batch of four equal transitions (reward 1, not terminal, weight 1)."""
+    from hybrid.learn.replay import Batch
+
+    return Batch(
+        np.ones((4, n_inputs), np.uint8),
+        actions,
+        used,
+        np.ones(4, np.float32),
+        np.zeros((4, n_inputs), np.uint8),
+        np.zeros(4, bool),
+        np.ones(4, np.float32),
+        np.arange(4),
+    )
+
+
 def test_unused_groups_get_no_gradient(boil_water_paper):
     """An update whose actions use only the action group leaves the object groups' head rows alone."""
     from hybrid.learn.agent import Agent
-    from hybrid.learn.replay import Batch
     from hybrid.model.encode import ActionGroups
 
     groups = ActionGroups.of(boil_water_paper)
@@ -198,16 +213,7 @@ def test_unused_groups_get_no_gradient(boil_water_paper):
     g = len(groups.sizes)
     used = np.zeros((4, g), dtype=bool)
     used[:, 0] = True
-    batch = Batch(
-        np.ones((4, n), np.uint8),
-        np.zeros((4, g), np.int64),
-        used,
-        np.ones(4, np.float32),
-        np.zeros((4, n), np.uint8),
-        np.zeros(4, bool),
-        np.ones(4, np.float32),
-        np.arange(4),
-    )
+    batch = _four_transitions(n, np.zeros((4, g), np.int64), used)
     agent.update(batch)
     after = agent.network.head.weight.detach()
     rows = agent.network.group_slices
@@ -509,7 +515,6 @@ def test_per_schema_heads_update_only_the_chosen_schemas_values(boil_water_paper
     """An update on actions of one schema moves that schema's argument values, no other's; the
     greedy choice reads the chosen schema's own values."""
     from hybrid.learn.agent import Agent
-    from hybrid.learn.replay import Batch
     from hybrid.model.encode import ActionGroups
 
     groups = ActionGroups.of(boil_water_paper)
@@ -521,16 +526,7 @@ def test_per_schema_heads_update_only_the_chosen_schemas_values(boil_water_paper
     used = np.zeros((4, g), dtype=bool)
     used[:, : 1 + groups.schema_arity[schema]] = True
     before = agent.network.head.weight.detach().clone()
-    batch = Batch(
-        np.ones((4, n), np.uint8),
-        actions,
-        used,
-        np.ones(4, np.float32),
-        np.zeros((4, n), np.uint8),
-        np.zeros(4, bool),
-        np.ones(4, np.float32),
-        np.arange(4),
-    )
+    batch = _four_transitions(n, actions, used)
     agent.update(batch)
     after = agent.network.head.weight.detach()
     own = agent.chooser.slice_of(1, schema)

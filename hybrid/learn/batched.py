@@ -211,14 +211,7 @@ class _Heap(RankBasedReplay):
     def add_slot(self, slot: int, size: int) -> None:
         """The heap half of :meth:`RankBasedReplay.add` for a transition stored in ``slot``."""
         self.size = size
-        self.priority[slot] = self.max_priority
-        if self.position[slot] < 0:
-            self.position[slot] = len(self.heap)
-            self.heap.append(slot)
-        self._sift_up(self.position[slot], to_top=True)
-        self.additions += 1
-        if self.additions % self.resort_every == 0:
-            self.resort()
+        self.enter_at_top(slot)
 
 
 class _Stacked:

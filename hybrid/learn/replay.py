@@ -173,6 +173,12 @@ class RankBasedReplay(UniformReplay):
     # -- memory -----------------------------------------------------------------------------
     def add(self, observation, action, used, reward: float, next_observation, terminated: bool) -> int:
         slot = super().add(observation, action, used, reward, next_observation, terminated)
+        self.enter_at_top(slot)
+        return slot
+
+    def enter_at_top(self, slot: int) -> None:
+        """A transition just stored in ``slot`` enters the heap with the largest priority seen;
+        every ``resort_every`` additions the heap is re-sorted."""
         self.priority[slot] = self.max_priority
         if self.position[slot] < 0:
             self.position[slot] = len(self.heap)
@@ -181,7 +187,6 @@ class RankBasedReplay(UniformReplay):
         self.additions += 1
         if self.additions % self.resort_every == 0:
             self.resort()
-        return slot
 
     def rank_probabilities(self, n: int | None = None) -> np.ndarray:
         """P(rank) for ranks 1..n (n: the memory's size)."""

@@ -89,11 +89,15 @@ class LocalExecutor:
         self._pool = None
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict]:
-        if not runs:
+        yield from self._imap(execute, runs)
+
+    def _imap(self, function, jobs: Sequence) -> Iterator:
+        """``function`` over ``jobs`` in a spawned pool, results as they finish."""
+        if not jobs:
             return
         context = multiprocessing.get_context("spawn")
-        self._pool = context.Pool(min(self.workers, len(runs)), initializer=_pool_worker_init)
-        yield from self._pool.imap_unordered(execute, runs, chunksize=1)
+        self._pool = context.Pool(min(self.workers, len(jobs)), initializer=_pool_worker_init)
+        yield from self._pool.imap_unordered(function, jobs, chunksize=1)
         self._pool.close()
         self._pool.join()
         self._pool = None
@@ -182,7 +186,7 @@ def _batch_worker(job: tuple[list[Run], str]) -> list[dict]:
     return execute_batch(runs, device)
 
 
-class BatchedExecutor:
+class BatchedExecutor(LocalExecutor):
     """A pool of ``workers`` processes, each training a group of up to ``batch`` runs that share a
     task and a network shape as one computation (the batched learner). A group's rows come back
     when the whole group is done, so a killed study loses the groups in flight."""
@@ -192,28 +196,14 @@ class BatchedExecutor:
     def __init__(self, workers: int | None = None, batch: int = 40, device: str = "cpu"):
         if batch < 1:
             raise UsageError(f"--batch must be at least 1, got {batch}")
-        self.workers = workers or max(1, os.cpu_count() or 1)
+        super().__init__(workers)
         self.batch = batch
         self.device = device
-        self._pool = None
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict]:
-        if not runs:
-            return
         jobs = [(group, self.device) for group in batches(runs, self.batch)]
-        context = multiprocessing.get_context("spawn")
-        self._pool = context.Pool(min(self.workers, len(jobs)), initializer=_pool_worker_init)
-        for rows in self._pool.imap_unordered(_batch_worker, jobs, chunksize=1):
+        for rows in self._imap(_batch_worker, jobs):
             yield from rows
-        self._pool.close()
-        self._pool.join()
-        self._pool = None
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
-            self._pool = None
 
 
 EXECUTORS = {"local": LocalExecutor, "batched": BatchedExecutor, "ray": RayExecutor, "inline": InlineExecutor}
