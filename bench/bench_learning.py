@@ -11,6 +11,12 @@ goes to bench/results/learning.json and the "learning" section of docs/benchmark
     .venv/bin/python bench/bench_learning.py                   # the default job list, 2 workers
     .venv/bin/python bench/bench_learning.py --only default    # one group of jobs
     .venv/bin/python bench/bench_learning.py --summary         # rewrite the summary only
+    .venv/bin/python bench/bench_learning.py --batched         # hybrid's seeds of a group as one batch
+
+With ``--batched``, the remaining seeds of each (group, task) whose options the batched learner
+supports are trained as one batched computation (hybrid.learn.batched, bit-identical to train()
+for each seed: tests/test_batched.py); their ``iterations_per_s`` is then the batch's
+agent-iterations per second.
 """
 
 from __future__ import annotations
@@ -52,7 +58,12 @@ GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
     "default-tensor": ("hybrid", PAPER_TASKS, {**PAPER_BEST, "observation": "tensor"}, 10),
     "ir-g-per-target-tensor": ("hybrid", PAPER_TASKS, {**IR_G_PER_TARGET, "observation": "tensor"}, 10),
     "default-ours": ("hybrid", OUR_TASKS, PAPER_BEST, 10),
+    "default-tensor-ours": ("hybrid", OUR_TASKS, {**PAPER_BEST, "observation": "tensor"}, 10),
+    "ir-g-per-target-ours": ("hybrid", OUR_TASKS, IR_G_PER_TARGET, 10),
+    "ir-g-per-target-tensor-ours": ("hybrid", OUR_TASKS, {**IR_G_PER_TARGET, "observation": "tensor"}, 10),
     "otr-ours": ("hybrid", OUR_TASKS, {"reward": "otr"}, 10),
+    "sb3-dqn-ours": ("sb3-dqn", OUR_TASKS, {}, 10),
+    "sb3-maskable-ppo-ours": ("sb3-maskable-ppo", OUR_TASKS, {}, 10),
     "demos": ("hybrid", PAPER_TASKS, {"demonstrations": 50}, 10),
     "pbr-demos": ("hybrid", PAPER_TASKS, {"reward": "pbr", "demonstrations": 50}, 10),
     "pbr-mean-demos": ("hybrid", PAPER_TASKS, PBR_MEAN_DEMOS, 10),
@@ -86,6 +97,72 @@ def job_key(job: dict) -> str:
     return f"{job['group']}|{job['task']}|{job['seed']}|{job['cap']}"
 
 
+def batchable(job: dict) -> bool:
+    """Whether the batched learner trains this job (it refuses demonstrations, per-schema heads
+    and the mean estimate; the optimal-policy stop rule checks policies one agent at a time)."""
+    options = job["options"]
+    return (
+        job["agent"] == "hybrid"
+        and not options.get("demonstrations")
+        and options.get("heads", "shared") == "shared"
+        and options.get("estimate") != "mean"
+        and options.get("stop", "first-optimal") != "optimal-policy"
+    )
+
+
+def _record(job: dict, result, task, config, seconds: float, iterations_per_s: float) -> dict:
+    from hybrid.learn.check import check_policy
+
+    policy = check_policy(task, result.agent, max_steps=config.max_episode_steps, seed=job["seed"])
+    record = {
+        "success": result.success,
+        "first_success_iteration": result.first_success_iteration,
+        "first_optimal_iteration": result.first_optimal_iteration,
+        "iterations": result.iterations,
+        "policy_reaches_goal": policy.reaches_goal,
+        "policy_optimal": policy.optimal,
+        "policy_states": policy.states,
+        "iterations_per_s": iterations_per_s,
+    }
+    return _stamp(record, job, seconds)
+
+
+def _stamp(record: dict, job: dict, seconds: float) -> dict:
+    record.update(
+        key=job_key(job),
+        group=job["group"],
+        task=job["task"],
+        seed=job["seed"],
+        cap=job["cap"],
+        seconds=round(seconds, 2),
+    )
+    return record
+
+
+def run_bundle(bundle: list[dict]) -> list[dict]:
+    """One (group, task, cap)'s seeds trained as one batch."""
+    import torch
+
+    torch.set_num_threads(1)
+    from hybrid.domains import resolve
+    from hybrid.learn import TrainConfig
+    from hybrid.learn.batched import train_batched
+    from hybrid.model import load_task
+
+    task = load_task(*resolve("kitchen", bundle[0]["task"]))
+    configs = [TrainConfig(iterations=j["cap"], seed=j["seed"], **j["options"]) for j in bundle]
+    started = time.perf_counter()
+    results = train_batched(task, configs)
+    seconds = time.perf_counter() - started
+    rate = sum(r.iterations for r in results) / max(results[0].training_seconds, 1e-9)
+    records = []
+    for job, config, result in zip(bundle, configs, results):
+        record = _record(job, result, task, config, seconds, rate)
+        record["batch"] = len(bundle)
+        records.append(record)
+    return records
+
+
 def run_job(job: dict) -> dict:
     import torch
 
@@ -97,21 +174,11 @@ def run_job(job: dict) -> dict:
     started = time.perf_counter()
     if job["agent"] == "hybrid":
         from hybrid.learn import TrainConfig, train
-        from hybrid.learn.check import check_policy
 
         config = TrainConfig(iterations=job["cap"], seed=job["seed"], **job["options"])
         result = train(task, config)
-        policy = check_policy(task, result.agent, max_steps=config.max_episode_steps, seed=job["seed"])
-        record = {
-            "success": result.success,
-            "first_success_iteration": result.first_success_iteration,
-            "first_optimal_iteration": result.first_optimal_iteration,
-            "iterations": result.iterations,
-            "policy_reaches_goal": policy.reaches_goal,
-            "policy_optimal": policy.optimal,
-            "policy_states": policy.states,
-            "iterations_per_s": result.iterations / max(result.training_seconds, 1e-9),
-        }
+        rate = result.iterations / max(result.training_seconds, 1e-9)
+        return _record(job, result, task, config, time.perf_counter() - started, rate)
     else:
         from baselines.rl import RL_BASELINES
         from hybrid.learn.dqn import reference_plan
@@ -126,15 +193,11 @@ def run_job(job: dict) -> dict:
             "first_optimal_iteration": run.first_optimal_iteration,
             "iterations": run.iterations,
         }
-    record.update(
-        key=job_key(job),
-        group=job["group"],
-        task=job["task"],
-        seed=job["seed"],
-        cap=job["cap"],
-        seconds=round(time.perf_counter() - started, 2),
-    )
-    return record
+    return _stamp(record, job, time.perf_counter() - started)
+
+
+def run_item(item: dict | list[dict]) -> list[dict]:
+    return run_bundle(item) if isinstance(item, list) else [run_job(item)]
 
 
 def done_keys() -> set[str]:
@@ -230,16 +293,31 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--cap", type=int, default=CAP)
     parser.add_argument("--summary", action="store_true", help="only rewrite the summary and the docs")
+    parser.add_argument(
+        "--batched", action="store_true", help="train each group's remaining hybrid seeds as one batch"
+    )
     args = parser.parse_args()
     if not args.summary:
         todo = [j for j in jobs(args.only or list(GROUPS), args.cap) if job_key(j) not in done_keys()]
         print(f"{len(todo)} runs to do", flush=True)
+        items: list = []
+        bundles: dict[tuple, list[dict]] = {}
+        for job in todo:
+            if args.batched and batchable(job):
+                key = (job["group"], job["task"], job["cap"])
+                if key not in bundles:
+                    bundles[key] = []
+                    items.append(bundles[key])
+                bundles[key].append(job)
+            else:
+                items.append(job)
         RESULTS.parent.mkdir(parents=True, exist_ok=True)
         with multiprocessing.get_context("spawn").Pool(args.workers) as pool, open(RESULTS, "a") as out:
-            for record in pool.imap_unordered(run_job, todo):
-                out.write(json.dumps(record) + "\n")
-                out.flush()
-                print(json.dumps(record), flush=True)
+            for records in pool.imap_unordered(run_item, items):
+                for record in records:
+                    out.write(json.dumps(record) + "\n")
+                    out.flush()
+                    print(json.dumps(record), flush=True)
     data = summarise()
     from bench_foundation import write_docs
 
