@@ -383,6 +383,27 @@ def test_reachable_starts_are_the_policy_checks_states(corridor):
     assert PolicyChecker(corridor).starts == found.states
 
 
+def test_sampled_start_states_keep_their_optimal_plans(corridor):
+    """Where the task is too large to enumerate, each sampled state comes with the planner's plan
+    (demonstrations reuse it instead of planning again): valid from that state, reaching the goal,
+    as long as the exact distance."""
+    from hybrid.learn.check import start_states
+    from hybrid.planning.exact import explore
+    from hybrid.sim import simulator_of
+
+    found = start_states(corridor, max_states=2, sample=4, seed=3)
+    exact = explore(corridor).distances
+    sim = simulator_of(corridor)
+    assert found.sampled and found.plans is not None and len(found.plans) == len(found.states) > 0
+    for state, steps, distance in zip(found.states, found.plans, found.distances, strict=True):
+        assert len(steps) == distance == exact[state]
+        for operator in steps:
+            assert corridor.operators[operator].applicable(state)
+            state = sim.successor(state, operator)
+        assert corridor.goal_reached(state)
+    assert start_states(corridor).plans is None  # enumerated: exact distances, no plans kept
+
+
 def test_epsilon_decays_linearly_then_stays():
     constant = TrainConfig(epsilon=0.1)
     assert constant.epsilon_at(0) == constant.epsilon_at(10**6) == 0.1

@@ -43,6 +43,8 @@ class StartStates:
     distances: list[int]
     sampled: bool  # True: a seeded sample, not every reachable state
     dead_ends: int  # reachable states from which no plan reaches the goal (left out)
+    # sampled only: the planner's optimal plan from each state (demonstrations reuse them)
+    plans: list[list[int]] | None = None
 
 
 def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed: int = 0) -> StartStates:
@@ -65,7 +67,7 @@ def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed
     from hybrid.registry import plan
 
     sim = simulator_of(task)
-    seen, starts, lengths, dead = set(), [], [], 0
+    seen, starts, lengths, plans, dead = set(), [], [], [], 0
     walker = random.Random(int(np.random.default_rng(seed).integers(2**31)))
     attempts = 0
     while len(starts) < sample and attempts < 20 * sample:
@@ -80,7 +82,8 @@ def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed
             continue
         starts.append(state)
         lengths.append(len(result.plan))
-    return StartStates(starts, lengths, True, dead)
+        plans.append(list(result.plan))
+    return StartStates(starts, lengths, True, dead, plans)
 
 
 class PolicyChecker:

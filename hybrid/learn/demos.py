@@ -31,12 +31,14 @@ def demonstration_plans(task: Task, count: int, seed: int = 0) -> list[tuple[int
     if count > len(out):
         # on a task too large to enumerate, sample no more start states than the plans asked for
         found = start_states(task, sample=count, seed=seed)
+        known = dict(zip(found.states, found.plans, strict=True)) if found.plans is not None else {}
         pool = [s for s in found.states if s != task.initial_state]
         picks = np.random.default_rng(seed).permutation(len(pool))[: count - len(out)]
         for index in picks:
-            found = plan(task, "astar", start=pool[int(index)]).plan
-            if found:
-                out.append((pool[int(index)], list(found)))
+            start = pool[int(index)]
+            steps = known.get(start) or plan(task, "astar", start=start).plan  # sampled: planned already
+            if steps:
+                out.append((start, list(steps)))
     return out
 
 
