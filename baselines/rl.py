@@ -130,6 +130,9 @@ def run_sb3(
                         return False
             return True
 
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's own makes a folder per run in /tmp
     start = time.perf_counter()
     model.learn(total_timesteps=iterations, callback=Tester())
     seconds = time.perf_counter() - start
