@@ -48,6 +48,9 @@ GROUPS: dict[str, dict] = {
     "default-tensor": {"observation": "tensor"},
     "best": BEST,
     "best-tensor": {**BEST, "observation": "tensor"},
+    # the same with the greedy and random choice restricted to applicable operators
+    "best-masked": {**BEST, "mask": "applicable"},
+    "best-masked-tensor": {**BEST, "mask": "applicable", "observation": "tensor"},
 }
 BATCHABLE = {"default", "default-tensor"}
 
@@ -200,7 +203,8 @@ def docs_section(data: dict) -> str:
         f"Run {data['date']} ({data['machine']}); `nice -n 10 python bench/bench_veil500_learning.py"
         f" --cap {caps[0] if len(caps) == 1 else 'N'}`; figures in `bench/results/veil500_learning.json`. "
         "Groups: `default` is the paper's best configuration (IR, UER, local, DRL2, trainable), "
-        "`best` adds hybrid's options (potential-based reward, the mean estimate, 50 demonstrations); "
+        "`best` adds hybrid's options (potential-based reward, the mean estimate, 50 demonstrations), "
+        "`best-masked` restricts its choices to applicable operators (`--mask applicable`); "
         "`-tensor`: the paper's predicate x object x object input instead of one bit per reachable atom. "
         "Runs stop at the first optimal test episode or at the cap; iterations as median [IQR] over the "
         "runs that got there; the policy check runs from a seeded sample of start states (random walks, "
@@ -240,7 +244,12 @@ def main() -> int:
         "--rooms", nargs="*", default=["kitchen1"], help="kitchens to learn in (default: kitchen1)"
     )
     parser.add_argument("--tasks", nargs="*", default=list(OBJECTIVES), choices=list(OBJECTIVES))
-    parser.add_argument("--groups", nargs="*", default=list(GROUPS), choices=list(GROUPS))
+    parser.add_argument(
+        "--groups",
+        nargs="*",
+        default=["default", "best-masked", "default-tensor", "best-masked-tensor"],
+        choices=list(GROUPS),
+    )
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--cap", type=int, default=50_000)
     parser.add_argument("--check-sample", type=int, default=100, help="start states of the policy check")
