@@ -89,16 +89,16 @@ def test_lmcut_matches_the_forward_walk_and_is_admissible(seed):
     assert checked > 500  # the generator gives enough solvable states to mean something
 
 
-def _goal_reachable_without(relaxed: RelaxedTask, state: int, owners) -> bool:
-    """Whether the relaxed goal is reachable from ``state`` when no relaxed action of ``owners``
-    may be used (a plain fixpoint, independent of the heuristic's code)."""
-    excluded = set(owners)
+def _goal_reachable_without_actions(relaxed: RelaxedTask, state: int, actions: int) -> bool:
+    """Whether the relaxed goal is reachable from ``state`` when none of the relaxed actions in the
+    mask ``actions`` may be used (a plain fixpoint, independent of the heuristic's code). The other
+    relaxed actions of the same operators may: a landmark is a set of relaxed actions."""
     reached = set(relaxed.state_atoms(state))
     changed = True
     while changed:
         changed = False
         for a in range(relaxed.n_actions):
-            if relaxed.owner[a] in excluded or not set(relaxed.pre[a]) <= reached:
+            if actions >> a & 1 or not set(relaxed.pre[a]) <= reached:
                 continue
             new = set(relaxed.add[a]) - reached
             if new:
@@ -122,13 +122,17 @@ def test_incremental_lmcut_inherits_landmarks_of_the_child(seed):
             value, landmarks = relaxed.lmcut_landmarks(parent)
             if value == INF:
                 continue
-            child_value, child_landmarks = relaxed.lmcut_from(child, landmarks, operator)
+            child_value, child_landmarks = relaxed.lmcut_from(child, landmarks, operator, parent)
             assert (child_value == INF) == (relaxed.lmcut(child) == INF)
             if child_value == INF:
                 continue
-            assert child_value == sum(cost for _, cost in child_landmarks)
-            for owners, _ in child_landmarks:
-                assert not _goal_reachable_without(relaxed, child, owners), (task.operators, child, owners)
+            assert child_value == sum(landmark.cost for landmark in child_landmarks)
+            for landmark in child_landmarks:
+                assert not _goal_reachable_without_actions(relaxed, child, landmark.actions), (
+                    task.operators,
+                    child,
+                    landmark,
+                )
             distance = space.distances[child]
             if distance is not None:
                 assert child_value <= distance, (task.operators, child, child_value, distance)

@@ -22,10 +22,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
 from hybrid.model.task import Task, set_bits
 
 INF = math.inf
+
+
+class Landmark(NamedTuple):
+    """One cut of LM-cut: the budgets (operator, clause) it draws on, its cost, and its relaxed
+    actions as a mask (which actions of an operator it holds decides whether a child keeps it)."""
+
+    owners: tuple[int, ...]
+    cost: int
+    actions: int
 
 
 class RelaxedTask:
@@ -78,8 +88,10 @@ class RelaxedTask:
                 add.append(effect)
                 owner.append(len(budget))
 
+        operator_actions: list[range] = []  # operator -> its relaxed actions (consecutive)
         for op in task.operators:
             first = len(budget)
+            first_action = len(pre)
             for pos, neg in op.preconditions:
                 relaxed_action(pos, neg, op.add, op.delete & negated)
                 for effect in op.conditional:
@@ -91,6 +103,7 @@ class RelaxedTask:
                     )
                 budget.append(1)
             operator_owners.append(frozenset(range(first, len(budget))))
+            operator_actions.append(range(first_action, len(pre)))
         for pos, neg in task.goal:
             pre.append(atoms(pos, neg) or [self.init_atom])
             add.append([self.goal_atom])
@@ -102,6 +115,9 @@ class RelaxedTask:
         self.operator_owners = operator_owners  # operator -> the owners of its relaxed actions
         self.budget = budget
         self.n_actions = len(pre)
+        self.operator_actions = operator_actions
+        self.pre_mask = [sum(1 << p for p in pre_atoms) for pre_atoms in pre]  # over relaxed atoms
+        self.false_bit = [(a, 1 << f) for a, f in false_atom.items()]
         self.pre_count = [len(p) for p in pre]
         consumers: list[list[int]] = [[] for _ in range(size + 2)]
         for a, pre_atoms in enumerate(pre):
@@ -123,6 +139,21 @@ class RelaxedTask:
         """The relaxed atoms true in ``state``: its atoms, the negations it makes true, init."""
         false_atom = self.false_atom
         return [*set_bits(state), *(false_atom[a] for a in set_bits(self.negated & ~state)), self.init_atom]
+
+    def fired(self, state: int, operator: int) -> int:
+        """The relaxed actions of ``operator`` whose precondition holds in ``state`` (its clause and,
+        for a conditional effect, the condition), as a mask over relaxed actions: what applying it
+        in ``state`` gives a relaxed plan."""
+        relaxed = state | (1 << self.init_atom)
+        for atom, bit in self.false_bit:
+            if not state >> atom & 1:
+                relaxed |= bit
+        mask = 0
+        pre_mask = self.pre_mask
+        for a in self.operator_actions[operator]:
+            if pre_mask[a] & ~relaxed == 0:
+                mask |= 1 << a
+        return mask
 
     def _hmax(
         self,
@@ -247,35 +278,39 @@ class RelaxedTask:
         return self._lmcut(state, list(self.budget), 0, None)
 
     def lmcut_from(
-        self, state: int, parent_landmarks: list[tuple[tuple[int, ...], int]], operator: int
-    ) -> tuple[float, list[tuple[tuple[int, ...], int]]]:
-        """LM-cut of ``state``, reached by ``operator`` from a state whose landmarks (owner tuples
-        and costs) were ``parent_landmarks``, and the landmarks of ``state``.
+        self, state: int, parent_landmarks: list[Landmark], operator: int, parent: int
+    ) -> tuple[float, list[Landmark]]:
+        """LM-cut of ``state``, reached by ``operator`` from ``parent``, whose landmarks were
+        ``parent_landmarks``, and the landmarks of ``state``.
 
-        A landmark of the parent that holds no relaxed action of ``operator`` is one of ``state``
-        too: a relaxed plan from ``state`` after ``operator`` is one from the parent (the relaxed
-        state after ``operator`` holds ``state``), so it uses the landmark, and not at
-        ``operator``. Those are kept with their costs, taken off the budgets, and the cuts go on
-        from there (Pommerening and Helmert 2013, incremental LM-cut): fewer cuts, the same hmax
-        pass. The sum stays admissible (a cost partitioning over landmarks of ``state``); it can
-        differ from :meth:`lmcut` either way.
+        A landmark of the parent that holds none of the relaxed actions ``operator`` fires in the
+        parent (:meth:`fired`) is one of ``state`` too: those fired actions followed by a relaxed
+        plan from ``state`` make a relaxed plan from the parent (the relaxed state they reach holds
+        ``state``), which hits the landmark, and not at ``operator``. Those are kept with their
+        costs, taken off the budgets, and the cuts go on from there (Pommerening and Helmert 2013,
+        incremental LM-cut): fewer cuts, the same hmax pass. The sum stays admissible (a cost
+        partitioning over landmarks of ``state``); it can differ from :meth:`lmcut` either way.
+        Asking for the fired actions, not all of the operator's, keeps the heating landmark of a
+        kettle when a knob is turned under an empty burner (its effect on the kettle did not fire).
         """
-        touched = self.operator_owners[operator]
+        kept = self.kept(parent_landmarks, self.fired(parent, operator))
         budget = list(self.budget)
-        kept = []
         total = 0
-        for owners, value in parent_landmarks:
-            if touched.isdisjoint(owners):
-                kept.append((owners, value))
-                total += value
-                for o in owners:
-                    budget[o] -= value
+        for landmark in kept:
+            total += landmark.cost
+            for o in landmark.owners:
+                budget[o] -= landmark.cost
         value = self._lmcut(state, budget, total, kept)
         return value, kept
 
-    def lmcut_landmarks(self, state: int) -> tuple[float, list[tuple[tuple[int, ...], int]]]:
-        """LM-cut of ``state`` and its landmarks: (relaxed-action owners, cost) per cut."""
-        found: list[tuple[tuple[int, ...], int]] = []
+    @staticmethod
+    def kept(landmarks, fired: int) -> list[Landmark]:
+        """The landmarks that hold none of the relaxed actions in ``fired``."""
+        return [landmark for landmark in landmarks if not landmark.actions & fired]
+
+    def lmcut_landmarks(self, state: int) -> tuple[float, list[Landmark]]:
+        """LM-cut of ``state`` and its landmarks, one per cut."""
+        found: list[Landmark] = []
         return self._lmcut(state, list(self.budget), 0, found), found
 
     def _lmcut(self, state: int, budget: list[int], total: int, found: list | None) -> float:
@@ -306,6 +341,7 @@ class RelaxedTask:
                         zone.append(p)
             goal_cost = cost[goal]
             cut_owners = set()
+            cut_actions = 0
             for q in zone:
                 for a in achievers[q]:
                     p = chosen[a]
@@ -320,6 +356,7 @@ class RelaxedTask:
                         or self._outside_zone(p, cut, mark, cost, goal_cost, chosen)
                     ):
                         cut_owners.add(owner[a])
+                        cut_actions |= 1 << a
             if not cut_owners:
                 return total  # cannot happen when the goal's hmax is finite and positive
             smallest = min(budget[o] for o in cut_owners)
@@ -327,7 +364,7 @@ class RelaxedTask:
             for o in cut_owners:
                 budget[o] -= smallest
             if found is not None:
-                found.append((tuple(cut_owners), smallest))
+                found.append(Landmark(tuple(cut_owners), smallest, cut_actions))
             self._lower(cost, chosen, pre_max, budget, list(cut_owners), justified)
         return total
 
@@ -395,20 +432,20 @@ class IncrementalLMCut:
         self.relaxed = RelaxedTask(task)
         # per evaluated state; an inherited landmark is the parent's own tuple, so memory grows by
         # about one new cut per state
-        self.landmarks: dict[int, tuple[tuple[tuple[int, ...], int], ...]] = {}
+        self.landmarks: dict[int, tuple[Landmark, ...]] = {}
 
     def inherited(self, parent: int, operator: int) -> float:
         """The cost of the landmarks of ``parent`` (evaluated) that a child reached by ``operator``
         keeps: a lower bound on the child's distance, without a heuristic call."""
-        touched = self.relaxed.operator_owners[operator]
-        return sum(value for owners, value in self.landmarks[parent] if touched.isdisjoint(owners))
+        kept = self.relaxed.kept(self.landmarks[parent], self.relaxed.fired(parent, operator))
+        return sum(landmark.cost for landmark in kept)
 
     def __call__(self, state: int, parent: int | None = None, operator: int | None = None) -> float:
         known = self.landmarks.get(parent) if parent is not None else None
         if known is None:
             value, found = self.relaxed.lmcut_landmarks(state)
         else:
-            value, found = self.relaxed.lmcut_from(state, known, operator)
+            value, found = self.relaxed.lmcut_from(state, known, operator, parent)
         self.landmarks[state] = tuple(found)
         return value
 

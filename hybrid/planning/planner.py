@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 
 from hybrid.errors import UsageError
 from hybrid.model.task import Task
+from hybrid.planning.dominance import Dominance
 from hybrid.planning.heuristics import HEURISTICS, INF, heuristic_for
 from hybrid.planning.pruning import StubbornSets
 from hybrid.planning.relevance import relevant_projection
@@ -296,6 +297,7 @@ def _astar(
     heuristic: str | None = None,
     start: int | None = None,
     reduce: bool = True,
+    dominance: bool = True,
 ) -> PlanResult:
     """A* with an admissible heuristic (default: LM-cut, see :mod:`hybrid.planning.heuristics`).
 
@@ -306,6 +308,10 @@ def _astar(
     heuristic call. With the incremental LM-cut the key is also at least the cost of the parent's
     landmarks the child keeps (landmarks of the child: a lower bound on its h*), which costs no
     heuristic call and sends a child that only wastes a step straight to the next f-layer.
+
+    ``reduce`` expands strong stubborn sets only (:mod:`hybrid.planning.pruning`); ``dominance``
+    drops a state when a stored one reached as cheaply has the same atoms plus positive ones
+    (:mod:`hybrid.planning.dominance`), checked when it is popped, before its heuristic is computed.
     """
     began = time.perf_counter()
     name = heuristic or heuristic_for(task)
@@ -316,9 +322,14 @@ def _astar(
     planner = f"astar({name})"
     sim = simulator_of(task)
     prune = StubbornSets(task).prune if reduce else None
+    dominating = Dominance(task) if dominance else None
+    if not dominating:
+        dominating = None  # no positive atoms
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
     best_g: dict[int, int] = {initial: 0}
+    if dominating is not None:
+        dominating.add(initial)
     parents: dict[int, tuple[int, int] | None] = {initial: None}
     h_value: dict[int, float] = {}
     counter = 0
@@ -328,6 +339,9 @@ def _astar(
     deadline = began + limits.seconds if limits.seconds is not None else INF
     applicable_mask, successor = sim.applicable_mask, sim.successor
     sim.applicable_mask(initial)  # build the simulator's tables now, inside the time limit
+
+    def statistics() -> dict:
+        return {"evaluations": evaluations, **({"dominated": dominating.pruned} if dominating else {})}
 
     def stopped() -> PlanResult:
         seconds = time.perf_counter() - began
@@ -340,7 +354,7 @@ def _astar(
             len(best_g),
             seconds,
             f"stopped after {count(expanded, 'expansion')} and {seconds:.2f} s (limit)",
-            {"evaluations": evaluations},
+            statistics(),
         )
 
     if time.perf_counter() > deadline:  # the heuristic's and the simulator's set-up took the budget
@@ -352,6 +366,8 @@ def _astar(
             continue  # a stale entry: the state was reached more cheaply since
         estimate = h_value.get(state)
         if estimate is None:
+            if dominating is not None and dominating.dominated(state, g, best_g):
+                continue  # a state stored since holds more and was reached as cheaply
             link = parents[state] if uses_parent else None
             estimate = h_value[state] = h(state) if link is None else h(state, *link)
             evaluations += 1
@@ -372,7 +388,7 @@ def _astar(
                 expanded,
                 len(best_g),
                 time.perf_counter() - began,
-                stats={"evaluations": evaluations},
+                stats=statistics(),
             )
         expanded += 1
         if expanded >= node_limit or time.perf_counter() > deadline:
@@ -391,6 +407,8 @@ def _astar(
                 known = h_value.get(child)
                 if known == INF:
                     continue
+                if dominating is not None and child not in best_g:
+                    dominating.add(child)
                 best_g[child] = child_g
                 parents[child] = (state, op)
                 if known is not None:
@@ -410,7 +428,7 @@ def _astar(
         len(best_g),
         time.perf_counter() - began,
         "every state with a relaxed plan was explored; none satisfies the goal",
-        {"evaluations": evaluations},
+        statistics(),
     )
 
 

@@ -131,39 +131,54 @@ class StubbornSets:
             mask |= adders[a] | deleters[a]
         return mask & ~(1 << o)
 
-    def _enablers(self, clauses, state: int) -> int:
-        """Operators that can satisfy one chosen unsatisfied literal of every clause: of each
-        clause's unsatisfied literals, the one with the fewest achievers (the stubborn set grows
-        from these; a goal that twenty pourings could make true but one tap too picks the tap)."""
+    def _enablers(self, clauses, state: int, stubborn: int) -> int:
+        """Operators that can satisfy one chosen unsatisfied literal of every clause (a necessary
+        enabling set, or for the goal a disjunctive action landmark). Any choice keeps the set
+        stubborn; the one taken adds the fewest operators not already in ``stubborn``, then the
+        fewest achievers (a goal that twenty pourings could make true but one tap too picks the tap;
+        a ``keep`` that needs the kettle held or the sink near picks the one the set already has)."""
         adders, deleters = self.adders, self.deleters
         mask = 0
         for pos, neg in clauses:
             best = None
-            for a in _bits(pos & ~state):
-                if best is None or adders[a].bit_count() < best.bit_count():
-                    best = adders[a]
-            for a in _bits(neg & state):
-                if best is None or deleters[a].bit_count() < best.bit_count():
-                    best = deleters[a]
+            best_key = None
+            for atom_mask, table in ((pos & ~state, adders), (neg & state, deleters)):
+                while atom_mask:
+                    low = atom_mask & -atom_mask
+                    atom_mask ^= low
+                    candidate = table[low.bit_length() - 1]
+                    key = ((candidate & ~stubborn).bit_count(), candidate.bit_count())
+                    if best_key is None or key < best_key:
+                        best, best_key = candidate, key
+                        if key[0] == 0:
+                            break
+                if best_key is not None and best_key[0] == 0:
+                    break
             if best is not None:
                 mask |= best
+                stubborn |= best
         return mask
 
-    def prune(self, state: int, applicable: int) -> int:
-        """The applicable operators of a strong stubborn set of ``state`` (not a goal state)."""
-        if applicable & (applicable - 1) == 0:
-            return applicable  # zero or one operator: nothing to reduce
-        stubborn = todo = self._enablers(self.goal, state)
+    def _closure(self, stubborn: int, state: int, applicable: int) -> int:
+        """The strong stubborn set grown from the operators in ``stubborn``: interfering operators
+        of its applicable ones, a necessary enabling set of its inapplicable ones."""
+        todo = stubborn
         interferes, preconditions = self.interferes, self.preconditions
         while todo:
             low = todo & -todo
             todo ^= low
             o = low.bit_length() - 1
-            new = interferes[o] if applicable & low else self._enablers(preconditions[o], state)
+            new = interferes[o] if applicable & low else self._enablers(preconditions[o], state, stubborn)
             new &= ~stubborn
             if new:
                 stubborn |= new
                 todo |= new
             if applicable & ~stubborn == 0:
                 break  # every applicable operator is in: no reduction possible
-        return applicable & stubborn
+        return stubborn
+
+    def prune(self, state: int, applicable: int) -> int:
+        """The applicable operators of a strong stubborn set of ``state`` (not a goal state)."""
+        if applicable & (applicable - 1) == 0:
+            return applicable  # zero or one operator: nothing to reduce
+        return applicable & self._closure(self._enablers(self.goal, state, 0), state, applicable)
