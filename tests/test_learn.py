@@ -567,3 +567,43 @@ def test_per_schema_heads_update_only_the_chosen_schemas_values(boil_water_paper
 def test_per_schema_heads_learn_the_corridor(corridor):
     result = train(corridor, TrainConfig(iterations=6_000, seed=0, heads="per-schema"))
     assert result.success and result.optimal
+
+
+def test_tensor_input_is_the_full_tensor_network_computed_compactly(boil_water_paper):
+    """The paper's tensor input: the network keeps only the first-layer columns of reachable atoms
+    (the other inputs are 0 in every state). Its weights are the full network's for the same seed,
+    its Q values and an Adam step agree with the full network's on the scattered tensor, and the
+    full network's other columns never move."""
+    from hybrid.learn.agent import Agent
+    from hybrid.model.encode import ActionGroups
+
+    groups = ActionGroups.of(boil_water_paper)
+    agent = Agent(
+        boil_water_paper, groups, TrainConfig(observation="tensor"), torch.Generator().manual_seed(5)
+    )
+    encoder, compact = agent.encoder, agent.network
+    assert encoder.size == len(boil_water_paper.atoms) < encoder.tensor_size == 640  # docs/learning.md
+    full = FactoredQNetwork(encoder.tensor_size, agent.heads.sizes, 2, 128, torch.Generator().manual_seed(5))
+    columns = torch.from_numpy(encoder.columns)
+    assert torch.equal(full._linears[0].weight[:, columns], compact._linears[0].weight)
+    for mine, theirs in list(zip(compact.parameters(), full.parameters(), strict=True))[1:]:
+        assert torch.equal(mine, theirs)
+    rng = np.random.default_rng(0)
+    bits = rng.integers(0, 2, size=(32, encoder.size)).astype(np.uint8)
+    x_compact = torch.from_numpy(encoder(bits)).float()
+    x_full = torch.from_numpy(encoder.tensor(bits)).float()
+    assert torch.allclose(compact(x_compact), full(x_full), atol=1e-6)
+    targets = torch.from_numpy(rng.normal(size=(32, sum(agent.heads.sizes)))).float()
+    before = full._linears[0].weight.detach().clone()
+    for network, x in ((compact, x_compact), (full, x_full)):
+        optimizer = torch.optim.Adam(network.parameters(), lr=1e-3)
+        for _ in range(3):
+            optimizer.zero_grad()
+            ((network(x) - targets) ** 2).mean().backward()
+            optimizer.step()
+    assert torch.allclose(full._linears[0].weight[:, columns], compact._linears[0].weight, atol=1e-6)
+    others = torch.ones(encoder.tensor_size, dtype=torch.bool)
+    others[columns] = False
+    assert torch.equal(full._linears[0].weight[:, others], before[:, others])
+    with pytest.raises(ValueError, match="no tensor"):
+        Agent(boil_water_paper, groups, TrainConfig(), torch.Generator()).encoder.tensor(bits)

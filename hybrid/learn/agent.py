@@ -3,8 +3,8 @@
 :class:`Agent` is the narrow interface the training loop, the policy check and ``hybrid act``
 share: ``q_values`` (a batch of observations -> Q values), ``act`` (epsilon-greedy), ``update``
 (one gradient step on a replay batch, returning the new priorities) and ``sync_target``.
-:class:`ObservationEncoder` turns the environment's one-bit-per-atom observation into the
-network's input: the same bits, or the paper's tensor (predicate x object x object, flattened).
+:class:`ObservationEncoder` says what the network sees: the environment's one bit per atom, for
+the paper's tensor input (predicate x object x object, flattened) too, computed compactly.
 """
 
 from __future__ import annotations
@@ -24,27 +24,43 @@ from hybrid.model.task import Task
 
 
 class ObservationEncoder:
-    """atoms: the observation as it is; tensor: scattered into the TensorView's flat positions."""
+    """What the network sees: the environment's one bit per reachable atom, for both inputs.
+
+    ``tensor`` is the paper's predicate x object x object tensor (Fig. 9), flattened. Only the
+    positions of reachable atoms (``columns``) are ever 1; the others are 0 in every state, so
+    their first-layer weights never act on the output and never get a gradient. A fully connected
+    network on the tensor therefore computes what one on the atom bits computes with those
+    columns' weights, and that is how it is computed here (``size`` inputs instead of
+    ``tensor_size``, 8,000 against 544 in a VEIL-500 kitchen). What the tensor input changes is the
+    first layer's initialisation: it is drawn as for the full tensor (bound 1/sqrt(tensor_size)
+    instead of 1/sqrt(atoms), :class:`~hybrid.learn.nets.FactoredQNetwork`), from the same draws
+    as the full network's. The results equal the full network's up to float rounding (the sums run
+    over the same non-zero terms in another order); :meth:`tensor` gives the full input."""
 
     def __init__(self, task: Task, kind: str):
         self.kind = kind
         n_atoms = len(task.atoms)
+        self.size = n_atoms  # the network's inputs
         if kind == "tensor":
             view = TensorView.of(task)
-            self.flat_index = view.flat_index
+            self.columns = np.asarray(view.flat_index, dtype=np.int64)
             self.shape = view.shape
-            self.size = int(np.prod(view.shape))
+            self.tensor_size = int(np.prod(view.shape))
         else:
-            self.flat_index = None
+            self.columns = None
             self.shape = (n_atoms,)
-            self.size = n_atoms
+            self.tensor_size = None
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
+        return np.asarray(observation, dtype=np.uint8)
+
+    def tensor(self, observation: np.ndarray) -> np.ndarray:
+        """The paper's flattened tensor of an observation (the ``tensor`` input in full)."""
+        if self.columns is None:
+            raise ValueError("the atoms input has no tensor")
         observation = np.asarray(observation, dtype=np.uint8)
-        if self.flat_index is None:
-            return observation
-        out = np.zeros((*observation.shape[:-1], self.size), dtype=np.uint8)
-        out[..., self.flat_index] = observation
+        out = np.zeros((*observation.shape[:-1], self.tensor_size), dtype=np.uint8)
+        out[..., self.columns] = observation
         return out
 
 
@@ -111,7 +127,15 @@ class Agent:
         self.encoder = ObservationEncoder(task, config.observation)
         sizes = tuple(max(1, s) for s in groups.sizes)
         self.heads = HeadLayout.of(sizes, groups.schema_arity, config.heads)
-        self.network = build_network(config.net, self.encoder.size, self.heads.sizes, config.width, generator)
+        self.network = build_network(
+            config.net,
+            self.encoder.size,
+            self.heads.sizes,
+            config.width,
+            generator,
+            self.encoder.tensor_size,
+            self.encoder.columns,
+        )
         self.target = copy.deepcopy(self.network) if config.source == "target" else None
         if self.target is not None:
             self.target.requires_grad_(False)

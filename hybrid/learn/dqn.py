@@ -257,6 +257,7 @@ def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult
                 "groups": list(env.groups.sizes),
                 "group_names": list(env.groups.names),
                 "input_size": agent.encoder.size,
+                "tensor_size": agent.encoder.tensor_size,
             }
         )
 

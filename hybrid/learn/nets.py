@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from itertools import pairwise
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -31,11 +32,21 @@ class FactoredQNetwork(nn.Module):
         hidden_layers: int = 2,
         width: int = 128,
         generator: torch.Generator | None = None,
+        declared_inputs: int | None = None,
+        columns: np.ndarray | None = None,
     ):
         super().__init__()
         if hidden_layers < 1:
             raise ValueError("a factored Q-network needs at least one hidden layer")
+        if (declared_inputs is None) != (columns is None) or (
+            columns is not None and len(columns) != input_size
+        ):
+            raise ValueError("a compact input needs its declared size and one column per input")
         self.input_size = input_size
+        # a compact input: the network of a ``declared_inputs``-wide input whose other positions
+        # are always 0, keeping only the first layer's ``columns`` (see reset_parameters)
+        self.declared_inputs = declared_inputs
+        self.columns = None if columns is None else np.asarray(columns, dtype=np.int64)
         self.group_sizes = tuple(int(s) for s in group_sizes)
         layers: list[nn.Module] = []
         size = input_size
@@ -52,12 +63,23 @@ class FactoredQNetwork(nn.Module):
         self.reset_parameters(generator)
 
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
-        """torch's default Linear initialisation, drawn from ``generator``."""
+        """torch's default Linear initialisation, drawn from ``generator``. With a compact input,
+        the first layer is drawn at its declared width (the same draws, so the same weights, as
+        the full network's) and only its ``columns`` are kept."""
+        first = self._linears[0]
         for module in self.modules():
-            if isinstance(module, nn.Linear):
+            if not isinstance(module, nn.Linear):
+                continue
+            if module is first and self.columns is not None:
+                full = torch.empty(module.out_features, self.declared_inputs)
+                nn.init.kaiming_uniform_(full, a=math.sqrt(5), generator=generator)
+                with torch.no_grad():
+                    module.weight.copy_(full[:, torch.from_numpy(self.columns)])
+                bound = 1.0 / math.sqrt(self.declared_inputs)
+            else:
                 nn.init.kaiming_uniform_(module.weight, a=math.sqrt(5), generator=generator)
                 bound = 1.0 / math.sqrt(module.in_features)
-                nn.init.uniform_(module.bias, -bound, bound, generator=generator)
+            nn.init.uniform_(module.bias, -bound, bound, generator=generator)
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         # the layers called directly: the same computation as self.head(self.trunk(x)) without
@@ -73,10 +95,19 @@ class FactoredQNetwork(nn.Module):
 
 
 def build_network(
-    name: str, input_size: int, group_sizes: tuple[int, ...], width: int, generator: torch.Generator
+    name: str,
+    input_size: int,
+    group_sizes: tuple[int, ...],
+    width: int,
+    generator: torch.Generator,
+    declared_inputs: int | None = None,
+    columns: np.ndarray | None = None,
 ) -> FactoredQNetwork:
-    """A network from the registry's name (``drl1``..``drl4``)."""
-    return FactoredQNetwork(input_size, group_sizes, NETWORKS[name], width, generator)
+    """A network from the registry's name (``drl1``..``drl4``); ``declared_inputs`` and
+    ``columns``: a compact input (:class:`FactoredQNetwork`)."""
+    return FactoredQNetwork(
+        input_size, group_sizes, NETWORKS[name], width, generator, declared_inputs, columns
+    )
 
 
 def flushing_denormals() -> bool:
