@@ -69,7 +69,7 @@ GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
     "pbr-mean-demos": ("hybrid", PAPER_TASKS, PBR_MEAN_DEMOS, 10),
     "pbr-mean-demos-everywhere": (
         "hybrid",
-        PAPER_TASKS[:1],
+        PAPER_TASKS,
         {**PBR_MEAN_DEMOS, "starts": "reachable", "stop": "optimal-policy"},
         5,
     ),
