@@ -324,19 +324,19 @@ class BatchedTrainer:
             )
             for copy, k in enumerate(members):
                 placement[k] = (index, copy)
-        pools: dict[int, list[int]] = {}
+        pools: dict = {}  # seed -> StartStates, found once per seed
         for k, config in enumerate(configs):
             # exactly train's construction order: the torch.Generator, the numpy Generator, the walker
             generator = torch.Generator().manual_seed(config.seed)
             rng = np.random.default_rng(config.seed)
             walker = random.Random(int(rng.integers(2**31))) if config.starts == "random" else None
             start_pool = None
-            if config.starts == "reachable":  # the policy check's start states, as train finds them
-                if config.seed not in pools:
-                    from hybrid.learn.check import start_states
+            if (config.starts == "reachable" or config.stop == "optimal-policy") and config.seed not in pools:
+                from hybrid.learn.check import start_states
 
-                    pools[config.seed] = start_states(task, seed=config.seed).states
-                start_pool = pools[config.seed]
+                pools[config.seed] = start_states(task, seed=config.seed)  # as train finds them
+            if config.starts == "reachable":  # the policy check's start states
+                start_pool = pools[config.seed].states
             test_env = environment_for(task, config)
             agent = Agent(task, test_env.groups, config, generator)
             heap = _Heap(1, config.alpha, config.resort_every) if config.memory == "per" else None
@@ -344,7 +344,9 @@ class BatchedTrainer:
             if config.stop == "optimal-policy":
                 from hybrid.learn.check import PolicyChecker
 
-                checker = PolicyChecker(task, max_steps=config.max_episode_steps, seed=config.seed)
+                checker = PolicyChecker(
+                    task, max_steps=config.max_episode_steps, seed=config.seed, found=pools[config.seed]
+                )
             self.agents.append(
                 _AgentState(
                     config,

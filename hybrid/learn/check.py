@@ -90,11 +90,19 @@ class PolicyChecker:
     """The start states and their distances, found once; calling it checks an agent's policy."""
 
     def __init__(
-        self, task: Task, max_steps: int = 500, max_states: int = 20_000, sample: int = 1_000, seed: int = 0
+        self,
+        task: Task,
+        max_steps: int = 500,
+        max_states: int = 20_000,
+        sample: int = 1_000,
+        seed: int = 0,
+        found: StartStates | None = None,
     ):
+        """``found``: start states already found (by :func:`start_states` with these arguments)."""
         self.task = task
         self.max_steps = max_steps
-        found = start_states(task, max_states, sample, seed)
+        if found is None:
+            found = start_states(task, max_states, sample, seed)
         self.starts, self.distances, self.sampled, self.dead = (
             found.states,
             found.distances,

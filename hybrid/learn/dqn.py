@@ -208,11 +208,13 @@ def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult
     generator = torch.Generator().manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     walker = random.Random(int(rng.integers(2**31))) if config.starts == "random" else None
-    start_pool = None
-    if config.starts == "reachable":  # the policy check's start states, found the same seeded way
+    start_pool = found = None
+    if config.starts == "reachable" or config.stop == "optimal-policy":
         from hybrid.learn.check import start_states
 
-        start_pool = start_states(task, seed=config.seed).states
+        found = start_states(task, seed=config.seed)  # found once for both uses
+    if config.starts == "reachable":  # the policy check's start states
+        start_pool = found.states
     agent = Agent(task, env.groups, config, generator)
     memory_class = MEMORIES[config.memory]
     memory_options = (
@@ -288,7 +290,7 @@ def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult
     if config.stop == "optimal-policy":
         from hybrid.learn.check import PolicyChecker
 
-        checker = PolicyChecker(task, max_steps=config.max_episode_steps, seed=config.seed)
+        checker = PolicyChecker(task, max_steps=config.max_episode_steps, seed=config.seed, found=found)
     loop_started = time.perf_counter()
     try:
         while iteration < config.iterations:
