@@ -1,4 +1,4 @@
-"""N copies of one task as a gymnasium ``VectorEnv``, stepped together by the numpy batch simulator.
+"""N copies of a task as a gymnasium ``VectorEnv``, stepped together by the numpy batch simulator.
 
 :class:`HybridVectorEnv` is what ``gymnasium.vector.SyncVectorEnv`` over N :class:`~hybrid.env.HybridEnv`
 would be, computed as one batch: the copies' states are one ``(N, words)`` uint64 array (see
@@ -32,11 +32,19 @@ Conventions (gymnasium 1.x):
 
 An action that names no ground operator, or an inapplicable one, leaves the copy unchanged and pays
 the step penalty, as in HybridEnv (there is no ``strict`` mode here).
+
+Several tasks: given a sequence of tasks instead of one, copy i runs ``tasks[i % len(tasks)]``
+(:attr:`HybridVectorEnv.task_of` says which). The tasks must share one grounded model, the same
+atoms and the same ground operators, so that one observation and one action space serve them all:
+one problem with several goals (objectives, or the goals of VEIL-500's annotated sequences) or
+several initial states. Each copy has its own goal, initial state and intermediate-reward cap; a
+copy i is what a HybridEnv on its own task gives.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -72,7 +80,7 @@ class HybridVectorEnv(VectorEnv):
 
     def __init__(
         self,
-        task: Task,
+        task: Task | Sequence[Task],
         num_envs: int,
         *,
         reward: str = "intermediate",
@@ -96,7 +104,31 @@ class HybridVectorEnv(VectorEnv):
             raise UsageError(
                 f"unknown autoreset_mode {autoreset_mode!r}", hint=f"choose one of {names}"
             ) from None
-        # one HybridEnv checks the arguments and gives the spaces, the groups and the reward rule
+        tasks = [task] if isinstance(task, Task) else list(task)
+        if not tasks:
+            raise UsageError("HybridVectorEnv needs at least one task")
+        task = tasks[0]
+        for other in tasks[1:]:
+            if other.atoms != task.atoms or other.operators != task.operators:
+                raise UsageError(
+                    f"tasks {task.name} and {other.name} do not share one grounded model (atoms and ground "
+                    "operators differ), so one observation and action space cannot serve both",
+                    hint="give tasks of one problem that differ in goal or initial state only",
+                )
+        # one HybridEnv per task checks the arguments and gives the spaces, groups and reward rules
+        envs = [
+            HybridEnv(
+                t,
+                reward=reward,
+                max_steps=max_steps,
+                step_penalty=step_penalty,
+                atom_reward=atom_reward,
+                goal_reward=goal_reward,
+                gamma=gamma,
+                groups=groups,
+            )
+            for t in tasks[1:]
+        ]
         self.single_env = HybridEnv(
             task,
             reward=reward,
@@ -108,6 +140,7 @@ class HybridVectorEnv(VectorEnv):
             groups=groups,
         )
         self.task = task
+        self.tasks = tuple(tasks)
         self.num_envs = num_envs
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
@@ -126,8 +159,14 @@ class HybridVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
 
         words = self.n_words
-        self._goal_words = pack_states([task.goal_atoms], words)[0]
-        self._initial = self.simulator.initial_packed.copy()
+        # copy i runs tasks[i % T]: its goal atoms, initial state and reward cap, one row each
+        self.task_of = np.arange(num_envs, dtype=np.int64) % len(tasks)
+        self._goal_tests = [self.simulator] + [simulator_of(t) for t in tasks[1:]]
+        self._goal_words = pack_states([tasks[j].goal_atoms for j in self.task_of], words)
+        self._initial = pack_states([tasks[j].initial_state for j in self.task_of], words)
+        if len(tasks) > 1:
+            caps = np.array([self.single_env.rule.cap] + [e.rule.cap for e in envs], dtype=np.int64)
+            self.rule = replace(self.rule, cap=caps[self.task_of])
         # decoding group vectors: a mixed-radix key of the groups a schema uses, searched among the
         # operators' keys
         sizes = np.array([max(1, s) for s in self.groups.sizes], dtype=np.int64)
@@ -154,7 +193,7 @@ class HybridVectorEnv(VectorEnv):
         self._group_splits = np.cumsum([m.shape[1] for m in self.groups.group_masks_of_operators])[:-1]
 
         n = num_envs
-        self._states = np.repeat(self._initial[None, :], n, axis=0)
+        self._states = self._initial.copy()
         self._steps = np.zeros(n, dtype=np.int64)
         self._seen = np.zeros((n, words), dtype=np.uint64)
         self._paid = np.zeros(n, dtype=np.int64)
@@ -222,7 +261,7 @@ class HybridVectorEnv(VectorEnv):
         after = np.where(valid[:, None], self.simulator.successor_batch(before, safe), before)
         self._states = after
         self._steps += 1
-        success = self.simulator.goal_reached_batch(after)
+        success = self._goal_reached(after)
         terminated = valid & success
         goal = self._goal_words
         goal_before = self._count(before & goal)
@@ -241,7 +280,7 @@ class HybridVectorEnv(VectorEnv):
         applied = np.where(valid, operators, -1)
         info_extra: dict[str, Any] = {}
         if resetting.any():  # next-step autoreset: these copies start over instead
-            self._reset_rows(resetting, np.repeat(self._initial[None, :], n, axis=0))
+            self._reset_rows(resetting, self._initial)
             rewards[resetting] = 0.0
             terminated = terminated & ~resetting
             truncated = truncated & ~resetting
@@ -256,7 +295,7 @@ class HybridVectorEnv(VectorEnv):
                     "goal_atoms": np.where(ended, goal_after, 0),
                 }
                 info_extra["_final_info"] = ended.copy()
-                self._reset_rows(ended, np.repeat(self._initial[None, :], n, axis=0))
+                self._reset_rows(ended, self._initial)
                 applied = np.where(ended, -1, applied)  # these copies' info is their reset's
                 invalid[ended] = 0
             self._autoreset = np.zeros(n, dtype=bool)
@@ -293,8 +332,20 @@ class HybridVectorEnv(VectorEnv):
         index = np.asarray(copies, dtype=np.int64)
         if not len(index) or index.min() < 0 or index.max() >= self.num_envs:
             raise UsageError(f"keep needs copies among 0..{self.num_envs - 1}, got {list(copies)}")
-        for name in ("_states", "_steps", "_seen", "_paid", "_applicable", "_autoreset"):
+        for name in (
+            "_states",
+            "_steps",
+            "_seen",
+            "_paid",
+            "_applicable",
+            "_autoreset",
+            "_goal_words",
+            "_initial",
+        ):
             setattr(self, name, getattr(self, name)[index])
+        self.task_of = self.task_of[index]
+        if len(self.tasks) > 1:
+            self.rule = replace(self.rule, cap=self.rule.cap[index])
         if self._copy_random:
             self._copy_random = [self._copy_random[i] for i in index]
             self._copy_seeds = [self._copy_seeds[i] for i in index]
@@ -331,14 +382,14 @@ class HybridVectorEnv(VectorEnv):
         """The packed start state of each copy (options["state"]: one int, or one per copy)."""
         n = self.num_envs
         if state is None:
-            return np.repeat(self._initial[None, :], n, axis=0)
+            return self._initial
         per_copy = [state] * n if isinstance(state, int | np.integer) else list(state)
         if len(per_copy) != n:
             raise UsageError(f"options['state'] has {len(per_copy)} states for {n} copies")
         ints = []
         for i, s in enumerate(per_copy):
             if s is None or not mask[i]:
-                ints.append(self.task.initial_state)
+                ints.append(self.tasks[self.task_of[i]].initial_state)
                 continue
             s = int(s)
             if s < 0 or s >= 1 << self.n_atoms:
@@ -352,6 +403,17 @@ class HybridVectorEnv(VectorEnv):
         self._seen = np.where(mask[:, None], self._states & self._goal_words, self._seen)
         self._paid = np.where(mask, 0, self._paid)
         self._autoreset = self._autoreset & ~mask
+
+    def _goal_reached(self, states: np.ndarray) -> np.ndarray:
+        """Each copy's goal test, on its own task's goal."""
+        if len(self.tasks) == 1:
+            return self.simulator.goal_reached_batch(states)
+        out = np.zeros(len(states), dtype=bool)
+        for j, test in enumerate(self._goal_tests):
+            rows = self.task_of == j
+            if rows.any():
+                out[rows] = test.goal_reached_batch(states[rows])
+        return out
 
     def _observations(self) -> np.ndarray:
         return packed_to_vectors(self._states, self.n_atoms)
@@ -376,5 +438,5 @@ class HybridVectorEnv(VectorEnv):
             "operator": np.asarray(operators, dtype=np.int64),
             "invalid_action": invalid,
             "goal_atoms": self._count(self._states & self._goal_words),
-            "is_success": self.simulator.goal_reached_batch(self._states) if success is None else success,
+            "is_success": self._goal_reached(self._states) if success is None else success,
         }

@@ -54,10 +54,13 @@ def random_actions(env: HybridVectorEnv, masks: np.ndarray, rng: np.random.Gener
 
 
 def compare_with_sync(task, reward: str, mode: AutoresetMode, steps: int, max_steps: int, n: int = 6) -> dict:
+    """``task``: one task, or a list of tasks (copy i runs task i % len)."""
     kwargs = {"reward": reward, "max_steps": max_steps}
+    tasks = task if isinstance(task, list) else [task]
     vector = HybridVectorEnv(task, n, autoreset_mode=mode, **kwargs)
+    copies = [tasks[i % len(tasks)] for i in range(n)]
     sync = SyncVectorEnv(
-        [lambda: OperatorAsInt(HybridEnv(task, **kwargs)) for _ in range(n)], autoreset_mode=mode
+        [lambda t=t: OperatorAsInt(HybridEnv(t, **kwargs)) for t in copies], autoreset_mode=mode
     )
     rng = np.random.default_rng(7)
     obs_v, info_v = vector.reset(seed=3)
@@ -184,3 +187,34 @@ def test_agrees_on_states_of_several_words(problem):
     assert len(task.atoms) > 64
     seen = compare_with_sync(task, "intermediate", AutoresetMode.NEXT_STEP, steps=150, max_steps=30, n=4)
     assert seen["truncated"] > 0 and seen["invalid"] > 0
+
+
+def goals_of_one_problem(task):
+    """Three tasks of one grounded model: the problem's own goal, one atom of it, and an atom that
+    must become true with another that must not hold."""
+    from hybrid.objectives import with_goal
+
+    must, _ = task.goal[0]
+    first = must & -must
+    others = [1 << i for i in range(len(task.atoms)) if not must >> i & 1 and not task.initial_state >> i & 1]
+    return [task, with_goal(task, first), with_goal(task, others[0], first)]
+
+
+@pytest.mark.parametrize("reward", ["intermediate", "potential"])
+def test_several_tasks_of_one_model_agree_with_their_own_envs(paper_task, reward):
+    tasks = goals_of_one_problem(paper_task)
+    seen = compare_with_sync(tasks, reward, AutoresetMode.NEXT_STEP, steps=400, max_steps=15, n=6)
+    assert seen["terminated"] > 0 and seen["truncated"] > 0
+    vector = HybridVectorEnv(tasks, 5)
+    assert vector.task_of.tolist() == [0, 1, 2, 0, 1]
+    vector.reset(seed=0)
+    vector.keep([4, 0])  # copies keep their own task
+    caps = [max(0, t.goal_atoms.bit_count() - 1) for t in (tasks[1], tasks[0])]
+    assert vector.task_of.tolist() == [1, 0] and vector.rule.cap.tolist() == caps == [0, caps[1]]
+
+
+def test_several_tasks_need_one_grounded_model(paper_task, ramen):
+    with pytest.raises(UsageError, match="do not share one grounded model"):
+        HybridVectorEnv([paper_task, ramen], 2)
+    with pytest.raises(UsageError, match="at least one task"):
+        HybridVectorEnv([], 2)
