@@ -27,6 +27,7 @@ from hybrid.planning.dominance import Dominance
 from hybrid.planning.heuristics import HEURISTICS, INF, heuristic_for
 from hybrid.planning.pruning import StubbornSets
 from hybrid.planning.relevance import relevant_projection
+from hybrid.planning.symmetry import Symmetries, compose, inverse
 from hybrid.sim import simulator_of
 from hybrid.text import count
 
@@ -100,6 +101,25 @@ def _extract(parents: dict[int, tuple[int, int] | None], state: int) -> tuple[in
         state, op = link
         plan.append(op)
     return tuple(reversed(plan))
+
+
+def _unfold(
+    symmetries: Symmetries, sim, parents: dict[int, tuple[int, int] | None], state: int
+) -> tuple[int, ...]:
+    """The plan to ``state`` through stored representatives, mapped back to the real states: each
+    step's operator renamed by what maps the representatives so far onto the real states."""
+    links = []
+    while (link := parents[state]) is not None:
+        links.append(link)
+        state = link[0]
+    plan = []
+    real_of: dict[str, str] = {}  # representative -> real: the real state is real_of(representative)
+    for parent, op in reversed(links):
+        plan.append(symmetries.operator_image(op, real_of) if real_of else op)
+        _, renaming = symmetries.canonical(sim.successor(parent, op))
+        if renaming is not None:
+            real_of = compose(inverse(renaming), real_of)
+    return tuple(plan)
 
 
 class _TimeUp(Exception):
@@ -298,6 +318,7 @@ def _astar(
     start: int | None = None,
     reduce: bool = True,
     dominance: bool = True,
+    symmetry: bool = True,
 ) -> PlanResult:
     """A* with an admissible heuristic (default: LM-cut, see :mod:`hybrid.planning.heuristics`).
 
@@ -311,7 +332,10 @@ def _astar(
 
     ``reduce`` expands strong stubborn sets only (:mod:`hybrid.planning.pruning`); ``dominance``
     drops a state when a stored one reached as cheaply has the same atoms plus positive ones
-    (:mod:`hybrid.planning.dominance`), checked when it is popped, before its heuristic is computed.
+    (:mod:`hybrid.planning.dominance`), checked when it is popped, before its heuristic is computed;
+    ``symmetry`` stores one state of each orbit of interchangeable objects
+    (:mod:`hybrid.planning.symmetry`) and maps the plan back to the real states. A state stored
+    under another one's name gets a fresh LM-cut (its parent's landmarks are not its own).
     """
     began = time.perf_counter()
     name = heuristic or heuristic_for(task)
@@ -325,6 +349,11 @@ def _astar(
     dominating = Dominance(task) if dominance else None
     if not dominating:
         dominating = None  # no positive atoms
+    symmetries = Symmetries(task) if symmetry else None
+    if not symmetries:
+        symmetries = None  # no interchangeable objects
+    canonical = symmetries.canonical if symmetries is not None else None
+    renamed: set[int] = set()  # states stored under a renaming of their parent's successor
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
     best_g: dict[int, int] = {initial: 0}
@@ -368,7 +397,7 @@ def _astar(
         if estimate is None:
             if dominating is not None and dominating.dominated(state, g, best_g):
                 continue  # a state stored since holds more and was reached as cheaply
-            link = parents[state] if uses_parent else None
+            link = parents[state] if uses_parent and state not in renamed else None
             estimate = h_value[state] = h(state) if link is None else h(state, *link)
             evaluations += 1
             if time.perf_counter() > deadline:  # one LM-cut call can take long on a big task
@@ -383,7 +412,7 @@ def _astar(
             return PlanResult(
                 Status.SOLVED,
                 planner,
-                _extract(parents, state),
+                _extract(parents, state) if symmetries is None else _unfold(symmetries, sim, parents, state),
                 True,
                 expanded,
                 len(best_g),
@@ -403,6 +432,9 @@ def _astar(
             mask ^= low
             op = low.bit_length() - 1
             child = successor(state, op)
+            renaming = None
+            if canonical is not None:
+                child, renaming = canonical(child)
             if child_g < best_g.get(child, INF):
                 known = h_value.get(child)
                 if known == INF:
@@ -411,6 +443,10 @@ def _astar(
                     dominating.add(child)
                 best_g[child] = child_g
                 parents[child] = (state, op)
+                if renaming is not None:
+                    renamed.add(child)
+                elif canonical is not None:
+                    renamed.discard(child)
                 if known is not None:
                     child_f = child_g + known
                 elif uses_parent:  # the parent's landmarks that the child keeps: no heuristic call
