@@ -156,7 +156,7 @@ def run_bundle(bundle: list[dict]) -> list[dict]:
     seconds = time.perf_counter() - started
     rate = sum(r.iterations for r in results) / max(results[0].training_seconds, 1e-9)
     records = []
-    for job, config, result in zip(bundle, configs, results):
+    for job, config, result in zip(bundle, configs, results, strict=True):
         record = _record(job, result, task, config, seconds, rate)
         record["batch"] = len(bundle)
         records.append(record)

@@ -237,7 +237,9 @@ def _task_for(args):
     """The task named by DOMAIN [PROBLEM] [--objective NAME]."""
     from hybrid.objectives import task_named
 
-    return task_named(args.domain, args.problem, getattr(args, "objective", None))
+    return task_named(
+        args.domain, args.problem, getattr(args, "objective", None), getattr(args, "goal", None)
+    )
 
 
 def cmd_plan(args) -> int:
@@ -495,6 +497,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("domain", help="a domain.pddl path or a domain name under domains/")
         p.add_argument("problem", nargs="?", help="a problem path or name (optional with --objective)")
         p.add_argument("--objective", help="an objective from the domain's objectives.toml")
+        p.add_argument(
+            "--goal",
+            nargs="+",
+            metavar="ATOM",
+            help="replace the problem's goal with these atoms: '(state kettle water)' '(not (on a b))'",
+        )
 
     p = add("plan", cmd_plan, "find an optimal plan; prints it in IPC format, one (action arg ...) per line")
     task_arguments(p)

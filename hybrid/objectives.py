@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -148,11 +149,28 @@ def task_for_objective(objective: Objective) -> Task:
     if objective.goal == "plan":
         _, goal = goal_from_plan(task, read_plan(objective.reference_plan, task))
         return with_goal(task, goal)
+    where = None
+    if objective.source:
+        where = Location(objective.source, _line_of(Path(objective.source), objective.name))
+    return with_goal(task, *goal_masks(task, objective.goal, f"objective {objective.name}", where))
+
+
+def goal_masks(
+    task: Task, atoms: Sequence[str], label: str = "--goal", where: Location | None = None
+) -> tuple[int, int]:
+    """(must hold, must not hold) of a goal given as atoms such as ``"(on a b)"`` or
+    ``"(not (on a b))"``; an atom the task cannot have as a goal is a PDDLSemanticError that says
+    why (``label`` names where the atoms come from)."""
     pos = neg = 0
-    for text in objective.goal:
+    for text in atoms:
         text = text.strip()
         negative = text.startswith("(not ")
-        atom = parse_atom(text[5:-1] if negative else text)
+        try:
+            atom = parse_atom(text[5:-1] if negative else text)
+        except ValueError:
+            raise UsageError(
+                f"{label}: {text!r} is not an atom", hint='write it as "(on a b)" or "(not (on a b))"'
+            ) from None
         if atom not in task.atom_index:
             objects = {name for name, _ in task.objects}
             unknown = [a for a in atom.args if a not in objects]
@@ -162,24 +180,29 @@ def task_for_objective(objective: Objective) -> Task:
                 why = f"{atom.predicate} is not a predicate of {task.domain_name}"
             else:
                 why = "it is a static fact or can never become true"
-            where = None
-            if objective.source:
-                where = Location(objective.source, _line_of(Path(objective.source), objective.name))
-            raise PDDLSemanticError(
-                f"objective {objective.name}: {atom} cannot be a goal: {why}", location=where
-            )
+            raise PDDLSemanticError(f"{label}: {atom} cannot be a goal: {why}", location=where)
         bit = 1 << task.atom_index[atom]
         if negative:
             neg |= bit
         else:
             pos |= bit
-    return with_goal(task, pos, neg)
+    return pos, neg
 
 
-def task_named(domain: str, problem: str | None, objective: str | None = None) -> tuple[Task, Objective | None]:
-    """The task a user names as DOMAIN [PROBLEM] [--objective NAME], and the objective if any."""
+def task_named(
+    domain: str, problem: str | None, objective: str | None = None, goal: Sequence[str] | None = None
+) -> tuple[Task, Objective | None]:
+    """The task a user names as DOMAIN [PROBLEM] [--objective NAME] [--goal ATOM ...], and the
+    objective if any. ``goal`` replaces the problem's goal with these atoms."""
     from hybrid.domains import resolve
 
+    if goal:
+        if objective:
+            raise UsageError("give --objective or --goal, not both", hint="an objective has its own goal")
+        if not problem:
+            raise UsageError("--goal needs a PROBLEM", hint="see `hybrid domains` for the problems")
+        task = load_task(*resolve(domain, problem))
+        return with_goal(task, *goal_masks(task, goal)), None
     if objective:
         found = find_objective(domain, objective)
         if problem and problem != found.problem:

@@ -262,3 +262,28 @@ def test_unsolvable_task_in_explore_and_compare(capsys, tmp_path):
 def test_inspect_reports_the_task_memory(capsys):
     code, out, _ = _run(capsys, "inspect", "kitchen", "boil-water", "--json")
     assert code == 0 and json.loads(out)["memory_bytes"] > 1000
+
+
+def test_goal_option_replaces_the_problems_goal(capsys, tmp_path):
+    code, out, _ = _run(capsys, "plan", "kitchen", "boil-water", "--goal", "(state kettle water)", "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["plan"][-1] == "(turn_sink_knob)" and data["length"] < 8  # the water only
+    code, out, _ = _run(
+        capsys,
+        "plan",
+        "kitchen",
+        "boil-water",
+        "--goal",
+        "(state kettle water)",
+        "(not (state sink_knob tap_on))",
+        "--json",
+    )
+    assert code == 0 and json.loads(out)["length"] > data["length"]  # and the tap shut again
+    for args, message in (
+        (("--goal", "(state kettel water)"), "kettel is not an object"),
+        (("--goal", "()"), "is not an atom"),
+        (("--goal", "(state kettle water)", "--objective", "boil-water"), "not both"),
+    ):
+        code, _, err = _run(capsys, "plan", "kitchen", "boil-water", *args)
+        assert code != 0 and message in err and "Traceback" not in err

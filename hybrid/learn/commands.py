@@ -183,6 +183,15 @@ def print_demo_learning(task, data: dict) -> None:
     _print_story(task, data)
 
 
+def _task_flags(args) -> str:
+    """--objective / --goal as the user gave them, for a command to repeat."""
+    if args.objective:
+        return f" --objective {args.objective}"
+    if args.goal:
+        return " --goal " + " ".join(f"'{atom}'" for atom in args.goal)
+    return ""
+
+
 def cmd_train(args) -> int:
     from hybrid.learn.dqn import train
     from hybrid.objectives import task_named
@@ -196,7 +205,7 @@ def cmd_train(args) -> int:
         saved = read_json(Path(args.out) / "config.json", "its config")
         base = saved["config"]
     config = _config_from(args, base)
-    task, _ = task_named(args.domain, args.problem, args.objective)
+    task, _ = task_named(args.domain, args.problem, args.objective, args.goal)
     result = train(
         task, config, out=args.out, resume=args.resume, progress=not args.json and sys.stderr.isatty()
     )
@@ -204,7 +213,7 @@ def cmd_train(args) -> int:
         where = f" --out {args.out} --resume" if args.out else " --out DIR (to keep a run that can go on)"
         print(
             f"hybrid: interrupted at iteration {result.iterations:,}; what was logged is kept. "
-            f"Continue with: hybrid train {args.domain} {args.problem or ''}{where}",
+            f"Continue with: hybrid train {args.domain} {args.problem or ''}{_task_flags(args)}{where}",
             file=sys.stderr,
         )
         return INTERRUPTED
