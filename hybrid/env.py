@@ -12,7 +12,12 @@ for a goal of k atoms (atoms already true at reset pay nothing). That rule can m
 pay more than the shortest one (an early intermediate reward is discounted less);
 ``reward="potential"`` is hybrid's policy-preserving variant (Ng et al. 1999): each step pays
 ``gamma * Phi(s') - Phi(s)`` on top of the terminal-only reward, with Phi(s) = 0.1 per goal atom
-true in s and 0 at the goal, so the optimal policies are those of ``reward="terminal"``. The step that reaches the goal pays
+true in s and 0 at the goal, so the optimal policies are those of ``reward="terminal"``.
+``reward="heuristic"`` is the same shaping with the planner's estimate of the distance to the goal
+as the potential, Phi(s) = -0.1 h(s) with h hybrid's LM-cut (a dead end: h capped at the number of
+operators), as Gehring et al. (ICAPS 2022) shape RL for classical planning with heuristics: each
+step towards the goal pays about 0.1 at once, and the optimal policies are again the terminal
+ones. The step that reaches the goal pays
 the goal reward only, even when goal atoms become true with it: in the paper's Table 1 the last step,
 which lights the burner, pays 1, not 1.1. An episode ends when a valid step reaches the goal and is
 truncated after ``max_steps`` (500) steps.
@@ -41,12 +46,32 @@ from hybrid.model.encode import GROUP_VALUES, ActionGroups, state_to_vector
 from hybrid.model.task import Task
 from hybrid.sim import simulator_of
 
-REWARDS = ("intermediate", "terminal", "potential")
+REWARDS = ("intermediate", "terminal", "potential", "heuristic")
+SHAPED = ("potential", "heuristic")  # potential-based: gamma Phi(s') - Phi(s) on the terminal reward
 
 
 def shaping_potential(state: int, goal_atoms: int, atom_reward: float) -> float:
     """Phi(s) of the potential-based reward: ``atom_reward`` per goal atom true in ``state``."""
     return atom_reward * (state & goal_atoms).bit_count()
+
+
+class HeuristicPotential:
+    """Phi(s) = -``atom_reward`` h(s) of ``reward="heuristic"``, h the planner's LM-cut, computed
+    once per state (an episode revisits its states often)."""
+
+    def __init__(self, task: Task, atom_reward: float):
+        from hybrid.planning.heuristics import RelaxedTask
+
+        self._lmcut = RelaxedTask(task).lmcut
+        self._cap = float(max(1, len(task.operators)))
+        self._scale = atom_reward
+        self._values: dict[int, float] = {}
+
+    def __call__(self, state: int) -> float:
+        value = self._values.get(state)
+        if value is None:
+            value = self._values[state] = -self._scale * min(float(self._lmcut(state)), self._cap)
+        return value
 
 
 def goal_atoms_paid(state: int, seen: int, paid: int, goal_atoms: int, cap: int) -> tuple[int, int, int]:
@@ -72,19 +97,25 @@ class RewardRule:
     gamma: float
     cap: int
 
+    def potential(self, goal_atoms):
+        """Phi of ``reward="potential"`` from the count of goal atoms true (scalars or arrays)."""
+        return self.atom_reward * goal_atoms
+
     def paid_now(self, new_atoms, paid):
         """How many of the goal atoms first seen now are paid, given ``paid`` paid before (0 or more)."""
         return np.maximum(0, np.minimum(new_atoms, self.cap - paid))
 
-    def reward(self, valid, terminated, goal_atoms_before, goal_atoms_after, atoms_paid):
-        """The step's reward: the step penalty; for ``potential``, gamma Phi(s') - Phi(s) with Phi = 0
-        at the goal; the goal reward at the goal; for ``intermediate``, ``atom_reward`` per atom paid
-        (``atoms_paid``, from :meth:`paid_now`; a valid step that does not reach the goal). Terms that
-        do not apply add an exact 0.0, so one copy and a batch give the same floats."""
+    def reward(self, valid, terminated, potential_before, potential_after, atoms_paid):
+        """The step's reward: the step penalty; for the shaped kinds, gamma Phi(s') - Phi(s) with
+        Phi = 0 at the goal (``potential_before``/``_after``: Phi of the two states, from
+        :meth:`potential` or :class:`HeuristicPotential`; ignored otherwise); the goal reward at the
+        goal; for ``intermediate``, ``atom_reward`` per atom paid (``atoms_paid``, from
+        :meth:`paid_now`; a valid step that does not reach the goal). Terms that do not apply add an
+        exact 0.0, so one copy and a batch give the same floats."""
         reward = -self.step_penalty
-        if self.kind == "potential":
-            after = self.gamma * (self.atom_reward * goal_atoms_after) * np.logical_not(terminated)
-            reward = reward + (after - self.atom_reward * goal_atoms_before)
+        if self.kind in SHAPED:
+            after = self.gamma * potential_after * np.logical_not(terminated)
+            reward = reward + (after - potential_before)
         reward = reward + self.goal_reward * terminated
         if self.kind == "intermediate":
             reward = reward + (self.atom_reward * atoms_paid) * (
@@ -153,6 +184,7 @@ class HybridEnv(gym.Env):
         self._goal_atoms = task.goal_atoms
         self._max_atom_rewards = max(0, self._goal_atoms.bit_count() - 1)
         self.rule = RewardRule(reward, step_penalty, atom_reward, goal_reward, gamma, self._max_atom_rewards)
+        self._heuristic = HeuristicPotential(task, atom_reward) if reward == "heuristic" else None
         self._group_matrices = self.groups.group_masks_of_operators
         self._operators = task.operators
         self.state = task.initial_state
@@ -215,16 +247,20 @@ class HybridEnv(gym.Env):
             )
         reward = float(
             self.rule.reward(
-                invalid is None,
-                terminated,
-                (origin & self._goal_atoms).bit_count(),
-                (self.state & self._goal_atoms).bit_count(),
-                paid,
+                invalid is None, terminated, self.potential(origin), self.potential(self.state), paid
             )
         )
         truncated = not terminated and self._steps >= self.max_steps
         info = self._info(operator, invalid)
         return self._observation(), reward, terminated, truncated, info
+
+    def potential(self, state: int) -> float:
+        """Phi(state) of the shaped rewards (0.0 for the others)."""
+        if self._heuristic is not None:
+            return self._heuristic(state)
+        if self.reward_type == "potential":
+            return self.rule.potential((state & self._goal_atoms).bit_count())
+        return 0.0
 
     def render(self):
         text = f"step {self._steps}: " + " ".join(self.task.describe(self.state))

@@ -104,6 +104,11 @@ class HybridVectorEnv(VectorEnv):
             raise UsageError(
                 f"unknown autoreset_mode {autoreset_mode!r}", hint=f"choose one of {names}"
             ) from None
+        if reward == "heuristic":
+            raise UsageError(
+                "the vector environment does not compute the heuristic reward (one LM-cut per state)",
+                hint="use HybridEnv for reward='heuristic', or the potential reward here",
+            )
         tasks = [task] if isinstance(task, Task) else list(task)
         if not tasks:
             raise UsageError("HybridVectorEnv needs at least one task")
@@ -274,7 +279,10 @@ class HybridVectorEnv(VectorEnv):
             self._seen = np.where(paying[:, None], self._seen | new, self._seen)
             self._paid = self._paid + paid
         rewards = np.asarray(
-            self.rule.reward(valid, terminated, goal_before, goal_after, paid), dtype=np.float64
+            self.rule.reward(
+                valid, terminated, self.rule.potential(goal_before), self.rule.potential(goal_after), paid
+            ),
+            dtype=np.float64,
         )
         truncated = ~terminated & (self._steps >= self.max_steps)
         applied = np.where(valid, operators, -1)

@@ -607,3 +607,34 @@ def test_tensor_input_is_the_full_tensor_network_computed_compactly(boil_water_p
     assert torch.equal(full._linears[0].weight[:, others], before[:, others])
     with pytest.raises(ValueError, match="no tensor"):
         Agent(boil_water_paper, groups, TrainConfig(), torch.Generator()).encoder.tensor(bits)
+
+
+def test_heuristic_reward_shapes_by_lmcut_and_keeps_the_terminal_optimum():
+    """reward hpbr: Phi(s) = -0.1 LM-cut(s). Each step pays -0.01 + 0.9 Phi(s') - Phi(s) (the goal
+    step 1 - 0.01 - Phi(s)); by Ng et al.'s theorem the exact optimal value is the terminal one
+    minus Phi, from every state, so the optimal policies are the terminal reward's."""
+    from hybrid.env import HybridEnv
+    from hybrid.planning.exact import explore, optimal_values
+    from hybrid.planning.heuristics import lmcut
+    from hybrid.registry import plan
+
+    task = load_task(*project_paths("kitchen", "boil-water-paper"))
+    h = lmcut(task)
+    env = HybridEnv(task, reward="heuristic")
+    env.reset()
+    state = task.initial_state
+    for op in plan(task, "astar").plan:
+        _, reward, terminated, _, _ = env.step_operator(op)
+        after = env.state
+        phi_before, phi_after = -0.1 * h(state), -0.1 * h(after)
+        expected = 1.0 - 0.01 - phi_before if terminated else -0.01 + 0.9 * phi_after - phi_before
+        assert reward == pytest.approx(expected)
+        assert not terminated or h(after) == 0
+        state = after
+    space = explore(task)
+    shaped = optimal_values(space, reward="heuristic").state_values
+    terminal = optimal_values(space, reward="terminal").state_values
+    for s in space.states:
+        if not task.goal_reached(s):
+            assert shaped[s] == pytest.approx(terminal[s] - (-0.1 * h(s)), abs=1e-9)
+    assert TrainConfig(reward="hpbr").env_reward == "heuristic"

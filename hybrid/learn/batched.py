@@ -134,6 +134,7 @@ def train_batched(
                 ("demonstrations", config.demonstrations > 0),
                 ("per-schema heads", config.heads != "shared"),
                 ("the mean estimate", config.estimate == "mean"),
+                ("the heuristic reward", config.reward == "hpbr"),
             )
             if present
         ]

@@ -19,7 +19,7 @@ ESTIMATES = ("local", "global", "mean")
 MASKS = ("none", "grounded", "applicable")
 GROUP_VALUES = ("grounded", "typed")  # hybrid.model.encode.GROUP_VALUES (a test keeps them equal)
 
-REWARDS = {"ir": "intermediate", "otr": "terminal", "pbr": "potential"}
+REWARDS = {"ir": "intermediate", "otr": "terminal", "pbr": "potential", "hpbr": "heuristic"}
 SOURCES = ("trainable", "target")
 OBSERVATIONS = ("atoms", "tensor")
 STOP_RULES = ("none", "first-optimal", "first-success", "optimal-policy")
@@ -32,7 +32,9 @@ class TrainConfig:
     reward: str = field(default="ir", metadata={"choices": tuple(REWARDS)})
     """ir: 0.1 the first time in an episode a goal atom holds (at most k-1) and 1 at the goal;
     otr: only the goal's 1; pbr: otr plus potential-based shaping by the goal atoms (hybrid's;
-    it keeps otr's optimal policies). All pay -0.01 a step."""
+    it keeps otr's optimal policies); hpbr: otr plus shaping by the planner's LM-cut estimate of
+    the distance to the goal (hybrid's, after Gehring et al. 2022; also keeps otr's optimal
+    policies). All pay -0.01 a step."""
     estimate: str = field(default="local", metadata={"choices": ESTIMATES})
     """The next-state value: local (max within each group, eq. 8), global (max over the action's
     used groups, eq. 6), or mean (hybrid's: the mean of the group maxima that the greedy action in

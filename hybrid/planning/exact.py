@@ -24,7 +24,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
-from hybrid.env import goal_atoms_paid, shaping_potential
+from hybrid.env import HeuristicPotential, goal_atoms_paid, shaping_potential
 from hybrid.errors import SearchLimitError
 from hybrid.model.task import Task
 from hybrid.sim import simulator_of
@@ -144,8 +144,11 @@ def optimal_values(
     cap = max(0, goal_atoms.bit_count() - 1)
     intermediate = reward == "intermediate"
     potential = reward == "potential"
+    heuristic = HeuristicPotential(task, atom_reward) if reward == "heuristic" else None
 
     def phi(state: int) -> float:
+        if heuristic is not None:
+            return heuristic(state)
         return shaping_potential(state, goal_atoms, atom_reward) if potential else 0.0
 
     successors: dict[int, dict[int, int]] = {}
