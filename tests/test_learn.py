@@ -337,6 +337,12 @@ def test_potential_reward_keeps_the_terminal_optimum():
 
     start = task.initial_state
     assert values["potential"].state_values[start] == pytest.approx(values["terminal"].state_values[start])
+    for state in space.states:  # V' = V - Phi everywhere (Ng et al. 1999)
+        if not task.goal_reached(state):
+            phi = 0.1 * (state & task.goal_atoms).bit_count()
+            assert values["potential"].state_values[state] == pytest.approx(
+                values["terminal"].state_values[state] - phi, abs=1e-9
+            )
     assert plan_return("potential") == pytest.approx(values["potential"].state_values[start])
     assert plan_return("intermediate") < values["intermediate"].state_values[start] - 0.01
 
