@@ -165,11 +165,18 @@ class RelaxedTask:
     ) -> list[float]:
         """hmax of every atom under unit or zero action costs (``budget`` per owner), level by level.
 
-        Fills in each reached action's precondition choice ``chosen``: the precondition that enabled
-        it last, one of highest hmax (LM-cut's justification graph), ``pre_max`` that
+        Fills in each reached action's precondition choice ``chosen``: of its preconditions of
+        highest hmax, the lowest atom (LM-cut's justification graph), ``pre_max`` that
         precondition's hmax, and ``justified[p]`` the actions whose choice is p.
+
+        Any precondition of highest hmax keeps LM-cut admissible, but the choice decides which
+        cuts it finds. Taking the one that enabled the action last merged, in a Tell-Me-Dave room,
+        the grasp of the one item the goal needs with the grasps of the 19 items one could pour
+        from (a cut of cost 1 where two were to be had); the lowest atom (the task's atoms come
+        predicate by predicate, negations last) is stable and found 36 for a living-room goal of
+        optimal length 36 where the other found 27.
         """
-        owner, add, consumers = self.owner, self.add, self.consumers
+        owner, add, consumers, pre = self.owner, self.add, self.consumers, self.pre
         cost = [INF] * (self.n_atoms + 2)
         remaining = list(self.pre_count)
         for p in state_atoms:
@@ -186,9 +193,13 @@ class RelaxedTask:
                     remaining[a] = left
                     if left:
                         continue
-                    chosen[a] = p
+                    best = p
+                    for q in pre[a]:  # of the preconditions reached last, the lowest atom
+                        if q < best and cost[q] == level:
+                            best = q
+                    chosen[a] = best
                     pre_max[a] = level
-                    justified[p].append(a)
+                    justified[best].append(a)
                     if budget[owner[a]]:
                         reach = level + 1
                         for q in add[a]:
