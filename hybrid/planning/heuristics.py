@@ -167,7 +167,8 @@ class RelaxedTask:
 
         Fills in each reached action's precondition choice ``chosen``: of its preconditions of
         highest hmax, the lowest atom (LM-cut's justification graph), ``pre_max`` that
-        precondition's hmax, and ``justified[p]`` the actions whose choice is p.
+        precondition's hmax, and ``justified[p]`` the actions whose choice is p. :meth:`_lower`
+        breaks ties the same way when costs fall.
 
         Any precondition of highest hmax keeps LM-cut admissible, but the choice decides which
         cuts it finds. Taking the one that enabled the action last merged, in a Tell-Me-Dave room,
@@ -256,7 +257,7 @@ class RelaxedTask:
                         continue  # q was not a's costliest precondition: a's hmax is unchanged
                     best, best_cost = q, cost[q]
                     for p in pre[a]:
-                        if cost[p] > best_cost:
+                        if cost[p] > best_cost or (cost[p] == best_cost and p < best):
                             best, best_cost = p, cost[p]
                     if best != q:
                         chosen[a] = best
