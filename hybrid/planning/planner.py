@@ -26,7 +26,7 @@ from hybrid.model.task import Task
 from hybrid.planning.dominance import Dominance
 from hybrid.planning.heuristics import HEURISTICS, INF, heuristic_for
 from hybrid.planning.pruning import StubbornSets
-from hybrid.planning.relevance import relevant_projection
+from hybrid.planning.relevance import relevant_projection, without_implied_clauses
 from hybrid.planning.symmetry import Symmetries, compose, inverse
 from hybrid.sim import simulator_of
 from hybrid.text import count
@@ -167,8 +167,9 @@ def _alarm(seconds: float | None):
 
 
 def _projected(search, name: Callable[[Task, dict], str]):
-    """Run ``search`` on the relevant projection of the task and map its plan back (see
-    :mod:`hybrid.planning.relevance`); ``prune=False`` searches the whole task. The time limit counts from
+    """Run ``search`` on the relevant projection of the task, without its implied precondition
+    clauses, and map its plan back (see :mod:`hybrid.planning.relevance`: operators keep their
+    indices); ``prune=False`` searches the whole task. The time limit counts from
     here: the projection's time is taken off what the search gets, and :func:`_alarm` stops the
     whole call (projection included) when the search's own clock checks come too late."""
 
@@ -189,7 +190,7 @@ def _projected(search, name: Callable[[Task, dict], str]):
     def _run(task: Task, limits: Limits, start: int | None, prune: bool, began: float, options: dict):
         if not prune:
             return search(task, limits, start=start, **options)
-        projection = relevant_projection(task)
+        projection = relevant_projection(without_implied_clauses(task))
         if start is not None:
             start &= projection.relevant_atoms
         if limits.seconds is not None:

@@ -6,13 +6,17 @@ its effects changes a relevant atom. Irrelevant operators only change irrelevant
 relevant reads those, so removing them from any plan leaves a valid plan that reaches the goal, and
 planning on the projection onto relevant atoms is sound and keeps optimal lengths. For the kitchen
 this removes, say, the stove's burners from making breakfast, which divides the state space by 16.
+
+Before it, :func:`without_implied_clauses` drops the precondition clauses that imply another clause
+of the same operator in every reachable state (near a burner implies near the stove), so that the
+atoms only those clauses read become irrelevant too.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from hybrid.model.task import ConditionalEffect, Operator, Task
+from hybrid.model.task import ConditionalEffect, Operator, Task, set_bits
 
 
 @dataclass(frozen=True)
@@ -75,3 +79,77 @@ def relevant_projection(task: Task) -> Projection:
         )
     projected = replace(task, operators=tuple(operators), initial_state=task.initial_state & relevant)
     return Projection(projected, kept, relevant)
+
+
+def implied_atoms(task: Task) -> list[int]:
+    """For each atom ``a``, a mask of atoms that hold in every reachable state where ``a`` holds:
+    atoms never deleted that every effect adding ``a`` adds too (and the initial state has, if it
+    has ``a``). A robot near a burner is near the stove: every move that gets it near the burner
+    gets it near the stove, and nothing makes it leave."""
+    n = len(task.atoms)
+    everything = (1 << n) - 1
+    deleted = 0
+    for op in task.operators:
+        deleted |= op.delete
+        for e in op.conditional:
+            deleted |= e.delete
+    kept = everything & ~deleted
+    implied = [kept] * n
+    for a in range(n):
+        if task.initial_state >> a & 1:
+            implied[a] &= task.initial_state
+
+    def added_together(added: int) -> None:
+        while added:
+            low = added & -added
+            added ^= low
+            a = low.bit_length() - 1
+            implied[a] &= together
+
+    for op in task.operators:
+        together = op.add
+        added_together(op.add)
+        for e in op.conditional:
+            together = op.add | e.add
+            added_together(e.add & ~op.add)
+    return [mask & ~(1 << a) for a, mask in enumerate(implied)]
+
+
+def without_implied_clauses(task: Task) -> Task:
+    """``task`` without the precondition clauses that imply another clause of the same operator in
+    every reachable state (:func:`implied_atoms`): the operator applies in exactly the same
+    reachable states, so plans and their lengths are those of ``task``, operator by operator.
+
+    ``keep kettle stovefire_1`` may be done near the burner or near the stove; being near the burner
+    implies being near the stove, so the first clause goes. Then nothing reads "near the burner"
+    any more, the relevance projection drops it, and the nine moves that get the robot near the
+    stove (to it, a burner or a knob) lead to one state instead of nine.
+    """
+    implied = None
+    operators = []
+    changed = False
+    for op in task.operators:
+        if len(op.preconditions) < 2:
+            operators.append(op)
+            continue
+        if implied is None:
+            implied = implied_atoms(task)
+        clauses = list(op.preconditions)
+        index = 0
+        while index < len(clauses):
+            pos, neg = clauses[index]
+            closure = pos
+            for a in set_bits(pos):
+                closure |= implied[a]
+            if any(
+                other != index and other_pos & ~closure == 0 and other_neg & ~neg == 0
+                for other, (other_pos, other_neg) in enumerate(clauses)
+            ):
+                del clauses[index]  # another clause, still kept, holds whenever this one does
+                changed = True
+            else:
+                index += 1
+        operators.append(
+            replace(op, preconditions=tuple(clauses)) if len(clauses) < len(op.preconditions) else op
+        )
+    return replace(task, operators=tuple(operators)) if changed else task
