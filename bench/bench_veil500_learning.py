@@ -8,9 +8,9 @@ into a temporary folder. The tasks are domains/tellmedave's objectives ``boiling
 holds water and is hot) and ``making-ramen`` (bowl_1 holds water and ramen and is hot) with their
 goal atoms set on each chosen kitchen of the corpus (a kitchen without the objective's objects is
 left out: only kitchen1 has bowl_1). Each group trains 5 seeds (the learner's test protocol: a greedy
-test episode every 5 episodes, stop at the first optimal one, or at the cap), one at a time
-(``--batched``: the default configuration's seeds as one batch, bit-identical to train() per
-seed, but slower in these rooms). Every run ends with the policy check from a seeded sample of start states (the rooms
+test episode every 5 episodes, stop at the first optimal one, or at the cap); the default
+configuration's seeds are trained as one batch (hybrid.learn.batched: bit-identical to train()
+per seed). Every run ends with the policy check from a seeded sample of start states (the rooms
 have far more states than can be enumerated: --check-sample states at the ends of random walks,
 with the planner's distances; the same sample for every run on a task).
 
@@ -52,9 +52,6 @@ GROUPS: dict[str, dict] = {
     "best-masked": {**BEST, "mask": "applicable"},
     "best-masked-tensor": {**BEST, "mask": "applicable", "observation": "tensor"},
 }
-# the groups the batched learner could train as one computation; in these rooms (1,185 operators,
-# two-word states) it ran at 128 agent-iterations/s for 5 agents against about 400 for one agent
-# alone (2026-12-15, a loaded machine), so it is used only with --batched
 BATCHABLE = {"default", "default-tensor"}
 
 
@@ -89,7 +86,7 @@ def job_key(job: dict) -> str:
     return f"{job['group']}|{job['task']}|{job['room']}|{job['seed']}|{job['cap']}"
 
 
-def run_bundle(bundle: list[dict], task, checker, write, batched: bool = False) -> None:
+def run_bundle(bundle: list[dict], task, checker, write) -> None:
     """One (group, task, room)'s seeds: batched where the learner allows it, else one by one; each
     run then goes through the policy check on the task's one sample of start states, and ``write``
     gets its record."""
@@ -97,7 +94,7 @@ def run_bundle(bundle: list[dict], task, checker, write, batched: bool = False) 
     from hybrid.learn.batched import train_batched
 
     configs = [TrainConfig(iterations=j["cap"], seed=j["seed"], **GROUPS[j["group"]]) for j in bundle]
-    batched = batched and bundle[0]["group"] in BATCHABLE
+    batched = bundle[0]["group"] in BATCHABLE
     if batched:
         began = time.perf_counter()
         results = train_batched(task, configs)
@@ -256,7 +253,6 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--cap", type=int, default=50_000)
     parser.add_argument("--check-sample", type=int, default=100, help="start states of the policy check")
-    parser.add_argument("--batched", action="store_true", help="train the default groups' seeds as one batch")
     parser.add_argument("--summary", action="store_true", help="only rewrite the summary and the docs")
     args = parser.parse_args()
     if not args.summary:
@@ -308,7 +304,7 @@ def main() -> int:
                                 flush=True,
                             )
                         print(f"{group} on {task_name} in {room}: {len(jobs)} runs", flush=True)
-                        run_bundle(jobs, task, checker, write, args.batched)
+                        run_bundle(jobs, task, checker, write)
     write_docs(docs_section(summarise()))
     return 0
 
