@@ -3,8 +3,11 @@
 * :mod:`~hybrid.planning.planner`: ``PlanResult``, ``Status``, ``Limits``; breadth-first search
   and A* (the ``PLANNERS`` registry), optimal on any task the model holds;
 * :mod:`~hybrid.planning.heuristics`: blind, hmax and LM-cut on the delete relaxation;
-* :mod:`~hybrid.planning.relevance`: projection onto what the goal can use (keeps optimal plans);
+* :mod:`~hybrid.planning.relevance`: projection onto what the goal can use, and implied precondition
+  clauses dropped (both keep optimal plans);
 * :mod:`~hybrid.planning.pruning`: strong stubborn sets (partial-order reduction);
+* :mod:`~hybrid.planning.dominance`: dominance pruning on atoms only ever asked for true;
+* :mod:`~hybrid.planning.symmetry`: interchangeable objects, one state per orbit (orbit search);
 * :mod:`~hybrid.planning.exact`: the reachable state graph, true distances, optimal returns.
 
 Running a planner by name, hybrid's or a baseline's, is :func:`hybrid.registry.plan`: the registry

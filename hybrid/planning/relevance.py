@@ -98,20 +98,13 @@ def implied_atoms(task: Task) -> list[int]:
     for a in range(n):
         if task.initial_state >> a & 1:
             implied[a] &= task.initial_state
-
-    def added_together(added: int) -> None:
-        while added:
-            low = added & -added
-            added ^= low
-            a = low.bit_length() - 1
-            implied[a] &= together
-
     for op in task.operators:
-        together = op.add
-        added_together(op.add)
-        for e in op.conditional:
-            together = op.add | e.add
-            added_together(e.add & ~op.add)
+        for together, added in (
+            (op.add, op.add),
+            *((op.add | e.add, e.add & ~op.add) for e in op.conditional),
+        ):
+            for a in set_bits(added):
+                implied[a] &= together
     return [mask & ~(1 << a) for a, mask in enumerate(implied)]
 
 

@@ -41,11 +41,19 @@ def _rename(args: tuple[str, ...], mapping: dict[str, str]) -> tuple[str, ...]:
     return tuple(mapping.get(a, a) for a in args)
 
 
+MAX_OPERATORS = 20_000  # above this the pairwise checks are not worth their time: no classes
+
+
 class Symmetries:
     """Classes of interchangeable objects of one task, and state representatives."""
 
     def __init__(self, task: Task):
         self.task = task
+        if len(task.operators) > MAX_OPERATORS:
+            self.classes: list[list[str]] = []
+            self.class_masks: list[int] = []
+            self.describes: list[dict[int, list[tuple[int, int]]]] = []
+            return
         atoms = task.atoms
         atom_index = {(a.predicate, a.args): i for i, a in enumerate(atoms)}
         self.atom_index = atom_index
@@ -67,6 +75,7 @@ class Symmetries:
                 for name in atom.args:
                     mentions[name] |= 1 << i
         self.mentions = mentions
+        self.touches = [_reads_or_changes(op) for op in task.operators]
         signature: dict[str, list] = defaultdict(list)
         for op in task.operators:
             for position, name in enumerate(op.args):
@@ -126,8 +135,8 @@ class Symmetries:
             return False
         operators = task.operators
         touched = self.mentions[a] | self.mentions[b]
-        for op in operators:
-            if a not in op.args and b not in op.args and not _reads_or_changes(op) & touched:
+        for op, touches in zip(operators, self.touches, strict=True):
+            if a not in op.args and b not in op.args and not touches & touched:
                 continue
             other = self.operator_index.get((op.schema, _rename(op.args, mapping)))
             if other is None:
@@ -157,8 +166,8 @@ class Symmetries:
         """For each class: the atoms that mention its members, and per atom the (member, template)
         pairs that describe it from each member's side."""
         atoms = self.task.atoms
-        self.class_masks: list[int] = []
-        self.describes: list[dict[int, list[tuple[int, int]]]] = []
+        self.class_masks = []
+        self.describes = []
         templates: dict[tuple, int] = {}
         for members in self.classes:
             position = {name: k for k, name in enumerate(members)}
