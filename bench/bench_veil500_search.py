@@ -1,0 +1,186 @@
+"""Benchmark hybrid's A* on VEIL-500's full rooms, side by side with the planner of an earlier commit.
+
+    nice -n 10 .venv/bin/python bench/bench_veil500_search.py [--corpus PATH] [--baseline REV]
+        [--limit SECONDS] [--only N]
+
+Imports the corpus (--corpus, else $HYBRID_VEIL500, else ../shared/data/veil500 beside the project)
+into a temporary folder, takes every replayed sequence's goal the paper's way (as
+``hybrid veil500 goals`` does) and plans each distinct (room, goal) twice in this process: with
+the working tree's ``hybrid.planning`` and with ``hybrid/planning/`` as it was at --baseline
+(default 5e84a11, before the dominance, symmetry, tie-breaking and implied-clause work; read with
+``git show`` into a temporary package, the rest of hybrid shared). Each search runs under
+--limit seconds (default 3) and is timed in CPU seconds of this process (the machine is shared;
+wall time mostly measures the neighbours); the room's cached load is timed once and added, since
+the issue's target (a proven optimum in under a second) counts it. Writes
+bench/results/veil500_search.json (counts and times only: no goals, no plans, no corpus text) and
+prints a summary with the ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from statistics import median
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from hybrid.intent.corpora import ENVIRONMENT_VARIABLE  # noqa: E402
+
+RESULTS = ROOT / "bench" / "results" / "veil500_search.json"
+BASELINE = "5e84a11"
+
+
+def corpus_folder(given: str | None) -> Path:
+    if given:
+        return Path(given)
+    if os.environ.get(ENVIRONMENT_VARIABLE):
+        return Path(os.environ[ENVIRONMENT_VARIABLE])
+    return ROOT.parent / "shared" / "data" / "veil500"
+
+
+def baseline_planner(revision: str, folder: Path):
+    """``astar`` of ``hybrid/planning/`` at ``revision``, as a package of its own under ``folder``."""
+    listing = subprocess.run(
+        ["git", "-C", str(ROOT), "ls-tree", "--name-only", f"{revision}:hybrid/planning"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
+    package = folder / "baseline_planning"
+    package.mkdir()
+    for name in listing:
+        if not name.endswith(".py"):
+            continue
+        source = subprocess.run(
+            ["git", "-C", str(ROOT), "show", f"{revision}:hybrid/planning/{name}"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        (package / name).write_text(source.replace("hybrid.planning", "baseline_planning"))
+    sys.path.insert(0, str(folder))
+    return importlib.import_module("baseline_planning.planner")
+
+
+def measure(corpus: Path, revision: str, limit: float, only: int | None) -> dict:
+    from tqdm import tqdm
+
+    from hybrid.model import load_task
+    from hybrid.objectives import with_goal
+    from hybrid.planning import planner as current
+    from hybrid.veil500.goals import goal_mask
+    from hybrid.veil500.importer import import_corpus
+    from hybrid.veil500.replay import replay_import
+
+    with tempfile.TemporaryDirectory(prefix="hybrid-veil500-search-") as folder:
+        os.environ["HYBRID_CACHE_DIR"] = str(Path(folder) / "cache")
+        old = baseline_planner(revision, Path(folder))
+        imported = import_corpus(corpus, Path(folder) / "import")
+        cached_load: dict[str, float] = {}
+        for room in imported.rooms:
+            files = (imported.folder / "domain.pddl", imported.folder / "problems" / f"{room}.pddl")
+            load_task(*files)  # fills the cache
+            began = time.process_time()
+            load_task(*files)
+            cached_load[room] = time.process_time() - began
+        replay = replay_import(imported.folder, implied_moves=True)
+        searches: dict[tuple[str, tuple[int, int]], str] = {}
+        for sample in replay.samples:
+            if not sample.clean:
+                continue
+            task = replay.tasks[sample.sample.room]
+            objective = sample.sample.objective.strip()
+            goal = goal_mask(task, objective, task.initial_state, sample.final_state)
+            if goal != (0, 0):
+                searches.setdefault((sample.sample.room, goal), objective)
+        chosen = sorted(searches.items())[:only]
+        rows = []
+        for (room, goal), objective in tqdm(
+            chosen, desc="searches", unit="search", disable=not sys.stderr.isatty()
+        ):
+            task = with_goal(replay.tasks[room], *goal)
+            row = {
+                "objective": objective,
+                "room": room,
+                "goal_atoms": goal[0].bit_count() + goal[1].bit_count(),
+            }
+            for name, module in (("baseline", old), ("current", current)):
+                began = time.process_time()
+                result = module.astar(task, module.Limits(nodes=None, seconds=limit))
+                seconds = time.process_time() - began + cached_load[room]
+                row[name] = {
+                    "optimal": result.optimal,
+                    "length": result.length,
+                    "expanded": result.expanded,
+                    "generated": result.generated,
+                    "evaluations": result.stats.get("evaluations"),
+                    "cpu_seconds": round(seconds, 4),
+                }
+            old_row, new_row = row["baseline"], row["current"]
+            if old_row["optimal"] and new_row["optimal"] and old_row["length"] != new_row["length"]:
+                raise SystemExit(f"{room} {objective}: optimal lengths differ: {row}")
+            rows.append(row)
+
+    def summary(name: str) -> dict:
+        solved = [r[name] for r in rows if r[name]["optimal"]]
+        return {
+            "optimal": len(solved),
+            "optimal_under_1s": sum(1 for r in solved if r["cpu_seconds"] < 1.0),
+            "median_cpu_s_solved": round(median(r["cpu_seconds"] for r in solved), 3) if solved else None,
+            "slowest_cpu_s_solved": round(max(r["cpu_seconds"] for r in solved), 3) if solved else None,
+            "cpu_seconds_all": round(sum(r[name]["cpu_seconds"] for r in rows), 1),
+        }
+
+    both = [r for r in rows if r["baseline"]["optimal"] and r["current"]["optimal"]]
+    ratios = {
+        key: round(sum(r["baseline"][key] for r in both) / max(1, sum(r["current"][key] for r in both)), 2)
+        for key in ("cpu_seconds", "expanded", "generated", "evaluations")
+    }
+    return {
+        "benchmark": "veil500_search",
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "command": f"python bench/bench_veil500_search.py --baseline {revision} --limit {limit:g}",
+        "baseline_revision": revision,
+        "limit_s": limit,
+        "searches": len(rows),
+        "cached_load_ms_median": round(1000 * median(cached_load.values()), 2),
+        "baseline": summary("baseline"),
+        "current": summary("current"),
+        "solved_by_both": len(both),
+        "baseline_over_current_on_both": ratios,
+        "rows": rows,
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--corpus")
+    parser.add_argument("--baseline", default=BASELINE, help="git revision of the planner to compare with")
+    parser.add_argument("--limit", type=float, default=3.0, help="seconds per search")
+    parser.add_argument("--only", type=int, help="the first N searches only")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    corpus = corpus_folder(args.corpus)
+    if not (corpus / "data.xml").is_file():
+        print(f"no VEIL-500 corpus at {corpus} (give --corpus or ${ENVIRONMENT_VARIABLE})", file=sys.stderr)
+        return 3
+    report = measure(corpus, args.baseline, args.limit, args.only)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2) + "\n")
+    print(json.dumps({k: v for k, v in report.items() if k != "rows"}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
