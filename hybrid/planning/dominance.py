@@ -44,13 +44,21 @@ def positive_atoms(task: Task) -> int:
 
 class Dominance:
     """The states A* has stored, grouped by their atoms other than the positive ones, to ask whether
-    a state is dominated by one of them reached at most as expensively."""
+    a state is dominated by one of them reached at most as expensively.
+
+    Where no state can hold a strict superset of another's atoms (blocksworld: a block is on one
+    thing only), every state falls into a few large groups and no check ever succeeds; after
+    ``GIVE_UP`` checks without a pruned state the checks stop for the rest of the search (less
+    pruning is always sound)."""
+
+    GIVE_UP = 1_000
 
     def __init__(self, task: Task):
         self.positive = positive_atoms(task)
         self.other = ~self.positive
         self.groups: dict[int, list[int]] = {}
         self.checks = 0  # states compared, for the statistics
+        self.calls = 0
         self.pruned = 0
 
     def __bool__(self) -> bool:
@@ -63,6 +71,9 @@ class Dominance:
     def dominated(self, state: int, g: int, best_g: dict[int, int]) -> bool:
         """Whether a stored state other than ``state`` holds all of its atoms (so it differs in
         positive atoms only) and was reached in at most ``g`` steps."""
+        self.calls += 1
+        if self.calls > self.GIVE_UP and not self.pruned:
+            return False
         group = self.groups.get(state & self.other)
         if group is None:
             return False

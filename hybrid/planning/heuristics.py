@@ -84,7 +84,7 @@ class RelaxedTask:
                 return
             effect = atoms(adds & ~pos, false_adds & ~neg)
             if effect:
-                pre.append(atoms(pos, neg) or [self.init_atom])
+                pre.append(sorted(atoms(pos, neg)) or [self.init_atom])
                 add.append(effect)
                 owner.append(len(budget))
 
@@ -105,11 +105,11 @@ class RelaxedTask:
             operator_owners.append(frozenset(range(first, len(budget))))
             operator_actions.append(range(first_action, len(pre)))
         for pos, neg in task.goal:
-            pre.append(atoms(pos, neg) or [self.init_atom])
+            pre.append(sorted(atoms(pos, neg)) or [self.init_atom])
             add.append([self.goal_atom])
             owner.append(len(budget))
             budget.append(0)
-        self.pre = pre
+        self.pre = pre  # each list ascending (the tie rule of _hmax and _lower relies on it)
         self.add = add
         self.owner = owner
         self.operator_owners = operator_owners  # operator -> the owners of its relaxed actions
@@ -194,10 +194,9 @@ class RelaxedTask:
                     remaining[a] = left
                     if left:
                         continue
-                    best = p
-                    for q in pre[a]:  # of the preconditions reached last, the lowest atom
-                        if q < best and cost[q] == level:
-                            best = q
+                    for best in pre[a]:  # ascending: the lowest atom of those reached last
+                        if cost[best] == level:
+                            break
                     chosen[a] = best
                     pre_max[a] = level
                     justified[best].append(a)
@@ -255,9 +254,9 @@ class RelaxedTask:
                 for a in justified[q]:
                     if chosen[a] != q:
                         continue  # q was not a's costliest precondition: a's hmax is unchanged
-                    best, best_cost = q, cost[q]
-                    for p in pre[a]:
-                        if cost[p] > best_cost or (cost[p] == best_cost and p < best):
+                    best, best_cost = q, -1
+                    for p in pre[a]:  # ascending: the lowest atom of highest cost
+                        if cost[p] > best_cost:
                             best, best_cost = p, cost[p]
                     if best != q:
                         chosen[a] = best
