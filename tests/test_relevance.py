@@ -7,6 +7,7 @@ from __future__ import annotations
 import random
 
 from hybrid.model import load_task
+from hybrid.model.task import parse_atom
 from hybrid.planning.exact import explore
 from hybrid.planning.relevance import implied_atoms, without_implied_clauses
 from hybrid.testing.generators import random_task
@@ -57,3 +58,27 @@ def test_dropping_implied_clauses_keeps_every_distance():
         assert before.distances == after.distances, task.operators
         assert sorted(before.edges) == sorted(after.edges), task.operators
     assert dropped > 20  # the random tasks had implied clauses to drop
+
+
+START_DOMAIN = """(define (domain st) (:requirements :strips :disjunctive-preconditions)
+ (:predicates (nearb) (nears) (done))
+ (:action gob :parameters () :effect (and (nearb) (nears)))
+ (:action gos :parameters () :effect (nears))
+ (:action work :parameters () :precondition (or (nearb) (nears)) :effect (done)))"""
+START_PROBLEM = "(define (problem p) (:domain st) (:init) (:goal (done)))"
+
+
+def test_a_search_from_another_state_keeps_the_clauses_that_state_breaks(tmp_path):
+    """From the initial state "near b" implies "near s"; a start state with near b alone breaks
+    that (it is not reachable), and the search from it must still find the one-step plan."""
+    from hybrid.planning.planner import astar, bfs
+
+    (tmp_path / "domain.pddl").write_text(START_DOMAIN)
+    (tmp_path / "problem.pddl").write_text(START_PROBLEM)
+    task = load_task(tmp_path / "domain.pddl", tmp_path / "problem.pddl", use_cache=False)
+    start = 1 << task.atom_index[parse_atom("(nearb)")]
+    for search in (astar, bfs):
+        found = search(task, start=start)
+        assert found.optimal and [task.operators[op].name for op in found.plan] == ["(work)"]
+    assert len(without_implied_clauses(task).operators[task.operator("work")].preconditions) == 1
+    assert len(without_implied_clauses(task, start).operators[task.operator("work")].preconditions) == 2

@@ -111,3 +111,20 @@ def test_orbit_search_is_as_short_as_breadth_first_search(tmp_path, seed):
         generated_without += astar(task, symmetry=False).generated
     assert renamed > 5  # most of the rooms had interchangeable objects
     assert generated < generated_without
+
+
+CROSS_DOMAIN = """(define (domain cr) (:requirements :strips :disjunctive-preconditions)
+ (:predicates (pair ?x ?y) (r ?x ?y) (q))
+ (:action mk :parameters (?x ?y) :precondition (pair ?x ?y) :effect (r ?x ?y))
+ (:action mq :parameters () :effect (q)))"""
+CROSS_PROBLEM = """(define (problem p) (:domain cr) (:objects a b c d) (:init (pair a c) (pair b d))
+ (:goal (or (r a c) (r b d) (q))))"""
+
+
+def test_a_swap_whose_images_are_not_atoms_is_refused_not_a_crash(tmp_path):
+    (tmp_path / "domain.pddl").write_text(CROSS_DOMAIN)
+    (tmp_path / "problem.pddl").write_text(CROSS_PROBLEM)
+    task = load_task(tmp_path / "domain.pddl", tmp_path / "problem.pddl", use_cache=False)
+    Symmetries(task)  # swapping a and d renames (r a c) into (r d c), which is no atom
+    found = astar(task)
+    assert found.status == Status.SOLVED and found.length == 1

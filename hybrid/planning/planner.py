@@ -190,7 +190,7 @@ def _projected(search, name: Callable[[Task, dict], str]):
     def _run(task: Task, limits: Limits, start: int | None, prune: bool, began: float, options: dict):
         if not prune:
             return search(task, limits, start=start, **options)
-        projection = relevant_projection(without_implied_clauses(task))
+        projection = relevant_projection(without_implied_clauses(task, start))
         if start is not None:
             start &= projection.relevant_atoms
         if limits.seconds is not None:

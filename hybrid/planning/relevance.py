@@ -81,11 +81,13 @@ def relevant_projection(task: Task) -> Projection:
     return Projection(projected, kept, relevant)
 
 
-def implied_atoms(task: Task) -> list[int]:
+def implied_atoms(task: Task, start: int | None = None) -> list[int]:
     """For each atom ``a``, a mask of atoms that hold in every reachable state where ``a`` holds:
     atoms never deleted that every effect adding ``a`` adds too (and the initial state has, if it
     has ``a``). A robot near a burner is near the stove: every move that gets it near the burner
-    gets it near the stove, and nothing makes it leave."""
+    gets it near the stove, and nothing makes it leave. The rule is inductive, so it holds in every
+    state reachable from a start state that satisfies it; ``start`` (a search from another state
+    than the initial one, reachable or not) is held to it as the initial state is."""
     n = len(task.atoms)
     everything = (1 << n) - 1
     deleted = 0
@@ -95,9 +97,9 @@ def implied_atoms(task: Task) -> list[int]:
             deleted |= e.delete
     kept = everything & ~deleted
     implied = [kept] * n
-    for a in range(n):
-        if task.initial_state >> a & 1:
-            implied[a] &= task.initial_state
+    for state in (task.initial_state,) if start is None else (task.initial_state, start):
+        for a in set_bits(state):
+            implied[a] &= state
     for op in task.operators:
         for together, added in (
             (op.add, op.add),
@@ -108,7 +110,7 @@ def implied_atoms(task: Task) -> list[int]:
     return [mask & ~(1 << a) for a, mask in enumerate(implied)]
 
 
-def without_implied_clauses(task: Task) -> Task:
+def without_implied_clauses(task: Task, start: int | None = None) -> Task:
     """``task`` without the precondition clauses that imply another clause of the same operator in
     every reachable state (:func:`implied_atoms`): the operator applies in exactly the same
     reachable states, so plans and their lengths are those of ``task``, operator by operator.
@@ -116,7 +118,8 @@ def without_implied_clauses(task: Task) -> Task:
     ``keep kettle stovefire_1`` may be done near the burner or near the stove; being near the burner
     implies being near the stove, so the first clause goes. Then nothing reads "near the burner"
     any more, the relevance projection drops it, and the nine moves that get the robot near the
-    stove (to it, a burner or a knob) lead to one state instead of nine.
+    stove (to it, a burner or a knob) lead to one state instead of nine. ``start``: the state a
+    search begins in, when it is not the initial one (:func:`implied_atoms`).
     """
     implied = None
     operators = []
@@ -126,7 +129,7 @@ def without_implied_clauses(task: Task) -> Task:
             operators.append(op)
             continue
         if implied is None:
-            implied = implied_atoms(task)
+            implied = implied_atoms(task, start)
         clauses = list(op.preconditions)
         index = 0
         while index < len(clauses):

@@ -130,8 +130,20 @@ class Symmetries:
         image = self._image
         if image(task.initial_state & self.used, mapping) != task.initial_state & self.used:
             return False
-        goal = tuple(sorted((image(pos, mapping), image(neg, mapping)) for pos, neg in task.goal))
-        if goal != tuple(sorted(task.goal)):
+
+        def renamed(rows) -> list[tuple[int, ...]] | None:
+            """Each row of masks renamed, sorted; None when some image is not an atom of the task
+            (the swap cannot map the task onto itself)."""
+            out = []
+            for row in rows:
+                images = tuple(image(m, mapping) for m in row)
+                if None in images:
+                    return None
+                out.append(images)
+            return sorted(out)
+
+        goal = renamed(task.goal)
+        if goal is None or goal != sorted(task.goal):
             return False
         operators = task.operators
         touched = self.mentions[a] | self.mentions[b]
@@ -144,19 +156,11 @@ class Symmetries:
             target = operators[other]
             if image(op.add, mapping) != target.add or image(op.delete, mapping) != target.delete:
                 return False
-            clauses = sorted((image(pos, mapping), image(neg, mapping)) for pos, neg in op.preconditions)
-            if clauses != sorted(target.preconditions):
+            clauses = renamed(op.preconditions)
+            if clauses is None or clauses != sorted(target.preconditions):
                 return False
-            effects = sorted(
-                (
-                    image(e.condition_true, mapping),
-                    image(e.condition_false, mapping),
-                    image(e.add, mapping),
-                    image(e.delete, mapping),
-                )
-                for e in op.conditional
-            )
-            if effects != sorted(
+            effects = renamed((e.condition_true, e.condition_false, e.add, e.delete) for e in op.conditional)
+            if effects is None or effects != sorted(
                 (e.condition_true, e.condition_false, e.add, e.delete) for e in target.conditional
             ):
                 return False
