@@ -51,6 +51,8 @@ GROUPS: dict[str, dict] = {
     # the same with the greedy and random choice restricted to applicable operators
     "best-masked": {**BEST, "mask": "applicable"},
     "best-masked-tensor": {**BEST, "mask": "applicable", "observation": "tensor"},
+    # and with the planner's LM-cut as the shaping potential instead of the goal atoms
+    "hpbr-masked": {**BEST, "reward": "hpbr", "mask": "applicable"},
 }
 BATCHABLE = {"default", "default-tensor"}
 
@@ -204,7 +206,8 @@ def docs_section(data: dict) -> str:
         f" --cap {caps[0] if len(caps) == 1 else 'N'}`; figures in `bench/results/veil500_learning.json`. "
         "Groups: `default` is the paper's best configuration (IR, UER, local, DRL2, trainable), "
         "`best` adds hybrid's options (potential-based reward, the mean estimate, 50 demonstrations), "
-        "`best-masked` restricts its choices to applicable operators (`--mask applicable`); "
+        "`best-masked` restricts its choices to applicable operators (`--mask applicable`), "
+        "`hpbr-masked` shapes by the planner's LM-cut instead (`--reward hpbr`); "
         "`-tensor`: the paper's predicate x object x object input instead of one bit per reachable atom. "
         "Runs stop at the first optimal test episode or at the cap; iterations as median [IQR] over the "
         "runs that got there; the policy check runs from a seeded sample of start states (random walks, "
