@@ -53,6 +53,8 @@ GROUPS: dict[str, dict] = {
     "best-masked-tensor": {**BEST, "mask": "applicable", "observation": "tensor"},
     # and with the planner's LM-cut as the shaping potential instead of the goal atoms
     "hpbr-masked": {**BEST, "reward": "hpbr", "mask": "applicable"},
+    # sb3-contrib's MaskablePPO on the flat wrapper with the action mask (baselines/rl.py)
+    "sb3-maskable-ppo": {},
 }
 BATCHABLE = {"default", "default-tensor"}
 
@@ -105,6 +107,9 @@ def run_bundle(bundle: list[dict], task, checker, write) -> None:
         runs = [(job, result, spent, rate) for job, result in zip(bundle, results, strict=True)]
     else:
         runs = None
+    if bundle[0]["group"].startswith("sb3-"):
+        _run_baselines(bundle, task, write)
+        return
     for index, job in enumerate(bundle):
         if runs is not None:
             job, result, spent, rate = runs[index]
@@ -139,6 +144,44 @@ def run_bundle(bundle: list[dict], task, checker, write) -> None:
         )
 
 
+def _run_baselines(bundle: list[dict], task, write) -> None:
+    """An off-the-shelf agent's runs, judged by the same test protocol (no policy check: it has
+    no factored greedy policy to roll out)."""
+    from baselines.rl import RL_BASELINES
+    from hybrid.learn.dqn import reference_plan
+
+    _, optimal_length = reference_plan(task)
+    for job in bundle:
+        began = time.perf_counter()
+        run = RL_BASELINES[job["group"]](
+            task, iterations=job["cap"], seed=job["seed"], optimal_length=optimal_length
+        )
+        spent = time.perf_counter() - began
+        write(
+            {
+                "key": job_key(job),
+                "group": job["group"],
+                "task": job["task"],
+                "room": job["room"],
+                "seed": job["seed"],
+                "cap": job["cap"],
+                "atoms": len(task.atoms),
+                "operators": len(task.operators),
+                "optimal_length": optimal_length,
+                "success": run.success,
+                "first_success_iteration": run.first_success_iteration,
+                "first_optimal_iteration": run.first_optimal_iteration,
+                "iterations": run.iterations,
+                "policy_states": None,
+                "policy_reaches_goal": None,
+                "policy_optimal": None,
+                "iterations_per_s": round(run.iterations / max(spent, 1e-9), 1),
+                "batch": 1,
+                "seconds": round(spent, 1),
+            }
+        )
+
+
 def done_keys() -> set[str]:
     if not RESULTS.exists():
         return set()
@@ -159,7 +202,10 @@ def summarise() -> dict:
         else []
     )
     grouped: dict[str, list[dict]] = {}
-    for row in rows:
+    first = {}
+    for row in rows:  # one row per run: two processes may have run the same one
+        first.setdefault(row["key"], row)
+    for row in first.values():
         grouped.setdefault(f"{row['group']}|{row['task']}|{row['room']}|{row['cap']}", []).append(row)
     out = {}
     for key, runs in sorted(grouped.items()):
@@ -178,8 +224,12 @@ def summarise() -> dict:
             "first_optimal": _quartiles(
                 [r["first_optimal_iteration"] for r in runs if r["first_optimal_iteration"] is not None]
             ),
-            "policy_optimal": _quartiles([r["policy_optimal"] for r in runs]),
-            "policy_reaches_goal": _quartiles([r["policy_reaches_goal"] for r in runs]),
+            "policy_optimal": _quartiles(
+                [r["policy_optimal"] for r in runs if r["policy_optimal"] is not None]
+            ),
+            "policy_reaches_goal": _quartiles(
+                [r["policy_reaches_goal"] for r in runs if r["policy_reaches_goal"] is not None]
+            ),
             "policy_states": runs[0]["policy_states"],
             "iterations_per_s": _quartiles([r["iterations_per_s"] for r in runs]),
         }
@@ -199,6 +249,10 @@ def _iqr(q: dict) -> str:
     return f"{q['median'] / 1000:.1f}K [{q['q1'] / 1000:.1f}–{q['q3'] / 1000:.1f}]"
 
 
+def _share(q: dict) -> str:
+    return "—" if q["median"] is None else f"{q['median']:.0%}"
+
+
 def docs_section(data: dict) -> str:
     caps = sorted({e["cap"] for e in data["results"].values()})
     lines = [
@@ -213,17 +267,19 @@ def docs_section(data: dict) -> str:
         "runs that got there; the policy check runs from a seeded sample of start states (random walks, "
         "the planner's distances).",
         "",
-        "| group | task | room | atoms | optimal length | runs | success | optimal | first success "
-        "| first optimal | policy: reaches goal | policy: optimal | it/s |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| group | task | room | atoms | optimal length | cap | runs | success | optimal | first success "
+        "| first optimal | policy: reaches goal | policy: optimal | it/s (a shared, loaded machine) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in data["results"].values():
         rate = e["iterations_per_s"]["median"]
+        states = "" if e["policy_states"] is None else f" ({e['policy_states']} states)"
         lines.append(
-            f"| {e['group']} | {e['task']} | {e['room']} | {e['atoms']} | {e['optimal_length']} | {e['runs']} "
+            f"| {e['group']} | {e['task']} | {e['room']} | {e['atoms']} | {e['optimal_length']} | {e['cap']:,} "
+            f"| {e['runs']} "
             f"| {e['successes']}/{e['runs']} | {e['optimal']}/{e['runs']} | {_iqr(e['first_success'])} "
-            f"| {_iqr(e['first_optimal'])} | {e['policy_reaches_goal']['median']:.0%} "
-            f"| {e['policy_optimal']['median']:.0%} ({e['policy_states']} states) | {rate:.0f} |"
+            f"| {_iqr(e['first_optimal'])} | {_share(e['policy_reaches_goal'])} "
+            f"| {_share(e['policy_optimal'])}{states} | {rate:.0f} |"
         )
     return "\n".join(lines)
 
