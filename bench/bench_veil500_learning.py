@@ -30,10 +30,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+sys.path.insert(0, str(ROOT / "bench"))
+from bench_learning import _quartiles  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "veil500_learning.jsonl"
 SUMMARY = ROOT / "bench" / "results" / "veil500_learning.json"
@@ -120,28 +121,46 @@ def run_bundle(bundle: list[dict], task, checker, write) -> None:
             rate = result.iterations / max(result.training_seconds, 1e-9)
         policy = checker(result.agent)
         write(
-            {
-                "key": job_key(job),
-                "group": job["group"],
-                "task": job["task"],
-                "room": job["room"],
-                "seed": job["seed"],
-                "cap": job["cap"],
-                "atoms": len(task.atoms),
-                "operators": len(task.operators),
-                "optimal_length": result.optimal_length,
-                "success": result.success,
-                "first_success_iteration": result.first_success_iteration,
-                "first_optimal_iteration": result.first_optimal_iteration,
-                "iterations": result.iterations,
-                "policy_states": policy.states,
-                "policy_reaches_goal": policy.reaches_goal,
-                "policy_optimal": policy.optimal,
-                "iterations_per_s": round(rate, 1),
-                "batch": len(bundle) if batched else 1,
-                "seconds": round(spent, 1),
-            }
+            _record(
+                job,
+                task,
+                result.optimal_length,
+                result,
+                rate,
+                len(bundle) if batched else 1,
+                spent,
+                (policy.states, policy.reaches_goal, policy.optimal),
+            )
         )
+
+
+def _record(
+    job: dict, task, optimal_length, run, rate: float, batch: int, spent: float, policy: tuple
+) -> dict:
+    """One run's line of the results file (``run``: a TrainResult or a BaselineRun; ``policy``:
+    the policy check's states, reaches-goal and optimal shares, or Nones)."""
+    states, reaches, optimal = policy
+    return {
+        "key": job_key(job),
+        "group": job["group"],
+        "task": job["task"],
+        "room": job["room"],
+        "seed": job["seed"],
+        "cap": job["cap"],
+        "atoms": len(task.atoms),
+        "operators": len(task.operators),
+        "optimal_length": optimal_length,
+        "success": run.success,
+        "first_success_iteration": run.first_success_iteration,
+        "first_optimal_iteration": run.first_optimal_iteration,
+        "iterations": run.iterations,
+        "policy_states": states,
+        "policy_reaches_goal": reaches,
+        "policy_optimal": optimal,
+        "iterations_per_s": round(rate, 1),
+        "batch": batch,
+        "seconds": round(spent, 1),
+    }
 
 
 def _run_baselines(bundle: list[dict], task, write) -> None:
@@ -158,27 +177,16 @@ def _run_baselines(bundle: list[dict], task, write) -> None:
         )
         spent = time.perf_counter() - began
         write(
-            {
-                "key": job_key(job),
-                "group": job["group"],
-                "task": job["task"],
-                "room": job["room"],
-                "seed": job["seed"],
-                "cap": job["cap"],
-                "atoms": len(task.atoms),
-                "operators": len(task.operators),
-                "optimal_length": optimal_length,
-                "success": run.success,
-                "first_success_iteration": run.first_success_iteration,
-                "first_optimal_iteration": run.first_optimal_iteration,
-                "iterations": run.iterations,
-                "policy_states": None,
-                "policy_reaches_goal": None,
-                "policy_optimal": None,
-                "iterations_per_s": round(run.iterations / max(spent, 1e-9), 1),
-                "batch": 1,
-                "seconds": round(spent, 1),
-            }
+            _record(
+                job,
+                task,
+                optimal_length,
+                run,
+                run.iterations / max(spent, 1e-9),
+                1,
+                spent,
+                (None, None, None),
+            )
         )
 
 
@@ -186,13 +194,6 @@ def done_keys() -> set[str]:
     if not RESULTS.exists():
         return set()
     return {json.loads(line)["key"] for line in RESULTS.read_text().splitlines() if line.strip()}
-
-
-def _quartiles(values: list[float]) -> dict:
-    if not values:
-        return {"median": None, "q1": None, "q3": None}
-    q1, median, q3 = np.percentile(values, [25, 50, 75])
-    return {"median": float(median), "q1": float(q1), "q3": float(q3)}
 
 
 def summarise() -> dict:

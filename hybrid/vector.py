@@ -132,18 +132,9 @@ class HybridVectorEnv(VectorEnv):
                 gamma=gamma,
                 groups=groups,
             )
-            for t in tasks[1:]
+            for t in tasks
         ]
-        self.single_env = HybridEnv(
-            task,
-            reward=reward,
-            max_steps=max_steps,
-            step_penalty=step_penalty,
-            atom_reward=atom_reward,
-            goal_reward=goal_reward,
-            gamma=gamma,
-            groups=groups,
-        )
+        self.single_env = envs[0]
         self.task = task
         self.tasks = tuple(tasks)
         self.num_envs = num_envs
@@ -170,7 +161,7 @@ class HybridVectorEnv(VectorEnv):
         self._goal_words = pack_states([tasks[j].goal_atoms for j in self.task_of], words)
         self._initial = pack_states([tasks[j].initial_state for j in self.task_of], words)
         if len(tasks) > 1:
-            caps = np.array([self.single_env.rule.cap] + [e.rule.cap for e in envs], dtype=np.int64)
+            caps = np.array([e.rule.cap for e in envs], dtype=np.int64)
             self.rule = replace(self.rule, cap=caps[self.task_of])
         # decoding group vectors: a mixed-radix key of the groups a schema uses, searched among the
         # operators' keys
