@@ -77,6 +77,43 @@ def test_per_resort_orders_by_priority_and_heap_holds():
     assert all(memory.position[s] == i for i, s in enumerate(memory.heap))
 
 
+def _swap_sifted(memory, slot, old):
+    """The textbook sift by pairwise swaps, on copies of memory's heap: where the heap puts every
+    slot after ``slot``'s priority changed from ``old``."""
+    heap, priority = list(memory.heap), memory.priority
+    i = heap.index(slot)
+    if priority[slot] > old:
+        while i > 0 and priority[heap[i]] > priority[heap[(i - 1) // 2]]:
+            heap[i], heap[(i - 1) // 2] = heap[(i - 1) // 2], heap[i]
+            i = (i - 1) // 2
+    else:
+        while 2 * i + 1 < len(heap):
+            best = 2 * i + 1
+            if best + 1 < len(heap) and priority[heap[best + 1]] > priority[heap[best]]:
+                best += 1
+            if priority[heap[best]] <= priority[heap[i]]:
+                break
+            heap[i], heap[best] = heap[best], heap[i]
+            i = best
+    return heap
+
+
+def test_per_sifts_place_every_slot_where_pairwise_swaps_would():
+    rng = np.random.default_rng(3)
+    levels = np.array([0.25, 0.5, 1.0, 2.0])  # few levels: ties, where sifts differ most easily
+    memory = _filled(RankBasedReplay(128, 2, 2, resort_every=10_000), rng.choice(levels, 100))
+    for _ in range(300):
+        slot = int(rng.integers(100))
+        old = memory.priority[slot]
+        value = float(rng.choice(levels))
+        memory.priority[slot] = value  # what the reference reads; update_priorities then sees no change
+        expected = _swap_sifted(memory, slot, old) if value != old else list(memory.heap)
+        memory.priority[slot] = old
+        memory.update_priorities(np.array([slot]), np.array([value]))
+        assert memory.heap == expected
+        assert all(memory.position[s] == i for i, s in enumerate(memory.heap))
+
+
 def test_per_resorts_every_n_additions():
     memory = RankBasedReplay(64, 2, 2, resort_every=8)
     _filled(memory, np.linspace(0.1, 0.8, 8))  # the 8th addition re-sorts before its own update

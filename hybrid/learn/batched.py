@@ -519,25 +519,31 @@ class BatchedTrainer:
             else:
                 prioritized.append(i)
         if prioritized:
-            # RankBasedReplay.sample for these agents at once (each draws its own strata)
-            heaps = [self.agents[i].heap for i in prioritized]
+            # RankBasedReplay.sample for these agents at once (each draws its own strata); agents
+            # whose memories share alpha share the rank distribution, so their ranks are one search
             draws = np.stack([self.agents[i].rng.random(size) for i in prioritized])
+            by_alpha: dict[float, list[int]] = {}
             for row, i in enumerate(prioritized):
-                a = self.agents[i]
-                heap = heaps[row]
-                config = a.config
-                beta = config.beta_start + (config.beta_end - config.beta_start) * min(
-                    1.0, iteration / config.iterations
-                )
+                by_alpha.setdefault(self.agents[i].config.alpha, []).append(row)
+            for rows in by_alpha.values():
+                heap = self.agents[prioritized[rows[0]]].heap
                 total = heap._cdf[n - 1]
-                targets = (np.arange(size) + draws[row]) * (total / size)
+                targets = (np.arange(size) + draws[rows]) * (total / size)
                 ranks = np.minimum(np.searchsorted(heap._cdf[:n], targets, side="right"), n - 1)
-                probability = heap._rank_weight[ranks] / total
-                w = (n * probability) ** -beta
-                w /= (n * heap._rank_weight[n - 1] / total) ** -beta
-                order = heap.heap
-                indices[i] = np.fromiter((order[r] for r in ranks), dtype=np.int64, count=size)
-                weights[i] = w.astype(np.float32)
+                scaled = n * (heap._rank_weight[ranks] / total)
+                floor = n * heap._rank_weight[n - 1] / total  # rank n has the largest weight
+                for row, agent_ranks, agent_scaled in zip(rows, ranks, scaled, strict=True):
+                    i = prioritized[row]
+                    a = self.agents[i]
+                    config = a.config
+                    beta = config.beta_start + (config.beta_end - config.beta_start) * min(
+                        1.0, iteration / config.iterations
+                    )
+                    w = agent_scaled**-beta
+                    w /= floor**-beta
+                    order = a.heap.heap
+                    indices[i] = [order[r] for r in agent_ranks.tolist()]
+                    weights[i] = w.astype(np.float32)
         return indices, weights
 
     def _update(self, indices: np.ndarray, weights: np.ndarray) -> np.ndarray:

@@ -128,40 +128,46 @@ class RankBasedReplay(UniformReplay):
         self._cdf = np.cumsum(rank_weight)
 
     # -- the heap ---------------------------------------------------------------------------
-    def _swap(self, i: int, j: int) -> None:
-        heap, position = self.heap, self.position
-        heap[i], heap[j] = heap[j], heap[i]
-        position[heap[i]] = i
-        position[heap[j]] = j
-
+    # The sifts move a hole rather than swapping pairs: the slot being sifted is written once, at
+    # the end; every other slot lands where the pairwise swaps would have put it.
     def _sift_up(self, i: int, to_top: bool = False) -> None:
-        heap, priority = self.heap, self.priority
+        heap, priority, position = self.heap, self.priority, self.position
+        slot = heap[i]
+        value = priority[slot]
         while i > 0:
             parent = (i - 1) >> 1
-            if priority[heap[i]] > priority[heap[parent]] or (
-                to_top and priority[heap[i]] >= priority[heap[parent]]
-            ):
-                self._swap(i, parent)
+            above = heap[parent]
+            if value > priority[above] or (to_top and value >= priority[above]):
+                heap[i] = above
+                position[above] = i
                 i = parent
             else:
                 break
+        heap[i] = slot
+        position[slot] = i
 
     def _sift_down(self, i: int) -> None:
-        heap, priority = self.heap, self.priority
+        heap, priority, position = self.heap, self.priority, self.position
         n = len(heap)
+        slot = heap[i]
+        value = priority[slot]
         while True:
             left = 2 * i + 1
             if left >= n:
-                return
+                break
             best = left
             right = left + 1
             if right < n and priority[heap[right]] > priority[heap[left]]:
                 best = right
-            if priority[heap[best]] > priority[heap[i]]:
-                self._swap(i, best)
+            below = heap[best]
+            if priority[below] > value:
+                heap[i] = below
+                position[below] = i
                 i = best
             else:
-                return
+                break
+        heap[i] = slot
+        position[slot] = i
 
     def resort(self) -> None:
         """Sort the heap by priority (a sorted array is a valid heap): ranks become exact."""
