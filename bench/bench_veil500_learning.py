@@ -43,6 +43,7 @@ MARKERS = ("<!-- veil500-learning:start -->", "<!-- veil500-learning:end -->")
 
 OBJECTIVES = {"boil-water": "boiling-water", "make-ramen": "making-ramen"}
 BEST = {"reward": "pbr", "estimate": "mean", "demonstrations": 50}  # hybrid's best options (learning.md)
+DQFD = {"demonstrations": 50, "demo_batch": 16, "margin": 1.0}
 # group -> options on top of TrainConfig's defaults (the paper's best configuration)
 GROUPS: dict[str, dict] = {
     "default": {},
@@ -54,6 +55,11 @@ GROUPS: dict[str, dict] = {
     "best-masked-tensor": {**BEST, "mask": "applicable", "observation": "tensor"},
     # and with the planner's LM-cut as the shaping potential instead of the goal atoms
     "hpbr-masked": {**BEST, "reward": "hpbr", "mask": "applicable"},
+    # the paper's configuration with DQfD's kept demonstrations (16 in every update) and its
+    # large-margin loss (hybrid.learn.demos); -kept: the kept demonstrations without the margin
+    "dqfd": DQFD,
+    "dqfd-tensor": {**DQFD, "observation": "tensor"},
+    "dqfd-kept": {**DQFD, "margin": 0.0},
     # sb3-contrib's MaskablePPO on the flat wrapper with the action mask (baselines/rl.py)
     "sb3-maskable-ppo": {},
 }

@@ -553,6 +553,46 @@ def test_demonstrations_are_optimal_plans_reference_first(corridor):
     assert add_demonstrations(memory, env, agent, plans) == len(memory) == sum(len(p) for _, p in plans)
 
 
+def test_margin_loss_is_zero_once_the_demonstrated_value_leads_by_the_margin():
+    from hybrid.learn.targets import DEMO_MARGIN, GroupIndex, margin_loss
+
+    index = GroupIndex.of((3, 2))
+    actions = torch.tensor([[1, 0], [2, 1]])
+    used = torch.tensor([[True, True], [True, False]])
+    # row 0: group 0 leads by 1.0 > margin, group 1 trails by 0.5; row 1: group 0 leads by 0.3
+    q = torch.tensor([[0.0, 1.0, -0.5, 0.0, 0.5], [0.0, 0.1, 0.4, 9.0, 0.0]])
+    expected = ((0.5 + DEMO_MARGIN) + (DEMO_MARGIN - 0.3)) / 2  # row 1's group 1 is unused
+    assert margin_loss(index, q, actions, used).item() == pytest.approx(expected)
+    leading = torch.tensor([[0.0, 2.0, 0.0, 2.0, 0.0], [0.0, 0.0, 1.0, 0.0, 0.0]])
+    assert margin_loss(index, leading, actions, used).item() == 0.0
+
+
+def test_kept_demonstrations_and_the_margin_loss_learn_from_the_planner(boil_water_paper, tmp_path):
+    """The paper's configuration with DQfD's two ideas: optimal on boil-water-paper within 2,000
+    iterations in each of three seeds (the paper's configuration alone: 3 of 10 within 50K); a
+    paused run with them resumes exactly."""
+    options = {"demonstrations": 10, "demo_batch": 16, "margin": 1.0}
+    for seed in range(3):
+        result = train(boil_water_paper, TrainConfig(iterations=2_000, seed=seed, **options))
+        assert result.stopped == "first-optimal", f"seed {seed}"
+    config = TrainConfig(iterations=1_200, seed=5, stop="none", memory="per", checkpoint_every=400, **options)
+    train(boil_water_paper, config, out=tmp_path / "full")
+    train(boil_water_paper, config, out=tmp_path / "part", pause_at=600)
+    train(boil_water_paper, config, out=tmp_path / "part", resume=True)
+    assert (tmp_path / "part" / "metrics.jsonl").read_text() == (
+        tmp_path / "full" / "metrics.jsonl"
+    ).read_text()
+
+
+def test_demonstration_options_need_what_they_draw_on():
+    with pytest.raises(UsageError, match="demo_batch draws from the demonstrations"):
+        TrainConfig(demo_batch=8)
+    with pytest.raises(UsageError, match="margin loss acts on the demonstration batch"):
+        TrainConfig(demonstrations=5, margin=1.0)
+    with pytest.raises(UsageError, match="margin must be at least 0"):
+        TrainConfig(demonstrations=5, demo_batch=4, margin=-1.0)
+
+
 # -- per-schema heads -----------------------------------------------------------------------------
 
 

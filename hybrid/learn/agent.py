@@ -18,7 +18,7 @@ from hybrid.learn.config import TrainConfig
 from hybrid.learn.nets import build_network
 from hybrid.learn.policy import ActionChooser
 from hybrid.learn.replay import Batch
-from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
+from hybrid.learn.targets import GroupIndex, loss_and_priorities, margin_loss, next_state_values, td_errors
 from hybrid.model.encode import ActionGroups, TensorView
 from hybrid.model.task import Task
 
@@ -173,9 +173,17 @@ class Agent:
         return self.chooser.greedy(self.q_one(encoded), allowed)
 
     # -- learning ----------------------------------------------------------------------------
-    def update(self, batch: Batch) -> np.ndarray:
-        """One gradient step on a batch; returns each transition's new priority (eq. 10)."""
+    def update(self, batch: Batch, demonstrated: Batch | None = None) -> np.ndarray:
+        """One gradient step on a batch; returns each transition's new priority (eq. 10).
+
+        ``demonstrated``: demonstration transitions learnt from in the same step (their TD errors
+        beside the batch's, and DQfD's margin loss with weight ``config.margin``); the priorities
+        returned are the batch's alone."""
         config = self.config
+        extra = 0
+        if demonstrated is not None:
+            extra = len(demonstrated.rewards)
+            batch = batch.joined(demonstrated)
         size = len(batch.rewards)
         both = torch.from_numpy(np.concatenate((batch.observations, batch.next_observations))).float()
         actions, used = self.heads.outputs(torch.from_numpy(batch.actions), torch.from_numpy(batch.used))
@@ -202,10 +210,12 @@ class Agent:
             config.gamma,
         )
         loss, priorities = loss_and_priorities(errors, used, torch.from_numpy(batch.weights))
+        if extra and config.margin:
+            loss = loss + config.margin * margin_loss(self.index, q[-extra:], actions[-extra:], used[-extra:])
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()
-        return priorities.numpy()
+        return priorities[: size - extra].numpy()
 
     def sync_target(self) -> None:
         if self.target is not None:

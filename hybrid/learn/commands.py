@@ -51,6 +51,17 @@ def _config_arguments(p) -> None:
         help="put this many of the planner's optimal plans into the replay memory first (default 0)",
     )
     p.add_argument(
+        "--demo-batch",
+        type=int,
+        dest="demo_batch",
+        help="keep the demonstrations apart too and add this many of them to every update (default 0)",
+    )
+    p.add_argument(
+        "--margin",
+        type=float,
+        help="weight of DQfD's large-margin loss on those demonstrated transitions (default 0: off)",
+    )
+    p.add_argument(
         "--epsilon-start",
         type=float,
         dest="epsilon_start",

@@ -115,6 +115,14 @@ class TrainConfig:
     demonstrations: int = 0
     """Optimal plans from the planner put into the replay memory before training (hybrid's
     option; hybrid.learn.demos): the initial state's plan, then plans from seeded start states."""
+    demo_batch: int = 0
+    """Demonstration transitions added to every update's batch, drawn uniformly from the
+    demonstrations, which are also kept apart for the whole run (DQfD's kept demonstrations;
+    hybrid.learn.demos). Needs ``demonstrations``."""
+    margin: float = 0.0
+    """Weight of DQfD's large-margin loss on those demonstration transitions (each used group's
+    largest Q over its other values plus hybrid.learn.targets.DEMO_MARGIN must not pass the demonstrated value's);
+    0: off. Needs ``demo_batch``."""
     seed: int = 0
     """Seeds the network initialisation (torch.Generator) and exploration and sampling
     (numpy Generator)."""
@@ -149,6 +157,14 @@ class TrainConfig:
             raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
         if self.demonstrations < 0:
             raise UsageError(f"demonstrations must be at least 0, got {self.demonstrations}")
+        if self.demo_batch < 0:
+            raise UsageError(f"demo_batch must be at least 0, got {self.demo_batch}")
+        if self.demo_batch and not self.demonstrations:
+            raise UsageError("demo_batch draws from the demonstrations", hint="set demonstrations too")
+        if self.margin < 0:
+            raise UsageError(f"margin must be at least 0, got {self.margin}")
+        if self.margin and not self.demo_batch:
+            raise UsageError("the margin loss acts on the demonstration batch", hint="set demo_batch too")
         if self.epsilon_start is not None and not 0.0 <= self.epsilon_start <= 1.0:
             raise UsageError(f"epsilon_start must lie in [0, 1], got {self.epsilon_start}")
         if not 0.0 <= self.policy_target <= 1.0:

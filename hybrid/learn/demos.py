@@ -5,9 +5,15 @@ finds it (make-ramen-paper: none of 200 factored random walks of 500 steps, docs
 epsilon-greedy exploration may never see it. ``TrainConfig.demonstrations = N`` steps N optimal
 plans through the environment before the first update and puts their transitions into the replay
 memory: the planner's plan from the initial state first, then plans from start states drawn
-without replacement (seeded) from the policy check's start states. The idea is DQfD's (Hester et
-al. 2018) without its margin loss and without keeping them apart: the transitions are ordinary
+without replacement (seeded) from the policy check's start states. The transitions are ordinary
 ones, with the environment's rewards, and age out of the memory like any other.
+
+Two more of DQfD's (Hester et al. 2018) ideas are options: ``demo_batch = M`` keeps the
+demonstrations apart for the whole run as well (:func:`kept_demonstrations`) and adds M of them,
+drawn uniformly, to every update's batch, so they never thin out among the agent's own transitions;
+``margin = w`` adds DQfD's large-margin loss on those M (hybrid.learn.targets.margin_loss), which
+pushes the demonstrated value of each group above the others. DQfD's pre-training phase, n-step
+returns and L2 term are not taken over.
 """
 
 from __future__ import annotations
@@ -56,3 +62,16 @@ def add_demonstrations(memory, env, agent, plans: list[tuple[int, list[int]]]) -
             encoded = following
             added += 1
     return added
+
+
+def kept_demonstrations(env, agent, plans: list[tuple[int, list[int]]]):
+    """A uniform memory holding exactly the plans' transitions (what ``demo_batch`` draws from);
+    None when the plans have no step (a goal the planner found unreachable, or holding already)."""
+    from hybrid.learn.replay import UniformReplay
+
+    steps = sum(len(operators) for _, operators in plans)
+    if not steps:
+        return None
+    memory = UniformReplay(steps, agent.encoder.size, len(agent.chooser.sizes))
+    add_demonstrations(memory, env, agent, plans)
+    return memory

@@ -222,10 +222,15 @@ def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult
     )
     memory = memory_class(config.memory_size, agent.encoder.size, len(agent.chooser.sizes), **memory_options)
 
-    if config.demonstrations and not resume:  # on resume they are in the saved memory already
-        from hybrid.learn.demos import add_demonstrations, demonstration_plans
+    kept = None  # the demonstrations kept apart for demo_batch (DQfD's)
+    if config.demonstrations:
+        from hybrid.learn.demos import add_demonstrations, demonstration_plans, kept_demonstrations
 
-        add_demonstrations(memory, env, agent, demonstration_plans(task, config.demonstrations, config.seed))
+        plans = demonstration_plans(task, config.demonstrations, config.seed)
+        if not resume:  # on resume they are in the saved memory already
+            add_demonstrations(memory, env, agent, plans)
+        if config.demo_batch:
+            kept = kept_demonstrations(env, agent, plans)
 
     iteration = episode = 0
     first_success = first_optimal = None
@@ -318,7 +323,8 @@ def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult
                         1.0, iteration / config.iterations
                     )
                     batch = memory.sample(config.batch_size, rng, beta)
-                    memory.update_priorities(batch.indices, agent.update(batch))
+                    demonstrated = kept.sample(config.demo_batch, rng) if kept is not None else None
+                    memory.update_priorities(batch.indices, agent.update(batch, demonstrated))
                 if config.source == "target" and iteration % config.target_update == 0:
                     agent.sync_target()
                 if iteration % 100 == 0:

@@ -35,6 +35,10 @@ class Batch(NamedTuple):
     weights: np.ndarray
     indices: np.ndarray
 
+    def joined(self, other: Batch) -> Batch:
+        """This batch's rows, then ``other``'s."""
+        return Batch(*(np.concatenate((mine, theirs)) for mine, theirs in zip(self, other, strict=True)))
+
 
 class UniformReplay:
     """Uniform experience replay (UER): every stored transition equally likely, with replacement."""

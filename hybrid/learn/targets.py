@@ -16,7 +16,10 @@ operation. For a transition whose action used the groups in ``used``:
   network (for the global estimate, the group too is chosen by the online network);
 * target_i = r + gamma V_i(s'), and no bootstrap from a terminal s';
 * loss = mean over the batch of weight x sum over used groups of (target_i - Q_i(s, a_i))^2;
-  the TD error of a transition (eq. 10) is the mean of |target_i - Q_i| over its used groups.
+  the TD error of a transition (eq. 10) is the mean of |target_i - Q_i| over its used groups;
+* the large-margin loss on demonstrated transitions (DQfD, Hester et al. 2018, eq. 2, one term per
+  used group): max_a [Q_i(s, a) + l(a_i, a)] - Q_i(s, a_i), where l is ``DEMO_MARGIN`` for every
+  value but the demonstrated one and 0 for it; zero once the demonstrated value leads by the margin.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from dataclasses import dataclass
 import torch
 
 from hybrid.learn.config import ESTIMATES
+
+DEMO_MARGIN = 0.8  # DQfD's margin l (Hester et al. 2018)
 
 
 @dataclass(frozen=True)
@@ -117,3 +122,16 @@ def loss_and_priorities(
     loss = (weights * errors.pow(2).sum(dim=1)).mean()
     priorities = errors.detach().abs().sum(dim=1) / used.sum(dim=1).clamp(min=1)
     return loss, priorities
+
+
+def margin_loss(
+    index: GroupIndex, q: torch.Tensor, actions: torch.Tensor, used: torch.Tensor
+) -> torch.Tensor:
+    """DQfD's large-margin loss for demonstrated actions (see the module docstring): the mean over
+    the transitions of its sum over their used groups."""
+    padded = index.pad(q)  # (batch, groups, width); -inf beyond a group's size stays -inf
+    chosen = actions.unsqueeze(2)
+    margins = torch.full_like(padded, DEMO_MARGIN).scatter(2, chosen, 0.0)
+    best = (padded + margins).max(dim=2).values
+    demonstrated = padded.gather(2, chosen).squeeze(2)
+    return ((best - demonstrated) * used.to(q.dtype)).sum(dim=1).mean()
