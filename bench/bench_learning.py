@@ -44,6 +44,8 @@ CAP = 150_000
 # hybrid's own options (docs/learning.md): potential-based reward, the mean estimate, 50 of the
 # planner's plans in the replay memory before training
 PBR_MEAN_DEMOS = {"reward": "pbr", "estimate": "mean", "demonstrations": 50}
+# the paper's configuration with DQfD's kept demonstrations and large-margin loss (hybrid.learn.demos)
+DQFD = {"demonstrations": 50, "demo_batch": 16, "margin": 1.0}
 
 # group -> (agent, tasks, options, seeds)
 GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
@@ -74,6 +76,8 @@ GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
         5,
     ),
     "pbr-mean-demos-ours": ("hybrid", OUR_TASKS, PBR_MEAN_DEMOS, 10),
+    "dqfd": ("hybrid", PAPER_TASKS, DQFD, 10),
+    "dqfd-ours": ("hybrid", OUR_TASKS, DQFD, 10),
     "mean": ("hybrid", PAPER_TASKS[:1], {"estimate": "mean"}, 10),
     "pbr-mean": ("hybrid", PAPER_TASKS[:1], {"reward": "pbr", "estimate": "mean"}, 10),
 }

@@ -60,6 +60,8 @@ GROUPS: dict[str, dict] = {
     "dqfd": DQFD,
     "dqfd-tensor": {**DQFD, "observation": "tensor"},
     "dqfd-kept": {**DQFD, "margin": 0.0},
+    # dqfd trained on to the cap (run with a lower --cap): does the policy check's share grow?
+    "dqfd-to-cap": {**DQFD, "stop": "none"},
     # sb3-contrib's MaskablePPO on the flat wrapper with the action mask (baselines/rl.py)
     "sb3-maskable-ppo": {},
 }
