@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -260,6 +261,33 @@ def test_the_batched_executor_gives_the_single_agent_rows(tiny_store):
         single = stored[row["key"]]
         for field in ("curves", "reference", "first_optimal_iteration", "iterations", "episodes", "stopped"):
             assert row[field] == single[field], field
+
+
+def test_the_batched_executor_streams_each_row_as_its_run_leaves_the_batch(tiny_store, tmp_path):
+    """Through the pool and its queue: the same rows as the single-agent learner's; and each row
+    is handed on when its run stops, while the others of its group still train."""
+    from hybrid.study.executors import BatchedExecutor, batches
+    from hybrid.study.job import execute_batch
+
+    spec, store, _ = tiny_store
+    streamed = Store(tmp_path / "streamed.sqlite")
+    outcome = run_study(spec, streamed, BatchedExecutor(workers=2, batch=4))
+    assert outcome.ran == 8 and outcome.complete
+    stored = {r["key"]: r for r in store.rows()}
+    for row in streamed.rows():
+        assert row["curves"] == stored[row["key"]]["curves"]
+
+    group = batches(spec.runs(), 40)[0][:2]
+    early, late = (
+        dataclasses.replace(r, config={**r.config, **c})
+        for r, c in zip(
+            group, ({"iterations": 100, "stop": "none"}, {"iterations": 600, "stop": "none"}), strict=True
+        )
+    )
+    emitted = []
+    rows = execute_batch([late, early], emit=lambda row: emitted.append((row["key"], row["iterations"])))
+    assert emitted == [(early.key, 100), (late.key, 600)]  # in the order they left the batch
+    assert [r["key"] for r in rows] == [late.key, early.key]  # returned in the runs' order
 
 
 def test_batches_split_by_task_and_network_shape():

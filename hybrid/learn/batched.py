@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import random
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -112,6 +112,7 @@ def train_batched(
     loggers: Sequence[Logger] | None = None,
     max_batch: int | None = None,
     flush_denormal: bool = True,
+    finished: Callable[[int, TrainResult], None] | None = None,
 ) -> list[TrainResult]:
     """Train one agent per configuration; ``results[i]`` is what ``train(task, configs[i])`` gives
     (``seconds`` and ``training_seconds`` are the batch's). Compatible configurations (same
@@ -121,7 +122,11 @@ def train_batched(
     ``set_flush_denormal``, restored afterwards). They arise in Adam's moments of parameters whose
     gradient is zero (the weights of atoms that never hold), and x86 computes on them slowly: the
     updates get about 1.5x faster. A difference of that size changes no weight, so the runs stay
-    bit-identical to train()'s in the tests; ``False`` keeps train()'s arithmetic exactly."""
+    bit-identical to train()'s in the tests; ``False`` keeps train()'s arithmetic exactly.
+
+    ``finished(i, result)`` is called as each agent leaves its batch (its stop rule, or the cap),
+    so a caller can keep its result before the whole batch is done; ``result.seconds`` and
+    ``training_seconds`` are then the batch's so far."""
     configs = list(configs)
     if not configs:
         return []
@@ -162,6 +167,9 @@ def train_batched(
                 device=device,
                 loggers=[loggers[i] for i in chunk] if loggers is not None else None,
                 reference=reference,
+                finished=None
+                if finished is None
+                else (lambda j, result, chunk=chunk: finished(chunk[j], result)),
             )
             for i, result in zip(chunk, batch.run(progress, flush_denormal=flush_denormal), strict=True):
                 results[i] = result
@@ -191,6 +199,7 @@ class _AgentState:
     checker: object = None
     result: TrainResult | None = None
     start_pool: list[int] | None = None
+    number: int = 0  # its place in the trainer's configurations
 
 
 class _Heap(RankBasedReplay):
@@ -282,8 +291,10 @@ class BatchedTrainer:
         device: str = "cpu",
         loggers: Sequence[Logger] | None = None,
         reference: tuple[list[int] | None, int | None] | None = None,
+        finished: Callable[[int, TrainResult], None] | None = None,
     ):
         self.started = time.perf_counter()
+        self.finished = finished
         keys = {batch_key(c) for c in configs}
         if len(keys) != 1:
             differing = [name for name in SHARED_FIELDS if len({getattr(c, name) for c in configs}) > 1]
@@ -360,6 +371,7 @@ class BatchedTrainer:
                     heap,
                     checker=checker,
                     start_pool=start_pool,
+                    number=k,
                 )
             )
         prototype = self.agents[0].agent
@@ -693,7 +705,7 @@ class BatchedTrainer:
         for env in self.envs:
             env.reset(seed=[a.config.seed for a in self.agents if self.envs[a.env_index] is env])
         self._reset_copies(list(range(len(self.agents))))
-        loop_started = time.perf_counter()
+        self.loop_started = loop_started = time.perf_counter()
         try:
             while self.agents:
                 k = len(self.agents)
@@ -850,3 +862,7 @@ class BatchedTrainer:
         )
         result.agent, result.env, result.last_episode = a.agent, a.test_env, test
         a.result = result
+        if self.finished is not None:
+            now = time.perf_counter()
+            result.seconds, result.training_seconds = now - self.started, now - self.loop_started
+            self.finished(a.number, result)

@@ -179,17 +179,28 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     return [group[i : i + size] for group in groups.values() for i in range(0, len(group), size)]
 
 
-def _batch_worker(job: tuple[list[Run], str]) -> list[dict]:
+_ROWS = None  # a batched pool worker's queue of finished rows (set by its initializer)
+
+
+def _batch_worker_init(rows) -> None:
+    global _ROWS
+    _ROWS = rows
+    _pool_worker_init()
+
+
+def _batch_worker(job: tuple[list[Run], str]) -> int:
+    """Train one group; each row goes to the study process as its run leaves the batch."""
     from hybrid.study.job import execute_batch
 
     runs, device = job
-    return execute_batch(runs, device)
+    return len(execute_batch(runs, device, emit=_ROWS.put))
 
 
 class BatchedExecutor(LocalExecutor):
     """A pool of ``workers`` processes, each training a group of up to ``batch`` runs that share a
-    task and a network shape as one computation (the batched learner). A group's rows come back
-    when the whole group is done, so a killed study loses the groups in flight."""
+    task and a network shape as one computation (the batched learner). Each row comes back as its
+    run leaves the batch (its stop rule or the cap), so a killed study loses only the runs still
+    training in the groups in flight."""
 
     name = "batched"
 
@@ -201,9 +212,33 @@ class BatchedExecutor(LocalExecutor):
         self.device = device
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict]:
-        jobs = [(group, self.device) for group in batches(runs, self.batch)]
-        for rows in self._imap(_batch_worker, jobs):
-            yield from rows
+        import queue
+
+        groups = batches(runs, self.batch)
+        if not groups:
+            return
+        context = multiprocessing.get_context("spawn")
+        rows = context.Queue()
+        self._pool = context.Pool(
+            min(self.workers, len(groups)), initializer=_batch_worker_init, initargs=(rows,)
+        )
+        pending = [self._pool.apply_async(_batch_worker, ((group, self.device),)) for group in groups]
+        remaining = sum(len(group) for group in groups)
+        while remaining:
+            try:
+                row = rows.get(timeout=0.5)
+            except queue.Empty:
+                for job in pending:
+                    if job.ready() and not job.successful():
+                        job.get()  # raises the worker's exception here
+                continue
+            remaining -= 1
+            yield row
+        for job in pending:
+            job.get()
+        self._pool.close()
+        self._pool.join()
+        self._pool = None
 
 
 EXECUTORS = {"local": LocalExecutor, "batched": BatchedExecutor, "ray": RayExecutor, "inline": InlineExecutor}

@@ -11,7 +11,7 @@ import os
 import socket
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from hybrid.study.spec import Run
@@ -96,10 +96,14 @@ def execute(run: Run) -> dict:
 REFERENCE_FIELDS = ("optimal_length", "reference_plan", "exact_values", "reference_return")
 
 
-def execute_batch(runs: Sequence[Run], device: str = "cpu") -> list[dict]:
+def execute_batch(
+    runs: Sequence[Run], device: str = "cpu", emit: Callable[[dict], None] | None = None
+) -> list[dict]:
     """Train runs of one task that share a network shape as one computation
     (:func:`hybrid.learn.batched.train_batched`); the rows equal :func:`execute`'s on CPU, but for
-    ``seconds`` and ``training_seconds`` (the batch's) and ``worker``."""
+    ``seconds`` and ``training_seconds`` (the batch's until the run left it) and ``worker``.
+    ``emit(row)`` gets each row as soon as its run leaves the batch; the rows are also returned,
+    in the runs' order, when the whole batch is done."""
     import torch
 
     from hybrid.domains import resolve
@@ -114,11 +118,9 @@ def execute_batch(runs: Sequence[Run], device: str = "cpu") -> list[dict]:
     task = load_task(*resolve(*runs[0].domain_problem))
     configs = [TrainConfig.from_dict(run.config) for run in runs]
     logs = [MemoryLog() for _ in runs]
-    results = train_batched(task, configs, device=device, loggers=logs)
     plan, optimal_length = reference_plan(task)
     references: dict[tuple, dict] = {}
-    rows = []
-    for run, config, result, log in zip(runs, configs, results, logs, strict=True):
+    for config in configs:
         setting = (config.env_reward, config.gamma, config.max_episode_steps, config.groups)
         if setting not in references:
             references[setting] = {
@@ -127,5 +129,14 @@ def execute_batch(runs: Sequence[Run], device: str = "cpu") -> list[dict]:
                 "exact_values": exact_values_along(task, plan, config),
                 "reference_return": plan_return(environment_for(task, config), plan, config.gamma),
             }
-        rows.append(result_row(run, task, result, log.records, references[setting]))
-    return rows
+    rows: list[dict | None] = [None] * len(runs)
+
+    def finished(i: int, result) -> None:
+        config = configs[i]
+        setting = (config.env_reward, config.gamma, config.max_episode_steps, config.groups)
+        rows[i] = result_row(runs[i], task, result, logs[i].records, references[setting])
+        if emit is not None:
+            emit(rows[i])
+
+    train_batched(task, configs, device=device, loggers=logs, finished=finished)
+    return [row for row in rows if row is not None]
