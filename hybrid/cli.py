@@ -28,6 +28,9 @@ from hybrid.errors import (
 )
 from hybrid.text import count as _count
 
+# hybrid.planning.heuristics.HEURISTICS' keys, not imported at start (a test keeps them equal)
+HEURISTIC_NAMES = ("lmcut", "lmcut-plain", "hmax", "blind")
+
 PAPER_PLAN = Path("plans") / "boil-water.paper.plan"
 SIGPIPE_EXIT = 141  # 128 + SIGPIPE, what a shell reports for a Unix tool whose reader went away
 
@@ -507,7 +510,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("plan", cmd_plan, "find an optimal plan; prints it in IPC format, one (action arg ...) per line")
     task_arguments(p)
     p.add_argument("--planner", choices=planners, default="astar", help="default: astar (hybrid's A*)")
-    p.add_argument("--heuristic", choices=["lmcut", "hmax", "blind"], help="for --planner astar")
+    p.add_argument(
+        "--heuristic",
+        choices=HEURISTIC_NAMES,
+        help="for --planner astar (lmcut-plain: LM-cut from scratch in every state, for comparisons)",
+    )
     p.add_argument("--out", help="also write the plan to this file")
     p.add_argument("--time-limit", type=float, default=300.0, help="seconds (default 300)")
     p.add_argument("--node-limit", type=int, default=2_000_000, help="expanded nodes (default 2,000,000)")

@@ -287,3 +287,10 @@ def test_goal_option_replaces_the_problems_goal(capsys, tmp_path):
     ):
         code, _, err = _run(capsys, "plan", "kitchen", "boil-water", *args)
         assert code != 0 and message in err and "Traceback" not in err
+
+
+def test_the_heuristic_choices_are_the_planners_heuristics():
+    from hybrid.cli import HEURISTIC_NAMES
+    from hybrid.planning.heuristics import HEURISTICS
+
+    assert set(HEURISTIC_NAMES) == set(HEURISTICS)
