@@ -28,10 +28,11 @@ from pathlib import Path
 
 from hybrid.errors import NOT_UNDERSTOOD, UsageError
 
-# hybrid's best learning options (docs/learning.md, Results): the potential-based reward, the mean
-# estimate and 50 of the planner's plans in the replay memory. The pipeline wants a plan that works;
-# `hybrid train`'s defaults stay the paper's.
-AGENT_OPTIONS = {"reward": "pbr", "estimate": "mean", "demonstrations": 50}
+# hybrid's best learning options (docs/learning.md, Results): 50 of the planner's plans as
+# demonstrations, kept apart with 16 of them in every update and DQfD's large-margin loss on those,
+# on top of the paper's configuration. The pipeline wants a plan that works; `hybrid train`'s
+# defaults stay the paper's.
+AGENT_OPTIONS = {"demonstrations": 50, "demo_batch": 16, "margin": 1.0}
 
 
 def agent_config(**overrides):
