@@ -224,7 +224,7 @@ def cmd_demo(args) -> int:
     instruction = "please boil some water"
     print(
         f'\nfrom an instruction: hybrid run "{instruction}" (an agent with hybrid\'s best options: '
-        "potential-based reward, mean estimate, 50 of the planner's plans in its memory)"
+        "50 of the planner's plans as demonstrations, 16 in every update, DQfD's margin loss)"
     )
     story = run_pipeline(
         instruction,
