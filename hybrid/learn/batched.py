@@ -18,8 +18,8 @@ Each agent is what :func:`hybrid.learn.dqn.train` would train with the same :cla
 * replay: per-agent ring memories stored side by side (states packed into words, so K large memories
   fit); uniform draws use each agent's generator as :class:`UniformReplay` does; rank-based PER draws
   each agent's strata, ranks and importance weights as :meth:`RankBasedReplay.sample` does and keeps
-  each agent's binary heap with :class:`RankBasedReplay`'s own heap code (heap updates are sequential
-  within an agent, so they run agent by agent: PER costs about a third of the speed);
+  each agent's binary heap with the same code (:class:`~hybrid.learn.replay.RankHeap`, compiled by
+  numba; heap updates are sequential within an agent, so they run agent by agent);
 * denormals: flushed to zero during the run unless ``flush_denormal=False`` (see :func:`train_batched`);
 * test episodes, stop rules and logs: an agent's stacked weights are copied into its ``Agent`` and
   :func:`~hybrid.learn.dqn.greedy_episode` runs as in ``train``; an agent that meets its stop rule or
@@ -57,7 +57,7 @@ from hybrid.learn.dqn import (
     state_values,
 )
 from hybrid.learn.nets import denormals_flushed
-from hybrid.learn.replay import RankBasedReplay
+from hybrid.learn.replay import RankHeap
 from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
 from hybrid.model.encode import packed_to_vectors
 from hybrid.model.task import Task
@@ -188,7 +188,7 @@ class _AgentState:
     copy: int  # which copy of it
     test_env: object
     logger: Logger | None
-    heap: RankBasedReplay | None
+    heap: RankHeap | None
     episode: int = 0
     episode_reward: float = 0.0
     steps: int = 0
@@ -200,28 +200,6 @@ class _AgentState:
     result: TrainResult | None = None
     start_pool: list[int] | None = None
     number: int = 0  # its place in the trainer's configurations
-
-
-class _Heap(RankBasedReplay):
-    """:class:`RankBasedReplay`'s heap and priorities without its transition arrays (the batch
-    stores transitions for all agents side by side)."""
-
-    def __init__(self, capacity: int, alpha: float, resort_every: int):  # no super().__init__: no arrays
-        self.capacity = capacity
-        self.alpha = alpha
-        self.resort_every = resort_every
-        self.priority = [0.0] * capacity
-        self.heap = []
-        self.position = [-1] * capacity
-        self.max_priority = 1.0
-        self.additions = 0
-        self.size = 0
-        self.next_slot = 0
-
-    def add_slot(self, slot: int, size: int) -> None:
-        """The heap half of :meth:`RankBasedReplay.add` for a transition stored in ``slot``."""
-        self.size = size
-        self.enter_at_top(slot)
 
 
 class _Stacked:
@@ -351,7 +329,7 @@ class BatchedTrainer:
                 start_pool = pools[config.seed].states
             test_env = environment_for(task, config)
             agent = Agent(task, test_env.groups, config, generator)
-            heap = _Heap(1, config.alpha, config.resort_every) if config.memory == "per" else None
+            heap = RankHeap(1, config.alpha, config.resort_every) if config.memory == "per" else None
             checker = None
             if config.stop == "optimal-policy":
                 from hybrid.learn.check import PolicyChecker
@@ -497,12 +475,7 @@ class BatchedTrainer:
         # as long as the run is shorter than memory_size, and are memory_size's ring otherwise
         for a in self.agents:
             if a.heap is not None:
-                a.heap.capacity = capacity
-                a.heap.priority = [0.0] * capacity
-                a.heap.position = [-1] * capacity
-                weights = np.arange(1, capacity + 1, dtype=np.float64) ** -a.config.alpha
-                a.heap._rank_weight = weights
-                a.heap._cdf = np.cumsum(weights)
+                a.heap = RankHeap(capacity, a.config.alpha, a.config.resort_every)
 
     def _store(self, states, actions, used, rewards, next_states, terminated) -> None:
         slot = self.next_slot
@@ -516,7 +489,7 @@ class BatchedTrainer:
         self.memory_size = min(self.memory_size + 1, self.capacity)
         for a in self.agents:
             if a.heap is not None:
-                a.heap.add_slot(slot, self.memory_size)
+                a.heap.enter_at_top(slot)
 
     def _sample(self, iteration: int) -> tuple[np.ndarray, np.ndarray]:
         """Each agent's batch indices and importance weights, drawn as its memory would draw them."""
@@ -553,8 +526,7 @@ class BatchedTrainer:
                     )
                     w = agent_scaled**-beta
                     w /= floor**-beta
-                    order = a.heap.heap
-                    indices[i] = [order[r] for r in agent_ranks.tolist()]
+                    indices[i] = a.heap.slots[agent_ranks]
                     weights[i] = w.astype(np.float32)
         return indices, weights
 

@@ -106,7 +106,163 @@ class UniformReplay:
         self.size, self.next_slot = size, int(state["next_slot"])
 
 
-class RankBasedReplay(UniformReplay):
+try:
+    from numba import njit
+except ImportError:  # numba comes with hybrid[learn]; without it the same code runs as Python
+
+    def njit(*args, **kwargs):
+        return args[0] if args and callable(args[0]) else (lambda function: function)
+
+
+# The heap's sifts, compiled (numba): heap[position] = slot, position[slot] = its place (-1: not in
+# the heap), priority[slot] = its priority. They move a hole rather than swapping pairs: the slot
+# being sifted is written once, at the end; every other slot lands where the pairwise swaps would
+# have put it.
+@njit(cache=True)
+def _sift_up(heap, position, priority, i, to_top):
+    slot = heap[i]
+    value = priority[slot]
+    while i > 0:
+        parent = (i - 1) >> 1
+        above = heap[parent]
+        if value > priority[above] or (to_top and value >= priority[above]):
+            heap[i] = above
+            position[above] = i
+            i = parent
+        else:
+            break
+    heap[i] = slot
+    position[slot] = i
+
+
+@njit(cache=True)
+def _sift_down(heap, position, priority, i, n):
+    slot = heap[i]
+    value = priority[slot]
+    while True:
+        left = 2 * i + 1
+        if left >= n:
+            break
+        best = left
+        right = left + 1
+        if right < n and priority[heap[right]] > priority[heap[left]]:
+            best = right
+        below = heap[best]
+        if priority[below] > value:
+            heap[i] = below
+            position[below] = i
+            i = best
+        else:
+            break
+    heap[i] = slot
+    position[slot] = i
+
+
+@njit(cache=True)
+def _enter_at_top(heap, position, priority, n, slot, max_priority):
+    """``slot`` enters (or re-enters) with ``max_priority`` and rises to the top; the new size."""
+    priority[slot] = max_priority
+    if position[slot] < 0:
+        position[slot] = n
+        heap[n] = slot
+        n += 1
+    _sift_up(heap, position, priority, position[slot], True)
+    return n
+
+
+@njit(cache=True)
+def _set_priorities(heap, position, priority, n, slots, values, max_priority):
+    """New priorities, one after another, each sifted to its place; the new largest priority."""
+    for k in range(slots.shape[0]):
+        slot = slots[k]
+        value = values[k]
+        old = priority[slot]
+        priority[slot] = value
+        if value > max_priority:
+            max_priority = value
+        if value > old:
+            _sift_up(heap, position, priority, position[slot], False)
+        elif value < old:
+            _sift_down(heap, position, priority, position[slot], n)
+    return max_priority
+
+
+class RankHeap:
+    """Rank-based PER's priorities and binary max-heap over the slots of a ring of ``capacity``
+    (the transitions live elsewhere: in :class:`RankBasedReplay`, or side by side for a batch of
+    agents in hybrid.learn.batched)."""
+
+    def __init__(self, capacity: int, alpha: float = 0.7, resort_every: int = 1_000):
+        self.capacity = capacity
+        self.alpha = alpha
+        self.resort_every = resort_every
+        self.priority = np.zeros(capacity, dtype=np.float64)
+        self.slots = np.zeros(capacity, dtype=np.int64)  # slots[position] = slot; [0] the highest
+        self.heap_size = 0
+        self.position = np.full(capacity, -1, dtype=np.int64)  # slot -> position in the heap
+        self.max_priority = 1.0
+        self.additions = 0
+        rank_weight = np.arange(1, capacity + 1, dtype=np.float64) ** -alpha
+        self._rank_weight = rank_weight
+        self._cdf = np.cumsum(rank_weight)
+
+    @property
+    def heap(self) -> list[int]:
+        """The slots in heap order, highest priority first (a copy)."""
+        return self.slots[: self.heap_size].tolist()
+
+    def resort(self) -> None:
+        """Sort the heap by priority (a sorted array is a valid heap): ranks become exact. A stable
+        sort, so equal priorities keep their order."""
+        live = self.slots[: self.heap_size]
+        live[:] = live[np.argsort(-self.priority[live], kind="stable")]
+        self.position[live] = np.arange(self.heap_size)
+
+    def enter_at_top(self, slot: int) -> None:
+        """A transition just stored in ``slot`` enters the heap with the largest priority seen;
+        every ``resort_every`` additions the heap is re-sorted."""
+        self.heap_size = int(
+            _enter_at_top(self.slots, self.position, self.priority, self.heap_size, slot, self.max_priority)
+        )
+        self.additions += 1
+        if self.additions % self.resort_every == 0:
+            self.resort()
+
+    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        self.max_priority = float(
+            _set_priorities(
+                self.slots,
+                self.position,
+                self.priority,
+                self.heap_size,
+                np.asarray(indices, dtype=np.int64),
+                np.asarray(priorities, dtype=np.float64),
+                self.max_priority,
+            )
+        )
+
+    def rank_probabilities(self, n: int) -> np.ndarray:
+        """P(rank) for ranks 1..n (n: the memory's size)."""
+        return self._rank_weight[:n] / self._cdf[n - 1]
+
+    def heap_state(self) -> dict:
+        return {
+            "heap": self.slots[: self.heap_size].copy(),
+            "max_priority": self.max_priority,
+            "additions": self.additions,
+        }
+
+    def load_heap_state(self, state: dict) -> None:
+        order = np.asarray(state["heap"], dtype=np.int64)
+        self.heap_size = len(order)
+        self.slots[: self.heap_size] = order
+        self.position[:] = -1
+        self.position[order] = np.arange(self.heap_size)
+        self.max_priority = float(state["max_priority"])
+        self.additions = int(state["additions"])
+
+
+class RankBasedReplay(UniformReplay, RankHeap):
     """Rank-based prioritized replay (PER); see the module docstring."""
 
     prioritized = True
@@ -119,89 +275,17 @@ class RankBasedReplay(UniformReplay):
         alpha: float = 0.7,
         resort_every: int = 1_000,
     ):
-        super().__init__(capacity, observation_size, n_groups)
-        self.alpha = alpha
-        self.resort_every = resort_every
-        self.priority = [0.0] * capacity
-        self.heap: list[int] = []  # heap[position] = slot; position 0 has the highest priority
-        self.position = [-1] * capacity  # slot -> position in the heap
-        self.max_priority = 1.0
-        self.additions = 0
-        rank_weight = np.arange(1, capacity + 1, dtype=np.float64) ** -alpha
-        self._rank_weight = rank_weight
-        self._cdf = np.cumsum(rank_weight)
+        UniformReplay.__init__(self, capacity, observation_size, n_groups)
+        RankHeap.__init__(self, capacity, alpha, resort_every)
 
-    # -- the heap ---------------------------------------------------------------------------
-    # The sifts move a hole rather than swapping pairs: the slot being sifted is written once, at
-    # the end; every other slot lands where the pairwise swaps would have put it.
-    def _sift_up(self, i: int, to_top: bool = False) -> None:
-        heap, priority, position = self.heap, self.priority, self.position
-        slot = heap[i]
-        value = priority[slot]
-        while i > 0:
-            parent = (i - 1) >> 1
-            above = heap[parent]
-            if value > priority[above] or (to_top and value >= priority[above]):
-                heap[i] = above
-                position[above] = i
-                i = parent
-            else:
-                break
-        heap[i] = slot
-        position[slot] = i
-
-    def _sift_down(self, i: int) -> None:
-        heap, priority, position = self.heap, self.priority, self.position
-        n = len(heap)
-        slot = heap[i]
-        value = priority[slot]
-        while True:
-            left = 2 * i + 1
-            if left >= n:
-                break
-            best = left
-            right = left + 1
-            if right < n and priority[heap[right]] > priority[heap[left]]:
-                best = right
-            below = heap[best]
-            if priority[below] > value:
-                heap[i] = below
-                position[below] = i
-                i = best
-            else:
-                break
-        heap[i] = slot
-        position[slot] = i
-
-    def resort(self) -> None:
-        """Sort the heap by priority (a sorted array is a valid heap): ranks become exact."""
-        priority = self.priority
-        self.heap.sort(key=lambda slot: -priority[slot])
-        for i, slot in enumerate(self.heap):
-            self.position[slot] = i
-
-    # -- memory -----------------------------------------------------------------------------
     def add(self, observation, action, used, reward: float, next_observation, terminated: bool) -> int:
         slot = super().add(observation, action, used, reward, next_observation, terminated)
         self.enter_at_top(slot)
         return slot
 
-    def enter_at_top(self, slot: int) -> None:
-        """A transition just stored in ``slot`` enters the heap with the largest priority seen;
-        every ``resort_every`` additions the heap is re-sorted."""
-        self.priority[slot] = self.max_priority
-        if self.position[slot] < 0:
-            self.position[slot] = len(self.heap)
-            self.heap.append(slot)
-        self._sift_up(self.position[slot], to_top=True)
-        self.additions += 1
-        if self.additions % self.resort_every == 0:
-            self.resort()
-
     def rank_probabilities(self, n: int | None = None) -> np.ndarray:
         """P(rank) for ranks 1..n (n: the memory's size)."""
-        n = self.size if n is None else n
-        return self._rank_weight[:n] / self._cdf[n - 1]
+        return RankHeap.rank_probabilities(self, self.size if n is None else n)
 
     def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
         n = self.size
@@ -211,41 +295,21 @@ class RankBasedReplay(UniformReplay):
         probability = self._rank_weight[ranks] / total
         weights = (n * probability) ** -beta
         weights /= (n * self._rank_weight[n - 1] / total) ** -beta  # rank n has the largest weight
-        heap = self.heap
-        indices = np.fromiter((heap[r] for r in ranks), dtype=np.int64, count=batch_size)
-        return self._batch(indices, weights.astype(np.float32))
+        return self._batch(self.slots[ranks], weights.astype(np.float32))
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        priority, position = self.priority, self.position
-        for slot, value in zip(indices.tolist(), priorities.tolist(), strict=True):
-            old = priority[slot]
-            priority[slot] = value
-            if value > self.max_priority:
-                self.max_priority = value
-            if value > old:
-                self._sift_up(position[slot])
-            elif value < old:
-                self._sift_down(position[slot])
+        RankHeap.update_priorities(self, indices, priorities)
 
     def state_dict(self) -> dict:
         out = super().state_dict()
-        out.update(
-            priority=np.array(self.priority[: self.size]),
-            heap=np.array(self.heap, dtype=np.int64),
-            max_priority=self.max_priority,
-            additions=self.additions,
-        )
+        out.update(priority=self.priority[: self.size].copy(), **self.heap_state())
         return out
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
-        self.priority[: self.size] = [float(p) for p in state["priority"]]
-        self.heap = [int(s) for s in state["heap"]]
-        self.position = [-1] * self.capacity
-        for i, slot in enumerate(self.heap):
-            self.position[slot] = i
-        self.max_priority = float(state["max_priority"])
-        self.additions = int(state["additions"])
+        self.priority[:] = 0.0
+        self.priority[: self.size] = state["priority"]
+        self.load_heap_state(state)
 
 
 # name -> memory class (the CLI's --memory choices)
