@@ -77,7 +77,7 @@ def measure(corpus: Path, revision: str, limit: float, only: int | None) -> dict
     from hybrid.model import load_task
     from hybrid.objectives import with_goal
     from hybrid.planning import planner as current
-    from hybrid.veil500.goals import goal_mask
+    from hybrid.veil500.goals import distinct_goals
     from hybrid.veil500.importer import import_corpus
     from hybrid.veil500.replay import replay_import
 
@@ -93,15 +93,7 @@ def measure(corpus: Path, revision: str, limit: float, only: int | None) -> dict
             load_task(*files)
             cached_load[room] = time.process_time() - began
         replay = replay_import(imported.folder, implied_moves=True)
-        searches: dict[tuple[str, tuple[int, int]], str] = {}
-        for sample in replay.samples:
-            if not sample.clean:
-                continue
-            task = replay.tasks[sample.sample.room]
-            objective = sample.sample.objective.strip()
-            goal = goal_mask(task, objective, task.initial_state, sample.final_state)
-            if goal != (0, 0):
-                searches.setdefault((sample.sample.room, goal), objective)
+        searches = distinct_goals(replay)
         chosen = sorted(searches.items())[:only]
         rows = []
         for (room, goal), objective in tqdm(

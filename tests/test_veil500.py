@@ -239,6 +239,19 @@ def test_goals_from_annotations_and_the_optimum_beside_them(imported):
 
 
 @needs_veil
+def test_the_distinct_goals_are_the_sequences_goals_once_each(imported):
+    from hybrid.veil500.goals import distinct_goals, sequence_goals
+    from hybrid.veil500.replay import replay_import
+
+    replay = replay_import(imported.folder, implied_moves=True)
+    chosen, skipped = sequence_goals(replay)
+    assert len(chosen) + sum(skipped.values()) == len(replay.samples)
+    distinct = distinct_goals(replay)
+    assert set(distinct) == {(sr.sample.room, goal) for sr, goal in chosen}
+    assert all(goal != (0, 0) for _, goal in distinct)
+
+
+@needs_veil
 def test_cli_import_and_replay_print_json(imported, tmp_path, capsys):
     import json
 

@@ -151,17 +151,11 @@ class GoalsReport:
         }
 
 
-def goals_report(
-    outdir: str | Path,
-    time_limit: float = 10.0,
-    objectives: set[str] | None = None,
-    rooms: set[str] | None = None,
-    progress: bool = False,
-) -> GoalsReport:
-    """Goals from every replayed sequence of an import, the optimum for each, and the verdicts."""
-    from tqdm import tqdm
-
-    replay = replay_import(outdir, implied_moves=True)
+def sequence_goals(
+    replay, objectives: set[str] | None = None, rooms: set[str] | None = None
+) -> tuple[list[tuple[SampleReplay, tuple[int, int]]], dict[str, int]]:
+    """Each replayed sequence of ``replay`` (a :func:`replay_import`) with its goal taken the
+    paper's way (:func:`goal_mask`), and how many sequences were left out, by reason."""
     skipped: dict[str, int] = defaultdict(int)
     chosen: list[tuple[SampleReplay, tuple[int, int]]] = []
     for sr in replay.samples:
@@ -177,6 +171,29 @@ def goals_report(
             skipped["changes none of its objective's predicates"] += 1
             continue
         chosen.append((sr, goal))
+    return chosen, dict(skipped)
+
+
+def distinct_goals(replay) -> dict[tuple[str, tuple[int, int]], str]:
+    """Each distinct (room, goal) of the sequences' goals, with the objective that first gives it."""
+    out: dict[tuple[str, tuple[int, int]], str] = {}
+    for sr, goal in sequence_goals(replay)[0]:
+        out.setdefault((sr.sample.room, goal), sr.sample.objective.strip())
+    return out
+
+
+def goals_report(
+    outdir: str | Path,
+    time_limit: float = 10.0,
+    objectives: set[str] | None = None,
+    rooms: set[str] | None = None,
+    progress: bool = False,
+) -> GoalsReport:
+    """Goals from every replayed sequence of an import, the optimum for each, and the verdicts."""
+    from tqdm import tqdm
+
+    replay = replay_import(outdir, implied_moves=True)
+    chosen, skipped = sequence_goals(replay, objectives, rooms)
     searches: dict[tuple[str, tuple[int, int]], tuple[Status, int | None, float]] = {}
     verdicts = []
     for sr, goal in tqdm(chosen, desc="goals", unit="sequence", disable=not progress):
@@ -203,4 +220,4 @@ def goals_report(
                 round(seconds, 3),
             )
         )
-    return GoalsReport(verdicts, dict(skipped), time_limit, len(searches))
+    return GoalsReport(verdicts, skipped, time_limit, len(searches))
