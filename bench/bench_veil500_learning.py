@@ -62,6 +62,8 @@ GROUPS: dict[str, dict] = {
     "dqfd-kept": {**DQFD, "margin": 0.0},
     # dqfd trained on to the cap (run with a lower --cap): does the policy check's share grow?
     "dqfd-to-cap": {**DQFD, "stop": "none"},
+    # the same with a target network (the paper's "target" source, synced every 5,000 iterations)
+    "dqfd-target-to-cap": {**DQFD, "source": "target", "stop": "none"},
     # sb3-contrib's MaskablePPO on the flat wrapper with the action mask (baselines/rl.py)
     "sb3-maskable-ppo": {},
 }
@@ -273,7 +275,7 @@ def docs_section(data: dict) -> str:
         "`hpbr-masked` shapes by the planner's LM-cut instead (`--reward hpbr`), "
         "`dqfd` is the paper's configuration with DQfD's kept demonstrations and margin loss "
         "(`--demonstrations 50 --demo-batch 16 --margin 1`; `dqfd-kept`: without the margin loss; "
-        "`dqfd-to-cap`: trained on to the cap, `--stop none`); "
+        "`dqfd-to-cap`: trained on to the cap, `--stop none`, `dqfd-target-to-cap` the same with a target network); "
         "`-tensor`: the paper's predicate x object x object input instead of one bit per reachable atom. "
         "Runs stop at the first optimal test episode or at the cap; iterations as median [IQR] over the "
         "runs that got there; the policy check runs from a seeded sample of start states (random walks, "
