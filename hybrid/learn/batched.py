@@ -329,7 +329,6 @@ class BatchedTrainer:
                 start_pool = pools[config.seed].states
             test_env = environment_for(task, config)
             agent = Agent(task, test_env.groups, config, generator)
-            heap = RankHeap(1, config.alpha, config.resort_every) if config.memory == "per" else None
             checker = None
             if config.stop == "optimal-policy":
                 from hybrid.learn.check import PolicyChecker
@@ -346,7 +345,7 @@ class BatchedTrainer:
                     *placement[k],
                     test_env,
                     loggers[k] if loggers is not None else None,
-                    heap,
+                    None,  # PER's heap, made with the memory (_build_memory)
                     checker=checker,
                     start_pool=start_pool,
                     number=k,
@@ -474,7 +473,7 @@ class BatchedTrainer:
         # each heap's ring is the batch's ring: the slot numbers agree with a memory of memory_size
         # as long as the run is shorter than memory_size, and are memory_size's ring otherwise
         for a in self.agents:
-            if a.heap is not None:
+            if a.config.memory == "per":
                 a.heap = RankHeap(capacity, a.config.alpha, a.config.resort_every)
 
     def _store(self, states, actions, used, rewards, next_states, terminated) -> None:
