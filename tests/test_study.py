@@ -318,7 +318,10 @@ def _stored(path: Path) -> dict[str, float]:
         return {}
 
 
-def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(tmp_path):
+@pytest.mark.parametrize(
+    "executor", [[], ["--executor", "batched", "--batch", "2"]], ids=["local", "batched"]
+)
+def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(tmp_path, executor):
     study = tiny_file(tmp_path, cap=400, trials=2)
     store = tmp_path / "killed.sqlite"
     command = [
@@ -331,6 +334,7 @@ def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(t
         str(store),
         "--workers",
         "2",
+        *executor,
     ]
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
