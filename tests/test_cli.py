@@ -294,3 +294,19 @@ def test_the_heuristic_choices_are_the_planners_heuristics():
     from hybrid.planning.heuristics import HEURISTICS
 
     assert set(HEURISTIC_NAMES) == set(HEURISTICS)
+
+
+def test_check_sample_sets_the_policy_checks_sample_and_is_checked(tmp_path, capsys):
+    """--check-sample on train and check: a bad value is a usage error (exit 2, no traceback); on
+    a task too large to enumerate (forced here with a low state limit) it is the sample's size."""
+    from hybrid.learn import TrainConfig
+    from hybrid.learn.check import check_policy
+    from hybrid.learn.dqn import train
+    from hybrid.model import load_task
+
+    assert main(["train", "kitchen", "boil-water-paper", "--iterations", "100", "--check-sample", "0"]) == 2
+    assert "--check-sample must be at least 1" in capsys.readouterr().err
+    task = load_task(*project_paths("kitchen", "boil-water-paper"))
+    result = train(task, TrainConfig(iterations=300, stop="none"))
+    policy = check_policy(task, result.agent, max_states=10, sample=7)
+    assert policy.sampled and policy.states == 7

@@ -47,10 +47,13 @@ class StartStates:
     plans: list[list[int]] | None = None
 
 
-def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed: int = 0) -> StartStates:
+def start_states(
+    task: Task, max_states: int = 20_000, sample: int = 1_000, seed: int = 0, progress: bool = False
+) -> StartStates:
     """Every reachable state from which the goal can be reached and does not hold yet, with its
     exact distance; on a task with more than ``max_states`` states, a seeded sample of ``sample``
-    states at the ends of random walks, with the planner's distances."""
+    states at the ends of random walks, with the planner's distances (``progress``: a bar over
+    the sampled states' searches)."""
     from hybrid.planning.exact import explore
 
     try:
@@ -64,12 +67,20 @@ def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed
         return StartStates(starts, [distances[s] for s in starts], False, dead)
     import random
 
+    from tqdm import tqdm
+
     from hybrid.registry import plan
 
     sim = simulator_of(task)
     seen, starts, lengths, plans, dead = set(), [], [], [], 0
     walker = random.Random(int(np.random.default_rng(seed).integers(2**31)))
     attempts = 0
+    bar = tqdm(
+        total=sample,
+        disable=not progress,
+        unit="state",
+        desc="policy check: optimal plans from sampled states",
+    )
     while len(starts) < sample and attempts < 20 * sample:
         attempts += 1
         state = sim.random_walk(walker, walker.randint(0, 50))[-1]
@@ -83,6 +94,8 @@ def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed
         starts.append(state)
         lengths.append(len(result.plan))
         plans.append(list(result.plan))
+        bar.update(1)
+    bar.close()
     return StartStates(starts, lengths, True, dead, plans)
 
 
@@ -97,12 +110,13 @@ class PolicyChecker:
         sample: int = 1_000,
         seed: int = 0,
         found: StartStates | None = None,
+        progress: bool = False,
     ):
         """``found``: start states already found (by :func:`start_states` with these arguments)."""
         self.task = task
         self.max_steps = max_steps
         if found is None:
-            found = start_states(task, max_states, sample, seed)
+            found = start_states(task, max_states, sample, seed, progress)
         self.starts, self.distances, self.sampled, self.dead = (
             found.states,
             found.distances,
@@ -121,9 +135,10 @@ def check_policy(
     max_states: int = 20_000,
     sample: int = 1_000,
     seed: int = 0,
+    progress: bool = False,
 ) -> PolicyCheck:
     """Run ``agent``'s greedy policy from every reachable start state (see the module docstring)."""
-    return PolicyChecker(task, max_steps, max_states, sample, seed)(agent)
+    return PolicyChecker(task, max_steps, max_states, sample, seed, progress=progress)(agent)
 
 
 def _check(task: Task, agent, max_steps: int, starts, distances, sampled: bool, dead: int) -> PolicyCheck:

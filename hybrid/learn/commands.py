@@ -15,6 +15,23 @@ from hybrid.errors import PLAN_NOT_VALID, UsageError
 from hybrid.learn.config import TrainConfig
 
 INTERRUPTED = 130
+CHECK_SAMPLE = 1_000  # the policy check's sampled start states on a task too large to enumerate
+
+
+def _check_sample_argument(p) -> None:
+    p.add_argument(
+        "--check-sample",
+        type=int,
+        default=CHECK_SAMPLE,
+        dest="check_sample",
+        help="on a task too large to enumerate, the policy check plans from this many sampled "
+        f"states (default {CHECK_SAMPLE:,})",
+    )
+
+
+def _positive_check_sample(args) -> None:
+    if args.check_sample < 1:
+        raise UsageError(f"--check-sample must be at least 1, got {args.check_sample}")
 
 
 def _config_arguments(p) -> None:
@@ -107,7 +124,7 @@ def _summary(task, result, verdict, policy) -> dict:
     }
 
 
-def _judge(task, result, run_dir: Path | None):
+def _judge(task, result, run_dir: Path | None, sample: int = CHECK_SAMPLE, progress: bool = False):
     """The comparator's verdict on the learned plan and the policy check, written into the run."""
     from hybrid.compare import compare
     from hybrid.learn.check import check_policy
@@ -115,7 +132,9 @@ def _judge(task, result, run_dir: Path | None):
 
     steps = result.last_episode.plan_steps(task)
     verdict = compare(task, steps)
-    policy = check_policy(task, result.agent, max_steps=result.env.max_steps)
+    policy = check_policy(
+        task, result.agent, max_steps=result.env.max_steps, sample=sample, progress=progress
+    )
     if run_dir is not None:
         applied = [step.operator for step in steps if step.operator is not None]
         (run_dir / "plan.txt").write_text(format_plan(task, applied), encoding="utf-8")
@@ -207,6 +226,7 @@ def cmd_train(args) -> int:
     from hybrid.learn.dqn import train
     from hybrid.objectives import task_named
 
+    _positive_check_sample(args)
     base = None
     if args.resume:
         if not args.out:
@@ -228,7 +248,9 @@ def cmd_train(args) -> int:
             file=sys.stderr,
         )
         return INTERRUPTED
-    verdict, policy = _judge(task, result, Path(args.out) if args.out else None)
+    verdict, policy = _judge(
+        task, result, Path(args.out) if args.out else None, args.check_sample, sys.stderr.isatty()
+    )
     data = _summary(task, result, verdict.to_dict(), policy.to_dict())
     if args.json:
         print(json.dumps(data, indent=2))
@@ -267,10 +289,18 @@ def cmd_check(args) -> int:
     from hybrid.learn.check import check_policy
     from hybrid.learn.dqn import greedy_episode
 
+    _positive_check_sample(args)
     task, config, agent, env = _load_run(args.run)
     episode = greedy_episode(env, agent)
     verdict = compare(task, episode.plan_steps(task))
-    policy = check_policy(task, agent, max_steps=config.max_episode_steps, seed=config.seed)
+    policy = check_policy(
+        task,
+        agent,
+        max_steps=config.max_episode_steps,
+        seed=config.seed,
+        sample=args.check_sample,
+        progress=sys.stderr.isatty(),
+    )
     data = {
         "task": task.name,
         "plan": episode.actions,
@@ -339,11 +369,13 @@ def add_commands(add, task_arguments) -> None:
     _config_arguments(p)
     p.add_argument("--out", help="the run folder (config, metrics, checkpoint, plan, verdict)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    _check_sample_argument(p)
 
     p = add(
         "check", cmd_check, "the policy check of a trained run: every reachable state against the optimum"
     )
     p.add_argument("run", help="a run folder written by `hybrid train --out`")
+    _check_sample_argument(p)
 
     p = add("act", cmd_act, "replay a trained run's greedy policy state by state, with its Q values")
     p.add_argument("run", help="a run folder written by `hybrid train --out`")
