@@ -181,7 +181,8 @@ def docs_table(data: dict) -> str:
                     "",
                     f"Executors side by side ({data['compare']['runs']} runs of boil-water-paper, one network shape, "
                     f"cap 3,000, {data['compare']['workers']} workers, load average "
-                    f"{data['compare']['load_average_before']:.1f}; `--compare`):",
+                    f"{data['compare']['load_average_before']:.1f}; `--compare`, "
+                    f"{data['compare'].get('date', data['date'])}):",
                     "",
                     "| executor | wall clock | agent-iterations/s |",
                     "|---|---|---|",
@@ -241,6 +242,8 @@ def main() -> int:
             "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
             "quick": measure(store, args.workers, args.kill_fraction, args.executor),
         }
+        if RESULTS.exists() and "compare" in (previous := json.loads(RESULTS.read_text())):
+            data["compare"] = previous["compare"]  # a measurement of its own (--compare), with its date
         RESULTS.write_text(json.dumps(data, indent=2) + "\n")
         print(json.dumps(data, indent=2), flush=True)
         if args.report:
