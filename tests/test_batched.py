@@ -161,3 +161,25 @@ def test_states_of_several_words():
     for config, result, log in zip(configs, results, logs, strict=True):
         single, records = single_run(task, config)
         assert_same_run(single, records, result, log.records)
+
+
+def test_finished_reports_each_agent_as_it_leaves_and_never_an_interrupted_one(paper_task):
+    """The callback gets an agent's result when its cap ends it; an interrupt (Ctrl-C) finishes
+    the others as "interrupted" without the callback, which a study would store as done."""
+
+    class Interrupting(MemoryLog):
+        def log(self, record):
+            super().log(record)
+            if record["iteration"] >= 250:
+                raise KeyboardInterrupt
+
+    configs = [TrainConfig(iterations=cap, seed=i, stop="none") for i, cap in enumerate((100, 600, 600))]
+    calls = []
+    results = train_batched(
+        paper_task,
+        configs,
+        loggers=[MemoryLog(), Interrupting(), MemoryLog()],
+        finished=lambda i, result: calls.append((i, result.stopped, result.iterations)),
+    )
+    assert calls == [(0, "cap", 100)]
+    assert [r.stopped for r in results] == ["cap", "interrupted", "interrupted"]

@@ -124,8 +124,8 @@ def train_batched(
     updates get about 1.5x faster. A difference of that size changes no weight, so the runs stay
     bit-identical to train()'s in the tests; ``False`` keeps train()'s arithmetic exactly.
 
-    ``finished(i, result)`` is called as each agent leaves its batch (its stop rule, or the cap),
-    so a caller can keep its result before the whole batch is done; ``result.seconds`` and
+    ``finished(i, result)`` is called as each agent leaves its batch (its stop rule, or the cap; not
+    on an interrupt), so a caller can keep its result before the whole batch is done; ``result.seconds`` and
     ``training_seconds`` are then the batch's so far."""
     configs = list(configs)
     if not configs:
@@ -737,8 +737,9 @@ class BatchedTrainer:
                             self._gather()
         except KeyboardInterrupt:
             for i in range(len(self.agents)):
-                self.agents[i].stopped = "interrupted"
-                self._finish(i, iteration)
+                if self.agents[i].result is None:  # not those that left just before the interrupt
+                    self.agents[i].stopped = "interrupted"
+                    self._finish(i, iteration)
         finally:
             bar.close()
         loop_seconds = time.perf_counter() - loop_started
@@ -833,7 +834,7 @@ class BatchedTrainer:
         )
         result.agent, result.env, result.last_episode = a.agent, a.test_env, test
         a.result = result
-        if self.finished is not None:
+        if self.finished is not None and a.stopped != "interrupted":  # an interrupted run is not done
             now = time.perf_counter()
             result.seconds, result.training_seconds = now - self.started, now - self.loop_started
             self.finished(a.number, result)

@@ -75,27 +75,26 @@ def start_states(
     seen, starts, lengths, plans, dead = set(), [], [], [], 0
     walker = random.Random(int(np.random.default_rng(seed).integers(2**31)))
     attempts = 0
-    bar = tqdm(
+    with tqdm(
         total=sample,
         disable=not progress,
         unit="state",
         desc="policy check: optimal plans from sampled states",
-    )
-    while len(starts) < sample and attempts < 20 * sample:
-        attempts += 1
-        state = sim.random_walk(walker, walker.randint(0, 50))[-1]
-        if state in seen or task.goal_reached(state):
-            continue
-        seen.add(state)
-        result = plan(task, "astar", start=state)
-        if result.plan is None:
-            dead += 1
-            continue
-        starts.append(state)
-        lengths.append(len(result.plan))
-        plans.append(list(result.plan))
-        bar.update(1)
-    bar.close()
+    ) as bar:
+        while len(starts) < sample and attempts < 20 * sample:
+            attempts += 1
+            state = sim.random_walk(walker, walker.randint(0, 50))[-1]
+            if state in seen or task.goal_reached(state):
+                continue
+            seen.add(state)
+            result = plan(task, "astar", start=state)
+            if result.plan is None:
+                dead += 1
+                continue
+            starts.append(state)
+            lengths.append(len(result.plan))
+            plans.append(list(result.plan))
+            bar.update(1)
     return StartStates(starts, lengths, True, dead, plans)
 
 

@@ -133,7 +133,12 @@ def _judge(task, result, run_dir: Path | None, sample: int = CHECK_SAMPLE, progr
     steps = result.last_episode.plan_steps(task)
     verdict = compare(task, steps)
     policy = check_policy(
-        task, result.agent, max_steps=result.env.max_steps, sample=sample, progress=progress
+        task,
+        result.agent,
+        max_steps=result.env.max_steps,
+        sample=sample,
+        seed=result.config["seed"],  # the sample hybrid check RUNDIR takes
+        progress=progress,
     )
     if run_dir is not None:
         applied = [step.operator for step in steps if step.operator is not None]
@@ -249,7 +254,11 @@ def cmd_train(args) -> int:
         )
         return INTERRUPTED
     verdict, policy = _judge(
-        task, result, Path(args.out) if args.out else None, args.check_sample, sys.stderr.isatty()
+        task,
+        result,
+        Path(args.out) if args.out else None,
+        args.check_sample,
+        not args.json and sys.stderr.isatty(),
     )
     data = _summary(task, result, verdict.to_dict(), policy.to_dict())
     if args.json:
@@ -299,7 +308,7 @@ def cmd_check(args) -> int:
         max_steps=config.max_episode_steps,
         seed=config.seed,
         sample=args.check_sample,
-        progress=sys.stderr.isatty(),
+        progress=not args.json and sys.stderr.isatty(),
     )
     data = {
         "task": task.name,

@@ -161,7 +161,7 @@ class TrainConfig:
             raise UsageError(f"demo_batch must be at least 0, got {self.demo_batch}")
         if self.demo_batch and not self.demonstrations:
             raise UsageError("demo_batch draws from the demonstrations", hint="set demonstrations too")
-        if self.margin < 0:
+        if not self.margin >= 0:  # NaN too
             raise UsageError(f"margin must be at least 0, got {self.margin}")
         if self.margin and not self.demo_batch:
             raise UsageError("the margin loss acts on the demonstration batch", hint="set demo_batch too")

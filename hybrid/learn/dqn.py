@@ -223,7 +223,7 @@ def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult
     memory = memory_class(config.memory_size, agent.encoder.size, len(agent.chooser.sizes), **memory_options)
 
     kept = None  # the demonstrations kept apart for demo_batch (DQfD's)
-    if config.demonstrations:
+    if config.demonstrations and (config.demo_batch or not resume):  # resumed: only the kept ones
         from hybrid.learn.demos import add_demonstrations, demonstration_plans, kept_demonstrations
 
         plans = demonstration_plans(task, config.demonstrations, config.seed)

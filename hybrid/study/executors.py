@@ -224,6 +224,7 @@ class BatchedExecutor(LocalExecutor):
         )
         pending = [self._pool.apply_async(_batch_worker, ((group, self.device),)) for group in groups]
         remaining = sum(len(group) for group in groups)
+        silent = 0  # polls since every job returned while rows are still missing
         while remaining:
             try:
                 row = rows.get(timeout=0.5)
@@ -231,7 +232,15 @@ class BatchedExecutor(LocalExecutor):
                 for job in pending:
                     if job.ready() and not job.successful():
                         job.get()  # raises the worker's exception here
+                # a row put just before its job returned may still be in the queue's pipe: give it
+                # time, then say what went wrong rather than wait for ever
+                silent = silent + 1 if all(job.ready() for job in pending) else 0
+                if silent > 20:
+                    raise RuntimeError(
+                        f"the batched workers finished, but {remaining} result row(s) never arrived"
+                    ) from None
                 continue
+            silent = 0
             remaining -= 1
             yield row
         for job in pending:
