@@ -218,3 +218,24 @@ def test_time_limit_holds_inside_one_long_step(monkeypatch):
     assert elapsed < 1.5 and "time limit" in result.message
     assert signal.getsignal(signal.SIGALRM) == signal.SIG_DFL  # the caller's handler is back
     assert astar(task, Limits(seconds=0.5)).length == 6  # and the next search is not disturbed
+
+
+def test_the_time_limit_alarm_rings_again_when_its_first_ring_is_swallowed():
+    """A ring raised inside a __del__ that the garbage collector runs is lost (Python only prints
+    it); the alarm then rings again, so the search is still stopped."""
+    import time
+
+    from hybrid.planning.planner import ALARM_GRACE, _alarm, _TimeUp
+
+    rings = 0
+    began = time.perf_counter()
+    with pytest.raises(_TimeUp), _alarm(0.0):
+        while time.perf_counter() - began < 5:
+            try:
+                while True:
+                    pass
+            except _TimeUp:
+                rings += 1
+                if rings > 1:
+                    raise
+    assert rings == 2 and time.perf_counter() - began < 3 * ALARM_GRACE + 1

@@ -155,7 +155,9 @@ def _alarm(seconds: float | None):
             raise _TimeUp
 
     previous = signal.signal(signal.SIGALRM, ring)
-    signal.setitimer(signal.ITIMER_REAL, max(seconds, 0.0) + ALARM_GRACE)
+    # and again every ALARM_GRACE: an exception raised where Python swallows it (a __del__ run by
+    # the garbage collector, as pyparsing's are) must not cost the limit
+    signal.setitimer(signal.ITIMER_REAL, max(seconds, 0.0) + ALARM_GRACE, ALARM_GRACE)
     try:
         yield
     finally:
