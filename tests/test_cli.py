@@ -305,7 +305,7 @@ def test_check_sample_sets_the_policy_checks_sample_and_is_checked(tmp_path, cap
     from hybrid.model import load_task
 
     assert main(["train", "kitchen", "boil-water-paper", "--iterations", "100", "--check-sample", "0"]) == 2
-    assert "--check-sample must be at least 1" in capsys.readouterr().err
+    assert "check_sample must be at least 1" in capsys.readouterr().err
     task = load_task(*project_paths("kitchen", "boil-water-paper"))
     result = train(task, TrainConfig(iterations=300, stop="none"))
     policy = check_policy(task, result.agent, max_states=10, sample=7)

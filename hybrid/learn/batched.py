@@ -321,12 +321,15 @@ class BatchedTrainer:
             rng = np.random.default_rng(config.seed)
             walker = random.Random(int(rng.integers(2**31))) if config.starts == "random" else None
             start_pool = None
-            if (config.starts == "reachable" or config.stop == "optimal-policy") and config.seed not in pools:
+            pool = (config.seed, config.check_sample)
+            if (config.starts == "reachable" or config.stop == "optimal-policy") and pool not in pools:
                 from hybrid.learn.check import start_states
 
-                pools[config.seed] = start_states(task, seed=config.seed)  # as train finds them
+                pools[pool] = start_states(
+                    task, sample=config.check_sample, seed=config.seed
+                )  # as train does
             if config.starts == "reachable":  # the policy check's start states
-                start_pool = pools[config.seed].states
+                start_pool = pools[pool].states
             test_env = environment_for(task, config)
             agent = Agent(task, test_env.groups, config, generator)
             checker = None
@@ -334,7 +337,11 @@ class BatchedTrainer:
                 from hybrid.learn.check import PolicyChecker
 
                 checker = PolicyChecker(
-                    task, max_steps=config.max_episode_steps, seed=config.seed, found=pools[config.seed]
+                    task,
+                    max_steps=config.max_episode_steps,
+                    sample=config.check_sample,
+                    seed=config.seed,
+                    found=pools[pool],
                 )
             self.agents.append(
                 _AgentState(

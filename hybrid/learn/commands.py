@@ -15,23 +15,16 @@ from hybrid.errors import PLAN_NOT_VALID, UsageError
 from hybrid.learn.config import TrainConfig
 
 INTERRUPTED = 130
-CHECK_SAMPLE = 1_000  # the policy check's sampled start states on a task too large to enumerate
 
 
-def _check_sample_argument(p) -> None:
+def _check_sample_argument(p, default: str) -> None:
     p.add_argument(
         "--check-sample",
         type=int,
-        default=CHECK_SAMPLE,
         dest="check_sample",
         help="on a task too large to enumerate, the policy check plans from this many sampled "
-        f"states (default {CHECK_SAMPLE:,})",
+        f"states (default {default})",
     )
-
-
-def _positive_check_sample(args) -> None:
-    if args.check_sample < 1:
-        raise UsageError(f"--check-sample must be at least 1, got {args.check_sample}")
 
 
 def _config_arguments(p) -> None:
@@ -124,7 +117,7 @@ def _summary(task, result, verdict, policy) -> dict:
     }
 
 
-def _judge(task, result, run_dir: Path | None, sample: int = CHECK_SAMPLE, progress: bool = False):
+def _judge(task, result, run_dir: Path | None, progress: bool = False):
     """The comparator's verdict on the learned plan and the policy check, written into the run."""
     from hybrid.compare import compare
     from hybrid.learn.check import check_policy
@@ -136,7 +129,7 @@ def _judge(task, result, run_dir: Path | None, sample: int = CHECK_SAMPLE, progr
         task,
         result.agent,
         max_steps=result.env.max_steps,
-        sample=sample,
+        sample=result.config["check_sample"],
         seed=result.config["seed"],  # the sample hybrid check RUNDIR takes
         progress=progress,
     )
@@ -231,7 +224,6 @@ def cmd_train(args) -> int:
     from hybrid.learn.dqn import train
     from hybrid.objectives import task_named
 
-    _positive_check_sample(args)
     base = None
     if args.resume:
         if not args.out:
@@ -257,7 +249,6 @@ def cmd_train(args) -> int:
         task,
         result,
         Path(args.out) if args.out else None,
-        args.check_sample,
         not args.json and sys.stderr.isatty(),
     )
     data = _summary(task, result, verdict.to_dict(), policy.to_dict())
@@ -298,8 +289,9 @@ def cmd_check(args) -> int:
     from hybrid.learn.check import check_policy
     from hybrid.learn.dqn import greedy_episode
 
-    _positive_check_sample(args)
     task, config, agent, env = _load_run(args.run)
+    if args.check_sample is not None:
+        config = replace(config, check_sample=args.check_sample)  # checked as TrainConfig checks it
     episode = greedy_episode(env, agent)
     verdict = compare(task, episode.plan_steps(task))
     policy = check_policy(
@@ -307,7 +299,7 @@ def cmd_check(args) -> int:
         agent,
         max_steps=config.max_episode_steps,
         seed=config.seed,
-        sample=args.check_sample,
+        sample=config.check_sample,
         progress=not args.json and sys.stderr.isatty(),
     )
     data = {
@@ -378,13 +370,13 @@ def add_commands(add, task_arguments) -> None:
     _config_arguments(p)
     p.add_argument("--out", help="the run folder (config, metrics, checkpoint, plan, verdict)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    _check_sample_argument(p)
+    _check_sample_argument(p, f"{TrainConfig().check_sample:,}")
 
     p = add(
         "check", cmd_check, "the policy check of a trained run: every reachable state against the optimum"
     )
     p.add_argument("run", help="a run folder written by `hybrid train --out`")
-    _check_sample_argument(p)
+    _check_sample_argument(p, "the run's")
 
     p = add("act", cmd_act, "replay a trained run's greedy policy state by state, with its Q values")
     p.add_argument("run", help="a run folder written by `hybrid train --out`")

@@ -104,6 +104,10 @@ class TrainConfig:
     none: run to the cap."""
     policy_target: float = 0.95
     """The optimal share the optimal-policy stop rule waits for."""
+    check_sample: int = 1_000
+    """The policy check's start states on a task with more than 20,000 reachable states (a seeded
+    sample at the ends of random walks, each with an optimal search): for the optimal-policy stop
+    rule, ``starts = reachable`` and the check at the end of ``hybrid train``."""
     starts: str = field(default="initial", metadata={"choices": STARTS})
     """Where training episodes start: the initial state (the paper's); ``random``: a random state
     reached by a random walk of up to ``start_walk`` applicable steps from it; ``reachable``: a
@@ -149,6 +153,7 @@ class TrainConfig:
             "checkpoint_every",
             "resort_every",
             "epsilon_decay",
+            "check_sample",
         )
         for name in positive:
             if getattr(self, name) < 1:

@@ -212,7 +212,7 @@ def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult
     if config.starts == "reachable" or config.stop == "optimal-policy":
         from hybrid.learn.check import start_states
 
-        found = start_states(task, seed=config.seed)  # found once for both uses
+        found = start_states(task, sample=config.check_sample, seed=config.seed)  # once for both uses
     if config.starts == "reachable":  # the policy check's start states
         start_pool = found.states
     agent = Agent(task, env.groups, config, generator)
@@ -295,7 +295,13 @@ def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult
     if config.stop == "optimal-policy":
         from hybrid.learn.check import PolicyChecker
 
-        checker = PolicyChecker(task, max_steps=config.max_episode_steps, seed=config.seed, found=found)
+        checker = PolicyChecker(
+            task,
+            max_steps=config.max_episode_steps,
+            sample=config.check_sample,
+            seed=config.seed,
+            found=found,
+        )
     loop_started = time.perf_counter()
     try:
         while iteration < config.iterations:
