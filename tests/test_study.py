@@ -290,6 +290,26 @@ def test_the_batched_executor_streams_each_row_as_its_run_leaves_the_batch(tiny_
     assert [r["key"] for r in rows] == [late.key, early.key]  # returned in the runs' order
 
 
+def test_the_batched_executor_trains_what_the_batched_learner_cannot_one_run_at_a_time(tmp_path):
+    """A study whose runs have demonstrations (which the batched learner refuses) still runs with
+    --executor batched: those runs go to the single-agent learner, the others are batched, and
+    every row equals the inline executor's."""
+    from hybrid.study.executors import BatchedExecutor, batches
+
+    text = TINY.format(cap=200).replace('memory = ["uer", "per"]', "demonstrations = [0, 3]")
+    path = tmp_path / "demos.toml"
+    path.write_text(text.replace("trials = 2", "trials = 1"), encoding="utf-8")
+    spec = load_study(path)
+    assert sorted(len(g) for g in batches(spec.runs(), 40)) == [1, 1, 2]
+    inline, batched = Store(tmp_path / "inline.sqlite"), Store(tmp_path / "batched.sqlite")
+    run_study(spec, inline, InlineExecutor())
+    outcome = run_study(spec, batched, BatchedExecutor(workers=2, batch=40))
+    assert outcome.ran == 4 and outcome.complete
+    expected = {r["key"]: r for r in inline.rows()}
+    for row in batched.rows():
+        assert row["curves"] == expected[row["key"]]["curves"], row["label"]
+
+
 def test_batches_split_by_task_and_network_shape():
     from hybrid.study.executors import batches
 

@@ -103,6 +103,20 @@ def batch_key(config: TrainConfig) -> tuple:
     return tuple(getattr(config, name) for name in SHARED_FIELDS)
 
 
+def unsupported_options(config: TrainConfig) -> list[str]:
+    """What in ``config`` the batched learner cannot train (empty: it can)."""
+    return [
+        text
+        for text, present in (
+            ("demonstrations", config.demonstrations > 0),
+            ("per-schema heads", config.heads != "shared"),
+            ("the mean estimate", config.estimate == "mean"),
+            ("the heuristic reward", config.reward == "hpbr"),
+        )
+        if present
+    ]
+
+
 def train_batched(
     task: Task,
     configs: Sequence[TrainConfig],
@@ -133,16 +147,7 @@ def train_batched(
     if loggers is not None and len(loggers) != len(configs):
         raise UsageError(f"train_batched got {len(loggers)} loggers for {len(configs)} configurations")
     for config in configs:
-        unsupported = [
-            text
-            for text, present in (
-                ("demonstrations", config.demonstrations > 0),
-                ("per-schema heads", config.heads != "shared"),
-                ("the mean estimate", config.estimate == "mean"),
-                ("the heuristic reward", config.reward == "hpbr"),
-            )
-            if present
-        ]
+        unsupported = unsupported_options(config)
         if unsupported:
             raise UsageError(
                 f"the batched learner does not support {', '.join(unsupported)} yet",

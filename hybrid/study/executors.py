@@ -169,13 +169,17 @@ class RayExecutor:
 
 def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     """The runs grouped by task and network shape (what one batched computation may share:
-    :func:`hybrid.learn.batched.batch_key`), in their order, at most ``size`` a group."""
-    from hybrid.learn.batched import batch_key
+    :func:`hybrid.learn.batched.batch_key`), in their order, at most ``size`` a group; a run the
+    batched learner cannot train (:func:`hybrid.learn.batched.unsupported_options`) is a group of
+    its own, which the single-agent learner trains."""
+    from hybrid.learn.batched import batch_key, unsupported_options
     from hybrid.learn.config import TrainConfig
 
     groups: dict[tuple, list[Run]] = {}
     for run in runs:
-        groups.setdefault((run.task, batch_key(TrainConfig.from_dict(run.config))), []).append(run)
+        config = TrainConfig.from_dict(run.config)
+        key = ("single", run.key) if unsupported_options(config) else (run.task, batch_key(config))
+        groups.setdefault(key, []).append(run)
     return [group[i : i + size] for group in groups.values() for i in range(0, len(group), size)]
 
 
@@ -190,9 +194,14 @@ def _batch_worker_init(rows) -> None:
 
 def _batch_worker(job: tuple[list[Run], str]) -> int:
     """Train one group; each row goes to the study process as its run leaves the batch."""
+    from hybrid.learn.batched import unsupported_options
+    from hybrid.learn.config import TrainConfig
     from hybrid.study.job import execute_batch
 
     runs, device = job
+    if len(runs) == 1 and unsupported_options(TrainConfig.from_dict(runs[0].config)):
+        _ROWS.put(execute(runs[0]))  # the single-agent learner (batches() gave it a group of its own)
+        return 1
     return len(execute_batch(runs, device, emit=_ROWS.put))
 
 
