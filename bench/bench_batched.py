@@ -53,9 +53,11 @@ def timed(run) -> tuple[float, float, object]:
     return time.perf_counter() - wall, time.process_time() - cpu, out
 
 
-def batched_rate(task, agents: int, iterations: int) -> tuple[tuple[float, float], BatchedTrainer]:
+def batched_rate(
+    task, agents: int, iterations: int, memory: str = "uer"
+) -> tuple[tuple[float, float], BatchedTrainer]:
     """Agent-iterations per wall second and per CPU second of K agents trained as one batch."""
-    base = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9)
+    base = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9, memory=memory)
     configs = [dataclasses.replace(base, seed=s) for s in range(agents)]
     trainer = BatchedTrainer(task, configs)
     wall, cpu, results = timed(trainer.run)
@@ -116,7 +118,7 @@ def main() -> None:
     iterations = {10: 2_000, 40: 1_500, 160: 600} if not args.quick else {10: 300, 40: 200, 160: 100}
     single_iterations = 300 if args.quick else 2_000
     rounds = 1 if args.quick else 2
-    systems = ["single", "sb3_dqn", *(f"batched_{k}" for k in AGENTS)]
+    systems = ["single", "sb3_dqn", *(f"batched_{k}" for k in AGENTS), "batched_40_per"]
     results = {}
     for name, (domain, problem) in TASKS.items():
         task = load_task(*resolve(domain, problem))
@@ -130,6 +132,7 @@ def main() -> None:
                 rate, trainer = batched_rate(task, k, iterations[k])
                 samples[f"batched_{k}"].append(rate)
                 flops = flops_per_agent_iteration(trainer)
+            samples["batched_40_per"].append(batched_rate(task, 40, iterations[40], memory="per")[0])
             print(name, {key: [round(x) for x in v[-1]] for key, v in samples.items()}, flush=True)
         wall = {key: statistics.median(x[0] for x in v) for key, v in samples.items()}
         cpu = {key: statistics.median(x[1] for x in v) for key, v in samples.items()}
@@ -143,6 +146,8 @@ def main() -> None:
             },
             "vs_single": {f"batched_{k}": round(cpu[f"batched_{k}"] / cpu["single"], 2) for k in AGENTS},
             "vs_sb3": {f"batched_{k}": round(cpu[f"batched_{k}"] / cpu["sb3_dqn"], 2) for k in AGENTS},
+            # rank-based PER's cost at K = 40: its heaps are updated agent by agent (compiled)
+            "per_overhead_40": round(cpu["batched_40"] / cpu["batched_40_per"] - 1, 3),
             "load_average": round(os.getloadavg()[0], 1),
             "atoms": len(task.atoms),
         }
@@ -184,8 +189,8 @@ def section(out: dict) -> str:
         "do not.",
         "",
         "| task | single (it/s) | SB3 DQN | K=10 | K=40 | K=160 | K=40 / SB3 | K=160 / SB3 | FLOP/agent-it | "
-        "matmul GFLOP/s | share of it K=40 / K=160 |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "matmul GFLOP/s | share of it K=40 / K=160 | K=40, PER | PER's cost at K=40 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         rate = r["agent_iterations_per_cpu_s"]
@@ -194,7 +199,12 @@ def section(out: dict) -> str:
             f"| {name} | {rate['single']:,.0f} | {rate['sb3_dqn']:,.0f} | {rate['batched_10']:,.0f} | "
             f"{rate['batched_40']:,.0f} | {rate['batched_160']:,.0f} | {r['vs_sb3']['batched_40']:.1f}x | "
             f"{r['vs_sb3']['batched_160']:.1f}x | {r['flops_per_agent_iteration'] / 1e6:.2f}M | "
-            f"{r['matmul_gflops_per_cpu_s']:.0f} | {share['batched_40']:.0%} / {share['batched_160']:.0%} |"
+            f"{r['matmul_gflops_per_cpu_s']:.0f} | {share['batched_40']:.0%} / {share['batched_160']:.0%} | "
+            + (
+                f"{rate['batched_40_per']:,.0f} | {r['per_overhead_40']:+.0%} |"
+                if "batched_40_per" in rate
+                else "not run | |"
+            )
         )
         met = ", ".join(f"{k} {'met' if v else 'missed'}" for k, v in r["targets_met"].items())
         lines.append("")
