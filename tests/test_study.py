@@ -320,6 +320,19 @@ def test_batches_split_by_task_and_network_shape():
     assert len(batches(paper_study(quick=True).runs(), 1000)) == 8  # 2 tasks x 4 networks
 
 
+def test_batches_keep_runs_of_one_update_path_together():
+    """The paper's study in batches of 40: each batch has one target source (so one update path),
+    and every run is in exactly one batch."""
+    from hybrid.study.executors import batches
+
+    runs = paper_study().runs()
+    groups = batches(runs, 40)
+    assert sorted(r.key for g in groups for r in g) == sorted(r.key for r in runs)
+    for group in groups:
+        assert len({r.config["source"] for r in group}) == 1
+        assert len({r.config["memory"] for r in group}) == 1
+
+
 def _wait_for(predicate, timeout: float, what: str) -> None:
     deadline = time.monotonic() + timeout
     while not predicate():

@@ -171,16 +171,24 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     """The runs grouped by task and network shape (what one batched computation may share:
     :func:`hybrid.learn.batched.batch_key`), in their order, at most ``size`` a group; a run the
     batched learner cannot train (:func:`hybrid.learn.batched.unsupported_options`) is a group of
-    its own, which the single-agent learner trains."""
+    its own, which the single-agent learner trains.
+
+    Within a group, runs that take the same path through an update come together (the same
+    target source, double estimate, memory and estimate), so that a batch need not do the work of
+    both paths: a batch mixing target-network and trainable-target agents runs three forward
+    passes per update where either kind alone runs two. Each agent's numbers do not depend on
+    which others share its batch."""
     from hybrid.learn.batched import batch_key, unsupported_options
     from hybrid.learn.config import TrainConfig
 
-    groups: dict[tuple, list[Run]] = {}
+    groups: dict[tuple, list[tuple[tuple, Run]]] = {}
     for run in runs:
         config = TrainConfig.from_dict(run.config)
         key = ("single", run.key) if unsupported_options(config) else (run.task, batch_key(config))
-        groups.setdefault(key, []).append(run)
-    return [group[i : i + size] for group in groups.values() for i in range(0, len(group), size)]
+        path = (config.source, config.double, config.memory, config.estimate)
+        groups.setdefault(key, []).append((path, run))
+    ordered = [[run for _, run in sorted(group, key=lambda pair: pair[0])] for group in groups.values()]
+    return [group[i : i + size] for group in ordered for i in range(0, len(group), size)]
 
 
 _ROWS = None  # a batched pool worker's queue of finished rows (set by its initializer)
