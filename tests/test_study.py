@@ -199,6 +199,14 @@ def test_make_executor_checks_its_options():
         make_executor("local", 2, "127.0.0.1:6379")
     with pytest.raises(UsageError, match="unknown executor"):
         make_executor("slurm")
+    with pytest.raises(UsageError, match="--batch is for --executor batched or ray"):
+        make_executor("local", 2, batch=8)
+    with pytest.raises(UsageError, match="--device is for --executor batched or ray"):
+        make_executor("inline", device="cuda")
+    assert make_executor("batched", 2).batch == 40  # the defaults: 40 a group; a run per Ray task
+    pytest.importorskip("ray")
+    assert make_executor("ray", 2).batch == 1
+    assert make_executor("ray", 2, batch=16, device="cuda").batch == 16
 
 
 # -- running ----------------------------------------------------------------------------------
@@ -501,7 +509,24 @@ def _ray_workers_running_a_run(pid: int) -> list[int]:
 
 
 @pytest.mark.slow
-def test_ray_runs_a_study_into_the_same_store_and_survives_a_killed_worker(tmp_path):
+def test_ray_trains_groups_as_the_batched_executor_does(tiny_store, tmp_path):
+    """--executor ray --batch 4: each Ray task trains a group as one computation; the rows come
+    back through the queue, one per run, with the single-agent learner's curves."""
+    pytest.importorskip("ray")
+    from hybrid.study.executors import RayExecutor
+
+    spec, store, _ = tiny_store
+    grouped = Store(tmp_path / "ray-batched.sqlite")
+    outcome = run_study(spec, grouped, RayExecutor(workers=2, batch=4))
+    assert outcome.ran == 8 and outcome.complete and outcome.duplicates == 0
+    stored = {r["key"]: r for r in store.rows()}
+    for row in grouped.rows():
+        assert row["curves"] == stored[row["key"]]["curves"], row["label"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("grouped", [False, True], ids=["a-run-per-task", "batch-4"])
+def test_ray_runs_a_study_into_the_same_store_and_survives_a_killed_worker(tmp_path, grouped):
     pytest.importorskip("ray")
     study = tiny_file(tmp_path, cap=1500, trials=2)
     store = tmp_path / "ray.sqlite"
@@ -517,6 +542,7 @@ def test_ray_runs_a_study_into_the_same_store_and_survives_a_killed_worker(tmp_p
         "ray",
         "--workers",
         "2",
+        *(["--batch", "4"] if grouped else []),
         "--json",
     ]
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -530,8 +556,9 @@ def test_ray_runs_a_study_into_the_same_store_and_survives_a_killed_worker(tmp_p
     assert process.returncode == 0, err
     outcome = json.loads(out)
     assert outcome["executor"] == "ray" and outcome["complete"] and outcome["ran"] == 8
-    assert outcome["duplicates"] == 0
+    if not grouped:  # a retried group gives again the rows it had given before its worker died
+        assert outcome["duplicates"] == 0
     assert len(_stored(store)) == 8
     # the same study file and store with the local pool: nothing left to run
-    again = subprocess.run([*command[:-5], "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    again = subprocess.run([*command[:7], "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert json.loads(again.stdout)["ran"] == 0

@@ -132,9 +132,11 @@ def add_commands(add, task_arguments) -> None:
         "--executor", choices=["local", "batched", "ray", "inline"], default="local", help="default: local"
     )
     p.add_argument(
-        "--batch", type=int, default=40, help="batched: runs trained as one computation (default 40)"
+        "--batch",
+        type=int,
+        help="batched, ray: runs trained as one computation (batched: default 40; ray: default 1, a run per task)",
     )
-    p.add_argument("--device", default="cpu", help="batched: cpu (default) or cuda")
+    p.add_argument("--device", default="cpu", help="batched, ray: cpu (default) or cuda (one GPU per group)")
     p.add_argument(
         "--workers", type=int, help="processes (local) or CPUs of a local Ray (default: all cores)"
     )

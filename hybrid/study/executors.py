@@ -10,6 +10,8 @@ computation. Nothing else in the runner changes.
   study process (Linux: the parent-death signal), so a killed study leaves no orphans behind.
 - ``ray``: Ray tasks (one CPU each) on a local Ray instance or a cluster (``address``); a task
   whose worker dies is retried by Ray (``max_retries``), and results come back as tasks finish.
+  With ``batch`` > 1 (or a GPU ``device``) each task trains a group of runs as the batched
+  executor does, one GPU each on a GPU device.
 - ``batched``: a process pool whose workers each train a group of runs sharing a task and a
   network shape as one computation (:func:`hybrid.learn.batched.train_batched`); ``--device cuda``
   puts the group on a GPU.
@@ -114,12 +116,33 @@ def _ray_execute(run: Run) -> dict:
     return execute(run)
 
 
+def _ray_execute_batch(group: list[Run], device: str, rows) -> int:
+    """One group as one Ray task; each row goes into the ``rows`` queue (a Ray actor) as its run
+    leaves the batch."""
+    _single_thread()
+    return _train_group(group, device, rows.put)
+
+
 class RayExecutor:
-    """Ray tasks, one CPU each: a local instance of ``workers`` CPUs, or the cluster at ``address``."""
+    """Ray tasks, one CPU each: a local instance of ``workers`` CPUs, or the cluster at ``address``.
+
+    ``batch`` > 1 (or a GPU ``device``): each task trains a group of runs as one computation, as the
+    batched executor's workers do (:func:`batches`), with one GPU per task on a GPU device. Rows
+    come back through a Ray queue as each run leaves its group; a group whose worker dies is run
+    again from its start, and the rows it had already given are stored once (the store's key)."""
 
     name = "ray"
 
-    def __init__(self, workers: int | None = None, address: str | None = None, max_retries: int = 3):
+    def __init__(
+        self,
+        workers: int | None = None,
+        address: str | None = None,
+        max_retries: int = 3,
+        batch: int = 1,
+        device: str = "cpu",
+    ):
+        if batch < 1:
+            raise UsageError(f"--batch must be at least 1, got {batch}")
         try:
             import ray
         except ImportError:
@@ -130,6 +153,8 @@ class RayExecutor:
         self.workers = workers
         self.address = address
         self.max_retries = max_retries
+        self.batch = batch
+        self.device = device
         self._pending: list = []
         self._stdout = None
 
@@ -151,11 +176,41 @@ class RayExecutor:
                     f"cannot reach the Ray cluster at {self.address}: {exc}",
                     hint="start it with `ray start --head`, or leave out --address for a local instance",
                 ) from None
+        if self.batch > 1 or self.device != "cpu":
+            yield from self._run_batches(runs)
+            return
         task = ray.remote(num_cpus=1, max_retries=self.max_retries)(_ray_execute)
         self._pending = [task.remote(run) for run in runs]
         while self._pending:
             ready, self._pending = ray.wait(self._pending, num_returns=1)
             yield ray.get(ready[0])
+
+    def _run_batches(self, runs: Sequence[Run]) -> Iterator[dict]:
+        import queue
+
+        from ray.util.queue import Queue
+
+        ray = self.ray
+        gpus = 1 if self.device.startswith("cuda") else 0
+        if gpus and not ray.cluster_resources().get("GPU"):
+            raise UsageError(
+                f"--device {self.device}: the Ray cluster has no GPU",
+                hint="start Ray on a machine with one, or leave out --device",
+            )
+        rows = Queue(actor_options={"num_cpus": 0})
+        task = ray.remote(num_cpus=1, num_gpus=gpus, max_retries=self.max_retries)(_ray_execute_batch)
+        self._pending = [task.remote(group, self.device, rows) for group in batches(runs, self.batch)]
+        while True:
+            try:
+                yield rows.get(timeout=0.5)
+                continue
+            except queue.Empty:
+                pass
+            if not self._pending:  # every task returned, after putting its rows: none is on its way
+                break
+            ready, self._pending = ray.wait(self._pending, num_returns=len(self._pending), timeout=0)
+            for ref in ready:
+                ray.get(ref)  # raises a task's exception here (after its retries)
 
     def close(self) -> None:
         for ref in self._pending:
@@ -202,15 +257,20 @@ def _batch_worker_init(rows) -> None:
 
 def _batch_worker(job: tuple[list[Run], str]) -> int:
     """Train one group; each row goes to the study process as its run leaves the batch."""
+    runs, device = job
+    return _train_group(runs, device, _ROWS.put)
+
+
+def _train_group(runs: list[Run], device: str, emit) -> int:
+    """One group of :func:`batches`: ``emit`` gets each row as its run leaves the group."""
     from hybrid.learn.batched import unsupported_options
     from hybrid.learn.config import TrainConfig
     from hybrid.study.job import execute_batch
 
-    runs, device = job
     if len(runs) == 1 and unsupported_options(TrainConfig.from_dict(runs[0].config)):
-        _ROWS.put(execute(runs[0]))  # the single-agent learner (batches() gave it a group of its own)
+        emit(execute(runs[0]))  # the single-agent learner (batches() gave it a group of its own)
         return 1
-    return len(execute_batch(runs, device, emit=_ROWS.put))
+    return len(execute_batch(runs, device, emit=emit))
 
 
 class BatchedExecutor(LocalExecutor):
@@ -271,16 +331,28 @@ EXECUTORS = {"local": LocalExecutor, "batched": BatchedExecutor, "ray": RayExecu
 
 
 def make_executor(
-    name: str, workers: int | None = None, address: str | None = None, batch: int = 40, device: str = "cpu"
+    name: str,
+    workers: int | None = None,
+    address: str | None = None,
+    batch: int | None = None,
+    device: str = "cpu",
 ) -> Executor:
+    """The executor ``name``; ``batch`` None means the batched executor's 40, or one run per Ray task."""
     if name not in EXECUTORS:
         raise UsageError(f"unknown executor {name!r}", hint=f"choose one of {', '.join(EXECUTORS)}")
     if address is not None and name != "ray":
         raise UsageError("--address is for --executor ray")
-    if device != "cpu" and name != "batched":
-        raise UsageError("--device is for --executor batched", hint="the other executors train on the CPU")
+    if name not in ("batched", "ray"):
+        if device != "cpu":
+            raise UsageError(
+                "--device is for --executor batched or ray", hint="the other executors train on the CPU"
+            )
+        if batch is not None:
+            raise UsageError(
+                "--batch is for --executor batched or ray", hint="the other executors train one run at a time"
+            )
     if name == "ray":
-        return RayExecutor(workers, address)
+        return RayExecutor(workers, address, batch=1 if batch is None else batch, device=device)
     if name == "batched":
-        return BatchedExecutor(workers, batch, device)
+        return BatchedExecutor(workers, 40 if batch is None else batch, device)
     return EXECUTORS[name](workers)
