@@ -222,6 +222,23 @@ def tiny_store(tmp_path_factory):
     return spec, store, outcome
 
 
+def test_a_study_off_a_terminal_writes_status_lines(tiny_store, tmp_path):
+    """status (what `hybrid study` gives a log in place of the bar): a line per result with
+    status_every=0, or one at the end, with runs stored, the rate and the ETA."""
+    spec, _, _ = tiny_store
+    lines: list[str] = []
+    outcome = run_study(
+        spec, Store(tmp_path / "s.sqlite"), InlineExecutor(), limit=2, status=lines.append, status_every=0
+    )
+    assert outcome.ran == 2 and len(lines) == 2  # the last result's line says what the end would
+    assert lines[0].startswith("tiny: 1/8 runs stored, 1 this call in ") and ", ETA " in lines[0]
+    assert lines[-1].startswith("tiny: 2/8 runs stored, 2 this call in ") and "ETA" not in lines[-1]
+    assert "600 agent-iterations (" in lines[-1]
+    quiet: list[str] = []  # at most one a minute: the end's line alone
+    run_study(spec, Store(tmp_path / "q.sqlite"), InlineExecutor(), limit=2, status=quiet.append)
+    assert len(quiet) == 1 and quiet[0].startswith("tiny: 2/8 runs stored")
+
+
 def test_a_study_stores_one_row_per_run_with_its_curves(tiny_store):
     spec, store, outcome = tiny_store
     assert outcome.ran == 8 and outcome.complete and outcome.iterations == 8 * 300

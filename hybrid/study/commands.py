@@ -53,8 +53,10 @@ def cmd_study(args) -> int:
     if args.limit is not None and args.limit < 0:
         raise UsageError(f"--limit must be at least 0, got {args.limit}")
     progress = not args.json and sys.stderr.isatty()
+    # off a terminal (a log, nohup), a status line a minute on stderr instead of the bar
+    status = None if progress else (lambda line: print(line, file=sys.stderr, flush=True))
     try:
-        outcome = run_study(spec, store, executor, progress=progress, limit=args.limit)
+        outcome = run_study(spec, store, executor, progress=progress, limit=args.limit, status=status)
     except KeyboardInterrupt:
         print(
             f"hybrid: interrupted; {store.count()} results are stored in {store.path}. "

@@ -8,6 +8,7 @@ result in one transaction, and show runs done, agent-iterations/s and an ETA.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from tqdm import tqdm
@@ -44,17 +45,40 @@ class StudyOutcome:
 
 
 def run_study(
-    spec: StudySpec, store: Store, executor: Executor, progress: bool = False, limit: int | None = None
+    spec: StudySpec,
+    store: Store,
+    executor: Executor,
+    progress: bool = False,
+    limit: int | None = None,
+    status: Callable[[str], None] | None = None,
+    status_every: float = 60.0,
 ) -> StudyOutcome:
-    """Run the study's missing runs (at most ``limit`` of them) into ``store``."""
+    """Run the study's missing runs (at most ``limit`` of them) into ``store``.
+
+    ``progress``: a progress bar (for a terminal). ``status``: gets a one-line account (runs
+    stored, agent-iterations/s, the ETA at the rate so far) when a result arrives, at most once in
+    ``status_every`` seconds, and at the end unless the last line said it all (for logs, where a
+    bar cannot draw)."""
     store.bind(spec)
     runs = spec.runs()
     done = store.done_keys()
     todo = [run for run in runs if run.key not in done]
+    stored_before = len(runs) - len(todo)
     if limit is not None:
         todo = todo[:limit]
-    started = time.perf_counter()
+    started = last_status = time.perf_counter()
     ran = duplicates = iterations = 0
+    told = -1  # results counted in the last status line
+
+    def account(now: float) -> str:
+        elapsed = now - started
+        left = len(todo) - ran - duplicates
+        eta = f", ETA {_duration(elapsed / (ran + duplicates) * left)}" if ran + duplicates and left else ""
+        return (
+            f"{spec.name}: {stored_before + ran}/{len(runs)} runs stored, {ran} this call in "
+            f"{_duration(elapsed)}, {iterations:,} agent-iterations ({iterations / max(elapsed, 1e-9):,.0f}/s){eta}"
+        )
+
     bar = tqdm(
         total=len(runs),
         initial=len(runs) - len(todo) if limit is None else len(done),
@@ -71,11 +95,16 @@ def run_study(
             else:
                 duplicates += 1
             bar.update(1)
-            elapsed = time.perf_counter() - started
-            bar.set_postfix(agent_it_s=f"{iterations / max(elapsed, 1e-9):,.0f}", last=row["label"])
+            now = time.perf_counter()
+            bar.set_postfix(agent_it_s=f"{iterations / max(now - started, 1e-9):,.0f}", last=row["label"])
+            if status is not None and now - last_status >= status_every:
+                status(account(now))
+                last_status, told = now, ran + duplicates
     finally:
         bar.close()
         executor.close()
+        if status is not None and told != ran + duplicates:
+            status(account(time.perf_counter()))
     return StudyOutcome(
         study=spec.name,
         store=str(store.path),
@@ -88,3 +117,12 @@ def run_study(
         iterations=iterations,
         complete=store.done_keys() >= {run.key for run in runs},
     )
+
+
+def _duration(seconds: float) -> str:
+    """``seconds`` as 42 s, 12 min or 3.4 h."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
