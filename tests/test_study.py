@@ -427,6 +427,10 @@ def test_hybrid_study_and_report_from_the_command_line(tiny_store, tmp_path, cap
         report["files"]
     )
     assert len(report["table5"]) == 0  # the tiny study has no estimate factor
+    (task,) = report["tasks"]
+    assert task["runs"] == 8 and task["agent_iterations"] == sum(r["iterations"] for r in store.rows())
+    assert task["at_cap"] == sum(r["iterations"] >= 300 for r in store.rows())
+    assert f"| {task['task']} | 8 | " in (out / "report.md").read_text(encoding="utf-8")
     assert {c["verdict"] for c in report["claims"]} <= {"holds", "does not hold", "not testable"}
 
 

@@ -328,6 +328,26 @@ def table5(frame, factors: list[str]) -> list[dict]:
     return out
 
 
+def by_task(frame, cap: int) -> list[dict]:
+    """Each task's runs: success, reached the goal, at the cap, the learning speed's quartiles
+    (the paper's tables pool the two tasks; a task nobody learns hides in the pool)."""
+    out = []
+    for task, group in frame.groupby("task", sort=False):
+        speeds = group["speed"].dropna()
+        out.append(
+            {
+                "task": task,
+                "runs": len(group),
+                "success_rate": float(group["success"].mean()),
+                "reached_rate": float(group["reached"].mean()),
+                "at_cap": int((group["iterations"] >= cap).sum()),
+                "agent_iterations": int(group["iterations"].sum()),
+                "speed_quartiles": _quartiles(speeds.to_numpy()),
+            }
+        )
+    return out
+
+
 def configurations(frame, factors: list[str]) -> list[dict]:
     out = []
     for label, group in frame.groupby("label", sort=False):
@@ -570,6 +590,7 @@ def write_report(store: Store, out: str | Path, command: str = "hybrid report") 
     claims = check_claims(frame, factors, analysis, comparisons, overestimate)
     table = table5(frame, factors)
     configs = configurations(frame, factors)
+    per_task = by_task(frame, spec.iterations)
 
     files = []
     figures = {
@@ -612,6 +633,18 @@ def write_report(store: Store, out: str | Path, command: str = "hybrid report") 
         "Learning speed: the iteration of the first such episode, over the runs that had one. "
         f"Overall: success {frame['success'].mean():.1%}, reached the goal {frame['reached'].mean():.1%}; "
         f"learning speed median [IQR] {_iqr_text(speeds.to_numpy())}.",
+        "",
+        "## By task",
+        "",
+        "| task | runs | success | reached the goal | at the cap | agent-iterations | learning speed median [IQR] |",
+        "|---|---|---|---|---|---|---|",
+        *(
+            f"| {t['task']} | {t['runs']} | {t['success_rate']:.1%} | {t['reached_rate']:.1%} | {t['at_cap']} | "
+            f"{t['agent_iterations'] / 1e6:.1f}M | {_q_text(t['speed_quartiles'])} |"
+            for t in per_task
+        ),
+        "",
+        "The tables below pool the tasks, as the paper's do.",
         "",
         "## Table 4: the fastest configurations that always found the optimum",
         "",
@@ -740,6 +773,7 @@ def write_report(store: Store, out: str | Path, command: str = "hybrid report") 
         "anova": analysis,
         "post_hoc": comparisons,
         "table5": table,
+        "tasks": per_task,
         "configurations": configs,
         "overestimation": overestimate,
     }
