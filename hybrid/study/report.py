@@ -328,41 +328,38 @@ def table5(frame, factors: list[str]) -> list[dict]:
     return out
 
 
+def _summary(group) -> dict:
+    """A group of runs: how many, the success rate and the learning speed (mean, std, quartiles)."""
+    speeds = group["speed"].dropna()
+    return {
+        "runs": len(group),
+        "success_rate": float(group["success"].mean()),
+        "speed_mean": float(speeds.mean()) if len(speeds) else None,
+        "speed_std": float(speeds.std(ddof=1)) if len(speeds) > 1 else None,
+        "speed_quartiles": _quartiles(speeds.to_numpy()),
+    }
+
+
 def by_task(frame, cap: int) -> list[dict]:
-    """Each task's runs: success, reached the goal, at the cap, the learning speed's quartiles
+    """Each task's runs: success, reached the goal, at the cap, the learning speed
     (the paper's tables pool the two tasks; a task nobody learns hides in the pool)."""
-    out = []
-    for task, group in frame.groupby("task", sort=False):
-        speeds = group["speed"].dropna()
-        out.append(
-            {
-                "task": task,
-                "runs": len(group),
-                "success_rate": float(group["success"].mean()),
-                "reached_rate": float(group["reached"].mean()),
-                "at_cap": int((group["iterations"] >= cap).sum()),
-                "agent_iterations": int(group["iterations"].sum()),
-                "speed_quartiles": _quartiles(speeds.to_numpy()),
-            }
-        )
-    return out
+    return [
+        {
+            "task": task,
+            **_summary(group),
+            "reached_rate": float(group["reached"].mean()),
+            "at_cap": int((group["iterations"] >= cap).sum()),
+            "agent_iterations": int(group["iterations"].sum()),
+        }
+        for task, group in frame.groupby("task", sort=False)
+    ]
 
 
 def configurations(frame, factors: list[str]) -> list[dict]:
-    out = []
-    for label, group in frame.groupby("label", sort=False):
-        speeds = group["speed"].dropna()
-        out.append(
-            {
-                "configuration": label,
-                **{f: group[f].iloc[0] for f in factors},
-                "runs": len(group),
-                "success_rate": float(group["success"].mean()),
-                "speed_mean": float(speeds.mean()) if len(speeds) else None,
-                "speed_std": float(speeds.std(ddof=1)) if len(speeds) > 1 else None,
-                "speed_quartiles": _quartiles(speeds.to_numpy()),
-            }
-        )
+    out = [
+        {"configuration": label, **{f: group[f].iloc[0] for f in factors}, **_summary(group)}
+        for label, group in frame.groupby("label", sort=False)
+    ]
     out.sort(key=lambda c: (-c["success_rate"], c["speed_mean"] if c["speed_mean"] is not None else math.inf))
     return out
 
