@@ -47,6 +47,7 @@ from tqdm import tqdm
 
 from hybrid.errors import UsageError
 from hybrid.learn.agent import Agent
+from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.dqn import (
     Episode,
@@ -337,17 +338,7 @@ class BatchedTrainer:
                 start_pool = pools[pool].states
             test_env = environment_for(task, config)
             agent = Agent(task, test_env.groups, config, generator)
-            checker = None
-            if config.stop == "optimal-policy":
-                from hybrid.learn.check import PolicyChecker
-
-                checker = PolicyChecker(
-                    task,
-                    max_steps=config.max_episode_steps,
-                    sample=config.check_sample,
-                    seed=config.seed,
-                    found=pools[pool],
-                )
+            checker = stop_rule_checker(task, config, found=pools.get(pool))
             self.agents.append(
                 _AgentState(
                     config,

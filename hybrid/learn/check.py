@@ -127,6 +127,16 @@ class PolicyChecker:
         return _check(self.task, agent, self.max_steps, self.starts, self.distances, self.sampled, self.dead)
 
 
+def stop_rule_checker(task: Task, config, found: StartStates | None = None) -> PolicyChecker | None:
+    """The checker of the optimal-policy stop rule for a run of ``config`` (a TrainConfig), with
+    the run's sample and seed; None for the other stop rules."""
+    if config.stop != "optimal-policy":
+        return None
+    return PolicyChecker(
+        task, max_steps=config.max_episode_steps, sample=config.check_sample, seed=config.seed, found=found
+    )
+
+
 def check_policy(
     task: Task,
     agent,

@@ -26,6 +26,7 @@ from tqdm import tqdm
 from hybrid.env import HybridEnv
 from hybrid.errors import UsageError
 from hybrid.learn.agent import Agent
+from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.replay import MEMORIES
 from hybrid.learn.runs import NullRun, RunFolder, load_checkpoint, read_json
@@ -291,17 +292,7 @@ def _train(task, config, out, resume, progress, source, pause_at) -> TrainResult
         desc="training",
         dynamic_ncols=True,
     )
-    checker = None
-    if config.stop == "optimal-policy":
-        from hybrid.learn.check import PolicyChecker
-
-        checker = PolicyChecker(
-            task,
-            max_steps=config.max_episode_steps,
-            sample=config.check_sample,
-            seed=config.seed,
-            found=found,
-        )
+    checker = stop_rule_checker(task, config, found=found)
     loop_started = time.perf_counter()
     try:
         while iteration < config.iterations:
