@@ -437,12 +437,18 @@ def test_hybrid_study_and_report_from_the_command_line(tiny_store, tmp_path, cap
 # -- the report's statistics ------------------------------------------------------------------
 
 
-def _synthetic_store(tmp_path: Path, ir_success: float, otr_success: float) -> Store:
-    """40 runs per reward level with the given success shares (and IR faster when it succeeds)."""
+def _synthetic_store(
+    tmp_path: Path,
+    ir_success: float,
+    otr_success: float,
+    tasks: tuple[str, ...] = ("kitchen/boil-water-paper",),
+) -> Store:
+    """40 runs per reward level and task with the given success shares (and IR faster when it
+    succeeds)."""
     spec = StudySpec(
         name="synthetic",
         factors={"reward": ("ir", "otr"), "memory": ("uer", "per")},
-        tasks=("kitchen/boil-water-paper",),
+        tasks=tasks,
         trials=20,
         iterations=1000,
     )
@@ -486,6 +492,28 @@ def test_a_claim_holds_when_the_data_says_so_and_not_otherwise(tmp_path):
     equal = write_report(_synthetic_store(tmp_path / "b", 0.5, 0.5), tmp_path / "rb")
     verdicts = {c["claim"]: c for c in equal["claims"]}
     assert verdicts["IR beats OTR on success"]["verdict"] == "does not hold"
+
+
+def test_a_report_of_one_task_of_the_study(tmp_path, capsys):
+    """--task: the tables, claims and figures of that task's runs alone; a task the study lacks
+    is a usage error (exit code 2) naming the study's tasks."""
+    tasks = ("kitchen/boil-water-paper", "kitchen/make-ramen-paper")
+    store = _synthetic_store(tmp_path, 0.9, 0.3, tasks=tasks)
+    both = json.loads(_report_json(store, tmp_path / "both", capsys))
+    assert both["runs"] == 160 and [t["task"] for t in both["tasks"]] == list(tasks)
+    one = json.loads(_report_json(store, tmp_path / "one", capsys, "--task", tasks[1]))
+    assert one["runs"] == 80 and one["expected_runs"] == 80 and one["task"] == tasks[1]
+    assert [t["task"] for t in one["tasks"]] == [tasks[1]]
+    text = (tmp_path / "one" / "report.md").read_text(encoding="utf-8")
+    assert f"the runs of {tasks[1]} only" in text and f"--task {tasks[1]}" in text
+    assert "pool the tasks" not in text and "pool the tasks" in (tmp_path / "both" / "report.md").read_text()
+    assert main(["report", str(store.path), "--task", "kitchen/boil", "--json"]) == 2
+    assert "its tasks: kitchen/boil-water-paper, kitchen/make-ramen-paper" in capsys.readouterr().out
+
+
+def _report_json(store: Store, out: Path, capsys, *options: str) -> str:
+    assert main(["report", str(store.path), "--out", str(out), *options, "--json"]) == 0
+    return capsys.readouterr().out
 
 
 def test_the_report_needs_finished_runs(tmp_path):

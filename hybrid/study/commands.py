@@ -105,13 +105,18 @@ def cmd_report(args) -> int:
     spec = store.spec()
     out = Path(args.out) if args.out else Path("reports") / (spec.name if spec else store.path.stem)
     # the command as a reader would retype it: the store by its name, not this machine's path
-    command = f"hybrid report {store.path.name}" + (f" --out {args.out}" if args.out else "")
-    report = write_report(store, out, command=command)
+    command = (
+        f"hybrid report {store.path.name}"
+        + (f" --task {args.task}" if args.task else "")
+        + (f" --out {args.out}" if args.out else "")
+    )
+    report = write_report(store, out, command=command, task=args.task)
     store.close()
     if args.json:
         print(json.dumps(report, indent=2))
     else:
-        print(f"report of {report['study']} ({report['runs']} runs) in {out}:")
+        of = f", {args.task} only" if args.task else ""
+        print(f"report of {report['study']} ({report['runs']} runs{of}) in {out}:")
         for name in report["files"]:
             print(f"  {out / name}")
         for claim in report["claims"]:
@@ -150,5 +155,6 @@ def add_commands(add, task_arguments) -> None:
     )
     p.add_argument("study", help="a store (.sqlite), or `paper` / a study file (its default store)")
     p.add_argument("--out", help="the report folder (default: reports/<study name>)")
+    p.add_argument("--task", help="the runs of this one task only (domain/problem, as the study names it)")
     p.add_argument("--quick", action="store_true", help="with `paper` or a study file: its --quick store")
     p.add_argument("--larger", action="store_true", help="with `paper`: the --larger study's store")
