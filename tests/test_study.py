@@ -511,6 +511,30 @@ def test_a_report_of_one_task_of_the_study(tmp_path, capsys):
     assert "its tasks: kitchen/boil-water-paper, kitchen/make-ramen-paper" in capsys.readouterr().out
 
 
+def test_a_report_within_a_number_of_steps(tiny_store, tmp_path, capsys):
+    """--within N: success is a test episode that reached the goal in at most N steps, and its
+    iteration the learning speed, worked out from the stored test curves; with N the optimal
+    length it is the default report's success."""
+    from hybrid.study.report import first_within
+
+    _, store, _ = tiny_store
+    rows = store.rows()
+    optimal = rows[0]["reference"]["optimal_length"]
+    for row in rows:
+        assert first_within(row, optimal) == row["first_optimal_iteration"]
+        assert first_within(row, 500) == row["first_success_iteration"]
+    strict = json.loads(_report_json(store, tmp_path / "strict", capsys))
+    same = json.loads(_report_json(store, tmp_path / "same", capsys, "--within", str(optimal)))
+    loose = json.loads(_report_json(store, tmp_path / "loose", capsys, "--within", "500"))
+    assert same["configurations"] == strict["configurations"] and same["within"] == optimal
+    reached = sum(r["first_success_iteration"] is not None for r in rows) / len(rows)
+    assert sum(c["success_rate"] * c["runs"] for c in loose["configurations"]) / len(rows) == pytest.approx(
+        reached
+    )
+    assert "at most 500 steps" in (tmp_path / "loose" / "report.md").read_text(encoding="utf-8")
+    assert main(["report", str(store.path), "--within", "0", "--json"]) == 2
+
+
 def _report_json(store: Store, out: Path, capsys, *options: str) -> str:
     assert main(["report", str(store.path), "--out", str(out), *options, "--json"]) == 0
     return capsys.readouterr().out

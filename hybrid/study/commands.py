@@ -108,9 +108,10 @@ def cmd_report(args) -> int:
     command = (
         f"hybrid report {store.path.name}"
         + (f" --task {args.task}" if args.task else "")
+        + (f" --within {args.within}" if args.within is not None else "")
         + (f" --out {args.out}" if args.out else "")
     )
-    report = write_report(store, out, command=command, task=args.task)
+    report = write_report(store, out, command=command, task=args.task, within=args.within)
     store.close()
     if args.json:
         print(json.dumps(report, indent=2))
@@ -156,5 +157,11 @@ def add_commands(add, task_arguments) -> None:
     p.add_argument("study", help="a store (.sqlite), or `paper` / a study file (its default store)")
     p.add_argument("--out", help="the report folder (default: reports/<study name>)")
     p.add_argument("--task", help="the runs of this one task only (domain/problem, as the study names it)")
+    p.add_argument(
+        "--within",
+        type=int,
+        metavar="STEPS",
+        help="success: reaching the goal in at most STEPS steps (default: in the optimal number)",
+    )
     p.add_argument("--quick", action="store_true", help="with `paper` or a study file: its --quick store")
     p.add_argument("--larger", action="store_true", help="with `paper`: the --larger study's store")

@@ -96,21 +96,32 @@ def _iqr_text(values) -> str:
     return _q_text(_quartiles(values))
 
 
-def _frame(rows: list[dict], factors: list[str]):
+def first_within(row: dict, steps: int) -> int | None:
+    """The iteration of the run's first greedy test episode that reached the goal in at most
+    ``steps`` steps (None: no such episode)."""
+    test = row["curves"]["test"]
+    for iteration, length, reached in zip(test["iteration"], test["length"], test["success"], strict=True):
+        if reached and length <= steps:
+            return int(iteration)
+    return None
+
+
+def _frame(rows: list[dict], factors: list[str], within: int | None = None):
+    """One record per run; ``within``: success is a test episode that reached the goal in at most
+    that many steps, and the learning speed its iteration (in place of the optimal length)."""
     import pandas as pd
 
     records = []
     for row in rows:
         record = {name: str(row["factors"][name]) for name in factors}
+        first = row["first_optimal_iteration"] if within is None else first_within(row, within)
         record.update(
             task=row["task"],
             seed=row["seed"],
             label=row["label"],
-            success=float(row["optimal"]),
+            success=float(first is not None),
             reached=float(row["success"]),
-            speed=float(row["first_optimal_iteration"])
-            if row["first_optimal_iteration"] is not None
-            else np.nan,
+            speed=float(first) if first is not None else np.nan,
             iterations=row["iterations"],
             seconds=row["seconds"],
         )
@@ -376,7 +387,7 @@ def _plt():
     return plt
 
 
-def figure5(frame, factors: list[str], cap: int, path: Path) -> bool:
+def figure5(frame, factors: list[str], cap: int, path: Path, success: str = "optimal") -> bool:
     panels = [f for f in ("reward", "estimate", "memory", "source") if f in factors] or factors[:4]
     if not panels:
         return False
@@ -396,7 +407,7 @@ def figure5(frame, factors: list[str], cap: int, path: Path) -> bool:
             s = [sizes.get(n, 40) for n in nets] if nets is not None else 40
             ax.scatter(x, points["success"], s=s, alpha=0.55, label=level)
         ax.set_xscale("log")
-        ax.set_xlabel("median iteration of the first optimal test episode")
+        ax.set_xlabel(f"median iteration of the first {success} test episode")
         ax.set_title(f"({'abcd'[panels.index(factor)]}) by {factor}")
         ax.legend(fontsize=8)
     for ax in axes[0]:
@@ -567,10 +578,16 @@ def _anova_markdown(result: dict) -> list[str]:
 
 
 def write_report(
-    store: Store, out: str | Path, command: str = "hybrid report", task: str | None = None
+    store: Store,
+    out: str | Path,
+    command: str = "hybrid report",
+    task: str | None = None,
+    within: int | None = None,
 ) -> dict:
     """Write the report of ``store`` into ``out``; returns what report.json holds (files, claims).
-    ``task``: the runs of that one task of the study only."""
+    ``task``: the runs of that one task of the study only. ``within``: success is reaching the
+    goal in at most that many steps (a reference longer than the optimum, such as the paper's
+    annotated sequence), not in the optimal number."""
     from hybrid.errors import UsageError
 
     out = Path(out)
@@ -590,9 +607,11 @@ def write_report(
             raise UsageError(
                 f"{store.path} holds no finished runs of {task} yet", hint="run `hybrid study` first"
             )
+    if within is not None and within < 1:
+        raise UsageError(f"--within must be at least 1 step, got {within}")
     out.mkdir(parents=True, exist_ok=True)
     factors = list(spec.factors)
-    frame = _frame(rows, factors)
+    frame = _frame(rows, factors, within)
     tasks = list(dict.fromkeys(r["task"] for r in rows))
 
     analysis = {response: anova(frame, factors, response) for response in ("success", "speed")}
@@ -605,7 +624,9 @@ def write_report(
 
     files = []
     figures = {
-        "fig5_success_vs_iterations.png": lambda p: figure5(frame, factors, spec.iterations, p),
+        "fig5_success_vs_iterations.png": lambda p: figure5(
+            frame, factors, spec.iterations, p, "optimal" if within is None else f"<= {within}-step"
+        ),
         "fig6_training_reward.png": lambda p: _curve_figure(
             rows,
             tasks,
@@ -641,8 +662,13 @@ def write_report(
         f"{len(spec.tasks)} task(s); cap {spec.iterations:,} iterations; stop rule {spec.stop})"
         + (f"; the runs of {task} only." if task else "."),
         "",
-        "Success: some greedy test episode followed a plan of the optimal length (the paper's success). "
-        "Learning speed: the iteration of the first such episode, over the runs that had one. "
+        (
+            "Success: some greedy test episode followed a plan of the optimal length (the paper's success). "
+            if within is None
+            else f"Success: some greedy test episode reached the goal in at most {within} steps "
+            "(`--within`; not the optimal length). "
+        )
+        + "Learning speed: the iteration of the first such episode, over the runs that had one. "
         f"Overall: success {frame['success'].mean():.1%}, reached the goal {frame['reached'].mean():.1%}; "
         f"learning speed median [IQR] {_iqr_text(speeds.to_numpy())}.",
         "",
@@ -778,6 +804,7 @@ def write_report(
     report = {
         "study": spec.name,
         "task": task,
+        "within": within,
         "runs": len(rows),
         "expected_runs": expected,
         "files": files,
