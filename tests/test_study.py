@@ -356,6 +356,11 @@ def test_batches_keep_runs_of_one_update_path_together():
     for group in groups:
         assert len({r.config["source"] for r in group}) == 1
         assert len({r.config["memory"] for r in group}) == 1
+    # one task after the other, also for a resumed study missing runs of both tasks here and there
+    missing = [r for r in runs if r.config["net"] == "drl1" or (r.config["net"] == "drl3" and r.seed > 6)]
+    for grouped in (groups, batches(missing, 40)):
+        order = [paper_study().tasks.index(g[0].task) for g in grouped]
+        assert order == sorted(order) and len(set(order)) == 2
 
 
 def _wait_for(predicate, timeout: float, what: str) -> None:

@@ -228,7 +228,8 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     batched learner cannot train (:func:`hybrid.learn.batched.unsupported_options`) is a group of
     its own, which the single-agent learner trains.
 
-    Within a group, runs that take the same path through an update come together (the same
+    The groups of the first task come first, then the next task's. Within a group, runs that take
+    the same path through an update come together (the same
     target source, double estimate, memory and estimate), so that a batch need not do the work of
     both paths: a batch mixing target-network and trainable-target agents runs three forward
     passes per update where either kind alone runs two. Each agent's numbers do not depend on
@@ -237,12 +238,17 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     from hybrid.learn.config import TrainConfig
 
     groups: dict[tuple, list[tuple[tuple, Run]]] = {}
+    tasks: dict[str, int] = {}  # the tasks in the order they come
     for run in runs:
         config = TrainConfig.from_dict(run.config)
-        key = ("single", run.key) if unsupported_options(config) else (run.task, batch_key(config))
+        tasks.setdefault(run.task, len(tasks))
+        key = (run.task, "single", run.key) if unsupported_options(config) else (run.task, batch_key(config))
         path = (config.source, config.double, config.memory, config.estimate)
         groups.setdefault(key, []).append((path, run))
-    ordered = [[run for _, run in sorted(group, key=lambda pair: pair[0])] for group in groups.values()]
+    # one task's groups before the next's, so that each task's runs are complete as early as they can
+    # be (a resumed study's missing runs would otherwise come in whatever order they were missed)
+    order = sorted(groups, key=lambda key: tasks[key[0]])  # stable: first come first within a task
+    ordered = [[run for _, run in sorted(groups[key], key=lambda pair: pair[0])] for key in order]
     return [group[i : i + size] for group in ordered for i in range(0, len(group), size)]
 
 
