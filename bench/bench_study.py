@@ -12,6 +12,7 @@ the check's outcome, the machine's load), the "study" section of docs/benchmarks
     nice -n 10 .venv/bin/python bench/bench_study.py --executor local   # one run per worker
     nice -n 10 .venv/bin/python bench/bench_study.py --compare    # local vs batched on 16 runs
     .venv/bin/python bench/bench_study.py --summary                 # rewrite the docs section only
+    .venv/bin/python bench/bench_study.py --full studies/paper.sqlite   # the whole study's cost, from its store
 """
 
 from __future__ import annotations
@@ -146,6 +147,127 @@ def compare_executors(workers: int) -> dict:
     return out
 
 
+def account_of_full_study(path: Path, workers: int = 2) -> dict:
+    """What a store of the whole paper study says of its cost: the agent-iterations of each task,
+    each batch's rate (one worker process, so one core: a batch is the rows one worker started
+    together), and the time the missing runs need at the rates of the batches of their task and
+    network (each missing run costing the mean of its stored neighbours)."""
+    import statistics
+
+    from hybrid.study.spec import paper_study
+
+    spec = paper_study()
+    with sqlite3.connect(path, timeout=30) as connection:
+        rows = [
+            {
+                "key": k,
+                "task": t,
+                "net": json.loads(f)["net"],
+                "iterations": i,
+                "seconds": sec,
+                "worker": w,
+                "end": e,
+            }
+            for k, t, f, i, sec, w, e in connection.execute(
+                "SELECT key, task, factors, iterations, seconds, worker, finished FROM results"
+            )
+        ]
+    batches: dict[tuple, list[dict]] = {}
+    for row in rows:  # rows of one worker whose batch started within 5 s of each other
+        start = row["end"] - row["seconds"]
+        key = (row["worker"], row["task"], row["net"], round(start / 5))
+        batches.setdefault(key, []).append(row)
+    rates: dict[tuple, list[float]] = {}
+    measured = []
+    for (_, task, net, _), members in batches.items():
+        wall = max(r["seconds"] for r in members)
+        if len(members) >= 10 and wall > 60:  # a whole batch, not the tail of a killed one
+            rate = sum(r["iterations"] for r in members) / wall
+            rates.setdefault((task, net), []).append(rate)
+            measured.append({"task": task, "net": net, "runs": len(members), "wall_s": wall, "rate": rate})
+    done = {r["key"] for r in rows}
+    by_group: dict[tuple, list[int]] = {}
+    for row in rows:
+        by_group.setdefault((row["task"], row["net"]), []).append(row["iterations"])
+
+    def rate_of(task: str, net: str) -> float:
+        """The median rate of the batches of this task and network; else of this task; else all."""
+        same_task = [r for (t, _), v in rates.items() if t == task for r in v]
+        return statistics.median(
+            rates.get((task, net)) or same_task or [r for v in rates.values() for r in v]
+        )
+
+    missing_s = 0.0
+    missing_iterations = 0.0
+    missing = [run for run in spec.runs() if run.key not in done]
+    for run in missing:
+        cost = statistics.mean(by_group.get((run.task, run.config["net"])) or [spec.iterations])
+        missing_iterations += cost
+        missing_s += cost / rate_of(run.task, run.config["net"])
+    stored_s = sum(r["iterations"] / rate_of(r["task"], r["net"]) for r in rows)
+    tasks = {}
+    for task in spec.tasks:
+        mine = [r for r in rows if r["task"] == task]
+        tasks[task] = {
+            "runs": len(mine),
+            "expected": sum(run.task == task for run in spec.runs()),
+            "agent_iterations": sum(r["iterations"] for r in mine),
+            "at_cap": sum(r["iterations"] >= spec.iterations for r in mine),
+        }
+    return {
+        "store": path.name,
+        "runs": len(rows),
+        "expected_runs": len(spec.runs()),
+        "tasks": tasks,
+        "agent_iterations": sum(r["iterations"] for r in rows),
+        "batch_rates": {
+            f"{task}|{net}": {"batches": len(v), "median": statistics.median(v), "min": min(v), "max": max(v)}
+            for (task, net), v in sorted(rates.items())
+        },
+        "batches_measured": len(measured),
+        "workers": workers,
+        "missing_runs": len(missing),
+        "missing_agent_iterations": missing_iterations,
+        "missing_hours": missing_s / workers / 3600,
+        "whole_study_hours": (stored_s + missing_s) / workers / 3600,
+    }
+
+
+def full_table(full: dict, date: str) -> str:
+    lines = [
+        f"The whole study's cost, from its store (`bench/bench_study.py --full STORE`, {date}): "
+        f"{full['runs']:,} of {full['expected_runs']:,} runs stored, {full['agent_iterations'] / 1e6:.1f}M "
+        "agent-iterations; the batched executor, 2 workers, `--batch 40`, this 2-core machine shared with other "
+        "work at a higher priority.",
+        "",
+        "| task | runs stored | at the 150K cap | agent-iterations |",
+        "|---|---|---|---|",
+        *(
+            f"| {task} | {t['runs']} of {t['expected']} | {t['at_cap']} | {t['agent_iterations'] / 1e6:.1f}M |"
+            for task, t in full["tasks"].items()
+        ),
+        "",
+        "A batch's rate: its agent-iterations over its wall clock, in one worker process (one core). "
+        "The batches whose runs leave early shrink, and so slow down; those at the cap keep all 40.",
+        "",
+        "| task | network | batches | agent-iterations/s per core, median (min-max) |",
+        "|---|---|---|---|",
+        *(
+            f"| {key.split('|')[0]} | {key.split('|')[1]} | {r['batches']} | {r['median']:,.0f} "
+            f"({r['min']:,.0f}-{r['max']:,.0f}) |"
+            for key, r in full["batch_rates"].items()
+        ),
+        "",
+        f"At these rates the whole study needs about **{full['whole_study_hours']:.1f} hours of the 2 cores** "
+        f"(the 90-minute target is missed by a factor of {full['whole_study_hours'] / 1.5:.1f}); the "
+        f"{full['missing_runs']} runs still missing need about {full['missing_hours']:.1f} hours "
+        f"({full['missing_agent_iterations'] / 1e6:.0f}M agent-iterations, each missing run costed at the mean of "
+        "the stored runs of its task and network, at the rate of its task and network's batches, or of its "
+        "task's where none of its network is stored yet: optimistic for the deeper networks).",
+    ]
+    return "\n".join(lines)
+
+
 def docs_table(data: dict) -> str:
     q = data["quick"]
     check = q["kill_and_resume"]
@@ -198,11 +320,14 @@ def docs_table(data: dict) -> str:
                 else []
             ),
             "",
-            "The full study (1,280 runs, cap 150K, stop at the first optimal test episode) is not timed here: "
-            "it needs up to 192M agent-iterations: at worst about "
-            f"{192e6 / max(q['agent_iterations_per_s'], 1) / 3600:.0f} hours at the whole-study rate above on this "
-            "shared machine (less as runs stop early; boil-water-paper runs mostly do, make-ramen-paper runs mostly "
-            "do not).",
+            *(
+                [full_table(data["full"], data["full"]["date"])]
+                if "full" in data
+                else [
+                    "The full study (1,280 runs, cap 150K) is not timed here; `--full STORE` accounts for one from "
+                    "its store."
+                ]
+            ),
         ]
     )
 
@@ -218,9 +343,16 @@ def main() -> int:
     parser.add_argument(
         "--compare", action="store_true", help="only time the local and batched executors on 16 runs"
     )
+    parser.add_argument("--full", metavar="STORE", help="only account for the whole study from its store")
     args = parser.parse_args()
     if args.summary:
         data = json.loads(RESULTS.read_text())
+    elif args.full:
+        data = json.loads(RESULTS.read_text())
+        data["full"] = account_of_full_study(Path(args.full), args.workers)
+        data["full"]["date"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+        RESULTS.write_text(json.dumps(data, indent=2) + "\n")
+        print(json.dumps(data["full"], indent=2), flush=True)
     elif args.compare:
         data = json.loads(RESULTS.read_text())
         data["compare"] = compare_executors(args.workers)
@@ -244,6 +376,8 @@ def main() -> int:
         }
         if RESULTS.exists() and "compare" in (previous := json.loads(RESULTS.read_text())):
             data["compare"] = previous["compare"]  # a measurement of its own (--compare), with its date
+        if RESULTS.exists() and "full" in (previous := json.loads(RESULTS.read_text())):
+            data["full"] = previous["full"]  # so is the whole study's account (--full)
         RESULTS.write_text(json.dumps(data, indent=2) + "\n")
         print(json.dumps(data, indent=2), flush=True)
         if args.report:
