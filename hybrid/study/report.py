@@ -683,7 +683,7 @@ def write_report(
         ),
         "",
         *(["The tables below pool the tasks, as the paper's do.", ""] if len(tasks) > 1 else []),
-        "## Table 4: the fastest configurations that always found the optimum",
+        "## Table 4: the fastest configurations with a success rate of 1",
         "",
         "| configuration | runs | success | learning speed mean ± std | median [IQR] |",
         "|---|---|---|---|---|",
@@ -691,7 +691,7 @@ def write_report(
     best = [c for c in configs if c["success_rate"] == 1.0][:4] or configs[:4]
     if not any(c["success_rate"] == 1.0 for c in configs):
         md[-2:-2] = [
-            "_No configuration found the optimum in every run; the best four by success, then speed:_",
+            "_No configuration succeeded in every run; the best four by success, then speed:_",
             "",
         ]
     for c in best:
