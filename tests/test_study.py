@@ -18,7 +18,7 @@ import pytest
 
 from hybrid.cli import main
 from hybrid.errors import UsageError
-from hybrid.study.executors import InlineExecutor, LocalExecutor, make_executor
+from hybrid.study.executors import BatchedExecutor, InlineExecutor, LocalExecutor, make_executor
 from hybrid.study.runner import run_study
 from hybrid.study.spec import PAPER_FACTORS, StudyFileError, StudySpec, load_study, paper_study
 from hybrid.study.store import Store
@@ -343,6 +343,39 @@ def test_batches_split_by_task_and_network_shape():
     for group in groups:
         assert len({(r.task, r.config["net"]) for r in group}) == 1 and len(group) <= 10
     assert len(batches(paper_study(quick=True).runs(), 1000)) == 8  # 2 tasks x 4 networks
+
+
+def test_an_executor_of_groups_gets_the_missing_runs_one_task_after_the_other(tmp_path):
+    """A resumed study whose first task misses only late trials and whose second misses them all:
+    an executor with task_major gets the first task's runs first (so its groups run first); the
+    others get them trial by trial."""
+
+    class Recorder:
+        name = "recorder"
+
+        def __init__(self, task_major: bool):
+            self.task_major, self.given = task_major, []
+
+        def run(self, runs):
+            self.given = list(runs)
+            return iter(())
+
+        def close(self): ...
+
+    spec = paper_study()
+    store = Store(tmp_path / "resumed.sqlite")
+    store.bind(spec)
+    for run in spec.runs():
+        if run.task == spec.tasks[0] and run.seed < 5:
+            store.add(_row(run.key, task=run.task, seed=run.seed, label=run.label, factors=run.factors))
+    grouped, plain = Recorder(True), Recorder(False)
+    for executor in (grouped, plain):
+        run_study(spec, store, executor)
+    tasks = [spec.tasks.index(r.task) for r in grouped.given]
+    assert tasks == sorted(tasks) and len(grouped.given) == 1280 - 5 * 64
+    assert plain.given[0].task == spec.tasks[1] and plain.given[0].seed == 0  # trial by trial
+    assert [r.seed for r in grouped.given if r.task == spec.tasks[0]][:2] == [5, 5]
+    assert BatchedExecutor(2).task_major and not getattr(LocalExecutor(2), "task_major", False)
 
 
 def test_batches_keep_runs_of_one_update_path_together():

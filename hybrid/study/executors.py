@@ -33,6 +33,10 @@ from hybrid.study.spec import Run
 
 
 class Executor(Protocol):
+    """``task_major`` (optional, default False): the runner hands this executor the missing runs one
+    task after another (the study's order of tasks; trial by trial within a task), so that an
+    executor which trains whole groups of trials finishes each task as early as it can."""
+
     name: str
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict]:
@@ -155,6 +159,7 @@ class RayExecutor:
         self.max_retries = max_retries
         self.batch = batch
         self.device = device
+        self.task_major = batch > 1 or device != "cpu"  # groups, as the batched executor's
         self._pending: list = []
         self._stdout = None
 
@@ -286,6 +291,7 @@ class BatchedExecutor(LocalExecutor):
     training in the groups in flight."""
 
     name = "batched"
+    task_major = True
 
     def __init__(self, workers: int | None = None, batch: int = 40, device: str = "cpu"):
         if batch < 1:

@@ -63,6 +63,8 @@ def run_study(
     runs = spec.runs()
     done = store.done_keys()
     todo = [run for run in runs if run.key not in done]
+    if getattr(executor, "task_major", False):  # one task after the other (the sort is stable)
+        todo.sort(key=lambda run: spec.tasks.index(run.task))
     stored_before = len(runs) - len(todo)
     if limit is not None:
         todo = todo[:limit]
