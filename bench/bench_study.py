@@ -6,7 +6,7 @@ One `hybrid study paper --quick` process (128 runs: 64 configurations x 1 trial 
 its runs are stored; the same command run again must finish the rest, keep every stored result
 untouched and run none twice. Written: bench/results/study.json (the times, agent-iterations/s,
 the check's outcome, the machine's load), the "study" section of docs/benchmarks.md, and, with
---report, the report (`hybrid report ... --out docs/study`).
+--report, the report (`hybrid report ... --out docs/study/quick`).
 
     nice -n 10 .venv/bin/python bench/bench_study.py --report     # the batched executor (default)
     nice -n 10 .venv/bin/python bench/bench_study.py --executor local   # one run per worker
@@ -338,7 +338,7 @@ def main() -> int:
     parser.add_argument("--executor", choices=["local", "batched"], default="batched")
     parser.add_argument("--kill-fraction", type=float, default=1 / 3)
     parser.add_argument("--store", help="the study's store (default: a new temporary folder)")
-    parser.add_argument("--report", action="store_true", help="then write the report into docs/study")
+    parser.add_argument("--report", action="store_true", help="then write the report into docs/study/quick")
     parser.add_argument("--summary", action="store_true", help="only rewrite the docs section")
     parser.add_argument(
         "--compare", action="store_true", help="only time the local and batched executors on 16 runs"
@@ -382,7 +382,7 @@ def main() -> int:
         print(json.dumps(data, indent=2), flush=True)
         if args.report:
             subprocess.run(
-                [sys.executable, "-m", "hybrid.cli", "report", str(store), "--out", "docs/study"],
+                [sys.executable, "-m", "hybrid.cli", "report", str(store), "--out", "docs/study/quick"],
                 cwd=ROOT,
                 check=True,
             )
