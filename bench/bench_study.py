@@ -200,6 +200,9 @@ def account_of_full_study(path: Path, workers: int = 2) -> dict:
     missing_s = 0.0
     missing_iterations = 0.0
     missing = [run for run in spec.runs() if run.key not in done]
+    unmeasured = sorted(
+        {f"{run.task} {run.config['net']}" for run in missing if (run.task, run.config["net"]) not in rates}
+    )
     for run in missing:
         cost = statistics.mean(by_group.get((run.task, run.config["net"])) or [spec.iterations])
         missing_iterations += cost
@@ -227,6 +230,7 @@ def account_of_full_study(path: Path, workers: int = 2) -> dict:
         "batches_measured": len(measured),
         "workers": workers,
         "missing_runs": len(missing),
+        "estimated_from_other_networks": unmeasured,
         "missing_agent_iterations": missing_iterations,
         "missing_hours": missing_s / workers / 3600,
         "whole_study_hours": (stored_s + missing_s) / workers / 3600,
@@ -258,12 +262,19 @@ def full_table(full: dict, date: str) -> str:
             for key, r in full["batch_rates"].items()
         ),
         "",
-        f"At these rates the whole study needs about **{full['whole_study_hours']:.1f} hours of the 2 cores** "
-        f"(the 90-minute target is missed by a factor of {full['whole_study_hours'] / 1.5:.1f}); the "
-        f"{full['missing_runs']} runs still missing need about {full['missing_hours']:.1f} hours "
+        f"At these rates the whole study needs {'at least ' if full['estimated_from_other_networks'] else ''}"
+        f"about **{full['whole_study_hours']:.1f} hours of the 2 cores** (the 90-minute target is missed by a "
+        f"factor of {full['whole_study_hours'] / 1.5:.1f}); the {full['missing_runs']} runs still missing need "
+        f"{'at least ' if full['estimated_from_other_networks'] else ''}about {full['missing_hours']:.1f} hours "
         f"({full['missing_agent_iterations'] / 1e6:.0f}M agent-iterations, each missing run costed at the mean of "
-        "the stored runs of its task and network, at the rate of its task and network's batches, or of its "
-        "task's where none of its network is stored yet: optimistic for the deeper networks).",
+        "the stored runs of its task and network, at the rate of its task and network's batches"
+        + (
+            "; the networks with no batch stored yet ("
+            + ", ".join(full["estimated_from_other_networks"])
+            + ") at their task's rate, which a deeper network does not reach: a lower bound)."
+            if full["estimated_from_other_networks"]
+            else ")."
+        ),
     ]
     return "\n".join(lines)
 
