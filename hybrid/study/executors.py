@@ -181,7 +181,7 @@ class RayExecutor:
                     f"cannot reach the Ray cluster at {self.address}: {exc}",
                     hint="start it with `ray start --head`, or leave out --address for a local instance",
                 ) from None
-        if self.batch > 1 or self.device != "cpu":
+        if self.task_major:  # groups
             yield from self._run_batches(runs)
             return
         task = ray.remote(num_cpus=1, max_retries=self.max_retries)(_ray_execute)
@@ -234,11 +234,10 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     its own, which the single-agent learner trains.
 
     The groups of the first task come first, then the next task's. Within a group, runs that take
-    the same path through an update come together (the same
-    target source, double estimate, memory and estimate), so that a batch need not do the work of
-    both paths: a batch mixing target-network and trainable-target agents runs three forward
-    passes per update where either kind alone runs two. Each agent's numbers do not depend on
-    which others share its batch."""
+    the same path through an update come together (the same target source, double estimate, memory
+    and estimate), so that a batch need not do the work of both paths: a batch mixing
+    target-network and trainable-target agents runs three forward passes per update where either
+    kind alone runs two. Each agent's numbers do not depend on which others share its batch."""
     from hybrid.learn.batched import batch_key, unsupported_options
     from hybrid.learn.config import TrainConfig
 
