@@ -191,11 +191,12 @@ def account_of_full_study(path: Path, workers: int = 2) -> dict:
         by_group.setdefault((row["task"], row["net"]), []).append(row["iterations"])
 
     def rate_of(task: str, net: str) -> float:
-        """The median rate of the batches of this task and network; else of this task; else all."""
-        same_task = [r for (t, _), v in rates.items() if t == task for r in v]
-        return statistics.median(
-            rates.get((task, net)) or same_task or [r for v in rates.values() for r in v]
-        )
+        """The median rate of the batches of this task and network; else the slowest network's of
+        this task (a deeper network is slower still); else of all."""
+        if (task, net) in rates:
+            return statistics.median(rates[(task, net)])
+        same_task = [statistics.median(v) for (t, _), v in rates.items() if t == task]
+        return min(same_task) if same_task else statistics.median([r for v in rates.values() for r in v])
 
     missing_s = 0.0
     missing_iterations = 0.0
@@ -271,7 +272,8 @@ def full_table(full: dict, date: str) -> str:
         + (
             "; the networks with no batch stored yet ("
             + ", ".join(full["estimated_from_other_networks"])
-            + ") at their task's rate, which a deeper network does not reach: a lower bound)."
+            + ") at the rate of their task's slowest network so far, which a deeper network does not reach: "
+            "a lower bound)."
             if full["estimated_from_other_networks"]
             else ")."
         ),
