@@ -532,6 +532,20 @@ def test_a_claim_holds_when_the_data_says_so_and_not_otherwise(tmp_path):
     assert verdicts["IR beats OTR on success"]["verdict"] == "does not hold"
 
 
+def test_a_claims_t_statistic_reads_as_its_better_level_minus_its_worse_one():
+    """Post-hoc tests subtract the later level (sorted) from the earlier; a claim whose better
+    level sorts second (trainable against target) shows the sign flipped to match its text."""
+    from hybrid.study.report import check_claims
+
+    test = {"factor": "source", "a": "target", "b": "trainable", "mean_a": 0.1, "mean_b": 0.8}
+    comparisons = {"success": [{**test, "t": -5.0, "p": 0.001, "p_bonferroni": 0.002}], "speed": []}
+    analysis = {response: {"terms": [], "df_resid": 10} for response in ("success", "speed")}
+    claims = {c["claim"]: c for c in check_claims(None, [], analysis, comparisons, None)}
+    claim = claims["agents without a target network are more successful"]
+    assert claim["verdict"] == "holds"
+    assert claim["statistic"] == "trainable 0.800 vs target 0.100, Welch t=5.00, Bonferroni p=0.002"
+
+
 def test_a_report_of_one_task_of_the_study(tmp_path, capsys):
     """--task: the tables, claims and figures of that task's runs alone; a task the study lacks
     is a usage error (exit code 2) naming the study's tasks."""

@@ -242,12 +242,13 @@ def check_claims(
         direction = mean[better] > mean[worse] if response == "success" else mean[better] < mean[worse]
         holds = direction and test["p_bonferroni"] < ALPHA
         shown = (lambda v: f"{v:.3f}") if response == "success" else _kilo
+        t = test["t"] if test["a"] == better else -test["t"]  # the t of better minus worse, as shown
         claims.append(
             {
                 "claim": claim,
                 "verdict": "holds" if holds else "does not hold",
                 "statistic": f"{better} {shown(mean[better])} vs {worse} {shown(mean[worse])}, "
-                f"Welch t={test['t']:.2f}, Bonferroni {_p_text(test['p_bonferroni'])}",
+                f"Welch t={t:.2f}, Bonferroni {_p_text(test['p_bonferroni'])}",
             }
         )
     for claim, response, factor, significant in ANOVA_CLAIMS:
