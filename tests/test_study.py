@@ -578,13 +578,46 @@ def test_a_report_within_a_number_of_steps(tiny_store, tmp_path, capsys):
     strict = json.loads(_report_json(store, tmp_path / "strict", capsys))
     same = json.loads(_report_json(store, tmp_path / "same", capsys, "--within", str(optimal)))
     loose = json.loads(_report_json(store, tmp_path / "loose", capsys, "--within", "500"))
-    assert same["configurations"] == strict["configurations"] and same["within"] == optimal
+    assert same["configurations"] == strict["configurations"]
+    assert same["within"] == {"kitchen/boil-water-paper": optimal}
     reached = sum(r["first_success_iteration"] is not None for r in rows) / len(rows)
     assert sum(c["success_rate"] * c["runs"] for c in loose["configurations"]) / len(rows) == pytest.approx(
         reached
     )
     assert "at most 500 steps" in (tmp_path / "loose" / "report.md").read_text(encoding="utf-8")
     assert main(["report", str(store.path), "--within", "0", "--json"]) == 2
+
+
+def test_within_can_name_a_task_and_leave_the_others_at_the_optimal_length(tiny_store, tmp_path, capsys):
+    """--within TASK=N judges that task's runs by N steps and every other task's by its optimal
+    length (the paper's boil-water sequence is one step longer than the optimum; make-ramen's
+    is not known to be); N alone is every task; a bad value is a usage error (exit code 2)."""
+    from hybrid.errors import UsageError
+    from hybrid.study.report import _frame, within_steps
+
+    _, store, _ = tiny_store
+    tasks = ("kitchen/boil-water-paper", "kitchen/make-ramen-paper")
+    assert within_steps(["8"], tasks) == dict.fromkeys(tasks, 8)
+    assert within_steps(["9", "kitchen/boil-water-paper=8"], tasks) == {tasks[0]: 8, tasks[1]: 9}
+    for bad, message in (
+        ("eight", "neither STEPS nor TASK=STEPS"),
+        ("kitchen/tea=8", "no task 'kitchen/tea'"),
+    ):
+        with pytest.raises(UsageError, match=message):
+            within_steps([bad], tasks)
+    rows = store.rows()
+    other = [{**row, "task": tasks[1]} for row in rows]  # the same curves, as if of a second task
+    frame = _frame(rows + other, ["reward", "memory"], {tasks[0]: 500})
+    reached = [float(r["first_success_iteration"] is not None) for r in rows]
+    optimal = [float(r["first_optimal_iteration"] is not None) for r in rows]
+    assert list(frame["success"]) == reached + optimal
+
+    named = json.loads(_report_json(store, tmp_path / "named", capsys, "--within", f"{tasks[0]}=500"))
+    loose = json.loads(_report_json(store, tmp_path / "loose", capsys, "--within", "500"))
+    assert named["configurations"] == loose["configurations"] and named["within"] == {tasks[0]: 500}
+    assert f"--within {tasks[0]}=500" in (tmp_path / "named" / "report.md").read_text(encoding="utf-8")
+    assert main(["report", str(store.path), "--within", "kitchen/tea=8", "--json"]) == 2
+    assert "its tasks: kitchen/boil-water-paper" in capsys.readouterr().out
 
 
 def _report_json(store: Store, out: Path, capsys, *options: str) -> str:

@@ -108,7 +108,7 @@ def cmd_report(args) -> int:
     command = (
         f"hybrid report {store.path.name}"
         + (f" --task {args.task}" if args.task else "")
-        + (f" --within {args.within}" if args.within is not None else "")
+        + "".join(f" --within {value}" for value in args.within or ())
         + (f" --out {args.out}" if args.out else "")
     )
     report = write_report(store, out, command=command, task=args.task, within=args.within)
@@ -159,9 +159,10 @@ def add_commands(add, task_arguments) -> None:
     p.add_argument("--task", help="the runs of this one task only (domain/problem, as the study names it)")
     p.add_argument(
         "--within",
-        type=int,
-        metavar="STEPS",
-        help="success: reaching the goal in at most STEPS steps (default: in the optimal number)",
+        action="append",
+        metavar="[TASK=]STEPS",
+        help="success: reaching the goal in at most STEPS steps (default: in the optimal number); "
+        "TASK=STEPS for one task alone; repeatable",
     )
     p.add_argument("--quick", action="store_true", help="with `paper` or a study file: its --quick store")
     p.add_argument("--larger", action="store_true", help="with `paper`: the --larger study's store")

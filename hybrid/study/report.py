@@ -24,6 +24,7 @@ import json
 import math
 import time
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -106,15 +107,68 @@ def first_within(row: dict, steps: int) -> int | None:
     return None
 
 
-def _frame(rows: list[dict], factors: list[str], within: int | None = None):
-    """One record per run; ``within``: success is a test episode that reached the goal in at most
-    that many steps, and the learning speed its iteration (in place of the optimal length)."""
+def within_steps(values: Sequence[str], tasks: Sequence[str]) -> dict[str, int]:
+    """``--within``'s values as steps per task: ``N`` for every task of the study, ``TASK=N`` for
+    one (a later value wins over an earlier one); a task left out keeps the optimal length."""
+    from hybrid.errors import UsageError
+
+    steps: dict[str, int] = {}
+    for value in values:
+        task, _, number = value.rpartition("=")
+        try:
+            n = int(number)
+        except ValueError:
+            raise UsageError(
+                f"--within {value!r} is neither STEPS nor TASK=STEPS",
+                hint="e.g. --within 8, or --within kitchen/boil-water-paper=8",
+            ) from None
+        if n < 1:
+            raise UsageError(f"--within must be at least 1 step, got {n} in {value!r}")
+        if task and task not in tasks:
+            raise UsageError(
+                f"--within {value!r}: the study has no task {task!r}", hint=f"its tasks: {', '.join(tasks)}"
+            )
+        steps.update({t: n for t in ([task] if task else tasks)})
+    return steps
+
+
+def _success_text(within: dict[str, int], tasks: Sequence[str]) -> str:
+    """What success means in a report, given the steps per task of ``--within``."""
+    if not any(t in within for t in tasks):
+        return (
+            "Success: some greedy test episode followed a plan of the optimal length (the paper's success). "
+        )
+    if len({within.get(t) for t in tasks}) == 1:
+        return (
+            f"Success: some greedy test episode reached the goal in at most {within[tasks[0]]} steps "
+            "(`--within`; not the optimal length). "
+        )
+    parts = [f"at most {within[t]} steps on {t}" for t in tasks if t in within]
+    rest = [t for t in tasks if t not in within]
+    return (
+        f"Success: some greedy test episode reached the goal in {', '.join(parts)} (`--within`)"
+        + (f", in the optimal number on {', '.join(rest)}" if rest else "")
+        + ". "
+    )
+
+
+def _success_label(within: dict[str, int]) -> str:
+    """Fig. 5's name for a successful test episode."""
+    counts = set(within.values())
+    return "optimal" if not within else f"<= {counts.pop()}-step" if len(counts) == 1 else "successful"
+
+
+def _frame(rows: list[dict], factors: list[str], within: dict[str, int] | None = None):
+    """One record per run; ``within`` (steps per task): success on such a task is a test episode
+    that reached the goal in at most that many steps, and the learning speed its iteration (in
+    place of the optimal length)."""
     import pandas as pd
 
     records = []
     for row in rows:
         record = {name: str(row["factors"][name]) for name in factors}
-        first = row["first_optimal_iteration"] if within is None else first_within(row, within)
+        steps = (within or {}).get(row["task"])
+        first = row["first_optimal_iteration"] if steps is None else first_within(row, steps)
         record.update(
             task=row["task"],
             seed=row["seed"],
@@ -583,12 +637,13 @@ def write_report(
     out: str | Path,
     command: str = "hybrid report",
     task: str | None = None,
-    within: int | None = None,
+    within: int | Sequence[str] | None = None,
 ) -> dict:
     """Write the report of ``store`` into ``out``; returns what report.json holds (files, claims).
     ``task``: the runs of that one task of the study only. ``within``: success is reaching the
     goal in at most that many steps (a reference longer than the optimum, such as the paper's
-    annotated sequence), not in the optimal number."""
+    annotated sequence), not in the optimal number: one number for every task, or ``--within``'s
+    values (``N``, ``TASK=N``: :func:`within_steps`)."""
     from hybrid.errors import UsageError
 
     out = Path(out)
@@ -608,11 +663,11 @@ def write_report(
             raise UsageError(
                 f"{store.path} holds no finished runs of {task} yet", hint="run `hybrid study` first"
             )
-    if within is not None and within < 1:
-        raise UsageError(f"--within must be at least 1 step, got {within}")
+    values = [] if within is None else [str(within)] if isinstance(within, int) else list(within)
+    steps = {t: n for t, n in within_steps(values, spec.tasks).items() if task is None or t == task}
     out.mkdir(parents=True, exist_ok=True)
     factors = list(spec.factors)
-    frame = _frame(rows, factors, within)
+    frame = _frame(rows, factors, steps)
     tasks = list(dict.fromkeys(r["task"] for r in rows))
 
     analysis = {response: anova(frame, factors, response) for response in ("success", "speed")}
@@ -626,7 +681,7 @@ def write_report(
     files = []
     figures = {
         "fig5_success_vs_iterations.png": lambda p: figure5(
-            frame, factors, spec.iterations, p, "optimal" if within is None else f"<= {within}-step"
+            frame, factors, spec.iterations, p, _success_label(steps)
         ),
         "fig6_training_reward.png": lambda p: _curve_figure(
             rows,
@@ -663,12 +718,7 @@ def write_report(
         f"{len(spec.tasks)} task(s); cap {spec.iterations:,} iterations; stop rule {spec.stop})"
         + (f"; the runs of {task} only." if task else "."),
         "",
-        (
-            "Success: some greedy test episode followed a plan of the optimal length (the paper's success). "
-            if within is None
-            else f"Success: some greedy test episode reached the goal in at most {within} steps "
-            "(`--within`; not the optimal length). "
-        )
+        _success_text(steps, tasks)
         + "Learning speed: the iteration of the first such episode, over the runs that had one. "
         f"Overall: success {frame['success'].mean():.1%}, reached the goal {frame['reached'].mean():.1%}; "
         f"learning speed median [IQR] {_iqr_text(speeds.to_numpy())}.",
@@ -805,7 +855,7 @@ def write_report(
     report = {
         "study": spec.name,
         "task": task,
-        "within": within,
+        "within": steps,
         "runs": len(rows),
         "expected_runs": expected,
         "files": files,
