@@ -163,6 +163,29 @@ def test_states_of_several_words():
         assert_same_run(single, records, result, log.records)
 
 
+@pytest.mark.parametrize("every", [0.0, 1e9])
+def test_progress_adds_up_to_the_agents_iterations_before_each_leaves(paper_task, every):
+    """on_progress: the agent-iterations done since its last call, always given just before an
+    agent leaves (so the sum so far covers the results handed on), and in all the batch's total."""
+    configs = [TrainConfig(iterations=cap, seed=i, stop="none") for i, cap in enumerate((100, 600, 600))]
+    events = []
+    train_batched(
+        paper_task,
+        configs,
+        finished=lambda i, result: events.append(("left", result.iterations)),
+        on_progress=lambda n: events.append(("progress", n)),
+        progress_every=every,
+    )
+    progress = [n for kind, n in events if kind == "progress"]
+    assert sum(progress) == 100 + 600 + 600
+    first_leaving = events.index(("left", 100))
+    assert sum(n for kind, n in events[:first_leaving] if kind == "progress") == 3 * 100
+    if every:  # never due by the clock: only the calls before agents leave
+        assert events == [("progress", 300), ("left", 100), ("progress", 1000), ("left", 600), ("left", 600)]
+    else:  # due every iteration
+        assert len(progress) == 600 and progress[:100] == [3] * 100
+
+
 def test_finished_reports_each_agent_as_it_leaves_and_never_an_interrupted_one(paper_task):
     """The callback gets an agent's result when its cap ends it; an interrupt (Ctrl-C) finishes
     the others as "interrupted" without the callback, which a study would store as done."""

@@ -296,8 +296,22 @@ def test_the_batched_executor_streams_each_row_as_its_run_leaves_the_batch(tiny_
 
     spec, store, _ = tiny_store
     streamed = Store(tmp_path / "streamed.sqlite")
-    outcome = run_study(spec, streamed, BatchedExecutor(workers=2, batch=4))
+    lines: list[str] = []
+    outcome = run_study(
+        spec, streamed, BatchedExecutor(workers=2, batch=4), status=lines.append, status_every=0
+    )
     assert outcome.ran == 8 and outcome.complete
+    # the groups' progress comes ahead of their rows: agent-iterations counted before any run is
+    # stored, and in the end exactly those of the stored runs (nothing counted twice)
+    assert (
+        lines[0].startswith("tiny: 0/8 runs stored, 0 this call in ")
+        and " 0 agent-iterations" not in lines[0]
+        and ", ETA " in lines[0]
+    )
+    assert (
+        lines[-1].startswith("tiny: 8/8 runs stored")
+        and f" {outcome.iterations:,} agent-iterations (" in lines[-1]
+    )
     stored = {r["key"]: r for r in store.rows()}
     for row in streamed.rows():
         assert row["curves"] == stored[row["key"]]["curves"]

@@ -128,6 +128,8 @@ def train_batched(
     max_batch: int | None = None,
     flush_denormal: bool = True,
     finished: Callable[[int, TrainResult], None] | None = None,
+    on_progress: Callable[[int], None] | None = None,
+    progress_every: float = 30.0,
 ) -> list[TrainResult]:
     """Train one agent per configuration; ``results[i]`` is what ``train(task, configs[i])`` gives
     (``seconds`` and ``training_seconds`` are the batch's). Compatible configurations (same
@@ -141,7 +143,12 @@ def train_batched(
 
     ``finished(i, result)`` is called as each agent leaves its batch (its stop rule, or the cap; not
     on an interrupt), so a caller can keep its result before the whole batch is done; ``result.seconds`` and
-    ``training_seconds`` are then the batch's so far."""
+    ``training_seconds`` are then the batch's so far.
+
+    ``on_progress(n)`` gets the agent-iterations done since its last call (summed over the agents
+    training), at most once in ``progress_every`` seconds and always just before an agent leaves,
+    so that the calls add up to the iterations of the agents that have left and those still
+    training (a study's progress during batches that last hours)."""
     configs = list(configs)
     if not configs:
         return []
@@ -176,6 +183,8 @@ def train_batched(
                 finished=None
                 if finished is None
                 else (lambda j, result, chunk=chunk: finished(chunk[j], result)),
+                on_progress=on_progress,
+                progress_every=progress_every,
             )
             for i, result in zip(chunk, batch.run(progress, flush_denormal=flush_denormal), strict=True):
                 results[i] = result
@@ -276,9 +285,15 @@ class BatchedTrainer:
         loggers: Sequence[Logger] | None = None,
         reference: tuple[list[int] | None, int | None] | None = None,
         finished: Callable[[int, TrainResult], None] | None = None,
+        on_progress: Callable[[int], None] | None = None,
+        progress_every: float = 30.0,
     ):
         self.started = time.perf_counter()
         self.finished = finished
+        self.on_progress = on_progress
+        self.progress_every = progress_every
+        self._unreported = 0  # agent-iterations not yet given to on_progress
+        self._reported_at = self.started
         keys = {batch_key(c) for c in configs}
         if len(keys) != 1:
             differing = [name for name in SHARED_FIELDS if len({getattr(c, name) for c in configs}) > 1]
@@ -722,6 +737,10 @@ class BatchedTrainer:
                                 for target, live in zip(self.targets, self.params, strict=True):
                                     target[i] = live.agent(i)
                 bar.update(len(self.agents))
+                if self.on_progress is not None:
+                    self._unreported += len(self.agents)
+                    if time.perf_counter() - self._reported_at >= self.progress_every:
+                        self._report_progress()
                 ended = [
                     i
                     for i, a in enumerate(self.agents)
@@ -733,6 +752,7 @@ class BatchedTrainer:
                     if restart:
                         self._reset_copies(restart)
                     if leaving:
+                        self._report_progress()  # before the rows, so the two add up
                         for i in leaving:
                             self._finish(i, iteration)
                         self._keep([i for i in range(len(self.agents)) if i not in leaving])
@@ -754,6 +774,11 @@ class BatchedTrainer:
             result.training_seconds = loop_seconds
             out.append(result)
         return out
+
+    def _report_progress(self) -> None:
+        if self.on_progress is not None and self._unreported:
+            self.on_progress(self._unreported)
+        self._unreported, self._reported_at = 0, time.perf_counter()
 
     def _end_episode(self, i: int, iteration: int, terminated: bool) -> bool:
         """train's episode end for agent i: the train record, a test episode when due, the stop

@@ -39,8 +39,11 @@ class Executor(Protocol):
 
     name: str
 
-    def run(self, runs: Sequence[Run]) -> Iterator[dict]:
-        """Train every run; yield each result row as it is ready (any order)."""
+    def run(self, runs: Sequence[Run]) -> Iterator[dict | int]:
+        """Train every run; yield each result row as it is ready (any order). An executor that
+        trains runs for long stretches may also yield ints: agent-iterations done since its last
+        int by the runs it trains, each yielded before the rows whose iterations it includes (the
+        runner's progress and ETA while no run finishes)."""
         ...
 
     def close(self) -> None:
@@ -122,9 +125,9 @@ def _ray_execute(run: Run) -> dict:
 
 def _ray_execute_batch(group: list[Run], device: str, rows) -> int:
     """One group as one Ray task; each row goes into the ``rows`` queue (a Ray actor) as its run
-    leaves the batch."""
+    leaves the batch, and the group's progress (ints) between them."""
     _single_thread()
-    return _train_group(group, device, rows.put)
+    return _train_group(group, device, rows.put, rows.put)
 
 
 class RayExecutor:
@@ -163,7 +166,7 @@ class RayExecutor:
         self._pending: list = []
         self._stdout = None
 
-    def run(self, runs: Sequence[Run]) -> Iterator[dict]:
+    def run(self, runs: Sequence[Run]) -> Iterator[dict | int]:
         if not runs:
             return
         ray = self.ray
@@ -190,7 +193,7 @@ class RayExecutor:
             ready, self._pending = ray.wait(self._pending, num_returns=1)
             yield ray.get(ready[0])
 
-    def _run_batches(self, runs: Sequence[Run]) -> Iterator[dict]:
+    def _run_batches(self, runs: Sequence[Run]) -> Iterator[dict | int]:
         import queue
 
         from ray.util.queue import Queue
@@ -266,28 +269,33 @@ def _batch_worker_init(rows) -> None:
 
 
 def _batch_worker(job: tuple[list[Run], str]) -> int:
-    """Train one group; each row goes to the study process as its run leaves the batch."""
+    """Train one group; each row goes to the study process as its run leaves the batch, and the
+    group's progress (ints) between them."""
     runs, device = job
-    return _train_group(runs, device, _ROWS.put)
+    return _train_group(runs, device, _ROWS.put, _ROWS.put)
 
 
-def _train_group(runs: list[Run], device: str, emit) -> int:
-    """One group of :func:`batches`: ``emit`` gets each row as its run leaves the group."""
+def _train_group(runs: list[Run], device: str, emit, progress=None) -> int:
+    """One group of :func:`batches`: ``emit`` gets each row as its run leaves the group;
+    ``progress`` the agent-iterations done since its last call, before the rows they include."""
     from hybrid.learn.batched import unsupported_options
     from hybrid.learn.config import TrainConfig
     from hybrid.study.job import execute_batch
 
     if len(runs) == 1 and unsupported_options(TrainConfig.from_dict(runs[0].config)):
-        emit(execute(runs[0]))  # the single-agent learner (batches() gave it a group of its own)
+        row = execute(runs[0])  # the single-agent learner (batches() gave it a group of its own)
+        if progress is not None:
+            progress(row["iterations"])
+        emit(row)
         return 1
-    return len(execute_batch(runs, device, emit=emit))
+    return len(execute_batch(runs, device, emit=emit, progress=progress))
 
 
 class BatchedExecutor(LocalExecutor):
     """A pool of ``workers`` processes, each training a group of up to ``batch`` runs that share a
     task and a network shape as one computation (the batched learner). Each row comes back as its
     run leaves the batch (its stop rule or the cap), so a killed study loses only the runs still
-    training in the groups in flight."""
+    training in the groups in flight; the groups' progress (ints) comes between the rows."""
 
     name = "batched"
     task_major = True
@@ -299,7 +307,7 @@ class BatchedExecutor(LocalExecutor):
         self.batch = batch
         self.device = device
 
-    def run(self, runs: Sequence[Run]) -> Iterator[dict]:
+    def run(self, runs: Sequence[Run]) -> Iterator[dict | int]:
         import queue
 
         groups = batches(runs, self.batch)
@@ -329,7 +337,8 @@ class BatchedExecutor(LocalExecutor):
                     ) from None
                 continue
             silent = 0
-            remaining -= 1
+            if not isinstance(row, int):
+                remaining -= 1
             yield row
         for job in pending:
             job.get()

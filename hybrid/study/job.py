@@ -97,13 +97,18 @@ REFERENCE_FIELDS = ("optimal_length", "reference_plan", "exact_values", "referen
 
 
 def execute_batch(
-    runs: Sequence[Run], device: str = "cpu", emit: Callable[[dict], None] | None = None
+    runs: Sequence[Run],
+    device: str = "cpu",
+    emit: Callable[[dict], None] | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> list[dict]:
     """Train runs of one task that share a network shape as one computation
     (:func:`hybrid.learn.batched.train_batched`); the rows equal :func:`execute`'s on CPU, but for
     ``seconds`` and ``training_seconds`` (the batch's until the run left it) and ``worker``.
     ``emit(row)`` gets each row as soon as its run leaves the batch; the rows are also returned,
-    in the runs' order, when the whole batch is done."""
+    in the runs' order, when the whole batch is done. ``progress(n)``: the agent-iterations done
+    since its last call (``train_batched``'s ``on_progress``), each time before the rows they
+    include."""
     import torch
 
     from hybrid.domains import resolve
@@ -138,5 +143,5 @@ def execute_batch(
         if emit is not None:
             emit(rows[i])
 
-    train_batched(task, configs, device=device, loggers=logs, finished=finished)
+    train_batched(task, configs, device=device, loggers=logs, finished=finished, on_progress=progress)
     return [row for row in rows if row is not None]

@@ -8,6 +8,7 @@ result in one transaction, and show runs done, agent-iterations/s and an ETA.
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -56,9 +57,15 @@ def run_study(
     """Run the study's missing runs (at most ``limit`` of them) into ``store``.
 
     ``progress``: a progress bar (for a terminal). ``status``: gets a one-line account (runs
-    stored, agent-iterations/s, the ETA at the rate so far) when a result arrives, at most once in
-    ``status_every`` seconds, and at the end unless the last line said it all (for logs, where a
-    bar cannot draw)."""
+    stored, agent-iterations/s, the ETA) when a result or the executor's progress arrives, at most
+    once in ``status_every`` seconds, and at the end unless the last line said it all (for logs,
+    where a bar cannot draw).
+
+    Agent-iterations count those of the runs still training where the executor reports them
+    (the batched and grouped Ray executors do, see :class:`~hybrid.study.executors.Executor`).
+    The ETA is the agent-iterations left at this call's rate: each missing run is expected to take
+    the mean iterations of its task's stored runs (the cap while none is stored), less what the
+    runs in flight have done."""
     store.bind(spec)
     runs = spec.runs()
     done = store.done_keys()
@@ -70,15 +77,32 @@ def run_study(
         todo = todo[:limit]
     started = last_status = time.perf_counter()
     ran = duplicates = iterations = 0
+    received = reported = 0  # agent-iterations: of the rows received; of the executor's progress
+    left = Counter(run.task for run in todo)  # runs not yet received, by task
+    stored = store.iterations_by_task()  # task -> (runs, agent-iterations)
     told = -1  # results counted in the last status line
+    last = ""  # the label of the last run received
+
+    def progressed() -> int:  # agent-iterations this call, those of the runs in flight included
+        return max(received, reported)
+
+    def eta_text(elapsed: float) -> str:
+        rate = progressed() / elapsed if elapsed > 0 else 0.0
+        if not rate or not sum(left.values()):
+            return ""
+        expected = sum(
+            n * (stored[task][1] / stored[task][0] if task in stored else spec.iterations)
+            for task, n in left.items()
+        )
+        in_flight = max(0, reported - received)
+        return f", ETA {_duration(max(0.0, expected - in_flight) / rate)}"
 
     def account(now: float) -> str:
         elapsed = now - started
-        left = len(todo) - ran - duplicates
-        eta = f", ETA {_duration(elapsed / (ran + duplicates) * left)}" if ran + duplicates and left else ""
         return (
             f"{spec.name}: {stored_before + ran}/{len(runs)} runs stored, {ran} this call in "
-            f"{_duration(elapsed)}, {iterations:,} agent-iterations ({iterations / max(elapsed, 1e-9):,.0f}/s){eta}"
+            f"{_duration(elapsed)}, {progressed():,} agent-iterations ({progressed() / max(elapsed, 1e-9):,.0f}/s)"
+            f"{eta_text(elapsed)}"
         )
 
     bar = tqdm(
@@ -91,14 +115,25 @@ def run_study(
     )
     try:
         for row in executor.run(todo):
-            if store.add(row):
-                ran += 1
-                iterations += row["iterations"]
+            if isinstance(row, int):  # progress of the runs in flight
+                reported += row
             else:
-                duplicates += 1
-            bar.update(1)
+                if store.add(row):
+                    ran += 1
+                    iterations += row["iterations"]
+                else:
+                    duplicates += 1
+                received += row["iterations"]
+                left[row["task"]] -= 1
+                runs_of_task, sum_of_task = stored.get(row["task"], (0, 0))
+                stored[row["task"]] = (runs_of_task + 1, sum_of_task + row["iterations"])
+                last = row["label"]
+                bar.update(1)
             now = time.perf_counter()
-            bar.set_postfix(agent_it_s=f"{iterations / max(now - started, 1e-9):,.0f}", last=row["label"])
+            elapsed = now - started
+            bar.set_postfix_str(
+                f"{progressed() / max(elapsed, 1e-9):,.0f} agent-it/s{eta_text(elapsed)}, last {last}"
+            )
             if status is not None and now - last_status >= status_every:
                 status(account(now))
                 last_status, told = now, ran + duplicates

@@ -110,6 +110,11 @@ class Store:
     def done_keys(self) -> set[str]:
         return {row[0] for row in self.connection.execute("SELECT key FROM results")}
 
+    def iterations_by_task(self) -> dict[str, tuple[int, int]]:
+        """task -> (runs stored, their agent-iterations)."""
+        query = "SELECT task, COUNT(*), SUM(iterations) FROM results GROUP BY task"
+        return {task: (runs, total) for task, runs, total in self.connection.execute(query)}
+
     def add(self, row: dict) -> bool:
         """Write one finished run in one transaction; False if its key was already stored."""
         values = [json.dumps(row[c]) if c in JSON_COLUMNS else row.get(c) for c in COLUMNS]
