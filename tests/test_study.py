@@ -230,13 +230,14 @@ def test_a_study_off_a_terminal_writes_status_lines(tiny_store, tmp_path):
     outcome = run_study(
         spec, Store(tmp_path / "s.sqlite"), InlineExecutor(), limit=2, status=lines.append, status_every=0
     )
-    assert outcome.ran == 2 and len(lines) == 2  # the last result's line says what the end would
-    assert lines[0].startswith("tiny: 1/8 runs stored, 1 this call in ") and ", ETA " in lines[0]
+    assert outcome.ran == 2 and len(lines) == 3  # the last result's line says what the end would
+    assert lines[0] == "tiny: 0/8 runs stored; training 2 now (executor inline)"
+    assert lines[1].startswith("tiny: 1/8 runs stored, 1 this call in ") and ", ETA " in lines[1]
     assert lines[-1].startswith("tiny: 2/8 runs stored, 2 this call in ") and "ETA" not in lines[-1]
     assert "600 agent-iterations (" in lines[-1]
-    quiet: list[str] = []  # at most one a minute: the end's line alone
+    quiet: list[str] = []  # at most one a minute: the start's line and the end's
     run_study(spec, Store(tmp_path / "q.sqlite"), InlineExecutor(), limit=2, status=quiet.append)
-    assert len(quiet) == 1 and quiet[0].startswith("tiny: 2/8 runs stored")
+    assert len(quiet) == 2 and quiet[1].startswith("tiny: 2/8 runs stored")
 
 
 def test_a_study_stores_one_row_per_run_with_its_curves(tiny_store):
@@ -304,9 +305,9 @@ def test_the_batched_executor_streams_each_row_as_its_run_leaves_the_batch(tiny_
     # the groups' progress comes ahead of their rows: agent-iterations counted before any run is
     # stored, and in the end exactly those of the stored runs (nothing counted twice)
     assert (
-        lines[0].startswith("tiny: 0/8 runs stored, 0 this call in ")
-        and " 0 agent-iterations" not in lines[0]
-        and ", ETA " in lines[0]
+        lines[1].startswith("tiny: 0/8 runs stored, 0 this call in ")
+        and " 0 agent-iterations" not in lines[1]
+        and ", ETA " in lines[1]
     )
     assert (
         lines[-1].startswith("tiny: 8/8 runs stored")

@@ -56,8 +56,8 @@ def run_study(
 ) -> StudyOutcome:
     """Run the study's missing runs (at most ``limit`` of them) into ``store``.
 
-    ``progress``: a progress bar (for a terminal). ``status``: gets a one-line account (runs
-    stored, agent-iterations/s, the ETA) when a result or the executor's progress arrives, at most
+    ``progress``: a progress bar (for a terminal). ``status``: gets a line saying what this call
+    will train, then a one-line account (runs stored, agent-iterations/s, the ETA) when a result or the executor's progress arrives, at most
     once in ``status_every`` seconds, and at the end unless the last line said it all (for logs,
     where a bar cannot draw).
 
@@ -75,6 +75,11 @@ def run_study(
     stored_before = len(runs) - len(todo)
     if limit is not None:
         todo = todo[:limit]
+    if status is not None:
+        status(
+            f"{spec.name}: {stored_before}/{len(runs)} runs stored; training {len(todo)} now "
+            f"(executor {executor.name})"
+        )
     started = last_status = time.perf_counter()
     ran = duplicates = iterations = 0
     received = reported = 0  # agent-iterations: of the rows received; of the executor's progress
