@@ -57,9 +57,9 @@ def run_study(
     """Run the study's missing runs (at most ``limit`` of them) into ``store``.
 
     ``progress``: a progress bar (for a terminal). ``status``: gets a line saying what this call
-    will train, then a one-line account (runs stored, agent-iterations/s, the ETA) when a result or the executor's progress arrives, at most
-    once in ``status_every`` seconds, and at the end unless the last line said it all (for logs,
-    where a bar cannot draw).
+    will train, then a one-line account (runs stored, agent-iterations/s, the ETA) when a result
+    or the executor's progress arrives, at most once in ``status_every`` seconds, and at the end
+    unless the last line said it all (for logs, where a bar cannot draw).
 
     Agent-iterations count those of the runs still training where the executor reports them
     (the batched and grouped Ray executors do, see :class:`~hybrid.study.executors.Executor`).
