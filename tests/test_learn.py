@@ -245,14 +245,14 @@ def test_unused_groups_get_no_gradient(boil_water_paper):
 
     groups = ActionGroups.of(boil_water_paper)
     agent = Agent(boil_water_paper, groups, TrainConfig(), torch.Generator().manual_seed(0))
-    before = agent.network.head.weight.detach().clone()
+    before = agent.network.head.weight.detach().t().clone()  # a row per output (Dense: a column)
     n = agent.encoder.size
     g = len(groups.sizes)
     used = np.zeros((4, g), dtype=bool)
     used[:, 0] = True
     batch = _four_transitions(n, np.zeros((4, g), np.int64), used)
     agent.update(batch)
-    after = agent.network.head.weight.detach()
+    after = agent.network.head.weight.detach().t()
     rows = agent.network.group_slices
     assert not torch.equal(before[rows[0]][0], after[rows[0]][0])  # the chosen output moved
     assert torch.equal(before[rows[0]][1:], after[rows[0]][1:])  # the others in its group did not
@@ -629,10 +629,10 @@ def test_per_schema_heads_update_only_the_chosen_schemas_values(boil_water_paper
     actions[:, 0] = schema
     used = np.zeros((4, g), dtype=bool)
     used[:, : 1 + groups.schema_arity[schema]] = True
-    before = agent.network.head.weight.detach().clone()
+    before = agent.network.head.weight.detach().t().clone()  # a row per output
     batch = _four_transitions(n, actions, used)
     agent.update(batch)
-    after = agent.network.head.weight.detach()
+    after = agent.network.head.weight.detach().t()
     own = agent.chooser.slice_of(1, schema)
     assert not torch.equal(before[own][0], after[own][0])
     for other, arity in enumerate(groups.schema_arity):
@@ -668,7 +668,7 @@ def test_tensor_input_is_the_full_tensor_network_computed_compactly(boil_water_p
     assert encoder.size == len(boil_water_paper.atoms) < encoder.tensor_size == 640  # docs/learning.md
     full = FactoredQNetwork(encoder.tensor_size, agent.heads.sizes, 2, 128, torch.Generator().manual_seed(5))
     columns = torch.from_numpy(encoder.columns)
-    assert torch.equal(full._linears[0].weight[:, columns], compact._linears[0].weight)
+    assert torch.equal(full._linears[0].weight[columns], compact._linears[0].weight)
     for mine, theirs in list(zip(compact.parameters(), full.parameters(), strict=True))[1:]:
         assert torch.equal(mine, theirs)
     rng = np.random.default_rng(0)
@@ -684,10 +684,10 @@ def test_tensor_input_is_the_full_tensor_network_computed_compactly(boil_water_p
             optimizer.zero_grad()
             ((network(x) - targets) ** 2).mean().backward()
             optimizer.step()
-    assert torch.allclose(full._linears[0].weight[:, columns], compact._linears[0].weight, atol=1e-6)
+    assert torch.allclose(full._linears[0].weight[columns], compact._linears[0].weight, atol=1e-6)
     others = torch.ones(encoder.tensor_size, dtype=torch.bool)
     others[columns] = False
-    assert torch.equal(full._linears[0].weight[:, others], before[:, others])
+    assert torch.equal(full._linears[0].weight[others], before[others])
     with pytest.raises(ValueError, match="no tensor"):
         Agent(boil_water_paper, groups, TrainConfig(), torch.Generator()).encoder.tensor(bits)
 
@@ -721,3 +721,36 @@ def test_heuristic_reward_shapes_by_lmcut_and_keeps_the_terminal_optimum():
         if not task.goal_reached(s):
             assert shaped[s] == pytest.approx(terminal[s] - (-0.1 * h(s)), abs=1e-9)
     assert TrainConfig(reward="hpbr").env_reward == "heuristic"
+
+
+def test_a_checkpoint_of_nn_linear_layers_loads_transposed(boil_water_paper):
+    """Checkpoints written before the layers stored (inputs, outputs) hold nn.Linear's
+    (outputs, inputs) weights and no layout: they load into the same network and optimizer."""
+    from hybrid.learn.agent import Agent
+    from hybrid.model.encode import ActionGroups
+
+    groups = ActionGroups.of(boil_water_paper)
+    config = TrainConfig(source="target")
+    agent = Agent(boil_water_paper, groups, config, torch.Generator().manual_seed(0))
+    n = agent.encoder.size
+    used = np.ones((4, len(groups.sizes)), dtype=bool)
+    agent.update(_four_transitions(n, np.zeros((4, len(groups.sizes)), np.int64), used))
+    state = agent.state_dict()
+    old = {
+        name: {k: v.t() if k.endswith(".weight") else v for k, v in state[name].items()}
+        for name in ("network", "target")
+    }
+    moments = state["optimizer"]["state"]
+    old["optimizer"] = dict(
+        state["optimizer"],
+        state={i: {k: v.t() if v.dim() == 2 else v for k, v in m.items()} for i, m in moments.items()},
+    )
+    fresh = Agent(boil_water_paper, groups, config, torch.Generator().manual_seed(1))
+    fresh.load_state_dict(old)
+    for a, b in zip(agent.network.parameters(), fresh.network.parameters(), strict=True):
+        assert torch.equal(a, b)
+    observation = torch.ones(1, n)
+    assert torch.equal(agent.network(observation), fresh.network(observation))
+    again = fresh.state_dict()["optimizer"]["state"]
+    for i, m in moments.items():
+        assert all(torch.equal(v, again[i][k]) for k, v in m.items())

@@ -487,6 +487,144 @@ def test_hybrid_study_and_report_from_the_command_line(tiny_store, tmp_path, cap
     assert {c["verdict"] for c in report["claims"]} <= {"holds", "does not hold", "not testable"}
 
 
+# -- moving results between machines ---------------------------------------------------------
+
+
+def test_an_export_merged_into_a_new_store_gives_back_every_run(tiny_store, tmp_path):
+    from hybrid.study.store import export_store, merge_into
+
+    spec, store, _ = tiny_store
+    out = tmp_path / "tiny.jsonl.gz"
+    assert export_store(store, out) == 8
+    again = tmp_path / "again.jsonl.gz"
+    export_store(store, again)
+    assert out.read_bytes() == again.read_bytes()  # the same store, the same bytes: fit to commit
+    elsewhere = Store(tmp_path / "elsewhere.sqlite")
+    assert merge_into(elsewhere, out) == (8, 0)
+    assert merge_into(elsewhere, out) == (0, 8)  # merging twice writes nothing twice
+    assert elsewhere.spec() == spec
+    by_key = {r["key"]: r for r in store.rows()}
+    assert {r["key"]: r for r in elsewhere.rows()} == by_key
+    assert run_study(spec, elsewhere, InlineExecutor()).ran == 0  # nothing left to train
+    plain = tmp_path / "tiny.jsonl"  # uncompressed when the name says so
+    export_store(store, plain)
+    assert plain.read_text(encoding="utf-8").count("\n") == 9
+
+
+def test_a_partial_export_resumes_on_another_machine(tiny_store, tmp_path):
+    """A study run in part here, exported, merged into a store elsewhere and finished there."""
+    from hybrid.study.store import export_store, merge_into
+
+    spec, store, _ = tiny_store
+    here = Store(tmp_path / "here.sqlite")
+    run_study(spec, here, InlineExecutor(), limit=3)
+    export_store(here, tmp_path / "part.jsonl.gz")
+    there = Store(tmp_path / "there.sqlite")
+    assert merge_into(there, tmp_path / "part.jsonl.gz") == (3, 0)
+    assert merge_into(there, here.path) == (0, 3)  # a store merges as its export does
+    assert run_study(spec, there, InlineExecutor()).ran == 5
+    strip = ("seconds", "training_seconds", "finished", "worker", "curves")
+    same = [
+        {k: v for k, v in r.items() if k not in strip} for r in sorted(there.rows(), key=lambda r: r["key"])
+    ]
+    assert same == [
+        {k: v for k, v in r.items() if k not in strip} for r in sorted(store.rows(), key=lambda r: r["key"])
+    ]
+
+
+def test_a_growing_study_exports_into_a_folder_one_new_part_at_a_time(tiny_store, tmp_path):
+    from hybrid.errors import InputFileError
+    from hybrid.study.store import export_parts, export_store, merge_into
+
+    spec, _, _ = tiny_store
+    here = Store(tmp_path / "here.sqlite")
+    folder = tmp_path / "parts"
+    run_study(spec, here, InlineExecutor(), limit=3)
+    part, runs, held = export_parts(here, folder)
+    assert (part.name, runs, held) == ("part-0001.jsonl.gz", 3, 0)
+    first = part.read_bytes()
+    assert export_parts(here, folder) == (None, 0, 3)  # nothing new: nothing written
+    run_study(spec, here, InlineExecutor(), limit=2)
+    part, runs, held = export_parts(here, folder)
+    assert (part.name, runs, held) == ("part-0002.jsonl.gz", 2, 3)
+    assert (folder / "part-0001.jsonl.gz").read_bytes() == first  # a part is written once
+    there = Store(tmp_path / "there.sqlite")
+    assert merge_into(there, folder) == (5, 0)
+    assert sorted(r["key"] for r in there.rows()) == sorted(r["key"] for r in here.rows())
+    stranger = Store(tmp_path / "stranger.sqlite")
+    stranger.bind(paper_study(quick=True))
+    run = paper_study(quick=True).runs()[0]
+    stranger.add(_row(run.key, task=run.task, config=run.config, factors=run.factors))
+    with pytest.raises(UsageError, match="holds runs of the study 'tiny'"):
+        export_parts(stranger, folder)
+    export_store(stranger, folder / "part-0003.jsonl.gz")  # put there by hand
+    with pytest.raises(InputFileError, match=r"part-0003\.jsonl\.gz: a part of another study"):
+        merge_into(Store(tmp_path / "third.sqlite"), folder)
+
+
+def test_a_bad_export_names_its_line_and_adds_nothing(tiny_store, tmp_path):
+    import gzip
+
+    from hybrid.errors import InputFileError
+    from hybrid.study.store import export_store, merge_into, read_export
+
+    _spec, store, _ = tiny_store
+    good = tmp_path / "good.jsonl"
+    export_store(store, good)
+    lines = good.read_text(encoding="utf-8").splitlines()
+
+    def variant(name: str, new_lines: list[str]) -> Path:
+        path = tmp_path / name
+        path.write_text("\n".join(new_lines) + "\n", encoding="utf-8")
+        return path
+
+    cut = variant("cut.jsonl", [*lines[:4], lines[4][:50], *lines[5:]])
+    with pytest.raises(InputFileError, match=r"cut.jsonl:5: not JSON"):
+        read_export(cut)
+    target = Store(tmp_path / "target.sqlite")
+    with pytest.raises(InputFileError):
+        merge_into(target, cut)
+    assert target.count() == 0  # checked before anything is written
+    edited = json.loads(lines[2])
+    edited["config"]["seed"] = 99
+    with pytest.raises(InputFileError, match=r"edited.jsonl:3: .*key does not match"):
+        read_export(variant("edited.jsonl", [*lines[:2], json.dumps(edited), *lines[3:]]))
+    stranger = dict(json.loads(lines[2]), key="0" * 20)
+    with pytest.raises(InputFileError, match=r"stranger.jsonl:3: run 0{20} is not a run of the study 'tiny'"):
+        read_export(variant("stranger.jsonl", [*lines[:2], json.dumps(stranger)]))
+    with pytest.raises(InputFileError, match=r"other.jsonl:1: not an export"):
+        read_export(variant("other.jsonl", ['{"hello": 1}']))
+    damaged = tmp_path / "damaged.jsonl.gz"
+    damaged.write_bytes(gzip.compress(good.read_bytes())[:-30])
+    with pytest.raises(InputFileError, match="cannot read the export"):
+        read_export(damaged)
+    quick = Store(tmp_path / "quick.sqlite")
+    quick.bind(paper_study(quick=True))
+    with pytest.raises(UsageError, match="holds runs of the study 'tiny'"):
+        merge_into(quick, good)
+
+
+def test_hybrid_export_and_merge_from_the_command_line(tiny_store, tmp_path, capsys):
+    _, store, _ = tiny_store
+    out = tmp_path / "runs.jsonl.gz"
+    assert main(["export", str(store.path), "--out", str(out), "--json"]) == 0
+    exported = json.loads(capsys.readouterr().out)
+    assert exported["runs"] == 8 and exported["bytes"] == out.stat().st_size
+    into = tmp_path / "merged.sqlite"
+    assert main(["merge", str(out), "--into", str(into), "--json"]) == 0
+    merged = json.loads(capsys.readouterr().out)
+    assert merged["sources"] == [{"source": str(out), "added": 8, "already_stored": 0}]
+    assert merged["runs"] == merged["expected_runs"] == 8
+    assert main(["merge", str(tmp_path / "nothing.jsonl.gz"), "--into", str(into)]) == 3
+    assert "no such export" in capsys.readouterr().err
+    parts = tmp_path / "parts"
+    assert main(["export", str(store.path), "--out", str(parts), "--json"]) == 0
+    exported = json.loads(capsys.readouterr().out)
+    assert exported["part"] == str(parts / "part-0001.jsonl.gz") and exported["runs"] == 8
+    assert main(["export", str(store.path), "--out", str(parts)]) == 0
+    assert "holds all 8 runs" in capsys.readouterr().out
+
+
 # -- the report's statistics ------------------------------------------------------------------
 
 

@@ -223,14 +223,47 @@ class Agent:
 
     # -- persistence -------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        out = {"network": self.network.state_dict(), "optimizer": self.optimizer.state_dict()}
+        out = {
+            "network": self.network.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "layout": WEIGHT_LAYOUT,
+        }
         if self.target is not None:
             out["target"] = self.target.state_dict()
         return out
 
     def load_state_dict(self, state: dict) -> None:
+        if state.get("layout") != WEIGHT_LAYOUT:
+            state = _from_linear_layout(state)
         self.network.load_state_dict(state["network"])
         if "optimizer" in state:
             self.optimizer.load_state_dict(state["optimizer"])
         if self.target is not None:
             self.target.load_state_dict(state.get("target", state["network"]))
+
+
+# Checkpoints name the layout of their weights; those without it (written before hybrid's layers
+# stored their weights (inputs, outputs)) hold nn.Linear's (outputs, inputs), and are transposed
+# on loading, Adam's moments with them.
+WEIGHT_LAYOUT = "inputs-outputs"
+
+
+def _from_linear_layout(state: dict) -> dict:
+    def weights(tensors: dict) -> dict:
+        return {k: v.t().contiguous() if k.endswith(".weight") else v for k, v in tensors.items()}
+
+    out = dict(state)
+    for name in ("network", "target"):
+        if name in out:
+            out[name] = weights(out[name])
+    if "optimizer" in out:
+        optimizer = dict(out["optimizer"])
+        optimizer["state"] = {
+            index: {
+                k: v.t().contiguous() if torch.is_tensor(v) and v.dim() == 2 else v
+                for k, v in moments.items()
+            }
+            for index, moments in optimizer["state"].items()
+        }
+        out["optimizer"] = optimizer
+    return out

@@ -7,7 +7,8 @@ Each agent is what :func:`hybrid.learn.dqn.train` would train with the same :cla
   ``torch.Generator`` draws, so the same initial weights); their parameters are then stacked along a
   leading K axis and every layer is one ``torch.baddbmm`` over the K agents, forward and backward.
   One ``Adam(fused=True)`` steps the stacks: Adam is elementwise and every agent updates at the
-  same iterations, so each agent's slice gets exactly its own run's update. On CPU the batched
+  same iterations, so each agent's slice gets exactly its own run's update. Each slice has the
+  single agent's weight layout (:class:`~hybrid.learn.nets.Dense`), and on CPU the batched
   products give bit-for-bit the single agent's numbers (tests/test_batched.py checks it);
 * acting: one batched forward for the K current states; the unmasked greedy choice (the paper's) is
   vectorised, masked choices and random actions use each agent's :class:`ActionChooser` with the
@@ -385,14 +386,14 @@ class BatchedTrainer:
 
     # -- parameters --------------------------------------------------------------------------
     def _build_stacks(self) -> None:
-        """Stack the agents' weights, transposed, as (K, in, out) (a product with a contiguous
-        right-hand side is a quarter faster than with a transposed view, and gives the same floats)
-        and their biases (K, out); and their targets'."""
+        """Stack the agents' weights as (K, in, out), each slice in its Dense layer's layout (the
+        same layout is what makes the products the single agent's, bit for bit), and their biases
+        (K, out); and their targets'."""
         networks = [a.agent.network for a in self.agents]
         self.params: list[_Stacked] = []
         for i in range(len(networks[0]._linears) + 1):
             layers = [[*n._linears, n.head][i] for n in networks]
-            weights = torch.stack([m.weight.detach().t() for m in layers]).contiguous()
+            weights = torch.stack([m.weight.detach() for m in layers]).contiguous()
             self.params.append(_Stacked(weights.to(self.device)))
             self.params.append(_Stacked(torch.stack([m.bias.detach() for m in layers]).to(self.device)))
         self.optimizer = torch.optim.Adam(
@@ -434,7 +435,7 @@ class BatchedTrainer:
         def into(network, values) -> None:
             layers = [*network._linears, network.head]
             for layer, weight, bias in zip(layers, values[::2], values[1::2], strict=True):
-                layer.weight.copy_(weight[k].t().cpu())
+                layer.weight.copy_(weight[k].cpu())
                 layer.bias.copy_(bias[k].cpu())
 
         with torch.no_grad():

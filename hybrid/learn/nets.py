@@ -16,9 +16,39 @@ from itertools import pairwise
 import numpy as np
 import torch
 from torch import nn
-from torch.nn import functional as F
 
 from hybrid.learn.config import NETWORKS
+
+
+class Dense(nn.Module):
+    """A fully connected layer, ``x @ weight + bias``, with ``weight`` stored (inputs, outputs).
+
+    nn.Linear stores it (outputs, inputs) and multiplies by its transpose. The batched learner's
+    stacks hold each agent's weight (inputs, outputs), so an agent trained alone is multiplied
+    by the same matrix layout as one trained in a batch: the BLAS library then runs the same
+    kernels for both and the two runs agree bit for bit on CPU. With nn.Linear's layout, that
+    held on some x86 CPUs and not on others (a one-row product takes another kernel)."""
+
+    def __init__(self, in_features: int, out_features: int):
+        super().__init__()
+        self.in_features = in_features
+        self.out_features = out_features
+        self.weight = nn.Parameter(torch.empty(in_features, out_features))
+        self.bias = nn.Parameter(torch.empty(out_features))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return dense(x, self.weight, self.bias)
+
+    def extra_repr(self) -> str:
+        return f"in_features={self.in_features}, out_features={self.out_features}"
+
+
+def dense(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """``x @ weight + bias`` for x of any leading shape (a single row included)."""
+    if x.dim() == 2:
+        return torch.addmm(bias, x, weight)
+    lead = x.shape[:-1]
+    return torch.addmm(bias, x.reshape(-1, x.shape[-1]), weight).reshape(*lead, weight.shape[1])
 
 
 class FactoredQNetwork(nn.Module):
@@ -51,11 +81,11 @@ class FactoredQNetwork(nn.Module):
         layers: list[nn.Module] = []
         size = input_size
         for _ in range(hidden_layers):
-            layers += [nn.Linear(size, width), nn.ReLU()]
+            layers += [Dense(size, width), nn.ReLU()]
             size = width
         self.trunk = nn.Sequential(*layers)
-        self.head = nn.Linear(size, sum(self.group_sizes))
-        self._linears = [m for m in self.trunk if isinstance(m, nn.Linear)]
+        self.head = Dense(size, sum(self.group_sizes))
+        self._linears = [m for m in self.trunk if isinstance(m, Dense)]
         offsets = [0]
         for s in self.group_sizes:
             offsets.append(offsets[-1] + s)
@@ -63,22 +93,24 @@ class FactoredQNetwork(nn.Module):
         self.reset_parameters(generator)
 
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
-        """torch's default Linear initialisation, drawn from ``generator``. With a compact input,
-        the first layer is drawn at its declared width (the same draws, so the same weights, as
-        the full network's) and only its ``columns`` are kept."""
+        """torch's default Linear initialisation, drawn from ``generator`` (drawn in nn.Linear's
+        (outputs, inputs) order, so a seed gives the weights it gave nn.Linear layers). With a
+        compact input, the first layer is drawn at its declared width (the same draws, so the
+        same weights, as the full network's) and only its ``columns`` are kept."""
         first = self._linears[0]
         for module in self.modules():
-            if not isinstance(module, nn.Linear):
+            if not isinstance(module, Dense):
                 continue
-            if module is first and self.columns is not None:
-                full = torch.empty(module.out_features, self.declared_inputs)
-                nn.init.kaiming_uniform_(full, a=math.sqrt(5), generator=generator)
-                with torch.no_grad():
-                    module.weight.copy_(full[:, torch.from_numpy(self.columns)])
-                bound = 1.0 / math.sqrt(self.declared_inputs)
-            else:
-                nn.init.kaiming_uniform_(module.weight, a=math.sqrt(5), generator=generator)
-                bound = 1.0 / math.sqrt(module.in_features)
+            inputs = (
+                self.declared_inputs if module is first and self.columns is not None else module.in_features
+            )
+            drawn = torch.empty(module.out_features, inputs)
+            nn.init.kaiming_uniform_(drawn, a=math.sqrt(5), generator=generator)
+            if inputs != module.in_features:
+                drawn = drawn[:, torch.from_numpy(self.columns)]
+            with torch.no_grad():
+                module.weight.copy_(drawn.t())
+            bound = 1.0 / math.sqrt(inputs)
             nn.init.uniform_(module.bias, -bound, bound, generator=generator)
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
@@ -86,8 +118,8 @@ class FactoredQNetwork(nn.Module):
         # the per-module call overhead, which dominates for networks this small
         x = observations
         for layer in self._linears:
-            x = torch.relu(F.linear(x, layer.weight, layer.bias))
-        return F.linear(x, self.head.weight, self.head.bias)
+            x = torch.relu(dense(x, layer.weight, layer.bias))
+        return dense(x, self.head.weight, self.head.bias)
 
     def groups(self, q: torch.Tensor) -> list[torch.Tensor]:
         """The concatenated output split into its groups."""

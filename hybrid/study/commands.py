@@ -1,9 +1,11 @@
-"""The study's commands: ``hybrid study paper|FILE`` and ``hybrid report STUDY``.
+"""The study's commands: ``hybrid study paper|FILE``, ``hybrid report STUDY``, ``hybrid export
+STUDY`` and ``hybrid merge SOURCE ... --into STORE``.
 
 :func:`add_commands` adds them to the ``hybrid`` parser (hybrid/cli.py calls it); each prints
 text or, with ``--json``, one JSON object. Exit codes: 0 done (``study``: every run of the study is
-in the store), 2 a bad option or study file (the file and line are named), 3 a store that cannot
-be read, 130 interrupted (what finished is stored; run the same command again to go on).
+in the store), 2 a bad option or study file (the file and line are named), or a merge of another
+study's runs, 3 a store or export that cannot be read (a damaged export's file and line are named),
+130 interrupted (what finished is stored; run the same command again to go on).
 """
 
 from __future__ import annotations
@@ -125,6 +127,54 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from hybrid.study.store import Store, export_parts, export_store, is_parts_folder
+
+    store = Store(_store_path(args), must_exist=True)
+    spec = store.spec()
+    out = Path(args.out) if args.out else store.path.with_suffix(".jsonl.gz")
+    data = {"study": spec.name if spec else None, "store": str(store.path), "out": str(out)}
+    if is_parts_folder(out):
+        part, runs, held = export_parts(store, out)
+        data.update(part=str(part) if part else None, runs=runs, already_exported=held)
+        data["bytes"] = part.stat().st_size if part else 0
+    else:
+        data.update(runs=export_store(store, out), bytes=out.stat().st_size)
+    store.close()
+    if args.json:
+        print(json.dumps(data, indent=2))
+    elif "part" in data and data["part"] is None:
+        print(f"{out}: holds all {data['already_exported']} runs of {store.path} already; nothing written")
+    else:
+        where = data.get("part") or out
+        print(f"exported {data['runs']} runs of the study {spec.name} to {where} ({data['bytes']:,} bytes)")
+        print(f"  on another machine: hybrid merge {out} --into STORE")
+    return 0
+
+
+def cmd_merge(args) -> int:
+    from hybrid.study.store import Store, merge_into
+
+    store = Store(args.into)
+    sources = []
+    for source in args.sources:
+        added, already = merge_into(store, source)
+        sources.append({"source": source, "added": added, "already_stored": already})
+    spec = store.spec()
+    data = {"store": str(store.path), "study": spec.name, "sources": sources, "runs": store.count()}
+    data["expected_runs"] = len(spec.runs())
+    store.close()
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        for item in sources:
+            print(f"{item['source']}: {item['added']} runs added, {item['already_stored']} stored already")
+        print(
+            f"store {data['store']}: {data['runs']} of the study {spec.name}'s {data['expected_runs']} runs"
+        )
+    return 0
+
+
 def add_commands(add, task_arguments) -> None:
     """Add study and report through cli.py's ``add(name, func, help)``."""
     p = add(
@@ -166,3 +216,26 @@ def add_commands(add, task_arguments) -> None:
     )
     p.add_argument("--quick", action="store_true", help="with `paper` or a study file: its --quick store")
     p.add_argument("--larger", action="store_true", help="with `paper`: the --larger study's store")
+
+    p = add(
+        "export",
+        cmd_export,
+        "write a study's stored runs to one compressed JSON Lines file (to commit, or merge elsewhere)",
+    )
+    p.add_argument("study", help="a store (.sqlite), or `paper` / a study file (its default store)")
+    p.add_argument(
+        "--out",
+        help="the export file (default: the store's name with .jsonl.gz); a folder: the runs no part "
+        "in it holds, as one new part-NNNN.jsonl.gz",
+    )
+    p.add_argument("--quick", action="store_true", help="with `paper` or a study file: its --quick store")
+    p.add_argument("--larger", action="store_true", help="with `paper`: the --larger study's store")
+
+    p = add("merge", cmd_merge, "add the runs of exports or other stores of a study to a store")
+    p.add_argument(
+        "sources",
+        nargs="+",
+        metavar="SOURCE",
+        help="an export (.jsonl.gz, .jsonl), a folder of export parts, or a store (.sqlite)",
+    )
+    p.add_argument("--into", required=True, help="the store to add them to (created if it does not exist)")

@@ -148,3 +148,208 @@ class Store:
 def default_store(spec: StudySpec) -> Path:
     """Where a study's store goes unless --store says otherwise: studies/<name>.sqlite."""
     return Path("studies") / f"{spec.name}.sqlite"
+
+
+# -- moving results between machines ------------------------------------------------------------
+# An export is gzip-compressed JSON Lines: a header line (the format, its version, the study's
+# specification, the number of runs), then one stored run per line, sorted by key, its JSON
+# columns as objects. The same store always gives the same bytes (gzip's timestamp is zero), so an
+# export can be committed next to the figures it makes and merged into a store on another machine.
+
+EXPORT_FORMAT = "hybrid-study-store"
+EXPORT_VERSION = 1
+
+
+def _open_text(path: Path, mode: str, compressed: bool):
+    import gzip
+    import io
+
+    if compressed:
+        raw = open(path, mode + "b")  # noqa: SIM115 - closed with the wrapper
+        if mode == "w":
+            return io.TextIOWrapper(
+                gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0), encoding="utf-8"
+            )
+        return io.TextIOWrapper(gzip.GzipFile(fileobj=raw, mode="rb"), encoding="utf-8")
+    return open(path, mode, encoding="utf-8")
+
+
+def export_store(store: Store, path: str | Path, skip: frozenset[str] | set[str] = frozenset()) -> int:
+    """Write the runs of ``store`` (less the keys in ``skip``) to ``path`` (``.jsonl.gz``, or plain
+    ``.jsonl``); the runs written.
+
+    The file is written beside its place and moved there whole, so an export cut short never
+    replaces a good one."""
+    spec = store.spec()
+    if spec is None:
+        raise InputFileError(
+            f"{store.path}: this store holds no study yet", hint="run `hybrid study` into it first"
+        )
+    path = Path(path)
+    rows = sorted((r for r in store.rows() if r["key"] not in skip), key=lambda r: r["key"])
+    partial = path.with_name(path.name + ".partial")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with _open_text(partial, "w", path.suffix == ".gz") as out:
+            header = {
+                "format": EXPORT_FORMAT,
+                "version": EXPORT_VERSION,
+                "spec": spec.to_dict(),
+                "runs": len(rows),
+            }
+            out.write(json.dumps(header, sort_keys=True) + "\n")
+            for row in rows:
+                out.write(json.dumps(row, sort_keys=True) + "\n")
+        partial.replace(path)
+    except OSError as exc:
+        partial.unlink(missing_ok=True)
+        raise InputFileError(f"{path}: cannot write the export: {exc}") from None
+    return len(rows)
+
+
+def is_parts_folder(path: str | Path) -> bool:
+    """An export given as a folder of parts (a folder, or a name without .jsonl / .gz)."""
+    path = Path(path)
+    return path.is_dir() or (not path.exists() and path.suffix not in (".jsonl", ".gz", ".sqlite", ".db"))
+
+
+def export_parts(store: Store, folder: str | Path) -> tuple[Path | None, int, int]:
+    """Add the runs of ``store`` that no part in ``folder`` holds as one new part,
+    ``part-NNNN.jsonl.gz`` (none when every run is there already): a study exported as it grows,
+    each part written once (what a version-control history keeps best).
+    (the new part or None, runs written, runs the folder held already)."""
+    folder = Path(folder)
+    spec = store.spec()
+    held: set[str] = set()
+    parts = _parts_of(folder) if folder.is_dir() else []
+    if parts:
+        held_spec, rows = read_export(folder)
+        if spec is not None and held_spec != spec:
+            raise UsageError(
+                f"{folder} holds runs of the study {held_spec.name!r}, and {store.path} another study's",
+                hint="export into a folder of its own",
+            )
+        held = {r["key"] for r in rows}
+    if spec is not None and not (store.done_keys() - held):
+        return None, 0, len(held)
+    number = 1 + max((int(p.stem.split("-")[1].split(".")[0]) for p in parts), default=0)
+    path = folder / f"part-{number:04d}.jsonl.gz"
+    return path, export_store(store, path, skip=held), len(held)
+
+
+def _parts_of(folder: Path) -> list[Path]:
+    import re
+
+    return sorted(p for p in folder.iterdir() if re.fullmatch(r"part-\d{4,}\.jsonl(\.gz)?", p.name))
+
+
+def read_export(path: str | Path) -> tuple[StudySpec, list[dict]]:
+    """The study and the runs of an export file, or of every part of a folder of parts, every
+    line checked (the file and line of the first bad one in the error)."""
+    path = Path(path)
+    if path.is_dir():
+        parts = _parts_of(path)
+        if not parts:
+            raise InputFileError(f"{path}: no export parts (part-NNNN.jsonl.gz) here")
+        spec, rows = _read_export_file(parts[0])
+        for part in parts[1:]:
+            other, more = _read_export_file(part)
+            if other != spec:
+                raise InputFileError(
+                    f"{part}: a part of another study ({other.name!r}) than {parts[0].name} ({spec.name!r})",
+                    hint="keep each study's parts in a folder of their own",
+                )
+            rows.extend(more)
+        return spec, rows
+    return _read_export_file(path)
+
+
+def _read_export_file(path: Path) -> tuple[StudySpec, list[dict]]:
+    from hybrid.errors import Location
+    from hybrid.study.spec import run_key
+
+    if not path.is_file():
+        raise InputFileError(f"{path}: no such export", hint="give a file that `hybrid export` wrote")
+
+    def fail(message: str, line: int, hint: str | None = None):
+        raise InputFileError(message, location=Location(str(path), line), hint=hint)
+
+    rows: list[dict] = []
+    spec = None
+    expected = None
+    try:
+        with _open_text(path, "r", path.suffix == ".gz") as lines:
+            for number, text in enumerate(lines, start=1):
+                if not text.strip():
+                    continue
+                try:
+                    data = json.loads(text)
+                except json.JSONDecodeError as exc:
+                    fail(f"not JSON ({exc.msg})", number, "the file is damaged: export it again")
+                if spec is None:
+                    if not isinstance(data, dict) or data.get("format") != EXPORT_FORMAT:
+                        fail(
+                            "not an export of a hybrid study store",
+                            number,
+                            "give a file that `hybrid export` wrote",
+                        )
+                    if data.get("version") != EXPORT_VERSION:
+                        fail(
+                            f"export format version {data.get('version')!r}; this hybrid reads version {EXPORT_VERSION}",
+                            number,
+                            "export it again with this version of hybrid",
+                        )
+                    try:
+                        spec = StudySpec.from_dict(data["spec"])
+                    except (KeyError, TypeError, ValueError) as exc:
+                        fail(f"the header's study specification is not one: {exc}", number)
+                    expected = {run.key for run in spec.runs()}
+                    continue
+                if not isinstance(data, dict):
+                    fail("a run must be a JSON object", number)
+                missing = [c for c in COLUMNS if c not in data and c != "worker"]
+                if missing:
+                    fail(
+                        f"the run lacks {', '.join(missing)}", number, "the file is damaged: export it again"
+                    )
+                if data["key"] not in expected:
+                    fail(f"run {data['key']} is not a run of the study {spec.name!r}", number)
+                if run_key(data["task"], data["config"]) != data["key"]:
+                    fail(
+                        f"run {data['key']}: its key does not match its task and configuration",
+                        number,
+                        "the run was edited after it was stored: export the store again",
+                    )
+                rows.append(data)
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        raise InputFileError(
+            f"{path}: cannot read the export: {exc}", hint="the file is damaged: export it again"
+        ) from None
+    if spec is None:
+        raise InputFileError(f"{path}: the export is empty", hint="give a file that `hybrid export` wrote")
+    return spec, rows
+
+
+def merge_into(store: Store, source: str | Path) -> tuple[int, int]:
+    """Add the runs of ``source`` (an export, or another store) that ``store`` lacks.
+
+    Every run of the source is read and checked before any is written, so a bad source adds
+    nothing; a run whose key ``store`` holds already is kept as it is. (added, already there)."""
+    source = Path(source)
+    if source.suffix in (".sqlite", ".db"):
+        other = Store(source, must_exist=True)
+        spec, rows = other.spec(), other.rows()
+        other.close()
+        if spec is None:
+            raise InputFileError(f"{source}: this store holds no study yet")
+    else:
+        spec, rows = read_export(source)
+    try:
+        store.bind(spec)
+    except UsageError as error:
+        raise UsageError(
+            f"{source} holds runs of the study {spec.name!r}, and {store.path} another study's",
+            hint="merge into a store of the same study (or a new one)",
+        ) from error
+    added = sum(store.add(row) for row in rows)
+    return added, len(rows) - added
