@@ -16,6 +16,8 @@ import sqlite3
 import time
 from pathlib import Path
 
+import numpy as np
+
 from hybrid.errors import InputFileError, UsageError
 from hybrid.study.spec import StudySpec
 
@@ -155,6 +157,9 @@ def default_store(spec: StudySpec) -> Path:
 # specification, the number of runs), then one stored run per line, sorted by key, its JSON
 # columns as objects. The same store always gives the same bytes (gzip's timestamp is zero), so an
 # export can be committed next to the figures it makes and merged into a store on another machine.
+# A list of floats that are all float32 values (the network's Q estimates) is written as
+# {"f32": [...]} in float32's shortest digits, which readers widen back: the same floats, in half
+# the bytes.
 
 EXPORT_FORMAT = "hybrid-study-store"
 EXPORT_VERSION = 1
@@ -172,6 +177,28 @@ def _open_text(path: Path, mode: str, compressed: bool):
             )
         return io.TextIOWrapper(gzip.GzipFile(fileobj=raw, mode="rb"), encoding="utf-8")
     return open(path, mode, encoding="utf-8")
+
+
+def _compact(value):
+    if isinstance(value, list):
+        if value and all(type(v) is float for v in value):
+            narrow = np.asarray(value, dtype=np.float32)
+            if np.array_equal(narrow.astype(np.float64), np.asarray(value), equal_nan=True):
+                return {"f32": [float(str(v)) for v in narrow]}
+        return [_compact(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _compact(v) for k, v in value.items()}
+    return value
+
+
+def _widen(value):
+    if isinstance(value, dict):
+        if len(value) == 1 and "f32" in value:
+            return np.asarray(value["f32"], dtype=np.float32).astype(np.float64).tolist()
+        return {k: _widen(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_widen(v) for v in value]
+    return value
 
 
 def export_store(store: Store, path: str | Path, skip: frozenset[str] | set[str] = frozenset()) -> int:
@@ -199,7 +226,7 @@ def export_store(store: Store, path: str | Path, skip: frozenset[str] | set[str]
             }
             out.write(json.dumps(header, sort_keys=True) + "\n")
             for row in rows:
-                out.write(json.dumps(row, sort_keys=True) + "\n")
+                out.write(json.dumps(_compact(row), sort_keys=True) + "\n")
         partial.replace(path)
     except OSError as exc:
         partial.unlink(missing_ok=True)
@@ -283,7 +310,7 @@ def _read_export_file(path: Path) -> tuple[StudySpec, list[dict]]:
                 if not text.strip():
                     continue
                 try:
-                    data = json.loads(text)
+                    data = _widen(json.loads(text))
                 except json.JSONDecodeError as exc:
                     fail(f"not JSON ({exc.msg})", number, "the file is damaged: export it again")
                 if spec is None:
