@@ -206,3 +206,54 @@ def test_finished_reports_each_agent_as_it_leaves_and_never_an_interrupted_one(p
     )
     assert calls == [(0, "cap", 100)]
     assert [r.stopped for r in results] == ["cap", "interrupted", "interrupted"]
+
+
+def test_a_batch_checkpointed_mid_run_resumes_to_the_uninterrupted_numbers(paper_task):
+    """The trainer pickled between iterations (torch.save), the run abandoned there, and the
+    pickle resumed in a fresh object: every agent ends with the uninterrupted run's records,
+    results and weights, those that left before the checkpoint included."""
+    import io
+
+    base = TrainConfig(max_episode_steps=40, test_every=1, memory="per")
+    configs = [
+        dataclasses.replace(base, iterations=200, stop="none", seed=3),  # leaves before the checkpoint
+        dataclasses.replace(base, iterations=700, stop="none", reward="otr", seed=4),
+        dataclasses.replace(base, iterations=700, stop="none", source="target", target_update=50, seed=5),
+    ]
+    logs = [MemoryLog() for _ in configs]
+    expected = train_batched(paper_task, configs, loggers=logs)
+
+    class Abandon(Exception):
+        pass
+
+    saved = {}
+
+    def checkpoint(trainer):
+        if trainer.iteration >= 400:
+            buffer = io.BytesIO()
+            torch.save(trainer, buffer)
+            saved["at"], saved["bytes"] = trainer.iteration, buffer.getvalue()
+            raise Abandon
+
+    first = BatchedTrainer(paper_task, configs, loggers=[MemoryLog() for _ in configs])
+    first.set_checkpoint(checkpoint, every=0.0)
+    with pytest.raises(Abandon):
+        first.run()
+    assert saved["at"] == 400
+    trainer = torch.load(io.BytesIO(saved["bytes"]), weights_only=False)
+    left: list[int] = []
+    trainer.resume(finished=lambda number, result: left.append(number))
+    assert trainer.iteration == 400 and len(trainer.agents) == 2
+    results = trainer.run()
+    assert left == [1, 2]  # the agents that were still training
+    for config, result, want, log in zip(configs, results, expected, logs, strict=True):
+        for name in ("iterations", "episodes", "stopped", "success", "first_success_iteration", "plan"):
+            assert getattr(result, name) == getattr(want, name), (config.label(), name)
+        number = configs.index(config)
+        assert trainer.agents_at_start[number].logger.records == log.records
+        for a, b in zip(weights(result.agent), weights(want.agent), strict=True):
+            assert torch.equal(a, b)
+    again = torch.load(io.BytesIO(saved["bytes"]), weights_only=False)
+    again.resume(keep_numbers={2})  # only agent 2 trains on
+    (only,) = [r for r in again.run() if r.config["seed"] == 5 and r.iterations == 700]
+    assert only.plan == expected[2].plan

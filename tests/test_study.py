@@ -128,6 +128,12 @@ def test_a_bad_study_file_names_the_file_line_and_key(tmp_path, text, match, lin
     assert caught.value.exit_code == 2
 
 
+def test_checkpoints_are_an_option_of_the_batched_executor(tmp_path, capsys):
+    study = str(tiny_file(tmp_path))
+    assert main(["study", study, "--store", str(tmp_path / "s.sqlite"), "--checkpoint-every", "5"]) == 2
+    assert "--checkpoint-every is for --executor batched" in capsys.readouterr().err
+
+
 def test_the_cli_reports_a_bad_study_file_without_a_traceback(tmp_path, capsys):
     path = tmp_path / "bad.toml"
     path.write_text("trials = 2\nfactors = 3\n", encoding="utf-8")
@@ -203,6 +209,10 @@ def test_make_executor_checks_its_options():
         make_executor("local", 2, batch=8)
     with pytest.raises(UsageError, match="--device is for --executor batched or ray"):
         make_executor("inline", device="cuda")
+    with pytest.raises(UsageError, match="checkpoints of batches are for --executor batched"):
+        make_executor("local", 2, checkpoints="inflight")
+    with pytest.raises(UsageError, match="--checkpoint-every must be more than 0 seconds"):
+        make_executor("batched", 2, checkpoints="inflight", checkpoint_every=0)
     assert make_executor("batched", 2).batch == 40  # the defaults: 40 a group; a run per Ray task
     pytest.importorskip("ray")
     assert make_executor("ray", 2).batch == 1
@@ -463,6 +473,114 @@ def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(t
     assert outcome["complete"] and outcome["duplicates"] == 0
     assert len(after) == 8
     assert all(after[key] == when for key, when in before.items())  # kept, not run again
+
+
+def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path):
+    """execute_batch with a checkpoint file: stopped mid-run (here by an exception, in the study by
+    SIGKILL), called again, it goes on from the checkpoint; the rows are the uninterrupted batch's,
+    and the executor gives the checkpointed group back first, with only the keys still wanted."""
+    import torch
+
+    from hybrid.study.executors import BatchedExecutor, batches
+    from hybrid.study.job import execute_batch
+
+    spec = load_study(tiny_file(tmp_path, cap=600))
+    (group, other) = batches(spec.runs(), 4)
+    want = {r["key"]: r for r in execute_batch(group)}
+    executor = BatchedExecutor(workers=1, batch=4, checkpoints=tmp_path / "inflight", checkpoint_every=1e-9)
+    (_, path, wanted), _ = executor.jobs(group + other)
+    assert wanted is None and path.endswith(".pt")
+
+    class Killed(Exception):
+        pass
+
+    def progress(n: int) -> None:
+        if Path(path).is_file():
+            raise Killed
+
+    emitted: list[dict] = []
+    with pytest.raises(Killed):
+        execute_batch(group, emit=emitted.append, progress=progress, checkpoint=path, checkpoint_every=1e-9)
+    saved = torch.load(path, weights_only=False)
+    assert saved["trainer"].iteration > 0 and len(saved["rows"]) <= len(emitted)
+    jobs = executor.jobs(group[1:] + other)  # group[0]'s row was stored meanwhile
+    assert [j[0] for j in jobs] == [group, other] and jobs[0][1] == path
+    assert jobs[0][2] == {run.key for run in group[1:]}
+    rows = execute_batch(
+        group, checkpoint=path, checkpoint_every=3600, wanted=jobs[0][2], emit=emitted.append
+    )
+    assert {r["key"] for r in rows} >= jobs[0][2]
+    assert not Path(path).exists() and not Path(path).with_suffix(".json").exists()
+    fields = (
+        "curves",
+        "reference",
+        "first_optimal_iteration",
+        "iterations",
+        "episodes",
+        "stopped",
+        "success",
+    )
+    for row in rows:
+        for field in fields:
+            assert row[field] == want[row["key"]][field], (row["label"], field)
+    assert executor.jobs(group) == [(group, path, None)]  # nothing saved: the group starts afresh
+
+
+@pytest.mark.slow
+def test_a_batched_study_killed_mid_batch_goes_on_from_its_checkpoint(tmp_path):
+    """SIGKILL while every batch is in flight, after a checkpoint: the next call resumes the
+    batches from their checkpoints (not from their start), and every row is the row an
+    uninterrupted batch gives (and so the single-agent learner's)."""
+    import torch
+
+    study = tiny_file(tmp_path, cap=4000, trials=2)
+    store = tmp_path / "killed.sqlite"
+    folder = tmp_path / "killed.sqlite.inflight"
+    command = [
+        sys.executable,
+        "-m",
+        "hybrid.cli",
+        "study",
+        str(study),
+        "--store",
+        str(store),
+        "--workers",
+        "2",
+    ]
+    command += ["--executor", "batched", "--batch", "4", "--checkpoint-every", "1"]
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        _wait_for(lambda: len(list(folder.glob("*.json"))) == 2, 240, "a checkpoint of each batch")
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+    saved = [torch.load(p, weights_only=False)["trainer"].iteration for p in folder.glob("*.pt")]
+    assert len(saved) == 2 and min(saved) > 0
+    before = _stored(store)
+    finished = subprocess.run([*command, "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert finished.returncode == 0, finished.stderr
+    assert f"runs go on from the checkpoints of 2 batches in {folder}" in finished.stderr
+    outcome = json.loads(finished.stdout)
+    assert outcome["complete"] and outcome["duplicates"] == 0 and outcome["ran"] == 8 - len(before)
+    assert not list(folder.iterdir())  # a finished batch takes its checkpoint with it
+    from hybrid.study.executors import batches
+    from hybrid.study.job import execute_batch
+
+    want = {r["key"]: r for group in batches(load_study(study).runs(), 4) for r in execute_batch(group)}
+    got = {r["key"]: r for r in Store(store).rows()}
+    assert got.keys() == want.keys()
+    fields = (
+        "curves",
+        "reference",
+        "first_optimal_iteration",
+        "iterations",
+        "episodes",
+        "stopped",
+        "success",
+    )
+    for key, row in got.items():
+        for field in fields:
+            assert row[field] == want[key][field], (row["label"], field)
 
 
 def test_hybrid_study_and_report_from_the_command_line(tiny_store, tmp_path, capsys):

@@ -293,6 +293,11 @@ class BatchedTrainer:
         self.finished = finished
         self.on_progress = on_progress
         self.progress_every = progress_every
+        self.checkpoint: Callable[[BatchedTrainer], None] | None = None  # see set_checkpoint
+        self.checkpoint_every = 600.0
+        self.iteration = 0  # iterations done (the loop's counter, kept here so a checkpoint holds it)
+        self.agents_at_start: list[_AgentState] = []
+        self.resumed = False
         self._unreported = 0  # agent-iterations not yet given to on_progress
         self._reported_at = self.started
         keys = {batch_key(c) for c in configs}
@@ -686,16 +691,23 @@ class BatchedTrainer:
             return self._run(progress)
 
     def _run(self, progress: bool) -> list[TrainResult]:
-        agents_at_start = list(self.agents)
-        total = sum(a.config.iterations for a in self.agents)
+        if not self.resumed:
+            self.agents_at_start = list(self.agents)
+            for env in self.envs:
+                env.reset(seed=[a.config.seed for a in self.agents if self.envs[a.env_index] is env])
+            self._reset_copies(list(range(len(self.agents))))
+            self.loop_started = time.perf_counter()
+        agents_at_start = self.agents_at_start
+        total = sum(a.config.iterations for a in agents_at_start)
         bar = tqdm(
-            total=total, disable=not progress, unit="agent-it", desc=f"training {len(self.agents)} agents"
+            total=total,
+            initial=sum(min(self.iteration, a.config.iterations) for a in agents_at_start),
+            disable=not progress,
+            unit="agent-it",
+            desc=f"training {len(self.agents)} agents",
         )
-        iteration = 0
-        for env in self.envs:
-            env.reset(seed=[a.config.seed for a in self.agents if self.envs[a.env_index] is env])
-        self._reset_copies(list(range(len(self.agents))))
-        self.loop_started = loop_started = time.perf_counter()
+        iteration = self.iteration
+        checkpointed_at = time.perf_counter()
         try:
             while self.agents:
                 k = len(self.agents)
@@ -759,6 +771,15 @@ class BatchedTrainer:
                         self._keep([i for i in range(len(self.agents)) if i not in leaving])
                         if self.agents:
                             self._gather()
+                self.iteration = iteration
+                if (
+                    self.checkpoint is not None
+                    and self.agents
+                    and time.perf_counter() - checkpointed_at >= self.checkpoint_every
+                ):
+                    self._report_progress()  # what the checkpoint holds is reported
+                    self.checkpoint(self)
+                    checkpointed_at = time.perf_counter()
         except KeyboardInterrupt:
             for i in range(len(self.agents)):
                 if self.agents[i].result is None:  # not those that left just before the interrupt
@@ -766,15 +787,67 @@ class BatchedTrainer:
                     self._finish(i, iteration)
         finally:
             bar.close()
-        loop_seconds = time.perf_counter() - loop_started
+        loop_seconds = time.perf_counter() - self.loop_started
         seconds = time.perf_counter() - self.started
         out = []
         for a in agents_at_start:
             result = a.result
+            if result is None:  # left unfinished on resuming (resume's keep_numbers)
+                continue
             result.seconds = seconds
             result.training_seconds = loop_seconds
             out.append(result)
         return out
+
+    # -- checkpoints ---------------------------------------------------------------------------
+    def set_checkpoint(
+        self, checkpoint: Callable[[BatchedTrainer], None] | None, every: float = 600.0
+    ) -> None:
+        """Call ``checkpoint(self)`` between iterations, every ``every`` seconds of training, while
+        agents remain: pickle the trainer there (``torch.save``) and :meth:`resumed_from` it later, in
+        another process too, to go on where it was; the agents then give the numbers an uninterrupted
+        run gives. Agents that left before the checkpoint have their results in it."""
+        self.checkpoint, self.checkpoint_every = checkpoint, every
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        now = time.perf_counter()
+        # the callbacks belong to the process that trains; the clocks are kept as elapsed seconds
+        state.update(finished=None, on_progress=None, checkpoint=None)
+        state["started"] = now - self.started
+        state["loop_started"] = now - getattr(self, "loop_started", now)
+        state["_reported_at"] = 0.0
+        state["_unreported"] = 0
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        now = time.perf_counter()
+        state = dict(state)
+        state["started"] = now - state["started"]
+        state["loop_started"] = now - state["loop_started"]
+        state["_reported_at"] = now
+        state["resumed"] = True
+        self.__dict__.update(state)
+
+    def resume(
+        self,
+        *,
+        finished: Callable[[int, TrainResult], None] | None = None,
+        on_progress: Callable[[int], None] | None = None,
+        progress_every: float = 30.0,
+        keep_numbers: set[int] | None = None,
+    ) -> None:
+        """Reattach the callbacks of an unpickled trainer (``finished`` gets the agents' numbers,
+        their places in the configurations it was made with); ``keep_numbers``: train only these
+        agents on (the others leave the batch unfinished)."""
+        self.finished, self.on_progress, self.progress_every = finished, on_progress, progress_every
+        if keep_numbers is not None:
+            keep = [i for i, a in enumerate(self.agents) if a.number in keep_numbers]
+            if len(keep) < len(self.agents) and keep:
+                self._keep(keep)
+                self._gather()
+            elif not keep:
+                self.agents = []
 
     def _report_progress(self) -> None:
         if self.on_progress is not None and self._unreported:

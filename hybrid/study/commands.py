@@ -51,7 +51,17 @@ def cmd_study(args) -> int:
 
     spec = _spec_of(args)
     store = Store(args.store or default_store(spec))
-    executor = make_executor(args.executor, args.workers, args.address, args.batch, args.device)
+    if args.checkpoint_every is not None and args.executor != "batched":
+        raise UsageError("--checkpoint-every is for --executor batched")
+    checkpoints = None
+    if args.executor == "batched" and args.checkpoint_every != 0:
+        checkpoints = in_flight_folder(store.path)
+    every = 600.0 if not args.checkpoint_every else args.checkpoint_every
+    if every < 0:
+        raise UsageError(f"--checkpoint-every must be at least 0, got {args.checkpoint_every:g}")
+    executor = make_executor(
+        args.executor, args.workers, args.address, args.batch, args.device, checkpoints, every
+    )
     if args.limit is not None and args.limit < 0:
         raise UsageError(f"--limit must be at least 0, got {args.limit}")
     progress = not args.json and sys.stderr.isatty()
@@ -88,6 +98,11 @@ def cmd_study(args) -> int:
         print(f"  report: hybrid report {store.path}")
     store.close()
     return 0
+
+
+def in_flight_folder(store: Path) -> Path:
+    """Where the batched executor keeps the checkpoints of the batches in flight: beside the store."""
+    return store.with_name(store.name + ".inflight")
 
 
 def _store_path(args) -> Path:
@@ -200,6 +215,13 @@ def add_commands(add, task_arguments) -> None:
     )
     p.add_argument("--address", help="a Ray cluster's address (--executor ray; default: a local instance)")
     p.add_argument("--limit", type=int, help="run at most this many of the missing runs, then stop")
+    p.add_argument(
+        "--checkpoint-every",
+        type=float,
+        metavar="SECONDS",
+        help="batched: save each batch in flight this often (default 600; 0: never), beside the store, "
+        "so that a killed study goes on from there",
+    )
 
     p = add(
         "report", cmd_report, "the paper's tables and figures, an ANOVA and its claims, from a study's store"

@@ -25,6 +25,7 @@ import os
 import signal
 import sys
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 from typing import Protocol
 
 from hybrid.errors import UsageError
@@ -268,16 +269,19 @@ def _batch_worker_init(rows) -> None:
     _pool_worker_init()
 
 
-def _batch_worker(job: tuple[list[Run], str]) -> int:
+def _batch_worker(job: tuple) -> int:
     """Train one group; each row goes to the study process as its run leaves the batch, and the
     group's progress (ints) between them."""
-    runs, device = job
-    return _train_group(runs, device, _ROWS.put, _ROWS.put)
+    runs, device, checkpoint, every, wanted = job
+    return _train_group(runs, device, _ROWS.put, _ROWS.put, checkpoint, every, wanted)
 
 
-def _train_group(runs: list[Run], device: str, emit, progress=None) -> int:
+def _train_group(
+    runs: list[Run], device: str, emit, progress=None, checkpoint=None, every: float = 600.0, wanted=None
+) -> int:
     """One group of :func:`batches`: ``emit`` gets each row as its run leaves the group;
-    ``progress`` the agent-iterations done since its last call, before the rows they include."""
+    ``progress`` the agent-iterations done since its last call, before the rows they include;
+    ``checkpoint``, ``every``, ``wanted``: :func:`~hybrid.study.job.execute_batch`'s."""
     from hybrid.learn.batched import unsupported_options
     from hybrid.learn.config import TrainConfig
     from hybrid.study.job import execute_batch
@@ -288,7 +292,16 @@ def _train_group(runs: list[Run], device: str, emit, progress=None) -> int:
             progress(row["iterations"])
         emit(row)
         return 1
-    return len(execute_batch(runs, device, emit=emit, progress=progress))
+    rows = execute_batch(
+        runs,
+        device,
+        emit=emit,
+        progress=progress,
+        checkpoint=checkpoint,
+        checkpoint_every=every,
+        wanted=wanted,
+    )
+    return len(rows)
 
 
 class BatchedExecutor(LocalExecutor):
@@ -300,26 +313,81 @@ class BatchedExecutor(LocalExecutor):
     name = "batched"
     task_major = True
 
-    def __init__(self, workers: int | None = None, batch: int = 40, device: str = "cpu"):
+    def __init__(
+        self,
+        workers: int | None = None,
+        batch: int = 40,
+        device: str = "cpu",
+        checkpoints: str | Path | None = None,
+        checkpoint_every: float = 600.0,
+    ):
         if batch < 1:
             raise UsageError(f"--batch must be at least 1, got {batch}")
+        if checkpoint_every <= 0:
+            raise UsageError(f"--checkpoint-every must be more than 0 seconds, got {checkpoint_every:g}")
         super().__init__(workers)
         self.batch = batch
         self.device = device
+        self.checkpoints = Path(checkpoints) if checkpoints is not None else None
+        self.checkpoint_every = checkpoint_every
+
+    def jobs(self, runs: Sequence[Run]) -> list[tuple[list[Run], str | None, set[str] | None]]:
+        """The groups to train: first those a checkpoint holds (the runs it was made with, its
+        file, the keys of ``runs`` among them), then :func:`batches` of the other runs, each with
+        the file its checkpoints go to (none without ``checkpoints``)."""
+        import json
+
+        out: list[tuple[list[Run], str | None, set[str] | None]] = []
+        todo = {run.key for run in runs}
+        claimed: set[str] = set()
+        if self.checkpoints is not None and self.checkpoints.is_dir():
+            for sidecar in sorted(self.checkpoints.glob("*.json")):
+                saved = sidecar.with_suffix(".pt")
+                try:
+                    group = [Run(**data) for data in json.loads(sidecar.read_text())["runs"]]
+                except (OSError, ValueError, KeyError, TypeError):
+                    group = []
+                wanted = {run.key for run in group} & todo - claimed
+                if not wanted or not saved.is_file() or _group_name(group) != sidecar.stem:
+                    sidecar.unlink(missing_ok=True)  # done, damaged or never saved: start afresh
+                    saved.unlink(missing_ok=True)
+                    continue
+                out.append((group, str(saved), wanted))
+                claimed |= wanted
+        for group in batches([run for run in runs if run.key not in claimed], self.batch):
+            single = len(group) == 1 and _unsupported(group[0])
+            path = (
+                None if self.checkpoints is None or single else self.checkpoints / f"{_group_name(group)}.pt"
+            )
+            out.append((group, str(path) if path else None, None))
+        return out
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict | int]:
         import queue
 
-        groups = batches(runs, self.batch)
-        if not groups:
+        jobs = self.jobs(runs)
+        if not jobs:
             return
+        resumed = [wanted for _, _, wanted in jobs if wanted is not None]
+        if resumed:
+            print(
+                f"batched: {sum(map(len, resumed))} runs go on from the checkpoints of {len(resumed)} "
+                f"batches in {self.checkpoints}",
+                file=sys.stderr,
+                flush=True,
+            )
         context = multiprocessing.get_context("spawn")
         rows = context.Queue()
         self._pool = context.Pool(
-            min(self.workers, len(groups)), initializer=_batch_worker_init, initargs=(rows,)
+            min(self.workers, len(jobs)), initializer=_batch_worker_init, initargs=(rows,)
         )
-        pending = [self._pool.apply_async(_batch_worker, ((group, self.device),)) for group in groups]
-        remaining = sum(len(group) for group in groups)
+        pending = [
+            self._pool.apply_async(
+                _batch_worker, ((group, self.device, path, self.checkpoint_every, wanted),)
+            )
+            for group, path, wanted in jobs
+        ]
+        remaining = sum(len(group) if wanted is None else len(wanted) for group, _, wanted in jobs)
         silent = 0  # polls since every job returned while rows are still missing
         while remaining:
             try:
@@ -347,6 +415,20 @@ class BatchedExecutor(LocalExecutor):
         self._pool = None
 
 
+def _group_name(group: Sequence[Run]) -> str:
+    """A group's checkpoint name: a hash of its runs' keys, in order."""
+    import hashlib
+
+    return hashlib.sha256("\n".join(run.key for run in group).encode()).hexdigest()[:20]
+
+
+def _unsupported(run: Run) -> bool:
+    from hybrid.learn.batched import unsupported_options
+    from hybrid.learn.config import TrainConfig
+
+    return bool(unsupported_options(TrainConfig.from_dict(run.config)))
+
+
 EXECUTORS = {"local": LocalExecutor, "batched": BatchedExecutor, "ray": RayExecutor, "inline": InlineExecutor}
 
 
@@ -356,10 +438,14 @@ def make_executor(
     address: str | None = None,
     batch: int | None = None,
     device: str = "cpu",
+    checkpoints: str | Path | None = None,
+    checkpoint_every: float = 600.0,
 ) -> Executor:
     """The executor ``name``; ``batch`` None means the batched executor's 40, or one run per Ray task."""
     if name not in EXECUTORS:
         raise UsageError(f"unknown executor {name!r}", hint=f"choose one of {', '.join(EXECUTORS)}")
+    if checkpoints is not None and name != "batched":
+        raise UsageError("checkpoints of batches are for --executor batched")
     if address is not None and name != "ray":
         raise UsageError("--address is for --executor ray")
     if name not in ("batched", "ray"):
@@ -374,5 +460,9 @@ def make_executor(
     if name == "ray":
         return RayExecutor(workers, address, batch=1 if batch is None else batch, device=device)
     if name == "batched":
-        return BatchedExecutor(workers, 40 if batch is None else batch, device)
+        return BatchedExecutor(workers, 40 if batch is None else batch, device, checkpoints, checkpoint_every)
+    if checkpoints is not None:
+        raise UsageError(
+            "checkpoints are for --executor batched", hint="the other executors train one run at a time"
+        )
     return EXECUTORS[name](workers)

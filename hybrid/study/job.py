@@ -101,18 +101,26 @@ def execute_batch(
     device: str = "cpu",
     emit: Callable[[dict], None] | None = None,
     progress: Callable[[int], None] | None = None,
+    checkpoint: str | Path | None = None,
+    checkpoint_every: float = 600.0,
+    wanted: set[str] | None = None,
 ) -> list[dict]:
-    """Train runs of one task that share a network shape as one computation
-    (:func:`hybrid.learn.batched.train_batched`); the rows equal :func:`execute`'s on CPU, but for
-    ``seconds`` and ``training_seconds`` (the batch's until the run left it) and ``worker``.
-    ``emit(row)`` gets each row as soon as its run leaves the batch; the rows are also returned,
-    in the runs' order, when the whole batch is done. ``progress(n)``: the agent-iterations done
-    since its last call (``train_batched``'s ``on_progress``), each time before the rows they
-    include."""
+    """Train runs of one task that share a network shape (one :func:`~hybrid.learn.batched.batch_key`)
+    as one computation (:class:`~hybrid.learn.batched.BatchedTrainer`); the rows equal
+    :func:`execute`'s on CPU, but for ``seconds`` and ``training_seconds`` (the batch's until the
+    run left it) and ``worker``. ``emit(row)`` gets each row as soon as its run leaves the batch; the
+    rows are also returned, in the runs' order, when the whole batch is done. ``progress(n)``: the
+    agent-iterations done since its last call, each time before the rows they include.
+
+    ``checkpoint``: a file where the batch is saved every ``checkpoint_every`` seconds of training
+    (the trainer and the rows given so far, with the runs beside it as ``.json``), and resumed
+    from when it is there: a batch killed mid-run goes on where its last checkpoint was, to the
+    numbers an uninterrupted batch gives. Both files go when the batch is done. ``wanted``: the
+    keys still needed (a resumed batch trains and gives only these; None: all)."""
     import torch
 
     from hybrid.domains import resolve
-    from hybrid.learn.batched import MemoryLog, train_batched
+    from hybrid.learn.batched import BatchedTrainer, MemoryLog, batch_key, train_batched
     from hybrid.learn.config import TrainConfig
     from hybrid.learn.dqn import environment_for, exact_values_along, plan_return, reference_plan
     from hybrid.model import load_task
@@ -122,7 +130,6 @@ def execute_batch(
         raise ValueError("execute_batch takes the runs of one task")
     task = load_task(*resolve(*runs[0].domain_problem))
     configs = [TrainConfig.from_dict(run.config) for run in runs]
-    logs = [MemoryLog() for _ in runs]
     plan, optimal_length = reference_plan(task)
     references: dict[tuple, dict] = {}
     for config in configs:
@@ -135,13 +142,71 @@ def execute_batch(
                 "reference_return": plan_return(environment_for(task, config), plan, config.gamma),
             }
     rows: list[dict | None] = [None] * len(runs)
+    given: list[dict] = []  # the rows emitted so far (a checkpoint keeps them)
+    index = {run.key: i for i, run in enumerate(runs)}
+
+    def give(row: dict) -> None:
+        rows[index[row["key"]]] = row
+        if emit is not None and (wanted is None or row["key"] in wanted):
+            emit(row)
 
     def finished(i: int, result) -> None:
         config = configs[i]
         setting = (config.env_reward, config.gamma, config.max_episode_steps, config.groups)
-        rows[i] = result_row(runs[i], task, result, logs[i].records, references[setting])
-        if emit is not None:
-            emit(rows[i])
+        row = result_row(runs[i], task, result, logs[i].records, references[setting])
+        given.append(row)
+        give(row)
 
-    train_batched(task, configs, device=device, loggers=logs, finished=finished, on_progress=progress)
+    if len({batch_key(c) for c in configs}) != 1:  # several batches, one after the other: no checkpoints
+        logs = [MemoryLog() for _ in runs]
+        train_batched(task, configs, device=device, loggers=logs, finished=finished, on_progress=progress)
+        return [row for row in rows if row is not None]
+    path = Path(checkpoint) if checkpoint is not None else None
+    if path is not None and path.is_file():
+        saved = torch.load(path, weights_only=False, map_location=device)
+        if [r["key"] for r in saved["runs"]] != [run.key for run in runs]:
+            raise ValueError(f"{path}: a checkpoint of other runs than this batch's")
+        trainer = saved["trainer"]
+        logs = [a.logger for a in sorted(trainer.agents_at_start, key=lambda a: a.number)]
+        for row in saved["rows"]:
+            given.append(row)
+            give(row)
+        trainer.resume(
+            finished=finished,
+            on_progress=progress,
+            keep_numbers={
+                i for i, run in enumerate(runs) if rows[i] is None and (wanted is None or run.key in wanted)
+            },
+        )
+    else:
+        logs = [MemoryLog() for _ in runs]
+        trainer = BatchedTrainer(
+            task,
+            configs,
+            device=device,
+            loggers=logs,
+            reference=(plan, optimal_length),
+            finished=finished,
+            on_progress=progress,
+        )
+    if path is not None:
+        import dataclasses
+        import json
+
+        def save(trainer: BatchedTrainer) -> None:
+            described = [dataclasses.asdict(run) for run in runs]
+            partial = path.with_name(path.name + ".partial")
+            torch.save({"trainer": trainer, "rows": given, "runs": described}, partial)
+            partial.replace(path)
+            sidecar = path.with_suffix(".json")
+            if not sidecar.is_file():
+                sidecar.with_name(sidecar.name + ".partial").write_text(json.dumps({"runs": described}))
+                sidecar.with_name(sidecar.name + ".partial").replace(sidecar)
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        trainer.set_checkpoint(save, checkpoint_every)
+    trainer.run()
+    if path is not None:
+        path.unlink(missing_ok=True)
+        path.with_suffix(".json").unlink(missing_ok=True)
     return [row for row in rows if row is not None]
