@@ -439,13 +439,9 @@ def _stored(path: Path) -> dict[str, float]:
         return {}
 
 
-@pytest.mark.parametrize(
-    "executor", [[], ["--executor", "batched", "--batch", "2"]], ids=["local", "batched"]
-)
-def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(tmp_path, executor):
-    study = tiny_file(tmp_path, cap=400, trials=2)
-    store = tmp_path / "killed.sqlite"
-    command = [
+def _study_command(study: Path, store: Path, *options: str) -> list[str]:
+    """`hybrid study` in a subprocess, on 2 workers."""
+    return [
         sys.executable,
         "-m",
         "hybrid.cli",
@@ -455,14 +451,28 @@ def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(t
         str(store),
         "--workers",
         "2",
-        *executor,
+        *options,
     ]
+
+
+def _kill_when(command: list[str], condition, what: str) -> None:
+    """Start ``command`` and SIGKILL it once ``condition()`` holds."""
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        _wait_for(lambda: len(_stored(store)) >= 2, 240, "two stored results")
+        _wait_for(condition, 240, what)
     finally:
         process.send_signal(signal.SIGKILL)
         process.wait()
+
+
+@pytest.mark.parametrize(
+    "executor", [[], ["--executor", "batched", "--batch", "2"]], ids=["local", "batched"]
+)
+def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(tmp_path, executor):
+    study = tiny_file(tmp_path, cap=400, trials=2)
+    store = tmp_path / "killed.sqlite"
+    command = _study_command(study, store, *executor)
+    _kill_when(command, lambda: len(_stored(store)) >= 2, "two stored results")
     before = _stored(store)
     assert 2 <= len(before) < 8, "the study must be killed mid-way for this test to mean anything"
     finished = subprocess.run([*command, "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
@@ -475,7 +485,7 @@ def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(t
     assert all(after[key] == when for key, when in before.items())  # kept, not run again
 
 
-def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path):
+def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path, capsys):
     """execute_batch with a checkpoint file: stopped mid-run (here by an exception, in the study by
     SIGKILL), called again, it goes on from the checkpoint; the rows are the uninterrupted batch's,
     and the executor gives the checkpointed group back first, with only the keys still wanted."""
@@ -524,6 +534,10 @@ def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path):
         for field in fields:
             assert row[field] == want[row["key"]][field], (row["label"], field)
     assert executor.jobs(group) == [(group, path, None)]  # nothing saved: the group starts afresh
+    Path(path).write_bytes(b"not a checkpoint")  # a damaged file: a warning, and a fresh start
+    rows = execute_batch(group, checkpoint=path, checkpoint_every=3600)
+    assert "the batch starts afresh" in capsys.readouterr().err
+    assert [r["curves"] for r in rows] == [want[run.key]["curves"] for run in group]
 
 
 @pytest.mark.slow
@@ -536,24 +550,8 @@ def test_a_batched_study_killed_mid_batch_goes_on_from_its_checkpoint(tmp_path):
     study = tiny_file(tmp_path, cap=4000, trials=2)
     store = tmp_path / "killed.sqlite"
     folder = tmp_path / "killed.sqlite.inflight"
-    command = [
-        sys.executable,
-        "-m",
-        "hybrid.cli",
-        "study",
-        str(study),
-        "--store",
-        str(store),
-        "--workers",
-        "2",
-    ]
-    command += ["--executor", "batched", "--batch", "4", "--checkpoint-every", "1"]
-    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        _wait_for(lambda: len(list(folder.glob("*.json"))) == 2, 240, "a checkpoint of each batch")
-    finally:
-        process.send_signal(signal.SIGKILL)
-        process.wait()
+    command = _study_command(study, store, "--executor", "batched", "--batch", "4", "--checkpoint-every", "1")
+    _kill_when(command, lambda: len(list(folder.glob("*.json"))) == 2, "a checkpoint of each batch")
     saved = [torch.load(p, weights_only=False)["trainer"].iteration for p in folder.glob("*.pt")]
     assert len(saved) == 2 and min(saved) > 0
     before = _stored(store)

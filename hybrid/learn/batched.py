@@ -155,17 +155,7 @@ def train_batched(
         return []
     if loggers is not None and len(loggers) != len(configs):
         raise UsageError(f"train_batched got {len(loggers)} loggers for {len(configs)} configurations")
-    for config in configs:
-        unsupported = unsupported_options(config)
-        if unsupported:
-            raise UsageError(
-                f"the batched learner does not support {', '.join(unsupported)} yet",
-                hint="train such agents one at a time (hybrid train, or the study's local executor)",
-            )
-    if device != "cpu" and not device.startswith("cuda"):
-        raise UsageError(f"unknown device {device!r}", hint="use cpu or cuda (cuda:N)")
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise UsageError(f"device {device!r} asked for, but torch sees no CUDA GPU", hint="use --device cpu")
+    check_batchable(configs, device)
     groups: dict[tuple, list[int]] = {}
     for i, config in enumerate(configs):
         groups.setdefault(batch_key(config), []).append(i)
@@ -190,6 +180,21 @@ def train_batched(
             for i, result in zip(chunk, batch.run(progress, flush_denormal=flush_denormal), strict=True):
                 results[i] = result
     return [r for r in results if r is not None]
+
+
+def check_batchable(configs: Sequence[TrainConfig], device: str = "cpu") -> None:
+    """Raise UsageError unless the batched learner can train every configuration on ``device``."""
+    for config in configs:
+        unsupported = unsupported_options(config)
+        if unsupported:
+            raise UsageError(
+                f"the batched learner does not support {', '.join(unsupported)} yet",
+                hint="train such agents one at a time (hybrid train, or the study's local executor)",
+            )
+    if device != "cpu" and not device.startswith("cuda"):
+        raise UsageError(f"unknown device {device!r}", hint="use cpu or cuda (cuda:N)")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise UsageError(f"device {device!r} asked for, but torch sees no CUDA GPU", hint="use --device cpu")
 
 
 @dataclass

@@ -120,7 +120,7 @@ def execute_batch(
     import torch
 
     from hybrid.domains import resolve
-    from hybrid.learn.batched import BatchedTrainer, MemoryLog, batch_key, train_batched
+    from hybrid.learn.batched import BatchedTrainer, MemoryLog, batch_key, check_batchable, train_batched
     from hybrid.learn.config import TrainConfig
     from hybrid.learn.dqn import environment_for, exact_values_along, plan_return, reference_plan
     from hybrid.model import load_task
@@ -161,11 +161,10 @@ def execute_batch(
         logs = [MemoryLog() for _ in runs]
         train_batched(task, configs, device=device, loggers=logs, finished=finished, on_progress=progress)
         return [row for row in rows if row is not None]
+    check_batchable(configs, device)
     path = Path(checkpoint) if checkpoint is not None else None
-    if path is not None and path.is_file():
-        saved = torch.load(path, weights_only=False, map_location=device)
-        if [r["key"] for r in saved["runs"]] != [run.key for run in runs]:
-            raise ValueError(f"{path}: a checkpoint of other runs than this batch's")
+    saved = _load_checkpoint(path, runs, device) if path is not None and path.is_file() else None
+    if saved is not None:
         trainer = saved["trainer"]
         logs = [a.logger for a in sorted(trainer.agents_at_start, key=lambda a: a.number)]
         for row in saved["rows"]:
@@ -210,3 +209,21 @@ def execute_batch(
         path.unlink(missing_ok=True)
         path.with_suffix(".json").unlink(missing_ok=True)
     return [row for row in rows if row is not None]
+
+
+def _load_checkpoint(path: Path, runs: Sequence[Run], device: str) -> dict | None:
+    """A batch's checkpoint, or None (with a warning: the batch then starts afresh) when the file
+    cannot be read or holds other runs."""
+    import sys
+
+    import torch
+
+    try:
+        saved = torch.load(path, weights_only=False, map_location=device)
+        if [r["key"] for r in saved["runs"]] == [run.key for run in runs]:
+            return saved
+        problem = "it holds other runs than this batch's"
+    except Exception as exc:  # a damaged or foreign pickle: any error unpickling can raise
+        problem = f"it cannot be read ({type(exc).__name__}: {exc})"
+    print(f"hybrid: {path}: {problem}; the batch starts afresh", file=sys.stderr, flush=True)
+    return None
