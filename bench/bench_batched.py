@@ -32,7 +32,7 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_foundation import write_docs  # noqa: E402
+from bench_foundation import cpu_description, write_docs  # noqa: E402
 
 from baselines.rl import matched_dqn  # noqa: E402
 from hybrid.domains import resolve  # noqa: E402
@@ -160,7 +160,7 @@ def main() -> None:
     out = {
         "benchmark": "batched",
         "date": time.strftime("%Y-%m-%d"),
-        "machine": f"{platform.machine()}, {platform.python_version()}, torch {torch.__version__}, 1 thread",
+        "machine": f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread",
         "iterations": iterations,
         "single_iterations": single_iterations,
         "rounds": rounds,
@@ -168,6 +168,10 @@ def main() -> None:
         "results": results,
     }
     path = ROOT / "bench" / "results" / ("batched_quick.json" if args.quick else "batched.json")
+    if path.exists():  # the figures of other CPUs stay beside this one's
+        previous = json.loads(path.read_text())
+        earlier = [previous, *previous.pop("earlier", [])]
+        out["earlier"] = [e for e in earlier if e.get("machine") != out["machine"]][:3]
     path.write_text(json.dumps(out, indent=2) + "\n")
     if not (args.no_docs or args.quick):
         write_docs(section(out), "batched")
@@ -212,6 +216,14 @@ def section(out: dict) -> str:
             f"Targets on {name} (>= {TARGETS['agent_iterations_per_s_per_core']:,} agent-iterations/s on one core "
             f"at K >= 40, >= {TARGETS['vs_sb3']:.0f}x SB3): {met}."
         )
+    for earlier in out.get("earlier", []):
+        for name, r in earlier["results"].items():
+            rate = r["agent_iterations_per_cpu_s"]
+            lines.append(
+                f"Earlier, on {earlier['machine']} ({earlier['date']}), {name}: single {rate['single']:,.0f}, "
+                f"K=40 {rate['batched_40']:,.0f}, K=160 {rate['batched_160']:,.0f} agent-iterations per CPU "
+                f"second; K=40 / SB3 {r['vs_sb3']['batched_40']:.1f}x; matmul {r['matmul_gflops_per_cpu_s']:.0f} GFLOP/s."
+            )
     return "\n".join(lines)
 
 

@@ -43,6 +43,24 @@ TARGETS = {
 }
 
 
+def cpu_description() -> str:
+    """The CPU as /proc/cpuinfo names it, with its widest vector extension ("x86_64" elsewhere):
+    figures of the learner depend on it (an AVX2 Zen 2 core multiplies about 2.5x slower than an
+    AVX-512 one)."""
+    try:
+        info = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return platform.machine()
+    fields = dict(
+        (k.strip(), v.strip()) for k, _, v in (line.partition(":") for line in info.splitlines()) if v
+    )
+    flags = set(fields.get("flags", "").split())
+    vector = next((f for f in ("avx512f", "avx2", "avx") if f in flags), "")
+    name = fields.get("model name", platform.machine())
+    family = f" family {fields['cpu family']} model {fields['model']}" if "cpu family" in fields else ""
+    return f"{name}{family}, {vector.upper().replace('512F', '-512')}, {os.cpu_count()} cores"
+
+
 def rate(run, seconds: float, repeats: int) -> float:
     """Median of ``repeats`` measurements of ``run(budget) -> (count, elapsed)``."""
     return statistics.median(count / elapsed for count, elapsed in (run(seconds) for _ in range(repeats)))
