@@ -809,9 +809,10 @@ class BatchedTrainer:
         self, checkpoint: Callable[[BatchedTrainer], None] | None, every: float = 600.0
     ) -> None:
         """Call ``checkpoint(self)`` between iterations, every ``every`` seconds of training, while
-        agents remain: pickle the trainer there (``torch.save``) and :meth:`resumed_from` it later, in
-        another process too, to go on where it was; the agents then give the numbers an uninterrupted
-        run gives. Agents that left before the checkpoint have their results in it."""
+        agents remain. Pickle the trainer there (``torch.save``); later, in another process too,
+        ``torch.load`` it, reattach the callbacks with :meth:`resume` and :meth:`run` it to go on
+        where it was: the agents then give the numbers an uninterrupted run gives. Agents that
+        left before the checkpoint have their results in it."""
         self.checkpoint, self.checkpoint_every = checkpoint, every
 
     def __getstate__(self) -> dict:
