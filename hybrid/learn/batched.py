@@ -28,10 +28,11 @@ Each agent is what :func:`hybrid.learn.dqn.train` would train with the same :cla
 
 What is shared in one batch must be equal across its agents (the network's shape, the step's
 hyperparameters: see :data:`SHARED_FIELDS`); :func:`train_batched` splits a list of configurations
-into such batches and runs them one after another. There are no run folders, checkpoints or resume
-(the study runner stores results itself; ``loggers`` receive the records ``train`` writes to its
-metrics file); demonstrations, per-schema heads and the mean estimate are refused with a
-:class:`UsageError`.
+into such batches and runs them one after another. There are no run folders (the study runner
+stores results itself; ``loggers`` receive the records ``train`` writes to its metrics file); a
+:class:`BatchedTrainer` pickles whole between iterations, which is how the study checkpoints a
+batch in flight (:meth:`BatchedTrainer.set_checkpoint`). Demonstrations, per-schema heads and the
+mean estimate are refused with a :class:`UsageError`.
 """
 
 from __future__ import annotations
