@@ -380,11 +380,13 @@ def main() -> int:
         )
         if store.exists():
             raise SystemExit(f"{store} exists: the benchmark needs a new store")
+        from bench_foundation import cpu_description
+
         print(f"store: {store}", flush=True)
         data = {
             "benchmark": "study",
             "date": time.strftime("%Y-%m-%d"),
-            "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+            "machine": f"{cpu_description()}, Python {platform.python_version()}",
             "quick": measure(store, args.workers, args.kill_fraction, args.executor),
         }
         if RESULTS.exists() and "compare" in (previous := json.loads(RESULTS.read_text())):
