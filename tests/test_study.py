@@ -678,6 +678,24 @@ def test_a_growing_study_exports_into_a_folder_one_new_part_at_a_time(tiny_store
         merge_into(Store(tmp_path / "third.sqlite"), folder)
 
 
+def test_shards_of_a_study_on_two_machines_merge_into_the_whole_study(tiny_store, tmp_path, capsys):
+    from hybrid.study.store import merge_into
+
+    spec, store, _ = tiny_store
+    study = str(tiny_file(tmp_path))
+    for i in (1, 2):
+        options = ["--store", str(tmp_path / f"m{i}.sqlite"), "--shard", f"{i}/2", "--executor", "inline"]
+        assert main(["study", study, *options, "--json"]) == 0
+        outcome = json.loads(capsys.readouterr().out)
+        assert outcome["runs"] == outcome["ran"] == 4 and outcome["complete"] and outcome["shard"] == f"{i}/2"
+    whole = Store(tmp_path / "whole.sqlite")
+    assert merge_into(whole, tmp_path / "m1.sqlite") == (4, 0)
+    assert merge_into(whole, tmp_path / "m2.sqlite") == (4, 0)  # no run in both shards
+    assert whole.done_keys() == store.done_keys() and run_study(spec, whole, InlineExecutor()).ran == 0
+    assert main(["study", study, "--store", str(tmp_path / "x.sqlite"), "--shard", "3/2"]) == 2
+    assert "--shard must be I/N with 1 <= I <= N" in capsys.readouterr().err
+
+
 def test_a_bad_export_names_its_line_and_adds_nothing(tiny_store, tmp_path):
     import gzip
 

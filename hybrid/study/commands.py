@@ -68,7 +68,15 @@ def cmd_study(args) -> int:
     # off a terminal (a log, nohup), a status line a minute on stderr instead of the bar
     status = None if progress else (lambda line: print(line, file=sys.stderr, flush=True))
     try:
-        outcome = run_study(spec, store, executor, progress=progress, limit=args.limit, status=status)
+        outcome = run_study(
+            spec,
+            store,
+            executor,
+            progress=progress,
+            limit=args.limit,
+            status=status,
+            shard=_shard(args.shard),
+        )
     except KeyboardInterrupt:
         print(
             f"hybrid: interrupted; {store.count()} results are stored in {store.path}. "
@@ -82,12 +90,15 @@ def cmd_study(args) -> int:
     data["tasks"] = list(spec.tasks)
     data["cap"] = spec.iterations
     data["stop"] = spec.stop
+    data["shard"] = args.shard
     if args.json:
         print(json.dumps(data, indent=2))
     else:
+        share = f"; shard {args.shard}: {outcome.runs} of them" if args.shard else ""
         print(
             f"study {spec.name}: {data['configurations']} configurations x {spec.trials} trials x "
-            f"{len(spec.tasks)} tasks = {outcome.runs} runs (cap {spec.iterations:,} iterations, stop: {spec.stop})"
+            f"{len(spec.tasks)} tasks = {len(spec.runs())} runs{share} (cap {spec.iterations:,} iterations, "
+            f"stop: {spec.stop})"
         )
         print(
             f"  {outcome.already_done} were stored already; this call ran {outcome.ran} in {outcome.seconds:.1f} s "
@@ -98,6 +109,17 @@ def cmd_study(args) -> int:
         print(f"  report: hybrid report {store.path}")
     store.close()
     return 0
+
+
+def _shard(text: str | None) -> tuple[int, int] | None:
+    if text is None:
+        return None
+    i, _, n = text.partition("/")
+    if not (i.isdigit() and n.isdigit()) or not 1 <= int(i) <= int(n):
+        raise UsageError(
+            f"--shard must be I/N with 1 <= I <= N, got {text!r}", hint="for example --shard 2/3"
+        )
+    return int(i), int(n)
 
 
 def in_flight_folder(store: Path) -> Path:
@@ -215,6 +237,11 @@ def add_commands(add, task_arguments) -> None:
     )
     p.add_argument("--address", help="a Ray cluster's address (--executor ray; default: a local instance)")
     p.add_argument("--limit", type=int, help="run at most this many of the missing runs, then stop")
+    p.add_argument(
+        "--shard",
+        metavar="I/N",
+        help="only the I-th of N equal shares of the study's runs (a machine's share; merge the stores after)",
+    )
     p.add_argument(
         "--checkpoint-every",
         type=float,

@@ -51,10 +51,15 @@ def run_study(
     executor: Executor,
     progress: bool = False,
     limit: int | None = None,
+    shard: tuple[int, int] | None = None,
     status: Callable[[str], None] | None = None,
     status_every: float = 60.0,
 ) -> StudyOutcome:
     """Run the study's missing runs (at most ``limit`` of them) into ``store``.
+
+    ``shard=(i, n)``: only the study's runs i, i + n, i + 2n, ... (1-based, in the study's order),
+    so that n machines can share a study without overlap, each into a store of its own, merged
+    afterwards (``hybrid merge``); the outcome's ``complete`` is then the shard's.
 
     ``progress``: a progress bar (for a terminal). ``status``: gets a line saying what this call
     will train, then a one-line account (runs stored, agent-iterations/s, the ETA) when a result
@@ -68,6 +73,8 @@ def run_study(
     runs in flight have done."""
     store.bind(spec)
     runs = spec.runs()
+    if shard is not None:
+        runs = runs[shard[0] - 1 :: shard[1]]
     done = store.done_keys()
     todo = [run for run in runs if run.key not in done]
     if getattr(executor, "task_major", False):  # one task after the other (the sort is stable)
