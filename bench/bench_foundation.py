@@ -32,6 +32,7 @@ from hybrid.model import load_task_with_report  # noqa: E402
 from hybrid.model.encode import pack_states  # noqa: E402
 from hybrid.model.parse import parse_files  # noqa: E402
 from hybrid.sim import simulator_of  # noqa: E402
+from hybrid.study.job import cpu_description  # noqa: E402, F401 (the benchmarks' machine line)
 
 IPC = ROOT.parent / "shared" / "data" / "ipc"
 TARGETS = {
@@ -41,24 +42,6 @@ TARGETS = {
     "batch_successors_per_s": 3_000_000,
     "cached_load_ms": 10,
 }
-
-
-def cpu_description() -> str:
-    """The CPU as /proc/cpuinfo names it, with its widest vector extension ("x86_64" elsewhere):
-    figures of the learner depend on it (an AVX2 Zen 2 core multiplies about 2.5x slower than an
-    AVX-512 one)."""
-    try:
-        info = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace")
-    except OSError:
-        return platform.machine()
-    fields = dict(
-        (k.strip(), v.strip()) for k, _, v in (line.partition(":") for line in info.splitlines()) if v
-    )
-    flags = set(fields.get("flags", "").split())
-    vector = next((f for f in ("avx512f", "avx2", "avx") if f in flags), "")
-    name = fields.get("model name", platform.machine())
-    family = f" family {fields['cpu family']} model {fields['model']}" if "cpu family" in fields else ""
-    return f"{name}{family}, {vector.upper().replace('512F', '-512')}, {os.cpu_count()} cores"
 
 
 def rate(run, seconds: float, repeats: int) -> float:

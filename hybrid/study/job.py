@@ -7,7 +7,9 @@ folder and turns the folder's per-episode metrics into the result row's curves (
 
 from __future__ import annotations
 
+import functools
 import os
+import platform
 import socket
 import tempfile
 import time
@@ -15,6 +17,25 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from hybrid.study.spec import Run
+
+
+@functools.cache
+def cpu_description() -> str:
+    """The CPU as /proc/cpuinfo names it, with its widest vector extension (the machine's
+    architecture elsewhere). A run's floats and speed depend on it: each row names it (``worker``),
+    and the benchmarks' machine lines do."""
+    try:
+        info = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return platform.machine()
+    fields = dict(
+        (k.strip(), v.strip()) for k, _, v in (line.partition(":") for line in info.splitlines()) if v
+    )
+    flags = set(fields.get("flags", "").split())
+    vector = next((f for f in ("avx512f", "avx2", "avx") if f in flags), "")
+    name = fields.get("model name", platform.machine())
+    family = f" family {fields['cpu family']} model {fields['model']}" if "cpu family" in fields else ""
+    return f"{name}{family}, {vector.upper().replace('512F', '-512')}, {os.cpu_count()} cores"
 
 
 def _curves(metrics: list[dict]) -> dict:
@@ -65,7 +86,7 @@ def result_row(run: Run, task, result, metrics: list[dict], reference: dict) -> 
         "seconds": round(result.seconds, 3),
         "training_seconds": round(result.training_seconds, 3),
         "stopped": result.stopped,
-        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "worker": f"{socket.gethostname()}:{os.getpid()} ({cpu_description()})",
         "finished": time.time(),
         "reference": reference,
         "curves": curves,
