@@ -627,6 +627,31 @@ def test_an_export_merged_into_a_new_store_gives_back_every_run(tiny_store, tmp_
     assert plain.read_text(encoding="utf-8").count("\n") == 9
 
 
+def test_a_lean_export_keeps_what_the_report_reads(tiny_store, tmp_path):
+    """--lean: each run's values along the reference plan after its last test episode only; the
+    report's figures of them (the over-estimation) come out the same, and every other column and
+    curve is the store's."""
+    from hybrid.study.report import _overestimation
+    from hybrid.study.store import export_store, merge_into
+
+    _, store, _ = tiny_store
+    full, lean = tmp_path / "full.jsonl", tmp_path / "lean.jsonl"
+    export_store(store, full)
+    export_store(store, lean, lean=True)
+    assert lean.stat().st_size < full.stat().st_size
+    assert '"steps": [' in full.read_text(encoding="utf-8")  # the iterations as differences
+    merged = Store(tmp_path / "lean.sqlite")
+    merge_into(merged, lean)
+    original = {r["key"]: r for r in store.rows()}
+    for row in merged.rows():
+        want = original[row["key"]]
+        test, want_test = row["curves"]["test"], want["curves"]["test"]
+        for name in ("values_global", "values_local"):
+            assert test.pop(name) == want_test.pop(name)[-1:]
+        assert row == want
+    assert _overestimation(merged.rows()) == _overestimation(store.rows())
+
+
 def test_a_partial_export_resumes_on_another_machine(tiny_store, tmp_path):
     """A study run in part here, exported, merged into a store elsewhere and finished there."""
     from hybrid.study.store import export_store, merge_into

@@ -172,11 +172,11 @@ def cmd_export(args) -> int:
     out = Path(args.out) if args.out else store.path.with_suffix(".jsonl.gz")
     data = {"study": spec.name if spec else None, "store": str(store.path), "out": str(out)}
     if is_parts_folder(out):
-        part, runs, held = export_parts(store, out)
+        part, runs, held = export_parts(store, out, lean=args.lean)
         data.update(part=str(part) if part else None, runs=runs, already_exported=held)
         data["bytes"] = part.stat().st_size if part else 0
     else:
-        data.update(runs=export_store(store, out), bytes=out.stat().st_size)
+        data.update(runs=export_store(store, out, lean=args.lean), bytes=out.stat().st_size)
     store.close()
     if args.json:
         print(json.dumps(data, indent=2))
@@ -276,6 +276,12 @@ def add_commands(add, task_arguments) -> None:
         "--out",
         help="the export file (default: the store's name with .jsonl.gz); a folder: the runs no part "
         "in it holds, as one new part-NNNN.jsonl.gz",
+    )
+    p.add_argument(
+        "--lean",
+        action="store_true",
+        help="the values along the reference plan of each run's last test episode only (what the report "
+        "reads), not of every test episode: about a sixth of the bytes",
     )
     p.add_argument("--quick", action="store_true", help="with `paper` or a study file: its --quick store")
     p.add_argument("--larger", action="store_true", help="with `paper`: the --larger study's store")

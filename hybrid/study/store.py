@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import sqlite3
 import time
+from itertools import accumulate, pairwise
 from pathlib import Path
 
 import numpy as np
@@ -158,8 +159,10 @@ def default_store(spec: StudySpec) -> Path:
 # columns as objects. The same store always gives the same bytes (gzip's timestamp is zero), so an
 # export can be committed next to the figures it makes and merged into a store on another machine.
 # A list of floats that are all float32 values (the network's Q estimates) is written as
-# {"f32": [...]} in float32's shortest digits, which readers widen back: the same floats, in half
-# the bytes.
+# {"f32": [...]} in float32's shortest digits, and a non-decreasing list of integers (the curves'
+# iterations) as {"steps": [first, differences...]}; readers restore both: the same values, in a
+# fraction of the bytes. ``lean`` leaves out what the report does not read, the network's values
+# along the reference plan after each test episode but the last.
 
 EXPORT_FORMAT = "hybrid-study-store"
 EXPORT_VERSION = 1
@@ -185,6 +188,8 @@ def _compact(value):
             narrow = np.asarray(value, dtype=np.float32)
             if np.array_equal(narrow.astype(np.float64), np.asarray(value), equal_nan=True):
                 return {"f32": [float(str(v)) for v in narrow]}
+        if len(value) > 1 and all(type(v) is int for v in value) and all(a <= b for a, b in pairwise(value)):
+            return {"steps": [value[0], *(b - a for a, b in pairwise(value))]}
         return [_compact(v) for v in value]
     if isinstance(value, dict):
         return {k: _compact(v) for k, v in value.items()}
@@ -195,15 +200,29 @@ def _widen(value):
     if isinstance(value, dict):
         if len(value) == 1 and "f32" in value:
             return np.asarray(value["f32"], dtype=np.float32).astype(np.float64).tolist()
+        if len(value) == 1 and "steps" in value:
+            return list(accumulate(value["steps"]))
         return {k: _widen(v) for k, v in value.items()}
     if isinstance(value, list):
         return [_widen(v) for v in value]
     return value
 
 
-def export_store(store: Store, path: str | Path, skip: frozenset[str] | set[str] = frozenset()) -> int:
+def _lean(row: dict) -> dict:
+    test = row["curves"]["test"]
+    kept = {k: test[k][-1:] for k in LEAN_CURVES if k in test}
+    return {**row, "curves": {**row["curves"], "test": {**test, **kept}}}
+
+
+LEAN_CURVES = ("values_global", "values_local")  # --lean keeps their last entry only
+
+
+def export_store(
+    store: Store, path: str | Path, skip: frozenset[str] | set[str] = frozenset(), lean: bool = False
+) -> int:
     """Write the runs of ``store`` (less the keys in ``skip``) to ``path`` (``.jsonl.gz``, or plain
-    ``.jsonl``); the runs written.
+    ``.jsonl``); the runs written. ``lean``: the values along the reference plan of each run's last
+    test episode only (all the report reads of them), not of every test episode.
 
     The file is written beside its place and moved there whole, so an export cut short never
     replaces a good one."""
@@ -223,10 +242,11 @@ def export_store(store: Store, path: str | Path, skip: frozenset[str] | set[str]
                 "version": EXPORT_VERSION,
                 "spec": spec.to_dict(),
                 "runs": len(rows),
+                "lean": lean,
             }
             out.write(json.dumps(header, sort_keys=True) + "\n")
             for row in rows:
-                out.write(json.dumps(_compact(row), sort_keys=True) + "\n")
+                out.write(json.dumps(_compact(_lean(row) if lean else row), sort_keys=True) + "\n")
         partial.replace(path)
     except OSError as exc:
         partial.unlink(missing_ok=True)
@@ -240,7 +260,7 @@ def is_parts_folder(path: str | Path) -> bool:
     return path.is_dir() or (not path.exists() and path.suffix not in (".jsonl", ".gz", ".sqlite", ".db"))
 
 
-def export_parts(store: Store, folder: str | Path) -> tuple[Path | None, int, int]:
+def export_parts(store: Store, folder: str | Path, lean: bool = False) -> tuple[Path | None, int, int]:
     """Add the runs of ``store`` that no part in ``folder`` holds as one new part,
     ``part-NNNN.jsonl.gz`` (none when every run is there already): a study exported as it grows,
     each part written once (what a version-control history keeps best).
@@ -261,7 +281,7 @@ def export_parts(store: Store, folder: str | Path) -> tuple[Path | None, int, in
         return None, 0, len(held)
     number = 1 + max((int(p.stem.split("-")[1].split(".")[0]) for p in parts), default=0)
     path = folder / f"part-{number:04d}.jsonl.gz"
-    return path, export_store(store, path, skip=held), len(held)
+    return path, export_store(store, path, skip=held, lean=lean), len(held)
 
 
 def _parts_of(folder: Path) -> list[Path]:
