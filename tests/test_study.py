@@ -721,6 +721,22 @@ def test_shards_of_a_study_on_two_machines_merge_into_the_whole_study(tiny_store
     assert "--shard must be I/N with 1 <= I <= N" in capsys.readouterr().err
 
 
+def test_the_committed_parts_of_our_paper_study_are_runs_of_the_paper_study(tmp_path):
+    """studies/paper-full/ holds our run of the paper's study, merged into a fresh store by the next
+    session: every run in it must still be a run of `hybrid study paper` (a changed TrainConfig
+    default, say, would change the keys and orphan them)."""
+    from hybrid.study.store import merge_into
+
+    folder = ROOT / "studies" / "paper-full"
+    if not folder.is_dir():
+        pytest.skip("no committed parts of the paper study in this checkout")
+    store = Store(tmp_path / "paper-full.sqlite")
+    store.bind(paper_study())
+    added, already = merge_into(store, folder)
+    assert added > 0 and already == 0
+    assert store.done_keys() <= {run.key for run in paper_study().runs()}
+
+
 def test_a_bad_export_names_its_line_and_adds_nothing(tiny_store, tmp_path):
     import gzip
 
