@@ -245,15 +245,38 @@ def test_a_batch_checkpointed_mid_run_resumes_to_the_uninterrupted_numbers(paper
     trainer.resume(finished=lambda number, result: left.append(number))
     assert trainer.iteration == 400 and len(trainer.agents) == 2
     results = trainer.run()
-    assert left == [1, 2]  # the agents that were still training
+    assert sorted(left) == [1, 2]  # the agents that were still training (they leave together)
     for config, result, want, log in zip(configs, results, expected, logs, strict=True):
         for name in ("iterations", "episodes", "stopped", "success", "first_success_iteration", "plan"):
             assert getattr(result, name) == getattr(want, name), (config.label(), name)
         number = configs.index(config)
-        assert trainer.agents_at_start[number].logger.records == log.records
+        (state,) = [a for a in trainer.agents_at_start if a.number == number]
+        assert state.logger.records == log.records
         for a, b in zip(weights(result.agent), weights(want.agent), strict=True):
             assert torch.equal(a, b)
     again = torch.load(io.BytesIO(saved["bytes"]), weights_only=False)
     again.resume(keep_numbers={2})  # only agent 2 trains on
     (only,) = [r for r in again.run() if r.config["seed"] == 5 and r.iterations == 700]
     assert only.plan == expected[2].plan
+
+
+def test_agents_with_a_target_network_lead_the_batch_and_results_keep_the_configurations_order(paper_task):
+    """The trainer puts the agents with a target network first (their values of s' are then one
+    product over the stacks' leading rows); results and callbacks still use the configurations'
+    numbers, and each agent is still its own single-agent run."""
+    base = TrainConfig(iterations=120, stop="none", max_episode_steps=40, test_every=1)
+    configs = [
+        dataclasses.replace(base, seed=0),
+        dataclasses.replace(base, seed=1, source="target", target_update=30),
+        dataclasses.replace(base, seed=2, reward="otr"),
+        dataclasses.replace(base, seed=3, source="target", target_update=40, estimate="global"),
+    ]
+    trainer = BatchedTrainer(paper_task, configs)
+    assert [a.number for a in trainer.agents] == [1, 3, 0, 2]
+    assert trainer.target_prefix == 2
+    results = trainer.run()
+    assert [r.config["seed"] for r in results] == [0, 1, 2, 3]
+    for config, result in zip(configs, results, strict=True):
+        single, _ = single_run(paper_task, config)
+        for a, b in zip(weights(single.agent), weights(result.agent), strict=True):
+            assert torch.equal(a, b)

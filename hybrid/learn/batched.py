@@ -324,9 +324,13 @@ class BatchedTrainer:
         self.reference_states = states[:-1]
         self.shared = first
 
+        # the agents with a target network first: the values of s' are then one product over the
+        # stacks' first rows (targets) and one over the rest (live), not both over all of them
+        order = sorted(range(len(configs)), key=lambda k: configs[k].source != "target")
         # the vector environments, one per reward kind; each agent owns one copy
         env_keys: dict[tuple, list[int]] = {}
-        for k, config in enumerate(configs):
+        for k in order:
+            config = configs[k]
             env_keys.setdefault(tuple(getattr(config, f) for f in ENV_FIELDS), []).append(k)
         self.envs: list[HybridVectorEnv] = []
         self.agents: list[_AgentState] = []
@@ -348,7 +352,8 @@ class BatchedTrainer:
             for copy, k in enumerate(members):
                 placement[k] = (index, copy)
         pools: dict = {}  # seed -> StartStates, found once per seed
-        for k, config in enumerate(configs):
+        for k in order:
+            config = configs[k]
             # exactly train's construction order: the torch.Generator, the numpy Generator, the walker
             generator = torch.Generator().manual_seed(config.seed)
             rng = np.random.default_rng(config.seed)
@@ -421,6 +426,10 @@ class BatchedTrainer:
         self.is_double = torch.tensor([a.config.double for a in agents], device=device)
         self.is_global = torch.tensor([a.config.estimate == "global" for a in agents], device=device)
         self.all_target = bool(self.is_target.all())
+        # how many agents lead the batch with a target network, when they do (None: mixed order)
+        flags = [a.config.source == "target" for a in agents]
+        leading = flags.index(False) if False in flags else len(flags)
+        self.target_prefix = leading if not any(flags[leading:]) else None
         self.any_double = bool(self.is_double.any())
         self.estimates = {a.config.estimate for a in agents}
         self.unmasked = np.array([a.config.mask == "none" for a in agents])
@@ -584,10 +593,24 @@ class BatchedTrainer:
             # products do not depend on the others, and the zero rows add nothing to the sums)
             live = self._live()
             q = self._forward(live, both[:, :size])
-            with torch.no_grad():
-                q_next = self._forward(live, both[:, size:])
-            online = q_next
-            if self.uses_target:
+            split = getattr(self, "target_prefix", None)  # None in a checkpoint of older code
+            if self.uses_target and not self.any_double and split is not None:
+                # each agent's s' values from its own source only: targets for the leading rows,
+                # the live weights for the rest (the products of one agent do not depend on the
+                # others', so these are the floats of the two full products below)
+                with torch.no_grad():
+                    parts = []
+                    if split:
+                        parts.append(self._forward([t[:split] for t in self.targets], both[:split, size:]))
+                    if split < k:
+                        parts.append(self._forward([t[split:] for t in live], both[split:, size:]))
+                    q_next = torch.cat(parts) if len(parts) > 1 else parts[0]
+                online = None
+            else:
+                with torch.no_grad():
+                    q_next = self._forward(live, both[:, size:])
+                online = q_next
+            if self.uses_target and online is not None:
                 with torch.no_grad():
                     q_target = self._forward(self.targets, both[:, size:])
                 q_next = torch.where(self.is_target[:, None, None], q_target, q_next)
@@ -796,7 +819,7 @@ class BatchedTrainer:
         loop_seconds = time.perf_counter() - self.loop_started
         seconds = time.perf_counter() - self.started
         out = []
-        for a in agents_at_start:
+        for a in sorted(agents_at_start, key=lambda a: a.number):  # the configurations' order
             result = a.result
             if result is None:  # left unfinished on resuming (resume's keep_numbers)
                 continue

@@ -239,9 +239,10 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
 
     The groups of the first task come first, then the next task's. Within a group, runs that take
     the same path through an update come together (the same target source, double estimate, memory
-    and estimate), so that a batch need not do the work of both paths: a batch mixing
-    target-network and trainable-target agents runs three forward passes per update where either
-    kind alone runs two. Each agent's numbers do not depend on which others share its batch."""
+    and estimate), so that a batch need not do the work of several paths (the batched learner
+    evaluates every estimate the batch's agents use, and double agents' extra pass), and runs that
+    tend to stop at similar times share a batch. Each agent's numbers do not depend on which others
+    share its batch."""
     from hybrid.learn.batched import batch_key, unsupported_options
     from hybrid.learn.config import TrainConfig
 
