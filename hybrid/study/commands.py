@@ -136,22 +136,45 @@ def _store_path(args) -> Path:
     return default_store(_spec_of(args))
 
 
-def cmd_report(args) -> int:
-    from hybrid.study.report import write_report
-    from hybrid.study.store import Store
+def _is_export(study: str) -> bool:
+    """A report's STUDY given as an export: a folder of parts, or a .jsonl(.gz) file."""
+    if study == "paper" or study.endswith(".toml"):
+        return False
+    return Path(study).is_dir() or study.endswith((".jsonl", ".jsonl.gz"))
 
-    store = Store(_store_path(args), must_exist=True)
-    spec = store.spec()
-    out = Path(args.out) if args.out else Path("reports") / (spec.name if spec else store.path.stem)
-    # the command as a reader would retype it: the store by its name, not this machine's path
-    command = (
-        f"hybrid report {store.path.name}"
-        + (f" --task {args.task}" if args.task else "")
-        + "".join(f" --within {value}" for value in args.within or ())
-        + (f" --out {args.out}" if args.out else "")
-    )
-    report = write_report(store, out, command=command, task=args.task, within=args.within)
-    store.close()
+
+def cmd_report(args) -> int:
+    import tempfile
+
+    from hybrid.study.report import write_report
+    from hybrid.study.store import Store, merge_into
+
+    with tempfile.TemporaryDirectory(prefix="hybrid-report-") as scratch:
+        if _is_export(args.study):  # read into a store of its own, here only for the report
+            store = Store(Path(scratch) / "export.sqlite")
+            merge_into(store, args.study)
+            given = Path(args.study)
+            named = given.name if given.is_absolute() else args.study  # not this machine's path
+            source = args.study
+        else:
+            store = Store(_store_path(args), must_exist=True)
+            named = store.path.name  # the store by its name, not this machine's path
+            source = None
+        spec = store.spec()
+        out = Path(args.out) if args.out else Path("reports") / (spec.name if spec else store.path.stem)
+        # the command as a reader would retype it
+        command = (
+            f"hybrid report {named}"
+            + (f" --task {args.task}" if args.task else "")
+            + "".join(f" --within {value}" for value in args.within or ())
+            + (f" --out {args.out}" if args.out else "")
+        )
+        try:
+            report = write_report(
+                store, out, command=command, task=args.task, within=args.within, source=source
+            )
+        finally:
+            store.close()
     if args.json:
         print(json.dumps(report, indent=2))
     else:
@@ -253,7 +276,11 @@ def add_commands(add, task_arguments) -> None:
     p = add(
         "report", cmd_report, "the paper's tables and figures, an ANOVA and its claims, from a study's store"
     )
-    p.add_argument("study", help="a store (.sqlite), or `paper` / a study file (its default store)")
+    p.add_argument(
+        "study",
+        help="a store (.sqlite), `paper` / a study file (its default store), or an export "
+        "(`hybrid export`'s .jsonl.gz, or a folder of its parts)",
+    )
     p.add_argument("--out", help="the report folder (default: reports/<study name>)")
     p.add_argument("--task", help="the runs of this one task only (domain/problem, as the study names it)")
     p.add_argument(

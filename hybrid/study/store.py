@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import sqlite3
 import time
+from dataclasses import replace
 from itertools import accumulate, pairwise
 from pathlib import Path
 
@@ -243,6 +244,9 @@ def export_store(
                 "spec": spec.to_dict(),
                 "runs": len(rows),
                 "lean": lean,
+                "factor_order": list(
+                    spec.factors
+                ),  # the keys are written sorted; the report keeps this order
             }
             out.write(json.dumps(header, sort_keys=True) + "\n")
             for row in rows:
@@ -298,20 +302,24 @@ def read_export(path: str | Path) -> tuple[StudySpec, list[dict]]:
         parts = _parts_of(path)
         if not parts:
             raise InputFileError(f"{path}: no export parts (part-NNNN.jsonl.gz) here")
-        spec, rows = _read_export_file(parts[0])
+        spec, rows, ordered = _read_export_file(parts[0])
         for part in parts[1:]:
-            other, more = _read_export_file(part)
-            if other != spec:
+            other, more, other_ordered = _read_export_file(part)
+            if other != spec:  # equal factors in any order
                 raise InputFileError(
                     f"{part}: a part of another study ({other.name!r}) than {parts[0].name} ({spec.name!r})",
                     hint="keep each study's parts in a folder of their own",
                 )
+            if other_ordered and not ordered:  # the first parts' headers did not keep the order
+                spec, ordered = other, True
             rows.extend(more)
         return spec, rows
-    return _read_export_file(path)
+    spec, rows, _ = _read_export_file(path)
+    return spec, rows
 
 
-def _read_export_file(path: Path) -> tuple[StudySpec, list[dict]]:
+def _read_export_file(path: Path) -> tuple[StudySpec, list[dict], bool]:
+    """(the study, its runs, whether the header gave the factors' order)."""
     from hybrid.errors import Location
     from hybrid.study.spec import run_key
 
@@ -324,6 +332,7 @@ def _read_export_file(path: Path) -> tuple[StudySpec, list[dict]]:
     rows: list[dict] = []
     spec = None
     expected = None
+    ordered: list[Path] = []
     try:
         with _open_text(path, "r", path.suffix == ".gz") as lines:
             for number, text in enumerate(lines, start=1):
@@ -348,6 +357,14 @@ def _read_export_file(path: Path) -> tuple[StudySpec, list[dict]]:
                         )
                     try:
                         spec = StudySpec.from_dict(data["spec"])
+                        order = data.get("factor_order")  # absent in the first exports
+                        if order is not None:
+                            if sorted(order) != sorted(spec.factors):
+                                raise ValueError(
+                                    f"factor_order {order} is not the factors' {list(spec.factors)}"
+                                )
+                            spec = replace(spec, factors={name: spec.factors[name] for name in order})
+                            ordered.append(path)
                     except (KeyError, TypeError, ValueError) as exc:
                         fail(f"the header's study specification is not one: {exc}", number)
                     expected = {run.key for run in spec.runs()}
@@ -374,7 +391,7 @@ def _read_export_file(path: Path) -> tuple[StudySpec, list[dict]]:
         ) from None
     if spec is None:
         raise InputFileError(f"{path}: the export is empty", hint="give a file that `hybrid export` wrote")
-    return spec, rows
+    return spec, rows, bool(ordered)
 
 
 def merge_into(store: Store, source: str | Path) -> tuple[int, int]:
