@@ -600,6 +600,10 @@ def test_hybrid_study_and_report_from_the_command_line(tiny_store, tmp_path, cap
     assert task["runs"] == 8 and task["agent_iterations"] == sum(r["iterations"] for r in store.rows())
     assert task["at_cap"] == sum(r["iterations"] >= 300 for r in store.rows())
     assert f"| {task['task']} | 8 | " in (out / "report.md").read_text(encoding="utf-8")
+    from hybrid.study.job import cpu_description
+
+    assert report["trained_on"] == [{"cpu": cpu_description(), "runs": 8}]  # this machine's CPU
+    assert f"Trained on: {cpu_description()} (8 runs)." in (out / "report.md").read_text(encoding="utf-8")
     assert {c["verdict"] for c in report["claims"]} <= {"holds", "does not hold", "not testable"}
 
 
@@ -650,7 +654,6 @@ def test_an_export_merged_into_a_new_store_gives_back_every_run(tiny_store, tmp_
     assert plain.read_text(encoding="utf-8").count("\n") == 9
 
 
-
 def test_exports_keep_the_order_of_the_factors(tiny_store, tmp_path):
     """The header's keys are sorted, its factor_order is the study's; a first-version export,
     without it, reads with the factors sorted, and in a folder a later part's order wins."""
@@ -672,6 +675,7 @@ def test_exports_keep_the_order_of_the_factors(tiny_store, tmp_path):
     (folder / "part-0002.jsonl").write_text("\n".join([lines[0], *lines[4:]]) + "\n", encoding="utf-8")
     read, rows = read_export(folder)
     assert list(read.factors) == list(spec.factors) and len(rows) == 8
+
 
 def test_a_lean_export_keeps_what_the_report_reads(tiny_store, tmp_path):
     """--lean: each run's values along the reference plan after its last test episode only; the

@@ -22,6 +22,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 import time
 import warnings
 from collections.abc import Sequence
@@ -632,6 +633,26 @@ def _anova_markdown(result: dict) -> list[str]:
     return [*lines, ""]
 
 
+def trained_on(rows: Sequence[dict]) -> list[dict]:
+    """The CPUs the runs were trained on, as their rows' ``worker`` names them (``host:pid (CPU)``;
+    rows stored before the CPU was recorded count as None), most runs first."""
+    counts: dict[str | None, int] = {}
+    for row in rows:
+        match = re.search(r"\((.+)\)\s*$", row.get("worker") or "")
+        cpu = match.group(1) if match else None
+        counts[cpu] = counts.get(cpu, 0) + 1
+    return [{"cpu": cpu, "runs": n} for cpu, n in sorted(counts.items(), key=lambda item: -item[1])]
+
+
+def _trained_on_text(cpus: list[dict]) -> str:
+    named = [c for c in cpus if c["cpu"] is not None]
+    parts = [f"{c['cpu'] if c['cpu'] else 'CPU not recorded'} ({c['runs']} runs)" for c in cpus]
+    text = "Trained on: " + "; ".join(parts) + "."
+    if len(named) > 1:
+        text += " A run's floats depend on the CPU's arithmetic, so runs of one seed differ between them."
+    return text
+
+
 def write_report(
     store: Store,
     out: str | Path,
@@ -713,6 +734,7 @@ def write_report(
             files.append(name)
 
     speeds = frame["speed"].dropna()
+    cpus = trained_on(rows)
     md = [
         f"# Study report: {spec.name}",
         "",
@@ -720,6 +742,8 @@ def write_report(
         f"{len(rows)} of {expected} runs ({len(spec.configurations())} configurations x {spec.trials} trial(s) x "
         f"{len(spec.tasks)} task(s); cap {spec.iterations:,} iterations; stop rule {spec.stop})"
         + (f"; the runs of {task} only." if task else "."),
+        "",
+        _trained_on_text(cpus),
         "",
         _success_text(steps, tasks)
         + "Learning speed: the iteration of the first such episode, over the runs that had one. "
@@ -869,6 +893,7 @@ def write_report(
         "tasks": per_task,
         "configurations": configs,
         "overestimation": overestimate,
+        "trained_on": cpus,
     }
     (out / "report.json").write_text(json.dumps(report, indent=2, default=str) + "\n", encoding="utf-8")
     return report
