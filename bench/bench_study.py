@@ -287,7 +287,8 @@ def docs_table(data: dict) -> str:
     verdict = "within" if q["wall_s"] <= q["target_s"] else "over"
     return "\n".join(
         [
-            f"Command: `nice -n 10 .venv/bin/python bench/bench_study.py --report` ({data['date']}, {data['machine']}). "
+            f"Command: `nice -n 10 .venv/bin/python bench/bench_study.py{' --report' if data.get('report') else ''}` "
+            f"({data['date']}, {data['machine']}). "
             f"`hybrid study paper --quick --workers {q['workers']} --executor {q['executor']}`: the paper's 64 "
             "configurations x 1 trial x 2 tasks (boil-water-paper, make-ramen-paper), cap 3,000 iterations, stop at "
             "the first optimal test episode; "
@@ -388,6 +389,7 @@ def main() -> int:
             "date": time.strftime("%Y-%m-%d"),
             "machine": f"{cpu_description()}, Python {platform.python_version()}",
             "quick": measure(store, args.workers, args.kill_fraction, args.executor),
+            "report": bool(args.report),  # whether docs/study/quick was written from this run's store
         }
         if RESULTS.exists() and "compare" in (previous := json.loads(RESULTS.read_text())):
             data["compare"] = previous["compare"]  # a measurement of its own (--compare), with its date
