@@ -1098,3 +1098,18 @@ def test_ray_runs_a_study_into_the_same_store_and_survives_a_killed_worker(tmp_p
     # the same study file and store with the local pool: nothing left to run
     again = subprocess.run([*command[:7], "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert json.loads(again.stdout)["ran"] == 0
+
+
+def test_welch_tests_of_a_level_whose_values_are_all_equal_warn_nothing():
+    """A level that succeeded in every run against one that did not: a valid test, and scipy's
+    precision warning about the constant group stays out of the report's output."""
+    import warnings
+
+    import numpy as np
+
+    from hybrid.study.report import _welch
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        t, p = _welch(np.ones(40), np.array([1.0, 0.0] * 20))
+    assert t > 0 and 0 < p < 0.01

@@ -234,9 +234,18 @@ def anova(frame, factors: list[str], response: str) -> dict:
     return {"terms": [], "note": f"the model of {response} has no residual degrees of freedom"}
 
 
+def _welch(x, y) -> tuple[float, float]:
+    """Welch's t-test; scipy's warning of a group whose values are all equal (a success rate of
+    1 in a level, say: the test stays valid) is not shown."""
+    from scipy import stats
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Precision loss occurred", category=RuntimeWarning)
+        return stats.ttest_ind(x, y, equal_var=False)
+
+
 def post_hoc(frame, factors: list[str], response: str) -> list[dict]:
     """Welch t-tests between every pair of levels of every factor; Bonferroni over all of them."""
-    from scipy import stats
 
     data = frame.dropna(subset=[response])
     tests = []
@@ -248,7 +257,7 @@ def post_hoc(frame, factors: list[str], response: str) -> list[dict]:
             if x.var() == 0 and y.var() == 0:
                 t, p = (0.0, 1.0) if x.mean() == y.mean() else (math.inf, 0.0)
             else:
-                t, p = stats.ttest_ind(x, y, equal_var=False)
+                t, p = _welch(x, y)
             tests.append(
                 {
                     "factor": factor,
@@ -350,7 +359,6 @@ def check_claims(
 
 def _overestimation(rows: list[dict]) -> dict | None:
     """Per run: the mean of (last test's V estimate - exact V) along the reference states."""
-    from scipy import stats
 
     errors: dict[str, list[float]] = {"global": [], "local": []}
     for row in rows:
@@ -361,7 +369,7 @@ def _overestimation(rows: list[dict]) -> dict | None:
             errors[estimate].append(float(np.mean(np.asarray(values[-1]) - np.asarray(exact))))
     if len(errors["global"]) < 2 or len(errors["local"]) < 2:
         return None
-    t, p = stats.ttest_ind(errors["global"], errors["local"], equal_var=False)
+    t, p = _welch(errors["global"], errors["local"])
     return {
         "global": float(np.mean(errors["global"])),
         "local": float(np.mean(errors["local"])),
