@@ -145,6 +145,19 @@ def test_the_cli_reports_a_bad_study_file_without_a_traceback(tmp_path, capsys):
 # -- the store --------------------------------------------------------------------------------
 
 
+# What a run learned: the fields two executions of one run must agree on, bit for bit.
+LEARNED = ("curves", "reference", "first_optimal_iteration", "iterations", "episodes", "stopped", "success")
+
+
+def _assert_learned_the_same(got: dict, want: dict) -> None:
+    """``got`` and ``want`` map keys to result rows: the same keys, and per key the same
+    learning outcome (not the timing and worker columns, which differ by execution)."""
+    assert got.keys() == want.keys()
+    for key, row in got.items():
+        for field in LEARNED:
+            assert row[field] == want[key][field], (row["label"], field)
+
+
 def _row(key: str, **changes) -> dict:
     row = {
         "key": key,
@@ -292,11 +305,9 @@ def test_the_batched_executor_gives_the_single_agent_rows(tiny_store):
     spec, store, _ = tiny_store
     groups = batches(spec.runs(), 40)
     assert [len(g) for g in groups] == [8]
-    stored = {r["key"]: r for r in store.rows()}
-    for row in execute_batch(groups[0]):
-        single = stored[row["key"]]
-        for field in ("curves", "reference", "first_optimal_iteration", "iterations", "episodes", "stopped"):
-            assert row[field] == single[field], field
+    _assert_learned_the_same(
+        {r["key"]: r for r in execute_batch(groups[0])}, {r["key"]: r for r in store.rows()}
+    )
 
 
 def test_the_batched_executor_streams_each_row_as_its_run_leaves_the_batch(tiny_store, tmp_path):
@@ -521,18 +532,8 @@ def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path, capsys):
     )
     assert {r["key"] for r in rows} >= jobs[0][2]
     assert not Path(path).exists() and not Path(path).with_suffix(".json").exists()
-    fields = (
-        "curves",
-        "reference",
-        "first_optimal_iteration",
-        "iterations",
-        "episodes",
-        "stopped",
-        "success",
-    )
-    for row in rows:
-        for field in fields:
-            assert row[field] == want[row["key"]][field], (row["label"], field)
+    resumed = {r["key"]: r for r in rows}
+    _assert_learned_the_same(resumed, {key: want[key] for key in resumed})
     assert executor.jobs(group) == [(group, path, None)]  # nothing saved: the group starts afresh
     Path(path).write_bytes(b"not a checkpoint")  # a damaged file: a warning, and a fresh start
     rows = execute_batch(group, checkpoint=path, checkpoint_every=3600)
@@ -565,20 +566,7 @@ def test_a_batched_study_killed_mid_batch_goes_on_from_its_checkpoint(tmp_path):
     from hybrid.study.job import execute_batch
 
     want = {r["key"]: r for group in batches(load_study(study).runs(), 4) for r in execute_batch(group)}
-    got = {r["key"]: r for r in Store(store).rows()}
-    assert got.keys() == want.keys()
-    fields = (
-        "curves",
-        "reference",
-        "first_optimal_iteration",
-        "iterations",
-        "episodes",
-        "stopped",
-        "success",
-    )
-    for key, row in got.items():
-        for field in fields:
-            assert row[field] == want[key][field], (row["label"], field)
+    _assert_learned_the_same({r["key"]: r for r in Store(store).rows()}, want)
 
 
 def test_hybrid_study_and_report_from_the_command_line(tiny_store, tmp_path, capsys):
