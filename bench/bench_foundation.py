@@ -355,9 +355,9 @@ def markdown(report) -> str:
     return "\n".join(lines)
 
 
-def write_docs(table: str, section: str = "foundation") -> None:
-    """Replace the text between the section's markers in docs/benchmarks.md."""
-    path = ROOT / "docs" / "benchmarks.md"
+def write_docs(table: str, section: str = "foundation", path: Path = ROOT / "docs" / "benchmarks.md") -> None:
+    """Replace the text between the section's markers in ``path`` (docs/benchmarks.md unless
+    given); a file or a section that is not there yet is added."""
     start, end = f"<!-- {section}:start -->", f"<!-- {section}:end -->"
     text = path.read_text() if path.exists() else f"# Benchmarks\n\n{start}\n{end}\n"
     if start not in text:
@@ -365,6 +365,14 @@ def write_docs(table: str, section: str = "foundation") -> None:
     head, rest = text.split(start, 1)
     _, tail = rest.split(end, 1)
     path.write_text(f"{head}{start}\n{table}\n{end}{tail}")
+
+
+def veil500_folder(given: str | Path | None) -> Path:
+    """Where the benchmarks read VEIL-500: ``given`` (--corpus), else $HYBRID_VEIL500, else
+    ../shared/data/veil500 beside the project."""
+    from hybrid.intent.corpora import ENVIRONMENT_VARIABLE
+
+    return Path(given or os.environ.get(ENVIRONMENT_VARIABLE) or ROOT.parent / "shared" / "data" / "veil500")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import sys
 import time
@@ -26,8 +25,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
-from hybrid.intent.corpora import ENVIRONMENT_VARIABLE, Corpus, builtin_corpus, read_veil500  # noqa: E402
+from bench_foundation import veil500_folder  # noqa: E402
+
+from hybrid.intent.corpora import Corpus, builtin_corpus, read_veil500  # noqa: E402
 from hybrid.intent.evaluate import cross_validate, environment_split, plot_confusion  # noqa: E402
 from hybrid.intent.models import MODELS  # noqa: E402
 
@@ -151,7 +153,7 @@ def main() -> int:
         write_docs(json.loads(RESULTS.read_text(encoding="utf-8"))["results"])
         return 0
     IMAGES.mkdir(parents=True, exist_ok=True)
-    path = args.corpus or os.environ.get(ENVIRONMENT_VARIABLE) or ROOT.parent / "shared" / "data" / "veil500"
+    path = veil500_folder(args.corpus)
     results = []
     if (Path(path) / "data.xml").is_file() or Path(path).is_file():
         results.append(measure(read_veil500(path), "veil500", args.seeds))

@@ -17,7 +17,6 @@ import argparse
 import json
 import os
 import platform
-import re
 import sys
 import tempfile
 import time
@@ -26,6 +25,10 @@ from statistics import median
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_foundation import veil500_folder  # noqa: E402
+from bench_foundation import write_docs as write_section  # noqa: E402
 
 from hybrid.intent.corpora import ENVIRONMENT_VARIABLE  # noqa: E402
 
@@ -165,10 +168,7 @@ def docs_section(results: dict) -> str:
 
 
 def write_docs(results: dict) -> None:
-    text = DOCS.read_text(encoding="utf-8")
-    section = f"<!-- veil500:start -->\n{docs_section(results)}\n<!-- veil500:end -->"
-    text = re.sub(r"<!-- veil500:start -->.*<!-- veil500:end -->", lambda _: section, text, flags=re.S)
-    DOCS.write_text(text, encoding="utf-8")
+    write_section(docs_section(results), "veil500", DOCS)
 
 
 def main() -> int:
@@ -182,9 +182,7 @@ def main() -> int:
     if args.docs_only:
         write_docs(json.loads(RESULTS.read_text(encoding="utf-8")))
         return 0
-    corpus = Path(
-        args.corpus or os.environ.get(ENVIRONMENT_VARIABLE) or ROOT.parent / "shared" / "data" / "veil500"
-    )
+    corpus = veil500_folder(args.corpus)
     if not (corpus / "data.xml").is_file():
         print(
             f"VEIL-500 not found at {corpus}: give --corpus PATH or ${ENVIRONMENT_VARIABLE}", file=sys.stderr

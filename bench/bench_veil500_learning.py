@@ -34,6 +34,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 sys.path.insert(0, str(ROOT / "bench"))
+from bench_foundation import veil500_folder  # noqa: E402
+from bench_foundation import write_docs as write_section  # noqa: E402
 from bench_learning import _quartiles  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "veil500_learning.jsonl"
@@ -68,12 +70,6 @@ GROUPS: dict[str, dict] = {
     "sb3-maskable-ppo": {},
 }
 BATCHABLE = {"default", "default-tensor"}
-
-
-def corpus_folder(given: str | None) -> Path:
-    if given:
-        return Path(given)
-    return Path(os.environ.get("HYBRID_VEIL500", ROOT.parent / "shared" / "data" / "veil500"))
 
 
 def objective_goal(task, name: str) -> tuple[int, int] | None:
@@ -250,6 +246,10 @@ def summarise() -> dict:
         "machine": f"{platform.machine()}, Python {platform.python_version()}, {os.cpu_count()} cores",
         "results": out,
     }
+    if SUMMARY.is_file():  # the same figures summarised again keep the date and machine they were measured on
+        before = json.loads(SUMMARY.read_text())
+        if before.get("results") == out:
+            data.update(date=before["date"], machine=before["machine"])
     SUMMARY.write_text(json.dumps(data, indent=2) + "\n")
     return data
 
@@ -299,13 +299,7 @@ def docs_section(data: dict) -> str:
 
 
 def write_docs(section: str) -> None:
-    text = DOCS.read_text()
-    start, end = MARKERS
-    if start not in text:
-        text = text.rstrip("\n") + f"\n\n{start}\n{end}\n"
-    head, rest = text.split(start, 1)
-    _, tail = rest.split(end, 1)
-    DOCS.write_text(f"{head}{start}\n{section}\n{end}{tail}")
+    write_section(section, "veil500-learning", DOCS)
 
 
 def main() -> int:
@@ -329,7 +323,7 @@ def main() -> int:
     parser.add_argument("--summary", action="store_true", help="only rewrite the summary and the docs")
     args = parser.parse_args()
     if not args.summary:
-        corpus = corpus_folder(args.corpus)
+        corpus = veil500_folder(args.corpus)
         if not (corpus / "data.xml").exists():
             print(f"no VEIL-500 corpus at {corpus}: give --corpus or set HYBRID_VEIL500", file=sys.stderr)
             return 3

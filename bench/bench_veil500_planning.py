@@ -29,42 +29,46 @@ from statistics import median
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_foundation import veil500_folder  # noqa: E402
+from bench_foundation import write_docs as write_section  # noqa: E402
 
 from hybrid.intent.corpora import ENVIRONMENT_VARIABLE  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "veil500_planning.json"
 
 
-def corpus_folder(given: str | None) -> Path:
-    if given:
-        return Path(given)
-    if os.environ.get(ENVIRONMENT_VARIABLE):
-        return Path(os.environ[ENVIRONMENT_VARIABLE])
-    return ROOT.parent / "shared" / "data" / "veil500"
+def import_rooms(corpus: Path, folder: Path):
+    """Import the corpus under ``folder`` and replay its sequences with implied moves: each
+    room's cached load in CPU seconds (the cache is filled first), the replay, and the
+    distinct (room, goal) searches the sequences give."""
+    from hybrid.model import load_task
+    from hybrid.veil500.goals import distinct_goals
+    from hybrid.veil500.importer import import_corpus
+    from hybrid.veil500.replay import replay_import
+
+    imported = import_corpus(corpus, folder / "import")
+    cached_load: dict[str, float] = {}
+    for room in imported.rooms:
+        files = (imported.folder / "domain.pddl", imported.folder / "problems" / f"{room}.pddl")
+        load_task(*files)  # fills the cache
+        began = time.process_time()
+        load_task(*files)
+        cached_load[room] = time.process_time() - began
+    replay = replay_import(imported.folder, implied_moves=True)
+    return cached_load, replay, distinct_goals(replay)
 
 
 def measure(corpus: Path, limit: float, heuristic: str) -> dict:
     from tqdm import tqdm
 
-    from hybrid.model import load_task
     from hybrid.objectives import with_goal
     from hybrid.planning.planner import Limits, astar
-    from hybrid.veil500.goals import distinct_goals
-    from hybrid.veil500.importer import import_corpus
-    from hybrid.veil500.replay import replay_import
 
     with tempfile.TemporaryDirectory(prefix="hybrid-veil500-planning-") as folder:
         os.environ["HYBRID_CACHE_DIR"] = str(Path(folder) / "cache")
-        imported = import_corpus(corpus, Path(folder) / "import")
-        cached_load: dict[str, float] = {}
-        for room in imported.rooms:
-            files = (imported.folder / "domain.pddl", imported.folder / "problems" / f"{room}.pddl")
-            load_task(*files)  # fills the cache
-            began = time.process_time()
-            load_task(*files)
-            cached_load[room] = time.process_time() - began
-        replay = replay_import(imported.folder, implied_moves=True)
-        searches = distinct_goals(replay)
+        cached_load, replay, searches = import_rooms(corpus, Path(folder))
         rows = []
         for (room, goal), objective in tqdm(
             sorted(searches.items()), desc="searches", unit="search", disable=not sys.stderr.isatty()
@@ -144,7 +148,7 @@ def main(argv=None) -> int:
     if args.docs_only:
         write_docs(markdown(json.loads(args.out.read_text())))
         return 0
-    corpus = corpus_folder(args.corpus)
+    corpus = veil500_folder(args.corpus)
     if not (corpus / "data.xml").is_file():
         print(f"no VEIL-500 corpus at {corpus} (give --corpus or ${ENVIRONMENT_VARIABLE})", file=sys.stderr)
         return 3
@@ -158,10 +162,7 @@ def main(argv=None) -> int:
 
 def write_docs(table: str) -> None:
     """The table goes into docs/benchmarks.md between the veil500-planning markers."""
-    sys.path.insert(0, str(ROOT / "bench"))
-    from bench_foundation import write_docs as replace_section
-
-    replace_section(table, "veil500-planning")
+    write_section(table, "veil500-planning")
 
 
 if __name__ == "__main__":

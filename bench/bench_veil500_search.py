@@ -32,19 +32,15 @@ from statistics import median
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_foundation import veil500_folder  # noqa: E402
+from bench_veil500_planning import import_rooms  # noqa: E402
 
 from hybrid.intent.corpora import ENVIRONMENT_VARIABLE  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "veil500_search.json"
 BASELINE = "5e84a11"
-
-
-def corpus_folder(given: str | None) -> Path:
-    if given:
-        return Path(given)
-    if os.environ.get(ENVIRONMENT_VARIABLE):
-        return Path(os.environ[ENVIRONMENT_VARIABLE])
-    return ROOT.parent / "shared" / "data" / "veil500"
 
 
 def baseline_planner(revision: str, folder: Path):
@@ -74,26 +70,13 @@ def baseline_planner(revision: str, folder: Path):
 def measure(corpus: Path, revision: str, limit: float, only: int | None) -> dict:
     from tqdm import tqdm
 
-    from hybrid.model import load_task
     from hybrid.objectives import with_goal
     from hybrid.planning import planner as current
-    from hybrid.veil500.goals import distinct_goals
-    from hybrid.veil500.importer import import_corpus
-    from hybrid.veil500.replay import replay_import
 
     with tempfile.TemporaryDirectory(prefix="hybrid-veil500-search-") as folder:
         os.environ["HYBRID_CACHE_DIR"] = str(Path(folder) / "cache")
         old = baseline_planner(revision, Path(folder))
-        imported = import_corpus(corpus, Path(folder) / "import")
-        cached_load: dict[str, float] = {}
-        for room in imported.rooms:
-            files = (imported.folder / "domain.pddl", imported.folder / "problems" / f"{room}.pddl")
-            load_task(*files)  # fills the cache
-            began = time.process_time()
-            load_task(*files)
-            cached_load[room] = time.process_time() - began
-        replay = replay_import(imported.folder, implied_moves=True)
-        searches = distinct_goals(replay)
+        cached_load, replay, searches = import_rooms(corpus, Path(folder))
         chosen = sorted(searches.items())[:only]
         rows = []
         for (room, goal), objective in tqdm(
@@ -163,7 +146,7 @@ def main(argv=None) -> int:
     parser.add_argument("--only", type=int, help="the first N searches only")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
-    corpus = corpus_folder(args.corpus)
+    corpus = veil500_folder(args.corpus)
     if not (corpus / "data.xml").is_file():
         print(f"no VEIL-500 corpus at {corpus} (give --corpus or ${ENVIRONMENT_VARIABLE})", file=sys.stderr)
         return 3
