@@ -367,6 +367,17 @@ def write_docs(table: str, section: str = "foundation", path: Path = ROOT / "doc
     path.write_text(f"{head}{start}\n{table}\n{end}{tail}")
 
 
+def keep_measured_date(data: dict, path: Path) -> dict:
+    """``data`` (a summary about to be written to ``path``), with the date and machine of the
+    summary already there when its results are the same: figures summarised again keep the
+    date they were measured on."""
+    if path.is_file():
+        before = json.loads(path.read_text())
+        if before.get("results") == data["results"]:
+            return {**data, "date": before["date"], "machine": before["machine"]}
+    return data
+
+
 def veil500_folder(given: str | Path | None) -> Path:
     """Where the benchmarks read VEIL-500: ``given`` (--corpus), else $HYBRID_VEIL500, else
     ../shared/data/veil500 beside the project."""

@@ -251,6 +251,9 @@ def summarise() -> dict:
         "machine": f"{platform.machine()}, Python {platform.python_version()}",
         "results": out,
     }
+    from bench_foundation import keep_measured_date
+
+    data = keep_measured_date(data, SUMMARY)
     SUMMARY.write_text(json.dumps(data, indent=2) + "\n")
     return data
 
@@ -266,7 +269,7 @@ def docs_table(data: dict) -> str:
     caps = ", ".join(f"{c:,}" for c in cap_values) or "?"
     cap_flag = str(cap_values[0]) if len(cap_values) == 1 else "N"
     lines = [
-        f"Command: `.venv/bin/python bench/bench_learning.py --cap {cap_flag}` (latest summary {data['date']}). "
+        f"Command: `.venv/bin/python bench/bench_learning.py --cap {cap_flag}` (figures of {data['date']}). "
         "Each row: runs over seeds 0..n-1, each stopped at its first optimal test episode or at the cap of "
         f"{caps} iterations; success: some greedy test episode reached the goal; optimal: one did in the "
         "planner's optimal length (the paper's success); iterations as "

@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 sys.path.insert(0, str(ROOT / "bench"))
-from bench_foundation import veil500_folder  # noqa: E402
+from bench_foundation import keep_measured_date, veil500_folder  # noqa: E402
 from bench_foundation import write_docs as write_section  # noqa: E402
 from bench_learning import _quartiles  # noqa: E402
 
@@ -246,10 +246,7 @@ def summarise() -> dict:
         "machine": f"{platform.machine()}, Python {platform.python_version()}, {os.cpu_count()} cores",
         "results": out,
     }
-    if SUMMARY.is_file():  # the same figures summarised again keep the date and machine they were measured on
-        before = json.loads(SUMMARY.read_text())
-        if before.get("results") == out:
-            data.update(date=before["date"], machine=before["machine"])
+    data = keep_measured_date(data, SUMMARY)
     SUMMARY.write_text(json.dumps(data, indent=2) + "\n")
     return data
 
