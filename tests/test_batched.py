@@ -260,6 +260,61 @@ def test_a_batch_checkpointed_mid_run_resumes_to_the_uninterrupted_numbers(paper
     assert only.plan == expected[2].plan
 
 
+def test_a_stop_request_saves_the_checkpoint_at_the_iterations_end_and_stops(paper_task):
+    """request_checkpoint_stop (a study worker's SIGTERM): the looping trainer saves its checkpoint
+    at the end of that iteration, however far off the next periodic one is, and stops with
+    StoppedAfterCheckpoint (exit code 143); the checkpoint resumes to the uninterrupted numbers,
+    and the request is spent (a later run trains to its end). With no checkpointing trainer
+    looping, the request says so (the caller may exit at once)."""
+    import io
+
+    from hybrid.learn.batched import StoppedAfterCheckpoint, request_checkpoint_stop
+
+    base = TrainConfig(max_episode_steps=40, test_every=1, iterations=500, stop="none")
+    configs = [dataclasses.replace(base, seed=7), dataclasses.replace(base, seed=8, memory="per")]
+    expected = train_batched(paper_task, configs)
+
+    saved = []
+    trainer = BatchedTrainer(paper_task, configs, loggers=[Requesting(), MemoryLog()])
+    trainer.set_checkpoint(lambda t: saved.append((t.iteration, _pickled(t))), every=3600.0)
+    with pytest.raises(StoppedAfterCheckpoint) as stopped:
+        trainer.run()
+    assert stopped.value.code == 143
+    ((at, pickled),) = saved
+    assert 0 < at < 500 and at == trainer.iteration
+    assert not request_checkpoint_stop()  # no trainer is looping now: nothing is asked
+    resumed = torch.load(io.BytesIO(pickled), weights_only=False)
+    resumed.resume()
+    for result, want in zip(resumed.run(), expected, strict=True):
+        assert (result.iterations, result.episodes, result.plan) == (
+            want.iterations,
+            want.episodes,
+            want.plan,
+        )
+        for a, b in zip(weights(result.agent), weights(want.agent), strict=True):
+            assert torch.equal(a, b)
+
+
+class Requesting(MemoryLog):
+    """Asks for a checkpoint and stop when its agent's third episode ends (a module's class: the
+    trainer's checkpoint pickles its loggers)."""
+
+    def log(self, record: dict) -> None:
+        from hybrid.learn.batched import request_checkpoint_stop
+
+        super().log(record)
+        if record["kind"] == "train" and record["episode"] == 3:
+            assert request_checkpoint_stop()
+
+
+def _pickled(trainer) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    torch.save(trainer, buffer)
+    return buffer.getvalue()
+
+
 def test_agents_with_a_target_network_lead_the_batch_and_results_keep_the_configurations_order(paper_task):
     """The trainer puts the agents with a target network first (their values of s' are then one
     product over the stacks' leading rows); results and callbacks still use the configurations'

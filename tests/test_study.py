@@ -569,6 +569,50 @@ def test_a_batched_study_killed_mid_batch_goes_on_from_its_checkpoint(tmp_path):
     _assert_learned_the_same({r["key"]: r for r in Store(store).rows()}, want)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_an_interrupted_batched_study_saves_its_batches_in_flight(tmp_path, signum):
+    """Ctrl-C or SIGTERM to `hybrid study` while its batches train: each worker saves its batch at
+    the end of the iteration (not at the next periodic checkpoint, seconds away), the study exits
+    130 and says so, and the next call goes on from the saved batches to the rows an
+    uninterrupted batch gives."""
+    import torch
+
+    from hybrid.study.executors import batches
+    from hybrid.study.job import execute_batch
+
+    study = tiny_file(tmp_path, cap=4000, trials=2)
+    store = tmp_path / "stopped.sqlite"
+    folder = tmp_path / "stopped.sqlite.inflight"
+    command = _study_command(study, store, "--executor", "batched", "--batch", "4", "--checkpoint-every", "5")
+    process = subprocess.Popen(
+        command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        _wait_for(lambda: len(list(folder.glob("*.json"))) == 2, 240, "a periodic checkpoint of each batch")
+        periodic = {
+            p.name: torch.load(p, weights_only=False)["trainer"].iteration for p in folder.glob("*.pt")
+        }
+        signalled = time.time()
+        process.send_signal(signum)
+        _, err = process.communicate(timeout=120)
+    finally:
+        process.kill()
+        process.wait()
+    assert process.returncode == 130, err
+    assert f"2 batches in flight are saved in {folder}" in err and "Traceback" not in err
+    for saved in folder.glob("*.pt"):
+        assert saved.stat().st_mtime > signalled  # saved on the signal, not by the periodic clock
+        assert torch.load(saved, weights_only=False)["trainer"].iteration >= periodic[saved.name]
+    finished = subprocess.run([*command, "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert finished.returncode == 0, finished.stderr
+    assert f"runs go on from the checkpoints of 2 batches in {folder}" in finished.stderr
+    outcome = json.loads(finished.stdout)
+    assert outcome["complete"] and outcome["duplicates"] == 0
+    want = {r["key"]: r for group in batches(load_study(study).runs(), 4) for r in execute_batch(group)}
+    _assert_learned_the_same({r["key"]: r for r in Store(store).rows()}, want)
+
+
 def test_hybrid_study_and_report_from_the_command_line(tiny_store, tmp_path, capsys):
     _, store, _ = tiny_store
     assert main(["study", str(tiny_file(tmp_path)), "--store", str(store.path), "--json"]) == 0
@@ -928,7 +972,7 @@ def test_a_report_of_one_task_of_the_study(tmp_path, capsys):
     assert one["runs"] == 80 and one["expected_runs"] == 80 and one["task"] == tasks[1]
     assert [t["task"] for t in one["tasks"]] == [tasks[1]]
     text = (tmp_path / "one" / "report.md").read_text(encoding="utf-8")
-    assert f"the runs of {tasks[1]} only" in text and f"--task {tasks[1]}" in text
+    assert f"80 of the 80 runs of {tasks[1]}, in a study of " in text and f"--task {tasks[1]}" in text
     assert "pool the tasks" not in text and "pool the tasks" in (tmp_path / "both" / "report.md").read_text()
     assert main(["report", str(store.path), "--task", "kitchen/boil", "--json"]) == 2
     assert "its tasks: kitchen/boil-water-paper, kitchen/make-ramen-paper" in capsys.readouterr().out

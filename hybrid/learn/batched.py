@@ -85,6 +85,27 @@ SHARED_FIELDS = (
 ENV_FIELDS = ("reward",)
 
 
+class StoppedAfterCheckpoint(SystemExit):
+    """Raised out of :meth:`BatchedTrainer.run` once it has saved its checkpoint after
+    :func:`request_checkpoint_stop`. A SystemExit, so that a process pool's worker exits with it
+    (quietly, with the code) rather than report it as its task's error."""
+
+
+STOPPED_AFTER_CHECKPOINT = (
+    143  # the exit code: 128 + SIGTERM, the signal that asks for it in a study's workers
+)
+_stop = {"requested": False, "looping": 0}  # this process's stop request; trainers in a checkpointing loop
+
+
+def request_checkpoint_stop() -> bool:
+    """Ask every :class:`BatchedTrainer` looping in this process with a checkpoint set to save it
+    at the end of its current iteration and stop (:class:`StoppedAfterCheckpoint`). Safe to call
+    from a signal handler (it only sets a flag). False when no such trainer is looping: nothing
+    would be saved, nothing is asked, and the caller may stop at once."""
+    _stop["requested"] = _stop["looping"] > 0
+    return _stop["requested"]
+
+
 class Logger(Protocol):
     """Where an agent's records go (a :class:`~hybrid.learn.runs.RunFolder`, a :class:`MemoryLog`)."""
 
@@ -737,6 +758,8 @@ class BatchedTrainer:
         )
         iteration = self.iteration
         checkpointed_at = time.perf_counter()
+        looping = self.checkpoint is not None
+        _stop["looping"] += looping
         try:
             while self.agents:
                 k = len(self.agents)
@@ -804,17 +827,21 @@ class BatchedTrainer:
                 if (
                     self.checkpoint is not None
                     and self.agents
-                    and time.perf_counter() - checkpointed_at >= self.checkpoint_every
+                    and (_stop["requested"] or time.perf_counter() - checkpointed_at >= self.checkpoint_every)
                 ):
                     self._report_progress()  # what the checkpoint holds is reported
                     self.checkpoint(self)
                     checkpointed_at = time.perf_counter()
+                    if _stop["requested"]:
+                        _stop["requested"] = False  # answered
+                        raise StoppedAfterCheckpoint(STOPPED_AFTER_CHECKPOINT)
         except KeyboardInterrupt:
             for i in range(len(self.agents)):
                 if self.agents[i].result is None:  # not those that left just before the interrupt
                     self.agents[i].stopped = "interrupted"
                     self._finish(i, iteration)
         finally:
+            _stop["looping"] -= looping
             bar.close()
         loop_seconds = time.perf_counter() - self.loop_started
         seconds = time.perf_counter() - self.started

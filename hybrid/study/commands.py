@@ -5,13 +5,15 @@ STUDY`` and ``hybrid merge SOURCE ... --into STORE``.
 text or, with ``--json``, one JSON object. Exit codes: 0 done (``study``: every run of the study is
 in the store), 2 a bad option or study file (the file and line are named), or a merge of another
 study's runs, 3 a store or export that cannot be read (a damaged export's file and line are named),
-130 interrupted (what finished is stored; run the same command again to go on).
+130 interrupted by Ctrl-C or SIGTERM (what finished is stored, batches in flight are saved; run the
+same command again to go on).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -67,6 +69,11 @@ def cmd_study(args) -> int:
     progress = not args.json and sys.stderr.isatty()
     # off a terminal (a log, nohup), a status line a minute on stderr instead of the bar
     status = None if progress else (lambda line: print(line, file=sys.stderr, flush=True))
+
+    def terminated(signum, frame):  # SIGTERM (kill, a job scheduler) stops the study as Ctrl-C does
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, terminated)
     try:
         outcome = run_study(
             spec,
@@ -78,12 +85,17 @@ def cmd_study(args) -> int:
             shard=_shard(args.shard),
         )
     except KeyboardInterrupt:
+        saved = getattr(executor, "checkpoints", None)
+        inflight = sorted(saved.glob("*.pt")) if saved is not None and saved.is_dir() else []
         print(
-            f"hybrid: interrupted; {store.count()} results are stored in {store.path}. "
-            "Run the same command again to go on.",
+            f"hybrid: interrupted; {store.count()} results are stored in {store.path}"
+            + (f", and {len(inflight)} batches in flight are saved in {saved}" if inflight else "")
+            + ". Run the same command again to go on.",
             file=sys.stderr,
         )
         return INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     data = outcome.to_dict()
     data["configurations"] = len(spec.configurations())
     data["trials"] = spec.trials

@@ -268,6 +268,18 @@ def _batch_worker_init(rows) -> None:
     global _ROWS
     _ROWS = rows
     _pool_worker_init()
+    signal.signal(signal.SIGTERM, _checkpoint_and_stop)
+
+
+def _checkpoint_and_stop(signum, frame) -> None:
+    """A batched worker's SIGTERM (the pool's terminate, when the study is interrupted; a job
+    scheduler's notice): the batch in flight saves its checkpoint at the end of its iteration and
+    the worker exits, so that the next call goes on from there; with none in flight, it exits now."""
+    if _ROWS is not None:  # exit without waiting for rows the study process will not read now
+        _ROWS.cancel_join_thread()
+    batched = sys.modules.get("hybrid.learn.batched")
+    if batched is None or not batched.request_checkpoint_stop():
+        raise SystemExit(128 + signum)
 
 
 def _batch_worker(job: tuple) -> int:
