@@ -263,6 +263,27 @@ def test_a_study_off_a_terminal_writes_status_lines(tiny_store, tmp_path):
     assert len(quiet) == 2 and quiet[1].startswith("tiny: 2/8 runs stored")
 
 
+def test_the_status_counts_what_this_call_trained_when_the_executor_reports_it(tiny_store, tmp_path):
+    """Runs resumed from a checkpoint: the executor reports the 100 iterations each trained in this
+    call, and their rows hold 300; the status line counts this call's work, not the rows'."""
+    spec, store, _ = tiny_store
+    stored = {r["key"]: r for r in store.rows()}
+
+    class Resuming:
+        name, task_major = "resuming", False
+
+        def run(self, runs):
+            for run in runs:
+                yield 100
+                yield stored[run.key]
+
+        def close(self) -> None: ...
+
+    lines: list[str] = []
+    run_study(spec, Store(tmp_path / "r.sqlite"), Resuming(), limit=3, status=lines.append, status_every=0)
+    assert lines[-1].startswith("tiny: 3/8 runs stored") and " 300 agent-iterations (" in lines[-1]
+
+
 def test_a_study_stores_one_row_per_run_with_its_curves(tiny_store):
     spec, store, outcome = tiny_store
     assert outcome.ran == 8 and outcome.complete and outcome.iterations == 8 * 300

@@ -91,9 +91,8 @@ class StoppedAfterCheckpoint(SystemExit):
     (quietly, with the code) rather than report it as its task's error."""
 
 
-STOPPED_AFTER_CHECKPOINT = (
-    143  # the exit code: 128 + SIGTERM, the signal that asks for it in a study's workers
-)
+# the exit code of StoppedAfterCheckpoint: 128 + SIGTERM, the signal that asks for it in a study's workers
+STOPPED_AFTER_CHECKPOINT = 143
 _stop = {"requested": False, "looping": 0}  # this process's stop request; trainers in a checkpointing loop
 
 

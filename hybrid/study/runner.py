@@ -96,7 +96,9 @@ def run_study(
     last = ""  # the label of the last run received
 
     def progressed() -> int:  # agent-iterations this call, those of the runs in flight included
-        return max(received, reported)
+        # an executor that reports progress reports all of this call's (a run resumed from a
+        # checkpoint brings a row of more iterations than this call trained); others, the rows'
+        return reported or received
 
     def eta_text(elapsed: float) -> str:
         rate = progressed() / elapsed if elapsed > 0 else 0.0
