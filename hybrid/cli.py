@@ -17,6 +17,7 @@ from pathlib import Path
 
 from hybrid.errors import (
     EXIT_CODES,
+    INTERRUPTED,
     PLAN_NOT_VALID,
     HybridError,
     InputFileError,
@@ -599,7 +600,7 @@ def _run(argv: list[str]) -> int:
         return error.exit_code
     except KeyboardInterrupt:
         print("hybrid: interrupted", file=sys.stderr)
-        return 130
+        return INTERRUPTED
 
 
 if __name__ == "__main__":

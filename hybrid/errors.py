@@ -169,6 +169,7 @@ class PDDLWarning(UserWarning):
 
 PLAN_NOT_VALID = 12  # exit code of replay/demo/compare when a plan does not apply or misses the goal
 NOT_UNDERSTOOD = 13  # exit code of `hybrid run` when it cannot tell which objective an instruction asks for
+INTERRUPTED = 130  # 128 + SIGINT, the shells' convention
 
 
 def _meaning(cls: type[HybridError]) -> str:
@@ -194,6 +195,8 @@ EXIT_CODES: dict[int, str] = {
     },
     PLAN_NOT_VALID: "The plan is not valid: a step does not apply, or it does not reach the goal (replay, demo, compare).",
     NOT_UNDERSTOOD: "The instruction was not understood: no objective is likely enough, or no word is known (run).",
+    INTERRUPTED: "Interrupted (Ctrl-C; `hybrid study`: SIGTERM too). What was computed is kept: run the same "
+    "command again to go on.",
 }
 
 

@@ -11,10 +11,8 @@ import sys
 from dataclasses import fields, replace
 from pathlib import Path
 
-from hybrid.errors import PLAN_NOT_VALID, UsageError
+from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, UsageError
 from hybrid.learn.config import TrainConfig
-
-INTERRUPTED = 130
 
 
 def _check_sample_argument(p, default: str) -> None:

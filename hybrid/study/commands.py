@@ -17,9 +17,7 @@ import signal
 import sys
 from pathlib import Path
 
-from hybrid.errors import UsageError
-
-INTERRUPTED = 130
+from hybrid.errors import INTERRUPTED, UsageError
 
 
 def _spec_of(args):
