@@ -131,6 +131,14 @@ class SearchLimitError(HybridError):
     kind = "search-limit"
 
 
+class WorkerLostError(HybridError):
+    """A study's worker process died again and again (killed, or out of memory) while it trained the
+    same runs. What had finished is stored; run the same command again to go on."""
+
+    exit_code = 14
+    kind = "worker-lost"
+
+
 class PDDLWarning(UserWarning):
     """PDDL that hybrid reads although the grammar does not allow it (sections out of order, a
     parent type never declared): what was assumed, where, and how to make the file standard.
@@ -191,6 +199,7 @@ EXIT_CODES: dict[int, str] = {
             InvalidActionError,
             UnsolvableError,
             SearchLimitError,
+            WorkerLostError,
         )
     },
     PLAN_NOT_VALID: "The plan is not valid: a step does not apply, or it does not reach the goal (replay, demo, compare).",
@@ -198,6 +207,7 @@ EXIT_CODES: dict[int, str] = {
     INTERRUPTED: "Interrupted (Ctrl-C; `hybrid study`: SIGTERM too). What was computed is kept: run the same "
     "command again to go on.",
 }
+EXIT_CODES = dict(sorted(EXIT_CODES.items()))  # the classes' codes and the others, in order
 
 
 def read_text(path: str | Path, what: str) -> str:

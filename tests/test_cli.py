@@ -112,7 +112,8 @@ def test_console_script_and_exit_codes():
     )
     codes = json.loads(result.stdout)
     assert codes["5"].startswith("Well-formed PDDL that does not make sense")
-    assert set(codes) >= {"0", "1", "2", "3", "4", "5", "6", "7", "130"}
+    assert set(codes) >= {"0", "1", "2", "3", "4", "5", "6", "7", "14", "130"}
+    assert list(codes) == sorted(codes, key=int)
 
 
 def test_lint_is_clean():

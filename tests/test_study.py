@@ -517,6 +517,102 @@ def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(t
     assert all(after[key] == when for key, when in before.items())  # kept, not run again
 
 
+def test_a_run_whose_worker_dies_is_trained_again_in_another_worker(tiny_store, tmp_path, capsys):
+    """A worker that dies mid-run (here by its own SIGKILL) is seen at once: the executor says so
+    and gives the job to a new worker, whose row is the run's."""
+    from hybrid.testing.dying import killed_once
+
+    spec, store, _ = tiny_store
+    run = spec.runs()[0]
+    executor = LocalExecutor(workers=1)
+    try:
+        rows = list(
+            executor._supervise(
+                killed_once,
+                [(tmp_path / "marker", run)],
+                keys=[{run.key}],
+                again=lambda payload, missing: payload,
+                what=lambda payload: ("the first run", "it is trained again from its start"),
+            )
+        )
+    finally:
+        executor.close()
+    assert (tmp_path / "marker").exists()  # the first worker did die
+    assert "was killed by SIGKILL while it trained the first run; it is trained again from its start in " in (
+        capsys.readouterr().err
+    )
+    assert [row["key"] for row in rows] == [run.key]
+    _assert_learned_the_same({run.key: rows[0]}, {r["key"]: r for r in store.rows() if r["key"] == run.key})
+
+
+def test_a_job_whose_workers_keep_dying_stops_with_a_clear_error(tiny_store):
+    from hybrid.errors import WorkerLostError
+    from hybrid.testing.dying import killed
+
+    run = tiny_store[0].runs()[0]
+    executor = LocalExecutor(workers=1)
+    executor.retries = 1
+    try:
+        with pytest.raises(WorkerLostError, match=r"killed by SIGKILL while it trained run \S+, the second worker lost"):
+            list(
+                executor._supervise(
+                    killed,
+                    [run],
+                    keys=[{run.key}],
+                    again=lambda payload, missing: payload,
+                    what=lambda payload: (f"run {payload.label}", "it is trained again"),
+                )
+            )
+    finally:
+        executor.close()
+    assert WorkerLostError.exit_code == 14
+
+
+def _pool_workers(pid: int) -> list[int]:
+    """The study process's pool workers (spawned), not its resource tracker."""
+    out = []
+    for child in _descendants(pid):
+        try:
+            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                out.append(child)
+        except OSError:
+            continue
+    return out
+
+
+@pytest.mark.slow
+def test_a_batched_worker_killed_on_its_own_goes_on_in_another_from_its_checkpoint(tmp_path):
+    """SIGKILL to one batched worker (the out-of-memory killer, a slip of `kill`) while the study
+    process lives: the study sees it, its batch goes on in another worker from its checkpoint, and
+    the study ends with every row an uninterrupted batch gives, each stored once."""
+    from hybrid.study.executors import batches
+    from hybrid.study.job import execute_batch
+
+    study = tiny_file(tmp_path, cap=4000, trials=2)
+    store = tmp_path / "lost.sqlite"
+    folder = tmp_path / "lost.sqlite.inflight"
+    command = _study_command(
+        study, store, "--executor", "batched", "--batch", "4", "--checkpoint-every", "1", "--json"
+    )
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: len(list(folder.glob("*.json"))) == 2, 240, "a checkpoint of each batch")
+        workers = _pool_workers(process.pid)
+        assert len(workers) == 2, workers
+        os.kill(workers[0], signal.SIGKILL)
+        out, err = process.communicate(timeout=300)
+    finally:
+        process.kill()
+        process.wait()
+    assert process.returncode == 0, err
+    assert f"batched: a worker (pid {workers[0]}) was killed by SIGKILL while it trained a batch of 4 runs" in err
+    assert "it goes on from its checkpoint in another worker (retry 1 of 3)" in err
+    outcome = json.loads(out)
+    assert outcome["complete"] and outcome["ran"] == 8 and outcome["duplicates"] == 0
+    want = {r["key"]: r for group in batches(load_study(study).runs(), 4) for r in execute_batch(group)}
+    _assert_learned_the_same({r["key"]: r for r in Store(store).rows()}, want)
+
+
 def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path, capsys):
     """execute_batch with a checkpoint file: stopped mid-run (here by an exception, in the study by
     SIGKILL), called again, it goes on from the checkpoint; the rows are the uninterrupted batch's,

@@ -5,7 +5,7 @@ STUDY`` and ``hybrid merge SOURCE ... --into STORE``.
 text or, with ``--json``, one JSON object. Exit codes: 0 done (``study``: every run of the study is
 in the store), 2 a bad option or study file (the file and line are named), or a merge of another
 study's runs, 3 a store or export that cannot be read (a damaged export's file and line are named),
-130 interrupted by Ctrl-C or SIGTERM (what finished is stored, batches in flight are saved; run the
+14 a job lost its fourth worker (killed, or out of memory; what finished is stored), 130 interrupted by Ctrl-C or SIGTERM (what finished is stored, batches in flight are saved; run the
 same command again to go on).
 """
 

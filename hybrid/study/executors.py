@@ -7,20 +7,21 @@ the batched executor groups the runs by task and network shape and trains each g
 computation. Nothing else in the runner changes.
 
 - ``local`` (default): a process pool (spawn), one torch thread per worker; workers die with the
-  study process (Linux: the parent-death signal), so a killed study leaves no orphans behind.
+  study process (Linux: the parent-death signal), so a killed study leaves no orphans behind. A
+  worker that dies on its own (killed, out of memory) is replaced and its run trained again
+  (``retries`` times; then :class:`~hybrid.errors.WorkerLostError`).
 - ``ray``: Ray tasks (one CPU each) on a local Ray instance or a cluster (``address``); a task
   whose worker dies is retried by Ray (``max_retries``), and results come back as tasks finish.
   With ``batch`` > 1 (or a GPU ``device``) each task trains a group of runs as the batched
   executor does, one GPU each on a GPU device.
 - ``batched``: a process pool whose workers each train a group of runs sharing a task and a
   network shape as one computation (:func:`hybrid.learn.batched.train_batched`); ``--device cuda``
-  puts the group on a GPU.
+  puts the group on a GPU. A group whose worker dies goes on in another from its last checkpoint.
 - ``inline``: one run after another in this process (debugging, small tests).
 """
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import signal
 import sys
@@ -72,6 +73,11 @@ def _pool_worker_init() -> None:
     _single_thread()
 
 
+def _run_one(run: Run, emit) -> None:
+    """The local executor's job: one run, its row to the study process."""
+    emit(execute(run))
+
+
 class InlineExecutor:
     """One run after another in this process."""
 
@@ -88,9 +94,12 @@ class InlineExecutor:
 
 
 class LocalExecutor:
-    """A pool of ``workers`` processes, one run each at a time."""
+    """A pool of ``workers`` processes, one run each at a time (:class:`~hybrid.study.pool.WorkerPool`:
+    a worker that dies is replaced, and its run trained again by another, ``retries`` times)."""
 
     name = "local"
+    retries = 3
+    _initializer = staticmethod(_pool_worker_init)
 
     def __init__(self, workers: int | None = None):
         self.workers = workers or max(1, os.cpu_count() or 1)
@@ -98,24 +107,31 @@ class LocalExecutor:
             raise UsageError(f"--workers must be at least 1, got {self.workers}")
         self._pool = None
 
-    def run(self, runs: Sequence[Run]) -> Iterator[dict]:
-        yield from self._imap(execute, runs)
+    def run(self, runs: Sequence[Run]) -> Iterator[dict | int]:
+        yield from self._supervise(
+            _run_one,
+            list(runs),
+            keys=[{run.key} for run in runs],
+            again=lambda run, missing: run,
+            what=lambda run: (f"run {run.label} of {run.task}", "it is trained again from its start"),
+        )
 
-    def _imap(self, function, jobs: Sequence) -> Iterator:
-        """``function`` over ``jobs`` in a spawned pool, results as they finish."""
-        if not jobs:
+    def _supervise(self, function, payloads: list, keys: list[set[str]], again, what) -> Iterator[dict | int]:
+        """``function(payload, emit)`` over ``payloads`` in a :class:`~hybrid.study.pool.WorkerPool`;
+        its :meth:`~hybrid.study.pool.WorkerPool.run`'s arguments and yield."""
+        from hybrid.study.pool import WorkerPool
+
+        if not payloads:
             return
-        context = multiprocessing.get_context("spawn")
-        self._pool = context.Pool(min(self.workers, len(jobs)), initializer=_pool_worker_init)
-        yield from self._pool.imap_unordered(function, jobs, chunksize=1)
-        self._pool.close()
-        self._pool.join()
-        self._pool = None
+        self._pool = WorkerPool(
+            min(self.workers, len(payloads)), self._initializer, name=self.name, retries=self.retries
+        )
+        yield from self._pool.run(function, payloads, keys, again, what)
+        self.close()
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
+            self._pool.close()
             self._pool = None
 
 
@@ -261,32 +277,26 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     return [group[i : i + size] for group in ordered for i in range(0, len(group), size)]
 
 
-_ROWS = None  # a batched pool worker's queue of finished rows (set by its initializer)
-
-
-def _batch_worker_init(rows) -> None:
-    global _ROWS
-    _ROWS = rows
+def _batch_worker_init() -> None:
     _pool_worker_init()
     signal.signal(signal.SIGTERM, _checkpoint_and_stop)
 
 
 def _checkpoint_and_stop(signum, frame) -> None:
-    """A batched worker's SIGTERM (the pool's terminate, when the study is interrupted; a job
+    """A batched worker's SIGTERM (the pool's close, when the study is interrupted; a job
     scheduler's notice): the batch in flight saves its checkpoint at the end of its iteration and
-    the worker exits, so that the next call goes on from there; with none in flight, it exits now."""
-    if _ROWS is not None:  # exit without waiting for rows the study process will not read now
-        _ROWS.cancel_join_thread()
+    the worker exits, so that the next call (or another worker) goes on from there; with none in
+    flight, it exits now."""
     batched = sys.modules.get("hybrid.learn.batched")
     if batched is None or not batched.request_checkpoint_stop():
         raise SystemExit(128 + signum)
 
 
-def _batch_worker(job: tuple) -> int:
-    """Train one group; each row goes to the study process as its run leaves the batch, and the
-    group's progress (ints) between them."""
-    runs, device, checkpoint, every, wanted = job
-    return _train_group(runs, device, _ROWS.put, _ROWS.put, checkpoint, every, wanted)
+def _run_group(payload: tuple, emit) -> None:
+    """The batched executor's job: one group; each row goes to the study process as its run leaves
+    the batch, and the group's progress (ints) between them."""
+    runs, device, checkpoint, every, wanted = payload
+    _train_group(runs, device, emit, emit, checkpoint, every, wanted)
 
 
 def _train_group(
@@ -325,6 +335,7 @@ class BatchedExecutor(LocalExecutor):
 
     name = "batched"
     task_major = True
+    _initializer = staticmethod(_batch_worker_init)
 
     def __init__(
         self,
@@ -376,8 +387,6 @@ class BatchedExecutor(LocalExecutor):
         return out
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict | int]:
-        import queue
-
         jobs = self.jobs(runs)
         if not jobs:
             return
@@ -389,43 +398,27 @@ class BatchedExecutor(LocalExecutor):
                 file=sys.stderr,
                 flush=True,
             )
-        context = multiprocessing.get_context("spawn")
-        rows = context.Queue()
-        self._pool = context.Pool(
-            min(self.workers, len(jobs)), initializer=_batch_worker_init, initargs=(rows,)
-        )
-        pending = [
-            self._pool.apply_async(
-                _batch_worker, ((group, self.device, path, self.checkpoint_every, wanted),)
+
+        def again(payload: tuple, missing: set[str]) -> tuple:  # the runs it has not given yet
+            group, device, path, every, _ = payload
+            return group, device, path, every, missing
+
+        def what(payload: tuple) -> tuple[str, str]:
+            group, _, path, _, _ = payload
+            saved = path is not None and Path(path).is_file()
+            return (
+                f"a batch of {len(group)} runs of {group[0].task}",
+                "it goes on from its checkpoint" if saved else "it is trained again from its start",
             )
-            for group, path, wanted in jobs
-        ]
-        remaining = sum(len(group) if wanted is None else len(wanted) for group, _, wanted in jobs)
-        silent = 0  # polls since every job returned while rows are still missing
-        while remaining:
-            try:
-                row = rows.get(timeout=0.5)
-            except queue.Empty:
-                for job in pending:
-                    if job.ready() and not job.successful():
-                        job.get()  # raises the worker's exception here
-                # a row put just before its job returned may still be in the queue's pipe: give it
-                # time, then say what went wrong rather than wait for ever
-                silent = silent + 1 if all(job.ready() for job in pending) else 0
-                if silent > 20:
-                    raise RuntimeError(
-                        f"the batched workers finished, but {remaining} result row(s) never arrived"
-                    ) from None
-                continue
-            silent = 0
-            if not isinstance(row, int):
-                remaining -= 1
-            yield row
-        for job in pending:
-            job.get()
-        self._pool.close()
-        self._pool.join()
-        self._pool = None
+
+        yield from self._supervise(
+            _run_group,
+            [(group, self.device, path, self.checkpoint_every, wanted) for group, path, wanted in jobs],
+            keys=[{run.key for run in group} if wanted is None else set(wanted) for group, _, wanted in jobs],
+            again=again,
+            what=what,
+        )
+
 
 
 def _group_name(group: Sequence[Run]) -> str:

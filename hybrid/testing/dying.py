@@ -1,0 +1,25 @@
+"""Pool jobs that kill their worker on purpose, for the tests of the executors' handling of lost
+workers (a spawned worker must import its job's function, so these live in the package)."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+
+def killed(payload, emit) -> None:
+    """Die by SIGKILL, as the kernel's out-of-memory killer kills."""
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def killed_once(payload: tuple, emit) -> None:
+    """The payload is (marker file, run): the first worker to take the job writes the marker and
+    dies by SIGKILL; the next trains the run as the local executor does."""
+    from hybrid.study.executors import execute
+
+    marker, run = payload
+    if not Path(marker).exists():
+        Path(marker).touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    emit(execute(run))
