@@ -517,6 +517,25 @@ def test_a_study_killed_with_sigkill_resumes_without_losing_or_repeating_a_run(t
     assert all(after[key] == when for key, when in before.items())  # kept, not run again
 
 
+def _supervised(function, payloads: list, keys: list[set[str]], retries: int = 3) -> list:
+    """What a one-worker local executor's pool gives for ``function`` over ``payloads`` (a job whose
+    worker dies is given again as it was)."""
+    executor = LocalExecutor(workers=1)
+    executor.retries = retries
+    try:
+        return list(
+            executor._supervise(
+                function,
+                payloads,
+                keys=keys,
+                again=lambda payload, missing: payload,
+                what=lambda payload: ("the job", "it runs again from its start"),
+            )
+        )
+    finally:
+        executor.close()
+
+
 def test_a_run_whose_worker_dies_is_trained_again_in_another_worker(tiny_store, tmp_path, capsys):
     """A worker that dies mid-run (here by its own SIGKILL) is seen at once: the executor says so
     and gives the job to a new worker, whose row is the run's."""
@@ -524,21 +543,9 @@ def test_a_run_whose_worker_dies_is_trained_again_in_another_worker(tiny_store, 
 
     spec, store, _ = tiny_store
     run = spec.runs()[0]
-    executor = LocalExecutor(workers=1)
-    try:
-        rows = list(
-            executor._supervise(
-                killed_once,
-                [(tmp_path / "marker", run)],
-                keys=[{run.key}],
-                again=lambda payload, missing: payload,
-                what=lambda payload: ("the first run", "it is trained again from its start"),
-            )
-        )
-    finally:
-        executor.close()
+    rows = _supervised(killed_once, [(tmp_path / "marker", run)], [{run.key}])
     assert (tmp_path / "marker").exists()  # the first worker did die
-    assert "was killed by SIGKILL while it trained the first run; it is trained again from its start in " in (
+    assert "was killed by SIGKILL while it trained the job; it runs again from its start in " in (
         capsys.readouterr().err
     )
     assert [row["key"] for row in rows] == [run.key]
@@ -550,22 +557,19 @@ def test_a_job_whose_workers_keep_dying_stops_with_a_clear_error(tiny_store):
     from hybrid.testing.dying import killed
 
     run = tiny_store[0].runs()[0]
-    executor = LocalExecutor(workers=1)
-    executor.retries = 1
-    try:
-        with pytest.raises(WorkerLostError, match=r"killed by SIGKILL while it trained run \S+, the second worker lost"):
-            list(
-                executor._supervise(
-                    killed,
-                    [run],
-                    keys=[{run.key}],
-                    again=lambda payload, missing: payload,
-                    what=lambda payload: (f"run {payload.label}", "it is trained again"),
-                )
-            )
-    finally:
-        executor.close()
+    with pytest.raises(
+        WorkerLostError, match=r"killed by SIGKILL while it trained the job, the second worker lost"
+    ):
+        _supervised(killed, [run], [{run.key}], retries=1)
     assert WorkerLostError.exit_code == 14
+
+
+def test_an_error_in_a_worker_is_raised_in_the_study_process_with_the_workers_traceback():
+    from hybrid.testing.dying import failing
+
+    with pytest.raises(ValueError, match="a bad run") as caught:
+        _supervised(failing, ["a bad run"], [{"k"}])
+    assert "in the worker" in str(caught.value.__cause__) and "in failing" in str(caught.value.__cause__)
 
 
 def _pool_workers(pid: int) -> list[int]:
@@ -605,7 +609,10 @@ def test_a_batched_worker_killed_on_its_own_goes_on_in_another_from_its_checkpoi
         process.kill()
         process.wait()
     assert process.returncode == 0, err
-    assert f"batched: a worker (pid {workers[0]}) was killed by SIGKILL while it trained a batch of 4 runs" in err
+    assert (
+        f"batched: a worker (pid {workers[0]}) was killed by SIGKILL while it trained a batch of 4 runs"
+        in err
+    )
     assert "it goes on from its checkpoint in another worker (retry 1 of 3)" in err
     outcome = json.loads(out)
     assert outcome["complete"] and outcome["ran"] == 8 and outcome["duplicates"] == 0

@@ -98,7 +98,9 @@ def _nth(n: int) -> str:
 class WorkerPool:
     """``size`` spawned workers, each started with ``initializer(*initargs)``."""
 
-    def __init__(self, size: int, initializer=None, initargs: tuple = (), name: str = "pool", retries: int = 3):
+    def __init__(
+        self, size: int, initializer=None, initargs: tuple = (), name: str = "pool", retries: int = 3
+    ):
         self.size = size
         self.initializer = initializer
         self.initargs = initargs
@@ -132,7 +134,9 @@ class WorkerPool:
                 if worker.job is None and todo:
                     worker.job = todo.popleft()
                     worker.connection.send((function, payloads[worker.job]))
-            waiting = {w.connection: w for w in self._workers} | {w.process.sentinel: w for w in self._workers}
+            waiting = {w.connection: w for w in self._workers} | {
+                w.process.sentinel: w for w in self._workers
+            }
             for ready in wait(list(waiting)):
                 worker = waiting[ready]
                 if worker not in self._workers:

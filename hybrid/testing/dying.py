@@ -1,5 +1,6 @@
-"""Pool jobs that kill their worker on purpose, for the tests of the executors' handling of lost
-workers (a spawned worker must import its job's function, so these live in the package)."""
+"""Pool jobs that kill their worker or fail on purpose, for the tests of the executors' handling of
+lost workers and of errors in a worker (a spawned worker must import its job's function, so these
+live in the package)."""
 
 from __future__ import annotations
 
@@ -23,3 +24,8 @@ def killed_once(payload: tuple, emit) -> None:
         Path(marker).touch()
         os.kill(os.getpid(), signal.SIGKILL)
     emit(execute(run))
+
+
+def failing(payload, emit) -> None:
+    """Raise ValueError(payload), as a job with a bug or bad input would."""
+    raise ValueError(payload)
