@@ -564,6 +564,21 @@ def test_a_job_whose_workers_keep_dying_stops_with_a_clear_error(tiny_store):
     assert WorkerLostError.exit_code == 14
 
 
+def test_a_worker_that_dies_before_its_first_job_is_seen_too():
+    from hybrid.errors import WorkerLostError
+    from hybrid.study.pool import WorkerPool
+    from hybrid.testing.dying import failing, killed_at_start
+
+    pool = WorkerPool(2, initializer=killed_at_start, retries=2)
+    try:
+        with pytest.raises(
+            WorkerLostError, match="killed by SIGKILL while it trained the job, the third worker lost"
+        ):
+            list(pool.run(failing, ["never"], [{"k"}], lambda p, m: p, lambda p: ("the job", "again")))
+    finally:
+        pool.close()
+
+
 def test_an_error_in_a_worker_is_raised_in_the_study_process_with_the_workers_traceback():
     from hybrid.testing.dying import failing
 

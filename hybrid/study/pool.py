@@ -16,6 +16,7 @@ to the study process as soon as it is ready.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import signal
 import sys
@@ -133,7 +134,8 @@ class WorkerPool:
             for worker in self._workers:
                 if worker.job is None and todo:
                     worker.job = todo.popleft()
-                    worker.connection.send((function, payloads[worker.job]))
+                    with contextlib.suppress(OSError):  # dead already: its sentinel says so
+                        worker.connection.send((function, payloads[worker.job]))
             waiting = {w.connection: w for w in self._workers} | {
                 w.process.sentinel: w for w in self._workers
             }

@@ -29,3 +29,8 @@ def killed_once(payload: tuple, emit) -> None:
 def failing(payload, emit) -> None:
     """Raise ValueError(payload), as a job with a bug or bad input would."""
     raise ValueError(payload)
+
+
+def killed_at_start() -> None:
+    """A worker initializer that dies by SIGKILL, before the worker can take a job."""
+    os.kill(os.getpid(), signal.SIGKILL)
