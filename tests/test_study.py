@@ -1242,21 +1242,9 @@ def test_ray_runs_a_study_into_the_same_store_and_survives_a_killed_worker(tmp_p
     pytest.importorskip("ray")
     study = tiny_file(tmp_path, cap=1500, trials=2)
     store = tmp_path / "ray.sqlite"
-    command = [
-        sys.executable,
-        "-m",
-        "hybrid.cli",
-        "study",
-        str(study),
-        "--store",
-        str(store),
-        "--executor",
-        "ray",
-        "--workers",
-        "2",
-        *(["--batch", "4"] if grouped else []),
-        "--json",
-    ]
+    command = _study_command(
+        study, store, "--executor", "ray", *(["--batch", "4"] if grouped else []), "--json"
+    )
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_for(
         lambda: _ray_workers_running_a_run(process.pid) or process.poll() is not None, 240, "a Ray worker"
