@@ -284,6 +284,49 @@ def test_the_status_counts_what_this_call_trained_when_the_executor_reports_it(t
     assert lines[-1].startswith("tiny: 3/8 runs stored") and " 300 agent-iterations (" in lines[-1]
 
 
+def test_the_eta_counts_as_done_what_resumed_runs_did_before_this_call(tiny_store, tmp_path):
+    """A batch that goes on from an earlier call's checkpoint: the executor first says how far its
+    runs had come (Resumed); the ETA counts that as done, and the rate (this call's work) does not."""
+    import time
+
+    from hybrid.study.job import Resumed
+
+    spec, store, _ = tiny_store
+    stored = {r["key"]: r for r in store.rows()}
+
+    class Resuming:
+        name, task_major = "resuming", False
+
+        def __init__(self, before: int) -> None:
+            self.before = before
+
+        def run(self, runs):
+            if self.before:
+                yield Resumed(self.before)
+            time.sleep(0.2)
+            yield 30  # the three runs' last 10 iterations each, in this call
+            for run in runs:
+                yield stored[run.key]
+
+        def close(self) -> None: ...
+
+    def eta(before: int) -> str:
+        lines: list[str] = []
+        run_study(
+            spec,
+            Store(tmp_path / f"{before}.sqlite"),
+            Resuming(before),
+            limit=3,
+            status=lines.append,
+            status_every=0,
+        )
+        line = next(line for line in lines if " 30 agent-iterations (" in line)
+        return line.rpartition(", ETA ")[2]
+
+    assert eta(3 * 290) == "0 s"  # 3 runs of 300 iterations: 290 each before, 10 now
+    assert eta(0) != "0 s"  # without it, 870 iterations left at 30 in 0.2 s
+
+
 def test_a_study_stores_one_row_per_run_with_its_curves(tiny_store):
     spec, store, outcome = tiny_store
     assert outcome.ran == 8 and outcome.complete and outcome.iterations == 8 * 300
@@ -641,8 +684,8 @@ def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path, capsys):
     and the executor gives the checkpointed group back first, with only the keys still wanted."""
     import torch
 
-    from hybrid.study.executors import BatchedExecutor, batches
-    from hybrid.study.job import execute_batch
+    from hybrid.study.executors import BatchedExecutor, _run_group, batches
+    from hybrid.study.job import Resumed, execute_batch
 
     spec = load_study(tiny_file(tmp_path, cap=600))
     (group, other) = batches(spec.runs(), 4)
@@ -666,9 +709,18 @@ def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path, capsys):
     jobs = executor.jobs(group[1:] + other)  # group[0]'s row was stored meanwhile
     assert [j[0] for j in jobs] == [group, other] and jobs[0][1] == path
     assert jobs[0][2] == {run.key for run in group[1:]}
-    rows = execute_batch(
-        group, checkpoint=path, checkpoint_every=3600, wanted=jobs[0][2], emit=emitted.append
-    )
+    before = [
+        min(saved["trainer"].iteration, a.config.iterations)
+        for a in saved["trainer"].agents
+        if group[a.number].key in jobs[0][2]
+    ]
+    # the batched executor's job, as a worker runs it: what it had done comes first (the runner's
+    # ETA counts it as done), then its progress and rows
+    items: list = []
+    _run_group((group, "cpu", path, 3600, jobs[0][2], True), items.append)
+    assert items[0] == Resumed(sum(before)) and sum(before) > 0
+    assert not any(isinstance(item, Resumed) for item in items[1:])
+    rows = [item for item in items if isinstance(item, dict)]
     assert {r["key"] for r in rows} >= jobs[0][2]
     assert not Path(path).exists() and not Path(path).with_suffix(".json").exists()
     resumed = {r["key"]: r for r in rows}

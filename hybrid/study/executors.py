@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Protocol
 
 from hybrid.errors import UsageError
-from hybrid.study.job import execute
+from hybrid.study.job import Resumed, execute
 from hybrid.study.spec import Run
 
 
@@ -45,7 +45,9 @@ class Executor(Protocol):
         """Train every run; yield each result row as it is ready (any order). An executor that
         trains runs for long stretches may also yield ints: agent-iterations done since its last
         int by the runs it trains, each yielded before the rows whose iterations it includes (the
-        runner's progress and ETA while no run finishes)."""
+        runner's progress and ETA while no run finishes); and, for runs that go on from where an
+        earlier call left them, a :class:`~hybrid.study.job.Resumed` with the agent-iterations
+        they had done, before their ints."""
         ...
 
     def close(self) -> None:
@@ -294,17 +296,26 @@ def _checkpoint_and_stop(signum, frame) -> None:
 
 def _run_group(payload: tuple, emit) -> None:
     """The batched executor's job: one group; each row goes to the study process as its run leaves
-    the batch, and the group's progress (ints) between them."""
-    runs, device, checkpoint, every, wanted = payload
-    _train_group(runs, device, emit, emit, checkpoint, every, wanted)
+    the batch, and the group's progress (ints) between them; a group that goes on from a checkpoint
+    an earlier call saved (``earlier``) first sends a :class:`~hybrid.study.job.Resumed`."""
+    runs, device, checkpoint, every, wanted, earlier = payload
+    resumed = (lambda n: emit(Resumed(n))) if earlier else None
+    _train_group(runs, device, emit, emit, checkpoint, every, wanted, resumed)
 
 
 def _train_group(
-    runs: list[Run], device: str, emit, progress=None, checkpoint=None, every: float = 600.0, wanted=None
+    runs: list[Run],
+    device: str,
+    emit,
+    progress=None,
+    checkpoint=None,
+    every: float = 600.0,
+    wanted=None,
+    resumed=None,
 ) -> int:
     """One group of :func:`batches`: ``emit`` gets each row as its run leaves the group;
     ``progress`` the agent-iterations done since its last call, before the rows they include;
-    ``checkpoint``, ``every``, ``wanted``: :func:`~hybrid.study.job.execute_batch`'s."""
+    ``checkpoint``, ``every``, ``wanted``, ``resumed``: :func:`~hybrid.study.job.execute_batch`'s."""
     from hybrid.learn.batched import unsupported_options
     from hybrid.learn.config import TrainConfig
     from hybrid.study.job import execute_batch
@@ -323,6 +334,7 @@ def _train_group(
         checkpoint=checkpoint,
         checkpoint_every=every,
         wanted=wanted,
+        resumed=resumed,
     )
     return len(rows)
 
@@ -400,11 +412,11 @@ class BatchedExecutor(LocalExecutor):
             )
 
         def again(payload: tuple, missing: set[str]) -> tuple:  # the runs it has not given yet
-            group, device, path, every, _ = payload
-            return group, device, path, every, missing
+            group, device, path, every, _, _ = payload  # (this call has counted what it did)
+            return group, device, path, every, missing, False
 
         def what(payload: tuple) -> tuple[str, str]:
-            group, _, path, _, _ = payload
+            group, _, path, _, _, _ = payload
             saved = path is not None and Path(path).is_file()
             return (
                 f"a batch of {len(group)} runs of {group[0].task}",
@@ -413,12 +425,14 @@ class BatchedExecutor(LocalExecutor):
 
         yield from self._supervise(
             _run_group,
-            [(group, self.device, path, self.checkpoint_every, wanted) for group, path, wanted in jobs],
+            [
+                (group, self.device, path, self.checkpoint_every, wanted, wanted is not None)
+                for group, path, wanted in jobs
+            ],
             keys=[{run.key for run in group} if wanted is None else set(wanted) for group, _, wanted in jobs],
             again=again,
             what=what,
         )
-
 
 
 def _group_name(group: Sequence[Run]) -> str:

@@ -14,9 +14,19 @@ import socket
 import tempfile
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from hybrid.study.spec import Run
+
+
+@dataclass(frozen=True)
+class Resumed:
+    """What an executor yields when a batch goes on from a checkpoint saved by an earlier call: the
+    agent-iterations its runs still training had done then. The runner's ETA counts them as done,
+    and its rate, of this call's work, does not."""
+
+    iterations: int
 
 
 @functools.cache
@@ -125,6 +135,7 @@ def execute_batch(
     checkpoint: str | Path | None = None,
     checkpoint_every: float = 600.0,
     wanted: set[str] | None = None,
+    resumed: Callable[[int], None] | None = None,
 ) -> list[dict]:
     """Train runs of one task that share a network shape (one :func:`~hybrid.learn.batched.batch_key`)
     as one computation (:class:`~hybrid.learn.batched.BatchedTrainer`); the rows equal
@@ -137,7 +148,9 @@ def execute_batch(
     (the trainer and the rows given so far, with the runs beside it as ``.json``), and resumed
     from when it is there: a batch killed mid-run goes on where its last checkpoint was, to the
     numbers an uninterrupted batch gives. Both files go when the batch is done. ``wanted``: the
-    keys still needed (a resumed batch trains and gives only these; None: all)."""
+    keys still needed (a resumed batch trains and gives only these; None: all). ``resumed(n)``: on
+    going on from a checkpoint, before any progress, the agent-iterations that the runs it trains
+    on had done when it was saved."""
     import torch
 
     from hybrid.domains import resolve
@@ -198,6 +211,8 @@ def execute_batch(
                 i for i, run in enumerate(runs) if rows[i] is None and (wanted is None or run.key in wanted)
             },
         )
+        if resumed is not None:
+            resumed(sum(min(trainer.iteration, a.config.iterations) for a in trainer.agents))
     else:
         logs = [MemoryLog() for _ in runs]
         trainer = BatchedTrainer(

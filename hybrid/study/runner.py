@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from tqdm import tqdm
 
 from hybrid.study.executors import Executor
+from hybrid.study.job import Resumed
 from hybrid.study.spec import StudySpec
 from hybrid.study.store import Store
 
@@ -70,7 +71,7 @@ def run_study(
     (the batched and grouped Ray executors do, see :class:`~hybrid.study.executors.Executor`).
     The ETA is the agent-iterations left at this call's rate: each missing run is expected to take
     the mean iterations of its task's stored runs (the cap while none is stored), less what the
-    runs in flight have done."""
+    runs in flight have done (before this call too, for those resumed from a checkpoint)."""
     store.bind(spec)
     runs = spec.runs()
     if shard is not None:
@@ -90,6 +91,7 @@ def run_study(
     started = last_status = time.perf_counter()
     ran = duplicates = iterations = 0
     received = reported = 0  # agent-iterations: of the rows received; of the executor's progress
+    resumed = 0  # agent-iterations that runs going on from an earlier call's checkpoints had done
     left = Counter(run.task for run in todo)  # runs not yet received, by task
     stored = store.iterations_by_task()  # task -> (runs, agent-iterations)
     told = -1  # results counted in the last status line
@@ -108,7 +110,7 @@ def run_study(
             n * (stored[task][1] / stored[task][0] if task in stored else spec.iterations)
             for task, n in left.items()
         )
-        in_flight = max(0, reported - received)
+        in_flight = max(0, reported + resumed - received)
         return f", ETA {_duration(max(0.0, expected - in_flight) / rate)}"
 
     def account(now: float) -> str:
@@ -129,7 +131,9 @@ def run_study(
     )
     try:
         for row in executor.run(todo):
-            if isinstance(row, int):  # progress of the runs in flight
+            if isinstance(row, Resumed):
+                resumed += row.iterations
+            elif isinstance(row, int):  # progress of the runs in flight
                 reported += row
             else:
                 if store.add(row):
