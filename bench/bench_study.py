@@ -263,7 +263,13 @@ def full_table(full: dict, date: str) -> str:
             for key, r in full["batch_rates"].items()
         ),
         "",
-        f"At these rates the whole study needs {'at least ' if full['estimated_from_other_networks'] else ''}"
+        (
+            f"At these rates the whole study took about **{full['whole_study_hours']:.1f} hours of the 2 cores** "
+            f"(the 90-minute target is missed by a factor of {full['whole_study_hours'] / 1.5:.1f}): each run's "
+            "agent-iterations at the median rate of its task and network's batches, over the 2 workers."
+        )
+        if not full["missing_runs"]
+        else f"At these rates the whole study needs {'at least ' if full['estimated_from_other_networks'] else ''}"
         f"about **{full['whole_study_hours']:.1f} hours of the 2 cores** (the 90-minute target is missed by a "
         f"factor of {full['whole_study_hours'] / 1.5:.1f}); the {full['missing_runs']} runs still missing need "
         f"{'at least ' if full['estimated_from_other_networks'] else ''}about {full['missing_hours']:.1f} hours "
