@@ -239,6 +239,11 @@ def account_of_full_study(path: Path, workers: int = 2) -> dict:
 
 
 def full_table(full: dict, date: str) -> str:
+    at_least = "at least " if full["estimated_from_other_networks"] else ""
+    hours = (
+        f"about **{full['whole_study_hours']:.1f} hours of the 2 cores** (the 90-minute target is missed by a "
+        f"factor of {full['whole_study_hours'] / 1.5:.1f})"
+    )
     lines = [
         f"The whole study's cost, from its store (`bench/bench_study.py --full STORE`, {date}): "
         f"{full['runs']:,} of {full['expected_runs']:,} runs stored, {full['agent_iterations'] / 1e6:.1f}M "
@@ -263,16 +268,11 @@ def full_table(full: dict, date: str) -> str:
             for key, r in full["batch_rates"].items()
         ),
         "",
-        (
-            f"At these rates the whole study took about **{full['whole_study_hours']:.1f} hours of the 2 cores** "
-            f"(the 90-minute target is missed by a factor of {full['whole_study_hours'] / 1.5:.1f}): each run's "
-            "agent-iterations at the median rate of its task and network's batches, over the 2 workers."
-        )
+        f"At these rates the whole study took {hours}: each run's agent-iterations at the median rate of "
+        "its task and network's batches, over the 2 workers."
         if not full["missing_runs"]
-        else f"At these rates the whole study needs {'at least ' if full['estimated_from_other_networks'] else ''}"
-        f"about **{full['whole_study_hours']:.1f} hours of the 2 cores** (the 90-minute target is missed by a "
-        f"factor of {full['whole_study_hours'] / 1.5:.1f}); the {full['missing_runs']} runs still missing need "
-        f"{'at least ' if full['estimated_from_other_networks'] else ''}about {full['missing_hours']:.1f} hours "
+        else f"At these rates the whole study needs {at_least}{hours}; the {full['missing_runs']} runs still "
+        f"missing need {at_least}about {full['missing_hours']:.1f} hours "
         f"({full['missing_agent_iterations'] / 1e6:.0f}M agent-iterations, each missing run costed at the mean of "
         "the stored runs of its task and network, at the rate of its task and network's batches"
         + (
