@@ -4,9 +4,8 @@ Steps per second (copies x batched steps / s) at 1, 64 and 1,024 copies of boil-
 make-ramen, both systems in the same process, interleaved over rounds (medians; this machine is
 shared). Both get the same actions: each copy names a uniformly drawn ground operator (applicable
 or not: a random policy's mix of real and wasted steps), with next-step autoreset and the full info
-(masks per group and per operator). SyncVectorEnv is given HybridEnv behind a one-line wrapper that
-reports ``info["operator"]`` -1 instead of None: gymnasium batches an info key by the type of the
-first copy's value and fails on an int followed by None.
+(masks per group and per operator). SyncVectorEnv is given HybridEnv as it is (its info has one type
+per key, so gymnasium batches it).
 
     .venv/bin/python bench/bench_vector.py            # ~1 minute
     .venv/bin/python bench/bench_vector.py --quick    # a smoke run
@@ -25,7 +24,6 @@ import sys
 import time
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 from gymnasium.vector import SyncVectorEnv
 
@@ -41,20 +39,6 @@ from hybrid.vector import HybridVectorEnv  # noqa: E402
 TASKS = {"boil-water": ("kitchen", "boil-water"), "make-ramen": ("kitchen", "make-ramen")}
 COPIES = (1, 64, 1024)
 TARGETS = {"steps_per_s_1024_boil_water": 2_000_000, "vs_sync_1024_boil_water": 20.0}
-
-
-class OperatorAsInt(gym.Wrapper):
-    """info["operator"] as -1 instead of None, so that SyncVectorEnv can batch it."""
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        info["operator"] = -1 if info["operator"] is None else info["operator"]
-        return obs, info
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        info["operator"] = -1 if info["operator"] is None else info["operator"]
-        return obs, reward, terminated, truncated, info
 
 
 def action_pool(env: HybridVectorEnv, n: int, size: int, seed: int) -> np.ndarray:
@@ -79,7 +63,7 @@ def rate(env, pool: np.ndarray, seconds: float) -> tuple[float, float]:
 
 def measure(task, n: int, rounds: int, seconds: float) -> dict:
     vector = HybridVectorEnv(task, n)
-    sync = SyncVectorEnv([lambda: OperatorAsInt(HybridEnv(task)) for _ in range(n)])
+    sync = SyncVectorEnv([lambda: HybridEnv(task) for _ in range(n)])
     pool = action_pool(vector, n, max(8, 4096 // n), seed=n)
     ours, theirs = [], []
     for _ in range(rounds):

@@ -23,13 +23,16 @@ which lights the burner, pays 1, not 1.1. An episode ends when a valid step reac
 truncated after ``max_steps`` (500) steps.
 
 An action that is not applicable, or a group combination that names no ground operator, leaves
-the state unchanged, pays the step penalty and is flagged in ``info["invalid_action"]``
-(``"inapplicable"`` or ``"not_grounded"``); with ``strict=True`` it raises
-:class:`~hybrid.errors.InvalidActionError` instead.
+the state unchanged, pays the step penalty and is flagged in ``info["invalid_action"]`` by a code
+into :data:`INVALID_ACTIONS` (0 valid, 1 not grounded, 2 inapplicable); with ``strict=True`` it
+raises :class:`~hybrid.errors.InvalidActionError` instead.
 
-``info`` always holds ``action_mask`` (per group, as gymnasium's MultiDiscrete takes it; for the
-flat wrapper, per operator), ``operator_mask`` (applicable ground operators), ``operator`` (the
-operator applied, or None), ``goal_atoms`` (goal atoms true now) and ``is_success``.
+``info`` always holds the same keys, each with a value of one type, so that gymnasium's and
+Stable-Baselines3's vector envs can batch it: ``action_mask`` (a tuple of int8 arrays, one per
+group, as gymnasium's MultiDiscrete takes it; for the flat wrapper one int8 array per operator),
+``operator_mask`` (int8, applicable ground operators), ``operator`` (int, the ground operator
+applied, -1 for none: at reset and after an invalid action), ``invalid_action`` (int code),
+``goal_atoms`` (int, goal atoms true now) and ``is_success`` (bool). No value is ever None.
 """
 
 from __future__ import annotations
@@ -45,6 +48,11 @@ from hybrid.errors import InvalidActionError, Location, UsageError
 from hybrid.model.encode import GROUP_VALUES, ActionGroups, state_to_vector
 from hybrid.model.task import Task
 from hybrid.sim import simulator_of
+
+# info["invalid_action"] codes: INVALID_ACTIONS[code] names each (HybridVectorEnv uses the same codes)
+VALID, NOT_GROUNDED, INAPPLICABLE = 0, 1, 2
+INVALID_ACTIONS: tuple[str, ...] = ("valid", "not_grounded", "inapplicable")
+NO_OPERATOR = -1  # info["operator"] when no operator was applied
 
 REWARDS = ("intermediate", "terminal", "potential", "heuristic")
 SHAPED = ("potential", "heuristic")  # potential-based: gamma Phi(s') - Phi(s) on the terminal reward
@@ -207,7 +215,7 @@ class HybridEnv(gym.Env):
         self._steps = 0
         self._seen_goal_atoms = state & self._goal_atoms
         self._atom_rewards_paid = 0
-        return self._observation(), self._info(None, None)
+        return self._observation(), self._info(NO_OPERATOR, VALID)
 
     def step(self, action):
         operator = self.groups.decode(action)
@@ -217,14 +225,14 @@ class HybridEnv(gym.Env):
         """``step`` with the ground operator's index instead of a group vector (None: not grounded)."""
         self._steps += 1
         origin = self.state
-        invalid = None
+        invalid = VALID
         if operator is not None and not 0 <= operator < len(self._operators):
             operator = None  # an index outside the flat space names no operator
         if operator is None:
-            invalid = "not_grounded"
+            invalid = NOT_GROUNDED
         elif not self._mask >> operator & 1:
-            invalid = "inapplicable"
-        if invalid is not None:
+            invalid = INAPPLICABLE
+        if invalid != VALID:
             if self.strict:
                 what = self.groups.describe(action) if operator is None else self._operators[operator].name
                 raise InvalidActionError(
@@ -232,12 +240,13 @@ class HybridEnv(gym.Env):
                     f"in {self.task.describe(self.state)}",
                     hint="use info['action_mask'] / info['operator_mask'] to choose",
                 )
-            operator = None
+            operator = NO_OPERATOR
         else:
             self.state = self.simulator.successor(self.state, operator)
-        terminated = invalid is None and self.task.goal_reached(self.state)
+        valid = invalid == VALID
+        terminated = valid and self.task.goal_reached(self.state)
         paid = 0
-        if self.reward_type == "intermediate" and invalid is None and not terminated:
+        if self.reward_type == "intermediate" and valid and not terminated:
             paid, self._seen_goal_atoms, self._atom_rewards_paid = goal_atoms_paid(
                 self.state,
                 self._seen_goal_atoms,
@@ -246,12 +255,10 @@ class HybridEnv(gym.Env):
                 self._max_atom_rewards,
             )
         reward = float(
-            self.rule.reward(
-                invalid is None, terminated, self.potential(origin), self.potential(self.state), paid
-            )
+            self.rule.reward(valid, terminated, self.potential(origin), self.potential(self.state), paid)
         )
         truncated = not terminated and self._steps >= self.max_steps
-        info = self._info(operator, invalid)
+        info = self._info(int(operator), invalid)
         return self._observation(), reward, terminated, truncated, info
 
     def potential(self, state: int) -> float:
@@ -286,7 +293,7 @@ class HybridEnv(gym.Env):
         operator_mask, group_masks = cached
         return operator_mask.copy(), tuple(g.copy() for g in group_masks)  # callers may keep or change them
 
-    def _info(self, operator: int | None, invalid: str | None) -> dict:
+    def _info(self, operator: int, invalid: int) -> dict:
         self._mask = self.simulator.applicable_mask(self.state)
         operator_mask, group_masks = self._masks(self._mask)
         return {
@@ -295,7 +302,7 @@ class HybridEnv(gym.Env):
             "operator": operator,
             "invalid_action": invalid,
             "goal_atoms": (self.state & self._goal_atoms).bit_count(),
-            "is_success": self.task.goal_reached(self.state),
+            "is_success": bool(self.task.goal_reached(self.state)),
         }
 
     def operator_mask(self) -> np.ndarray:

@@ -26,8 +26,8 @@ Conventions (gymnasium 1.x):
   None for the initial state), at a given state; with ``"reset_mask"`` only the masked copies reset.
 * ``info`` holds arrays, one row per copy: ``action_mask`` (a tuple, one ``(N, size)`` int8 array per
   group), ``operator_mask`` (``(N, operators)`` int8), ``operator`` (the ground operator applied,
-  -1 for none), ``invalid_action`` (codes into :data:`INVALID_ACTIONS`: 0 valid, 1 not grounded,
-  2 inapplicable), ``goal_atoms`` and ``is_success``; with ``info=False`` only ``operator_mask``
+  -1 for none), ``invalid_action`` (HybridEnv's codes, :data:`hybrid.env.INVALID_ACTIONS`: 0 valid, 1 not
+  grounded, 2 inapplicable), ``goal_atoms`` and ``is_success``; with ``info=False`` only ``operator_mask``
   (what a learner reads), which is the fastest.
 
 An action that names no ground operator, or an inapplicable one, leaves the copy unchanged and pays
@@ -52,14 +52,13 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hybrid.env import HybridEnv
+from hybrid.env import INAPPLICABLE, INVALID_ACTIONS, NO_OPERATOR, NOT_GROUNDED, VALID, HybridEnv
 from hybrid.errors import UsageError
 from hybrid.model.encode import pack_states, packed_to_vectors
 from hybrid.model.task import Task
 from hybrid.sim import simulator_of
 
-# info["invalid_action"] codes -> HybridEnv's info["invalid_action"]
-INVALID_ACTIONS: tuple[str | None, ...] = (None, "not_grounded", "inapplicable")
+__all__ = ["INVALID_ACTIONS", "HybridVectorEnv"]  # INVALID_ACTIONS: HybridEnv's codes, the same here
 DENSE_DECODE = 1 << 20  # group combinations up to which decoding is one table lookup
 
 
@@ -251,8 +250,8 @@ class HybridVectorEnv(VectorEnv):
         known = (operators >= 0) & (operators < self.n_operators)
         safe = np.where(known, operators, 0)
         valid = known & self._applicable[rows, safe] & ~resetting
-        invalid = np.where(known, 2, 1).astype(np.int8)
-        invalid[valid] = 0
+        invalid = np.where(known, INAPPLICABLE, NOT_GROUNDED).astype(np.int8)
+        invalid[valid] = VALID
         before = self._states
         after = np.where(valid[:, None], self.simulator.successor_batch(before, safe), before)
         self._states = after
@@ -276,14 +275,14 @@ class HybridVectorEnv(VectorEnv):
             dtype=np.float64,
         )
         truncated = ~terminated & (self._steps >= self.max_steps)
-        applied = np.where(valid, operators, -1)
+        applied = np.where(valid, operators, NO_OPERATOR)
         info_extra: dict[str, Any] = {}
         if resetting.any():  # next-step autoreset: these copies start over instead
             self._reset_rows(resetting, self._initial)
             rewards[resetting] = 0.0
             terminated = terminated & ~resetting
             truncated = truncated & ~resetting
-            invalid[resetting] = 0
+            invalid[resetting] = VALID
         ended = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             if ended.any():
@@ -295,8 +294,8 @@ class HybridVectorEnv(VectorEnv):
                 }
                 info_extra["_final_info"] = ended.copy()
                 self._reset_rows(ended, self._initial)
-                applied = np.where(ended, -1, applied)  # these copies' info is their reset's
-                invalid[ended] = 0
+                applied = np.where(ended, NO_OPERATOR, applied)  # these copies' info is their reset's
+                invalid[ended] = VALID
             self._autoreset = np.zeros(n, dtype=bool)
         else:
             self._autoreset = ended

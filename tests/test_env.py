@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from hybrid.env import FlatActionWrapper, HybridEnv, make_env, register_envs
+from hybrid.env import INVALID_ACTIONS, FlatActionWrapper, HybridEnv, make_env, register_envs
 from hybrid.errors import InvalidActionError, UsageError
 
 
@@ -43,12 +43,12 @@ def test_invalid_actions_are_flagged_not_ignored(boil_water):
     obs, _ = env.reset(seed=0)
     grasp = env.groups.encode(boil_water.operator("(grasp kettle)"))  # the robot is not near it
     obs2, reward, terminated, truncated, info = env.step(grasp)
-    assert info["invalid_action"] == "inapplicable" and info["operator"] is None
+    assert INVALID_ACTIONS[info["invalid_action"]] == "inapplicable" and info["operator"] == -1
     assert (obs2 == obs).all() and reward == pytest.approx(-0.01) and not terminated and not truncated
     wrong = env.groups.encode(boil_water.operator("(keep kettle stovefire2 on)"))
     wrong[3] = 1  # "in"
     _, reward, _, _, info = env.step(wrong)
-    assert info["invalid_action"] == "not_grounded" and reward == pytest.approx(-0.01)
+    assert INVALID_ACTIONS[info["invalid_action"]] == "not_grounded" and reward == pytest.approx(-0.01)
 
 
 def test_strict_mode_raises(boil_water):
@@ -149,10 +149,14 @@ def test_invalid_action_in_a_goal_state_does_not_end_the_episode(boil_water):
     env = FlatActionWrapper(HybridEnv(boil_water))
     env.reset(seed=0, options={"state": goal_state})
     _, reward, terminated, _, info = env.step(boil_water.operator("(grasp kettle)"))
-    assert info["invalid_action"] == "inapplicable" and not terminated and reward == pytest.approx(-0.01)
+    assert (
+        INVALID_ACTIONS[info["invalid_action"]] == "inapplicable"
+        and not terminated
+        and reward == pytest.approx(-0.01)
+    )
     for bad in (-1, len(boil_water.operators)):
         _, reward, terminated, _, info = env.step(bad)
-        assert info["invalid_action"] == "not_grounded" and not terminated
+        assert INVALID_ACTIONS[info["invalid_action"]] == "not_grounded" and not terminated
 
 
 def test_task_without_fluent_atoms_is_a_clear_error(tmp_path):

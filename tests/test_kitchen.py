@@ -59,7 +59,7 @@ def test_table_1_rewards(boil_water, reward, expected):
     for action, _ in TABLE_1:
         assert not terminated
         _, r, terminated, truncated, info = env.step_operator(boil_water.operator(action))
-        assert info["invalid_action"] is None
+        assert info["invalid_action"] == 0
         assert not truncated
         rewards.append(r)
     assert terminated
@@ -79,7 +79,7 @@ def test_table_1_through_factored_actions(boil_water):
         vector += [groups.vocabulary[k + 1].index(arg) for k, arg in enumerate(parts[1:])]
         vector += [0] * (len(groups.sizes) - len(vector))
         _, r, terminated, _, info = env.step(vector)
-        assert info["invalid_action"] is None, action
+        assert info["invalid_action"] == 0, action
         total += r
     assert terminated
     assert total == pytest.approx(1.3 - 0.08)

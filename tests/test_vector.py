@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
@@ -10,7 +9,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from hybrid.env import HybridEnv
 from hybrid.errors import UsageError
 from hybrid.model import load_task
-from hybrid.vector import INVALID_ACTIONS, HybridVectorEnv
+from hybrid.vector import HybridVectorEnv
 from tests.conftest import project_paths
 
 
@@ -22,24 +21,6 @@ def paper_task():
 @pytest.fixture(scope="module")
 def ramen():
     return load_task(*project_paths("kitchen", "make-ramen"))
-
-
-class OperatorAsInt(gym.Wrapper):
-    """HybridEnv with info["operator"] -1 instead of None: SyncVectorEnv batches an info key by the
-    type of the first copy's value, and fails when an int is followed by a None."""
-
-    @staticmethod
-    def _fix(info: dict) -> dict:
-        info["operator"] = -1 if info["operator"] is None else info["operator"]
-        return info
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        return obs, self._fix(info)
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return obs, reward, terminated, truncated, self._fix(info)
 
 
 def random_actions(env: HybridVectorEnv, masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -60,7 +41,7 @@ def compare_with_sync(task, reward: str, mode: AutoresetMode, steps: int, max_st
     vector = HybridVectorEnv(task, n, autoreset_mode=mode, **kwargs)
     copies = [tasks[i % len(tasks)] for i in range(n)]
     sync = SyncVectorEnv(
-        [lambda t=t: OperatorAsInt(HybridEnv(t, **kwargs)) for t in copies], autoreset_mode=mode
+        [lambda t=t: HybridEnv(t, **kwargs) for t in copies], autoreset_mode=mode
     )
     rng = np.random.default_rng(7)
     obs_v, info_v = vector.reset(seed=3)
@@ -77,7 +58,7 @@ def compare_with_sync(task, reward: str, mode: AutoresetMode, steps: int, max_st
         assert np.array_equal(obs_v, obs_s)
         assert np.array_equal(rew_v, rew_s)  # the same floats, not just close ones
         assert np.array_equal(term_v, term_s) and np.array_equal(trunc_v, trunc_s)
-        assert [INVALID_ACTIONS[c] for c in info_v["invalid_action"]] == list(info_s["invalid_action"])
+        assert np.array_equal(info_v["invalid_action"], info_s["invalid_action"])
         assert np.array_equal(info_v["operator"], info_s["operator"])
         assert np.array_equal(info_v["is_success"], info_s["is_success"])
         assert np.array_equal(info_v["goal_atoms"], info_s["goal_atoms"])

@@ -322,6 +322,8 @@ def cmd_check(args) -> int:
 
 
 def cmd_act(args) -> int:
+    from hybrid.env import INVALID_ACTIONS
+
     task, config, agent, env = _load_run(args.run)
     observation, info = env.reset()
     rows = []
@@ -344,7 +346,7 @@ def cmd_act(args) -> int:
                 "action": env.groups.describe(action),
                 "q": chosen_q,
                 "reward": round(reward, 4),
-                "invalid": info["invalid_action"],
+                "invalid": INVALID_ACTIONS[info["invalid_action"]] if info["invalid_action"] else None,
             }
         )
         if terminated or truncated or info["invalid_action"]:
