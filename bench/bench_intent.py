@@ -31,7 +31,7 @@ from bench_foundation import veil500_folder  # noqa: E402
 
 from hybrid.intent.corpora import Corpus, builtin_corpus, read_veil500  # noqa: E402
 from hybrid.intent.evaluate import cross_validate, environment_split, plot_confusion  # noqa: E402
-from hybrid.intent.models import MODELS  # noqa: E402
+from hybrid.registry import INTENT_MODELS, intent_models  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "intent.json"
 DOCS = ROOT / "docs" / "intent.md"
@@ -44,9 +44,9 @@ SEEDED = ["mlp", "perceptron", "tfidf"]
 def measure(corpus: Corpus, slug: str, seeds: int) -> dict:
     print(f"{corpus.name}: {len(corpus.samples)} samples", file=sys.stderr, flush=True)
     scores = []
-    for name in MODELS:
+    for name in INTENT_MODELS:
         started = time.perf_counter()
-        scores.extend(cross_validate(corpus, [name], folds=5, seed=0))
+        scores.extend(cross_validate(corpus, intent_models([name]), folds=5, seed=0))
         print(f"  {name}: {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
     models = {s.model: s.summary() for s in scores}
     best = max(scores, key=lambda s: models[s.model]["test_mean"])
@@ -69,14 +69,14 @@ def measure(corpus: Corpus, slug: str, seeds: int) -> dict:
         "figures": figures,
     }
     if all(sample.environment is not None for sample in corpus.samples):
-        split = environment_split(corpus, list(MODELS), seed=0)
+        split = environment_split(corpus, INTENT_MODELS, seed=0)
         out["environment_split"] = {s.model: s.summary() for s in split}
         out["environment_split_sizes"] = [len(part) for part in corpus.environment_split()]
     by_seed: dict[str, list[float]] = {}
     for name in SEEDED:
         by_seed[name] = [models[name]["test_mean"]]
         for seed in range(1, seeds):
-            (s,) = cross_validate(corpus, [name], folds=5, seed=seed)
+            (s,) = cross_validate(corpus, intent_models([name]), folds=5, seed=seed)
             by_seed[name].append(s.summary()["test_mean"])
         print(
             f"  {name} over {seeds} seeds: {np.round(by_seed[name], 4).tolist()}", file=sys.stderr, flush=True

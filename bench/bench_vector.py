@@ -1,5 +1,8 @@
 """Benchmark the vector environment: HybridVectorEnv against gymnasium's SyncVectorEnv over HybridEnv.
 
+Also the cost of gymnasium's harness itself: SyncVectorEnv's steps per copy against one HybridEnv
+stepped on its own with the same actions (the target: as fast per copy).
+
 Steps per second (copies x batched steps / s) at 1, 64 and 1,024 copies of boil-water and of
 make-ramen, both systems in the same process, interleaved over rounds (medians; this machine is
 shared). Both get the same actions: each copy names a uniformly drawn ground operator (applicable
@@ -61,16 +64,33 @@ def rate(env, pool: np.ndarray, seconds: float) -> tuple[float, float]:
             return steps * env.num_envs / elapsed, steps * env.num_envs / (time.process_time() - cpu)
 
 
+def single_rate(env: HybridEnv, pool: np.ndarray, seconds: float) -> tuple[float, float]:
+    """``rate`` for one HybridEnv on its own (the pool's first copy), resetting when an episode ends."""
+    env.reset(seed=0)
+    steps, start, cpu = 0, time.perf_counter(), time.process_time()
+    while True:
+        for action in pool[:, 0]:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        steps += len(pool)
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return steps / elapsed, steps / (time.process_time() - cpu)
+
+
 def measure(task, n: int, rounds: int, seconds: float) -> dict:
     vector = HybridVectorEnv(task, n)
     sync = SyncVectorEnv([lambda: HybridEnv(task) for _ in range(n)])
+    alone = HybridEnv(task)
     pool = action_pool(vector, n, max(8, 4096 // n), seed=n)
-    ours, theirs = [], []
+    ours, theirs, single = [], [], []
     for _ in range(rounds):
         ours.append(rate(vector, pool, seconds))
         theirs.append(rate(sync, pool[: max(2, len(pool) // 8)], seconds))
+        single.append(single_rate(alone, pool, seconds))
     hybrid_wall, sync_wall = (statistics.median(r[0] for r in x) for x in (ours, theirs))
-    hybrid_cpu, sync_cpu = (statistics.median(r[1] for r in x) for x in (ours, theirs))
+    hybrid_cpu, sync_cpu, alone_cpu = (statistics.median(r[1] for r in x) for x in (ours, theirs, single))
     return {
         "copies": n,
         "hybrid_steps_per_s": round(hybrid_wall),
@@ -79,6 +99,8 @@ def measure(task, n: int, rounds: int, seconds: float) -> dict:
         "hybrid_steps_per_cpu_s": round(hybrid_cpu),
         "sync_steps_per_cpu_s": round(sync_cpu),
         "ratio_cpu": round(hybrid_cpu / sync_cpu, 1),
+        "hybrid_env_alone_steps_per_cpu_s": round(alone_cpu),
+        "sync_per_copy_vs_alone": round(sync_cpu / alone_cpu, 2),
     }
 
 
@@ -91,22 +113,26 @@ def table(results: dict, command: str) -> str:
         f"{results['load_average']} on 2 cores) and per CPU second of the process (what one core gives).",
         "",
         "| task | copies | HybridVectorEnv steps/s | SyncVectorEnv(HybridEnv) steps/s | ratio | "
-        "HybridVectorEnv steps/CPU-s | SyncVectorEnv steps/CPU-s | ratio |",
-        "|---|---|---|---|---|---|---|---|",
+        "HybridVectorEnv steps/CPU-s | SyncVectorEnv steps/CPU-s | ratio | HybridEnv alone steps/CPU-s | "
+        "SyncVectorEnv per copy / HybridEnv alone |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, rows in results["tasks"].items():
         for row in rows:
             lines.append(
                 f"| kitchen/{name} | {row['copies']:,} | {row['hybrid_steps_per_s']:,} | "
                 f"{row['sync_steps_per_s']:,} | {row['ratio']}x | {row['hybrid_steps_per_cpu_s']:,} | "
-                f"{row['sync_steps_per_cpu_s']:,} | {row['ratio_cpu']}x |"
+                f"{row['sync_steps_per_cpu_s']:,} | {row['ratio_cpu']}x | "
+                f"{row['hybrid_env_alone_steps_per_cpu_s']:,} | {row['sync_per_copy_vs_alone']} |"
             )
     met = ", ".join(f"{k} {'met' if v else 'missed'}" for k, v in results["targets_met"].items())
     lines += [
         "",
         "Targets at 1,024 copies of boil-water (>= 2,000,000 steps/s on one core, judged per CPU second; "
         f">= 20x SyncVectorEnv): {met}. One copy costs HybridVectorEnv a fixed ~100 numpy calls a step, "
-        "more than one HybridEnv.step: below a few copies, use HybridEnv.",
+        "more than one HybridEnv.step: below a few copies, use HybridEnv. The last column is gymnasium's "
+        "own price: SyncVectorEnv steps each HybridEnv in turn and batches its info one key at a time "
+        "(the target is 1.0, as fast per copy as HybridEnv alone).",
     ]
     return "\n".join(lines)
 

@@ -97,8 +97,7 @@ def load_classifier(path: str | Path | None = None, notify: Callable[[str], None
     is trained on the built-in corpus and saved the first time. Returns a
     :class:`~hybrid.intent.models.FrozenNetwork`: a numpy copy of the weights (``.npz``) beside
     the torch file spares later calls the torch import."""
-    from hybrid.intent.commands import default_classifier_path
-    from hybrid.intent.models import FrozenNetwork
+    from hybrid.intent.models import FrozenNetwork, default_classifier_path
 
     weights = Path(path) if path is not None else default_classifier_path()
     frozen = weights.with_suffix(".npz") if weights is not None else None

@@ -1,15 +1,24 @@
-"""The names users type for planners: hybrid's own and the baselines', in one place.
+"""The names users type for planners and intention classifiers: hybrid's own and the baselines', in
+one place.
 
-It sits above :mod:`hybrid.planning` and ``baselines/`` (which imports the planning package for
-``PlanResult`` and ``Limits``), so that neither of them imports the other's registry. The CLI's
-``--planner`` choices and the parametrized tests read :data:`PLANNER_NAMES`.
+It sits above :mod:`hybrid.planning`, :mod:`hybrid.intent` and ``baselines/`` (which import those
+packages for ``PlanResult``, ``Limits`` and the bag-of-words network), so that none of them imports
+the others' registry. The CLI's ``--planner`` and ``--model`` choices and the parametrized tests
+read :data:`PLANNER_NAMES` and :data:`INTENT_MODELS`. Everything behind a name is imported when it
+is built, not here.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
 from hybrid.errors import UsageError
 from hybrid.model.task import Task
 from hybrid.planning.planner import PLANNERS, Limits, PlanResult
+
+if TYPE_CHECKING:
+    from hybrid.intent.models import IntentModel
 
 BASELINE_NAMES = ("pyperplan", "pyperplan-astar", "fd")  # the keys of baselines.BASELINES
 PLANNER_NAMES = (*PLANNERS, *BASELINE_NAMES)
@@ -24,3 +33,55 @@ def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **option
 
         return BASELINES[planner](task, limits, **options)
     raise UsageError(f"unknown planner {planner!r}", hint=f"choose one of {', '.join(PLANNER_NAMES)}")
+
+
+def _mlp() -> IntentModel:
+    from hybrid.intent.models import BagOfWordsNetwork
+
+    return BagOfWordsNetwork()
+
+
+def _tfidf() -> IntentModel:
+    from hybrid.intent.models import TfidfCharacters
+
+    return TfidfCharacters()
+
+
+def _perceptron() -> IntentModel:
+    from baselines.intent import Perceptron
+
+    return Perceptron()
+
+
+def _keyword() -> IntentModel:
+    from baselines.intent import KeywordBaseline
+
+    return KeywordBaseline()
+
+
+def _majority() -> IntentModel:
+    from baselines.intent import MajorityClass
+
+    return MajorityClass()
+
+
+INTENT_MODELS: dict[str, Callable[[], IntentModel]] = {
+    "mlp": _mlp,
+    "perceptron": _perceptron,
+    "keyword": _keyword,
+    "majority": _majority,
+    "tfidf": _tfidf,
+}
+"""Intention classifiers by the names the command line takes -> a fresh, untrained model: ``mlp``,
+the paper's bag-of-words network, and ``tfidf`` (:mod:`hybrid.intent.models`); ``perceptron``,
+``keyword`` and ``majority``, the baselines (:mod:`baselines.intent`)."""
+
+
+def intent_models(names) -> dict[str, Callable[[], IntentModel]]:
+    """The factories of the named intention classifiers, in the order given."""
+    unknown = [name for name in names if name not in INTENT_MODELS]
+    if unknown:
+        raise UsageError(
+            f"unknown model {', '.join(unknown)}", hint=f"choose from {', '.join(INTENT_MODELS)}"
+        )
+    return {name: INTENT_MODELS[name] for name in names}

@@ -23,7 +23,8 @@ from hybrid.intent.corpora import (
 )
 from hybrid.intent.evaluate import accuracy, confusion, cross_validate, macro_f1, stratified_folds
 from hybrid.intent.features import Vocabulary, tokenize
-from hybrid.intent.models import MODELS, BagOfWordsNetwork, NetworkConfig, predict
+from hybrid.intent.models import BagOfWordsNetwork, NetworkConfig, predict
+from hybrid.registry import INTENT_MODELS, intent_models
 from tests.conftest import DOMAINS, ROOT, VEIL
 
 needs_veil = pytest.mark.skipif(
@@ -188,13 +189,13 @@ def fitted(kitchen):
     """Each model, trained once on the built-in corpus (the networks for at most 80 epochs: fast)."""
     from baselines.intent import Perceptron
 
-    models = {name: factory() for name, factory in MODELS.items()}
+    models = {name: factory() for name, factory in INTENT_MODELS.items()}
     models["mlp"] = BagOfWordsNetwork(NetworkConfig(max_epochs=80))
     models["perceptron"] = Perceptron(NetworkConfig(hidden=0, max_epochs=80))
     return {name: model.fit(kitchen.texts, kitchen.objectives, seed=0) for name, model in models.items()}
 
 
-@pytest.mark.parametrize("name", list(MODELS))
+@pytest.mark.parametrize("name", list(INTENT_MODELS))
 def test_every_model_fits_and_gives_probabilities(name, kitchen, fitted):
     model = fitted[name]
     assert model.labels == kitchen.labels
@@ -304,7 +305,7 @@ def test_metrics():
 
 
 def test_cross_validation_summary(kitchen):
-    keyword, majority = cross_validate(kitchen, ["keyword", "majority"], folds=5, seed=0)
+    keyword, majority = cross_validate(kitchen, intent_models(["keyword", "majority"]), folds=5, seed=0)
     assert len(keyword.test) == 5 and keyword.confusion.sum() == len(kitchen.samples)
     summary = majority.summary()
     assert summary["test_mean"] == pytest.approx(0.2, abs=0.03)  # five balanced objectives
@@ -317,7 +318,9 @@ def test_cross_validation_summary(kitchen):
 @needs_veil
 def test_veil500_targets():
     """The issue's targets: the paper's MLP >= 89.6 %, the best model >= 93 % (5-fold, seed 0)."""
-    scores = {s.model: s.summary() for s in cross_validate(read_veil500(VEIL), ["mlp", "tfidf"])}
+    scores = {
+        s.model: s.summary() for s in cross_validate(read_veil500(VEIL), intent_models(["mlp", "tfidf"]))
+    }
     assert scores["mlp"]["test_mean"] >= 0.896
     assert scores["tfidf"]["test_mean"] >= 0.93
 
@@ -389,7 +392,7 @@ def test_intent_command_errors(capsys, tmp_path):
 def test_intent_train_saves_a_default_classifier(capsys, tmp_path, monkeypatch):
     monkeypatch.setenv("HYBRID_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.delenv(ENVIRONMENT_VARIABLE, raising=False)
-    from hybrid.intent.commands import default_classifier_path
+    from hybrid.intent.models import default_classifier_path
 
     code, out, err = _run(capsys, "intent", "train", "--model", "perceptron", "--json")
     assert code == 0, err

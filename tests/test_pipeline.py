@@ -26,7 +26,7 @@ def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("HYBRID_CACHE_DIR", str(tmp_path / "cache"))
     corpus = builtin_corpus()
     network = BagOfWordsNetwork(NetworkConfig(max_epochs=80)).fit(corpus.texts, corpus.objectives, seed=0)
-    from hybrid.intent.commands import default_classifier_path
+    from hybrid.intent.models import default_classifier_path
 
     network.save(default_classifier_path())
     return tmp_path / "cache"

@@ -8,7 +8,7 @@ matplotlib are imported inside the commands only, so ``import hybrid.cli`` stays
   VEIL-500's own environment split (train 1-8, test 9 and 10); a confusion-matrix PNG of the best
   model (the paper's Fig. 4). ``--json`` gives fractions in [0, 1].
 - ``train``: fits one network classifier on a whole corpus and saves it (weights-only state dict
-  and a JSON file with vocabulary and labels), by default where :func:`default_classifier_path`
+  and a JSON file with vocabulary and labels), by default where :func:`hybrid.intent.models.default_classifier_path`
   says, which is where the pipeline looks.
 """
 
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import time
 from pathlib import Path
@@ -28,21 +27,6 @@ if TYPE_CHECKING:
     from hybrid.intent.corpora import Corpus
 
 
-def default_classifier_path(corpus_name: str | None = None, model: str = "mlp") -> Path | None:
-    """Where ``hybrid intent train`` saves and the pipeline loads a classifier: the cache folder's
-    ``intent/`` (``$HYBRID_CACHE_DIR``), None when caching is off. The default corpus is the
-    built-in one."""
-    from hybrid.intent.corpora import BUILTIN_NAME
-    from hybrid.model.cache import cache_dir
-
-    corpus_name = corpus_name or BUILTIN_NAME
-    folder = cache_dir()
-    if folder is None:
-        return None
-    slug = re.sub(r"[^a-z0-9]+", "-", corpus_name.lower()).strip("-")
-    return folder / "intent" / f"{slug}-{model}.pt"
-
-
 def _corpus(args) -> Corpus:
     from hybrid.intent.corpora import load_corpus
 
@@ -52,18 +36,15 @@ def _corpus(args) -> Corpus:
     return corpus
 
 
-def _models(text: str | None) -> list[str]:
-    from hybrid.intent.models import MODELS
+def _models(text: str | None) -> dict:
+    from hybrid.registry import INTENT_MODELS, intent_models
 
     if not text:
-        return list(MODELS)
+        return dict(INTENT_MODELS)
     names = [name.strip() for name in text.split(",") if name.strip()]
-    unknown = [name for name in names if name not in MODELS]
-    if unknown or not names:
-        raise UsageError(
-            f"unknown model {', '.join(unknown) or text!r}", hint=f"choose from {', '.join(MODELS)}"
-        )
-    return names
+    if not names:
+        raise UsageError(f"unknown model {text!r}", hint=f"choose from {', '.join(INTENT_MODELS)}")
+    return intent_models(names)
 
 
 def _percent(mean: float | None, std: float | None) -> str:
@@ -81,10 +62,10 @@ def cmd_intent_cv(args) -> int:
         )
     started = time.perf_counter()
     scores = []
-    for name in models:
+    for name, factory in models.items():
         if not args.json:
             print(f"  cross-validating {name} ...", file=sys.stderr, flush=True)
-        scores.extend(cross_validate(corpus, [name], folds=args.folds, seed=args.seed))
+        scores.extend(cross_validate(corpus, {name: factory}, folds=args.folds, seed=args.seed))
     has_split = all(sample.environment is not None for sample in corpus.samples)
     split = environment_split(corpus, models, seed=args.seed) if has_split else []
     best = max(scores, key=lambda s: s.summary()["test_mean"])
@@ -143,7 +124,8 @@ def cmd_intent_cv(args) -> int:
 
 def cmd_intent_train(args) -> int:
     from hybrid.intent.evaluate import accuracy
-    from hybrid.intent.models import MODELS, BagOfWordsNetwork, predict
+    from hybrid.intent.models import BagOfWordsNetwork, default_classifier_path, predict
+    from hybrid.registry import INTENT_MODELS
 
     corpus = _corpus(args)
     if args.model not in ("mlp", "perceptron"):
@@ -154,7 +136,7 @@ def cmd_intent_train(args) -> int:
             "caching is off ($HYBRID_CACHE_DIR), so there is no default place", hint="give --out FILE.pt"
         )
     started = time.perf_counter()
-    model = MODELS[args.model]().fit(corpus.texts, corpus.objectives, seed=args.seed)
+    model = INTENT_MODELS[args.model]().fit(corpus.texts, corpus.objectives, seed=args.seed)
     if not isinstance(model, BagOfWordsNetwork):  # the registry's networks all are
         raise UsageError(f"--model {args.model} cannot be saved")
     train_accuracy = accuracy(corpus.objectives, predict(model, corpus.texts))

@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from hybrid.intent.corpora import Corpus
-from hybrid.intent.models import MODELS, IntentModel, predict
+from hybrid.intent.models import IntentModel, predict
+
+Models = Mapping[str, Callable[[], IntentModel]]  # name -> a fresh model (hybrid.registry.intent_models)
 
 
 def stratified_folds(labels: Sequence[str], folds: int, seed: int) -> list[list[int]]:
@@ -128,22 +130,19 @@ def _score(
     return scores
 
 
-def cross_validate(
-    corpus: Corpus, models: Sequence[str] = tuple(MODELS), folds: int = 5, seed: int = 0
-) -> list[ModelScores]:
-    """Stratified ``folds``-fold cross-validation of each named model, the same folds for all."""
+def cross_validate(corpus: Corpus, models: Models, folds: int = 5, seed: int = 0) -> list[ModelScores]:
+    """Stratified ``folds``-fold cross-validation of each model (name -> factory, e.g.
+    ``hybrid.registry.intent_models(["mlp", "tfidf"])``), the same folds for all."""
     test_folds = stratified_folds(corpus.objectives, folds, seed)
     every = set(range(len(corpus.samples)))
     splits = [(sorted(every - set(test)), test) for test in test_folds]
-    return [_score(name, MODELS[name], corpus, splits, seed) for name in models]
+    return [_score(name, factory, corpus, splits, seed) for name, factory in models.items()]
 
 
-def environment_split(
-    corpus: Corpus, models: Sequence[str] = tuple(MODELS), seed: int = 0
-) -> list[ModelScores]:
+def environment_split(corpus: Corpus, models: Models, seed: int = 0) -> list[ModelScores]:
     """Train on environments 1-8, test on 9 and 10 (VEIL-500's own split), once per model."""
     split = corpus.environment_split()
-    return [_score(name, MODELS[name], corpus, [split], seed) for name in models]
+    return [_score(name, factory, corpus, [split], seed) for name, factory in models.items()]
 
 
 def plot_confusion(scores: ModelScores, path: str, title: str | None = None) -> None:

@@ -1,8 +1,8 @@
 """Intention classifiers: texts -> a probability per objective (the paper's Sec. 3.1 and 4.1).
 
 Every model has the same narrow interface (:class:`IntentModel`): ``fit(texts, labels, seed=...)``
-and ``predict_proba(texts)``, its classes in ``labels`` (sorted). ``MODELS`` maps the names the
-command line takes to factories:
+and ``predict_proba(texts)``, its classes in ``labels`` (sorted). :data:`hybrid.registry.INTENT_MODELS`
+maps the names the command line takes to factories:
 
 - ``mlp``: the paper's network, a binary bag of words -> 50 ReLU units -> 20 % dropout -> softmax,
   cross-entropy, Adam, early stopping on 5 % of the training split (:class:`BagOfWordsNetwork`);
@@ -20,7 +20,8 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-from collections.abc import Callable, Iterator, Sequence
+import re
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -279,32 +280,19 @@ class TfidfCharacters:
         return scores / scores.sum(axis=1, keepdims=True)
 
 
-def _perceptron() -> IntentModel:
-    from baselines.intent import Perceptron
+def default_classifier_path(corpus_name: str | None = None, model: str = "mlp") -> Path | None:
+    """Where ``hybrid intent train`` saves and the pipeline loads a classifier: the cache folder's
+    ``intent/`` (``$HYBRID_CACHE_DIR``), None when caching is off. The default corpus is the
+    built-in one."""
+    from hybrid.intent.corpora import BUILTIN_NAME
+    from hybrid.model.cache import cache_dir
 
-    return Perceptron()
-
-
-def _keyword() -> IntentModel:
-    from baselines.intent import KeywordBaseline
-
-    return KeywordBaseline()
-
-
-def _majority() -> IntentModel:
-    from baselines.intent import MajorityClass
-
-    return MajorityClass()
-
-
-MODELS: dict[str, Callable[[], IntentModel]] = {
-    "mlp": BagOfWordsNetwork,
-    "perceptron": _perceptron,
-    "keyword": _keyword,
-    "majority": _majority,
-    "tfidf": TfidfCharacters,
-}
-"""Model names (as the command line takes them) -> a fresh, untrained model."""
+    corpus_name = corpus_name or BUILTIN_NAME
+    folder = cache_dir()
+    if folder is None:
+        return None
+    slug = re.sub(r"[^a-z0-9]+", "-", corpus_name.lower()).strip("-")
+    return folder / "intent" / f"{slug}-{model}.pt"
 
 
 class FrozenNetwork:
