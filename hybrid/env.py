@@ -37,7 +37,6 @@ applied, -1 for none: at reset and after an invalid action), ``invalid_action`` 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -47,89 +46,27 @@ from gymnasium import spaces
 from hybrid.errors import InvalidActionError, Location, UsageError
 from hybrid.model.encode import GROUP_VALUES, ActionGroups, state_to_vector
 from hybrid.model.task import Task
+from hybrid.planning.potential import HeuristicPotential
+from hybrid.rewards import REWARDS, SHAPED, RewardRule, goal_atoms_paid, shaping_potential
 from hybrid.sim import simulator_of
+
+__all__ = [
+    "INVALID_ACTIONS",
+    "REWARDS",
+    "SHAPED",
+    "FlatActionWrapper",
+    "HybridEnv",
+    "RewardRule",
+    "goal_atoms_paid",
+    "make_env",
+    "register_envs",
+    "shaping_potential",
+]
 
 # info["invalid_action"] codes: INVALID_ACTIONS[code] names each (HybridVectorEnv uses the same codes)
 VALID, NOT_GROUNDED, INAPPLICABLE = 0, 1, 2
 INVALID_ACTIONS: tuple[str, ...] = ("valid", "not_grounded", "inapplicable")
 NO_OPERATOR = -1  # info["operator"] when no operator was applied
-
-REWARDS = ("intermediate", "terminal", "potential", "heuristic")
-SHAPED = ("potential", "heuristic")  # potential-based: gamma Phi(s') - Phi(s) on the terminal reward
-
-
-def shaping_potential(state: int, goal_atoms: int, atom_reward: float) -> float:
-    """Phi(s) of the potential-based reward: ``atom_reward`` per goal atom true in ``state``."""
-    return atom_reward * (state & goal_atoms).bit_count()
-
-
-class HeuristicPotential:
-    """Phi(s) = -``atom_reward`` h(s) of ``reward="heuristic"``, h the planner's LM-cut, computed
-    once per state (an episode revisits its states often)."""
-
-    def __init__(self, task: Task, atom_reward: float):
-        from hybrid.planning.heuristics import RelaxedTask
-
-        self._lmcut = RelaxedTask(task).lmcut
-        self._cap = float(max(1, len(task.operators)))
-        self._scale = atom_reward
-        self._values: dict[int, float] = {}
-
-    def __call__(self, state: int) -> float:
-        value = self._values.get(state)
-        if value is None:
-            value = self._values[state] = -self._scale * min(float(self._lmcut(state)), self._cap)
-        return value
-
-
-def goal_atoms_paid(state: int, seen: int, paid: int, goal_atoms: int, cap: int) -> tuple[int, int, int]:
-    """The intermediate-reward rule: goal atoms true in ``state`` and not seen before in the episode
-    are paid, up to ``cap`` (k - 1) in the whole episode. Returns (atoms paid now, seen, paid)."""
-    new = state & goal_atoms & ~seen
-    count = max(0, min(new.bit_count(), cap - paid))
-    return count, seen | new, paid + count
-
-
-@dataclass(frozen=True)
-class RewardRule:
-    """The reward of one step, as :class:`HybridEnv` and :class:`~hybrid.vector.HybridVectorEnv`
-    both compute it (one copy or a numpy batch: the arguments may be scalars or arrays).
-
-    ``kind`` is one of :data:`REWARDS`; ``cap`` the most intermediate rewards an episode pays (k - 1
-    for a goal of k atoms)."""
-
-    kind: str
-    step_penalty: float
-    atom_reward: float
-    goal_reward: float
-    gamma: float
-    cap: int
-
-    def potential(self, goal_atoms):
-        """Phi of ``reward="potential"`` from the count of goal atoms true (scalars or arrays)."""
-        return self.atom_reward * goal_atoms
-
-    def paid_now(self, new_atoms, paid):
-        """How many of the goal atoms first seen now are paid, given ``paid`` paid before (0 or more)."""
-        return np.maximum(0, np.minimum(new_atoms, self.cap - paid))
-
-    def reward(self, valid, terminated, potential_before, potential_after, atoms_paid):
-        """The step's reward: the step penalty; for the shaped kinds, gamma Phi(s') - Phi(s) with
-        Phi = 0 at the goal (``potential_before``/``_after``: Phi of the two states, from
-        :meth:`potential` or :class:`HeuristicPotential`; ignored otherwise); the goal reward at the
-        goal; for ``intermediate``, ``atom_reward`` per atom paid (``atoms_paid``, from
-        :meth:`paid_now`; a valid step that does not reach the goal). Terms that do not apply add an
-        exact 0.0, so one copy and a batch give the same floats."""
-        reward = -self.step_penalty
-        if self.kind in SHAPED:
-            after = self.gamma * potential_after * np.logical_not(terminated)
-            reward = reward + (after - potential_before)
-        reward = reward + self.goal_reward * terminated
-        if self.kind == "intermediate":
-            reward = reward + (self.atom_reward * atoms_paid) * (
-                np.logical_and(valid, np.logical_not(terminated))
-            )
-        return reward
 
 
 def _problem_location(task: Task) -> Location | None:

@@ -4,7 +4,7 @@
 would be, computed as one batch: the copies' states are one ``(N, words)`` uint64 array (see
 :func:`hybrid.model.encode.pack_states`), a step is one call each to the simulator's
 ``applicable_batch``, ``successor_batch`` and goal test, and the rewards come from the same
-:class:`~hybrid.env.RewardRule` as the single environment's (``ir``/``otr``/``pbr``: intermediate,
+:class:`~hybrid.rewards.RewardRule` as the single environment's (``ir``/``otr``/``pbr``: intermediate,
 terminal, potential), so copy i's observations, rewards, terminations, truncations and masks are
 those of a ``HybridEnv`` given the same actions.
 

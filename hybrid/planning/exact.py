@@ -24,9 +24,10 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
-from hybrid.env import HeuristicPotential, goal_atoms_paid, shaping_potential
 from hybrid.errors import SearchLimitError
 from hybrid.model.task import Task
+from hybrid.planning.potential import HeuristicPotential
+from hybrid.rewards import goal_atoms_paid, shaping_potential
 from hybrid.sim import simulator_of
 from hybrid.text import count
 
@@ -68,6 +69,28 @@ class StateSpace:
         reverse.add_edges_from((sink, g) for g in self.goal_states)
         lengths = nx.single_source_shortest_path_length(reverse, sink)
         return {state: (lengths[i] - 1 if i in lengths else None) for i, state in enumerate(self.states)}
+
+    @cached_property
+    def cost_distances(self) -> dict[int, int | None]:
+        """The cheapest cost from every state to a goal state (None: the goal is unreachable), by
+        Dijkstra over the reversed graph with the operators' costs (the cheapest of parallel
+        edges). Under unit costs it equals :attr:`distances`."""
+        if self.task.unit_costs:
+            return self.distances
+        costs = self.task.operator_costs
+        reverse = nx.DiGraph()
+        reverse.add_nodes_from(range(len(self.states)))
+        for src, op, dst in self.edges:
+            weight = int(costs[op])
+            if not reverse.has_edge(dst, src) or reverse[dst][src]["weight"] > weight:
+                reverse.add_edge(dst, src, weight=weight)
+        sink = -1
+        reverse.add_node(sink)
+        reverse.add_edges_from((sink, g) for g in self.goal_states)
+        for g in self.goal_states:
+            reverse[sink][g]["weight"] = 0
+        lengths = nx.single_source_dijkstra_path_length(reverse, sink, weight="weight")
+        return {state: (int(lengths[i]) if i in lengths else None) for i, state in enumerate(self.states)}
 
 
 def explore(task: Task, max_states: int = 200_000, start: int | None = None) -> StateSpace:
