@@ -291,7 +291,7 @@ def test_goal_option_replaces_the_problems_goal(capsys, tmp_path):
 
 
 def test_the_heuristic_choices_are_the_planners_heuristics():
-    from hybrid.cli import HEURISTIC_NAMES
+    from hybrid.cli.tasks import HEURISTIC_NAMES
     from hybrid.planning.heuristics import HEURISTICS
 
     assert set(HEURISTIC_NAMES) == set(HEURISTICS)

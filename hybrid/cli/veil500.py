@@ -114,7 +114,7 @@ def _span(values: list[int]) -> str:
 
 
 def add_commands(add, task_arguments) -> None:
-    """Add ``veil500 import|replay|goals`` through cli.py's ``add(name, func, help)``."""
+    """Add ``veil500 import|replay|goals`` through the parser's ``add(name, func, help)`` (:mod:`hybrid.cli`)."""
     p = add("veil500", _no_subcommand, "the VEIL-500 corpus at full scale: import, replay, goals")
     sub = p.add_subparsers(dest="veil500_command", metavar="{import,replay,goals}")
 

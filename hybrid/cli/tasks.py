@@ -1,23 +1,19 @@
-"""The ``hybrid`` command line.
+"""The ``hybrid`` command line's model and planning commands.
 
 Commands: ``inspect`` (the grounded model's size), ``plan`` (an optimal plan), ``compare`` (a plan
 against the optimal one), ``replay`` (a plan state by state, with the paper's rewards), ``explore``
 (the reachable state graph and exact values), ``demo`` (the main job on the built-in kitchen),
-``domains`` (what is under domains/), ``exit-codes``. Every command takes ``--json``. Bad input prints one clear message and
-exits with the code of its error class (``hybrid exit-codes``); no traceback.
+``domains`` (what is under domains/), ``exit-codes``.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 from hybrid.errors import (
     EXIT_CODES,
-    INTERRUPTED,
     PLAN_NOT_VALID,
     HybridError,
     InputFileError,
@@ -219,7 +215,7 @@ def cmd_demo(args) -> int:
     print("on boiling water at the paper's size, until a greedy test episode reaches the goal:", flush=True)
     learned, learned_task = demo_learning(progress=sys.stderr.isatty(), iterations=args.iterations)
     print_demo_learning(learned_task, learned)
-    from hybrid.intent.commands import print_story
+    from hybrid.cli.intent import print_story
     from hybrid.pipeline import agent_config, run_pipeline
 
     instruction = "please boil some water"
@@ -280,8 +276,9 @@ def cmd_plan(args) -> int:
         for name in data["plan"]:
             print(name)
         expanded = f"{result.expanded} expanded, " if result.expanded is not None else ""
+        cost = "" if task.unit_costs else f"cost {data['cost']}, "
         print(
-            f"; {_count(result.length, 'step')}, {'optimal' if result.optimal else 'not proven optimal'}, "
+            f"; {_count(result.length, 'step')}, {cost}{'optimal' if result.optimal else 'not proven optimal'}, "
             f"{result.planner}, {expanded}{result.seconds * 1000:.1f} ms"
         )
     if result.status is Status.SOLVED:
@@ -455,31 +452,8 @@ def cmd_exit_codes(args) -> int:
     return 0
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that raises UsageError, so --json callers get a JSON error too."""
-
-    def error(self, message: str):
-        raise UsageError(f"{self.prog}: {message}", hint=f"see `{self.prog} --help`")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    from hybrid import __version__
-
-    parser = _Parser(
-        prog="hybrid",
-        description="A neuro-symbolic planner: PDDL -> one grounded model -> planners, a gymnasium "
-        "environment, a comparator.",
-        epilog="Exit codes: `hybrid exit-codes`. Domains are folders under domains/ (see `hybrid domains`).",
-    )
-    parser.add_argument("--version", action="version", version=f"hybrid {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
-    def add(name: str, func, help_text: str) -> argparse.ArgumentParser:
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-        p.set_defaults(func=func)
-        return p
-
+def add_commands(add, task_arguments) -> None:
+    """Add the model and planning commands and the demo through the parser's ``add(name, func, help)``."""
     p = add("inspect", cmd_inspect, "show the grounded model of a domain and problem")
     p.add_argument("domain", help="a domain.pddl path, or a domain name under domains/ (e.g. kitchen)")
     p.add_argument("problem", help="a problem .pddl path, or a problem name of that domain (e.g. boil-water)")
@@ -496,17 +470,6 @@ def build_parser() -> argparse.ArgumentParser:
     from hybrid.registry import PLANNER_NAMES
 
     planners = list(PLANNER_NAMES)
-
-    def task_arguments(p):
-        p.add_argument("domain", help="a domain.pddl path or a domain name under domains/")
-        p.add_argument("problem", nargs="?", help="a problem path or name (optional with --objective)")
-        p.add_argument("--objective", help="an objective from the domain's objectives.toml")
-        p.add_argument(
-            "--goal",
-            nargs="+",
-            metavar="ATOM",
-            help="replace the problem's goal with these atoms: '(state kettle water)' '(not (on a b))'",
-        )
 
     p = add("plan", cmd_plan, "find an optimal plan; prints it in IPC format, one (action arg ...) per line")
     task_arguments(p)
@@ -533,22 +496,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gamma", type=float, default=0.9)
     p.add_argument("--max-states", type=int, default=200_000)
 
-    from hybrid.learn.commands import add_commands
-
-    add_commands(add, task_arguments)
-
-    from hybrid.intent.commands import add_commands as add_intent_commands
-
-    add_intent_commands(add, task_arguments)
-
-    from hybrid.study.commands import add_commands as add_study_commands
-
-    add_study_commands(add, task_arguments)
-
-    from hybrid.veil500.commands import add_commands as add_veil500_commands
-
-    add_veil500_commands(add, task_arguments)
-
     p = add(
         "demo",
         cmd_demo,
@@ -564,44 +511,3 @@ def build_parser() -> argparse.ArgumentParser:
         help="also ground every problem: atoms and operators, or why it is refused (can take long)",
     )
     add("exit-codes", cmd_exit_codes, "list the exit codes and what they mean")
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run one command; the exit code (``hybrid exit-codes``). Output cut short by its reader
-    (``hybrid ... | head``) ends quietly with 141, as a Unix tool killed by SIGPIPE does."""
-    try:
-        code = _run(sys.argv[1:] if argv is None else argv)
-        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
-        return code
-    except BrokenPipeError:
-        # Python's documented recipe: point stdout at /dev/null so the flush at exit is silent.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-        return SIGPIPE_EXIT
-
-
-def _run(argv: list[str]) -> int:
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except UsageError as error:
-        if "--json" in argv:
-            print(json.dumps(error.to_dict(), indent=2))
-        print(f"hybrid: {error}", file=sys.stderr)
-        return error.exit_code
-    try:
-        return args.func(args)
-    except HybridError as error:
-        if getattr(args, "json", False):
-            print(json.dumps(error.to_dict(), indent=2))
-        print(f"hybrid: {error}", file=sys.stderr)
-        return error.exit_code
-    except KeyboardInterrupt:
-        print("hybrid: interrupted", file=sys.stderr)
-        return INTERRUPTED
-
-
-if __name__ == "__main__":
-    sys.exit(main())

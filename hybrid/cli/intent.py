@@ -244,7 +244,7 @@ def print_story(result, instruction: str) -> int:
 
 
 def add_commands(add, task_arguments) -> None:
-    """Add ``intent cv``, ``intent train`` and ``run`` through cli.py's ``add(name, func, help)``."""
+    """Add ``intent cv``, ``intent train`` and ``run`` through the parser's ``add(name, func, help)`` (:mod:`hybrid.cli`)."""
     del task_arguments  # the intent commands take no task
 
     def show_help(args) -> int:
