@@ -9,6 +9,10 @@ reference plan, and whether it is an optimal plan in another order (a permutatio
 or simply another optimal plan).
 Classical semantics: the whole plan is executed, even past the goal.
 
+Under action costs "optimal" means cheapest: the plan's cost (the sum of its operators' costs)
+against the optimal cost, beside its length against the reference's; on a unit-cost task the two
+are the same number.
+
 A plan is given as :class:`~hybrid.plans.PlanStep` objects (from a plan file) or as the task's
 operator indices (what ``info["operator"]`` of the environment holds). A given reference plan must
 be valid and reach the goal; otherwise :func:`compare` raises a
@@ -73,6 +77,10 @@ class Comparison:
     reference: list[str] = field(default_factory=list)
     reference_source: str = ""
     final_state: list[str] = field(default_factory=list)
+    cost: int | None = None  # the sum of its operators' costs (None: a step is not an operator)
+    optimal_cost: int | None = None  # the cheapest plan's cost; its length under unit costs
+    cost_ratio: float | None = None
+    unit_costs: bool = True  # every operator costs 1: cost and length are one figure
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -154,12 +162,15 @@ def compare(
     reference: Sequence[PlanStep | int] | None = None,
     optimal_length: int | None = None,
     reference_source: str = "",
+    optimal_cost: int | None = None,
 ) -> Comparison:
-    """Compare a plan with a reference plan and the optimal length.
+    """Compare a plan with a reference plan and the optimum.
 
     ``steps`` and ``reference`` are plan-file steps or operator indices. Without a reference,
     hybrid's A* finds an optimal plan and it is the reference; a given reference must be valid and
-    reach the goal (else :class:`~hybrid.errors.PlanFileError`).
+    reach the goal (else :class:`~hybrid.errors.PlanFileError`). ``optimal_cost`` is the cheapest
+    plan's cost; on a unit-cost task ``optimal_length`` stands for it, and on a task with action
+    costs a given reference without ``optimal_cost`` says nothing of the optimum.
     """
     steps = as_steps(task, steps)
     solvable: bool | None = None
@@ -175,6 +186,7 @@ def compare(
         if result.status is Status.SOLVED:
             reference = list(result.plan)
             optimal_length = result.length
+            optimal_cost = result.cost
             reference_source = reference_source or result.planner
             solvable = True
         else:
@@ -228,9 +240,13 @@ def compare(
             )
             break
         walk = simulator_of(task).successor(walk, mine)
+    unit = task.unit_costs
+    if optimal_cost is None and unit:
+        optimal_cost = optimal_length
+    cost = None if None in operators else task.plan_cost(operators)
     optimal = None
-    if optimal_length is not None:
-        optimal = reaches and len(operators) == optimal_length
+    if optimal_cost is not None:
+        optimal = reaches and cost == optimal_cost
     same_actions = valid and Counter(operators) == Counter(reference)
     return Comparison(
         valid=valid,
@@ -252,6 +268,10 @@ def compare(
         reference_source=reference_source,
         final_state=task.describe(state),
         solvable=solvable,
+        cost=cost,
+        optimal_cost=optimal_cost,
+        cost_ratio=(cost / optimal_cost) if optimal_cost and reaches and cost is not None else None,
+        unit_costs=unit,
     )
 
 
@@ -302,7 +322,18 @@ def render(comparison: Comparison) -> str:
             if c.reaches_goal
             else f"reaches the goal: NO, missing {' '.join(c.unmet_goal)}"
         )
-    if c.optimal_length is not None and c.reaches_goal:
+    if not c.unit_costs and c.optimal_cost is not None:
+        verdict = "yes" if c.optimal else "no"
+        ratio = f", ratio {c.cost_ratio:.2f}" if c.cost_ratio is not None else ""
+        if not c.reaches_goal:
+            verdict = "no (it does not reach the goal)"
+        reference = f", the optimal plan's length {c.optimal_length}" if c.optimal_length is not None else ""
+        lines.append(
+            f"optimal: {verdict} (cost {c.cost}, optimum {c.optimal_cost}{ratio}; length {c.length}{reference})"
+        )
+    elif not c.unit_costs:
+        pass  # a reference without the optimal cost: nothing to say of optimality
+    elif c.optimal_length is not None and c.reaches_goal:
         verdict = "yes" if c.optimal else "no"
         ratio = f", ratio {c.length_ratio:.2f}" if c.length_ratio is not None else ""
         lines.append(f"optimal: {verdict} (length {c.length}, optimum {c.optimal_length}{ratio})")

@@ -4,10 +4,15 @@
 :class:`~hybrid.errors.PlanFileError` naming the line of an unknown action, a wrong arity or an
 unknown object. Whether the plan is *valid* (applicable step by step) is the comparator's
 question, not this module's.
+
+Under action costs a plan file ends as Fast Downward writes it, ``; cost = 14 (general cost)``
+(:func:`format_plan`); :func:`plan_cost_line` reads that comment back (the IPC's validators and
+Fast Downward's plans carry it; a plan without it says nothing about its cost).
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,5 +95,24 @@ def read_plan(path: str | Path, task: Task) -> list[PlanStep]:
     return parse_plan_text(read_text(path, "plan"), task, str(path))
 
 
+_COST_LINE = re.compile(r"^\s*;\s*cost\s*=\s*(\d+)\s*(?:\((unit|general) cost\))?\s*$", re.IGNORECASE)
+
+
 def format_plan(task: Task, operators: list[int]) -> str:
-    return "".join(task.operators[i].name + "\n" for i in operators)
+    """The plan in the IPC format; under action costs a last line ``; cost = N (general cost)``
+    (unit-cost tasks keep the plain list of actions)."""
+    text = "".join(task.operators[i].name + "\n" for i in operators)
+    if not task.unit_costs:
+        text += f"; cost = {task.plan_cost(operators)} (general cost)\n"
+    return text
+
+
+def plan_cost_line(text: str) -> int | None:
+    """The cost a plan file declares in a ``; cost = N (general cost)`` (or ``(unit cost)``)
+    comment, the last one when there are several; None when it declares none."""
+    found = None
+    for raw in text.splitlines():
+        match = _COST_LINE.match(raw)
+        if match:
+            found = int(match.group(1))
+    return found

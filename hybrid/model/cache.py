@@ -19,7 +19,7 @@ from pathlib import Path
 
 from hybrid.model.task import Atom, ConditionalEffect, Operator, Parameter, SchemaInfo, Task
 
-FORMAT = "hybrid-task-1"
+FORMAT = "hybrid-task-2"  # 2: operators carry their action cost (a 7th entry when not 1)
 
 
 def cache_dir() -> Path | None:
@@ -63,6 +63,7 @@ def task_to_json(task: Task) -> dict:
                 op.add,
                 op.delete,
                 [[e.condition_true, e.condition_false, e.add, e.delete] for e in op.conditional],
+                *(() if op.cost == 1 else (op.cost,)),
             ]
             for op in task.operators
         ],
@@ -97,8 +98,9 @@ def task_from_json(data: dict, source: dict | None = None) -> Task:
                 add,
                 delete,
                 tuple(ConditionalEffect(*e) for e in cond),
+                *cost,
             )
-            for schema, args, pre, add, delete, cond in data["operators"]
+            for schema, args, pre, add, delete, cond, *cost in data["operators"]
         ),
         initial_state=data["initial_state"],
         goal=tuple((p, n) for p, n in data["goal"]),

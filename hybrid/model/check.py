@@ -46,6 +46,7 @@ SUPPORTED_REQUIREMENTS = {
     ":quantified-preconditions",
     ":conditional-effects",
     ":adl",
+    ":action-costs",
 }
 UNSUPPORTED_REQUIREMENTS = {
     ":fluents": "numeric and object fluents",
@@ -58,7 +59,6 @@ UNSUPPORTED_REQUIREMENTS = {
     ":timed-initial-literals": "timed initial literals",
     ":preferences": "preferences",
     ":constraints": "state trajectory constraints",
-    ":action-costs": "action costs",
     ":time": "PDDL+ processes and events",
     ":hierarchy": "hierarchical tasks (HDDL)",
     ":method-preconditions": "hierarchical tasks (HDDL)",
@@ -67,7 +67,6 @@ UNSUPPORTED_REQUIREMENTS = {
     ":non-deterministic": "non-deterministic effects",
 }
 _UNSUPPORTED_SECTIONS = {
-    ":functions": "numeric fluents (:functions)",
     ":durative-action": "durative actions",
     ":derived": "derived predicates (:derived)",
     ":constraints": "state trajectory constraints",
@@ -75,15 +74,19 @@ _UNSUPPORTED_SECTIONS = {
     ":event": "PDDL+ events",
     ":task": "hierarchical tasks (HDDL)",
     ":method": "hierarchical tasks (HDDL)",
-    ":metric": "plan metrics (action costs)",
 }
 _UNSUPPORTED_EFFECTS = {
     "probabilistic": "probabilistic effects",
     "oneof": "non-deterministic effects (oneof)",
 }
 # grammar order of the sections; actions (domain) come after all of these
-_DOMAIN_ORDER = (":requirements", ":types", ":constants", ":predicates")
-_PROBLEM_ORDER = (":domain", ":requirements", ":objects", ":init", ":goal")
+_DOMAIN_ORDER = (":requirements", ":types", ":constants", ":predicates", ":functions")
+_PROBLEM_ORDER = (":domain", ":requirements", ":objects", ":init", ":goal", ":metric")
+TOTAL_COST = "total-cost"
+_COSTS_ONLY = (
+    "hybrid reads the one numeric feature of the IPC's classical tracks, action costs: "
+    "(increase (total-cost) N) or (increase (total-cost) (f ?x ...)) with f given in :init"
+)
 _ACTION_FIELDS = (":parameters", ":precondition", ":effect")
 _NUMERIC_EFFECTS = {"increase", "decrease", "assign", "scale-up", "scale-down"}
 _NUMERIC_COMPARISONS = {"<", ">", "<=", ">="}
@@ -105,11 +108,14 @@ _KEYWORDS = {
 }
 _CLASSICAL = (
     "hybrid models classical planning: STRIPS with typing, negative and disjunctive "
-    "preconditions, equality, quantifiers and conditional effects"
+    "preconditions, equality, quantifiers, conditional effects and action costs"
 )
 
 Variables = tuple[tuple[str, str], ...]
 Fact = tuple[str, tuple[str, ...]]
+# one term of an action's cost: a number, or a cost function with its arguments (variables or
+# constants) whose value the problem's :init gives
+CostTerm = int | tuple[str, tuple[str, ...]]
 
 
 @dataclass
@@ -124,8 +130,14 @@ class DomainInfo:
     predicates: dict[str, tuple[str, ...]]  # name -> parameter types
     actions: dict[str, tuple[tuple[str, str], ...]]  # name -> ((variable, type), ...)
     features: set[str] = field(default_factory=set)
+    # predicate -> {parameter position: the types of its (either ...)}
+    predicate_unions: dict[str, dict[int, tuple[str, ...]]] = field(default_factory=dict)
     # the lifted actions: name -> (precondition, effects), in declaration order
     bodies: dict[str, tuple[Formula, tuple[LiftedEffect, ...]]] = field(default_factory=dict)
+    # :functions: name -> parameter types (total-cost and the static cost functions)
+    functions: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    # action -> its cost terms, summed ((increase (total-cost) ...) effects); absent: no increase
+    costs: dict[str, tuple[CostTerm, ...]] = field(default_factory=dict)
 
     def is_subtype(self, sub: str, sup: str) -> bool:
         while sub is not None:
@@ -144,6 +156,8 @@ class ProblemInfo:
     features: set[str] = field(default_factory=set)
     init: set[Fact] = field(default_factory=set)  # the true facts
     goal: Formula = TRUE
+    function_values: dict[Fact, int] = field(default_factory=dict)  # (= (f a b) 5) facts of :init
+    metric: bool = False  # (:metric minimize (total-cost)): the actions' costs count
 
 
 @dataclass
@@ -186,6 +200,32 @@ class _Checker:
     def warn(self, node: Node, message: str, hint: str | None = None) -> None:
         self.warnings.append(PDDLWarning(message, location=self.where(node), hint=hint))
 
+    def warn_glued_variables(self, tree: SList) -> None:
+        """Warn at every variable the tokenizer split from the name before it (``(aircraft?a)``,
+        read as ``(aircraft ?a)``, as Fast Downward reads it)."""
+        source = tree.open.source
+        text = source.text
+        for offset in source.glued_variables():
+            start = offset
+            while start > 0 and not text[start - 1].isspace() and text[start - 1] not in "();":
+                start -= 1
+            end = offset + 1
+            while end < len(text) and not text[end].isspace() and text[end] not in "();":
+                end += 1
+            written = text[start:end]
+            before, _, after = written.partition("?")
+            # unified-planning's reader is given the space
+            variable = Token(text[offset:end].lower(), source.token_at(offset), source)
+            self.refs.replaced.append((variable, " " + variable.text))
+            self.warnings.append(
+                PDDLWarning(
+                    f"'{written}' has no space before its variable; read as '{before} ?{after}'",
+                    location=Location(self.path, *source.line_column(offset)),
+                    hint=f"write '{before} ?{after}' (Fast Downward reads it so; other planners "
+                    "may read one name)",
+                )
+            )
+
     def reorder_sections(self, written: list[SList], ordered: list[SList]) -> None:
         """Say that sections are out of grammar order and note them for unified-planning's text."""
         moved = next(s for s, o in zip(written, ordered, strict=True) if s is not o)
@@ -221,9 +261,17 @@ class _Checker:
         return node
 
     def typed_list(
-        self, items: tuple[Node, ...], what: str, variables: bool, known_types: dict[str, str | None] | None
+        self,
+        items: tuple[Node, ...],
+        what: str,
+        variables: bool,
+        known_types: dict[str, str | None] | None,
+        unions: dict[int, tuple[str, ...]] | None = None,
     ) -> list[tuple[Token, str, Token | None]]:
-        """Parse ``a b - t c`` into [(a, t), (b, t), (c, object)]; variables start with '?'."""
+        """Parse ``a b - t c`` into [(a, t), (b, t), (c, object)]; variables start with '?'.
+
+        ``unions`` given (a predicate's parameters), ``- (either t1 t2)`` is read too: the
+        entry's type is the types' nearest common ancestor and ``unions[position]`` the types."""
         result: list[tuple[Token, str, Token | None]] = []
         pending: list[Token] = []
         i = 0
@@ -237,7 +285,18 @@ class _Checker:
                 type_node = items[i + 1]
                 if type(type_node) is SList:
                     if type_node.head == "either":
-                        raise self.unsupported(type_node, "(either ...) types")
+                        if unions is None or known_types is None:
+                            raise self.unsupported(
+                                type_node, "(either ...) types outside predicate declarations"
+                            )
+                        members = self.either_members(type_node, known_types)
+                        for offset in range(len(pending)):
+                            unions[len(result) + offset] = members
+                        common = _common_ancestor(members, known_types)
+                        result.extend((tok, common, None) for tok in pending)
+                        pending = []
+                        i += 2
+                        continue
                     raise self.syntax(type_node, "expected a type name after '-'")
                 type_tok = self.expect_name(type_node, "type name")
                 if known_types is not None and type_tok.text not in known_types:
@@ -266,6 +325,22 @@ class _Checker:
             i += 1
         result.extend((tok, "object", None) for tok in pending)
         return result
+
+
+def _common_ancestor(members: tuple[str, ...], types: dict[str, str | None]) -> str:
+    """The nearest type above (or equal to) every one of ``members``."""
+
+    def chain(name: str | None) -> list[str]:
+        out = []
+        while name is not None:
+            out.append(name)
+            name = types.get(name)
+        return out
+
+    shared = set(chain(members[0]))
+    for member in members[1:]:
+        shared &= set(chain(member))
+    return next((name for name in chain(members[0]) if name in shared), "object")
 
 
 def declared_unsupported_requirement(text: str, path: str | None) -> UnsupportedFeatureError | None:
@@ -336,6 +411,7 @@ class DomainChecker(_Checker):
         if len(header.items) != 2:
             raise self.syntax(header, "expected exactly one name in '(domain NAME)'")
         name = self.expect_name(header.items[1], "domain name").text
+        self.warn_glued_variables(tree)
         info = DomainInfo(name, self.path, (), {"object": None}, {}, {}, {})
         sections = []
         seen: set[str] = set()
@@ -377,6 +453,8 @@ class DomainChecker(_Checker):
                     self.refs.objects.append(tok)
             elif head == ":predicates":
                 self.predicates(section, info)
+            elif head == ":functions":
+                self.functions(section, info)
             else:
                 self.action(section, info)
         self.derive_features(info)
@@ -401,10 +479,12 @@ class DomainChecker(_Checker):
 
     def types(self, section: SList, info: DomainInfo) -> None:
         declared = self.typed_list(section.items[1:], "type name", False, None)
+        declared = self.merge_type_declarations(declared)
         for tok, _, _ in declared:
             if tok.text in info.types and tok.text != "object":
                 raise self.semantic(tok, f"type '{tok.text}' is declared twice")
             info.types.setdefault(tok.text, "object")
+        for tok in self.type_tokens:
             self.refs.types.append(tok)
         for tok, parent, parent_tok in declared:
             if parent_tok is not None and parent not in info.types:
@@ -424,6 +504,44 @@ class DomainChecker(_Checker):
                 seen.add(current)
                 current = info.types.get(current)
 
+    def merge_type_declarations(
+        self, declared: list[tuple[Token, str, Token | None]]
+    ) -> list[tuple[Token, str, Token | None]]:
+        """One declaration per type. A type declared twice with the same parent, or under
+        ``object`` once and under another type once (storage's ``area - object`` and ``area crate
+        - surface``), is merged with a warning, as Fast Downward merges them: its parent is the
+        more specific one. Two different parents other than ``object`` are an error (hybrid's
+        types have one parent each). ``self.type_tokens`` keeps every declaring token."""
+        self.type_tokens = [tok for tok, _, _ in declared]
+        first: dict[str, int] = {}
+        merged: list[tuple[Token, str, Token | None]] = []
+        for entry in declared:
+            tok, parent, parent_tok = entry
+            if tok.text not in first:
+                first[tok.text] = len(merged)
+                merged.append(entry)
+                continue
+            earlier_tok, earlier_parent, _ = merged[first[tok.text]]
+            if parent == earlier_parent or parent == "object":
+                kept = merged[first[tok.text]]
+            elif earlier_parent == "object":
+                kept = (earlier_tok, parent, parent_tok)
+            else:
+                raise self.semantic(
+                    tok,
+                    f"type '{tok.text}' is declared under two parents, '{earlier_parent}' "
+                    f"(line {earlier_tok.line}) and '{parent}'",
+                    hint="hybrid's types have one parent each: declare the type once",
+                )
+            merged[first[tok.text]] = kept
+            self.warn(
+                tok,
+                f"type '{tok.text}' is declared twice (also at line {earlier_tok.line}); merged "
+                f"as a type under '{kept[1]}'",
+                hint=f"declare '{tok.text}' once, as '{tok.text} - {kept[1]}'",
+            )
+        return merged
+
     def predicates(self, section: SList, info: DomainInfo) -> None:
         for item in section.items[1:]:
             decl = self.expect_list(item, "a predicate declaration such as (on ?x ?y)")
@@ -432,8 +550,56 @@ class DomainChecker(_Checker):
             name = self.expect_name(decl.items[0], "predicate name").text
             if name in info.predicates:
                 raise self.semantic(decl, f"predicate '{name}' is declared twice")
-            params = self.typed_list(decl.items[1:], "parameter", True, info.types)
+            unions: dict[int, tuple[str, ...]] = {}
+            params = self.typed_list(decl.items[1:], "parameter", True, info.types, unions)
             info.predicates[name] = tuple(t for _, t, _ in params)
+            if unions:
+                info.predicate_unions[name] = unions
+
+    def functions(self, section: SList, info: DomainInfo) -> None:
+        """``(:functions (total-cost) - number (road-length ?a ?b - place) - number)``: action
+        costs' functions. Whether they are used as action costs only is checked where they are
+        used (a numeric condition or another numeric effect is refused by name)."""
+        items = section.items[1:]
+        i = 0
+        while i < len(items):
+            decl = items[i]
+            if type(decl) is Token and decl.text == "-":
+                if i + 1 >= len(items) or type(items[i + 1]) is not Token:
+                    raise self.syntax(decl, "expected a type such as 'number' after '-'")
+                if items[i + 1].text != "number":
+                    raise self.unsupported(
+                        items[i + 1], f"object fluents (a function of type {items[i + 1].text})"
+                    )
+                i += 2
+                continue
+            decl = self.expect_list(decl, "a function declaration such as (total-cost)")
+            if not decl.items:
+                raise self.syntax(decl, "empty function declaration")
+            name = self.expect_name(decl.items[0], "function name").text
+            if name in info.functions:
+                raise self.semantic(decl, f"function '{name}' is declared twice")
+            params = self.typed_list(decl.items[1:], "parameter", True, info.types)
+            info.functions[name] = tuple(t for _, t, _ in params)
+            i += 1
+        info.features.add("action-costs")
+
+    def either_members(self, node: SList, known_types: dict[str, str | None]) -> tuple[str, ...]:
+        """The types of ``(either t1 t2 ...)``, each declared."""
+        if len(node.items) < 2:
+            raise self.syntax(node, "expected at least one type in (either ...)")
+        members = []
+        for item in node.items[1:]:
+            tok = self.expect_name(item, "type name")
+            if tok.text not in known_types:
+                raise self.semantic(
+                    tok,
+                    f"undefined type '{tok.text}'",
+                    hint=_suggest(tok.text, known_types, "declare it in (:types ...)"),
+                )
+            self.refs.types.append(tok)
+            members.append(tok.text)
+        return tuple(members)
 
     def action(self, section: SList, info: DomainInfo) -> None:
         items = section.items
@@ -494,9 +660,12 @@ class DomainChecker(_Checker):
         if precondition is not None:
             pre = self.condition(precondition, info, scope, objects=info.constants)
         effects: list[LiftedEffect] = []
+        self.cost_terms: list[CostTerm] | None = None
         if effect is not None:
             self.nested_forall = False
             self.effect(effect, info, scope, None, (), {}, effects)
+            if self.cost_terms is not None:
+                info.costs[name_tok.text] = tuple(self.cost_terms)
             if self.nested_forall and type(effect) is SList:
                 self.refs.rewritten_effects.append((effect.open.offset, effect.end, name_tok.text))
         info.bodies[name_tok.text] = (pre, tuple(effects))
@@ -603,10 +772,11 @@ class DomainChecker(_Checker):
                 f"predicate '{name}' takes {len(expected)} argument(s), found {len(args)}",
                 hint=f"it is declared as ({name} {shown})".replace(f"({name} )", f"({name})"),
             )
+        unions = info.predicate_unions.get(name, {})
         for position, (arg, want) in enumerate(zip(args, expected, strict=True), start=1):
             if type(arg) is SList:
                 raise self.unsupported(arg, "object or numeric fluents as arguments")
-            self.term(arg, scope, objects, (name, position, want), info)
+            self.term(arg, scope, objects, (name, position, unions.get(position - 1, want)), info)
         return ("atom", name, tuple(arg.text for arg in args))
 
     def term(
@@ -614,7 +784,7 @@ class DomainChecker(_Checker):
         tok: Token,
         scope: dict[str, str],
         objects: dict[str, str],
-        slot: tuple[str, int, str] | None,
+        slot: tuple[str, int, str | tuple[str, ...]] | None,
         info: DomainInfo,
     ) -> None:
         text = tok.text
@@ -644,7 +814,15 @@ class DomainChecker(_Checker):
             self.refs.objects.append(tok)
         if slot is not None:
             predicate, position, want = slot
-            if not info.is_subtype(have, want):
+            if type(want) is tuple:  # (either t1 t2 ...)
+                if not any(info.is_subtype(have, member) for member in want):
+                    raise self.semantic(
+                        tok,
+                        f"type mismatch: argument {position} of '{predicate}' must be of type "
+                        f"(either {' '.join(want)}), but '{text}' is of type {have}",
+                        hint=f"pass something of one of the types {', '.join(want)}",
+                    )
+            elif not info.is_subtype(have, want):
                 raise self.semantic(
                     tok,
                     f"type mismatch: argument {position} of '{predicate}' must be of type "
@@ -723,13 +901,81 @@ class DomainChecker(_Checker):
                 when = _rename_variables(when, renames)
             self.effect(args[1], info, scope, when, variables, renames, out)
         elif head in _NUMERIC_EFFECTS:
-            raise self.unsupported(node, f"numeric effects ('{head}')")
+            self.cost_effect(node, info, scope, condition, variables)
         elif head in _UNSUPPORTED_EFFECTS:
             raise self.unsupported(node, _UNSUPPORTED_EFFECTS[head])
         elif head in ("or", "exists", "imply", "="):
             raise self.syntax(node, f"'{head}' cannot appear in an effect")
         else:
             out.append(self.effect_literal(node, info, scope, condition, variables, renames, True))
+
+    def cost_effect(
+        self, node: SList, info: DomainInfo, scope: dict[str, str], condition: Formula | None, variables
+    ) -> None:
+        """``(increase (total-cost) N)`` or ``(increase (total-cost) (f ?x ...))``: a term of the
+        action's cost. Any other numeric effect is refused as numeric fluents."""
+        args = node.items[1:]
+        target = args[0] if args else None
+        is_total_cost = type(target) is SList and target.head == TOTAL_COST and len(target.items) == 1
+        if node.head != "increase" or len(args) != 2 or not is_total_cost:
+            raise UnsupportedFeatureError(
+                f"unsupported PDDL feature: numeric fluents (a numeric effect '{node.head}' other "
+                "than (increase (total-cost) ...))",
+                location=self.where(node),
+                hint=_COSTS_ONLY,
+            )
+        if TOTAL_COST not in info.functions:
+            raise self.semantic(
+                target,
+                "undefined function 'total-cost'",
+                hint="declare it: (:functions (total-cost) - number)",
+            )
+        if condition is not None or variables:
+            raise UnsupportedFeatureError(
+                "unsupported PDDL feature: action costs inside a conditional or universal effect",
+                location=self.where(node),
+                hint="hybrid (as Fast Downward) reads an action's cost from the increases of its "
+                "plain effect; move the (increase (total-cost) ...) out of the when/forall",
+            )
+        amount = args[1]
+        if type(amount) is Token:
+            term: CostTerm = self.cost_number(amount, "an action's cost")
+        else:
+            head = amount.head
+            if head is None or head not in info.functions or head == TOTAL_COST:
+                raise UnsupportedFeatureError(
+                    f"unsupported PDDL feature: numeric fluents (a cost '{_text(amount)}' that is "
+                    "neither a number nor a declared cost function)",
+                    location=self.where(amount),
+                    hint=_COSTS_ONLY,
+                )
+            expected = info.functions[head]
+            terms = amount.items[1:]
+            if len(terms) != len(expected):
+                raise self.semantic(
+                    amount, f"function '{head}' takes {len(expected)} argument(s), found {len(terms)}"
+                )
+            for position, (arg, want) in enumerate(zip(terms, expected, strict=True), start=1):
+                if type(arg) is SList:
+                    raise self.unsupported(arg, "nested numeric expressions in an action's cost")
+                self.term(arg, scope, info.constants, (head, position, want), info)
+            term = (head, tuple(arg.text for arg in terms))
+        if self.cost_terms is None:
+            self.cost_terms = []
+        self.cost_terms.append(term)
+
+    def cost_number(self, tok: Token, what: str) -> int:
+        """A non-negative integer such as ``5`` (``5.0`` too)."""
+        try:
+            value = float(tok.text)
+        except ValueError:
+            raise self.syntax(tok, f"expected a number for {what}, found '{tok.text}'") from None
+        if value != int(value) or value < 0:
+            raise self.unsupported(
+                tok,
+                f"a cost of {tok.text} (action costs are non-negative integers, as Fast Downward reads them)",
+            )
+        return int(value)
 
     def effect_literal(
         self,
@@ -754,6 +1000,13 @@ class DomainChecker(_Checker):
         if info.constants:
             info.features.add("constants")
         info.features.add("strips")
+
+
+def _text(node: Node) -> str:
+    """A node written back as PDDL (for messages)."""
+    if type(node) is Token:
+        return node.text
+    return "(" + " ".join(_text(item) for item in node.items) + ")"
 
 
 def _rename_variables(formula: Formula, renames: dict[str, str]) -> Formula:
@@ -803,6 +1056,7 @@ class ProblemChecker(_Checker):
         if len(header.items) != 2:
             raise self.syntax(header, "expected exactly one name in '(problem NAME)'")
         name = self.problem_name(header.items[1])
+        self.warn_glued_variables(tree)
         info = ProblemInfo(name, self.path, "", {})
         objects: dict[str, str] = dict(self.domain.constants)
         sections: dict[str | None, SList] = {}
@@ -817,7 +1071,7 @@ class ProblemChecker(_Checker):
                 raise self.syntax(
                     section,
                     f"unknown problem section '{head or '('}'",
-                    hint="expected one of :domain :requirements :objects :init :goal",
+                    hint="expected one of :domain :requirements :objects :init :goal :metric",
                 )
             sections[head] = section
         if ":domain" not in sections:
@@ -865,9 +1119,14 @@ class ProblemChecker(_Checker):
                     self.refs.objects.append(tok)
             elif head == ":init":
                 for fact in section.items[1:]:
+                    if type(fact) is SList and fact.head == "=" and self.domain.functions:
+                        self.function_value(fact, objects, info)
+                        continue
                     found = self.init_fact(fact, objects)
                     if found is not None:
                         info.init.add(found)
+            elif head == ":metric":
+                self.metric(section, info)
             else:  # :goal
                 if len(section.items) != 2:
                     raise self.syntax(
@@ -878,6 +1137,58 @@ class ProblemChecker(_Checker):
                 info.goal = self.helper.condition(section.items[1], self.domain, {}, objects)
         info.features |= self.domain.features
         return info
+
+    def metric(self, section: SList, info: ProblemInfo) -> None:
+        """``(:metric minimize (total-cost))``, the only metric hybrid reads."""
+        items = section.items[1:]
+        if (
+            len(items) == 2
+            and type(items[0]) is Token
+            and items[0].text == "minimize"
+            and type(items[1]) is SList
+            and items[1].head == TOTAL_COST
+            and len(items[1].items) == 1
+        ):
+            if TOTAL_COST not in self.domain.functions:
+                raise self.semantic(
+                    items[1],
+                    "the metric minimizes (total-cost), but the domain declares no such function",
+                    hint="declare it in the domain: (:functions (total-cost) - number)",
+                )
+            info.metric = True
+            return
+        raise UnsupportedFeatureError(
+            f"unsupported PDDL feature: the plan metric {_text(section)}",
+            location=self.where(section),
+            hint="hybrid minimizes (total-cost) (action costs) or, without a metric, plan length",
+        )
+
+    def function_value(self, fact: SList, objects: dict[str, str], info: ProblemInfo) -> None:
+        """``(= (road-length a b) 5)`` in :init: a cost function's value."""
+        if len(fact.items) != 3 or type(fact.items[1]) is not SList or type(fact.items[2]) is not Token:
+            raise self.syntax(fact, "expected a function value such as (= (road-length a b) 5)")
+        function, value = fact.items[1], fact.items[2]
+        name = function.head
+        if name not in self.domain.functions:
+            raise self.semantic(
+                function,
+                f"undefined function '{name}'",
+                hint=_suggest(name or "", self.domain.functions, "declare it in (:functions ...)"),
+            )
+        expected = self.domain.functions[name]
+        args = function.items[1:]
+        if len(args) != len(expected):
+            raise self.semantic(
+                function, f"function '{name}' takes {len(expected)} argument(s), found {len(args)}"
+            )
+        for position, (arg, want) in enumerate(zip(args, expected, strict=True), start=1):
+            if type(arg) is not Token or arg.text.startswith("?"):
+                raise self.syntax(arg, f"expected an object as argument {position} of '{name}'")
+            self.helper.term(arg, {}, objects, (name, position, want), self.domain)
+        key = (name, tuple(arg.text for arg in args))
+        if key in info.function_values:
+            raise self.semantic(fact, f"({name} {' '.join(key[1])}) is given a value twice in :init")
+        info.function_values[key] = self.helper.cost_number(value, f"the value of ({name} ...)")
 
     def problem_name(self, node: Node) -> str:
         """The problem's name; one that starts with a digit (``(problem 0)``) is accepted with a

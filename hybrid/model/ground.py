@@ -25,9 +25,10 @@ from __future__ import annotations
 import gc
 import itertools
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 from operator import itemgetter
 
-from hybrid.errors import UnsupportedFeatureError
+from hybrid.errors import PDDLSemanticError, UnsupportedFeatureError
 from hybrid.model.lifted import LiftedProblem
 from hybrid.model.task import Atom, ConditionalEffect, Operator, Parameter, SchemaInfo, Task
 
@@ -764,6 +765,8 @@ class _Grounder:
             schema = lifted.schemas[s_index]
             operators.append(Operator(schema.name, args, pre, add, delete & ~add, tuple(conditional)))
 
+        if lifted.metric:
+            operators = _with_costs(lifted, operators)
         goal = _clean_clauses(masks(p, n) for p, n in goal_clauses)
         initial = 0
         for atom in self.init_fluents:
@@ -793,6 +796,35 @@ class _Grounder:
             initial_state=initial,
             goal=goal,
         )
+
+
+def _with_costs(lifted: LiftedProblem, operators: list[Operator]) -> list[Operator]:
+    """The operators with their action costs (under ``(:metric minimize (total-cost))``): the
+    sum of their schema's cost terms, a function term looked up in :init's values; a schema
+    without an increase costs 0, as in Fast Downward."""
+    values = dict(lifted.function_values)
+    schemas = {schema.name: schema for schema in lifted.schemas}
+    out = []
+    for op in operators:
+        schema = schemas[op.schema]
+        cost = 0
+        if schema.cost:
+            binding = {name: arg for (name, _), arg in zip(schema.parameters, op.args, strict=True)}
+            for term in schema.cost:
+                if type(term) is int:
+                    cost += term
+                    continue
+                function, terms = term
+                key = (function, tuple(binding.get(t, t) for t in terms))
+                if key not in values:
+                    raise PDDLSemanticError(
+                        f"operator {op.name} costs ({function} {' '.join(key[1])}), which :init "
+                        "gives no value",
+                        hint=f"add (= ({function} {' '.join(key[1])}) N) to the problem's :init",
+                    )
+                cost += values[key]
+        out.append(op if cost == 1 else replace(op, cost=cost))
+    return out
 
 
 def _collect_adds(ground: tuple, reached: set, new_atoms: set, pending: list) -> None:

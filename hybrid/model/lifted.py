@@ -40,6 +40,9 @@ class Schema:
     parameters: tuple[tuple[str, str], ...]
     precondition: Formula
     effects: tuple[LiftedEffect, ...]
+    # the terms its (increase (total-cost) ...) effects add: a number, or (function, terms) whose
+    # value :init gives; None when it has none (it costs 0 under a metric, 1 without, as in FD)
+    cost: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,10 @@ class LiftedProblem:
     schemas: tuple[Schema, ...]
     init: frozenset[tuple[str, tuple[str, ...]]]
     goal: Formula
+    # action costs: whether (:metric minimize (total-cost)) makes them count, and the cost
+    # functions' values from :init, ((function, objects), value) sorted
+    metric: bool = False
+    function_values: tuple[tuple[tuple[str, tuple[str, ...]], int], ...] = ()
 
     def objects_of_type(self) -> dict[str, tuple[str, ...]]:
         """Every type mapped to its objects, subtypes included, in object order."""

@@ -130,7 +130,8 @@ def parse_files(domain_path: str | Path, problem_path: str | Path, *, reader: st
 def _lifted_from_checked(checked: Checked) -> LiftedProblem:
     domain, problem = checked.domain, checked.problem
     schemas = tuple(
-        Schema(name, parameters, *domain.bodies[name]) for name, parameters in domain.actions.items()
+        Schema(name, parameters, *domain.bodies[name], domain.costs.get(name))
+        for name, parameters in domain.actions.items()
     )
     return LiftedProblem(
         domain_name=domain.name,
@@ -143,6 +144,8 @@ def _lifted_from_checked(checked: Checked) -> LiftedProblem:
         schemas=schemas,
         init=frozenset(problem.init),
         goal=problem.goal,
+        metric=problem.metric,
+        function_values=tuple(sorted(problem.function_values.items())),
     )
 
 
@@ -230,6 +233,34 @@ def _to_lifted(checked: Checked, problem) -> LiftedProblem:
             return FALSE
         raise UnsupportedFeatureError(f"unsupported expression {node}", location=Location(domain.path))
 
+    from unified_planning.model.metrics import MinimizeActionCosts
+
+    cost_metric = next((m for m in problem.quality_metrics if isinstance(m, MinimizeActionCosts)), None)
+
+    def cost_terms(action) -> tuple | None:
+        """The action's cost as hybrid's checker writes it: numbers and (function, terms)."""
+        expression = cost_metric.get_action_cost(action)
+        if expression is None:
+            return None
+        terms: list = []
+        stack = [expression]
+        while stack:
+            node = stack.pop()
+            if node.is_plus():
+                stack.extend(reversed(node.args))
+            elif node.is_int_constant() or node.is_real_constant():
+                value = node.constant_value()
+                if value != 0:
+                    terms.append(int(value))
+            elif node.is_fluent_exp():
+                terms.append((node.fluent().name, tuple(term(a) for a in node.args)))
+            else:
+                raise UnsupportedFeatureError(
+                    f"unsupported action cost {expression} of '{original(action.name)}'",
+                    location=Location(domain.path),
+                )
+        return tuple(terms) or None
+
     schemas = []
     for action in problem.actions:
         if not hasattr(action, "preconditions"):
@@ -258,15 +289,20 @@ def _to_lifted(checked: Checked, problem) -> LiftedProblem:
                 )
             )
         parameters = tuple(("?" + p.name, original(p.type.name)) for p in action.parameters)
-        schemas.append(Schema(original(action.name), parameters, precondition, tuple(effects)))
+        cost = cost_terms(action) if cost_metric is not None else None
+        schemas.append(Schema(original(action.name), parameters, precondition, tuple(effects), cost))
     # keep the files' declaration order of actions
     order = {name: i for i, name in enumerate(domain.actions)}
     schemas.sort(key=lambda s: order.get(s.name, len(order)))
 
     init = set()
+    function_values = {}
     for fluent_exp, value in problem.explicit_initial_values.items():
+        key = (fluent_exp.fluent().name, tuple(term(a) for a in fluent_exp.args))
         if value.is_true():
-            init.add((fluent_exp.fluent().name, tuple(term(a) for a in fluent_exp.args)))
+            init.add(key)
+        elif value.is_int_constant() or value.is_real_constant():
+            function_values[key] = int(value.constant_value())
     goals = [formula(g) for g in problem.goals]
     goal = goals[0] if len(goals) == 1 else ("and", tuple(goals)) if goals else TRUE
 
@@ -282,4 +318,6 @@ def _to_lifted(checked: Checked, problem) -> LiftedProblem:
         schemas=tuple(schemas),
         init=frozenset(init),
         goal=goal,
+        metric=cost_metric is not None,
+        function_values=tuple(sorted(function_values.items())),
     )

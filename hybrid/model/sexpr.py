@@ -18,8 +18,12 @@ from typing import NamedTuple
 
 from hybrid.errors import Location, PDDLSyntaxError
 
-# comments, parentheses and names; whitespace is skipped by the regex engine between matches
-_TOKEN = re.compile(r";[^\n]*|[()]|[^\s();]+")
+# comments, parentheses and names; whitespace is skipped by the regex engine between matches. A
+# '?' always starts a token, as Fast Downward's reader splits before it: ``(aircraft?a)`` is
+# ``(aircraft ?a)`` (zenotravel's domain writes it so); the checker warns where that happened.
+_TOKEN = re.compile(r";[^\n]*|[()]|[^\s();?]+|\?[^\s();?]*")
+# a '?' glued to what stands before it (outside comments: checked per match)
+_GLUED = re.compile(r"[^\s();?]\?")
 _NEWLINE = re.compile(r"\n")
 BOM = "\ufeff"
 
@@ -36,11 +40,28 @@ class Source:
         self._offsets: list[int] | None = None
         self._line_starts: list[int] | None = None
 
+    def glued_variables(self) -> list[int]:
+        """Offsets of every '?' glued to the name before it outside comments (``(aircraft?a)``):
+        the tokenizer split them as Fast Downward does, and the checker warns at each."""
+        text = self.text
+        found = []
+        for match in _GLUED.finditer(text, self.start_at):
+            offset = match.start() + 1
+            line_start = text.rfind("\n", 0, offset) + 1
+            if ";" not in text[line_start:offset]:
+                found.append(offset)
+        return found
+
     def offset(self, index: int) -> int:
         """Offset in the text of the token with this index (comments count as tokens)."""
         if self._offsets is None:
             self._offsets = [m.start() for m in _TOKEN.finditer(self.text, self.start_at)]
         return self._offsets[index]
+
+    def token_at(self, offset: int) -> int:
+        """The index of the token that starts at ``offset``."""
+        self.offset(0)
+        return bisect.bisect_left(self._offsets, offset)
 
     def line_column(self, offset: int) -> tuple[int, int]:
         """1-based line and column of an offset."""

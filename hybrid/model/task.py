@@ -14,6 +14,8 @@ import sys
 from dataclasses import dataclass, field, fields, is_dataclass
 from functools import cached_property
 
+import numpy as np
+
 
 @dataclass(frozen=True, slots=True)
 class Atom:
@@ -56,7 +58,8 @@ class ConditionalEffect:
 
 @dataclass(frozen=True, slots=True)
 class Operator:
-    """A ground action. ``preconditions`` is a disjunction of (must-hold, must-not-hold) mask pairs."""
+    """A ground action. ``preconditions`` is a disjunction of (must-hold, must-not-hold) mask pairs;
+    ``cost`` its action cost (1 unless the files give action costs)."""
 
     schema: str
     args: tuple[str, ...]
@@ -64,6 +67,7 @@ class Operator:
     add: int
     delete: int
     conditional: tuple[ConditionalEffect, ...] = ()
+    cost: int = 1
 
     def __post_init__(self) -> None:
         if not self.preconditions:
@@ -157,6 +161,32 @@ class Task:
 
         return is_subtype(self.types, sub, sup)
 
+    # -- action costs ---------------------------------------------------------------------------
+    @cached_property
+    def operator_costs(self) -> np.ndarray:
+        """Every operator's cost, as a read-only ``int64`` array in operator order (all 1 unless
+        the files give action costs under ``(:metric minimize (total-cost))``)."""
+        costs = np.fromiter((op.cost for op in self.operators), dtype=np.int64, count=len(self.operators))
+        costs.flags.writeable = False
+        return costs
+
+    @cached_property
+    def unit_costs(self) -> bool:
+        """Whether every operator costs 1: a plan's cost is its length (breadth-first search is
+        optimal, and the searches take their unit-cost paths)."""
+        return all(op.cost == 1 for op in self.operators)
+
+    @cached_property
+    def uniform_costs(self) -> bool:
+        """Whether every operator costs the same positive amount: shortest plans are cheapest."""
+        costs = {op.cost for op in self.operators}
+        return len(costs) <= 1 and 0 not in costs
+
+    def plan_cost(self, plan) -> int:
+        """The cost of a sequence of operator indices: the sum of their costs."""
+        operators = self.operators
+        return sum(operators[op].cost for op in plan)
+
     @cached_property
     def goal_atoms(self) -> int:
         """Mask of the atoms the goal asks to hold (all clauses together)."""
@@ -218,6 +248,11 @@ class Task:
             "schemas": len(self.schemas),
             "requirements": list(self.requirements),
             "features": list(self.features),
+            **(
+                {}
+                if self.unit_costs
+                else {"cost_range": [int(self.operator_costs.min()), int(self.operator_costs.max())]}
+            ),
         }
 
 

@@ -20,6 +20,7 @@ operator applied leaves intact (docs/planning.md has the arguments, tests/test_l
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable
 from typing import NamedTuple
@@ -101,7 +102,7 @@ class RelaxedTask:
                         effect.add,
                         effect.delete & negated,
                     )
-                budget.append(1)
+                budget.append(op.cost)
             operator_owners.append(frozenset(range(first, len(budget))))
             operator_actions.append(range(first_action, len(pre)))
         for pos, neg in task.goal:
@@ -134,6 +135,8 @@ class RelaxedTask:
         for a, o in enumerate(owner):
             owned[o].append(a)
         self.owned = owned
+        if any(b > 1 for b in budget):  # action costs: hmax by cost, not level by level
+            self._hmax = self._hmax_by_cost
 
     def state_atoms(self, state: int) -> list[int]:
         """The relaxed atoms true in ``state``: its atoms, the negations it makes true, init."""
@@ -213,6 +216,54 @@ class RelaxedTask:
                                 frontier.append(q)
             frontier = upcoming
             level += 1
+        return cost
+
+    def _hmax_by_cost(
+        self,
+        state_atoms: list[int],
+        budget: list[int],
+        chosen: list[int],
+        pre_max: list[float],
+        justified: list[list[int]],
+    ) -> list[float]:
+        """:meth:`_hmax` under any non-negative integer costs (action costs): the same pass with a
+        bucket per cost value instead of a list per level (Dijkstra), and the same tie rule."""
+        owner, add, consumers, pre = self.owner, self.add, self.consumers, self.pre
+        cost = [INF] * (self.n_atoms + 2)
+        remaining = list(self.pre_count)
+        for p in state_atoms:
+            cost[p] = 0
+        buckets: dict[int, list[int]] = {0: list(state_atoms)}
+        levels = [0]
+        while levels:
+            level = heapq.heappop(levels)
+            frontier = buckets.pop(level)
+            for p in frontier:  # zero-cost actions append to the list being read
+                if cost[p] != level:
+                    continue  # reached more cheaply after it was queued
+                for a in consumers[p]:
+                    left = remaining[a] - 1
+                    remaining[a] = left
+                    if left:
+                        continue
+                    for best in pre[a]:  # ascending: the lowest atom of those reached last
+                        if cost[best] == level:
+                            break
+                    chosen[a] = best
+                    pre_max[a] = level
+                    justified[best].append(a)
+                    step = budget[owner[a]]
+                    reach = level + step
+                    for q in add[a]:
+                        if cost[q] > reach:
+                            cost[q] = reach
+                            if not step:
+                                frontier.append(q)
+                            elif reach in buckets:
+                                buckets[reach].append(q)
+                            else:
+                                buckets[reach] = [q]
+                                heapq.heappush(levels, reach)
         return cost
 
     def hmax_value(self, state: int) -> float:
@@ -414,10 +465,12 @@ Heuristic = Callable[[int], float]
 
 
 def blind(task: Task) -> Heuristic:
+    """0 at the goal, else the cheapest operator's cost (1 under unit costs)."""
     goal = task.goal
+    cheapest = 1 if task.unit_costs else min((op.cost for op in task.operators), default=0)
 
     def h(state: int) -> float:
-        return 0 if any(state & p == p and not state & n for p, n in goal) else 1
+        return 0 if any(state & p == p and not state & n for p, n in goal) else cheapest
 
     return h
 

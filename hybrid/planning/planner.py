@@ -58,6 +58,7 @@ class PlanResult:
     seconds: float = 0.0
     message: str = ""
     stats: dict = field(default_factory=dict)
+    cost: int | None = None  # the plan's action cost (its length under unit costs); None: no plan
 
     def __post_init__(self) -> None:
         if (self.status is Status.SOLVED) != (self.plan is not None):
@@ -78,6 +79,7 @@ class PlanResult:
             "planner": self.planner,
             "plan": self.plan_names(task) if self.plan is not None else None,
             "length": self.length,
+            "cost": self.cost if self.cost is not None or self.plan is None else task.plan_cost(self.plan),
             "optimal": self.optimal,
             "expanded": self.expanded,
             "generated": self.generated,
@@ -179,7 +181,10 @@ def _projected(search, name: Callable[[Task, dict], str]):
         began = time.perf_counter()
         try:
             with _alarm(limits.seconds):
-                return _run(task, limits, start, prune, began, options)
+                result = _run(task, limits, start, prune, began, options)
+            if result.plan is not None:
+                result = replace(result, cost=task.plan_cost(result.plan))
+            return result
         except _TimeUp:
             seconds = time.perf_counter() - began
             return PlanResult(
@@ -214,6 +219,8 @@ def _projected(search, name: Callable[[Task, dict], str]):
 def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce: bool = False) -> PlanResult:
     """Breadth-first search, layer by layer, with duplicate detection and the goal test at generation;
     ``reduce`` expands only strong stubborn sets (see :mod:`hybrid.planning.pruning`)."""
+    if not task.uniform_costs:
+        return _uniform_cost(task, limits, start, reduce)
     began = time.perf_counter()
     sim = simulator_of(task)
     prune = StubbornSets(task).prune if reduce else None
@@ -304,6 +311,77 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
     )
 
 
+def _uniform_cost(task: Task, limits: Limits, start: int | None, reduce: bool) -> PlanResult:
+    """Uniform-cost search (Dijkstra): what breadth-first search becomes when operators cost
+    different amounts. The goal test is at expansion (a cheaper path may still come), duplicates
+    are kept only when reached more cheaply; ``reduce`` expands strong stubborn sets only."""
+    began = time.perf_counter()
+    sim = simulator_of(task)
+    prune = StubbornSets(task).prune if reduce else None
+    goal = task.goal_reached
+    initial = task.initial_state if start is None else start
+    costs = [op.cost for op in task.operators]
+    best_g: dict[int, int] = {initial: 0}
+    parents: dict[int, tuple[int, int] | None] = {initial: None}
+    heap = [(0, 0, initial)]
+    counter = expanded = 0
+    node_limit = limits.nodes if limits.nodes is not None else INF
+    deadline = began + limits.seconds if limits.seconds is not None else INF
+    applicable_mask, successor = sim.applicable_mask, sim.successor
+    closed: set[int] = set()
+    while heap:
+        g, _, state = heapq.heappop(heap)
+        if state in closed:
+            continue
+        if goal(state):
+            return PlanResult(
+                Status.SOLVED,
+                "ucs",
+                _extract(parents, state),
+                True,
+                expanded,
+                len(best_g),
+                time.perf_counter() - began,
+            )
+        closed.add(state)
+        expanded += 1
+        if expanded > node_limit or (expanded & 31 == 0 and time.perf_counter() > deadline):
+            return PlanResult(
+                Status.LIMIT,
+                "ucs",
+                None,
+                False,
+                expanded - 1,
+                len(best_g),
+                time.perf_counter() - began,
+                f"stopped after {count(expanded - 1, 'expansion')} (limit)",
+            )
+        mask = applicable_mask(state)
+        if prune is not None:
+            mask = prune(state, mask)
+        while mask:
+            low = mask & -mask
+            mask ^= low
+            op = low.bit_length() - 1
+            child = successor(state, op)
+            child_g = g + costs[op]
+            if child_g < best_g.get(child, INF):
+                best_g[child] = child_g
+                parents[child] = (state, op)
+                counter += 1
+                heapq.heappush(heap, (child_g, counter, child))
+    return PlanResult(
+        Status.UNSOLVABLE,
+        "ucs",
+        None,
+        False,
+        expanded,
+        len(best_g),
+        time.perf_counter() - began,
+        f"all {count(len(best_g), 'reachable state')} explored; none satisfies the goal",
+    )
+
+
 def _path(sim, parent: dict[int, int | None], state: int) -> tuple[int, ...]:
     """The operators along the parent links to ``state`` (the first operator from each parent that
     produces the child, in operator order, as the search found it)."""
@@ -359,6 +437,7 @@ def _astar(
     renamed: set[int] = set()  # states stored under a renaming of their parent's successor
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
+    costs = None if task.unit_costs else [op.cost for op in task.operators]
     best_g: dict[int, int] = {initial: 0}
     if dominating is not None:
         dominating.add(initial)
@@ -429,11 +508,14 @@ def _astar(
         if prune is not None:
             mask = prune(state, mask)
         child_g = g + 1
-        child_key = max(key, child_g + estimate - 1)  # <= g + h*(child), as h(state) <= 1 + h*(child)
+        # <= g + h*(child) on an optimal path, as h(state) <= cost(op) + h*(child) there
+        child_key = max(key, g + estimate)
         while mask:
             low = mask & -mask
             mask ^= low
             op = low.bit_length() - 1
+            if costs is not None:
+                child_g = g + costs[op]
             child = successor(state, op)
             renaming = None
             if canonical is not None:
@@ -471,7 +553,7 @@ def _astar(
     )
 
 
-bfs = _projected(_bfs, lambda task, options: "bfs")
+bfs = _projected(_bfs, lambda task, options: "bfs" if task.uniform_costs else "ucs")
 astar = _projected(_astar, lambda task, options: f"astar({options.get('heuristic') or heuristic_for(task)})")
 
 PLANNERS: dict[str, Callable[..., PlanResult]] = {"bfs": bfs, "astar": astar}

@@ -74,7 +74,13 @@ def relevant_projection(task: Task) -> Projection:
         )
         operators.append(
             Operator(
-                op.schema, op.args, op.preconditions, op.add & relevant, op.delete & relevant, conditional
+                op.schema,
+                op.args,
+                op.preconditions,
+                op.add & relevant,
+                op.delete & relevant,
+                conditional,
+                op.cost,
             )
         )
     projected = replace(task, operators=tuple(operators), initial_state=task.initial_state & relevant)

@@ -154,6 +154,8 @@ class Symmetries:
             if other is None:
                 return False
             target = operators[other]
+            if target.cost != op.cost:
+                return False
             if image(op.add, mapping) != target.add or image(op.delete, mapping) != target.delete:
                 return False
             clauses = renamed(op.preconditions)

@@ -1,0 +1,12 @@
+; The direct road a-f costs 10; the detour a-b-c-f costs 6 in three drives.
+(define (problem detour) (:domain roads)
+  (:objects a b c d f - place k1 k2 - package t - truck)
+  (:init (at t a) (in k1 a) (in k2 d)
+    (road a f) (road f a) (road a b) (road b a) (road b c) (road c b) (road c f) (road f c)
+    (road c d) (road d c) (road d f) (road f d)
+    (= (road-length a f) 10) (= (road-length f a) 10) (= (road-length a b) 2) (= (road-length b a) 2)
+    (= (road-length b c) 2) (= (road-length c b) 2) (= (road-length c f) 2) (= (road-length f c) 2)
+    (= (road-length c d) 1) (= (road-length d c) 1) (= (road-length d f) 7) (= (road-length f d) 7)
+    (= (total-cost) 0))
+  (:goal (and (in k1 f) (in k2 f)))
+  (:metric minimize (total-cost)))
