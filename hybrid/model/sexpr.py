@@ -44,6 +44,9 @@ class Source:
         """Offsets of every '?' glued to the name before it outside comments (``(aircraft?a)``):
         the tokenizer split them as Fast Downward does, and the checker warns at each."""
         text = self.text
+        spaced = sum(text.count(before + "?") for before in " \t\n\r()?")
+        if spaced == text.count("?"):  # every '?' follows a space or a parenthesis: none glued
+            return []
         found = []
         for match in _GLUED.finditer(text, self.start_at):
             offset = match.start() + 1
