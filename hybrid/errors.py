@@ -177,6 +177,7 @@ class PDDLWarning(UserWarning):
 
 PLAN_NOT_VALID = 12  # exit code of replay/demo/compare when a plan does not apply or misses the goal
 NOT_UNDERSTOOD = 13  # exit code of `hybrid run` when it cannot tell which objective an instruction asks for
+POLICY_CHECK_FAILED = 15  # exit code of `hybrid check` when the policy fails from some checked state
 INTERRUPTED = 130  # 128 + SIGINT, the shells' convention
 
 
@@ -204,6 +205,8 @@ EXIT_CODES: dict[int, str] = {
     },
     PLAN_NOT_VALID: "The plan is not valid: a step does not apply, or it does not reach the goal (replay, demo, compare).",
     NOT_UNDERSTOOD: "The instruction was not understood: no objective is likely enough, or no word is known (run).",
+    POLICY_CHECK_FAILED: "The policy check failed: from some checked state the policy does not reach the goal "
+    "(with `--require optimal`: not optimally), though its plan from the initial state does (check).",
     INTERRUPTED: "Interrupted (Ctrl-C; `hybrid study`: SIGTERM too). What was computed is kept: run the same "
     "command again to go on.",
 }

@@ -58,7 +58,12 @@ def test_check_and_act_read_the_run(trained, capsys):
     data = json.loads(out)
     assert set(data) >= {"plan", "verdict", "policy_check"}
     assert data["policy_check"]["states"] > 0
-    assert code == (0 if data["verdict"]["reaches_goal"] else 12)
+    check = data["policy_check"]
+    expected = 12 if not data["verdict"]["reaches_goal"] else 0 if check["reaches_goal"] == 1.0 else 15
+    assert code == expected  # the exit code judges the policy from every checked state, not one plan
+    code, out, _ = _run(capsys, "check", str(folder), "--require", "optimal", "--json")
+    expected = 12 if not data["verdict"]["reaches_goal"] else 0 if check["optimal"] == 1.0 else 15
+    assert code == expected
     code, out, _ = _run(capsys, "act", str(folder), "--json")
     steps = json.loads(out)["steps"]
     assert steps and {"state", "action", "q", "reward"} <= set(steps[0])

@@ -11,7 +11,7 @@ import sys
 from dataclasses import fields, replace
 from pathlib import Path
 
-from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, UsageError
+from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, POLICY_CHECK_FAILED, UsageError
 from hybrid.learn.config import TrainConfig
 
 
@@ -318,7 +318,10 @@ def cmd_check(args) -> int:
             f"{policy.reaches_goal:.1%} reach the goal, {policy.optimal:.1%} optimally"
             + (f", {policy.mean_excess:.2f} extra steps on average" if policy.mean_excess is not None else "")
         )
-    return 0 if verdict.reaches_goal else PLAN_NOT_VALID
+    if not verdict.reaches_goal:
+        return PLAN_NOT_VALID
+    passed = policy.optimal == 1.0 if args.require == "optimal" else policy.reaches_goal == 1.0
+    return 0 if passed else POLICY_CHECK_FAILED
 
 
 def cmd_act(args) -> int:
@@ -377,6 +380,13 @@ def add_commands(add, task_arguments) -> None:
     )
     p.add_argument("run", help="a run folder written by `hybrid train --out`")
     _check_sample_argument(p, "the run's")
+    p.add_argument(
+        "--require",
+        choices=("goal", "optimal"),
+        default="goal",
+        help="what the exit code asks of every checked state: the policy reaches the goal (default), or "
+        "does so optimally; 12 when the plan from the initial state misses the goal, 15 when the check fails",
+    )
 
     p = add("act", cmd_act, "replay a trained run's greedy policy state by state, with its Q values")
     p.add_argument("run", help="a run folder written by `hybrid train --out`")
