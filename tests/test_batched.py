@@ -9,9 +9,10 @@ import pytest
 import torch
 
 from hybrid.errors import UsageError
-from hybrid.learn.batched import BatchedTrainer, MemoryLog, train_batched
+from hybrid.learn.batched import BatchedTrainer, train_batched
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.dqn import train
+from hybrid.learn.runs import MemoryLog
 from hybrid.model import load_task
 from tests.conftest import project_paths
 
@@ -22,22 +23,10 @@ def paper_task():
 
 
 def single_run(task, config):
-    """train() with its metrics records kept (through a monkeypatched NullRun)."""
-    from hybrid.learn import dqn
-
-    records = []
-
-    class Recording(dqn.NullRun):
-        def log(self, record):
-            records.append(record)
-
-    original = dqn.NullRun
-    dqn.NullRun = Recording
-    try:
-        result = train(task, config)
-    finally:
-        dqn.NullRun = original
-    return result, records
+    """train() with its metrics records kept (a MemoryLog)."""
+    log = MemoryLog()
+    result = train(task, config, log=log)
+    return result, log.records
 
 
 def weights(agent) -> list[torch.Tensor]:
@@ -251,7 +240,7 @@ def test_a_batch_checkpointed_mid_run_resumes_to_the_uninterrupted_numbers(paper
             assert getattr(result, name) == getattr(want, name), (config.label(), name)
         number = configs.index(config)
         (state,) = [a for a in trainer.agents_at_start if a.number == number]
-        assert state.logger.records == log.records
+        assert state.book.log.records == log.records
         for a, b in zip(weights(result.agent), weights(want.agent), strict=True):
             assert torch.equal(a, b)
     again = torch.load(io.BytesIO(saved["bytes"]), weights_only=False)

@@ -448,12 +448,23 @@ def test_sampled_start_states_keep_their_optimal_plans(corridor):
 
 
 def test_epsilon_decays_linearly_then_stays():
+    from hybrid.learn.schedules import epsilon_at
+
     constant = TrainConfig(epsilon=0.1)
-    assert constant.epsilon_at(0) == constant.epsilon_at(10**6) == 0.1
+    assert epsilon_at(constant, 0) == epsilon_at(constant, 10**6) == 0.1
     decaying = TrainConfig(epsilon=0.1, epsilon_start=1.0, epsilon_decay=1_000)
-    assert decaying.epsilon_at(0) == 1.0
-    assert decaying.epsilon_at(500) == pytest.approx(0.55)
-    assert decaying.epsilon_at(1_000) == decaying.epsilon_at(5_000) == 0.1
+    assert epsilon_at(decaying, 0) == 1.0
+    assert epsilon_at(decaying, 500) == pytest.approx(0.55)
+    assert epsilon_at(decaying, 1_000) == epsilon_at(decaying, 5_000) == 0.1
+
+
+def test_beta_rises_linearly_to_the_cap():
+    from hybrid.learn.schedules import beta_at
+
+    config = TrainConfig(iterations=1_000, beta_start=0.5, beta_end=1.0)
+    assert beta_at(config, 0) == 0.5
+    assert beta_at(config, 500) == pytest.approx(0.75)
+    assert beta_at(config, 1_000) == beta_at(config, 3_000) == 1.0
     with pytest.raises(UsageError, match="epsilon_start must lie in"):
         TrainConfig(epsilon_start=1.5)
 
@@ -754,3 +765,67 @@ def test_a_checkpoint_of_nn_linear_layers_loads_transposed(boil_water_paper):
     again = fresh.state_dict()["optimizer"]["state"]
     for i, m in moments.items():
         assert all(torch.equal(v, again[i][k]) for k, v in m.items())
+
+
+# The numbers the code before the one-learner refactor (issue 23) gave on this machine's CPU for
+# `hybrid train kitchen boil-water-paper --iterations 3000 --seed 0` and for a run through the
+# options' paths (PBR, Double DQN, the applicable mask, random starts, epsilon decay): the
+# iterations, episodes, first success, final plan and a digest of every record but the Q values.
+# Any change to the arithmetic or the random draws of either engine changes them.
+PINNED_RUNS = {
+    "paper-default-3000": (
+        {"iterations": 3000, "seed": 0},
+        (
+            3000,
+            8,
+            None,
+            None,
+            ["(move_to stove)", "(move_to kettle)", "(turn_sink_knob)"],
+            "b0ad079ea26e53a0",
+        ),
+    ),
+    "pbr-double-applicable-random": (
+        {
+            "iterations": 1500,
+            "stop": "none",
+            "reward": "pbr",
+            "double": True,
+            "mask": "applicable",
+            "starts": "random",
+            "seed": 2,
+            "epsilon_start": 1.0,
+            "epsilon_decay": 500,
+        },
+        (
+            1500,
+            145,
+            300,
+            None,
+            ["(move_to stove)", "(turn_stove_fire2)", "(move_to kettle)", "(move_to stove)"],
+            "25fc1b381f7e5604",
+        ),
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(PINNED_RUNS))
+def test_runs_give_the_pinned_numbers(boil_water_paper, name):
+    import hashlib
+    import json
+
+    from hybrid.learn.runs import MemoryLog
+
+    options, expected = PINNED_RUNS[name]
+    log = MemoryLog()
+    result = train(boil_water_paper, TrainConfig(**options), log=log)
+    plain = [{k: v for k, v in record.items() if k != "values"} for record in log.records]
+    digest = hashlib.sha256(json.dumps(plain).encode()).hexdigest()[:16]
+    got = (
+        result.iterations,
+        result.episodes,
+        result.first_success_iteration,
+        result.first_optimal_iteration,
+        result.plan,
+        digest,
+    )
+    assert got == expected

@@ -41,7 +41,6 @@ import random
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 import torch
@@ -51,16 +50,12 @@ from hybrid.errors import UsageError
 from hybrid.learn.agent import Agent
 from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
-from hybrid.learn.dqn import (
-    Episode,
-    TrainResult,
-    environment_for,
-    greedy_episode,
-    reference_plan,
-    state_values,
-)
+from hybrid.learn.episodes import EpisodeBook, TrainResult
 from hybrid.learn.nets import denormals_flushed
-from hybrid.learn.replay import RankHeap
+from hybrid.learn.reference import References, environment_for
+from hybrid.learn.replay import RankHeap, StackedReplay
+from hybrid.learn.runs import Logger, NullRun
+from hybrid.learn.schedules import beta_at, epsilon_at
 from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
 from hybrid.model.encode import packed_to_vectors
 from hybrid.model.task import Task
@@ -105,22 +100,6 @@ def request_checkpoint_stop() -> bool:
     return _stop["requested"]
 
 
-class Logger(Protocol):
-    """Where an agent's records go (a :class:`~hybrid.learn.runs.RunFolder`, a :class:`MemoryLog`)."""
-
-    def log(self, record: dict) -> None: ...
-
-
-class MemoryLog:
-    """The records ``train`` would write to metrics.jsonl, kept in a list."""
-
-    def __init__(self) -> None:
-        self.records: list[dict] = []
-
-    def log(self, record: dict) -> None:
-        self.records.append(record)
-
-
 def batch_key(config: TrainConfig) -> tuple:
     """Configurations with the same key can share one batch."""
     return tuple(getattr(config, name) for name in SHARED_FIELDS)
@@ -152,6 +131,7 @@ def train_batched(
     finished: Callable[[int, TrainResult], None] | None = None,
     on_progress: Callable[[int], None] | None = None,
     progress_every: float = 30.0,
+    references: References | None = None,
 ) -> list[TrainResult]:
     """Train one agent per configuration; ``results[i]`` is what ``train(task, configs[i])`` gives
     (``seconds`` and ``training_seconds`` are the batch's). Compatible configurations (same
@@ -170,7 +150,9 @@ def train_batched(
     ``on_progress(n)`` gets the agent-iterations done since its last call (summed over the agents
     training), at most once in ``progress_every`` seconds and always just before an agent leaves,
     so that the calls add up to the iterations of the agents that have left and those still
-    training (a study's progress during batches that last hours)."""
+    training (a study's progress during batches that last hours).
+
+    ``references``: the task's reference plans when the caller has them already."""
     configs = list(configs)
     if not configs:
         return []
@@ -180,7 +162,7 @@ def train_batched(
     groups: dict[tuple, list[int]] = {}
     for i, config in enumerate(configs):
         groups.setdefault(batch_key(config), []).append(i)
-    reference = reference_plan(task)
+    references = references if references is not None else References(task)
     results: list[TrainResult | None] = [None] * len(configs)
     for members in groups.values():
         size = max_batch or len(members)
@@ -191,7 +173,7 @@ def train_batched(
                 [configs[i] for i in chunk],
                 device=device,
                 loggers=[loggers[i] for i in chunk] if loggers is not None else None,
-                reference=reference,
+                references=references,
                 finished=None
                 if finished is None
                 else (lambda j, result, chunk=chunk: finished(chunk[j], result)),
@@ -228,17 +210,9 @@ class _AgentState:
     walker: random.Random | None
     env_index: int  # which vector environment
     copy: int  # which copy of it
-    test_env: object
-    logger: Logger | None
-    heap: RankHeap | None
-    episode: int = 0
+    book: EpisodeBook  # its episodes, tests, stop rules and result
     episode_reward: float = 0.0
     steps: int = 0
-    first_success: int | None = None
-    first_optimal: int | None = None
-    last_test: Episode | None = None
-    stopped: str | None = None
-    checker: object = None
     result: TrainResult | None = None
     start_pool: list[int] | None = None
     number: int = 0  # its place in the trainer's configurations
@@ -310,7 +284,7 @@ class BatchedTrainer:
         *,
         device: str = "cpu",
         loggers: Sequence[Logger] | None = None,
-        reference: tuple[list[int] | None, int | None] | None = None,
+        references: References | None = None,
         finished: Callable[[int, TrainResult], None] | None = None,
         on_progress: Callable[[int], None] | None = None,
         progress_every: float = 30.0,
@@ -337,11 +311,7 @@ class BatchedTrainer:
         torch.set_num_threads(first.threads)
         self.task = task
         self.device = torch.device(device)
-        self.reference, self.optimal_length = reference if reference is not None else reference_plan(task)
-        states = [task.initial_state]
-        for op in self.reference or []:
-            states.append(simulator_of(task).successor(states[-1], op))
-        self.reference_states = states[:-1]
+        references = references if references is not None else References(task)
         self.shared = first
 
         # the agents with a target network first: the values of s' are then one product over the
@@ -391,20 +361,10 @@ class BatchedTrainer:
             test_env = environment_for(task, config)
             agent = Agent(task, test_env.groups, config, generator)
             checker = stop_rule_checker(task, config, found=pools.get(pool))
+            log = loggers[k] if loggers is not None else NullRun()
+            book = EpisodeBook(config, references, log, test_env, checker)
             self.agents.append(
-                _AgentState(
-                    config,
-                    agent,
-                    rng,
-                    walker,
-                    *placement[k],
-                    test_env,
-                    loggers[k] if loggers is not None else None,
-                    None,  # PER's heap, made with the memory (_build_memory)
-                    checker=checker,
-                    start_pool=start_pool,
-                    number=k,
-                )
+                _AgentState(config, agent, rng, walker, *placement[k], book, start_pool=start_pool, number=k)
             )
         prototype = self.agents[0].agent
         self.encoder = prototype.encoder
@@ -499,12 +459,7 @@ class BatchedTrainer:
         if self.targets is not None:
             self.targets = [t[index].clone() for t in self.targets]
         cpu_keep = np.array(keep, dtype=np.int64)
-        self.memory_states = self.memory_states[cpu_keep]
-        self.memory_next = self.memory_next[cpu_keep]
-        self.memory_actions = self.memory_actions[cpu_keep]
-        self.memory_used = self.memory_used[cpu_keep]
-        self.memory_rewards = self.memory_rewards[cpu_keep]
-        self.memory_terminated = self.memory_terminated[cpu_keep]
+        self.memory.keep(keep)
         self.current = self.current[cpu_keep]
         self.masks = self.masks[cpu_keep]
         self.agents = [self.agents[k] for k in keep]
@@ -518,89 +473,36 @@ class BatchedTrainer:
 
     # -- replay ------------------------------------------------------------------------------
     def _build_memory(self) -> None:
-        k = len(self.agents)
-        capacity = self.capacity = min(self.shared.memory_size, max(a.config.iterations for a in self.agents))
-        words = self.envs[0].n_words
-        self.memory_states = np.zeros((k, capacity, words), dtype=np.uint64)
-        self.memory_next = np.zeros((k, capacity, words), dtype=np.uint64)
-        self.memory_actions = np.zeros((k, capacity, self.n_groups), dtype=np.int32)
-        self.memory_used = np.zeros((k, capacity, self.n_groups), dtype=bool)
-        self.memory_rewards = np.zeros((k, capacity), dtype=np.float32)
-        self.memory_terminated = np.zeros((k, capacity), dtype=bool)
-        self.memory_size = 0
-        self.next_slot = 0
+        capacity = min(self.shared.memory_size, max(a.config.iterations for a in self.agents))
         # each heap's ring is the batch's ring: the slot numbers agree with a memory of memory_size
         # as long as the run is shorter than memory_size, and are memory_size's ring otherwise
-        for a in self.agents:
-            if a.config.memory == "per":
-                a.heap = RankHeap(capacity, a.config.alpha, a.config.resort_every)
-
-    def _store(self, states, actions, used, rewards, next_states, terminated) -> None:
-        slot = self.next_slot
-        self.memory_states[:, slot] = states
-        self.memory_next[:, slot] = next_states
-        self.memory_actions[:, slot] = actions
-        self.memory_used[:, slot] = used
-        self.memory_rewards[:, slot] = rewards
-        self.memory_terminated[:, slot] = terminated
-        self.next_slot = (slot + 1) % self.capacity
-        self.memory_size = min(self.memory_size + 1, self.capacity)
-        for a in self.agents:
-            if a.heap is not None:
-                a.heap.enter_at_top(slot)
+        heaps = [
+            RankHeap(capacity, a.config.alpha, a.config.resort_every) if a.config.memory == "per" else None
+            for a in self.agents
+        ]
+        self.memory = StackedReplay(capacity, self.envs[0].n_words, self.n_groups, heaps)
 
     def _sample(self, iteration: int) -> tuple[np.ndarray, np.ndarray]:
         """Each agent's batch indices and importance weights, drawn as its memory would draw them."""
-        n, size = self.memory_size, self.shared.batch_size
-        k = len(self.agents)
-        indices = np.empty((k, size), dtype=np.int64)
-        weights = np.ones((k, size), dtype=np.float32)
-        prioritized = []
-        for i, a in enumerate(self.agents):
-            if a.heap is None:
-                indices[i] = a.rng.integers(0, n, size=size)
-            else:
-                prioritized.append(i)
-        if prioritized:
-            # RankBasedReplay.sample for these agents at once (each draws its own strata); agents
-            # whose memories share alpha share the rank distribution, so their ranks are one search
-            draws = np.stack([self.agents[i].rng.random(size) for i in prioritized])
-            by_alpha: dict[float, list[int]] = {}
-            for row, i in enumerate(prioritized):
-                by_alpha.setdefault(self.agents[i].config.alpha, []).append(row)
-            for rows in by_alpha.values():
-                heap = self.agents[prioritized[rows[0]]].heap
-                total = heap._cdf[n - 1]
-                targets = (np.arange(size) + draws[rows]) * (total / size)
-                ranks = np.minimum(np.searchsorted(heap._cdf[:n], targets, side="right"), n - 1)
-                scaled = n * (heap._rank_weight[ranks] / total)
-                floor = n * heap._rank_weight[n - 1] / total  # rank n has the largest weight
-                for row, agent_ranks, agent_scaled in zip(rows, ranks, scaled, strict=True):
-                    i = prioritized[row]
-                    a = self.agents[i]
-                    config = a.config
-                    beta = config.beta_start + (config.beta_end - config.beta_start) * min(
-                        1.0, iteration / config.iterations
-                    )
-                    w = agent_scaled**-beta
-                    w /= floor**-beta
-                    indices[i] = a.heap.slots[agent_ranks]
-                    weights[i] = w.astype(np.float32)
-        return indices, weights
+        return self.memory.draw(
+            [a.rng for a in self.agents],
+            self.shared.batch_size,
+            [beta_at(a.config, iteration) for a in self.agents],
+        )
 
     def _update(self, indices: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """One gradient step for every agent (Agent.update, batched); returns (K, batch) priorities."""
         k, size = indices.shape
-        rows = np.arange(k)[:, None]
-        states = np.concatenate((self.memory_states[rows, indices], self.memory_next[rows, indices]), axis=1)
+        states, next_states, actions, used, rewards, terminated = self.memory.gather(indices)
+        states = np.concatenate((states, next_states), axis=1)
         bits = packed_to_vectors(states.reshape(k * 2 * size, -1), self.envs[0].n_atoms, dtype=np.uint8)
         encoded = self.encoder(bits).reshape(k, 2 * size, -1)
         device = self.device
         both = torch.from_numpy(encoded).to(device).float()
-        actions = torch.from_numpy(self.memory_actions[rows, indices].astype(np.int64)).to(device)
-        used = torch.from_numpy(self.memory_used[rows, indices]).to(device)
-        rewards = torch.from_numpy(self.memory_rewards[rows, indices]).to(device)
-        terminated = torch.from_numpy(self.memory_terminated[rows, indices]).to(device)
+        actions = torch.from_numpy(actions).to(device)
+        used = torch.from_numpy(used).to(device)
+        rewards = torch.from_numpy(rewards).to(device)
+        terminated = torch.from_numpy(terminated).to(device)
         weight = torch.from_numpy(weights).to(device)
         if self.all_target:  # as Agent.update with a target network: s alone, then s' without gradient
             live = self._live()
@@ -663,13 +565,12 @@ class BatchedTrainer:
             used_flat,
             self.shared.gamma,
         )
-        # the per-agent loss of loss_and_priorities, summed over agents: each agent's gradient is its own
-        per_agent = (weight * errors.pow(2).sum(dim=1).reshape(k, size)).mean(dim=1)
-        _, priorities = loss_and_priorities(errors, used_flat, weight.reshape(flat))
+        # the agents' losses summed: each agent's gradient is its own
+        loss, priorities = loss_and_priorities(errors, used_flat, weight, agents=k)
         self.optimizer.zero_grad(set_to_none=True)
         for p in self.params:
             p.clear_grad()
-        per_agent.sum().backward()
+        loss.backward()
         for p in self.params:
             p.share_grad()
         self.optimizer.step()
@@ -764,7 +665,7 @@ class BatchedTrainer:
                 k = len(self.agents)
                 epsilon_draws = []
                 for a in self.agents:
-                    epsilon = a.config.epsilon_at(iteration)
+                    epsilon = epsilon_at(a.config, iteration)
                     epsilon_draws.append(epsilon > 0 and a.rng.random() < epsilon)
                 actions = self._act(epsilon_draws)
                 used = np.zeros((k, self.n_groups), dtype=bool)
@@ -783,17 +684,14 @@ class BatchedTrainer:
                     rewards[rows], terminated[rows], truncated[rows] = r[copies], term[copies], trunc[copies]
                 before = self.current
                 self._gather()
-                self._store(before, actions, used, rewards, self.current, terminated)
+                self.memory.add(before, actions, used, rewards, self.current, terminated)
                 iteration += 1
                 for i, a in enumerate(self.agents):
                     a.steps += 1
                     a.episode_reward += float(rewards[i])
-                if self.memory_size >= self.shared.learning_starts:
+                if len(self.memory) >= self.shared.learning_starts:
                     indices, weights = self._sample(iteration)
-                    priorities = self._update(indices, weights)
-                    for i, a in enumerate(self.agents):
-                        if a.heap is not None:
-                            a.heap.update_priorities(indices[i], priorities[i])
+                    self.memory.update_priorities(indices, self._update(indices, weights))
                 if self.uses_target:
                     for i, a in enumerate(self.agents):
                         if a.config.source == "target" and iteration % a.config.target_update == 0:
@@ -837,7 +735,7 @@ class BatchedTrainer:
         except KeyboardInterrupt:
             for i in range(len(self.agents)):
                 if self.agents[i].result is None:  # not those that left just before the interrupt
-                    self.agents[i].stopped = "interrupted"
+                    self.agents[i].book.stopped = "interrupted"
                     self._finish(i, iteration)
         finally:
             _stop["looping"] -= looping
@@ -911,88 +809,21 @@ class BatchedTrainer:
         self._unreported, self._reported_at = 0, time.perf_counter()
 
     def _end_episode(self, i: int, iteration: int, terminated: bool) -> bool:
-        """train's episode end for agent i: the train record, a test episode when due, the stop
-        rules. True when the agent leaves the batch."""
+        """train's episode end for agent i (its EpisodeBook); True when the agent leaves the batch."""
         a = self.agents[i]
-        config = a.config
-        a.episode += 1
-        if a.logger is not None:
-            a.logger.log(
-                {
-                    "kind": "train",
-                    "episode": a.episode,
-                    "iteration": iteration,
-                    "return": round(a.episode_reward, 6),
-                    "length": a.steps,
-                    "success": bool(terminated),
-                }
-            )
-        if a.episode % config.test_every == 0:
-            self._copy_into_agent(i)
-            a.last_test = test = greedy_episode(a.test_env, a.agent)
-            optimal = test.success and test.length == self.optimal_length
-            if test.success and a.first_success is None:
-                a.first_success = iteration
-            if optimal and a.first_optimal is None:
-                a.first_optimal = iteration
-            if a.logger is not None:
-                record = {
-                    "kind": "test",
-                    "episode": a.episode,
-                    "iteration": iteration,
-                    "return": round(test.reward, 6),
-                    "length": test.length,
-                    "success": test.success,
-                    "optimal": optimal,
-                }
-                if self.reference_states:
-                    record["values"] = state_values(a.agent, a.test_env, self.reference_states)
-                a.logger.log(record)
-            if optimal and config.stop == "first-optimal":
-                a.stopped = "first-optimal"
-                return True
-            if test.success and config.stop == "first-success":
-                a.stopped = "first-success"
-                return True
-            if optimal and a.checker is not None:
-                share = a.checker(a.agent).optimal
-                if a.logger is not None:
-                    a.logger.log(
-                        {"kind": "policy", "episode": a.episode, "iteration": iteration, "optimal": share}
-                    )
-                if share >= config.policy_target:
-                    a.stopped = "optimal-policy"
-                    return True
-        if iteration >= config.iterations:
-            a.stopped = "cap"
-            return True
-        return False
+        if a.book.test_due():
+            self._copy_into_agent(i)  # the test episode reads the agent's own network
+        return a.book.end_episode(a.agent, iteration, a.episode_reward, a.steps, terminated) is not None
 
     def _finish(self, i: int, iteration: int) -> None:
         """Agent i's TrainResult, as train builds it."""
         a = self.agents[i]
         self._copy_into_agent(i)
-        if a.stopped != "interrupted" and a.last_test is None:
-            a.last_test = greedy_episode(a.test_env, a.agent)
-        test = a.last_test or Episode(0.0, 0, False, [])
-        result = TrainResult(
-            success=a.first_success is not None,
-            first_success_iteration=a.first_success,
-            first_optimal_iteration=a.first_optimal,
-            optimal=bool(test.success and test.length == self.optimal_length),
-            plan=list(test.actions),
-            optimal_length=self.optimal_length,
-            iterations=iteration,
-            episodes=a.episode,
-            seconds=0.0,
-            training_seconds=0.0,
-            stopped=a.stopped or "cap",
-            config=a.config.to_dict(),
-            run_dir=None,
-        )
-        result.agent, result.env, result.last_episode = a.agent, a.test_env, test
+        if a.book.stopped != "interrupted":
+            a.book.finish(a.agent)
+        result = a.book.result(a.agent, iteration)
         a.result = result
-        if self.finished is not None and a.stopped != "interrupted":  # an interrupted run is not done
+        if self.finished is not None and a.book.stopped != "interrupted":  # an interrupted run is not done
             now = time.perf_counter()
             result.seconds, result.training_seconds = now - self.started, now - self.loop_started
             self.finished(a.number, result)

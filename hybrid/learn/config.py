@@ -181,12 +181,6 @@ class TrainConfig:
         if self.learning_rate <= 0:
             raise UsageError(f"learning_rate must be positive, got {self.learning_rate}")
 
-    def epsilon_at(self, iteration: int) -> float:
-        """The exploration rate at an iteration (constant unless ``epsilon_start`` is set)."""
-        if self.epsilon_start is None or iteration >= self.epsilon_decay:
-            return self.epsilon
-        return self.epsilon_start + (self.epsilon - self.epsilon_start) * iteration / self.epsilon_decay
-
     @property
     def env_reward(self) -> str:
         return REWARDS[self.reward]

@@ -17,6 +17,7 @@ learner a :class:`Batch`. The rank-based memory follows Schaul et al. (2016) as 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -38,6 +39,11 @@ class Batch(NamedTuple):
     def joined(self, other: Batch) -> Batch:
         """This batch's rows, then ``other``'s."""
         return Batch(*(np.concatenate((mine, theirs)) for mine, theirs in zip(self, other, strict=True)))
+
+
+def uniform_slots(rng: np.random.Generator, size: int, batch_size: int) -> np.ndarray:
+    """Uniform replay's draw: ``batch_size`` slots of a memory holding ``size``, with replacement."""
+    return rng.integers(0, size, size=batch_size)
 
 
 class UniformReplay:
@@ -87,7 +93,7 @@ class UniformReplay:
         )
 
     def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
-        indices = rng.integers(0, self.size, size=batch_size)
+        indices = uniform_slots(rng, self.size, batch_size)
         return self._batch(indices, np.ones(batch_size, dtype=np.float32))
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
@@ -189,8 +195,9 @@ def _set_priorities(heap, position, priority, n, slots, values, max_priority):
 
 class RankHeap:
     """Rank-based PER's priorities and binary max-heap over the slots of a ring of ``capacity``
-    (the transitions live elsewhere: in :class:`RankBasedReplay`, or side by side for a batch of
-    agents in hybrid.learn.batched)."""
+    (the transitions live elsewhere: in :class:`RankBasedReplay`, or side by side for K agents in
+    :class:`StackedReplay`). :meth:`draw` is its sampling; :func:`prioritized_draws` draws for
+    several heaps at once."""
 
     def __init__(self, capacity: int, alpha: float = 0.7, resort_every: int = 1_000):
         self.capacity = capacity
@@ -245,6 +252,12 @@ class RankHeap:
         """P(rank) for ranks 1..n (n: the memory's size)."""
         return self._rank_weight[:n] / self._cdf[n - 1]
 
+    def draw(self, uniforms: np.ndarray, n: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
+        """This heap's stratified draw from a memory of ``n`` transitions (``uniforms``: one
+        number in [0, 1) per batch row): the slots and their importance weights."""
+        slots, weights = prioritized_draws([self], uniforms[None, :], n, [beta])
+        return slots[0], weights[0]
+
     def heap_state(self) -> dict:
         return {
             "heap": self.slots[: self.heap_size].copy(),
@@ -260,6 +273,36 @@ class RankHeap:
         self.position[order] = np.arange(self.heap_size)
         self.max_priority = float(state["max_priority"])
         self.additions = int(state["additions"])
+
+
+def prioritized_draws(
+    heaps: Sequence[RankHeap], uniforms: np.ndarray, n: int, betas: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rank-based PER's draw for K memories of ``n`` transitions each (see the module docstring):
+    ``uniforms`` (K, batch) holds each memory's own numbers in [0, 1) (its ``rng.random(batch)``);
+    returns the (K, batch) slots and float32 importance weights (each memory's ``beta``). Heaps
+    that share alpha share the rank distribution, so their ranks are one search."""
+    k, size = uniforms.shape
+    slots = np.empty((k, size), dtype=np.int64)
+    weights = np.empty((k, size), dtype=np.float32)
+    by_alpha: dict[float, list[int]] = {}
+    for row, heap in enumerate(heaps):
+        by_alpha.setdefault(heap.alpha, []).append(row)
+    for rows in by_alpha.values():
+        first = heaps[rows[0]]
+        cdf, rank_weight = first._cdf, first._rank_weight
+        total = cdf[n - 1]
+        targets = (np.arange(size) + uniforms[rows]) * (total / size)  # one draw in each stratum
+        ranks = np.minimum(np.searchsorted(cdf[:n], targets, side="right"), n - 1)
+        scaled = n * (rank_weight[ranks] / total)  # N P(rank)
+        floor = n * rank_weight[n - 1] / total  # rank n has the largest weight
+        for row, row_ranks, row_scaled in zip(rows, ranks, scaled, strict=True):
+            beta = betas[row]
+            w = row_scaled**-beta
+            w /= floor**-beta
+            slots[row] = heaps[row].slots[row_ranks]
+            weights[row] = w.astype(np.float32)
+    return slots, weights
 
 
 class RankBasedReplay(UniformReplay, RankHeap):
@@ -288,14 +331,8 @@ class RankBasedReplay(UniformReplay, RankHeap):
         return RankHeap.rank_probabilities(self, self.size if n is None else n)
 
     def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
-        n = self.size
-        total = self._cdf[n - 1]
-        targets = (np.arange(batch_size) + rng.random(batch_size)) * (total / batch_size)
-        ranks = np.minimum(np.searchsorted(self._cdf[:n], targets, side="right"), n - 1)
-        probability = self._rank_weight[ranks] / total
-        weights = (n * probability) ** -beta
-        weights /= (n * self._rank_weight[n - 1] / total) ** -beta  # rank n has the largest weight
-        return self._batch(self.slots[ranks], weights.astype(np.float32))
+        slots, weights = self.draw(rng.random(batch_size), self.size, beta)
+        return self._batch(slots, weights)
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
         RankHeap.update_priorities(self, indices, priorities)
@@ -310,6 +347,91 @@ class RankBasedReplay(UniformReplay, RankHeap):
         self.priority[:] = 0.0
         self.priority[: self.size] = state["priority"]
         self.load_heap_state(state)
+
+
+class StackedReplay:
+    """K agents' ring memories side by side, for the K-agent engine (hybrid.learn.batched): states
+    packed into 64-bit words (so that K large memories fit), one slot written for every agent at
+    each step, and for each agent either uniform replay (``heaps[k]`` None) or rank-based PER (its
+    :class:`RankHeap` over the same ring). Each agent draws what its own :class:`UniformReplay` or
+    :class:`RankBasedReplay` would draw with its generator."""
+
+    def __init__(self, capacity: int, words: int, n_groups: int, heaps: Sequence[RankHeap | None]):
+        k = len(heaps)
+        self.capacity = capacity
+        self.heaps = list(heaps)
+        self.states = np.zeros((k, capacity, words), dtype=np.uint64)
+        self.next_states = np.zeros((k, capacity, words), dtype=np.uint64)
+        self.actions = np.zeros((k, capacity, n_groups), dtype=np.int32)
+        self.used = np.zeros((k, capacity, n_groups), dtype=bool)
+        self.rewards = np.zeros((k, capacity), dtype=np.float32)
+        self.terminated = np.zeros((k, capacity), dtype=bool)
+        self.size = 0
+        self.next_slot = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, states, actions, used, rewards, next_states, terminated) -> int:
+        """One transition per agent (rows in the agents' order) into the oldest slot; the slot."""
+        slot = self.next_slot
+        self.states[:, slot] = states
+        self.next_states[:, slot] = next_states
+        self.actions[:, slot] = actions
+        self.used[:, slot] = used
+        self.rewards[:, slot] = rewards
+        self.terminated[:, slot] = terminated
+        self.next_slot = (slot + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+        for heap in self.heaps:
+            if heap is not None:
+                heap.enter_at_top(slot)
+        return slot
+
+    def draw(
+        self, rngs: Sequence[np.random.Generator], batch_size: int, betas: Sequence[float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each agent's batch: (K, batch) slots and float32 importance weights (ones for UER)."""
+        n, k = self.size, len(self.heaps)
+        indices = np.empty((k, batch_size), dtype=np.int64)
+        weights = np.ones((k, batch_size), dtype=np.float32)
+        prioritized = [i for i, heap in enumerate(self.heaps) if heap is not None]
+        for i, heap in enumerate(self.heaps):
+            if heap is None:
+                indices[i] = uniform_slots(rngs[i], n, batch_size)
+        if prioritized:
+            uniforms = np.stack([rngs[i].random(batch_size) for i in prioritized])
+            slots, drawn = prioritized_draws(
+                [self.heaps[i] for i in prioritized], uniforms, n, [betas[i] for i in prioritized]
+            )
+            indices[prioritized], weights[prioritized] = slots, drawn
+        return indices, weights
+
+    def gather(self, indices: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The drawn transitions, (K, batch, ...) each: packed states, packed next states, actions
+        (int64), used groups, rewards, terminated."""
+        rows = np.arange(len(indices))[:, None]
+        return (
+            self.states[rows, indices],
+            self.next_states[rows, indices],
+            self.actions[rows, indices].astype(np.int64),
+            self.used[rows, indices],
+            self.rewards[rows, indices],
+            self.terminated[rows, indices],
+        )
+
+    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        """The PER agents' new priorities of the slots they drew (UER agents keep none)."""
+        for heap, agent_indices, agent_priorities in zip(self.heaps, indices, priorities, strict=True):
+            if heap is not None:
+                heap.update_priorities(agent_indices, agent_priorities)
+
+    def keep(self, rows: Sequence[int]) -> None:
+        """Keep only the memories of agents ``rows`` (the others have left)."""
+        keep = np.asarray(rows, dtype=np.int64)
+        for name in ("states", "next_states", "actions", "used", "rewards", "terminated"):
+            setattr(self, name, getattr(self, name)[keep])
+        self.heaps = [self.heaps[i] for i in rows]
 
 
 # name -> memory class (the CLI's --memory choices)

@@ -5,7 +5,10 @@ A run folder holds ``config.json`` (every field of :class:`TrainConfig`, plus th
 read with ``torch.load(weights_only=True)``), ``trainer.json`` and ``replay.npz`` (what resuming
 needs: counters, the random generator's state and the replay memory), and at the end ``plan.txt``
 (the learned plan in IPC format), ``verdict.json`` (the comparator's) and ``result.json``.
-:class:`NullRun` stands in when no folder is wanted, so the training loop never asks.
+
+This is the learner's one logging seam (:class:`RunLog`): a :class:`RunFolder` writes the files,
+a :class:`MemoryLog` keeps the same records and documents in memory (the study's executors, the
+tests), a :class:`NullRun` keeps nothing; the training loops never ask which one they have.
 """
 
 from __future__ import annotations
@@ -13,11 +16,32 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import torch
 
 from hybrid.errors import InputFileError, UsageError
+
+
+class Logger(Protocol):
+    """Where an agent's records go (each a dict: train, test and policy records)."""
+
+    def log(self, record: dict) -> None: ...
+
+
+class RunLog(Logger, Protocol):
+    """What a run keeps besides its records: its config, checkpoints, result files."""
+
+    path: Path | None
+
+    def write_config(self, data: dict) -> None: ...
+    def flush(self) -> None: ...
+    def truncate_metrics(self, iteration: int) -> None: ...
+    def save_checkpoint(self, agent_state: dict, trainer: dict, replay: dict) -> None: ...
+    def write_text(self, name: str, text: str) -> None: ...
+    def write_json(self, name: str, data) -> None: ...
+    def close(self) -> None: ...
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -100,6 +124,29 @@ class NullRun:
     def write_text(self, name: str, text: str) -> None: ...
     def write_json(self, name: str, data) -> None: ...
     def close(self) -> None: ...
+
+
+class MemoryLog(NullRun):
+    """A run kept in memory: the records a run folder's metrics.jsonl would hold (``records``),
+    its config.json (``config``) and the other documents it would write (``files``); checkpoints
+    are not kept."""
+
+    def __init__(self) -> None:
+        self.records: list[dict] = []
+        self.config: dict | None = None
+        self.files: dict[str, object] = {}
+
+    def write_config(self, data: dict) -> None:
+        self.config = data
+
+    def log(self, record: dict) -> None:
+        self.records.append(record)
+
+    def write_text(self, name: str, text: str) -> None:
+        self.files[name] = text
+
+    def write_json(self, name: str, data) -> None:
+        self.files[name] = data
 
 
 def read_json(path: Path, what: str) -> dict:

@@ -116,10 +116,15 @@ def td_errors(
 
 
 def loss_and_priorities(
-    errors: torch.Tensor, used: torch.Tensor, weights: torch.Tensor
+    errors: torch.Tensor, used: torch.Tensor, weights: torch.Tensor, agents: int = 1
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The weighted loss and each transition's mean absolute TD error over its used groups."""
-    loss = (weights * errors.pow(2).sum(dim=1)).mean()
+    """The weighted loss and each transition's mean absolute TD error over its used groups.
+
+    ``errors`` (rows, groups) may hold the batches of ``agents`` agents one after another (K
+    batches of equal size): the loss is then the sum of each agent's loss, so that each agent's
+    gradient is its own."""
+    per_row = weights.reshape(-1) * errors.pow(2).sum(dim=1)
+    loss = per_row.reshape(agents, -1).mean(dim=1).sum()
     priorities = errors.detach().abs().sum(dim=1) / used.sum(dim=1).clamp(min=1)
     return loss, priorities
 

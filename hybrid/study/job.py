@@ -1,8 +1,10 @@
 """One study run, wherever it happens (a pool worker, a Ray worker, this process).
 
-:func:`execute` trains the single-agent learner (:func:`hybrid.learn.dqn.train`) in a scratch run
-folder and turns the folder's per-episode metrics into the result row's curves (see
-:mod:`hybrid.study.store`). A batched executor would produce the same rows for a group of runs.
+:func:`execute` trains one run with the single-agent learner (:func:`hybrid.learn.dqn.train`),
+:func:`execute_batch` a group of runs with the K-agent engine (:mod:`hybrid.learn.batched`); both
+keep each run's records in a :class:`~hybrid.learn.runs.MemoryLog` and take the reference from one
+:class:`~hybrid.learn.reference.References` per task, and turn them into the same result row
+(curves and reference, see :mod:`hybrid.study.store`).
 """
 
 from __future__ import annotations
@@ -11,7 +13,6 @@ import functools
 import os
 import platform
 import socket
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -110,21 +111,17 @@ def execute(run: Run) -> dict:
     from hybrid.domains import resolve
     from hybrid.learn.config import TrainConfig
     from hybrid.learn.dqn import train
-    from hybrid.learn.runs import read_json, read_metrics
+    from hybrid.learn.reference import References
+    from hybrid.learn.runs import MemoryLog
     from hybrid.model import load_task
 
     torch.set_num_threads(1)
     task = load_task(*resolve(*run.domain_problem))
     config = TrainConfig.from_dict(run.config)
-    with tempfile.TemporaryDirectory(prefix="hybrid-study-") as folder:
-        result = train(task, config, out=folder)
-        metrics = read_metrics(folder)
-        written = read_json(Path(folder) / "config.json", "the run's reference")
-    reference = {name: written[name] for name in REFERENCE_FIELDS}
-    return result_row(run, task, result, metrics, reference)
-
-
-REFERENCE_FIELDS = ("optimal_length", "reference_plan", "exact_values", "reference_return")
+    references = References(task)
+    log = MemoryLog()
+    result = train(task, config, log=log, references=references)
+    return result_row(run, task, result, log.records, references.of(config).record())
 
 
 def execute_batch(
@@ -154,9 +151,10 @@ def execute_batch(
     import torch
 
     from hybrid.domains import resolve
-    from hybrid.learn.batched import BatchedTrainer, MemoryLog, batch_key, check_batchable, train_batched
+    from hybrid.learn.batched import BatchedTrainer, batch_key, check_batchable, train_batched
     from hybrid.learn.config import TrainConfig
-    from hybrid.learn.dqn import environment_for, exact_values_along, plan_return, reference_plan
+    from hybrid.learn.reference import References
+    from hybrid.learn.runs import MemoryLog
     from hybrid.model import load_task
 
     torch.set_num_threads(1)
@@ -164,17 +162,7 @@ def execute_batch(
         raise ValueError("execute_batch takes the runs of one task")
     task = load_task(*resolve(*runs[0].domain_problem))
     configs = [TrainConfig.from_dict(run.config) for run in runs]
-    plan, optimal_length = reference_plan(task)
-    references: dict[tuple, dict] = {}
-    for config in configs:
-        setting = (config.env_reward, config.gamma, config.max_episode_steps, config.groups)
-        if setting not in references:
-            references[setting] = {
-                "optimal_length": optimal_length,
-                "reference_plan": [task.operators[op].name for op in plan or []],
-                "exact_values": exact_values_along(task, plan, config),
-                "reference_return": plan_return(environment_for(task, config), plan, config.gamma),
-            }
+    references = References(task)
     rows: list[dict | None] = [None] * len(runs)
     given: list[dict] = []  # the rows emitted so far (a checkpoint keeps them)
     index = {run.key: i for i, run in enumerate(runs)}
@@ -185,22 +173,28 @@ def execute_batch(
             emit(row)
 
     def finished(i: int, result) -> None:
-        config = configs[i]
-        setting = (config.env_reward, config.gamma, config.max_episode_steps, config.groups)
-        row = result_row(runs[i], task, result, logs[i].records, references[setting])
+        row = result_row(runs[i], task, result, logs[i].records, references.of(configs[i]).record())
         given.append(row)
         give(row)
 
     if len({batch_key(c) for c in configs}) != 1:  # several batches, one after the other: no checkpoints
         logs = [MemoryLog() for _ in runs]
-        train_batched(task, configs, device=device, loggers=logs, finished=finished, on_progress=progress)
+        train_batched(
+            task,
+            configs,
+            device=device,
+            loggers=logs,
+            finished=finished,
+            on_progress=progress,
+            references=references,
+        )
         return [row for row in rows if row is not None]
     check_batchable(configs, device)
     path = Path(checkpoint) if checkpoint is not None else None
     saved = _load_checkpoint(path, runs, device) if path is not None and path.is_file() else None
     if saved is not None:
         trainer = saved["trainer"]
-        logs = [a.logger for a in sorted(trainer.agents_at_start, key=lambda a: a.number)]
+        logs = [a.book.log for a in sorted(trainer.agents_at_start, key=lambda a: a.number)]
         for row in saved["rows"]:
             given.append(row)
             give(row)
@@ -220,7 +214,7 @@ def execute_batch(
             configs,
             device=device,
             loggers=logs,
-            reference=(plan, optimal_length),
+            references=references,
             finished=finished,
             on_progress=progress,
         )
