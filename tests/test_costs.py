@@ -29,7 +29,7 @@ from hybrid.planning.heuristics import HEURISTICS, RelaxedTask
 from hybrid.planning.planner import Status, astar, bfs
 from hybrid.plans import format_plan, parse_plan_text, plan_cost_line
 from hybrid.testing.generators import random_task
-from tests.conftest import project_paths
+from tests.conftest import SHARED, project_paths
 
 ROADS = Path(__file__).resolve().parent / "pddl" / "roads"
 DOMAIN, PROBLEM = ROADS / "domain.pddl", ROADS / "problems" / "detour.pddl"
@@ -257,3 +257,35 @@ def test_a_cost_without_a_value_names_the_function():
 def test_project_domains_keep_unit_costs():
     for domain, problem in (("kitchen", "boil-water"), ("blocksworld", "sussman")):
         assert load_task(*project_paths(domain, problem)).unit_costs
+
+
+IPC_OPT = SHARED / "data" / "ipc-opt"
+# small IPC optimal-track cases with action costs (both planners solve each in seconds)
+SMALL_COST_CASES = [
+    ("elevators-opt08-strips", "domain.pddl", "p01.pddl"),
+    ("elevators-opt11-strips", "domain.pddl", "p01.pddl"),
+    ("floortile-opt11-strips", "domain.pddl", "opt-p01-001.pddl"),
+    ("caldera-split-opt18-adl", "domain.pddl", "p01.pddl"),
+    ("ged-opt14-strips", "domain.pddl", "d-1-2.pddl"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", SMALL_COST_CASES, ids=[c[0] for c in SMALL_COST_CASES])
+def test_ipc_costs_agree_with_fast_downward(case):
+    domain, problem = (IPC_OPT / case[0] / name for name in case[1:])
+    if not problem.is_file():
+        pytest.skip(f"IPC optimal-track case not found at {problem}")
+    if downward.driver() is None:
+        pytest.skip("up-fast-downward is not installed")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PDDLWarning)
+        task = load_task(domain, problem, use_cache=False)
+        parsed = parse_files(domain, problem)
+    assert not task.unit_costs
+    result = astar(task)
+    judge = downward.run(domain, problem, search_seconds=60)
+    assert result.status is Status.SOLVED and judge.status == "solved", judge.message
+    assert result.cost == judge.cost
+    valid, metric = _validates(parsed, task, result.plan)
+    assert valid and metric == result.cost

@@ -1,0 +1,402 @@
+"""The IPC optimal-track survey: does hybrid load each case, and how does its A* (LM-cut) fare
+beside Fast Downward's A* with LM-cut at the same limit?
+
+    nice -n 10 .venv/bin/python bench/bench_ipc.py --load-only            # the load survey, all cases
+    nice -n 10 .venv/bin/python bench/bench_ipc.py --first 1 --limit 10    # first problem of each domain
+    nice -n 10 .venv/bin/python bench/bench_ipc.py --domains blocks,gripper --limit 60
+
+Reads ../shared/data/ipc-opt/cases.tsv (88 domains x 5 problems; not redistributed). For every case
+chosen it records whether hybrid loads it (atoms, operators, whether action costs are uniform,
+warnings; the refusal's exception and feature when not), then, unless ``--load-only``, solves it
+with hybrid's A* with LM-cut (``--limit`` seconds of search, after the load) and with Fast
+Downward's A* with LM-cut on the same files (its own driver, ``--limit`` seconds of search, 2 GB;
+A* with hmax where its LM-cut refuses conditional effects, blind where it refuses axioms):
+solved, cost, length, expansions, seconds. Each of hybrid's plans is replayed on the task and
+checked by unified-planning's validator where its reader takes the files; a case both solve agrees
+when the costs are equal. Each case runs in a child process (a crash or a memory blow-up costs that
+case only).
+
+Writes bench/results/ipc.json (merged with what it holds: a run of some cases keeps the others'
+rows, each row with the limit it ran under) and the tables between the "ipc" markers of
+docs/ipc.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import multiprocessing
+import platform
+import sys
+import time
+import traceback
+import warnings
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_foundation import write_docs  # noqa: E402
+
+from hybrid.study.job import cpu_description  # noqa: E402
+
+IPC_OPT = ROOT.parent / "shared" / "data" / "ipc-opt"
+RESULTS = ROOT / "bench" / "results" / "ipc.json"
+DOCS = ROOT / "docs" / "ipc.md"
+
+
+def read_cases(folder: Path) -> list[dict]:
+    """Every case of cases.tsv: id (domain/problem stem), domain name, domain and problem paths."""
+    rows = []
+    with open(folder / "cases.tsv", encoding="utf-8") as handle:
+        for row in csv.reader(handle, delimiter="\t"):
+            if not row or row[0].startswith("#"):
+                continue
+            name, domain, problem = row[:3]
+            rows.append(
+                {
+                    "id": f"{name}/{Path(problem).stem}",
+                    "domain_name": name,
+                    "domain": domain,
+                    "problem": problem,
+                }
+            )
+    return rows
+
+
+def select(cases: list[dict], domains: str | None, first: int | None) -> list[dict]:
+    """The cases of the named domains (all when None), the first ``first`` of each."""
+    wanted = {d.strip() for d in domains.split(",")} if domains else None
+    if wanted:
+        unknown = wanted - {c["domain_name"] for c in cases}
+        if unknown:
+            raise SystemExit(f"bench_ipc: no such domain in cases.tsv: {', '.join(sorted(unknown))}")
+    chosen, seen = [], {}
+    for case in cases:
+        if wanted and case["domain_name"] not in wanted:
+            continue
+        seen[case["domain_name"]] = seen.get(case["domain_name"], 0) + 1
+        if first is None or seen[case["domain_name"]] <= first:
+            chosen.append(case)
+    return chosen
+
+
+# ---------------------------------------------------------------------------------------------
+# one case, in a child process
+# ---------------------------------------------------------------------------------------------
+
+
+def _load(domain: Path, problem: Path) -> tuple[object, dict]:
+    from hybrid.errors import HybridError
+    from hybrid.model import load_task_with_report
+
+    began = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            task, report = load_task_with_report(domain, problem, use_cache=False)
+    except HybridError as error:
+        return None, {
+            "loads": False,
+            "error": type(error).__name__,
+            "message": error.message,
+            "where": str(error.location) if error.location else None,
+            "load_seconds": round(time.perf_counter() - began, 3),
+        }
+    return task, {
+        "loads": True,
+        "atoms": len(task.atoms),
+        "operators": len(task.operators),
+        "unit_costs": task.unit_costs,
+        "warnings": [w.message for w in report.warnings],
+        "load_seconds": round(time.perf_counter() - began, 3),
+    }
+
+
+def _validate(domain: Path, problem: Path, task, plan) -> bool | None:
+    """unified-planning's validator on the plan (None: its reader does not take the files)."""
+    try:
+        from unified_planning.plans import ActionInstance, SequentialPlan
+        from unified_planning.shortcuts import PlanValidator
+
+        from hybrid.model.parse import parse_files
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            parsed = parse_files(domain, problem)
+            up = parsed.up_problem
+            name = parsed.checked.reader_name
+            steps = [
+                ActionInstance(
+                    up.action(name("action", task.operators[op].schema)),
+                    [up.object(name("object", a)) for a in task.operators[op].args],
+                )
+                for op in plan
+            ]
+            with PlanValidator(name="sequential_plan_validator") as validator:
+                return validator.validate(up, SequentialPlan(steps)).status.name == "VALID"
+    except Exception:  # the reader or the validator does not take this problem
+        return None
+
+
+def _hybrid(domain: Path, problem: Path, limit: float, validate: bool) -> dict:
+    from hybrid.planning.planner import Limits, Status, astar, execute
+
+    task, row = _load(domain, problem)
+    if task is None:
+        return row
+    result = astar(task, Limits(nodes=None, seconds=limit), heuristic="lmcut")
+    row["hybrid"] = {
+        "status": result.status.value,
+        "cost": result.cost,
+        "length": result.length,
+        "expanded": result.expanded,
+        "seconds": round(result.seconds, 3),
+    }
+    if result.status is Status.SOLVED:
+        states = execute(task, result.plan)
+        row["hybrid"]["replays"] = task.goal_reached(states[-1])
+        if validate:
+            row["hybrid"]["up_valid"] = _validate(domain, problem, task, result.plan)
+    return row
+
+
+def _child(connection, domain: str, problem: str, limit: float, validate: bool) -> None:
+    try:
+        connection.send(_hybrid(Path(domain), Path(problem), limit, validate))
+    except BaseException as error:  # report it; the survey goes on
+        connection.send(
+            {"crash": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()[-2000:]}
+        )
+    finally:
+        connection.close()
+
+
+def run_hybrid(domain: Path, problem: Path, limit: float, validate: bool, wall: float) -> dict:
+    """:func:`_hybrid` in a forked child process, killed after ``wall`` seconds."""
+    context = multiprocessing.get_context("fork")
+    receive, send = context.Pipe(duplex=False)
+    child = context.Process(target=_child, args=(send, str(domain), str(problem), limit, validate))
+    child.start()
+    send.close()
+    began = time.perf_counter()
+    row = None
+    if receive.poll(wall):
+        try:
+            row = receive.recv()
+        except EOFError:
+            row = None
+    child.join(timeout=5)
+    if child.is_alive():
+        child.kill()
+        child.join()
+    if row is None:
+        killed = time.perf_counter() - began >= wall
+        row = {
+            "crash": f"killed after {wall:.0f} s" if killed else f"child exited with code {child.exitcode}"
+        }
+    return row
+
+
+def run_case(
+    case: dict, folder: Path, limit: float, load_only: bool, fast_downward: bool, validate: bool
+) -> dict:
+    domain, problem = folder / case["domain"], folder / case["problem"]
+    if load_only:
+        row = _load_in_child(domain, problem)
+    else:
+        row = run_hybrid(domain, problem, limit, validate, wall=3 * limit + 300)
+    row["limit_s"] = None if load_only else limit
+    if fast_downward and not load_only:
+        from hybrid.planning import downward
+
+        fd = downward.run(domain, problem, search_seconds=limit)
+        row["fast_downward"] = {**fd.to_dict(), "searches_tried": fd.searches_tried}
+        mine = row.get("hybrid", {})
+        if mine.get("status") == "solved" and fd.status == "solved":
+            row["costs_agree"] = mine["cost"] == fd.cost
+    return row
+
+
+def _load_child(connection, domain: str, problem: str) -> None:
+    try:
+        connection.send(_load(Path(domain), Path(problem))[1])
+    except BaseException as error:
+        connection.send({"crash": f"{type(error).__name__}: {error}"})
+    finally:
+        connection.close()
+
+
+def _load_in_child(domain: Path, problem: Path, wall: float = 600) -> dict:
+    context = multiprocessing.get_context("fork")
+    receive, send = context.Pipe(duplex=False)
+    child = context.Process(target=_load_child, args=(send, str(domain), str(problem)))
+    child.start()
+    send.close()
+    row = receive.recv() if receive.poll(wall) else {"crash": f"killed after {wall:.0f} s"}
+    child.join(timeout=5)
+    if child.is_alive():
+        child.kill()
+        child.join()
+    return row
+
+
+# ---------------------------------------------------------------------------------------------
+# the report
+# ---------------------------------------------------------------------------------------------
+
+
+def summary(rows: dict[str, dict], limit: float | None) -> dict:
+    """Counts over the rows run at ``limit`` (all rows for the load figures)."""
+    loaded = [r for r in rows.values() if r.get("loads")]
+    solved_rows = [r for r in rows.values() if r.get("limit_s") == limit and "hybrid" in r]
+    both = [r for r in solved_rows if "costs_agree" in r]
+    return {
+        "cases": len(rows),
+        "load": len(loaded),
+        "refused": len([r for r in rows.values() if r.get("loads") is False]),
+        "crashed": len([r for r in rows.values() if "crash" in r]),
+        "solve_cases": len([r for r in rows.values() if r.get("limit_s") == limit]),
+        "hybrid_solved": len([r for r in solved_rows if r["hybrid"]["status"] == "solved"]),
+        "fd_solved": len(
+            [
+                r
+                for r in rows.values()
+                if r.get("limit_s") == limit and r.get("fast_downward", {}).get("status") == "solved"
+            ]
+        ),
+        "both_solved": len(both),
+        "costs_agree": len([r for r in both if r["costs_agree"]]),
+        "up_valid": len([r for r in solved_rows if r["hybrid"].get("up_valid") is True]),
+        "up_invalid": len([r for r in solved_rows if r["hybrid"].get("up_valid") is False]),
+        "replay_failures": len([r for r in solved_rows if r["hybrid"].get("replays") is False]),
+    }
+
+
+def _cells(side: dict | None) -> list[str]:
+    """Cost (length), seconds and expansions of one planner's figures."""
+    if not side:
+        return ["", "", ""]
+    status = side.get("status")
+    expanded = str(side.get("expanded") or "")
+    if status != "solved":
+        return [status, "", expanded]
+    seconds = side.get("seconds", side.get("search_seconds"))
+    return [f"{side['cost']} ({side['length']})", f"{seconds:.2f}" if seconds is not None else "", expanded]
+
+
+def markdown(report: dict) -> str:
+    rows, limit = report["cases"], report["limit_s"]
+    s = report["summary"]
+    lines = [
+        f"Run {report['date']} on {report['machine']}, Python {report['python']}; commands: "
+        + ", ".join(f"`{c}`" for c in report["commands"])
+        + "; raw figures in `bench/results/ipc.json`.",
+        "",
+        f"- load survey: {s['load']} of {s['cases']} cases load, {s['refused']} refused"
+        + (f", {s['crashed']} crashed" if s["crashed"] else "")
+        + ".",
+    ]
+    if s["solve_cases"]:
+        lines += [
+            f"- solved at {limit:g} s of search each ({s['solve_cases']} cases): hybrid's A* (LM-cut) "
+            f"{s['hybrid_solved']}, Fast Downward's A* (LM-cut) {s['fd_solved']}; both {s['both_solved']}, "
+            f"and the optimal costs agree on {s['costs_agree']} of them.",
+            "- hybrid's plans: every one replays to the goal on the task"
+            + (f" except {s['replay_failures']}" if s["replay_failures"] else "")
+            + f"; unified-planning's validator calls {s['up_valid']} valid and {s['up_invalid']} invalid "
+            "(the others: its reader does not take the files).",
+        ]
+    refused = [(cid, r) for cid, r in rows.items() if r.get("loads") is False]
+    if refused:
+        lines += ["", "Refused:", "", "| case | error | feature (message) |", "|---|---|---|"]
+        for cid, r in refused:
+            lines.append(f"| {cid} | {r['error']} | {r['message']} |")
+    lines += [
+        "",
+        "Cost (length), seconds of search and expansions; `—`: not run at this limit. A* with LM-cut for"
+        " both, Fast Downward's hmax or blind where its LM-cut refuses the task (the `fd search` column).",
+        "",
+        "| case | atoms | ops | costs | hybrid | s | expanded | Fast Downward | s | expanded | fd search | agree |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for cid, r in sorted(rows.items()):
+        if not r.get("loads"):
+            detail = r.get("crash") or f"refused: {r.get('error')}"
+            lines.append(f"| {cid} | | | | {detail} | | | | | | | |")
+            continue
+        costs = "unit" if r["unit_costs"] else "general"
+        if r.get("limit_s") != limit:
+            lines.append(f"| {cid} | {r['atoms']} | {r['operators']} | {costs} | — | | | — | | | | |")
+            continue
+        fd = r.get("fast_downward")
+        search = fd["search"].replace("astar(", "").rstrip(")").rstrip("(") if fd else ""
+        agree = {True: "yes", False: "**NO**"}.get(r.get("costs_agree"), "")
+        cells = [cid, str(r["atoms"]), str(r["operators"]), costs, *_cells(r.get("hybrid")), *_cells(fd)]
+        lines.append("| " + " | ".join([*cells, search, agree]) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=Path, default=IPC_OPT, help="the folder holding cases.tsv")
+    parser.add_argument("--limit", type=float, default=60.0, help="seconds of search per planner and case")
+    parser.add_argument("--domains", help="comma-separated domain names (default: every domain)")
+    parser.add_argument("--first", type=int, help="the first N problems of each domain (default: all 5)")
+    parser.add_argument("--load-only", action="store_true", help="only the load survey")
+    parser.add_argument("--no-fd", action="store_true", help="without Fast Downward")
+    parser.add_argument("--no-validate", action="store_true", help="without unified-planning's validator")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/ipc.md")
+    args = parser.parse_args(argv)
+    if not (args.cases / "cases.tsv").is_file():
+        print(
+            f"bench_ipc: no cases.tsv in {args.cases} (the IPC optimal track is not redistributed)",
+            file=sys.stderr,
+        )
+        return 2
+    chosen = select(read_cases(args.cases), args.domains, args.first)
+    before = json.loads(args.out.read_text()) if args.out.is_file() else {}
+    rows: dict[str, dict] = before.get("cases", {})
+    command = "python bench/bench_ipc.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    commands = [c for c in before.get("commands", []) if c != command] + [command]
+    limit = None if args.load_only else args.limit
+    for number, case in enumerate(chosen, start=1):
+        began = time.perf_counter()
+        row = run_case(case, args.cases, args.limit, args.load_only, not args.no_fd, not args.no_validate)
+        if args.load_only and case["id"] in rows and rows[case["id"]].get("limit_s") is not None:
+            kept = rows[case["id"]]  # keep an earlier solve run's figures beside a new load survey
+            row = {**kept, **{k: v for k, v in row.items() if k != "limit_s"}}
+        rows[case["id"]] = row
+        mine, fd = row.get("hybrid", {}), row.get("fast_downward", {})
+        print(
+            f"[{number}/{len(chosen)}] {case['id']}: "
+            + ("loads" if row.get("loads") else f"REFUSED {row.get('error') or row.get('crash')}")
+            + (f"; hybrid {mine.get('status')} {mine.get('cost')}" if mine else "")
+            + (f"; fd {fd.get('status')} {fd.get('cost')}" if fd else "")
+            + f" ({time.perf_counter() - began:.1f} s)",
+            file=sys.stderr,
+            flush=True,
+        )
+        report = {
+            "benchmark": "ipc",
+            "date": time.strftime("%Y-%m-%d"),
+            "python": platform.python_version(),
+            "machine": cpu_description(),
+            "commands": commands,
+            "limit_s": before.get("limit_s") if args.load_only else limit,
+            "cases": dict(sorted(rows.items())),
+        }
+        report["summary"] = summary(report["cases"], report["limit_s"])
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(report, indent=1) + "\n")
+    table = markdown(report)
+    print(table)
+    if not args.no_docs:
+        write_docs(table, section="ipc", path=DOCS)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
