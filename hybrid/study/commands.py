@@ -47,7 +47,7 @@ def _spec_of(args):
 def cmd_study(args) -> int:
     from hybrid.study.executors import make_executor
     from hybrid.study.runner import run_study
-    from hybrid.study.store import Store, default_store
+    from hybrid.study.store import DEFAULT_LEASE, Store, default_store
 
     spec = _spec_of(args)
     store = Store(args.store or default_store(spec))
@@ -81,6 +81,7 @@ def cmd_study(args) -> int:
             limit=args.limit,
             status=status,
             shard=_shard(args.shard),
+            lease=DEFAULT_LEASE if args.lease is None else args.lease,
         )
     except KeyboardInterrupt:
         saved = getattr(executor, "checkpoints", None)
@@ -114,7 +115,11 @@ def cmd_study(args) -> int:
             f"  {outcome.already_done} were stored already; this call ran {outcome.ran} in {outcome.seconds:.1f} s "
             f"({outcome.iterations:,} agent-iterations, {outcome.iterations_per_s:,.0f}/s, executor {outcome.executor})"
         )
+        if outcome.claimed_elsewhere:
+            print(f"  {outcome.claimed_elsewhere} runs were left to the other processes that held them")
         state = "complete" if outcome.complete else "incomplete: run the same command again to go on"
+        if not outcome.complete and outcome.others_training:
+            state = f"incomplete: {outcome.others_training} runs are being trained by other processes"
         print(f"  store {store.path}: {store.count()} results, {state}")
         print(f"  report: hybrid report {store.path}")
     store.close()
@@ -270,6 +275,13 @@ def add_commands(add, task_arguments) -> None:
     )
     p.add_argument("--address", help="a Ray cluster's address (--executor ray; default: a local instance)")
     p.add_argument("--limit", type=int, help="run at most this many of the missing runs, then stop")
+    p.add_argument(
+        "--lease",
+        type=float,
+        metavar="SECONDS",
+        help="how long a claim on a run outlives this process if it dies (default 60): another "
+        "`hybrid study` on the same store takes the run after that",
+    )
     p.add_argument(
         "--shard",
         metavar="I/N",

@@ -18,6 +18,13 @@ computation. Nothing else in the runner changes.
   network shape as one computation (:func:`hybrid.learn.batched.train_batched`); ``--device cuda``
   puts the group on a GPU. A group whose worker dies goes on in another from its last checkpoint.
 - ``inline``: one run after another in this process (debugging, small tests).
+
+Claims: the runner gives each executor that has a ``claims`` attribute its
+:class:`~hybrid.study.store.Claimant`, and the executor claims a run (a group: all its runs in one
+transaction) right where it starts training it: a pool worker as it takes its job, the inline
+executor before each run, the Ray executor as it hands its runs to Ray (all at once: Ray queues
+them). A run that another process holds is not trained: the executor yields a
+:class:`ClaimedElsewhere` for it in place of its row.
 """
 
 from __future__ import annotations
@@ -32,6 +39,26 @@ from typing import Protocol
 from hybrid.errors import UsageError
 from hybrid.study.job import Resumed, execute
 from hybrid.study.spec import Run
+from hybrid.study.store import Claimant
+
+
+class ClaimedElsewhere(dict):
+    """What an executor yields in place of a run's row when another process holds the run's claim
+    (or stored it meanwhile): ``{"key": ...}``. A dict, so that the worker pool counts it as the
+    answer for its key; the runner tells it from a row by its type."""
+
+    @classmethod
+    def of(cls, key: str) -> ClaimedElsewhere:
+        return cls(key=key)
+
+
+def _claimed(claims: Claimant | None, runs: Sequence[Run], together: bool = False) -> list[Run]:
+    """The runs of ``runs`` this process may train, claimed for it (all of them without ``claims``);
+    ``together``: all or none."""
+    if claims is None:
+        return list(runs)
+    mine = set(claims.claim([run.key for run in runs], together))
+    return [run for run in runs if run.key in mine]
 
 
 class Executor(Protocol):
@@ -42,7 +69,9 @@ class Executor(Protocol):
     name: str
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict | int]:
-        """Train every run; yield each result row as it is ready (any order). An executor that
+        """Train every run; yield each result row as it is ready (any order), or, with ``claims``
+        (an optional attribute that the runner sets), a :class:`ClaimedElsewhere` for a run another
+        process holds. An executor that
         trains runs for long stretches may also yield ints: agent-iterations done since its last
         int by the runs it trains, each yielded before the rows whose iterations it includes (the
         runner's progress and ETA while no run finishes); and, for runs that go on from where an
@@ -75,9 +104,11 @@ def _pool_worker_init() -> None:
     _single_thread()
 
 
-def _run_one(run: Run, emit) -> None:
-    """The local executor's job: one run, its row to the study process."""
-    emit(execute(run))
+def _run_one(payload: tuple[Run, Claimant | None], emit) -> None:
+    """The local executor's job: one run, claimed as the worker takes it, its row to the study
+    process (a :class:`ClaimedElsewhere` when another process holds it)."""
+    run, claims = payload
+    emit(execute(run) if _claimed(claims, [run]) else ClaimedElsewhere.of(run.key))
 
 
 class InlineExecutor:
@@ -87,10 +118,11 @@ class InlineExecutor:
 
     def __init__(self, workers: int = 1):
         self.workers = 1
+        self.claims: Claimant | None = None
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict]:
         for run in runs:
-            yield execute(run)
+            yield execute(run) if _claimed(self.claims, [run]) else ClaimedElsewhere.of(run.key)
 
     def close(self) -> None: ...
 
@@ -108,14 +140,18 @@ class LocalExecutor:
         if self.workers < 1:
             raise UsageError(f"--workers must be at least 1, got {self.workers}")
         self._pool = None
+        self.claims: Claimant | None = None
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict | int]:
         yield from self._supervise(
             _run_one,
-            list(runs),
+            [(run, self.claims) for run in runs],
             keys=[{run.key} for run in runs],
-            again=lambda run, missing: run,
-            what=lambda run: (f"run {run.label} of {run.task}", "it is trained again from its start"),
+            again=lambda payload, missing: payload,
+            what=lambda payload: (
+                f"run {payload[0].label} of {payload[0].task}",
+                "it is trained again from its start",
+            ),
         )
 
     def _supervise(self, function, payloads: list, keys: list[set[str]], again, what) -> Iterator[dict | int]:
@@ -184,8 +220,15 @@ class RayExecutor:
         self.task_major = batch > 1 or device != "cpu"  # groups, as the batched executor's
         self._pending: list = []
         self._stdout = None
+        self.claims: Claimant | None = None
 
     def run(self, runs: Sequence[Run]) -> Iterator[dict | int]:
+        mine = _claimed(self.claims, runs)  # Ray queues every task at once: they are claimed at once
+        kept = {run.key for run in mine}
+        for run in runs:
+            if run.key not in kept:
+                yield ClaimedElsewhere.of(run.key)
+        runs = mine
         if not runs:
             return
         ray = self.ray
@@ -297,10 +340,36 @@ def _checkpoint_and_stop(signum, frame) -> None:
 def _run_group(payload: tuple, emit) -> None:
     """The batched executor's job: one group; each row goes to the study process as its run leaves
     the batch, and the group's progress (ints) between them; a group that goes on from a checkpoint
-    an earlier call saved (``earlier``) first sends a :class:`~hybrid.study.job.Resumed`."""
-    runs, device, checkpoint, every, wanted, earlier = payload
+    an earlier call saved (``earlier``) first sends a :class:`~hybrid.study.job.Resumed`.
+
+    With ``claims``, the group's runs are claimed together as the worker takes the job: a new group
+    trains the runs no other process holds (a :class:`ClaimedElsewhere` for each of the others,
+    and its checkpoint named by the runs it keeps); a group that goes on from a checkpoint, or
+    again after its worker died (``wanted``), trains all of ``wanted`` or none of them."""
+    runs, device, checkpoint, every, wanted, earlier, *claimed = payload  # claims: optional, last
+    claims = claimed[0] if claimed else None
+    if claims is not None:
+        asked = [run for run in runs if wanted is None or run.key in wanted]
+        kept = {run.key for run in _claimed(claims, asked, together=wanted is not None)}
+        for run in asked:
+            if run.key not in kept:
+                emit(ClaimedElsewhere.of(run.key))
+        if not kept:
+            return
+        if wanted is None:
+            runs, checkpoint = _kept(runs, checkpoint, kept)
+        else:
+            wanted = set(wanted) & kept
     resumed = (lambda n: emit(Resumed(n))) if earlier else None
     _train_group(runs, device, emit, emit, checkpoint, every, wanted, resumed)
+
+
+def _kept(runs: list[Run], checkpoint: str | None, kept: set[str]) -> tuple[list[Run], str | None]:
+    """A new group less the runs other processes hold, and its checkpoint's file for what is left."""
+    runs = [run for run in runs if run.key in kept]
+    if checkpoint is not None:
+        checkpoint = str(Path(checkpoint).with_name(f"{_group_name(runs)}.pt"))
+    return runs, checkpoint
 
 
 def _train_group(
@@ -384,7 +453,15 @@ class BatchedExecutor(LocalExecutor):
                 except (OSError, ValueError, KeyError, TypeError):
                     group = []
                 wanted = {run.key for run in group} & todo - claimed
-                if not wanted or not saved.is_file() or _group_name(group) != sidecar.stem:
+                damaged = not group or not saved.is_file() or _group_name(group) != sidecar.stem
+                if (
+                    not wanted
+                    and not damaged
+                    and self.claims is not None
+                    and self.claims.unstored(run.key for run in group)
+                ):
+                    continue  # not this call's runs (--limit, --shard, another process's)
+                if not wanted or damaged:
                     sidecar.unlink(missing_ok=True)  # done, damaged or never saved: start afresh
                     saved.unlink(missing_ok=True)
                     continue
@@ -411,28 +488,35 @@ class BatchedExecutor(LocalExecutor):
                 flush=True,
             )
 
+        elsewhere: set[str] = set()  # the runs that other processes held when a job claimed them
+
         def again(payload: tuple, missing: set[str]) -> tuple:  # the runs it has not given yet
-            group, device, path, every, _, _ = payload  # (this call has counted what it did)
-            return group, device, path, every, missing, False
+            group, device, path, every, wanted, _, claims = payload  # (this call counted what it did)
+            if wanted is None and claims is not None:  # a new group keeps what its claims left it
+                group, path = _kept(group, path, {run.key for run in group} - elsewhere)
+            return group, device, path, every, missing, False, claims
 
         def what(payload: tuple) -> tuple[str, str]:
-            group, _, path, _, _, _ = payload
+            group, _, path, _, _, _, _ = payload
             saved = path is not None and Path(path).is_file()
             return (
                 f"a batch of {len(group)} runs of {group[0].task}",
                 "it goes on from its checkpoint" if saved else "it is trained again from its start",
             )
 
-        yield from self._supervise(
+        for item in self._supervise(
             _run_group,
             [
-                (group, self.device, path, self.checkpoint_every, wanted, wanted is not None)
+                (group, self.device, path, self.checkpoint_every, wanted, wanted is not None, self.claims)
                 for group, path, wanted in jobs
             ],
             keys=[{run.key for run in group} if wanted is None else set(wanted) for group, _, wanted in jobs],
             again=again,
             what=what,
-        )
+        ):
+            if isinstance(item, ClaimedElsewhere):
+                elsewhere.add(item["key"])
+            yield item
 
 
 def _group_name(group: Sequence[Run]) -> str:

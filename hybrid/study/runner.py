@@ -3,6 +3,13 @@
 :func:`run_study` is the loop (one run is :func:`hybrid.study.job.execute`): bind
 the store to the study, skip the keys it holds, stream the rest through the executor, write each
 result in one transaction, and show runs done, agent-iterations/s and an ETA.
+
+Several processes may run one study into one store (a job array, two terminals): each run is
+claimed in the store right before it trains (:class:`~hybrid.study.store.Claimant`; the executor
+does it where it dispatches), a heartbeat renews this process's claims while it trains, and a run
+another process holds is left to it. When the executor is done, the runs whose claims have gone
+meanwhile (their process died and the lease expired, or it stopped) and that are still missing are
+trained in another round. Every claim of this process is released when it stops.
 """
 
 from __future__ import annotations
@@ -14,10 +21,10 @@ from dataclasses import dataclass
 
 from tqdm import tqdm
 
-from hybrid.study.executors import Executor
+from hybrid.study.executors import ClaimedElsewhere, Executor
 from hybrid.study.job import Resumed
 from hybrid.study.spec import StudySpec
-from hybrid.study.store import Store
+from hybrid.study.store import DEFAULT_LEASE, Claimant, Heartbeat, Store
 
 
 @dataclass
@@ -34,6 +41,9 @@ class StudyOutcome:
     seconds: float
     iterations: int  # agent-iterations of the runs this call finished
     complete: bool
+    stored: int = 0  # the study's runs (the shard's) the store holds at the end
+    claimed_elsewhere: int = 0  # runs this call left to other processes that held them
+    others_training: int = 0  # the study's runs that other processes hold at the end
 
     @property
     def iterations_per_s(self) -> float:
@@ -55,6 +65,7 @@ def run_study(
     shard: tuple[int, int] | None = None,
     status: Callable[[str], None] | None = None,
     status_every: float = 60.0,
+    lease: float = DEFAULT_LEASE,
 ) -> StudyOutcome:
     """Run the study's missing runs (at most ``limit`` of them) into ``store``.
 
@@ -71,21 +82,31 @@ def run_study(
     (the batched and grouped Ray executors do, see :class:`~hybrid.study.executors.Executor`).
     The ETA is the agent-iterations left at this call's rate: each missing run is expected to take
     the mean iterations of its task's stored runs (the cap while none is stored), less what the
-    runs in flight have done (before this call too, for those resumed from a checkpoint)."""
+    runs in flight have done (before this call too, for those resumed from a checkpoint).
+
+    ``lease``: seconds a claim of this process lives unless renewed (its heartbeat renews it every
+    third of that); a run that another process holds is left to it, and taken when its lease expires
+    before this call ends. The lines and the outcome say what the store holds, what this call
+    trained and what other processes are training."""
     store.bind(spec)
+    claimant = Claimant.here(store, lease)
     runs = spec.runs()
     if shard is not None:
         runs = runs[shard[0] - 1 :: shard[1]]
+    keys = {run.key for run in runs}
     done = store.done_keys()
-    todo = [run for run in runs if run.key not in done]
+    missing = [run for run in runs if run.key not in done]
     if getattr(executor, "task_major", False):  # one task after the other (the sort is stable)
-        todo.sort(key=lambda run: spec.tasks.index(run.task))
-    stored_before = len(runs) - len(todo)
+        missing.sort(key=lambda run: spec.tasks.index(run.task))
+    stored_before = len(runs) - len(missing)
+    held = store.held_by_others(claimant.owner, keys)
+    todo = [run for run in missing if run.key not in held]
     if limit is not None:
         todo = todo[:limit]
     if status is not None:
+        elsewhere = f", {len(held)} being trained by other processes" if held else ""
         status(
-            f"{spec.name}: {stored_before}/{len(runs)} runs stored; training {len(todo)} now "
+            f"{spec.name}: {stored_before}/{len(runs)} runs stored{elsewhere}; training {len(todo)} now "
             f"(executor {executor.name})"
         )
     started = last_status = time.perf_counter()
@@ -115,10 +136,12 @@ def run_study(
 
     def account(now: float) -> str:
         elapsed = now - started
+        others = len(store.held_by_others(claimant.owner, keys))
         return (
-            f"{spec.name}: {stored_before + ran}/{len(runs)} runs stored, {ran} this call in "
+            f"{spec.name}: {len(store.done_keys() & keys)}/{len(runs)} runs stored, {ran} this call in "
             f"{_duration(elapsed)}, {progressed():,} agent-iterations ({progressed() / max(elapsed, 1e-9):,.0f}/s)"
-            f"{eta_text(elapsed)}"
+            + (f", {others} being trained by other processes" if others else "")
+            + eta_text(elapsed)
         )
 
     bar = tqdm(
@@ -129,48 +152,88 @@ def run_study(
         desc=spec.name,
         dynamic_ncols=True,
     )
+    claims_here = hasattr(executor, "claims")  # else each round's runs are claimed before it starts
+    if claims_here:
+        executor.claims = claimant
+    task_of = {run.key: run.task for run in runs}
+    elsewhere: set[str] = set()  # runs left to the other processes that held them
+
+    def leave(key: str) -> None:
+        elsewhere.add(key)
+        left[task_of[key]] -= 1
+
+    heartbeat = Heartbeat(claimant)
+    heartbeat.start()
     try:
-        for row in executor.run(todo):
-            if isinstance(row, Resumed):
-                resumed += row.iterations
-            elif isinstance(row, int):  # progress of the runs in flight
-                reported += row
-            else:
-                if store.add(row):
-                    ran += 1
-                    iterations += row["iterations"]
+        batch = todo
+        while batch:  # a round: the executor over ``batch``
+            if not claims_here:
+                mine = set(claimant.claim(run.key for run in batch))
+                for run in batch:
+                    if run.key not in mine:
+                        leave(run.key)
+                batch = [run for run in batch if run.key in mine]
+            trained_before = ran + duplicates
+            for row in executor.run(batch):
+                if isinstance(row, Resumed):
+                    resumed += row.iterations
+                elif isinstance(row, int):  # progress of the runs in flight
+                    reported += row
+                elif isinstance(row, ClaimedElsewhere):
+                    leave(row["key"])
                 else:
-                    duplicates += 1
-                received += row["iterations"]
-                left[row["task"]] -= 1
-                runs_of_task, sum_of_task = stored.get(row["task"], (0, 0))
-                stored[row["task"]] = (runs_of_task + 1, sum_of_task + row["iterations"])
-                last = row["label"]
-                bar.update(1)
-            now = time.perf_counter()
-            elapsed = now - started
-            bar.set_postfix_str(
-                f"{progressed() / max(elapsed, 1e-9):,.0f} agent-it/s{eta_text(elapsed)}, last {last}"
-            )
-            if status is not None and now - last_status >= status_every:
-                status(account(now))
-                last_status, told = now, ran + duplicates
+                    if store.add(row):
+                        ran += 1
+                        iterations += row["iterations"]
+                    else:
+                        duplicates += 1
+                    received += row["iterations"]
+                    left[row["task"]] -= 1
+                    runs_of_task, sum_of_task = stored.get(row["task"], (0, 0))
+                    stored[row["task"]] = (runs_of_task + 1, sum_of_task + row["iterations"])
+                    last = row["label"]
+                    bar.update(1)
+                now = time.perf_counter()
+                elapsed = now - started
+                bar.set_postfix_str(
+                    f"{progressed() / max(elapsed, 1e-9):,.0f} agent-it/s{eta_text(elapsed)}, last {last}"
+                )
+                if status is not None and now - last_status >= status_every:
+                    status(account(now))
+                    last_status, told = now, ran + duplicates
+            # the next round: the missing runs that nobody holds now (a claim expired or released)
+            taken = store.done_keys() | store.held_by_others(claimant.owner, keys)
+            again = [run for run in missing if run.key not in taken]
+            if limit is not None:
+                again = again[: max(0, limit - ran - duplicates)]
+            if ran + duplicates == trained_before and {r.key for r in again} == {r.key for r in batch}:
+                break  # nothing trained, and nothing new to try
+            for run in again:
+                elsewhere.discard(run.key)
+                left[run.task] += 1
+            batch = again
     finally:
         bar.close()
-        executor.close()
+        executor.close()  # (a batched worker saves its batch before its claims go)
+        heartbeat.stop()
         if status is not None and told != ran + duplicates:
             status(account(time.perf_counter()))
+    others = store.held_by_others(claimant.owner, keys)  # before the stored: a run in neither is free
+    final = store.done_keys()
     return StudyOutcome(
         study=spec.name,
         store=str(store.path),
         executor=executor.name,
         runs=len(runs),
-        already_done=len(done & {run.key for run in runs}),
+        already_done=len(done & keys),
         ran=ran,
         duplicates=duplicates,
         seconds=time.perf_counter() - started,
         iterations=iterations,
-        complete=store.done_keys() >= {run.key for run in runs},
+        complete=final >= keys,
+        stored=len(final & keys),
+        claimed_elsewhere=len(elsewhere - final),
+        others_training=len(others - final),
     )
 
 

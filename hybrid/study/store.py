@@ -7,14 +7,28 @@ The row carries the run's outcome, its curves (training and test return per epis
 success, the Q estimates along the reference plan, the value of each single atom) and its
 reference (optimal length, exact values along the reference plan) as JSON. The ``meta`` table
 holds the study's specification, so a store is never filled by two different studies.
+
+Several study processes on one machine share a store through ``claims``: a process claims a run
+(or a batch's runs together) right before it trains it, with its host, its process id and a lease
+that its heartbeat renews while it trains (:class:`Claimant`, :class:`Heartbeat`); another process
+skips a run claimed under a live lease, and takes one whose lease expired (its process died). A
+claim goes when the run's row is stored or when its process stops. SQLite's locks hold between
+processes of one machine only: across machines, divide a study with the Ray executor (or shards
+merged afterwards), not with a store on a network file system.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import socket
 import sqlite3
+import threading
 import time
-from dataclasses import replace
+import uuid
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
 from itertools import accumulate, pairwise
 from pathlib import Path
 
@@ -45,6 +59,14 @@ CREATE TABLE IF NOT EXISTS results (
     finished REAL NOT NULL,
     reference TEXT NOT NULL,
     curves TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS claims (
+    key TEXT PRIMARY KEY,
+    owner TEXT NOT NULL,
+    host TEXT NOT NULL,
+    pid INTEGER NOT NULL,
+    claimed REAL NOT NULL,
+    expires REAL NOT NULL
 );
 """
 COLUMNS = (
@@ -120,7 +142,8 @@ class Store:
         return {task: (runs, total) for task, runs, total in self.connection.execute(query)}
 
     def add(self, row: dict) -> bool:
-        """Write one finished run in one transaction; False if its key was already stored."""
+        """Write one finished run in one transaction, which also drops the run's claim; False if
+        its key was already stored."""
         values = [json.dumps(row[c]) if c in JSON_COLUMNS else row.get(c) for c in COLUMNS]
         with self.connection:
             self.connection.execute("BEGIN IMMEDIATE")
@@ -128,7 +151,89 @@ class Store:
                 f"INSERT OR IGNORE INTO results ({', '.join(COLUMNS)}) VALUES ({', '.join('?' * len(COLUMNS))})",
                 values,
             )
+            self.connection.execute("DELETE FROM claims WHERE key = ?", (row["key"],))
         return cursor.rowcount == 1
+
+    # -- claims: which process trains which run ---------------------------------------------------
+
+    def claim(
+        self,
+        keys: Iterable[str],
+        owner: str,
+        lease: float,
+        together: bool = False,
+        host: str | None = None,
+        pid: int | None = None,
+        now: float | None = None,
+    ) -> list[str]:
+        """Claim for ``owner`` the runs ``keys`` that are neither stored nor claimed by another
+        owner under a live lease, until ``now + lease``; the keys
+        claimed, in their order. ``together``: none of them when another owner holds any (a batch
+        that goes on from a checkpoint is one process's or none's); the stored ones drop out
+        either way. A claim whose lease expired, or whose process is gone from this host, is taken
+        over. One transaction: two processes never claim one run."""
+        keys = list(dict.fromkeys(keys))
+        now = time.time() if now is None else now
+        host = socket.gethostname() if host is None else host
+        pid = os.getpid() if pid is None else pid
+        with self.connection:
+            self.connection.execute("BEGIN IMMEDIATE")
+            free, held = [], False
+            for key in keys:
+                if self.connection.execute("SELECT 1 FROM results WHERE key = ?", (key,)).fetchone():
+                    continue
+                claim = self.connection.execute(
+                    "SELECT owner, host, pid, expires FROM claims WHERE key = ?", (key,)
+                ).fetchone()
+                if claim is None or claim[0] == owner or not _live(claim[1], claim[2], claim[3], now):
+                    free.append(key)
+                else:
+                    held = True
+            if together and held:
+                return []
+            self.connection.executemany(
+                "INSERT OR REPLACE INTO claims VALUES (?, ?, ?, ?, ?, ?)",
+                [(key, owner, host, pid, now, now + lease) for key in free],
+            )
+        return free
+
+    def renew(self, owner: str, lease: float, now: float | None = None) -> int:
+        """Extend every claim of ``owner`` to ``now + lease``; the claims renewed."""
+        now = time.time() if now is None else now
+        with self.connection:
+            self.connection.execute("BEGIN IMMEDIATE")
+            cursor = self.connection.execute(
+                "UPDATE claims SET expires = ? WHERE owner = ?", (now + lease, owner)
+            )
+        return cursor.rowcount
+
+    def release(self, owner: str, keys: Iterable[str] | None = None) -> int:
+        """Drop the claims of ``owner`` (on ``keys`` only, when given); the claims dropped."""
+        with self.connection:
+            self.connection.execute("BEGIN IMMEDIATE")
+            if keys is None:
+                cursor = self.connection.execute("DELETE FROM claims WHERE owner = ?", (owner,))
+            else:
+                cursor = self.connection.executemany(
+                    "DELETE FROM claims WHERE owner = ? AND key = ?", [(owner, key) for key in keys]
+                )
+        return cursor.rowcount
+
+    def claims(self, now: float | None = None) -> dict[str, dict]:
+        """The live claims (lease not expired, process not gone from this host): key -> owner,
+        host, pid, claimed, expires."""
+        now = time.time() if now is None else now
+        query = "SELECT key, owner, host, pid, claimed, expires FROM claims WHERE expires >= ?"
+        return {
+            key: {"owner": owner, "host": host, "pid": pid, "claimed": claimed, "expires": expires}
+            for key, owner, host, pid, claimed, expires in self.connection.execute(query, (now,))
+            if _live(host, pid, expires, now)
+        }
+
+    def held_by_others(self, owner: str, keys: Iterable[str] | None = None) -> set[str]:
+        """The keys (of ``keys``, when given) that another owner holds under a live lease."""
+        held = {key for key, claim in self.claims().items() if claim["owner"] != owner}
+        return held if keys is None else held & set(keys)
 
     def count(self) -> int:
         return self.connection.execute("SELECT COUNT(*) FROM results").fetchone()[0]
@@ -147,6 +252,100 @@ class Store:
 
     def close(self) -> None:
         self.connection.close()
+
+
+DEFAULT_LEASE = 60.0  # seconds; `hybrid study --lease`
+
+
+def _live(host: str, pid: int, expires: float, now: float) -> bool:
+    """Whether a claim still holds: its lease has not expired and, on this host, its process is
+    there (a process killed here frees its runs at once; one elsewhere, when its lease ends; a
+    process frozen here, with SIGSTOP, when its lease ends too). A pid reused by another process
+    keeps the claim until its lease ends: never less than the lease says."""
+    if expires < now:
+        return False
+    if host != socket.gethostname():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    try:  # a zombie (killed, not yet reaped by its parent) is gone too
+        state = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+    except (OSError, IndexError):  # not Linux
+        return True
+    return state not in ("Z", "X")
+
+
+@dataclass(frozen=True)
+class Claimant:
+    """One study process as the owner of claims in the store at ``path``: picklable, so that the
+    pool workers it starts claim their runs under its name (they die with it). ``owner`` is unique
+    to one call of one process; ``host`` and ``pid`` say which."""
+
+    path: str
+    owner: str
+    host: str
+    pid: int
+    lease: float = DEFAULT_LEASE
+
+    @classmethod
+    def here(cls, store: Store, lease: float = DEFAULT_LEASE) -> Claimant:
+        """This process, for ``store``."""
+        if not lease > 0:
+            raise UsageError(f"--lease must be more than 0 seconds, got {lease:g}")
+        host, pid = socket.gethostname(), os.getpid()
+        return cls(str(store.path), f"{host}:{pid}:{uuid.uuid4().hex[:8]}", host, pid, lease)
+
+    def claim(self, keys: Iterable[str], together: bool = False) -> list[str]:
+        """:meth:`Store.claim` for this process, from any process (the store opened for it)."""
+        store = Store(self.path)
+        try:
+            return store.claim(keys, self.owner, self.lease, together, host=self.host, pid=self.pid)
+        finally:
+            store.close()
+
+    def unstored(self, keys: Iterable[str]) -> set[str]:
+        """The keys that the store does not hold yet."""
+        store = Store(self.path)
+        try:
+            return set(keys) - store.done_keys()
+        finally:
+            store.close()
+
+
+class Heartbeat:
+    """A thread that renews a :class:`Claimant`'s claims every third of its lease until
+    :meth:`stop`, which also releases every claim left (the process stops training)."""
+
+    def __init__(self, claimant: Claimant):
+        self.claimant = claimant
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._beat, name="hybrid-claims-heartbeat", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _beat(self) -> None:
+        store = Store(self.claimant.path)  # a connection of this thread's own
+        try:
+            while not self._stop.wait(self.claimant.lease / 3):
+                with contextlib.suppress(sqlite3.Error):  # locked for a minute: at the next beat
+                    store.renew(self.claimant.owner, self.claimant.lease)
+        finally:
+            store.close()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+        store = Store(self.claimant.path)
+        try:
+            store.release(self.claimant.owner)
+        finally:
+            store.close()
 
 
 def default_store(spec: StudySpec) -> Path:
