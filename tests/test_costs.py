@@ -24,7 +24,7 @@ from hybrid.model.cache import task_from_json, task_to_json
 from hybrid.model.ground import ground
 from hybrid.model.parse import parse_files, parse_texts
 from hybrid.planning import downward
-from hybrid.planning.exact import explore
+from hybrid.planning.exact import explore, optimal_values
 from hybrid.planning.heuristics import HEURISTICS, RelaxedTask
 from hybrid.planning.planner import Status, astar, bfs
 from hybrid.plans import format_plan, parse_plan_text, plan_cost_line
@@ -163,6 +163,19 @@ def test_exact_distances_by_cost(roads, boil_water):
     assert space.distances[roads.initial_state] == 7  # steps: the shortest plan
     small = explore(boil_water)
     assert small.cost_distances == small.distances
+
+
+def test_exact_values_under_a_cost_penalty_are_minus_the_cost_to_go(roads):
+    space = explore(roads)
+    values = optimal_values(
+        space, reward="terminal", gamma=1.0, step_penalty=1.0, goal_reward=0.0, cost_penalty=True
+    )
+    checked = 0
+    for state, value in values.state_values.items():
+        if not roads.goal_reached(state):  # (an episode started at the goal must still act)
+            assert value == pytest.approx(-space.cost_distances[state]), roads.describe(state)
+            checked += 1
+    assert checked > 100
 
 
 def _random_cost_tasks(count: int, seed: int):

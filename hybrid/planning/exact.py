@@ -160,9 +160,16 @@ def optimal_values(
     include_invalid: bool = True,
     tolerance: float = 1e-12,
     max_nodes: int = 2_000_000,
+    cost_penalty: bool = False,
 ) -> Values:
-    """Optimal discounted returns of the environment's rewards (see the module docstring)."""
+    """Optimal discounted returns of the environment's rewards (see the module docstring).
+
+    ``cost_penalty``: an applied operator pays ``step_penalty`` times its action cost instead of
+    ``step_penalty`` (a reward of minus the cost, scaled; an inapplicable action still pays
+    ``step_penalty``). With ``gamma=1``, ``step_penalty=1``, no goal reward and terminal-only rewards
+    a state's value is minus its :attr:`StateSpace.cost_distances`."""
     task = space.task
+    costs = task.operator_costs if cost_penalty else None
     goal_atoms = task.goal_atoms
     cap = max(0, goal_atoms.bit_count() - 1)
     intermediate = reward == "intermediate"
@@ -181,12 +188,13 @@ def optimal_values(
     def transition(node, op):
         state, seen, paid = node
         nxt = successors[state][op]
+        penalty = step_penalty if costs is None else step_penalty * float(costs[op])
         if task.goal_reached(nxt):
-            return None, goal_reward - step_penalty - phi(state), True
+            return None, goal_reward - penalty - phi(state), True
         if intermediate:
             count, seen, paid = goal_atoms_paid(nxt, seen, paid, goal_atoms, cap)
-            return (nxt, seen, paid), atom_reward * count - step_penalty, False
-        return (nxt, 0, 0), -step_penalty + gamma * phi(nxt) - phi(state), False
+            return (nxt, seen, paid), atom_reward * count - penalty, False
+        return (nxt, 0, 0), -penalty + gamma * phi(nxt) - phi(state), False
 
     def start(state):
         return (state, state & goal_atoms, 0) if intermediate else (state, 0, 0)
