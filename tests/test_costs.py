@@ -302,3 +302,17 @@ def test_ipc_costs_agree_with_fast_downward(case):
     assert result.cost == judge.cost
     valid, metric = _validates(parsed, task, result.plan)
     assert valid and metric == result.cost
+
+
+def test_plan_command_reports_cost_and_length(capsys, tmp_path):
+    import json
+
+    from hybrid.cli import main
+
+    out = tmp_path / "best.plan"
+    assert main(["plan", str(DOMAIN), str(PROBLEM), "--json", "--out", str(out)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert (data["cost"], data["length"], data["optimal"]) == (14, 9, True)
+    assert plan_cost_line(out.read_text()) == 14
+    assert main(["plan", str(DOMAIN), str(PROBLEM), "--planner", "bfs"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].startswith("; 9 steps, cost 14, optimal, ucs")
