@@ -32,7 +32,14 @@ Stable-Baselines3's vector envs can batch it: ``action_mask`` (a tuple of int8 a
 group, as gymnasium's MultiDiscrete takes it; for the flat wrapper one int8 array per operator),
 ``operator_mask`` (int8, applicable ground operators), ``operator`` (int, the ground operator
 applied, -1 for none: at reset and after an invalid action), ``invalid_action`` (int code),
-``goal_atoms`` (int, goal atoms true now) and ``is_success`` (bool). No value is ever None.
+``cost`` (int, the action cost of the operator applied: 1 without action costs, 0 when none was
+applied), ``goal_atoms`` (int, goal atoms true now) and ``is_success`` (bool). No value is ever None.
+
+Action costs (``:action-costs``): with ``cost_penalty=True`` an applied operator pays the step
+penalty times its cost instead of the step penalty once (a reward of minus the cost, scaled, on
+top of any reward kind; an invalid action still pays the step penalty once), the rewards whose exact
+values :func:`hybrid.planning.exact.optimal_values` gives with ``cost_penalty=True``. Without
+action costs every operator costs 1 and the option changes nothing.
 """
 
 from __future__ import annotations
@@ -89,6 +96,7 @@ class HybridEnv(gym.Env):
         atom_reward: float = 0.1,
         goal_reward: float = 1.0,
         gamma: float = 0.9,
+        cost_penalty: bool = False,
         strict: bool = False,
         render_mode: str | None = None,
         groups: str = "typed",
@@ -119,6 +127,7 @@ class HybridEnv(gym.Env):
         self.atom_reward = atom_reward
         self.goal_reward = goal_reward
         self.gamma = gamma
+        self.cost_penalty = cost_penalty
         self.strict = strict
         self.render_mode = render_mode
         self.n_atoms = len(task.atoms)
@@ -132,6 +141,7 @@ class HybridEnv(gym.Env):
         self._heuristic = HeuristicPotential(task, atom_reward) if reward == "heuristic" else None
         self._group_matrices = self.groups.group_masks_of_operators
         self._operators = task.operators
+        self._costs = task.operator_costs
         self.state = task.initial_state
         self._steps = 0
         self._seen_goal_atoms = 0
@@ -152,7 +162,7 @@ class HybridEnv(gym.Env):
         self._steps = 0
         self._seen_goal_atoms = state & self._goal_atoms
         self._atom_rewards_paid = 0
-        return self._observation(), self._info(NO_OPERATOR, VALID)
+        return self._observation(), self._info(NO_OPERATOR, VALID, 0)
 
     def step(self, action):
         operator = self.groups.decode(action)
@@ -181,6 +191,7 @@ class HybridEnv(gym.Env):
         else:
             self.state = self.simulator.successor(self.state, operator)
         valid = invalid == VALID
+        cost = int(self._costs[operator]) if valid else 0
         terminated = valid and self.task.goal_reached(self.state)
         paid = 0
         if self.reward_type == "intermediate" and valid and not terminated:
@@ -192,10 +203,17 @@ class HybridEnv(gym.Env):
                 self._max_atom_rewards,
             )
         reward = float(
-            self.rule.reward(valid, terminated, self.potential(origin), self.potential(self.state), paid)
+            self.rule.reward(
+                valid,
+                terminated,
+                self.potential(origin),
+                self.potential(self.state),
+                paid,
+                cost if self.cost_penalty and valid else 1,
+            )
         )
         truncated = not terminated and self._steps >= self.max_steps
-        info = self._info(int(operator), invalid)
+        info = self._info(int(operator), invalid, cost)
         return self._observation(), reward, terminated, truncated, info
 
     def potential(self, state: int) -> float:
@@ -230,7 +248,7 @@ class HybridEnv(gym.Env):
         operator_mask, group_masks = cached
         return operator_mask.copy(), tuple(g.copy() for g in group_masks)  # callers may keep or change them
 
-    def _info(self, operator: int, invalid: int) -> dict:
+    def _info(self, operator: int, invalid: int, cost: int) -> dict:
         self._mask = self.simulator.applicable_mask(self.state)
         operator_mask, group_masks = self._masks(self._mask)
         return {
@@ -238,6 +256,7 @@ class HybridEnv(gym.Env):
             "operator_mask": operator_mask,
             "operator": operator,
             "invalid_action": invalid,
+            "cost": cost,
             "goal_atoms": (self.state & self._goal_atoms).bit_count(),
             "is_success": bool(self.task.goal_reached(self.state)),
         }

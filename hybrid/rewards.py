@@ -55,14 +55,16 @@ class RewardRule:
         """How many of the goal atoms first seen now are paid, given ``paid`` paid before (0 or more)."""
         return np.maximum(0, np.minimum(new_atoms, self.cap - paid))
 
-    def reward(self, valid, terminated, potential_before, potential_after, atoms_paid):
-        """The step's reward: the step penalty; for the shaped kinds, gamma Phi(s') - Phi(s) with
+    def reward(self, valid, terminated, potential_before, potential_after, atoms_paid, penalties=1):
+        """The step's reward: the step penalty (``penalties`` times it: an applied operator's
+        action cost under ``cost_penalty``, else 1); for the shaped kinds, gamma Phi(s') - Phi(s) with
         Phi = 0 at the goal (``potential_before``/``_after``: Phi of the two states, from
         :meth:`potential` or :class:`~hybrid.planning.potential.HeuristicPotential`; ignored otherwise); the goal reward at the
         goal; for ``intermediate``, ``atom_reward`` per atom paid (``atoms_paid``, from
         :meth:`paid_now`; a valid step that does not reach the goal). Terms that do not apply add an
-        exact 0.0, so one copy and a batch give the same floats."""
-        reward = -self.step_penalty
+        exact 0.0 (and ``penalties`` of 1 an exact factor), so one copy and a batch give the same
+        floats."""
+        reward = -self.step_penalty * penalties
         if self.kind in SHAPED:
             after = self.gamma * potential_after * np.logical_not(terminated)
             reward = reward + (after - potential_before)

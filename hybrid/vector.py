@@ -27,7 +27,8 @@ Conventions (gymnasium 1.x):
 * ``info`` holds arrays, one row per copy: ``action_mask`` (a tuple, one ``(N, size)`` int8 array per
   group), ``operator_mask`` (``(N, operators)`` int8), ``operator`` (the ground operator applied,
   -1 for none), ``invalid_action`` (HybridEnv's codes, :data:`hybrid.env.INVALID_ACTIONS`: 0 valid, 1 not
-  grounded, 2 inapplicable), ``goal_atoms`` and ``is_success``; with ``info=False`` only ``operator_mask``
+  grounded, 2 inapplicable), ``cost`` (the action cost of the operator applied, 0 for none),
+  ``goal_atoms`` and ``is_success``; with ``info=False`` only ``operator_mask``
   (what a learner reads), which is the fastest.
 
 An action that names no ground operator, or an inapplicable one, leaves the copy unchanged and pays
@@ -88,6 +89,7 @@ class HybridVectorEnv(VectorEnv):
         atom_reward: float = 0.1,
         goal_reward: float = 1.0,
         gamma: float = 0.9,
+        cost_penalty: bool = False,
         groups: str = "typed",
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         info: bool = True,
@@ -129,6 +131,7 @@ class HybridVectorEnv(VectorEnv):
                 atom_reward=atom_reward,
                 goal_reward=goal_reward,
                 gamma=gamma,
+                cost_penalty=cost_penalty,
                 groups=groups,
             )
             for t in tasks
@@ -143,6 +146,8 @@ class HybridVectorEnv(VectorEnv):
         self.simulator = simulator_of(task)
         self.groups = self.single_env.groups
         self.rule = self.single_env.rule
+        self.cost_penalty = cost_penalty
+        self._costs = task.operator_costs
         self.reward_type = reward
         self.max_steps = max_steps
         self.n_atoms = len(task.atoms)
@@ -268,9 +273,15 @@ class HybridVectorEnv(VectorEnv):
             paid = self.rule.paid_now(self._count(new), self._paid) * paying
             self._seen = np.where(paying[:, None], self._seen | new, self._seen)
             self._paid = self._paid + paid
+        penalties = np.where(valid, self._costs[safe], 1) if self.cost_penalty else 1
         rewards = np.asarray(
             self.rule.reward(
-                valid, terminated, self.rule.potential(goal_before), self.rule.potential(goal_after), paid
+                valid,
+                terminated,
+                self.rule.potential(goal_before),
+                self.rule.potential(goal_after),
+                paid,
+                penalties,
             ),
             dtype=np.float64,
         )
@@ -435,6 +446,7 @@ class HybridVectorEnv(VectorEnv):
             "operator_mask": operator_mask,
             "operator": np.asarray(operators, dtype=np.int64),
             "invalid_action": invalid,
+            "cost": np.where(operators >= 0, self._costs[np.maximum(operators, 0)], 0),
             "goal_atoms": self._count(self._states & self._goal_words),
             "is_success": self._goal_reached(self._states) if success is None else success,
         }

@@ -175,3 +175,67 @@ def test_task_without_fluent_atoms_is_a_clear_error(tmp_path):
     with pytest.raises(UsageError, match="no fluent atom") as caught:
         HybridEnv(task)
     assert caught.value.location is not None and caught.value.location.path.endswith("problem.pddl")
+
+
+def _roads():
+    from pathlib import Path
+
+    from hybrid.model import load_task
+
+    folder = Path(__file__).resolve().parent / "pddl" / "roads"
+    return load_task(folder / "domain.pddl", folder / "problems" / "detour.pddl")
+
+
+@pytest.mark.parametrize("reward", ["terminal", "intermediate"])
+def test_action_costs_in_info_and_as_the_step_penalty(reward):
+    """info["cost"] is the cost of the operator applied; with cost_penalty=True it scales the step
+    penalty, so that with gamma 1 the return of a plan is the goal reward minus its cost, scaled; an
+    invalid action pays the step penalty once, as exact.optimal_values(cost_penalty=True) assumes."""
+    from hybrid.planning.exact import explore, optimal_values
+    from hybrid.planning.planner import astar
+
+    roads = _roads()
+    plan = list(astar(roads).plan)
+    for cost_penalty in (False, True):
+        env = FlatActionWrapper(HybridEnv(roads, reward=reward, gamma=1.0, cost_penalty=cost_penalty))
+        _, info = env.reset(seed=0)
+        assert info["cost"] == 0
+        total, costs = 0.0, []
+        for op in plan:
+            _, r, terminated, _, info = env.step(op)
+            total += r
+            costs.append(info["cost"])
+        assert terminated and costs == [roads.operators[op].cost for op in plan]
+        if reward == "terminal":
+            units = roads.plan_cost(plan) if cost_penalty else len(plan)
+            assert total == pytest.approx(1.0 - 0.01 * units)
+        inapplicable = next(o for o in range(len(roads.operators)) if not info["action_mask"][o])
+        _, r, _, _, info = env.step(inapplicable)
+        assert info["cost"] == 0 and r == pytest.approx(-0.01)
+    values = optimal_values(explore(roads), reward="terminal", gamma=1.0, cost_penalty=True)
+    assert values.state_values[roads.initial_state] == pytest.approx(1.0 - 0.01 * roads.plan_cost(plan))
+
+
+def test_the_vector_env_pays_costs_as_the_single_one():
+    from hybrid.vector import HybridVectorEnv
+
+    roads = _roads()
+    n = len(roads.operators)
+    vector = HybridVectorEnv(
+        roads, 4, reward="terminal", cost_penalty=True, max_steps=20, autoreset_mode="SameStep"
+    )
+    singles = [HybridEnv(roads, reward="terminal", cost_penalty=True, max_steps=20) for _ in range(4)]
+    vector.reset(seed=0)
+    for env in singles:
+        env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        operators = rng.integers(-1, n + 1, size=4)
+        _, rewards, _, _, info = vector.step_operators(operators)
+        for i, env in enumerate(singles):
+            _, r, terminated, truncated, single = env.step_operator(int(operators[i]))
+            assert r == rewards[i]
+            if terminated or truncated:  # the copy's info is its reset's
+                env.reset()
+            else:
+                assert single["cost"] == info["cost"][i]

@@ -25,6 +25,7 @@ KINDS = ("factored", "flat")
 INFO_TYPES = {
     "operator": int,
     "invalid_action": int,
+    "cost": int,
     "goal_atoms": int,
     "is_success": bool,
 }
