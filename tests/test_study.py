@@ -909,7 +909,7 @@ def test_a_lean_export_keeps_what_the_report_reads(tiny_store, tmp_path):
     """--lean: each run's values along the reference plan after its last test episode only; the
     report's figures of them (the over-estimation) come out the same, and every other column and
     curve is the store's."""
-    from hybrid.study.report import _overestimation
+    from hybrid.study.report.statistics import overestimation
     from hybrid.study.store import export_store, merge_into
 
     _, store, _ = tiny_store
@@ -927,7 +927,7 @@ def test_a_lean_export_keeps_what_the_report_reads(tiny_store, tmp_path):
         for name in ("values_global", "values_local"):
             assert test.pop(name) == want_test.pop(name)[-1:]
         assert row == want
-    assert _overestimation(merged.rows()) == _overestimation(store.rows())
+    assert overestimation(merged.rows()) == overestimation(store.rows())
 
 
 def test_a_partial_export_resumes_on_another_machine(tiny_store, tmp_path):
@@ -1141,7 +1141,7 @@ def test_a_claim_holds_when_the_data_says_so_and_not_otherwise(tmp_path):
 def test_a_claims_t_statistic_reads_as_its_better_level_minus_its_worse_one():
     """Post-hoc tests subtract the later level (sorted) from the earlier; a claim whose better
     level sorts second (trainable against target) shows the sign flipped to match its text."""
-    from hybrid.study.report import check_claims
+    from hybrid.study.report.statistics import check_claims
 
     test = {"factor": "source", "a": "target", "b": "trainable", "mean_a": 0.1, "mean_b": 0.8}
     comparisons = {"success": [{**test, "t": -5.0, "p": 0.001, "p_bonferroni": 0.002}], "speed": []}
@@ -1173,7 +1173,7 @@ def test_a_report_within_a_number_of_steps(tiny_store, tmp_path, capsys):
     """--within N: success is a test episode that reached the goal in at most N steps, and its
     iteration the learning speed, worked out from the stored test curves; with N the optimal
     length it is the default report's success."""
-    from hybrid.study.report import first_within
+    from hybrid.study.report.statistics import first_within
 
     _, store, _ = tiny_store
     rows = store.rows()
@@ -1199,7 +1199,7 @@ def test_within_can_name_a_task_and_leave_the_others_at_the_optimal_length(tiny_
     length (the paper's boil-water sequence is one step longer than the optimum; make-ramen's
     is not known to be); N alone is every task; a bad value is a usage error (exit code 2)."""
     from hybrid.errors import UsageError
-    from hybrid.study.report import _frame, within_steps
+    from hybrid.study.report.statistics import run_frame, within_steps
 
     _, store, _ = tiny_store
     tasks = ("kitchen/boil-water-paper", "kitchen/make-ramen-paper")
@@ -1213,7 +1213,7 @@ def test_within_can_name_a_task_and_leave_the_others_at_the_optimal_length(tiny_
             within_steps([bad], tasks)
     rows = store.rows()
     other = [{**row, "task": tasks[1]} for row in rows]  # the same curves, as if of a second task
-    frame = _frame(rows + other, ["reward", "memory"], {tasks[0]: 500})
+    frame = run_frame(rows + other, ["reward", "memory"], {tasks[0]: 500})
     reached = [float(r["first_success_iteration"] is not None) for r in rows]
     optimal = [float(r["first_optimal_iteration"] is not None) for r in rows]
     assert list(frame["success"]) == reached + optimal
@@ -1323,9 +1323,47 @@ def test_welch_tests_of_a_level_whose_values_are_all_equal_warn_nothing():
 
     import numpy as np
 
-    from hybrid.study.report import _welch
+    from hybrid.study.report.statistics import welch
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        t, p = _welch(np.ones(40), np.array([1.0, 0.0] * 20))
+        t, p = welch(np.ones(40), np.array([1.0, 0.0] * 20))
     assert t > 0 and 0 < p < 0.01
+
+
+def test_claims_are_judged_under_both_readings():
+    """A memory effect that is small beside the gap between two tasks: the blocked ANOVA (the
+    task as a block, the paper's kind of test) finds it, the pooled Welch test drowns it in the
+    tasks' variance. Each claim carries both readings."""
+    import pandas as pd
+
+    from hybrid.study.report.statistics import PAPER_READING, anova, check_claims, post_hoc
+
+    successes = {("easy", "per"): 38, ("easy", "uer"): 34, ("hard", "per"): 6, ("hard", "uer"): 2}
+    records = [
+        {
+            "task": task,
+            "memory": memory,
+            "reward": reward,
+            "success": float(i < wins // 2 + (reward == "ir") * (wins % 2)),
+        }
+        for (task, memory), wins in successes.items()
+        for reward in ("ir", "otr")
+        for i in range(20)
+    ]
+    frame = pd.DataFrame.from_records(records).assign(
+        speed=lambda f: f["success"].where(f["success"] > 0) * 1000
+    )
+    factors = ["memory", "reward"]
+    analysis = {response: anova(frame, factors, response) for response in ("success", "speed")}
+    comparisons = {response: post_hoc(frame, factors, response) for response in ("success", "speed")}
+    claims = {c["claim"]: c for c in check_claims(frame, factors, analysis, comparisons, None)}
+    per = claims["PER beats UER on success"]
+    assert per["paper_reading"] == PAPER_READING == "blocked"
+    assert per["readings"]["blocked"]["verdict"] == "holds"
+    assert per["readings"]["pooled"]["verdict"] == "does not hold"
+    assert per["verdict"] == per["readings"]["pooled"]["verdict"]  # the field the reports gave before
+    assert per["readings"]["blocked"]["statistic"].startswith("per 0.550 vs uer 0.450, F(1, ")
+    assert "Welch t=" in per["readings"]["pooled"]["statistic"]
+    untestable = claims["agents without a target network are more successful"]
+    assert untestable["readings"]["blocked"]["verdict"] == "not testable"
