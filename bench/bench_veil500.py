@@ -40,7 +40,7 @@ def measure(corpus: Path, time_limit: float) -> dict:
     from hybrid.model import load_task_with_report
     from hybrid.veil500.goals import goals_report
     from hybrid.veil500.importer import import_corpus
-    from hybrid.veil500.replay import replay_import
+    from hybrid.veil500.sequence_replay import replay_import
 
     with tempfile.TemporaryDirectory(prefix="hybrid-veil500-") as folder:
         os.environ["HYBRID_CACHE_DIR"] = str(Path(folder) / "cache")

@@ -46,7 +46,7 @@ def import_rooms(corpus: Path, folder: Path):
     from hybrid.model import load_task
     from hybrid.veil500.goals import distinct_goals
     from hybrid.veil500.importer import import_corpus
-    from hybrid.veil500.replay import replay_import
+    from hybrid.veil500.sequence_replay import replay_import
 
     imported = import_corpus(corpus, folder / "import")
     cached_load: dict[str, float] = {}

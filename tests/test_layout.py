@@ -27,7 +27,7 @@ FLOORS = {
     "hybrid/env": 4,
     "hybrid/compare": 4,
     "hybrid/vector": 5,
-    "hybrid/replay": 5,
+    "hybrid/plan_replay": 5,
     "baselines": 5,
     "hybrid/registry": 6,  # the names users type; imports what it names lazily
     "hybrid/learn": 7,

@@ -206,7 +206,7 @@ def test_partial_corpus_folder_is_a_clear_error(tmp_path, capsys):
 
 @needs_veil
 def test_replay_accounts_for_every_sequence(imported):
-    from hybrid.veil500.replay import replay_import
+    from hybrid.veil500.sequence_replay import replay_import
 
     strict = replay_import(imported.folder)
     lenient = replay_import(imported.folder, implied_moves=True)
@@ -241,7 +241,7 @@ def test_goals_from_annotations_and_the_optimum_beside_them(imported):
 @needs_veil
 def test_the_distinct_goals_are_the_sequences_goals_once_each(imported):
     from hybrid.veil500.goals import distinct_goals, sequence_goals
-    from hybrid.veil500.replay import replay_import
+    from hybrid.veil500.sequence_replay import replay_import
 
     replay = replay_import(imported.folder, implied_moves=True)
     chosen, skipped = sequence_goals(replay)

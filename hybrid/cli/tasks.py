@@ -155,8 +155,8 @@ def _print_replay(replay, reward: str) -> None:
 
 
 def cmd_replay(args) -> int:
+    from hybrid.plan_replay import replay_plan
     from hybrid.plans import read_plan
-    from hybrid.replay import replay_plan
 
     task, _, _, _ = _load(args.domain, args.problem)
     steps = read_plan(args.plan, task)
@@ -173,9 +173,9 @@ def cmd_demo(args) -> int:
     optimal plan, and the paper's sequence judged against it."""
     from hybrid.compare import compare, render
     from hybrid.domains import find_domain
+    from hybrid.plan_replay import replay_plan
     from hybrid.planning.planner import astar
     from hybrid.plans import read_plan
-    from hybrid.replay import replay_plan
 
     task, report, dpath, ppath = _load("kitchen", "boil-water")
     data = _inspect_data(task, report, dpath, ppath)

@@ -38,7 +38,7 @@ def cmd_import(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from hybrid.veil500.replay import replay_import
+    from hybrid.veil500.sequence_replay import replay_import
 
     report = replay_import(args.outdir, implied_moves=args.implied_moves, progress=sys.stderr.isatty())
     data = report.to_dict()

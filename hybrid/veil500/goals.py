@@ -1,7 +1,7 @@
 """Goals from annotations, the paper's way, and the planner's optimum beside each human sequence.
 
 Zamani et al. take a task's goal from the state its annotated sequence reaches. Here each sequence
-that replays (:mod:`hybrid.veil500.replay`, with implied moves) gives a goal: the atoms of its
+that replays (:mod:`hybrid.veil500.sequence_replay`, with implied moves) gives a goal: the atoms of its
 objective's *goal predicates* (:data:`GOAL_PREDICATES`) whose truth the sequence changed:
 
 - an atom that was false at the start and is true at the end is a goal atom;
@@ -31,7 +31,7 @@ from hybrid.model.task import Task
 from hybrid.objectives import with_goal
 from hybrid.planning.planner import Limits, Status
 from hybrid.registry import plan
-from hybrid.veil500.replay import SampleReplay, replay_import
+from hybrid.veil500.sequence_replay import SampleReplay, replay_import
 
 ANY = None
 # objective -> (predicate, status or None for any second argument) patterns of its goal atoms
