@@ -347,6 +347,11 @@ def main(argv=None) -> int:
     parser.add_argument("--load-only", action="store_true", help="only the load survey")
     parser.add_argument("--no-fd", action="store_true", help="without Fast Downward")
     parser.add_argument("--no-validate", action="store_true", help="without unified-planning's validator")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="skip the cases bench/results/ipc.json already has at this limit",
+    )
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/ipc.md")
     args = parser.parse_args(argv)
@@ -362,6 +367,12 @@ def main(argv=None) -> int:
     command = "python bench/bench_ipc.py " + " ".join(argv if argv is not None else sys.argv[1:])
     commands = [c for c in before.get("commands", []) if c != command] + [command]
     limit = None if args.load_only else args.limit
+    if args.resume:
+        if args.load_only:  # every row has the load's figures
+            chosen = [c for c in chosen if c["id"] not in rows]
+        else:
+            chosen = [c for c in chosen if rows.get(c["id"], {}).get("limit_s", "none") != limit]
+    report = None
     for number, case in enumerate(chosen, start=1):
         began = time.perf_counter()
         row = run_case(case, args.cases, args.limit, args.load_only, not args.no_fd, not args.no_validate)
@@ -391,6 +402,11 @@ def main(argv=None) -> int:
         report["summary"] = summary(report["cases"], report["limit_s"])
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(report, indent=1) + "\n")
+    if report is None:
+        print(
+            "bench_ipc: nothing to run (every chosen case is in the results at this limit)", file=sys.stderr
+        )
+        return 0
     table = markdown(report)
     print(table)
     if not args.no_docs:
