@@ -178,6 +178,44 @@ def test_import_writes_20_rooms_and_448_plans(imported):
 
 
 @needs_veil
+def test_every_imported_plan_file_reads_back(imported):
+    """A multi-line instruction is written as one comment per line: every plan file parses, with
+    one step per translated corpus action (27 files failed at line 3 when it was one comment)."""
+    from hybrid.plans import read_plan
+
+    out = imported.folder
+    tasks = {
+        room: load_task(out / "domain.pddl", out / "problems" / f"{room}.pddl") for room in imported.rooms
+    }
+    multi_line = 0
+    for sample in imported.samples:
+        multi_line += "\n" in sample.text
+        steps = read_plan(out / sample.plan_file, tasks[sample.room])
+        assert len(steps) == sum(1 for step in sample.steps if step.action), sample.plan_file
+    assert multi_line >= 27
+
+
+def test_plan_text_comments_every_line_of_the_instruction(tmp_path):
+    from hybrid.plans import read_plan
+    from hybrid.veil500.importer import ImportedSample, Step, _plan_text
+
+    sample = ImportedSample(
+        7,
+        12,
+        " Boiling Water",
+        "kitchen",
+        "fill the kettle\n(move it) to the stove\n\nturn it on",
+        (Step("moveto sink", "(move_to sink)"),),
+    )
+    text = _plan_text(sample, "data.xml")
+    assert "; fill the kettle\n; (move it) to the stove\n;\n; turn it on\n" in text
+    task = load_task(*resolve("tellmedave", "kitchen"))
+    plan = tmp_path / "7.plan"
+    plan.write_text(text, encoding="utf-8")
+    assert [step.schema for step in read_plan(plan, task)] == ["move_to"]
+
+
+@needs_veil
 def test_initial_relations_follow_the_nearest_holder_rule(imported):
     relations = set(imported.rooms["kitchen1"]["relations"])
     assert "(in icecream_1 fridge)" in relations  # the ice cream stands in the fridge

@@ -246,7 +246,7 @@ def _plan_text(sample: ImportedSample, source: str) -> str:
     lines = [
         f"; VEIL-500 point {sample.id} ({Path(source).name} line {sample.line}): {sample.objective.strip()}, "
         f"problems/{sample.room}.pddl",
-        f"; {sample.text}",
+        *(f"; {line}".rstrip() for line in sample.text.splitlines() or [""]),
         "; derived from the corpus by `hybrid veil500 import`: do not redistribute",
     ]
     for step in sample.steps:
