@@ -337,7 +337,7 @@ def test_registries_agree_with_the_config():
 
     assert tuple(replay.MEMORIES) == config.MEMORIES
     assert set(encode.GROUP_VALUES) == set(config.GROUP_VALUES)
-    assert nets.NETWORKS is config.NETWORKS
+    assert set(nets.NETWORKS) == set(config.NETWORKS)
 
 
 def test_config_errors_are_usage_errors():
@@ -608,7 +608,7 @@ def test_demonstration_options_need_what_they_draw_on():
 
 
 def test_per_schema_heads_map_actions_to_their_schemas_groups():
-    from hybrid.learn.agent import HeadLayout
+    from hybrid.learn.nets import HeadLayout
 
     layout = HeadLayout.of((3, 4, 2), [1, 0, 2], "per-schema")
     # schema 0 owns one group (its position 1), schema 2 two (positions 1 and 2)
@@ -829,3 +829,31 @@ def test_runs_give_the_pinned_numbers(boil_water_paper, name):
         digest,
     )
     assert got == expected
+
+
+def test_networks_are_plug_ins(boil_water_paper, monkeypatch):
+    """Every registered network builds from (task, groups, config, generator) into what the
+    QNetwork protocol names; the agent takes whatever the registry's builder gives and trains it."""
+    from hybrid.learn import nets
+    from hybrid.learn.agent import Agent
+    from hybrid.learn.dqn import environment_for
+
+    env = environment_for(boil_water_paper, TrainConfig())
+    for name in nets.NETWORKS:
+        network = nets.build_network(
+            boil_water_paper, env.groups, TrainConfig(net=name), torch.Generator().manual_seed(0)
+        )
+        for attribute in ("encoder", "heads", "group_slices", "stackable", "chooser"):
+            assert hasattr(network, attribute), (name, attribute)
+        q = network(torch.zeros((2, network.encoder.size)))
+        assert q.shape == (2, sum(network.heads.sizes)) == (2, network.group_slices[-1].stop)
+    built = []
+
+    def spy(*args):
+        built.append(nets.FlatQNetwork(*args, hidden_layers=1))
+        return built[-1]
+
+    monkeypatch.setitem(nets.NETWORKS, "drl2", spy)
+    result = train(boil_water_paper, TrainConfig(iterations=200, stop="none"))
+    assert built == [result.agent.network] and len(result.agent.network.layers()) == 2
+    assert isinstance(result.agent, Agent) and result.iterations == 200

@@ -51,7 +51,7 @@ from hybrid.learn.agent import Agent
 from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.episodes import EpisodeBook, TrainResult
-from hybrid.learn.nets import denormals_flushed
+from hybrid.learn.nets import denormals_flushed, stacked_forward
 from hybrid.learn.reference import References, environment_for
 from hybrid.learn.replay import RankHeap, StackedReplay
 from hybrid.learn.runs import Logger, NullRun
@@ -367,6 +367,11 @@ class BatchedTrainer:
                 _AgentState(config, agent, rng, walker, *placement[k], book, start_pool=start_pool, number=k)
             )
         prototype = self.agents[0].agent
+        if not prototype.network.stackable:
+            raise UsageError(
+                f"the batched learner cannot stack {first.net} networks",
+                hint="train such agents one at a time (hybrid train, or the study's local executor)",
+            )
         self.encoder = prototype.encoder
         self.index = GroupIndex(
             prototype.index.offsets.to(self.device),
@@ -387,8 +392,8 @@ class BatchedTrainer:
         (K, out); and their targets'."""
         networks = [a.agent.network for a in self.agents]
         self.params: list[_Stacked] = []
-        for i in range(len(networks[0]._linears) + 1):
-            layers = [[*n._linears, n.head][i] for n in networks]
+        for i in range(len(networks[0].layers())):
+            layers = [n.layers()[i] for n in networks]
             weights = torch.stack([m.weight.detach() for m in layers]).contiguous()
             self.params.append(_Stacked(weights.to(self.device)))
             self.params.append(_Stacked(torch.stack([m.bias.detach() for m in layers]).to(self.device)))
@@ -414,17 +419,6 @@ class BatchedTrainer:
         self.estimates = {a.config.estimate for a in agents}
         self.unmasked = np.array([a.config.mask == "none" for a in agents])
 
-    @staticmethod
-    def _forward(params: Sequence[torch.Tensor], x: torch.Tensor) -> torch.Tensor:
-        """The K networks on (K, rows, inputs): what FactoredQNetwork.forward does, per agent
-        (``params``: weight (K, in, out), bias (K, out), weight, bias, ...)."""
-        last = len(params) // 2 - 1
-        for i in range(last + 1):
-            x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i])
-            if i < last:
-                x = torch.relu(x)
-        return x
-
     def _live(self) -> list[torch.Tensor]:
         return [p.value() for p in self.params]
 
@@ -433,7 +427,7 @@ class BatchedTrainer:
         agent = self.agents[k].agent
 
         def into(network, values) -> None:
-            layers = [*network._linears, network.head]
+            layers = network.layers()
             for layer, weight, bias in zip(layers, values[::2], values[1::2], strict=True):
                 layer.weight.copy_(weight[k].cpu())
                 layer.bias.copy_(bias[k].cpu())
@@ -506,15 +500,15 @@ class BatchedTrainer:
         weight = torch.from_numpy(weights).to(device)
         if self.all_target:  # as Agent.update with a target network: s alone, then s' without gradient
             live = self._live()
-            q = self._forward(live, both[:, :size])
+            q = stacked_forward(live, both[:, :size])
             with torch.no_grad():
-                q_next = self._forward(self.targets, both[:, size:])
-                online = self._forward(live, both[:, size:]) if self.any_double else None
+                q_next = stacked_forward(self.targets, both[:, size:])
+                online = stacked_forward(live, both[:, size:]) if self.any_double else None
         else:  # Agent.update's one pass over s and s' (s' without gradient), as two: the backward
             # pass then skips the s' rows, whose gradient is zero; the floats are the same (each row's
             # products do not depend on the others, and the zero rows add nothing to the sums)
             live = self._live()
-            q = self._forward(live, both[:, :size])
+            q = stacked_forward(live, both[:, :size])
             split = getattr(self, "target_prefix", None)  # None in a checkpoint of older code
             if self.uses_target and not self.any_double and split is not None:
                 # each agent's s' values from its own source only: targets for the leading rows,
@@ -523,18 +517,18 @@ class BatchedTrainer:
                 with torch.no_grad():
                     parts = []
                     if split:
-                        parts.append(self._forward([t[:split] for t in self.targets], both[:split, size:]))
+                        parts.append(stacked_forward([t[:split] for t in self.targets], both[:split, size:]))
                     if split < k:
-                        parts.append(self._forward([t[split:] for t in live], both[split:, size:]))
+                        parts.append(stacked_forward([t[split:] for t in live], both[split:, size:]))
                     q_next = torch.cat(parts) if len(parts) > 1 else parts[0]
                 online = None
             else:
                 with torch.no_grad():
-                    q_next = self._forward(live, both[:, size:])
+                    q_next = stacked_forward(live, both[:, size:])
                 online = q_next
             if self.uses_target and online is not None:
                 with torch.no_grad():
-                    q_target = self._forward(self.targets, both[:, size:])
+                    q_target = stacked_forward(self.targets, both[:, size:])
                 q_next = torch.where(self.is_target[:, None, None], q_target, q_next)
         flat = k * size
         q_flat = q.reshape(flat, -1)
@@ -585,7 +579,7 @@ class BatchedTrainer:
         if greedy_rows:
             with torch.no_grad():
                 x = torch.from_numpy(self.encoder(self.current_bits)).to(self.device).float().unsqueeze(1)
-                q = self._forward(self._live(), x)[:, 0].cpu().numpy()
+                q = stacked_forward(self._live(), x)[:, 0].cpu().numpy()
             vector_rows = [i for i in greedy_rows if self.unmasked[i]]
             if vector_rows:  # the paper's unmasked choice for all of them at once
                 padded = np.concatenate(

@@ -1,23 +1,160 @@
-"""Factored Q-networks (the paper's DRL1..DRL4): a ReLU trunk and one linear output per action group.
+"""Q-networks as plug-ins: the :class:`QNetwork` protocol and the :data:`NETWORKS` registry.
 
-The network maps an observation (one bit per atom, or the paper's tensor, flattened) to one block of
-Q values per factored action group: for the kitchen, action, object1, object2 and preposition. It
-returns the blocks concatenated; :attr:`FactoredQNetwork.group_slices` says where each begins.
-Initialisation draws from an explicit ``torch.Generator``, so a seed fixes the weights.
+A network plug-in is what the agent needs of its network and nothing more (:class:`QNetwork`): its
+input encoding (:class:`ObservationEncoder`: observation bits -> the network's input), its output
+groups (:class:`HeadLayout`: the Q values of each factored group, and which groups an action
+uses), how a greedy or random action is read from its output under a mask (``chooser``), and the
+module itself (a batch of inputs -> Q values). ``NETWORKS`` maps the names users type to builders
+``(task, groups, config, generator) -> QNetwork``; :func:`build_network` is the agent's one call.
+
+Today's plug-ins are the paper's flat factored networks, DRL1..DRL4 (:class:`FlatQNetwork`): a ReLU
+trunk and one linear output per action group, mapping an observation (one bit per atom, or the
+paper's tensor, flattened) to one block of Q values per factored action group (for the kitchen:
+action, object1, object2, preposition), the blocks concatenated; ``group_slices`` says where each
+begins. Initialisation draws from an explicit ``torch.Generator``, so a seed fixes the weights.
+The K-agent engine stacks the layers of flat networks (``stackable``); a relational network
+(issue 25) is the next plug-in.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from functools import partial
 from itertools import pairwise
+from typing import Protocol
 
 import numpy as np
 import torch
 from torch import nn
 
-from hybrid.learn.config import NETWORKS
+from hybrid.learn import config as names
+from hybrid.learn.config import TrainConfig
+from hybrid.learn.policy import ActionChooser
+from hybrid.model.encode import ActionGroups, TensorView
+from hybrid.model.task import Task
+
+
+class ObservationEncoder:
+    """What the network sees: the environment's one bit per reachable atom, for both inputs.
+
+    ``tensor`` is the paper's predicate x object x object tensor (Fig. 9), flattened. Only the
+    positions of reachable atoms (``columns``) are ever 1; the others are 0 in every state, so
+    their first-layer weights never act on the output and never get a gradient. A fully connected
+    network on the tensor therefore computes what one on the atom bits computes with those
+    columns' weights, and that is how it is computed here (``size`` inputs instead of
+    ``tensor_size``, 8,000 against 544 in a VEIL-500 kitchen). What the tensor input changes is the
+    first layer's initialisation: it is drawn as for the full tensor (bound 1/sqrt(tensor_size)
+    instead of 1/sqrt(atoms), :class:`~hybrid.learn.nets.FactoredQNetwork`), from the same draws
+    as the full network's. The results equal the full network's up to float rounding (the sums run
+    over the same non-zero terms in another order); :meth:`tensor` gives the full input."""
+
+    def __init__(self, task: Task, kind: str):
+        self.kind = kind
+        n_atoms = len(task.atoms)
+        self.size = n_atoms  # the network's inputs
+        if kind == "tensor":
+            view = TensorView.of(task)
+            self.columns = np.asarray(view.flat_index, dtype=np.int64)
+            self.shape = view.shape
+            self.tensor_size = int(np.prod(view.shape))
+        else:
+            self.columns = None
+            self.shape = (n_atoms,)
+            self.tensor_size = None
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        return np.asarray(observation, dtype=np.uint8)
+
+    def tensor(self, observation: np.ndarray) -> np.ndarray:
+        """The paper's flattened tensor of an observation (the ``tensor`` input in full)."""
+        if self.columns is None:
+            raise ValueError("the atoms input has no tensor")
+        observation = np.asarray(observation, dtype=np.uint8)
+        out = np.zeros((*observation.shape[:-1], self.tensor_size), dtype=np.uint8)
+        out[..., self.columns] = observation
+        return out
+
+
+class HeadLayout:
+    """Which output groups the network has, and which an action uses.
+
+    shared (the paper's): the action groups themselves. per-schema: the action group, then for each
+    schema one group per parameter position, as large as that position's action group; an action
+    of schema A uses the action group and A's own groups."""
+
+    def __init__(
+        self,
+        sizes: tuple[int, ...],
+        positions: list[int],
+        used_by_schema: torch.Tensor | None,
+        schema_groups: torch.Tensor | None = None,
+    ):
+        self.sizes = sizes
+        self.positions = torch.tensor(positions)  # output group -> action group it stands for
+        self.used_by_schema = used_by_schema  # (schemas, output groups); None: shared
+        # (schemas, output groups): the output groups an action of each schema uses
+        self.schema_groups = used_by_schema if schema_groups is None else schema_groups
+
+    @classmethod
+    def of(cls, sizes: tuple[int, ...], arity: tuple[int, ...] | list[int], kind: str) -> HeadLayout:
+        if kind == "shared":
+            arities = torch.tensor([int(arity[a]) if a < len(arity) else 0 for a in range(sizes[0])])
+            groups = torch.arange(len(sizes)).unsqueeze(0) <= arities.unsqueeze(1)
+            return cls(sizes, list(range(len(sizes))), None, groups)
+        out_sizes, positions, owners = [sizes[0]], [0], [-1]
+        for schema in range(sizes[0]):
+            for k in range(1, 1 + int(arity[schema]) if schema < len(arity) else 1):
+                out_sizes.append(sizes[k])
+                positions.append(k)
+                owners.append(schema)
+        owner = torch.tensor(owners)
+        used = (owner.unsqueeze(0) == torch.arange(sizes[0]).unsqueeze(1)) | (owner == -1).unsqueeze(0)
+        return cls(tuple(out_sizes), positions, used)
+
+    def schema_slices(self, slices: tuple[slice, ...]) -> list[list[slice]] | None:
+        """For each schema, the output slice of each action group it uses (per-schema only)."""
+        if self.used_by_schema is None:
+            return None
+        out = []
+        for row in self.used_by_schema.tolist():
+            own = [slices[g] for g, u in enumerate(row) if u]  # the action group first, then positions 1..
+            out.append(own + [slices[0]] * (len(self.positions) - len(own)))
+        return out
+
+    def outputs(self, actions: torch.Tensor, used: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Action-group vectors and their used groups -> output-group indices and used groups."""
+        if self.used_by_schema is None:
+            return actions, used
+        out_used = self.used_by_schema[actions[:, 0]]
+        return actions[:, self.positions] * out_used, out_used
+
+
+class QNetwork(Protocol):
+    """What the agent needs of its network (a plug-in of :data:`NETWORKS`)."""
+
+    encoder: ObservationEncoder
+    """Observation bits -> the network's input (``encoder.size`` values)."""
+    heads: HeadLayout
+    """The output groups (the Q values of each factored group) and which an action uses."""
+    group_slices: tuple[slice, ...]
+    """Where each output group lies in an output row."""
+    stackable: bool
+    """Whether the K-agent engine can stack K of them (flat layers: :meth:`FlatQNetwork.layers`)."""
+
+    def __call__(self, inputs: torch.Tensor) -> torch.Tensor:
+        """(batch, inputs) float -> (batch, outputs) Q values."""
+        ...
+
+    def chooser(self, groups: ActionGroups, mask: str) -> ActionChooser:
+        """Greedy and random actions from this network's output rows, under ``mask``."""
+        ...
+
+    def parameters(self) -> Iterator[nn.Parameter]: ...
+    def state_dict(self) -> dict: ...
+    def load_state_dict(self, state: dict): ...
+    def requires_grad_(self, requires_grad: bool = True): ...
 
 
 class Dense(nn.Module):
@@ -126,20 +263,70 @@ class FactoredQNetwork(nn.Module):
         return [q[..., s] for s in self.group_slices]
 
 
+class FlatQNetwork(FactoredQNetwork):
+    """The paper's DRL1..DRL4 as a plug-in: a :class:`FactoredQNetwork` of ``config.width`` units a
+    layer over ``config.observation``'s input, with ``config.heads``' output groups."""
+
+    stackable = True
+
+    def __init__(
+        self,
+        task: Task,
+        groups: ActionGroups,
+        config: TrainConfig,
+        generator: torch.Generator,
+        hidden_layers: int,
+    ):
+        encoder = ObservationEncoder(task, config.observation)
+        sizes = tuple(max(1, s) for s in groups.sizes)
+        heads = HeadLayout.of(sizes, groups.schema_arity, config.heads)
+        super().__init__(
+            encoder.size,
+            heads.sizes,
+            hidden_layers,
+            config.width,
+            generator,
+            encoder.tensor_size,
+            encoder.columns,
+        )
+        self.encoder = encoder
+        self.heads = heads
+
+    def chooser(self, groups: ActionGroups, mask: str) -> ActionChooser:
+        slices = self.group_slices
+        per_schema = self.heads.schema_slices(slices)
+        return ActionChooser(
+            groups, slices if per_schema is None else (slices[0],), mask, head_slices=per_schema
+        )
+
+    def layers(self) -> list[Dense]:
+        """The layers in order, the output layer last (what the K-agent engine stacks)."""
+        return [*self._linears, self.head]
+
+
+# name -> builder (task, groups, config, generator) -> QNetwork; the names are hybrid.learn.config's
+NETWORKS: dict[str, Callable[..., QNetwork]] = {
+    name: partial(FlatQNetwork, hidden_layers=layers) for name, layers in names.NETWORKS.items()
+}
+
+
 def build_network(
-    name: str,
-    input_size: int,
-    group_sizes: tuple[int, ...],
-    width: int,
-    generator: torch.Generator,
-    declared_inputs: int | None = None,
-    columns: np.ndarray | None = None,
-) -> FactoredQNetwork:
-    """A network from the registry's name (``drl1``..``drl4``); ``declared_inputs`` and
-    ``columns``: a compact input (:class:`FactoredQNetwork`)."""
-    return FactoredQNetwork(
-        input_size, group_sizes, NETWORKS[name], width, generator, declared_inputs, columns
-    )
+    task: Task, groups: ActionGroups, config: TrainConfig, generator: torch.Generator
+) -> QNetwork:
+    """``config.net``'s network for a task's action groups, initialised from ``generator``."""
+    return NETWORKS[config.net](task, groups, config, generator)
+
+
+def stacked_forward(params: list[torch.Tensor], x: torch.Tensor) -> torch.Tensor:
+    """K flat networks at once on (K, rows, inputs), each agent's layers as FactoredQNetwork.forward
+    computes them (``params``: weight (K, in, out), bias (K, out), weight, bias, ..., the output
+    layer last)."""
+    last = len(params) // 2 - 1
+    for i in range(last + 1):
+        x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i])
+        if i < last:
+            x = torch.relu(x)
+    return x
 
 
 def flushing_denormals() -> bool:
