@@ -30,6 +30,7 @@ FLOORS = {
     "hybrid/plan_replay": 5,
     "baselines": 5,
     "hybrid/registry": 6,  # the names users type; imports what it names lazily
+    "hybrid/validate": 6,  # any policy against the optimum; learn's check may delegate to it
     "hybrid/learn": 7,
     "hybrid/veil500": 7,
     "hybrid/study": 8,

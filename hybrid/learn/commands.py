@@ -287,6 +287,14 @@ def cmd_check(args) -> int:
     from hybrid.learn.check import check_policy
     from hybrid.learn.dqn import greedy_episode
 
+    if args.policy is not None:  # hybrid check --policy FILE DOMAIN PROBLEM: hybrid.validate
+        from hybrid.validate import check_command
+
+        return check_command(args, run_loader=lambda folder: _load_run(folder)[0::2])  # (task, agent)
+    if args.run is None or args.problem or args.objective or args.rollouts:
+        raise UsageError(
+            "hybrid check takes RUNDIR, or --policy FILE DOMAIN PROBLEM", hint="see `hybrid check --help`"
+        )
     task, config, agent, env = _load_run(args.run)
     if args.check_sample is not None:
         config = replace(config, check_sample=args.check_sample)  # checked as TrainConfig checks it
@@ -378,8 +386,29 @@ def add_commands(add, task_arguments) -> None:
     p = add(
         "check", cmd_check, "the policy check of a trained run: every reachable state against the optimum"
     )
-    p.add_argument("run", help="a run folder written by `hybrid train --out`")
-    _check_sample_argument(p, "the run's")
+    p.add_argument(
+        "run", nargs="?", metavar="RUNDIR | DOMAIN", help="a run folder written by `hybrid train --out`"
+    )
+    p.add_argument(
+        "problem", nargs="?", metavar="PROBLEM", help="with --policy: the problem (or --objective)"
+    )
+    p.add_argument(
+        "--policy",
+        metavar="FILE",
+        help="check this policy on DOMAIN PROBLEM instead (see docs/validate.md): "
+        "an SB3 .zip, a TorchScript file, a plan file or a run folder",
+    )
+    p.add_argument("--objective", help="with --policy: an objective from the domain's objectives.toml")
+    p.add_argument(
+        "--rollouts", type=int, help="with --policy: roll a stochastic policy out N times per state"
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="with --policy: the seed of the rollouts and the sample"
+    )
+    p.add_argument(
+        "--max-steps", type=int, default=500, dest="max_steps", help="with --policy: steps per rollout"
+    )
+    _check_sample_argument(p, "the run's; with --policy 1,000")
     p.add_argument(
         "--require",
         choices=("goal", "optimal"),
