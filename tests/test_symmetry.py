@@ -128,3 +128,36 @@ def test_a_swap_whose_images_are_not_atoms_is_refused_not_a_crash(tmp_path):
     Symmetries(task)  # swapping a and d renames (r a c) into (r d c), which is no atom
     found = astar(task)
     assert found.status == Status.SOLVED and found.length == 1
+
+
+_DESCRIBE = """
+import hashlib, sys
+from pathlib import Path
+from hybrid.model import load_task
+from hybrid.planning.symmetry import Symmetries
+from hybrid.testing.generators import write_problem
+symmetries = Symmetries(load_task(*write_problem(Path(sys.argv[1]), "blocksworld", 12), use_cache=False))
+print(symmetries.classes, hashlib.sha256(repr(symmetries.describes).encode()).hexdigest())
+"""
+
+
+def test_the_state_representatives_do_not_depend_on_the_hash_seed(tmp_path):
+    """The templates that describe a class member's atoms were numbered in a set's order, which
+    follows the hash seed: on this blocksworld task some processes chose other representatives,
+    and A* expanded 2,832 states instead of 2,786 (seeds 5 and 8 gave different templates)."""
+    import os
+    import subprocess
+    import sys
+
+    seen = set()
+    for seed in ("5", "8", "12"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        out = subprocess.run(
+            [sys.executable, "-c", _DESCRIBE, str(tmp_path / seed)],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        seen.add(out.stdout)
+    assert len(seen) == 1, seen

@@ -184,7 +184,9 @@ class Symmetries:
                     continue
                 mask |= 1 << i
                 views = []
-                for member in {a for a in atom.args if a in position}:
+                # each member once, in argument order: a set's order would follow the hash seed
+                # and number the templates differently from one process to the next
+                for member in dict.fromkeys(a for a in atom.args if a in position):
                     key = (
                         atom.predicate,
                         tuple("*" if a == member else "#" if a in position else a for a in atom.args),
