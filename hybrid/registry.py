@@ -16,18 +16,22 @@ from typing import TYPE_CHECKING
 from hybrid.errors import UsageError
 from hybrid.model.task import Task
 from hybrid.planning.planner import PLANNERS, Limits, PlanResult
+from hybrid.planning.satisficing import SATISFICING
 
 if TYPE_CHECKING:
     from hybrid.intent.models import IntentModel
 
 BASELINE_NAMES = ("pyperplan", "pyperplan-astar", "fd")  # the keys of baselines.BASELINES
-PLANNER_NAMES = (*PLANNERS, *BASELINE_NAMES)
+PLANNER_NAMES = (*PLANNERS, *SATISFICING, *BASELINE_NAMES)
 
 
 def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **options) -> PlanResult:
-    """Run one of hybrid's own planners (``PLANNERS``) or a baseline (``pyperplan``, ``fd``)."""
+    """Run one of hybrid's own planners (the optimal ``PLANNERS``, the satisficing ``SATISFICING``)
+    or a baseline (``pyperplan``, ``fd``)."""
     if planner in PLANNERS:
         return PLANNERS[planner](task, limits, **options)
+    if planner in SATISFICING:
+        return SATISFICING[planner](task, limits, **options)
     if planner in BASELINE_NAMES:
         from baselines import BASELINES  # unified-planning is imported only when a baseline runs
 

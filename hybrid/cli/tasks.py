@@ -246,14 +246,24 @@ def cmd_plan(args) -> int:
     from hybrid.planning.planner import Limits, Status
     from hybrid.registry import plan
 
-    if args.heuristic and args.planner != "astar":
-        raise UsageError(f"--heuristic applies to --planner astar, not {args.planner}")
+    if args.heuristic and args.planner not in ("astar", "wastar"):
+        raise UsageError(f"--heuristic applies to --planner astar or wastar, not {args.planner}")
+    if args.heuristic == "ff" and args.planner != "wastar":
+        raise UsageError(
+            "--heuristic ff (not admissible) is for --planner wastar", hint="astar takes lmcut or hmax"
+        )
+    if args.weight is not None and args.planner != "wastar":
+        raise UsageError(f"--weight applies to --planner wastar, not {args.planner}")
+    if args.weight is not None and args.weight < 1:
+        raise UsageError(f"--weight must be at least 1, got {args.weight}")
     if args.node_limit is not None and args.node_limit < 1:
         raise UsageError(f"--node-limit must be at least 1, got {args.node_limit}")
     if args.time_limit is not None and args.time_limit <= 0:
         raise UsageError(f"--time-limit must be positive, got {args.time_limit}")
     task, objective = _task_for(args)
     options = {"heuristic": args.heuristic} if args.heuristic else {}
+    if args.weight is not None:
+        options["weight"] = args.weight
     result = plan(task, args.planner, Limits(nodes=args.node_limit, seconds=args.time_limit), **options)
     data = result.to_dict(task)
     data["domain"], data["problem"] = task.domain_name, task.problem_name
@@ -471,14 +481,27 @@ def add_commands(add, task_arguments) -> None:
 
     planners = list(PLANNER_NAMES)
 
-    p = add("plan", cmd_plan, "find an optimal plan; prints it in IPC format, one (action arg ...) per line")
+    p = add(
+        "plan",
+        cmd_plan,
+        "find a plan (optimal by default); prints it in IPC format, one (action arg ...) per line",
+    )
     task_arguments(p)
-    p.add_argument("--planner", choices=planners, default="astar", help="default: astar (hybrid's A*)")
+    p.add_argument(
+        "--planner",
+        choices=planners,
+        default="astar",
+        help="default: astar (hybrid's A*, optimal); bfs (optimal); gbfs, wastar, anytime (satisficing: "
+        "a plan where an optimal one is out of reach; anytime improves it until the time limit); "
+        "pyperplan, fd (baselines)",
+    )
     p.add_argument(
         "--heuristic",
-        choices=HEURISTIC_NAMES,
-        help="for --planner astar (lmcut-plain: LM-cut from scratch in every state, for comparisons)",
+        choices=(*HEURISTIC_NAMES, "ff"),
+        help="for --planner astar (lmcut-plain: LM-cut from scratch in every state, for comparisons) "
+        "or wastar (default ff, the FF heuristic)",
     )
+    p.add_argument("--weight", type=float, help="for --planner wastar: f = g + W h (default 3)")
     p.add_argument("--out", help="also write the plan to this file")
     p.add_argument("--time-limit", type=float, default=300.0, help="seconds (default 300)")
     p.add_argument("--node-limit", type=int, default=2_000_000, help="expanded nodes (default 2,000,000)")

@@ -2,7 +2,10 @@
 
 * :mod:`~hybrid.planning.planner`: ``PlanResult``, ``Status``, ``Limits``; breadth-first search
   and A* (the ``PLANNERS`` registry), optimal on any task the model holds;
+* :mod:`~hybrid.planning.satisficing`: gbfs, weighted A* and anytime search (the ``SATISFICING``
+  registry), plans where an optimal one is out of reach, never called optimal unless proven;
 * :mod:`~hybrid.planning.heuristics`: blind, hmax and LM-cut on the delete relaxation;
+  :mod:`~hybrid.planning.relaxed_plan`: h_FF and its preferred operators (satisficing search);
 * :mod:`~hybrid.planning.relevance`: projection onto what the goal can use, and implied precondition
   clauses dropped (both keep optimal plans);
 * :mod:`~hybrid.planning.pruning`: strong stubborn sets (partial-order reduction);

@@ -119,5 +119,6 @@ def validate_with_unified_planning(parsed: Parsed, task: Task, operators: list[i
         actions.append(ActionInstance(action, params))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        with PlanValidator(problem_kind=problem.kind) as validator:
+        # by name: the kind check refuses action-cost functions left undefined for some arguments
+        with PlanValidator(name="sequential_plan_validator") as validator:
             return bool(validator.validate(problem, SequentialPlan(actions)))
