@@ -100,7 +100,9 @@ class Failure:
 
     start: tuple[str, ...]
     rollout: int  # 0-based, per start state
-    outcome: str  # "longer" (reaches the goal, not optimally), "cycle", "stuck", "no_action", "cap"
+    outcome: (
+        str  # "suboptimal" (reaches the goal, not at the optimal cost), "cycle", "stuck", "no_action", "cap"
+    )
     steps: int
     cost: int
     optimal_length: int | None
@@ -293,7 +295,7 @@ def check_policy(
             if run.outcome != "goal" or run.cost != cost_to_go:
                 failures_total += 1
                 if len(failures) < max_failures:
-                    outcome = "longer" if run.outcome == "goal" else run.outcome
+                    outcome = "suboptimal" if run.outcome == "goal" else run.outcome
                     failures.append(
                         Failure(
                             tuple(task.describe(start)),
@@ -873,8 +875,12 @@ def render(result: Validation, failures: int = 3) -> str:
             f"  {result.failures_total:,} failing rollouts; the first bad decision of the first {min(failures, len(result.failures))}:"
         )
     for failure in result.failures[:failures]:
+        paid = "" if result.unit_costs else f" at cost {failure.cost}"
+        optimum = (
+            f"optimum {failure.optimal_cost}" if result.unit_costs else f"optimal cost {failure.optimal_cost}"
+        )
         lines.append(
-            f"  from {' '.join(failure.start)}: {failure.outcome} after {failure.steps} steps (optimum {failure.optimal_cost})"
+            f"  from {' '.join(failure.start)}: {failure.outcome} after {failure.steps} steps{paid} ({optimum})"
         )
         decision = failure.decision
         if decision is None:

@@ -208,7 +208,7 @@ def test_a_hand_written_policy_equals_unified_planning(task, world, erring):
     first = next(f for f in result.failures if task.state_from_atoms(f.start) == wrong_state)
     assert first.decision.step == 1 and first.decision.chosen == task.operators[wrong].name
     assert (
-        first.outcome in ("longer", "cycle")
+        first.outcome in ("suboptimal", "cycle")
         and result.mode == "greedy"
         and result.reaches_goal_interval is None
     )
@@ -245,7 +245,7 @@ def torchscript_file(task, tmp_path_factory):
     return path
 
 
-def test_a_torchscript_policy_equals_unified_planning(task, world, torchscript_file):
+def test_a_torchscript_policy_equals_unified_planning(task, world, torchscript_file, capsys):
     policy = load_policy(torchscript_file, task)
     assert isinstance(policy, TorchScriptPolicy)
     result = check_policy(task, policy)
@@ -259,6 +259,11 @@ def test_a_torchscript_policy_equals_unified_planning(task, world, torchscript_f
 
     assert_equal_to_unified_planning(task, result, world.rollouts(choose))
     assert result.failures and result.score == "output"
+    sampled = check_policy(task, policy, rollouts=2, seed=2, max_steps=20)
+    assert sampled.mode == "stochastic" and sampled.reaches_goal_interval is not None
+    args = ["--rollouts", "2", "--seed", "2", "--max-steps", "20", "--json"]
+    main(["check", "--policy", str(torchscript_file), "kitchen", "boil-water-paper", *args])
+    assert json.loads(capsys.readouterr().out)["policy_check"] == json.loads(json.dumps(sampled.to_dict()))
     decision = result.failures[0].decision
     assert set(decision.scores) == {decision.chosen, *decision.optimal}
 
@@ -428,3 +433,96 @@ def test_a_run_folder_checked_with_policy_equals_hybrid_check_rundir(tmp_path, c
     assert ours["policy_check"]["score"] == "Q"
     code = main(["check", "--policy", str(folder), "kitchen", "boil-water"])
     assert code == 2 and "whose atoms or operators differ" in capsys.readouterr().err
+
+
+def test_action_costs_judge_by_cost_to_go():
+    """On tests/pddl/roads the shortest plans are not the cheapest: a policy that takes the fewest
+    steps is optimal in steps and fails on cost, one that follows the cost-to-go the other way."""
+    from pathlib import Path
+
+    roads = Path(__file__).resolve().parent / "pddl" / "roads"
+    task = load_task(roads / "domain.pddl", roads / "problems" / "detour.pddl", use_cache=False)
+    space = explore(task)
+    sim, steps, costs = simulator_of(task), space.distances, space.cost_distances
+    operator_costs = task.operator_costs
+
+    def fewest_steps(state):
+        return next(o for o in sim.applicable(state) if steps[sim.successor(state, o)] == steps[state] - 1)
+
+    def cheapest(state):
+        return next(
+            o
+            for o in sim.applicable(state)
+            if operator_costs[o] + costs[sim.successor(state, o)] == costs[state]
+        )
+
+    short, cheap = check_policy(task, fewest_steps), check_policy(task, cheapest)
+    assert not short.unit_costs and short.optimal == 1.0 and 0 < short.cost_optimal < 1
+    assert cheap.cost_optimal == 1.0 and cheap.optimal < 1 and cheap.failures_total == 0
+    assert short.failures_total == round((1 - short.cost_optimal) * short.states)
+    for failure in short.failures:
+        decision = failure.decision
+        state = task.state_from_atoms(decision.state)
+        assert (
+            failure.outcome == "suboptimal"
+            and failure.cost > failure.optimal_cost == costs[task.state_from_atoms(failure.start)]
+        )
+        for name in decision.optimal:  # each named operator keeps to the cost-to-go; the chosen one does not
+            op = task.operator(name)
+            assert operator_costs[op] + costs[sim.successor(state, op)] == costs[state]
+        chosen = task.operator(decision.chosen)
+        assert operator_costs[chosen] + costs[sim.successor(state, chosen)] > costs[state]
+    assert "optimal cost" in render(short)
+
+
+def test_a_large_task_is_checked_on_the_sample_hybrid_check_draws(task, space):
+    from hybrid.learn.check import start_states as hybrid_start_states
+
+    optimal = _optimal_operator(task, space)
+    result = check_policy(task, optimal, max_states=50, sample=30, seed=3)
+    theirs = hybrid_start_states(task, max_states=50, sample=30, seed=3)
+    assert result.sampled and result.states == len(theirs.states) == 30
+    assert [task.state_from_atoms(s.state) for s in result.per_state] == theirs.states
+    assert [s.optimal_length for s in result.per_state] == theirs.distances
+    assert result.optimal == 1.0 and result.optimal_interval == pytest.approx(wilson_interval(30, 30))
+
+
+@pytest.mark.parametrize("algorithm", ["DQN", "PPO"])
+def test_sb3_dqn_on_the_flat_wrapper_and_ppo_on_the_factored_env(task, algorithm, tmp_path):
+    import stable_baselines3
+
+    from hybrid.env import FlatActionWrapper, HybridEnv
+
+    torch.set_num_threads(1)
+    env = HybridEnv(task, max_steps=30)
+    if algorithm == "DQN":
+        env = FlatActionWrapper(env)
+        model = stable_baselines3.DQN("MlpPolicy", env, learning_starts=32, seed=0, device="cpu")
+    else:
+        model = stable_baselines3.PPO(
+            "MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu"
+        )
+    model.learn(64)
+    path = tmp_path / f"{algorithm}.zip"
+    model.save(str(path))
+    policy = load_policy(path, task)
+    assert policy.space == ("flat" if algorithm == "DQN" else "factored")
+    result = check_policy(task, policy, max_failures=len(task.operators) * 1000)
+    assert result.score == ("Q" if algorithm == "DQN" else "probability")
+    loaded = type(model).load(str(path), device="cpu")
+    by_start = {task.state_from_atoms(s.state): s for s in result.per_state}
+    groups = env.unwrapped.groups
+    failures = {task.state_from_atoms(f.start): f for f in result.failures}
+    for start, outcome in by_start.items():  # the first step as the model's own predict takes it
+        observation = np.array([start >> i & 1 for i in range(len(task.atoms))], dtype=np.int8)
+        action, _ = loaded.predict(observation, deterministic=True)
+        operator = int(action) if algorithm == "DQN" else groups.decode(action)
+        if operator is None or not task.operators[operator].applicable(start):
+            assert outcome.reached == 0 and failures[start].outcome == "stuck"
+            assert failures[start].decision.step == 1
+            assert failures[start].decision.chosen == (
+                None if operator is None else task.operators[operator].name
+            )
+    failure = next(f for f in result.failures if f.decision and f.decision.scores)
+    value = next(iter(failure.decision.scores.values()))
+    assert isinstance(value, float) if algorithm == "DQN" else isinstance(value, tuple)
