@@ -3,9 +3,11 @@
 The paper's Fig. 1 as one function, :func:`run_pipeline`, each stage timed:
 
 1. ``classify``: the intention classifier (the paper's MLP; by default trained on hybrid's built-in
-   kitchen corpus and kept in the cache) gives each objective a probability. Below
-   ``threshold``, or when the instruction has no word the classifier knows, the pipeline stops and
-   names the closest objectives (``hybrid run`` exits with :data:`LOW_CONFIDENCE`).
+   kitchen corpus and kept in the cache) gives each objective a probability, and the scope gate
+   saved with it (:mod:`hybrid.intent.scope`) says whether the instruction is about any objective
+   at all. Out of scope ("what is the weather tomorrow"), below ``threshold``, or with no word the
+   classifier knows, the pipeline stops and names the closest objectives (``hybrid run`` exits
+   with :data:`LOW_CONFIDENCE`).
 2. ``task``: the objective's goal from the domain's objectives.toml (a classifier trained on
    VEIL-500 names VEIL-500 objectives: they map through the objectives' ``veil500`` keys).
 3. ``learn``: an agent trained with hybrid's best learning options (:data:`AGENT_OPTIONS`, on top
@@ -18,6 +20,7 @@ The paper's Fig. 1 as one function, :func:`run_pipeline`, each stage timed:
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import shutil
@@ -25,8 +28,12 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hybrid.errors import NOT_UNDERSTOOD, UsageError
+
+if TYPE_CHECKING:
+    from hybrid.intent.scope import ScopeGate, ScopeVerdict
 
 # hybrid's best learning options (docs/learning.md, Results): 50 of the planner's plans as
 # demonstrations, kept apart with 16 of them in every update and DQfD's large-margin loss on those,
@@ -52,15 +59,21 @@ FORMAT = "hybrid-pipeline-1"
 @dataclass(frozen=True)
 class Intent:
     """What the classifier made of an instruction: the top objective, its probability, every
-    objective's score (best first) and the instruction's words that the classifier knows."""
+    objective's score (best first), the instruction's words that the classifier knows, and the
+    scope gate's verdict (None for a classifier saved without a gate)."""
 
     objective: str
     confidence: float
     scores: list[tuple[str, float]]
     known_words: list[str]
+    scope: ScopeVerdict | None = None
+
+    @property
+    def in_scope(self) -> bool:
+        return self.scope is None or self.scope.in_scope
 
     def confident(self, threshold: float = THRESHOLD) -> bool:
-        return bool(self.known_words) and self.confidence >= threshold
+        return bool(self.known_words) and self.in_scope and self.confidence >= threshold
 
 
 @dataclass
@@ -74,6 +87,9 @@ class PipelineResult:
     known_words: list[str]
     understood: bool
     domain: str
+    in_scope: bool = True  # the scope gate's verdict (hybrid.intent.scope)
+    scope_reason: str | None = None  # why the gate found it out of scope
+    cues: list[str] = field(default_factory=list)  # its words that point to an objective
     problem: str | None = None
     goal: list[str] = field(default_factory=list)
     plan: list[str] = field(default_factory=list)
@@ -108,25 +124,71 @@ def load_classifier(path: str | Path | None = None, notify: Callable[[str], None
         and weights.is_file()
         and frozen.stat().st_mtime >= weights.stat().st_mtime
     ):
-        return FrozenNetwork.load(frozen)
-    from hybrid.intent.models import BagOfWordsNetwork
-
-    if weights is not None and (path is not None or weights.is_file()):
-        network = BagOfWordsNetwork.load(weights)
+        model = FrozenNetwork.load(frozen)
     else:
+        model = _network(weights, path is not None, notify)
+        if frozen is not None:
+            model.save(frozen)
+    if weights is None:  # caching off: the default classifier lives in memory only
         from hybrid.intent.corpora import builtin_corpus
+        from hybrid.intent.scope import ScopeGate
 
         corpus = builtin_corpus()
-        notify(f"training the default intention classifier on the {corpus.name} corpus (once)")
-        network = BagOfWordsNetwork().fit(corpus.texts, corpus.objectives, seed=0)
-        if weights is not None:
-            network.save(
-                weights, {"corpus": corpus.name, "model": "mlp", "seed": 0, "history": network.history}
-            )
-    model = FrozenNetwork.from_network(network)
-    if frozen is not None:
-        model.save(frozen)
+        model.scope = ScopeGate().fit(corpus.texts, corpus.objectives, seed=0)
+    else:
+        model.scope = load_scope_gate(weights.with_suffix(".json"), path is None, notify)
     return model
+
+
+def _network(weights: Path | None, given: bool, notify: Callable[[str], None]):
+    """The classifier's network frozen: loaded from ``weights``, or (the default, not there yet)
+    trained on the built-in corpus and saved there with its scope gate."""
+    from hybrid.intent.models import BagOfWordsNetwork, FrozenNetwork
+
+    if weights is not None and (given or weights.is_file()):
+        return FrozenNetwork.from_network(BagOfWordsNetwork.load(weights))
+    from hybrid.intent.corpora import builtin_corpus
+    from hybrid.intent.scope import ScopeGate
+
+    corpus = builtin_corpus()
+    notify(f"training the default intention classifier on the {corpus.name} corpus (once)")
+    network = BagOfWordsNetwork().fit(corpus.texts, corpus.objectives, seed=0)
+    if weights is not None:
+        gate = ScopeGate().fit(corpus.texts, corpus.objectives, seed=0)
+        extra = {"corpus": corpus.name, "model": "mlp", "seed": 0, "history": network.history}
+        network.save(weights, {**extra, "scope": gate.to_dict()})
+    return FrozenNetwork.from_network(network)
+
+
+def load_scope_gate(
+    meta: Path, default: bool, notify: Callable[[str], None] = lambda _: None
+) -> ScopeGate | None:
+    """The scope gate in a classifier's JSON file. A file written before there were gates gets
+    one when its corpus is the built-in one (fitted now, no torch, and saved into the file); any
+    other gets None, with a notice: the pipeline then refuses only instructions with no known word."""
+    from hybrid.intent.corpora import BUILTIN_NAME, builtin_corpus
+    from hybrid.intent.scope import ScopeGate
+
+    try:
+        data = json.loads(meta.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        data = None
+    if not isinstance(data, dict):
+        return None
+    if isinstance(data.get("scope"), dict):
+        return ScopeGate.from_dict(data["scope"])
+    if default or data.get("corpus") == BUILTIN_NAME:
+        corpus = builtin_corpus()
+        gate = ScopeGate().fit(corpus.texts, corpus.objectives, seed=0)
+        data["scope"] = gate.to_dict()
+        with contextlib.suppress(OSError):  # a read-only file keeps its old form; the gate still holds
+            meta.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+        return gate
+    notify(
+        f"{meta} holds no scope gate (trained by an older hybrid): out-of-scope instructions are not "
+        "refused; train it again with `hybrid intent train`"
+    )
+    return None
 
 
 def classify(model, instruction: str) -> Intent:
@@ -134,7 +196,9 @@ def classify(model, instruction: str) -> Intent:
     scores = sorted(
         ((label, float(p)) for label, p in zip(model.labels, probabilities, strict=True)), key=lambda x: -x[1]
     )
-    return Intent(scores[0][0], scores[0][1], scores, model.vocabulary.known(instruction))
+    gate = getattr(model, "scope", None)
+    verdict = gate.judge(instruction) if gate is not None else None
+    return Intent(scores[0][0], scores[0][1], scores, model.vocabulary.known(instruction), verdict)
 
 
 # -- 2. the objective's task ---------------------------------------------------------------------
@@ -248,6 +312,9 @@ def run_pipeline(
         known_words=intent.known_words,
         understood=intent.confident(threshold),
         domain=domain,
+        in_scope=intent.in_scope,
+        scope_reason=intent.scope.reason if intent.scope is not None else None,
+        cues=intent.scope.cues if intent.scope is not None else [],
         seconds=seconds,
     )
     if not result.understood:

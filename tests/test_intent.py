@@ -21,9 +21,19 @@ from hybrid.intent.corpora import (
     parse_veil500,
     read_veil500,
 )
-from hybrid.intent.evaluate import accuracy, confusion, cross_validate, macro_f1, stratified_folds
+from hybrid.intent.evaluate import (
+    accuracy,
+    confusion,
+    cross_validate,
+    grouped_folds,
+    macro_f1,
+    scope_cross_validate,
+    stratified_folds,
+    text_key,
+)
 from hybrid.intent.features import Vocabulary, tokenize
 from hybrid.intent.models import BagOfWordsNetwork, NetworkConfig, predict
+from hybrid.intent.scope import FUNCTION_WORDS, ScopeGate, calibrate
 from hybrid.registry import INTENT_MODELS, intent_models
 from tests.conftest import DOMAINS, ROOT, VEIL
 
@@ -296,6 +306,84 @@ def test_stratified_folds_partition_and_balance(kitchen):
     assert folds != stratified_folds(kitchen.objectives, 5, seed=1)
 
 
+def test_grouped_folds_keep_each_text_in_one_fold(kitchen):
+    texts = [*kitchen.texts, *kitchen.texts[:30], "Boil  the WATER!", "boil the water"]
+    labels = [*kitchen.objectives, *kitchen.objectives[:30], "boil-water", "boil-water"]
+    folds = grouped_folds(labels, texts, 5, seed=3)
+    assert sorted(i for fold in folds for i in fold) == list(range(len(texts)))
+    keys = [{text_key(texts[i]) for i in fold} for fold in folds]
+    assert all(not (a & b) for j, a in enumerate(keys) for b in keys[j + 1 :])
+    assert text_key("Boil  the WATER!") == text_key("boil the water")
+    for label in set(labels):  # stratified: each objective spread evenly, within a group's size
+        per_fold = [sum(labels[i] == label for i in fold) for fold in folds]
+        assert max(per_fold) - min(per_fold) <= 3, (label, per_fold)
+    assert folds == grouped_folds(labels, texts, 5, seed=3) != grouped_folds(labels, texts, 5, seed=4)
+
+
+@needs_veil
+def test_veil500_grouped_folds_hold_no_text_in_training_and_test():
+    corpus = read_veil500(VEIL)
+    keys = [text_key(text) for text in corpus.texts]
+    assert len(keys) - len(set(keys)) >= 100  # 83 texts more than once, as written; more once normalised
+
+    def shared(folds: list[list[int]]) -> int:
+        """Test samples whose text is in their training folds too."""
+        count = 0
+        for fold in folds:
+            rest = {keys[i] for i in range(len(keys)) if i not in set(fold)}
+            count += sum(keys[i] in rest for i in fold)
+        return count
+
+    assert shared(stratified_folds(corpus.objectives, 5, 0)) > 100  # the issue counted 167
+    grouped = grouped_folds(corpus.objectives, corpus.texts, 5, 0)
+    assert shared(grouped) == 0
+    assert all(set(corpus.labels) == {corpus.objectives[i] for i in fold} for fold in grouped)
+
+
+# -- the scope gate -----------------------------------------------------------------------------
+
+
+def test_scope_gate_cues_function_words_typos_and_saving(kitchen):
+    gate = ScopeGate().fit(kitchen.texts, kitchen.objectives, seed=0)
+    assert {"kettle", "ramen", "cereal"} <= set(gate.cues) and not set(gate.cues) & FUNCTION_WORDS
+    assert gate.cues["ramen"] == "make-ramen"
+    weather = gate.judge("what is the weather tomorrow")
+    assert not weather.in_scope and weather.cues == [] and weather.unknown == ["weather", "tomorrow"]
+    assert "no word of it points to one" in weather.reason
+    typo = gate.judge("plz fil the kettel")
+    assert typo.in_scope and "kettle" in typo.cues  # one swap away from a cue
+    assert not gate.judge("will it rain").in_scope  # "will" is no typo of "fill": four letters
+    assert gate.in_scope(["make brekfast", "make ramn"]) == [True, False]  # "ramn": four letters
+    again = ScopeGate.from_dict(json.loads(json.dumps(gate.to_dict())))
+    assert again == gate
+
+
+def test_scope_gate_calibration_counts_no_cue_refusals_first():
+    # 100 held-out texts, 1 % may be refused: one without a cue spends the budget, so the least
+    # share refuses none of the others
+    assert calibrate([0.5] * 99, 0.01, 100) == 0.5
+    assert calibrate([0.5] * 97, 0.01, 100) == 0.0
+    assert calibrate([0.2, 0.3, *[0.9] * 98], 0.01, 100) == 0.3  # refuses the 0.2 one only
+    assert calibrate([0.2, 0.3, *[0.9] * 98], 0.02, 100) == 0.9
+    gate = ScopeGate(min_cue_share=0.6)
+    gate._learn_words(["boil the kettle", "boil water", "make ramen", "ramen noodles"], ["b", "b", "r", "r"])
+    verdict = gate.judge("boil the sea and sky")
+    assert not verdict.in_scope and verdict.cue_share == pytest.approx(1 / 3)
+    assert "most of its words are new" in verdict.reason
+
+
+def test_scope_gate_keeps_held_out_kitchen_requests(kitchen):
+    scores = scope_cross_validate(kitchen, INTENT_MODELS["keyword"], folds=5, seed=0)
+    assert scores.samples == 140 and scores.refused_by_gate <= 0.02
+    assert scores.accuracy_refusals_wrong >= scores.accuracy - scores.refused
+
+
+@needs_veil
+def test_scope_gate_keeps_held_out_veil500_instructions():
+    scores = scope_cross_validate(read_veil500(VEIL), INTENT_MODELS["keyword"], folds=5, seed=0)
+    assert scores.refused_by_gate <= 0.03
+
+
 def test_metrics():
     truth, guess = ["a", "a", "b", "c"], ["a", "b", "b", "b"]
     assert accuracy(truth, guess) == 0.5
@@ -338,6 +426,14 @@ def _run(capsys, *args) -> tuple[int, str, str]:
 
 def test_intent_cv_json_on_the_builtin_corpus(capsys, tmp_path, monkeypatch):
     monkeypatch.delenv(ENVIRONMENT_VARIABLE, raising=False)
+    monkeypatch.chdir(tmp_path)
+    code, out, err = _run(capsys, "intent", "cv", "--json", "--models", "majority", "--seeds", "3")
+    assert code == 0, err
+    data = json.loads(out)
+    assert not list(tmp_path.iterdir()) and data["figure"] is None  # no figure unless asked
+    assert data["grouping"] == "text" and set(data["ungrouped"]) == {"majority"}
+    spread = data["test_over_seeds"]["majority"]["grouped"]
+    assert len(spread["values"]) == 3 and spread["q1"] <= spread["median"] <= spread["q3"]
     figure = tmp_path / "fig.png"
     code, out, err = _run(
         capsys,
@@ -370,13 +466,30 @@ def test_intent_cv_text_with_the_environment_split(capsys, tmp_path):
         for text, label in (("boil the water", "Boiling Water"), ("make ramen", "Making Ramen"))
     ]
     corpus.write_text("<root>" + "".join(points) + "</root>")
-    code, out, err = _run(
-        capsys, "intent", "cv", "--corpus", str(corpus), "--models", "keyword", "--no-figure"
-    )
+    code, out, err = _run(capsys, "intent", "cv", "--corpus", str(corpus), "--models", "keyword")
+    assert code == 2 and "only 2 distinct texts" in err  # grouped folds need a text per fold
+    points = [
+        point.replace("the water", f"the water {i}").replace("ramen<", f"ramen {i}<")
+        for i, point in enumerate(points)
+    ]
+    corpus.write_text("<root>" + "".join(points) + "</root>")
+    code, out, err = _run(capsys, "intent", "cv", "--corpus", str(corpus), "--models", "keyword")
     assert code == 0, err
-    assert "VEIL-500: 20 samples, 2 objectives" in out
+    assert "VEIL-500: 20 samples (20 distinct texts), 2 objectives" in out
+    assert "cross-validation grouped by text" in out and "the paper's test accuracy" in out
     assert "train on environments 1-8 (16), test on 9 and 10 (4)" in out
     assert "keyword     100.0 ±  0.0" in out
+
+
+def test_intent_train_refuses_an_unwritable_path_before_training(capsys, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    for out in (blocker / "clf.pt", tmp_path):
+        code, stdout, err = _run(capsys, "intent", "train", "--out", str(out), "--json")
+        assert code == 3 and json.loads(stdout)["error"] == "input-file", err
+        assert "cannot write the classifier" in err and "Traceback" not in err
+        assert "trained" not in err + stdout
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]
 
 
 def test_intent_command_errors(capsys, tmp_path):

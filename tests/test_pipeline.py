@@ -11,11 +11,11 @@ import hybrid.pipeline as pipeline
 from hybrid.cli import main
 from hybrid.compare import compare
 from hybrid.intent.corpora import builtin_corpus
-from hybrid.intent.models import BagOfWordsNetwork, FrozenNetwork, NetworkConfig
+from hybrid.intent.models import BagOfWordsNetwork, FrozenNetwork, NetworkConfig, default_classifier_path
 from hybrid.learn import TrainConfig
 from hybrid.objectives import find_objective, task_for_objective
 from hybrid.planning.planner import astar
-from tests.conftest import VEIL
+from tests.conftest import ROOT, VEIL
 
 TINY = TrainConfig(iterations=200)
 
@@ -125,6 +125,51 @@ def test_run_json_and_low_confidence(cache, capsys):
     code, out, _ = _run(capsys, "run", "zzz qqq")
     assert code == 13 and "could not tell" in out and "no word of it" in out
     assert "The closest objectives:" in out
+
+
+def out_of_scope_requests() -> list[str]:
+    """The held-in list (tests/data/out_of_scope.txt): written for this test, never trained on."""
+    lines = (ROOT / "tests" / "data" / "out_of_scope.txt").read_text(encoding="utf-8").splitlines()
+    return [line.strip() for line in lines if line.strip() and not line.startswith("#")]
+
+
+def test_out_of_scope_requests_are_refused(tmp_path, monkeypatch):
+    """At least 95 of the 100 requests (weather, music, travel, small talk, gibberish) refused by
+    the default classifier (trained on the built-in corpus, its scope gate calibrated on it)."""
+    monkeypatch.setenv("HYBRID_CACHE_DIR", str(tmp_path))
+    model = pipeline.load_classifier()
+    requests = out_of_scope_requests()
+    assert len(requests) == len(set(requests)) == 100
+    refused = [text for text in requests if not pipeline.classify(model, text).confident()]
+    assert len(refused) >= 95, sorted(set(requests) - set(refused))
+    corpus = builtin_corpus()  # and the corpus's own requests are not refused by the gate
+    assert sum(pipeline.classify(model, text).in_scope for text in corpus.texts) >= 0.99 * len(corpus.texts)
+
+
+def test_a_classifier_saved_without_a_gate(cache, tmp_path, capsys):
+    """The default classifier of an older hybrid gets its gate (the built-in corpus's); another
+    classifier without one is used without it, with a notice."""
+    meta = json.loads(default_classifier_path().with_suffix(".json").read_text())
+    assert "scope" not in meta  # the fixture saves none
+    messages: list[str] = []
+    model = pipeline.load_classifier(notify=messages.append)
+    assert model.scope is not None and not messages
+    assert "scope" in json.loads(default_classifier_path().with_suffix(".json").read_text())
+    corpus = builtin_corpus()
+    other = tmp_path / "other.pt"
+    BagOfWordsNetwork(NetworkConfig(max_epochs=5)).fit(corpus.texts, corpus.objectives, seed=0).save(other)
+    model = pipeline.load_classifier(other, notify=messages.append)
+    assert model.scope is None and "holds no scope gate" in messages[0]
+    assert pipeline.classify(model, "what is the weather tomorrow").scope is None
+
+
+def test_run_refuses_out_of_scope_with_exit_13(cache, capsys):
+    code, out, _ = _run(capsys, "run", "what is the weather tomorrow", "--json")
+    data = json.loads(out)
+    assert code == 13 and data["understood"] is False and data["in_scope"] is False
+    assert data["known_words"] and data["cues"] == [] and "weather" in data["scope_reason"]
+    code, out, _ = _run(capsys, "run", "play some jazz music")
+    assert code == 13 and "it is not about any of kitchen's objectives" in out and "jazz" in out
 
 
 def test_run_story_and_json_keys(cache, capsys):

@@ -3,12 +3,15 @@
 cli.py calls :func:`add_commands` with its ``add(name, func, help)``; torch, scikit-learn and
 matplotlib are imported inside the commands only, so ``import hybrid.cli`` stays light.
 
-- ``cv``: stratified k-fold cross-validation (fixed seed) of every model in ``MODELS``, train /
-  validation / test accuracy as mean and standard deviation (the paper's Table 2) with macro-F1;
-  VEIL-500's own environment split (train 1-8, test 9 and 10); a confusion-matrix PNG of the best
-  model (the paper's Fig. 4). ``--json`` gives fractions in [0, 1].
-- ``train``: fits one network classifier on a whole corpus and saves it (weights-only state dict
-  and a JSON file with vocabulary and labels), by default where :func:`hybrid.intent.models.default_classifier_path`
+- ``cv``: k-fold cross-validation (fixed seed) of every model in ``INTENT_MODELS``, the folds
+  grouped by text (the headline: no instruction in a training and a test fold) and, beside it,
+  not grouped (as the paper's Table 2 likely was): train / validation / test accuracy as mean and
+  standard deviation with macro-F1, the median and interquartile range over ``--seeds`` fold
+  seeds; VEIL-500's own environment split (train 1-8, test 9 and 10); the best model's confusion
+  matrix as a PNG when ``--figure`` names one (the paper's Fig. 4). ``--json`` gives fractions.
+- ``train``: checks that ``--out`` can be written, then fits one network classifier and the scope
+  gate (:mod:`hybrid.intent.scope`) on a whole corpus and saves them (weights-only state dict and
+  a JSON file with vocabulary, labels and the gate), by default where :func:`hybrid.intent.models.default_classifier_path`
   says, which is where the pipeline looks.
 """
 
@@ -16,12 +19,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hybrid.errors import UsageError
+from hybrid.errors import InputFileError, Location, UsageError
 
 if TYPE_CHECKING:
     from hybrid.intent.corpora import Corpus
@@ -51,8 +56,19 @@ def _percent(mean: float | None, std: float | None) -> str:
     return "      -      " if mean is None else f"{100 * mean:5.1f} ± {100 * (std or 0):4.1f}"
 
 
+PAPER_TEST = {"mlp": 0.8957, "perceptron": 0.8574}
+"""The paper's 5-fold test accuracies on VEIL-500 (Table 2), likely with its duplicates across folds."""
+
+
+def _median_iqr(values: list[float]) -> dict:
+    import numpy as np
+
+    low, median, high = np.percentile(values, [25, 50, 75]) if values else (math.nan,) * 3
+    return {"median": float(median), "q1": float(low), "q3": float(high), "values": list(values)}
+
+
 def cmd_intent_cv(args) -> int:
-    from hybrid.intent.evaluate import cross_validate, environment_split, plot_confusion
+    from hybrid.intent.evaluate import cross_validate, environment_split, plot_confusion, text_key
 
     corpus = _corpus(args)
     models = _models(args.models)
@@ -60,31 +76,51 @@ def cmd_intent_cv(args) -> int:
         raise UsageError(
             f"--folds {args.folds}: need 2 to {min(corpus.counts.values())} (the smallest objective's samples)"
         )
+    distinct = len({text_key(text) for text in corpus.texts})
+    if args.folds > distinct:
+        raise UsageError(f"--folds {args.folds}: the corpus has only {distinct} distinct texts")
+    if args.seeds < 1:
+        raise UsageError(f"--seeds must be at least 1, got {args.seeds}")
+    figure = Path(args.figure) if args.figure else None
     started = time.perf_counter()
-    scores = []
+    grouped, ungrouped, by_seed = [], [], {}
     for name, factory in models.items():
         if not args.json:
             print(f"  cross-validating {name} ...", file=sys.stderr, flush=True)
-        scores.extend(cross_validate(corpus, {name: factory}, folds=args.folds, seed=args.seed))
+        runs = {"grouped": [], "ungrouped": []}
+        for seed in range(args.seed, args.seed + args.seeds):
+            for kind, out in (("grouped", grouped), ("ungrouped", ungrouped)):
+                (scores,) = cross_validate(
+                    corpus, {name: factory}, folds=args.folds, seed=seed, grouped=kind == "grouped"
+                )
+                if seed == args.seed:
+                    out.append(scores)
+                runs[kind].append(scores.summary()["test_mean"])
+        by_seed[name] = {kind: _median_iqr(values) for kind, values in runs.items()}
     has_split = all(sample.environment is not None for sample in corpus.samples)
     split = environment_split(corpus, models, seed=args.seed) if has_split else []
-    best = max(scores, key=lambda s: s.summary()["test_mean"])
-    figure = (
-        None
-        if args.no_figure
-        else Path(args.figure or f"intent-confusion-{corpus.name.split()[0].lower()}.png")
-    )
+    best = max(grouped, key=lambda s: by_seed[s.model]["grouped"]["median"])
     if figure is not None:
         figure.parent.mkdir(parents=True, exist_ok=True)
-        plot_confusion(best, str(figure), f"{corpus.name}, {best.model}: {args.folds} test folds summed")
+        plot_confusion(
+            best,
+            str(figure),
+            f"{corpus.name}, {best.model}: {args.folds} test folds summed (grouped by text)",
+        )
     data = {
         "corpus": corpus.name,
         "samples": len(corpus.samples),
+        "distinct_texts": distinct,
         "objectives": list(corpus.labels),
         "folds": args.folds,
         "seed": args.seed,
+        "seeds": args.seeds,
+        "grouping": "text",
         "unit": "fraction",
-        "models": {s.model: s.summary() for s in scores},
+        "models": {s.model: s.summary() for s in grouped},
+        "ungrouped": {s.model: s.summary() for s in ungrouped},
+        "test_over_seeds": by_seed,
+        "paper": PAPER_TEST if corpus.name == "VEIL-500" else None,
         "best": best.model,
         "confused": [list(cell) for cell in best.confused_pairs()],
         "environment_split": {s.model: s.summary() for s in split} if split else None,
@@ -94,18 +130,36 @@ def cmd_intent_cv(args) -> int:
     if args.json:
         print(json.dumps(data, indent=2))
         return 0
-    print(f"{corpus.name}: {len(corpus.samples)} samples, {len(corpus.labels)} objectives")
     print(
-        f"stratified {args.folds}-fold cross-validation, seed {args.seed}; accuracy in % (mean ± std over folds)"
+        f"{corpus.name}: {len(corpus.samples)} samples ({distinct} distinct texts), {len(corpus.labels)} objectives"
     )
-    print(f"  {'model':<11} {'train':>13} {'validation':>13} {'test':>13} {'macro-F1':>13}")
-    for s in scores:
+    print(
+        f"{args.folds}-fold cross-validation grouped by text (no text in a training and a test fold), "
+        f"seed {args.seed}; accuracy in % (mean ± std over folds)"
+    )
+    seeds_header = f"{'grouped, ' + str(args.seeds) + ' seeds':>22}" if args.seeds > 1 else ""
+    print(
+        f"  {'model':<11} {'train':>13} {'validation':>13} {'test':>13} {'macro-F1':>13} "
+        f"{'ungrouped test':>14}{seeds_header}"
+    )
+    ungrouped_by_name = {s.model: s.summary() for s in ungrouped}
+    for s in grouped:
         d = s.summary()
-        print(
+        u = ungrouped_by_name[s.model]
+        line = (
             f"  {s.model:<11} {_percent(d['train_mean'], d['train_std'])} "
             f"{_percent(d['validation_mean'], d['validation_std'])} {_percent(d['test_mean'], d['test_std'])} "
-            f"{_percent(d['macro_f1_mean'], d['macro_f1_std'])}"
+            f"{_percent(d['macro_f1_mean'], d['macro_f1_std'])} {_percent(u['test_mean'], u['test_std']):>14}"
         )
+        if args.seeds > 1:
+            g = by_seed[s.model]["grouped"]
+            line += f"   {100 * g['median']:5.1f} [{100 * g['q1']:.1f}-{100 * g['q3']:.1f}]"
+        print(line)
+    if args.seeds > 1:
+        print(f"  (last column: median [interquartile range] of the test mean over seeds {args.seed}..)")
+    if data["paper"]:
+        paper = ", ".join(f"{name} {100 * value:.2f} %" for name, value in PAPER_TEST.items())
+        print(f"the paper's test accuracy (folds not grouped): {paper}")
     if split:
         train, test = corpus.environment_split()
         print(f"environment split: train on environments 1-8 ({len(train)}), test on 9 and 10 ({len(test)})")
@@ -114,9 +168,11 @@ def cmd_intent_cv(args) -> int:
             print(
                 f"  {s.model:<11} test {100 * d['test_mean']:5.1f} %   macro-F1 {100 * d['macro_f1_mean']:5.1f} %"
             )
-    print(f"most confused by {best.model} (true -> predicted: count):")
+    print(f"most confused by {best.model} (true -> predicted: count, grouped folds):")
     for true, guess, count in best.confused_pairs():
         print(f"  {true} -> {guess}: {count}")
+    if not best.confused_pairs():
+        print("  none")
     if figure:
         print(f"confusion matrix of {best.model}: {figure}")
     return 0
@@ -125,6 +181,7 @@ def cmd_intent_cv(args) -> int:
 def cmd_intent_train(args) -> int:
     from hybrid.intent.evaluate import accuracy
     from hybrid.intent.models import BagOfWordsNetwork, default_classifier_path, predict
+    from hybrid.intent.scope import ScopeGate
     from hybrid.registry import INTENT_MODELS
 
     corpus = _corpus(args)
@@ -135,8 +192,10 @@ def cmd_intent_train(args) -> int:
         raise UsageError(
             "caching is off ($HYBRID_CACHE_DIR), so there is no default place", hint="give --out FILE.pt"
         )
+    check_writable(out)
     started = time.perf_counter()
     model = INTENT_MODELS[args.model]().fit(corpus.texts, corpus.objectives, seed=args.seed)
+    gate = ScopeGate().fit(corpus.texts, corpus.objectives, seed=args.seed)
     if not isinstance(model, BagOfWordsNetwork):  # the registry's networks all are
         raise UsageError(f"--model {args.model} cannot be saved")
     train_accuracy = accuracy(corpus.objectives, predict(model, corpus.texts))
@@ -148,7 +207,7 @@ def cmd_intent_train(args) -> int:
         "train_accuracy": train_accuracy,
         "history": model.history,
     }
-    weights, meta = model.save(out, extra)
+    weights, meta = model.save(out, {**extra, "scope": gate.to_dict()})
     data = {
         **extra,
         "weights": str(weights),
@@ -164,6 +223,32 @@ def cmd_intent_train(args) -> int:
         )
         print(f"saved: {weights} (weights) and {meta} (vocabulary, labels)")
     return 0
+
+
+def check_writable(out: Path) -> None:
+    """Refuse, before any training, a classifier path that cannot be written (exit code 3): its
+    folder is created when missing, and a file is opened there and removed again."""
+    import tempfile
+
+    if out.is_dir():
+        raise InputFileError(
+            f"cannot write the classifier to {out}: it is a folder",
+            location=Location(str(out)),
+            hint="give a file name, e.g. --out classifier.pt",
+        )
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out.parent, prefix=".hybrid-write-check-"):
+            pass
+        for path in (out, out.with_suffix(".json"), out.with_suffix(".npz")):
+            if path.exists() and not os.access(path, os.W_OK):
+                raise PermissionError(f"{path} is read-only")
+    except OSError as error:
+        raise InputFileError(
+            f"cannot write the classifier to {out}: {error.strerror or error}",
+            location=Location(str(out)),
+            hint="name a folder you can write to (--out)",
+        ) from None
 
 
 def cmd_run(args) -> int:
@@ -202,11 +287,12 @@ def print_story(result, instruction: str) -> int:
     closest = ", ".join(f"{name} ({score:.0%})" for name, score in result.closest)
     others = ", ".join(f"{name} {score:.0%}" for name, score in result.closest[1:])
     if not result.understood:
-        why = (
-            "no word of it is one the classifier knows"
-            if not result.known_words
-            else "no objective is likely enough"
-        )
+        if not result.known_words:
+            why = "no word of it is one the classifier knows"
+        elif not result.in_scope:
+            why = f"it is not about any of {result.domain}'s objectives: {result.scope_reason}"
+        else:
+            why = "no objective is likely enough"
         print(f"I could not tell what {instruction!r} asks for: {why}.")
         print(f"The closest objectives: {closest}.")
         return LOW_CONFIDENCE
@@ -273,9 +359,12 @@ def add_commands(add, task_arguments) -> None:
         "--models", help="comma-separated names (default: all: mlp, perceptron, keyword, majority, tfidf)"
     )
     p.add_argument(
-        "--figure", help="confusion-matrix PNG of the best model (default: intent-confusion-<corpus>.png)"
+        "--seeds", type=int, default=1, help="fold seeds from --seed on: median and IQR over them (default 1)"
     )
-    p.add_argument("--no-figure", action="store_true", help="do not draw the confusion matrix")
+    p.add_argument(
+        "--figure", help="draw the best model's confusion matrix into this PNG (default: no figure)"
+    )
+    p.add_argument("--no-figure", action="store_true", help=argparse.SUPPRESS)  # the default now
 
     p = sub_command(
         "train", cmd_intent_train, "train a classifier on a whole corpus and save it for the pipeline"

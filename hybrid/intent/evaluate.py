@@ -1,7 +1,9 @@
 """Cross-validation of the intention classifiers (the paper's Table 2 and Fig. 4).
 
-:func:`cross_validate` runs stratified k-fold cross-validation with a fixed seed: per model, the
-train, validation (the networks' 5 % early-stopping split; none for the others) and test
+:func:`cross_validate` runs k-fold cross-validation with a fixed seed, the folds grouped by text
+(:func:`grouped_folds`: VEIL-500 holds 83 instructions more than once, and no text may be in a
+training and a test fold; the headline) or not (:func:`stratified_folds`, as the paper did): per
+model, the train, validation (the networks' 5 % early-stopping split; none for the others) and test
 accuracy of each fold, their mean and standard deviation, macro-F1 and a confusion matrix summed
 over the test folds. :func:`environment_split` does the same once on VEIL-500's own split (train
 on environments 1-8, test on 9 and 10). Accuracies are fractions in [0, 1].
@@ -17,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hybrid.intent.corpora import Corpus
+from hybrid.intent.features import tokenize
 from hybrid.intent.models import IntentModel, predict
 
 Models = Mapping[str, Callable[[], IntentModel]]  # name -> a fresh model (hybrid.registry.intent_models)
@@ -33,6 +36,47 @@ def stratified_folds(labels: Sequence[str], folds: int, seed: int) -> list[list[
         for j, index in enumerate(rng.permutation(members).tolist()):
             out[(offset + j) % folds].append(index)
         offset += len(members)  # the next class starts where this one stopped: folds stay even in size
+    return [sorted(fold) for fold in out]
+
+
+def text_key(text: str) -> str:
+    """What makes two instructions the same text: their words, lower-cased, punctuation and
+    spacing dropped ("Boil the water." and "boil the  water" are one)."""
+    return " ".join(tokenize(text))
+
+
+def grouped_folds(labels: Sequence[str], texts: Sequence[str], folds: int, seed: int) -> list[list[int]]:
+    """Sample indices split into ``folds`` test folds so that the samples of one text
+    (:func:`text_key`) are all in the same fold, each objective spread as evenly as that allows
+    (stratified group k-fold, like scikit-learn's StratifiedGroupKFold).
+
+    The groups are shuffled by ``numpy.random.default_rng(seed)`` and taken largest first (a
+    stable sort, so equal sizes keep the shuffled order); each goes to the fold where it adds
+    least to the squared distance of the fold's per-objective counts from an even share (ties:
+    the smaller fold, then the first)."""
+    groups: dict[str, list[int]] = {}
+    for index, text in enumerate(texts):
+        groups.setdefault(text_key(text), []).append(index)
+    classes = sorted(set(labels))
+    column = {label: j for j, label in enumerate(classes)}
+    totals = np.zeros(len(classes))
+    for label in labels:
+        totals[column[label]] += 1
+    target = totals / folds
+    members = list(groups.values())
+    order = np.random.default_rng(seed).permutation(len(members)).tolist()
+    order.sort(key=lambda g: -len(members[g]))
+    counts = np.zeros((folds, len(classes)))
+    out: list[list[int]] = [[] for _ in range(folds)]
+    for g in order:
+        added = np.zeros(len(classes))
+        for index in members[g]:
+            added[column[labels[index]]] += 1
+        cost = ((counts + added - target) ** 2).sum(axis=1) - ((counts - target) ** 2).sum(axis=1)
+        sizes = counts.sum(axis=1)
+        fold = min(range(folds), key=lambda f: (round(cost[f], 9), sizes[f], f))
+        counts[fold] += added
+        out[fold].extend(members[g])
     return [sorted(fold) for fold in out]
 
 
@@ -130,10 +174,17 @@ def _score(
     return scores
 
 
-def cross_validate(corpus: Corpus, models: Models, folds: int = 5, seed: int = 0) -> list[ModelScores]:
-    """Stratified ``folds``-fold cross-validation of each model (name -> factory, e.g.
-    ``hybrid.registry.intent_models(["mlp", "tfidf"])``), the same folds for all."""
-    test_folds = stratified_folds(corpus.objectives, folds, seed)
+def cross_validate(
+    corpus: Corpus, models: Models, folds: int = 5, seed: int = 0, grouped: bool = True
+) -> list[ModelScores]:
+    """``folds``-fold cross-validation of each model (name -> factory, e.g.
+    ``hybrid.registry.intent_models(["mlp", "tfidf"])``), the same folds for all: grouped by text
+    (:func:`grouped_folds`) by default, else stratified only (:func:`stratified_folds`)."""
+    test_folds = (
+        grouped_folds(corpus.objectives, corpus.texts, folds, seed)
+        if grouped
+        else stratified_folds(corpus.objectives, folds, seed)
+    )
     every = set(range(len(corpus.samples)))
     splits = [(sorted(every - set(test)), test) for test in test_folds]
     return [_score(name, factory, corpus, splits, seed) for name, factory in models.items()]
@@ -172,3 +223,51 @@ def plot_confusion(scores: ModelScores, path: str, title: str | None = None) -> 
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+@dataclass(frozen=True)
+class ScopeScores:
+    """In-scope texts held out, as the pipeline would answer them: refused by the scope gate, by
+    the classifier's threshold, by either; accuracy of the classifier alone and counting a
+    refusal as wrong (all fractions of the held-out texts)."""
+
+    samples: int
+    refused_by_gate: float
+    refused_by_threshold: float
+    refused: float
+    accuracy: float
+    accuracy_refusals_wrong: float
+
+
+def scope_cross_validate(
+    corpus: Corpus,
+    factory: Callable[[], IntentModel],
+    folds: int = 5,
+    seed: int = 0,
+    threshold: float = 0.5,
+) -> ScopeScores:
+    """Grouped ``folds``-fold cross-validation of the pipeline's first stage on in-scope texts:
+    the classifier and the scope gate (:class:`hybrid.intent.scope.ScopeGate`, calibrated inside
+    each training fold) trained on the training folds, the test fold's texts judged."""
+    from hybrid.intent.scope import ScopeGate
+
+    texts, objectives = corpus.texts, corpus.objectives
+    gate_no = threshold_no = either = right = right_kept = 0
+    every = set(range(len(texts)))
+    for fold, test in enumerate(grouped_folds(objectives, texts, folds, seed)):
+        train = sorted(every - set(test))
+        train_texts, train_labels = [texts[i] for i in train], [objectives[i] for i in train]
+        model = factory().fit(train_texts, train_labels, seed=seed + fold)
+        gate = ScopeGate().fit(train_texts, train_labels, seed=seed)
+        probabilities = model.predict_proba([texts[i] for i in test])
+        for i, row in zip(test, probabilities, strict=True):
+            by_gate = not gate.judge(texts[i]).in_scope
+            by_threshold = bool(row.max() < threshold)
+            correct = model.labels[int(np.argmax(row))] == objectives[i]
+            gate_no += by_gate
+            threshold_no += by_threshold
+            either += by_gate or by_threshold
+            right += correct
+            right_kept += correct and not (by_gate or by_threshold)
+    n = len(texts)
+    return ScopeScores(n, gate_no / n, threshold_no / n, either / n, right / n, right_kept / n)

@@ -30,6 +30,7 @@ import numpy as np
 
 from hybrid.errors import InputFileError, Location
 from hybrid.intent.features import Vocabulary
+from hybrid.intent.scope import ScopeGate
 
 FORMAT = "hybrid-intent-1"
 
@@ -306,6 +307,8 @@ class FrozenNetwork:
         self.vocabulary = vocabulary
         self.labels = labels
         self.layers = layers
+        self.scope: ScopeGate | None = None
+        """The scope gate saved with the classifier (:mod:`hybrid.intent.scope`), set by the pipeline."""
 
     @classmethod
     def from_network(cls, model: BagOfWordsNetwork) -> FrozenNetwork:
