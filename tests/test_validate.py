@@ -526,3 +526,52 @@ def test_sb3_dqn_on_the_flat_wrapper_and_ppo_on_the_factored_env(task, algorithm
     failure = next(f for f in result.failures if f.decision and f.decision.scores)
     value = next(iter(failure.decision.scores.values()))
     assert isinstance(value, float) if algorithm == "DQN" else isinstance(value, tuple)
+
+
+def test_objectives_requirements_and_argument_checks_on_the_command_line(capsys):
+    """--objective names the task (its goal: here the end of the paper's sequence), --require
+    optimal asks for the optimum, and the RUNDIR form refuses the --policy form's arguments."""
+    paper_plan = str(project_paths("kitchen", "boil-water")[0].parent / "plans" / "boil-water.paper.plan")
+    code = main(
+        ["check", "--policy", paper_plan, "kitchen", "--objective", "boil-water-paper-goal", "--json"]
+    )
+    data = json.loads(capsys.readouterr().out)
+    assert (
+        code == 15 and data["verdict"]["reaches_goal"] and data["policy_check"]["initial_reaches_goal"] == 1.0
+    )
+    assert data["task"] == "kitchen/boil-water" and 0 < data["policy_check"]["reaches_goal"] < 1
+    assert main(["check", "some-run", "--rollouts", "5"]) == 2
+    assert "hybrid check takes RUNDIR, or --policy" in capsys.readouterr().err
+
+
+def test_a_callable_on_the_factored_environment(task, space):
+    """A callable on HybridEnv's info (a tuple of group masks) that returns group vectors: the
+    optimal policy, so it passes the optimal requirement."""
+
+    from hybrid.model.encode import ActionGroups
+    from hybrid.validate import CallablePolicy
+
+    groups, optimal = ActionGroups.of(task), _optimal_operator(task, space)
+    seen = []
+
+    def factored(observation, info):
+        seen.append(len(info["action_mask"]))
+        return groups.encode(optimal(int(observation @ (1 << np.arange(len(observation))))))
+
+    result = check_policy(task, CallablePolicy(factored, space="factored"))
+    assert result.passed("optimal") and set(seen) == {len(groups.sizes)}
+    with pytest.raises(UsageError, match="unknown policy space 'grouped'"):
+        CallablePolicy(factored, space="grouped")
+
+
+def test_a_sampled_cost_task_reports_the_cost_share_only():
+    from pathlib import Path
+
+    roads = Path(__file__).resolve().parent / "pddl" / "roads"
+    task = load_task(roads / "domain.pddl", roads / "problems" / "detour.pddl", use_cache=False)
+    sim = simulator_of(task)
+    result = check_policy(task, lambda state: sim.applicable(state)[0], max_states=20, sample=5, seed=0)
+    assert (
+        result.sampled and result.states == 5 and result.optimal is None and result.optimal_interval is None
+    )
+    assert result.cost_optimal_interval is not None and "at the optimal cost" in render(result)
