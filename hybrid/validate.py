@@ -32,17 +32,19 @@ Q value or probability the policy gave each. On a unit-cost task cost and length
 
 from __future__ import annotations
 
+import argparse
 import inspect
 import json
 import math
 import random
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from statistics import NormalDist
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
+import gymnasium as gym
 import numpy as np
 
 from hybrid.env import INVALID_ACTIONS, FlatActionWrapper, HybridEnv
@@ -56,7 +58,10 @@ from hybrid.errors import (
 )
 from hybrid.model.encode import ActionGroups
 from hybrid.model.task import Task
-from hybrid.sim import simulator_of
+from hybrid.sim import Simulator, simulator_of
+
+if TYPE_CHECKING:
+    from hybrid.planning.exact import StateSpace
 
 SPACES = ("flat", "factored")  # which environment's observation, info and action a policy reads
 Score = float | tuple[float, ...]  # a flat policy's score of an operator; a factored one's per group
@@ -180,7 +185,7 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
 class Distances:
     """Cost-to-go and shortest lengths: exact over the state graph, or A*'s, cached, beyond it."""
 
-    def __init__(self, task: Task, space=None):
+    def __init__(self, task: Task, space: StateSpace | None = None):
         self.task = task
         self.space = space
         self._costs = dict(space.cost_distances) if space is not None else {}
@@ -365,14 +370,22 @@ class _Run:
     bad: BadDecision | None
 
 
-def _environment(task: Task, space: str, max_steps: int):
+def _environment(task: Task, space: str, max_steps: int) -> gym.Env:
     if space not in SPACES:
         raise UsageError(f"unknown policy space {space!r}", hint=f"choose one of {', '.join(SPACES)}")
     env = HybridEnv(task, max_steps=max_steps)
     return FlatActionWrapper(env) if space == "flat" else env
 
 
-def _rollout(task, policy, env, start: int, greedy: bool, rng, distances: Distances) -> _Run:
+def _rollout(
+    task: Task,
+    policy: Policy,
+    env: gym.Env,
+    start: int,
+    greedy: bool,
+    rng: np.random.Generator,
+    distances: Distances,
+) -> _Run:
     """One episode from ``start`` through the environment, judging each decision until the first bad one."""
     base = env.unwrapped
     groups: ActionGroups = base.groups
@@ -426,7 +439,7 @@ def _rollout(task, policy, env, start: int, greedy: bool, rng, distances: Distan
         visited.add(state)
 
 
-def _operator_of(action, groups: ActionGroups, n_operators: int) -> int | None:
+def _operator_of(action: Any, groups: ActionGroups, n_operators: int) -> int | None:
     """The ground operator an action names (None: none), a flat index or a group vector."""
     if action is None:
         return None
@@ -442,7 +455,19 @@ def _operator_of(action, groups: ActionGroups, n_operators: int) -> int | None:
     )
 
 
-def _judge(task, policy, sim, distances, observation, info, state, step, action, operator, applicable):
+def _judge(
+    task: Task,
+    policy: Policy,
+    sim: Simulator,
+    distances: Distances,
+    observation: np.ndarray,
+    info: dict,
+    state: int,
+    step: int,
+    action: Any,
+    operator: int | None,
+    applicable: bool,
+) -> BadDecision | None:
     """A BadDecision when ``operator`` is not one of the optimal operators in ``state``, else None."""
     here = distances.cost(state)
     optimal = []
@@ -477,13 +502,13 @@ def _last_line(error: Exception) -> str:
     return lines[-1] if lines else type(error).__name__
 
 
-def _plain(score) -> Score:
+def _plain(score: Any) -> Score:
     if isinstance(score, tuple | list | np.ndarray):
         return tuple(round(float(s), 6) for s in score)
     return round(float(score), 6)
 
 
-def _plain_action(action) -> int | list[int]:
+def _plain_action(action: Any) -> int | list[int]:
     vector = np.asarray(action)
     return int(vector.reshape(())) if vector.size == 1 and vector.ndim <= 1 else [int(v) for v in vector]
 
@@ -524,22 +549,24 @@ class CallablePolicy:
         self._scores = scores
         self._takes_rng = "rng" in inspect.signature(function).parameters
 
-    def _call(self, function, observation, info, state, **extra):
+    def _call(self, function: Callable, observation: np.ndarray, info: dict, state: int, **extra: Any) -> Any:
         return function(state, **extra) if self.inputs == "state" else function(observation, info, **extra)
 
-    def act(self, observation, info, state, greedy, rng):
+    def act(
+        self, observation: np.ndarray, info: dict, state: int, greedy: bool, rng: np.random.Generator
+    ) -> Any:
         return self._call(
             self.function, observation, info, state, **({"rng": rng} if self._takes_rng else {})
         )
 
-    def scores(self, observation, info, state):
+    def scores(self, observation: np.ndarray, info: dict, state: int) -> dict[int, Score] | None:
         if self._scores is None:
             return None
         found = self._call(self._scores, observation, info, state)
         return dict(found) if isinstance(found, Mapping) else dict(enumerate(np.asarray(found).tolist()))
 
 
-def as_policy(policy) -> Policy:
+def as_policy(policy: Any) -> Policy:
     """A :class:`Policy` as it is, or a callable wrapped in :class:`CallablePolicy`."""
     if all(hasattr(policy, name) for name in ("act", "scores", "space", "name")):
         return policy
@@ -557,7 +584,7 @@ class PlanPolicy:
     space = "flat"
     score = None
 
-    def __init__(self, task: Task, operators, name: str = "plan"):
+    def __init__(self, task: Task, operators: Sequence[int | None], name: str = "plan"):
         sim = simulator_of(task)
         self.name = name
         self.choice: dict[int, int] = {}
@@ -570,10 +597,12 @@ class PlanPolicy:
                 break
             state = sim.successor(state, op)
 
-    def act(self, observation, info, state, greedy, rng):
+    def act(
+        self, observation: np.ndarray, info: dict, state: int, greedy: bool, rng: np.random.Generator
+    ) -> Any:
         return self.choice.get(state)
 
-    def scores(self, observation, info, state):
+    def scores(self, observation: np.ndarray, info: dict, state: int) -> dict[int, Score] | None:
         return None
 
 
@@ -584,21 +613,23 @@ class AgentPolicy:
     space = "factored"
     score = "Q"
 
-    def __init__(self, agent, name: str = "hybrid agent"):
+    def __init__(self, agent: Any, name: str = "hybrid agent"):
         self.agent = agent
         self.name = name
 
-    def _q(self, observation):
+    def _q(self, observation: np.ndarray) -> np.ndarray:
         return self.agent.q_one(self.agent.encoder(observation))
 
-    def act(self, observation, info, state, greedy, rng):
+    def act(
+        self, observation: np.ndarray, info: dict, state: int, greedy: bool, rng: np.random.Generator
+    ) -> Any:
         chooser = self.agent.chooser
         mask = info["operator_mask"] if chooser.mask == "applicable" else None
         action = chooser.greedy(self._q(observation), chooser.allowed(mask))
         operator = self.agent.groups.decode(action)  # the agent's own groups, which may be the grounded ones
         return -1 if operator is None else operator
 
-    def scores(self, observation, info, state):
+    def scores(self, observation: np.ndarray, info: dict, state: int) -> dict[int, Score] | None:
         q, chooser, codes = self._q(observation), self.agent.chooser, self.agent.groups.operator_codes
         out = {}
         for op, code in enumerate(codes):
@@ -615,7 +646,7 @@ class SB3Policy:
     ``predict(deterministic=True)``; stochastic: a sample from its action distribution drawn with
     the check's generator (a DQN stays greedy). MaskablePPO gets the action masks."""
 
-    def __init__(self, model, task: Task, name: str = "sb3 model"):
+    def __init__(self, model: Any, task: Task, name: str = "sb3 model"):
         from gymnasium import spaces
 
         self.model = model
@@ -647,11 +678,11 @@ class SB3Policy:
             )
         self.codes = groups.operator_codes
 
-    def _masks(self, info) -> np.ndarray:
+    def _masks(self, info: dict) -> np.ndarray:
         mask = info["action_mask"]
         return np.asarray(mask, dtype=bool) if self.space == "flat" else np.concatenate(mask).astype(bool)
 
-    def _distribution(self, observation, info) -> list[np.ndarray]:
+    def _distribution(self, observation: np.ndarray, info: dict) -> list[np.ndarray]:
         """The action probabilities: one array (flat) or one per group (factored)."""
         import torch
 
@@ -667,7 +698,9 @@ class SB3Policy:
         parts = inner if isinstance(inner, list) else [inner]
         return [part.probs[0].cpu().numpy() for part in parts]
 
-    def act(self, observation, info, state, greedy, rng):
+    def act(
+        self, observation: np.ndarray, info: dict, state: int, greedy: bool, rng: np.random.Generator
+    ) -> Any:
         if greedy or self.is_dqn:
             extra = {"action_masks": self._masks(info)} if self.maskable else {}
             action, _ = self.model.predict(observation, deterministic=True, **extra)
@@ -678,7 +711,7 @@ class SB3Policy:
             chosen.append(int(rng.choice(len(p), p=p / p.sum())))
         return chosen[0] if self.space == "flat" else np.array(chosen)
 
-    def scores(self, observation, info, state):
+    def scores(self, observation: np.ndarray, info: dict, state: int) -> dict[int, Score] | None:
         parts = self._distribution(observation, info)
         if self.space == "flat":
             return {op: float(v) for op, v in enumerate(parts[0])}
@@ -697,7 +730,7 @@ class TorchScriptPolicy:
     space = "flat"
     score = "output"
 
-    def __init__(self, module, task: Task, name: str = "torchscript module", masked: bool = True):
+    def __init__(self, module: Any, task: Task, name: str = "torchscript module", masked: bool = True):
         import torch
 
         self.module = module
@@ -719,14 +752,16 @@ class TorchScriptPolicy:
                 hint="validate the module on the task it was written for",
             )
 
-    def _output(self, observation) -> np.ndarray:
+    def _output(self, observation: np.ndarray) -> np.ndarray:
         import torch
 
         with torch.no_grad():
             tensor = torch.as_tensor(np.asarray(observation, dtype=np.float32))[None]
             return self.module(tensor)[0].numpy().astype(np.float64)
 
-    def act(self, observation, info, state, greedy, rng):
+    def act(
+        self, observation: np.ndarray, info: dict, state: int, greedy: bool, rng: np.random.Generator
+    ) -> Any:
         output = self._output(observation)
         allowed = np.flatnonzero(info["operator_mask"]) if self.masked else np.arange(len(output))
         if not len(allowed):
@@ -737,7 +772,7 @@ class TorchScriptPolicy:
         p = np.exp(logits) / np.exp(logits).sum()
         return int(allowed[rng.choice(len(allowed), p=p)])
 
-    def scores(self, observation, info, state):
+    def scores(self, observation: np.ndarray, info: dict, state: int) -> dict[int, Score] | None:
         return {op: float(v) for op, v in enumerate(self._output(observation))}
 
 
@@ -789,7 +824,7 @@ def load_policy(path: str | Path, task: Task, run_loader: Callable | None = None
         if run_task.atom_names != task.atom_names or [op.name for op in run_task.operators] != [
             op.name for op in task.operators
         ]:
-            raise UsageError(
+            raise InputFileError(
                 f"the run in {p} was trained on {run_task.name}, whose atoms or operators differ from {task.name}'s",
                 hint="check the run on its own task: `hybrid check RUNDIR`",
             )
@@ -849,7 +884,7 @@ def render(result: Validation, failures: int = 3) -> str:
     where = f"{result.states:,} {'sampled' if result.sampled else 'reachable'} states"
     runs = f", {result.rollouts} rollouts each" if result.mode == "stochastic" else ""
 
-    def figure(name: str, value: float | None, interval) -> str:
+    def figure(name: str, value: float | None, interval: tuple[float, float] | None) -> str:
         if value is None:
             return ""
         span = f" [{interval[0]:.1%}, {interval[1]:.1%}]" if interval else ""
@@ -896,7 +931,7 @@ def render(result: Validation, failures: int = 3) -> str:
 
 
 # -- the command ---------------------------------------------------------------------------------
-def check_command(args, run_loader: Callable | None = None) -> int:
+def check_command(args: argparse.Namespace, run_loader: Callable | None = None) -> int:
     """``hybrid check --policy FILE DOMAIN [PROBLEM] [--objective NAME] [--rollouts N] [--json]``:
     the policy in FILE against the optimum, with the comparator's verdict on its plan from the
     initial state. ``run_loader``: a function of a run folder giving (its task, its agent). The

@@ -432,7 +432,7 @@ def test_a_run_folder_checked_with_policy_equals_hybrid_check_rundir(tmp_path, c
         assert ours["policy_check"][key] == pytest.approx(own["policy_check"][key])
     assert ours["policy_check"]["score"] == "Q"
     code = main(["check", "--policy", str(folder), "kitchen", "boil-water"])
-    assert code == 2 and "whose atoms or operators differ" in capsys.readouterr().err
+    assert code == 3 and "whose atoms or operators differ" in capsys.readouterr().err
 
 
 def test_action_costs_judge_by_cost_to_go():
