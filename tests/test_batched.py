@@ -324,3 +324,35 @@ def test_agents_with_a_target_network_lead_the_batch_and_results_keep_the_config
         single, _ = single_run(paper_task, config)
         for a, b in zip(weights(single.agent), weights(result.agent), strict=True):
             assert torch.equal(a, b)
+
+
+class RequestingOwn(MemoryLog):
+    """Makes its own StopRequest when its agent's second episode ends (a module's class: pickled)."""
+
+    def __init__(self, stop) -> None:
+        super().__init__()
+        self.stop = stop
+
+    def log(self, record: dict) -> None:
+        super().log(record)
+        if record["kind"] == "train" and record["episode"] == 2:
+            assert self.stop.request()
+
+
+def test_a_trainer_watches_its_own_stop_request_and_refuses_older_checkpoints(paper_task):
+    """A trainer given its own StopRequest stops on it (the process's SIGNALLED is not asked), and
+    a pickled trainer of another checkpoint format is refused on loading."""
+    from hybrid.learn.batched import SIGNALLED, StoppedAfterCheckpoint, StopRequest
+
+    stop = StopRequest()
+    config = TrainConfig(max_episode_steps=40, test_every=1, iterations=300, stop="none")
+    trainer = BatchedTrainer(paper_task, [config], loggers=[RequestingOwn(stop)], stop=stop)
+    saved = []
+    trainer.set_checkpoint(lambda t: saved.append(t.iteration), every=3600.0)
+    with pytest.raises(StoppedAfterCheckpoint):
+        trainer.run()
+    assert len(saved) == 1 and not stop.requested and not SIGNALLED.requested
+    assert stop.watching == SIGNALLED.watching == 0
+    state = trainer.__getstate__()
+    with pytest.raises(ValueError, match="older batched engine"):
+        BatchedTrainer.__new__(BatchedTrainer).__setstate__({**state, "format": 1})

@@ -8,8 +8,8 @@ import torch
 
 from hybrid.errors import UsageError
 from hybrid.learn import TrainConfig, train
+from hybrid.learn.memory import RankBasedReplay, UniformReplay
 from hybrid.learn.nets import FactoredQNetwork
-from hybrid.learn.replay import RankBasedReplay, UniformReplay
 from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
 from hybrid.model import load_task
 from tests.conftest import project_paths
@@ -224,7 +224,7 @@ def test_double_dqn_evaluates_the_online_choice_with_the_source():
 
 def _four_transitions(n_inputs: int, actions: np.ndarray, used: np.ndarray):
     """A replay batch of four equal transitions (reward 1, not terminal, weight 1)."""
-    from hybrid.learn.replay import Batch
+    from hybrid.learn.memory import Batch
 
     return Batch(
         np.ones((4, n_inputs), np.uint8),
@@ -332,10 +332,10 @@ def test_checkpoint_round_trip(corridor, tmp_path):
 
 
 def test_registries_agree_with_the_config():
-    from hybrid.learn import config, nets, replay
+    from hybrid.learn import config, memory, nets
     from hybrid.model import encode
 
-    assert tuple(replay.MEMORIES) == config.MEMORIES
+    assert tuple(memory.MEMORIES) == config.MEMORIES
     assert set(encode.GROUP_VALUES) == set(config.GROUP_VALUES)
     assert set(nets.NETWORKS) == set(config.NETWORKS)
 
@@ -542,7 +542,7 @@ def test_demonstrations_are_optimal_plans_reference_first(corridor):
     from hybrid.learn.agent import Agent
     from hybrid.learn.demos import add_demonstrations, demonstration_plans
     from hybrid.learn.dqn import environment_for
-    from hybrid.learn.replay import UniformReplay
+    from hybrid.learn.memory import UniformReplay
     from hybrid.planning.exact import explore
     from hybrid.sim import simulator_of
 

@@ -2,7 +2,7 @@
 
 ``train(task, TrainConfig(...))`` runs one agent (:mod:`hybrid.learn.dqn`, top to bottom); its
 parts live once each: the factored Q-networks (:mod:`~hybrid.learn.nets`), replay memories
-(:mod:`~hybrid.learn.replay`), learning targets (:mod:`~hybrid.learn.targets`), action choice and
+(:mod:`~hybrid.learn.memory`), learning targets (:mod:`~hybrid.learn.targets`), action choice and
 masks (:mod:`~hybrid.learn.policy`), run folders (:mod:`~hybrid.learn.runs`) and the policy check
 against exact distances (:mod:`~hybrid.learn.check`).
 """

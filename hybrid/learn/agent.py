@@ -16,8 +16,8 @@ import numpy as np
 import torch
 
 from hybrid.learn.config import TrainConfig
+from hybrid.learn.memory import Batch
 from hybrid.learn.nets import build_network
-from hybrid.learn.replay import Batch
 from hybrid.learn.targets import GroupIndex, loss_and_priorities, margin_loss, next_state_values, td_errors
 from hybrid.model.encode import ActionGroups
 from hybrid.model.task import Task

@@ -19,7 +19,7 @@ Each agent is what :func:`hybrid.learn.dqn.train` would train with the same :cla
 * replay: per-agent ring memories stored side by side (states packed into words, so K large memories
   fit); uniform draws use each agent's generator as :class:`UniformReplay` does; rank-based PER draws
   each agent's strata, ranks and importance weights as :meth:`RankBasedReplay.sample` does and keeps
-  each agent's binary heap with the same code (:class:`~hybrid.learn.replay.RankHeap`, compiled by
+  each agent's binary heap with the same code (:class:`~hybrid.learn.memory.RankHeap`, compiled by
   numba; heap updates are sequential within an agent, so they run agent by agent);
 * denormals: flushed to zero during the run unless ``flush_denormal=False`` (see :func:`train_batched`);
 * test episodes, stop rules and logs: an agent's stacked weights are copied into its ``Agent`` and
@@ -37,7 +37,6 @@ mean estimate are refused with a :class:`UsageError`.
 
 from __future__ import annotations
 
-import random
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -50,16 +49,15 @@ from hybrid.errors import UsageError
 from hybrid.learn.agent import Agent
 from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
-from hybrid.learn.episodes import EpisodeBook, TrainResult
+from hybrid.learn.episodes import EpisodeBook, TrainingStarts, TrainResult
+from hybrid.learn.memory import RankHeap, StackedReplay
 from hybrid.learn.nets import denormals_flushed, stacked_forward
 from hybrid.learn.reference import References, environment_for
-from hybrid.learn.replay import RankHeap, StackedReplay
 from hybrid.learn.runs import Logger, NullRun
 from hybrid.learn.schedules import beta_at, epsilon_at
 from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
 from hybrid.model.encode import packed_to_vectors
 from hybrid.model.task import Task
-from hybrid.sim import simulator_of
 from hybrid.vector import HybridVectorEnv
 
 # fields that must be equal within one batch: the network's shape, what one batched step shares
@@ -81,23 +79,43 @@ ENV_FIELDS = ("reward",)
 
 
 class StoppedAfterCheckpoint(SystemExit):
-    """Raised out of :meth:`BatchedTrainer.run` once it has saved its checkpoint after
-    :func:`request_checkpoint_stop`. A SystemExit, so that a process pool's worker exits with it
+    """Raised out of :meth:`BatchedTrainer.run` once it has saved its checkpoint after its
+    :class:`StopRequest` was made. A SystemExit, so that a process pool's worker exits with it
     (quietly, with the code) rather than report it as its task's error."""
 
 
 # the exit code of StoppedAfterCheckpoint: 128 + SIGTERM, the signal that asks for it in a study's workers
 STOPPED_AFTER_CHECKPOINT = 143
-_stop = {"requested": False, "looping": 0}  # this process's stop request; trainers in a checkpointing loop
+
+
+class StopRequest:
+    """A request that the trainers watching it save their checkpoint at the end of their current
+    iteration and stop (:class:`StoppedAfterCheckpoint`). A trainer watches its request while it
+    loops with a checkpoint set. :meth:`request` only sets a flag, so a signal handler may call it."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.watching = 0  # trainers looping with a checkpoint set
+
+    def request(self) -> bool:
+        """Ask the watching trainers to stop; False when none watches (nothing would be saved,
+        nothing is asked, and the caller may stop at once)."""
+        self.requested = self.watching > 0
+        return self.requested
+
+    def answered(self) -> None:
+        self.requested = False
+
+
+# The request this process's signal handlers make (a study worker's SIGTERM,
+# hybrid.study.executors): a trainer watches it unless it is given its own StopRequest. A signal
+# handler reaches nothing but the module it finds, so this one object is process-wide.
+SIGNALLED = StopRequest()
 
 
 def request_checkpoint_stop() -> bool:
-    """Ask every :class:`BatchedTrainer` looping in this process with a checkpoint set to save it
-    at the end of its current iteration and stop (:class:`StoppedAfterCheckpoint`). Safe to call
-    from a signal handler (it only sets a flag). False when no such trainer is looping: nothing
-    would be saved, nothing is asked, and the caller may stop at once."""
-    _stop["requested"] = _stop["looping"] > 0
-    return _stop["requested"]
+    """:meth:`StopRequest.request` on :data:`SIGNALLED` (what a study worker's SIGTERM calls)."""
+    return SIGNALLED.request()
 
 
 def batch_key(config: TrainConfig) -> tuple:
@@ -207,14 +225,13 @@ class _AgentState:
     config: TrainConfig
     agent: Agent
     rng: np.random.Generator
-    walker: random.Random | None
+    starts: TrainingStarts  # where its training episodes start
     env_index: int  # which vector environment
     copy: int  # which copy of it
     book: EpisodeBook  # its episodes, tests, stop rules and result
     episode_reward: float = 0.0
     steps: int = 0
     result: TrainResult | None = None
-    start_pool: list[int] | None = None
     number: int = 0  # its place in the trainer's configurations
 
 
@@ -274,6 +291,10 @@ class _Stacked:
         return moved
 
 
+# what a pickled BatchedTrainer says it is; one of another format is refused on loading
+CHECKPOINT_FORMAT = 2
+
+
 class BatchedTrainer:
     """One batch of compatible agents (see the module docstring); :meth:`run` trains them."""
 
@@ -288,8 +309,12 @@ class BatchedTrainer:
         finished: Callable[[int, TrainResult], None] | None = None,
         on_progress: Callable[[int], None] | None = None,
         progress_every: float = 30.0,
+        stop: StopRequest | None = None,
     ):
+        """``stop``: the request the trainer watches while it loops with a checkpoint set
+        (default :data:`SIGNALLED`, this process's signal handlers')."""
         self.started = time.perf_counter()
+        self.stop = stop if stop is not None else SIGNALLED
         self.finished = finished
         self.on_progress = on_progress
         self.progress_every = progress_every
@@ -344,11 +369,9 @@ class BatchedTrainer:
         pools: dict = {}  # seed -> StartStates, found once per seed
         for k in order:
             config = configs[k]
-            # exactly train's construction order: the torch.Generator, the numpy Generator, the walker
+            # train's construction: the torch.Generator, the numpy Generator, the starts
             generator = torch.Generator().manual_seed(config.seed)
             rng = np.random.default_rng(config.seed)
-            walker = random.Random(int(rng.integers(2**31))) if config.starts == "random" else None
-            start_pool = None
             pool = (config.seed, config.check_sample)
             if (config.starts == "reachable" or config.stop == "optimal-policy") and pool not in pools:
                 from hybrid.learn.check import start_states
@@ -356,16 +379,13 @@ class BatchedTrainer:
                 pools[pool] = start_states(
                     task, sample=config.check_sample, seed=config.seed
                 )  # as train does
-            if config.starts == "reachable":  # the policy check's start states
-                start_pool = pools[pool].states
+            starts = TrainingStarts(task, config, rng, pools[pool].states if pool in pools else None)
             test_env = environment_for(task, config)
             agent = Agent(task, test_env.groups, config, generator)
             checker = stop_rule_checker(task, config, found=pools.get(pool))
             log = loggers[k] if loggers is not None else NullRun()
             book = EpisodeBook(config, references, log, test_env, checker)
-            self.agents.append(
-                _AgentState(config, agent, rng, walker, *placement[k], book, start_pool=start_pool, number=k)
-            )
+            self.agents.append(_AgentState(config, agent, rng, starts, *placement[k], book, number=k))
         prototype = self.agents[0].agent
         if not prototype.network.stackable:
             raise UsageError(
@@ -605,15 +625,7 @@ class BatchedTrainer:
         by_env: dict[int, dict[int, int | None]] = {}
         for i in ks:
             a = self.agents[i]
-            start = None
-            if a.walker is not None:
-                start = simulator_of(self.task).random_walk(
-                    a.walker, a.walker.randint(0, a.config.start_walk)
-                )[-1]
-                start = None if self.task.goal_reached(start) else start
-            elif a.start_pool:
-                start = a.start_pool[int(a.rng.integers(len(a.start_pool)))]
-            by_env.setdefault(a.env_index, {})[a.copy] = start
+            by_env.setdefault(a.env_index, {})[a.copy] = a.starts.next(a.rng)
             a.episode_reward, a.steps = 0.0, 0
         for env_index, starts in by_env.items():
             env = self.envs[env_index]
@@ -653,7 +665,8 @@ class BatchedTrainer:
         iteration = self.iteration
         checkpointed_at = time.perf_counter()
         looping = self.checkpoint is not None
-        _stop["looping"] += looping
+        stop = self.stop
+        stop.watching += looping
         try:
             while self.agents:
                 k = len(self.agents)
@@ -718,13 +731,13 @@ class BatchedTrainer:
                 if (
                     self.checkpoint is not None
                     and self.agents
-                    and (_stop["requested"] or time.perf_counter() - checkpointed_at >= self.checkpoint_every)
+                    and (stop.requested or time.perf_counter() - checkpointed_at >= self.checkpoint_every)
                 ):
                     self._report_progress()  # what the checkpoint holds is reported
                     self.checkpoint(self)
                     checkpointed_at = time.perf_counter()
-                    if _stop["requested"]:
-                        _stop["requested"] = False  # answered
+                    if stop.requested:
+                        stop.answered()
                         raise StoppedAfterCheckpoint(STOPPED_AFTER_CHECKPOINT)
         except KeyboardInterrupt:
             for i in range(len(self.agents)):
@@ -732,7 +745,7 @@ class BatchedTrainer:
                     self.agents[i].book.stopped = "interrupted"
                     self._finish(i, iteration)
         finally:
-            _stop["looping"] -= looping
+            stop.watching -= looping
             bar.close()
         loop_seconds = time.perf_counter() - self.loop_started
         seconds = time.perf_counter() - self.started
@@ -760,8 +773,9 @@ class BatchedTrainer:
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         now = time.perf_counter()
-        # the callbacks belong to the process that trains; the clocks are kept as elapsed seconds
-        state.update(finished=None, on_progress=None, checkpoint=None)
+        # the callbacks and the stop request belong to the process that trains; the clocks are
+        # kept as elapsed seconds
+        state.update(finished=None, on_progress=None, checkpoint=None, stop=None, format=CHECKPOINT_FORMAT)
         state["started"] = now - self.started
         state["loop_started"] = now - getattr(self, "loop_started", now)
         state["_reported_at"] = 0.0
@@ -769,8 +783,11 @@ class BatchedTrainer:
         return state
 
     def __setstate__(self, state: dict) -> None:
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError("a checkpoint of an older batched engine, which this one cannot resume")
         now = time.perf_counter()
         state = dict(state)
+        state["stop"] = SIGNALLED
         state["started"] = now - state["started"]
         state["loop_started"] = now - state["loop_started"]
         state["_reported_at"] = now
@@ -784,11 +801,13 @@ class BatchedTrainer:
         on_progress: Callable[[int], None] | None = None,
         progress_every: float = 30.0,
         keep_numbers: set[int] | None = None,
+        stop: StopRequest | None = None,
     ) -> None:
         """Reattach the callbacks of an unpickled trainer (``finished`` gets the agents' numbers,
         their places in the configurations it was made with); ``keep_numbers``: train only these
-        agents on (the others leave the batch unfinished)."""
+        agents on (the others leave the batch unfinished); ``stop``: the request to watch."""
         self.finished, self.on_progress, self.progress_every = finished, on_progress, progress_every
+        self.stop = stop if stop is not None else SIGNALLED
         if keep_numbers is not None:
             keep = [i for i, a in enumerate(self.agents) if a.number in keep_numbers]
             if len(keep) < len(self.agents) and keep:

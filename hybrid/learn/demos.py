@@ -67,7 +67,7 @@ def add_demonstrations(memory, env, agent, plans: list[tuple[int, list[int]]]) -
 def kept_demonstrations(env, agent, plans: list[tuple[int, list[int]]]):
     """A uniform memory holding exactly the plans' transitions (what ``demo_batch`` draws from);
     None when the plans have no step (a goal the planner found unreachable, or holding already)."""
-    from hybrid.learn.replay import UniformReplay
+    from hybrid.learn.memory import UniformReplay
 
     steps = sum(len(operators) for _, operators in plans)
     if not steps:

@@ -14,7 +14,6 @@ with a new episode from the point of interruption.
 
 from __future__ import annotations
 
-import random
 import time
 from pathlib import Path
 
@@ -26,7 +25,15 @@ from hybrid.errors import UsageError
 from hybrid.learn.agent import Agent
 from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
-from hybrid.learn.episodes import Episode, EpisodeBook, TrainResult, greedy_episode, state_values
+from hybrid.learn.episodes import (
+    Episode,
+    EpisodeBook,
+    TrainingStarts,
+    TrainResult,
+    greedy_episode,
+    state_values,
+)
+from hybrid.learn.memory import MEMORIES
 from hybrid.learn.reference import (
     References,
     environment_for,
@@ -34,11 +41,9 @@ from hybrid.learn.reference import (
     plan_return,
     reference_plan,
 )
-from hybrid.learn.replay import MEMORIES
 from hybrid.learn.runs import NullRun, RunFolder, RunLog, load_checkpoint, read_json
 from hybrid.learn.schedules import beta_at, epsilon_at
 from hybrid.model.task import Task
-from hybrid.sim import simulator_of
 
 # the learner's parts that callers have long imported from here (they live in their own modules)
 __all__ = [
@@ -93,14 +98,12 @@ def _train(task, config, out, resume, progress, source, pause_at, log, reference
     references = references if references is not None else References(task)
     generator = torch.Generator().manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
-    walker = random.Random(int(rng.integers(2**31))) if config.starts == "random" else None
-    start_pool = found = None
+    found = None
     if config.starts == "reachable" or config.stop == "optimal-policy":
         from hybrid.learn.check import start_states
 
         found = start_states(task, sample=config.check_sample, seed=config.seed)  # once for both uses
-    if config.starts == "reachable":  # the policy check's start states
-        start_pool = found.states
+    starts = TrainingStarts(task, config, rng, found.states if found is not None else None)
     agent = Agent(task, env.groups, config, generator)
     memory_class = MEMORIES[config.memory]
     memory_options = (
@@ -126,9 +129,9 @@ def _train(task, config, out, resume, progress, source, pause_at, log, reference
         with np.load(Path(out) / "replay.npz") as replay_state:
             memory.load_state_dict(dict(replay_state))
         rng.bit_generator.state = trainer["rng"]
-        if walker is not None:
+        if starts.walker is not None:
             version, internal, gauss = trainer["walker"]
-            walker.setstate((version, tuple(internal), gauss))
+            starts.walker.setstate((version, tuple(internal), gauss))
         iteration = trainer["iteration"]
         book.load_state_dict(trainer)
         run.truncate_metrics(iteration)
@@ -153,7 +156,7 @@ def _train(task, config, out, resume, progress, source, pause_at, log, reference
             "iteration": iteration,
             **book.state_dict(),
             "rng": rng.bit_generator.state,
-            "walker": walker.getstate() if walker is not None else None,
+            "walker": starts.walker.getstate() if starts.walker is not None else None,
         }
         run.save_checkpoint(agent.state_dict(), trainer, memory.state_dict())
 
@@ -171,12 +174,7 @@ def _train(task, config, out, resume, progress, source, pause_at, log, reference
     loop_started = time.perf_counter()
     try:
         while iteration < config.iterations:
-            start = None
-            if walker is not None:  # exploring starts: the end of a random walk, unless it is a goal
-                start = simulator_of(task).random_walk(walker, walker.randint(0, config.start_walk))[-1]
-                start = None if task.goal_reached(start) else start
-            elif start_pool:
-                start = start_pool[int(rng.integers(len(start_pool)))]
+            start = starts.next(rng)
             observation, info = env.reset(options=None if start is None else {"state": start})
             encoded = agent.encoder(observation)
             episode_return, steps, done = 0.0, 0, False

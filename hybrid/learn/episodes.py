@@ -1,4 +1,4 @@
-"""Episodes and what a run makes of them: test episodes, stop rules, the result (the episode book).
+"""Episodes and what a run makes of them: where they start, test episodes, stop rules, the result.
 
 Both engines (one agent, :mod:`hybrid.learn.dqn`; K agents, :mod:`hybrid.learn.batched`) end an
 agent's training episode with :meth:`EpisodeBook.end_episode`: it logs the train record, runs the
@@ -6,10 +6,12 @@ greedy test episode from the initial state every ``test_every`` episodes (:func:
 with its record and the Q estimates along the reference plan, keeps the first success and the
 first optimal test, and applies the stop rules (first-optimal, first-success, optimal-policy, the
 iteration cap). :meth:`EpisodeBook.result` turns the account into the run's :class:`TrainResult`.
+:class:`TrainingStarts` says where each training episode starts (``TrainConfig.starts``).
 """
 
 from __future__ import annotations
 
+import random
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from typing import TYPE_CHECKING
@@ -20,6 +22,7 @@ from hybrid.env import HybridEnv
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.runs import Logger
 from hybrid.model.task import Task
+from hybrid.sim import simulator_of
 
 if TYPE_CHECKING:
     from hybrid.learn.agent import Agent
@@ -113,6 +116,29 @@ def state_values(agent: Agent, env: HybridEnv, states: list[int]) -> dict[str, l
     q = agent.q_values(inputs)
     action_group = q[:, agent.network.group_slices[0]]
     return {"global": q.max(axis=1).round(5).tolist(), "local": action_group.max(axis=1).round(5).tolist()}
+
+
+class TrainingStarts:
+    """Where an agent's training episodes start (``TrainConfig.starts``): the initial state (None),
+    the end of a random walk of up to ``start_walk`` applicable steps from it (its own
+    ``random.Random``, seeded from the agent's generator; the initial state where the walk ends at
+    a goal), or a state drawn with the agent's generator from ``pool`` (the policy check's start
+    states). Test episodes always start at the initial state."""
+
+    def __init__(self, task: Task, config: TrainConfig, rng: np.random.Generator, pool: list[int] | None):
+        self.task = task
+        self.start_walk = config.start_walk
+        self.walker = random.Random(int(rng.integers(2**31))) if config.starts == "random" else None
+        self.pool = pool if config.starts == "reachable" else None
+
+    def next(self, rng: np.random.Generator) -> int | None:
+        """The next training episode's start state (None: the initial state)."""
+        if self.walker is not None:
+            walk = simulator_of(self.task).random_walk(self.walker, self.walker.randint(0, self.start_walk))
+            return None if self.task.goal_reached(walk[-1]) else walk[-1]
+        if self.pool:
+            return self.pool[int(rng.integers(len(self.pool)))]
+        return None
 
 
 class EpisodeBook:

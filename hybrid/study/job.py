@@ -133,6 +133,7 @@ def execute_batch(
     checkpoint_every: float = 600.0,
     wanted: set[str] | None = None,
     resumed: Callable[[int], None] | None = None,
+    stop=None,
 ) -> list[dict]:
     """Train runs of one task that share a network shape (one :func:`~hybrid.learn.batched.batch_key`)
     as one computation (:class:`~hybrid.learn.batched.BatchedTrainer`); the rows equal
@@ -147,7 +148,8 @@ def execute_batch(
     numbers an uninterrupted batch gives. Both files go when the batch is done. ``wanted``: the
     keys still needed (a resumed batch trains and gives only these; None: all). ``resumed(n)``: on
     going on from a checkpoint, before any progress, the agent-iterations that the runs it trains
-    on had done when it was saved."""
+    on had done when it was saved. ``stop``: the :class:`~hybrid.learn.batched.StopRequest` the
+    batch watches while it checkpoints (default: the process's signal handlers')."""
     import torch
 
     from hybrid.domains import resolve
@@ -201,6 +203,7 @@ def execute_batch(
         trainer.resume(
             finished=finished,
             on_progress=progress,
+            stop=stop,
             keep_numbers={
                 i for i, run in enumerate(runs) if rows[i] is None and (wanted is None or run.key in wanted)
             },
@@ -217,6 +220,7 @@ def execute_batch(
             references=references,
             finished=finished,
             on_progress=progress,
+            stop=stop,
         )
     if path is not None:
         import dataclasses
