@@ -190,6 +190,7 @@ class Distances:
         self.space = space
         self._costs = dict(space.cost_distances) if space is not None else {}
         self._lengths = dict(space.distances) if space is not None else {}
+        self.plans: dict[int, tuple[int, ...]] = {}  # A*'s optimal plans from the states it searched
 
     def cost(self, state: int) -> int | None:
         if state not in self._costs:
@@ -199,6 +200,8 @@ class Distances:
                 return None  # not reachable from the initial state: no policy gets there
             result = astar(self.task, start=state)
             self._costs[state] = result.cost if result.plan is not None else None
+            if result.plan is not None:
+                self.plans[state] = tuple(result.plan)
             if result.plan is not None and self.task.unit_costs:
                 self._lengths[state] = len(result.plan)
         return self._costs[state]
@@ -217,6 +220,11 @@ class Starts:
     sampled: bool
     dead_ends: int
     distances: Distances
+
+    @property
+    def plans(self) -> tuple[tuple[int, ...], ...] | None:
+        """Sampled only: A*'s optimal plan from each start state (demonstrations may reuse them)."""
+        return tuple(self.distances.plans[s] for s in self.states) if self.sampled else None
 
 
 def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed: int = 0) -> Starts:

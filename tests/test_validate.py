@@ -27,6 +27,7 @@ from hybrid.validate import (
     check_policy,
     load_policy,
     render,
+    start_states,
     wilson_interval,
 )
 
@@ -484,6 +485,9 @@ def test_a_large_task_is_checked_on_the_sample_hybrid_check_draws(task, space):
     assert result.sampled and result.states == len(theirs.states) == 30
     assert [task.state_from_atoms(s.state) for s in result.per_state] == theirs.states
     assert [s.optimal_length for s in result.per_state] == theirs.distances
+    ours = start_states(task, max_states=50, sample=30, seed=3)
+    assert [list(plan) for plan in ours.plans] == theirs.plans  # what learn/check.py hands the demonstrations
+    assert start_states(task).plans is None
     assert result.optimal == 1.0 and result.optimal_interval == pytest.approx(wilson_interval(30, 30))
 
 
