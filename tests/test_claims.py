@@ -201,6 +201,24 @@ def test_a_study_process_killed_mid_run_leaves_its_run_to_the_next(tmp_path):
     assert not _claims(store)
 
 
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["sigterm", "ctrl-c"])
+def test_an_interrupted_study_releases_its_claims(tmp_path, signum):
+    """SIGTERM (or Ctrl-C) while a run trains, under a lease of 10 minutes: the process exits 130
+    and its claims are gone from the store at once, for the next process to take."""
+    study, store = tiny_file(tmp_path, cap=3000), tmp_path / "stopped.sqlite"
+    process = _start(_study(study, store, "--workers", "1", "--lease", "600"))
+    try:
+        _wait_for(lambda: len(_claims(store)) >= 1, 240, "a claim")
+        process.send_signal(signum)
+        _, err = process.communicate(timeout=120)
+    finally:
+        process.kill()
+        process.wait()
+    assert process.returncode == 130, err
+    assert "hybrid: interrupted;" in err and "Traceback" not in err
+    assert not _claims(store)
+
+
 @pytest.mark.slow
 def test_a_frozen_process_loses_its_claim_when_its_lease_ends(tmp_path):
     """SIGSTOP to a study process and its worker: alive, but its heartbeat no longer renews. While

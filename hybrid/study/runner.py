@@ -104,9 +104,9 @@ def run_study(
     if limit is not None:
         todo = todo[:limit]
     if status is not None:
-        elsewhere = f", {len(held)} being trained by other processes" if held else ""
+        others_text = f", {len(held)} being trained by other processes" if held else ""
         status(
-            f"{spec.name}: {stored_before}/{len(runs)} runs stored{elsewhere}; training {len(todo)} now "
+            f"{spec.name}: {stored_before}/{len(runs)} runs stored{others_text}; training {len(todo)} now "
             f"(executor {executor.name})"
         )
     started = last_status = time.perf_counter()
