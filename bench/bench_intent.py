@@ -1,15 +1,20 @@
-"""Benchmark intention detection: the paper's Table 2 and Fig. 4 on VEIL-500, and the built-in corpus.
+"""Benchmark intention detection: the paper's Table 2 and Fig. 4 on VEIL-500, and the built-in corpus,
+with folds grouped by text, and the scope gate's refusals.
 
-    .venv/bin/python bench/bench_intent.py [--corpus PATH] [--seeds N]
+    nice -n 10 .venv/bin/python bench/bench_intent.py [--corpus PATH] [--seeds N]
 
 VEIL-500 is read from --corpus, else $HYBRID_VEIL500, else ../shared/data/veil500 beside the
-project; without it only the built-in kitchen corpus is measured. For each corpus: stratified
-5-fold cross-validation with seed 0 of every model (train / validation / test accuracy, macro-F1,
-the confusion matrix summed over the test folds), VEIL-500's environment split (train 1-8, test
-9 and 10), and the 5-fold test accuracy of the networks and the TF-IDF model for seeds 0..N-1 (how
-much the fold draw moves the numbers). Writes bench/results/intent.json (aggregate numbers only:
-no corpus text), docs/img/intent-confusion-*.png and the table section of docs/intent.md
-(--docs-only: only that section, from the results file).
+project; without it only the built-in kitchen corpus is measured. For each corpus: 5-fold
+cross-validation of every model with folds grouped by text (the headline: no instruction in a
+training and a test fold) and not grouped (as the paper's likely were), for fold seeds 0..N-1
+(median and interquartile range of the test accuracy), the seed-0 table (train / validation /
+test accuracy, macro-F1, the confusion matrix summed over the grouped test folds), VEIL-500's
+environment split (train 1-8, test 9 and 10); and the pipeline's first stage on in-scope texts
+held out (grouped folds: the scope gate's and the classifier threshold's false refusals) and on
+the 100 out-of-scope requests of tests/data/out_of_scope.txt (the share refused). Writes
+bench/results/intent.json (aggregate numbers only: no corpus text), docs/img/intent-confusion-*.png,
+the table section of docs/intent.md and the intent section of docs/benchmarks.md (--docs-only:
+only those sections, from the results file).
 """
 
 from __future__ import annotations
@@ -28,43 +33,120 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_foundation import veil500_folder  # noqa: E402
+from bench_foundation import write_docs as write_section  # noqa: E402
 
 from hybrid.intent.corpora import Corpus, builtin_corpus, read_veil500  # noqa: E402
-from hybrid.intent.evaluate import cross_validate, environment_split, plot_confusion  # noqa: E402
+from hybrid.intent.evaluate import (  # noqa: E402
+    cross_validate,
+    environment_split,
+    plot_confusion,
+    scope_cross_validate,
+    text_key,
+)
+from hybrid.intent.models import BagOfWordsNetwork  # noqa: E402
+from hybrid.intent.scope import ScopeGate  # noqa: E402
+from hybrid.pipeline import THRESHOLD  # noqa: E402
 from hybrid.registry import INTENT_MODELS, intent_models  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "intent.json"
 DOCS = ROOT / "docs" / "intent.md"
 IMAGES = ROOT / "docs" / "img"
-TARGETS = {"mlp": 0.896, "perceptron_paper": 0.8574, "best": 0.93}
+TARGETS = {"mlp": 0.896, "perceptron_paper": 0.8574, "best_grouped": 0.93, "out_of_scope_refused": 0.95}
 PAPER = {"mlp": (89.57, 4.27), "perceptron": (85.74, None)}
-SEEDED = ["mlp", "perceptron", "tfidf"]
+
+
+OUT_OF_SCOPE = ROOT / "tests" / "data" / "out_of_scope.txt"
+
+
+OUT_OF_SCOPE_FRESH = ROOT / "tests" / "data" / "out_of_scope_fresh.txt"
+
+
+def out_of_scope_requests(path: Path = OUT_OF_SCOPE) -> list[str]:
+    lines = path.read_text(encoding="utf-8").splitlines()
+    return [line.strip() for line in lines if line.strip() and not line.startswith("#")]
+
+
+def refusals(network: BagOfWordsNetwork, gate: ScopeGate, requests: list[str]) -> dict:
+    by_gate = [not gate.judge(text).in_scope for text in requests]
+    by_threshold = [bool(row.max() < THRESHOLD) for row in network.predict_proba(requests)]
+    return {
+        "requests": len(requests),
+        "refused_by_gate": sum(by_gate) / len(requests),
+        "refused_by_threshold": sum(by_threshold) / len(requests),
+        "refused": sum(a or b for a, b in zip(by_gate, by_threshold, strict=True)) / len(requests),
+    }
+
+
+def spread(values: list[float]) -> dict:
+    q1, median, q3 = np.percentile(values, [25, 50, 75])
+    return {"median": float(median), "q1": float(q1), "q3": float(q3), "values": values}
+
+
+def scope(corpus: Corpus, seeds: int) -> dict:
+    """The pipeline's first stage (the MLP at the pipeline's threshold and the scope gate) on
+    held-out in-scope texts and on the out-of-scope list."""
+    started = time.perf_counter()
+    held_out = scope_cross_validate(corpus, INTENT_MODELS["mlp"], folds=5, seed=0, threshold=THRESHOLD)
+    gate_only = [  # the gate alone needs no network: every fold seed
+        scope_cross_validate(corpus, INTENT_MODELS["majority"], folds=5, seed=seed).refused_by_gate
+        for seed in range(seeds)
+    ]
+    network = BagOfWordsNetwork().fit(corpus.texts, corpus.objectives, seed=0)
+    gate = ScopeGate().fit(corpus.texts, corpus.objectives, seed=0)
+    print(f"  scope: {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
+    return {
+        "threshold": THRESHOLD,
+        "min_cue_share": gate.min_cue_share,
+        "cues": len(gate.cues),
+        "held_out": vars(held_out),
+        "gate_false_refusals_by_seed": spread(gate_only),
+        "out_of_scope": refusals(network, gate, out_of_scope_requests()),
+        "out_of_scope_fresh": refusals(network, gate, out_of_scope_requests(OUT_OF_SCOPE_FRESH)),
+    }
 
 
 def measure(corpus: Corpus, slug: str, seeds: int) -> dict:
     print(f"{corpus.name}: {len(corpus.samples)} samples", file=sys.stderr, flush=True)
-    scores = []
+    grouped, ungrouped, by_seed = [], [], {}
     for name in INTENT_MODELS:
         started = time.perf_counter()
-        scores.extend(cross_validate(corpus, intent_models([name]), folds=5, seed=0))
-        print(f"  {name}: {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
-    models = {s.model: s.summary() for s in scores}
-    best = max(scores, key=lambda s: models[s.model]["test_mean"])
+        runs: dict[str, list[float]] = {"grouped": [], "ungrouped": []}
+        for seed in range(seeds):
+            for kind, out in (("grouped", grouped), ("ungrouped", ungrouped)):
+                (s,) = cross_validate(
+                    corpus, intent_models([name]), folds=5, seed=seed, grouped=kind == "grouped"
+                )
+                if seed == 0:
+                    out.append(s)
+                runs[kind].append(s.summary()["test_mean"])
+        by_seed[name] = {kind: spread(values) for kind, values in runs.items()}
+        print(
+            f"  {name}: {time.perf_counter() - started:.1f} s; grouped {np.round(runs['grouped'], 4).tolist()}, "
+            f"ungrouped {np.round(runs['ungrouped'], 4).tolist()}",
+            file=sys.stderr,
+            flush=True,
+        )
+    models = {s.model: s.summary() for s in grouped}
+    best = max(grouped, key=lambda s: by_seed[s.model]["grouped"]["median"])
     figures = {}
-    for s in {best.model: best, "mlp": next(x for x in scores if x.model == "mlp")}.values():
+    for s in {best.model: best, "mlp": next(x for x in grouped if x.model == "mlp")}.values():
         path = IMAGES / f"intent-confusion-{slug}-{s.model}.png"
-        plot_confusion(s, str(path), f"{corpus.name}, {s.model}: 5 test folds summed")
+        plot_confusion(s, str(path), f"{corpus.name}, {s.model}: 5 test folds grouped by text, summed")
         figures[s.model] = str(path.relative_to(ROOT))
     out = {
         "corpus": corpus.name,
         "samples": len(corpus.samples),
+        "distinct_texts": len({text_key(text) for text in corpus.texts}),
         "objectives": list(corpus.labels),
         "counts": corpus.counts,
         "unit": "fraction",
+        "grouping": "by text",
         "models": models,
+        "ungrouped": {s.model: s.summary() for s in ungrouped},
+        "test_by_seed": by_seed,
         "best": best.model,
         "confused": {
-            s.model: [list(cell) for cell in s.confused_pairs(6)] for s in scores if s.model != "majority"
+            s.model: [list(cell) for cell in s.confused_pairs(6)] for s in grouped if s.model != "majority"
         },
         "figures": figures,
     }
@@ -72,16 +154,7 @@ def measure(corpus: Corpus, slug: str, seeds: int) -> dict:
         split = environment_split(corpus, INTENT_MODELS, seed=0)
         out["environment_split"] = {s.model: s.summary() for s in split}
         out["environment_split_sizes"] = [len(part) for part in corpus.environment_split()]
-    by_seed: dict[str, list[float]] = {}
-    for name in SEEDED:
-        by_seed[name] = [models[name]["test_mean"]]
-        for seed in range(1, seeds):
-            (s,) = cross_validate(corpus, intent_models([name]), folds=5, seed=seed)
-            by_seed[name].append(s.summary()["test_mean"])
-        print(
-            f"  {name} over {seeds} seeds: {np.round(by_seed[name], 4).tolist()}", file=sys.stderr, flush=True
-        )
-    out["test_mean_by_seed"] = by_seed
+    out["scope"] = scope(corpus, seeds)
     return out
 
 
@@ -89,27 +162,39 @@ def percent(mean: float | None, std: float | None) -> str:
     return "–" if mean is None else f"{100 * mean:.1f} ± {100 * (std or 0):.1f}"
 
 
+def median_iqr(d: dict) -> str:
+    return f"{100 * d['median']:.1f} [{100 * d['q1']:.1f}–{100 * d['q3']:.1f}]"
+
+
 def table(result: dict) -> list[str]:
+    seeds = len(next(iter(result["test_by_seed"].values()))["grouped"]["values"])
+    paper = result["corpus"] == "VEIL-500"
     lines = [
-        f"**{result['corpus']}** ({result['samples']} samples, {len(result['objectives'])} objectives), "
-        "stratified 5-fold cross-validation, seed 0; accuracy in % (mean ± standard deviation over the folds):",
+        f"**{result['corpus']}** ({result['samples']} samples, {result['distinct_texts']} distinct texts, "
+        f"{len(result['objectives'])} objectives), 5-fold cross-validation. Test accuracy in %: median "
+        f"[interquartile range] over {seeds} fold seeds, folds grouped by text (the headline) and not; "
+        "then seed 0's grouped folds (mean ± standard deviation over the folds):",
         "",
-        "| model | train | validation | test | macro-F1 | environment split test (macro-F1) | test, mean over seeds (min–max) |",
-        "|---|---|---|---|---|---|---|",
+        "| model | **test, grouped** | test, not grouped |"
+        + (" paper (not grouped) |" if paper else "")
+        + " train | validation | test | macro-F1 | environment split test (macro-F1) |",
+        "|---|---|---|" + ("---|" if paper else "") + "---|---|---|---|---|",
     ]
     for name, d in result["models"].items():
         split = result.get("environment_split", {}).get(name)
         split_text = f"{100 * split['test_mean']:.1f} ({100 * split['macro_f1_mean']:.1f})" if split else "–"
-        seeds = result["test_mean_by_seed"].get(name)
-        seed_text = (
-            f"{100 * np.mean(seeds):.1f} ({100 * min(seeds):.1f}–{100 * max(seeds):.1f}, {len(seeds)} seeds)"
-            if seeds
-            else "–"
-        )
+        spread = result["test_by_seed"][name]
+        paper_text = ""
+        if paper:
+            value = PAPER.get(name)
+            paper_text = (
+                f" {value[0]:.2f}" + (f" ± {value[1]:.2f}" if value[1] else "") + " |" if value else " – |"
+            )
         lines.append(
-            f"| {name} | {percent(d['train_mean'], d['train_std'])} | "
-            f"{percent(d['validation_mean'], d['validation_std'])} | {percent(d['test_mean'], d['test_std'])} | "
-            f"{percent(d['macro_f1_mean'], d['macro_f1_std'])} | {split_text} | {seed_text} |"
+            f"| {name} | **{median_iqr(spread['grouped'])}** | {median_iqr(spread['ungrouped'])} |{paper_text} "
+            f"{percent(d['train_mean'], d['train_std'])} | {percent(d['validation_mean'], d['validation_std'])} | "
+            f"{percent(d['test_mean'], d['test_std'])} | {percent(d['macro_f1_mean'], d['macro_f1_std'])} | "
+            f"{split_text} |"
         )
     if "environment_split_sizes" in result:
         train, test = result["environment_split_sizes"]
@@ -119,12 +204,33 @@ def table(result: dict) -> list[str]:
         ]
     lines += [
         "",
-        f"Most confused (true → predicted, count over the test folds), {result['best']} and mlp:",
+        f"Most confused (true → predicted, count over seed 0's grouped test folds), {result['best']} and mlp:",
         "",
     ]
     for name in dict.fromkeys([result["best"], "mlp"]):
         cells = "; ".join(f"{t} → {p} ({n})" for t, p, n in result["confused"][name]) or "none"
         lines.append(f"- {name}: {cells}")
+    scope = result["scope"]
+    held, oos = scope["held_out"], scope["out_of_scope"]
+    gate = scope["gate_false_refusals_by_seed"]
+    lines += [
+        "",
+        f"Refusals (the pipeline's first stage: the mlp at threshold {scope['threshold']}, the scope gate with "
+        f"{scope['cues']} cue words, least cue share {scope['min_cue_share']:.2f}): of the "
+        f"{oos['requests']} out-of-scope requests of `tests/data/out_of_scope.txt`, "
+        f"**{100 * oos['refused']:.0f} % refused** (the gate alone {100 * oos['refused_by_gate']:.0f} %, "
+        f"the threshold alone {100 * oos['refused_by_threshold']:.0f} %). In-scope texts held out (grouped "
+        f"folds, seed 0): **{100 * held['refused']:.1f} % refused** (the gate {100 * held['refused_by_gate']:.1f} %, "
+        f"the threshold {100 * held['refused_by_threshold']:.1f} %); accuracy {100 * held['accuracy']:.1f} %, "
+        f"{100 * held['accuracy_refusals_wrong']:.1f} % counting a refusal as wrong. The gate's false refusals "
+        f"over {len(gate['values'])} fold seeds: {median_iqr(gate)} %.",
+    ]
+    fresh = scope.get("out_of_scope_fresh")
+    if fresh:
+        lines[-1] += (
+            f" The second list (`tests/data/out_of_scope_fresh.txt`, {fresh['requests']} requests written after "
+            f"the gate was final): **{100 * fresh['refused']:.0f} % refused**."
+        )
     return lines
 
 
@@ -139,6 +245,42 @@ def write_docs(results: list[dict]) -> None:
     head, _, rest = text.partition("<!-- table:start")
     _, _, tail = rest.partition("<!-- table:end -->")
     DOCS.write_text(head + "\n".join(lines) + tail, encoding="utf-8")
+    write_section(summary(results), "intent")
+
+
+def summary(results: list[dict]) -> str:
+    """The intent section of docs/benchmarks.md."""
+    lines = [
+        "`nice -n 10 .venv/bin/python bench/bench_intent.py` (VEIL-500 from `--corpus`, `$HYBRID_VEIL500` or",
+        "`../shared/data/veil500`) writes `bench/results/intent.json`, the tables of [intent.md](intent.md)",
+        "and this section. Test accuracy in %, median [interquartile range] over 5 fold seeds of 5-fold",
+        "cross-validation, folds grouped by text (no instruction in a training and a test fold) and not:",
+        "",
+        "| corpus | model | grouped | not grouped | paper |",
+        "|---|---|---|---|---|",
+    ]
+    for result in results:
+        for name in ("mlp", "perceptron", "tfidf", "keyword"):
+            spread = result["test_by_seed"][name]
+            value = PAPER.get(name) if result["corpus"] == "VEIL-500" else None
+            lines.append(
+                f"| {result['corpus']} | {name} | {median_iqr(spread['grouped'])} | "
+                f"{median_iqr(spread['ungrouped'])} | {f'{value[0]:.2f}' if value else '–'} |"
+            )
+    lines.append("")
+    for result in results:
+        held, oos = result["scope"]["held_out"], result["scope"]["out_of_scope"]
+        lines.append(
+            f"- {result['corpus']}: out-of-scope requests refused {100 * oos['refused']:.0f} % (of "
+            f"{oos['requests']}); in-scope texts held out refused {100 * held['refused']:.1f} % "
+            f"(the scope gate {100 * held['refused_by_gate']:.1f} %, the threshold {100 * held['refused_by_threshold']:.1f} %)"
+            + (
+                f"; the second list refused {100 * result['scope']['out_of_scope_fresh']['refused']:.0f} %."
+                if "out_of_scope_fresh" in result["scope"]
+                else "."
+            )
+        )
+    return "\n".join(lines)
 
 
 def main() -> int:
@@ -148,9 +290,24 @@ def main() -> int:
     parser.add_argument(
         "--docs-only", action="store_true", help="rewrite docs/intent.md from the results file"
     )
+    parser.add_argument(
+        "--scope-only", action="store_true", help="measure only the refusals again (into the results file)"
+    )
     args = parser.parse_args()
     if args.docs_only:
         write_docs(json.loads(RESULTS.read_text(encoding="utf-8"))["results"])
+        return 0
+    if args.scope_only:  # measure the refusals again into the results file
+        data = json.loads(RESULTS.read_text(encoding="utf-8"))
+        for result in data["results"]:
+            corpus = (
+                builtin_corpus()
+                if result["corpus"] != "VEIL-500"
+                else read_veil500(veil500_folder(args.corpus))
+            )
+            result["scope"] = scope(corpus, args.seeds)
+        RESULTS.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+        write_docs(data["results"])
         return 0
     IMAGES.mkdir(parents=True, exist_ok=True)
     path = veil500_folder(args.corpus)
@@ -161,13 +318,17 @@ def main() -> int:
         print(f"VEIL-500 not found at {path}: measuring the built-in corpus only", file=sys.stderr)
     results.append(measure(builtin_corpus(), "kitchen", args.seeds))
     veil = results[0] if results[0]["corpus"] == "VEIL-500" else None
-    checks = {}
+    kitchen = results[-1]
+    checks = {
+        "out_of_scope_refused_at_least_95": kitchen["scope"]["out_of_scope"]["refused"]
+        >= TARGETS["out_of_scope_refused"]
+    }
     if veil:
-        best = veil["models"][veil["best"]]["test_mean"]
-        checks = {
-            "mlp_at_least_89.6": veil["models"]["mlp"]["test_mean"] >= TARGETS["mlp"],
-            "best_at_least_93": best >= TARGETS["best"],
-            "best_at_least_93_on_every_seed": min(veil["test_mean_by_seed"][veil["best"]]) >= TARGETS["best"],
+        checks |= {
+            "mlp_ungrouped_at_least_89.6": veil["test_by_seed"]["mlp"]["ungrouped"]["median"]
+            >= TARGETS["mlp"],
+            "best_grouped_at_least_93": veil["test_by_seed"][veil["best"]]["grouped"]["median"]
+            >= TARGETS["best_grouped"],
         }
     data = {
         "machine": {"python": platform.python_version(), "processor": platform.machine()},

@@ -431,7 +431,7 @@ def test_intent_cv_json_on_the_builtin_corpus(capsys, tmp_path, monkeypatch):
     assert code == 0, err
     data = json.loads(out)
     assert not list(tmp_path.iterdir()) and data["figure"] is None  # no figure unless asked
-    assert data["grouping"] == "text" and set(data["ungrouped"]) == {"majority"}
+    assert data["grouping"] == "by text" and set(data["ungrouped"]) == {"majority"}
     spread = data["test_over_seeds"]["majority"]["grouped"]
     assert len(spread["values"]) == 3 and spread["q1"] <= spread["median"] <= spread["q3"]
     figure = tmp_path / "fig.png"

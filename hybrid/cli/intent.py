@@ -115,7 +115,7 @@ def cmd_intent_cv(args) -> int:
         "folds": args.folds,
         "seed": args.seed,
         "seeds": args.seeds,
-        "grouping": "text",
+        "grouping": "by text",
         "unit": "fraction",
         "models": {s.model: s.summary() for s in grouped},
         "ungrouped": {s.model: s.summary() for s in ungrouped},
