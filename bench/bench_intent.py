@@ -268,6 +268,17 @@ def summary(results: list[dict]) -> str:
                 f"{median_iqr(spread['ungrouped'])} | {f'{value[0]:.2f}' if value else '–'} |"
             )
     lines.append("")
+    veil = next((result for result in results if result["corpus"] == "VEIL-500"), None)
+    if veil:
+        mlp = veil["test_by_seed"]["mlp"]["ungrouped"]["median"]
+        best = veil["test_by_seed"][veil["best"]]["grouped"]["median"]
+        lines += [
+            f"Targets on VEIL-500: the MLP at least {100 * TARGETS['mlp']:.1f} % on the paper's (ungrouped) folds: "
+            f"{'met' if mlp >= TARGETS['mlp'] else 'not met'} ({100 * mlp:.1f} %); the stronger model at least "
+            f"{100 * TARGETS['best_grouped']:.0f} % on grouped folds: "
+            f"{'met' if best >= TARGETS['best_grouped'] else '**not met**'} ({veil['best']} {100 * best:.1f} %).",
+            "",
+        ]
     for result in results:
         held, oos = result["scope"]["held_out"], result["scope"]["out_of_scope"]
         lines.append(
