@@ -857,3 +857,26 @@ def test_networks_are_plug_ins(boil_water_paper, monkeypatch):
     result = train(boil_water_paper, TrainConfig(iterations=200, stop="none"))
     assert built == [result.agent.network] and len(result.agent.network.layers()) == 2
     assert isinstance(result.agent, Agent) and result.iterations == 200
+
+
+def test_each_agents_next_state_values_are_its_own():
+    """The rows of K agents with their own estimates and Double DQN settings get exactly the
+    values next_state_values gives each agent's batch alone (one agent is K = 1)."""
+    from hybrid.learn.targets import agents_next_state_values
+
+    index = GroupIndex.of((3, 2, 2))
+    generator = torch.Generator().manual_seed(0)
+    size, settings = 5, [("local", False), ("global", True), ("global", False), ("local", True)]
+    q_next = torch.randn(size * len(settings), 7, generator=generator)
+    online = torch.randn(size * len(settings), 7, generator=generator)
+    used = torch.rand(size * len(settings), 3, generator=generator) > 0.3
+    used[:, 0] = True
+    values = agents_next_state_values(
+        index, q_next, used, [e for e, _ in settings], [d for _, d in settings], online
+    )
+    for k, (estimate, double) in enumerate(settings):
+        rows = slice(k * size, (k + 1) * size)
+        alone = next_state_values(index, q_next[rows], used[rows], estimate, online[rows] if double else None)
+        assert torch.equal(values[rows], alone)
+        one = agents_next_state_values(index, q_next[rows], used[rows], [estimate], [double], online[rows])
+        assert torch.equal(one, alone)

@@ -18,7 +18,13 @@ import torch
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.memory import Batch
 from hybrid.learn.nets import build_network
-from hybrid.learn.targets import GroupIndex, loss_and_priorities, margin_loss, next_state_values, td_errors
+from hybrid.learn.targets import (
+    GroupIndex,
+    agents_next_state_values,
+    loss_and_priorities,
+    margin_loss,
+    td_errors,
+)
 from hybrid.model.encode import ActionGroups
 from hybrid.model.task import Task
 
@@ -90,8 +96,8 @@ class Agent:
                 online = self.network(both[size:]) if config.double else None
         q_taken = self.index.taken(q, actions)
         with torch.no_grad():
-            values = next_state_values(
-                self.index, q_next, used, config.estimate, online, self.heads.schema_groups
+            values = agents_next_state_values(
+                self.index, q_next, used, [config.estimate], [config.double], online, self.heads.schema_groups
             )
         errors = td_errors(
             q_taken,

@@ -55,7 +55,7 @@ from hybrid.learn.nets import denormals_flushed, stacked_forward
 from hybrid.learn.reference import References, environment_for
 from hybrid.learn.runs import Logger, NullRun
 from hybrid.learn.schedules import beta_at, epsilon_at
-from hybrid.learn.targets import GroupIndex, loss_and_priorities, next_state_values, td_errors
+from hybrid.learn.targets import GroupIndex, agents_next_state_values, loss_and_priorities, td_errors
 from hybrid.model.encode import packed_to_vectors
 from hybrid.model.task import Task
 from hybrid.vector import HybridVectorEnv
@@ -429,14 +429,12 @@ class BatchedTrainer:
         device = self.device
         self.is_target = torch.tensor([a.config.source == "target" for a in agents], device=device)
         self.is_double = torch.tensor([a.config.double for a in agents], device=device)
-        self.is_global = torch.tensor([a.config.estimate == "global" for a in agents], device=device)
         self.all_target = bool(self.is_target.all())
         # how many agents lead the batch with a target network, when they do (None: mixed order)
         flags = [a.config.source == "target" for a in agents]
         leading = flags.index(False) if False in flags else len(flags)
         self.target_prefix = leading if not any(flags[leading:]) else None
         self.any_double = bool(self.is_double.any())
-        self.estimates = {a.config.estimate for a in agents}
         self.unmasked = np.array([a.config.mask == "none" for a in agents])
 
     def _live(self) -> list[torch.Tensor]:
@@ -558,19 +556,14 @@ class BatchedTrainer:
         used_flat = used.reshape(flat, -1)
         q_taken = self.index.taken(q_flat, actions_flat)
         with torch.no_grad():
-            values = None
-            for estimate in self.estimates:
-                plain = next_state_values(self.index, q_next_flat, used_flat, estimate)
-                if self.any_double and online_flat is not None:
-                    doubled = next_state_values(self.index, q_next_flat, used_flat, estimate, online_flat)
-                    double_rows = self.is_double.repeat_interleave(size)[:, None]
-                    plain = torch.where(double_rows, doubled, plain)
-                if values is None:
-                    values = plain
-                else:
-                    global_rows = self.is_global.repeat_interleave(size)[:, None]
-                    local, glob = (values, plain) if estimate == "global" else (plain, values)
-                    values = torch.where(global_rows, glob, local)
+            values = agents_next_state_values(
+                self.index,
+                q_next_flat,
+                used_flat,
+                [a.config.estimate for a in self.agents],
+                [a.config.double for a in self.agents],
+                online_flat,
+            )
         errors = td_errors(
             q_taken,
             rewards.reshape(flat),

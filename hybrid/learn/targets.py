@@ -24,6 +24,7 @@ operation. For a transition whose action used the groups in ``used``:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -99,6 +100,45 @@ def next_state_values(
     best_group = masked.argmax(dim=1, keepdim=True)
     shared = group_values.gather(1, best_group)
     return shared.expand_as(group_values)
+
+
+def agents_next_state_values(
+    index: GroupIndex,
+    q_next_source: torch.Tensor,
+    used: torch.Tensor,
+    estimates: Sequence[str],
+    double: Sequence[bool],
+    q_next_online: torch.Tensor | None = None,
+    schema_groups: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """:func:`next_state_values` for the rows of K agents, one agent's batch after another (equal
+    sizes), each agent with its own estimate and Double DQN setting (``estimates[k]``,
+    ``double[k]``; ``q_next_online`` is needed where some agent is double). Each row gets exactly
+    the floats that :func:`next_state_values` gives its agent alone; one agent is K = 1."""
+    k = len(estimates)
+    size = q_next_source.shape[0] // k
+    device = q_next_source.device
+
+    def rows(flags: Sequence[bool]) -> torch.Tensor:
+        return torch.tensor(list(flags), device=device).repeat_interleave(size)[:, None]
+
+    values = None
+    for estimate in sorted(set(estimates)):
+        if all(double):
+            chosen = next_state_values(index, q_next_source, used, estimate, q_next_online, schema_groups)
+        else:
+            chosen = next_state_values(index, q_next_source, used, estimate, None, schema_groups)
+            if any(double):
+                doubled = next_state_values(
+                    index, q_next_source, used, estimate, q_next_online, schema_groups
+                )
+                chosen = torch.where(rows(double), doubled, chosen)
+        values = (
+            chosen
+            if values is None
+            else torch.where(rows([e == estimate for e in estimates]), chosen, values)
+        )
+    return values
 
 
 def td_errors(
