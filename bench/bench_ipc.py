@@ -101,7 +101,8 @@ def _load(domain: Path, problem: Path) -> tuple[object, dict]:
             "loads": False,
             "error": type(error).__name__,
             "message": error.message,
-            "where": str(error.location) if error.location else None,
+            # the file relative to the cases' folder (no machine's paths in the results)
+            "where": _relative(str(error.location), domain.parent.parent) if error.location else None,
             "load_seconds": round(time.perf_counter() - began, 3),
         }
     return task, {
@@ -112,6 +113,12 @@ def _load(domain: Path, problem: Path) -> tuple[object, dict]:
         "warnings": [w.message for w in report.warnings],
         "load_seconds": round(time.perf_counter() - began, 3),
     }
+
+
+def _relative(where: str, folder: Path) -> str:
+    """``where`` (path:line:column) with ``folder``'s prefix dropped."""
+    prefix = str(folder.resolve()) + "/"
+    return where[len(prefix) :] if where.startswith(prefix) else where
 
 
 def _validate(domain: Path, problem: Path, task, plan) -> bool | None:
@@ -308,6 +315,29 @@ def markdown(report: dict) -> str:
             + f"; unified-planning's validator calls {s['up_valid']} valid and {s['up_invalid']} invalid "
             "(the others: its reader does not take the files).",
         ]
+    if s["solve_cases"]:
+        lines += [
+            "",
+            f"Per domain, at {limit:g} s: cases run, solved by hybrid / by Fast Downward, optimal costs that agree"
+            " where both solved, and the cases that load of all its cases surveyed.",
+            "",
+            "| domain | loads | run | hybrid | Fast Downward | agree |",
+            "|---|---|---|---|---|---|",
+        ]
+        domains: dict[str, list[dict]] = {}
+        for cid, r in sorted(rows.items()):
+            domains.setdefault(cid.split("/")[0], []).append(r)
+        for name, group in domains.items():
+            run = [r for r in group if r.get("limit_s") == limit]
+            mine = sum(r.get("hybrid", {}).get("status") == "solved" for r in run)
+            theirs = sum(r.get("fast_downward", {}).get("status") == "solved" for r in run)
+            agree = [r["costs_agree"] for r in run if "costs_agree" in r]
+            loads = sum(bool(r.get("loads")) for r in group)
+            lines.append(
+                f"| {name} | {loads}/{len(group)} | {len(run)} | {mine} | {theirs} | "
+                + (f"{sum(agree)}/{len(agree)}" if agree else "")
+                + " |"
+            )
     refused = [(cid, r) for cid, r in rows.items() if r.get("loads") is False]
     if refused:
         lines += ["", "Refused:", "", "| case | error | feature (message) |", "|---|---|---|"]
@@ -354,6 +384,9 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/ipc.md")
+    parser.add_argument(
+        "--docs-only", action="store_true", help="rewrite docs/ipc.md from the results, run nothing"
+    )
     args = parser.parse_args(argv)
     if not (args.cases / "cases.tsv").is_file():
         print(
@@ -361,6 +394,9 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return 2
+    if args.docs_only:
+        write_docs(markdown(json.loads(args.out.read_text())), section="ipc", path=DOCS)
+        return 0
     chosen = select(read_cases(args.cases), args.domains, args.first)
     before = json.loads(args.out.read_text()) if args.out.is_file() else {}
     rows: dict[str, dict] = before.get("cases", {})
