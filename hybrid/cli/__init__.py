@@ -24,7 +24,7 @@ FAMILIES = (
     "hybrid.cli.tasks",
     "hybrid.learn.commands",
     "hybrid.cli.intent",
-    "hybrid.study.commands",
+    "hybrid.cli.study",
     "hybrid.cli.veil500",
 )
 

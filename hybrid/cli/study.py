@@ -1,7 +1,7 @@
 """The study's commands: ``hybrid study paper|FILE``, ``hybrid report STUDY``, ``hybrid export
 STUDY`` and ``hybrid merge SOURCE ... --into STORE``.
 
-:func:`add_commands` adds them to the ``hybrid`` parser (hybrid/cli.py calls it); each prints
+:func:`add_commands` adds them to the ``hybrid`` parser (:mod:`hybrid.cli` calls it); each prints
 text or, with ``--json``, one JSON object. Exit codes: 0 done (``study``: every run of the study is
 in the store), 2 a bad option or study file (the file and line are named), or a merge of another
 study's runs, 3 a store or export that cannot be read (a damaged export's file and line are named),
@@ -198,7 +198,11 @@ def cmd_report(args) -> int:
         for name in report["files"]:
             print(f"  {out / name}")
         for claim in report["claims"]:
-            print(f"  [{claim['verdict']}] {claim['claim']}: {claim['statistic']}")
+            readings = claim["readings"]
+            print(
+                f"  [blocked: {readings['blocked']['verdict']}; pooled: {readings['pooled']['verdict']}] "
+                f"{claim['claim']}: {readings['blocked']['statistic']}"
+            )
     return 0
 
 
@@ -251,7 +255,7 @@ def cmd_merge(args) -> int:
 
 
 def add_commands(add, task_arguments) -> None:
-    """Add study and report through cli.py's ``add(name, func, help)``."""
+    """Add study, report, export and merge through the parser's ``add(name, func, help)``."""
     p = add(
         "study", cmd_study, "run a factorial study (the paper's, or a TOML study file) into a result store"
     )
