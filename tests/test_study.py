@@ -1367,3 +1367,23 @@ def test_claims_are_judged_under_both_readings():
     assert "Welch t=" in per["readings"]["pooled"]["statistic"]
     untestable = claims["agents without a target network are more successful"]
     assert untestable["readings"]["blocked"]["verdict"] == "not testable"
+
+
+def test_a_file_that_is_not_a_store_is_refused_and_left_as_it_was(tmp_path, capsys):
+    """hybrid report reads its input without writing (a zero-byte file stays zero bytes), and an
+    SQLite file of other tables is refused by study and report alike (exit 3), not adopted."""
+    empty = tmp_path / "empty.sqlite"
+    empty.write_bytes(b"")
+    assert main(["report", str(empty), "--out", str(tmp_path / "r")]) == 3
+    assert "is not a hybrid study store (it holds no tables)" in capsys.readouterr().err
+    assert empty.stat().st_size == 0 and not (tmp_path / "r").exists()
+    other = tmp_path / "other.sqlite"
+    with sqlite3.connect(other) as connection:
+        connection.execute("CREATE TABLE people (name TEXT)")
+    before = other.read_bytes()
+    study = ROOT / "docs" / "small-study.toml"
+    assert main(["study", str(study), "--store", str(other), "--limit", "1"]) == 3
+    assert main(["report", str(other)]) == 3
+    err = capsys.readouterr().err
+    assert err.count("other.sqlite is not a hybrid study store (its tables: people)") == 2
+    assert other.read_bytes() == before

@@ -172,7 +172,7 @@ def cmd_report(args) -> int:
             named = given.name if given.is_absolute() else args.study  # not this machine's path
             source = args.study
         else:
-            store = Store(_store_path(args), must_exist=True)
+            store = Store(_store_path(args), read_only=True)  # the report never writes into its input
             named = store.path.name  # the store by its name, not this machine's path
             source = None
         spec = store.spec()

@@ -94,21 +94,45 @@ JSON_COLUMNS = ("factors", "config", "reference", "curves")
 
 
 class Store:
-    """A study's SQLite store at ``path`` (created with its folder unless ``must_exist``)."""
+    """A study's SQLite store at ``path`` (created with its folder unless ``must_exist``).
 
-    def __init__(self, path: str | Path, must_exist: bool = False):
+    An SQLite file that holds other tables than a store's is refused, never adopted; ``read_only``
+    (the report) opens an existing store without writing to it, so that reading a file that is not
+    a store leaves it as it was."""
+
+    def __init__(self, path: str | Path, must_exist: bool = False, read_only: bool = False):
         self.path = Path(path)
-        if must_exist and not self.path.is_file():
+        if (must_exist or read_only) and not self.path.is_file():
             raise InputFileError(
                 f"{self.path}: no study store here", hint="give the store that `hybrid study` wrote (--store)"
             )
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.connection = sqlite3.connect(self.path, timeout=60, isolation_level=None)
-            self.connection.execute("PRAGMA journal_mode=WAL")
-            self.connection.executescript(SCHEMA)
+            if read_only:
+                self.connection = sqlite3.connect(
+                    f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=60, isolation_level=None
+                )
+                self._check_is_a_store(required=True)
+            else:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self.connection = sqlite3.connect(self.path, timeout=60, isolation_level=None)
+                self._check_is_a_store(required=False)
+                self.connection.execute("PRAGMA journal_mode=WAL")
+                self.connection.executescript(SCHEMA)
         except (OSError, sqlite3.DatabaseError) as exc:
             raise InputFileError(f"{self.path}: cannot open the study store: {exc}") from None
+
+    def _check_is_a_store(self, required: bool) -> None:
+        """Refuse an SQLite file whose tables are not a store's (``required``: an empty file too)."""
+        tables = {
+            row[0] for row in self.connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+        }
+        if (tables or required) and not {"meta", "results"} <= tables:
+            self.connection.close()
+            found = f"its tables: {', '.join(sorted(tables))}" if tables else "it holds no tables"
+            raise InputFileError(
+                f"{self.path} is not a hybrid study store ({found})",
+                hint="give the store that `hybrid study` wrote (--store), or a new file name for a new study",
+            )
 
     def spec(self) -> StudySpec | None:
         row = self.connection.execute("SELECT value FROM meta WHERE key = 'spec'").fetchone()
