@@ -1387,3 +1387,20 @@ def test_a_file_that_is_not_a_store_is_refused_and_left_as_it_was(tmp_path, caps
     err = capsys.readouterr().err
     assert err.count("other.sqlite is not a hybrid study store (its tables: people)") == 2
     assert other.read_bytes() == before
+
+
+def test_a_ray_address_with_no_cluster_is_a_clear_error_that_leaves_no_store(tmp_path, capsys):
+    import socket
+
+    with socket.socket() as probe:  # a port nothing listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    store = tmp_path / "s.sqlite"
+    began = time.perf_counter()
+    code = main(
+        ["study", str(ROOT / "docs" / "small-study.toml"), "--store", str(store), "--executor", "ray",
+         "--address", f"127.0.0.1:{port}"]
+    )  # fmt: skip
+    assert code == 2 and time.perf_counter() - began < 30
+    assert f"cannot reach the Ray cluster at 127.0.0.1:{port}" in capsys.readouterr().err
+    assert not store.exists()

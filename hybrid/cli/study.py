@@ -17,7 +17,7 @@ import signal
 import sys
 from pathlib import Path
 
-from hybrid.errors import INTERRUPTED, UsageError
+from hybrid.errors import INTERRUPTED, HybridError, UsageError
 
 
 def _spec_of(args):
@@ -50,20 +50,23 @@ def cmd_study(args) -> int:
     from hybrid.study.store import DEFAULT_LEASE, Store, default_store
 
     spec = _spec_of(args)
-    store = Store(args.store or default_store(spec))
+    store_path = Path(args.store or default_store(spec))
     if args.checkpoint_every is not None and args.executor != "batched":
         raise UsageError("--checkpoint-every is for --executor batched")
     checkpoints = None
     if args.executor == "batched" and args.checkpoint_every != 0:
-        checkpoints = in_flight_folder(store.path)
+        checkpoints = in_flight_folder(store_path)
     every = 600.0 if not args.checkpoint_every else args.checkpoint_every
     if every < 0:
         raise UsageError(f"--checkpoint-every must be at least 0, got {args.checkpoint_every:g}")
+    # the executor first: one that cannot start (a Ray cluster that does not answer) leaves no store
     executor = make_executor(
         args.executor, args.workers, args.address, args.batch, args.device, checkpoints, every
     )
     if args.limit is not None and args.limit < 0:
         raise UsageError(f"--limit must be at least 0, got {args.limit}")
+    new_store = not store_path.exists()
+    store = Store(store_path)
     progress = not args.json and sys.stderr.isatty()
     # off a terminal (a log, nohup), a status line a minute on stderr instead of the bar
     status = None if progress else (lambda line: print(line, file=sys.stderr, flush=True))
@@ -93,6 +96,15 @@ def cmd_study(args) -> int:
             file=sys.stderr,
         )
         return INTERRUPTED
+    except HybridError:
+        if new_store and store.count() == 0:  # a store this call made and never filled: gone again
+            store.close()
+            for leftover in (
+                store_path,
+                *(store_path.with_name(store_path.name + end) for end in ("-wal", "-shm")),
+            ):
+                leftover.unlink(missing_ok=True)
+        raise
     finally:
         signal.signal(signal.SIGTERM, previous)
     data = outcome.to_dict()

@@ -185,6 +185,28 @@ def _ray_execute_batch(group: list[Run], device: str, rows) -> int:
     return _train_group(group, device, rows.put, rows.put)
 
 
+RAY_CONNECT_SECONDS = 10.0  # how long a Ray cluster's address may take to answer
+
+
+def check_reachable(address: str, seconds: float = RAY_CONNECT_SECONDS) -> None:
+    """Refuse a Ray cluster address whose host does not answer on its port within ``seconds``
+    (``ray.init`` would try for minutes); ``auto`` and addresses without a port are left to Ray."""
+    import socket
+
+    where = address.removeprefix("ray://")
+    host, _, port = where.rpartition(":")
+    if address == "auto" or not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=seconds).close()
+    except OSError as exc:
+        reason = f"no answer within {seconds:g} s" if isinstance(exc, TimeoutError) else exc.strerror or exc
+        raise UsageError(
+            f"cannot reach the Ray cluster at {address}: {reason}",
+            hint="start it with `ray start --head`, or leave out --address for a local instance",
+        ) from None
+
+
 class RayExecutor:
     """Ray tasks, one CPU each: a local instance of ``workers`` CPUs, or the cluster at ``address``.
 
@@ -211,6 +233,8 @@ class RayExecutor:
             raise UsageError(
                 "the ray executor needs Ray", hint="pip install 'hybrid[study]' (or pip install ray)"
             ) from None
+        if address is not None:
+            check_reachable(address)
         self.ray = ray
         self.workers = workers
         self.address = address
