@@ -302,7 +302,7 @@ def markdown(report: dict) -> str:
         + "; raw figures in `bench/results/ipc.json`.",
         "",
         f"- load survey: {s['load']} of {s['cases']} cases load, {s['refused']} refused"
-        + (f", {s['crashed']} crashed" if s["crashed"] else "")
+        + (f", {s['crashed']} stopped (not loaded within the 600 s a case is given)" if s["crashed"] else "")
         + ".",
     ]
     if s["solve_cases"]:
