@@ -312,7 +312,7 @@ def test_the_eta_counts_as_done_what_resumed_runs_did_before_this_call(tiny_stor
 
     def eta(before: int) -> str:
         lines: list[str] = []
-        run_study(
+        outcome = run_study(
             spec,
             Store(tmp_path / f"{before}.sqlite"),
             Resuming(before),
@@ -320,6 +320,7 @@ def test_the_eta_counts_as_done_what_resumed_runs_did_before_this_call(tiny_stor
             status=lines.append,
             status_every=0,
         )
+        assert outcome.iterations == 30  # --json counts this call's work, not the rows' 900
         line = next(line for line in lines if " 30 agent-iterations (" in line)
         return line.rpartition(", ETA ")[2]
 

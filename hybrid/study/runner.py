@@ -39,7 +39,7 @@ class StudyOutcome:
     ran: int  # finished and stored by this call
     duplicates: int  # results whose key was stored meanwhile (not written twice)
     seconds: float
-    iterations: int  # agent-iterations of the runs this call finished
+    iterations: int  # agent-iterations this call trained (a run resumed from a checkpoint: its part)
     complete: bool
     stored: int = 0  # the study's runs (the shard's) the store holds at the end
     claimed_elsewhere: int = 0  # runs this call left to other processes that held them
@@ -110,7 +110,7 @@ def run_study(
             f"(executor {executor.name})"
         )
     started = last_status = time.perf_counter()
-    ran = duplicates = iterations = 0
+    ran = duplicates = 0
     received = reported = 0  # agent-iterations: of the rows received; of the executor's progress
     resumed = 0  # agent-iterations that runs going on from an earlier call's checkpoints had done
     left = Counter(run.task for run in todo)  # runs not yet received, by task
@@ -184,7 +184,6 @@ def run_study(
                 else:
                     if store.add(row):
                         ran += 1
-                        iterations += row["iterations"]
                     else:
                         duplicates += 1
                     received += row["iterations"]
@@ -229,7 +228,7 @@ def run_study(
         ran=ran,
         duplicates=duplicates,
         seconds=time.perf_counter() - started,
-        iterations=iterations,
+        iterations=progressed(),  # as the status lines count them: not a resumed run's earlier part
         complete=final >= keys,
         stored=len(final & keys),
         claimed_elsewhere=len(elsewhere - final),
