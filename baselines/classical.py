@@ -7,7 +7,8 @@
 * Fast Downward (up-fast-downward) runs A* with LM-cut; LM-cut refuses conditional effects, so
   tasks with them run A* with hmax (also optimal), and tasks whose conditions its translator turns
   into axioms run A* with the blind heuristic (the one that supports axioms safely). unified-planning only reports an optimal plan
-  when the problem has a quality metric, so plan length is added as one.
+  when the problem has a quality metric, so plan length is added as one (the files' own metric,
+  the total cost, where the task has action costs; pyperplan knows no costs and refuses them).
 
 The plan comes back as unified-planning action instances and is mapped onto the task's operators.
 ``seconds`` is the planner call; compilation time is in ``stats``.
@@ -68,8 +69,9 @@ def _problem_with_task_goal(task: Task, parsed: Parsed):
     problem.add_goal(em.Or(clauses) if len(clauses) != 1 else clauses[0])
     from unified_planning.model.metrics import MinimizeSequentialPlanLength
 
-    problem.clear_quality_metrics()
-    problem.add_quality_metric(MinimizeSequentialPlanLength())
+    if task.unit_costs or not problem.quality_metrics:  # under action costs: the files' own metric
+        problem.clear_quality_metrics()
+        problem.add_quality_metric(MinimizeSequentialPlanLength())
     return problem
 
 

@@ -115,3 +115,17 @@ def test_fast_downward_when_its_translator_makes_axioms(tmp_path):
     result = BASELINES["fd"](task)
     assert result.status is Status.SOLVED and result.optimal, result
     assert result.planner == "fd-astar(blind)" and result.length == 3 == astar(task).length
+
+
+def test_fast_downward_keeps_the_action_costs_metric():
+    """On a cost task the baseline minimises the files' total cost, not the plan length: on the
+    weighted roads the cheapest plan (cost 14, 9 steps) and not the shortest (cost 30, 7 steps);
+    pyperplan, which knows no costs, refuses instead of calling a shortest plan optimal."""
+    from pathlib import Path
+
+    roads = Path(__file__).resolve().parent / "pddl" / "roads"
+    task = load_task(roads / "domain.pddl", roads / "problems" / "detour.pddl")
+    result = BASELINES["fd"](task)
+    assert result.status is Status.SOLVED and result.optimal
+    assert task.plan_cost(result.plan) == astar(task).cost == 14
+    assert BASELINES["pyperplan"](task).status is Status.UNSUPPORTED
