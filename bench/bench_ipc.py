@@ -43,6 +43,13 @@ from hybrid.study.job import cpu_description  # noqa: E402
 
 IPC_OPT = ROOT.parent / "shared" / "data" / "ipc-opt"
 RESULTS = ROOT / "bench" / "results" / "ipc.json"
+RESULTS_SATISFICING = ROOT / "bench" / "results" / "ipc-satisficing.json"
+# Fast Downward's lama-first, as its driver's alias spells it (the first iteration of LAMA 2011)
+LAMA_FIRST = (
+    "let(hlm, eval_modify_costs(landmark_sum(lm_factory=lm_reasonable_orders_hps(lm_rhw()),pref=false),"
+    "cost_type=one),let(hff, eval_modify_costs(ff(),cost_type=one),"
+    "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))"
+)
 DOCS = ROOT / "docs" / "ipc.md"
 
 
@@ -147,13 +154,15 @@ def _validate(domain: Path, problem: Path, task, plan) -> bool | None:
         return None
 
 
-def _hybrid(domain: Path, problem: Path, limit: float, validate: bool) -> dict:
+def _hybrid(domain: Path, problem: Path, limit: float, validate: bool, planner: str = "astar") -> dict:
     from hybrid.planning.planner import Limits, Status, astar, execute
+    from hybrid.planning.satisficing import gbfs
 
     task, row = _load(domain, problem)
     if task is None:
         return row
-    result = astar(task, Limits(nodes=None, seconds=limit), heuristic="lmcut")
+    limits = Limits(nodes=None, seconds=limit)
+    result = gbfs(task, limits) if planner == "gbfs" else astar(task, limits, heuristic="lmcut")
     row["hybrid"] = {
         "status": result.status.value,
         "cost": result.cost,
@@ -169,9 +178,9 @@ def _hybrid(domain: Path, problem: Path, limit: float, validate: bool) -> dict:
     return row
 
 
-def _child(connection, domain: str, problem: str, limit: float, validate: bool) -> None:
+def _child(connection, domain: str, problem: str, limit: float, validate: bool, planner: str) -> None:
     try:
-        connection.send(_hybrid(Path(domain), Path(problem), limit, validate))
+        connection.send(_hybrid(Path(domain), Path(problem), limit, validate, planner))
     except BaseException as error:  # report it; the survey goes on
         connection.send(
             {"crash": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()[-2000:]}
@@ -180,11 +189,13 @@ def _child(connection, domain: str, problem: str, limit: float, validate: bool) 
         connection.close()
 
 
-def run_hybrid(domain: Path, problem: Path, limit: float, validate: bool, wall: float) -> dict:
+def run_hybrid(
+    domain: Path, problem: Path, limit: float, validate: bool, wall: float, planner: str = "astar"
+) -> dict:
     """:func:`_hybrid` in a forked child process, killed after ``wall`` seconds."""
     context = multiprocessing.get_context("fork")
     receive, send = context.Pipe(duplex=False)
-    child = context.Process(target=_child, args=(send, str(domain), str(problem), limit, validate))
+    child = context.Process(target=_child, args=(send, str(domain), str(problem), limit, validate, planner))
     child.start()
     send.close()
     began = time.perf_counter()
@@ -207,22 +218,37 @@ def run_hybrid(domain: Path, problem: Path, limit: float, validate: bool, wall: 
 
 
 def run_case(
-    case: dict, folder: Path, limit: float, load_only: bool, fast_downward: bool, validate: bool
+    case: dict,
+    folder: Path,
+    limit: float,
+    load_only: bool,
+    fast_downward: bool,
+    validate: bool,
+    satisficing: bool = False,
 ) -> dict:
+    """One case: loaded, and unless ``load_only`` solved by hybrid's A* (LM-cut) and Fast Downward's
+    A* (LM-cut), or with ``satisficing`` by hybrid's gbfs and Fast Downward's lama-first."""
     domain, problem = folder / case["domain"], folder / case["problem"]
     if load_only:
         row = _load_in_child(domain, problem)
     else:
-        row = run_hybrid(domain, problem, limit, validate, wall=3 * limit + 300)
+        planner = "gbfs" if satisficing else "astar"
+        row = run_hybrid(domain, problem, limit, validate, wall=3 * limit + 300, planner=planner)
     row["limit_s"] = None if load_only else limit
     if fast_downward and not load_only:
         from hybrid.planning import downward
 
-        fd = downward.run(domain, problem, search_seconds=limit)
+        searches = (LAMA_FIRST,) if satisficing else downward.SEARCHES
+        fd = downward.run(domain, problem, search_seconds=limit, searches=searches)
         row["fast_downward"] = {**fd.to_dict(), "searches_tried": fd.searches_tried}
+        if satisficing:
+            row["fast_downward"]["search"] = "lama-first"
         mine = row.get("hybrid", {})
         if mine.get("status") == "solved" and fd.status == "solved":
-            row["costs_agree"] = mine["cost"] == fd.cost
+            if satisficing:
+                row["cost_ratio"] = mine["cost"] / fd.cost if fd.cost else None
+            else:
+                row["costs_agree"] = mine["cost"] == fd.cost
     return row
 
 
@@ -368,6 +394,48 @@ def markdown(report: dict) -> str:
     return "\n".join(lines)
 
 
+def satisficing_markdown(report: dict) -> str:
+    """The satisficing comparison: coverage of hybrid's gbfs and of lama-first, and plan costs."""
+    import statistics
+
+    rows, limit = report["cases"], report["limit_s"]
+    run = {cid: r for cid, r in rows.items() if r.get("limit_s") == limit}
+    mine = [cid for cid, r in run.items() if r.get("hybrid", {}).get("status") == "solved"]
+    theirs = [cid for cid, r in run.items() if r.get("fast_downward", {}).get("status") == "solved"]
+    ratios = [r["cost_ratio"] for r in run.values() if r.get("cost_ratio") is not None]
+    replays = [r["hybrid"].get("replays") for cid, r in run.items() if cid in mine]
+    lines = [
+        f"Run {report['date']} on {report['machine']}, Python {report['python']}; commands: "
+        + ", ".join(f"`{c}`" for c in report["commands"])
+        + "; raw figures in `bench/results/ipc-satisficing.json`.",
+        "",
+        f"- {len(run)} cases at {limit:g} s of search each: hybrid's gbfs (h_FF, preferred operators) solved "
+        f"{len(mine)}, Fast Downward's lama-first {len(theirs)}"
+        + (f": {len(mine) / len(theirs):.0%} of lama-first's coverage" if theirs else "")
+        + f"; both {len(ratios)}.",
+        "- plan cost, hybrid over lama-first where both solved: "
+        + (
+            f"median {statistics.median(ratios):.2f}, from {min(ratios):.2f} to {max(ratios):.2f}"
+            if ratios
+            else "no case both solved"
+        )
+        + f"; every hybrid plan replays to the goal: {all(replays) if replays else 'none to replay'}.",
+        "",
+        "| domain | run | hybrid gbfs | lama-first | cost ratio (median) |",
+        "|---|---|---|---|---|",
+    ]
+    domains: dict[str, list[dict]] = {}
+    for cid, r in sorted(run.items()):
+        domains.setdefault(cid.split("/")[0], []).append(r)
+    for name, group in domains.items():
+        solved_mine = sum(r.get("hybrid", {}).get("status") == "solved" for r in group)
+        solved_theirs = sum(r.get("fast_downward", {}).get("status") == "solved" for r in group)
+        group_ratios = [r["cost_ratio"] for r in group if r.get("cost_ratio") is not None]
+        ratio = f"{statistics.median(group_ratios):.2f}" if group_ratios else ""
+        lines.append(f"| {name} | {len(group)} | {solved_mine} | {solved_theirs} | {ratio} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=Path, default=IPC_OPT, help="the folder holding cases.tsv")
@@ -382,12 +450,19 @@ def main(argv=None) -> int:
         action="store_true",
         help="skip the cases bench/results/ipc.json already has at this limit",
     )
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--satisficing",
+        action="store_true",
+        help="hybrid's gbfs beside Fast Downward's lama-first (results in bench/results/ipc-satisficing.json)",
+    )
+    parser.add_argument("--out", type=Path, help="the results file (default: bench/results/ipc.json)")
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/ipc.md")
     parser.add_argument(
         "--docs-only", action="store_true", help="rewrite docs/ipc.md from the results, run nothing"
     )
     args = parser.parse_args(argv)
+    args.out = args.out or (RESULTS_SATISFICING if args.satisficing else RESULTS)
+    render, section = (satisficing_markdown, "ipc-satisficing") if args.satisficing else (markdown, "ipc")
     if not (args.cases / "cases.tsv").is_file():
         print(
             f"bench_ipc: no cases.tsv in {args.cases} (the IPC optimal track is not redistributed)",
@@ -395,7 +470,7 @@ def main(argv=None) -> int:
         )
         return 2
     if args.docs_only:
-        write_docs(markdown(json.loads(args.out.read_text())), section="ipc", path=DOCS)
+        write_docs(render(json.loads(args.out.read_text())), section=section, path=DOCS)
         return 0
     chosen = select(read_cases(args.cases), args.domains, args.first)
     before = json.loads(args.out.read_text()) if args.out.is_file() else {}
@@ -411,7 +486,15 @@ def main(argv=None) -> int:
     report = None
     for number, case in enumerate(chosen, start=1):
         began = time.perf_counter()
-        row = run_case(case, args.cases, args.limit, args.load_only, not args.no_fd, not args.no_validate)
+        row = run_case(
+            case,
+            args.cases,
+            args.limit,
+            args.load_only,
+            not args.no_fd,
+            not args.no_validate,
+            args.satisficing,
+        )
         if args.load_only and case["id"] in rows and rows[case["id"]].get("limit_s") is not None:
             kept = rows[case["id"]]  # keep an earlier solve run's figures beside a new load survey
             row = {**kept, **{k: v for k, v in row.items() if k != "limit_s"}}
@@ -427,7 +510,7 @@ def main(argv=None) -> int:
             flush=True,
         )
         report = {
-            "benchmark": "ipc",
+            "benchmark": "ipc-satisficing" if args.satisficing else "ipc",
             "date": time.strftime("%Y-%m-%d"),
             "python": platform.python_version(),
             "machine": cpu_description(),
@@ -435,7 +518,8 @@ def main(argv=None) -> int:
             "limit_s": before.get("limit_s") if args.load_only else limit,
             "cases": dict(sorted(rows.items())),
         }
-        report["summary"] = summary(report["cases"], report["limit_s"])
+        if not args.satisficing:
+            report["summary"] = summary(report["cases"], report["limit_s"])
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(report, indent=1) + "\n")
     if report is None:
@@ -443,10 +527,10 @@ def main(argv=None) -> int:
             "bench_ipc: nothing to run (every chosen case is in the results at this limit)", file=sys.stderr
         )
         return 0
-    table = markdown(report)
+    table = render(report)
     print(table)
     if not args.no_docs:
-        write_docs(table, section="ipc", path=DOCS)
+        write_docs(table, section=section, path=DOCS)
     return 0
 
 
