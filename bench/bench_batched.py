@@ -9,8 +9,8 @@ agent-iteration (forward over the batch's s and s', the backward pass, the actin
 from the network's shape, times agent-iterations/s, over the rate of a 1,024 x 1,024 float32 matrix
 product measured in the same run.
 
-    .venv/bin/python bench/bench_batched.py            # ~4 minutes
-    .venv/bin/python bench/bench_batched.py --quick    # a smoke run
+    .venv/bin/python -m bench.bench_batched            # ~4 minutes
+    .venv/bin/python -m bench.bench_batched --quick    # a smoke run
 
 Writes bench/results/batched.json and the "batched" section of docs/benchmarks.md.
 """
@@ -23,34 +23,19 @@ import json
 import os
 import platform
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import torch
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "bench"))
-
-from bench_foundation import cpu_description, write_docs  # noqa: E402
-
-from baselines.rl import matched_dqn  # noqa: E402
-from hybrid.domains import resolve  # noqa: E402
-from hybrid.env import FlatActionWrapper, HybridEnv  # noqa: E402
-from hybrid.learn import TrainConfig, train  # noqa: E402
-from hybrid.learn.batched import BatchedTrainer  # noqa: E402
-from hybrid.model import load_task  # noqa: E402
+from bench.common import ROOT, cpu_description, sb3_dqn_rate, timed, write_docs
+from hybrid.domains import resolve
+from hybrid.learn import TrainConfig, train
+from hybrid.learn.batched import BatchedTrainer
+from hybrid.model import load_task
 
 TASKS = {"boil-water": ("kitchen", "boil-water")}
 AGENTS = (10, 40, 160)
 TARGETS = {"agent_iterations_per_s_per_core": 6_000, "vs_sb3": 8.0}
-
-
-def timed(run) -> tuple[float, float, object]:
-    """(wall seconds, CPU seconds of this process, what run() returned)."""
-    wall, cpu = time.perf_counter(), time.process_time()
-    out = run()
-    return time.perf_counter() - wall, time.process_time() - cpu, out
 
 
 def batched_rate(
@@ -73,18 +58,6 @@ def single_rate(task, iterations: int) -> tuple[float, float]:
     wall, cpu, result = timed(lambda: train(task, config))
     per_wall = result.iterations / result.training_seconds
     return per_wall, per_wall * wall / cpu
-
-
-def sb3_rate(task, iterations: int) -> tuple[float, float]:
-    from stable_baselines3 import DQN
-
-    env = FlatActionWrapper(HybridEnv(task))
-    model = DQN(
-        "MlpPolicy", env, policy_kwargs={"net_arch": [128, 128]}, device="cpu", verbose=0, **matched_dqn(0)
-    )
-    model.learn(total_timesteps=200)  # warm-up: allocations and the first updates
-    wall, cpu, _ = timed(lambda: model.learn(total_timesteps=iterations, reset_num_timesteps=False))
-    return iterations / wall, iterations / cpu
 
 
 def matmul_flops(seconds: float = 1.0) -> tuple[float, float]:
@@ -127,7 +100,7 @@ def main() -> None:
         for _ in range(rounds):
             samples["matmul_flops"].append(matmul_flops())
             samples["single"].append(single_rate(task, single_iterations))
-            samples["sb3_dqn"].append(sb3_rate(task, single_iterations))
+            samples["sb3_dqn"].append(sb3_dqn_rate(task, single_iterations))
             for k in AGENTS:
                 rate, trainer = batched_rate(task, k, iterations[k])
                 samples[f"batched_{k}"].append(rate)
@@ -182,7 +155,7 @@ def section(out: dict) -> str:
     results, rounds, iterations = out["results"], out["rounds"], out["iterations"]
     single_iterations = out["single_iterations"]
     lines = [
-        f"Command: `.venv/bin/python bench/bench_batched.py` ({out['date']}; {out['machine']}). An agent-iteration "
+        f"Command: `.venv/bin/python -m bench.bench_batched` ({out['date']}; {out['machine']}). An agent-iteration "
         "is one agent's environment step and batch-32 update (the paper's default configuration, hidden "
         f"128-128); medians of {rounds} interleaved rounds; iterations per agent: "
         f"{', '.join(f'K={k}: {int(v):,}' for k, v in iterations.items())}; the "

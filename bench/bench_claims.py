@@ -10,9 +10,9 @@ Measured: the CPU seconds of every process of each way (the study processes and 
 from the children's resource usage), the wall clock, and the runs trained twice (the rows the
 processes received, stored or found stored already, less the runs in the store). Targets: shared within 10 % of alone's CPU, no run trained twice.
 
-    nice -n 10 .venv/bin/python bench/bench_claims.py             # 4 rounds, cap 1,000 (~10 minutes)
-    .venv/bin/python bench/bench_claims.py --rounds 1 --cap 200   # a smoke run
-    .venv/bin/python bench/bench_claims.py --summary              # the docs section from the JSON
+    nice -n 10 .venv/bin/python -m bench.bench_claims             # 4 rounds, cap 1,000 (~10 minutes)
+    .venv/bin/python -m bench.bench_claims --rounds 1 --cap 200   # a smoke run
+    .venv/bin/python -m bench.bench_claims --summary              # the docs section from the JSON
 
 Writes bench/results/claims.json and the "claims" section of docs/benchmarks.md.
 """
@@ -32,12 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "bench"))
-
-from bench_foundation import write_docs  # noqa: E402
-
-from hybrid.study.job import cpu_description  # noqa: E402
+from bench.common import ROOT, write_docs
+from hybrid.study.job import cpu_description
 
 RESULTS = ROOT / "bench" / "results" / "claims.json"
 TARGETS = {"cpu_ratio_at_most": 1.10, "trained_twice": 0}
@@ -165,7 +161,7 @@ def main(argv=None) -> int:
     data = {
         "date": time.strftime("%Y-%m-%d"),
         "machine": f"{cpu_description()}, Python {platform.python_version()}",
-        "command": "nice -n 10 .venv/bin/python bench/bench_claims.py"
+        "command": "nice -n 10 .venv/bin/python -m bench.bench_claims"
         + ("" if (args.rounds, args.cap) == (4, 1000) else f" --rounds {args.rounds} --cap {args.cap}"),
         "study": {"runs": 24, "cap": args.cap, "processes": PROCESSES},
         "load_average_before": round(load_before, 1),

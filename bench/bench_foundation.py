@@ -1,8 +1,8 @@
 """Benchmark the foundation: simulator, environment, batch and load times, against
 unified-planning's SequentialSimulator and PDDLGym, side by side in one process.
 
-    .venv/bin/python bench/bench_foundation.py            # full run, ~2 minutes
-    .venv/bin/python bench/bench_foundation.py --quick    # a smoke run
+    .venv/bin/python -m bench.bench_foundation            # full run, ~2 minutes
+    .venv/bin/python -m bench.bench_foundation --quick    # a smoke run
 
 Writes bench/results/foundation.json and the table between the "foundation" markers in
 docs/benchmarks.md. Rates are medians over repeats; ratios compare systems measured in the same run.
@@ -24,15 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "bench"))
-
-from hybrid.env import FlatActionWrapper, HybridEnv  # noqa: E402
-from hybrid.model import load_task_with_report  # noqa: E402
-from hybrid.model.encode import pack_states  # noqa: E402
-from hybrid.model.parse import parse_files  # noqa: E402
-from hybrid.sim import simulator_of  # noqa: E402
-from hybrid.study.job import cpu_description  # noqa: E402, F401 (the benchmarks' machine line)
+from bench.common import ROOT, rate, write_docs
+from hybrid.env import FlatActionWrapper, HybridEnv
+from hybrid.model import load_task_with_report
+from hybrid.model.encode import pack_states
+from hybrid.model.parse import parse_files
+from hybrid.sim import simulator_of
 
 IPC = ROOT.parent / "shared" / "data" / "ipc"
 TARGETS = {
@@ -42,11 +39,6 @@ TARGETS = {
     "batch_successors_per_s": 3_000_000,
     "cached_load_ms": 10,
 }
-
-
-def rate(run, seconds: float, repeats: int) -> float:
-    """Median of ``repeats`` measurements of ``run(budget) -> (count, elapsed)``."""
-    return statistics.median(count / elapsed for count, elapsed in (run(seconds) for _ in range(repeats)))
 
 
 def bench_simulator(task, seconds):
@@ -317,7 +309,7 @@ def markdown(report) -> str:
 
     lines = [
         f"Run {report['date']}, Python {report['python']}, {report['machine']}; "
-        "`python bench/bench_foundation.py`; raw figures in `bench/results/foundation.json`.",
+        "`python -m bench.bench_foundation`; raw figures in `bench/results/foundation.json`.",
         "",
         "| task | atoms | ops | simulator steps/s | env.step/s flat / factored | batch succ./s (1,024) "
         "| unified-planning steps/s | PDDLGym steps/s | sim ÷ UP | sim ÷ PDDLGym |",
@@ -353,37 +345,6 @@ def markdown(report) -> str:
         + ".",
     ]
     return "\n".join(lines)
-
-
-def write_docs(table: str, section: str = "foundation", path: Path = ROOT / "docs" / "benchmarks.md") -> None:
-    """Replace the text between the section's markers in ``path`` (docs/benchmarks.md unless
-    given); a file or a section that is not there yet is added."""
-    start, end = f"<!-- {section}:start -->", f"<!-- {section}:end -->"
-    text = path.read_text() if path.exists() else f"# Benchmarks\n\n{start}\n{end}\n"
-    if start not in text:
-        text += f"\n{start}\n{end}\n"
-    head, rest = text.split(start, 1)
-    _, tail = rest.split(end, 1)
-    path.write_text(f"{head}{start}\n{table}\n{end}{tail}")
-
-
-def keep_measured_date(data: dict, path: Path) -> dict:
-    """``data`` (a summary about to be written to ``path``), with the date and machine of the
-    summary already there when its results are the same: figures summarised again keep the
-    date they were measured on."""
-    if path.is_file():
-        before = json.loads(path.read_text())
-        if before.get("results") == data["results"]:
-            return {**data, "date": before["date"], "machine": before["machine"]}
-    return data
-
-
-def veil500_folder(given: str | Path | None) -> Path:
-    """Where the benchmarks read VEIL-500: ``given`` (--corpus), else $HYBRID_VEIL500, else
-    ../shared/data/veil500 beside the project."""
-    from hybrid.intent.corpora import ENVIRONMENT_VARIABLE
-
-    return Path(given or os.environ.get(ENVIRONMENT_VARIABLE) or ROOT.parent / "shared" / "data" / "veil500")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Benchmark intention detection: the paper's Table 2 and Fig. 4 on VEIL-500, and the built-in corpus,
 with folds grouped by text, and the scope gate's refusals.
 
-    nice -n 10 .venv/bin/python bench/bench_intent.py [--corpus PATH] [--seeds N]
+    nice -n 10 .venv/bin/python -m bench.bench_intent [--corpus PATH] [--seeds N]
 
 VEIL-500 is read from --corpus, else $HYBRID_VEIL500, else ../shared/data/veil500 beside the
 project; without it only the built-in kitchen corpus is measured. For each corpus: 5-fold
@@ -28,25 +28,20 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "bench"))
-
-from bench_foundation import veil500_folder  # noqa: E402
-from bench_foundation import write_docs as write_section  # noqa: E402
-
-from hybrid.intent.corpora import Corpus, builtin_corpus, read_veil500  # noqa: E402
-from hybrid.intent.evaluate import (  # noqa: E402
+from bench.common import ROOT, veil500_folder
+from bench.common import write_docs as write_section
+from hybrid.intent.corpora import Corpus, builtin_corpus, read_veil500
+from hybrid.intent.evaluate import (
     cross_validate,
     environment_split,
     plot_confusion,
     scope_cross_validate,
     text_key,
 )
-from hybrid.intent.models import BagOfWordsNetwork  # noqa: E402
-from hybrid.intent.scope import ScopeGate  # noqa: E402
-from hybrid.pipeline import THRESHOLD  # noqa: E402
-from hybrid.registry import INTENT_MODELS, intent_models  # noqa: E402
+from hybrid.intent.models import BagOfWordsNetwork
+from hybrid.intent.scope import ScopeGate
+from hybrid.pipeline import THRESHOLD
+from hybrid.registry import INTENT_MODELS, intent_models
 
 RESULTS = ROOT / "bench" / "results" / "intent.json"
 DOCS = ROOT / "docs" / "intent.md"
@@ -251,7 +246,7 @@ def write_docs(results: list[dict]) -> None:
 def summary(results: list[dict]) -> str:
     """The intent section of docs/benchmarks.md."""
     lines = [
-        "`nice -n 10 .venv/bin/python bench/bench_intent.py` (VEIL-500 from `--corpus`, `$HYBRID_VEIL500` or",
+        "`nice -n 10 .venv/bin/python -m bench.bench_intent` (VEIL-500 from `--corpus`, `$HYBRID_VEIL500` or",
         "`../shared/data/veil500`) writes `bench/results/intent.json`, the tables of [intent.md](intent.md)",
         "and this section. Test accuracy in %, median [interquartile range] over 5 fold seeds of 5-fold",
         "cross-validation, folds grouped by text (no instruction in a training and a test fold) and not:",

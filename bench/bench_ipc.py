@@ -1,9 +1,9 @@
 """The IPC optimal-track survey: does hybrid load each case, and how does its A* (LM-cut) fare
 beside Fast Downward's A* with LM-cut at the same limit?
 
-    nice -n 10 .venv/bin/python bench/bench_ipc.py --load-only            # the load survey, all cases
-    nice -n 10 .venv/bin/python bench/bench_ipc.py --first 1 --limit 10    # first problem of each domain
-    nice -n 10 .venv/bin/python bench/bench_ipc.py --domains blocks,gripper --limit 60
+    nice -n 10 .venv/bin/python -m bench.bench_ipc --load-only            # the load survey, all cases
+    nice -n 10 .venv/bin/python -m bench.bench_ipc --first 1 --limit 10    # first problem of each domain
+    nice -n 10 .venv/bin/python -m bench.bench_ipc --domains blocks,gripper --limit 60
 
 Reads ../shared/data/ipc-opt/cases.tsv (88 domains x 5 problems; not redistributed). For every case
 chosen it records whether hybrid loads it (atoms, operators, whether action costs are uniform,
@@ -34,12 +34,8 @@ import traceback
 import warnings
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "bench"))
-
-from bench_foundation import write_docs  # noqa: E402
-
-from hybrid.study.job import cpu_description  # noqa: E402
+from bench.common import ROOT, write_docs
+from hybrid.study.job import cpu_description
 
 IPC_OPT = ROOT.parent / "shared" / "data" / "ipc-opt"
 RESULTS = ROOT / "bench" / "results" / "ipc.json"
@@ -475,7 +471,7 @@ def main(argv=None) -> int:
     chosen = select(read_cases(args.cases), args.domains, args.first)
     before = json.loads(args.out.read_text()) if args.out.is_file() else {}
     rows: dict[str, dict] = before.get("cases", {})
-    command = "python bench/bench_ipc.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = "python -m bench.bench_ipc " + " ".join(argv if argv is not None else sys.argv[1:])
     commands = [c for c in before.get("commands", []) if c != command] + [command]
     limit = None if args.load_only else args.limit
     if args.resume:

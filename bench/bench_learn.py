@@ -5,8 +5,8 @@ An iteration is one environment step plus one batch-32 update. Both learners run
 torch thread each, in the same process, interleaved over several rounds; the figures are medians
 over rounds and the ratios compare systems measured side by side (this machine is shared).
 
-    .venv/bin/python bench/bench_learn.py            # ~3 minutes
-    .venv/bin/python bench/bench_learn.py --quick    # a smoke run
+    .venv/bin/python -m bench.bench_learn            # ~3 minutes
+    .venv/bin/python -m bench.bench_learn --quick    # a smoke run
 
 Writes bench/results/learn_speed.json and the "learn-speed" section of docs/benchmarks.md.
 """
@@ -17,21 +17,13 @@ import argparse
 import json
 import platform
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import torch
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "bench"))
-
-from bench_foundation import write_docs  # noqa: E402
-
-from baselines.rl import matched_dqn  # noqa: E402
-from hybrid.env import FlatActionWrapper, HybridEnv  # noqa: E402
-from hybrid.learn import TrainConfig, train  # noqa: E402
-from hybrid.model import load_task  # noqa: E402
+from bench.common import ROOT, sb3_dqn_rate, write_docs
+from hybrid.learn import TrainConfig, train
+from hybrid.model import load_task
 
 TASKS = {
     "boil-water-paper": ("kitchen", "boil-water-paper"),
@@ -44,19 +36,6 @@ def hybrid_rate(task, iterations: int, **options) -> float:
     config = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9, **options)
     result = train(task, config)
     return result.iterations / result.training_seconds
-
-
-def sb3_rate(task, iterations: int) -> float:
-    from stable_baselines3 import DQN
-
-    env = FlatActionWrapper(HybridEnv(task))
-    model = DQN(
-        "MlpPolicy", env, policy_kwargs={"net_arch": [128, 128]}, device="cpu", verbose=0, **matched_dqn(0)
-    )
-    model.learn(total_timesteps=200)  # warm-up: allocations and the first updates
-    start = time.perf_counter()
-    model.learn(total_timesteps=iterations, reset_num_timesteps=False)
-    return iterations / (time.perf_counter() - start)
 
 
 def main() -> None:
@@ -77,7 +56,7 @@ def main() -> None:
             samples["hybrid_uer"].append(hybrid_rate(task, iterations))
             samples["hybrid_per"].append(hybrid_rate(task, iterations, memory="per"))
             samples["hybrid_uer_tensor"].append(hybrid_rate(task, iterations, observation="tensor"))
-            samples["sb3_dqn"].append(sb3_rate(task, iterations))
+            samples["sb3_dqn"].append(sb3_dqn_rate(task, iterations)[0])
         rates = {k: statistics.median(v) for k, v in samples.items()}
         results[name] = {
             "iterations_per_s": {k: round(v, 1) for k, v in rates.items()},
@@ -101,7 +80,7 @@ def main() -> None:
     if args.no_docs or args.quick:
         return
     lines = [
-        f"Command: `.venv/bin/python bench/bench_learn.py` ({out['date']}; {out['machine']}). One iteration is "
+        f"Command: `.venv/bin/python -m bench.bench_learn` ({out['date']}; {out['machine']}). One iteration is "
         "one environment step and one batch-32 update; hidden layers 128-128; medians of "
         f"{rounds} interleaved rounds of {iterations:,} iterations. hybrid's figures include its greedy test "
         "episode every 5 episodes; SB3's include no evaluation. train() flushes float32 denormals during its run (hybrid.learn.nets.denormals_flushed); SB3 does not.",

@@ -8,10 +8,10 @@ to bench/results/learning.jsonl as each run finishes, so the benchmark resumes w
 the summary (success rate, median and interquartile range of the iterations, policy-check shares)
 goes to bench/results/learning.json and the "learning" section of docs/benchmarks.md.
 
-    .venv/bin/python bench/bench_learning.py                   # the default job list, 2 workers
-    .venv/bin/python bench/bench_learning.py --only default    # one group of jobs
-    .venv/bin/python bench/bench_learning.py --summary         # rewrite the summary only
-    .venv/bin/python bench/bench_learning.py --batched         # hybrid's seeds of a group as one batch
+    .venv/bin/python -m bench.bench_learning                   # the default job list, 2 workers
+    .venv/bin/python -m bench.bench_learning --only default    # one group of jobs
+    .venv/bin/python -m bench.bench_learning --summary         # rewrite the summary only
+    .venv/bin/python -m bench.bench_learning --batched         # hybrid's seeds of a group as one batch
 
 With ``--batched``, the remaining seeds of each (group, task) whose options the batched learner
 supports are trained as one batched computation (hybrid.learn.batched, bit-identical to train()
@@ -25,14 +25,10 @@ import argparse
 import json
 import multiprocessing
 import platform
-import sys
 import time
-from pathlib import Path
 
-import numpy as np
+from bench.common import ROOT, quartiles
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "bench"))
 RESULTS = ROOT / "bench" / "results" / "learning.jsonl"
 SUMMARY = ROOT / "bench" / "results" / "learning.json"
 
@@ -210,13 +206,6 @@ def done_keys() -> set[str]:
     return {json.loads(line)["key"] for line in RESULTS.read_text().splitlines() if line.strip()}
 
 
-def _quartiles(values: list[int]) -> dict:
-    if not values:
-        return {"median": None, "q1": None, "q3": None}
-    q1, median, q3 = np.percentile(values, [25, 50, 75])
-    return {"median": float(median), "q1": float(q1), "q3": float(q3)}
-
-
 def summarise() -> dict:
     rows = (
         [json.loads(line) for line in RESULTS.read_text().splitlines() if line.strip()]
@@ -236,14 +225,14 @@ def summarise() -> dict:
             "runs": len(runs),
             "success_rate": sum(r["success"] for r in runs) / len(runs),
             "optimal_rate": sum(r["first_optimal_iteration"] is not None for r in runs) / len(runs),
-            "first_success": _quartiles([r["first_success_iteration"] for r in runs if r["success"]]),
-            "first_optimal": _quartiles(
+            "first_success": quartiles([r["first_success_iteration"] for r in runs if r["success"]]),
+            "first_optimal": quartiles(
                 [r["first_optimal_iteration"] for r in runs if r["first_optimal_iteration"] is not None]
             ),
         }
         if "policy_optimal" in runs[0]:
-            entry["policy_optimal"] = _quartiles([r["policy_optimal"] for r in runs])
-            entry["policy_reaches_goal"] = _quartiles([r["policy_reaches_goal"] for r in runs])
+            entry["policy_optimal"] = quartiles([r["policy_optimal"] for r in runs])
+            entry["policy_reaches_goal"] = quartiles([r["policy_reaches_goal"] for r in runs])
         out[key] = entry
     data = {
         "benchmark": "learning",
@@ -251,7 +240,7 @@ def summarise() -> dict:
         "machine": f"{platform.machine()}, Python {platform.python_version()}",
         "results": out,
     }
-    from bench_foundation import keep_measured_date
+    from bench.common import keep_measured_date
 
     data = keep_measured_date(data, SUMMARY)
     SUMMARY.write_text(json.dumps(data, indent=2) + "\n")
@@ -269,7 +258,7 @@ def docs_table(data: dict) -> str:
     caps = ", ".join(f"{c:,}" for c in cap_values) or "?"
     cap_flag = str(cap_values[0]) if len(cap_values) == 1 else "N"
     lines = [
-        f"Command: `.venv/bin/python bench/bench_learning.py --cap {cap_flag}` (figures of {data['date']}). "
+        f"Command: `.venv/bin/python -m bench.bench_learning --cap {cap_flag}` (figures of {data['date']}). "
         "Each row: runs over seeds 0..n-1, each stopped at its first optimal test episode or at the cap of "
         f"{caps} iterations; success: some greedy test episode reached the goal; optimal: one did in the "
         "planner's optimal length (the paper's success); iterations as "
@@ -326,7 +315,7 @@ def main() -> None:
                     out.flush()
                     print(json.dumps(record), flush=True)
     data = summarise()
-    from bench_foundation import write_docs
+    from bench.common import write_docs
 
     write_docs(docs_table(data), "learning")
 

@@ -1,6 +1,6 @@
 """Benchmark loading: PDDL files to a grounded task, hybrid against pymimir and pyperplan.
 
-    .venv/bin/python bench/bench_load.py [--quick] [--repeats N]
+    .venv/bin/python -m bench.bench_load [--quick] [--repeats N]
 
 For each case (the kitchen problems and every IPC case in ../shared/data/ipc) it times, in this one
 process and with no cache:
@@ -21,7 +21,6 @@ section of docs/benchmarks.md.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 import json
 import os
@@ -34,7 +33,8 @@ import time
 import warnings
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from bench.common import ROOT, median_ms, quiet_stdout, write_docs
+
 IPC = ROOT.parent / "shared" / "data" / "ipc"
 KITCHEN = ["boil-water", "make-ramen", "make-affogato", "clean-kitchen", "make-breakfast"]
 TARGETS = {"boil_water_ms": 20.0, "vs_pymimir": 5.0, "inspect_process_s": 0.5}
@@ -58,30 +58,6 @@ def cases() -> list[tuple[str, Path, Path]]:
     else:
         print(f"note: {IPC} not found; kitchen problems only", file=sys.stderr)
     return out
-
-
-def median_ms(run, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return 1000 * statistics.median(times)
-
-
-@contextlib.contextmanager
-def quiet_stdout():
-    """Silence file descriptor 1 (pymimir's C++ grounder prints every atom it reaches)."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    with open(os.devnull, "w") as null:
-        os.dup2(null.fileno(), 1)
-        try:
-            yield
-        finally:
-            sys.stdout.flush()
-            os.dup2(saved, 1)
-            os.close(saved)
 
 
 def _message(exc: BaseException, limit: int) -> str:
@@ -281,7 +257,7 @@ def markdown(report) -> str:
     lines = [
         f"Run {report['date']}, Python {report['python']}, {report['machine']} (load average "
         f"{report['load_average_1min']}: the machine is shared); "
-        "`python bench/bench_load.py`; raw figures in `bench/results/load.json`. In-process loads with no "
+        "`python -m bench.bench_load`; raw figures in `bench/results/load.json`. In-process loads with no "
         f'cache, milliseconds, median of {report["repeats"]}; pymimir parses and grounds (`mode="grounded"`), '
         "pyperplan parses and grounds with its own modules (STRIPS with typing only).",
         "",
@@ -324,23 +300,6 @@ def markdown(report) -> str:
             + ": it wants every requirement declared."
         )
     return "\n".join(lines)
-
-
-def write_docs(table: str) -> None:
-    path = ROOT / "docs" / "benchmarks.md"
-    text = path.read_text(encoding="utf-8")
-    start, end = "<!-- load:start -->", "<!-- load:end -->"
-    if start in text and end in text:
-        before, rest = text.split(start, 1)
-        _, after = rest.split(end, 1)
-        text = f"{before}{start}\n{table}\n{end}{after}"
-    else:
-        text = (
-            text.rstrip("\n")
-            + "\n\n## Load: PDDL to a grounded task, against pymimir and pyperplan\n\n"
-            + f"{start}\n{table}\n{end}\n"
-        )
-    path.write_text(text, encoding="utf-8")
 
 
 if __name__ == "__main__":

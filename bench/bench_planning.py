@@ -1,7 +1,7 @@
 """Benchmark optimal planning: hybrid's BFS and A* against pyperplan (BFS, A* with LM-cut) and
 Fast Downward (A* with LM-cut, or hmax with conditional effects), side by side in one process.
 
-    .venv/bin/python bench/bench_planning.py [--quick]
+    .venv/bin/python -m bench.bench_planning [--quick]
 
 Every planner solves the same task (same files; the baselines through unified-planning). Times are
 medians of repeats of the planner call on an already parsed model; hybrid's grounding time is shown
@@ -22,20 +22,22 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from bench.common import ROOT
+
 os.environ.setdefault("HYBRID_CACHE_DIR", tempfile.mkdtemp(prefix="hybrid-bench-cache-"))
 
-from baselines import BASELINES  # noqa: E402
-from hybrid.model.ground import ground  # noqa: E402
-from hybrid.model.parse import parse_files  # noqa: E402
-from hybrid.planning.planner import Limits, Status, astar, bfs  # noqa: E402
+from baselines import BASELINES
+from hybrid.model.ground import ground
+from hybrid.model.parse import parse_files
+from hybrid.planning.planner import Limits, Status, astar, bfs
 
 IPC = ROOT.parent / "shared" / "data" / "ipc"
 KITCHEN = ["boil-water", "make-ramen", "make-affogato", "clean-kitchen", "make-breakfast"]
 TARGETS = {"kitchen_ms": 50, "vs_pyperplan": 5.0, "vs_fast_downward": 1.0}
 
 
-def timed(run, repeats):
+def repeated(run, repeats):
+    """``run()`` ``repeats`` times: its last result and the median of its results' ``seconds``."""
     results = [run() for _ in range(repeats)]
     return results[-1], statistics.median(r.seconds for r in results)
 
@@ -85,7 +87,7 @@ def measure(domain: Path, problem: Path, known: int | None, repeats: int, limits
         "strips": strips,
     }
     for label, search in (("bfs", bfs), ("astar", astar)):
-        result, seconds = timed(lambda search=search: search(task, limits), repeats)
+        result, seconds = repeated(lambda search=search: search(task, limits), repeats)
         row[label] = {
             "status": result.status.value,
             "length": result.length,
@@ -99,7 +101,7 @@ def measure(domain: Path, problem: Path, known: int | None, repeats: int, limits
         first = baseline(task, limits, parsed=parsed)
         seconds = first.seconds
         if first.status is Status.SOLVED and first.seconds < 1.0 and repeats > 1:
-            _, seconds = timed(lambda baseline=baseline: baseline(task, limits, parsed=parsed), repeats)
+            _, seconds = repeated(lambda baseline=baseline: baseline(task, limits, parsed=parsed), repeats)
         row[label] = {
             "status": first.status.value,
             "length": first.length,
@@ -178,8 +180,7 @@ def main(argv=None) -> int:
     table = markdown(report)
     print(table)
     if not args.no_docs and not args.quick:
-        sys.path.insert(0, str(ROOT / "bench"))
-        from bench_foundation import write_docs
+        from bench.common import write_docs
 
         write_docs(table, "planning")
     return 0
@@ -196,7 +197,7 @@ def markdown(report) -> str:
 
     lines = [
         f"Run {report['date']}, Python {report['python']}, {report['machine']}; "
-        "`python bench/bench_planning.py`; raw figures in `bench/results/planning.json`. Milliseconds per "
+        "`python -m bench.bench_planning`; raw figures in `bench/results/planning.json`. Milliseconds per "
         "planner call on a parsed model (median of 3); hybrid's grounding is extra and shown apart.",
         "",
         "| task | optimum | hybrid bfs | hybrid A* | hybrid ground | pyperplan bfs | pyperplan A*(LM-cut) | Fast "

@@ -1,7 +1,7 @@
 """Benchmark scale: grounding, memory, the simulator and A* with LM-cut on generated blocksworld and
 gripper of growing size, against pyperplan, Fast Downward and pymimir.
 
-    .venv/bin/python bench/bench_scale.py [--quick] [--limit SECONDS] [--no-docs]
+    .venv/bin/python -m bench.bench_scale [--quick] [--limit SECONDS] [--no-docs]
 
 * grounding: hybrid's ``ground`` on an already read lifted model, pyperplan's ``grounding.ground``
   on its parsed problem, pymimir's grounded ``Problem`` (parsing included: it has no separate
@@ -33,15 +33,13 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from bench.common import ROOT, best_of
+
 os.environ.setdefault("HYBRID_CACHE_DIR", "off")
 
-sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_load import quiet_stdout  # noqa: E402
-
-from hybrid.testing.generators import write_problem  # noqa: E402
+from bench.common import quiet_stdout
+from hybrid.testing.generators import write_problem
 
 GROUND_SIZES = {"blocksworld": [10, 20, 40, 60, 80, 100], "gripper": [10, 50, 100, 200, 400]}
 SIM_SIZES = {"blocksworld": [4, 10, 20, 40, 60, 100], "gripper": [10, 40, 100, 400]}
@@ -53,17 +51,6 @@ QUICK = {
 }
 TARGETS = {"ground_vs_pyperplan_at_60_blocks": 2.0, "footwear_peak_mb": 1024}
 FAST_DOWNWARD = None
-
-
-def best_of(run, repeats: int) -> float:
-    """The least CPU time (``time.process_time``) of ``repeats`` runs: on a shared machine wall time
-    mostly measures the neighbours."""
-    times = []
-    for _ in range(repeats):
-        start = time.process_time()
-        run()
-        times.append(time.process_time() - start)
-    return min(times)
 
 
 # -- grounding and memory ---------------------------------------------------------------------
@@ -359,8 +346,7 @@ def main(argv=None) -> int:
     table = markdown(report)
     print(table)
     if not args.no_docs and not args.quick:
-        sys.path.insert(0, str(ROOT / "bench"))
-        from bench_foundation import write_docs
+        from bench.common import write_docs
 
         write_docs(table, "scale")
     return 0
@@ -398,7 +384,7 @@ def markdown(report: dict) -> str:
 
     lines = [
         f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared with other work, so "
-        "single figures are noisy); `python bench/bench_scale.py`; raw figures in `bench/results/scale.json`.",
+        "single figures are noisy); `python -m bench.bench_scale`; raw figures in `bench/results/scale.json`.",
         "",
         "Grounding (CPU milliseconds, best of 3; pymimir includes its parsing) and the task's memory:",
         "",

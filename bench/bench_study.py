@@ -8,11 +8,11 @@ untouched and run none twice. Written: bench/results/study.json (the times, agen
 the check's outcome, the machine's load), the "study" section of docs/benchmarks.md, and, with
 --report, the report (`hybrid report ... --out docs/study/quick`).
 
-    nice -n 10 .venv/bin/python bench/bench_study.py --report     # the batched executor (default)
-    nice -n 10 .venv/bin/python bench/bench_study.py --executor local   # one run per worker
-    nice -n 10 .venv/bin/python bench/bench_study.py --compare    # local vs batched on 16 runs
-    .venv/bin/python bench/bench_study.py --summary                 # rewrite the docs section only
-    .venv/bin/python bench/bench_study.py --full studies/paper.sqlite   # the whole study's cost, from its store
+    nice -n 10 .venv/bin/python -m bench.bench_study --report     # the batched executor (default)
+    nice -n 10 .venv/bin/python -m bench.bench_study --executor local   # one run per worker
+    nice -n 10 .venv/bin/python -m bench.bench_study --compare    # local vs batched on 16 runs
+    .venv/bin/python -m bench.bench_study --summary                 # rewrite the docs section only
+    .venv/bin/python -m bench.bench_study --full studies/paper.sqlite   # the whole study's cost, from its store
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "bench"))
+from bench.common import ROOT
+
 RESULTS = ROOT / "bench" / "results" / "study.json"
 QUICK_TARGET_S = 600
 
@@ -293,7 +293,7 @@ def docs_table(data: dict) -> str:
     verdict = "within" if q["wall_s"] <= q["target_s"] else "over"
     return "\n".join(
         [
-            f"Command: `nice -n 10 .venv/bin/python bench/bench_study.py{' --report' if data.get('report') else ''}` "
+            f"Command: `nice -n 10 .venv/bin/python -m bench.bench_study{' --report' if data.get('report') else ''}` "
             f"({data['date']}, {data['machine']}). "
             f"`hybrid study paper --quick --workers {q['workers']} --executor {q['executor']}`: the paper's 64 "
             "configurations x 1 trial x 2 tasks (boil-water-paper, make-ramen-paper), cap 3,000 iterations, stop at "
@@ -387,7 +387,7 @@ def main() -> int:
         )
         if store.exists():
             raise SystemExit(f"{store} exists: the benchmark needs a new store")
-        from bench_foundation import cpu_description
+        from bench.common import cpu_description
 
         print(f"store: {store}", flush=True)
         data = {
@@ -409,7 +409,7 @@ def main() -> int:
                 cwd=ROOT,
                 check=True,
             )
-    from bench_foundation import write_docs
+    from bench.common import write_docs
 
     write_docs(docs_table(data), "study")
     return 0 if data["quick"]["kill_and_resume"]["passed"] else 1

@@ -10,8 +10,8 @@ or not: a random policy's mix of real and wasted steps), with next-step autorese
 (masks per group and per operator). SyncVectorEnv is given HybridEnv as it is (its info has one type
 per key, so gymnasium batches it).
 
-    .venv/bin/python bench/bench_vector.py            # ~1 minute
-    .venv/bin/python bench/bench_vector.py --quick    # a smoke run
+    .venv/bin/python -m bench.bench_vector            # ~1 minute
+    .venv/bin/python -m bench.bench_vector --quick    # a smoke run
 
 Writes bench/results/vector.json and the "vector" section of docs/benchmarks.md.
 """
@@ -25,19 +25,14 @@ import platform
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from gymnasium.vector import SyncVectorEnv
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "bench"))
-
-from bench_foundation import write_docs  # noqa: E402
-
-from hybrid.env import HybridEnv  # noqa: E402
-from hybrid.model import load_task  # noqa: E402
-from hybrid.vector import HybridVectorEnv  # noqa: E402
+from bench.common import ROOT, write_docs
+from hybrid.env import HybridEnv
+from hybrid.model import load_task
+from hybrid.vector import HybridVectorEnv
 
 TASKS = {"boil-water": ("kitchen", "boil-water"), "make-ramen": ("kitchen", "make-ramen")}
 COPIES = (1, 64, 1024)
@@ -163,7 +158,7 @@ def main() -> int:
     }
     out = ROOT / "bench" / "results" / "vector.json"
     out.write_text(json.dumps(results, indent=2) + "\n")
-    command = "python bench/bench_vector.py" + (" --quick" if args.quick else "")
+    command = "python -m bench.bench_vector" + (" --quick" if args.quick else "")
     if not args.no_docs and not args.quick:
         write_docs(table(results, command), section="vector")
     print(table(results, command))

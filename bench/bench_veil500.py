@@ -1,6 +1,6 @@
 """Benchmark VEIL-500 at full scale: import, replay and goals on the 20 rooms and 448 sequences.
 
-    nice -n 10 .venv/bin/python bench/bench_veil500.py [--corpus PATH] [--time-limit S] [--docs-only]
+    nice -n 10 .venv/bin/python -m bench.bench_veil500 [--corpus PATH] [--time-limit S] [--docs-only]
 
 Imports the corpus (--corpus, else $HYBRID_VEIL500, else ../shared/data/veil500 beside the
 project) into a temporary folder, times the import and the rooms' cold and cached loads, replays
@@ -23,14 +23,9 @@ import time
 from pathlib import Path
 from statistics import median
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "bench"))
-
-from bench_foundation import veil500_folder  # noqa: E402
-from bench_foundation import write_docs as write_section  # noqa: E402
-
-from hybrid.intent.corpora import ENVIRONMENT_VARIABLE  # noqa: E402
+from bench.common import ROOT, veil500_folder
+from bench.common import write_docs as write_section
+from hybrid.intent.corpora import ENVIRONMENT_VARIABLE
 
 RESULTS = ROOT / "bench" / "results" / "veil500.json"
 DOCS = ROOT / "docs" / "veil500.md"
@@ -83,7 +78,7 @@ def measure(corpus: Path, time_limit: float) -> dict:
         "run": time.strftime("%Y-%m-%d"),
         "python": platform.python_version(),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-        "command": f"python bench/bench_veil500.py --time-limit {time_limit:g}",
+        "command": f"python -m bench.bench_veil500 --time-limit {time_limit:g}",
         "import_seconds": round(import_seconds, 2),
         "rooms": loads,
         "replay": replays,

@@ -1,6 +1,6 @@
 """Learning at scale: the factored DQN on boil-water and make-ramen in VEIL-500's full kitchens.
 
-    nice -n 10 .venv/bin/python bench/bench_veil500_learning.py [--corpus PATH] [--rooms kitchen1 ...]
+    nice -n 10 .venv/bin/python -m bench.bench_veil500_learning [--corpus PATH] [--rooms kitchen1 ...]
         [--groups default best ...] [--seeds 5] [--cap 50000] [--check-sample 100] [--summary]
 
 Imports the corpus (--corpus, else $HYBRID_VEIL500, else ../shared/data/veil500 beside the project)
@@ -30,13 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-sys.path.insert(0, str(ROOT / "bench"))
-from bench_foundation import keep_measured_date, veil500_folder  # noqa: E402
-from bench_foundation import write_docs as write_section  # noqa: E402
-from bench_learning import _quartiles  # noqa: E402
+from bench.common import ROOT, keep_measured_date, quartiles, veil500_folder
+from bench.common import write_docs as write_section
 
 RESULTS = ROOT / "bench" / "results" / "veil500_learning.jsonl"
 SUMMARY = ROOT / "bench" / "results" / "veil500_learning.json"
@@ -227,18 +222,18 @@ def summarise() -> dict:
             "optimal_length": runs[0]["optimal_length"],
             "successes": sum(r["success"] for r in runs),
             "optimal": sum(r["first_optimal_iteration"] is not None for r in runs),
-            "first_success": _quartiles([r["first_success_iteration"] for r in runs if r["success"]]),
-            "first_optimal": _quartiles(
+            "first_success": quartiles([r["first_success_iteration"] for r in runs if r["success"]]),
+            "first_optimal": quartiles(
                 [r["first_optimal_iteration"] for r in runs if r["first_optimal_iteration"] is not None]
             ),
-            "policy_optimal": _quartiles(
+            "policy_optimal": quartiles(
                 [r["policy_optimal"] for r in runs if r["policy_optimal"] is not None]
             ),
-            "policy_reaches_goal": _quartiles(
+            "policy_reaches_goal": quartiles(
                 [r["policy_reaches_goal"] for r in runs if r["policy_reaches_goal"] is not None]
             ),
             "policy_states": runs[0]["policy_states"],
-            "iterations_per_s": _quartiles([r["iterations_per_s"] for r in runs]),
+            "iterations_per_s": quartiles([r["iterations_per_s"] for r in runs]),
         }
     data = {
         "benchmark": "veil500-learning",
@@ -264,7 +259,7 @@ def _share(q: dict) -> str:
 def docs_section(data: dict) -> str:
     caps = sorted({e["cap"] for e in data["results"].values()})
     lines = [
-        f"Run {data['date']} ({data['machine']}); `nice -n 10 python bench/bench_veil500_learning.py"
+        f"Run {data['date']} ({data['machine']}); `nice -n 10 python -m bench.bench_veil500_learning"
         f" --cap {caps[0] if len(caps) == 1 else 'N'}`; figures in `bench/results/veil500_learning.json`. "
         "Groups: `default` is the paper's best configuration (IR, UER, local, DRL2, trainable), "
         "`best` adds hybrid's options (potential-based reward, the mean estimate, 50 demonstrations), "

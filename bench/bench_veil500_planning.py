@@ -1,7 +1,7 @@
 """Benchmark optimal planning in VEIL-500's full rooms (36-41 objects): every distinct (room, goal)
 that the annotated sequences give, planned by hybrid's A* with LM-cut.
 
-    nice -n 10 .venv/bin/python bench/bench_veil500_planning.py [--corpus PATH] [--limit SECONDS]
+    nice -n 10 .venv/bin/python -m bench.bench_veil500_planning [--corpus PATH] [--limit SECONDS]
         [--heuristic lmcut|lmcut-plain|hmax|blind]
 
 Imports the corpus (--corpus, else $HYBRID_VEIL500, else ../shared/data/veil500 beside the project)
@@ -27,14 +27,9 @@ from collections import defaultdict
 from pathlib import Path
 from statistics import median
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "bench"))
-
-from bench_foundation import veil500_folder  # noqa: E402
-from bench_foundation import write_docs as write_section  # noqa: E402
-
-from hybrid.intent.corpora import ENVIRONMENT_VARIABLE  # noqa: E402
+from bench.common import ROOT, veil500_folder
+from bench.common import write_docs as write_section
+from hybrid.intent.corpora import ENVIRONMENT_VARIABLE
 
 RESULTS = ROOT / "bench" / "results" / "veil500_planning.json"
 
@@ -109,7 +104,7 @@ def measure(corpus: Path, limit: float, heuristic: str) -> dict:
         "date": time.strftime("%Y-%m-%d"),
         "python": platform.python_version(),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-        "command": f"python bench/bench_veil500_planning.py --limit {limit:g} --heuristic {heuristic}",
+        "command": f"python -m bench.bench_veil500_planning --limit {limit:g} --heuristic {heuristic}",
         "limit_s": limit,
         "heuristic": heuristic,
         "cached_load_ms_median": round(1000 * median(cached_load.values()), 2),

@@ -1,6 +1,6 @@
 """Benchmark hybrid's A* on VEIL-500's full rooms, side by side with the planner of an earlier commit.
 
-    nice -n 10 .venv/bin/python bench/bench_veil500_search.py [--corpus PATH] [--baseline REV]
+    nice -n 10 .venv/bin/python -m bench.bench_veil500_search [--corpus PATH] [--baseline REV]
         [--limit SECONDS] [--only N]
 
 Imports the corpus (--corpus, else $HYBRID_VEIL500, else ../shared/data/veil500 beside the project)
@@ -30,14 +30,9 @@ import time
 from pathlib import Path
 from statistics import median
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "bench"))
-
-from bench_foundation import veil500_folder  # noqa: E402
-from bench_veil500_planning import import_rooms  # noqa: E402
-
-from hybrid.intent.corpora import ENVIRONMENT_VARIABLE  # noqa: E402
+from bench.bench_veil500_planning import import_rooms
+from bench.common import ROOT, veil500_folder
+from hybrid.intent.corpora import ENVIRONMENT_VARIABLE
 
 RESULTS = ROOT / "bench" / "results" / "veil500_search.json"
 BASELINE = "5e84a11"
@@ -125,7 +120,7 @@ def measure(corpus: Path, revision: str, limit: float, only: int | None) -> dict
         "date": time.strftime("%Y-%m-%d"),
         "python": platform.python_version(),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-        "command": f"python bench/bench_veil500_search.py --baseline {revision} --limit {limit:g}",
+        "command": f"python -m bench.bench_veil500_search --baseline {revision} --limit {limit:g}",
         "baseline_revision": revision,
         "limit_s": limit,
         "searches": len(rows),

@@ -1,7 +1,7 @@
 """Survey: every domain shipped in the pddlgym package, dropped into a domains folder as a new user
 would, loaded, planned optimally by hybrid and by Fast Downward.
 
-    .venv/bin/python bench/pddlgym_survey.py [--time-limit 60] [--jobs 2] [--only NAME ...] [--no-docs]
+    .venv/bin/python -m bench.pddlgym_survey [--time-limit 60] [--jobs 2] [--only NAME ...] [--no-docs]
 
 pddlgym (the `bench` extra) ships its PDDL in its package folder ``pddl/``: ``NAME.pddl`` beside a
 folder ``NAME/`` of problems (or only ``NAME_test/``). Each domain becomes ``NAME/domain.pddl`` and
@@ -37,7 +37,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from bench.common import ROOT
+
 RESULTS = ROOT / "bench" / "results" / "pddlgym.json"
 DOCS = ROOT / "docs" / "domains.md"
 START, END = "<!-- pddlgym:start -->", "<!-- pddlgym:end -->"
@@ -340,7 +341,7 @@ def write_docs(rows: list[Row], time_limit: float, seconds: float, jobs: int) ->
     }
     summary = (
         f"Run {time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, {platform.machine()}, "
-        f"{os.cpu_count()} cores shared with other work; `python bench/pddlgym_survey.py --time-limit "
+        f"{os.cpu_count()} cores shared with other work; `python -m bench.pddlgym_survey --time-limit "
         f"{time_limit:g} --jobs {jobs}` "
         f"({seconds / 60:.0f} min); raw figures in `bench/results/pddlgym.json`.\n\n"
         f"{counts['domains']} domains: {counts['load']} load, {counts['solved']} solved by hybrid within "
@@ -366,7 +367,7 @@ hmax where there are conditional effects; through `hybrid plan --planner fd` whe
 files, else straight on the files through unified-planning's reader). Times are seconds on this
 machine, shared with other work: read them as orders of magnitude.
 
-The table is generated: `python bench/pddlgym_survey.py` rewrites it (and
+The table is generated: `python -m bench.pddlgym_survey` rewrites it (and
 `bench/results/pddlgym.json`). `tests/test_pddlgym_domains.py` (`pytest -m slow`) checks the same
 verdicts: every domain either plans, with Fast Downward's optimal length where both answer, or is
 refused with the right error class: unsupported (exit 6) for the features hybrid does not model
