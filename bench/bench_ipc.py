@@ -399,6 +399,8 @@ def satisficing_markdown(report: dict) -> str:
     mine = [cid for cid, r in run.items() if r.get("hybrid", {}).get("status") == "solved"]
     theirs = [cid for cid, r in run.items() if r.get("fast_downward", {}).get("status") == "solved"]
     ratios = [r["cost_ratio"] for r in run.values() if r.get("cost_ratio") is not None]
+    loaded = [cid for cid, r in run.items() if r.get("loads")]
+    loaded_theirs = [cid for cid in loaded if cid in theirs]
     replays = [r["hybrid"].get("replays") for cid, r in run.items() if cid in mine]
     lines = [
         f"Run {report['date']} on {report['machine']}, Python {report['python']}; commands: "
@@ -408,6 +410,12 @@ def satisficing_markdown(report: dict) -> str:
         f"- {len(run)} cases at {limit:g} s of search each: hybrid's gbfs (h_FF, preferred operators) solved "
         f"{len(mine)}, Fast Downward's lama-first {len(theirs)}"
         + (f": {len(mine) / len(theirs):.0%} of lama-first's coverage" if theirs else "")
+        + (
+            f", {len(mine) / len(loaded_theirs):.0%} on the {len(loaded)} cases hybrid loads "
+            f"(lama-first solved {len(loaded_theirs)} of them)"
+            if loaded_theirs
+            else ""
+        )
         + f"; both {len(ratios)}.",
         "- plan cost, hybrid over lama-first where both solved: "
         + (
