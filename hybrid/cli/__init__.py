@@ -22,7 +22,7 @@ SIGPIPE_EXIT = 141  # 128 + SIGPIPE, what a shell reports for a Unix tool whose 
 # the command families' modules, in --help's order
 FAMILIES = (
     "hybrid.cli.tasks",
-    "hybrid.learn.commands",
+    "hybrid.cli.learn",
     "hybrid.cli.intent",
     "hybrid.cli.study",
     "hybrid.cli.veil500",

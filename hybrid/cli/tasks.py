@@ -184,7 +184,7 @@ def cmd_demo(args) -> int:
     replay = replay_plan(task, steps, reward="intermediate")
     result = astar(task)
     verdict = compare(task, steps, list(result.plan), result.length, result.planner)
-    from hybrid.learn.commands import demo_learning, print_demo_learning
+    from hybrid.cli.learn import demo_learning, print_demo_learning
 
     if args.json:
         learned, _ = demo_learning(progress=False, iterations=args.iterations)

@@ -1,6 +1,6 @@
 """The learner's commands: ``hybrid train``, ``hybrid check RUNDIR`` and ``hybrid act RUNDIR``.
 
-:func:`add_commands` adds them to the ``hybrid`` parser (hybrid/cli.py calls it); each command
+:func:`add_commands` adds them to the ``hybrid`` parser (:mod:`hybrid.cli` calls it); each command
 prints text or, with ``--json``, one JSON object.
 """
 
@@ -257,45 +257,21 @@ def cmd_train(args) -> int:
     return 0 if result.success else PLAN_NOT_VALID
 
 
-def _load_run(run_dir: str):
-    """A finished run: its task, config, agent (weights from the checkpoint) and environment."""
-    import torch
-
-    from hybrid.learn.agent import Agent
-    from hybrid.learn.dqn import environment_for
-    from hybrid.learn.runs import load_checkpoint, read_json
-    from hybrid.model import load_task
-
-    folder = Path(run_dir)
-    saved = read_json(folder / "config.json", "its config")
-    config = TrainConfig.from_dict(saved["config"])
-    source = saved["source"]
-    task = load_task(source["domain"], source["problem"])
-    if "goal" in saved:
-        clauses = tuple(
-            (task.state_from_atoms(c["holds"]), task.state_from_atoms(c["not"])) for c in saved["goal"]
-        )
-        task = replace(task, goal=clauses)
-    env = environment_for(task, config)
-    agent = Agent(task, env.groups, config, torch.Generator().manual_seed(config.seed))
-    agent.load_state_dict(load_checkpoint(folder))
-    return task, config, agent, env
-
-
 def cmd_check(args) -> int:
     from hybrid.compare import compare
     from hybrid.learn.check import check_policy
     from hybrid.learn.dqn import greedy_episode
+    from hybrid.learn.runs import load_run
 
     if args.policy is not None:  # hybrid check --policy FILE DOMAIN PROBLEM: hybrid.validate
         from hybrid.validate import check_command
 
-        return check_command(args, run_loader=lambda folder: _load_run(folder)[0::2])  # (task, agent)
+        return check_command(args, run_loader=lambda folder: load_run(folder)[0::2])  # (task, agent)
     if args.run is None or args.problem or args.objective or args.rollouts:
         raise UsageError(
             "hybrid check takes RUNDIR, or --policy FILE DOMAIN PROBLEM", hint="see `hybrid check --help`"
         )
-    task, config, agent, env = _load_run(args.run)
+    task, config, agent, env = load_run(args.run)
     if args.check_sample is not None:
         config = replace(config, check_sample=args.check_sample)  # checked as TrainConfig checks it
     episode = greedy_episode(env, agent)
@@ -334,8 +310,9 @@ def cmd_check(args) -> int:
 
 def cmd_act(args) -> int:
     from hybrid.env import INVALID_ACTIONS
+    from hybrid.learn.runs import load_run
 
-    task, config, agent, env = _load_run(args.run)
+    task, config, agent, env = load_run(args.run)
     observation, info = env.reset()
     rows = []
     for step in range(1, (args.steps or config.max_episode_steps) + 1):
@@ -375,7 +352,7 @@ def cmd_act(args) -> int:
 
 
 def add_commands(add, task_arguments) -> None:
-    """Add train, check and act through cli.py's ``add(name, func, help)``."""
+    """Add train, check and act through the parser's ``add(name, func, help)``."""
     p = add("train", cmd_train, "train the paper's factored DQN on a task; judge its plan and policy")
     task_arguments(p)
     _config_arguments(p)
