@@ -36,8 +36,8 @@ from hybrid.intent.evaluate import (
     environment_split,
     plot_confusion,
     scope_cross_validate,
-    text_key,
 )
+from hybrid.intent.folds import text_key
 from hybrid.intent.models import BagOfWordsNetwork
 from hybrid.intent.scope import ScopeGate
 from hybrid.pipeline import THRESHOLD

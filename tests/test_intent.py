@@ -25,13 +25,11 @@ from hybrid.intent.evaluate import (
     accuracy,
     confusion,
     cross_validate,
-    grouped_folds,
     macro_f1,
     scope_cross_validate,
-    stratified_folds,
-    text_key,
 )
 from hybrid.intent.features import Vocabulary, tokenize
+from hybrid.intent.folds import grouped_folds, stratified_folds, text_key
 from hybrid.intent.models import BagOfWordsNetwork, NetworkConfig, predict
 from hybrid.intent.scope import FUNCTION_WORDS, ScopeGate, calibrate
 from hybrid.registry import INTENT_MODELS, intent_models

@@ -321,7 +321,7 @@ def test_a_run_folder_is_not_overwritten(corridor, tmp_path):
 
 
 def test_checkpoint_round_trip(corridor, tmp_path):
-    from hybrid.learn.runs import load_run as _load_run
+    from hybrid.learn.dqn import load_run as _load_run
 
     result = train(corridor, TrainConfig(iterations=500, seed=0, stop="none"), out=tmp_path / "run")
     state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=True)

@@ -68,7 +68,8 @@ def _median_iqr(values: list[float]) -> dict:
 
 
 def cmd_intent_cv(args) -> int:
-    from hybrid.intent.evaluate import cross_validate, environment_split, plot_confusion, text_key
+    from hybrid.intent.evaluate import cross_validate, environment_split, plot_confusion
+    from hybrid.intent.folds import text_key
 
     corpus = _corpus(args)
     models = _models(args.models)

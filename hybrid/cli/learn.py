@@ -260,8 +260,7 @@ def cmd_train(args) -> int:
 def cmd_check(args) -> int:
     from hybrid.compare import compare
     from hybrid.learn.check import check_policy
-    from hybrid.learn.dqn import greedy_episode
-    from hybrid.learn.runs import load_run
+    from hybrid.learn.dqn import greedy_episode, load_run
 
     if args.policy is not None:  # hybrid check --policy FILE DOMAIN PROBLEM: hybrid.validate
         from hybrid.validate import check_command
@@ -310,7 +309,7 @@ def cmd_check(args) -> int:
 
 def cmd_act(args) -> int:
     from hybrid.env import INVALID_ACTIONS
-    from hybrid.learn.runs import load_run
+    from hybrid.learn.dqn import load_run
 
     task, config, agent, env = load_run(args.run)
     observation, info = env.reset()

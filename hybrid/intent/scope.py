@@ -15,7 +15,7 @@ training texts alone:
   cues plus unknown words (words no training text has), is at least ``min_cue_share``.
 
 ``min_cue_share`` is calibrated, not guessed: :meth:`ScopeGate.fit` cross-validates the gate on
-its own training texts (folds grouped by text, :func:`hybrid.intent.evaluate.grouped_folds`) and
+its own training texts (folds grouped by text, :func:`hybrid.intent.folds.grouped_folds`) and
 takes the largest share that refuses at most ``false_refusals`` of those in-scope texts held out.
 No out-of-scope text is used: the held-in list of out-of-scope requests in the tests
 (``tests/data/out_of_scope.txt``) only measures the gate.
@@ -163,7 +163,7 @@ class ScopeGate:
 
     def fit(self, texts: Sequence[str], labels: Sequence[str], *, seed: int = 0) -> ScopeGate:
         """Learn the cues from ``texts`` and calibrate ``min_cue_share`` on held-out folds of them."""
-        from hybrid.intent.evaluate import grouped_folds
+        from hybrid.intent.folds import grouped_folds
 
         texts, labels = list(texts), list(labels)
         shares: list[float] = []

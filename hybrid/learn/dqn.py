@@ -233,3 +233,25 @@ def _train(task, config, out, resume, progress, source, pause_at, log, reference
         run.write_json("result.json", result.to_dict())
     run.close()
     return result
+
+
+def load_run(run_dir: str | Path):
+    """A finished run: its task, config, agent (weights from the checkpoint) and environment."""
+    from dataclasses import replace
+
+    from hybrid.model import load_task
+
+    folder = Path(run_dir)
+    saved = read_json(folder / "config.json", "its config")
+    config = TrainConfig.from_dict(saved["config"])
+    source = saved["source"]
+    task = load_task(source["domain"], source["problem"])
+    if "goal" in saved:
+        clauses = tuple(
+            (task.state_from_atoms(c["holds"]), task.state_from_atoms(c["not"])) for c in saved["goal"]
+        )
+        task = replace(task, goal=clauses)
+    env = environment_for(task, config)
+    agent = Agent(task, env.groups, config, torch.Generator().manual_seed(config.seed))
+    agent.load_state_dict(load_checkpoint(folder))
+    return task, config, agent, env

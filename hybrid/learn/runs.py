@@ -173,28 +173,3 @@ def load_checkpoint(path: str | Path) -> dict:
     if not file.is_file():
         raise InputFileError(f"{file} is missing: the run has no checkpoint yet")
     return torch.load(file, weights_only=True)
-
-
-def load_run(run_dir: str | Path):
-    """A finished run: its task, config, agent (weights from the checkpoint) and environment."""
-    from dataclasses import replace
-
-    from hybrid.learn.agent import Agent
-    from hybrid.learn.config import TrainConfig
-    from hybrid.learn.dqn import environment_for
-    from hybrid.model import load_task
-
-    folder = Path(run_dir)
-    saved = read_json(folder / "config.json", "its config")
-    config = TrainConfig.from_dict(saved["config"])
-    source = saved["source"]
-    task = load_task(source["domain"], source["problem"])
-    if "goal" in saved:
-        clauses = tuple(
-            (task.state_from_atoms(c["holds"]), task.state_from_atoms(c["not"])) for c in saved["goal"]
-        )
-        task = replace(task, goal=clauses)
-    env = environment_for(task, config)
-    agent = Agent(task, env.groups, config, torch.Generator().manual_seed(config.seed))
-    agent.load_state_dict(load_checkpoint(folder))
-    return task, config, agent, env
