@@ -34,25 +34,11 @@ from pathlib import Path
 
 from bench.common import ROOT, write_docs
 from hybrid.study.job import cpu_description
+from hybrid.testing.studies import tiny_study_text
 
 RESULTS = ROOT / "bench" / "results" / "claims.json"
 TARGETS = {"cpu_ratio_at_most": 1.10, "trained_twice": 0}
 PROCESSES = 3
-STUDY = """\
-name = "claims-bench"
-tasks = ["kitchen/boil-water-paper"]
-trials = 6
-iterations = {cap}
-
-[factors]
-reward = ["ir", "otr"]
-memory = ["uer", "per"]
-
-[config]
-width = 16
-max_episode_steps = 40
-test_every = 1
-"""
 
 
 def children_cpu() -> float:
@@ -123,7 +109,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench-claims-") as scratch:
         folder = Path(scratch)
         study = folder / "claims-bench.toml"
-        study.write_text(STUDY.format(cap=args.cap), encoding="utf-8")
+        study.write_text(tiny_study_text(cap=args.cap, trials=6, name="claims-bench"), encoding="utf-8")
         for number in range(args.rounds):  # alone first, then shared first: a drift in the load evens out
             ways = {"alone": (1, PROCESSES), "shared": (PROCESSES, 1)}
             order = list(ways) if number % 2 == 0 else list(ways)[::-1]

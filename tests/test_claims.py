@@ -20,30 +20,14 @@ import pytest
 
 from hybrid.study.spec import load_study
 from hybrid.study.store import COLUMNS, JSON_COLUMNS, Claimant, Heartbeat, Store
+from hybrid.testing.studies import write_tiny_study
 
 ROOT = Path(__file__).resolve().parent.parent
-TINY = """\
-name = "tiny"
-tasks = ["kitchen/boil-water-paper"]
-trials = {trials}
-iterations = {cap}
-
-[factors]
-reward = ["ir", "otr"]
-memory = ["uer", "per"]
-
-[config]
-width = 16
-max_episode_steps = 40
-test_every = 1
-"""
 
 
 def tiny_file(folder: Path, cap: int = 300, trials: int = 2) -> Path:
     """The tiny study of tests/test_study.py: 4 configurations x ``trials`` seeds."""
-    path = folder / "tiny.toml"
-    path.write_text(TINY.format(cap=cap, trials=trials), encoding="utf-8")
-    return path
+    return write_tiny_study(folder, cap, trials)
 
 
 def _row(key: str) -> dict:

@@ -10,7 +10,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -22,33 +21,13 @@ from hybrid.study.executors import BatchedExecutor, InlineExecutor, LocalExecuto
 from hybrid.study.runner import run_study
 from hybrid.study.spec import PAPER_FACTORS, StudyFileError, StudySpec, load_study, paper_study
 from hybrid.study.store import Store
+from hybrid.testing.studies import tiny_study_text, write_tiny_study
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# A study small enough for the default suite: short episodes, a test episode after each one.
-TINY = textwrap.dedent(
-    """\
-    name = "tiny"
-    tasks = ["kitchen/boil-water-paper"]
-    trials = 2
-    iterations = {cap}
-
-    [factors]
-    reward = ["ir", "otr"]
-    memory = ["uer", "per"]
-
-    [config]
-    width = 16
-    max_episode_steps = 40
-    test_every = 1
-    """
-)
-
 
 def tiny_file(tmp_path: Path, cap: int = 300, trials: int = 2) -> Path:
-    path = tmp_path / "tiny.toml"
-    path.write_text(TINY.format(cap=cap).replace("trials = 2", f"trials = {trials}"), encoding="utf-8")
-    return path
+    return write_tiny_study(tmp_path, cap, trials)
 
 
 # -- specs ------------------------------------------------------------------------------------
@@ -422,7 +401,7 @@ def test_the_batched_executor_trains_what_the_batched_learner_cannot_one_run_at_
     every row equals the inline executor's."""
     from hybrid.study.executors import BatchedExecutor, batches
 
-    text = TINY.format(cap=200).replace('memory = ["uer", "per"]', "demonstrations = [0, 3]")
+    text = tiny_study_text(cap=200).replace('memory = ["uer", "per"]', "demonstrations = [0, 3]")
     path = tmp_path / "demos.toml"
     path.write_text(text.replace("trials = 2", "trials = 1"), encoding="utf-8")
     spec = load_study(path)
