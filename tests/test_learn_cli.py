@@ -125,3 +125,21 @@ def test_ctrl_c_keeps_a_run_that_resumes(tmp_path):
     (folder / "config.json").write_text(json.dumps(saved))
     code = main(["train", "kitchen", "boil-water-paper", "--out", str(folder), "--resume", "--json"])
     assert code in (0, 12) and (folder / "result.json").is_file()
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["train", "kitchen", "boil-water-paper", "--iterations", "-5"],
+        ["demo", "--iterations", "-5"],
+    ],
+)
+def test_a_bad_option_is_refused_before_torch_is_imported(command):
+    """Argument checks come before the heavy imports: a bad --iterations is refused at once."""
+    import subprocess
+    import sys
+
+    probe = f"import sys; from hybrid.cli import main; code = main({command!r}); print(code, 'torch' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert done.stdout.split() == ["2", "False"], done.stderr
+    assert "iterations must be at least 1, got -5" in done.stderr

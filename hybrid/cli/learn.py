@@ -219,7 +219,6 @@ def _task_flags(args) -> str:
 
 
 def cmd_train(args) -> int:
-    from hybrid.learn.dqn import train
     from hybrid.objectives import task_named
 
     base = None
@@ -230,8 +229,10 @@ def cmd_train(args) -> int:
 
         saved = read_json(Path(args.out) / "config.json", "its config")
         base = saved["config"]
-    config = _config_from(args, base)
+    config = _config_from(args, base)  # the options are checked before torch is imported (seconds)
     task, _ = task_named(args.domain, args.problem, args.objective, args.goal)
+    from hybrid.learn.dqn import train
+
     result = train(
         task, config, out=args.out, resume=args.resume, progress=not args.json and sys.stderr.isatty()
     )

@@ -171,6 +171,8 @@ def cmd_replay(args) -> int:
 def cmd_demo(args) -> int:
     """The main job: the kitchen's boil-water task, its model, the paper's sequence replayed, an
     optimal plan, and the paper's sequence judged against it."""
+    if args.iterations < 1:  # before the model, the plan and the replay are printed
+        raise UsageError(f"--iterations must be at least 1, got {args.iterations}")
     from hybrid.compare import compare, render
     from hybrid.domains import find_domain
     from hybrid.plan_replay import replay_plan
