@@ -59,6 +59,7 @@ from hybrid.errors import (
 from hybrid.model.encode import ActionGroups
 from hybrid.model.task import Task
 from hybrid.sim import Simulator, simulator_of
+from hybrid.text import count
 
 if TYPE_CHECKING:
     from hybrid.planning.exact import StateSpace
@@ -923,7 +924,7 @@ def render(result: Validation, failures: int = 3) -> str:
             f"optimum {failure.optimal_cost}" if result.unit_costs else f"optimal cost {failure.optimal_cost}"
         )
         lines.append(
-            f"  from {' '.join(failure.start)}: {failure.outcome} after {failure.steps} steps{paid} ({optimum})"
+            f"  from {' '.join(failure.start)}: {failure.outcome} after {count(failure.steps, 'step')}{paid} ({optimum})"
         )
         decision = failure.decision
         if decision is None:

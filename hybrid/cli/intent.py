@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hybrid.errors import InputFileError, Location, UsageError
+from hybrid.text import count
 
 if TYPE_CHECKING:
     from hybrid.intent.corpora import Corpus
@@ -170,8 +171,8 @@ def cmd_intent_cv(args) -> int:
                 f"  {s.model:<11} test {100 * d['test_mean']:5.1f} %   macro-F1 {100 * d['macro_f1_mean']:5.1f} %"
             )
     print(f"most confused by {best.model} (true -> predicted: count, grouped folds):")
-    for true, guess, count in best.confused_pairs():
-        print(f"  {true} -> {guess}: {count}")
+    for true, guess, times in best.confused_pairs():
+        print(f"  {true} -> {guess}: {times}")
     if not best.confused_pairs():
         print("  none")
     if figure:
@@ -312,12 +313,10 @@ def print_story(result, instruction: str) -> int:
         quality = (
             "an optimal plan"
             if verdict.get("optimal")
-            else f"a plan (the optimum has {result.optimal_length} steps)"
+            else f"a plan (the optimum has {count(result.optimal_length, 'step')})"
         )
-        print(f"Its plan reaches the goal in {len(result.plan)} steps: {quality}.")
+        print(f"Its plan reaches the goal in {count(len(result.plan), 'step')}: {quality}.")
     else:
-        from hybrid.text import count
-
         failure = verdict.get("first_failure")
         where = f": step {failure['step']} {failure['action']} does not apply" if failure else ""
         print(

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, POLICY_CHECK_FAILED, UsageError
 from hybrid.learn.config import TrainConfig
+from hybrid.text import count
 
 
 def _check_sample_argument(p, default: str) -> None:
@@ -157,7 +158,7 @@ def _print_story(task, data: dict) -> None:
         f"  first test episode at the goal: {'iteration ' + format(first, ',') if first is not None else 'never'}; "
         f"first optimal: {'iteration ' + format(first_opt, ',') if first_opt is not None else 'never'}"
     )
-    print(f"  learned plan ({len(data['plan'])} steps; the optimum is {data['optimal_length']}):")
+    print(f"  learned plan ({count(len(data['plan']), 'step')}; the optimum is {data['optimal_length']}):")
     for step, name in enumerate(data["plan"][:40], 1):
         print(f"    {step:3d} {name}")
     verdict = data["verdict"]
