@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import os
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -82,3 +83,12 @@ def write_lock_task(folder: Path) -> tuple[Path, Path]:
     domain.write_text(LOCK_DOMAIN)
     problem.write_text(LOCK_PROBLEM)
     return domain, problem
+
+
+def wait_for(predicate, timeout: float, what: str) -> None:
+    """Poll ``predicate`` every 0.1 s until it holds; fail the test after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out waiting for {what}")
+        time.sleep(0.1)

@@ -21,6 +21,7 @@ import pytest
 from hybrid.study.spec import load_study
 from hybrid.study.store import COLUMNS, JSON_COLUMNS, Claimant, Heartbeat, Store
 from hybrid.testing.studies import write_tiny_study
+from tests.conftest import wait_for
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -64,14 +65,6 @@ def _claims(store: Path) -> list[tuple]:
             return connection.execute("SELECT key, owner, host, pid, expires FROM claims").fetchall()
     except sqlite3.OperationalError:  # no table yet
         return []
-
-
-def _wait_for(predicate, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out waiting for {what}")
-        time.sleep(0.1)
 
 
 def _trained_once(outcomes: list[dict], store: Path, runs: int) -> None:
@@ -171,7 +164,7 @@ def test_a_study_process_killed_mid_run_leaves_its_run_to_the_next(tmp_path):
     study, store = tiny_file(tmp_path), tmp_path / "killed.sqlite"
     first = _start(_study(study, store, "--workers", "1", "--lease", "600"))
     try:
-        _wait_for(lambda: len(_claims(store)) >= 1, 240, "the first process's claim")
+        wait_for(lambda: len(_claims(store)) >= 1, 240, "the first process's claim")
     finally:
         os.kill(first.pid, signal.SIGKILL)
         first.communicate()
@@ -192,7 +185,7 @@ def test_an_interrupted_study_releases_its_claims(tmp_path, signum):
     study, store = tiny_file(tmp_path, cap=3000), tmp_path / "stopped.sqlite"
     process = _start(_study(study, store, "--workers", "1", "--lease", "600"))
     try:
-        _wait_for(lambda: len(_claims(store)) >= 1, 240, "a claim")
+        wait_for(lambda: len(_claims(store)) >= 1, 240, "a claim")
         process.send_signal(signum)
         _, err = process.communicate(timeout=120)
     finally:
@@ -211,7 +204,7 @@ def test_a_frozen_process_loses_its_claim_when_its_lease_ends(tmp_path):
     study, store = tiny_file(tmp_path, cap=2000), tmp_path / "frozen.sqlite"
     frozen = _start(_study(study, store, "--workers", "1", "--lease", "8"))
     try:
-        _wait_for(lambda: len(_claims(store)) >= 1, 240, "the first process's claim")
+        wait_for(lambda: len(_claims(store)) >= 1, 240, "the first process's claim")
         os.killpg(frozen.pid, signal.SIGSTOP)
         (key, _, _, _, expires), *others = _claims(store)
         assert not others
@@ -220,7 +213,7 @@ def test_a_frozen_process_loses_its_claim_when_its_lease_ends(tmp_path):
         looking, _ = _finish(_start(_study(study, store, "--limit", "0", "--json")))
         if time.time() < expires:  # (the machine may be slow enough for the lease to end first)
             assert looking["others_training"] == 1 and looking["ran"] == 0
-        _wait_for(lambda: time.time() > expires, 30, "the end of the lease")
+        wait_for(lambda: time.time() > expires, 30, "the end of the lease")
         outcome, _ = _finish(_start(_study(study, store, "--workers", "1", "--json")))
         assert outcome["complete"] and outcome["ran"] + looking["ran"] == 8 and outcome["duplicates"] == 0
         assert key in {r["key"] for r in Store(store).rows(curves=False)}

@@ -22,6 +22,7 @@ from hybrid.study.runner import run_study
 from hybrid.study.spec import PAPER_FACTORS, StudyFileError, StudySpec, load_study, paper_study
 from hybrid.study.store import Store
 from hybrid.testing.studies import tiny_study_text, write_tiny_study
+from tests.conftest import wait_for
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -476,14 +477,6 @@ def test_batches_keep_runs_of_one_update_path_together():
         assert order == sorted(order) and len(set(order)) == 2
 
 
-def _wait_for(predicate, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out waiting for {what}")
-        time.sleep(0.2)
-
-
 def _stored(path: Path) -> dict[str, float]:
     if not path.exists():
         return {}
@@ -514,7 +507,7 @@ def _kill_when(command: list[str], condition, what: str) -> None:
     """Start ``command`` and SIGKILL it once ``condition()`` holds."""
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        _wait_for(condition, 240, what)
+        wait_for(condition, 240, what)
     finally:
         process.send_signal(signal.SIGKILL)
         process.wait()
@@ -638,7 +631,7 @@ def test_a_batched_worker_killed_on_its_own_goes_on_in_another_from_its_checkpoi
     )
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_for(lambda: len(list(folder.glob("*.json"))) == 2, 240, "a checkpoint of each batch")
+        wait_for(lambda: len(list(folder.glob("*.json"))) == 2, 240, "a checkpoint of each batch")
         workers = _pool_workers(process.pid)
         assert len(workers) == 2, workers
         os.kill(workers[0], signal.SIGKILL)
@@ -760,7 +753,7 @@ def test_an_interrupted_batched_study_saves_its_batches_in_flight(tmp_path, sign
         command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
     )
     try:
-        _wait_for(lambda: len(list(folder.glob("*.json"))) == 2, 240, "a periodic checkpoint of each batch")
+        wait_for(lambda: len(list(folder.glob("*.json"))) == 2, 240, "a periodic checkpoint of each batch")
         periodic = {
             p.name: torch.load(p, weights_only=False)["trainer"].iteration for p in folder.glob("*.pt")
         }
@@ -1278,7 +1271,7 @@ def test_ray_runs_a_study_into_the_same_store_and_survives_a_killed_worker(tmp_p
         study, store, "--executor", "ray", *(["--batch", "4"] if grouped else []), "--json"
     )
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait_for(
+    wait_for(
         lambda: _ray_workers_running_a_run(process.pid) or process.poll() is not None, 240, "a Ray worker"
     )
     killed = _ray_workers_running_a_run(process.pid)
