@@ -1,0 +1,103 @@
+"""A general policy on unseen problems: the greedy policy from each initial state against the optimum.
+
+:func:`evaluate` is what ``hybrid check RUNDIR --problems ... --json`` prints. For each problem
+(loaded with hybrid's own loader; a problem of another domain is refused): the greedy rollout from
+the initial state (no search; a repeated state is a cycle and a failure; at most 1,000 steps or 10
+per object, whichever is larger), its length, and the optimal length from hybrid's A* (LM-cut)
+within ``optimal_limit_s`` (else null, and Fast Downward's satisficing search, lazy greedy with h_FF
+and preferred operators, gives the best known length beside it within ``satisficing_limit_s``).
+``coverage`` is the share of problems solved; ``mean_length_ratio`` the mean of length / optimal
+length over the solved problems (length / the satisficing length where the optimum is unknown;
+null when no solved problem has either). With ``plans_dir`` every solved problem's plan is written
+there as an IPC plan file, ``<problem stem>.plan``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from hybrid.errors import InputFileError, Location
+from hybrid.general.graphs import problem_paths
+from hybrid.general.policy import GeneralPolicy
+from hybrid.model import load_task
+from hybrid.planning import downward
+from hybrid.planning.planner import Limits, Status, astar
+from hybrid.plans import format_plan
+
+SATISFICING_SEARCH = "lazy_greedy([ff()], preferred=[ff()])"
+
+
+def optimal_length(task, limit_s: float) -> int | None:
+    """The optimal plan's cost from hybrid's A* within ``limit_s`` seconds, or None."""
+    result = astar(task, Limits(nodes=None, seconds=limit_s))
+    return result.cost if result.status is Status.SOLVED and result.optimal else None
+
+
+def satisficing_length(domain: Path, problem: Path, limit_s: float) -> int | None:
+    """The cost of Fast Downward's satisficing plan within ``limit_s`` seconds, or None."""
+    if limit_s <= 0:
+        return None
+    result = downward.run(domain, problem, search_seconds=limit_s, searches=(SATISFICING_SEARCH,))
+    return result.cost if result.status == "solved" else None
+
+
+def evaluate(
+    policy: GeneralPolicy,
+    domain: Path,
+    problems: list[Path],
+    *,
+    plans_dir: Path | None = None,
+    optimal_limit_s: float = 10.0,
+    satisficing_limit_s: float = 30.0,
+    progress: bool = False,
+) -> dict:
+    """The check of ``policy`` on ``problems`` (files or folders), as the module docstring says."""
+    paths = problem_paths(problems)
+    if plans_dir is not None:
+        plans_dir = Path(plans_dir)
+        try:
+            plans_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputFileError(
+                f"cannot make the plans folder: {exc.strerror}", location=Location(str(plans_dir))
+            ) from None
+    rows = []
+    for path in tqdm(paths, desc="checking", unit="problem", disable=not progress):
+        task = load_task(domain, path)
+        policy.graphs(task, str(path))  # refuses a problem of another domain
+        began = time.process_time()
+        rollout = policy.rollout(task)
+        policy_s = time.process_time() - began
+        length = task.plan_cost(rollout.plan) if rollout.solved else None
+        optimum = optimal_length(task, optimal_limit_s) if optimal_limit_s > 0 else None
+        best_known = satisficing_length(Path(domain), path, satisficing_limit_s) if optimum is None else None
+        plan_file = None
+        if rollout.solved and plans_dir is not None:
+            plan_file = plans_dir / f"{path.stem}.plan"
+            plan_file.write_text(format_plan(task, rollout.plan), encoding="utf-8")
+        rows.append(
+            {
+                "problem": str(path),
+                "solved": rollout.solved,
+                "length": length,
+                "optimal_length": optimum,
+                "plan_file": None if plan_file is None else str(plan_file),
+                "satisficing_length": best_known,
+                "objects": len(task.objects),
+                "stopped": rollout.stopped,
+                "policy_cpu_s": round(policy_s, 3),
+            }
+        )
+    ratios = []
+    for row in rows:
+        reference = row["optimal_length"] if row["optimal_length"] is not None else row["satisficing_length"]
+        if row["solved"] and reference:
+            ratios.append(row["length"] / reference)
+    return {
+        "problems": rows,
+        "coverage": sum(row["solved"] for row in rows) / len(rows),
+        "mean_length_ratio": sum(ratios) / len(ratios) if ratios else None,
+    }

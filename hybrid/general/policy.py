@@ -1,0 +1,174 @@
+"""A trained general policy: the relational network with its vocabulary and options, saved as a run
+folder, and the greedy policy it defines on any problem of its domain.
+
+A run folder holds ``config.json`` (the vocabulary, the network's shape, the training options and
+what training measured), ``weights.pt`` (the network's ``state_dict``) and ``domain.pddl`` (the
+domain it was trained on), so ``hybrid check RUNDIR`` needs nothing else. The greedy policy takes,
+in a state, the applicable operator whose successor minimises cost + V(successor) (``choice
+"value"``, the R-GNN papers' policy; all successors are one batch for the network), or the largest
+Q (``choice "q"``: one forward pass, no successors). :meth:`GeneralPolicy.rollout` runs it from a
+state without search: a state seen twice is a cycle, a failure.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hybrid.errors import InputFileError, Location
+from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, operator_inputs
+from hybrid.general.network import RelationalNetwork
+from hybrid.model.task import Task, set_bits
+from hybrid.sim import simulator_of
+
+CONFIG = "config.json"
+WEIGHTS = "weights.pt"
+DOMAIN = "domain.pddl"
+CHOICES = ("value", "q")
+
+
+def step_cap(task: Task) -> int:
+    """The greedy rollout's step limit: 1,000 steps or 10 per object, whichever is larger."""
+    return max(1000, 10 * len(task.objects))
+
+
+@dataclass
+class Rollout:
+    """A greedy run from a state: the operators applied, whether the goal was reached and, if not,
+    why it stopped ("cycle", "dead end" or "step cap")."""
+
+    plan: list[int]
+    solved: bool
+    stopped: str | None
+
+
+class GeneralPolicy:
+    """The relational network of one domain and what it was trained with (see the module docstring)."""
+
+    def __init__(
+        self,
+        network: RelationalNetwork,
+        domain_text: str,
+        config: dict | None = None,
+        choice: str = "value",
+    ):
+        self.network = network
+        self.vocabulary = network.vocabulary
+        self.domain_text = domain_text
+        self.config = dict(config or {})
+        self.choice = choice
+        self._graphs: dict[int, ProblemGraphs] = {}
+
+    # -- files ----------------------------------------------------------------------------------
+    def save(self, run_dir: str | Path) -> Path:
+        folder = Path(run_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+        data = {
+            "kind": "relational",
+            "vocabulary": self.vocabulary.to_dict(),
+            "width": self.network.width,
+            "layers": self.network.layers,
+            "choice": self.choice,
+            **self.config,
+        }
+        (folder / CONFIG).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+        torch.save(self.network.state_dict(), folder / WEIGHTS)
+        (folder / DOMAIN).write_text(self.domain_text, encoding="utf-8")
+        return folder
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> GeneralPolicy:
+        folder = Path(run_dir)
+        config_path = folder / CONFIG
+        try:
+            data = json.loads(config_path.read_text(encoding="utf-8"))
+            domain_text = (folder / DOMAIN).read_text(encoding="utf-8")
+        except (OSError, json.JSONDecodeError) as exc:
+            raise InputFileError(
+                f"{folder} is not a general policy's run folder ({exc})",
+                location=Location(str(folder)),
+                hint="give a folder written by `hybrid train DOMAIN --problems ... --policy relational --out DIR`",
+            ) from None
+        if data.get("kind") != "relational":
+            raise InputFileError(
+                f"{folder} holds a run of another kind (not --policy relational)",
+                location=Location(str(config_path)),
+                hint="hybrid check RUNDIR --problems takes the run folders of `hybrid train --policy relational`",
+            )
+        vocabulary = Vocabulary.from_dict(data["vocabulary"])
+        network = RelationalNetwork(vocabulary, width=int(data["width"]), layers=int(data["layers"]))
+        try:
+            network.load_state_dict(torch.load(folder / WEIGHTS, weights_only=True))
+        except (OSError, RuntimeError) as exc:
+            raise InputFileError(
+                f"cannot read the network's weights: {exc}", location=Location(str(folder / WEIGHTS))
+            ) from None
+        config = {
+            k: v for k, v in data.items() if k not in ("kind", "vocabulary", "width", "layers", "choice")
+        }
+        return cls(network, domain_text, config, choice=data.get("choice", "value"))
+
+    # -- the network on a task ------------------------------------------------------------------
+    def graphs(self, task: Task, where: str = "the policy") -> ProblemGraphs:
+        """The task's tables for the network (kept for the task while it lives)."""
+        found = self._graphs.get(id(task))
+        if found is None or found.task is not task:
+            self.vocabulary.check(task, where)
+            found = self._graphs[id(task)] = ProblemGraphs(task, self.vocabulary)
+        return found
+
+    @torch.no_grad()
+    def values(self, task: Task, states: list[int]) -> np.ndarray:
+        """The network's estimate of the cost to the goal from each state."""
+        self.network.eval()
+        graphs = self.graphs(task)
+        return self.network(batch_graphs([(graphs, s) for s in states])).numpy()
+
+    @torch.no_grad()
+    def q_values(self, task: Task, state: int, operators: list[int]) -> np.ndarray:
+        """The network's Q (estimated cost to the goal after applying the operator) of each operator."""
+        self.network.eval()
+        graphs = self.graphs(task)
+        batch = batch_graphs([(graphs, state)])
+        h, summary = self.network.embed(batch)
+        return self.network.q(
+            h, summary, *operator_inputs([(graphs, operators)], batch.object_offset)
+        ).numpy()
+
+    def choose(self, task: Task, state: int, operators: list[int] | None = None) -> int | None:
+        """The greedy operator in ``state`` (None: none applies)."""
+        sim = simulator_of(task)
+        ops = set_bits(sim.applicable_mask(state)) if operators is None else operators
+        if not ops:
+            return None
+        if self.choice == "q":
+            scores = self.q_values(task, state, ops)
+        else:
+            successors = [sim.successor(state, op) for op in ops]
+            goal = np.array([task.goal_reached(s) for s in successors])
+            scores = task.operator_costs[ops] + np.where(goal, 0.0, self.values(task, successors))
+        return ops[int(np.argmin(scores))]
+
+    def rollout(self, task: Task, start: int | None = None, cap: int | None = None) -> Rollout:
+        """The greedy policy from ``start`` (default: the initial state), no search."""
+        sim = simulator_of(task)
+        state = task.initial_state if start is None else start
+        cap = step_cap(task) if cap is None else cap
+        seen = {state}
+        plan: list[int] = []
+        while not task.goal_reached(state):
+            if len(plan) >= cap:
+                return Rollout(plan, False, "step cap")
+            op = self.choose(task, state)
+            if op is None:
+                return Rollout(plan, False, "dead end")
+            plan.append(op)
+            state = sim.successor(state, op)
+            if state in seen:
+                return Rollout(plan, False, "cycle")
+            seen.add(state)
+        return Rollout(plan, True, None)

@@ -1,0 +1,274 @@
+"""Training one general policy over a set of problems: the supervised V* recipe of the R-GNN papers.
+
+Labels first (:func:`labelled_states`): each training problem is loaded with hybrid's own loader
+and its reachable state space enumerated (:func:`hybrid.planning.exact.explore`), and every state
+gets the planner's optimal cost to the goal (``cost_distances``); each applicable operator gets
+cost + V*(successor), the label of its Q. A state with no path to the goal is labelled one more than
+the problem's largest finite distance. A problem whose space is larger than ``max_states`` is
+sampled instead: random walks from its initial state, each state labelled by A* (LM-cut) within a
+small limit (those it cannot solve are left out; their operators get no Q labels).
+
+Then the network (:mod:`hybrid.general.network`) is fitted by Adam on minibatches of labelled
+states drawn from all problems: mean squared error of V against V* plus ``q_weight`` times that of
+Q against its labels (a Bellman-consistency term with the exact successor values). With
+``curriculum`` the steps are split into stages by problem size, the smallest problems first, each
+stage adding the next size. Everything random is drawn from generators made from ``seed`` and torch
+runs on one thread, so the same seed gives the same weights on CPU (``budget_s``, a cap on the
+process's CPU seconds, stops at a step that depends on the machine's speed).
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from hybrid.errors import SearchLimitError, UsageError, read_text
+from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, operator_inputs
+from hybrid.general.network import RelationalNetwork, initialise
+from hybrid.general.policy import CHOICES, GeneralPolicy
+from hybrid.model import load_task
+from hybrid.model.task import Task
+from hybrid.planning.exact import explore
+from hybrid.planning.planner import Limits, Status, astar
+from hybrid.sim import simulator_of
+
+
+@dataclass(frozen=True)
+class GeneralOptions:
+    """How a general policy is trained (the keys ``train_general`` takes besides the seed)."""
+
+    width: int = 32
+    """embedding size of an object"""
+    layers: int = 12
+    """message-passing rounds (one set of weights, applied this many times)"""
+    steps: int = 3000
+    """gradient steps (Adam), over all curriculum stages together"""
+    batch_size: int = 32
+    """labelled states per step"""
+    learning_rate: float = 1e-3
+    q_weight: float = 1.0
+    """weight of the Q loss beside the V loss (0: value only)"""
+    max_states: int = 20_000
+    """a training problem with more reachable states is sampled, not enumerated"""
+    samples: int = 500
+    """states sampled (random walks, A* labels) from such a problem"""
+    sample_limit_s: float = 2.0
+    """A*'s time for one sampled state's label"""
+    curriculum: bool = False
+    """train on the smallest problems first, adding the next size stage by stage"""
+    choice: str = field(default="value", metadata={"choices": CHOICES})
+    """the greedy policy: "value" (the successor of least cost + V) or "q" (the operator of least Q)"""
+
+    def __post_init__(self) -> None:
+        for name in ("width", "layers", "steps", "batch_size", "max_states", "samples"):
+            if getattr(self, name) < 1:
+                raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.learning_rate <= 0:
+            raise UsageError(f"learning_rate must be positive, got {self.learning_rate}")
+        if self.q_weight < 0:
+            raise UsageError(f"q_weight must not be negative, got {self.q_weight}")
+        if self.choice not in CHOICES:
+            raise UsageError(f"unknown choice {self.choice!r}", hint=f"choose {' or '.join(CHOICES)}")
+
+    @classmethod
+    def from_options(cls, options: dict) -> GeneralOptions:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise UsageError(
+                f"unknown option {', '.join(unknown)} for train_general",
+                hint=f"known: {', '.join(sorted(known))}",
+            )
+        return cls(**options)
+
+
+@dataclass
+class LabelledState:
+    """One training state: its problem, V* and, when known, the Q labels of its applicable operators."""
+
+    problem: int
+    state: int
+    value: float
+    operators: list[int]
+    q_labels: list[float] | None
+
+
+def _enumerated(task: Task, problem: int, space) -> list[LabelledState]:
+    distances = space.cost_distances
+    finite = [d for d in distances.values() if d is not None]
+    dead_end = float(max(finite, default=0) + 1)
+    value = {s: (float(d) if d is not None else dead_end) for s, d in distances.items()}
+    costs = task.operator_costs
+    successors: dict[int, list[tuple[int, int]]] = {}
+    for src, op, dst in space.edges:
+        successors.setdefault(src, []).append((op, dst))
+    out = []
+    for i, state in enumerate(space.states):
+        edges = successors.get(i, [])
+        q = [
+            float(costs[op]) + (0.0 if dst in space.goal_states else value[space.states[dst]])
+            for op, dst in edges
+        ]
+        out.append(LabelledState(problem, state, value[state], [op for op, _ in edges], q))
+    return out
+
+
+def _sampled(task: Task, problem: int, options: GeneralOptions, rng: random.Random) -> list[LabelledState]:
+    sim = simulator_of(task)
+    out, seen = [], set()
+    walk = max(5, 2 * len(task.objects))
+    attempts = 0
+    while len(out) < options.samples and attempts < 4 * options.samples:
+        attempts += 1
+        state = sim.random_walk(rng, rng.randrange(walk + 1))[-1]
+        if state in seen:
+            continue
+        seen.add(state)
+        result = astar(task, Limits(nodes=None, seconds=options.sample_limit_s), start=state)
+        if result.status is Status.SOLVED:
+            ops = [op for op in range(len(task.operators)) if sim.applicable_mask(state) >> op & 1]
+            out.append(LabelledState(problem, state, float(result.cost), ops, None))
+    return out
+
+
+def labelled_states(
+    tasks: list[Task], options: GeneralOptions, rng: random.Random, progress: bool = False
+) -> list[LabelledState]:
+    """Every training problem's states with their labels (see the module docstring)."""
+    out: list[LabelledState] = []
+    for i, task in enumerate(tqdm(tasks, desc="labelling", unit="problem", disable=not progress)):
+        try:
+            space = explore(task, max_states=options.max_states)
+        except SearchLimitError:
+            out += _sampled(task, i, options, rng)
+        else:
+            out += _enumerated(task, i, space)
+    return out
+
+
+def load_problems(domain: Path, problems: list[Path]) -> list[Task]:
+    """The training problems, each loaded with hybrid's loader; all of one domain."""
+    tasks = [load_task(domain, problem) for problem in problems]
+    vocabulary = Vocabulary.of(tasks[0])
+    for problem, task in zip(problems, tasks, strict=True):
+        vocabulary.check(task, str(problem))
+    return tasks
+
+
+def _stages(tasks: list[Task], samples: list[LabelledState], curriculum: bool) -> list[np.ndarray]:
+    """The sample indices of each stage: one stage of everything, or one per problem size."""
+    everything = np.arange(len(samples))
+    if not curriculum:
+        return [everything]
+    size = np.array([len(tasks[s.problem].objects) for s in samples])
+    return [everything[size <= limit] for limit in sorted(set(size.tolist()))]
+
+
+def train_general(
+    domain: Path,
+    problems: list[Path],
+    *,
+    seed: int = 0,
+    budget_s: float | None = None,
+    out: Path | None = None,
+    progress: bool = False,
+    **options,
+) -> GeneralPolicy:
+    """Train one relational policy for ``domain`` on ``problems`` (see the module docstring); with
+    ``out``, write the run folder there. ``options``: the fields of :class:`GeneralOptions`."""
+    settings = GeneralOptions.from_options(options)
+    if budget_s is not None and budget_s <= 0:
+        raise UsageError(f"the budget must be positive, got {budget_s} s")
+    torch.set_num_threads(1)
+    began_cpu, began_wall = time.process_time(), time.perf_counter()
+    domain, problems = Path(domain), [Path(p) for p in problems]
+    tasks = load_problems(domain, problems)
+    rng = random.Random(seed)
+    generator = torch.Generator().manual_seed(seed)
+    draws = np.random.default_rng(seed)
+    samples = labelled_states(tasks, settings, rng, progress)
+    if not samples:
+        raise UsageError("no labelled training states: every sampled state was beyond A*'s limit",
+                         hint="train on smaller problems or raise sample_limit_s")  # fmt: skip
+    vocabulary = Vocabulary.of(tasks[0])
+    graphs = [ProblemGraphs(task, vocabulary) for task in tasks]
+    labelling_s = time.process_time() - began_cpu
+    network = RelationalNetwork(vocabulary, width=settings.width, layers=settings.layers)
+    initialise(network, generator)
+    optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
+    stages = _stages(tasks, samples, settings.curriculum)
+    per_stage = [
+        settings.steps // len(stages) + (i < settings.steps % len(stages)) for i in range(len(stages))
+    ]
+    step, losses, stopped = 0, [], "steps"
+    bar = tqdm(total=settings.steps, desc="training", unit="step", disable=not progress)
+    network.train()
+    for pool, count in zip(stages, per_stage, strict=True):
+        for _ in range(count):
+            if budget_s is not None and time.process_time() - began_cpu > budget_s:
+                stopped = "budget"
+                break
+            chosen = [
+                samples[i]
+                for i in draws.choice(pool, size=min(settings.batch_size, len(pool)), replace=False)
+            ]
+            loss = _loss(network, graphs, chosen, settings.q_weight)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            losses.append(loss.item())
+            step += 1
+            bar.update(1)
+        if stopped == "budget":
+            break
+    bar.close()
+    report = {
+        "seed": seed,
+        "options": asdict(settings),
+        "budget_s": budget_s,
+        "training": {
+            "problems": [str(p) for p in problems],
+            "objects": [len(t.objects) for t in tasks],
+            "labelled_states": len(samples),
+            "steps": step,
+            "stopped": stopped,
+            "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
+            "labelling_cpu_s": round(labelling_s, 3),
+            "cpu_s": round(time.process_time() - began_cpu, 3),
+            "wall_s": round(time.perf_counter() - began_wall, 3),
+        },
+    }
+    policy = GeneralPolicy(network, read_text(domain, "domain"), report, choice=settings.choice)
+    if out is not None:
+        policy.save(out)
+    return policy
+
+
+def _loss(
+    network: RelationalNetwork, graphs: list[ProblemGraphs], chosen: list[LabelledState], q_weight: float
+):
+    batch = batch_graphs([(graphs[s.problem], s.state) for s in chosen])
+    h, summary = network.embed(batch)
+    target = torch.tensor([s.value for s in chosen], dtype=torch.float32)
+    loss = torch.mean((network.value(summary) - target) ** 2)
+    with_q = [(g, s) for g, s in enumerate(chosen) if s.q_labels and s.operators]
+    if q_weight and with_q:
+        inputs = operator_inputs(
+            [(graphs[s.problem], s.operators) for _, s in with_q], batch.object_offset[[g for g, _ in with_q]]
+        )
+        q = network.q(h, summary, *_regraph(inputs, [g for g, _ in with_q]))
+        q_target = torch.tensor([v for _, s in with_q for v in s.q_labels], dtype=torch.float32)
+        loss = loss + q_weight * torch.mean((q - q_target) ** 2)
+    return loss
+
+
+def _regraph(inputs, graph_ids: list[int]):
+    """operator_inputs numbers graphs 0.. in the order given: map them back to the batch's graphs."""
+    graph, schema, args = inputs
+    return torch.tensor(graph_ids, dtype=torch.long)[graph], schema, args
