@@ -33,6 +33,7 @@ FLOORS = {
     "hybrid/validate": 6,  # any policy against the optimum; learn's check may delegate to it
     "hybrid/learn": 7,
     "hybrid/veil500": 7,
+    "hybrid/plot": 7,  # pictures of a run folder and a policy check (matplotlib, lazily)
     "hybrid/study": 8,
     "hybrid/pipeline": 8,
     "hybrid/testing": 9,

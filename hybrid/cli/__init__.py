@@ -26,6 +26,7 @@ FAMILIES = (
     "hybrid.cli.intent",
     "hybrid.cli.study",
     "hybrid.cli.veil500",
+    "hybrid.cli.plot",
 )
 
 

@@ -1,0 +1,103 @@
+"""``hybrid plot``: a run folder's curves, or a policy check's state graph, as a PNG or SVG file.
+
+``hybrid plot RUNDIR`` draws what ``hybrid train --out`` logged (:func:`hybrid.plot.run_figure`);
+``hybrid plot --check CHECK.json [DOMAIN [PROBLEM]]`` the state graph coloured by what the policy
+does from each state (:func:`hybrid.plot.check_figure`), the task named by the check file unless
+DOMAIN PROBLEM are given. The figure goes to ``--out`` (default: ``RUNDIR/curves.png``, or the
+check file's name with the format's suffix); ``--json`` says what was written.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from hybrid.errors import HybridError, InputFileError, UsageError
+
+
+def _check_task(args, check: dict):
+    from hybrid.objectives import task_named
+
+    if args.target is not None:
+        task, _ = task_named(args.target, args.problem, args.objective)
+        return task
+    name = check["task"]
+    domain, _, problem = name.partition("/")
+    try:
+        task, _ = task_named(domain, problem or None)
+    except HybridError:
+        raise InputFileError(
+            f"the check's task {name!r} is not a domain and problem under domains/",
+            hint="name its files: hybrid plot --check CHECK.json DOMAIN PROBLEM",
+        ) from None
+    return task
+
+
+def cmd_plot(args) -> int:
+    from hybrid import plot
+
+    plot.output_path(Path("figure"), args.out, args.format)  # a bad --out or --format before any work
+    if args.check is None:
+        if args.target is None:
+            raise UsageError(
+                "hybrid plot takes RUNDIR, or --check CHECK.json", hint="see `hybrid plot --help`"
+            )
+        if args.problem or args.objective:
+            raise UsageError(
+                "a PROBLEM or --objective goes with --check only", hint="see `hybrid plot --help`"
+            )
+        curves = plot.read_run(args.target)
+        path, fmt = plot.output_path(Path(args.target) / "curves", args.out, args.format)
+        plot.save(plot.run_figure(curves), path, fmt)
+        data = {"written": str(path), "format": fmt, "figure": "run", "run": curves.to_dict()}
+        summary = (
+            f"{curves.task}: {len(curves.train):,} training and {len(curves.test):,} test episodes "
+            f"of {args.target}"
+        )
+    else:
+        check = plot.read_check(args.check)
+        task = _check_task(args, check)
+        graph = plot.check_graph(task, check)
+        path, fmt = plot.output_path(Path(args.check), args.out, args.format)
+        plot.save(plot.check_figure(graph), path, fmt)
+        data = {
+            "written": str(path),
+            "format": fmt,
+            "figure": "check",
+            "task": graph.task,
+            "policy": graph.policy,
+            "states": len(graph.nodes),
+            "counts": graph.counts,
+        }
+        shown = ", ".join(f"{graph.counts[name]} {name}" for name in plot.OUTCOMES)
+        summary = f"{graph.task}: {graph.policy}'s check over {len(graph.nodes):,} states ({shown})"
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(summary)
+        print(f"wrote {path}")
+    return 0
+
+
+def add_commands(add, task_arguments) -> None:
+    """Add plot through the parser's ``add(name, func, help)``."""
+    p = add(
+        "plot",
+        cmd_plot,
+        "draw a run's learning curve, test lengths and V against V*, or a policy check's state graph",
+    )
+    p.add_argument(
+        "target",
+        nargs="?",
+        metavar="RUNDIR | DOMAIN",
+        help="a run folder written by `hybrid train --out`; with --check, the task's domain (optional)",
+    )
+    p.add_argument("problem", nargs="?", metavar="PROBLEM", help="with --check: the task's problem")
+    p.add_argument("--objective", help="with --check: an objective from the domain's objectives.toml")
+    p.add_argument(
+        "--check",
+        metavar="CHECK.json",
+        help="draw this policy check (`hybrid check --policy ... --json` > CHECK.json) as the state graph",
+    )
+    p.add_argument("--out", help="the figure's file (default: RUNDIR/curves.png, or beside CHECK.json)")
+    p.add_argument("--format", choices=("png", "svg"), help="default: --out's suffix, else png")
