@@ -11,6 +11,7 @@ import sys
 from dataclasses import fields, replace
 from pathlib import Path
 
+from hybrid.cli.general import add_check_arguments, add_train_arguments
 from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, POLICY_CHECK_FAILED, UsageError
 from hybrid.learn.config import TrainConfig
 from hybrid.text import count
@@ -222,6 +223,10 @@ def _task_flags(args) -> str:
 def cmd_train(args) -> int:
     from hybrid.objectives import task_named
 
+    if args.problems or args.policy == "relational":  # one general policy for a domain
+        from hybrid.cli.general import train_command
+
+        return train_command(args)
     base = None
     if args.resume:
         if not args.out:
@@ -264,6 +269,10 @@ def cmd_check(args) -> int:
     from hybrid.learn.check import check_policy
     from hybrid.learn.dqn import greedy_episode, load_run
 
+    if args.problems:  # hybrid check RUNDIR --problems ...: a general policy on many problems
+        from hybrid.cli.general import check_command
+
+        return check_command(args)
     if args.policy is not None:  # hybrid check --policy FILE DOMAIN PROBLEM: hybrid.validate
         from hybrid.validate import check_command
 
@@ -360,6 +369,7 @@ def add_commands(add, task_arguments) -> None:
     p.add_argument("--out", help="the run folder (config, metrics, checkpoint, plan, verdict)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     _check_sample_argument(p, f"{TrainConfig().check_sample:,}")
+    add_train_arguments(p)  # --problems, --policy relational: a general policy (hybrid.cli.general)
 
     p = add(
         "check", cmd_check, "the policy check of a trained run: every reachable state against the optimum"
@@ -394,6 +404,7 @@ def add_commands(add, task_arguments) -> None:
         help="what the exit code asks of every checked state: the policy reaches the goal (default), or "
         "does so optimally; 12 when the plan from the initial state misses the goal, 15 when the check fails",
     )
+    add_check_arguments(p)  # --problems, --plans: a general policy on many problems (hybrid.cli.general)
 
     p = add("act", cmd_act, "replay a trained run's greedy policy state by state, with its Q values")
     p.add_argument("run", help="a run folder written by `hybrid train --out`")
