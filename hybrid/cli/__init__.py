@@ -27,6 +27,7 @@ FAMILIES = (
     "hybrid.cli.study",
     "hybrid.cli.veil500",
     "hybrid.cli.plot",
+    "hybrid.cli.generate",
 )
 
 
