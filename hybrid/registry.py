@@ -22,7 +22,8 @@ if TYPE_CHECKING:
     from hybrid.intent.models import IntentModel
 
 BASELINE_NAMES = ("pyperplan", "pyperplan-astar", "fd")  # the keys of baselines.BASELINES
-PLANNER_NAMES = (*PLANNERS, *SATISFICING, *BASELINE_NAMES)
+LEARNED_NAMES = ("gbfs-learned",)  # guided by a general policy (hybrid.general): model=RUNDIR
+PLANNER_NAMES = (*PLANNERS, *SATISFICING, *LEARNED_NAMES, *BASELINE_NAMES)
 
 
 def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **options) -> PlanResult:
@@ -32,6 +33,10 @@ def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **option
         return PLANNERS[planner](task, limits, **options)
     if planner in SATISFICING:
         return SATISFICING[planner](task, limits, **options)
+    if planner == "gbfs-learned":
+        from hybrid.general.search import gbfs_learned  # torch is imported only when it runs
+
+        return gbfs_learned(task, limits, **options)
     if planner in BASELINE_NAMES:
         from baselines import BASELINES  # unified-planning is imported only when a baseline runs
 

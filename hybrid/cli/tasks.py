@@ -266,6 +266,12 @@ def cmd_plan(args) -> int:
     options = {"heuristic": args.heuristic} if args.heuristic else {}
     if args.weight is not None:
         options["weight"] = args.weight
+    if (args.model is not None) != (args.planner == "gbfs-learned"):
+        raise UsageError(
+            "--planner gbfs-learned and --model RUNDIR (a general policy's run folder) go together"
+        )
+    if args.model is not None:
+        options["model"] = args.model
     result = plan(task, args.planner, Limits(nodes=args.node_limit, seconds=args.time_limit), **options)
     data = result.to_dict(task)
     data["domain"], data["problem"] = task.domain_name, task.problem_name
@@ -504,6 +510,11 @@ def add_commands(add, task_arguments) -> None:
         "or wastar (default ff, the FF heuristic)",
     )
     p.add_argument("--weight", type=float, help="for --planner wastar: f = g + W h (default 3)")
+    p.add_argument(
+        "--model",
+        metavar="RUNDIR",
+        help="for --planner gbfs-learned: the general policy guiding it (docs/general.md)",
+    )
     p.add_argument("--out", help="also write the plan to this file")
     p.add_argument("--time-limit", type=float, default=300.0, help="seconds (default 300)")
     p.add_argument("--node-limit", type=int, default=2_000_000, help="expanded nodes (default 2,000,000)")

@@ -62,6 +62,8 @@ class GeneralPolicy:
         self.config = dict(config or {})
         self.choice = choice
         self._graphs: dict[int, ProblemGraphs] = {}
+        # the graphs are small: a second thread only waits (30x slower on two loaded cores, measured)
+        torch.set_num_threads(1)
 
     # -- files ----------------------------------------------------------------------------------
     def save(self, run_dir: str | Path) -> Path:
