@@ -29,7 +29,7 @@ from hybrid.errors import Location, PlanFileError, UsageError
 from hybrid.model.task import Task
 from hybrid.plans import PlanStep
 from hybrid.sim import simulator_of
-from hybrid.text import count
+from hybrid.text import abridge, count
 
 UNREACHABLE_GOAL = (
     "(the goal can never hold: every alternative of it contradicts itself or needs a static fact "
@@ -342,9 +342,11 @@ def render(comparison: Comparison) -> str:
             f"optimal: no (it does not reach the goal; length {c.length}, optimum {c.optimal_length})"
         )
     if c.redundant_steps:
-        lines.append(f"redundant steps (each removable on its own): {', '.join(map(str, c.redundant_steps))}")
+        steps = abridge(c.redundant_steps)
+        total = f" ({len(c.redundant_steps)} in all)" if len(steps) < len(c.redundant_steps) else ""
+        lines.append(f"redundant steps (each removable on its own): {', '.join(map(str, steps))}{total}")
     if c.eliminable:
-        groups = "; ".join(", ".join(map(str, g)) for g in c.eliminable)
+        groups = "; ".join(abridge([", ".join(map(str, g)) for g in c.eliminable]))  # --json: every group
         lines.append(f"action elimination removes steps {groups} (length {c.length} -> {c.reduced_length})")
     if c.solvable is False:
         lines.append(f"the task has no plan: {c.reference_source} (the reachable states were exhausted)")

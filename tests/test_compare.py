@@ -128,3 +128,29 @@ def test_invalid_reference_is_an_error(boil_water, reference):
     short = parse_plan_text(SHORT, boil_water)
     with pytest.raises(PlanFileError, match=r"does not reach the goal: missing \(state stove stovefire2\)"):
         compare(boil_water, reference, short, 8, "ref.plan")
+
+
+def test_a_long_plan_is_abridged_in_words_and_whole_in_json(boil_water):
+    """A random 481-step policy: the verdict's lists show their first and last items and a count."""
+    import numpy as np
+
+    from hybrid.env import FlatActionWrapper, HybridEnv
+    from hybrid.text import abridge
+
+    flat = FlatActionWrapper(HybridEnv(boil_water))
+    rng = np.random.default_rng(0)
+    _, info = flat.reset(seed=0)
+    operators, done = [], False
+    while not done:
+        _, _, terminated, truncated, info = flat.step(rng.choice(np.flatnonzero(info["action_mask"])))
+        operators.append(info["operator"])
+        done = terminated or truncated
+    verdict = compare(boil_water, operators)
+    assert len(verdict.redundant_steps) > 20 and len(verdict.eliminable) > 20
+    text = render(verdict)
+    assert max(len(line) for line in text.splitlines()) < 200
+    assert f"({len(verdict.redundant_steps)} in all)" in text
+    assert f"... {len(verdict.redundant_steps) - 11} more ..." in text
+    assert len(verdict.to_dict()["redundant_steps"]) == len(verdict.redundant_steps)  # --json: every step
+    assert abridge(list(range(12))) == list(range(12))
+    assert abridge(list(range(13))) == [0, 1, 2, 3, 4, 5, 6, 7, "... 2 more ...", 10, 11, 12]

@@ -69,6 +69,22 @@ def test_check_and_act_read_the_run(trained, capsys):
     assert steps and {"state", "action", "q", "reward"} <= set(steps[0])
 
 
+def test_act_labels_each_q_by_its_group_and_value(trained, capsys):
+    _, folder = trained
+    capsys.readouterr()
+    _, out, _ = _run(capsys, "act", str(folder), "--json")
+    steps = json.loads(out)["steps"]
+    groups = json.loads((folder / "config.json").read_text())["group_names"]
+    for row in steps:
+        labelled = row["q_by_group"]
+        assert [g["q"] for g in labelled] == row["q"]
+        assert [g["group"] for g in labelled] == groups[: len(labelled)]
+        assert [g["value"] for g in labelled] == row["action"].strip("()").split()  # schema, then its objects
+    _, out, _ = _run(capsys, "act", str(folder))
+    first = steps[0]["q_by_group"]
+    assert "  ".join(f"{g['group']}={g['value']} {g['q']:.4f}" for g in first) in out
+
+
 @pytest.mark.parametrize(
     ("args", "message", "exit_code"),
     [

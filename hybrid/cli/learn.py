@@ -14,7 +14,7 @@ from pathlib import Path
 from hybrid.cli.general import add_check_arguments, add_train_arguments
 from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, POLICY_CHECK_FAILED, UsageError
 from hybrid.learn.config import TrainConfig
-from hybrid.text import count
+from hybrid.text import abridge, count
 
 
 def _check_sample_argument(p, default: str) -> None:
@@ -160,8 +160,8 @@ def _print_story(task, data: dict) -> None:
         f"first optimal: {'iteration ' + format(first_opt, ',') if first_opt is not None else 'never'}"
     )
     print(f"  learned plan ({count(len(data['plan']), 'step')}; the optimum is {data['optimal_length']}):")
-    for step, name in enumerate(data["plan"][:40], 1):
-        print(f"    {step:3d} {name}")
+    for item in abridge(list(enumerate(data["plan"], 1))):  # a long plan's ends; --json: all of it
+        print(f"    {item[0]:3d} {item[1]}" if isinstance(item, tuple) else f"        {item}")
     verdict = data["verdict"]
     words = (
         "optimal"
@@ -319,6 +319,8 @@ def cmd_check(args) -> int:
 
 
 def cmd_act(args) -> int:
+    import numpy as np
+
     from hybrid.env import INVALID_ACTIONS
     from hybrid.learn.dqn import load_run
 
@@ -335,6 +337,15 @@ def cmd_act(args) -> int:
             for g in range(len(action))
             if used[g]
         ]
+        names, vocabulary = env.groups.names, env.groups.vocabulary
+        by_group = [  # each Q beside the group it belongs to and the value chosen there
+            {
+                "group": names[g],
+                "value": vocabulary[g][action[g]] if 0 <= action[g] < len(vocabulary[g]) else None,
+                "q": value,
+            }
+            for g, value in zip(np.flatnonzero(used), chosen_q, strict=True)
+        ]
         state = task.describe(env.state)
         observation, reward, terminated, truncated, info = env.step(action)
         rows.append(
@@ -343,6 +354,7 @@ def cmd_act(args) -> int:
                 "state": state,
                 "action": env.groups.describe(action),
                 "q": chosen_q,
+                "q_by_group": by_group,
                 "reward": round(reward, 4),
                 "invalid": INVALID_ACTIONS[info["invalid_action"]] if info["invalid_action"] else None,
             }
@@ -353,10 +365,14 @@ def cmd_act(args) -> int:
     if args.json:
         print(json.dumps({"task": task.name, "steps": rows, "success": success}, indent=2))
     else:
-        for row in rows:
+        for row in abridge(rows):  # a long episode: its first and last steps (--json: every step)
+            if isinstance(row, str):
+                print(f"    {row.replace('more', 'more steps')}")
+                continue
             flag = f"  [{row['invalid']}: the greedy policy is stuck here]" if row["invalid"] else ""
+            q = "  ".join(f"{g['group']}={g['value']} {g['q']:.4f}" for g in row["q_by_group"])
             print(f"{row['step']:3d} {' '.join(row['state'])}")
-            print(f"    -> {row['action']}  Q {row['q']}  reward {row['reward']:+.2f}{flag}")
+            print(f"    -> {row['action']}  {q}  reward {row['reward']:+.2f}{flag}")
         print("reached the goal" if success else "did not reach the goal")
     return 0 if success else PLAN_NOT_VALID
 
