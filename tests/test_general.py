@@ -1,0 +1,205 @@
+"""The general policy (hybrid.general): the relational network on problems of different sizes, seeded
+training, ``hybrid check RUNDIR --problems`` and a small end-to-end run (train on 3-4 blocks, solve
+6 blocks greedily)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from hybrid.cli import main
+from hybrid.errors import InputFileError, UsageError
+from hybrid.general import GeneralPolicy, evaluate, gbfs_learned, train_general
+from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, operator_inputs
+from hybrid.general.network import RelationalNetwork, initialise
+from hybrid.model import load_task
+from hybrid.model.task import set_bits
+from hybrid.planning.planner import Limits, Status, execute
+from hybrid.plans import read_plan
+from hybrid.registry import plan
+from hybrid.sim import simulator_of
+from hybrid.testing.generators import blocksworld_domain, blocksworld_problem, gripper_domain, gripper_problem
+
+FAST = {"steps": 100, "layers": 4, "width": 32, "learning_rate": 5e-3}  # about 2 s of CPU
+
+
+@pytest.fixture(scope="module")
+def blocks(tmp_path_factory) -> Path:
+    """Random blocksworld problems: train-3-*, train-4-* and test6/ (six blocks)."""
+    folder = tmp_path_factory.mktemp("blocks")
+    (folder / "domain.pddl").write_text(blocksworld_domain())
+    for n in (3, 4):
+        for seed in range(3):
+            (folder / f"train-{n}-{seed}.pddl").write_text(blocksworld_problem(n, seed=100 + seed))
+    (folder / "test6").mkdir()
+    for seed in range(5):
+        (folder / "test6" / f"p{seed}.pddl").write_text(blocksworld_problem(6, seed=1000 + seed))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def trained(blocks, tmp_path_factory) -> Path:
+    run = tmp_path_factory.mktemp("run") / "blocks"
+    train_general(blocks / "domain.pddl", sorted(blocks.glob("train-*.pddl")), seed=0, out=run, **FAST)
+    return run
+
+
+def _network(task, seed: int = 0) -> RelationalNetwork:
+    network = RelationalNetwork(Vocabulary.of(task), width=16, layers=3)
+    initialise(network, torch.Generator().manual_seed(seed))
+    return network.eval()
+
+
+def test_one_network_reads_problems_of_any_size(blocks):
+    """Problems of 3 and 6 blocks share the vocabulary and go through one network in one batch; each
+    graph's V is what it is alone, and Q comes for every applicable operator."""
+    small = load_task(blocks / "domain.pddl", blocks / "train-3-0.pddl")
+    large = load_task(blocks / "domain.pddl", blocks / "test6" / "p1.pddl")
+    assert Vocabulary.of(small) == Vocabulary.of(large)
+    assert (len(small.objects), len(large.objects)) == (3, 6)
+    network = _network(small)
+    graphs = [ProblemGraphs(task, network.vocabulary) for task in (small, large)]
+    with torch.no_grad():
+        together = network(batch_graphs([(graphs[0], small.initial_state), (graphs[1], large.initial_state)]))
+        alone = [
+            network(batch_graphs([(g, t.initial_state)])) for g, t in zip(graphs, (small, large), strict=True)
+        ]
+        assert together.shape == (2,)
+        assert torch.allclose(together, torch.cat(alone), atol=1e-5)
+        batch = batch_graphs([(graphs[1], large.initial_state)])
+        operators = set_bits(simulator_of(large).applicable_mask(large.initial_state))
+        h, summary = network.embed(batch)
+        q = network.q(h, summary, *operator_inputs([(graphs[1], operators)], batch.object_offset))
+    assert h.shape == (6, 16) and q.shape == (len(operators),) and len(operators) > 0
+
+
+def test_the_goal_is_an_input(blocks):
+    """The same state under another goal is another graph: the value changes."""
+    domain = blocks / "domain.pddl"
+    task = load_task(domain, blocks / "test6" / "p1.pddl")
+    network = _network(task)
+    graphs = ProblemGraphs(task, network.vocabulary)
+    relations, _ = graphs.facts(task.initial_state)
+    names = [network.vocabulary.relations[r][0] for r in relations]
+    assert any(name.endswith("@goal") for name in names)
+    other = load_task(domain, blocks / "test6" / "p2.pddl")
+    with torch.no_grad():
+        first = network(batch_graphs([(graphs, task.initial_state)]))
+        second = network(batch_graphs([(ProblemGraphs(other, network.vocabulary), task.initial_state)]))
+    assert not torch.allclose(first, second)
+
+
+def test_another_domain_is_refused(trained, tmp_path):
+    (tmp_path / "gripper.pddl").write_text(gripper_domain())
+    (tmp_path / "g2.pddl").write_text(gripper_problem(2))
+    policy = GeneralPolicy.load(trained)
+    with pytest.raises(UsageError, match="not of the domain the policy was trained on"):
+        evaluate(policy, tmp_path / "gripper.pddl", [tmp_path / "g2.pddl"])
+
+
+def test_same_seed_same_weights(blocks, tmp_path):
+    problems = sorted(blocks.glob("train-3-*.pddl"))
+    weights = [
+        train_general(
+            blocks / "domain.pddl", problems, seed=seed, steps=5, layers=2, width=8
+        ).network.state_dict()
+        for seed in (7, 7, 8)
+    ]
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    assert not all(torch.equal(weights[0][k], weights[2][k]) for k in weights[0])
+
+
+def test_a_run_folder_loads_back_the_same_policy(blocks, trained):
+    policy = GeneralPolicy.load(trained)
+    assert {p.name for p in trained.iterdir()} == {"config.json", "weights.pt", "domain.pddl"}
+    task = load_task(trained / "domain.pddl", blocks / "test6" / "p3.pddl")
+    again = GeneralPolicy.load(trained)
+    assert policy.values(task, [task.initial_state]) == pytest.approx(
+        again.values(task, [task.initial_state])
+    )
+    assert policy.config["training"]["steps"] == FAST["steps"]
+    with pytest.raises(InputFileError, match="not a general policy's run folder"):
+        GeneralPolicy.load(blocks)
+
+
+def test_trained_on_3_4_blocks_solves_6_blocks_greedily(blocks, trained):
+    """The end-to-end run: 100 steps on six problems of 3-4 blocks; the greedy policy, no search,
+    solves at least 4 of 5 random 6-block problems, each plan replaying to the goal."""
+    policy = GeneralPolicy.load(trained)
+    result = evaluate(policy, trained / "domain.pddl", [blocks / "test6"], satisficing_limit_s=0)
+    assert result["coverage"] >= 0.8
+    for row in result["problems"]:
+        if row["solved"]:
+            task = load_task(trained / "domain.pddl", row["problem"])
+            rollout = policy.rollout(task)
+            assert task.goal_reached(execute(task, rollout.plan)[-1])
+            assert row["length"] >= row["optimal_length"]
+    assert result["mean_length_ratio"] >= 1.0
+
+
+def test_hybrid_check_problems_json(blocks, trained, tmp_path, capsys):
+    plans = tmp_path / "plans"
+    code = main(["check", str(trained), "--problems", str(blocks / "test6"), "--json", "--plans", str(plans)])
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == {"problems", "coverage", "mean_length_ratio"}
+    rows = data["problems"]
+    assert len(rows) == 5
+    assert {"problem", "solved", "length", "optimal_length", "plan_file"} <= set(rows[0])
+    assert data["coverage"] == sum(r["solved"] for r in rows) / 5
+    assert code == (0 if data["coverage"] == 1 else 15)
+    for row in rows:
+        assert row["optimal_length"] is not None  # six blocks: A* proves the optimum within the limit
+        if not row["solved"]:
+            assert row["plan_file"] is None and row["length"] is None
+            continue
+        task = load_task(trained / "domain.pddl", row["problem"])
+        steps = read_plan(row["plan_file"], task)
+        assert len(steps) == row["length"]
+        assert task.goal_reached(execute(task, [s.operator for s in steps])[-1])
+    ratios = [r["length"] / r["optimal_length"] for r in rows if r["solved"] and r["optimal_length"]]
+    assert data["mean_length_ratio"] == pytest.approx(sum(ratios) / len(ratios))
+
+
+def test_the_commands_refuse_bad_input(blocks, trained, capsys):
+    assert main(["check", str(blocks), "--problems", str(blocks / "test6")]) == InputFileError.exit_code
+    assert (
+        main(["train", str(blocks / "domain.pddl"), "--problems", str(blocks / "test6")])
+        == UsageError.exit_code
+    )
+    assert "--policy relational" in capsys.readouterr().err
+    assert main(["check", str(trained), "--problems", str(blocks / "none")]) == UsageError.exit_code
+
+
+def test_hybrid_train_relational_writes_a_run_folder(blocks, tmp_path, capsys):
+    run = tmp_path / "run"
+    code = main([
+        "train", str(blocks / "domain.pddl"), "--problems", *map(str, sorted(blocks.glob("train-3-*.pddl"))),
+        "--policy", "relational", "--steps", "3", "--layers", "2", "--out", str(run), "--json",
+    ])  # fmt: skip
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["training"]["steps"] == 3 and data["options"]["layers"] == 2
+    assert GeneralPolicy.load(run).network.layers == 2
+
+
+def test_gbfs_learned_plans_replay(blocks, trained):
+    task = load_task(trained / "domain.pddl", blocks / "test6" / "p3.pddl")
+    result = plan(task, "gbfs-learned", Limits(nodes=10_000, seconds=60), model=trained)
+    assert result.status is Status.SOLVED and not result.optimal
+    assert task.goal_reached(execute(task, result.plan)[-1])
+    assert gbfs_learned(task, Limits(), model=GeneralPolicy.load(trained)).plan == result.plan
+    with pytest.raises(UsageError, match="--model RUNDIR"):
+        plan(task, "gbfs-learned")
+
+
+@pytest.mark.slow
+def test_trained_on_3_5_blocks_solves_every_6_block_problem(blocks, tmp_path):
+    """Longer (300 steps, 8 rounds, about 12 s): 3-5 blocks, every random 6-block problem solved."""
+    for seed in range(4):
+        (tmp_path / f"train-5-{seed}.pddl").write_text(blocksworld_problem(5, seed=100 + seed))
+    problems = [*sorted(blocks.glob("train-*.pddl")), *sorted(tmp_path.glob("train-5-*.pddl"))]
+    policy = train_general(blocks / "domain.pddl", problems, seed=0, steps=300, layers=8)
+    result = evaluate(policy, blocks / "domain.pddl", [blocks / "test6"], satisficing_limit_s=0)
+    assert result["coverage"] == 1.0
