@@ -138,6 +138,12 @@ def test_trained_on_3_4_blocks_solves_6_blocks_greedily(blocks, trained):
             assert task.goal_reached(execute(task, rollout.plan)[-1])
             assert row["length"] >= row["optimal_length"]
     assert result["mean_length_ratio"] >= 1.0
+    assert all(row["policy_check"] is None for row in result["problems"])
+    checked = evaluate(
+        policy, trained / "domain.pddl", [blocks / "test6" / "p0.pddl"], policy_check_starts=10
+    )
+    shares = checked["problems"][0]["policy_check"]
+    assert shares["states"] == 10 and 0 <= shares["optimal"] <= shares["reaches_goal"] <= 1
 
 
 def test_hybrid_check_problems_json(blocks, trained, tmp_path, capsys):

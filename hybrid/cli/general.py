@@ -71,6 +71,16 @@ def add_check_arguments(p) -> None:
         "not known (default 30; 0: none)",
     )
 
+    p.add_argument(
+        "--policy-check",
+        type=int,
+        default=0,
+        dest="policy_check",
+        metavar="N",
+        help="with --problems: also run the greedy policy from N sampled states of each problem whose "
+        "state space can be enumerated (the share reaching the goal, and optimally; default 0: off)",
+    )
+
 
 def _domain_file(name: str) -> Path:
     path = Path(name)
@@ -155,6 +165,8 @@ def check_command(args) -> int:
         plans_dir=Path(args.plans) if args.plans else None,
         optimal_limit_s=args.optimal_limit,
         satisficing_limit_s=args.satisficing_limit,
+        policy_check_starts=args.policy_check,
+        seed=args.seed,
         progress=not args.json and sys.stderr.isatty(),
     )
     if args.json:
@@ -169,7 +181,14 @@ def check_command(args) -> int:
                 else "optimum unknown"
             )
             outcome = f"solved in {row['length']}" if row["solved"] else f"failed ({row['stopped']})"
-            print(f"{row['problem']}: {outcome}; {reference}")
+            check = row["policy_check"]
+            shares = (
+                f"; from {check['states']} sampled states {check['reaches_goal']:.0%} reach the goal, "
+                f"{check['optimal']:.0%} optimally"
+                if check
+                else ""
+            )
+            print(f"{row['problem']}: {outcome}; {reference}{shares}")
         ratio = result["mean_length_ratio"]
         print(
             f"coverage {result['coverage']:.1%} of {len(result['problems'])}"

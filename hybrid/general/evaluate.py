@@ -9,25 +9,50 @@ and preferred operators, gives the best known length beside it within ``satisfic
 ``coverage`` is the share of problems solved; ``mean_length_ratio`` the mean of length / optimal
 length over the solved problems (length / the satisficing length where the optimum is unknown;
 null when no solved problem has either). With ``plans_dir`` every solved problem's plan is written
-there as an IPC plan file, ``<problem stem>.plan``.
+there as an IPC plan file, ``<problem stem>.plan``. With ``policy_check`` N > 0, a problem whose
+state space has at most ``POLICY_CHECK_STATES`` states also gets the policy check's shares
+(``policy_check``: from N start states drawn from that space, seeded, how many the greedy policy
+takes to the goal and how many optimally); null elsewhere.
 """
 
 from __future__ import annotations
 
+import random
 import time
 from pathlib import Path
 
 from tqdm import tqdm
 
-from hybrid.errors import InputFileError, Location
+from hybrid.errors import InputFileError, Location, SearchLimitError
 from hybrid.general.graphs import problem_paths
 from hybrid.general.policy import GeneralPolicy
 from hybrid.model import load_task
 from hybrid.planning import downward
+from hybrid.planning.exact import explore
 from hybrid.planning.planner import Limits, Status, astar
 from hybrid.plans import format_plan
 
 SATISFICING_SEARCH = "lazy_greedy([ff()], preferred=[ff()])"
+POLICY_CHECK_STATES = 100_000  # the policy check runs on problems with at most this many states
+
+
+def policy_check(policy: GeneralPolicy, task, starts: int, seed: int = 0) -> dict | None:
+    """The greedy policy from ``starts`` states drawn from the task's state space (None: the space
+    has more than POLICY_CHECK_STATES states): the shares that reach the goal, and optimally."""
+    try:
+        space = explore(task, max_states=POLICY_CHECK_STATES)
+    except SearchLimitError:
+        return None
+    distances = space.cost_distances
+    solvable = [s for s in space.states if distances[s] is not None]
+    chosen = random.Random(seed).sample(solvable, min(starts, len(solvable)))
+    reached = optimal = 0
+    for state in chosen:
+        rollout = policy.rollout(task, start=state)
+        if rollout.solved:
+            reached += 1
+            optimal += task.plan_cost(rollout.plan) == distances[state]
+    return {"states": len(chosen), "reaches_goal": reached / len(chosen), "optimal": optimal / len(chosen)}
 
 
 def optimal_length(task, limit_s: float) -> int | None:
@@ -52,6 +77,8 @@ def evaluate(
     plans_dir: Path | None = None,
     optimal_limit_s: float = 10.0,
     satisficing_limit_s: float = 30.0,
+    policy_check_starts: int = 0,
+    seed: int = 0,
     progress: bool = False,
 ) -> dict:
     """The check of ``policy`` on ``problems`` (files or folders), as the module docstring says."""
@@ -89,6 +116,9 @@ def evaluate(
                 "objects": len(task.objects),
                 "stopped": rollout.stopped,
                 "policy_cpu_s": round(policy_s, 3),
+                "policy_check": policy_check(policy, task, policy_check_starts, seed)
+                if policy_check_starts
+                else None,
             }
         )
     ratios = []
