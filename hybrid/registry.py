@@ -23,12 +23,18 @@ if TYPE_CHECKING:
 
 BASELINE_NAMES = ("pyperplan", "pyperplan-astar", "fd")  # the keys of baselines.BASELINES
 LEARNED_NAMES = ("gbfs-learned",)  # guided by a general policy (hybrid.general): model=RUNDIR
-PLANNER_NAMES = (*PLANNERS, *SATISFICING, *LEARNED_NAMES, *BASELINE_NAMES)
+PYTHON_ASTAR = "astar-python"  # the Python A*, the compiled core's reference (hybrid.planning.compiled)
+PLANNER_NAMES = (*PLANNERS, PYTHON_ASTAR, *SATISFICING, *LEARNED_NAMES, *BASELINE_NAMES)
 
 
 def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **options) -> PlanResult:
     """Run one of hybrid's own planners (the optimal ``PLANNERS``, the satisficing ``SATISFICING``)
-    or a baseline (``pyperplan``, ``fd``)."""
+    or a baseline (``pyperplan``, ``fd``). ``astar`` runs the compiled core where it can and says
+    so in ``stats["core"]``; ``astar-python`` the Python A*."""
+    if planner in ("astar", PYTHON_ASTAR):
+        from hybrid.planning.compiled import run_astar  # numba is imported only when it runs
+
+        return run_astar(task, limits, compiled=planner == "astar", **options)
     if planner in PLANNERS:
         return PLANNERS[planner](task, limits, **options)
     if planner in SATISFICING:

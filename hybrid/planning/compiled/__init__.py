@@ -1,0 +1,455 @@
+"""A* at compiled speed: the search core of :mod:`hybrid.planning.planner` compiled with numba.
+
+The same A* as ``planner.astar(task, heuristic=..., reduce=False, dominance=False,
+symmetry=False)`` (the Python reference, which stays the definition): the same lazy evaluation (a
+child is queued with its parent's f and gets its own heuristic value when first popped), the same
+queue order (f, then larger g, then first queued), the same heuristics (blind, hmax and LM-cut from
+scratch in every state, with LM-cut's tie rule between preconditions of highest hmax), unit and
+general action costs, conditional effects and disjunctive preconditions. So it expands the same
+states in the same order and finds the same plan; ``tests/test_compiled.py`` holds it to that on
+random tasks and on the domains' problems.
+
+What is compiled: successor generation over the operators' masks (a state is ``W`` 64-bit words),
+the closed set (an open-addressing hash table over a pool of states), the open list (a binary
+heap) and hmax / LM-cut over the delete relaxation that :class:`~hybrid.planning.heuristics.RelaxedTask`
+builds (its index lists become flat arrays; the relaxation is built in one place). The search runs
+in chunks of expansions: between two chunks Python checks the clock and grows the arrays, so the
+time limit and the planner's alarm hold as they do for the Python search.
+
+Not compiled: the reductions of the Python A* (strong stubborn sets, dominance pruning, orbit
+search) and the incremental LM-cut; tasks with derived predicates (``task.axioms``) go to the Python
+search. numba is imported lazily: without it :func:`available` says why and the planners run in
+Python. The first call in a fresh environment compiles the core (numba's ``cache=True`` keeps the
+machine code beside this file for later processes; see docs/planning.md for the cost).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import numpy as np
+
+from hybrid.model.task import Task
+from hybrid.planning.compiled.codes import (
+    _EVALUATIONS,
+    _EXHAUSTED,
+    _EXPANDED,
+    _FOUND,
+    _GROW,
+    _GROW_LANDMARKS,
+    _HEAP_SIZE,
+    _N_STATES,
+    _NODE_LIMIT,
+    _SOLVED,
+    INF,
+    UNKNOWN,
+)
+from hybrid.text import count
+
+CHUNK_EXPANSIONS = 4096  # expansions between two clock checks
+HEURISTIC_KINDS = {"blind": 0, "hmax": 1, "lmcut-plain": 2, "lmcut": 3}  # the Python names
+
+
+def unavailable_reason() -> str | None:
+    """Why the compiled core cannot run here (None: it can)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return "numba is not installed (pip install numba, or the 'learn' extra): A* runs in Python"
+    return None
+
+
+def available() -> bool:
+    return unavailable_reason() is None
+
+
+def supports(task: Task) -> str | None:
+    """Why the compiled core does not take ``task`` (None: it does)."""
+    if getattr(task, "axioms", ()):
+        return "the task has derived predicates (axioms): the Python search evaluates them"
+    return unavailable_reason()
+
+
+# -- the task as arrays ------------------------------------------------------------------------
+
+
+def _words(mask: int, n_words: int) -> np.ndarray:
+    return np.frombuffer(mask.to_bytes(8 * n_words, "little"), dtype=np.uint64).copy()
+
+
+def _rows(masks: list[int], n_words: int) -> np.ndarray:
+    out = np.zeros((len(masks), n_words), dtype=np.uint64)
+    for i, mask in enumerate(masks):
+        out[i] = _words(mask, n_words)
+    return out
+
+
+def _csr(lists) -> tuple[np.ndarray, np.ndarray]:
+    starts = np.zeros(len(lists) + 1, dtype=np.int64)
+    starts[1:] = np.cumsum([len(x) for x in lists])
+    flat = np.fromiter((v for x in lists for v in x), dtype=np.int64, count=int(starts[-1]))
+    return starts, flat
+
+
+@dataclass(frozen=True)
+class CompiledTask:
+    """A task's operators, goal and delete relaxation as the arrays the core reads."""
+
+    n_words: int
+    model: tuple  # (clause_start, clause_pos, clause_neg, add, delete, cond_start, cond_true,
+    #               cond_false, cond_add, cond_delete, cost, goal_pos, goal_neg)
+    relaxed: tuple  # (pre_start, pre, add_start, add, owner, budget, consumers_start, consumers,
+    #                 achievers_start, achievers, owned_start, owned, negated_source, negated_atom,
+    #                 sizes: [n_relaxed_atoms, goal_atom, init_atom, n_task_atoms], operator_start)
+    cheapest: int  # blind search's estimate off the goal
+
+    @classmethod
+    def of(cls, task: Task) -> CompiledTask:
+        from hybrid.planning.heuristics import RelaxedTask
+
+        w = max(1, (len(task.atoms) + 63) // 64)
+        ops = task.operators
+        clauses = [clause for op in ops for clause in op.preconditions]
+        clause_start = np.zeros(len(ops) + 1, dtype=np.int64)
+        clause_start[1:] = np.cumsum([len(op.preconditions) for op in ops])
+        effects = [e for op in ops for e in op.conditional]
+        cond_start = np.zeros(len(ops) + 1, dtype=np.int64)
+        cond_start[1:] = np.cumsum([len(op.conditional) for op in ops])
+        model = (
+            clause_start,
+            _rows([pos for pos, _ in clauses], w),
+            _rows([neg for _, neg in clauses], w),
+            _rows([op.add for op in ops], w),
+            _rows([op.delete for op in ops], w),
+            cond_start,
+            _rows([e.condition_true for e in effects], w),
+            _rows([e.condition_false for e in effects], w),
+            _rows([e.add for e in effects], w),
+            _rows([e.delete for e in effects], w),
+            np.array([op.cost for op in ops], dtype=np.int64),
+            _rows([pos for pos, _ in task.goal], w),
+            _rows([neg for _, neg in task.goal], w),
+        )
+        r = RelaxedTask(task)
+        pre_start, pre = _csr(r.pre)
+        add_start, add = _csr(r.add)
+        consumers_start, consumers = _csr(r.consumers)
+        achievers_start, achievers = _csr(r.achievers)
+        owned_start, owned = _csr(r.owned)
+        negated = sorted(r.false_atom.items())
+        relaxed = (
+            pre_start,
+            pre,
+            add_start,
+            add,
+            np.array(r.owner, dtype=np.int64),
+            np.array(r.budget, dtype=np.int64),
+            consumers_start,
+            consumers,
+            achievers_start,
+            achievers,
+            owned_start,
+            owned,
+            np.array([a for a, _ in negated], dtype=np.int64),
+            np.array([f for _, f in negated], dtype=np.int64),
+            np.array([r.n_atoms + 2, r.goal_atom, r.init_atom, len(task.atoms)], dtype=np.int64),
+            np.array(
+                [*(a.start for a in r.operator_actions), r.operator_actions[-1].stop if ops else 0],
+                dtype=np.int64,
+            ),
+        )
+        cheapest = 1 if task.unit_costs else min((op.cost for op in ops), default=0)
+        return cls(w, model, relaxed, cheapest)
+
+
+# -- the compiled functions, built on first use --------------------------------------------------
+
+
+@lru_cache(maxsize=1)
+def load_kernels():
+    """The numba-compiled core (compiled, or loaded from numba's cache, on the first call)."""
+    from hybrid.planning.compiled import kernels as compiled_kernels
+
+    return compiled_kernels
+
+
+# -- the search, driven from Python --------------------------------------------------------------
+
+
+class CompiledSearch:
+    """One task's arrays and scratch space for the compiled core."""
+
+    def __init__(self, task: Task):
+        self.task = task
+        self.arrays = CompiledTask.of(task)
+        self.kernels = load_kernels()
+        n_relaxed_atoms = int(self.arrays.relaxed[14][0])
+        n_actions = len(self.arrays.relaxed[4])
+        n_owners = len(self.arrays.relaxed[5])
+        lm_scratch = (
+            np.zeros(n_relaxed_atoms, dtype=np.int64),  # mark
+            np.zeros(n_relaxed_atoms, dtype=np.int64),  # zone
+            np.zeros(n_relaxed_atoms + 1, dtype=np.int64),  # seen
+            np.zeros(n_relaxed_atoms + 1, dtype=np.int64),  # stack
+            np.zeros(n_owners, dtype=np.int64),  # owner_mark
+            np.zeros(n_owners, dtype=np.int64),  # cut_owners
+            np.zeros(n_relaxed_atoms, dtype=np.int64),  # seen_stamp
+            np.zeros(n_actions, dtype=np.int64),  # cut_actions
+            np.zeros(n_actions, dtype=np.int64),  # action_mark
+            np.zeros(n_actions, dtype=np.int64),  # fired_mark
+        )
+        self.scratch = (
+            np.zeros(n_relaxed_atoms, dtype=np.int64),
+            np.zeros(n_actions, dtype=np.int64),
+            np.zeros(n_actions, dtype=np.int64),
+            lm_scratch,
+        )
+
+    def state_words(self, state: int) -> np.ndarray:
+        return _words(state, self.arrays.n_words)
+
+    def heuristic(self, name: str, state: int) -> float:
+        """One heuristic value from the compiled core (math.inf for a dead end), for the tests."""
+        value = self.kernels.heuristic_value(
+            HEURISTIC_KINDS[name],
+            self.state_words(state),
+            self.arrays.model,
+            self.arrays.relaxed,
+            self.arrays.cheapest,
+            self.scratch,
+            empty_landmarks(),
+        )
+        return float("inf") if value >= INF else int(value)
+
+
+def empty_landmarks(landmarks: int = 1024, entries: int = 8192) -> tuple:
+    """The incremental LM-cut's store: each landmark's cost, owners and relaxed actions (flat, with
+    starts), the pool of the states' landmark lists, and the counts [landmarks, owner entries,
+    action entries, pool entries, overflow]."""
+    return (
+        np.zeros(landmarks, dtype=np.int64),
+        np.zeros(landmarks + 1, dtype=np.int64),
+        np.zeros(entries, dtype=np.int64),
+        np.zeros(landmarks + 1, dtype=np.int64),
+        np.zeros(entries, dtype=np.int64),
+        np.zeros(entries, dtype=np.int64),
+        np.zeros(5, dtype=np.int64),
+    )
+
+
+def _grown_landmarks(store: tuple) -> tuple:
+    """The incremental LM-cut's store with every array twice as long, the counts kept."""
+    counts = store[6].copy()
+    counts[4] = 0
+    return (*(_grown(part, 2 * len(part)) for part in store[:6]), counts)
+
+
+def _table_size(capacity: int) -> int:
+    """The hash table's slots for ``capacity`` states: a power of two, at most a quarter full."""
+    return 1 << (4 * capacity - 1).bit_length()
+
+
+def _grown(array: np.ndarray, size: int) -> np.ndarray:
+    out = np.empty((size, *array.shape[1:]), dtype=array.dtype)
+    out[: len(array)] = array
+    return out
+
+
+def compiled_astar(task: Task, limits, heuristic: str | None = None, start: int | None = None):
+    """A* with the compiled core on ``task`` (see the module docstring); a PlanResult."""
+    from hybrid.planning.planner import PlanResult, Status
+
+    began = time.perf_counter()
+    name = heuristic or "lmcut"
+    if name not in HEURISTIC_KINDS:
+        from hybrid.errors import UsageError
+
+        raise UsageError(
+            f"unknown heuristic {name!r} for the compiled A*",
+            hint=f"choose one of {', '.join(HEURISTIC_KINDS)}",
+        )
+    planner = f"astar({name})"
+    search = CompiledSearch(task)
+    search_kernel, rehash = search.kernels.search, search.kernels.rehash
+    n_ops = len(task.operators)
+    w = search.arrays.n_words
+    capacity = 1024 + 2 * n_ops
+    pool = np.zeros((capacity, w), dtype=np.uint64)
+    table = np.full(_table_size(capacity), -1, dtype=np.int64)
+    best_g = np.zeros(capacity, dtype=np.int64)
+    h_value = np.full(capacity, UNKNOWN, dtype=np.int64)
+    parent = np.full(capacity, -1, dtype=np.int64)
+    parent_op = np.full(capacity, -1, dtype=np.int64)
+    list_start = np.zeros(capacity, dtype=np.int64)
+    list_count = np.zeros(capacity, dtype=np.int64)
+    landmarks = empty_landmarks(4096, 65536)
+    heap_capacity = 1024 + 2 * n_ops
+    heap = tuple(np.zeros(heap_capacity, dtype=np.int64) for _ in range(4))
+    initial = task.initial_state if start is None else start
+    pool[0] = search.state_words(initial)
+    rehash(table, pool, 1)
+    heap[0][0] = heap[1][0] = heap[2][0] = heap[3][0] = 0
+    counters = np.zeros(7, dtype=np.int64)
+    counters[_N_STATES] = 1
+    counters[_HEAP_SIZE] = 1
+    node_limit = limits.nodes if limits.nodes is not None else INF
+    deadline = began + limits.seconds if limits.seconds is not None else float("inf")
+    chunk = 64  # grows while a chunk takes under a tenth of a second
+
+    def result(status, plan=None, message=""):
+        expanded = int(counters[_EXPANDED])
+        return PlanResult(
+            status,
+            planner,
+            plan,
+            status is Status.SOLVED,
+            expanded,
+            int(counters[_N_STATES]),
+            time.perf_counter() - began,
+            message,
+            {"evaluations": int(counters[_EVALUATIONS]), "core": "compiled"},
+        )
+
+    while True:
+        if time.perf_counter() > deadline:
+            seconds = time.perf_counter() - began
+            return result(
+                Status.LIMIT,
+                message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} and {seconds:.2f} s (limit)",
+            )
+        chunk_began = time.perf_counter()
+        outcome = search_kernel(
+            search.arrays.model,
+            search.arrays.relaxed,
+            (pool, table, best_g, h_value, parent, parent_op, list_start, list_count),
+            heap,
+            counters,
+            chunk,
+            node_limit,
+            HEURISTIC_KINDS[name],
+            search.arrays.cheapest,
+            search.scratch,
+            landmarks,
+        )
+        if time.perf_counter() - chunk_began < 0.1:
+            chunk = min(chunk * 2, CHUNK_EXPANSIONS * 16)
+        if outcome == _SOLVED:
+            state = int(counters[_FOUND])
+            plan = []
+            while parent[state] >= 0:
+                plan.append(int(parent_op[state]))
+                state = int(parent[state])
+            return result(Status.SOLVED, tuple(reversed(plan)))
+        if outcome == _EXHAUSTED:
+            return result(
+                Status.UNSOLVABLE,
+                message="every state with a relaxed plan was explored; none satisfies the goal",
+            )
+        if outcome == _NODE_LIMIT:
+            return result(
+                Status.LIMIT, message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} (limit)"
+            )
+        if outcome == _GROW_LANDMARKS:
+            landmarks = _grown_landmarks(landmarks)
+        if outcome == _GROW:
+            n_states, size = int(counters[_N_STATES]), int(counters[_HEAP_SIZE])
+            if n_states + n_ops + 1 > len(pool) or 2 * (n_states + n_ops + 1) > len(table):
+                capacity = 2 * len(pool) + n_ops
+                pool = _grown(pool, capacity)
+                best_g = _grown(best_g, capacity)
+                h_value = _grown(h_value, capacity)
+                parent = _grown(parent, capacity)
+                parent_op = _grown(parent_op, capacity)
+                list_start = _grown(list_start, capacity)
+                list_count = _grown(list_count, capacity)
+                table = np.full(_table_size(capacity), -1, dtype=np.int64)
+                rehash(table, pool, n_states)
+            if size + n_ops + 2 > len(heap[0]):
+                heap = tuple(_grown(part, 2 * len(part) + n_ops) for part in heap)
+
+
+def _astar_core(task: Task, limits, start: int | None = None, heuristic: str | None = None):
+    return compiled_astar(task, limits, heuristic, start)
+
+
+def _make_astar():
+    from hybrid.planning.planner import _projected
+
+    run = _projected(_astar_core, lambda task, options: f"astar({options.get('heuristic') or 'lmcut'})")
+    run.__name__ = "astar"
+    run.__doc__ = """A* with the compiled core on the relevant projection of ``task`` (as
+    :func:`hybrid.planning.planner.astar`; ``prune=False`` searches the whole task)."""
+    return run
+
+
+def astar(
+    task: Task, limits=None, heuristic: str | None = None, start: int | None = None, prune: bool = True
+):
+    """A* with the compiled core (see the module docstring), after the relevance projection as the
+    Python A* does; ``heuristic`` one of blind, hmax, lmcut (incremental, the default) and
+    lmcut-plain (from scratch in every state), as the Python A* names them."""
+    from hybrid.planning.planner import Limits
+
+    options = {"heuristic": heuristic} if heuristic else {}
+    return _projected_astar()(task, limits or Limits(), start=start, prune=prune, **options)
+
+
+@lru_cache(maxsize=1)
+def _projected_astar():
+    return _make_astar()
+
+
+PYTHON_ONLY_OPTIONS = ("reduce", "dominance", "symmetry")  # the Python A*'s reductions
+
+
+def run_astar(task: Task, limits=None, compiled: bool = True, **options):
+    """hybrid's A* by name (``hybrid plan --planner astar``): the compiled core where it runs, the
+    Python A* otherwise, with ``stats["core"]`` saying which ran and ``stats["core_note"]`` why the
+    compiled one did not (numba missing, derived predicates, a reduction asked for by name).
+    ``compiled=False`` (``--planner astar-python``) runs the Python A*, the reference."""
+    from hybrid.planning.planner import Limits
+    from hybrid.planning.planner import astar as python_astar
+
+    limits = limits or Limits()
+    reason = None
+    if compiled:
+        asked = [name for name in PYTHON_ONLY_OPTIONS if name in options]
+        reason = supports(task) or (
+            f"{', '.join(asked)} asked for: the Python A* has them" if asked else None
+        )
+        if reason is None:
+            warm_up()  # compiling, or loading numba's cache, is not the search's time
+            return astar(task, limits, **options)
+    result = python_astar(task, limits, **options)
+    stats = {**result.stats, "core": "python", **({"core_note": reason} if reason else {})}
+    return replace(result, stats=stats)
+
+
+@lru_cache(maxsize=1)
+def warm_up() -> float:
+    """Compile the core, or load it from numba's cache, once per process, on a two-atom task
+    (every task gives the kernels the same argument types); the seconds it took."""
+    from hybrid.model.task import Atom, Operator, SchemaInfo
+    from hybrid.planning.planner import Limits
+
+    began = time.perf_counter()
+    tiny = Task(
+        domain_name="warm-up",
+        problem_name="warm-up",
+        requirements=(),
+        features=(),
+        types=(("object", None),),
+        objects=(),
+        predicates=(("p", ()), ("q", ())),
+        static_predicates=(),
+        schemas=(SchemaInfo("step", ()),),
+        atoms=(Atom("p", ()), Atom("q", ())),
+        operators=(Operator("step", (), ((1, 0),), 2, 1),),
+        initial_state=1,
+        goal=((2, 0),),
+    )
+    for name in HEURISTIC_KINDS:
+        compiled_astar(tiny, Limits(seconds=None), name)
+    return time.perf_counter() - began

@@ -1,0 +1,9 @@
+"""Constants shared by the compiled A*'s driver and its numba kernels (no numba here)."""
+
+INF = 1 << 62  # the compiled core's infinity (an int64); the Python heuristics' math.inf
+UNKNOWN = -1  # a stored state whose heuristic is not computed yet
+
+# what one chunk of the search ended with
+_CONTINUE, _SOLVED, _EXHAUSTED, _GROW, _NODE_LIMIT, _TIME_CHECK, _GROW_LANDMARKS = 0, 1, 2, 3, 4, 5, 6
+# the positions in the counters array
+_N_STATES, _HEAP_SIZE, _COUNTER, _EXPANDED, _EVALUATIONS, _FOUND, _STAMP = range(7)

@@ -1,0 +1,709 @@
+"""The numba kernels of the compiled A* (see :mod:`hybrid.planning.compiled`, which drives them).
+
+Imported only when the compiled core runs: importing this module imports numba. Every function is
+compiled with ``cache=True``, so a later process loads the machine code instead of compiling it.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from hybrid.planning.compiled.codes import (
+    _COUNTER,
+    _EVALUATIONS,
+    _EXHAUSTED,
+    _EXPANDED,
+    _FOUND,
+    _GROW,
+    _GROW_LANDMARKS,
+    _HEAP_SIZE,
+    _N_STATES,
+    _NODE_LIMIT,
+    _SOLVED,
+    _STAMP,
+    _TIME_CHECK,
+    INF,
+    UNKNOWN,
+)
+
+jit = numba.njit(cache=True, nogil=True)
+one = np.uint64(1)
+
+
+@jit
+def hash_words(pool, index):
+    """A state's hash: its words folded in, then murmur3's 64-bit finaliser (every bit mixed)."""
+    h = np.uint64(14695981039346656037)
+    for k in range(pool.shape[1]):
+        h = (h ^ pool[index, k]) * np.uint64(1099511628211)
+    h ^= h >> np.uint64(33)
+    h *= np.uint64(0xFF51AFD7ED558CCD)
+    h ^= h >> np.uint64(33)
+    h *= np.uint64(0xC4CEB9FE1A85EC53)
+    h ^= h >> np.uint64(33)
+    return h
+
+
+@jit
+def same(pool, i, j):
+    for k in range(pool.shape[1]):  # noqa: SIM110 (a loop compiles to the tightest code)
+        if pool[i, k] != pool[j, k]:
+            return False
+    return True
+
+
+@jit
+def find_or_slot(table, pool, index):
+    """The stored state equal to pool[index] (its index), or -1 - the free slot for it."""
+    mask = np.uint64(table.shape[0] - 1)
+    slot = hash_words(pool, index) & mask
+    while True:
+        held = table[slot]
+        if held < 0:
+            return -1 - np.int64(slot)
+        if same(pool, held, index):
+            return held
+        slot = (slot + one) & mask
+
+
+@jit
+def rehash(table, pool, n_states):
+    table[:] = -1
+    mask = np.uint64(table.shape[0] - 1)
+    for i in range(n_states):
+        slot = hash_words(pool, i) & mask
+        while table[slot] >= 0:
+            slot = (slot + one) & mask
+        table[slot] = i
+
+
+@jit
+def holds(state, pos, neg, row):
+    for k in range(state.shape[0]):
+        if state[k] & pos[row, k] != pos[row, k] or state[k] & neg[row, k]:
+            return False
+    return True
+
+
+@jit
+def goal_reached(state, goal_pos, goal_neg):
+    for c in range(goal_pos.shape[0]):  # noqa: SIM110
+        if holds(state, goal_pos, goal_neg, c):
+            return True
+    return False
+
+
+# the open list: entries (key, -g, counter, state) in parallel arrays, a binary heap
+@jit
+def before(hk, hg, hc, i, j):
+    if hk[i] != hk[j]:
+        return hk[i] < hk[j]
+    if hg[i] != hg[j]:
+        return hg[i] < hg[j]
+    return hc[i] < hc[j]
+
+
+@jit
+def swap(hk, hg, hc, hs, i, j):
+    hk[i], hk[j] = hk[j], hk[i]
+    hg[i], hg[j] = hg[j], hg[i]
+    hc[i], hc[j] = hc[j], hc[i]
+    hs[i], hs[j] = hs[j], hs[i]
+
+
+@jit
+def heap_push(hk, hg, hc, hs, size, key, negative_g, counter, state):
+    i = size
+    hk[i], hg[i], hc[i], hs[i] = key, negative_g, counter, state
+    while i > 0:
+        parent = (i - 1) >> 1
+        if before(hk, hg, hc, i, parent):
+            swap(hk, hg, hc, hs, i, parent)
+            i = parent
+        else:
+            break
+    return size + 1
+
+
+@jit
+def heap_pop(hk, hg, hc, hs, size):
+    """Moves the least entry to position size - 1; returns the new size."""
+    last = size - 1
+    swap(hk, hg, hc, hs, 0, last)
+    i = 0
+    while True:
+        left = 2 * i + 1
+        if left >= last:
+            break
+        child = left
+        if left + 1 < last and before(hk, hg, hc, left + 1, left):
+            child = left + 1
+        if before(hk, hg, hc, child, i):
+            swap(hk, hg, hc, hs, i, child)
+            i = child
+        else:
+            break
+    return last
+
+
+# a min-heap of (cost, atom) for hmax and LM-cut's updates, grown as needed
+@jit
+def cost_push(keys, values, size, key, value):
+    if size == keys.shape[0]:
+        grown_keys = np.empty(2 * size, dtype=np.int64)
+        grown_values = np.empty(2 * size, dtype=np.int64)
+        grown_keys[:size] = keys
+        grown_values[:size] = values
+        keys, values = grown_keys, grown_values
+    i = size
+    keys[i], values[i] = key, value
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[i] < keys[parent] or (keys[i] == keys[parent] and values[i] < values[parent]):
+            keys[i], keys[parent] = keys[parent], keys[i]
+            values[i], values[parent] = values[parent], values[i]
+            i = parent
+        else:
+            break
+    return keys, values, size + 1
+
+
+@jit
+def cost_pop(keys, values, size):
+    key, value = keys[0], values[0]
+    last = size - 1
+    keys[0], values[0] = keys[last], values[last]
+    i = 0
+    while True:
+        left = 2 * i + 1
+        if left >= last:
+            break
+        child = left
+        if left + 1 < last and (
+            keys[left + 1] < keys[left] or (keys[left + 1] == keys[left] and values[left + 1] < values[left])
+        ):
+            child = left + 1
+        if keys[child] < keys[i] or (keys[child] == keys[i] and values[child] < values[i]):
+            keys[i], keys[child] = keys[child], keys[i]
+            values[i], values[child] = values[child], values[i]
+            i = child
+        else:
+            break
+    return key, value, last
+
+
+@jit
+def hmax_pass(state, relaxed, budget, cost, chosen, pre_max):
+    """hmax of every relaxed atom from ``state`` (Dijkstra), each reached action's chosen
+    precondition (the lowest atom of highest hmax) and that hmax, as RelaxedTask._hmax."""
+    pre_start, pre, add_start, add, owner = relaxed[0], relaxed[1], relaxed[2], relaxed[3], relaxed[4]
+    consumers_start, consumers = relaxed[6], relaxed[7]
+    negated_source, negated_atom, sizes = relaxed[12], relaxed[13], relaxed[14]
+    n_actions = owner.shape[0]
+    remaining = np.empty(n_actions, dtype=np.int64)
+    for a in range(n_actions):
+        remaining[a] = pre_start[a + 1] - pre_start[a]
+        chosen[a] = -1
+        pre_max[a] = INF
+    cost[:] = INF
+    keys = np.empty(64, dtype=np.int64)
+    values = np.empty(64, dtype=np.int64)
+    size = 0
+    for word in range(state.shape[0]):
+        bits = state[word]
+        position = 0
+        while bits:
+            if bits & one:
+                atom = word * 64 + position
+                cost[atom] = 0
+                keys, values, size = cost_push(keys, values, size, 0, atom)
+            bits >>= one
+            position += 1
+    for k in range(negated_source.shape[0]):
+        source = negated_source[k]
+        if not (state[source >> 6] >> np.uint64(source & 63)) & one:
+            cost[negated_atom[k]] = 0
+            keys, values, size = cost_push(keys, values, size, 0, negated_atom[k])
+    cost[sizes[2]] = 0
+    keys, values, size = cost_push(keys, values, size, 0, sizes[2])
+    while size:
+        level, p, size = cost_pop(keys, values, size)
+        if cost[p] != level:
+            continue
+        for i in range(consumers_start[p], consumers_start[p + 1]):
+            a = consumers[i]
+            remaining[a] -= 1
+            if remaining[a]:
+                continue
+            best = pre[pre_start[a]]
+            for j in range(pre_start[a], pre_start[a + 1]):
+                if cost[pre[j]] == level:
+                    best = pre[j]
+                    break
+            chosen[a] = best
+            pre_max[a] = level
+            reach = level + budget[owner[a]]
+            for j in range(add_start[a], add_start[a + 1]):
+                q = add[j]
+                if cost[q] > reach:
+                    cost[q] = reach
+                    keys, values, size = cost_push(keys, values, size, reach, q)
+
+
+@jit
+def lower(relaxed, cost, chosen, pre_max, budget, lowered, n_lowered):
+    """hmax after the owners ``lowered[:n_lowered]`` got cheaper (RelaxedTask._lower)."""
+    pre_start, pre, add_start, add, owner = relaxed[0], relaxed[1], relaxed[2], relaxed[3], relaxed[4]
+    consumers_start, consumers, owned_start, owned = relaxed[6], relaxed[7], relaxed[10], relaxed[11]
+    keys = np.empty(64, dtype=np.int64)
+    values = np.empty(64, dtype=np.int64)
+    size = 0
+    for k in range(n_lowered):
+        o = lowered[k]
+        for i in range(owned_start[o], owned_start[o + 1]):
+            a = owned[i]
+            if chosen[a] < 0:
+                continue
+            reach = pre_max[a] + budget[o]
+            for j in range(add_start[a], add_start[a + 1]):
+                q = add[j]
+                if reach < cost[q]:
+                    cost[q] = reach
+                    keys, values, size = cost_push(keys, values, size, reach, q)
+    while size:
+        level, q, size = cost_pop(keys, values, size)
+        if cost[q] != level:
+            continue
+        for i in range(consumers_start[q], consumers_start[q + 1]):
+            a = consumers[i]
+            if chosen[a] != q:
+                continue  # q is not a's costliest precondition: a's hmax is unchanged
+            best, best_cost = q, np.int64(-1)
+            for j in range(pre_start[a], pre_start[a + 1]):
+                if cost[pre[j]] > best_cost:
+                    best, best_cost = pre[j], cost[pre[j]]
+            chosen[a] = best
+            if best_cost < pre_max[a]:
+                pre_max[a] = best_cost
+                reach = best_cost + budget[owner[a]]
+                for j in range(add_start[a], add_start[a + 1]):
+                    r = add[j]
+                    if reach < cost[r]:
+                        cost[r] = reach
+                        keys, values, size = cost_push(keys, values, size, reach, r)
+
+
+@jit
+def outside_zone(relaxed, atom, cut, mark, cost, goal_cost, chosen, seen, stack, seen_stamp, stamp):
+    """Whether ``atom`` is reachable from the state outside the goal zone, as
+    RelaxedTask._outside_zone (``seen_stamp[p] == stamp``: p is in this search's seen set)."""
+    achievers_start, achievers = relaxed[8], relaxed[9]
+    seen_stamp[atom] = stamp
+    seen[0] = atom
+    n_seen = 1
+    stack[0] = atom
+    depth = 1
+    while depth:
+        depth -= 1
+        q = stack[depth]
+        for i in range(achievers_start[q], achievers_start[q + 1]):
+            p = chosen[achievers[i]]
+            if p < 0 or seen_stamp[p] == stamp:
+                continue
+            known = mark[p]
+            if known == cut or known == cut + 2:
+                continue
+            if known == cut + 1 or cost[p] < goal_cost:
+                mark[atom] = cut + 1
+                return True
+            seen_stamp[p] = stamp
+            seen[n_seen] = p
+            n_seen += 1
+            stack[depth] = p
+            depth += 1
+    for s in range(n_seen):
+        mark[seen[s]] = cut + 2
+    return False
+
+
+@jit
+def cuts(state, relaxed, budget, total, cost, chosen, pre_max, scratch, landmarks, record):
+    """LM-cut of ``state`` from ``budget`` on, ``total`` already counted (RelaxedTask._lmcut).
+
+    With ``record``, each cut goes into ``landmarks`` (its cost, owners and relaxed actions) and its
+    number onto the landmark list being built (see :func:`incremental_lmcut`); when those arrays are
+    full it sets the overflow count and returns -1 (the caller grows them and evaluates again)."""
+    owner, achievers_start, achievers, sizes = relaxed[4], relaxed[8], relaxed[9], relaxed[14]
+    goal = sizes[1]
+    hmax_pass(state, relaxed, budget, cost, chosen, pre_max)
+    if cost[goal] >= INF:
+        return INF
+    mark, zone, seen, stack, owner_mark = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
+    cut_owners, seen_stamp, cut_actions, action_mark = scratch[5], scratch[6], scratch[7], scratch[8]
+    lm_cost, lm_owner_start, lm_owners, lm_action_start, lm_actions, pool, counts = landmarks
+    mark[:] = 0
+    owner_mark[:] = 0
+    seen_stamp[:] = 0
+    action_mark[:] = 0
+    stamp = 0
+    cut = 0
+    while cost[goal] != 0:
+        cut += 3
+        mark[goal] = cut
+        zone[0] = goal
+        n_zone = 1
+        i = 0
+        while i < n_zone:
+            q = zone[i]
+            i += 1
+            for j in range(achievers_start[q], achievers_start[q + 1]):
+                a = achievers[j]
+                p = chosen[a]
+                if p >= 0 and mark[p] != cut and budget[owner[a]] == 0:
+                    mark[p] = cut
+                    zone[n_zone] = p
+                    n_zone += 1
+        goal_cost = cost[goal]
+        n_cut = 0
+        n_cut_actions = 0
+        for i in range(n_zone):
+            q = zone[i]
+            for j in range(achievers_start[q], achievers_start[q + 1]):
+                a = achievers[j]
+                p = chosen[a]
+                if p < 0:
+                    continue
+                known = mark[p]
+                if known == cut or known == cut + 2:
+                    continue
+                if cost[p] >= goal_cost and known != cut + 1:
+                    stamp += 1  # a fresh seen set for the backward search below
+                if (
+                    cost[p] < goal_cost
+                    or known == cut + 1
+                    or outside_zone(
+                        relaxed, p, cut, mark, cost, goal_cost, chosen, seen, stack, seen_stamp, stamp
+                    )
+                ):
+                    o = owner[a]
+                    if owner_mark[o] != cut:
+                        owner_mark[o] = cut
+                        cut_owners[n_cut] = o
+                        n_cut += 1
+                    if action_mark[a] != cut:
+                        action_mark[a] = cut
+                        cut_actions[n_cut_actions] = a
+                        n_cut_actions += 1
+        if n_cut == 0:
+            return total
+        smallest = budget[cut_owners[0]]
+        for k in range(1, n_cut):
+            smallest = min(smallest, budget[cut_owners[k]])
+        total += smallest
+        for k in range(n_cut):
+            budget[cut_owners[k]] -= smallest
+        if record:
+            number, n_owners, n_actions, n_pool = counts[0], counts[1], counts[2], counts[3]
+            if (
+                number + 1 >= lm_cost.shape[0]
+                or n_owners + n_cut > lm_owners.shape[0]
+                or n_actions + n_cut_actions > lm_actions.shape[0]
+                or n_pool + 1 > pool.shape[0]
+            ):
+                counts[4] = 1
+                return -1
+            lm_cost[number] = smallest
+            lm_owners[n_owners : n_owners + n_cut] = cut_owners[:n_cut]
+            lm_actions[n_actions : n_actions + n_cut_actions] = cut_actions[:n_cut_actions]
+            lm_owner_start[number + 1] = n_owners + n_cut
+            lm_action_start[number + 1] = n_actions + n_cut_actions
+            pool[n_pool] = number
+            counts[0], counts[1], counts[2], counts[3] = (
+                number + 1,
+                n_owners + n_cut,
+                n_actions + n_cut_actions,
+                n_pool + 1,
+            )
+        lower(relaxed, cost, chosen, pre_max, budget, cut_owners, n_cut)
+    return total
+
+
+@jit
+def lmcut(state, relaxed, cost, chosen, pre_max, scratch, landmarks):
+    """LM-cut of ``state`` from the operators' full costs (RelaxedTask.lmcut)."""
+    return cuts(state, relaxed, relaxed[5].copy(), 0, cost, chosen, pre_max, scratch, landmarks, False)
+
+
+@jit
+def mark_fired(parent, operator, relaxed, fired_mark, stamp):
+    """Marks (``fired_mark[a] = stamp``) the relaxed actions of ``operator`` whose precondition holds
+    in ``parent`` (RelaxedTask.fired)."""
+    pre_start, pre, sizes = relaxed[0], relaxed[1], relaxed[14]
+    operator_start, negated_source = relaxed[15], relaxed[12]
+    n_task_atoms, init = sizes[3], sizes[2]
+    for a in range(operator_start[operator], operator_start[operator + 1]):
+        holds_all = True
+        for j in range(pre_start[a], pre_start[a + 1]):
+            p = pre[j]
+            if p < n_task_atoms:
+                true = (parent[p >> 6] >> np.uint64(p & 63)) & one
+            elif p == init:
+                true = one
+            else:
+                source = negated_source[p - n_task_atoms]
+                true = one ^ ((parent[source >> 6] >> np.uint64(source & 63)) & one)
+            if not true:
+                holds_all = False
+                break
+        if holds_all:
+            fired_mark[a] = stamp
+
+
+@jit
+def kept_landmarks(
+    list_start, list_count, operator, parent, relaxed, landmarks, fired_mark, stamp, write, out_start
+):
+    """The landmarks ``pool[list_start : list_start + list_count]`` of ``parent`` that hold none of
+    the relaxed actions ``operator`` fires in it (RelaxedTask.kept): their number and total cost;
+    with ``write`` their numbers go to ``pool[out_start:]`` (-1 as the number: the pool is full)."""
+    lm_cost, lm_action_start, lm_actions, pool = landmarks[0], landmarks[3], landmarks[4], landmarks[5]
+    mark_fired(parent, operator, relaxed, fired_mark, stamp)
+    n_kept = 0
+    total = 0
+    for i in range(list_start, list_start + list_count):
+        number = pool[i]
+        touched = False
+        for j in range(lm_action_start[number], lm_action_start[number + 1]):
+            if fired_mark[lm_actions[j]] == stamp:
+                touched = True
+                break
+        if not touched:
+            if write:
+                if out_start + n_kept >= pool.shape[0]:
+                    return -1, 0
+                pool[out_start + n_kept] = number
+            n_kept += 1
+            total += lm_cost[number]
+    return n_kept, total
+
+
+@jit
+def incremental_lmcut(
+    state, parent, operator, list_start, list_count, relaxed, cost, chosen, pre_max, scratch, landmarks, stamp
+):
+    """LM-cut of ``state`` reached from ``parent`` by ``operator`` (``list_count`` 0: from scratch),
+    starting from the parent's landmarks the operator leaves intact (RelaxedTask.lmcut_from); the
+    state's landmarks are appended to the pool. The value (-1: the landmark arrays are full; the
+    caller grows them and asks again), and where the state's landmark list starts and its length."""
+    lm_cost, lm_owner_start, lm_owners, pool, counts = (
+        landmarks[0],
+        landmarks[1],
+        landmarks[2],
+        landmarks[5],
+        landmarks[6],
+    )
+    fired_mark = scratch[9]
+    budget = relaxed[5].copy()
+    total = 0
+    start = counts[3]
+    if list_count > 0:
+        n_kept, total = kept_landmarks(
+            list_start, list_count, operator, parent, relaxed, landmarks, fired_mark, stamp, True, start
+        )
+        if n_kept < 0:
+            counts[4] = 1
+            return -1, start, 0
+        for k in range(n_kept):
+            number = pool[start + k]
+            for j in range(lm_owner_start[number], lm_owner_start[number + 1]):
+                budget[lm_owners[j]] -= lm_cost[number]
+        counts[3] = start + n_kept
+    value = cuts(state, relaxed, budget, total, cost, chosen, pre_max, scratch, landmarks, True)
+    return value, start, counts[3] - start
+
+
+@jit
+def evaluate(kind, state, model, relaxed, cheapest, cost, chosen, pre_max, scratch, landmarks):
+    """blind (0), hmax (1) or LM-cut from scratch (2, and 3 where no parent's landmarks are at hand)."""
+    if kind == 0:
+        return 0 if goal_reached(state, model[11], model[12]) else cheapest
+    if kind == 1:
+        hmax_pass(state, relaxed, relaxed[5], cost, chosen, pre_max)
+        return cost[relaxed[14][1]]
+    return lmcut(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
+
+
+@jit
+def search(
+    model, relaxed, store, heap, counters, budget_expansions, node_limit, kind, cheapest, scratch, landmarks
+):
+    """Run A* for at most ``budget_expansions`` expansions; says why it stopped (the outcome codes).
+
+    ``kind`` 3 is the incremental LM-cut: a state's landmarks are kept (``landmarks``; each state's
+    list in ``store``) and a child is evaluated from its parent's, as IncrementalLMCut does."""
+    clause_start, clause_pos, clause_neg, add, delete = model[0], model[1], model[2], model[3], model[4]
+    cond_start, cond_true, cond_false, cond_add, cond_delete = (
+        model[5],
+        model[6],
+        model[7],
+        model[8],
+        model[9],
+    )
+    costs, goal_pos, goal_neg = model[10], model[11], model[12]
+    pool, table, best_g, h_value, parent, parent_op, list_start, list_count = store
+    landmark_counts = landmarks[6]
+    hk, hg, hc, hs = heap
+    cost, chosen, pre_max = scratch[0], scratch[1], scratch[2]
+    lm_scratch = scratch[3]
+    n_ops = costs.shape[0]
+    n_words = pool.shape[1]
+    add_now = np.empty(n_words, dtype=np.uint64)
+    delete_now = np.empty(n_words, dtype=np.uint64)
+    n_states = counters[_N_STATES]
+    size = counters[_HEAP_SIZE]
+    counter = counters[_COUNTER]
+    expanded = counters[_EXPANDED]
+    evaluations = counters[_EVALUATIONS]
+    stamp = counters[_STAMP]
+    fired_mark = lm_scratch[9]
+    done = 0
+    outcome = _EXHAUSTED
+    while size:
+        if (
+            n_states + n_ops + 1 > pool.shape[0]
+            or size + n_ops + 2 > hk.shape[0]
+            or 2 * (n_states + n_ops + 1) > table.shape[0]
+        ):
+            outcome = _GROW
+            break
+        if done >= budget_expansions:
+            outcome = _TIME_CHECK
+            break
+        size = heap_pop(hk, hg, hc, hs, size)
+        key, negative_g, entry, state = hk[size], hg[size], hc[size], hs[size]
+        g = -negative_g
+        if g > best_g[state]:
+            continue
+        estimate = h_value[state]
+        if estimate == UNKNOWN:
+            if kind == 3:
+                came_from = parent[state]
+                from_list = 0 if came_from < 0 else list_count[came_from]
+                saved = landmark_counts[:4].copy()
+                stamp += 1
+                estimate, first, length = incremental_lmcut(
+                    pool[state],
+                    pool[max(came_from, 0)],
+                    parent_op[state],
+                    list_start[max(came_from, 0)],
+                    from_list,
+                    relaxed,
+                    cost,
+                    chosen,
+                    pre_max,
+                    lm_scratch,
+                    landmarks,
+                    stamp,
+                )
+                if estimate == -1:  # the landmark arrays are full: grow them, then evaluate again
+                    landmark_counts[:4] = saved
+                    size = heap_push(hk, hg, hc, hs, size, key, negative_g, entry, state)
+                    outcome = _GROW_LANDMARKS
+                    break
+                list_start[state] = first
+                list_count[state] = length
+            else:
+                estimate = evaluate(
+                    kind, pool[state], model, relaxed, cheapest, cost, chosen, pre_max, lm_scratch, landmarks
+                )
+            h_value[state] = estimate
+            evaluations += 1
+            if estimate >= INF:
+                continue
+            if g + estimate > key:
+                counter += 1
+                size = heap_push(hk, hg, hc, hs, size, g + estimate, negative_g, counter, state)
+                continue
+        if goal_reached(pool[state], goal_pos, goal_neg):
+            counters[_FOUND] = state
+            outcome = _SOLVED
+            break
+        expanded += 1
+        done += 1
+        if expanded >= node_limit:
+            outcome = _NODE_LIMIT
+            break
+        child_key = max(key, g + estimate)
+        current = pool[state]
+        for op in range(n_ops):
+            applicable = False
+            for c in range(clause_start[op], clause_start[op + 1]):
+                if holds(current, clause_pos, clause_neg, c):
+                    applicable = True
+                    break
+            if not applicable:
+                continue
+            for k in range(n_words):
+                add_now[k] = add[op, k]
+                delete_now[k] = delete[op, k]
+            for e in range(cond_start[op], cond_start[op + 1]):
+                if holds(current, cond_true, cond_false, e):
+                    for k in range(n_words):
+                        add_now[k] |= cond_add[e, k]
+                        delete_now[k] |= cond_delete[e, k]
+            for k in range(n_words):
+                pool[n_states, k] = (current[k] & ~delete_now[k]) | add_now[k]
+            child_g = g + costs[op]
+            found = find_or_slot(table, pool, n_states)
+            if found < 0:
+                child = n_states
+                table[-1 - found] = child
+                n_states += 1
+                best_g[child] = child_g
+                h_value[child] = UNKNOWN
+            elif child_g < best_g[found]:
+                child = found
+                if h_value[child] >= INF:
+                    continue
+                best_g[child] = child_g
+            else:
+                continue
+            parent[child] = state
+            parent_op[child] = op
+            known = h_value[child]
+            if known != UNKNOWN:
+                child_f = child_g + known
+            elif kind == 3:  # the parent's landmarks that the child keeps: no heuristic call
+                stamp += 1
+                _, inherited = kept_landmarks(
+                    list_start[state],
+                    list_count[state],
+                    op,
+                    current,
+                    relaxed,
+                    landmarks,
+                    fired_mark,
+                    stamp,
+                    False,
+                    0,
+                )
+                child_f = max(child_key, child_g + inherited)
+            else:
+                child_f = child_key
+            counter += 1
+            size = heap_push(hk, hg, hc, hs, size, child_f, -child_g, counter, child)
+    counters[_N_STATES] = n_states
+    counters[_HEAP_SIZE] = size
+    counters[_COUNTER] = counter
+    counters[_EXPANDED] = expanded
+    counters[_EVALUATIONS] = evaluations
+    counters[_STAMP] = stamp
+    return outcome
+
+
+@jit
+def heuristic_value(kind, state, model, relaxed, cheapest, scratch, landmarks):
+    return evaluate(
+        kind, state, model, relaxed, cheapest, scratch[0], scratch[1], scratch[2], scratch[3], landmarks
+    )

@@ -1,0 +1,145 @@
+"""The compiled A* (hybrid.planning.compiled) against the Python A*, its reference.
+
+With the Python search's reductions off (stubborn sets, dominance, orbit search) the two are the
+same algorithm: the same heuristic values in every state, the same expansions in the same order,
+the same plan. Checked on random tasks (hypothesis draws the seeds; negative conditions,
+conditional effects, disjunctive preconditions, action costs including zero) and on every problem
+of domains/; every plan replays to the goal at the cost it claims.
+"""
+
+from __future__ import annotations
+
+import random
+import types
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from hybrid.model import load_task
+from hybrid.planning.exact import explore
+from hybrid.planning.heuristics import RelaxedTask
+from hybrid.planning.planner import Limits, Status, astar, execute
+from hybrid.registry import plan
+from hybrid.testing.generators import random_task
+
+pytest.importorskip("numba", reason="the compiled core needs numba (the 'learn' extra)")
+
+from hybrid.planning import compiled
+
+ROOT = Path(__file__).resolve().parent.parent
+REFERENCE = {"reduce": False, "dominance": False, "symmetry": False}  # the Python A*'s plain form
+HEURISTICS = ("blind", "hmax", "lmcut-plain", "lmcut")
+
+
+def _with_costs(task, rng: random.Random):
+    """``task`` with random action costs 0-5 on its operators (or left at unit costs)."""
+    if rng.random() < 0.4:
+        return task
+    operators = tuple(replace(op, cost=rng.choice((0, 1, 1, 2, 3, 5))) for op in task.operators)
+    return replace(task, operators=operators)
+
+
+def _random(seed: int):
+    rng = random.Random(seed)
+    task = random_task(rng, atoms=rng.randint(4, 12), operators=rng.randint(4, 24))
+    return _with_costs(task, rng)
+
+
+def _replays(task, result) -> None:
+    states = execute(task, result.plan)
+    assert task.goal_reached(states[-1])
+    assert result.cost == task.plan_cost(result.plan)
+
+
+def _same_search(task, heuristic: str, prune: bool, limits: Limits = Limits()) -> None:
+    python = astar(task, limits, heuristic=heuristic, prune=prune, **REFERENCE)
+    fast = compiled.astar(task, limits, heuristic=heuristic, prune=prune)
+    assert fast.stats["core"] == "compiled"
+    assert fast.status is python.status, (python, fast)
+    assert fast.planner == python.planner
+    assert (fast.expanded, fast.generated) == (python.expanded, python.generated), (python, fast)
+    assert fast.stats["evaluations"] == python.stats["evaluations"]
+    assert fast.plan == python.plan
+    if fast.status is Status.SOLVED:
+        assert fast.optimal and fast.cost == python.cost
+        _replays(task, fast)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), heuristic=st.sampled_from(HEURISTICS), prune=st.booleans())
+def test_compiled_astar_equals_the_python_astar_on_random_tasks(seed, heuristic, prune):
+    _same_search(_random(seed), heuristic, prune)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_compiled_heuristics_equal_the_python_ones_in_every_reachable_state(seed):
+    task = _random(seed)
+    relaxed = RelaxedTask(task)
+    search = compiled.CompiledSearch(task)
+    for state in explore(task, max_states=5000).states:
+        assert search.heuristic("hmax", state) == relaxed.hmax_value(state)
+        assert search.heuristic("lmcut-plain", state) == relaxed.lmcut(state)
+
+
+def _domain_problems():
+    for domain in sorted((ROOT / "domains").iterdir()):
+        for problem in sorted((domain / "problems").glob("*.pddl")):
+            yield pytest.param(domain / "domain.pddl", problem, id=f"{domain.name}/{problem.stem}")
+
+
+@pytest.mark.parametrize(("domain", "problem"), list(_domain_problems()))
+def test_compiled_astar_equals_the_python_astar_on_the_domains(domain, problem):
+    task = load_task(domain, problem)
+    limits = Limits(nodes=3000, seconds=60)
+    for heuristic in ("lmcut", "lmcut-plain"):
+        _same_search(task, heuristic, prune=True, limits=limits)
+
+
+def test_the_incremental_lmcut_gives_the_python_values_along_a_search():
+    task = load_task(ROOT / "domains/kitchen/domain.pddl", ROOT / "domains/kitchen/problems/make-ramen.pddl")
+    python = astar(task, heuristic="lmcut", **REFERENCE)
+    fast = compiled.astar(task, heuristic="lmcut")
+    assert (fast.plan, fast.expanded, fast.stats["evaluations"]) == (
+        python.plan,
+        python.expanded,
+        python.stats["evaluations"],
+    )
+
+
+def test_hybrid_plan_astar_runs_the_compiled_core_and_astar_python_the_reference():
+    task = load_task(ROOT / "domains/gripper/domain.pddl", ROOT / "domains/gripper/problems/balls-4.pddl")
+    fast = plan(task, "astar")
+    python = plan(task, "astar-python")
+    assert fast.stats["core"] == "compiled" and python.stats["core"] == "python"
+    assert fast.status is python.status is Status.SOLVED
+    assert fast.cost == python.cost and fast.optimal and python.optimal
+    _replays(task, fast)
+
+
+def test_derived_predicates_go_to_the_python_search():
+    with_axioms = types.SimpleNamespace(axioms=("an axiom",))
+    assert "derived predicates" in compiled.supports(with_axioms)
+
+
+def test_without_numba_astar_runs_in_python_and_says_why(monkeypatch):
+    task = load_task(ROOT / "domains/gripper/domain.pddl", ROOT / "domains/gripper/problems/balls-2.pddl")
+    monkeypatch.setattr(compiled, "unavailable_reason", lambda: "numba is not installed (test)")
+    result = plan(task, "astar")
+    assert result.status is Status.SOLVED and result.optimal
+    assert result.stats["core"] == "python" and result.stats["core_note"] == "numba is not installed (test)"
+    asked = plan(task, "astar", symmetry=False)
+    assert asked.stats["core"] == "python"
+
+
+def test_the_time_limit_holds(tmp_path):
+    from hybrid.testing.generators import write_problem
+
+    domain, problem = write_problem(tmp_path, "blocksworld", 14)
+    task = load_task(domain, problem, use_cache=False)
+    result = compiled.astar(task, Limits(seconds=0.5))
+    assert result.status is Status.LIMIT and result.seconds < 2.5
+    assert "limit" in result.message
