@@ -1,0 +1,92 @@
+"""The general-policy baselines (baselines/general.py) on tiny problems: pymimir's labels agree with
+hybrid's optimum, the R-GNN trainer is seeded, its greedy plans and the WL heuristic's GBFS plans replay
+on hybrid's task. Skipped when pymimir-rgnn or wlplan is not installed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from baselines.general import (
+    RgnnOptions,
+    RgnnValuePolicy,
+    WlLinearHeuristic,
+    label_problems,
+    missing_packages,
+    replay_on_task,
+)
+from hybrid.errors import UsageError
+from hybrid.general.generators import domain_file, write_problems
+from hybrid.model import load_task
+from hybrid.planning.planner import Limits, astar
+
+MISSING = missing_packages()
+needs_rgnn = pytest.mark.skipif("rgnn" in MISSING, reason=MISSING.get("rgnn", ""))
+needs_wl = pytest.mark.skipif("wl" in MISSING, reason=MISSING.get("wl", ""))
+DOMAIN = domain_file("blocksworld")
+TINY = RgnnOptions(embedding_size=8, layers=3, batch_size=8, max_steps=15)
+STATES_OF_3_BLOCKS = 13 + 3 * 3  # hand empty: 13 sets of towers; holding one of 3: the other two's 3
+
+
+@pytest.fixture(scope="module")
+def problems(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("blocks")
+    train = write_problems("blocksworld", 3, 3, seed=1, out=folder / "train")
+    test = write_problems("blocksworld", 4, 2, seed=2, out=folder / "test")
+    return train, test
+
+
+@pytest.mark.skipif("rgnn" in MISSING and "wl" in MISSING, reason="neither baseline is installed")
+def test_labels_are_hybrids_optimal_distances(problems):
+    train, _ = problems
+    labels = label_problems(DOMAIN, train)
+    assert labels.too_large == [] and labels.states == STATES_OF_3_BLOCKS * len(train)
+    for labelled in labels.problems:
+        initial = labelled.problem.get_initial_state()
+        label = labelled.distances[labelled.states.index(initial)]
+        assert label == astar(load_task(DOMAIN, labelled.path), Limits(seconds=10)).length
+    with pytest.raises(UsageError, match="no training problem has at most 5 reachable states"):
+        label_problems(DOMAIN, train, max_states=5)
+    with pytest.raises(UsageError, match="no training problems given"):
+        label_problems(DOMAIN, [])
+
+
+@pytest.fixture
+def one_thread():
+    """torch on one thread (on two loaded cores, two threads cost many times the CPU)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@needs_rgnn
+def test_rgnn_trainer_is_seeded_and_its_plans_replay(problems, one_thread):
+    train, test = problems
+    first = RgnnValuePolicy.train(DOMAIN, train, seed=3, budget_s=None, options=TINY)
+    again = RgnnValuePolicy.train(DOMAIN, train, seed=3, budget_s=None, options=TINY)
+    assert first.training["steps"] == TINY.max_steps and first.training["states"] == 3 * STATES_OF_3_BLOCKS
+    labels = label_problems(DOMAIN, test[:1]).problems[0]
+    goal = labels.problem.get_goal_condition()
+    assert np.array_equal(first.values(labels.states, goal), again.values(labels.states, goal))
+    for path in test:
+        outcome = first.rollout(path)
+        assert outcome.solved == (outcome.plan is not None) == (outcome.stopped is None)
+        assert outcome.stopped in (None, "cycle", "dead end", "step cap")
+        if outcome.solved:
+            assert replay_on_task(load_task(DOMAIN, path), outcome.plan)
+
+
+@needs_wl
+def test_wl_heuristic_gbfs_solves_and_replays(problems):
+    train, test = problems
+    heuristic = WlLinearHeuristic.train(DOMAIN, train, budget_s=60)
+    assert heuristic.training["features"] > 0 and heuristic.training["training_mae"] < 1.0
+    for path in test:
+        outcome = heuristic.gbfs(path, seconds=30)
+        assert outcome.solved and outcome.expanded >= 1  # GBFS is complete on a finite space
+        task = load_task(DOMAIN, path)
+        assert replay_on_task(task, outcome.plan)
+        assert not replay_on_task(task, outcome.plan[:-1])  # the last step is needed: not a vacuous replay
