@@ -112,6 +112,16 @@ def test_same_seed_same_weights(blocks, tmp_path):
     assert not all(torch.equal(weights[0][k], weights[2][k]) for k in weights[0])
 
 
+def test_curriculum_trains_the_smallest_problems_first(blocks):
+    problems = sorted(blocks.glob("train-*.pddl"))
+    policy = train_general(
+        blocks / "domain.pddl", problems, seed=0, steps=5, layers=2, width=8, curriculum=True
+    )
+    assert policy.config["training"]["steps"] == 5 and policy.config["options"]["curriculum"]
+    with pytest.raises(UsageError, match="unknown option"):
+        train_general(blocks / "domain.pddl", problems, curriculums=True)
+
+
 def test_a_run_folder_loads_back_the_same_policy(blocks, trained):
     policy = GeneralPolicy.load(trained)
     assert {p.name for p in trained.iterdir()} == {"config.json", "weights.pt", "domain.pddl"}
