@@ -28,6 +28,7 @@ FAMILIES = (
     "hybrid.cli.veil500",
     "hybrid.cli.plot",
     "hybrid.cli.generate",
+    "hybrid.cli.view",
 )
 
 

@@ -1,0 +1,339 @@
+"""hybrid view: the server's JSON answers against the library's own results, the command line, and
+the page in a real browser (Debian's chromium driven by playwright; skipped with the reason where
+either is missing)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from hybrid.view.data import Catalog
+from hybrid.view.server import ViewServer
+
+ROOT = Path(__file__).resolve().parent.parent
+TASK = {"domain": "kitchen", "problem": "boil-water-paper"}
+RUN = "runs/bw"
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> Path:
+    """A tiny trained run of boil-water-paper (400 iterations, the paper's options otherwise)."""
+    from hybrid.domains import resolve
+    from hybrid.learn import TrainConfig, train
+    from hybrid.model import load_task
+
+    root = tmp_path_factory.mktemp("view") / "runs"
+    task = load_task(*resolve("kitchen", "boil-water-paper"))
+    train(task, TrainConfig(iterations=400, stop="none", demonstrations=3, seed=0), out=root / "bw")
+    return root
+
+
+@pytest.fixture(scope="module")
+def server(runs):
+    view = ViewServer(Catalog((runs,), (ROOT / "docs" / "study",))).start()
+    yield view
+    view.stop()
+
+
+def get(server: ViewServer, name: str, **params) -> dict:
+    from urllib.parse import urlencode
+
+    with urllib.request.urlopen(f"{server.url}api/{name}?{urlencode(params)}", timeout=60) as answer:
+        return json.loads(answer.read())
+
+
+def get_error(server: ViewServer, path: str) -> tuple[int, dict]:
+    with pytest.raises(urllib.error.HTTPError) as caught:
+        urllib.request.urlopen(f"{server.url}{path}", timeout=60)
+    return caught.value.code, json.loads(caught.value.read())
+
+
+@pytest.fixture(scope="module")
+def run_parts(runs):
+    from hybrid.learn.dqn import load_run
+
+    return load_run(runs / "bw")  # task, config, agent, env
+
+
+# -- the JSON answers ------------------------------------------------------------------------------
+def test_listing_and_sources(server):
+    listing = get(server, "listing")
+    kitchen = next(d for d in listing["domains"] if d["name"] == "kitchen")
+    assert "boil-water-paper" in kitchen["problems"]
+    assert [r["id"] for r in listing["runs"]] == [RUN]
+    assert listing["runs"][0]["task"] == "kitchen/boil-water-paper"
+    assert "study/boil-water-paper" in listing["reports"]
+    sources = [s["id"] for s in get(server, "sources", **TASK)["sources"]]
+    assert sources == [f"run:{RUN}", "plan:boil-water.paper.plan", "optimal"]
+    # another problem of the domain: the run and the plan file are not offered there
+    assert [
+        s["id"] for s in get(server, "sources", domain="kitchen", problem="make-ramen-paper")["sources"]
+    ] == ["optimal"]
+
+
+def test_optimal_steps_follow_the_planner_and_v_star_is_the_runs_exact_values(server, runs):
+    """Stepping the planner's choice reaches the goal in the optimal number of steps, every
+    choice optimal, and V* at each state is the exact value hybrid train recorded along its
+    reference plan (the same plan: both take the first optimal operator)."""
+    saved = json.loads((runs / "bw" / "config.json").read_text())
+    path, seen = [], []
+    for _ in range(20):
+        step = get(server, "step", **TASK, source="optimal", path=",".join(map(str, path)))
+        seen.append(step)
+        if step["goal"]:
+            break
+        assert step["chosen"]["judged"] == "optimal"
+        assert step["chosen"]["operator"] in step["optimal_next"]
+        path.append(step["chosen"]["index"])
+    assert seen[-1]["goal"] and len(path) == saved["optimal_length"] == seen[0]["cost_to_go"]
+    assert [s["cost_to_go"] for s in seen] == list(range(len(path), -1, -1))
+    if [seen_step["chosen"]["operator"] for seen_step in seen[:-1]] == saved["reference_plan"]:
+        assert [s["v_star"] for s in seen[:-1]] == pytest.approx(saved["exact_values"], abs=1e-4)
+    assert seen[-1]["v_star"] == 0.0
+
+
+def test_a_runs_step_shows_its_q_values_by_group_and_its_greedy_choice(server, run_parts):
+    task, _config, agent, _env = run_parts
+    step = get(server, "step", **TASK, source=f"run:{RUN}")
+    groups = step["q_groups"]
+    assert [g["group"] for g in groups] == list(agent.groups.names)
+    assert [g["labels"] for g in groups] == [list(v) or ["-"] for v in agent.groups.vocabulary]
+    vector = step["chosen"]["vector"]
+    used = [g for g in groups if g["used"]]
+    assert len(used) == 1 + agent.groups.schema_arity[vector[0]]
+    for g, group in enumerate(used):  # the paper's greedy choice: each group's argmax (no mask)
+        assert (
+            group["chosen"] == vector[g] == max(range(len(group["values"])), key=group["values"].__getitem__)
+        )
+    every = [v for g in groups for v in g["values"]]
+    assert step["max_q"]["global"] == pytest.approx(max(every), abs=1e-4)
+    assert step["max_q"]["local"] == pytest.approx(max(groups[0]["values"]), abs=1e-4)
+    assert step["chosen"]["action"] == agent.groups.describe(vector)
+    assert sum(step["bits"]) == len(step["true_atoms"]) == len(task.describe(task.initial_state))
+
+
+def test_the_episode_and_its_verdict_are_hybrid_checks(server, run_parts):
+    """The rollout from the initial state is the run's greedy episode, and the verdict the
+    comparator's on it, as `hybrid check RUNDIR` computes them."""
+    from hybrid.compare import compare
+    from hybrid.learn.dqn import greedy_episode
+
+    task, _config, agent, env = run_parts
+    episode = get(server, "episode", **TASK, source=f"run:{RUN}")
+    expected = greedy_episode(env, agent)
+    assert episode["actions"] == expected.actions
+    assert episode["verdict"] == json.loads(json.dumps(compare(task, expected.plan_steps(task)).to_dict()))
+    assert episode["ending"] in ("goal", "cycle", "stuck", "no action", "cap")
+    assert (episode["ending"] == "goal") == expected.success
+
+
+def test_the_check_graph_is_hybrid_validates_and_learns_check(server, run_parts):
+    from hybrid.learn.check import check_policy as learn_check
+    from hybrid.validate import AgentPolicy, check_policy
+
+    task, _config, agent, _env = run_parts
+    check = get(server, "check", **TASK, source=f"run:{RUN}")
+    expected = check_policy(task, AgentPolicy(agent))
+    assert check["states"] == expected.states == 118
+    assert check["optimal"] == pytest.approx(expected.cost_optimal)
+    assert check["reaches_goal"] == pytest.approx(expected.reaches_goal)
+    assert check["optimal"] == pytest.approx(learn_check(task, agent).optimal)
+    nodes = check["graph"]["nodes"]
+    assert len(nodes) == 120
+    counts = {
+        kind: sum(n["outcome"] == kind for n in nodes) for kind in ("optimal", "longer", "fails", "goal")
+    }
+    assert counts["goal"] == 2
+    assert {k: counts[k] for k in ("optimal", "longer", "fails")} == check["counts"]
+    assert sum(check["counts"].values()) == 118
+    assert all(n["x"] == n["distance"] for n in nodes)
+
+
+def test_a_plan_file_is_followed_and_judged_as_hybrid_compare_judges_it(server):
+    from hybrid.compare import compare
+    from hybrid.domains import resolve
+    from hybrid.model import load_task
+    from hybrid.plans import read_plan
+
+    task = load_task(*resolve("kitchen", "boil-water-paper"))
+    plan = read_plan(ROOT / "domains" / "kitchen" / "plans" / "boil-water.paper.plan", task)
+    step = get(server, "step", **TASK, source="plan:boil-water.paper.plan")
+    assert step["chosen"]["operator"] == "(move_to sink)" and step["q_groups"] is None
+    episode = get(server, "episode", **TASK, source="plan:boil-water.paper.plan")
+    assert episode["actions"] == [s.name for s in plan] and episode["ending"] == "goal"
+    assert episode["verdict"] == json.loads(json.dumps(compare(task, plan).to_dict()))
+    assert episode["verdict"]["optimal"] is False  # the paper's sequence turns the sink knob twice
+
+
+def test_curve_and_report(server, runs):
+    curve = get(server, "curve", run=RUN)
+    lines = (runs / "bw" / "metrics.jsonl").read_text().splitlines()
+    assert len(curve["train"]) + len(curve["test"]) == len(lines)
+    assert curve["optimal_length"] == 7
+    report = get(server, "report", id="study/boil-water-paper")
+    assert "<table>" in report["html"] and "fig8_values.png" in report["figures"]
+    with urllib.request.urlopen(
+        f"{server.url}report-file?id=study/boil-water-paper&name=fig8_values.png"
+    ) as answer:
+        assert answer.read(4) == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    ("path", "says"),
+    [
+        ("api/step?domain=kitchen&problem=boil-water-paper&start=abc", "not a decimal number"),
+        ("api/step?domain=kitchen&problem=boil-water-paper&source=magic", "unknown source"),
+        ("api/step?domain=kitchen&problem=boil-water-paper&path=999", "has 8"),
+        ("api/curve?run=elsewhere", "no run 'elsewhere'"),
+        ("report-file?id=study/boil-water-paper&name=../report.json", "no such figure"),
+        ("api/nothing", "no answer named"),
+    ],
+)
+def test_bad_requests_say_what_is_wrong(server, path, says):
+    status, answer = get_error(server, path)
+    assert status == 400 and says in answer["message"]
+
+
+# -- the command ------------------------------------------------------------------------------------
+def _interruptible() -> None:
+    # Ctrl-C as a terminal sends it: a shell's background job (as CI may be) inherits SIGINT ignored
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _hybrid(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "hybrid.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+        preexec_fn=_interruptible,
+    )
+
+
+def test_the_command_prints_one_json_line_serves_and_ends_quietly_on_ctrl_c(runs):
+    process = _hybrid("view", "--json", "--runs", str(runs))
+    try:
+        line = json.loads(process.stdout.readline())
+        assert line["url"] == f"http://127.0.0.1:{line['port']}/" and line["runs"] == ["runs/bw"]
+        with urllib.request.urlopen(line["url"], timeout=30) as answer:
+            assert b"hybrid view" in answer.read()
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=30)
+    finally:
+        process.kill()
+    assert process.returncode == 0 and out == "" and err == ""
+
+
+def test_sigterm_ends_the_command_quietly_too(runs):
+    process = _hybrid("view", "--runs", str(runs))
+    try:
+        line = process.stdout.readline()
+        assert line.startswith("hybrid view: http://127.0.0.1:") and "1 run" in line
+        process.terminate()
+        out, err = process.communicate(timeout=30)
+    finally:
+        process.kill()
+    assert process.returncode == 0 and out == "" and err == ""
+
+
+def test_the_command_refuses_a_bad_port_and_a_busy_one(server):
+    process = _hybrid("view", "--port", "70000")
+    _, err = process.communicate(timeout=30)
+    assert process.returncode == 2 and "--port must be between 0 and 65535" in err
+    process = _hybrid("view", "--port", str(server.port), "--json")
+    out, _ = process.communicate(timeout=30)
+    assert (
+        process.returncode == 2 and f"port {server.port} on 127.0.0.1 is in use" in json.loads(out)["message"]
+    )
+
+
+# -- the page in a browser ---------------------------------------------------------------------------
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser"):
+        found = shutil.which(name)
+        if found:
+            return found
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser():
+    executable = os.environ.get("HYBRID_CHROMIUM") or _chromium()
+    if executable is None:
+        pytest.skip("no chromium here (Debian: apt-get install chromium; .ci/run installs it where apt can)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("playwright is not installed (it is in the dev extra)")
+    with sync_playwright() as playwright:
+        launched = playwright.chromium.launch(executable_path=executable, args=["--no-sandbox"])
+        yield launched
+        launched.close()
+
+
+def _settled(page) -> None:
+    page.wait_for_function("document.body.dataset.ready === '1' && document.getElementById('busy').hidden")
+
+
+@pytest.fixture
+def page(browser, server):
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    errors: list[str] = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    page.goto(server.url)
+    _settled(page)
+    yield page
+    page.close()
+    assert errors == []
+
+
+def test_the_page_steps_through_a_runs_policy(page, server):
+    page.select_option("#domain", "kitchen")
+    page.select_option("#problem", "boil-water-paper")
+    page.select_option("#source", f"run:{RUN}")
+    _settled(page)
+    episode = get(server, "episode", **TASK, source=f"run:{RUN}")
+    assert page.inner_text("#verdict") == episode["verdict_text"]
+    steps = min(3, len(episode["actions"]))
+    for k in range(steps):
+        assert page.inner_text("#chosen-action") == episode["actions"][k]
+        page.click("#step")
+        _settled(page)
+    assert page.locator("#trail li").all_inner_texts() == episode["actions"][:steps]
+    assert page.inner_text("#where").startswith(f"step {steps} ")
+    step = get(server, "step", **TASK, source=f"run:{RUN}", path=",".join(map(str, episode["path"][:steps])))
+    assert page.inner_text("#chosen-judged") == step["chosen"]["judged"]
+    labels = page.locator("#qbars svg text.qlabel").all_text_contents()
+    assert labels == [label for group in step["q_groups"] for label in group["labels"]]
+    assert "move_to" in labels and "kettle" in labels
+    assert page.locator("#bits .bit.on").count() == len(step["true_atoms"])
+    page.click("#back")
+    _settled(page)
+    assert page.locator("#trail li").count() == steps - 1
+
+
+def test_the_policy_check_graph_starts_the_step_view_where_clicked(page):
+    page.select_option("#source", f"run:{RUN}")
+    _settled(page)
+    page.click("button[data-tab=check]")
+    page.wait_for_selector("#graph circle.node")
+    assert page.locator("#graph circle.node").count() == 120
+    assert "118 reachable start states" in page.inner_text("#check-summary")
+    node = page.locator(
+        "#graph circle.node[data-outcome=fails], #graph circle.node[data-outcome=longer]"
+    ).first
+    state = node.get_attribute("data-state")
+    node.click()
+    _settled(page)
+    assert page.is_visible("#panel-step") and page.inner_text("#where").startswith("step 0 ")
+    assert page.evaluate("view.start") == state
