@@ -37,6 +37,7 @@ FLOORS = {
     "hybrid/study": 8,
     "hybrid/pipeline": 8,
     "hybrid/testing": 9,
+    "hybrid/view": 9,  # the web page for a class (hybrid view): reads learn, validate, compare, planning
     "hybrid/cli": 10,  # the top floor: nothing imports it
 }
 
