@@ -78,25 +78,31 @@ async function chooseProblem() {
 
 async function chooseSource() {
   view.source = $("source").value;
-  view.task = await ask("task", context());
   view.check = null;
   if (view.source.startsWith("run:")) {
     $("curve-run").value = view.source.slice(4);
   }
-  await startFrom(view.task.initial_state);
+  // the task, and the first step and episode from its initial state, asked at once
+  const [task, step, episode] = await Promise.all([ask("task", context()), ask("step", context()), ask("episode", context())]);
+  view.task = task;
+  begin(task.initial_state, step, episode);
   if (view.tab === "check") await showCheck();
   if (view.tab === "curve") await showCurve();
 }
 
 // -- stepping --------------------------------------------------------------------------------------
 async function startFrom(state) {
-  view.start = state;
-  view.path = [];
-  view.history = [];
   const [step, episode] = await Promise.all([
     ask("step", context({ start: state })),
     ask("episode", context({ start: state })),
   ]);
+  begin(state, step, episode);
+}
+
+function begin(state, step, episode) {
+  view.start = state;
+  view.path = [];
+  view.history = [];
   view.episode = episode;
   showEpisode();
   showStep(step);
