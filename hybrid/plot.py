@@ -84,6 +84,7 @@ class RunCurves:
             if last is None
             else {k: last[k] for k in ("iteration", "length", "success", "optimal") if k in last},
             "first_optimal_iteration": next((r["iteration"] for r in self.test if r.get("optimal")), None),
+            "policy_checks": [{"iteration": r["iteration"], "optimal": r["optimal"]} for r in self.policy],
             "exact_values": self.exact_values,
             "last_values": self.last_values,
         }
@@ -216,6 +217,20 @@ def draw_learning_curve(ax, curves: RunCurves) -> None:
     ax.set_title("learning curve", fontsize=10)
     if curves.train or curves.test:
         ax.legend(fontsize=7, loc="lower right")
+    if curves.policy:  # the optimal-policy stop rule's checks, on a scale of their own
+        share = ax.twinx()
+        share.plot(
+            [r["iteration"] for r in curves.policy],
+            [r["optimal"] for r in curves.policy],
+            color=COLOURS["optimal"],
+            marker="D",
+            markersize=4,
+            linestyle="",
+            label="policy check: optimal share",
+        )
+        share.set_ylim(0, 1.05)
+        share.set_ylabel("optimal share of the checked states", fontsize=8)
+        share.legend(fontsize=7, loc="center right")
 
 
 def draw_test_lengths(ax, curves: RunCurves) -> None:

@@ -32,7 +32,8 @@ def _run(capsys, *argv: str) -> tuple[int, str, str]:
 
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory):
-    """A short boil-water-paper run with demonstrations: a few hundred iterations, a few dozen test episodes."""
+    """A short boil-water-paper run with demonstrations: a few hundred iterations, a few dozen test
+    episodes, the optimal-policy stop rule's checks after the optimal ones."""
     folder = tmp_path_factory.mktemp("runs") / "bw"
     code = main(
         [
@@ -42,7 +43,7 @@ def run_folder(tmp_path_factory):
             "--iterations",
             "400",
             "--stop",
-            "none",
+            "optimal-policy",
             "--mask",
             "applicable",
             "--demonstrations",
@@ -85,6 +86,8 @@ def test_read_run_holds_every_logged_episode(run_folder):
     records = _records(run_folder)
     assert len(curves.train) == sum(r["kind"] == "train" for r in records) > 0
     assert len(curves.test) == sum(r["kind"] == "test" for r in records) > 0
+    assert len(curves.policy) == sum(r["kind"] == "policy" for r in records) > 0
+    assert curves.to_dict()["policy_checks"][-1]["optimal"] == curves.policy[-1]["optimal"]
     config = json.loads((run_folder / "config.json").read_text())
     assert curves.optimal_length == config["optimal_length"] == 7
     assert curves.exact_values == config["exact_values"]
