@@ -180,3 +180,15 @@ def test_cli_generate_bad_input_exits_2_without_traceback(capsys, tmp_path):
     code = main(["generate", "visitall", "--size", "1", "--out", str(tmp_path)])
     assert code == 2 and "at least 2 (cells per side of the grid)" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())  # nothing written
+
+
+@pytest.mark.parametrize("domain", ["ferry", "miconic", "visitall", "logistics", "childsnack"])
+def test_example_problems_are_the_generators_output(domain):
+    folder = domain_file(domain).parent / "problems"
+    examples = sorted(folder.glob("*.pddl"))
+    assert len(examples) == 2
+    for path in examples:
+        size = int(path.stem.rsplit("-", 1)[1])
+        comment = f"an example: the problem `hybrid generate {domain} --size {size} --seed 0` draws first"
+        problem = generate_problem(domain, size, np.random.default_rng(0), name=path.stem, comment=comment)
+        assert path.read_text() == problem.text
