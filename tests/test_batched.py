@@ -58,6 +58,8 @@ CASES = {
         "starts": "random",
     },
     "reachable-starts-epsilon-decay": {"starts": "reachable", "epsilon_start": 1.0, "epsilon_decay": 400},
+    "per-schema-heads-mean-estimate": {"heads": "per-schema", "estimate": "mean"},
+    "heuristic-reward": {"reward": "hpbr"},
 }
 
 
@@ -107,13 +109,13 @@ def test_incompatible_configurations_are_split_or_refused(paper_task):
         train_batched(paper_task, [a], device="cuda" if not torch.cuda.is_available() else "tpu")
     with pytest.raises(UsageError, match="loggers"):
         train_batched(paper_task, [a], loggers=[])
-    for option, words in (
-        ({"demonstrations": 5}, "demonstrations"),
-        ({"heads": "per-schema"}, "per-schema heads"),
-        ({"estimate": "mean"}, "the mean estimate"),
-    ):
-        with pytest.raises(UsageError, match=f"does not support {words}"):
-            train_batched(paper_task, [a, dataclasses.replace(a, **option)])
+    demonstrated = [dataclasses.replace(a, iterations=120, demonstrations=2, seed=s) for s in (0, 1)]
+    with pytest.raises(UsageError, match="differ in seed"):  # each memory starts with its own plans
+        BatchedTrainer(paper_task, demonstrated)
+    logs = [MemoryLog() for _ in demonstrated]
+    results = train_batched(paper_task, demonstrated, loggers=logs)
+    for config, result, log in zip(demonstrated, results, logs, strict=True):
+        assert_same_run(*single_run(paper_task, config), result, log.records)
 
 
 def test_result_fields_are_train_results(paper_task):
@@ -250,28 +252,29 @@ def test_a_batch_checkpointed_mid_run_resumes_to_the_uninterrupted_numbers(paper
 
 
 def test_a_stop_request_saves_the_checkpoint_at_the_iterations_end_and_stops(paper_task):
-    """request_checkpoint_stop (a study worker's SIGTERM): the looping trainer saves its checkpoint
+    """A stop request (a study worker's SIGTERM handler makes it): the looping trainer saves its checkpoint
     at the end of that iteration, however far off the next periodic one is, and stops with
     StoppedAfterCheckpoint (exit code 143); the checkpoint resumes to the uninterrupted numbers,
     and the request is spent (a later run trains to its end). With no checkpointing trainer
     looping, the request says so (the caller may exit at once)."""
     import io
 
-    from hybrid.learn.batched import StoppedAfterCheckpoint, request_checkpoint_stop
+    from hybrid.learn.batched import StoppedAfterCheckpoint, StopRequest
 
     base = TrainConfig(max_episode_steps=40, test_every=1, iterations=500, stop="none")
     configs = [dataclasses.replace(base, seed=7), dataclasses.replace(base, seed=8, memory="per")]
     expected = train_batched(paper_task, configs)
 
     saved = []
-    trainer = BatchedTrainer(paper_task, configs, loggers=[Requesting(), MemoryLog()])
+    request = StopRequest()
+    trainer = BatchedTrainer(paper_task, configs, loggers=[RequestingOwn(request), MemoryLog()], stop=request)
     trainer.set_checkpoint(lambda t: saved.append((t.iteration, _pickled(t))), every=3600.0)
     with pytest.raises(StoppedAfterCheckpoint) as stopped:
         trainer.run()
     assert stopped.value.code == 143
     ((at, pickled),) = saved
     assert 0 < at < 500 and at == trainer.iteration
-    assert not request_checkpoint_stop()  # no trainer is looping now: nothing is asked
+    assert not request.request()  # no trainer is looping now: nothing is asked
     resumed = torch.load(io.BytesIO(pickled), weights_only=False)
     resumed.resume()
     for result, want in zip(resumed.run(), expected, strict=True):
@@ -282,18 +285,6 @@ def test_a_stop_request_saves_the_checkpoint_at_the_iterations_end_and_stops(pap
         )
         for a, b in zip(weights(result.agent), weights(want.agent), strict=True):
             assert torch.equal(a, b)
-
-
-class Requesting(MemoryLog):
-    """Asks for a checkpoint and stop when its agent's third episode ends (a module's class: the
-    trainer's checkpoint pickles its loggers)."""
-
-    def log(self, record: dict) -> None:
-        from hybrid.learn.batched import request_checkpoint_stop
-
-        super().log(record)
-        if record["kind"] == "train" and record["episode"] == 3:
-            assert request_checkpoint_stop()
 
 
 def _pickled(trainer) -> bytes:
@@ -340,9 +331,10 @@ class RequestingOwn(MemoryLog):
 
 
 def test_a_trainer_watches_its_own_stop_request_and_refuses_older_checkpoints(paper_task):
-    """A trainer given its own StopRequest stops on it (the process's SIGNALLED is not asked), and
-    a pickled trainer of another checkpoint format is refused on loading."""
-    from hybrid.learn.batched import SIGNALLED, StoppedAfterCheckpoint, StopRequest
+    """A trainer given a StopRequest stops on it, and one given none owns one of its own (two
+    trainers' requests are not one flag); a pickled trainer of another checkpoint format is
+    refused on loading."""
+    from hybrid.learn.batched import StoppedAfterCheckpoint, StopRequest
 
     stop = StopRequest()
     config = TrainConfig(max_episode_steps=40, test_every=1, iterations=300, stop="none")
@@ -351,8 +343,9 @@ def test_a_trainer_watches_its_own_stop_request_and_refuses_older_checkpoints(pa
     trainer.set_checkpoint(lambda t: saved.append(t.iteration), every=3600.0)
     with pytest.raises(StoppedAfterCheckpoint):
         trainer.run()
-    assert len(saved) == 1 and not stop.requested and not SIGNALLED.requested
-    assert stop.watching == SIGNALLED.watching == 0
+    assert len(saved) == 1 and not stop.requested and stop.watching == 0
+    other = BatchedTrainer(paper_task, [config])
+    assert other.stop is not stop and not other.stop.requested
     state = trainer.__getstate__()
     with pytest.raises(ValueError, match="older batched engine"):
         BatchedTrainer.__new__(BatchedTrainer).__setstate__({**state, "format": 1})

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -238,21 +240,26 @@ def _four_transitions(n_inputs: int, actions: np.ndarray, used: np.ndarray):
     )
 
 
+def _engine(task, config: TrainConfig):
+    """The one engine with one agent (K = 1), before any step."""
+    from hybrid.learn.batched import BatchedTrainer
+
+    return BatchedTrainer(task, [config])
+
+
 def test_unused_groups_get_no_gradient(boil_water_paper):
     """An update whose actions use only the action group leaves the object groups' head rows alone."""
-    from hybrid.learn.agent import Agent
-    from hybrid.model.encode import ActionGroups
-
-    groups = ActionGroups.of(boil_water_paper)
-    agent = Agent(boil_water_paper, groups, TrainConfig(), torch.Generator().manual_seed(0))
+    engine = _engine(boil_water_paper, TrainConfig())
+    agent = engine.agent(0)
+    groups = agent.groups
     before = agent.network.head.weight.detach().t().clone()  # a row per output (Dense: a column)
     n = agent.encoder.size
     g = len(groups.sizes)
     used = np.zeros((4, g), dtype=bool)
     used[:, 0] = True
     batch = _four_transitions(n, np.zeros((4, g), np.int64), used)
-    agent.update(batch)
-    after = agent.network.head.weight.detach().t()
+    engine.update([batch])
+    after = engine.agent(0).network.head.weight.detach().t()
     rows = agent.network.group_slices
     assert not torch.equal(before[rows[0]][0], after[rows[0]][0])  # the chosen output moved
     assert torch.equal(before[rows[0]][1:], after[rows[0]][1:])  # the others in its group did not
@@ -325,10 +332,25 @@ def test_checkpoint_round_trip(corridor, tmp_path):
 
     result = train(corridor, TrainConfig(iterations=500, seed=0, stop="none"), out=tmp_path / "run")
     state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=True)
-    assert set(state) >= {"network", "optimizer"}
+    assert set(state) == {"network", "layout"}
     _, _, agent, _ = _load_run(tmp_path / "run")
     x = np.ones((1, agent.encoder.size), np.float32)
     assert np.allclose(agent.q_values(x), result.agent.q_values(x))
+
+
+def test_a_run_stopped_at_the_cap_leaves_one_network(corridor, tmp_path):
+    """Plan, result and checkpoint.pt all come from the network of the last test episode, also when
+    the cap falls episodes after it: the checkpoint's greedy episode is the run's plan."""
+    from hybrid.learn.dqn import load_run
+    from hybrid.learn.episodes import greedy_episode
+
+    config = TrainConfig(iterations=1_000, seed=3, stop="none", test_every=4, max_episode_steps=30)
+    result = train(corridor, config, out=tmp_path / "run")
+    assert result.episodes % config.test_every != 0  # the cap came after the last test
+    _, _, agent, env = load_run(tmp_path / "run")
+    assert greedy_episode(env, agent).actions == result.plan
+    for a, b in zip(agent.network.parameters(), result.agent.network.parameters(), strict=True):
+        assert torch.equal(a, b)
 
 
 def test_registries_agree_with_the_config():
@@ -629,11 +651,9 @@ def test_per_schema_heads_map_actions_to_their_schemas_groups():
 def test_per_schema_heads_update_only_the_chosen_schemas_values(boil_water_paper):
     """An update on actions of one schema moves that schema's argument values, no other's; the
     greedy choice reads the chosen schema's own values."""
-    from hybrid.learn.agent import Agent
-    from hybrid.model.encode import ActionGroups
-
-    groups = ActionGroups.of(boil_water_paper)
-    agent = Agent(boil_water_paper, groups, TrainConfig(heads="per-schema"), torch.Generator().manual_seed(0))
+    engine = _engine(boil_water_paper, TrainConfig(heads="per-schema"))
+    agent = engine.agent(0)
+    groups = agent.groups
     schema = next(a for a, arity in enumerate(groups.schema_arity) if arity >= 1)
     n, g = agent.encoder.size, len(groups.sizes)
     actions = np.zeros((4, g), np.int64)
@@ -642,8 +662,8 @@ def test_per_schema_heads_update_only_the_chosen_schemas_values(boil_water_paper
     used[:, : 1 + groups.schema_arity[schema]] = True
     before = agent.network.head.weight.detach().t().clone()  # a row per output
     batch = _four_transitions(n, actions, used)
-    agent.update(batch)
-    after = agent.network.head.weight.detach().t()
+    engine.update([batch])
+    after = engine.agent(0).network.head.weight.detach().t()
     own = agent.chooser.slice_of(1, schema)
     assert not torch.equal(before[own][0], after[own][0])
     for other, arity in enumerate(groups.schema_arity):
@@ -734,37 +754,21 @@ def test_heuristic_reward_shapes_by_lmcut_and_keeps_the_terminal_optimum():
     assert TrainConfig(reward="hpbr").env_reward == "heuristic"
 
 
-def test_a_checkpoint_of_nn_linear_layers_loads_transposed(boil_water_paper):
-    """Checkpoints written before the layers stored (inputs, outputs) hold nn.Linear's
-    (outputs, inputs) weights and no layout: they load into the same network and optimizer."""
-    from hybrid.learn.agent import Agent
-    from hybrid.model.encode import ActionGroups
+def test_a_checkpoint_of_an_older_learner_is_refused(corridor, tmp_path):
+    """Checkpoints without the weight layout (nn.Linear's, before the one engine) are refused with
+    a HybridError that says to train again; a run folder without trainer.pt cannot be resumed."""
+    from hybrid.errors import InputFileError
+    from hybrid.learn.dqn import load_run
 
-    groups = ActionGroups.of(boil_water_paper)
-    config = TrainConfig(source="target")
-    agent = Agent(boil_water_paper, groups, config, torch.Generator().manual_seed(0))
-    n = agent.encoder.size
-    used = np.ones((4, len(groups.sizes)), dtype=bool)
-    agent.update(_four_transitions(n, np.zeros((4, len(groups.sizes)), np.int64), used))
-    state = agent.state_dict()
-    old = {
-        name: {k: v.t() if k.endswith(".weight") else v for k, v in state[name].items()}
-        for name in ("network", "target")
-    }
-    moments = state["optimizer"]["state"]
-    old["optimizer"] = dict(
-        state["optimizer"],
-        state={i: {k: v.t() if v.dim() == 2 else v for k, v in m.items()} for i, m in moments.items()},
-    )
-    fresh = Agent(boil_water_paper, groups, config, torch.Generator().manual_seed(1))
-    fresh.load_state_dict(old)
-    for a, b in zip(agent.network.parameters(), fresh.network.parameters(), strict=True):
-        assert torch.equal(a, b)
-    observation = torch.ones(1, n)
-    assert torch.equal(agent.network(observation), fresh.network(observation))
-    again = fresh.state_dict()["optimizer"]["state"]
-    for i, m in moments.items():
-        assert all(torch.equal(v, again[i][k]) for k, v in m.items())
+    config = TrainConfig(iterations=100, stop="none")
+    train(corridor, config, out=tmp_path / "run")
+    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=True)
+    torch.save({"network": state["network"]}, tmp_path / "run" / "checkpoint.pt")
+    with pytest.raises(InputFileError, match="older learner"):
+        load_run(tmp_path / "run")
+    (tmp_path / "run" / "trainer.pt").unlink()
+    with pytest.raises(InputFileError, match="no checkpoint to resume from"):
+        train(corridor, config, out=tmp_path / "run", resume=True)
 
 
 # The numbers the code before the one-learner refactor (issue 23) gave on this machine's CPU for
@@ -857,6 +861,30 @@ def test_networks_are_plug_ins(boil_water_paper, monkeypatch):
     result = train(boil_water_paper, TrainConfig(iterations=200, stop="none"))
     assert built == [result.agent.network] and len(result.agent.network.layers()) == 2
     assert isinstance(result.agent, Agent) and result.iterations == 200
+
+
+def test_a_network_the_engine_does_not_stack_trains_as_it_is(boil_water_paper, monkeypatch):
+    """A plug-in that is not stackable (a relational network, say) is trained by the same engine as
+    one module (one agent a batch), and gives what the stacked flat network gives."""
+    from hybrid.learn import nets
+    from hybrid.learn.batched import batch_key
+    from hybrid.learn.runs import MemoryLog
+
+    config = TrainConfig(iterations=300, stop="none", test_every=1, source="target", target_update=50)
+    stacked_log = MemoryLog()
+    stacked = train(boil_water_paper, config, log=stacked_log)
+
+    class Unstacked(nets.FlatQNetwork):
+        stackable = False
+
+    monkeypatch.setitem(nets.NETWORKS, "drl2", lambda *args: Unstacked(*args, hidden_layers=2))
+    assert batch_key(config) != batch_key(dataclasses.replace(config, seed=1))
+    log = MemoryLog()
+    result = train(boil_water_paper, config, log=log)
+    assert isinstance(result.agent.network, Unstacked)
+    assert log.records == stacked_log.records and result.plan == stacked.plan
+    for a, b in zip(result.agent.network.parameters(), stacked.agent.network.parameters(), strict=True):
+        assert torch.equal(a, b)
 
 
 def test_each_agents_next_state_values_are_its_own():

@@ -396,17 +396,18 @@ def test_the_batched_executor_streams_each_row_as_its_run_leaves_the_batch(tiny_
     assert [r["key"] for r in rows] == [late.key, early.key]  # returned in the runs' order
 
 
-def test_the_batched_executor_trains_what_the_batched_learner_cannot_one_run_at_a_time(tmp_path):
-    """A study whose runs have demonstrations (which the batched learner refuses) still runs with
-    --executor batched: those runs go to the single-agent learner, the others are batched, and
-    every row equals the inline executor's."""
+def test_the_batched_executor_trains_runs_with_demonstrations_in_batches_of_their_own(tmp_path):
+    """A study whose runs have demonstrations runs with --executor batched: the engine batches
+    such runs only with runs of the same plans (the same seed and number), the others together,
+    and every row equals the inline executor's."""
     from hybrid.study.executors import BatchedExecutor, batches
 
     text = tiny_study_text(cap=200).replace('memory = ["uer", "per"]', "demonstrations = [0, 3]")
     path = tmp_path / "demos.toml"
     path.write_text(text.replace("trials = 2", "trials = 1"), encoding="utf-8")
     spec = load_study(path)
-    assert sorted(len(g) for g in batches(spec.runs(), 40)) == [1, 1, 2]
+    groups = batches(spec.runs(), 40)  # one seed: the runs with the same plans share a batch
+    assert sorted(sorted(r.config["demonstrations"] for r in g) for g in groups) == [[0, 0], [3, 3]]
     inline, batched = Store(tmp_path / "inline.sqlite"), Store(tmp_path / "batched.sqlite")
     run_study(spec, inline, InlineExecutor())
     outcome = run_study(spec, batched, BatchedExecutor(workers=2, batch=40))

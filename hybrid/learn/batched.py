@@ -50,13 +50,19 @@ from hybrid.learn.agent import Agent
 from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.episodes import EpisodeBook, TrainingStarts, TrainResult
-from hybrid.learn.memory import RankHeap, StackedReplay
-from hybrid.learn.nets import denormals_flushed, stacked_forward
+from hybrid.learn.memory import Batch, RankHeap, StackedReplay
+from hybrid.learn.nets import denormals_flushed, stackable, stacked_forward
 from hybrid.learn.reference import References, environment_for
 from hybrid.learn.runs import Logger, NullRun
 from hybrid.learn.schedules import beta_at, epsilon_at
-from hybrid.learn.targets import GroupIndex, agents_next_state_values, loss_and_priorities, td_errors
-from hybrid.model.encode import packed_to_vectors
+from hybrid.learn.targets import (
+    GroupIndex,
+    agents_next_state_values,
+    loss_and_priorities,
+    margin_loss,
+    td_errors,
+)
+from hybrid.model.encode import pack_states, packed_to_vectors, words_for
 from hybrid.model.task import Task
 from hybrid.vector import HybridVectorEnv
 
@@ -73,6 +79,7 @@ SHARED_FIELDS = (
     "gamma",
     "max_episode_steps",
     "threads",
+    "heads",
 )
 # fields a copy of the vector environment depends on (one HybridVectorEnv per distinct value)
 ENV_FIELDS = ("reward",)
@@ -91,7 +98,8 @@ STOPPED_AFTER_CHECKPOINT = 143
 class StopRequest:
     """A request that the trainers watching it save their checkpoint at the end of their current
     iteration and stop (:class:`StoppedAfterCheckpoint`). A trainer watches its request while it
-    loops with a checkpoint set. :meth:`request` only sets a flag, so a signal handler may call it."""
+    loops with a checkpoint set. :meth:`request` only sets a flag, so a signal handler may call it
+    (a study worker's SIGTERM handler holds the request it gave its trainers)."""
 
     def __init__(self) -> None:
         self.requested = False
@@ -107,34 +115,15 @@ class StopRequest:
         self.requested = False
 
 
-# The request this process's signal handlers make (a study worker's SIGTERM,
-# hybrid.study.executors): a trainer watches it unless it is given its own StopRequest. A signal
-# handler reaches nothing but the module it finds, so this one object is process-wide.
-SIGNALLED = StopRequest()
-
-
-def request_checkpoint_stop() -> bool:
-    """:meth:`StopRequest.request` on :data:`SIGNALLED` (what a study worker's SIGTERM calls)."""
-    return SIGNALLED.request()
-
-
 def batch_key(config: TrainConfig) -> tuple:
-    """Configurations with the same key can share one batch."""
-    return tuple(getattr(config, name) for name in SHARED_FIELDS)
-
-
-def unsupported_options(config: TrainConfig) -> list[str]:
-    """What in ``config`` the batched learner cannot train (empty: it can)."""
-    return [
-        text
-        for text, present in (
-            ("demonstrations", config.demonstrations > 0),
-            ("per-schema heads", config.heads != "shared"),
-            ("the mean estimate", config.estimate == "mean"),
-            ("the heuristic reward", config.reward == "hpbr"),
-        )
-        if present
-    ]
+    """Configurations with the same key can share one batch. A run with demonstrations is a batch
+    of its own: its memory starts with its own number of demonstrated transitions."""
+    alone = None
+    if config.demonstrations:
+        alone = (config.seed, config.demonstrations, config.demo_batch, config.margin)
+    elif not stackable(config.net):  # one network trained as it is
+        alone = (config.seed,)
+    return (*(getattr(config, name) for name in SHARED_FIELDS), alone)
 
 
 def train_batched(
@@ -204,14 +193,7 @@ def train_batched(
 
 
 def check_batchable(configs: Sequence[TrainConfig], device: str = "cpu") -> None:
-    """Raise UsageError unless the batched learner can train every configuration on ``device``."""
-    for config in configs:
-        unsupported = unsupported_options(config)
-        if unsupported:
-            raise UsageError(
-                f"the batched learner does not support {', '.join(unsupported)} yet",
-                hint="train such agents one at a time (hybrid train, or the study's local executor)",
-            )
+    """Raise UsageError unless the engine can train on ``device``."""
     if device != "cpu" and not device.startswith("cuda"):
         raise UsageError(f"unknown device {device!r}", hint="use cpu or cuda (cuda:N)")
     if device.startswith("cuda") and not torch.cuda.is_available():
@@ -233,6 +215,65 @@ class _AgentState:
     steps: int = 0
     result: TrainResult | None = None
     number: int = 0  # its place in the trainer's configurations
+
+
+def environment_copies(task: Task, config: TrainConfig, copies: int) -> HybridVectorEnv | EnvironmentCopies:
+    """``copies`` training environments of ``config``'s setting as one vector environment (autoreset
+    off); :class:`EnvironmentCopies` for the heuristic reward, which the vector one does not compute."""
+    if config.env_reward == "heuristic":
+        return EnvironmentCopies(task, config, copies)
+    return HybridVectorEnv(
+        task,
+        copies,
+        reward=config.env_reward,
+        max_steps=config.max_episode_steps,
+        groups=config.groups,
+        gamma=config.gamma,
+        autoreset_mode="Disabled",
+        info=False,
+    )
+
+
+class EnvironmentCopies:
+    """``copies`` :class:`~hybrid.env.HybridEnv` stepped one after another behind what the engine
+    reads of a :class:`~hybrid.vector.HybridVectorEnv`: packed states (``_states``), operator masks
+    (``_applicable``), ``reset`` with a reset mask and start states, ``step``, ``keep``."""
+
+    def __init__(self, task: Task, config: TrainConfig, copies: int):
+        self.copies = [environment_for(task, config) for _ in range(copies)]
+        self.n_atoms = len(task.atoms)
+        self.n_words = words_for(task)
+        self.num_envs = copies
+        self._states = np.zeros((copies, self.n_words), dtype=np.uint64)
+        self._applicable = np.zeros((copies, len(task.operators)), dtype=bool)
+
+    def _read(self, i: int) -> None:
+        env = self.copies[i]
+        self._states[i] = pack_states([env.state], self.n_words)[0]
+        self._applicable[i] = env.operator_mask()
+
+    def reset(self, *, seed=None, options: dict | None = None) -> None:
+        options = options or {}
+        mask = options.get("reset_mask", np.ones(self.num_envs, dtype=bool))
+        starts = options.get("state") or [None] * self.num_envs
+        for i in np.flatnonzero(mask):
+            start = starts[i]
+            self.copies[i].reset(options=None if start is None else {"state": start})
+            self._read(i)
+
+    def step(self, actions: np.ndarray) -> tuple:
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        for i, env in enumerate(self.copies):
+            _, rewards[i], terminated[i], truncated[i], _ = env.step(actions[i])
+            self._read(i)
+        return None, rewards, terminated, truncated, None
+
+    def keep(self, copies: Sequence[int]) -> None:
+        self.copies = [self.copies[i] for i in copies]
+        self.num_envs = len(self.copies)
+        self._states, self._applicable = self._states[list(copies)], self._applicable[list(copies)]
 
 
 class _Stacked:
@@ -292,7 +333,7 @@ class _Stacked:
 
 
 # what a pickled BatchedTrainer says it is; one of another format is refused on loading
-CHECKPOINT_FORMAT = 2
+CHECKPOINT_FORMAT = 3
 
 
 class BatchedTrainer:
@@ -310,16 +351,22 @@ class BatchedTrainer:
         on_progress: Callable[[int], None] | None = None,
         progress_every: float = 30.0,
         stop: StopRequest | None = None,
+        capacity: int | None = None,
     ):
-        """``stop``: the request the trainer watches while it loops with a checkpoint set
-        (default :data:`SIGNALLED`, this process's signal handlers')."""
+        """``stop``: the request the trainer watches while it loops with a checkpoint set (by
+        default one of its own). ``capacity``: the replay memories' slots (default the least that
+        holds the run: memory_size, or fewer for a shorter run; the same slots either way)."""
         self.started = time.perf_counter()
-        self.stop = stop if stop is not None else SIGNALLED
+        self.stop = stop if stop is not None else StopRequest()
         self.finished = finished
         self.on_progress = on_progress
         self.progress_every = progress_every
         self.checkpoint: Callable[[BatchedTrainer], None] | None = None  # see set_checkpoint
-        self.checkpoint_every = 600.0
+        self.checkpoint_every: float | None = 600.0
+        self.checkpoint_iterations: int | None = None
+        self.checkpoint_on_interrupt = False
+        self.next_checkpoint: int | None = None
+        self.interrupted = False  # saved after Ctrl-C (a resumed trainer starts new episodes)
         self.iteration = 0  # iterations done (the loop's counter, kept here so a checkpoint holds it)
         self.agents_at_start: list[_AgentState] = []
         self.resumed = False
@@ -328,6 +375,10 @@ class BatchedTrainer:
         keys = {batch_key(c) for c in configs}
         if len(keys) != 1:
             differing = [name for name in SHARED_FIELDS if len({getattr(c, name) for c in configs}) > 1]
+            differing = differing or [
+                "seed (a run with demonstrations, or with a network the engine does not stack, is a "
+                "batch of its own)"
+            ]
             raise UsageError(
                 f"configurations differ in {', '.join(differing)}, which one batch shares",
                 hint="use train_batched, which splits them into batches",
@@ -337,7 +388,9 @@ class BatchedTrainer:
         self.task = task
         self.device = torch.device(device)
         references = references if references is not None else References(task)
+        self.references = references
         self.shared = first
+        self.capacity = capacity
 
         # the agents with a target network first: the values of s' are then one product over the
         # stacks' first rows (targets) and one over the rest (live), not both over all of them
@@ -351,19 +404,7 @@ class BatchedTrainer:
         self.agents: list[_AgentState] = []
         placement: dict[int, tuple[int, int]] = {}
         for index, members in enumerate(env_keys.values()):
-            config = configs[members[0]]
-            self.envs.append(
-                HybridVectorEnv(
-                    task,
-                    len(members),
-                    reward=config.env_reward,
-                    max_steps=first.max_episode_steps,
-                    groups=first.groups,
-                    gamma=first.gamma,
-                    autoreset_mode="Disabled",
-                    info=False,
-                )
-            )
+            self.envs.append(environment_copies(task, configs[members[0]], len(members)))
             for copy, k in enumerate(members):
                 placement[k] = (index, copy)
         pools: dict = {}  # seed -> StartStates, found once per seed
@@ -387,10 +428,10 @@ class BatchedTrainer:
             book = EpisodeBook(config, references, log, test_env, checker)
             self.agents.append(_AgentState(config, agent, rng, starts, *placement[k], book, number=k))
         prototype = self.agents[0].agent
-        if not prototype.network.stackable:
+        if not prototype.network.stackable and len(self.agents) > 1:
             raise UsageError(
-                f"the batched learner cannot stack {first.net} networks",
-                hint="train such agents one at a time (hybrid train, or the study's local executor)",
+                f"the engine stacks no {first.net} networks: each such run is a batch of its own",
+                hint="use train_batched, which splits them into batches",
             )
         self.encoder = prototype.encoder
         self.index = GroupIndex(
@@ -402,8 +443,14 @@ class BatchedTrainer:
         self.chooser = prototype.chooser
         self.slices = prototype.network.group_slices
         self.n_groups = len(self.chooser.sizes)
+        self.heads = prototype.heads
+        self.schema_groups = prototype.heads.schema_groups.to(self.device)
         self._build_stacks()
-        self._build_memory()
+        self.kept: list | None = None  # each agent's demonstrations kept apart for demo_batch
+        demonstrated = self._demonstrations(task)
+        self._build_memory(len(demonstrated[0]) if demonstrated else 0)
+        for rows in zip(*demonstrated, strict=True):  # into the memory before the first step
+            self.memory.add(*(np.stack(column) for column in zip(*rows, strict=True)))
 
     # -- parameters --------------------------------------------------------------------------
     def _build_stacks(self) -> None:
@@ -412,6 +459,18 @@ class BatchedTrainer:
         (K, out); and their targets'."""
         networks = [a.agent.network for a in self.agents]
         self.params: list[_Stacked] = []
+        self.uses_target = any(a.config.source == "target" for a in self.agents)
+        self.modules: tuple[torch.nn.Module, torch.nn.Module | None] | None = None
+        if not networks[0].stackable:  # one agent (batch_key): its network trained as it is
+            import copy
+
+            live = copy.deepcopy(networks[0]).to(self.device)
+            target = copy.deepcopy(live).requires_grad_(False) if self.uses_target else None
+            self.modules = (live, target)
+            self.optimizer = torch.optim.Adam(live.parameters(), lr=self.shared.learning_rate, fused=True)
+            self.targets = None
+            self._refresh_flags()
+            return
         for i in range(len(networks[0].layers())):
             layers = [n.layers()[i] for n in networks]
             weights = torch.stack([m.weight.detach() for m in layers]).contiguous()
@@ -420,7 +479,6 @@ class BatchedTrainer:
         self.optimizer = torch.optim.Adam(
             [t for p in self.params for t in p.leaves()], lr=self.shared.learning_rate, fused=True
         )
-        self.uses_target = any(a.config.source == "target" for a in self.agents)
         self.targets = [p.value().detach().clone() for p in self.params] if self.uses_target else None
         self._refresh_flags()
 
@@ -435,28 +493,53 @@ class BatchedTrainer:
         leading = flags.index(False) if False in flags else len(flags)
         self.target_prefix = leading if not any(flags[leading:]) else None
         self.any_double = bool(self.is_double.any())
-        self.unmasked = np.array([a.config.mask == "none" for a in agents])
+        # the paper's unmasked choice over shared heads, vectorised for those agents at once
+        self.unmasked = np.array([a.config.mask == "none" and a.config.heads == "shared" for a in agents])
 
     def _live(self) -> list[torch.Tensor]:
         return [p.value() for p in self.params]
 
+    def _forward(self, x: torch.Tensor, target: bool = False, rows: slice = slice(None)) -> torch.Tensor:
+        """Q values of the agents ``rows`` for x (agents, states, inputs): (agents, states, outputs),
+        from their live networks or (``target``) their target networks."""
+        if self.modules is not None:  # one agent, its network not stacked
+            return self.modules[1 if target else 0](x[0]).unsqueeze(0)
+        params = self.targets if target else self._live()
+        if rows != slice(None):
+            params = [p[rows] for p in params]
+        return stacked_forward(params, x)
+
+    def _sync_target(self, k: int) -> None:
+        """Agent k's target network becomes a copy of its live one."""
+        with torch.no_grad():
+            if self.modules is not None:
+                self.modules[1].load_state_dict(self.modules[0].state_dict())
+                return
+            for target, live in zip(self.targets, self.params, strict=True):
+                target[k] = live.agent(k)
+
+    def agent(self, k: int) -> Agent:
+        """Agent k with its current weights (copied from the stacks into its own network)."""
+        self._copy_into_agent(k)
+        return self.agents[k].agent
+
     def _copy_into_agent(self, k: int) -> None:
         """Agent k's stacked weights into its own network (for test episodes, checks, the result)."""
-        agent = self.agents[k].agent
-
-        def into(network, values) -> None:
-            layers = network.layers()
+        if self.modules is not None:
+            self.agents[k].agent.network.load_state_dict(self.modules[0].state_dict())
+            return
+        layers = self.agents[k].agent.network.layers()
+        values = [p.value() for p in self.params]
+        with torch.no_grad():
             for layer, weight, bias in zip(layers, values[::2], values[1::2], strict=True):
                 layer.weight.copy_(weight[k].cpu())
                 layer.bias.copy_(bias[k].cpu())
 
-        with torch.no_grad():
-            into(agent.network, [p.value() for p in self.params])
-            if agent.target is not None and self.targets is not None:
-                into(agent.target, self.targets)
-
     def _keep(self, keep: list[int]) -> None:
         """Shrink the batch to the agents ``keep`` (indices into the current batch)."""
+        if not keep:  # the last agents have left
+            self.agents = []
+            return
         index = torch.tensor(keep, dtype=torch.long, device=self.device)
         state = self.optimizer.state
         moved: dict[torch.Tensor, dict] = {}
@@ -484,8 +567,40 @@ class BatchedTrainer:
         self._refresh_flags()
 
     # -- replay ------------------------------------------------------------------------------
-    def _build_memory(self) -> None:
-        capacity = min(self.shared.memory_size, max(a.config.iterations for a in self.agents))
+    def _demonstrations(self, task: Task) -> list[list[tuple]]:
+        """Each agent's demonstrated transitions (packed), stepped through its own environment;
+        the agents of one batch have the same plans (see :func:`batch_key`). Keeps them apart
+        too when ``demo_batch`` asks for it (DQfD's)."""
+        if not self.shared.demonstrations:
+            return []
+        from hybrid.learn.demos import demonstrated_transitions, demonstration_plans, kept_demonstrations
+
+        plans = demonstration_plans(task, self.shared.demonstrations, self.shared.seed)
+        words = self.envs[0].n_words
+        out = []
+        for a in self.agents:
+            out.append(
+                [
+                    (
+                        pack_states([state], words)[0],
+                        action,
+                        a.agent.chooser.used(action),
+                        reward,
+                        pack_states([following], words)[0],
+                        terminated,
+                    )
+                    for state, action, reward, following, terminated in demonstrated_transitions(
+                        a.book.test_env, plans
+                    )
+                ]
+            )
+        if self.shared.demo_batch and out[0]:
+            self.kept = [kept_demonstrations(a.book.test_env, a.agent, plans) for a in self.agents]
+        return out
+
+    def _build_memory(self, demonstrated: int = 0) -> None:
+        most = max(a.config.iterations for a in self.agents) + demonstrated
+        capacity = self.capacity or min(self.shared.memory_size, most)
         # each heap's ring is the batch's ring: the slot numbers agree with a memory of memory_size
         # as long as the run is shorter than memory_size, and are memory_size's ring otherwise
         heaps = [
@@ -504,29 +619,58 @@ class BatchedTrainer:
 
     def _update(self, indices: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """One gradient step for every agent (Agent.update, batched); returns (K, batch) priorities."""
-        k, size = indices.shape
+        k, drawn = indices.shape
         states, next_states, actions, used, rewards, terminated = self.memory.gather(indices)
         states = np.concatenate((states, next_states), axis=1)
-        bits = packed_to_vectors(states.reshape(k * 2 * size, -1), self.envs[0].n_atoms, dtype=np.uint8)
-        encoded = self.encoder(bits).reshape(k, 2 * size, -1)
+        bits = packed_to_vectors(states.reshape(k * 2 * drawn, -1), self.envs[0].n_atoms, dtype=np.uint8)
+        encoded = self.encoder(bits).reshape(k, 2, drawn, -1)
+        if self.kept is not None:  # the demonstrations drawn beside the batch, after it (DQfD's)
+            demo = [
+                kept.sample(self.shared.demo_batch, a.rng)
+                for kept, a in zip(self.kept, self.agents, strict=True)
+            ]
+            stacked = [np.stack(column) for column in zip(*demo, strict=True)]
+            encoded = np.concatenate((encoded, np.stack((stacked[0], stacked[4]), axis=1)), axis=2)
+            actions = np.concatenate((actions, stacked[1]), axis=1)
+            used = np.concatenate((used, stacked[2]), axis=1)
+            rewards = np.concatenate((rewards, stacked[3]), axis=1)
+            terminated = np.concatenate((terminated, stacked[5]), axis=1)
+            weights = np.concatenate((weights, stacked[6]), axis=1)
+        return self._learn(encoded, actions, used, rewards, terminated, weights)[:, :drawn]
+
+    def update(self, batches: Sequence[Batch]) -> np.ndarray:
+        """One gradient step for every agent on its own batch of encoded transitions (a
+        :class:`~hybrid.learn.memory.Batch` each, of equal sizes): their (K, batch) new priorities."""
+        encoded = np.stack([np.stack((b.observations, b.next_observations)) for b in batches])
+        columns = [np.stack([getattr(b, name) for b in batches]) for name in ("actions", "used", "rewards")]
+        terminated = np.stack([b.terminated for b in batches])
+        weights = np.stack([b.weights for b in batches])
+        return self._learn(encoded, *columns, terminated, weights)
+
+    def _learn(self, encoded, actions, used, rewards, terminated, weights) -> np.ndarray:
+        """The step itself on (K, 2, rows, inputs) encoded states and next states (the rest (K, rows, ...)),
+        the demonstrations' rows last where there are any."""
+        k, size = encoded.shape[0], encoded.shape[2]
+        drawn = size - (self.shared.demo_batch if self.kept is not None else 0)
         device = self.device
-        both = torch.from_numpy(encoded).to(device).float()
-        actions = torch.from_numpy(actions).to(device)
-        used = torch.from_numpy(used).to(device)
+        both = torch.from_numpy(encoded.reshape(k, 2 * size, -1)).to(device).float()
+        actions, used = self.heads.outputs(
+            torch.from_numpy(actions.reshape(k * size, -1)), torch.from_numpy(used.reshape(k * size, -1))
+        )
+        actions = actions.reshape(k, size, -1).to(device)
+        used = used.reshape(k, size, -1).to(device)
         rewards = torch.from_numpy(rewards).to(device)
         terminated = torch.from_numpy(terminated).to(device)
         weight = torch.from_numpy(weights).to(device)
         if self.all_target:  # as Agent.update with a target network: s alone, then s' without gradient
-            live = self._live()
-            q = stacked_forward(live, both[:, :size])
+            q = self._forward(both[:, :size])
             with torch.no_grad():
-                q_next = stacked_forward(self.targets, both[:, size:])
-                online = stacked_forward(live, both[:, size:]) if self.any_double else None
+                q_next = self._forward(both[:, size:], target=True)
+                online = self._forward(both[:, size:]) if self.any_double else None
         else:  # Agent.update's one pass over s and s' (s' without gradient), as two: the backward
             # pass then skips the s' rows, whose gradient is zero; the floats are the same (each row's
             # products do not depend on the others, and the zero rows add nothing to the sums)
-            live = self._live()
-            q = stacked_forward(live, both[:, :size])
+            q = self._forward(both[:, :size])
             split = getattr(self, "target_prefix", None)  # None in a checkpoint of older code
             if self.uses_target and not self.any_double and split is not None:
                 # each agent's s' values from its own source only: targets for the leading rows,
@@ -535,18 +679,18 @@ class BatchedTrainer:
                 with torch.no_grad():
                     parts = []
                     if split:
-                        parts.append(stacked_forward([t[:split] for t in self.targets], both[:split, size:]))
+                        parts.append(self._forward(both[:split, size:], True, slice(None, split)))
                     if split < k:
-                        parts.append(stacked_forward([t[split:] for t in live], both[split:, size:]))
+                        parts.append(self._forward(both[split:, size:], False, slice(split, None)))
                     q_next = torch.cat(parts) if len(parts) > 1 else parts[0]
                 online = None
             else:
                 with torch.no_grad():
-                    q_next = stacked_forward(live, both[:, size:])
+                    q_next = self._forward(both[:, size:])
                 online = q_next
             if self.uses_target and online is not None:
                 with torch.no_grad():
-                    q_target = stacked_forward(self.targets, both[:, size:])
+                    q_target = self._forward(both[:, size:], target=True)
                 q_next = torch.where(self.is_target[:, None, None], q_target, q_next)
         flat = k * size
         q_flat = q.reshape(flat, -1)
@@ -563,6 +707,7 @@ class BatchedTrainer:
                 [a.config.estimate for a in self.agents],
                 [a.config.double for a in self.agents],
                 online_flat,
+                self.schema_groups,
             )
         errors = td_errors(
             q_taken,
@@ -574,6 +719,12 @@ class BatchedTrainer:
         )
         # the agents' losses summed: each agent's gradient is its own
         loss, priorities = loss_and_priorities(errors, used_flat, weight, agents=k)
+        if self.kept is not None and self.shared.margin:  # DQfD's margin loss on the demonstrations
+            q_demo, demo_actions, demo_used = (t[:, drawn:] for t in (q, actions, used))
+            for agent in range(k):
+                loss = loss + self.shared.margin * margin_loss(
+                    self.index, q_demo[agent], demo_actions[agent], demo_used[agent]
+                )
         self.optimizer.zero_grad(set_to_none=True)
         for p in self.params:
             p.clear_grad()
@@ -592,7 +743,7 @@ class BatchedTrainer:
         if greedy_rows:
             with torch.no_grad():
                 x = torch.from_numpy(self.encoder(self.current_bits)).to(self.device).float().unsqueeze(1)
-                q = stacked_forward(self._live(), x)[:, 0].cpu().numpy()
+                q = self._forward(x)[:, 0].cpu().numpy()
             vector_rows = [i for i in greedy_rows if self.unmasked[i]]
             if vector_rows:  # the paper's unmasked choice for all of them at once
                 padded = np.concatenate(
@@ -634,18 +785,29 @@ class BatchedTrainer:
         self.current_bits = packed_to_vectors(self.current, self.envs[0].n_atoms, dtype=np.uint8)
         self.masks = np.stack([self.envs[a.env_index]._applicable[a.copy] for a in self.agents])
 
-    def run(self, progress: bool = False, flush_denormal: bool = True) -> list[TrainResult]:
-        """Train the batch (see :func:`train_batched` for ``flush_denormal``)."""
+    def run(
+        self, progress: bool = False, flush_denormal: bool = True, pause_at: int | None = None
+    ) -> list[TrainResult]:
+        """Train the batch (see :func:`train_batched` for ``flush_denormal``). ``pause_at``: stop at
+        the first episode end at or after this iteration, after the checkpoint (if one is set); the
+        agents still training then give results with ``stopped="paused"``."""
         with denormals_flushed(flush_denormal):
-            return self._run(progress)
+            return self._run(progress, pause_at)
 
-    def _run(self, progress: bool) -> list[TrainResult]:
+    def _run(self, progress: bool, pause_at: int | None) -> list[TrainResult]:
         if not self.resumed:
             self.agents_at_start = list(self.agents)
             for env in self.envs:
                 env.reset(seed=[a.config.seed for a in self.agents if self.envs[a.env_index] is env])
             self._reset_copies(list(range(len(self.agents))))
             self.loop_started = time.perf_counter()
+        elif self.interrupted:  # saved after Ctrl-C: each agent starts a new episode where it was
+            self.interrupted = False
+            self._reset_copies(list(range(len(self.agents))))
+        if self.checkpoint_iterations and self.next_checkpoint is None:
+            self.next_checkpoint = (
+                self.iteration // self.checkpoint_iterations + 1
+            ) * self.checkpoint_iterations
         agents_at_start = self.agents_at_start
         total = sum(a.config.iterations for a in agents_at_start)
         bar = tqdm(
@@ -653,7 +815,7 @@ class BatchedTrainer:
             initial=sum(min(self.iteration, a.config.iterations) for a in agents_at_start),
             disable=not progress,
             unit="agent-it",
-            desc=f"training {len(self.agents)} agents",
+            desc="training" if len(self.agents) == 1 else f"training {len(self.agents)} agents",
         )
         iteration = self.iteration
         checkpointed_at = time.perf_counter()
@@ -695,9 +857,7 @@ class BatchedTrainer:
                 if self.uses_target:
                     for i, a in enumerate(self.agents):
                         if a.config.source == "target" and iteration % a.config.target_update == 0:
-                            with torch.no_grad():
-                                for target, live in zip(self.targets, self.params, strict=True):
-                                    target[i] = live.agent(i)
+                            self._sync_target(i)
                 bar.update(len(self.agents))
                 if self.on_progress is not None:
                     self._unreported += len(self.agents)
@@ -721,10 +881,30 @@ class BatchedTrainer:
                         if self.agents:
                             self._gather()
                 self.iteration = iteration
+                if ended and restart and pause_at is not None and iteration >= pause_at:
+                    if self.checkpoint is not None:
+                        self.checkpoint(self)
+                    return self._paused(iteration)
+                if (
+                    ended
+                    and restart
+                    and self.next_checkpoint is not None
+                    and iteration >= self.next_checkpoint
+                ):
+                    every = self.checkpoint_iterations
+                    self.next_checkpoint = (iteration // every + 1) * every
+                    if self.checkpoint is not None:
+                        self.checkpoint(self)
                 if (
                     self.checkpoint is not None
                     and self.agents
-                    and (stop.requested or time.perf_counter() - checkpointed_at >= self.checkpoint_every)
+                    and (
+                        stop.requested
+                        or (
+                            self.checkpoint_every is not None
+                            and time.perf_counter() - checkpointed_at >= self.checkpoint_every
+                        )
+                    )
                 ):
                     self._report_progress()  # what the checkpoint holds is reported
                     self.checkpoint(self)
@@ -733,6 +913,10 @@ class BatchedTrainer:
                         stop.answered()
                         raise StoppedAfterCheckpoint(STOPPED_AFTER_CHECKPOINT)
         except KeyboardInterrupt:
+            if self.checkpoint is not None and self.checkpoint_on_interrupt and self.agents:
+                self.interrupted = True
+                self.checkpoint(self)
+                self.interrupted = False
             for i in range(len(self.agents)):
                 if self.agents[i].result is None:  # not those that left just before the interrupt
                     self.agents[i].book.stopped = "interrupted"
@@ -740,11 +924,16 @@ class BatchedTrainer:
         finally:
             stop.watching -= looping
             bar.close()
+        return self._results({})
+
+    def _results(self, unfinished: dict[int, TrainResult]) -> list[TrainResult]:
+        """The results in the configurations' order (``unfinished``: those of agents still in the
+        batch, by number), with the batch's clocks."""
         loop_seconds = time.perf_counter() - self.loop_started
         seconds = time.perf_counter() - self.started
         out = []
-        for a in sorted(agents_at_start, key=lambda a: a.number):  # the configurations' order
-            result = a.result
+        for a in sorted(self.agents_at_start, key=lambda a: a.number):  # the configurations' order
+            result = a.result if a.result is not None else unfinished.get(a.number)
             if result is None:  # left unfinished on resuming (resume's keep_numbers)
                 continue
             result.seconds = seconds
@@ -752,16 +941,36 @@ class BatchedTrainer:
             out.append(result)
         return out
 
+    def _paused(self, iteration: int) -> list[TrainResult]:
+        """The results at a pause: the agents still training as far as they went (their books are
+        left as they are, so that the checkpoint just saved goes on as if there had been no pause)."""
+        unfinished = {}
+        for a in self.agents:
+            result = a.book.result(a.agent, iteration)
+            result.stopped = "paused"
+            unfinished[a.number] = result
+        return self._results(unfinished)
+
     # -- checkpoints ---------------------------------------------------------------------------
     def set_checkpoint(
-        self, checkpoint: Callable[[BatchedTrainer], None] | None, every: float = 600.0
+        self,
+        checkpoint: Callable[[BatchedTrainer], None] | None,
+        every: float | None = 600.0,
+        *,
+        every_iterations: int | None = None,
+        on_interrupt: bool = False,
     ) -> None:
-        """Call ``checkpoint(self)`` between iterations, every ``every`` seconds of training, while
-        agents remain. Pickle the trainer there (``torch.save``); later, in another process too,
+        """Call ``checkpoint(self)`` between iterations, every ``every`` seconds of training (None:
+        not by the clock), and at the first episode end at or after each multiple of
+        ``every_iterations`` (a single run's rule), while agents remain; with ``on_interrupt``, on
+        Ctrl-C too. Pickle the trainer there (``torch.save``); later, in another process too,
         ``torch.load`` it, reattach the callbacks with :meth:`resume` and :meth:`run` it to go on
-        where it was: the agents then give the numbers an uninterrupted run gives. Agents that
-        left before the checkpoint have their results in it."""
+        where it was: the agents then give the numbers an uninterrupted run gives (after Ctrl-C,
+        each with a new episode where it was). Agents that left before the checkpoint have their
+        results in it."""
         self.checkpoint, self.checkpoint_every = checkpoint, every
+        self.checkpoint_iterations, self.checkpoint_on_interrupt = every_iterations, on_interrupt
+        self.next_checkpoint = None
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
@@ -780,7 +989,7 @@ class BatchedTrainer:
             raise ValueError("a checkpoint of an older batched engine, which this one cannot resume")
         now = time.perf_counter()
         state = dict(state)
-        state["stop"] = SIGNALLED
+        state["stop"] = StopRequest()
         state["started"] = now - state["started"]
         state["loop_started"] = now - state["loop_started"]
         state["_reported_at"] = now
@@ -795,12 +1004,30 @@ class BatchedTrainer:
         progress_every: float = 30.0,
         keep_numbers: set[int] | None = None,
         stop: StopRequest | None = None,
+        loggers: Sequence[Logger] | None = None,
+        configs: Sequence[TrainConfig] | None = None,
     ) -> None:
         """Reattach the callbacks of an unpickled trainer (``finished`` gets the agents' numbers,
         their places in the configurations it was made with); ``keep_numbers``: train only these
-        agents on (the others leave the batch unfinished); ``stop``: the request to watch."""
+        agents on (the others leave the batch unfinished); ``stop``: the request to watch;
+        ``loggers``: where the agents' records go now (by number); ``configs``: the agents'
+        configurations from here on (by number; what one batch shares must stay as it was)."""
         self.finished, self.on_progress, self.progress_every = finished, on_progress, progress_every
-        self.stop = stop if stop is not None else SIGNALLED
+        for a in self.agents_at_start:
+            if loggers is not None:
+                a.book.log = loggers[a.number]
+            if configs is not None:
+                config = configs[a.number]
+                if batch_key(config) != batch_key(a.config):
+                    raise UsageError(
+                        "the run was trained with other settings than these (the network, the step's "
+                        "hyperparameters), which the checkpoint cannot take",
+                        hint="resume with the run's own config.json; only the cap and the stop rule may change",
+                    )
+                a.config = a.book.config = config
+        if configs is not None:
+            self.shared = self.agents_at_start[0].config
+        self.stop = stop if stop is not None else self.stop
         if keep_numbers is not None:
             keep = [i for i, a in enumerate(self.agents) if a.number in keep_numbers]
             if len(keep) < len(self.agents) and keep:
@@ -824,7 +1051,8 @@ class BatchedTrainer:
     def _finish(self, i: int, iteration: int) -> None:
         """Agent i's TrainResult, as train builds it."""
         a = self.agents[i]
-        self._copy_into_agent(i)
+        if a.book.last_test is None or a.book.stopped == "interrupted":
+            self._copy_into_agent(i)  # else the agent holds the network of its last test episode
         if a.book.stopped != "interrupted":
             a.book.finish(a.agent)
         result = a.book.result(a.agent, iteration)

@@ -48,20 +48,35 @@ def demonstration_plans(task: Task, count: int, seed: int = 0) -> list[tuple[int
     return out
 
 
+def demonstrated_transitions(env, plans: list[tuple[int, list[int]]]) -> list[tuple]:
+    """Each plan stepped through ``env``: (state, action, reward, next state, terminated) per step,
+    the states as the task's int bitmasks."""
+    out = []
+    for start, operators in plans:
+        env.reset(options={"state": start})
+        for operator in operators:
+            state = env.state
+            action = env.groups.encode(operator)
+            _, reward, terminated, _, _ = env.step(action)
+            out.append((state, action, reward, env.state, terminated))
+    return out
+
+
 def add_demonstrations(memory, env, agent, plans: list[tuple[int, list[int]]]) -> int:
     """Step each plan through ``env`` and add its transitions to ``memory``; how many were added."""
-    added = 0
-    for start, operators in plans:
-        observation, _ = env.reset(options={"state": start})
-        encoded = agent.encoder(observation)
-        for operator in operators:
-            action = env.groups.encode(operator)
-            observation, reward, terminated, _, _ = env.step(action)
-            following = agent.encoder(observation)
-            memory.add(encoded, action, agent.chooser.used(action), reward, following, terminated)
-            encoded = following
-            added += 1
-    return added
+    from hybrid.model.encode import state_to_vector
+
+    transitions = demonstrated_transitions(env, plans)
+    for state, action, reward, following, terminated in transitions:
+        memory.add(
+            agent.encoder(state_to_vector(state, env.n_atoms)),
+            action,
+            agent.chooser.used(action),
+            reward,
+            agent.encoder(state_to_vector(following, env.n_atoms)),
+            terminated,
+        )
+    return len(transitions)
 
 
 def kept_demonstrations(env, agent, plans: list[tuple[int, list[int]]]):

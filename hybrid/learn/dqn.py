@@ -1,15 +1,23 @@
-"""The paper's factored DQN, top to bottom: ``train(task, config)`` is the whole algorithm.
+"""The paper's factored DQN for one run: ``train(task, config)``.
 
-One run: build the environment (the paper's rewards, a 500-step cap) and the agent; plan the
-optimal reference plan once (its length is what "optimal" means, its states are where the Q
-estimates are compared with exact values); then, each iteration, choose an epsilon-greedy factored
-action, step, store the transition, and train on one replay batch. Every ``test_every`` episodes a
-greedy test episode from the initial state is run and logged. The run stops at the iteration cap,
-or, with ``stop="first-optimal"``, at the first test episode whose plan is optimal. A run folder
-(:mod:`hybrid.learn.runs`) keeps the config, per-episode metrics and checkpoints; ``resume=True``
-continues from the last checkpoint: exactly as if the run had not stopped when the checkpoint was
-written at an episode's end (every ``checkpoint_every`` iterations, or ``pause_at``); after Ctrl-C,
-with a new episode from the point of interruption.
+One run is the K-agent engine (:mod:`hybrid.learn.batched`) with K = 1: the same act / step /
+store / sample / update code that trains a study's batches. This module is what a single run adds
+around it: where the run goes (a run folder, a log, or nowhere), its config.json, its checkpoints
+and resuming, and its result.
+
+Each iteration the engine chooses an epsilon-greedy factored action, steps the environment (the
+paper's rewards, a 500-step cap), stores the transition and trains on one replay batch (the loss:
+:mod:`hybrid.learn.targets`; the memories: :mod:`hybrid.learn.memory`; the schedules:
+:mod:`hybrid.learn.schedules`). Every ``test_every`` episodes a greedy test episode from the
+initial state is run and logged (:mod:`hybrid.learn.episodes`). The run stops at the iteration cap,
+or at its stop rule (``stop="first-optimal"``: the first test episode whose plan is optimal).
+
+The run's result, its plan and its checkpoint.pt all come from one network: the one its last test
+episode ran (at the cap that may be up to ``test_every`` episodes before the last update). A run
+folder (:mod:`hybrid.learn.runs`) keeps the config, per-episode metrics and checkpoints (the
+engine pickled, every ``checkpoint_every`` iterations at an episode's end, at ``pause_at`` and on
+Ctrl-C); ``resume=True`` goes on from the last one exactly as if the run had not stopped (after
+Ctrl-C, with a new episode where it was).
 """
 
 from __future__ import annotations
@@ -17,23 +25,13 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
-from tqdm import tqdm
 
 from hybrid.errors import UsageError
 from hybrid.learn.agent import Agent
-from hybrid.learn.check import stop_rule_checker
+from hybrid.learn.batched import BatchedTrainer
 from hybrid.learn.config import TrainConfig
-from hybrid.learn.episodes import (
-    Episode,
-    EpisodeBook,
-    TrainingStarts,
-    TrainResult,
-    greedy_episode,
-    state_values,
-)
-from hybrid.learn.memory import MEMORIES
+from hybrid.learn.episodes import Episode, TrainResult, greedy_episode, state_values
 from hybrid.learn.reference import (
     References,
     environment_for,
@@ -41,8 +39,7 @@ from hybrid.learn.reference import (
     plan_return,
     reference_plan,
 )
-from hybrid.learn.runs import NullRun, RunFolder, RunLog, load_checkpoint, read_json
-from hybrid.learn.schedules import beta_at, epsilon_at
+from hybrid.learn.runs import NullRun, RunFolder, RunLog, load_checkpoint, load_trainer, read_json
 from hybrid.model.task import Task
 
 # the learner's parts that callers have long imported from here (they live in their own modules)
@@ -52,6 +49,7 @@ __all__ = [
     "environment_for",
     "exact_values_along",
     "greedy_episode",
+    "load_run",
     "plan_return",
     "reference_plan",
     "state_values",
@@ -77,72 +75,35 @@ def train(
     reference plans when the caller has them already (one planner call per task).
 
     ``pause_at``: stop at the first episode end at or after this iteration, with a checkpoint
-    (``stopped="paused"``); ``resume=True`` then goes on exactly as an unpaused run would."""
-    from hybrid.learn.nets import denormals_flushed
-
+    (``stopped="paused"``); ``resume=True`` then goes on exactly as an unpaused run would, with
+    ``config`` (a longer ``iterations``, say) in place of the one the run started with."""
     if resume and out is None:
         raise UsageError("resume needs the run folder (--out)")
     if out is not None and log is not None:
         raise UsageError("a run goes to one place: a run folder (out) or a log, not both")
-    with denormals_flushed():  # about 1.5x faster updates, no weight changes in the tests
-        return _train(task, config, out, resume, progress, source, pause_at, log, references)
-
-
-def _train(task, config, out, resume, progress, source, pause_at, log, references) -> TrainResult:
-    torch.set_num_threads(config.threads)
     started = time.perf_counter()
+    torch.set_num_threads(config.threads)
     run: RunLog = RunFolder(out, resume=resume) if out is not None else log if log is not None else NullRun()
 
-    # -- the environment, the reference, the agent, the memory ---------------------------------
-    env = environment_for(task, config)
-    references = references if references is not None else References(task)
-    generator = torch.Generator().manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
-    found = None
-    if config.starts == "reachable" or config.stop == "optimal-policy":
-        from hybrid.learn.check import start_states
-
-        found = start_states(task, sample=config.check_sample, seed=config.seed)  # once for both uses
-    starts = TrainingStarts(task, config, rng, found.states if found is not None else None)
-    agent = Agent(task, env.groups, config, generator)
-    memory_class = MEMORIES[config.memory]
-    memory_options = (
-        {"alpha": config.alpha, "resort_every": config.resort_every} if memory_class.prioritized else {}
-    )
-    memory = memory_class(config.memory_size, agent.encoder.size, len(agent.chooser.sizes), **memory_options)
-
-    kept = None  # the demonstrations kept apart for demo_batch (DQfD's)
-    if config.demonstrations and (config.demo_batch or not resume):  # resumed: only the kept ones
-        from hybrid.learn.demos import add_demonstrations, demonstration_plans, kept_demonstrations
-
-        plans = demonstration_plans(task, config.demonstrations, config.seed)
-        if not resume:  # on resume they are in the saved memory already
-            add_demonstrations(memory, env, agent, plans)
-        if config.demo_batch:
-            kept = kept_demonstrations(env, agent, plans)
-
-    book = EpisodeBook(config, references, run, env, stop_rule_checker(task, config, found=found))
-    iteration = 0
+    # -- the engine, K = 1: a new run, or the one the last checkpoint saved ---------------------
     if resume:
-        trainer = read_json(Path(out) / "trainer.json", "resume needs its trainer state")
-        agent.load_state_dict(load_checkpoint(out))
-        with np.load(Path(out) / "replay.npz") as replay_state:
-            memory.load_state_dict(dict(replay_state))
-        rng.bit_generator.state = trainer["rng"]
-        if starts.walker is not None:
-            version, internal, gauss = trainer["walker"]
-            starts.walker.setstate((version, tuple(internal), gauss))
-        iteration = trainer["iteration"]
-        book.load_state_dict(trainer)
-        run.truncate_metrics(iteration)
+        engine: BatchedTrainer = load_trainer(out)
+        engine.resume(loggers=[run], configs=[config])
+        run.truncate_metrics(engine.iteration)
     else:
-        goal = [{"holds": task.describe(pos), "not": task.describe(neg)} for pos, neg in task.goal]
+        # a single run's memory is memory_size slots whatever its iterations, so that a resumed run
+        # may be given more of them
+        engine = BatchedTrainer(
+            task, [config], loggers=[run], references=references, capacity=config.memory_size
+        )
+        agent, env = engine.agents[0].agent, engine.agents[0].book.test_env
+        references = references if references is not None else engine.references
         run.write_config(
             {
                 "config": config.to_dict(),
                 "task": task.name,
                 "source": source or task.source,
-                "goal": goal,
+                "goal": [{"holds": task.describe(pos), "not": task.describe(neg)} for pos, neg in task.goal],
                 **references.of(config).record(),
                 "groups": list(env.groups.sizes),
                 "group_names": list(env.groups.names),
@@ -151,92 +112,26 @@ def _train(task, config, out, resume, progress, source, pause_at, log, reference
             }
         )
 
-    def checkpoint() -> None:
-        trainer = {
-            "iteration": iteration,
-            **book.state_dict(),
-            "rng": rng.bit_generator.state,
-            "walker": starts.walker.getstate() if starts.walker is not None else None,
-        }
-        run.save_checkpoint(agent.state_dict(), trainer, memory.state_dict())
+    def checkpoint(engine: BatchedTrainer) -> None:
+        tested = engine.agents_at_start[0].agent  # the network of the last test episode
+        run.save_checkpoint(tested.state_dict(), engine, {"iteration": engine.iteration})
 
-    # -- the loop ------------------------------------------------------------------------------
-    stopped = None
-    next_checkpoint = (iteration // config.checkpoint_every + 1) * config.checkpoint_every
-    bar = tqdm(
-        total=config.iterations,
-        initial=iteration,
-        disable=not progress,
-        unit="it",
-        desc="training",
-        dynamic_ncols=True,
-    )
-    loop_started = time.perf_counter()
-    try:
-        while iteration < config.iterations:
-            start = starts.next(rng)
-            observation, info = env.reset(options=None if start is None else {"state": start})
-            encoded = agent.encoder(observation)
-            episode_return, steps, done = 0.0, 0, False
-            while not done and iteration < config.iterations:
-                action = agent.act(encoded, info["operator_mask"], rng, epsilon_at(config, iteration))
-                observation, reward, terminated, truncated, info = env.step(action)
-                next_encoded = agent.encoder(observation)
-                memory.add(encoded, action, agent.chooser.used(action), reward, next_encoded, terminated)
-                encoded = next_encoded
-                iteration += 1
-                steps += 1
-                episode_return += reward
-                done = terminated or truncated
-                if len(memory) >= config.learning_starts:
-                    batch = memory.sample(config.batch_size, rng, beta_at(config, iteration))
-                    demonstrated = kept.sample(config.demo_batch, rng) if kept is not None else None
-                    memory.update_priorities(batch.indices, agent.update(batch, demonstrated))
-                if config.source == "target" and iteration % config.target_update == 0:
-                    agent.sync_target()
-                if iteration % 100 == 0:
-                    bar.update(iteration - bar.n)
-            stopped = book.end_episode(agent, iteration, episode_return, steps, terminated)
-            if book.episode % config.test_every == 0 and book.last_test is not None:
-                bar.set_postfix(
-                    episode=book.episode,
-                    epsilon=f"{epsilon_at(config, iteration):.2f}",
-                    test_return=f"{book.last_test.reward:.2f}",
-                    test_length=book.last_test.length,
-                )
-            if stopped is not None:
-                break
-            if pause_at is not None and iteration >= pause_at:
-                stopped = "paused"
-                break
-            if iteration >= next_checkpoint:
-                checkpoint()
-                next_checkpoint = (iteration // config.checkpoint_every + 1) * config.checkpoint_every
-    except KeyboardInterrupt:
-        stopped = "interrupted"
-    finally:
-        bar.update(iteration - bar.n)
-        bar.close()
-        loop_seconds = time.perf_counter() - loop_started
-    if stopped not in ("paused", "interrupted"):
-        book.finish(agent)  # a test episode if none has run
-    checkpoint()  # after an interruption the resumed run starts a new episode there
-    run.flush()
+    engine.set_checkpoint(checkpoint, None, every_iterations=config.checkpoint_every, on_interrupt=True)
 
-    # -- what the run achieved -----------------------------------------------------------------
-    book.stopped = stopped or "cap"
-    result = book.result(agent, iteration)
+    # -- the run ----------------------------------------------------------------------------------
+    (result,) = engine.run(progress, pause_at=pause_at)
+    if result.stopped not in ("paused", "interrupted"):  # (those saved their checkpoint already)
+        checkpoint(engine)
     result.seconds = time.perf_counter() - started
-    result.training_seconds = loop_seconds
     result.run_dir = str(run.path) if run.path is not None else None
-    if stopped not in ("interrupted", "paused"):
+    if result.stopped not in ("paused", "interrupted"):
         run.write_json("result.json", result.to_dict())
     run.close()
     return result
 
 
 def load_run(run_dir: str | Path):
-    """A finished run: its task, config, agent (weights from the checkpoint) and environment."""
+    """A finished run: its task, config, agent (the network of its checkpoint) and environment."""
     from dataclasses import replace
 
     from hybrid.model import load_task

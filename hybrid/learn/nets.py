@@ -345,3 +345,10 @@ def denormals_flushed(on: bool = True) -> Iterator[None]:
         yield
     finally:
         torch.set_flush_denormal(before)
+
+
+def stackable(name: str) -> bool:
+    """Whether the K-agent engine stacks the layers of ``name``'s networks (otherwise each such
+    run trains its own network as it is, one agent a batch)."""
+    builder = NETWORKS[name]
+    return bool(getattr(getattr(builder, "func", builder), "stackable", False))

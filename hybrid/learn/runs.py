@@ -1,10 +1,14 @@
 """Run folders: what a training run leaves behind, and how it is read back.
 
 A run folder holds ``config.json`` (every field of :class:`TrainConfig`, plus the task's files),
-``metrics.jsonl`` (one line per episode, training and test), ``checkpoint.pt`` (state dicts only:
-read with ``torch.load(weights_only=True)``), ``trainer.json`` and ``replay.npz`` (what resuming
-needs: counters, the random generator's state and the replay memory), and at the end ``plan.txt``
-(the learned plan in IPC format), ``verdict.json`` (the comparator's) and ``result.json``.
+``metrics.jsonl`` (one line per episode, training and test), ``checkpoint.pt`` (the network of the
+run's last test episode, state dicts only: read with ``torch.load(weights_only=True)``; what
+``hybrid check`` and ``hybrid act`` load), ``trainer.pt`` (the whole engine pickled: weights,
+Adam's moments, replay memory, generators, episode books; what ``--resume`` goes on with) and
+``trainer.json`` (where the run is: its iteration), and at the end ``plan.txt`` (the learned plan in
+IPC format), ``verdict.json`` (the comparator's), ``check.json`` (the policy check's) and
+``result.json``. Run folders written before the one engine (issue 23) hold ``replay.npz`` and no
+``trainer.pt``: they cannot be resumed, and their checkpoints are refused.
 
 This is the learner's one logging seam (:class:`RunLog`): a :class:`RunFolder` writes the files,
 a :class:`MemoryLog` keeps the same records and documents in memory (the study's executors, the
@@ -18,7 +22,6 @@ import os
 from pathlib import Path
 from typing import Protocol
 
-import numpy as np
 import torch
 
 from hybrid.errors import InputFileError, UsageError
@@ -38,7 +41,7 @@ class RunLog(Logger, Protocol):
     def write_config(self, data: dict) -> None: ...
     def flush(self) -> None: ...
     def truncate_metrics(self, iteration: int) -> None: ...
-    def save_checkpoint(self, agent_state: dict, trainer: dict, replay: dict) -> None: ...
+    def save_checkpoint(self, network_state: dict, trainer: object, where: dict) -> None: ...
     def write_text(self, name: str, text: str) -> None: ...
     def write_json(self, name: str, data) -> None: ...
     def close(self) -> None: ...
@@ -90,14 +93,18 @@ class RunFolder:
         ]
         _write_atomic(path, "".join(line + "\n" for line in kept))
 
-    def save_checkpoint(self, agent_state: dict, trainer: dict, replay: dict) -> None:
-        tmp = self.path / "checkpoint.pt.tmp"
-        torch.save(agent_state, tmp)
-        np.savez(self.path / "replay.tmp.npz", **replay)
-        os.replace(self.path / "replay.tmp.npz", self.path / "replay.npz")
-        os.replace(tmp, self.path / "checkpoint.pt")
-        _write_atomic(self.path / "trainer.json", json.dumps(trainer) + "\n")
+    def save_checkpoint(self, network_state: dict, trainer: object, where: dict) -> None:
+        """checkpoint.pt (``network_state``), trainer.pt (``trainer``, pickled) and trainer.json
+        (``where``), each replaced whole."""
         self.flush()
+        for name, value in (("checkpoint.pt", network_state), ("trainer.pt", trainer)):
+            tmp = self.path / (name + ".tmp")
+            torch.save(value, tmp)
+            os.replace(tmp, self.path / name)
+        _write_atomic(self.path / "trainer.json", json.dumps(where) + "\n")
+
+    def __getstate__(self) -> dict:  # pickled with the engine (trainer.pt): the path, not the file
+        return {"path": self.path, "_metrics": None}
 
     def write_text(self, name: str, text: str) -> None:
         _write_atomic(self.path / name, text)
@@ -120,7 +127,7 @@ class NullRun:
     def log(self, record: dict) -> None: ...
     def flush(self) -> None: ...
     def truncate_metrics(self, iteration: int) -> None: ...
-    def save_checkpoint(self, agent_state: dict, trainer: dict, replay: dict) -> None: ...
+    def save_checkpoint(self, network_state: dict, trainer: object, where: dict) -> None: ...
     def write_text(self, name: str, text: str) -> None: ...
     def write_json(self, name: str, data) -> None: ...
     def close(self) -> None: ...
@@ -166,6 +173,17 @@ def read_metrics(path: str | Path) -> list[dict]:
     if not file.exists():
         return []
     return [json.loads(line) for line in file.read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+def load_trainer(path: str | Path):
+    """The engine a run folder's last checkpoint saved (trainer.pt), to go on with."""
+    file = Path(path) / "trainer.pt"
+    if not file.is_file():
+        raise InputFileError(
+            f"{file} is missing: the run has no checkpoint to resume from",
+            hint="run folders written before hybrid's one engine cannot be resumed; train the run again",
+        )
+    return torch.load(file, weights_only=False)
 
 
 def load_checkpoint(path: str | Path) -> dict:

@@ -318,9 +318,8 @@ class RayExecutor:
 
 def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     """The runs grouped by task and network shape (what one batched computation may share:
-    :func:`hybrid.learn.batched.batch_key`), in their order, at most ``size`` a group; a run the
-    batched learner cannot train (:func:`hybrid.learn.batched.unsupported_options`) is a group of
-    its own, which the single-agent learner trains.
+    :func:`hybrid.learn.batched.batch_key`), in their order, at most ``size`` a group (a run with
+    demonstrations is a group of its own, as its key says).
 
     The groups of the first task come first, then the next task's. Within a group, runs that take
     the same path through an update come together (the same target source, double estimate, memory
@@ -328,7 +327,7 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     evaluates every estimate the batch's agents use, and double agents' extra pass), and runs that
     tend to stop at similar times share a batch. Each agent's numbers do not depend on which others
     share its batch."""
-    from hybrid.learn.batched import batch_key, unsupported_options
+    from hybrid.learn.batched import batch_key
     from hybrid.learn.config import TrainConfig
 
     groups: dict[tuple, list[tuple[tuple, Run]]] = {}
@@ -336,7 +335,7 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     for run in runs:
         config = TrainConfig.from_dict(run.config)
         tasks.setdefault(run.task, len(tasks))
-        key = (run.task, "single", run.key) if unsupported_options(config) else (run.task, batch_key(config))
+        key = (run.task, batch_key(config))
         path = (config.source, config.double, config.memory, config.estimate)
         groups.setdefault(key, []).append((path, run))
     # one task's groups before the next's, so that each task's runs are complete as early as they can
@@ -347,18 +346,32 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
 
 
 def _batch_worker_init() -> None:
+    """A batched worker: its SIGTERM handler holds the stop request its batches watch."""
+    from hybrid.learn.batched import StopRequest
+
     _pool_worker_init()
-    signal.signal(signal.SIGTERM, _checkpoint_and_stop)
+    signal.signal(signal.SIGTERM, CheckpointAndStop(StopRequest()))
 
 
-def _checkpoint_and_stop(signum, frame) -> None:
-    """A batched worker's SIGTERM (the pool's close, when the study is interrupted; a job
+class CheckpointAndStop:
+    """A batched worker's SIGTERM handler (the pool's close, when the study is interrupted; a job
     scheduler's notice): the batch in flight saves its checkpoint at the end of its iteration and
     the worker exits, so that the next call (or another worker) goes on from there; with none in
-    flight, it exits now."""
-    batched = sys.modules.get("hybrid.learn.batched")
-    if batched is None or not batched.request_checkpoint_stop():
-        raise SystemExit(128 + signum)
+    flight, it exits now. The handler owns the worker's :class:`~hybrid.learn.batched.StopRequest`;
+    a job finds it as the process's SIGTERM handler (:func:`worker_stop_request`)."""
+
+    def __init__(self, request) -> None:
+        self.request = request
+
+    def __call__(self, signum, frame) -> None:
+        if not self.request.request():
+            raise SystemExit(128 + signum)
+
+
+def worker_stop_request():
+    """The stop request this process's SIGTERM handler makes (a batched worker's), or None."""
+    handler = signal.getsignal(signal.SIGTERM)
+    return handler.request if isinstance(handler, CheckpointAndStop) else None
 
 
 def _run_group(payload: tuple, emit) -> None:
@@ -385,7 +398,7 @@ def _run_group(payload: tuple, emit) -> None:
         else:
             wanted = set(wanted) & kept
     resumed = (lambda n: emit(Resumed(n))) if earlier else None
-    _train_group(runs, device, emit, emit, checkpoint, every, wanted, resumed)
+    _train_group(runs, device, emit, emit, checkpoint, every, wanted, resumed, worker_stop_request())
 
 
 def _kept(runs: list[Run], checkpoint: str | None, kept: set[str]) -> tuple[list[Run], str | None]:
@@ -405,20 +418,13 @@ def _train_group(
     every: float = 600.0,
     wanted=None,
     resumed=None,
+    stop=None,
 ) -> int:
     """One group of :func:`batches`: ``emit`` gets each row as its run leaves the group;
     ``progress`` the agent-iterations done since its last call, before the rows they include;
-    ``checkpoint``, ``every``, ``wanted``, ``resumed``: :func:`~hybrid.study.job.execute_batch`'s."""
-    from hybrid.learn.batched import unsupported_options
-    from hybrid.learn.config import TrainConfig
+    ``checkpoint``, ``every``, ``wanted``, ``resumed``, ``stop``: :func:`~hybrid.study.job.execute_batch`'s."""
     from hybrid.study.job import execute_batch
 
-    if len(runs) == 1 and unsupported_options(TrainConfig.from_dict(runs[0].config)):
-        row = execute(runs[0])  # the single-agent learner (batches() gave it a group of its own)
-        if progress is not None:
-            progress(row["iterations"])
-        emit(row)
-        return 1
     rows = execute_batch(
         runs,
         device,
@@ -428,6 +434,7 @@ def _train_group(
         checkpoint_every=every,
         wanted=wanted,
         resumed=resumed,
+        stop=stop,
     )
     return len(rows)
 
@@ -492,10 +499,7 @@ class BatchedExecutor(LocalExecutor):
                 out.append((group, str(saved), wanted))
                 claimed |= wanted
         for group in batches([run for run in runs if run.key not in claimed], self.batch):
-            single = len(group) == 1 and _unsupported(group[0])
-            path = (
-                None if self.checkpoints is None or single else self.checkpoints / f"{_group_name(group)}.pt"
-            )
+            path = None if self.checkpoints is None else self.checkpoints / f"{_group_name(group)}.pt"
             out.append((group, str(path) if path else None, None))
         return out
 
@@ -548,13 +552,6 @@ def _group_name(group: Sequence[Run]) -> str:
     import hashlib
 
     return hashlib.sha256("\n".join(run.key for run in group).encode()).hexdigest()[:20]
-
-
-def _unsupported(run: Run) -> bool:
-    from hybrid.learn.batched import unsupported_options
-    from hybrid.learn.config import TrainConfig
-
-    return bool(unsupported_options(TrainConfig.from_dict(run.config)))
 
 
 EXECUTORS = {"local": LocalExecutor, "batched": BatchedExecutor, "ray": RayExecutor, "inline": InlineExecutor}

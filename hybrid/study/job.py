@@ -1,7 +1,7 @@
 """One study run, wherever it happens (a pool worker, a Ray worker, this process).
 
-:func:`execute` trains one run with the single-agent learner (:func:`hybrid.learn.dqn.train`),
-:func:`execute_batch` a group of runs with the K-agent engine (:mod:`hybrid.learn.batched`); both
+:func:`execute` trains one run (:func:`hybrid.learn.dqn.train`, the engine with K = 1),
+:func:`execute_batch` a group of runs with the same engine (:mod:`hybrid.learn.batched`); both
 keep each run's records in a :class:`~hybrid.learn.runs.MemoryLog` and take the reference from one
 :class:`~hybrid.learn.reference.References` per task, and turn them into the same result row
 (curves and reference, see :mod:`hybrid.study.store`).
@@ -105,7 +105,7 @@ def result_row(run: Run, task, result, metrics: list[dict], reference: dict) -> 
 
 
 def execute(run: Run) -> dict:
-    """Train one run with the single-agent learner and return its result row."""
+    """Train one run (K = 1) and return its result row."""
     import torch
 
     from hybrid.domains import resolve
@@ -149,7 +149,8 @@ def execute_batch(
     keys still needed (a resumed batch trains and gives only these; None: all). ``resumed(n)``: on
     going on from a checkpoint, before any progress, the agent-iterations that the runs it trains
     on had done when it was saved. ``stop``: the :class:`~hybrid.learn.batched.StopRequest` the
-    batch watches while it checkpoints (default: the process's signal handlers')."""
+    batch watches while it checkpoints (a batched worker's, which its SIGTERM handler makes;
+    default: the trainer's own)."""
     import torch
 
     from hybrid.domains import resolve
