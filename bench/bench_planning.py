@@ -2,11 +2,21 @@
 Fast Downward (A* with LM-cut, or hmax with conditional effects), side by side in one process.
 
     .venv/bin/python -m bench.bench_planning [--quick]
+    nice -n 10 .venv/bin/python -m bench.bench_planning --search [--rounds 3]
 
 Every planner solves the same task (same files; the baselines through unified-planning). Times are
 medians of repeats of the planner call on an already parsed model; hybrid's grounding time is shown
 beside its search so the comparison with pyperplan, which grounds inside its call, can include it.
 Writes bench/results/planning.json and the "planning" table of docs/benchmarks.md.
+
+``--search``: A* with LM-cut at blocks-12 and gripper-8 (hybrid.testing.generators, as bench_scale
+writes them) and two IPC cases, interleaved round by round in this process: hybrid's A* with the
+compiled core (hybrid.planning.compiled; no stubborn sets, dominance or orbit search), the same
+algorithm in Python with its reductions off (the reference), the Python A* as it runs by default
+(its reductions on), and Fast Downward's ``astar(lmcut())`` (its "Search time" line, and the CPU of
+its whole run, translator included). hybrid's figures are CPU seconds of the search call (the
+machine is shared); the median over the rounds. Writes bench/results/planning_search.json and the
+"planning-search" section of docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -132,12 +142,177 @@ def measure(domain: Path, problem: Path, known: int | None, repeats: int, limits
     return row
 
 
+SEARCH_CASES = (("blocksworld", 12), ("gripper", 8))
+SEARCH_TARGET = 2.0  # issue 24: A* search time within 2x Fast Downward's at blocks-12 and gripper-8
+
+
+def _search_tasks(folder: Path) -> list[tuple[str, Path, Path]]:
+    from hybrid.testing.generators import write_problem
+
+    out = []
+    for family, n in SEARCH_CASES:
+        domain, problem = write_problem(folder, family, n)
+        out.append((f"{family}-{n}", domain, problem))
+    for name in ("blocks-6-2", "depot-p02"):
+        row = next((c for c in cases() if c[0] == f"ipc/{name}"), None)
+        if row is not None:
+            out.append((row[0], row[1], row[2]))
+    return out
+
+
+def _cpu(run):
+    began = time.process_time()
+    result = run()
+    return result, time.process_time() - began
+
+
+def _fast_downward(domain: Path, problem: Path, limit: float) -> dict:
+    import resource
+
+    from hybrid.planning import downward
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    result = downward.run(domain, problem, search_seconds=limit, searches=("astar(lmcut())",))
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    child_cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    return {
+        "status": result.status,
+        "length": None if result.plan is None else len(result.plan),
+        "cost": result.cost,
+        "expanded": result.expanded,
+        "search_s": result.search_seconds,
+        "run_cpu_s": child_cpu,
+    }
+
+
+def measure_search(rounds: int, limit: float) -> dict:
+    """Every search case, ``rounds`` times, the planners interleaved (see the module docstring)."""
+    from hybrid.model import load_task
+    from hybrid.planning.compiled import astar as compiled_astar
+    from hybrid.planning.compiled import warm_up
+
+    jit_seconds = warm_up()
+    limits = Limits(nodes=None, seconds=limit)
+    planners = {
+        "compiled": lambda task: compiled_astar(task, limits, heuristic="lmcut"),
+        "python_plain": lambda task: astar(
+            task, limits, heuristic="lmcut", reduce=False, dominance=False, symmetry=False
+        ),
+        "python_default": lambda task: astar(task, limits, heuristic="lmcut"),
+    }
+    rows: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory(prefix="hybrid-bench-search-") as folder:
+        for name, domain, problem in _search_tasks(Path(folder)):
+            task = load_task(domain, problem, use_cache=False)
+            samples: dict[str, list] = {key: [] for key in (*planners, "fd")}
+            for _ in range(rounds):
+                for key, run in planners.items():
+                    result, seconds = _cpu(lambda run=run, task=task: run(task))
+                    samples[key].append(
+                        {
+                            "status": result.status.value,
+                            "length": result.length,
+                            "cost": result.cost,
+                            "expanded": result.expanded,
+                            "evaluations": result.stats.get("evaluations"),
+                            "cpu_s": seconds,
+                        }
+                    )
+                samples["fd"].append(_fast_downward(domain, problem, limit))
+            row = {}
+            for key, runs in samples.items():
+                last = dict(runs[-1])
+                for field in ("cpu_s", "search_s", "run_cpu_s"):
+                    if field in last and all(r.get(field) is not None for r in runs):
+                        last[field] = statistics.median(r[field] for r in runs)
+                row[key] = last
+            fd_search = row["fd"].get("search_s")
+            if row["compiled"]["status"] == "solved" and fd_search:
+                row["compiled_over_fd"] = row["compiled"]["cpu_s"] / fd_search
+                row["python_default_over_fd"] = row["python_default"]["cpu_s"] / fd_search
+                row["python_plain_over_compiled"] = row["python_plain"]["cpu_s"] / row["compiled"]["cpu_s"]
+            costs = {r["cost"] for r in row.values() if isinstance(r, dict) and r.get("status") == "solved"}
+            row["costs_agree"] = len(costs) == 1
+            rows[name] = row
+            print(f"search {name}: " + json.dumps(row), file=sys.stderr, flush=True)
+    targets = {
+        name: rows[name].get("compiled_over_fd", float("inf")) <= SEARCH_TARGET
+        for name in (f"{family}-{n}" for family, n in SEARCH_CASES)
+        if name in rows
+    }
+    return {
+        "benchmark": "planning-search",
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "command": f"python -m bench.bench_planning --search --rounds {rounds}",
+        "rounds": rounds,
+        "jit_or_cache_load_s": round(jit_seconds, 2),
+        "target_compiled_within_2x_fd": targets,
+        "results": rows,
+    }
+
+
+def search_markdown(report: dict) -> str:
+    def cell(entry: dict, field: str = "cpu_s") -> str:
+        if entry.get("status") != "solved":
+            return entry.get("status", "?")
+        value = entry.get(field)
+        return f"{value:.3f}" if value is not None else "?"
+
+    lines = [
+        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
+        f"`{report['command']}`; raw figures in `bench/results/planning_search.json`. A* with LM-cut; "
+        "hybrid's columns are CPU seconds of the search call, Fast Downward's its own search time (and the "
+        f"CPU of its whole run, translator included); medians of {report['rounds']} interleaved rounds; "
+        "expansions beside each.",
+        "",
+        "| task | cost | compiled | expanded | Python, same algorithm | Python default (reductions) | expanded "
+        "| Fast Downward search | FD run CPU | FD expanded | compiled ÷ FD | Python default ÷ FD |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in report["results"].items():
+        c, plain, default, fd = r["compiled"], r["python_plain"], r["python_default"], r["fd"]
+
+        def ratio(key: str, r: dict = r) -> str:
+            return f"{r[key]:.2f}x" if key in r else "–"
+
+        lines.append(
+            f"| {name} | {c.get('cost')} | {cell(c)} | {c.get('expanded')} | {cell(plain)} | {cell(default)} | "
+            f"{default.get('expanded')} | {cell(fd, 'search_s')} | {cell(fd, 'run_cpu_s')} | {fd.get('expanded')} | "
+            f"{ratio('compiled_over_fd')} | {ratio('python_default_over_fd')} |"
+        )
+    met = report["target_compiled_within_2x_fd"]
+    lines += [
+        "",
+        "Target (issue 24): the compiled A* within 2x Fast Downward's search time at blocks-12 and gripper-8: "
+        + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in met.items())
+        + f". Compiling the core the first time in a fresh environment, or loading numba's cache in a new "
+        f"process: {report['jit_or_cache_load_s']} s here (not counted above).",
+    ]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out", type=Path, default=ROOT / "bench/results/planning.json")
     parser.add_argument("--no-docs", action="store_true")
+    parser.add_argument("--search", action="store_true", help="only the A* comparison (see the docstring)")
+    parser.add_argument("--rounds", type=int, default=3, help="--search: interleaved rounds")
     args = parser.parse_args(argv)
+    if args.search:
+        report = measure_search(args.rounds, limit=120.0)
+        out = args.out.with_name("planning_search.json")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(report, indent=2) + "\n")
+        table = search_markdown(report)
+        print(table)
+        if not args.no_docs:
+            from bench.common import write_docs
+
+            write_docs(table, "planning-search")
+        return 0
     repeats = 1 if args.quick else 3
     limits = Limits(nodes=None, seconds=120)
     rows = {}
