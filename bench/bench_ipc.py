@@ -40,6 +40,7 @@ from hybrid.study.job import cpu_description
 IPC_OPT = ROOT.parent / "shared" / "data" / "ipc-opt"
 RESULTS = ROOT / "bench" / "results" / "ipc.json"
 RESULTS_SATISFICING = ROOT / "bench" / "results" / "ipc-satisficing.json"
+RESULTS_COMPILED = ROOT / "bench" / "results" / "ipc-compiled.json"  # --core compiled
 # Fast Downward's lama-first, as its driver's alias spells it (the first iteration of LAMA 2011)
 LAMA_FIRST = (
     "let(hlm, eval_modify_costs(landmark_sum(lm_factory=lm_reasonable_orders_hps(lm_rhw()),pref=false),"
@@ -150,21 +151,28 @@ def _validate(domain: Path, problem: Path, task, plan) -> bool | None:
         return None
 
 
-def _hybrid(domain: Path, problem: Path, limit: float, validate: bool, planner: str = "astar") -> dict:
-    from hybrid.planning.planner import Limits, Status, astar, execute
+def _hybrid(
+    domain: Path, problem: Path, limit: float, validate: bool, planner: str = "astar", core: str = "compiled"
+) -> dict:
+    from hybrid.planning.compiled import run_astar
+    from hybrid.planning.planner import Limits, Status, execute
     from hybrid.planning.satisficing import gbfs
 
     task, row = _load(domain, problem)
     if task is None:
         return row
     limits = Limits(nodes=None, seconds=limit)
-    result = gbfs(task, limits) if planner == "gbfs" else astar(task, limits, heuristic="lmcut")
+    if planner == "gbfs":
+        result = gbfs(task, limits)
+    else:  # the compiled core where it runs (not on derived predicates), or the Python A*
+        result = run_astar(task, limits, compiled=core == "compiled", heuristic="lmcut")
     row["hybrid"] = {
         "status": result.status.value,
         "cost": result.cost,
         "length": result.length,
         "expanded": result.expanded,
         "seconds": round(result.seconds, 3),
+        **({"core": result.stats["core"]} if "core" in result.stats else {}),
     }
     if result.status is Status.SOLVED:
         states = execute(task, result.plan)
@@ -174,9 +182,11 @@ def _hybrid(domain: Path, problem: Path, limit: float, validate: bool, planner: 
     return row
 
 
-def _child(connection, domain: str, problem: str, limit: float, validate: bool, planner: str) -> None:
+def _child(
+    connection, domain: str, problem: str, limit: float, validate: bool, planner: str, core: str
+) -> None:
     try:
-        connection.send(_hybrid(Path(domain), Path(problem), limit, validate, planner))
+        connection.send(_hybrid(Path(domain), Path(problem), limit, validate, planner, core))
     except BaseException as error:  # report it; the survey goes on
         connection.send(
             {"crash": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()[-2000:]}
@@ -186,12 +196,20 @@ def _child(connection, domain: str, problem: str, limit: float, validate: bool, 
 
 
 def run_hybrid(
-    domain: Path, problem: Path, limit: float, validate: bool, wall: float, planner: str = "astar"
+    domain: Path,
+    problem: Path,
+    limit: float,
+    validate: bool,
+    wall: float,
+    planner: str = "astar",
+    core: str = "compiled",
 ) -> dict:
     """:func:`_hybrid` in a forked child process, killed after ``wall`` seconds."""
     context = multiprocessing.get_context("fork")
     receive, send = context.Pipe(duplex=False)
-    child = context.Process(target=_child, args=(send, str(domain), str(problem), limit, validate, planner))
+    child = context.Process(
+        target=_child, args=(send, str(domain), str(problem), limit, validate, planner, core)
+    )
     child.start()
     send.close()
     began = time.perf_counter()
@@ -221,6 +239,7 @@ def run_case(
     fast_downward: bool,
     validate: bool,
     satisficing: bool = False,
+    core: str = "compiled",
 ) -> dict:
     """One case: loaded, and unless ``load_only`` solved by hybrid's A* (LM-cut) and Fast Downward's
     A* (LM-cut), or with ``satisficing`` by hybrid's gbfs and Fast Downward's lama-first."""
@@ -229,7 +248,7 @@ def run_case(
         row = _load_in_child(domain, problem)
     else:
         planner = "gbfs" if satisficing else "astar"
-        row = run_hybrid(domain, problem, limit, validate, wall=3 * limit + 300, planner=planner)
+        row = run_hybrid(domain, problem, limit, validate, wall=3 * limit + 300, planner=planner, core=core)
     row["limit_s"] = None if load_only else limit
     if fast_downward and not load_only:
         from hybrid.planning import downward
@@ -321,7 +340,7 @@ def markdown(report: dict) -> str:
     lines = [
         f"Run {report['date']} on {report['machine']}, Python {report['python']}; commands: "
         + ", ".join(f"`{c}`" for c in report["commands"])
-        + "; raw figures in `bench/results/ipc.json`.",
+        + f"; raw figures in `bench/results/{report.get('results_file', 'ipc.json')}`.",
         "",
         f"- load survey: {s['load']} of {s['cases']} cases load, {s['refused']} refused"
         + (f", {s['crashed']} stopped (not loaded within the 600 s a case is given)" if s["crashed"] else "")
@@ -387,6 +406,36 @@ def markdown(report: dict) -> str:
         agree = {True: "yes", False: "**NO**"}.get(r.get("costs_agree"), "")
         cells = [cid, str(r["atoms"]), str(r["operators"]), costs, *_cells(r.get("hybrid")), *_cells(fd)]
         lines.append("| " + " | ".join([*cells, search, agree]) + " |")
+    return "\n".join(lines)
+
+
+def compiled_markdown(report: dict) -> str:
+    """The survey with the compiled core: coverage beside Fast Downward's and beside the Python A*'s
+    (bench/results/ipc.json, the same cases at the same limit), then :func:`markdown`'s tables."""
+    rows, limit = report["cases"], report["limit_s"]
+    python_rows = json.loads(RESULTS.read_text()).get("cases", {}) if RESULTS.is_file() else {}
+    run = {cid: r for cid, r in rows.items() if r.get("limit_s") == limit and "hybrid" in r}
+
+    def solved(row: dict | None, side: str) -> bool:
+        return bool(row) and row.get(side, {}).get("status") == "solved"
+
+    mine = sum(solved(r, "hybrid") for r in run.values())
+    theirs = sum(solved(r, "fast_downward") for r in run.values())
+    loaded = {cid: r for cid, r in run.items() if r.get("loads")}
+    theirs_loaded = sum(solved(r, "fast_downward") for r in loaded.values())
+    earlier = {cid: python_rows.get(cid) for cid in run if python_rows.get(cid, {}).get("limit_s") == limit}
+    python_solved = sum(solved(r, "hybrid") for r in earlier.values())
+    compiled_cases = sum(r["hybrid"].get("core") == "compiled" for r in run.values())
+    lines = [
+        f"hybrid's A* with the compiled core ({compiled_cases} of the {len(run)} cases; the others have derived "
+        f"predicates and run in Python) solves **{mine}** at {limit:g} s of search; Fast Downward's A* with "
+        f"LM-cut in the same run **{theirs}** ({theirs_loaded} of the cases hybrid loads): "
+        + (f"{mine / theirs_loaded:.0%} of Fast Downward's on those" if theirs_loaded else "")
+        + f". The Python A* (`bench/results/ipc.json`, {len(earlier)} of these cases at the same limit) solved "
+        f"{python_solved}.",
+        "",
+        markdown(report),
+    ]
     return "\n".join(lines)
 
 
@@ -459,14 +508,30 @@ def main(argv=None) -> int:
         action="store_true",
         help="hybrid's gbfs beside Fast Downward's lama-first (results in bench/results/ipc-satisficing.json)",
     )
+    parser.add_argument(
+        "--core",
+        choices=("compiled", "python"),
+        default="compiled",
+        help="hybrid's A*: the compiled core (results in bench/results/ipc-compiled.json) or the Python A* "
+        "(bench/results/ipc.json, the load survey's file too)",
+    )
     parser.add_argument("--out", type=Path, help="the results file (default: bench/results/ipc.json)")
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/ipc.md")
     parser.add_argument(
         "--docs-only", action="store_true", help="rewrite docs/ipc.md from the results, run nothing"
     )
     args = parser.parse_args(argv)
-    args.out = args.out or (RESULTS_SATISFICING if args.satisficing else RESULTS)
-    render, section = (satisficing_markdown, "ipc-satisficing") if args.satisficing else (markdown, "ipc")
+    compiled_run = args.core == "compiled" and not (args.satisficing or args.load_only)
+    args.out = args.out or (
+        RESULTS_SATISFICING if args.satisficing else RESULTS_COMPILED if compiled_run else RESULTS
+    )
+    render, section = (
+        (satisficing_markdown, "ipc-satisficing")
+        if args.satisficing
+        else (compiled_markdown, "ipc-compiled")
+        if compiled_run
+        else (markdown, "ipc")
+    )
     if not (args.cases / "cases.tsv").is_file():
         print(
             f"bench_ipc: no cases.tsv in {args.cases} (the IPC optimal track is not redistributed)",
@@ -488,6 +553,11 @@ def main(argv=None) -> int:
         else:
             chosen = [c for c in chosen if rows.get(c["id"], {}).get("limit_s", "none") != limit]
     report = None
+    if compiled_run and chosen:
+        from hybrid.planning.compiled import available, warm_up
+
+        if available():
+            warm_up()  # once here: the forked children inherit the compiled core
     for number, case in enumerate(chosen, start=1):
         began = time.perf_counter()
         row = run_case(
@@ -498,6 +568,7 @@ def main(argv=None) -> int:
             not args.no_fd,
             not args.no_validate,
             args.satisficing,
+            args.core,
         )
         if args.load_only and case["id"] in rows and rows[case["id"]].get("limit_s") is not None:
             kept = rows[case["id"]]  # keep an earlier solve run's figures beside a new load survey
@@ -521,6 +592,7 @@ def main(argv=None) -> int:
             "commands": commands,
             "limit_s": before.get("limit_s") if args.load_only else limit,
             "cases": dict(sorted(rows.items())),
+            "results_file": args.out.name,
         }
         if not args.satisficing:
             report["summary"] = summary(report["cases"], report["limit_s"])
