@@ -1,6 +1,9 @@
 """The gymnasium environment: a task as an RL problem with the paper's rewards.
 
-Observation: ``MultiBinary(n_atoms)``, one bit per ground atom (numpy ``int8``). Action: the
+Observation: ``MultiBinary(n_atoms)``, one bit per ground atom (numpy ``int8``); with derived
+predicates the derived atoms are bits too, computed from the others after every step (the
+simulator evaluates the axioms), and ``env.derived_atoms`` marks them (a bool array over the
+observation: the agent never sets them, they follow from the rest). Action: the
 factored ``MultiDiscrete`` of :class:`~hybrid.model.encode.ActionGroups` (action, object1, ...;
 ``groups="grounded"`` keeps only the values some ground operator uses);
 :class:`FlatActionWrapper` turns it into ``Discrete(n_operators)`` for off-the-shelf agents.
@@ -132,6 +135,8 @@ class HybridEnv(gym.Env):
         self.render_mode = render_mode
         self.n_atoms = len(task.atoms)
         self.observation_space = spaces.MultiBinary(self.n_atoms)
+        # which observation bits are derived atoms (computed by the axioms after every step)
+        self.derived_atoms = state_to_vector(task.derived_atoms, self.n_atoms).astype(bool)
         self.action_space = spaces.MultiDiscrete(
             np.array([max(1, s) for s in self.groups.sizes], dtype=np.int64)
         )
@@ -158,6 +163,7 @@ class HybridEnv(gym.Env):
             state = int(options["state"])
             if state < 0 or state >= 1 << self.n_atoms:
                 raise UsageError(f"options['state'] is not a state of {self.task.name}")
+            state = self.task.derive(state)  # its derived atoms as the axioms say (no-op without)
         self.state = state
         self._steps = 0
         self._seen_goal_atoms = state & self._goal_atoms

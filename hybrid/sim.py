@@ -18,18 +18,26 @@ and its memory grows linearly with the task's (see :meth:`Simulator.memory_footp
   their literals are gathered from flat index arrays, so work and memory are proportional to the
   candidates' literals. Conditional effects are flat arrays too, indexed by operator.
 
-``simulator_of(task)`` returns a task's simulator, built once and kept with the task.
+On a task with derived predicates (``task.axioms``) every successor, one state or a batch, has its
+derived atoms evaluated again (:meth:`hybrid.model.task.Task.derive`) after the operator's effects;
+a task without axioms takes the paths above unchanged (the derived step is bound only where it is
+needed, so it costs an axiom-free successor nothing).
+
+``simulator_of(task)`` returns a task's simulator, built once per task object and kept in this
+module's one cache, keyed by the task object's identity and emptied of a task's entry when the task
+is garbage-collected (the simulator refers to its task weakly, so the cache does not keep it alive).
 """
 
 from __future__ import annotations
 
 import random
 import sys
+import weakref
 from collections.abc import Sequence
 
 import numpy as np
 
-from hybrid.model.encode import pack_states, packed_to_vectors, words_for
+from hybrid.model.encode import pack_states, packed_to_vectors, unpack_states, words_for
 from hybrid.model.task import Task, memory_footprint, set_bits
 
 _CHUNK = 8
@@ -75,7 +83,8 @@ class Simulator:
     """Fast applicable masks and successors for one task (see the module docstring)."""
 
     def __init__(self, task: Task):
-        self.task = task
+        self._task = weakref.ref(task)
+        self.initial_state = task.initial_state
         ops = task.operators
         self.n_operators = len(ops)
         self.n_atoms = len(task.atoms)
@@ -186,6 +195,24 @@ class Simulator:
             self._cond_padded = padded
         self.initial_packed = pack_states([task.initial_state], w)[0]
         self._goal_words = [(_words((pos,), w)[0], _words((neg,), w)[0]) for pos, neg in task.goal]
+        self.derives = bool(task.axioms or task.derived_atoms)
+        if self.derives:  # every successor's derived atoms are evaluated again
+            self._derive = task.axiom_evaluator  # not task.derive: that would hold the task
+            self.successor = self._successor_deriving
+            self.successor_batch = self._successor_batch_deriving
+
+    def __reduce__(self):
+        """Pickled as its task: unpickling gives that task's simulator again (the tables are
+        rebuilt; a batched trainer's checkpoint holds environments with simulators)."""
+        return simulator_of, (self.task,)
+
+    @property
+    def task(self) -> Task:
+        """The task this simulator was built for (held weakly: the simulator does not keep it alive)."""
+        task = self._task()
+        if task is None:
+            raise ReferenceError("the simulator's task no longer exists (keep a reference to the task)")
+        return task
 
     def _byte_tables(self, required, forbidden):
         """The byte lookup tables, or None above TABLE_ATOMS atoms or TABLE_BYTES bytes."""
@@ -298,9 +325,13 @@ class Simulator:
                 keep &= ~cond_delete
         return (state & keep) | add
 
+    def _successor_deriving(self, state: int, operator: int) -> int:
+        """:meth:`successor` on a task with axioms: the effects, then the derived atoms again."""
+        return self._derive(Simulator.successor(self, state, operator))
+
     def random_walk(self, rng: random.Random, steps: int, state: int | None = None) -> list[int]:
         """States visited by choosing uniformly among applicable operators (stops at dead ends)."""
-        state = self.task.initial_state if state is None else state
+        state = self.initial_state if state is None else state
         visited = [state]
         for _ in range(steps):
             mask = self.applicable_mask(state)
@@ -394,6 +425,13 @@ class Simulator:
                 np.bitwise_or.at(delete, row[fire], self.cond_delete[effect[fire]])
         return (states & ~delete) | add
 
+    def _successor_batch_deriving(self, states: np.ndarray, operators: np.ndarray) -> np.ndarray:
+        """:meth:`successor_batch` on a task with axioms: the effects as a batch, then each row's
+        derived atoms by the one evaluator (:meth:`hybrid.model.task.Task.derive`)."""
+        after = Simulator.successor_batch(self, states, operators)
+        derive = self._derive
+        return pack_states([derive(state) for state in unpack_states(after)], self.n_words)
+
     def _successor_one_word(self, states: np.ndarray, operators: np.ndarray) -> np.ndarray:
         """successor_batch for states of one word, as 1-D arrays (no reductions over a word axis)."""
         add = self.add_words[operators, 0]
@@ -429,13 +467,21 @@ def _nth_set_bit(mask: int, n: int) -> int:
     return (mask & -mask).bit_length() - 1
 
 
+# id(task) -> its simulator, while the task lives (see simulator_of): the module's one cache
+_SIMULATORS: dict[int, Simulator] = {}
+
+
 def simulator_of(task: Task) -> Simulator:
-    """The task's simulator, built on first use and kept with the task object (its tables take
-    time to build). The task itself knows nothing of simulators."""
-    simulator = task.__dict__.get("_simulator")
-    if simulator is None:
+    """The task's simulator, built on first use and kept while the task object lives (its tables
+    take time to build). The task itself knows nothing of simulators: the cache is keyed by the
+    task object's identity (hashing a task would hash all of it) and a finalizer drops the entry
+    when the task is collected."""
+    key = id(task)
+    simulator = _SIMULATORS.get(key)
+    if simulator is None or simulator._task() is not task:
         simulator = Simulator(task)
-        object.__setattr__(task, "_simulator", simulator)
+        _SIMULATORS[key] = simulator
+        weakref.finalize(task, _SIMULATORS.pop, key, None)
     return simulator
 
 

@@ -113,20 +113,12 @@ def _first_problems() -> list:
     return [pytest.param(paths, id=name) for name, paths in firsts.items()]
 
 
-# derived predicates (:derived) are not modelled yet: refused by name, exit 6
-DERIVED = {"optical-telegraphs", "philosophers", "psr-large", "psr-middle"}
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("paths", _first_problems())
-def test_every_ipc_optimal_domain_loads(paths, request):
+def test_every_ipc_optimal_domain_loads(paths):
+    """All 88 domains of the optimal track load, the four with derived predicates too."""
     domain, problem = (IPC_OPT / p for p in paths)
-    name = request.node.callspec.id
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PDDLWarning)
-        if name in DERIVED:
-            with pytest.raises(UnsupportedFeatureError, match=r"derived predicates \(:derived\)"):
-                load_task_with_report(domain, problem, use_cache=False)
-            return
         task, _ = load_task_with_report(domain, problem, use_cache=False)
     assert task.operators and task.goal

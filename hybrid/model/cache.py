@@ -17,9 +17,10 @@ import os
 import tempfile
 from pathlib import Path
 
-from hybrid.model.task import Atom, ConditionalEffect, Operator, Parameter, SchemaInfo, Task
+from hybrid.model.task import Atom, Axiom, ConditionalEffect, Operator, Parameter, SchemaInfo, Task
 
-FORMAT = "hybrid-task-2"  # 2: operators carry their action cost (a 7th entry when not 1)
+# 2: operators carry their action cost (a 7th entry when not 1); 3: axioms and derived atoms
+FORMAT = "hybrid-task-3"
 
 
 def cache_dir() -> Path | None:
@@ -69,6 +70,8 @@ def task_to_json(task: Task) -> dict:
         ],
         "initial_state": task.initial_state,
         "goal": [list(c) for c in task.goal],
+        "axioms": [[a.atom, a.condition_true, a.condition_false, a.stratum] for a in task.axioms],
+        "derived_atoms": task.derived_atoms,
     }
 
 
@@ -105,6 +108,8 @@ def task_from_json(data: dict, source: dict | None = None) -> Task:
         initial_state=data["initial_state"],
         goal=tuple((p, n) for p, n in data["goal"]),
         source=source or {},
+        axioms=tuple(Axiom(*a) for a in data["axioms"]),
+        derived_atoms=data["derived_atoms"],
     )
 
 

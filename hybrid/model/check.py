@@ -32,7 +32,8 @@ from hybrid.errors import (
     PDDLWarning,
     UnsupportedFeatureError,
 )
-from hybrid.model.lifted import TRUE, Formula, LiftedEffect
+from hybrid.model.axioms import stratify
+from hybrid.model.lifted import TRUE, Axiom, Formula, LiftedEffect
 from hybrid.model.sexpr import BOM, Node, SList, Token, tokenize
 
 SUPPORTED_REQUIREMENTS = {
@@ -47,6 +48,7 @@ SUPPORTED_REQUIREMENTS = {
     ":conditional-effects",
     ":adl",
     ":action-costs",
+    ":derived-predicates",
 }
 UNSUPPORTED_REQUIREMENTS = {
     ":fluents": "numeric and object fluents",
@@ -55,7 +57,6 @@ UNSUPPORTED_REQUIREMENTS = {
     ":durative-actions": "durative actions",
     ":duration-inequalities": "duration inequalities",
     ":continuous-effects": "continuous effects",
-    ":derived-predicates": "derived predicates",
     ":timed-initial-literals": "timed initial literals",
     ":preferences": "preferences",
     ":constraints": "state trajectory constraints",
@@ -68,7 +69,6 @@ UNSUPPORTED_REQUIREMENTS = {
 }
 _UNSUPPORTED_SECTIONS = {
     ":durative-action": "durative actions",
-    ":derived": "derived predicates (:derived)",
     ":constraints": "state trajectory constraints",
     ":process": "PDDL+ processes",
     ":event": "PDDL+ events",
@@ -108,7 +108,7 @@ _KEYWORDS = {
 }
 _CLASSICAL = (
     "hybrid models classical planning: STRIPS with typing, negative and disjunctive "
-    "preconditions, equality, quantifiers, conditional effects and action costs"
+    "preconditions, equality, quantifiers, conditional effects, action costs and derived predicates"
 )
 
 Variables = tuple[tuple[str, str], ...]
@@ -138,6 +138,11 @@ class DomainInfo:
     functions: dict[str, tuple[str, ...]] = field(default_factory=dict)
     # action -> its cost terms, summed ((increase (total-cost) ...) effects); absent: no increase
     costs: dict[str, tuple[CostTerm, ...]] = field(default_factory=dict)
+    cost_locations: dict[str, Location] = field(default_factory=dict)  # action -> its first increase
+    # derived predicates: the axioms in the file's order, the predicates they derive, their strata
+    axioms: list[Axiom] = field(default_factory=list)
+    derived: set[str] = field(default_factory=set)
+    strata: dict[str, int] = field(default_factory=dict)
 
     def is_subtype(self, sub: str, sup: str) -> bool:
         while sub is not None:
@@ -158,6 +163,7 @@ class ProblemInfo:
     goal: Formula = TRUE
     function_values: dict[Fact, int] = field(default_factory=dict)  # (= (f a b) 5) facts of :init
     metric: bool = False  # (:metric minimize (total-cost)): the actions' costs count
+    init_location: Location | None = None  # where (:init ...) is written
 
 
 @dataclass
@@ -413,6 +419,7 @@ class DomainChecker(_Checker):
         name = self.expect_name(header.items[1], "domain name").text
         self.warn_glued_variables(tree)
         info = DomainInfo(name, self.path, (), {"object": None}, {}, {}, {})
+        info.derived = _derived_names(tree)
         sections = []
         seen: set[str] = set()
         for section in tree.items[2:]:
@@ -429,11 +436,11 @@ class DomainChecker(_Checker):
                         ":predicates, then the actions; each section once",
                     )
                 seen.add(head)
-            elif head != ":action":
+            elif head not in (":action", ":derived"):
                 raise self.syntax(
                     section,
                     f"unknown domain section '{head or '('}'",
-                    hint="expected one of :requirements :types :constants :predicates :action",
+                    hint="expected one of :requirements :types :constants :predicates :action :derived",
                 )
             sections.append(section)
         ordered = _in_grammar_order(sections, _DOMAIN_ORDER)
@@ -455,9 +462,13 @@ class DomainChecker(_Checker):
                 self.predicates(section, info)
             elif head == ":functions":
                 self.functions(section, info)
+            elif head == ":derived":
+                self.axiom(section, info)
             else:
                 self.action(section, info)
         self.derive_features(info)
+        if info.axioms:
+            info.strata = stratify(tuple(info.axioms))
         return info
 
     def requirements(self, section: SList) -> tuple[str, ...]:
@@ -666,9 +677,47 @@ class DomainChecker(_Checker):
             self.effect(effect, info, scope, None, (), {}, effects)
             if self.cost_terms is not None:
                 info.costs[name_tok.text] = tuple(self.cost_terms)
+                info.cost_locations[name_tok.text] = self.cost_location
             if self.nested_forall and type(effect) is SList:
                 self.refs.rewritten_effects.append((effect.open.offset, effect.end, name_tok.text))
         info.bodies[name_tok.text] = (pre, tuple(effects))
+
+    def axiom(self, section: SList, info: DomainInfo) -> None:
+        """``(:derived (above ?x ?y) CONDITION)``: an axiom of a derived predicate (declared in
+        :predicates; an untyped parameter takes the predicate's type there)."""
+        items = section.items
+        if len(items) != 3:
+            raise self.syntax(
+                section,
+                f"expected '(:derived (PREDICATE ?x ...) CONDITION)', found {len(items) - 1} part(s)",
+            )
+        head = self.expect_list(items[1], "the derived atom, such as (above ?x ?y)")
+        if not head.items:
+            raise self.syntax(head, "expected a predicate name in the derived atom")
+        name_tok = self.expect_name(head.items[0], "predicate name")
+        name = name_tok.text
+        if name not in info.predicates:
+            raise self.semantic(
+                name_tok,
+                f"undefined predicate '{name}' in :derived",
+                hint=_suggest(name, info.predicates, "declare it in (:predicates ...) too"),
+            )
+        expected = info.predicates[name]
+        declared = self.typed_list(head.items[1:], "parameter", True, info.types)
+        if len(declared) != len(expected):
+            raise self.semantic(
+                head, f"predicate '{name}' takes {len(expected)} argument(s), found {len(declared)}"
+            )
+        names = [tok.text for tok, _, _ in declared]
+        parameters = []
+        for (tok, type_name, type_tok), want in zip(declared, expected, strict=True):
+            if names.count(tok.text) > 1:
+                raise self.semantic(tok, f"parameter {tok.text} appears twice in the derived atom")
+            parameters.append((tok.text, want if type_tok is None else type_name))
+        info.features.add("derived-predicates")
+        scope = dict(parameters)
+        condition = self.condition(items[2], info, scope, objects=info.constants)
+        info.axioms.append(Axiom(name, tuple(parameters), condition, self.where(section)))
 
     def field_order(self, action: str, fields: list[tuple[Token, Node]]) -> None:
         """Accept an action's fields in any order, with a warning (Fast Downward and
@@ -962,6 +1011,7 @@ class DomainChecker(_Checker):
             term = (head, tuple(arg.text for arg in terms))
         if self.cost_terms is None:
             self.cost_terms = []
+            self.cost_location = self.where(node)
         self.cost_terms.append(term)
 
     def cost_number(self, tok: Token, what: str) -> int:
@@ -988,6 +1038,13 @@ class DomainChecker(_Checker):
         add: bool,
     ) -> LiftedEffect:
         _, predicate, terms = self.atom(node, info, scope, info.constants)
+        if predicate in info.derived:
+            raise self.semantic(
+                node,
+                f"an action changes the derived predicate '{predicate}'",
+                hint="derived predicates are computed from their axioms (:derived) after every "
+                "step; an action may only change the other predicates",
+            )
         if renames:
             terms = tuple(renames.get(t, t) for t in terms)
         return LiftedEffect(variables, TRUE if condition is None else condition, predicate, terms, add)
@@ -1000,6 +1057,18 @@ class DomainChecker(_Checker):
         if info.constants:
             info.features.add("constants")
         info.features.add("strips")
+
+
+def _derived_names(tree: SList) -> set[str]:
+    """The predicates the domain's :derived sections derive (read before the actions, which may
+    come first, are checked against them)."""
+    names = set()
+    for section in tree.items[2:]:
+        if type(section) is SList and section.head == ":derived" and len(section.items) > 1:
+            atom = section.items[1]
+            if type(atom) is SList and atom.items and type(atom.items[0]) is Token:
+                names.add(atom.items[0].text)
+    return names
 
 
 def _text(node: Node) -> str:
@@ -1118,6 +1187,7 @@ class ProblemChecker(_Checker):
                     objects[tok.text] = type_name
                     self.refs.objects.append(tok)
             elif head == ":init":
+                info.init_location = self.where(section)
                 for fact in section.items[1:]:
                     if type(fact) is SList and fact.head == "=" and self.domain.functions:
                         self.function_value(fact, objects, info)
@@ -1226,6 +1296,13 @@ class ProblemChecker(_Checker):
             if type(arg) is Token and arg.text.startswith("?"):
                 raise self.semantic(arg, f"variable {arg.text} in :init; facts name objects only")
         _, predicate, terms = self.helper.atom(fact, self.domain, {}, objects)
+        if predicate in self.domain.derived:
+            raise self.semantic(
+                fact,
+                f"the derived predicate '{predicate}' in :init",
+                hint="its atoms are computed from its axioms (:derived) in every state, the "
+                "initial one too; remove the fact",
+            )
         return None if negated else (predicate, terms)
 
 

@@ -11,6 +11,12 @@ too large is compiled with auxiliary atoms (see :meth:`_Grounder._compile_wide`)
 inside it becomes an atom that every operator keeps equal to the disjunction, so plans and their
 lengths are those of the original task.
 
+Axioms (derived predicates) are grounded with the actions: each is joined like an action whose one
+effect adds its derived atom (with its negative conditions relaxed away, as the delete relaxation
+does), so the reachable derived atoms and the ground rules come out of the same fixpoint. Each
+clause of a ground axiom's condition becomes one :class:`~hybrid.model.task.Axiom`, in its
+predicate's stratum; the initial state's derived atoms are evaluated at the end.
+
 Operators are found by a semi-naive, indexed join of each precondition clause with the facts
 reachable so far, repeated to the fixpoint of the delete relaxation: each round joins only with the
 facts new in the round before, and every literal after the first is looked up by its bound
@@ -29,12 +35,15 @@ from dataclasses import replace
 from operator import itemgetter
 
 from hybrid.errors import PDDLSemanticError, UnsupportedFeatureError
-from hybrid.model.lifted import LiftedProblem
-from hybrid.model.task import Atom, ConditionalEffect, Operator, Parameter, SchemaInfo, Task
+from hybrid.model.axioms import AxiomEvaluator
+from hybrid.model.lifted import TRUE as LIFTED_TRUE
+from hybrid.model.lifted import LiftedEffect, LiftedProblem, Schema
+from hybrid.model.task import Atom, Axiom, ConditionalEffect, Operator, Parameter, SchemaInfo, Task
 
 MAX_LIFTED_CLAUSES = 512  # above this, a schema's condition is grounded one binding at a time
 MAX_CLAUSES = 20_000  # above this, a ground condition is compiled with auxiliary atoms
-AUX_PREDICATE = "hybrid-aux"  # auxiliary atoms are hybrid-aux-1, hybrid-aux-2, ... (no arguments)
+AUX_PREDICATE = "hybrid-aux"
+AXIOM_SCHEMA = "hybrid-axiom"  # the axioms' stand-in schemas while grounding (never in the Task)  # auxiliary atoms are hybrid-aux-1, hybrid-aux-2, ... (no arguments)
 
 # A literal: (positive, kind, predicate_or_None, terms); kind is "atom" or "eq".
 Literal = tuple[bool, str, str | None, tuple[str, ...]]
@@ -311,12 +320,15 @@ class _Template:
 
 
 class _Grounder:
-    def __init__(self, lifted: LiftedProblem):
+    def __init__(self, lifted: LiftedProblem, n_schemas: int | None = None):
+        """``lifted.schemas[n_schemas:]`` stand for its axioms (see :func:`ground`)."""
         self.lifted = lifted
+        self.n_schemas = len(lifted.schemas) if n_schemas is None else n_schemas
+        self.derived = lifted.derived_predicates
         self.objects_of_type = lifted.objects_of_type()
         self.object_order = {name: i for i, (name, _) in enumerate(lifted.objects)}
         self.predicate_order = {name: i for i, (name, _) in enumerate(lifted.predicates)}
-        changed = {e.predicate for s in lifted.schemas for e in s.effects}
+        changed = {e.predicate for s in lifted.schemas for e in s.effects} | self.derived
         self.static = {name for name, _ in lifted.predicates if name not in changed}
         self.static_facts: dict[str, set[tuple[str, ...]]] = {p: set() for p in self.static}
         self.init_fluents: set[GroundAtom] = set()
@@ -475,8 +487,17 @@ class _Grounder:
         readers: dict[GroundAtom, list[GroundAtom]] = {}
         for aux, clauses in self.aux_definitions.items():
             for atom in {a for pos, neg in clauses for a in (*pos, *neg)}:
+                if atom[0] in self.derived:
+                    raise UnsupportedFeatureError(
+                        f"a condition too wide to write out reads the derived predicate '{atom[0]}' "
+                        "inside a disjunction under a conjunction",
+                        hint="hybrid compiles such conditions with auxiliary atoms that the actions "
+                        "keep up to date, which derived atoms are not; split the action or the axiom",
+                    )
                 readers.setdefault(atom, []).append(aux)
         for key, (_, effects) in found.items():
+            if key[0] >= self.n_schemas:
+                continue  # an axiom: its condition is evaluated in the state itself
             touched = {aux for _, atom, _ in effects for aux in readers.get(atom, ())}
             for aux in self.aux_definitions:  # creation order: inner atoms are settled first
                 if aux not in touched:
@@ -698,9 +719,18 @@ class _Grounder:
             return p, n
 
         operators = []
+        axioms = []
         names = [s.name for s in lifted.schemas]
+        strata = dict(lifted.strata)
         for s_index, args in sorted(found, key=lambda k: (k[0], tuple(object_order[a] for a in k[1]))):
             clauses, effects = found[(s_index, args)]
+            if s_index >= self.n_schemas:  # an axiom: one ground rule per clause of its condition
+                head = effects[0][1]
+                head_bit = bit_of[head]
+                for clause in _clean_clauses(masks(p, n) for p, n in clauses):
+                    if not clause[0] & head_bit:
+                        axioms.append(Axiom(index[head], clause[0], clause[1], strata[head[0]]))
+                continue
             if len(clauses) == 1:
                 clause = masks(*clauses[0])
                 if clause is None:
@@ -774,12 +804,21 @@ class _Grounder:
         for atom in self._initial_aux():
             if atom in index:
                 initial |= 1 << index[atom]
+        derived = 0
+        if self.derived:
+            for atom, i in index.items():
+                if atom[0] in self.derived:
+                    derived |= 1 << i
+        axioms = sorted(set(axioms), key=lambda a: (a.stratum, a.atom, a.condition_true, a.condition_false))
+        if derived:
+            initial = AxiomEvaluator(axioms, derived)(initial)
         # auxiliary atoms are named by their rank, so names do not depend on the order of the join
         aux_name = {atom[0]: f"{AUX_PREDICATE}-{rank + 1}" for atom, rank in aux_order.items()}
         kept_aux = sorted((rank, atom) for atom, rank in aux_order.items() if atom in index)
         predicates = lifted.predicates + tuple((aux_name[atom[0]], ()) for _, atom in kept_aux)
         schemas = tuple(
-            SchemaInfo(s.name, tuple(Parameter(n, t) for n, t in s.parameters)) for s in lifted.schemas
+            SchemaInfo(s.name, tuple(Parameter(n, t) for n, t in s.parameters))
+            for s in lifted.schemas[: self.n_schemas]
         )
         return Task(
             domain_name=lifted.domain_name,
@@ -795,6 +834,8 @@ class _Grounder:
             operators=tuple(operators),
             initial_state=initial,
             goal=goal,
+            axioms=tuple(axioms),
+            derived_atoms=derived,
         )
 
 
@@ -817,9 +858,13 @@ def _with_costs(lifted: LiftedProblem, operators: list[Operator]) -> list[Operat
                 function, terms = term
                 key = (function, tuple(binding.get(t, t) for t in terms))
                 if key not in values:
+                    written = (
+                        f" (its cost is written at {schema.cost_location})" if schema.cost_location else ""
+                    )
                     raise PDDLSemanticError(
                         f"operator {op.name} costs ({function} {' '.join(key[1])}), which :init "
-                        "gives no value",
+                        f"gives no value{written}",
+                        location=lifted.init_location,
                         hint=f"add (= ({function} {' '.join(key[1])}) N) to the problem's :init",
                     )
                 cost += values[key]
@@ -924,10 +969,26 @@ def ground(lifted: LiftedProblem) -> Task:
     The cyclic garbage collector is paused meanwhile: grounding makes many small tuples and no
     cycles, and the collector's passes over them took a third of the time.
     """
+    n_schemas = len(lifted.schemas)
+    if lifted.axioms:  # each axiom grounded as an action adding its derived atom (module docstring)
+        rules = tuple(
+            Schema(
+                f"{AXIOM_SCHEMA}-{k + 1}",
+                axiom.parameters,
+                axiom.condition,
+                (
+                    LiftedEffect(
+                        (), LIFTED_TRUE, axiom.predicate, tuple(n for n, _ in axiom.parameters), True
+                    ),
+                ),
+            )
+            for k, axiom in enumerate(lifted.axioms)
+        )
+        lifted = replace(lifted, schemas=lifted.schemas + rules)
     collecting = gc.isenabled()
     gc.disable()
     try:
-        return _Grounder(lifted).run()
+        return _Grounder(lifted, n_schemas).run()
     finally:
         if collecting:
             gc.enable()

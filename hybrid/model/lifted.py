@@ -9,12 +9,16 @@ tuples, so the grounder can walk them without knowing anything of unified-planni
 ``("eq", term, term)``, ``("forall", variables, f)``, ``("exists", variables, f)``,
 ``("true",)`` and ``("false",)``; a term is a variable ``"?x"`` or an object name, and
 ``variables`` is a tuple of ``(variable, type)`` pairs. Effects are flat: each literal carries
-the variables of every ``forall`` around it and the condition of its ``when``.
+the variables of every ``forall`` around it and the condition of its ``when``. An axiom
+(``(:derived (above ?x ?y) CONDITION)``) is a rule: its predicate holds of the parameters whenever
+the condition does (see :mod:`hybrid.model.axioms`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from hybrid.errors import Location
 
 Formula = tuple
 TRUE: Formula = ("true",)
@@ -43,6 +47,19 @@ class Schema:
     # the terms its (increase (total-cost) ...) effects add: a number, or (function, terms) whose
     # value :init gives; None when it has none (it costs 0 under a metric, 1 without, as in FD)
     cost: tuple | None = None
+    # where its first (increase (total-cost) ...) is written (for errors about its cost)
+    cost_location: Location | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class Axiom:
+    """``(:derived (predicate ?x ...) condition)``: ``predicate`` holds of the parameters in every
+    state where ``condition`` does (and, in the least fixpoint of all axioms, nowhere else)."""
+
+    predicate: str
+    parameters: tuple[tuple[str, str], ...]
+    condition: Formula
+    location: Location | None = field(default=None, compare=False)  # where the file writes it
 
 
 @dataclass(frozen=True)
@@ -63,6 +80,15 @@ class LiftedProblem:
     # functions' values from :init, ((function, objects), value) sorted
     metric: bool = False
     function_values: tuple[tuple[tuple[str, tuple[str, ...]], int], ...] = ()
+    init_location: Location | None = field(default=None, compare=False)  # the problem's (:init ...)
+    # derived predicates: their axioms in the files' order, and each derived predicate's stratum
+    # (hybrid.model.axioms.stratify: a predicate read negatively sits in a lower stratum)
+    axioms: tuple[Axiom, ...] = ()
+    strata: tuple[tuple[str, int], ...] = ()
+
+    @property
+    def derived_predicates(self) -> frozenset[str]:
+        return frozenset(name for name, _ in self.strata)
 
     def objects_of_type(self) -> dict[str, tuple[str, ...]]:
         """Every type mapped to its objects, subtypes included, in object order."""

@@ -130,7 +130,9 @@ def parse_files(domain_path: str | Path, problem_path: str | Path, *, reader: st
 def _lifted_from_checked(checked: Checked) -> LiftedProblem:
     domain, problem = checked.domain, checked.problem
     schemas = tuple(
-        Schema(name, parameters, *domain.bodies[name], domain.costs.get(name))
+        Schema(
+            name, parameters, *domain.bodies[name], domain.costs.get(name), domain.cost_locations.get(name)
+        )
         for name, parameters in domain.actions.items()
     )
     return LiftedProblem(
@@ -146,6 +148,9 @@ def _lifted_from_checked(checked: Checked) -> LiftedProblem:
         goal=problem.goal,
         metric=problem.metric,
         function_values=tuple(sorted(problem.function_values.items())),
+        init_location=problem.init_location,
+        axioms=tuple(domain.axioms),
+        strata=tuple(sorted(domain.strata.items())),
     )
 
 

@@ -4,7 +4,9 @@ A state is a Python ``int`` whose bit ``i`` says whether ``task.atoms[i]`` holds
 one or more precondition clauses (a disjunction; each clause a pair of masks: atoms that must hold,
 atoms that must not), add and delete masks, and conditional effects. Applying an operator evaluates
 every condition in the state before the step, then deletes and adds (an atom both deleted and added
-ends up true, as PDDL says). The planner (:mod:`hybrid.planning.planner`), the simulator (:mod:`hybrid.sim`),
+ends up true, as PDDL says). Derived atoms (``task.derived_atoms``) are not changed by operators:
+after every step they are computed again from the other atoms by the task's axioms
+(:meth:`Task.derive`, see :mod:`hybrid.model.axioms`); a task without axioms has none. The planner (:mod:`hybrid.planning.planner`), the simulator (:mod:`hybrid.sim`),
 the environment (:mod:`hybrid.env`) and the comparator all take this same object.
 """
 
@@ -91,6 +93,17 @@ class Operator:
 
 
 @dataclass(frozen=True, slots=True)
+class Axiom:
+    """A ground axiom: derived atom ``atom`` (an index) holds when every atom of ``condition_true``
+    holds and none of ``condition_false``; strata are evaluated in increasing ``stratum``."""
+
+    atom: int
+    condition_true: int
+    condition_false: int
+    stratum: int = 0
+
+
+@dataclass(frozen=True, slots=True)
 class Parameter:
     name: str
     type: str
@@ -126,6 +139,9 @@ class Task:
     initial_state: int
     goal: tuple[tuple[int, int], ...]
     source: dict = field(default_factory=dict, compare=False)
+    # derived predicates: the ground axioms and the mask of derived atoms (empty: none)
+    axioms: tuple[Axiom, ...] = ()
+    derived_atoms: int = 0
 
     def __post_init__(self) -> None:
         limit = 1 << len(self.atoms)
@@ -135,6 +151,11 @@ class Task:
             for pos, neg in op.preconditions:
                 if pos & neg:
                     raise ValueError(f"operator {op.name} has a contradictory precondition clause")
+            if (op.add | op.delete) & self.derived_atoms:
+                raise ValueError(f"operator {op.name} changes a derived atom")
+        for axiom in self.axioms:
+            if not self.derived_atoms >> axiom.atom & 1:
+                raise ValueError(f"an axiom derives {self.atoms[axiom.atom]}, which is not a derived atom")
 
     # -- lookups ------------------------------------------------------------------------------
     @cached_property
@@ -160,6 +181,22 @@ class Task:
         from hybrid.model.lifted import is_subtype
 
         return is_subtype(self.types, sub, sup)
+
+    # -- derived predicates -----------------------------------------------------------------------
+    @cached_property
+    def axiom_evaluator(self):
+        """The evaluator :meth:`derive` uses (it holds no reference to the task, so a cache may keep
+        it without keeping the task alive)."""
+        from hybrid.model.axioms import AxiomEvaluator
+
+        return AxiomEvaluator(self.axioms, self.derived_atoms)
+
+    def derive(self, state: int) -> int:
+        """``state`` with its derived atoms computed again from its other atoms (the axioms' least
+        fixpoint, stratum by stratum); ``state`` itself on a task without axioms."""
+        if not self.axioms and not self.derived_atoms:
+            return state
+        return self.axiom_evaluator(state)
 
     # -- action costs ---------------------------------------------------------------------------
     @cached_property
@@ -248,6 +285,11 @@ class Task:
             "schemas": len(self.schemas),
             "requirements": list(self.requirements),
             "features": list(self.features),
+            **(
+                {"derived_atoms": self.derived_atoms.bit_count(), "axioms": len(self.axioms)}
+                if self.axioms
+                else {}
+            ),
             **(
                 {}
                 if self.unit_costs

@@ -3,7 +3,10 @@
 All work on the delete relaxation of the :class:`~hybrid.model.task.Task`: one relaxed action per
 precondition clause of an operator and one per conditional effect (its condition added to the
 clause); a negative literal that something reads is an atom of its own (see :class:`RelaxedTask`). The goal becomes an artificial atom reached at cost 0 from any
-goal clause.
+goal clause. An axiom (derived predicates) is one more relaxed action of cost 0 per ground rule,
+from its condition to its derived atom, as Fast Downward's relaxation heuristics treat axioms; the
+negation of a derived atom is never an atom of its own here (it is dropped from conditions, which
+only relaxes them further), so the heuristics stay admissible.
 
 LM-cut (Helmert and Domshlak, 2009) with conditional effects: one application of an operator can
 provide several of its relaxed actions at once, so the relaxed actions of one (operator, clause)
@@ -59,6 +62,9 @@ class RelaxedTask:
                 negated |= effect.condition_false
         for _, neg in task.goal:
             negated |= neg
+        for axiom in task.axioms:
+            negated |= axiom.condition_false
+        negated &= ~task.derived_atoms  # "a derived atom is false": dropped (the module docstring)
         negated_atoms = set_bits(negated)
         self.negated = negated
         self.false_atom = {a: n + k for k, a in enumerate(negated_atoms)}  # atom -> its "is false" atom
@@ -69,7 +75,7 @@ class RelaxedTask:
         self.init_atom = size + 1
 
         def atoms(pos: int, neg: int) -> list[int]:
-            return set_bits(pos) + [false_atom[a] for a in set_bits(neg)]
+            return set_bits(pos) + [false_atom[a] for a in set_bits(neg & negated)]
 
         pre: list[list[int]] = []
         add: list[list[int]] = []
@@ -110,6 +116,12 @@ class RelaxedTask:
             add.append([self.goal_atom])
             owner.append(len(budget))
             budget.append(0)
+        for axiom in task.axioms:  # zero-cost rules, after the goal's (no operator owns them)
+            if not axiom.condition_true >> axiom.atom & 1:
+                pre.append(sorted(atoms(axiom.condition_true, axiom.condition_false)) or [self.init_atom])
+                add.append([axiom.atom])
+                owner.append(len(budget))
+                budget.append(0)
         self.pre = pre  # each list ascending (the tie rule of _hmax and _lower relies on it)
         self.add = add
         self.owner = owner

@@ -8,6 +8,11 @@ with an admissible heuristic (LM-cut by default, conditional effects included; s
 "Unsolvable" is only returned after the reachable space is exhausted (A* prunes only states with an
 infinite heuristic, which have no plan), never guessed; running out of nodes or time gives
 ``Status.LIMIT``.
+
+Derived predicates: every successor's derived atoms are evaluated by the simulator
+(:mod:`hybrid.sim`), the relevance projection and the heuristics read the axioms, and the pruning
+passes that reason about operators alone (strong stubborn sets, dominance, symmetry) are off on a
+task with axioms (:func:`prunes_with_axioms`).
 """
 
 from __future__ import annotations
@@ -97,6 +102,16 @@ class Limits:
     seconds: float | None = 300.0
 
 
+def prunes_with_axioms(task: Task, requested: bool) -> bool:
+    """Whether a pruning pass (strong stubborn sets, dominance, symmetry) runs: as ``requested``,
+    but never on a task with axioms. Each reads the operators' conditions and effects, and an
+    effect also changes, through the axioms, derived atoms that other operators and the goal read:
+    stubborn sets would miss that interference, an atom that only ever helps may feed a derived atom
+    read negatively, and an object permutation would have to map the axioms too. Off, the search
+    stays optimal, only less pruned."""
+    return requested and not task.axioms
+
+
 def _extract(parents: dict[int, tuple[int, int] | None], state: int) -> tuple[int, ...]:
     plan = []
     while (link := parents[state]) is not None:
@@ -179,6 +194,8 @@ def _projected(search, name: Callable[[Task, dict], str]):
 
     def run(task: Task, limits: Limits = Limits(), start: int | None = None, prune: bool = True, **options):
         began = time.perf_counter()
+        if start is not None:
+            start = task.derive(start)  # a given start state's derived atoms, as the axioms say
         try:
             with _alarm(limits.seconds):
                 result = _run(task, limits, start, prune, began, options)
@@ -223,7 +240,7 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
         return _uniform_cost(task, limits, start, reduce)
     began = time.perf_counter()
     sim = simulator_of(task)
-    prune = StubbornSets(task).prune if reduce else None
+    prune = StubbornSets(task).prune if prunes_with_axioms(task, reduce) else None
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
     if goal(initial):
@@ -235,6 +252,8 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
     deadline = began + limits.seconds if limits.seconds is not None else INF
     applicable_mask, successor = sim.applicable_mask, sim.successor
     keep, add, has_conditional = sim._keep, sim._add, sim._has_conditional
+    if sim.derives:  # every successor through the simulator, which evaluates the axioms
+        has_conditional = (True,) * sim.n_operators
     tables, open_bits = sim._tables, sim._all_entries & sim._operator_bits
     # one clause per operator and byte tables built (small tasks): the mask is one lookup per byte
     simple_clauses = sim.n_entries == sim.n_operators and tables is not None
@@ -317,7 +336,7 @@ def _uniform_cost(task: Task, limits: Limits, start: int | None, reduce: bool) -
     are kept only when reached more cheaply; ``reduce`` expands strong stubborn sets only."""
     began = time.perf_counter()
     sim = simulator_of(task)
-    prune = StubbornSets(task).prune if reduce else None
+    prune = StubbornSets(task).prune if prunes_with_axioms(task, reduce) else None
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
     costs = [op.cost for op in task.operators]
@@ -426,11 +445,11 @@ def _astar(
     uses_parent = getattr(h, "uses_parent", False)  # h(state, parent, operator): see IncrementalLMCut
     planner = f"astar({name})"
     sim = simulator_of(task)
-    prune = StubbornSets(task).prune if reduce else None
-    dominating = Dominance(task) if dominance else None
+    prune = StubbornSets(task).prune if prunes_with_axioms(task, reduce) else None
+    dominating = Dominance(task) if prunes_with_axioms(task, dominance) else None
     if not dominating:
         dominating = None  # no positive atoms
-    symmetries = Symmetries(task) if symmetry else None
+    symmetries = Symmetries(task) if prunes_with_axioms(task, symmetry) else None
     if not symmetries:
         symmetries = None  # no interchangeable objects
     canonical = symmetries.canonical if symmetries is not None else None

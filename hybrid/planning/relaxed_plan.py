@@ -26,7 +26,7 @@ class RelaxedPlanHeuristic:
     def __init__(self, task: Task):
         relaxed = RelaxedTask(task)
         self._relaxed = relaxed
-        operator_of = [0] * relaxed.n_actions  # relaxed action -> its operator (-1: a goal clause)
+        operator_of = [0] * relaxed.n_actions  # relaxed action -> its operator (-1: a goal clause, an axiom)
         for action in range(relaxed.n_actions):
             operator_of[action] = -1
         for operator, actions in enumerate(relaxed.operator_actions):

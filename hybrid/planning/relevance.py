@@ -7,6 +7,10 @@ relevant reads those, so removing them from any plan leaves a valid plan that re
 planning on the projection onto relevant atoms is sound and keeps optimal lengths. For the kitchen
 this removes, say, the stove's burners from making breakfast, which divides the state space by 16.
 
+With derived predicates, a relevant derived atom makes every atom its axioms read relevant (an
+operator changes it only through them), and the projection keeps the axioms of relevant derived
+atoms: a derived atom is a function of the state's other atoms, and those it depends on stay.
+
 Before it, :func:`without_implied_clauses` drops the precondition clauses that imply another clause
 of the same operator in every reachable state (near a burner implies near the stove), so that the
 atoms only those clauses read become irrelevant too.
@@ -47,6 +51,12 @@ def relevant_projection(task: Task) -> Projection:
     changed = True
     while changed:
         changed = False
+        for axiom in task.axioms:
+            if relevant >> axiom.atom & 1:
+                read = axiom.condition_true | axiom.condition_false
+                if read & ~relevant:
+                    relevant |= read
+                    changed = True
         for index, op in enumerate(task.operators):
             touches = op.add | op.delete
             read = 0
@@ -83,7 +93,14 @@ def relevant_projection(task: Task) -> Projection:
                 op.cost,
             )
         )
-    projected = replace(task, operators=tuple(operators), initial_state=task.initial_state & relevant)
+    axioms = tuple(axiom for axiom in task.axioms if relevant >> axiom.atom & 1)
+    projected = replace(
+        task,
+        operators=tuple(operators),
+        initial_state=task.initial_state & relevant,
+        axioms=axioms,
+        derived_atoms=task.derived_atoms & relevant,
+    )
     return Projection(projected, kept, relevant)
 
 
@@ -96,7 +113,7 @@ def implied_atoms(task: Task, start: int | None = None) -> list[int]:
     than the initial one, reachable or not) is held to it as the initial state is."""
     n = len(task.atoms)
     everything = (1 << n) - 1
-    deleted = 0
+    deleted = task.derived_atoms  # a derived atom may turn false after any step
     for op in task.operators:
         deleted |= op.delete
         for e in op.conditional:
@@ -113,6 +130,8 @@ def implied_atoms(task: Task, start: int | None = None) -> list[int]:
         ):
             for a in set_bits(added):
                 implied[a] &= together
+    for a in set_bits(task.derived_atoms):  # no operator adds it: nothing is known to come with it
+        implied[a] = 0
     return [mask & ~(1 << a) for a, mask in enumerate(implied)]
 
 
