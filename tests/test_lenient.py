@@ -122,3 +122,26 @@ def test_every_ipc_optimal_domain_loads(paths):
         warnings.simplefilter("ignore", PDDLWarning)
         task, _ = load_task_with_report(domain, problem, use_cache=False)
     assert task.operators and task.goal
+
+
+def test_an_undefined_cost_function_value_names_the_problems_init_and_the_increase(tmp_path):
+    domain = tmp_path / "domain.pddl"
+    problem = tmp_path / "problem.pddl"
+    domain.write_text(
+        """(define (domain roads)
+  (:requirements :strips :action-costs)
+  (:predicates (at ?x) (road ?x ?y))
+  (:functions (total-cost) - number (len ?x ?y) - number)
+  (:action go :parameters (?x ?y) :precondition (and (at ?x) (road ?x ?y))
+    :effect (and (not (at ?x)) (at ?y) (increase (total-cost) (len ?x ?y)))))"""
+    )
+    problem.write_text(
+        """(define (problem r) (:domain roads) (:objects a b c)
+  (:init (at a) (road a b) (road b c)
+     (= (len a b) 3))
+  (:goal (at c)) (:metric minimize (total-cost)))"""
+    )
+    with pytest.raises(PDDLSemanticError, match=r"costs \(len b c\), which :init gives no value") as raised:
+        load_task_with_report(domain, problem, use_cache=False)
+    assert (raised.value.location.path, raised.value.location.line) == (str(problem), 2)
+    assert f"{domain}:6:" in str(raised.value)  # where the increase asks for it
