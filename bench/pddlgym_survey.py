@@ -47,7 +47,6 @@ LOAD_SECONDS = 600  # a load (parse + ground) that takes longer is stopped and r
 # The PDDL features hybrid does not model: a domain using one must be refused as unsupported.
 UNSUPPORTED_MARKERS = {
     "probabilistic effects": re.compile(r"\(\s*probabilistic\b|:probabilistic-effects", re.I),
-    "derived predicates": re.compile(r"\(\s*:derived\b", re.I),
     "numeric fluents": re.compile(r"\(\s*:functions\b|\(\s*(increase|decrease)\b", re.I),
     "durative actions": re.compile(r"\(\s*:durative-action\b", re.I),
 }
