@@ -28,7 +28,12 @@ def cmd_view(args) -> int:
     from hybrid.view.server import ViewServer
 
     runs = tuple(Path(p) for p in (args.runs or DEFAULT_RUNS))
-    reports = tuple(Path(p) for p in (args.reports or DEFAULT_REPORTS))
+    from hybrid.domains import PACKAGE_DOMAINS
+
+    # by default also this checkout's committed reports, wherever the command runs
+    reports = tuple(
+        Path(p) for p in (args.reports or (*DEFAULT_REPORTS, PACKAGE_DOMAINS.parent / "docs/study"))
+    )
     missing = [str(p) for p in (*(args.runs or ()), *(args.reports or ())) if not Path(p).is_dir()]
     if missing:
         raise UsageError(f"no such folder: {', '.join(missing)}", hint="give folders that exist")
@@ -81,6 +86,6 @@ def add_commands(add, task_arguments) -> None:
         action="append",
         metavar="DIR",
         help="a folder of study report folders (`hybrid report --out`), or one; repeatable "
-        "(default: ./reports and ./docs/study)",
+        "(default: ./reports, ./docs/study and this checkout's docs/study)",
     )
     p.add_argument("--log", action="store_true", help="print each request on stderr")

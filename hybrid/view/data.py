@@ -68,7 +68,7 @@ def find_reports(roots: Iterable[Path]) -> dict[str, Path]:
         if not root.is_dir():
             continue
         for folder in [root, *sorted(p for p in root.iterdir() if p.is_dir())]:
-            if (folder / "report.md").is_file():
+            if (folder / "report.md").is_file() and folder.resolve() not in found.values():
                 found.setdefault(_relative_name(folder, root), folder.resolve())
     return found
 
