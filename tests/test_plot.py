@@ -222,3 +222,5 @@ def test_bad_output_options_are_refused_before_any_work(capsys, tmp_path):
     assert code == 2 and "is a .png file but --format is svg" in err
     code, _, err = _run(capsys, "plot")
     assert code == 2 and "RUNDIR, or --check" in err
+    code, _, err = _run(capsys, "plot", "--check", "check.json", "--objective", "boil-water")
+    assert code == 2 and "--objective needs its DOMAIN" in err

@@ -55,6 +55,10 @@ def cmd_plot(args) -> int:
             f"of {args.target}"
         )
     else:
+        if args.objective and args.target is None:
+            raise UsageError(
+                "--objective needs its DOMAIN", hint="hybrid plot --check CHECK.json DOMAIN --objective NAME"
+            )
         check = plot.read_check(args.check)
         task = _check_task(args, check)
         graph = plot.check_graph(task, check)
