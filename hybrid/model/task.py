@@ -301,8 +301,8 @@ class Task:
 def memory_footprint(value, seen: set[int] | None = None) -> int:
     """Bytes held by ``value`` and everything it refers to, each object counted once.
 
-    For a :class:`Task`: its fields (atoms, operators and their masks, names), not the lookups and
-    the simulator kept with it (``simulator_of(task).memory_footprint()`` gives those tables).
+    For a :class:`Task`: its fields (atoms, operators and their masks, names, axioms), not its
+    cached lookups nor its simulator (``simulator_of(task).memory_footprint()`` gives those tables).
     numpy arrays count their data. ``seen`` (object ids) lets several calls share objects.
     """
     seen = set() if seen is None else seen
