@@ -174,6 +174,32 @@ def test_a_plan_file_is_followed_and_judged_as_hybrid_compare_judges_it(server):
     assert episode["verdict"]["optimal"] is False  # the paper's sequence turns the sink knob twice
 
 
+def test_a_task_over_the_graph_limit_gets_counts_by_distance_and_a_list():
+    """The large-task paths on a small task, by lowering the limits: over ``graph_limit`` states
+    the check is counted by distance and its failures listed; over ``max_states`` the start
+    states are hybrid check's seeded sample, distances A*'s, and V* is not known."""
+    from hybrid.validate import start_states
+
+    no_graph = Catalog(graph_limit=50)
+    check = no_graph.check(**TASK, source="plan:boil-water.paper.plan")
+    assert check["graph"] is None and "120 reachable states" in check["graph_reason"]
+    assert sum(sum(layer[k] for k in ("optimal", "longer", "fails")) for layer in check["by_distance"]) == 118
+    assert [layer["distance"] for layer in check["by_distance"]] == sorted(
+        {layer["distance"] for layer in check["by_distance"]}
+    )
+    assert len(check["listed"]) == min(50, check["counts"]["longer"] + check["counts"]["fails"])
+    assert all(item["outcome"] != "optimal" for item in check["listed"])
+
+    sampled = Catalog(max_states=100)
+    view = sampled.task_view(**TASK)
+    check = sampled.check(**TASK, source="optimal")
+    expected = start_states(view.task, max_states=100)
+    assert check["sampled"] and check["states"] == len(expected.states) and check["optimal"] == 1.0
+    assert check["graph"] is None and "more than 100 reachable states" in check["graph_reason"]
+    step = sampled.step(**TASK, source="optimal", start=None, path=None)
+    assert step["v_star"] is None and step["cost_to_go"] == 7 and step["chosen"]["judged"] == "optimal"
+
+
 def test_curve_and_report(server, runs):
     curve = get(server, "curve", run=RUN)
     lines = (runs / "bw" / "metrics.jsonl").read_text().splitlines()

@@ -108,7 +108,7 @@ def parse_path(text: str | None, task: Task) -> list[int]:
 class TaskView:
     """A task and what every source shares there: its encodings, state graph, distances, values."""
 
-    def __init__(self, task: Task, max_states: int = MAX_STATES):
+    def __init__(self, task: Task, max_states: int = MAX_STATES, graph_limit: int = GRAPH_LIMIT):
         from hybrid.planning.exact import explore
         from hybrid.validate import Distances
 
@@ -124,6 +124,7 @@ class TaskView:
         except SearchLimitError:
             self.space = None
         self.max_states = max_states
+        self.graph_limit = graph_limit
         self.distances = Distances(task, self.space)  # exact, or A*'s (each state's once) beyond
         self._values: dict[tuple[str, float], Any] = {}
         self._lock = threading.Lock()
@@ -184,7 +185,7 @@ class TaskView:
             "initial_state": str(task.initial_state),
             "goal": [{"holds": task.describe(pos), "not": task.describe(neg)} for pos, neg in task.goal],
             "states": len(self.space.states) if self.space is not None else None,
-            "graph": self.space is not None and len(self.space.states) <= GRAPH_LIMIT,
+            "graph": self.space is not None and len(self.space.states) <= self.graph_limit,
             "optimal_length": self.distances.length(task.initial_state),
             "unit_costs": task.unit_costs,
         }
@@ -256,7 +257,8 @@ class Catalog:
 
     run_roots: tuple[Path, ...] = ()
     report_roots: tuple[Path, ...] = ()
-    max_states: int = MAX_STATES
+    max_states: int = MAX_STATES  # states enumerated for exact distances, values and the full check
+    graph_limit: int = GRAPH_LIMIT  # states drawn as the check's graph
     _cache: dict = field(default_factory=dict, repr=False)
     _locks: dict = field(default_factory=dict, repr=False)
     _guard: threading.Lock = field(default_factory=threading.Lock, repr=False)
@@ -334,7 +336,8 @@ class Catalog:
 
         files = resolve(domain, problem)
         return self._kept(
-            ("task", *map(str, files)), lambda: TaskView(self.load(domain, problem), self.max_states)
+            ("task", *map(str, files)),
+            lambda: TaskView(self.load(domain, problem), self.max_states, self.graph_limit),
         )
 
     def run_view(self, run_id: str) -> RunView:
@@ -351,7 +354,9 @@ class Catalog:
             raise UsageError(f"unknown source {source!r}", hint="run:ID, plan:FILE or optimal")
         if kind == "run":
             run = self.run_view(name)
-            view = self._kept(("run-task", name), lambda: TaskView(run.task, self.max_states))
+            view = self._kept(
+                ("run-task", name), lambda: TaskView(run.task, self.max_states, self.graph_limit)
+            )
             return view, run.choose, run
         view = self.task_view(domain, problem)
         if kind == "plan":
@@ -646,11 +651,11 @@ def _check(view: TaskView, choose: Callable[[int], Choice], run: RunView | None,
         layer = layers.setdefault(distance_of[state] or 0, {"optimal": 0, "longer": 0, "fails": 0})
         layer[result_here] += 1
     figures["by_distance"] = [{"distance": d, **counts} for d, counts in sorted(layers.items())]
-    if space is None or len(space.states) > GRAPH_LIMIT:
+    if space is None or len(space.states) > view.graph_limit:
         listed = [s for s in view.starts.states if outcome[s] != "optimal"][:LISTED_FAILURES]
         figures["graph"] = None
         figures["graph_reason"] = (
-            f"{task.name} has {len(space.states):,} reachable states, and the graph is drawn up to {GRAPH_LIMIT:,}"
+            f"{task.name} has {len(space.states):,} reachable states, and the graph is drawn up to {view.graph_limit:,}"
             if space is not None
             else f"{task.name} has more than {view.max_states:,} reachable states: the check runs on a seeded "
             f"sample of {len(view.starts.states):,} start states"
