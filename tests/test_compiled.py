@@ -30,7 +30,7 @@ pytest.importorskip("numba", reason="the compiled core needs numba (the 'learn' 
 from hybrid.planning import compiled
 
 ROOT = Path(__file__).resolve().parent.parent
-REFERENCE = {"reduce": False, "dominance": False, "symmetry": False}  # the Python A*'s plain form
+REFERENCE = {"dominance": False, "symmetry": False}  # the Python A* without what is not compiled
 HEURISTICS = ("blind", "hmax", "lmcut-plain", "lmcut")
 
 
@@ -54,9 +54,9 @@ def _replays(task, result) -> None:
     assert result.cost == task.plan_cost(result.plan)
 
 
-def _same_search(task, heuristic: str, prune: bool, limits: Limits = Limits()) -> None:
-    python = astar(task, limits, heuristic=heuristic, prune=prune, **REFERENCE)
-    fast = compiled.astar(task, limits, heuristic=heuristic, prune=prune)
+def _same_search(task, heuristic: str, prune: bool, limits: Limits = Limits(), reduce: bool = True) -> None:
+    python = astar(task, limits, heuristic=heuristic, prune=prune, reduce=reduce, **REFERENCE)
+    fast = compiled.astar(task, limits, heuristic=heuristic, prune=prune, reduce=reduce)
     assert fast.stats["core"] == "compiled"
     assert fast.status is python.status, (python, fast)
     assert fast.planner == python.planner
@@ -69,9 +69,14 @@ def _same_search(task, heuristic: str, prune: bool, limits: Limits = Limits()) -
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 2**32 - 1), heuristic=st.sampled_from(HEURISTICS), prune=st.booleans())
-def test_compiled_astar_equals_the_python_astar_on_random_tasks(seed, heuristic, prune):
-    _same_search(_random(seed), heuristic, prune)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    heuristic=st.sampled_from(HEURISTICS),
+    prune=st.booleans(),
+    reduce=st.booleans(),
+)
+def test_compiled_astar_equals_the_python_astar_on_random_tasks(seed, heuristic, prune, reduce):
+    _same_search(_random(seed), heuristic, prune, reduce=reduce)
 
 
 @settings(max_examples=40, deadline=None)
@@ -95,14 +100,14 @@ def _domain_problems():
 def test_compiled_astar_equals_the_python_astar_on_the_domains(domain, problem):
     task = load_task(domain, problem)
     limits = Limits(nodes=3000, seconds=60)
-    for heuristic in ("lmcut", "lmcut-plain"):
-        _same_search(task, heuristic, prune=True, limits=limits)
+    for heuristic, reduce in (("lmcut", True), ("lmcut-plain", False)):
+        _same_search(task, heuristic, prune=True, limits=limits, reduce=reduce)
 
 
 def test_the_incremental_lmcut_gives_the_python_values_along_a_search():
     task = load_task(ROOT / "domains/kitchen/domain.pddl", ROOT / "domains/kitchen/problems/make-ramen.pddl")
-    python = astar(task, heuristic="lmcut", **REFERENCE)
-    fast = compiled.astar(task, heuristic="lmcut")
+    python = astar(task, heuristic="lmcut", reduce=False, **REFERENCE)
+    fast = compiled.astar(task, heuristic="lmcut", reduce=False)
     assert (fast.plan, fast.expanded, fast.stats["evaluations"]) == (
         python.plan,
         python.expanded,

@@ -257,8 +257,28 @@ def _grown(array: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
-def compiled_astar(task: Task, limits, heuristic: str | None = None, start: int | None = None):
-    """A* with the compiled core on ``task`` (see the module docstring); a PlanResult."""
+def stubborn_tables(task: Task) -> tuple | None:
+    """StubbornSets' interference, adders and deleters as operator bitsets (rows of words), or None
+    above PRECOMPUTE_OPERATORS operators (the Python search computes those masks when asked; the
+    compiled one then expands every applicable operator)."""
+    from hybrid.planning.pruning import PRECOMPUTE_OPERATORS, StubbornSets
+
+    if len(task.operators) > PRECOMPUTE_OPERATORS:
+        return None
+    sets = StubbornSets(task)
+    width = _operator_words(task)
+    return (_rows(list(sets.interferes), width), _rows(sets.adders, width), _rows(sets.deleters, width))
+
+
+def _operator_words(task: Task) -> int:
+    return max(1, (len(task.operators) + 63) // 64)
+
+
+def compiled_astar(
+    task: Task, limits, heuristic: str | None = None, start: int | None = None, reduce: bool = True
+):
+    """A* with the compiled core on ``task`` (see the module docstring); a PlanResult. ``reduce``:
+    expand strong stubborn sets only, as the Python A*'s ``reduce``."""
     from hybrid.planning.planner import PlanResult, Status
 
     began = time.perf_counter()
@@ -272,6 +292,12 @@ def compiled_astar(task: Task, limits, heuristic: str | None = None, start: int 
         )
     planner = f"astar({name})"
     search = CompiledSearch(task)
+    tables = stubborn_tables(task) if reduce else None
+    width = _operator_words(task)
+    if tables is None:
+        tables = tuple(np.zeros((1, width), dtype=np.uint64) for _ in range(3))
+    stubborn_scratch = tuple(np.zeros(width, dtype=np.uint64) for _ in range(4))
+    reducing = reduce and len(tables[0]) == len(task.operators) and len(task.operators) > 0
     search_kernel, rehash = search.kernels.search, search.kernels.rehash
     n_ops = len(task.operators)
     w = search.arrays.n_words
@@ -309,7 +335,7 @@ def compiled_astar(task: Task, limits, heuristic: str | None = None, start: int 
             int(counters[_N_STATES]),
             time.perf_counter() - began,
             message,
-            {"evaluations": int(counters[_EVALUATIONS]), "core": "compiled"},
+            {"evaluations": int(counters[_EVALUATIONS]), "core": "compiled", "stubborn_sets": reducing},
         )
 
     while True:
@@ -332,6 +358,9 @@ def compiled_astar(task: Task, limits, heuristic: str | None = None, start: int 
             search.arrays.cheapest,
             search.scratch,
             landmarks,
+            reducing,
+            tables,
+            stubborn_scratch,
         )
         if time.perf_counter() - chunk_began < 0.1:
             chunk = min(chunk * 2, CHUNK_EXPANSIONS * 16)
@@ -370,8 +399,10 @@ def compiled_astar(task: Task, limits, heuristic: str | None = None, start: int 
                 heap = tuple(_grown(part, 2 * len(part) + n_ops) for part in heap)
 
 
-def _astar_core(task: Task, limits, start: int | None = None, heuristic: str | None = None):
-    return compiled_astar(task, limits, heuristic, start)
+def _astar_core(
+    task: Task, limits, start: int | None = None, heuristic: str | None = None, reduce: bool = True
+):
+    return compiled_astar(task, limits, heuristic, start, reduce)
 
 
 def _make_astar():
@@ -385,15 +416,21 @@ def _make_astar():
 
 
 def astar(
-    task: Task, limits=None, heuristic: str | None = None, start: int | None = None, prune: bool = True
+    task: Task,
+    limits=None,
+    heuristic: str | None = None,
+    start: int | None = None,
+    prune: bool = True,
+    reduce: bool = True,
 ):
     """A* with the compiled core (see the module docstring), after the relevance projection as the
     Python A* does; ``heuristic`` one of blind, hmax, lmcut (incremental, the default) and
-    lmcut-plain (from scratch in every state), as the Python A* names them."""
+    lmcut-plain (from scratch in every state), as the Python A* names them; ``reduce``: strong
+    stubborn sets, as the Python A*'s."""
     from hybrid.planning.planner import Limits
 
     options = {"heuristic": heuristic} if heuristic else {}
-    return _projected_astar()(task, limits or Limits(), start=start, prune=prune, **options)
+    return _projected_astar()(task, limits or Limits(), start=start, prune=prune, reduce=reduce, **options)
 
 
 @lru_cache(maxsize=1)
@@ -401,7 +438,7 @@ def _projected_astar():
     return _make_astar()
 
 
-PYTHON_ONLY_OPTIONS = ("reduce", "dominance", "symmetry")  # the Python A*'s reductions
+PYTHON_ONLY_OPTIONS = ("dominance", "symmetry")  # the Python A*'s reductions the core lacks
 
 
 def run_astar(task: Task, limits=None, compiled: bool = True, **options):
@@ -451,5 +488,5 @@ def warm_up() -> float:
         goal=((2, 0),),
     )
     for name in HEURISTIC_KINDS:
-        compiled_astar(tiny, Limits(seconds=None), name)
+        compiled_astar(tiny, Limits(seconds=None), name, reduce=name == "lmcut")
     return time.perf_counter() - began

@@ -534,9 +534,143 @@ def evaluate(kind, state, model, relaxed, cheapest, cost, chosen, pre_max, scrat
     return lmcut(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
 
 
+# -- strong stubborn sets (StubbornSets.prune), over operator bitsets of ``OW`` words ------------------
+
+
+@jit
+def popcount(x):
+    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return (x * np.uint64(0x0101010101010101)) >> np.uint64(56)
+
+
+@jit
+def enablers(clause_first, clause_end, pos, neg, state, stubborn, adders, deleters, out, local):
+    """StubbornSets._enablers: for every clause, the achievers of its unsatisfied literal that add
+    the fewest operators not yet in the set, then the fewest achievers, into ``out`` (zeroed here)."""
+    n = out.shape[0]
+    out[:] = 0
+    local[:] = stubborn
+    for c in range(clause_first, clause_end):
+        best_table = -1
+        best_atom = -1
+        best_new = np.uint64(0)
+        best_all = np.uint64(0)
+        for side in range(2):
+            if best_table >= 0 and best_new == 0:
+                break
+            table = adders if side == 0 else deleters
+            done = False
+            for word in range(state.shape[0]):
+                bits = pos[c, word] & ~state[word] if side == 0 else neg[c, word] & state[word]
+                position = 0
+                while bits:
+                    if bits & one:
+                        atom = word * 64 + position
+                        new = np.uint64(0)
+                        every = np.uint64(0)
+                        for k in range(n):
+                            new += popcount(table[atom, k] & ~local[k])
+                            every += popcount(table[atom, k])
+                        if best_table < 0 or new < best_new or (new == best_new and every < best_all):
+                            best_table, best_atom, best_new, best_all = side, atom, new, every
+                            if new == 0:
+                                done = True
+                                break
+                    bits >>= one
+                    position += 1
+                if done:
+                    break
+        if best_table >= 0:
+            table = adders if best_table == 0 else deleters
+            for k in range(n):
+                out[k] |= table[best_atom, k]
+                local[k] |= table[best_atom, k]
+
+
+@jit
+def prune(state, applicable, model, stubborn_tables, scratch):
+    """StubbornSets.prune: ``applicable`` (operator bitset) cut down to a strong stubborn set's."""
+    clause_start, clause_pos, clause_neg, goal_pos, goal_neg = (
+        model[0],
+        model[1],
+        model[2],
+        model[11],
+        model[12],
+    )
+    interferes, adders, deleters = stubborn_tables
+    stubborn, todo, new, local = scratch
+    n = applicable.shape[0]
+    count = 0
+    for k in range(n):
+        count += popcount(applicable[k])
+    if count <= 1:
+        return
+    stubborn[:] = 0
+    enablers(0, goal_pos.shape[0], goal_pos, goal_neg, state, stubborn, adders, deleters, new, local)
+    stubborn[:] = new
+    todo[:] = new
+    while True:
+        o = -1
+        for k in range(n):
+            if todo[k]:
+                bits = todo[k]
+                position = 0
+                while not (bits & one):
+                    bits >>= one
+                    position += 1
+                o = k * 64 + position
+                todo[k] &= ~(one << np.uint64(position))
+                break
+        if o < 0:
+            break
+        word, bit = o >> 6, one << np.uint64(o & 63)
+        if applicable[word] & bit:
+            for k in range(n):
+                new[k] = interferes[o, k]
+        else:
+            enablers(
+                clause_start[o],
+                clause_start[o + 1],
+                clause_pos,
+                clause_neg,
+                state,
+                stubborn,
+                adders,
+                deleters,
+                new,
+                local,
+            )
+        everything = True
+        for k in range(n):
+            new[k] &= ~stubborn[k]
+            stubborn[k] |= new[k]
+            todo[k] |= new[k]
+            if applicable[k] & ~stubborn[k]:
+                everything = False
+        if everything:
+            break  # every applicable operator is in: no reduction possible
+    for k in range(n):
+        applicable[k] &= stubborn[k]
+
+
 @jit
 def search(
-    model, relaxed, store, heap, counters, budget_expansions, node_limit, kind, cheapest, scratch, landmarks
+    model,
+    relaxed,
+    store,
+    heap,
+    counters,
+    budget_expansions,
+    node_limit,
+    kind,
+    cheapest,
+    scratch,
+    landmarks,
+    reduce,
+    stubborn_tables,
+    stubborn_scratch,
 ):
     """Run A* for at most ``budget_expansions`` expansions; says why it stopped (the outcome codes).
 
@@ -560,6 +694,7 @@ def search(
     n_words = pool.shape[1]
     add_now = np.empty(n_words, dtype=np.uint64)
     delete_now = np.empty(n_words, dtype=np.uint64)
+    applicable_ops = np.zeros(max(1, (n_ops + 63) // 64), dtype=np.uint64)
     n_states = counters[_N_STATES]
     size = counters[_HEAP_SIZE]
     counter = counters[_COUNTER]
@@ -636,13 +771,16 @@ def search(
             break
         child_key = max(key, g + estimate)
         current = pool[state]
+        applicable_ops[:] = 0
         for op in range(n_ops):
-            applicable = False
             for c in range(clause_start[op], clause_start[op + 1]):
                 if holds(current, clause_pos, clause_neg, c):
-                    applicable = True
+                    applicable_ops[op >> 6] |= one << np.uint64(op & 63)
                     break
-            if not applicable:
+        if reduce:
+            prune(current, applicable_ops, model, stubborn_tables, stubborn_scratch)
+        for op in range(n_ops):
+            if not (applicable_ops[op >> 6] >> np.uint64(op & 63)) & one:
                 continue
             for k in range(n_words):
                 add_now[k] = add[op, k]
