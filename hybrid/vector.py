@@ -24,6 +24,8 @@ Conventions (gymnasium 1.x):
   generators are :attr:`np_random` (one per copy, as SyncVectorEnv's); the dynamics are deterministic.
 * ``reset(options={"state": ...})`` starts every copy, or each copy (a sequence of int bitmasks,
   None for the initial state), at a given state; with ``"reset_mask"`` only the masked copies reset.
+  With derived predicates a given state's derived atoms are evaluated first, every successor's by
+  the batch simulator, and ``derived_atoms`` marks those observation bits (HybridEnv's).
 * ``info`` holds arrays, one row per copy: ``action_mask`` (a tuple, one ``(N, size)`` int8 array per
   group), ``operator_mask`` (``(N, operators)`` int8), ``operator`` (the ground operator applied,
   -1 for none), ``invalid_action`` (HybridEnv's codes, :data:`hybrid.env.INVALID_ACTIONS`: 0 valid, 1 not
@@ -154,6 +156,7 @@ class HybridVectorEnv(VectorEnv):
         self.n_operators = len(task.operators)
         self.n_words = self.simulator.n_words
         self.single_observation_space = self.single_env.observation_space
+        self.derived_atoms = self.single_env.derived_atoms  # observation bits the axioms compute
         self.single_action_space = self.single_env.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -403,7 +406,7 @@ class HybridVectorEnv(VectorEnv):
             s = int(s)
             if s < 0 or s >= 1 << self.n_atoms:
                 raise UsageError(f"options['state'][{i}] is not a state of {self.task.name}")
-            ints.append(s)
+            ints.append(self.tasks[self.task_of[i]].derive(s))  # its derived atoms (no-op without)
         return pack_states(ints, self.n_words)
 
     def _reset_rows(self, mask: np.ndarray, starts: np.ndarray) -> None:

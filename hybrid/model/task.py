@@ -151,8 +151,10 @@ class Task:
             for pos, neg in op.preconditions:
                 if pos & neg:
                     raise ValueError(f"operator {op.name} has a contradictory precondition clause")
-            if (op.add | op.delete) & self.derived_atoms:
-                raise ValueError(f"operator {op.name} changes a derived atom")
+        if self.derived_atoms:
+            for op in self.operators:
+                if (op.add | op.delete) & self.derived_atoms:
+                    raise ValueError(f"operator {op.name} changes a derived atom")
         for axiom in self.axioms:
             if not self.derived_atoms >> axiom.atom & 1:
                 raise ValueError(f"an axiom derives {self.atoms[axiom.atom]}, which is not a derived atom")
