@@ -148,3 +148,5 @@ def test_the_time_limit_holds(tmp_path):
     result = compiled.astar(task, Limits(seconds=0.5))
     assert result.status is Status.LIMIT and result.seconds < 2.5
     assert "limit" in result.message
+    by_name = plan(task, "astar", Limits(seconds=0.5))
+    assert by_name.status is Status.LIMIT and by_name.stats["core"] == "compiled"

@@ -458,7 +458,13 @@ def run_astar(task: Task, limits=None, compiled: bool = True, **options):
         )
         if reason is None:
             warm_up()  # compiling, or loading numba's cache, is not the search's time
-            return astar(task, limits, **options)
+            result = astar(task, limits, **options)
+            # a search the alarm stopped inside a chunk has no figures of its own yet
+            return (
+                result
+                if "core" in result.stats
+                else replace(result, stats={**result.stats, "core": "compiled"})
+            )
     result = python_astar(task, limits, **options)
     stats = {**result.stats, "core": "python", **({"core_note": reason} if reason else {})}
     return replace(result, stats=stats)
