@@ -321,6 +321,15 @@ def draw_values(ax, curves: RunCurves) -> None:
             ax.set_xticklabels([f"S{i}" for i in range(n)], fontsize=7)
         ax.set_xlabel("state along the optimal plan, and the step taken from it", fontsize=8)
         ax.legend(fontsize=7, loc="best")
+        if not values:
+            ax.text(
+                0.5,
+                0.5,
+                "no estimates yet: a test episode logs them",
+                transform=ax.transAxes,
+                ha="center",
+                fontsize=8,
+            )
     else:
         ax.text(0.5, 0.5, "no values logged", transform=ax.transAxes, ha="center", fontsize=8)
     ax.set_ylabel("V")

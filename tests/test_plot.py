@@ -224,3 +224,19 @@ def test_bad_output_options_are_refused_before_any_work(capsys, tmp_path):
     assert code == 2 and "RUNDIR, or --check" in err
     code, _, err = _run(capsys, "plot", "--check", "check.json", "--objective", "boil-water")
     assert code == 2 and "--objective needs its DOMAIN" in err
+
+
+def test_a_run_without_test_episodes_yet_is_drawn(run_folder, capsys, tmp_path):
+    """A run stopped before its first test episode: the curve alone, no estimates."""
+    early = tmp_path / "early"
+    early.mkdir()
+    (early / "config.json").write_text((run_folder / "config.json").read_text())
+    train = [line for line in (run_folder / "metrics.jsonl").read_text().splitlines() if '"train"' in line]
+    (early / "metrics.jsonl").write_text("\n".join(train[:3]) + "\n")
+    curves = read_run(early)
+    assert len(curves.train) == 3 and curves.test == [] and curves.last_values is None
+    code, out, err = _run(capsys, "plot", str(early), "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["run"]["test_episodes"] == 0 and data["run"]["last_test"] is None
+    assert (early / "curves.png").read_bytes()[:8] == PNG
