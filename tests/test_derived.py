@@ -559,3 +559,12 @@ def test_the_vector_environment_steps_and_resets_with_the_axioms(case):
             break  # the copies reset themselves: stop comparing
         expected = after
         assert unpack_states(env._states) == expected
+
+
+def test_the_environment_passes_gymnasiums_checker_on_a_task_with_axioms(case):
+    from gymnasium.utils.env_checker import check_env
+
+    _, _, task = case
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(HybridEnv(task), skip_render_check=True)
