@@ -500,8 +500,13 @@ def _ipc_cases(first: int) -> list:
         ]
     cases = []
     for name in ("optical-telegraphs", "philosophers", "psr-middle", "psr-large"):
-        for problem in sorted((IPC_OPT / name).glob("p*.pddl"))[:first]:
-            cases.append(pytest.param((IPC_OPT / name / "domain.pddl", problem), id=f"{name}-{problem.stem}"))
+        for number, problem in enumerate(sorted((IPC_OPT / name).glob("p*.pddl"))[:first]):
+            marks = [pytest.mark.slow] if number >= 2 else []  # the larger ones load in 1-4 s each
+            cases.append(
+                pytest.param(
+                    (IPC_OPT / name / "domain.pddl", problem), id=f"{name}-{problem.stem}", marks=marks
+                )
+            )
     return cases
 
 
