@@ -160,7 +160,7 @@ def test_hybrid_check_problems_json(blocks, trained, tmp_path, capsys):
     plans = tmp_path / "plans"
     code = main(["check", str(trained), "--problems", str(blocks / "test6"), "--json", "--plans", str(plans)])
     data = json.loads(capsys.readouterr().out)
-    assert set(data) == {"problems", "coverage", "mean_length_ratio"}
+    assert set(data) == {"problems", "coverage", "mean_length_ratio", "mean_satisficing_ratio"}
     rows = data["problems"]
     assert len(rows) == 5
     assert {"problem", "solved", "length", "optimal_length", "plan_file"} <= set(rows[0])
@@ -177,6 +177,7 @@ def test_hybrid_check_problems_json(blocks, trained, tmp_path, capsys):
         assert task.goal_reached(execute(task, [s.operator for s in steps])[-1])
     ratios = [r["length"] / r["optimal_length"] for r in rows if r["solved"] and r["optimal_length"]]
     assert data["mean_length_ratio"] == pytest.approx(sum(ratios) / len(ratios))
+    assert data["mean_satisficing_ratio"] is None  # every optimum known
 
 
 def test_the_commands_refuse_bad_input(blocks, trained, capsys):

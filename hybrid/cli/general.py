@@ -39,6 +39,12 @@ def add_train_arguments(p) -> None:
         help="with --policy relational: stop after this many CPU seconds (default: none)",
     )
     p.add_argument(
+        "--batch-size",
+        type=int,
+        dest="batch_size",
+        help="labelled states per step with --policy relational (default 32), transitions per update with DQN",
+    )
+    p.add_argument(
         "--curriculum",
         action="store_true",
         default=None,
@@ -111,6 +117,7 @@ def train_command(args) -> int:
             ("layers", args.layers),
             ("width", args.width),
             ("learning_rate", args.learning_rate),
+            ("batch_size", args.batch_size),
             ("curriculum", args.curriculum),
         )
         if value is not None
@@ -189,9 +196,10 @@ def check_command(args) -> int:
                 else ""
             )
             print(f"{row['problem']}: {outcome}; {reference}{shares}")
-        ratio = result["mean_length_ratio"]
+        ratio, satisficing = result["mean_length_ratio"], result["mean_satisficing_ratio"]
         print(
             f"coverage {result['coverage']:.1%} of {len(result['problems'])}"
-            + (f"; length {ratio:.3f}x the reference on average" if ratio is not None else "")
+            + (f"; length {ratio:.3f}x the optimum on average" if ratio is not None else "")
+            + (f"; {satisficing:.3f}x Fast Downward's satisficing plan" if satisficing is not None else "")
         )
     return 0 if result["coverage"] == 1.0 else POLICY_CHECK_FAILED

@@ -7,8 +7,8 @@ per object, whichever is larger), its length, and the optimal length from hybrid
 within ``optimal_limit_s`` (else null, and Fast Downward's satisficing search, lazy greedy with h_FF
 and preferred operators, gives the best known length beside it within ``satisficing_limit_s``).
 ``coverage`` is the share of problems solved; ``mean_length_ratio`` the mean of length / optimal
-length over the solved problems (length / the satisficing length where the optimum is unknown;
-null when no solved problem has either). With ``plans_dir`` every solved problem's plan is written
+length over the solved problems whose optimum is known (null when none is), and
+``mean_satisficing_ratio`` that of length / the satisficing length over the others. With ``plans_dir`` every solved problem's plan is written
 there as an IPC plan file, ``<problem stem>.plan``. With ``policy_check`` N > 0, a problem whose
 state space has at most ``POLICY_CHECK_STATES`` states also gets the policy check's shares
 (``policy_check``: from N start states drawn from that space, seeded, how many the greedy policy
@@ -121,13 +121,15 @@ def evaluate(
                 else None,
             }
         )
-    ratios = []
-    for row in rows:
-        reference = row["optimal_length"] if row["optimal_length"] is not None else row["satisficing_length"]
-        if row["solved"] and reference:
-            ratios.append(row["length"] / reference)
+    optimal = [r["length"] / r["optimal_length"] for r in rows if r["solved"] and r["optimal_length"]]
+    satisficing = [
+        r["length"] / r["satisficing_length"]
+        for r in rows
+        if r["solved"] and r["optimal_length"] is None and r["satisficing_length"]
+    ]
     return {
         "problems": rows,
         "coverage": sum(row["solved"] for row in rows) / len(rows),
-        "mean_length_ratio": sum(ratios) / len(ratios) if ratios else None,
+        "mean_length_ratio": sum(optimal) / len(optimal) if optimal else None,
+        "mean_satisficing_ratio": sum(satisficing) / len(satisficing) if satisficing else None,
     }
