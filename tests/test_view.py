@@ -26,14 +26,14 @@ RUN = "runs/bw"
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> Path:
-    """A tiny trained run of boil-water-paper (400 iterations, the paper's options otherwise)."""
+    """A tiny trained run of boil-water-paper (300 iterations, the paper's options otherwise)."""
     from hybrid.domains import resolve
     from hybrid.learn import TrainConfig, train
     from hybrid.model import load_task
 
     root = tmp_path_factory.mktemp("view") / "runs"
     task = load_task(*resolve("kitchen", "boil-water-paper"))
-    train(task, TrainConfig(iterations=400, stop="none", demonstrations=3, seed=0), out=root / "bw")
+    train(task, TrainConfig(iterations=300, stop="none", demonstrations=3, seed=0), out=root / "bw")
     return root
 
 
@@ -190,11 +190,11 @@ def test_a_task_over_the_graph_limit_gets_counts_by_distance_and_a_list():
     assert len(check["listed"]) == min(50, check["counts"]["longer"] + check["counts"]["fails"])
     assert all(item["outcome"] != "optimal" for item in check["listed"])
 
-    sampled = Catalog(max_states=100)
+    sampled = Catalog(max_states=100, sample=30)
     view = sampled.task_view(**TASK)
     check = sampled.check(**TASK, source="optimal")
-    expected = start_states(view.task, max_states=100)
-    assert check["sampled"] and check["states"] == len(expected.states) and check["optimal"] == 1.0
+    expected = start_states(view.task, max_states=100, sample=30)
+    assert check["sampled"] and check["states"] == len(expected.states) == 30 and check["optimal"] == 1.0
     assert check["graph"] is None and "more than 100 reachable states" in check["graph_reason"]
     step = sampled.step(**TASK, source="optimal", start=None, path=None)
     assert step["v_star"] is None and step["cost_to_go"] == 7 and step["chosen"]["judged"] == "optimal"

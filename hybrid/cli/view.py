@@ -20,6 +20,8 @@ DEFAULT_REPORTS = ("reports", "docs/study")
 
 
 def cmd_view(args) -> int:
+    if args.check_sample < 1:
+        raise UsageError(f"--check-sample must be at least 1, got {args.check_sample}")
     if args.port is not None and not 0 <= args.port <= 65535:
         raise UsageError(
             f"--port must be between 0 and 65535, got {args.port}", hint="leave it out for a free port"
@@ -37,7 +39,7 @@ def cmd_view(args) -> int:
     missing = [str(p) for p in (*(args.runs or ()), *(args.reports or ())) if not Path(p).is_dir()]
     if missing:
         raise UsageError(f"no such folder: {', '.join(missing)}", hint="give folders that exist")
-    catalog = Catalog(runs, reports)
+    catalog = Catalog(runs, reports, sample=args.check_sample)
     server = ViewServer(catalog, port=args.port or 0, log=args.log)
     signal.signal(signal.SIGTERM, _stop)  # `kill` ends it as quietly as Ctrl-C
     if args.json:
@@ -87,5 +89,13 @@ def add_commands(add, task_arguments) -> None:
         metavar="DIR",
         help="a folder of study report folders (`hybrid report --out`), or one; repeatable "
         "(default: ./reports, ./docs/study and this checkout's docs/study)",
+    )
+    p.add_argument(
+        "--check-sample",
+        type=int,
+        default=1_000,
+        dest="check_sample",
+        metavar="N",
+        help="on a task too large to enumerate, the policy check's seeded sample of start states (default 1,000)",
     )
     p.add_argument("--log", action="store_true", help="print each request on stderr")

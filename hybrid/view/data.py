@@ -40,6 +40,7 @@ from hybrid.model.encode import ActionGroups, TensorView, state_to_vector
 from hybrid.model.task import Task
 
 SOURCE_KINDS = ("run", "plan", "optimal")
+SAMPLE = 1_000  # start states checked beyond max_states (hybrid check's default)
 GRAPH_LIMIT = 1_500  # states drawn as a graph; larger tasks get the counts by distance
 MAX_STATES = 20_000  # states enumerated for exact distances and values (as the policy check's)
 MAX_STEPS = 500  # an episode's cap (the environment's)
@@ -108,7 +109,9 @@ def parse_path(text: str | None, task: Task) -> list[int]:
 class TaskView:
     """A task and what every source shares there: its encodings, state graph, distances, values."""
 
-    def __init__(self, task: Task, max_states: int = MAX_STATES, graph_limit: int = GRAPH_LIMIT):
+    def __init__(
+        self, task: Task, max_states: int = MAX_STATES, graph_limit: int = GRAPH_LIMIT, sample: int = SAMPLE
+    ):
         from hybrid.planning.exact import explore
         from hybrid.validate import Distances
 
@@ -125,6 +128,7 @@ class TaskView:
             self.space = None
         self.max_states = max_states
         self.graph_limit = graph_limit
+        self.sample = sample
         self.distances = Distances(task, self.space)  # exact, or A*'s (each state's once) beyond
         self._values: dict[tuple[str, float], Any] = {}
         self._lock = threading.Lock()
@@ -134,7 +138,7 @@ class TaskView:
         """The policy check's start states (every reachable one, or hybrid check's seeded sample)."""
         from hybrid.validate import start_states
 
-        return start_states(self.task, max_states=self.max_states)
+        return start_states(self.task, max_states=self.max_states, sample=self.sample)
 
     def values(self, reward: str, gamma: float):
         """Exact optimal returns under this reward (None where the task is too large)."""
@@ -259,6 +263,7 @@ class Catalog:
     report_roots: tuple[Path, ...] = ()
     max_states: int = MAX_STATES  # states enumerated for exact distances, values and the full check
     graph_limit: int = GRAPH_LIMIT  # states drawn as the check's graph
+    sample: int = SAMPLE  # start states of the check beyond max_states (a seeded sample)
     _cache: dict = field(default_factory=dict, repr=False)
     _locks: dict = field(default_factory=dict, repr=False)
     _guard: threading.Lock = field(default_factory=threading.Lock, repr=False)
@@ -337,7 +342,7 @@ class Catalog:
         files = resolve(domain, problem)
         return self._kept(
             ("task", *map(str, files)),
-            lambda: TaskView(self.load(domain, problem), self.max_states, self.graph_limit),
+            lambda: TaskView(self.load(domain, problem), self.max_states, self.graph_limit, self.sample),
         )
 
     def run_view(self, run_id: str) -> RunView:
