@@ -51,6 +51,7 @@ def test_the_tutorials_are_there():
 @pytest.mark.parametrize("path", _params())
 def test_notebook_runs(path: Path, kernel_dirs: Path, monkeypatch):
     nbclient = pytest.importorskip("nbclient", reason="the dev extra's nbclient runs the notebooks")
+    pytest.importorskip("ipykernel", reason="the dev extra's ipykernel is the notebooks' kernel")
     import nbformat
     from jupyter_client.kernelspec import KernelSpecManager
     from jupyter_client.manager import KernelManager
