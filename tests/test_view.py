@@ -229,6 +229,25 @@ def test_bad_requests_say_what_is_wrong(server, path, says):
     assert status == 400 and says in answer["message"]
 
 
+def test_a_request_for_another_host_name_is_refused(server):
+    """A page elsewhere that reaches the port under a name of its own (DNS rebinding) gets nothing."""
+    request = urllib.request.Request(
+        f"{server.url}api/listing", headers={"Host": f"evil.example:{server.port}"}
+    )
+    with pytest.raises(urllib.error.HTTPError) as caught:
+        urllib.request.urlopen(request, timeout=30)
+    assert caught.value.code == 403
+
+
+def test_a_run_trained_while_the_server_runs_is_offered(server, runs):
+    shutil.copytree(runs / "bw", runs / "later")
+    try:
+        assert [r["id"] for r in get(server, "listing")["runs"]] == [RUN, "runs/later"]
+        assert get(server, "step", **TASK, source="run:runs/later")["q_groups"] is not None
+    finally:
+        shutil.rmtree(runs / "later")
+
+
 # -- the command ------------------------------------------------------------------------------------
 def _interruptible() -> None:
     # Ctrl-C as a terminal sends it: a shell's background job (as CI may be) inherits SIGINT ignored

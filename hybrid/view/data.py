@@ -278,11 +278,12 @@ class Catalog:
                 self._cache[key] = make()
             return self._cache[key]
 
-    @cached_property
+    @property
     def runs(self) -> dict[str, Path]:
+        """The run folders now (looked for at each ask: a run trained while the page is open shows)."""
         return find_runs(self.run_roots)
 
-    @cached_property
+    @property
     def reports(self) -> dict[str, Path]:
         return find_reports(self.report_roots)
 

@@ -76,6 +76,11 @@ def make_handler(catalog: Catalog, log: bool = False) -> type[BaseHTTPRequestHan
             self._send(status, json.dumps(as_plain(data)).encode("utf-8"), "application/json")
 
         def do_GET(self) -> None:
+            port = self.server.server_address[1]
+            if self.headers.get("Host") not in (f"{HOST}:{port}", f"localhost:{port}"):
+                # a page elsewhere reaching this port through a name of its own (DNS rebinding)
+                self._json(HTTPStatus.FORBIDDEN, {"message": f"this server answers {HOST}:{port} only"})
+                return
             url = urlparse(self.path)
             query = {k: v[-1] for k, v in parse_qs(url.query).items()}
             try:
