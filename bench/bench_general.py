@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import tempfile
 import time
@@ -332,9 +333,11 @@ def _cell(rows: list[dict], system: str) -> str:
         if best:
             ratios.append(r["length"] / best)
     text = f"{len(solved)}/{len(ran)}"
-    if ratios:
-        text += f" ({sum(ratios) / len(ratios):.2f}x)"
-    return text
+    notes = [f"{sum(ratios) / len(ratios):.2f}x"] if ratios else []
+    expanded = [r["expanded"] for _, r in solved if r.get("expanded") is not None]
+    if expanded:
+        notes.append(f"{statistics.median(expanded):g} exp.")
+    return text + (f" ({', '.join(notes)})" if notes else "")
 
 
 def table(data: dict) -> str:
@@ -349,7 +352,8 @@ def table(data: dict) -> str:
         f"did not finish in {data['settings']['optimal_limit_s']:g} s) over the solved ones. "
         "`hybrid` and `rgnn` are greedy policies from the initial state (no search; a cycle is a failure); "
         f"`hybrid-gbfs` and `wl-gbfs` are greedy best-first searches on the learned value "
-        f"(limit {data['settings']['search_limit_s']:g} s each); `flat-dqn` is hybrid's factored DQN trained "
+        f"(limit {data['settings']['search_limit_s']:g} s each; `exp.`: the median expansions of the solved "
+        "problems); `flat-dqn` is hybrid's factored DQN trained "
         f"on that one problem ({data['settings']['dqn_iterations']:,} iterations; first "
         f"{data['settings']['dqn_problems']} problems of the smallest test size only). Every plan was "
         "replayed on hybrid's task.",
