@@ -382,3 +382,25 @@ def test_the_policy_check_graph_starts_the_step_view_where_clicked(page):
     _settled(page)
     assert page.is_visible("#panel-step") and page.inner_text("#where").startswith("step 0 ")
     assert page.evaluate("view.start") == state
+
+
+def test_the_learning_curve_and_the_study_report_tabs(page, server):
+    page.select_option("#source", f"run:{RUN}")
+    _settled(page)
+    page.click("button[data-tab=curve]")
+    page.wait_for_selector("#curve-return svg path")
+    _settled(page)
+    curve = get(server, "curve", run=RUN)
+    assert page.inner_text("#curve-summary").startswith(f"{RUN} on kitchen/boil-water-paper: 300 iterations")
+    assert page.locator("#curve-return svg circle").count() == len(curve["test"])  # one dot per test episode
+    page.click("button[data-tab=report]")
+    page.select_option("#report", "study/boil-water-paper")
+    page.wait_for_selector("#report-body table")
+    _settled(page)
+    assert "Table 4: the fastest configurations" in page.inner_text("#report-body")
+    figures = page.locator("#report-figures img")
+    assert figures.count() == len(get(server, "report", id="study/boil-water-paper")["figures"])
+    page.wait_for_function("[...document.querySelectorAll('#report-figures img')].every(i => i.complete)")
+    assert page.evaluate(
+        "[...document.querySelectorAll('#report-figures img')].every(i => i.naturalWidth > 0)"
+    )
