@@ -14,6 +14,11 @@ wall time mostly measures the neighbours); the room's cached load is timed once 
 the issue's target (a proven optimum in under a second) counts it. Writes
 bench/results/veil500_search.json (counts and times only: no goals, no plans, no corpus text) and
 prints a summary with the ratios.
+
+With ``--compiled`` the two planners are the working tree's Python A* ("baseline") and hybrid's A*
+with the compiled core (:mod:`hybrid.planning.compiled`, "current"; numba's compile or cache load
+done once before the first search), into bench/results/veil500_compiled.json; the summary also
+lists the searches over 1 s with either.
 """
 
 from __future__ import annotations
@@ -62,7 +67,27 @@ def baseline_planner(revision: str, folder: Path):
     return importlib.import_module("baseline_planning.planner")
 
 
-def measure(corpus: Path, revision: str, limit: float, only: int | None) -> dict:
+class _CompiledCore:
+    """The compiled core with the planner module's face (``astar``, ``Limits``)."""
+
+    def __init__(self):
+        from hybrid.planning.compiled import run_astar, warm_up
+        from hybrid.planning.planner import Limits
+
+        self.jit_seconds = warm_up()
+        self.Limits = Limits
+        self.astar = run_astar
+
+
+def measure(
+    corpus: Path,
+    revision: str,
+    limit: float,
+    only: int | None,
+    compiled: bool = False,
+    rooms: set[str] | None = None,
+    min_goal_atoms: int = 0,
+) -> dict:
     from tqdm import tqdm
 
     from hybrid.objectives import with_goal
@@ -70,9 +95,17 @@ def measure(corpus: Path, revision: str, limit: float, only: int | None) -> dict
 
     with tempfile.TemporaryDirectory(prefix="hybrid-veil500-search-") as folder:
         os.environ["HYBRID_CACHE_DIR"] = str(Path(folder) / "cache")
-        old = baseline_planner(revision, Path(folder))
+        if compiled:
+            old, current = current, _CompiledCore()
+        else:
+            old = baseline_planner(revision, Path(folder))
         cached_load, replay, searches = import_rooms(corpus, Path(folder))
-        chosen = sorted(searches.items())[:only]
+        chosen = [
+            ((room, goal), objective)
+            for (room, goal), objective in sorted(searches.items())
+            if (rooms is None or room in rooms)
+            and goal[0].bit_count() + goal[1].bit_count() >= min_goal_atoms
+        ][:only]
         rows = []
         for (room, goal), objective in tqdm(
             chosen, desc="searches", unit="search", disable=not sys.stderr.isatty()
@@ -115,13 +148,30 @@ def measure(corpus: Path, revision: str, limit: float, only: int | None) -> dict
         key: round(sum(r["baseline"][key] for r in both) / max(1, sum(r["current"][key] for r in both)), 2)
         for key in ("cpu_seconds", "expanded", "generated", "evaluations")
     }
+    slow = [
+        {
+            "objective": r["objective"],
+            "room": r["room"],
+            **{name: (r[name]["cpu_seconds"], r[name]["optimal"]) for name in ("baseline", "current")},
+        }
+        for r in rows
+        if max(r["baseline"]["cpu_seconds"], r["current"]["cpu_seconds"]) >= 1.0
+    ]
+    command = (
+        f"python -m bench.bench_veil500_search --limit {limit:g}"
+        + (" --compiled" if compiled else f" --baseline {revision}")
+        + (f" --rooms {','.join(sorted(rooms))}" if rooms else "")
+        + (f" --min-goal-atoms {min_goal_atoms}" if min_goal_atoms else "")
+    )
     return {
-        "benchmark": "veil500_search",
+        "benchmark": "veil500_compiled" if compiled else "veil500_search",
         "date": time.strftime("%Y-%m-%d"),
         "python": platform.python_version(),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-        "command": f"python -m bench.bench_veil500_search --baseline {revision} --limit {limit:g}",
-        "baseline_revision": revision,
+        "command": command,
+        "baseline_revision": "the working tree's Python A*" if compiled else revision,
+        **({"jit_or_cache_load_seconds": round(current.jit_seconds, 2)} if compiled else {}),
+        "over_1s": slow,
         "limit_s": limit,
         "searches": len(rows),
         "cached_load_ms_median": round(1000 * median(cached_load.values()), 2),
@@ -139,13 +189,20 @@ def main(argv=None) -> int:
     parser.add_argument("--baseline", default=BASELINE, help="git revision of the planner to compare with")
     parser.add_argument("--limit", type=float, default=3.0, help="seconds per search")
     parser.add_argument("--only", type=int, help="the first N searches only")
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--compiled", action="store_true", help="the Python A* against the compiled core (not --baseline)"
+    )
+    parser.add_argument("--rooms", help="comma-separated rooms only (kitchen1,kitchen6)")
+    parser.add_argument("--min-goal-atoms", type=int, default=0, help="goals of at least N atoms only")
+    parser.add_argument("--out", type=Path)
     args = parser.parse_args(argv)
+    args.out = args.out or (RESULTS.with_name("veil500_compiled.json") if args.compiled else RESULTS)
     corpus = veil500_folder(args.corpus)
     if not (corpus / "data.xml").is_file():
         print(f"no VEIL-500 corpus at {corpus} (give --corpus or ${ENVIRONMENT_VARIABLE})", file=sys.stderr)
         return 3
-    report = measure(corpus, args.baseline, args.limit, args.only)
+    rooms = set(args.rooms.split(",")) if args.rooms else None
+    report = measure(corpus, args.baseline, args.limit, args.only, args.compiled, rooms, args.min_goal_atoms)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     print(json.dumps({k: v for k, v in report.items() if k != "rows"}, indent=2))
