@@ -594,6 +594,10 @@ def save(figure: Figure, path: Path, fmt: str) -> None:
     """Write ``figure`` to ``path`` (UsageError when the folder cannot be written)."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        figure.savefig(path, format=fmt, dpi=120)
+        import matplotlib
+
+        # an SVG without a date and with ids from a fixed salt: the same figure writes the same file
+        with matplotlib.rc_context({"svg.hashsalt": "hybrid"}):
+            figure.savefig(path, format=fmt, dpi=120, metadata={"Date": None} if fmt == "svg" else None)
     except OSError as error:
         raise UsageError(f"cannot write {path}: {error.strerror}", hint="choose another --out") from None

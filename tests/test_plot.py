@@ -240,3 +240,32 @@ def test_a_run_without_test_episodes_yet_is_drawn(run_folder, capsys, tmp_path):
     data = json.loads(out)
     assert data["run"]["test_episodes"] == 0 and data["run"]["last_test"] is None
     assert (early / "curves.png").read_bytes()[:8] == PNG
+
+
+def test_a_stochastic_check_colours_each_state_by_most_of_its_rollouts():
+    import numpy as np
+
+    from hybrid.model import load_task
+    from hybrid.validate import check_policy
+
+    task = load_task(*project_paths("kitchen", "boil-water-paper"))
+
+    def random_policy(observation, info, rng):
+        return int(rng.choice(np.flatnonzero(info["action_mask"])))
+
+    check = check_policy(task, random_policy, rollouts=3, max_steps=12, rng=np.random.default_rng(0))
+    data = check.to_dict()
+    graph = check_graph(task, data)
+    expected = {name: 0 for name in OUTCOMES}
+    for row in data["per_state"]:
+        expected[state_outcome(row)] += 1
+    assert {name: graph.counts[name] for name in OUTCOMES} == expected
+    assert sum(expected.values()) == check.states and expected["fails"] > 0 and expected["longer"] > 0
+
+
+def test_the_same_figure_writes_the_same_svg(run_folder, tmp_path):
+    from hybrid.plot import save
+
+    for name in ("a.svg", "b.svg"):
+        save(run_figure(read_run(run_folder)), tmp_path / name, "svg")
+    assert (tmp_path / "a.svg").read_bytes() == (tmp_path / "b.svg").read_bytes()
