@@ -1,26 +1,29 @@
 """A* at compiled speed: the search core of :mod:`hybrid.planning.planner` compiled with numba.
 
-The same A* as ``planner.astar(task, heuristic=..., reduce=False, dominance=False,
-symmetry=False)`` (the Python reference, which stays the definition): the same lazy evaluation (a
-child is queued with its parent's f and gets its own heuristic value when first popped), the same
-queue order (f, then larger g, then first queued), the same heuristics (blind, hmax and LM-cut from
-scratch in every state, with LM-cut's tie rule between preconditions of highest hmax), unit and
-general action costs, conditional effects and disjunctive preconditions. So it expands the same
-states in the same order and finds the same plan; ``tests/test_compiled.py`` holds it to that on
-random tasks and on the domains' problems.
+The same A* as ``planner.astar(task, heuristic=..., reduce=..., dominance=False, symmetry=False)``
+(the Python reference, which stays the definition): the same deferred evaluation (a child is queued
+with its parent's f, or the cost of the parent's landmarks it keeps, and gets its own heuristic
+value when first popped), the same queue order (f, then larger g, then first queued), the same
+heuristics (blind, hmax, LM-cut from scratch and incremental from the parent's landmarks, with
+LM-cut's tie rule between preconditions of highest hmax), strong stubborn sets with the same choices,
+unit and general action costs, conditional effects and disjunctive preconditions. So it expands the
+same states in the same order and finds the same plan; ``tests/test_compiled.py`` holds it to that
+on random tasks and on the domains' problems.
 
 What is compiled: successor generation over the operators' masks (a state is ``W`` 64-bit words),
 the closed set (an open-addressing hash table over a pool of states), the open list (a binary
-heap) and hmax / LM-cut over the delete relaxation that :class:`~hybrid.planning.heuristics.RelaxedTask`
-builds (its index lists become flat arrays; the relaxation is built in one place). The search runs
-in chunks of expansions: between two chunks Python checks the clock and grows the arrays, so the
-time limit and the planner's alarm hold as they do for the Python search.
+heap), hmax and LM-cut over the delete relaxation that :class:`~hybrid.planning.heuristics.RelaxedTask`
+builds and the stubborn sets over the interference that :class:`~hybrid.planning.pruning.StubbornSets`
+computes (their lists and masks become flat arrays and bitsets: each is built in one place). The
+search runs in chunks of expansions: between two chunks Python checks the clock and grows the
+arrays, so the time limit and the planner's alarm hold as they do for the Python search.
 
-Not compiled: the reductions of the Python A* (strong stubborn sets, dominance pruning, orbit
-search) and the incremental LM-cut; tasks with derived predicates (``task.axioms``) go to the Python
-search. numba is imported lazily: without it :func:`available` says why and the planners run in
-Python. The first call in a fresh environment compiles the core (numba's ``cache=True`` keeps the
-machine code beside this file for later processes; see docs/planning.md for the cost).
+Not compiled: dominance pruning and orbit search (a call asking for them by name runs the Python
+A*); tasks with derived predicates (``task.axioms``) go to the Python search. numba is imported
+lazily: without it :func:`unavailable_reason` says why and :func:`run_astar` runs the Python A*. The
+first call in a fresh environment compiles the core (numba's ``cache=True`` keeps the machine code
+beside the kernels for later processes; docs/planning.md has the cost); :func:`warm_up` does it
+before a search's clock starts.
 """
 
 from __future__ import annotations
