@@ -364,7 +364,8 @@ def read_check(path: str | Path) -> dict:
                 "this check has no per-state outcomes (a run's check.json from `hybrid train`, or "
                 "`hybrid check RUNDIR --json`)",
                 location=Location(str(path)),
-                hint="write one with `hybrid check --policy RUNDIR DOMAIN PROBLEM --json > check.json`",
+                hint="draw the run folder itself (`hybrid plot --check RUNDIR`), or write a check with "
+                "`hybrid check --policy RUNDIR DOMAIN PROBLEM --json > check.json`",
             )
         raise InputFileError(
             "not a policy check: it has no 'per_state'", location=Location(str(path)), hint=hint

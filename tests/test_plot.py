@@ -269,3 +269,17 @@ def test_the_same_figure_writes_the_same_svg(run_folder, tmp_path):
     for name in ("a.svg", "b.svg"):
         save(run_figure(read_run(run_folder)), tmp_path / name, "svg")
     assert (tmp_path / "a.svg").read_bytes() == (tmp_path / "b.svg").read_bytes()
+
+
+def test_plot_check_of_a_run_folder_checks_it_first(run_folder, check_file, capsys, tmp_path):
+    """--check RUNDIR: the run's greedy policy checked as `hybrid check --policy RUNDIR` checks it."""
+    code, out, err = _run(capsys, "plot", "--check", str(run_folder), "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["written"] == str(run_folder / "check.png") and (run_folder / "check.png").is_file()
+    _, out, _ = _run(
+        capsys, "plot", "--check", str(check_file), "--out", str(tmp_path / "from-file.png"), "--json"
+    )
+    assert data["counts"] == json.loads(out)["counts"]
+    code, _, err = _run(capsys, "plot", "--check", str(run_folder), "kitchen", "boil-water-paper")
+    assert code == 2 and "on its own task" in err

@@ -3,8 +3,10 @@
 ``hybrid plot RUNDIR`` draws what ``hybrid train --out`` logged (:func:`hybrid.plot.run_figure`);
 ``hybrid plot --check CHECK.json [DOMAIN [PROBLEM]]`` the state graph coloured by what the policy
 does from each state (:func:`hybrid.plot.check_figure`), the task named by the check file unless
-DOMAIN PROBLEM are given. The figure goes to ``--out`` (default: ``RUNDIR/curves.png``, or the
-check file's name with the format's suffix); ``--json`` says what was written.
+DOMAIN PROBLEM are given; ``--check RUNDIR`` checks a run's greedy policy first (as ``hybrid check
+--policy RUNDIR`` does). The figure goes to ``--out`` (default: ``RUNDIR/curves.png``,
+``RUNDIR/check.png``, or the check file's name with the format's suffix); ``--json`` says what
+was written.
 """
 
 from __future__ import annotations
@@ -33,6 +35,22 @@ def _check_task(args, check: dict):
     return task
 
 
+def _check_run(args):
+    """The policy check of the run folder ``--check RUNDIR``, as `hybrid check --policy RUNDIR
+    DOMAIN PROBLEM` gives it (every reachable state, greedy), on the run's own task."""
+    from hybrid.learn.dqn import load_run
+    from hybrid.validate import check_policy, load_policy
+
+    if args.target is not None or args.objective:
+        raise UsageError(
+            "--check RUNDIR checks the run on its own task: give no DOMAIN, PROBLEM or --objective",
+            hint="hybrid plot --check RUNDIR",
+        )
+    task = load_run(args.check)[0]
+    policy = load_policy(args.check, task, run_loader=lambda folder: load_run(folder)[0::2])
+    return task, check_policy(task, policy).to_dict()
+
+
 def cmd_plot(args) -> int:
     from hybrid import plot
 
@@ -59,10 +77,15 @@ def cmd_plot(args) -> int:
             raise UsageError(
                 "--objective needs its DOMAIN", hint="hybrid plot --check CHECK.json DOMAIN --objective NAME"
             )
-        check = plot.read_check(args.check)
-        task = _check_task(args, check)
+        if Path(args.check).is_dir():  # a run folder: its greedy policy checked here, then drawn
+            task, check = _check_run(args)
+            default = Path(args.check) / "check"
+        else:
+            check = plot.read_check(args.check)
+            task = _check_task(args, check)
+            default = Path(args.check)
         graph = plot.check_graph(task, check)
-        path, fmt = plot.output_path(Path(args.check), args.out, args.format)
+        path, fmt = plot.output_path(default, args.out, args.format)
         plot.save(plot.check_figure(graph), path, fmt)
         data = {
             "written": str(path),
@@ -101,7 +124,8 @@ def add_commands(add, task_arguments) -> None:
     p.add_argument(
         "--check",
         metavar="CHECK.json",
-        help="draw this policy check (`hybrid check --policy ... --json` > CHECK.json) as the state graph",
+        help="draw this policy check (`hybrid check --policy ... --json` > CHECK.json) as the state graph; "
+        "a run folder: check its policy first",
     )
     p.add_argument("--out", help="the figure's file (default: RUNDIR/curves.png, or beside CHECK.json)")
     p.add_argument("--format", choices=("png", "svg"), help="default: --out's suffix, else png")
