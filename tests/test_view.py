@@ -22,18 +22,25 @@ from hybrid.view.server import ViewServer
 ROOT = Path(__file__).resolve().parent.parent
 TASK = {"domain": "kitchen", "problem": "boil-water-paper"}
 RUN = "runs/bw"
+GENERAL = "runs/general"
+GENERAL_FAST = {"steps": 100, "layers": 4, "width": 32, "learning_rate": 5e-3}
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> Path:
-    """A tiny trained run of boil-water-paper (300 iterations, the paper's options otherwise)."""
+    """A tiny trained run of boil-water-paper (300 iterations, the paper's options otherwise), and
+    a general policy of blocksworld trained on the domain's three problems."""
     from hybrid.domains import resolve
+    from hybrid.general import train_general
     from hybrid.learn import TrainConfig, train
     from hybrid.model import load_task
 
     root = tmp_path_factory.mktemp("view") / "runs"
     task = load_task(*resolve("kitchen", "boil-water-paper"))
     train(task, TrainConfig(iterations=300, stop="none", demonstrations=3, seed=0), out=root / "bw")
+    blocks = ROOT / "domains" / "blocksworld"  # and a general policy of blocksworld (about 2 s CPU)
+    problems = sorted((blocks / "problems").glob("*.pddl"))
+    train_general(blocks / "domain.pddl", problems, seed=0, out=root / "general", **GENERAL_FAST)
     return root
 
 
@@ -69,7 +76,7 @@ def test_listing_and_sources(server):
     listing = get(server, "listing")
     kitchen = next(d for d in listing["domains"] if d["name"] == "kitchen")
     assert "boil-water-paper" in kitchen["problems"]
-    assert [r["id"] for r in listing["runs"]] == [RUN]
+    assert [(r["id"], r["kind"]) for r in listing["runs"]] == [(RUN, "dqn"), (GENERAL, "relational")]
     assert listing["runs"][0]["task"] == "kitchen/boil-water-paper"
     assert "study/boil-water-paper" in listing["reports"]
     sources = [s["id"] for s in get(server, "sources", **TASK)["sources"]]
@@ -158,6 +165,41 @@ def test_the_check_graph_is_hybrid_validates_and_learns_check(server, run_parts)
     assert all(n["x"] == n["distance"] for n in nodes)
 
 
+def test_a_general_policy_is_offered_on_its_domain_and_steps_as_it_chooses(server, runs):
+    """The relational policy of issue 25: offered on every problem of its domain, its choice and
+    its scores of each applicable operator as GeneralPolicy gives them, its rollout and check."""
+    from hybrid.general import GeneralPolicy
+    from hybrid.validate import check_policy
+
+    policy = GeneralPolicy.load(runs / "general")
+    blocks = {"domain": "blocksworld", "problem": "sussman"}
+    sources = [s["id"] for s in get(server, "sources", **blocks)["sources"]]
+    assert sources[0] == f"run:{GENERAL}" and f"run:{RUN}" not in sources
+    assert f"run:{GENERAL}" not in [s["id"] for s in get(server, "sources", **TASK)["sources"]]
+    view = Catalog().task_view(**blocks)
+    task = view.task
+    step = get(server, "step", **blocks, source=f"run:{GENERAL}")
+    chosen = policy.choose(task, task.initial_state)
+    assert step["chosen"]["operator"] == task.operators[chosen].name
+    scores = step["operator_scores"]
+    applicable = [op.name for op in task.operators if op.applicable(task.initial_state)]
+    assert sorted(scores["labels"]) == sorted(applicable)
+    assert scores["labels"][scores["chosen"]] == step["chosen"]["operator"]
+    assert scores["values"][scores["chosen"]] == min(scores["values"])
+    assert step["estimate"] == pytest.approx(float(policy.values(task, [task.initial_state])[0]), abs=1e-4)
+    episode = get(server, "episode", **blocks, source=f"run:{GENERAL}")
+    rollout = policy.rollout(task)
+    assert episode["actions"] == [task.operators[op].name for op in rollout.plan]
+    assert (episode["ending"] == "goal") == rollout.solved
+    check = get(server, "check", **blocks, source=f"run:{GENERAL}")
+    expected = check_policy(task, lambda state: policy.choose(task, state))
+    assert check["optimal"] == pytest.approx(expected.cost_optimal) and check["states"] == expected.states
+    status, answer = get_error(
+        server, f"api/step?domain=kitchen&problem=boil-water-paper&source=run:{GENERAL}"
+    )
+    assert status == 400 and "not of the domain the policy was trained on" in answer["message"]
+
+
 def test_a_plan_file_is_followed_and_judged_as_hybrid_compare_judges_it(server):
     from hybrid.compare import compare
     from hybrid.domains import resolve
@@ -242,7 +284,7 @@ def test_a_request_for_another_host_name_is_refused(server):
 def test_a_run_trained_while_the_server_runs_is_offered(server, runs):
     shutil.copytree(runs / "bw", runs / "later")
     try:
-        assert [r["id"] for r in get(server, "listing")["runs"]] == [RUN, "runs/later"]
+        assert [r["id"] for r in get(server, "listing")["runs"]] == [RUN, GENERAL, "runs/later"]
         assert get(server, "step", **TASK, source="run:runs/later")["q_groups"] is not None
     finally:
         shutil.rmtree(runs / "later")
@@ -269,7 +311,7 @@ def test_the_command_prints_one_json_line_serves_and_ends_quietly_on_ctrl_c(runs
     process = _hybrid("view", "--json", "--runs", str(runs))
     try:
         line = json.loads(process.stdout.readline())
-        assert line["url"] == f"http://127.0.0.1:{line['port']}/" and line["runs"] == ["runs/bw"]
+        assert line["url"] == f"http://127.0.0.1:{line['port']}/" and line["runs"] == [RUN, GENERAL]
         with urllib.request.urlopen(line["url"], timeout=30) as answer:
             assert b"hybrid view" in answer.read()
         process.send_signal(signal.SIGINT)
@@ -283,7 +325,7 @@ def test_sigterm_ends_the_command_quietly_too(runs):
     process = _hybrid("view", "--runs", str(runs))
     try:
         line = process.stdout.readline()
-        assert line.startswith("hybrid view: http://127.0.0.1:") and "1 run" in line
+        assert line.startswith("hybrid view: http://127.0.0.1:") and "2 runs" in line
         process.terminate()
         out, err = process.communicate(timeout=30)
     finally:
@@ -404,3 +446,19 @@ def test_the_learning_curve_and_the_study_report_tabs(page, server):
     assert page.evaluate(
         "[...document.querySelectorAll('#report-figures img')].every(i => i.naturalWidth > 0)"
     )
+
+
+def test_the_page_shows_a_general_policys_scores(page, server):
+    page.select_option("#domain", "blocksworld")
+    _settled(page)
+    page.select_option("#problem", "sussman")
+    _settled(page)
+    assert page.locator("#source").input_value() == f"run:{GENERAL}"
+    step = get(server, "step", domain="blocksworld", problem="sussman", source=f"run:{GENERAL}")
+    assert page.inner_text("#chosen-action") == step["chosen"]["action"]
+    assert page.locator("#qbars svg text.qlabel").all_text_contents() == step["operator_scores"]["labels"]
+    assert "estimate of the cost to go" in page.inner_text("#values")
+    page.click("#play")
+    _settled(page)
+    episode = get(server, "episode", domain="blocksworld", problem="sussman", source=f"run:{GENERAL}")
+    assert page.locator("#trail li").all_inner_texts() == episode["actions"]

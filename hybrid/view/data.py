@@ -49,15 +49,17 @@ LISTED_FAILURES = 50  # failing start states listed on a large task
 
 # -- what the view is pointed at ---------------------------------------------------------------
 def find_runs(roots: Iterable[Path]) -> dict[str, Path]:
-    """Run folders (``config.json`` and ``checkpoint.pt``) at or one level under each root, by id
-    (the folder's path as given, relative to the root's parent)."""
+    """Run folders (``config.json`` beside ``checkpoint.pt``, or a general policy's ``weights.pt``)
+    at or one level under each root, by id (the folder's path relative to the root's parent)."""
     found: dict[str, Path] = {}
     for root in roots:
         if not root.is_dir():
             continue
         candidates = [root, *sorted(p for p in root.iterdir() if p.is_dir())]
         for folder in candidates:
-            if (folder / "config.json").is_file() and (folder / "checkpoint.pt").is_file():
+            if (folder / "config.json").is_file() and any(
+                (folder / name).is_file() for name in ("checkpoint.pt", "weights.pt")
+            ):  # the factored DQN's run, or a general policy's (hybrid train --policy relational)
                 found.setdefault(_relative_name(folder, root), folder.resolve())
     return found
 
@@ -205,6 +207,8 @@ class Choice:
     vector: list[int] | None = None  # the factored action, for a run
     q_groups: list[dict] | None = None  # a run's Q values of every group
     max_q: dict | None = None  # a run's value estimates: global and local max Q
+    operator_scores: dict | None = None  # a general policy's score of each applicable operator
+    estimate: float | None = None  # a general policy's estimate of the cost to the goal
 
 
 class RunView:
@@ -252,6 +256,64 @@ class RunView:
             q_groups=bars,
             max_q={"global": values["global"][0], "local": values["local"][0]},
         )
+
+
+class GeneralView:
+    """A general policy's run folder (issue 25's relational network): one policy for every problem
+    of its domain, choosing the applicable operator of least cost + V(successor) (or largest Q)."""
+
+    def __init__(self, folder: Path):
+        from hybrid.general import GeneralPolicy
+
+        self.folder = folder
+        self.policy = GeneralPolicy.load(folder)
+        self.lock = threading.Lock()
+
+    def chooser(self, task: Task) -> Callable[[int], Choice]:
+        """The policy's choice function on ``task`` (refused when the task is of another domain)."""
+        from hybrid.model.task import set_bits
+        from hybrid.sim import simulator_of
+
+        policy = self.policy
+        with self.lock:
+            policy.graphs(task, f"the general policy in {self.folder.name}")
+        sim = simulator_of(task)
+        groups = ActionGroups.of(task)
+
+        def choose(state: int) -> Choice:
+            ops = set_bits(sim.applicable_mask(state))
+            with self.lock:
+                estimate = float(policy.values(task, [state])[0])
+                if not ops:
+                    return Choice(None, None, estimate=estimate)
+                if policy.choice == "q":
+                    scores, what = (
+                        policy.q_values(task, state, ops),
+                        "Q (estimated cost to the goal after it)",
+                    )
+                else:
+                    successors = [sim.successor(state, op) for op in ops]
+                    at_goal = np.array([task.goal_reached(s) for s in successors])
+                    scores = task.operator_costs[ops] + np.where(
+                        at_goal, 0.0, policy.values(task, successors)
+                    )
+                    what = "cost + V(successor)"
+            best = int(np.argmin(scores))
+            op = ops[best]
+            return Choice(
+                op,
+                task.operators[op].name,
+                [int(v) for v in groups.encode(op)],
+                operator_scores={
+                    "score": what,
+                    "labels": [task.operators[o].name for o in ops],
+                    "values": [round(float(v), 5) for v in scores],
+                    "chosen": best,
+                },
+                estimate=round(estimate, 5),
+            )
+
+        return choose
 
 
 # -- the catalog: every question the page asks ---------------------------------------------------
@@ -315,14 +377,25 @@ class Catalog:
             except HybridError:
                 continue  # a plan of another problem of this domain
             plans.append(path.name)
+        domain_text = domain_file.read_text(encoding="utf-8").strip()
         runs = [
             run_id
             for run_id, run_folder in self.runs.items()
             if _run_summary(run_folder).get("problem_file") == str(problem_file.resolve())
+            or (
+                _is_general(run_folder)
+                and (run_folder / "domain.pddl").read_text(encoding="utf-8").strip() == domain_text
+            )
         ]
         return {
             "sources": [
-                *({"id": f"run:{r}", "label": f"run {r}"} for r in runs),
+                *(
+                    {
+                        "id": f"run:{r}",
+                        "label": f"{'general policy' if _is_general(self.runs[r]) else 'run'} {r}",
+                    }
+                    for r in runs
+                ),
                 *({"id": f"plan:{p}", "label": f"plan {p}"} for p in plans),
                 {"id": "optimal", "label": "the planner's optimal steps"},
             ]
@@ -358,6 +431,14 @@ class Catalog:
         kind, _, name = (source or "optimal").partition(":")
         if kind not in SOURCE_KINDS:
             raise UsageError(f"unknown source {source!r}", hint="run:ID, plan:FILE or optimal")
+        if kind == "run" and _is_general(self.runs.get(name)):
+            general = self._kept(("general", name), lambda: GeneralView(self.runs[name]))
+            view = self.task_view(domain, problem)
+            return (
+                view,
+                self._kept(("general-on", name, domain, problem), lambda: general.chooser(view.task)),
+                None,
+            )
         if kind == "run":
             run = self.run_view(name)
             view = self._kept(
@@ -447,6 +528,8 @@ class Catalog:
             "gamma": config.gamma,
             "q_groups": choice.q_groups,
             "max_q": choice.max_q,
+            "operator_scores": choice.operator_scores,
+            "estimate": choice.estimate,
         }
         return out
 
@@ -551,12 +634,18 @@ def _run_summary(folder: Path) -> dict:
     saved = _read_json(folder / "config.json")
     if not saved:
         return {"task": None, "error": "config.json is unreadable"}
+    if saved.get("kind") == "relational":
+        return {
+            "task": f"general policy ({saved.get('vocabulary', {}).get('domain', 'its domain')})",
+            "kind": "relational",
+        }
     result = _read_json(folder / "result.json")
     check = _read_json(folder / "check.json")  # the policy check hybrid train wrote
     source = saved.get("source", {})
     problem = source.get("problem")
     return {
         "task": saved.get("task"),
+        "kind": "dqn",
         "problem_file": str(Path(problem).resolve()) if problem else None,
         "optimal_length": saved.get("optimal_length"),
         "reference_return": saved.get("reference_return"),
@@ -565,6 +654,13 @@ def _run_summary(folder: Path) -> dict:
         "policy_optimal": check.get("optimal"),
         "policy_states": check.get("states"),
     }
+
+
+def _is_general(folder: Path | None) -> bool:
+    """A general policy's run folder (``hybrid train --policy relational``), not a factored DQN's."""
+    return (
+        folder is not None and (folder / "weights.pt").is_file() and not (folder / "checkpoint.pt").is_file()
+    )
 
 
 def _read_json(path: Path) -> dict:

@@ -57,7 +57,7 @@ async function loadListing() {
   view.listing = await ask("listing");
   const withProblems = view.listing.domains.filter((d) => d.problems.length);
   fill($("domain"), withProblems.map((d) => [d.name, d.name]), "kitchen");
-  fill($("curve-run"), view.listing.runs.map((r) => [r.id, `${r.id} (${r.task})`]));
+  fill($("curve-run"), view.listing.runs.filter((r) => r.kind !== "relational").map((r) => [r.id, `${r.id} (${r.task})`]));
   fill($("report"), view.listing.reports.map((r) => [r, r]));
   await chooseDomain();
 }
@@ -158,6 +158,7 @@ function showStep(step) {
   values += step.v_star === null ? " · V*: the task is too large to enumerate"
     : ` · V* = ${step.v_star.toFixed(4)} (reward ${step.reward}, γ ${step.gamma})`;
   if (step.max_q) values += ` · max Q: local ${step.max_q.local.toFixed(4)}, global ${step.max_q.global.toFixed(4)}`;
+  if (step.estimate !== null && step.estimate !== undefined) values += ` · the network's estimate of the cost to go: ${step.estimate.toFixed(3)}`;
   $("values").textContent = values;
   $("trail").innerHTML = view.path.map((op) => `<li>${escapeText(op >= 0 ? view.task.operators[op] : "(names no operator)")}</li>`).join("");
   $("back").disabled = view.path.length === 0;
@@ -215,6 +216,11 @@ function drawTensor(step) {
 }
 
 function drawQBars(step) {
+  if (step.operator_scores) {
+    // a general policy: one score per applicable operator, the least chosen
+    const o = step.operator_scores;
+    step = { ...step, q_groups: [{ group: `${o.score} of each applicable operator (the least is chosen)`, labels: o.labels, values: o.values, chosen: o.chosen, used: true }] };
+  }
   if (!step.q_groups) {
     $("qbars").innerHTML = `<p class="note">${view.source.startsWith("run:") ? "" : "Q values come with a run: pick a run as the policy. "}This source has no Q values.</p>`;
     return;
@@ -222,7 +228,8 @@ function drawQBars(step) {
   const all = step.q_groups.flatMap((g) => g.values);
   const low = Math.min(0, ...all), high = Math.max(0, ...all);
   const span = high - low || 1;
-  const width = 220, row = 18, labelWidth = 120;
+  const width = 220, row = 18;
+  const labelWidth = Math.min(260, 12 + 6.5 * Math.max(...step.q_groups.flatMap((g) => g.labels.map((l) => l.length))));
   $("qbars").innerHTML = step.q_groups.map((group) => {
     let inner = "";
     const zero = labelWidth + ((0 - low) / span) * width;
@@ -237,7 +244,7 @@ function drawQBars(step) {
     inner += `<line x1="${zero}" x2="${zero}" y1="0" y2="${group.values.length * row}" stroke="#333" stroke-width="0.5"/>`;
     const note = group.used ? "" : " (not used by the chosen schema)";
     return `<div class="group${group.used ? "" : " unused"}"><h3>${escapeText(group.group)}${note}</h3>${svg(labelWidth + width + 50, group.values.length * row + 4, inner)}</div>`;
-  }).join("") + `<p class="note">Orange: the value the greedy policy picks in each group (schema first, then each argument group the schema uses).</p>`;
+  }).join("") + (step.operator_scores ? "" : `<p class="note">Orange: the value the greedy policy picks in each group (schema first, then each argument group the schema uses).</p>`);
 }
 
 function lineChart(series, width, height, xLabel, yLabel) {
