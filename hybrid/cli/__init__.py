@@ -3,7 +3,8 @@
 One module per command family, each with an ``add_commands(add, task_arguments)`` that registers
 its commands: :mod:`~hybrid.cli.tasks` (inspect, plan, compare, replay, explore, domains, demo,
 exit-codes), :mod:`~hybrid.cli.learn` (train, check, act), :mod:`~hybrid.cli.intent` (intent, run),
-:mod:`~hybrid.cli.study` (study, report, export, merge), :mod:`~hybrid.cli.veil500`. Every command
+:mod:`~hybrid.cli.study` (study, report, export, merge), :mod:`~hybrid.cli.veil500`,
+:mod:`~hybrid.cli.view` (view: the web page). Every command
 takes ``--json``. Bad input prints one clear message and exits with the code of its error class
 (``hybrid exit-codes``); no traceback. A family's heavy imports happen inside its commands, so
 ``hybrid --help`` and argument errors stay fast.
