@@ -88,6 +88,21 @@ def add_check_arguments(p) -> None:
     )
 
 
+def refuse_general_run(run: str | None, command: str) -> None:
+    """A general policy's run folder given where a DQN run is expected: say what to do instead."""
+    if run is None or not (Path(run) / "config.json").is_file():
+        return
+    try:
+        kind = json.loads((Path(run) / "config.json").read_text(encoding="utf-8")).get("kind")
+    except (OSError, ValueError, AttributeError):
+        return
+    if kind == "relational":
+        raise UsageError(
+            f"{run} holds a general policy (--policy relational), which hybrid {command} RUNDIR does not take",
+            hint=f"check it on problems: hybrid check {run} --problems P.pddl ... | DIR",
+        )
+
+
 def _domain_file(name: str) -> Path:
     path = Path(name)
     if path.is_file():
