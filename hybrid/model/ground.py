@@ -195,7 +195,20 @@ class _Join:
         ]
         self.static = grounder.static
         self.static_facts = grounder.static_facts
+        # each check as (positive, is equality, predicate, ((is variable, position or constant), ...))
+        self.compiled_checks = [
+            (
+                positive,
+                kind == "eq",
+                pred,
+                tuple((True, self.position[t]) if t.startswith("?") else (False, t) for t in terms),
+            )
+            for positive, kind, pred, terms in self.checks
+        ]
         self.plans = [self._plan(i) for i in range(len(self.positives))]
+        # per plan: the checks that can be made after each step (all their variables bound), and
+        # those left for the end (a variable no positive literal binds)
+        self.check_plans = [self._check_plan(steps) for steps in self.plans]
 
     def _plan(self, first: int) -> list:
         """The order of the positive literals when literal ``first`` is matched first, and for each
@@ -237,37 +250,72 @@ class _Join:
             steps.append((pred, tuple(key_positions), tuple(key_parts), tuple(binds)))
         return steps
 
+    def _check_plan(self, steps: list) -> tuple[list[list], list]:
+        """The checks to make after each of ``steps`` (the first step after which all their
+        variables are bound) and those left to :meth:`_complete`."""
+        bound: set[int] = set()
+        after: list[list] = []
+        placed: set[int] = set()
+        for _, _, key_parts, binds in steps:
+            bound.update(var for _, var, _ in binds)
+            bound.update(v for is_var, v in key_parts if is_var)
+            now = []
+            for k, check in enumerate(self.compiled_checks):
+                if k not in placed and all(not is_var or v in bound for is_var, v in check[3]):
+                    placed.add(k)
+                    now.append(check)
+            after.append(now)
+        late = [check for k, check in enumerate(self.compiled_checks) if k not in placed]
+        return after, late
+
+    def _passes(self, binding: list, checks) -> bool:
+        static_facts = self.static_facts
+        for positive, is_eq, pred, spec in checks:
+            values = tuple(binding[v] if is_var else v for is_var, v in spec)
+            holds = values[0] == values[1] if is_eq else values in static_facts[pred]
+            if holds != positive:
+                return False
+        return True
+
     def bindings(
         self, facts: _Facts, first: int, seeds: Iterable[tuple[str, ...]]
     ) -> Iterable[tuple[str, ...]]:
-        """Bindings whose literal ``first`` matches one of ``seeds`` (the others any reached fact)."""
+        """Bindings whose literal ``first`` matches one of ``seeds`` (the others any reached fact).
+
+        A static literal or an (in)equality is checked as soon as the join has bound all its
+        variables, so a partial binding that breaks it is not extended any further (organic
+        synthesis' actions have 30 parameters and dozens of inequalities)."""
         if not self.positives:
-            yield from self._complete([None] * self.n)
+            yield from self._complete([None] * self.n, self.compiled_checks)
             return
         steps = self.plans[first]
+        checks_after, late = self.check_plans[first]
+        passes = self._passes
         pred, key_positions, key_parts, binds = steps[0]
         partial = []
         empty = [None] * self.n
+        now = checks_after[0]
         for fact in seeds:
             if any(fact[p] != v for p, (is_var, v) in zip(key_positions, key_parts, strict=True)):
                 continue
             binding = self._extend(empty, fact, binds)
-            if binding is not None:
+            if binding is not None and (not now or passes(binding, now)):
                 partial.append(binding)
-        for pred, key_positions, key_parts, binds in steps[1:]:
+        for step, (pred, key_positions, key_parts, binds) in enumerate(steps[1:], start=1):
             if not partial:
                 return
             index = facts.index(pred, key_positions)
             extended = []
+            now = checks_after[step]
             for binding in partial:
                 key = tuple(binding[v] if is_var else v for is_var, v in key_parts)
                 for fact in index.get(key, ()):
                     new = self._extend(binding, fact, binds)
-                    if new is not None:
+                    if new is not None and (not now or passes(new, now)):
                         extended.append(new)
             partial = extended
         for binding in partial:
-            yield from self._complete(binding)
+            yield from self._complete(binding, late)
 
     def _extend(self, binding: list, fact: tuple[str, ...], binds) -> list | None:
         new = list(binding)
@@ -283,18 +331,20 @@ class _Join:
                 new[var] = value
         return new
 
-    def _complete(self, binding: list) -> Iterable[tuple[str, ...]]:
+    def _complete(self, binding: list, checks) -> Iterable[tuple[str, ...]]:
+        """Every full binding extending ``binding`` over its free variables' domains that passes
+        ``checks`` (the ones the join could not make)."""
         free = [i for i, v in enumerate(binding) if v is None]
         combos = itertools.product(*(self.domains[i] for i in free)) if free else ((),)
-        position, static_facts = self.position, self.static_facts
+        static_facts = self.static_facts
         for combo in combos:
             full = list(binding)
             for i, value in zip(free, combo, strict=True):
                 full[i] = value
             ok = True
-            for positive, kind, pred, terms in self.checks:
-                values = tuple(full[position[t]] if t.startswith("?") else t for t in terms)
-                holds = values[0] == values[1] if kind == "eq" else values in static_facts[pred]
+            for positive, is_eq, pred, spec in checks:
+                values = tuple(full[v] if is_var else v for is_var, v in spec)
+                holds = values[0] == values[1] if is_eq else values in static_facts[pred]
                 if holds != positive:
                     ok = False
                     break
