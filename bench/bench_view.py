@@ -16,6 +16,7 @@ Targets (issue 26): a page loads in under 1 s and a step answers in under 100 ms
 
     nice -n 10 .venv/bin/python -m bench.bench_view                   # measure (about a minute)
     .venv/bin/python -m bench.bench_view --screenshots docs/img       # and the docs' screenshots
+                                                                      # (with a general policy's)
     .venv/bin/python -m bench.bench_view --summary                    # the docs section from the JSON
 
 Writes bench/results/view.json and the "view" section of docs/benchmarks.md.
@@ -97,6 +98,16 @@ def train_run(folder: Path) -> Path:
     ]
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=ROOT)
     return out
+
+
+def train_general_policy(folder: Path) -> Path:
+    """A general policy of blocksworld in ``folder``/general, for the screenshots (about 2 s)."""
+    from hybrid.general import train_general
+
+    blocks = ROOT / "domains" / "blocksworld"
+    problems = sorted((blocks / "problems").glob("*.pddl"))
+    options = {"steps": 100, "layers": 4, "width": 32, "learning_rate": 5e-3}
+    return train_general(blocks / "domain.pddl", problems, seed=0, out=folder / "general", **options)
 
 
 def ask_ms(url: str, name: str, **params) -> tuple[float, dict]:
@@ -198,6 +209,17 @@ def measure(runs: Path, repeats: int, screenshots: Path | None) -> dict:
                     page.wait_for_selector(wait_for)
                     settled(page)
                     page.screenshot(path=str(screenshots / file), full_page=tab != "report")
+                if (runs / "general").is_dir():  # issue 25's general policy on a blocksworld problem
+                    page.click("button[data-tab=step]")
+                    page.select_option("#domain", "blocksworld")
+                    settled(page)
+                    page.select_option("#problem", "sussman")
+                    settled(page)
+                    page.select_option("#source", f"run:{runs.name}/general")
+                    settled(page)
+                    page.click("#step")
+                    settled(page)
+                    page.screenshot(path=str(screenshots / "view-general.png"), full_page=True)
             browser.close()
         cpu = process_cpu(server.pid)
     finally:
@@ -282,6 +304,7 @@ def main() -> None:
         screenshots = Path(args.screenshots) if args.screenshots else None
         if screenshots is not None:
             screenshots.mkdir(parents=True, exist_ok=True)
+            train_general_policy(runs)
         results = measure(runs, args.repeats, screenshots)
     version = subprocess.run(
         [shutil.which("chromium") or "chromium", "--version"], capture_output=True, text=True

@@ -196,8 +196,8 @@ function drawTensor(step) {
   const cell = 14;
   const figures = t.predicates.map((name, k) => {
     const [rows, cols] = t.axes[k];
-    const left = 8 + 6.5 * Math.max(...rows.map((r) => r.length));
-    const top = 8 + 6.5 * Math.max(...cols.map((c) => c.length));
+    const left = 14 + 6.5 * Math.max(...rows.map((r) => r.length));
+    const top = 14 + 6.5 * Math.max(...cols.map((c) => c.length));
     let inner = "";
     rows.forEach((r, i) => {
       inner += `<text x="${left - 4}" y="${top + i * cell + 11}" font-size="10" text-anchor="end">${escapeText(r)}</text>`;
@@ -216,6 +216,7 @@ function drawTensor(step) {
 }
 
 function drawQBars(step) {
+  $("qbars-title").textContent = step.operator_scores ? "The general policy's score of each applicable operator" : "Q values of each action group";
   if (step.operator_scores) {
     // a general policy: one score per applicable operator, the least chosen
     const o = step.operator_scores;
