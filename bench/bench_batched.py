@@ -11,8 +11,14 @@ product measured in the same run.
 
     .venv/bin/python -m bench.bench_batched            # ~4 minutes
     .venv/bin/python -m bench.bench_batched --quick    # a smoke run
+    .venv/bin/python -m bench.bench_batched --before DIR   # this code against a checkout of earlier code
 
-Writes bench/results/batched.json and the "batched" section of docs/benchmarks.md.
+Writes bench/results/batched.json and the "batched" section of docs/benchmarks.md. ``--before DIR``
+(a checkout of earlier code, a ``git worktree`` say) times K = 40 batches of DRL1, DRL2 and DRL4 on
+make-ramen-paper with rank-based PER (the study's heaviest memory) under both codes, alternately, a
+fresh process each (``python -c`` in the checkout's folder and in this one, same seeds), and
+reports agent-iterations per CPU second of the batch's run and the ratio; it writes
+bench/results/batched_before_after.json and the "batched-before-after" section.
 """
 
 from __future__ import annotations
@@ -23,7 +29,10 @@ import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import torch
 
@@ -82,12 +91,112 @@ def flops_per_agent_iteration(trainer: BatchedTrainer) -> int:
     return 2 * (rows * per_row + rows * per_row + rows * (per_row - first) + per_row)
 
 
+# what one timed batch is, in a fresh process of either code: the API both have (BatchedTrainer.run)
+ONE_BATCH = """
+import dataclasses, json, sys, time, torch
+from hybrid.domains import resolve
+from hybrid.learn.batched import BatchedTrainer
+from hybrid.learn.config import TrainConfig
+from hybrid.model import load_task
+torch.set_num_threads(1)
+net, agents, iterations = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+task = load_task(*resolve("kitchen", "make-ramen-paper"))
+base = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9, memory="per", net=net)
+trainer = BatchedTrainer(task, [dataclasses.replace(base, seed=s) for s in range(agents)])
+start = time.process_time()
+results = trainer.run()
+print(json.dumps({"cpu": time.process_time() - start, "agent_iterations": sum(r.iterations for r in results)}))
+"""
+BEFORE_AFTER_NETS = ("drl1", "drl2", "drl4")
+
+
+def one_batch(folder: Path, net: str, agents: int, iterations: int) -> float:
+    """Agent-iterations per CPU second of one K-agent batch run by the code in ``folder``."""
+    done = subprocess.run(
+        [sys.executable, "-c", ONE_BATCH, net, str(agents), str(iterations)],
+        cwd=folder,
+        env={**os.environ, "PYTHONPATH": str(folder)},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    return out["agent_iterations"] / out["cpu"]
+
+
+def before_after(before: Path, rounds: int, iterations: int, agents: int = 40) -> dict:
+    """This code against the code in ``before``, alternately (see the module docstring)."""
+    samples: dict[str, dict[str, list[float]]] = {
+        net: {"before": [], "after": []} for net in BEFORE_AFTER_NETS
+    }
+    for folder in (before, ROOT):  # numba's compiled heap code cached in each checkout first
+        one_batch(folder, "drl1", 2, 80)
+    for _ in range(rounds):
+        for net in BEFORE_AFTER_NETS:
+            for which, folder in (("before", before), ("after", ROOT)):
+                samples[net][which].append(one_batch(folder, net, agents, iterations))
+            print(net, {k: [round(x) for x in v] for k, v in samples[net].items()}, flush=True)
+    rates = {net: {k: statistics.median(v) for k, v in by.items()} for net, by in samples.items()}
+    commit = subprocess.run(
+        ["git", "-C", str(before), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    )
+    return {
+        "benchmark": "batched-before-after",
+        "before": commit.stdout.strip() or "unknown",
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread",
+        "task": "kitchen/make-ramen-paper",
+        "agents": agents,
+        "iterations": iterations,
+        "rounds": rounds,
+        "agent_iterations_per_cpu_s": {
+            net: {k: round(v, 1) for k, v in r.items()} for net, r in rates.items()
+        },
+        "after_over_before": {net: round(r["after"] / r["before"], 3) for net, r in rates.items()},
+        "samples": samples,
+    }
+
+
+def before_after_section(out: dict) -> str:
+    lines = [
+        f"Command: `.venv/bin/python -m bench.bench_batched --before DIR` ({out['date']}; {out['machine']}), DIR a "
+        f"checkout of commit {out['before']} (the code before). K = "
+        f"{out['agents']} agents, {out['iterations']:,} iterations each, on {out['task']} with rank-based PER "
+        f"(the paper's other settings), seeds 0..{out['agents'] - 1}; each batch a fresh process of either code, "
+        f"alternately, medians of {out['rounds']} rounds; agent-iterations per CPU second of the batch's run "
+        "(the machine is shared: CPU time, not wall time).",
+        "",
+        "| network | before | after | after / before |",
+        "|---|---|---|---|",
+    ]
+    for net, rate in out["agent_iterations_per_cpu_s"].items():
+        lines.append(
+            f"| {net.upper()} | {rate['before']:,.0f} | {rate['after']:,.0f} | {out['after_over_before'][net]:.2f}x |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--no-docs", action="store_true")
+    parser.add_argument("--before", type=Path, help="a checkout of earlier code to time against (see above)")
+    parser.add_argument("--rounds", type=int, default=3, help="--before: rounds (default 3)")
+    parser.add_argument(
+        "--iterations", type=int, default=300, help="--before: iterations per agent (default 300)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.before is not None:
+        out = before_after(args.before.resolve(), args.rounds, args.iterations)
+        (ROOT / "bench" / "results" / "batched_before_after.json").write_text(
+            json.dumps(out, indent=2) + "\n"
+        )
+        if not args.no_docs:
+            write_docs(
+                before_after_section(out), "batched-before-after", heading="Batched engine: before and after"
+            )
+        return
     iterations = {10: 2_000, 40: 1_500, 160: 600} if not args.quick else {10: 300, 40: 200, 160: 100}
     single_iterations = 300 if args.quick else 2_000
     rounds = 1 if args.quick else 2

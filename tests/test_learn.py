@@ -164,6 +164,37 @@ def test_per_importance_weights():
     assert batch.weights.max() <= 1.0
 
 
+def test_k_heaps_in_one_call_are_each_its_own_rank_heap():
+    """RankHeaps (the K-agent memory's PER heaps, one compiled call for all) hold, row by row, what
+    each agent's own RankHeap holds after the same additions, updates and re-sorts, and draw the
+    same slots and weights."""
+    from hybrid.learn.memory import RankHeap, RankHeaps
+
+    rng = np.random.default_rng(0)
+    settings = [(0.7, 50), (0.5, 30), (0.7, 50)]
+    alone = [RankHeap(64, alpha, every) for alpha, every in settings]
+    together = RankHeaps(64, [a for a, _ in settings], [e for _, e in settings])
+    for step in range(200):
+        slot = step % 64
+        together.enter_at_top(slot)
+        for heap in alone:
+            heap.enter_at_top(slot)
+        if step >= 8:
+            slots = rng.integers(0, min(step + 1, 64), size=(3, 8))
+            values = rng.random((3, 8))
+            together.update_priorities(slots, values)
+            for heap, row_slots, row_values in zip(alone, slots, values, strict=True):
+                heap.update_priorities(row_slots, row_values)
+    for k, heap in enumerate(alone):
+        assert together.slots[k, : together.heap_size[k]].tolist() == heap.heap
+        assert together.max_priority[k] == heap.max_priority
+    uniforms = rng.random((3, 16))
+    slots, weights = together.draw(uniforms, 64, [0.5, 0.8, 1.0])
+    for k, (heap, beta) in enumerate(zip(alone, [0.5, 0.8, 1.0], strict=True)):
+        alone_slots, alone_weights = heap.draw(uniforms[k], 64, beta)
+        assert np.array_equal(slots[k], alone_slots) and np.array_equal(weights[k], alone_weights)
+
+
 def test_uniform_replay_wraps_around():
     memory = UniformReplay(3, 1, 1)
     for i in range(5):

@@ -1,38 +1,45 @@
-"""K factored-DQN agents trained as one computation: ``train_batched(task, configs)``.
+"""The learner's one engine: K factored-DQN agents trained as one computation, one run being K = 1.
 
-Each agent is what :func:`hybrid.learn.dqn.train` would train with the same :class:`TrainConfig`
-(and seed); the K of them share every matrix product. The pieces:
+:func:`hybrid.learn.dqn.train` is this engine with one agent (plus its run folder); the study's
+executors give it 40 (``train_batched(task, configs)``, :class:`BatchedTrainer`). Each agent of a
+batch gets exactly the numbers it gets alone (same :class:`TrainConfig` and seed); the K of them
+share every matrix product. Each iteration of :meth:`BatchedTrainer.run`, top to bottom: every
+agent's epsilon-greedy action, one step of the environments, the transitions into the replay
+memories, one update of every agent on its own batch (the loss of :mod:`hybrid.learn.targets`), the
+target syncs, and the episode ends (test episodes, stop rules: :mod:`hybrid.learn.episodes`). The
+pieces:
 
-* networks: each agent's :class:`~hybrid.learn.agent.Agent` is built as ``train`` builds it (the same
-  ``torch.Generator`` draws, so the same initial weights); their parameters are then stacked along a
-  leading K axis and every layer is one ``torch.baddbmm`` over the K agents, forward and backward.
-  One ``Adam(fused=True)`` steps the stacks: Adam is elementwise and every agent updates at the
-  same iterations, so each agent's slice gets exactly its own run's update. Each slice has the
-  single agent's weight layout (:class:`~hybrid.learn.nets.Dense`), and on CPU the batched
-  products give bit-for-bit the single agent's numbers (tests/test_batched.py checks it);
-* acting: one batched forward for the K current states; the unmasked greedy choice (the paper's) is
-  vectorised, masked choices and random actions use each agent's :class:`ActionChooser` with the
-  agent's own numpy Generator, drawn in the order ``train`` draws them;
-* environments: one :class:`~hybrid.vector.HybridVectorEnv` per environment setting (reward kind), with
-  autoreset disabled: an agent's copy is reset when its episode ends, with ``train``'s exploring
-  start when the config asks for one;
-* replay: per-agent ring memories stored side by side (states packed into words, so K large memories
-  fit); uniform draws use each agent's generator as :class:`UniformReplay` does; rank-based PER draws
-  each agent's strata, ranks and importance weights as :meth:`RankBasedReplay.sample` does and keeps
-  each agent's binary heap with the same code (:class:`~hybrid.learn.memory.RankHeap`, compiled by
-  numba; heap updates are sequential within an agent, so they run agent by agent);
+* networks: each agent's :class:`~hybrid.learn.agent.Agent` is built from its own seeded
+  ``torch.Generator``; flat networks' parameters are then stacked along a leading K axis and every
+  layer is one ``torch.baddbmm`` over the K agents, forward and backward. One ``Adam(fused=True)``
+  steps the stacks: Adam is elementwise and every agent updates at the same iterations, so each
+  agent's slice gets exactly its own run's update. Each slice has the single agent's weight layout
+  (:class:`~hybrid.learn.nets.Dense`), so on CPU the batched products give bit for bit the numbers
+  of one agent (tests/test_batched.py). A network that is not stackable is trained as one module,
+  one agent a batch (:func:`batch_key`);
+* acting: one batched forward for the K current states; the unmasked greedy choice over shared
+  heads (the paper's) is vectorised, masked choices, per-schema heads and random actions use each
+  agent's :class:`ActionChooser` with the agent's own numpy Generator;
+* environments: one :class:`~hybrid.vector.HybridVectorEnv` per environment setting (reward kind),
+  autoreset disabled (the heuristic reward, which it does not compute: :class:`EnvironmentCopies`);
+  an agent's copy is reset when its episode ends, with its exploring start when it has one;
+* replay: the agents' ring memories side by side (:class:`~hybrid.learn.memory.StackedReplay`:
+  states packed into words, so K large memories fit); uniform draws use each agent's generator;
+  rank-based PER's heaps are rows of :class:`~hybrid.learn.memory.RankHeaps`, every heap operation
+  one compiled call over all of them; demonstrations (and DQfD's kept batch and margin) go in
+  before the first step;
 * denormals: flushed to zero during the run unless ``flush_denormal=False`` (see :func:`train_batched`);
 * test episodes, stop rules and logs: an agent's stacked weights are copied into its ``Agent`` and
-  :func:`~hybrid.learn.dqn.greedy_episode` runs as in ``train``; an agent that meets its stop rule or
-  its iteration cap leaves the batch (the stacks and Adam's moments shrink to the others).
+  :func:`~hybrid.learn.episodes.greedy_episode` runs; the agent keeps that network for its result
+  (plan, checkpoint and policy check: one network). An agent that meets its stop rule or its
+  iteration cap leaves the batch (the stacks and Adam's moments shrink to the others).
 
 What is shared in one batch must be equal across its agents (the network's shape, the step's
 hyperparameters: see :data:`SHARED_FIELDS`); :func:`train_batched` splits a list of configurations
-into such batches and runs them one after another. There are no run folders (the study runner
-stores results itself; ``loggers`` receive the records ``train`` writes to its metrics file); a
-:class:`BatchedTrainer` pickles whole between iterations, which is how the study checkpoints a
-batch in flight (:meth:`BatchedTrainer.set_checkpoint`). Demonstrations, per-schema heads and the
-mean estimate are refused with a :class:`UsageError`.
+into such batches and runs them one after another. Records go to each agent's ``Logger`` (a run
+folder, a :class:`~hybrid.learn.runs.MemoryLog`); a :class:`BatchedTrainer` pickles whole between
+iterations, which is how a run folder and the study checkpoint a batch in flight
+(:meth:`BatchedTrainer.set_checkpoint`); a :class:`StopRequest` asks it to save and stop.
 """
 
 from __future__ import annotations
@@ -50,7 +57,7 @@ from hybrid.learn.agent import Agent
 from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.episodes import EpisodeBook, TrainingStarts, TrainResult
-from hybrid.learn.memory import Batch, RankHeap, StackedReplay
+from hybrid.learn.memory import Batch, StackedReplay
 from hybrid.learn.nets import denormals_flushed, stackable, stacked_forward
 from hybrid.learn.reference import References, environment_for
 from hybrid.learn.runs import Logger, NullRun
@@ -603,11 +610,10 @@ class BatchedTrainer:
         capacity = self.capacity or min(self.shared.memory_size, most)
         # each heap's ring is the batch's ring: the slot numbers agree with a memory of memory_size
         # as long as the run is shorter than memory_size, and are memory_size's ring otherwise
-        heaps = [
-            RankHeap(capacity, a.config.alpha, a.config.resort_every) if a.config.memory == "per" else None
-            for a in self.agents
+        prioritized = [
+            (a.config.alpha, a.config.resort_every) if a.config.memory == "per" else None for a in self.agents
         ]
-        self.memory = StackedReplay(capacity, self.envs[0].n_words, self.n_groups, heaps)
+        self.memory = StackedReplay(capacity, self.envs[0].n_words, self.n_groups, prioritized)
 
     def _sample(self, iteration: int) -> tuple[np.ndarray, np.ndarray]:
         """Each agent's batch indices and importance weights, drawn as its memory would draw them."""

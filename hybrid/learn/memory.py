@@ -193,6 +193,107 @@ def _set_priorities(heap, position, priority, n, slots, values, max_priority):
     return max_priority
 
 
+@njit(cache=True)
+def _enter_at_top_rows(heaps, positions, priorities, sizes, slot, max_priorities):
+    """:func:`_enter_at_top` for every row (one heap a row), in one call."""
+    for k in range(heaps.shape[0]):
+        sizes[k] = _enter_at_top(heaps[k], positions[k], priorities[k], sizes[k], slot, max_priorities[k])
+
+
+@njit(cache=True)
+def _set_priorities_rows(heaps, positions, priorities, sizes, slots, values, max_priorities):
+    """:func:`_set_priorities` for every row (one heap a row, its own slots and values), in one call."""
+    for k in range(heaps.shape[0]):
+        max_priorities[k] = _set_priorities(
+            heaps[k], positions[k], priorities[k], sizes[k], slots[k], values[k], max_priorities[k]
+        )
+
+
+class RankHeaps:
+    """K rank-based PER heaps over the slots of one ring of ``capacity`` (the K-agent memory,
+    :class:`StackedReplay`): each row is what a :class:`RankHeap` holds, and every heap operation
+    runs over all K rows in one compiled call (the same sifts, row by row, so each heap is what its
+    own RankHeap would be)."""
+
+    def __init__(self, capacity: int, alphas: Sequence[float], resort_every: Sequence[int]):
+        k = len(alphas)
+        self.capacity = capacity
+        self.alphas = np.asarray(alphas, dtype=np.float64)
+        self.resort_every = np.asarray(resort_every, dtype=np.int64)
+        self.priority = np.zeros((k, capacity), dtype=np.float64)
+        self.slots = np.zeros((k, capacity), dtype=np.int64)
+        self.position = np.full((k, capacity), -1, dtype=np.int64)
+        self.heap_size = np.zeros(k, dtype=np.int64)
+        self.max_priority = np.ones(k, dtype=np.float64)
+        self.additions = 0
+        self._ranks = {float(alpha): _rank_weights(capacity, float(alpha)) for alpha in set(alphas)}
+
+    def __len__(self) -> int:
+        return len(self.alphas)
+
+    def enter_at_top(self, slot: int) -> None:
+        """:meth:`RankHeap.enter_at_top` for every heap."""
+        _enter_at_top_rows(self.slots, self.position, self.priority, self.heap_size, slot, self.max_priority)
+        self.additions += 1
+        for k in np.flatnonzero(self.additions % self.resort_every == 0):
+            live = self.slots[k, : self.heap_size[k]]
+            live[:] = live[np.argsort(-self.priority[k, live], kind="stable")]
+            self.position[k, live] = np.arange(self.heap_size[k])
+
+    def update_priorities(self, slots: np.ndarray, priorities: np.ndarray) -> None:
+        """Each heap's new priorities of its (K, batch) ``slots``."""
+        _set_priorities_rows(
+            self.slots,
+            self.position,
+            self.priority,
+            self.heap_size,
+            np.ascontiguousarray(slots, dtype=np.int64),
+            np.ascontiguousarray(priorities, dtype=np.float64),
+            self.max_priority,
+        )
+
+    def draw(self, uniforms: np.ndarray, n: int, betas: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """Each heap's stratified draw (:func:`rank_draws`): (K, batch) slots and weights."""
+        ranks, weights = np.empty(uniforms.shape, dtype=np.int64), np.empty(uniforms.shape, dtype=np.float32)
+        for alpha, (rank_weight, cdf) in self._ranks.items():
+            rows = np.flatnonzero(self.alphas == alpha)
+            ranks[rows], weights[rows] = rank_draws(
+                rank_weight, cdf, uniforms[rows], n, [betas[i] for i in rows]
+            )
+        return np.take_along_axis(self.slots, ranks, axis=1), weights
+
+    def keep(self, rows: np.ndarray) -> None:
+        for name in ("alphas", "resort_every", "priority", "slots", "position", "heap_size", "max_priority"):
+            setattr(self, name, getattr(self, name)[rows])
+
+
+def _rank_weights(capacity: int, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """r^-alpha for ranks 1..capacity, and its running sum."""
+    rank_weight = np.arange(1, capacity + 1, dtype=np.float64) ** -alpha
+    return rank_weight, np.cumsum(rank_weight)
+
+
+def rank_draws(
+    rank_weight: np.ndarray, cdf: np.ndarray, uniforms: np.ndarray, n: int, betas: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rank-based PER's draw for memories of ``n`` transitions that share one alpha (its
+    ``rank_weight`` and ``cdf``; see the module docstring): ``uniforms`` (K, batch) holds each
+    memory's own numbers in [0, 1) (its ``rng.random(batch)``); returns the (K, batch) ranks
+    (0: the highest priority) and float32 importance weights (each memory's ``beta``)."""
+    k, size = uniforms.shape
+    total = cdf[n - 1]
+    targets = (np.arange(size) + uniforms) * (total / size)  # one draw in each stratum
+    ranks = np.minimum(np.searchsorted(cdf[:n], targets, side="right"), n - 1)
+    scaled = n * (rank_weight[ranks] / total)  # N P(rank)
+    floor = n * rank_weight[n - 1] / total  # rank n has the largest weight
+    weights = np.empty((k, size), dtype=np.float32)
+    for row, beta in enumerate(betas):
+        w = scaled[row] ** -beta
+        w /= floor**-beta
+        weights[row] = w.astype(np.float32)
+    return ranks, weights
+
+
 class RankHeap:
     """Rank-based PER's priorities and binary max-heap over the slots of a ring of ``capacity``
     (the transitions live elsewhere: in :class:`RankBasedReplay`, or side by side for K agents in
@@ -209,9 +310,7 @@ class RankHeap:
         self.position = np.full(capacity, -1, dtype=np.int64)  # slot -> position in the heap
         self.max_priority = 1.0
         self.additions = 0
-        rank_weight = np.arange(1, capacity + 1, dtype=np.float64) ** -alpha
-        self._rank_weight = rank_weight
-        self._cdf = np.cumsum(rank_weight)
+        self._rank_weight, self._cdf = _rank_weights(capacity, alpha)
 
     @property
     def heap(self) -> list[int]:
@@ -278,10 +377,8 @@ class RankHeap:
 def prioritized_draws(
     heaps: Sequence[RankHeap], uniforms: np.ndarray, n: int, betas: Sequence[float]
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Rank-based PER's draw for K memories of ``n`` transitions each (see the module docstring):
-    ``uniforms`` (K, batch) holds each memory's own numbers in [0, 1) (its ``rng.random(batch)``);
-    returns the (K, batch) slots and float32 importance weights (each memory's ``beta``). Heaps
-    that share alpha share the rank distribution, so their ranks are one search."""
+    """Rank-based PER's draw for K memories of ``n`` transitions each (:func:`rank_draws`, heaps
+    that share alpha in one search): the (K, batch) slots and float32 importance weights."""
     k, size = uniforms.shape
     slots = np.empty((k, size), dtype=np.int64)
     weights = np.empty((k, size), dtype=np.float32)
@@ -290,18 +387,11 @@ def prioritized_draws(
         by_alpha.setdefault(heap.alpha, []).append(row)
     for rows in by_alpha.values():
         first = heaps[rows[0]]
-        cdf, rank_weight = first._cdf, first._rank_weight
-        total = cdf[n - 1]
-        targets = (np.arange(size) + uniforms[rows]) * (total / size)  # one draw in each stratum
-        ranks = np.minimum(np.searchsorted(cdf[:n], targets, side="right"), n - 1)
-        scaled = n * (rank_weight[ranks] / total)  # N P(rank)
-        floor = n * rank_weight[n - 1] / total  # rank n has the largest weight
-        for row, row_ranks, row_scaled in zip(rows, ranks, scaled, strict=True):
-            beta = betas[row]
-            w = row_scaled**-beta
-            w /= floor**-beta
+        ranks, weights[rows] = rank_draws(
+            first._rank_weight, first._cdf, uniforms[rows], n, [betas[i] for i in rows]
+        )
+        for row, row_ranks in zip(rows, ranks, strict=True):
             slots[row] = heaps[row].slots[row_ranks]
-            weights[row] = w.astype(np.float32)
     return slots, weights
 
 
@@ -352,14 +442,19 @@ class RankBasedReplay(UniformReplay, RankHeap):
 class StackedReplay:
     """K agents' ring memories side by side, for the K-agent engine (hybrid.learn.batched): states
     packed into 64-bit words (so that K large memories fit), one slot written for every agent at
-    each step, and for each agent either uniform replay (``heaps[k]`` None) or rank-based PER (its
-    :class:`RankHeap` over the same ring). Each agent draws what its own :class:`UniformReplay` or
+    each step, and for each agent either uniform replay (``prioritized[k]`` None) or rank-based PER
+    (``prioritized[k]``: its alpha and resort_every; the PER agents' heaps are :class:`RankHeaps`
+    over the same ring). Each agent draws what its own :class:`UniformReplay` or
     :class:`RankBasedReplay` would draw with its generator."""
 
-    def __init__(self, capacity: int, words: int, n_groups: int, heaps: Sequence[RankHeap | None]):
-        k = len(heaps)
+    def __init__(
+        self, capacity: int, words: int, n_groups: int, prioritized: Sequence[tuple[float, int] | None]
+    ):
+        k = len(prioritized)
         self.capacity = capacity
-        self.heaps = list(heaps)
+        self.per_rows = np.array([i for i, p in enumerate(prioritized) if p is not None], dtype=np.int64)
+        per = [p for p in prioritized if p is not None]
+        self.heaps = RankHeaps(capacity, [a for a, _ in per], [r for _, r in per]) if per else None
         self.states = np.zeros((k, capacity, words), dtype=np.uint64)
         self.next_states = np.zeros((k, capacity, words), dtype=np.uint64)
         self.actions = np.zeros((k, capacity, n_groups), dtype=np.int32)
@@ -383,28 +478,25 @@ class StackedReplay:
         self.terminated[:, slot] = terminated
         self.next_slot = (slot + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
-        for heap in self.heaps:
-            if heap is not None:
-                heap.enter_at_top(slot)
+        if self.heaps is not None:
+            self.heaps.enter_at_top(slot)
         return slot
 
     def draw(
         self, rngs: Sequence[np.random.Generator], batch_size: int, betas: Sequence[float]
     ) -> tuple[np.ndarray, np.ndarray]:
         """Each agent's batch: (K, batch) slots and float32 importance weights (ones for UER)."""
-        n, k = self.size, len(self.heaps)
+        n, k = self.size, len(rngs)
         indices = np.empty((k, batch_size), dtype=np.int64)
         weights = np.ones((k, batch_size), dtype=np.float32)
-        prioritized = [i for i, heap in enumerate(self.heaps) if heap is not None]
-        for i, heap in enumerate(self.heaps):
-            if heap is None:
+        per = set(self.per_rows.tolist())
+        for i in range(k):
+            if i not in per:
                 indices[i] = uniform_slots(rngs[i], n, batch_size)
-        if prioritized:
-            uniforms = np.stack([rngs[i].random(batch_size) for i in prioritized])
-            slots, drawn = prioritized_draws(
-                [self.heaps[i] for i in prioritized], uniforms, n, [betas[i] for i in prioritized]
-            )
-            indices[prioritized], weights[prioritized] = slots, drawn
+        if self.heaps is not None:
+            rows = self.per_rows
+            uniforms = np.stack([rngs[i].random(batch_size) for i in rows])
+            indices[rows], weights[rows] = self.heaps.draw(uniforms, n, [betas[i] for i in rows])
         return indices, weights
 
     def gather(self, indices: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -422,16 +514,21 @@ class StackedReplay:
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
         """The PER agents' new priorities of the slots they drew (UER agents keep none)."""
-        for heap, agent_indices, agent_priorities in zip(self.heaps, indices, priorities, strict=True):
-            if heap is not None:
-                heap.update_priorities(agent_indices, agent_priorities)
+        if self.heaps is not None:
+            self.heaps.update_priorities(indices[self.per_rows], priorities[self.per_rows])
 
     def keep(self, rows: Sequence[int]) -> None:
         """Keep only the memories of agents ``rows`` (the others have left)."""
         keep = np.asarray(rows, dtype=np.int64)
         for name in ("states", "next_states", "actions", "used", "rewards", "terminated"):
             setattr(self, name, getattr(self, name)[keep])
-        self.heaps = [self.heaps[i] for i in rows]
+        if self.heaps is not None:
+            place = {int(old): new for new, old in enumerate(rows)}
+            kept = [h for h, row in enumerate(self.per_rows.tolist()) if row in place]  # heap rows
+            self.heaps.keep(np.asarray(kept, dtype=np.int64))
+            self.per_rows = np.array([place[int(self.per_rows[h])] for h in kept], dtype=np.int64)
+            if not kept:
+                self.heaps = None
 
 
 # name -> memory class (the CLI's --memory choices)
