@@ -425,14 +425,15 @@ def compiled_markdown(report: dict) -> str:
     theirs_loaded = sum(solved(r, "fast_downward") for r in loaded.values())
     earlier = {cid: python_rows.get(cid) for cid in run if python_rows.get(cid, {}).get("limit_s") == limit}
     python_solved = sum(solved(r, "hybrid") for r in earlier.values())
-    compiled_cases = sum(r["hybrid"].get("core") == "compiled" for r in run.values())
+    python_cases = sum(r["hybrid"].get("core") == "python" for r in run.values())
+    earlier_fd = sum(solved(r, "fast_downward") for r in earlier.values())
     lines = [
-        f"hybrid's A* with the compiled core ({compiled_cases} of the {len(run)} cases; the others have derived "
-        f"predicates and run in Python) solves **{mine}** at {limit:g} s of search; Fast Downward's A* with "
-        f"LM-cut in the same run **{theirs}** ({theirs_loaded} of the cases hybrid loads): "
-        + (f"{mine / theirs_loaded:.0%} of Fast Downward's on those" if theirs_loaded else "")
-        + f". The Python A* (`bench/results/ipc.json`, {len(earlier)} of these cases at the same limit) solved "
-        f"{python_solved}.",
+        f"hybrid's A* on the compiled core (the Python A* on the {python_cases} cases with derived predicates) "
+        f"solves **{mine}** of {len(run)} at {limit:g} s of search; Fast Downward's A* with LM-cut in the same run "
+        f"**{theirs}** ({theirs_loaded} of the cases hybrid loads)"
+        + (f": {mine / theirs_loaded:.0%} of Fast Downward's" if theirs_loaded else "")
+        + f". On the same cases at the same limit, the Python A*'s run (`bench/results/ipc.json`, {len(earlier)} "
+        f"cases) solved {python_solved}, and Fast Downward {earlier_fd} in that run.",
         "",
         markdown(report),
     ]
