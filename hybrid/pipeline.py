@@ -10,9 +10,11 @@ The paper's Fig. 1 as one function, :func:`run_pipeline`, each stage timed:
    with :data:`LOW_CONFIDENCE`).
 2. ``task``: the objective's goal from the domain's objectives.toml (a classifier trained on
    VEIL-500 names VEIL-500 objectives: they map through the objectives' ``veil500`` keys).
-3. ``learn``: an agent trained with hybrid's best learning options (:data:`AGENT_OPTIONS`, on top
-   of :class:`~hybrid.learn.TrainConfig`'s defaults; or the given config); the run folder is cached under the cache directory, keyed by the task's content and the
-   config, so a second call replays its learned plan without torch.
+3. ``learn``: an agent trained with ``hybrid train``'s default, hybrid's best learning options
+   (the ``hybrid`` preset of :mod:`hybrid.learn.config`; or the given config), then the policy
+   check of its greedy policy; the run folder is cached under the cache directory, keyed by the
+   task's content and the config, so a second call replays its learned plan and reports its
+   check without torch.
 4. ``judge``: the comparator against the planner's optimal plan. A learned plan that is not valid
    or misses the goal is replaced by the planner's plan, and the result says so
    (``source == "planner"``, ``fallback`` the reason).
@@ -35,25 +37,20 @@ from hybrid.errors import NOT_UNDERSTOOD, UsageError
 if TYPE_CHECKING:
     from hybrid.intent.scope import ScopeGate, ScopeVerdict
 
-# hybrid's best learning options (docs/learning.md, Results): 50 of the planner's plans as
-# demonstrations, kept apart with 16 of them in every update and DQfD's large-margin loss on those,
-# on top of the paper's configuration. The pipeline wants a plan that works; `hybrid train`'s
-# defaults stay the paper's.
-AGENT_OPTIONS = {"demonstrations": 50, "demo_batch": 16, "margin": 1.0}
-
 
 def agent_config(**overrides):
-    """The TrainConfig of the pipeline's agents: AGENT_OPTIONS, then ``overrides``."""
-    from hybrid.learn import TrainConfig
+    """The TrainConfig of the pipeline's agents: ``hybrid train``'s default preset (hybrid's best
+    options, docs/learning.md "Defaults"), then ``overrides``."""
+    from hybrid.learn.config import DEFAULT_PRESET, TrainConfig
 
-    return TrainConfig(**{**AGENT_OPTIONS, **overrides})
+    return TrainConfig.preset(DEFAULT_PRESET, **overrides)
 
 
 LOW_CONFIDENCE = NOT_UNDERSTOOD
 """Exit code of ``hybrid run`` when it cannot tell which objective an instruction asks for (13)."""
 THRESHOLD = 0.5
 """The least probability of the top objective that the pipeline acts on."""
-FORMAT = "hybrid-pipeline-1"
+FORMAT = "hybrid-pipeline-2"  # 2: the agent's summary holds its policy check
 
 
 @dataclass(frozen=True)
@@ -98,7 +95,7 @@ class PipelineResult:
     learned_plan: list[str] = field(default_factory=list)
     optimal_length: int | None = None
     verdict: dict | None = None  # the comparator on the learned plan
-    agent: dict = field(default_factory=dict)  # cached?, run folder, training summary
+    agent: dict = field(default_factory=dict)  # cached?, run folder, training summary, policy check
     seconds: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -266,15 +263,20 @@ def learned_episode(task, objective, config, progress: bool) -> tuple[list[str],
     if run_dir is not None and run_dir.exists():
         shutil.rmtree(run_dir)  # a run cut short: this cache entry is ours to redo
     from hybrid.learn import train
+    from hybrid.learn.check import check_policy
 
     result = train(task, config, out=run_dir, progress=progress)
     episode = result.last_episode
+    policy = check_policy(
+        task, result.agent, max_steps=config.max_episode_steps, sample=config.check_sample, seed=config.seed
+    )
     agent = {
         "iterations": result.iterations,
         "episodes": result.episodes,
         "training_seconds": round(result.training_seconds, 2),
         "stopped": result.stopped,
         "first_optimal_iteration": result.first_optimal_iteration,
+        "policy_check": policy.to_dict(),  # the greedy policy from every (or a sample of) start state
     }
     if summary_file is not None and result.stopped not in ("interrupted", "paused"):
         data = {"format": FORMAT, "actions": episode.actions, "operators": episode.operators, "agent": agent}

@@ -46,10 +46,30 @@ def test_inspect_text(capsys):
     assert "(state kettle water)" in out
 
 
+def test_inspect_names_a_problem_as_hybrid_domains_lists_it(capsys, tmp_path):
+    """Two problem files with one PDDL name (as pddlgym's doors problems): inspect names each by its
+    domain folder and file, as `hybrid domains` lists them, and gives the PDDL's names beside."""
+    import shutil
+
+    domain, problem = project_paths("courier", "two-parcels")
+    folder = tmp_path / "parcels"
+    (folder / "problems").mkdir(parents=True)
+    shutil.copy(domain, folder / "domain.pddl")
+    for name in ("first", "second"):
+        shutil.copy(problem, folder / "problems" / f"{name}.pddl")
+    code, out, _ = _run(capsys, "inspect", str(folder), "second")
+    assert code == 0 and out.splitlines()[0].startswith("parcels/second  (in its PDDL: domain ")
+    code, out, _ = _run(capsys, "inspect", str(folder), "second", "--json")
+    assert json.loads(out)["name"] == "parcels/second"
+
+
 def test_demo_replays_table_1(capsys):
     code, out, _ = _run(capsys, "demo", "--iterations", "300")
     assert code == 0
-    assert "learning: the paper's best configuration" in out and "policy check over" in out
+    assert (
+        "learning: `hybrid train kitchen boil-water-paper`'s default" in out
+        and "the policy: optimal from" in out
+    )
     assert "'please boil some water': that is boil-water" in out
     assert "(keep kettle stovefire2 on)    r=0.1" in out
     assert "(turn_stove_fire2)             r=1" in out

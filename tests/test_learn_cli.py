@@ -159,3 +159,85 @@ def test_a_bad_option_is_refused_before_torch_is_imported(command):
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
     assert done.stdout.split() == ["2", "False"], done.stderr
     assert "iterations must be at least 1, got -5" in done.stderr
+
+
+def test_the_presets_hybrid_by_default_and_the_papers_exactly():
+    from hybrid.errors import UsageError
+    from hybrid.learn.config import DEFAULT_PRESET, PRESETS, TrainConfig
+
+    assert DEFAULT_PRESET == "hybrid" and set(PRESETS) == {"hybrid", "paper"}
+    assert TrainConfig.preset("paper") == TrainConfig()  # the study trains TrainConfig's defaults
+    ours = TrainConfig.preset()
+    assert ours.stop == "optimal-policy" and ours.starts == "reachable"
+    assert ours.demonstrations and ours.demo_batch and ours.margin
+    assert ours.iterations < TrainConfig().iterations == 150_000
+    assert TrainConfig.preset("hybrid", seed=3, demonstrations=7).demonstrations == 7
+    with pytest.raises(UsageError, match="unknown preset 'fast'"):
+        TrainConfig.preset("fast")
+
+
+def test_train_preset_paper_trains_the_papers_configuration(capsys):
+    from hybrid.learn.config import TrainConfig
+
+    args = ["kitchen", "boil-water-paper", "--preset", "paper", "--iterations", "200", "--stop", "none"]
+    code, out, _ = _run(capsys, "train", *args, "--json")
+    data = json.loads(out)
+    assert data["preset"] == "paper" and code in (0, 12)
+    assert data["config"] == TrainConfig(iterations=200, stop="none").to_dict()
+    assert data["policy_check"]["states"] == 118
+
+
+def test_progress_lines_show_the_bars_state_as_lines_and_pass_other_text():
+    import io
+
+    from hybrid.cli.learn import ProgressLines
+
+    out = io.StringIO()
+    lines = ProgressLines(out, every=3600.0)
+    lines.write("\rtraining:  10%|#         | 10/100 [00:01<00:09, 10.0it/s]")  # the first: shown
+    lines.write("\rtraining:  20%|##        | 20/100 [00:02<00:08, 10.0it/s]")  # within the interval: held
+    lines.write("a warning")
+    lines.write("\n")  # print's newline is not the bar's
+    lines.write("\rtraining: 100%|##########| 100/100 [00:10<00:00, 10.0it/s]   ")
+    lines.write("\n")  # the bar closes: its last state
+    assert out.getvalue().splitlines() == [
+        "training:  10% 10/100 [00:01<00:09, 10.0it/s]",
+        "a warning",
+        "training: 100% 100/100 [00:10<00:00, 10.0it/s]",
+    ]
+
+
+def test_train_into_a_pipe_says_its_stop_rule_then_prints_progress_lines():
+    """stderr not a terminal: the stop rule and cap first, then plain progress lines (no bar)."""
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "hybrid.cli", "train", "kitchen", "boil-water-paper"]
+    done = subprocess.run(
+        [*command, "--iterations", "300", "--stop", "none"], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode in (0, 12), done.stderr
+    err = done.stderr.splitlines()
+    assert err[0].startswith("hybrid train: kitchen/boil-water-paper, the hybrid preset; stop rule: none")
+    assert err[0].endswith("cap 300 iterations")
+    assert any(line.startswith("training: 100% 300/300") for line in err), err
+    assert "\r" not in done.stderr
+    assert "the policy: optimal from" in done.stdout and "reachable states" in done.stdout
+
+
+@pytest.mark.parametrize(
+    ("command", "message"),
+    [
+        (["check", "no-such-run", "--check-sample", "0"], "--check-sample must be at least 1, got 0"),
+        (["act", "no-such-run", "--steps", "-1"], "--steps must be at least 1, got -1"),
+        (["train", "kitchen", "boil-water-paper", "--check-sample", "0"], "check_sample must be at least 1"),
+    ],
+)
+def test_counts_are_refused_before_torch_is_imported(command, message):
+    import subprocess
+    import sys
+
+    probe = f"import sys; from hybrid.cli import main; code = main({command!r}); print(code, 'torch' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert done.stdout.split() == ["2", "False"], done.stderr
+    assert message in done.stderr

@@ -323,6 +323,10 @@ def print_story(result, instruction: str) -> int:
             f"Its plan cannot be used: {result.fallback}{where} ({count(len(result.learned_plan), 'step')} tried). "
             f"Here is the planner's optimal plan instead ({count(len(result.plan), 'step')}):"
         )
+    if agent.get("policy_check"):  # beside the plan: the policy from the other states too
+        from hybrid.cli.learn import policy_share_text
+
+        print(f"Its policy: {policy_share_text(agent['policy_check'])}.")
     for step, name in enumerate(result.plan, 1):
         print(f"  {step:3d} {name}")
     print(f"({result.seconds['total']:.2f} s)")
@@ -387,4 +391,8 @@ def add_commands(add, task_arguments) -> None:
         "--classifier", help="a classifier from `hybrid intent train --out` (default: the built-in one)"
     )
     p.add_argument("--threshold", type=float, default=0.5, help="least confidence to act on (default 0.5)")
-    p.add_argument("--iterations", type=int, help="training cap for a new agent (default: TrainConfig's)")
+    p.add_argument(
+        "--iterations",
+        type=int,
+        help="training cap for a new agent (default: hybrid train's, the hybrid preset's)",
+    )

@@ -7,13 +7,16 @@ prints text or, with ``--json``, one JSON object.
 from __future__ import annotations
 
 import json
+import re
 import sys
+import time
+from contextlib import nullcontext, redirect_stderr
 from dataclasses import fields, replace
 from pathlib import Path
 
 from hybrid.cli.general import add_check_arguments, add_train_arguments
 from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, POLICY_CHECK_FAILED, UsageError
-from hybrid.learn.config import TrainConfig
+from hybrid.learn.config import DEFAULT_PRESET, PRESETS, TrainConfig
 from hybrid.text import abridge, count
 
 
@@ -27,8 +30,26 @@ def _check_sample_argument(p, default: str) -> None:
     )
 
 
+def _default_text(name: str, fmt: str = "") -> str:
+    """'default V' for a TrainConfig field under the default preset, with the paper preset's value
+    where it differs."""
+    ours, paper = getattr(TrainConfig.preset(), name), getattr(TrainConfig(), name)
+    text = f"default {ours:{fmt}}"
+    return text if ours == paper else f"{text}; --preset paper: {paper:{fmt}}"
+
+
 def _config_arguments(p) -> None:
     defaults = TrainConfig()
+    p.add_argument(
+        "--preset",
+        choices=tuple(PRESETS),
+        default=DEFAULT_PRESET,
+        help="the options the flags below change: hybrid (the default: hybrid's best options, DQfD's "
+        "demonstrations, starts anywhere, stop when the policy check finds the policy optimal from "
+        f"{defaults.policy_target:.0%} of the states, cap {TrainConfig.preset().iterations:,}) or paper "
+        "(the paper's best configuration exactly: stop at the first optimal test episode, cap "
+        f"{defaults.iterations:,}); docs/learning.md, Defaults",
+    )
     flags = {
         "reward",
         "estimate",
@@ -48,28 +69,31 @@ def _config_arguments(p) -> None:
                 f"--{f.name}",
                 choices=f.metadata["choices"],
                 default=None,
-                help=f"default: {getattr(defaults, f.name)}",
+                help=_default_text(f.name),
             )
     p.add_argument("--double", action="store_true", default=None, help="Double DQN")
     p.add_argument("--width", type=int, help=f"hidden units per layer (default {defaults.width})")
     p.add_argument("--seed", type=int, help="default 0")
-    p.add_argument("--iterations", type=int, help=f"iteration cap (default {defaults.iterations:,})")
+    p.add_argument("--iterations", type=int, help=f"iteration cap ({_default_text('iterations', ',')})")
     p.add_argument("--epsilon", type=float, help=f"default {defaults.epsilon}")
     p.add_argument(
         "--demonstrations",
         type=int,
-        help="put this many of the planner's optimal plans into the replay memory first (default 0)",
+        help="put this many of the planner's optimal plans into the replay memory first "
+        f"({_default_text('demonstrations')})",
     )
     p.add_argument(
         "--demo-batch",
         type=int,
         dest="demo_batch",
-        help="keep the demonstrations apart too and add this many of them to every update (default 0)",
+        help="keep the demonstrations apart too and add this many of them to every update "
+        f"({_default_text('demo_batch')})",
     )
     p.add_argument(
         "--margin",
         type=float,
-        help="weight of DQfD's large-margin loss on those demonstrated transitions (default 0: off)",
+        help="weight of DQfD's large-margin loss on those demonstrated transitions, 0: off "
+        f"({_default_text('margin')})",
     )
     p.add_argument(
         "--epsilon-start",
@@ -97,9 +121,77 @@ def _config_from(args, base: dict | None = None) -> TrainConfig:
     return TrainConfig.from_dict(data)
 
 
-def _summary(task, result, verdict, policy) -> dict:
+def stop_rule_text(config: TrainConfig) -> str:
+    """The run's stop rule and cap in words, for the line ``hybrid train`` prints before it starts."""
+    rule = {
+        "first-optimal": "the first test episode whose plan is optimal",
+        "first-success": "the first test episode that reaches the goal",
+        "optimal-policy": f"the first optimal test episode after which the policy check finds the greedy "
+        f"policy optimal from {config.policy_target:.0%} of the reachable states (a sample of "
+        f"{config.check_sample:,} on a task of more than 20,000)",
+        "none": "none, it runs to the cap",
+    }[config.stop]
+    return f"stop rule: {rule}; cap {config.iterations:,} iterations"
+
+
+class ProgressLines:
+    """Stands in for stderr while a tqdm bar draws on a pipe or a file: the bar's latest state as
+    one plain line every ``every`` seconds and when it closes (the drawn bar left out); any other
+    text passes through."""
+
+    encoding = "utf-8"
+
+    def __init__(self, stream, every: float = 5.0):
+        self.stream, self.every = stream, every
+        self.latest: str | None = None  # the bar's state, not shown yet
+        self.shown: str | None = None
+        self.shown_at = float("-inf")
+        self.drawing = False  # the last text written was the bar's
+
+    def write(self, text: str) -> int:
+        if not text:
+            return 0
+        if text.startswith("\r"):  # tqdm redraws its status line
+            self.latest = re.sub(r"\|[^|]*\| ?", " ", text[1:]).rstrip() or None
+            self.drawing = True
+            if time.monotonic() - self.shown_at >= self.every:
+                self._show()
+        elif text == "\n" and self.drawing:  # the bar closes: its last state
+            self._show()
+            self.drawing = False
+        else:
+            self.stream.write(text)
+            self.drawing = False
+        return len(text)
+
+    def _show(self) -> None:
+        if self.latest and self.latest != self.shown:
+            self.stream.write(self.latest + "\n")
+            self.stream.flush()
+            self.shown = self.latest
+        self.shown_at = time.monotonic()
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def isatty(self) -> bool:
+        return False
+
+
+def _progress(json_output: bool):
+    """(whether to draw progress, the stderr to draw it on): a tqdm bar on a terminal, a line every
+    few seconds into a pipe or a file; nothing with --json."""
+    if json_output:
+        return False, nullcontext()
+    if sys.stderr.isatty():
+        return True, nullcontext()
+    return True, redirect_stderr(ProgressLines(sys.stderr))
+
+
+def _summary(task, result, verdict, policy, preset: str | None = None) -> dict:
     return {
         "task": task.name,
+        "preset": preset,
         "success": result.success,
         "first_success_iteration": result.first_success_iteration,
         "first_optimal_iteration": result.first_optimal_iteration,
@@ -143,11 +235,48 @@ def _judge(task, result, run_dir: Path | None, progress: bool = False):
     return verdict, policy
 
 
+def _verdict_words(verdict: dict) -> str:
+    if verdict["optimal"]:
+        return "optimal"
+    if verdict["reaches_goal"]:
+        return "reaches the goal, not optimal"
+    return "valid, misses the goal" if verdict["valid"] else "invalid"
+
+
+def policy_share_text(policy: dict | None) -> str:
+    """The policy check in one phrase: 'optimal from 95.8% of 118 reachable states (96.6% reach the
+    goal)'; every summary prints it beside the plan."""
+    if not policy or not policy.get("states"):
+        return "no policy check (no state to check from)"
+    kind = "sampled" if policy["sampled"] else "reachable"
+    excess = (
+        f", {policy['mean_excess']:.2f} extra steps on average"
+        if policy.get("mean_excess") is not None
+        else ""
+    )
+    return (
+        f"optimal from {policy['optimal']:.1%} of {policy['states']:,} {kind} states "
+        f"({policy['reaches_goal']:.1%} reach the goal{excess})"
+    )
+
+
 def _print_story(task, data: dict) -> None:
+    config = data["config"]
+    preset = f"{data['preset']} preset: " if data.get("preset") else ""
+    demos = (
+        f", {config['demonstrations']} demonstrations"
+        + (
+            f" ({config['demo_batch']} kept in every update, margin {config['margin']:g})"
+            if config["demo_batch"]
+            else ""
+        )
+        if config["demonstrations"]
+        else ""
+    )
     print(
-        f"{task.name}: {data['config']['reward'].upper()} reward, {data['config']['estimate']} estimate, "
-        f"{data['config']['memory'].upper()}, {data['config']['net'].upper()}, {data['config']['source']} network, "
-        f"seed {data['config']['seed']}"
+        f"{task.name}: {preset}{config['reward'].upper()} reward, {config['estimate']} estimate, "
+        f"{config['memory'].upper()}, {config['net'].upper()}, {config['source']} network{demos}, "
+        f"starts {config['starts']}, seed {config['seed']}"
     )
     first = data["first_success_iteration"]
     first_opt = data["first_optimal_iteration"]
@@ -159,31 +288,13 @@ def _print_story(task, data: dict) -> None:
         f"  first test episode at the goal: {'iteration ' + format(first, ',') if first is not None else 'never'}; "
         f"first optimal: {'iteration ' + format(first_opt, ',') if first_opt is not None else 'never'}"
     )
-    print(f"  learned plan ({count(len(data['plan']), 'step')}; the optimum is {data['optimal_length']}):")
+    print(
+        f"  learned plan from the initial state: {count(len(data['plan']), 'step')}, "
+        f"{_verdict_words(data['verdict'])} (the optimum of {task.name} is {data['optimal_length']})"
+    )
+    print(f"  the policy: {policy_share_text(data['policy_check'])}")
     for item in abridge(list(enumerate(data["plan"], 1))):  # a long plan's ends; --json: all of it
         print(f"    {item[0]:3d} {item[1]}" if isinstance(item, tuple) else f"        {item}")
-    verdict = data["verdict"]
-    words = (
-        "optimal"
-        if verdict["optimal"]
-        else "reaches the goal, not optimal"
-        if verdict["reaches_goal"]
-        else "valid, misses the goal"
-        if verdict["valid"]
-        else "invalid"
-    )
-    print(f"  comparator: {words}")
-    policy = data["policy_check"]
-    if policy["states"]:
-        print(
-            f"  policy check over {policy['states']:,} {'sampled' if policy['sampled'] else 'reachable'} states: "
-            f"{policy['reaches_goal']:.1%} reach the goal, {policy['optimal']:.1%} optimally"
-            + (
-                f", {policy['mean_excess']:.2f} extra steps on average"
-                if policy["mean_excess"] is not None
-                else ""
-            )
-        )
     if data["run_dir"]:
         print(
             f"  run folder: {data['run_dir']}  (hybrid check {data['run_dir']}; hybrid act {data['run_dir']})"
@@ -195,16 +306,16 @@ DEMO_ITERATIONS = 20_000
 
 
 def demo_learning(progress: bool, iterations: int = DEMO_ITERATIONS) -> tuple[dict, object]:
-    """The main job's learning part: the paper's best configuration trained on boiling water at the
-    paper's size (seed 0) until its first greedy test episode reaches the goal, judged and checked."""
+    """The main job's learning part: ``hybrid train``'s default (the hybrid preset, seed 0) on
+    boiling water at the paper's size, with a cap of ``iterations``, judged and checked."""
     from hybrid.domains import resolve
     from hybrid.learn.dqn import train
     from hybrid.model import load_task
 
     task = load_task(*resolve("kitchen", DEMO_PROBLEM))
-    result = train(task, TrainConfig(iterations=iterations, stop="first-success"), progress=progress)
+    result = train(task, TrainConfig.preset(DEFAULT_PRESET, iterations=iterations), progress=progress)
     verdict, policy = _judge(task, result, None)
-    return _summary(task, result, verdict.to_dict(), policy.to_dict()), task
+    return _summary(task, result, verdict.to_dict(), policy.to_dict(), DEFAULT_PRESET), task
 
 
 def print_demo_learning(task, data: dict) -> None:
@@ -227,21 +338,24 @@ def cmd_train(args) -> int:
         from hybrid.cli.general import train_command
 
         return train_command(args)
-    base = None
+    base, preset = dict(PRESETS[args.preset]), args.preset
     if args.resume:
         if not args.out:
             raise UsageError("--resume needs --out, the run folder to continue")
         from hybrid.learn.runs import read_json
 
         saved = read_json(Path(args.out) / "config.json", "its config")
-        base = saved["config"]
+        base, preset = saved["config"], None  # the run's own options, whichever preset they came from
     config = _config_from(args, base)  # the options are checked before torch is imported (seconds)
     task, _ = task_named(args.domain, args.problem, args.objective, args.goal)
+    progress, drawn_on = _progress(args.json)
+    if not args.json:
+        where = f"the {preset} preset" if preset else f"the run in {args.out}"
+        print(f"hybrid train: {task.name}, {where}; {stop_rule_text(config)}", file=sys.stderr, flush=True)
     from hybrid.learn.dqn import train
 
-    result = train(
-        task, config, out=args.out, resume=args.resume, progress=not args.json and sys.stderr.isatty()
-    )
+    with drawn_on:
+        result = train(task, config, out=args.out, resume=args.resume, progress=progress)
     if result.stopped == "interrupted":
         where = f" --out {args.out} --resume" if args.out else " --out DIR (to keep a run that can go on)"
         print(
@@ -250,13 +364,9 @@ def cmd_train(args) -> int:
             file=sys.stderr,
         )
         return INTERRUPTED
-    verdict, policy = _judge(
-        task,
-        result,
-        Path(args.out) if args.out else None,
-        not args.json and sys.stderr.isatty(),
-    )
-    data = _summary(task, result, verdict.to_dict(), policy.to_dict())
+    with drawn_on:
+        verdict, policy = _judge(task, result, Path(args.out) if args.out else None, progress)
+    data = _summary(task, result, verdict.to_dict(), policy.to_dict(), preset)
     if args.json:
         print(json.dumps(data, indent=2))
     else:
@@ -264,7 +374,17 @@ def cmd_train(args) -> int:
     return 0 if result.success else PLAN_NOT_VALID
 
 
+def _at_least_one(args, *names: str) -> None:
+    """Refuse a count below 1 before any heavy import (torch takes seconds to load)."""
+    for name in names:
+        value = getattr(args, name, None)
+        if value is not None and value < 1:
+            flag = "--" + name.replace("_", "-")
+            raise UsageError(f"{flag} must be at least 1, got {value}")
+
+
 def cmd_check(args) -> int:
+    _at_least_one(args, "check_sample", "rollouts", "max_steps")
     from hybrid.compare import compare
     from hybrid.learn.check import check_policy
     from hybrid.learn.dqn import greedy_episode, load_run
@@ -319,6 +439,7 @@ def cmd_check(args) -> int:
 
 
 def cmd_act(args) -> int:
+    _at_least_one(args, "steps")
     import numpy as np
 
     from hybrid.env import INVALID_ACTIONS
@@ -379,12 +500,17 @@ def cmd_act(args) -> int:
 
 def add_commands(add, task_arguments) -> None:
     """Add train, check and act through the parser's ``add(name, func, help)``."""
-    p = add("train", cmd_train, "train the paper's factored DQN on a task; judge its plan and policy")
+    p = add(
+        "train",
+        cmd_train,
+        "train the paper's factored DQN on a task (hybrid's best options; --preset paper: the paper's); "
+        "judge its plan and policy",
+    )
     task_arguments(p)
     _config_arguments(p)
     p.add_argument("--out", help="the run folder (config, metrics, checkpoint, plan, verdict)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    _check_sample_argument(p, f"{TrainConfig().check_sample:,}")
+    _check_sample_argument(p, f"{TrainConfig.preset().check_sample:,}")
     add_train_arguments(p)  # --problems, --policy relational: a general policy (hybrid.cli.general)
 
     p = add(

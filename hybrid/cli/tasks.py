@@ -47,6 +47,7 @@ def _inspect_data(task, report, domain_path, problem_path) -> dict:
 
     groups = ActionGroups.of(task)
     return {
+        "name": listed_name(domain_path, problem_path),
         "domain": task.domain_name,
         "problem": task.problem_name,
         "domain_file": str(domain_path),
@@ -71,6 +72,15 @@ def _inspect_data(task, report, domain_path, problem_path) -> dict:
     }
 
 
+def listed_name(domain_path: Path, problem_path: Path) -> str:
+    """DOMAIN/PROBLEM as ``hybrid domains`` lists them and the commands take them: the domain's
+    folder (or file stem) and the problem's file stem. Two problem files may carry one name in
+    their PDDL (pddlgym's doors problems are all ``(problem doors)``); these names tell them apart."""
+    domain_path, problem_path = Path(domain_path), Path(problem_path)
+    domain = domain_path.parent.name if domain_path.name == "domain.pddl" else domain_path.stem
+    return f"{domain}/{problem_path.stem}"
+
+
 def _clause_text(task, pos: int, neg: int) -> str:
     parts = task.describe(pos) + [f"(not {a})" for a in task.describe(neg)]
     return parts[0] if len(parts) == 1 else "(and " + " ".join(parts) + ")" if parts else "(and)"
@@ -78,7 +88,15 @@ def _clause_text(task, pos: int, neg: int) -> str:
 
 def _print_inspect(data: dict) -> None:
     ms = data["seconds"]
-    print(f"{data['domain']}/{data['problem']}")
+    pddl_name = f"{data['domain']}/{data['problem']}"
+    print(
+        data["name"]
+        + (
+            f"  (in its PDDL: domain {data['domain']}, problem {data['problem']})"
+            if pddl_name != data["name"]
+            else ""
+        )
+    )
     print(f"  files        {data['domain_file']}  {data['problem_file']}")
     print(f"  requirements {' '.join(data['requirements']) or '(none declared)'}")
     print(f"  features     {', '.join(data['features'])}")
@@ -186,7 +204,7 @@ def cmd_demo(args) -> int:
     replay = replay_plan(task, steps, reward="intermediate")
     result = astar(task)
     verdict = compare(task, steps, list(result.plan), result.length, result.planner)
-    from hybrid.cli.learn import demo_learning, print_demo_learning
+    from hybrid.cli.learn import DEMO_PROBLEM, demo_learning, print_demo_learning
 
     if args.json:
         learned, _ = demo_learning(progress=False, iterations=args.iterations)
@@ -208,22 +226,40 @@ def cmd_demo(args) -> int:
     _print_inspect(data)
     print()
     _print_replay(replay, "intermediate")
-    print(f"\noptimal plan ({result.planner}, {result.expanded} expanded, {result.seconds * 1000:.1f} ms):")
+    print(
+        f"\noptimal plan of {data['name']}: {_count(len(result.plan), 'step')} "
+        f"({result.planner}, {result.expanded} expanded, {result.seconds * 1000:.1f} ms):"
+    )
     for name in result.plan_names(task):
         print(f"  {name}")
     print("\nthe paper's sequence against it:")
     print("  " + render(verdict).replace("\n", "\n  "))
-    print("\nlearning: the paper's best configuration (IR, UER, local estimate, DRL2, trainable network)")
-    print("on boiling water at the paper's size, until a greedy test episode reaches the goal:", flush=True)
+    from hybrid.learn.config import TrainConfig
+
+    ours = TrainConfig.preset()
+    print(
+        f"\nlearning: `hybrid train kitchen {DEMO_PROBLEM}`'s default, hybrid's best options (up to "
+        f"{ours.demonstrations} of the planner's plans as demonstrations, {ours.demo_batch} in every update, "
+        "DQfD's margin loss, training episodes started anywhere; it stops once the greedy policy is "
+        f"optimal from {ours.policy_target:.0%} of the states), on "
+        f"kitchen/{DEMO_PROBLEM}: boiling water with the paper's objects only, a problem of its own with "
+        "its own optimum (not kitchen/boil-water's above):",
+        flush=True,
+    )
     learned, learned_task = demo_learning(progress=sys.stderr.isatty(), iterations=args.iterations)
     print_demo_learning(learned_task, learned)
+    print(
+        f"  (the paper's own configuration, `hybrid train kitchen {DEMO_PROBLEM} --preset paper`, finds the "
+        "optimal plan in 3 of 10 seeds within 50,000 iterations, its policy optimal from 22% of the states "
+        "(median): IR's early rewards make a longer order nearly as good; docs/learning.md, Defaults)"
+    )
     from hybrid.cli.intent import print_story
     from hybrid.pipeline import agent_config, run_pipeline
 
     instruction = "please boil some water"
     print(
-        f'\nfrom an instruction: hybrid run "{instruction}" (an agent with hybrid\'s best options: '
-        "50 of the planner's plans as demonstrations, 16 in every update, DQfD's margin loss)"
+        f'\nfrom an instruction: hybrid run "{instruction}" (an agent with the same defaults, on the '
+        f"objective's problem kitchen/boil-water, whose optimum is {_count(len(result.plan), 'step')})"
     )
     story = run_pipeline(
         instruction,

@@ -1,7 +1,10 @@
 """The learner's configuration: one frozen dataclass, every field documented, written beside each run.
 
-The defaults are the paper's best configuration (Zamani et al. 2018, Table 4: IR, UER, local
-estimate, DRL2, trainable network) and its hyperparameters (Sec. 3.3, 4.2).
+The field defaults are the paper's best configuration (Zamani et al. 2018, Table 4: IR, UER, local
+estimate, DRL2, trainable network), its hyperparameters (Sec. 3.3, 4.2), its stop rule (the first
+optimal test episode) and its cap (150,000 iterations): the ``paper`` preset, which the study
+trains. The named presets (:data:`PRESETS`, ``hybrid train --preset``) put options on top of them;
+``hybrid``, the command line's default, is hybrid's best options, measured in docs/learning.md.
 """
 
 from __future__ import annotations
@@ -25,6 +28,25 @@ OBSERVATIONS = ("atoms", "tensor")
 STOP_RULES = ("none", "first-optimal", "first-success", "optimal-policy")
 STARTS = ("initial", "random", "reachable")
 HEADS = ("shared", "per-schema")
+
+
+# hybrid's best options (docs/learning.md, "Defaults"): DQfD's demonstrations kept apart with the
+# large-margin loss, training episodes started anywhere, and the optimal-policy stop rule (on the
+# policy check, sampled on large tasks) under a cap, so that a run ends when the policy is optimal
+# from most states rather than at one optimal plan.
+HYBRID_OPTIONS: dict[str, object] = {
+    "demonstrations": 500,
+    "demo_batch": 16,
+    "margin": 1.0,
+    "starts": "reachable",
+    "stop": "optimal-policy",
+    "iterations": 50_000,
+}
+PRESETS: dict[str, dict[str, object]] = {
+    "hybrid": HYBRID_OPTIONS,
+    "paper": {},  # TrainConfig's field defaults, exactly
+}
+DEFAULT_PRESET = "hybrid"
 
 
 @dataclass(frozen=True)
@@ -195,6 +217,14 @@ class TrainConfig:
         if unknown:
             raise UsageError(f"unknown config field(s) {', '.join(unknown)}")
         return cls(**data)
+
+    @classmethod
+    def preset(cls, name: str = DEFAULT_PRESET, **overrides) -> TrainConfig:
+        """A named preset (:data:`PRESETS`), then ``overrides``: ``TrainConfig.preset("paper")`` is
+        ``TrainConfig()``."""
+        if name not in PRESETS:
+            raise UsageError(f"unknown preset {name!r}", hint=f"choose one of {', '.join(PRESETS)}")
+        return cls(**{**PRESETS[name], **overrides})
 
     def label(self) -> str:
         """Short name such as ``IR+L+UER+DRL2+trainable``."""

@@ -103,8 +103,13 @@ class StudySpec:
             seed = self.first_seed + trial
             for task in self.tasks:
                 for levels in self.configurations():
-                    config = TrainConfig(
-                        **self.config, **levels, seed=seed, iterations=self.iterations, stop=self.stop
+                    config = TrainConfig.preset(  # the paper's configuration, not hybrid train's default
+                        "paper",
+                        **self.config,
+                        **levels,
+                        seed=seed,
+                        iterations=self.iterations,
+                        stop=self.stop,
                     ).to_dict()
                     config["checkpoint_every"] = self.iterations + 1  # one checkpoint, at the end
                     out.append(Run(run_key(task, config), task, seed, levels, config))
