@@ -71,7 +71,7 @@ def _pack_rows(bits: np.ndarray) -> np.ndarray:
     pad = -packed.shape[1] % 8
     if pad:
         packed = np.concatenate((packed, np.zeros((len(packed), pad), dtype=np.uint8)), axis=1)
-    return packed.view(np.uint64)
+    return np.ascontiguousarray(packed).view(np.uint64)  # packbits keeps a transposed input's order
 
 
 class HybridVectorEnv(VectorEnv):

@@ -199,3 +199,12 @@ def test_several_tasks_need_one_grounded_model(paper_task, ramen):
         HybridVectorEnv([paper_task, ramen], 2)
     with pytest.raises(UsageError, match="at least one task"):
         HybridVectorEnv([], 2)
+
+
+def test_packed_rows_of_a_transposed_array_of_whole_words():
+    """A transposed input whose rows fill whole 64-bit words (pddlgym's ferry problem1: 190
+    operators) packs as its contiguous copy does (it raised ValueError)."""
+    from hybrid.vector import _pack_rows
+
+    bits = np.random.default_rng(0).random((190, 7)) < 0.5
+    assert np.array_equal(_pack_rows(bits.T), _pack_rows(np.ascontiguousarray(bits.T)))
