@@ -573,3 +573,19 @@ def test_the_environment_passes_gymnasiums_checker_on_a_task_with_axioms(case):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         check_env(HybridEnv(task), skip_render_check=True)
+
+
+def test_hybrid_inspect_counts_axioms_and_lists_derived_atoms(case, capsys):
+    import json
+
+    from hybrid.cli import main
+
+    domain_path, problem_path, task = case
+    assert main(["inspect", str(domain_path), str(problem_path), "--atoms", "--json", "--no-cache"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["axioms"] == len(task.axioms) and data["derived_atoms"] == task.derived_atoms.bit_count()
+    assert data["derived_atom_list"] == [
+        str(a) for i, a in enumerate(task.atoms) if task.derived_atoms >> i & 1
+    ]
+    assert main(["inspect", str(domain_path), str(problem_path), "--no-cache"]) == 0
+    assert f"axioms       {len(task.axioms)} ground" in capsys.readouterr().out

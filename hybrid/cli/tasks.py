@@ -62,6 +62,8 @@ def _inspect_data(task, report, domain_path, problem_path) -> dict:
         "features": list(task.features),
         "static_predicates": list(task.static_predicates),
         "conditional_effects": sum(len(op.conditional) for op in task.operators),
+        "axioms": len(task.axioms),  # ground rules of derived predicates
+        "derived_atoms": task.derived_atoms.bit_count(),  # the atoms they compute
         "memory_bytes": memory_footprint(task),
         "initial_state": task.describe(task.initial_state),
         "goal": [_clause_text(task, pos, neg) for pos, neg in task.goal],
@@ -106,6 +108,8 @@ def _print_inspect(data: dict) -> None:
         f"{', '.join(data['static_predicates']) or 'none'})"
     )
     print(f"  operators    {data['operators']} ground, {data['conditional_effects']} conditional effects")
+    if data["axioms"]:
+        print(f"  axioms       {data['axioms']} ground, deriving {data['derived_atoms']} of the atoms")
     size = data["memory_bytes"]
     print(
         f"  memory       {size / 2**20:.1f} MiB"
@@ -140,6 +144,8 @@ def cmd_inspect(args) -> int:
     data = _inspect_data(task, report, dpath, ppath)
     if args.atoms:
         data["atom_list"] = list(task.atom_names)
+        derived = task.derived_atoms
+        data["derived_atom_list"] = [name for i, name in enumerate(task.atom_names) if derived >> i & 1]
     if args.operators:
         data["operator_list"] = [op.name for op in task.operators]
     if args.json:
