@@ -322,18 +322,20 @@ def _cell(rows: list[dict], system: str) -> str:
     results = [row["results"].get(system, {}) for row in rows]
     ran = [(row, r) for row, r in zip(rows, results, strict=True) if "solved" in r]
     if not ran:
-        reasons = {r.get("not_available") or r.get("error") or "" for r in results} - {""}
-        if any("not_run" in r for r in results) and not reasons:
-            return "-"
-        return "not available" if reasons else "-"
+        if any("error" in r for r in results):
+            return "error (see the JSON)"
+        return "not available" if any("not_available" in r for r in results) else "-"
     solved = [(row, r) for row, r in ran if r["solved"]]
-    ratios = []
-    for row, r in solved:
-        best = row.get("optimal_length") or row.get("satisficing_length")
-        if best:
-            ratios.append(r["length"] / best)
+    optimal = [r["length"] / row["optimal_length"] for row, r in solved if row.get("optimal_length")]
+    satisficing = [
+        r["length"] / row["satisficing_length"]
+        for row, r in solved
+        if not row.get("optimal_length") and row.get("satisficing_length")
+    ]
     text = f"{len(solved)}/{len(ran)}"
-    notes = [f"{sum(ratios) / len(ratios):.2f}x"] if ratios else []
+    notes = [f"{sum(optimal) / len(optimal):.2f}x"] if optimal else []
+    if satisficing:
+        notes.append(f"{sum(satisficing) / len(satisficing):.2f}x sat.")
     expanded = [r["expanded"] for _, r in solved if r.get("expanded") is not None]
     if expanded:
         notes.append(f"{statistics.median(expanded):g} exp.")
@@ -347,9 +349,10 @@ def table(data: dict) -> str:
         f"`nice -n 10 .venv/bin/python -m bench.bench_general --preset {preset}` "
         f"(raw figures in `bench/results/general-{preset}.json`).",
         "",
-        "Each cell: problems solved / problems, and in brackets the mean plan length over the reference "
-        "(hybrid's A* optimum, gripper's closed form, or Fast Downward's satisficing plan where A* "
-        f"did not finish in {data['settings']['optimal_limit_s']:g} s) over the solved ones. "
+        "Each cell: problems solved / problems, and in brackets the mean plan length over the optimum "
+        "(hybrid's A* or gripper's closed form) over the solved problems whose optimum is known, and "
+        "`sat.`: over Fast Downward's satisficing plan (lazy greedy, h_FF) where A* did not finish in "
+        f"{data['settings']['optimal_limit_s']:g} s. "
         "`hybrid` and `rgnn` are greedy policies from the initial state (no search; a cycle is a failure); "
         f"`hybrid-gbfs` and `wl-gbfs` are greedy best-first searches on the learned value "
         f"(limit {data['settings']['search_limit_s']:g} s each; `exp.`: the median expansions of the solved "
