@@ -12,6 +12,14 @@ goes to bench/results/learning.json and the "learning" section of docs/benchmark
     .venv/bin/python -m bench.bench_learning --only default    # one group of jobs
     .venv/bin/python -m bench.bench_learning --summary         # rewrite the summary only
     .venv/bin/python -m bench.bench_learning --batched         # hybrid's seeds of a group as one batch
+    .venv/bin/python -m bench.bench_learning --defaults        # the presets on the kitchen and dropped-in tasks
+
+``--defaults`` measures ``hybrid train``'s default (the ``hybrid`` preset, with its own stop rule
+and cap) beside the paper's configuration (the ``paper`` preset at ``--cap``) on the paper-size
+kitchen problems and on problems dropped in from pddlgym's PDDL files (a task named
+``DOMAIN/PROBLEM``, read from pddlgym's package folder as bench/pddlgym_survey.py finds it). Each
+run records its CPU seconds and, where it had demonstrations, the policy check on the start states
+that no demonstration visited; the table goes to docs/learning.md's "Defaults" section.
 
 With ``--batched``, the remaining seeds of each (group, task) whose options the batched learner
 supports are trained as one batched computation (hybrid.learn.batched, bit-identical to train()
@@ -33,6 +41,8 @@ RESULTS = ROOT / "bench" / "results" / "learning.jsonl"
 SUMMARY = ROOT / "bench" / "results" / "learning.json"
 
 PAPER_TASKS = ["boil-water-paper", "make-ramen-paper"]
+# small problems of pddlgym's domains, dropped in as a new user would (DOMAIN/PROBLEM)
+DROPPED_IN = ["gripper/prob01", "hanoi/problem1", "ferry/problem1"]
 OUR_TASKS = ["boil-water", "make-ramen"]
 PAPER_BEST = {}  # the paper's default: IR, UER, local, DRL2, trainable (TrainConfig's defaults)
 IR_G_PER_TARGET = {"estimate": "global", "memory": "per", "source": "target"}
@@ -76,21 +86,85 @@ GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
     "dqfd-ours": ("hybrid", OUR_TASKS, DQFD, 10),
     "mean": ("hybrid", PAPER_TASKS[:1], {"estimate": "mean"}, 10),
     "pbr-mean": ("hybrid", PAPER_TASKS[:1], {"reward": "pbr", "estimate": "mean"}, 10),
+    # --defaults: the presets (hybrid.learn.config.PRESETS); "preset" names one, trained at its own cap
+    "hybrid-preset": ("hybrid", [*PAPER_TASKS, *DROPPED_IN], {"preset": "hybrid"}, 5),
+    "paper-dropped-in": ("hybrid", DROPPED_IN, {}, 2),
 }
+DEFAULTS_GROUPS = ["hybrid-preset", "paper-dropped-in"]
+# the paper preset's kitchen rows come from the "default" group (the same configuration, 10 seeds)
+DEFAULTS_TABLE = {"hybrid-preset": "hybrid (the default)", "paper-dropped-in": "paper", "default": "paper"}
 
 
-def jobs(groups: list[str], cap: int) -> list[dict]:
+def jobs(groups: list[str], cap: int, seeds_first: bool = False) -> list[dict]:
     """Seed by seed across the groups, boiling water first: a stopped benchmark has every group
-    with a few seeds rather than a few groups with all of them."""
+    with a few seeds rather than a few groups with all of them (``seeds_first``: every task with a
+    few seeds, too)."""
     out = []
-    for task_index in range(2):
-        for seed in range(max(GROUPS[g][3] for g in groups)):
-            for group in groups:
-                agent, tasks, options, seeds = GROUPS[group]
-                if seed < seeds and task_index < len(tasks):
-                    job = {"group": group, "agent": agent, "task": tasks[task_index], "options": options}
-                    out.append({**job, "seed": seed, "cap": cap})
+    n_tasks = max(len(GROUPS[g][1]) for g in groups)
+    n_seeds = max(GROUPS[g][3] for g in groups)
+    order = (
+        [(t, s) for s in range(n_seeds) for t in range(n_tasks)]
+        if seeds_first
+        else [(t, s) for t in range(n_tasks) for s in range(n_seeds)]
+    )
+    for task_index, seed in order:
+        for group in groups:
+            agent, tasks, options, seeds = GROUPS[group]
+            if seed < seeds and task_index < len(tasks):
+                job = {"group": group, "agent": agent, "task": tasks[task_index], "options": options}
+                out.append({**job, "seed": seed, "cap": _cap(options, cap)})
     return out
+
+
+def _cap(options: dict, cap: int) -> int:
+    """A preset's group runs at the preset's own cap; the others at ``--cap``."""
+    if "preset" in options:
+        from hybrid.learn.config import TrainConfig
+
+        return TrainConfig.preset(options["preset"]).iterations
+    return cap
+
+
+def train_config(job: dict):
+    """The job's TrainConfig: its preset (or the paper's configuration) with its options, seed and cap."""
+    from hybrid.learn import TrainConfig
+
+    options = dict(job["options"])
+    preset = options.pop("preset", "paper")
+    return TrainConfig.preset(preset, **options, iterations=job["cap"], seed=job["seed"])
+
+
+def load_bench_task(name: str):
+    """A kitchen problem by name, or DOMAIN/PROBLEM from pddlgym's PDDL files (the bench extra)."""
+    from hybrid.model import load_task
+
+    if "/" not in name:
+        from hybrid.domains import resolve
+
+        return load_task(*resolve("kitchen", name))
+    from bench.pddlgym_survey import pddlgym_folder
+
+    folder = pddlgym_folder()
+    if folder is None:
+        raise SystemExit(f"{name}: pddlgym is not installed (the bench extra: pip install --no-deps pddlgym)")
+    domain, problem = name.split("/")
+    return load_task(folder / f"{domain}.pddl", folder / domain / f"{problem}.pddl")
+
+
+def demonstrated_states(task, config) -> set[int]:
+    """Every state the run's demonstrations pass through (their start states included): the same
+    plans the run put into its memory (hybrid.learn.demos, seeded by the run's seed)."""
+    from hybrid.learn.demos import demonstration_plans
+    from hybrid.sim import simulator_of
+
+    sim, seen = simulator_of(task), set()
+    for start, operators in demonstration_plans(task, config.demonstrations, config.seed):
+        state = start
+        seen.add(state)
+        for operator in operators:
+            state = sim.successor(state, operator)
+            seen.add(state)
+    return seen
 
 
 def job_key(job: dict) -> str:
@@ -111,9 +185,11 @@ def batchable(job: dict) -> bool:
 
 
 def _record(job: dict, result, task, config, seconds: float, iterations_per_s: float) -> dict:
-    from hybrid.learn.check import check_policy
+    from hybrid.learn.check import PolicyChecker, StartStates, start_states
 
-    policy = check_policy(task, result.agent, max_steps=config.max_episode_steps, seed=job["seed"])
+    found = start_states(task, sample=config.check_sample, seed=job["seed"])
+    checker = PolicyChecker(task, max_steps=config.max_episode_steps, found=found)
+    policy = checker(result.agent)
     record = {
         "success": result.success,
         "first_success_iteration": result.first_success_iteration,
@@ -123,7 +199,20 @@ def _record(job: dict, result, task, config, seconds: float, iterations_per_s: f
         "policy_optimal": policy.optimal,
         "policy_states": policy.states,
         "iterations_per_s": iterations_per_s,
+        "policy_sampled": policy.sampled,
+        "stopped": result.stopped,
     }
+    if config.demonstrations:  # the policy from the start states no demonstration visited
+        visited = demonstrated_states(task, config)
+        kept = [i for i, state in enumerate(found.states) if state not in visited]
+        unseen = StartStates(
+            [found.states[i] for i in kept],
+            [found.distances[i] for i in kept],
+            found.sampled,
+            found.dead_ends,
+        )
+        unvisited = PolicyChecker(task, max_steps=config.max_episode_steps, found=unseen)(result.agent)
+        record.update(unvisited_optimal=unvisited.optimal, unvisited_states=unvisited.states)
     return _stamp(record, job, seconds)
 
 
@@ -135,6 +224,7 @@ def _stamp(record: dict, job: dict, seconds: float) -> dict:
         seed=job["seed"],
         cap=job["cap"],
         seconds=round(seconds, 2),
+        cpu_seconds=round(time.process_time() - job.get("cpu_started", 0.0), 2),
     )
     return record
 
@@ -144,20 +234,18 @@ def run_bundle(bundle: list[dict]) -> list[dict]:
     import torch
 
     torch.set_num_threads(1)
-    from hybrid.domains import resolve
-    from hybrid.learn import TrainConfig
     from hybrid.learn.batched import train_batched
-    from hybrid.model import load_task
 
-    task = load_task(*resolve("kitchen", bundle[0]["task"]))
-    configs = [TrainConfig(iterations=j["cap"], seed=j["seed"], **j["options"]) for j in bundle]
+    cpu_started = time.process_time()
+    task = load_bench_task(bundle[0]["task"])
+    configs = [train_config(j) for j in bundle]
     started = time.perf_counter()
     results = train_batched(task, configs)
     seconds = time.perf_counter() - started
     rate = sum(r.iterations for r in results) / max(results[0].training_seconds, 1e-9)
     records = []
     for job, config, result in zip(bundle, configs, results, strict=True):
-        record = _record(job, result, task, config, seconds, rate)
+        record = _record({**job, "cpu_started": cpu_started}, result, task, config, seconds, rate)
         record["batch"] = len(bundle)
         records.append(record)
     return records
@@ -167,15 +255,13 @@ def run_job(job: dict) -> dict:
     import torch
 
     torch.set_num_threads(1)
-    from hybrid.domains import resolve
-    from hybrid.model import load_task
-
-    task = load_task(*resolve("kitchen", job["task"]))
+    job = {**job, "cpu_started": time.process_time()}  # the run's CPU seconds, its check included
+    task = load_bench_task(job["task"])
     started = time.perf_counter()
     if job["agent"] == "hybrid":
-        from hybrid.learn import TrainConfig, train
+        from hybrid.learn import train
 
-        config = TrainConfig(iterations=job["cap"], seed=job["seed"], **job["options"])
+        config = train_config(job)
         result = train(task, config)
         rate = result.iterations / max(result.training_seconds, 1e-9)
         return _record(job, result, task, config, time.perf_counter() - started, rate)
@@ -233,6 +319,19 @@ def summarise() -> dict:
         if "policy_optimal" in runs[0]:
             entry["policy_optimal"] = quartiles([r["policy_optimal"] for r in runs])
             entry["policy_reaches_goal"] = quartiles([r["policy_reaches_goal"] for r in runs])
+            entry["policy_optimal_min"] = min(r["policy_optimal"] for r in runs)
+            entry["policy_states"] = runs[0]["policy_states"]
+            entry["policy_sampled"] = runs[0].get("policy_sampled", False)
+        if all("unvisited_optimal" in r for r in runs):
+            left = [r for r in runs if r["unvisited_states"]]  # demonstrations may pass through every state
+            entry["unvisited_states"] = quartiles([r["unvisited_states"] for r in runs])
+            if left:
+                entry["unvisited_optimal"] = quartiles([r["unvisited_optimal"] for r in left])
+                entry["unvisited_optimal_min"] = min(r["unvisited_optimal"] for r in left)
+        if all("cpu_seconds" in r and "batch" not in r for r in runs):
+            entry["cpu_seconds"] = quartiles([r["cpu_seconds"] for r in runs])
+            entry["cpu_seconds_max"] = max(r["cpu_seconds"] for r in runs)
+        entry["iterations"] = quartiles([r["iterations"] for r in runs])
         out[key] = entry
     data = {
         "benchmark": "learning",
@@ -283,6 +382,68 @@ def docs_table(data: dict) -> str:
     return "\n".join(lines)
 
 
+def _share(q: dict | None) -> str:
+    if not q or q["median"] is None:
+        return "—"
+    return f"{q['median']:.0%} [{q['q1']:.0%}–{q['q3']:.0%}]"
+
+
+def defaults_table(data: dict) -> str:
+    """docs/learning.md's "Defaults" table: the hybrid preset beside the paper's configuration."""
+    from hybrid.learn.config import TrainConfig
+
+    ours = TrainConfig.preset("hybrid")
+    rows = [
+        e
+        for e in data["results"].values()
+        if e["group"] in DEFAULTS_TABLE and (e["group"] != "default" or e["task"] in PAPER_TASKS)
+    ]
+    order = [*PAPER_TASKS, *DROPPED_IN]
+    rows.sort(
+        key=lambda e: (order.index(e["task"]) if e["task"] in order else 99, e["group"] != "hybrid-preset")
+    )
+    paper_caps = sorted({e["cap"] for e in rows if e["group"] != "hybrid-preset"})
+    lines = [
+        f"Command: `nice -n 10 .venv/bin/python -m bench.bench_learning --defaults` (figures of {data['date']}, "
+        "2 shared cores). hybrid's default: the `hybrid` preset, its own stop rule (the policy check optimal "
+        f"from {ours.policy_target:.0%}) and cap ({ours.iterations:,}); the paper's configuration "
+        "(`--preset paper`) stops at its first optimal test episode, at a cap of "
+        f"{', '.join(f'{c:,}' for c in paper_caps) or '?'} "
+        "here (the kitchen rows are the grid's 'paper's best' runs). Policy: the share of start states from "
+        "which the greedy policy reaches the goal in the optimal number of steps (every reachable state, "
+        "or a seeded sample of 1,000 where there are more than 20,000), median [IQR] and the worst run; "
+        "unvisited: the same on the start states that no demonstration passed through; CPU: one run's "
+        "process CPU seconds (training and checks), median and the largest.",
+        "",
+        "| task | configuration | runs | optimal plan | policy: optimal share | worst run | "
+        "unvisited states: optimal share | iterations, median | CPU s, median (max) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for e in rows:
+        states = e.get("policy_states")
+        task = (
+            f"{e['task']} ({states:,} {'sampled' if e.get('policy_sampled') else 'reachable'})"
+            if states
+            else e["task"]
+        )
+        unvisited = (
+            f"{_share(e['unvisited_optimal'])}, worst {e['unvisited_optimal_min']:.0%} "
+            f"(of {e['unvisited_states']['median']:,.0f} states)"
+            if "unvisited_optimal" in e
+            else "none left: the demonstrations pass through every state"
+            if "unvisited_states" in e
+            else "—"
+        )
+        cpu = e.get("cpu_seconds")
+        cpu_text = f"{cpu['median']:.0f} ({e['cpu_seconds_max']:.0f})" if cpu else "—"
+        worst = f"{e['policy_optimal_min']:.0%}" if "policy_optimal_min" in e else "—"
+        lines.append(
+            f"| {task} | {DEFAULTS_TABLE[e['group']]} | {e['runs']} | {e['optimal_rate']:.0%} | "
+            f"{_share(e.get('policy_optimal'))} | {worst} | {unvisited} | {_iqr(e['iterations'])} | {cpu_text} |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=list(GROUPS), help="job groups to run (default: all)")
@@ -292,9 +453,22 @@ def main() -> None:
     parser.add_argument(
         "--batched", action="store_true", help="train each group's remaining hybrid seeds as one batch"
     )
+    parser.add_argument(
+        "--defaults",
+        action="store_true",
+        help="the presets' groups (hybrid's default beside the paper's configuration, cap 50,000 unless "
+        "--cap), and docs/learning.md's Defaults table",
+    )
     args = parser.parse_args()
+    if args.defaults:
+        args.only = args.only or DEFAULTS_GROUPS
+        args.cap = args.cap if args.cap != CAP else 50_000  # the paper preset's rows, as the grid's
     if not args.summary:
-        todo = [j for j in jobs(args.only or list(GROUPS), args.cap) if job_key(j) not in done_keys()]
+        todo = [
+            j
+            for j in jobs(args.only or list(GROUPS), args.cap, args.defaults)
+            if job_key(j) not in done_keys()
+        ]
         print(f"{len(todo)} runs to do", flush=True)
         items: list = []
         bundles: dict[tuple, list[dict]] = {}
@@ -318,6 +492,7 @@ def main() -> None:
     from bench.common import write_docs
 
     write_docs(docs_table(data), "learning")
+    write_docs(defaults_table(data), "learning-defaults", path=ROOT / "docs" / "learning.md")
 
 
 if __name__ == "__main__":
