@@ -241,3 +241,13 @@ def test_counts_are_refused_before_torch_is_imported(command, message):
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
     assert done.stdout.split() == ["2", "False"], done.stderr
     assert message in done.stderr
+
+
+@pytest.mark.parametrize("command", ["train", "check", "act"])
+def test_help_names_the_presets_and_prints(command, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([command, "--help"])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    if command == "train":
+        assert "--preset {hybrid,paper}" in out and "--preset paper: first-optimal" in out

@@ -46,7 +46,7 @@ def _config_arguments(p) -> None:
         default=DEFAULT_PRESET,
         help="the options the flags below change: hybrid (the default: hybrid's best options, DQfD's "
         "demonstrations, starts anywhere, stop when the policy check finds the policy optimal from "
-        f"{defaults.policy_target:.0%} of the states, cap {TrainConfig.preset().iterations:,}) or paper "
+        f"{defaults.policy_target * 100:.0f}%% of the states, cap {TrainConfig.preset().iterations:,}) or paper "
         "(the paper's best configuration exactly: stop at the first optimal test episode, cap "
         f"{defaults.iterations:,}); docs/learning.md, Defaults",
     )
