@@ -188,6 +188,9 @@ def test_the_commands_refuse_bad_input(blocks, trained, capsys):
     )
     assert "--policy relational" in capsys.readouterr().err
     assert main(["check", str(trained), "--problems", str(blocks / "none")]) == UsageError.exit_code
+    for command in ("check", "act"):  # a general policy's run folder where a DQN run is expected
+        assert main([command, str(trained)]) == UsageError.exit_code
+        assert f"hybrid check {trained} --problems" in capsys.readouterr().err
 
 
 def test_hybrid_train_relational_writes_a_run_folder(blocks, tmp_path, capsys):

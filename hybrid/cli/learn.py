@@ -14,7 +14,7 @@ from contextlib import nullcontext, redirect_stderr
 from dataclasses import fields, replace
 from pathlib import Path
 
-from hybrid.cli.general import add_check_arguments, add_train_arguments
+from hybrid.cli.general import add_check_arguments, add_train_arguments, refuse_general_run
 from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, POLICY_CHECK_FAILED, UsageError
 from hybrid.learn.config import DEFAULT_PRESET, PRESETS, TrainConfig
 from hybrid.text import abridge, count
@@ -393,6 +393,7 @@ def cmd_check(args) -> int:
         from hybrid.cli.general import check_command
 
         return check_command(args)
+    refuse_general_run(args.run, "check")
     if args.policy is not None:  # hybrid check --policy FILE DOMAIN PROBLEM: hybrid.validate
         from hybrid.validate import check_command
 
@@ -439,6 +440,7 @@ def cmd_check(args) -> int:
 
 
 def cmd_act(args) -> int:
+    refuse_general_run(args.run, "act")
     _at_least_one(args, "steps")
     import numpy as np
 
