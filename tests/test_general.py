@@ -216,10 +216,12 @@ def test_gbfs_learned_plans_replay(blocks, trained):
 
 @pytest.mark.slow
 def test_trained_on_3_5_blocks_solves_every_6_block_problem(blocks, tmp_path):
-    """Longer (300 steps, 8 rounds, about 12 s): 3-5 blocks, every random 6-block problem solved."""
-    for seed in range(4):
-        (tmp_path / f"train-5-{seed}.pddl").write_text(blocksworld_problem(5, seed=100 + seed))
-    problems = [*sorted(blocks.glob("train-*.pddl")), *sorted(tmp_path.glob("train-5-*.pddl"))]
+    """Longer (300 steps, 8 rounds, about 12 s of CPU): four problems each of 3, 4 and 5 blocks;
+    every random 6-block problem solved."""
+    for n in (3, 4, 5):
+        for seed in range(4):
+            (tmp_path / f"train-{n}-{seed}.pddl").write_text(blocksworld_problem(n, seed=100 + seed))
+    problems = sorted(tmp_path.glob("train-*.pddl"))
     policy = train_general(blocks / "domain.pddl", problems, seed=0, steps=300, layers=8)
     result = evaluate(policy, blocks / "domain.pddl", [blocks / "test6"], satisficing_limit_s=0)
     assert result["coverage"] == 1.0
