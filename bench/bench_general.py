@@ -396,6 +396,17 @@ def table(data: dict) -> str:
                     + (f", {steps} steps" if steps is not None else "")
                 )
         lines.append(f"| {name} | {result.get('budget_s', '')} | " + " | ".join(cells) + " |")
+    notes = []
+    for name, result in data["domains"].items():
+        for learner, report in result.get("training", {}).items():
+            if "cpu_s" in report and report["cpu_s"] > 1.05 * result["budget_s"]:
+                notes.append(f"{learner}'s training on {name} ran past the budget ({report['cpu_s']:g} s)")
+        for row in result.get("problems", []):
+            for system, outcome in row["results"].items():
+                if "error" in outcome:
+                    notes.append(f"{system} raised on {name} {row['problem']}: {outcome['error'][:100]}")
+    if notes:
+        lines += ["", "Notes: " + "; ".join(notes) + "."]
     unavailable = {k: v for k, v in data.get("unavailable", {}).items() if v}
     if unavailable:
         lines += ["", "Not available here: " + "; ".join(f"{k}: {v}" for k, v in unavailable.items()) + "."]
