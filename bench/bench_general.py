@@ -312,7 +312,8 @@ def run_system(
         )
         return _row(replayed, outcome.length, outcome.cpu_s, stopped, expanded=outcome.expanded)
     except Exception as error:
-        return {"error": f"{type(error).__name__}: {error}", "trace": traceback.format_exc(limit=3)}
+        traceback.print_exc()  # to standard error; the JSON keeps the message only (no paths of this machine)
+        return {"error": f"{type(error).__name__}: {error}"}
 
 
 # -- the table ------------------------------------------------------------------------------------
