@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from hybrid.study.spec import load_study
-from hybrid.study.store import COLUMNS, JSON_COLUMNS, Claimant, Heartbeat, Store
+from hybrid.study.store import COLUMNS, JSON_COLUMNS, Claimant, Heartbeat, RunRow, Store
 from hybrid.testing.studies import write_tiny_study
 from tests.conftest import wait_for
 
@@ -31,11 +31,11 @@ def tiny_file(folder: Path, cap: int = 300, trials: int = 2) -> Path:
     return write_tiny_study(folder, cap, trials)
 
 
-def _row(key: str) -> dict:
+def _row(key: str) -> RunRow:
     """A result row for ``key`` with every column (what the store needs to hold a run)."""
     row = {c: ({} if c in JSON_COLUMNS else 0) for c in COLUMNS}
     row.update(key=key, task="kitchen/boil-water-paper", label="x", stopped="cap", finished=time.time())
-    return row
+    return RunRow(**row)
 
 
 def _study(study: Path, store: Path, *options: str) -> list[str]:
@@ -276,7 +276,7 @@ def test_an_executor_claims_each_run_where_it_starts_it(tmp_path, name):
     executor = _executor(name)
     executor.claims = Claimant.here(store)
     try:
-        items = [item for item in executor.run(runs) if isinstance(item, dict)]
+        items = [item for item in executor.run(runs) if isinstance(item, (RunRow, ClaimedElsewhere))]
     finally:
         executor.close()
     assert [item["key"] for item in items if isinstance(item, ClaimedElsewhere)] == [held]

@@ -20,7 +20,7 @@ from hybrid.errors import UsageError
 from hybrid.study.executors import BatchedExecutor, InlineExecutor, LocalExecutor, make_executor
 from hybrid.study.runner import run_study
 from hybrid.study.spec import PAPER_FACTORS, StudyFileError, StudySpec, load_study, paper_study
-from hybrid.study.store import Store
+from hybrid.study.store import RunRow, Store
 from hybrid.testing.studies import tiny_study_text, write_tiny_study
 from tests.conftest import wait_for
 
@@ -138,7 +138,7 @@ def _assert_learned_the_same(got: dict, want: dict) -> None:
             assert row[field] == want[key][field], (row["label"], field)
 
 
-def _row(key: str, **changes) -> dict:
+def _row(key: str, **changes) -> RunRow:
     row = {
         "key": key,
         "task": "kitchen/boil-water-paper",
@@ -173,7 +173,7 @@ def _row(key: str, **changes) -> dict:
         },
     }
     row.update(changes)
-    return row
+    return RunRow(**row)
 
 
 def test_the_store_writes_a_result_once_and_refuses_another_study(tmp_path):
@@ -255,7 +255,7 @@ def test_the_status_counts_what_this_call_trained_when_the_executor_reports_it(t
         def run(self, runs):
             for run in runs:
                 yield 100
-                yield stored[run.key]
+                yield RunRow.from_dict(stored[run.key])
 
         def close(self) -> None: ...
 
@@ -286,7 +286,7 @@ def test_the_eta_counts_as_done_what_resumed_runs_did_before_this_call(tiny_stor
             time.sleep(0.2)
             yield 30  # the three runs' last 10 iterations each, in this call
             for run in runs:
-                yield stored[run.key]
+                yield RunRow.from_dict(stored[run.key])
 
         def close(self) -> None: ...
 
@@ -694,7 +694,7 @@ def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path, capsys):
     _run_group((group, "cpu", path, 3600, jobs[0][2], True), items.append)
     assert items[0] == Resumed(sum(before)) and sum(before) > 0
     assert not any(isinstance(item, Resumed) for item in items[1:])
-    rows = [item for item in items if isinstance(item, dict)]
+    rows = [item for item in items if type(item) is dict]  # a row crosses the pool as its columns
     assert {r["key"] for r in rows} >= jobs[0][2]
     assert not Path(path).exists() and not Path(path).with_suffix(".json").exists()
     resumed = {r["key"]: r for r in rows}

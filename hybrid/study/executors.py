@@ -39,7 +39,7 @@ from typing import Protocol
 from hybrid.errors import UsageError
 from hybrid.study.job import Resumed, execute
 from hybrid.study.spec import Run
-from hybrid.study.store import Claimant
+from hybrid.study.store import Claimant, RunRow
 
 
 class ClaimedElsewhere(dict):
@@ -108,7 +108,7 @@ def _run_one(payload: tuple[Run, Claimant | None], emit) -> None:
     """The local executor's job: one run, claimed as the worker takes it, its row to the study
     process (a :class:`ClaimedElsewhere` when another process holds it)."""
     run, claims = payload
-    emit(execute(run) if _claimed(claims, [run]) else ClaimedElsewhere.of(run.key))
+    emit(execute(run).to_dict() if _claimed(claims, [run]) else ClaimedElsewhere.of(run.key))
 
 
 class InlineExecutor:
@@ -164,7 +164,9 @@ class LocalExecutor:
         self._pool = WorkerPool(
             min(self.workers, len(payloads)), self._initializer, name=self.name, retries=self.retries
         )
-        yield from self._pool.run(function, payloads, keys, again, what)
+        for item in self._pool.run(function, payloads, keys, again, what):
+            # a row crosses the pool's pipe as its columns (the pool counts dicts with a key)
+            yield RunRow.from_dict(item) if type(item) is dict else item
         self.close()
 
     def close(self) -> None:
@@ -398,7 +400,11 @@ def _run_group(payload: tuple, emit) -> None:
         else:
             wanted = set(wanted) & kept
     resumed = (lambda n: emit(Resumed(n))) if earlier else None
-    _train_group(runs, device, emit, emit, checkpoint, every, wanted, resumed, worker_stop_request())
+
+    def rows(row: RunRow) -> None:  # as its columns through the pool's pipe (LocalExecutor._supervise)
+        emit(row.to_dict())
+
+    _train_group(runs, device, rows, emit, checkpoint, every, wanted, resumed, worker_stop_request())
 
 
 def _kept(runs: list[Run], checkpoint: str | None, kept: set[str]) -> tuple[list[Run], str | None]:

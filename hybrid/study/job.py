@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hybrid.study.spec import Run
+from hybrid.study.store import RunRow
 
 
 @dataclass(frozen=True)
@@ -77,34 +78,34 @@ def _atom_values(task, result) -> dict:
     return {"names": [str(a) for a in task.atoms], **state_values(result.agent, result.env, singles)}
 
 
-def result_row(run: Run, task, result, metrics: list[dict], reference: dict) -> dict:
+def result_row(run: Run, task, result, metrics: list[dict], reference: dict) -> RunRow:
     """The store's row for one run: its outcome, curves and reference."""
     curves = _curves(metrics)
     curves["atoms"] = _atom_values(task, result)
-    return {
-        "key": run.key,
-        "task": run.task,
-        "seed": run.seed,
-        "label": run.label,
-        "factors": run.factors,
-        "config": run.config,
-        "success": int(result.success),
-        "optimal": int(result.first_optimal_iteration is not None),
-        "first_success_iteration": result.first_success_iteration,
-        "first_optimal_iteration": result.first_optimal_iteration,
-        "iterations": result.iterations,
-        "episodes": result.episodes,
-        "seconds": round(result.seconds, 3),
-        "training_seconds": round(result.training_seconds, 3),
-        "stopped": result.stopped,
-        "worker": f"{socket.gethostname()}:{os.getpid()} ({cpu_description()})",
-        "finished": time.time(),
-        "reference": reference,
-        "curves": curves,
-    }
+    return RunRow(
+        key=run.key,
+        task=run.task,
+        seed=run.seed,
+        label=run.label,
+        factors=run.factors,
+        config=run.config,
+        success=int(result.success),
+        optimal=int(result.first_optimal_iteration is not None),
+        first_success_iteration=result.first_success_iteration,
+        first_optimal_iteration=result.first_optimal_iteration,
+        iterations=result.iterations,
+        episodes=result.episodes,
+        seconds=round(result.seconds, 3),
+        training_seconds=round(result.training_seconds, 3),
+        stopped=result.stopped,
+        worker=f"{socket.gethostname()}:{os.getpid()} ({cpu_description()})",
+        finished=time.time(),
+        reference=reference,
+        curves=curves,
+    )
 
 
-def execute(run: Run) -> dict:
+def execute(run: Run) -> RunRow:
     """Train one run (K = 1) and return its result row."""
     import torch
 
@@ -127,14 +128,14 @@ def execute(run: Run) -> dict:
 def execute_batch(
     runs: Sequence[Run],
     device: str = "cpu",
-    emit: Callable[[dict], None] | None = None,
+    emit: Callable[[RunRow], None] | None = None,
     progress: Callable[[int], None] | None = None,
     checkpoint: str | Path | None = None,
     checkpoint_every: float = 600.0,
     wanted: set[str] | None = None,
     resumed: Callable[[int], None] | None = None,
     stop=None,
-) -> list[dict]:
+) -> list[RunRow]:
     """Train runs of one task that share a network shape (one :func:`~hybrid.learn.batched.batch_key`)
     as one computation (:class:`~hybrid.learn.batched.BatchedTrainer`); the rows equal
     :func:`execute`'s on CPU, but for ``seconds`` and ``training_seconds`` (the batch's until the
@@ -166,13 +167,13 @@ def execute_batch(
     task = load_task(*resolve(*runs[0].domain_problem))
     configs = [TrainConfig.from_dict(run.config) for run in runs]
     references = References(task)
-    rows: list[dict | None] = [None] * len(runs)
-    given: list[dict] = []  # the rows emitted so far (a checkpoint keeps them)
+    rows: list[RunRow | None] = [None] * len(runs)
+    given: list[RunRow] = []  # the rows emitted so far (a checkpoint keeps them)
     index = {run.key: i for i, run in enumerate(runs)}
 
-    def give(row: dict) -> None:
-        rows[index[row["key"]]] = row
-        if emit is not None and (wanted is None or row["key"] in wanted):
+    def give(row: RunRow) -> None:
+        rows[index[row.key]] = row
+        if emit is not None and (wanted is None or row.key in wanted):
             emit(row)
 
     def finished(i: int, result) -> None:

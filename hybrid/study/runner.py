@@ -181,16 +181,16 @@ def run_study(
                     reported += row
                 elif isinstance(row, ClaimedElsewhere):
                     leave(row["key"])
-                else:
+                else:  # a RunRow
                     if store.add(row):
                         ran += 1
                     else:
                         duplicates += 1
-                    received += row["iterations"]
-                    left[row["task"]] -= 1
-                    runs_of_task, sum_of_task = stored.get(row["task"], (0, 0))
-                    stored[row["task"]] = (runs_of_task + 1, sum_of_task + row["iterations"])
-                    last = row["label"]
+                    received += row.iterations
+                    left[row.task] -= 1
+                    runs_of_task, sum_of_task = stored.get(row.task, (0, 0))
+                    stored[row.task] = (runs_of_task + 1, sum_of_task + row.iterations)
+                    last = row.label
                     bar.update(1)
                 now = time.perf_counter()
                 elapsed = now - started

@@ -28,7 +28,7 @@ import threading
 import time
 import uuid
 from collections.abc import Iterable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from itertools import accumulate, pairwise
 from pathlib import Path
 
@@ -37,30 +37,66 @@ import numpy as np
 from hybrid.errors import InputFileError, UsageError
 from hybrid.study.spec import StudySpec
 
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS results (
-    key TEXT PRIMARY KEY,
-    task TEXT NOT NULL,
-    seed INTEGER NOT NULL,
-    label TEXT NOT NULL,
-    factors TEXT NOT NULL,
-    config TEXT NOT NULL,
-    success INTEGER NOT NULL,
-    optimal INTEGER NOT NULL,
-    first_success_iteration INTEGER,
-    first_optimal_iteration INTEGER,
-    iterations INTEGER NOT NULL,
-    episodes INTEGER NOT NULL,
-    seconds REAL NOT NULL,
-    training_seconds REAL NOT NULL,
-    stopped TEXT NOT NULL,
-    worker TEXT,
-    finished REAL NOT NULL,
-    reference TEXT NOT NULL,
-    curves TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS claims (
+
+@dataclass(frozen=True)
+class RunRow:
+    """One finished run as the store holds it: a row of the ``results`` table, whose columns are
+    made from these fields (one copy of the schema). ``factors``, ``config``, ``reference`` and
+    ``curves`` are stored as JSON. A row also reads like the dict it replaced (``row["key"]``): the
+    report's frame and the exports read columns by name."""
+
+    key: str  # the run's key (hybrid.study.spec.run_key): its task and whole configuration
+    task: str
+    seed: int
+    label: str  # the configuration's factor levels, as the report names it
+    factors: dict  # factor -> level
+    config: dict  # the whole TrainConfig
+    success: int  # 1: some test episode reached the goal
+    optimal: int  # 1: some test episode's plan was optimal
+    first_success_iteration: int | None
+    first_optimal_iteration: int | None
+    iterations: int
+    episodes: int
+    seconds: float  # the whole run (a batch's: until the run left it)
+    training_seconds: float
+    stopped: str  # the stop rule that ended it, or "cap"
+    worker: str | None  # host:pid (CPU) that trained it
+    finished: float  # when it was stored (Unix time)
+    reference: dict  # optimal length, exact values along the reference plan
+    curves: dict  # training and test curves, Q estimates, single atoms' values
+
+    def __getitem__(self, column: str):
+        return getattr(self, column)
+
+    def to_dict(self) -> dict:
+        return {name: getattr(self, name) for name in COLUMNS}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> RunRow:
+        """A row from its columns (an export's line, another store's row; ``worker`` may lack)."""
+        return cls(**{name: data.get(name) for name in COLUMNS})
+
+
+# field annotation -> SQL column type
+_SQL_TYPES = {
+    "str": "TEXT NOT NULL",
+    "int": "INTEGER NOT NULL",
+    "float": "REAL NOT NULL",
+    "dict": "TEXT NOT NULL",
+    "int | None": "INTEGER",
+    "str | None": "TEXT",
+}
+COLUMNS = tuple(f.name for f in fields(RunRow))
+JSON_COLUMNS = tuple(f.name for f in fields(RunRow) if f.type == "dict")
+SCHEMA = (
+    "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);\n"
+    "CREATE TABLE IF NOT EXISTS results (\n"
+    + ",\n".join(
+        f"    {f.name} {'TEXT PRIMARY KEY' if f.name == 'key' else _SQL_TYPES[f.type]}"
+        for f in fields(RunRow)
+    )
+    + "\n);\n"
+    """CREATE TABLE IF NOT EXISTS claims (
     key TEXT PRIMARY KEY,
     owner TEXT NOT NULL,
     host TEXT NOT NULL,
@@ -69,28 +105,7 @@ CREATE TABLE IF NOT EXISTS claims (
     expires REAL NOT NULL
 );
 """
-COLUMNS = (
-    "key",
-    "task",
-    "seed",
-    "label",
-    "factors",
-    "config",
-    "success",
-    "optimal",
-    "first_success_iteration",
-    "first_optimal_iteration",
-    "iterations",
-    "episodes",
-    "seconds",
-    "training_seconds",
-    "stopped",
-    "worker",
-    "finished",
-    "reference",
-    "curves",
 )
-JSON_COLUMNS = ("factors", "config", "reference", "curves")
 
 
 class Store:
@@ -165,17 +180,17 @@ class Store:
         query = "SELECT task, COUNT(*), SUM(iterations) FROM results GROUP BY task"
         return {task: (runs, total) for task, runs, total in self.connection.execute(query)}
 
-    def add(self, row: dict) -> bool:
+    def add(self, row: RunRow) -> bool:
         """Write one finished run in one transaction, which also drops the run's claim; False if
         its key was already stored."""
-        values = [json.dumps(row[c]) if c in JSON_COLUMNS else row.get(c) for c in COLUMNS]
+        values = [json.dumps(getattr(row, c)) if c in JSON_COLUMNS else getattr(row, c) for c in COLUMNS]
         with self.connection:
             self.connection.execute("BEGIN IMMEDIATE")
             cursor = self.connection.execute(
                 f"INSERT OR IGNORE INTO results ({', '.join(COLUMNS)}) VALUES ({', '.join('?' * len(COLUMNS))})",
                 values,
             )
-            self.connection.execute("DELETE FROM claims WHERE key = ?", (row["key"],))
+            self.connection.execute("DELETE FROM claims WHERE key = ?", (row.key,))
         return cursor.rowcount == 1
 
     # -- claims: which process trains which run ---------------------------------------------------
@@ -263,7 +278,8 @@ class Store:
         return self.connection.execute("SELECT COUNT(*) FROM results").fetchone()[0]
 
     def rows(self, curves: bool = True) -> list[dict]:
-        """Every stored result, JSON columns decoded (``curves=False`` leaves the curves out)."""
+        """Every stored result as its columns (:meth:`RunRow.to_dict`), JSON columns decoded
+        (``curves=False`` leaves the curves out)."""
         columns = [c for c in COLUMNS if curves or c != "curves"]
         out = []
         for values in self.connection.execute(f"SELECT {', '.join(columns)} FROM results ORDER BY finished"):
@@ -638,5 +654,5 @@ def merge_into(store: Store, source: str | Path) -> tuple[int, int]:
             f"{source} holds runs of the study {spec.name!r}, and {store.path} another study's",
             hint="merge into a store of the same study (or a new one)",
         ) from error
-    added = sum(store.add(row) for row in rows)
+    added = sum(store.add(RunRow.from_dict(row)) for row in rows)
     return added, len(rows) - added

@@ -16,14 +16,14 @@ def killed(payload, emit) -> None:
 
 def killed_once(payload: tuple, emit) -> None:
     """The payload is (marker file, run): the first worker to take the job writes the marker and
-    dies by SIGKILL; the next trains the run as the local executor does."""
-    from hybrid.study.executors import execute
+    dies by SIGKILL; the next trains the run with the local executor's own job."""
+    from hybrid.study.executors import _run_one
 
     marker, run = payload
     if not Path(marker).exists():
         Path(marker).touch()
         os.kill(os.getpid(), signal.SIGKILL)
-    emit(execute(run))
+    _run_one((run, None), emit)
 
 
 def failing(payload, emit) -> None:
