@@ -267,7 +267,8 @@ class RgnnValuePolicy:
             return self.model([(state, goal) for state in states]).readout("value").numpy()
 
     def rollout(self, problem_path: str | Path) -> Outcome:
-        """The greedy policy from the problem's initial state: the successor of least value."""
+        """The greedy policy from the problem's initial state: the successor of least value (a goal
+        state's is 0), as hybrid's general policy chooses."""
         import pymimir as mm
 
         began = time.process_time()
@@ -287,7 +288,9 @@ class RgnnValuePolicy:
                 stopped = "dead end"
                 break
             successors = [action.apply(state) for action in actions]
-            best = int(np.argmin(self.values(successors, goal)))
+            reached = np.array([goal.holds(successor) for successor in successors])
+            # as hybrid's general policy chooses: a goal successor's value is 0 (unit costs)
+            best = int(np.argmin(np.where(reached, 0.0, self.values(successors, goal))))
             plan.append(_action_name(actions[best]))
             state = successors[best]
             if state in seen:
