@@ -2,8 +2,8 @@
 
 Agent-iterations per second (one agent's environment step plus its batch-32 update) of
 ``train_batched`` at K = 10, 40 and 160 agents (the paper's default configuration, seeds 0..K-1),
-beside the single-agent learner (``train``) and Stable-Baselines3's DQN (hidden layers 128-128, the
-same task), all in the same process with one torch thread, interleaved over rounds (medians; this
+beside one run (``train``: the same engine with K = 1) and Stable-Baselines3's DQN (hidden layers
+128-128, the same task), all in the same process with one torch thread, interleaved over rounds (medians; this
 machine is shared). The fraction of the matrix-product FLOP rate: the learner's FLOPs per
 agent-iteration (forward over the batch's s and s', the backward pass, the acting forward), counted
 from the network's shape, times agent-iterations/s, over the rate of a 1,024 x 1,024 float32 matrix
