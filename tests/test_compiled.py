@@ -1,8 +1,8 @@
 """The compiled A* (hybrid.planning.compiled) against the Python A*, its reference.
 
-With the Python search's reductions off (stubborn sets, dominance, orbit search) the two are the
-same algorithm: the same heuristic values in every state, the same expansions in the same order,
-the same plan. Checked on random tasks (hypothesis draws the seeds; negative conditions,
+With the Python search's dominance pruning and orbit search off (the core does not have them), the
+two are the same algorithm, with and without strong stubborn sets: the same heuristic values in
+every state, the same expansions in the same order, the same plan. Checked on random tasks (hypothesis draws the seeds; negative conditions,
 conditional effects, disjunctive preconditions, action costs including zero) and on every problem
 of domains/; every plan replays to the goal at the cost it claims.
 """
