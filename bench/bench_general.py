@@ -136,7 +136,7 @@ def _row(solved: bool, length: int | None, cpu_s: float, stopped: str | None = N
 
 def reference(task, known_optimum: int | None, domain: Path, path: Path, settings: dict) -> dict:
     """The optimal length (closed form, or hybrid's A* within the limit) or else the satisficing one."""
-    from hybrid.general.evaluate import satisficing_length
+    from hybrid.general.evaluation import satisficing_length
     from hybrid.planning.planner import Limits, Status, astar
 
     if known_optimum is not None:

@@ -192,3 +192,19 @@ def test_example_problems_are_the_generators_output(domain):
         comment = f"an example: the problem `hybrid generate {domain} --size {size} --seed 0` draws first"
         problem = generate_problem(domain, size, np.random.default_rng(0), name=path.stem, comment=comment)
         assert path.read_text() == problem.text
+
+
+def test_hybrid_generate_starts_without_torch(tmp_path):
+    """The generators are pure PDDL writing: `hybrid generate` never imports torch (the general
+    policy's package imports it only when a policy is trained, loaded or run)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from hybrid.cli import main; "
+        f"code = main(['generate', 'gripper', '--size', '3', '--out', {str(tmp_path)!r}, '--json']); "
+        "sys.exit(code if 'torch' not in sys.modules else 99)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert len(list(tmp_path.glob("*.pddl"))) == 1

@@ -176,7 +176,7 @@ def check_command(args) -> int:
         raise UsageError(
             "hybrid check RUNDIR --problems takes no PROBLEM, --policy, --objective or --rollouts"
         )
-    from hybrid.general.evaluate import evaluate
+    from hybrid.general.evaluation import evaluate
     from hybrid.general.policy import DOMAIN, GeneralPolicy
 
     policy = GeneralPolicy.load(args.run)

@@ -12,9 +12,22 @@ names ``gbfs-learned``) and the learner. The public API, which the benchmarks ca
 * :func:`gbfs_learned`: greedy best-first search guided by the learned value.
 """
 
-from hybrid.general.evaluate import evaluate
-from hybrid.general.policy import GeneralPolicy
-from hybrid.general.search import gbfs_learned
-from hybrid.general.train import GeneralOptions, train_general
+from importlib import import_module
 
 __all__ = ["GeneralOptions", "GeneralPolicy", "evaluate", "gbfs_learned", "train_general"]
+
+# torch is imported only when a general policy is trained, loaded or run, so that the problem
+# generators (hybrid.general.generators, `hybrid generate`) start without it
+_HOMES = {
+    "evaluate": "hybrid.general.evaluation",
+    "GeneralPolicy": "hybrid.general.policy",
+    "gbfs_learned": "hybrid.general.search",
+    "GeneralOptions": "hybrid.general.train",
+    "train_general": "hybrid.general.train",
+}
+
+
+def __getattr__(name: str):
+    if name in _HOMES:
+        return getattr(import_module(_HOMES[name]), name)
+    raise AttributeError(f"module 'hybrid.general' has no attribute {name!r}")
