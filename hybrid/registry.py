@@ -11,11 +11,12 @@ is built, not here.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from hybrid.errors import UsageError
 from hybrid.model.task import Task
-from hybrid.planning.planner import PLANNERS, Limits, PlanResult
+from hybrid.planning.planner import PLANNERS, Limits, PlanResult, Status
 from hybrid.planning.satisficing import SATISFICING
 
 if TYPE_CHECKING:
@@ -25,6 +26,10 @@ BASELINE_NAMES = ("pyperplan", "pyperplan-astar", "fd")  # the keys of baselines
 LEARNED_NAMES = ("gbfs-learned",)  # guided by a general policy (hybrid.general): model=RUNDIR
 PYTHON_ASTAR = "astar-python"  # the Python A*, the compiled core's reference (hybrid.planning.compiled)
 PLANNER_NAMES = (*PLANNERS, PYTHON_ASTAR, *SATISFICING, *LEARNED_NAMES, *BASELINE_NAMES)
+# ``astar`` by name first gives the Python A* this many expansions: a small task is answered before
+# the compiled core would have paid for its start (numba's import and cache, about 0.8 s), and the
+# Python A*'s symmetry and dominance reductions, which the core lacks, keep their small searches
+PYTHON_FIRST_NODES = 300
 
 
 def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **options) -> PlanResult:
@@ -34,7 +39,9 @@ def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **option
     if planner in ("astar", PYTHON_ASTAR):
         from hybrid.planning.compiled import run_astar  # numba is imported only when it runs
 
-        return run_astar(task, limits, compiled=planner == "astar", **options)
+        if planner == PYTHON_ASTAR:
+            return run_astar(task, limits, compiled=False, **options)
+        return _astar(task, limits, run_astar, **options)
     if planner in PLANNERS:
         return PLANNERS[planner](task, limits, **options)
     if planner in SATISFICING:
@@ -48,6 +55,24 @@ def plan(task: Task, planner: str = "astar", limits: Limits = Limits(), **option
 
         return BASELINES[planner](task, limits, **options)
     raise UsageError(f"unknown planner {planner!r}", hint=f"choose one of {', '.join(PLANNER_NAMES)}")
+
+
+def _astar(task: Task, limits: Limits, run_astar: Callable[..., PlanResult], **options) -> PlanResult:
+    """``astar`` by name: the Python A* for its first :data:`PYTHON_FIRST_NODES` expansions, then,
+    if that did not settle the task, the compiled core from the start with what is left of the time.
+    Both are the same algorithm (tests/test_compiled.py), so the plan's cost is the same either way;
+    ``stats["core"]`` says which answered."""
+    budget = PYTHON_FIRST_NODES if limits.nodes is None else min(limits.nodes, PYTHON_FIRST_NODES)
+    first = run_astar(task, replace(limits, nodes=budget), compiled=False, **options)
+    if first.status is not Status.LIMIT or first.expanded < budget:
+        note = (
+            f"the time limit came within the Python A*'s first {budget} expansions"
+            if first.status is Status.LIMIT
+            else f"settled by the Python A* within its first {budget} expansions"
+        )
+        return replace(first, stats={**first.stats, "core_note": first.stats.get("core_note", note)})
+    seconds = None if limits.seconds is None else max(limits.seconds - first.seconds, 0.0)
+    return run_astar(task, replace(limits, seconds=seconds), compiled=True, **options)
 
 
 def _mlp() -> IntentModel:

@@ -115,14 +115,27 @@ def test_the_incremental_lmcut_gives_the_python_values_along_a_search():
     )
 
 
-def test_hybrid_plan_astar_runs_the_compiled_core_and_astar_python_the_reference():
-    task = load_task(ROOT / "domains/gripper/domain.pddl", ROOT / "domains/gripper/problems/balls-4.pddl")
+def test_hybrid_plan_astar_runs_the_compiled_core_and_astar_python_the_reference(tmp_path):
+    from hybrid.registry import PYTHON_FIRST_NODES
+    from hybrid.testing.generators import write_problem
+
+    domain, problem = write_problem(tmp_path, "blocksworld", 11)
+    task = load_task(domain, problem, use_cache=False)
     fast = plan(task, "astar")
     python = plan(task, "astar-python")
+    assert python.expanded > PYTHON_FIRST_NODES  # so the Python A*'s first expansions did not settle it
     assert fast.stats["core"] == "compiled" and python.stats["core"] == "python"
     assert fast.status is python.status is Status.SOLVED
     assert fast.cost == python.cost and fast.optimal and python.optimal
     _replays(task, fast)
+
+
+def test_a_small_task_is_settled_by_the_python_astar_before_the_compiled_core_starts():
+    task = load_task(ROOT / "domains/gripper/domain.pddl", ROOT / "domains/gripper/problems/balls-4.pddl")
+    by_name = plan(task, "astar")
+    python = plan(task, "astar-python")
+    assert by_name.stats["core"] == "python" and "first 300 expansions" in by_name.stats["core_note"]
+    assert (by_name.status, by_name.plan, by_name.cost) == (python.status, python.plan, python.cost)
 
 
 def test_derived_predicates_go_to_the_python_search():
@@ -130,8 +143,11 @@ def test_derived_predicates_go_to_the_python_search():
     assert "derived predicates" in compiled.supports(with_axioms)
 
 
-def test_without_numba_astar_runs_in_python_and_says_why(monkeypatch):
-    task = load_task(ROOT / "domains/gripper/domain.pddl", ROOT / "domains/gripper/problems/balls-2.pddl")
+def test_without_numba_astar_runs_in_python_and_says_why(monkeypatch, tmp_path):
+    from hybrid.testing.generators import write_problem
+
+    domain, problem = write_problem(tmp_path, "blocksworld", 11)  # beyond the Python A*'s first expansions
+    task = load_task(domain, problem, use_cache=False)
     monkeypatch.setattr(compiled, "unavailable_reason", lambda: "numba is not installed (test)")
     result = plan(task, "astar")
     assert result.status is Status.SOLVED and result.optimal
@@ -149,4 +165,5 @@ def test_the_time_limit_holds(tmp_path):
     assert result.status is Status.LIMIT and result.seconds < 2.5
     assert "limit" in result.message
     by_name = plan(task, "astar", Limits(seconds=0.5))
-    assert by_name.status is Status.LIMIT and by_name.stats["core"] == "compiled"
+    # by name, the Python A*'s first expansions come first: the limit holds across both cores
+    assert by_name.status is Status.LIMIT and by_name.seconds < 2.5
