@@ -13,9 +13,10 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 TUTORIALS = ROOT / "docs" / "tutorials"
 NOTEBOOKS = sorted(TUTORIALS.glob("*.ipynb"))
-# the notebooks that train (about 20 s of CPU each): longer than a default-suite test should take;
-# the first hour (about 7 s) and the study's reading (about 13 s) run in the default suite
-SLOW = {"02-train-and-validate.ipynb", "03-bring-your-own-policy.ipynb"}
+# every notebook runs in the default suite, so CI executes them all (kernel CPU: the first hour
+# about 7 s, the two that train about 20 s each, the study's reading about 13 s); a notebook put
+# here runs only under -m slow
+SLOW: set[str] = set()
 TIMEOUT_S = 300  # per cell: a cell that hangs fails instead of stalling the suite
 CPU_LIMIT_S = 60  # "under a minute": the kernel's CPU time, which the load of the machine leaves alone
 CPU_CELL = (
@@ -46,7 +47,12 @@ def kernel_dirs(tmp_path_factory) -> Path:
 
 
 def test_the_tutorials_are_there():
-    assert {path.name for path in NOTEBOOKS} >= {"01-first-hour.ipynb", "04-reading-the-study.ipynb"} | SLOW
+    assert {path.name for path in NOTEBOOKS} >= {
+        "01-first-hour.ipynb",
+        "02-train-and-validate.ipynb",
+        "03-bring-your-own-policy.ipynb",
+        "04-reading-the-study.ipynb",
+    }
 
 
 @pytest.mark.parametrize("path", _params())
