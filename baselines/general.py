@@ -4,16 +4,20 @@ Both learn from the same training problems of a domain and are judged on unseen 
 
 * **R-GNN** (pymimir-rgnn): the package's relational graph neural network (state and goal atoms as
   relations over the objects, predicate-wise MLP messages, smooth-maximum aggregation, a value read
-  out over the objects), trained here by a small V* trainer of ours: every state of each training
-  problem's state space labelled with its optimal distance to the goal (pymimir's state space), the
-  mean absolute error minimised by Adam on random batches. It runs greedily: from each state the
+  out over the objects), trained here by a small V* trainer of ours on the labels hybrid's general
+  policy trains on (:func:`label_problems`), the mean absolute error minimised by Adam on random
+  batches. It runs greedily: from each state the
   successor of least predicted value; a repeated state is a cycle and a failure.
 * **WL** (wlplan): Weisfeiler-Leman features of the instance learning graph (ILG) of a state and its
   goal, and a linear model fitted to the same optimal distances by ridge regression, as in Chen,
   Trevizan and Thiébaux (ICAPS 2024); used as the heuristic of a greedy best-first search.
 
-States, successors and goal tests come from pymimir for both (its own parser and grounder, not
-hybrid's); each plan found is returned as action names that :func:`replay_on_task` replays on
+The training labels are hybrid's own (:func:`hybrid.general.train.labelled_states`: every
+reachable state of a training problem with the planner's optimal cost to the goal, a dead end one
+more than the largest distance; a space too large to enumerate sampled and labelled by A*), each
+state rebuilt as a pymimir state from its atoms: the three learners see the same states and values.
+At test time states, successors and goal tests come from pymimir for both (its own parser and
+grounder, not hybrid's); each plan found is returned as action names that :func:`replay_on_task` replays on
 hybrid's task, so a plan is only counted when hybrid's simulator agrees that it reaches the goal.
 Both trainers stop at a CPU-time budget (``time.process_time``, labelling included) or a step count,
 whichever comes first; seeded (numpy Generator for the batches, ``torch.manual_seed`` for the
@@ -27,6 +31,7 @@ import contextlib
 import heapq
 import importlib.util
 import itertools
+import random
 import time
 import warnings
 from collections.abc import Iterator
@@ -63,61 +68,93 @@ def step_cap(objects: int) -> int:
     return max(1000, 10 * objects)
 
 
-# --- training data: optimal distances from pymimir's state spaces -------------------------------
+# --- training data: hybrid's own labels, as pymimir states ---------------------------------------
 
 
 @dataclass
 class LabelledProblem:
-    """One training problem's states (pymimir ``State`` objects) with their optimal distances."""
+    """One training problem's labelled states, as pymimir ``State`` objects, with their labels."""
 
     path: Path
     problem: object  # pymimir.Problem
     states: list
-    distances: list[int]
+    distances: list[float]
 
 
 @dataclass
 class Labels:
-    """What labelling the training problems gave: the problems used and those whose state space was
-    larger than the cap (left out)."""
+    """What labelling the training problems gave, and how: ``sampled`` names the problems whose
+    space was too large to enumerate (their states sampled and labelled by A*, as hybrid does)."""
 
     domain: object  # pymimir.Domain
     problems: list[LabelledProblem]
-    too_large: list[str] = field(default_factory=list)
+    sampled: list[str] = field(default_factory=list)
 
     @property
     def states(self) -> int:
         return sum(len(p.states) for p in self.problems)
 
 
-def label_problems(domain: str | Path, problems: list[str | Path], max_states: int = 20_000) -> Labels:
-    """Every alive state of each problem's reachable space with its optimal steps to the goal
-    (dead ends dropped); problems with more than ``max_states`` states are left out and named."""
+def label_problems(
+    domain: str | Path, problems: list[str | Path], max_states: int = 20_000, seed: int = 0
+) -> Labels:
+    """The training labels of hybrid's general policy (:func:`hybrid.general.train.labelled_states`,
+    the one labelling every general learner here trains on: each state's optimal cost to the goal,
+    a dead end one more than the problem's largest distance, a space over ``max_states`` states
+    sampled by random walks from ``seed`` and labelled by A*), each state rebuilt as a pymimir state
+    from its atoms, so both baselines learn from exactly the states and values hybrid learns from."""
     import pymimir as mm
+
+    from hybrid.general.train import GeneralOptions, labelled_states, load_problems
+    from hybrid.model.task import set_bits
 
     if not problems:
         raise UsageError("no training problems given", hint="pass the problem files to train on")
+    paths = [Path(p) for p in problems]
+    tasks = load_problems(Path(domain), paths)
+    samples = labelled_states(tasks, GeneralOptions(max_states=max_states), random.Random(seed))
     mimir_domain = mm.Domain(str(domain))
-    labelled, too_large = [], []
-    for path in problems:
-        problem = mm.Problem(mimir_domain, str(path))
-        space = mm.StateSpaceSampler.new(problem, max_states=max_states)
-        if space is None:
-            too_large.append(str(path))
+    by_problem: dict[int, list] = {}
+    for sample in samples:
+        by_problem.setdefault(sample.problem, []).append(sample)
+    labelled, sampled = [], []
+    for index, (path, task) in enumerate(zip(paths, tasks, strict=True)):
+        chosen = by_problem.get(index, [])
+        if any(sample.q_labels is None for sample in chosen):
+            sampled.append(str(path))
+        if not chosen:
             continue
-        states, distances = [], []
-        for state in space.get_states():
-            label = space.get_state_label(state)
-            if not label.is_dead_end:
-                states.append(state)
-                distances.append(int(label.steps_to_goal))
-        labelled.append(LabelledProblem(Path(path), problem, states, distances))
+        problem = mm.Problem(mimir_domain, str(path))
+        to_state = _state_builder(mimir_domain, problem, task)
+        states = [to_state(set_bits(sample.state)) for sample in chosen]
+        labelled.append(LabelledProblem(path, problem, states, [sample.value for sample in chosen]))
     if not labelled:
         raise UsageError(
-            f"no training problem has at most {max_states:,} reachable states",
-            hint="train on smaller problems or raise max_states",
+            "no labelled training states: A* labelled none of the sampled states",
+            hint="train on smaller problems",
         )
-    return Labels(mimir_domain, labelled, too_large)
+    return Labels(mimir_domain, labelled, sampled)
+
+
+def _state_builder(mimir_domain, problem, task):
+    """A function from a hybrid state's atom indices to the pymimir state of those fluent atoms."""
+    import pymimir as mm
+    from pymimir.advanced.formalism import FluentGroundAtomList
+
+    fluent = {p.get_name(): p for p in mimir_domain.get_predicates(ignore_static=True, ignore_derived=True)}
+    objects = {o.get_name(): o for o in [*mimir_domain.get_constants(), *problem.get_objects()]}
+    ground = {}
+    for index, atom in enumerate(task.atoms):
+        if atom.predicate in fluent:
+            made = problem.new_ground_atom(fluent[atom.predicate], [objects[a] for a in atom.args])
+            ground[index] = made._advanced_ground_atom
+    repository = problem._search_context.get_state_repository()  # pymimir has no public constructor
+
+    def build(atoms: list[int]):
+        atom_list = FluentGroundAtomList([ground[i] for i in atoms if i in ground])
+        return mm.State(repository.get_or_create_state(atom_list, [])[0], problem)
+
+    return build
 
 
 # --- what a baseline did on one problem ---------------------------------------------------------
@@ -214,7 +251,7 @@ class RgnnValuePolicy:
             [torch.zeros(1, requires_grad=True)]
         )  # its first use imports torch's compiler: not training
         began = time.process_time()
-        labels = label_problems(domain, problems, options.max_states)
+        labels = label_problems(domain, problems, options.max_states, seed)
         torch.manual_seed(seed)  # the package builds its layers with torch's default generator
         hparams = rgnn.HyperparameterConfig(
             domain=labels.domain, embedding_size=options.embedding_size, num_layers=options.layers
@@ -254,7 +291,7 @@ class RgnnValuePolicy:
             "cpu_s": round(time.process_time() - began, 2),
             "states": labels.states,
             "problems": len(labels.problems),
-            "too_large": labels.too_large,
+            "sampled": labels.sampled,
             "final_loss": round(loss_value, 4),
         }
         return cls(model, labels.domain, options, training)
@@ -350,16 +387,15 @@ class WlLinearHeuristic:
         options: WlOptions = WlOptions(),
     ) -> WlLinearHeuristic:
         """Label the problems, collect and embed WL features, fit the weights. The fit is closed
-        form, so ``budget_s`` only caps it (it reports the CPU time it used); ``seed`` is unused but
-        kept so every baseline is called alike."""
-        del seed
+        form, so ``budget_s`` only caps it (it reports the CPU time it used); ``seed`` seeds the
+        sampled labels of a problem too large to enumerate, as hybrid's trainer does."""
         _require("wl")
         from wlplan.data import DomainDataset, ProblemDataset
         from wlplan.feature_generator import init_feature_generator
         from wlplan.planning import parse_domain, parse_problem
 
         began = time.process_time()
-        labels = label_problems(domain, problems, options.max_states)
+        labels = label_problems(domain, problems, options.max_states, seed)
         wl_domain = parse_domain(str(domain))
         features = init_feature_generator("wl", wl_domain, "ilg", options.iterations, "none", False)
         predicates = {predicate.name: predicate for predicate in wl_domain.predicates}
@@ -382,7 +418,7 @@ class WlLinearHeuristic:
             "cpu_s": round(cpu_s, 2),
             "states": labels.states,
             "problems": len(labels.problems),
-            "too_large": labels.too_large,
+            "sampled": labels.sampled,
             "features": int(matrix.shape[1]),
             "training_mae": round(error, 4),
             "within_budget": budget_s is None or cpu_s <= budget_s,

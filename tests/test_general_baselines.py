@@ -1,8 +1,10 @@
-"""The general-policy baselines (baselines/general.py) on tiny problems: pymimir's labels agree with
-hybrid's optimum, the R-GNN trainer is seeded, its greedy plans and the WL heuristic's GBFS plans replay
-on hybrid's task. Skipped when pymimir-rgnn or wlplan is not installed."""
+"""The general-policy baselines (baselines/general.py) on tiny problems: they train on hybrid's own
+labels (the optimum; A*'s where a space is sampled), the R-GNN trainer is seeded, its greedy plans
+and the WL heuristic's GBFS plans replay on hybrid's task. Skipped when pymimir-rgnn or wlplan is not installed."""
 
 from __future__ import annotations
+
+import random
 
 import numpy as np
 import pytest
@@ -17,6 +19,7 @@ from baselines.general import (
 )
 from hybrid.errors import UsageError
 from hybrid.general.generators import domain_file, write_problems
+from hybrid.general.train import GeneralOptions, labelled_states, load_problems
 from hybrid.model import load_task
 from hybrid.planning.planner import Limits, astar
 
@@ -37,18 +40,36 @@ def problems(tmp_path_factory):
 
 
 @pytest.mark.skipif("rgnn" in MISSING and "wl" in MISSING, reason="neither baseline is installed")
-def test_labels_are_hybrids_optimal_distances(problems):
+def test_labels_are_hybrids_own(problems):
     train, _ = problems
     labels = label_problems(DOMAIN, train)
-    assert labels.too_large == [] and labels.states == STATES_OF_3_BLOCKS * len(train)
-    for labelled in labels.problems:
+    assert labels.sampled == [] and labels.states == STATES_OF_3_BLOCKS * len(train)
+    tasks = load_problems(DOMAIN, train)
+    hybrids = labelled_states(tasks, GeneralOptions(), random.Random(0))
+    assert [s.value for s in hybrids] == [d for p in labels.problems for d in p.distances]
+    for labelled, task in zip(labels.problems, tasks, strict=True):
         initial = labelled.problem.get_initial_state()
         label = labelled.distances[labelled.states.index(initial)]
-        assert label == astar(load_task(DOMAIN, labelled.path), Limits(seconds=10)).length
-    with pytest.raises(UsageError, match="no training problem has at most 5 reachable states"):
-        label_problems(DOMAIN, train, max_states=5)
+        assert label == astar(task, Limits(seconds=10)).length
+        assert len(set(labelled.states)) == len(labelled.states)  # one pymimir state per hybrid state
     with pytest.raises(UsageError, match="no training problems given"):
         label_problems(DOMAIN, [])
+
+
+@pytest.mark.skipif("rgnn" in MISSING and "wl" in MISSING, reason="neither baseline is installed")
+def test_a_space_too_large_is_sampled_with_astar_labels(problems):
+    train, _ = problems
+    exact = label_problems(DOMAIN, train[:1]).problems[0]
+    distance = {_atoms(state): d for state, d in zip(exact.states, exact.distances, strict=True)}
+    labels = label_problems(DOMAIN, train[:1], max_states=5)
+    assert labels.sampled == [str(train[0])]
+    sampled = labels.problems[0]
+    assert 1 <= len(sampled.states) <= STATES_OF_3_BLOCKS
+    assert all(distance[_atoms(s)] == d for s, d in zip(sampled.states, sampled.distances, strict=True))
+
+
+def _atoms(state) -> frozenset[str]:
+    return frozenset(str(atom) for atom in state.get_atoms(ignore_static=True))
 
 
 @pytest.fixture
