@@ -64,8 +64,10 @@ def test_inspect_names_a_problem_as_hybrid_domains_lists_it(capsys, tmp_path):
 
 
 def test_demo_replays_table_1(capsys):
-    code, out, _ = _run(capsys, "demo", "--iterations", "300")
+    code, out, err = _run(capsys, "demo", "--iterations", "300")
     assert code == 0
+    # stderr is not a terminal here: the training shows as plain progress lines, no redrawn bar
+    assert any(line.startswith("training: ") for line in err.splitlines()) and "\r" not in err
     assert (
         "learning: `hybrid train kitchen boil-water-paper`'s default" in out
         and "the policy: optimal from" in out

@@ -178,7 +178,7 @@ class ProgressLines:
         return False
 
 
-def _progress(json_output: bool):
+def progress_display(json_output: bool):
     """(whether to draw progress, the stderr to draw it on): a tqdm bar on a terminal, a line every
     few seconds into a pipe or a file; nothing with --json."""
     if json_output:
@@ -314,7 +314,7 @@ def demo_learning(progress: bool, iterations: int = DEMO_ITERATIONS) -> tuple[di
 
     task = load_task(*resolve("kitchen", DEMO_PROBLEM))
     result = train(task, TrainConfig.preset(DEFAULT_PRESET, iterations=iterations), progress=progress)
-    verdict, policy = _judge(task, result, None)
+    verdict, policy = _judge(task, result, None, progress)
     return _summary(task, result, verdict.to_dict(), policy.to_dict(), DEFAULT_PRESET), task
 
 
@@ -348,7 +348,7 @@ def cmd_train(args) -> int:
         base, preset = saved["config"], None  # the run's own options, whichever preset they came from
     config = _config_from(args, base)  # the options are checked before torch is imported (seconds)
     task, _ = task_named(args.domain, args.problem, args.objective, args.goal)
-    progress, drawn_on = _progress(args.json)
+    progress, drawn_on = progress_display(args.json)
     if not args.json:
         where = f"the {preset} preset" if preset else f"the run in {args.out}"
         print(f"hybrid train: {task.name}, {where}; {stop_rule_text(config)}", file=sys.stderr, flush=True)

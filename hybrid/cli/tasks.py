@@ -252,7 +252,11 @@ def cmd_demo(args) -> int:
         "its own optimum (not kitchen/boil-water's above):",
         flush=True,
     )
-    learned, learned_task = demo_learning(progress=sys.stderr.isatty(), iterations=args.iterations)
+    from hybrid.cli.learn import progress_display
+
+    progress, drawn_on = progress_display(False)  # a bar on a terminal, a line every few seconds into a pipe
+    with drawn_on:
+        learned, learned_task = demo_learning(progress=progress, iterations=args.iterations)
     print_demo_learning(learned_task, learned)
     print(
         f"  (the paper's own configuration, `hybrid train kitchen {DEMO_PROBLEM} --preset paper`, finds the "
@@ -267,12 +271,13 @@ def cmd_demo(args) -> int:
         f'\nfrom an instruction: hybrid run "{instruction}" (an agent with the same defaults, on the '
         f"objective's problem kitchen/boil-water, whose optimum is {_count(len(result.plan), 'step')})"
     )
-    story = run_pipeline(
-        instruction,
-        config=agent_config(iterations=args.iterations // 2),
-        progress=sys.stderr.isatty(),
-        notify=lambda message: print(f"hybrid: {message}", file=sys.stderr),
-    )
+    with drawn_on:
+        story = run_pipeline(
+            instruction,
+            config=agent_config(iterations=args.iterations // 2),
+            progress=progress,
+            notify=lambda message: print(f"hybrid: {message}", file=sys.stderr),
+        )
     print_story(story, instruction)
     return 0 if replay.valid and replay.reaches_goal else PLAN_NOT_VALID
 
