@@ -388,11 +388,11 @@ def read_check(path: str | Path) -> dict:
 
 def state_outcome(row: dict) -> str:
     """What most of a start state's rollouts did (a greedy check has one): optimal (at the optimal
-    cost), longer (reaches the goal at a higher cost) or fails; a tie goes to the worse."""
-    optimal = row["cost_optimal"]
-    longer = row["reached"] - optimal
-    fails = row["rollouts"] - row["reached"]
-    return max((fails, 2, "fails"), (longer, 1, "longer"), (optimal, 0, "optimal"))[2]
+    cost), longer (reaches the goal at a higher cost) or fails; a tie goes to the worse
+    (hybrid.validate.start_outcome, on a row of a check's JSON)."""
+    from hybrid.validate import start_outcome
+
+    return start_outcome(row["rollouts"], row["reached"], row["cost_optimal"])
 
 
 @dataclass(frozen=True)

@@ -128,6 +128,22 @@ class StartOutcome:
     optimal: int  # rollouts in the optimal number of steps
     cost_optimal: int  # rollouts at the optimal cost
 
+    @property
+    def outcome(self) -> str:
+        """What most of its rollouts did, one of :data:`OUTCOMES` (see :func:`start_outcome`)."""
+        return start_outcome(self.rollouts, self.reached, self.cost_optimal)
+
+
+OUTCOMES = ("optimal", "longer", "fails")
+
+
+def start_outcome(rollouts: int, reached: int, cost_optimal: int) -> str:
+    """What most of a start state's rollouts did (a greedy check has one): optimal (the goal at
+    the optimal cost), longer (the goal at a higher cost) or fails; a tie goes to the worse. The
+    one rule that colours a state in hybrid plot's graph and hybrid view's."""
+    longer, fails = reached - cost_optimal, rollouts - reached
+    return max((fails, 2, "fails"), (longer, 1, "longer"), (cost_optimal, 0, "optimal"))[2]
+
 
 @dataclass(frozen=True)
 class Validation:
@@ -211,6 +227,21 @@ class Distances:
         if state not in self._lengths:
             self.cost(state)
         return self._lengths.get(state)
+
+    def optimal_operators(self, state: int, sim: Simulator | None = None) -> list[int]:
+        """The operators applicable in ``state`` whose cost plus their successor's cost-to-go is
+        the state's own: the optimal next steps there (none where the goal cannot be reached).
+        The one definition the policy check's bad decisions and hybrid view's steps both use."""
+        here = self.cost(state)
+        if here is None:
+            return []
+        sim = sim if sim is not None else simulator_of(self.task)
+        optimal = []
+        for op in sim.applicable(state):
+            after = self.cost(sim.successor(state, op))
+            if after is not None and int(self.task.operator_costs[op]) + after == here:
+                optimal.append(op)
+        return optimal
 
 
 @dataclass(frozen=True)
@@ -478,12 +509,7 @@ def _judge(
     applicable: bool,
 ) -> BadDecision | None:
     """A BadDecision when ``operator`` is not one of the optimal operators in ``state``, else None."""
-    here = distances.cost(state)
-    optimal = []
-    for op in sim.applicable(state):
-        after = distances.cost(sim.successor(state, op))
-        if after is not None and here is not None and int(task.operator_costs[op]) + after == here:
-            optimal.append(op)
+    optimal = distances.optimal_operators(state, sim)
     if applicable and operator in optimal:
         return None
     invalid = "no_action" if action is None else None
@@ -915,9 +941,17 @@ def render(result: Validation, failures: int = 3) -> str:
         extra = "extra steps" if result.unit_costs else "extra cost"
         lines.append(f"  {result.mean_excess_cost:.2f} {extra} on average where it reaches the goal")
     if result.failures_total:
-        lines.append(
-            f"  {result.failures_total:,} failing rollouts; the first bad decision of the first {min(failures, len(result.failures))}:"
-        )
+        shown = min(failures, len(result.failures))
+        noun = "failing rollout" if runs else "failing start state"
+        failing = f"{result.failures_total:,} {noun}{'s' * (result.failures_total != 1)}"
+        if shown == 0:
+            lines.append(f"  {failing} (their first bad decisions are in --json)")
+        elif shown == result.failures_total:
+            lines.append(
+                f"  {failing}; {'its' if shown == 1 else 'the'} first bad decision{'s' * (shown > 1)}:"
+            )
+        else:
+            lines.append(f"  {failing}; the first bad decision of the first {shown}:")
     for failure in result.failures[:failures]:
         paid = "" if result.unit_costs else f" at cost {failure.cost}"
         optimum = (

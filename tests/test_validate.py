@@ -8,6 +8,7 @@ import json
 import warnings
 import zipfile
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -579,3 +580,41 @@ def test_a_sampled_cost_task_reports_the_cost_share_only():
         result.sampled and result.states == 5 and result.optimal is None and result.optimal_interval is None
     )
     assert result.cost_optimal_interval is not None and "at the optimal cost" in render(result)
+
+
+def test_render_words_its_failure_lines_for_any_count(task, erring):
+    """render(failures=N) names what failed (start states of a greedy check) and never 'the first 0'."""
+    policy, _, _ = erring
+    result = check_policy(task, policy)
+    total = result.failures_total
+    assert total > 1
+    assert f"{total} failing start states (their first bad decisions are in --json)" in render(
+        result, failures=0
+    )
+    assert "first 0" not in render(result, failures=0) and "from (" not in render(result, failures=0)
+    assert f"{total} failing start states; the first bad decision of the first 2:" in render(
+        result, failures=2
+    )
+    assert f"{total} failing start states; the first bad decisions:" in render(result, failures=total)
+    one = replace(result, failures_total=1, failures=result.failures[:1])
+    assert "1 failing start state; its first bad decision:" in render(one)
+
+
+def test_start_outcome_and_the_optimal_next_steps_are_one_rule(task, space):
+    """StartOutcome.outcome is start_outcome's rule; Distances.optimal_operators are the operators
+    one cost-to-go step down (what the view's steps and the check's bad decisions both show)."""
+    from hybrid.validate import Distances, start_outcome
+
+    assert start_outcome(1, 1, 1) == "optimal" and start_outcome(1, 1, 0) == "longer"
+    assert start_outcome(1, 0, 0) == "fails" and start_outcome(4, 2, 2) == "fails"
+    result = check_policy(task, _optimal_operator(task, space))
+    assert {per.outcome for per in result.per_state} == {"optimal"}
+    sim, distances = simulator_of(task), Distances(task, space)
+    for state in space.states[:40]:
+        expected = [
+            op
+            for op in sim.applicable(state)
+            if space.distances[state]
+            and space.distances[sim.successor(state, op)] == space.distances[state] - 1
+        ]
+        assert distances.optimal_operators(state) == expected

@@ -155,19 +155,8 @@ class TaskView:
             return self._values[key]
 
     def optimal_operators(self, state: int) -> list[int]:
-        """The applicable operators whose cost plus the successor's cost-to-go is the state's."""
-        from hybrid.sim import simulator_of
-
-        sim = simulator_of(self.task)
-        here = self.distances.cost(state)
-        if here is None:
-            return []
-        out = []
-        for op in sim.applicable(state):
-            after = self.distances.cost(sim.successor(state, op))
-            if after is not None and int(self.task.operator_costs[op]) + after == here:
-                out.append(op)
-        return out
+        """The optimal next steps in ``state`` (hybrid.validate's one definition)."""
+        return self.distances.optimal_operators(state)
 
     def summary(self) -> dict:
         task = self.task
@@ -716,7 +705,7 @@ class _ChoicePolicy:
 
 
 def _check(view: TaskView, choose: Callable[[int], Choice], run: RunView | None, source: str) -> dict:
-    from hybrid.validate import AgentPolicy, check_policy
+    from hybrid.validate import OUTCOMES, AgentPolicy, check_policy
 
     task = view.task
     policy = (
@@ -728,14 +717,7 @@ def _check(view: TaskView, choose: Callable[[int], Choice], run: RunView | None,
             result = check_policy(task, policy, starts=view.starts, max_steps=max_steps)
     else:
         result = check_policy(task, policy, starts=view.starts, max_steps=max_steps)
-    outcome = {}
-    for state, per in zip(view.starts.states, result.per_state, strict=True):
-        if per.cost_optimal:
-            outcome[state] = "optimal"
-        elif per.reached:
-            outcome[state] = "longer"
-        else:
-            outcome[state] = "fails"
+    outcome = {state: per.outcome for state, per in zip(view.starts.states, result.per_state, strict=True)}
     space = view.space
     figures = {
         "policy": result.policy,
@@ -745,12 +727,12 @@ def _check(view: TaskView, choose: Callable[[int], Choice], run: RunView | None,
         "reaches_goal": result.reaches_goal,
         "optimal": result.cost_optimal,
         "mean_excess": result.mean_excess_cost,
-        "counts": {k: sum(1 for o in outcome.values() if o == k) for k in ("optimal", "longer", "fails")},
+        "counts": {k: sum(1 for o in outcome.values() if o == k) for k in OUTCOMES},
     }
     distance_of = {s: view.starts.distances.length(s) for s in view.starts.states}
     layers: dict[int, dict[str, int]] = {}
     for state, result_here in outcome.items():
-        layer = layers.setdefault(distance_of[state] or 0, {"optimal": 0, "longer": 0, "fails": 0})
+        layer = layers.setdefault(distance_of[state] or 0, dict.fromkeys(OUTCOMES, 0))
         layer[result_here] += 1
     figures["by_distance"] = [{"distance": d, **counts} for d, counts in sorted(layers.items())]
     if space is None or len(space.states) > view.graph_limit:
