@@ -3,26 +3,31 @@ and the per-problem flat DQN, on generated problems larger than the training one
 
 For each domain of the preset: training problems and test problems are generated
 (:mod:`hybrid.general.generators`, seeds 1000 + size for training and 2000 + size for tests, so the
-two never coincide); the three general learners are trained on the same training problems with the
-same CPU budget (``time.process_time`` from the call, labelling included): hybrid's
-(:func:`hybrid.general.train_general`), the R-GNN with our V* trainer and the WL features with a
+two never coincide); the three general learners are trained, one after the other in one loop
+(:data:`LEARNERS`), on the same training problems with the same labels (hybrid's labelling, which
+:func:`baselines.general.label_problems` calls) and the same CPU budget (``time.process_time``
+from the call, labelling included): hybrid's (:func:`hybrid.general.train_general`, its step cap
+lifted so that the budget stops it), the R-GNN with our V* trainer and the WL features with a
 linear model (:mod:`baselines.general`). Then on every test problem, in this one process:
 
 * ``hybrid``: the greedy policy from the initial state, no search (:func:`hybrid.general.evaluate`);
 * ``hybrid-gbfs``: greedy best-first search on the learned value (``gbfs-learned``);
 * ``rgnn``: the R-GNN's greedy policy (the successor of least value);
 * ``wl-gbfs``: greedy best-first search on the WL heuristic;
-* ``flat-dqn``: hybrid's factored DQN (:func:`hybrid.learn.train`) trained on that one problem with
-  a small iteration cap, on the first few problems of the smallest test size only;
+* ``flat-dqn``: hybrid's factored DQN (:func:`hybrid.learn.train`, the hybrid preset) trained on
+  that one problem with an iteration cap, on the first few problems of the smallest test size
+  where A* gives the optimal plan within the limit;
 
 and the reference length: hybrid's A* optimum within the limit (gripper's closed form where known),
 else Fast Downward's satisficing plan. Every baseline plan is replayed on hybrid's task and counts
 only if it reaches the goal. A system whose package or API is missing is reported "not available"
-with the reason. Results go to bench/results/general-PRESET.json as each domain finishes (a rerun
-skips the finished domains: ``--fresh`` starts over), and the table to docs/general.md's
-"general-baselines" section.
+with the reason. Results go to bench/results/general-PRESET.json after every problem (a rerun
+skips the finished domains and redoes a domain left partway: ``--fresh`` starts over), and the
+table to docs/general.md: the "general-baselines" section for ``quick``,
+"general-baselines-PRESET" for the others (``smoke`` only prints it).
 
     nice -n 10 .venv/bin/python -m bench.bench_general --preset quick
+    nohup nice -n 10 .venv/bin/python -m bench.bench_general --preset medium &
     .venv/bin/python -m bench.bench_general --preset full --domains blocksworld gripper
     .venv/bin/python -m bench.bench_general --preset quick --docs-only
 """
@@ -44,6 +49,7 @@ DOCS = ROOT / "docs" / "general.md"
 SECTION = "general-baselines"
 SYSTEMS = ("hybrid", "hybrid-gbfs", "rgnn", "wl-gbfs", "flat-dqn")
 TRAIN_SEED, TEST_SEED = 1000, 2000  # + the size: training and test problems never share a seed
+HYBRID_STEP_CAP = 10_000_000  # hybrid trains until the CPU budget, as the R-GNN does
 
 # domain -> ([(size, count)] to train on, [(size, count)] to test on)
 QUICK = {
@@ -64,6 +70,18 @@ FULL = {
     "logistics": ([(1, 4), (2, 4), (3, 4)], [(6, 20), (9, 20), (12, 20)]),
     "childsnack": ([(1, 3), (2, 4), (3, 4)], [(6, 20), (9, 20), (12, 20)]),
 }
+# the issue's targets cut to what fits a shared 2-core machine in about an hour: gripper trained on at most
+# 6 balls and tested on 20, 50 and 100; the others tested at 3x and 5x the largest training size
+# (visitall: 25 and 49 cells against 9); 5 problems a size, 60 s of CPU per learner
+MEDIUM = {
+    "gripper": ([(2, 3), (3, 3), (4, 3), (5, 3), (6, 3)], [(20, 5), (50, 5), (100, 5)]),
+    "ferry": ([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)]),
+    "miconic": ([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)]),
+    "visitall": ([(2, 3), (3, 4)], [(5, 5), (7, 5)]),
+    "logistics": ([(1, 4), (2, 4), (3, 4)], [(9, 5), (15, 5)]),
+    "childsnack": ([(1, 3), (2, 4), (3, 4)], [(9, 5), (15, 5)]),
+    "blocksworld": ([(3, 4), (4, 4), (5, 4), (6, 4)], [(10, 5), (20, 5)]),
+}
 # a minute's check that every system runs (its table is printed, not written to the docs)
 SMOKE = {
     name: ([(3 if name != "logistics" else 1, 2)], [(4 if name != "visitall" else 3, 2)]) for name in QUICK
@@ -76,6 +94,7 @@ PRESETS = {
         "satisficing_limit_s": 5.0,
         "search_limit_s": 5.0,
         "dqn_iterations": 2_000,
+        "dqn_demonstrations": 5,
         "dqn_problems": 1,
     },
     "quick": {
@@ -85,6 +104,17 @@ PRESETS = {
         "satisficing_limit_s": 20.0,
         "search_limit_s": 20.0,
         "dqn_iterations": 10_000,
+        "dqn_demonstrations": 20,
+        "dqn_problems": 1,
+    },
+    "medium": {
+        "domains": MEDIUM,
+        "budget_s": {"default": 60.0},
+        "optimal_limit_s": 5.0,
+        "satisficing_limit_s": 10.0,
+        "search_limit_s": 10.0,
+        "dqn_iterations": 10_000,
+        "dqn_demonstrations": 20,
         "dqn_problems": 1,
     },
     "full": {
@@ -94,6 +124,7 @@ PRESETS = {
         "satisficing_limit_s": 60.0,
         "search_limit_s": 60.0,
         "dqn_iterations": 50_000,
+        "dqn_demonstrations": 100,
         "dqn_problems": 3,
     },
 }
@@ -153,14 +184,26 @@ def reference(task, known_optimum: int | None, domain: Path, path: Path, setting
     }
 
 
-def run_flat_dqn(task, plan: list[int] | None, optimum: int | None, iterations: int) -> dict:
-    """hybrid's factored DQN trained on this one problem (its reference plan given, not replanned)."""
+def run_flat_dqn(task, plan: list[int] | None, optimum: int | None, settings: dict) -> dict:
+    """hybrid's factored DQN trained on this one problem: ``hybrid train``'s default (the hybrid
+    preset: the planner's demonstrations, starts anywhere, the optimal-policy stop rule) with the
+    preset's iteration cap and fewer demonstrations, each an A* plan from another start. It needs
+    the optimal plan (its demonstrations and stop rule do): where A* did not give one within the
+    limit it is not run."""
     from hybrid.learn import TrainConfig, train
     from hybrid.learn.reference import References
+    from hybrid.planning.planner import Limits, Status, astar
 
     began = time.process_time()
-    references = References(task, (plan, optimum)) if plan is not None else None
-    result = train(task, TrainConfig(iterations=iterations, seed=0), references=references)
+    if plan is None:
+        result = astar(task, Limits(nodes=None, seconds=settings["optimal_limit_s"]))
+        if result.status is not Status.SOLVED or not result.optimal:
+            return {"not_run": f"A* gave no optimal plan within {settings['optimal_limit_s']:g} s"}
+        plan, optimum = list(result.plan), result.cost
+    config = TrainConfig.preset(
+        "hybrid", iterations=settings["dqn_iterations"], demonstrations=settings["dqn_demonstrations"], seed=0
+    )
+    result = train(task, config, references=References(task, (plan, optimum)))
     episode = result.last_episode
     solved = bool(episode is not None and episode.success)
     return _row(
@@ -175,7 +218,7 @@ def run_flat_dqn(task, plan: list[int] | None, optimum: int | None, iterations: 
 # -- one domain ---------------------------------------------------------------------------------
 
 
-def run_domain(name: str, settings: dict, reasons: dict, work: Path) -> dict:
+def run_domain(name: str, settings: dict, reasons: dict, work: Path, save) -> dict:
     from hybrid.general.generators import domain_file, generate_problems
     from hybrid.model import load_task
 
@@ -198,7 +241,9 @@ def run_domain(name: str, settings: dict, reasons: dict, work: Path) -> dict:
             tests.append((size, path, problem.optimal_length))
     out = {"budget_s": budget, "train": [list(t) for t in train_sizes], "test": [list(t) for t in test_sizes]}
     out["training"], learners = train_learners(domain, train_paths, budget, reasons)
-    rows = []
+    flat_dqn_problems = [p for s, p, _ in tests if s == test_sizes[0][0]][: settings["dqn_problems"]]
+    out["problems"] = rows = []
+    out["finished"] = False
     for size, path, known in tests:
         task = load_task(domain, path)
         ref = reference(task, known, domain, path, settings)
@@ -208,58 +253,69 @@ def run_domain(name: str, settings: dict, reasons: dict, work: Path) -> dict:
             row["results"][system] = run_system(
                 system, learners, task, domain, path, settings, out["training"]
             )
-        first_of_smallest = [p for s, p, _ in tests if s == test_sizes[0][0]][: settings["dqn_problems"]]
-        if path in first_of_smallest and reasons["flat-dqn"] is None:
+        if path in flat_dqn_problems and reasons["flat-dqn"] is None:
             try:
-                row["results"]["flat-dqn"] = run_flat_dqn(
-                    task, plan, ref.get("optimal_length"), settings["dqn_iterations"]
-                )
+                row["results"]["flat-dqn"] = run_flat_dqn(task, plan, ref.get("optimal_length"), settings)
             except Exception as error:  # a failure of one system is a result, not the end of the run
+                traceback.print_exc()
                 row["results"]["flat-dqn"] = {"error": f"{type(error).__name__}: {error}"}
         rows.append(row)
         done = {k: v.get("solved") for k, v in row["results"].items() if isinstance(v, dict)}
         log(
             f"{name} {path.name}: reference {ref.get('optimal_length') or ref.get('satisficing_length')}, solved {done}"
         )
-    out["problems"] = rows
+        save(out)  # the problems so far: a stopped run's table shows them
+    out["finished"] = True
     return out
+
+
+def _train_hybrid(domain: Path, problems: list[Path], budget: float) -> tuple[object, dict]:
+    from hybrid.general import train_general
+
+    # the step cap out of the way: the CPU budget stops hybrid's training, as it stops the R-GNN's
+    model = train_general(domain, problems, seed=0, budget_s=budget, steps=HYBRID_STEP_CAP)
+    report = dict(model.config.get("training", {}))
+    report.pop("problems", None)
+    return model, report
+
+
+def _train_rgnn(domain: Path, problems: list[Path], budget: float) -> tuple[object, dict]:
+    from baselines.general import RgnnValuePolicy
+
+    model = RgnnValuePolicy.train(domain, problems, seed=0, budget_s=budget)
+    return model, dict(model.training)
+
+
+def _train_wl(domain: Path, problems: list[Path], budget: float) -> tuple[object, dict]:
+    from baselines.general import WlLinearHeuristic
+
+    model = WlLinearHeuristic.train(domain, problems, seed=0, budget_s=budget)
+    return model, dict(model.training)
+
+
+# learner -> (the system whose availability it needs, its trainer)
+LEARNERS = {
+    "hybrid": ("hybrid", _train_hybrid),
+    "rgnn": ("rgnn", _train_rgnn),
+    "wl": ("wl-gbfs", _train_wl),
+}
 
 
 def train_learners(domain: Path, problems: list[Path], budget: float, reasons: dict) -> tuple[dict, dict]:
     """Each general learner trained on the same problems with the same budget; (reports, models)."""
     reports: dict = {}
     models: dict = {}
-    if reasons["hybrid"] is None:
-        from hybrid.general import train_general
-
-        began = time.process_time()
-        try:
-            models["hybrid"] = train_general(domain, problems, seed=0, budget_s=budget)
-            reports["hybrid"] = {**models["hybrid"].config.get("training", {}), "budget_cpu_s": budget}
-            reports["hybrid"].pop("problems", None)
-        except Exception as error:
-            reports["hybrid"] = {"error": f"{type(error).__name__}: {error}"}
-        log(f"hybrid trained in {time.process_time() - began:.0f} s CPU")
-    if reasons["rgnn"] is None:
-        from baselines.general import RgnnValuePolicy
-
+    for learner, (system, trainer) in LEARNERS.items():
+        if reasons[system] is not None:
+            continue
         try:
             with quiet_stdout():
-                models["rgnn"] = RgnnValuePolicy.train(domain, problems, seed=0, budget_s=budget)
-            reports["rgnn"] = {**models["rgnn"].training, "budget_cpu_s": budget}
-        except Exception as error:
-            reports["rgnn"] = {"error": f"{type(error).__name__}: {error}"}
-        log(f"rgnn trained: {reports['rgnn']}")
-    if reasons["wl-gbfs"] is None:
-        from baselines.general import WlLinearHeuristic
-
-        try:
-            with quiet_stdout():
-                models["wl"] = WlLinearHeuristic.train(domain, problems, seed=0, budget_s=budget)
-            reports["wl"] = {**models["wl"].training, "budget_cpu_s": budget}
-        except Exception as error:
-            reports["wl"] = {"error": f"{type(error).__name__}: {error}"}
-        log(f"wl trained: {reports['wl']}")
+                models[learner], report = trainer(domain, problems, budget)
+            reports[learner] = {**report, "budget_cpu_s": budget}
+        except Exception as error:  # a learner that fails is a result, not the end of the run
+            traceback.print_exc()
+            reports[learner] = {"error": f"{type(error).__name__}: {error}"}
+        log(f"{learner} trained: {reports[learner]}")
     return reports, models
 
 
@@ -343,6 +399,20 @@ def _cell(rows: list[dict], system: str) -> str:
     return text + (f" ({', '.join(notes)})" if notes else "")
 
 
+def _flat_dqn_words(settings: dict) -> str:
+    if "dqn_demonstrations" not in settings:  # the runs before the hybrid preset: TrainConfig's defaults
+        return (
+            f"(the paper's configuration, {settings['dqn_iterations']:,} iterations; first "
+            f"{settings['dqn_problems']} problems of the smallest test size only)."
+        )
+    return (
+        f"(`hybrid train`'s default, the hybrid preset, capped at {settings['dqn_iterations']:,} "
+        f"iterations with {settings['dqn_demonstrations']} demonstrations; on the first "
+        f"{settings['dqn_problems']} problems of the smallest test size, where A* gives the optimal plan "
+        f"within {settings['optimal_limit_s']:g} s: `-` elsewhere)."
+    )
+
+
 def table(data: dict) -> str:
     preset = data["preset"]
     lines = [
@@ -357,10 +427,12 @@ def table(data: dict) -> str:
         "`hybrid` and `rgnn` are greedy policies from the initial state (no search; a cycle is a failure); "
         f"`hybrid-gbfs` and `wl-gbfs` are greedy best-first searches on the learned value "
         f"(limit {data['settings']['search_limit_s']:g} s each; `exp.`: the median expansions of the solved "
-        "problems); `flat-dqn` is hybrid's factored DQN trained "
-        f"on that one problem ({data['settings']['dqn_iterations']:,} iterations; first "
-        f"{data['settings']['dqn_problems']} problems of the smallest test size only). Every plan was "
-        "replayed on hybrid's task.",
+        "problems); `flat-dqn` is hybrid's factored DQN trained on that one problem "
+        + _flat_dqn_words(data["settings"])
+        + " Every plan was replayed on hybrid's task. Gripper's optimum is its closed form "
+        "(`hybrid.general.generators.gripper_optimal_length`: each moved ball is picked and dropped "
+        "once, and the robot crosses at least 2 ceil(a/2) - 1 or 2 ceil(b/2) times, a and b the balls "
+        "to carry each way, alternating from its room).",
         "",
         "| domain | trained on (size x count) | test size | problems | hybrid | hybrid-gbfs | rgnn | wl-gbfs | flat-dqn |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -370,8 +442,12 @@ def table(data: dict) -> str:
             lines.append(f"| {name} | | | | {result.get('error', 'not run')} | | | | |")
             continue
         trained = ", ".join(f"{s}x{c}" for s, c in result["train"])
+        if not result.get("finished", True):
+            trained += " (run stopped partway)"
         for size, _ in result["test"]:
             rows = [row for row in result["problems"] if row["size"] == size]
+            if not rows:
+                continue
             cells = " | ".join(_cell(rows, system) for system in SYSTEMS)
             lines.append(f"| {name} | {trained} | {size} | {len(rows)} | {cells} |")
     lines += [
@@ -449,22 +525,32 @@ def main(argv: list[str] | None = None) -> int:
                 f"unknown domains {', '.join(unknown)}; the preset has {', '.join(settings['domains'])}"
             )
         with tempfile.TemporaryDirectory(prefix="bench-general-") as work:
+
+            def save(domain_result: dict | None = None) -> None:
+                if domain_result is not None:
+                    data["domains"][name] = domain_result
+                path.write_text(json.dumps(data, indent=1) + "\n")
+
             for name in names:
-                if "problems" in data["domains"].get(name, {}):
+                done = data["domains"].get(name, {})
+                if "problems" in done and done.get("finished", True):
                     log(f"{name}: done before, skipped (--fresh to redo)")
                     continue
                 log(f"{name}: training and testing")
                 try:
-                    data["domains"][name] = run_domain(name, settings, reasons, Path(work))
+                    data["domains"][name] = run_domain(name, settings, reasons, Path(work), save)
                 except Exception as error:
                     data["domains"][name] = {"error": f"{type(error).__name__}: {error}"}
                     traceback.print_exc()
-                path.write_text(json.dumps(data, indent=1) + "\n")
+                save()
     if not data:
         print(f"no results in {path}; run without --docs-only first", file=sys.stderr)
         return 1
-    if args.preset != "smoke":
+    if args.preset == "quick":
         write_docs(table(data), SECTION, DOCS, heading="Side by side: R-GNN, WL and the flat DQN")
+    elif args.preset != "smoke":
+        heading = f"Side by side at 3-5x the training size (preset {args.preset})"
+        write_docs(table(data), f"{SECTION}-{args.preset}", DOCS, heading=heading)
     print(table(data))
     return 0
 
