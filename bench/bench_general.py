@@ -70,17 +70,16 @@ FULL = {
     "logistics": ([(1, 4), (2, 4), (3, 4)], [(6, 20), (9, 20), (12, 20)]),
     "childsnack": ([(1, 3), (2, 4), (3, 4)], [(6, 20), (9, 20), (12, 20)]),
 }
-# the targets cut to what fits a shared 2-core machine in about an hour: gripper trained on at most
-# 6 balls and tested on 20, 50 and 100; the others tested at 3x and 5x the largest training size
-# (visitall: 25 and 49 cells against 9); 5 problems a size, 60 s of CPU per learner
+# the targets cut to what fits a shared 2-core machine (load 10+) in an hour or two: gripper
+# trained on at most 6 balls and tested on 20, 50 and 100; the others tested at 3x and 5x the largest
+# training size (visitall: 25 and 49 cells against 9); 3 problems a size, 30 s of CPU per learner
 MEDIUM = {
-    "gripper": ([(2, 3), (3, 3), (4, 3), (5, 3), (6, 3)], [(20, 5), (50, 5), (100, 5)]),
-    "ferry": ([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)]),
-    "miconic": ([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)]),
-    "visitall": ([(2, 3), (3, 4)], [(5, 5), (7, 5)]),
-    "logistics": ([(1, 4), (2, 4), (3, 4)], [(9, 5), (15, 5)]),
-    "childsnack": ([(1, 3), (2, 4), (3, 4)], [(9, 5), (15, 5)]),
-    "blocksworld": ([(3, 4), (4, 4), (5, 4), (6, 4)], [(10, 5), (20, 5)]),
+    "gripper": ([(2, 3), (3, 3), (4, 3), (5, 3), (6, 3)], [(20, 3), (50, 3), (100, 3)]),
+    "ferry": ([(2, 4), (3, 4), (4, 4)], [(12, 3), (20, 3)]),
+    "miconic": ([(2, 4), (3, 4), (4, 4)], [(12, 3), (20, 3)]),
+    "logistics": ([(1, 4), (2, 4), (3, 4)], [(9, 3), (15, 3)]),
+    "childsnack": ([(1, 3), (2, 4), (3, 4)], [(9, 3), (15, 3)]),
+    "visitall": ([(2, 3), (3, 4)], [(5, 3), (7, 3)]),
 }
 # a minute's check that every system runs (its table is printed, not written to the docs)
 SMOKE = {
@@ -109,12 +108,12 @@ PRESETS = {
     },
     "medium": {
         "domains": MEDIUM,
-        "budget_s": {"default": 60.0},
-        "optimal_limit_s": 5.0,
-        "satisficing_limit_s": 10.0,
-        "search_limit_s": 10.0,
-        "dqn_iterations": 10_000,
-        "dqn_demonstrations": 20,
+        "budget_s": {"default": 30.0},
+        "optimal_limit_s": 3.0,
+        "satisficing_limit_s": 5.0,
+        "search_limit_s": 5.0,
+        "dqn_iterations": 5_000,
+        "dqn_demonstrations": 10,
         "dqn_problems": 1,
     },
     "full": {
