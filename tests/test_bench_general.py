@@ -1,0 +1,64 @@
+"""bench/bench_general.py's table from a results dict: solved counts, the length ratios against the
+optimum and against the satisficing plan kept apart, a system that raised or did not run, and a
+domain left partway. No training here (the benchmark itself does that)."""
+
+from __future__ import annotations
+
+from bench.bench_general import PRESETS, SYSTEMS, _cell, table
+
+
+def _problem(size: int, results: dict, optimal: int | None, satisficing: int | None = None) -> dict:
+    return {
+        "size": size,
+        "problem": f"p-{size}.pddl",
+        "optimal_length": optimal,
+        "satisficing_length": satisficing,
+        "results": results,
+    }
+
+
+def _solved(length: int, expanded: int | None = None) -> dict:
+    return {"solved": True, "length": length, "cpu_s": 0.1, "stopped": None, "expanded": expanded}
+
+
+FAILED = {"solved": False, "length": None, "cpu_s": 0.1, "stopped": "cycle"}
+
+
+def test_a_cell_counts_and_keeps_the_two_ratios_apart():
+    rows = [
+        _problem(10, {"hybrid": _solved(12, 30)}, optimal=10),
+        _problem(10, {"hybrid": _solved(9, 50)}, optimal=None, satisficing=10),
+        _problem(10, {"hybrid": FAILED}, optimal=8),
+    ]
+    assert _cell(rows, "hybrid") == "2/3 (1.20x, 0.90x sat., 40 exp.)"
+    assert _cell(rows, "rgnn") == "-"
+    raised = [_problem(10, {"rgnn": {"error": "ValueError: x"}}, optimal=3)]
+    assert _cell(raised, "rgnn") == "error (see the JSON)"
+    assert _cell([_problem(10, {"wl-gbfs": {"not_available": "wlplan missing"}}, 3)], "wl-gbfs") == (
+        "not available"
+    )
+
+
+def test_the_table_has_a_row_per_size_and_notes_a_partial_domain():
+    settings = {k: v for k, v in PRESETS["medium"].items() if k != "domains"}
+    domain = {
+        "budget_s": 30.0,
+        "train": [[2, 3]],
+        "test": [[12, 3], [20, 3]],
+        "training": {"hybrid": {"cpu_s": 40.0, "labelled_states": 100, "steps": 7}},
+        "problems": [_problem(12, {s: FAILED for s in SYSTEMS}, optimal=20)],
+        "finished": False,
+    }
+    data = {
+        "preset": "medium",
+        "date": "D",
+        "machine": "M",
+        "settings": settings,
+        "domains": {"ferry": domain},
+    }
+    text = table(data)
+    rows = [line for line in text.splitlines() if line.startswith("| ferry |")]
+    assert len(rows) == 2  # one for the results (size 20 has none yet), one for the training
+    assert rows[0].startswith("| ferry | 2x3 (run stopped partway) | 12 | 1 | 0/1 |")
+    assert "hybrid's training on ferry ran past the budget (40 s)" in text
+    assert "hybrid preset, capped at 5,000 iterations with 10 demonstrations" in text
