@@ -11,13 +11,16 @@ objects, so one network reads every problem of the domain, whatever its size.
 state (a Python int of atom bits, as everywhere in hybrid) into facts over object indices, and its
 ground operators into (schema, argument indices). :func:`batch_graphs` concatenates any number of
 (problem, state) pairs into one :class:`GraphBatch`, objects numbered across the batch, facts grouped
-by relation, as the network's message passing (``index_add``/``scatter_reduce``) takes them.
+by relation, as the network's message passing (``index_add``/``scatter_reduce``) takes them. The
+batch also holds, once, what the network's fast path indexes with: per arity, the facts of all
+relations of that arity in one block (``arity_args``) and where each relation's facts lie in it
+(``arity_segments``), so a round gathers and scatters once per arity, not once per relation.
 Negative goal literals are not encoded (none of the benchmark domains has them).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -171,7 +174,9 @@ class GraphBatch:
 
     ``relation_args[r]``: the (facts, arity) object indices of relation r's facts (None: none);
     ``nullary_relation``/``nullary_graph``: the facts of arity 0 and the graph each belongs to;
-    ``graph_of_object``: each object's graph; ``object_offset``: each graph's first object."""
+    ``graph_of_object``: each object's graph; ``object_offset``: each graph's first object.
+    ``arity_args[k]``: the (facts, k) object indices of all relations of arity k, relation by
+    relation; ``arity_segments[k]``: (relation id, first row, end row) of each relation there."""
 
     n_graphs: int
     n_objects: int
@@ -180,6 +185,22 @@ class GraphBatch:
     relation_args: list[torch.Tensor | None]
     nullary_relation: torch.Tensor
     nullary_graph: torch.Tensor
+    arity_args: dict[int, torch.Tensor] = field(default_factory=dict)
+    arity_segments: dict[int, list[tuple[int, int, int]]] = field(default_factory=dict)
+
+
+def _by_arity(relation_args: list[torch.Tensor | None], vocabulary: Vocabulary):
+    """Per arity: the facts of its relations in one block, and each relation's rows in it."""
+    blocks: dict[int, list[torch.Tensor]] = {}
+    segments: dict[int, list[tuple[int, int, int]]] = {}
+    for r, (_, arity) in enumerate(vocabulary.relations):
+        args = relation_args[r]
+        if args is None:
+            continue
+        start = sum(len(block) for block in blocks.get(arity, []))
+        blocks.setdefault(arity, []).append(args)
+        segments.setdefault(arity, []).append((r, start, start + len(args)))
+    return {arity: torch.cat(parts) for arity, parts in blocks.items()}, segments
 
 
 def batch_graphs(items: list[tuple[ProblemGraphs, int]]) -> GraphBatch:
@@ -211,14 +232,18 @@ def batch_graphs(items: list[tuple[ProblemGraphs, int]]) -> GraphBatch:
             nullary_graph.append(owner[lo:hi])
         else:
             relation_args.append(torch.from_numpy(np.ascontiguousarray(arg[lo:hi, :arity])))
+    n_objects = int(sizes.sum())
+    arity_args, arity_segments = _by_arity(relation_args, vocabulary)
     return GraphBatch(
         n_graphs=len(items),
-        n_objects=int(sizes.sum()),
+        n_objects=n_objects,
         graph_of_object=torch.from_numpy(np.repeat(np.arange(len(items)), sizes)),
         object_offset=offsets,
         relation_args=relation_args,
         nullary_relation=torch.from_numpy(np.concatenate(nullary_relation or [np.zeros(0, dtype=np.int64)])),
         nullary_graph=torch.from_numpy(np.concatenate(nullary_graph or [np.zeros(0, dtype=np.int64)])),
+        arity_args=arity_args,
+        arity_segments=arity_segments,
     )
 
 

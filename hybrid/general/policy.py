@@ -104,7 +104,9 @@ class GeneralPolicy:
         vocabulary = Vocabulary.from_dict(data["vocabulary"])
         network = RelationalNetwork(vocabulary, width=int(data["width"]), layers=int(data["layers"]))
         try:
-            network.load_state_dict(torch.load(folder / WEIGHTS, weights_only=True))
+            network.load_state_dict(
+                network.upgrade_state_dict(torch.load(folder / WEIGHTS, weights_only=True))
+            )
         except (OSError, RuntimeError) as exc:
             raise InputFileError(
                 f"cannot read the network's weights: {exc}", location=Location(str(folder / WEIGHTS))
@@ -123,14 +125,14 @@ class GeneralPolicy:
             found = self._graphs[id(task)] = ProblemGraphs(task, self.vocabulary)
         return found
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def values(self, task: Task, states: list[int]) -> np.ndarray:
         """The network's estimate of the cost to the goal from each state."""
         self.network.eval()
         graphs = self.graphs(task)
         return self.network(batch_graphs([(graphs, s) for s in states])).numpy()
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def q_values(self, task: Task, state: int, operators: list[int]) -> np.ndarray:
         """The network's Q (estimated cost to the goal after applying the operator) of each operator."""
         self.network.eval()

@@ -1,0 +1,75 @@
+"""The relational network's fast path (hybrid.general.network): the stacked relation MLPs give the
+embeddings of the plain per-relation computation, on batches mixing problems of different sizes,
+with types and nullary facts; a state_dict of the per-relation layout loads into the stacked one."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+import torch
+
+from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs
+from hybrid.general.network import RelationalNetwork, initialise
+from hybrid.model import load_task
+from hybrid.sim import simulator_of
+from hybrid.testing.generators import blocksworld_domain, blocksworld_problem, gripper_domain, gripper_problem
+
+
+def _tasks(tmp_path, domain_text, problems):
+    (tmp_path / "domain.pddl").write_text(domain_text)
+    tasks = []
+    for i, text in enumerate(problems):
+        (tmp_path / f"p{i}.pddl").write_text(text)
+        tasks.append(load_task(tmp_path / "domain.pddl", tmp_path / f"p{i}.pddl"))
+    return tasks
+
+
+def _states(task, count: int, seed: int) -> list[int]:
+    sim, rng = simulator_of(task), random.Random(seed)
+    return [sim.random_walk(rng, rng.randrange(12))[-1] for _ in range(count)]
+
+
+@pytest.mark.parametrize("domain", ["blocksworld", "gripper"])
+def test_the_fast_path_computes_the_reference_embeddings(tmp_path, domain):
+    if domain == "blocksworld":
+        tasks = _tasks(tmp_path, blocksworld_domain(), [blocksworld_problem(n, seed=n) for n in (3, 7)])
+    else:
+        tasks = _tasks(tmp_path, gripper_domain(), [gripper_problem(n) for n in (2, 5)])
+    vocabulary = Vocabulary.of(tasks[0])
+    network = RelationalNetwork(vocabulary, width=16, layers=5)
+    initialise(network, torch.Generator().manual_seed(3))
+    items = [(ProblemGraphs(task, vocabulary), s) for task in tasks for s in _states(task, 4, seed=1)]
+    batch = batch_graphs(items)
+    fast_h, fast_summary = network.embed(batch)
+    reference_h, reference_summary = network.embed_reference(batch)
+    assert torch.allclose(fast_h, reference_h, atol=1e-5)
+    assert torch.allclose(fast_summary, reference_summary, atol=1e-4)
+    # and the gradients agree, so training takes the fast path to the same weights
+    fast_grads = torch.autograd.grad(
+        network.value(fast_summary).sum(), list(network.parameters()), allow_unused=True
+    )
+    reference = network.value(network.embed_reference(batch)[1]).sum()
+    reference_grads = torch.autograd.grad(reference, list(network.parameters()), allow_unused=True)
+    for fast, slow in zip(fast_grads, reference_grads, strict=True):
+        assert (fast is None) == (slow is None)
+        if fast is not None:
+            assert torch.allclose(fast, slow, atol=1e-4)
+
+
+def test_a_per_relation_state_dict_loads_into_the_stacked_network(tmp_path):
+    """Run folders written before the stacking (``messages.R.0.weight`` per relation) still load."""
+    (task,) = _tasks(tmp_path, blocksworld_domain(), [blocksworld_problem(4, seed=0)])
+    vocabulary = Vocabulary.of(task)
+    network = RelationalNetwork(vocabulary, width=8, layers=3)
+    initialise(network, torch.Generator().manual_seed(0))
+    old = {k: v for k, v in network.state_dict().items() if not k.startswith("messages.")}
+    for r, (arity, row) in network.relation_row.items():
+        layers = network.messages[str(arity)].layers_of(row)
+        old[f"messages.{r}.0.bias"], old[f"messages.{r}.0.weight"] = layers[0], layers[1].t()
+        old[f"messages.{r}.2.bias"], old[f"messages.{r}.2.weight"] = layers[2], layers[3].t()
+    again = RelationalNetwork(vocabulary, width=8, layers=3)
+    again.load_state_dict(again.upgrade_state_dict(old))
+    batch = batch_graphs([(ProblemGraphs(task, vocabulary), s) for s in _states(task, 3, seed=0)])
+    with torch.inference_mode():
+        assert torch.equal(network(batch), again(batch))
