@@ -29,9 +29,11 @@ import json
 import multiprocessing
 import platform
 import sys
+import threading
 import time
 import traceback
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 from bench.common import ROOT, write_docs
@@ -48,6 +50,7 @@ LAMA_FIRST = (
     "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))"
 )
 DOCS = ROOT / "docs" / "ipc.md"
+MEMORY = 2 * 2**30  # bytes of address space for hybrid's child, as Fast Downward's 2G for each of its parts
 
 
 def read_cases(folder: Path) -> list[dict]:
@@ -152,26 +155,44 @@ def _validate(domain: Path, problem: Path, task, plan) -> bool | None:
 
 
 def _hybrid(
-    domain: Path, problem: Path, limit: float, validate: bool, planner: str = "astar", core: str = "compiled"
+    domain: Path,
+    problem: Path,
+    limit: float,
+    validate: bool,
+    planner: str = "astar",
+    core: str = "compiled",
+    memory: int | None = None,
 ) -> dict:
+    """Load and solve one case; ``limit`` seconds of this process's CPU time for the search (as
+    Fast Downward's ``--search-time-limit``), ``memory`` bytes of address space for the whole
+    process (as its ``--overall-memory-limit``; None: unlimited)."""
     from hybrid.planning.compiled import run_astar
     from hybrid.planning.planner import Limits, Status, execute
     from hybrid.planning.satisficing import gbfs
 
+    if memory is not None:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
     task, row = _load(domain, problem)
     if task is None:
         return row
-    limits = Limits(nodes=None, seconds=limit)
-    if planner == "gbfs":
-        result = gbfs(task, limits)
-    else:  # the compiled core where it runs (not on derived predicates), or the Python A*
-        result = run_astar(task, limits, compiled=core == "compiled", heuristic="lmcut")
+    limits = Limits(nodes=None, seconds=limit, cpu_time=True)
+    try:
+        if planner == "gbfs":
+            result = gbfs(task, limits)
+        else:  # the compiled core where it runs (not on derived predicates), or the Python A*
+            result = run_astar(task, limits, compiled=core == "compiled", heuristic="lmcut")
+    except MemoryError:
+        row["hybrid"] = {"status": "limit", "message": f"out of memory ({memory / 2**30:g} GB)"}
+        return row
     row["hybrid"] = {
         "status": result.status.value,
         "cost": result.cost,
         "length": result.length,
         "expanded": result.expanded,
-        "seconds": round(result.seconds, 3),
+        "seconds": round(result.seconds, 3),  # CPU seconds of the search
+        "clock": "cpu",
         **({"core": result.stats["core"]} if "core" in result.stats else {}),
     }
     if result.status is Status.SOLVED:
@@ -183,10 +204,17 @@ def _hybrid(
 
 
 def _child(
-    connection, domain: str, problem: str, limit: float, validate: bool, planner: str, core: str
+    connection,
+    domain: str,
+    problem: str,
+    limit: float,
+    validate: bool,
+    planner: str,
+    core: str,
+    memory: int | None,
 ) -> None:
     try:
-        connection.send(_hybrid(Path(domain), Path(problem), limit, validate, planner, core))
+        connection.send(_hybrid(Path(domain), Path(problem), limit, validate, planner, core, memory))
     except BaseException as error:  # report it; the survey goes on
         connection.send(
             {"crash": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()[-2000:]}
@@ -203,15 +231,20 @@ def run_hybrid(
     wall: float,
     planner: str = "astar",
     core: str = "compiled",
+    memory: int | None = None,
+    started: Callable[[], None] | None = None,
 ) -> dict:
-    """:func:`_hybrid` in a forked child process, killed after ``wall`` seconds."""
+    """:func:`_hybrid` in a forked child process, killed after ``wall`` seconds; ``started`` is
+    called once the child is forked (Fast Downward's thread starts there, never before a fork)."""
     context = multiprocessing.get_context("fork")
     receive, send = context.Pipe(duplex=False)
     child = context.Process(
-        target=_child, args=(send, str(domain), str(problem), limit, validate, planner, core)
+        target=_child, args=(send, str(domain), str(problem), limit, validate, planner, core, memory)
     )
     child.start()
     send.close()
+    if started is not None:
+        started()
     began = time.perf_counter()
     row = None
     if receive.poll(wall):
@@ -240,31 +273,76 @@ def run_case(
     validate: bool,
     satisficing: bool = False,
     core: str = "compiled",
+    carried: dict | None = None,
+    load_survey: dict | None = None,
 ) -> dict:
     """One case: loaded, and unless ``load_only`` solved by hybrid's A* (LM-cut) and Fast Downward's
-    A* (LM-cut), or with ``satisficing`` by hybrid's gbfs and Fast Downward's lama-first."""
+    A* (LM-cut), or with ``satisficing`` by hybrid's gbfs and Fast Downward's lama-first, the two at
+    the same time, each with ``limit`` seconds of CPU time for its search and 2 GB.
+
+    ``carried``: the case's row from a run at a lower limit; a side that solved there is kept with
+    its figures (a plan found within a lower limit is found within this one) and not run again.
+    ``load_survey``: the case's row of the load survey; a case it could not load in its 600 s
+    (``crash``) is not given to hybrid again."""
     domain, problem = folder / case["domain"], folder / case["problem"]
     if load_only:
-        row = _load_in_child(domain, problem)
+        return {**_load_in_child(domain, problem), "limit_s": None}
+    carried = carried or {}
+    lower = carried.get("limit_s") is not None and carried["limit_s"] < limit
+    keep_mine = lower and carried.get("hybrid", {}).get("status") == "solved"
+    keep_theirs = lower and carried.get("fast_downward", {}).get("status") == "solved"
+    theirs: dict = {}
+    worker = None
+    if fast_downward and not keep_theirs:
+        worker = threading.Thread(
+            target=lambda: theirs.update(_fast_downward(domain, problem, limit, satisficing)), daemon=True
+        )
+    if keep_mine:
+        row = {k: v for k, v in carried.items() if k not in ("fast_downward", "costs_agree", "cost_ratio")}
+        row["hybrid"] = {**row["hybrid"], "from_limit_s": carried["limit_s"]}
+        if worker is not None:
+            worker.start()
+    elif load_survey and "crash" in load_survey:
+        row = {"crash": f"{load_survey['crash']} in the load survey (not run again)"}
+        if worker is not None:
+            worker.start()
     else:
-        planner = "gbfs" if satisficing else "astar"
-        row = run_hybrid(domain, problem, limit, validate, wall=3 * limit + 300, planner=planner, core=core)
-    row["limit_s"] = None if load_only else limit
-    if fast_downward and not load_only:
-        from hybrid.planning import downward
-
-        searches = (LAMA_FIRST,) if satisficing else downward.SEARCHES
-        fd = downward.run(domain, problem, search_seconds=limit, searches=searches)
-        row["fast_downward"] = {**fd.to_dict(), "searches_tried": fd.searches_tried}
+        row = run_hybrid(
+            domain,
+            problem,
+            limit,
+            validate,
+            wall=4 * limit + 600,  # the load is not in the CPU limit; a hung child still ends
+            planner="gbfs" if satisficing else "astar",
+            core=core,
+            memory=MEMORY,
+            started=worker.start if worker is not None else None,
+        )
+    row["limit_s"] = limit
+    if worker is not None:
+        worker.join()
+        row["fast_downward"] = theirs
+    elif keep_theirs and fast_downward:
+        row["fast_downward"] = {**carried["fast_downward"], "from_limit_s": carried["limit_s"]}
+    mine, fd = row.get("hybrid", {}), row.get("fast_downward", {})
+    if mine.get("status") == "solved" and fd.get("status") == "solved":
         if satisficing:
-            row["fast_downward"]["search"] = "lama-first"
-        mine = row.get("hybrid", {})
-        if mine.get("status") == "solved" and fd.status == "solved":
-            if satisficing:
-                row["cost_ratio"] = mine["cost"] / fd.cost if fd.cost else None
-            else:
-                row["costs_agree"] = mine["cost"] == fd.cost
+            row["cost_ratio"] = mine["cost"] / fd["cost"] if fd["cost"] else None
+        else:
+            row["costs_agree"] = mine["cost"] == fd["cost"]
     return row
+
+
+def _fast_downward(domain: Path, problem: Path, limit: float, satisficing: bool) -> dict:
+    """Fast Downward's A* with LM-cut (or lama-first) on the case: its figures as a row's side."""
+    from hybrid.planning import downward
+
+    searches = (LAMA_FIRST,) if satisficing else downward.SEARCHES
+    fd = downward.run(domain, problem, search_seconds=limit, searches=searches, wall_seconds=4 * limit + 600)
+    side = {**fd.to_dict(), "searches_tried": fd.searches_tried}
+    if satisficing:
+        side["search"] = "lama-first"
+    return side
 
 
 def _load_child(connection, domain: str, problem: str) -> None:
@@ -516,6 +594,19 @@ def main(argv=None) -> int:
         help="hybrid's A*: the compiled core (results in bench/results/ipc-compiled.json) or the Python A* "
         "(bench/results/ipc.json, the load survey's file too)",
     )
+    parser.add_argument(
+        "--reuse",
+        type=Path,
+        help="a results file of a run at a lower limit: a planner that solved a case there keeps its "
+        "figures and is not run again (a plan within a lower limit is one within this limit)",
+    )
+    parser.add_argument(
+        "--by-problem",
+        action="store_true",
+        help="every domain's first chosen problem, then every domain's second, ...: a run stopped "
+        "part way has covered every domain alike",
+    )
+    parser.add_argument("--section", help="the docs/ipc.md section to write (default: from the run's kind)")
     parser.add_argument("--out", type=Path, help="the results file (default: bench/results/ipc.json)")
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/ipc.md")
     parser.add_argument(
@@ -539,10 +630,20 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return 2
+    section = args.section or section
     if args.docs_only:
         write_docs(render(json.loads(args.out.read_text())), section=section, path=DOCS)
         return 0
     chosen = select(read_cases(args.cases), args.domains, args.first)
+    if args.by_problem:
+        place: dict[str, int] = {}
+        order = []
+        for case in chosen:
+            place[case["domain_name"]] = place.get(case["domain_name"], 0) + 1
+            order.append((place[case["domain_name"]], case))
+        chosen = [case for _, case in sorted(order, key=lambda pair: pair[0])]  # stable: domains in order
+    carried_rows = json.loads(args.reuse.read_text()).get("cases", {}) if args.reuse else {}
+    load_rows = json.loads(RESULTS.read_text()).get("cases", {}) if RESULTS.is_file() else {}
     before = json.loads(args.out.read_text()) if args.out.is_file() else {}
     rows: dict[str, dict] = before.get("cases", {})
     command = "python -m bench.bench_ipc " + " ".join(argv if argv is not None else sys.argv[1:])
@@ -570,6 +671,8 @@ def main(argv=None) -> int:
             not args.no_validate,
             args.satisficing,
             args.core,
+            carried=carried_rows.get(case["id"]),
+            load_survey=None if args.load_only else load_rows.get(case["id"]),
         )
         if args.load_only and case["id"] in rows and rows[case["id"]].get("limit_s") is not None:
             kept = rows[case["id"]]  # keep an earlier solve run's figures beside a new load survey
@@ -594,11 +697,17 @@ def main(argv=None) -> int:
             "limit_s": before.get("limit_s") if args.load_only else limit,
             "cases": dict(sorted(rows.items())),
             "results_file": args.out.name,
+            "limits": "each planner's search: the limit in CPU seconds (hybrid's Limits(cpu_time=True), "
+            "Fast Downward's --search-time-limit), 2 GB of address space (hybrid's whole child process, "
+            "each of Fast Downward's parts)",
+            **({"reused": args.reuse.name} if args.reuse else {}),
         }
         if not args.satisficing:
             report["summary"] = summary(report["cases"], report["limit_s"])
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(report, indent=1) + "\n")
+        partial = args.out.with_suffix(".tmp")  # written whole, then renamed: a killed run resumes
+        partial.write_text(json.dumps(report, indent=1) + "\n")
+        partial.replace(args.out)
     if report is None:
         print(
             "bench_ipc: nothing to run (every chosen case is in the results at this limit)", file=sys.stderr

@@ -156,6 +156,25 @@ def test_without_numba_astar_runs_in_python_and_says_why(monkeypatch, tmp_path):
     assert asked.stats["core"] == "python"
 
 
+def test_a_cpu_time_limit_holds_on_both_cores(tmp_path):
+    """``Limits(cpu_time=True)`` counts this process's CPU seconds, as Fast Downward's driver does:
+    the search stops near the limit and reports CPU seconds, on the compiled core and in Python."""
+    import time
+
+    from hybrid.testing.generators import write_problem
+
+    domain, problem = write_problem(tmp_path, "blocksworld", 14)
+    task = load_task(domain, problem, use_cache=False)
+    compiled.warm_up()
+    for search in (compiled.astar, astar):
+        cpu_before, wall_before = time.process_time(), time.perf_counter()
+        result = search(task, Limits(nodes=None, seconds=0.5, cpu_time=True))
+        cpu_used, wall_used = time.process_time() - cpu_before, time.perf_counter() - wall_before
+        assert result.status is Status.LIMIT and "limit" in result.message
+        assert 0.4 < result.seconds <= cpu_used + 0.01 and cpu_used < 2.5
+        assert wall_used >= cpu_used - 0.05  # one thread: the CPU seconds are not more than the wall's
+
+
 def test_the_time_limit_holds(tmp_path):
     from hybrid.testing.generators import write_problem
 

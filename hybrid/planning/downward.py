@@ -81,10 +81,13 @@ def run(
     search_seconds: float = 60.0,
     memory: str = "2G",
     searches: tuple[str, ...] = SEARCHES,
+    wall_seconds: float | None = None,
 ) -> DownwardResult:
     """Fast Downward's optimal search on the files: the first of ``searches`` that supports the
-    task (A* with LM-cut, then hmax, then blind), ``search_seconds`` for its search and
-    ``memory`` for the whole run (the translator has twice the search's time on top)."""
+    task (A* with LM-cut, then hmax, then blind), ``search_seconds`` of CPU time for its search
+    (the driver's ``--search-time-limit``, an ``RLIMIT_CPU``) and ``memory`` for each of its parts.
+    A run is stopped after ``wall_seconds`` of wall time (default: three times the search's
+    limit and a minute: the translator's time on top of the search's), as out of time."""
     path = driver()
     if path is None:
         return DownwardResult("error", searches[0], message="up-fast-downward is not installed")
@@ -92,7 +95,15 @@ def run(
     result = DownwardResult("error", searches[0])
     for search in searches:
         tried.append(search)
-        result = _run_once(path, Path(domain), Path(problem), search, search_seconds, memory)
+        result = _run_once(
+            path,
+            Path(domain),
+            Path(problem),
+            search,
+            search_seconds,
+            memory,
+            3 * search_seconds + 60 if wall_seconds is None else wall_seconds,
+        )
         if result.status != "unsupported":
             break
     result.searches_tried = tried
@@ -100,7 +111,7 @@ def run(
 
 
 def _run_once(
-    path: Path, domain: Path, problem: Path, search: str, seconds: float, memory: str
+    path: Path, domain: Path, problem: Path, search: str, seconds: float, memory: str, wall: float
 ) -> DownwardResult:
     began = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="hybrid-fd-") as folder:
@@ -127,14 +138,14 @@ def _run_once(
                 cwd=folder,
                 capture_output=True,
                 text=True,
-                timeout=3 * seconds + 60,
+                timeout=wall,
             )
         except subprocess.TimeoutExpired:
             return DownwardResult(
                 "limit",
                 search,
                 wall_seconds=time.perf_counter() - began,
-                message="translator ran out of time",
+                message=f"stopped after {wall:.0f} s of wall time",
             )
         wall = time.perf_counter() - began
         log = done.stdout + done.stderr

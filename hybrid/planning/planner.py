@@ -96,10 +96,17 @@ class PlanResult:
 
 @dataclass(frozen=True)
 class Limits:
-    """Search budget: expanded nodes and wall-clock seconds (None: unbounded)."""
+    """Search budget: expanded nodes and seconds (None: unbounded), counted on :meth:`clock`."""
 
     nodes: int | None = 2_000_000
     seconds: float | None = 300.0
+    cpu_time: bool = False
+    """True: ``seconds`` is this process's CPU time, as Fast Downward's driver limits its search
+    (``RLIMIT_CPU``), so that a loaded machine costs both sides alike; False: wall-clock time."""
+
+    def clock(self) -> float:
+        """Now, on the clock the limit counts: CPU seconds of this process or wall seconds."""
+        return time.process_time() if self.cpu_time else time.perf_counter()
 
 
 def prunes_with_axioms(task: Task, requested: bool) -> bool:
@@ -147,8 +154,9 @@ ALARM_GRACE = 0.25  # seconds past the limit before the alarm interrupts what th
 
 
 @contextmanager
-def _alarm(seconds: float | None):
-    """Raise :class:`_TimeUp` in the block once ``seconds`` (plus ``ALARM_GRACE``) have passed.
+def _alarm(seconds: float | None, cpu_time: bool = False):
+    """Raise :class:`_TimeUp` in the block once ``seconds`` (plus ``ALARM_GRACE``) have passed,
+    of this process's CPU time with ``cpu_time`` (a SIGPROF timer), of wall time otherwise.
 
     The searches check the clock themselves, but between two checks sits work they cannot split:
     one LM-cut evaluation or the stubborn sets' set-up takes seconds on a task with 100,000
@@ -156,11 +164,12 @@ def _alarm(seconds: float | None):
     main thread, and no SIGALRM handler of the caller's installed; elsewhere the clock checks alone
     hold the limit.
     """
+    timer, signal_name = ("ITIMER_PROF", "SIGPROF") if cpu_time else ("ITIMER_REAL", "SIGALRM")
     usable = (
         seconds is not None
         and hasattr(signal, "setitimer")
         and threading.current_thread() is threading.main_thread()
-        and signal.getsignal(signal.SIGALRM) in (signal.SIG_DFL, None)
+        and signal.getsignal(getattr(signal, signal_name)) in (signal.SIG_DFL, None)
     )
     if not usable:
         yield
@@ -171,18 +180,19 @@ def _alarm(seconds: float | None):
         if armed[0]:
             raise _TimeUp
 
-    previous = signal.signal(signal.SIGALRM, ring)
+    number, which = getattr(signal, signal_name), getattr(signal, timer)
+    previous = signal.signal(number, ring)
     # and again every ALARM_GRACE: an exception raised where Python swallows it (a __del__ run by
     # the garbage collector, as pyparsing's are) must not cost the limit
-    signal.setitimer(signal.ITIMER_REAL, max(seconds, 0.0) + ALARM_GRACE, ALARM_GRACE)
+    signal.setitimer(which, max(seconds, 0.0) + ALARM_GRACE, ALARM_GRACE)
     try:
         yield
     finally:
         try:
             armed[0] = False
         finally:  # runs even when the alarm rang just as the block ended
-            signal.setitimer(signal.ITIMER_REAL, 0)
-            signal.signal(signal.SIGALRM, previous)
+            signal.setitimer(which, 0)
+            signal.signal(number, previous)
 
 
 def _projected(search, name: Callable[[Task, dict], str]):
@@ -193,17 +203,17 @@ def _projected(search, name: Callable[[Task, dict], str]):
     whole call (projection included) when the search's own clock checks come too late."""
 
     def run(task: Task, limits: Limits = Limits(), start: int | None = None, prune: bool = True, **options):
-        began = time.perf_counter()
+        began = limits.clock()
         if start is not None:
             start = task.derive(start)  # a given start state's derived atoms, as the axioms say
         try:
-            with _alarm(limits.seconds):
+            with _alarm(limits.seconds, limits.cpu_time):
                 result = _run(task, limits, start, prune, began, options)
             if result.plan is not None:
                 result = replace(result, cost=task.plan_cost(result.plan))
             return result
         except _TimeUp:
-            seconds = time.perf_counter() - began
+            seconds = limits.clock() - began
             return PlanResult(
                 Status.LIMIT,
                 name(task, options),
@@ -218,7 +228,7 @@ def _projected(search, name: Callable[[Task, dict], str]):
         if start is not None:
             start &= projection.relevant_atoms
         if limits.seconds is not None:
-            limits = replace(limits, seconds=max(0.0, limits.seconds - (time.perf_counter() - began)))
+            limits = replace(limits, seconds=max(0.0, limits.seconds - (limits.clock() - began)))
         result = search(projection.task, limits, start=start, **options)
         plan = projection.original_plan(result.plan) if result.plan is not None else None
         stats = {
@@ -226,7 +236,7 @@ def _projected(search, name: Callable[[Task, dict], str]):
             "relevant_atoms": projection.relevant_atoms.bit_count(),
             "relevant_operators": len(projection.operators),
         }
-        return replace(result, plan=plan, seconds=time.perf_counter() - began, stats=stats)
+        return replace(result, plan=plan, seconds=limits.clock() - began, stats=stats)
 
     run.__name__ = search.__name__
     run.__doc__ = search.__doc__
@@ -238,13 +248,13 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
     ``reduce`` expands only strong stubborn sets (see :mod:`hybrid.planning.pruning`)."""
     if not task.uniform_costs:
         return _uniform_cost(task, limits, start, reduce)
-    began = time.perf_counter()
+    began = limits.clock()
     sim = simulator_of(task)
     prune = StubbornSets(task).prune if prunes_with_axioms(task, reduce) else None
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
     if goal(initial):
-        return PlanResult(Status.SOLVED, "bfs", (), True, 0, 1, time.perf_counter() - began)
+        return PlanResult(Status.SOLVED, "bfs", (), True, 0, 1, limits.clock() - began)
     parent: dict[int, int | None] = {initial: None}
     layer = [initial]
     expanded = 0
@@ -259,7 +269,7 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
     simple_clauses = sim.n_entries == sim.n_operators and tables is not None
     single_goal = len(task.goal) == 1
     goal_true, goal_false = task.goal[0] if task.goal else (0, 0)
-    if time.perf_counter() > deadline:  # building the simulator's tables took the budget
+    if limits.clock() > deadline:  # building the simulator's tables took the budget
         return PlanResult(
             Status.LIMIT,
             "bfs",
@@ -267,14 +277,14 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
             False,
             0,
             1,
-            time.perf_counter() - began,
+            limits.clock() - began,
             "time limit before the search",
         )
     while layer:
         upcoming: list[int] = []
         for state in layer:
             expanded += 1
-            if expanded > node_limit or (expanded & 31 == 0 and time.perf_counter() > deadline):
+            if expanded > node_limit or (expanded & 31 == 0 and limits.clock() > deadline):
                 return PlanResult(
                     Status.LIMIT,
                     "bfs",
@@ -282,7 +292,7 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
                     False,
                     expanded - 1,
                     len(parent),
-                    time.perf_counter() - began,
+                    limits.clock() - began,
                     f"stopped after {count(expanded - 1, 'expansion')} (limit)",
                 )
             if simple_clauses:  # sim.applicable_mask, inlined in the search's hot loop
@@ -314,7 +324,7 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
                         True,
                         expanded,
                         len(parent),
-                        time.perf_counter() - began,
+                        limits.clock() - began,
                     )
                 upcoming.append(child)
         layer = upcoming
@@ -325,7 +335,7 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
         False,
         expanded,
         len(parent),
-        time.perf_counter() - began,
+        limits.clock() - began,
         f"all {count(len(parent), 'reachable state')} explored; none satisfies the goal",
     )
 
@@ -334,7 +344,7 @@ def _uniform_cost(task: Task, limits: Limits, start: int | None, reduce: bool) -
     """Uniform-cost search (Dijkstra): what breadth-first search becomes when operators cost
     different amounts. The goal test is at expansion (a cheaper path may still come), duplicates
     are kept only when reached more cheaply; ``reduce`` expands strong stubborn sets only."""
-    began = time.perf_counter()
+    began = limits.clock()
     sim = simulator_of(task)
     prune = StubbornSets(task).prune if prunes_with_axioms(task, reduce) else None
     goal = task.goal_reached
@@ -360,11 +370,11 @@ def _uniform_cost(task: Task, limits: Limits, start: int | None, reduce: bool) -
                 True,
                 expanded,
                 len(best_g),
-                time.perf_counter() - began,
+                limits.clock() - began,
             )
         closed.add(state)
         expanded += 1
-        if expanded > node_limit or (expanded & 31 == 0 and time.perf_counter() > deadline):
+        if expanded > node_limit or (expanded & 31 == 0 and limits.clock() > deadline):
             return PlanResult(
                 Status.LIMIT,
                 "ucs",
@@ -372,7 +382,7 @@ def _uniform_cost(task: Task, limits: Limits, start: int | None, reduce: bool) -
                 False,
                 expanded - 1,
                 len(best_g),
-                time.perf_counter() - began,
+                limits.clock() - began,
                 f"stopped after {count(expanded - 1, 'expansion')} (limit)",
             )
         mask = applicable_mask(state)
@@ -396,7 +406,7 @@ def _uniform_cost(task: Task, limits: Limits, start: int | None, reduce: bool) -
         False,
         expanded,
         len(best_g),
-        time.perf_counter() - began,
+        limits.clock() - began,
         f"all {count(len(best_g), 'reachable state')} explored; none satisfies the goal",
     )
 
@@ -437,7 +447,7 @@ def _astar(
     (:mod:`hybrid.planning.symmetry`) and maps the plan back to the real states. A state stored
     under another one's name gets a fresh LM-cut (its parent's landmarks are not its own).
     """
-    began = time.perf_counter()
+    began = limits.clock()
     name = heuristic or heuristic_for(task)
     if name not in HEURISTICS:
         raise UsageError(f"unknown heuristic {name!r}", hint=f"choose one of {', '.join(HEURISTICS)}")
@@ -474,7 +484,7 @@ def _astar(
         return {"evaluations": evaluations, **({"dominated": dominating.pruned} if dominating else {})}
 
     def stopped() -> PlanResult:
-        seconds = time.perf_counter() - began
+        seconds = limits.clock() - began
         return PlanResult(
             Status.LIMIT,
             planner,
@@ -487,7 +497,7 @@ def _astar(
             statistics(),
         )
 
-    if time.perf_counter() > deadline:  # the heuristic's and the simulator's set-up took the budget
+    if limits.clock() > deadline:  # the heuristic's and the simulator's set-up took the budget
         return stopped()
     while heap:
         key, negative_g, _, state = heapq.heappop(heap)
@@ -501,7 +511,7 @@ def _astar(
             link = parents[state] if uses_parent and state not in renamed else None
             estimate = h_value[state] = h(state) if link is None else h(state, *link)
             evaluations += 1
-            if time.perf_counter() > deadline:  # one LM-cut call can take long on a big task
+            if limits.clock() > deadline:  # one LM-cut call can take long on a big task
                 return stopped()
             if estimate == INF:
                 continue  # no relaxed plan: no plan from here
@@ -517,11 +527,11 @@ def _astar(
                 True,
                 expanded,
                 len(best_g),
-                time.perf_counter() - began,
+                limits.clock() - began,
                 stats=statistics(),
             )
         expanded += 1
-        if expanded >= node_limit or time.perf_counter() > deadline:
+        if expanded >= node_limit or limits.clock() > deadline:
             return stopped()
         mask = applicable_mask(state)
         if prune is not None:
@@ -566,7 +576,7 @@ def _astar(
         False,
         expanded,
         len(best_g),
-        time.perf_counter() - began,
+        limits.clock() - began,
         "every state with a relaxed plan was explored; none satisfies the goal",
         statistics(),
     )

@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import heapq
 import math
-import time
 from collections.abc import Callable
+from dataclasses import replace
 
 from hybrid.errors import UsageError
 from hybrid.model.task import Task
@@ -93,17 +93,15 @@ def _solved(
     generated: int,
     began: float,
     evaluations: int,
+    clock: Callable[[], float],
 ) -> PlanResult:
     """A satisficing search's plan, shortened (:func:`shorten`), with what it found in its stats."""
     plan = shorten(task, found, start)
     stats = {"evaluations": evaluations, **({"found_length": len(found)} if len(plan) < len(found) else {})}
-    return PlanResult(
-        Status.SOLVED, planner, plan, False, expanded, generated, time.perf_counter() - began, stats=stats
-    )
+    return PlanResult(Status.SOLVED, planner, plan, False, expanded, generated, clock() - began, stats=stats)
 
 
-def _limit_result(planner: str, expanded: int, generated: int, began: float, stats: dict) -> PlanResult:
-    seconds = time.perf_counter() - began
+def _limit_result(planner: str, expanded: int, generated: int, seconds: float, stats: dict) -> PlanResult:
     return PlanResult(
         Status.LIMIT,
         planner,
@@ -117,7 +115,7 @@ def _limit_result(planner: str, expanded: int, generated: int, began: float, sta
 
 def _gbfs(task: Task, limits: Limits = Limits(), start: int | None = None, boost: int = 1000) -> PlanResult:
     """Lazy greedy best-first search with h_FF and preferred operators (see the module docstring)."""
-    began = time.perf_counter()
+    began = limits.clock()
     planner = "gbfs(ff)"
     sim = simulator_of(task)
     h = RelaxedPlanHeuristic(task)
@@ -127,12 +125,12 @@ def _gbfs(task: Task, limits: Limits = Limits(), start: int | None = None, boost
     deadline = began + limits.seconds if limits.seconds is not None else INF
     parents: dict[int, tuple[int, int] | None] = {initial: None}
     if goal(initial):
-        return PlanResult(Status.SOLVED, planner, (), False, 0, 1, time.perf_counter() - began)
+        return PlanResult(Status.SOLVED, planner, (), False, 0, 1, limits.clock() - began)
     estimate, preferred = h(initial)
     evaluations = 1
     if estimate == INF:
         return PlanResult(
-            Status.UNSOLVABLE, planner, None, False, 0, 1, time.perf_counter() - began,
+            Status.UNSOLVABLE, planner, None, False, 0, 1, limits.clock() - began,
             "the initial state has no relaxed plan",
         )  # fmt: skip
     lists: tuple[list, list] = ([], [])  # all successors, preferred ones: (h of parent, order, parent, op)
@@ -166,10 +164,20 @@ def _gbfs(task: Task, limits: Limits = Limits(), start: int | None = None, boost
         parents[state] = (parent, op)
         if goal(state):
             return _solved(
-                task, start, planner, _extract(parents, state), expanded, len(parents), began, evaluations
+                task,
+                start,
+                planner,
+                _extract(parents, state),
+                expanded,
+                len(parents),
+                began,
+                evaluations,
+                limits.clock,
             )
-        if expanded >= node_limit or time.perf_counter() > deadline:
-            return _limit_result(planner, expanded, len(parents), began, {"evaluations": evaluations})
+        if expanded >= node_limit or limits.clock() > deadline:
+            return _limit_result(
+                planner, expanded, len(parents), limits.clock() - began, {"evaluations": evaluations}
+            )
         estimate, preferred = h(state)
         evaluations += 1
         if estimate == INF:
@@ -186,7 +194,7 @@ def _gbfs(task: Task, limits: Limits = Limits(), start: int | None = None, boost
         False,
         expanded,
         len(parents),
-        time.perf_counter() - began,
+        limits.clock() - began,
         "every reachable state with a relaxed plan was expanded; none satisfies the goal",
         {"evaluations": evaluations},
     )
@@ -217,7 +225,7 @@ def _wastar(
     in its stats)."""
     if weight < 1:
         raise UsageError(f"weight must be at least 1, got {weight}")
-    began = time.perf_counter()
+    began = limits.clock()
     planner = f"wastar({heuristic}, w={weight:g})"
     sim = simulator_of(task)
     h = _estimator(task, heuristic)
@@ -231,7 +239,7 @@ def _wastar(
     h_value = {initial: h(initial)}
     if h_value[initial] == INF:
         return PlanResult(
-            Status.UNSOLVABLE, planner, None, False, 0, 1, time.perf_counter() - began,
+            Status.UNSOLVABLE, planner, None, False, 0, 1, limits.clock() - began,
             "the initial state has no relaxed plan",
         )  # fmt: skip
     heap = [(weight * h_value[initial], h_value[initial], 0, initial)]
@@ -241,10 +249,20 @@ def _wastar(
         g = best_g[state]
         if goal(state):
             return _solved(
-                task, start, planner, _extract(parents, state), expanded, len(best_g), began, len(h_value)
+                task,
+                start,
+                planner,
+                _extract(parents, state),
+                expanded,
+                len(best_g),
+                began,
+                len(h_value),
+                limits.clock,
             )
-        if expanded >= node_limit or time.perf_counter() > deadline:
-            return _limit_result(planner, expanded, len(best_g), began, {"evaluations": len(h_value)})
+        if expanded >= node_limit or limits.clock() > deadline:
+            return _limit_result(
+                planner, expanded, len(best_g), limits.clock() - began, {"evaluations": len(h_value)}
+            )
         expanded += 1
         for op in _bits(sim.applicable_mask(state)):
             child = sim.successor(state, op)
@@ -267,7 +285,7 @@ def _wastar(
         False,
         expanded,
         len(best_g),
-        time.perf_counter() - began,
+        limits.clock() - began,
         "every reachable state with a relaxed plan was expanded; none satisfies the goal"
         if bound == INF
         else f"no plan costs less than {bound:g}",
@@ -278,7 +296,7 @@ def _wastar(
 def _anytime(task: Task, limits: Limits = Limits(), start: int | None = None) -> PlanResult:
     """gbfs, then weighted A* with falling weights under the best cost, then A* (LM-cut) to prove
     the last plan optimal, each on the time left; the cheapest plan found (see the module docstring)."""
-    began = time.perf_counter()
+    began = limits.clock()
     deadline = began + limits.seconds if limits.seconds is not None else INF
     best: PlanResult | None = None
     improvements: list[dict] = []
@@ -296,11 +314,11 @@ def _anytime(task: Task, limits: Limits = Limits(), start: int | None = None) ->
     finished = ""
     expanded = 0
     for name, search in passes:
-        left = None if deadline == INF else deadline - time.perf_counter()
+        left = None if deadline == INF else deadline - limits.clock()
         if left is not None and left <= 0:
             break
         try:
-            result = search(Limits(nodes=limits.nodes, seconds=left))
+            result = search(replace(limits, seconds=left))
         except _TimeUp:
             break
         expanded += result.expanded or 0
@@ -308,7 +326,7 @@ def _anytime(task: Task, limits: Limits = Limits(), start: int | None = None) ->
             if best is None:
                 return PlanResult(
                     Status.UNSOLVABLE, "anytime", None, False, result.expanded, result.generated,
-                    time.perf_counter() - began, result.message,
+                    limits.clock() - began, result.message,
                 )  # fmt: skip
             best = PlanResult(Status.SOLVED, "anytime", best.plan, True, cost=best.cost)
             finished = name  # a search under the best cost ran out of states: none is cheaper
@@ -317,14 +335,14 @@ def _anytime(task: Task, limits: Limits = Limits(), start: int | None = None) ->
             cost = task.plan_cost(result.plan)
             if best is None or cost < best.cost:
                 improvements.append(
-                    {"search": name, "cost": cost, "seconds": round(time.perf_counter() - began, 3)}
+                    {"search": name, "cost": cost, "seconds": round(limits.clock() - began, 3)}
                 )
                 best = PlanResult(Status.SOLVED, "anytime", result.plan, result.optimal, cost=cost)
             if result.optimal:
                 best = PlanResult(Status.SOLVED, "anytime", best.plan, True, cost=best.cost)
                 finished = name
                 break
-    seconds = time.perf_counter() - began
+    seconds = limits.clock() - began
     stats = {"improvements": improvements, **({"proven_by": finished} if finished else {})}
     if best is None:
         return PlanResult(

@@ -284,7 +284,7 @@ def compiled_astar(
     expand strong stubborn sets only, as the Python A*'s ``reduce``."""
     from hybrid.planning.planner import PlanResult, Status
 
-    began = time.perf_counter()
+    began = limits.clock()
     name = heuristic or "lmcut"
     if name not in HEURISTIC_KINDS:
         from hybrid.errors import UsageError
@@ -336,19 +336,19 @@ def compiled_astar(
             status is Status.SOLVED,
             expanded,
             int(counters[_N_STATES]),
-            time.perf_counter() - began,
+            limits.clock() - began,
             message,
             {"evaluations": int(counters[_EVALUATIONS]), "core": "compiled", "stubborn_sets": reducing},
         )
 
     while True:
-        if time.perf_counter() > deadline:
-            seconds = time.perf_counter() - began
+        if limits.clock() > deadline:
+            seconds = limits.clock() - began
             return result(
                 Status.LIMIT,
                 message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} and {seconds:.2f} s (limit)",
             )
-        chunk_began = time.perf_counter()
+        chunk_began = limits.clock()
         outcome = search_kernel(
             search.arrays.model,
             search.arrays.relaxed,
@@ -365,7 +365,7 @@ def compiled_astar(
             tables,
             stubborn_scratch,
         )
-        if time.perf_counter() - chunk_began < 0.1:
+        if limits.clock() - chunk_began < 0.1:
             chunk = min(chunk * 2, CHUNK_EXPANSIONS * 16)
         if outcome == _SOLVED:
             state = int(counters[_FOUND])
