@@ -317,7 +317,7 @@ def check_policy(
     policy = as_policy(policy)
     rng = np.random.default_rng(seed) if rng is None else rng
     found = starts if starts is not None else start_states(task, max_states, sample, seed)
-    env = _environment(task, policy.space, max_steps)
+    env = policy_environment(task, policy.space, max_steps)
     greedy = rollouts is None
     runs = 1 if greedy else rollouts
     distances = found.distances
@@ -410,7 +410,8 @@ class _Run:
     bad: BadDecision | None
 
 
-def _environment(task: Task, space: str, max_steps: int) -> gym.Env:
+def policy_environment(task: Task, space: str, max_steps: int = 500) -> gym.Env:
+    """The environment a policy of ``space`` reads: HybridEnv (factored) or its flat wrapper."""
     if space not in SPACES:
         raise UsageError(f"unknown policy space {space!r}", hint=f"choose one of {', '.join(SPACES)}")
     env = HybridEnv(task, max_steps=max_steps)
@@ -437,7 +438,7 @@ def _rollout(
         return _Run("goal", 0, 0, [], None)
     while True:
         action = policy.act(observation, info, state, greedy, rng)
-        operator = _operator_of(action, groups, len(task.operators))
+        operator = operator_of(action, groups, len(task.operators))
         applicable = operator is not None and sim.applicable_mask(state) >> operator & 1
         if bad is None:
             bad = _judge(
@@ -479,7 +480,7 @@ def _rollout(
         visited.add(state)
 
 
-def _operator_of(action: Any, groups: ActionGroups, n_operators: int) -> int | None:
+def operator_of(action: Any, groups: ActionGroups, n_operators: int) -> int | None:
     """The ground operator an action names (None: none), a flat index or a group vector."""
     if action is None:
         return None
@@ -832,6 +833,32 @@ def _sb3_algorithm(archive: zipfile.ZipFile, path: Path) -> str:
     return "PPO" if "clip_range" in data else "A2C"
 
 
+def policy_file_kind(path: Path) -> str | None:
+    """What a policy file holds, by its content: "sb3" (a Stable-Baselines3 model's archive),
+    "torchscript" (a TorchScript module's), or None (a plan file, or no policy; a torch.save'd
+    checkpoint is a zip archive too, but holds no code)."""
+    if not path.is_file() or not zipfile.is_zipfile(path):
+        return None
+    with zipfile.ZipFile(path) as archive:
+        names = archive.namelist()
+    if "data" in names and "policy.pth" in names:
+        return "sb3"
+    if any(name.endswith("constants.pkl") for name in names) and any("/code/" in name for name in names):
+        return "torchscript"
+    return None
+
+
+def decide(policy: Policy, env: gym.Env, state: int) -> tuple[Any, int | None, Mapping[int, Score] | None]:
+    """The greedy decision of ``policy`` in ``state`` through ``env`` (:func:`policy_environment`):
+    its action, the ground operator that names (None: none) and its score of each operator (None
+    where it gives none). What hybrid view shows of a policy file, one state at a time."""
+    observation, info = env.reset(options={"state": state})
+    action = policy.act(observation, info, state, True, np.random.default_rng(0))
+    groups: ActionGroups = env.unwrapped.groups
+    operator = operator_of(action, groups, len(groups.operator_codes))
+    return action, operator, policy.scores(observation, info, state)
+
+
 def load_policy(path: str | Path, task: Task, run_loader: Callable | None = None) -> Policy:
     """The policy in a file, by its content: a Stable-Baselines3 ``.zip`` (:class:`SB3Policy`), a
     TorchScript module (:class:`TorchScriptPolicy`), a plan file (:class:`PlanPolicy`), or, with
@@ -864,15 +891,13 @@ def load_policy(path: str | Path, task: Task, run_loader: Callable | None = None
                 hint="check the run on its own task: `hybrid check RUNDIR`",
             )
         return AgentPolicy(agent, name=f"hybrid run {p}")
-    if zipfile.is_zipfile(p):
+    kind = policy_file_kind(p)
+    if kind == "sb3":
         with zipfile.ZipFile(p) as archive:
-            names = archive.namelist()
-            if "data" in names and "policy.pth" in names:
-                return _load_sb3(p, task, _sb3_algorithm(archive, p))
-            if any(name.endswith("constants.pkl") for name in names) and any(
-                "/code/" in name for name in names
-            ):
-                return _load_torchscript(p, task)
+            return _load_sb3(p, task, _sb3_algorithm(archive, p))
+    if kind == "torchscript":
+        return _load_torchscript(p, task)
+    if zipfile.is_zipfile(p):
         raise InputFileError(
             "a zip archive that is neither a Stable-Baselines3 model nor a TorchScript module",
             location=Location(str(p)),

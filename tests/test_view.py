@@ -14,6 +14,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hybrid.view.data import Catalog
@@ -23,6 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 TASK = {"domain": "kitchen", "problem": "boil-water-paper"}
 RUN = "runs/bw"
 GENERAL = "runs/general"
+POLICIES = ["runs/linear.pt", "runs/maskable.zip"]  # policy files beside the runs (TorchScript, SB3)
 GENERAL_FAST = {"steps": 100, "layers": 4, "width": 32, "learning_rate": 5e-3}
 
 
@@ -41,7 +43,32 @@ def runs(tmp_path_factory) -> Path:
     blocks = ROOT / "domains" / "blocksworld"  # and a general policy of blocksworld (about 2 s CPU)
     problems = sorted((blocks / "problems").glob("*.pddl"))
     train_general(blocks / "domain.pddl", problems, seed=0, out=root / "general", **GENERAL_FAST)
+    _policy_files(task, root)
     return root
+
+
+def _policy_files(task, root: Path) -> None:
+    """Two policy files beside the runs, for hybrid.validate's adapters: a MaskablePPO trained 256
+    steps on the flat wrapper (its .zip) and a seeded random linear TorchScript module."""
+    import torch
+    from sb3_contrib import MaskablePPO
+    from sb3_contrib.common.wrappers import ActionMasker
+
+    from hybrid.env import FlatActionWrapper, HybridEnv
+
+    torch.set_num_threads(1)
+    env = ActionMasker(
+        FlatActionWrapper(HybridEnv(task, max_steps=50)), lambda e: e.unwrapped.operator_mask()
+    )
+    model = MaskablePPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=2, seed=0, device="cpu")
+    model.learn(256)
+    model.save(str(root / "maskable.zip"))
+    layer = torch.nn.Linear(len(task.atoms), len(task.operators))
+    generator = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        layer.weight.copy_(torch.randn(layer.weight.shape, generator=generator))
+        layer.bias.zero_()
+    torch.jit.script(layer).save(str(root / "linear.pt"))
 
 
 @pytest.fixture(scope="module")
@@ -79,9 +106,15 @@ def test_listing_and_sources(server):
     assert [(r["id"], r["kind"]) for r in listing["runs"]] == [(RUN, "dqn"), (GENERAL, "relational")]
     assert listing["runs"][0]["task"] == "kitchen/boil-water-paper"
     assert "study/boil-water-paper" in listing["reports"]
+    assert listing["policies"] == POLICIES
     sources = [s["id"] for s in get(server, "sources", **TASK)["sources"]]
-    assert sources == [f"run:{RUN}", "plan:boil-water.paper.plan", "optimal"]
-    # another problem of the domain: the run and the plan file are not offered there
+    assert sources == [
+        f"run:{RUN}",
+        *(f"policy:{p}" for p in POLICIES),
+        "plan:boil-water.paper.plan",
+        "optimal",
+    ]
+    # another problem of the domain: the run, the policy files (other atoms) and the plan file are not offered there
     assert [
         s["id"] for s in get(server, "sources", domain="kitchen", problem="make-ramen-paper")["sources"]
     ] == ["optimal"]
@@ -163,6 +196,40 @@ def test_the_check_graph_is_hybrid_validates_and_learns_check(server, run_parts)
     assert {k: counts[k] for k in ("optimal", "longer", "fails")} == check["counts"]
     assert sum(check["counts"].values()) == 118
     assert all(n["x"] == n["distance"] for n in nodes)
+
+
+@pytest.mark.parametrize("name", POLICIES)
+def test_a_policy_file_steps_and_is_checked_as_hybrid_validate_does(server, runs, run_parts, name):
+    """An SB3 model or a TorchScript module beside the runs: its choice in each state of its rollout
+    is hybrid.validate's decision there, its scores are the adapter's on the applicable operators,
+    and the page's check is hybrid.validate.check_policy of the loaded file."""
+    from hybrid.sim import simulator_of
+    from hybrid.validate import check_policy, decide, load_policy, policy_environment
+
+    task = run_parts[0]
+    policy = load_policy(runs.parent / name, task)
+    env = policy_environment(task, policy.space)
+    source = f"policy:{name}"
+    episode = get(server, "episode", **TASK, source=source)
+    state = task.initial_state
+    for k in range(min(4, len(episode["path"]))):
+        step = get(server, "step", **TASK, source=source, path=",".join(map(str, episode["path"][:k])))
+        assert step["state"] == str(state)
+        _, operator, scores = decide(policy, env, state)
+        assert step["chosen"]["index"] == operator and episode["path"][k] == operator
+        applicable = [op.name for op in task.operators if op.applicable(state)]
+        shown = step["operator_scores"]
+        assert shown["labels"] == applicable and shown["score"] == policy.score
+        assert shown["values"][applicable.index(task.operators[operator].name)] == pytest.approx(
+            float(np.prod(scores[operator])), abs=1e-4
+        )
+        state = simulator_of(task).successor(state, operator)
+    check = get(server, "check", **TASK, source=source)
+    expected = check_policy(task, policy)
+    assert check["states"] == expected.states == 118
+    assert check["optimal"] == pytest.approx(expected.cost_optimal)
+    assert check["reaches_goal"] == pytest.approx(expected.reaches_goal)
+    assert check["counts"]["optimal"] == sum(per.outcome == "optimal" for per in expected.per_state)
 
 
 def test_a_general_policy_is_offered_on_its_domain_and_steps_as_it_chooses(server, runs):
@@ -446,6 +513,24 @@ def test_the_learning_curve_and_the_study_report_tabs(page, server):
     assert page.evaluate(
         "[...document.querySelectorAll('#report-figures img')].every(i => i.naturalWidth > 0)"
     )
+
+
+def test_the_page_steps_through_a_policy_file_and_shows_its_probabilities(page, server):
+    source = "policy:runs/maskable.zip"
+    page.select_option("#domain", "kitchen")
+    page.select_option("#problem", "boil-water-paper")
+    page.select_option("#source", source)
+    _settled(page)
+    step = get(server, "step", **TASK, source=source)
+    assert page.inner_text("#chosen-action") == step["chosen"]["action"]
+    assert (
+        page.inner_text("#qbars-title")
+        == "MaskablePPO maskable.zip: its probability of each applicable operator"
+    )
+    assert page.locator("#qbars svg text.qlabel").all_text_contents() == step["operator_scores"]["labels"]
+    page.click("#step")
+    _settled(page)
+    assert page.locator("#trail li").all_inner_texts() == [step["chosen"]["action"]]
 
 
 def test_the_page_shows_a_general_policys_scores(page, server):

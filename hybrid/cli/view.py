@@ -48,12 +48,14 @@ def cmd_view(args) -> int:
                 "url": server.url,
                 "port": server.port,
                 "runs": list(catalog.runs),
+                "policies": list(catalog.policies),
                 "reports": list(catalog.reports),
             }
         )
     else:
         line = (
             f"hybrid view: {server.url}  ({count(len(catalog.runs), 'run')}, "
+            f"{count(len(catalog.policies), 'policy file')}, "
             f"{count(len(catalog.reports), 'report')}; Ctrl-C to stop)"
         )
     try:
@@ -81,7 +83,8 @@ def add_commands(add, task_arguments) -> None:
         "--runs",
         action="append",
         metavar="DIR",
-        help="a folder of run folders (`hybrid train --out`), or one run folder; repeatable (default: ./runs)",
+        help="a folder of run folders (`hybrid train --out`) and policy files (an SB3 .zip, a TorchScript "
+        "module), or one run folder; repeatable (default: ./runs)",
     )
     p.add_argument(
         "--reports",

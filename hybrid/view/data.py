@@ -2,7 +2,8 @@
 
 The page asks about one *context*: a task (a domain and a problem, or a run's own task) and a
 *source* of decisions: ``run:ID`` (a run folder's greedy agent, :func:`hybrid.learn.dqn.load_run`),
-``plan:FILE`` (a plan file of the domain's ``plans/``, :class:`hybrid.validate.PlanPolicy`) or
+``policy:FILE`` (a Stable-Baselines3 model or a TorchScript module beside the runs, through
+hybrid.validate's adapters, offered on the tasks it fits), ``plan:FILE`` (a plan file of the domain's ``plans/``, :class:`hybrid.validate.PlanPolicy`) or
 ``optimal`` (the first of the planner's optimal next steps). The answers:
 
 * :meth:`Catalog.step`: one state reached from a start state by a path of operators, as bits and
@@ -39,7 +40,8 @@ from hybrid.errors import HybridError, InputFileError, Location, SearchLimitErro
 from hybrid.model.encode import ActionGroups, TensorView, state_to_vector
 from hybrid.model.task import Task
 
-SOURCE_KINDS = ("run", "plan", "optimal")
+SOURCE_KINDS = ("run", "policy", "plan", "optimal")
+POLICY_SUFFIXES = (".zip", ".pt", ".pth", ".ts")  # files looked into for a policy (SB3, TorchScript)
 SAMPLE = 1_000  # start states checked beyond max_states (hybrid check's default)
 GRAPH_LIMIT = 1_500  # states drawn as a graph; larger tasks get the counts by distance
 MAX_STATES = 20_000  # states enumerated for exact distances and values (as the policy check's)
@@ -61,6 +63,25 @@ def find_runs(roots: Iterable[Path]) -> dict[str, Path]:
                 (folder / name).is_file() for name in ("checkpoint.pt", "weights.pt")
             ):  # the factored DQN's run, or a general policy's (hybrid train --policy relational)
                 found.setdefault(_relative_name(folder, root), folder.resolve())
+    return found
+
+
+def find_policies(roots: Iterable[Path]) -> dict[str, Path]:
+    """Policy files (a Stable-Baselines3 model's ``.zip``, a TorchScript module; by content,
+    :func:`hybrid.validate.policy_file_kind`) at or one level under each root, by id (the file's
+    path relative to the root's parent); a run folder's own files are its run's, not listed."""
+    from hybrid.validate import policy_file_kind
+
+    found: dict[str, Path] = {}
+    for root in roots:
+        if not root.is_dir():
+            continue
+        for folder in [root, *sorted(p for p in root.iterdir() if p.is_dir())]:
+            if (folder / "config.json").is_file():
+                continue  # a run folder
+            for path in sorted(folder.iterdir()):
+                if path.suffix in POLICY_SUFFIXES and policy_file_kind(path) is not None:
+                    found.setdefault(str(path.relative_to(root.parent)), path.resolve())
     return found
 
 
@@ -305,6 +326,48 @@ class GeneralView:
         return choose
 
 
+class PolicyFileView:
+    """A policy file (hybrid.validate's adapters: an SB3 model, a TorchScript module) on one task:
+    its greedy choice in a state and its score of each applicable operator."""
+
+    def __init__(self, path: Path, task: Task):
+        from hybrid.validate import load_policy, policy_environment
+
+        self.task = task
+        self.policy = load_policy(path, task)  # refused (InputFileError) where it does not fit the task
+        self.env = policy_environment(task, self.policy.space, MAX_STEPS)
+        self.groups = self.env.unwrapped.groups
+        self.lock = threading.Lock()
+
+    def choose(self, state: int) -> Choice:
+        from hybrid.model.task import set_bits
+        from hybrid.sim import simulator_of
+        from hybrid.validate import decide
+
+        task = self.task
+        with self.lock:  # one environment, one state at a time
+            action, operator, scores = decide(self.policy, self.env, state)
+        if action is None:
+            return Choice(None, None)
+        choice = _operator_choice_of(task, self.groups, operator)
+        ops = set_bits(simulator_of(task).applicable_mask(state))
+        if scores is None or not ops:
+            return choice
+        # a factored policy scores each group: the operator's joint probability is their product
+        values = [
+            float(np.prod(scores[op])) if isinstance(scores[op], tuple) else float(scores[op]) for op in ops
+        ]
+        choice.operator_scores = {
+            "score": self.policy.score,
+            "title": f"{self.policy.name}: its {self.policy.score} of each applicable operator",
+            "rule": "the greedy choice",
+            "labels": [task.operators[o].name for o in ops],
+            "values": [round(v, 5) for v in values],
+            "chosen": ops.index(operator) if operator in ops else None,
+        }
+        return choice
+
+
 # -- the catalog: every question the page asks ---------------------------------------------------
 @dataclass
 class Catalog:
@@ -335,6 +398,11 @@ class Catalog:
         return find_runs(self.run_roots)
 
     @property
+    def policies(self) -> dict[str, Path]:
+        """The policy files under the run folders' roots now (SB3 models, TorchScript modules)."""
+        return find_policies(self.run_roots)
+
+    @property
     def reports(self) -> dict[str, Path]:
         return find_reports(self.report_roots)
 
@@ -349,7 +417,12 @@ class Catalog:
         runs = []
         for run_id, folder in self.runs.items():
             runs.append({"id": run_id, **_run_summary(folder)})
-        return {"domains": domains, "runs": runs, "reports": list(self.reports)}
+        return {
+            "domains": domains,
+            "runs": runs,
+            "policies": list(self.policies),
+            "reports": list(self.reports),
+        }
 
     def sources(self, domain: str, problem: str) -> dict:
         """The sources offered on a task: its runs, the plan files that read on it, the optimum."""
@@ -376,6 +449,7 @@ class Catalog:
                 and (run_folder / "domain.pddl").read_text(encoding="utf-8").strip() == domain_text
             )
         ]
+        policies = [name for name in self.policies if self._policy_on(name, domain, problem) is not None]
         return {
             "sources": [
                 *(
@@ -385,6 +459,7 @@ class Catalog:
                     }
                     for r in runs
                 ),
+                *({"id": f"policy:{p}", "label": f"policy file {p}"} for p in policies),
                 *({"id": f"plan:{p}", "label": f"plan {p}"} for p in plans),
                 {"id": "optimal", "label": "the planner's optimal steps"},
             ]
@@ -408,6 +483,18 @@ class Catalog:
             lambda: TaskView(self.load(domain, problem), self.max_states, self.graph_limit, self.sample),
         )
 
+    def _policy_on(self, name: str, domain: str, problem: str) -> PolicyFileView | None:
+        """A policy file on a task, loaded once; None where it does not fit the task (another task's
+        atoms or operators) or cannot be loaded."""
+
+        def make() -> PolicyFileView | None:
+            try:
+                return PolicyFileView(self.policies[name], self.load(domain, problem))
+            except (InputFileError, UsageError):
+                return None
+
+        return self._kept(("policy-on", name, domain, problem), make)
+
     def run_view(self, run_id: str) -> RunView:
         if run_id not in self.runs:
             raise UsageError(f"no run {run_id!r} here", hint=f"runs found: {', '.join(self.runs) or 'none'}")
@@ -419,7 +506,7 @@ class Catalog:
         """The task view and the source's choice function; a run brings its own task (its goal)."""
         kind, _, name = (source or "optimal").partition(":")
         if kind not in SOURCE_KINDS:
-            raise UsageError(f"unknown source {source!r}", hint="run:ID, plan:FILE or optimal")
+            raise UsageError(f"unknown source {source!r}", hint="run:ID, policy:FILE, plan:FILE or optimal")
         if kind == "run" and _is_general(self.runs.get(name)):
             general = self._kept(("general", name), lambda: GeneralView(self.runs[name]))
             view = self.task_view(domain, problem)
@@ -435,6 +522,16 @@ class Catalog:
             )
             return view, run.choose, run
         view = self.task_view(domain, problem)
+        if kind == "policy":
+            if name not in self.policies:
+                raise UsageError(
+                    f"no policy file {name!r} here",
+                    hint=f"policy files found: {', '.join(self.policies) or 'none'}",
+                )
+            policy = self._policy_on(name, domain, problem)
+            if policy is None:
+                raise UsageError(f"the policy in {name} does not fit {domain}/{problem}")
+            return view, policy.choose, None
         if kind == "plan":
             policy = self._kept(
                 ("plan", domain, problem, name), lambda: _plan_policy(view, domain, problem, name)
@@ -677,11 +774,13 @@ def _plan_policy(view: TaskView, domain: str, problem: str, name: str):
 def _operator_choice(view: TaskView, operator: int | None, no_action: bool) -> Choice:
     if no_action:
         return Choice(None, None)
+    return _operator_choice_of(view.task, view.groups, operator)
+
+
+def _operator_choice_of(task: Task, groups: ActionGroups, operator: int | None) -> Choice:
     if operator is None:
         return Choice(None, "(a step that names no ground operator)")
-    return Choice(
-        operator, view.task.operators[operator].name, [int(v) for v in view.groups.encode(operator)]
-    )
+    return Choice(operator, task.operators[operator].name, [int(v) for v in groups.encode(operator)])
 
 
 class _ChoicePolicy:

@@ -216,11 +216,11 @@ function drawTensor(step) {
 }
 
 function drawQBars(step) {
-  $("qbars-title").textContent = step.operator_scores ? "The general policy's score of each applicable operator" : "Q values of each action group";
-  if (step.operator_scores) {
-    // a general policy: one score per applicable operator, the least chosen
-    const o = step.operator_scores;
-    step = { ...step, q_groups: [{ group: `${o.score} of each applicable operator (the least is chosen)`, labels: o.labels, values: o.values, chosen: o.chosen, used: true }] };
+  const o = step.operator_scores;
+  $("qbars-title").textContent = o ? (o.title || "The general policy's score of each applicable operator") : "Q values of each action group";
+  if (o) {
+    // a general policy or a policy file: one score per applicable operator
+    step = { ...step, q_groups: [{ group: `${o.score} of each applicable operator (${o.rule || "the least is chosen"})`, labels: o.labels, values: o.values, chosen: o.chosen, used: true }] };
   }
   if (!step.q_groups) {
     $("qbars").innerHTML = `<p class="note">${view.source.startsWith("run:") ? "" : "Q values come with a run: pick a run as the policy. "}This source has no Q values.</p>`;
