@@ -16,7 +16,7 @@ from hybrid.errors import UsageError
 
 # The names users type. Kept here, free of torch, so that the command line starts fast; the
 # modules that implement them (nets, replay, targets, policy) check that they agree.
-NETWORKS = {"drl1": 1, "drl2": 2, "drl3": 3, "drl4": 4}  # name -> hidden layers (the paper's DRL1..4)
+NETWORKS = {"drl1": 1, "drl2": 2, "drl3": 3, "drl4": 4, "relational": 4}  # hidden layers; relational: rounds
 MEMORIES = ("uer", "per")
 ESTIMATES = ("local", "global", "mean")
 MASKS = ("none", "grounded", "applicable")
