@@ -304,9 +304,24 @@ class FlatQNetwork(FactoredQNetwork):
         return [*self._linears, self.head]
 
 
+def relational_network(
+    task: Task, groups: ActionGroups, config: TrainConfig, generator: torch.Generator
+) -> QNetwork:
+    """hybrid.general's relational network as a plug-in (:mod:`hybrid.learn.relational`), with
+    hybrid.learn.config's number of message-passing rounds."""
+    from hybrid.learn.relational import RelationalQNetwork
+
+    return RelationalQNetwork(task, groups, config, generator, rounds=names.NETWORKS["relational"])
+
+
 # name -> builder (task, groups, config, generator) -> QNetwork; the names are hybrid.learn.config's
 NETWORKS: dict[str, Callable[..., QNetwork]] = {
-    name: partial(FlatQNetwork, hidden_layers=layers) for name, layers in names.NETWORKS.items()
+    **{
+        name: partial(FlatQNetwork, hidden_layers=layers)
+        for name, layers in names.NETWORKS.items()
+        if name != "relational"
+    },
+    "relational": relational_network,
 }
 
 
