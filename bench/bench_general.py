@@ -425,8 +425,9 @@ def table(data: dict) -> str:
         f"{data['settings']['optimal_limit_s']:g} s. "
         "`hybrid` and `rgnn` are greedy policies from the initial state (no search; a cycle is a failure); "
         f"`hybrid-gbfs` and `wl-gbfs` are greedy best-first searches on the learned value "
-        f"(limit {data['settings']['search_limit_s']:g} s each; `exp.`: the median expansions of the solved "
-        "problems); `flat-dqn` is hybrid's factored DQN trained on that one problem "
+        f"(limit {data['settings']['search_limit_s']:g} s each: wall-clock seconds for `hybrid-gbfs`, "
+        "whose search counts wall time, so on a loaded machine it gets less CPU than `wl-gbfs`, whose "
+        "limit is CPU seconds; `exp.`: the median expansions of the solved problems); `flat-dqn` is hybrid's factored DQN trained on that one problem "
         + _flat_dqn_words(data["settings"])
         + " Every plan was replayed on hybrid's task. Gripper's optimum is its closed form "
         "(`hybrid.general.generators.gripper_optimal_length`: each moved ball is picked and dropped "
