@@ -9,6 +9,7 @@ import random
 import pytest
 import torch
 
+from hybrid.errors import UsageError
 from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs
 from hybrid.general.network import RelationalNetwork, initialise
 from hybrid.model import load_task
@@ -73,3 +74,30 @@ def test_a_per_relation_state_dict_loads_into_the_stacked_network(tmp_path):
     batch = batch_graphs([(ProblemGraphs(task, vocabulary), s) for s in _states(task, 3, seed=0)])
     with torch.inference_mode():
         assert torch.equal(network(batch), again(batch))
+
+
+def test_the_additive_readout_is_saved_and_loaded(tmp_path):
+    """readout "additive" (V linear in the summed embeddings) goes into the run folder and back."""
+    from hybrid.general import GeneralPolicy, train_general
+
+    (tmp_path / "domain.pddl").write_text(blocksworld_domain())
+    (tmp_path / "p.pddl").write_text(blocksworld_problem(3, seed=0))
+    run = tmp_path / "run"
+    policy = train_general(
+        tmp_path / "domain.pddl",
+        [tmp_path / "p.pddl"],
+        steps=3,
+        layers=2,
+        width=8,
+        readout="additive",
+        out=run,
+    )
+    assert isinstance(policy.network.value_head, torch.nn.Linear)
+    again = GeneralPolicy.load(run)
+    assert again.network.readout_kind == "additive"
+    task = load_task(tmp_path / "domain.pddl", tmp_path / "p.pddl")
+    assert again.values(task, [task.initial_state]) == pytest.approx(
+        policy.values(task, [task.initial_state])
+    )
+    with pytest.raises(UsageError, match="unknown readout"):
+        train_general(tmp_path / "domain.pddl", [tmp_path / "p.pddl"], steps=1, readout="mean")

@@ -9,7 +9,8 @@ takes the elementwise maximum of its messages (``scatter_reduce``), so its input
 the number of objects, and updates its embedding by a residual MLP of (embedding, messages, the
 graph's nullary facts). The readout sums an MLP of the embeddings over each graph's objects: the
 state's value ``V`` (the cost to the goal, learned from the planner's distances) comes from that
-sum. ``Q`` of a ground operator comes from its schema's own MLP of (its arguments' embeddings, the
+sum, by an MLP (readout ``"mlp"``) or linearly (``"additive"``: V is then a sum of one share per
+object, which keeps its scale on problems with many more objects than training had). ``Q`` of a ground operator comes from its schema's own MLP of (its arguments' embeddings, the
 graph's sum): the paper's factored output (an action head and object pointers) made relational.
 
 The relations' MLPs are kept stacked, one block of weights per arity (:class:`RelationMLPs`), and a
@@ -26,6 +27,8 @@ import torch
 from torch import nn
 
 from hybrid.general.graphs import GraphBatch, Vocabulary
+
+READOUTS = ("mlp", "additive")
 
 
 def _mlp(inputs: int, hidden: int, outputs: int) -> nn.Sequential:
@@ -57,11 +60,14 @@ class RelationMLPs(nn.Module):
 class RelationalNetwork(nn.Module):
     """V per graph and Q per listed ground operator (see the module docstring)."""
 
-    def __init__(self, vocabulary: Vocabulary, width: int = 32, layers: int = 12):
+    def __init__(self, vocabulary: Vocabulary, width: int = 32, layers: int = 12, readout: str = "mlp"):
         super().__init__()
+        if readout not in READOUTS:
+            raise ValueError(f"unknown readout {readout!r} (known: {', '.join(READOUTS)})")
         self.vocabulary = vocabulary
         self.width = width
         self.layers = layers
+        self.readout_kind = readout
         arities = sorted({arity for _, arity in vocabulary.relations if arity > 0})
         # relation id -> (its arity, its row in that arity's stack)
         self.relation_row: dict[int, tuple[int, int]] = {}
@@ -77,7 +83,8 @@ class RelationalNetwork(nn.Module):
         self.nullary = nn.Embedding(max(1, len(vocabulary.relations)), width)
         self.update = _mlp(3 * width, 2 * width, width)
         self.readout = _mlp(width, width, width)
-        self.value_head = _mlp(2 * width, width, 1)
+        # "mlp": V an MLP of the summary; "additive": V linear in it, so each object adds its own share
+        self.value_head = _mlp(2 * width, width, 1) if readout == "mlp" else nn.Linear(2 * width, 1)
         self.q_heads = nn.ModuleList(
             _mlp((arity + 2) * width, 2 * width, 1) for _, arity in vocabulary.schemas
         )

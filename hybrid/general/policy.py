@@ -74,6 +74,7 @@ class GeneralPolicy:
             "vocabulary": self.vocabulary.to_dict(),
             "width": self.network.width,
             "layers": self.network.layers,
+            "readout": self.network.readout_kind,
             "choice": self.choice,
             **self.config,
         }
@@ -102,7 +103,12 @@ class GeneralPolicy:
                 hint="hybrid check RUNDIR --problems takes the run folders of `hybrid train --policy relational`",
             )
         vocabulary = Vocabulary.from_dict(data["vocabulary"])
-        network = RelationalNetwork(vocabulary, width=int(data["width"]), layers=int(data["layers"]))
+        network = RelationalNetwork(
+            vocabulary,
+            width=int(data["width"]),
+            layers=int(data["layers"]),
+            readout=data.get("readout", "mlp"),
+        )
         try:
             network.load_state_dict(
                 network.upgrade_state_dict(torch.load(folder / WEIGHTS, weights_only=True))
@@ -112,7 +118,9 @@ class GeneralPolicy:
                 f"cannot read the network's weights: {exc}", location=Location(str(folder / WEIGHTS))
             ) from None
         config = {
-            k: v for k, v in data.items() if k not in ("kind", "vocabulary", "width", "layers", "choice")
+            k: v
+            for k, v in data.items()
+            if k not in ("kind", "vocabulary", "width", "layers", "readout", "choice")
         }
         return cls(network, domain_text, config, choice=data.get("choice", "value"))
 

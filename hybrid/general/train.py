@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 from hybrid.errors import SearchLimitError, UsageError, read_text
 from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, operator_inputs
-from hybrid.general.network import RelationalNetwork, initialise
+from hybrid.general.network import READOUTS, RelationalNetwork, initialise
 from hybrid.general.policy import CHOICES, GeneralPolicy
 from hybrid.model import load_task
 from hybrid.model.task import Task
@@ -49,6 +49,8 @@ class GeneralOptions:
     """message-passing rounds (one set of weights, applied this many times)"""
     steps: int = 3000
     """gradient steps (Adam), over all curriculum stages together"""
+    readout: str = field(default="mlp", metadata={"choices": READOUTS})
+    """how V comes from the summed object embeddings: "mlp" or "additive" (linear: one share per object)"""
     batch_size: int = 32
     """labelled states per step"""
     learning_rate: float = 1e-3
@@ -73,6 +75,8 @@ class GeneralOptions:
             raise UsageError(f"learning_rate must be positive, got {self.learning_rate}")
         if self.q_weight < 0:
             raise UsageError(f"q_weight must not be negative, got {self.q_weight}")
+        if self.readout not in READOUTS:
+            raise UsageError(f"unknown readout {self.readout!r}", hint=f"choose {' or '.join(READOUTS)}")
         if self.choice not in CHOICES:
             raise UsageError(f"unknown choice {self.choice!r}", hint=f"choose {' or '.join(CHOICES)}")
 
@@ -199,7 +203,9 @@ def train_general(
     vocabulary = Vocabulary.of(tasks[0])
     graphs = [ProblemGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
-    network = RelationalNetwork(vocabulary, width=settings.width, layers=settings.layers)
+    network = RelationalNetwork(
+        vocabulary, width=settings.width, layers=settings.layers, readout=settings.readout
+    )
     initialise(network, generator)
     optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
     stages = _stages(tasks, samples, settings.curriculum)
