@@ -28,6 +28,11 @@ table to docs/general.md: the "general-baselines" section for ``quick``,
 
     nice -n 10 .venv/bin/python -m bench.bench_general --preset quick
     nohup nice -n 10 .venv/bin/python -m bench.bench_general --preset medium &
+    # a second process on other domains, its own results file, folded in afterwards:
+    .venv/bin/python -m bench.bench_general --preset medium --domains visitall \
+        --out bench/results/general-medium-2.json
+    .venv/bin/python -m bench.bench_general --preset medium --docs-only \
+        --merge bench/results/general-medium-2.json
     .venv/bin/python -m bench.bench_general --preset full --domains blocksworld gripper
     .venv/bin/python -m bench.bench_general --preset quick --docs-only
 """
@@ -501,10 +506,32 @@ def main(argv: list[str] | None = None) -> int:
         "--fresh", action="store_true", help="start over instead of skipping finished domains"
     )
     parser.add_argument("--docs-only", action="store_true", help="rewrite the docs table from the JSON only")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="the results file (default bench/results/general-PRESET.json): a second process on other "
+        "domains writes its own, then --merge folds it in",
+    )
+    parser.add_argument(
+        "--merge",
+        type=Path,
+        nargs="+",
+        default=[],
+        help="results files of the same preset whose finished domains are folded into the results file",
+    )
     args = parser.parse_args(argv)
     settings = PRESETS[args.preset]
-    path = RESULTS / f"general-{args.preset}.json"
+    path = args.out or RESULTS / f"general-{args.preset}.json"
     data = json.loads(path.read_text()) if path.is_file() and not args.fresh else {}
+    for other in args.merge:
+        merged = json.loads(other.read_text())
+        if merged.get("preset") != args.preset:
+            parser.error(f"{other} holds preset {merged.get('preset')!r}, not {args.preset!r}")
+        finished = {k: v for k, v in merged["domains"].items() if v.get("finished", True) and "problems" in v}
+        data = {**merged, **data, "domains": {**data.get("domains", {}), **finished}}
+        log(f"merged {', '.join(finished) or 'nothing'} from {other.name}")
+    if args.merge:  # the merged results are the results file's from now on
+        path.write_text(json.dumps(data, indent=1) + "\n")
     if not args.docs_only:
         import torch
 
