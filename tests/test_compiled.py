@@ -186,3 +186,23 @@ def test_the_time_limit_holds(tmp_path):
     by_name = plan(task, "astar", Limits(seconds=0.5))
     # by name, the Python A*'s first expansions come first: the limit holds across both cores
     assert by_name.status is Status.LIMIT and by_name.seconds < 2.5
+
+
+@pytest.mark.parametrize("heuristic", HEURISTICS)
+def test_plan_astar_python_takes_every_heuristic(capsys, heuristic):
+    """``hybrid plan --planner astar-python --heuristic X``: the Python A* (the reference) with X,
+    the same optimal cost as the compiled core's with X."""
+    import json
+
+    from hybrid.cli import main
+
+    costs = {}
+    for planner in ("astar-python", "astar"):
+        code = main(
+            ["plan", "blocksworld", "sussman", "--planner", planner, "--heuristic", heuristic, "--json"]
+        )
+        data = json.loads(capsys.readouterr().out)
+        assert code == 0 and data["status"] == "solved" and data["optimal"]
+        assert data["planner"] == f"astar({heuristic})"
+        costs[planner] = data["cost"]
+    assert costs["astar-python"] == costs["astar"] == 6

@@ -349,7 +349,7 @@ def _cli(*args):
         (
             ["plan", "kitchen", "boil-water", "--planner", "bfs", "--heuristic", "hmax"],
             UsageError.exit_code,
-            "--heuristic applies to --planner astar or wastar, not bfs",
+            "--heuristic applies to --planner astar, astar-python or wastar, not bfs",
         ),
         (
             ["explore", "kitchen", "boil-water", "--gamma", "2"],

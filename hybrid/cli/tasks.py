@@ -295,11 +295,14 @@ def cmd_plan(args) -> int:
     from hybrid.planning.planner import Limits, Status
     from hybrid.registry import plan
 
-    if args.heuristic and args.planner not in ("astar", "wastar"):
-        raise UsageError(f"--heuristic applies to --planner astar or wastar, not {args.planner}")
+    if args.heuristic and args.planner not in ("astar", "astar-python", "wastar"):
+        raise UsageError(
+            f"--heuristic applies to --planner astar, astar-python or wastar, not {args.planner}"
+        )
     if args.heuristic == "ff" and args.planner != "wastar":
         raise UsageError(
-            "--heuristic ff (not admissible) is for --planner wastar", hint="astar takes lmcut or hmax"
+            "--heuristic ff (not admissible) is for --planner wastar",
+            hint=f"{args.planner} takes lmcut, lmcut-plain, hmax or blind",
         )
     if args.weight is not None and args.planner != "wastar":
         raise UsageError(f"--weight applies to --planner wastar, not {args.planner}")
@@ -553,8 +556,8 @@ def add_commands(add, task_arguments) -> None:
     p.add_argument(
         "--heuristic",
         choices=(*HEURISTIC_NAMES, "ff"),
-        help="for --planner astar (lmcut-plain: LM-cut from scratch in every state, for comparisons) "
-        "or wastar (default ff, the FF heuristic)",
+        help="for --planner astar or astar-python (default lmcut; lmcut-plain: LM-cut from scratch in "
+        "every state, for comparisons) or wastar (default ff, the FF heuristic)",
     )
     p.add_argument("--weight", type=float, help="for --planner wastar: f = g + W h (default 3)")
     p.add_argument(
