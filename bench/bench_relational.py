@@ -15,7 +15,7 @@ seconds with one torch thread (the machine is shared), medians over rounds:
   does not depend on the weights, the order of the search does, so both ways expand the same
   states; checked).
 
-    .venv/bin/python -m bench.bench_relational            # ~3 minutes
+    .venv/bin/python -m bench.bench_relational            # ~2 minutes of CPU
     .venv/bin/python -m bench.bench_relational --quick    # a smoke run
 
 Writes bench/results/relational.json and the "relational" section of docs/benchmarks.md.
@@ -177,7 +177,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one short round (a smoke run)")
     args = parser.parse_args()
-    rounds, seconds, expansions = (1, 0.2, 5) if args.quick else (5, 2.0, 40)
+    rounds, seconds, expansions = (1, 0.2, 5) if args.quick else (3, 1.0, 30)
     data = measure(rounds, seconds, expansions)
     print(json.dumps(data, indent=2))
     if args.quick:
