@@ -15,6 +15,11 @@ The paper's Fig. 1 as one function, :func:`run_pipeline`, each stage timed:
    check of its greedy policy; the run folder is cached under the cache directory, keyed by the
    task's content and the config, so a second call replays its learned plan and reports its
    check without torch.
+   With ``general`` the stage asks instead the domain's general agent, one relational agent for all
+   of its objectives (:mod:`hybrid.general.rooms`: trained once and cached, keyed by the domain's
+   and objectives' texts, or a room agent's run folder given), whose greedy policy answers without
+   training; with ``room`` the objective's goal is set on another problem of the domain, a room
+   the agent never saw.
 4. ``judge``: the comparator against the planner's optimal plan. A learned plan that is not valid
    or misses the goal is replaced by the planner's plan, and the result says so
    (``source == "planner"``, ``fallback`` the reason).
@@ -288,6 +293,33 @@ def learned_episode(task, objective, config, progress: bool) -> tuple[list[str],
     )
 
 
+def room_task(domain: str, room: str, objective_task, label: str):
+    """The objective's goal set on another problem of the domain (a name or a file): a room."""
+    from hybrid.domains import resolve
+    from hybrid.general.rooms import goal_in_room
+    from hybrid.model import load_task
+
+    return goal_in_room(objective_task, load_task(*resolve(domain, room)), f"objective {label} in {room}")
+
+
+def general_episode(
+    task, domain: str, general: bool | str | Path, progress: bool, notify: Callable[[str], None]
+) -> tuple[list[str], list[int | None], dict]:
+    """The greedy rollout of the domain's general agent on ``task`` (no training when the agent is
+    cached or given as a run folder) and a summary: its folder, training, and where it stopped."""
+    from hybrid.general.rooms import RoomPolicy, general_agent
+
+    if isinstance(general, str | Path) and not isinstance(general, bool):
+        policy = RoomPolicy.load(general)
+        summary = {"cached": True, "run_dir": str(general), **policy.config.get("training", {})}
+    else:
+        policy, summary = general_agent(domain, progress=progress, notify=notify)
+    summary = {key: value for key, value in summary.items() if key != "goals"}
+    rollout = policy.rollout(task)
+    names = [task.operators[op].name for op in rollout.plan]
+    return names, list(rollout.plan), {**summary, "kind": "general", "rollout_stopped": rollout.stopped}
+
+
 # -- the table of contents -----------------------------------------------------------------------
 
 
@@ -299,8 +331,15 @@ def run_pipeline(
     threshold: float = THRESHOLD,
     progress: bool = False,
     notify: Callable[[str], None] = lambda _: None,
+    general: bool | str | Path = False,
+    room: str | None = None,
 ) -> PipelineResult:
     """Instruction -> objective -> goal -> agent -> plan -> verdict (see the module docstring)."""
+    if room is not None and not general:
+        raise UsageError(
+            "a room of its own (--room) needs the general agent: an objective's agent knows one problem",
+            hint="add --general",
+        )
     seconds: dict[str, float] = {}
     started = time.perf_counter()
     model = load_classifier(classifier, notify)
@@ -328,13 +367,19 @@ def run_pipeline(
     objective = objective_for(domain, intent.objective)
     task = task_for_objective(objective)
     result.objective, result.problem = objective.name, objective.problem
+    if room is not None:
+        task = room_task(domain, room, task, objective.name)
+        result.problem = room
     result.goal = goal_atoms(task)
     seconds["task"] = time.perf_counter() - stage
 
     stage = time.perf_counter()
-    if config is None:
-        config = agent_config()
-    actions, operators, result.agent = learned_episode(task, objective, config, progress)
+    if general:
+        actions, operators, result.agent = general_episode(task, domain, general, progress, notify)
+    else:
+        if config is None:
+            config = agent_config()
+        actions, operators, result.agent = learned_episode(task, objective, config, progress)
     seconds["learn"] = time.perf_counter() - stage
 
     stage = time.perf_counter()
@@ -358,6 +403,8 @@ def run_pipeline(
             if not verdict.valid
             else "the learned plan does not reach the goal"
         )
+        if result.agent.get("kind") == "general" and result.agent.get("rollout_stopped"):
+            result.fallback += f" (the general agent's greedy policy: {result.agent['rollout_stopped']})"
     seconds["judge"] = time.perf_counter() - stage
     seconds["total"] = time.perf_counter() - started
     return result

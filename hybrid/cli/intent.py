@@ -275,6 +275,8 @@ def cmd_run(args) -> int:
         threshold=args.threshold,
         progress=not args.json and sys.stderr.isatty(),
         notify=notify,
+        general=args.general,
+        room=args.room,
     )
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
@@ -301,7 +303,11 @@ def print_story(result, instruction: str) -> int:
     print(f"{instruction!r}: that is {result.objective} ({result.confidence:.0%} sure; next: {others}).")
     print(f"Goal ({result.domain}, problem {result.problem}): {' '.join(result.goal)}")
     agent = result.agent
-    if agent.get("cached"):
+    if agent.get("kind") == "general":
+        when = "before" if agent.get("cached") else f"now, in {agent.get('cpu_s')} s of CPU"
+        print(f"The domain's general agent answers, no training for this goal (trained {when}: "
+              f"{agent.get('steps', 0):,} steps on {agent.get('labelled_states', 0):,} labelled states).")  # fmt: skip
+    elif agent.get("cached"):
         print(f"An agent trained for it before answers ({agent['iterations']:,} training iterations).")
     else:
         print(
@@ -395,4 +401,18 @@ def add_commands(add, task_arguments) -> None:
         "--iterations",
         type=int,
         help="training cap for a new agent (default: hybrid train's, the hybrid preset's)",
+    )
+    p.add_argument(
+        "--general",
+        nargs="?",
+        const=True,
+        default=False,
+        metavar="RUNDIR",
+        help="answer with the domain's general agent (one relational agent for all its objectives, "
+        "trained once and cached), or with the room agent in RUNDIR; no training per objective",
+    )
+    p.add_argument(
+        "--room",
+        help="set the objective's goal on this problem of the domain (a name or a file): a room the "
+        "agent never saw",
     )
