@@ -1,0 +1,412 @@
+"""Goal-conditioned room agents: one relational agent for every objective of a room (issue 25, item 4).
+
+A room is a problem's objects and initial state; an objective is a goal set on it. The general
+network (:mod:`hybrid.general.network`) already reads the goal as input (``p@goal`` / ``p@done``
+relations), so one set of weights can serve every objective of a room and rooms it never saw. This
+module adds what rooms need beside the domain-wide recipe of :mod:`hybrid.general.train`:
+
+* **negative goal literals** ("the tap turned off again", "the fridge shut"): the kitchen's and
+  VEIL-500's goals have them, the general graphs leave them out. :class:`RoomVocabulary` adds two
+  relations per predicate, ``p@goal-not`` (the goal asks the atom to be false and it holds) and
+  ``p@done-not`` (asked false and false); :class:`RoomGraphs` writes those facts and
+  :class:`RoomPolicy` is a :class:`~hybrid.general.policy.GeneralPolicy` that reads them;
+* **training on goals, not files** (:func:`train_room_agent`): a list of :class:`RoomGoal` (a task
+  with its goal set, e.g. by :func:`objective_goals` from a domain's ``objectives.toml``), labelled
+  by the general recipe (:func:`hybrid.general.train.labelled_states`: every state of a small space,
+  else random walks labelled by A*) and by :func:`plan_neighbourhood`: the states along A*'s optimal
+  plan from the room's initial state and their successors, each labelled by A* (its plan's states
+  too), so that the greedy choice at each step of the way is trained, with Q labels where every
+  successor got one. A room whose space is far too large for random walks to be labelled (VEIL-500:
+  40 objects) is trained on the neighbourhoods alone (``random_states=False``);
+* **an objective in another room** (:func:`goal_in_room`): the objective's goal atoms set on the
+  other room's task, refused when the room lacks one of their objects;
+* **the greedy check per goal** (:func:`check_goals`): the rollout from each room's initial state
+  (no search) against A*'s optimum, grouped by objective;
+* **the cached general agent of a domain** (:func:`general_agent`): trained once on all of the
+  domain's objectives and kept under the cache directory, keyed by the SHA-256 of the domain and
+  the objectives' problems, goals and training options.
+
+On floor 5 with the rest of :mod:`hybrid.general`: the policy check on sampled start states
+(:mod:`hybrid.validate`, a floor up) is called by the pipeline and the benchmark with
+:meth:`RoomPolicy.choose` as the policy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import random
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from hybrid.errors import UsageError, read_text
+from hybrid.general.graphs import ProblemGraphs, Vocabulary
+from hybrid.general.network import RelationalNetwork, initialise
+from hybrid.general.policy import GeneralPolicy
+from hybrid.general.train import GeneralOptions, LabelledState, _loss, labelled_states
+from hybrid.model.task import Task, set_bits
+from hybrid.objectives import Objective, goal_masks, load_objectives, task_for_objective, with_goal
+from hybrid.planning.planner import Limits, Status, astar
+from hybrid.sim import simulator_of
+
+FORMAT = "hybrid-room-agent-1"
+NEGATIVE_MARKS = ("goal-not", "done-not")
+
+
+# -- negative goal literals as relations ----------------------------------------------------------
+@dataclass(frozen=True)
+class RoomVocabulary(Vocabulary):
+    """The general vocabulary and, per predicate ``p``, ``p@goal-not`` and ``p@done-not``."""
+
+    @classmethod
+    def of(cls, task: Task) -> RoomVocabulary:
+        base = Vocabulary.of(task)
+        negative = tuple(
+            (f"{name}@{mark}", len(parameter_types))
+            for name, parameter_types in task.predicates
+            for mark in NEGATIVE_MARKS
+        )
+        return cls(base.domain, base.relations + negative, base.schemas)
+
+    def check(self, task: Task, where: str) -> None:
+        other = RoomVocabulary.of(task)
+        if other.relations != self.relations or other.schemas != self.schemas:
+            raise UsageError(
+                f"{where}: problem {task.problem_name} is not of the domain the room agent was trained on "
+                f"({task.domain_name} against {self.domain}: predicates, types or action schemas differ)",
+                hint="use a room agent on rooms of its own domain",
+            )
+
+
+class RoomGraphs(ProblemGraphs):
+    """A task's tables with its negative goal literals: each is a ``p@goal-not`` fact while the
+    atom holds and a ``p@done-not`` fact once it does not."""
+
+    def __init__(self, task: Task, vocabulary: Vocabulary):
+        super().__init__(task, vocabulary)
+        relation = vocabulary.relation_index
+        forbidden = 0
+        for _, must_not in task.goal:
+            forbidden |= must_not
+        self.avoid_atoms = np.array(set_bits(forbidden), dtype=np.int64)
+        predicates = [task.atoms[a].predicate for a in self.avoid_atoms]
+        self.avoid_pending = np.array([relation[f"{p}@goal-not"] for p in predicates], dtype=np.int64)
+        self.avoid_done = np.array([relation[f"{p}@done-not"] for p in predicates], dtype=np.int64)
+
+    def facts(self, state: int) -> tuple[np.ndarray, np.ndarray]:
+        relations, args = super().facts(state)
+        if not len(self.avoid_atoms):
+            return relations, args
+        holds = np.array([state >> int(a) & 1 for a in self.avoid_atoms], dtype=bool)
+        extra = np.where(holds, self.avoid_pending, self.avoid_done)
+        return np.concatenate([relations, extra]), np.concatenate([args, self.atom_args[self.avoid_atoms]])
+
+
+class RoomPolicy(GeneralPolicy):
+    """A general policy on :class:`RoomGraphs` (saved and loaded as a general policy's run folder,
+    its config marked ``"room_agent"``)."""
+
+    def graphs(self, task: Task, where: str = "the room agent") -> ProblemGraphs:
+        found = self._graphs.get(id(task))
+        if found is None or found.task is not task:
+            self.vocabulary.check(task, where)
+            found = self._graphs[id(task)] = RoomGraphs(task, self.vocabulary)
+        return found
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> RoomPolicy:
+        policy = super().load(run_dir)
+        if policy.config.get("room_agent") != FORMAT:
+            raise UsageError(
+                f"{run_dir} holds a general policy, not a room agent ({FORMAT})",
+                hint="give a folder written by train_room_agent (hybrid run --general, bench.bench_rooms)",
+            )
+        plain = policy.vocabulary
+        policy.vocabulary = RoomVocabulary(plain.domain, plain.relations, plain.schemas)
+        policy.network.vocabulary = policy.vocabulary
+        return policy  # type: ignore[return-value]
+
+
+# -- goals -----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RoomGoal:
+    """One objective in one room: the room's task with the objective's goal."""
+
+    name: str  # unique among a training set, e.g. "boil-water" or "kitchen3 Boiling Water #2"
+    objective: str
+    room: str
+    task: Task
+
+
+def objective_goals(domain: str = "kitchen") -> list[RoomGoal]:
+    """Every objective of a domain's objectives.toml, in its own problem."""
+    from hybrid.domains import find_domain
+
+    objectives = load_objectives(find_domain(domain))
+    if not objectives:
+        raise UsageError(f"domain {domain!r} has no objectives", hint="add an objectives.toml to its folder")
+    return [RoomGoal(o.name, o.name, o.problem, task_for_objective(o)) for o in objectives.values()]
+
+
+def goal_atoms(task: Task) -> list[str]:
+    """The task's goal as atoms, ``(not ...)`` for a negative literal (the first alternative)."""
+    holds, forbidden = task.goal[0]
+    return [*task.describe(holds), *(f"(not {atom})" for atom in task.describe(forbidden))]
+
+
+def goal_in_room(objective_task: Task, room: Task, label: str = "objective") -> Task:
+    """The room's task with the goal of ``objective_task`` (the same atoms by name)."""
+    return with_goal(room, *goal_masks(room, goal_atoms(objective_task), label))
+
+
+# -- labels ----------------------------------------------------------------------------------------
+def plan_neighbourhood(
+    task: Task,
+    problem: int,
+    rng: random.Random,
+    successors: int | None = None,
+    limit_s: float = 2.0,
+) -> list[LabelledState]:
+    """The states along A*'s optimal plan from the initial state and their successors (all, or
+    ``successors`` drawn per plan state), each labelled with its optimal cost to the goal by A*
+    within ``limit_s`` (a successor A* cannot settle in time is left out; one it proves a dead end
+    gets one more than the largest cost seen); the states on every plan A* returns are labelled too.
+    A plan state all of whose successors are labelled gets their Q labels (cost + V*)."""
+    sim = simulator_of(task)
+    costs = task.operator_costs
+    value: dict[int, float] = {}
+    dead: set[int] = set()
+
+    def solve(state: int) -> list[int] | None:
+        """Label ``state`` and the states of A*'s plan from it; the plan's states (None: not settled)."""
+        if task.goal_reached(state):
+            value.setdefault(state, 0.0)
+            return [state]
+        result = astar(task, Limits(nodes=None, seconds=limit_s), start=state)
+        if result.status is Status.UNSOLVABLE:
+            dead.add(state)
+            return []
+        if result.status is not Status.SOLVED or not result.optimal:
+            return None
+        remaining, current, states = float(result.cost), state, [state]
+        for op in result.plan:
+            value.setdefault(current, remaining)
+            remaining -= float(costs[op])
+            current = sim.successor(current, op)
+            states.append(current)
+        value.setdefault(current, 0.0)
+        return states
+
+    path = solve(task.initial_state)
+    if not path:
+        return []
+    edges: dict[int, list[tuple[int, int]]] = {}
+    for state in path[:-1]:
+        ops = list(sim.applicable(state))
+        chosen = ops if successors is None or successors >= len(ops) else rng.sample(ops, successors)
+        edges[state] = [(op, sim.successor(state, op)) for op in chosen]
+        for _, child in edges[state]:
+            if child not in value and child not in dead:
+                solve(child)
+    dead_end = max(value.values(), default=0.0) + 1.0
+    out = []
+    for state, label in value.items():
+        around = edges.get(state)
+        complete = around is not None and len(around) == len(sim.applicable(state))
+        q = None
+        if complete and all(child in value or child in dead for _, child in around):
+            q = [float(costs[op]) + value.get(child, dead_end) for op, child in around]
+        out.append(LabelledState(problem, state, label, [op for op, _ in around] if q else [], q))
+    out += [LabelledState(problem, state, dead_end, [], None) for state in dead]
+    return out
+
+
+# -- training --------------------------------------------------------------------------------------
+def train_room_agent(
+    goals: list[RoomGoal],
+    *,
+    seed: int = 0,
+    budget_s: float | None = None,
+    out: Path | None = None,
+    progress: bool = False,
+    random_states: bool = True,
+    successors: int | None = None,
+    **options,
+) -> RoomPolicy:
+    """One relational agent for every goal of ``goals`` (see the module docstring). ``options``:
+    the fields of :class:`~hybrid.general.train.GeneralOptions`; ``random_states``: also the general
+    recipe's labels (every state, or random walks); ``successors``: how many successors of each
+    plan state are labelled (None: all); ``budget_s``: a cap on this call's CPU seconds."""
+    settings = GeneralOptions.from_options(options)
+    if not goals:
+        raise UsageError("no goals to train a room agent on")
+    if budget_s is not None and budget_s <= 0:
+        raise UsageError(f"the budget must be positive, got {budget_s} s")
+    torch.set_num_threads(1)
+    began_cpu, began_wall = time.process_time(), time.perf_counter()
+    tasks = [goal.task for goal in goals]
+    vocabulary = RoomVocabulary.of(tasks[0])
+    for goal in goals:
+        vocabulary.check(goal.task, goal.name)
+    rng = random.Random(seed)
+    generator = torch.Generator().manual_seed(seed)
+    draws = np.random.default_rng(seed)
+    samples = labelled_states(tasks, settings, rng, progress) if random_states else []
+    for i, task in enumerate(tqdm(tasks, desc="plan neighbourhoods", unit="goal", disable=not progress)):
+        samples += plan_neighbourhood(task, i, rng, successors, settings.sample_limit_s)
+    if not samples:
+        raise UsageError("no labelled training states: A* settled none within its limit",
+                         hint="raise sample_limit_s")  # fmt: skip
+    graphs = [RoomGraphs(task, vocabulary) for task in tasks]
+    labelling_s = time.process_time() - began_cpu
+    network = RelationalNetwork(vocabulary, width=settings.width, layers=settings.layers)
+    initialise(network, generator)
+    optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
+    losses: list[float] = []
+    stopped = "steps"
+    network.train()
+    for _ in tqdm(range(settings.steps), desc="training", unit="step", disable=not progress):
+        if budget_s is not None and time.process_time() - began_cpu > budget_s:
+            stopped = "budget"
+            break
+        chosen = [samples[i] for i in draws.choice(len(samples), size=min(settings.batch_size, len(samples)),
+                                                   replace=False)]  # fmt: skip
+        loss = _loss(network, graphs, chosen, settings.q_weight)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    report = {
+        "room_agent": FORMAT,
+        "seed": seed,
+        "options": asdict(settings),
+        "budget_s": budget_s,
+        "training": {
+            "goals": [{"name": g.name, "objective": g.objective, "room": g.room} for g in goals],
+            "labelled_states": len(samples),
+            "random_states": random_states,
+            "successors": successors,
+            "steps": len(losses),
+            "stopped": stopped,
+            "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
+            "labelling_cpu_s": round(labelling_s, 3),
+            "cpu_s": round(time.process_time() - began_cpu, 3),
+            "wall_s": round(time.perf_counter() - began_wall, 3),
+        },
+    }
+    domain_text = read_text(tasks[0].source["domain"], "domain") if tasks[0].source.get("domain") else ""
+    policy = RoomPolicy(network, domain_text, report, choice=settings.choice)
+    if out is not None:
+        policy.save(out)
+    return policy
+
+
+# -- the greedy check ------------------------------------------------------------------------------
+def check_goals(policy: GeneralPolicy, goals: list[RoomGoal], optimal_limit_s: float = 10.0) -> dict:
+    """The greedy rollout from each goal's initial state (no search) beside A*'s optimal cost, and
+    per objective the share of its goals solved and solved optimally."""
+    rows = []
+    for goal in goals:
+        began = time.process_time()
+        rollout = policy.rollout(goal.task)
+        policy_s = time.process_time() - began
+        result = astar(goal.task, Limits(nodes=None, seconds=optimal_limit_s))
+        optimum = result.cost if result.status is Status.SOLVED and result.optimal else None
+        length = goal.task.plan_cost(rollout.plan) if rollout.solved else None
+        rows.append(
+            {
+                "goal": goal.name,
+                "objective": goal.objective,
+                "room": goal.room,
+                "solved": rollout.solved,
+                "length": length,
+                "optimal_length": optimum,
+                "optimal": rollout.solved and optimum is not None and length == optimum,
+                "stopped": rollout.stopped,
+                "policy_cpu_s": round(policy_s, 3),
+            }
+        )
+    objectives: dict[str, dict] = {}
+    for row in rows:
+        entry = objectives.setdefault(row["objective"], {"goals": 0, "solved": 0, "optimal": 0})
+        entry["goals"] += 1
+        entry["solved"] += row["solved"]
+        entry["optimal"] += row["optimal"]
+    for entry in objectives.values():
+        entry["solved_share"] = entry["solved"] / entry["goals"]
+        entry["optimal_share"] = entry["optimal"] / entry["goals"]
+    return {
+        "goals": rows,
+        "objectives": objectives,
+        "coverage": sum(r["solved"] for r in rows) / len(rows) if rows else 0.0,
+    }
+
+
+# -- the cached general agent of a domain ----------------------------------------------------------
+GENERAL_AGENT_OPTIONS: dict = {"steps": 3000, "layers": 6}
+"""The training of a domain's general agent (hybrid run --general): GeneralOptions fields."""
+
+
+def agent_key(domain: str, objectives: list[Objective], options: dict, seed: int) -> str:
+    """SHA-256 of what a domain's general agent depends on: the domain text, each objective's
+    problem text and goal, the training options and seed, and this format."""
+    from hybrid.domains import resolve
+
+    digest = hashlib.sha256()
+    parts = [FORMAT, json.dumps(options, sort_keys=True), str(seed)]
+    for objective in objectives:
+        domain_path, problem_path = resolve(objective.domain, objective.problem)
+        parts += [
+            Path(domain_path).read_text(encoding="utf-8"),
+            Path(problem_path).read_text(encoding="utf-8"),
+        ]
+        parts.append(json.dumps([objective.name, objective.goal]))
+        if objective.reference_plan is not None:
+            parts.append(Path(objective.reference_plan).read_text(encoding="utf-8"))
+    for part in parts:
+        data = part.encode("utf-8")
+        digest.update(len(data).to_bytes(8, "big"))
+        digest.update(data)
+    return digest.hexdigest()
+
+
+def general_agent(
+    domain: str = "kitchen",
+    *,
+    seed: int = 0,
+    options: dict | None = None,
+    progress: bool = False,
+    notify: Callable[[str], None] = lambda _: None,
+) -> tuple[RoomPolicy, dict]:
+    """The domain's general agent and a summary (cached or not, its folder, its training): loaded
+    from the cache, or trained now on every objective of the domain and saved there."""
+    from hybrid.domains import find_domain
+    from hybrid.model.cache import cache_dir
+
+    options = dict(GENERAL_AGENT_OPTIONS if options is None else options)
+    objectives = list(load_objectives(find_domain(domain)).values())
+    folder = cache_dir()
+    run_dir = (
+        folder / "general" / agent_key(domain, objectives, options, seed) if folder is not None else None
+    )
+    if run_dir is not None and (run_dir / "done").is_file():
+        policy = RoomPolicy.load(run_dir)
+        return policy, {"cached": True, "run_dir": str(run_dir), **policy.config.get("training", {})}
+    if run_dir is not None and run_dir.exists():
+        shutil.rmtree(run_dir)  # a training cut short: this cache entry is ours to redo
+    notify(f"training the general agent of {domain} on its {len(objectives)} objectives (once)")
+    policy = train_room_agent(objective_goals(domain), seed=seed, out=run_dir, progress=progress, **options)
+    if run_dir is not None:
+        (run_dir / "done").write_text("\n", encoding="utf-8")
+    return policy, {
+        "cached": False,
+        "run_dir": str(run_dir) if run_dir else None,
+        **policy.config["training"],
+    }

@@ -1,0 +1,170 @@
+"""Goal-conditioned room agents (hybrid.general.rooms, hybrid.veil500.room_goals, hybrid run --general).
+
+The fast tests check the pieces on the kitchen (negative goal literals as relations, an objective
+in another room, the plan neighbourhood's labels against A*, same seed same weights, a saved agent
+loaded back, the pipeline's fallback with a general agent); the slow one trains the kitchen's
+agent and asks it for every objective. VEIL-500 tests read ../shared/data/veil500 and skip when it
+is absent.
+"""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+import torch
+
+from hybrid.errors import PDDLSemanticError, UsageError
+from hybrid.general.rooms import (
+    RoomGoal,
+    RoomGraphs,
+    RoomPolicy,
+    RoomVocabulary,
+    check_goals,
+    goal_atoms,
+    goal_in_room,
+    objective_goals,
+    plan_neighbourhood,
+    train_room_agent,
+)
+from hybrid.model import load_task
+from hybrid.planning.planner import astar
+from hybrid.sim import simulator_of
+from tests.conftest import VEIL, project_paths
+
+TINY = {"steps": 3, "layers": 2, "width": 8, "batch_size": 4}
+
+
+@pytest.fixture(scope="module")
+def kitchen_goals() -> list[RoomGoal]:
+    return objective_goals("kitchen")
+
+
+def by_name(goals: list[RoomGoal], name: str) -> RoomGoal:
+    return next(g for g in goals if g.name == name)
+
+
+def test_objective_goals_are_the_domains_objectives(kitchen_goals):
+    names = [g.name for g in kitchen_goals]
+    assert {"boil-water", "make-ramen", "make-affogato", "clean-kitchen", "make-breakfast"} <= set(names)
+    boil = by_name(kitchen_goals, "boil-water")
+    assert "(not (state sink_knob tap_on))" in goal_atoms(boil.task)
+
+
+def test_negative_goal_literals_are_relations_of_their_own(kitchen_goals):
+    task = by_name(kitchen_goals, "boil-water").task
+    vocabulary = RoomVocabulary.of(task)
+    index = vocabulary.relation_index
+    graphs = RoomGraphs(task, vocabulary)
+    tap = task.atom_index[next(a for a in task.atoms if str(a) == "(state sink_knob tap_on)")]
+
+    def negative_facts(state: int) -> set[str]:
+        relations, _ = graphs.facts(state)
+        names = {vocabulary.relations[r][0] for r in relations}
+        return {n for n in names if n.endswith("-not")}
+
+    assert "state@goal-not" in index and "state@done-not" in index
+    assert negative_facts(task.initial_state) == {"state@done-not"}  # the tap is off at the start
+    assert negative_facts(task.initial_state | 1 << tap) == {"state@goal-not"}
+
+
+def test_an_objective_in_another_room(kitchen_goals):
+    boil = by_name(kitchen_goals, "boil-water").task
+    ramen_room = load_task(*project_paths("kitchen", "make-ramen"))
+    with pytest.raises(PDDLSemanticError, match="kettle is not an object of kitchen/make-ramen"):
+        goal_in_room(boil, ramen_room)
+    moved = goal_in_room(boil, load_task(*project_paths("kitchen", "boil-water-paper")))
+    assert goal_atoms(moved) == goal_atoms(boil)
+    assert moved.problem_name == "boil-water-paper"
+
+
+def test_plan_neighbourhood_labels_are_optimal_costs(kitchen_goals):
+    task = by_name(kitchen_goals, "clean-kitchen").task
+    labels = plan_neighbourhood(task, 0, random.Random(0), successors=None, limit_s=10)
+    sim = simulator_of(task)
+    values = {s.state: s.value for s in labels}
+    assert values[task.initial_state] == astar(task).cost
+    for labelled in random.Random(1).sample(labels, 8):
+        assert labelled.value == astar(task, start=labelled.state).cost
+    with_q = [s for s in labels if s.q_labels]
+    assert with_q, "the plan's states get Q labels"
+    for labelled in with_q:
+        assert min(labelled.q_labels) == labelled.value
+        assert sorted(labelled.operators) == sorted(sim.applicable(labelled.state))
+
+
+def test_same_seed_same_weights_and_a_saved_agent_loads_back(kitchen_goals, tmp_path):
+    goals = [by_name(kitchen_goals, "boil-water"), by_name(kitchen_goals, "clean-kitchen")]
+    options = {**TINY, "random_states": False, "successors": 1}
+    first = train_room_agent(goals, seed=3, out=tmp_path / "a", **options)
+    second = train_room_agent(goals, seed=3, **options)
+    for (name, a), (_, b) in zip(
+        first.network.state_dict().items(), second.network.state_dict().items(), strict=True
+    ):
+        assert torch.equal(a, b), name
+    loaded = RoomPolicy.load(tmp_path / "a")
+    task = goals[0].task
+    assert loaded.values(task, [task.initial_state]) == pytest.approx(
+        first.values(task, [task.initial_state])
+    )
+    assert isinstance(loaded.graphs(task), RoomGraphs)
+    report = check_goals(loaded, goals, optimal_limit_s=5)
+    assert [row["goal"] for row in report["goals"]] == ["boil-water", "clean-kitchen"]
+    assert all(row["optimal_length"] for row in report["goals"])
+
+
+def test_a_plain_general_policy_folder_is_not_a_room_agent(kitchen_goals, tmp_path):
+    from hybrid.general.policy import GeneralPolicy
+
+    agent = train_room_agent([kitchen_goals[0]], random_states=False, successors=1, **TINY)
+    GeneralPolicy(agent.network, agent.domain_text, {}).save(tmp_path / "plain")
+    with pytest.raises(UsageError, match="not a room agent"):
+        RoomPolicy.load(tmp_path / "plain")
+
+
+def test_the_pipeline_keeps_the_planners_fallback_for_a_general_agent(kitchen_goals, tmp_path):
+    from hybrid.pipeline import run_pipeline
+
+    boil = [by_name(kitchen_goals, "boil-water")]
+    train_room_agent(boil, random_states=False, successors=1, out=tmp_path / "agent", **TINY)
+    result = run_pipeline("fill the kettle and boil the water", general=tmp_path / "agent")
+    assert result.objective == "boil-water"
+    assert result.agent["kind"] == "general" and result.agent["cached"]
+    if result.source == "planner":  # three steps of training rarely reach the goal
+        assert "general agent" in result.fallback
+        assert len(result.plan) == result.optimal_length
+    else:
+        assert result.verdict["reaches_goal"]
+    moved = run_pipeline(
+        "fill the kettle and boil the water", general=tmp_path / "agent", room="boil-water-paper"
+    )
+    assert moved.problem == "boil-water-paper" and moved.plan
+
+
+@pytest.mark.slow
+def test_one_kitchen_agent_solves_every_objective(kitchen_goals):
+    """Trained once on every objective (a few minutes of CPU), the greedy policy reaches each
+    objective's goal from its initial state."""
+    agent = train_room_agent(kitchen_goals, seed=0, steps=1500, layers=6)
+    report = check_goals(agent, kitchen_goals)
+    assert report["coverage"] == 1.0, report["goals"]
+
+
+needs_veil = pytest.mark.skipif(
+    not (VEIL / "data.xml").is_file(), reason=f"VEIL-500 not found at {VEIL} (../shared/data/veil500)"
+)
+
+
+@needs_veil
+@pytest.mark.slow
+def test_veil500_room_goals_follow_the_corpus_split(tmp_path):
+    from hybrid.veil500.importer import import_corpus
+    from hybrid.veil500.room_goals import environment_of, room_goals
+
+    import_corpus(VEIL, tmp_path / "import")
+    train, test = room_goals(tmp_path / "import", "train"), room_goals(tmp_path / "import", "test")
+    assert train and test
+    assert {environment_of(g.room) for g in train} <= set(range(1, 9))
+    assert {environment_of(g.room) for g in test} == {9, 10}
+    assert len({g.name for g in train + test}) == len(train) + len(test)
+    assert len(train) + len(test) == len(room_goals(tmp_path / "import", "all"))
