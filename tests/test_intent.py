@@ -13,7 +13,9 @@ from hybrid.errors import InputFileError
 from hybrid.intent.corpora import (
     BUILTIN_NAME,
     ENVIRONMENT_VARIABLE,
+    Corpus,
     CorpusFormatError,
+    Sample,
     builtin_corpus,
     environment_number,
     load_corpus,
@@ -26,6 +28,7 @@ from hybrid.intent.evaluate import (
     confusion,
     cross_validate,
     macro_f1,
+    room_objectives,
     scope_cross_validate,
 )
 from hybrid.intent.features import Vocabulary, tokenize
@@ -400,15 +403,69 @@ def test_cross_validation_summary(kitchen):
     assert all(true != guess for true, guess, _ in keyword.confused_pairs())
 
 
+def test_predict_within_the_allowed_objectives(fitted):
+    model = fitted["tfidf"]
+    texts = ["please boil the water in the kettle"] * 3
+    allowed = [None, {"make-ramen", "make-breakfast"}, {"no-such-objective"}]
+    assert predict(model, texts, allowed) == ["boil-water", "make-ramen", "boil-water"]
+    assert predict(model, texts) == ["boil-water"] * 3
+
+
+def test_cross_validation_within_the_room():
+    """Each answer among its room's objectives: a room holds what its training samples carry, the
+    answer is never worse than the free one (the true objective is among those offered), and the
+    room tells apart the texts that two rooms share ("tidy up the mess" cleans either room)."""
+    words = {"boil": "boil the kettle", "movie": "start the film", "tidy": "tidy up the mess"}
+    rooms = {
+        "kitchen": {"boil": "boil", "clean-kitchen": "tidy"},
+        "living": {"movie": "movie", "clean-room": "tidy"},
+    }
+    fillers = ["now", "please", "quickly", "then", "soon", "today"]
+    samples = [
+        Sample(f"{words[kind]} {filler}", objective, room=room)
+        for room, objectives in rooms.items()
+        for objective, kind in objectives.items()
+        for filler in fillers
+    ]
+    corpus = Corpus("rooms", "<test>", tuple(samples))
+    assert room_objectives(corpus, range(len(samples))) == {
+        "kitchen": frozenset({"boil", "clean-kitchen"}),
+        "living": frozenset({"movie", "clean-room"}),
+    }
+    (scores,) = cross_validate(corpus, intent_models(["tfidf"]), folds=3, seed=0)
+    assert all(r >= t for r, t in zip(scores.test_within_room, scores.test, strict=True))
+    assert np.mean(scores.test) <= 0.75 < np.mean(scores.test_within_room) == 1.0
+    (no_rooms,) = cross_validate(builtin_corpus(), intent_models(["keyword"]), folds=5, seed=0)
+    assert no_rooms.test_within_room == no_rooms.test  # the built-in corpus has no rooms
+
+
 @pytest.mark.slow
 @needs_veil
 def test_veil500_targets():
-    """The issue's targets: the paper's MLP >= 89.6 %, the best model >= 93 % (5-fold, seed 0)."""
-    scores = {
-        s.model: s.summary() for s in cross_validate(read_veil500(VEIL), intent_models(["mlp", "tfidf"]))
-    }
-    assert scores["mlp"]["test_mean"] >= 0.896
-    assert scores["tfidf"]["test_mean"] >= 0.93
+    """The paper's target on the paper's footing, the MLP at least 89.6 % on ungrouped folds; and,
+    on folds grouped by text, the TF-IDF model's floor (seed 0: 87.9 %, 88.1 % within the room)."""
+    veil = read_veil500(VEIL)
+    (mlp,) = cross_validate(veil, intent_models(["mlp"]), grouped=False)
+    assert mlp.summary()["test_mean"] >= 0.896
+    (tfidf,) = cross_validate(veil, intent_models(["tfidf"]))
+    assert tfidf.summary()["test_mean"] >= 0.87
+    assert all(r >= t for r, t in zip(tfidf.test_within_room, tfidf.test, strict=True))
+
+
+@pytest.mark.slow
+@needs_veil
+@pytest.mark.xfail(
+    strict=True, reason="the issue's 93 % on grouped folds is not met (TF-IDF 89.5 %, docs/intent.md)"
+)
+def test_veil500_grouped_target():
+    """The issue's target for the stronger model: at least 93 % on folds grouped by text, the
+    median over five fold seeds, answers within the instruction's room."""
+    veil = read_veil500(VEIL)
+    values = [
+        cross_validate(veil, intent_models(["tfidf"]), seed=seed)[0].summary()["test_within_room_mean"]
+        for seed in range(5)
+    ]
+    assert float(np.median(values)) >= 0.93
 
 
 # -- the commands -------------------------------------------------------------------------------

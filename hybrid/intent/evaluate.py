@@ -5,7 +5,9 @@
 training and a test fold; the headline) or not (:func:`stratified_folds`, as the paper did): per
 model, the train, validation (the networks' 5 % early-stopping split; none for the others) and test
 accuracy of each fold, their mean and standard deviation, macro-F1 and a confusion matrix summed
-over the test folds. :func:`environment_split` does the same once on VEIL-500's own split (train
+over the test folds; and the test accuracy **within the room**, each answer chosen among the
+objectives of the room the instruction was given in (VEIL-500's kitchen or living room, as the
+pipeline chooses among its domain's objectives; the same figure for a corpus without rooms). :func:`environment_split` does the same once on VEIL-500's own split (train
 on environments 1-8, test on 9 and 10). Accuracies are fractions in [0, 1].
 """
 
@@ -61,6 +63,9 @@ class ModelScores:
     train: list[float] = field(default_factory=list)
     validation: list[float] = field(default_factory=list)
     test: list[float] = field(default_factory=list)
+    test_within_room: list[float] = field(default_factory=list)
+    """Test accuracy with each answer chosen among the objectives of the instruction's room (those
+    the training folds hold there; :func:`room_objectives`); equal to ``test`` without rooms."""
     macro_f1: list[float] = field(default_factory=list)
     confusion: np.ndarray | None = None
     seconds: float = 0.0
@@ -73,7 +78,7 @@ class ModelScores:
             return float(np.mean(finite)), float(np.std(finite))
 
         out: dict = {"model": self.model}
-        for name in ("train", "validation", "test", "macro_f1"):
+        for name in ("train", "validation", "test", "test_within_room", "macro_f1"):
             mean, std = mean_std(getattr(self, name))
             out[f"{name}_mean"], out[f"{name}_std"] = mean, std
         out["test_folds"] = self.test
@@ -94,6 +99,17 @@ class ModelScores:
         return sorted(cells, key=lambda cell: -cell[2])[:top]
 
 
+def room_objectives(corpus: Corpus, indices: Sequence[int]) -> dict[str, frozenset[str]]:
+    """The objectives that the samples ``indices`` carry in each room (VEIL-500: the kitchen's five
+    and the living room's five). Samples without a room add nothing."""
+    rooms: dict[str, set[str]] = {}
+    for i in indices:
+        sample = corpus.samples[i]
+        if sample.room is not None:
+            rooms.setdefault(sample.room, set()).add(sample.objective)
+    return {room: frozenset(objectives) for room, objectives in rooms.items()}
+
+
 def _score(
     name: str,
     factory: Callable[[], IntentModel],
@@ -110,9 +126,16 @@ def _score(
         train_truth = [objectives[i] for i in train]
         test_truth = [objectives[i] for i in test]
         test_guess = predict(model, [texts[i] for i in test])
+        in_room = room_objectives(corpus, train)  # the room's objectives as the training folds know them
+        room_guess = predict(
+            model,
+            [texts[i] for i in test],
+            [in_room.get(corpus.samples[i].room or "") for i in test],
+        )
         scores.train.append(accuracy(train_truth, predict(model, [texts[i] for i in train])))
         scores.validation.append(getattr(model, "history", {}).get("validation_accuracy", math.nan))
         scores.test.append(accuracy(test_truth, test_guess))
+        scores.test_within_room.append(accuracy(test_truth, room_guess))
         scores.macro_f1.append(macro_f1(test_truth, test_guess, corpus.labels))
         scores.confusion += confusion(test_truth, test_guess, corpus.labels)
     scores.seconds = time.perf_counter() - start

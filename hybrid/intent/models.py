@@ -21,7 +21,7 @@ import contextlib
 import json
 import math
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Collection, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -45,9 +45,22 @@ class IntentModel(Protocol):
     def predict_proba(self, texts: Sequence[str]) -> np.ndarray: ...
 
 
-def predict(model: IntentModel, texts: Sequence[str]) -> list[str]:
-    """The most probable objective of each text (the first in label order on a tie)."""
-    return [model.labels[i] for i in np.argmax(model.predict_proba(texts), axis=1)]
+def predict(
+    model: IntentModel, texts: Sequence[str], allowed: Sequence[Collection[str] | None] | None = None
+) -> list[str]:
+    """The most probable objective of each text (the first in label order on a tie).
+
+    ``allowed``, one entry per text, restricts each text's answer to the objectives its context
+    offers (VEIL-500: those of the room the instruction was given in; the pipeline: those of the
+    domain); None, or a None entry, leaves every objective open."""
+    probabilities = model.predict_proba(texts)
+    if allowed is not None:
+        mask = np.array(
+            [[entry is None or label in entry for label in model.labels] for entry in allowed], dtype=bool
+        )
+        mask[~mask.any(axis=1)] = True  # a context that offers none of the model's objectives: all open
+        probabilities = np.where(mask, probabilities, -np.inf)
+    return [model.labels[i] for i in np.argmax(probabilities, axis=1)]
 
 
 @contextlib.contextmanager
