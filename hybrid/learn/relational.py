@@ -196,8 +196,9 @@ class OperatorChooser(ActionChooser):
 
     def slice_of(self, group: int, schema: int) -> slice:
         raise UsageError(
-            "the relational network gives a Q value per ground operator, not per action group",
-            hint="read an operator's Q with operator_value(q, action)",
+            "the relational network has one Q value per ground operator, not one per action group, "
+            "which is what is read here",
+            hint="hybrid check RUNDIR judges its policy (hybrid act and the view read Q values by group)",
         )
 
     def operator_value(self, q: np.ndarray, action: np.ndarray) -> float:
