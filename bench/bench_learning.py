@@ -30,6 +30,7 @@ agent-iterations per second.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import multiprocessing
 import platform
@@ -168,7 +169,26 @@ def demonstrated_states(task, config) -> set[int]:
 
 
 def job_key(job: dict) -> str:
-    return f"{job['group']}|{job['task']}|{job['seed']}|{job['cap']}"
+    key = f"{job['group']}|{job['task']}|{job['seed']}|{job['cap']}"
+    if "preset" in job["options"]:  # a preset's options change over time: the key names the version
+        key += f"|{preset_tag(job['options']['preset'])}"
+    return key
+
+
+def preset_tag(name: str) -> str:
+    """A short digest of a preset's options (hybrid.learn.config.PRESETS), so that the runs of an
+    earlier version of the preset are kept in the results but neither skipped as done nor summarised
+    as the current one's."""
+    from hybrid.learn.config import PRESETS
+
+    return hashlib.sha1(json.dumps(PRESETS[name], sort_keys=True).encode()).hexdigest()[:8]
+
+
+def is_current(row: dict) -> bool:
+    """Whether a result row is one the current job list would write (a preset's runs: its current
+    version's; rows of groups no longer listed count as they are)."""
+    options = GROUPS[row["group"]][2] if row["group"] in GROUPS else {}
+    return "preset" not in options or row["key"].endswith(f"|{preset_tag(options['preset'])}")
 
 
 def batchable(job: dict) -> bool:
@@ -217,6 +237,10 @@ def _record(job: dict, result, task, config, seconds: float, iterations_per_s: f
 
 
 def _stamp(record: dict, job: dict, seconds: float) -> dict:
+    if "preset" in job["options"]:
+        from hybrid.learn.config import PRESETS
+
+        record["preset_options"] = PRESETS[job["options"]["preset"]]
     record.update(
         key=job_key(job),
         group=job["group"],
@@ -299,7 +323,7 @@ def summarise() -> dict:
         else []
     )
     summary: dict[str, dict] = {}
-    for row in rows:
+    for row in filter(is_current, rows):
         summary.setdefault(f"{row['group']}|{row['task']}|{row['cap']}", []).append(row)
     out = {}
     for key, runs in sorted(summary.items()):
@@ -357,12 +381,16 @@ def docs_table(data: dict) -> str:
     caps = ", ".join(f"{c:,}" for c in cap_values) or "?"
     cap_flag = str(cap_values[0]) if len(cap_values) == 1 else "N"
     lines = [
-        f"Command: `.venv/bin/python -m bench.bench_learning --cap {cap_flag}` (figures of {data['date']}). "
-        "Each row: runs over seeds 0..n-1, each stopped at its first optimal test episode or at the cap of "
-        f"{caps} iterations; success: some greedy test episode reached the goal; optimal: one did in the "
-        "planner's optimal length (the paper's success); iterations as "
-        "median [interquartile range]; the policy check's share of reachable states solved optimally "
-        "by the greedy policy (median [IQR] over runs).",
+        f"Command: `.venv/bin/python -m bench.bench_learning --cap {cap_flag}` (figures of {data['date']}; "
+        "the hybrid-preset and paper-dropped-in rows with `--defaults`, whose table is in docs/learning.md). "
+        "Each row: runs over seeds 0..n-1, each stopped by its own stop rule (the paper's: its first optimal "
+        "test episode; hybrid-preset and pbr-mean-demos-everywhere: the optimal-policy rule) or at the cap "
+        f"of {caps} iterations. The groups named default are the paper's configuration (`--preset paper`), "
+        "which was `hybrid train`'s default before the hybrid preset; hybrid-preset is the default now. "
+        "Success: some greedy test episode reached the goal; optimal: one did in the planner's optimal "
+        "length (the paper's success); iterations as median [interquartile range]; the policy check's share "
+        "of the start states (every reachable one, or a seeded sample of 1,000 beyond 20,000) solved "
+        "optimally by the greedy policy (median [IQR] over runs).",
         "",
         "| agent | task | runs | success | optimal | first success | first optimal | policy: optimal share |",
         "|---|---|---|---|---|---|---|---|",
