@@ -184,3 +184,28 @@ def test_the_same_weights_run_through_the_general_policy_on_more_objects(trained
             q = network(torch.from_numpy(state_to_vector(state, len(other.atoms))).float()[None])[0].numpy()
         assert other_env.groups.decode(chooser.greedy(q, chooser.allowed(mask))) == operator
         state = sim.successor(state, operator)
+
+
+def test_a_paused_run_resumes_to_the_numbers_of_an_uninterrupted_one(tmp_path):
+    """The engine pickles the relational network with the rest of the run (its checkpoint) and goes
+    on from it exactly."""
+    task = _task("blocksworld", "tower-3")
+    config = TrainConfig(
+        **RELATIONAL,
+        iterations=60,
+        stop="none",
+        memory="per",
+        source="target",
+        target_update=10,
+        max_episode_steps=15,
+        test_every=1,
+    )
+    full = train(task, config, out=tmp_path / "full")
+    paused = train(task, config, out=tmp_path / "part", pause_at=25)
+    assert paused.stopped == "paused" and 25 <= paused.iterations < 60
+    resumed = train(task, config, out=tmp_path / "part", resume=True)
+    assert resumed.iterations == full.iterations == 60
+    metrics = [(tmp_path / name / "metrics.jsonl").read_text() for name in ("full", "part")]
+    assert metrics[0] == metrics[1] and metrics[0].count("\n") > 3
+    for a, b in zip(full.agent.network.parameters(), resumed.agent.network.parameters(), strict=True):
+        assert torch.equal(a, b)
