@@ -487,6 +487,16 @@ def table(data: dict) -> str:
             for system, outcome in row["results"].items():
                 if "error" in outcome:
                     notes.append(f"{system} raised on {name} {row['problem']}: {outcome['error'][:100]}")
+        stopped = [
+            row["results"]["hybrid-gbfs"]["cpu_s"]
+            for row in result.get("problems", [])
+            if row["results"].get("hybrid-gbfs", {}).get("stopped") == "limit"
+        ]
+        if stopped:
+            notes.append(
+                f"hybrid-gbfs reached its wall-clock limit on {len(stopped)} {name} problem"
+                f"{'s' if len(stopped) > 1 else ''} after at most {max(stopped):.2g} s of CPU"
+            )
     if notes:
         lines += ["", "Notes: " + "; ".join(notes) + "."]
     unavailable = {k: v for k, v in data.get("unavailable", {}).items() if v}
