@@ -209,3 +209,21 @@ def test_a_paused_run_resumes_to_the_numbers_of_an_uninterrupted_one(tmp_path):
     assert metrics[0] == metrics[1] and metrics[0].count("\n") > 3
     for a, b in zip(full.agent.network.parameters(), resumed.agent.network.parameters(), strict=True):
         assert torch.equal(a, b)
+
+
+@pytest.mark.slow
+def test_a_dqn_trained_relational_agent_solves_unseen_blocks_problems(tmp_path):
+    """Trained by the DQN on invert-4 alone (one goal, four blocks; the hybrid preset, seed 0: about
+    10 s of CPU), the greedy policy of the same weights solves generated problems of three and five
+    blocks with other goals (hybrid.general's check, no search)."""
+    from hybrid.general import evaluate
+    from hybrid.general.generators import domain_file, write_problems
+
+    result = train(_task("blocksworld", "invert-4"), TrainConfig.preset(**RELATIONAL))
+    assert result.stopped == "optimal-policy"
+    domain = domain_file("blocksworld")
+    policy = general_policy(result.agent.network, domain.read_text())
+    for size in (3, 5):
+        problems = write_problems("blocksworld", size, 5, 100, tmp_path / str(size))
+        checked = evaluate(policy, domain, problems, optimal_limit_s=10.0, satisficing_limit_s=0.0)
+        assert checked["coverage"] == 1.0, (size, checked["problems"])
