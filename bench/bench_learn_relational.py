@@ -119,6 +119,21 @@ def _save(data: dict, path: Path) -> None:
     path.write_text(json.dumps(data, indent=2) + "\n")
 
 
+def _seed_file(seed: int) -> Path:
+    return RESULTS / f"learn_relational-seed{seed}.json"
+
+
+def _merged() -> dict:
+    """The results file with the rows of the seeds run on their own (``--only-seed``) added."""
+    data = _load(OUT)
+    keys = {(r["kind"], r["task"], r["net"], r["seed"]) for r in data["rows"]}
+    for path in sorted(RESULTS.glob("learn_relational-seed*.json")):
+        for row in _load(path)["rows"]:
+            if (row["kind"], row["task"], row["net"], row["seed"]) not in keys:
+                data["rows"].append(row)
+    return data
+
+
 def _median(values: list[float]) -> float | None:
     return statistics.median(values) if values else None
 
@@ -188,17 +203,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--cap", type=int, default=5_000, help="the learning runs' iteration cap")
     parser.add_argument("--quick", action="store_true", help="1 seed, cap 500, short speed runs")
     parser.add_argument("--fresh", action="store_true", help="start over rather than resume")
-    parser.add_argument("--docs-only", action="store_true", help="write the table from the results file")
+    parser.add_argument("--docs-only", action="store_true", help="write the table from the results files")
+    parser.add_argument(
+        "--only-seed",
+        type=int,
+        help="run this seed alone, into its own results file (seeds side by side in processes of their own)",
+    )
     args = parser.parse_args(argv)
     if args.docs_only:
-        rendered = table(_load(OUT))
+        rendered = table(_merged())
         print(rendered)
         write_docs(rendered, SECTION, ROOT / "docs" / "learning.md")
         return
-    seeds = list(range(1 if args.quick else args.seeds))
+    seeds = [args.only_seed] if args.only_seed is not None else list(range(1 if args.quick else args.seeds))
     cap = 500 if args.quick else args.cap
     speed_iterations = {net: n // (5 if args.quick else 1) for net, n in SPEED_ITERATIONS.items()}
-    out = QUICK_OUT if args.quick else OUT
+    out = QUICK_OUT if args.quick else OUT if args.only_seed is None else _seed_file(args.only_seed)
     data = {"rows": []} if args.fresh else _load(out)
     command = "python -m bench.bench_learn_relational" + (" --quick" if args.quick else "")
     if data.get("command") != command or data.get("cap") != cap:
@@ -241,7 +261,7 @@ def main(argv: list[str] | None = None) -> None:
                             "result": transfer(agent, seed),
                         }
                     )
-    rendered = table(data)
+    rendered = table(data if args.quick else _merged())
     print(rendered)
     if not args.quick:
         write_docs(rendered, SECTION, ROOT / "docs" / "learning.md")
