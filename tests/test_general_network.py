@@ -101,3 +101,29 @@ def test_the_additive_readout_is_saved_and_loaded(tmp_path):
     )
     with pytest.raises(UsageError, match="unknown readout"):
         train_general(tmp_path / "domain.pddl", [tmp_path / "p.pddl"], steps=1, readout="mean")
+
+
+def test_the_edge_loss_is_seeded_and_changes_training(tmp_path):
+    """edge_weight > 0 draws each state's successor from the run's seeded generator: the same seed
+    gives the same weights, and the term changes them."""
+    from hybrid.general import train_general
+
+    (tmp_path / "domain.pddl").write_text(blocksworld_domain())
+    (tmp_path / "p.pddl").write_text(blocksworld_problem(3, seed=1))
+
+    def weights(edge_weight: float) -> dict:
+        policy = train_general(
+            tmp_path / "domain.pddl",
+            [tmp_path / "p.pddl"],
+            steps=4,
+            layers=2,
+            width=8,
+            edge_weight=edge_weight,
+        )
+        return policy.network.state_dict()
+
+    first, again, without = weights(2.0), weights(2.0), weights(0.0)
+    assert all(torch.equal(first[k], again[k]) for k in first)
+    assert not all(torch.equal(first[k], without[k]) for k in first)
+    with pytest.raises(UsageError, match="edge_weight must not be negative"):
+        train_general(tmp_path / "domain.pddl", [tmp_path / "p.pddl"], steps=1, edge_weight=-1.0)

@@ -10,7 +10,10 @@ small limit (those it cannot solve are left out; their operators get no Q labels
 
 Then the network (:mod:`hybrid.general.network`) is fitted by Adam on minibatches of labelled
 states drawn from all problems: mean squared error of V against V* plus ``q_weight`` times that of
-Q against its labels (a Bellman-consistency term with the exact successor values). With
+Q against its labels (a Bellman-consistency term with the exact successor values), and, with
+``edge_weight``, each state's step also holds one successor drawn at random, V's error on it, and
+``edge_weight`` times the error of V(state) - V(successor) against V*(state) - V*(successor): the
+differences the greedy policy compares, fitted directly. With
 ``curriculum`` the steps are split into stages by problem size, the smallest problems first, each
 stage adding the next size. Everything random is drawn from generators made from ``seed`` and torch
 runs on one thread, so the same seed gives the same weights on CPU (``budget_s``, a cap on the
@@ -56,6 +59,9 @@ class GeneralOptions:
     learning_rate: float = 1e-3
     q_weight: float = 1.0
     """weight of the Q loss beside the V loss (0: value only)"""
+    edge_weight: float = 0.0
+    """weight of the edge loss: each state goes into the step with one successor drawn at random,
+    and V(state) - V(successor) is fitted to V*(state) - V*(successor) (0: off; enumerated problems)"""
     max_states: int = 20_000
     """a training problem with more reachable states is sampled, not enumerated"""
     samples: int = 500
@@ -73,8 +79,9 @@ class GeneralOptions:
                 raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.learning_rate <= 0:
             raise UsageError(f"learning_rate must be positive, got {self.learning_rate}")
-        if self.q_weight < 0:
-            raise UsageError(f"q_weight must not be negative, got {self.q_weight}")
+        for name in ("q_weight", "edge_weight"):
+            if getattr(self, name) < 0:
+                raise UsageError(f"{name} must not be negative, got {getattr(self, name)}")
         if self.readout not in READOUTS:
             raise UsageError(f"unknown readout {self.readout!r}", hint=f"choose {' or '.join(READOUTS)}")
         if self.choice not in CHOICES:
@@ -94,13 +101,15 @@ class GeneralOptions:
 
 @dataclass
 class LabelledState:
-    """One training state: its problem, V* and, when known, the Q labels of its applicable operators."""
+    """One training state: its problem, V* and, when known, the Q labels of its applicable operators
+    and their successor states (in the operators' order)."""
 
     problem: int
     state: int
     value: float
     operators: list[int]
     q_labels: list[float] | None
+    successors: list[int] | None = None
 
 
 def _enumerated(task: Task, problem: int, space) -> list[LabelledState]:
@@ -119,7 +128,8 @@ def _enumerated(task: Task, problem: int, space) -> list[LabelledState]:
             float(costs[op]) + (0.0 if dst in space.goal_states else value[space.states[dst]])
             for op, dst in edges
         ]
-        out.append(LabelledState(problem, state, value[state], [op for op, _ in edges], q))
+        after = [space.states[dst] for _, dst in edges]
+        out.append(LabelledState(problem, state, value[state], [op for op, _ in edges], q, after))
     return out
 
 
@@ -224,7 +234,7 @@ def train_general(
                 samples[i]
                 for i in draws.choice(pool, size=min(settings.batch_size, len(pool)), replace=False)
             ]
-            loss = _loss(network, graphs, chosen, settings.q_weight)
+            loss = _loss(network, graphs, chosen, settings.q_weight, settings.edge_weight, draws)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -257,12 +267,35 @@ def train_general(
 
 
 def _loss(
-    network: RelationalNetwork, graphs: list[ProblemGraphs], chosen: list[LabelledState], q_weight: float
+    network: RelationalNetwork,
+    graphs: list[ProblemGraphs],
+    chosen: list[LabelledState],
+    q_weight: float,
+    edge_weight: float = 0.0,
+    draws: np.random.Generator | None = None,
 ):
-    batch = batch_graphs([(graphs[s.problem], s.state) for s in chosen])
+    """V's mean squared error, plus ``q_weight`` times Q's and ``edge_weight`` times the edges'
+    (``draws`` picks each state's successor; the successors' V errors join V's)."""
+    states = [(graphs[s.problem], s.state) for s in chosen]
+    targets = [s.value for s in chosen]
+    edges = []  # (row of the state, row of its successor in the batch)
+    if edge_weight and draws is not None:
+        for row, s in enumerate(chosen):
+            if s.successors and s.q_labels:
+                pick = int(draws.integers(len(s.successors)))
+                successor_value = s.q_labels[pick] - graphs[s.problem].task.operator_costs[s.operators[pick]]
+                edges.append((row, len(states)))
+                states.append((graphs[s.problem], s.successors[pick]))
+                targets.append(float(successor_value))
+    batch = batch_graphs(states)
     h, summary = network.embed(batch)
-    target = torch.tensor([s.value for s in chosen], dtype=torch.float32)
-    loss = torch.mean((network.value(summary) - target) ** 2)
+    values = network.value(summary)
+    target = torch.tensor(targets, dtype=torch.float32)
+    loss = torch.mean((values - target) ** 2)
+    if edges:
+        parent, child = (torch.tensor(side) for side in zip(*edges, strict=True))
+        difference = (values[parent] - values[child]) - (target[parent] - target[child])
+        loss = loss + edge_weight * torch.mean(difference**2)
     with_q = [(g, s) for g, s in enumerate(chosen) if s.q_labels and s.operators]
     if q_weight and with_q:
         inputs = operator_inputs(
