@@ -527,7 +527,8 @@ def main(argv: list[str] | None = None) -> int:
         type=Path,
         nargs="+",
         default=[],
-        help="results files of the same preset whose finished domains are folded into the results file",
+        help="results files of the same preset whose finished domains (and those the results file "
+        "lacks, even partway) are folded into the results file",
     )
     args = parser.parse_args(argv)
     settings = PRESETS[args.preset]
@@ -537,7 +538,12 @@ def main(argv: list[str] | None = None) -> int:
         merged = json.loads(other.read_text())
         if merged.get("preset") != args.preset:
             parser.error(f"{other} holds preset {merged.get('preset')!r}, not {args.preset!r}")
-        finished = {k: v for k, v in merged["domains"].items() if v.get("finished", True) and "problems" in v}
+        known = data.get("domains", {})
+        finished = {  # a domain left partway there only where the results file has none
+            k: v
+            for k, v in merged["domains"].items()
+            if "problems" in v and (v.get("finished", True) or k not in known)
+        }
         data = {**merged, **data, "domains": {**data.get("domains", {}), **finished}}
         log(f"merged {', '.join(finished) or 'nothing'} from {other.name}")
     if args.merge:  # the merged results are the results file's from now on
