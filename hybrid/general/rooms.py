@@ -176,7 +176,7 @@ def plan_neighbourhood(
 ) -> list[LabelledState]:
     """The states along A*'s optimal plan from the initial state and their successors (all, or
     ``successors`` drawn per plan state), each labelled with its optimal cost to the goal by A*
-    within ``limit_s`` (a successor A* cannot settle in time is left out; one it proves a dead end
+    within ``limit_s`` CPU seconds (a successor A* cannot settle in time is left out; one it proves a dead end
     gets one more than the largest cost seen); the states on every plan A* returns are labelled too.
     A plan state all of whose successors are labelled gets their Q labels (cost + V*)."""
     sim = simulator_of(task)
@@ -189,7 +189,9 @@ def plan_neighbourhood(
         if task.goal_reached(state):
             value.setdefault(state, 0.0)
             return [state]
-        result = astar(task, Limits(nodes=None, seconds=limit_s), start=state)
+        # CPU seconds: on a loaded machine a wall-clock limit would drop labels, and the same seed
+        # would no longer give the same training set
+        result = astar(task, Limits(nodes=None, seconds=limit_s, cpu_time=True), start=state)
         if result.status is Status.UNSOLVABLE:
             dead.add(state)
             return []
