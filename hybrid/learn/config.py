@@ -31,14 +31,17 @@ HEADS = ("shared", "per-schema")
 
 
 # hybrid's best options (docs/learning.md, "Defaults"): DQfD's demonstrations kept apart with the
-# large-margin loss, training episodes started anywhere, and the optimal-policy stop rule (on the
-# policy check, sampled on large tasks) under a cap, so that a run ends when the policy is optimal
-# from most states rather than at one optimal plan.
+# large-margin loss, training episodes started anywhere, the greedy and random choices among the
+# applicable operators (the symbolic half's action mask, which lifted the policy's optimal share on
+# states no demonstration visited: ferry's problem1 92 % against 84-86 % without), and the optimal-policy stop
+# rule (on the policy check, sampled on large tasks) under a cap, so that a run ends when the
+# policy is optimal from most states rather than at one optimal plan.
 HYBRID_OPTIONS: dict[str, object] = {
     "demonstrations": 500,
     "demo_batch": 16,
     "margin": 1.0,
     "starts": "reachable",
+    "mask": "applicable",
     "stop": "optimal-policy",
     "iterations": 50_000,
 }
