@@ -11,12 +11,18 @@ pieces:
 
 * networks: each agent's :class:`~hybrid.learn.agent.Agent` is built from its own seeded
   ``torch.Generator``; flat networks' parameters are then stacked along a leading K axis and every
-  layer is one ``torch.baddbmm`` over the K agents, forward and backward. One ``Adam(fused=True)``
-  steps the stacks: Adam is elementwise and every agent updates at the same iterations, so each
-  agent's slice gets exactly its own run's update. Each slice has the single agent's weight layout
-  (:class:`~hybrid.learn.nets.Dense`), so on CPU the batched products give bit for bit the numbers
-  of one agent (tests/test_batched.py). A network that is not stackable is trained as one module,
-  one agent a batch (:func:`batch_key`);
+  layer is one ``torch.baddbmm`` over the K agents. An update runs the live networks once over
+  the batch's s and s' rows together (each row's products do not depend on the others), without
+  autograd: autograd differentiates only the loss in Q (:mod:`hybrid.learn.targets`), and
+  :func:`stacked_backward` writes out the layers' backward pass (the products autograd's would
+  compute, so its floats, without its graph). :func:`adam_step` then calls torch's fused Adam
+  kernel once over all the stacks (``torch.optim.Adam(fused=True)``'s arithmetic without its
+  per-tensor bookkeeping): Adam is elementwise and every agent updates at the same iterations,
+  so each agent's slice gets exactly its own run's update. Each slice has the single agent's
+  weight layout (:class:`~hybrid.learn.nets.Dense`), so on CPU the batched products give bit for
+  bit the numbers of one agent (tests/test_batched.py). A network that is not stackable is
+  trained as one module with autograd and ``torch.optim.Adam``, one agent a batch
+  (:func:`batch_key`);
 * acting: one batched forward for the K current states; the unmasked greedy choice over shared
   heads (the paper's) is vectorised, masked choices, per-schema heads and random actions use each
   agent's :class:`ActionChooser` with the agent's own numpy Generator;
@@ -283,64 +289,116 @@ class EnvironmentCopies:
         self._states, self._applicable = self._states[list(copies)], self._applicable[list(copies)]
 
 
+def stacked_forward_keeping(
+    params: list[torch.Tensor], x: torch.Tensor
+) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    """:func:`~hybrid.learn.nets.stacked_forward` (the same products), keeping each layer's input
+    (the ReLU's output for every layer but the first) for :func:`stacked_backward`."""
+    last = len(params) // 2 - 1
+    inputs = []
+    for i in range(last + 1):
+        inputs.append(x)
+        x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i])
+        if i < last:
+            x = torch.relu(x)
+    return x, inputs
+
+
+def stacked_backward(
+    params: list[torch.Tensor], inputs: list[torch.Tensor], gradient: torch.Tensor
+) -> list[torch.Tensor]:
+    """The gradients of the K stacked networks' weights and biases (``params``' order) from the
+    gradient of their output, written out: the products and reductions autograd's backward of
+    ``baddbmm`` and ``relu`` computes (so the same floats), without its graph. Per layer, from the
+    last: the weights' gradient ``input^T @ g`` (K products over the batch's rows), the bias's the
+    sum of g over the rows, and (but for the first layer) the input's ``g @ W^T``, zero where the
+    ReLU's output is 0."""
+    gradients: list[torch.Tensor] = [gradient] * len(params)
+    for i in range(len(inputs) - 1, -1, -1):
+        gradients[2 * i] = torch.bmm(inputs[i].transpose(1, 2), gradient)
+        gradients[2 * i + 1] = gradient.sum(dim=1)
+        if i:
+            gradient = torch.ops.aten.threshold_backward(
+                torch.bmm(gradient, params[2 * i].transpose(1, 2)), inputs[i], 0
+            )
+    return gradients
+
+
 class _Stacked:
     """One parameter of the K networks with a leading K axis (``whole``, what the forward pass
-    reads). Fused Adam computes a tensor's last elements (beyond its largest multiple of the SIMD
-    width) by another code path, whose floats differ in the last bit; for a parameter whose size is
-    no multiple of ``ALIGN`` the optimizer therefore steps K leaves that alias ``whole``'s rows
-    (each then ends where the single agent's tensor does), with ``whole``'s gradient rows as theirs."""
+    reads) and its Adam moments. Fused Adam computes a tensor's last elements (beyond its largest
+    multiple of the SIMD width) by another code path, whose floats differ in the last bit; a
+    parameter whose size is no multiple of ``ALIGN`` is therefore stepped as K tensors, its rows
+    (each then ends where the single agent's tensor does), one whose size is as one tensor."""
 
     ALIGN = 64
 
     def __init__(self, stacked: torch.Tensor):
         self.split = stacked[0].numel() % self.ALIGN != 0
-        self.whole = torch.nn.Parameter(stacked.clone())
-        self.parts = self._alias() if self.split else []
-
-    def _alias(self) -> list[torch.nn.Parameter]:
-        return [torch.nn.Parameter(row) for row in self.whole.data]  # rows of whole's storage
-
-    def leaves(self) -> list[torch.nn.Parameter]:
-        return self.parts if self.split else [self.whole]
+        self.whole = stacked.clone()
+        self.exp_avg = torch.zeros_like(self.whole)
+        self.exp_avg_sq = torch.zeros_like(self.whole)
+        # Adam's step counts, as torch.optim.Adam(fused=True) keeps them (one per stepped tensor)
+        self.steps = [
+            torch.zeros((), dtype=torch.float32, device=self.whole.device)
+            for _ in range(len(self.whole) if self.split else 1)
+        ]
 
     def value(self) -> torch.Tensor:
         return self.whole
 
     def agent(self, k: int) -> torch.Tensor:
-        return self.whole[k].detach()
+        return self.whole[k]
 
-    def clear_grad(self) -> None:
-        self.whole.grad = None
-
-    def share_grad(self) -> None:
-        """Hand the aliasing leaves their rows of the gradient (views: nothing is copied)."""
-        if self.split and self.whole.grad is not None:
-            for part, row in zip(self.parts, self.whole.grad, strict=True):
-                part.grad = row
-
-    def keep(self, keep: list[int], index: torch.Tensor, state: dict) -> dict:
-        """Keep agents ``keep``; returns the optimizer state of the new leaves."""
-        old_whole, old_parts = self.whole, self.parts
-        self.whole = torch.nn.Parameter(old_whole.detach()[index].clone())
-        moved = {}
+    def adam_tensors(self, gradient: torch.Tensor) -> tuple[list[torch.Tensor], ...]:
+        """What the fused Adam kernel steps for this parameter: the values, gradients, first and
+        second moments and step counts, as one tensor each or (``split``) K rows (views)."""
+        tensors = (self.whole, gradient, self.exp_avg, self.exp_avg_sq)
         if self.split:
-            self.parts = self._alias()
-            for new, k in zip(self.parts, keep, strict=True):
-                if old_parts[k] in state:
-                    moved[new] = state[old_parts[k]]
-            return moved
-        if old_whole in state:
-            s = state[old_whole]
-            moved[self.whole] = {
-                "step": s["step"].clone(),
-                "exp_avg": s["exp_avg"][index].clone(),
-                "exp_avg_sq": s["exp_avg_sq"][index].clone(),
-            }
-        return moved
+            return (*(list(t.unbind(0)) for t in tensors), self.steps)
+        return (*([t] for t in tensors), self.steps)
+
+    def keep(self, index: torch.Tensor) -> None:
+        """Keep the agents at ``index`` (values, moments and their step counts)."""
+        self.whole, self.exp_avg, self.exp_avg_sq = (
+            t[index].clone() for t in (self.whole, self.exp_avg, self.exp_avg_sq)
+        )
+        if self.split:
+            self.steps = [self.steps[k] for k in index.tolist()]
+
+
+def adam_step(stacks: Sequence[_Stacked], gradients: Sequence[torch.Tensor], learning_rate: float) -> None:
+    """One Adam step of the stacks, with their gradients: what ``torch.optim.Adam(fused=True)``
+    with its defaults computes (its kernel, its arguments), called once for all the tensors, without
+    the optimizer's per-tensor bookkeeping."""
+    columns: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
+    for stack, gradient in zip(stacks, gradients, strict=True):
+        for column, tensors in zip(columns, stack.adam_tensors(gradient), strict=True):
+            column.extend(tensors)
+    values, grads, exp_avgs, exp_avg_sqs, steps = columns
+    with torch.no_grad():
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(
+            values,
+            grads,
+            exp_avgs,
+            exp_avg_sqs,
+            [],
+            steps,
+            amsgrad=False,
+            lr=learning_rate,
+            beta1=0.9,
+            beta2=0.999,
+            weight_decay=0.0,
+            eps=1e-8,
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
 
 
 # what a pickled BatchedTrainer says it is; one of another format is refused on loading
-CHECKPOINT_FORMAT = 3
+CHECKPOINT_FORMAT = 4
 
 
 class BatchedTrainer:
@@ -483,10 +541,8 @@ class BatchedTrainer:
             weights = torch.stack([m.weight.detach() for m in layers]).contiguous()
             self.params.append(_Stacked(weights.to(self.device)))
             self.params.append(_Stacked(torch.stack([m.bias.detach() for m in layers]).to(self.device)))
-        self.optimizer = torch.optim.Adam(
-            [t for p in self.params for t in p.leaves()], lr=self.shared.learning_rate, fused=True
-        )
-        self.targets = [p.value().detach().clone() for p in self.params] if self.uses_target else None
+        self.optimizer = None  # the stacks' Adam is adam_step
+        self.targets = [p.value().clone() for p in self.params] if self.uses_target else None
         self._refresh_flags()
 
     def _refresh_flags(self) -> None:
@@ -515,6 +571,32 @@ class BatchedTrainer:
         if rows != slice(None):
             params = [p[rows] for p in params]
         return stacked_forward(params, x)
+
+    def _forward_for_gradient(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor] | None]:
+        """The live networks' Q values for x (agents, states, inputs), to be differentiated: for
+        stacked networks a leaf computed without autograd and each layer's input kept for
+        :func:`stacked_backward`; for one network trained as it is, its output with its graph
+        (and None)."""
+        if self.modules is not None:
+            return self._forward(x), None
+        with torch.no_grad():
+            q, activations = stacked_forward_keeping(self._live(), x)
+        return q.requires_grad_(), activations
+
+    def _live_for_gradient(
+        self, both: torch.Tensor, size: int
+    ) -> tuple[torch.Tensor, list[torch.Tensor] | None, torch.Tensor]:
+        """:meth:`_forward_for_gradient` for the first ``size`` rows of ``both`` (agents, 2 x size,
+        inputs), and the live networks' Q values of the other rows, without gradient; for stacked
+        networks one product over all the rows."""
+        if self.modules is not None:
+            q, _ = self._forward_for_gradient(both[:, :size])
+            with torch.no_grad():
+                return q, None, self._forward(both[:, size:])
+        with torch.no_grad():
+            q_both, activations = stacked_forward_keeping(self._live(), both)
+        kept = [a[:, :size] for a in activations]
+        return q_both[:, :size].detach().requires_grad_(), kept, q_both[:, size:]
 
     def _sync_target(self, k: int) -> None:
         """Agent k's target network becomes a copy of its live one."""
@@ -548,16 +630,8 @@ class BatchedTrainer:
             self.agents = []
             return
         index = torch.tensor(keep, dtype=torch.long, device=self.device)
-        state = self.optimizer.state
-        moved: dict[torch.Tensor, dict] = {}
         for p in self.params:
-            moved.update(p.keep(keep, index, state))
-        optimizer = torch.optim.Adam(
-            [t for p in self.params for t in p.leaves()], lr=self.shared.learning_rate, fused=True
-        )
-        for tensor, tensor_state in moved.items():
-            optimizer.state[tensor] = tensor_state
-        self.optimizer = optimizer
+            p.keep(index)
         if self.targets is not None:
             self.targets = [t[index].clone() for t in self.targets]
         cpu_keep = np.array(keep, dtype=np.int64)
@@ -668,33 +742,35 @@ class BatchedTrainer:
         rewards = torch.from_numpy(rewards).to(device)
         terminated = torch.from_numpy(terminated).to(device)
         weight = torch.from_numpy(weights).to(device)
-        if self.all_target:  # as Agent.update with a target network: s alone, then s' without gradient
-            q = self._forward(both[:, :size])
+        # Q(s) with what its gradient needs, Q(s') without: the live network's s and s' rows in one
+        # product where both are wanted (each row's products do not depend on the others, so the
+        # floats are those of two products; the backward pass reads the s rows only)
+        split = getattr(self, "target_prefix", None)  # None in a checkpoint of older code
+        if self.all_target:  # as Agent.update with a target network: s, then s' without gradient
+            if self.any_double:
+                q, activations, online = self._live_for_gradient(both, size)
+            else:
+                q, activations = self._forward_for_gradient(both[:, :size])
+                online = None
             with torch.no_grad():
                 q_next = self._forward(both[:, size:], target=True)
-                online = self._forward(both[:, size:]) if self.any_double else None
-        else:  # Agent.update's one pass over s and s' (s' without gradient), as two: the backward
-            # pass then skips the s' rows, whose gradient is zero; the floats are the same (each row's
-            # products do not depend on the others, and the zero rows add nothing to the sums)
-            q = self._forward(both[:, :size])
-            split = getattr(self, "target_prefix", None)  # None in a checkpoint of older code
-            if self.uses_target and not self.any_double and split is not None:
-                # each agent's s' values from its own source only: targets for the leading rows,
-                # the live weights for the rest (the products of one agent do not depend on the
-                # others', so these are the floats of the two full products below)
-                with torch.no_grad():
-                    parts = []
-                    if split:
-                        parts.append(self._forward(both[:split, size:], True, slice(None, split)))
-                    if split < k:
-                        parts.append(self._forward(both[split:, size:], False, slice(split, None)))
-                    q_next = torch.cat(parts) if len(parts) > 1 else parts[0]
-                online = None
-            else:
-                with torch.no_grad():
-                    q_next = self._forward(both[:, size:])
-                online = q_next
-            if self.uses_target and online is not None:
+        elif self.uses_target and not self.any_double and split is not None:
+            # each agent's s' values from its own source only: targets for the leading rows, the
+            # live weights for the rest (the products of one agent do not depend on the others',
+            # so these are the floats of the two full products)
+            q, activations = self._forward_for_gradient(both[:, :size])
+            with torch.no_grad():
+                parts = []
+                if split:
+                    parts.append(self._forward(both[:split, size:], True, slice(None, split)))
+                if split < k:
+                    parts.append(self._forward(both[split:, size:], False, slice(split, None)))
+                q_next = torch.cat(parts) if len(parts) > 1 else parts[0]
+            online = None
+        else:
+            q, activations, q_next = self._live_for_gradient(both, size)
+            online = q_next
+            if self.uses_target:
                 with torch.no_grad():
                     q_target = self._forward(both[:, size:], target=True)
                 q_next = torch.where(self.is_target[:, None, None], q_target, q_next)
@@ -731,13 +807,14 @@ class BatchedTrainer:
                 loss = loss + self.shared.margin * margin_loss(
                     self.index, q_demo[agent], demo_actions[agent], demo_used[agent]
                 )
-        self.optimizer.zero_grad(set_to_none=True)
-        for p in self.params:
-            p.clear_grad()
-        loss.backward()
-        for p in self.params:
-            p.share_grad()
-        self.optimizer.step()
+        if activations is None:  # one network trained as it is
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+        else:  # the loss's gradient in Q, then the layers' by hand (autograd's products, its floats)
+            (q_gradient,) = torch.autograd.grad(loss, q)
+            gradients = stacked_backward(self._live(), activations, q_gradient)
+            adam_step(self.params, gradients, self.shared.learning_rate)
         return priorities.reshape(k, size).cpu().numpy()
 
     # -- acting ------------------------------------------------------------------------------

@@ -280,17 +280,14 @@ def rank_draws(
     ``rank_weight`` and ``cdf``; see the module docstring): ``uniforms`` (K, batch) holds each
     memory's own numbers in [0, 1) (its ``rng.random(batch)``); returns the (K, batch) ranks
     (0: the highest priority) and float32 importance weights (each memory's ``beta``)."""
-    k, size = uniforms.shape
+    size = uniforms.shape[1]
     total = cdf[n - 1]
     targets = (np.arange(size) + uniforms) * (total / size)  # one draw in each stratum
     ranks = np.minimum(np.searchsorted(cdf[:n], targets, side="right"), n - 1)
     scaled = n * (rank_weight[ranks] / total)  # N P(rank)
     floor = n * rank_weight[n - 1] / total  # rank n has the largest weight
-    weights = np.empty((k, size), dtype=np.float32)
-    for row, beta in enumerate(betas):
-        w = scaled[row] ** -beta
-        w /= floor**-beta
-        weights[row] = w.astype(np.float32)
+    exponents = -np.asarray(betas, dtype=np.float64)[:, None]  # each memory's own beta
+    weights = (scaled**exponents / floor**exponents).astype(np.float32)
     return ranks, weights
 
 
@@ -502,14 +499,20 @@ class StackedReplay:
     def gather(self, indices: np.ndarray) -> tuple[np.ndarray, ...]:
         """The drawn transitions, (K, batch, ...) each: packed states, packed next states, actions
         (int64), used groups, rewards, terminated."""
-        rows = np.arange(len(indices))[:, None]
+        k, drawn = indices.shape
+        flat = (np.arange(k)[:, None] * self.capacity + indices).reshape(-1)  # (agent, slot) in one number
+
+        def take(column: np.ndarray) -> np.ndarray:
+            rows = column.reshape(k * self.capacity, *column.shape[2:]).take(flat, axis=0)
+            return rows.reshape(k, drawn, *column.shape[2:])
+
         return (
-            self.states[rows, indices],
-            self.next_states[rows, indices],
-            self.actions[rows, indices].astype(np.int64),
-            self.used[rows, indices],
-            self.rewards[rows, indices],
-            self.terminated[rows, indices],
+            take(self.states),
+            take(self.next_states),
+            take(self.actions).astype(np.int64),
+            take(self.used),
+            take(self.rewards),
+            take(self.terminated),
         )
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:

@@ -56,7 +56,8 @@ class GroupIndex:
     def pad(self, q: torch.Tensor) -> torch.Tensor:
         """(batch, total) -> (batch, groups, width), -inf beyond each group's size."""
         filler = torch.full((q.shape[0], 1), float("-inf"), dtype=q.dtype, device=q.device)
-        return torch.cat([q, filler], dim=1)[:, self.padded]
+        columns = torch.cat([q, filler], dim=1).index_select(1, self.padded.reshape(-1))
+        return columns.reshape(q.shape[0], *self.padded.shape)
 
     def taken(self, q: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Q_i(s, a_i) for each group: (batch, groups)."""
