@@ -110,6 +110,55 @@ print(json.dumps({"cpu": time.process_time() - start, "agent_iterations": sum(r.
 BEFORE_AFTER_NETS = ("drl1", "drl2", "drl4")
 
 
+def maths_shares(agents: int, iterations: int) -> dict:
+    """The share of a K-agent batch's CPU time inside the maths (the stacked forward products,
+    the written-out backward pass with the loss's gradient in Q, the fused Adam call) and outside
+    it, per network of :data:`BEFORE_AFTER_NETS`, on the before/after task (PER, seeds 0..K-1).
+    Each maths call is timed by the thread's CPU clock around it (wrappers on the engine's module
+    names), the batch's run by the process's."""
+    from hybrid.learn import batched
+
+    task = load_task(*resolve("kitchen", "make-ramen-paper"))
+    spent = {"maths": 0.0}
+
+    def clocked(function):
+        def call(*args, **kwargs):
+            start = time.thread_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent["maths"] += time.thread_time() - start
+
+        return call
+
+    names = ("stacked_forward", "stacked_forward_keeping", "stacked_backward", "adam_step")
+    originals = {name: getattr(batched, name) for name in names}
+    grad = torch.autograd.grad
+    out = {}
+    try:
+        for name in names:
+            setattr(batched, name, clocked(originals[name]))
+        torch.autograd.grad = clocked(grad)  # the loss's gradient in Q
+        for net in BEFORE_AFTER_NETS:
+            base = TrainConfig(
+                iterations=iterations, stop="none", checkpoint_every=10**9, memory="per", net=net
+            )
+            trainer = BatchedTrainer(task, [dataclasses.replace(base, seed=s) for s in range(agents)])
+            spent["maths"] = 0.0
+            _, cpu, results = timed(trainer.run)
+            rate = sum(r.iterations for r in results) / cpu
+            out[net] = {
+                "maths_share": round(spent["maths"] / cpu, 3),
+                "agent_iterations_per_cpu_s": round(rate, 1),
+            }
+            print(net, out[net], flush=True)
+    finally:
+        for name, function in originals.items():
+            setattr(batched, name, function)
+        torch.autograd.grad = grad
+    return out
+
+
 def one_batch(folder: Path, net: str, agents: int, iterations: int) -> float:
     """Agent-iterations per CPU second of one K-agent batch run by the code in ``folder``."""
     done = subprocess.run(
@@ -185,8 +234,23 @@ def main() -> None:
     parser.add_argument(
         "--iterations", type=int, default=300, help="--before: iterations per agent (default 300)"
     )
+    parser.add_argument(
+        "--shares",
+        action="store_true",
+        help="only the maths' share of a K = 40 batch's CPU time (see maths_shares)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.shares:
+        shares = maths_shares(40, args.iterations)
+        path = ROOT / "bench" / "results" / "batched_shares.json"
+        machine = (
+            f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread"
+        )
+        record = {"benchmark": "batched-shares", "date": time.strftime("%Y-%m-%d"), "machine": machine}
+        record.update(agents=40, iterations=args.iterations, load_average=round(os.getloadavg()[0], 1))
+        path.write_text(json.dumps({**record, "networks": shares}, indent=2) + "\n")
+        return
     if args.before is not None:
         out = before_after(args.before.resolve(), args.rounds, args.iterations)
         (ROOT / "bench" / "results" / "batched_before_after.json").write_text(
