@@ -168,7 +168,7 @@ def test_the_presets_hybrid_by_default_and_the_papers_exactly():
     assert DEFAULT_PRESET == "hybrid" and set(PRESETS) == {"hybrid", "paper"}
     assert TrainConfig.preset("paper") == TrainConfig()  # the study trains TrainConfig's defaults
     ours = TrainConfig.preset()
-    assert ours.stop == "optimal-policy" and ours.starts == "reachable"
+    assert ours.stop == "optimal-policy" and ours.starts == "reachable" and ours.mask == "applicable"
     assert ours.demonstrations and ours.demo_batch and ours.margin
     assert ours.iterations < TrainConfig().iterations == 150_000
     assert TrainConfig.preset("hybrid", seed=3, demonstrations=7).demonstrations == 7

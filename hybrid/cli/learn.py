@@ -45,7 +45,8 @@ def _config_arguments(p) -> None:
         choices=tuple(PRESETS),
         default=DEFAULT_PRESET,
         help="the options the flags below change: hybrid (the default: hybrid's best options, DQfD's "
-        "demonstrations, starts anywhere, stop when the policy check finds the policy optimal from "
+        "demonstrations, starts anywhere, choices among the applicable operators, stop when the policy "
+        "check finds the policy optimal from "
         f"{defaults.policy_target * 100:.0f}%% of the states, cap {TrainConfig.preset().iterations:,}) or paper "
         "(the paper's best configuration exactly: stop at the first optimal test episode, cap "
         f"{defaults.iterations:,}); docs/learning.md, Defaults",

@@ -246,7 +246,8 @@ def cmd_demo(args) -> int:
     print(
         f"\nlearning: `hybrid train kitchen {DEMO_PROBLEM}`'s default, hybrid's best options (up to "
         f"{ours.demonstrations} of the planner's plans as demonstrations, {ours.demo_batch} in every update, "
-        "DQfD's margin loss, training episodes started anywhere; it stops once the greedy policy is "
+        "DQfD's margin loss, training episodes started anywhere, choices among the applicable operators; "
+        "it stops once the greedy policy is "
         f"optimal from {ours.policy_target:.0%} of the states), on "
         f"kitchen/{DEMO_PROBLEM}: boiling water with the paper's objects only, a problem of its own with "
         "its own optimum (not kitchen/boil-water's above):",
