@@ -50,6 +50,9 @@ LAMA_FIRST = (
     "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))"
 )
 DOCS = ROOT / "docs" / "ipc.md"
+# a planner's run is stopped after WALL_FACTOR times its CPU limit of wall time (and 10 minutes for
+# the load): generous, as a niced process on a loaded machine gets a small share of a core
+WALL_FACTOR = 30
 MEMORY = 2 * 2**30  # bytes of address space for hybrid's child, as Fast Downward's 2G for each of its parts
 
 
@@ -87,6 +90,28 @@ def select(cases: list[dict], domains: str | None, first: int | None) -> list[di
         if first is None or seen[case["domain_name"]] <= first:
             chosen.append(case)
     return chosen
+
+
+def by_problem(cases: list[dict], carried: dict[str, dict]) -> list[dict]:
+    """``cases`` in the order a run stopped part way learns most from: first those ``carried`` (a
+    run at a lower limit) settles for both planners (nothing to run), then those it does not hold,
+    then those where one planner solved there, last those neither solved there (the dearest, and
+    the least likely to change); within each, every domain's first problem, then every domain's
+    second, and so on."""
+
+    def rank(case: dict) -> int:
+        row = carried.get(case["id"])
+        if row is None:
+            return 1
+        solved = sum(row.get(side, {}).get("status") == "solved" for side in ("hybrid", "fast_downward"))
+        return {2: 0, 1: 2, 0: 3}[solved]
+
+    place: dict[str, int] = {}
+    keyed = []
+    for case in cases:
+        place[case["domain_name"]] = place.get(case["domain_name"], 0) + 1
+        keyed.append(((rank(case), place[case["domain_name"]]), case))
+    return [case for _, case in sorted(keyed, key=lambda pair: pair[0])]  # stable: domains in order
 
 
 # ---------------------------------------------------------------------------------------------
@@ -312,7 +337,7 @@ def run_case(
             problem,
             limit,
             validate,
-            wall=4 * limit + 600,  # the load is not in the CPU limit; a hung child still ends
+            wall=WALL_FACTOR * limit + 600,  # the load is not in the CPU limit; a hung child still ends
             planner="gbfs" if satisficing else "astar",
             core=core,
             memory=MEMORY,
@@ -338,7 +363,9 @@ def _fast_downward(domain: Path, problem: Path, limit: float, satisficing: bool)
     from hybrid.planning import downward
 
     searches = (LAMA_FIRST,) if satisficing else downward.SEARCHES
-    fd = downward.run(domain, problem, search_seconds=limit, searches=searches, wall_seconds=4 * limit + 600)
+    fd = downward.run(
+        domain, problem, search_seconds=limit, searches=searches, wall_seconds=WALL_FACTOR * limit + 600
+    )
     side = {**fd.to_dict(), "searches_tried": fd.searches_tried}
     if satisficing:
         side["search"] = "lama-first"
@@ -635,14 +662,9 @@ def main(argv=None) -> int:
         write_docs(render(json.loads(args.out.read_text())), section=section, path=DOCS)
         return 0
     chosen = select(read_cases(args.cases), args.domains, args.first)
-    if args.by_problem:
-        place: dict[str, int] = {}
-        order = []
-        for case in chosen:
-            place[case["domain_name"]] = place.get(case["domain_name"], 0) + 1
-            order.append((place[case["domain_name"]], case))
-        chosen = [case for _, case in sorted(order, key=lambda pair: pair[0])]  # stable: domains in order
     carried_rows = json.loads(args.reuse.read_text()).get("cases", {}) if args.reuse else {}
+    if args.by_problem:
+        chosen = by_problem(chosen, carried_rows)
     load_rows = json.loads(RESULTS.read_text()).get("cases", {}) if RESULTS.is_file() else {}
     before = json.loads(args.out.read_text()) if args.out.is_file() else {}
     rows: dict[str, dict] = before.get("cases", {})

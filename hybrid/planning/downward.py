@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -132,24 +133,30 @@ def _run_once(
             "--search",
             search,
         ]
-        try:
-            done = subprocess.run(
-                command,
-                cwd=folder,
-                capture_output=True,
-                text=True,
-                timeout=wall,
-            )
-        except subprocess.TimeoutExpired:
-            return DownwardResult(
-                "limit",
-                search,
-                wall_seconds=time.perf_counter() - began,
-                message=f"stopped after {wall:.0f} s of wall time",
-            )
+        # its own process group: the driver starts the translator and the search as children, and a
+        # run stopped at the wall-time limit stops them all
+        with subprocess.Popen(
+            command,
+            cwd=folder,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        ) as driven:
+            try:
+                stdout, stderr = driven.communicate(timeout=wall)
+            except subprocess.TimeoutExpired:
+                os.killpg(driven.pid, signal.SIGKILL)
+                driven.communicate()
+                return DownwardResult(
+                    "limit",
+                    search,
+                    wall_seconds=time.perf_counter() - began,
+                    message=f"stopped after {wall:g} s of wall time",
+                )
         wall = time.perf_counter() - began
-        log = done.stdout + done.stderr
-        code = done.returncode
+        log = stdout + stderr
+        code = driven.returncode
 
         def number(pattern: re.Pattern, convert):
             found = pattern.findall(log)
