@@ -560,7 +560,7 @@ def satisficing_markdown(report: dict) -> str:
     lines = [
         f"Run {report['date']} on {report['machine']}, Python {report['python']}; commands: "
         + ", ".join(f"`{c}`" for c in report["commands"])
-        + "; raw figures in `bench/results/ipc-satisficing.json`.",
+        + f"; raw figures in `bench/results/{report.get('results_file', 'ipc-satisficing.json')}`.",
         "",
         f"- {len(run)} cases at {limit:g} s of search each: hybrid's gbfs (h_FF, preferred operators) solved "
         f"{len(mine)}, Fast Downward's lama-first {len(theirs)}"
@@ -592,6 +592,88 @@ def satisficing_markdown(report: dict) -> str:
         group_ratios = [r["cost_ratio"] for r in group if r.get("cost_ratio") is not None]
         ratio = f"{statistics.median(group_ratios):.2f}" if group_ratios else ""
         lines.append(f"| {name} | {len(group)} | {solved_mine} | {solved_theirs} | {ratio} |")
+    return "\n".join(lines)
+
+
+TOTAL_CASES = 440  # cases.tsv: 88 domains, 5 problems each
+COVERAGE_TARGET = 0.9  # issue 24: at least 90 % of Fast Downward's coverage, optimal and satisficing
+
+
+def survey_markdown(report: dict) -> str:
+    """The survey at the issue's limit (``--limit 60 --reuse``): how far it got, the coverage of
+    each planner against the targets, then :func:`markdown`'s or :func:`satisficing_markdown`'s
+    tables."""
+    rows, limit = report["cases"], report["limit_s"]
+    run = {cid: r for cid, r in rows.items() if r.get("limit_s") == limit}
+    satisficing = report.get("benchmark") == "ipc-satisficing"
+
+    def solved(row: dict, side: str) -> bool:
+        return row.get(side, {}).get("status") == "solved"
+
+    def carried(row: dict, side: str) -> bool:
+        return "from_limit_s" in row.get(side, {})
+
+    mine = sum(solved(r, "hybrid") for r in run.values())
+    theirs = sum(solved(r, "fast_downward") for r in run.values())
+    both_carried = sum(carried(r, "hybrid") and carried(r, "fast_downward") for r in run.values())
+    one_carried = sum(carried(r, "hybrid") != carried(r, "fast_downward") for r in run.values())
+    planner, judge = (
+        ("gbfs (h_FF, preferred operators)", "lama-first")
+        if satisficing
+        else (
+            "A* (LM-cut)",
+            "A* with LM-cut",
+        )
+    )
+    lines = [
+        f"Survey at {limit:g} s of CPU time per planner and case, 2 GB: **{len(run)} of {TOTAL_CASES}** cases"
+        f" so far ({both_carried} settled for both planners by the 10 s run, `{report.get('reused')}`, whose"
+        f" solved cases need no re-run; {one_carried} with one planner's 10 s figures kept)."
+        + (
+            f" The other {TOTAL_CASES - len(run)} are still to run: the same command with `--resume` goes on"
+            " where this stopped."
+            if len(run) < TOTAL_CASES
+            else ""
+        ),
+        "",
+        f"- hybrid's {planner} solved **{mine}**, Fast Downward's {judge} **{theirs}**"
+        + (
+            f": {mine / theirs:.0%} of its coverage (target: at least {COVERAGE_TARGET:.0%}: "
+            + ("met" if mine >= COVERAGE_TARGET * theirs else "not met")
+            + ")"
+            if theirs
+            else ""
+        )
+        + ".",
+    ]
+    if not satisficing:
+        agree = [r["costs_agree"] for r in run.values() if "costs_agree" in r]
+        lines.append(
+            f"- optimal costs where both solved: {sum(agree)} of {len(agree)} agree, "
+            f"{len(agree) - sum(agree)} disagreements (target: 0)."
+        )
+    reused_rows = (
+        json.loads((RESULTS.parent / report["reused"]).read_text())["cases"] if report.get("reused") else {}
+    )
+    fresh = len(run) - both_carried
+    if reused_rows:
+        earlier_limit = next(iter(reused_rows.values())).get("limit_s")
+        earlier_mine = sum(solved(r, "hybrid") for r in reused_rows.values())
+        earlier_theirs = sum(solved(r, "fast_downward") for r in reused_rows.values())
+        lines.append(
+            f"- only {fresh} of these {len(run)} ran at this limit: the cases are taken easiest first, so the"
+            f" ratio so far says little of the whole survey's. At {earlier_limit:g} s on the {len(reused_rows)}"
+            f" cases of `{report['reused']}`, hybrid solved {earlier_mine} and Fast Downward {earlier_theirs}"
+            + (f" ({earlier_mine / earlier_theirs:.0%})" if earlier_theirs else "")
+            + "."
+        )
+    lines += [
+        "- hybrid's seconds are CPU seconds of its search where it ran at this limit (`clock: cpu` in the"
+        " JSON), wall seconds where the 10 s run's figures are kept (`from_limit_s`); Fast Downward's are its"
+        " own search time.",
+        "",
+        satisficing_markdown(report) if satisficing else markdown(report),
+    ]
     return "\n".join(lines)
 
 
@@ -658,6 +740,8 @@ def main(argv=None) -> int:
         )
         return 2
     section = args.section or section
+    if args.reuse and not args.load_only:
+        render = survey_markdown
     if args.docs_only:
         write_docs(render(json.loads(args.out.read_text())), section=section, path=DOCS)
         return 0
