@@ -53,8 +53,8 @@ def policy_shares(policy, goal, starts: int, seed: int) -> dict:
     from hybrid.validate import check_policy
 
     task = goal.task
-    result = check_policy(
-        task, lambda state: policy.choose(task, state), sample=starts, seed=seed, max_steps=200
+    result = check_policy(  # max_states=1: sampled start states even where the space is small
+        task, lambda state: policy.choose(task, state), sample=starts, seed=seed, max_steps=200, max_states=1
     )
     return {
         "states": result.states,
@@ -86,8 +86,9 @@ def trained(goals, folder: Path, args, random_states: bool, successors: int | No
     return policy
 
 
-def checked(policy, goals, rows_file: Path, starts: int, seed: int) -> list[dict]:
-    """check_goals and the policy shares of each goal, appended to ``rows_file`` as they come."""
+def checked(policy, goals, rows_file: Path, starts: int, seed: int, shard: tuple[int, int]) -> list[dict]:
+    """check_goals and the policy shares of each goal, appended to ``rows_file`` as they come;
+    ``shard`` (i, n): only the goals whose index is i modulo n (several process runs at once)."""
     from hybrid.general.rooms import check_goals
 
     done = {}
@@ -97,7 +98,10 @@ def checked(policy, goals, rows_file: Path, starts: int, seed: int) -> list[dict
             done[row["goal"]] = row
     from tqdm import tqdm
 
-    for goal in tqdm([g for g in goals if g.name not in done], desc="checking", unit="goal"):
+    mine = [  # --shard 0/0: summarise the rows there are, check nothing new
+        g for k, g in enumerate(goals) if shard[1] and k % shard[1] == shard[0] and g.name not in done
+    ]
+    for goal in tqdm(mine, desc="checking", unit="goal"):
         began = time.process_time()
         row = check_goals(policy, [goal])["goals"][0]
         row["policy_check"] = policy_shares(policy, goal, starts, seed) if starts else None
@@ -105,7 +109,7 @@ def checked(policy, goals, rows_file: Path, starts: int, seed: int) -> list[dict
         done[goal.name] = row
         with rows_file.open("a", encoding="utf-8") as out:
             out.write(json.dumps(row) + "\n")
-    return [done[g.name] for g in goals]
+    return [done[g.name] for g in goals if g.name in done]
 
 
 def summary(rows: list[dict]) -> dict:
@@ -137,7 +141,7 @@ def run_kitchen(args, work: Path) -> dict:
     folder = work / f"kitchen-agent-{args.steps}-{args.layers}-{args.seed}"
     began = time.process_time()
     policy = trained(goals, folder, args, random_states=True, successors=None)
-    rows = checked(policy, goals, folder / "rows.jsonl", args.starts, args.seed)
+    rows = checked(policy, goals, folder / "rows.jsonl", args.starts, args.seed, args.shard)
     return {
         "training": policy.config["training"] | {"goals": len(goals)},
         "options": policy.config["options"],
@@ -173,11 +177,16 @@ def run_veil500(args, work: Path) -> dict:
     folder = work / name
     began = time.process_time()
     policy = trained(train_goals, folder, args, random_states=False, successors=args.successors)
-    rows = checked(policy, test_goals, folder / "rows.jsonl", args.starts, args.seed)
+    rows = checked(policy, test_goals, folder / "rows.jsonl", args.starts, args.seed, args.shard)
     return {
         "training": policy.config["training"] | {"goals": len(train_goals)},
         "options": policy.config["options"],
         "test_goals": len(test_goals),
+        "test_goals_by_objective": {
+            o: sum(1 for g in test_goals if g.objective == o)
+            for o in sorted({g.objective for g in test_goals})
+        },
+        "checked_goals": len(rows),
         "objectives": summary(rows),
         "rows": rows,
         "cpu_s_this_run": round(time.process_time() - began, 1),
@@ -207,13 +216,19 @@ def docs_table(results: dict) -> str:
             f"{training['labelled_states']:,} labelled states, {training['steps']:,} steps "
             f"({training['stopped']}), {training['cpu_s']:.0f} s of CPU.",
             "",
-            "| objective | goals | solved greedily from the initial state | optimal | start states "
+            "| objective | goals checked | solved greedily from the initial state | optimal | start states "
             "| policy: reaches goal | policy: optimal |",
             "|---|---|---|---|---|---|---|",
         ]
-        for objective, entry in data["objectives"].items():
+        totals = data.get("test_goals_by_objective", {})
+        for objective in sorted(set(data["objectives"]) | set(totals)):
+            entry = data["objectives"].get(objective)
+            of = f" of {totals[objective]}" if objective in totals else ""
+            if entry is None:
+                lines.append(f"| {objective} | 0{of} | – | – | – | – | – |")
+                continue
             lines.append(
-                f"| {objective} | {entry['goals']} | {entry['solved']} ({percent(entry['solved_share'])}) "
+                f"| {objective} | {entry['goals']}{of} | {entry['solved']} ({percent(entry['solved_share'])}) "
                 f"| {entry['optimal']} | {entry['start_states']} | {percent(entry['policy_reaches_goal'])} "
                 f"| {percent(entry['policy_optimal'])} |"
             )
@@ -236,12 +251,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--starts", type=int, default=100, help="policy check: sampled start states per goal")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--shard",
+        default="0/1",
+        help="I/N: check only every N-th goal from the I-th (default 0/1: all; 0/0: none, summarise the rows)",
+    )
     parser.add_argument("--work", help="work folder (default: the cache directory's bench-rooms)")
     parser.add_argument(
         "--corpus", help="VEIL-500 folder (default: $HYBRID_VEIL500, else ../shared/data/veil500)"
     )
     parser.add_argument("--docs-only", action="store_true", help="write docs/general.md from rooms.json")
     args = parser.parse_args(argv)
+    index, count = (int(part) for part in args.shard.split("/"))
+    args.shard = (index, count)
     results = json.loads(RESULT_FILE.read_text()) if RESULT_FILE.is_file() else {}
     if not args.docs_only:
         work = work_folder(args.work)
