@@ -277,7 +277,7 @@ def _print_story(task, data: dict) -> None:
     print(
         f"{task.name}: {preset}{config['reward'].upper()} reward, {config['estimate']} estimate, "
         f"{config['memory'].upper()}, {config['net'].upper()}, {config['source']} network{demos}, "
-        f"starts {config['starts']}, seed {config['seed']}"
+        f"starts {config['starts']}, mask {config['mask']}, seed {config['seed']}"
     )
     first = data["first_success_iteration"]
     first_opt = data["first_optimal_iteration"]
