@@ -535,6 +535,8 @@ def main(argv: list[str] | None = None) -> int:
     path = args.out or RESULTS / f"general-{args.preset}.json"
     data = json.loads(path.read_text()) if path.is_file() and not args.fresh else {}
     for other in args.merge:
+        if not other.is_file():
+            parser.error(f"no results file {other} to merge")
         merged = json.loads(other.read_text())
         if merged.get("preset") != args.preset:
             parser.error(f"{other} holds preset {merged.get('preset')!r}, not {args.preset!r}")
