@@ -29,12 +29,21 @@ import time
 import warnings
 from collections.abc import Callable
 
+from hybrid.errors import UnsupportedFeatureError
 from hybrid.model.parse import Parsed, parse_files
 from hybrid.model.task import Task
 from hybrid.planning.planner import Limits, PlanResult, Status
 
 
 def _parsed(task: Task, parsed: Parsed | None) -> Parsed:
+    if task.axioms:
+        raise UnsupportedFeatureError(
+            "the pyperplan and fd baselines read the problem through unified-planning, whose PDDL "
+            "reader does not take derived predicates (:derived), and this task has "
+            f"{len(task.axioms)} axioms",
+            hint="hybrid's own planners (astar, bfs, gbfs, wastar, anytime) read them; Fast Downward "
+            "itself reads them on the files (hybrid.planning.downward.run, as bench/bench_ipc.py does)",
+        )
     if parsed is not None:
         return parsed
     if not task.source.get("domain"):
