@@ -131,12 +131,12 @@ def test_every_option_of_the_learner_trains_it_and_the_same_seed_gives_the_same_
 
 @pytest.fixture(scope="module")
 def trained_tower(tmp_path_factory):
-    """`hybrid train blocksworld tower-3 --net relational --mask applicable` (the hybrid preset,
-    seed 0): about 5 s of CPU."""
+    """`hybrid train blocksworld tower-3 --net relational` (the hybrid preset, whose mask is
+    applicable; seed 0): about 5 s of CPU."""
     folder = tmp_path_factory.mktemp("relational") / "tower-3"
     code = main(
         [
-            *("train", "blocksworld", "tower-3", "--net", "relational", "--mask", "applicable"),
+            *("train", "blocksworld", "tower-3", "--net", "relational"),
             *("--out", str(folder), "--json"),
         ]
     )
