@@ -385,7 +385,10 @@ def _cell(rows: list[dict], system: str) -> str:
     if not ran:
         if any("error" in r for r in results):
             return "error (see the JSON)"
-        return "not available" if any("not_available" in r for r in results) else "-"
+        if any("not_available" in r for r in results):
+            return "not available"
+        reasons = {r["not_run"] for r in results if r.get("not_run", "").startswith("A*")}
+        return f"not run ({reasons.pop()})" if reasons else "-"
     solved = [(row, r) for row, r in ran if r["solved"]]
     optimal = [r["length"] / row["optimal_length"] for row, r in solved if row.get("optimal_length")]
     satisficing = [

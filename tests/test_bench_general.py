@@ -37,6 +37,8 @@ def test_a_cell_counts_and_keeps_the_two_ratios_apart():
     assert _cell([_problem(10, {"wl-gbfs": {"not_available": "wlplan missing"}}, 3)], "wl-gbfs") == (
         "not available"
     )
+    no_plan = {"not_run": "A* gave no optimal plan within 3 s"}
+    assert _cell([_problem(10, {"flat-dqn": no_plan}, None)], "flat-dqn") == f"not run ({no_plan['not_run']})"
 
 
 def test_the_table_has_a_row_per_size_and_notes_a_partial_domain():
