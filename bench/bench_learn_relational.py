@@ -47,6 +47,7 @@ TRANSFER = {"train": ("blocksworld", "invert-4"), "sizes": (3, 5), "count": 10, 
 OUT = RESULTS / "learn_relational.json"
 QUICK_OUT = RESULTS / "learn_relational-quick.json"  # a smoke run's, kept apart from the figures
 SECTION = "learn-relational"
+HEADING = "Learning: --net relational beside DRL2 (python -m bench.bench_learn_relational)"
 
 
 def _task(domain: str, problem: str):
@@ -214,6 +215,7 @@ def main(argv: list[str] | None = None) -> None:
         rendered = table(_merged())
         print(rendered)
         write_docs(rendered, SECTION, ROOT / "docs" / "learning.md")
+        write_docs(rendered, SECTION, BENCHMARKS_PAGE, heading=HEADING)
         return
     seeds = [args.only_seed] if args.only_seed is not None else list(range(1 if args.quick else args.seeds))
     cap = 500 if args.quick else args.cap
@@ -265,7 +267,7 @@ def main(argv: list[str] | None = None) -> None:
     print(rendered)
     if not args.quick:
         write_docs(rendered, SECTION, ROOT / "docs" / "learning.md")
-        write_docs(rendered, SECTION, BENCHMARKS_PAGE, heading="Learning: --net relational beside DRL2")
+        write_docs(rendered, SECTION, BENCHMARKS_PAGE, heading=HEADING)
 
 
 if __name__ == "__main__":
