@@ -13,6 +13,7 @@ the check's outcome, the machine's load), the "study" section of docs/benchmarks
     nice -n 10 .venv/bin/python -m bench.bench_study --compare    # local vs batched on 16 runs
     .venv/bin/python -m bench.bench_study --summary                 # rewrite the docs section only
     .venv/bin/python -m bench.bench_study --full studies/paper.sqlite   # the whole study's cost, from its store
+    .venv/bin/python -m bench.bench_study --estimate --before DIR   # the same from measured batches, beside DIR's code
 """
 
 from __future__ import annotations
@@ -238,6 +239,89 @@ def account_of_full_study(path: Path, workers: int = 2) -> dict:
     }
 
 
+# one study batch in a fresh process of either code: the first ``agents`` runs of a task and
+# network in the paper study's order (their factors mixed as the study batches them), stop rules
+# off so that the batch keeps all of them; its agent-iterations per CPU second
+STUDY_BATCH = """
+import dataclasses, json, sys, time, torch
+from hybrid.domains import resolve
+from hybrid.learn.batched import BatchedTrainer
+from hybrid.learn.config import TrainConfig
+from hybrid.model import load_task
+from hybrid.study.spec import paper_study
+torch.set_num_threads(1)
+task_name, net, agents, iterations = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+runs = [r for r in paper_study().runs() if r.task == task_name and r.config["net"] == net][:agents]
+fields = {f.name for f in dataclasses.fields(TrainConfig)}
+configs = [
+    TrainConfig(**{**{k: v for k, v in r.config.items() if k in fields}, "iterations": iterations, "stop": "none"})
+    for r in runs
+]
+trainer = BatchedTrainer(load_task(*resolve(*task_name.split("/"))), configs)
+start = time.process_time()
+results = trainer.run()
+print(json.dumps({"cpu": time.process_time() - start, "agent_iterations": sum(r.iterations for r in results)}))
+"""
+
+
+def study_batch_rate(folder: Path, task: str, net: str, agents: int, iterations: int) -> float:
+    done = subprocess.run(
+        [sys.executable, "-c", STUDY_BATCH, task, net, str(agents), str(iterations)],
+        cwd=folder,
+        env={**os.environ, "PYTHONPATH": str(folder)},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    return out["agent_iterations"] / out["cpu"]
+
+
+def estimate_full_study(
+    before: Path | None, agents: int = 40, iterations: int = 300, workers: int = 2
+) -> dict:
+    """The whole paper study's cost on this code (and on the code in ``before``, alternately, a
+    fresh process each) from measured batch rates: one K-agent batch of each task and network
+    (:data:`STUDY_BATCH`), agent-iterations per CPU second; each (task, network)'s agent-iterations
+    in the committed study (studies/paper-full) at that rate, over the workers."""
+    import gzip
+
+    iterations_of: dict[tuple[str, str], int] = {}
+    for part in sorted((ROOT / "studies" / "paper-full").glob("*.jsonl.gz")):
+        with gzip.open(part, "rt") as rows:
+            for line in rows:
+                row = json.loads(line)
+                if "task" not in row:
+                    continue
+                factors = row["factors"] if isinstance(row["factors"], dict) else json.loads(row["factors"])
+                key = (row["task"], factors["net"])
+                iterations_of[key] = iterations_of.get(key, 0) + row["iterations"]
+    codes = {"after": ROOT, **({"before": before} if before is not None else {})}
+    for folder in codes.values():  # numba's compiled heap code cached in each checkout first
+        study_batch_rate(folder, "kitchen/boil-water-paper", "drl1", 2, 60)
+    rates: dict[str, dict[str, float]] = {which: {} for which in codes}
+    for task, net in sorted(iterations_of):
+        for which, folder in codes.items():
+            rates[which][f"{task}|{net}"] = study_batch_rate(folder, task, net, agents, iterations)
+        print(task, net, {which: round(r[f"{task}|{net}"]) for which, r in rates.items()}, flush=True)
+    hours = {
+        which: sum(n / rates[which][f"{task}|{net}"] for (task, net), n in iterations_of.items())
+        / workers
+        / 3600
+        for which in codes
+    }
+    return {
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "agents": agents,
+        "iterations": iterations,
+        "workers": workers,
+        "load_average": round(os.getloadavg()[0], 1),
+        "agent_iterations": {f"{t}|{n}": v for (t, n), v in sorted(iterations_of.items())},
+        "batch_rates_per_cpu_s": {w: {k: round(v, 1) for k, v in r.items()} for w, r in rates.items()},
+        "whole_study_hours": {w: round(h, 2) for w, h in hours.items()},
+    }
+
+
 def full_table(full: dict, date: str) -> str:
     at_least = "at least " if full["estimated_from_other_networks"] else ""
     hours = (
@@ -348,8 +432,36 @@ def docs_table(data: dict) -> str:
                     "its store."
                 ]
             ),
+            *([("\n" + estimate_table(data["estimate"]))] if "estimate" in data else []),
         ]
     )
+
+
+def estimate_table(estimate: dict) -> str:
+    """The docs lines of an estimate of the whole study from measured batches (--estimate)."""
+    codes = list(estimate["batch_rates_per_cpu_s"])
+    lines = [
+        f"The whole study estimated from measured batches (`python -m bench.bench_study --estimate --before DIR`, "
+        f"{estimate['date']}, DIR a checkout of commit 5d6c799, the engine before issue 23): one batch of each task "
+        f"and network, the study's first {estimate['agents']} runs of it (their factors mixed as the study batches "
+        f"them), {estimate['iterations']} iterations with the stop rules off, a fresh process of either code "
+        "alternately; agent-iterations per CPU second; each task and network's agent-iterations in the committed "
+        f"study at that rate, over {estimate['workers']} cores (load average {estimate['load_average']}).",
+        "",
+        "| task | network | agent-iterations | " + " | ".join(f"{c} (it/CPU s)" for c in codes) + " |",
+        "|---|---|---|" + "---|" * len(codes),
+    ]
+    for key, count in estimate["agent_iterations"].items():
+        task, net = key.split("|")
+        rates = " | ".join(f"{estimate['batch_rates_per_cpu_s'][c][key]:,.0f}" for c in codes)
+        lines.append(f"| {task} | {net} | {count / 1e6:.1f}M | {rates} |")
+    hours = ", ".join(f"{c} {h:.1f} hours" for c, h in estimate["whole_study_hours"].items())
+    lines += [
+        "",
+        f"The whole study at these rates: {hours} of the 2 cores (issue 23's target: at most 5). The batches "
+        "are short: a run at the cap fills a memory of 100,000 transitions and its heap, which these do not.",
+    ]
+    return "\n".join(lines)
 
 
 def main() -> int:
@@ -364,7 +476,21 @@ def main() -> int:
         "--compare", action="store_true", help="only time the local and batched executors on 16 runs"
     )
     parser.add_argument("--full", metavar="STORE", help="only account for the whole study from its store")
+    parser.add_argument(
+        "--estimate",
+        action="store_true",
+        help="only estimate the whole study's cost from one measured batch of each task and network",
+    )
+    parser.add_argument(
+        "--before", type=Path, help="--estimate: a checkout of earlier code to estimate beside"
+    )
     args = parser.parse_args()
+    if args.estimate:
+        data = json.loads(RESULTS.read_text())
+        data["estimate"] = estimate_full_study(args.before.resolve() if args.before else None)
+        RESULTS.write_text(json.dumps(data, indent=2) + "\n")
+        print(json.dumps(data["estimate"], indent=2), flush=True)
+        return 0
     if args.summary:
         data = json.loads(RESULTS.read_text())
     elif args.full:
@@ -401,6 +527,8 @@ def main() -> int:
             data["compare"] = previous["compare"]  # a measurement of its own (--compare), with its date
         if RESULTS.exists() and "full" in (previous := json.loads(RESULTS.read_text())):
             data["full"] = previous["full"]  # so is the whole study's account (--full)
+        if RESULTS.exists() and "estimate" in (previous := json.loads(RESULTS.read_text())):
+            data["estimate"] = previous["estimate"]  # and its estimate from measured batches (--estimate)
         RESULTS.write_text(json.dumps(data, indent=2) + "\n")
         print(json.dumps(data, indent=2), flush=True)
         if args.report:
