@@ -220,7 +220,12 @@ def _hybrid(
         "clock": "cpu",
         **({"core": result.stats["core"]} if "core" in result.stats else {}),
     }
-    if result.status is Status.SOLVED:
+    if result.status is Status.SOLVED and result.seconds > limit:
+        # the clock checks and the alarm come between steps: a plan found past the limit is not
+        # counted, as Fast Downward's search is killed at its limit
+        row["hybrid"]["status"] = "limit"
+        row["hybrid"]["message"] = f"solved after the limit, at {result.seconds:.1f} s: not counted"
+    elif result.status is Status.SOLVED:
         states = execute(task, result.plan)
         row["hybrid"]["replays"] = task.goal_reached(states[-1])
         if validate:
