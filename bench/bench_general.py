@@ -315,6 +315,8 @@ def train_learners(domain: Path, problems: list[Path], budget: float, reasons: d
         try:
             with quiet_stdout():
                 models[learner], report = trainer(domain, problems, budget)
+            if "sampled" in report:  # problem names, not this machine's paths
+                report["sampled"] = [Path(p).name for p in report["sampled"]]
             reports[learner] = {**report, "budget_cpu_s": budget}
         except Exception as error:  # a learner that fails is a result, not the end of the run
             traceback.print_exc()
