@@ -29,7 +29,7 @@ FLOORS = {
     "hybrid/vector": 5,
     "hybrid/plan_replay": 5,
     "baselines": 5,
-    "hybrid/general": 5,  # one relational policy for a whole domain (issue 25); below registry and learn
+    "hybrid/general": 4,  # one relational policy for a whole domain (issue 25); below baselines, registry and learn
     "hybrid/registry": 6,  # the names users type; imports what it names lazily
     "hybrid/validate": 6,  # any policy against the optimum; learn's check may delegate to it
     "hybrid/learn": 7,
