@@ -132,6 +132,9 @@ PRESETS = {
         "dqn_problems": 3,
     },
 }
+# both searches' limits count CPU seconds (results files written before say nothing: wall for hybrid-gbfs)
+for _settings in PRESETS.values():
+    _settings["search_clock"] = "cpu"
 
 
 def log(message: str) -> None:
@@ -351,7 +354,9 @@ def run_system(
 
             began = time.process_time()
             result = gbfs_learned(
-                task, Limits(nodes=None, seconds=settings["search_limit_s"]), model=learners["hybrid"]
+                task,
+                Limits(nodes=None, seconds=settings["search_limit_s"], cpu_time=True),
+                model=learners["hybrid"],
             )
             solved = result.status is Status.SOLVED and task.goal_reached(execute(task, result.plan)[-1])
             return _row(
@@ -435,9 +440,14 @@ def table(data: dict) -> str:
         f"{data['settings']['optimal_limit_s']:g} s. "
         "`hybrid` and `rgnn` are greedy policies from the initial state (no search; a cycle is a failure); "
         f"`hybrid-gbfs` and `wl-gbfs` are greedy best-first searches on the learned value "
-        f"(limit {data['settings']['search_limit_s']:g} s each: wall-clock seconds for `hybrid-gbfs`, "
-        "whose search counts wall time, so on a loaded machine it gets less CPU than `wl-gbfs`, whose "
-        "limit is CPU seconds; `exp.`: the median expansions of the solved problems); `flat-dqn` is hybrid's factored DQN trained on that one problem "
+        f"(limit {data['settings']['search_limit_s']:g} s each: "
+        + (
+            "CPU seconds for both"
+            if data["settings"].get("search_clock") == "cpu"
+            else "wall-clock seconds for `hybrid-gbfs`, whose search counted wall time then, so on a "
+            "loaded machine it got less CPU than `wl-gbfs`, whose limit is CPU seconds"
+        )
+        + "; `exp.`: the median expansions of the solved problems); `flat-dqn` is hybrid's factored DQN trained on that one problem "
         + _flat_dqn_words(data["settings"])
         + " Every plan was replayed on hybrid's task. Gripper's optimum is its closed form "
         "(`hybrid.general.generators.gripper_optimal_length`: each moved ball is picked and dropped "
@@ -484,6 +494,7 @@ def table(data: dict) -> str:
                 )
         lines.append(f"| {name} | {result.get('budget_s', '')} | " + " | ".join(cells) + " |")
     notes = []
+    clock = "CPU-time" if data["settings"].get("search_clock") == "cpu" else "wall-clock"
     for name, result in data["domains"].items():
         for learner, report in result.get("training", {}).items():
             if "cpu_s" in report and report["cpu_s"] > 1.05 * result["budget_s"]:
@@ -499,7 +510,7 @@ def table(data: dict) -> str:
         ]
         if stopped:
             notes.append(
-                f"hybrid-gbfs reached its wall-clock limit on {len(stopped)} {name} problem"
+                f"hybrid-gbfs reached its {clock} limit on {len(stopped)} {name} problem"
                 f"{'s' if len(stopped) > 1 else ''} after at most {max(stopped):.2g} s of CPU"
             )
     if notes:

@@ -80,7 +80,7 @@ def trained(goals, folder: Path, args, random_states: bool, successors: int | No
         successors=successors,
         steps=args.steps,
         layers=args.layers,
-        sample_limit_s=args.limit,
+        sample_limit_nodes=args.limit,
     )
     (folder / "done").write_text("\n", encoding="utf-8")
     return policy
@@ -242,7 +242,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=3000, help="training steps (default 3000)")
     parser.add_argument("--layers", type=int, default=6, help="message-passing rounds (default 6)")
     parser.add_argument("--budget", type=float, help="CPU seconds for training (default: no cap)")
-    parser.add_argument("--limit", type=float, default=2.0, help="A*'s seconds for one label (default 2)")
+    parser.add_argument(
+        "--limit", type=int, default=5_000, help="A*'s expansions for one label (default 5000)"
+    )
     parser.add_argument(
         "--successors", type=int, default=3, help="VEIL-500: successors labelled per plan state"
     )

@@ -172,11 +172,11 @@ def plan_neighbourhood(
     problem: int,
     rng: random.Random,
     successors: int | None = None,
-    limit_s: float = 2.0,
+    limit_nodes: int = 5_000,
 ) -> list[LabelledState]:
     """The states along A*'s optimal plan from the initial state and their successors (all, or
     ``successors`` drawn per plan state), each labelled with its optimal cost to the goal by A*
-    within ``limit_s`` CPU seconds (a successor A* cannot settle in time is left out; one it proves a dead end
+    within ``limit_nodes`` expansions (a successor A* cannot settle within them is left out; one it proves a dead end
     gets one more than the largest cost seen); the states on every plan A* returns are labelled too.
     A plan state all of whose successors are labelled gets their Q labels (cost + V*)."""
     sim = simulator_of(task)
@@ -189,9 +189,9 @@ def plan_neighbourhood(
         if task.goal_reached(state):
             value.setdefault(state, 0.0)
             return [state]
-        # CPU seconds: on a loaded machine a wall-clock limit would drop labels, and the same seed
+        # a node count, not seconds: under load a time limit drops labels, and the same seed
         # would no longer give the same training set
-        result = astar(task, Limits(nodes=None, seconds=limit_s, cpu_time=True), start=state)
+        result = astar(task, Limits(nodes=limit_nodes, seconds=None), start=state)
         if result.status is Status.UNSOLVABLE:
             dead.add(state)
             return []
@@ -262,10 +262,10 @@ def train_room_agent(
     draws = np.random.default_rng(seed)
     samples = labelled_states(tasks, settings, rng, progress) if random_states else []
     for i, task in enumerate(tqdm(tasks, desc="plan neighbourhoods", unit="goal", disable=not progress)):
-        samples += plan_neighbourhood(task, i, rng, successors, settings.sample_limit_s)
+        samples += plan_neighbourhood(task, i, rng, successors, settings.sample_limit_nodes)
     if not samples:
         raise UsageError("no labelled training states: A* settled none within its limit",
-                         hint="raise sample_limit_s")  # fmt: skip
+                         hint="raise sample_limit_nodes")  # fmt: skip
     graphs = [RoomGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
     network = RelationalNetwork(vocabulary, width=settings.width, layers=settings.layers)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import heapq
 import math
-import time
 from pathlib import Path
 
 from hybrid.errors import UsageError
@@ -37,20 +36,20 @@ def gbfs_learned(
         )
     policy = model if isinstance(model, GeneralPolicy) else GeneralPolicy.load(model)
     policy.graphs(task, task.source.get("problem", task.name))
-    began = time.perf_counter()
+    began = limits.clock()
     sim = simulator_of(task)
     initial = task.initial_state if start is None else start
     node_limit = limits.nodes if limits.nodes is not None else math.inf
     deadline = began + limits.seconds if limits.seconds is not None else math.inf
     parents: dict[int, tuple[int, int] | None] = {initial: None}
     if task.goal_reached(initial):
-        return PlanResult(Status.SOLVED, PLANNER, (), False, 0, 1, time.perf_counter() - began)
+        return PlanResult(Status.SOLVED, PLANNER, (), False, 0, 1, limits.clock() - began)
     heap = [(float(policy.values(task, [initial])[0]), 0, initial)]
     order, expanded, evaluations = 0, 0, 1
     while heap:
-        if expanded >= node_limit or time.perf_counter() > deadline:
+        if expanded >= node_limit or limits.clock() > deadline:
             return PlanResult(
-                Status.LIMIT, PLANNER, None, False, expanded, len(parents), time.perf_counter() - began,
+                Status.LIMIT, PLANNER, None, False, expanded, len(parents), limits.clock() - began,
                 "stopped at the limit", {"evaluations": evaluations},
             )  # fmt: skip
         _, _, state = heapq.heappop(heap)
@@ -64,7 +63,7 @@ def gbfs_learned(
             if task.goal_reached(child):
                 plan = shorten(task, _extract(parents, child), start)
                 return PlanResult(
-                    Status.SOLVED, PLANNER, plan, False, expanded, len(parents), time.perf_counter() - began,
+                    Status.SOLVED, PLANNER, plan, False, expanded, len(parents), limits.clock() - began,
                     "", {"evaluations": evaluations}, cost=task.plan_cost(plan),
                 )  # fmt: skip
             children.append(child)
@@ -75,6 +74,6 @@ def gbfs_learned(
                 order += 1
                 heapq.heappush(heap, (float(value), order, child))
     return PlanResult(
-        Status.UNSOLVABLE, PLANNER, None, False, expanded, len(parents), time.perf_counter() - began,
+        Status.UNSOLVABLE, PLANNER, None, False, expanded, len(parents), limits.clock() - began,
         "every reachable state was expanded; none satisfies the goal", {"evaluations": evaluations},
     )  # fmt: skip

@@ -66,15 +66,16 @@ class GeneralOptions:
     """a training problem with more reachable states is sampled, not enumerated"""
     samples: int = 500
     """states sampled (random walks, A* labels) from such a problem"""
-    sample_limit_s: float = 2.0
-    """A*'s time for one sampled state's label"""
+    sample_limit_nodes: int = 5_000
+    """A*'s expansions for one sampled state's label: a count, not seconds, so that the same seed
+    labels the same states on a loaded machine as on an idle one"""
     curriculum: bool = False
     """train on the smallest problems first, adding the next size stage by stage"""
     choice: str = field(default="value", metadata={"choices": CHOICES})
     """the greedy policy: "value" (the successor of least cost + V) or "q" (the operator of least Q)"""
 
     def __post_init__(self) -> None:
-        for name in ("width", "layers", "steps", "batch_size", "max_states", "samples"):
+        for name in ("width", "layers", "steps", "batch_size", "max_states", "samples", "sample_limit_nodes"):
             if getattr(self, name) < 1:
                 raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.learning_rate <= 0:
@@ -144,7 +145,7 @@ def _sampled(task: Task, problem: int, options: GeneralOptions, rng: random.Rand
         if state in seen:
             continue
         seen.add(state)
-        result = astar(task, Limits(nodes=None, seconds=options.sample_limit_s), start=state)
+        result = astar(task, Limits(nodes=options.sample_limit_nodes, seconds=None), start=state)
         if result.status is Status.SOLVED:
             ops = [op for op in range(len(task.operators)) if sim.applicable_mask(state) >> op & 1]
             out.append(LabelledState(problem, state, float(result.cost), ops, None))
@@ -209,7 +210,7 @@ def train_general(
     samples = labelled_states(tasks, settings, rng, progress)
     if not samples:
         raise UsageError("no labelled training states: every sampled state was beyond A*'s limit",
-                         hint="train on smaller problems or raise sample_limit_s")  # fmt: skip
+                         hint="train on smaller problems or raise sample_limit_nodes")  # fmt: skip
     vocabulary = Vocabulary.of(tasks[0])
     graphs = [ProblemGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
