@@ -32,7 +32,7 @@ import hashlib
 import json
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -193,14 +193,29 @@ def load_scope_gate(
     return None
 
 
-def classify(model, instruction: str) -> Intent:
+def classify(model, instruction: str, allowed: Collection[str] | None = None) -> Intent:
+    """The classifier's reading of ``instruction``; its objective is the most probable label of
+    ``allowed`` (the labels that name an objective of the domain at hand: a VEIL-500 classifier also
+    knows the living room's), or of all labels when ``allowed`` is None or names none of them."""
     probabilities = model.predict_proba([instruction])[0]
     scores = sorted(
         ((label, float(p)) for label, p in zip(model.labels, probabilities, strict=True)), key=lambda x: -x[1]
     )
+    choices = [score for score in scores if allowed is None or score[0] in allowed] or scores
     gate = getattr(model, "scope", None)
     verdict = gate.judge(instruction) if gate is not None else None
-    return Intent(scores[0][0], scores[0][1], scores, model.vocabulary.known(instruction), verdict)
+    return Intent(choices[0][0], choices[0][1], scores, model.vocabulary.known(instruction), verdict)
+
+
+def domain_labels(domain: str, labels: Collection[str]) -> set[str]:
+    """The classifier labels that name an objective of ``domain`` (as :func:`objective_for` reads them)."""
+    from hybrid.domains import find_domain
+    from hybrid.objectives import load_objectives
+
+    objectives = load_objectives(find_domain(domain))
+    keys = {name for name in objectives}
+    keys |= {o.veil500.strip().lower() for o in objectives.values() if o.veil500}
+    return {label for label in labels if label in keys or label.strip().lower() in keys}
 
 
 # -- 2. the objective's task ---------------------------------------------------------------------
@@ -343,7 +358,7 @@ def run_pipeline(
     seconds: dict[str, float] = {}
     started = time.perf_counter()
     model = load_classifier(classifier, notify)
-    intent = classify(model, instruction)
+    intent = classify(model, instruction, domain_labels(domain, model.labels))
     seconds["classify"] = time.perf_counter() - started
     result = PipelineResult(
         instruction=instruction,

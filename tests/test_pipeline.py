@@ -71,6 +71,25 @@ def test_objective_names_and_veil500_labels():
         pipeline.objective_for("kitchen", "Prepare Room for Party")
 
 
+def test_the_objective_is_chosen_among_the_domains_labels():
+    corpus = builtin_corpus()
+    network = BagOfWordsNetwork(NetworkConfig(max_epochs=20)).fit(corpus.texts, corpus.objectives, seed=0)
+    free = pipeline.classify(network, "boil some water")
+    assert free.objective == free.scores[0][0]
+    others = {label for label in network.labels if label != free.objective}
+    narrowed = pipeline.classify(network, "boil some water", others)
+    assert narrowed.objective in others and narrowed.objective == next(
+        s for s, _ in narrowed.scores if s in others
+    )
+    assert narrowed.scores == free.scores  # every label's score is still reported
+    assert (
+        pipeline.classify(network, "boil some water", {"Watching TV"}).objective == free.objective
+    )  # none: all open
+    veil_labels = ["Boiling Water", "Making Ramen", "Watching TV", "Prepare Room for Party"]
+    assert pipeline.domain_labels("kitchen", veil_labels) == {"Boiling Water", "Making Ramen"}
+    assert pipeline.domain_labels("kitchen", network.labels) == set(network.labels)
+
+
 def test_learned_plan_used_when_it_reaches_the_goal(cache, monkeypatch):
     task = task_for_objective(find_objective("kitchen", "boil-water"))
     optimal = list(astar(task).plan)
