@@ -97,10 +97,22 @@ def test_the_relational_network_is_a_plug_in_the_engine_trains_unstacked():
     assert {env.groups.decode(chooser.random(rng, chooser.allowed(mask))) for _ in range(20)} == {2, 5}
 
 
+def test_no_mask_is_a_choice_among_all_ground_operators():
+    task = _task("blocksworld", "tower-3")
+    records = []
+    for mask in ("none", "grounded"):
+        log = MemoryLog()
+        train(
+            task,
+            TrainConfig(**{**RELATIONAL, "mask": mask}, iterations=30, stop="none", test_every=1),
+            log=log,
+        )
+        records.append(log.records)
+    assert records[0] == records[1] and records[0]
+
+
 def test_options_that_do_not_apply_to_it_are_refused():
     task = _task("blocksworld", "tower-3")
-    with pytest.raises(UsageError, match="engine's unmasked"):
-        train(task, TrainConfig(net="relational", iterations=10))
     with pytest.raises(UsageError, match="observation tensor"):
         train(task, TrainConfig(net="relational", mask="grounded", observation="tensor", iterations=10))
     with pytest.raises(UsageError, match="heads per-schema"):

@@ -556,8 +556,14 @@ class BatchedTrainer:
         leading = flags.index(False) if False in flags else len(flags)
         self.target_prefix = leading if not any(flags[leading:]) else None
         self.any_double = bool(self.is_double.any())
-        # the paper's unmasked choice over shared heads, vectorised for those agents at once
-        self.unmasked = np.array([a.config.mask == "none" and a.config.heads == "shared" for a in agents])
+        # the paper's unmasked choice over shared heads, vectorised for those agents at once (flat
+        # networks only: it reads the output group by group; another network's chooser decides alone)
+        self.unmasked = np.array(
+            [
+                a.config.mask == "none" and a.config.heads == "shared" and a.agent.network.stackable
+                for a in agents
+            ]
+        )
 
     def _live(self) -> list[torch.Tensor]:
         return [p.value() for p in self.params]

@@ -15,9 +15,8 @@ estimates, the target network, PER, DQfD's demonstrations) without asking which 
   ground operators of s';
 * actions: :class:`OperatorChooser` takes the greedy operator (the largest Q among those the mask
   allows) or a uniform one, and gives the environment its factored action. Every output names a
-  ground operator, so ``mask="none"`` would mean ``grounded``; the engine's vectorised unmasked
-  choice reads the outputs group by group, so that mask is refused (``--mask grounded`` or
-  ``applicable``);
+  ground operator, so ``mask="none"`` means ``grounded`` for it (the engine's vectorised unmasked
+  choice, which reads the outputs group by group, is for the flat networks only);
 * the network is not stackable: the engine trains each run as one module, one agent a batch.
 
 The DQN's Q of an operator is minus the network's ``q`` (which hybrid.general reads as a cost to
@@ -176,13 +175,10 @@ class OperatorChooser(ActionChooser):
     allows, or one of them uniformly; the environment gets the operator's factored action."""
 
     def __init__(self, groups: ActionGroups, mask: str):
-        if mask == "none":
-            raise UsageError(
-                "the relational network has a Q value per ground operator, which the engine's unmasked "
-                "(group by group) choice cannot read",
-                hint="use --mask grounded (every ground operator: what none means for it) or --mask applicable",
-            )
-        super().__init__(groups, (slice(0, len(groups.operator_codes)),), mask)
+        # every output names a ground operator, so no mask means a choice among all of them
+        super().__init__(
+            groups, (slice(0, len(groups.operator_codes)),), "grounded" if mask == "none" else mask
+        )
 
     def greedy(self, q: np.ndarray, allowed: np.ndarray | None) -> np.ndarray:
         if allowed is None or not len(allowed):  # nothing applicable: the best of all (a wasted step)
