@@ -645,6 +645,7 @@ def survey_markdown(report: dict) -> str:
         + (
             f": {mine / theirs:.0%} of its coverage (target: at least {COVERAGE_TARGET:.0%}: "
             + ("met" if mine >= COVERAGE_TARGET * theirs else "not met")
+            + (" so far" if len(run) < TOTAL_CASES else "")
             + ")"
             if theirs
             else ""
