@@ -666,14 +666,7 @@ class AgentPolicy:
         return -1 if operator is None else operator
 
     def scores(self, observation: np.ndarray, info: dict, state: int) -> dict[int, Score] | None:
-        q, chooser, codes = self._q(observation), self.agent.chooser, self.agent.groups.operator_codes
-        out = {}
-        for op, code in enumerate(codes):
-            schema = int(code[0])
-            out[op] = tuple(
-                float(q[chooser.slice_of(g, schema)][int(code[g])]) for g in range(len(code)) if code[g] >= 0
-            )
-        return out
+        return self.agent.chooser.operator_scores(self._q(observation))
 
 
 class SB3Policy:

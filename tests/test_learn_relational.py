@@ -239,3 +239,32 @@ def test_a_dqn_trained_relational_agent_solves_unseen_blocks_problems(tmp_path):
         problems = write_problems("blocksworld", size, 5, 100, tmp_path / str(size))
         checked = evaluate(policy, domain, problems, optimal_limit_s=10.0, satisficing_limit_s=0.0)
         assert checked["coverage"] == 1.0, (size, checked["problems"])
+
+
+def test_hybrid_act_labels_each_step_by_its_operator(trained_tower, capsys):
+    code, folder = trained_tower
+    capsys.readouterr()
+    assert code == 0
+    assert main(["act", str(folder), "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert shown["success"] and shown["steps"]
+    for step in shown["steps"]:
+        (value,) = step["q_by_group"]
+        assert value["group"] == "operator" and value["value"] == step["action"] and step["q"] == [value["q"]]
+    assert main(["act", str(folder)]) == 0
+    assert "operator=" in capsys.readouterr().out
+
+
+def test_the_views_bars_and_the_checks_scores_are_one_per_operator(trained_tower):
+    from hybrid.learn.dqn import load_run
+
+    _, folder = trained_tower
+    task, _, agent, env = load_run(folder)
+    observation, info = env.reset()
+    q = agent.q_one(agent.encoder(observation))
+    action = agent.act(agent.encoder(observation), info["operator_mask"], None, 0.0)
+    (bars,) = agent.chooser.group_bars(q, action)
+    assert len(bars["labels"]) == len(task.operators) == len(bars["values"])
+    assert bars["chosen"] == env.groups.decode(action)
+    scores = agent.chooser.operator_scores(q)
+    assert set(scores) == set(range(len(task.operators))) and all(len(v) == 1 for v in scores.values())

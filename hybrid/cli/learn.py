@@ -443,7 +443,6 @@ def cmd_check(args) -> int:
 def cmd_act(args) -> int:
     refuse_general_run(args.run, "act")
     _at_least_one(args, "steps")
-    import numpy as np
 
     from hybrid.env import INVALID_ACTIONS
     from hybrid.learn.dqn import load_run
@@ -455,21 +454,13 @@ def cmd_act(args) -> int:
         encoded = agent.encoder(observation)
         q = agent.q_one(encoded)
         action = agent.act(encoded, info["operator_mask"], None, 0.0)
-        used = agent.chooser.used(action)
-        chosen_q = [
-            round(float(q[agent.chooser.slice_of(g, int(action[0]))][action[g]]), 4)
-            for g in range(len(action))
-            if used[g]
+        # each Q beside the group it belongs to and the value chosen there (one operator's, for a
+        # network with a Q per ground operator)
+        by_group = [
+            {"group": group, "value": value, "q": round(q_value, 4)}
+            for group, value, q_value in agent.chooser.chosen_values(q, action)
         ]
-        names, vocabulary = env.groups.names, env.groups.vocabulary
-        by_group = [  # each Q beside the group it belongs to and the value chosen there
-            {
-                "group": names[g],
-                "value": vocabulary[g][action[g]] if 0 <= action[g] < len(vocabulary[g]) else None,
-                "q": value,
-            }
-            for g, value in zip(np.flatnonzero(used), chosen_q, strict=True)
-        ]
+        chosen_q = [row["q"] for row in by_group]
         state = task.describe(env.state)
         observation, reward, terminated, truncated, info = env.step(action)
         rows.append(

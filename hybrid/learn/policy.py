@@ -51,6 +51,47 @@ class ActionChooser:
         """Where the Q values of ``group``'s values lie for an action of ``schema``."""
         return self.slices[0] if group == 0 else self.head_slices[schema][group]
 
+    def chosen_values(self, q: np.ndarray, action: np.ndarray) -> list[tuple[str, str | None, float]]:
+        """(group, its chosen value's name, that value's Q) for each group ``action`` uses: what
+        ``hybrid act`` prints beside a step."""
+        schema, names, vocabulary = int(action[0]), self.groups.names, self.groups.vocabulary
+        return [
+            (
+                names[g],
+                vocabulary[g][action[g]] if 0 <= action[g] < len(vocabulary[g]) else None,
+                float(q[self.slice_of(g, schema)][action[g]]),
+            )
+            for g in np.flatnonzero(self.used(action))
+        ]
+
+    def operator_scores(self, q: np.ndarray) -> dict[int, tuple[float, ...]]:
+        """Each ground operator's Q values, one per group its factored action uses."""
+        out = {}
+        for op, code in enumerate(self.codes):
+            schema = int(code[0])
+            out[op] = tuple(
+                float(q[self.slice_of(g, schema)][int(code[g])]) for g in range(len(code)) if code[g] >= 0
+            )
+        return out
+
+    def group_bars(self, q: np.ndarray, action: np.ndarray) -> list[dict]:
+        """Each group's Q values under ``action``'s schema, labelled (the view's bars)."""
+        schema, used = int(action[0]), self.used(action)
+        bars = []
+        for g, name in enumerate(self.groups.names):
+            labels = list(self.groups.vocabulary[g]) or ["-"]
+            part = q[self.slice_of(g, schema)]
+            bars.append(
+                {
+                    "group": name,
+                    "labels": labels,
+                    "values": [round(float(v), 5) for v in part[: len(labels)]],
+                    "chosen": int(action[g]) if used[g] else None,
+                    "used": bool(used[g]),
+                }
+            )
+        return bars
+
     def used(self, action: np.ndarray) -> np.ndarray:
         """Which groups an action vector uses (the schema's 1 + arity)."""
         out = np.zeros(self.n_groups, dtype=bool)

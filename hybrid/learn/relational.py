@@ -194,8 +194,32 @@ class OperatorChooser(ActionChooser):
         raise UsageError(
             "the relational network has one Q value per ground operator, not one per action group, "
             "which is what is read here",
-            hint="hybrid check RUNDIR judges its policy (hybrid act and the view read Q values by group)",
+            hint="read its values by operator (chosen_values, operator_scores, group_bars)",
         )
+
+    def _name(self, operator: int) -> str:
+        return self.groups.describe(self.groups.encode(operator))
+
+    def chosen_values(self, q: np.ndarray, action: np.ndarray) -> list[tuple[str, str | None, float]]:
+        operator = self.groups.decode(action)
+        if operator is None:
+            return []
+        return [("operator", self._name(operator), float(q[operator]))]
+
+    def operator_scores(self, q: np.ndarray) -> dict[int, tuple[float, ...]]:
+        return {op: (float(q[op]),) for op in range(len(self.codes))}
+
+    def group_bars(self, q: np.ndarray, action: np.ndarray) -> list[dict]:
+        operator = self.groups.decode(action)
+        return [
+            {
+                "group": "operator",
+                "labels": [self._name(op) for op in range(len(self.codes))],
+                "values": [round(float(v), 5) for v in q[: len(self.codes)]],
+                "chosen": operator,
+                "used": True,
+            }
+        ]
 
     def operator_value(self, q: np.ndarray, action: np.ndarray) -> float:
         """The Q value of the ground operator that ``action`` names."""

@@ -244,21 +244,7 @@ class RunView:
             q = agent.q_one(encoded)
             action = agent.act(encoded, info["operator_mask"], None, 0.0)
             values = state_values(agent, self.env, [state])
-        schema = int(action[0])
-        used = agent.chooser.used(action)
-        bars = []
-        for g, name in enumerate(agent.groups.names):
-            part = q[agent.chooser.slice_of(g, schema)]
-            labels = list(agent.groups.vocabulary[g]) or ["-"]
-            bars.append(
-                {
-                    "group": name,
-                    "labels": labels,
-                    "values": [round(float(v), 5) for v in part[: len(labels)]],
-                    "chosen": int(action[g]) if used[g] else None,
-                    "used": bool(used[g]),
-                }
-            )
+        bars = agent.chooser.group_bars(q, action)
         return Choice(
             operator=agent.groups.decode(action),
             action=agent.groups.describe(action),
