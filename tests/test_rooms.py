@@ -80,7 +80,7 @@ def test_an_objective_in_another_room(kitchen_goals):
 
 def test_plan_neighbourhood_labels_are_optimal_costs(kitchen_goals):
     task = by_name(kitchen_goals, "clean-kitchen").task
-    labels = plan_neighbourhood(task, 0, random.Random(0), successors=None, limit_s=10)
+    labels = plan_neighbourhood(task, 0, random.Random(0), successors=None, limit_nodes=100_000)
     sim = simulator_of(task)
     values = {s.state: s.value for s in labels}
     assert values[task.initial_state] == astar(task).cost
