@@ -661,7 +661,7 @@ def test_demonstration_options_need_what_they_draw_on():
 
 
 def test_per_schema_heads_map_actions_to_their_schemas_groups():
-    from hybrid.learn.nets import HeadLayout
+    from hybrid.learn.network_io import HeadLayout
 
     layout = HeadLayout.of((3, 4, 2), [1, 0, 2], "per-schema")
     # schema 0 owns one group (its position 1), schema 2 two (positions 1 and 2)

@@ -35,7 +35,7 @@ from hybrid.errors import UsageError
 from hybrid.general.graphs import GraphBatch, ProblemGraphs, Vocabulary, _by_arity
 from hybrid.general.network import RelationalNetwork, initialise
 from hybrid.learn.config import TrainConfig
-from hybrid.learn.nets import HeadLayout, ObservationEncoder
+from hybrid.learn.network_io import HeadLayout, ObservationEncoder
 from hybrid.learn.policy import ActionChooser
 from hybrid.model.encode import ActionGroups
 from hybrid.model.task import Task
