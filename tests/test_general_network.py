@@ -127,3 +127,68 @@ def test_the_edge_loss_is_seeded_and_changes_training(tmp_path):
     assert not all(torch.equal(first[k], without[k]) for k in first)
     with pytest.raises(UsageError, match="edge_weight must not be negative"):
         train_general(tmp_path / "domain.pddl", [tmp_path / "p.pddl"], steps=1, edge_weight=-1.0)
+
+
+def test_rounds_other_than_layers_run_both_paths_alike(tmp_path):
+    """embed(batch, rounds) runs that many rounds, on the fast path as on the reference one."""
+    tasks = _tasks(tmp_path, blocksworld_domain(), [blocksworld_problem(n, seed=n) for n in (3, 6)])
+    vocabulary = Vocabulary.of(tasks[0])
+    network = RelationalNetwork(vocabulary, width=8, layers=3)
+    initialise(network, torch.Generator().manual_seed(1))
+    batch = batch_graphs([(ProblemGraphs(t, vocabulary), s) for t in tasks for s in _states(t, 3, seed=2)])
+    with torch.inference_mode():
+        seven, _ = network.embed(batch, rounds=7)
+        assert torch.allclose(seven, network.embed_reference(batch, rounds=7)[0], atol=1e-5)
+        assert not torch.allclose(seven, network.embed(batch)[0])
+        network.layers = 7
+        assert torch.equal(seven, network.embed(batch)[0])
+
+
+@pytest.mark.parametrize(
+    "option",
+    [{"train_rounds": "random"}, {"rank_weight": 1.0}, {"loss": "l1"}],
+    ids=["random-rounds", "ranking", "l1"],
+)
+def test_each_loss_option_is_seeded_and_changes_training(tmp_path, option):
+    """Random rounds per step, the ranking hinge (its successors drawn from the run's generator) and
+    the L1 error: the same seed gives the same weights, and each option changes them."""
+    from hybrid.general import train_general
+
+    (tmp_path / "domain.pddl").write_text(blocksworld_domain())
+    (tmp_path / "p.pddl").write_text(blocksworld_problem(3, seed=1))
+
+    def weights(**options) -> dict:
+        policy = train_general(
+            tmp_path / "domain.pddl", [tmp_path / "p.pddl"], steps=4, layers=2, width=8, **options
+        )
+        return policy.network.state_dict()
+
+    first, again, without = weights(**option), weights(**option), weights()
+    assert all(torch.equal(first[k], again[k]) for k in first)
+    assert not all(torch.equal(first[k], without[k]) for k in first)
+
+
+def test_the_rounds_rule_is_saved_and_scales_with_the_objects(tmp_path):
+    """test_rounds "objects" is kept in the run folder; on a problem with more objects than the
+    training's rounds, the policy's values are the network's at one round per object."""
+    from hybrid.general import GeneralPolicy, train_general
+    from hybrid.general.policy import rounds_for
+
+    (tmp_path / "domain.pddl").write_text(blocksworld_domain())
+    (tmp_path / "p.pddl").write_text(blocksworld_problem(3, seed=0))
+    (tmp_path / "big.pddl").write_text(blocksworld_problem(9, seed=0))
+    run = tmp_path / "run"
+    train_general(
+        tmp_path / "domain.pddl", [tmp_path / "p.pddl"], steps=2, layers=2, width=8,
+        test_rounds="objects", out=run,
+    )  # fmt: skip
+    policy = GeneralPolicy.load(run)
+    assert policy.rounds == "objects"
+    big = load_task(tmp_path / "domain.pddl", tmp_path / "big.pddl")
+    assert rounds_for(policy.rounds, 2, big) == 9 and rounds_for("fixed", 2, big) == 2
+    batch = batch_graphs([(ProblemGraphs(big, policy.vocabulary), big.initial_state)])
+    with torch.inference_mode():
+        expected = policy.network(batch, rounds=9).numpy()
+    assert policy.values(big, [big.initial_state]) == pytest.approx(expected)
+    with pytest.raises(UsageError, match="unknown test_rounds"):
+        train_general(tmp_path / "domain.pddl", [tmp_path / "p.pddl"], steps=1, test_rounds="many")

@@ -189,7 +189,7 @@ class GraphBatch:
     arity_segments: dict[int, list[tuple[int, int, int]]] = field(default_factory=dict)
 
 
-def _by_arity(relation_args: list[torch.Tensor | None], vocabulary: Vocabulary):
+def by_arity(relation_args: list[torch.Tensor | None], vocabulary: Vocabulary):
     """Per arity: the facts of its relations in one block, and each relation's rows in it."""
     blocks: dict[int, list[torch.Tensor]] = {}
     segments: dict[int, list[tuple[int, int, int]]] = {}
@@ -233,7 +233,7 @@ def batch_graphs(items: list[tuple[ProblemGraphs, int]]) -> GraphBatch:
         else:
             relation_args.append(torch.from_numpy(np.ascontiguousarray(arg[lo:hi, :arity])))
     n_objects = int(sizes.sum())
-    arity_args, arity_segments = _by_arity(relation_args, vocabulary)
+    arity_args, arity_segments = by_arity(relation_args, vocabulary)
     return GraphBatch(
         n_graphs=len(items),
         n_objects=n_objects,

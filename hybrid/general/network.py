@@ -100,8 +100,9 @@ class RelationalNetwork(nn.Module):
         pooled = torch.zeros(batch.n_graphs, self.width).index_add(0, batch.graph_of_object, self.readout(h))
         return torch.cat([pooled, nullary], dim=1)
 
-    def embed(self, batch: GraphBatch) -> tuple[torch.Tensor, torch.Tensor]:
-        """Object embeddings (objects, width) and each graph's summary (graphs, 2 width)."""
+    def embed(self, batch: GraphBatch, rounds: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Object embeddings (objects, width) and each graph's summary (graphs, 2 width), after
+        ``rounds`` rounds of message passing (default: ``layers``)."""
         width, n = self.width, batch.n_objects
         nullary = self._nullary(batch)
         # the update's first layer, split: its nullary part and bias are the same every round
@@ -120,7 +121,7 @@ class RelationalNetwork(nn.Module):
             target = torch.cat([args.reshape(-1) for _, args, _ in blocks])
             index = target.unsqueeze(1).expand(-1, width)
         h = torch.zeros(n, width)
-        for _ in range(self.layers):
+        for _ in range(self.layers if rounds is None else rounds):
             incoming = torch.zeros(n, width)
             if blocks:
                 parts = []
@@ -136,7 +137,9 @@ class RelationalNetwork(nn.Module):
             h = h + last(hidden)
         return h, self._summary(batch, h, nullary)
 
-    def embed_reference(self, batch: GraphBatch) -> tuple[torch.Tensor, torch.Tensor]:
+    def embed_reference(
+        self, batch: GraphBatch, rounds: int | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """What :meth:`embed` computes, the plain way: one MLP call per relation and round."""
         width, n = self.width, batch.n_objects
         nullary = self._nullary(batch)
@@ -145,7 +148,7 @@ class RelationalNetwork(nn.Module):
         target = torch.cat(targets) if targets else torch.zeros(0, dtype=torch.long)
         index = target.unsqueeze(1).expand(-1, width)
         h = torch.zeros(n, width)
-        for _ in range(self.layers):
+        for _ in range(self.layers if rounds is None else rounds):
             parts = []
             for r, args in enumerate(batch.relation_args):
                 if args is None:
@@ -184,9 +187,9 @@ class RelationalNetwork(nn.Module):
             out = out.index_copy(0, rows, self.q_heads[s](torch.cat(parts, dim=1)).squeeze(1))
         return out
 
-    def forward(self, batch: GraphBatch) -> torch.Tensor:
-        """The value of each graph of the batch."""
-        return self.value(self.embed(batch)[1])
+    def forward(self, batch: GraphBatch, rounds: int | None = None) -> torch.Tensor:
+        """The value of each graph of the batch (``rounds``: as :meth:`embed` takes it)."""
+        return self.value(self.embed(batch, rounds)[1])
 
     def upgrade_state_dict(self, state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """A ``state_dict`` saved before the relations' MLPs were stacked (``messages.R.0.weight``,

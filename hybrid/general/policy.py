@@ -29,6 +29,20 @@ CONFIG = "config.json"
 WEIGHTS = "weights.pt"
 DOMAIN = "domain.pddl"
 CHOICES = ("value", "q")
+ROUND_RULES = ("fixed", "objects")
+
+
+def rounds_for(rule: int | str, layers: int, task: Task) -> int:
+    """Message-passing rounds on ``task``: ``"fixed"`` the training's ``layers``, ``"objects"`` at
+    least one per object (``max(layers, objects)``: in blocksworld whether a block is well placed
+    depends on every block below it), or a number."""
+    if isinstance(rule, int):
+        return rule
+    if rule == "objects":
+        return max(layers, len(task.objects))
+    if rule == "fixed":
+        return layers
+    raise ValueError(f"unknown rounds rule {rule!r} (known: {', '.join(ROUND_RULES)} or a number)")
 
 
 def step_cap(task: Task) -> int:
@@ -55,12 +69,15 @@ class GeneralPolicy:
         domain_text: str,
         config: dict | None = None,
         choice: str = "value",
+        rounds: int | str = "fixed",
     ):
         self.network = network
         self.vocabulary = network.vocabulary
         self.domain_text = domain_text
         self.config = dict(config or {})
         self.choice = choice
+        self.rounds = rounds
+        """message-passing rounds on a problem: a rule of :func:`rounds_for` or a number"""
         self._graphs: dict[int, ProblemGraphs] = {}
         # the graphs are small: a second thread only waits (30x slower on two loaded cores, measured)
         torch.set_num_threads(1)
@@ -76,6 +93,7 @@ class GeneralPolicy:
             "layers": self.network.layers,
             "readout": self.network.readout_kind,
             "choice": self.choice,
+            "rounds": self.rounds,
             **self.config,
         }
         (folder / CONFIG).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
@@ -120,9 +138,15 @@ class GeneralPolicy:
         config = {
             k: v
             for k, v in data.items()
-            if k not in ("kind", "vocabulary", "width", "layers", "readout", "choice")
+            if k not in ("kind", "vocabulary", "width", "layers", "readout", "choice", "rounds")
         }
-        return cls(network, domain_text, config, choice=data.get("choice", "value"))
+        return cls(
+            network,
+            domain_text,
+            config,
+            choice=data.get("choice", "value"),
+            rounds=data.get("rounds", "fixed"),
+        )
 
     # -- the network on a task ------------------------------------------------------------------
     def graphs(self, task: Task, where: str = "the policy") -> ProblemGraphs:
@@ -138,7 +162,8 @@ class GeneralPolicy:
         """The network's estimate of the cost to the goal from each state."""
         self.network.eval()
         graphs = self.graphs(task)
-        return self.network(batch_graphs([(graphs, s) for s in states])).numpy()
+        rounds = rounds_for(self.rounds, self.network.layers, task)
+        return self.network(batch_graphs([(graphs, s) for s in states]), rounds).numpy()
 
     @torch.inference_mode()
     def q_values(self, task: Task, state: int, operators: list[int]) -> np.ndarray:
@@ -146,13 +171,14 @@ class GeneralPolicy:
         self.network.eval()
         graphs = self.graphs(task)
         batch = batch_graphs([(graphs, state)])
-        h, summary = self.network.embed(batch)
+        h, summary = self.network.embed(batch, rounds_for(self.rounds, self.network.layers, task))
         return self.network.q(
             h, summary, *operator_inputs([(graphs, operators)], batch.object_offset)
         ).numpy()
 
     def choose(self, task: Task, state: int, operators: list[int] | None = None) -> int | None:
-        """The greedy operator in ``state`` (None: none applies)."""
+        """The greedy operator in ``state`` (None: none applies). Ties go to the operator listed
+        first (the task's operator order), so the choice is deterministic."""
         sim = simulator_of(task)
         ops = set_bits(sim.applicable_mask(state)) if operators is None else operators
         if not ops:

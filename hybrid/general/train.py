@@ -34,12 +34,15 @@ from tqdm import tqdm
 from hybrid.errors import SearchLimitError, UsageError, read_text
 from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, operator_inputs
 from hybrid.general.network import READOUTS, RelationalNetwork, initialise
-from hybrid.general.policy import CHOICES, GeneralPolicy
+from hybrid.general.policy import CHOICES, ROUND_RULES, GeneralPolicy
 from hybrid.model import load_task
 from hybrid.model.task import Task
 from hybrid.planning.exact import explore
 from hybrid.planning.planner import Limits, Status, astar
 from hybrid.sim import simulator_of
+
+LOSSES = ("mse", "l1")
+TRAIN_ROUNDS = ("fixed", "random")
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,17 @@ class GeneralOptions:
     edge_weight: float = 0.0
     """weight of the edge loss: each state goes into the step with one successor drawn at random,
     and V(state) - V(successor) is fitted to V*(state) - V*(successor) (0: off; enumerated problems)"""
+    rank_weight: float = 0.0
+    """weight of the ranking loss: each state goes into the step with its best successor (least
+    cost + V*) and one worse successor drawn at random, and the worse one's cost + V must exceed
+    the best one's by their labels' gap, at most 1 (a hinge: what the greedy policy needs; 0: off)"""
+    loss: str = field(default="mse", metadata={"choices": LOSSES})
+    """the error of V (and Q, edges) against the labels: "mse" (squared) or "l1" (absolute)"""
+    train_rounds: str = field(default="fixed", metadata={"choices": TRAIN_ROUNDS})
+    """"fixed": every step runs ``layers`` rounds; "random": each step draws its number of rounds
+    uniformly in [layers / 2, 2 layers] (the run's generator), so embeddings hold under more rounds"""
+    test_rounds: str = field(default="fixed", metadata={"choices": ROUND_RULES})
+    """the policy's rounds on a problem: "fixed" (``layers``) or "objects" (max(layers, objects))"""
     max_states: int = 20_000
     """a training problem with more reachable states is sampled, not enumerated"""
     samples: int = 500
@@ -80,9 +94,14 @@ class GeneralOptions:
                 raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.learning_rate <= 0:
             raise UsageError(f"learning_rate must be positive, got {self.learning_rate}")
-        for name in ("q_weight", "edge_weight"):
+        for name in ("q_weight", "edge_weight", "rank_weight"):
             if getattr(self, name) < 0:
                 raise UsageError(f"{name} must not be negative, got {getattr(self, name)}")
+        for name, known in (("loss", LOSSES), ("train_rounds", TRAIN_ROUNDS), ("test_rounds", ROUND_RULES)):
+            if getattr(self, name) not in known:
+                raise UsageError(
+                    f"unknown {name} {getattr(self, name)!r}", hint=f"choose {' or '.join(known)}"
+                )
         if self.readout not in READOUTS:
             raise UsageError(f"unknown readout {self.readout!r}", hint=f"choose {' or '.join(READOUTS)}")
         if self.choice not in CHOICES:
@@ -235,7 +254,13 @@ def train_general(
                 samples[i]
                 for i in draws.choice(pool, size=min(settings.batch_size, len(pool)), replace=False)
             ]
-            loss = _loss(network, graphs, chosen, settings.q_weight, settings.edge_weight, draws)
+            rounds = None
+            if settings.train_rounds == "random":
+                rounds = int(draws.integers(max(1, settings.layers // 2), 2 * settings.layers + 1))
+            loss = _loss(
+                network, graphs, chosen, settings.q_weight, settings.edge_weight, draws,
+                rounds=rounds, error=settings.loss, rank_weight=settings.rank_weight,
+            )  # fmt: skip
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -261,10 +286,18 @@ def train_general(
             "wall_s": round(time.perf_counter() - began_wall, 3),
         },
     }
-    policy = GeneralPolicy(network, read_text(domain, "domain"), report, choice=settings.choice)
+    policy = GeneralPolicy(
+        network, read_text(domain, "domain"), report, choice=settings.choice, rounds=settings.test_rounds
+    )
     if out is not None:
         policy.save(out)
     return policy
+
+
+def _error(predicted: torch.Tensor, target: torch.Tensor, error: str) -> torch.Tensor:
+    """The mean error of ``predicted`` against ``target``: squared ("mse") or absolute ("l1")."""
+    difference = predicted - target
+    return torch.mean(difference**2) if error == "mse" else torch.mean(difference.abs())
 
 
 def _loss(
@@ -274,29 +307,55 @@ def _loss(
     q_weight: float,
     edge_weight: float = 0.0,
     draws: np.random.Generator | None = None,
+    *,
+    rounds: int | None = None,
+    error: str = "mse",
+    rank_weight: float = 0.0,
 ):
-    """V's mean squared error, plus ``q_weight`` times Q's and ``edge_weight`` times the edges'
-    (``draws`` picks each state's successor; the successors' V errors join V's)."""
+    """V's error, plus ``q_weight`` times Q's, ``edge_weight`` times the edges' and ``rank_weight``
+    times the ranking hinge (``draws`` picks the successors of the edges and of the ranking; the
+    edges' successors' V errors join V's); ``rounds``: the network's rounds (default its layers)."""
     states = [(graphs[s.problem], s.state) for s in chosen]
     targets = [s.value for s in chosen]
     edges = []  # (row of the state, row of its successor in the batch)
-    if edge_weight and draws is not None:
+    pairs = []  # (row of the best successor, row of a worse one, their cost, their label gap, at most 1)
+    if draws is not None and (edge_weight or rank_weight):
         for row, s in enumerate(chosen):
-            if s.successors and s.q_labels:
+            if not (s.successors and s.q_labels):
+                continue
+            costs = graphs[s.problem].task.operator_costs
+            if edge_weight:
                 pick = int(draws.integers(len(s.successors)))
-                successor_value = s.q_labels[pick] - graphs[s.problem].task.operator_costs[s.operators[pick]]
+                successor_value = s.q_labels[pick] - costs[s.operators[pick]]
                 edges.append((row, len(states)))
                 states.append((graphs[s.problem], s.successors[pick]))
                 targets.append(float(successor_value))
+            if rank_weight:
+                labels = np.asarray(s.q_labels)
+                best = int(np.argmin(labels))
+                worse = np.flatnonzero(labels > labels[best])
+                if not len(worse):
+                    continue
+                other = int(worse[draws.integers(len(worse))])
+                pairs.append(
+                    (len(states), len(states) + 1, float(costs[s.operators[best]]),
+                     float(costs[s.operators[other]]), min(1.0, float(labels[other] - labels[best])))
+                )  # fmt: skip
+                states += [(graphs[s.problem], s.successors[best]), (graphs[s.problem], s.successors[other])]
     batch = batch_graphs(states)
-    h, summary = network.embed(batch)
+    h, summary = network.embed(batch, rounds)
     values = network.value(summary)
+    regressed = len(targets)
     target = torch.tensor(targets, dtype=torch.float32)
-    loss = torch.mean((values - target) ** 2)
+    loss = _error(values[:regressed], target, error)
     if edges:
         parent, child = (torch.tensor(side) for side in zip(*edges, strict=True))
         difference = (values[parent] - values[child]) - (target[parent] - target[child])
-        loss = loss + edge_weight * torch.mean(difference**2)
+        loss = loss + edge_weight * _error(difference, torch.zeros_like(difference), error)
+    if pairs:
+        best, other, best_cost, other_cost, gap = (torch.tensor(side) for side in zip(*pairs, strict=True))
+        margin = (other_cost + values[other]) - (best_cost + values[best])
+        loss = loss + rank_weight * torch.mean(torch.relu(gap.float() - margin))
     with_q = [(g, s) for g, s in enumerate(chosen) if s.q_labels and s.operators]
     if q_weight and with_q:
         inputs = operator_inputs(
@@ -304,7 +363,7 @@ def _loss(
         )
         q = network.q(h, summary, *_regraph(inputs, [g for g, _ in with_q]))
         q_target = torch.tensor([v for _, s in with_q for v in s.q_labels], dtype=torch.float32)
-        loss = loss + q_weight * torch.mean((q - q_target) ** 2)
+        loss = loss + q_weight * _error(q, q_target, error)
     return loss
 
 

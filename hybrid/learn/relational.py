@@ -32,7 +32,7 @@ import torch
 from torch import nn
 
 from hybrid.errors import UsageError
-from hybrid.general.graphs import GraphBatch, ProblemGraphs, Vocabulary, _by_arity
+from hybrid.general.graphs import GraphBatch, ProblemGraphs, Vocabulary, by_arity
 from hybrid.general.network import RelationalNetwork, initialise
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.network_io import HeadLayout, ObservationEncoder
@@ -113,7 +113,7 @@ class StateGraphs:
                 torch.from_numpy(np.ascontiguousarray(args[lo:hi, :arity])) if hi > lo and arity else None
             )
         empty = np.zeros(0, dtype=np.int64)
-        arity_args, arity_segments = _by_arity(relation_args, self.vocabulary)
+        arity_args, arity_segments = by_arity(relation_args, self.vocabulary)
         return GraphBatch(
             n_graphs=states,
             n_objects=states * self.n_objects,
