@@ -534,6 +534,16 @@ def test_intent_cv_text_with_the_environment_split(capsys, tmp_path):
     assert "cross-validation grouped by text" in out and "the paper's test accuracy" in out
     assert "train on environments 1-8 (16), test on 9 and 10 (4)" in out
     assert "keyword     100.0 ±  0.0" in out
+    lines = [line.strip() for line in out.splitlines()]
+    header, keyword = (next(line for line in lines if line.startswith(word)) for word in ("model", "keyword"))
+    assert header.rstrip().endswith("within the room")  # the grouped test within the room, as --json has
+    assert (
+        keyword.rstrip().endswith("100.0 ±  0.0") and "objectives of the instruction's room: kitchen" in out
+    )
+    code, out, err = _run(capsys, "intent", "cv", "--corpus", str(corpus), "--models", "keyword", "--json")
+    data = json.loads(out)
+    within = data["models"]["keyword"]["test_within_room_mean"]
+    assert data["test_over_seeds"]["keyword"]["grouped_within_room"]["values"] == [within]
 
 
 def test_intent_train_refuses_an_unwritable_path_before_training(capsys, tmp_path):

@@ -89,7 +89,7 @@ def cmd_intent_cv(args) -> int:
     for name, factory in models.items():
         if not args.json:
             print(f"  cross-validating {name} ...", file=sys.stderr, flush=True)
-        runs = {"grouped": [], "ungrouped": []}
+        runs = {"grouped": [], "ungrouped": [], "grouped_within_room": []}
         for seed in range(args.seed, args.seed + args.seeds):
             for kind, out in (("grouped", grouped), ("ungrouped", ungrouped)):
                 (scores,) = cross_validate(
@@ -98,6 +98,8 @@ def cmd_intent_cv(args) -> int:
                 if seed == args.seed:
                     out.append(scores)
                 runs[kind].append(scores.summary()["test_mean"])
+                if kind == "grouped":  # the same fits, each answer among its room's objectives
+                    runs["grouped_within_room"].append(scores.summary()["test_within_room_mean"])
         by_seed[name] = {kind: _median_iqr(values) for kind, values in runs.items()}
     has_split = all(sample.environment is not None for sample in corpus.samples)
     split = environment_split(corpus, models, seed=args.seed) if has_split else []
@@ -140,9 +142,11 @@ def cmd_intent_cv(args) -> int:
         f"seed {args.seed}; accuracy in % (mean ± std over folds)"
     )
     seeds_header = f"{'grouped, ' + str(args.seeds) + ' seeds':>22}" if args.seeds > 1 else ""
+    rooms = sorted({sample.room for sample in corpus.samples if sample.room})
+    room_header = f"{'within the room':>16}" if rooms else ""
     print(
         f"  {'model':<11} {'train':>13} {'validation':>13} {'test':>13} {'macro-F1':>13} "
-        f"{'ungrouped test':>14}{seeds_header}"
+        f"{'ungrouped test':>14}{room_header}{seeds_header}"
     )
     ungrouped_by_name = {s.model: s.summary() for s in ungrouped}
     for s in grouped:
@@ -153,10 +157,17 @@ def cmd_intent_cv(args) -> int:
             f"{_percent(d['validation_mean'], d['validation_std'])} {_percent(d['test_mean'], d['test_std'])} "
             f"{_percent(d['macro_f1_mean'], d['macro_f1_std'])} {_percent(u['test_mean'], u['test_std']):>14}"
         )
+        if rooms:
+            line += f" {_percent(d['test_within_room_mean'], d['test_within_room_std']):>15}"
         if args.seeds > 1:
             g = by_seed[s.model]["grouped"]
             line += f"   {100 * g['median']:5.1f} [{100 * g['q1']:.1f}-{100 * g['q3']:.1f}]"
         print(line)
+    if rooms:
+        print(
+            f"  (within the room: grouped test, each answer among the objectives of the instruction's room: "
+            f"{', '.join(rooms)})"
+        )
     if args.seeds > 1:
         print(f"  (last column: median [interquartile range] of the test mean over seeds {args.seed}..)")
     if data["paper"]:
