@@ -21,7 +21,9 @@ grounder, not hybrid's); each plan found is returned as action names that :func:
 hybrid's task, so a plan is only counted when hybrid's simulator agrees that it reaches the goal.
 Both trainers stop at a CPU-time budget (``time.process_time``, labelling included) or a step count,
 whichever comes first; seeded (numpy Generator for the batches, ``torch.manual_seed`` for the
-weights, as the package builds its layers with torch's default generator). Installed by the
+weights, as the package builds its layers with torch's default generator). Each trained baseline
+saves to a folder and loads from it (``save``/``load``: the benchmark's ``--resume``); the R-GNN's
+greedy rollout takes a CPU-time limit (``seconds``), as WL's search does. Installed by the
 ``[baselines]`` extra; importing this module needs neither package, using a baseline does.
 """
 
@@ -31,11 +33,12 @@ import contextlib
 import heapq
 import importlib.util
 import itertools
+import json
 import random
 import time
 import warnings
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -244,7 +247,6 @@ class RgnnValuePolicy:
         """Label the problems, then train until ``budget_s`` CPU seconds (labelling included) or
         ``options.max_steps`` steps."""
         _require("rgnn")
-        import pymimir_rgnn as rgnn
         import torch
 
         torch.optim.Adam(
@@ -253,18 +255,7 @@ class RgnnValuePolicy:
         began = time.process_time()
         labels = label_problems(domain, problems, options.max_states, seed)
         torch.manual_seed(seed)  # the package builds its layers with torch's default generator
-        hparams = rgnn.HyperparameterConfig(
-            domain=labels.domain, embedding_size=options.embedding_size, num_layers=options.layers
-        )
-        inputs = (rgnn.StateEncoder(), rgnn.GoalEncoder())
-        modules = rgnn.ModuleConfig(
-            aggregation_function=rgnn.SmoothMaximumAggregation(),
-            message_function=rgnn.PredicateMLPMessages(hparams, inputs),
-            update_function=rgnn.MLPUpdates(hparams),
-        )
-        model = rgnn.RelationalGraphNeuralNetwork(
-            hparams, modules, inputs, [("value", rgnn.ObjectsScalarDecoder(hparams))]
-        )
+        model = _rgnn_model(labels.domain, options)
         pool = [
             (state, labelled.problem.get_goal_condition(), distance)
             for labelled in labels.problems
@@ -296,6 +287,33 @@ class RgnnValuePolicy:
         }
         return cls(model, labels.domain, options, training)
 
+    def save(self, folder: str | Path) -> Path:
+        """Write the weights, the options and the training report to ``folder``."""
+        import torch
+
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        torch.save(self.model.state_dict(), folder / "rgnn.pt")
+        record = {"options": asdict(self.options), "training": self.training}
+        (folder / "rgnn.json").write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path, domain: str | Path) -> RgnnValuePolicy:
+        """The policy :meth:`save` wrote, on ``domain`` (the domain file it was trained on)."""
+        _require("rgnn")
+        import pymimir as mm
+        import torch
+
+        folder = Path(folder)
+        record = json.loads((folder / "rgnn.json").read_text(encoding="utf-8"))
+        options = RgnnOptions(**record["options"])
+        mimir_domain = mm.Domain(str(domain))
+        model = _rgnn_model(mimir_domain, options)
+        model.load_state_dict(torch.load(folder / "rgnn.pt", weights_only=True))
+        model.eval()
+        return cls(model, mimir_domain, options, record["training"])
+
     def values(self, states: list, goal) -> np.ndarray:
         """The predicted steps to the goal of pymimir states of one problem."""
         import torch
@@ -303,9 +321,10 @@ class RgnnValuePolicy:
         with torch.no_grad(), _no_beta_warning():
             return self.model([(state, goal) for state in states]).readout("value").numpy()
 
-    def rollout(self, problem_path: str | Path) -> Outcome:
+    def rollout(self, problem_path: str | Path, *, seconds: float | None = None) -> Outcome:
         """The greedy policy from the problem's initial state: the successor of least value (a goal
-        state's is 0), as hybrid's general policy chooses."""
+        state's is 0), as hybrid's general policy chooses; stopped ("limit") once a step ends past
+        ``seconds`` of CPU."""
         import pymimir as mm
 
         began = time.process_time()
@@ -319,6 +338,9 @@ class RgnnValuePolicy:
         while not goal.holds(state):
             if len(plan) >= cap:
                 stopped = "step cap"
+                break
+            if seconds is not None and time.process_time() - began > seconds:
+                stopped = "limit"
                 break
             actions = state.generate_applicable_actions()
             if not actions:
@@ -338,6 +360,26 @@ class RgnnValuePolicy:
         return Outcome(
             str(problem_path), solved, plan if solved else None, stopped, time.process_time() - began
         )
+
+
+def _rgnn_model(mimir_domain, options: RgnnOptions):
+    """pymimir-rgnn's network for the domain: state and goal atoms as relations, predicate-wise MLP
+    messages, smooth-maximum aggregation, a value summed over the objects (its layers drawn from
+    torch's default generator)."""
+    import pymimir_rgnn as rgnn
+
+    hparams = rgnn.HyperparameterConfig(
+        domain=mimir_domain, embedding_size=options.embedding_size, num_layers=options.layers
+    )
+    inputs = (rgnn.StateEncoder(), rgnn.GoalEncoder())
+    modules = rgnn.ModuleConfig(
+        aggregation_function=rgnn.SmoothMaximumAggregation(),
+        message_function=rgnn.PredicateMLPMessages(hparams, inputs),
+        update_function=rgnn.MLPUpdates(hparams),
+    )
+    return rgnn.RelationalGraphNeuralNetwork(
+        hparams, modules, inputs, [("value", rgnn.ObjectsScalarDecoder(hparams))]
+    )
 
 
 @contextlib.contextmanager
@@ -424,6 +466,36 @@ class WlLinearHeuristic:
             "within_budget": budget_s is None or cpu_s <= budget_s,
         }
         return cls(features, wl_domain, labels.domain, Path(domain), weights, bias, training)
+
+    def save(self, folder: str | Path) -> Path:
+        """Write the feature generator (wlplan's file), the weights and the training report."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        self.features.save(str(folder / "wl-features.json"))
+        record = {"weights": self.weights.tolist(), "bias": self.bias, "training": self.training}
+        (folder / "wl.json").write_text(json.dumps(record) + "\n", encoding="utf-8")
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path, domain: str | Path) -> WlLinearHeuristic:
+        """The heuristic :meth:`save` wrote, on ``domain`` (the domain file it was trained on)."""
+        _require("wl")
+        import pymimir as mm
+        from wlplan.feature_generator import load_feature_generator
+        from wlplan.planning import parse_domain
+
+        folder = Path(folder)
+        record = json.loads((folder / "wl.json").read_text(encoding="utf-8"))
+        features = load_feature_generator(str(folder / "wl-features.json"))
+        return cls(
+            features,
+            parse_domain(str(domain)),
+            mm.Domain(str(domain)),
+            Path(domain),
+            np.asarray(record["weights"], dtype=float),
+            float(record["bias"]),
+            record["training"],
+        )
 
     def values(self, states: list) -> np.ndarray:
         """h of pymimir states of the problem last set (see :meth:`gbfs`)."""

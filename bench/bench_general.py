@@ -86,6 +86,20 @@ MEDIUM = {
     "childsnack": ([(1, 3), (2, 4), (3, 4)], [(9, 3), (15, 3)]),
     "visitall": ([(2, 3), (3, 4)], [(5, 3), (7, 3)]),
 }
+# the issue's question at a size this session affords (issue 25, "Done when"): every domain at 3x and
+# 5x its largest training size (blocksworld trained on 3-6 blocks, gripper on 2-6 balls, tested at 18
+# and 30 blocks, 20 and 30 balls; visitall 5x5 and 7x7 against 3x3), 5 problems a size and 20 for
+# blocksworld and gripper, 120 s of CPU for each learner. The first FIRST_PASS problems of every size
+# of every domain run first, the rest after, so a stopped run has a row for every size
+SCALE = {
+    "blocksworld": ([(3, 3), (4, 3), (5, 3), (6, 3)], [(18, 20), (30, 20)]),
+    "gripper": ([(2, 3), (3, 3), (4, 3), (5, 3), (6, 3)], [(20, 20), (30, 20)]),
+    "ferry": ([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)]),
+    "miconic": ([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)]),
+    "visitall": ([(2, 3), (3, 4)], [(5, 5), (7, 5)]),
+    "logistics": ([(1, 4), (2, 4), (3, 4)], [(9, 5), (15, 5)]),
+    "childsnack": ([(1, 3), (2, 4), (3, 4)], [(9, 5), (15, 5)]),
+}
 # a minute's check that every system runs (its table is printed, not written to the docs)
 SMOKE = {
     name: ([(3 if name != "logistics" else 1, 2)], [(4 if name != "visitall" else 3, 2)]) for name in QUICK
@@ -119,6 +133,22 @@ PRESETS = {
         "search_limit_s": 5.0,
         "dqn_iterations": 5_000,
         "dqn_demonstrations": 10,
+        "dqn_problems": 1,
+    },
+    "scale": {
+        "domains": SCALE,
+        "budget_s": {"default": 120.0},
+        "optimal_limit_s": 3.0,
+        "satisficing_limit_s": 10.0,
+        "search_limit_s": 5.0,
+        "rollout_limit_s": 10.0,
+        "first_pass": 5,
+        # the options measured best so far at 3x (docs/general.md, "Where hybrid loses"): the V loss
+        # alone (ferry 12 cars 3/3 against 0/3) and the additive readout (gripper 20 balls 3/3)
+        "hybrid_options": {"q_weight": 0.0, "readout": "additive"},
+        # the paper's configuration, which needs no optimal plan: at 3x A* proves none within the limit
+        "dqn_preset": "paper",
+        "dqn_iterations": 10_000,
         "dqn_problems": 1,
     },
     "full": {
@@ -192,25 +222,35 @@ def reference(task, known_optimum: int | None, domain: Path, path: Path, setting
 
 
 def run_flat_dqn(task, plan: list[int] | None, optimum: int | None, settings: dict) -> dict:
-    """hybrid's factored DQN trained on this one problem: ``hybrid train``'s default (the hybrid
-    preset: the planner's demonstrations, starts anywhere, the optimal-policy stop rule) with the
-    preset's iteration cap and fewer demonstrations, each an A* plan from another start. It needs
-    the optimal plan (its demonstrations and stop rule do): where A* did not give one within the
-    limit it is not run."""
+    """hybrid's factored DQN trained on this one problem with the preset's iteration cap.
+
+    ``dqn_preset`` "hybrid" (the default): ``hybrid train``'s default, the hybrid preset (the
+    planner's demonstrations, each an A* plan from another start, starts anywhere, the
+    optimal-policy stop rule) with fewer demonstrations; it needs the optimal plan, so where A* did
+    not give one within the limit it is not run. "paper": the paper's configuration, which needs no
+    plan (no demonstrations; it stops at the cap)."""
     from hybrid.learn import TrainConfig, train
     from hybrid.learn.reference import References
     from hybrid.planning.planner import Limits, Status, astar
 
     began = time.process_time()
-    if plan is None:
-        result = astar(task, Limits(nodes=None, seconds=settings["optimal_limit_s"]))
-        if result.status is not Status.SOLVED or not result.optimal:
-            return {"not_run": f"A* gave no optimal plan within {settings['optimal_limit_s']:g} s"}
-        plan, optimum = list(result.plan), result.cost
-    config = TrainConfig.preset(
-        "hybrid", iterations=settings["dqn_iterations"], demonstrations=settings["dqn_demonstrations"], seed=0
-    )
-    result = train(task, config, references=References(task, (plan, optimum)))
+    preset = settings.get("dqn_preset", "hybrid")
+    if preset == "paper":
+        config = TrainConfig.preset("paper", iterations=settings["dqn_iterations"], seed=0)
+        result = train(task, config, references=References(task, (plan, optimum)))
+    else:
+        if plan is None:
+            result = astar(task, Limits(nodes=None, seconds=settings["optimal_limit_s"]))
+            if result.status is not Status.SOLVED or not result.optimal:
+                return {"not_run": f"A* gave no optimal plan within {settings['optimal_limit_s']:g} s"}
+            plan, optimum = list(result.plan), result.cost
+        config = TrainConfig.preset(
+            "hybrid",
+            iterations=settings["dqn_iterations"],
+            demonstrations=settings["dqn_demonstrations"],
+            seed=0,
+        )
+        result = train(task, config, references=References(task, (plan, optimum)))
     episode = result.last_episode
     solved = bool(episode is not None and episode.success)
     return _row(
@@ -225,79 +265,151 @@ def run_flat_dqn(task, plan: list[int] | None, optimum: int | None, settings: di
 # -- one domain ---------------------------------------------------------------------------------
 
 
-def run_domain(name: str, settings: dict, reasons: dict, work: Path, save) -> dict:
-    from hybrid.general.generators import domain_file, generate_problems
+def _write_problems(name: str, sizes: list[tuple[int, int]], seed: int, folder: Path) -> list:
+    """The generated problems of ``sizes`` written to ``folder``: (size, path, closed-form optimum)."""
+    from hybrid.general.generators import generate_problems
+
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for size, count in sizes:
+        for problem in generate_problems(name, size, count, seed + size):
+            path = folder / f"{problem.name}.pddl"
+            path.write_text(problem.text)
+            written.append((size, path, problem.optimal_length))
+    return written
+
+
+def run_order(tests: list, first_pass: int | None) -> list:
+    """The test problems in the order they run: the first ``first_pass`` of each size, then the rest."""
+    if first_pass is None:
+        return list(tests)
+    rank: dict[int, int] = {}
+    keyed = []
+    for index, (size, path, known) in enumerate(tests):
+        rank[size] = rank.get(size, 0) + 1
+        keyed.append((rank[size] > first_pass, index, (size, path, known)))
+    return [test for *_, test in sorted(keyed)]
+
+
+def run_domain(
+    name: str,
+    settings: dict,
+    reasons: dict,
+    work: Path,
+    save,
+    previous: dict | None = None,
+    per_size: int | None = None,
+) -> dict:
+    """Train the learners on ``name``'s training problems and run every system on its test problems.
+
+    ``previous``: this domain's results so far (``--resume``): the learners are loaded from ``work``
+    where they were saved, each finished (problem, system) cell is kept, and only the missing ones
+    run. ``per_size``: run only the first that many problems of each size this time (the domain
+    stays unfinished). ``save`` is called after every cell."""
+    from hybrid.general.generators import domain_file
     from hybrid.model import load_task
 
     train_sizes, test_sizes = settings["domains"][name]
     budget = settings["budget_s"].get(name, settings["budget_s"]["default"])
     domain = domain_file(name)
-    train_paths = []
-    for size, count in train_sizes:
-        for problem in generate_problems(name, size, count, TRAIN_SEED + size):
-            path = work / name / "train" / f"{problem.name}.pddl"
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(problem.text)
-            train_paths.append(path)
-    tests = []
-    for size, count in test_sizes:
-        for problem in generate_problems(name, size, count, TEST_SEED + size):
-            path = work / name / "test" / f"{problem.name}.pddl"
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(problem.text)
-            tests.append((size, path, problem.optimal_length))
-    out = {"budget_s": budget, "train": [list(t) for t in train_sizes], "test": [list(t) for t in test_sizes]}
-    out["training"], learners = train_learners(domain, train_paths, budget, reasons)
-    flat_dqn_problems = [p for s, p, _ in tests if s == test_sizes[0][0]][: settings["dqn_problems"]]
-    out["problems"] = rows = []
+    train_paths = [
+        path for _, path, _ in _write_problems(name, train_sizes, TRAIN_SEED, work / name / "train")
+    ]
+    tests = _write_problems(name, test_sizes, TEST_SEED, work / name / "test")
+    out = previous if previous and "problems" in previous else {}
+    out.update(
+        {"budget_s": budget, "train": [list(t) for t in train_sizes], "test": [list(t) for t in test_sizes]}
+    )
     out["finished"] = False
-    for size, path, known in tests:
+    rows = out.setdefault("problems", [])
+    training, learners = train_learners(
+        domain, train_paths, budget, reasons, settings, work / name / "models", out.get("training", {})
+    )
+    for learner, report in training.items():  # a learner trained again: its old cells are not its own
+        if report is not out.get("training", {}).get(learner) and out.get("training", {}).get(learner):
+            for row in rows:
+                for system in LEARNER_SYSTEMS[learner]:
+                    row["results"].pop(system, None)
+    out["training"] = training
+    save(out)
+    by_name = {row["problem"]: row for row in rows}
+    flat_dqn_problems = [p for s, p, _ in tests if s == test_sizes[0][0]][: settings["dqn_problems"]]
+    taken: dict[int, int] = {}
+    for size, path, known in run_order(tests, settings.get("first_pass")):
+        taken[size] = taken.get(size, 0) + 1
+        if per_size is not None and taken[size] > per_size:
+            continue
+        row = by_name.get(path.name)
+        if row is not None and all(system in row["results"] for system in SYSTEMS):
+            continue
         task = load_task(domain, path)
-        ref = reference(task, known, domain, path, settings)
-        plan = ref.pop("plan")
-        row = {"size": size, "problem": path.name, "objects": len(task.objects), **ref, "results": {}}
+        if row is None:
+            ref = reference(task, known, domain, path, settings)
+            ref.pop("plan")  # a flat DQN that needs it plans again (kept out of the JSON)
+            row = {"size": size, "problem": path.name, "objects": len(task.objects), **ref, "results": {}}
+            rows.append(row)
+            by_name[path.name] = row
+            save(out)
         for system in SYSTEMS:
-            row["results"][system] = run_system(
-                system, learners, task, domain, path, settings, out["training"]
-            )
-        if path in flat_dqn_problems and reasons["flat-dqn"] is None:
-            try:
-                row["results"]["flat-dqn"] = run_flat_dqn(task, plan, ref.get("optimal_length"), settings)
-            except Exception as error:  # a failure of one system is a result, not the end of the run
-                traceback.print_exc()
-                row["results"]["flat-dqn"] = {"error": f"{type(error).__name__}: {error}"}
-        rows.append(row)
+            if system in row["results"]:
+                continue
+            if system == "flat-dqn" and path in flat_dqn_problems and reasons["flat-dqn"] is None:
+                try:
+                    row["results"][system] = run_flat_dqn(task, None, row.get("optimal_length"), settings)
+                except Exception as error:  # a failure of one system is a result, not the end of the run
+                    traceback.print_exc()
+                    row["results"][system] = {"error": f"{type(error).__name__}: {error}"}
+            else:
+                row["results"][system] = run_system(system, learners, task, domain, path, settings, training)
+            save(out)  # every cell as it comes: a stopped run resumes from here
         done = {k: v.get("solved") for k, v in row["results"].items() if isinstance(v, dict)}
         log(
-            f"{name} {path.name}: reference {ref.get('optimal_length') or ref.get('satisficing_length')}, solved {done}"
+            f"{name} {path.name}: reference {row.get('optimal_length') or row.get('satisficing_length')}, solved {done}"
         )
-        save(out)  # the problems so far: a stopped run's table shows them
-    out["finished"] = True
+    out["finished"] = per_size is None or all(per_size >= count for _, count in test_sizes)
+    out["problems"] = sorted(rows, key=lambda row: (row["size"], row["problem"]))
+    save(out)
     return out
 
 
-def _train_hybrid(domain: Path, problems: list[Path], budget: float) -> tuple[object, dict]:
+def _train_hybrid(domain: Path, problems: list[Path], budget: float, settings: dict) -> tuple[object, dict]:
     from hybrid.general import train_general
 
     # the step cap out of the way: the CPU budget stops hybrid's training, as it stops the R-GNN's
-    model = train_general(domain, problems, seed=0, budget_s=budget, steps=HYBRID_STEP_CAP)
+    options = {"steps": HYBRID_STEP_CAP, **settings.get("hybrid_options", {})}
+    model = train_general(domain, problems, seed=0, budget_s=budget, **options)
+    return model, _hybrid_report(model)
+
+
+def _hybrid_report(model) -> dict:
     report = dict(model.config.get("training", {}))
     report.pop("problems", None)
-    return model, report
+    return {**report, "options": model.config.get("options", {})}
 
 
-def _train_rgnn(domain: Path, problems: list[Path], budget: float) -> tuple[object, dict]:
+def _train_rgnn(domain: Path, problems: list[Path], budget: float, settings: dict) -> tuple[object, dict]:
     from baselines.general import RgnnValuePolicy
 
     model = RgnnValuePolicy.train(domain, problems, seed=0, budget_s=budget)
     return model, dict(model.training)
 
 
-def _train_wl(domain: Path, problems: list[Path], budget: float) -> tuple[object, dict]:
+def _train_wl(domain: Path, problems: list[Path], budget: float, settings: dict) -> tuple[object, dict]:
     from baselines.general import WlLinearHeuristic
 
     model = WlLinearHeuristic.train(domain, problems, seed=0, budget_s=budget)
     return model, dict(model.training)
+
+
+def _load_model(learner: str, folder: Path, domain: Path):
+    """A learner saved by :func:`train_learners` (``--resume``)."""
+    if learner == "hybrid":
+        from hybrid.general import GeneralPolicy
+
+        return GeneralPolicy.load(folder)
+    from baselines.general import RgnnValuePolicy, WlLinearHeuristic
+
+    return (RgnnValuePolicy if learner == "rgnn" else WlLinearHeuristic).load(folder, domain)
 
 
 # learner -> (the system whose availability it needs, its trainer)
@@ -306,21 +418,46 @@ LEARNERS = {
     "rgnn": ("rgnn", _train_rgnn),
     "wl": ("wl-gbfs", _train_wl),
 }
+# learner -> the systems that use its model
+LEARNER_SYSTEMS = {"hybrid": ("hybrid", "hybrid-gbfs"), "rgnn": ("rgnn",), "wl": ("wl-gbfs",)}
 
 
-def train_learners(domain: Path, problems: list[Path], budget: float, reasons: dict) -> tuple[dict, dict]:
-    """Each general learner trained on the same problems with the same budget; (reports, models)."""
+def train_learners(
+    domain: Path,
+    problems: list[Path],
+    budget: float,
+    reasons: dict,
+    settings: dict,
+    models_dir: Path | None = None,
+    trained: dict | None = None,
+) -> tuple[dict, dict]:
+    """Each general learner trained on the same problems with the same budget; (reports, models).
+    With ``models_dir`` each model is saved there, and one saved before whose report is in
+    ``trained`` is loaded instead of trained again (its report object kept)."""
     reports: dict = {}
     models: dict = {}
     for learner, (system, trainer) in LEARNERS.items():
         if reasons[system] is not None:
             continue
+        folder = None if models_dir is None else models_dir / learner
+        report = (trained or {}).get(learner)
+        if folder is not None and report is not None and "error" not in report and folder.is_dir():
+            try:
+                with quiet_stdout():  # wlplan prints its feature generator as it loads it
+                    models[learner] = _load_model(learner, folder, domain)
+                reports[learner] = report
+                log(f"{learner} loaded from the work folder")
+                continue
+            except Exception:  # a folder left half-written: train again
+                traceback.print_exc()
         try:
             with quiet_stdout():
-                models[learner], report = trainer(domain, problems, budget)
+                models[learner], report = trainer(domain, problems, budget, settings)
             if "sampled" in report:  # problem names, not this machine's paths
                 report["sampled"] = [Path(p).name for p in report["sampled"]]
             reports[learner] = {**report, "budget_cpu_s": budget}
+            if folder is not None:
+                models[learner].save(folder)
         except Exception as error:  # a learner that fails is a result, not the end of the run
             traceback.print_exc()
             reports[learner] = {"error": f"{type(error).__name__}: {error}"}
@@ -339,14 +476,20 @@ def run_system(
         return {"not_run": "only on the first problems of the smallest test size"}
     if needs not in learners:
         return {"not_available": training.get(needs, {}).get("error", "not installed or not importable")}
+    rollout_limit = settings.get("rollout_limit_s")
     try:
         if system == "hybrid":
             from hybrid.general import evaluate
 
             began = time.process_time()
-            row = evaluate(learners["hybrid"], domain, [path], optimal_limit_s=0, satisficing_limit_s=0)[
-                "problems"
-            ][0]
+            row = evaluate(
+                learners["hybrid"],
+                domain,
+                [path],
+                optimal_limit_s=0,
+                satisficing_limit_s=0,
+                rollout_limit_s=rollout_limit,
+            )["problems"][0]
             return _row(row["solved"], row["length"], time.process_time() - began, row.get("stopped"))
         if system == "hybrid-gbfs":
             from hybrid.general import gbfs_learned
@@ -370,7 +513,7 @@ def run_system(
 
         with quiet_stdout():
             if system == "rgnn":
-                outcome = learners["rgnn"].rollout(path)
+                outcome = learners["rgnn"].rollout(path, seconds=rollout_limit)
             else:
                 outcome = learners["wl"].gbfs(path, seconds=settings["search_limit_s"])
         replayed = outcome.solved and replay_on_task(task, outcome.plan)
@@ -414,6 +557,12 @@ def _cell(rows: list[dict], system: str) -> str:
 
 
 def _flat_dqn_words(settings: dict) -> str:
+    if settings.get("dqn_preset") == "paper":
+        return (
+            f"(the paper's configuration, which needs no optimal plan, capped at "
+            f"{settings['dqn_iterations']:,} iterations; on the first {settings['dqn_problems']} "
+            "problems of the smallest test size: `-` elsewhere)."
+        )
     if "dqn_demonstrations" not in settings:  # the runs before the hybrid preset: TrainConfig's defaults
         return (
             f"(the paper's configuration, {settings['dqn_iterations']:,} iterations; first "
@@ -427,6 +576,14 @@ def _flat_dqn_words(settings: dict) -> str:
     )
 
 
+def _options_words(settings: dict) -> str:
+    options = settings.get("hybrid_options")
+    if not options:
+        return ""
+    given = ", ".join(f"`{k}={v!r}`" for k, v in options.items())
+    return f" hybrid's learner was trained with {given} (`GeneralOptions`; the rest its defaults)."
+
+
 def table(data: dict) -> str:
     preset = data["preset"]
     lines = [
@@ -438,7 +595,13 @@ def table(data: dict) -> str:
         "(hybrid's A* or gripper's closed form) over the solved problems whose optimum is known, and "
         "`sat.`: over Fast Downward's satisficing plan (lazy greedy, h_FF) where A* did not finish in "
         f"{data['settings']['optimal_limit_s']:g} s. "
-        "`hybrid` and `rgnn` are greedy policies from the initial state (no search; a cycle is a failure); "
+        "`hybrid` and `rgnn` are greedy policies from the initial state (no search; a cycle is a failure"
+        + (
+            f"; each stopped after {data['settings']['rollout_limit_s']:g} s of CPU, a failure"
+            if data["settings"].get("rollout_limit_s")
+            else ""
+        )
+        + "); "
         f"`hybrid-gbfs` and `wl-gbfs` are greedy best-first searches on the learned value "
         f"(limit {data['settings']['search_limit_s']:g} s each: "
         + (
@@ -452,7 +615,7 @@ def table(data: dict) -> str:
         + " Every plan was replayed on hybrid's task. Gripper's optimum is its closed form "
         "(`hybrid.general.generators.gripper_optimal_length`: each moved ball is picked and dropped "
         "once, and the robot crosses at least 2 ceil(a/2) - 1 or 2 ceil(b/2) times, a and b the balls "
-        "to carry each way, alternating from its room).",
+        "to carry each way, alternating from its room)." + _options_words(data["settings"]),
         "",
         "| domain | trained on (size x count) | test size | problems | hybrid | hybrid-gbfs | rgnn | wl-gbfs | flat-dqn |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -503,6 +666,17 @@ def table(data: dict) -> str:
             for system, outcome in row["results"].items():
                 if "error" in outcome:
                     notes.append(f"{system} raised on {name} {row['problem']}: {outcome['error'][:100]}")
+        for system in ("hybrid", "rgnn"):
+            capped = [
+                row
+                for row in result.get("problems", [])
+                if row["results"].get(system, {}).get("stopped") == "limit"
+            ]
+            if capped:
+                notes.append(
+                    f"{system}'s greedy rollout reached its CPU limit on {len(capped)} {name} problem"
+                    f"{'s' if len(capped) > 1 else ''}"
+                )
         stopped = [
             row["results"]["hybrid-gbfs"]["cpu_s"]
             for row in result.get("problems", [])
@@ -531,6 +705,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--fresh", action="store_true", help="start over instead of skipping finished domains"
     )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a domain left partway: its learners loaded from the work folder, its finished "
+        "cells kept (without it such a domain is run again from its training)",
+    )
+    parser.add_argument(
+        "--work",
+        type=Path,
+        help="where the problems and the trained learners are kept for --resume (default: a folder "
+        "named after the results file in the system's temporary directory)",
+    )
     parser.add_argument("--docs-only", action="store_true", help="rewrite the docs table from the JSON only")
     parser.add_argument(
         "--out",
@@ -547,6 +733,8 @@ def main(argv: list[str] | None = None) -> int:
         "lacks, even partway) are folded into the results file",
     )
     args = parser.parse_args(argv)
+    if args.fresh and args.resume:
+        parser.error("--fresh starts over and --resume continues: give one")
     settings = PRESETS[args.preset]
     path = args.out or RESULTS / f"general-{args.preset}.json"
     data = json.loads(path.read_text()) if path.is_file() and not args.fresh else {}
@@ -585,21 +773,31 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(
                 f"unknown domains {', '.join(unknown)}; the preset has {', '.join(settings['domains'])}"
             )
-        with tempfile.TemporaryDirectory(prefix="bench-general-") as work:
+        work = args.work or Path(tempfile.gettempdir()) / f"bench-general-{path.stem}"
+        log(f"work folder {work}")
 
-            def save(domain_result: dict | None = None) -> None:
-                if domain_result is not None:
-                    data["domains"][name] = domain_result
-                path.write_text(json.dumps(data, indent=1) + "\n")
+        def save(domain_result: dict | None = None) -> None:
+            if domain_result is not None:
+                data["domains"][name] = domain_result
+            path.write_text(json.dumps(data, indent=1) + "\n")
 
+        # the first problems of every size of every domain, then the rest (presets with first_pass)
+        passes = [settings["first_pass"], None] if settings.get("first_pass") else [None]
+        started: set[str] = set()
+        for per_size in passes:
             for name in names:
                 done = data["domains"].get(name, {})
                 if "problems" in done and done.get("finished", True):
-                    log(f"{name}: done before, skipped (--fresh to redo)")
+                    if name not in started:
+                        log(f"{name}: done before, skipped (--fresh to redo)")
                     continue
-                log(f"{name}: training and testing")
+                resume = args.resume or name in started
+                log(f"{name}: {'resuming' if resume and 'problems' in done else 'training and testing'}")
+                started.add(name)
                 try:
-                    data["domains"][name] = run_domain(name, settings, reasons, Path(work), save)
+                    data["domains"][name] = run_domain(
+                        name, settings, reasons, work, save, done if resume else None, per_size
+                    )
                 except Exception as error:
                     data["domains"][name] = {"error": f"{type(error).__name__}: {error}"}
                     traceback.print_exc()

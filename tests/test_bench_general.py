@@ -1,10 +1,11 @@
 """bench/bench_general.py's table from a results dict: solved counts, the length ratios against the
 optimum and against the satisficing plan kept apart, a system that raised or did not run, and a
-domain left partway. No training here (the benchmark itself does that)."""
+domain left partway; the order problems run in, and one real domain run (hybrid's learner alone, a second of
+training) resumed from its saved learner and cells."""
 
 from __future__ import annotations
 
-from bench.bench_general import PRESETS, SYSTEMS, _cell, table
+from bench.bench_general import PRESETS, SYSTEMS, _cell, run_domain, run_order, table
 
 
 def _problem(size: int, results: dict, optimal: int | None, satisficing: int | None = None) -> dict:
@@ -64,3 +65,36 @@ def test_the_table_has_a_row_per_size_and_notes_a_partial_domain():
     assert rows[0].startswith("| ferry | 2x3 (run stopped partway) | 12 | 1 | 0/1 |")
     assert "hybrid's training on ferry ran past the budget (40 s)" in text
     assert "hybrid preset, capped at 5,000 iterations with 10 demonstrations" in text
+
+
+def test_the_first_problems_of_every_size_run_first():
+    tests = [(s, f"p{s}-{i}", None) for s in (10, 20) for i in range(3)]
+    assert [p for _, p, _ in run_order(tests, 2)] == ["p10-0", "p10-1", "p20-0", "p20-1", "p10-2", "p20-2"]
+    assert run_order(tests, None) == tests
+
+
+def test_a_domain_resumes_from_its_saved_learner_and_cells(tmp_path):
+    """A real run of one domain (hybrid's learner alone, 1 s of CPU), then a cell taken away: the
+    resumed run loads the saved learner (the same training report) and runs that cell only."""
+    settings = {
+        **{k: v for k, v in PRESETS["smoke"].items() if k != "domains"},
+        "domains": {"blocksworld": ([(3, 2)], [(4, 2)])},
+        "budget_s": {"default": 1.0},
+        "dqn_problems": 0,
+        "first_pass": 1,
+    }
+    reasons = {system: None for system in SYSTEMS} | {"rgnn": "off here", "wl-gbfs": "off here"}
+    saved = []
+    first = run_domain("blocksworld", settings, reasons, tmp_path, saved.append, per_size=1)
+    assert not first["finished"] and len(first["problems"]) == 1
+    first = run_domain("blocksworld", settings, reasons, tmp_path, saved.append, first)
+    assert first["finished"] and len(first["problems"]) == 2
+    training = first["training"]["hybrid"]
+    kept = first["problems"][0]["results"]["hybrid-gbfs"]
+    del first["problems"][1]["results"]["hybrid"]
+    first["finished"] = False
+    again = run_domain("blocksworld", settings, reasons, tmp_path, saved.append, first)
+    assert again["training"]["hybrid"] is training  # loaded, not trained again
+    assert again["problems"][0]["results"]["hybrid-gbfs"] is kept
+    assert "solved" in again["problems"][1]["results"]["hybrid"]
+    assert again["finished"] and saved[-1] is again

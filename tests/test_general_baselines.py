@@ -111,3 +111,30 @@ def test_wl_heuristic_gbfs_solves_and_replays(problems):
         task = load_task(DOMAIN, path)
         assert replay_on_task(task, outcome.plan)
         assert not replay_on_task(task, outcome.plan[:-1])  # the last step is needed: not a vacuous replay
+
+
+@needs_rgnn
+def test_rgnn_saved_and_loaded_gives_the_same_values_and_the_rollout_stops_at_its_limit(
+    problems, one_thread, tmp_path
+):
+    train, test = problems
+    policy = RgnnValuePolicy.train(DOMAIN, train, seed=3, budget_s=None, options=TINY)
+    loaded = RgnnValuePolicy.load(policy.save(tmp_path / "rgnn"), DOMAIN)
+    assert loaded.training == policy.training and loaded.options == TINY
+    labels = label_problems(DOMAIN, test[:1]).problems[0]
+    goal = labels.problem.get_goal_condition()
+    assert np.array_equal(policy.values(labels.states, goal), loaded.values(labels.states, goal))
+    assert loaded.rollout(test[0]).plan == policy.rollout(test[0]).plan
+    stopped = policy.rollout(test[0], seconds=0.0)  # past the limit before the first step
+    assert not stopped.solved and stopped.stopped == "limit"
+
+
+@needs_wl
+def test_wl_saved_and_loaded_searches_the_same(problems, tmp_path):
+    train, test = problems
+    heuristic = WlLinearHeuristic.train(DOMAIN, train, budget_s=60)
+    loaded = WlLinearHeuristic.load(heuristic.save(tmp_path / "wl"), DOMAIN)
+    assert loaded.training == heuristic.training and loaded.bias == heuristic.bias
+    for path in test:
+        first, again = heuristic.gbfs(path, seconds=30), loaded.gbfs(path, seconds=30)
+        assert (first.plan, first.expanded) == (again.plan, again.expanded)

@@ -12,7 +12,10 @@ length over the solved problems whose optimum is known (null when none is), and
 there as an IPC plan file, ``<problem stem>.plan``. With ``policy_check`` N > 0, a problem whose
 state space has at most ``POLICY_CHECK_STATES`` states also gets the policy check's shares
 (``policy_check``: from N start states drawn from that space, seeded, how many the greedy policy
-takes to the goal and how many optimally); null elsewhere.
+takes to the goal and how many optimally); null elsewhere. With ``rollout_limit_s``, each greedy
+rollout from an initial state is stopped after that many CPU seconds (``stopped: "limit"``, a
+failure), by the CPU-time alarm hybrid's searches use, so that one very large problem cannot take
+a whole benchmark run.
 """
 
 from __future__ import annotations
@@ -25,11 +28,11 @@ from tqdm import tqdm
 
 from hybrid.errors import InputFileError, Location, SearchLimitError
 from hybrid.general.graphs import problem_paths
-from hybrid.general.policy import GeneralPolicy
+from hybrid.general.policy import GeneralPolicy, Rollout
 from hybrid.model import load_task
 from hybrid.planning import downward
 from hybrid.planning.exact import explore
-from hybrid.planning.planner import Limits, Status, astar
+from hybrid.planning.planner import Limits, Status, _alarm, _TimeUp, astar
 from hybrid.plans import format_plan
 
 SATISFICING_SEARCH = "lazy_greedy([ff()], preferred=[ff()])"
@@ -53,6 +56,17 @@ def policy_check(policy: GeneralPolicy, task, starts: int, seed: int = 0) -> dic
             reached += 1
             optimal += task.plan_cost(rollout.plan) == distances[state]
     return {"states": len(chosen), "reaches_goal": reached / len(chosen), "optimal": optimal / len(chosen)}
+
+
+def limited_rollout(policy: GeneralPolicy, task, limit_s: float | None = None) -> Rollout:
+    """The greedy rollout from the initial state, stopped ("limit") after ``limit_s`` CPU seconds."""
+    if limit_s is None:
+        return policy.rollout(task)
+    try:
+        with _alarm(limit_s, cpu_time=True):
+            return policy.rollout(task)
+    except _TimeUp:
+        return Rollout([], False, "limit")
 
 
 def optimal_length(task, limit_s: float) -> int | None:
@@ -80,6 +94,7 @@ def evaluate(
     policy_check_starts: int = 0,
     seed: int = 0,
     progress: bool = False,
+    rollout_limit_s: float | None = None,
 ) -> dict:
     """The check of ``policy`` on ``problems`` (files or folders), as the module docstring says."""
     paths = problem_paths(problems)
@@ -96,7 +111,7 @@ def evaluate(
         task = load_task(domain, path)
         policy.graphs(task, str(path))  # refuses a problem of another domain
         began = time.process_time()
-        rollout = policy.rollout(task)
+        rollout = limited_rollout(policy, task, rollout_limit_s)
         policy_s = time.process_time() - began
         length = task.plan_cost(rollout.plan) if rollout.solved else None
         optimum = optimal_length(task, optimal_limit_s) if optimal_limit_s > 0 else None
