@@ -200,22 +200,30 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
 
 # -- the distances -------------------------------------------------------------------------------
 class Distances:
-    """Cost-to-go and shortest lengths: exact over the state graph, or A*'s, cached, beyond it."""
+    """Cost-to-go and shortest lengths: exact over the state graph, or A*'s, cached, beyond it.
 
-    def __init__(self, task: Task, space: StateSpace | None = None):
+    ``search``: the optimal search run from a state beyond the graph, a function of the task and
+    a ``start`` keyword giving a PlanResult (default: :func:`hybrid.planning.planner.astar`;
+    hybrid's learner passes the registry's ``astar``, the same plans with the compiled core)."""
+
+    def __init__(self, task: Task, space: StateSpace | None = None, search: Callable | None = None):
         self.task = task
         self.space = space
+        self.search = search
         self._costs = dict(space.cost_distances) if space is not None else {}
         self._lengths = dict(space.distances) if space is not None else {}
         self.plans: dict[int, tuple[int, ...]] = {}  # A*'s optimal plans from the states it searched
 
     def cost(self, state: int) -> int | None:
         if state not in self._costs:
-            from hybrid.planning.planner import astar
-
             if self.space is not None:
                 return None  # not reachable from the initial state: no policy gets there
-            result = astar(self.task, start=state)
+            if self.search is None:
+                from hybrid.planning.planner import astar
+
+                result = astar(self.task, start=state)
+            else:
+                result = self.search(self.task, start=state)
             self._costs[state] = result.cost if result.plan is not None else None
             if result.plan is not None:
                 self.plans[state] = tuple(result.plan)
@@ -246,23 +254,72 @@ class Distances:
 
 @dataclass(frozen=True)
 class Starts:
-    """The states a policy is checked from."""
+    """The states a policy is checked from (:func:`start_states`)."""
 
     states: tuple[int, ...]
     sampled: bool
     dead_ends: int
     distances: Distances
+    # sampled only: the walk (counted from 1) on which each start state and each dead end was
+    # found, so that :meth:`first` can tell which of them a smaller sample would hold
+    found_at: tuple[int, ...] = ()
+    dead_found_at: tuple[int, ...] = ()
 
     @property
     def plans(self) -> tuple[tuple[int, ...], ...] | None:
         """Sampled only: A*'s optimal plan from each start state (demonstrations may reuse them)."""
         return tuple(self.distances.plans[s] for s in self.states) if self.sampled else None
 
+    def first(self, sample: int) -> Starts:
+        """What :func:`start_states` with ``sample`` (and the same task, limit and seed) finds,
+        without searching again: every state of an enumerated task; of a sampled one, the states
+        the first walks found (the walks are one seeded sequence, so a smaller sample is a prefix
+        of a larger one). ``sample`` must not exceed the sample these were drawn with."""
+        if not self.sampled:
+            return self
+        within = [i for i, walk in enumerate(self.found_at) if walk <= WALKS_PER_STATE * sample][:sample]
+        last_walk = self.found_at[within[-1]] if len(within) == sample else WALKS_PER_STATE * sample
+        return Starts(
+            tuple(self.states[i] for i in within),
+            True,
+            sum(1 for walk in self.dead_found_at if walk <= last_walk),
+            self.distances,
+            tuple(self.found_at[i] for i in within),
+            tuple(walk for walk in self.dead_found_at if walk <= last_walk),
+        )
 
-def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed: int = 0) -> Starts:
-    """Every reachable state from which the goal can be reached and does not hold yet; beyond
-    ``max_states`` states, ``sample`` states at the ends of seeded random walks (the states
-    :func:`hybrid.learn.check.start_states` draws with the same seed)."""
+    def subset(self, keep: Callable[[int], bool]) -> Starts:
+        """The start states that ``keep`` accepts, with the same distances (and dead ends)."""
+        kept = [i for i, state in enumerate(self.states) if keep(state)]
+        return Starts(
+            tuple(self.states[i] for i in kept),
+            self.sampled,
+            self.dead_ends,
+            self.distances,
+            tuple(self.found_at[i] for i in kept) if self.found_at else (),
+            self.dead_found_at,
+        )
+
+
+WALKS_PER_STATE = 20  # a sample of N start states stops after 20 N random walks at the latest
+LONGEST_WALK = 50  # each walk from the initial state takes 0..50 random applicable steps
+
+
+def start_states(
+    task: Task,
+    max_states: int = 20_000,
+    sample: int = 1_000,
+    seed: int = 0,
+    search: Callable | None = None,
+    progress: bool = False,
+) -> Starts:
+    """Every reachable state from which the goal can be reached and does not hold yet (with the
+    exact distances); on a task with more than ``max_states`` states, ``sample`` states at the
+    ends of seeded random walks (each of 0..50 steps, at most 20 walks per state asked for),
+    each with an optimal search's distance and plan (``search``: see :class:`Distances`). The
+    one rule for every policy check: hybrid's own (:mod:`hybrid.learn.check`), the learner's
+    reachable starts and demonstrations, ``hybrid check --policy``, the view. ``progress``: a bar
+    over the sampled states' searches."""
     from hybrid.planning.exact import explore
 
     try:
@@ -274,21 +331,33 @@ def start_states(task: Task, max_states: int = 20_000, sample: int = 1_000, seed
         starts = tuple(s for s in space.states if lengths[s] not in (None, 0))
         dead = sum(1 for s in space.states if lengths[s] is None)
         return Starts(starts, False, dead, Distances(task, space))
+    from tqdm import tqdm
+
     sim = simulator_of(task)
-    distances = Distances(task)
-    seen, starts, dead, attempts = set(), [], 0, 0
+    distances = Distances(task, search=search)
+    seen: set[int] = set()
+    starts, found_at, dead_found_at = [], [], []
     walker = random.Random(int(np.random.default_rng(seed).integers(2**31)))
-    while len(starts) < sample and attempts < 20 * sample:
-        attempts += 1
-        state = sim.random_walk(walker, walker.randint(0, 50))[-1]
-        if state in seen or task.goal_reached(state):
-            continue
-        seen.add(state)
-        if distances.cost(state) is None:
-            dead += 1
-            continue
-        starts.append(state)
-    return Starts(tuple(starts), True, dead, distances)
+    walks = 0
+    with tqdm(
+        total=sample,
+        disable=not progress,
+        unit="state",
+        desc="policy check: optimal plans from sampled states",
+    ) as bar:
+        while len(starts) < sample and walks < WALKS_PER_STATE * sample:
+            walks += 1
+            state = sim.random_walk(walker, walker.randint(0, LONGEST_WALK))[-1]
+            if state in seen or task.goal_reached(state):
+                continue
+            seen.add(state)
+            if distances.cost(state) is None:
+                dead_found_at.append(walks)
+                continue
+            starts.append(state)
+            found_at.append(walks)
+            bar.update(1)
+    return Starts(tuple(starts), True, len(dead_found_at), distances, tuple(found_at), tuple(dead_found_at))
 
 
 # -- the check -----------------------------------------------------------------------------------

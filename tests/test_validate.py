@@ -492,6 +492,55 @@ def test_a_large_task_is_checked_on_the_sample_hybrid_check_draws(task, space):
     assert result.optimal == 1.0 and result.optimal_interval == pytest.approx(wilson_interval(30, 30))
 
 
+def test_a_smaller_sample_is_the_first_part_of_a_larger_one(task):
+    """Starts.first(n) is what start_states finds with sample=n, without a search of its own."""
+    large = start_states(task, max_states=50, sample=40, seed=5)
+    for n in (1, 7, 40):
+        small, part = start_states(task, max_states=50, sample=n, seed=5), large.first(n)
+        assert part.states == small.states and part.dead_ends == small.dead_ends
+        assert part.found_at == small.found_at and part.plans == small.plans
+    searched = len(large.distances.plans)
+    large.first(10).plans  # noqa: B018 -- the plans are the larger sample's, found already
+    assert len(large.distances.plans) == searched
+    every = start_states(task)
+    assert every.first(3) is every  # enumerated: every state, whatever the sample
+
+
+def test_hybrid_runs_find_their_start_states_once(task, monkeypatch):
+    """The policy check's start states are found once per task, limit and seed in a process: the
+    learner's pool, its demonstrations and the final check share one pool's searches."""
+    import hybrid.learn.check as check
+    from hybrid.learn.demos import demonstration_plans
+
+    searched = []
+    real = check.registry_astar
+
+    def counting(task, start):
+        searched.append(start)
+        return real(task, start)
+
+    monkeypatch.setattr(check, "registry_astar", counting)
+    fresh = load_task(*PAPER)  # a task object no earlier test has asked about
+    pool = check.start_states(fresh, max_states=50, sample=20, seed=2)
+    assert pool.sampled and len(searched) == len(set(searched)) >= 20
+    before = len(searched)
+    again = check.start_states(fresh, max_states=50, sample=8, seed=2)
+    assert again.states == pool.states[:8] and again.plans == pool.plans[:8]
+    assert len(searched) == before  # no search: the prefix of the pool found already
+    plans = demonstration_plans(fresh, 5, seed=2, starts=pool)
+    assert len(searched) == before
+    sim = simulator_of(fresh)
+    assert plans[0][0] == fresh.initial_state and len(plans) == 5
+    for start, steps in plans[1:]:
+        assert start in pool.states[:5] and steps == pool.plans[pool.states.index(start)]
+        state = start
+        for op in steps:
+            state = sim.successor(state, op)
+        assert fresh.goal_reached(state)
+    assert check.start_states(fresh, max_states=50, sample=30, seed=2).states[:20] == pool.states
+    assert len(searched) > before  # a larger sample searches again
+
+
 @pytest.mark.parametrize("algorithm", ["DQN", "PPO"])
 def test_sb3_dqn_on_the_flat_wrapper_and_ppo_on_the_factored_env(task, algorithm, tmp_path):
     import stable_baselines3

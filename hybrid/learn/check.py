@@ -4,21 +4,31 @@ A learned plan from the initial state says little about the policy elsewhere. Th
 greedy policy from every reachable state from which the goal can be reached (or from a seeded
 sample of them where the task has more than ``max_states``) and reports the share that reaches the
 goal, the share that reaches it in the optimal number of steps, and the mean excess length over
-the optimum. The distances come from :mod:`hybrid.planning.exact` (breadth-first over the whole state graph)
-or, for sampled states, from the planner. A greedy policy is deterministic: a state visited twice
-is a cycle, and the rollout fails there.
+the optimum. Which states, and their distances, is :func:`hybrid.validate.start_states`' rule (the
+one every policy check uses): exact distances from :mod:`hybrid.planning.exact` (breadth-first
+over the whole state graph) or, for sampled states, the registry's A*. A greedy policy is
+deterministic: a state visited twice is a cycle, and the rollout fails there.
+
+A run needs the same start states several times: the optimal-policy stop rule's check, the
+``reachable`` training starts, the demonstrations (:mod:`hybrid.learn.demos`), the check at the
+end of ``hybrid train`` and the benchmarks'. :func:`start_states` finds them once per task, state
+limit and seed in a process and hands a smaller sample the prefix of a larger one
+(:meth:`hybrid.validate.Starts.first`), so no state is searched twice.
 """
 
 from __future__ import annotations
 
+import weakref
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from hybrid.errors import SearchLimitError
 from hybrid.model.encode import state_to_vector
 from hybrid.model.task import Task
 from hybrid.sim import simulator_of
+from hybrid.validate import Starts
+from hybrid.validate import start_states as find_start_states
 
 
 @dataclass
@@ -37,7 +47,8 @@ class PolicyCheck:
 
 @dataclass(frozen=True)
 class StartStates:
-    """The states a policy is checked from, with their optimal distances to the goal."""
+    """The states a policy is checked from, with their optimal lengths to the goal, as lists: a
+    view of :class:`hybrid.validate.Starts` (``pool``)."""
 
     states: list[int]
     distances: list[int]
@@ -45,6 +56,55 @@ class StartStates:
     dead_ends: int  # reachable states from which no plan reaches the goal (left out)
     # sampled only: the planner's optimal plan from each state (demonstrations reuse them)
     plans: list[list[int]] | None = None
+    pool: Starts | None = None
+
+    @classmethod
+    def of(cls, pool: Starts) -> StartStates:
+        """The lists of ``pool``: a sampled state's length is its optimal plan's (where action
+        costs leave the shortest length unknown, the cost-optimal plan's)."""
+        lengths = pool.distances
+        plans = pool.plans
+        distances = [
+            length if (length := lengths.length(s)) is not None else len(plans[i])
+            for i, s in enumerate(pool.states)
+        ]
+        return cls(
+            list(pool.states),
+            distances,
+            pool.sampled,
+            pool.dead_ends,
+            [list(plan) for plan in plans] if plans is not None else None,
+            pool,
+        )
+
+    def subset(self, keep: Callable[[int], bool]) -> StartStates:
+        """The start states ``keep`` accepts (the same distances and dead ends)."""
+        kept = [i for i, state in enumerate(self.states) if keep(state)]
+        return StartStates(
+            [self.states[i] for i in kept],
+            [self.distances[i] for i in kept],
+            self.sampled,
+            self.dead_ends,
+            [self.plans[i] for i in kept] if self.plans is not None else None,
+            self.pool.subset(keep) if self.pool is not None else None,
+        )
+
+
+def registry_astar(task: Task, start: int):
+    """The optimal search of a sampled start state: the registry's ``astar`` (the Python A*, then
+    the compiled core past its first expansions; the same plans)."""
+    from hybrid.registry import plan
+
+    return plan(task, "astar", start=start)
+
+
+# task id -> (a weak reference to the task, {(max_states, seed): (sample, Starts)})
+_FOUND: dict[int, tuple[weakref.ref, dict[tuple[int, int], tuple[int, Starts]]]] = {}
+
+
+def _forget(reference: weakref.ref, key: int) -> None:
+    if key in _FOUND and _FOUND[key][0] is reference:
+        del _FOUND[key]
 
 
 def start_states(
@@ -52,50 +112,20 @@ def start_states(
 ) -> StartStates:
     """Every reachable state from which the goal can be reached and does not hold yet, with its
     exact distance; on a task with more than ``max_states`` states, a seeded sample of ``sample``
-    states at the ends of random walks, with the planner's distances (``progress``: a bar over
-    the sampled states' searches)."""
-    from hybrid.planning.exact import explore
-
-    try:
-        space = explore(task, max_states=max_states)
-    except SearchLimitError:
-        space = None
-    if space is not None:
-        distances = space.distances
-        starts = [s for s in space.states if distances[s] not in (None, 0)]
-        dead = sum(1 for s in space.states if distances[s] is None)
-        return StartStates(starts, [distances[s] for s in starts], False, dead)
-    import random
-
-    from tqdm import tqdm
-
-    from hybrid.registry import plan
-
-    sim = simulator_of(task)
-    seen, starts, lengths, plans, dead = set(), [], [], [], 0
-    walker = random.Random(int(np.random.default_rng(seed).integers(2**31)))
-    attempts = 0
-    with tqdm(
-        total=sample,
-        disable=not progress,
-        unit="state",
-        desc="policy check: optimal plans from sampled states",
-    ) as bar:
-        while len(starts) < sample and attempts < 20 * sample:
-            attempts += 1
-            state = sim.random_walk(walker, walker.randint(0, 50))[-1]
-            if state in seen or task.goal_reached(state):
-                continue
-            seen.add(state)
-            result = plan(task, "astar", start=state)
-            if result.plan is None:
-                dead += 1
-                continue
-            starts.append(state)
-            lengths.append(len(result.plan))
-            plans.append(list(result.plan))
-            bar.update(1)
-    return StartStates(starts, lengths, True, dead, plans)
+    states at the ends of random walks, with the planner's distances and plans
+    (:func:`hybrid.validate.start_states` with the registry's A*; found once per process, see
+    the module docstring; ``progress``: a bar over the sampled states' searches)."""
+    key = id(task)
+    entry = _FOUND.get(key)
+    if entry is None or entry[0]() is not task:
+        entry = (weakref.ref(task, lambda reference, key=key: _forget(reference, key)), {})
+        _FOUND[key] = entry
+    known = entry[1].get((max_states, seed))
+    if known is not None and (not known[1].sampled or sample <= known[0]):
+        return StartStates.of(known[1].first(sample))
+    pool = find_start_states(task, max_states, sample, seed, search=registry_astar, progress=progress)
+    entry[1][(max_states, seed)] = (sample, pool)
+    return StartStates.of(pool)
 
 
 class PolicyChecker:

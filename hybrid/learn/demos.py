@@ -5,8 +5,12 @@ finds it (make-ramen-paper: none of 200 factored random walks of 500 steps, docs
 epsilon-greedy exploration may never see it. ``TrainConfig.demonstrations = N`` steps N optimal
 plans through the environment before the first update and puts their transitions into the replay
 memory: the planner's plan from the initial state first, then plans from start states drawn
-without replacement (seeded) from the policy check's start states. The transitions are ordinary
-ones, with the environment's rewards, and age out of the memory like any other.
+without replacement (seeded) from the policy check's start states. On a task too large to
+enumerate, those are the first N of the check's seeded sample (what a sample of N would be), with
+the optimal plans the check's searches found: the demonstrations take the run's start states
+and their distances from :func:`hybrid.learn.check.start_states`, which finds them once per
+process, and search no state the check has searched. The transitions are ordinary ones, with the
+environment's rewards, and age out of the memory like any other.
 
 Two more of DQfD's (Hester et al. 2018) ideas are options: ``demo_batch = M`` keeps the
 demonstrations apart for the whole run as well (:func:`kept_demonstrations`) and adds M of them,
@@ -18,14 +22,23 @@ returns and L2 term are not taken over.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from hybrid.model.task import Task
 
+if TYPE_CHECKING:
+    from hybrid.learn.check import StartStates
 
-def demonstration_plans(task: Task, count: int, seed: int = 0) -> list[tuple[int, list[int]]]:
-    """Up to ``count`` (start state, optimal operator sequence) pairs, the initial state's first."""
-    from hybrid.learn.check import start_states
+
+def demonstration_plans(
+    task: Task, count: int, seed: int = 0, starts: StartStates | None = None
+) -> list[tuple[int, list[int]]]:
+    """Up to ``count`` (start state, optimal operator sequence) pairs, the initial state's first.
+    ``starts``: the run's start states (:func:`hybrid.learn.check.start_states` with its seed;
+    found, or taken from its process's earlier call, when None)."""
+    from hybrid.learn.check import StartStates, start_states
     from hybrid.registry import plan
 
     if count < 1:
@@ -35,8 +48,10 @@ def demonstration_plans(task: Task, count: int, seed: int = 0) -> list[tuple[int
     if reference:
         out.append((task.initial_state, list(reference)))
     if count > len(out):
-        # on a task too large to enumerate, sample no more start states than the plans asked for
-        found = start_states(task, sample=count, seed=seed)
+        # on a task too large to enumerate, no more start states than the plans asked for
+        found = start_states(task, sample=count, seed=seed) if starts is None else starts
+        if found.sampled and found.pool is not None:
+            found = StartStates.of(found.pool.first(count))
         known = dict(zip(found.states, found.plans, strict=True)) if found.plans is not None else {}
         pool = [s for s in found.states if s != task.initial_state]
         picks = np.random.default_rng(seed).permutation(len(pool))[: count - len(out)]
