@@ -3,6 +3,9 @@ would, loaded, planned optimally by hybrid and by Fast Downward.
 
     .venv/bin/python -m bench.pddlgym_survey [--time-limit 60] [--jobs 2] [--only NAME ...] [--no-docs]
 
+``--only`` surveys the named domains again and merges their rows into the results file (the
+other domains' rows stay as measured); the docs table is then written from the merged rows.
+
 pddlgym (the `bench` extra) ships its PDDL in its package folder ``pddl/``: ``NAME.pddl`` beside a
 folder ``NAME/`` of problems (or only ``NAME_test/``). Each domain becomes ``NAME/domain.pddl`` and
 ``NAME/problems/*.pddl`` in a temporary domains folder named by ``$HYBRID_DOMAINS``, and its first
@@ -34,7 +37,7 @@ import sys
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from bench.common import ROOT
@@ -127,6 +130,16 @@ def _natural(path: Path) -> tuple:
     return tuple(int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.stem))
 
 
+def problem_files(source: Path, name: str) -> list[Path]:
+    """The problems pddlgym ships for domain ``name`` (its folder ``NAME/``, or only
+    ``NAME_test/``), in natural order; [] when it ships none."""
+    folder = next(
+        (f for f in (source / name, source / f"{name}_test") if f.is_dir() and any(f.glob("*.pddl"))),
+        None,
+    )
+    return sorted(folder.glob("*.pddl"), key=_natural) if folder is not None else []
+
+
 def drop_in(source: Path, target: Path, only: list[str] | None = None) -> dict[str, Path]:
     """Copy every pddlgym domain into ``target`` as ``NAME/domain.pddl`` + ``NAME/problems/``;
     returns name -> folder."""
@@ -135,16 +148,11 @@ def drop_in(source: Path, target: Path, only: list[str] | None = None) -> dict[s
         name = domain_file.stem
         if only and name not in only:
             continue
-        problems_source = next(
-            (f for f in (source / name, source / f"{name}_test") if f.is_dir() and any(f.glob("*.pddl"))),
-            None,
-        )
         folder = target / name
         (folder / "problems").mkdir(parents=True)
         shutil.copy(domain_file, folder / "domain.pddl")
-        if problems_source is not None:
-            for problem in problems_source.glob("*.pddl"):
-                shutil.copy(problem, folder / "problems" / problem.name)
+        for problem in problem_files(source, name):
+            shutil.copy(problem, folder / "problems" / problem.name)
         folders[name] = folder
     return folders
 
@@ -328,7 +336,9 @@ def _verdict(row: Row) -> str:
     return f"hybrid: {row.hybrid.get('status')}, Fast Downward: {row.fast_downward.get('status')}"
 
 
-def write_docs(rows: list[Row], time_limit: float, seconds: float, jobs: int) -> None:
+def write_docs(
+    rows: list[Row], time_limit: float, seconds: float, jobs: int, updated: list[str] = ()
+) -> None:
     counts = {
         "domains": len(rows),
         "load": sum(bool(r.load.get("ok")) for r in rows),
@@ -342,7 +352,9 @@ def write_docs(rows: list[Row], time_limit: float, seconds: float, jobs: int) ->
         f"Run {time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, {platform.machine()}, "
         f"{os.cpu_count()} cores shared with other work; `python -m bench.pddlgym_survey --time-limit "
         f"{time_limit:g} --jobs {jobs}` "
-        f"({seconds / 60:.0f} min); raw figures in `bench/results/pddlgym.json`.\n\n"
+        f"({seconds / 60:.0f} min); raw figures in `bench/results/pddlgym.json`"
+        + (f"; surveyed again since with `--only`: {', '.join(updated)}" if updated else "")
+        + ".\n\n"
         f"{counts['domains']} domains: {counts['load']} load, {counts['solved']} solved by hybrid within "
         f"{time_limit:g} s, {counts['agree']} with Fast Downward's optimal length, {counts['differ']} with "
         f"another; {counts['right_refusals']} refused rightly (a feature hybrid does not model, or a "
@@ -379,6 +391,37 @@ action space. hybrid reads them as ordinary PDDL.
 """
 
 
+def write_results(rows: list[Row], time_limit: float, seconds: float, partial: bool = False) -> dict:
+    """Write bench/results/pddlgym.json and return what it holds. ``partial`` (a run with
+    ``--only``): its rows replace those of the same domains in the file, in their places (a new
+    domain's at the end), and the rest stay as measured, with the full run's time limit, seconds
+    and Python; the domains surveyed again since are listed under "updated"."""
+    record: dict = {
+        "time_limit": time_limit,
+        "python": platform.python_version(),
+        "seconds": round(seconds, 1),
+    }
+    if partial and RESULTS.is_file():
+        before = json.loads(RESULTS.read_text())
+        fresh = {row.domain: row for row in rows}
+        surveyed = set(fresh)
+        old = [fresh.pop(r["domain"], None) or _row(r) for r in before.get("rows", [])]
+        rows = [*old, *fresh.values()]
+        record = {
+            **{k: before[k] for k in ("time_limit", "python", "seconds") if k in before},
+            "updated": sorted({*before.get("updated", []), *surveyed}),
+        }
+    record["rows"] = [{**asdict(r), "agrees": r.agrees, "verdict": _verdict(r)} for r in rows]
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(record, indent=2) + "\n")
+    return record
+
+
+def _row(data: dict) -> Row:
+    """A row of bench/results/pddlgym.json back as a Row."""
+    return Row(**{f.name: data[f.name] for f in fields(Row) if f.name in data})
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per planner (default 60)")
@@ -407,21 +450,10 @@ def main(argv: list[str] | None = None) -> int:
         with ThreadPoolExecutor(max_workers=args.jobs) as pool:
             rows = list(pool.map(run, domains.items()))
     seconds = time.perf_counter() - began
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(
-        json.dumps(
-            {
-                "time_limit": args.time_limit,
-                "python": platform.python_version(),
-                "seconds": round(seconds, 1),
-                "rows": [{**asdict(r), "agrees": r.agrees, "verdict": _verdict(r)} for r in rows],
-            },
-            indent=2,
-        )
-        + "\n"
-    )
-    if not args.no_docs and not args.only:
-        write_docs(rows, args.time_limit, seconds, args.jobs)
+    record = write_results(rows, args.time_limit, seconds, partial=bool(args.only))
+    rows = [_row(r) for r in record["rows"]]
+    if not args.no_docs:
+        write_docs(rows, record["time_limit"], record["seconds"], args.jobs, record.get("updated", []))
     print(table(rows))
     return 0
 
