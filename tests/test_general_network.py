@@ -192,3 +192,29 @@ def test_the_rounds_rule_is_saved_and_scales_with_the_objects(tmp_path):
     assert policy.values(big, [big.initial_state]) == pytest.approx(expected)
     with pytest.raises(UsageError, match="unknown test_rounds"):
         train_general(tmp_path / "domain.pddl", [tmp_path / "p.pddl"], steps=1, test_rounds="many")
+
+
+def test_nullary_facts_can_reach_the_readout_only(tmp_path):
+    """nullary_to_objects False: the object embeddings do not read the nullary facts (handempty), both
+    paths alike, and the option goes into the run folder and back."""
+    from hybrid.general import GeneralPolicy, train_general
+
+    (task,) = _tasks(tmp_path, blocksworld_domain(), [blocksworld_problem(4, seed=2)])
+    vocabulary = Vocabulary.of(task)
+    batch = batch_graphs([(ProblemGraphs(task, vocabulary), s) for s in _states(task, 4, seed=3)])
+    for to_objects in (True, False):
+        network = RelationalNetwork(vocabulary, width=8, layers=3, nullary_to_objects=to_objects)
+        initialise(network, torch.Generator().manual_seed(0))
+        with torch.inference_mode():
+            h, _ = network.embed(batch)
+            assert torch.allclose(h, network.embed_reference(batch)[0], atol=1e-5)
+            without = batch_graphs([(ProblemGraphs(task, vocabulary), s) for s in _states(task, 4, seed=3)])
+            without.nullary_relation = without.nullary_relation[:0]
+            without.nullary_graph = without.nullary_graph[:0]
+            assert torch.allclose(network.embed(without)[0], h) is not to_objects
+    run = tmp_path / "run"
+    train_general(
+        tmp_path / "domain.pddl", [tmp_path / "p0.pddl"], steps=2, layers=2, width=8,
+        nullary_to_objects=False, out=run,
+    )  # fmt: skip
+    assert GeneralPolicy.load(run).network.nullary_to_objects is False

@@ -7,7 +7,9 @@ Bonet and Geffner do) sends, for every fact ``r(o1, ..., ok)`` of the state and 
 relation's own MLP of the k embeddings back to each argument, one message per position; an object
 takes the elementwise maximum of its messages (``scatter_reduce``), so its input does not grow with
 the number of objects, and updates its embedding by a residual MLP of (embedding, messages, the
-graph's nullary facts). The readout sums an MLP of the embeddings over each graph's objects: the
+graph's nullary facts, unless ``nullary_to_objects`` is off: then they reach V through the readout
+alone, so that a nullary fact such as ``handempty`` does not shift every object's share of an
+additive V, by an amount that grows with the number of objects). The readout sums an MLP of the embeddings over each graph's objects: the
 state's value ``V`` (the cost to the goal, learned from the planner's distances) comes from that
 sum, by an MLP (readout ``"mlp"``) or linearly (``"additive"``: V is then a sum of one share per
 object, which keeps its scale on problems with many more objects than training had). ``Q`` of a ground operator comes from its schema's own MLP of (its arguments' embeddings, the
@@ -60,7 +62,14 @@ class RelationMLPs(nn.Module):
 class RelationalNetwork(nn.Module):
     """V per graph and Q per listed ground operator (see the module docstring)."""
 
-    def __init__(self, vocabulary: Vocabulary, width: int = 32, layers: int = 12, readout: str = "mlp"):
+    def __init__(
+        self,
+        vocabulary: Vocabulary,
+        width: int = 32,
+        layers: int = 12,
+        readout: str = "mlp",
+        nullary_to_objects: bool = True,
+    ):
         super().__init__()
         if readout not in READOUTS:
             raise ValueError(f"unknown readout {readout!r} (known: {', '.join(READOUTS)})")
@@ -68,6 +77,8 @@ class RelationalNetwork(nn.Module):
         self.width = width
         self.layers = layers
         self.readout_kind = readout
+        # False: the nullary facts reach V through the readout only, not every object's update
+        self.nullary_to_objects = nullary_to_objects
         arities = sorted({arity for _, arity in vocabulary.relations if arity > 0})
         # relation id -> (its arity, its row in that arity's stack)
         self.relation_row: dict[int, tuple[int, int]] = {}
@@ -90,7 +101,7 @@ class RelationalNetwork(nn.Module):
         )
 
     def _nullary(self, batch: GraphBatch) -> torch.Tensor:
-        """Each graph's sum of its nullary facts' embeddings (graphs, width)."""
+        """Each graph's sum of its nullary facts' embeddings (graphs, width): the summary's part."""
         nullary = torch.zeros(batch.n_graphs, self.width)
         if len(batch.nullary_relation):
             nullary = nullary.index_add(0, batch.nullary_graph, self.nullary(batch.nullary_relation))
@@ -107,7 +118,10 @@ class RelationalNetwork(nn.Module):
         nullary = self._nullary(batch)
         # the update's first layer, split: its nullary part and bias are the same every round
         first, last = self.update[0], self.update[2]
-        constant = torch.addmm(first.bias, nullary[batch.graph_of_object], first.weight[:, 2 * width :].t())
+        to_objects = nullary if self.nullary_to_objects else torch.zeros_like(nullary)
+        constant = torch.addmm(
+            first.bias, to_objects[batch.graph_of_object], first.weight[:, 2 * width :].t()
+        )
         recurrent = first.weight[:, : 2 * width].t()
         blocks = []  # per arity: its facts' arguments and each relation's (layers, first row, end row)
         for arity, args in batch.arity_args.items():
@@ -143,7 +157,7 @@ class RelationalNetwork(nn.Module):
         """What :meth:`embed` computes, the plain way: one MLP call per relation and round."""
         width, n = self.width, batch.n_objects
         nullary = self._nullary(batch)
-        nullary_of_object = nullary[batch.graph_of_object]
+        nullary_of_object = nullary[batch.graph_of_object] * float(self.nullary_to_objects)
         targets = [args.reshape(-1) for args in batch.relation_args if args is not None]
         target = torch.cat(targets) if targets else torch.zeros(0, dtype=torch.long)
         index = target.unsqueeze(1).expand(-1, width)

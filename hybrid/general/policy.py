@@ -92,6 +92,7 @@ class GeneralPolicy:
             "width": self.network.width,
             "layers": self.network.layers,
             "readout": self.network.readout_kind,
+            "nullary_to_objects": self.network.nullary_to_objects,
             "choice": self.choice,
             "rounds": self.rounds,
             **self.config,
@@ -126,6 +127,7 @@ class GeneralPolicy:
             width=int(data["width"]),
             layers=int(data["layers"]),
             readout=data.get("readout", "mlp"),
+            nullary_to_objects=bool(data.get("nullary_to_objects", True)),
         )
         try:
             network.load_state_dict(
@@ -138,7 +140,17 @@ class GeneralPolicy:
         config = {
             k: v
             for k, v in data.items()
-            if k not in ("kind", "vocabulary", "width", "layers", "readout", "choice", "rounds")
+            if k
+            not in (
+                "kind",
+                "vocabulary",
+                "width",
+                "layers",
+                "readout",
+                "nullary_to_objects",
+                "choice",
+                "rounds",
+            )
         }
         return cls(
             network,

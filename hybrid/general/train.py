@@ -57,6 +57,9 @@ class GeneralOptions:
     """gradient steps (Adam), over all curriculum stages together"""
     readout: str = field(default="mlp", metadata={"choices": READOUTS})
     """how V comes from the summed object embeddings: "mlp" or "additive" (linear: one share per object)"""
+    nullary_to_objects: bool = True
+    """whether every object's update reads the graph's nullary facts (blocksworld's handempty);
+    False: only V's readout does, so their effect on V does not grow with the number of objects"""
     batch_size: int = 32
     """labelled states per step"""
     learning_rate: float = 1e-3
@@ -234,7 +237,11 @@ def train_general(
     graphs = [ProblemGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
     network = RelationalNetwork(
-        vocabulary, width=settings.width, layers=settings.layers, readout=settings.readout
+        vocabulary,
+        width=settings.width,
+        layers=settings.layers,
+        readout=settings.readout,
+        nullary_to_objects=settings.nullary_to_objects,
     )
     initialise(network, generator)
     optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
