@@ -89,8 +89,9 @@ MEDIUM = {
 # the issue's question at a size this session affords (issue 25, "Done when"): every domain at 3x and
 # 5x its largest training size (blocksworld trained on 3-6 blocks, gripper on 2-6 balls, tested at 18
 # and 30 blocks, 20 and 30 balls; visitall 5x5 and 7x7 against 3x3), 5 problems a size and 20 for
-# blocksworld and gripper, 120 s of CPU for each learner. The first FIRST_PASS problems of every size
-# of every domain run first, the rest after, so a stopped run has a row for every size
+# blocksworld and gripper, 60 s of CPU for each learner (the 120 s of the issue's R-GNN figure did not
+# fit this session's share of the 2 shared cores). The first ``first_pass`` problems of every size of
+# every domain run first, the rest after, so a stopped run has a row for every size
 SCALE = {
     "blocksworld": ([(3, 3), (4, 3), (5, 3), (6, 3)], [(18, 20), (30, 20)]),
     "gripper": ([(2, 3), (3, 3), (4, 3), (5, 3), (6, 3)], [(20, 20), (30, 20)]),
@@ -137,15 +138,16 @@ PRESETS = {
     },
     "scale": {
         "domains": SCALE,
-        "budget_s": {"default": 120.0},
-        "optimal_limit_s": 3.0,
+        "budget_s": {"default": 60.0},
+        "optimal_limit_s": 2.0,
         "satisficing_limit_s": 10.0,
         "search_limit_s": 5.0,
         "rollout_limit_s": 10.0,
         "first_pass": 5,
-        # the options measured best so far at 3x (docs/general.md, "Where hybrid loses"): the V loss
-        # alone (ferry 12 cars 3/3 against 0/3) and the additive readout (gripper 20 balls 3/3)
-        "hybrid_options": {"q_weight": 0.0, "readout": "additive"},
+        # the option measured best so far at 3x (docs/general.md, "Where hybrid loses"): the V loss
+        # alone (30 s of training: ferry 12 cars 3/3 against the defaults' 0/3, gripper 20 balls 3/3;
+        # with the additive readout as well 3/3 and 2/3)
+        "hybrid_options": {"q_weight": 0.0},
         # the paper's configuration, which needs no optimal plan: at 3x A* proves none within the limit
         "dqn_preset": "paper",
         "dqn_iterations": 10_000,
