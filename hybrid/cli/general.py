@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 from hybrid.errors import POLICY_CHECK_FAILED, UsageError
@@ -49,6 +50,33 @@ def add_train_arguments(p) -> None:
         action="store_true",
         default=None,
         help="with --policy relational: the smallest problems first, then each next size",
+    )
+    p.add_argument(
+        "--readout",
+        metavar="mlp|additive",
+        help="with --policy relational: how V is read from the summed object embeddings: an MLP "
+        "(default) or additive (linear, one share per object)",
+    )
+    p.add_argument(
+        "--q-weight",
+        type=float,
+        dest="q_weight",
+        help="with --policy relational: the weight of the Q loss beside V's (default 1; 0: the V loss alone)",
+    )
+    p.add_argument(
+        "--edge-weight",
+        type=float,
+        dest="edge_weight",
+        help="with --policy relational: the weight of the loss on V(state) - V(successor) (default 0: off)",
+    )
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        dest="general_options",
+        metavar="NAME=VALUE",
+        help="with --policy relational: any field of the training options (GeneralOptions, "
+        "docs/general.md), e.g. --option loss=l1 --option train_rounds=random; repeatable",
     )
 
 
@@ -112,6 +140,41 @@ def _domain_file(name: str) -> Path:
     return find_domain(name).domain_file
 
 
+def named_options(given: list[str], options_class) -> dict:
+    """``--option NAME=VALUE`` pairs as the fields of ``options_class`` (a dataclass) they name, each
+    value read as its field's default is typed (int, float, bool or text), so that a field added
+    to the options is on the command line without an edit here."""
+    defaults = {f.name: f.default for f in fields(options_class)}
+    out: dict = {}
+    for pair in given:
+        name, equals, text = pair.partition("=")
+        name = name.strip().replace("-", "_")
+        if not equals or not name:
+            raise UsageError(f"--option {pair!r} is not NAME=VALUE", hint="e.g. --option loss=l1")
+        if name not in defaults:
+            raise UsageError(
+                f"--option {name}: no such training option", hint=f"known: {', '.join(sorted(defaults))}"
+            )
+        kind = type(defaults[name])
+        try:
+            if kind is bool:
+                if text.lower() not in BOOLEANS:
+                    raise ValueError(text)
+                out[name] = BOOLEANS[text.lower()]
+            else:
+                out[name] = kind(text)
+        except ValueError:
+            raise UsageError(
+                f"--option {name}={text}: {name} takes {KINDS.get(kind, kind.__name__)}",
+                hint=f"its default is {defaults[name]!r}",
+            ) from None
+    return out
+
+
+KINDS = {bool: "true or false", int: "an integer", float: "a number", str: "text"}
+BOOLEANS = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": False}
+
+
 def train_command(args) -> int:
     if args.policy != "relational":
         raise UsageError("--problems trains a general policy", hint="add --policy relational")
@@ -134,13 +197,20 @@ def train_command(args) -> int:
             ("learning_rate", args.learning_rate),
             ("batch_size", args.batch_size),
             ("curriculum", args.curriculum),
+            ("readout", args.readout),
+            ("q_weight", args.q_weight),
+            ("edge_weight", args.edge_weight),
         )
         if value is not None
     }
-    domain, problems = _domain_file(args.domain), problem_paths(args.problems)
     from hybrid.general.train import GeneralOptions, train_general
 
+    for name, value in named_options(args.general_options, GeneralOptions).items():
+        if name in options:
+            raise UsageError(f"{name} is given twice", hint=f"drop --option {name}=... or its own flag")
+        options[name] = value
     GeneralOptions.from_options(options)  # refused before the problems are loaded
+    domain, problems = _domain_file(args.domain), problem_paths(args.problems)
     out = Path(args.out) if args.out else None
     policy = train_general(
         domain,
@@ -162,6 +232,8 @@ def train_command(args) -> int:
             f"labelled states, {training['steps']:,} steps in {training['cpu_s']:.1f} CPU s "
             f"(stopped: {training['stopped']}; loss {training['final_loss']})"
         )
+        if options:
+            print("  options: " + ", ".join(f"{k} {v}" for k, v in sorted(options.items())))
         if out is not None:
             print(f"  run folder: {out}  (hybrid check {out} --problems DIR)")
     return 0

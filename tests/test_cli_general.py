@@ -1,0 +1,60 @@
+"""`hybrid train --policy relational`'s training options on the command line (hybrid/cli/general.py):
+the named flags and ``--option NAME=VALUE`` for any field of GeneralOptions reach the run folder's
+config; an unknown name, a value of the wrong type and an option given twice are refused with exit 2
+and no traceback, before any problem is loaded."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hybrid.cli import main
+from hybrid.cli.general import named_options
+from hybrid.errors import UsageError
+from hybrid.general.generators import domain_file, write_problems
+from hybrid.general.train import GeneralOptions
+
+DOMAIN = str(domain_file("blocksworld"))
+
+
+def test_named_flags_and_option_pairs_reach_the_runs_config(capsys, tmp_path):
+    write_problems("blocksworld", 3, 2, seed=1, out=tmp_path / "train")
+    run = tmp_path / "run"
+    argv = ["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational"]
+    argv += ["--steps", "3", "--readout", "additive", "--q-weight", "0", "--edge-weight", "0.5"]
+    argv += ["--option", "loss=l1", "--option", "curriculum=true", "--out", str(run), "--json"]
+    assert main(argv) == 0
+    options = json.loads(capsys.readouterr().out)["options"]
+    assert options["readout"] == "additive" and options["q_weight"] == 0.0 and options["edge_weight"] == 0.5
+    assert options["loss"] == "l1" and options["curriculum"] is True and options["steps"] == 3
+    assert json.loads((run / "config.json").read_text())["options"] == options
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--option", "nosuch=1"], "--option nosuch: no such training option"),
+        (["--option", "steps=many"], "--option steps=many: steps takes an integer"),
+        (["--option", "curriculum=maybe"], "curriculum takes true or false"),
+        (["--option", "loss"], "is not NAME=VALUE"),
+        (["--q-weight", "0", "--option", "q_weight=1"], "q_weight is given twice"),
+        (["--readout", "sum"], "unknown readout 'sum'"),
+    ],
+)
+def test_bad_training_options_exit_2_without_traceback(capsys, tmp_path, extra, message):
+    argv = ["train", DOMAIN, "--problems", str(tmp_path / "missing"), "--policy", "relational", *extra]
+    assert main(argv) == UsageError.exit_code
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_every_field_of_the_options_can_be_named():
+    given = {"width": "8", "learning_rate": "0.01", "readout": "additive", "curriculum": "no"}
+    assert named_options([f"{k}={v}" for k, v in given.items()], GeneralOptions) == {
+        "width": 8,
+        "learning_rate": 0.01,
+        "readout": "additive",
+        "curriculum": False,
+    }
+    assert named_options(["learning-rate=0.5"], GeneralOptions) == {"learning_rate": 0.5}
