@@ -8,7 +8,8 @@ the problem's largest finite distance. A problem whose space is larger than ``ma
 sampled instead: random walks from its initial state, each state labelled by A* (LM-cut) within a
 small limit (those it cannot solve are left out; their operators get no Q labels).
 
-Then the network (:mod:`hybrid.general.network`) is fitted by Adam on minibatches of labelled
+Then the network (:mod:`hybrid.general.network`) is fitted (:func:`fit`, the public entry for any
+labelled states) by Adam on minibatches of labelled
 states drawn from all problems: mean squared error of V against V* plus ``q_weight`` times that of
 Q against its labels (a Bellman-consistency term with the exact successor values), and, with
 ``edge_weight``, each state's step also holds one successor drawn at random, V's error on it, and
@@ -244,8 +245,65 @@ def train_general(
         nullary_to_objects=settings.nullary_to_objects,
     )
     initialise(network, generator)
+    fitted = fit(
+        network, graphs, samples, settings, draws, _stages(tasks, samples, settings.curriculum),
+        budget_s=budget_s, began_cpu=began_cpu, progress=progress,
+    )  # fmt: skip
+    step, losses, stopped = fitted.steps, fitted.losses, fitted.stopped
+    report = {
+        "seed": seed,
+        "options": asdict(settings),
+        "budget_s": budget_s,
+        "training": {
+            "problems": [str(p) for p in problems],
+            "objects": [len(t.objects) for t in tasks],
+            "labelled_states": len(samples),
+            "steps": step,
+            "stopped": stopped,
+            "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
+            "labelling_cpu_s": round(labelling_s, 3),
+            "cpu_s": round(time.process_time() - began_cpu, 3),
+            "wall_s": round(time.perf_counter() - began_wall, 3),
+        },
+    }
+    policy = GeneralPolicy(
+        network, read_text(domain, "domain"), report, choice=settings.choice, rounds=settings.test_rounds
+    )
+    if out is not None:
+        policy.save(out)
+    return policy
+
+
+@dataclass
+class Fitted:
+    """What :func:`fit` did: its steps, each step's loss, and why it stopped ("steps" or "budget")."""
+
+    steps: int
+    losses: list[float]
+    stopped: str
+
+
+def fit(
+    network: RelationalNetwork,
+    graphs: list[ProblemGraphs],
+    samples: list[LabelledState],
+    settings: GeneralOptions,
+    draws: np.random.Generator,
+    stages: list[np.ndarray] | None = None,
+    *,
+    budget_s: float | None = None,
+    began_cpu: float | None = None,
+    progress: bool = False,
+) -> Fitted:
+    """Fit ``network`` to labelled states (``samples[i].problem`` indexes ``graphs``): Adam with
+    ``settings``' rate, ``settings.steps`` minibatches of ``settings.batch_size`` states drawn by
+    ``draws`` from each stage in turn (``stages``: sample indices, default one stage of all), the
+    loss of :func:`_loss` with ``settings``' weights, error and rounds. ``budget_s`` caps this
+    process's CPU seconds counted from ``began_cpu`` (default: now). The public entry for any
+    labelled states (the general recipe's, a room agent's plan neighbourhoods)."""
+    began_cpu = time.process_time() if began_cpu is None else began_cpu
+    stages = [np.arange(len(samples))] if stages is None else stages
     optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
-    stages = _stages(tasks, samples, settings.curriculum)
     per_stage = [
         settings.steps // len(stages) + (i < settings.steps % len(stages)) for i in range(len(stages))
     ]
@@ -277,28 +335,7 @@ def train_general(
         if stopped == "budget":
             break
     bar.close()
-    report = {
-        "seed": seed,
-        "options": asdict(settings),
-        "budget_s": budget_s,
-        "training": {
-            "problems": [str(p) for p in problems],
-            "objects": [len(t.objects) for t in tasks],
-            "labelled_states": len(samples),
-            "steps": step,
-            "stopped": stopped,
-            "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
-            "labelling_cpu_s": round(labelling_s, 3),
-            "cpu_s": round(time.process_time() - began_cpu, 3),
-            "wall_s": round(time.perf_counter() - began_wall, 3),
-        },
-    }
-    policy = GeneralPolicy(
-        network, read_text(domain, "domain"), report, choice=settings.choice, rounds=settings.test_rounds
-    )
-    if out is not None:
-        policy.save(out)
-    return policy
+    return Fitted(step, losses, stopped)
 
 
 def _error(predicted: torch.Tensor, target: torch.Tensor, error: str) -> torch.Tensor:
