@@ -14,17 +14,23 @@ linear model (:mod:`baselines.general`). Then on every test problem, in this one
 * ``hybrid-gbfs``: greedy best-first search on the learned value (``gbfs-learned``);
 * ``rgnn``: the R-GNN's greedy policy (the successor of least value);
 * ``wl-gbfs``: greedy best-first search on the WL heuristic;
-* ``flat-dqn``: hybrid's factored DQN (:func:`hybrid.learn.train`, the hybrid preset) trained on
-  that one problem with an iteration cap, on the first few problems of the smallest test size
-  where A* gives the optimal plan within the limit;
+* ``flat-dqn``: hybrid's factored DQN (:func:`hybrid.learn.train`: the hybrid preset where A*
+  gives the optimal plan its demonstrations need within the limit, or the paper's configuration,
+  which needs none, for ``dqn_preset="paper"``) trained on that one problem with an iteration cap,
+  on the first few problems of the smallest test size;
 
 and the reference length: hybrid's A* optimum within the limit (gripper's closed form where known),
-else Fast Downward's satisficing plan. Every baseline plan is replayed on hybrid's task and counts
-only if it reaches the goal. A system whose package or API is missing is reported "not available"
-with the reason. Results go to bench/results/general-PRESET.json after every problem (a rerun
-skips the finished domains and redoes a domain left partway: ``--fresh`` starts over), and the
-table to docs/general.md: the "general-baselines" section for ``quick``,
-"general-baselines-PRESET" for the others (``smoke`` only prints it).
+else Fast Downward's satisficing plan. The greedy rollouts take at most ``rollout_limit_s`` CPU
+seconds a problem where the preset sets it, the searches ``search_limit_s``. Every baseline plan
+is replayed on hybrid's task and counts only if it reaches the goal. A system whose package or API
+is missing is reported "not available" with the reason. Results go to
+bench/results/general-PRESET.json after every (problem, system) cell, and the trained learners to
+a work folder (``--work``); a rerun skips the finished domains, and a domain left partway is run
+again from its training, or with ``--resume`` continued: its learners loaded, its finished cells
+kept (``--fresh`` starts over). A preset with ``first_pass`` runs the first that many problems of
+every size of every domain before the rest. The table goes to docs/general.md: the
+"general-baselines" section for ``quick``, "general-baselines-PRESET" for the others (``smoke``
+only prints it).
 
     nice -n 10 .venv/bin/python -m bench.bench_general --preset quick
     nohup nice -n 10 .venv/bin/python -m bench.bench_general --preset medium &
@@ -33,6 +39,11 @@ table to docs/general.md: the "general-baselines" section for ``quick``,
         --out bench/results/general-medium-2.json
     .venv/bin/python -m bench.bench_general --preset medium --docs-only \
         --merge bench/results/general-medium-2.json
+    # the scale preset in three processes; a killed one continues with --resume
+    nohup nice -n 10 .venv/bin/python -m bench.bench_general --preset scale --domains blocksworld ferry &
+    nohup nice -n 10 .venv/bin/python -m bench.bench_general --preset scale --domains gripper miconic \
+        --out bench/results/general-scale-2.json &
+    .venv/bin/python -m bench.bench_general --preset scale --domains blocksworld ferry --resume
     .venv/bin/python -m bench.bench_general --preset full --domains blocksworld gripper
     .venv/bin/python -m bench.bench_general --preset quick --docs-only
 """
