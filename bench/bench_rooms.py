@@ -24,6 +24,7 @@ A part whose agent is in the work folder is not trained again; checked goals are
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import random
 import sys
@@ -48,48 +49,70 @@ def work_folder(given: str | None) -> Path:
     return folder / "bench-rooms"
 
 
-def policy_shares(policy, goal, starts: int, seed: int) -> dict:
-    """The policy check of the greedy room agent on one goal (hybrid.validate.check_policy)."""
-    from hybrid.validate import check_policy
-
-    task = goal.task
-    result = check_policy(  # max_states=1: sampled start states even where the space is small
-        task, lambda state: policy.choose(task, state), sample=starts, seed=seed, max_steps=200, max_states=1
-    )
+def training_options(args) -> dict:
+    """The GeneralOptions fields the command line sets."""
     return {
-        "states": result.states,
-        "sampled": result.sampled,
-        "reaches_goal": result.reaches_goal,
-        "optimal": result.cost_optimal,
+        "steps": args.steps,
+        "layers": args.layers,
+        "sample_limit_nodes": args.limit,
+        "q_weight": args.q_weight,
+        "edge_weight": args.edge_weight,
+        "readout": args.readout,
+        "rank_weight": args.rank_weight,
+        "loss": args.loss,
     }
 
 
-def trained(goals, folder: Path, args, random_states: bool, successors: int | None):
+def agent_folder(work: Path, part: str, goals: int, args) -> Path:
+    """The agent's folder in the work folder: its part, goal count, successors, seed and a digest
+    of its training options (another option, another agent)."""
+    digest = hashlib.sha256(json.dumps(training_options(args), sort_keys=True).encode()).hexdigest()[:10]
+    return work / f"{part}-agent-{goals}-{args.successors}-{args.seed}-{digest}"
+
+
+def successors_of(args) -> int | None:
+    return None if args.successors == "all" else int(args.successors)
+
+
+def trained(goals, folder: Path, args, random_states: bool, label_cache: Path, domain: str | None = None):
     """The room agent in ``folder``, trained now when it is not there yet."""
     from hybrid.general.rooms import RoomPolicy, train_room_agent
 
-    if (folder / "done").is_file():
-        return RoomPolicy.load(folder)
-    policy = train_room_agent(
-        goals,
-        seed=args.seed,
-        budget_s=args.budget,
-        out=folder,
-        progress=True,
-        random_states=random_states,
-        successors=successors,
-        steps=args.steps,
-        layers=args.layers,
-        sample_limit_nodes=args.limit,
-    )
-    (folder / "done").write_text("\n", encoding="utf-8")
-    return policy
+    if not (folder / "done").is_file():
+        train_room_agent(
+            goals,
+            seed=args.seed,
+            budget_s=args.budget,
+            out=folder,
+            progress=True,
+            random_states=random_states,
+            successors=successors_of(args),
+            label_cache=label_cache,
+            domain=domain,
+            **training_options(args),
+        )
+        (folder / "done").write_text("\n", encoding="utf-8")
+    return RoomPolicy.load(folder, frozen=True)  # checked with numpy's forward pass
+
+
+def label_only(goals, args, label_cache: Path) -> dict:
+    """Label this shard's goals' plan neighbourhoods into ``label_cache`` (none trained, none checked)."""
+    from tqdm import tqdm
+
+    from hybrid.general.rooms import neighbourhood_labels
+
+    index, count = args.shard
+    mine = [g for k, g in enumerate(goals) if count and k % count == index]
+    began, states = time.process_time(), 0
+    for goal in tqdm(mine, desc="labelling", unit="goal"):
+        states += len(neighbourhood_labels(goal, 0, args.seed, successors_of(args), args.limit, label_cache))
+    return {"goals": len(mine), "labelled_states": states, "cpu_s": round(time.process_time() - began, 1)}
 
 
 def checked(policy, goals, rows_file: Path, starts: int, seed: int, shard: tuple[int, int]) -> list[dict]:
     """check_goals and the policy shares of each goal, appended to ``rows_file`` as they come;
     ``shard`` (i, n): only the goals whose index is i modulo n (several process runs at once)."""
-    from hybrid.general.rooms import check_goals
+    from hybrid.pipeline import check_room_agent
 
     done = {}
     if rows_file.is_file():
@@ -103,8 +126,7 @@ def checked(policy, goals, rows_file: Path, starts: int, seed: int, shard: tuple
     ]
     for goal in tqdm(mine, desc="checking", unit="goal"):
         began = time.process_time()
-        row = check_goals(policy, [goal])["goals"][0]
-        row["policy_check"] = policy_shares(policy, goal, starts, seed) if starts else None
+        row = check_room_agent(policy, [goal], starts, seed)["goals"][0]
         row["check_cpu_s"] = round(time.process_time() - began, 2)
         done[goal.name] = row
         with rows_file.open("a", encoding="utf-8") as out:
@@ -112,46 +134,46 @@ def checked(policy, goals, rows_file: Path, starts: int, seed: int, shard: tuple
     return [done[g.name] for g in goals if g.name in done]
 
 
-def summary(rows: list[dict]) -> dict:
-    """Per objective: goals, solved and optimal from the initial state, the policy check's shares."""
-    out: dict[str, dict] = {}
-    for row in rows:
-        entry = out.setdefault(row["objective"], {"goals": 0, "solved": 0, "optimal": 0, "checks": []})
-        entry["goals"] += 1
-        entry["solved"] += row["solved"]
-        entry["optimal"] += row["optimal"]
-        if row.get("policy_check"):
-            entry["checks"].append(row["policy_check"])
-    for entry in out.values():
-        checks = entry.pop("checks")
-        states = sum(c["states"] for c in checks)
-        entry["solved_share"] = entry["solved"] / entry["goals"]
-        entry["start_states"] = states
-        entry["policy_reaches_goal"] = (
-            sum(c["reaches_goal"] * c["states"] for c in checks) / states if states else None
-        )
-        entry["policy_optimal"] = sum(c["optimal"] * c["states"] for c in checks) / states if states else None
-    return dict(sorted(out.items()))
-
-
 def run_kitchen(args, work: Path) -> dict:
-    from hybrid.general.rooms import objective_goals
+    from hybrid.general.rooms import objective_goals, objective_summary
 
     goals = objective_goals("kitchen")
-    folder = work / f"kitchen-agent-{args.steps}-{args.layers}-{args.seed}"
+    folder = agent_folder(work, "kitchen", len(goals), args)
     began = time.process_time()
-    policy = trained(goals, folder, args, random_states=True, successors=None)
+    if args.label_only:
+        return {"labelling": label_only(goals, args, work / "kitchen-labels")}
+    policy = trained(goals, folder, args, True, work / "kitchen-labels", domain="kitchen")
     rows = checked(policy, goals, folder / "rows.jsonl", args.starts, args.seed, args.shard)
     return {
         "training": policy.config["training"] | {"goals": len(goals)},
         "options": policy.config["options"],
-        "objectives": summary(rows),
+        "objectives": objective_summary(rows),
         "rows": rows,
         "cpu_s_this_run": round(time.process_time() - began, 1),
     }
 
 
+def first_per_objective(goals: list, count: int, seed: int) -> list:
+    """Each objective's goals in an order drawn from the seed and the objective's name, its first
+    ``count``, interleaved rank by rank (every objective's first, then every second, ...): a
+    smaller ``count`` takes a prefix of a larger one's choice, and labelling in this order has
+    every objective's first goals labelled early."""
+    by_objective: dict[str, list] = {}
+    for goal in sorted(goals, key=lambda g: g.name):
+        by_objective.setdefault(goal.objective, []).append(goal)
+    for objective, own in by_objective.items():
+        random.Random(f"{seed}:{objective}").shuffle(own)
+    ranks = max((len(own) for own in by_objective.values()), default=0)
+    return [
+        by_objective[objective][rank]
+        for rank in range(min(count, ranks))
+        for objective in sorted(by_objective)
+        if rank < len(by_objective[objective])
+    ]
+
+
 def run_veil500(args, work: Path) -> dict:
+    from hybrid.general.rooms import objective_summary
     from hybrid.veil500.importer import import_corpus
     from hybrid.veil500.room_goals import room_goals
 
@@ -159,24 +181,13 @@ def run_veil500(args, work: Path) -> dict:
     if not (imported / "index.json").is_file():
         import_corpus(veil500_folder(args.corpus), imported)
     train_goals = room_goals(imported, "train")
-    if args.train_goals:
-        by_objective: dict[str, list] = {}
-        for goal in train_goals:
-            by_objective.setdefault(goal.objective, []).append(goal)
-        chooser = random.Random(args.seed)
-        train_goals = [
-            g
-            for objective in sorted(by_objective)
-            for g in sorted(
-                chooser.sample(by_objective[objective], min(args.train_goals, len(by_objective[objective]))),
-                key=lambda g: g.name,
-            )
-        ]
+    train_goals = first_per_objective(train_goals, args.train_goals or len(train_goals), args.seed)
     test_goals = room_goals(imported, "test")
-    name = f"veil500-agent-{len(train_goals)}-{args.steps}-{args.layers}-{args.successors}-{args.seed}"
-    folder = work / name
+    folder = agent_folder(work, "veil500", len(train_goals), args)
     began = time.process_time()
-    policy = trained(train_goals, folder, args, random_states=False, successors=args.successors)
+    if args.label_only:
+        return {"labelling": label_only(train_goals, args, work / "veil500-labels")}
+    policy = trained(train_goals, folder, args, random_states=False, label_cache=work / "veil500-labels")
     rows = checked(policy, test_goals, folder / "rows.jsonl", args.starts, args.seed, args.shard)
     return {
         "training": policy.config["training"] | {"goals": len(train_goals)},
@@ -187,7 +198,7 @@ def run_veil500(args, work: Path) -> dict:
             for o in sorted({g.objective for g in test_goals})
         },
         "checked_goals": len(rows),
-        "objectives": summary(rows),
+        "objectives": objective_summary(rows),
         "rows": rows,
         "cpu_s_this_run": round(time.process_time() - began, 1),
     }
@@ -246,7 +257,19 @@ def main(argv: list[str] | None = None) -> int:
         "--limit", type=int, default=5_000, help="A*'s expansions for one label (default 5000)"
     )
     parser.add_argument(
-        "--successors", type=int, default=3, help="VEIL-500: successors labelled per plan state"
+        "--successors", default="all", help="successors labelled per plan state: all (default) or a number"
+    )
+    parser.add_argument("--q-weight", type=float, default=0.0, help="the Q loss's weight (default 0)")
+    parser.add_argument("--edge-weight", type=float, default=0.0, help="the edge loss's weight (default 0)")
+    parser.add_argument(
+        "--rank-weight", type=float, default=1.0, help="the ranking loss's weight (default 1)"
+    )
+    parser.add_argument("--loss", choices=["mse", "l1"], default="mse", help="the error against the labels")
+    parser.add_argument("--readout", choices=["mlp", "additive"], default="additive")
+    parser.add_argument(
+        "--label-only",
+        action="store_true",
+        help="label this shard's goals' plan neighbourhoods into the work folder, train and check nothing",
     )
     parser.add_argument(
         "--train-goals", type=int, default=0, help="VEIL-500: at most this many goals per objective"
@@ -276,6 +299,9 @@ def main(argv: list[str] | None = None) -> int:
         for part, run in (("kitchen", run_kitchen), ("veil500", run_veil500)):
             if args.part in (part, "all"):
                 data = run(args, work)
+                if args.label_only:
+                    print(json.dumps({part: data}))
+                    continue
                 # read again: another part may have been written meanwhile by another process run
                 results = json.loads(RESULT_FILE.read_text()) if RESULT_FILE.is_file() else {}
                 results[part] = {"command": command.strip(), "date": time.strftime("%Y-%m-%d"), **data}

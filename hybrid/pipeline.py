@@ -325,14 +325,43 @@ def general_episode(
     from hybrid.general.rooms import RoomPolicy, general_agent
 
     if isinstance(general, str | Path) and not isinstance(general, bool):
-        policy = RoomPolicy.load(general)
+        policy = RoomPolicy.load(general, frozen=True)  # numpy's forward: a few small graphs
         summary = {"cached": True, "run_dir": str(general), **policy.config.get("training", {})}
     else:
-        policy, summary = general_agent(domain, progress=progress, notify=notify)
+        policy, summary = general_agent(domain, progress=progress, notify=notify, frozen=True)
     summary = {key: value for key, value in summary.items() if key != "goals"}
     rollout = policy.rollout(task)
     names = [task.operators[op].name for op in rollout.plan]
     return names, list(rollout.plan), {**summary, "kind": "general", "rollout_stopped": rollout.stopped}
+
+
+def check_room_agent(policy, goals: list, starts: int = 0, seed: int = 0) -> dict:
+    """A room agent on ``goals``: :func:`hybrid.general.rooms.check_goals` (the greedy policy from
+    each goal's initial state against A*) and, with ``starts``, the policy check from that many
+    start states of each goal (sampled as :func:`hybrid.validate.start_states` draws them, with
+    A*'s costs): the shares of them the greedy rollout takes to the goal, and at the optimal cost."""
+    from hybrid.general.rooms import check_goals, objective_summary
+    from hybrid.validate import start_states
+
+    result = check_goals(policy, goals)
+    for row, goal in zip(result["goals"], goals, strict=True):
+        row["policy_check"] = None
+        if starts:
+            found = start_states(goal.task, max_states=1, sample=starts, seed=seed)  # sampled, always
+            reached = optimal = 0
+            for start in found.states:
+                rollout = policy.rollout(goal.task, start=start)
+                reached += rollout.solved
+                optimal += rollout.solved and goal.task.plan_cost(rollout.plan) == found.distances.cost(start)
+            count = len(found.states)
+            row["policy_check"] = {
+                "states": count,
+                "sampled": True,
+                "reaches_goal": reached / count if count else 0.0,
+                "optimal": optimal / count if count else 0.0,
+            }
+    result["objectives"] = objective_summary(result["goals"])
+    return result
 
 
 # -- the table of contents -----------------------------------------------------------------------

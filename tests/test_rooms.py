@@ -108,7 +108,7 @@ def test_same_seed_same_weights_and_a_saved_agent_loads_back(kitchen_goals, tmp_
         first.values(task, [task.initial_state])
     )
     assert isinstance(loaded.graphs(task), RoomGraphs)
-    report = check_goals(loaded, goals, optimal_limit_s=5)
+    report = check_goals(loaded, goals, optimal_limit_nodes=5_000)
     assert [row["goal"] for row in report["goals"]] == ["boil-water", "clean-kitchen"]
     assert all(row["optimal_length"] for row in report["goals"])
 
@@ -139,6 +139,86 @@ def test_the_pipeline_keeps_the_planners_fallback_for_a_general_agent(kitchen_go
         "fill the kettle and boil the water", general=tmp_path / "agent", room="boil-water-paper"
     )
     assert moved.problem == "boil-water-paper" and moved.plan
+
+
+@pytest.mark.parametrize("readout", ["mlp", "additive"])
+def test_the_numpy_forward_equals_torchs(kitchen_goals, tmp_path, readout):
+    goals = [by_name(kitchen_goals, "boil-water"), by_name(kitchen_goals, "boil-water-paper-goal")]
+    train_room_agent(goals, random_states=False, successors=1, out=tmp_path / "a", readout=readout, **TINY)
+    with_torch, with_numpy = RoomPolicy.load(tmp_path / "a"), RoomPolicy.load(tmp_path / "a", frozen=True)
+    assert with_numpy.frozen is not None and with_torch.frozen is None
+    for goal in goals:
+        task = goal.task
+        states = simulator_of(task).random_walk(random.Random(0), 20)
+        expected = with_torch.values(task, states)
+        assert with_numpy.values(task, states) == pytest.approx(expected, abs=1e-5)
+        assert with_numpy.values(task, states[:1]) == pytest.approx(expected[:1], abs=1e-5)
+        assert with_numpy.choose(task, states[-1]) == with_torch.choose(task, states[-1])
+
+
+def test_a_room_agent_remembers_its_values_and_choices(kitchen_goals):
+    from hybrid.general.policy import GeneralPolicy
+
+    goal = by_name(kitchen_goals, "boil-water")
+    agent = train_room_agent([goal], random_states=False, successors=1, **TINY)
+    task = goal.task
+    first = agent.choose(task, task.initial_state)
+    known, choices = agent._memory(task)
+    assert choices == {task.initial_state: first} and known
+    assert GeneralPolicy.choose(agent, task, task.initial_state) == first
+    with torch.no_grad():  # another network: a remembered value is not computed again
+        for parameter in agent.network.parameters():
+            parameter.add_(1.0)
+    assert agent.values(task, [task.initial_state])[0] == known[task.initial_state]
+
+
+def test_neighbourhood_labels_are_kept_and_read_back(kitchen_goals, tmp_path):
+    from hybrid.general.rooms import neighbourhood_labels
+
+    goal = by_name(kitchen_goals, "boil-water")
+    fresh = neighbourhood_labels(goal, 2, seed=0, successors=2, limit_nodes=5_000, cache=tmp_path)
+    assert len(list(tmp_path.glob("*.json"))) == 1
+    again = neighbourhood_labels(goal, 2, seed=0, successors=2, limit_nodes=5_000, cache=tmp_path)
+    assert again == fresh and {s.problem for s in again} == {2}
+    other = neighbourhood_labels(goal, 0, seed=1, successors=2, limit_nodes=5_000, cache=tmp_path)
+    assert len(list(tmp_path.glob("*.json"))) == 2 and other  # another seed, another entry
+    assert any(s.successors for s in fresh if s.q_labels), "complete states keep their successors"
+
+
+def test_a_room_vocabulary_refuses_another_domain(kitchen_goals):
+    vocabulary = RoomVocabulary.of(kitchen_goals[0].task)
+    blocks = load_task(*project_paths("blocksworld", "sussman"))
+    with pytest.raises(UsageError, match="not of the domain the policy was trained on"):
+        vocabulary.check(blocks, "room")
+    vocabulary.check(kitchen_goals[1].task, "room")  # the same domain passes
+    assert len(vocabulary.relations) == len(vocabulary.plain().relations) + 2 * len(
+        kitchen_goals[0].task.predicates
+    )
+
+
+def test_hybrid_check_on_a_room_agent(kitchen_goals, tmp_path, capsys):
+    import json
+
+    from hybrid.cli import main
+
+    boil = [by_name(kitchen_goals, "boil-water")]
+    train_room_agent(
+        boil, random_states=False, successors=1, out=tmp_path / "agent", domain="kitchen", **TINY
+    )
+    code = main(["check", str(tmp_path / "agent"), "--check-sample", "2", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert data["domain"] == "kitchen" and data["start_states_per_goal"] == 2
+    assert {row["goal"] for row in data["goals"]} == {g.name for g in kitchen_goals}
+    assert set(data["objectives"]) == {g.objective for g in kitchen_goals}
+    for row in data["goals"]:
+        assert row["optimal_length"] is not None and row["policy_check"]["states"] == 2
+    expected = 12 if data["coverage"] < 1 else 15 if any(
+        r["policy_check"]["reaches_goal"] < 1 for r in data["goals"]
+    ) else 0  # fmt: skip
+    assert code == expected
+    train_room_agent(boil, random_states=False, successors=1, out=tmp_path / "nameless", **TINY)
+    assert main(["check", str(tmp_path / "nameless")]) == 2
+    assert "names no domain" in capsys.readouterr().err
 
 
 @pytest.mark.slow

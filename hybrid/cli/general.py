@@ -116,6 +116,70 @@ def add_check_arguments(p) -> None:
     )
 
 
+def is_room_agent(run: str | None) -> bool:
+    """Whether ``run`` is a room agent's run folder (hybrid.general.rooms: its config says so)."""
+    if run is None or not (Path(run) / "config.json").is_file():
+        return False
+    try:
+        return "room_agent" in json.loads((Path(run) / "config.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError, TypeError):
+        return False
+
+
+ROOM_CHECK_STARTS = 30
+"""hybrid check RUNDIR on a room agent: sampled start states per objective (--check-sample)"""
+
+
+def room_check_command(args) -> int:
+    """``hybrid check RUNDIR`` on a room agent: every objective of the domain it was trained on,
+    greedily from the objective's initial state against A*, and the policy check from
+    ``--check-sample`` sampled start states of each (hybrid.pipeline.check_room_agent). Exit 12
+    when a goal is missed from an initial state, 15 when the policy check fails (``--require``)."""
+    if args.problem or args.policy or args.objective or args.rollouts or args.problems:
+        raise UsageError(
+            "hybrid check RUNDIR on a room agent takes no PROBLEM, --policy, --objective, --rollouts or "
+            "--problems: it checks the agent on its domain's objectives"
+        )
+    from hybrid.errors import PLAN_NOT_VALID
+    from hybrid.general.rooms import RoomPolicy, objective_goals
+    from hybrid.pipeline import check_room_agent
+
+    policy = RoomPolicy.load(args.run, frozen=True)
+    domain = policy.config.get("training", {}).get("domain")
+    if domain is None:
+        raise UsageError(
+            f"{args.run}: this room agent's config names no domain whose objectives it was trained on",
+            hint="hybrid check RUNDIR takes the agents of `hybrid run --general` and bench.bench_rooms' kitchen part",
+        )
+    starts = ROOM_CHECK_STARTS if args.check_sample is None else args.check_sample
+    if starts < 0:
+        raise UsageError(f"--check-sample must not be negative, got {starts}")
+    result = check_room_agent(policy, objective_goals(domain), starts, seed=args.seed)
+    result = {"run": str(args.run), "domain": domain, "start_states_per_goal": starts, **result}
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for row in result["goals"]:
+            reference = (
+                f"optimum {row['optimal_length']}" if row["optimal_length"] is not None else "optimum unknown"
+            )
+            outcome = f"solved in {row['length']}" if row["solved"] else f"failed ({row['stopped']})"
+            check = row["policy_check"]
+            shares = (
+                f"; from {check['states']} sampled states {check['reaches_goal']:.0%} reach the goal, "
+                f"{check['optimal']:.0%} optimally"
+                if check
+                else ""
+            )
+            print(f"{row['goal']}: {outcome}; {reference}{shares}")
+        print(f"solved from the initial state: {result['coverage']:.0%} of {len(result['goals'])} objectives")
+    if result["coverage"] < 1.0:
+        return PLAN_NOT_VALID
+    share = "optimal" if args.require == "optimal" else "reaches_goal"
+    checks = [row["policy_check"] for row in result["goals"] if row["policy_check"]]
+    return POLICY_CHECK_FAILED if any(check[share] < 1.0 for check in checks) else 0
+
+
 def refuse_general_run(run: str | None, command: str) -> None:
     """A general policy's run folder given where a DQN run is expected: say what to do instead."""
     if run is None or not (Path(run) / "config.json").is_file():

@@ -14,7 +14,13 @@ from contextlib import nullcontext, redirect_stderr
 from dataclasses import fields, replace
 from pathlib import Path
 
-from hybrid.cli.general import add_check_arguments, add_train_arguments, refuse_general_run
+from hybrid.cli.general import (
+    add_check_arguments,
+    add_train_arguments,
+    is_room_agent,
+    refuse_general_run,
+    room_check_command,
+)
 from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, POLICY_CHECK_FAILED, UsageError
 from hybrid.learn.config import DEFAULT_PRESET, PRESETS, TrainConfig
 from hybrid.text import abridge, count
@@ -394,6 +400,8 @@ def cmd_check(args) -> int:
         from hybrid.cli.general import check_command
 
         return check_command(args)
+    if is_room_agent(args.run):  # hybrid check RUNDIR of a room agent: its domain's objectives
+        return room_check_command(args)
     refuse_general_run(args.run, "check")
     if args.policy is not None:  # hybrid check --policy FILE DOMAIN PROBLEM: hybrid.validate
         from hybrid.validate import check_command

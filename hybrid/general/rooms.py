@@ -47,9 +47,10 @@ import torch
 from tqdm import tqdm
 
 from hybrid.errors import UsageError, read_text
+from hybrid.general.frozen import ARRAYS, FrozenNetwork, save_arrays
 from hybrid.general.graphs import ProblemGraphs, Vocabulary
 from hybrid.general.network import RelationalNetwork, initialise
-from hybrid.general.policy import GeneralPolicy
+from hybrid.general.policy import CONFIG, GeneralPolicy, rounds_for
 from hybrid.general.train import GeneralOptions, LabelledState, _loss, labelled_states
 from hybrid.model.task import Task, set_bits
 from hybrid.objectives import Objective, goal_masks, load_objectives, task_for_objective, with_goal
@@ -57,6 +58,8 @@ from hybrid.planning.planner import Limits, Status, astar
 from hybrid.sim import simulator_of
 
 FORMAT = "hybrid-room-agent-1"
+OPTIMAL_LIMIT_NODES = 20_000
+"""A*'s expansions for a goal's optimal cost in the check"""
 NEGATIVE_MARKS = ("goal-not", "done-not")
 
 
@@ -75,14 +78,16 @@ class RoomVocabulary(Vocabulary):
         )
         return cls(base.domain, base.relations + negative, base.schemas)
 
+    def plain(self) -> Vocabulary:
+        """The general vocabulary under this one (without the negative goal relations)."""
+        marks = tuple(f"@{mark}" for mark in NEGATIVE_MARKS)
+        kept = tuple(r for r in self.relations if not r[0].endswith(marks))
+        return Vocabulary(self.domain, kept, self.schemas)
+
     def check(self, task: Task, where: str) -> None:
-        other = RoomVocabulary.of(task)
-        if other.relations != self.relations or other.schemas != self.schemas:
-            raise UsageError(
-                f"{where}: problem {task.problem_name} is not of the domain the room agent was trained on "
-                f"({task.domain_name} against {self.domain}: predicates, types or action schemas differ)",
-                hint="use a room agent on rooms of its own domain",
-            )
+        """Refuse a task of another domain: :meth:`Vocabulary.check` on the general part (the
+        negative relations follow from the predicates, which that part already compares)."""
+        self.plain().check(task, where)
 
 
 class RoomGraphs(ProblemGraphs):
@@ -111,7 +116,17 @@ class RoomGraphs(ProblemGraphs):
 
 class RoomPolicy(GeneralPolicy):
     """A general policy on :class:`RoomGraphs` (saved and loaded as a general policy's run folder,
-    its config marked ``"room_agent"``)."""
+    its config marked ``"room_agent"``, with the weights also as numpy arrays: ``weights.npz``).
+
+    A room agent is asked about the same states again and again (the greedy check from the initial
+    state, the policy check's rollouts that join the same path), so it keeps per task the values
+    it computed and the choices it made: the network is not trained any more once it is a policy.
+    With ``frozen`` (a :class:`~hybrid.general.frozen.FrozenNetwork`) the values come from numpy."""
+
+    def __init__(self, *args, frozen: FrozenNetwork | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.frozen = frozen
+        self._known: dict[int, tuple[Task, dict[int, float], dict[int, int | None]]] = {}
 
     def graphs(self, task: Task, where: str = "the room agent") -> ProblemGraphs:
         found = self._graphs.get(id(task))
@@ -120,8 +135,42 @@ class RoomPolicy(GeneralPolicy):
             found = self._graphs[id(task)] = RoomGraphs(task, self.vocabulary)
         return found
 
+    def _memory(self, task: Task) -> tuple[dict[int, float], dict[int, int | None]]:
+        """The values and choices known on ``task`` (kept while the task lives)."""
+        found = self._known.get(id(task))
+        if found is None or found[0] is not task:
+            found = self._known[id(task)] = (task, {}, {})
+        return found[1], found[2]
+
+    def values(self, task: Task, states: list[int]) -> np.ndarray:
+        known, _ = self._memory(task)
+        missing = [s for s in dict.fromkeys(states) if s not in known]
+        if missing:
+            if self.frozen is not None:
+                graphs = self.graphs(task)
+                rounds = rounds_for(self.rounds, self.network.layers, task)
+                computed = self.frozen.values([(graphs, s) for s in missing], rounds)
+            else:
+                computed = super().values(task, missing)
+            known.update(zip(missing, (float(v) for v in computed), strict=True))
+        return np.array([known[s] for s in states], dtype=np.float64)
+
+    def choose(self, task: Task, state: int, operators: list[int] | None = None) -> int | None:
+        if operators is not None:
+            return super().choose(task, state, operators)
+        _, choices = self._memory(task)
+        if state not in choices:
+            choices[state] = super().choose(task, state)
+        return choices[state]
+
+    def save(self, run_dir: str | Path) -> Path:
+        folder = super().save(run_dir)
+        save_arrays(self.network.state_dict(), folder)
+        return folder
+
     @classmethod
-    def load(cls, run_dir: str | Path) -> RoomPolicy:
+    def load(cls, run_dir: str | Path, frozen: bool = False) -> RoomPolicy:
+        """The room agent of a run folder; ``frozen``: its values from ``weights.npz`` by numpy."""
         policy = super().load(run_dir)
         if policy.config.get("room_agent") != FORMAT:
             raise UsageError(
@@ -131,6 +180,11 @@ class RoomPolicy(GeneralPolicy):
         plain = policy.vocabulary
         policy.vocabulary = RoomVocabulary(plain.domain, plain.relations, plain.schemas)
         policy.network.vocabulary = policy.vocabulary
+        if frozen:
+            if not (Path(run_dir) / ARRAYS).is_file():  # a folder saved before the arrays were kept
+                save_arrays(policy.network.state_dict(), Path(run_dir))
+            config = json.loads((Path(run_dir) / CONFIG).read_text(encoding="utf-8"))
+            policy.frozen = FrozenNetwork.load(run_dir, config)
         return policy  # type: ignore[return-value]
 
 
@@ -178,7 +232,8 @@ def plan_neighbourhood(
     ``successors`` drawn per plan state), each labelled with its optimal cost to the goal by A*
     within ``limit_nodes`` expansions (a successor A* cannot settle within them is left out; one it proves a dead end
     gets one more than the largest cost seen); the states on every plan A* returns are labelled too.
-    A plan state all of whose successors are labelled gets their Q labels (cost + V*)."""
+    A plan state all of whose successors are labelled gets their Q labels (cost + V*) and its
+    successors (the edges of the edge loss, :func:`hybrid.general.train._loss`)."""
     sim = simulator_of(task)
     costs = task.operator_costs
     value: dict[int, float] = {}
@@ -222,12 +277,49 @@ def plan_neighbourhood(
     for state, label in value.items():
         around = edges.get(state)
         complete = around is not None and len(around) == len(sim.applicable(state))
-        q = None
         if complete and all(child in value or child in dead for _, child in around):
             q = [float(costs[op]) + value.get(child, dead_end) for op, child in around]
-        out.append(LabelledState(problem, state, label, [op for op, _ in around] if q else [], q))
+            ops, after = [op for op, _ in around], [child for _, child in around]
+            out.append(LabelledState(problem, state, label, ops, q, after))
+        else:
+            out.append(LabelledState(problem, state, label, [], None))
     out += [LabelledState(problem, state, dead_end, [], None) for state in dead]
     return out
+
+
+def neighbourhood_key(goal: RoomGoal, seed: int, successors: int | None, limit_nodes: int) -> str:
+    """SHA-256 of what a goal's plan-neighbourhood labels depend on: its room's initial state, its
+    goal and the labelling's settings."""
+    task = goal.task
+    parts = [FORMAT, goal.room, *task.describe(task.initial_state), "|", *goal_atoms(task)]
+    parts += [str(seed), str(successors), str(limit_nodes)]
+    return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
+
+
+def neighbourhood_labels(
+    goal: RoomGoal,
+    problem: int,
+    seed: int,
+    successors: int | None,
+    limit_nodes: int,
+    cache: Path | None = None,
+) -> list[LabelledState]:
+    """:func:`plan_neighbourhood` of one goal, its draws seeded by ``seed`` and the goal's name
+    (so a goal's labels do not depend on the goals labelled before it), read from ``cache`` when
+    there (``<neighbourhood_key>.json``) and written there when not."""
+    path = cache / f"{neighbourhood_key(goal, seed, successors, limit_nodes)}.json" if cache else None
+    if path is not None and path.is_file():
+        rows = json.loads(path.read_text(encoding="utf-8"))
+        return [LabelledState(problem, *row) for row in rows]
+    rng = random.Random(f"{seed}:{goal.name}")
+    labels = plan_neighbourhood(goal.task, problem, rng, successors, limit_nodes)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        rows = [[s.state, s.value, s.operators, s.q_labels, s.successors] for s in labels]
+        partial = path.with_suffix(".part")
+        partial.write_text(json.dumps(rows), encoding="utf-8")
+        partial.replace(path)  # whole or absent: a run stopped while writing leaves no half file
+    return labels
 
 
 # -- training --------------------------------------------------------------------------------------
@@ -240,12 +332,18 @@ def train_room_agent(
     progress: bool = False,
     random_states: bool = True,
     successors: int | None = None,
+    label_cache: Path | None = None,
+    domain: str | None = None,
     **options,
 ) -> RoomPolicy:
     """One relational agent for every goal of ``goals`` (see the module docstring). ``options``:
     the fields of :class:`~hybrid.general.train.GeneralOptions`; ``random_states``: also the general
     recipe's labels (every state, or random walks); ``successors``: how many successors of each
-    plan state are labelled (None: all); ``budget_s``: a cap on this call's CPU seconds."""
+    plan state are labelled (None: all); ``budget_s``: a cap on this call's CPU seconds;
+    ``label_cache``: a folder keeping each goal's plan-neighbourhood labels (see
+    :func:`neighbourhood_labels`), so that several process runs can label the goals first;
+    ``domain``: the name of the domain whose objectives these are (kept in the run folder's
+    config: ``hybrid check RUNDIR`` checks the agent on them)."""
     settings = GeneralOptions.from_options(options)
     if not goals:
         raise UsageError("no goals to train a room agent on")
@@ -261,14 +359,16 @@ def train_room_agent(
     generator = torch.Generator().manual_seed(seed)
     draws = np.random.default_rng(seed)
     samples = labelled_states(tasks, settings, rng, progress) if random_states else []
-    for i, task in enumerate(tqdm(tasks, desc="plan neighbourhoods", unit="goal", disable=not progress)):
-        samples += plan_neighbourhood(task, i, rng, successors, settings.sample_limit_nodes)
+    for i, goal in enumerate(tqdm(goals, desc="plan neighbourhoods", unit="goal", disable=not progress)):
+        samples += neighbourhood_labels(goal, i, seed, successors, settings.sample_limit_nodes, label_cache)
     if not samples:
         raise UsageError("no labelled training states: A* settled none within its limit",
                          hint="raise sample_limit_nodes")  # fmt: skip
     graphs = [RoomGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
-    network = RelationalNetwork(vocabulary, width=settings.width, layers=settings.layers)
+    network = RelationalNetwork(
+        vocabulary, width=settings.width, layers=settings.layers, readout=settings.readout
+    )
     initialise(network, generator)
     optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
     losses: list[float] = []
@@ -280,7 +380,13 @@ def train_room_agent(
             break
         chosen = [samples[i] for i in draws.choice(len(samples), size=min(settings.batch_size, len(samples)),
                                                    replace=False)]  # fmt: skip
-        loss = _loss(network, graphs, chosen, settings.q_weight)
+        rounds = None
+        if settings.train_rounds == "random":  # as train_general draws them
+            rounds = int(draws.integers(max(1, settings.layers // 2), 2 * settings.layers + 1))
+        loss = _loss(
+            network, graphs, chosen, settings.q_weight, settings.edge_weight, draws,
+            rounds=rounds, error=settings.loss, rank_weight=settings.rank_weight,
+        )  # fmt: skip
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
@@ -291,6 +397,7 @@ def train_room_agent(
         "options": asdict(settings),
         "budget_s": budget_s,
         "training": {
+            "domain": domain,
             "goals": [{"name": g.name, "objective": g.objective, "room": g.room} for g in goals],
             "labelled_states": len(samples),
             "random_states": random_states,
@@ -304,22 +411,25 @@ def train_room_agent(
         },
     }
     domain_text = read_text(tasks[0].source["domain"], "domain") if tasks[0].source.get("domain") else ""
-    policy = RoomPolicy(network, domain_text, report, choice=settings.choice)
+    policy = RoomPolicy(network, domain_text, report, choice=settings.choice, rounds=settings.test_rounds)
     if out is not None:
         policy.save(out)
     return policy
 
 
 # -- the greedy check ------------------------------------------------------------------------------
-def check_goals(policy: GeneralPolicy, goals: list[RoomGoal], optimal_limit_s: float = 10.0) -> dict:
-    """The greedy rollout from each goal's initial state (no search) beside A*'s optimal cost, and
-    per objective the share of its goals solved and solved optimally."""
+def check_goals(
+    policy: GeneralPolicy, goals: list[RoomGoal], optimal_limit_nodes: int = OPTIMAL_LIMIT_NODES
+) -> dict:
+    """The greedy rollout from each goal's initial state (no search) beside A*'s optimal cost
+    (within ``optimal_limit_nodes`` expansions: a count, so the same on a loaded machine), and per
+    objective the share of its goals solved and solved optimally (:func:`objective_summary`)."""
     rows = []
     for goal in goals:
         began = time.process_time()
         rollout = policy.rollout(goal.task)
         policy_s = time.process_time() - began
-        result = astar(goal.task, Limits(nodes=None, seconds=optimal_limit_s))
+        result = astar(goal.task, Limits(nodes=optimal_limit_nodes, seconds=None))
         optimum = result.cost if result.status is Status.SOLVED and result.optimal else None
         length = goal.task.plan_cost(rollout.plan) if rollout.solved else None
         rows.append(
@@ -335,20 +445,37 @@ def check_goals(policy: GeneralPolicy, goals: list[RoomGoal], optimal_limit_s: f
                 "policy_cpu_s": round(policy_s, 3),
             }
         )
-    objectives: dict[str, dict] = {}
+    return {
+        "goals": rows,
+        "objectives": objective_summary(rows),
+        "coverage": sum(r["solved"] for r in rows) / len(rows) if rows else 0.0,
+    }
+
+
+def objective_summary(rows: list[dict]) -> dict[str, dict]:
+    """Per objective of :func:`check_goals`' rows: its goals, how many the greedy policy solved from
+    the initial state and how many optimally, and, where the rows hold a ``policy_check`` (the
+    greedy policy from sampled start states: ``states``, ``reaches_goal``, ``optimal``), the start
+    states and the shares of them reaching the goal and reaching it optimally."""
+    out: dict[str, dict] = {}
     for row in rows:
-        entry = objectives.setdefault(row["objective"], {"goals": 0, "solved": 0, "optimal": 0})
+        entry = out.setdefault(row["objective"], {"goals": 0, "solved": 0, "optimal": 0, "checks": []})
         entry["goals"] += 1
         entry["solved"] += row["solved"]
         entry["optimal"] += row["optimal"]
-    for entry in objectives.values():
+        if row.get("policy_check"):
+            entry["checks"].append(row["policy_check"])
+    for entry in out.values():
+        checks = entry.pop("checks")
+        states = sum(c["states"] for c in checks)
         entry["solved_share"] = entry["solved"] / entry["goals"]
         entry["optimal_share"] = entry["optimal"] / entry["goals"]
-    return {
-        "goals": rows,
-        "objectives": objectives,
-        "coverage": sum(r["solved"] for r in rows) / len(rows) if rows else 0.0,
-    }
+        entry["start_states"] = states
+        entry["policy_reaches_goal"] = (
+            sum(c["reaches_goal"] * c["states"] for c in checks) / states if states else None
+        )
+        entry["policy_optimal"] = sum(c["optimal"] * c["states"] for c in checks) / states if states else None
+    return dict(sorted(out.items()))
 
 
 # -- the cached general agent of a domain ----------------------------------------------------------
@@ -386,9 +513,11 @@ def general_agent(
     options: dict | None = None,
     progress: bool = False,
     notify: Callable[[str], None] = lambda _: None,
+    frozen: bool = False,
 ) -> tuple[RoomPolicy, dict]:
     """The domain's general agent and a summary (cached or not, its folder, its training): loaded
-    from the cache, or trained now on every objective of the domain and saved there."""
+    from the cache (``frozen``: its values by numpy, :class:`~hybrid.general.frozen.FrozenNetwork`),
+    or trained now on every objective of the domain and saved there."""
     from hybrid.domains import find_domain
     from hybrid.model.cache import cache_dir
 
@@ -399,12 +528,14 @@ def general_agent(
         folder / "general" / agent_key(domain, objectives, options, seed) if folder is not None else None
     )
     if run_dir is not None and (run_dir / "done").is_file():
-        policy = RoomPolicy.load(run_dir)
+        policy = RoomPolicy.load(run_dir, frozen=frozen)
         return policy, {"cached": True, "run_dir": str(run_dir), **policy.config.get("training", {})}
     if run_dir is not None and run_dir.exists():
         shutil.rmtree(run_dir)  # a training cut short: this cache entry is ours to redo
     notify(f"training the general agent of {domain} on its {len(objectives)} objectives (once)")
-    policy = train_room_agent(objective_goals(domain), seed=seed, out=run_dir, progress=progress, **options)
+    policy = train_room_agent(
+        objective_goals(domain), seed=seed, out=run_dir, progress=progress, domain=domain, **options
+    )
     if run_dir is not None:
         (run_dir / "done").write_text("\n", encoding="utf-8")
     return policy, {
