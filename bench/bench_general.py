@@ -100,9 +100,10 @@ MEDIUM = {
 # the issue's question at a size this session affords (issue 25, "Done when"): every domain at 3x and
 # 5x its largest training size (blocksworld trained on 3-6 blocks, gripper on 2-6 balls, tested at 18
 # and 30 blocks, 20 and 30 balls; visitall 5x5 and 7x7 against 3x3), 5 problems a size and 20 for
-# blocksworld and gripper, 60 s of CPU for each learner (the 120 s of the issue's R-GNN figure did not
-# fit this session's share of the 2 shared cores). The first ``first_pass`` problems of every size of
-# every domain run first, the rest after, so a stopped run has a row for every size
+# blocksworld and gripper, 30 s of CPU for each learner: the 120 s of the issue's R-GNN figure did not
+# fit this session's share of the 2 shared cores (about 0.06 of a core for each of three processes at
+# a load average of 33). The first ``first_pass`` problems of every size of every domain run first,
+# the rest after, so a stopped run has a row for every size
 SCALE = {
     "blocksworld": ([(3, 3), (4, 3), (5, 3), (6, 3)], [(18, 20), (30, 20)]),
     "gripper": ([(2, 3), (3, 3), (4, 3), (5, 3), (6, 3)], [(20, 20), (30, 20)]),
@@ -149,9 +150,9 @@ PRESETS = {
     },
     "scale": {
         "domains": SCALE,
-        "budget_s": {"default": 60.0},
-        "optimal_limit_s": 2.0,
-        "satisficing_limit_s": 10.0,
+        "budget_s": {"default": 30.0},
+        "optimal_limit_s": 1.0,
+        "satisficing_limit_s": 5.0,
         "search_limit_s": 5.0,
         "rollout_limit_s": 10.0,
         "first_pass": 5,
@@ -161,7 +162,7 @@ PRESETS = {
         "hybrid_options": {"q_weight": 0.0},
         # the paper's configuration, which needs no optimal plan: at 3x A* proves none within the limit
         "dqn_preset": "paper",
-        "dqn_iterations": 10_000,
+        "dqn_iterations": 5_000,
         "dqn_problems": 1,
     },
     "full": {
