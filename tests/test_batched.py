@@ -349,3 +349,30 @@ def test_a_trainer_watches_its_own_stop_request_and_refuses_older_checkpoints(pa
     state = trainer.__getstate__()
     with pytest.raises(ValueError, match="older batched engine"):
         BatchedTrainer.__new__(BatchedTrainer).__setstate__({**state, "format": 1})
+
+
+def test_runs_waiting_for_a_row_take_the_rows_of_runs_that_leave(paper_task):
+    """Six runs trained two at a time (train_batched's max_batch: the trainer's slots): a run that
+    leaves is followed in its row by a waiting run of the same replay kind and reward, which starts
+    fresh (its own weights, zero Adam moments and step count, an empty memory, its iterations
+    counted from its start); when none fits, the next ones start as a new batch. Each run is still
+    its single-agent run, bit for bit."""
+    base = TrainConfig(max_episode_steps=40, test_every=1)
+    configs = [
+        dataclasses.replace(base, iterations=150, stop="none", seed=3, memory="per"),
+        dataclasses.replace(base, iterations=260, reward="otr", seed=4),
+        dataclasses.replace(base, iterations=200, memory="per", source="target", target_update=50, seed=5),
+        dataclasses.replace(
+            base, iterations=300, stop="none", seed=6, memory="per", source="target", target_update=40
+        ),
+        dataclasses.replace(base, iterations=180, stop="none", reward="otr", seed=7),
+        dataclasses.replace(base, iterations=220, stop="none", seed=8),
+    ]
+    logs = [MemoryLog() for _ in configs]
+    trainer = BatchedTrainer(paper_task, configs, loggers=logs, slots=2)
+    results = trainer.run()
+    joined = {a.number: a.joined_at for a in trainer.agents_at_start}
+    assert sorted(joined) == list(range(6)) and sum(at > 0 for at in joined.values()) >= 3
+    for config, result, log in zip(configs, results, logs, strict=True):
+        single, records = single_run(paper_task, config)
+        assert_same_run(single, records, result, log.records)

@@ -98,6 +98,10 @@ SHARED_FIELDS = (
 ENV_FIELDS = ("reward",)
 
 
+def _env_key(config: TrainConfig) -> tuple:
+    return tuple(getattr(config, name) for name in ENV_FIELDS)
+
+
 class StoppedAfterCheckpoint(SystemExit):
     """Raised out of :meth:`BatchedTrainer.run` once it has saved its checkpoint after its
     :class:`StopRequest` was made. A SystemExit, so that a process pool's worker exits with it
@@ -155,7 +159,8 @@ def train_batched(
 ) -> list[TrainResult]:
     """Train one agent per configuration; ``results[i]`` is what ``train(task, configs[i])`` gives
     (``seconds`` and ``training_seconds`` are the batch's). Compatible configurations (same
-    :func:`batch_key`) are trained together, at most ``max_batch`` at a time.
+    :func:`batch_key`) are trained together, at most ``max_batch`` at a time: the others wait and
+    take the rows of runs that leave (:class:`BatchedTrainer`'s ``slots``).
 
     ``flush_denormal``: during the run, float32 values below 1.2e-38 count as zero (torch's
     ``set_flush_denormal``, restored afterwards). They arise in Adam's moments of parameters whose
@@ -185,24 +190,39 @@ def train_batched(
     references = references if references is not None else References(task)
     results: list[TrainResult | None] = [None] * len(configs)
     for members in groups.values():
-        size = max_batch or len(members)
-        for start in range(0, len(members), size):
-            chunk = members[start : start + size]
-            batch = BatchedTrainer(
-                task,
-                [configs[i] for i in chunk],
-                device=device,
-                loggers=[loggers[i] for i in chunk] if loggers is not None else None,
-                references=references,
-                finished=None
-                if finished is None
-                else (lambda j, result, chunk=chunk: finished(chunk[j], result)),
-                on_progress=on_progress,
-                progress_every=progress_every,
-            )
-            for i, result in zip(chunk, batch.run(progress, flush_denormal=flush_denormal), strict=True):
-                results[i] = result
+        batch = BatchedTrainer(
+            task,
+            [configs[i] for i in members],
+            device=device,
+            loggers=[loggers[i] for i in members] if loggers is not None else None,
+            references=references,
+            finished=None
+            if finished is None
+            else (lambda j, result, members=members: finished(members[j], result)),
+            on_progress=on_progress,
+            progress_every=progress_every,
+            slots=max_batch,
+        )
+        batch.run(progress, flush_denormal=flush_denormal)
+        for a in batch.agents_at_start:  # every run that joined (all but on an interrupt)
+            if a.result is not None:
+                results[members[a.number]] = a.result
     return [r for r in results if r is not None]
+
+
+def next_waiting(configs: Sequence[TrainConfig], waiting: Sequence[int], leaving: TrainConfig) -> int | None:
+    """Which of the ``waiting`` configurations (numbers into ``configs``, in their order) takes the
+    row of a run with configuration ``leaving``: the first with the same replay kind and
+    environment setting (the row's memory and environment copy), one with the same target source
+    first; None when none fits."""
+    fits = [
+        k
+        for k in waiting
+        if (configs[k].memory == "per") == (leaving.memory == "per")
+        and _env_key(configs[k]) == _env_key(leaving)
+    ]
+    same_source = [k for k in fits if configs[k].source == leaving.source]
+    return (same_source or fits or [None])[0]
 
 
 def check_batchable(configs: Sequence[TrainConfig], device: str = "cpu") -> None:
@@ -228,6 +248,7 @@ class _AgentState:
     steps: int = 0
     result: TrainResult | None = None
     number: int = 0  # its place in the trainer's configurations
+    joined_at: int = 0  # the batch's iteration when it joined (0: it started with the batch)
 
 
 def environment_copies(task: Task, config: TrainConfig, copies: int) -> HybridVectorEnv | EnvironmentCopies:
@@ -326,10 +347,12 @@ def stacked_backward(
 
 class _Stacked:
     """One parameter of the K networks with a leading K axis (``whole``, what the forward pass
-    reads) and its Adam moments. Fused Adam computes a tensor's last elements (beyond its largest
+    reads) and its Adam moments. Adam's step counts are the trainer's (one per agent, since a run
+    may join the batch later than the others): :func:`adam_step` steps each block of agents with
+    equal counts as one tensor. Fused Adam computes a tensor's last elements (beyond its largest
     multiple of the SIMD width) by another code path, whose floats differ in the last bit; a
-    parameter whose size is no multiple of ``ALIGN`` is therefore stepped as K tensors, its rows
-    (each then ends where the single agent's tensor does), one whose size is as one tensor."""
+    parameter whose size is no multiple of ``ALIGN`` is therefore stepped row by row (each row
+    then ends where the single agent's tensor does), one whose size is in blocks of rows."""
 
     ALIGN = 64
 
@@ -338,11 +361,6 @@ class _Stacked:
         self.whole = stacked.clone()
         self.exp_avg = torch.zeros_like(self.whole)
         self.exp_avg_sq = torch.zeros_like(self.whole)
-        # Adam's step counts, as torch.optim.Adam(fused=True) keeps them (one per stepped tensor)
-        self.steps = [
-            torch.zeros((), dtype=torch.float32, device=self.whole.device)
-            for _ in range(len(self.whole) if self.split else 1)
-        ]
 
     def value(self) -> torch.Tensor:
         return self.whole
@@ -350,41 +368,57 @@ class _Stacked:
     def agent(self, k: int) -> torch.Tensor:
         return self.whole[k]
 
-    def adam_tensors(self, gradient: torch.Tensor) -> tuple[list[torch.Tensor], ...]:
+    def adam_tensors(
+        self, gradient: torch.Tensor, blocks: Sequence[tuple[int, int]], steps: Sequence[torch.Tensor]
+    ) -> tuple[list[torch.Tensor], ...]:
         """What the fused Adam kernel steps for this parameter: the values, gradients, first and
-        second moments and step counts, as one tensor each or (``split``) K rows (views)."""
+        second moments and step counts of the agents' ``blocks`` (rows a..b-1 with the step count
+        ``steps[i]``), a tensor (a view) per block or (``split``) per row."""
+        columns: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
         tensors = (self.whole, gradient, self.exp_avg, self.exp_avg_sq)
-        if self.split:
-            return (*(list(t.unbind(0)) for t in tensors), self.steps)
-        return (*([t] for t in tensors), self.steps)
+        for (a, b), step in zip(blocks, steps, strict=True):
+            for column, tensor in zip(columns, tensors, strict=False):
+                column.extend(tensor[a:b].unbind(0) if self.split else (tensor[a:b],))
+            columns[4].extend([step] * (b - a if self.split else 1))
+        return columns
 
     def keep(self, index: torch.Tensor) -> None:
-        """Keep the agents at ``index`` (values, moments and their step counts)."""
+        """Keep the agents at ``index`` (values and moments)."""
         self.whole, self.exp_avg, self.exp_avg_sq = (
             t[index].clone() for t in (self.whole, self.exp_avg, self.exp_avg_sq)
         )
-        if self.split:
-            self.steps = [self.steps[k] for k in index.tolist()]
+
+    def start(self, k: int, value: torch.Tensor) -> None:
+        """Row k becomes a new agent's parameter (``value``) with zero moments."""
+        self.whole[k] = value
+        self.exp_avg[k] = 0.0
+        self.exp_avg_sq[k] = 0.0
 
 
-def adam_step(stacks: Sequence[_Stacked], gradients: Sequence[torch.Tensor], learning_rate: float) -> None:
-    """One Adam step of the stacks, with their gradients: what ``torch.optim.Adam(fused=True)``
-    with its defaults computes (its kernel, its arguments), called once for all the tensors, without
-    the optimizer's per-tensor bookkeeping."""
+def adam_step(
+    stacks: Sequence[_Stacked],
+    gradients: Sequence[torch.Tensor],
+    learning_rate: float,
+    blocks: Sequence[tuple[int, int]],
+    steps: Sequence[torch.Tensor],
+) -> None:
+    """One Adam step of the stacks' agent ``blocks``, with their gradients: what
+    ``torch.optim.Adam(fused=True)`` with its defaults computes (its kernel, its arguments), called
+    once for all the tensors, without the optimizer's per-tensor bookkeeping. ``steps``: each
+    block's step count (a 0-dim tensor), already counting this step."""
     columns: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
     for stack, gradient in zip(stacks, gradients, strict=True):
-        for column, tensors in zip(columns, stack.adam_tensors(gradient), strict=True):
+        for column, tensors in zip(columns, stack.adam_tensors(gradient, blocks, steps), strict=True):
             column.extend(tensors)
-    values, grads, exp_avgs, exp_avg_sqs, steps = columns
+    values, grads, exp_avgs, exp_avg_sqs, step_counts = columns
     with torch.no_grad():
-        torch._foreach_add_(steps, 1)
         torch._fused_adam_(
             values,
             grads,
             exp_avgs,
             exp_avg_sqs,
             [],
-            steps,
+            step_counts,
             amsgrad=False,
             lr=learning_rate,
             beta1=0.9,
@@ -398,7 +432,7 @@ def adam_step(stacks: Sequence[_Stacked], gradients: Sequence[torch.Tensor], lea
 
 
 # what a pickled BatchedTrainer says it is; one of another format is refused on loading
-CHECKPOINT_FORMAT = 4
+CHECKPOINT_FORMAT = 5
 
 
 class BatchedTrainer:
@@ -417,10 +451,14 @@ class BatchedTrainer:
         progress_every: float = 30.0,
         stop: StopRequest | None = None,
         capacity: int | None = None,
+        slots: int | None = None,
     ):
         """``stop``: the request the trainer watches while it loops with a checkpoint set (by
         default one of its own). ``capacity``: the replay memories' slots (default the least that
-        holds the run: memory_size, or fewer for a shorter run; the same slots either way)."""
+        holds the run: memory_size, or fewer for a shorter run; the same slots either way).
+        ``slots``: how many agents train at once (default all); the runs past the first ``slots``
+        wait, in the configurations' order, and each takes the row of a run that leaves (its stop
+        rule or its cap), so that the batch stays full (:meth:`_refill`)."""
         self.started = time.perf_counter()
         self.stop = stop if stop is not None else StopRequest()
         self.finished = finished
@@ -457,47 +495,42 @@ class BatchedTrainer:
         self.shared = first
         self.capacity = capacity
 
-        # the agents with a target network first: the values of s' are then one product over the
-        # stacks' first rows (targets) and one over the rest (live), not both over all of them
-        order = sorted(range(len(configs)), key=lambda k: configs[k].source != "target")
-        # the vector environments, one per reward kind; each agent owns one copy
-        env_keys: dict[tuple, list[int]] = {}
-        for k in order:
-            config = configs[k]
-            env_keys.setdefault(tuple(getattr(config, f) for f in ENV_FIELDS), []).append(k)
-        self.envs: list[HybridVectorEnv] = []
-        self.agents: list[_AgentState] = []
-        placement: dict[int, tuple[int, int]] = {}
-        for index, members in enumerate(env_keys.values()):
-            self.envs.append(environment_copies(task, configs[members[0]], len(members)))
-            for copy, k in enumerate(members):
-                placement[k] = (index, copy)
-        pools: dict = {}  # seed -> StartStates, found once per seed
-        for k in order:
-            config = configs[k]
-            # train's construction: the torch.Generator, the numpy Generator, the starts
-            generator = torch.Generator().manual_seed(config.seed)
-            rng = np.random.default_rng(config.seed)
-            pool = (config.seed, config.check_sample)
-            if (config.starts == "reachable" or config.stop == "optimal-policy") and pool not in pools:
-                from hybrid.learn.check import start_states
-
-                pools[pool] = start_states(
-                    task, sample=config.check_sample, seed=config.seed
-                )  # as train does
-            starts = TrainingStarts(task, config, rng, pools[pool].states if pool in pools else None)
-            test_env = environment_for(task, config)
-            agent = Agent(task, test_env.groups, config, generator)
-            checker = stop_rule_checker(task, config, found=pools.get(pool))
-            log = loggers[k] if loggers is not None else NullRun()
-            book = EpisodeBook(config, references, log, test_env, checker)
-            self.agents.append(_AgentState(config, agent, rng, starts, *placement[k], book, number=k))
+        self.configs = list(configs)
+        self.loggers = list(loggers) if loggers is not None else [NullRun() for _ in configs]
+        self.slots = len(configs) if slots is None else max(1, slots)
+        # the runs that start now: the first ``slots``; the others wait for a slot (_refill)
+        starting = list(range(min(self.slots, len(configs))))
+        self.waiting = list(range(len(starting), len(configs)))
+        self._pools: dict = {}  # (seed, sample) -> StartStates, found once per seed
+        self._start(starting)
         prototype = self.agents[0].agent
         if not prototype.network.stackable and len(self.agents) > 1:
             raise UsageError(
                 f"the engine stacks no {first.net} networks: each such run is a batch of its own",
                 hint="use train_batched, which splits them into batches",
             )
+
+    def _start(self, numbers: list[int]) -> None:
+        """The batch's agents become those of configurations ``numbers`` (a new batch, or the next
+        runs waiting once every row has left): their environments, stacks and memories."""
+        configs = self.configs
+        # the agents with a target network first: the values of s' are then one product over the
+        # stacks' first rows (targets) and one over the rest (live), not both over all of them
+        order = sorted(numbers, key=lambda k: configs[k].source != "target")
+        # the vector environments, one per reward kind; each agent owns one copy
+        env_keys: dict[tuple, list[int]] = {}
+        for k in order:
+            env_keys.setdefault(_env_key(configs[k]), []).append(k)
+        self.envs: list[HybridVectorEnv | EnvironmentCopies] = []
+        self.agents: list[_AgentState] = []
+        placement: dict[int, tuple[int, int]] = {}
+        for index, members in enumerate(env_keys.values()):
+            self.envs.append(environment_copies(self.task, configs[members[0]], len(members)))
+            for copy, k in enumerate(members):
+                placement[k] = (index, copy)
+        for k in order:
+            self.agents.append(self._new_agent(k, *placement[k], joined_at=self.iteration))
+        prototype = self.agents[0].agent
         self.encoder = prototype.encoder
         self.index = GroupIndex(
             prototype.index.offsets.to(self.device),
@@ -512,10 +545,105 @@ class BatchedTrainer:
         self.schema_groups = prototype.heads.schema_groups.to(self.device)
         self._build_stacks()
         self.kept: list | None = None  # each agent's demonstrations kept apart for demo_batch
-        demonstrated = self._demonstrations(task)
+        demonstrated = self._demonstrations(self.task)
         self._build_memory(len(demonstrated[0]) if demonstrated else 0)
         for rows in zip(*demonstrated, strict=True):  # into the memory before the first step
             self.memory.add(*(np.stack(column) for column in zip(*rows, strict=True)))
+
+    def _begin_episodes(self) -> None:
+        """Every agent's first training episode (the environments reset with the agents' seeds)."""
+        for env in self.envs:
+            env.reset(seed=[a.config.seed for a in self.agents if self.envs[a.env_index] is env])
+        self._reset_copies(list(range(len(self.agents))))
+
+    # -- runs joining ---------------------------------------------------------------------------
+    def _refill(self, leaving: list[int]) -> None:
+        """The rows of the agents ``leaving`` (their results given): each is taken by a run waiting
+        with the same replay kind and environment setting (:meth:`_join`), the same target source
+        first (so that the target-network agents keep leading the batch); a row that none fits
+        is dropped. Once no row is left, the next ``slots`` waiting runs start as a new batch."""
+        vacated = []
+        for i in leaving:
+            k = self._next_waiting(self.agents[i].config)
+            if k is None:
+                vacated.append(i)
+            else:
+                self._join(i, k)
+        if vacated:
+            self._keep([i for i in range(len(self.agents)) if i not in vacated])
+        if not self.agents and self.waiting:
+            self._start_waiting()
+        elif self.agents:
+            self._gather()
+
+    def _start_waiting(self) -> None:
+        """The next ``slots`` waiting runs start as a new batch (every row has left)."""
+        starting, self.waiting = self.waiting[: self.slots], self.waiting[self.slots :]
+        self._start(starting)
+        self.agents_at_start.extend(self.agents)
+        self._begin_episodes()
+
+    def _next_waiting(self, leaving: TrainConfig) -> int | None:
+        """The waiting run that takes the row of a run with configuration ``leaving`` (None: none fits)."""
+        k = next_waiting(self.configs, self.waiting, leaving)
+        if k is not None:
+            self.waiting.remove(k)
+        return k
+
+    def _join(self, i: int, k: int) -> None:
+        """Configuration k's run takes row i, as a fresh run: its own network (built from its
+        seed), zero Adam moments and step count, an empty memory, its first episode in the row's
+        environment copy, its iterations counted from now."""
+        old = self.agents[i]
+        a = self._new_agent(k, old.env_index, old.copy, joined_at=self.iteration)
+        self.agents[i] = a
+        self.agents_at_start.append(a)
+        layers = a.agent.network.layers()
+        with torch.no_grad():
+            for j, layer in enumerate(layers):
+                for stack, value in (
+                    (self.params[2 * j], layer.weight),
+                    (self.params[2 * j + 1], layer.bias),
+                ):
+                    stack.start(i, value.detach().to(self.device))
+            if self.targets is None and a.config.source == "target":  # the batch's first
+                self.uses_target = True
+                self.targets = [stack.value().clone() for stack in self.params]
+            if self.targets is not None:
+                for target, stack in zip(self.targets, self.params, strict=True):
+                    target[i] = stack.agent(i)
+        self.adam_steps[i] = 0.0
+        self.step_counts[i] = 0
+        self._blocks = None
+        config = a.config
+        self.memory.clear(i, (config.alpha, config.resort_every) if config.memory == "per" else None)
+        self._refresh_flags()
+        self._reset_copies([i])
+
+    def _new_agent(self, k: int, env_index: int, copy: int, joined_at: int = 0) -> _AgentState:
+        """Configuration k's agent as train builds it (its torch.Generator, its numpy Generator,
+        its starts), in copy ``copy`` of vector environment ``env_index``."""
+        config, task = self.configs[k], self.task
+        generator = torch.Generator().manual_seed(config.seed)
+        rng = np.random.default_rng(config.seed)
+        pool = (config.seed, config.check_sample)
+        if (config.starts == "reachable" or config.stop == "optimal-policy") and pool not in self._pools:
+            from hybrid.learn.check import start_states
+
+            self._pools[pool] = start_states(
+                task, sample=config.check_sample, seed=config.seed
+            )  # as train does
+        found = self._pools.get(pool)
+        starts = TrainingStarts(task, config, rng, found.states if found is not None else None)
+        test_env = environment_for(task, config)
+        agent = Agent(task, test_env.groups, config, generator)
+        checker = stop_rule_checker(task, config, found=found)
+        book = EpisodeBook(config, self.references, self.loggers[k], test_env, checker)
+        return _AgentState(config, agent, rng, starts, env_index, copy, book, number=k, joined_at=joined_at)
+
+    def own_iteration(self, a: _AgentState) -> int:
+        """The iterations agent ``a`` has trained (the batch's, less those before it joined)."""
+        return self.iteration - a.joined_at
 
     # -- parameters --------------------------------------------------------------------------
     def _build_stacks(self) -> None:
@@ -543,6 +671,11 @@ class BatchedTrainer:
             self.params.append(_Stacked(torch.stack([m.bias.detach() for m in layers]).to(self.device)))
         self.optimizer = None  # the stacks' Adam is adam_step
         self.targets = [p.value().clone() for p in self.params] if self.uses_target else None
+        # each agent's Adam step count (as torch.optim.Adam(fused=True) keeps one per tensor);
+        # adam_step steps the agents in blocks of equal counts (_adam_blocks)
+        self.adam_steps = torch.zeros(len(networks), dtype=torch.float32, device=self.device)
+        self.step_counts = np.zeros(len(networks), dtype=np.int64)  # the same, on the CPU
+        self._blocks: tuple[list[tuple[int, int]], list[torch.Tensor]] | None = None
         self._refresh_flags()
 
     def _refresh_flags(self) -> None:
@@ -641,6 +774,10 @@ class BatchedTrainer:
         if self.targets is not None:
             self.targets = [t[index].clone() for t in self.targets]
         cpu_keep = np.array(keep, dtype=np.int64)
+        if self.params:
+            self.adam_steps = self.adam_steps[index].clone()
+            self.step_counts = self.step_counts[cpu_keep]
+            self._blocks = None
         self.memory.keep(keep)
         self.current = self.current[cpu_keep]
         self.masks = self.masks[cpu_keep]
@@ -686,7 +823,7 @@ class BatchedTrainer:
         return out
 
     def _build_memory(self, demonstrated: int = 0) -> None:
-        most = max(a.config.iterations for a in self.agents) + demonstrated
+        most = max(c.iterations for c in self.configs) + demonstrated
         capacity = self.capacity or min(self.shared.memory_size, most)
         # each heap's ring is the batch's ring: the slot numbers agree with a memory of memory_size
         # as long as the run is shorter than memory_size, and are memory_size's ring otherwise
@@ -695,16 +832,29 @@ class BatchedTrainer:
         ]
         self.memory = StackedReplay(capacity, self.envs[0].n_words, self.n_groups, prioritized)
 
-    def _sample(self, iteration: int) -> tuple[np.ndarray, np.ndarray]:
-        """Each agent's batch indices and importance weights, drawn as its memory would draw them."""
-        return self.memory.draw(
-            [a.rng for a in self.agents],
-            self.shared.batch_size,
-            [beta_at(a.config, iteration) for a in self.agents],
+    def _sample(self, ready: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each agent's batch indices and importance weights, drawn as its memory would draw them;
+        the agents not ``ready`` (a memory short of learning_starts) draw nothing and get slot 0
+        and weight 0 (their rows are computed and not applied: :meth:`_learn`)."""
+        k, size = len(self.agents), self.shared.batch_size
+        rows = np.flatnonzero(ready)
+        drawn = self.memory.draw(
+            [self.agents[i].rng for i in rows],
+            size,
+            [beta_at(self.agents[i].config, self.own_iteration(self.agents[i])) for i in rows],
+            rows,
         )
+        if len(rows) == k:
+            return drawn
+        indices, weights = np.zeros((k, size), dtype=np.int64), np.zeros((k, size), dtype=np.float32)
+        indices[rows], weights[rows] = drawn
+        return indices, weights
 
-    def _update(self, indices: np.ndarray, weights: np.ndarray) -> np.ndarray:
-        """One gradient step for every agent (Agent.update, batched); returns (K, batch) priorities."""
+    def _update(
+        self, indices: np.ndarray, weights: np.ndarray, ready: np.ndarray | None = None
+    ) -> np.ndarray:
+        """One gradient step for every agent (Agent.update, batched), or those ``ready``; returns
+        (K, batch) priorities."""
         k, drawn = indices.shape
         states, next_states, actions, used, rewards, terminated = self.memory.gather(indices)
         states = np.concatenate((states, next_states), axis=1)
@@ -722,7 +872,7 @@ class BatchedTrainer:
             rewards = np.concatenate((rewards, stacked[3]), axis=1)
             terminated = np.concatenate((terminated, stacked[5]), axis=1)
             weights = np.concatenate((weights, stacked[6]), axis=1)
-        return self._learn(encoded, actions, used, rewards, terminated, weights)[:, :drawn]
+        return self._learn(encoded, actions, used, rewards, terminated, weights, ready)[:, :drawn]
 
     def update(self, batches: Sequence[Batch]) -> np.ndarray:
         """One gradient step for every agent on its own batch of encoded transitions (a
@@ -733,9 +883,10 @@ class BatchedTrainer:
         weights = np.stack([b.weights for b in batches])
         return self._learn(encoded, *columns, terminated, weights)
 
-    def _learn(self, encoded, actions, used, rewards, terminated, weights) -> np.ndarray:
+    def _learn(self, encoded, actions, used, rewards, terminated, weights, ready=None) -> np.ndarray:
         """The step itself on (K, 2, rows, inputs) encoded states and next states (the rest (K, rows, ...)),
-        the demonstrations' rows last where there are any."""
+        the demonstrations' rows last where there are any; ``ready`` (default all): the agents whose
+        step is applied (the others' rows are computed, each agent's independent of the others')."""
         k, size = encoded.shape[0], encoded.shape[2]
         drawn = size - (self.shared.demo_batch if self.kept is not None else 0)
         device = self.device
@@ -820,8 +971,31 @@ class BatchedTrainer:
         else:  # the loss's gradient in Q, then the layers' by hand (autograd's products, its floats)
             (q_gradient,) = torch.autograd.grad(loss, q)
             gradients = stacked_backward(self._live(), activations, q_gradient)
-            adam_step(self.params, gradients, self.shared.learning_rate)
+            blocks, steps = self._adam_blocks(ready)
+            adam_step(self.params, gradients, self.shared.learning_rate, blocks, steps)
         return priorities.reshape(k, size).cpu().numpy()
+
+    def _adam_blocks(self, ready: np.ndarray | None) -> tuple[list[tuple[int, int]], list[torch.Tensor]]:
+        """Count this Adam step for the agents ``ready`` (default all) and give them as blocks of
+        neighbouring rows with equal step counts, each with its count (a view of ``adam_steps``)."""
+        if ready is None or ready.all():
+            self.adam_steps += 1
+            self.step_counts += 1
+            if self._blocks is None:  # the blocks change only as agents join or leave
+                self._blocks = self._blocks_of(np.arange(len(self.step_counts)))
+            return self._blocks
+        rows = np.flatnonzero(ready)
+        self.adam_steps[torch.from_numpy(rows).to(self.device)] += 1
+        self.step_counts[rows] += 1
+        self._blocks = None
+        return self._blocks_of(rows)
+
+    def _blocks_of(self, rows: np.ndarray) -> tuple[list[tuple[int, int]], list[torch.Tensor]]:
+        counts = self.step_counts[rows]
+        breaks = np.flatnonzero((np.diff(rows) != 1) | (np.diff(counts) != 0)) + 1
+        starts, ends = np.concatenate(([0], breaks)), np.concatenate((breaks, [len(rows)]))
+        blocks = [(int(rows[a]), int(rows[b - 1]) + 1) for a, b in zip(starts, ends, strict=True)]
+        return blocks, [self.adam_steps[a] for a, _ in blocks]
 
     # -- acting ------------------------------------------------------------------------------
     def _act(self, epsilon_draws: list[bool]) -> np.ndarray:
@@ -886,22 +1060,22 @@ class BatchedTrainer:
     def _run(self, progress: bool, pause_at: int | None) -> list[TrainResult]:
         if not self.resumed:
             self.agents_at_start = list(self.agents)
-            for env in self.envs:
-                env.reset(seed=[a.config.seed for a in self.agents if self.envs[a.env_index] is env])
-            self._reset_copies(list(range(len(self.agents))))
+            self._begin_episodes()
             self.loop_started = time.perf_counter()
         elif self.interrupted:  # saved after Ctrl-C: each agent starts a new episode where it was
             self.interrupted = False
-            self._reset_copies(list(range(len(self.agents))))
+            if self.agents:
+                self._reset_copies(list(range(len(self.agents))))
+        if not self.agents and self.waiting:  # resumed with none of the rows kept
+            self._start_waiting()
         if self.checkpoint_iterations and self.next_checkpoint is None:
             self.next_checkpoint = (
                 self.iteration // self.checkpoint_iterations + 1
             ) * self.checkpoint_iterations
-        agents_at_start = self.agents_at_start
-        total = sum(a.config.iterations for a in agents_at_start)
+        total = sum(c.iterations for c in self.configs)
         bar = tqdm(
             total=total,
-            initial=sum(min(self.iteration, a.config.iterations) for a in agents_at_start),
+            initial=sum(min(self.own_iteration(a), a.config.iterations) for a in self.agents_at_start),
             disable=not progress,
             unit="agent-it",
             desc="training" if len(self.agents) == 1 else f"training {len(self.agents)} agents",
@@ -915,8 +1089,8 @@ class BatchedTrainer:
             while self.agents:
                 k = len(self.agents)
                 epsilon_draws = []
-                for a in self.agents:
-                    epsilon = epsilon_at(a.config, iteration)
+                for a in self.agents:  # one draw on each agent's own generator, as train makes it
+                    epsilon = epsilon_at(a.config, iteration - a.joined_at)
                     epsilon_draws.append(epsilon > 0 and a.rng.random() < epsilon)
                 actions = self._act(epsilon_draws)
                 used = np.zeros((k, self.n_groups), dtype=bool)
@@ -940,12 +1114,22 @@ class BatchedTrainer:
                 for i, a in enumerate(self.agents):
                     a.steps += 1
                     a.episode_reward += float(rewards[i])
-                if len(self.memory) >= self.shared.learning_starts:
-                    indices, weights = self._sample(iteration)
+                self.iteration = iteration
+                ready = self.memory.sizes >= self.shared.learning_starts
+                if ready.all():
+                    indices, weights = self._sample(ready)
                     self.memory.update_priorities(indices, self._update(indices, weights))
+                elif ready.any():  # a run that joined lately is still filling its memory
+                    rows = np.flatnonzero(ready)
+                    indices, weights = self._sample(ready)
+                    priorities = self._update(indices, weights, ready)
+                    self.memory.update_priorities(indices[rows], priorities[rows], rows)
                 if self.uses_target:
                     for i, a in enumerate(self.agents):
-                        if a.config.source == "target" and iteration % a.config.target_update == 0:
+                        if (
+                            a.config.source == "target"
+                            and (iteration - a.joined_at) % a.config.target_update == 0
+                        ):
                             self._sync_target(i)
                 bar.update(len(self.agents))
                 if self.on_progress is not None:
@@ -955,21 +1139,18 @@ class BatchedTrainer:
                 ended = [
                     i
                     for i, a in enumerate(self.agents)
-                    if terminated[i] or truncated[i] or iteration >= a.config.iterations
+                    if terminated[i] or truncated[i] or iteration - a.joined_at >= a.config.iterations
                 ]
                 if ended:
-                    leaving = [i for i in ended if self._end_episode(i, iteration, bool(terminated[i]))]
+                    leaving = [i for i in ended if self._end_episode(i, bool(terminated[i]))]
                     restart = [i for i in ended if i not in leaving]
                     if restart:
                         self._reset_copies(restart)
                     if leaving:
                         self._report_progress()  # before the rows, so the two add up
                         for i in leaving:
-                            self._finish(i, iteration)
-                        self._keep([i for i in range(len(self.agents)) if i not in leaving])
-                        if self.agents:
-                            self._gather()
-                self.iteration = iteration
+                            self._finish(i)
+                        self._refill(leaving)
                 if ended and restart and pause_at is not None and iteration >= pause_at:
                     if self.checkpoint is not None:
                         self.checkpoint(self)
@@ -1009,7 +1190,7 @@ class BatchedTrainer:
             for i in range(len(self.agents)):
                 if self.agents[i].result is None:  # not those that left just before the interrupt
                     self.agents[i].book.stopped = "interrupted"
-                    self._finish(i, iteration)
+                    self._finish(i)
         finally:
             stop.watching -= looping
             bar.close()
@@ -1035,7 +1216,7 @@ class BatchedTrainer:
         left as they are, so that the checkpoint just saved goes on as if there had been no pause)."""
         unfinished = {}
         for a in self.agents:
-            result = a.book.result(a.agent, iteration)
+            result = a.book.result(a.agent, iteration - a.joined_at)
             result.stopped = "paused"
             unfinished[a.number] = result
         return self._results(unfinished)
@@ -1102,22 +1283,27 @@ class BatchedTrainer:
         ``loggers``: where the agents' records go now (by number); ``configs``: the agents'
         configurations from here on (by number; what one batch shares must stay as it was)."""
         self.finished, self.on_progress, self.progress_every = finished, on_progress, progress_every
-        for a in self.agents_at_start:
-            if loggers is not None:
-                a.book.log = loggers[a.number]
-            if configs is not None:
-                config = configs[a.number]
-                if batch_key(config) != batch_key(a.config):
+        if loggers is not None:
+            self.loggers = list(loggers)
+        if configs is not None:
+            for number, config in enumerate(configs):
+                if batch_key(config) != batch_key(self.configs[number]):
                     raise UsageError(
                         "the run was trained with other settings than these (the network, the step's "
                         "hyperparameters), which the checkpoint cannot take",
                         hint="resume with the run's own config.json; only the cap and the stop rule may change",
                     )
-                a.config = a.book.config = config
+            self.configs = list(configs)
+        for a in self.agents_at_start:
+            if loggers is not None:
+                a.book.log = loggers[a.number]
+            if configs is not None:
+                a.config = a.book.config = configs[a.number]
         if configs is not None:
             self.shared = self.agents_at_start[0].config
         self.stop = stop if stop is not None else self.stop
         if keep_numbers is not None:
+            self.waiting = [k for k in self.waiting if k in keep_numbers]
             keep = [i for i, a in enumerate(self.agents) if a.number in keep_numbers]
             if len(keep) < len(self.agents) and keep:
                 self._keep(keep)
@@ -1130,16 +1316,18 @@ class BatchedTrainer:
             self.on_progress(self._unreported)
         self._unreported, self._reported_at = 0, time.perf_counter()
 
-    def _end_episode(self, i: int, iteration: int, terminated: bool) -> bool:
+    def _end_episode(self, i: int, terminated: bool) -> bool:
         """train's episode end for agent i (its EpisodeBook); True when the agent leaves the batch."""
         a = self.agents[i]
         if a.book.test_due():
             self._copy_into_agent(i)  # the test episode reads the agent's own network
-        return a.book.end_episode(a.agent, iteration, a.episode_reward, a.steps, terminated) is not None
+        ended = a.book.end_episode(a.agent, self.own_iteration(a), a.episode_reward, a.steps, terminated)
+        return ended is not None
 
-    def _finish(self, i: int, iteration: int) -> None:
+    def _finish(self, i: int) -> None:
         """Agent i's TrainResult, as train builds it."""
         a = self.agents[i]
+        iteration = self.own_iteration(a)
         if a.book.last_test is None or a.book.stopped == "interrupted":
             self._copy_into_agent(i)  # else the agent holds the network of its last test episode
         if a.book.stopped != "interrupted":

@@ -194,18 +194,20 @@ def _set_priorities(heap, position, priority, n, slots, values, max_priority):
 
 
 @njit(cache=True)
-def _enter_at_top_rows(heaps, positions, priorities, sizes, slot, max_priorities):
-    """:func:`_enter_at_top` for every row (one heap a row), in one call."""
+def _enter_at_top_rows(heaps, positions, priorities, sizes, slots, max_priorities):
+    """:func:`_enter_at_top` for every row (one heap a row, ``slots[k]`` its slot), in one call."""
     for k in range(heaps.shape[0]):
-        sizes[k] = _enter_at_top(heaps[k], positions[k], priorities[k], sizes[k], slot, max_priorities[k])
+        sizes[k] = _enter_at_top(heaps[k], positions[k], priorities[k], sizes[k], slots[k], max_priorities[k])
 
 
 @njit(cache=True)
-def _set_priorities_rows(heaps, positions, priorities, sizes, slots, values, max_priorities):
-    """:func:`_set_priorities` for every row (one heap a row, its own slots and values), in one call."""
-    for k in range(heaps.shape[0]):
+def _set_priorities_rows(heaps, positions, priorities, sizes, rows, slots, values, max_priorities):
+    """:func:`_set_priorities` for the heaps ``rows`` (one heap a row; ``slots[i]`` and
+    ``values[i]`` those of heap ``rows[i]``), in one call."""
+    for i in range(rows.shape[0]):
+        k = rows[i]
         max_priorities[k] = _set_priorities(
-            heaps[k], positions[k], priorities[k], sizes[k], slots[k], values[k], max_priorities[k]
+            heaps[k], positions[k], priorities[k], sizes[k], slots[i], values[i], max_priorities[k]
         )
 
 
@@ -225,46 +227,87 @@ class RankHeaps:
         self.position = np.full((k, capacity), -1, dtype=np.int64)
         self.heap_size = np.zeros(k, dtype=np.int64)
         self.max_priority = np.ones(k, dtype=np.float64)
-        self.additions = 0
+        self.additions = np.zeros(k, dtype=np.int64)  # each heap's own count (heaps start apart)
         self._ranks = {float(alpha): _rank_weights(capacity, float(alpha)) for alpha in set(alphas)}
 
     def __len__(self) -> int:
         return len(self.alphas)
 
-    def enter_at_top(self, slot: int) -> None:
-        """:meth:`RankHeap.enter_at_top` for every heap."""
-        _enter_at_top_rows(self.slots, self.position, self.priority, self.heap_size, slot, self.max_priority)
+    def enter_at_top(self, slot: int | np.ndarray) -> None:
+        """:meth:`RankHeap.enter_at_top` for every heap: one slot for all, or one per heap."""
+        slots = np.broadcast_to(np.asarray(slot, dtype=np.int64), self.heap_size.shape)
+        _enter_at_top_rows(
+            self.slots,
+            self.position,
+            self.priority,
+            self.heap_size,
+            np.ascontiguousarray(slots),
+            self.max_priority,
+        )
         self.additions += 1
         for k in np.flatnonzero(self.additions % self.resort_every == 0):
             live = self.slots[k, : self.heap_size[k]]
             live[:] = live[np.argsort(-self.priority[k, live], kind="stable")]
             self.position[k, live] = np.arange(self.heap_size[k])
 
-    def update_priorities(self, slots: np.ndarray, priorities: np.ndarray) -> None:
-        """Each heap's new priorities of its (K, batch) ``slots``."""
+    def update_priorities(
+        self, slots: np.ndarray, priorities: np.ndarray, rows: np.ndarray | None = None
+    ) -> None:
+        """The new priorities of the (heaps, batch) ``slots`` of heaps ``rows`` (default all)."""
         _set_priorities_rows(
             self.slots,
             self.position,
             self.priority,
             self.heap_size,
+            np.arange(len(self.alphas)) if rows is None else np.asarray(rows, dtype=np.int64),
             np.ascontiguousarray(slots, dtype=np.int64),
             np.ascontiguousarray(priorities, dtype=np.float64),
             self.max_priority,
         )
 
-    def draw(self, uniforms: np.ndarray, n: int, betas: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-        """Each heap's stratified draw (:func:`rank_draws`): (K, batch) slots and weights."""
+    def draw(
+        self,
+        uniforms: np.ndarray,
+        n: int | np.ndarray,
+        betas: Sequence[float],
+        rows: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The stratified draws (:func:`rank_draws`) of the heaps ``rows`` (default all), from
+        memories of ``n`` transitions (one number, or one per drawing heap): (heaps, batch) slots
+        and weights."""
+        rows = np.arange(len(self.alphas)) if rows is None else np.asarray(rows, dtype=np.int64)
+        sizes = np.broadcast_to(np.asarray(n, dtype=np.int64), rows.shape)
         ranks, weights = np.empty(uniforms.shape, dtype=np.int64), np.empty(uniforms.shape, dtype=np.float32)
+        alphas = self.alphas[rows]
         for alpha, (rank_weight, cdf) in self._ranks.items():
-            rows = np.flatnonzero(self.alphas == alpha)
-            ranks[rows], weights[rows] = rank_draws(
-                rank_weight, cdf, uniforms[rows], n, [betas[i] for i in rows]
-            )
-        return np.take_along_axis(self.slots, ranks, axis=1), weights
+            mine = np.flatnonzero(alphas == alpha)
+            if len(mine):
+                ranks[mine], weights[mine] = rank_draws(
+                    rank_weight, cdf, uniforms[mine], sizes[mine], [betas[i] for i in mine]
+                )
+        return np.take_along_axis(self.slots[rows], ranks, axis=1), weights
 
     def keep(self, rows: np.ndarray) -> None:
-        for name in ("alphas", "resort_every", "priority", "slots", "position", "heap_size", "max_priority"):
+        names = (
+            "alphas",
+            "resort_every",
+            "priority",
+            "slots",
+            "position",
+            "heap_size",
+            "max_priority",
+            "additions",
+        )
+        for name in names:
             setattr(self, name, getattr(self, name)[rows])
+
+    def clear(self, row: int) -> None:
+        """Heap ``row`` empty, as a new RankHeap is (a run joining the batch in that row)."""
+        self.priority[row] = 0.0
+        self.position[row] = -1
+        self.heap_size[row] = 0
+        self.max_priority[row] = 1.0
+        self.additions[row] = 0
 
 
 def _rank_weights(capacity: int, alpha: float) -> tuple[np.ndarray, np.ndarray]:
@@ -274,16 +317,23 @@ def _rank_weights(capacity: int, alpha: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rank_draws(
-    rank_weight: np.ndarray, cdf: np.ndarray, uniforms: np.ndarray, n: int, betas: Sequence[float]
+    rank_weight: np.ndarray,
+    cdf: np.ndarray,
+    uniforms: np.ndarray,
+    n: int | np.ndarray,
+    betas: Sequence[float],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Rank-based PER's draw for memories of ``n`` transitions that share one alpha (its
-    ``rank_weight`` and ``cdf``; see the module docstring): ``uniforms`` (K, batch) holds each
-    memory's own numbers in [0, 1) (its ``rng.random(batch)``); returns the (K, batch) ranks
-    (0: the highest priority) and float32 importance weights (each memory's ``beta``)."""
+    """Rank-based PER's draw for memories of ``n`` transitions (one number, or one per memory)
+    that share one alpha (its ``rank_weight`` and ``cdf``; see the module docstring): ``uniforms``
+    (K, batch) holds each memory's own numbers in [0, 1) (its ``rng.random(batch)``); returns the
+    (K, batch) ranks (0: the highest priority) and float32 importance weights (each memory's
+    ``beta``). The search runs over the whole cdf: every target lies below ``cdf[n - 1]``, so it
+    finds what a search of ``cdf[:n]`` finds."""
     size = uniforms.shape[1]
+    n = np.broadcast_to(np.asarray(n, dtype=np.int64), uniforms.shape[:1])[:, None]
     total = cdf[n - 1]
     targets = (np.arange(size) + uniforms) * (total / size)  # one draw in each stratum
-    ranks = np.minimum(np.searchsorted(cdf[:n], targets, side="right"), n - 1)
+    ranks = np.minimum(np.searchsorted(cdf, targets.reshape(-1), side="right").reshape(targets.shape), n - 1)
     scaled = n * (rank_weight[ranks] / total)  # N P(rank)
     floor = n * rank_weight[n - 1] / total  # rank n has the largest weight
     exponents = -np.asarray(betas, dtype=np.float64)[:, None]  # each memory's own beta
@@ -438,18 +488,20 @@ class RankBasedReplay(UniformReplay, RankHeap):
 
 class StackedReplay:
     """K agents' ring memories side by side, for the K-agent engine (hybrid.learn.batched): states
-    packed into 64-bit words (so that K large memories fit), one slot written for every agent at
-    each step, and for each agent either uniform replay (``prioritized[k]`` None) or rank-based PER
-    (``prioritized[k]``: its alpha and resort_every; the PER agents' heaps are :class:`RankHeaps`
-    over the same ring). Each agent draws what its own :class:`UniformReplay` or
-    :class:`RankBasedReplay` would draw with its generator."""
+    packed into 64-bit words (so that K large memories fit), one transition written for every agent
+    at each step (each memory its own size and next slot, since a run may join the batch later
+    than the others: :meth:`clear`), and for each agent either uniform replay (``prioritized[k]``
+    None) or rank-based PER (``prioritized[k]``: its alpha and resort_every; the PER agents' heaps
+    are :class:`RankHeaps` over the same slots). Each agent draws what its own
+    :class:`UniformReplay` or :class:`RankBasedReplay` would draw with its generator."""
 
     def __init__(
         self, capacity: int, words: int, n_groups: int, prioritized: Sequence[tuple[float, int] | None]
     ):
         k = len(prioritized)
         self.capacity = capacity
-        self.per_rows = np.array([i for i, p in enumerate(prioritized) if p is not None], dtype=np.int64)
+        self.prioritized = np.array([p is not None for p in prioritized])
+        self.per_rows = np.flatnonzero(self.prioritized)
         per = [p for p in prioritized if p is not None]
         self.heaps = RankHeaps(capacity, [a for a, _ in per], [r for _, r in per]) if per else None
         self.states = np.zeros((k, capacity, words), dtype=np.uint64)
@@ -458,52 +510,61 @@ class StackedReplay:
         self.used = np.zeros((k, capacity, n_groups), dtype=bool)
         self.rewards = np.zeros((k, capacity), dtype=np.float32)
         self.terminated = np.zeros((k, capacity), dtype=bool)
-        self.size = 0
-        self.next_slot = 0
+        self.sizes = np.zeros(k, dtype=np.int64)  # each memory's transitions
+        self.next_slots = np.zeros(k, dtype=np.int64)  # each memory's oldest slot
 
-    def __len__(self) -> int:
-        return self.size
-
-    def add(self, states, actions, used, rewards, next_states, terminated) -> int:
-        """One transition per agent (rows in the agents' order) into the oldest slot; the slot."""
-        slot = self.next_slot
-        self.states[:, slot] = states
-        self.next_states[:, slot] = next_states
-        self.actions[:, slot] = actions
-        self.used[:, slot] = used
-        self.rewards[:, slot] = rewards
-        self.terminated[:, slot] = terminated
-        self.next_slot = (slot + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
+    def add(self, states, actions, used, rewards, next_states, terminated) -> np.ndarray:
+        """One transition per agent (rows in the agents' order), each into its memory's oldest
+        slot; the slots."""
+        slots = self.next_slots
+        agents = np.arange(len(slots))
+        self.states[agents, slots] = states
+        self.next_states[agents, slots] = next_states
+        self.actions[agents, slots] = actions
+        self.used[agents, slots] = used
+        self.rewards[agents, slots] = rewards
+        self.terminated[agents, slots] = terminated
         if self.heaps is not None:
-            self.heaps.enter_at_top(slot)
-        return slot
+            self.heaps.enter_at_top(slots[self.per_rows])
+        self.next_slots = (slots + 1) % self.capacity
+        self.sizes = np.minimum(self.sizes + 1, self.capacity)
+        return slots
 
     def draw(
-        self, rngs: Sequence[np.random.Generator], batch_size: int, betas: Sequence[float]
+        self,
+        rngs: Sequence[np.random.Generator],
+        batch_size: int,
+        betas: Sequence[float],
+        rows: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Each agent's batch: (K, batch) slots and float32 importance weights (ones for UER)."""
-        n, k = self.size, len(rngs)
-        indices = np.empty((k, batch_size), dtype=np.int64)
-        weights = np.ones((k, batch_size), dtype=np.float32)
-        per = set(self.per_rows.tolist())
-        for i in range(k):
-            if i not in per:
-                indices[i] = uniform_slots(rngs[i], n, batch_size)
-        if self.heaps is not None:
-            rows = self.per_rows
-            uniforms = np.stack([rngs[i].random(batch_size) for i in rows])
-            indices[rows], weights[rows] = self.heaps.draw(uniforms, n, [betas[i] for i in rows])
+        """The batches of agents ``rows`` (default all; ``rngs`` and ``betas`` theirs, in that
+        order): (rows, batch) slots and float32 importance weights (ones for UER)."""
+        rows = np.arange(len(self.sizes)) if rows is None else np.asarray(rows, dtype=np.int64)
+        sizes = self.sizes[rows]
+        indices = np.empty((len(rows), batch_size), dtype=np.int64)
+        weights = np.ones((len(rows), batch_size), dtype=np.float32)
+        per = self.prioritized[rows]
+        for i in np.flatnonzero(~per):
+            indices[i] = uniform_slots(rngs[i], sizes[i], batch_size)
+        if self.heaps is not None and per.any():
+            mine = np.flatnonzero(per)
+            heap_rows = np.searchsorted(self.per_rows, rows[mine])  # their places among the heaps
+            uniforms = np.stack([rngs[i].random(batch_size) for i in mine])
+            indices[mine], weights[mine] = self.heaps.draw(
+                uniforms, sizes[mine], [betas[i] for i in mine], heap_rows
+            )
         return indices, weights
 
-    def gather(self, indices: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The drawn transitions, (K, batch, ...) each: packed states, packed next states, actions
-        (int64), used groups, rewards, terminated."""
+    def gather(self, indices: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """The drawn transitions of agents ``rows`` (default all), (rows, batch, ...) each: packed
+        states, packed next states, actions (int64), used groups, rewards, terminated."""
         k, drawn = indices.shape
-        flat = (np.arange(k)[:, None] * self.capacity + indices).reshape(-1)  # (agent, slot) in one number
+        agents = np.arange(k) if rows is None else np.asarray(rows, dtype=np.int64)
+        flat = (agents[:, None] * self.capacity + indices).reshape(-1)  # (agent, slot) in one number
+        total = len(self.sizes) * self.capacity
 
         def take(column: np.ndarray) -> np.ndarray:
-            rows = column.reshape(k * self.capacity, *column.shape[2:]).take(flat, axis=0)
+            rows = column.reshape(total, *column.shape[2:]).take(flat, axis=0)
             return rows.reshape(k, drawn, *column.shape[2:])
 
         return (
@@ -515,23 +576,56 @@ class StackedReplay:
             take(self.terminated),
         )
 
-    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        """The PER agents' new priorities of the slots they drew (UER agents keep none)."""
-        if self.heaps is not None:
-            self.heaps.update_priorities(indices[self.per_rows], priorities[self.per_rows])
+    def update_priorities(
+        self, indices: np.ndarray, priorities: np.ndarray, rows: np.ndarray | None = None
+    ) -> None:
+        """The new priorities of the slots that agents ``rows`` (default all) drew; UER agents keep none."""
+        if self.heaps is None:
+            return
+        rows = np.arange(len(self.sizes)) if rows is None else np.asarray(rows, dtype=np.int64)
+        per = np.flatnonzero(self.prioritized[rows])
+        if not len(per):
+            return
+        heap_rows = np.searchsorted(self.per_rows, rows[per])  # their places among the heaps
+        self.heaps.update_priorities(indices[per], priorities[per], heap_rows)
+
+    def clear(self, row: int, prioritized: tuple[float, int] | None) -> None:
+        """Memory ``row`` empty, for a run joining the batch in that row, with its own replay
+        (``prioritized``: its PER alpha and resort_every, None for UER)."""
+        self.sizes[row] = 0
+        self.next_slots[row] = 0
+        was = bool(self.prioritized[row])
+        if was != (prioritized is not None):
+            raise ValueError("a joining run takes the row of a run with the same kind of replay")
+        if prioritized is not None:
+            heap = int(np.searchsorted(self.per_rows, row))
+            self.heaps.clear(heap)
+            self.heaps.alphas[heap], self.heaps.resort_every[heap] = prioritized
+            alpha = float(prioritized[0])
+            if alpha not in self.heaps._ranks:
+                self.heaps._ranks[alpha] = _rank_weights(self.capacity, alpha)
 
     def keep(self, rows: Sequence[int]) -> None:
         """Keep only the memories of agents ``rows`` (the others have left)."""
         keep = np.asarray(rows, dtype=np.int64)
-        for name in ("states", "next_states", "actions", "used", "rewards", "terminated"):
+        for name in (
+            "states",
+            "next_states",
+            "actions",
+            "used",
+            "rewards",
+            "terminated",
+            "sizes",
+            "next_slots",
+        ):
             setattr(self, name, getattr(self, name)[keep])
         if self.heaps is not None:
-            place = {int(old): new for new, old in enumerate(rows)}
-            kept = [h for h, row in enumerate(self.per_rows.tolist()) if row in place]  # heap rows
-            self.heaps.keep(np.asarray(kept, dtype=np.int64))
-            self.per_rows = np.array([place[int(self.per_rows[h])] for h in kept], dtype=np.int64)
-            if not kept:
-                self.heaps = None
+            kept_rows = keep[self.prioritized[keep]]
+            self.heaps.keep(np.searchsorted(self.per_rows, kept_rows))
+        self.prioritized = self.prioritized[keep]
+        self.per_rows = np.flatnonzero(self.prioritized)
+        if self.heaps is not None and not len(self.per_rows):
+            self.heaps = None
 
 
 # name -> memory class (the CLI's --memory choices)
