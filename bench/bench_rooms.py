@@ -60,6 +60,7 @@ def training_options(args) -> dict:
         "readout": args.readout,
         "rank_weight": args.rank_weight,
         "loss": args.loss,
+        "batch_size": args.batch_size,
     }
 
 
@@ -182,6 +183,15 @@ def run_veil500(args, work: Path) -> dict:
         import_corpus(veil500_folder(args.corpus), imported)
     train_goals = room_goals(imported, "train")
     train_goals = first_per_objective(train_goals, args.train_goals or len(train_goals), args.seed)
+    if args.labelled_only:  # the goals --label-only shards have labelled so far
+        from hybrid.general.rooms import neighbourhood_key
+
+        labels = work / "veil500-labels"
+        train_goals = [
+            g
+            for g in train_goals
+            if (labels / f"{neighbourhood_key(g, args.seed, successors_of(args), args.limit)}.json").is_file()
+        ]
     test_goals = room_goals(imported, "test")
     folder = agent_folder(work, "veil500", len(train_goals), args)
     began = time.process_time()
@@ -191,6 +201,7 @@ def run_veil500(args, work: Path) -> dict:
     rows = checked(policy, test_goals, folder / "rows.jsonl", args.starts, args.seed, args.shard)
     return {
         "training": policy.config["training"] | {"goals": len(train_goals)},
+        "training_goals": [g.name for g in train_goals],
         "options": policy.config["options"],
         "test_goals": len(test_goals),
         "test_goals_by_objective": {
@@ -202,6 +213,60 @@ def run_veil500(args, work: Path) -> dict:
         "rows": rows,
         "cpu_s_this_run": round(time.process_time() - began, 1),
     }
+
+
+ANSWERS = (  # (instruction, a room of the kitchen no objective of objectives.toml is set in)
+    ("fill the kettle and boil the water", "boil-water-paper"),
+    ("make me some ramen noodles", "make-ramen-paper"),
+)
+ANSWER_CHILD = """
+import json, sys
+from hybrid.cli import main
+code = main(sys.argv[1:])
+print(json.dumps({"exit": code, "torch": "torch" in sys.modules}), file=sys.stderr)
+"""
+
+
+def run_answer(args, work: Path) -> dict:
+    """``hybrid run INSTRUCTION --general RUNDIR --room ROOM --json`` in fresh processes, the kitchen
+    agent cached (trained by the kitchen part): each answer's wall and CPU seconds (the process's,
+    interpreter start included), whether torch was imported, and what answered (the greedy policy
+    or the planner's fallback). One call first, not counted, fills the classifier's cache."""
+    import resource
+    import subprocess
+
+    from hybrid.general.rooms import objective_goals
+
+    agent = agent_folder(work, "kitchen", len(objective_goals("kitchen")), args)
+    if not (agent / "done").is_file():
+        sys.exit(f"bench_rooms: no kitchen agent in {agent}; run --part kitchen with the same options first")
+    rows = []
+    for instruction, room in ANSWERS:
+        command = [sys.executable, "-c", ANSWER_CHILD, "run", instruction, "--general", str(agent)]
+        command += ["--room", room, "--json"]
+        subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=False)  # the caches
+        for _ in range(args.repeats):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            began = time.perf_counter()
+            done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=False)
+            wall = time.perf_counter() - began
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            child = json.loads(done.stderr.strip().splitlines()[-1])
+            answer = json.loads(done.stdout)
+            rows.append(
+                {
+                    "instruction": instruction,
+                    "room": room,
+                    "wall_s": round(wall, 3),
+                    "cpu_s": round(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime, 3),
+                    "torch_imported": child["torch"],
+                    "exit": child["exit"],
+                    "source": answer.get("source"),
+                    "plan_length": len(answer.get("plan") or []),
+                    "fallback": answer.get("fallback"),
+                }
+            )
+    return {"agent": agent.name, "rows": rows}
 
 
 def public_command(command: str) -> str:
@@ -249,7 +314,8 @@ def docs_table(results: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--part", choices=["kitchen", "veil500", "all"], default="all")
+    parser.add_argument("--part", choices=["kitchen", "veil500", "answer", "all"], default="all")
+    parser.add_argument("--repeats", type=int, default=3, help="answer: measured calls per instruction")
     parser.add_argument("--steps", type=int, default=3000, help="training steps (default 3000)")
     parser.add_argument("--layers", type=int, default=6, help="message-passing rounds (default 6)")
     parser.add_argument("--budget", type=float, help="CPU seconds for training (default: no cap)")
@@ -265,7 +331,13 @@ def main(argv: list[str] | None = None) -> int:
         "--rank-weight", type=float, default=1.0, help="the ranking loss's weight (default 1)"
     )
     parser.add_argument("--loss", choices=["mse", "l1"], default="mse", help="the error against the labels")
+    parser.add_argument("--batch-size", type=int, default=32, help="labelled states per step (default 32)")
     parser.add_argument("--readout", choices=["mlp", "additive"], default="additive")
+    parser.add_argument(
+        "--labelled-only",
+        action="store_true",
+        help="VEIL-500: train on those of the chosen goals whose labels the work folder holds",
+    )
     parser.add_argument(
         "--label-only",
         action="store_true",
@@ -296,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
         command = public_command(
             "python -m bench.bench_rooms " + " ".join(argv if argv is not None else sys.argv[1:])
         )
-        for part, run in (("kitchen", run_kitchen), ("veil500", run_veil500)):
+        for part, run in (("kitchen", run_kitchen), ("veil500", run_veil500), ("answer", run_answer)):
             if args.part in (part, "all"):
                 data = run(args, work)
                 if args.label_only:

@@ -28,7 +28,7 @@ from hybrid.general.rooms import (
     train_room_agent,
 )
 from hybrid.model import load_task
-from hybrid.planning.planner import astar
+from hybrid.planning.planner import Limits, astar
 from hybrid.sim import simulator_of
 from tests.conftest import VEIL, project_paths
 
@@ -91,6 +91,29 @@ def test_plan_neighbourhood_labels_are_optimal_costs(kitchen_goals):
     for labelled in with_q:
         assert min(labelled.q_labels) == labelled.value
         assert sorted(labelled.operators) == sorted(sim.applicable(labelled.state))
+
+
+def test_a_sampled_neighbourhood_keeps_the_plans_next_step_and_the_step_back(kitchen_goals):
+    task = by_name(kitchen_goals, "boil-water").task
+    labels = plan_neighbourhood(task, 0, random.Random(0), successors=1, limit_nodes=5_000)
+    values = {s.state: s.value for s in labels}
+    sim = simulator_of(task)
+    listed = [s for s in labels if s.q_labels]
+    assert listed and any(len(s.operators) < len(sim.applicable(s.state)) for s in listed)
+    costs = task.operator_costs
+    for labelled in listed:
+        assert min(labelled.q_labels) == labelled.value  # the plan's next step is listed
+        for op, after, q in zip(labelled.operators, labelled.successors, labelled.q_labels, strict=True):
+            assert sim.successor(labelled.state, op) == after and values[after] + costs[op] == q
+    path = [task.initial_state]
+    for op in astar(task, Limits(nodes=5_000, seconds=None)).plan:
+        path.append(sim.successor(path[-1], op))
+    by_state = {s.state: s for s in listed}
+    for i, state in enumerate(path[:-1]):
+        after = {sim.successor(state, op) for op in sim.applicable(state)}
+        assert path[i + 1] in by_state[state].successors
+        if i and path[i - 1] in after:  # the step back, where there is one
+            assert path[i - 1] in by_state[state].successors
 
 
 def test_same_seed_same_weights_and_a_saved_agent_loads_back(kitchen_goals, tmp_path):

@@ -229,11 +229,13 @@ def plan_neighbourhood(
     limit_nodes: int = 5_000,
 ) -> list[LabelledState]:
     """The states along A*'s optimal plan from the initial state and their successors (all, or
-    ``successors`` drawn per plan state), each labelled with its optimal cost to the goal by A*
-    within ``limit_nodes`` expansions (a successor A* cannot settle within them is left out; one it proves a dead end
-    gets one more than the largest cost seen); the states on every plan A* returns are labelled too.
-    A plan state all of whose successors are labelled gets their Q labels (cost + V*) and its
-    successors (the edges of the edge loss, :func:`hybrid.general.train._loss`)."""
+    the plan's next state, the previous plan state and ``successors`` more drawn per plan state),
+    each labelled with its optimal cost to the goal by A* within ``limit_nodes`` expansions (a
+    successor A* cannot settle within them is left out; one it proves a dead end gets one more than
+    the largest cost seen); the states on every plan A* returns are labelled too. A plan state
+    gets the Q labels (cost + V*) of its labelled successors' operators, and those successors
+    (the edges and ranking pairs of :func:`hybrid.general.train._loss`): all of its applicable
+    operators where every successor was labelled."""
     sim = simulator_of(task)
     costs = task.operator_costs
     value: dict[int, float] = {}
@@ -265,19 +267,25 @@ def plan_neighbourhood(
     if not path:
         return []
     edges: dict[int, list[tuple[int, int]]] = {}
-    for state in path[:-1]:
-        ops = list(sim.applicable(state))
-        chosen = ops if successors is None or successors >= len(ops) else rng.sample(ops, successors)
-        edges[state] = [(op, sim.successor(state, op)) for op in chosen]
-        for _, child in edges[state]:
+    for i, state in enumerate(path[:-1]):
+        around = [(op, sim.successor(state, op)) for op in sim.applicable(state)]
+        if successors is not None and successors < len(around):
+            # the plan's next step and the step back to the previous plan state always, the
+            # rest drawn: the choices the greedy policy must rank at this state
+            kept = {path[i + 1], path[i - 1] if i else path[i + 1]}
+            fixed = [edge for edge in around if edge[1] in kept]
+            others = [edge for edge in around if edge[1] not in kept]
+            drawn = rng.sample(others, min(successors, len(others)))
+            around = sorted(fixed + drawn)
+        edges[state] = around
+        for _, child in around:
             if child not in value and child not in dead:
                 solve(child)
     dead_end = max(value.values(), default=0.0) + 1.0
     out = []
     for state, label in value.items():
-        around = edges.get(state)
-        complete = around is not None and len(around) == len(sim.applicable(state))
-        if complete and all(child in value or child in dead for _, child in around):
+        around = [(op, child) for op, child in edges.get(state, []) if child in value or child in dead]
+        if around:
             q = [float(costs[op]) + value.get(child, dead_end) for op, child in around]
             ops, after = [op for op, _ in around], [child for _, child in around]
             out.append(LabelledState(problem, state, label, ops, q, after))
