@@ -16,6 +16,15 @@ the 100 out-of-scope requests of tests/data/out_of_scope.txt (the share refused)
 bench/results/intent.json (aggregate numbers only: no corpus text), docs/img/intent-confusion-*.png,
 the table section of docs/intent.md and the intent section of docs/benchmarks.md (--docs-only:
 only those sections, from the results file).
+
+    nice -n 10 .venv/bin/python -m bench.bench_intent --variants [--only NAME,...]
+
+measures the candidates for the stronger model (:data:`VARIANTS`: features, classifiers, an
+ensemble with the MLP, a choice by nested cross-validation) on VEIL-500's grouped folds, each answer
+within the instruction's room, over the same fold seeds, and the pairs of objectives one room
+holds (``pairs``: how well the text alone tells each two apart, and how many of their words they
+share); into bench/results/intent-variants.json as each finishes (a variant measured already is
+kept: the run resumes), and the variants section of docs/intent.md.
 """
 
 from __future__ import annotations
@@ -38,9 +47,10 @@ from hybrid.intent.evaluate import (
     plot_confusion,
     scope_cross_validate,
 )
+from hybrid.intent.features import tokenize
 from hybrid.intent.folds import text_key
-from hybrid.intent.models import BagOfWordsNetwork
-from hybrid.intent.scope import ScopeGate
+from hybrid.intent.models import AveragedModels, BagOfWordsNetwork, NestedChoice, TfidfCharacters
+from hybrid.intent.scope import FUNCTION_WORDS, ScopeGate
 from hybrid.pipeline import THRESHOLD
 from hybrid.registry import INTENT_MODELS, intent_models
 
@@ -311,6 +321,225 @@ def summary(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+VARIANTS_RESULTS = ROOT / "bench" / "results" / "intent-variants.json"
+
+
+def _tfidf(**options):
+    return lambda: TfidfCharacters(**options)
+
+
+NESTED_CANDIDATES = {
+    "characters 2-5, C 1 (tfidf)": _tfidf(),
+    "C 0.5": _tfidf(C=0.5),
+    "C 2": _tfidf(C=2.0),
+    "characters 1-6": _tfidf(char_range=(1, 6)),
+    "characters + words 1-2": _tfidf(word_range=(1, 2)),
+    "logistic, C 10": _tfidf(classifier="logistic", C=10.0),
+}
+"""The grid the nested choice picks from, inside each training fold."""
+
+VARIANTS: dict[str, tuple[str, object]] = {
+    "tfidf": ("the adopted model: TF-IDF of character 2-5-grams inside words, linear SVM, C 1", _tfidf()),
+    "char 1-6": ("character 1-6-grams", _tfidf(char_range=(1, 6))),
+    "char 3-6 across words": (
+        "character 3-6-grams across word boundaries",
+        _tfidf(char_range=(3, 6), analyzer="char"),
+    ),
+    "char + words 1-2": ("characters 2-5 and word 1-2-grams, one SVM", _tfidf(word_range=(1, 2))),
+    "char + stems 1-2": (
+        "characters 2-5 and our stems' 1-2-grams (-ing, -ed, -es, -s cut)",
+        _tfidf(word_range=(1, 2), stems=True),
+    ),
+    "balanced classes": ("the SVM's class weights balanced", _tfidf(class_weight="balanced")),
+    "logistic C 10": (
+        "logistic regression on the characters (calibrated probabilities), C 10",
+        _tfidf(classifier="logistic", C=10.0),
+    ),
+    "logistic C 10, char + words": (
+        "logistic regression on characters and word 1-2-grams, C 10",
+        _tfidf(classifier="logistic", C=10.0, word_range=(1, 2)),
+    ),
+    "tfidf + mlp": (
+        "the mean of the SVM's softmax and the paper's MLP's probabilities",
+        lambda: AveragedModels([_tfidf(), BagOfWordsNetwork]),
+    ),
+    "logistic + mlp": (
+        "the mean of logistic regression's (C 10) and the MLP's probabilities",
+        lambda: AveragedModels([_tfidf(classifier="logistic", C=10.0), BagOfWordsNetwork]),
+    ),
+    "nested choice": (
+        "C, n-grams, words, SVM or logistic chosen inside each training fold by grouped 4-fold CV among "
+        + ", ".join(NESTED_CANDIDATES),
+        lambda: NestedChoice(NESTED_CANDIDATES, folds=4),
+    ),
+}
+"""Candidates for the stronger model: name -> (what it is, a factory), measured by --variants."""
+
+
+def measure_variant(corpus: Corpus, factory, seeds: int) -> dict:
+    """Grouped 5-fold test accuracy, free and within the room, for fold seeds 0..seeds-1; for a
+    nested choice, which candidate each fold chose."""
+    started, cpu = time.perf_counter(), time.process_time()
+    free, room, made = [], [], []
+
+    def tracked():  # keeps the models, to read which candidate a nested choice took
+        made.append(factory())
+        return made[-1]
+
+    for seed in range(seeds):
+        (s,) = cross_validate(corpus, {"variant": tracked}, folds=5, seed=seed)
+        free.append(s.summary()["test_mean"])
+        room.append(s.summary()["test_within_room_mean"])
+    chosen: dict[str, int] = {}
+    for model in made:
+        if getattr(model, "chosen", None):
+            chosen[model.chosen] = chosen.get(model.chosen, 0) + 1
+    out = {
+        "grouped": spread(free),
+        "grouped_within_room": spread(room),
+        "cpu_seconds": round(time.process_time() - cpu, 1),
+        "wall_seconds": round(time.perf_counter() - started, 1),
+    }
+    if chosen:
+        out["chosen"] = chosen
+    return out
+
+
+def content_words(texts: list[str]) -> set[str]:
+    """Words of at least two of ``texts`` that are no English function word (the scope gate's list)."""
+    counts: dict[str, int] = {}
+    for text in texts:
+        for word in set(tokenize(text)):
+            counts[word] = counts.get(word, 0) + 1
+    return {word for word, n in counts.items() if n >= 2 and word not in FUNCTION_WORDS}
+
+
+def measure_pairs(corpus: Corpus, seeds: int) -> list[dict]:
+    """For every two objectives of one room: the tfidf model's grouped 5-fold test accuracy on
+    their samples alone (median over fold seeds; 50 % is chance), and the share of each one's
+    content words that the other's texts use too."""
+    from dataclasses import replace
+
+    rooms: dict[str, list[str]] = {}
+    for sample in corpus.samples:
+        if sample.objective not in rooms.setdefault(sample.room or "", []):
+            rooms[sample.room or ""].append(sample.objective)
+    out = []
+    for room, objectives in sorted(rooms.items()):
+        objectives = sorted(objectives)
+        for i, a in enumerate(objectives):
+            for b in objectives[i + 1 :]:
+                pair = replace(corpus, samples=tuple(x for x in corpus.samples if x.objective in (a, b)))
+                values = [
+                    cross_validate(pair, {"tfidf": _tfidf()}, folds=5, seed=seed)[0].summary()["test_mean"]
+                    for seed in range(seeds)
+                ]
+                words_a = content_words([x.text for x in pair.samples if x.objective == a])
+                words_b = content_words([x.text for x in pair.samples if x.objective == b])
+                out.append(
+                    {
+                        "room": room,
+                        "objectives": [a, b],
+                        "samples": len(pair.samples),
+                        "accuracy": spread(values),
+                        "shared_words": len(words_a & words_b),
+                        "words": [len(words_a), len(words_b)],
+                    }
+                )
+    return out
+
+
+def variants_table(data: dict) -> str:
+    seeds = data.get("seeds", 5)
+    lines = [
+        f"VEIL-500, 5-fold cross-validation grouped by text, test accuracy in %: median [interquartile "
+        f"range] over {seeds} fold seeds (the same folds as the table above), free and with each answer "
+        "among the objectives of the instruction's room (the headline's column). Written by "
+        "`nice -n 10 .venv/bin/python -m bench.bench_intent --variants`.",
+        "",
+        "| variant | what it is | grouped | **grouped, within the room** | CPU s |",
+        "|---|---|---|---|---|",
+    ]
+    for name, result in data["variants"].items():
+        what = VARIANTS[name][0] if name in VARIANTS else ""
+        chosen = result.get("chosen")
+        if chosen:
+            what += (
+                " (chosen in the "
+                + str(sum(chosen.values()))
+                + " training folds: "
+                + ", ".join(f"{k} {v}" for k, v in sorted(chosen.items(), key=lambda kv: -kv[1]))
+                + ")"
+            )
+        lines.append(
+            f"| {name} | {what} | {median_iqr(result['grouped'])} | **{median_iqr(result['grouped_within_room'])}** "
+            f"| {result['cpu_seconds']:.0f} |"
+        )
+    pairs = data.get("pairs")
+    if pairs:
+        lines += [
+            "",
+            "Can the text alone tell two objectives of one room apart? The tfidf model trained and tested on "
+            "the two objectives' samples only (grouped 5-fold, median [IQR] over the fold seeds; 50 % is "
+            "chance), and their content words (words of at least two of an objective's texts, no function "
+            "word) that both use:",
+            "",
+            "| room | objectives | samples | accuracy, two-way | content words (each) | shared |",
+            "|---|---|---|---|---|---|",
+        ]
+        for pair in sorted(pairs, key=lambda p: p["accuracy"]["median"]):
+            a, b = pair["objectives"]
+            lines.append(
+                f"| {pair['room']} | {a} / {b} | {pair['samples']} | {median_iqr(pair['accuracy'])} | "
+                f"{pair['words'][0]} / {pair['words'][1]} | {pair['shared_words']} |"
+            )
+    return "\n".join(lines)
+
+
+def run_variants(corpus_path: str | None, seeds: int, only: list[str] | None) -> int:
+    path = veil500_folder(corpus_path)
+    if not ((Path(path) / "data.xml").is_file() or Path(path).is_file()):
+        print(f"VEIL-500 not found at {path}: the variants are measured on it only", file=sys.stderr)
+        return 3
+    corpus = read_veil500(path)
+    data = (
+        json.loads(VARIANTS_RESULTS.read_text(encoding="utf-8"))
+        if VARIANTS_RESULTS.is_file()
+        else {"corpus": corpus.name, "seeds": seeds, "variants": {}}
+    )
+    if data.get("seeds") != seeds:
+        print(
+            f"{VARIANTS_RESULTS} holds {data.get('seeds')} seeds, not {seeds}: starting afresh",
+            file=sys.stderr,
+        )
+        data = {"corpus": corpus.name, "seeds": seeds, "variants": {}}
+
+    def save() -> None:
+        VARIANTS_RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        VARIANTS_RESULTS.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+        write_section(variants_table(data), "variants", path=DOCS)
+
+    for name, (_, factory) in VARIANTS.items():
+        if (only and name not in only) or name in data["variants"]:
+            continue
+        print(f"  variant {name} ...", file=sys.stderr, flush=True)
+        data["variants"][name] = measure_variant(corpus, factory, seeds)
+        result = data["variants"][name]
+        print(
+            f"  {name}: within the room {median_iqr(result['grouped_within_room'])}, "
+            f"{result['cpu_seconds']:.0f} s CPU",
+            file=sys.stderr,
+            flush=True,
+        )
+        save()
+    if (not only or "pairs" in only) and "pairs" not in data:
+        print("  pairs ...", file=sys.stderr, flush=True)
+        data["pairs"] = measure_pairs(corpus, seeds)
+        save()
+    save()
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--corpus", help="VEIL-500's data.xml or folder")
@@ -321,8 +550,22 @@ def main() -> int:
     parser.add_argument(
         "--scope-only", action="store_true", help="measure only the refusals again (into the results file)"
     )
+    parser.add_argument(
+        "--variants",
+        action="store_true",
+        help="measure the stronger model's candidates (VARIANTS) and the pairs",
+    )
+    parser.add_argument("--only", help="with --variants: these variants only (comma-separated; 'pairs' too)")
     args = parser.parse_args()
+    if args.variants:
+        return run_variants(args.corpus, args.seeds, args.only.split(",") if args.only else None)
     if args.docs_only:
+        if VARIANTS_RESULTS.is_file():
+            write_section(
+                variants_table(json.loads(VARIANTS_RESULTS.read_text(encoding="utf-8"))),
+                "variants",
+                path=DOCS,
+            )
         write_docs(json.loads(RESULTS.read_text(encoding="utf-8"))["results"])
         return 0
     if args.scope_only:  # measure the refusals again into the results file

@@ -31,9 +31,16 @@ from hybrid.intent.evaluate import (
     room_objectives,
     scope_cross_validate,
 )
-from hybrid.intent.features import Vocabulary, tokenize
+from hybrid.intent.features import Vocabulary, stem, tokenize
 from hybrid.intent.folds import grouped_folds, stratified_folds, text_key
-from hybrid.intent.models import BagOfWordsNetwork, NetworkConfig, predict
+from hybrid.intent.models import (
+    AveragedModels,
+    BagOfWordsNetwork,
+    NestedChoice,
+    NetworkConfig,
+    TfidfCharacters,
+    predict,
+)
 from hybrid.intent.scope import FUNCTION_WORDS, ScopeGate, calibrate
 from hybrid.registry import INTENT_MODELS, intent_models
 from tests.conftest import DOMAINS, ROOT, VEIL
@@ -228,6 +235,69 @@ def test_models_understand_unseen_requests(name, fitted):
         "cereal and milk for breakfast": "make-breakfast",
     }
     assert predict(model, list(requests)) == list(requests.values())
+
+
+def test_stem():
+    words = ["boiling", "filled", "dishes", "boxes", "cups", "plates", "glass", "is", "bus"]
+    assert [stem(word) for word in words] == [
+        "boil",
+        "fill",
+        "dish",
+        "box",
+        "cup",
+        "plate",
+        "glass",
+        "is",
+        "bus",
+    ]
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"word_range": (1, 2)},
+        {"word_range": (1, 2), "stems": True},
+        {"classifier": "logistic", "C": 10.0},
+        {"char_range": (3, 6), "analyzer": "char", "class_weight": "balanced"},
+    ],
+)
+def test_tfidf_variants_fit_and_understand_unseen_requests(kitchen, options):
+    model = TfidfCharacters(**options).fit(kitchen.texts, kitchen.objectives, seed=0)
+    assert model.labels == kitchen.labels
+    probabilities = model.predict_proba(["cook ramen noodles", "throw the rubbish in the bin"])
+    assert np.allclose(probabilities.sum(axis=1), 1.0)
+    assert predict(model, ["cook ramen noodles", "throw the rubbish in the bin"]) == [
+        "make-ramen",
+        "clean-kitchen",
+    ]
+    with_words = TfidfCharacters(word_range=(1, 1)).fit(["boil water", "make ramen"], ["a", "b"])
+    names = with_words.pipeline[0].transformer_list[1][1].get_feature_names_out().tolist()
+    assert names == ["boil", "make", "ramen", "water"]  # the word features are the tokeniser's words
+    with pytest.raises(ValueError, match="unknown classifier"):
+        TfidfCharacters(classifier="forest").fit(["a b", "c d"], ["x", "y"])
+
+
+def test_averaged_models_mean_their_members_probabilities(kitchen):
+    members = [lambda: TfidfCharacters(), lambda: INTENT_MODELS["keyword"]()]
+    averaged = AveragedModels(members, weights=[3.0, 1.0]).fit(kitchen.texts, kitchen.objectives, seed=1)
+    tfidf, keyword = averaged.members
+    texts = ["boil some water", "cereal and milk"]
+    expected = (3 * tfidf.predict_proba(texts) + keyword.predict_proba(texts)) / 4
+    assert np.allclose(averaged.predict_proba(texts), expected) and averaged.labels == kitchen.labels
+
+
+def test_nested_choice_picks_on_the_training_texts_alone(kitchen):
+    """The candidate with the best inner grouped-CV accuracy is chosen and refitted on all the
+    texts given; the majority floor never wins against a real model; the same seed, the same choice."""
+    candidates = {"majority": INTENT_MODELS["majority"], "tfidf": INTENT_MODELS["tfidf"]}
+    choice = NestedChoice(candidates, folds=4).fit(kitchen.texts, kitchen.objectives, seed=0)
+    assert choice.chosen == "tfidf" and set(choice.inner_accuracy) == {"majority", "tfidf"}
+    assert choice.inner_accuracy["tfidf"] > 0.9 > 0.3 > choice.inner_accuracy["majority"]
+    assert predict(choice, ["cook ramen noodles"]) == ["make-ramen"] and choice.labels == kitchen.labels
+    again = NestedChoice(candidates, folds=4).fit(kitchen.texts, kitchen.objectives, seed=0)
+    assert again.inner_accuracy == choice.inner_accuracy
+    tie = NestedChoice({"first": INTENT_MODELS["tfidf"], "second": INTENT_MODELS["tfidf"]}, folds=3)
+    assert tie.fit(kitchen.texts, kitchen.objectives, seed=0).chosen == "first"  # ties: the first named
 
 
 def test_mlp_is_the_papers_network(fitted):
@@ -584,11 +654,13 @@ def test_intent_train_saves_a_default_classifier(capsys, tmp_path, monkeypatch):
     assert code == 2 and "--out" in err
 
 
-def test_bench_results_hold_no_corpus_text():
-    """bench/results/intent.json may be committed: aggregate numbers and objective names only."""
-    results = ROOT / "bench" / "results" / "intent.json"
+@pytest.mark.parametrize("name", ["intent.json", "intent-variants.json"])
+def test_bench_results_hold_no_corpus_text(name):
+    """bench/results/intent.json and intent-variants.json may be committed: aggregate numbers and
+    objective names only."""
+    results = ROOT / "bench" / "results" / name
     if not results.is_file():
-        pytest.skip("bench/results/intent.json not written yet (bench/bench_intent.py)")
+        pytest.skip(f"bench/results/{name} not written yet (bench/bench_intent.py)")
     text = results.read_text(encoding="utf-8").lower()
     if (VEIL / "data.xml").is_file():
         corpus = read_veil500(VEIL)

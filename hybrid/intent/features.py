@@ -22,6 +22,21 @@ def tokenize(text: str) -> list[str]:
     return _WORD.findall(text.lower().replace("\u2019", "'"))
 
 
+def stem(word: str) -> str:
+    """A crude stem of our own (no download), so that a word's forms count as one word: -ing and
+    -ed cut where three letters stay (``boiling`` -> ``boil``, ``filled`` -> ``fill``), -es after
+    s, x, z, ch or sh (``dishes`` -> ``dish``), else a final -s but not -ss (``cups`` -> ``cup``,
+    ``plates`` -> ``plate``, ``glass`` kept)."""
+    for suffix in ("ing", "ed"):
+        if word.endswith(suffix) and len(word) - len(suffix) >= 3:
+            return word[: -len(suffix)]
+    if word.endswith("es") and word[:-2].endswith(("s", "x", "z", "ch", "sh")) and len(word) > 4:
+        return word[:-2]
+    if word.endswith("s") and not word.endswith("ss") and len(word) > 3:
+        return word[:-1]
+    return word
+
+
 @dataclass(frozen=True)
 class Vocabulary:
     """The words of a training set, sorted; a text becomes a 0/1 vector over them."""

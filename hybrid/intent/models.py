@@ -21,7 +21,7 @@ import contextlib
 import json
 import math
 import re
-from collections.abc import Collection, Iterator, Sequence
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -266,32 +266,143 @@ class TfidfCharacters:
     """TF-IDF of character 2-5-grams inside words (sublinear counts), a linear SVM on them
     (scikit-learn's LinearSVC, one against the rest). Character n-grams make it robust to typos and
     inflections (``boil``, ``boiling``, ``boild``). ``predict_proba`` is the softmax of the SVM's
-    decision values: scores that rank the objectives, not calibrated probabilities."""
+    decision values: scores that rank the objectives, not calibrated probabilities.
 
-    def __init__(self, C: float = 1.0) -> None:
+    The defaults are the ``tfidf`` model; the options are the variants measured against it
+    (``python -m bench.bench_intent --variants``): ``char_range`` and ``analyzer`` (``char_wb``
+    inside words, ``char`` across them), ``word_range`` (word n-grams of :func:`tokenize`'s words
+    beside the characters, in one feature space; None for none), ``stems`` (the word features of
+    :func:`~hybrid.intent.features.stem`'s stems instead), ``classifier`` (``svm``, or ``logistic``
+    for logistic regression, whose probabilities are its own), ``C`` and ``class_weight``."""
+
+    def __init__(
+        self,
+        C: float = 1.0,
+        *,
+        char_range: tuple[int, int] = (2, 5),
+        analyzer: str = "char_wb",
+        word_range: tuple[int, int] | None = None,
+        stems: bool = False,
+        classifier: str = "svm",
+        class_weight: str | None = None,
+    ) -> None:
         self.C = C
+        self.char_range = char_range
+        self.analyzer = analyzer
+        self.word_range = word_range
+        self.stems = stems
+        self.classifier = classifier
+        self.class_weight = class_weight
         self.labels: tuple[str, ...] = ()
         self.pipeline: Any = None
 
     def fit(self, texts: Sequence[str], labels: Sequence[str], *, seed: int = 0) -> TfidfCharacters:
         from sklearn.feature_extraction.text import TfidfVectorizer
-        from sklearn.pipeline import make_pipeline
+        from sklearn.linear_model import LogisticRegression
+        from sklearn.pipeline import make_pipeline, make_union
         from sklearn.svm import LinearSVC
 
-        self.pipeline = make_pipeline(
-            TfidfVectorizer(analyzer="char_wb", ngram_range=(2, 5), sublinear_tf=True),
-            LinearSVC(C=self.C, random_state=seed),
-        )
+        from hybrid.intent.features import stem, tokenize
+
+        features = TfidfVectorizer(analyzer=self.analyzer, ngram_range=self.char_range, sublinear_tf=True)
+        if self.word_range is not None:
+            words = (lambda text: [stem(w) for w in tokenize(text)]) if self.stems else tokenize
+            features = make_union(
+                features,
+                TfidfVectorizer(
+                    tokenizer=words,
+                    lowercase=False,
+                    token_pattern=None,
+                    ngram_range=self.word_range,
+                    sublinear_tf=True,
+                ),
+            )
+        if self.classifier == "svm":
+            model: Any = LinearSVC(C=self.C, class_weight=self.class_weight, random_state=seed)
+        elif self.classifier == "logistic":
+            model = LogisticRegression(C=self.C, class_weight=self.class_weight, max_iter=5000)
+        else:
+            raise ValueError(f"unknown classifier {self.classifier!r}: svm or logistic")
+        self.pipeline = make_pipeline(features, model)
         self.pipeline.fit(list(texts), list(labels))
         self.labels = tuple(self.pipeline.classes_)
         return self
 
     def predict_proba(self, texts: Sequence[str]) -> np.ndarray:
+        if self.classifier == "logistic":
+            return np.asarray(self.pipeline.predict_proba(list(texts)), dtype=float)
         scores = np.asarray(self.pipeline.decision_function(list(texts)), dtype=float)
         if scores.ndim == 1:  # two classes: one decision value, for the second
             scores = np.stack([-scores, scores], axis=1)
         scores = np.exp(scores - scores.max(axis=1, keepdims=True))
         return scores / scores.sum(axis=1, keepdims=True)
+
+
+class AveragedModels:
+    """The weighted mean of several models' probabilities (an ensemble: e.g. the TF-IDF SVM and
+    the paper's MLP). Each member is fitted on the same texts with the same seed; ``labels`` are
+    the members' (all sorted, so the same)."""
+
+    def __init__(self, members: Sequence[Callable[[], IntentModel]], weights: Sequence[float] | None = None):
+        self.factories = list(members)
+        self.weights = np.asarray(
+            weights if weights is not None else [1.0] * len(self.factories), dtype=float
+        )
+        self.members: list[IntentModel] = []
+        self.labels: tuple[str, ...] = ()
+
+    def fit(self, texts: Sequence[str], labels: Sequence[str], *, seed: int = 0) -> AveragedModels:
+        self.members = [factory().fit(texts, labels, seed=seed) for factory in self.factories]
+        self.labels = self.members[0].labels
+        if any(member.labels != self.labels for member in self.members):
+            raise ValueError("the averaged models disagree on their labels")
+        return self
+
+    def predict_proba(self, texts: Sequence[str]) -> np.ndarray:
+        total = sum(w * m.predict_proba(texts) for w, m in zip(self.weights, self.members, strict=True))
+        return total / self.weights.sum()
+
+
+class NestedChoice:
+    """One of several candidate models, chosen on the training texts alone: ``fit`` cross-validates
+    every candidate inside the texts it is given (``folds`` folds grouped by text,
+    :func:`hybrid.intent.folds.grouped_folds`, seeded by ``seed``), keeps the candidate with the
+    best mean held-out accuracy (ties: the first named) and refits it on all of them. Inside an
+    outer cross-validation this is nested CV: the choice never sees the outer test fold.
+
+    After ``fit``: ``chosen`` (the candidate's name), ``inner_accuracy`` (name -> mean accuracy),
+    ``model`` (the refitted candidate)."""
+
+    def __init__(self, candidates: Mapping[str, Callable[[], IntentModel]], folds: int = 4) -> None:
+        self.candidates = dict(candidates)
+        self.folds = folds
+        self.chosen = ""
+        self.inner_accuracy: dict[str, float] = {}
+        self.model: Any = None
+        self.labels: tuple[str, ...] = ()
+
+    def fit(self, texts: Sequence[str], labels: Sequence[str], *, seed: int = 0) -> NestedChoice:
+        from hybrid.intent.folds import grouped_folds
+
+        texts, labels = list(texts), list(labels)
+        inner = grouped_folds(labels, texts, self.folds, seed)
+        every = set(range(len(texts)))
+        self.inner_accuracy = {}
+        for name, factory in self.candidates.items():
+            right = 0
+            for fold, held in enumerate(inner):
+                train = sorted(every - set(held))
+                model = factory().fit([texts[i] for i in train], [labels[i] for i in train], seed=seed + fold)
+                guesses = predict(model, [texts[i] for i in held])
+                right += sum(guess == labels[i] for guess, i in zip(guesses, held, strict=True))
+            self.inner_accuracy[name] = right / len(texts)
+        self.chosen = max(self.inner_accuracy, key=lambda name: self.inner_accuracy[name])  # first on ties
+        self.model = self.candidates[self.chosen]().fit(texts, labels, seed=seed)
+        self.labels = self.model.labels
+        return self
+
+    def predict_proba(self, texts: Sequence[str]) -> np.ndarray:
+        return self.model.predict_proba(texts)
 
 
 def default_classifier_path(corpus_name: str | None = None, model: str = "mlp") -> Path | None:
