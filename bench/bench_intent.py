@@ -514,7 +514,14 @@ def run_variants(corpus_path: str | None, seeds: int, only: list[str] | None) ->
         )
         data = {"corpus": corpus.name, "seeds": seeds, "variants": {}}
 
-    def save() -> None:
+    def save() -> None:  # merged with what another run (--only) wrote meanwhile
+        if VARIANTS_RESULTS.is_file():
+            there = json.loads(VARIANTS_RESULTS.read_text(encoding="utf-8"))
+            if there.get("seeds") == seeds:
+                data["variants"] = {**there["variants"], **data["variants"]}
+                if "pairs" in there:
+                    data.setdefault("pairs", there["pairs"])
+        data["variants"] = {name: data["variants"][name] for name in VARIANTS if name in data["variants"]}
         VARIANTS_RESULTS.parent.mkdir(parents=True, exist_ok=True)
         VARIANTS_RESULTS.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
         write_section(variants_table(data), "variants", path=DOCS)
