@@ -194,6 +194,12 @@ def run_veil500(args, work: Path) -> dict:
         ]
     test_goals = room_goals(imported, "test")
     folder = agent_folder(work, "veil500", len(train_goals), args)
+    if args.agent:  # an agent trained before: its own training goals, not the labels there now
+        folder = work / args.agent
+        if not (folder / "done").is_file():
+            sys.exit(f"bench_rooms: no trained agent in {folder}")
+        names = {g["name"] for g in json.loads((folder / "config.json").read_text())["training"]["goals"]}
+        train_goals = [g for g in room_goals(imported, "train") if g.name in names]
     began = time.process_time()
     if args.label_only:
         return {"labelling": label_only(train_goals, args, work / "veil500-labels")}
@@ -309,6 +315,21 @@ def docs_table(results: dict) -> str:
                 f"| {percent(entry['policy_optimal'])} |"
             )
         lines.append("")
+    answer = results.get("answer")
+    if answer:
+        lines += [
+            f"**`hybrid run ... --general RUNDIR --room ROOM --json`, a fresh process each** (`{answer['command']}`, "
+            f"{answer['date']}; the kitchen agent above, cached; CPU: the process's, interpreter start included):",
+            "",
+            "| instruction | room | wall s | CPU s | torch imported | answered by | plan steps |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for row in answer["rows"]:
+            lines.append(
+                f"| {row['instruction']} | {row['room']} | {row['wall_s']:.2f} | {row['cpu_s']:.2f} "
+                f"| {'yes' if row['torch_imported'] else 'no'} | {row['source']} | {row['plan_length']} |"
+            )
+        lines.append("")
     return "\n".join(lines).rstrip()
 
 
@@ -333,6 +354,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--loss", choices=["mse", "l1"], default="mse", help="the error against the labels")
     parser.add_argument("--batch-size", type=int, default=32, help="labelled states per step (default 32)")
     parser.add_argument("--readout", choices=["mlp", "additive"], default="additive")
+    parser.add_argument(
+        "--agent", help="VEIL-500: check the agent in this folder of the work folder (trained before)"
+    )
     parser.add_argument(
         "--labelled-only",
         action="store_true",

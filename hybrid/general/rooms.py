@@ -9,26 +9,30 @@ module adds what rooms need beside the domain-wide recipe of :mod:`hybrid.genera
   VEIL-500's goals have them, the general graphs leave them out. :class:`RoomVocabulary` adds two
   relations per predicate, ``p@goal-not`` (the goal asks the atom to be false and it holds) and
   ``p@done-not`` (asked false and false); :class:`RoomGraphs` writes those facts and
-  :class:`RoomPolicy` is a :class:`~hybrid.general.policy.GeneralPolicy` that reads them;
+  :class:`RoomPolicy` is a :class:`~hybrid.general.policy.GeneralPolicy` that reads them, keeps
+  the values and choices it computed per task, saves its weights as numpy arrays too and, loaded
+  ``frozen``, computes values by :mod:`hybrid.general.frozen`'s numpy forward pass;
 * **training on goals, not files** (:func:`train_room_agent`): a list of :class:`RoomGoal` (a task
   with its goal set, e.g. by :func:`objective_goals` from a domain's ``objectives.toml``), labelled
   by the general recipe (:func:`hybrid.general.train.labelled_states`: every state of a small space,
   else random walks labelled by A*) and by :func:`plan_neighbourhood`: the states along A*'s optimal
-  plan from the room's initial state and their successors, each labelled by A* (its plan's states
-  too), so that the greedy choice at each step of the way is trained, with Q labels where every
-  successor got one. A room whose space is far too large for random walks to be labelled (VEIL-500:
-  40 objects) is trained on the neighbourhoods alone (``random_states=False``);
+  plan from the room's initial state and their successors (all, or the plan's next state, the step
+  back and a few drawn), each labelled by A* (its plan's states too), so that the greedy choice at
+  each step of the way is trained, with the Q labels of the labelled successors (the ranking and
+  edge losses' pairs). A room whose space is far too large for random walks to be labelled
+  (VEIL-500: 40-69 objects) is trained on the neighbourhoods alone (``random_states=False``); each
+  goal's neighbourhood can be kept in a label cache (:func:`neighbourhood_labels`);
 * **an objective in another room** (:func:`goal_in_room`): the objective's goal atoms set on the
   other room's task, refused when the room lacks one of their objects;
 * **the greedy check per goal** (:func:`check_goals`): the rollout from each room's initial state
-  (no search) against A*'s optimum, grouped by objective;
+  (no search) against A*'s optimum, grouped by objective (:func:`objective_summary`);
 * **the cached general agent of a domain** (:func:`general_agent`): trained once on all of the
   domain's objectives and kept under the cache directory, keyed by the SHA-256 of the domain and
   the objectives' problems, goals and training options.
 
-On floor 5 with the rest of :mod:`hybrid.general`: the policy check on sampled start states
-(:mod:`hybrid.validate`, a floor up) is called by the pipeline and the benchmark with
-:meth:`RoomPolicy.choose` as the policy.
+On floor 4 with the rest of :mod:`hybrid.general`: the policy check on sampled start states
+(:func:`hybrid.pipeline.check_room_agent`, which samples them with :mod:`hybrid.validate`, floors
+up) is called by ``hybrid check RUNDIR`` and the benchmark.
 """
 
 from __future__ import annotations
