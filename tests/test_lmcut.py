@@ -14,6 +14,23 @@ from hybrid.planning.planner import Status, astar, bfs
 from hybrid.testing.generators import random_task
 
 
+def _zone_choice(relaxed: RelaxedTask, action: int, supporter: int, zone: set, cost, budget, chosen) -> int:
+    """The tie rule for a zero-cost action's precondition while the zone is marked, written out
+    plainly: of the preconditions as costly as ``supporter``, the first in the zone; else
+    ``supporter`` if no reached zero-cost action adds it; else the first such precondition."""
+
+    def border(atom: int) -> bool:
+        return all(chosen[a] < 0 or budget[relaxed.owner[a]] > 0 for a in relaxed.achievers[atom])
+
+    tied = [p for p in relaxed.pre[action] if cost[p] == cost[supporter]]
+    in_zone = [p for p in tied if p in zone]
+    if in_zone:
+        return in_zone[0]
+    if len(tied) == 1 or border(supporter):
+        return supporter
+    return next((p for p in tied if border(p)), supporter)
+
+
 def forward_walk_lmcut(relaxed: RelaxedTask, state: int) -> float:
     """LM-cut as first written here: after every cut, walk the justification graph forward from the
     state (not entering the goal zone) and cut the edges into the zone. The hmax updates between
@@ -32,14 +49,19 @@ def forward_walk_lmcut(relaxed: RelaxedTask, state: int) -> float:
     total = 0
     while cost[goal] != 0:
         zone = {goal}
-        stack = [goal]
-        while stack:
-            q = stack.pop()
+        queue = [goal]  # breadth first, as the heuristic marks its zone (the tie rule reads the order)
+        for q in queue:
             for a in achievers[q]:
                 p = chosen[a]
-                if p >= 0 and p not in zone and budget[owner[a]] == 0:
+                if p < 0 or p in zone or budget[owner[a]] != 0:
+                    continue
+                p = _zone_choice(relaxed, a, p, zone, cost, budget, chosen)
+                if p != chosen[a]:
+                    chosen[a] = p
+                    justified[p].append(a)
+                if p not in zone:
                     zone.add(p)
-                    stack.append(p)
+                    queue.append(p)
         seen = set(start)
         stack = list(start)
         cut = set()
@@ -178,3 +200,43 @@ def test_lmcut_is_exact_where_every_cut_is_forced():
         ((1 << 5, 0),),
     )
     assert RelaxedTask(task).lmcut(task.initial_state) == 5 == astar(task).length
+
+
+def _visitall(folder, width: int, height: int, start: tuple[int, int]):
+    """A visitall grid (the IPC domain: every cell to visit), written to ``folder``."""
+    from hybrid.model import load_task
+
+    cells = [f"c{x}-{y}" for x in range(width) for y in range(height)]
+    links = [
+        f"(connected c{x}-{y} c{x + dx}-{y + dy})"
+        for x in range(width)
+        for y in range(height)
+        for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))
+        if 0 <= x + dx < width and 0 <= y + dy < height
+    ]
+    domain = folder / "domain.pddl"
+    domain.write_text(
+        "(define (domain grid-visit-all) (:requirements :typing) (:types place - object)"
+        " (:predicates (connected ?x ?y - place) (at-robot ?x - place) (visited ?x - place))"
+        " (:action move :parameters (?from ?to - place)"
+        " :precondition (and (at-robot ?from) (connected ?from ?to))"
+        " :effect (and (at-robot ?to) (not (at-robot ?from)) (visited ?to))))"
+    )
+    problem = folder / "problem.pddl"
+    x, y = start
+    problem.write_text(
+        f"(define (problem grid) (:domain grid-visit-all) (:objects {' '.join(cells)} - place)"
+        f" (:init (at-robot c{x}-{y}) (visited c{x}-{y}) {' '.join(links)})"
+        f" (:goal (and {' '.join(f'(visited {c})' for c in cells)})))"
+    )
+    return load_task(domain, problem, use_cache=False)
+
+
+@pytest.mark.parametrize(("width", "height", "start"), [(3, 3, (1, 1)), (5, 5, (2, 2)), (6, 6, (3, 3))])
+def test_lmcut_finds_a_landmark_per_cell_in_visitall(tmp_path, width, height, start):
+    """Each unvisited cell's moves into it are a landmark of their own. With the lowest-atom rule
+    alone the goal zone ran on through the moves into a cell an earlier cut had paid for, and the
+    moves into two cells made one landmark (6 x 6 from the centre: 20 where 35 is the optimum;
+    Fast Downward's LM-cut without its border detection gives 6 and 17 on the smaller two)."""
+    task = _visitall(tmp_path, width, height, start)
+    assert RelaxedTask(task).lmcut(task.initial_state) == width * height - 1

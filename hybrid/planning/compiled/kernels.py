@@ -328,6 +328,39 @@ def outside_zone(relaxed, atom, cut, mark, cost, goal_cost, chosen, seen, stack,
 
 
 @jit
+def on_border(relaxed, atom, budget, chosen):
+    """Whether every reached relaxed action adding ``atom`` has budget left (RelaxedTask._on_border)."""
+    owner, achievers_start, achievers = relaxed[4], relaxed[8], relaxed[9]
+    for i in range(achievers_start[atom], achievers_start[atom + 1]):
+        a = achievers[i]
+        if chosen[a] >= 0 and budget[owner[a]] == 0:
+            return False
+    return True
+
+
+@jit
+def zone_supporter(relaxed, action, supporter, cut, mark, cost, budget, chosen):
+    """The precondition zero-cost ``action`` is justified by as the goal zone is marked: a tied
+    one in the zone, else ``supporter`` on the border, else the lowest tied one on the border, else
+    ``supporter`` (RelaxedTask._zone_supporter)."""
+    pre_start, pre = relaxed[0], relaxed[1]
+    level = cost[supporter]
+    n_tied = 0
+    for j in range(pre_start[action], pre_start[action + 1]):
+        if cost[pre[j]] == level:
+            n_tied += 1
+            if mark[pre[j]] == cut:
+                return pre[j]
+    if n_tied == 1 or on_border(relaxed, supporter, budget, chosen):
+        return supporter
+    for j in range(pre_start[action], pre_start[action + 1]):
+        p = pre[j]
+        if cost[p] == level and p != supporter and on_border(relaxed, p, budget, chosen):
+            return p
+    return supporter
+
+
+@jit
 def cuts(state, relaxed, budget, total, cost, chosen, pre_max, scratch, landmarks, record):
     """LM-cut of ``state`` from ``budget`` on, ``total`` already counted (RelaxedTask._lmcut).
 
@@ -360,7 +393,11 @@ def cuts(state, relaxed, budget, total, cost, chosen, pre_max, scratch, landmark
             for j in range(achievers_start[q], achievers_start[q + 1]):
                 a = achievers[j]
                 p = chosen[a]
-                if p >= 0 and mark[p] != cut and budget[owner[a]] == 0:
+                if p < 0 or mark[p] == cut or budget[owner[a]] != 0:
+                    continue
+                p = zone_supporter(relaxed, a, p, cut, mark, cost, budget, chosen)
+                chosen[a] = p
+                if mark[p] != cut:
                     mark[p] = cut
                     zone[n_zone] = p
                     n_zone += 1
