@@ -34,6 +34,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 from bench.common import ROOT, write_docs
@@ -115,11 +116,86 @@ def by_problem(cases: list[dict], carried: dict[str, dict]) -> list[dict]:
 
 
 # ---------------------------------------------------------------------------------------------
+# one case's row
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HybridSide:
+    """hybrid's figures on one case (a row's ``hybrid``): its status, and for a plan its cost,
+    length, expansions, the CPU seconds of its search and the checks on it."""
+
+    status: str
+    cost: int | None = None
+    length: int | None = None
+    expanded: int | None = None
+    seconds: float | None = None
+    clock: str | None = None  # "cpu": seconds of CPU time (the 10 s runs' rows have wall seconds)
+    core: str | None = None  # "compiled" or "python"
+    message: str | None = None
+    replays: bool | None = None  # the plan replayed on the task reaches the goal
+    up_valid: bool | None = None  # unified-planning's validator (None: its reader refused the files)
+    from_limit_s: float | None = None  # kept from the run at this lower limit (not run again)
+    commit: str | None = None  # the commit of hybrid the search ran on (rows written since it is recorded)
+
+
+@dataclass(frozen=True)
+class CaseRow:
+    """One case of a survey, as every path builds it: loaded (its size) or refused (the error and
+    where) or crashed (what stopped its process), then each planner's side once run. The results
+    file holds :meth:`to_json`; a field without a value is left out there."""
+
+    loads: bool | None = None  # None: the load did not finish (see ``crash``)
+    atoms: int | None = None
+    operators: int | None = None
+    unit_costs: bool | None = None
+    warnings: list[str] = field(default_factory=list)
+    load_seconds: float | None = None
+    error: str | None = None  # a refusal: the HybridError's class, message and file position
+    message: str | None = None
+    where: str | None = None
+    crash: str | None = None
+    traceback: str | None = None
+    hybrid: HybridSide | None = None
+    fast_downward: dict | None = None  # DownwardResult.to_dict() and the searches tried
+    limit_s: float | None = None  # the limit it ran at (None: the load survey only)
+    costs_agree: bool | None = None  # optimal runs: both solved with the same cost
+    cost_ratio: float | None = None  # satisficing runs: hybrid's cost over lama-first's
+
+    def to_json(self) -> dict:
+        data = {}
+        for name, value in asdict(self).items():
+            if name == "hybrid" and value is not None:
+                value = {k: v for k, v in value.items() if v is not None}
+            if value is not None and not (name == "warnings" and self.loads is not True and not value):
+                data[name] = value
+        return data
+
+    @classmethod
+    def from_json(cls, data: dict) -> CaseRow:
+        known = {f.name for f in fields(cls)}
+        values = {k: v for k, v in data.items() if k in known}
+        if values.get("hybrid") is not None:
+            side_fields = {f.name for f in fields(HybridSide)}
+            values["hybrid"] = HybridSide(**{k: v for k, v in values["hybrid"].items() if k in side_fields})
+        return cls(**values)
+
+    def judged(self, satisficing: bool) -> CaseRow:
+        """With the comparison of the two planners' costs where both solved."""
+        mine, theirs = self.hybrid, self.fast_downward or {}
+        if not (mine and mine.status == "solved" and theirs.get("status") == "solved"):
+            return replace(self, costs_agree=None, cost_ratio=None)
+        if satisficing:
+            return replace(self, cost_ratio=mine.cost / theirs["cost"] if theirs["cost"] else None)
+        return replace(self, costs_agree=mine.cost == theirs["cost"])
+
+
+# ---------------------------------------------------------------------------------------------
 # one case, in a child process
 # ---------------------------------------------------------------------------------------------
 
 
-def _load(domain: Path, problem: Path) -> tuple[object, dict]:
+def _load(domain: Path, problem: Path) -> tuple[object, CaseRow]:
     from hybrid.errors import HybridError
     from hybrid.model import load_task_with_report
 
@@ -129,22 +205,22 @@ def _load(domain: Path, problem: Path) -> tuple[object, dict]:
             warnings.simplefilter("ignore")
             task, report = load_task_with_report(domain, problem, use_cache=False)
     except HybridError as error:
-        return None, {
-            "loads": False,
-            "error": type(error).__name__,
-            "message": error.message,
+        return None, CaseRow(
+            loads=False,
+            error=type(error).__name__,
+            message=error.message,
             # the file relative to the cases' folder (no machine's paths in the results)
-            "where": _relative(str(error.location), domain.parent.parent) if error.location else None,
-            "load_seconds": round(time.perf_counter() - began, 3),
-        }
-    return task, {
-        "loads": True,
-        "atoms": len(task.atoms),
-        "operators": len(task.operators),
-        "unit_costs": task.unit_costs,
-        "warnings": [w.message for w in report.warnings],
-        "load_seconds": round(time.perf_counter() - began, 3),
-    }
+            where=_relative(str(error.location), domain.parent.parent) if error.location else None,
+            load_seconds=round(time.perf_counter() - began, 3),
+        )
+    return task, CaseRow(
+        loads=True,
+        atoms=len(task.atoms),
+        operators=len(task.operators),
+        unit_costs=task.unit_costs,
+        warnings=[w.message for w in report.warnings],
+        load_seconds=round(time.perf_counter() - began, 3),
+    )
 
 
 def _relative(where: str, folder: Path) -> str:
@@ -187,7 +263,7 @@ def _hybrid(
     planner: str = "astar",
     core: str = "compiled",
     memory: int | None = None,
-) -> dict:
+) -> CaseRow:
     """Load and solve one case; ``limit`` seconds of this process's CPU time for the search (as
     Fast Downward's ``--search-time-limit``), ``memory`` bytes of address space for the whole
     process (as its ``--overall-memory-limit``; None: unlimited)."""
@@ -209,28 +285,30 @@ def _hybrid(
         else:  # the compiled core where it runs (not on derived predicates), or the Python A*
             result = run_astar(task, limits, compiled=core == "compiled", heuristic="lmcut")
     except MemoryError:
-        row["hybrid"] = {"status": "limit", "message": f"out of memory ({memory / 2**30:g} GB)"}
-        return row
-    row["hybrid"] = {
-        "status": result.status.value,
-        "cost": result.cost,
-        "length": result.length,
-        "expanded": result.expanded,
-        "seconds": round(result.seconds, 3),  # CPU seconds of the search
-        "clock": "cpu",
-        **({"core": result.stats["core"]} if "core" in result.stats else {}),
-    }
+        return replace(row, hybrid=HybridSide("limit", message=f"out of memory ({memory / 2**30:g} GB)"))
+    side = HybridSide(
+        result.status.value,
+        cost=result.cost,
+        length=result.length,
+        expanded=result.expanded,
+        seconds=round(result.seconds, 3),  # CPU seconds of the search
+        clock="cpu",
+        core=result.stats.get("core"),
+    )
     if result.status is Status.SOLVED and result.seconds > limit:
         # the clock checks and the alarm come between steps: a plan found past the limit is not
         # counted, as Fast Downward's search is killed at its limit
-        row["hybrid"]["status"] = "limit"
-        row["hybrid"]["message"] = f"solved after the limit, at {result.seconds:.1f} s: not counted"
+        side = replace(
+            side, status="limit", message=f"solved after the limit, at {result.seconds:.1f} s: not counted"
+        )
     elif result.status is Status.SOLVED:
         states = execute(task, result.plan)
-        row["hybrid"]["replays"] = task.goal_reached(states[-1])
-        if validate:
-            row["hybrid"]["up_valid"] = _validate(domain, problem, task, result.plan)
-    return row
+        side = replace(
+            side,
+            replays=task.goal_reached(states[-1]),
+            up_valid=_validate(domain, problem, task, result.plan) if validate else None,
+        )
+    return replace(row, hybrid=side)
 
 
 def _child(
@@ -247,7 +325,7 @@ def _child(
         connection.send(_hybrid(Path(domain), Path(problem), limit, validate, planner, core, memory))
     except BaseException as error:  # report it; the survey goes on
         connection.send(
-            {"crash": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()[-2000:]}
+            CaseRow(crash=f"{type(error).__name__}: {error}", traceback=traceback.format_exc()[-2000:])
         )
     finally:
         connection.close()
@@ -263,7 +341,7 @@ def run_hybrid(
     core: str = "compiled",
     memory: int | None = None,
     started: Callable[[], None] | None = None,
-) -> dict:
+) -> CaseRow:
     """:func:`_hybrid` in a forked child process, killed after ``wall`` seconds; ``started`` is
     called once the child is forked (Fast Downward's thread starts there, never before a fork)."""
     context = multiprocessing.get_context("fork")
@@ -288,9 +366,9 @@ def run_hybrid(
         child.join()
     if row is None:
         killed = time.perf_counter() - began >= wall
-        row = {
-            "crash": f"killed after {wall:.0f} s" if killed else f"child exited with code {child.exitcode}"
-        }
+        row = CaseRow(
+            crash=f"killed after {wall:.0f} s" if killed else f"child exited with code {child.exitcode}"
+        )
     return row
 
 
@@ -305,7 +383,8 @@ def run_case(
     core: str = "compiled",
     carried: dict | None = None,
     load_survey: dict | None = None,
-) -> dict:
+    again: bool = False,
+) -> CaseRow:
     """One case: loaded, and unless ``load_only`` solved by hybrid's A* (LM-cut) and Fast Downward's
     A* (LM-cut), or with ``satisficing`` by hybrid's gbfs and Fast Downward's lama-first, the two at
     the same time, each with ``limit`` seconds of CPU time for its search and 2 GB.
@@ -313,13 +392,15 @@ def run_case(
     ``carried``: the case's row from a run at a lower limit; a side that solved there is kept with
     its figures (a plan found within a lower limit is found within this one) and not run again.
     ``load_survey``: the case's row of the load survey; a case it could not load in its 600 s
-    (``crash``) is not given to hybrid again."""
+    (``crash``) is not given to hybrid again. ``again``: ``carried`` is the case's own row at this
+    limit and hybrid runs again (its search changed); Fast Downward's side is kept where it solved."""
     domain, problem = folder / case["domain"], folder / case["problem"]
     if load_only:
-        return {**_load_in_child(domain, problem), "limit_s": None}
+        return _load_in_child(domain, problem)
     carried = carried or {}
-    lower = carried.get("limit_s") is not None and carried["limit_s"] < limit
-    keep_mine = lower and carried.get("hybrid", {}).get("status") == "solved"
+    earlier = carried.get("limit_s")
+    lower = earlier is not None and (earlier <= limit if again else earlier < limit)
+    keep_mine = lower and not again and carried.get("hybrid", {}).get("status") == "solved"
     keep_theirs = lower and carried.get("fast_downward", {}).get("status") == "solved"
     theirs: dict = {}
     worker = None
@@ -328,12 +409,12 @@ def run_case(
             target=lambda: theirs.update(_fast_downward(domain, problem, limit, satisficing)), daemon=True
         )
     if keep_mine:
-        row = {k: v for k, v in carried.items() if k not in ("fast_downward", "costs_agree", "cost_ratio")}
-        row["hybrid"] = {**row["hybrid"], "from_limit_s": carried["limit_s"]}
+        kept = CaseRow.from_json(carried)
+        row = replace(kept, fast_downward=None, hybrid=replace(kept.hybrid, from_limit_s=carried["limit_s"]))
         if worker is not None:
             worker.start()
     elif load_survey and "crash" in load_survey:
-        row = {"crash": f"{load_survey['crash']} in the load survey (not run again)"}
+        row = CaseRow(crash=f"{load_survey['crash']} in the load survey (not run again)")
         if worker is not None:
             worker.start()
     else:
@@ -348,19 +429,16 @@ def run_case(
             memory=MEMORY,
             started=worker.start if worker is not None else None,
         )
-    row["limit_s"] = limit
+    row = replace(row, limit_s=limit)
     if worker is not None:
         worker.join()
-        row["fast_downward"] = theirs
+        row = replace(row, fast_downward=theirs)
     elif keep_theirs and fast_downward:
-        row["fast_downward"] = {**carried["fast_downward"], "from_limit_s": carried["limit_s"]}
-    mine, fd = row.get("hybrid", {}), row.get("fast_downward", {})
-    if mine.get("status") == "solved" and fd.get("status") == "solved":
-        if satisficing:
-            row["cost_ratio"] = mine["cost"] / fd["cost"] if fd["cost"] else None
-        else:
-            row["costs_agree"] = mine["cost"] == fd["cost"]
-    return row
+        kept = {**carried["fast_downward"]}
+        if earlier < limit:
+            kept["from_limit_s"] = earlier
+        row = replace(row, fast_downward=kept)
+    return row.judged(satisficing)
 
 
 def _fast_downward(domain: Path, problem: Path, limit: float, satisficing: bool) -> dict:
@@ -381,18 +459,18 @@ def _load_child(connection, domain: str, problem: str) -> None:
     try:
         connection.send(_load(Path(domain), Path(problem))[1])
     except BaseException as error:
-        connection.send({"crash": f"{type(error).__name__}: {error}"})
+        connection.send(CaseRow(crash=f"{type(error).__name__}: {error}"))
     finally:
         connection.close()
 
 
-def _load_in_child(domain: Path, problem: Path, wall: float = 600) -> dict:
+def _load_in_child(domain: Path, problem: Path, wall: float = 600) -> CaseRow:
     context = multiprocessing.get_context("fork")
     receive, send = context.Pipe(duplex=False)
     child = context.Process(target=_load_child, args=(send, str(domain), str(problem)))
     child.start()
     send.close()
-    row = receive.recv() if receive.poll(wall) else {"crash": f"killed after {wall:.0f} s"}
+    row = receive.recv() if receive.poll(wall) else CaseRow(crash=f"killed after {wall:.0f} s")
     child.join(timeout=5)
     if child.is_alive():
         child.kill()
@@ -683,6 +761,26 @@ def survey_markdown(report: dict) -> str:
     return "\n".join(lines)
 
 
+def _commit() -> str | None:
+    """The checkout's commit (short), with "+" when the model or the planners (what the survey runs
+    of hybrid) have changes not committed."""
+    import subprocess
+
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "hybrid/model", "hybrid/planning", "hybrid/sim.py"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head + ("+" if dirty else "")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=Path, default=IPC_OPT, help="the folder holding cases.tsv")
@@ -720,6 +818,11 @@ def main(argv=None) -> int:
         action="store_true",
         help="every domain's first chosen problem, then every domain's second, ...: a run stopped "
         "part way has covered every domain alike",
+    )
+    parser.add_argument(
+        "--again",
+        help="comma-separated case ids (domain/problem) whose hybrid side runs again, with --resume too "
+        "(after a change to its search); Fast Downward's side is kept where it solved",
     )
     parser.add_argument("--section", help="the docs/ipc.md section to write (default: from the run's kind)")
     parser.add_argument("--out", type=Path, help="the results file (default: bench/results/ipc.json)")
@@ -761,11 +864,19 @@ def main(argv=None) -> int:
     command = "python -m bench.bench_ipc " + " ".join(argv if argv is not None else sys.argv[1:])
     commands = [c for c in before.get("commands", []) if c != command] + [command]
     limit = None if args.load_only else args.limit
+    again = set(args.again.split(",")) if args.again else set()
+    unknown = again - {c["id"] for c in chosen}
+    if unknown:
+        print(f"bench_ipc: --again names no chosen case: {', '.join(sorted(unknown))}", file=sys.stderr)
+        return 2
     if args.resume:
         if args.load_only:  # every row has the load's figures
             chosen = [c for c in chosen if c["id"] not in rows]
         else:
-            chosen = [c for c in chosen if rows.get(c["id"], {}).get("limit_s", "none") != limit]
+            chosen = [
+                c for c in chosen if c["id"] in again or rows.get(c["id"], {}).get("limit_s", "none") != limit
+            ]
+    commit = _commit()
     report = None
     if compiled_run and chosen:
         from hybrid.planning.compiled import available, warm_up
@@ -783,13 +894,18 @@ def main(argv=None) -> int:
             not args.no_validate,
             args.satisficing,
             args.core,
-            carried=carried_rows.get(case["id"]),
+            carried=rows.get(case["id"]) if case["id"] in again else carried_rows.get(case["id"]),
             load_survey=None if args.load_only else load_rows.get(case["id"]),
+            again=case["id"] in again,
         )
+        if row.hybrid is not None and row.hybrid.from_limit_s is None and row.hybrid.commit is None:
+            row = replace(row, hybrid=replace(row.hybrid, commit=commit))
         if args.load_only and case["id"] in rows and rows[case["id"]].get("limit_s") is not None:
             kept = rows[case["id"]]  # keep an earlier solve run's figures beside a new load survey
-            row = {**kept, **{k: v for k, v in row.items() if k != "limit_s"}}
-        rows[case["id"]] = row
+            rows[case["id"]] = {**kept, **row.to_json()}
+        else:
+            rows[case["id"]] = row.to_json()
+        row = rows[case["id"]]
         mine, fd = row.get("hybrid", {}), row.get("fast_downward", {})
         print(
             f"[{number}/{len(chosen)}] {case['id']}: "

@@ -1,0 +1,69 @@
+"""bench/bench_ipc.py's one row type: every path (loaded and solved, refused, crashed, kept from a
+lower limit) builds a CaseRow, and the results files' rows read back into one unchanged."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from bench.bench_ipc import CaseRow, HybridSide, _hybrid, _load, run_hybrid
+
+ROADS = Path(__file__).parent / "pddl" / "roads"
+RESULTS = Path(__file__).parent.parent / "bench" / "results"
+
+
+def _problem() -> Path:
+    return sorted((ROADS / "problems").glob("*.pddl"))[0]
+
+
+def test_a_solved_case_is_a_case_row_with_its_plan_checked():
+    row = _hybrid(ROADS / "domain.pddl", _problem(), 10.0, validate=False)
+    assert isinstance(row, CaseRow) and row.loads is True and row.atoms > 0
+    assert isinstance(row.hybrid, HybridSide)
+    assert row.hybrid.status == "solved" and row.hybrid.replays is True and row.hybrid.clock == "cpu"
+    data = row.to_json()
+    assert data["hybrid"]["cost"] == row.hybrid.cost and "up_valid" not in data["hybrid"]
+    assert CaseRow.from_json(json.loads(json.dumps(data))) == row
+
+
+def test_a_refused_case_and_a_crashed_child_are_case_rows_too(tmp_path):
+    broken = tmp_path / "domain.pddl"
+    broken.write_text("(define (domain broken) (:action")
+    task, row = _load(broken, _problem())
+    assert task is None and isinstance(row, CaseRow) and row.loads is False and row.error
+    assert set(row.to_json()) == {"loads", "error", "message", "where", "load_seconds"}
+    crashed = run_hybrid(ROADS / "domain.pddl", _problem(), 10.0, validate=False, wall=0.0)
+    assert isinstance(crashed, CaseRow)
+    assert crashed.crash is not None or crashed.hybrid is not None  # killed at once, or it was quicker
+
+
+def test_a_planner_side_kept_from_a_lower_limit_says_so():
+    from bench.bench_ipc import run_case
+
+    carried = _hybrid(ROADS / "domain.pddl", _problem(), 10.0, validate=False)
+    case = {"domain": "domain.pddl", "problem": f"problems/{_problem().name}"}
+    row = run_case(
+        case,
+        ROADS,
+        60.0,
+        False,
+        fast_downward=False,
+        validate=False,
+        carried={**carried.to_json(), "limit_s": 10.0},
+    )
+    assert row.hybrid.from_limit_s == 10.0 and row.limit_s == 60.0 and row.hybrid.cost == carried.hybrid.cost
+
+
+@pytest.mark.parametrize("name", ["ipc-60.json", "ipc-satisficing-60.json", "ipc-compiled.json"])
+def test_the_results_rows_read_back_unchanged(name):
+    path = RESULTS / name
+    if not path.is_file():
+        pytest.skip(f"{name} not in bench/results")
+    for case, data in json.loads(path.read_text())["cases"].items():
+        expected = {
+            k: ({s: v for s, v in value.items() if v is not None} if k == "hybrid" else value)
+            for k, value in data.items()
+        }
+        assert CaseRow.from_json(data).to_json() == expected, case
