@@ -267,7 +267,36 @@ def policy_share_text(policy: dict | None) -> str:
     )
 
 
-def _print_story(task, data: dict) -> None:
+def typed_name(task, args) -> str:
+    """The task by the names the user typed (DOMAIN/PROBLEM as ``hybrid domains`` lists them), which
+    may differ from the PDDL's own (pddlgym's problem files mostly carry one name, the domain's);
+    the task's own name for an objective or a goal of one's own."""
+    if not args.problem or args.objective or args.goal:
+        return task.name
+    from hybrid.cli.tasks import listed_name
+    from hybrid.domains import resolve
+
+    return listed_name(*resolve(args.domain, args.problem))
+
+
+def _run_name(task, run_dir: str) -> str:
+    """A run folder's task by the names ``hybrid domains`` lists (from its config's files)."""
+    from hybrid.cli.tasks import listed_name
+    from hybrid.learn.runs import read_json
+
+    source = read_json(Path(run_dir) / "config.json", "its config").get("source") or {}
+    if not source.get("domain") or not source.get("problem"):
+        return task.name
+    return listed_name(source["domain"], source["problem"])
+
+
+def _with_pddl_name(name: str, task) -> str:
+    return name if name == task.name else f"{name} (in its PDDL: {task.name})"
+
+
+def _print_story(task, data: dict, name: str | None = None) -> None:
+    """The training summary; ``name``: the task as the user named it (default its own name)."""
+    name = name or task.name
     config = data["config"]
     preset = f"{data['preset']} preset: " if data.get("preset") else ""
     demos = (
@@ -281,7 +310,7 @@ def _print_story(task, data: dict) -> None:
         else ""
     )
     print(
-        f"{task.name}: {preset}{config['reward'].upper()} reward, {config['estimate']} estimate, "
+        f"{_with_pddl_name(name, task)}: {preset}{config['reward'].upper()} reward, {config['estimate']} estimate, "
         f"{config['memory'].upper()}, {config['net'].upper()}, {config['source']} network{demos}, "
         f"starts {config['starts']}, mask {config['mask']}, seed {config['seed']}"
     )
@@ -297,7 +326,7 @@ def _print_story(task, data: dict) -> None:
     )
     print(
         f"  learned plan from the initial state: {count(len(data['plan']), 'step')}, "
-        f"{_verdict_words(data['verdict'])} (the optimum of {task.name} is {data['optimal_length']})"
+        f"{_verdict_words(data['verdict'])} (the optimum of {name} is {data['optimal_length']})"
     )
     print(f"  the policy: {policy_share_text(data['policy_check'])}")
     for item in abridge(list(enumerate(data["plan"], 1))):  # a long plan's ends; --json: all of it
@@ -358,7 +387,11 @@ def cmd_train(args) -> int:
     progress, drawn_on = progress_display(args.json)
     if not args.json:
         where = f"the {preset} preset" if preset else f"the run in {args.out}"
-        print(f"hybrid train: {task.name}, {where}; {stop_rule_text(config)}", file=sys.stderr, flush=True)
+        print(
+            f"hybrid train: {_with_pddl_name(typed_name(task, args), task)}, {where}; {stop_rule_text(config)}",
+            file=sys.stderr,
+            flush=True,
+        )
     from hybrid.learn.dqn import train
 
     with drawn_on:
@@ -377,7 +410,7 @@ def cmd_train(args) -> int:
     if args.json:
         print(json.dumps(data, indent=2))
     else:
-        _print_story(task, data)
+        _print_story(task, data, typed_name(task, args))
     return 0 if result.success else PLAN_NOT_VALID
 
 
@@ -435,7 +468,7 @@ def cmd_check(args) -> int:
     else:
         from hybrid.compare import render
 
-        print(f"{task.name}: the learned policy from {args.run}")
+        print(f"{_with_pddl_name(_run_name(task, args.run), task)}: the learned policy from {args.run}")
         print(render(verdict))
         print(
             f"policy check over {policy.states:,} {'sampled' if policy.sampled else 'reachable'} states: "
