@@ -751,6 +751,18 @@ def survey_markdown(report: dict) -> str:
             + (f" ({earlier_mine / earlier_theirs:.0%})" if earlier_theirs else "")
             + "."
         )
+    lines += _what_is_left(run, reused_rows, limit)
+    commits: dict[str, int] = {}
+    for r in run.values():
+        if "hybrid" in r and "from_limit_s" not in r["hybrid"]:
+            key = r["hybrid"].get("commit", "before the commit was recorded")
+            commits[key] = commits.get(key, 0) + 1
+    if commits:
+        lines.append(
+            "- hybrid's code for the rows run at this limit (each row's `commit`): "
+            + ", ".join(f"{key} {n}" for key, n in sorted(commits.items(), key=lambda kv: -kv[1]))
+            + "."
+        )
     lines += [
         "- hybrid's seconds are CPU seconds of its search where it ran at this limit (`clock: cpu` in the"
         " JSON), wall seconds where the 10 s run's figures are kept (`from_limit_s`); Fast Downward's are its"
@@ -759,6 +771,34 @@ def survey_markdown(report: dict) -> str:
         satisficing_markdown(report) if satisficing else markdown(report),
     ]
     return "\n".join(lines)
+
+
+def _what_is_left(run: dict[str, dict], reused_rows: dict[str, dict], limit: float) -> list[str]:
+    """A line on the cases still to run and the CPU time they need at most: each planner a case's
+    lower-limit row does not settle runs for up to ``limit`` CPU seconds (the load on top)."""
+    if not (IPC_OPT / "cases.tsv").is_file():
+        return []
+    left = [c["id"] for c in read_cases(IPC_OPT) if c["id"] not in run]
+    if not left:
+        return []
+    groups = {"not in the lower-limit run": 0, "solved there by one planner": 0, "solved by neither": 0}
+    sides = 0
+    for cid in left:
+        row = reused_rows.get(cid)
+        if row is None:
+            groups["not in the lower-limit run"] += 1
+            sides += 2
+            continue
+        solved = sum(row.get(side, {}).get("status") == "solved" for side in ("hybrid", "fast_downward"))
+        groups["solved there by one planner" if solved == 1 else "solved by neither"] += 1
+        sides += 2 - solved
+    return [
+        f"- left: {len(left)} cases ("
+        + ", ".join(f"{n} {name}" for name, n in groups.items() if n)
+        + f"), {sides} planner runs of at most {limit:g} s of CPU each: at most {sides * limit / 3600:.1f}"
+        f" hours of CPU, {sides * limit / 7200:.1f} hours on 2 free cores (the runs of a case go side by"
+        " side); the dearest come last, and most of those run to the limit."
+    ]
 
 
 def _commit() -> str | None:

@@ -192,7 +192,7 @@ def measure_search(rounds: int, limit: float) -> dict:
     from hybrid.planning.compiled import warm_up
 
     jit_seconds = warm_up()
-    limits = Limits(nodes=None, seconds=limit)
+    limits = Limits(nodes=None, seconds=limit, cpu_time=True)  # CPU seconds: the load changes no verdict
     planners = {
         "compiled": lambda task: compiled_astar(task, limits, heuristic="lmcut"),
         "python_plain": lambda task: astar(
