@@ -13,13 +13,17 @@ goes to bench/results/learning.json and the "learning" section of docs/benchmark
     .venv/bin/python -m bench.bench_learning --summary         # rewrite the summary only
     .venv/bin/python -m bench.bench_learning --batched         # hybrid's seeds of a group as one batch
     .venv/bin/python -m bench.bench_learning --defaults        # the presets on the kitchen and dropped-in tasks
+    .venv/bin/python -m bench.bench_learning --defaults --only hybrid-preset-like --tasks-first
 
 ``--defaults`` measures ``hybrid train``'s default (the ``hybrid`` preset, with its own stop rule
 and cap) beside the paper's configuration (the ``paper`` preset at ``--cap``) on the paper-size
 kitchen problems and on problems dropped in from pddlgym's PDDL files (a task named
 ``DOMAIN/PROBLEM``, read from pddlgym's package folder as bench/pddlgym_survey.py finds it). Each
 run records its CPU seconds and, where it had demonstrations, the policy check on the start states
-that no demonstration visited; the table goes to docs/learning.md's "Defaults" section.
+that no demonstration visited; the table goes to docs/learning.md's "Defaults" section. The
+``hybrid-preset-like`` group runs the default on "problems like them": the pddlgym problems
+LIKE_RULE picks (bench/results/learning_like.json keeps the choice), into docs/learning.md's
+"learning-like" table.
 
 With ``--batched``, the remaining seeds of each (group, task) whose options the batched learner
 supports are trained as one batched computation (hybrid.learn.batched, bit-identical to train()
@@ -45,6 +49,21 @@ PAPER_TASKS = ["boil-water-paper", "make-ramen-paper"]
 # small problems of pddlgym's domains, dropped in as a new user would (DOMAIN/PROBLEM)
 DROPPED_IN = ["gripper/prob01", "hanoi/problem1", "ferry/problem1"]
 OUR_TASKS = ["boil-water", "make-ramen"]
+# "and problems like them" (issue 26): chosen by LIKE_RULE from the survey and the state counts,
+# before any of them was trained; like_problems() applies it, bench/results/learning_like.json keeps
+# what it chose (each problem's reachable states and optimal length)
+LIKE_TASKS = "like"  # GROUPS' tasks for the group: like_problems(), found when the group runs
+LIKE_RULE = (
+    "every pddlgym domain that bench/pddlgym_survey.py found hybrid loading and planning at Fast "
+    "Downward's optimal length (its verdict 'same optimum'); of each, its first problem in natural "
+    "order (the survey's), and of gripper, hanoi and ferry the other problems among their first "
+    "three; kept where the problem has 20 to 20,000 reachable states (enough start states for a share "
+    "to say something, few enough for the policy check to enumerate them all, so the share is exact); "
+    "in the order of their reachable states, smallest first"
+)
+LIKE_DOMAINS_MORE = ("gripper", "hanoi", "ferry")
+LIKE_STATES = (20, 20_000)
+LIKE = ROOT / "bench" / "results" / "learning_like.json"
 PAPER_BEST = {}  # the paper's default: IR, UER, local, DRL2, trainable (TrainConfig's defaults)
 IR_G_PER_TARGET = {"estimate": "global", "memory": "per", "source": "target"}
 CAP = 150_000
@@ -90,6 +109,7 @@ GROUPS: dict[str, tuple[str, list[str], dict, int]] = {
     # --defaults: the presets (hybrid.learn.config.PRESETS); "preset" names one, trained at its own cap
     "hybrid-preset": ("hybrid", [*PAPER_TASKS, *DROPPED_IN], {"preset": "hybrid"}, 5),
     "paper-dropped-in": ("hybrid", DROPPED_IN, {}, 2),
+    "hybrid-preset-like": ("hybrid", LIKE_TASKS, {"preset": "hybrid"}, 5),
 }
 DEFAULTS_GROUPS = ["hybrid-preset", "paper-dropped-in"]
 # the paper preset's kitchen rows come from the "default" group (the same configuration, 10 seeds)
@@ -101,7 +121,7 @@ def jobs(groups: list[str], cap: int, seeds_first: bool = False) -> list[dict]:
     with a few seeds rather than a few groups with all of them (``seeds_first``: every task with a
     few seeds, too)."""
     out = []
-    n_tasks = max(len(GROUPS[g][1]) for g in groups)
+    n_tasks = max(len(group_tasks(g)) for g in groups)
     n_seeds = max(GROUPS[g][3] for g in groups)
     order = (
         [(t, s) for s in range(n_seeds) for t in range(n_tasks)]
@@ -110,11 +130,63 @@ def jobs(groups: list[str], cap: int, seeds_first: bool = False) -> list[dict]:
     )
     for task_index, seed in order:
         for group in groups:
-            agent, tasks, options, seeds = GROUPS[group]
+            agent, _, options, seeds = GROUPS[group]
+            tasks = group_tasks(group)
             if seed < seeds and task_index < len(tasks):
                 job = {"group": group, "agent": agent, "task": tasks[task_index], "options": options}
                 out.append({**job, "seed": seed, "cap": _cap(options, cap)})
     return out
+
+
+def group_tasks(group: str) -> list[str]:
+    """A group's tasks (the like group's by :func:`like_problems`)."""
+    tasks = GROUPS[group][1]
+    return [entry["task"] for entry in like_problems()] if tasks == LIKE_TASKS else tasks
+
+
+def like_problems() -> list[dict]:
+    """The problems LIKE_RULE picks, as {task, states, optimal_length}: read from
+    bench/results/learning_like.json when it holds this rule's choice, else chosen (a breadth-first
+    count of each candidate's states, up to 20,000) and written there."""
+    if LIKE.is_file():
+        data = json.loads(LIKE.read_text())
+        if data.get("rule") == LIKE_RULE:
+            return data["problems"]
+    from bench.pddlgym_survey import RESULTS as SURVEY
+    from bench.pddlgym_survey import pddlgym_folder, problem_files
+    from hybrid.errors import SearchLimitError
+    from hybrid.planning.exact import explore
+
+    folder = pddlgym_folder()
+    if folder is None:
+        raise SystemExit("the like group needs pddlgym (the bench extra: pip install --no-deps pddlgym)")
+    used = set(DROPPED_IN)
+    chosen, left_out = [], []
+    for row in json.loads(SURVEY.read_text())["rows"]:
+        if row["verdict"] != "same optimum":
+            continue
+        problems = problem_files(folder, row["domain"])
+        names = [p.stem for p in problems[:3]] if row["domain"] in LIKE_DOMAINS_MORE else [row["problem"]]
+        for name in names:
+            task_name = f"{row['domain']}/{name}"
+            if task_name in used:
+                continue
+            try:
+                space = explore(load_bench_task(task_name), max_states=LIKE_STATES[1])
+            except SearchLimitError:
+                left_out.append({"task": task_name, "states": f"more than {LIKE_STATES[1]:,}"})
+                continue
+            states = len(space.states)
+            if states < LIKE_STATES[0]:
+                left_out.append({"task": task_name, "states": states})
+                continue
+            length = space.distances[space.states[0]]
+            chosen.append({"task": task_name, "states": states, "optimal_length": length})
+    chosen.sort(key=lambda entry: (entry["states"], entry["task"]))
+    LIKE.write_text(
+        json.dumps({"rule": LIKE_RULE, "problems": chosen, "left_out": left_out}, indent=2) + "\n"
+    )
+    return chosen
 
 
 def _cap(options: dict, cap: int) -> int:
@@ -148,8 +220,13 @@ def load_bench_task(name: str):
     folder = pddlgym_folder()
     if folder is None:
         raise SystemExit(f"{name}: pddlgym is not installed (the bench extra: pip install --no-deps pddlgym)")
+    from bench.pddlgym_survey import problem_files
+
     domain, problem = name.split("/")
-    return load_task(folder / f"{domain}.pddl", folder / domain / f"{problem}.pddl")
+    files = [p for p in problem_files(folder, domain) if p.stem == problem]
+    if not files:
+        raise SystemExit(f"{name}: pddlgym ships no problem {problem} for {domain}")
+    return load_task(folder / f"{domain}.pddl", files[0])
 
 
 def demonstrated_states(task, config) -> set[int]:
@@ -205,9 +282,9 @@ def batchable(job: dict) -> bool:
 
 
 def _record(job: dict, result, task, config, seconds: float, iterations_per_s: float) -> dict:
-    from hybrid.learn.check import PolicyChecker, StartStates, start_states
+    from hybrid.learn.check import PolicyChecker, start_states
 
-    found = start_states(task, sample=config.check_sample, seed=job["seed"])
+    found = start_states(task, sample=config.check_sample, seed=job["seed"])  # the run's own, found once
     checker = PolicyChecker(task, max_steps=config.max_episode_steps, found=found)
     policy = checker(result.agent)
     record = {
@@ -224,13 +301,7 @@ def _record(job: dict, result, task, config, seconds: float, iterations_per_s: f
     }
     if config.demonstrations:  # the policy from the start states no demonstration visited
         visited = demonstrated_states(task, config)
-        kept = [i for i, state in enumerate(found.states) if state not in visited]
-        unseen = StartStates(
-            [found.states[i] for i in kept],
-            [found.distances[i] for i in kept],
-            found.sampled,
-            found.dead_ends,
-        )
+        unseen = found.subset(lambda state: state not in visited)
         unvisited = PolicyChecker(task, max_steps=config.max_episode_steps, found=unseen)(result.agent)
         record.update(unvisited_optimal=unvisited.optimal, unvisited_states=unvisited.states)
     return _stamp(record, job, seconds)
@@ -390,12 +461,15 @@ def docs_table(data: dict) -> str:
         "Success: some greedy test episode reached the goal; optimal: one did in the planner's optimal "
         "length (the paper's success); iterations as median [interquartile range]; the policy check's share "
         "of the start states (every reachable one, or a seeded sample of 1,000 beyond 20,000) solved "
-        "optimally by the greedy policy (median [IQR] over runs).",
+        "optimally by the greedy policy (median [IQR] over runs). The default on the pddlgym problems like "
+        "the dropped-in ones (hybrid-preset-like) is in docs/learning.md's own table.",
         "",
         "| agent | task | runs | success | optimal | first success | first optimal | policy: optimal share |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for entry in data["results"].values():
+        if entry["group"] == "hybrid-preset-like":  # 36 rows: docs/learning.md's own table
+            continue
         policy = entry.get("policy_optimal")
         policy_text = (
             f"{policy['median']:.0%} [{policy['q1']:.0%}–{policy['q3']:.0%}]"
@@ -472,6 +546,65 @@ def defaults_table(data: dict) -> str:
     return "\n".join(lines)
 
 
+def like_table(data: dict) -> str:
+    """docs/learning.md's "Problems like them" table: the default on every problem LIKE_RULE
+    picks, a row for each, those not run yet included."""
+    runs = {e["task"]: e for e in data["results"].values() if e["group"] == "hybrid-preset-like"}
+    rows = (
+        [json.loads(line) for line in RESULTS.read_text().splitlines() if line.strip()]
+        if RESULTS.exists()
+        else []
+    )
+    stopped: dict[str, list[str]] = {}
+    for row in filter(is_current, rows):
+        if row["group"] == "hybrid-preset-like":
+            stopped.setdefault(row["task"], []).append(row.get("stopped") or "?")
+    problems = like_problems()
+    measured = [e for e in runs.values() if e.get("policy_optimal")]
+    met = [
+        e
+        for e in measured
+        if e["runs"] >= 5 and e["policy_optimal_min"] >= 0.9 and e["cpu_seconds_max"] <= 600
+    ]
+    lines = [
+        "Command: `nice -n 10 .venv/bin/python -m bench.bench_learning --defaults --only hybrid-preset-like "
+        f"--tasks-first` (figures of {data['date']}, 2 shared cores; the choice is in "
+        "bench/results/learning_like.json). The problems: " + LIKE_RULE + ". Each run is `hybrid train`'s "
+        "default (the hybrid preset, its stop rule and cap), seeds 0-4. Policy: the share of the reachable "
+        "start states from which the greedy policy reaches the goal in the optimal number of steps, median "
+        "[IQR] and the worst run; stopped: how many runs the optimal-policy rule stopped (the others went "
+        "to the cap); CPU: one run's process CPU seconds (training and checks), median and the largest. "
+        f"So far {len(met)} of {len(problems)} problems have 5 runs each at least 90 % optimal within "
+        f"600 s of CPU; {len(problems) - len(runs)} not run yet.",
+        "",
+        "| problem | reachable states | optimal length | runs | policy: optimal share | worst run | "
+        "unvisited states: optimal share | stopped by the rule | iterations, median | CPU s, median (max) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for problem in problems:
+        e = runs.get(problem["task"])
+        head = f"| {problem['task']} | {problem['states']:,} | {problem['optimal_length']} |"
+        if e is None:
+            lines.append(f"{head} 0 | not run yet | | | | | |")
+            continue
+        unvisited = (
+            f"{_share(e['unvisited_optimal'])} (of {e['unvisited_states']['median']:,.0f})"
+            if "unvisited_optimal" in e
+            else "none left"
+            if "unvisited_states" in e
+            else "—"
+        )
+        rule = stopped.get(problem["task"], [])
+        cpu = e.get("cpu_seconds")
+        lines.append(
+            f"{head} {e['runs']} | {_share(e.get('policy_optimal'))} | {e.get('policy_optimal_min', 0):.0%} | "
+            f"{unvisited} | {sum(r == 'optimal-policy' for r in rule)} of {len(rule)} | "
+            f"{e['iterations']['median']:,.0f} | "
+            + (f"{cpu['median']:.0f} ({e['cpu_seconds_max']:.0f}) |" if cpu else "— |")
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=list(GROUPS), help="job groups to run (default: all)")
@@ -487,6 +620,11 @@ def main() -> None:
         help="the presets' groups (hybrid's default beside the paper's configuration, cap 50,000 unless "
         "--cap), and docs/learning.md's Defaults table",
     )
+    parser.add_argument(
+        "--tasks-first",
+        action="store_true",
+        help="every seed of a task before the next task (a stopped benchmark has whole rows)",
+    )
     args = parser.parse_args()
     if args.defaults:
         args.only = args.only or DEFAULTS_GROUPS
@@ -494,7 +632,7 @@ def main() -> None:
     if not args.summary:
         todo = [
             j
-            for j in jobs(args.only or list(GROUPS), args.cap, args.defaults)
+            for j in jobs(args.only or list(GROUPS), args.cap, args.defaults and not args.tasks_first)
             if job_key(j) not in done_keys()
         ]
         print(f"{len(todo)} runs to do", flush=True)
@@ -521,6 +659,8 @@ def main() -> None:
 
     write_docs(docs_table(data), "learning")
     write_docs(defaults_table(data), "learning-defaults", path=ROOT / "docs" / "learning.md")
+    if LIKE.is_file():
+        write_docs(like_table(data), "learning-like", path=ROOT / "docs" / "learning.md")
 
 
 if __name__ == "__main__":
