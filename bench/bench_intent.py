@@ -306,6 +306,20 @@ def summary(results: list[dict]) -> str:
             + ").",
             "",
         ]
+        if VARIANTS_RESULTS.is_file():  # the candidates measured for the stronger model
+            variants = json.loads(VARIANTS_RESULTS.read_text(encoding="utf-8"))["variants"]
+            top = max(variants, key=lambda name: variants[name]["grouped_within_room"]["median"])
+            lines += [
+                f"The stronger model's candidates (`--variants`, {len(variants)} measured, within the room): the best "
+                f"{top} {median_iqr(variants[top]['grouped_within_room'])} %; "
+                + (
+                    "one reaches"
+                    if variants[top]["grouped_within_room"]["median"] >= TARGETS["best_grouped"]
+                    else "none reaches"
+                )
+                + f" {100 * TARGETS['best_grouped']:.0f} % ([intent.md](intent.md)).",
+                "",
+            ]
     for result in results:
         held, oos = result["scope"]["held_out"], result["scope"]["out_of_scope"]
         lines.append(
@@ -334,7 +348,6 @@ NESTED_CANDIDATES = {
     "C 2": _tfidf(C=2.0),
     "characters 1-6": _tfidf(char_range=(1, 6)),
     "characters + words 1-2": _tfidf(word_range=(1, 2)),
-    "logistic, C 10": _tfidf(classifier="logistic", C=10.0),
 }
 """The grid the nested choice picks from, inside each training fold."""
 
@@ -355,20 +368,12 @@ VARIANTS: dict[str, tuple[str, object]] = {
         "logistic regression on the characters (calibrated probabilities), C 10",
         _tfidf(classifier="logistic", C=10.0),
     ),
-    "logistic C 10, char + words": (
-        "logistic regression on characters and word 1-2-grams, C 10",
-        _tfidf(classifier="logistic", C=10.0, word_range=(1, 2)),
-    ),
     "tfidf + mlp": (
         "the mean of the SVM's softmax and the paper's MLP's probabilities",
         lambda: AveragedModels([_tfidf(), BagOfWordsNetwork]),
     ),
-    "logistic + mlp": (
-        "the mean of logistic regression's (C 10) and the MLP's probabilities",
-        lambda: AveragedModels([_tfidf(classifier="logistic", C=10.0), BagOfWordsNetwork]),
-    ),
     "nested choice": (
-        "C, n-grams, words, SVM or logistic chosen inside each training fold by grouped 4-fold CV among "
+        "C, n-grams or words chosen inside each training fold by grouped 4-fold CV among "
         + ", ".join(NESTED_CANDIDATES),
         lambda: NestedChoice(NESTED_CANDIDATES, folds=4),
     ),
