@@ -403,6 +403,22 @@ class WlOptions:
     """the L2 penalty of the least-squares fit"""
     max_states: int = 20_000
     """a training problem with more reachable states is left out"""
+    max_matrix_bytes: int = 2 * 1024**3
+    """the dense feature matrix's size at most: beyond it a seeded sample of the states is fitted"""
+
+
+def _subset(wl_domain, datasets: list, chosen: np.ndarray):
+    """The dataset of the states at ``chosen`` (indices over all problems' states, in order)."""
+    from wlplan.data import DomainDataset, ProblemDataset
+
+    picked, offset = [], 0
+    wanted = set(chosen.tolist())
+    for data in datasets:
+        states = [s for i, s in enumerate(data.states) if offset + i in wanted]
+        offset += len(data.states)
+        if states:
+            picked.append(ProblemDataset(problem=data.problem, states=states))
+    return DomainDataset(domain=wl_domain, data=picked)
 
 
 class WlLinearHeuristic:
@@ -449,8 +465,14 @@ class WlLinearHeuristic:
             targets.extend(labelled.distances)
         dataset = DomainDataset(domain=wl_domain, data=datasets)
         features.collect(dataset)
-        matrix = np.asarray(features.embed(dataset), dtype=float)
+        # the dense feature matrix of every state may not fit in memory (blocksworld's 24,210 states
+        # of 3-6 blocks: about 90,000 colours, 17 GB): a seeded sample of the states is fitted then
+        fit_states = min(len(targets), max(1, options.max_matrix_bytes // (8 * features.get_n_features())))
         y = np.asarray(targets, dtype=float)
+        if fit_states < len(targets):
+            chosen = np.sort(np.random.default_rng(seed).choice(len(targets), fit_states, replace=False))
+            dataset, y = _subset(wl_domain, datasets, chosen), y[chosen]
+        matrix = np.asarray(features.embed(dataset), dtype=float)
         mean_x, mean_y = matrix.mean(axis=0), y.mean()
         weights = _ridge(matrix - mean_x, y - mean_y, options.ridge)
         bias = float(mean_y - mean_x @ weights)
@@ -462,6 +484,7 @@ class WlLinearHeuristic:
             "problems": len(labels.problems),
             "sampled": labels.sampled,
             "features": int(matrix.shape[1]),
+            "fitted_states": int(matrix.shape[0]),
             "training_mae": round(error, 4),
             "within_budget": budget_s is None or cpu_s <= budget_s,
         }

@@ -337,7 +337,14 @@ def run_domain(
     out["finished"] = False
     rows = out.setdefault("problems", [])
     training, learners = train_learners(
-        domain, train_paths, budget, reasons, settings, work / name / "models", out.get("training", {})
+        domain,
+        train_paths,
+        budget,
+        reasons,
+        settings,
+        work / name / "models",
+        out.get("training", {}),
+        resume=previous is not None,
     )
     for learner, report in training.items():  # a learner trained again: its old cells are not its own
         if report is not out.get("training", {}).get(learner) and out.get("training", {}).get(learner):
@@ -432,6 +439,7 @@ LEARNERS = {
     "rgnn": ("rgnn", _train_rgnn),
     "wl": ("wl-gbfs", _train_wl),
 }
+REPORT = "report.json"  # beside each saved learner: its training report
 # learner -> the systems that use its model
 LEARNER_SYSTEMS = {"hybrid": ("hybrid", "hybrid-gbfs"), "rgnn": ("rgnn",), "wl": ("wl-gbfs",)}
 
@@ -444,10 +452,13 @@ def train_learners(
     settings: dict,
     models_dir: Path | None = None,
     trained: dict | None = None,
+    resume: bool = False,
 ) -> tuple[dict, dict]:
     """Each general learner trained on the same problems with the same budget; (reports, models).
-    With ``models_dir`` each model is saved there, and one saved before whose report is in
-    ``trained`` is loaded instead of trained again (its report object kept)."""
+    With ``models_dir`` each model is saved there with its report, and one saved before whose
+    report is in ``trained`` is loaded instead of trained again (its report object kept); with
+    ``resume`` also one whose report only its folder holds (the run stopped before writing it),
+    when trained with the same budget."""
     reports: dict = {}
     models: dict = {}
     for learner, (system, trainer) in LEARNERS.items():
@@ -455,6 +466,9 @@ def train_learners(
             continue
         folder = None if models_dir is None else models_dir / learner
         report = (trained or {}).get(learner)
+        if report is None and resume and folder is not None and (folder / REPORT).is_file():
+            saved = json.loads((folder / REPORT).read_text())  # trained, then stopped before the JSON
+            report = saved if saved.get("budget_cpu_s") == budget else None
         if folder is not None and report is not None and "error" not in report and folder.is_dir():
             try:
                 with quiet_stdout():  # wlplan prints its feature generator as it loads it
@@ -472,6 +486,7 @@ def train_learners(
             reports[learner] = {**report, "budget_cpu_s": budget}
             if folder is not None:
                 models[learner].save(folder)
+                (folder / REPORT).write_text(json.dumps(reports[learner]) + "\n")
         except Exception as error:  # a learner that fails is a result, not the end of the run
             traceback.print_exc()
             reports[learner] = {"error": f"{type(error).__name__}: {error}"}

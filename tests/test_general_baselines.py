@@ -13,6 +13,7 @@ from baselines.general import (
     RgnnOptions,
     RgnnValuePolicy,
     WlLinearHeuristic,
+    WlOptions,
     label_problems,
     missing_packages,
     replay_on_task,
@@ -138,3 +139,15 @@ def test_wl_saved_and_loaded_searches_the_same(problems, tmp_path):
     for path in test:
         first, again = heuristic.gbfs(path, seconds=30), loaded.gbfs(path, seconds=30)
         assert (first.plan, first.expanded) == (again.plan, again.expanded)
+
+
+@needs_wl
+def test_wl_fits_a_seeded_sample_when_the_feature_matrix_is_too_large(problems):
+    train, test = problems
+    small = WlOptions(max_matrix_bytes=8 * 1000 * 20)  # room for about 20 states' rows
+    first = WlLinearHeuristic.train(DOMAIN, train, seed=4, budget_s=60, options=small)
+    again = WlLinearHeuristic.train(DOMAIN, train, seed=4, budget_s=60, options=small)
+    assert first.training["fitted_states"] < first.training["states"] == 3 * STATES_OF_3_BLOCKS
+    assert np.array_equal(first.weights, again.weights)  # the sample is the seed's
+    outcome = first.gbfs(test[0], seconds=30)
+    assert outcome.solved and replay_on_task(load_task(DOMAIN, test[0]), outcome.plan)
