@@ -13,7 +13,7 @@ import shutil
 import pytest
 
 from hybrid.cli import main
-from hybrid.cli.learn import _run_name, typed_name
+from hybrid.cli.learn import run_name, typed_name
 from hybrid.model import load_task
 
 from .conftest import project_paths
@@ -47,7 +47,7 @@ def test_the_typed_names_and_a_run_folders(dropped_in, tmp_path):
         "problem": str(dropped_in / "problems" / "first.pddl"),
     }
     (run / "config.json").write_text(json.dumps({"task": task.name, "source": source}))
-    assert _run_name(task, str(run)) == "myblocks/first"
+    assert run_name(run, task.name) == "myblocks/first (in its PDDL: blocksworld/sussman)"
 
 
 @pytest.mark.slow
@@ -64,3 +64,6 @@ def test_train_and_check_name_a_dropped_in_problem_as_typed(dropped_in, tmp_path
     main(["check", str(run)])
     out, _ = capsys.readouterr()
     assert out.startswith(f"myblocks/first (in its PDDL: blocksworld/sussman): the learned policy from {run}")
+    main(["plot", str(run)])
+    out, _ = capsys.readouterr()
+    assert out.startswith("myblocks/first (in its PDDL: blocksworld/sussman): ")

@@ -279,19 +279,21 @@ def typed_name(task, args) -> str:
     return listed_name(*resolve(args.domain, args.problem))
 
 
-def _run_name(task, run_dir: str) -> str:
-    """A run folder's task by the names ``hybrid domains`` lists (from its config's files)."""
+def run_name(run_dir: str | Path, pddl_name: str) -> str:
+    """A run folder's task by the names ``hybrid domains`` lists (from its config's files), its
+    PDDL's own names beside them where they differ (:func:`with_pddl_name`)."""
     from hybrid.cli.tasks import listed_name
     from hybrid.learn.runs import read_json
 
     source = read_json(Path(run_dir) / "config.json", "its config").get("source") or {}
     if not source.get("domain") or not source.get("problem"):
-        return task.name
-    return listed_name(source["domain"], source["problem"])
+        return pddl_name
+    return with_pddl_name(listed_name(source["domain"], source["problem"]), pddl_name)
 
 
-def _with_pddl_name(name: str, task) -> str:
-    return name if name == task.name else f"{name} (in its PDDL: {task.name})"
+def with_pddl_name(name: str, pddl_name: str) -> str:
+    """``name`` (as the user typed it), with the PDDL's own ``pddl_name`` beside it if it differs."""
+    return name if name == pddl_name else f"{name} (in its PDDL: {pddl_name})"
 
 
 def _print_story(task, data: dict, name: str | None = None) -> None:
@@ -310,7 +312,7 @@ def _print_story(task, data: dict, name: str | None = None) -> None:
         else ""
     )
     print(
-        f"{_with_pddl_name(name, task)}: {preset}{config['reward'].upper()} reward, {config['estimate']} estimate, "
+        f"{with_pddl_name(name, task.name)}: {preset}{config['reward'].upper()} reward, {config['estimate']} estimate, "
         f"{config['memory'].upper()}, {config['net'].upper()}, {config['source']} network{demos}, "
         f"starts {config['starts']}, mask {config['mask']}, seed {config['seed']}"
     )
@@ -388,7 +390,7 @@ def cmd_train(args) -> int:
     if not args.json:
         where = f"the {preset} preset" if preset else f"the run in {args.out}"
         print(
-            f"hybrid train: {_with_pddl_name(typed_name(task, args), task)}, {where}; {stop_rule_text(config)}",
+            f"hybrid train: {with_pddl_name(typed_name(task, args), task.name)}, {where}; {stop_rule_text(config)}",
             file=sys.stderr,
             flush=True,
         )
@@ -468,7 +470,7 @@ def cmd_check(args) -> int:
     else:
         from hybrid.compare import render
 
-        print(f"{_with_pddl_name(_run_name(task, args.run), task)}: the learned policy from {args.run}")
+        print(f"{run_name(args.run, task.name)}: the learned policy from {args.run}")
         print(render(verdict))
         print(
             f"policy check over {policy.states:,} {'sampled' if policy.sampled else 'reachable'} states: "

@@ -68,9 +68,11 @@ def cmd_plot(args) -> int:
         path, fmt = plot.output_path(Path(args.target) / "curves", args.out, args.format)
         plot.save(plot.run_figure(curves), path, fmt)
         data = {"written": str(path), "format": fmt, "figure": "run", "run": curves.to_dict()}
+        from hybrid.cli.learn import run_name
+
         summary = (
-            f"{curves.task}: {len(curves.train):,} training and {len(curves.test):,} test episodes "
-            f"of {args.target}"
+            f"{run_name(args.target, curves.task)}: {len(curves.train):,} training and "
+            f"{len(curves.test):,} test episodes of {args.target}"
         )
     else:
         if args.objective and args.target is None:
