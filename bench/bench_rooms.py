@@ -67,7 +67,8 @@ def training_options(args) -> dict:
 def agent_folder(work: Path, part: str, goals: int, args) -> Path:
     """The agent's folder in the work folder: its part, goal count, successors, seed and a digest
     of its training options (another option, another agent)."""
-    digest = hashlib.sha256(json.dumps(training_options(args), sort_keys=True).encode()).hexdigest()[:10]
+    options = training_options(args) | ({} if args.random_states else {"random_states": False})
+    digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:10]
     return work / f"{part}-agent-{goals}-{args.successors}-{args.seed}-{digest}"
 
 
@@ -110,28 +111,40 @@ def label_only(goals, args, label_cache: Path) -> dict:
     return {"goals": len(mine), "labelled_states": states, "cpu_s": round(time.process_time() - began, 1)}
 
 
-def checked(policy, goals, rows_file: Path, starts: int, seed: int, shard: tuple[int, int]) -> list[dict]:
-    """check_goals and the policy shares of each goal, appended to ``rows_file`` as they come;
-    ``shard`` (i, n): only the goals whose index is i modulo n (several process runs at once)."""
-    from hybrid.pipeline import check_room_agent
-
+def read_rows(rows_file: Path) -> dict[str, dict]:
+    """The checked goals' rows so far (the last row of a goal checked twice)."""
     done = {}
     if rows_file.is_file():
         for line in rows_file.read_text(encoding="utf-8").splitlines():
             row = json.loads(line)
             done[row["goal"]] = row
+    return done
+
+
+def checked(
+    policy, goals, rows_file: Path, starts: int, seed: int, shard: tuple[int, int], reverse: bool = False
+) -> list[dict]:
+    """check_room_agent on each goal, its row appended to ``rows_file`` as it comes; ``shard``
+    (i, n): only the goals whose index is i modulo n (several process runs at once); ``reverse``:
+    from the shard's last goal (a second process on the same shard meets the first halfway: a goal
+    another process has written meanwhile is skipped)."""
     from tqdm import tqdm
 
+    from hybrid.pipeline import check_room_agent
+
+    done = read_rows(rows_file)
     mine = [  # --shard 0/0: summarise the rows there are, check nothing new
         g for k, g in enumerate(goals) if shard[1] and k % shard[1] == shard[0] and g.name not in done
     ]
-    for goal in tqdm(mine, desc="checking", unit="goal"):
+    for goal in tqdm(mine[::-1] if reverse else mine, desc="checking", unit="goal"):
+        if goal.name in read_rows(rows_file):
+            continue
         began = time.process_time()
         row = check_room_agent(policy, [goal], starts, seed)["goals"][0]
         row["check_cpu_s"] = round(time.process_time() - began, 2)
-        done[goal.name] = row
         with rows_file.open("a", encoding="utf-8") as out:
             out.write(json.dumps(row) + "\n")
+    done = read_rows(rows_file)
     return [done[g.name] for g in goals if g.name in done]
 
 
@@ -143,7 +156,7 @@ def run_kitchen(args, work: Path) -> dict:
     began = time.process_time()
     if args.label_only:
         return {"labelling": label_only(goals, args, work / "kitchen-labels")}
-    policy = trained(goals, folder, args, True, work / "kitchen-labels", domain="kitchen")
+    policy = trained(goals, folder, args, args.random_states, work / "kitchen-labels", domain="kitchen")
     rows = checked(policy, goals, folder / "rows.jsonl", args.starts, args.seed, args.shard)
     return {
         "training": policy.config["training"] | {"goals": len(goals)},
@@ -204,7 +217,9 @@ def run_veil500(args, work: Path) -> dict:
     if args.label_only:
         return {"labelling": label_only(train_goals, args, work / "veil500-labels")}
     policy = trained(train_goals, folder, args, random_states=False, label_cache=work / "veil500-labels")
-    rows = checked(policy, test_goals, folder / "rows.jsonl", args.starts, args.seed, args.shard)
+    rows = checked(
+        policy, test_goals, folder / "rows.jsonl", args.starts, args.seed, args.shard, args.reverse
+    )
     return {
         "training": policy.config["training"] | {"goals": len(train_goals)},
         "training_goals": [g.name for g in train_goals],
@@ -354,6 +369,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--loss", choices=["mse", "l1"], default="mse", help="the error against the labels")
     parser.add_argument("--batch-size", type=int, default=32, help="labelled states per step (default 32)")
     parser.add_argument("--readout", choices=["mlp", "additive"], default="additive")
+    parser.add_argument(
+        "--no-random-states",
+        dest="random_states",
+        action="store_false",
+        help="kitchen: the plan neighbourhoods' labels alone (not the general recipe's random walks too)",
+    )
+    parser.add_argument("--reverse", action="store_true", help="check the shard's goals from its last")
     parser.add_argument(
         "--agent", help="VEIL-500: check the agent in this folder of the work folder (trained before)"
     )
