@@ -525,7 +525,9 @@ def test_veil500_targets():
 @pytest.mark.slow
 @needs_veil
 @pytest.mark.xfail(
-    strict=True, reason="the issue's 93 % on grouped folds is not met (TF-IDF 89.5 %, docs/intent.md)"
+    strict=True,
+    reason="the issue's 93 % on grouped folds is not met (TF-IDF 89.9 % within the room; no candidate of "
+    "bench_intent --variants above it, docs/intent.md)",
 )
 def test_veil500_grouped_target():
     """The issue's target for the stronger model: at least 93 % on folds grouped by text, the
