@@ -30,13 +30,12 @@ import os
 import platform
 import statistics
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import torch
 
-from bench.common import ROOT, cpu_description, sb3_dqn_rate, timed, write_docs
+from bench.common import ROOT, cpu_description, sb3_dqn_rate, subprocess_rate, timed, write_docs
 from hybrid.domains import resolve
 from hybrid.learn import TrainConfig, train
 from hybrid.learn.batched import BatchedTrainer
@@ -102,6 +101,8 @@ torch.set_num_threads(1)
 net, agents, iterations = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 task = load_task(*resolve("kitchen", "make-ramen-paper"))
 base = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9, memory="per", net=net)
+# warm-up, untimed: numba's compiled heap code loads on its first call (a second or two, once a process)
+BatchedTrainer(task, [dataclasses.replace(base, seed=s, iterations=60) for s in range(2)]).run()
 trainer = BatchedTrainer(task, [dataclasses.replace(base, seed=s) for s in range(agents)])
 start = time.process_time()
 results = trainer.run()
@@ -131,7 +132,7 @@ def maths_shares(agents: int, iterations: int) -> dict:
 
         return call
 
-    names = ("stacked_forward", "stacked_forward_keeping", "stacked_backward", "adam_step")
+    names = ("stacked_forward", "stacked_backward", "adam_step")
     originals = {name: getattr(batched, name) for name in names}
     grad = torch.autograd.grad
     out = {}
@@ -159,18 +160,92 @@ def maths_shares(agents: int, iterations: int) -> dict:
     return out
 
 
+def _backward_in(layout: dict, params: list, inputs: list, gradient: torch.Tensor) -> list:
+    """stacked_backward's pass with ``layout``'s products for the weights' and the inputs' gradients."""
+    out = [gradient] * (2 * len(inputs))
+    for i in range(len(inputs) - 1, -1, -1):
+        out[2 * i], out[2 * i + 1] = layout["weight"](inputs[i], gradient), gradient.sum(dim=1)
+        if i:
+            product = layout["input"](gradient, params[2 * i])
+            gradient = torch.ops.aten.threshold_backward(product, inputs[i], 0)
+    return out
+
+
+# the backward pass's products laid out otherwise (stacked_backward: X^T G and G W^T, as bmm of views)
+LAYOUTS = {
+    "X^T G, contiguous X^T": {
+        "weight": lambda x, g: torch.bmm(x.transpose(1, 2).contiguous(), g),
+        "input": lambda g, w: torch.bmm(g, w.transpose(1, 2)),
+    },
+    "(G^T X)^T": {
+        "weight": lambda x, g: torch.bmm(g.transpose(1, 2), x).transpose(1, 2).contiguous(),
+        "input": lambda g, w: torch.bmm(g, w.transpose(1, 2)),
+    },
+    "G W^T, contiguous W^T": {
+        "weight": lambda x, g: torch.bmm(x.transpose(1, 2), g),
+        "input": lambda g, w: torch.bmm(g, w.transpose(1, 2).contiguous()),
+    },
+    "one mm per agent": {
+        "weight": lambda x, g: torch.stack([a.t().mm(b) for a, b in zip(x, g, strict=True)]),
+        "input": lambda g, w: torch.bmm(g, w.transpose(1, 2)),
+    },
+}
+
+
+def backward_layouts(agents: int = 40, rows: int = 32, rounds: int = 15, calls: int = 20) -> dict:
+    """The written-out backward pass of K stacked networks (DRL1's and DRL4's shapes on
+    make-ramen-paper's 21 inputs and 20 outputs) in the other :data:`LAYOUTS` of its products,
+    against :func:`~hybrid.learn.batched.stacked_backward` and the forward pass over s and s'
+    (2 x rows), interleaved in one process: the least thread CPU time of ``rounds`` rounds of
+    ``calls`` calls; each layout's gradients compared with stacked_backward's bit for bit."""
+    from functools import partial
+    from itertools import pairwise
+
+    from hybrid.learn.batched import stacked_backward
+    from hybrid.learn.nets import stacked_forward
+
+    generator = torch.Generator().manual_seed(0)
+    out = {}
+    for net, sizes in (("drl1", [21, 128, 20]), ("drl4", [21, 128, 128, 128, 128, 20])):
+        params = []
+        for i, o in pairwise(sizes):
+            params += [
+                0.1 * torch.randn(agents, i, o, generator=generator),
+                0.1 * torch.randn(agents, o, generator=generator),
+            ]
+        x = (torch.rand(agents, 2 * rows, sizes[0], generator=generator) < 0.3).float()
+        inputs: list[torch.Tensor] = []
+        stacked_forward(params, x, inputs)
+        kept = [a[:, :rows] for a in inputs]
+        gradient = torch.randn(agents, rows, sizes[-1], generator=generator)
+        reference = stacked_backward(params, kept, gradient)
+        runs = {
+            "forward (2 x rows)": partial(stacked_forward, params, x),
+            "stacked_backward (the engine's)": partial(stacked_backward, params, kept, gradient),
+            **{
+                name: partial(_backward_in, layout, params, kept, gradient)
+                for name, layout in LAYOUTS.items()
+            },
+        }
+        best = dict.fromkeys(runs, float("inf"))
+        for _ in range(rounds):
+            for name, run in runs.items():
+                start = time.thread_time()
+                for _ in range(calls):
+                    run()
+                best[name] = min(best[name], (time.thread_time() - start) / calls)
+        same = {
+            name: all(torch.equal(a, b) for a, b in zip(reference, runs[name](), strict=True))
+            for name in LAYOUTS
+        }
+        out[net] = {"ms": {k: round(1000 * v, 3) for k, v in best.items()}, "bit_identical": same}
+        print(net, out[net], flush=True)
+    return out
+
+
 def one_batch(folder: Path, net: str, agents: int, iterations: int) -> float:
     """Agent-iterations per CPU second of one K-agent batch run by the code in ``folder``."""
-    done = subprocess.run(
-        [sys.executable, "-c", ONE_BATCH, net, str(agents), str(iterations)],
-        cwd=folder,
-        env={**os.environ, "PYTHONPATH": str(folder)},
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    out = json.loads(done.stdout.strip().splitlines()[-1])
-    return out["agent_iterations"] / out["cpu"]
+    return subprocess_rate(folder, ONE_BATCH, net, agents, iterations)
 
 
 def before_after(before: Path, rounds: int, iterations: int, agents: int = 40) -> dict:
@@ -239,8 +314,23 @@ def main() -> None:
         action="store_true",
         help="only the maths' share of a K = 40 batch's CPU time (see maths_shares)",
     )
+    parser.add_argument(
+        "--layouts",
+        action="store_true",
+        help="only the backward pass's product layouts (see backward_layouts)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.layouts:
+        machine = (
+            f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread"
+        )
+        record = {"benchmark": "batched-layouts", "date": time.strftime("%Y-%m-%d"), "machine": machine}
+        record.update(
+            agents=40, rows=32, load_average=round(os.getloadavg()[0], 1), networks=backward_layouts()
+        )
+        (ROOT / "bench" / "results" / "batched_layouts.json").write_text(json.dumps(record, indent=2) + "\n")
+        return
     if args.shares:
         shares = maths_shares(40, args.iterations)
         path = ROOT / "bench" / "results" / "batched_shares.json"

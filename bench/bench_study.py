@@ -30,7 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench.common import ROOT
+from bench.common import ROOT, subprocess_lines
 
 RESULTS = ROOT / "bench" / "results" / "study.json"
 QUICK_TARGET_S = 600
@@ -239,10 +239,11 @@ def account_of_full_study(path: Path, workers: int = 2) -> dict:
     }
 
 
-# one study batch in a fresh process of either code: the first ``agents`` runs of a task and
-# network in the paper study's order (their factors mixed as the study batches them), stop rules
-# off so that the batch keeps all of them; its agent-iterations per CPU second
-STUDY_BATCH = """
+# study batches in a fresh process of either code, one after another: for each (task, network,
+# agents) given, the first ``agents`` runs of that task and network in the paper study's order
+# (their factors mixed as the study batches them), stop rules off so that the batch keeps all of
+# them; a line of JSON each with its CPU seconds and agent-iterations
+STUDY_BATCHES = """
 import dataclasses, json, sys, time, torch
 from hybrid.domains import resolve
 from hybrid.learn.batched import BatchedTrainer
@@ -250,75 +251,173 @@ from hybrid.learn.config import TrainConfig
 from hybrid.model import load_task
 from hybrid.study.spec import paper_study
 torch.set_num_threads(1)
-task_name, net, agents, iterations = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-runs = [r for r in paper_study().runs() if r.task == task_name and r.config["net"] == net][:agents]
+iterations, wanted = int(sys.argv[1]), sys.argv[2:]
 fields = {f.name for f in dataclasses.fields(TrainConfig)}
-configs = [
-    TrainConfig(**{**{k: v for k, v in r.config.items() if k in fields}, "iterations": iterations, "stop": "none"})
-    for r in runs
-]
-trainer = BatchedTrainer(load_task(*resolve(*task_name.split("/"))), configs)
-start = time.process_time()
-results = trainer.run()
-print(json.dumps({"cpu": time.process_time() - start, "agent_iterations": sum(r.iterations for r in results)}))
+tasks = {}
+for task_name, net, agents in zip(wanted[::3], wanted[1::3], map(int, wanted[2::3])):
+    runs = [r for r in paper_study().runs() if r.task == task_name and r.config["net"] == net][:agents]
+    configs = [
+        TrainConfig(**{**{k: v for k, v in r.config.items() if k in fields}, "iterations": iterations, "stop": "none"})
+        for r in runs
+    ]
+    if task_name not in tasks:
+        tasks[task_name] = load_task(*resolve(*task_name.split("/")))
+        # warm-up, untimed: numba's compiled heap code loads on its first call (once a process)
+        warm = [dataclasses.replace(c, iterations=60, memory="per") for c in configs[:2]]
+        BatchedTrainer(tasks[task_name], warm).run()
+    trainer = BatchedTrainer(tasks[task_name], configs)
+    start = time.process_time()
+    results = trainer.run()
+    cpu = time.process_time() - start
+    done = sum(r.iterations for r in results)
+    print(json.dumps({"key": task_name + "|" + net, "agents": agents, "cpu": cpu, "agent_iterations": done}), flush=True)
 """
 
 
-def study_batch_rate(folder: Path, task: str, net: str, agents: int, iterations: int) -> float:
-    done = subprocess.run(
-        [sys.executable, "-c", STUDY_BATCH, task, net, str(agents), str(iterations)],
-        cwd=folder,
-        env={**os.environ, "PYTHONPATH": str(folder)},
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    out = json.loads(done.stdout.strip().splitlines()[-1])
-    return out["agent_iterations"] / out["cpu"]
+SMALL_BATCH = 10  # the second batch size measured, for a batch's cost as its rows empty
+
+
+def batch_seconds(runs: list, lengths: dict[str, int], slots: int, cost, refill: bool) -> float:
+    """CPU seconds of one job of ``runs`` (Runs, in the job's order; ``lengths``: each run's
+    agent-iterations in the study) trained ``slots`` at a time, an iteration with k agents costing
+    ``cost(k)`` seconds. Without ``refill`` a row left empty stays empty (the code before); with it,
+    a leaving run's row goes to a waiting run as the engine's :func:`~hybrid.learn.batched.next_waiting`
+    chooses it, and once no row is left the next ``slots`` runs start."""
+    from hybrid.learn.batched import next_waiting
+    from hybrid.learn.config import TrainConfig
+
+    configs = [TrainConfig.from_dict(run.config) for run in runs]
+    waiting = list(range(len(runs)))
+    now, seconds = 0, 0.0
+    rows: list[tuple[int, int]] = []  # (run, the iteration it leaves at)
+    while rows or waiting:
+        if not rows:
+            rows = [(k, now + lengths[runs[k].key]) for k in waiting[:slots]]
+            waiting = waiting[slots:]
+        leaves = min(end for _, end in rows)
+        seconds += (leaves - now) * cost(len(rows))
+        now = leaves
+        kept = []
+        for k, end in rows:
+            if end > now:
+                kept.append((k, end))
+                continue
+            joining = next_waiting(configs, waiting, configs[k]) if refill else None
+            if joining is not None:
+                waiting.remove(joining)
+                kept.append((joining, now + lengths[runs[joining].key]))
+        rows = kept
+    return seconds
 
 
 def estimate_full_study(
     before: Path | None, agents: int = 40, iterations: int = 300, workers: int = 2
 ) -> dict:
     """The whole paper study's cost on this code (and on the code in ``before``, alternately, a
-    fresh process each) from measured batch rates: one K-agent batch of each task and network
-    (:data:`STUDY_BATCH`), agent-iterations per CPU second; each (task, network)'s agent-iterations
-    in the committed study (studies/paper-full) at that rate, over the workers."""
+    fresh process each) from measured batch rates: batches of ``agents`` and of
+    :data:`SMALL_BATCH` agents of each task and network (:data:`STUDY_BATCHES`), agent-iterations per
+    CPU second, make a cost per iteration of a batch of k agents, a + b k; the committed study's
+    runs (studies/paper-full, each run's agent-iterations) are then trained as each code
+    schedules them: this code's jobs (the executor's, rows refilled by waiting runs) and the
+    code before's (batches of ``agents`` whose rows empty as runs leave), over the workers."""
     import gzip
 
-    iterations_of: dict[tuple[str, str], int] = {}
+    from hybrid.study.executors import BatchedExecutor, batches
+    from hybrid.study.spec import paper_study
+
+    lengths: dict[str, int] = {}
     for part in sorted((ROOT / "studies" / "paper-full").glob("*.jsonl.gz")):
         with gzip.open(part, "rt") as rows:
             for line in rows:
                 row = json.loads(line)
-                if "task" not in row:
-                    continue
-                factors = row["factors"] if isinstance(row["factors"], dict) else json.loads(row["factors"])
-                key = (row["task"], factors["net"])
-                iterations_of[key] = iterations_of.get(key, 0) + row["iterations"]
+                if "task" in row:
+                    lengths[row["key"]] = row["iterations"]
+    runs = [run for run in paper_study().runs() if run.key in lengths]
+    groups = sorted({(run.task, run.config["net"]) for run in runs})
     codes = {"after": ROOT, **({"before": before} if before is not None else {})}
-    for folder in codes.values():  # numba's compiled heap code cached in each checkout first
-        study_batch_rate(folder, "kitchen/boil-water-paper", "drl1", 2, 60)
-    rates: dict[str, dict[str, float]] = {which: {} for which in codes}
-    for task, net in sorted(iterations_of):
+    # the rates measured so far (a killed estimate resumes from them; the file goes at the end)
+    partial = ROOT / "bench" / "results" / "study_estimate_partial.json"
+    rates: dict[str, dict[str, dict[int, float]]] = {which: {} for which in codes}
+    if partial.is_file():
+        for which, by in json.loads(partial.read_text()).items():
+            if which in rates:
+                rates[which] = {key: {int(size): v for size, v in r.items()} for key, r in by.items()}
+    for task in sorted({task for task, _ in groups}):  # one process a task for each code, alternately
         for which, folder in codes.items():
-            rates[which][f"{task}|{net}"] = study_batch_rate(folder, task, net, agents, iterations)
-        print(task, net, {which: round(r[f"{task}|{net}"]) for which, r in rates.items()}, flush=True)
-    hours = {
-        which: sum(n / rates[which][f"{task}|{net}"] for (task, net), n in iterations_of.items())
-        / workers
-        / 3600
-        for which in codes
+            asked = [
+                value
+                for t, net in groups
+                if t == task
+                for size in (agents, SMALL_BATCH)
+                if size not in rates[which].get(f"{task}|{net}", {})
+                for value in (task, net, size)
+            ]
+            if not asked:
+                continue
+            for line in subprocess_lines(folder, STUDY_BATCHES, iterations, *asked):
+                rate = line["agent_iterations"] / line["cpu"]
+                rates[which].setdefault(line["key"], {})[line["agents"]] = rate
+            partial.write_text(json.dumps(rates))
+            print(
+                task,
+                which,
+                {k: {n: round(v) for n, v in r.items()} for k, r in rates[which].items()},
+                flush=True,
+            )
+
+    def cost_of(which: str, key: str):
+        """Seconds of one iteration of a batch of k agents, a + b k, through the two measured sizes."""
+        big, small = agents / rates[which][key][agents], SMALL_BATCH / rates[which][key][SMALL_BATCH]
+        per_agent = (big - small) / (agents - SMALL_BATCH)
+        fixed = small - SMALL_BATCH * per_agent
+        return lambda k: fixed + per_agent * k
+
+    executor = BatchedExecutor(workers, agents)
+    schedules = {
+        "refilled": batches(runs, agents, executor.per_job(len(runs))),
+        "emptying": batches(runs, agents),
     }
+    hours: dict[str, dict[str, float]] = {}
+    for which in codes:
+        for schedule, jobs in schedules.items():
+            if which == "before" and schedule == "refilled":
+                continue  # the code before has no refill
+            seconds = [
+                batch_seconds(
+                    job,
+                    lengths,
+                    agents,
+                    cost_of(which, f"{job[0].task}|{job[0].config['net']}"),
+                    schedule == "refilled",
+                )
+                for job in jobs
+            ]
+            free = [0.0] * workers  # the pool: each job to the worker free first
+            for job_seconds in seconds:
+                free[free.index(min(free))] += job_seconds
+            hours[f"{which}, {schedule}"] = {
+                "cpu_hours_over_workers": round(sum(seconds) / workers / 3600, 2),
+                "last_worker_hours": round(max(free) / 3600, 2),
+                "jobs": len(jobs),
+            }
+    partial.unlink(missing_ok=True)
     return {
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "agents": agents,
+        "small_batch": SMALL_BATCH,
         "iterations": iterations,
         "workers": workers,
+        "runs": len(runs),
         "load_average": round(os.getloadavg()[0], 1),
-        "agent_iterations": {f"{t}|{n}": v for (t, n), v in sorted(iterations_of.items())},
-        "batch_rates_per_cpu_s": {w: {k: round(v, 1) for k, v in r.items()} for w, r in rates.items()},
-        "whole_study_hours": {w: round(h, 2) for w, h in hours.items()},
+        "agent_iterations": {
+            f"{t}|{n}": sum(lengths[r.key] for r in runs if (r.task, r.config["net"]) == (t, n))
+            for t, n in groups
+        },
+        "batch_rates_per_cpu_s": {
+            w: {k: {str(size): round(v, 1) for size, v in by.items()} for k, by in r.items()}
+            for w, r in rates.items()
+        },
+        "whole_study_hours": hours,
     }
 
 
@@ -439,6 +538,60 @@ def docs_table(data: dict) -> str:
 
 def estimate_table(estimate: dict) -> str:
     """The docs lines of an estimate of the whole study from measured batches (--estimate)."""
+    if "small_batch" not in estimate:  # measured before the estimate took two batch sizes
+        return _estimate_table_one_size(estimate)
+    codes = list(estimate["batch_rates_per_cpu_s"])
+    big, small = str(estimate["agents"]), str(estimate["small_batch"])
+    lines = [
+        f"The whole study estimated from measured batches (`nice -n 10 .venv/bin/python -m bench.bench_study "
+        f"--estimate --before DIR`, {estimate['date']}, DIR a checkout of commit 5d6c799, the engine before "
+        f"issue 23): batches of {big} and of {small} agents of each task and network, the study's first runs of "
+        f"it (their factors mixed as the study batches them), {estimate['iterations']} iterations with the stop "
+        "rules off, a fresh process of either code alternately; agent-iterations per CPU second, which make a "
+        "cost per iteration of a batch of k agents, a + b k. The committed study's "
+        f"{estimate['runs']:,} runs, each with its own agent-iterations, are then scheduled as each code "
+        "trains them: the code before in batches of 40 whose rows empty as runs leave; this code in the "
+        "executor's jobs, a leaving run's row taken by a waiting run (and, for comparison, without that), "
+        f"over {estimate['workers']} cores (load average {estimate['load_average']}).",
+        "",
+        "| task | network | agent-iterations | "
+        + " | ".join(f"{c} K={big} | {c} K={small}" for c in codes)
+        + " |",
+        "|---|---|---|" + "---|---|" * len(codes),
+    ]
+    for key, count in estimate["agent_iterations"].items():
+        task, net = key.split("|")
+        rates = " | ".join(
+            f"{estimate['batch_rates_per_cpu_s'][c][key][big]:,.0f} | {estimate['batch_rates_per_cpu_s'][c][key][small]:,.0f}"
+            for c in codes
+        )
+        lines.append(f"| {task} | {net} | {count / 1e6:.1f}M | {rates} |")
+    lines += [
+        "",
+        "| code, schedule | jobs | CPU hours / 2 cores | the busier worker's hours |",
+        "|---|---|---|---|",
+    ]
+    for name, h in estimate["whole_study_hours"].items():
+        lines.append(
+            f"| {name} | {h['jobs']} | {h['cpu_hours_over_workers']:.1f} | {h['last_worker_hours']:.1f} |"
+        )
+    hours = estimate["whole_study_hours"]
+    if "before, emptying" in hours and "after, refilled" in hours:
+        a, b = (
+            hours["after, refilled"]["cpu_hours_over_workers"],
+            hours["before, emptying"]["cpu_hours_over_workers"],
+        )
+        lines += [
+            "",
+            f"The whole study: {a:.1f} hours of the 2 cores on this code against {b:.1f} before ({b / a:.2f}x; "
+            "issue 23's target: at most 5). The measured batches are short: a run at the cap fills a memory of "
+            "100,000 transitions and its heap, which these do not.",
+        ]
+    return "\n".join(lines)
+
+
+def _estimate_table_one_size(estimate: dict) -> str:
+    """An estimate of the format before the two batch sizes (one K=40 batch a task and network): its docs lines."""
     codes = list(estimate["batch_rates_per_cpu_s"])
     lines = [
         f"The whole study estimated from measured batches (`python -m bench.bench_study --estimate --before DIR`, "
@@ -484,10 +637,18 @@ def main() -> int:
     parser.add_argument(
         "--before", type=Path, help="--estimate: a checkout of earlier code to estimate beside"
     )
+    parser.add_argument(
+        "--iterations",
+        type=int,
+        default=300,
+        help="--estimate: iterations of each measured batch (default 300)",
+    )
     args = parser.parse_args()
     if args.estimate:
         data = json.loads(RESULTS.read_text())
-        data["estimate"] = estimate_full_study(args.before.resolve() if args.before else None)
+        data["estimate"] = estimate_full_study(
+            args.before.resolve() if args.before else None, iterations=args.iterations
+        )
         RESULTS.write_text(json.dumps(data, indent=2) + "\n")
         print(json.dumps(data["estimate"], indent=2), flush=True)
         return 0

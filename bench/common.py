@@ -37,6 +37,8 @@ __all__ = [
     "quiet_stdout",
     "rate",
     "sb3_dqn_rate",
+    "subprocess_lines",
+    "subprocess_rate",
     "timed",
     "veil500_folder",
     "write_docs",
@@ -77,6 +79,29 @@ def best_of(run: Callable[[], object], repeats: int) -> float:
         run()
         times.append(time.process_time() - start)
     return min(times)
+
+
+def subprocess_lines(folder: Path, script: str, *arguments: object) -> list[dict]:
+    """Run ``python -c script arguments...`` with the code in ``folder`` (its working directory and
+    PYTHONPATH: this checkout, or a checkout of earlier code beside it) in a fresh process; the
+    JSON objects it prints, one a line."""
+    import subprocess
+
+    done = subprocess.run(
+        [sys.executable, "-c", script, *map(str, arguments)],
+        cwd=folder,
+        env={**os.environ, "PYTHONPATH": str(folder)},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return [json.loads(line) for line in done.stdout.splitlines() if line.startswith("{")]
+
+
+def subprocess_rate(folder: Path, script: str, *arguments: object) -> float:
+    """:func:`subprocess_lines`' last line as a rate: its ``agent_iterations`` over its ``cpu`` seconds."""
+    out = subprocess_lines(folder, script, *arguments)[-1]
+    return out["agent_iterations"] / out["cpu"]
 
 
 def quartiles(values: list[int] | list[float]) -> dict:

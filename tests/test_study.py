@@ -652,6 +652,46 @@ def test_a_batched_worker_killed_on_its_own_goes_on_in_another_from_its_checkpoi
     _assert_learned_the_same({r["key"]: r for r in Store(store).rows()}, want)
 
 
+@pytest.mark.slow
+def test_a_job_of_more_runs_than_rows_refills_them_and_resumes_without_loss_or_duplicates(tmp_path):
+    """A job of 8 runs trained 3 at a time (the rest waiting, taking the rows of runs that leave):
+    each row is the run trained alone (execute); stopped after a checkpoint saved while runs still
+    waited, called again with the keys not yet given, it goes on from the checkpoint: every run's
+    row once over the two calls, none lost, the same rows."""
+    import torch
+
+    from hybrid.study.executors import batches
+    from hybrid.study.job import execute, execute_batch
+
+    spec = load_study(tiny_file(tmp_path, cap=300))
+    (job,) = batches(spec.runs(), 3, per_job=8)
+    assert len(job) == 8
+    want = {run.key: execute(run).to_dict() for run in job}
+    path = tmp_path / "job.pt"
+
+    class Killed(Exception):
+        pass
+
+    def progress(n: int) -> None:
+        if path.is_file():
+            raise Killed
+
+    first: list = []
+    with pytest.raises(Killed):
+        execute_batch(
+            job, emit=first.append, progress=progress, checkpoint=path, checkpoint_every=1e-9, slots=3
+        )
+    saved = torch.load(path, weights_only=False)["trainer"]
+    assert saved.waiting and len(saved.agents) == 3  # runs still waited for a row
+    given = {row.key for row in first}
+    second: list = []
+    execute_batch(job, emit=second.append, checkpoint=path, slots=3, wanted={run.key for run in job} - given)
+    keys = [row.key for row in first + second]
+    assert sorted(keys) == sorted(want) and len(keys) == len(set(keys))  # none lost, none twice
+    _assert_learned_the_same({row.key: row.to_dict() for row in first + second}, want)
+    assert not path.exists()
+
+
 def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path, capsys):
     """execute_batch with a checkpoint file: stopped mid-run (here by an exception, in the study by
     SIGKILL), called again, it goes on from the checkpoint; the rows are the uninterrupted batch's,
@@ -664,7 +704,8 @@ def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path, capsys):
     spec = load_study(tiny_file(tmp_path, cap=600))
     (group, other) = batches(spec.runs(), 4)
     want = {r["key"]: r for r in execute_batch(group)}
-    executor = BatchedExecutor(workers=1, batch=4, checkpoints=tmp_path / "inflight", checkpoint_every=1e-9)
+    # two workers: a job each, of one batch (no runs waiting for a row)
+    executor = BatchedExecutor(workers=2, batch=4, checkpoints=tmp_path / "inflight", checkpoint_every=1e-9)
     (_, path, wanted), _ = executor.jobs(group + other)
     assert wanted is None and path.endswith(".pt")
 
@@ -684,14 +725,14 @@ def test_a_batch_stopped_after_a_checkpoint_goes_on_from_it(tmp_path, capsys):
     assert [j[0] for j in jobs] == [group, other] and jobs[0][1] == path
     assert jobs[0][2] == {run.key for run in group[1:]}
     before = [
-        min(saved["trainer"].iteration, a.config.iterations)
+        min(saved["trainer"].own_iteration(a), a.config.iterations)
         for a in saved["trainer"].agents
         if group[a.number].key in jobs[0][2]
     ]
     # the batched executor's job, as a worker runs it: what it had done comes first (the runner's
     # ETA counts it as done), then its progress and rows
     items: list = []
-    _run_group((group, "cpu", path, 3600, jobs[0][2], True), items.append)
+    _run_group((group, "cpu", path, 3600, jobs[0][2], True, None), items.append)
     assert items[0] == Resumed(sum(before)) and sum(before) > 0
     assert not any(isinstance(item, Resumed) for item in items[1:])
     rows = [item for item in items if type(item) is dict]  # a row crosses the pool as its columns

@@ -17,8 +17,9 @@ pieces:
   :func:`stacked_backward` writes out the layers' backward pass (the products autograd's would
   compute, so its floats, without its graph). :func:`adam_step` then calls torch's fused Adam
   kernel once over all the stacks (``torch.optim.Adam(fused=True)``'s arithmetic without its
-  per-tensor bookkeeping): Adam is elementwise and every agent updates at the same iterations,
-  so each agent's slice gets exactly its own run's update. Each slice has the single agent's
+  per-tensor bookkeeping): Adam is elementwise, and the trainer keeps each agent's step count,
+  stepping neighbouring rows with equal counts as one tensor, so each agent's slice gets exactly
+  its own run's update. Each slice has the single agent's
   weight layout (:class:`~hybrid.learn.nets.Dense`), so on CPU the batched products give bit for
   bit the numbers of one agent (tests/test_batched.py). A network that is not stackable is
   trained as one module with autograd and ``torch.optim.Adam``, one agent a batch
@@ -38,7 +39,10 @@ pieces:
 * test episodes, stop rules and logs: an agent's stacked weights are copied into its ``Agent`` and
   :func:`~hybrid.learn.episodes.greedy_episode` runs; the agent keeps that network for its result
   (plan, checkpoint and policy check: one network). An agent that meets its stop rule or its
-  iteration cap leaves the batch (the stacks and Adam's moments shrink to the others).
+  iteration cap leaves the batch: with ``slots``, a run waiting with the same replay kind and
+  environment setting takes its row (:func:`next_waiting`), starting afresh there (its network,
+  zero moments and step count, an empty memory, its own iteration count); else the stacks,
+  moments and memories shrink to the others.
 
 What is shared in one batch must be equal across its agents (the network's shape, the step's
 hyperparameters: see :data:`SHARED_FIELDS`); :func:`train_batched` splits a list of configurations
@@ -67,7 +71,7 @@ from hybrid.learn.memory import Batch, StackedReplay
 from hybrid.learn.nets import denormals_flushed, stackable, stacked_forward
 from hybrid.learn.reference import References, environment_for
 from hybrid.learn.runs import Logger, NullRun
-from hybrid.learn.schedules import beta_at, epsilon_at
+from hybrid.learn.schedules import beta, epsilon_at
 from hybrid.learn.targets import (
     GroupIndex,
     agents_next_state_values,
@@ -310,21 +314,6 @@ class EnvironmentCopies:
         self._states, self._applicable = self._states[list(copies)], self._applicable[list(copies)]
 
 
-def stacked_forward_keeping(
-    params: list[torch.Tensor], x: torch.Tensor
-) -> tuple[torch.Tensor, list[torch.Tensor]]:
-    """:func:`~hybrid.learn.nets.stacked_forward` (the same products), keeping each layer's input
-    (the ReLU's output for every layer but the first) for :func:`stacked_backward`."""
-    last = len(params) // 2 - 1
-    inputs = []
-    for i in range(last + 1):
-        inputs.append(x)
-        x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i])
-        if i < last:
-            x = torch.relu(x)
-    return x, inputs
-
-
 def stacked_backward(
     params: list[torch.Tensor], inputs: list[torch.Tensor], gradient: torch.Tensor
 ) -> list[torch.Tensor]:
@@ -432,7 +421,7 @@ def adam_step(
 
 
 # what a pickled BatchedTrainer says it is; one of another format is refused on loading
-CHECKPOINT_FORMAT = 5
+CHECKPOINT_FORMAT = 6
 
 
 class BatchedTrainer:
@@ -679,8 +668,23 @@ class BatchedTrainer:
         self._refresh_flags()
 
     def _refresh_flags(self) -> None:
+        """What the loop reads of the agents as arrays (their flags, schedules, places), made again
+        whenever agents join or leave."""
         agents = self.agents
         device = self.device
+        self._joined = np.array([a.joined_at for a in agents], dtype=np.int64)
+        self._caps = np.array([a.config.iterations for a in agents], dtype=np.int64)
+        self._beta_start = np.array([a.config.beta_start for a in agents], dtype=np.float64)
+        self._beta_end = np.array([a.config.beta_end for a in agents], dtype=np.float64)
+        self._target_every = np.array(
+            [a.config.target_update if a.config.source == "target" else 0 for a in agents], dtype=np.int64
+        )
+        # each vector environment with the batch rows it steps and their copies
+        self._placed = []
+        for env_index, env in enumerate(self.envs):
+            rows = np.array([i for i, a in enumerate(agents) if a.env_index == env_index], dtype=np.int64)
+            if len(rows):
+                self._placed.append((env, rows, np.array([agents[i].copy for i in rows], dtype=np.int64)))
         self.is_target = torch.tensor([a.config.source == "target" for a in agents], device=device)
         self.is_double = torch.tensor([a.config.double for a in agents], device=device)
         self.all_target = bool(self.is_target.all())
@@ -719,7 +723,8 @@ class BatchedTrainer:
         if self.modules is not None:
             return self._forward(x), None
         with torch.no_grad():
-            q, activations = stacked_forward_keeping(self._live(), x)
+            activations: list[torch.Tensor] = []
+            q = stacked_forward(self._live(), x, activations)
         return q.requires_grad_(), activations
 
     def _live_for_gradient(
@@ -733,7 +738,8 @@ class BatchedTrainer:
             with torch.no_grad():
                 return q, None, self._forward(both[:, size:])
         with torch.no_grad():
-            q_both, activations = stacked_forward_keeping(self._live(), both)
+            activations: list[torch.Tensor] = []
+            q_both = stacked_forward(self._live(), both, activations)
         kept = [a[:, :size] for a in activations]
         return q_both[:, :size].detach().requires_grad_(), kept, q_both[:, size:]
 
@@ -838,12 +844,9 @@ class BatchedTrainer:
         and weight 0 (their rows are computed and not applied: :meth:`_learn`)."""
         k, size = len(self.agents), self.shared.batch_size
         rows = np.flatnonzero(ready)
-        drawn = self.memory.draw(
-            [self.agents[i].rng for i in rows],
-            size,
-            [beta_at(self.agents[i].config, self.own_iteration(self.agents[i])) for i in rows],
-            rows,
-        )
+        own = self.iteration - self._joined[rows]
+        betas = beta(self._beta_start[rows], self._beta_end[rows], own, self._caps[rows])
+        drawn = self.memory.draw([self.agents[i].rng for i in rows], size, betas.tolist(), rows)
         if len(rows) == k:
             return drawn
         indices, weights = np.zeros((k, size), dtype=np.int64), np.zeros((k, size), dtype=np.float32)
@@ -1044,9 +1047,13 @@ class BatchedTrainer:
 
     def _gather(self) -> None:
         """The agents' current packed states, bits and operator masks, from their copies."""
-        self.current = np.stack([self.envs[a.env_index]._states[a.copy] for a in self.agents])
+        k, first = len(self.agents), self._placed[0][0]
+        self.current = np.empty((k, first._states.shape[1]), dtype=first._states.dtype)
+        self.masks = np.empty((k, first._applicable.shape[1]), dtype=bool)
+        for env, rows, copies in self._placed:
+            self.current[rows] = env._states[copies]
+            self.masks[rows] = env._applicable[copies]
         self.current_bits = packed_to_vectors(self.current, self.envs[0].n_atoms, dtype=np.uint8)
-        self.masks = np.stack([self.envs[a.env_index]._applicable[a.copy] for a in self.agents])
 
     def run(
         self, progress: bool = False, flush_denormal: bool = True, pause_at: int | None = None
@@ -1098,11 +1105,7 @@ class BatchedTrainer:
                 rewards = np.zeros(k)
                 terminated = np.zeros(k, dtype=bool)
                 truncated = np.zeros(k, dtype=bool)
-                for env_index, env in enumerate(self.envs):
-                    rows = [i for i, a in enumerate(self.agents) if a.env_index == env_index]
-                    if not rows:
-                        continue
-                    copies = np.array([self.agents[i].copy for i in rows])
+                for env, rows, copies in self._placed:
                     env_actions = np.zeros((env.num_envs, self.n_groups), dtype=np.int64)
                     env_actions[copies] = actions[rows]
                     _, r, term, trunc, _ = env.step(env_actions)
@@ -1124,23 +1127,17 @@ class BatchedTrainer:
                     indices, weights = self._sample(ready)
                     priorities = self._update(indices, weights, ready)
                     self.memory.update_priorities(indices[rows], priorities[rows], rows)
+                own = iteration - self._joined  # each agent's own iterations
                 if self.uses_target:
-                    for i, a in enumerate(self.agents):
-                        if (
-                            a.config.source == "target"
-                            and (iteration - a.joined_at) % a.config.target_update == 0
-                        ):
-                            self._sync_target(i)
+                    every = self._target_every
+                    for i in np.flatnonzero((every > 0) & (own % np.maximum(every, 1) == 0)):
+                        self._sync_target(int(i))
                 bar.update(len(self.agents))
                 if self.on_progress is not None:
                     self._unreported += len(self.agents)
                     if time.perf_counter() - self._reported_at >= self.progress_every:
                         self._report_progress()
-                ended = [
-                    i
-                    for i, a in enumerate(self.agents)
-                    if terminated[i] or truncated[i] or iteration - a.joined_at >= a.config.iterations
-                ]
+                ended = np.flatnonzero(terminated | truncated | (own >= self._caps)).tolist()
                 if ended:
                     leaving = [i for i in ended if self._end_episode(i, bool(terminated[i]))]
                     restart = [i for i in ended if i not in leaving]

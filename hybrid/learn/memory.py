@@ -285,7 +285,7 @@ class RankHeaps:
                 ranks[mine], weights[mine] = rank_draws(
                     rank_weight, cdf, uniforms[mine], sizes[mine], [betas[i] for i in mine]
                 )
-        return np.take_along_axis(self.slots[rows], ranks, axis=1), weights
+        return self.slots[rows[:, None], ranks], weights  # (no copy of the whole rows)
 
     def keep(self, rows: np.ndarray) -> None:
         names = (

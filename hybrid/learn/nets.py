@@ -238,12 +238,17 @@ def build_network(
     return NETWORKS[config.net](task, groups, config, generator)
 
 
-def stacked_forward(params: list[torch.Tensor], x: torch.Tensor) -> torch.Tensor:
+def stacked_forward(
+    params: list[torch.Tensor], x: torch.Tensor, inputs: list[torch.Tensor] | None = None
+) -> torch.Tensor:
     """K flat networks at once on (K, rows, inputs), each agent's layers as FactoredQNetwork.forward
     computes them (``params``: weight (K, in, out), bias (K, out), weight, bias, ..., the output
-    layer last)."""
+    layer last). ``inputs``: a list that gets each layer's input (the ReLU's output for every
+    layer but the first), what the batched engine's written-out backward pass reads."""
     last = len(params) // 2 - 1
     for i in range(last + 1):
+        if inputs is not None:
+            inputs.append(x)
         x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i])
         if i < last:
             x = torch.relu(x)

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 if TYPE_CHECKING:
     from hybrid.learn.config import TrainConfig
 
@@ -27,4 +29,10 @@ def epsilon_at(config: TrainConfig, iteration: int) -> float:
 
 def beta_at(config: TrainConfig, iteration: int) -> float:
     """PER's importance-sampling exponent at an iteration: beta_start to beta_end over the cap."""
-    return config.beta_start + (config.beta_end - config.beta_start) * min(1.0, iteration / config.iterations)
+    return float(beta(config.beta_start, config.beta_end, iteration, config.iterations))
+
+
+def beta(start, end, iteration, iterations):
+    """:func:`beta_at`'s formula on numbers or on numpy arrays (one value per agent), the same
+    float operations either way."""
+    return start + (end - start) * np.minimum(1.0, iteration / iterations)

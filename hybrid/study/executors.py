@@ -318,17 +318,22 @@ class RayExecutor:
             sys.stdout, self._stdout = self._stdout, None
 
 
-def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
+def batches(runs: Sequence[Run], size: int, per_job: int | None = None) -> list[list[Run]]:
     """The runs grouped by task and network shape (what one batched computation may share:
     :func:`hybrid.learn.batched.batch_key`), in their order, at most ``size`` a group (a run with
-    demonstrations is a group of its own, as its key says).
+    demonstrations is a group of its own, as its key says); with ``per_job`` (more than ``size``),
+    jobs of up to ``per_job`` runs, each trained ``size`` at a time, the others taking the rows of
+    runs that leave (the trainer's ``slots``).
 
     The groups of the first task come first, then the next task's. Within a group, runs that take
     the same path through an update come together (the same target source, double estimate, memory
     and estimate), so that a batch need not do the work of several paths (the batched learner
     evaluates every estimate the batch's agents use, and double agents' extra pass), and runs that
     tend to stop at similar times share a batch. Each agent's numbers do not depend on which others
-    share its batch."""
+    share its batch. In a job of ``per_job`` runs the runs come one of each replay memory and
+    environment setting in turn, since a run that leaves is followed in its row by one of the
+    same memory and setting (``BatchedTrainer._refill``): so every kind keeps runs waiting about
+    as long as the others."""
     from hybrid.learn.batched import batch_key
     from hybrid.learn.config import TrainConfig
 
@@ -344,7 +349,24 @@ def batches(runs: Sequence[Run], size: int) -> list[list[Run]]:
     # be (a resumed study's missing runs would otherwise come in whatever order they were missed)
     order = sorted(groups, key=lambda key: tasks[key[0]])  # stable: first come first within a task
     ordered = [[run for _, run in sorted(groups[key], key=lambda pair: pair[0])] for key in order]
-    return [group[i : i + size] for group in ordered for i in range(0, len(group), size)]
+    step = size if per_job is None or per_job <= size else per_job
+    jobs = [group[i : i + step] for group in ordered for i in range(0, len(group), step)]
+    return jobs if step == size else [_taking_turns(job) for job in jobs]
+
+
+def _taking_turns(runs: list[Run]) -> list[Run]:
+    """The runs one of each (replay memory, environment setting) in turn, each kind in its order."""
+    from itertools import zip_longest
+
+    from hybrid.learn.batched import ENV_FIELDS
+    from hybrid.learn.config import TrainConfig
+
+    kinds: dict[tuple, list[Run]] = {}
+    for run in runs:
+        config = TrainConfig.from_dict(run.config)
+        kind = (config.memory == "per", *(getattr(config, name) for name in ENV_FIELDS))
+        kinds.setdefault(kind, []).append(run)
+    return [run for turn in zip_longest(*kinds.values()) for run in turn if run is not None]
 
 
 def _batch_worker_init() -> None:
@@ -385,7 +407,7 @@ def _run_group(payload: tuple, emit) -> None:
     trains the runs no other process holds (a :class:`ClaimedElsewhere` for each of the others,
     and its checkpoint named by the runs it keeps); a group that goes on from a checkpoint, or
     again after its worker died (``wanted``), trains all of ``wanted`` or none of them."""
-    runs, device, checkpoint, every, wanted, earlier, *claimed = payload  # claims: optional, last
+    runs, device, checkpoint, every, wanted, earlier, slots, *claimed = payload  # claims: optional, last
     claims = claimed[0] if claimed else None
     if claims is not None:
         asked = [run for run in runs if wanted is None or run.key in wanted]
@@ -404,7 +426,7 @@ def _run_group(payload: tuple, emit) -> None:
     def rows(row: RunRow) -> None:  # as its columns through the pool's pipe (LocalExecutor._supervise)
         emit(row.to_dict())
 
-    _train_group(runs, device, rows, emit, checkpoint, every, wanted, resumed, worker_stop_request())
+    _train_group(runs, device, rows, emit, checkpoint, every, wanted, resumed, worker_stop_request(), slots)
 
 
 def _kept(runs: list[Run], checkpoint: str | None, kept: set[str]) -> tuple[list[Run], str | None]:
@@ -425,10 +447,11 @@ def _train_group(
     wanted=None,
     resumed=None,
     stop=None,
+    slots=None,
 ) -> int:
     """One group of :func:`batches`: ``emit`` gets each row as its run leaves the group;
     ``progress`` the agent-iterations done since its last call, before the rows they include;
-    ``checkpoint``, ``every``, ``wanted``, ``resumed``, ``stop``: :func:`~hybrid.study.job.execute_batch`'s."""
+    ``checkpoint``, ``every``, ``wanted``, ``resumed``, ``stop``, ``slots``: :func:`~hybrid.study.job.execute_batch`'s."""
     from hybrid.study.job import execute_batch
 
     rows = execute_batch(
@@ -441,6 +464,7 @@ def _train_group(
         wanted=wanted,
         resumed=resumed,
         stop=stop,
+        slots=slots,
     )
     return len(rows)
 
@@ -454,6 +478,7 @@ class BatchedExecutor(LocalExecutor):
     name = "batched"
     task_major = True
     _initializer = staticmethod(_batch_worker_init)
+    REFILLS = 4  # a job holds up to this many batches' worth of runs (see per_job)
 
     def __init__(
         self,
@@ -472,6 +497,12 @@ class BatchedExecutor(LocalExecutor):
         self.device = device
         self.checkpoints = Path(checkpoints) if checkpoints is not None else None
         self.checkpoint_every = checkpoint_every
+
+    def per_job(self, runs: int) -> int:
+        """How many runs a job holds (trained ``batch`` at a time, the others refilling the rows
+        of runs that leave): up to ``REFILLS`` batches' worth, but no more than leaves every
+        worker a job."""
+        return max(self.batch, min(self.batch * self.REFILLS, -(-runs // self.workers)))
 
     def jobs(self, runs: Sequence[Run]) -> list[tuple[list[Run], str | None, set[str] | None]]:
         """The groups to train: first those a checkpoint holds (the runs it was made with, its
@@ -504,7 +535,8 @@ class BatchedExecutor(LocalExecutor):
                     continue
                 out.append((group, str(saved), wanted))
                 claimed |= wanted
-        for group in batches([run for run in runs if run.key not in claimed], self.batch):
+        fresh = [run for run in runs if run.key not in claimed]
+        for group in batches(fresh, self.batch, self.per_job(len(fresh))):
             path = None if self.checkpoints is None else self.checkpoints / f"{_group_name(group)}.pt"
             out.append((group, str(path) if path else None, None))
         return out
@@ -525,13 +557,13 @@ class BatchedExecutor(LocalExecutor):
         elsewhere: set[str] = set()  # the runs that other processes held when a job claimed them
 
         def again(payload: tuple, missing: set[str]) -> tuple:  # the runs it has not given yet
-            group, device, path, every, wanted, _, claims = payload  # (this call counted what it did)
+            group, device, path, every, wanted, _, slots, claims = payload  # (this call counted what it did)
             if wanted is None and claims is not None:  # a new group keeps what its claims left it
                 group, path = _kept(group, path, {run.key for run in group} - elsewhere)
-            return group, device, path, every, missing, False, claims
+            return group, device, path, every, missing, False, slots, claims
 
         def what(payload: tuple) -> tuple[str, str]:
-            group, _, path, _, _, _, _ = payload
+            group, _, path, _, _, _, _, _ = payload
             saved = path is not None and Path(path).is_file()
             return (
                 f"a batch of {len(group)} runs of {group[0].task}",
@@ -541,7 +573,16 @@ class BatchedExecutor(LocalExecutor):
         for item in self._supervise(
             _run_group,
             [
-                (group, self.device, path, self.checkpoint_every, wanted, wanted is not None, self.claims)
+                (
+                    group,
+                    self.device,
+                    path,
+                    self.checkpoint_every,
+                    wanted,
+                    wanted is not None,
+                    self.batch,
+                    self.claims,
+                )
                 for group, path, wanted in jobs
             ],
             keys=[{run.key for run in group} if wanted is None else set(wanted) for group, _, wanted in jobs],

@@ -135,6 +135,7 @@ def execute_batch(
     wanted: set[str] | None = None,
     resumed: Callable[[int], None] | None = None,
     stop=None,
+    slots: int | None = None,
 ) -> list[RunRow]:
     """Train runs of one task that share a network shape (one :func:`~hybrid.learn.batched.batch_key`)
     as one computation (:class:`~hybrid.learn.batched.BatchedTrainer`); the rows equal
@@ -151,7 +152,8 @@ def execute_batch(
     going on from a checkpoint, before any progress, the agent-iterations that the runs it trains
     on had done when it was saved. ``stop``: the :class:`~hybrid.learn.batched.StopRequest` the
     batch watches while it checkpoints (a batched worker's, which its SIGTERM handler makes;
-    default: the trainer's own)."""
+    default: the trainer's own). ``slots``: how many runs train at once (default all); the others
+    wait and take the rows of runs that leave."""
     import torch
 
     from hybrid.domains import resolve
@@ -191,6 +193,7 @@ def execute_batch(
             finished=finished,
             on_progress=progress,
             references=references,
+            max_batch=slots,
         )
         return [row for row in rows if row is not None]
     check_batchable(configs, device)
@@ -198,7 +201,7 @@ def execute_batch(
     saved = _load_checkpoint(path, runs, device) if path is not None and path.is_file() else None
     if saved is not None:
         trainer = saved["trainer"]
-        logs = [a.book.log for a in sorted(trainer.agents_at_start, key=lambda a: a.number)]
+        logs = trainer.loggers
         for row in saved["rows"]:
             given.append(row)
             give(row)
@@ -211,7 +214,7 @@ def execute_batch(
             },
         )
         if resumed is not None:
-            resumed(sum(min(trainer.iteration, a.config.iterations) for a in trainer.agents))
+            resumed(sum(min(trainer.own_iteration(a), a.config.iterations) for a in trainer.agents))
     else:
         logs = [MemoryLog() for _ in runs]
         trainer = BatchedTrainer(
@@ -223,6 +226,7 @@ def execute_batch(
             finished=finished,
             on_progress=progress,
             stop=stop,
+            slots=slots,
         )
     if path is not None:
         import dataclasses
