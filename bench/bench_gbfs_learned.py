@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -108,12 +109,12 @@ def table(data: dict) -> str:
         "figures in `bench/results/gbfs-learned.json`).",
         "",
         "| blocks | problems | gbfs-learned solved | its expansions (median, max) | its CPU s (max) "
-        "| A* LM-cut solved | A*'s expansions (median) | gbfs-learned fewer expansions |",
+        "| A* LM-cut solved | A*'s expansions (median, solved) | gbfs-learned solved with fewer expansions or A* unsolved |",
         "|---|---|---|---|---|---|---|---|",
     ]
 
     def median(values: list[int]) -> str:
-        return str(sorted(values)[len(values) // 2]) if values else "-"
+        return f"{statistics.median(values):g}" if values else "-"
 
     for size in sizes:
         problems = sorted({r["problem"] for r in rows if r["blocks"] == size})
@@ -121,14 +122,18 @@ def table(data: dict) -> str:
         astar = [by[p, "astar"] for p in problems if (p, "astar") in by]
         solved_g = [r for r in gbfs if r["status"] == "solved"]
         solved_a = [r for r in astar if r["status"] == "solved"]
-        # fewer: gbfs solved with fewer expansions than A* used, solved or not
+        # fewer: gbfs solved with fewer expansions than A* (an A* stopped at the limit, which does
+        # not say how many it expanded, counts as more)
         fewer = sum(
             1
             for p in problems
             if (p, "astar") in by
             and (p, "gbfs-learned") in by
             and by[p, "gbfs-learned"]["status"] == "solved"
-            and by[p, "gbfs-learned"]["expanded"] < by[p, "astar"]["expanded"]
+            and (
+                by[p, "astar"]["status"] != "solved"
+                or by[p, "gbfs-learned"]["expanded"] < by[p, "astar"]["expanded"]
+            )
         )
         expansions = [r["expanded"] for r in solved_g]
         lines.append(

@@ -24,4 +24,4 @@ def test_both_planners_run_on_each_problem_and_the_table_counts_them(tmp_path, m
     # a second run with the rows already there runs nothing more
     assert bench.measure(run, [4], count=2, seed=0, limit_s=20.0, rows=list(rows)) == rows
     table = bench.table(json.loads(bench.OUT.read_text()))
-    assert "| 4 | 2 |" in table and "gbfs-learned fewer expansions" in table
+    assert "| 4 | 2 |" in table and "fewer expansions or A* unsolved" in table
