@@ -275,6 +275,7 @@ for task_name, net, agents in zip(wanted[::3], wanted[1::3], map(int, wanted[2::
 
 
 SMALL_BATCH = 10  # the second batch size measured, for a batch's cost as its rows empty
+REFILLED_JOB = 4  # the refilled schedule's jobs: this many batches' worth of runs, trained a batch at a time
 
 
 def batch_seconds(runs: list, lengths: dict[str, int], slots: int, cost, refill: bool) -> float:
@@ -322,7 +323,7 @@ def estimate_full_study(
     code before's (batches of ``agents`` whose rows empty as runs leave), over the workers."""
     import gzip
 
-    from hybrid.study.executors import BatchedExecutor, batches
+    from hybrid.study.executors import batches
     from hybrid.study.spec import paper_study
 
     lengths: dict[str, int] = {}
@@ -372,9 +373,8 @@ def estimate_full_study(
         fixed = small - SMALL_BATCH * per_agent
         return lambda k: fixed + per_agent * k
 
-    executor = BatchedExecutor(workers, agents)
-    schedules = {
-        "refilled": batches(runs, agents, executor.per_job(len(runs))),
+    schedules = {  # refilled: jobs of 4 batches' worth (the whole group of 160 in the paper study)
+        "refilled": batches(runs, agents, REFILLED_JOB * agents),
         "emptying": batches(runs, agents),
     }
     hours: dict[str, dict[str, float]] = {}
@@ -544,14 +544,15 @@ def estimate_table(estimate: dict) -> str:
     big, small = str(estimate["agents"]), str(estimate["small_batch"])
     lines = [
         f"The whole study estimated from measured batches (`nice -n 10 .venv/bin/python -m bench.bench_study "
-        f"--estimate --before DIR`, {estimate['date']}, DIR a checkout of commit 5d6c799, the engine before "
+        f"--estimate --before DIR --iterations {estimate['iterations']}`, {estimate['date']}, DIR a checkout of commit 5d6c799, the engine before "
         f"issue 23): batches of {big} and of {small} agents of each task and network, the study's first runs of "
         f"it (their factors mixed as the study batches them), {estimate['iterations']} iterations with the stop "
         "rules off, a fresh process of either code alternately; agent-iterations per CPU second, which make a "
         "cost per iteration of a batch of k agents, a + b k. The committed study's "
         f"{estimate['runs']:,} runs, each with its own agent-iterations, are then scheduled as each code "
-        "trains them: the code before in batches of 40 whose rows empty as runs leave; this code in the "
-        "executor's jobs, a leaving run's row taken by a waiting run (and, for comparison, without that), "
+        "trains them: the code before in batches of 40 whose rows empty as runs leave; this code so too "
+        "(emptying), and in jobs of 4 batches' worth of runs where a leaving run's row is taken by a waiting run "
+        "(refilled), each job's worker the first free one, "
         f"over {estimate['workers']} cores (load average {estimate['load_average']}).",
         "",
         "| task | network | agent-iterations | "

@@ -478,7 +478,11 @@ class BatchedExecutor(LocalExecutor):
     name = "batched"
     task_major = True
     _initializer = staticmethod(_batch_worker_init)
-    REFILLS = 4  # a job holds up to this many batches' worth of runs (see per_job)
+    # a job holds up to this many batches' worth of runs (see per_job). 1: one batch a job, no runs
+    # waiting. bench_study --estimate (2026-12-24) found jobs of 4 batches' worth (the paper study's
+    # 8 jobs of 160) 1.5 % less CPU than batches of 40 whose rows empty, but 16 % longer on 2 workers
+    # (the last job's worker finishes late), so the default stays 1
+    REFILLS = 1
 
     def __init__(
         self,
