@@ -164,12 +164,17 @@ def test_the_pipeline_keeps_the_planners_fallback_for_a_general_agent(kitchen_go
     assert moved.problem == "boil-water-paper" and moved.plan
 
 
-@pytest.mark.parametrize("readout", ["mlp", "additive"])
-def test_the_numpy_forward_equals_torchs(kitchen_goals, tmp_path, readout):
+@pytest.mark.parametrize(
+    "options",
+    [{"readout": "mlp"}, {"readout": "additive"}, {"readout": "additive", "nullary_to_objects": False}],
+)
+def test_the_numpy_forward_equals_torchs(kitchen_goals, tmp_path, options):
     goals = [by_name(kitchen_goals, "boil-water"), by_name(kitchen_goals, "boil-water-paper-goal")]
-    train_room_agent(goals, random_states=False, successors=1, out=tmp_path / "a", readout=readout, **TINY)
+    train_room_agent(goals, random_states=False, successors=1, out=tmp_path / "a", **options, **TINY)
     with_torch, with_numpy = RoomPolicy.load(tmp_path / "a"), RoomPolicy.load(tmp_path / "a", frozen=True)
     assert with_numpy.frozen is not None and with_torch.frozen is None
+    assert with_torch.network.nullary_to_objects == options.get("nullary_to_objects", True)
+    assert with_numpy.frozen.nullary_to_objects == with_torch.network.nullary_to_objects
     for goal in goals:
         task = goal.task
         states = simulator_of(task).random_walk(random.Random(0), 20)

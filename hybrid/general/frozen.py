@@ -7,7 +7,8 @@ V per state, from the facts :class:`~hybrid.general.graphs.ProblemGraphs` gives 
 so the states' graphs are built in one place): every object starts at zero; each round each
 relation's two-layer MLP of its facts' argument embeddings sends one message per argument
 position, an object takes the elementwise maximum of its messages (zero without any), and updates
-its embedding by the residual MLP of (embedding, messages, the graph's nullary facts); V comes from
+its embedding by the residual MLP of (embedding, messages, the graph's nullary facts, or zeros
+where ``nullary_to_objects`` is off); V comes from
 the sum of the readout MLP over the graph's objects and the nullary sum ("mlp" or "additive"
 readout). The numbers equal torch's within float32 rounding (a test holds them within 1e-5).
 
@@ -39,8 +40,8 @@ def _relu(x: np.ndarray) -> np.ndarray:
 class FrozenNetwork:
     """V of states from a run folder's arrays (see the module docstring).
 
-    ``relations``: the vocabulary's (name, arity) in order; ``width``, ``layers``, ``readout``: the
-    network's shape as its config.json says."""
+    ``relations``: the vocabulary's (name, arity) in order; ``width``, ``layers``, ``readout``,
+    ``nullary_to_objects``: the network's shape as its config.json says."""
 
     def __init__(
         self,
@@ -49,8 +50,10 @@ class FrozenNetwork:
         width: int,
         layers: int,
         readout: str = "mlp",
+        nullary_to_objects: bool = True,
     ):
         self.width, self.layers, self.readout_kind = width, layers, readout
+        self.nullary_to_objects = nullary_to_objects
         self.relations = [(name, int(arity)) for name, arity in relations]
         # relation id -> (its arity, its row in that arity's stack), as the torch network numbers them
         self.relation_row: dict[int, tuple[int, int]] = {}
@@ -97,6 +100,7 @@ class FrozenNetwork:
             int(config["width"]),
             int(config["layers"]),
             config.get("readout", "mlp"),
+            bool(config.get("nullary_to_objects", True)),
         )
 
     def values(self, items: list, rounds: int | None = None) -> np.ndarray:
@@ -133,7 +137,8 @@ class FrozenNetwork:
             target = np.concatenate([a.reshape(-1) for _, a, _ in blocks])
             message_order = np.argsort(target, kind="stable")
             receivers, starts = np.unique(target[message_order], return_index=True)
-        constant = nullary[graph_of_object] @ self.update_nullary + self.update_bias
+        to_objects = nullary[graph_of_object] * np.float32(self.nullary_to_objects)
+        constant = to_objects @ self.update_nullary + self.update_bias
         out_weight, out_bias = self.update_out
         h = np.zeros((n, width), dtype=np.float32)
         for _ in range(self.layers if rounds is None else rounds):

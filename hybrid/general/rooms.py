@@ -379,7 +379,11 @@ def train_room_agent(
     graphs = [RoomGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
     network = RelationalNetwork(
-        vocabulary, width=settings.width, layers=settings.layers, readout=settings.readout
+        vocabulary,
+        width=settings.width,
+        layers=settings.layers,
+        readout=settings.readout,
+        nullary_to_objects=settings.nullary_to_objects,
     )
     initialise(network, generator)
     optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
