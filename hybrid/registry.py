@@ -64,7 +64,7 @@ def _astar(task: Task, limits: Limits, run_astar: Callable[..., PlanResult], **o
     ``stats["core"]`` says which answered."""
     budget = PYTHON_FIRST_NODES if limits.nodes is None else min(limits.nodes, PYTHON_FIRST_NODES)
     first = run_astar(task, replace(limits, nodes=budget), compiled=False, **options)
-    if first.status is not Status.LIMIT or first.expanded < budget:
+    if first.status is not Status.LIMIT or first.expanded is None or first.expanded < budget:
         note = (
             f"the time limit came within the Python A*'s first {budget} expansions"
             if first.status is Status.LIMIT

@@ -15,7 +15,7 @@ from hybrid.planning.relevance import relevant_projection
 from hybrid.registry import plan
 from hybrid.testing.crosscheck import validate_with_unified_planning
 
-from .conftest import KITCHEN_PROBLEMS, ipc_params, ipc_paths, project_paths, write_lock_task
+from .conftest import DOMAINS, KITCHEN_PROBLEMS, ipc_params, ipc_paths, project_paths, write_lock_task
 
 SMALL = [
     ("kitchen", "boil-water"),
@@ -160,3 +160,18 @@ def test_plans_are_deterministic():
     task = load_task(*project_paths("kitchen", "make-affogato"))
     assert astar(task).plan == astar(task).plan
     assert bfs(task).plan == bfs(task).plan
+
+
+def test_a_callers_alarm_passes_through_the_search(tmp_path):
+    """An outer CPU-time limit around ``plan`` (as the general check's rollout limit sets) that rings
+    inside the Python A* reaches the caller: the search does not report it as its own limit (it did,
+    with no expansion count, and ``astar`` by name then failed comparing that count)."""
+    from hybrid.general.generators import generate_problems
+    from hybrid.planning.planner import _alarm, _TimeUp
+
+    (tmp_path / "p.pddl").write_text(generate_problems("blocksworld", 14, 1, 3)[0].text)
+    task = load_task(DOMAINS / "blocksworld" / "domain.pddl", tmp_path / "p.pddl")
+    with pytest.raises(_TimeUp), _alarm(0.0, cpu_time=True):
+        plan(task, "astar", Limits())
+    solved = plan(task, "astar", Limits(seconds=0.0))  # its own alarm, or its clock: its own limit
+    assert solved.status is Status.LIMIT

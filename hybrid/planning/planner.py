@@ -162,7 +162,8 @@ def _alarm(seconds: float | None, cpu_time: bool = False):
     one LM-cut evaluation or the stubborn sets' set-up takes seconds on a task with 100,000
     operators. A SIGALRM timer interrupts those too. It is used only where it is safe: POSIX, the
     main thread, and no SIGALRM handler of the caller's installed; elsewhere the clock checks alone
-    hold the limit.
+    hold the limit. The block is given this alarm's token (None when it is not armed), and its
+    :class:`_TimeUp` carries it: a search lets a caller's alarm pass to the caller.
     """
     timer, signal_name = ("ITIMER_PROF", "SIGPROF") if cpu_time else ("ITIMER_REAL", "SIGALRM")
     usable = (
@@ -172,13 +173,14 @@ def _alarm(seconds: float | None, cpu_time: bool = False):
         and signal.getsignal(getattr(signal, signal_name)) in (signal.SIG_DFL, None)
     )
     if not usable:
-        yield
+        yield None
         return
     armed = [True]
+    token = object()  # which alarm rang: an outer alarm's _TimeUp passes an inner search
 
     def ring(signum, frame):
         if armed[0]:
-            raise _TimeUp
+            raise _TimeUp(token)
 
     number, which = getattr(signal, signal_name), getattr(signal, timer)
     previous = signal.signal(number, ring)
@@ -186,7 +188,7 @@ def _alarm(seconds: float | None, cpu_time: bool = False):
     # the garbage collector, as pyparsing's are) must not cost the limit
     signal.setitimer(which, max(seconds, 0.0) + ALARM_GRACE, ALARM_GRACE)
     try:
-        yield
+        yield token
     finally:
         try:
             armed[0] = False
@@ -206,13 +208,16 @@ def _projected(search, name: Callable[[Task, dict], str]):
         began = limits.clock()
         if start is not None:
             start = task.derive(start)  # a given start state's derived atoms, as the axioms say
+        own_alarm = None
         try:
-            with _alarm(limits.seconds, limits.cpu_time):
+            with _alarm(limits.seconds, limits.cpu_time) as own_alarm:
                 result = _run(task, limits, start, prune, began, options)
             if result.plan is not None:
                 result = replace(result, cost=task.plan_cost(result.plan))
             return result
-        except _TimeUp:
+        except _TimeUp as rang:
+            if own_alarm is None or rang.args[:1] != (own_alarm,):  # a caller's alarm: its to catch
+                raise
             seconds = limits.clock() - began
             return PlanResult(
                 Status.LIMIT,
