@@ -110,3 +110,12 @@ def resolve(domain: str | Path, problem: str | Path) -> tuple[Path, Path]:
             f"domain {entry.name!r} has no problem named {str(problem)!r}", hint=f"its problems: {known}"
         )
     return domain_path, problems[str(problem)]
+
+
+def listed_name(domain_path: Path, problem_path: Path) -> str:
+    """DOMAIN/PROBLEM as ``hybrid domains`` lists them and the commands take them: the domain's
+    folder (or file stem) and the problem's file stem. Two problem files may carry one name in
+    their PDDL (pddlgym's doors problems are all ``(problem doors)``); these names tell them apart."""
+    domain_path, problem_path = Path(domain_path), Path(problem_path)
+    domain = domain_path.parent.name if domain_path.name == "domain.pddl" else domain_path.stem
+    return f"{domain}/{problem_path.stem}"

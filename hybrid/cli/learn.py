@@ -273,8 +273,7 @@ def typed_name(task, args) -> str:
     the task's own name for an objective or a goal of one's own."""
     if not args.problem or args.objective or args.goal:
         return task.name
-    from hybrid.cli.tasks import listed_name
-    from hybrid.domains import resolve
+    from hybrid.domains import listed_name, resolve
 
     return listed_name(*resolve(args.domain, args.problem))
 
@@ -282,7 +281,7 @@ def typed_name(task, args) -> str:
 def run_name(run_dir: str | Path, pddl_name: str) -> str:
     """A run folder's task by the names ``hybrid domains`` lists (from its config's files), its
     PDDL's own names beside them where they differ (:func:`with_pddl_name`)."""
-    from hybrid.cli.tasks import listed_name
+    from hybrid.domains import listed_name
     from hybrid.learn.runs import read_json
 
     source = read_json(Path(run_dir) / "config.json", "its config").get("source") or {}

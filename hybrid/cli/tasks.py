@@ -42,6 +42,7 @@ def _load(domain: str, problem: str, use_cache: bool = True):
 
 
 def _inspect_data(task, report, domain_path, problem_path) -> dict:
+    from hybrid.domains import listed_name
     from hybrid.model.encode import ActionGroups
     from hybrid.model.task import memory_footprint
 
@@ -72,15 +73,6 @@ def _inspect_data(task, report, domain_path, problem_path) -> dict:
         "cache_off": report.cache_off,
         "seconds": {k: round(v, 6) for k, v in report.seconds.items()},
     }
-
-
-def listed_name(domain_path: Path, problem_path: Path) -> str:
-    """DOMAIN/PROBLEM as ``hybrid domains`` lists them and the commands take them: the domain's
-    folder (or file stem) and the problem's file stem. Two problem files may carry one name in
-    their PDDL (pddlgym's doors problems are all ``(problem doors)``); these names tell them apart."""
-    domain_path, problem_path = Path(domain_path), Path(problem_path)
-    domain = domain_path.parent.name if domain_path.name == "domain.pddl" else domain_path.stem
-    return f"{domain}/{problem_path.stem}"
 
 
 def _clause_text(task, pos: int, neg: int) -> str:
