@@ -346,7 +346,7 @@ def print_story(result, instruction: str) -> int:
         print(f"Its policy: {policy_share_text(agent['policy_check'])}.")
     for step, name in enumerate(result.plan, 1):
         print(f"  {step:3d} {name}")
-    print(f"({result.seconds['total']:.2f} s)")
+    print(f"(answered in {result.seconds['total']:.2f} s of wall time)")
     return 0
 
 
