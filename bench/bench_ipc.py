@@ -115,6 +115,17 @@ def by_problem(cases: list[dict], carried: dict[str, dict]) -> list[dict]:
     return [case for _, case in sorted(keyed, key=lambda pair: pair[0])]  # stable: domains in order
 
 
+def put_first(cases: list[dict], ids: list[str]) -> list[dict]:
+    """``cases`` with those named by ``ids`` moved to the front, in the order named (the rest keep
+    their order): a run stopped part way has covered the cases asked for first."""
+    known = {case["id"]: case for case in cases}
+    unknown = [case_id for case_id in ids if case_id not in known]
+    if unknown:
+        raise SystemExit(f"bench_ipc: --run-first names no chosen case: {', '.join(unknown)}")
+    front = [known[case_id] for case_id in dict.fromkeys(ids)]
+    return front + [case for case in cases if case["id"] not in set(ids)]
+
+
 # ---------------------------------------------------------------------------------------------
 # one case's row
 # ---------------------------------------------------------------------------------------------
@@ -864,6 +875,11 @@ def main(argv=None) -> int:
         help="comma-separated case ids (domain/problem) whose hybrid side runs again, with --resume too "
         "(after a change to its search); Fast Downward's side is kept where it solved",
     )
+    parser.add_argument(
+        "--run-first",
+        help="comma-separated case ids (domain/problem) run before every other chosen case, in this "
+        "order (each as the rest are: --again and --reuse apply to it alike)",
+    )
     parser.add_argument("--section", help="the docs/ipc.md section to write (default: from the run's kind)")
     parser.add_argument("--out", type=Path, help="the results file (default: bench/results/ipc.json)")
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/ipc.md")
@@ -898,6 +914,8 @@ def main(argv=None) -> int:
     carried_rows = json.loads(args.reuse.read_text()).get("cases", {}) if args.reuse else {}
     if args.by_problem:
         chosen = by_problem(chosen, carried_rows)
+    if args.run_first:
+        chosen = put_first(chosen, [case_id.strip() for case_id in args.run_first.split(",")])
     load_rows = json.loads(RESULTS.read_text()).get("cases", {}) if RESULTS.is_file() else {}
     before = json.loads(args.out.read_text()) if args.out.is_file() else {}
     rows: dict[str, dict] = before.get("cases", {})

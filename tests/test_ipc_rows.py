@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.bench_ipc import CaseRow, HybridSide, _hybrid, _load, run_hybrid
+from bench.bench_ipc import CaseRow, HybridSide, _hybrid, _load, put_first, run_hybrid
 
 ROADS = Path(__file__).parent / "pddl" / "roads"
 RESULTS = Path(__file__).parent.parent / "bench" / "results"
@@ -67,3 +67,11 @@ def test_the_results_rows_read_back_unchanged(name):
             for k, value in data.items()
         }
         assert CaseRow.from_json(data).to_json() == expected, case
+
+
+def test_run_first_moves_the_named_cases_to_the_front_in_the_order_named():
+    cases = [{"id": f"d{n}/p0{n}"} for n in range(5)]
+    ordered = put_first(cases, ["d3/p03", "d1/p01"])
+    assert [c["id"] for c in ordered] == ["d3/p03", "d1/p01", "d0/p00", "d2/p02", "d4/p04"]
+    with pytest.raises(SystemExit, match="names no chosen case: d9/p09"):
+        put_first(cases, ["d9/p09"])
