@@ -50,7 +50,10 @@ def work_folder(given: str | None) -> Path:
 
 
 def training_options(args) -> dict:
-    """The GeneralOptions fields the command line sets."""
+    """The GeneralOptions fields the command line sets (``--option NAME=VALUE`` over the flags)."""
+    from hybrid.cli.general import named_options
+    from hybrid.general.train import GeneralOptions
+
     return {
         "steps": args.steps,
         "layers": args.layers,
@@ -61,7 +64,7 @@ def training_options(args) -> dict:
         "rank_weight": args.rank_weight,
         "loss": args.loss,
         "batch_size": args.batch_size,
-    }
+    } | named_options(args.general_options, GeneralOptions)
 
 
 def agent_folder(work: Path, part: str, goals: int, args) -> Path:
@@ -368,6 +371,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--loss", choices=["mse", "l1"], default="mse", help="the error against the labels")
     parser.add_argument("--batch-size", type=int, default=32, help="labelled states per step (default 32)")
+    parser.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        dest="general_options",
+        metavar="NAME=VALUE",
+        help="any other training option (GeneralOptions), as `hybrid train --option` reads it; repeatable",
+    )
     parser.add_argument("--readout", choices=["mlp", "additive"], default="additive")
     parser.add_argument(
         "--no-random-states",

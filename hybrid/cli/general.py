@@ -160,18 +160,7 @@ def room_check_command(args) -> int:
         print(json.dumps(result, indent=2))
     else:
         for row in result["goals"]:
-            reference = (
-                f"optimum {row['optimal_length']}" if row["optimal_length"] is not None else "optimum unknown"
-            )
-            outcome = f"solved in {row['length']}" if row["solved"] else f"failed ({row['stopped']})"
-            check = row["policy_check"]
-            shares = (
-                f"; from {check['states']} sampled states {check['reaches_goal']:.0%} reach the goal, "
-                f"{check['optimal']:.0%} optimally"
-                if check
-                else ""
-            )
-            print(f"{row['goal']}: {outcome}; {reference}{shares}")
+            print(f"{row['goal']}: {_summary_line(row)}")
         print(f"solved from the initial state: {result['coverage']:.0%} of {len(result['goals'])} objectives")
     if result["coverage"] < 1.0:
         return PLAN_NOT_VALID
@@ -331,22 +320,7 @@ def check_command(args) -> int:
         print(json.dumps(result, indent=2))
     else:
         for row in result["problems"]:
-            reference = (
-                f"optimum {row['optimal_length']}"
-                if row["optimal_length"] is not None
-                else f"best known {row['satisficing_length']}"
-                if row["satisficing_length"] is not None
-                else "optimum unknown"
-            )
-            outcome = f"solved in {row['length']}" if row["solved"] else f"failed ({row['stopped']})"
-            check = row["policy_check"]
-            shares = (
-                f"; from {check['states']} sampled states {check['reaches_goal']:.0%} reach the goal, "
-                f"{check['optimal']:.0%} optimally"
-                if check
-                else ""
-            )
-            print(f"{row['problem']}: {outcome}; {reference}{shares}")
+            print(f"{row['problem']}: {_summary_line(row)}")
         ratio, satisficing = result["mean_length_ratio"], result["mean_satisficing_ratio"]
         print(
             f"coverage {result['coverage']:.1%} of {len(result['problems'])}"
@@ -354,3 +328,23 @@ def check_command(args) -> int:
             + (f"; {satisficing:.3f}x Fast Downward's satisficing plan" if satisficing is not None else "")
         )
     return 0 if result["coverage"] == 1.0 else POLICY_CHECK_FAILED
+
+
+def _summary_line(row: dict) -> str:
+    """One checked problem or goal in words: the greedy run's outcome, the reference length (the
+    proven optimum, else Fast Downward's best known plan) and the policy check's shares."""
+    if row["optimal_length"] is not None:
+        reference = f"optimum {row['optimal_length']}"
+    elif row.get("satisficing_length") is not None:
+        reference = f"best known {row['satisficing_length']}"
+    else:
+        reference = "optimum unknown"
+    outcome = f"solved in {row['length']}" if row["solved"] else f"failed ({row['stopped']})"
+    check = row["policy_check"]
+    shares = (
+        f"; from {check['states']} sampled states {check['reaches_goal']:.0%} reach the goal, "
+        f"{check['optimal']:.0%} optimally"
+        if check
+        else ""
+    )
+    return f"{outcome}; {reference}{shares}"

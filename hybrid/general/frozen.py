@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hybrid.general.graphs import gathered_facts
+
 ARRAYS = "weights.npz"
 
 
@@ -107,19 +109,9 @@ class FrozenNetwork:
         """V of each (ProblemGraphs, state) of ``items`` (float32), after ``rounds`` rounds
         (default: the training's ``layers``)."""
         width = self.width
-        sizes = np.array([graphs.n_objects for graphs, _ in items], dtype=np.int64)
-        offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        sizes, relation, arg, owner = gathered_facts(items)
         n = int(sizes.sum())
         graph_of_object = np.repeat(np.arange(len(items)), sizes)
-        relations, args, owners = [], [], []
-        for g, (graphs, state) in enumerate(items):
-            rel, arg = graphs.facts(state)
-            relations.append(rel)
-            args.append(np.where(arg >= 0, arg + offsets[g], -1))
-            owners.append(np.full(len(rel), g, dtype=np.int64))
-        relation, arg, owner = np.concatenate(relations), np.concatenate(args), np.concatenate(owners)
-        order = np.argsort(relation, kind="stable")
-        relation, arg, owner = relation[order], arg[order], owner[order]
         arity_of = np.array([a for _, a in self.relations], dtype=np.int64)[relation]
         nullary = np.zeros((len(items), width), dtype=np.float32)
         zero = arity_of == 0

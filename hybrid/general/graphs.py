@@ -22,12 +22,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 
 from hybrid.errors import UsageError, read_text
 from hybrid.model.task import Task, set_bits
+
+if TYPE_CHECKING:  # torch is imported where a batch is made, so a frozen network runs without it
+    import torch
 
 ROOT_TYPE = "object"
 
@@ -191,6 +194,8 @@ class GraphBatch:
 
 def by_arity(relation_args: list[torch.Tensor | None], vocabulary: Vocabulary):
     """Per arity: the facts of its relations in one block, and each relation's rows in it."""
+    import torch
+
     blocks: dict[int, list[torch.Tensor]] = {}
     segments: dict[int, list[tuple[int, int, int]]] = {}
     for r, (_, arity) in enumerate(vocabulary.relations):
@@ -203,9 +208,11 @@ def by_arity(relation_args: list[torch.Tensor | None], vocabulary: Vocabulary):
     return {arity: torch.cat(parts) for arity, parts in blocks.items()}, segments
 
 
-def batch_graphs(items: list[tuple[ProblemGraphs, int]]) -> GraphBatch:
-    """One batch of the states ``items`` gives, each with its problem's tables."""
-    vocabulary = items[0][0].vocabulary
+def gathered_facts(items: list) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The facts of the states ``items`` gives ((ProblemGraphs, state) pairs), objects numbered
+    across the batch: each graph's object count, and every fact's relation, arguments (-1 past its
+    arity) and graph, sorted by relation (stable). Plain numpy: the torch batch and the frozen
+    network's forward pass both start from it."""
     sizes = np.array([graphs.n_objects for graphs, _ in items], dtype=np.int64)
     offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     relations, args, owners = [], [], []
@@ -214,11 +221,17 @@ def batch_graphs(items: list[tuple[ProblemGraphs, int]]) -> GraphBatch:
         relations.append(rel)
         args.append(np.where(arg >= 0, arg + offsets[g], -1))
         owners.append(np.full(len(rel), g, dtype=np.int64))
-    relation = np.concatenate(relations)
-    arg = np.concatenate(args)
-    owner = np.concatenate(owners)
+    relation, arg, owner = np.concatenate(relations), np.concatenate(args), np.concatenate(owners)
     order = np.argsort(relation, kind="stable")
-    relation, arg, owner = relation[order], arg[order], owner[order]
+    return sizes, relation[order], arg[order], owner[order]
+
+
+def batch_graphs(items: list[tuple[ProblemGraphs, int]]) -> GraphBatch:
+    """One batch of the states ``items`` gives, each with its problem's tables."""
+    import torch
+
+    vocabulary = items[0][0].vocabulary
+    sizes, relation, arg, owner = gathered_facts(items)
     bounds = np.searchsorted(relation, np.arange(len(vocabulary.relations) + 1))
     relation_args: list[torch.Tensor | None] = []
     nullary_relation, nullary_graph = [], []
@@ -238,7 +251,7 @@ def batch_graphs(items: list[tuple[ProblemGraphs, int]]) -> GraphBatch:
         n_graphs=len(items),
         n_objects=n_objects,
         graph_of_object=torch.from_numpy(np.repeat(np.arange(len(items)), sizes)),
-        object_offset=offsets,
+        object_offset=np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64),
         relation_args=relation_args,
         nullary_relation=torch.from_numpy(np.concatenate(nullary_relation or [np.zeros(0, dtype=np.int64)])),
         nullary_graph=torch.from_numpy(np.concatenate(nullary_graph or [np.zeros(0, dtype=np.int64)])),
@@ -251,6 +264,8 @@ def operator_inputs(
     items: list[tuple[ProblemGraphs, list[int]]], offsets: np.ndarray
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """For each graph's listed operators: (graph, schema, argument object indices across the batch)."""
+    import torch
+
     graphs_of, schemas, args = [], [], []
     for g, (graphs, operators) in enumerate(items):
         ops = np.asarray(operators, dtype=np.int64)

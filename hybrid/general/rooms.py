@@ -53,9 +53,8 @@ from tqdm import tqdm
 from hybrid.errors import UsageError, read_text
 from hybrid.general.frozen import ARRAYS, FrozenNetwork, save_arrays
 from hybrid.general.graphs import ProblemGraphs, Vocabulary
-from hybrid.general.network import RelationalNetwork, initialise
 from hybrid.general.policy import CONFIG, GeneralPolicy, rounds_for
-from hybrid.general.train import GeneralOptions, LabelledState, _loss, labelled_states
+from hybrid.general.train import GeneralOptions, LabelledState, fit, labelled_states, network_for
 from hybrid.model.task import Task, set_bits
 from hybrid.objectives import Objective, goal_masks, load_objectives, task_for_objective, with_goal
 from hybrid.planning.planner import Limits, Status, astar
@@ -378,35 +377,10 @@ def train_room_agent(
                          hint="raise sample_limit_nodes")  # fmt: skip
     graphs = [RoomGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
-    network = RelationalNetwork(
-        vocabulary,
-        width=settings.width,
-        layers=settings.layers,
-        readout=settings.readout,
-        nullary_to_objects=settings.nullary_to_objects,
-    )
-    initialise(network, generator)
-    optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
-    losses: list[float] = []
-    stopped = "steps"
-    network.train()
-    for _ in tqdm(range(settings.steps), desc="training", unit="step", disable=not progress):
-        if budget_s is not None and time.process_time() - began_cpu > budget_s:
-            stopped = "budget"
-            break
-        chosen = [samples[i] for i in draws.choice(len(samples), size=min(settings.batch_size, len(samples)),
-                                                   replace=False)]  # fmt: skip
-        rounds = None
-        if settings.train_rounds == "random":  # as train_general draws them
-            rounds = int(draws.integers(max(1, settings.layers // 2), 2 * settings.layers + 1))
-        loss = _loss(
-            network, graphs, chosen, settings.q_weight, settings.edge_weight, draws,
-            rounds=rounds, error=settings.loss, rank_weight=settings.rank_weight,
-        )  # fmt: skip
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        losses.append(loss.item())
+    network = network_for(vocabulary, settings, generator)
+    fitted = fit(network, graphs, samples, settings, draws, budget_s=budget_s, began_cpu=began_cpu,
+                 progress=progress)  # fmt: skip
+    losses, stopped = fitted.losses, fitted.stopped
     report = {
         "room_agent": FORMAT,
         "seed": seed,

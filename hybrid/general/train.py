@@ -237,14 +237,7 @@ def train_general(
     vocabulary = Vocabulary.of(tasks[0])
     graphs = [ProblemGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
-    network = RelationalNetwork(
-        vocabulary,
-        width=settings.width,
-        layers=settings.layers,
-        readout=settings.readout,
-        nullary_to_objects=settings.nullary_to_objects,
-    )
-    initialise(network, generator)
+    network = network_for(vocabulary, settings, generator)
     fitted = fit(
         network, graphs, samples, settings, draws, _stages(tasks, samples, settings.curriculum),
         budget_s=budget_s, began_cpu=began_cpu, progress=progress,
@@ -272,6 +265,20 @@ def train_general(
     if out is not None:
         policy.save(out)
     return policy
+
+
+def network_for(vocabulary, settings: GeneralOptions, generator: torch.Generator) -> RelationalNetwork:
+    """A fresh relational network of ``settings``' shape for ``vocabulary`` (a domain's or a room's),
+    its weights initialised from ``generator``: the one place a trainer builds its network."""
+    network = RelationalNetwork(
+        vocabulary,
+        width=settings.width,
+        layers=settings.layers,
+        readout=settings.readout,
+        nullary_to_objects=settings.nullary_to_objects,
+    )
+    initialise(network, generator)
+    return network
 
 
 @dataclass
