@@ -13,12 +13,15 @@ A run needs the same start states several times: the optimal-policy stop rule's 
 ``reachable`` training starts, the demonstrations (:mod:`hybrid.learn.demos`), the check at the
 end of ``hybrid train`` and the benchmarks'. :func:`start_states` finds them once per task, state
 limit and seed in a process and hands a smaller sample the prefix of a larger one
-(:meth:`hybrid.validate.Starts.first`), so no state is searched twice.
+(:meth:`hybrid.validate.Starts.first`), so no state is searched twice. A pool holds its task
+(its distances search from it), so the cache holds the tasks of its last ``KEPT_TASKS`` pools
+outright, by identity, and forgets the least recently asked one beyond them: no weak reference,
+whose callback would run while the interpreter tears the module down at exit.
 """
 
 from __future__ import annotations
 
-import weakref
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
@@ -98,13 +101,10 @@ def registry_astar(task: Task, start: int):
     return plan(task, "astar", start=start)
 
 
-# task id -> (a weak reference to the task, {(max_states, seed): (sample, Starts)})
-_FOUND: dict[int, tuple[weakref.ref, dict[tuple[int, int], tuple[int, Starts]]]] = {}
-
-
-def _forget(reference: weakref.ref, key: int) -> None:
-    if key in _FOUND and _FOUND[key][0] is reference:
-        del _FOUND[key]
+KEPT_TASKS = 8  # the tasks whose start states a process keeps (a benchmark worker trains many in turn)
+# id(task) -> (the task itself, {(max_states, seed): (sample, Starts)}), least recently asked first;
+# holding the task keeps its id from being reused by another task while the entry lives
+_FOUND: OrderedDict[int, tuple[Task, dict[tuple[int, int], tuple[int, Starts]]]] = OrderedDict()
 
 
 def start_states(
@@ -117,9 +117,11 @@ def start_states(
     the module docstring; ``progress``: a bar over the sampled states' searches)."""
     key = id(task)
     entry = _FOUND.get(key)
-    if entry is None or entry[0]() is not task:
-        entry = (weakref.ref(task, lambda reference, key=key: _forget(reference, key)), {})
-        _FOUND[key] = entry
+    if entry is None:
+        entry = _FOUND[key] = (task, {})
+        while len(_FOUND) > KEPT_TASKS:
+            _FOUND.popitem(last=False)
+    _FOUND.move_to_end(key)
     known = entry[1].get((max_states, seed))
     if known is not None and (not known[1].sampled or sample <= known[0]):
         return StartStates.of(known[1].first(sample))
