@@ -42,9 +42,21 @@ def _study(study: Path, store: Path, *options: str) -> list[str]:
     return [sys.executable, "-m", "hybrid.cli", "study", str(study), "--store", str(store), *options]
 
 
+def _interruptible() -> None:
+    # as a terminal's Ctrl-C finds it: a shell's background job (as CI may be) starts with SIGINT
+    # ignored, its children inherit that, and Python then installs no KeyboardInterrupt handler
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(command: list[str]) -> subprocess.Popen:
     return subprocess.Popen(
-        command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+        command,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=_interruptible,
     )
 
 
