@@ -127,7 +127,13 @@ def test_ctrl_c_keeps_a_run_that_resumes(tmp_path):
         "--out",
         str(folder),
     ]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(  # SIGINT as a terminal's Ctrl-C finds it (a background job ignores it)
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.time() + 120
     while not (folder / "metrics.jsonl").exists() and time.time() < deadline:
         time.sleep(0.2)
