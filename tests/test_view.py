@@ -120,6 +120,47 @@ def test_listing_and_sources(server):
     ] == ["optimal"]
 
 
+@pytest.fixture
+def dropped_in_run(runs, tmp_path, monkeypatch):
+    """The boil-water-paper run as if trained on a dropped-in copy of its problem, renamed
+    (kitchen-copy/renamed, whose PDDL still names itself kitchen/boil-water-paper), on
+    $HYBRID_DOMAINS as `hybrid domains` finds it; removed afterwards."""
+    folder = tmp_path / "domains" / "kitchen-copy"
+    (folder / "problems").mkdir(parents=True)
+    shutil.copy(ROOT / "domains" / "kitchen" / "domain.pddl", folder / "domain.pddl")
+    shutil.copy(
+        ROOT / "domains" / "kitchen" / "problems" / "boil-water-paper.pddl",
+        folder / "problems" / "renamed.pddl",
+    )
+    monkeypatch.setenv("HYBRID_DOMAINS", str(tmp_path / "domains"))
+    copy = runs / "dropped"
+    shutil.copytree(runs / "bw", copy)
+    config = json.loads((copy / "config.json").read_text())
+    config["source"] = {
+        "domain": str(folder / "domain.pddl"),
+        "problem": str(folder / "problems" / "renamed.pddl"),
+    }
+    (copy / "config.json").write_text(json.dumps(config))
+    try:
+        yield "runs/dropped"
+    finally:
+        shutil.rmtree(copy)
+
+
+def test_the_listing_names_a_runs_task_as_hybrid_domains_lists_it(server, dropped_in_run, capsys):
+    from hybrid.cli import main
+
+    assert main(["domains", "--json"]) == 0
+    listed = {
+        f"{d['domain']}/{p['problem']}" for d in json.loads(capsys.readouterr().out) for p in d["problems"]
+    }
+    runs = {r["id"]: r for r in get(server, "listing")["runs"]}
+    assert runs[dropped_in_run]["task"] == "kitchen-copy/renamed" in listed
+    assert runs[dropped_in_run]["pddl_name"] == "kitchen/boil-water-paper"  # its PDDL's own name, beside
+    assert runs[RUN]["task"] == "kitchen/boil-water-paper" in listed and runs[RUN]["pddl_name"] is None
+    assert get(server, "curve", run=dropped_in_run)["task"] == "kitchen-copy/renamed"
+
+
 def test_optimal_steps_follow_the_planner_and_v_star_is_the_runs_exact_values(server, runs):
     """Stepping the planner's choice reaches the goal in the optimal number of steps, every
     choice optimal, and V* at each state is the exact value hybrid train recorded along its
@@ -512,6 +553,22 @@ def test_the_learning_curve_and_the_study_report_tabs(page, server):
     page.wait_for_function("[...document.querySelectorAll('#report-figures img')].every(i => i.complete)")
     assert page.evaluate(
         "[...document.querySelectorAll('#report-figures img')].every(i => i.naturalWidth > 0)"
+    )
+
+
+def test_the_page_names_a_dropped_in_runs_task_as_hybrid_domains_does(page, dropped_in_run):
+    page.reload()
+    _settled(page)
+    labels = page.locator("#curve-run option").all_inner_texts()
+    assert (
+        f"{dropped_in_run} (kitchen-copy/renamed)" in labels and f"{RUN} (kitchen/boil-water-paper)" in labels
+    )
+    page.click("button[data-tab=curve]")
+    page.select_option("#curve-run", dropped_in_run)
+    page.wait_for_selector("#curve-return svg path")
+    _settled(page)
+    assert page.inner_text("#curve-summary").startswith(
+        f"{dropped_in_run} on kitchen-copy/renamed (in its PDDL: kitchen/boil-water-paper): 300 iterations"
     )
 
 

@@ -702,7 +702,12 @@ class Catalog:
 
 # -- helpers -------------------------------------------------------------------------------------
 def _run_summary(folder: Path) -> dict:
-    """What config.json, result.json and check.json say of a run, without loading its agent."""
+    """What config.json, result.json and check.json say of a run, without loading its agent. Its
+    task is named as ``hybrid domains`` lists it (DOMAIN/PROBLEM, from the run's files, by
+    :func:`hybrid.domains.listed_name`), with the PDDL's own name in ``pddl_name`` where it differs
+    (pddlgym's doors problems all name themselves ``doors/doors``)."""
+    from hybrid.domains import listed_name
+
     saved = _read_json(folder / "config.json")
     if not saved:
         return {"task": None, "error": "config.json is unreadable"}
@@ -715,8 +720,11 @@ def _run_summary(folder: Path) -> dict:
     check = _read_json(folder / "check.json")  # the policy check hybrid train wrote
     source = saved.get("source", {})
     problem = source.get("problem")
+    pddl_name = saved.get("task")
+    name = listed_name(source["domain"], problem) if source.get("domain") and problem else pddl_name
     return {
-        "task": saved.get("task"),
+        "task": name,
+        "pddl_name": pddl_name if pddl_name != name else None,
         "kind": "dqn",
         "problem_file": str(Path(problem).resolve()) if problem else None,
         "optimal_length": saved.get("optimal_length"),

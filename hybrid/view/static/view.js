@@ -370,7 +370,8 @@ async function showCurve() {
   }
   const c = await ask("curve", { run });
   const optimalShare = c.policy_optimal === null || c.policy_optimal === undefined ? "" : `; its policy check (by hybrid train): optimal from ${(100 * c.policy_optimal).toFixed(1)}% of ${c.policy_states} start states`;
-  $("curve-summary").textContent = `${c.run} on ${c.task}: ${c.iterations ?? "?"} iterations, stopped: ${c.stopped ?? "?"}${optimalShare}; optimum ${c.optimal_length} steps.`;
+  const pddlName = c.pddl_name ? ` (in its PDDL: ${c.pddl_name})` : "";
+  $("curve-summary").textContent = `${c.run} on ${c.task}${pddlName}: ${c.iterations ?? "?"} iterations, stopped: ${c.stopped ?? "?"}${optimalShare}; optimum ${c.optimal_length} steps.`;
   $("curve-return").innerHTML = lineChart([
     { name: "training episodes", colour: "#9aa3b5", dots: false, points: c.train.map((r) => [r[0], r[1]]) },
     { name: "greedy test episodes", colour: "#e8590c", points: c.test.map((r) => [r[0], r[1]]) },
