@@ -206,3 +206,20 @@ def test_plan_astar_python_takes_every_heuristic(capsys, heuristic):
         assert data["planner"] == f"astar({heuristic})"
         costs[planner] = data["cost"]
     assert costs["astar-python"] == costs["astar"] == 6
+
+
+def test_an_alarm_stopping_the_compiled_core_carries_its_expansions(tmp_path):
+    """An alarm ringing while the core searches (inside a chunk: its Python side takes the signal
+    when the kernel returns) leaves with the expansions counted so far, not None: the search's own
+    wrapper reports them (the IPC survey's rows at the limit had none), a caller's alarm passes."""
+    from hybrid.planning.planner import TimeUp, _alarm
+    from hybrid.testing.generators import write_problem
+
+    domain, problem = write_problem(tmp_path, "blocksworld", 14)
+    task = load_task(domain, problem, use_cache=False)
+    compiled.warm_up()
+    with pytest.raises(TimeUp) as caught, _alarm(0.2, cpu_time=True):
+        compiled.astar(task, Limits(nodes=None, seconds=None))
+    progress = caught.value.progress
+    assert progress is not None and progress.status is Status.LIMIT
+    assert progress.expanded > 0 and progress.stats["core"] == "compiled"

@@ -175,3 +175,58 @@ def test_a_callers_alarm_passes_through_the_search(tmp_path):
         plan(task, "astar", Limits())
     solved = plan(task, "astar", Limits(seconds=0.0))  # its own alarm, or its clock: its own limit
     assert solved.status is Status.LIMIT
+
+
+def _fourteen_blocks(tmp_path):
+    from hybrid.general.generators import generate_problems
+
+    (tmp_path / "p.pddl").write_text(generate_problems("blocksworld", 14, 1, 3)[0].text)
+    return load_task(DOMAINS / "blocksworld" / "domain.pddl", tmp_path / "p.pddl")
+
+
+@pytest.mark.parametrize("planner", ["astar-python", "anytime"])
+def test_a_callers_cpu_limit_stops_every_search_and_is_not_swallowed(tmp_path, planner):
+    """``cpu_limit`` around a search with no limit of its own: the search stops at the caller's
+    limit and the caller learns it (``reached``); the anytime loop caught every alarm as its own
+    and returned its best plan so far. The alarm's TimeUp carries the search's expansions."""
+    from hybrid.planning.planner import TimeUp, _alarm, cpu_limit
+
+    task = _fourteen_blocks(tmp_path)
+    unlimited = Limits(nodes=None, seconds=None)
+    with cpu_limit(0.3) as limit:
+        plan(task, planner, unlimited)
+    assert limit.armed and limit.reached
+    with pytest.raises(TimeUp) as caught, _alarm(0.3, cpu_time=True):
+        plan(task, planner, unlimited)
+    assert caught.value.progress is not None and caught.value.progress.expanded > 0
+
+
+def test_cpu_limit_lets_an_enclosing_alarm_pass_and_runs_unlimited_where_it_cannot_arm():
+    from hybrid.planning.planner import TimeUp, _alarm, cpu_limit
+
+    # the enclosing alarm holds SIGPROF: the inner one is not armed
+    with pytest.raises(TimeUp), _alarm(0.0, cpu_time=True), cpu_limit(30.0) as inner:
+        while True:
+            pass
+    assert not inner.armed and not inner.reached
+    with cpu_limit(30.0) as quick:
+        total = sum(range(1000))
+    assert quick.armed and not quick.reached and total == 499500
+
+
+def test_a_search_stopped_by_its_own_alarm_reports_its_expansions():
+    """A step the search cannot split (a compiled chunk, one LM-cut on a huge task) runs past the
+    limit: the wrapper's alarm stops it and the result says how many expansions it made."""
+    from hybrid.planning.planner import _projected, reporting
+
+    def unsplittable(task, limits, start=None):  # expands without looking at its clock
+        expanded = 0
+        with reporting(lambda: PlanResult(Status.LIMIT, "unsplittable", expanded=expanded)):
+            while True:
+                expanded += 1
+
+    search = _projected(unsplittable, lambda task, options: "unsplittable")
+    task = load_task(*project_paths("blocksworld", "sussman"))
+    result = search(task, Limits(seconds=0.05, cpu_time=True))
+    assert result.status is Status.LIMIT and result.expanded > 0
+    assert result.seconds >= 0.05 and "relevant_atoms" in result.stats

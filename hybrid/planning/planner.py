@@ -146,8 +146,19 @@ def _unfold(
     return tuple(plan)
 
 
-class _TimeUp(Exception):
-    """Raised by the alarm of :func:`_alarm` inside a search that ran past its time limit."""
+class TimeUp(Exception):
+    """Raised by the alarm of :func:`_alarm` (or :func:`cpu_limit`) inside a block that ran past
+    its time limit. ``token`` says which alarm rang; ``progress`` is the :class:`PlanResult`
+    (status ``LIMIT``) of the search it stopped, set by that search as the exception passes
+    through it (None where none did), so that the search's own wrapper reports how far it got."""
+
+    def __init__(self, token: object) -> None:
+        super().__init__(token)
+        self.token = token
+        self.progress: PlanResult | None = None
+
+
+_TimeUp = TimeUp  # the earlier private name, still imported by hybrid.general.evaluation
 
 
 ALARM_GRACE = 0.25  # seconds past the limit before the alarm interrupts what the clock checks missed
@@ -155,7 +166,7 @@ ALARM_GRACE = 0.25  # seconds past the limit before the alarm interrupts what th
 
 @contextmanager
 def _alarm(seconds: float | None, cpu_time: bool = False):
-    """Raise :class:`_TimeUp` in the block once ``seconds`` (plus ``ALARM_GRACE``) have passed,
+    """Raise :class:`TimeUp` in the block once ``seconds`` (plus ``ALARM_GRACE``) have passed,
     of this process's CPU time with ``cpu_time`` (a SIGPROF timer), of wall time otherwise.
 
     The searches check the clock themselves, but between two checks sits work they cannot split:
@@ -163,7 +174,7 @@ def _alarm(seconds: float | None, cpu_time: bool = False):
     operators. A SIGALRM timer interrupts those too. It is used only where it is safe: POSIX, the
     main thread, and no SIGALRM handler of the caller's installed; elsewhere the clock checks alone
     hold the limit. The block is given this alarm's token (None when it is not armed), and its
-    :class:`_TimeUp` carries it: a search lets a caller's alarm pass to the caller.
+    :class:`TimeUp` carries it: a search lets a caller's alarm pass to the caller.
     """
     timer, signal_name = ("ITIMER_PROF", "SIGPROF") if cpu_time else ("ITIMER_REAL", "SIGALRM")
     usable = (
@@ -176,11 +187,11 @@ def _alarm(seconds: float | None, cpu_time: bool = False):
         yield None
         return
     armed = [True]
-    token = object()  # which alarm rang: an outer alarm's _TimeUp passes an inner search
+    token = object()  # which alarm rang: an outer alarm's TimeUp passes an inner search
 
     def ring(signum, frame):
         if armed[0]:
-            raise _TimeUp(token)
+            raise TimeUp(token)
 
     number, which = getattr(signal, signal_name), getattr(signal, timer)
     previous = signal.signal(number, ring)
@@ -195,6 +206,54 @@ def _alarm(seconds: float | None, cpu_time: bool = False):
         finally:  # runs even when the alarm rang just as the block ended
             signal.setitimer(which, 0)
             signal.signal(number, previous)
+
+
+@dataclass
+class TimeLimit:
+    """What :func:`cpu_limit` tells its block's caller: ``armed`` (an alarm could be set: else the
+    block ran without one) and ``reached`` (the block was stopped at the limit)."""
+
+    armed: bool = False
+    reached: bool = False
+
+
+@contextmanager
+def cpu_limit(seconds: float | None):
+    """Stop the block once it has taken ``seconds`` of this process's CPU time (plus
+    ``ALARM_GRACE``): the alarm's :class:`TimeUp` raised inside the block is caught here, and the
+    :class:`TimeLimit` given to the block says ``reached``. A search inside the block is stopped
+    wherever it is, a compiled kernel at its next return to Python. An alarm of an enclosing
+    caller's passes to that caller. Where no alarm can be armed (``seconds`` None, a thread other
+    than the main one, or a SIGPROF handler already installed, as by an enclosing ``cpu_limit``),
+    ``armed`` is False and the block runs to its end::
+
+        with cpu_limit(5.0) as limit:
+            rollout = policy.rollout(task)
+        if limit.reached:
+            ...
+    """
+    limit = TimeLimit()
+    token = None
+    try:
+        with _alarm(seconds, cpu_time=True) as token:
+            limit.armed = token is not None
+            yield limit
+    except TimeUp as rang:
+        if token is None or rang.token is not token:
+            raise  # an enclosing caller's alarm: its to catch
+        limit.reached = True
+
+
+@contextmanager
+def reporting(progress: Callable[[], PlanResult]):
+    """A :class:`TimeUp` leaving the block carries ``progress()`` (a search's figures so far, status
+    ``LIMIT``), replacing what a search inside it had set: the search whose wrapper armed the alarm
+    reports its expansions, not None (see :func:`_projected`)."""
+    try:
+        yield
+    except TimeUp as rang:
+        rang.progress = progress()
+        raise
 
 
 def _projected(search, name: Callable[[Task, dict], str]):
@@ -212,19 +271,30 @@ def _projected(search, name: Callable[[Task, dict], str]):
         try:
             with _alarm(limits.seconds, limits.cpu_time) as own_alarm:
                 result = _run(task, limits, start, prune, began, options)
-            if result.plan is not None:
-                result = replace(result, cost=task.plan_cost(result.plan))
-            return result
-        except _TimeUp as rang:
-            if own_alarm is None or rang.args[:1] != (own_alarm,):  # a caller's alarm: its to catch
+        except TimeUp as rang:
+            if own_alarm is None or rang.token is not own_alarm:  # a caller's alarm: its to catch
                 raise
             seconds = limits.clock() - began
-            return PlanResult(
-                Status.LIMIT,
-                name(task, options),
-                seconds=seconds,
-                message=f"stopped after {seconds:.2f} s (time limit, inside one step of the search)",
-            )
+            if rang.progress is not None and rang.progress.status is not Status.LIMIT:
+                result = replace(rang.progress, seconds=seconds)  # anytime's best plan so far
+            elif rang.progress is not None:  # the search's expansions when the alarm stopped it
+                expanded = count(rang.progress.expanded or 0, "expansion")
+                result = replace(
+                    rang.progress,
+                    seconds=seconds,
+                    message=f"stopped after {expanded} and {seconds:.2f} s "
+                    "(time limit, inside one step of the search)",
+                )
+            else:
+                result = PlanResult(
+                    Status.LIMIT,
+                    name(task, options),
+                    seconds=seconds,
+                    message=f"stopped after {seconds:.2f} s (time limit, inside one step of the search)",
+                )
+        if result.plan is not None:
+            result = replace(result, cost=task.plan_cost(result.plan))
+        return result
 
     def _run(task: Task, limits: Limits, start: int | None, prune: bool, began: float, options: dict):
         if not prune:
@@ -234,14 +304,22 @@ def _projected(search, name: Callable[[Task, dict], str]):
             start &= projection.relevant_atoms
         if limits.seconds is not None:
             limits = replace(limits, seconds=max(0.0, limits.seconds - (limits.clock() - began)))
-        result = search(projection.task, limits, start=start, **options)
-        plan = projection.original_plan(result.plan) if result.plan is not None else None
-        stats = {
-            **result.stats,
-            "relevant_atoms": projection.relevant_atoms.bit_count(),
-            "relevant_operators": len(projection.operators),
-        }
-        return replace(result, plan=plan, seconds=limits.clock() - began, stats=stats)
+
+        def mapped(result: PlanResult) -> PlanResult:
+            plan = projection.original_plan(result.plan) if result.plan is not None else None
+            stats = {
+                **result.stats,
+                "relevant_atoms": projection.relevant_atoms.bit_count(),
+                "relevant_operators": len(projection.operators),
+            }
+            return replace(result, plan=plan, seconds=limits.clock() - began, stats=stats)
+
+        try:
+            return mapped(search(projection.task, limits, start=start, **options))
+        except TimeUp as rang:  # the search's figures so far, on the task's own operators
+            if rang.progress is not None:
+                rang.progress = mapped(rang.progress)
+            raise
 
     run.__name__ = search.__name__
     run.__doc__ = search.__doc__
@@ -504,87 +582,90 @@ def _astar(
 
     if limits.clock() > deadline:  # the heuristic's and the simulator's set-up took the budget
         return stopped()
-    while heap:
-        key, negative_g, _, state = heapq.heappop(heap)
-        g = -negative_g
-        if g > best_g[state]:
-            continue  # a stale entry: the state was reached more cheaply since
-        estimate = h_value.get(state)
-        if estimate is None:
-            if dominating is not None and dominating.dominated(state, g, best_g):
-                continue  # a state stored since holds more and was reached as cheaply
-            link = parents[state] if uses_parent and state not in renamed else None
-            estimate = h_value[state] = h(state) if link is None else h(state, *link)
-            evaluations += 1
-            if limits.clock() > deadline:  # one LM-cut call can take long on a big task
-                return stopped()
-            if estimate == INF:
-                continue  # no relaxed plan: no plan from here
-            if g + estimate > key:
-                counter += 1
-                heapq.heappush(heap, (g + estimate, negative_g, counter, state))
-                continue
-        if goal(state):
-            return PlanResult(
-                Status.SOLVED,
-                planner,
-                _extract(parents, state) if symmetries is None else _unfold(symmetries, sim, parents, state),
-                True,
-                expanded,
-                len(best_g),
-                limits.clock() - began,
-                stats=statistics(),
-            )
-        expanded += 1
-        if expanded >= node_limit or limits.clock() > deadline:
-            return stopped()
-        mask = applicable_mask(state)
-        if prune is not None:
-            mask = prune(state, mask)
-        child_g = g + 1
-        # <= g + h*(child) on an optimal path, as h(state) <= cost(op) + h*(child) there
-        child_key = max(key, g + estimate)
-        while mask:
-            low = mask & -mask
-            mask ^= low
-            op = low.bit_length() - 1
-            if costs is not None:
-                child_g = g + costs[op]
-            child = successor(state, op)
-            renaming = None
-            if canonical is not None:
-                child, renaming = canonical(child)
-            if child_g < best_g.get(child, INF):
-                known = h_value.get(child)
-                if known == INF:
+    with reporting(stopped):  # an alarm stopping the search takes its figures so far
+        while heap:
+            key, negative_g, _, state = heapq.heappop(heap)
+            g = -negative_g
+            if g > best_g[state]:
+                continue  # a stale entry: the state was reached more cheaply since
+            estimate = h_value.get(state)
+            if estimate is None:
+                if dominating is not None and dominating.dominated(state, g, best_g):
+                    continue  # a state stored since holds more and was reached as cheaply
+                link = parents[state] if uses_parent and state not in renamed else None
+                estimate = h_value[state] = h(state) if link is None else h(state, *link)
+                evaluations += 1
+                if limits.clock() > deadline:  # one LM-cut call can take long on a big task
+                    return stopped()
+                if estimate == INF:
+                    continue  # no relaxed plan: no plan from here
+                if g + estimate > key:
+                    counter += 1
+                    heapq.heappush(heap, (g + estimate, negative_g, counter, state))
                     continue
-                if dominating is not None and child not in best_g:
-                    dominating.add(child)
-                best_g[child] = child_g
-                parents[child] = (state, op)
-                if renaming is not None:
-                    renamed.add(child)
-                elif canonical is not None:
-                    renamed.discard(child)
-                if known is not None:
-                    child_f = child_g + known
-                elif uses_parent:  # the parent's landmarks that the child keeps: no heuristic call
-                    child_f = max(child_key, child_g + h.inherited(state, op))
-                else:
-                    child_f = child_key
-                counter += 1
-                heapq.heappush(heap, (child_f, -child_g, counter, child))
-    return PlanResult(
-        Status.UNSOLVABLE,
-        planner,
-        None,
-        False,
-        expanded,
-        len(best_g),
-        limits.clock() - began,
-        "every state with a relaxed plan was explored; none satisfies the goal",
-        statistics(),
-    )
+            if goal(state):
+                return PlanResult(
+                    Status.SOLVED,
+                    planner,
+                    _extract(parents, state)
+                    if symmetries is None
+                    else _unfold(symmetries, sim, parents, state),
+                    True,
+                    expanded,
+                    len(best_g),
+                    limits.clock() - began,
+                    stats=statistics(),
+                )
+            expanded += 1
+            if expanded >= node_limit or limits.clock() > deadline:
+                return stopped()
+            mask = applicable_mask(state)
+            if prune is not None:
+                mask = prune(state, mask)
+            child_g = g + 1
+            # <= g + h*(child) on an optimal path, as h(state) <= cost(op) + h*(child) there
+            child_key = max(key, g + estimate)
+            while mask:
+                low = mask & -mask
+                mask ^= low
+                op = low.bit_length() - 1
+                if costs is not None:
+                    child_g = g + costs[op]
+                child = successor(state, op)
+                renaming = None
+                if canonical is not None:
+                    child, renaming = canonical(child)
+                if child_g < best_g.get(child, INF):
+                    known = h_value.get(child)
+                    if known == INF:
+                        continue
+                    if dominating is not None and child not in best_g:
+                        dominating.add(child)
+                    best_g[child] = child_g
+                    parents[child] = (state, op)
+                    if renaming is not None:
+                        renamed.add(child)
+                    elif canonical is not None:
+                        renamed.discard(child)
+                    if known is not None:
+                        child_f = child_g + known
+                    elif uses_parent:  # the parent's landmarks that the child keeps: no heuristic call
+                        child_f = max(child_key, child_g + h.inherited(state, op))
+                    else:
+                        child_f = child_key
+                    counter += 1
+                    heapq.heappush(heap, (child_f, -child_g, counter, child))
+        return PlanResult(
+            Status.UNSOLVABLE,
+            planner,
+            None,
+            False,
+            expanded,
+            len(best_g),
+            limits.clock() - began,
+            "every state with a relaxed plan was explored; none satisfies the goal",
+            statistics(),
+        )
 
 
 bfs = _projected(_bfs, lambda task, options: "bfs" if task.uniform_costs else "ucs")

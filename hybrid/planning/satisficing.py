@@ -30,7 +30,16 @@ from dataclasses import replace
 from hybrid.errors import UsageError
 from hybrid.model.task import Task
 from hybrid.planning.heuristics import HEURISTICS
-from hybrid.planning.planner import Limits, PlanResult, Status, _extract, _projected, _TimeUp, astar
+from hybrid.planning.planner import (
+    Limits,
+    PlanResult,
+    Status,
+    TimeUp,
+    _extract,
+    _projected,
+    astar,
+    reporting,
+)
 from hybrid.planning.relaxed_plan import RelaxedPlanHeuristic
 from hybrid.sim import simulator_of
 from hybrid.text import count
@@ -153,51 +162,56 @@ def _gbfs(task: Task, limits: Limits = Limits(), start: int | None = None, boost
                 heapq.heappush(lists[1], (value, -order, state, op))
 
     queue(initial, estimate, preferred)
-    expanded = 1
-    while lists[0] or lists[1]:
-        side = 1 if lists[1] and (not lists[0] or picks[1] <= picks[0]) else 0
-        picks[side] += 1
-        _, _, parent, op = heapq.heappop(lists[side])
-        state = sim.successor(parent, op)
-        if state in parents:
-            continue
-        parents[state] = (parent, op)
-        if goal(state):
-            return _solved(
-                task,
-                start,
-                planner,
-                _extract(parents, state),
-                expanded,
-                len(parents),
-                began,
-                evaluations,
-                limits.clock,
-            )
-        if expanded >= node_limit or limits.clock() > deadline:
-            return _limit_result(
-                planner, expanded, len(parents), limits.clock() - began, {"evaluations": evaluations}
-            )
-        estimate, preferred = h(state)
-        evaluations += 1
-        if estimate == INF:
-            continue  # a relaxed dead end: no plan from here
-        if estimate < best:
-            best = estimate
-            picks[1] -= boost  # progress: favour the preferred successors for a while
-        expanded += 1
-        queue(state, estimate, preferred)
-    return PlanResult(
-        Status.UNSOLVABLE,
-        planner,
-        None,
-        False,
-        expanded,
-        len(parents),
-        limits.clock() - began,
-        "every reachable state with a relaxed plan was expanded; none satisfies the goal",
-        {"evaluations": evaluations},
-    )
+
+    def stopped() -> PlanResult:
+        return _limit_result(
+            planner, expanded, len(parents), limits.clock() - began, {"evaluations": evaluations}
+        )
+
+    with reporting(stopped):  # an alarm stopping the search takes its figures so far
+        expanded = 1
+        while lists[0] or lists[1]:
+            side = 1 if lists[1] and (not lists[0] or picks[1] <= picks[0]) else 0
+            picks[side] += 1
+            _, _, parent, op = heapq.heappop(lists[side])
+            state = sim.successor(parent, op)
+            if state in parents:
+                continue
+            parents[state] = (parent, op)
+            if goal(state):
+                return _solved(
+                    task,
+                    start,
+                    planner,
+                    _extract(parents, state),
+                    expanded,
+                    len(parents),
+                    began,
+                    evaluations,
+                    limits.clock,
+                )
+            if expanded >= node_limit or limits.clock() > deadline:
+                return stopped()
+            estimate, preferred = h(state)
+            evaluations += 1
+            if estimate == INF:
+                continue  # a relaxed dead end: no plan from here
+            if estimate < best:
+                best = estimate
+                picks[1] -= boost  # progress: favour the preferred successors for a while
+            expanded += 1
+            queue(state, estimate, preferred)
+        return PlanResult(
+            Status.UNSOLVABLE,
+            planner,
+            None,
+            False,
+            expanded,
+            len(parents),
+            limits.clock() - began,
+            "every reachable state with a relaxed plan was expanded; none satisfies the goal",
+            {"evaluations": evaluations},
+        )
 
 
 def _estimator(task: Task, heuristic: str) -> Callable[[int], float]:
@@ -242,55 +256,61 @@ def _wastar(
             Status.UNSOLVABLE, planner, None, False, 0, 1, limits.clock() - began,
             "the initial state has no relaxed plan",
         )  # fmt: skip
+
     heap = [(weight * h_value[initial], h_value[initial], 0, initial)]
     order = expanded = 0
-    while heap:
-        _, _, _, state = heapq.heappop(heap)
-        g = best_g[state]
-        if goal(state):
-            return _solved(
-                task,
-                start,
-                planner,
-                _extract(parents, state),
-                expanded,
-                len(best_g),
-                began,
-                len(h_value),
-                limits.clock,
-            )
-        if expanded >= node_limit or limits.clock() > deadline:
-            return _limit_result(
-                planner, expanded, len(best_g), limits.clock() - began, {"evaluations": len(h_value)}
-            )
-        expanded += 1
-        for op in _bits(sim.applicable_mask(state)):
-            child = sim.successor(state, op)
-            child_g = g + costs[op]
-            if child_g >= best_g.get(child, INF):
-                continue
-            estimate = h_value.get(child)
-            if estimate is None:
-                estimate = h_value[child] = h(child)
-            if estimate == INF or child_g >= bound:
-                continue
-            best_g[child] = child_g
-            parents[child] = (state, op)
-            order += 1
-            heapq.heappush(heap, (child_g + weight * estimate, estimate, order, child))
-    return PlanResult(
-        Status.UNSOLVABLE,
-        planner,
-        None,
-        False,
-        expanded,
-        len(best_g),
-        limits.clock() - began,
-        "every reachable state with a relaxed plan was expanded; none satisfies the goal"
-        if bound == INF
-        else f"no plan costs less than {bound:g}",
-        {"evaluations": len(h_value), **({"bound": bound} if bound != INF else {})},
-    )
+
+    def stopped() -> PlanResult:
+        return _limit_result(
+            planner, expanded, len(best_g), limits.clock() - began, {"evaluations": len(h_value)}
+        )
+
+    with reporting(stopped):  # an alarm stopping the search takes its figures so far
+        while heap:
+            _, _, _, state = heapq.heappop(heap)
+            g = best_g[state]
+            if goal(state):
+                return _solved(
+                    task,
+                    start,
+                    planner,
+                    _extract(parents, state),
+                    expanded,
+                    len(best_g),
+                    began,
+                    len(h_value),
+                    limits.clock,
+                )
+            if expanded >= node_limit or limits.clock() > deadline:
+                return stopped()
+            expanded += 1
+            for op in _bits(sim.applicable_mask(state)):
+                child = sim.successor(state, op)
+                child_g = g + costs[op]
+                if child_g >= best_g.get(child, INF):
+                    continue
+                estimate = h_value.get(child)
+                if estimate is None:
+                    estimate = h_value[child] = h(child)
+                if estimate == INF or child_g >= bound:
+                    continue
+                best_g[child] = child_g
+                parents[child] = (state, op)
+                order += 1
+                heapq.heappush(heap, (child_g + weight * estimate, estimate, order, child))
+        return PlanResult(
+            Status.UNSOLVABLE,
+            planner,
+            None,
+            False,
+            expanded,
+            len(best_g),
+            limits.clock() - began,
+            "every reachable state with a relaxed plan was expanded; none satisfies the goal"
+            if bound == INF
+            else f"no plan costs less than {bound:g}",
+            {"evaluations": len(h_value), **({"bound": bound} if bound != INF else {})},
+        )
 
 
 def _anytime(task: Task, limits: Limits = Limits(), start: int | None = None) -> PlanResult:
@@ -313,14 +333,46 @@ def _anytime(task: Task, limits: Limits = Limits(), start: int | None = None) ->
     passes.append(("astar", lambda lim: astar(task, lim, start=start, prune=False)))
     finished = ""
     expanded = 0
+
+    def outcome() -> PlanResult:  # the cheapest plan so far, or none within the limit
+        seconds = limits.clock() - began
+        stats = {"improvements": improvements, **({"proven_by": finished} if finished else {})}
+        if best is None:
+            return PlanResult(
+                Status.LIMIT,
+                "anytime",
+                expanded=expanded,
+                seconds=seconds,
+                message="no plan within the limit",
+                stats=stats,
+            )
+        message = (
+            "proven optimal"
+            if best.optimal
+            else "the cheapest plan found within the limit (not proven optimal)"
+        )
+        return PlanResult(
+            Status.SOLVED,
+            "anytime",
+            best.plan,
+            best.optimal,
+            expanded=expanded,
+            seconds=seconds,
+            message=message,
+            stats=stats,
+        )
+
     for name, search in passes:
         left = None if deadline == INF else deadline - limits.clock()
         if left is not None and left <= 0:
             break
         try:
             result = search(replace(limits, seconds=left))
-        except _TimeUp:
-            break
+        except TimeUp as rang:  # anytime's own alarm or a caller's: the wrapper that armed it decides
+            if rang.progress is not None:  # the interrupted pass's expansions
+                expanded += rang.progress.expanded or 0
+            rang.progress = outcome()
+            raise
         expanded += result.expanded or 0
         if result.status is Status.UNSOLVABLE:
             if best is None:
@@ -342,30 +394,7 @@ def _anytime(task: Task, limits: Limits = Limits(), start: int | None = None) ->
                 best = PlanResult(Status.SOLVED, "anytime", best.plan, True, cost=best.cost)
                 finished = name
                 break
-    seconds = limits.clock() - began
-    stats = {"improvements": improvements, **({"proven_by": finished} if finished else {})}
-    if best is None:
-        return PlanResult(
-            Status.LIMIT,
-            "anytime",
-            expanded=expanded,
-            seconds=seconds,
-            message="no plan within the limit",
-            stats=stats,
-        )
-    message = (
-        "proven optimal" if best.optimal else "the cheapest plan found within the limit (not proven optimal)"
-    )
-    return PlanResult(
-        Status.SOLVED,
-        "anytime",
-        best.plan,
-        best.optimal,
-        expanded=expanded,
-        seconds=seconds,
-        message=message,
-        stats=stats,
-    )
+    return outcome()
 
 
 gbfs = _projected(_gbfs, lambda task, options: "gbfs(ff)")

@@ -282,7 +282,7 @@ def compiled_astar(
 ):
     """A* with the compiled core on ``task`` (see the module docstring); a PlanResult. ``reduce``:
     expand strong stubborn sets only, as the Python A*'s ``reduce``."""
-    from hybrid.planning.planner import PlanResult, Status
+    from hybrid.planning.planner import PlanResult, Status, reporting
 
     began = limits.clock()
     name = heuristic or "lmcut"
@@ -341,65 +341,71 @@ def compiled_astar(
             {"evaluations": int(counters[_EVALUATIONS]), "core": "compiled", "stubborn_sets": reducing},
         )
 
-    while True:
-        if limits.clock() > deadline:
-            seconds = limits.clock() - began
-            return result(
-                Status.LIMIT,
-                message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} and {seconds:.2f} s (limit)",
-            )
-        chunk_began = limits.clock()
-        outcome = search_kernel(
-            search.arrays.model,
-            search.arrays.relaxed,
-            (pool, table, best_g, h_value, parent, parent_op, list_start, list_count),
-            heap,
-            counters,
-            chunk,
-            node_limit,
-            HEURISTIC_KINDS[name],
-            search.arrays.cheapest,
-            search.scratch,
-            landmarks,
-            reducing,
-            tables,
-            stubborn_scratch,
+    def stopped():
+        seconds = limits.clock() - began
+        return result(
+            Status.LIMIT,
+            message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} and {seconds:.2f} s (limit)",
         )
-        if limits.clock() - chunk_began < 0.1:
-            chunk = min(chunk * 2, CHUNK_EXPANSIONS * 16)
-        if outcome == _SOLVED:
-            state = int(counters[_FOUND])
-            plan = []
-            while parent[state] >= 0:
-                plan.append(int(parent_op[state]))
-                state = int(parent[state])
-            return result(Status.SOLVED, tuple(reversed(plan)))
-        if outcome == _EXHAUSTED:
-            return result(
-                Status.UNSOLVABLE,
-                message="every state with a relaxed plan was explored; none satisfies the goal",
+
+    # an alarm that stops the search between two chunks takes the expansions counted so far
+    with reporting(stopped):
+        while True:
+            if limits.clock() > deadline:
+                return stopped()
+            chunk_began = limits.clock()
+            outcome = search_kernel(
+                search.arrays.model,
+                search.arrays.relaxed,
+                (pool, table, best_g, h_value, parent, parent_op, list_start, list_count),
+                heap,
+                counters,
+                chunk,
+                node_limit,
+                HEURISTIC_KINDS[name],
+                search.arrays.cheapest,
+                search.scratch,
+                landmarks,
+                reducing,
+                tables,
+                stubborn_scratch,
             )
-        if outcome == _NODE_LIMIT:
-            return result(
-                Status.LIMIT, message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} (limit)"
-            )
-        if outcome == _GROW_LANDMARKS:
-            landmarks = _grown_landmarks(landmarks)
-        if outcome == _GROW:
-            n_states, size = int(counters[_N_STATES]), int(counters[_HEAP_SIZE])
-            if n_states + n_ops + 1 > len(pool) or 2 * (n_states + n_ops + 1) > len(table):
-                capacity = 2 * len(pool) + n_ops
-                pool = _grown(pool, capacity)
-                best_g = _grown(best_g, capacity)
-                h_value = _grown(h_value, capacity)
-                parent = _grown(parent, capacity)
-                parent_op = _grown(parent_op, capacity)
-                list_start = _grown(list_start, capacity)
-                list_count = _grown(list_count, capacity)
-                table = np.full(_table_size(capacity), -1, dtype=np.int64)
-                rehash(table, pool, n_states)
-            if size + n_ops + 2 > len(heap[0]):
-                heap = tuple(_grown(part, 2 * len(part) + n_ops) for part in heap)
+            if limits.clock() - chunk_began < 0.1:
+                chunk = min(chunk * 2, CHUNK_EXPANSIONS * 16)
+            if outcome == _SOLVED:
+                state = int(counters[_FOUND])
+                plan = []
+                while parent[state] >= 0:
+                    plan.append(int(parent_op[state]))
+                    state = int(parent[state])
+                return result(Status.SOLVED, tuple(reversed(plan)))
+            if outcome == _EXHAUSTED:
+                return result(
+                    Status.UNSOLVABLE,
+                    message="every state with a relaxed plan was explored; none satisfies the goal",
+                )
+            if outcome == _NODE_LIMIT:
+                return result(
+                    Status.LIMIT,
+                    message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} (limit)",
+                )
+            if outcome == _GROW_LANDMARKS:
+                landmarks = _grown_landmarks(landmarks)
+            if outcome == _GROW:
+                n_states, size = int(counters[_N_STATES]), int(counters[_HEAP_SIZE])
+                if n_states + n_ops + 1 > len(pool) or 2 * (n_states + n_ops + 1) > len(table):
+                    capacity = 2 * len(pool) + n_ops
+                    pool = _grown(pool, capacity)
+                    best_g = _grown(best_g, capacity)
+                    h_value = _grown(h_value, capacity)
+                    parent = _grown(parent, capacity)
+                    parent_op = _grown(parent_op, capacity)
+                    list_start = _grown(list_start, capacity)
+                    list_count = _grown(list_count, capacity)
+                    table = np.full(_table_size(capacity), -1, dtype=np.int64)
+                    rehash(table, pool, n_states)
+                if size + n_ops + 2 > len(heap[0]):
+                    heap = tuple(_grown(part, 2 * len(part) + n_ops) for part in heap)
 
 
 def _astar_core(
@@ -462,7 +468,7 @@ def run_astar(task: Task, limits=None, compiled: bool = True, **options):
         if reason is None:
             warm_up()  # compiling, or loading numba's cache, is not the search's time
             result = astar(task, limits, **options)
-            # a search the alarm stopped inside a chunk has no figures of its own yet
+            # a search the alarm stopped in its set-up has no figures of its own yet
             return (
                 result
                 if "core" in result.stats
