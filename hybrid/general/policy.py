@@ -15,15 +15,17 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 
 from hybrid.errors import InputFileError, Location
 from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, operator_inputs
-from hybrid.general.network import RelationalNetwork
 from hybrid.model.task import Task, set_bits
 from hybrid.sim import simulator_of
+
+if TYPE_CHECKING:  # torch is imported where the network computes: a frozen room agent runs without it
+    from hybrid.general.network import RelationalNetwork
 
 CONFIG = "config.json"
 WEIGHTS = "weights.pt"
@@ -48,6 +50,16 @@ def rounds_for(rule: int | str, layers: int, task: Task) -> int:
 def step_cap(task: Task) -> int:
     """The greedy rollout's step limit: 1,000 steps or 10 per object, whichever is larger."""
     return max(1000, 10 * len(task.objects))
+
+
+def _torch_for_inference():
+    """torch, imported now (not at module level: a frozen room agent's answer never needs it) and
+    set to one thread: the graphs are small, a second thread only waits (30x slower on two loaded
+    cores, measured)."""
+    import torch
+
+    torch.set_num_threads(1)
+    return torch
 
 
 @dataclass
@@ -79,11 +91,11 @@ class GeneralPolicy:
         self.rounds = rounds
         """message-passing rounds on a problem: a rule of :func:`rounds_for` or a number"""
         self._graphs: dict[int, ProblemGraphs] = {}
-        # the graphs are small: a second thread only waits (30x slower on two loaded cores, measured)
-        torch.set_num_threads(1)
 
     # -- files ----------------------------------------------------------------------------------
     def save(self, run_dir: str | Path) -> Path:
+        import torch
+
         folder = Path(run_dir)
         folder.mkdir(parents=True, exist_ok=True)
         data = {
@@ -104,6 +116,10 @@ class GeneralPolicy:
 
     @classmethod
     def load(cls, run_dir: str | Path) -> GeneralPolicy:
+        import torch
+
+        from hybrid.general.network import RelationalNetwork
+
         folder = Path(run_dir)
         config_path = folder / CONFIG
         try:
@@ -169,24 +185,26 @@ class GeneralPolicy:
             found = self._graphs[id(task)] = ProblemGraphs(task, self.vocabulary)
         return found
 
-    @torch.inference_mode()
     def values(self, task: Task, states: list[int]) -> np.ndarray:
         """The network's estimate of the cost to the goal from each state."""
-        self.network.eval()
-        graphs = self.graphs(task)
-        rounds = rounds_for(self.rounds, self.network.layers, task)
-        return self.network(batch_graphs([(graphs, s) for s in states]), rounds).numpy()
+        torch = _torch_for_inference()
+        with torch.inference_mode():
+            self.network.eval()
+            graphs = self.graphs(task)
+            rounds = rounds_for(self.rounds, self.network.layers, task)
+            return self.network(batch_graphs([(graphs, s) for s in states]), rounds).numpy()
 
-    @torch.inference_mode()
     def q_values(self, task: Task, state: int, operators: list[int]) -> np.ndarray:
         """The network's Q (estimated cost to the goal after applying the operator) of each operator."""
-        self.network.eval()
-        graphs = self.graphs(task)
-        batch = batch_graphs([(graphs, state)])
-        h, summary = self.network.embed(batch, rounds_for(self.rounds, self.network.layers, task))
-        return self.network.q(
-            h, summary, *operator_inputs([(graphs, operators)], batch.object_offset)
-        ).numpy()
+        torch = _torch_for_inference()
+        with torch.inference_mode():
+            self.network.eval()
+            graphs = self.graphs(task)
+            batch = batch_graphs([(graphs, state)])
+            h, summary = self.network.embed(batch, rounds_for(self.rounds, self.network.layers, task))
+            return self.network.q(
+                h, summary, *operator_inputs([(graphs, operators)], batch.object_offset)
+            ).numpy()
 
     def choose(self, task: Task, state: int, operators: list[int] | None = None) -> int | None:
         """The greedy operator in ``state`` (None: none applies). Ties go to the operator listed
