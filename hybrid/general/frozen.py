@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid.general.graphs import gathered_facts
+from hybrid.general.graphs import Vocabulary, gathered_facts
 
 ARRAYS = "weights.npz"
 
@@ -56,6 +56,8 @@ class FrozenNetwork:
     ):
         self.width, self.layers, self.readout_kind = width, layers, readout
         self.nullary_to_objects = nullary_to_objects
+        self.vocabulary: Vocabulary | None = None
+        """the vocabulary a policy reads the network with (set by the policy that loads it)"""
         self.relations = [(name, int(arity)) for name, arity in relations]
         # relation id -> (its arity, its row in that arity's stack), as the torch network numbers them
         self.relation_row: dict[int, tuple[int, int]] = {}

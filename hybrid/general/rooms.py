@@ -11,7 +11,8 @@ module adds what rooms need beside the domain-wide recipe of :mod:`hybrid.genera
   ``p@done-not`` (asked false and false); :class:`RoomGraphs` writes those facts and
   :class:`RoomPolicy` is a :class:`~hybrid.general.policy.GeneralPolicy` that reads them, keeps
   the values and choices it computed per task, saves its weights as numpy arrays too and, loaded
-  ``frozen``, computes values by :mod:`hybrid.general.frozen`'s numpy forward pass;
+  ``frozen``, computes values by :mod:`hybrid.general.frozen`'s numpy forward pass without importing
+  torch (the trainer and torch are imported only where a room agent trains);
 * **training on goals, not files** (:func:`train_room_agent`): a list of :class:`RoomGoal` (a task
   with its goal set, e.g. by :func:`objective_goals` from a domain's ``objectives.toml``), labelled
   by the general recipe (:func:`hybrid.general.train.labelled_states`: every state of a small space,
@@ -45,20 +46,22 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
-from hybrid.errors import UsageError, read_text
+from hybrid.errors import InputFileError, Location, UsageError, read_text
 from hybrid.general.frozen import ARRAYS, FrozenNetwork, save_arrays
 from hybrid.general.graphs import ProblemGraphs, Vocabulary
-from hybrid.general.policy import CONFIG, GeneralPolicy, rounds_for
-from hybrid.general.train import GeneralOptions, LabelledState, fit, labelled_states, network_for
+from hybrid.general.policy import CONFIG, DOMAIN, GeneralPolicy, rounds_for
 from hybrid.model.task import Task, set_bits
 from hybrid.objectives import Objective, goal_masks, load_objectives, task_for_objective, with_goal
 from hybrid.planning.planner import Limits, Status, astar
 from hybrid.sim import simulator_of
+
+if TYPE_CHECKING:  # torch and the trainer are imported where a room agent trains: a frozen one runs without
+    from hybrid.general.train import LabelledState
 
 FORMAT = "hybrid-room-agent-1"
 OPTIMAL_LIMIT_NODES = 20_000
@@ -124,7 +127,8 @@ class RoomPolicy(GeneralPolicy):
     A room agent is asked about the same states again and again (the greedy check from the initial
     state, the policy check's rollouts that join the same path), so it keeps per task the values
     it computed and the choices it made: the network is not trained any more once it is a policy.
-    With ``frozen`` (a :class:`~hybrid.general.frozen.FrozenNetwork`) the values come from numpy."""
+    With ``frozen`` (a :class:`~hybrid.general.frozen.FrozenNetwork`) the values come from numpy;
+    loaded frozen, the frozen network is the policy's network and torch is never imported."""
 
     def __init__(self, *args, frozen: FrozenNetwork | None = None, **kwargs):
         super().__init__(*args, **kwargs)
@@ -167,19 +171,26 @@ class RoomPolicy(GeneralPolicy):
         return choices[state]
 
     def save(self, run_dir: str | Path) -> Path:
+        if self.network is self.frozen:
+            raise UsageError(
+                "a room agent loaded on numpy alone has no torch weights to save",
+                hint="load it with RoomPolicy.load(RUNDIR) (frozen=False) to save it elsewhere",
+            )
         folder = super().save(run_dir)
         save_arrays(self.network.state_dict(), folder)
         return folder
 
     @classmethod
     def load(cls, run_dir: str | Path, frozen: bool = False) -> RoomPolicy:
-        """The room agent of a run folder; ``frozen``: its values from ``weights.npz`` by numpy."""
+        """The room agent of a run folder; ``frozen``: its values from ``weights.npz`` by numpy,
+        without torch where the folder has the arrays and the policy chooses by value (a Q choice
+        needs the torch network's Q head)."""
+        if frozen:
+            data, domain_text = read_run_folder(run_dir)
+            if data.get("choice", "value") == "value" and (Path(run_dir) / ARRAYS).is_file():
+                return cls.load_frozen(run_dir, data, domain_text)
         policy = super().load(run_dir)
-        if policy.config.get("room_agent") != FORMAT:
-            raise UsageError(
-                f"{run_dir} holds a general policy, not a room agent ({FORMAT})",
-                hint="give a folder written by train_room_agent (hybrid run --general, bench.bench_rooms)",
-            )
+        check_room_agent_config(policy.config, run_dir)
         plain = policy.vocabulary
         policy.vocabulary = RoomVocabulary(plain.domain, plain.relations, plain.schemas)
         policy.network.vocabulary = policy.vocabulary
@@ -189,6 +200,45 @@ class RoomPolicy(GeneralPolicy):
             config = json.loads((Path(run_dir) / CONFIG).read_text(encoding="utf-8"))
             policy.frozen = FrozenNetwork.load(run_dir, config)
         return policy  # type: ignore[return-value]
+
+    @classmethod
+    def load_frozen(cls, run_dir: str | Path, data: dict, domain_text: str) -> RoomPolicy:
+        """The room agent of a run folder on numpy alone (``data``: its config.json)."""
+        config = {k: v for k, v in data.items() if k not in NETWORK_KEYS}
+        check_room_agent_config(config, run_dir)
+        plain = Vocabulary.from_dict(data["vocabulary"])
+        network = FrozenNetwork.load(run_dir, data)
+        network.vocabulary = RoomVocabulary(plain.domain, plain.relations, plain.schemas)
+        return cls(network, domain_text, config, choice="value", rounds=data.get("rounds", "fixed"),
+                   frozen=network)  # fmt: skip
+
+
+NETWORK_KEYS = ("kind", "vocabulary", "width", "layers", "readout", "nullary_to_objects", "choice", "rounds")
+"""config.json's keys that describe the network (the rest is the run's own config)"""
+
+
+def read_run_folder(run_dir: str | Path) -> tuple[dict, str]:
+    """A general policy's config.json and domain text, read without building its network."""
+    folder = Path(run_dir)
+    try:
+        data = json.loads((folder / CONFIG).read_text(encoding="utf-8"))
+        domain_text = (folder / DOMAIN).read_text(encoding="utf-8")
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputFileError(
+            f"{folder} is not a room agent's run folder ({exc})",
+            location=Location(str(folder)),
+            hint="give a folder written by train_room_agent (hybrid run --general, bench.bench_rooms)",
+        ) from None
+    return data, domain_text
+
+
+def check_room_agent_config(config: dict, run_dir: str | Path) -> None:
+    """Refuse a run folder that holds a general policy but not a room agent."""
+    if config.get("room_agent") != FORMAT:
+        raise UsageError(
+            f"{run_dir} holds a general policy, not a room agent ({FORMAT})",
+            hint="give a folder written by train_room_agent (hybrid run --general, bench.bench_rooms)",
+        )
 
 
 # -- goals -----------------------------------------------------------------------------------------
@@ -239,6 +289,8 @@ def plan_neighbourhood(
     gets the Q labels (cost + V*) of its labelled successors' operators, and those successors
     (the edges and ranking pairs of :func:`hybrid.general.train._loss`): all of its applicable
     operators where every successor was labelled."""
+    from hybrid.general.train import LabelledState
+
     sim = simulator_of(task)
     costs = task.operator_costs
     value: dict[int, float] = {}
@@ -318,6 +370,8 @@ def neighbourhood_labels(
     """:func:`plan_neighbourhood` of one goal, its draws seeded by ``seed`` and the goal's name
     (so a goal's labels do not depend on the goals labelled before it), read from ``cache`` when
     there (``<neighbourhood_key>.json``) and written there when not."""
+    from hybrid.general.train import LabelledState
+
     path = cache / f"{neighbourhood_key(goal, seed, successors, limit_nodes)}.json" if cache else None
     if path is not None and path.is_file():
         rows = json.loads(path.read_text(encoding="utf-8"))
@@ -355,6 +409,10 @@ def train_room_agent(
     :func:`neighbourhood_labels`), so that several process runs can label the goals first;
     ``domain``: the name of the domain whose objectives these are (kept in the run folder's
     config: ``hybrid check RUNDIR`` checks the agent on them)."""
+    import torch
+
+    from hybrid.general.train import GeneralOptions, fit, labelled_states, network_for
+
     settings = GeneralOptions.from_options(options)
     if not goals:
         raise UsageError("no goals to train a room agent on")
