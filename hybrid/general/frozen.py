@@ -39,6 +39,20 @@ def _relu(x: np.ndarray) -> np.ndarray:
     return np.maximum(x, 0.0)
 
 
+def receiving(target: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The messages each object receives (``target``: each message's object), grouped by how many:
+    per count k, the objects receiving k and a (objects, k) table of their messages' rows, so that a
+    round takes each object's maximum by one gather per group (``np.maximum.reduceat`` over rows
+    sorted by object was 2.7x slower on a VEIL-500 room's step, measured)."""
+    order = np.argsort(target, kind="stable")
+    receivers, starts, counts = np.unique(target[order], return_index=True, return_counts=True)
+    groups = []
+    for count in np.unique(counts):
+        which = np.flatnonzero(counts == count)
+        groups.append((receivers[which], order[starts[which][:, None] + np.arange(count)]))
+    return groups
+
+
 class FrozenNetwork:
     """V of states from a run folder's arrays (see the module docstring).
 
@@ -127,10 +141,8 @@ class FrozenNetwork:
             if hi > lo and arity > 0:
                 stack, row = self.stacks[arity], self.relation_row[r][1]
                 blocks.append((arity, arg[lo:hi, :arity], tuple(part[row] for part in stack)))
-        if blocks:  # the messages' targets, sorted once: a maximum per object by reduceat
-            target = np.concatenate([a.reshape(-1) for _, a, _ in blocks])
-            message_order = np.argsort(target, kind="stable")
-            receivers, starts = np.unique(target[message_order], return_index=True)
+        if blocks:  # each object's messages, found once for every round
+            by_in_degree = receiving(np.concatenate([a.reshape(-1) for _, a, _ in blocks]))
         to_objects = nullary[graph_of_object] * np.float32(self.nullary_to_objects)
         constant = to_objects @ self.update_nullary + self.update_bias
         out_weight, out_bias = self.update_out
@@ -143,8 +155,9 @@ class FrozenNetwork:
                     x = h[fact_args].reshape(-1, arity * width)
                     hidden = _relu(x @ first + first_bias)
                     parts.append((hidden @ second + second_bias).reshape(-1, width))
-                messages = np.concatenate(parts)[message_order]
-                incoming[receivers] = np.maximum.reduceat(messages, starts, axis=0)
+                messages = np.concatenate(parts)
+                for receivers, rows in by_in_degree:
+                    incoming[receivers] = messages[rows].max(axis=1)
             hidden = _relu(constant + np.concatenate([h, incoming], axis=1) @ self.update_recurrent)
             h = h + hidden @ out_weight + out_bias
         first, first_bias, second, second_bias = self.readout

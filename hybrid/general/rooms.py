@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import random
 import shutil
 import time
@@ -466,19 +467,63 @@ def train_room_agent(
 
 
 # -- the greedy check ------------------------------------------------------------------------------
+def optimum_key(task: Task, limit_nodes: int) -> str:
+    """SHA-256 of what A*'s optimal cost on a room's goal depends on: the domain's name and its
+    ground operators (names and costs), the initial state, the goal and the expansion limit."""
+    operators = hashlib.sha256(
+        "\n".join(
+            f"{op.name} {cost}" for op, cost in zip(task.operators, task.operator_costs, strict=True)
+        ).encode("utf-8")
+    ).hexdigest()
+    parts = ["room-optimum-1", task.domain_name, operators, *task.describe(task.initial_state), "|"]
+    parts += [*goal_atoms(task), str(limit_nodes)]
+    return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
+
+
+def optimal_cost(
+    task: Task, limit_nodes: int = OPTIMAL_LIMIT_NODES, cache: Path | None = None
+) -> float | None:
+    """A*'s optimal cost from the task's initial state within ``limit_nodes`` expansions (None: not
+    proved within them), kept in ``cache`` (``<optimum_key>.json``): the checks of several agents
+    on the same goals, and the processes of one check, search each goal once."""
+    path = cache / f"{optimum_key(task, limit_nodes)}.json" if cache is not None else None
+    if path is not None and path.is_file():
+        return json.loads(path.read_text(encoding="utf-8"))["cost"]
+    result = astar(task, Limits(nodes=limit_nodes, seconds=None))
+    cost = float(result.cost) if result.status is Status.SOLVED and result.optimal else None
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_suffix(f".{os.getpid()}.part")
+        partial.write_text(json.dumps({"cost": cost, "status": result.status.value}), encoding="utf-8")
+        partial.replace(path)
+    return cost
+
+
+def optima_cache() -> Path | None:
+    """The folder of :func:`optimal_cost`'s entries under the cache directory (None: caching off)."""
+    from hybrid.model.cache import cache_dir
+
+    folder = cache_dir()
+    return folder / "room-optima" if folder is not None else None
+
+
 def check_goals(
-    policy: GeneralPolicy, goals: list[RoomGoal], optimal_limit_nodes: int = OPTIMAL_LIMIT_NODES
+    policy: GeneralPolicy,
+    goals: list[RoomGoal],
+    optimal_limit_nodes: int = OPTIMAL_LIMIT_NODES,
+    cache: Path | bool = True,
 ) -> dict:
     """The greedy rollout from each goal's initial state (no search) beside A*'s optimal cost
-    (within ``optimal_limit_nodes`` expansions: a count, so the same on a loaded machine), and per
-    objective the share of its goals solved and solved optimally (:func:`objective_summary`)."""
+    (within ``optimal_limit_nodes`` expansions: a count, so the same on a loaded machine; computed
+    once per goal and kept under the cache directory, or ``cache``, a folder; False: not kept), and
+    per objective the share of its goals solved and solved optimally (:func:`objective_summary`)."""
+    folder = optima_cache() if cache is True else (cache if isinstance(cache, Path) else None)
     rows = []
     for goal in goals:
         began = time.process_time()
         rollout = policy.rollout(goal.task)
         policy_s = time.process_time() - began
-        result = astar(goal.task, Limits(nodes=optimal_limit_nodes, seconds=None))
-        optimum = result.cost if result.status is Status.SOLVED and result.optimal else None
+        optimum = optimal_cost(goal.task, optimal_limit_nodes, folder)
         length = goal.task.plan_cost(rollout.plan) if rollout.solved else None
         rows.append(
             {
