@@ -58,3 +58,18 @@ def test_every_field_of_the_options_can_be_named():
         "curriculum": False,
     }
     assert named_options(["learning-rate=0.5"], GeneralOptions) == {"learning_rate": 0.5}
+
+
+def test_unlabelled_problems_reach_the_bellman_term_and_a_lone_weight_is_refused(capsys, tmp_path):
+    write_problems("blocksworld", 3, 2, seed=1, out=tmp_path / "train")
+    write_problems("blocksworld", 6, 1, seed=2, out=tmp_path / "big")
+    argv = ["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational"]
+    argv += ["--steps", "3", "--layers", "2", "--width", "8", "--json"]
+    bellman = ["--option", "bellman_weight=1", "--option", "bellman_refresh=1"]
+    assert main([*argv, *bellman, "--unlabelled", str(tmp_path / "big")]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["options"]["bellman_weight"] == 1.0
+    assert len(data["training"]["unlabelled"]) == 1 and data["training"]["unlabelled_states"] >= 1
+    assert main([*argv, *bellman]) == UsageError.exit_code
+    err = capsys.readouterr().err
+    assert "needs both bellman_weight > 0 and unlabelled problems" in err and "Traceback" not in err

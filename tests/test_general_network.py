@@ -218,3 +218,60 @@ def test_nullary_facts_can_reach_the_readout_only(tmp_path):
         nullary_to_objects=False, out=run,
     )  # fmt: skip
     assert GeneralPolicy.load(run).network.nullary_to_objects is False
+
+
+def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path):
+    """bellman_weight with unlabelled problems: the same seed gives the same weights, the term changes
+    them, the run reports the unlabelled states the greedy policy visited (none a goal state), and a
+    weight without problems (or problems without a weight) is refused."""
+    from hybrid.general import train_general
+
+    domain = tmp_path / "domain.pddl"
+    domain.write_text(blocksworld_domain())
+    (tmp_path / "p.pddl").write_text(blocksworld_problem(3, seed=1))
+    (tmp_path / "big.pddl").write_text(blocksworld_problem(7, seed=2))
+
+    def train(**options):
+        return train_general(domain, [tmp_path / "p.pddl"], steps=4, layers=2, width=8, **options)
+
+    bellman = {"unlabelled": [tmp_path / "big.pddl"], "bellman_weight": 1.0, "bellman_refresh": 2}
+    first, again, without = train(**bellman), train(**bellman), train()
+    weights = first.network.state_dict()
+    assert all(torch.equal(weights[k], again.network.state_dict()[k]) for k in weights)
+    assert not all(torch.equal(weights[k], without.network.state_dict()[k]) for k in weights)
+    training = first.config["training"]
+    assert training["unlabelled"] == [str(tmp_path / "big.pddl")] and training["unlabelled_states"] >= 1
+    with pytest.raises(UsageError, match="needs both bellman_weight > 0 and unlabelled problems"):
+        train(bellman_weight=1.0)
+    with pytest.raises(UsageError, match="needs both"):
+        train(unlabelled=[tmp_path / "big.pddl"])
+
+
+def test_the_bellman_target_is_the_least_cost_plus_successor_value(tmp_path):
+    """BellmanStates.loss fits V(s) to min over s's operators of cost + V(successor) (0 at a goal
+    successor), the values the greedy policy compares."""
+    import numpy as np
+
+    from hybrid.general.policy import GeneralPolicy
+    from hybrid.general.train import BellmanStates, GeneralOptions
+    from hybrid.model.task import set_bits
+
+    (tmp_path / "domain.pddl").write_text(blocksworld_domain())
+    (tmp_path / "p.pddl").write_text(blocksworld_problem(5, seed=3))
+    task = load_task(tmp_path / "domain.pddl", tmp_path / "p.pddl")
+    vocabulary = Vocabulary.of(task)
+    network = RelationalNetwork(vocabulary, width=8, layers=3)
+    initialise(network, torch.Generator().manual_seed(4))
+    states = BellmanStates([ProblemGraphs(task, vocabulary)])
+    states.refresh(network, GeneralOptions())
+    assert states.states and all(not task.goal_reached(s) for _, s in states.states)
+    state = states.states[0][1]
+    states.states = [(0, state)]
+    policy = GeneralPolicy(network, "")
+    sim = simulator_of(task)
+    successors = [sim.successor(state, op) for op in set_bits(sim.applicable_mask(state))]
+    values = np.where([task.goal_reached(s) for s in successors], 0.0, policy.values(task, successors))
+    target = float(np.min(1.0 + values))
+    predicted = float(policy.values(task, [state])[0])
+    loss = states.loss(network, 1, np.random.default_rng(0), None, "l1")
+    assert loss.item() == pytest.approx(abs(predicted - target), abs=1e-5)

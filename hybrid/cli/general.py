@@ -70,6 +70,13 @@ def add_train_arguments(p) -> None:
         help="with --policy relational: the weight of the loss on V(state) - V(successor) (default 0: off)",
     )
     p.add_argument(
+        "--unlabelled",
+        nargs="+",
+        metavar="P.pddl|DIR",
+        help="with --policy relational and --option bellman_weight=W: problems whose states the "
+        "Bellman-consistency term reads, never labelled (files, or folders of them)",
+    )
+    p.add_argument(
         "--option",
         action="append",
         default=[],
@@ -272,6 +279,7 @@ def train_command(args) -> int:
         budget_s=args.budget,
         out=out,
         progress=not args.json and sys.stderr.isatty(),
+        unlabelled=problem_paths(args.unlabelled) if args.unlabelled else None,
         **options,
     )
     data = {"domain": str(domain), "run_dir": None if out is None else str(out), **policy.config}

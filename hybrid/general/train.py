@@ -37,7 +37,7 @@ from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, opera
 from hybrid.general.network import READOUTS, RelationalNetwork, initialise
 from hybrid.general.policy import CHOICES, ROUND_RULES, GeneralPolicy
 from hybrid.model import load_task
-from hybrid.model.task import Task
+from hybrid.model.task import Task, set_bits
 from hybrid.planning.exact import explore
 from hybrid.planning.planner import Limits, Status, astar
 from hybrid.sim import simulator_of
@@ -89,16 +89,28 @@ class GeneralOptions:
     labels the same states on a loaded machine as on an idle one"""
     curriculum: bool = False
     """train on the smallest problems first, adding the next size stage by stage"""
+    bellman_weight: float = 0.0
+    """weight of the Bellman-consistency term on the unlabelled problems' states (``train_general``'s
+    ``unlabelled``): V(s) is fitted to min over s's operators of cost + V(successor), the successors'
+    values from the network itself without gradient, a goal successor 0 (0: off)"""
+    bellman_batch: int = 8
+    """unlabelled states per step for the Bellman term"""
+    bellman_refresh: int = 250
+    """steps between refreshes of the unlabelled states: each refresh runs the greedy policy of the
+    network being trained from every unlabelled problem's initial state and keeps the states it visits"""
     choice: str = field(default="value", metadata={"choices": CHOICES})
     """the greedy policy: "value" (the successor of least cost + V) or "q" (the operator of least Q)"""
 
     def __post_init__(self) -> None:
-        for name in ("width", "layers", "steps", "batch_size", "max_states", "samples", "sample_limit_nodes"):
+        for name in (
+            "width", "layers", "steps", "batch_size", "max_states", "samples", "sample_limit_nodes",
+            "bellman_batch", "bellman_refresh",
+        ):  # fmt: skip
             if getattr(self, name) < 1:
                 raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.learning_rate <= 0:
             raise UsageError(f"learning_rate must be positive, got {self.learning_rate}")
-        for name in ("q_weight", "edge_weight", "rank_weight"):
+        for name in ("q_weight", "edge_weight", "rank_weight", "bellman_weight"):
             if getattr(self, name) < 0:
                 raise UsageError(f"{name} must not be negative, got {getattr(self, name)}")
         for name, known in (("loss", LOSSES), ("train_rounds", TRAIN_ROUNDS), ("test_rounds", ROUND_RULES)):
@@ -216,13 +228,22 @@ def train_general(
     budget_s: float | None = None,
     out: Path | None = None,
     progress: bool = False,
+    unlabelled: list[Path] | None = None,
     **options,
 ) -> GeneralPolicy:
     """Train one relational policy for ``domain`` on ``problems`` (see the module docstring); with
-    ``out``, write the run folder there. ``options``: the fields of :class:`GeneralOptions`."""
+    ``out``, write the run folder there. ``unlabelled``: problems of the domain whose states the
+    Bellman term reads, never labelled (``bellman_weight`` > 0 needs them). ``options``: the fields
+    of :class:`GeneralOptions`."""
     settings = GeneralOptions.from_options(options)
     if budget_s is not None and budget_s <= 0:
         raise UsageError(f"the budget must be positive, got {budget_s} s")
+    unlabelled = [Path(p) for p in unlabelled or []]
+    if bool(unlabelled) != bool(settings.bellman_weight):
+        raise UsageError(
+            "the Bellman term needs both bellman_weight > 0 and unlabelled problems",
+            hint="give --unlabelled P.pddl ... | DIR with --option bellman_weight=W, or neither",
+        )
     torch.set_num_threads(1)
     began_cpu, began_wall = time.process_time(), time.perf_counter()
     domain, problems = Path(domain), [Path(p) for p in problems]
@@ -238,9 +259,15 @@ def train_general(
     graphs = [ProblemGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
     network = network_for(vocabulary, settings, generator)
+    bellman = None
+    if unlabelled:
+        unlabelled_tasks = [load_task(domain, problem) for problem in unlabelled]
+        for problem, task in zip(unlabelled, unlabelled_tasks, strict=True):
+            vocabulary.check(task, str(problem))
+        bellman = BellmanStates([ProblemGraphs(task, vocabulary) for task in unlabelled_tasks])
     fitted = fit(
         network, graphs, samples, settings, draws, _stages(tasks, samples, settings.curriculum),
-        budget_s=budget_s, began_cpu=began_cpu, progress=progress,
+        budget_s=budget_s, began_cpu=began_cpu, progress=progress, bellman=bellman,
     )  # fmt: skip
     step, losses, stopped = fitted.steps, fitted.losses, fitted.stopped
     report = {
@@ -251,6 +278,8 @@ def train_general(
             "problems": [str(p) for p in problems],
             "objects": [len(t.objects) for t in tasks],
             "labelled_states": len(samples),
+            "unlabelled": [str(p) for p in unlabelled],
+            "unlabelled_states": len(bellman.states) if bellman else 0,
             "steps": step,
             "stopped": stopped,
             "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
@@ -281,6 +310,73 @@ def network_for(vocabulary, settings: GeneralOptions, generator: torch.Generator
     return network
 
 
+class BellmanStates:
+    """The unlabelled problems' states for the Bellman-consistency term (``bellman_weight``): the
+    states the greedy policy of the network being trained visits from each problem's initial state
+    (:meth:`refresh`, every ``bellman_refresh`` steps), none labelled; :meth:`loss` fits V of a drawn
+    few to min over their operators of cost + V(successor), the successors' values from the same
+    network without gradient and a goal successor's 0. So training reads states larger than the
+    labelled problems' (the unsupervised recipe of Ståhlberg, Bonet and Geffner, KR 2022, on
+    states the policy reaches)."""
+
+    def __init__(self, graphs: list[ProblemGraphs]):
+        self.graphs = graphs
+        self.states: list[tuple[int, int]] = []  # (problem, state), goal states left out
+        self._policy: GeneralPolicy | None = None
+
+    def refresh(self, network: RelationalNetwork, settings: GeneralOptions) -> None:
+        if self._policy is None or self._policy.network is not network:
+            self._policy = GeneralPolicy(network, "", choice="value", rounds=settings.test_rounds)
+        states, seen = [], set()
+        for problem, graphs in enumerate(self.graphs):
+            task = graphs.task
+            sim = simulator_of(task)
+            state = task.initial_state
+            visited = [state]
+            for op in self._policy.rollout(task, cap=10 * len(task.objects)).plan:
+                state = sim.successor(state, op)
+                visited.append(state)
+            for state in visited:
+                if (problem, state) not in seen and not task.goal_reached(state):
+                    seen.add((problem, state))
+                    states.append((problem, state))
+        self.states = states
+        network.train()
+
+    def loss(
+        self, network: RelationalNetwork, count: int, draws: np.random.Generator,
+        rounds: int | None, error: str,
+    ) -> torch.Tensor | None:  # fmt: skip
+        """The Bellman error of ``count`` states drawn by ``draws`` (None: no state to draw)."""
+        if not self.states:
+            return None
+        picked = [
+            self.states[i]
+            for i in draws.choice(len(self.states), size=min(count, len(self.states)), replace=False)
+        ]
+        successors, owners, costs, reached = [], [], [], []
+        for row, (problem, state) in enumerate(picked):
+            graphs = self.graphs[problem]
+            task, sim = graphs.task, simulator_of(graphs.task)
+            for op in set_bits(sim.applicable_mask(state)):
+                after = sim.successor(state, op)
+                successors.append((graphs, after))
+                owners.append(row)
+                costs.append(float(task.operator_costs[op]))
+                reached.append(task.goal_reached(after))
+        if not successors:
+            return None
+        with torch.no_grad():
+            values = network(batch_graphs(successors), rounds)
+        totals = torch.tensor(costs) + torch.where(torch.tensor(reached), 0.0, values)
+        targets = torch.full((len(picked),), float("inf")).scatter_reduce(
+            0, torch.tensor(owners), totals, reduce="amin"
+        )
+        has = torch.isfinite(targets)  # a dead end (no operator) has no target
+        predicted = network(batch_graphs([(self.graphs[p], s) for p, s in picked]), rounds)
+        return _error(predicted[has], targets[has], error)
+
+
 @dataclass
 class Fitted:
     """What :func:`fit` did: its steps, each step's loss, and why it stopped ("steps" or "budget")."""
@@ -301,13 +397,16 @@ def fit(
     budget_s: float | None = None,
     began_cpu: float | None = None,
     progress: bool = False,
+    bellman: BellmanStates | None = None,
 ) -> Fitted:
     """Fit ``network`` to labelled states (``samples[i].problem`` indexes ``graphs``): Adam with
     ``settings``' rate, ``settings.steps`` minibatches of ``settings.batch_size`` states drawn by
     ``draws`` from each stage in turn (``stages``: sample indices, default one stage of all), the
     loss of :func:`_loss` with ``settings``' weights, error and rounds. ``budget_s`` caps this
-    process's CPU seconds counted from ``began_cpu`` (default: now). The public entry for any
-    labelled states (the general recipe's, a room agent's plan neighbourhoods)."""
+    process's CPU seconds counted from ``began_cpu`` (default: now). With ``bellman`` and
+    ``settings.bellman_weight``, each step adds the Bellman term on its unlabelled states
+    (:class:`BellmanStates`, refreshed every ``settings.bellman_refresh`` steps). The public entry
+    for any labelled states (the general recipe's, a room agent's plan neighbourhoods)."""
     began_cpu = time.process_time() if began_cpu is None else began_cpu
     stages = [np.arange(len(samples))] if stages is None else stages
     optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
@@ -333,6 +432,12 @@ def fit(
                 network, graphs, chosen, settings.q_weight, settings.edge_weight, draws,
                 rounds=rounds, error=settings.loss, rank_weight=settings.rank_weight,
             )  # fmt: skip
+            if bellman is not None and settings.bellman_weight:
+                if step % settings.bellman_refresh == 0:
+                    bellman.refresh(network, settings)
+                consistency = bellman.loss(network, settings.bellman_batch, draws, rounds, settings.loss)
+                if consistency is not None:
+                    loss = loss + settings.bellman_weight * consistency
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
