@@ -225,3 +225,16 @@ def test_trained_on_3_5_blocks_solves_every_6_block_problem(blocks, tmp_path):
     policy = train_general(blocks / "domain.pddl", problems, seed=0, steps=300, layers=8)
     result = evaluate(policy, blocks / "domain.pddl", [blocks / "test6"], satisficing_limit_s=0)
     assert result["coverage"] == 1.0
+
+
+def test_a_rollout_limit_stops_the_greedy_policy_by_cpu_time(blocks, trained, tmp_path):
+    """limited_rollout: within its CPU seconds the rollout of the policy, past them "limit"."""
+    from hybrid.general.evaluation import limited_rollout
+
+    policy = GeneralPolicy.load(trained)
+    (tmp_path / "big.pddl").write_text(blocksworld_problem(60, seed=5))
+    big = load_task(blocks / "domain.pddl", tmp_path / "big.pddl")
+    stopped = limited_rollout(policy, big, limit_s=0.01)
+    assert (stopped.plan, stopped.solved, stopped.stopped) == ([], False, "limit")
+    small = load_task(blocks / "domain.pddl", blocks / "test6" / "p0.pddl")
+    assert limited_rollout(policy, small, limit_s=60.0).plan == policy.rollout(small).plan

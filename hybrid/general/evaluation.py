@@ -32,7 +32,7 @@ from hybrid.general.policy import GeneralPolicy, Rollout
 from hybrid.model import load_task
 from hybrid.planning import downward
 from hybrid.planning.exact import explore
-from hybrid.planning.planner import Limits, Status, _alarm, _TimeUp, astar
+from hybrid.planning.planner import Limits, Status, astar, cpu_limit
 from hybrid.plans import format_plan
 
 SATISFICING_SEARCH = "lazy_greedy([ff()], preferred=[ff()])"
@@ -62,11 +62,9 @@ def limited_rollout(policy: GeneralPolicy, task, limit_s: float | None = None) -
     """The greedy rollout from the initial state, stopped ("limit") after ``limit_s`` CPU seconds."""
     if limit_s is None:
         return policy.rollout(task)
-    try:
-        with _alarm(limit_s, cpu_time=True):
-            return policy.rollout(task)
-    except _TimeUp:
-        return Rollout([], False, "limit")
+    with cpu_limit(limit_s):
+        return policy.rollout(task)
+    return Rollout([], False, "limit")  # the limit was reached: cpu_limit stopped the block
 
 
 def optimal_length(task, limit_s: float) -> int | None:
