@@ -120,15 +120,21 @@ def maths_shares(agents: int, iterations: int) -> dict:
     from hybrid.learn import batched
 
     task = load_task(*resolve("kitchen", "make-ramen-paper"))
-    spent = {"maths": 0.0}
+    spent = {"maths": 0.0, "depth": 0}
 
     def clocked(function):
+        """``function`` with its thread CPU time added to the maths' (the outermost call only: the
+        engine steps Adam inside the backward pass)."""
+
         def call(*args, **kwargs):
+            spent["depth"] += 1
             start = time.thread_time()
             try:
                 return function(*args, **kwargs)
             finally:
-                spent["maths"] += time.thread_time() - start
+                spent["depth"] -= 1
+                if not spent["depth"]:
+                    spent["maths"] += time.thread_time() - start
 
         return call
 

@@ -14,6 +14,8 @@ the check's outcome, the machine's load), the "study" section of docs/benchmarks
     .venv/bin/python -m bench.bench_study --summary                 # rewrite the docs section only
     .venv/bin/python -m bench.bench_study --full studies/paper.sqlite   # the whole study's cost, from its store
     .venv/bin/python -m bench.bench_study --estimate --before DIR   # the same from measured batches, beside DIR's code
+    .venv/bin/python -m bench.bench_study --breakdown   # where those hours go: network, task, memory, the maths
+    .venv/bin/python -m bench.bench_study --floor       # the least hours its maths alone could take here
 """
 
 from __future__ import annotations
@@ -24,10 +26,12 @@ import os
 import platform
 import signal
 import sqlite3
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from bench.common import ROOT, subprocess_lines
@@ -278,25 +282,28 @@ SMALL_BATCH = 10  # the second batch size measured, for a batch's cost as its ro
 REFILLED_JOB = 4  # the refilled schedule's jobs: this many batches' worth of runs, trained a batch at a time
 
 
-def batch_seconds(runs: list, lengths: dict[str, int], slots: int, cost, refill: bool) -> float:
-    """CPU seconds of one job of ``runs`` (Runs, in the job's order; ``lengths``: each run's
-    agent-iterations in the study) trained ``slots`` at a time, an iteration with k agents costing
-    ``cost(k)`` seconds. Without ``refill`` a row left empty stays empty (the code before); with it,
-    a leaving run's row goes to a waiting run as the engine's :func:`~hybrid.learn.batched.next_waiting`
-    chooses it, and once no row is left the next ``slots`` runs start."""
+def batch_segments(runs: list, lengths: dict[str, int], slots: int, refill: bool) -> list[tuple[int, int]]:
+    """How one job of ``runs`` (Runs, in the job's order; ``lengths``: each run's agent-iterations
+    in the study) is trained ``slots`` at a time: (k, iterations) pieces, the batch holding k agents
+    for that many iterations. Without ``refill`` a row left empty stays empty (the code before, and
+    the executor's jobs of one batch); with it, a leaving run's row goes to a waiting run as the
+    engine's :func:`~hybrid.learn.batched.next_waiting` chooses it, and once no row is left the next
+    ``slots`` runs start."""
     from hybrid.learn.batched import next_waiting
     from hybrid.learn.config import TrainConfig
 
     configs = [TrainConfig.from_dict(run.config) for run in runs]
     waiting = list(range(len(runs)))
-    now, seconds = 0, 0.0
+    now = 0
+    segments: list[tuple[int, int]] = []
     rows: list[tuple[int, int]] = []  # (run, the iteration it leaves at)
     while rows or waiting:
         if not rows:
             rows = [(k, now + lengths[runs[k].key]) for k in waiting[:slots]]
             waiting = waiting[slots:]
         leaves = min(end for _, end in rows)
-        seconds += (leaves - now) * cost(len(rows))
+        if leaves > now:
+            segments.append((len(rows), leaves - now))
         now = leaves
         kept = []
         for k, end in rows:
@@ -308,7 +315,27 @@ def batch_seconds(runs: list, lengths: dict[str, int], slots: int, cost, refill:
                 waiting.remove(joining)
                 kept.append((joining, now + lengths[runs[joining].key]))
         rows = kept
-    return seconds
+    return segments
+
+
+def batch_seconds(runs: list, lengths: dict[str, int], slots: int, cost, refill: bool) -> float:
+    """CPU seconds of one job (see :func:`batch_segments`), an iteration with k agents costing
+    ``cost(k)`` seconds."""
+    return sum(iterations * cost(k) for k, iterations in batch_segments(runs, lengths, slots, refill))
+
+
+def study_lengths(field: str = "iterations") -> dict[str, int]:
+    """Each run of the committed study (studies/paper-full's parts) by key: its ``field``."""
+    import gzip
+
+    lengths: dict[str, int] = {}
+    for part in sorted((ROOT / "studies" / "paper-full").glob("*.jsonl.gz")):
+        with gzip.open(part, "rt") as rows:
+            for line in rows:
+                row = json.loads(line)
+                if "task" in row:
+                    lengths[row["key"]] = row[field]
+    return lengths
 
 
 def estimate_full_study(
@@ -321,18 +348,10 @@ def estimate_full_study(
     runs (studies/paper-full, each run's agent-iterations) are then trained as each code
     schedules them: this code's jobs (the executor's, rows refilled by waiting runs) and the
     code before's (batches of ``agents`` whose rows empty as runs leave), over the workers."""
-    import gzip
-
     from hybrid.study.executors import batches
     from hybrid.study.spec import paper_study
 
-    lengths: dict[str, int] = {}
-    for part in sorted((ROOT / "studies" / "paper-full").glob("*.jsonl.gz")):
-        with gzip.open(part, "rt") as rows:
-            for line in rows:
-                row = json.loads(line)
-                if "task" in row:
-                    lengths[row["key"]] = row["iterations"]
+    lengths = study_lengths()
     runs = [run for run in paper_study().runs() if run.key in lengths]
     groups = sorted({(run.task, run.config["net"]) for run in runs})
     codes = {"after": ROOT, **({"before": before} if before is not None else {})}
@@ -419,6 +438,452 @@ def estimate_full_study(
         },
         "whole_study_hours": hours,
     }
+
+
+# the study's own batches (its emptying jobs of 40: one task, network, target source and replay
+# memory each, their estimates and rewards mixed) in a fresh process a task and network: each batch
+# of the jobs asked at each size asked (a spread of its runs for a smaller size), stop rules off,
+# the maths (the stacked forward products, the written-out backward pass with the loss's gradient
+# in Q, the fused Adam call) clocked by the thread's CPU time around it, then a test episode's cost
+# on eight of its agents (what EpisodeBook runs when one is due: the greedy episode and the values
+# along the reference plan); a line of JSON each
+STUDY_BATCH_SHARES = """
+import dataclasses, json, sys, time, torch
+from hybrid.domains import resolve
+from hybrid.learn import batched
+from hybrid.learn.config import TrainConfig
+from hybrid.learn.episodes import greedy_episode, state_values
+from hybrid.model import load_task
+from hybrid.study.executors import batches
+from hybrid.study.spec import paper_study
+torch.set_num_threads(1)
+iterations, task_name, net = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+sizes, jobs = [int(x) for x in sys.argv[4].split(",")], [int(x) for x in sys.argv[5].split(",")]
+spent, depth = [0.0], [0]
+def clocked(function):  # the outermost maths call only (the engine steps Adam inside the backward pass)
+    def call(*args, **kwargs):
+        depth[0] += 1
+        start = time.thread_time()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            depth[0] -= 1
+            if not depth[0]:
+                spent[0] += time.thread_time() - start
+    return call
+for name in ("stacked_forward", "stacked_backward", "adam_step"):
+    setattr(batched, name, clocked(getattr(batched, name)))
+torch.autograd.grad = clocked(torch.autograd.grad)
+fields = {f.name for f in dataclasses.fields(TrainConfig)}
+runs = [r for r in paper_study().runs() if r.task == task_name and r.config["net"] == net]
+group = batches(runs, 40)
+task = load_task(*resolve(*task_name.split("/")))
+def configs_of(chosen, its):
+    return [TrainConfig(**{**{k: v for k, v in r.config.items() if k in fields}, "iterations": its, "stop": "none"})
+            for r in chosen]
+# warm-up, untimed: numba's compiled heap code loads on its first call (once a process)
+batched.BatchedTrainer(task, [dataclasses.replace(c, memory="per") for c in configs_of(group[0][:2], 60)]).run()
+for j in jobs:
+    job = group[j]
+    for size in sizes:
+        chosen = job if size >= len(job) else job[:: len(job) // size][:size]
+        trainer = batched.BatchedTrainer(task, configs_of(chosen, iterations))
+        spent[0] = 0.0
+        start = time.process_time()
+        results = trainer.run()
+        cpu, maths = time.process_time() - start, spent[0]
+        tested = trainer.agents_at_start[:8]
+        start, steps = time.thread_time(), 0
+        for a in tested:
+            steps += greedy_episode(a.book.test_env, a.agent).length
+            state_values(a.agent, a.book.test_env, a.book.reference_states)
+        test_s = (time.thread_time() - start) / len(tested)
+        c = trainer.configs[0]
+        print(json.dumps({"key": "|".join((task_name, net, c.source, c.memory)), "job": j, "agents": len(chosen),
+                          "iterations": iterations, "cpu": cpu, "maths": maths, "test_episode_s": test_s,
+                          "test_episode_steps": steps / len(tested),
+                          "agent_iterations": sum(r.iterations for r in results)}), flush=True)
+"""
+
+
+def breakdown_of_study(iterations: int = 400, workers: int = 2, sizes: tuple[int, int] = (40, 10)) -> dict:
+    """Where the whole paper study's CPU hours go on this code: each of the study's own batches
+    (its 32 jobs of 40, :func:`~hybrid.study.executors.batches`, each one task, network, target
+    source and replay memory) measured at ``sizes`` agents (:data:`STUDY_BATCH_SHARES`, a fresh
+    process a task and network), the maths clocked apart; a cost per iteration of a batch of k
+    agents, a + b k, for the whole step and for the maths; each job's runs, with their
+    agent-iterations in the committed study, trained as the executor trains them (rows emptying as
+    runs leave: :func:`batch_segments`), plus each run's test episodes (its episodes in the
+    committed study over test_every) at the measured cost of one. The hours by task and network,
+    by replay memory and by target source, and each family's share outside the maths at the batch
+    sizes it really runs."""
+    from hybrid.learn.config import TrainConfig
+    from hybrid.study.executors import batches
+    from hybrid.study.spec import paper_study
+
+    lengths, episodes = study_lengths(), study_lengths("episodes")
+    runs = [run for run in paper_study().runs() if run.key in lengths]
+    jobs = batches(runs, max(sizes))
+    partial = ROOT / "bench" / "results" / "study_breakdown_partial.json"
+    measured: dict[str, dict[str, dict]] = json.loads(partial.read_text()) if partial.is_file() else {}
+    groups: dict[tuple[str, str], list[int]] = {}
+    for job in jobs:
+        groups.setdefault((job[0].task, job[0].config["net"]), [])
+    for task, net in groups:
+        members = [run for run in runs if run.task == task and run.config["net"] == net]
+        numbers = [
+            str(j)
+            for j, job in enumerate(batches(members, max(sizes)))
+            if any(str(size) not in measured.get(_job_key(job), {}) for size in sizes)
+        ]
+        if not numbers:
+            continue
+        arguments = (iterations, task, net, ",".join(map(str, sizes)), ",".join(numbers))
+        for line in subprocess_lines(ROOT, STUDY_BATCH_SHARES, *arguments):
+            measured.setdefault(line["key"], {})[str(line["agents"])] = line
+        partial.write_text(json.dumps(measured))
+        print(
+            task,
+            net,
+            {
+                k: {n: round(v["agent_iterations"] / v["cpu"]) for n, v in r.items()}
+                for k, r in measured.items()
+                if k.startswith(f"{task}|{net}|")
+            },
+            flush=True,
+        )
+
+    def linear(key: str, field: str):
+        """Seconds of ``field`` per iteration of a batch of k agents, a + b k, through the two sizes."""
+        big, small = (measured[key][str(size)] for size in sizes)
+        at_big, at_small = big[field] / big["iterations"], small[field] / small["iterations"]
+        per_agent = (at_big - at_small) / (sizes[0] - sizes[1])
+        return lambda k: at_small + per_agent * (k - sizes[1])
+
+    families: dict[str, dict] = {}
+    for job in jobs:
+        key = _job_key(job)
+        total, maths = linear(key, "cpu"), linear(key, "maths")
+        segments = batch_segments(job, lengths, max(sizes), refill=False)
+        config = TrainConfig.from_dict(job[0].config)
+        tests = sum(episodes[run.key] // config.test_every for run in job)
+        test_s = tests * statistics.mean(measured[key][str(size)]["test_episode_s"] for size in sizes)
+        row = families.setdefault(
+            key,
+            {
+                "agent_iterations": 0,
+                "step_s": 0.0,
+                "maths_s": 0.0,
+                "test_s": 0.0,
+                "tests": 0,
+                "full_iterations": 0,
+                "iterations": 0,
+            },
+        )
+        row["agent_iterations"] += sum(lengths[run.key] for run in job)
+        row["step_s"] += sum(n * total(k) for k, n in segments)
+        row["maths_s"] += sum(n * maths(k) for k, n in segments)
+        row["test_s"] += test_s
+        row["tests"] += tests
+        row["iterations"] += sum(n for _, n in segments)
+        row["full_iterations"] += sum(n for k, n in segments if k == max(sizes))
+    whole = sum(r["step_s"] + r["test_s"] for r in families.values())
+
+    def summed(part: Callable[[str], str]) -> dict[str, dict]:
+        out: dict[str, dict] = {}
+        for key, r in families.items():
+            o = out.setdefault(
+                part(key),
+                {
+                    "agent_iterations": 0,
+                    "step_s": 0.0,
+                    "maths_s": 0.0,
+                    "test_s": 0.0,
+                    "iterations": 0,
+                    "full_iterations": 0,
+                },
+            )
+            for name in o:
+                o[name] += r[name]
+        return {
+            name: {
+                "agent_iterations": o["agent_iterations"],
+                "hours": round((o["step_s"] + o["test_s"]) / workers / 3600, 3),
+                "share_of_study": round((o["step_s"] + o["test_s"]) / whole, 3),
+                "outside_maths_share": round(1 - o["maths_s"] / (o["step_s"] + o["test_s"]), 3),
+                "test_episodes_share": round(o["test_s"] / (o["step_s"] + o["test_s"]), 3),
+                "iterations_at_full_batch": round(o["full_iterations"] / o["iterations"], 3),
+                "agent_iterations_per_cpu_s": round(o["agent_iterations"] / (o["step_s"] + o["test_s"]), 1),
+            }
+            for name, o in sorted(out.items(), key=lambda item: -(item[1]["step_s"] + item[1]["test_s"]))
+        }
+
+    at_full = {
+        key: {
+            "rate": round(
+                measured[key][str(max(sizes))]["agent_iterations"] / measured[key][str(max(sizes))]["cpu"], 1
+            ),
+            "outside_maths_share": round(
+                1 - measured[key][str(max(sizes))]["maths"] / measured[key][str(max(sizes))]["cpu"], 3
+            ),
+        }
+        for key in families
+    }
+    partial.unlink(missing_ok=True)
+    return {
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "iterations": iterations,
+        "sizes": list(sizes),
+        "workers": workers,
+        "runs": len(runs),
+        "jobs": len(jobs),
+        "load_average": round(os.getloadavg()[0], 1),
+        "whole_study_hours": round(whole / workers / 3600, 2),
+        "by_task_and_network": summed(lambda key: "|".join(key.split("|")[:2])),
+        "by_memory": summed(lambda key: key.split("|")[3]),
+        "by_source": summed(lambda key: key.split("|")[2]),
+        "by_task_network_memory": summed(lambda key: "|".join(key.split("|")[i] for i in (0, 1, 3))),
+        "batches_at_full_size": at_full,
+        "measured": measured,
+    }
+
+
+def _job_key(job: list) -> str:
+    """A study job's kind: task, network, target source, replay memory (what its runs share)."""
+    config = job[0].config
+    return "|".join((job[0].task, config["net"], config["source"], config["memory"]))
+
+
+def breakdown_table(breakdown: dict) -> str:
+    """The docs lines of where the study's hours go (--breakdown)."""
+    sizes = breakdown["sizes"]
+    lines = [
+        f"Where the study's hours go (`nice -n 10 .venv/bin/python -m bench.bench_study --breakdown --iterations "
+        f"{breakdown['iterations']}`, {breakdown['date']}, load average {breakdown['load_average']}): each of the "
+        f"study's own {breakdown['jobs']} batches (one task, network, target source and replay memory each, "
+        f"estimates and rewards mixed) measured at {sizes[0]} and {sizes[1]} agents for {breakdown['iterations']} "
+        "iterations (stop rules off), the maths (stacked forward products, the written-out backward pass with "
+        "the loss's gradient in Q, the fused Adam call) clocked apart by thread CPU time; a cost a + b k per "
+        "iteration of a batch of k agents for the step and for its maths; the committed study's runs trained as "
+        "the executor trains them (batches of 40 whose rows empty as runs leave) plus their test episodes (each "
+        "run's episodes in the store over test_every, at the cost of one measured on the batch's agents). "
+        f"Whole study: {breakdown['whole_study_hours']:.1f} hours of the 2 cores.",
+        "",
+        "| task | network | agent-iterations | hours / 2 cores | share of the study | iterations at 40 agents "
+        "| outside the maths, as run | of it test episodes | outside the maths at 40 |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    full = breakdown["batches_at_full_size"]
+    for name, r in breakdown["by_task_and_network"].items():
+        task, net = name.split("|")
+        at_40 = [v["outside_maths_share"] for key, v in full.items() if key.startswith(name + "|")]
+        lines.append(
+            f"| {task} | {net} | {r['agent_iterations'] / 1e6:.1f}M | {r['hours']:.2f} | {r['share_of_study']:.0%} | "
+            f"{r['iterations_at_full_batch']:.0%} | {r['outside_maths_share']:.0%} | {r['test_episodes_share']:.1%} "
+            f"| {min(at_40):.0%}-{max(at_40):.0%} |"
+        )
+    lines += [
+        "",
+        "| replay memory / target source | hours / 2 cores | share | outside the maths, as run |",
+        "|---|---|---|---|",
+    ]
+    for part in ("by_memory", "by_source"):
+        for name, r in breakdown[part].items():
+            lines.append(
+                f"| {name} | {r['hours']:.2f} | {r['share_of_study']:.0%} | {r['outside_maths_share']:.0%} |"
+            )
+    families = breakdown["by_task_and_network"]
+    outside = sum(r["hours"] * r["outside_maths_share"] for r in families.values())
+    (top, first), (second, then) = list(families.items())[:2]
+    lines += [
+        "",
+        f"Most of the hours: {top.replace('|', ' ')} ({first['share_of_study']:.0%}) and {second.replace('|', ' ')} "
+        f"({then['share_of_study']:.0%}), their batches at 40 agents for {first['iterations_at_full_batch']:.0%} and "
+        f"{then['iterations_at_full_batch']:.0%} of their iterations, {first['outside_maths_share']:.0%} and "
+        f"{then['outside_maths_share']:.0%} of their time outside the maths. Outside the maths in all: "
+        f"{outside:.1f} of the {breakdown['whole_study_hours']:.1f} hours, so that removing every cost but the maths "
+        f"would leave {breakdown['whole_study_hours'] - outside:.1f} hours: the study's time is mostly its "
+        "products, and where work pays is the maths of the deep networks at full batches; the shallow networks' "
+        "overhead (DRL1: half its time) holds few hours. Replay memory and target source split the hours about "
+        "evenly.",
+    ]
+    return "\n".join(lines)
+
+
+def arithmetic_floor(agents: int = 40, rounds: int = 15, calls: int = 10, workers: int = 2) -> dict:
+    """The least CPU hours the whole paper study could take on this machine with nothing but its
+    maths: for each task, network and target source of the study, the engine's own products at
+    ``agents`` agents (:func:`family_floor`); each run of the committed study then costs its
+    agent-iterations at its family's floor per agent-iteration, over ``workers``."""
+    import torch
+
+    from hybrid.domains import resolve
+    from hybrid.model import load_task
+    from hybrid.study.spec import paper_study
+
+    torch.set_num_threads(1)
+    lengths = study_lengths()
+    runs = [run for run in paper_study().runs() if run.key in lengths]
+    by_family: dict[tuple[str, str, str], int] = {}
+    for run in runs:
+        family = (run.task, run.config["net"], run.config["source"])
+        by_family[family] = by_family.get(family, 0) + lengths[run.key]
+    measured: dict[str, dict] = {}
+    for task_name in sorted({task for task, _, _ in by_family}):
+        task = load_task(*resolve(*task_name.split("/")))
+        for net in sorted({n for t, n, _ in by_family if t == task_name}):
+            for source in ("target", "trainable"):
+                key = "|".join((task_name, net, source))
+                measured[key] = family_floor(task, net, source, agents, rounds, calls)
+                print(key, measured[key], flush=True)
+    floor_s = sum(n / measured["|".join(f)]["floor_agent_iterations_per_cpu_s"] for f, n in by_family.items())
+    products_s = sum(
+        n / measured["|".join(f)]["products_only_agent_iterations_per_cpu_s"] for f, n in by_family.items()
+    )
+    flop = sum(n * measured["|".join(f)]["flop_per_agent_iteration"] for f, n in by_family.items())
+    square_gflops = max(m["gflops"]["square product"] for m in measured.values())
+    return {
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "agents": agents,
+        "rounds": rounds,
+        "load_average": round(os.getloadavg()[0], 1),
+        "workers": workers,
+        "agent_iterations": sum(by_family.values()),
+        "flop": flop,
+        "floor_hours": round(floor_s / workers / 3600, 2),
+        "products_only_hours": round(products_s / workers / 3600, 2),
+        "at_square_product_rate_hours": round(flop / (square_gflops * 1e9) / workers / 3600, 2),
+        "square_product_gflops": square_gflops,
+        "families": measured,
+    }
+
+
+def family_floor(task, net: str, source: str, agents: int, rounds: int, calls: int) -> dict:
+    """One family's maths alone at ``agents`` agents, on the stacks of a real batch (its shapes, its
+    Adam blocks): :func:`~hybrid.learn.nets.stacked_forward` for the acting row and the update's s and
+    s' rows (two products of 32 rows with a target network, one of 64 without),
+    :func:`~hybrid.learn.batched.stacked_backward` over 32 rows, :func:`~hybrid.learn.batched.adam_step`
+    over every parameter, and a 1,024 x 1,024 product beside them; each the least thread CPU time of
+    ``rounds`` interleaved rounds of ``calls`` calls. The FLOP are counted from the shapes."""
+    import dataclasses
+
+    import torch
+
+    from hybrid.learn.batched import BatchedTrainer, adam_step, stacked_backward
+    from hybrid.learn.config import TrainConfig
+    from hybrid.learn.nets import stacked_forward
+
+    generator = torch.Generator().manual_seed(0)
+    config = TrainConfig(net=net, source=source, iterations=10, stop="none")
+    trainer = BatchedTrainer(task, [dataclasses.replace(config, seed=s) for s in range(agents)])
+    live = [p.value() for p in trainer.params]
+    targets = [t.clone() for t in live]
+    inputs, outputs, rows = live[0].shape[1], live[-1].shape[1], config.batch_size
+
+    def states(count: int) -> torch.Tensor:
+        return (torch.rand(agents, count, inputs, generator=generator) < 0.3).float()
+
+    acting, s, s_next, both = states(1), states(rows), states(rows), states(2 * rows)
+    kept: list[torch.Tensor] = []
+    stacked_forward(live, s, kept)
+    gradient = torch.randn(agents, rows, outputs, generator=generator)
+    gradients = stacked_backward(live, kept, gradient)
+    blocks, steps = trainer._adam_blocks(None)
+    square = torch.rand(1024, 1024, generator=generator)
+
+    def update_forward() -> None:
+        if source == "target":  # s through the live networks, s' through the targets
+            stacked_forward(live, s, [])
+            stacked_forward(targets, s_next)
+        else:  # s and s' through the live networks, one product
+            stacked_forward(live, both, [])
+
+    parts = {
+        "acting forward": lambda: stacked_forward(live, acting),
+        "update forward": update_forward,
+        "backward": lambda: stacked_backward(live, kept, gradient),
+        "Adam": lambda: adam_step(trainer.params, gradients, config.learning_rate, blocks, steps),
+        "square product": lambda: torch.mm(square, square),
+    }
+    best = dict.fromkeys(parts, float("inf"))
+    with torch.no_grad():
+        for _ in range(rounds):
+            for name, part in parts.items():
+                start = time.thread_time()
+                for _ in range(calls):
+                    part()
+                best[name] = min(best[name], (time.thread_time() - start) / calls)
+    shapes = [tuple(p.shape[1:]) for p in live[::2]]  # (in, out) a layer
+    per_row = sum(i * o for i, o in shapes)
+    multiply_adds = {
+        "acting forward": per_row,
+        "update forward": 2 * rows * per_row,
+        "backward": rows * per_row + rows * (per_row - shapes[0][0] * shapes[0][1]),
+    }
+    floor_s = sum(v for k, v in best.items() if k != "square product") / agents
+    products_s = sum(best[k] for k in multiply_adds) / agents
+    return {
+        "layers": shapes,
+        "ms": {k: round(1000 * v, 3) for k, v in best.items()},
+        "gflops": {
+            **{k: round(2 * agents * m / best[k] / 1e9, 1) for k, m in multiply_adds.items()},
+            "square product": round(2 * 1024**3 / best["square product"] / 1e9, 1),
+        },
+        "flop_per_agent_iteration": 2 * sum(multiply_adds.values()),
+        "floor_agent_iterations_per_cpu_s": round(1 / floor_s, 1),
+        "products_only_agent_iterations_per_cpu_s": round(1 / products_s, 1),
+    }
+
+
+def _before_after() -> dict | None:
+    """bench_batched --before's figures (K = 40 on make-ramen-paper with PER), when there are any."""
+    path = ROOT / "bench" / "results" / "batched_before_after.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def floor_table(floor: dict, before_after: dict | None) -> str:
+    """The docs lines of the arithmetic floor (--floor), beside the estimate and the K = 40 rates."""
+    families = floor["families"]
+    lines = [
+        f"The arithmetic floor (`nice -n 10 .venv/bin/python -m bench.bench_study --floor`, {floor['date']}, load "
+        f"average {floor['load_average']}): the engine's own products at {floor['agents']} agents, on a real "
+        "batch's stacks, each timed alone (least thread CPU time of "
+        f"{floor['rounds']} interleaved rounds): the acting row, the update's s and s' rows (two products of 32 "
+        "rows with a target network, one of 64 without), the backward pass over 32 rows, the fused Adam step. "
+        f"The study's {floor['agent_iterations'] / 1e6:.1f}M agent-iterations ({floor['flop']:.2e} FLOP) at "
+        f"these costs take **{floor['floor_hours']:.1f} hours of the 2 cores** with zero overhead "
+        f"({floor['products_only_hours']:.1f} for the products without Adam; "
+        f"{floor['at_square_product_rate_hours']:.1f} at a 1,024 x 1,024 product's "
+        f"{floor['square_product_gflops']:.0f} GFLOP/s, which these shapes do not reach).",
+        "",
+        "| task | network | source | FLOP / agent-it | update forward GFLOP/s | backward GFLOP/s | Adam ms (40 agents) "
+        "| floor (agent-it / CPU s) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for key, m in families.items():
+        task, net, source = key.split("|")
+        lines.append(
+            f"| {task} | {net} | {source} | {m['flop_per_agent_iteration'] / 1e6:.1f}M | "
+            f"{m['gflops']['update forward']:.0f} | {m['gflops']['backward']:.0f} | "
+            f"{m['ms']['Adam']:.2f} | {m['floor_agent_iterations_per_cpu_s']:,.0f} |"
+        )
+    if before_after is not None:
+        ramen = "kitchen/make-ramen-paper"
+        lines += [
+            "",
+            "| K = 40, make-ramen, PER | before (it/CPU s) | 2x target | floor, target / trainable | floor / before |",
+            "|---|---|---|---|---|",
+        ]
+        for net, rate in before_after["agent_iterations_per_cpu_s"].items():
+            floors = [
+                families[f"{ramen}|{net}|{source}"]["floor_agent_iterations_per_cpu_s"]
+                for source in ("target", "trainable")
+            ]
+            lines.append(
+                f"| {net.upper()} | {rate['before']:,.0f} | {2 * rate['before']:,.0f} | {floors[0]:,.0f} / {floors[1]:,.0f} | "
+                f"{min(floors) / rate['before']:.2f}-{max(floors) / rate['before']:.2f}x |"
+            )
+    return "\n".join(lines)
 
 
 def full_table(full: dict, date: str) -> str:
@@ -532,6 +997,8 @@ def docs_table(data: dict) -> str:
                 ]
             ),
             *([("\n" + estimate_table(data["estimate"]))] if "estimate" in data else []),
+            *([("\n" + breakdown_table(data["breakdown"]))] if "breakdown" in data else []),
+            *([("\n" + floor_table(data["floor"], _before_after()))] if "floor" in data else []),
         ]
     )
 
@@ -636,19 +1103,48 @@ def main() -> int:
         help="only estimate the whole study's cost from one measured batch of each task and network",
     )
     parser.add_argument(
+        "--floor",
+        action="store_true",
+        help="only the whole study's arithmetic floor: its maths alone at this CPU's rates for its own shapes",
+    )
+    parser.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="only measure where the whole study's hours go: by network, task and replay memory, "
+        "the share outside the maths (its own batches measured, default 400 iterations)",
+    )
+    parser.add_argument(
         "--before", type=Path, help="--estimate: a checkout of earlier code to estimate beside"
     )
     parser.add_argument(
         "--iterations",
         type=int,
-        default=300,
-        help="--estimate: iterations of each measured batch (default 300)",
+        help="--estimate, --breakdown: iterations of each measured batch (default 300; 400)",
     )
     args = parser.parse_args()
+    if args.floor:
+        data = json.loads(RESULTS.read_text())
+        data["floor"] = arithmetic_floor(workers=args.workers)
+        RESULTS.write_text(json.dumps(data, indent=2) + "\n")
+        from bench.common import write_docs
+
+        write_docs(docs_table(data), "study")
+        return 0
+    if args.breakdown:
+        data = json.loads(RESULTS.read_text())
+        data["breakdown"] = breakdown_of_study(args.iterations or 400, args.workers)
+        RESULTS.write_text(json.dumps(data, indent=2) + "\n")
+        print(
+            json.dumps({k: v for k, v in data["breakdown"].items() if k != "measured"}, indent=2), flush=True
+        )
+        from bench.common import write_docs
+
+        write_docs(docs_table(data), "study")
+        return 0
     if args.estimate:
         data = json.loads(RESULTS.read_text())
         data["estimate"] = estimate_full_study(
-            args.before.resolve() if args.before else None, iterations=args.iterations
+            args.before.resolve() if args.before else None, iterations=args.iterations or 300
         )
         RESULTS.write_text(json.dumps(data, indent=2) + "\n")
         print(json.dumps(data["estimate"], indent=2), flush=True)
@@ -691,6 +1187,10 @@ def main() -> int:
             data["full"] = previous["full"]  # so is the whole study's account (--full)
         if RESULTS.exists() and "estimate" in (previous := json.loads(RESULTS.read_text())):
             data["estimate"] = previous["estimate"]  # and its estimate from measured batches (--estimate)
+        if RESULTS.exists() and "breakdown" in (previous := json.loads(RESULTS.read_text())):
+            data["breakdown"] = previous["breakdown"]  # and where its hours go (--breakdown)
+        if RESULTS.exists() and "floor" in (previous := json.loads(RESULTS.read_text())):
+            data["floor"] = previous["floor"]  # and its arithmetic floor (--floor)
         RESULTS.write_text(json.dumps(data, indent=2) + "\n")
         print(json.dumps(data, indent=2), flush=True)
         if args.report:
