@@ -121,6 +121,25 @@ class FrozenNetwork:
             bool(config.get("nullary_to_objects", True)),
         )
 
+    @classmethod
+    def of(cls, network) -> FrozenNetwork:
+        """The numpy copy of a torch :class:`~hybrid.general.network.RelationalNetwork` (its
+        weights now: a network trained further afterwards is not followed)."""
+        arrays = {
+            name: tensor.detach().cpu().numpy().astype(np.float32)
+            for name, tensor in network.state_dict().items()
+        }
+        frozen = cls(
+            arrays,
+            list(network.vocabulary.relations),
+            network.width,
+            network.layers,
+            network.readout_kind,
+            network.nullary_to_objects,
+        )
+        frozen.vocabulary = network.vocabulary
+        return frozen
+
     def values(self, items: list, rounds: int | None = None) -> np.ndarray:
         """V of each (ProblemGraphs, state) of ``items`` (float32), after ``rounds`` rounds
         (default: the training's ``layers``)."""

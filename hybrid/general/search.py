@@ -2,8 +2,11 @@
 
 ``gbfs-learned`` in :mod:`hybrid.registry` (``hybrid plan --planner gbfs-learned --model RUNDIR``).
 Eager GBFS: the state of least V is expanded next (ties: the one queued first), all its successors
-evaluated by the network in one batch, duplicates dropped. Not optimal; the plan is shortened as
-the other satisficing plans are (:func:`hybrid.planning.satisficing.shorten`).
+evaluated by the network in one batch, duplicates dropped. The batch goes through the network's
+numpy copy (:class:`~hybrid.general.frozen.FrozenNetwork`, equal to torch's within float32
+rounding): on one expansion's few dozen small graphs numpy's per-call cost is below torch's. Not
+optimal; the plan is shortened as the other satisficing plans are
+(:func:`hybrid.planning.satisficing.shorten`).
 """
 
 from __future__ import annotations
@@ -13,7 +16,8 @@ import math
 from pathlib import Path
 
 from hybrid.errors import UsageError
-from hybrid.general.policy import GeneralPolicy
+from hybrid.general.frozen import FrozenNetwork
+from hybrid.general.policy import GeneralPolicy, rounds_for
 from hybrid.model.task import Task, set_bits
 from hybrid.planning.planner import Limits, PlanResult, Status, _extract
 from hybrid.planning.satisficing import shorten
@@ -35,7 +39,15 @@ def gbfs_learned(
             hint="give --model RUNDIR (hybrid train --policy relational --out RUNDIR)",
         )
     policy = model if isinstance(model, GeneralPolicy) else GeneralPolicy.load(model)
-    policy.graphs(task, task.source.get("problem", task.name))
+    graphs = policy.graphs(task, task.source.get("problem", task.name))
+    network = (
+        policy.network if isinstance(policy.network, FrozenNetwork) else FrozenNetwork.of(policy.network)
+    )
+    rounds = rounds_for(policy.rounds, network.layers, task)
+
+    def values(states: list[int]):
+        return network.values([(graphs, state) for state in states], rounds)
+
     began = limits.clock()
     sim = simulator_of(task)
     initial = task.initial_state if start is None else start
@@ -44,7 +56,7 @@ def gbfs_learned(
     parents: dict[int, tuple[int, int] | None] = {initial: None}
     if task.goal_reached(initial):
         return PlanResult(Status.SOLVED, PLANNER, (), False, 0, 1, limits.clock() - began)
-    heap = [(float(policy.values(task, [initial])[0]), 0, initial)]
+    heap = [(float(values([initial])[0]), 0, initial)]
     order, expanded, evaluations = 0, 0, 1
     while heap:
         if expanded >= node_limit or limits.clock() > deadline:
@@ -68,9 +80,8 @@ def gbfs_learned(
                 )  # fmt: skip
             children.append(child)
         if children:
-            values = policy.values(task, children)
             evaluations += len(children)
-            for child, value in zip(children, values, strict=True):
+            for child, value in zip(children, values(children), strict=True):
                 order += 1
                 heapq.heappush(heap, (float(value), order, child))
     return PlanResult(
