@@ -249,7 +249,8 @@ def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path):
 
 def test_the_bellman_target_is_the_least_cost_plus_successor_value(tmp_path):
     """BellmanStates.loss fits V(s) to min over s's operators of cost + V(successor) (0 at a goal
-    successor), the values the greedy policy compares."""
+    successor), the values the greedy policy compares, the successors' from the target network
+    frozen at the refresh."""
     import numpy as np
 
     from hybrid.general.policy import GeneralPolicy
@@ -265,6 +266,9 @@ def test_the_bellman_target_is_the_least_cost_plus_successor_value(tmp_path):
     states = BellmanStates([ProblemGraphs(task, vocabulary)])
     states.refresh(network, GeneralOptions())
     assert states.states and all(not task.goal_reached(s) for _, s in states.states)
+    frozen = states.target.state_dict()  # the target: a copy of the network at the refresh, no gradient
+    assert states.target is not network and not any(p.requires_grad for p in states.target.parameters())
+    assert all(torch.equal(frozen[k], v) for k, v in network.state_dict().items())
     state = states.states[0][1]
     states.states = [(0, state)]
     policy = GeneralPolicy(network, "")

@@ -23,6 +23,7 @@ process's CPU seconds, stops at a step that depends on the machine's speed).
 
 from __future__ import annotations
 
+import copy
 import random
 import time
 from dataclasses import asdict, dataclass, field, fields
@@ -92,7 +93,7 @@ class GeneralOptions:
     bellman_weight: float = 0.0
     """weight of the Bellman-consistency term on the unlabelled problems' states (``train_general``'s
     ``unlabelled``): V(s) is fitted to min over s's operators of cost + V(successor), the successors'
-    values from the network itself without gradient, a goal successor 0 (0: off)"""
+    values from a copy of the network frozen at the last refresh, a goal successor 0 (0: off)"""
     bellman_batch: int = 8
     """unlabelled states per step for the Bellman term"""
     bellman_refresh: int = 250
@@ -314,14 +315,16 @@ class BellmanStates:
     """The unlabelled problems' states for the Bellman-consistency term (``bellman_weight``): the
     states the greedy policy of the network being trained visits from each problem's initial state
     (:meth:`refresh`, every ``bellman_refresh`` steps), none labelled; :meth:`loss` fits V of a drawn
-    few to min over their operators of cost + V(successor), the successors' values from the same
-    network without gradient and a goal successor's 0. So training reads states larger than the
-    labelled problems' (the unsupervised recipe of Ståhlberg, Bonet and Geffner, KR 2022, on
-    states the policy reaches)."""
+    few to min over their operators of cost + V(successor), the successors' values from a copy of
+    the network frozen at the last refresh (a target network, as DQN's: with the network's own
+    values two states of a cycle the policy walks raise each other's step by step) and a goal
+    successor's 0. So training reads states larger than the labelled problems' (the unsupervised
+    recipe of Ståhlberg, Bonet and Geffner, KR 2022, on states the policy reaches)."""
 
     def __init__(self, graphs: list[ProblemGraphs]):
         self.graphs = graphs
         self.states: list[tuple[int, int]] = []  # (problem, state), goal states left out
+        self.target: RelationalNetwork | None = None
         self._policy: GeneralPolicy | None = None
 
     def refresh(self, network: RelationalNetwork, settings: GeneralOptions) -> None:
@@ -341,6 +344,7 @@ class BellmanStates:
                     seen.add((problem, state))
                     states.append((problem, state))
         self.states = states
+        self.target = copy.deepcopy(network).eval().requires_grad_(False)
         network.train()
 
     def loss(
@@ -348,7 +352,7 @@ class BellmanStates:
         rounds: int | None, error: str,
     ) -> torch.Tensor | None:  # fmt: skip
         """The Bellman error of ``count`` states drawn by ``draws`` (None: no state to draw)."""
-        if not self.states:
+        if not self.states or self.target is None:
             return None
         picked = [
             self.states[i]
@@ -367,7 +371,7 @@ class BellmanStates:
         if not successors:
             return None
         with torch.no_grad():
-            values = network(batch_graphs(successors), rounds)
+            values = self.target(batch_graphs(successors), rounds)
         totals = torch.tensor(costs) + torch.where(torch.tensor(reached), 0.0, values)
         targets = torch.full((len(picked),), float("inf")).scatter_reduce(
             0, torch.tensor(owners), totals, reduce="amin"
