@@ -12,6 +12,7 @@ product measured in the same run.
     .venv/bin/python -m bench.bench_batched            # ~4 minutes
     .venv/bin/python -m bench.bench_batched --quick    # a smoke run
     .venv/bin/python -m bench.bench_batched --before DIR   # this code against a checkout of earlier code
+    .venv/bin/python -m bench.bench_batched --update-orders   # an update's maths, the engine's and two others
 
 Writes bench/results/batched.json and the "batched" section of docs/benchmarks.md. ``--before DIR``
 (a checkout of earlier code, a ``git worktree`` say) times K = 40 batches of DRL1, DRL2 and DRL4 on
@@ -249,6 +250,101 @@ def backward_layouts(agents: int = 40, rows: int = 32, rounds: int = 15, calls: 
     return out
 
 
+def _forward_out_of_place(params: list, x: torch.Tensor, inputs: list | None = None) -> torch.Tensor:
+    """stacked_forward with each ReLU a new tensor (the engine's ReLU is in place)."""
+    last = len(params) // 2 - 1
+    for i in range(last + 1):
+        if inputs is not None:
+            inputs.append(x)
+        x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i])
+        if i < last:
+            x = torch.relu(x)
+    return x
+
+
+def _backward_adam_by_layer(
+    trainer: BatchedTrainer, kept: list, gradient: torch.Tensor, learning_rate: float
+) -> None:
+    """stacked_backward's pass with each layer's Adam step as soon as the pass has read that
+    layer's weights for the last time (while they may still be in the cache), not one call after it."""
+    from hybrid.learn.batched import adam_step
+
+    params = [p.value() for p in trainer.params]
+    blocks, steps = trainer._adam_blocks(None)
+    for i in range(len(kept) - 1, -1, -1):
+        layer = [torch.bmm(kept[i].transpose(1, 2), gradient), gradient.sum(dim=1)]
+        if i:
+            product = torch.bmm(gradient, params[2 * i].transpose(1, 2))
+            gradient = torch.ops.aten.threshold_backward(product, kept[i], 0)
+        adam_step(trainer.params[2 * i : 2 * i + 2], layer, learning_rate, blocks, steps)
+
+
+def update_orders(agents: int = 40, rounds: int = 12, calls: int = 10) -> dict:
+    """An update's maths for 40 agents with a target network on make-ramen-paper (the forward pass
+    over s with the live networks and s' with the targets, the written-out backward pass, Adam) as
+    the engine computes it and two other ways, interleaved in one process, each on its own trainer's
+    stacks of the same seeds: the ReLU out of place (a new tensor each), and each layer's Adam step
+    inside the backward pass (:func:`_backward_adam_by_layer`). Least and mean thread CPU time of
+    ``rounds`` rounds of ``calls`` updates; the trainers' weights compared bit for bit after them."""
+    from hybrid.learn.batched import adam_step, stacked_backward
+    from hybrid.learn.nets import denormals_flushed, stacked_forward
+
+    task = load_task(*resolve("kitchen", "make-ramen-paper"))
+    generator = torch.Generator().manual_seed(0)
+    learning_rate = TrainConfig().learning_rate  # the paper's, every network's
+    out = {}
+    for net in ("drl1", "drl2", "drl3", "drl4"):
+        config = TrainConfig(net=net, source="target", iterations=10, stop="none")
+        names = ("engine", "ReLU out of place", "Adam layer by layer")
+        trainers = {
+            name: BatchedTrainer(task, [dataclasses.replace(config, seed=s) for s in range(agents)])
+            for name in names
+        }
+        inputs = trainers["engine"].params[0].value().shape[1]
+        outputs = trainers["engine"].params[-1].value().shape[1]
+        rows = config.batch_size
+        states = [(torch.rand(agents, rows, inputs, generator=generator) < 0.3).float() for _ in range(4)]
+        errors = [0.01 * torch.randn(agents, rows, outputs, generator=generator) for _ in range(4)]
+
+        def update(trainer: BatchedTrainer, x: torch.Tensor, gradient: torch.Tensor, way: str) -> None:
+            live, kept = [p.value() for p in trainer.params], []
+            forward = _forward_out_of_place if way == "ReLU out of place" else stacked_forward
+            forward(live, x, kept)
+            forward(trainer.targets, x)
+            if way == "Adam layer by layer":
+                _backward_adam_by_layer(trainer, kept, gradient, learning_rate)
+                return
+            gradients = stacked_backward(live, kept, gradient)
+            blocks, steps = trainer._adam_blocks(None)
+            adam_step(trainer.params, gradients, learning_rate, blocks, steps)
+
+        least, total = dict.fromkeys(names, float("inf")), dict.fromkeys(names, 0.0)
+        with torch.no_grad(), denormals_flushed():
+            for _ in range(rounds):
+                for name in names:
+                    start = time.thread_time()
+                    for j in range(calls):
+                        update(trainers[name], states[j % 4], errors[j % 4], name)
+                    spent = (time.thread_time() - start) / calls
+                    least[name], total[name] = min(least[name], spent), total[name] + spent
+        reference = trainers["engine"].params
+        out[net] = {
+            "least_ms": {k: round(1000 * v, 3) for k, v in least.items()},
+            "mean_ms": {k: round(1000 * v / rounds, 3) for k, v in total.items()},
+            "over_engine_least": {k: round(v / least["engine"], 3) for k, v in least.items()},
+            "over_engine_mean": {k: round(v / total["engine"], 3) for k, v in total.items()},
+            "bit_identical": {
+                name: all(
+                    torch.equal(a.value(), b.value())
+                    for a, b in zip(reference, trainers[name].params, strict=True)
+                )
+                for name in names[1:]
+            },
+        }
+        print(net, out[net], flush=True)
+    return out
+
+
 def one_batch(folder: Path, net: str, agents: int, iterations: int) -> float:
     """Agent-iterations per CPU second of one K-agent batch run by the code in ``folder``."""
     return subprocess_rate(folder, ONE_BATCH, net, agents, iterations)
@@ -325,8 +421,23 @@ def main() -> None:
         action="store_true",
         help="only the backward pass's product layouts (see backward_layouts)",
     )
+    parser.add_argument(
+        "--update-orders",
+        action="store_true",
+        help="only an update's maths as the engine computes it and two other ways (see update_orders)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.update_orders:
+        machine = (
+            f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread"
+        )
+        record = {"benchmark": "batched-update-orders", "date": time.strftime("%Y-%m-%d"), "machine": machine}
+        record.update(agents=40, load_average=round(os.getloadavg()[0], 1), networks=update_orders())
+        (ROOT / "bench" / "results" / "batched_update_orders.json").write_text(
+            json.dumps(record, indent=2) + "\n"
+        )
+        return
     if args.layouts:
         machine = (
             f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread"

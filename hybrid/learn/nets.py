@@ -251,7 +251,7 @@ def stacked_forward(
             inputs.append(x)
         x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i])
         if i < last:
-            x = torch.relu(x)
+            x = x.relu_()  # in place: the product's output is this call's own tensor
     return x
 
 
