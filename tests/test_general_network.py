@@ -220,7 +220,8 @@ def test_nullary_facts_can_reach_the_readout_only(tmp_path):
     assert GeneralPolicy.load(run).network.nullary_to_objects is False
 
 
-def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path):
+@pytest.mark.parametrize("walk, target", [("unvisited", "frozen"), ("greedy", "self")])
+def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path, walk, target):
     """bellman_weight with unlabelled problems: the same seed gives the same weights, the term changes
     them, the run reports the unlabelled states the greedy policy visited (none a goal state), and a
     weight without problems (or problems without a weight) is refused."""
@@ -235,6 +236,7 @@ def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path):
         return train_general(domain, [tmp_path / "p.pddl"], steps=4, layers=2, width=8, **options)
 
     bellman = {"unlabelled": [tmp_path / "big.pddl"], "bellman_weight": 1.0, "bellman_refresh": 2}
+    bellman |= {"bellman_walk": walk, "bellman_target": target}
     first, again, without = train(**bellman), train(**bellman), train()
     weights = first.network.state_dict()
     assert all(torch.equal(weights[k], again.network.state_dict()[k]) for k in weights)
@@ -245,6 +247,8 @@ def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path):
         train(bellman_weight=1.0)
     with pytest.raises(UsageError, match="needs both"):
         train(unlabelled=[tmp_path / "big.pddl"])
+    with pytest.raises(UsageError, match="unknown bellman_walk 'random'"):
+        train(**{**bellman, "bellman_walk": "random"})
 
 
 def test_the_bellman_target_is_the_least_cost_plus_successor_value(tmp_path):
@@ -269,6 +273,9 @@ def test_the_bellman_target_is_the_least_cost_plus_successor_value(tmp_path):
     frozen = states.target.state_dict()  # the target: a copy of the network at the refresh, no gradient
     assert states.target is not network and not any(p.requires_grad for p in states.target.parameters())
     assert all(torch.equal(frozen[k], v) for k, v in network.state_dict().items())
+    greedy = BellmanStates([ProblemGraphs(task, vocabulary)])  # the rollout: it ends at its first cycle
+    greedy.refresh(network, GeneralOptions(bellman_walk="greedy"))
+    assert len(set(states.states)) == len(states.states) > len(greedy.states)
     state = states.states[0][1]
     states.states = [(0, state)]
     policy = GeneralPolicy(network, "")

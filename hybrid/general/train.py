@@ -45,6 +45,8 @@ from hybrid.sim import simulator_of
 
 LOSSES = ("mse", "l1")
 TRAIN_ROUNDS = ("fixed", "random")
+BELLMAN_WALKS = ("greedy", "unvisited")
+BELLMAN_TARGETS = ("frozen", "self")
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,13 @@ class GeneralOptions:
     bellman_refresh: int = 250
     """steps between refreshes of the unlabelled states: each refresh runs the greedy policy of the
     network being trained from every unlabelled problem's initial state and keeps the states it visits"""
+    bellman_walk: str = field(default="unvisited", metadata={"choices": BELLMAN_WALKS})
+    """how a refresh walks: "greedy" (the policy's rollout, which ends at its first cycle) or
+    "unvisited" (the least cost + V successor not yet visited, so the walk goes on past the policy's
+    cycles to the goal, a dead end or 10 steps per object)"""
+    bellman_target: str = field(default="frozen", metadata={"choices": BELLMAN_TARGETS})
+    """the successors' values in the Bellman target: "frozen" (a copy of the network taken at each
+    refresh, DQN's target network) or "self" (the network being trained, without gradient)"""
     choice: str = field(default="value", metadata={"choices": CHOICES})
     """the greedy policy: "value" (the successor of least cost + V) or "q" (the operator of least Q)"""
 
@@ -114,7 +123,10 @@ class GeneralOptions:
         for name in ("q_weight", "edge_weight", "rank_weight", "bellman_weight"):
             if getattr(self, name) < 0:
                 raise UsageError(f"{name} must not be negative, got {getattr(self, name)}")
-        for name, known in (("loss", LOSSES), ("train_rounds", TRAIN_ROUNDS), ("test_rounds", ROUND_RULES)):
+        for name, known in (
+            ("loss", LOSSES), ("train_rounds", TRAIN_ROUNDS), ("test_rounds", ROUND_RULES),
+            ("bellman_walk", BELLMAN_WALKS), ("bellman_target", BELLMAN_TARGETS),
+        ):  # fmt: skip
             if getattr(self, name) not in known:
                 raise UsageError(
                     f"unknown {name} {getattr(self, name)!r}", hint=f"choose {' or '.join(known)}"
@@ -313,12 +325,12 @@ def network_for(vocabulary, settings: GeneralOptions, generator: torch.Generator
 
 class BellmanStates:
     """The unlabelled problems' states for the Bellman-consistency term (``bellman_weight``): the
-    states the greedy policy of the network being trained visits from each problem's initial state
-    (:meth:`refresh`, every ``bellman_refresh`` steps), none labelled; :meth:`loss` fits V of a drawn
-    few to min over their operators of cost + V(successor), the successors' values from a copy of
-    the network frozen at the last refresh (a target network, as DQN's: with the network's own
-    values two states of a cycle the policy walks raise each other's step by step) and a goal
-    successor's 0. So training reads states larger than the labelled problems' (the unsupervised
+    states a walk of the network being trained visits from each problem's initial state
+    (:meth:`refresh`, every ``bellman_refresh`` steps; ``bellman_walk``), none labelled;
+    :meth:`loss` fits V of a drawn few to min over their operators of cost + V(successor), the
+    successors' values from a copy of the network frozen at the last refresh (``bellman_target``
+    "frozen", a target network as DQN's: with the network's own values two states of a cycle the
+    policy walks can raise each other's step by step) and a goal successor's 0. So training reads states larger than the labelled problems' (the unsupervised
     recipe of Ståhlberg, Bonet and Geffner, KR 2022, on states the policy reaches)."""
 
     def __init__(self, graphs: list[ProblemGraphs]):
@@ -330,22 +342,41 @@ class BellmanStates:
     def refresh(self, network: RelationalNetwork, settings: GeneralOptions) -> None:
         if self._policy is None or self._policy.network is not network:
             self._policy = GeneralPolicy(network, "", choice="value", rounds=settings.test_rounds)
-        states, seen = [], set()
+        states = []
         for problem, graphs in enumerate(self.graphs):
             task = graphs.task
-            sim = simulator_of(task)
-            state = task.initial_state
+            walked = self._walk(task, settings.bellman_walk)
+            states += [(problem, state) for state in dict.fromkeys(walked) if not task.goal_reached(state)]
+        self.states = states
+        self.target = network if settings.bellman_target == "self" else copy.deepcopy(network)
+        if self.target is not network:
+            self.target.eval().requires_grad_(False)
+        network.train()
+
+    def _walk(self, task: Task, walk: str) -> list[int]:
+        """The states of one refresh's walk from ``task``'s initial state (see ``bellman_walk``)."""
+        sim = simulator_of(task)
+        state = task.initial_state
+        cap = 10 * len(task.objects)
+        if walk == "greedy":
             visited = [state]
-            for op in self._policy.rollout(task, cap=10 * len(task.objects)).plan:
+            for op in self._policy.rollout(task, cap=cap).plan:
                 state = sim.successor(state, op)
                 visited.append(state)
-            for state in visited:
-                if (problem, state) not in seen and not task.goal_reached(state):
-                    seen.add((problem, state))
-                    states.append((problem, state))
-        self.states = states
-        self.target = copy.deepcopy(network).eval().requires_grad_(False)
-        network.train()
+            return visited
+        visited, seen = [state], {state}
+        while len(visited) <= cap and not task.goal_reached(state):
+            ops = set_bits(sim.applicable_mask(state))
+            fresh = [(op, after) for op in ops if (after := sim.successor(state, op)) not in seen]
+            if not fresh:
+                break
+            goal = np.array([task.goal_reached(after) for _, after in fresh])
+            values = self._policy.values(task, [after for _, after in fresh])
+            scores = task.operator_costs[[op for op, _ in fresh]] + np.where(goal, 0.0, values)
+            state = fresh[int(np.argmin(scores))][1]
+            visited.append(state)
+            seen.add(state)
+        return visited
 
     def loss(
         self, network: RelationalNetwork, count: int, draws: np.random.Generator,
@@ -371,7 +402,7 @@ class BellmanStates:
         if not successors:
             return None
         with torch.no_grad():
-            values = self.target(batch_graphs(successors), rounds)
+            values = self.target(batch_graphs(successors), rounds)  # the same network with "self"
         totals = torch.tensor(costs) + torch.where(torch.tensor(reached), 0.0, values)
         targets = torch.full((len(picked),), float("inf")).scatter_reduce(
             0, torch.tensor(owners), totals, reduce="amin"
