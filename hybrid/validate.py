@@ -39,7 +39,7 @@ import math
 import random
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from statistics import NormalDist
 from typing import TYPE_CHECKING, Any, Protocol
@@ -106,9 +106,9 @@ class Failure:
 
     start: tuple[str, ...]
     rollout: int  # 0-based, per start state
-    outcome: (
-        str  # "suboptimal" (reaches the goal, not at the optimal cost), "cycle", "stuck", "no_action", "cap"
-    )
+    # "suboptimal" (reaches the goal, not at the optimal cost), "cycle", "stuck", "no_action", "cap",
+    # "off_optimal" (stopped at its first bad decision: check_policy's optimal_only)
+    outcome: str
     steps: int
     cost: int
     optimal_length: int | None
@@ -177,6 +177,9 @@ class Validation:
     failures: tuple[Failure, ...]  # the first max_failures of them
     per_state: tuple[StartOutcome, ...]
     score: str | None
+    # True: each rollout stopped at its first step off the optimal operators (check_policy's
+    # optimal_only); reaches_goal then counts the rollouts at the optimal cost only
+    optimal_only: bool = False
 
     def passed(self, require: str = "goal") -> bool:
         """Every rollout reaches the goal (``require="optimal"``: at the optimal cost)."""
@@ -240,16 +243,20 @@ class Distances:
         """The operators applicable in ``state`` whose cost plus their successor's cost-to-go is
         the state's own: the optimal next steps there (none where the goal cannot be reached).
         The one definition the policy check's bad decisions and hybrid view's steps both use."""
-        here = self.cost(state)
-        if here is None:
+        if self.cost(state) is None:
             return []
         sim = sim if sim is not None else simulator_of(self.task)
-        optimal = []
-        for op in sim.applicable(state):
-            after = self.cost(sim.successor(state, op))
-            if after is not None and int(self.task.operator_costs[op]) + after == here:
-                optimal.append(op)
-        return optimal
+        return [op for op in sim.applicable(state) if self.keeps_optimal(state, op, sim)]
+
+    def keeps_optimal(self, state: int, operator: int, sim: Simulator | None = None) -> bool:
+        """``operator`` (applicable in ``state``) is an optimal step there: its cost plus its
+        successor's cost-to-go is the state's own (one search beyond the graph, the successor's)."""
+        here = self.cost(state)
+        if here is None:
+            return False
+        sim = sim if sim is not None else simulator_of(self.task)
+        after = self.cost(sim.successor(state, operator))
+        return after is not None and int(self.task.operator_costs[operator]) + after == here
 
 
 @dataclass(frozen=True)
@@ -374,13 +381,27 @@ def check_policy(
     confidence: float = 0.95,
     max_failures: int = 100,
     starts: Starts | None = None,
+    optimal_only: bool = False,
 ) -> Validation:
     """Check ``policy`` (anything :func:`as_policy` takes) from every start state (see the module
     docstring). ``rollouts=None``: greedy, one rollout per state; ``rollouts=N``: N each.
     ``seed`` draws the sample on a large task; ``rng`` (default ``default_rng(seed)``) is what a
-    stochastic policy samples with. ``starts``: start states already found by :func:`start_states`."""
+    stochastic policy samples with. ``starts``: start states already found by :func:`start_states`.
+
+    ``optimal_only`` (greedy only): each rollout stops at its first step off the optimal
+    operators (outcome ``off_optimal``), so that a rollout costs at most the optimal number of
+    the policy's steps and one search per state it passes; ``cost_optimal`` (and, on a unit-cost
+    task, ``optimal``) and the first bad decisions are the full check's, while ``reaches_goal``
+    counts only the rollouts that reach the goal at the optimal cost and ``mean_excess`` is None.
+    Where the policy's own steps are costly (a relational room agent in a VEIL-500 room, about a
+    second each) and its failures cycle for hundreds of steps, this is the check that fits."""
     if rollouts is not None and rollouts < 1:
         raise UsageError(f"rollouts must be at least 1, got {rollouts}")
+    if optimal_only and rollouts is not None:
+        raise UsageError(
+            "optimal_only judges a greedy policy: a stochastic rollout may waste a step and still end at the optimal cost",
+            hint="leave rollouts out (greedy), or check the stochastic policy in full",
+        )
     if max_steps < 1:
         raise UsageError(f"max_steps must be at least 1, got {max_steps}")
     policy = as_policy(policy)
@@ -398,7 +419,7 @@ def check_policy(
         shortest = distances.length(start)
         reached = optimal = cost_optimal = 0
         for k in range(runs):
-            run = _rollout(task, policy, env, start, greedy, rng, distances)
+            run = _rollout(task, policy, env, start, greedy, rng, distances, optimal_only)
             if run.outcome == "goal":
                 reached += 1
                 optimal += shortest is not None and run.steps == shortest
@@ -409,6 +430,7 @@ def check_policy(
             if run.outcome != "goal" or run.cost != cost_to_go:
                 failures_total += 1
                 if len(failures) < max_failures:
+                    run.bad = run.bad or _first_bad_decision(task, policy, distances, run.decisions)
                     outcome = "suboptimal" if run.outcome == "goal" else run.outcome
                     failures.append(
                         Failure(
@@ -432,6 +454,8 @@ def check_policy(
     optimal = sum(s.optimal for s in per_state)
     cost_optimal = sum(s.cost_optimal for s in per_state)
     lengths_known = all(s.optimal_length is not None for s in per_state)
+    if optimal_only and not task.unit_costs:
+        lengths_known = False  # a rollout cut at its first costly step may still have been the shortest
     exact = greedy and not found.sampled
 
     def share(k: int) -> float:
@@ -441,7 +465,8 @@ def check_policy(
         return None if exact else wilson_interval(k, total, confidence)
 
     initial_runs = [
-        _rollout(task, policy, env, task.initial_state, greedy, rng, distances) for _ in range(runs)
+        _rollout(task, policy, env, task.initial_state, greedy, rng, distances, optimal_only)
+        for _ in range(runs)
     ]
     return Validation(
         task=task.name,
@@ -455,8 +480,8 @@ def check_policy(
         reaches_goal=share(reached),
         optimal=share(optimal) if lengths_known else None,
         cost_optimal=share(cost_optimal),
-        mean_excess=float(np.mean(excess)) if excess and lengths_known else None,
-        mean_excess_cost=float(np.mean(excess_cost)) if excess_cost else None,
+        mean_excess=float(np.mean(excess)) if excess and lengths_known and not optimal_only else None,
+        mean_excess_cost=float(np.mean(excess_cost)) if excess_cost and not optimal_only else None,
         confidence=confidence,
         reaches_goal_interval=interval(reached),
         optimal_interval=interval(optimal) if lengths_known else None,
@@ -467,16 +492,31 @@ def check_policy(
         failures=tuple(failures),
         per_state=tuple(per_state),
         score=policy.score,
+        optimal_only=optimal_only,
     )
 
 
 @dataclass
+class _Decision:
+    """One step of a rollout as the policy saw it, kept for the judge."""
+
+    observation: np.ndarray
+    info: dict
+    state: int
+    step: int  # 1-based
+    action: Any
+    operator: int | None
+    applicable: bool
+
+
+@dataclass
 class _Run:
-    outcome: str  # "goal", "cycle", "stuck", "no_action", "cap"
+    outcome: str  # "goal", "cycle", "stuck", "no_action", "cap", "off_optimal" (optimal_only)
     steps: int
     cost: int
     operators: list[int]
-    bad: BadDecision | None
+    bad: BadDecision | None  # found online (optimal_only), else by the caller from the decisions
+    decisions: list[_Decision] = field(default_factory=list)
 
 
 def policy_environment(task: Task, space: str, max_steps: int = 500) -> gym.Env:
@@ -495,38 +535,39 @@ def _rollout(
     greedy: bool,
     rng: np.random.Generator,
     distances: Distances,
+    optimal_only: bool = False,
 ) -> _Run:
-    """One episode from ``start`` through the environment, judging each decision until the first bad one."""
+    """One episode from ``start`` through the environment. Its decisions are kept for
+    :func:`_first_bad_decision` (a rollout that reaches the goal at the optimal cost took optimal
+    steps only, so only a failing one is judged); ``optimal_only``: each decision is judged as it
+    is taken, and the rollout stops at the first bad one."""
     base = env.unwrapped
     groups: ActionGroups = base.groups
     sim = simulator_of(task)
     observation, info = env.reset(options={"state": start})
-    state, steps, cost, operators, bad = start, 0, 0, [], None
+    state, steps, cost, operators = start, 0, 0, []
+    decisions: list[_Decision] = []
     visited = {start}
     if task.goal_reached(start):
         return _Run("goal", 0, 0, [], None)
     while True:
         action = policy.act(observation, info, state, greedy, rng)
         operator = operator_of(action, groups, len(task.operators))
-        applicable = operator is not None and sim.applicable_mask(state) >> operator & 1
-        if bad is None:
-            bad = _judge(
-                task,
-                policy,
-                sim,
-                distances,
-                observation,
-                info,
-                state,
-                steps + 1,
-                action,
-                operator,
-                applicable,
-            )
+        applicable = operator is not None and bool(sim.applicable_mask(state) >> operator & 1)
+        decision = _Decision(observation, info, state, steps + 1, action, operator, applicable)
+        if optimal_only:
+            if not (applicable and distances.keeps_optimal(state, operator, sim)):
+                return _Run(
+                    "off_optimal", steps, cost, operators, _judge(task, policy, sim, distances, decision)
+                )
+        else:
+            decisions.append(decision)
         if action is None:
-            return _Run("no_action", steps, cost, operators, bad)
+            return _Run("no_action", steps, cost, operators, None, decisions)
         if greedy and not applicable:
-            return _Run("stuck", steps + 1, cost, operators, bad)  # a deterministic policy repeats it
+            return _Run(
+                "stuck", steps + 1, cost, operators, None, decisions
+            )  # a deterministic policy repeats it
         if operator is None:
             observation, _, terminated, truncated, info = (
                 env.step(-1) if isinstance(env, FlatActionWrapper) else base.step(np.asarray(action))
@@ -541,12 +582,25 @@ def _rollout(
             operators.append(info["operator"])
         state = base.state
         if terminated:
-            return _Run("goal", steps, cost, operators, bad)
+            return _Run("goal", steps, cost, operators, None, decisions)
         if truncated:
-            return _Run("cap", steps, cost, operators, bad)
+            return _Run("cap", steps, cost, operators, None, decisions)
         if greedy and state in visited:
-            return _Run("cycle", steps, cost, operators, bad)
+            return _Run("cycle", steps, cost, operators, None, decisions)
         visited.add(state)
+
+
+def _first_bad_decision(
+    task: Task, policy: Policy, distances: Distances, decisions: list[_Decision]
+) -> BadDecision | None:
+    """The first of a failing rollout's decisions that is not an optimal step (one search per
+    state it passes until then, and the optimal operators there); None when every step was
+    optimal (a cycle of zero-cost steps)."""
+    sim = simulator_of(task)
+    for decision in decisions:
+        if not (decision.applicable and distances.keeps_optimal(decision.state, decision.operator, sim)):
+            return _judge(task, policy, sim, distances, decision)
+    return None
 
 
 def operator_of(action: Any, groups: ActionGroups, n_operators: int) -> int | None:
@@ -566,32 +620,22 @@ def operator_of(action: Any, groups: ActionGroups, n_operators: int) -> int | No
 
 
 def _judge(
-    task: Task,
-    policy: Policy,
-    sim: Simulator,
-    distances: Distances,
-    observation: np.ndarray,
-    info: dict,
-    state: int,
-    step: int,
-    action: Any,
-    operator: int | None,
-    applicable: bool,
-) -> BadDecision | None:
-    """A BadDecision when ``operator`` is not one of the optimal operators in ``state``, else None."""
+    task: Task, policy: Policy, sim: Simulator, distances: Distances, decision: _Decision
+) -> BadDecision:
+    """The BadDecision of a step that is not an optimal one: the optimal operators there, and the
+    policy's scores of them and of its choice where it gives scores."""
+    state, action, operator = decision.state, decision.action, decision.operator
     optimal = distances.optimal_operators(state, sim)
-    if applicable and operator in optimal:
-        return None
     invalid = "no_action" if action is None else None
-    if invalid is None and not applicable:
+    if invalid is None and not decision.applicable:
         invalid = INVALID_ACTIONS[1] if operator is None else INVALID_ACTIONS[2]
-    scores = policy.scores(observation, info, state)
+    scores = policy.scores(decision.observation, decision.info, state)
     named = None
     if scores is not None:
         shown = [*([operator] if operator is not None else []), *optimal]
         named = {task.operators[op].name: _plain(scores[op]) for op in shown if op in scores}
     return BadDecision(
-        step=step,
+        step=decision.step,
         state=tuple(task.describe(state)),
         chosen=task.operators[operator].name if operator is not None else None,
         action=None if action is None else _plain_action(action),
@@ -1012,7 +1056,11 @@ def render(result: Validation, failures: int = 3) -> str:
         span = f" [{interval[0]:.1%}, {interval[1]:.1%}]" if interval else ""
         return f"{value:.1%}{span} {name}"
 
-    parts = [figure("reach the goal", result.reaches_goal, result.reaches_goal_interval)]
+    parts = (
+        []
+        if result.optimal_only
+        else [figure("reach the goal", result.reaches_goal, result.reaches_goal_interval)]
+    )
     if result.unit_costs:
         parts.append(figure("optimally", result.cost_optimal, result.cost_optimal_interval))
     else:
@@ -1024,6 +1072,8 @@ def render(result: Validation, failures: int = 3) -> str:
     ]
     if result.mode == "stochastic" or result.sampled:
         lines[0] += f" ({result.confidence:.0%} Wilson intervals)"
+    if result.optimal_only:
+        lines.append("  each rollout stopped at its first step off the optimal operators")
     if result.mean_excess_cost is not None and result.reaches_goal:
         extra = "extra steps" if result.unit_costs else "extra cost"
         lines.append(f"  {result.mean_excess_cost:.2f} {extra} on average where it reaches the goal")

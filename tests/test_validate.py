@@ -17,6 +17,7 @@ import torch
 from hybrid.cli import main
 from hybrid.errors import InputFileError, PlanFileError, UsageError
 from hybrid.model import load_task
+from hybrid.model.encode import state_to_vector
 from hybrid.model.parse import parse_files
 from hybrid.planning.exact import explore
 from hybrid.plans import format_plan
@@ -667,3 +668,76 @@ def test_start_outcome_and_the_optimal_next_steps_are_one_rule(task, space):
             and space.distances[sim.successor(state, op)] == space.distances[state] - 1
         ]
         assert distances.optimal_operators(state) == expected
+
+
+def _first_step_off_the_optimum(task, choose, start):
+    """The old judge's rule, step by step: the first state on the greedy path from ``start`` whose
+    chosen operator is not among Distances.optimal_operators there, and its 1-based step."""
+    distances = start_states(task).distances
+    sim, state, seen = simulator_of(task), start, {start}
+    for step in range(1, 501):
+        op = choose(state)
+        if op is None or op not in distances.optimal_operators(state, sim):
+            return state, step
+        state = sim.successor(state, op)
+        if task.goal_reached(state) or state in seen:
+            return None
+        seen.add(state)
+    return None
+
+
+def test_the_first_bad_decision_is_found_after_the_rollout_and_optimal_only_stops_there(
+    task, torchscript_file
+):
+    """A failing rollout is judged once it ends (a rollout at the optimal cost took optimal steps
+    only), with the same first bad decision as judging every step; optimal_only stops each rollout
+    there and gives the full check's optimal shares and decisions for at most the optimal number
+    of the policy's steps per start state."""
+    policy = load_policy(torchscript_file, task)
+    calls = []
+    real_act = policy.act
+
+    def counted(observation, info, state, greedy, rng):
+        calls.append(state)
+        return real_act(observation, info, state, greedy, rng)
+
+    policy.act = counted
+    full = check_policy(task, policy)
+    full_calls, calls[:] = len(calls), []
+    cut = check_policy(task, policy, optimal_only=True)
+    assert 0 < full.cost_optimal < 1 and full.failures_total > 10
+    assert cut.optimal_only and not full.optimal_only
+    assert (cut.cost_optimal, cut.optimal, cut.failures_total) == (
+        full.cost_optimal,
+        full.optimal,
+        full.failures_total,
+    )
+    assert cut.reaches_goal == cut.cost_optimal and cut.mean_excess is None
+    assert [s.cost_optimal for s in cut.per_state] == [s.cost_optimal for s in full.per_state]
+    assert [(f.start, f.decision) for f in cut.failures] == [(f.start, f.decision) for f in full.failures]
+    assert {f.outcome for f in cut.failures} == {"off_optimal"}
+    starts = start_states(task)
+    optimal_steps = sum(starts.distances.length(s) for s in starts.states)
+    # at most the optimal number of the policy's steps from each start state (and the initial one)
+    assert (
+        len(calls) <= optimal_steps + starts.distances.length(task.initial_state) and len(calls) <= full_calls
+    )
+
+    module = torch.jit.load(str(torchscript_file))
+    sim = simulator_of(task)
+
+    def choose(state):  # the module's greedy choice among the applicable operators
+        observation = torch.as_tensor(state_to_vector(state, len(task.atoms)), dtype=torch.float32)
+        with torch.no_grad():
+            scores = module(observation[None])[0].numpy()
+        allowed = np.flatnonzero(state_to_vector(sim.applicable_mask(state), len(task.operators)))
+        return int(allowed[np.argmax(scores[allowed])]) if len(allowed) else None
+
+    for failure in full.failures[:20]:
+        expected = _first_step_off_the_optimum(task, choose, task.state_from_atoms(failure.start))
+        assert expected is not None
+        assert (task.state_from_atoms(failure.decision.state), failure.decision.step) == expected
+    assert "each rollout stopped at its first step off the optimal operators" in render(cut)
+    assert "reach the goal" not in render(cut).splitlines()[0]
+    with pytest.raises(UsageError, match="optimal_only judges a greedy policy"):
+        check_policy(task, policy, rollouts=2, optimal_only=True)
