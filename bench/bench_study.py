@@ -732,10 +732,10 @@ def arithmetic_floor(agents: int = 40, rounds: int = 15, calls: int = 10, worker
     for task_name in sorted({task for task, _, _ in by_family}):
         task = load_task(*resolve(*task_name.split("/")))
         for net in sorted({n for t, n, _ in by_family if t == task_name}):
-            for source in ("target", "trainable"):
+            for source, figures in family_floor(task, net, agents, rounds, calls).items():
                 key = "|".join((task_name, net, source))
-                measured[key] = family_floor(task, net, source, agents, rounds, calls)
-                print(key, measured[key], flush=True)
+                measured[key] = figures
+                print(key, figures, flush=True)
     floor_s = sum(n / measured["|".join(f)]["floor_agent_iterations_per_cpu_s"] for f, n in by_family.items())
     products_s = sum(
         n / measured["|".join(f)]["products_only_agent_iterations_per_cpu_s"] for f, n in by_family.items()
@@ -758,23 +758,24 @@ def arithmetic_floor(agents: int = 40, rounds: int = 15, calls: int = 10, worker
     }
 
 
-def family_floor(task, net: str, source: str, agents: int, rounds: int, calls: int) -> dict:
-    """One family's maths alone at ``agents`` agents, on the stacks of a real batch (its shapes, its
-    Adam blocks): :func:`~hybrid.learn.nets.stacked_forward` for the acting row and the update's s and
-    s' rows (two products of 32 rows with a target network, one of 64 without),
-    :func:`~hybrid.learn.batched.stacked_backward` over 32 rows, :func:`~hybrid.learn.batched.adam_step`
-    over every parameter, and a 1,024 x 1,024 product beside them; each the least thread CPU time of
-    ``rounds`` interleaved rounds of ``calls`` calls. The FLOP are counted from the shapes."""
+def family_floor(task, net: str, agents: int, rounds: int, calls: int) -> dict[str, dict]:
+    """One network's maths alone at ``agents`` agents, on the stacks of a real batch (its shapes, its
+    Adam blocks), for either target source (by source): :func:`~hybrid.learn.nets.stacked_forward`
+    for the acting row and the update's s and s' rows (two products of 32 rows with a target network,
+    one of 64 without), :func:`~hybrid.learn.batched.stacked_backward` over 32 rows,
+    :func:`~hybrid.learn.batched.adam_step` over every parameter, and a 1,024 x 1,024 product beside
+    them; each the least thread CPU time of ``rounds`` interleaved rounds of ``calls`` calls. The FLOP
+    are counted from the shapes."""
     import dataclasses
 
     import torch
 
     from hybrid.learn.batched import BatchedTrainer, adam_step, stacked_backward
     from hybrid.learn.config import TrainConfig
-    from hybrid.learn.nets import stacked_forward
+    from hybrid.learn.nets import denormals_flushed, stacked_forward
 
     generator = torch.Generator().manual_seed(0)
-    config = TrainConfig(net=net, source=source, iterations=10, stop="none")
+    config = TrainConfig(net=net, source="target", iterations=10, stop="none")
     trainer = BatchedTrainer(task, [dataclasses.replace(config, seed=s) for s in range(agents)])
     live = [p.value() for p in trainer.params]
     targets = [t.clone() for t in live]
@@ -791,22 +792,20 @@ def family_floor(task, net: str, source: str, agents: int, rounds: int, calls: i
     blocks, steps = trainer._adam_blocks(None)
     square = torch.rand(1024, 1024, generator=generator)
 
-    def update_forward() -> None:
-        if source == "target":  # s through the live networks, s' through the targets
-            stacked_forward(live, s, [])
-            stacked_forward(targets, s_next)
-        else:  # s and s' through the live networks, one product
-            stacked_forward(live, both, [])
+    def with_target() -> None:  # s through the live networks, s' through the targets
+        stacked_forward(live, s, [])
+        stacked_forward(targets, s_next)
 
     parts = {
         "acting forward": lambda: stacked_forward(live, acting),
-        "update forward": update_forward,
+        "update forward, target": with_target,
+        "update forward, trainable": lambda: stacked_forward(live, both, []),  # s and s', one product
         "backward": lambda: stacked_backward(live, kept, gradient),
         "Adam": lambda: adam_step(trainer.params, gradients, config.learning_rate, blocks, steps),
         "square product": lambda: torch.mm(square, square),
     }
     best = dict.fromkeys(parts, float("inf"))
-    with torch.no_grad():
+    with torch.no_grad(), denormals_flushed():
         for _ in range(rounds):
             for name, part in parts.items():
                 start = time.thread_time()
@@ -820,19 +819,30 @@ def family_floor(task, net: str, source: str, agents: int, rounds: int, calls: i
         "update forward": 2 * rows * per_row,
         "backward": rows * per_row + rows * (per_row - shapes[0][0] * shapes[0][1]),
     }
-    floor_s = sum(v for k, v in best.items() if k != "square product") / agents
-    products_s = sum(best[k] for k in multiply_adds) / agents
-    return {
-        "layers": shapes,
-        "ms": {k: round(1000 * v, 3) for k, v in best.items()},
-        "gflops": {
-            **{k: round(2 * agents * m / best[k] / 1e9, 1) for k, m in multiply_adds.items()},
-            "square product": round(2 * 1024**3 / best["square product"] / 1e9, 1),
-        },
-        "flop_per_agent_iteration": 2 * sum(multiply_adds.values()),
-        "floor_agent_iterations_per_cpu_s": round(1 / floor_s, 1),
-        "products_only_agent_iterations_per_cpu_s": round(1 / products_s, 1),
-    }
+    out = {}
+    for source in ("target", "trainable"):
+        spent = {
+            "acting forward": best["acting forward"],
+            "update forward": best[f"update forward, {source}"],
+            "backward": best["backward"],
+            "Adam": best["Adam"],
+        }
+        products_s = sum(spent[k] for k in multiply_adds) / agents
+        out[source] = {
+            "layers": shapes,
+            "ms": {
+                **{k: round(1000 * v, 3) for k, v in spent.items()},
+                "square product": round(1000 * best["square product"], 3),
+            },
+            "gflops": {
+                **{k: round(2 * agents * m / spent[k] / 1e9, 1) for k, m in multiply_adds.items()},
+                "square product": round(2 * 1024**3 / best["square product"] / 1e9, 1),
+            },
+            "flop_per_agent_iteration": 2 * sum(multiply_adds.values()),
+            "floor_agent_iterations_per_cpu_s": round(agents / sum(spent.values()), 1),
+            "products_only_agent_iterations_per_cpu_s": round(1 / products_s, 1),
+        }
+    return out
 
 
 def _before_after() -> dict | None:
@@ -847,7 +857,7 @@ def floor_table(floor: dict, before_after: dict | None) -> str:
     lines = [
         f"The arithmetic floor (`nice -n 10 .venv/bin/python -m bench.bench_study --floor`, {floor['date']}, load "
         f"average {floor['load_average']}): the engine's own products at {floor['agents']} agents, on a real "
-        "batch's stacks, each timed alone (least thread CPU time of "
+        "batch's stacks, each timed alone, denormals flushed as in a run (least thread CPU time of "
         f"{floor['rounds']} interleaved rounds): the acting row, the update's s and s' rows (two products of 32 "
         "rows with a target network, one of 64 without), the backward pass over 32 rows, the fused Adam step. "
         f"The study's {floor['agent_iterations'] / 1e6:.1f}M agent-iterations ({floor['flop']:.2e} FLOP) at "
