@@ -587,7 +587,28 @@ def breakdown_of_study(iterations: int = 400, workers: int = 2, sizes: tuple[int
         row["tests"] += tests
         row["iterations"] += sum(n for _, n in segments)
         row["full_iterations"] += sum(n for k, n in segments if k == max(sizes))
+        row["fixed_s"] = row.get("fixed_s", 0.0) + sum(n * total(0) for _, n in segments)
     whole = sum(r["step_s"] + r["test_s"] for r in families.values())
+    # the executor's other choice: refilled jobs of up to 4 batches' worth, each worker taking the next
+    # job (as the pool does), and the longest jobs first (the pool does not know them beforehand)
+    schedules = {}
+    for per_job in (1, 4):
+        seconds = [
+            sum(
+                n * linear(_job_key(job), "cpu")(k)
+                for k, n in batch_segments(job, lengths, max(sizes), refill=per_job > 1)
+            )
+            for job in (batches(runs, max(sizes), per_job * max(sizes)) if per_job > 1 else jobs)
+        ]
+        for order, listed in (("as listed", seconds), ("longest first", sorted(seconds, reverse=True))):
+            free = [0.0] * workers
+            for job_seconds in listed:
+                free[free.index(min(free))] += job_seconds
+            schedules[f"jobs of {per_job * max(sizes)}, {order}"] = {
+                "jobs": len(seconds),
+                "cpu_hours_over_workers": round(sum(seconds) / workers / 3600, 2),
+                "busier_worker_hours": round(max(free) / 3600, 2),
+            }
 
     def summed(part: Callable[[str], str]) -> dict[str, dict]:
         out: dict[str, dict] = {}
@@ -644,6 +665,8 @@ def breakdown_of_study(iterations: int = 400, workers: int = 2, sizes: tuple[int
         "by_source": summed(lambda key: key.split("|")[2]),
         "by_task_network_memory": summed(lambda key: "|".join(key.split("|")[i] for i in (0, 1, 3))),
         "batches_at_full_size": at_full,
+        "fixed_cost_hours": round(sum(r["fixed_s"] for r in families.values()) / workers / 3600, 2),
+        "schedules": schedules,
         "measured": measured,
     }
 
@@ -692,6 +715,16 @@ def breakdown_table(breakdown: dict) -> str:
             lines.append(
                 f"| {name} | {r['hours']:.2f} | {r['share_of_study']:.0%} | {r['outside_maths_share']:.0%} |"
             )
+    if "schedules" in breakdown:
+        lines += [
+            "",
+            "| the executor's jobs (the same batch costs) | jobs | CPU hours / 2 cores | the busier worker's hours |",
+            "|---|---|---|---|",
+            *(
+                f"| {name} | {h['jobs']} | {h['cpu_hours_over_workers']:.2f} | {h['busier_worker_hours']:.2f} |"
+                for name, h in breakdown["schedules"].items()
+            ),
+        ]
     families = breakdown["by_task_and_network"]
     outside = sum(r["hours"] * r["outside_maths_share"] for r in families.values())
     (top, first), (second, then) = list(families.items())[:2]
@@ -702,7 +735,14 @@ def breakdown_table(breakdown: dict) -> str:
         f"{then['iterations_at_full_batch']:.0%} of their iterations, {first['outside_maths_share']:.0%} and "
         f"{then['outside_maths_share']:.0%} of their time outside the maths. Outside the maths in all: "
         f"{outside:.1f} of the {breakdown['whole_study_hours']:.1f} hours, so that removing every cost but the maths "
-        f"would leave {breakdown['whole_study_hours'] - outside:.1f} hours: the study's time is mostly its "
+        f"would leave {breakdown['whole_study_hours'] - outside:.1f} hours"
+        + (
+            f" (of the outside, the fixed cost of an iteration, whatever its agents, the a of a + b k: "
+            f"{breakdown['fixed_cost_hours']:.1f} hours)"
+            if "fixed_cost_hours" in breakdown
+            else ""
+        )
+        + ": the study's time is mostly its "
         "products, and where work pays is the maths of the deep networks at full batches; the shallow networks' "
         "overhead (DRL1: half its time) holds few hours. Replay memory and target source split the hours about "
         "evenly.",
