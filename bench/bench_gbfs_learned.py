@@ -10,8 +10,8 @@ blocks and more solved within 60 s.
 
     python -m bench.bench_gbfs_learned --model RUNDIR [--sizes 12,15,20,30] [--count 5] [--limit 60]
 
-Rows go to bench/results/gbfs-learned.json as they come (a second run with the same arguments
-resumes); the table goes to docs/general.md between its markers (``--docs-only`` writes it again
+Rows go to bench/results/gbfs-learned.json as they come (a second run with the same model and limit
+resumes; another model or limit starts afresh); the table goes to docs/general.md between its markers (``--docs-only`` writes it again
 from the JSON).
 """
 
@@ -159,7 +159,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.model is None:
             parser.error("--model RUNDIR is needed unless --docs-only")
         before = json.loads(OUT.read_text()) if OUT.is_file() else {}
-        rows = before.get("rows", []) if before.get("model") == args.model.name else []
+        same_run = before.get("model") == args.model.name and before.get("limit_cpu_s") == args.limit
+        rows = before.get("rows", []) if same_run else []  # rows of another model or limit: not resumed
         measure(args.model, [int(s) for s in args.sizes.split(",")], args.count, args.seed, args.limit, rows)
     write_docs(table(json.loads(OUT.read_text())), SECTION, DOCS)
     return 0
