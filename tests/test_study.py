@@ -1419,3 +1419,20 @@ def test_a_ray_address_with_no_cluster_is_a_clear_error_that_leaves_no_store(tmp
     assert code == 2 and time.perf_counter() - began < 30
     assert f"cannot reach the Ray cluster at 127.0.0.1:{port}" in capsys.readouterr().err
     assert not store.exists()
+
+
+def test_the_estimates_schedules_train_every_agent_iteration_once():
+    """bench_study's schedules (--estimate, --breakdown): a job's (agents, iterations) pieces add up
+    to its runs' agent-iterations, emptying or refilled, and never hold more agents than its slots."""
+    from bench.bench_study import batch_segments
+    from hybrid.study.executors import batches
+
+    runs = [
+        r for r in paper_study().runs() if r.task == "kitchen/boil-water-paper" and r.config["net"] == "drl1"
+    ]
+    lengths = {run.key: 1_000 + 137 * (n % 11) for n, run in enumerate(runs)}
+    (job,) = batches(runs[:24], 8, 24)
+    for refill in (False, True):
+        pieces = batch_segments(job, lengths, 8, refill)
+        assert sum(k * n for k, n in pieces) == sum(lengths[run.key] for run in job)
+        assert max(k for k, _ in pieces) == 8 and all(n > 0 for _, n in pieces)
