@@ -10,7 +10,6 @@ of domains/; every plan replays to the goal at the cost it claims.
 from __future__ import annotations
 
 import random
-import types
 from dataclasses import replace
 from pathlib import Path
 
@@ -24,6 +23,9 @@ from hybrid.planning.heuristics import RelaxedTask
 from hybrid.planning.planner import Limits, Status, astar, execute
 from hybrid.registry import plan
 from hybrid.testing.generators import random_task
+
+from .test_derived import CASES as DERIVED_CASES
+from .test_derived import _write as _write_derived
 
 pytest.importorskip("numba", reason="the compiled core needs numba (the 'learn' extra)")
 
@@ -55,6 +57,7 @@ def _replays(task, result) -> None:
 
 
 def _same_search(task, heuristic: str, prune: bool, limits: Limits = Limits(), reduce: bool = True) -> None:
+    compiled.warm_up()  # compiling the core in a fresh environment is not the search's time limit
     python = astar(task, limits, heuristic=heuristic, prune=prune, reduce=reduce, **REFERENCE)
     fast = compiled.astar(task, limits, heuristic=heuristic, prune=prune, reduce=reduce)
     assert fast.stats["core"] == "compiled"
@@ -138,9 +141,68 @@ def test_a_small_task_is_settled_by_the_python_astar_before_the_compiled_core_st
     assert (by_name.status, by_name.plan, by_name.cost) == (python.status, python.plan, python.cost)
 
 
-def test_derived_predicates_go_to_the_python_search():
-    with_axioms = types.SimpleNamespace(axioms=("an axiom",))
-    assert "derived predicates" in compiled.supports(with_axioms)
+def _with_axioms(task, rng: random.Random):
+    """``task`` with its last 1-4 atoms made derived (no operator writes them) and 1-2 random
+    stratified rules for each: a positive condition on basic atoms and derived ones of its own or a
+    lower stratum, a negative one on basic atoms and lower strata only."""
+    from hybrid.model.axioms import AxiomEvaluator
+    from hybrid.model.task import Axiom, ConditionalEffect
+
+    n = len(task.atoms)
+    derived = list(range(n - rng.randint(1, min(4, n - 2)), n))
+    basic = [a for a in range(n) if a not in derived]
+    stratum = {}
+    for atom in derived:  # strata rise with the atom's index
+        stratum[atom] = max(stratum.values(), default=0) + rng.choice((0, 0, 1))
+    mask = sum(1 << a for a in derived)
+
+    def pick(pool, most):
+        return sum(1 << a for a in rng.sample(pool, min(len(pool), rng.randint(0, most))))
+
+    rules = []
+    for atom in derived:
+        for _ in range(rng.randint(1, 2)):
+            same_or_lower = [d for d in derived if stratum[d] <= stratum[atom] and d != atom]
+            lower = [d for d in derived if stratum[d] < stratum[atom]]
+            true = pick(basic, 2) | pick(same_or_lower, 1)
+            false = (pick(basic, 1) | pick(lower, 1)) & ~true
+            rules.append(Axiom(atom, true, false, stratum[atom]))
+    operators = tuple(
+        replace(
+            op,
+            add=op.add & ~mask,
+            delete=op.delete & ~mask,
+            conditional=tuple(
+                ConditionalEffect(e.condition_true, e.condition_false, e.add & ~mask, e.delete & ~mask)
+                for e in op.conditional
+            ),
+        )
+        for op in task.operators
+    )
+    initial = AxiomEvaluator(tuple(rules), mask)(task.initial_state)
+    return replace(task, operators=operators, axioms=tuple(rules), derived_atoms=mask, initial_state=initial)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), heuristic=st.sampled_from(HEURISTICS), prune=st.booleans())
+def test_compiled_astar_equals_the_python_astar_on_random_tasks_with_axioms(seed, heuristic, prune):
+    """Derived predicates in the core: every successor's derived atoms from the stratified rules
+    (semi-naive, as AxiomEvaluator), the heuristics over the axioms' zero-cost relaxed rules, no
+    stubborn sets: the same expansions, evaluations and plan as the Python A*."""
+    rng = random.Random(seed)
+    task = _with_axioms(random_task(rng, atoms=rng.randint(6, 12), operators=rng.randint(4, 24)), rng)
+    assert compiled.supports(task) is None
+    _same_search(task, heuristic, prune)
+
+
+@pytest.mark.parametrize("number", range(len(DERIVED_CASES)))
+def test_compiled_astar_equals_the_python_astar_on_the_derived_predicate_domains(tmp_path, number):
+    _, domain, _, problem = DERIVED_CASES[number]
+    task = load_task(*_write_derived(tmp_path, domain, problem), use_cache=False)
+    assert task.axioms
+    for heuristic in HEURISTICS:
+        _same_search(task, heuristic, prune=True)
+    assert compiled.supports(task) is None
 
 
 def test_without_numba_astar_runs_in_python_and_says_why(monkeypatch, tmp_path):

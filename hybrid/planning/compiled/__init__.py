@@ -18,8 +18,13 @@ computes (their lists and masks become flat arrays and bitsets: each is built in
 search runs in chunks of expansions: between two chunks Python checks the clock and grows the
 arrays, so the time limit and the planner's alarm hold as they do for the Python search.
 
+Derived predicates (``task.axioms``): every successor's derived atoms are computed again in the
+core from the stratified rules (semi-naive, as :class:`~hybrid.model.axioms.AxiomEvaluator`), the
+heuristics read the axioms' zero-cost relaxed rules that ``RelaxedTask`` builds, and no stubborn
+sets run (:func:`~hybrid.planning.planner.prunes_with_axioms`), as in the Python A*.
+
 Not compiled: dominance pruning and orbit search (a call asking for them by name runs the Python
-A*); tasks with derived predicates (``task.axioms``) go to the Python search. numba is imported
+A*). numba is imported
 lazily: without it :func:`unavailable_reason` says why and :func:`run_astar` runs the Python A*. The
 first call in a fresh environment compiles the core (numba's ``cache=True`` keeps the machine code
 beside the kernels for later processes; docs/planning.md has the cost); :func:`warm_up` does it
@@ -70,8 +75,6 @@ def available() -> bool:
 
 def supports(task: Task) -> str | None:
     """Why the compiled core does not take ``task`` (None: it does)."""
-    if getattr(task, "axioms", ()):
-        return "the task has derived predicates (axioms): the Python search evaluates them"
     return unavailable_reason()
 
 
@@ -96,13 +99,50 @@ def _csr(lists) -> tuple[np.ndarray, np.ndarray]:
     return starts, flat
 
 
+def _axiom_arrays(task: Task, w: int) -> tuple:
+    """The task's axioms as :func:`~hybrid.planning.compiled.kernels.derive` reads them: the
+    derived atoms' mask, the rules sorted by stratum (``stratum_start`` bounds each stratum's), each
+    rule's head and condition, and per atom the rules of its own stratum whose positive condition
+    reads it (the semi-naive agenda's triggers, as :class:`~hybrid.model.axioms.AxiomEvaluator`'s).
+    Empty arrays (no strata) on a task without axioms."""
+    rules = sorted(task.axioms, key=lambda axiom: axiom.stratum)
+    strata = sorted({axiom.stratum for axiom in rules})
+    stratum_start = np.array(
+        [*(next(i for i, a in enumerate(rules) if a.stratum == level) for level in strata), len(rules)]
+        if rules
+        else [0],
+        dtype=np.int64,
+    )
+    heads_of: dict[int, int] = {}  # stratum -> mask of the atoms its rules derive
+    for axiom in rules:
+        heads_of[axiom.stratum] = heads_of.get(axiom.stratum, 0) | 1 << axiom.atom
+    triggers: list[list[int]] = [[] for _ in range(len(task.atoms))]
+    for index, axiom in enumerate(rules):
+        inside = axiom.condition_true & heads_of[axiom.stratum]
+        while inside:
+            low = inside & -inside
+            inside ^= low
+            triggers[low.bit_length() - 1].append(index)
+    trigger_start, trigger_rules = _csr(triggers)
+    return (
+        _words(task.derived_atoms, w),
+        stratum_start,
+        np.array([axiom.atom for axiom in rules], dtype=np.int64),
+        _rows([axiom.condition_true for axiom in rules], w),
+        _rows([axiom.condition_false for axiom in rules], w),
+        trigger_start,
+        trigger_rules,
+    )
+
+
 @dataclass(frozen=True)
 class CompiledTask:
     """A task's operators, goal and delete relaxation as the arrays the core reads."""
 
     n_words: int
     model: tuple  # (clause_start, clause_pos, clause_neg, add, delete, cond_start, cond_true,
-    #               cond_false, cond_add, cond_delete, cost, goal_pos, goal_neg)
+    #               cond_false, cond_add, cond_delete, cost, goal_pos, goal_neg, and the axioms':
+    #               derived, stratum_start, rule_head, rule_true, rule_false, trigger_start, triggers)
     relaxed: tuple  # (pre_start, pre, add_start, add, owner, budget, consumers_start, consumers,
     #                 achievers_start, achievers, owned_start, owned, negated_source, negated_atom,
     #                 sizes: [n_relaxed_atoms, goal_atom, init_atom, n_task_atoms], operator_start)
@@ -134,6 +174,7 @@ class CompiledTask:
             np.array([op.cost for op in ops], dtype=np.int64),
             _rows([pos for pos, _ in task.goal], w),
             _rows([neg for _, neg in task.goal], w),
+            *_axiom_arrays(task, w),
         )
         r = RelaxedTask(task)
         pre_start, pre = _csr(r.pre)
@@ -202,6 +243,10 @@ class CompiledSearch:
             np.zeros(n_actions, dtype=np.int64),  # cut_actions
             np.zeros(n_actions, dtype=np.int64),  # action_mark
             np.zeros(n_actions, dtype=np.int64),  # fired_mark
+            np.zeros(n_relaxed_atoms, dtype=np.int64),  # queue (hmax's atoms to settle)
+            np.full(n_relaxed_atoms, -1, dtype=np.int64),  # place (each atom's in the queue)
+            np.zeros(n_actions, dtype=np.int64),  # remaining (each action's unreached preconditions)
+            np.zeros(n_owners, dtype=np.int64),  # budget (LM-cut's costs left, per operator)
         )
         self.scratch = (
             np.zeros(n_relaxed_atoms, dtype=np.int64),
@@ -294,6 +339,9 @@ def compiled_astar(
             hint=f"choose one of {', '.join(HEURISTIC_KINDS)}",
         )
     planner = f"astar({name})"
+    from hybrid.planning.planner import prunes_with_axioms
+
+    reduce = prunes_with_axioms(task, reduce)  # no stubborn sets with axioms, as the Python A*
     search = CompiledSearch(task)
     tables = stubborn_tables(task) if reduce else None
     width = _operator_words(task)
@@ -453,7 +501,7 @@ PYTHON_ONLY_OPTIONS = ("dominance", "symmetry")  # the Python A*'s reductions th
 def run_astar(task: Task, limits=None, compiled: bool = True, **options):
     """hybrid's A* by name (``hybrid plan --planner astar``): the compiled core where it runs, the
     Python A* otherwise, with ``stats["core"]`` saying which ran and ``stats["core_note"]`` why the
-    compiled one did not (numba missing, derived predicates, a reduction asked for by name).
+    compiled one did not (numba missing, a reduction asked for by name).
     ``compiled=False`` (``--planner astar-python``) runs the Python A*, the reference."""
     from hybrid.planning.planner import Limits
     from hybrid.planning.planner import astar as python_astar

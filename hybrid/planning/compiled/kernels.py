@@ -94,6 +94,43 @@ def goal_reached(state, goal_pos, goal_neg):
     return False
 
 
+@jit
+def derive(state, model, agenda):
+    """``state`` (in place) with its derived atoms computed again from its other atoms, as
+    AxiomEvaluator: stratum by stratum from false, every rule of the stratum once, then the rules
+    whose positive condition reads an atom just derived (``agenda``: room for every atom)."""
+    derived, stratum_start, head, rule_true, rule_false = (
+        model[13],
+        model[14],
+        model[15],
+        model[16],
+        model[17],
+    )
+    trigger_start, triggers = model[18], model[19]
+    for k in range(state.shape[0]):
+        state[k] &= ~derived[k]
+    for level in range(stratum_start.shape[0] - 1):
+        waiting = 0
+        for rule in range(stratum_start[level], stratum_start[level + 1]):
+            atom = head[rule]
+            word, bit = atom >> 6, one << np.uint64(atom & 63)
+            if not state[word] & bit and holds(state, rule_true, rule_false, rule):
+                state[word] |= bit
+                agenda[waiting] = atom
+                waiting += 1
+        while waiting:
+            waiting -= 1
+            just_derived = agenda[waiting]
+            for t in range(trigger_start[just_derived], trigger_start[just_derived + 1]):
+                rule = triggers[t]
+                atom = head[rule]
+                word, bit = atom >> 6, one << np.uint64(atom & 63)
+                if not state[word] & bit and holds(state, rule_true, rule_false, rule):
+                    state[word] |= bit
+                    agenda[waiting] = atom
+                    waiting += 1
+
+
 # the open list: entries (key, -g, counter, state) in parallel arrays, a binary heap
 @jit
 def before(hk, hg, hc, i, j):
@@ -147,90 +184,94 @@ def heap_pop(hk, hg, hc, hs, size):
     return last
 
 
-# a min-heap of (cost, atom) for hmax and LM-cut's updates, grown as needed
+# the atoms whose hmax is settled next, for hmax and LM-cut's updates: a binary heap of atoms ordered
+# by (cost[atom], atom) with each atom's place in it (-1: not queued), so an atom is queued at most
+# once and the heap lives in preallocated scratch (a heap of (cost, atom) pairs grown as needed was
+# half of hmax's time: every push returned its arrays)
 @jit
-def cost_push(keys, values, size, key, value):
-    if size == keys.shape[0]:
-        grown_keys = np.empty(2 * size, dtype=np.int64)
-        grown_values = np.empty(2 * size, dtype=np.int64)
-        grown_keys[:size] = keys
-        grown_values[:size] = values
-        keys, values = grown_keys, grown_values
-    i = size
-    keys[i], values[i] = key, value
+def atom_before(cost, p, q):
+    return cost[p] < cost[q] or (cost[p] == cost[q] and p < q)
+
+
+@jit
+def queue_atom(queue, place, size, cost, atom):
+    """Queue ``atom`` at its cost, or move it up after its cost fell; the queue's new size."""
+    i = place[atom]
+    if i < 0:
+        i = size
+        size += 1
     while i > 0:
         parent = (i - 1) >> 1
-        if keys[i] < keys[parent] or (keys[i] == keys[parent] and values[i] < values[parent]):
-            keys[i], keys[parent] = keys[parent], keys[i]
-            values[i], values[parent] = values[parent], values[i]
-            i = parent
-        else:
+        above = queue[parent]
+        if not atom_before(cost, atom, above):
             break
-    return keys, values, size + 1
+        queue[i] = above
+        place[above] = i
+        i = parent
+    queue[i] = atom
+    place[atom] = i
+    return size
 
 
 @jit
-def cost_pop(keys, values, size):
-    key, value = keys[0], values[0]
-    last = size - 1
-    keys[0], values[0] = keys[last], values[last]
-    i = 0
-    while True:
-        left = 2 * i + 1
-        if left >= last:
-            break
-        child = left
-        if left + 1 < last and (
-            keys[left + 1] < keys[left] or (keys[left + 1] == keys[left] and values[left + 1] < values[left])
-        ):
-            child = left + 1
-        if keys[child] < keys[i] or (keys[child] == keys[i] and values[child] < values[i]):
-            keys[i], keys[child] = keys[child], keys[i]
-            values[i], values[child] = values[child], values[i]
+def next_atom(queue, place, size, cost):
+    """Take the atom of least (cost, atom) out of the queue: the atom and the queue's new size."""
+    top = queue[0]
+    place[top] = -1
+    size -= 1
+    if size:
+        last = queue[size]
+        i = 0
+        while True:
+            child = 2 * i + 1
+            if child >= size:
+                break
+            if child + 1 < size and atom_before(cost, queue[child + 1], queue[child]):
+                child += 1
+            if not atom_before(cost, queue[child], last):
+                break
+            queue[i] = queue[child]
+            place[queue[i]] = i
             i = child
-        else:
-            break
-    return key, value, last
+        queue[i] = last
+        place[last] = i
+    return top, size
 
 
 @jit
-def hmax_pass(state, relaxed, budget, cost, chosen, pre_max):
+def hmax_pass(state, relaxed, budget, cost, chosen, pre_max, scratch):
     """hmax of every relaxed atom from ``state`` (Dijkstra), each reached action's chosen
-    precondition (the lowest atom of highest hmax) and that hmax, as RelaxedTask._hmax."""
+    precondition (the lowest atom of highest hmax) and that hmax, as RelaxedTask._hmax.
+    ``scratch``: LM-cut's scratch arrays (the queue, its places and the actions' counts in 10-12)."""
     pre_start, pre, add_start, add, owner = relaxed[0], relaxed[1], relaxed[2], relaxed[3], relaxed[4]
     consumers_start, consumers = relaxed[6], relaxed[7]
     negated_source, negated_atom, sizes = relaxed[12], relaxed[13], relaxed[14]
+    queue, place, remaining = scratch[10], scratch[11], scratch[12]
     n_actions = owner.shape[0]
-    remaining = np.empty(n_actions, dtype=np.int64)
     for a in range(n_actions):
         remaining[a] = pre_start[a + 1] - pre_start[a]
         chosen[a] = -1
         pre_max[a] = INF
     cost[:] = INF
-    keys = np.empty(64, dtype=np.int64)
-    values = np.empty(64, dtype=np.int64)
     size = 0
     for word in range(state.shape[0]):
         bits = state[word]
-        position = 0
         while bits:
-            if bits & one:
-                atom = word * 64 + position
-                cost[atom] = 0
-                keys, values, size = cost_push(keys, values, size, 0, atom)
-            bits >>= one
-            position += 1
+            low = bits & (~bits + one)
+            bits ^= low
+            atom = word * 64 + lowest_bit(low)
+            cost[atom] = 0
+            size = queue_atom(queue, place, size, cost, atom)
     for k in range(negated_source.shape[0]):
         source = negated_source[k]
         if not (state[source >> 6] >> np.uint64(source & 63)) & one:
             cost[negated_atom[k]] = 0
-            keys, values, size = cost_push(keys, values, size, 0, negated_atom[k])
+            size = queue_atom(queue, place, size, cost, negated_atom[k])
     cost[sizes[2]] = 0
-    keys, values, size = cost_push(keys, values, size, 0, sizes[2])
+    size = queue_atom(queue, place, size, cost, sizes[2])
     while size:
-        level, p, size = cost_pop(keys, values, size)
-        if cost[p] != level:
-            continue
+        p, size = next_atom(queue, place, size, cost)
+        level = cost[p]
         for i in range(consumers_start[p], consumers_start[p + 1]):
             a = consumers[i]
             remaining[a] -= 1
@@ -248,16 +289,16 @@ def hmax_pass(state, relaxed, budget, cost, chosen, pre_max):
                 q = add[j]
                 if cost[q] > reach:
                     cost[q] = reach
-                    keys, values, size = cost_push(keys, values, size, reach, q)
+                    size = queue_atom(queue, place, size, cost, q)
 
 
 @jit
-def lower(relaxed, cost, chosen, pre_max, budget, lowered, n_lowered):
-    """hmax after the owners ``lowered[:n_lowered]`` got cheaper (RelaxedTask._lower)."""
+def lower(relaxed, cost, chosen, pre_max, budget, lowered, n_lowered, scratch):
+    """hmax after the owners ``lowered[:n_lowered]`` got cheaper (RelaxedTask._lower); ``scratch``
+    as :func:`hmax_pass`'s."""
     pre_start, pre, add_start, add, owner = relaxed[0], relaxed[1], relaxed[2], relaxed[3], relaxed[4]
     consumers_start, consumers, owned_start, owned = relaxed[6], relaxed[7], relaxed[10], relaxed[11]
-    keys = np.empty(64, dtype=np.int64)
-    values = np.empty(64, dtype=np.int64)
+    queue, place = scratch[10], scratch[11]
     size = 0
     for k in range(n_lowered):
         o = lowered[k]
@@ -270,11 +311,9 @@ def lower(relaxed, cost, chosen, pre_max, budget, lowered, n_lowered):
                 q = add[j]
                 if reach < cost[q]:
                     cost[q] = reach
-                    keys, values, size = cost_push(keys, values, size, reach, q)
+                    size = queue_atom(queue, place, size, cost, q)
     while size:
-        level, q, size = cost_pop(keys, values, size)
-        if cost[q] != level:
-            continue
+        q, size = next_atom(queue, place, size, cost)
         for i in range(consumers_start[q], consumers_start[q + 1]):
             a = consumers[i]
             if chosen[a] != q:
@@ -291,7 +330,7 @@ def lower(relaxed, cost, chosen, pre_max, budget, lowered, n_lowered):
                     r = add[j]
                     if reach < cost[r]:
                         cost[r] = reach
-                        keys, values, size = cost_push(keys, values, size, reach, r)
+                        size = queue_atom(queue, place, size, cost, r)
 
 
 @jit
@@ -369,7 +408,7 @@ def cuts(state, relaxed, budget, total, cost, chosen, pre_max, scratch, landmark
     full it sets the overflow count and returns -1 (the caller grows them and evaluates again)."""
     owner, achievers_start, achievers, sizes = relaxed[4], relaxed[8], relaxed[9], relaxed[14]
     goal = sizes[1]
-    hmax_pass(state, relaxed, budget, cost, chosen, pre_max)
+    hmax_pass(state, relaxed, budget, cost, chosen, pre_max, scratch)
     if cost[goal] >= INF:
         return INF
     mark, zone, seen, stack, owner_mark = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
@@ -462,14 +501,16 @@ def cuts(state, relaxed, budget, total, cost, chosen, pre_max, scratch, landmark
                 n_actions + n_cut_actions,
                 n_pool + 1,
             )
-        lower(relaxed, cost, chosen, pre_max, budget, cut_owners, n_cut)
+        lower(relaxed, cost, chosen, pre_max, budget, cut_owners, n_cut, scratch)
     return total
 
 
 @jit
 def lmcut(state, relaxed, cost, chosen, pre_max, scratch, landmarks):
     """LM-cut of ``state`` from the operators' full costs (RelaxedTask.lmcut)."""
-    return cuts(state, relaxed, relaxed[5].copy(), 0, cost, chosen, pre_max, scratch, landmarks, False)
+    budget = scratch[13]  # the operators' full costs, copied into scratch (no array made per call)
+    budget[:] = relaxed[5]
+    return cuts(state, relaxed, budget, 0, cost, chosen, pre_max, scratch, landmarks, False)
 
 
 @jit
@@ -541,7 +582,8 @@ def incremental_lmcut(
         landmarks[6],
     )
     fired_mark = scratch[9]
-    budget = relaxed[5].copy()
+    budget = scratch[13]
+    budget[:] = relaxed[5]
     total = 0
     start = counts[3]
     if list_count > 0:
@@ -566,7 +608,7 @@ def evaluate(kind, state, model, relaxed, cheapest, cost, chosen, pre_max, scrat
     if kind == 0:
         return 0 if goal_reached(state, model[11], model[12]) else cheapest
     if kind == 1:
-        hmax_pass(state, relaxed, relaxed[5], cost, chosen, pre_max)
+        hmax_pass(state, relaxed, relaxed[5], cost, chosen, pre_max, scratch)
         return cost[relaxed[14][1]]
     return lmcut(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
 
@@ -580,6 +622,12 @@ def popcount(x):
     x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
     x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
     return (x * np.uint64(0x0101010101010101)) >> np.uint64(56)
+
+
+@jit
+def lowest_bit(low):
+    """The position of the one set bit of ``low`` (a power of two): its trailing zeros, one popcnt."""
+    return np.int64(popcount(low - one))
 
 
 @jit
@@ -601,22 +649,20 @@ def enablers(clause_first, clause_end, pos, neg, state, stubborn, adders, delete
             done = False
             for word in range(state.shape[0]):
                 bits = pos[c, word] & ~state[word] if side == 0 else neg[c, word] & state[word]
-                position = 0
                 while bits:
-                    if bits & one:
-                        atom = word * 64 + position
-                        new = np.uint64(0)
-                        every = np.uint64(0)
-                        for k in range(n):
-                            new += popcount(table[atom, k] & ~local[k])
-                            every += popcount(table[atom, k])
-                        if best_table < 0 or new < best_new or (new == best_new and every < best_all):
-                            best_table, best_atom, best_new, best_all = side, atom, new, every
-                            if new == 0:
-                                done = True
-                                break
-                    bits >>= one
-                    position += 1
+                    low = bits & (~bits + one)
+                    bits ^= low
+                    atom = word * 64 + lowest_bit(low)
+                    new = np.uint64(0)
+                    every = np.uint64(0)
+                    for k in range(n):
+                        new += popcount(table[atom, k] & ~local[k])
+                        every += popcount(table[atom, k])
+                    if best_table < 0 or new < best_new or (new == best_new and every < best_all):
+                        best_table, best_atom, best_new, best_all = side, atom, new, every
+                        if new == 0:
+                            done = True
+                            break
                 if done:
                     break
         if best_table >= 0:
@@ -652,13 +698,9 @@ def prune(state, applicable, model, stubborn_tables, scratch):
         o = -1
         for k in range(n):
             if todo[k]:
-                bits = todo[k]
-                position = 0
-                while not (bits & one):
-                    bits >>= one
-                    position += 1
-                o = k * 64 + position
-                todo[k] &= ~(one << np.uint64(position))
+                low = todo[k] & (~todo[k] + one)
+                todo[k] ^= low
+                o = k * 64 + lowest_bit(low)
                 break
         if o < 0:
             break
@@ -732,6 +774,8 @@ def search(
     add_now = np.empty(n_words, dtype=np.uint64)
     delete_now = np.empty(n_words, dtype=np.uint64)
     applicable_ops = np.zeros(max(1, (n_ops + 63) // 64), dtype=np.uint64)
+    derives = model[14].shape[0] > 1  # the task has axioms: every successor's derived atoms again
+    agenda = np.empty(n_words * 64, dtype=np.int64)
     n_states = counters[_N_STATES]
     size = counters[_HEAP_SIZE]
     counter = counters[_COUNTER]
@@ -762,7 +806,8 @@ def search(
             if kind == 3:
                 came_from = parent[state]
                 from_list = 0 if came_from < 0 else list_count[came_from]
-                saved = landmark_counts[:4].copy()
+                saved_0, saved_1 = landmark_counts[0], landmark_counts[1]
+                saved_2, saved_3 = landmark_counts[2], landmark_counts[3]
                 stamp += 1
                 estimate, first, length = incremental_lmcut(
                     pool[state],
@@ -779,7 +824,8 @@ def search(
                     stamp,
                 )
                 if estimate == -1:  # the landmark arrays are full: grow them, then evaluate again
-                    landmark_counts[:4] = saved
+                    landmark_counts[0], landmark_counts[1] = saved_0, saved_1
+                    landmark_counts[2], landmark_counts[3] = saved_2, saved_3
                     size = heap_push(hk, hg, hc, hs, size, key, negative_g, entry, state)
                     outcome = _GROW_LANDMARKS
                     break
@@ -816,58 +862,63 @@ def search(
                     break
         if reduce:
             prune(current, applicable_ops, model, stubborn_tables, stubborn_scratch)
-        for op in range(n_ops):
-            if not (applicable_ops[op >> 6] >> np.uint64(op & 63)) & one:
-                continue
-            for k in range(n_words):
-                add_now[k] = add[op, k]
-                delete_now[k] = delete[op, k]
-            for e in range(cond_start[op], cond_start[op + 1]):
-                if holds(current, cond_true, cond_false, e):
-                    for k in range(n_words):
-                        add_now[k] |= cond_add[e, k]
-                        delete_now[k] |= cond_delete[e, k]
-            for k in range(n_words):
-                pool[n_states, k] = (current[k] & ~delete_now[k]) | add_now[k]
-            child_g = g + costs[op]
-            found = find_or_slot(table, pool, n_states)
-            if found < 0:
-                child = n_states
-                table[-1 - found] = child
-                n_states += 1
-                best_g[child] = child_g
-                h_value[child] = UNKNOWN
-            elif child_g < best_g[found]:
-                child = found
-                if h_value[child] >= INF:
+        for op_word in range(applicable_ops.shape[0]):
+            bits = applicable_ops[op_word]
+            while bits:  # the applicable operators in order, by their set bits
+                low = bits & (~bits + one)
+                bits ^= low
+                op = op_word * 64 + lowest_bit(low)
+                for k in range(n_words):
+                    add_now[k] = add[op, k]
+                    delete_now[k] = delete[op, k]
+                for e in range(cond_start[op], cond_start[op + 1]):
+                    if holds(current, cond_true, cond_false, e):
+                        for k in range(n_words):
+                            add_now[k] |= cond_add[e, k]
+                            delete_now[k] |= cond_delete[e, k]
+                for k in range(n_words):
+                    pool[n_states, k] = (current[k] & ~delete_now[k]) | add_now[k]
+                if derives:
+                    derive(pool[n_states], model, agenda)
+                child_g = g + costs[op]
+                found = find_or_slot(table, pool, n_states)
+                if found < 0:
+                    child = n_states
+                    table[-1 - found] = child
+                    n_states += 1
+                    best_g[child] = child_g
+                    h_value[child] = UNKNOWN
+                elif child_g < best_g[found]:
+                    child = found
+                    if h_value[child] >= INF:
+                        continue
+                    best_g[child] = child_g
+                else:
                     continue
-                best_g[child] = child_g
-            else:
-                continue
-            parent[child] = state
-            parent_op[child] = op
-            known = h_value[child]
-            if known != UNKNOWN:
-                child_f = child_g + known
-            elif kind == 3:  # the parent's landmarks that the child keeps: no heuristic call
-                stamp += 1
-                _, inherited = kept_landmarks(
-                    list_start[state],
-                    list_count[state],
-                    op,
-                    current,
-                    relaxed,
-                    landmarks,
-                    fired_mark,
-                    stamp,
-                    False,
-                    0,
-                )
-                child_f = max(child_key, child_g + inherited)
-            else:
-                child_f = child_key
-            counter += 1
-            size = heap_push(hk, hg, hc, hs, size, child_f, -child_g, counter, child)
+                parent[child] = state
+                parent_op[child] = op
+                known = h_value[child]
+                if known != UNKNOWN:
+                    child_f = child_g + known
+                elif kind == 3:  # the parent's landmarks that the child keeps: no heuristic call
+                    stamp += 1
+                    _, inherited = kept_landmarks(
+                        list_start[state],
+                        list_count[state],
+                        op,
+                        current,
+                        relaxed,
+                        landmarks,
+                        fired_mark,
+                        stamp,
+                        False,
+                        0,
+                    )
+                    child_f = max(child_key, child_g + inherited)
+                else:
+                    child_f = child_key
+                counter += 1
+                size = heap_push(hk, hg, hc, hs, size, child_f, -child_g, counter, child)
     counters[_N_STATES] = n_states
     counters[_HEAP_SIZE] = size
     counters[_COUNTER] = counter
