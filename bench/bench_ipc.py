@@ -293,7 +293,7 @@ def _hybrid(
     try:
         if planner == "gbfs":
             result = gbfs(task, limits)
-        else:  # the compiled core where it runs (not on derived predicates), or the Python A*
+        else:  # the compiled core where it runs (numba installed), or the Python A*
             result = run_astar(task, limits, compiled=core == "compiled", heuristic="lmcut")
     except MemoryError:
         return replace(row, hybrid=HybridSide("limit", message=f"out of memory ({memory / 2**30:g} GB)"))
