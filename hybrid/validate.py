@@ -392,7 +392,8 @@ def check_policy(
     operators (outcome ``off_optimal``), so that a rollout costs at most the optimal number of
     the policy's steps and one search per state it passes; ``cost_optimal`` (and, on a unit-cost
     task, ``optimal``) and the first bad decisions are the full check's, while ``reaches_goal``
-    counts only the rollouts that reach the goal at the optimal cost and ``mean_excess`` is None.
+    counts only the rollouts that reach the goal at the optimal cost (``initial_reaches_goal`` and
+    ``initial_plan`` likewise: the initial state's rollout is cut too) and ``mean_excess`` is None.
     Where the policy's own steps are costly (a relational room agent in a VEIL-500 room, about a
     second each) and its failures cycle for hundreds of steps, this is the check that fits."""
     if rollouts is not None and rollouts < 1:
