@@ -268,7 +268,7 @@ def test_the_bellman_target_is_the_least_cost_plus_successor_value(tmp_path):
     network = RelationalNetwork(vocabulary, width=8, layers=3)
     initialise(network, torch.Generator().manual_seed(4))
     states = BellmanStates([ProblemGraphs(task, vocabulary)])
-    states.refresh(network, GeneralOptions())
+    states.refresh(network, GeneralOptions(bellman_target="frozen"))
     assert states.states and all(not task.goal_reached(s) for _, s in states.states)
     frozen = states.target.state_dict()  # the target: a copy of the network at the refresh, no gradient
     assert states.target is not network and not any(p.requires_grad for p in states.target.parameters())

@@ -105,9 +105,10 @@ class GeneralOptions:
     """how a refresh walks: "greedy" (the policy's rollout, which ends at its first cycle) or
     "unvisited" (the least cost + V successor not yet visited, so the walk goes on past the policy's
     cycles to the goal, a dead end or 10 steps per object)"""
-    bellman_target: str = field(default="frozen", metadata={"choices": BELLMAN_TARGETS})
-    """the successors' values in the Bellman target: "frozen" (a copy of the network taken at each
-    refresh, DQN's target network) or "self" (the network being trained, without gradient)"""
+    bellman_target: str = field(default="self", metadata={"choices": BELLMAN_TARGETS})
+    """the successors' values in the Bellman target: "self" (the network being trained, without
+    gradient: a backup every step) or "frozen" (a copy of the network taken at each refresh, DQN's
+    target network: one backup a refresh, too few to carry the goal's 0 back at 250 steps a refresh)"""
     choice: str = field(default="value", metadata={"choices": CHOICES})
     """the greedy policy: "value" (the successor of least cost + V) or "q" (the operator of least Q)"""
 
@@ -328,9 +329,9 @@ class BellmanStates:
     states a walk of the network being trained visits from each problem's initial state
     (:meth:`refresh`, every ``bellman_refresh`` steps; ``bellman_walk``), none labelled;
     :meth:`loss` fits V of a drawn few to min over their operators of cost + V(successor), the
-    successors' values from a copy of the network frozen at the last refresh (``bellman_target``
-    "frozen", a target network as DQN's: with the network's own values two states of a cycle the
-    policy walks can raise each other's step by step) and a goal successor's 0. So training reads states larger than the labelled problems' (the unsupervised
+    successors' values from the network itself without gradient (``bellman_target`` "self") or
+    from a copy of it frozen at the last refresh ("frozen", a target network as DQN's) and a goal
+    successor's 0. So training reads states larger than the labelled problems' (the unsupervised
     recipe of Ståhlberg, Bonet and Geffner, KR 2022, on states the policy reaches)."""
 
     def __init__(self, graphs: list[ProblemGraphs]):
