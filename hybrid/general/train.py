@@ -16,9 +16,12 @@ Q against its labels (a Bellman-consistency term with the exact successor values
 ``edge_weight`` times the error of V(state) - V(successor) against V*(state) - V*(successor): the
 differences the greedy policy compares, fitted directly. With
 ``curriculum`` the steps are split into stages by problem size, the smallest problems first, each
-stage adding the next size. Everything random is drawn from generators made from ``seed`` and torch
-runs on one thread, so the same seed gives the same weights on CPU (``budget_s``, a cap on the
-process's CPU seconds, stops at a step that depends on the machine's speed).
+stage adding the next size. With ``unlabelled`` problems and ``bellman_weight``, each step also fits V
+of a few states a walk of the network visits on those problems to min over their operators of cost +
+V(successor) (:class:`BellmanStates`): larger states than the labelled ones, without labels.
+Everything random is drawn from generators made from ``seed`` and torch runs on one thread, so the
+same seed gives the same weights on CPU (``budget_s``, a cap on the process's CPU seconds, stops at
+a step that depends on the machine's speed).
 """
 
 from __future__ import annotations
@@ -95,12 +98,12 @@ class GeneralOptions:
     bellman_weight: float = 0.0
     """weight of the Bellman-consistency term on the unlabelled problems' states (``train_general``'s
     ``unlabelled``): V(s) is fitted to min over s's operators of cost + V(successor), the successors'
-    values from a copy of the network frozen at the last refresh, a goal successor 0 (0: off)"""
+    values as ``bellman_target`` says, a goal successor 0 (0: off)"""
     bellman_batch: int = 8
     """unlabelled states per step for the Bellman term"""
     bellman_refresh: int = 250
-    """steps between refreshes of the unlabelled states: each refresh runs the greedy policy of the
-    network being trained from every unlabelled problem's initial state and keeps the states it visits"""
+    """steps between refreshes of the unlabelled states: each refresh walks the network being trained
+    from every unlabelled problem's initial state (``bellman_walk``) and keeps the states it visits"""
     bellman_walk: str = field(default="unvisited", metadata={"choices": BELLMAN_WALKS})
     """how a refresh walks: "greedy" (the policy's rollout, which ends at its first cycle) or
     "unvisited" (the least cost + V successor not yet visited, so the walk goes on past the policy's
@@ -409,6 +412,8 @@ class BellmanStates:
             0, torch.tensor(owners), totals, reduce="amin"
         )
         has = torch.isfinite(targets)  # a dead end (no operator) has no target
+        if not bool(has.any()):
+            return None
         predicted = network(batch_graphs([(self.graphs[p], s) for p, s in picked]), rounds)
         return _error(predicted[has], targets[has], error)
 
