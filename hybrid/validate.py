@@ -215,7 +215,8 @@ class Distances:
         self.search = search
         self._costs = dict(space.cost_distances) if space is not None else {}
         self._lengths = dict(space.distances) if space is not None else {}
-        self.plans: dict[int, tuple[int, ...]] = {}  # A*'s optimal plans from the states it searched
+        # A*'s optimal plans from the states searched (beyond the graph; within it, the demonstrations')
+        self.plans: dict[int, tuple[int, ...]] = {}
 
     def cost(self, state: int) -> int | None:
         if state not in self._costs:

@@ -9,7 +9,11 @@ without replacement (seeded) from the policy check's start states. On a task too
 enumerate, those are the first N of the check's seeded sample (what a sample of N would be), with
 the optimal plans the check's searches found: the demonstrations take the run's start states
 and their distances from :func:`hybrid.learn.check.start_states`, which finds them once per
-process, and search no state the check has searched. The transitions are ordinary ones, with the
+process, and search no state the check has searched. On an enumerated task the plans are A*'s
+from each drawn start state, kept in the pool's :class:`hybrid.validate.Distances` (``plans``), so
+that a second call for the run's task and seed in the process (the benchmark's count of the
+demonstrated states) searches none of them again (casino's problem1: about 0.56 s of CPU an A*
+search, 280 s for 500 demonstrations). The transitions are ordinary ones, with the
 environment's rewards, and age out of the memory like any other.
 
 Two more of DQfD's (Hester et al. 2018) ideas are options: ``demo_batch = M`` keeps the
@@ -52,12 +56,20 @@ def demonstration_plans(
         found = start_states(task, sample=count, seed=seed) if starts is None else starts
         if found.sampled and found.pool is not None:
             found = StartStates.of(found.pool.first(count))
-        known = dict(zip(found.states, found.plans, strict=True)) if found.plans is not None else {}
+        # the pool's A* plans (a sampled pool's from its searches; an enumerated one's from earlier
+        # demonstrations of this process: the pool is found once, and the plans are kept in it)
+        known = found.pool.distances.plans if found.pool is not None else {}
+        if found.pool is None and found.plans is not None:
+            known = dict(zip(found.states, map(tuple, found.plans), strict=True))
         pool = [s for s in found.states if s != task.initial_state]
         picks = np.random.default_rng(seed).permutation(len(pool))[: count - len(out)]
         for index in picks:
             start = pool[int(index)]
-            steps = known.get(start) or plan(task, "astar", start=start).plan  # sampled: planned already
+            steps = known.get(start)
+            if steps is None:
+                steps = plan(task, "astar", start=start).plan
+                if steps:
+                    known[start] = tuple(steps)
             if steps:
                 out.append((start, list(steps)))
     return out
