@@ -10,8 +10,9 @@ beside its search so the comparison with pyperplan, which grounds inside its cal
 Writes bench/results/planning.json and the "planning" table of docs/benchmarks.md.
 
 ``--search``: A* with LM-cut at blocks-12 and gripper-8 (hybrid.testing.generators, as bench_scale
-writes them) and two IPC cases, interleaved round by round in this process: hybrid's A* with the
-compiled core (hybrid.planning.compiled; no stubborn sets, dominance or orbit search), the same
+writes them), two IPC cases and, from the optimal track, :data:`SEARCH_IPC_OPT` (compiled core and
+Fast Downward only), interleaved round by round in this process: hybrid's A* with the
+compiled core (hybrid.planning.compiled; strong stubborn sets, no dominance or orbit search), the same
 algorithm in Python with its reductions off (the reference), the Python A* as it runs by default
 (its reductions on), and Fast Downward's ``astar(lmcut())`` (its "Search time" line, and the CPU of
 its whole run, translator included). hybrid's figures are CPU seconds of the search call (the
@@ -146,17 +147,31 @@ SEARCH_CASES = (("blocksworld", 12), ("gripper", 8))
 SEARCH_TARGET = 2.0  # issue 24: A* search time within 2x Fast Downward's at blocks-12 and gripper-8
 
 
-def _search_tasks(folder: Path) -> list[tuple[str, Path, Path]]:
+SEARCH_IPC_OPT = ("openstacks-opt11-strips/p02", "psr-large/p03-s53-n4-l3-f30")  # compiled and FD only
+"""IPC optimal-track cases beyond the Python A*'s reach in a round (openstacks p02: 80,000-190,000
+expansions, the cost per node; psr-large p03: derived predicates in the core), read from
+../shared/data/ipc-opt when it is there."""
+
+
+def _search_tasks(folder: Path) -> list[tuple[str, Path, Path, bool]]:
+    """(name, domain, problem, whether the Python A* runs it too) of every search case."""
+    from bench.bench_ipc import IPC_OPT, read_cases
     from hybrid.testing.generators import write_problem
 
     out = []
     for family, n in SEARCH_CASES:
         domain, problem = write_problem(folder, family, n)
-        out.append((f"{family}-{n}", domain, problem))
+        out.append((f"{family}-{n}", domain, problem, True))
     for name in ("blocks-6-2", "depot-p02"):
         row = next((c for c in cases() if c[0] == f"ipc/{name}"), None)
         if row is not None:
-            out.append((row[0], row[1], row[2]))
+            out.append((row[0], row[1], row[2], True))
+    if (IPC_OPT / "cases.tsv").is_file():
+        for case in read_cases(IPC_OPT):
+            if case["id"] in SEARCH_IPC_OPT:
+                out.append(
+                    (f"ipc-opt/{case['id']}", IPC_OPT / case["domain"], IPC_OPT / case["problem"], False)
+                )
     return out
 
 
@@ -202,11 +217,14 @@ def measure_search(rounds: int, limit: float) -> dict:
     }
     rows: dict[str, dict] = {}
     with tempfile.TemporaryDirectory(prefix="hybrid-bench-search-") as folder:
-        for name, domain, problem in _search_tasks(Path(folder)):
+        for name, domain, problem, with_python in _search_tasks(Path(folder)):
             task = load_task(domain, problem, use_cache=False)
             samples: dict[str, list] = {key: [] for key in (*planners, "fd")}
             for _ in range(rounds):
                 for key, run in planners.items():
+                    if key.startswith("python") and not with_python:
+                        samples[key].append({"status": "not run"})
+                        continue
                     result, seconds = _cpu(lambda run=run, task=task: run(task))
                     samples[key].append(
                         {
@@ -229,8 +247,16 @@ def measure_search(rounds: int, limit: float) -> dict:
             fd_search = row["fd"].get("search_s")
             if row["compiled"]["status"] == "solved" and fd_search:
                 row["compiled_over_fd"] = row["compiled"]["cpu_s"] / fd_search
-                row["python_default_over_fd"] = row["python_default"]["cpu_s"] / fd_search
-                row["python_plain_over_compiled"] = row["python_plain"]["cpu_s"] / row["compiled"]["cpu_s"]
+                row["compiled_us_per_expansion"] = (
+                    1e6 * row["compiled"]["cpu_s"] / max(1, row["compiled"]["expanded"])
+                )
+                if row["fd"].get("expanded"):
+                    row["fd_us_per_expansion"] = 1e6 * fd_search / row["fd"]["expanded"]
+                if with_python:
+                    row["python_default_over_fd"] = row["python_default"]["cpu_s"] / fd_search
+                    row["python_plain_over_compiled"] = (
+                        row["python_plain"]["cpu_s"] / row["compiled"]["cpu_s"]
+                    )
             costs = {r["cost"] for r in row.values() if isinstance(r, dict) and r.get("status") == "solved"}
             row["costs_agree"] = len(costs) == 1
             rows[name] = row
@@ -254,6 +280,12 @@ def measure_search(rounds: int, limit: float) -> dict:
 
 
 def search_markdown(report: dict) -> str:
+    def per_node(r: dict) -> str:
+        if "compiled_us_per_expansion" not in r:
+            return "–"
+        theirs = r.get("fd_us_per_expansion")
+        return f"{r['compiled_us_per_expansion']:.1f} / " + (f"{theirs:.1f}" if theirs else "–")
+
     def cell(entry: dict, field: str = "cpu_s") -> str:
         if entry.get("status") != "solved":
             return entry.get("status", "?")
@@ -268,8 +300,9 @@ def search_markdown(report: dict) -> str:
         "expansions beside each.",
         "",
         "| task | cost | compiled | expanded | Python, same algorithm | Python default (reductions) | expanded "
-        "| Fast Downward search | FD run CPU | FD expanded | compiled ÷ FD | Python default ÷ FD |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| Fast Downward search | FD run CPU | FD expanded | compiled ÷ FD | Python default ÷ FD "
+        "| µs per expansion, compiled / FD |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in report["results"].items():
         c, plain, default, fd = r["compiled"], r["python_plain"], r["python_default"], r["fd"]
@@ -280,7 +313,7 @@ def search_markdown(report: dict) -> str:
         lines.append(
             f"| {name} | {c.get('cost')} | {cell(c)} | {c.get('expanded')} | {cell(plain)} | {cell(default)} | "
             f"{default.get('expanded')} | {cell(fd, 'search_s')} | {cell(fd, 'run_cpu_s')} | {fd.get('expanded')} | "
-            f"{ratio('compiled_over_fd')} | {ratio('python_default_over_fd')} |"
+            f"{ratio('compiled_over_fd')} | {ratio('python_default_over_fd')} | {per_node(r)} |"
         )
     met = report["target_compiled_within_2x_fd"]
     lines += [
