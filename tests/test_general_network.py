@@ -220,8 +220,11 @@ def test_nullary_facts_can_reach_the_readout_only(tmp_path):
     assert GeneralPolicy.load(run).network.nullary_to_objects is False
 
 
-@pytest.mark.parametrize("walk, target", [("unvisited", "frozen"), ("greedy", "self")])
-def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path, walk, target):
+@pytest.mark.parametrize(
+    "walk, target, keep",
+    [("unvisited", "frozen", "all"), ("greedy", "self", "all"), ("unvisited", "self", "solved")],
+)
+def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path, walk, target, keep):
     """bellman_weight with unlabelled problems: the same seed gives the same weights, the term changes
     them, the run reports the unlabelled states the greedy policy visited (none a goal state), and a
     weight without problems (or problems without a weight) is refused."""
@@ -230,13 +233,14 @@ def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path, walk, target)
     domain = tmp_path / "domain.pddl"
     domain.write_text(blocksworld_domain())
     (tmp_path / "p.pddl").write_text(blocksworld_problem(3, seed=1))
-    (tmp_path / "big.pddl").write_text(blocksworld_problem(7, seed=2))
+    size, seed = (7, 2) if keep == "all" else (2, 1)  # this seed's walk reaches the goal
+    (tmp_path / "big.pddl").write_text(blocksworld_problem(size, seed=seed))
 
     def train(**options):
         return train_general(domain, [tmp_path / "p.pddl"], steps=4, layers=2, width=8, **options)
 
     bellman = {"unlabelled": [tmp_path / "big.pddl"], "bellman_weight": 1.0, "bellman_refresh": 2}
-    bellman |= {"bellman_walk": walk, "bellman_target": target}
+    bellman |= {"bellman_walk": walk, "bellman_target": target, "bellman_keep": keep}
     first, again, without = train(**bellman), train(**bellman), train()
     weights = first.network.state_dict()
     assert all(torch.equal(weights[k], again.network.state_dict()[k]) for k in weights)
@@ -268,13 +272,13 @@ def test_the_bellman_target_is_the_least_cost_plus_successor_value(tmp_path):
     network = RelationalNetwork(vocabulary, width=8, layers=3)
     initialise(network, torch.Generator().manual_seed(4))
     states = BellmanStates([ProblemGraphs(task, vocabulary)])
-    states.refresh(network, GeneralOptions(bellman_target="frozen"))
+    states.refresh(network, GeneralOptions(bellman_target="frozen", bellman_keep="all"))
     assert states.states and all(not task.goal_reached(s) for _, s in states.states)
     frozen = states.target.state_dict()  # the target: a copy of the network at the refresh, no gradient
     assert states.target is not network and not any(p.requires_grad for p in states.target.parameters())
     assert all(torch.equal(frozen[k], v) for k, v in network.state_dict().items())
     greedy = BellmanStates([ProblemGraphs(task, vocabulary)])  # the rollout: it ends at its first cycle
-    greedy.refresh(network, GeneralOptions(bellman_walk="greedy"))
+    greedy.refresh(network, GeneralOptions(bellman_walk="greedy", bellman_keep="all"))
     assert len(set(states.states)) == len(states.states) > len(greedy.states)
     state = states.states[0][1]
     states.states = [(0, state)]
@@ -286,3 +290,26 @@ def test_the_bellman_target_is_the_least_cost_plus_successor_value(tmp_path):
     predicted = float(policy.values(task, [state])[0])
     loss = states.loss(network, 1, np.random.default_rng(0), None, "l1")
     assert loss.item() == pytest.approx(abs(predicted - target), abs=1e-5)
+
+
+def test_a_solved_walk_caps_each_target_by_its_own_cost_to_the_goal(tmp_path):
+    """bellman_keep "solved": only the states of walks that reached the goal, each with the walk's
+    cost from it to the goal (falling by one a step in blocksworld), and the target is capped there."""
+    import numpy as np
+
+    from hybrid.general.train import BellmanStates, GeneralOptions
+
+    (tmp_path / "domain.pddl").write_text(blocksworld_domain())
+    (tmp_path / "p.pddl").write_text(blocksworld_problem(3, seed=2))
+    task = load_task(tmp_path / "domain.pddl", tmp_path / "p.pddl")
+    vocabulary = Vocabulary.of(task)
+    network = RelationalNetwork(vocabulary, width=8, layers=3)
+    initialise(network, torch.Generator().manual_seed(4))
+    states = BellmanStates([ProblemGraphs(task, vocabulary)])
+    states.refresh(network, GeneralOptions())
+    assert states.states, "the walk of this seed reaches the goal"
+    assert states.bounds == [float(b) for b in range(len(states.states), 0, -1)]
+    states.states, states.bounds = states.states[:1], [0.5]  # a cap below every successor's target
+    predicted = states._policy.values(task, [states.states[0][1]])[0]
+    loss = states.loss(network, 1, np.random.default_rng(0), None, "l1")
+    assert loss.item() == pytest.approx(abs(predicted - 0.5), abs=1e-5)

@@ -50,6 +50,7 @@ LOSSES = ("mse", "l1")
 TRAIN_ROUNDS = ("fixed", "random")
 BELLMAN_WALKS = ("greedy", "unvisited")
 BELLMAN_TARGETS = ("frozen", "self")
+BELLMAN_KEEPS = ("solved", "all")
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,10 @@ class GeneralOptions:
     """how a refresh walks: "greedy" (the policy's rollout, which ends at its first cycle) or
     "unvisited" (the least cost + V successor not yet visited, so the walk goes on past the policy's
     cycles to the goal, a dead end or 10 steps per object)"""
+    bellman_keep: str = field(default="solved", metadata={"choices": BELLMAN_KEEPS})
+    """which walks' states the Bellman term reads: "solved" (only those of walks that reached the
+    goal, each state's target capped by the walk's own cost from it to the goal, an upper bound on
+    its true cost: no state is left where V can climb without a goal behind it) or "all" """
     bellman_target: str = field(default="self", metadata={"choices": BELLMAN_TARGETS})
     """the successors' values in the Bellman target: "self" (the network being trained, without
     gradient: a backup every step) or "frozen" (a copy of the network taken at each refresh, DQN's
@@ -130,6 +135,7 @@ class GeneralOptions:
         for name, known in (
             ("loss", LOSSES), ("train_rounds", TRAIN_ROUNDS), ("test_rounds", ROUND_RULES),
             ("bellman_walk", BELLMAN_WALKS), ("bellman_target", BELLMAN_TARGETS),
+            ("bellman_keep", BELLMAN_KEEPS),
         ):  # fmt: skip
             if getattr(self, name) not in known:
                 raise UsageError(
@@ -340,35 +346,52 @@ class BellmanStates:
     def __init__(self, graphs: list[ProblemGraphs]):
         self.graphs = graphs
         self.states: list[tuple[int, int]] = []  # (problem, state), goal states left out
+        self.bounds: list[float] = []  # each state's cost to the goal along its walk (inf: none)
         self.target: RelationalNetwork | None = None
         self._policy: GeneralPolicy | None = None
 
     def refresh(self, network: RelationalNetwork, settings: GeneralOptions) -> None:
         if self._policy is None or self._policy.network is not network:
             self._policy = GeneralPolicy(network, "", choice="value", rounds=settings.test_rounds)
-        states = []
+        states, bounds = [], []
         for problem, graphs in enumerate(self.graphs):
             task = graphs.task
-            walked = self._walk(task, settings.bellman_walk)
-            states += [(problem, state) for state in dict.fromkeys(walked) if not task.goal_reached(state)]
-        self.states = states
+            walked, costs = self._walk(task, settings.bellman_walk)
+            reached = task.goal_reached(walked[-1])
+            if settings.bellman_keep == "solved" and not reached:
+                continue
+            if reached:  # each state's cost to the goal along the walk
+                to_goal = np.append(np.cumsum(np.asarray(costs)[::-1])[::-1], 0.0)
+            else:
+                to_goal = np.full(len(walked), np.inf)
+            kept = {}  # a greedy rollout's last state may repeat an earlier one: the first kept
+            for state, bound in zip(walked, to_goal, strict=True):
+                kept.setdefault(state, float(bound))
+            for state, bound in kept.items():
+                if not task.goal_reached(state):
+                    states.append((problem, state))
+                    bounds.append(bound)
+        self.states, self.bounds = states, bounds
         self.target = network if settings.bellman_target == "self" else copy.deepcopy(network)
         if self.target is not network:
             self.target.eval().requires_grad_(False)
         network.train()
 
-    def _walk(self, task: Task, walk: str) -> list[int]:
-        """The states of one refresh's walk from ``task``'s initial state (see ``bellman_walk``)."""
+    def _walk(self, task: Task, walk: str) -> tuple[list[int], list[float]]:
+        """The states of one refresh's walk from ``task``'s initial state (see ``bellman_walk``) and
+        the cost of each step (one fewer)."""
         sim = simulator_of(task)
         state = task.initial_state
         cap = 10 * len(task.objects)
+        costs = task.operator_costs
         if walk == "greedy":
             visited = [state]
-            for op in self._policy.rollout(task, cap=cap).plan:
+            plan = self._policy.rollout(task, cap=cap).plan
+            for op in plan:
                 state = sim.successor(state, op)
                 visited.append(state)
-            return visited
-        visited, seen = [state], {state}
+            return visited, [float(costs[op]) for op in plan]
+        visited, seen, steps = [state], {state}, []
         while len(visited) <= cap and not task.goal_reached(state):
             ops = set_bits(sim.applicable_mask(state))
             fresh = [(op, after) for op in ops if (after := sim.successor(state, op)) not in seen]
@@ -376,11 +399,12 @@ class BellmanStates:
                 break
             goal = np.array([task.goal_reached(after) for _, after in fresh])
             values = self._policy.values(task, [after for _, after in fresh])
-            scores = task.operator_costs[[op for op, _ in fresh]] + np.where(goal, 0.0, values)
-            state = fresh[int(np.argmin(scores))][1]
+            scores = costs[[op for op, _ in fresh]] + np.where(goal, 0.0, values)
+            op, state = fresh[int(np.argmin(scores))]
             visited.append(state)
+            steps.append(float(costs[op]))
             seen.add(state)
-        return visited
+        return visited, steps
 
     def loss(
         self, network: RelationalNetwork, count: int, draws: np.random.Generator,
@@ -389,10 +413,8 @@ class BellmanStates:
         """The Bellman error of ``count`` states drawn by ``draws`` (None: no state to draw)."""
         if not self.states or self.target is None:
             return None
-        picked = [
-            self.states[i]
-            for i in draws.choice(len(self.states), size=min(count, len(self.states)), replace=False)
-        ]
+        rows = draws.choice(len(self.states), size=min(count, len(self.states)), replace=False)
+        picked = [self.states[i] for i in rows]
         successors, owners, costs, reached = [], [], [], []
         for row, (problem, state) in enumerate(picked):
             graphs = self.graphs[problem]
@@ -408,9 +430,8 @@ class BellmanStates:
         with torch.no_grad():
             values = self.target(batch_graphs(successors), rounds)  # the same network with "self"
         totals = torch.tensor(costs) + torch.where(torch.tensor(reached), 0.0, values)
-        targets = torch.full((len(picked),), float("inf")).scatter_reduce(
-            0, torch.tensor(owners), totals, reduce="amin"
-        )
+        bounds = torch.tensor([self.bounds[i] for i in rows], dtype=torch.float32)
+        targets = bounds.scatter_reduce(0, torch.tensor(owners), totals, reduce="amin")
         has = torch.isfinite(targets)  # a dead end (no operator) has no target
         if not bool(has.any()):
             return None
