@@ -355,6 +355,7 @@ def before_after(before: Path, rounds: int, iterations: int, agents: int = 40) -
     samples: dict[str, dict[str, list[float]]] = {
         net: {"before": [], "after": []} for net in BEFORE_AFTER_NETS
     }
+    load_before = round(os.getloadavg()[0], 1)
     for folder in (before, ROOT):  # numba's compiled heap code cached in each checkout first
         one_batch(folder, "drl1", 2, 80)
     for _ in range(rounds):
@@ -363,9 +364,11 @@ def before_after(before: Path, rounds: int, iterations: int, agents: int = 40) -
                 samples[net][which].append(one_batch(folder, net, agents, iterations))
             print(net, {k: [round(x) for x in v] for k, v in samples[net].items()}, flush=True)
     rates = {net: {k: statistics.median(v) for k, v in by.items()} for net, by in samples.items()}
-    commit = subprocess.run(
+    commit = subprocess.run(  # a copy of a commit's files without its .git may name it in a COMMIT file
         ["git", "-C", str(before), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
     )
+    if not commit.stdout.strip() and (before / "COMMIT").is_file():
+        commit.stdout = (before / "COMMIT").read_text().strip()
     return {
         "benchmark": "batched-before-after",
         "before": commit.stdout.strip() or "unknown",
@@ -375,6 +378,7 @@ def before_after(before: Path, rounds: int, iterations: int, agents: int = 40) -
         "agents": agents,
         "iterations": iterations,
         "rounds": rounds,
+        "load_average": [load_before, round(os.getloadavg()[0], 1)],  # at the start and the end
         "agent_iterations_per_cpu_s": {
             net: {k: round(v, 1) for k, v in r.items()} for net, r in rates.items()
         },
@@ -390,7 +394,12 @@ def before_after_section(out: dict) -> str:
         f"{out['agents']} agents, {out['iterations']:,} iterations each, on {out['task']} with rank-based PER "
         f"(the paper's other settings), seeds 0..{out['agents'] - 1}; each batch a fresh process of either code, "
         f"alternately, medians of {out['rounds']} rounds; agent-iterations per CPU second of the batch's run "
-        "(the machine is shared: CPU time, not wall time).",
+        "(the machine is shared: CPU time, not wall time)"
+        + (
+            f"; load average {out['load_average'][0]} at the start, {out['load_average'][1]} at the end."
+            if "load_average" in out
+            else "."
+        ),
         "",
         "| network | before | after | after / before |",
         "|---|---|---|---|",
