@@ -1,7 +1,8 @@
 """Planning on the shared model: search, heuristics, relevance, pruning and exact values.
 
 * :mod:`~hybrid.planning.planner`: ``PlanResult``, ``Status``, ``Limits``; breadth-first search
-  and A* (the ``PLANNERS`` registry), optimal on any task the model holds;
+  and A* (the ``PLANNERS`` registry), optimal on any task the model holds; ``cpu_limit``, a block
+  held to a CPU budget (the searches' alarm, for callers such as a policy rollout);
 * :mod:`~hybrid.planning.satisficing`: gbfs, weighted A* and anytime search (the ``SATISFICING``
   registry), plans where an optimal one is out of reach, never called optimal unless proven;
 * :mod:`~hybrid.planning.heuristics`: blind, hmax and LM-cut on the delete relaxation;
@@ -17,6 +18,28 @@ Running a planner by name, hybrid's or a baseline's, is :func:`hybrid.registry.p
 sits above both this package and ``baselines/``, so neither imports the other's registry.
 """
 
-from hybrid.planning.planner import PLANNERS, Limits, PlanResult, Status, astar, bfs, execute
+from hybrid.planning.planner import (
+    PLANNERS,
+    Limits,
+    PlanResult,
+    Status,
+    TimeLimit,
+    TimeUp,
+    astar,
+    bfs,
+    cpu_limit,
+    execute,
+)
 
-__all__ = ["PLANNERS", "Limits", "PlanResult", "Status", "astar", "bfs", "execute"]
+__all__ = [
+    "PLANNERS",
+    "Limits",
+    "PlanResult",
+    "Status",
+    "TimeLimit",
+    "TimeUp",
+    "astar",
+    "bfs",
+    "cpu_limit",
+    "execute",
+]
