@@ -65,7 +65,14 @@ def test_unlabelled_problems_reach_the_bellman_term_and_a_lone_weight_is_refused
     write_problems("blocksworld", 6, 1, seed=2, out=tmp_path / "big")
     argv = ["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational"]
     argv += ["--steps", "3", "--layers", "2", "--width", "8", "--json"]
-    bellman = ["--option", "bellman_weight=1", "--option", "bellman_refresh=1"]
+    bellman = [
+        "--option",
+        "bellman_weight=1",
+        "--option",
+        "bellman_refresh=1",
+        "--option",
+        "bellman_keep=all",
+    ]
     assert main([*argv, *bellman, "--unlabelled", str(tmp_path / "big")]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["options"]["bellman_weight"] == 1.0
