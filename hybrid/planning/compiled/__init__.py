@@ -232,6 +232,7 @@ class CompiledSearch:
         n_relaxed_atoms = int(self.arrays.relaxed[14][0])
         n_actions = len(self.arrays.relaxed[4])
         n_owners = len(self.arrays.relaxed[5])
+        n_adds = len(self.arrays.relaxed[3])  # every relaxed action's adds, pushed at most once a pass
         lm_scratch = (
             np.zeros(n_relaxed_atoms, dtype=np.int64),  # mark
             np.zeros(n_relaxed_atoms, dtype=np.int64),  # zone
@@ -243,8 +244,8 @@ class CompiledSearch:
             np.zeros(n_actions, dtype=np.int64),  # cut_actions
             np.zeros(n_actions, dtype=np.int64),  # action_mark
             np.zeros(n_actions, dtype=np.int64),  # fired_mark
-            np.zeros(n_relaxed_atoms, dtype=np.int64),  # queue (hmax's atoms to settle)
-            np.full(n_relaxed_atoms, -1, dtype=np.int64),  # place (each atom's in the queue)
+            np.zeros(n_relaxed_atoms + n_adds + 1, dtype=np.int64),  # hmax's queue: costs
+            np.zeros(n_relaxed_atoms + n_adds + 1, dtype=np.int64),  # and atoms
             np.zeros(n_actions, dtype=np.int64),  # remaining (each action's unreached preconditions)
             np.zeros(n_owners, dtype=np.int64),  # budget (LM-cut's costs left, per operator)
         )

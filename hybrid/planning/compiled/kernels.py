@@ -184,69 +184,80 @@ def heap_pop(hk, hg, hc, hs, size):
     return last
 
 
-# the atoms whose hmax is settled next, for hmax and LM-cut's updates: a binary heap of atoms ordered
-# by (cost[atom], atom) with each atom's place in it (-1: not queued), so an atom is queued at most
-# once and the heap lives in preallocated scratch (a heap of (cost, atom) pairs grown as needed was
-# half of hmax's time: every push returned its arrays)
+# a min-heap of (cost, atom) for hmax and LM-cut's updates, grown as needed
 @jit
-def atom_before(cost, p, q):
-    return cost[p] < cost[q] or (cost[p] == cost[q] and p < q)
-
-
-@jit
-def queue_atom(queue, place, size, cost, atom):
-    """Queue ``atom`` at its cost, or move it up after its cost fell; the queue's new size."""
-    i = place[atom]
-    if i < 0:
-        i = size
-        size += 1
+def cost_push(keys, values, size, key, value):
+    if size == keys.shape[0]:
+        grown_keys = np.empty(2 * size, dtype=np.int64)
+        grown_values = np.empty(2 * size, dtype=np.int64)
+        grown_keys[:size] = keys
+        grown_values[:size] = values
+        keys, values = grown_keys, grown_values
+    i = size
+    keys[i], values[i] = key, value
     while i > 0:
         parent = (i - 1) >> 1
-        above = queue[parent]
-        if not atom_before(cost, atom, above):
+        if keys[i] < keys[parent] or (keys[i] == keys[parent] and values[i] < values[parent]):
+            keys[i], keys[parent] = keys[parent], keys[i]
+            values[i], values[parent] = values[parent], values[i]
+            i = parent
+        else:
             break
-        queue[i] = above
-        place[above] = i
-        i = parent
-    queue[i] = atom
-    place[atom] = i
-    return size
+    return keys, values, size + 1
 
 
 @jit
-def next_atom(queue, place, size, cost):
-    """Take the atom of least (cost, atom) out of the queue: the atom and the queue's new size."""
-    top = queue[0]
-    place[top] = -1
-    size -= 1
-    if size:
-        last = queue[size]
-        i = 0
-        while True:
-            child = 2 * i + 1
-            if child >= size:
-                break
-            if child + 1 < size and atom_before(cost, queue[child + 1], queue[child]):
-                child += 1
-            if not atom_before(cost, queue[child], last):
-                break
-            queue[i] = queue[child]
-            place[queue[i]] = i
+def cost_pop(keys, values, size):
+    key, value = keys[0], values[0]
+    last = size - 1
+    keys[0], values[0] = keys[last], values[last]
+    i = 0
+    while True:
+        left = 2 * i + 1
+        if left >= last:
+            break
+        child = left
+        if left + 1 < last and (
+            keys[left + 1] < keys[left] or (keys[left + 1] == keys[left] and values[left + 1] < values[left])
+        ):
+            child = left + 1
+        if keys[child] < keys[i] or (keys[child] == keys[i] and values[child] < values[i]):
+            keys[i], keys[child] = keys[child], keys[i]
+            values[i], values[child] = values[child], values[i]
             i = child
-        queue[i] = last
-        place[last] = i
-    return top, size
+        else:
+            break
+    return key, value, last
+
+
+@jit
+def cost_add(keys, values, size, key, value):
+    """cost_push into arrays known to have room (hmax_pass's: each atom queued once at the start
+    and each relaxed action's adds once): the new size, no arrays returned."""
+    i = size
+    keys[i], values[i] = key, value
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[i] < keys[parent] or (keys[i] == keys[parent] and values[i] < values[parent]):
+            keys[i], keys[parent] = keys[parent], keys[i]
+            values[i], values[parent] = values[parent], values[i]
+            i = parent
+        else:
+            break
+    return size + 1
 
 
 @jit
 def hmax_pass(state, relaxed, budget, cost, chosen, pre_max, scratch):
     """hmax of every relaxed atom from ``state`` (Dijkstra), each reached action's chosen
     precondition (the lowest atom of highest hmax) and that hmax, as RelaxedTask._hmax.
-    ``scratch``: LM-cut's scratch arrays (the queue, its places and the actions' counts in 10-12)."""
+    ``scratch``: LM-cut's scratch arrays; 10 and 11 hold the queue of (cost, atom) pairs, with room
+    for every push of one pass (returning grown arrays from every push was half of hmax's time), 12
+    the actions' counts of unreached preconditions."""
     pre_start, pre, add_start, add, owner = relaxed[0], relaxed[1], relaxed[2], relaxed[3], relaxed[4]
     consumers_start, consumers = relaxed[6], relaxed[7]
     negated_source, negated_atom, sizes = relaxed[12], relaxed[13], relaxed[14]
-    queue, place, remaining = scratch[10], scratch[11], scratch[12]
+    keys, values, remaining = scratch[10], scratch[11], scratch[12]
     n_actions = owner.shape[0]
     for a in range(n_actions):
         remaining[a] = pre_start[a + 1] - pre_start[a]
@@ -261,17 +272,18 @@ def hmax_pass(state, relaxed, budget, cost, chosen, pre_max, scratch):
             bits ^= low
             atom = word * 64 + lowest_bit(low)
             cost[atom] = 0
-            size = queue_atom(queue, place, size, cost, atom)
+            size = cost_add(keys, values, size, 0, atom)
     for k in range(negated_source.shape[0]):
         source = negated_source[k]
         if not (state[source >> 6] >> np.uint64(source & 63)) & one:
             cost[negated_atom[k]] = 0
-            size = queue_atom(queue, place, size, cost, negated_atom[k])
+            size = cost_add(keys, values, size, 0, negated_atom[k])
     cost[sizes[2]] = 0
-    size = queue_atom(queue, place, size, cost, sizes[2])
+    size = cost_add(keys, values, size, 0, sizes[2])
     while size:
-        p, size = next_atom(queue, place, size, cost)
-        level = cost[p]
+        level, p, size = cost_pop(keys, values, size)
+        if cost[p] != level:
+            continue
         for i in range(consumers_start[p], consumers_start[p + 1]):
             a = consumers[i]
             remaining[a] -= 1
@@ -289,16 +301,17 @@ def hmax_pass(state, relaxed, budget, cost, chosen, pre_max, scratch):
                 q = add[j]
                 if cost[q] > reach:
                     cost[q] = reach
-                    size = queue_atom(queue, place, size, cost, q)
+                    size = cost_add(keys, values, size, reach, q)
 
 
 @jit
 def lower(relaxed, cost, chosen, pre_max, budget, lowered, n_lowered, scratch):
     """hmax after the owners ``lowered[:n_lowered]`` got cheaper (RelaxedTask._lower); ``scratch``
-    as :func:`hmax_pass`'s."""
+    is hmax_pass's (unused here: a few pushes, in a heap grown as needed)."""
     pre_start, pre, add_start, add, owner = relaxed[0], relaxed[1], relaxed[2], relaxed[3], relaxed[4]
     consumers_start, consumers, owned_start, owned = relaxed[6], relaxed[7], relaxed[10], relaxed[11]
-    queue, place = scratch[10], scratch[11]
+    keys = np.empty(64, dtype=np.int64)
+    values = np.empty(64, dtype=np.int64)
     size = 0
     for k in range(n_lowered):
         o = lowered[k]
@@ -311,9 +324,11 @@ def lower(relaxed, cost, chosen, pre_max, budget, lowered, n_lowered, scratch):
                 q = add[j]
                 if reach < cost[q]:
                     cost[q] = reach
-                    size = queue_atom(queue, place, size, cost, q)
+                    keys, values, size = cost_push(keys, values, size, reach, q)
     while size:
-        q, size = next_atom(queue, place, size, cost)
+        level, q, size = cost_pop(keys, values, size)
+        if cost[q] != level:
+            continue
         for i in range(consumers_start[q], consumers_start[q + 1]):
             a = consumers[i]
             if chosen[a] != q:
@@ -330,7 +345,7 @@ def lower(relaxed, cost, chosen, pre_max, budget, lowered, n_lowered, scratch):
                     r = add[j]
                     if reach < cost[r]:
                         cost[r] = reach
-                        size = queue_atom(queue, place, size, cost, r)
+                        keys, values, size = cost_push(keys, values, size, reach, r)
 
 
 @jit
