@@ -49,6 +49,15 @@ def test_bad_training_options_exit_2_without_traceback(capsys, tmp_path, extra, 
     assert message in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("extra", [["--unlabelled", "somewhere"], ["--option", "loss=l1"]])
+def test_a_general_option_on_a_one_problem_run_is_refused(capsys, extra):
+    assert (
+        main(["train", "kitchen", "boil-water-paper", "--iterations", "10", *extra]) == UsageError.exit_code
+    )
+    err = capsys.readouterr().err
+    assert "general policy's training" in err and "--policy relational" in err and "Traceback" not in err
+
+
 def test_every_field_of_the_options_can_be_named():
     given = {"width": "8", "learning_rate": "0.01", "readout": "additive", "curriculum": "no"}
     assert named_options([f"{k}={v}" for k, v in given.items()], GeneralOptions) == {

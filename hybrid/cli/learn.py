@@ -375,6 +375,16 @@ def cmd_train(args) -> int:
         from hybrid.cli.general import train_command
 
         return train_command(args)
+    given = [
+        flag
+        for flag, value in (("--unlabelled", args.unlabelled), ("--option", args.general_options))
+        if value
+    ]
+    if given:
+        raise UsageError(
+            f"{' and '.join(given)} set a general policy's training; this run trains a DQN on one problem",
+            hint="add --policy relational (and --problems P.pddl ... or DIR) to train a general policy",
+        )
     base, preset = dict(PRESETS[args.preset]), args.preset
     if args.resume:
         if not args.out:
