@@ -579,6 +579,14 @@ def test_the_page_steps_through_a_policy_file_and_shows_its_probabilities(page, 
     page.select_option("#source", source)
     _settled(page)
     step = get(server, "step", **TASK, source=source)
+    # the source's answer may reach the page after it last reported itself settled: wait (10 s at
+    # most) until it shows the step the server gives
+    page.wait_for_function(
+        "expected => document.getElementById('chosen-action').textContent === expected",
+        arg=step["chosen"]["action"],
+        timeout=10_000,
+    )
+    _settled(page)
     assert page.inner_text("#chosen-action") == step["chosen"]["action"]
     assert (
         page.inner_text("#qbars-title")
