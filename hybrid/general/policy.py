@@ -122,15 +122,7 @@ class GeneralPolicy:
 
         folder = Path(run_dir)
         config_path = folder / CONFIG
-        try:
-            data = json.loads(config_path.read_text(encoding="utf-8"))
-            domain_text = (folder / DOMAIN).read_text(encoding="utf-8")
-        except (OSError, json.JSONDecodeError) as exc:
-            raise InputFileError(
-                f"{folder} is not a general policy's run folder ({exc})",
-                location=Location(str(folder)),
-                hint="give a folder written by `hybrid train DOMAIN --problems ... --policy relational --out DIR`",
-            ) from None
+        data, domain_text = read_run_folder(folder)
         if data.get("kind") != "relational":
             raise InputFileError(
                 f"{folder} holds a run of another kind (not --policy relational)",
@@ -240,3 +232,20 @@ class GeneralPolicy:
                 return Rollout(plan, False, "cycle")
             seen.add(state)
         return Rollout(plan, True, None)
+
+
+def read_run_folder(
+    run_dir: str | Path,
+    what: str = "a general policy's run folder",
+    hint: str = "give a folder written by `hybrid train DOMAIN --problems ... --policy relational --out DIR`",
+) -> tuple[dict, str]:
+    """A general policy's config.json and domain text, read without building its network."""
+    folder = Path(run_dir)
+    try:
+        data = json.loads((folder / CONFIG).read_text(encoding="utf-8"))
+        domain_text = (folder / DOMAIN).read_text(encoding="utf-8")
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputFileError(
+            f"{folder} is not {what} ({exc})", location=Location(str(folder)), hint=hint
+        ) from None
+    return data, domain_text

@@ -52,10 +52,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from tqdm import tqdm
 
-from hybrid.errors import InputFileError, Location, UsageError, read_text
+from hybrid.errors import UsageError, read_text
 from hybrid.general.frozen import ARRAYS, FrozenNetwork, save_arrays
 from hybrid.general.graphs import ProblemGraphs, Vocabulary
-from hybrid.general.policy import CONFIG, DOMAIN, GeneralPolicy, rounds_for
+from hybrid.general.policy import GeneralPolicy, rounds_for
+from hybrid.general.policy import read_run_folder as read_policy_folder
 from hybrid.model.task import Task, set_bits
 from hybrid.objectives import Objective, goal_masks, load_objectives, task_for_objective, with_goal
 from hybrid.planning.planner import Limits, Status, astar
@@ -198,7 +199,7 @@ class RoomPolicy(GeneralPolicy):
         if frozen:
             if not (Path(run_dir) / ARRAYS).is_file():  # a folder saved before the arrays were kept
                 save_arrays(policy.network.state_dict(), Path(run_dir))
-            config = json.loads((Path(run_dir) / CONFIG).read_text(encoding="utf-8"))
+            config, _ = read_run_folder(run_dir)
             policy.frozen = FrozenNetwork.load(run_dir, config)
         return policy  # type: ignore[return-value]
 
@@ -219,18 +220,12 @@ NETWORK_KEYS = ("kind", "vocabulary", "width", "layers", "readout", "nullary_to_
 
 
 def read_run_folder(run_dir: str | Path) -> tuple[dict, str]:
-    """A general policy's config.json and domain text, read without building its network."""
-    folder = Path(run_dir)
-    try:
-        data = json.loads((folder / CONFIG).read_text(encoding="utf-8"))
-        domain_text = (folder / DOMAIN).read_text(encoding="utf-8")
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputFileError(
-            f"{folder} is not a room agent's run folder ({exc})",
-            location=Location(str(folder)),
-            hint="give a folder written by train_room_agent (hybrid run --general, bench.bench_rooms)",
-        ) from None
-    return data, domain_text
+    """A room agent's config.json and domain text, read without building its network."""
+    return read_policy_folder(
+        run_dir,
+        "a room agent's run folder",
+        "give a folder written by train_room_agent (hybrid run --general, bench.bench_rooms)",
+    )
 
 
 def check_room_agent_config(config: dict, run_dir: str | Path) -> None:

@@ -71,6 +71,21 @@ class PlanResult:
         if self.optimal and self.status is not Status.SOLVED:
             raise ValueError("PlanResult: only a solved result can be optimal")
 
+    @classmethod
+    def unsolvable(
+        cls,
+        planner: str,
+        expanded: int,
+        generated: int,
+        seconds: float,
+        message: str,
+        stats: dict | None = None,
+    ) -> PlanResult:
+        """A search that ran out of states: the proof that no plan exists (or none within its bound)."""
+        return cls(
+            Status.UNSOLVABLE, planner, None, False, expanded, generated, seconds, message, stats or {}
+        )
+
     @property
     def length(self) -> int | None:
         return None if self.plan is None else len(self.plan)
@@ -411,11 +426,8 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
                     )
                 upcoming.append(child)
         layer = upcoming
-    return PlanResult(
-        Status.UNSOLVABLE,
+    return PlanResult.unsolvable(
         "bfs",
-        None,
-        False,
         expanded,
         len(parent),
         limits.clock() - began,
@@ -482,11 +494,8 @@ def _uniform_cost(task: Task, limits: Limits, start: int | None, reduce: bool) -
                 parents[child] = (state, op)
                 counter += 1
                 heapq.heappush(heap, (child_g, counter, child))
-    return PlanResult(
-        Status.UNSOLVABLE,
+    return PlanResult.unsolvable(
         "ucs",
-        None,
-        False,
         expanded,
         len(best_g),
         limits.clock() - began,
@@ -655,11 +664,8 @@ def _astar(
                         child_f = child_key
                     counter += 1
                     heapq.heappush(heap, (child_f, -child_g, counter, child))
-        return PlanResult(
-            Status.UNSOLVABLE,
+        return PlanResult.unsolvable(
             planner,
-            None,
-            False,
             expanded,
             len(best_g),
             limits.clock() - began,

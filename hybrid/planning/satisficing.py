@@ -45,6 +45,7 @@ from hybrid.sim import simulator_of
 from hybrid.text import count
 
 INF = math.inf
+NO_RELAXED_PLAN = "the initial state has no relaxed plan"
 ANYTIME_WEIGHTS = (5, 3, 2)  # then A* with LM-cut, the better prover
 
 
@@ -138,10 +139,7 @@ def _gbfs(task: Task, limits: Limits = Limits(), start: int | None = None, boost
     estimate, preferred = h(initial)
     evaluations = 1
     if estimate == INF:
-        return PlanResult(
-            Status.UNSOLVABLE, planner, None, False, 0, 1, limits.clock() - began,
-            "the initial state has no relaxed plan",
-        )  # fmt: skip
+        return PlanResult.unsolvable(planner, 0, 1, limits.clock() - began, NO_RELAXED_PLAN)
     lists: tuple[list, list] = ([], [])  # all successors, preferred ones: (h of parent, order, parent, op)
     picks = [0, 0]  # how often each list was taken from; the smaller goes next
     order = 0
@@ -201,11 +199,8 @@ def _gbfs(task: Task, limits: Limits = Limits(), start: int | None = None, boost
                 picks[1] -= boost  # progress: favour the preferred successors for a while
             expanded += 1
             queue(state, estimate, preferred)
-        return PlanResult(
-            Status.UNSOLVABLE,
+        return PlanResult.unsolvable(
             planner,
-            None,
-            False,
             expanded,
             len(parents),
             limits.clock() - began,
@@ -252,10 +247,7 @@ def _wastar(
     parents: dict[int, tuple[int, int] | None] = {initial: None}
     h_value = {initial: h(initial)}
     if h_value[initial] == INF:
-        return PlanResult(
-            Status.UNSOLVABLE, planner, None, False, 0, 1, limits.clock() - began,
-            "the initial state has no relaxed plan",
-        )  # fmt: skip
+        return PlanResult.unsolvable(planner, 0, 1, limits.clock() - began, NO_RELAXED_PLAN)
 
     heap = [(weight * h_value[initial], h_value[initial], 0, initial)]
     order = expanded = 0
@@ -298,11 +290,8 @@ def _wastar(
                 parents[child] = (state, op)
                 order += 1
                 heapq.heappush(heap, (child_g + weight * estimate, estimate, order, child))
-        return PlanResult(
-            Status.UNSOLVABLE,
+        return PlanResult.unsolvable(
             planner,
-            None,
-            False,
             expanded,
             len(best_g),
             limits.clock() - began,
@@ -376,10 +365,13 @@ def _anytime(task: Task, limits: Limits = Limits(), start: int | None = None) ->
         expanded += result.expanded or 0
         if result.status is Status.UNSOLVABLE:
             if best is None:
-                return PlanResult(
-                    Status.UNSOLVABLE, "anytime", None, False, result.expanded, result.generated,
-                    limits.clock() - began, result.message,
-                )  # fmt: skip
+                return PlanResult.unsolvable(
+                    "anytime",
+                    result.expanded,
+                    result.generated,
+                    limits.clock() - began,
+                    result.message,
+                )
             best = PlanResult(Status.SOLVED, "anytime", best.plan, True, cost=best.cost)
             finished = name  # a search under the best cost ran out of states: none is cheaper
             break
