@@ -477,6 +477,8 @@ def browser():
 
 
 def _settled(page) -> None:
+    """Wait until the page has drawn the answer to the latest click or choice (its ready flag: an
+    answer to an earlier one that comes back later is dropped, not drawn)."""
     page.wait_for_function("document.body.dataset.ready === '1' && document.getElementById('busy').hidden")
 
 
@@ -579,14 +581,6 @@ def test_the_page_steps_through_a_policy_file_and_shows_its_probabilities(page, 
     page.select_option("#source", source)
     _settled(page)
     step = get(server, "step", **TASK, source=source)
-    # the source's answer may reach the page after it last reported itself settled: wait (10 s at
-    # most) until it shows the step the server gives
-    page.wait_for_function(
-        "expected => document.getElementById('chosen-action').textContent === expected",
-        arg=step["chosen"]["action"],
-        timeout=10_000,
-    )
-    _settled(page)
     assert page.inner_text("#chosen-action") == step["chosen"]["action"]
     assert (
         page.inner_text("#qbars-title")
@@ -612,3 +606,38 @@ def test_the_page_shows_a_general_policys_scores(page, server):
     _settled(page)
     episode = get(server, "episode", domain="blocksworld", problem="sussman", source=f"run:{GENERAL}")
     assert page.locator("#trail li").all_inner_texts() == episode["actions"]
+
+
+class _SlowCatalog(Catalog):
+    """The view's catalog with each step of one source answered 2 s late (the other answers as
+    they come): an earlier choice's answer that reaches the page after a later choice's."""
+
+    slow_source = "policy:runs/maskable.zip"
+
+    def step(self, domain, problem, source, start, path):
+        import time
+
+        if source == self.slow_source:
+            time.sleep(2.0)
+        return super().step(domain, problem, source, start, path)
+
+
+def test_the_page_draws_the_latest_choice_when_an_earlier_answer_comes_later(browser, runs):
+    slow = ViewServer(_SlowCatalog((runs,), (ROOT / "docs" / "study",))).start()
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    try:
+        page.goto(slow.url)
+        _settled(page)
+        page.select_option("#source", _SlowCatalog.slow_source)  # its step answers 2 s late
+        page.select_option("#source", "optimal")  # asked at once after it, answered first
+        _settled(page)
+        step = get(slow, "step", **TASK, source="optimal")
+        assert page.evaluate("view.source") == "optimal"
+        assert page.inner_text("#chosen-action") == step["chosen"]["action"]
+        assert page.inner_text("#qbars-title") == "Q values of each action group"
+        page.wait_for_timeout(2500)  # the slow answer has come back by now, and is dropped
+        assert page.inner_text("#qbars-title") == "Q values of each action group"
+        assert page.evaluate("document.body.dataset.ready") == "1"
+    finally:
+        page.close()
+        slow.stop()

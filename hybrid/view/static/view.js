@@ -10,7 +10,15 @@ const view = {
   domain: null, problem: null, source: "optimal", task: null,
   start: null, path: [], current: null, history: [], episode: null, check: null,
   listing: null, tab: "step",
+  // each click or choice takes a new ticket; an answer that comes back for an older ticket is
+  // dropped, so a slow answer to an earlier choice never draws over a later one
+  ticket: 0,
 };
+
+// the page is "ready" (body's data-ready = 1) once the latest click or choice has drawn its answer
+function current(ticket) {
+  return ticket === view.ticket;
+}
 
 function escapeText(text) {
   return String(text).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
@@ -70,13 +78,16 @@ async function chooseDomain() {
 }
 
 async function chooseProblem() {
+  const ticket = view.ticket;
   view.problem = $("problem").value;
   const answer = await ask("sources", { domain: view.domain, problem: view.problem });
+  if (!current(ticket)) return;
   fill($("source"), answer.sources.map((s) => [s.id, s.label]), answer.sources[0].id);
   await chooseSource();
 }
 
 async function chooseSource() {
+  const ticket = view.ticket;
   view.source = $("source").value;
   view.check = null;
   if (view.source.startsWith("run:")) {
@@ -84,6 +95,7 @@ async function chooseSource() {
   }
   // the task, and the first step and episode from its initial state, asked at once
   const [task, step, episode] = await Promise.all([ask("task", context()), ask("step", context()), ask("episode", context())]);
+  if (!current(ticket)) return;
   view.task = task;
   begin(task.initial_state, step, episode);
   if (view.tab === "check") await showCheck();
@@ -92,10 +104,12 @@ async function chooseSource() {
 
 // -- stepping --------------------------------------------------------------------------------------
 async function startFrom(state) {
+  const ticket = view.ticket;
   const [step, episode] = await Promise.all([
     ask("step", context({ start: state })),
     ask("episode", context({ start: state })),
   ]);
+  if (!current(ticket)) return;
   begin(state, step, episode);
 }
 
@@ -109,9 +123,12 @@ function begin(state, step, episode) {
 }
 
 async function goTo(path) {
+  const ticket = view.ticket;
+  const step = await ask("step", context({ start: view.start, path: path.join(",") }));
+  if (!current(ticket)) return;
   view.path = path;
   view.history = view.history.slice(0, path.length);
-  showStep(await ask("step", context({ start: view.start, path: path.join(",") })));
+  showStep(step);
 }
 
 function stepPossible() {
@@ -126,8 +143,9 @@ async function stepOnce() {
 }
 
 async function play() {
+  const ticket = view.ticket;
   const seen = new Set([view.current.state]);
-  while (stepPossible()) {
+  while (stepPossible() && current(ticket)) {
     await stepOnce();
     if (seen.has(view.current.state)) break; // a greedy policy in a state it has seen repeats itself
     seen.add(view.current.state);
@@ -288,8 +306,10 @@ function drawFig8() {
 
 // -- the policy check --------------------------------------------------------------------------------
 async function showCheck() {
-  if (!view.check) view.check = await ask("check", context());
-  const c = view.check;
+  const ticket = view.ticket;
+  const c = view.check || (await ask("check", context()));
+  if (!current(ticket)) return;
+  view.check = c;
   const share = (x) => (100 * x).toFixed(1) + "%";
   $("check-summary").textContent = `${c.policy}: from ${c.states} ${c.sampled ? "sampled" : "reachable"} start states, ` +
     `${share(c.reaches_goal)} reach the goal, ${share(c.optimal)} optimally ` +
@@ -304,7 +324,7 @@ async function showCheck() {
     drawByDistance(c.by_distance);
     $("listed").innerHTML = c.listed.map((s) =>
       `<li data-state="${s.state}">${escapeText(s.outcome)} at distance ${s.distance}: ${escapeText(s.atoms.join(" "))}</li>`).join("");
-    for (const li of $("listed").querySelectorAll("li")) li.onclick = () => startFromGraph(li.dataset.state);
+    for (const li of $("listed").querySelectorAll("li")) li.onclick = userAction(() => startFromGraph(li.dataset.state));
   }
 }
 
@@ -325,7 +345,7 @@ function drawGraph(graph) {
   });
   const width = 80 + layers * dx, height = 40 + rows * dy;
   $("graph").innerHTML = svg(width, height, inner) + `<p class="note">Columns: optimal steps to the goal. Outlined: the initial state.</p>`;
-  for (const circle of $("graph").querySelectorAll("circle.node")) circle.onclick = () => startFromGraph(circle.dataset.state);
+  for (const circle of $("graph").querySelectorAll("circle.node")) circle.onclick = userAction(() => startFromGraph(circle.dataset.state));
   markCurrent();
 }
 
@@ -368,7 +388,9 @@ async function showCurve() {
     $("curve-return").innerHTML = $("curve-length").innerHTML = "";
     return;
   }
+  const ticket = view.ticket;
   const c = await ask("curve", { run });
+  if (!current(ticket)) return;
   const optimalShare = c.policy_optimal === null || c.policy_optimal === undefined ? "" : `; its policy check (by hybrid train): optimal from ${(100 * c.policy_optimal).toFixed(1)}% of ${c.policy_states} start states`;
   const pddlName = c.pddl_name ? ` (in its PDDL: ${c.pddl_name})` : "";
   $("curve-summary").textContent = `${c.run} on ${c.task}${pddlName}: ${c.iterations ?? "?"} iterations, stopped: ${c.stopped ?? "?"}${optimalShare}; optimum ${c.optimal_length} steps.`;
@@ -391,7 +413,9 @@ async function showReport() {
     $("report-body").innerHTML = `<p class="note">No report folders here: start <code>hybrid view --reports DIR</code>.</p>`;
     return;
   }
+  const ticket = view.ticket;
   const r = await ask("report", { id });
+  if (!current(ticket)) return;
   const base = `/report-file?id=${encodeURIComponent(id)}&name=`;
   $("report-figures").innerHTML = r.figures.map((f) => `<img alt="${escapeText(f)}" title="${escapeText(f)}" src="${base}${encodeURIComponent(f)}">`).join("");
   $("report-body").innerHTML = r.html; // escaped by the server's markdown reader
@@ -411,20 +435,30 @@ async function openTab(tab) {
   if (tab === "report") await showReport();
 }
 
-function quietly(action) {
-  return () => action().catch(() => {}); // the error is on the page already
+function userAction(action) {
+  // a click or a choice: a new ticket, the page not ready until this action (if still the latest)
+  // has drawn what it asked for; an error is on the page already
+  return () => {
+    const ticket = ++view.ticket;
+    document.body.dataset.ready = "0";
+    return action()
+      .catch(() => {})
+      .finally(() => {
+        if (current(ticket)) document.body.dataset.ready = "1";
+      });
+  };
 }
 
 window.addEventListener("DOMContentLoaded", () => {
-  $("domain").onchange = quietly(chooseDomain);
-  $("problem").onchange = quietly(chooseProblem);
-  $("source").onchange = quietly(chooseSource);
-  $("restart").onclick = quietly(() => startFrom(view.start));
-  $("back").onclick = quietly(() => goTo(view.path.slice(0, -1)));
-  $("step").onclick = quietly(stepOnce);
-  $("play").onclick = quietly(play);
-  $("curve-run").onchange = quietly(showCurve);
-  $("report").onchange = quietly(showReport);
-  for (const button of document.querySelectorAll("button.tab")) button.onclick = quietly(() => openTab(button.dataset.tab));
-  quietly(loadListing)().then(() => { document.body.dataset.ready = "1"; });
+  $("domain").onchange = userAction(chooseDomain);
+  $("problem").onchange = userAction(chooseProblem);
+  $("source").onchange = userAction(chooseSource);
+  $("restart").onclick = userAction(() => startFrom(view.start));
+  $("back").onclick = userAction(() => goTo(view.path.slice(0, -1)));
+  $("step").onclick = userAction(stepOnce);
+  $("play").onclick = userAction(play);
+  $("curve-run").onchange = userAction(showCurve);
+  $("report").onchange = userAction(showReport);
+  for (const button of document.querySelectorAll("button.tab")) button.onclick = userAction(() => openTab(button.dataset.tab));
+  userAction(loadListing)();
 });
