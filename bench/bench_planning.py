@@ -3,6 +3,7 @@ Fast Downward (A* with LM-cut, or hmax with conditional effects), side by side i
 
     .venv/bin/python -m bench.bench_planning [--quick]
     nice -n 10 .venv/bin/python -m bench.bench_planning --search [--rounds 3]
+    nice -n 10 .venv/bin/python -m bench.bench_planning --switch-off
 
 Every planner solves the same task (same files; the baselines through unified-planning). Times are
 medians of repeats of the planner call on an already parsed model; hybrid's grounding time is shown
@@ -12,7 +13,9 @@ Writes bench/results/planning.json and the "planning" table of docs/benchmarks.m
 ``--search``: A* with LM-cut at blocks-12 and gripper-8 (hybrid.testing.generators, as bench_scale
 writes them), two IPC cases and, from the optimal track, :data:`SEARCH_IPC_OPT` (compiled core and
 Fast Downward only), interleaved round by round in this process: hybrid's A* with the
-compiled core (hybrid.planning.compiled; strong stubborn sets, no dominance or orbit search), the same
+compiled core (hybrid.planning.compiled; strong stubborn sets until the switch-off rule of
+hybrid.planning.pruning stops them, no dominance or orbit search), the core with the sets never
+stopped (as it ran before the rule; the same search where the rule keeps them), the same
 algorithm in Python with its reductions off (the reference), the Python A* as it runs by default
 (its reductions on), and Fast Downward's ``astar(lmcut())`` (its "Search time" line, and the CPU of
 its whole run, translator included). hybrid's figures are CPU seconds of the search call (the
@@ -210,6 +213,8 @@ def measure_search(rounds: int, limit: float) -> dict:
     limits = Limits(nodes=None, seconds=limit, cpu_time=True)  # CPU seconds: the load changes no verdict
     planners = {
         "compiled": lambda task: compiled_astar(task, limits, heuristic="lmcut"),
+        # the stubborn sets never stopped: the compiled core before the switch-off rule
+        "compiled_sets_kept": lambda task: compiled_astar(task, limits, heuristic="lmcut", switch_off=None),
         "python_plain": lambda task: astar(
             task, limits, heuristic="lmcut", reduce=False, dominance=False, symmetry=False
         ),
@@ -222,7 +227,9 @@ def measure_search(rounds: int, limit: float) -> dict:
             samples: dict[str, list] = {key: [] for key in (*planners, "fd")}
             for _ in range(rounds):
                 for key, run in planners.items():
-                    if key.startswith("python") and not with_python:
+                    if (key.startswith("python") and not with_python) or (
+                        key == "compiled_sets_kept" and task.axioms  # no stubborn sets with axioms
+                    ):
                         samples[key].append({"status": "not run"})
                         continue
                     result, seconds = _cpu(lambda run=run, task=task: run(task))
@@ -233,6 +240,8 @@ def measure_search(rounds: int, limit: float) -> dict:
                             "cost": result.cost,
                             "expanded": result.expanded,
                             "evaluations": result.stats.get("evaluations"),
+                            "pruned_share": result.stats.get("pruned_share"),
+                            "stubborn_sets_off_after": result.stats.get("stubborn_sets_off_after"),
                             "cpu_s": seconds,
                         }
                     )
@@ -299,19 +308,30 @@ def search_markdown(report: dict) -> str:
         f"CPU of its whole run, translator included); medians of {report['rounds']} interleaved rounds; "
         "expansions beside each.",
         "",
-        "| task | cost | compiled | expanded | Python, same algorithm | Python default (reductions) | expanded "
+        "| task | cost | compiled | expanded | stubborn sets | compiled, sets never stopped | expanded "
+        "| Python, same algorithm | Python default (reductions) | expanded "
         "| Fast Downward search | FD run CPU | FD expanded | compiled ÷ FD | Python default ÷ FD "
         "| µs per expansion, compiled / FD |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+
+    def sets(entry: dict) -> str:
+        if entry.get("pruned_share") is None:
+            return "–"
+        share = f"{100 * entry['pruned_share']:.0f} % pruned"
+        off = entry.get("stubborn_sets_off_after")
+        return f"{share}, off after {off}" if off else share
+
     for name, r in report["results"].items():
         c, plain, default, fd = r["compiled"], r["python_plain"], r["python_default"], r["fd"]
+        kept = r.get("compiled_sets_kept", {})
 
         def ratio(key: str, r: dict = r) -> str:
             return f"{r[key]:.2f}x" if key in r else "–"
 
         lines.append(
-            f"| {name} | {c.get('cost')} | {cell(c)} | {c.get('expanded')} | {cell(plain)} | {cell(default)} | "
+            f"| {name} | {c.get('cost')} | {cell(c)} | {c.get('expanded')} | {sets(c)} | {cell(kept)} | "
+            f"{kept.get('expanded')} | {cell(plain)} | {cell(default)} | "
             f"{default.get('expanded')} | {cell(fd, 'search_s')} | {cell(fd, 'run_cpu_s')} | {fd.get('expanded')} | "
             f"{ratio('compiled_over_fd')} | {ratio('python_default_over_fd')} | {per_node(r)} |"
         )
@@ -326,6 +346,109 @@ def search_markdown(report: dict) -> str:
     return "\n".join(lines)
 
 
+SWITCH_OFF_CASES = (
+    "driverlog/p02",
+    "gripper/prob04",
+    "depot/p03",
+    "openstacks-opt11-strips/p04",
+    "sokoban-opt11-strips/p02",
+    "visitall-opt14-strips/p-1-5",
+    "floortile-opt11-strips/opt-p01-001",
+    "logistics98/prob01",
+    "hiking-opt14-strips/ptesting-1-2-4",
+    "transport-opt08-strips/p03",
+    "petri-net-alignment-opt18-strips/p02",
+    "settlers-opt18-adl/p01",
+    "quantum-layout-opt23-strips/p02",
+    "mprime/prob02",
+)
+"""IPC optimal-track cases the compiled A* solves in 0.1-5 s, one per domain (``--switch-off``)."""
+
+
+def measure_switch_off(limit: float) -> dict:
+    """The stubborn sets' switch-off rule (hybrid.planning.pruning.SwitchOff) on SWITCH_OFF_CASES:
+    the compiled A* (LM-cut) without the sets, with them throughout, and with them stopped at the
+    rule's check whatever they pruned (so the share they pruned over the first ``after`` expansions
+    is measured, and the search is the default rule's wherever that share is under its threshold);
+    CPU seconds, one process, each case's three runs one after the other."""
+    from bench.bench_ipc import IPC_OPT, read_cases
+    from hybrid.model import load_task
+    from hybrid.planning.compiled import astar as compiled_astar
+    from hybrid.planning.compiled import warm_up
+    from hybrid.planning.pruning import SWITCH_OFF, SwitchOff
+
+    warm_up()
+    limits = Limits(nodes=None, seconds=limit, cpu_time=True)
+    ways = {
+        "without": {"reduce": False},
+        "throughout": {"switch_off": None},
+        "stopped_at_check": {"switch_off": SwitchOff(after=SWITCH_OFF.after, min_pruned=2.0)},
+    }
+    known = {case["id"]: case for case in read_cases(IPC_OPT)} if (IPC_OPT / "cases.tsv").is_file() else {}
+    rows = {}
+    for case_id in SWITCH_OFF_CASES:
+        if case_id not in known:
+            continue
+        case = known[case_id]
+        task = load_task(IPC_OPT / case["domain"], IPC_OPT / case["problem"])
+        row = {}
+        for way, options in ways.items():
+            result, seconds = _cpu(lambda options=options, task=task: compiled_astar(task, limits, **options))
+            row[way] = {
+                "status": result.status.value,
+                "cost": result.cost,
+                "expanded": result.expanded,
+                "cpu_s": round(seconds, 3),
+                "pruned_share": result.stats.get("pruned_share"),
+                "stubborn_sets_off_after": result.stats.get("stubborn_sets_off_after"),
+            }
+        rows[case_id] = row
+        print(f"switch-off {case_id}: " + json.dumps(row), file=sys.stderr, flush=True)
+    return {
+        "benchmark": "planning-switch-off",
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "command": "python -m bench.bench_planning --switch-off",
+        "rule": {"after": SWITCH_OFF.after, "min_pruned": SWITCH_OFF.min_pruned},
+        "results": rows,
+    }
+
+
+def switch_off_markdown(report: dict) -> str:
+    rule = report["rule"]
+    lines = [
+        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
+        f"`{report['command']}`; raw figures in `bench/results/planning_switch_off.json`. The compiled A* "
+        "with LM-cut, CPU seconds of the search call (expansions): without stubborn sets, with them "
+        f"throughout, and stopped after {rule['after']:,} expansions; the share they pruned over those "
+        f"expansions (the default rule stops them under {100 * rule['min_pruned']:.0f} %, so its search is "
+        "the third column's where the share is below that, the second's elsewhere).",
+        "",
+        "| case | cost | without | with throughout | stopped at the check | pruned in the first "
+        f"{rule['after']:,} |",
+        "|---|---|---|---|---|---|",
+    ]
+
+    def cell(entry: dict) -> str:
+        if entry["status"] != "solved":
+            return entry["status"]
+        return f"{entry['cpu_s']:.3f} ({entry['expanded']:,})"
+
+    for case_id, row in report["results"].items():
+        checked = row["stopped_at_check"]
+        share = (
+            f"{100 * checked['pruned_share']:.1f} %"
+            if checked.get("stubborn_sets_off_after")
+            else "no check (fewer expansions)"
+        )
+        lines.append(
+            f"| {case_id} | {row['without'].get('cost')} | {cell(row['without'])} | {cell(row['throughout'])} "
+            f"| {cell(checked)} | {share} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -333,7 +456,22 @@ def main(argv=None) -> int:
     parser.add_argument("--no-docs", action="store_true")
     parser.add_argument("--search", action="store_true", help="only the A* comparison (see the docstring)")
     parser.add_argument("--rounds", type=int, default=3, help="--search: interleaved rounds")
+    parser.add_argument(
+        "--switch-off", action="store_true", help="only the stubborn sets' switch-off rule (SWITCH_OFF_CASES)"
+    )
     args = parser.parse_args(argv)
+    if args.switch_off:
+        report = measure_switch_off(limit=60.0)
+        out = args.out.with_name("planning_switch_off.json")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(report, indent=2) + "\n")
+        table = switch_off_markdown(report)
+        print(table)
+        if not args.no_docs:
+            from bench.common import write_docs
+
+            write_docs(table, "planning-switch-off", path=ROOT / "docs/planning.md")
+        return 0
     if args.search:
         report = measure_search(args.rounds, limit=120.0)
         out = args.out.with_name("planning_search.json")

@@ -21,6 +21,7 @@ from hybrid.model import load_task
 from hybrid.planning.exact import explore
 from hybrid.planning.heuristics import RelaxedTask
 from hybrid.planning.planner import Limits, Status, astar, execute
+from hybrid.planning.pruning import SWITCH_OFF, SwitchOff
 from hybrid.registry import plan
 from hybrid.testing.generators import random_task
 
@@ -56,11 +57,21 @@ def _replays(task, result) -> None:
     assert result.cost == task.plan_cost(result.plan)
 
 
-def _same_search(task, heuristic: str, prune: bool, limits: Limits = Limits(), reduce: bool = True) -> None:
+def _same_search(
+    task,
+    heuristic: str,
+    prune: bool,
+    limits: Limits = Limits(),
+    reduce: bool = True,
+    switch_off: SwitchOff | None = SWITCH_OFF,
+) -> None:
     compiled.warm_up()  # compiling the core in a fresh environment is not the search's time limit
-    python = astar(task, limits, heuristic=heuristic, prune=prune, reduce=reduce, **REFERENCE)
-    fast = compiled.astar(task, limits, heuristic=heuristic, prune=prune, reduce=reduce)
+    options = {"heuristic": heuristic, "prune": prune, "reduce": reduce, "switch_off": switch_off}
+    python = astar(task, limits, **options, **REFERENCE)
+    fast = compiled.astar(task, limits, **options)
     assert fast.stats["core"] == "compiled"
+    for key in ("pruned_share", "stubborn_sets_off_after"):  # the switch-off rule's counts
+        assert fast.stats.get(key) == python.stats.get(key), (key, python.stats, fast.stats)
     assert fast.status is python.status, (python, fast)
     assert fast.planner == python.planner
     assert (fast.expanded, fast.generated) == (python.expanded, python.generated), (python, fast)
@@ -71,15 +82,56 @@ def _same_search(task, heuristic: str, prune: bool, limits: Limits = Limits(), r
         _replays(task, fast)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# the switch-off rules drawn: never, the default, and early checks that keep or stop the sets
+SWITCH_OFF_RULES = (
+    None,
+    SWITCH_OFF,
+    SwitchOff(after=1, min_pruned=2.0),
+    SwitchOff(after=3, min_pruned=0.3),
+    SwitchOff(after=5, min_pruned=0.5),
+)
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     seed=st.integers(0, 2**32 - 1),
     heuristic=st.sampled_from(HEURISTICS),
     prune=st.booleans(),
     reduce=st.booleans(),
+    switch_off=st.sampled_from(SWITCH_OFF_RULES),
 )
-def test_compiled_astar_equals_the_python_astar_on_random_tasks(seed, heuristic, prune, reduce):
-    _same_search(_random(seed), heuristic, prune, reduce=reduce)
+def test_compiled_astar_equals_the_python_astar_on_random_tasks(seed, heuristic, prune, reduce, switch_off):
+    """The same search, the stubborn sets' switch-off rule included (the same counts, the same
+    expansion after which it stops them)."""
+    _same_search(_random(seed), heuristic, prune, reduce=reduce, switch_off=switch_off)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), switch_off=st.sampled_from(SWITCH_OFF_RULES[2:]))
+def test_stubborn_sets_stopped_by_the_rule_keep_the_optimal_cost(seed, switch_off):
+    """Stopping the stubborn sets part way keeps A* optimal: the cost without them, on both cores;
+    the rule stops them exactly when they pruned less than its share over its first expansions."""
+    task = _random(seed)
+    compiled.warm_up()
+    without = astar(task, reduce=False, **REFERENCE)
+    for search in (compiled.astar, lambda task, **options: astar(task, **options, **REFERENCE)):
+        result = search(task, switch_off=switch_off)
+        assert result.status is without.status
+        assert result.cost == without.cost
+        if "stubborn_sets_off_after" in result.stats:
+            assert result.stats["stubborn_sets_off_after"] == switch_off.after
+            assert result.stats["pruned_share"] <= switch_off.min_pruned  # the share it checked, rounded
+        elif result.stats.get("stubborn_sets"):  # not stopped: no check yet, or enough pruned
+            assert result.expanded < switch_off.after or switch_off.min_pruned <= 1.0
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**32 - 1), store=st.sampled_from(((2, 4), (512, 4), (2, 4096))))
+def test_the_landmark_store_grown_from_almost_nothing_gives_the_same_search(monkeypatch, seed, store):
+    """The incremental LM-cut's store starts with room for a few landmarks or entries, so nearly
+    every search overflows some part of it and only the full parts grow: the same search all the same."""
+    monkeypatch.setattr(compiled, "LANDMARK_STORE", store)
+    _same_search(_random(seed), "lmcut", prune=False)
 
 
 @settings(max_examples=40, deadline=None)

@@ -230,3 +230,29 @@ def test_a_search_stopped_by_its_own_alarm_reports_its_expansions():
     result = search(task, Limits(seconds=0.05, cpu_time=True))
     assert result.status is Status.LIMIT and result.expanded > 0
     assert result.seconds >= 0.05 and "relevant_atoms" in result.stats
+
+
+def test_the_switch_off_rule_stops_stubborn_sets_that_prune_too_little(tmp_path):
+    """Pruning counts the applicable and the kept operators of its first ``after`` calls and stops
+    the stubborn sets when they pruned under ``min_pruned`` of them: in the visits task they keep
+    1 of 8 moves (7/8 pruned), so a rule asking for 90 % stops them and one asking for 50 % does not."""
+    from hybrid.planning.pruning import Pruning, StubbornSets, SwitchOff
+    from hybrid.sim import simulator_of
+
+    from .test_pruning import VISITS_DOMAIN, VISITS_PROBLEM
+
+    (tmp_path / "domain.pddl").write_text(VISITS_DOMAIN)
+    (tmp_path / "problem.pddl").write_text(VISITS_PROBLEM)
+    task = load_task(tmp_path / "domain.pddl", tmp_path / "problem.pddl", use_cache=False)
+    state = task.initial_state
+    applicable = simulator_of(task).applicable_mask(state)
+    for min_pruned, stopped in ((0.9, True), (0.5, False)):
+        pruning = Pruning(StubbornSets(task), SwitchOff(after=1, min_pruned=min_pruned))
+        assert pruning(state, applicable).bit_count() == 1
+        assert pruning.stats()["pruned_share"] == 0.875
+        assert ("stubborn_sets_off_after" in pruning.stats()) is stopped
+        assert pruning(state, applicable) == (
+            applicable if stopped else pruning.sets.prune(state, applicable)
+        )
+    result = astar(task, switch_off=SwitchOff(after=1, min_pruned=0.9))
+    assert result.stats["stubborn_sets_off_after"] == 1 and result.length == 4

@@ -29,6 +29,8 @@ _OUT_OF_TIME = (23, 24)
 _OUT_OF_MEMORY = (22, 24)
 _UNSOLVABLE = (10, 11)
 _EXPANDED = re.compile(r"Expanded (\d+) state\(s\)\.")
+# a progress line of its A* ("f = 27, 5035 evaluated, 3020 expanded"): how far a stopped search got
+_PROGRESS = re.compile(r"f = \d+, \d+ evaluated, (\d+) expanded")
 _SEARCH_TIME = re.compile(r"Search time: ([0-9.]+)s")
 _TOTAL_TIME = re.compile(r"Total time: ([0-9.]+)s")
 _COST = re.compile(r";\s*cost\s*=\s*(\d+)")
@@ -185,6 +187,10 @@ def _run_once(
         elif code in _OUT_OF_TIME or code in _OUT_OF_MEMORY:
             result.status = "limit"
             result.message = "out of time" if code in _OUT_OF_TIME else "out of memory"
+            if result.expanded is None:  # its last f-layer's line: at least this many expansions
+                result.expanded = number(_PROGRESS, int)
+                if result.expanded is not None:
+                    result.message += f" (at least {result.expanded:,} expansions)"
         else:
             result.message = _last_lines(log)
         return result

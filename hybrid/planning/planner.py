@@ -30,7 +30,7 @@ from hybrid.errors import UsageError
 from hybrid.model.task import Task
 from hybrid.planning.dominance import Dominance
 from hybrid.planning.heuristics import HEURISTICS, INF, heuristic_for
-from hybrid.planning.pruning import StubbornSets
+from hybrid.planning.pruning import SWITCH_OFF, Pruning, StubbornSets, SwitchOff
 from hybrid.planning.relevance import relevant_projection, without_implied_clauses
 from hybrid.planning.symmetry import Symmetries, compose, inverse
 from hybrid.sim import simulator_of
@@ -132,6 +132,12 @@ def prunes_with_axioms(task: Task, requested: bool) -> bool:
     read negatively, and an object permutation would have to map the axioms too. Off, the search
     stays optimal, only less pruned."""
     return requested and not task.axioms
+
+
+def stubborn_pruning(task: Task, requested: bool, rule: SwitchOff | None = SWITCH_OFF) -> Pruning | None:
+    """A search's strong stubborn sets as asked, with the switch-off ``rule``
+    (:class:`~hybrid.planning.pruning.Pruning`); None where none run (not asked, or axioms)."""
+    return Pruning(StubbornSets(task), rule) if prunes_with_axioms(task, requested) else None
 
 
 def _extract(parents: dict[int, tuple[int, int] | None], state: int) -> tuple[int, ...]:
@@ -348,7 +354,7 @@ def _bfs(task: Task, limits: Limits = Limits(), start: int | None = None, reduce
         return _uniform_cost(task, limits, start, reduce)
     began = limits.clock()
     sim = simulator_of(task)
-    prune = StubbornSets(task).prune if prunes_with_axioms(task, reduce) else None
+    prune = stubborn_pruning(task, reduce)
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
     if goal(initial):
@@ -441,7 +447,7 @@ def _uniform_cost(task: Task, limits: Limits, start: int | None, reduce: bool) -
     are kept only when reached more cheaply; ``reduce`` expands strong stubborn sets only."""
     began = limits.clock()
     sim = simulator_of(task)
-    prune = StubbornSets(task).prune if prunes_with_axioms(task, reduce) else None
+    prune = stubborn_pruning(task, reduce)
     goal = task.goal_reached
     initial = task.initial_state if start is None else start
     costs = [op.cost for op in task.operators]
@@ -521,6 +527,7 @@ def _astar(
     reduce: bool = True,
     dominance: bool = True,
     symmetry: bool = True,
+    switch_off: SwitchOff | None = SWITCH_OFF,
 ) -> PlanResult:
     """A* with an admissible heuristic (default: LM-cut, see :mod:`hybrid.planning.heuristics`).
 
@@ -532,7 +539,8 @@ def _astar(
     landmarks the child keeps (landmarks of the child: a lower bound on its h*), which costs no
     heuristic call and sends a child that only wastes a step straight to the next f-layer.
 
-    ``reduce`` expands strong stubborn sets only (:mod:`hybrid.planning.pruning`); ``dominance``
+    ``reduce`` expands strong stubborn sets only (:mod:`hybrid.planning.pruning`), until
+    ``switch_off`` (None: never) stops them for pruning too little; ``dominance``
     drops a state when a stored one reached as cheaply has the same atoms plus positive ones
     (:mod:`hybrid.planning.dominance`), checked when it is popped, before its heuristic is computed;
     ``symmetry`` stores one state of each orbit of interchangeable objects
@@ -547,7 +555,7 @@ def _astar(
     uses_parent = getattr(h, "uses_parent", False)  # h(state, parent, operator): see IncrementalLMCut
     planner = f"astar({name})"
     sim = simulator_of(task)
-    prune = StubbornSets(task).prune if prunes_with_axioms(task, reduce) else None
+    prune = stubborn_pruning(task, reduce, switch_off)
     dominating = Dominance(task) if prunes_with_axioms(task, dominance) else None
     if not dominating:
         dominating = None  # no positive atoms
@@ -573,7 +581,11 @@ def _astar(
     sim.applicable_mask(initial)  # build the simulator's tables now, inside the time limit
 
     def statistics() -> dict:
-        return {"evaluations": evaluations, **({"dominated": dominating.pruned} if dominating else {})}
+        return {
+            "evaluations": evaluations,
+            **({"dominated": dominating.pruned} if dominating else {}),
+            **(prune.stats() if prune is not None else {}),
+        }
 
     def stopped() -> PlanResult:
         seconds = limits.clock() - began

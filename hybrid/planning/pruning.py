@@ -18,9 +18,19 @@ other, do not interfere: in either order they give the same state and neither di
 That matters where many operators only add (a robot that stays near every place it visits: its 40
 moves commute, and an earlier, coarser rule that also counted "both change the same atom" and
 "one adds what the other reads" kept them all in every stubborn set).
+
+Stubborn sets do not always pay: their closure costs more per expansion than a heuristic call on
+some tasks, and where they keep nearly every applicable operator they buy little. A search
+therefore measures what they prune over its first ``SwitchOff.after`` expansions and stops
+computing them when the pruned share of the applicable operators is below
+``SwitchOff.min_pruned`` (:class:`Pruning`; the same rule as Fast Downward's
+``min_required_pruning_ratio``, in hybrid's own form). The rule reads counts only, never the clock,
+so a search with it expands the same states on every run and on either core.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 from hybrid.model.task import Task
 
@@ -182,3 +192,60 @@ class StubbornSets:
         if applicable & (applicable - 1) == 0:
             return applicable  # zero or one operator: nothing to reduce
         return applicable & self._closure(self._enablers(self.goal, state, 0), state, applicable)
+
+
+@dataclass(frozen=True)
+class SwitchOff:
+    """When a search stops computing stubborn sets: after ``after`` expansions with them, if they
+    pruned less than ``min_pruned`` of the applicable operators over those expansions (operators
+    summed over the expansions, so a state with many operators weighs more)."""
+
+    after: int = 1000
+    """Expansions with stubborn sets before the check (Fast Downward's default too)."""
+    min_pruned: float = 0.2
+    """The pruned share below which they stop: 0 never stops them, above 1 stops them at the check."""
+
+    def stops(self, applicable: int, kept: int) -> bool:
+        """Whether the sets stop, given the applicable operators and those kept, summed over the
+        first ``after`` expansions (the compiled core computes the same float comparison)."""
+        return float(applicable - kept) < self.min_pruned * float(applicable)
+
+
+SWITCH_OFF = SwitchOff()  # the searches' default rule
+
+
+class Pruning:
+    """One search's strong stubborn sets with the switch-off rule: call it with a state (not a goal
+    state) and its applicable operators for the operators to expand. It counts the applicable and
+    the kept operators of its first ``rule.after`` calls, then either goes on pruning or, from then
+    on, returns every applicable operator (``rule=None``: it never stops)."""
+
+    def __init__(self, sets: StubbornSets, rule: SwitchOff | None = SWITCH_OFF):
+        self.sets = sets
+        self.rule = rule
+        self.calls = 0
+        self.applicable = 0  # summed over the calls that pruned
+        self.kept = 0
+        self.off_after: int | None = None  # the calls after which the rule stopped the sets
+
+    def __call__(self, state: int, applicable: int) -> int:
+        if self.off_after is not None:
+            return applicable
+        kept = self.sets.prune(state, applicable)
+        self.calls += 1
+        self.applicable += applicable.bit_count()
+        self.kept += kept.bit_count()
+        rule = self.rule
+        if rule is not None and self.calls == rule.after and rule.stops(self.applicable, self.kept):
+            self.off_after = self.calls
+        return kept
+
+    def stats(self) -> dict:
+        """What the sets did: the share of applicable operators they pruned while on, and after how
+        many expansions the rule stopped them (absent: never)."""
+        share = (self.applicable - self.kept) / self.applicable if self.applicable else 0.0
+        return {
+            "stubborn_sets": True,
+            "pruned_share": round(share, 4),
+            **({"stubborn_sets_off_after": self.off_after} if self.off_after is not None else {}),
+        }

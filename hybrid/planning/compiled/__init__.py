@@ -50,13 +50,19 @@ from hybrid.planning.compiled.codes import (
     _HEAP_SIZE,
     _N_STATES,
     _NODE_LIMIT,
+    _PRUNE_APPLICABLE,
+    _PRUNE_KEPT,
+    _PRUNE_OFF_AFTER,
     _SOLVED,
     INF,
+    N_COUNTERS,
     UNKNOWN,
 )
+from hybrid.planning.pruning import SWITCH_OFF, SwitchOff
 from hybrid.text import count
 
 CHUNK_EXPANSIONS = 4096  # expansions between two clock checks
+LANDMARK_STORE = (4096, 65536)  # the incremental LM-cut's first room: landmarks, list entries
 HEURISTIC_KINDS = {"blind": 0, "hmax": 1, "lmcut-plain": 2, "lmcut": 3}  # the Python names
 
 
@@ -276,28 +282,47 @@ class CompiledSearch:
 def empty_landmarks(landmarks: int = 1024, entries: int = 8192) -> tuple:
     """The incremental LM-cut's store: each landmark's cost, owners and relaxed actions (flat, with
     starts), the pool of the states' landmark lists, and the counts [landmarks, owner entries,
-    action entries, pool entries, overflow]."""
+    action entries, pool entries, overflow]. The long arrays hold operator, relaxed action and
+    landmark numbers as int32 (half the bytes; the numbers stay far below 2**31)."""
     return (
         np.zeros(landmarks, dtype=np.int64),
         np.zeros(landmarks + 1, dtype=np.int64),
-        np.zeros(entries, dtype=np.int64),
+        np.zeros(entries, dtype=np.int32),
         np.zeros(landmarks + 1, dtype=np.int64),
-        np.zeros(entries, dtype=np.int64),
-        np.zeros(entries, dtype=np.int64),
+        np.zeros(entries, dtype=np.int32),
+        np.zeros(entries, dtype=np.int32),
         np.zeros(5, dtype=np.int64),
     )
 
 
 def _grown_landmarks(store: tuple) -> tuple:
-    """The incremental LM-cut's store with every array twice as long, the counts kept."""
+    """The incremental LM-cut's store with its arrays that are over half full twice as long (every
+    one when none is: one large cut did not fit), the counts kept. The four parts grow at their own
+    rates (the states' lists fastest), so growing all of them together left most of the memory
+    unused (the survey's memory limit counts it all the same)."""
     counts = store[6].copy()
     counts[4] = 0
-    return (*(_grown(part, 2 * len(part)) for part in store[:6]), counts)
+    used = {  # how much of each array holds entries: the landmarks' costs, owner starts, owners,
+        # action starts, actions, and the states' lists
+        0: counts[0] + 1,
+        1: counts[0] + 2,
+        2: counts[1],
+        3: counts[0] + 2,
+        4: counts[2],
+        5: counts[3],
+    }
+    full = {i for i, part in enumerate(store[:6]) if 2 * used[i] > len(part)}
+    if full & {0, 1, 3}:
+        full |= {0, 1, 3}  # the landmarks' costs and starts are indexed alike
+    if not full:
+        full = set(range(6))
+    return (*(_grown(part, 2 * len(part)) if i in full else part for i, part in enumerate(store[:6])), counts)
 
 
 def _table_size(capacity: int) -> int:
-    """The hash table's slots for ``capacity`` states: a power of two, at most a quarter full."""
-    return 1 << (4 * capacity - 1).bit_length()
+    """The hash table's slots for ``capacity`` states: a power of two, at most half full (the kernel
+    asks for more room before it passes half)."""
+    return 1 << (2 * capacity - 1).bit_length()
 
 
 def _grown(array: np.ndarray, size: int) -> np.ndarray:
@@ -324,10 +349,16 @@ def _operator_words(task: Task) -> int:
 
 
 def compiled_astar(
-    task: Task, limits, heuristic: str | None = None, start: int | None = None, reduce: bool = True
+    task: Task,
+    limits,
+    heuristic: str | None = None,
+    start: int | None = None,
+    reduce: bool = True,
+    switch_off: SwitchOff | None = SWITCH_OFF,
 ):
     """A* with the compiled core on ``task`` (see the module docstring); a PlanResult. ``reduce``:
-    expand strong stubborn sets only, as the Python A*'s ``reduce``."""
+    expand strong stubborn sets only, as the Python A*'s ``reduce``, until ``switch_off`` (None:
+    never) stops them, as :class:`~hybrid.planning.pruning.Pruning` does."""
     from hybrid.planning.planner import PlanResult, Status, reporting
 
     began = limits.clock()
@@ -355,26 +386,57 @@ def compiled_astar(
     w = search.arrays.n_words
     capacity = 1024 + 2 * n_ops
     pool = np.zeros((capacity, w), dtype=np.uint64)
-    table = np.full(_table_size(capacity), -1, dtype=np.int64)
+    # per state: its words, g, h, parent, operator, landmark list; state, operator and list-length
+    # numbers as int32 (the closed table too): 8 W + 36 bytes a state and 4-8 in the table
+    table = np.full(_table_size(capacity), -1, dtype=np.int32)
     best_g = np.zeros(capacity, dtype=np.int64)
     h_value = np.full(capacity, UNKNOWN, dtype=np.int64)
-    parent = np.full(capacity, -1, dtype=np.int64)
-    parent_op = np.full(capacity, -1, dtype=np.int64)
+    parent = np.full(capacity, -1, dtype=np.int32)
+    parent_op = np.full(capacity, -1, dtype=np.int32)
     list_start = np.zeros(capacity, dtype=np.int64)
-    list_count = np.zeros(capacity, dtype=np.int64)
-    landmarks = empty_landmarks(4096, 65536)
+    list_count = np.zeros(capacity, dtype=np.int32)
+    landmarks = empty_landmarks(*LANDMARK_STORE)
     heap_capacity = 1024 + 2 * n_ops
-    heap = tuple(np.zeros(heap_capacity, dtype=np.int64) for _ in range(4))
+    heap = (  # f, -g, the push counter (first queued first among equals), the state (int32)
+        *(np.zeros(heap_capacity, dtype=np.int64) for _ in range(3)),
+        np.zeros(heap_capacity, dtype=np.int32),
+    )
     initial = task.initial_state if start is None else start
     pool[0] = search.state_words(initial)
     rehash(table, pool, 1)
     heap[0][0] = heap[1][0] = heap[2][0] = heap[3][0] = 0
-    counters = np.zeros(7, dtype=np.int64)
+    counters = np.zeros(N_COUNTERS, dtype=np.int64)
     counters[_N_STATES] = 1
     counters[_HEAP_SIZE] = 1
     node_limit = limits.nodes if limits.nodes is not None else INF
     deadline = began + limits.seconds if limits.seconds is not None else float("inf")
     chunk = 64  # grows while a chunk takes under a tenth of a second
+
+    check_after = switch_off.after if switch_off is not None else 0
+    min_pruned = float(switch_off.min_pruned) if switch_off is not None else 0.0
+
+    def pruning_stats() -> dict:
+        if not reducing:
+            return {"stubborn_sets": False}
+        applicable, kept = int(counters[_PRUNE_APPLICABLE]), int(counters[_PRUNE_KEPT])
+        off_after = int(counters[_PRUNE_OFF_AFTER])
+        return {  # as Pruning.stats
+            "stubborn_sets": True,
+            "pruned_share": round((applicable - kept) / applicable if applicable else 0.0, 4),
+            **({"stubborn_sets_off_after": off_after} if off_after else {}),
+        }
+
+    def memory_mb() -> dict:
+        """The search's arrays, in MB of address space (what a memory limit counts), by part."""
+        parts = {
+            "states": (pool,),
+            "closed_table": (table,),
+            "per_state": (best_g, h_value, parent, parent_op, list_start, list_count),
+            "open_list": heap,
+            "landmark_lists": landmarks[5:6],  # each evaluated state's landmarks (their numbers)
+            "landmark_cuts": landmarks[:5],  # each landmark's cost, operators and relaxed actions
+        }
+        return {name: round(sum(a.nbytes for a in arrays) / 2**20, 1) for name, arrays in parts.items()}
 
     def result(status, plan=None, message=""):
         expanded = int(counters[_EXPANDED])
@@ -387,7 +449,12 @@ def compiled_astar(
             int(counters[_N_STATES]),
             limits.clock() - began,
             message,
-            {"evaluations": int(counters[_EVALUATIONS]), "core": "compiled", "stubborn_sets": reducing},
+            {
+                "evaluations": int(counters[_EVALUATIONS]),
+                "core": "compiled",
+                **pruning_stats(),
+                "memory_mb": memory_mb(),
+            },
         )
 
     def stopped():
@@ -418,6 +485,8 @@ def compiled_astar(
                 reducing,
                 tables,
                 stubborn_scratch,
+                check_after,
+                min_pruned,
             )
             if limits.clock() - chunk_began < 0.1:
                 chunk = min(chunk * 2, CHUNK_EXPANSIONS * 16)
@@ -438,29 +507,41 @@ def compiled_astar(
                     Status.LIMIT,
                     message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} (limit)",
                 )
-            if outcome == _GROW_LANDMARKS:
-                landmarks = _grown_landmarks(landmarks)
-            if outcome == _GROW:
-                n_states, size = int(counters[_N_STATES]), int(counters[_HEAP_SIZE])
-                if n_states + n_ops + 1 > len(pool) or 2 * (n_states + n_ops + 1) > len(table):
-                    capacity = 2 * len(pool) + n_ops
-                    pool = _grown(pool, capacity)
-                    best_g = _grown(best_g, capacity)
-                    h_value = _grown(h_value, capacity)
-                    parent = _grown(parent, capacity)
-                    parent_op = _grown(parent_op, capacity)
-                    list_start = _grown(list_start, capacity)
-                    list_count = _grown(list_count, capacity)
-                    table = np.full(_table_size(capacity), -1, dtype=np.int64)
-                    rehash(table, pool, n_states)
-                if size + n_ops + 2 > len(heap[0]):
-                    heap = tuple(_grown(part, 2 * len(part) + n_ops) for part in heap)
+            try:
+                if outcome == _GROW_LANDMARKS:
+                    landmarks = _grown_landmarks(landmarks)
+                if outcome == _GROW:
+                    n_states, size = int(counters[_N_STATES]), int(counters[_HEAP_SIZE])
+                    if n_states + n_ops + 1 > len(pool) or 2 * (n_states + n_ops + 1) > len(table):
+                        capacity = 2 * len(pool) + n_ops
+                        pool = _grown(pool, capacity)
+                        best_g = _grown(best_g, capacity)
+                        h_value = _grown(h_value, capacity)
+                        parent = _grown(parent, capacity)
+                        parent_op = _grown(parent_op, capacity)
+                        list_start = _grown(list_start, capacity)
+                        list_count = _grown(list_count, capacity)
+                        table = np.full(_table_size(capacity), -1, dtype=table.dtype)
+                        rehash(table, pool, n_states)
+                    if size + n_ops + 2 > len(heap[0]):
+                        heap = tuple(_grown(part, 2 * len(part) + n_ops) for part in heap)
+            except MemoryError:  # a memory limit (the IPC survey's 2 GB): the figures so far
+                return result(
+                    Status.LIMIT,
+                    message=f"out of memory after {count(int(counters[_EXPANDED]), 'expansion')} "
+                    f"and {int(counters[_N_STATES]):,} states (growing the search's arrays)",
+                )
 
 
 def _astar_core(
-    task: Task, limits, start: int | None = None, heuristic: str | None = None, reduce: bool = True
+    task: Task,
+    limits,
+    start: int | None = None,
+    heuristic: str | None = None,
+    reduce: bool = True,
+    switch_off: SwitchOff | None = SWITCH_OFF,
 ):
-    return compiled_astar(task, limits, heuristic, start, reduce)
+    return compiled_astar(task, limits, heuristic, start, reduce, switch_off)
 
 
 def _make_astar():
@@ -480,15 +561,18 @@ def astar(
     start: int | None = None,
     prune: bool = True,
     reduce: bool = True,
+    switch_off: SwitchOff | None = SWITCH_OFF,
 ):
     """A* with the compiled core (see the module docstring), after the relevance projection as the
     Python A* does; ``heuristic`` one of blind, hmax, lmcut (incremental, the default) and
     lmcut-plain (from scratch in every state), as the Python A* names them; ``reduce``: strong
-    stubborn sets, as the Python A*'s."""
+    stubborn sets, as the Python A*'s, with its ``switch_off`` rule."""
     from hybrid.planning.planner import Limits
 
     options = {"heuristic": heuristic} if heuristic else {}
-    return _projected_astar()(task, limits or Limits(), start=start, prune=prune, reduce=reduce, **options)
+    return _projected_astar()(
+        task, limits or Limits(), start=start, prune=prune, reduce=reduce, switch_off=switch_off, **options
+    )
 
 
 @lru_cache(maxsize=1)

@@ -5,5 +5,19 @@ UNKNOWN = -1  # a stored state whose heuristic is not computed yet
 
 # what one chunk of the search ended with
 _CONTINUE, _SOLVED, _EXHAUSTED, _GROW, _NODE_LIMIT, _TIME_CHECK, _GROW_LANDMARKS = 0, 1, 2, 3, 4, 5, 6
-# the positions in the counters array
-_N_STATES, _HEAP_SIZE, _COUNTER, _EXPANDED, _EVALUATIONS, _FOUND, _STAMP = range(7)
+# the positions in the counters array (the last four: the stubborn sets' switch-off rule's counts,
+# as hybrid.planning.pruning.Pruning keeps them; _PRUNE_OFF_AFTER 0 while they run)
+(
+    _N_STATES,
+    _HEAP_SIZE,
+    _COUNTER,
+    _EXPANDED,
+    _EVALUATIONS,
+    _FOUND,
+    _STAMP,
+    _PRUNE_CALLS,
+    _PRUNE_APPLICABLE,
+    _PRUNE_KEPT,
+    _PRUNE_OFF_AFTER,
+) = range(11)
+N_COUNTERS = 11

@@ -20,6 +20,10 @@ from hybrid.planning.compiled.codes import (
     _HEAP_SIZE,
     _N_STATES,
     _NODE_LIMIT,
+    _PRUNE_APPLICABLE,
+    _PRUNE_CALLS,
+    _PRUNE_KEPT,
+    _PRUNE_OFF_AFTER,
     _SOLVED,
     _STAMP,
     _TIME_CHECK,
@@ -765,8 +769,14 @@ def search(
     reduce,
     stubborn_tables,
     stubborn_scratch,
+    check_after,
+    min_pruned,
 ):
     """Run A* for at most ``budget_expansions`` expansions; says why it stopped (the outcome codes).
+
+    ``reduce``: strong stubborn sets, stopped by the switch-off rule of
+    :class:`~hybrid.planning.pruning.Pruning` (after ``check_after`` expansions with them, 0: never,
+    if they pruned under ``min_pruned`` of the applicable operators); its counts live in ``counters``.
 
     ``kind`` 3 is the incremental LM-cut: a state's landmarks are kept (``landmarks``; each state's
     list in ``store``) and a child is evaluated from its parent's, as IncrementalLMCut does."""
@@ -798,6 +808,10 @@ def search(
     evaluations = counters[_EVALUATIONS]
     stamp = counters[_STAMP]
     fired_mark = lm_scratch[9]
+    prune_calls = counters[_PRUNE_CALLS]
+    prune_applicable = counters[_PRUNE_APPLICABLE]
+    prune_kept = counters[_PRUNE_KEPT]
+    prune_off_after = counters[_PRUNE_OFF_AFTER]
     done = 0
     outcome = _EXHAUSTED
     while size:
@@ -875,8 +889,23 @@ def search(
                 if holds(current, clause_pos, clause_neg, c):
                     applicable_ops[op >> 6] |= one << np.uint64(op & 63)
                     break
-        if reduce:
+        if reduce and prune_off_after == 0:
+            before = 0
+            for k in range(applicable_ops.shape[0]):
+                before += popcount(applicable_ops[k])
             prune(current, applicable_ops, model, stubborn_tables, stubborn_scratch)
+            after = 0
+            for k in range(applicable_ops.shape[0]):
+                after += popcount(applicable_ops[k])
+            prune_calls += 1
+            prune_applicable += np.int64(before)
+            prune_kept += np.int64(after)
+            if (
+                check_after > 0
+                and prune_calls == check_after
+                and float(prune_applicable - prune_kept) < min_pruned * float(prune_applicable)
+            ):
+                prune_off_after = prune_calls
         for op_word in range(applicable_ops.shape[0]):
             bits = applicable_ops[op_word]
             while bits:  # the applicable operators in order, by their set bits
@@ -940,6 +969,10 @@ def search(
     counters[_EXPANDED] = expanded
     counters[_EVALUATIONS] = evaluations
     counters[_STAMP] = stamp
+    counters[_PRUNE_CALLS] = prune_calls
+    counters[_PRUNE_APPLICABLE] = prune_applicable
+    counters[_PRUNE_KEPT] = prune_kept
+    counters[_PRUNE_OFF_AFTER] = prune_off_after
     return outcome
 
 
