@@ -93,6 +93,12 @@ def select(cases: list[dict], domains: str | None, first: int | None) -> list[di
     return chosen
 
 
+def _in_repository(command: str) -> str:
+    """A recorded command with this checkout's own folder dropped from its paths (a run started
+    with absolute paths reads as one started in the repository)."""
+    return command.replace(f"{ROOT}/", "")
+
+
 def by_problem(cases: list[dict], carried: dict[str, dict]) -> list[dict]:
     """``cases`` in the order a run stopped part way learns most from: first those ``carried`` (a
     run at a lower limit) settles for both planners (nothing to run), then those it does not hold,
@@ -538,7 +544,7 @@ def markdown(report: dict) -> str:
     s = report["summary"]
     lines = [
         f"Run {report['date']} on {report['machine']}, Python {report['python']}; commands: "
-        + ", ".join(f"`{c}`" for c in report["commands"])
+        + ", ".join(f"`{c}`" for c in dict.fromkeys(map(_in_repository, report["commands"])))
         + f"; raw figures in `bench/results/{report.get('results_file', 'ipc.json')}`.",
         "",
         f"- load survey: {s['load']} of {s['cases']} cases load, {s['refused']} refused"
@@ -653,7 +659,7 @@ def satisficing_markdown(report: dict) -> str:
     replays = [r["hybrid"].get("replays") for cid, r in run.items() if cid in mine]
     lines = [
         f"Run {report['date']} on {report['machine']}, Python {report['python']}; commands: "
-        + ", ".join(f"`{c}`" for c in report["commands"])
+        + ", ".join(f"`{c}`" for c in dict.fromkeys(map(_in_repository, report["commands"])))
         + f"; raw figures in `bench/results/{report.get('results_file', 'ipc-satisficing.json')}`.",
         "",
         f"- {len(run)} cases at {limit:g} s of search each: hybrid's gbfs (h_FF, preferred operators) solved "
@@ -919,7 +925,7 @@ def main(argv=None) -> int:
     load_rows = json.loads(RESULTS.read_text()).get("cases", {}) if RESULTS.is_file() else {}
     before = json.loads(args.out.read_text()) if args.out.is_file() else {}
     rows: dict[str, dict] = before.get("cases", {})
-    command = "python -m bench.bench_ipc " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = _in_repository("python -m bench.bench_ipc " + " ".join(argv if argv is not None else sys.argv[1:]))
     commands = [c for c in before.get("commands", []) if c != command] + [command]
     limit = None if args.load_only else args.limit
     again = set(args.again.split(",")) if args.again else set()
