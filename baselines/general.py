@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid.errors import UsageError
+from hybrid.general.policy import greedy_choice
 
 RGNN_PACKAGE = "pymimir_rgnn"
 WL_PACKAGE = "wlplan"
@@ -348,8 +349,10 @@ class RgnnValuePolicy:
                 break
             successors = [action.apply(state) for action in actions]
             reached = np.array([goal.holds(successor) for successor in successors])
-            # as hybrid's general policy chooses: a goal successor's value is 0 (unit costs)
-            best = int(np.argmin(np.where(reached, 0.0, self.values(successors, goal))))
+            # as hybrid's general policy chooses (unit costs): a goal successor's value is 0, and it
+            # is taken whenever one exists, however low the network values the others
+            values = self.values(successors, goal)
+            best = greedy_choice(np.ones(len(successors)), reached, values, 1.0)
             plan.append(_action_name(actions[best]))
             state = successors[best]
             if state in seen:

@@ -238,3 +238,45 @@ def test_a_rollout_limit_stops_the_greedy_policy_by_cpu_time(blocks, trained, tm
     assert (stopped.plan, stopped.solved, stopped.stopped) == ([], False, "limit")
     small = load_task(blocks / "domain.pddl", blocks / "test6" / "p0.pddl")
     assert limited_rollout(policy, small, limit_s=60.0).plan == policy.rollout(small).plan
+
+
+def test_a_goal_successor_is_taken_whatever_the_network_values_the_others(blocks):
+    """The network's V may sit below 0 near the goal (at 50 blocks the additive readout's share per
+    object summed to about -3.6 one step from the goal): the exact 0 of a goal successor must still
+    win, else the policy steps past the goal into a cycle. An untrained network whose V is pushed
+    to -10 everywhere takes the goal from every state one step before it."""
+    task = load_task(blocks / "domain.pddl", blocks / "test6" / "p0.pddl")
+    network = RelationalNetwork(Vocabulary.of(task), width=16, layers=3, readout="additive")
+    initialise(network, torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        network.value_head.bias.fill_(-10.0)
+    policy = GeneralPolicy(network.eval(), "")
+    sim = simulator_of(task)
+    result = plan(task, "astar", Limits(nodes=None, seconds=30))
+    state, before_goal = task.initial_state, []
+    for op in result.plan:
+        before_goal.append(state)
+        state = sim.successor(state, op)
+    last = before_goal[-1]  # the plan's last state before the goal
+    op = policy.choose(task, last)
+    assert task.goal_reached(sim.successor(last, op))
+    ops = set_bits(sim.applicable_mask(last))
+    others = [o for o in ops if not task.goal_reached(sim.successor(last, o))]
+    assert others and policy.values(task, [sim.successor(last, o) for o in others]).max() < -1
+
+
+def test_greedy_choice_weighs_a_goal_against_cheaper_steps():
+    """A goal successor is taken when no other successor can be cheaper (its cost at most every
+    other's cost + the least cost of a state that is not a goal); otherwise least cost + V decides."""
+    import numpy as np
+
+    from hybrid.general.policy import greedy_choice
+
+    goal = np.array([True, False])
+    assert greedy_choice(np.array([1.0, 1.0]), goal, np.array([0.0, -5.0]), 1.0) == 0
+    # the goal costs 5, the other step 1 and at least 1 more: 2 < 5 and its V (2) says 3 < 5
+    assert greedy_choice(np.array([5.0, 1.0]), goal, np.array([0.0, 2.0]), 1.0) == 1
+    # the goal costs 5, the other step at least 2 but V says 9: the goal
+    assert greedy_choice(np.array([5.0, 1.0]), goal, np.array([0.0, 9.0]), 1.0) == 0
+    # no goal among the successors: least cost + V, ties to the first
+    assert greedy_choice(np.array([1.0, 1.0, 1.0]), np.zeros(3, bool), np.array([2.0, 1.0, 1.0]), 1.0) == 1

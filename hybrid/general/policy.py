@@ -52,6 +52,31 @@ def step_cap(task: Task) -> int:
     return max(1000, 10 * len(task.objects))
 
 
+def least_cost(task: Task) -> float:
+    """The least operator cost of ``task``: a lower bound on the cost to the goal of any state that
+    is not a goal state (0 where an operator is free)."""
+    costs = task.operator_costs
+    return float(costs.min()) if len(costs) else 0.0
+
+
+def greedy_choice(costs: np.ndarray, goal: np.ndarray, values: np.ndarray, floor: float) -> int:
+    """The greedy step among a state's successors: the index of least cost + V(successor), where a
+    successor that reaches the goal (``goal``) is worth its cost alone and is taken whenever no other
+    can be cheaper, that is, when its cost is at most every other's cost + ``floor`` (the least cost
+    of a state that is not a goal, :func:`least_cost`). The network's V errs by an offset that grows
+    with the number of objects (the additive readout's small share per object: V about -3.6 one step
+    from the goal at 50 blocks), which comparisons among successors cancel but the exact 0 of the
+    goal does not: without the rule the policy steps past the goal into a cycle. Ties go to the
+    first index (the task's operator order)."""
+    scores = costs + np.where(goal, 0.0, values)
+    if goal.any():
+        best_goal = int(np.argmin(np.where(goal, costs, np.inf)))
+        others = costs + np.maximum(values, floor)
+        if not (~goal).any() or costs[best_goal] <= np.min(others[~goal]):
+            return best_goal
+    return int(np.argmin(scores))
+
+
 def _torch_for_inference():
     """torch, imported now (not at module level: a frozen room agent's answer never needs it) and
     set to one thread: the graphs are small, a second thread only waits (30x slower on two loaded
@@ -206,12 +231,11 @@ class GeneralPolicy:
         if not ops:
             return None
         if self.choice == "q":
-            scores = self.q_values(task, state, ops)
-        else:
-            successors = [sim.successor(state, op) for op in ops]
-            goal = np.array([task.goal_reached(s) for s in successors])
-            scores = task.operator_costs[ops] + np.where(goal, 0.0, self.values(task, successors))
-        return ops[int(np.argmin(scores))]
+            return ops[int(np.argmin(self.q_values(task, state, ops)))]
+        successors = [sim.successor(state, op) for op in ops]
+        goal = np.array([task.goal_reached(s) for s in successors])
+        values = self.values(task, successors)
+        return ops[greedy_choice(task.operator_costs[ops], goal, values, least_cost(task))]
 
     def rollout(self, task: Task, start: int | None = None, cap: int | None = None) -> Rollout:
         """The greedy policy from ``start`` (default: the initial state), no search."""

@@ -39,7 +39,7 @@ from tqdm import tqdm
 from hybrid.errors import SearchLimitError, UsageError, read_text
 from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, operator_inputs
 from hybrid.general.network import READOUTS, RelationalNetwork, initialise
-from hybrid.general.policy import CHOICES, ROUND_RULES, GeneralPolicy
+from hybrid.general.policy import CHOICES, ROUND_RULES, GeneralPolicy, greedy_choice, least_cost
 from hybrid.model import load_task
 from hybrid.model.task import Task, set_bits
 from hybrid.planning.exact import explore
@@ -399,8 +399,8 @@ class BellmanStates:
                 break
             goal = np.array([task.goal_reached(after) for _, after in fresh])
             values = self._policy.values(task, [after for _, after in fresh])
-            scores = costs[[op for op, _ in fresh]] + np.where(goal, 0.0, values)
-            op, state = fresh[int(np.argmin(scores))]
+            chosen = greedy_choice(costs[[op for op, _ in fresh]], goal, values, least_cost(task))
+            op, state = fresh[chosen]
             visited.append(state)
             steps.append(float(costs[op]))
             seen.add(state)
