@@ -49,7 +49,9 @@ def test_bad_training_options_exit_2_without_traceback(capsys, tmp_path, extra, 
     assert message in err and "Traceback" not in err
 
 
-@pytest.mark.parametrize("extra", [["--unlabelled", "somewhere"], ["--option", "loss=l1"]])
+@pytest.mark.parametrize(
+    "extra", [["--unlabelled", "somewhere"], ["--unlabelled-sizes", "8"], ["--option", "loss=l1"]]
+)
 def test_a_general_option_on_a_one_problem_run_is_refused(capsys, extra):
     assert (
         main(["train", "kitchen", "boil-water-paper", "--iterations", "10", *extra]) == UsageError.exit_code
@@ -89,3 +91,43 @@ def test_unlabelled_problems_reach_the_bellman_term_and_a_lone_weight_is_refused
     assert main([*argv, *bellman]) == UsageError.exit_code
     err = capsys.readouterr().err
     assert "needs both bellman_weight > 0 and unlabelled problems" in err and "Traceback" not in err
+
+
+def test_unlabelled_sizes_generate_the_bellman_terms_problems_seeded(capsys, tmp_path):
+    """--unlabelled-sizes alone: the domain's generator draws --unlabelled-count problems of each size
+    (kept in the run folder's unlabelled/), the Bellman term reads them with weight 1, and the same
+    seed draws the same problems and trains the same weights."""
+    write_problems("blocksworld", 3, 2, seed=1, out=tmp_path / "train")
+    argv = ["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational"]
+    argv += ["--steps", "3", "--layers", "2", "--width", "8", "--json", "--unlabelled-sizes", "5,6"]
+    argv += ["--unlabelled-count", "2", "--option", "bellman_refresh=1", "--option", "bellman_keep=all"]
+    runs = [tmp_path / "a", tmp_path / "b"]
+    for run in runs:
+        assert main([*argv, "--seed", "3", "--out", str(run)]) == 0
+        data = json.loads(capsys.readouterr().out)
+    assert data["options"]["bellman_weight"] == 1.0 and data["training"]["unlabelled_states"] >= 1
+    assert data["training"]["unlabelled_sizes"] == [5, 6] and data["training"]["unlabelled_count"] == 2
+    files = sorted(p.relative_to(runs[0]) for p in (runs[0] / "unlabelled").rglob("*.pddl"))
+    assert [str(p.parent) for p in files] == ["unlabelled/size-5"] * 2 + ["unlabelled/size-6"] * 2
+    for name in files:
+        assert (runs[0] / name).read_text() == (runs[1] / name).read_text()
+    assert (runs[0] / "weights.pt").read_bytes() == (runs[1] / "weights.pt").read_bytes()
+    other = tmp_path / "c"
+    assert main([*argv, "--seed", "4", "--out", str(other)]) == 0
+    assert (other / files[0]).read_text() != (runs[0] / files[0]).read_text()
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--unlabelled-sizes", "8,x"], "not sizes separated by commas"),
+        (["--unlabelled-sizes", "1"], "blocksworld problems need a size of at least 2"),
+        (["--unlabelled-sizes", "8", "--option", "bellman_weight=0"], "needs both bellman_weight > 0"),
+    ],
+)
+def test_bad_unlabelled_sizes_exit_2_without_traceback(capsys, tmp_path, extra, message):
+    write_problems("blocksworld", 3, 1, seed=1, out=tmp_path / "train")
+    argv = ["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational", *extra]
+    assert main([*argv, "--steps", "1", "--layers", "1", "--width", "4"]) == UsageError.exit_code
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err

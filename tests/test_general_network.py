@@ -227,7 +227,8 @@ def test_nullary_facts_can_reach_the_readout_only(tmp_path):
 def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path, walk, target, keep):
     """bellman_weight with unlabelled problems: the same seed gives the same weights, the term changes
     them, the run reports the unlabelled states the greedy policy visited (none a goal state), and a
-    weight without problems (or problems without a weight) is refused."""
+    weight without problems (or problems with a weight of 0) is refused; problems without a weight
+    train with weight 1."""
     from hybrid.general import train_general
 
     domain = tmp_path / "domain.pddl"
@@ -250,7 +251,9 @@ def test_the_bellman_term_reads_unlabelled_states_seeded(tmp_path, walk, target,
     with pytest.raises(UsageError, match="needs both bellman_weight > 0 and unlabelled problems"):
         train(bellman_weight=1.0)
     with pytest.raises(UsageError, match="needs both"):
-        train(unlabelled=[tmp_path / "big.pddl"])
+        train(unlabelled=[tmp_path / "big.pddl"], bellman_weight=0.0)
+    implied = train(**{k: v for k, v in bellman.items() if k != "bellman_weight"}).network.state_dict()
+    assert all(torch.equal(weights[k], implied[k]) for k in weights)
     with pytest.raises(UsageError, match="unknown bellman_walk 'random'"):
         train(**{**bellman, "bellman_walk": "random"})
 

@@ -8,6 +8,7 @@ Heavy imports (torch) happen inside the commands.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from dataclasses import fields
@@ -77,6 +78,20 @@ def add_train_arguments(p) -> None:
         "Bellman-consistency term reads, never labelled (files, or folders of them)",
     )
     p.add_argument(
+        "--unlabelled-sizes",
+        type=_sizes,
+        metavar="N,N,...",
+        help="with --policy relational: generate --unlabelled-count problems of each size with the "
+        "domain's generator (hybrid generate's domains; seeded by --seed, kept in --out's unlabelled/) "
+        "for the Bellman term; bellman_weight is then 1 unless --option gives it",
+    )
+    p.add_argument(
+        "--unlabelled-count",
+        type=int,
+        metavar="K",
+        help="with --unlabelled-sizes: problems of each size (default 6)",
+    )
+    p.add_argument(
         "--option",
         action="append",
         default=[],
@@ -85,6 +100,17 @@ def add_train_arguments(p) -> None:
         help="with --policy relational: any field of the training options (GeneralOptions, "
         "docs/general.md), e.g. --option loss=l1 --option train_rounds=random; repeatable",
     )
+
+
+def _sizes(text: str) -> list[int]:
+    """--unlabelled-sizes' value: whole numbers separated by commas."""
+    try:
+        sizes = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not sizes separated by commas: {text!r} (e.g. 8,10,12)") from None
+    if not sizes:
+        raise argparse.ArgumentTypeError("give at least one size, e.g. 8,10,12")
+    return sizes
 
 
 def add_check_arguments(p) -> None:
@@ -280,6 +306,8 @@ def train_command(args) -> int:
         out=out,
         progress=not args.json and sys.stderr.isatty(),
         unlabelled=problem_paths(args.unlabelled) if args.unlabelled else None,
+        unlabelled_sizes=args.unlabelled_sizes,
+        **({} if args.unlabelled_count is None else {"unlabelled_count": args.unlabelled_count}),
         **options,
     )
     data = {"domain": str(domain), "run_dir": None if out is None else str(out), **policy.config}

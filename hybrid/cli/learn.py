@@ -377,7 +377,11 @@ def cmd_train(args) -> int:
         return train_command(args)
     given = [
         flag
-        for flag, value in (("--unlabelled", args.unlabelled), ("--option", args.general_options))
+        for flag, value in (
+            ("--unlabelled", args.unlabelled),
+            ("--unlabelled-sizes", args.unlabelled_sizes),
+            ("--option", args.general_options),
+        )
         if value
     ]
     if given:

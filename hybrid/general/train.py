@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import copy
 import random
+import tempfile
 import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -252,25 +253,46 @@ def train_general(
     out: Path | None = None,
     progress: bool = False,
     unlabelled: list[Path] | None = None,
+    unlabelled_sizes: list[int] | None = None,
+    unlabelled_count: int = 6,
     **options,
 ) -> GeneralPolicy:
     """Train one relational policy for ``domain`` on ``problems`` (see the module docstring); with
     ``out``, write the run folder there. ``unlabelled``: problems of the domain whose states the
-    Bellman term reads, never labelled (``bellman_weight`` > 0 needs them). ``options``: the fields
-    of :class:`GeneralOptions`."""
+    Bellman term reads, never labelled; ``unlabelled_sizes``: more such problems, ``unlabelled_count``
+    of each size drawn by the domain's generator (:func:`generated_unlabelled`, seeded by ``seed``;
+    kept in the run folder's ``unlabelled/``). With either, ``bellman_weight`` is 1 unless given;
+    a ``bellman_weight`` > 0 without them is refused. ``options``: the fields of
+    :class:`GeneralOptions`."""
+    unlabelled = [Path(p) for p in unlabelled or []]
+    unlabelled_sizes = list(unlabelled_sizes or [])
+    if (unlabelled or unlabelled_sizes) and "bellman_weight" not in options:
+        options = {**options, "bellman_weight": 1.0}
     settings = GeneralOptions.from_options(options)
     if budget_s is not None and budget_s <= 0:
         raise UsageError(f"the budget must be positive, got {budget_s} s")
-    unlabelled = [Path(p) for p in unlabelled or []]
-    if bool(unlabelled) != bool(settings.bellman_weight):
+    if bool(unlabelled or unlabelled_sizes) != bool(settings.bellman_weight):
         raise UsageError(
             "the Bellman term needs both bellman_weight > 0 and unlabelled problems",
-            hint="give --unlabelled P.pddl ... | DIR with --option bellman_weight=W, or neither",
+            hint="give --unlabelled P.pddl ... | DIR or --unlabelled-sizes N,N,... (bellman_weight "
+            "is then 1 unless given), or neither",
         )
     torch.set_num_threads(1)
     began_cpu, began_wall = time.process_time(), time.perf_counter()
     domain, problems = Path(domain), [Path(p) for p in problems]
     tasks = load_problems(domain, problems)
+    vocabulary = Vocabulary.of(tasks[0])
+    bellman = None
+    if unlabelled or unlabelled_sizes:
+        with tempfile.TemporaryDirectory() as scratch:  # the generated problems, without ``out``
+            folder = (Path(scratch) if out is None else Path(out)) / "unlabelled"
+            generated = generated_unlabelled(
+                tasks[0].domain_name, unlabelled_sizes, unlabelled_count, seed, folder
+            )
+            unlabelled_tasks = [load_task(domain, problem) for problem in unlabelled + generated]
+        for problem, task in zip(unlabelled + generated, unlabelled_tasks, strict=True):
+            vocabulary.check(task, str(problem))
+        bellman = BellmanStates([ProblemGraphs(task, vocabulary) for task in unlabelled_tasks])
     rng = random.Random(seed)
     generator = torch.Generator().manual_seed(seed)
     draws = np.random.default_rng(seed)
@@ -278,16 +300,9 @@ def train_general(
     if not samples:
         raise UsageError("no labelled training states: every sampled state was beyond A*'s limit",
                          hint="train on smaller problems or raise sample_limit_nodes")  # fmt: skip
-    vocabulary = Vocabulary.of(tasks[0])
     graphs = [ProblemGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
     network = network_for(vocabulary, settings, generator)
-    bellman = None
-    if unlabelled:
-        unlabelled_tasks = [load_task(domain, problem) for problem in unlabelled]
-        for problem, task in zip(unlabelled, unlabelled_tasks, strict=True):
-            vocabulary.check(task, str(problem))
-        bellman = BellmanStates([ProblemGraphs(task, vocabulary) for task in unlabelled_tasks])
     fitted = fit(
         network, graphs, samples, settings, draws, _stages(tasks, samples, settings.curriculum),
         budget_s=budget_s, began_cpu=began_cpu, progress=progress, bellman=bellman,
@@ -302,6 +317,8 @@ def train_general(
             "objects": [len(t.objects) for t in tasks],
             "labelled_states": len(samples),
             "unlabelled": [str(p) for p in unlabelled],
+            "unlabelled_sizes": unlabelled_sizes,
+            "unlabelled_count": unlabelled_count if unlabelled_sizes else 0,
             "unlabelled_states": len(bellman.states) if bellman else 0,
             "steps": step,
             "stopped": stopped,
@@ -317,6 +334,28 @@ def train_general(
     if out is not None:
         policy.save(out)
     return policy
+
+
+def generated_unlabelled(
+    domain_name: str, sizes: list[int], count: int, seed: int, folder: Path
+) -> list[Path]:
+    """``count`` problems of each size drawn by the domain's generator
+    (:mod:`hybrid.general.generators`, seed ``1000 * seed + size``), written under ``folder``
+    (``size-N/``): the unlabelled problems of ``--unlabelled-sizes``. A domain without a generator
+    is refused, naming those that have one."""
+    from hybrid.general.generators import check_size, write_problems
+
+    if not sizes:
+        return []
+    if count < 1:
+        raise UsageError(f"the unlabelled count must be at least 1, got {count}")
+    for size in sizes:
+        check_size(domain_name, size)
+    return [
+        path
+        for size in sizes
+        for path in write_problems(domain_name, size, count, 1000 * seed + size, folder / f"size-{size}")
+    ]
 
 
 def network_for(vocabulary, settings: GeneralOptions, generator: torch.Generator) -> RelationalNetwork:
