@@ -791,8 +791,16 @@ def test_an_interrupted_batched_study_saves_its_batches_in_flight(tmp_path, sign
     store = tmp_path / "stopped.sqlite"
     folder = tmp_path / "stopped.sqlite.inflight"
     command = _study_command(study, store, "--executor", "batched", "--batch", "4", "--checkpoint-every", "5")
+    # SIGINT as a terminal's Ctrl-C finds it: a shell's background job (nohup, `&`, as a CI runner
+    # may start pytest) starts with SIGINT ignored, the study inherits that, Python installs no
+    # KeyboardInterrupt handler, and the study trained to its end with exit 0 (measured so)
     process = subprocess.Popen(
-        command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        command,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         wait_for(lambda: len(list(folder.glob("*.json"))) == 2, 240, "a periodic checkpoint of each batch")
