@@ -335,31 +335,38 @@ def general_episode(
     return names, list(rollout.plan), {**summary, "kind": "general", "rollout_stopped": rollout.stopped}
 
 
-def check_room_agent(policy, goals: list, starts: int = 0, seed: int = 0) -> dict:
+def check_room_agent(policy, goals: list, starts: int = 0, seed: int = 0, optimal_only: bool = True) -> dict:
     """A room agent on ``goals``: :func:`hybrid.general.rooms.check_goals` (the greedy policy from
-    each goal's initial state against A*) and, with ``starts``, the policy check from that many
-    start states of each goal (sampled as :func:`hybrid.validate.start_states` draws them, with
-    A*'s costs): the shares of them the greedy rollout takes to the goal, and at the optimal cost."""
+    each goal's initial state against A*) and, with ``starts``, the policy check
+    (:func:`hybrid.validate.check_policy`) from that many start states of each goal, sampled as
+    :func:`hybrid.validate.start_states` draws them, with A*'s costs: the share of them the greedy
+    rollout takes to the goal at the optimal cost (``optimal``) and, with ``optimal_only=False``,
+    the share it takes to the goal at all (``reaches_goal``). ``optimal_only`` (the default) stops
+    each rollout at its first step off the optimal operators, so a start state costs at most its
+    optimal number of the agent's steps (a failing VEIL-500 rollout otherwise cycles for hundreds
+    of steps of about 0.1-1 s each); ``reaches_goal`` is then None: not measured."""
     from hybrid.general.rooms import check_goals, objective_summary
-    from hybrid.validate import start_states
+    from hybrid.validate import check_policy, start_states
 
     result = check_goals(policy, goals)
     for row, goal in zip(result["goals"], goals, strict=True):
         row["policy_check"] = None
-        if starts:
-            found = start_states(goal.task, max_states=1, sample=starts, seed=seed)  # sampled, always
-            reached = optimal = 0
-            for start in found.states:
-                rollout = policy.rollout(goal.task, start=start)
-                reached += rollout.solved
-                optimal += rollout.solved and goal.task.plan_cost(rollout.plan) == found.distances.cost(start)
-            count = len(found.states)
-            row["policy_check"] = {
-                "states": count,
-                "sampled": True,
-                "reaches_goal": reached / count if count else 0.0,
-                "optimal": optimal / count if count else 0.0,
-            }
+        if not starts:
+            continue
+        found = start_states(goal.task, max_states=1, sample=starts, seed=seed)  # sampled, always
+        task = goal.task
+
+        def choose(state: int, task=task) -> int | None:
+            return policy.choose(task, state)
+
+        checked = check_policy(task, choose, starts=found, optimal_only=optimal_only)
+        row["policy_check"] = {
+            "states": checked.states,
+            "sampled": True,
+            "optimal_only": optimal_only,
+            "reaches_goal": None if optimal_only else checked.reaches_goal,
+            "optimal": checked.cost_optimal,
+        }
     result["objectives"] = objective_summary(result["goals"])
     return result
 

@@ -93,6 +93,35 @@ def test_plan_neighbourhood_labels_are_optimal_costs(kitchen_goals):
         assert sorted(labelled.operators) == sorted(sim.applicable(labelled.state))
 
 
+@pytest.mark.parametrize("name", ["clean-kitchen", "boil-water"])
+def test_bounds_settle_the_labels_a_search_gives(kitchen_goals, name, monkeypatch):
+    """Successors settled by their bounds (LM-cut below, a step into a labelled state or the rest of
+    the plan above) get the optimal costs A* gives them, with fewer searches."""
+    from hybrid.general import rooms
+
+    task = by_name(kitchen_goals, name).task
+    search, searches = rooms.run_astar, []
+
+    def counted(*args, **kwargs):
+        searches.append(kwargs.get("start"))
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(rooms, "run_astar", counted)
+    settled = plan_neighbourhood(task, 0, random.Random(0), successors=None, limit_nodes=20_000)
+    by_bounds = len(searches)
+    searched = plan_neighbourhood(task, 0, random.Random(0), None, 20_000, bounds=False)
+    assert by_bounds < len(searches) - by_bounds
+    values = {s.state: s.value for s in searched}
+    assert all(values[s.state] == s.value for s in settled if s.state in values)
+    for labelled in random.Random(2).sample(settled, 10):
+        assert labelled.value == astar(task, start=labelled.state).cost
+    plan_states = {s.state: s for s in searched if s.q_labels}
+    for labelled in (s for s in settled if s.q_labels):
+        other = plan_states[labelled.state]
+        ours = sorted(zip(labelled.operators, labelled.q_labels, strict=True))
+        assert ours == sorted(zip(other.operators, other.q_labels, strict=True))
+
+
 def test_a_sampled_neighbourhood_keeps_the_plans_next_step_and_the_step_back(kitchen_goals):
     task = by_name(kitchen_goals, "boil-water").task
     labels = plan_neighbourhood(task, 0, random.Random(0), successors=1, limit_nodes=5_000)

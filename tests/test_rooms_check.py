@@ -30,7 +30,7 @@ def test_the_optimum_is_astars_and_is_searched_once(kitchen_goals, tmp_path, mon
     def no_search(*args, **kwargs):
         raise AssertionError("the kept optimum was searched again")
 
-    monkeypatch.setattr(rooms, "astar", no_search)
+    monkeypatch.setattr(rooms, "run_astar", no_search)
     assert optimal_cost(task, 20_000, tmp_path) == expected.cost
 
 
@@ -58,3 +58,20 @@ def test_check_goals_keeps_its_optima(kitchen_goals, tmp_path):
         check_goals(agent, goals, cache=False)["goals"][0]["optimal_length"]
         == first["goals"][0]["optimal_length"]
     )
+
+
+def test_the_policy_check_on_start_states_stops_at_the_first_step_off_the_optimum(kitchen_goals):
+    """check_room_agent's default (optimal_only) measures the same optimal share as the check that
+    runs every rollout to its end, and leaves the share reaching the goal unmeasured (None)."""
+    from hybrid.pipeline import check_room_agent
+
+    goals = [kitchen_goals["boil-water"]]
+    agent = train_room_agent(goals, random_states=False, successors=1, steps=20, layers=2, width=8)
+    cut = check_room_agent(agent, goals, starts=4, seed=0)["goals"][0]["policy_check"]
+    full = check_room_agent(agent, goals, starts=4, seed=0, optimal_only=False)["goals"][0]["policy_check"]
+    assert cut["states"] == full["states"] == 4
+    assert cut["optimal_only"] and not full["optimal_only"]
+    assert cut["optimal"] == full["optimal"] and 0 <= full["optimal"] <= full["reaches_goal"] <= 1
+    assert cut["reaches_goal"] is None
+    summary = check_room_agent(agent, goals, starts=4, seed=0)["objectives"]["boil-water"]
+    assert summary["policy_reaches_goal"] is None and summary["policy_optimal"] == cut["optimal"]

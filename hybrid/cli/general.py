@@ -187,7 +187,12 @@ def room_check_command(args) -> int:
     starts = ROOM_CHECK_STARTS if args.check_sample is None else args.check_sample
     if starts < 0:
         raise UsageError(f"--check-sample must not be negative, got {starts}")
-    result = check_room_agent(policy, objective_goals(domain), starts, seed=args.seed)
+    # --require optimal: each rollout stops at its first step off the optimal operators (cheaper);
+    # --require goal needs every rollout to its end
+    optimal_only = args.require == "optimal"
+    result = check_room_agent(
+        policy, objective_goals(domain), starts, seed=args.seed, optimal_only=optimal_only
+    )
     result = {"run": str(args.run), "domain": domain, "start_states_per_goal": starts, **result}
     if args.json:
         print(json.dumps(result, indent=2))

@@ -39,6 +39,7 @@ up) is called by ``hybrid check RUNDIR`` and the benchmark.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import os
 import random
@@ -59,7 +60,8 @@ from hybrid.general.policy import GeneralPolicy, rounds_for
 from hybrid.general.policy import read_run_folder as read_policy_folder
 from hybrid.model.task import Task, set_bits
 from hybrid.objectives import Objective, goal_masks, load_objectives, task_for_objective, with_goal
-from hybrid.planning.planner import Limits, Status, astar
+from hybrid.planning.compiled import run_astar
+from hybrid.planning.planner import Limits, Status
 from hybrid.sim import simulator_of
 
 if TYPE_CHECKING:  # torch and the trainer are imported where a room agent trains: a frozen one runs without
@@ -69,6 +71,8 @@ FORMAT = "hybrid-room-agent-1"
 OPTIMAL_LIMIT_NODES = 20_000
 """A*'s expansions for a goal's optimal cost in the check"""
 NEGATIVE_MARKS = ("goal-not", "done-not")
+LABELS = "plan-neighbourhood-2"
+"""the plan neighbourhood's labelling (2: successors settled by their bounds), in its cache key"""
 
 
 # -- negative goal literals as relations ----------------------------------------------------------
@@ -276,6 +280,7 @@ def plan_neighbourhood(
     rng: random.Random,
     successors: int | None = None,
     limit_nodes: int = 5_000,
+    bounds: bool = True,
 ) -> list[LabelledState]:
     """The states along A*'s optimal plan from the initial state and their successors (all, or
     the plan's next state, the previous plan state and ``successors`` more drawn per plan state),
@@ -284,13 +289,52 @@ def plan_neighbourhood(
     the largest cost seen); the states on every plan A* returns are labelled too. A plan state
     gets the Q labels (cost + V*) of its labelled successors' operators, and those successors
     (the edges and ranking pairs of :func:`hybrid.general.train._loss`): all of its applicable
-    operators where every successor was labelled."""
+    operators where every successor was labelled.
+
+    ``bounds`` (the default) settles a successor without a search where its bounds meet: below,
+    the plan state's cost less the step's and LM-cut (admissible; infinite: a dead end) on the
+    task's relevance projection, built once; above, the cost of one step into a state already
+    labelled, or of the rest of the plan run from it. The label is then the optimal cost A* would
+    give (tested), at one LM-cut at most instead of a search whose set-up (the projection, its
+    simulator, stubborn sets, relaxed task) is repeated for every state. The searches are
+    hybrid's A* by name (the compiled core where it runs)."""
     from hybrid.general.train import LabelledState
+    from hybrid.planning.heuristics import RelaxedTask
+    from hybrid.planning.relevance import relevant_projection
 
     sim = simulator_of(task)
     costs = task.operator_costs
     value: dict[int, float] = {}
     dead: set[int] = set()
+    relevant = relevant_projection(task)  # the same optimal costs from every state (relevance.py)
+    relaxed = RelaxedTask(relevant.task) if bounds else None
+
+    def settled(state: int, lowest: float, rest: list[int]) -> bool:
+        """Label ``state`` by its bounds where they meet (``lowest``: a lower bound already known;
+        ``rest``: a plan's remaining operators, run from ``state`` for an upper bound)."""
+        upper = min(
+            (float(costs[op]) + value[after] for op in sim.applicable(state)
+             if (after := sim.successor(state, op)) in value),
+            default=float("inf"),
+        )  # fmt: skip
+        current, cost = state, 0.0
+        for op in rest:
+            if not task.operators[op].applicable(current):
+                break
+            current, cost = sim.successor(current, op), cost + float(costs[op])
+        else:
+            if task.goal_reached(current):
+                upper = min(upper, cost)
+        if upper > lowest + 1e-9:  # the bounds do not meet yet: LM-cut for a better lower bound
+            lower = relaxed.lmcut(state & relevant.relevant_atoms)
+            if lower == float("inf"):
+                dead.add(state)
+                return True
+            lowest = max(lowest, lower)
+        if upper <= lowest + 1e-9:
+            value[state] = upper
+            return True
+        return False
 
     def solve(state: int) -> list[int] | None:
         """Label ``state`` and the states of A*'s plan from it; the plan's states (None: not settled)."""
@@ -299,7 +343,7 @@ def plan_neighbourhood(
             return [state]
         # a node count, not seconds: under load a time limit drops labels, and the same seed
         # would no longer give the same training set
-        result = astar(task, Limits(nodes=limit_nodes, seconds=None), start=state)
+        result = run_astar(task, Limits(nodes=limit_nodes, seconds=None), start=state)
         if result.status is Status.UNSOLVABLE:
             dead.add(state)
             return []
@@ -317,6 +361,10 @@ def plan_neighbourhood(
     path = solve(task.initial_state)
     if not path:
         return []
+    plan = [  # the operators between the plan's states
+        next(op for op in sim.applicable(state) if sim.successor(state, op) == after)
+        for state, after in itertools.pairwise(path)
+    ]
     edges: dict[int, list[tuple[int, int]]] = {}
     for i, state in enumerate(path[:-1]):
         around = [(op, sim.successor(state, op)) for op in sim.applicable(state)]
@@ -329,8 +377,12 @@ def plan_neighbourhood(
             drawn = rng.sample(others, min(successors, len(others)))
             around = sorted(fixed + drawn)
         edges[state] = around
-        for _, child in around:
-            if child not in value and child not in dead:
+        for op, child in around:
+            if child in value or child in dead:
+                continue
+            if task.goal_reached(child):
+                value[child] = 0.0
+            elif relaxed is None or not settled(child, value[state] - float(costs[op]), plan[i:]):
                 solve(child)
     dead_end = max(value.values(), default=0.0) + 1.0
     out = []
@@ -350,7 +402,7 @@ def neighbourhood_key(goal: RoomGoal, seed: int, successors: int | None, limit_n
     """SHA-256 of what a goal's plan-neighbourhood labels depend on: its room's initial state, its
     goal and the labelling's settings."""
     task = goal.task
-    parts = [FORMAT, goal.room, *task.describe(task.initial_state), "|", *goal_atoms(task)]
+    parts = [FORMAT, LABELS, goal.room, *task.describe(task.initial_state), "|", *goal_atoms(task)]
     parts += [str(seed), str(successors), str(limit_nodes)]
     return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
 
@@ -484,7 +536,7 @@ def optimal_cost(
     path = cache / f"{optimum_key(task, limit_nodes)}.json" if cache is not None else None
     if path is not None and path.is_file():
         return json.loads(path.read_text(encoding="utf-8"))["cost"]
-    result = astar(task, Limits(nodes=limit_nodes, seconds=None))
+    result = run_astar(task, Limits(nodes=limit_nodes, seconds=None))
     cost = float(result.cost) if result.status is Status.SOLVED and result.optimal else None
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -544,7 +596,8 @@ def objective_summary(rows: list[dict]) -> dict[str, dict]:
     """Per objective of :func:`check_goals`' rows: its goals, how many the greedy policy solved from
     the initial state and how many optimally, and, where the rows hold a ``policy_check`` (the
     greedy policy from sampled start states: ``states``, ``reaches_goal``, ``optimal``), the start
-    states and the shares of them reaching the goal and reaching it optimally."""
+    states and the shares of them reaching the goal (None where a check measured only the optimal
+    share: ``check_room_agent``'s ``optimal_only``) and reaching it optimally."""
     out: dict[str, dict] = {}
     for row in rows:
         entry = out.setdefault(row["objective"], {"goals": 0, "solved": 0, "optimal": 0, "checks": []})
@@ -559,8 +612,9 @@ def objective_summary(rows: list[dict]) -> dict[str, dict]:
         entry["solved_share"] = entry["solved"] / entry["goals"]
         entry["optimal_share"] = entry["optimal"] / entry["goals"]
         entry["start_states"] = states
+        measured = states and all(c["reaches_goal"] is not None for c in checks)  # not: optimal_only
         entry["policy_reaches_goal"] = (
-            sum(c["reaches_goal"] * c["states"] for c in checks) / states if states else None
+            sum(c["reaches_goal"] * c["states"] for c in checks) / states if measured else None
         )
         entry["policy_optimal"] = sum(c["optimal"] * c["states"] for c in checks) / states if states else None
     return dict(sorted(out.items()))
