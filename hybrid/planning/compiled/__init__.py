@@ -5,7 +5,8 @@ The same A* as ``planner.astar(task, heuristic=..., reduce=..., dominance=False,
 with its parent's f, or the cost of the parent's landmarks it keeps, and gets its own heuristic
 value when first popped), the same queue order (f, then larger g, then first queued), the same
 heuristics (blind, hmax, LM-cut from scratch and incremental from the parent's landmarks, with
-LM-cut's tie rule between preconditions of highest hmax), strong stubborn sets with the same choices,
+LM-cut's tie rule between preconditions of highest hmax), strong stubborn sets with the same choices
+and the same rule that stops them when they prune little (:class:`~hybrid.planning.pruning.SwitchOff`),
 unit and general action costs, conditional effects and disjunctive preconditions. So it expands the
 same states in the same order and finds the same plan; ``tests/test_compiled.py`` holds it to that
 on random tasks and on the domains' problems.
@@ -513,7 +514,8 @@ def compiled_astar(
                 if outcome == _GROW:
                     n_states, size = int(counters[_N_STATES]), int(counters[_HEAP_SIZE])
                     if n_states + n_ops + 1 > len(pool) or 2 * (n_states + n_ops + 1) > len(table):
-                        capacity = 2 * len(pool) + n_ops
+                        # by half: every slot counts against a memory limit, touched or not
+                        capacity = len(pool) + len(pool) // 2 + n_ops
                         pool = _grown(pool, capacity)
                         best_g = _grown(best_g, capacity)
                         h_value = _grown(h_value, capacity)
@@ -524,7 +526,7 @@ def compiled_astar(
                         table = np.full(_table_size(capacity), -1, dtype=table.dtype)
                         rehash(table, pool, n_states)
                     if size + n_ops + 2 > len(heap[0]):
-                        heap = tuple(_grown(part, 2 * len(part) + n_ops) for part in heap)
+                        heap = tuple(_grown(part, len(part) + len(part) // 2 + n_ops) for part in heap)
             except MemoryError:  # a memory limit (the IPC survey's 2 GB): the figures so far
                 return result(
                     Status.LIMIT,
