@@ -311,6 +311,8 @@ def _hybrid(
         seconds=round(result.seconds, 3),  # CPU seconds of the search
         clock="cpu",
         core=result.stats.get("core"),
+        # why a search stopped (the compiled core's "out of memory after N expansions ..." too)
+        message=None if result.status is Status.SOLVED else result.message or None,
     )
     if result.status is Status.SOLVED and result.seconds > limit:
         # the clock checks and the alarm come between steps: a plan found past the limit is not
@@ -925,7 +927,9 @@ def main(argv=None) -> int:
     load_rows = json.loads(RESULTS.read_text()).get("cases", {}) if RESULTS.is_file() else {}
     before = json.loads(args.out.read_text()) if args.out.is_file() else {}
     rows: dict[str, dict] = before.get("cases", {})
-    command = _in_repository("python -m bench.bench_ipc " + " ".join(argv if argv is not None else sys.argv[1:]))
+    command = _in_repository(
+        "python -m bench.bench_ipc " + " ".join(argv if argv is not None else sys.argv[1:])
+    )
     commands = [c for c in before.get("commands", []) if c != command] + [command]
     limit = None if args.load_only else args.limit
     again = set(args.again.split(",")) if args.again else set()

@@ -337,3 +337,21 @@ def test_an_alarm_stopping_the_compiled_core_carries_its_expansions(tmp_path):
     progress = caught.value.progress
     assert progress is not None and progress.status is Status.LIMIT
     assert progress.expanded > 0 and progress.stats["core"] == "compiled"
+
+
+def test_running_out_of_memory_while_growing_stops_with_the_figures_so_far(monkeypatch, tmp_path):
+    """A MemoryError while the core grows its arrays (the IPC survey's 2 GB address-space limit)
+    ends the search as LIMIT with its expansions and the arrays' sizes, not a bare exception."""
+    from hybrid.testing.generators import write_problem
+
+    domain, problem = write_problem(tmp_path, "blocksworld", 14)
+    task = load_task(domain, problem, use_cache=False)
+    compiled.warm_up()
+
+    def no_room(array, size):
+        raise MemoryError
+
+    monkeypatch.setattr(compiled, "_grown", no_room)
+    result = compiled.astar(task, Limits(nodes=None, seconds=60))
+    assert result.status is Status.LIMIT and result.message.startswith("out of memory after ")
+    assert result.expanded > 0 and result.stats["memory_mb"]["states"] > 0
