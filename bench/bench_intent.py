@@ -49,7 +49,13 @@ from hybrid.intent.evaluate import (
 )
 from hybrid.intent.features import tokenize
 from hybrid.intent.folds import text_key
-from hybrid.intent.models import AveragedModels, BagOfWordsNetwork, NestedChoice, TfidfCharacters
+from hybrid.intent.models import (
+    AveragedModels,
+    BagOfWordsNetwork,
+    CalibratedEnsemble,
+    NestedChoice,
+    TfidfCharacters,
+)
 from hybrid.intent.scope import FUNCTION_WORDS, ScopeGate
 from hybrid.pipeline import THRESHOLD
 from hybrid.registry import INTENT_MODELS, intent_models
@@ -351,6 +357,14 @@ NESTED_CANDIDATES = {
 }
 """The grid the nested choice picks from, inside each training fold."""
 
+CALIBRATED_LINEAR = {
+    "characters 2-5 (tfidf)": _tfidf(),
+    "characters + words 1-2": _tfidf(word_range=(1, 2)),
+    "characters 1-6": _tfidf(char_range=(1, 6)),
+}
+CALIBRATED_WITH_MLP = {"characters 2-5 (tfidf)": _tfidf(), "the MLP": BagOfWordsNetwork}
+"""The members the calibrated ensembles pool (each calibrated and weighted inside the training fold)."""
+
 VARIANTS: dict[str, tuple[str, object]] = {
     "tfidf": ("the adopted model: TF-IDF of character 2-5-grams inside words, linear SVM, C 1", _tfidf()),
     "char 1-6": ("character 1-6-grams", _tfidf(char_range=(1, 6))),
@@ -377,6 +391,15 @@ VARIANTS: dict[str, tuple[str, object]] = {
         + ", ".join(NESTED_CANDIDATES),
         lambda: NestedChoice(NESTED_CANDIDATES, folds=4),
     ),
+    "calibrated svms": (
+        "a log-linear pool of three SVMs (" + ", ".join(CALIBRATED_LINEAR) + "), each member's temperature "
+        "and the weights fitted on grouped 4-fold held-out log-loss inside each training fold",
+        lambda: CalibratedEnsemble(CALIBRATED_LINEAR, folds=4),
+    ),
+    "calibrated svm + mlp": (
+        "the same pool of the tfidf SVM and the paper's MLP, each calibrated inside the training fold",
+        lambda: CalibratedEnsemble(CALIBRATED_WITH_MLP, folds=4),
+    ),
 }
 """Candidates for the stronger model: name -> (what it is, a factory), measured by --variants."""
 
@@ -399,6 +422,7 @@ def measure_variant(corpus: Corpus, factory, seeds: int) -> dict:
     for model in made:
         if getattr(model, "chosen", None):
             chosen[model.chosen] = chosen.get(model.chosen, 0) + 1
+    pooled = [model for model in made if isinstance(model, CalibratedEnsemble)]
     out = {
         "grouped": spread(free),
         "grouped_within_room": spread(room),
@@ -407,6 +431,14 @@ def measure_variant(corpus: Corpus, factory, seeds: int) -> dict:
     }
     if chosen:
         out["chosen"] = chosen
+    if pooled:  # each member's weight and temperature, median over the training folds
+        out["members"] = {
+            name: {
+                "weight": float(np.median([m.weights[k] for m in pooled])),
+                "temperature": float(np.median([m.temperatures[k] for m in pooled])),
+            }
+            for k, name in enumerate(pooled[0].factories)
+        }
     return out
 
 
@@ -474,6 +506,16 @@ def variants_table(data: dict) -> str:
                 + str(sum(chosen.values()))
                 + " training folds: "
                 + ", ".join(f"{k} {v}" for k, v in sorted(chosen.items(), key=lambda kv: -kv[1]))
+                + ")"
+            )
+        members = result.get("members")
+        if members:
+            what += (
+                f" (median over the {5 * seeds} training folds: "
+                + ", ".join(
+                    f"{k} weight {m['weight']:.2f}, temperature {m['temperature']:.2f}"
+                    for k, m in members.items()
+                )
                 + ")"
             )
         lines.append(

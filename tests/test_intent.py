@@ -34,8 +34,10 @@ from hybrid.intent.evaluate import (
 from hybrid.intent.features import Vocabulary, stem, tokenize
 from hybrid.intent.folds import grouped_folds, stratified_folds, text_key
 from hybrid.intent.models import (
+    TEMPERATURES,
     AveragedModels,
     BagOfWordsNetwork,
+    CalibratedEnsemble,
     NestedChoice,
     NetworkConfig,
     TfidfCharacters,
@@ -298,6 +300,32 @@ def test_nested_choice_picks_on_the_training_texts_alone(kitchen):
     assert again.inner_accuracy == choice.inner_accuracy
     tie = NestedChoice({"first": INTENT_MODELS["tfidf"], "second": INTENT_MODELS["tfidf"]}, folds=3)
     assert tie.fit(kitchen.texts, kitchen.objectives, seed=0).chosen == "first"  # ties: the first named
+
+
+def test_calibrated_ensemble_fits_its_temperatures_and_weights_on_the_training_texts(kitchen):
+    """Each member's temperature is one of the grid's, the weights a point of the simplex grid,
+    chosen by inner grouped-CV log-loss: the majority floor gets no weight beside a real model; a
+    single member pooled at weight 1 ranks as the member does; the same seed, the same fit."""
+    from hybrid.intent.models import weight_grid
+
+    members = {"tfidf": INTENT_MODELS["tfidf"], "majority": INTENT_MODELS["majority"]}
+    pooled = CalibratedEnsemble(members, folds=4).fit(kitchen.texts, kitchen.objectives, seed=0)
+    assert all(t in TEMPERATURES for t in pooled.temperatures) and len(pooled.temperatures) == 2
+    assert pooled.weights in weight_grid(2) and pooled.weights[0] > pooled.weights[1]
+    assert np.isfinite(pooled.inner_log_loss) and pooled.labels == kitchen.labels
+    texts = ["boil some water", "cook ramen noodles", "wipe the counters"]
+    probabilities = pooled.predict_proba(texts)
+    assert np.allclose(probabilities.sum(axis=1), 1.0)
+    assert predict(pooled, texts) == ["boil-water", "make-ramen", "clean-kitchen"]
+    again = CalibratedEnsemble(members, folds=4).fit(kitchen.texts, kitchen.objectives, seed=0)
+    assert again.weights == pooled.weights and np.array_equal(again.predict_proba(texts), probabilities)
+    alone = CalibratedEnsemble({"tfidf": INTENT_MODELS["tfidf"]}, folds=4).fit(
+        kitchen.texts, kitchen.objectives, seed=0
+    )
+    assert alone.weights == (1.0,)
+    member = alone.members[0].predict_proba(texts)
+    assert np.array_equal(np.argsort(alone.predict_proba(texts), axis=1), np.argsort(member, axis=1))
+    assert len(weight_grid(3)) == 66 and all(abs(sum(w) - 1) < 1e-9 for w in weight_grid(3))
 
 
 def test_mlp_is_the_papers_network(fitted):

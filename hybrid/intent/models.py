@@ -407,6 +407,104 @@ class NestedChoice:
         return self.model.predict_proba(texts)
 
 
+TEMPERATURES = tuple(float(t) for t in np.geomspace(0.03, 30.0, 41))
+"""The temperatures :class:`CalibratedEnsemble` tries for each member (log-spaced)."""
+
+
+def _log_probabilities(model: IntentModel, texts: Sequence[str]) -> np.ndarray:
+    return np.log(np.clip(model.predict_proba(texts), 1e-12, None))
+
+
+def _pooled(
+    logs: Sequence[np.ndarray], temperatures: Sequence[float], weights: Sequence[float]
+) -> np.ndarray:
+    """The log-linear pool: softmax of the weighted sum of each member's log-probabilities divided by
+    its temperature."""
+    total = sum(w * log / t for log, t, w in zip(logs, temperatures, weights, strict=True))
+    total = total - total.max(axis=1, keepdims=True)
+    pooled = np.exp(total)
+    return pooled / pooled.sum(axis=1, keepdims=True)
+
+
+def _log_loss(probabilities: np.ndarray, truth: np.ndarray) -> float:
+    return float(-np.mean(np.log(np.clip(probabilities[np.arange(len(truth)), truth], 1e-12, None))))
+
+
+def weight_grid(members: int, step: float = 0.1) -> list[tuple[float, ...]]:
+    """Every weight vector of ``members`` non-negative multiples of ``step`` summing to 1."""
+    units = round(1 / step)
+
+    def split(left: int, parts: int) -> Iterator[tuple[int, ...]]:
+        if parts == 1:
+            yield (left,)
+            return
+        for first in range(left + 1):
+            for rest in split(left - first, parts - 1):
+                yield (first, *rest)
+
+    return [tuple(k / units for k in combo) for combo in split(units, members)]
+
+
+class CalibratedEnsemble:
+    """Several models pooled after each is calibrated, every choice made on the training texts
+    alone. ``fit`` cross-validates each member inside the texts it is given (``folds`` folds grouped
+    by text, :func:`hybrid.intent.folds.grouped_folds`, seeded by ``seed``), fits each member's
+    temperature on its held-out log-probabilities (the one of :data:`TEMPERATURES` with the least
+    log-loss: an SVM's softmax of decision values is far too flat, a network's too sharp), then the
+    members' weights (the point of :func:`weight_grid` with the least held-out log-loss of the
+    pooled probabilities), and refits every member on all the texts. ``predict_proba`` is the
+    log-linear pool (:func:`_pooled`). Inside an outer cross-validation this is nested CV.
+
+    After ``fit``: ``temperatures`` and ``weights`` (one per member, in the order given),
+    ``inner_log_loss`` (the pooled held-out log-loss at the chosen weights)."""
+
+    def __init__(self, members: Mapping[str, Callable[[], IntentModel]], folds: int = 4) -> None:
+        self.factories = dict(members)
+        self.folds = folds
+        self.members: list[IntentModel] = []
+        self.temperatures: tuple[float, ...] = ()
+        self.weights: tuple[float, ...] = ()
+        self.inner_log_loss = math.nan
+        self.labels: tuple[str, ...] = ()
+
+    def fit(self, texts: Sequence[str], labels: Sequence[str], *, seed: int = 0) -> CalibratedEnsemble:
+        from hybrid.intent.folds import grouped_folds
+
+        texts, labels = list(texts), list(labels)
+        self.labels = tuple(sorted(set(labels)))
+        index = {label: k for k, label in enumerate(self.labels)}
+        truth = np.array([index[label] for label in labels])
+        held_out = [np.zeros((len(texts), len(self.labels))) for _ in self.factories]
+        every = set(range(len(texts)))
+        for fold, held in enumerate(grouped_folds(labels, texts, self.folds, seed)):
+            train = sorted(every - set(held))
+            for m, factory in enumerate(self.factories.values()):
+                model = factory().fit([texts[i] for i in train], [labels[i] for i in train], seed=seed + fold)
+                columns = [index[label] for label in model.labels]  # a fold may lack an objective
+                held_out[m][np.ix_(held, columns)] = _log_probabilities(model, [texts[i] for i in held])
+                missing = sorted(set(range(len(self.labels))) - set(columns))
+                if missing:
+                    held_out[m][np.ix_(held, missing)] = np.log(1e-12)
+        self.temperatures = tuple(
+            min(TEMPERATURES, key=lambda t, log=log: _log_loss(_pooled([log], [t], [1.0]), truth))
+            for log in held_out
+        )
+        losses = {
+            weights: _log_loss(_pooled(held_out, self.temperatures, weights), truth)
+            for weights in weight_grid(len(held_out))
+        }
+        self.weights = min(losses, key=losses.__getitem__)  # the first on ties
+        self.inner_log_loss = losses[self.weights]
+        self.members = [factory().fit(texts, labels, seed=seed) for factory in self.factories.values()]
+        if any(member.labels != self.labels for member in self.members):
+            raise ValueError("the pooled models disagree on their labels")
+        return self
+
+    def predict_proba(self, texts: Sequence[str]) -> np.ndarray:
+        logs = [_log_probabilities(member, texts) for member in self.members]
+        return _pooled(logs, self.temperatures, self.weights)
+
+
 def default_classifier_path(corpus_name: str | None = None, model: str = "mlp") -> Path | None:
     """Where ``hybrid intent train`` saves and the pipeline loads a classifier: the cache folder's
     ``intent/`` (``$HYBRID_CACHE_DIR``), None when caching is off. The default corpus is the
