@@ -11,7 +11,8 @@ blocks and more solved within 60 s.
     python -m bench.bench_gbfs_learned --model RUNDIR [--sizes 12,15,20,30] [--count 5] [--limit 60]
 
 Rows go to bench/results/gbfs-learned.json as they come (a second run with the same model and limit
-resumes; another model or limit starts afresh); the table goes to docs/general.md between its markers (``--docs-only`` writes it again
+resumes; another model at the same limit keeps A*'s rows, which read no model; another limit
+starts afresh); the table goes to docs/general.md between its markers (``--docs-only`` writes it again
 from the JSON).
 """
 
@@ -83,6 +84,15 @@ def measure(
                 rows.append(row)
                 _save(model, limit_s, rows)
     return rows
+
+
+def resumed_rows(before: dict, model: str, limit_s: float) -> list[dict]:
+    """The rows of an earlier run that this one keeps: all of them for the same model and limit;
+    for another model at the same limit, A*'s (it reads no model); none for another limit."""
+    if before.get("limit_cpu_s") != limit_s:
+        return []
+    rows = before.get("rows", [])
+    return rows if before.get("model") == model else [r for r in rows if r["planner"] == "astar"]
 
 
 def _save(model: Path, limit_s: float, rows: list[dict]) -> None:
@@ -158,9 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.docs_only:
         if args.model is None:
             parser.error("--model RUNDIR is needed unless --docs-only")
-        before = json.loads(OUT.read_text()) if OUT.is_file() else {}
-        same_run = before.get("model") == args.model.name and before.get("limit_cpu_s") == args.limit
-        rows = before.get("rows", []) if same_run else []  # rows of another model or limit: not resumed
+        rows = resumed_rows(json.loads(OUT.read_text()) if OUT.is_file() else {}, args.model.name, args.limit)
         measure(args.model, [int(s) for s in args.sizes.split(",")], args.count, args.seed, args.limit, rows)
     write_docs(table(json.loads(OUT.read_text())), SECTION, DOCS)
     return 0

@@ -25,3 +25,14 @@ def test_both_planners_run_on_each_problem_and_the_table_counts_them(tmp_path, m
     assert bench.measure(run, [4], count=2, seed=0, limit_s=20.0, rows=list(rows)) == rows
     table = bench.table(json.loads(bench.OUT.read_text()))
     assert "| 4 | 2 |" in table and "fewer expansions or A* unsolved" in table
+
+
+def test_another_model_keeps_astars_rows_at_the_same_limit():
+    rows = [
+        {"problem": "blocksworld-4-001", "planner": "gbfs-learned"},
+        {"problem": "blocksworld-4-001", "planner": "astar"},
+    ]
+    before = {"model": "a", "limit_cpu_s": 60.0, "rows": rows}
+    assert bench.resumed_rows(before, "a", 60.0) == rows
+    assert bench.resumed_rows(before, "b", 60.0) == rows[1:]
+    assert bench.resumed_rows(before, "a", 20.0) == [] and bench.resumed_rows({}, "a", 60.0) == []
