@@ -13,6 +13,8 @@ product measured in the same run.
     .venv/bin/python -m bench.bench_batched --quick    # a smoke run
     .venv/bin/python -m bench.bench_batched --before DIR   # this code against a checkout of earlier code
     .venv/bin/python -m bench.bench_batched --update-orders   # an update's maths, the engine's and two others
+    .venv/bin/python -m bench.bench_batched --bisect DIR...   # one network's batch along checkouts of commits
+    .venv/bin/python -m bench.bench_batched --phases DIR...   # a batch's CPU phase by phase, each DIR's code and this
 
 Writes bench/results/batched.json and the "batched" section of docs/benchmarks.md. ``--before DIR``
 (a checkout of earlier code, a ``git worktree`` say) times K = 40 batches of DRL1, DRL2 and DRL4 on
@@ -36,7 +38,16 @@ from pathlib import Path
 
 import torch
 
-from bench.common import ROOT, cpu_description, sb3_dqn_rate, subprocess_rate, timed, write_docs
+from bench.common import (
+    RESULTS,
+    ROOT,
+    cpu_description,
+    sb3_dqn_rate,
+    subprocess_lines,
+    subprocess_rate,
+    timed,
+    write_docs,
+)
 from hybrid.domains import resolve
 from hybrid.learn import TrainConfig, train
 from hybrid.learn.batched import BatchedTrainer
@@ -110,6 +121,63 @@ results = trainer.run()
 print(json.dumps({"cpu": time.process_time() - start, "agent_iterations": sum(r.iterations for r in results)}))
 """
 BEFORE_AFTER_NETS = ("drl1", "drl2", "drl4")
+
+# one K-agent PER batch on make-ramen-paper with each phase's thread CPU apart, in a fresh process of
+# either code: the engine's functions wrapped by name (a name the code does not have is skipped),
+# each phase's time its own, less the wrapped calls inside it (the forward pass inside the acting,
+# say); what no wrapper holds is "(the loop)"
+PHASES = """
+import dataclasses, json, sys, time, torch
+import hybrid.vector as vector
+from hybrid.domains import resolve
+from hybrid.learn import batched, memory
+from hybrid.learn.batched import BatchedTrainer
+from hybrid.learn.config import TrainConfig
+from hybrid.model import load_task
+torch.set_num_threads(1)
+net, agents, iterations = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+task = load_task(*resolve("kitchen", "make-ramen-paper"))
+base = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9, memory="per", net=net)
+BatchedTrainer(task, [dataclasses.replace(base, seed=s, iterations=60) for s in range(2)]).run()
+spent, inside = {}, []
+def clocked(owner, name, phase):
+    function = getattr(owner, name, None)
+    if function is None:
+        return
+    def call(*args, **kwargs):
+        inside.append(0.0)
+        start = time.thread_time()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            total = time.thread_time() - start
+            spent[phase] = spent.get(phase, 0.0) + total - inside.pop()
+            if inside:
+                inside[-1] += total
+    setattr(owner, name, call)
+for name, phase in (("_act", "act"), ("_sample", "replay sample"), ("_update", "replay gather and encode"),
+                    ("_learn", "loss and the rest of the update"), ("_gather", "environment rows"),
+                    ("_reset_copies", "episode starts"), ("_end_episode", "episode ends and test episodes"),
+                    ("_finish", "results"), ("_sync_target", "target syncs")):
+    clocked(BatchedTrainer, name, phase)
+clocked(vector.HybridVectorEnv, "step", "environment step")
+clocked(memory.StackedReplay, "add", "replay add")
+clocked(memory.StackedReplay, "draw", "replay sample")
+clocked(memory.StackedReplay, "update_priorities", "PER update")
+clocked(batched, "stacked_forward", "forward")
+clocked(batched, "stacked_backward", "backward")
+clocked(torch.autograd, "backward", "backward")
+clocked(torch.autograd, "grad", "loss gradient")
+clocked(batched, "adam_step", "Adam")
+clocked(torch.optim.Adam, "step", "Adam")
+trainer = BatchedTrainer(task, [dataclasses.replace(base, seed=s) for s in range(agents)])
+spent.clear()
+start = time.process_time()
+results = trainer.run()
+cpu = time.process_time() - start
+spent["(the loop)"] = cpu - sum(spent.values())
+print(json.dumps({"cpu": cpu, "agent_iterations": sum(r.iterations for r in results), "phases": spent}))
+"""
 
 
 def maths_shares(agents: int, iterations: int) -> dict:
@@ -350,6 +418,96 @@ def one_batch(folder: Path, net: str, agents: int, iterations: int) -> float:
     return subprocess_rate(folder, ONE_BATCH, net, agents, iterations)
 
 
+def _commit_of(folder: Path) -> str:
+    """The short commit of a checkout (or the COMMIT file of a copy without .git; "unknown")."""
+    done = subprocess.run(
+        ["git", "-C", str(folder), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    )
+    if not done.stdout.strip() and (folder / "COMMIT").is_file():
+        return (folder / "COMMIT").read_text().strip()
+    return done.stdout.strip() or "unknown"
+
+
+def bisect(folders: list[Path], net: str, rounds: int, iterations: int, agents: int = 40) -> dict:
+    """One network's K-agent PER batch (:data:`ONE_BATCH`) under the code of each of ``folders``
+    (checkouts of commits, oldest first) and this code, a fresh process each, in turn over
+    ``rounds`` rounds: where along the commits the rate changes. Written to
+    bench/results/batched_bisect.json after every sample."""
+    codes = [*folders, ROOT]
+    names = [_commit_of(f) for f in folders] + [f"{_commit_of(ROOT)} (this code)"]
+    samples: dict[str, list[float]] = {name: [] for name in names}
+    out = {
+        "benchmark": "batched-bisect",
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread",
+        "task": "kitchen/make-ramen-paper",
+        "net": net,
+        "agents": agents,
+        "iterations": iterations,
+        "rounds": rounds,
+        "load_average": [round(os.getloadavg()[0], 1)],
+        "samples": samples,
+    }
+    path = RESULTS / "batched_bisect.json"
+    for folder in codes:  # numba's compiled heap code cached in each checkout first
+        one_batch(folder, "drl1", 2, 80)
+    for _ in range(rounds):
+        for name, folder in zip(names, codes, strict=True):
+            samples[name].append(round(one_batch(folder, net, agents, iterations), 1))
+            out["median"] = {n: statistics.median(v) for n, v in samples.items() if v}
+            path.write_text(json.dumps(out, indent=2) + "\n")
+        print({n: [round(x) for x in v] for n, v in samples.items()}, flush=True)
+    out["load_average"].append(round(os.getloadavg()[0], 1))
+    out["over_first"] = {n: round(m / out["median"][names[0]], 3) for n, m in out["median"].items()}
+    path.write_text(json.dumps(out, indent=2) + "\n")
+    return out
+
+
+def phases(folders: list[Path], net: str, rounds: int, iterations: int, agents: int = 40) -> dict:
+    """Where a K-agent PER batch's CPU goes under the code in each of ``folders`` (checkouts of
+    earlier commits) and this code (:data:`PHASES`), a fresh process of each code in turn: each
+    phase's median thread CPU per iteration (ms). Written to bench/results/batched_phases.json."""
+    codes = {_commit_of(f): f for f in folders}
+    codes[f"{_commit_of(ROOT)} (this code)"] = ROOT
+    samples: dict[str, list[dict]] = {name: [] for name in codes}
+    load_before = round(os.getloadavg()[0], 1)
+    for folder in codes.values():
+        one_batch(folder, "drl1", 2, 80)
+    for _ in range(rounds):
+        for name, folder in codes.items():
+            samples[name].append(subprocess_lines(folder, PHASES, net, agents, iterations)[-1])
+            print(name, round(samples[name][-1]["cpu"], 2), flush=True)
+    table = {}
+    for name, runs in samples.items():
+        every = sorted({phase for run in runs for phase in run["phases"]})
+        table[name] = {
+            "agent_iterations_per_cpu_s": round(
+                statistics.median(r["agent_iterations"] / r["cpu"] for r in runs), 1
+            ),
+            "ms_per_iteration": {
+                phase: round(
+                    1000 * statistics.median(r["phases"].get(phase, 0.0) for r in runs) / iterations, 3
+                )
+                for phase in every
+            },
+        }
+    out = {
+        "benchmark": "batched-phases",
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread",
+        "task": "kitchen/make-ramen-paper",
+        "net": net,
+        "agents": agents,
+        "iterations": iterations,
+        "rounds": rounds,
+        "load_average": [load_before, round(os.getloadavg()[0], 1)],
+        "codes": table,
+        "samples": samples,
+    }
+    (RESULTS / "batched_phases.json").write_text(json.dumps(out, indent=2) + "\n")
+    return out
+
+
 def before_after(before: Path, rounds: int, iterations: int, agents: int = 40) -> dict:
     """This code against the code in ``before``, alternately (see the module docstring)."""
     samples: dict[str, dict[str, list[float]]] = {
@@ -364,14 +522,9 @@ def before_after(before: Path, rounds: int, iterations: int, agents: int = 40) -
                 samples[net][which].append(one_batch(folder, net, agents, iterations))
             print(net, {k: [round(x) for x in v] for k, v in samples[net].items()}, flush=True)
     rates = {net: {k: statistics.median(v) for k, v in by.items()} for net, by in samples.items()}
-    commit = subprocess.run(  # a copy of a commit's files without its .git may name it in a COMMIT file
-        ["git", "-C", str(before), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
-    )
-    if not commit.stdout.strip() and (before / "COMMIT").is_file():
-        commit.stdout = (before / "COMMIT").read_text().strip()
     return {
         "benchmark": "batched-before-after",
-        "before": commit.stdout.strip() or "unknown",
+        "before": _commit_of(before),
         "date": time.strftime("%Y-%m-%d"),
         "machine": f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread",
         "task": "kitchen/make-ramen-paper",
@@ -435,8 +588,30 @@ def main() -> None:
         action="store_true",
         help="only an update's maths as the engine computes it and two other ways (see update_orders)",
     )
+    parser.add_argument(
+        "--bisect",
+        type=Path,
+        nargs="+",
+        metavar="DIR",
+        help="checkouts of commits, oldest first: one network's batch under each and this code (see bisect)",
+    )
+    parser.add_argument(
+        "--phases",
+        type=Path,
+        nargs="+",
+        metavar="DIR",
+        help="where a batch's CPU goes, phase by phase, under the code in each DIR and this code (see phases)",
+    )
+    parser.add_argument("--net", default="drl4", help="--bisect, --phases: the network (default drl4)")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.bisect:
+        bisect([f.resolve() for f in args.bisect], args.net, args.rounds, args.iterations)
+        return
+    if args.phases:
+        out = phases([f.resolve() for f in args.phases], args.net, args.rounds, args.iterations)
+        print(json.dumps(out["codes"], indent=2))
+        return
     if args.update_orders:
         machine = (
             f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread"
