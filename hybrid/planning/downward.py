@@ -29,8 +29,10 @@ _OUT_OF_TIME = (23, 24)
 _OUT_OF_MEMORY = (22, 24)
 _UNSOLVABLE = (10, 11)
 _EXPANDED = re.compile(r"Expanded (\d+) state\(s\)\.")
-# a progress line of its A* ("f = 27, 5035 evaluated, 3020 expanded"): how far a stopped search got
-_PROGRESS = re.compile(r"f = \d+, \d+ evaluated, (\d+) expanded")
+# a progress line of its search, printed when an f-layer begins ("f = 27, 5035 evaluated, 3020
+# expanded") or a state with a new best heuristic value is found ("g=4, 210 evaluated, 12
+# expanded"): the last one says how far a stopped search got, at least
+_PROGRESS = re.compile(r"(?:f = |g=)\d+, \d+ evaluated, (\d+) expanded")
 _SEARCH_TIME = re.compile(r"Search time: ([0-9.]+)s")
 _TOTAL_TIME = re.compile(r"Total time: ([0-9.]+)s")
 _COST = re.compile(r";\s*cost\s*=\s*(\d+)")
