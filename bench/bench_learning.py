@@ -14,6 +14,7 @@ goes to bench/results/learning.json and the "learning" section of docs/benchmark
     .venv/bin/python -m bench.bench_learning --batched         # hybrid's seeds of a group as one batch
     .venv/bin/python -m bench.bench_learning --defaults        # the presets on the kitchen and dropped-in tasks
     .venv/bin/python -m bench.bench_learning --defaults --only hybrid-preset-like --tasks-first
+    .venv/bin/python -m bench.bench_learning --defaults --only hybrid-preset-like --tasks gripper/prob03
 
 ``--defaults`` measures ``hybrid train``'s default (the ``hybrid`` preset, with its own stop rule
 and cap) beside the paper's configuration (the ``paper`` preset at ``--cap``) on the paper-size
@@ -625,16 +626,22 @@ def main() -> None:
         action="store_true",
         help="every seed of a task before the next task (a stopped benchmark has whole rows)",
     )
+    parser.add_argument(
+        "--tasks",
+        help="only these tasks of the groups (comma-separated, e.g. gripper/prob03): the cheaper rows "
+        "first when there is little time",
+    )
     args = parser.parse_args()
     if args.defaults:
         args.only = args.only or DEFAULTS_GROUPS
         args.cap = args.cap if args.cap != CAP else 50_000  # the paper preset's rows, as the grid's
     if not args.summary:
-        todo = [
-            j
-            for j in jobs(args.only or list(GROUPS), args.cap, args.defaults and not args.tasks_first)
-            if job_key(j) not in done_keys()
-        ]
+        every = jobs(args.only or list(GROUPS), args.cap, args.defaults and not args.tasks_first)
+        chosen = args.tasks.split(",") if args.tasks else None
+        unknown = sorted(set(chosen or ()) - {j["task"] for j in every})
+        if unknown:
+            parser.error(f"--tasks: {', '.join(unknown)} is in none of the groups' tasks")
+        todo = [j for j in every if job_key(j) not in done_keys() and (chosen is None or j["task"] in chosen)]
         print(f"{len(todo)} runs to do", flush=True)
         items: list = []
         bundles: dict[tuple, list[dict]] = {}
