@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -376,3 +377,40 @@ def test_runs_waiting_for_a_row_take_the_rows_of_runs_that_leave(paper_task):
     for config, result, log in zip(configs, results, logs, strict=True):
         single, records = single_run(paper_task, config)
         assert_same_run(single, records, result, log.records)
+
+
+def test_the_update_writes_into_its_workspace_the_floats_it_computes_without_one():
+    """stacked_forward and stacked_backward with a Workspace: the same floats as new tensors give,
+    written into the same tensors at every call of one shape (no fresh memory), new ones once the
+    batch has fewer agents."""
+    from hybrid.learn.batched import stacked_backward
+    from hybrid.learn.nets import Workspace, stacked_forward
+
+    generator = torch.Generator().manual_seed(0)
+    sizes, agents, rows = [7, 16, 16, 5], 3, 4
+    params = []
+    for fan_in, fan_out in pairwise(sizes):
+        params += [
+            torch.randn(agents, fan_in, fan_out, generator=generator),
+            torch.randn(agents, fan_out, generator=generator),
+        ]
+    x = (torch.rand(agents, rows, sizes[0], generator=generator) < 0.5).float()
+    gradient = torch.randn(agents, rows, sizes[-1], generator=generator)
+    kept: list[torch.Tensor] = []
+    q = stacked_forward(params, x, kept)
+    reference = stacked_backward(params, kept, gradient)
+    workspace = Workspace()
+    pointers = None
+    for _ in range(2):
+        kept_here: list[torch.Tensor] = []
+        assert torch.equal(stacked_forward(params, x, kept_here, workspace), q)
+        gradients = stacked_backward(params, kept_here, gradient, workspace)
+        assert all(torch.equal(a, b) for a, b in zip(gradients, reference, strict=True))
+        now = [g.data_ptr() for g in gradients]
+        assert pointers is None or now == pointers
+        pointers = now
+    fewer = [p[:2] for p in params]
+    kept_fewer: list[torch.Tensor] = []
+    stacked_forward(fewer, x[:2], kept_fewer, workspace)
+    smaller = stacked_backward(fewer, kept_fewer, gradient[:2], workspace)
+    assert all(torch.equal(a, b[:2]) for a, b in zip(smaller, reference, strict=True))

@@ -68,7 +68,7 @@ from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.episodes import EpisodeBook, TrainingStarts, TrainResult
 from hybrid.learn.memory import Batch, StackedReplay
-from hybrid.learn.nets import denormals_flushed, stackable, stacked_forward
+from hybrid.learn.nets import Workspace, denormals_flushed, stackable, stacked_forward
 from hybrid.learn.reference import References, environment_for
 from hybrid.learn.runs import Logger, NullRun
 from hybrid.learn.schedules import beta, epsilon_at
@@ -315,22 +315,39 @@ class EnvironmentCopies:
 
 
 def stacked_backward(
-    params: list[torch.Tensor], inputs: list[torch.Tensor], gradient: torch.Tensor
+    params: list[torch.Tensor],
+    inputs: list[torch.Tensor],
+    gradient: torch.Tensor,
+    workspace: Workspace | None = None,
 ) -> list[torch.Tensor]:
     """The gradients of the K stacked networks' weights and biases (``params``' order) from the
     gradient of their output, written out: the products and reductions autograd's backward of
     ``baddbmm`` and ``relu`` computes (so the same floats), without its graph. Per layer, from the
     last: the weights' gradient ``input^T @ g`` (K products over the batch's rows), the bias's the
     sum of g over the rows, and (but for the first layer) the input's ``g @ W^T``, zero where the
-    ReLU's output is 0."""
+    ReLU's output is 0. ``workspace``: every gradient and product written into its tensors there
+    (the gradients valid until the next call with it), not into new ones."""
+
+    def into(name: str, i: int, shape: tuple[int, ...]) -> torch.Tensor | None:
+        return None if workspace is None else workspace.get((name, i), shape, gradient)
+
     gradients: list[torch.Tensor] = [gradient] * len(params)
     for i in range(len(inputs) - 1, -1, -1):
-        gradients[2 * i] = torch.bmm(inputs[i].transpose(1, 2), gradient)
-        gradients[2 * i + 1] = gradient.sum(dim=1)
+        weight = params[2 * i]
+        gradients[2 * i] = torch.bmm(
+            inputs[i].transpose(1, 2), gradient, out=into("weight", i, tuple(weight.shape))
+        )
+        gradients[2 * i + 1] = torch.sum(
+            gradient, dim=1, out=into("bias", i, (gradient.shape[0], gradient.shape[2]))
+        )
         if i:
-            gradient = torch.ops.aten.threshold_backward(
-                torch.bmm(gradient, params[2 * i].transpose(1, 2)), inputs[i], 0
-            )
+            shape = (*gradient.shape[:2], weight.shape[1])
+            product = torch.bmm(gradient, weight.transpose(1, 2), out=into("product", i, shape))
+            out = into("input", i, shape)
+            if out is None:
+                gradient = torch.ops.aten.threshold_backward(product, inputs[i], 0)
+            else:
+                gradient = torch.ops.aten.threshold_backward.grad_input(product, inputs[i], 0, grad_input=out)
     return gradients
 
 
@@ -724,8 +741,8 @@ class BatchedTrainer:
             return self._forward(x), None
         with torch.no_grad():
             activations: list[torch.Tensor] = []
-            q = stacked_forward(self._live(), x, activations)
-        return q.requires_grad_(), activations
+            q = stacked_forward(self._live(), x, activations, self._workspace())
+        return q.detach().requires_grad_(), activations  # (not the workspace's own tensor)
 
     def _live_for_gradient(
         self, both: torch.Tensor, size: int
@@ -739,9 +756,16 @@ class BatchedTrainer:
                 return q, None, self._forward(both[:, size:])
         with torch.no_grad():
             activations: list[torch.Tensor] = []
-            q_both = stacked_forward(self._live(), both, activations)
+            q_both = stacked_forward(self._live(), both, activations, self._workspace())
         kept = [a[:, :size] for a in activations]
         return q_both[:, :size].detach().requires_grad_(), kept, q_both[:, size:]
+
+    def _workspace(self) -> Workspace:
+        """Where the update's forward pass for the gradient and its backward pass write (one
+        update's tensors at a time: they are read before the next update writes them again)."""
+        if getattr(self, "workspace", None) is None:  # none in a trainer just unpickled
+            self.workspace = Workspace()
+        return self.workspace
 
     def _sync_target(self, k: int) -> None:
         """Agent k's target network becomes a copy of its live one."""
@@ -973,7 +997,7 @@ class BatchedTrainer:
             self.optimizer.step()
         else:  # the loss's gradient in Q, then the layers' by hand (autograd's products, its floats)
             (q_gradient,) = torch.autograd.grad(loss, q)
-            gradients = stacked_backward(self._live(), activations, q_gradient)
+            gradients = stacked_backward(self._live(), activations, q_gradient, self._workspace())
             blocks, steps = self._adam_blocks(ready)
             adam_step(self.params, gradients, self.shared.learning_rate, blocks, steps)
         return priorities.reshape(k, size).cpu().numpy()
@@ -1244,7 +1268,14 @@ class BatchedTrainer:
         now = time.perf_counter()
         # the callbacks and the stop request belong to the process that trains; the clocks are
         # kept as elapsed seconds
-        state.update(finished=None, on_progress=None, checkpoint=None, stop=None, format=CHECKPOINT_FORMAT)
+        state.update(
+            finished=None,
+            on_progress=None,
+            checkpoint=None,
+            stop=None,
+            workspace=None,
+            format=CHECKPOINT_FORMAT,
+        )
         state["started"] = now - self.started
         state["loop_started"] = now - getattr(self, "loop_started", now)
         state["_reported_at"] = 0.0

@@ -238,18 +238,47 @@ def build_network(
     return NETWORKS[config.net](task, groups, config, generator)
 
 
+class Workspace:
+    """Tensors that a computation repeated every iteration writes into again (``out=``), by name
+    and shape, instead of new ones each time. A new tensor of a few megabytes is fresh memory
+    from the operating system more often than not (the C allocator hands freed large blocks back),
+    and touching it costs a page fault per 4 KB: a K = 40 DRL4 update's activations and gradients
+    took about a third as much system CPU as its products took user CPU. The products and sums
+    written into a workspace are the same kernels on the same operands, so the same floats."""
+
+    def __init__(self) -> None:
+        self.tensors: dict[tuple, torch.Tensor] = {}
+
+    def get(self, name: tuple, shape: tuple[int, ...], like: torch.Tensor) -> torch.Tensor:
+        """The tensor kept as ``name``, of ``shape`` and ``like``'s dtype and device (a new one
+        when it has another shape: a batch whose agents left)."""
+        tensor = self.tensors.get(name)
+        if tensor is None or tensor.shape != shape:
+            tensor = self.tensors[name] = torch.empty(shape, dtype=like.dtype, device=like.device)
+        return tensor
+
+
 def stacked_forward(
-    params: list[torch.Tensor], x: torch.Tensor, inputs: list[torch.Tensor] | None = None
+    params: list[torch.Tensor],
+    x: torch.Tensor,
+    inputs: list[torch.Tensor] | None = None,
+    workspace: Workspace | None = None,
 ) -> torch.Tensor:
     """K flat networks at once on (K, rows, inputs), each agent's layers as FactoredQNetwork.forward
     computes them (``params``: weight (K, in, out), bias (K, out), weight, bias, ..., the output
     layer last). ``inputs``: a list that gets each layer's input (the ReLU's output for every
-    layer but the first), what the batched engine's written-out backward pass reads."""
+    layer but the first), what the batched engine's written-out backward pass reads.
+    ``workspace``: each layer's output is written into its tensor there (valid until the next
+    call with the same workspace), not into a new one."""
     last = len(params) // 2 - 1
     for i in range(last + 1):
         if inputs is not None:
             inputs.append(x)
-        x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, params[2 * i])
+        weight = params[2 * i]
+        out = None
+        if workspace is not None:
+            out = workspace.get(("forward", i), (*x.shape[:2], weight.shape[2]), x)
+        x = torch.baddbmm(params[2 * i + 1].unsqueeze(1), x, weight, out=out)
         if i < last:
             x = x.relu_()  # in place: the product's output is this call's own tensor
     return x
