@@ -9,8 +9,9 @@ maps the names the command line takes to factories:
 - ``perceptron``, ``keyword``, ``majority``: the baselines (:mod:`baselines.intent`);
 - ``tfidf``: TF-IDF of character 2-5-grams with a linear SVM (scikit-learn), the stronger
   contender trained here (:class:`TfidfCharacters`; its options are the variants measured
-  against it, with :class:`AveragedModels`, an ensemble, and :class:`NestedChoice`, a candidate
-  chosen by cross-validation inside the training texts: ``python -m bench.bench_intent --variants``).
+  against it, with :class:`AveragedModels`, an ensemble, :class:`NestedChoice`, a candidate
+  chosen by cross-validation inside the training texts, and :class:`CalibratedEnsemble`, a pool of
+  members each calibrated there: ``python -m bench.bench_intent --variants``).
 
 torch and scikit-learn are imported by the models that use them, when they are built. Training is
 seeded (a ``torch.Generator``; a fixed ``random_state``) and single-threaded, so a seed gives the
