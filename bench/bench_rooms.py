@@ -306,7 +306,11 @@ def percent(value: float | None) -> str:
 
 def docs_table(results: dict) -> str:
     lines = []
-    for part, title in (("kitchen", "domains/kitchen, every objective"), ("veil500", "VEIL-500 9-10")):
+    for part, title in (
+        ("kitchen", "domains/kitchen, every objective"),
+        ("veil500", "VEIL-500 9-10"),
+        ("veil500-starts", "VEIL-500 9-10, the policy check on sampled start states (the pairs checked)"),
+    ):
         data = results.get(part)
         if not data:
             continue
@@ -414,6 +418,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--corpus", help="VEIL-500 folder (default: $HYBRID_VEIL500, else ../shared/data/veil500)"
     )
+    parser.add_argument(
+        "--store-as",
+        choices=["veil500-starts"],
+        help="VEIL-500: keep this run's figures under this name in rooms.json (a second table beside the "
+        "part's own), e.g. the policy check of an agent on a shard of the test pairs",
+    )
     parser.add_argument("--docs-only", action="store_true", help="write docs/general.md from rooms.json")
     args = parser.parse_args(argv)
     index, count = (int(part) for part in args.shard.split("/"))
@@ -433,7 +443,8 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 # read again: another part may have been written meanwhile by another process run
                 results = json.loads(RESULT_FILE.read_text()) if RESULT_FILE.is_file() else {}
-                results[part] = {"command": command.strip(), "date": time.strftime("%Y-%m-%d"), **data}
+                key = args.store_as or part
+                results[key] = {"command": command.strip(), "date": time.strftime("%Y-%m-%d"), **data}
                 RESULT_FILE.write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
     else:  # figures from runs before the command was cleaned: clean it
         for data in results.values():

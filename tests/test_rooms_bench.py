@@ -1,0 +1,27 @@
+"""bench/bench_rooms.py's docs table: each part's figures, a policy check that measured only the
+optimal share (check_room_agent's optimal_only) shown as not measured, not as 0 %."""
+
+from __future__ import annotations
+
+from bench.bench_rooms import docs_table, public_command
+
+
+def test_the_table_shows_a_second_veil500_run_and_an_unmeasured_share():
+    entry = {"goals": 2, "solved": 1, "optimal": 1, "solved_share": 0.5, "optimal_share": 0.5,
+             "start_states": 6, "policy_reaches_goal": None, "policy_optimal": 0.5}  # fmt: skip
+    data = {
+        "command": "python -m bench.bench_rooms --part veil500 --starts 3 --store-as veil500-starts",
+        "date": "2026-12-24",
+        "training": {"goals": 202, "labelled_states": 95264, "steps": 2000, "stopped": "steps", "cpu_s": 282},
+        "test_goals_by_objective": {"Boiling Water": 8},
+        "objectives": {"Boiling Water": entry},
+    }
+    table = docs_table({"veil500-starts": data})
+    assert "policy check on sampled start states" in table
+    assert "| Boiling Water | 2 of 8 | 1 (50 %) | 1 | 6 | – | 50 % |" in table
+
+
+def test_the_command_shown_leaves_the_work_folder_out():
+    assert public_command("python -m bench.bench_rooms --work /somewhere --part veil500") == (
+        "python -m bench.bench_rooms --part veil500"
+    )
