@@ -225,7 +225,6 @@ def run_veil500(args, work: Path) -> dict:
     )
     return {
         "training": policy.config["training"] | {"goals": len(train_goals)},
-        "training_goals": [g.name for g in train_goals],
         "options": policy.config["options"],
         "test_goals": len(test_goals),
         "test_goals_by_objective": {
@@ -234,7 +233,7 @@ def run_veil500(args, work: Path) -> dict:
         },
         "checked_goals": len(rows),
         "objectives": objective_summary(rows),
-        "rows": rows,
+        # the per-goal rows (VEIL-500's rooms and goals) stay in the work folder's rows.jsonl
         "cpu_s_this_run": round(time.process_time() - began, 1),
     }
 
