@@ -25,8 +25,9 @@ from pathlib import Path
 
 SEARCHES = ("astar(lmcut())", "astar(hmax())", "astar(blind())")
 _UNSUPPORTED = 34  # Fast Downward's exit code for a search that does not support the task
-_OUT_OF_TIME = (23, 24)
-_OUT_OF_MEMORY = (22, 24)
+_OUT_OF_TIME = (21, 23, 24)  # its translator's (21) or its search's
+_OUT_OF_MEMORY = (20, 22, 24)
+_TRANSLATOR_LIMITS = (20, 21)
 _UNSOLVABLE = (10, 11)
 _EXPANDED = re.compile(r"Expanded (\d+) state\(s\)\.")
 # a progress line of its search, printed when an f-layer begins ("f = 27, 5035 evaluated, 3020
@@ -189,6 +190,8 @@ def _run_once(
         elif code in _OUT_OF_TIME or code in _OUT_OF_MEMORY:
             result.status = "limit"
             result.message = "out of time" if code in _OUT_OF_TIME else "out of memory"
+            if code in _TRANSLATOR_LIMITS:  # it stopped before its search began
+                result.message = f"translator {result.message}"
             if result.expanded is None:  # its last f-layer's line: at least this many expansions
                 result.expanded = number(_PROGRESS, int)
                 if result.expanded is not None:
