@@ -102,10 +102,16 @@ def flops_per_agent_iteration(trainer: BatchedTrainer) -> int:
     return 2 * (rows * per_row + rows * per_row + rows * (per_row - first) + per_row)
 
 
-# what one timed batch is, in a fresh process of either code: the API both have (BatchedTrainer.run)
-ONE_BATCH = """
-import dataclasses, json, sys, time, torch
-from hybrid.domains import resolve
+def batch_script(body: str, imports: str = "") -> str:
+    """A script for a fresh process of either code (:func:`bench.common.subprocess_lines`, run with
+    ``net agents iterations`` as its arguments): the set-up both ways share (one torch thread, the
+    K-agent PER batch's task and config, an untimed warm-up, since numba's compiled heap code loads
+    on its first call, a second or two once a process), then ``body``; ``imports``: more import
+    lines first. Only the API both codes have (BatchedTrainer, TrainConfig) is used."""
+    return (
+        "import dataclasses, json, sys, time, torch\n"
+        + imports
+        + """from hybrid.domains import resolve
 from hybrid.learn.batched import BatchedTrainer
 from hybrid.learn.config import TrainConfig
 from hybrid.model import load_task
@@ -113,32 +119,27 @@ torch.set_num_threads(1)
 net, agents, iterations = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 task = load_task(*resolve("kitchen", "make-ramen-paper"))
 base = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9, memory="per", net=net)
-# warm-up, untimed: numba's compiled heap code loads on its first call (a second or two, once a process)
 BatchedTrainer(task, [dataclasses.replace(base, seed=s, iterations=60) for s in range(2)]).run()
+"""
+        + body
+    )
+
+
+# what one timed batch is, in a fresh process of either code
+ONE_BATCH = batch_script("""
 trainer = BatchedTrainer(task, [dataclasses.replace(base, seed=s) for s in range(agents)])
 start = time.process_time()
 results = trainer.run()
 print(json.dumps({"cpu": time.process_time() - start, "agent_iterations": sum(r.iterations for r in results)}))
-"""
+""")
 BEFORE_AFTER_NETS = ("drl1", "drl2", "drl4")
 
 # one K-agent PER batch on make-ramen-paper with each phase's thread CPU apart, in a fresh process of
 # either code: the engine's functions wrapped by name (a name the code does not have is skipped),
 # each phase's time its own, less the wrapped calls inside it (the forward pass inside the acting,
 # say); what no wrapper holds is "(the loop)"
-PHASES = """
-import dataclasses, json, sys, time, torch
-import hybrid.vector as vector
-from hybrid.domains import resolve
-from hybrid.learn import batched, memory
-from hybrid.learn.batched import BatchedTrainer
-from hybrid.learn.config import TrainConfig
-from hybrid.model import load_task
-torch.set_num_threads(1)
-net, agents, iterations = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-task = load_task(*resolve("kitchen", "make-ramen-paper"))
-base = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9, memory="per", net=net)
-BatchedTrainer(task, [dataclasses.replace(base, seed=s, iterations=60) for s in range(2)]).run()
+PHASES = batch_script(
+    """
 spent, inside = {}, []
 def clocked(owner, name, phase):
     function = getattr(owner, name, None)
@@ -177,7 +178,9 @@ results = trainer.run()
 cpu = time.process_time() - start
 spent["(the loop)"] = cpu - sum(spent.values())
 print(json.dumps({"cpu": cpu, "agent_iterations": sum(r.iterations for r in results), "phases": spent}))
-"""
+""",
+    imports="import hybrid.vector as vector\nfrom hybrid.learn import batched, memory\n",
+)
 
 
 def maths_shares(agents: int, iterations: int) -> dict:
