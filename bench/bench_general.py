@@ -28,7 +28,9 @@ bench/results/general-PRESET.json after every (problem, system) cell, and the tr
 a work folder (``--work``); a rerun skips the finished domains, and a domain left partway is run
 again from its training, or with ``--resume`` continued: its learners loaded, its finished cells
 kept (``--fresh`` starts over). A preset with ``first_pass`` runs the first that many problems of
-every size of every domain before the rest. The table goes to docs/general.md: the
+every size of every domain before the rest. A domain of a preset is a :class:`DomainPlan`: its
+training and test sizes and, for hybrid's learner, the sizes of the unlabelled problems its Bellman
+term reads (drawn by the domain's generator in training; the ``target`` preset's). The table goes to docs/general.md: the
 "general-baselines" section for ``quick``, "general-baselines-PRESET" for the others (``smoke``
 only prints it).
 
@@ -45,6 +47,9 @@ only prints it).
         --out bench/results/general-scale-2.json &
     .venv/bin/python -m bench.bench_general --preset scale --domains blocksworld ferry --resume
     .venv/bin/python -m bench.bench_general --preset full --domains blocksworld gripper
+    # the issue's targets, hybrid with its recipe: a domain's unlabelled sizes (DomainPlan) for the
+    # Bellman term, one run for the whole table
+    nohup nice -n 10 .venv/bin/python -m bench.bench_general --preset target &
     .venv/bin/python -m bench.bench_general --preset quick --docs-only
 """
 
@@ -58,6 +63,7 @@ import tempfile
 import time
 import traceback
 from pathlib import Path
+from typing import NamedTuple
 
 from bench.common import RESULTS, ROOT, cpu_description, quiet_stdout, write_docs
 
@@ -67,7 +73,22 @@ SYSTEMS = ("hybrid", "hybrid-gbfs", "rgnn", "wl-gbfs", "flat-dqn")
 TRAIN_SEED, TEST_SEED = 1000, 2000  # + the size: training and test problems never share a seed
 HYBRID_STEP_CAP = 10_000_000  # hybrid trains until the CPU budget, as the R-GNN does
 
-# domain -> ([(size, count)] to train on, [(size, count)] to test on)
+
+class DomainPlan(NamedTuple):
+    """One domain of a preset (a plain 2-tuple of the first two fields reads as one too)."""
+
+    train: list[tuple[int, int]]
+    """(size, count) of the training problems, labelled by the planner"""
+    test: list[tuple[int, int]]
+    """(size, count) of the test problems"""
+    unlabelled: tuple[int, ...] = ()
+    """sizes of the unlabelled problems hybrid's Bellman term reads (``train_general``'s
+    ``unlabelled_sizes``, drawn by the domain's generator; empty: no Bellman term)"""
+    unlabelled_count: int = 6
+    """problems of each unlabelled size"""
+
+
+# domain -> ([(size, count)] to train on, [(size, count)] to test on[, unlabelled sizes, count])
 QUICK = {
     "blocksworld": ([(3, 4), (4, 3), (5, 3)], [(6, 10), (8, 10)]),
     "gripper": ([(2, 3), (3, 3), (4, 3)], [(8, 5), (12, 5)]),
@@ -113,6 +134,23 @@ SCALE = {
     "logistics": ([(1, 4), (2, 4), (3, 4)], [(9, 5), (15, 5)]),
     "childsnack": ([(1, 3), (2, 4), (3, 4)], [(9, 5), (15, 5)]),
 }
+# the issue's targets (issue 25) with hybrid's recipe of docs/general.md: labels on the small problems,
+# the Bellman term on unlabelled problems 2-5x the largest labelled size drawn by the generator (the
+# sizes measured best: blocksworld 8, 10, 12, 6 each; gripper 10, 20, 30, 4 each; the others' not
+# measured beyond the proxy runs of docs/general.md), blocksworld's 10 minutes of CPU, 120 s elsewhere
+TARGET = {
+    "blocksworld": DomainPlan([(3, 8), (4, 8), (5, 8), (6, 8)], [(10, 20), (20, 20), (50, 20)], (8, 10, 12)),
+    "gripper": DomainPlan(
+        [(2, 3), (3, 3), (4, 3), (5, 3), (6, 3)], [(20, 20), (50, 20), (100, 20)], (10, 20, 30), 4
+    ),
+    "ferry": DomainPlan([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)], (8, 12, 16), 4),
+    "miconic": DomainPlan([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)], (8, 12, 16), 4),
+    "visitall": DomainPlan([(2, 3), (3, 4)], [(5, 5), (7, 5)], (5, 6), 4),
+    "logistics": DomainPlan([(1, 4), (2, 4), (3, 4)], [(9, 5), (15, 5)], (6, 9), 4),
+    "childsnack": DomainPlan([(1, 3), (2, 4), (3, 4)], [(9, 5), (15, 5)], (6, 9), 4),
+}
+# the recipe's options beside the unlabelled problems (docs/general.md, "The Bellman term")
+RECIPE = {"layers": 16, "readout": "additive", "q_weight": 0.0, "nullary_to_objects": False}
 # a minute's check that every system runs (its table is printed, not written to the docs)
 SMOKE = {
     name: ([(3 if name != "logistics" else 1, 2)], [(4 if name != "visitall" else 3, 2)]) for name in QUICK
@@ -161,6 +199,19 @@ PRESETS = {
         # with the additive readout as well 3/3 and 2/3)
         "hybrid_options": {"q_weight": 0.0},
         # the paper's configuration, which needs no optimal plan: at 3x A* proves none within the limit
+        "dqn_preset": "paper",
+        "dqn_iterations": 5_000,
+        "dqn_problems": 1,
+    },
+    "target": {
+        "domains": TARGET,
+        "budget_s": {"blocksworld": 600.0, "default": 120.0},
+        "optimal_limit_s": 10.0,
+        "satisficing_limit_s": 30.0,
+        "search_limit_s": 30.0,
+        "rollout_limit_s": 120.0,
+        "first_pass": 5,
+        "hybrid_options": RECIPE,
         "dqn_preset": "paper",
         "dqn_iterations": 5_000,
         "dqn_problems": 1,
@@ -323,7 +374,8 @@ def run_domain(
     from hybrid.general.generators import domain_file
     from hybrid.model import load_task
 
-    train_sizes, test_sizes = settings["domains"][name]
+    plan = DomainPlan(*settings["domains"][name])
+    train_sizes, test_sizes = plan.train, plan.test
     budget = settings["budget_s"].get(name, settings["budget_s"]["default"])
     domain = domain_file(name)
     train_paths = [
@@ -334,6 +386,10 @@ def run_domain(
     out.update(
         {"budget_s": budget, "train": [list(t) for t in train_sizes], "test": [list(t) for t in test_sizes]}
     )
+    if plan.unlabelled:  # hybrid's Bellman term on generated problems of these sizes
+        out["unlabelled"] = [list(plan.unlabelled), plan.unlabelled_count]
+        unlabelled = {"unlabelled_sizes": list(plan.unlabelled), "unlabelled_count": plan.unlabelled_count}
+        settings = {**settings, "hybrid_options": {**settings.get("hybrid_options", {}), **unlabelled}}
     out["finished"] = False
     rows = out.setdefault("problems", [])
     training, learners = train_learners(
@@ -654,6 +710,9 @@ def table(data: dict) -> str:
             lines.append(f"| {name} | | | | {result.get('error', 'not run')} | | | | |")
             continue
         trained = ", ".join(f"{s}x{c}" for s, c in result["train"])
+        if result.get("unlabelled"):
+            sizes, count = result["unlabelled"]
+            trained += f"; unlabelled {', '.join(map(str, sizes))} x{count}"
         if not result.get("finished", True):
             trained += " (run stopped partway)"
         for size, _ in result["test"]:

@@ -5,7 +5,7 @@ training) resumed from its saved learner and cells."""
 
 from __future__ import annotations
 
-from bench.bench_general import PRESETS, SYSTEMS, _cell, run_domain, run_order, table
+from bench.bench_general import PRESETS, SYSTEMS, DomainPlan, _cell, run_domain, run_order, table
 
 
 def _problem(size: int, results: dict, optimal: int | None, satisficing: int | None = None) -> dict:
@@ -98,3 +98,31 @@ def test_a_domain_resumes_from_its_saved_learner_and_cells(tmp_path):
     assert again["problems"][0]["results"]["hybrid-gbfs"] is kept
     assert "solved" in again["problems"][1]["results"]["hybrid"]
     assert again["finished"] and saved[-1] is again
+
+
+def test_a_domain_plan_gives_hybrid_unlabelled_problems_of_its_sizes(tmp_path):
+    """A domain plan's unlabelled sizes reach hybrid's training (the Bellman term on generated
+    problems) and the table's training column; a plain (train, test) pair still reads as a plan."""
+    assert DomainPlan(*([(3, 2)], [(4, 2)])).unlabelled == ()
+    settings = {
+        **{k: v for k, v in PRESETS["smoke"].items() if k != "domains"},
+        "domains": {"blocksworld": DomainPlan([(3, 2)], [(4, 1)], (5,), 1)},
+        "budget_s": {"default": 1.0},
+        "dqn_problems": 0,
+    }
+    reasons = {system: None for system in SYSTEMS} | {"rgnn": "off here", "wl-gbfs": "off here"}
+    result = run_domain("blocksworld", settings, reasons, tmp_path, lambda _: None)
+    training = result["training"]["hybrid"]
+    assert training["unlabelled_sizes"] == [5] and training["unlabelled_count"] == 1
+    assert training["options"]["bellman_weight"] == 1.0  # the term on, with no weight given
+    assert result["unlabelled"] == [[5], 1]
+    data = {
+        "preset": "smoke",
+        "date": "D",
+        "machine": "M",
+        "settings": settings,
+        "domains": {"blocksworld": result},
+    }
+    row = next(line for line in table(data).splitlines() if line.startswith("| blocksworld | 3x2"))
+    assert row.startswith("| blocksworld | 3x2; unlabelled 5 x1 | 4 | 1 |")
+    assert set(PRESETS["target"]["domains"]) == set(PRESETS["scale"]["domains"])
