@@ -294,6 +294,7 @@ def main() -> None:
         write_docs(markdown(json.loads(RESULTS.read_text())), section="view")
         return
     load = round(os.getloadavg()[0], 1)
+    niceness = os.nice(0)  # the command line as it ran: a page's wall time depends on its share of the cores
     with tempfile.TemporaryDirectory() as scratch:
         runs = Path(scratch) / "runs"
         runs.mkdir()
@@ -310,7 +311,7 @@ def main() -> None:
         [shutil.which("chromium") or "chromium", "--version"], capture_output=True, text=True
     ).stdout.split()
     data = {
-        "command": "nice -n 10 .venv/bin/python -m bench.bench_view",
+        "command": (f"nice -n {niceness} " if niceness else "") + ".venv/bin/python -m bench.bench_view",
         "date": time.strftime("%Y-%m-%d"),
         "machine": f"{cpu_description()}, Python {platform.python_version()}",
         "chromium": version[1] if len(version) > 1 else "?",
