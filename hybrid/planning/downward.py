@@ -8,7 +8,10 @@ process, and reads its plan file (``; cost = N (general cost)``) and log (expans
 
 A* with LM-cut is the default search; Fast Downward's LM-cut refuses conditional effects and
 axioms (exit code 34, "unsupported"), and then A* with hmax runs, and after that A* with the blind
-heuristic, as the baselines do. Nothing of Fast Downward is imported: it is a program this calls.
+heuristic, as the baselines do. Its translator and its search each run under their own CPU-time
+limit and the memory limit (see :func:`run`); an exit code is read by :func:`status_of`, and the
+translator's CPU time from its last line. Nothing of Fast Downward is imported: it is a program
+this calls.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ _OUT_OF_TIME = (21, 23, 24)  # its translator's (21) or its search's
 _OUT_OF_MEMORY = (20, 22, 24)
 _TRANSLATOR_LIMITS = (20, 21)
 _UNSOLVABLE = (10, 11)
+# the translator's last line: "Done! [1.234s CPU, 5.678s wall-clock]"
+_TRANSLATOR_DONE = re.compile(r"Done! \[([0-9.]+)s CPU, ([0-9.]+)s wall-clock\]")
 _EXPANDED = re.compile(r"Expanded (\d+) state\(s\)\.")
 # a progress line of its search, printed when an f-layer begins ("f = 27, 5035 evaluated, 3020
 # expanded") or a state with a new best heuristic value is found ("g=4, 210 evaluated, 12
@@ -51,6 +56,7 @@ class DownwardResult:
     expanded: int | None = None
     search_seconds: float | None = None
     total_seconds: float | None = None
+    translate_seconds: float | None = None  # CPU seconds of its translator (None: it did not finish)
     wall_seconds: float = 0.0
     exit_code: int | None = None
     message: str = ""
@@ -65,6 +71,7 @@ class DownwardResult:
             "expanded": self.expanded,
             "search_seconds": self.search_seconds,
             "total_seconds": self.total_seconds,
+            "translate_seconds": self.translate_seconds,
             "wall_seconds": round(self.wall_seconds, 3),
             "exit_code": self.exit_code,
             "message": self.message,
@@ -88,15 +95,22 @@ def run(
     memory: str = "2G",
     searches: tuple[str, ...] = SEARCHES,
     wall_seconds: float | None = None,
+    translate_seconds: float | None = None,
 ) -> DownwardResult:
     """Fast Downward's optimal search on the files: the first of ``searches`` that supports the
-    task (A* with LM-cut, then hmax, then blind), ``search_seconds`` of CPU time for its search
-    (the driver's ``--search-time-limit``, an ``RLIMIT_CPU``) and ``memory`` for each of its parts.
-    A run is stopped after ``wall_seconds`` of wall time (default: three times the search's
-    limit and a minute: the translator's time on top of the search's), as out of time."""
+    task (A* with LM-cut, then hmax, then blind). Each of its two parts has its own limits, as the
+    driver sets them (an ``RLIMIT_CPU`` and an ``RLIMIT_AS`` on each child): the translator
+    ``translate_seconds`` of CPU time (default: ``search_seconds``; its ``--translate-time-limit``),
+    the search ``search_seconds`` (``--search-time-limit``), and each ``memory``
+    (``--overall-memory-limit``). A run is stopped after ``wall_seconds`` of wall time (default:
+    twice the two CPU limits and a minute: a niced run on a loaded machine gets part of a core),
+    as out of time."""
     path = driver()
     if path is None:
         return DownwardResult("error", searches[0], message="up-fast-downward is not installed")
+    translate_seconds = search_seconds if translate_seconds is None else translate_seconds
+    if wall_seconds is None:
+        wall_seconds = 2 * (translate_seconds + search_seconds) + 60
     tried: list[str] = []
     result = DownwardResult("error", searches[0])
     for search in searches:
@@ -106,9 +120,9 @@ def run(
             Path(domain),
             Path(problem),
             search,
-            search_seconds,
+            (translate_seconds, search_seconds),
             memory,
-            3 * search_seconds + 60 if wall_seconds is None else wall_seconds,
+            wall_seconds,
         )
         if result.status != "unsupported":
             break
@@ -116,9 +130,34 @@ def run(
     return result
 
 
+def status_of(exit_code: int) -> tuple[str, str]:
+    """What a Fast Downward exit code says, as (status, message): a limit of its translator (20 out
+    of memory, 21 out of time: it stopped before its search began) or of its search (22, 23; 24
+    both) is a "limit", as a planner stopped at the survey's limit, not an "error"; 10 and 11 are
+    "unsolvable", 34 "unsupported" (the search refuses the task: the next search is tried), 0
+    "solved" (where the plan file is there). Any other code is an "error"."""
+    if exit_code == 0:
+        return "solved", ""
+    if exit_code == _UNSUPPORTED:
+        return "unsupported", ""
+    if exit_code in _UNSOLVABLE:
+        return "unsolvable", ""
+    if exit_code in _OUT_OF_TIME or exit_code in _OUT_OF_MEMORY:
+        message = "out of time" if exit_code in _OUT_OF_TIME else "out of memory"
+        return "limit", f"translator {message}" if exit_code in _TRANSLATOR_LIMITS else message
+    return "error", ""
+
+
 def _run_once(
-    path: Path, domain: Path, problem: Path, search: str, seconds: float, memory: str, wall: float
+    path: Path,
+    domain: Path,
+    problem: Path,
+    search: str,
+    seconds: tuple[float, float],
+    memory: str,
+    wall: float,
 ) -> DownwardResult:
+    translate_seconds, search_seconds = seconds
     began = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="hybrid-fd-") as folder:
         plan_file = os.path.join(folder, "plan")
@@ -129,8 +168,10 @@ def _run_once(
             os.path.join(folder, "output.sas"),
             "--plan-file",
             plan_file,
+            "--translate-time-limit",
+            f"{max(1, round(translate_seconds))}s",
             "--search-time-limit",
-            f"{max(1, round(seconds))}s",
+            f"{max(1, round(search_seconds))}s",
             "--overall-memory-limit",
             memory,
             str(domain.resolve()),
@@ -152,12 +193,15 @@ def _run_once(
                 stdout, stderr = driven.communicate(timeout=wall)
             except subprocess.TimeoutExpired:
                 os.killpg(driven.pid, signal.SIGKILL)
-                driven.communicate()
+                stdout, stderr = driven.communicate()
+                translated = _TRANSLATOR_DONE.findall(stdout + stderr)
                 return DownwardResult(
                     "limit",
                     search,
+                    translate_seconds=float(translated[-1][0]) if translated else None,
                     wall_seconds=time.perf_counter() - began,
-                    message=f"stopped after {wall:g} s of wall time",
+                    message=f"stopped after {wall:g} s of wall time"
+                    + ("" if translated else ", in its translator"),
                 )
         wall = time.perf_counter() - began
         log = stdout + stderr
@@ -167,36 +211,33 @@ def _run_once(
             found = pattern.findall(log)
             return convert(found[-1]) if found else None
 
+        translated = _TRANSLATOR_DONE.findall(log)
+        status, message = status_of(code)
         result = DownwardResult(
-            "error",
+            status,
             search,
             expanded=number(_EXPANDED, int),
             search_seconds=number(_SEARCH_TIME, float),
             total_seconds=number(_TOTAL_TIME, float),
+            translate_seconds=float(translated[-1][0]) if translated else None,
             wall_seconds=wall,
             exit_code=code,
+            message=message,
         )
-        if code == 0 and os.path.isfile(plan_file):
+        if status == "solved":
+            if not os.path.isfile(plan_file):
+                result.status, result.message = "error", "exit code 0 and no plan file | " + _last_lines(log)
+                return result
             text = Path(plan_file).read_text()
             result.plan = [line.strip() for line in text.splitlines() if line.strip().startswith("(")]
             cost = _COST.search(text)
             result.cost = int(cost.group(1)) if cost else len(result.plan)
-            result.status = "solved"
-        elif code == _UNSUPPORTED:
-            result.status = "unsupported"
-            result.message = _last_lines(log)
-        elif code in _UNSOLVABLE:
-            result.status = "unsolvable"
-        elif code in _OUT_OF_TIME or code in _OUT_OF_MEMORY:
-            result.status = "limit"
-            result.message = "out of time" if code in _OUT_OF_TIME else "out of memory"
-            if code in _TRANSLATOR_LIMITS:  # it stopped before its search began
-                result.message = f"translator {result.message}"
-            if result.expanded is None:  # its last f-layer's line: at least this many expansions
-                result.expanded = number(_PROGRESS, int)
-                if result.expanded is not None:
-                    result.message += f" (at least {result.expanded:,} expansions)"
-        else:
+        elif status == "limit" and result.expanded is None:
+            # its last f-layer's line: at least this many expansions
+            result.expanded = number(_PROGRESS, int)
+            if result.expanded is not None:
+                result.message += f" (at least {result.expanded:,} expansions)"
+        elif status in ("unsupported", "error"):
             result.message = _last_lines(log)
         return result
 
