@@ -9,9 +9,9 @@ Reads ../shared/data/ipc-opt/cases.tsv (88 domains x 5 problems; not redistribut
 chosen it records whether hybrid loads it (atoms, operators, whether action costs are uniform,
 warnings; the refusal's exception and feature when not), then, unless ``--load-only``, solves it
 with hybrid's A* with LM-cut (``--limit`` seconds of search, after the load) and with Fast
-Downward's A* with LM-cut on the same files (its own driver, ``--limit`` seconds of search, 2 GB;
-A* with hmax where its LM-cut refuses conditional effects, blind where it refuses axioms):
-solved, cost, length, expansions, seconds. Each of hybrid's plans is replayed on the task and
+Downward's A* with LM-cut on the same files (its own driver, ``--limit`` seconds of search and as
+many for its translator, 2 GB; A* with hmax where its LM-cut refuses conditional effects, blind
+where it refuses axioms): solved, cost, length, expansions, seconds. Each of hybrid's plans is replayed on the task and
 checked by unified-planning's validator where its reader takes the files; a case both solve agrees
 when the costs are equal. Each case runs in a child process (a crash or a memory blow-up costs that
 case only).
@@ -994,8 +994,10 @@ def main(argv=None) -> int:
             "cases": dict(sorted(rows.items())),
             "results_file": args.out.name,
             "limits": "each planner's search: the limit in CPU seconds (hybrid's Limits(cpu_time=True), "
-            "Fast Downward's --search-time-limit), 2 GB of address space (hybrid's whole child process, "
-            "each of Fast Downward's parts)",
+            "Fast Downward's --search-time-limit); Fast Downward's translator the same limit of its own "
+            "(--translate-time-limit; its CPU seconds in translate_seconds), hybrid's load (parse, "
+            "ground) none but the wall-clock guard (load_seconds); 2 GB of address space (hybrid's whole "
+            "child process, each of Fast Downward's parts)",
             **({"reused": args.reuse.name} if args.reuse else {}),
         }
         if not args.satisficing:
