@@ -238,87 +238,274 @@ def maths_shares(agents: int, iterations: int) -> dict:
     return out
 
 
-def _backward_in(layout: dict, params: list, inputs: list, gradient: torch.Tensor) -> list:
-    """stacked_backward's pass with ``layout``'s products for the weights' and the inputs' gradients."""
-    out = [gradient] * (2 * len(inputs))
-    for i in range(len(inputs) - 1, -1, -1):
-        out[2 * i], out[2 * i + 1] = layout["weight"](inputs[i], gradient), gradient.sum(dim=1)
-        if i:
-            product = layout["input"](gradient, params[2 * i])
-            gradient = torch.ops.aten.threshold_backward(product, inputs[i], 0)
-    return out
+# -- the maths' layouts (--layouts) ------------------------------------------------------------
 
 
-# the backward pass's products laid out otherwise (stacked_backward: X^T G and G W^T, as bmm of views)
-LAYOUTS = {
-    "X^T G, contiguous X^T": {
-        "weight": lambda x, g: torch.bmm(x.transpose(1, 2).contiguous(), g),
-        "input": lambda g, w: torch.bmm(g, w.transpose(1, 2)),
-    },
-    "(G^T X)^T": {
-        "weight": lambda x, g: torch.bmm(g.transpose(1, 2), x).transpose(1, 2).contiguous(),
-        "input": lambda g, w: torch.bmm(g, w.transpose(1, 2)),
-    },
-    "G W^T, contiguous W^T": {
-        "weight": lambda x, g: torch.bmm(x.transpose(1, 2), g),
-        "input": lambda g, w: torch.bmm(g, w.transpose(1, 2).contiguous()),
-    },
-    "one mm per agent": {
-        "weight": lambda x, g: torch.stack([a.t().mm(b) for a, b in zip(x, g, strict=True)]),
-        "input": lambda g, w: torch.bmm(g, w.transpose(1, 2)),
-    },
+def _weight_gradients(way: str, inputs: list, upstream: list, out: list) -> None:
+    """Every layer's weight gradient ``input^T @ g`` (K, in, out) into ``out``, the products laid
+    out as ``way`` says (the engine's: :func:`~hybrid.learn.batched.stacked_backward`'s)."""
+    for x, g, o in zip(inputs, upstream, out, strict=True):
+        if way == "engine: bmm(X^T view, G)":
+            torch.bmm(x.transpose(1, 2), g, out=o)
+        elif way == "X's rows copied contiguous":
+            torch.bmm(x.contiguous().transpose(1, 2), g, out=o)
+        elif way == "X^T copied contiguous":
+            torch.bmm(x.transpose(1, 2).contiguous(), g, out=o)
+        elif way == "(G^T X)^T":
+            o.copy_(torch.bmm(g.transpose(1, 2), x).transpose(1, 2))
+        elif way == "one mm per agent":
+            for k in range(x.shape[0]):
+                torch.mm(x[k].t(), g[k], out=o[k])
+        elif way == "einsum":
+            o.copy_(torch.einsum("kri,kro->kio", x, g))
+
+
+def _input_gradients(way: str, params: list, inputs: list, upstream: list, out: list) -> None:
+    """Every layer's but the first input gradient ``g @ W^T``, zero where the ReLU's output was 0,
+    into ``out`` (products, then gradients), laid out as ``way`` says."""
+    for i in range(1, len(inputs)):
+        g, w, (product, gradient) = upstream[i], params[2 * i], out[i]
+        if way == "engine: bmm(G, W^T view)":
+            torch.bmm(g, w.transpose(1, 2), out=product)
+        elif way == "W^T copied contiguous":
+            torch.bmm(g, w.transpose(1, 2).contiguous(), out=product)
+        elif way == "(W G^T)^T":
+            product.copy_(torch.bmm(w, g.transpose(1, 2)).transpose(1, 2))
+        elif way == "one mm per agent":
+            for k in range(g.shape[0]):
+                torch.mm(g[k], w[k].t(), out=product[k])
+        torch.ops.aten.threshold_backward.grad_input(product, inputs[i], 0, grad_input=gradient)
+
+
+def _forward(way: str, params: list, x: torch.Tensor, workspace) -> torch.Tensor:
+    """The forward pass over ``x`` (K, rows, in), laid out as ``way`` says."""
+    from hybrid.learn.nets import stacked_forward
+
+    if way == "engine: baddbmm(b, X, W, out=)":
+        return stacked_forward(params, x, [], workspace)
+    last = len(params) // 2 - 1
+    for i in range(last + 1):
+        weight, bias = params[2 * i], params[2 * i + 1]
+        out = workspace.get(("forward", i), (*x.shape[:2], weight.shape[2]), x)
+        if way == "bmm, then the bias added":
+            torch.bmm(x, weight, out=out).add_(bias.unsqueeze(1))
+        elif way == "one addmm per agent":
+            for k in range(x.shape[0]):
+                torch.addmm(bias[k], x[k], weight[k], out=out[k])
+        x = out.relu_() if i < last else out
+    return x
+
+
+def _flat_adam(flat: dict, blocks: list, steps: list, learning_rate: float, per_agent: bool) -> None:
+    """One fused Adam call over the agents' parameters laid out flat, (K, P) a buffer of each of
+    values, gradients and moments: a tensor per agent (``per_agent``: each agent's last elements
+    end where its own buffer does) or per block of agents."""
+    columns: tuple[list, ...] = ([], [], [], [], [])
+    for (a, b), step in zip(blocks, steps, strict=True):
+        for column, name in zip(columns, ("values", "grads", "exp_avg", "exp_avg_sq"), strict=False):
+            column.extend(flat[name][a:b].unbind(0) if per_agent else (flat[name][a:b],))
+        columns[4].extend([step] * (b - a if per_agent else 1))
+    torch._fused_adam_(
+        *columns[:4],
+        [],
+        columns[4],
+        amsgrad=False,
+        lr=learning_rate,
+        beta1=0.9,
+        beta2=0.999,
+        weight_decay=0.0,
+        eps=1e-8,
+        maximize=False,
+        grad_scale=None,
+        found_inf=None,
+    )
+
+
+LAYOUT_WAYS = {
+    "acting forward": ("engine: baddbmm(b, X, W), 1 row",),
+    "forward": (
+        "engine: baddbmm(b, X, W, out=)",
+        "bmm, then the bias added",
+        "one addmm per agent",
+    ),
+    "weight gradients": (
+        "engine: bmm(X^T view, G)",
+        "X's rows copied contiguous",
+        "X^T copied contiguous",
+        "(G^T X)^T",
+        "one mm per agent",
+        "einsum",
+    ),
+    "input gradients": (
+        "engine: bmm(G, W^T view)",
+        "W^T copied contiguous",
+        "(W G^T)^T",
+        "one mm per agent",
+    ),
+    "bias gradients": ("engine: sum over the rows",),
+    "whole backward": ("engine: stacked_backward",),
+    "Adam": (
+        "engine: adam_step (a tensor per parameter and block)",
+        "adam_step, no parameter stepped row by row",
+        "one flat buffer, a tensor per agent",
+        "one flat buffer, a tensor per block",
+    ),
 }
 
 
-def backward_layouts(agents: int = 40, rows: int = 32, rounds: int = 15, calls: int = 20) -> dict:
-    """The written-out backward pass of K stacked networks (DRL1's and DRL4's shapes on
-    make-ramen-paper's 21 inputs and 20 outputs) in the other :data:`LAYOUTS` of its products,
-    against :func:`~hybrid.learn.batched.stacked_backward` and the forward pass over s and s'
-    (2 x rows), interleaved in one process: the least thread CPU time of ``rounds`` rounds of
-    ``calls`` calls; each layout's gradients compared with stacked_backward's bit for bit."""
-    from functools import partial
-    from itertools import pairwise
-
-    from hybrid.learn.batched import stacked_backward
-    from hybrid.learn.nets import stacked_forward
-
+def maths_layouts(agents: int = 40, rounds: int = 15, calls: int = 10) -> dict:
+    """The update's maths phase by phase for ``agents`` stacked networks of each of
+    :data:`BEFORE_AFTER_NETS` on make-ramen-paper (a real batch's stacks and Adam blocks, 32 rows a
+    batch): the forward pass over s and s' (64 rows), the backward pass's weight gradients, input
+    gradients (with the ReLU's) and bias sums apart and whole, and the fused Adam step, each the
+    engine's way and the other ways of :data:`LAYOUT_WAYS` for the same products, interleaved in one
+    process: the least thread CPU time of ``rounds`` rounds of ``calls`` calls, and the rate
+    (GFLOP/s from the shapes; Adam in GB/s of the 7 floats a parameter it reads and writes), and the
+    acting row's forward pass (the engine's only). Each
+    way's result compared with the engine's bit for bit (Adam's after one step from the same state)."""
+    task = load_task(*resolve("kitchen", "make-ramen-paper"))
     generator = torch.Generator().manual_seed(0)
     out = {}
-    for net, sizes in (("drl1", [21, 128, 20]), ("drl4", [21, 128, 128, 128, 128, 20])):
-        params = []
-        for i, o in pairwise(sizes):
-            params += [
-                0.1 * torch.randn(agents, i, o, generator=generator),
-                0.1 * torch.randn(agents, o, generator=generator),
-            ]
-        x = (torch.rand(agents, 2 * rows, sizes[0], generator=generator) < 0.3).float()
-        inputs: list[torch.Tensor] = []
-        stacked_forward(params, x, inputs)
-        kept = [a[:, :rows] for a in inputs]
-        gradient = torch.randn(agents, rows, sizes[-1], generator=generator)
-        reference = stacked_backward(params, kept, gradient)
-        runs = {
-            "forward (2 x rows)": partial(stacked_forward, params, x),
-            "stacked_backward (the engine's)": partial(stacked_backward, params, kept, gradient),
-            **{
-                name: partial(_backward_in, layout, params, kept, gradient)
-                for name, layout in LAYOUTS.items()
-            },
+    for net in BEFORE_AFTER_NETS:
+        out[net] = _layouts_of_net(task, net, agents, rounds, calls, generator)
+        print(net, json.dumps(out[net]["phases"]), flush=True)
+    return out
+
+
+def _layouts_of_net(task, net: str, agents: int, rounds: int, calls: int, generator: torch.Generator) -> dict:
+    """:func:`maths_layouts` for one network."""
+    import copy
+
+    from hybrid.learn.batched import adam_step, stacked_backward
+    from hybrid.learn.nets import Workspace, denormals_flushed, stacked_forward
+
+    config = TrainConfig(net=net, memory="per", iterations=10, stop="none")
+    trainer = BatchedTrainer(task, [dataclasses.replace(config, seed=s) for s in range(agents)])
+    live = [p.value() for p in trainer.params]
+    rows, inputs_size, outputs = config.batch_size, live[0].shape[1], live[-1].shape[1]
+    both = (torch.rand(agents, 2 * rows, inputs_size, generator=generator) < 0.3).float()
+    acting = both[:, :1].contiguous()
+    gradient = 0.01 * torch.randn(agents, rows, outputs, generator=generator)
+    workspace = Workspace()
+    activations: list[torch.Tensor] = []
+    stacked_forward(live, both, activations, Workspace())
+    kept = [a[:, :rows] for a in activations]
+    # each layer's output gradient, as the engine's backward pass computes it
+    upstream = [gradient] * len(kept)
+    for i in range(len(kept) - 1, 0, -1):
+        product = torch.bmm(upstream[i], live[2 * i].transpose(1, 2))
+        upstream[i - 1] = torch.ops.aten.threshold_backward(product, kept[i], 0)
+    weight_out = {w: [torch.empty_like(p) for p in live[::2]] for w in LAYOUT_WAYS["weight gradients"]}
+    input_out = {
+        w: [None] + [(torch.empty_like(kept[i]), torch.empty_like(kept[i])) for i in range(1, len(kept))]
+        for w in LAYOUT_WAYS["input gradients"]
+    }
+    forward_space = {w: Workspace() for w in LAYOUT_WAYS["forward"]}
+    forward_out: dict[str, torch.Tensor] = {}
+    bias_out = [torch.empty(agents, p.shape[2]) for p in live[::2]]
+    gradients = stacked_backward(live, kept, gradient)
+    blocks, steps = trainer._adam_blocks(None)
+    stacks = {w: copy.deepcopy(trainer.params) for w in LAYOUT_WAYS["Adam"][:2]}
+    for stack in stacks[LAYOUT_WAYS["Adam"][1]]:
+        stack.split = False
+    flat = {
+        name: torch.cat([t.reshape(agents, -1) for t in tensors], dim=1).contiguous()
+        for name, tensors in (
+            ("values", live),
+            ("grads", gradients),
+            ("exp_avg", [p.exp_avg for p in trainer.params]),
+            ("exp_avg_sq", [p.exp_avg_sq for p in trainer.params]),
+        )
+    }
+    flats = {w: {k: v.clone() for k, v in flat.items()} for w in LAYOUT_WAYS["Adam"][2:]}
+    learning_rate = config.learning_rate
+
+    def run(phase: str, way: str) -> None:
+        if phase == "acting forward":
+            stacked_forward(live, acting)
+        elif phase == "forward":
+            forward_out[way] = _forward(way, live, both, forward_space[way])
+        elif phase == "weight gradients":
+            _weight_gradients(way, kept, upstream, weight_out[way])
+        elif phase == "input gradients":
+            _input_gradients(way, live, kept, upstream, input_out[way])
+        elif phase == "bias gradients":
+            for g, o in zip(upstream, bias_out, strict=True):
+                torch.sum(g, dim=1, out=o)
+        elif phase == "whole backward":
+            stacked_backward(live, kept, gradient, workspace)
+        elif way in stacks:
+            adam_step(stacks[way], gradients, learning_rate, blocks, steps)
+        else:
+            _flat_adam(flats[way], blocks, steps, learning_rate, per_agent="per agent" in way)
+
+    # bit for bit: every way from the same state, one call (Adam: 5 steps, its moments grown; one
+    # step gives the same floats in ways whose later steps differ)
+    same: dict[str, dict[str, bool]] = {}
+    with torch.no_grad(), denormals_flushed():
+        for phase, ways in LAYOUT_WAYS.items():
+            for way in ways:
+                for _ in range(5 if phase == "Adam" else 1):
+                    run(phase, way)
+
+        def flat_of(stacked: list) -> torch.Tensor:
+            return torch.cat([s.value().reshape(agents, -1) for s in stacked], dim=1)
+
+        engine_adam = flat_of(stacks[LAYOUT_WAYS["Adam"][0]])
+        same["forward"] = {
+            w: torch.equal(forward_out[w], forward_out[LAYOUT_WAYS["forward"][0]])
+            for w in LAYOUT_WAYS["forward"][1:]
         }
-        best = dict.fromkeys(runs, float("inf"))
+        same["weight gradients"] = {
+            w: all(
+                torch.equal(a, b)
+                for a, b in zip(weight_out[w], weight_out[LAYOUT_WAYS["weight gradients"][0]], strict=True)
+            )
+            for w in LAYOUT_WAYS["weight gradients"][1:]
+        }
+        same["input gradients"] = {
+            w: all(
+                torch.equal(a[1], b[1])
+                for a, b in zip(
+                    input_out[w][1:], input_out[LAYOUT_WAYS["input gradients"][0]][1:], strict=True
+                )
+            )
+            for w in LAYOUT_WAYS["input gradients"][1:]
+        }
+        same["Adam"] = {
+            w: torch.equal(flats[w]["values"] if w in flats else flat_of(stacks[w]), engine_adam)
+            for w in LAYOUT_WAYS["Adam"][1:]
+        }
+        best = {(p, w): float("inf") for p, ways in LAYOUT_WAYS.items() for w in ways}
         for _ in range(rounds):
-            for name, run in runs.items():
+            for phase, way in best:
                 start = time.thread_time()
                 for _ in range(calls):
-                    run()
-                best[name] = min(best[name], (time.thread_time() - start) / calls)
-        same = {
-            name: all(torch.equal(a, b) for a, b in zip(reference, runs[name](), strict=True))
-            for name in LAYOUTS
+                    run(phase, way)
+                best[phase, way] = min(best[phase, way], (time.thread_time() - start) / calls)
+    shapes = [tuple(p.shape[1:]) for p in live[::2]]
+    per_row = sum(i * o for i, o in shapes)
+    parameters = sum(p[0].numel() for p in live)
+    work = {  # FLOP, or (Adam) bytes
+        "acting forward": 2 * agents * per_row,
+        "forward": 2 * agents * 2 * rows * per_row,
+        "weight gradients": 2 * agents * rows * per_row,
+        "input gradients": 2 * agents * rows * (per_row - shapes[0][0] * shapes[0][1]),
+        "bias gradients": agents * rows * sum(o for _, o in shapes),
+        "whole backward": 2 * agents * rows * (2 * per_row - shapes[0][0] * shapes[0][1]),
+        "Adam": 7 * 4 * agents * parameters,
+    }
+    phases_out = {}
+    for phase, ways in LAYOUT_WAYS.items():
+        phases_out[phase] = {
+            way: {
+                "ms": round(1000 * best[phase, way], 3),
+                ("GB/s" if phase == "Adam" else "GFLOP/s"): round(work[phase] / best[phase, way] / 1e9, 1),
+                **({"bit_identical": same[phase][way]} if way in same.get(phase, {}) else {}),
+            }
+            for way in ways
         }
-        out[net] = {"ms": {k: round(1000 * v, 3) for k, v in best.items()}, "bit_identical": same}
-        print(net, out[net], flush=True)
-    return out
+    return {"layers": shapes, "parameters_per_agent": parameters, "phases": phases_out}
 
 
 def _forward_out_of_place(params: list, x: torch.Tensor, inputs: list | None = None) -> torch.Tensor:
@@ -584,7 +771,7 @@ def main() -> None:
     parser.add_argument(
         "--layouts",
         action="store_true",
-        help="only the backward pass's product layouts (see backward_layouts)",
+        help="only the update's maths phase by phase, the engine's layouts and others (see maths_layouts)",
     )
     parser.add_argument(
         "--update-orders",
@@ -630,9 +817,7 @@ def main() -> None:
             f"{cpu_description()}, Python {platform.python_version()}, torch {torch.__version__}, 1 thread"
         )
         record = {"benchmark": "batched-layouts", "date": time.strftime("%Y-%m-%d"), "machine": machine}
-        record.update(
-            agents=40, rows=32, load_average=round(os.getloadavg()[0], 1), networks=backward_layouts()
-        )
+        record.update(agents=40, rows=32, load_average=round(os.getloadavg()[0], 1), networks=maths_layouts())
         (ROOT / "bench" / "results" / "batched_layouts.json").write_text(json.dumps(record, indent=2) + "\n")
         return
     if args.shares:
