@@ -394,8 +394,9 @@ def summarise() -> dict:
         if RESULTS.exists()
         else []
     )
+    latest = {row["key"]: row for row in rows}  # a job run again (--again): its newest row
     summary: dict[str, dict] = {}
-    for row in filter(is_current, rows):
+    for row in filter(is_current, latest.values()):
         summary.setdefault(f"{row['group']}|{row['task']}|{row['cap']}", []).append(row)
     out = {}
     for key, runs in sorted(summary.items()):
@@ -631,7 +632,14 @@ def main() -> None:
         help="only these tasks of the groups (comma-separated, e.g. gripper/prob03): the cheaper rows "
         "first when there is little time",
     )
+    parser.add_argument(
+        "--again",
+        help="with --tasks: run these seeds again though they are done (comma-separated, e.g. 0), on the "
+        "code as it is now; the summary takes a job's newest row, learning.jsonl keeps both",
+    )
     args = parser.parse_args()
+    if args.again and not args.tasks:
+        parser.error("--again: name the tasks to run again with --tasks")
     if args.defaults:
         args.only = args.only or DEFAULTS_GROUPS
         args.cap = args.cap if args.cap != CAP else 50_000  # the paper preset's rows, as the grid's
@@ -641,7 +649,13 @@ def main() -> None:
         unknown = sorted(set(chosen or ()) - {j["task"] for j in every})
         if unknown:
             parser.error(f"--tasks: {', '.join(unknown)} is in none of the groups' tasks")
-        todo = [j for j in every if job_key(j) not in done_keys() and (chosen is None or j["task"] in chosen)]
+        again = {int(seed) for seed in args.again.split(",")} if args.again else set()
+        done = done_keys()
+        todo = [
+            j
+            for j in every
+            if (job_key(j) not in done or j["seed"] in again) and (chosen is None or j["task"] in chosen)
+        ]
         print(f"{len(todo)} runs to do", flush=True)
         items: list = []
         bundles: dict[tuple, list[dict]] = {}
