@@ -4,6 +4,7 @@ Fast Downward (A* with LM-cut, or hmax with conditional effects), side by side i
     .venv/bin/python -m bench.bench_planning [--quick]
     nice -n 10 .venv/bin/python -m bench.bench_planning --search [--rounds 3]
     nice -n 10 .venv/bin/python -m bench.bench_planning --switch-off
+    nice -n 10 .venv/bin/python -m bench.bench_planning --before DIR [--rounds 5]   # DIR: earlier code
 
 Every planner solves the same task (same files; the baselines through unified-planning). Times are
 medians of repeats of the planner call on an already parsed model; hybrid's grounding time is shown
@@ -21,6 +22,10 @@ algorithm in Python with its reductions off (the reference), the Python A* as it
 its whole run, translator included). hybrid's figures are CPU seconds of the search call (the
 machine is shared); the median over the rounds. Writes bench/results/planning_search.json and the
 "planning-search" section of docs/benchmarks.md.
+
+``--before DIR``: the compiled A* alone at blocks-12 and gripper-8, under a checkout of earlier
+code in DIR and under this code, a fresh process each in turn (a change to the core's kernels
+measured: the same expansions, the CPU ratio); writes bench/results/planning_before_after.json.
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench.common import ROOT
+from bench.common import BENCHMARKS_PAGE, ROOT, subprocess_lines, write_docs
 
 os.environ.setdefault("HYBRID_CACHE_DIR", tempfile.mkdtemp(prefix="hybrid-bench-cache-"))
 
@@ -449,6 +454,89 @@ def switch_off_markdown(report: dict) -> str:
     return "\n".join(lines)
 
 
+# the compiled A* on SEARCH_CASES in a fresh process of the code in its working directory: one JSON
+# line a case (the least CPU seconds of the search call over BEFORE_AFTER_REPEATS calls, after the
+# kernels are compiled or loaded from cache)
+BEFORE_AFTER_REPEATS = 5
+_BEFORE_AFTER_SCRIPT = """
+import json, sys, tempfile, time
+from pathlib import Path
+from hybrid.model import load_task
+from hybrid.planning.compiled import astar, warm_up
+from hybrid.planning.planner import Limits
+from hybrid.testing.generators import write_problem
+warm_up()
+limits = Limits(nodes=None, seconds=float(sys.argv[1]), cpu_time=True)
+for case in sys.argv[3:]:
+    family, n = case.split("-")
+    with tempfile.TemporaryDirectory() as folder:
+        task = load_task(*write_problem(Path(folder), family, int(n)), use_cache=False)
+    cpu = float("inf")
+    for _ in range(int(sys.argv[2])):
+        began = time.process_time()
+        result = astar(task, limits, heuristic="lmcut")
+        cpu = min(cpu, time.process_time() - began)
+    print(json.dumps({"case": case, "status": result.status.value, "cost": result.cost,
+                      "expanded": result.expanded, "cpu_s": cpu}))
+"""
+
+
+def measure_before_after(before: Path, rounds: int, limit: float) -> dict:
+    """The compiled A* with LM-cut on SEARCH_CASES under the code in ``before`` (a checkout of
+    earlier code) and under this code, a fresh process each, alternately for ``rounds`` rounds: each
+    case's search call BEFORE_AFTER_REPEATS times in a process, its least CPU seconds there, the
+    median of those over the rounds under each code, and after over before."""
+    cases = [f"{family}-{n}" for family, n in SEARCH_CASES]
+    samples: dict[str, dict[str, list[dict]]] = {"before": {}, "after": {}}
+    for round_number in range(rounds):
+        for side, folder in (("before", before.resolve()), ("after", ROOT)):
+            for line in subprocess_lines(folder, _BEFORE_AFTER_SCRIPT, limit, BEFORE_AFTER_REPEATS, *cases):
+                samples[side].setdefault(line["case"], []).append(line)
+                print(f"round {round_number + 1} {side}: {json.dumps(line)}", file=sys.stderr, flush=True)
+    rows = {}
+    for case in cases:
+        row = {}
+        for side in ("before", "after"):
+            runs = samples[side][case]
+            row[side] = {**runs[-1], "cpu_s": statistics.median(r["cpu_s"] for r in runs)}
+            row[f"{side}_cpu_s_each"] = [round(r["cpu_s"], 3) for r in runs]
+        row["same_search"] = all(
+            r["expanded"] == row["before"]["expanded"] and r["cost"] == row["before"]["cost"]
+            for side in ("before", "after")
+            for r in samples[side][case]
+        )
+        row["after_over_before"] = row["after"]["cpu_s"] / row["before"]["cpu_s"]
+        rows[case] = row
+    return {
+        "benchmark": "planning-before-after",
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "command": f"python -m bench.bench_planning --before DIR --rounds {rounds}",
+        "rounds": rounds,
+        "repeats": BEFORE_AFTER_REPEATS,
+        "results": rows,
+    }
+
+
+def before_after_markdown(report: dict) -> str:
+    lines = [
+        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
+        f"`{report['command']}`: the compiled A* with LM-cut, CPU seconds of the search call (the least "
+        f"of {report['repeats']} calls in a process), median of {report['rounds']} rounds of a fresh "
+        "process of each code in turn.",
+        "",
+        "| case | cost | expansions | before s | after s | after / before | same search |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for case, row in report["results"].items():
+        lines.append(
+            f"| {case} | {row['after']['cost']} | {row['after']['expanded']:,} | {row['before']['cpu_s']:.3f} "
+            f"| {row['after']['cpu_s']:.3f} | {row['after_over_before']:.3f} | {row['same_search']} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -459,30 +547,35 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--switch-off", action="store_true", help="only the stubborn sets' switch-off rule (SWITCH_OFF_CASES)"
     )
+    parser.add_argument(
+        "--before",
+        type=Path,
+        metavar="DIR",
+        help="only the compiled A* on SEARCH_CASES under a checkout of earlier code in DIR and under this "
+        "code, a fresh process each in turn (--rounds); prints its table, writes no docs",
+    )
     args = parser.parse_args(argv)
+    if args.before is not None:
+        report = measure_before_after(args.before, args.rounds, limit=120.0)
+        publish(report, args.out.with_name("planning_before_after.json"), before_after_markdown(report))
+        return 0
     if args.switch_off:
         report = measure_switch_off(limit=60.0)
-        out = args.out.with_name("planning_switch_off.json")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(report, indent=2) + "\n")
-        table = switch_off_markdown(report)
-        print(table)
-        if not args.no_docs:
-            from bench.common import write_docs
-
-            write_docs(table, "planning-switch-off", path=ROOT / "docs/planning.md")
+        publish(
+            report,
+            args.out.with_name("planning_switch_off.json"),
+            switch_off_markdown(report),
+            None if args.no_docs else ("planning-switch-off", ROOT / "docs/planning.md"),
+        )
         return 0
     if args.search:
         report = measure_search(args.rounds, limit=120.0)
-        out = args.out.with_name("planning_search.json")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(report, indent=2) + "\n")
-        table = search_markdown(report)
-        print(table)
-        if not args.no_docs:
-            from bench.common import write_docs
-
-            write_docs(table, "planning-search")
+        publish(
+            report,
+            args.out.with_name("planning_search.json"),
+            search_markdown(report),
+            None if args.no_docs else ("planning-search", BENCHMARKS_PAGE),
+        )
         return 0
     repeats = 1 if args.quick else 3
     limits = Limits(nodes=None, seconds=120)
@@ -521,15 +614,23 @@ def main(argv=None) -> int:
         "checks": checks,
         "results": rows,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=2) + "\n")
-    table = markdown(report)
-    print(table)
-    if not args.no_docs and not args.quick:
-        from bench.common import write_docs
-
-        write_docs(table, "planning")
+    publish(
+        report,
+        args.out,
+        markdown(report),
+        None if args.no_docs or args.quick else ("planning", BENCHMARKS_PAGE),
+    )
     return 0
+
+
+def publish(report: dict, out: Path, table: str, docs: tuple[str, Path] | None = None) -> None:
+    """Every mode's last step: ``report`` as JSON at ``out``, its ``table`` printed and, where
+    ``docs`` names a (section, page), written between that section's markers."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=2) + "\n")
+    print(table)
+    if docs is not None:
+        write_docs(table, *docs)
 
 
 def markdown(report) -> str:
