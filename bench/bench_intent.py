@@ -23,7 +23,8 @@ measures the candidates for the stronger model (:data:`VARIANTS`: features, clas
 ensemble with the MLP, a choice by nested cross-validation) on VEIL-500's grouped folds, each answer
 within the instruction's room, over the same fold seeds, and the pairs of objectives one room
 holds (``pairs``: how well the text alone tells each two apart, and how many of their words they
-share); into bench/results/intent-variants.json as each finishes (a variant measured already is
+share), and what bounds the tfidf model there (``ceiling``: held-out words never seen in training, its
+learning curve); into bench/results/intent-variants.json as each finishes (a variant measured already is
 kept: the run resumes), and the variants section of docs/intent.md.
 """
 
@@ -357,6 +358,16 @@ NESTED_CANDIDATES = {
 }
 """The grid the nested choice picks from, inside each training fold."""
 
+LATENT_CANDIDATES = {
+    "none (tfidf)": _tfidf(),
+    "50 dimensions at weight 0.5": _tfidf(latent=50, latent_weight=0.5),
+    "50 at weight 1": _tfidf(latent=50, latent_weight=1.0),
+    "100 at weight 0.5": _tfidf(latent=100, latent_weight=0.5),
+    "100 at weight 1": _tfidf(latent=100, latent_weight=1.0),
+}
+"""The latent semantic features' grid, fixed before any was measured: the nested choice picks one
+(or none) inside each training fold."""
+
 CALIBRATED_LINEAR = {
     "characters 2-5 (tfidf)": _tfidf(),
     "characters + words 1-2": _tfidf(word_range=(1, 2)),
@@ -399,6 +410,12 @@ VARIANTS: dict[str, tuple[str, object]] = {
     "calibrated svm + mlp": (
         "the same pool of the tfidf SVM and the paper's MLP, each calibrated inside the training fold",
         lambda: CalibratedEnsemble(CALIBRATED_WITH_MLP, folds=4),
+    ),
+    "latent semantic (nested)": (
+        "the characters with latent semantic features beside them (the training texts' word TF-IDF by a "
+        "truncated SVD, normalised, weighted), dimensions and weight chosen inside each training fold by "
+        "grouped 4-fold CV among " + "; ".join(LATENT_CANDIDATES),
+        lambda: NestedChoice(LATENT_CANDIDATES, folds=4),
     ),
 }
 """Candidates for the stronger model: name -> (what it is, a factory), measured by --variants."""
@@ -486,6 +503,101 @@ def measure_pairs(corpus: Corpus, seeds: int) -> list[dict]:
     return out
 
 
+CURVE_FRACTIONS = (0.25, 0.5, 0.625, 0.75, 0.875, 1.0)
+"""The shares of each training fold's texts the learning curve trains on; the line is fitted to
+those of at least CURVE_FIT_FROM (the end nearest the whole fold: a curve flattens as it grows)."""
+CURVE_FIT_FROM = 0.5
+CURVE_DRAWS = 3
+"""Seeded draws of each share below the whole fold, their answers averaged (one draw is noisy)."""
+
+
+def measure_ceiling(corpus: Corpus, seeds: int) -> dict:
+    """What bounds the adopted tfidf model on the grouped folds (fold seeds 0..seeds-1, the
+    headline's folds, each answer within the room): the held-out texts' content words (no function
+    word) that no training text holds, its accuracy on the texts with such a word and on the
+    others; and its learning curve, trained on a seeded share of each training fold's texts (whole
+    texts: a duplicated text stays together; :data:`CURVE_DRAWS` draws of each share) and tested
+    on the same test fold, with the line through accuracy against log2 of the training samples
+    (its upper part, :data:`CURVE_FIT_FROM`) and where that line reaches the 93 % target."""
+    from hybrid.intent.evaluate import room_objectives
+    from hybrid.intent.folds import grouped_folds
+    from hybrid.intent.models import predict
+
+    texts, objectives = corpus.texts, corpus.objectives
+    rooms = [sample.room or "" for sample in corpus.samples]
+    words = [set(tokenize(text)) - FUNCTION_WORDS for text in texts]
+    every = set(range(len(texts)))
+    per_seed = []
+    for seed in range(seeds):
+        held_out = new_words = right_new = right_known = 0
+        unseen_shares = []
+        curve = {f: [0, 0] for f in CURVE_FRACTIONS}  # fraction -> [right, training samples]
+        for fold, test in enumerate(grouped_folds(objectives, texts, 5, seed)):
+            train = sorted(every - set(test))
+            groups: dict[str, list[int]] = {}
+            for i in train:
+                groups.setdefault(text_key(texts[i]), []).append(i)
+            order = list(groups.values())
+            for fraction in CURVE_FRACTIONS:
+                for draw in range(1 if fraction == 1.0 else CURVE_DRAWS):
+                    rng = np.random.default_rng([seed, fold, draw])
+                    shuffled = [order[k] for k in rng.permutation(len(order))]
+                    part = sorted(i for group in shuffled[: round(fraction * len(shuffled))] for i in group)
+                    model = _tfidf()().fit(
+                        [texts[i] for i in part], [objectives[i] for i in part], seed=seed + fold
+                    )
+                    in_room = room_objectives(corpus, part)
+                    guesses = predict(model, [texts[i] for i in test], [in_room.get(rooms[i]) for i in test])
+                    right = [guess == objectives[i] for i, guess in zip(test, guesses, strict=True)]
+                    draws = 1 if fraction == 1.0 else CURVE_DRAWS
+                    curve[fraction][0] += sum(right) / draws
+                    curve[fraction][1] += len(part) / draws
+                if fraction == 1.0:
+                    full = right  # the whole training fold's answers: the headline's
+            seen = set().union(*(words[i] for i in train))
+            for i, is_right in zip(test, full, strict=True):
+                unseen = words[i] - seen
+                held_out += 1
+                new_words += bool(unseen)
+                right_new += bool(unseen) and is_right
+                right_known += not unseen and is_right
+                unseen_shares.append(len(unseen) / len(words[i]) if words[i] else 0.0)
+        accuracies = [curve[f][0] / held_out for f in CURVE_FRACTIONS]
+        sizes = [curve[f][1] / 5 for f in CURVE_FRACTIONS]  # training samples, mean over the folds
+        fitted = [k for k, f in enumerate(CURVE_FRACTIONS) if f >= CURVE_FIT_FROM]
+        slope, intercept = np.polyfit(np.log2([sizes[k] for k in fitted]), [accuracies[k] for k in fitted], 1)
+        per_seed.append(
+            {
+                "some_unseen": new_words / held_out,
+                "unseen_word_share": float(np.mean(unseen_shares)),
+                "tfidf_with_new_words": right_new / new_words if new_words else 1.0,
+                "tfidf_without_new_words": right_known / (held_out - new_words)
+                if held_out > new_words
+                else 1.0,
+                "tfidf": accuracies[-1],
+                "curve": accuracies,
+                "training_samples": sizes,
+                "points_per_doubling": float(slope),
+                "samples_for_target": float(2 ** ((TARGETS["best_grouped"] - intercept) / slope))
+                if slope > 0
+                else float("inf"),
+            }
+        )
+    out = {
+        key: spread([s[key] for s in per_seed])
+        for key in per_seed[0]
+        if key not in ("curve", "training_samples")
+    }
+    out["curve"] = {
+        f"{fraction:g}": {
+            "training_samples": float(np.median([s["training_samples"][k] for s in per_seed])),
+            "accuracy": spread([s["curve"][k] for s in per_seed]),
+        }
+        for k, fraction in enumerate(CURVE_FRACTIONS)
+    }
+    return out
+
+
 def variants_table(data: dict) -> str:
     seeds = data.get("seeds", 5)
     lines = [
@@ -522,6 +634,29 @@ def variants_table(data: dict) -> str:
             f"| {name} | {what} | {median_iqr(result['grouped'])} | **{median_iqr(result['grouped_within_room'])}** "
             f"| {result['cpu_seconds']:.0f} |"
         )
+    ceiling = data.get("ceiling")
+    if ceiling:
+        c = {key: median_iqr(value) for key, value in ceiling.items() if key != "curve"}
+        points = ", ".join(
+            f"{point['training_samples']:.0f} samples {median_iqr(point['accuracy'])}"
+            for point in ceiling["curve"].values()
+        )
+        slope, needed = ceiling["points_per_doubling"], ceiling["samples_for_target"]
+        lines += [
+            "",
+            "What bounds the tfidf model (`--only ceiling`; the same grouped folds, each answer within the "
+            "room, medians [IQR] over the fold seeds, in %): a held-out text holds a content word (no "
+            f"function word) that no training text has in {c['some_unseen']} of cases (of a text's content "
+            f"words {c['unseen_word_share']} are new, on average); tfidf answers {c['tfidf_with_new_words']} "
+            f"of those texts right and {c['tfidf_without_new_words']} of the others ({c['tfidf']} in all). "
+            f"Its learning curve, trained on a share of each training fold's texts (whole texts, "
+            f"{CURVE_DRAWS} seeded draws of each share): {points}; "
+            f"{100 * slope['median']:.1f} points [{100 * slope['q1']:.1f}–{100 * slope['q3']:.1f}] a doubling "
+            f"of the training samples (the line through the points from half the fold up), so it reaches 93 % "
+            f"at about {needed['median']:,.0f} training samples [{needed['q1']:,.0f}–{needed['q3']:,.0f}], "
+            f"{needed['median'] / ceiling['curve']['1']['training_samples']:.1f} times a training fold's "
+            "(a line in log samples; learning curves flatten, so if anything more).",
+        ]
     pairs = data.get("pairs")
     if pairs:
         lines += [
@@ -566,8 +701,9 @@ def run_variants(corpus_path: str | None, seeds: int, only: list[str] | None) ->
             there = json.loads(VARIANTS_RESULTS.read_text(encoding="utf-8"))
             if there.get("seeds") == seeds:
                 data["variants"] = {**there["variants"], **data["variants"]}
-                if "pairs" in there:
-                    data.setdefault("pairs", there["pairs"])
+                for part in ("pairs", "ceiling"):
+                    if part in there:
+                        data.setdefault(part, there[part])
         data["variants"] = {name: data["variants"][name] for name in VARIANTS if name in data["variants"]}
         VARIANTS_RESULTS.parent.mkdir(parents=True, exist_ok=True)
         VARIANTS_RESULTS.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
@@ -589,6 +725,10 @@ def run_variants(corpus_path: str | None, seeds: int, only: list[str] | None) ->
     if (not only or "pairs" in only) and "pairs" not in data:
         print("  pairs ...", file=sys.stderr, flush=True)
         data["pairs"] = measure_pairs(corpus, seeds)
+        save()
+    if (not only or "ceiling" in only) and "ceiling" not in data:
+        print("  ceiling ...", file=sys.stderr, flush=True)
+        data["ceiling"] = measure_ceiling(corpus, seeds)
         save()
     save()
     return 0

@@ -261,6 +261,7 @@ def test_stem():
         {"word_range": (1, 2), "stems": True},
         {"classifier": "logistic", "C": 10.0},
         {"char_range": (3, 6), "analyzer": "char", "class_weight": "balanced"},
+        {"latent": 20, "latent_weight": 0.5},
     ],
 )
 def test_tfidf_variants_fit_and_understand_unseen_requests(kitchen, options):
@@ -277,6 +278,19 @@ def test_tfidf_variants_fit_and_understand_unseen_requests(kitchen, options):
     assert names == ["boil", "make", "ramen", "water"]  # the word features are the tokeniser's words
     with pytest.raises(ValueError, match="unknown classifier"):
         TfidfCharacters(classifier="forest").fit(["a b", "c d"], ["x", "y"])
+
+
+def test_latent_features_are_seeded_and_sit_beside_the_characters(kitchen):
+    def fit(seed: int) -> TfidfCharacters:
+        return TfidfCharacters(latent=10, latent_weight=2.0).fit(kitchen.texts, kitchen.objectives, seed=seed)
+
+    model = fit(3)
+    assert np.array_equal(model.predict_proba(["boil water"]), fit(3).predict_proba(["boil water"]))
+    characters, latent = (part for _, part in model.pipeline[0].transformer_list)
+    vectors = latent.transform(["boil the water", "make ramen"])
+    assert vectors.shape == (2, 10)
+    assert np.allclose(np.linalg.norm(vectors, axis=1), 2.0)  # normalised, then weighted
+    assert model.pipeline[0].transform(["boil water"]).shape[1] == len(characters.vocabulary_) + 10
 
 
 def test_averaged_models_mean_their_members_probabilities(kitchen):

@@ -276,7 +276,11 @@ class TfidfCharacters:
     inside words, ``char`` across them), ``word_range`` (word n-grams of :func:`tokenize`'s words
     beside the characters, in one feature space; None for none), ``stems`` (the word features of
     :func:`~hybrid.intent.features.stem`'s stems instead), ``classifier`` (``svm``, or ``logistic``
-    for logistic regression, whose probabilities are its own), ``C`` and ``class_weight``."""
+    for logistic regression, whose probabilities are its own), ``C`` and ``class_weight``, and
+    ``latent`` (latent semantic analysis: the training texts' word TF-IDF reduced to this many
+    dimensions by a truncated SVD, each text's vector normalised and scaled by ``latent_weight``,
+    beside the characters; None for none): words that share their texts get near vectors, so an
+    objective learnt on one word reaches the words it co-occurs with."""
 
     def __init__(
         self,
@@ -288,8 +292,12 @@ class TfidfCharacters:
         stems: bool = False,
         classifier: str = "svm",
         class_weight: str | None = None,
+        latent: int | None = None,
+        latent_weight: float = 1.0,
     ) -> None:
         self.C = C
+        self.latent = latent
+        self.latent_weight = latent_weight
         self.char_range = char_range
         self.analyzer = analyzer
         self.word_range = word_range
@@ -320,6 +328,17 @@ class TfidfCharacters:
                     sublinear_tf=True,
                 ),
             )
+        if self.latent is not None:
+            from sklearn.decomposition import TruncatedSVD
+            from sklearn.preprocessing import FunctionTransformer, Normalizer
+
+            latent = make_pipeline(
+                TfidfVectorizer(tokenizer=tokenize, lowercase=False, token_pattern=None, sublinear_tf=True),
+                TruncatedSVD(n_components=self.latent, random_state=seed),
+                Normalizer(),
+                FunctionTransformer(_scaled, kw_args={"weight": self.latent_weight}),
+            )
+            features = make_union(features, latent)
         if self.classifier == "svm":
             model: Any = LinearSVC(C=self.C, class_weight=self.class_weight, random_state=seed)
         elif self.classifier == "logistic":
@@ -339,6 +358,11 @@ class TfidfCharacters:
             scores = np.stack([-scores, scores], axis=1)
         scores = np.exp(scores - scores.max(axis=1, keepdims=True))
         return scores / scores.sum(axis=1, keepdims=True)
+
+
+def _scaled(features: np.ndarray, weight: float) -> np.ndarray:
+    """The latent features' weight beside the characters (a module-level function: picklable)."""
+    return weight * features
 
 
 class AveragedModels:
