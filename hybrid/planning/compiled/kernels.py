@@ -189,16 +189,9 @@ def heap_pop(hk, hg, hc, hs, size):
 
 
 # a min-heap of (cost, atom) for hmax and LM-cut's updates, grown as needed
-@jit
-def cost_push(keys, values, size, key, value):
-    if size == keys.shape[0]:
-        grown_keys = np.empty(2 * size, dtype=np.int64)
-        grown_values = np.empty(2 * size, dtype=np.int64)
-        grown_keys[:size] = keys
-        grown_values[:size] = values
-        keys, values = grown_keys, grown_values
-    i = size
-    keys[i], values[i] = key, value
+@numba.njit(cache=True, nogil=True, inline="always")  # inlined in numba's IR: the same code as written out
+def sift_up(keys, values, i):
+    """The heap's entry at ``i`` moved up past every parent with a greater (key, value)."""
     while i > 0:
         parent = (i - 1) >> 1
         if keys[i] < keys[parent] or (keys[i] == keys[parent] and values[i] < values[parent]):
@@ -207,6 +200,29 @@ def cost_push(keys, values, size, key, value):
             i = parent
         else:
             break
+
+
+@jit
+def cost_add(keys, values, size, key, value):
+    """(key, value) into the heap, in arrays known to have room (hmax_pass's: each atom queued once
+    at the start and each relaxed action's adds once): the new size."""
+    keys[size], values[size] = key, value
+    sift_up(keys, values, size)
+    return size + 1
+
+
+@jit
+def cost_push(keys, values, size, key, value):
+    """(key, value) into the heap, its arrays doubled first when full (lower's pushes): the arrays,
+    maybe new ones, and the new size."""
+    if size == keys.shape[0]:
+        grown_keys = np.empty(2 * size, dtype=np.int64)
+        grown_values = np.empty(2 * size, dtype=np.int64)
+        grown_keys[:size] = keys
+        grown_values[:size] = values
+        keys, values = grown_keys, grown_values
+    keys[size], values[size] = key, value
+    sift_up(keys, values, size)
     return keys, values, size + 1
 
 
@@ -232,23 +248,6 @@ def cost_pop(keys, values, size):
         else:
             break
     return key, value, last
-
-
-@jit
-def cost_add(keys, values, size, key, value):
-    """cost_push into arrays known to have room (hmax_pass's: each atom queued once at the start
-    and each relaxed action's adds once): the new size, no arrays returned."""
-    i = size
-    keys[i], values[i] = key, value
-    while i > 0:
-        parent = (i - 1) >> 1
-        if keys[i] < keys[parent] or (keys[i] == keys[parent] and values[i] < values[parent]):
-            keys[i], keys[parent] = keys[parent], keys[i]
-            values[i], values[parent] = values[parent], values[i]
-            i = parent
-        else:
-            break
-    return size + 1
 
 
 @jit
