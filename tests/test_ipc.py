@@ -47,7 +47,8 @@ def test_the_optimal_cost_agrees_with_fast_downward(case):
         pytest.skip(f"hybrid's A* did not solve it within {LIMIT:g} s ({mine.status.value})")
     assert task.goal_reached(execute(task, mine.plan)[-1])
     assert task.plan_cost(mine.plan) == mine.cost
-    theirs = downward.run(domain, problem, search_seconds=LIMIT)
+    # its translator given time enough (its own CPU limit, 10 s by default, would skip a large grounding)
+    theirs = downward.run(domain, problem, search_seconds=LIMIT, translate_seconds=300)
     if theirs.status != "solved":
         pytest.skip(f"Fast Downward did not solve it within {LIMIT:g} s ({theirs.status})")
     assert mine.cost == theirs.cost, f"hybrid {mine.cost}, Fast Downward {theirs.cost} ({theirs.search})"
