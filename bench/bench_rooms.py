@@ -71,6 +71,9 @@ def agent_folder(work: Path, part: str, goals: int, args) -> Path:
     """The agent's folder in the work folder: its part, goal count, successors, seed and a digest
     of its training options (another option, another agent)."""
     options = training_options(args) | ({} if args.random_states else {"random_states": False})
+    if args.rollouts:  # DAgger: the agents whose rollouts are labelled, and how
+        options |= {"rollouts": args.rollouts, "rollout_starts": args.rollout_starts}
+        options |= {"rollout_successors": args.rollout_successors}
     digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:10]
     return work / f"{part}-agent-{goals}-{args.successors}-{args.seed}-{digest}"
 
@@ -79,7 +82,42 @@ def successors_of(args) -> int | None:
     return None if args.successors == "all" else int(args.successors)
 
 
-def trained(goals, folder: Path, args, random_states: bool, label_cache: Path, domain: str | None = None):
+def rollout_successors_of(args) -> int | None:
+    return None if args.rollout_successors == "all" else int(args.rollout_successors)
+
+
+def rollout_agents(args, work: Path) -> list[tuple[str, object]]:
+    """``--rollouts``' agents of the work folder, each named by its folder and the SHA-256 of its
+    weights (the name keys their rollouts' labels)."""
+    from hybrid.general.rooms import RoomPolicy
+
+    agents = []
+    for name in args.rollouts:
+        folder = work / name
+        if not (folder / "done").is_file():
+            sys.exit(f"bench_rooms: no trained agent in {folder} (--rollouts)")
+        digest = hashlib.sha256((folder / "weights.npz").read_bytes()).hexdigest()[:16]
+        agents.append((f"{name}:{digest}", RoomPolicy.load(folder, frozen=True)))
+    return agents
+
+
+def rollout_known(goal, args, label_cache: Path) -> set[int]:
+    """The states of the goal's plan neighbourhood whose successors are labelled (not again)."""
+    from hybrid.general.rooms import neighbourhood_labels
+
+    labels = neighbourhood_labels(goal, 0, args.seed, successors_of(args), args.limit, label_cache)
+    return {s.state for s in labels if s.q_labels is not None}
+
+
+def trained(
+    goals,
+    folder: Path,
+    args,
+    random_states: bool,
+    label_cache: Path,
+    domain: str | None = None,
+    rollout_goals: set[str] | None = None,
+):
     """The room agent in ``folder``, trained now when it is not there yet."""
     from hybrid.general.rooms import RoomPolicy, train_room_agent
 
@@ -94,6 +132,10 @@ def trained(goals, folder: Path, args, random_states: bool, label_cache: Path, d
             successors=successors_of(args),
             label_cache=label_cache,
             domain=domain,
+            rollouts=rollout_agents(args, folder.parent),
+            rollout_starts=args.rollout_starts,
+            rollout_successors=rollout_successors_of(args),
+            rollout_goals=rollout_goals,
             **training_options(args),
         )
         (folder / "done").write_text("\n", encoding="utf-8")
@@ -101,16 +143,25 @@ def trained(goals, folder: Path, args, random_states: bool, label_cache: Path, d
 
 
 def label_only(goals, args, label_cache: Path) -> dict:
-    """Label this shard's goals' plan neighbourhoods into ``label_cache`` (none trained, none checked)."""
+    """Label this shard's goals' plan neighbourhoods into ``label_cache`` (none trained, none checked);
+    with ``--rollouts``, the rollouts of those agents on them (DAgger's labels)."""
     from tqdm import tqdm
 
-    from hybrid.general.rooms import neighbourhood_labels
+    from hybrid.general.rooms import neighbourhood_labels, rollout_labels
 
     index, count = args.shard
     mine = [g for k, g in enumerate(goals) if count and k % count == index]
+    agents = rollout_agents(args, label_cache.parent)
     began, states = time.process_time(), 0
     for goal in tqdm(mine, desc="labelling", unit="goal"):
-        states += len(neighbourhood_labels(goal, 0, args.seed, successors_of(args), args.limit, label_cache))
+        if not agents:
+            states += len(
+                neighbourhood_labels(goal, 0, args.seed, successors_of(args), args.limit, label_cache)
+            )
+        for name, policy in agents:
+            found = rollout_labels(goal, 0, policy, name, args.seed, rollout_successors_of(args), args.limit,
+                                   args.rollout_starts, rollout_known(goal, args, label_cache), label_cache)  # fmt: skip
+            states += len(found)
     return {"goals": len(mine), "labelled_states": states, "cpu_s": round(time.process_time() - began, 1)}
 
 
@@ -208,6 +259,19 @@ def run_veil500(args, work: Path) -> dict:
             for g in train_goals
             if (labels / f"{neighbourhood_key(g, args.seed, successors_of(args), args.limit)}.json").is_file()
         ]
+    rollout_goals = None
+    if args.labelled_only and args.rollouts:  # and of those, the goals whose rollouts are labelled
+        from hybrid.general.rooms import rollout_key
+
+        labels, names = work / "veil500-labels", [name for name, _ in rollout_agents(args, work)]
+        successors = rollout_successors_of(args)
+
+        def labelled(goal, name: str) -> bool:
+            known = rollout_known(goal, args, labels)
+            key = rollout_key(goal, name, args.seed, successors, args.limit, args.rollout_starts, known)
+            return (labels / f"rollouts-{key}.json").is_file()
+
+        rollout_goals = {g.name for g in train_goals if all(labelled(g, name) for name in names)}
     test_goals = room_goals(imported, "test")
     folder = agent_folder(work, "veil500", len(train_goals), args)
     if args.agent:  # an agent trained before: its own training goals, not the labels there now
@@ -219,7 +283,8 @@ def run_veil500(args, work: Path) -> dict:
     began = time.process_time()
     if args.label_only:
         return {"labelling": label_only(train_goals, args, work / "veil500-labels")}
-    policy = trained(train_goals, folder, args, random_states=False, label_cache=work / "veil500-labels")
+    policy = trained(train_goals, folder, args, random_states=False, label_cache=work / "veil500-labels",
+                     rollout_goals=rollout_goals)  # fmt: skip
     rows = checked(
         policy, test_goals, folder / "rows.jsonl", args.starts, args.seed, args.shard, args.reverse
     )
@@ -383,6 +448,25 @@ def main(argv: list[str] | None = None) -> int:
         help="any other training option (GeneralOptions), as `hybrid train --option` reads it; repeatable",
     )
     parser.add_argument("--readout", choices=["mlp", "additive"], default="additive")
+    parser.add_argument(
+        "--rollouts",
+        action="append",
+        default=[],
+        metavar="AGENT",
+        help="DAgger: also label the greedy rollouts of this agent (a folder of the work folder) on the "
+        "training goals, from the first bad decision on; repeatable (one round each)",
+    )
+    parser.add_argument(
+        "--rollout-starts",
+        type=int,
+        default=0,
+        help="--rollouts: drawn start states per goal beside the initial state",
+    )
+    parser.add_argument(
+        "--rollout-successors",
+        default="6",
+        help="--rollouts: successors labelled per visited state: a number or all",
+    )
     parser.add_argument(
         "--no-random-states",
         dest="random_states",

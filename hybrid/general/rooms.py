@@ -39,13 +39,12 @@ up) is called by ``hybrid check RUNDIR`` and the benchmark.
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import os
 import random
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -274,6 +273,146 @@ def goal_in_room(objective_task: Task, room: Task, label: str = "objective") -> 
 
 
 # -- labels ----------------------------------------------------------------------------------------
+class NeighbourhoodLabeller:
+    """Optimal costs of a room's states and of their successors, for one task.
+
+    A state asked for is labelled by hybrid's A* within ``limit_nodes`` expansions (the compiled
+    core where it runs), and so is every state on the plan A* returns; the plan's operators from
+    each of those states are kept (:attr:`rest`). A successor of a labelled state is settled
+    without a search where its bounds meet (``bounds``): below, its parent's cost less the step's
+    and LM-cut (admissible; infinite: a dead end) on the task's relevance projection, built once;
+    above, the cost of one step into a state already labelled, or of the rest of the parent's plan
+    run from it. Else A* labels it. A state A* cannot settle within the limit is left out; one it
+    proves a dead end gets one more than the largest cost seen. :meth:`labelled` gives each state
+    with its label and, for a state whose successors were labelled, their Q labels (cost + V*) and
+    the successors themselves (the edges and ranking pairs of :func:`hybrid.general.train._loss`)."""
+
+    def __init__(self, task: Task, limit_nodes: int = 5_000, bounds: bool = True):
+        from hybrid.planning.heuristics import RelaxedTask
+        from hybrid.planning.relevance import relevant_projection
+
+        self.task = task
+        self.sim = simulator_of(task)
+        self.costs = task.operator_costs
+        self.limit_nodes = limit_nodes
+        self.value: dict[int, float] = {}
+        self.dead: set[int] = set()
+        self.rest: dict[int, list[int]] = {}
+        """a labelled state's optimal plan (A*'s, from it or from a state before it on that plan)"""
+        self.edges: dict[int, list[tuple[int, int]]] = {}
+        self.relevant = relevant_projection(task)  # the same optimal costs from every state (relevance.py)
+        self.relaxed = RelaxedTask(self.relevant.task) if bounds else None
+
+    def settled(self, state: int, lowest: float, plans: list[list[int]]) -> bool:
+        """Label ``state`` by its bounds where they meet (``lowest``: a lower bound already known;
+        ``plans``: operator sequences, each run from ``state`` for an upper bound), keeping the
+        plan of the upper bound in :attr:`rest`."""
+        task, sim, costs, value = self.task, self.sim, self.costs, self.value
+        upper, best = float("inf"), None
+        for op in sim.applicable(state):
+            after = sim.successor(state, op)
+            if after in value and float(costs[op]) + value[after] < upper:
+                upper, best = float(costs[op]) + value[after], [op, *self.rest.get(after, [])]
+        for plan in plans:
+            current, cost = state, 0.0
+            for op in plan:
+                if not task.operators[op].applicable(current):
+                    break
+                current, cost = sim.successor(current, op), cost + float(costs[op])
+            else:
+                if task.goal_reached(current) and cost < upper:
+                    upper, best = cost, list(plan)
+        if upper > lowest + 1e-9:  # the bounds do not meet yet: LM-cut for a better lower bound
+            lower = self.relaxed.lmcut(state & self.relevant.relevant_atoms)
+            if lower == float("inf"):
+                self.dead.add(state)
+                return True
+            lowest = max(lowest, lower)
+        if upper <= lowest + 1e-9:
+            value[state] = upper
+            self.rest[state] = best
+            return True
+        return False
+
+    def label_step(self, state: int, op: int, child: int) -> None:
+        """Label ``child``, reached from the labelled ``state`` by ``op``: by its bounds (its
+        plans: the rest of ``state``'s plan, and that plan without ``op``), else by A*."""
+        if child in self.value or child in self.dead:
+            return
+        if self.task.goal_reached(child):
+            self.value[child] = 0.0
+            self.rest[child] = []
+            return
+        rest = self.rest[state]
+        plans = [rest] + ([rest[: rest.index(op)] + rest[rest.index(op) + 1 :]] if op in rest else [])
+        if self.relaxed is None or not self.settled(child, self.value[state] - float(self.costs[op]), plans):
+            self.solve(child)
+
+    def solve(self, state: int) -> list[int] | None:
+        """Label ``state`` and the states of A*'s plan from it; the plan's states (None: not settled
+        within the limit; empty: a dead end)."""
+        task, value = self.task, self.value
+        if task.goal_reached(state):
+            value.setdefault(state, 0.0)
+            self.rest.setdefault(state, [])
+            return [state]
+        # a node count, not seconds: under load a time limit drops labels, and the same seed
+        # would no longer give the same training set
+        result = run_astar(task, Limits(nodes=self.limit_nodes, seconds=None), start=state)
+        if result.status is Status.UNSOLVABLE:
+            self.dead.add(state)
+            return []
+        if result.status is not Status.SOLVED or not result.optimal:
+            return None
+        remaining, current, states = float(result.cost), state, [state]
+        for k, op in enumerate(result.plan):
+            value.setdefault(current, remaining)
+            self.rest.setdefault(current, list(result.plan[k:]))
+            remaining -= float(self.costs[op])
+            current = self.sim.successor(current, op)
+            states.append(current)
+        value.setdefault(current, 0.0)
+        self.rest.setdefault(current, [])
+        return states
+
+    def label_successors(
+        self, state: int, kept: set[int], rng: random.Random, successors: int | None = None
+    ) -> None:
+        """Label the successors of ``state`` (labelled already, its plan in :attr:`rest`): all of
+        them, or those in ``kept`` and ``successors`` more drawn by ``rng``."""
+        sim = self.sim
+        around = [(op, sim.successor(state, op)) for op in sim.applicable(state)]
+        if successors is not None and successors < len(around):
+            fixed = [edge for edge in around if edge[1] in kept]
+            others = [edge for edge in around if edge[1] not in kept]
+            drawn = rng.sample(others, min(successors, len(others)))
+            around = sorted(fixed + drawn)
+        self.edges[state] = around
+        for op, child in around:
+            self.label_step(state, op, child)
+
+    def labelled(self, problem: int) -> list[LabelledState]:
+        """Every labelled state as a training state of ``problem`` (dead ends: one more than the
+        largest cost seen)."""
+        from hybrid.general.train import LabelledState
+
+        value, dead = self.value, self.dead
+        dead_end = max(value.values(), default=0.0) + 1.0
+        out = []
+        for state, label in value.items():
+            around = [
+                (op, child) for op, child in self.edges.get(state, []) if child in value or child in dead
+            ]
+            if around:
+                q = [float(self.costs[op]) + value.get(child, dead_end) for op, child in around]
+                ops, after = [op for op, _ in around], [child for _, child in around]
+                out.append(LabelledState(problem, state, label, ops, q, after))
+            else:
+                out.append(LabelledState(problem, state, label, [], None))
+        out += [LabelledState(problem, state, dead_end, [], None) for state in dead]
+        return out
+
+
 def plan_neighbourhood(
     task: Task,
     problem: int,
@@ -284,118 +423,95 @@ def plan_neighbourhood(
 ) -> list[LabelledState]:
     """The states along A*'s optimal plan from the initial state and their successors (all, or
     the plan's next state, the previous plan state and ``successors`` more drawn per plan state),
-    each labelled with its optimal cost to the goal by A* within ``limit_nodes`` expansions (a
-    successor A* cannot settle within them is left out; one it proves a dead end gets one more than
-    the largest cost seen); the states on every plan A* returns are labelled too. A plan state
-    gets the Q labels (cost + V*) of its labelled successors' operators, and those successors
-    (the edges and ranking pairs of :func:`hybrid.general.train._loss`): all of its applicable
-    operators where every successor was labelled.
-
-    ``bounds`` (the default) settles a successor without a search where its bounds meet: below,
-    the plan state's cost less the step's and LM-cut (admissible; infinite: a dead end) on the
-    task's relevance projection, built once; above, the cost of one step into a state already
-    labelled, or of the rest of the plan run from it. The label is then the optimal cost A* would
-    give (tested), at one LM-cut at most instead of a search whose set-up (the projection, its
-    simulator, stubborn sets, relaxed task) is repeated for every state. The searches are
-    hybrid's A* by name (the compiled core where it runs)."""
-    from hybrid.general.train import LabelledState
-    from hybrid.planning.heuristics import RelaxedTask
-    from hybrid.planning.relevance import relevant_projection
-
-    sim = simulator_of(task)
-    costs = task.operator_costs
-    value: dict[int, float] = {}
-    dead: set[int] = set()
-    relevant = relevant_projection(task)  # the same optimal costs from every state (relevance.py)
-    relaxed = RelaxedTask(relevant.task) if bounds else None
-
-    def settled(state: int, lowest: float, rest: list[int]) -> bool:
-        """Label ``state`` by its bounds where they meet (``lowest``: a lower bound already known;
-        ``rest``: a plan's remaining operators, run from ``state`` for an upper bound)."""
-        upper = min(
-            (float(costs[op]) + value[after] for op in sim.applicable(state)
-             if (after := sim.successor(state, op)) in value),
-            default=float("inf"),
-        )  # fmt: skip
-        current, cost = state, 0.0
-        for op in rest:
-            if not task.operators[op].applicable(current):
-                break
-            current, cost = sim.successor(current, op), cost + float(costs[op])
-        else:
-            if task.goal_reached(current):
-                upper = min(upper, cost)
-        if upper > lowest + 1e-9:  # the bounds do not meet yet: LM-cut for a better lower bound
-            lower = relaxed.lmcut(state & relevant.relevant_atoms)
-            if lower == float("inf"):
-                dead.add(state)
-                return True
-            lowest = max(lowest, lower)
-        if upper <= lowest + 1e-9:
-            value[state] = upper
-            return True
-        return False
-
-    def solve(state: int) -> list[int] | None:
-        """Label ``state`` and the states of A*'s plan from it; the plan's states (None: not settled)."""
-        if task.goal_reached(state):
-            value.setdefault(state, 0.0)
-            return [state]
-        # a node count, not seconds: under load a time limit drops labels, and the same seed
-        # would no longer give the same training set
-        result = run_astar(task, Limits(nodes=limit_nodes, seconds=None), start=state)
-        if result.status is Status.UNSOLVABLE:
-            dead.add(state)
-            return []
-        if result.status is not Status.SOLVED or not result.optimal:
-            return None
-        remaining, current, states = float(result.cost), state, [state]
-        for op in result.plan:
-            value.setdefault(current, remaining)
-            remaining -= float(costs[op])
-            current = sim.successor(current, op)
-            states.append(current)
-        value.setdefault(current, 0.0)
-        return states
-
-    path = solve(task.initial_state)
+    labelled by a :class:`NeighbourhoodLabeller` (A* within ``limit_nodes`` expansions, successors
+    settled by their bounds where they meet with ``bounds``, the default: the label is then the
+    optimal cost A* would give, tested). A plan state gets the Q labels (cost + V*) of its labelled
+    successors' operators, and those successors: all of its applicable operators where every
+    successor was labelled."""
+    labeller = NeighbourhoodLabeller(task, limit_nodes, bounds)
+    path = labeller.solve(task.initial_state)
     if not path:
         return []
-    plan = [  # the operators between the plan's states
-        next(op for op in sim.applicable(state) if sim.successor(state, op) == after)
-        for state, after in itertools.pairwise(path)
-    ]
-    edges: dict[int, list[tuple[int, int]]] = {}
     for i, state in enumerate(path[:-1]):
-        around = [(op, sim.successor(state, op)) for op in sim.applicable(state)]
-        if successors is not None and successors < len(around):
-            # the plan's next step and the step back to the previous plan state always, the
-            # rest drawn: the choices the greedy policy must rank at this state
-            kept = {path[i + 1], path[i - 1] if i else path[i + 1]}
-            fixed = [edge for edge in around if edge[1] in kept]
-            others = [edge for edge in around if edge[1] not in kept]
-            drawn = rng.sample(others, min(successors, len(others)))
-            around = sorted(fixed + drawn)
-        edges[state] = around
-        for op, child in around:
-            if child in value or child in dead:
+        # the plan's next step and the step back to the previous plan state always, the rest
+        # drawn: the choices the greedy policy must rank at this state
+        kept = {path[i + 1], path[i - 1] if i else path[i + 1]}
+        labeller.label_successors(state, kept, rng, successors)
+    return labeller.labelled(problem)
+
+
+def visited_neighbourhood(
+    task: Task,
+    problem: int,
+    paths: list[list[int]],
+    rng: random.Random,
+    successors: int | None = None,
+    limit_nodes: int = 5_000,
+    known: set[int] | frozenset[int] = frozenset(),
+) -> list[LabelledState]:
+    """The states a policy visited (``paths``: each rollout's states in order) from its first bad
+    decision on, and their successors, labelled as :func:`plan_neighbourhood` labels the plan's.
+    Each visited state is labelled by A* (its plan's states too) until the first step whose cost
+    plus the next state's exceeds the state's own (the first step off the optimum); from that
+    state on, the successors of each visited state are labelled too (by their bounds with the
+    visited state's plan, else by A*): all, or with ``successors`` a number, the optimal plan's
+    next state, the state the policy went to and that many more drawn. A rollout without a bad
+    decision adds the values of its states alone. A visited state in ``known`` (its successors
+    labelled already, e.g. a plan state of :func:`plan_neighbourhood`), a goal state or one A* does
+    not settle within ``limit_nodes`` expansions gets no successors labelled. The labels on the
+    states the agent itself reaches: DAgger's aggregation (Ross, Gordon and Bagnell 2011) with the
+    planner as the expert."""
+    labeller = NeighbourhoodLabeller(task, limit_nodes)
+    sim, costs, value, rest = labeller.sim, labeller.costs, labeller.value, labeller.rest
+    for states in paths:
+        if states[0] not in value and states[0] not in labeller.dead:
+            labeller.solve(states[0])
+        wrong = False
+        for k, state in enumerate(states):
+            if task.goal_reached(state) or state not in value:
+                break  # a dead end, or a state A* did not settle: the rest of the path is not labelled
+            after = states[k + 1] if k + 1 < len(states) else None
+            if after is not None and not wrong:
+                op = min((o for o in sim.applicable(state) if sim.successor(state, o) == after),
+                         key=lambda o: costs[o])  # fmt: skip
+                labeller.label_step(state, op, after)
+                wrong = after not in value or float(costs[op]) + value[after] > value[state] + 1e-9
+            if not wrong or state in known or state in labeller.edges:
                 continue
-            if task.goal_reached(child):
-                value[child] = 0.0
-            elif relaxed is None or not settled(child, value[state] - float(costs[op]), plan[i:]):
-                solve(child)
-    dead_end = max(value.values(), default=0.0) + 1.0
-    out = []
-    for state, label in value.items():
-        around = [(op, child) for op, child in edges.get(state, []) if child in value or child in dead]
-        if around:
-            q = [float(costs[op]) + value.get(child, dead_end) for op, child in around]
-            ops, after = [op for op, _ in around], [child for _, child in around]
-            out.append(LabelledState(problem, state, label, ops, q, after))
-        else:
-            out.append(LabelledState(problem, state, label, [], None))
-    out += [LabelledState(problem, state, dead_end, [], None) for state in dead]
-    return out
+            kept = {sim.successor(state, rest[state][0])} if rest[state] else set()
+            if after is not None:
+                kept.add(after)
+            labeller.label_successors(state, kept, rng, successors)
+    return labeller.labelled(problem)
+
+
+def rollout_paths(
+    policy: GeneralPolicy, task: Task, starts: int = 0, seed: int = 0, longest: int = 40
+) -> list[list[int]]:
+    """The states of the greedy rollouts of ``policy`` on ``task``: from its initial state and from
+    ``starts`` start states drawn by seeded random walks (0 to 50 steps, as
+    :func:`hybrid.validate.start_states` draws the policy check's; goal states not drawn), each
+    rollout cut after ``longest`` steps (a failing one usually cycles sooner)."""
+    from hybrid.validate import LONGEST_WALK, WALKS_PER_STATE
+
+    sim = simulator_of(task)
+    walker = random.Random(f"rollout-starts:{seed}")
+    begin, seen = [task.initial_state], {task.initial_state}
+    for _ in range(WALKS_PER_STATE * starts):
+        if len(begin) > starts:
+            break
+        state = sim.random_walk(walker, walker.randint(0, LONGEST_WALK))[-1]
+        if state not in seen and not task.goal_reached(state):
+            seen.add(state)
+            begin.append(state)
+    paths = []
+    for start in begin:
+        rollout = policy.rollout(task, start=start, cap=longest)
+        states = [start]
+        for op in rollout.plan:
+            states.append(sim.successor(states[-1], op))
+        paths.append(states)
+    return paths
 
 
 def neighbourhood_key(goal: RoomGoal, seed: int, successors: int | None, limit_nodes: int) -> str:
@@ -418,21 +534,91 @@ def neighbourhood_labels(
     """:func:`plan_neighbourhood` of one goal, its draws seeded by ``seed`` and the goal's name
     (so a goal's labels do not depend on the goals labelled before it), read from ``cache`` when
     there (``<neighbourhood_key>.json``) and written there when not."""
+    path = cache / f"{neighbourhood_key(goal, seed, successors, limit_nodes)}.json" if cache else None
+    rng = random.Random(f"{seed}:{goal.name}")
+    return cached_labels(
+        path, problem, lambda: plan_neighbourhood(goal.task, problem, rng, successors, limit_nodes)
+    )
+
+
+def cached_labels(
+    path: Path | None, problem: int, label: Callable[[], list[LabelledState]]
+) -> list[LabelledState]:
+    """The labelled states in ``path`` (as training states of ``problem``), else ``label()``'s,
+    written there (whole or absent: a run stopped while writing leaves no half file)."""
     from hybrid.general.train import LabelledState
 
-    path = cache / f"{neighbourhood_key(goal, seed, successors, limit_nodes)}.json" if cache else None
     if path is not None and path.is_file():
         rows = json.loads(path.read_text(encoding="utf-8"))
         return [LabelledState(problem, *row) for row in rows]
-    rng = random.Random(f"{seed}:{goal.name}")
-    labels = plan_neighbourhood(goal.task, problem, rng, successors, limit_nodes)
+    labels = label()
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         rows = [[s.state, s.value, s.operators, s.q_labels, s.successors] for s in labels]
-        partial = path.with_suffix(".part")
+        partial = path.with_suffix(f".{os.getpid()}.part")
         partial.write_text(json.dumps(rows), encoding="utf-8")
-        partial.replace(path)  # whole or absent: a run stopped while writing leaves no half file
+        partial.replace(path)
     return labels
+
+
+def rollout_key(
+    goal: RoomGoal,
+    agent: str,
+    seed: int,
+    successors: int | None,
+    limit_nodes: int,
+    starts: int,
+    known: set[int] | frozenset[int],
+) -> str:
+    """SHA-256 of what :func:`rollout_labels` of one goal depends on: the goal (its
+    :func:`neighbourhood_key` at these settings), the agent's name, the start states, the states
+    skipped (``known``)."""
+    parts = ["rollouts-1", neighbourhood_key(goal, seed, successors, limit_nodes), agent, str(starts)]
+    parts.append(hashlib.sha256(",".join(map(str, sorted(known))).encode()).hexdigest())
+    return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
+
+
+def rollout_labels(
+    goal: RoomGoal,
+    problem: int,
+    policy: GeneralPolicy,
+    agent: str,
+    seed: int,
+    successors: int | None,
+    limit_nodes: int,
+    starts: int = 0,
+    known: set[int] | frozenset[int] = frozenset(),
+    cache: Path | None = None,
+) -> list[LabelledState]:
+    """:func:`visited_neighbourhood` of the greedy rollouts of ``policy`` on one goal
+    (:func:`rollout_paths`: from the initial state and ``starts`` drawn start states), skipping
+    the states in ``known`` (the goal's plan neighbourhood's), kept in ``cache`` as
+    ``rollouts-<rollout_key>.json`` (``agent``: a name for the policy, e.g. its folder and the
+    SHA-256 of its weights)."""
+    key = rollout_key(goal, agent, seed, successors, limit_nodes, starts, known)
+    path = cache / f"rollouts-{key}.json" if cache else None
+    rng = random.Random(f"{seed}:{goal.name}:rollouts")
+
+    def label() -> list[LabelledState]:
+        paths = rollout_paths(policy, goal.task, starts, seed)
+        return visited_neighbourhood(goal.task, problem, paths, rng, successors, limit_nodes, known)
+
+    return cached_labels(path, problem, label)
+
+
+def merged(samples: list[LabelledState]) -> list[LabelledState]:
+    """``samples`` with each (problem, state) once: its first labelling with Q labels, else its
+    first (several labellings of one goal meet on the same states, with the same optimal cost)."""
+    first: dict[tuple[int, int], int] = {}
+    out: list[LabelledState] = []
+    for sample in samples:
+        key = (sample.problem, sample.state)
+        if key not in first:
+            first[key] = len(out)
+            out.append(sample)
+        elif sample.q_labels is not None and out[first[key]].q_labels is None:
+            out[first[key]] = sample
+    return out
 
 
 # -- training --------------------------------------------------------------------------------------
@@ -447,6 +633,10 @@ def train_room_agent(
     successors: int | None = None,
     label_cache: Path | None = None,
     domain: str | None = None,
+    rollouts: Sequence[tuple[str, GeneralPolicy]] = (),
+    rollout_starts: int = 0,
+    rollout_successors: int | None = 6,
+    rollout_goals: set[str] | None = None,
     **options,
 ) -> RoomPolicy:
     """One relational agent for every goal of ``goals`` (see the module docstring). ``options``:
@@ -456,7 +646,13 @@ def train_room_agent(
     ``label_cache``: a folder keeping each goal's plan-neighbourhood labels (see
     :func:`neighbourhood_labels`), so that several process runs can label the goals first;
     ``domain``: the name of the domain whose objectives these are (kept in the run folder's
-    config: ``hybrid check RUNDIR`` checks the agent on them)."""
+    config: ``hybrid check RUNDIR`` checks the agent on them); ``rollouts``: (name, policy) pairs,
+    e.g. agents trained before on the same goals, whose greedy rollouts on each goal (from its
+    initial state and ``rollout_starts`` drawn start states) are labelled too
+    (:func:`rollout_labels`, kept in ``label_cache``, ``rollout_successors`` successors drawn per
+    visited state; None: all): the labels on the states an agent itself reaches, one round of
+    DAgger's aggregation per policy; ``rollout_goals``: the names of the goals whose rollouts are
+    labelled (None: every goal's)."""
     import torch
 
     from hybrid.general.train import GeneralOptions, fit, labelled_states, network_for
@@ -476,8 +672,18 @@ def train_room_agent(
     generator = torch.Generator().manual_seed(seed)
     draws = np.random.default_rng(seed)
     samples = labelled_states(tasks, settings, rng, progress) if random_states else []
+    limit = settings.sample_limit_nodes
+    visited = 0
     for i, goal in enumerate(tqdm(goals, desc="plan neighbourhoods", unit="goal", disable=not progress)):
-        samples += neighbourhood_labels(goal, i, seed, successors, settings.sample_limit_nodes, label_cache)
+        around_plan = neighbourhood_labels(goal, i, seed, successors, limit, label_cache)
+        samples += around_plan
+        known = {s.state for s in around_plan if s.q_labels is not None}
+        for name, policy in rollouts if rollout_goals is None or goal.name in rollout_goals else ():
+            found = rollout_labels(goal, i, policy, name, seed, rollout_successors, limit, rollout_starts,
+                                   known, label_cache)  # fmt: skip
+            visited += len(found)
+            samples += found
+    samples = merged(samples)
     if not samples:
         raise UsageError("no labelled training states: A* settled none within its limit",
                          hint="raise sample_limit_nodes")  # fmt: skip
@@ -498,6 +704,11 @@ def train_room_agent(
             "labelled_states": len(samples),
             "random_states": random_states,
             "successors": successors,
+            "rollouts": [name for name, _ in rollouts],
+            "rollout_starts": rollout_starts,
+            "rollout_successors": rollout_successors,
+            "rollout_goals": None if rollout_goals is None else len(rollout_goals),
+            "rollout_labelled_states": visited,
             "steps": len(losses),
             "stopped": stopped,
             "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
