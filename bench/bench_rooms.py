@@ -303,6 +303,82 @@ def run_veil500(args, work: Path) -> dict:
     }
 
 
+def first_bad_decision(policy, goal) -> dict:
+    """The greedy rollout of ``policy`` from the goal's initial state judged step by step
+    (:func:`hybrid.validate.check_policy`, ``optimal_only``: stopped at its first step off the
+    optimal operators): where that step is, the operator chosen, the optimal ones, and the policy's
+    values of the chosen and the optimal operators' successors (lower is better)."""
+    from hybrid.sim import simulator_of
+    from hybrid.validate import Distances, Starts, check_policy
+
+    task = goal.task
+    starts = Starts((task.initial_state,), True, 0, Distances(task))
+    checked = check_policy(task, lambda state: policy.choose(task, state), starts=starts, optimal_only=True)
+    row = {"goal": goal.name, "objective": goal.objective, "optimal": bool(checked.cost_optimal)}
+    if not checked.failures or checked.failures[0].decision is None:
+        return row
+    failure = checked.failures[0]
+    decision = failure.decision
+    sim, names = simulator_of(task), {op.name: i for i, op in enumerate(task.operators)}
+    state = task.initial_state
+    for op in policy.rollout(task).plan[: decision.step - 1]:
+        state = sim.successor(state, op)
+    shown = [decision.chosen, *decision.optimal]
+    values = policy.values(task, [sim.successor(state, names[name]) for name in shown])
+    row |= {
+        "step": decision.step,
+        "optimal_cost": failure.optimal_cost,
+        "chosen": decision.chosen,
+        "optimal_operators": list(decision.optimal),
+        "values": {name: round(float(v), 3) for name, v in zip(shown, values, strict=True)},
+    }
+    return row
+
+
+def run_diagnose(args, work: Path) -> dict:
+    """The first bad decision of ``--agent``'s greedy rollout on each test goal it fails (its
+    check's rows) and on each training goal (``--diagnose-train``), rows to the agent's folder;
+    per objective: the failing goals, how many of their first bad steps chose the same operator
+    schema as the optimal step, and the mean step of the first bad decision."""
+    from tqdm import tqdm
+
+    from hybrid.general.rooms import RoomPolicy
+    from hybrid.veil500.room_goals import room_goals
+
+    if not args.agent:
+        sys.exit("bench_rooms: --part diagnose needs --agent")
+    folder, imported = work / args.agent, work / "veil500-import"
+    policy = RoomPolicy.load(folder, frozen=True)
+    failing = {name for name, row in read_rows(folder / "rows.jsonl").items() if not row["solved"]}
+    names = {g["name"] for g in json.loads((folder / "config.json").read_text())["training"]["goals"]}
+    goals = [("test", g) for g in room_goals(imported, "test") if g.name in failing]
+    if args.diagnose_train:
+        goals += [("train", g) for g in room_goals(imported, "train") if g.name in names]
+    out_file = folder / "first-bad.jsonl"
+    done = read_rows(out_file)
+    for split, goal in tqdm(goals, desc="first bad decisions", unit="goal"):
+        if goal.name in done:
+            continue
+        row = first_bad_decision(policy, goal) | {"split": split}
+        with out_file.open("a", encoding="utf-8") as out:
+            out.write(json.dumps(row) + "\n")
+    summary: dict[str, dict] = {}
+    for row in read_rows(out_file).values():
+        entry = summary.setdefault(
+            f"{row['split']} {row['objective']}", {"goals": 0, "bad": 0, "same_schema": 0, "steps": []}
+        )
+        entry["goals"] += 1
+        if "chosen" in row:
+            entry["bad"] += 1
+            schema = row["chosen"].strip("()").split()[0]
+            entry["same_schema"] += any(o.strip("()").split()[0] == schema for o in row["optimal_operators"])
+            entry["steps"].append(row["step"])
+    for entry in summary.values():
+        steps = entry.pop("steps")
+        entry["mean_step"] = round(sum(steps) / len(steps), 1) if steps else None
+    return {"agent": args.agent, "objectives": dict(sorted(summary.items()))}
+
+
 ANSWERS = (  # (instruction, a room of the kitchen no objective of objectives.toml is set in)
     ("fill the kettle and boil the water", "boil-water-paper"),
     ("make me some ramen noodles", "make-ramen-paper"),
@@ -421,7 +497,12 @@ def docs_table(results: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--part", choices=["kitchen", "veil500", "answer", "all"], default="all")
+    parser.add_argument("--part", choices=["kitchen", "veil500", "answer", "diagnose", "all"], default="all")
+    parser.add_argument(
+        "--diagnose-train",
+        action="store_true",
+        help="diagnose: the agent's training goals too (underfitting)",
+    )
     parser.add_argument("--repeats", type=int, default=3, help="answer: measured calls per instruction")
     parser.add_argument("--steps", type=int, default=3000, help="training steps (default 3000)")
     parser.add_argument("--layers", type=int, default=6, help="message-passing rounds (default 6)")
@@ -518,6 +599,11 @@ def main(argv: list[str] | None = None) -> int:
         command = public_command(
             "python -m bench.bench_rooms " + " ".join(argv if argv is not None else sys.argv[1:])
         )
+        if (
+            args.part == "diagnose"
+        ):  # VEIL-500's goals: its figures stay in the work folder, not in rooms.json
+            print(json.dumps(run_diagnose(args, work), indent=1))
+            return 0
         for part, run in (("kitchen", run_kitchen), ("veil500", run_veil500), ("answer", run_answer)):
             if args.part in (part, "all"):
                 data = run(args, work)

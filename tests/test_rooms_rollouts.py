@@ -117,3 +117,15 @@ def test_rollouts_are_labelled_cached_and_trained_on(kitchen_goals, tmp_path):
     assert training["labelled_states"] > plain.config["training"]["labelled_states"]
     for a, b in zip(one.network.state_dict().values(), two.network.state_dict().values(), strict=True):
         assert (a == b).all(), "the same seed, the same weights"
+
+
+def test_the_first_bad_decision_of_a_rollout(kitchen_goals):
+    from bench.bench_rooms import first_bad_decision
+
+    goal = by_name(kitchen_goals, "boil-water")
+    agent = train_room_agent([goal], seed=0, random_states=False, **TINY)
+    row = first_bad_decision(agent, goal)
+    assert not row["optimal"], "three steps of training do not give the optimal plan"
+    assert row["chosen"] not in row["optimal_operators"] and row["step"] >= 1
+    assert row["optimal_cost"] == astar(goal.task).cost
+    assert set(row["values"]) == {row["chosen"], *row["optimal_operators"]}
