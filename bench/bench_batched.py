@@ -13,6 +13,8 @@ product measured in the same run.
     .venv/bin/python -m bench.bench_batched --quick    # a smoke run
     .venv/bin/python -m bench.bench_batched --before DIR   # this code against a checkout of earlier code
     .venv/bin/python -m bench.bench_batched --update-orders   # an update's maths, the engine's and two others
+    .venv/bin/python -m bench.bench_batched --layouts   # the update's maths phase by phase, the engine's layouts and others
+    .venv/bin/python -m bench.bench_batched --shares    # the maths' share of a K = 40 batch's CPU
     .venv/bin/python -m bench.bench_batched --bisect DIR...   # one network's batch along checkouts of commits
     .venv/bin/python -m bench.bench_batched --phases DIR...   # a batch's CPU phase by phase, each DIR's code and this
 
