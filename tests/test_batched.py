@@ -414,3 +414,17 @@ def test_the_update_writes_into_its_workspace_the_floats_it_computes_without_one
     stacked_forward(fewer, x[:2], kept_fewer, workspace)
     smaller = stacked_backward(fewer, kept_fewer, gradient[:2], workspace)
     assert all(torch.equal(a, b[:2]) for a, b in zip(smaller, reference, strict=True))
+
+
+@pytest.mark.slow
+def test_bench_batch_scripts_run_in_a_fresh_process():
+    """bench_batched's two scripts for a fresh process of either code (one set-up, two bodies) run
+    on this code: each prints its agent-iterations, PHASES its phases beside them."""
+    from bench.bench_batched import ONE_BATCH, PHASES
+    from bench.common import ROOT, subprocess_lines
+
+    (one,) = subprocess_lines(ROOT, ONE_BATCH, "drl1", 2, 120)
+    assert one["agent_iterations"] == 240 and one["cpu"] > 0
+    (phases,) = subprocess_lines(ROOT, PHASES, "drl1", 2, 120)
+    assert phases["agent_iterations"] == 240
+    assert {"act", "forward", "backward", "Adam", "(the loop)"} <= set(phases["phases"])
