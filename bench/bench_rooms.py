@@ -308,11 +308,16 @@ def first_bad_decision(policy, goal) -> dict:
     (:func:`hybrid.validate.check_policy`, ``optimal_only``: stopped at its first step off the
     optimal operators): where that step is, the operator chosen, the optimal ones, and the policy's
     values of the chosen and the optimal operators' successors (lower is better)."""
+    from hybrid.planning.compiled import run_astar
+    from hybrid.planning.planner import Limits
     from hybrid.sim import simulator_of
     from hybrid.validate import Distances, Starts, check_policy
 
+    def search(task, start=None):  # the compiled core, within the check's expansions
+        return run_astar(task, Limits(nodes=20_000, seconds=None), start=start)
+
     task = goal.task
-    starts = Starts((task.initial_state,), True, 0, Distances(task))
+    starts = Starts((task.initial_state,), True, 0, Distances(task, search=search))
     checked = check_policy(task, lambda state: policy.choose(task, state), starts=starts, optimal_only=True)
     row = {"goal": goal.name, "objective": goal.objective, "optimal": bool(checked.cost_optimal)}
     if not checked.failures or checked.failures[0].decision is None:
