@@ -558,7 +558,7 @@ def like_table(data: dict) -> str:
         else []
     )
     stopped: dict[str, list[str]] = {}
-    for row in filter(is_current, rows):
+    for row in filter(is_current, {row["key"]: row for row in rows}.values()):  # a job's newest row
         if row["group"] == "hybrid-preset-like":
             stopped.setdefault(row["task"], []).append(row.get("stopped") or "?")
     problems = like_problems()
