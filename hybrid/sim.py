@@ -79,6 +79,11 @@ def _flat(lists: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray, np.nd
     return flat, starts, lengths
 
 
+# the random-walk start states of the policy check and of the room agents' rollouts
+WALKS_PER_STATE = 20  # a sample of N start states stops after 20 N random walks at the latest
+LONGEST_WALK = 50  # each walk from the initial state takes 0..50 random applicable steps
+
+
 class Simulator:
     """Fast applicable masks and successors for one task (see the module docstring)."""
 

@@ -58,7 +58,7 @@ from hybrid.errors import (
 )
 from hybrid.model.encode import ActionGroups
 from hybrid.model.task import Task
-from hybrid.sim import Simulator, simulator_of
+from hybrid.sim import LONGEST_WALK, WALKS_PER_STATE, Simulator, simulator_of
 from hybrid.text import count
 
 if TYPE_CHECKING:
@@ -307,10 +307,6 @@ class Starts:
             tuple(self.found_at[i] for i in kept) if self.found_at else (),
             self.dead_found_at,
         )
-
-
-WALKS_PER_STATE = 20  # a sample of N start states stops after 20 N random walks at the latest
-LONGEST_WALK = 50  # each walk from the initial state takes 0..50 random applicable steps
 
 
 def start_states(

@@ -61,7 +61,7 @@ from hybrid.model.task import Task, set_bits
 from hybrid.objectives import Objective, goal_masks, load_objectives, task_for_objective, with_goal
 from hybrid.planning.compiled import run_astar
 from hybrid.planning.planner import Limits, Status
-from hybrid.sim import simulator_of
+from hybrid.sim import LONGEST_WALK, WALKS_PER_STATE, simulator_of
 
 if TYPE_CHECKING:  # torch and the trainer are imported where a room agent trains: a frozen one runs without
     from hybrid.general.train import LabelledState
@@ -492,8 +492,6 @@ def rollout_paths(
     ``starts`` start states drawn by seeded random walks (0 to 50 steps, as
     :func:`hybrid.validate.start_states` draws the policy check's; goal states not drawn), each
     rollout cut after ``longest`` steps (a failing one usually cycles sooner)."""
-    from hybrid.validate import LONGEST_WALK, WALKS_PER_STATE
-
     sim = simulator_of(task)
     walker = random.Random(f"rollout-starts:{seed}")
     begin, seen = [task.initial_state], {task.initial_state}
