@@ -47,6 +47,8 @@ only prints it).
         --out bench/results/general-scale-2.json &
     .venv/bin/python -m bench.bench_general --preset scale --domains blocksworld ferry --resume
     .venv/bin/python -m bench.bench_general --preset full --domains blocksworld gripper
+    # the table in one run (about 90 minutes of wall clock beside one other process)
+    nohup nice -n 10 .venv/bin/python -m bench.bench_general --preset table &
     # the targets, hybrid with its recipe: a domain's unlabelled sizes (DomainPlan) for the
     # Bellman term, one run for the whole table
     nohup nice -n 10 .venv/bin/python -m bench.bench_general --preset target &
@@ -149,6 +151,20 @@ TARGET = {
     "logistics": DomainPlan([(1, 4), (2, 4), (3, 4)], [(9, 5), (15, 5)], (6, 9), 4),
     "childsnack": DomainPlan([(1, 3), (2, 4), (3, 4)], [(9, 5), (15, 5)], (6, 9), 4),
 }
+# the "Done when" table in one run that fits a shared 2-core machine in about 90 minutes of wall
+# clock (two benchmark processes beside each other at nice 10): every domain at 3x and 5x its largest
+# training size (gripper 20 and 30 balls against 6: its 50- and 100-ball target is measured apart, in
+# docs/general.md's gripper section), 5 problems a size, each learner 120 s of CPU, hybrid with the
+# recipe (the Bellman term on unlabelled problems 2-5x the largest labelled size, drawn by the generator)
+TABLE = {
+    "blocksworld": DomainPlan([(3, 3), (4, 3), (5, 3), (6, 3)], [(18, 5), (30, 5)], (8, 10, 12), 4),
+    "gripper": DomainPlan([(2, 3), (3, 3), (4, 3), (5, 3), (6, 3)], [(20, 5), (30, 5)], (10, 20, 30), 4),
+    "ferry": DomainPlan([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)], (8, 12, 16), 4),
+    "miconic": DomainPlan([(2, 4), (3, 4), (4, 4)], [(12, 5), (20, 5)], (8, 12, 16), 4),
+    "visitall": DomainPlan([(2, 3), (3, 4)], [(5, 5), (7, 5)], (5, 6), 4),
+    "logistics": DomainPlan([(1, 4), (2, 4), (3, 4)], [(9, 5), (15, 5)], (6, 9), 4),
+    "childsnack": DomainPlan([(1, 3), (2, 4), (3, 4)], [(9, 5), (15, 5)], (6, 9), 4),
+}
 # the recipe's options beside the unlabelled problems (docs/general.md, "The Bellman term")
 RECIPE = {"layers": 16, "readout": "additive", "q_weight": 0.0, "nullary_to_objects": False}
 # a minute's check that every system runs (its table is printed, not written to the docs)
@@ -211,6 +227,19 @@ PRESETS = {
         "search_limit_s": 30.0,
         "rollout_limit_s": 120.0,
         "first_pass": 5,
+        "hybrid_options": RECIPE,
+        "dqn_preset": "paper",
+        "dqn_iterations": 5_000,
+        "dqn_problems": 1,
+    },
+    "table": {
+        "domains": TABLE,
+        "budget_s": {"default": 120.0},
+        "optimal_limit_s": 5.0,
+        "satisficing_limit_s": 10.0,
+        "search_limit_s": 20.0,
+        "rollout_limit_s": 30.0,
+        "first_pass": 2,
         "hybrid_options": RECIPE,
         "dqn_preset": "paper",
         "dqn_iterations": 5_000,
