@@ -71,6 +71,23 @@ def boil_water():
     return load_task(*project_paths("kitchen", "boil-water"))
 
 
+# The room agents' tests (tests/test_rooms*.py): the smallest network that trains, the kitchen's goals.
+TINY_ROOM_AGENT = {"steps": 3, "layers": 2, "width": 8, "batch_size": 4}
+
+
+@pytest.fixture(scope="session")
+def kitchen_goals():
+    """The kitchen's objectives as room goals (hybrid.general.rooms.objective_goals)."""
+    from hybrid.general.rooms import objective_goals
+
+    return objective_goals("kitchen")
+
+
+def by_name(goals, name: str):
+    """The goal of ``goals`` called ``name``."""
+    return next(g for g in goals if g.name == name)
+
+
 LOCK_DOMAIN = """(define (domain lock) (:predicates (p) (q) (r))
   (:action set-p :parameters () :precondition (r) :effect (and (p) (not (q))))
   (:action set-q :parameters () :precondition (r) :effect (and (q) (not (p)))))"""

@@ -16,32 +16,19 @@ import torch
 
 from hybrid.errors import PDDLSemanticError, UsageError
 from hybrid.general.rooms import (
-    RoomGoal,
     RoomGraphs,
     RoomPolicy,
     RoomVocabulary,
     check_goals,
     goal_atoms,
     goal_in_room,
-    objective_goals,
     plan_neighbourhood,
     train_room_agent,
 )
 from hybrid.model import load_task
 from hybrid.planning.planner import Limits, astar
 from hybrid.sim import simulator_of
-from tests.conftest import VEIL, project_paths
-
-TINY = {"steps": 3, "layers": 2, "width": 8, "batch_size": 4}
-
-
-@pytest.fixture(scope="module")
-def kitchen_goals() -> list[RoomGoal]:
-    return objective_goals("kitchen")
-
-
-def by_name(goals: list[RoomGoal], name: str) -> RoomGoal:
-    return next(g for g in goals if g.name == name)
+from tests.conftest import TINY_ROOM_AGENT, VEIL, by_name, project_paths
 
 
 def test_objective_goals_are_the_domains_objectives(kitchen_goals):
@@ -147,7 +134,7 @@ def test_a_sampled_neighbourhood_keeps_the_plans_next_step_and_the_step_back(kit
 
 def test_same_seed_same_weights_and_a_saved_agent_loads_back(kitchen_goals, tmp_path):
     goals = [by_name(kitchen_goals, "boil-water"), by_name(kitchen_goals, "clean-kitchen")]
-    options = {**TINY, "random_states": False, "successors": 1}
+    options = {**TINY_ROOM_AGENT, "random_states": False, "successors": 1}
     first = train_room_agent(goals, seed=3, out=tmp_path / "a", **options)
     second = train_room_agent(goals, seed=3, **options)
     for (name, a), (_, b) in zip(
@@ -168,7 +155,7 @@ def test_same_seed_same_weights_and_a_saved_agent_loads_back(kitchen_goals, tmp_
 def test_a_plain_general_policy_folder_is_not_a_room_agent(kitchen_goals, tmp_path):
     from hybrid.general.policy import GeneralPolicy
 
-    agent = train_room_agent([kitchen_goals[0]], random_states=False, successors=1, **TINY)
+    agent = train_room_agent([kitchen_goals[0]], random_states=False, successors=1, **TINY_ROOM_AGENT)
     GeneralPolicy(agent.network, agent.domain_text, {}).save(tmp_path / "plain")
     with pytest.raises(UsageError, match="not a room agent"):
         RoomPolicy.load(tmp_path / "plain")
@@ -178,7 +165,7 @@ def test_the_pipeline_keeps_the_planners_fallback_for_a_general_agent(kitchen_go
     from hybrid.pipeline import run_pipeline
 
     boil = [by_name(kitchen_goals, "boil-water")]
-    train_room_agent(boil, random_states=False, successors=1, out=tmp_path / "agent", **TINY)
+    train_room_agent(boil, random_states=False, successors=1, out=tmp_path / "agent", **TINY_ROOM_AGENT)
     result = run_pipeline("fill the kettle and boil the water", general=tmp_path / "agent")
     assert result.objective == "boil-water"
     assert result.agent["kind"] == "general" and result.agent["cached"]
@@ -199,7 +186,9 @@ def test_the_pipeline_keeps_the_planners_fallback_for_a_general_agent(kitchen_go
 )
 def test_the_numpy_forward_equals_torchs(kitchen_goals, tmp_path, options):
     goals = [by_name(kitchen_goals, "boil-water"), by_name(kitchen_goals, "boil-water-paper-goal")]
-    train_room_agent(goals, random_states=False, successors=1, out=tmp_path / "a", **options, **TINY)
+    train_room_agent(
+        goals, random_states=False, successors=1, out=tmp_path / "a", **options, **TINY_ROOM_AGENT
+    )
     with_torch, with_numpy = RoomPolicy.load(tmp_path / "a"), RoomPolicy.load(tmp_path / "a", frozen=True)
     assert with_numpy.frozen is not None and with_torch.frozen is None
     assert with_torch.network.nullary_to_objects == options.get("nullary_to_objects", True)
@@ -217,7 +206,7 @@ def test_a_room_agent_remembers_its_values_and_choices(kitchen_goals):
     from hybrid.general.policy import GeneralPolicy
 
     goal = by_name(kitchen_goals, "boil-water")
-    agent = train_room_agent([goal], random_states=False, successors=1, **TINY)
+    agent = train_room_agent([goal], random_states=False, successors=1, **TINY_ROOM_AGENT)
     task = goal.task
     first = agent.choose(task, task.initial_state)
     known, choices = agent._memory(task)
@@ -260,7 +249,7 @@ def test_hybrid_check_on_a_room_agent(kitchen_goals, tmp_path, capsys):
 
     boil = [by_name(kitchen_goals, "boil-water")]
     train_room_agent(
-        boil, random_states=False, successors=1, out=tmp_path / "agent", domain="kitchen", **TINY
+        boil, random_states=False, successors=1, out=tmp_path / "agent", domain="kitchen", **TINY_ROOM_AGENT
     )
     code = main(["check", str(tmp_path / "agent"), "--check-sample", "2", "--json"])
     data = json.loads(capsys.readouterr().out)
@@ -273,7 +262,7 @@ def test_hybrid_check_on_a_room_agent(kitchen_goals, tmp_path, capsys):
         r["policy_check"]["reaches_goal"] < 1 for r in data["goals"]
     ) else 0  # fmt: skip
     assert code == expected
-    train_room_agent(boil, random_states=False, successors=1, out=tmp_path / "nameless", **TINY)
+    train_room_agent(boil, random_states=False, successors=1, out=tmp_path / "nameless", **TINY_ROOM_AGENT)
     assert main(["check", str(tmp_path / "nameless")]) == 2
     assert "names no domain" in capsys.readouterr().err
 

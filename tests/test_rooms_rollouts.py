@@ -6,11 +6,7 @@ from __future__ import annotations
 
 import random
 
-import pytest
-
 from hybrid.general.rooms import (
-    RoomGoal,
-    objective_goals,
     plan_neighbourhood,
     rollout_labels,
     rollout_paths,
@@ -19,17 +15,7 @@ from hybrid.general.rooms import (
 )
 from hybrid.planning.planner import Limits, astar
 from hybrid.sim import simulator_of
-
-TINY = {"steps": 3, "layers": 2, "width": 8, "batch_size": 4}
-
-
-@pytest.fixture(scope="module")
-def kitchen_goals() -> list[RoomGoal]:
-    return objective_goals("kitchen")
-
-
-def by_name(goals: list[RoomGoal], name: str) -> RoomGoal:
-    return next(g for g in goals if g.name == name)
+from tests.conftest import TINY_ROOM_AGENT, by_name
 
 
 def optimal_path(task) -> list[int]:
@@ -96,7 +82,7 @@ def test_known_states_and_drawn_successors(kitchen_goals):
 
 def test_rollouts_are_labelled_cached_and_trained_on(kitchen_goals, tmp_path):
     goals = [by_name(kitchen_goals, "boil-water")]
-    agent = train_room_agent(goals, seed=0, random_states=False, **TINY)
+    agent = train_room_agent(goals, seed=0, random_states=False, **TINY_ROOM_AGENT)
     paths = rollout_paths(agent, goals[0].task, starts=2, seed=0, longest=10)
     assert len(paths) == 3 and paths[0][0] == goals[0].task.initial_state
     assert all(len(p) <= 11 for p in paths)
@@ -108,12 +94,12 @@ def test_rollouts_are_labelled_cached_and_trained_on(kitchen_goals, tmp_path):
     assert [(s.state, s.value, s.q_labels) for s in again] == [(s.state, s.value, s.q_labels) for s in first]
     run = lambda: train_room_agent(  # noqa: E731
         goals, seed=0, random_states=False, rollouts=[("tiny", agent)], rollout_starts=2,
-        rollout_successors=4, label_cache=tmp_path, **TINY,
+        rollout_successors=4, label_cache=tmp_path, **TINY_ROOM_AGENT,
     )  # fmt: skip
     one, two = run(), run()
     training = one.config["training"]
     assert training["rollouts"] == ["tiny"] and training["rollout_labelled_states"] == len(first)
-    plain = train_room_agent(goals, seed=0, random_states=False, label_cache=tmp_path, **TINY)
+    plain = train_room_agent(goals, seed=0, random_states=False, label_cache=tmp_path, **TINY_ROOM_AGENT)
     assert training["labelled_states"] > plain.config["training"]["labelled_states"]
     for a, b in zip(one.network.state_dict().values(), two.network.state_dict().values(), strict=True):
         assert (a == b).all(), "the same seed, the same weights"
@@ -123,7 +109,7 @@ def test_the_first_bad_decision_of_a_rollout(kitchen_goals):
     from bench.bench_rooms import first_bad_decision
 
     goal = by_name(kitchen_goals, "boil-water")
-    agent = train_room_agent([goal], seed=0, random_states=False, **TINY)
+    agent = train_room_agent([goal], seed=0, random_states=False, **TINY_ROOM_AGENT)
     row = first_bad_decision(agent, goal)
     assert not row["optimal"], "three steps of training do not give the optimal plan"
     assert row["chosen"] not in row["optimal_operators"] and row["step"] >= 1
