@@ -33,7 +33,7 @@ from __future__ import annotations
 import random
 import sys
 import weakref
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
@@ -82,6 +82,24 @@ def _flat(lists: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray, np.nd
 # the random-walk start states of the policy check and of the room agents' rollouts
 WALKS_PER_STATE = 20  # a sample of N start states stops after 20 N random walks at the latest
 LONGEST_WALK = 50  # each walk from the initial state takes 0..50 random applicable steps
+
+
+def walk_ends(
+    task: Task, walker: random.Random, walks: int, seen: set[int] | None = None
+) -> Iterator[tuple[int, int]]:
+    """The random-walk start states: ``walks`` walks from ``task``'s initial state, each of
+    ``walker.randint(0, LONGEST_WALK)`` uniformly drawn applicable steps; yields (the walk, counted
+    from 1, and the state it ends in) for each end not seen before (``seen``, updated) and not a
+    goal state. The caller stops consuming once it holds enough (at most ``WALKS_PER_STATE`` walks
+    a state asked for): the policy check's sample and the room agents' rollout starts."""
+    sim = simulator_of(task)
+    seen = set() if seen is None else seen
+    for walk in range(1, walks + 1):
+        state = sim.random_walk(walker, walker.randint(0, LONGEST_WALK))[-1]
+        if state in seen or task.goal_reached(state):
+            continue
+        seen.add(state)
+        yield walk, state
 
 
 class Simulator:

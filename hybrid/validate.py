@@ -58,7 +58,7 @@ from hybrid.errors import (
 )
 from hybrid.model.encode import ActionGroups
 from hybrid.model.task import Task
-from hybrid.sim import LONGEST_WALK, WALKS_PER_STATE, Simulator, simulator_of
+from hybrid.sim import WALKS_PER_STATE, Simulator, simulator_of, walk_ends
 from hybrid.text import count
 
 if TYPE_CHECKING:
@@ -337,30 +337,24 @@ def start_states(
         return Starts(starts, False, dead, Distances(task, space))
     from tqdm import tqdm
 
-    sim = simulator_of(task)
     distances = Distances(task, search=search)
-    seen: set[int] = set()
     starts, found_at, dead_found_at = [], [], []
     walker = random.Random(int(np.random.default_rng(seed).integers(2**31)))
-    walks = 0
     with tqdm(
         total=sample,
         disable=not progress,
         unit="state",
         desc="policy check: optimal plans from sampled states",
     ) as bar:
-        while len(starts) < sample and walks < WALKS_PER_STATE * sample:
-            walks += 1
-            state = sim.random_walk(walker, walker.randint(0, LONGEST_WALK))[-1]
-            if state in seen or task.goal_reached(state):
-                continue
-            seen.add(state)
+        for walk, state in walk_ends(task, walker, WALKS_PER_STATE * sample):
             if distances.cost(state) is None:
-                dead_found_at.append(walks)
+                dead_found_at.append(walk)
                 continue
             starts.append(state)
-            found_at.append(walks)
+            found_at.append(walk)
             bar.update(1)
+            if len(starts) == sample:
+                break
     return Starts(tuple(starts), True, len(dead_found_at), distances, tuple(found_at), tuple(dead_found_at))
 
 

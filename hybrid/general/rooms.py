@@ -61,7 +61,7 @@ from hybrid.model.task import Task, set_bits
 from hybrid.objectives import Objective, goal_masks, load_objectives, task_for_objective, with_goal
 from hybrid.planning.compiled import run_astar
 from hybrid.planning.planner import Limits, Status
-from hybrid.sim import LONGEST_WALK, WALKS_PER_STATE, simulator_of
+from hybrid.sim import WALKS_PER_STATE, simulator_of, walk_ends
 
 if TYPE_CHECKING:  # torch and the trainer are imported where a room agent trains: a frozen one runs without
     from hybrid.general.train import LabelledState
@@ -494,14 +494,11 @@ def rollout_paths(
     rollout cut after ``longest`` steps (a failing one usually cycles sooner)."""
     sim = simulator_of(task)
     walker = random.Random(f"rollout-starts:{seed}")
-    begin, seen = [task.initial_state], {task.initial_state}
-    for _ in range(WALKS_PER_STATE * starts):
+    begin = [task.initial_state]
+    for _, state in walk_ends(task, walker, WALKS_PER_STATE * starts, seen={task.initial_state}):
+        begin.append(state)
         if len(begin) > starts:
             break
-        state = sim.random_walk(walker, walker.randint(0, LONGEST_WALK))[-1]
-        if state not in seen and not task.goal_reached(state):
-            seen.add(state)
-            begin.append(state)
     paths = []
     for start in begin:
         rollout = policy.rollout(task, start=start, cap=longest)
