@@ -23,6 +23,19 @@ def _solved(length: int, expanded: int | None = None) -> dict:
 
 
 FAILED = {"solved": False, "length": None, "cpu_s": 0.1, "stopped": "cycle"}
+# the systems' availability in the real runs below: hybrid's learner alone
+HYBRID_ONLY = {system: None for system in SYSTEMS} | {"rgnn": "off here", "wl-gbfs": "off here"}
+
+
+def _results(preset: str, settings: dict, domains: dict) -> dict:
+    """A results file's contents as bench_general writes them, for :func:`table`."""
+    return {"preset": preset, "date": "D", "machine": "M", "settings": settings, "domains": domains}
+
+
+def _smoke_settings(domains: dict, **more) -> dict:
+    """The smoke preset on ``domains`` with a second of training and no flat DQN."""
+    smoke = {k: v for k, v in PRESETS["smoke"].items() if k != "domains"}
+    return {**smoke, "domains": domains, "budget_s": {"default": 1.0}, "dqn_problems": 0, **more}
 
 
 def test_a_cell_counts_and_keeps_the_two_ratios_apart():
@@ -52,14 +65,7 @@ def test_the_table_has_a_row_per_size_and_notes_a_partial_domain():
         "problems": [_problem(12, {s: FAILED for s in SYSTEMS}, optimal=20)],
         "finished": False,
     }
-    data = {
-        "preset": "medium",
-        "date": "D",
-        "machine": "M",
-        "settings": settings,
-        "domains": {"ferry": domain},
-    }
-    text = table(data)
+    text = table(_results("medium", settings, {"ferry": domain}))
     rows = [line for line in text.splitlines() if line.startswith("| ferry |")]
     assert len(rows) == 2  # one for the results (size 20 has none yet), one for the training
     assert rows[0].startswith("| ferry | 2x3 (run stopped partway) | 12 | 1 | 0/1 |")
@@ -76,24 +82,17 @@ def test_the_first_problems_of_every_size_run_first():
 def test_a_domain_resumes_from_its_saved_learner_and_cells(tmp_path):
     """A real run of one domain (hybrid's learner alone, 1 s of CPU), then a cell taken away: the
     resumed run loads the saved learner (the same training report) and runs that cell only."""
-    settings = {
-        **{k: v for k, v in PRESETS["smoke"].items() if k != "domains"},
-        "domains": {"blocksworld": ([(3, 2)], [(4, 2)])},
-        "budget_s": {"default": 1.0},
-        "dqn_problems": 0,
-        "first_pass": 1,
-    }
-    reasons = {system: None for system in SYSTEMS} | {"rgnn": "off here", "wl-gbfs": "off here"}
+    settings = _smoke_settings({"blocksworld": ([(3, 2)], [(4, 2)])}, first_pass=1)
     saved = []
-    first = run_domain("blocksworld", settings, reasons, tmp_path, saved.append, per_size=1)
+    first = run_domain("blocksworld", settings, HYBRID_ONLY, tmp_path, saved.append, per_size=1)
     assert not first["finished"] and len(first["problems"]) == 1
-    first = run_domain("blocksworld", settings, reasons, tmp_path, saved.append, first)
+    first = run_domain("blocksworld", settings, HYBRID_ONLY, tmp_path, saved.append, first)
     assert first["finished"] and len(first["problems"]) == 2
     training = first["training"]["hybrid"]
     kept = first["problems"][0]["results"]["hybrid-gbfs"]
     del first["problems"][1]["results"]["hybrid"]
     first["finished"] = False
-    again = run_domain("blocksworld", settings, reasons, tmp_path, saved.append, first)
+    again = run_domain("blocksworld", settings, HYBRID_ONLY, tmp_path, saved.append, first)
     assert again["training"]["hybrid"] is training  # loaded, not trained again
     assert again["problems"][0]["results"]["hybrid-gbfs"] is kept
     assert "solved" in again["problems"][1]["results"]["hybrid"]
@@ -104,25 +103,14 @@ def test_a_domain_plan_gives_hybrid_unlabelled_problems_of_its_sizes(tmp_path):
     """A domain plan's unlabelled sizes reach hybrid's training (the Bellman term on generated
     problems) and the table's training column; a plain (train, test) pair still reads as a plan."""
     assert DomainPlan(*([(3, 2)], [(4, 2)])).unlabelled == ()
-    settings = {
-        **{k: v for k, v in PRESETS["smoke"].items() if k != "domains"},
-        "domains": {"blocksworld": DomainPlan([(3, 2)], [(4, 1)], (5,), 1)},
-        "budget_s": {"default": 1.0},
-        "dqn_problems": 0,
-    }
-    reasons = {system: None for system in SYSTEMS} | {"rgnn": "off here", "wl-gbfs": "off here"}
-    result = run_domain("blocksworld", settings, reasons, tmp_path, lambda _: None)
+    settings = _smoke_settings({"blocksworld": DomainPlan([(3, 2)], [(4, 1)], (5,), 1)})
+    result = run_domain("blocksworld", settings, HYBRID_ONLY, tmp_path, lambda _: None)
     training = result["training"]["hybrid"]
     assert training["unlabelled_sizes"] == [5] and training["unlabelled_count"] == 1
     assert training["options"]["bellman_weight"] == 1.0  # the term on, with no weight given
     assert result["unlabelled"] == [[5], 1]
-    data = {
-        "preset": "smoke",
-        "date": "D",
-        "machine": "M",
-        "settings": settings,
-        "domains": {"blocksworld": result},
-    }
-    row = next(line for line in table(data).splitlines() if line.startswith("| blocksworld | 3x2"))
+    text = table(_results("smoke", settings, {"blocksworld": result}))
+    row = next(line for line in text.splitlines() if line.startswith("| blocksworld | 3x2"))
     assert row.startswith("| blocksworld | 3x2; unlabelled 5 x1 | 4 | 1 |")
-    assert set(PRESETS["target"]["domains"]) == set(PRESETS["scale"]["domains"])
+    for preset in ("target", "table"):  # the issue's seven domains
+        assert set(PRESETS[preset]["domains"]) == set(PRESETS["scale"]["domains"])
