@@ -3,9 +3,17 @@ unified-planning's SequentialSimulator and PDDLGym, side by side in one process.
 
     .venv/bin/python -m bench.bench_foundation            # full run, ~2 minutes
     .venv/bin/python -m bench.bench_foundation --quick    # a smoke run
+    .venv/bin/python -m bench.bench_foundation --costs    # the IPC optimal track's cost domains
 
 Writes bench/results/foundation.json and the table between the "foundation" markers in
 docs/benchmarks.md. Rates are medians over repeats; ratios compare systems measured in the same run.
+
+``--costs`` (issue 24) measures grounding, loading, the simulator, the batch path and the
+environment on the first problem of every domain of ../shared/data/ipc-opt in one process, in CPU
+time (the machine is shared): the domains with action costs beside the unit-cost ones, each cost
+case also against its unit-cost twin (the same lifted task grounded without the metric, so the
+same atoms and operators, every cost 1). Writes bench/results/foundation-costs.json and the
+"foundation-costs" section of docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -20,15 +28,19 @@ import sys
 import tempfile
 import time
 import warnings
+from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from bench.common import ROOT, rate, write_docs
+from bench.bench_ipc import IPC_OPT, read_cases
+from bench.common import ROOT, cpu_description, rate, write_docs
 from hybrid.env import FlatActionWrapper, HybridEnv
-from hybrid.model import load_task_with_report
+from hybrid.model import cache, load_task_with_report
 from hybrid.model.encode import pack_states
-from hybrid.model.parse import parse_files
+from hybrid.model.ground import ground
+from hybrid.model.parse import parse_files, parse_texts
 from hybrid.sim import simulator_of
 
 IPC = ROOT.parent / "shared" / "data" / "ipc"
@@ -41,16 +53,21 @@ TARGETS = {
 }
 
 
-def bench_simulator(task, seconds):
+def bench_simulator(task, clock: Callable[[], float] = time.perf_counter):
+    """One state at a time: a random applicable operator, back to the initial state at a goal or a
+    dead end; ``run(budget)`` -> (steps, seconds of ``clock``)."""
     sim = simulator_of(task)
     rr = random.Random(0).random
 
     def run(budget):
-        state, n, start = task.initial_state, 0, time.perf_counter()
+        state, n, start = task.initial_state, 0, clock()
         deadline = start + budget
         while True:
             for _ in range(2000):
                 mask = sim.applicable_mask(state)
+                if not mask:  # a dead end
+                    state = task.initial_state
+                    continue
                 k = int(rr() * mask.bit_count())
                 for _ in range(k):
                     mask &= mask - 1
@@ -58,39 +75,48 @@ def bench_simulator(task, seconds):
                 if task.goal_reached(state):
                     state = task.initial_state
             n += 2000
-            now = time.perf_counter()
+            now = clock()
             if now >= deadline:
                 return n, now - start
 
     return run
 
 
-def bench_env(task, factored: bool):
-    env = HybridEnv(task)
+def bench_env(
+    task, factored: bool, cost_penalty: bool = False, clock: Callable[[], float] = time.perf_counter
+):
+    """``env.step`` with a random applicable operator (flat or factored actions; with
+    ``cost_penalty`` the reward of minus the cost); ``run(budget)`` -> (steps, seconds of ``clock``)."""
+    env = HybridEnv(task, cost_penalty=cost_penalty)
     stepper = env if factored else FlatActionWrapper(env)
-    codes = [env.groups.encode(i) for i in range(len(task.operators))]
+    codes = [env.groups.encode(i) for i in range(len(task.operators))] if factored else []
     rr = random.Random(0).random
 
     def run(budget):
         _, info = stepper.reset(seed=0)
-        n, start = 0, time.perf_counter()
+        n, start = 0, clock()
         deadline = start + budget
         while True:
             for _ in range(500):
                 choices = np.flatnonzero(info["operator_mask"])
+                if not len(choices):  # a dead end
+                    _, info = stepper.reset()
+                    continue
                 op = int(choices[int(rr() * len(choices))])
                 _, _, terminated, truncated, info = stepper.step(codes[op] if factored else op)
                 if terminated or truncated:
                     _, info = stepper.reset()
             n += 500
-            now = time.perf_counter()
+            now = clock()
             if now >= deadline:
                 return n, now - start
 
     return run
 
 
-def bench_batch(task, batch: int):
+def bench_batch(task, batch: int, clock: Callable[[], float] = time.perf_counter):
+    """Successors and applicability of ``batch`` random-walk states at once (numpy);
+    ``successors(budget)`` and ``masks(budget)`` -> (states, seconds of ``clock``)."""
     sim = simulator_of(task)
     rng = random.Random(0)
     states = []
@@ -104,18 +130,18 @@ def bench_batch(task, batch: int):
     ops = np.array([rng.choice(np.flatnonzero(applicable[i])) for i in rows], dtype=np.int64)
 
     def successors(budget):
-        n, start = 0, time.perf_counter()
-        while time.perf_counter() - start < budget:
+        n, start = 0, clock()
+        while clock() - start < budget:
             sim.successor_batch(packed, ops)
             n += len(rows)
-        return n, time.perf_counter() - start
+        return n, clock() - start
 
     def masks(budget):
-        n, start = 0, time.perf_counter()
-        while time.perf_counter() - start < budget:
+        n, start = 0, clock()
+        while clock() - start < budget:
             sim.applicable_batch(packed)
             n += len(rows)
-        return n, time.perf_counter() - start
+        return n, clock() - start
 
     return successors, masks
 
@@ -243,12 +269,267 @@ def cases(quick: bool):
     return out
 
 
+# -- the cost domains (--costs) ------------------------------------------------------------------
+
+# the rates of the cost part, each in CPU time: (key, what it is, higher is better)
+COST_MEASURES = (
+    ("ground_operators_per_s", "grounding, operators per CPU second"),
+    ("load_operators_per_s", "cold load (parse + ground), operators per CPU second"),
+    ("cached_load_operators_per_s", "cached load, operators per CPU second"),
+    ("sim_steps_per_s", "simulator steps per CPU second"),
+    ("batch_successors_per_s", "batch successors per CPU second (1,024 states)"),
+    ("env_steps_per_s", "env.step per CPU second (flat actions)"),
+)
+NEIGHBOUR_FACTOR = 2.0  # a cost case's unit-cost neighbours: operator counts within this factor
+WITHIN = 0.8  # target: the cost cases' median ratio to their neighbours and to their twins at least this
+
+
+def first_problems(folder: Path) -> dict[str, tuple[Path, Path]]:
+    """The first case of each domain of ``folder``'s cases.tsv: name -> (domain, problem)."""
+    out: dict[str, tuple[Path, Path]] = {}
+    for case in read_cases(folder):
+        out.setdefault(case["domain_name"], (folder / case["domain"], folder / case["problem"]))
+    return out
+
+
+def least_cpu(run: Callable[[], object], repeats: int) -> tuple[float, object]:
+    """The least CPU seconds of ``repeats`` calls of ``run``, and what the last returned."""
+    best, out = float("inf"), None
+    for _ in range(repeats):
+        start = time.process_time()
+        out = run()
+        best = min(best, time.process_time() - start)
+    return best, out
+
+
+def cost_case_rates(domain: Path, problem: Path, seconds: float, repeats: int) -> dict:
+    """One case's rates in CPU time (COST_MEASURES), and with action costs its twin's, the same
+    lifted task grounded without the metric (``twin_`` keys): atoms and operators the same."""
+    domain_text, problem_text = domain.read_text(), problem.read_text()
+    parse_s, parsed = least_cpu(lambda: parse_texts(domain_text, problem_text, str(domain), str(problem)), 1)
+    ground_s, task = least_cpu(lambda: ground(parsed.lifted), 1)
+    repeats = repeats if ground_s < 2.0 else 1  # a large task: its one grounding is the figure
+    if repeats > 1:
+        parse_s = min(parse_s, least_cpu(lambda: parse_texts(domain_text, problem_text), repeats - 1)[0])
+        ground_s = min(ground_s, least_cpu(lambda: ground(parsed.lifted), repeats - 1)[0])
+    operators = len(task.operators)
+    row = {
+        "atoms": len(task.atoms),
+        "operators": operators,
+        "unit_costs": task.unit_costs,
+        "cost_range": [int(task.operator_costs.min()), int(task.operator_costs.max())] if operators else None,
+        "function_values": len(parsed.lifted.function_values),
+        "parse_cpu_ms": 1000 * parse_s,
+        "ground_cpu_ms": 1000 * ground_s,
+        "repeats": repeats,
+    }
+    key = cache.cache_key(domain_text, problem_text)
+    cache.store(key, task)
+    cached_s, _ = least_cpu(lambda: cache.load_cached(key), 5 * repeats)
+    row["cached_load_cpu_ms"] = 1000 * cached_s
+    sides = [("", task, not task.unit_costs)]
+    if not task.unit_costs:
+        twin_lifted = replace(parsed.lifted, metric=False)
+        twin_s, twin = least_cpu(lambda: ground(twin_lifted), repeats)
+        assert len(twin.operators) == operators and len(twin.atoms) == len(task.atoms) and twin.unit_costs
+        twin_key = key + "-unit-cost-twin"
+        cache.store(twin_key, twin)
+        row["twin_ground_cpu_ms"] = 1000 * twin_s
+        row["twin_cached_load_cpu_ms"] = 1000 * least_cpu(lambda: cache.load_cached(twin_key), 5 * repeats)[0]
+        sides.append(("twin_", twin, False))
+    for prefix, _, _ in sides:
+        ground_ms = row[f"{prefix}ground_cpu_ms"]
+        row[f"{prefix}ground_operators_per_s"] = operators / max(ground_ms / 1000, 1e-9)
+        row[f"{prefix}load_operators_per_s"] = operators / max((row["parse_cpu_ms"] + ground_ms) / 1000, 1e-9)
+        cached_ms = row[f"{prefix}cached_load_cpu_ms"]
+        row[f"{prefix}cached_load_operators_per_s"] = operators / max(cached_ms / 1000, 1e-9)
+    # the simulator, batch and environment: the cost case and its twin interleaved, round by round
+    runs: dict[str, list[Callable]] = {}
+    for prefix, side_task, cost_penalty in sides:
+        successors, _ = bench_batch(side_task, 1024, clock=time.process_time)
+        runs[f"{prefix}sim_steps_per_s"] = [bench_simulator(side_task, clock=time.process_time)]
+        runs[f"{prefix}batch_successors_per_s"] = [successors]
+        runs[f"{prefix}env_steps_per_s"] = [
+            bench_env(side_task, factored=False, cost_penalty=cost_penalty, clock=time.process_time)
+        ]
+    samples: dict[str, list[float]] = {name: [] for name in runs}
+    for round_number in range(repeats):  # the two sides in turn, the first one alternating
+        names = list(runs) if round_number % 2 == 0 else list(reversed(runs))
+        for name in names:
+            count, elapsed = runs[name][0](seconds)
+            samples[name].append(count / elapsed)
+    row.update({name: statistics.median(values) for name, values in samples.items()})
+    return row
+
+
+def cost_summary(results: dict[str, dict]) -> dict:
+    """Each measure of COST_MEASURES over the cost cases: their median against the unit-cost
+    cases' (all of them, and per cost case its unit-cost neighbours by operator count), and the
+    cost cases' ratio to their twins."""
+    cost = {name: r for name, r in results.items() if "error" not in r and not r["unit_costs"]}
+    unit = {name: r for name, r in results.items() if "error" not in r and r["unit_costs"]}
+    summary: dict[str, dict] = {}
+    for measure, _ in COST_MEASURES:
+        neighbour_ratios, twin_ratios = {}, {}
+        for name, r in cost.items():
+            near = [
+                u[measure]
+                for u in unit.values()
+                if r["operators"] / NEIGHBOUR_FACTOR <= u["operators"] <= r["operators"] * NEIGHBOUR_FACTOR
+            ]
+            if near:
+                neighbour_ratios[name] = r[measure] / statistics.median(near)
+            twin_ratios[name] = r[measure] / r[f"twin_{measure}"]
+        summary[measure] = {
+            "cost_median": statistics.median(r[measure] for r in cost.values()),
+            "unit_median": statistics.median(r[measure] for r in unit.values()),
+            "unit_range": [min(r[measure] for r in unit.values()), max(r[measure] for r in unit.values())],
+            "neighbour_ratios": neighbour_ratios,
+            "neighbour_ratio_median": statistics.median(neighbour_ratios.values())
+            if neighbour_ratios
+            else None,
+            "twin_ratio_median": statistics.median(twin_ratios.values()),
+            "twin_ratio_range": [min(twin_ratios.values()), max(twin_ratios.values())],
+        }
+        summary[measure]["met"] = (
+            summary[measure]["twin_ratio_median"] >= WITHIN
+            and (summary[measure]["neighbour_ratio_median"] or 0) >= WITHIN
+        )
+    return summary
+
+
+def run_costs(args) -> int:
+    """--costs: every ipc-opt domain's first problem, cost domains beside unit-cost ones."""
+    if not IPC_OPT.is_dir():
+        print(
+            f"skipped: {IPC_OPT} not found (the IPC optimal track is test data, not shipped)", file=sys.stderr
+        )
+        return 0
+    seconds, repeats = (0.1, 1) if args.quick else (0.3, 3)
+    os.environ["HYBRID_CACHE_DIR"] = tempfile.mkdtemp(prefix="hybrid-bench-cache-")
+    cases_now = first_problems(IPC_OPT)
+    if args.only:
+        cases_now = {name: files for name, files in cases_now.items() if name in args.only.split(",")}
+    out = args.out if args.out != DEFAULT_OUT else ROOT / "bench/results/foundation-costs.json"
+    results: dict[str, dict] = {}
+    for number, (name, (domain, problem)) in enumerate(cases_now.items(), 1):
+        started = time.process_time()
+        try:
+            results[name] = {"problem": problem.name, **cost_case_rates(domain, problem, seconds, repeats)}
+        except Exception as exc:  # a case this part cannot measure is a row saying why
+            results[name] = {"problem": problem.name, "error": f"{type(exc).__name__}: {str(exc)[:200]}"}
+        row = results[name]
+        what = "error" if "error" in row else ("unit" if row["unit_costs"] else "cost")
+        print(
+            f"[{number}/{len(cases_now)}] {name}: {what}, {row.get('operators', '-')} operators, "
+            f"{time.process_time() - started:.1f} s of CPU",
+            file=sys.stderr,
+        )
+    report = {
+        "benchmark": "foundation-costs",
+        "date": time.strftime("%Y-%m-%d"),
+        "quick": args.quick,
+        "python": platform.python_version(),
+        "machine": cpu_description(),
+        "command": "python -m bench.bench_foundation --costs" + (" --quick" if args.quick else ""),
+        "clock": "cpu (time.process_time)",
+        "seconds_per_sample": seconds,
+        "repeats": repeats,
+        "neighbour_factor": NEIGHBOUR_FACTOR,
+        "within": WITHIN,
+        "summary": cost_summary(results),
+        "results": results,
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=2) + "\n")
+    table = cost_markdown(report)
+    print(table)
+    if not args.no_docs and not args.quick and not args.only:
+        write_docs(table, "foundation-costs")
+    return 0
+
+
+def cost_markdown(report: dict) -> str:
+    """The foundation-costs section: the summary per measure, then every cost case with its twin."""
+
+    def k(x: float) -> str:
+        return f"{x / 1000:,.0f}K" if x >= 10_000 else f"{x:,.0f}"
+
+    results = report["results"]
+    cost = {n: r for n, r in results.items() if "error" not in r and not r["unit_costs"]}
+    unit = [n for n, r in results.items() if "error" not in r and r["unit_costs"]]
+    errors = {n: r["error"] for n, r in results.items() if "error" in r}
+    lines = [
+        f"Run {report['date']} on {report['machine']}, Python {report['python']}; "
+        f"`{report['command']}`; raw figures in `bench/results/foundation-costs.json`. The first problem "
+        f"of each of the IPC optimal track's domains, in one process, every figure in CPU time "
+        f"(best of {report['repeats']} for grounding and loads, the median of {report['repeats']} samples of "
+        f"{report['seconds_per_sample']} s for the rates): {len(cost)} with action costs, {len(unit)} "
+        f"unit-cost. A cost case's twin is the same lifted task grounded without the metric (the same "
+        f"atoms and operators, every cost 1); its neighbours are the unit-cost cases with "
+        f"{report['neighbour_factor']:g}x as many operators at most either way.",
+        "",
+        "| measure | cost cases, median | unit-cost cases, median [range] | cost ÷ unit-cost neighbours, "
+        "median (cases) | cost ÷ twin, median [range] | within |",
+        "|---|---|---|---|---|---|",
+    ]
+    for measure, label in COST_MEASURES:
+        m = report["summary"][measure]
+        near = m["neighbour_ratio_median"]
+        lines.append(
+            f"| {label} | {k(m['cost_median'])} | {k(m['unit_median'])} [{k(m['unit_range'][0])}-"
+            f"{k(m['unit_range'][1])}] | "
+            + (f"{near:.2f}x ({len(m['neighbour_ratios'])})" if near is not None else "–")
+            + f" | {m['twin_ratio_median']:.2f}x [{m['twin_ratio_range'][0]:.2f}-{m['twin_ratio_range'][1]:.2f}]"
+            f" | {'yes' if m['met'] else 'NO'} |"
+        )
+    lines += [
+        "",
+        f"Target (issue 24): on the cost domains, each rate's median at least {report['within']:g}x the "
+        "unit-cost neighbours' and the twins'. "
+        + (
+            "Met for every measure."
+            if all(m["met"] for m in report["summary"].values())
+            else "Not met for: "
+            + "; ".join(label for measure, label in COST_MEASURES if not report["summary"][measure]["met"])
+            + "."
+        ),
+        "",
+        "| cost case | atoms | ops | costs | ground ms (twin) | cold load ms | cached load ms (twin) "
+        "| sim steps/s (twin) | batch succ./s (twin) | env.step/s (twin) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in cost.items():
+        low, high = r["cost_range"]
+        lines.append(
+            f"| {name}/{Path(r['problem']).stem} | {r['atoms']} | {r['operators']} | {low}-{high} | "
+            f"{r['ground_cpu_ms']:.1f} ({r['twin_ground_cpu_ms']:.1f}) | "
+            f"{r['parse_cpu_ms'] + r['ground_cpu_ms']:.1f} | "
+            f"{r['cached_load_cpu_ms']:.2f} ({r['twin_cached_load_cpu_ms']:.2f}) | "
+            f"{k(r['sim_steps_per_s'])} ({k(r['twin_sim_steps_per_s'])}) | "
+            f"{k(r['batch_successors_per_s'])} ({k(r['twin_batch_successors_per_s'])}) | "
+            f"{k(r['env_steps_per_s'])} ({k(r['twin_env_steps_per_s'])}) |"
+        )
+    if errors:
+        lines += ["", "Not measured: " + "; ".join(f"{n} ({e})" for n, e in errors.items()) + "."]
+    return "\n".join(lines)
+
+
+DEFAULT_OUT = ROOT / "bench/results/foundation.json"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short measurements (a smoke run)")
-    parser.add_argument("--out", type=Path, default=ROOT / "bench/results/foundation.json")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/benchmarks.md")
+    parser.add_argument(
+        "--costs", action="store_true", help="the IPC optimal track's cost domains beside its unit-cost ones"
+    )
+    parser.add_argument("--only", help="--costs: these domains only (comma-separated; no docs written)")
     args = parser.parse_args(argv)
+    if args.costs:
+        return run_costs(args)
     seconds, repeats = (0.2, 1) if args.quick else (1.0, 3)
     results = {}
     for name, (domain, problem) in cases(args.quick).items():
@@ -256,7 +537,7 @@ def main(argv=None) -> int:
         task, _ = load_task_with_report(domain, problem, use_cache=False)
         parsed = parse_files(domain, problem)
         row = {"atoms": len(task.atoms), "operators": len(task.operators)}
-        row["sim_steps_per_s"] = rate(bench_simulator(task, seconds), seconds, repeats)
+        row["sim_steps_per_s"] = rate(bench_simulator(task), seconds, repeats)
         row["env_flat_steps_per_s"] = rate(bench_env(task, factored=False), seconds, repeats)
         row["env_factored_steps_per_s"] = rate(bench_env(task, factored=True), seconds, repeats)
         successors, masks = bench_batch(task, 1024)
@@ -299,7 +580,7 @@ def main(argv=None) -> int:
     table = markdown(report)
     print(table)
     if not args.no_docs and not args.quick:
-        write_docs(table)
+        write_docs(table, "foundation")
     return 0
 
 
