@@ -152,10 +152,11 @@ TARGET = {
     "childsnack": DomainPlan([(1, 3), (2, 4), (3, 4)], [(9, 5), (15, 5)], (6, 9), 4),
 }
 # the "Done when" table in one run that fits a shared 2-core machine in about 90 minutes of wall
-# clock (two benchmark processes beside each other at nice 10): every domain at 3x and 5x its largest
-# training size (gripper 20 and 30 balls against 6: its 50- and 100-ball target is measured apart, in
-# docs/general.md's gripper section), 5 problems a size, each learner 120 s of CPU, hybrid with the
-# recipe (the Bellman term on unlabelled problems 2-5x the largest labelled size, drawn by the generator)
+# clock (a third of a core at nice 10, measured at a load average of 6): every domain at 3x and 5x its
+# largest training size (gripper 20 and 30 balls against 6: its 50- and 100-ball target is measured
+# apart, in docs/general.md's gripper section), 5 problems a size (the first 3 of every size of every
+# domain first), each learner 60 s of CPU, hybrid with the recipe (the Bellman term on unlabelled
+# problems 2-5x the largest labelled size, drawn by the generator)
 TABLE = {
     "blocksworld": DomainPlan([(3, 3), (4, 3), (5, 3), (6, 3)], [(18, 5), (30, 5)], (8, 10, 12), 4),
     "gripper": DomainPlan([(2, 3), (3, 3), (4, 3), (5, 3), (6, 3)], [(20, 5), (30, 5)], (10, 20, 30), 4),
@@ -234,12 +235,12 @@ PRESETS = {
     },
     "table": {
         "domains": TABLE,
-        "budget_s": {"default": 120.0},
+        "budget_s": {"default": 60.0},
         "optimal_limit_s": 5.0,
         "satisficing_limit_s": 10.0,
-        "search_limit_s": 20.0,
-        "rollout_limit_s": 30.0,
-        "first_pass": 2,
+        "search_limit_s": 10.0,
+        "rollout_limit_s": 20.0,
+        "first_pass": 3,
         "hybrid_options": RECIPE,
         "dqn_preset": "paper",
         "dqn_iterations": 5_000,
