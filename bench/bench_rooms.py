@@ -74,6 +74,8 @@ def agent_folder(work: Path, part: str, goals: int, args) -> Path:
     if args.rollouts:  # DAgger: the agents whose rollouts are labelled, and how
         options |= {"rollouts": args.rollouts, "rollout_starts": args.rollout_starts}
         options |= {"rollout_successors": args.rollout_successors}
+    if args.decision_weight != 1:
+        options |= {"decision_weight": args.decision_weight}
     digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:10]
     return work / f"{part}-agent-{goals}-{args.successors}-{args.seed}-{digest}"
 
@@ -136,6 +138,7 @@ def trained(
             rollout_starts=args.rollout_starts,
             rollout_successors=rollout_successors_of(args),
             rollout_goals=rollout_goals,
+            decision_weight=args.decision_weight,
             **training_options(args),
         )
         (folder / "done").write_text("\n", encoding="utf-8")
@@ -288,6 +291,13 @@ def run_veil500(args, work: Path) -> dict:
     rows = checked(
         policy, test_goals, folder / "rows.jsonl", args.starts, args.seed, args.shard, args.reverse
     )
+    own = {}  # --check-train: the agent on its own training goals, from their initial states
+    if args.check_train:
+        trained_on = checked(policy, train_goals, folder / "rows-train.jsonl", 0, args.seed, (0, 1))
+        own = {
+            "training_goals_checked": len(trained_on),
+            "training_objectives": objective_summary(trained_on),
+        }
     return {
         "training": policy.config["training"] | {"goals": len(train_goals)},
         "options": policy.config["options"],
@@ -298,6 +308,7 @@ def run_veil500(args, work: Path) -> dict:
         },
         "checked_goals": len(rows),
         "objectives": objective_summary(rows),
+        **own,
         # the per-goal rows (VEIL-500's rooms and goals) stay in the work folder's rows.jsonl
         "cpu_s_this_run": round(time.process_time() - began, 1),
     }
@@ -552,6 +563,19 @@ def main(argv: list[str] | None = None) -> int:
         "--rollout-successors",
         default="6",
         help="--rollouts: successors labelled per visited state: a number or all",
+    )
+    parser.add_argument(
+        "--decision-weight",
+        type=int,
+        default=1,
+        help="how many times more often a state with its successors labelled is drawn into a batch "
+        "(train_room_agent's decision_weight; default 1: uniformly)",
+    )
+    parser.add_argument(
+        "--check-train",
+        action="store_true",
+        help="VEIL-500: also check the agent on its own training goals from their initial states "
+        "(underfitting against transfer; rows in its folder's rows-train.jsonl)",
     )
     parser.add_argument(
         "--no-random-states",

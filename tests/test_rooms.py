@@ -152,6 +152,25 @@ def test_same_seed_same_weights_and_a_saved_agent_loads_back(kitchen_goals, tmp_
     assert all(row["optimal_length"] for row in report["goals"])
 
 
+def test_decision_states_weighted_into_the_batches(kitchen_goals):
+    goals = [by_name(kitchen_goals, "boil-water")]
+    options = {**TINY_ROOM_AGENT, "random_states": False, "successors": 1, "seed": 3, "rank_weight": 1.0}
+    uniform = train_room_agent(goals, **options)
+    weighted = train_room_agent(goals, decision_weight=20, **options)
+    training = weighted.config["training"]
+    assert 0 < training["decision_states"] < training["labelled_states"]
+    assert training["decision_weight"] == 20 and uniform.config["training"]["decision_weight"] == 1
+    assert training["decision_states"] == uniform.config["training"]["decision_states"]
+    assert any(  # other batches drawn, other weights
+        not torch.equal(a, b)
+        for a, b in zip(
+            uniform.network.state_dict().values(), weighted.network.state_dict().values(), strict=True
+        )
+    )
+    with pytest.raises(UsageError, match="decision_weight must be at least 1"):
+        train_room_agent(goals, decision_weight=0, **options)
+
+
 def test_a_plain_general_policy_folder_is_not_a_room_agent(kitchen_goals, tmp_path):
     from hybrid.general.policy import GeneralPolicy
 

@@ -632,6 +632,7 @@ def train_room_agent(
     rollout_starts: int = 0,
     rollout_successors: int | None = 6,
     rollout_goals: set[str] | None = None,
+    decision_weight: int = 1,
     **options,
 ) -> RoomPolicy:
     """One relational agent for every goal of ``goals`` (see the module docstring). ``options``:
@@ -647,7 +648,9 @@ def train_room_agent(
     (:func:`rollout_labels`, kept in ``label_cache``, ``rollout_successors`` successors drawn per
     visited state; None: all): the labels on the states an agent itself reaches, one round of
     DAgger's aggregation per policy; ``rollout_goals``: the names of the goals whose rollouts are
-    labelled (None: every goal's)."""
+    labelled (None: every goal's); ``decision_weight``: how many times more often a state with its
+    successors labelled (a decision: the ranking loss's pairs) is drawn into a batch than a state
+    with its value alone (1: uniformly; a plan neighbourhood's states are about 3 % decisions)."""
     import torch
 
     from hybrid.general.train import GeneralOptions, fit, labelled_states, network_for
@@ -657,6 +660,8 @@ def train_room_agent(
         raise UsageError("no goals to train a room agent on")
     if budget_s is not None and budget_s <= 0:
         raise UsageError(f"the budget must be positive, got {budget_s} s")
+    if decision_weight < 1:
+        raise UsageError(f"decision_weight must be at least 1, got {decision_weight}")
     torch.set_num_threads(1)
     began_cpu, began_wall = time.process_time(), time.perf_counter()
     tasks = [goal.task for goal in goals]
@@ -685,7 +690,9 @@ def train_room_agent(
     graphs = [RoomGraphs(task, vocabulary) for task in tasks]
     labelling_s = time.process_time() - began_cpu
     network = network_for(vocabulary, settings, generator)
-    fitted = fit(network, graphs, samples, settings, draws, budget_s=budget_s, began_cpu=began_cpu,
+    decisions = [s.q_labels is not None and bool(s.successors) for s in samples]
+    pool = np.repeat(np.arange(len(samples)), [decision_weight if d else 1 for d in decisions])
+    fitted = fit(network, graphs, samples, settings, draws, [pool], budget_s=budget_s, began_cpu=began_cpu,
                  progress=progress)  # fmt: skip
     losses, stopped = fitted.losses, fitted.stopped
     report = {
@@ -704,6 +711,8 @@ def train_room_agent(
             "rollout_successors": rollout_successors,
             "rollout_goals": None if rollout_goals is None else len(rollout_goals),
             "rollout_labelled_states": visited,
+            "decision_states": sum(decisions),
+            "decision_weight": decision_weight,
             "steps": len(losses),
             "stopped": stopped,
             "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
