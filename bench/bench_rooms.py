@@ -462,11 +462,13 @@ def percent(value: float | None) -> str:
 
 def docs_table(results: dict) -> str:
     lines = []
-    for part, title in (
-        ("kitchen", "domains/kitchen, every objective"),
-        ("veil500", "VEIL-500 9-10"),
-        ("veil500-starts", "VEIL-500 9-10, the policy check on sampled start states (the pairs checked)"),
-    ):
+    titles = {
+        "kitchen": "domains/kitchen, every objective",
+        "veil500": "VEIL-500 9-10",
+        "veil500-starts": "VEIL-500 9-10, the policy check on sampled start states (the pairs checked)",
+    }
+    stored = [key for key in results if key not in titles and key != "answer"]  # --store-as NAME
+    for part, title in [*titles.items(), *((key, results[key].get("title", key)) for key in stored)]:
         data = results.get(part)
         if not data:
             continue
@@ -613,10 +615,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--store-as",
-        choices=["veil500-starts"],
-        help="VEIL-500: keep this run's figures under this name in rooms.json (a second table beside the "
-        "part's own), e.g. the policy check of an agent on a shard of the test pairs",
+        help="VEIL-500: keep this run's figures under this name in rooms.json (a table beside the part's "
+        "own), e.g. veil500-starts: the policy check of an agent on a shard of the test pairs",
     )
+    parser.add_argument("--title", help="--store-as: the table's title in docs/general.md")
     parser.add_argument("--docs-only", action="store_true", help="write docs/general.md from rooms.json")
     args = parser.parse_args(argv)
     index, count = (int(part) for part in args.shard.split("/"))
@@ -643,6 +645,8 @@ def main(argv: list[str] | None = None) -> int:
                 results = json.loads(RESULT_FILE.read_text()) if RESULT_FILE.is_file() else {}
                 key = args.store_as or part
                 results[key] = {"command": command.strip(), "date": time.strftime("%Y-%m-%d"), **data}
+                if args.title:
+                    results[key]["title"] = args.title
                 RESULT_FILE.write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
     else:  # figures from runs before the command was cleaned: clean it
         for data in results.values():

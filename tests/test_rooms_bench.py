@@ -25,3 +25,18 @@ def test_the_command_shown_leaves_the_work_folder_out():
     assert public_command("python -m bench.bench_rooms --work /somewhere --part veil500") == (
         "python -m bench.bench_rooms --part veil500"
     )
+
+
+def test_a_run_stored_under_its_own_name_gets_a_table_with_its_title():
+    entry = {"goals": 4, "solved": 3, "optimal": 2, "solved_share": 0.75, "optimal_share": 0.5,
+             "start_states": 0, "policy_reaches_goal": None, "policy_optimal": None}  # fmt: skip
+    data = {
+        "command": "python -m bench.bench_rooms --part veil500 --store-as veil500-round2",
+        "date": "2026-12-24",
+        "title": "VEIL-500 9-10, round 2",
+        "training": {"goals": 202, "labelled_states": 9, "steps": 20, "stopped": "steps", "cpu_s": 3},
+        "objectives": {"Party": entry},
+    }
+    table = docs_table({"veil500-round2": data})
+    assert "**VEIL-500 9-10, round 2** (`python -m bench.bench_rooms" in table
+    assert "| Party | 4 | 3 (75 %) | 2 | 0 | – | – |" in table
