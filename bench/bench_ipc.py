@@ -8,9 +8,9 @@ beside Fast Downward's A* with LM-cut at the same limit?
 Reads ../shared/data/ipc-opt/cases.tsv (88 domains x 5 problems; not redistributed). For every case
 chosen it records whether hybrid loads it (atoms, operators, whether action costs are uniform,
 warnings; the refusal's exception and feature when not), then, unless ``--load-only``, solves it
-with hybrid's A* with LM-cut (``--limit`` seconds of search, after the load) and with Fast
-Downward's A* with LM-cut on the same files (its own driver, ``--limit`` seconds of search and as
-many for its translator, 2 GB; A* with hmax where its LM-cut refuses conditional effects, blind
+with hybrid's A* with LM-cut (``--limit`` seconds of CPU for the search, and as many for the load
+before it, ``--load-limit``) and with Fast Downward's A* with LM-cut on the same files (its own
+driver, ``--limit`` seconds of search and as many for its translator, 2 GB; A* with hmax where its LM-cut refuses conditional effects, blind
 where it refuses axioms): solved, cost, length, expansions, seconds. Each of hybrid's plans is replayed on the task and
 checked by unified-planning's validator where its reader takes the files; a case both solve agrees
 when the costs are equal. Each case runs in a child process (a crash or a memory blow-up costs that
@@ -167,7 +167,9 @@ class CaseRow:
     operators: int | None = None
     unit_costs: bool | None = None
     warnings: list[str] = field(default_factory=list)
-    load_seconds: float | None = None
+    load_seconds: float | None = None  # wall seconds of the load (parse, ground)
+    load_cpu_seconds: float | None = None  # its CPU seconds (rows written since the load's limit)
+    load_limit_s: float | None = None  # the load's CPU limit it ran under (None: none, the wall guard)
     error: str | None = None  # a refusal: the HybridError's class, message and file position
     message: str | None = None
     where: str | None = None
@@ -216,7 +218,7 @@ def _load(domain: Path, problem: Path) -> tuple[object, CaseRow]:
     from hybrid.errors import HybridError
     from hybrid.model import load_task_with_report
 
-    began = time.perf_counter()
+    began, began_cpu = time.perf_counter(), time.process_time()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -229,6 +231,7 @@ def _load(domain: Path, problem: Path) -> tuple[object, CaseRow]:
             # the file relative to the cases' folder (no machine's paths in the results)
             where=_relative(str(error.location), domain.parent.parent) if error.location else None,
             load_seconds=round(time.perf_counter() - began, 3),
+            load_cpu_seconds=round(time.process_time() - began_cpu, 3),
         )
     return task, CaseRow(
         loads=True,
@@ -237,6 +240,29 @@ def _load(domain: Path, problem: Path) -> tuple[object, CaseRow]:
         unit_costs=task.unit_costs,
         warnings=[w.message for w in report.warnings],
         load_seconds=round(time.perf_counter() - began, 3),
+        load_cpu_seconds=round(time.process_time() - began_cpu, 3),
+    )
+
+
+def _limited_load(domain: Path, problem: Path, load_limit: float | None) -> tuple[object, CaseRow]:
+    """:func:`_load` under ``load_limit`` seconds of this process's CPU time (None: no limit), as Fast
+    Downward's translator runs under its ``--translate-time-limit``: a load stopped at the limit, or
+    one that ends past it (the alarm rings ``ALARM_GRACE`` late), is no task and a row whose hybrid
+    side says ``limit`` ("load out of time"), as the survey counts the translator's exit code 21."""
+    from hybrid.planning.planner import cpu_limit
+
+    began, began_cpu = time.perf_counter(), time.process_time()
+    loaded = None
+    with cpu_limit(load_limit):
+        loaded = _load(domain, problem)
+    if loaded is not None and (load_limit is None or loaded[1].load_cpu_seconds <= load_limit):
+        task, row = loaded
+        return task, replace(row, load_limit_s=load_limit)
+    return None, CaseRow(
+        load_seconds=round(time.perf_counter() - began, 3),
+        load_cpu_seconds=round(time.process_time() - began_cpu, 3),
+        load_limit_s=load_limit,
+        hybrid=HybridSide("limit", message=f"load out of time ({load_limit:g} s of CPU to parse and ground)"),
     )
 
 
@@ -280,10 +306,12 @@ def _hybrid(
     planner: str = "astar",
     core: str = "compiled",
     memory: int | None = None,
+    load_limit: float | None = None,
 ) -> CaseRow:
-    """Load and solve one case; ``limit`` seconds of this process's CPU time for the search (as
-    Fast Downward's ``--search-time-limit``), ``memory`` bytes of address space for the whole
-    process (as its ``--overall-memory-limit``; None: unlimited)."""
+    """Load and solve one case; ``load_limit`` seconds of this process's CPU time for the load (as
+    Fast Downward's ``--translate-time-limit``; None: none), then ``limit`` for the search (as its
+    ``--search-time-limit``), ``memory`` bytes of address space for the whole process (as its
+    ``--overall-memory-limit``; None: unlimited)."""
     from hybrid.planning.compiled import run_astar
     from hybrid.planning.planner import Limits, Status, execute
     from hybrid.planning.satisficing import gbfs
@@ -292,7 +320,7 @@ def _hybrid(
         import resource
 
         resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
-    task, row = _load(domain, problem)
+    task, row = _limited_load(domain, problem, load_limit)
     if task is None:
         return row
     limits = Limits(nodes=None, seconds=limit, cpu_time=True)
@@ -339,9 +367,12 @@ def _child(
     planner: str,
     core: str,
     memory: int | None,
+    load_limit: float | None,
 ) -> None:
     try:
-        connection.send(_hybrid(Path(domain), Path(problem), limit, validate, planner, core, memory))
+        connection.send(
+            _hybrid(Path(domain), Path(problem), limit, validate, planner, core, memory, load_limit)
+        )
     except BaseException as error:  # report it; the survey goes on
         connection.send(
             CaseRow(crash=f"{type(error).__name__}: {error}", traceback=traceback.format_exc()[-2000:])
@@ -360,13 +391,15 @@ def run_hybrid(
     core: str = "compiled",
     memory: int | None = None,
     started: Callable[[], None] | None = None,
+    load_limit: float | None = None,
 ) -> CaseRow:
     """:func:`_hybrid` in a forked child process, killed after ``wall`` seconds; ``started`` is
     called once the child is forked (Fast Downward's thread starts there, never before a fork)."""
     context = multiprocessing.get_context("fork")
     receive, send = context.Pipe(duplex=False)
     child = context.Process(
-        target=_child, args=(send, str(domain), str(problem), limit, validate, planner, core, memory)
+        target=_child,
+        args=(send, str(domain), str(problem), limit, validate, planner, core, memory, load_limit),
     )
     child.start()
     send.close()
@@ -403,6 +436,7 @@ def run_case(
     carried: dict | None = None,
     load_survey: dict | None = None,
     again: bool = False,
+    load_limit: float | None = None,
 ) -> CaseRow:
     """One case: loaded, and unless ``load_only`` solved by hybrid's A* (LM-cut) and Fast Downward's
     A* (LM-cut), or with ``satisficing`` by hybrid's gbfs and Fast Downward's lama-first, the two at
@@ -412,7 +446,9 @@ def run_case(
     its figures (a plan found within a lower limit is found within this one) and not run again.
     ``load_survey``: the case's row of the load survey; a case it could not load in its 600 s
     (``crash``) is not given to hybrid again. ``again``: ``carried`` is the case's own row at this
-    limit and hybrid runs again (its search changed); Fast Downward's side is kept where it solved."""
+    limit and hybrid runs again (its search changed); Fast Downward's side is kept where it solved.
+    ``load_limit``: CPU seconds for hybrid's load (None: none but the wall-clock guard), as Fast
+    Downward's translator has ``limit`` of its own."""
     domain, problem = folder / case["domain"], folder / case["problem"]
     if load_only:
         return _load_in_child(domain, problem)
@@ -442,11 +478,12 @@ def run_case(
             problem,
             limit,
             validate,
-            wall=WALL_FACTOR * limit + 600,  # the load is not in the CPU limit; a hung child still ends
+            wall=WALL_FACTOR * limit + 600,  # a hung child still ends
             planner="gbfs" if satisficing else "astar",
             core=core,
             memory=MEMORY,
             started=worker.start if worker is not None else None,
+            load_limit=load_limit,
         )
     row = replace(row, limit_s=limit)
     if worker is not None:
@@ -512,6 +549,7 @@ def summary(rows: dict[str, dict], limit: float | None) -> dict:
         "load": len(loaded),
         "refused": len([r for r in rows.values() if r.get("loads") is False]),
         "crashed": len([r for r in rows.values() if "crash" in r]),
+        "load_out_of_time": len([r for r in rows.values() if _load_out_of_time(r)]),
         "solve_cases": len([r for r in rows.values() if r.get("limit_s") == limit]),
         "hybrid_solved": len([r for r in solved_rows if r["hybrid"]["status"] == "solved"]),
         "fd_solved": len(
@@ -527,6 +565,11 @@ def summary(rows: dict[str, dict], limit: float | None) -> dict:
         "up_invalid": len([r for r in solved_rows if r["hybrid"].get("up_valid") is False]),
         "replay_failures": len([r for r in solved_rows if r["hybrid"].get("replays") is False]),
     }
+
+
+def _load_out_of_time(row: dict) -> bool:
+    """Whether hybrid's load of the row's case was stopped at its CPU limit (``--load-limit``)."""
+    return row.get("loads") is None and "crash" not in row and row.get("hybrid", {}).get("status") == "limit"
 
 
 def _cells(side: dict | None) -> list[str]:
@@ -551,6 +594,11 @@ def markdown(report: dict) -> str:
         "",
         f"- load survey: {s['load']} of {s['cases']} cases load, {s['refused']} refused"
         + (f", {s['crashed']} stopped (not loaded within the 600 s a case is given)" if s["crashed"] else "")
+        + (
+            f", {s['load_out_of_time']} stopped at the load's CPU limit (`--load-limit`)"
+            if s.get("load_out_of_time")
+            else ""
+        )
         + ".",
     ]
     if s["solve_cases"]:
@@ -601,7 +649,9 @@ def markdown(report: dict) -> str:
     ]
     for cid, r in sorted(rows.items()):
         if not r.get("loads"):
-            detail = r.get("crash") or f"refused: {r.get('error')}"
+            detail = r.get("crash") or (
+                r["hybrid"]["message"] if _load_out_of_time(r) else f"refused: {r.get('error')}"
+            )
             lines.append(f"| {cid} | | | | {detail} | | | | | | | |")
             continue
         costs = "unit" if r["unit_costs"] else "general"
@@ -847,6 +897,13 @@ def main(argv=None) -> int:
     parser.add_argument("--domains", help="comma-separated domain names (default: every domain)")
     parser.add_argument("--first", type=int, help="the first N problems of each domain (default: all 5)")
     parser.add_argument("--load-only", action="store_true", help="only the load survey")
+    parser.add_argument(
+        "--load-limit",
+        type=float,
+        help="CPU seconds for hybrid's load (parse, ground) before its search, as Fast Downward's "
+        "translator has its own (default: --limit, as its --translate-time-limit; 0: none, only the "
+        "wall-clock guard)",
+    )
     parser.add_argument("--no-fd", action="store_true", help="without Fast Downward")
     parser.add_argument("--no-validate", action="store_true", help="without unified-planning's validator")
     parser.add_argument(
@@ -932,6 +989,7 @@ def main(argv=None) -> int:
     )
     commands = [c for c in before.get("commands", []) if c != command] + [command]
     limit = None if args.load_only else args.limit
+    load_limit = args.limit if args.load_limit is None else args.load_limit or None
     again = set(args.again.split(",")) if args.again else set()
     unknown = again - {c["id"] for c in chosen}
     if unknown:
@@ -965,6 +1023,7 @@ def main(argv=None) -> int:
             carried=rows.get(case["id"]) if case["id"] in again else carried_rows.get(case["id"]),
             load_survey=None if args.load_only else load_rows.get(case["id"]),
             again=case["id"] in again,
+            load_limit=load_limit,
         )
         if row.hybrid is not None and row.hybrid.from_limit_s is None and row.hybrid.commit is None:
             row = replace(row, hybrid=replace(row.hybrid, commit=commit))
@@ -996,8 +1055,10 @@ def main(argv=None) -> int:
             "limits": "each planner's search: the limit in CPU seconds (hybrid's Limits(cpu_time=True), "
             "Fast Downward's --search-time-limit); Fast Downward's translator the same limit of its own "
             "(--translate-time-limit; its CPU seconds in translate_seconds), hybrid's load (parse, "
-            "ground) none but the wall-clock guard (load_seconds); 2 GB of address space (hybrid's whole "
-            "child process, each of Fast Downward's parts)",
+            "ground) a CPU limit of its own too in the rows with load_limit_s (--load-limit, default the "
+            "limit; its CPU seconds in load_cpu_seconds), none but the wall-clock guard in the rows "
+            "before (load_seconds, wall); 2 GB of address space (hybrid's whole child process, each of "
+            "Fast Downward's parts)",
             **({"reused": args.reuse.name} if args.reuse else {}),
         }
         if not args.satisficing:

@@ -33,10 +33,37 @@ def test_a_refused_case_and_a_crashed_child_are_case_rows_too(tmp_path):
     broken.write_text("(define (domain broken) (:action")
     task, row = _load(broken, _problem())
     assert task is None and isinstance(row, CaseRow) and row.loads is False and row.error
-    assert set(row.to_json()) == {"loads", "error", "message", "where", "load_seconds"}
+    assert set(row.to_json()) == {"loads", "error", "message", "where", "load_seconds", "load_cpu_seconds"}
     crashed = run_hybrid(ROADS / "domain.pddl", _problem(), 10.0, validate=False, wall=0.0)
     assert isinstance(crashed, CaseRow)
     assert crashed.crash is not None or crashed.hybrid is not None  # killed at once, or it was quicker
+
+
+def _many_blocks(folder: Path, blocks: int) -> Path:
+    """A blocksworld problem of ``blocks`` blocks for the project's domain (160: about 2 s of CPU to
+    load, 51,520 operators)."""
+    names = " ".join(f"b{i}" for i in range(blocks))
+    init = " ".join(f"(ontable b{i}) (clear b{i})" for i in range(blocks))
+    goal = " ".join(f"(on b{i} b{i + 1})" for i in range(blocks - 1))
+    problem = folder / "many-blocks.pddl"
+    problem.write_text(
+        f"(define (problem many) (:domain blocksworld) (:objects {names} - block)"
+        f" (:init {init} (handempty)) (:goal (and {goal})))"
+    )
+    return problem
+
+
+def test_the_load_runs_under_a_cpu_limit_of_its_own(tmp_path):
+    # as Fast Downward's translator under --translate-time-limit: a load past it is a limit row
+    blocks = Path(__file__).parent.parent / "domains" / "blocksworld" / "domain.pddl"
+    row = _hybrid(blocks, _many_blocks(tmp_path, 160), 10.0, validate=False, load_limit=0.05)
+    assert row.loads is None and row.crash is None and row.load_limit_s == 0.05
+    assert row.hybrid.status == "limit" and row.hybrid.message.startswith("load out of time (0.05 s of CPU")
+    assert row.load_cpu_seconds < 1.0  # stopped by the alarm (0.3 s), not after the whole 2 s load
+    assert CaseRow.from_json(json.loads(json.dumps(row.to_json()))) == row
+    within = _hybrid(ROADS / "domain.pddl", _problem(), 10.0, validate=False, load_limit=10.0)
+    assert within.loads is True and within.load_limit_s == 10.0 and within.hybrid.status == "solved"
+    assert within.load_cpu_seconds is not None and within.load_cpu_seconds <= 10.0
 
 
 def test_a_planner_side_kept_from_a_lower_limit_says_so():
