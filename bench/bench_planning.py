@@ -41,7 +41,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench.common import BENCHMARKS_PAGE, ROOT, subprocess_lines, write_docs
+from bench.common import BENCHMARKS_PAGE, ROOT, before_and_after, subprocess_lines, write_docs
 
 os.environ.setdefault("HYBRID_CACHE_DIR", tempfile.mkdtemp(prefix="hybrid-bench-cache-"))
 
@@ -487,12 +487,22 @@ def measure_before_after(before: Path, rounds: int, limit: float) -> dict:
     case's search call BEFORE_AFTER_REPEATS times in a process, its least CPU seconds there, the
     median of those over the rounds under each code, and after over before."""
     cases = [f"{family}-{n}" for family, n in SEARCH_CASES]
+
+    def report(round_number: int, _, by_side: dict[str, list[list[dict]]]) -> None:
+        for side, processes in by_side.items():
+            for line in processes[-1]:
+                print(f"round {round_number} {side}: {json.dumps(line)}", file=sys.stderr, flush=True)
+
+    processes = before_and_after(
+        before,
+        rounds,
+        lambda folder, _: subprocess_lines(folder, _BEFORE_AFTER_SCRIPT, limit, BEFORE_AFTER_REPEATS, *cases),
+        report=report,
+    )[None]
     samples: dict[str, dict[str, list[dict]]] = {"before": {}, "after": {}}
-    for round_number in range(rounds):
-        for side, folder in (("before", before.resolve()), ("after", ROOT)):
-            for line in subprocess_lines(folder, _BEFORE_AFTER_SCRIPT, limit, BEFORE_AFTER_REPEATS, *cases):
-                samples[side].setdefault(line["case"], []).append(line)
-                print(f"round {round_number + 1} {side}: {json.dumps(line)}", file=sys.stderr, flush=True)
+    for side, lines in processes.items():
+        for line in (line for process in lines for line in process):
+            samples[side].setdefault(line["case"], []).append(line)
     rows = {}
     for case in cases:
         row = {}
