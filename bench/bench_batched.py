@@ -43,6 +43,7 @@ import torch
 from bench.common import (
     RESULTS,
     ROOT,
+    before_and_after,
     cpu_description,
     sb3_dqn_rate,
     subprocess_lines,
@@ -52,7 +53,7 @@ from bench.common import (
 )
 from hybrid.domains import resolve
 from hybrid.learn import TrainConfig, train
-from hybrid.learn.batched import BatchedTrainer
+from hybrid.learn.batched import BatchedTrainer, fused_adam
 from hybrid.model import load_task
 
 TASKS = {"boil-water": ("kitchen", "boil-water")}
@@ -307,20 +308,7 @@ def _flat_adam(flat: dict, blocks: list, steps: list, learning_rate: float, per_
         for column, name in zip(columns, ("values", "grads", "exp_avg", "exp_avg_sq"), strict=False):
             column.extend(flat[name][a:b].unbind(0) if per_agent else (flat[name][a:b],))
         columns[4].extend([step] * (b - a if per_agent else 1))
-    torch._fused_adam_(
-        *columns[:4],
-        [],
-        columns[4],
-        amsgrad=False,
-        lr=learning_rate,
-        beta1=0.9,
-        beta2=0.999,
-        weight_decay=0.0,
-        eps=1e-8,
-        maximize=False,
-        grad_scale=None,
-        found_inf=None,
-    )
+    fused_adam(*columns, learning_rate)
 
 
 LAYOUT_WAYS = {
@@ -702,17 +690,16 @@ def phases(folders: list[Path], net: str, rounds: int, iterations: int, agents: 
 
 def before_after(before: Path, rounds: int, iterations: int, agents: int = 40) -> dict:
     """This code against the code in ``before``, alternately (see the module docstring)."""
-    samples: dict[str, dict[str, list[float]]] = {
-        net: {"before": [], "after": []} for net in BEFORE_AFTER_NETS
-    }
     load_before = round(os.getloadavg()[0], 1)
     for folder in (before, ROOT):  # numba's compiled heap code cached in each checkout first
         one_batch(folder, "drl1", 2, 80)
-    for _ in range(rounds):
-        for net in BEFORE_AFTER_NETS:
-            for which, folder in (("before", before), ("after", ROOT)):
-                samples[net][which].append(one_batch(folder, net, agents, iterations))
-            print(net, {k: [round(x) for x in v] for k, v in samples[net].items()}, flush=True)
+    samples = before_and_after(
+        before,
+        rounds,
+        lambda folder, net: one_batch(folder, net, agents, iterations),
+        BEFORE_AFTER_NETS,
+        report=lambda _, net, by: print(net, {k: [round(x) for x in v] for k, v in by.items()}, flush=True),
+    )
     rates = {net: {k: statistics.median(v) for k, v in by.items()} for net, by in samples.items()}
     return {
         "benchmark": "batched-before-after",

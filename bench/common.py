@@ -16,8 +16,9 @@ import os
 import statistics
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from typing import TypeVar
 
 from hybrid.study.job import cpu_description  # the machine line of every benchmark
 
@@ -29,6 +30,7 @@ __all__ = [
     "BENCHMARKS_PAGE",
     "RESULTS",
     "ROOT",
+    "before_and_after",
     "best_of",
     "cpu_description",
     "keep_measured_date",
@@ -102,6 +104,33 @@ def subprocess_rate(folder: Path, script: str, *arguments: object) -> float:
     """:func:`subprocess_lines`' last line as a rate: its ``agent_iterations`` over its ``cpu`` seconds."""
     out = subprocess_lines(folder, script, *arguments)[-1]
     return out["agent_iterations"] / out["cpu"]
+
+
+Sample = TypeVar("Sample")
+
+
+def before_and_after(
+    before: Path,
+    rounds: int,
+    measure: Callable[[Path, object], Sample],
+    items: Sequence[object] = (None,),
+    report: Callable[[int, object, dict[str, list[Sample]]], None] | None = None,
+) -> dict[object, dict[str, list[Sample]]]:
+    """The code in ``before`` (a checkout of earlier code) against this code, alternately: in each
+    of ``rounds`` rounds and for each of ``items`` (a network, say; one None by default),
+    ``measure(folder, item)`` under the code before, then under this code (``folder`` the checkout
+    to run, a fresh process of it: :func:`subprocess_lines`). Each item's samples by side
+    ("before", "after"), in the rounds' order; ``report(round, item, its samples)`` after each pair
+    (round from 1), so a long comparison shows where it is."""
+    folders = (("before", before.resolve()), ("after", ROOT))
+    samples: dict[object, dict[str, list[Sample]]] = {item: {"before": [], "after": []} for item in items}
+    for round_number in range(1, rounds + 1):
+        for item in items:
+            for side, folder in folders:
+                samples[item][side].append(measure(folder, item))
+            if report is not None:
+                report(round_number, item, samples[item])
+    return samples
 
 
 def quartiles(values: list[int] | list[float]) -> dict:

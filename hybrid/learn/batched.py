@@ -401,30 +401,26 @@ class _Stacked:
         self.exp_avg_sq[k] = 0.0
 
 
-def adam_step(
-    stacks: Sequence[_Stacked],
-    gradients: Sequence[torch.Tensor],
+def fused_adam(
+    values: list[torch.Tensor],
+    gradients: list[torch.Tensor],
+    exp_avgs: list[torch.Tensor],
+    exp_avg_sqs: list[torch.Tensor],
+    steps: list[torch.Tensor],
     learning_rate: float,
-    blocks: Sequence[tuple[int, int]],
-    steps: Sequence[torch.Tensor],
 ) -> None:
-    """One Adam step of the stacks' agent ``blocks``, with their gradients: what
-    ``torch.optim.Adam(fused=True)`` with its defaults computes (its kernel, its arguments), called
-    once for all the tensors, without the optimizer's per-tensor bookkeeping. ``steps``: each
-    block's step count (a 0-dim tensor), already counting this step."""
-    columns: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
-    for stack, gradient in zip(stacks, gradients, strict=True):
-        for column, tensors in zip(columns, stack.adam_tensors(gradient, blocks, steps), strict=True):
-            column.extend(tensors)
-    values, grads, exp_avgs, exp_avg_sqs, step_counts = columns
+    """One call of torch's fused Adam kernel over these tensors (each list in the same order):
+    what ``torch.optim.Adam(fused=True)`` with its defaults computes, without the optimizer's
+    per-tensor bookkeeping. ``steps``: each tensor's step count (a 0-dim tensor), already counting
+    this step."""
     with torch.no_grad():
         torch._fused_adam_(
             values,
-            grads,
+            gradients,
             exp_avgs,
             exp_avg_sqs,
             [],
-            step_counts,
+            steps,
             amsgrad=False,
             lr=learning_rate,
             beta1=0.9,
@@ -435,6 +431,23 @@ def adam_step(
             grad_scale=None,
             found_inf=None,
         )
+
+
+def adam_step(
+    stacks: Sequence[_Stacked],
+    gradients: Sequence[torch.Tensor],
+    learning_rate: float,
+    blocks: Sequence[tuple[int, int]],
+    steps: Sequence[torch.Tensor],
+) -> None:
+    """One Adam step of the stacks' agent ``blocks``, with their gradients: :func:`fused_adam`
+    called once for all the tensors. ``steps``: each block's step count (a 0-dim tensor), already
+    counting this step."""
+    columns: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
+    for stack, gradient in zip(stacks, gradients, strict=True):
+        for column, tensors in zip(columns, stack.adam_tensors(gradient, blocks, steps), strict=True):
+            column.extend(tensors)
+    fused_adam(*columns, learning_rate)
 
 
 # what a pickled BatchedTrainer says it is; one of another format is refused on loading
