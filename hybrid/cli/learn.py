@@ -380,6 +380,7 @@ def cmd_train(args) -> int:
         for flag, value in (
             ("--unlabelled", args.unlabelled),
             ("--unlabelled-sizes", args.unlabelled_sizes),
+            ("--recipe", args.recipe),
             ("--option", args.general_options),
         )
         if value
