@@ -68,6 +68,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from bench.common import RESULTS, ROOT, cpu_description, quiet_stdout, write_docs
+from hybrid.general.train import RECIPES
 
 DOCS = ROOT / "docs" / "general.md"
 SECTION = "general-baselines"
@@ -166,8 +167,9 @@ TABLE = {
     "logistics": DomainPlan([(1, 4), (2, 4), (3, 4)], [(9, 5), (15, 5)], (6, 9), 4),
     "childsnack": DomainPlan([(1, 3), (2, 4), (3, 4)], [(9, 5), (15, 5)], (6, 9), 4),
 }
-# the recipe's options beside the unlabelled problems (docs/general.md, "The Bellman term")
-RECIPE = {"layers": 16, "readout": "additive", "q_weight": 0.0, "nullary_to_objects": False}
+# the recipe's options beside the unlabelled problems (docs/general.md, "The Bellman term"; `hybrid
+# train --recipe bellman`)
+RECIPE = RECIPES["bellman"]
 # a minute's check that every system runs (its table is printed, not written to the docs)
 SMOKE = {
     name: ([(3 if name != "logistics" else 1, 2)], [(4 if name != "visitall" else 3, 2)]) for name in QUICK

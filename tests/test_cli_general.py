@@ -10,10 +10,10 @@ import json
 import pytest
 
 from hybrid.cli import main
-from hybrid.cli.general import named_options
+from hybrid.cli.general import RECIPE_NAMES, named_options
 from hybrid.errors import UsageError
 from hybrid.general.generators import domain_file, write_problems
-from hybrid.general.train import GeneralOptions
+from hybrid.general.train import RECIPES, GeneralOptions
 
 DOMAIN = str(domain_file("blocksworld"))
 
@@ -50,7 +50,13 @@ def test_bad_training_options_exit_2_without_traceback(capsys, tmp_path, extra, 
 
 
 @pytest.mark.parametrize(
-    "extra", [["--unlabelled", "somewhere"], ["--unlabelled-sizes", "8"], ["--option", "loss=l1"]]
+    "extra",
+    [
+        ["--unlabelled", "somewhere"],
+        ["--unlabelled-sizes", "8"],
+        ["--recipe", "bellman"],
+        ["--option", "loss=l1"],
+    ],
 )
 def test_a_general_option_on_a_one_problem_run_is_refused(capsys, extra):
     assert (
@@ -131,3 +137,24 @@ def test_bad_unlabelled_sizes_exit_2_without_traceback(capsys, tmp_path, extra, 
     assert main([*argv, "--steps", "1", "--layers", "1", "--width", "4"]) == UsageError.exit_code
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_the_bellman_recipe_is_one_flag_its_values_overridable_and_needs_unlabelled_problems(
+    capsys, tmp_path
+):
+    """--recipe bellman sets the recipe's options (a flag beside it wins); without unlabelled
+    problems it is refused with exit 2 and the hint to give them."""
+    assert tuple(RECIPES) == RECIPE_NAMES
+    write_problems("blocksworld", 3, 2, seed=1, out=tmp_path / "train")
+    argv = ["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational"]
+    argv += ["--recipe", "bellman", "--steps", "2", "--width", "8", "--layers", "2", "--json"]
+    small = ["--unlabelled-sizes", "4", "--unlabelled-count", "1", "--option", "bellman_refresh=1"]
+    assert main([*argv, *small]) == 0
+    options = json.loads(capsys.readouterr().out)["options"]
+    assert {k: options[k] for k in RECIPES["bellman"] if k != "layers"} == {
+        k: v for k, v in RECIPES["bellman"].items() if k != "layers"
+    }
+    assert options["layers"] == 2  # --layers beside the recipe wins
+    assert main(argv) == UsageError.exit_code
+    err = capsys.readouterr().err
+    assert "needs both bellman_weight > 0 and unlabelled problems" in err and "Traceback" not in err

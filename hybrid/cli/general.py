@@ -17,6 +17,7 @@ from pathlib import Path
 from hybrid.errors import POLICY_CHECK_FAILED, UsageError
 
 POLICIES = ("factored", "relational")
+RECIPE_NAMES = ("bellman",)  # hybrid.general.train.RECIPES' names (that module imports torch)
 
 
 def add_train_arguments(p) -> None:
@@ -69,6 +70,14 @@ def add_train_arguments(p) -> None:
         type=float,
         dest="edge_weight",
         help="with --policy relational: the weight of the loss on V(state) - V(successor) (default 0: off)",
+    )
+    p.add_argument(
+        "--recipe",
+        choices=RECIPE_NAMES,
+        help="with --policy relational: a named set of training options (hybrid.general.train.RECIPES); "
+        "bellman: the Bellman term's recipe (16 rounds, the additive readout, the V loss alone, "
+        "nullary_to_objects=false, bellman_weight=1), which needs --unlabelled-sizes or --unlabelled; "
+        "a flag or --option beside it overrides its value",
     )
     p.add_argument(
         "--unlabelled",
@@ -294,12 +303,14 @@ def train_command(args) -> int:
         )
         if value is not None
     }
-    from hybrid.general.train import GeneralOptions, train_general
+    from hybrid.general.train import RECIPES, GeneralOptions, train_general
 
     for name, value in named_options(args.general_options, GeneralOptions).items():
         if name in options:
             raise UsageError(f"{name} is given twice", hint=f"drop --option {name}=... or its own flag")
         options[name] = value
+    if args.recipe is not None:  # the recipe's values where no flag or --option gives one
+        options = {**RECIPES[args.recipe], **options}
     GeneralOptions.from_options(options)  # refused before the problems are loaded
     domain, problems = _domain_file(args.domain), problem_paths(args.problems)
     out = Path(args.out) if args.out else None

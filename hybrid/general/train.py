@@ -54,6 +54,22 @@ BELLMAN_TARGETS = ("frozen", "self")
 BELLMAN_KEEPS = ("solved", "all")
 
 
+# named sets of training options, ``hybrid train ... --recipe NAME``; a flag or ``--option`` given
+# beside a recipe overrides its value
+RECIPES: dict[str, dict] = {
+    # the Bellman term with the options measured with it (docs/general.md, "The Bellman term"): 16
+    # rounds, the additive readout, the V loss alone, nullary facts read by the readout only; it needs
+    # unlabelled problems (``unlabelled`` or ``unlabelled_sizes``, 2-5x the largest labelled size)
+    "bellman": {
+        "layers": 16,
+        "readout": "additive",
+        "q_weight": 0.0,
+        "nullary_to_objects": False,
+        "bellman_weight": 1.0,
+    },
+}
+
+
 @dataclass(frozen=True)
 class GeneralOptions:
     """How a general policy is trained (the keys ``train_general`` takes besides the seed)."""
