@@ -779,7 +779,8 @@ def survey_markdown(report: dict) -> str:
     )
     lines = [
         f"Survey at {limit:g} s of CPU time per planner and case, 2 GB: **{len(run)} of {TOTAL_CASES}** cases"
-        f" so far ({both_carried} settled for both planners by the 10 s run, `{report.get('reused')}`, whose"
+        + (" so far" if len(run) < TOTAL_CASES else "")
+        + f" ({both_carried} settled for both planners by the 10 s run, `{report.get('reused')}`, whose"
         f" solved cases need no re-run; {one_carried} with one planner's 10 s figures kept)."
         + (
             f" The other {TOTAL_CASES - len(run)} are still to run: the same command with `--resume` goes on"
@@ -814,8 +815,13 @@ def survey_markdown(report: dict) -> str:
         earlier_mine = sum(solved(r, "hybrid") for r in reused_rows.values())
         earlier_theirs = sum(solved(r, "fast_downward") for r in reused_rows.values())
         lines.append(
-            f"- only {fresh} of these {len(run)} ran at this limit: the cases are taken easiest first, so the"
-            f" ratio so far says little of the whole survey's. At {earlier_limit:g} s on the {len(reused_rows)}"
+            (
+                f"- only {fresh} of these {len(run)} ran at this limit: the cases are taken easiest first, so the"
+                " ratio so far says little of the whole survey's."
+                if len(run) < TOTAL_CASES
+                else f"- {fresh} of the {len(run)} ran at this limit, the others settled by the lower limit's run."
+            )
+            + f" At {earlier_limit:g} s on the {len(reused_rows)}"
             f" cases of `{report['reused']}`, hybrid solved {earlier_mine} and Fast Downward {earlier_theirs}"
             + (f" ({earlier_mine / earlier_theirs:.0%})" if earlier_theirs else "")
             + "."
