@@ -494,6 +494,12 @@ def docs_table(results: dict) -> str:
                 f"| {entry['optimal']} | {entry['start_states']} | {percent(entry['policy_reaches_goal'])} "
                 f"| {percent(entry['policy_optimal'])} |"
             )
+        own = data.get("training_objectives")
+        if own:  # --check-train
+            solved, optimal = (sum(e[key] for e in own.values()) for key in ("solved", "optimal"))
+            each = ", ".join(f"{name} {e['solved']}/{e['goals']}" for name, e in own.items())
+            lines += ["", f"On its own {data['training_goals_checked']} training pairs, greedy from the initial "
+                      f"state: {solved} solved, {optimal} optimally ({each})."]  # fmt: skip
         lines.append("")
     answer = results.get("answer")
     if answer:
@@ -627,9 +633,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.docs_only:
         work = work_folder(args.work)
         work.mkdir(parents=True, exist_ok=True)
-        command = public_command(
-            "python -m bench.bench_rooms " + " ".join(argv if argv is not None else sys.argv[1:])
-        )
+        words = argv if argv is not None else sys.argv[1:]
+        shown = [w for i, w in enumerate(words) if w != "--title" and (i == 0 or words[i - 1] != "--title")]
+        command = public_command("python -m bench.bench_rooms " + " ".join(shown))  # the title: the heading
         if (
             args.part == "diagnose"
         ):  # VEIL-500's goals: its figures stay in the work folder, not in rooms.json

@@ -27,7 +27,7 @@ def test_the_command_shown_leaves_the_work_folder_out():
     )
 
 
-def test_a_run_stored_under_its_own_name_gets_a_table_with_its_title():
+def test_a_run_stored_under_its_own_name_gets_a_table_with_its_title_and_its_training_pairs():
     entry = {"goals": 4, "solved": 3, "optimal": 2, "solved_share": 0.75, "optimal_share": 0.5,
              "start_states": 0, "policy_reaches_goal": None, "policy_optimal": None}  # fmt: skip
     data = {
@@ -36,7 +36,13 @@ def test_a_run_stored_under_its_own_name_gets_a_table_with_its_title():
         "title": "VEIL-500 9-10, round 2",
         "training": {"goals": 202, "labelled_states": 9, "steps": 20, "stopped": "steps", "cpu_s": 3},
         "objectives": {"Party": entry},
+        "training_goals_checked": 6,
+        "training_objectives": {"Party": entry | {"goals": 6, "solved": 5, "optimal": 4}},
     }
     table = docs_table({"veil500-round2": data})
+    assert (
+        "On its own 6 training pairs, greedy from the initial state: 5 solved, 4 optimally (Party 5/6)."
+        in table
+    )
     assert "**VEIL-500 9-10, round 2** (`python -m bench.bench_rooms" in table
     assert "| Party | 4 | 3 (75 %) | 2 | 0 | – | – |" in table
