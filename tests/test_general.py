@@ -280,3 +280,17 @@ def test_greedy_choice_weighs_a_goal_against_cheaper_steps():
     assert greedy_choice(np.array([5.0, 1.0]), goal, np.array([0.0, 9.0]), 1.0) == 0
     # no goal among the successors: least cost + V, ties to the first
     assert greedy_choice(np.array([1.0, 1.0, 1.0]), np.zeros(3, bool), np.array([2.0, 1.0, 1.0]), 1.0) == 1
+
+
+def test_generated_unlabelled_problems_of_a_domain_with_static_facts(tmp_path):
+    """--unlabelled-sizes without a run folder on visitall, whose grid is static: the Bellman term's
+    graphs are built while the generated problems' files still exist (their static facts are read
+    from them)."""
+    from hybrid.general.generators import domain_file, write_problems
+
+    problems = write_problems("visitall", 2, 1, seed=1, out=tmp_path / "train")
+    policy = train_general(
+        domain_file("visitall"), problems, steps=2, width=8, layers=2,
+        unlabelled_sizes=[3], unlabelled_count=1, bellman_refresh=1, bellman_keep="all",
+    )  # fmt: skip
+    assert policy.config["training"]["unlabelled_states"] >= 1

@@ -202,6 +202,12 @@ class GeneralPolicy:
             found = self._graphs[id(task)] = ProblemGraphs(task, self.vocabulary)
         return found
 
+    def share_graphs(self, graphs: list[ProblemGraphs]) -> None:
+        """Use these tables for their tasks (built elsewhere: the Bellman term's unlabelled problems,
+        whose files, which a domain's static facts are read from, may be gone by then)."""
+        for found in graphs:
+            self._graphs[id(found.task)] = found
+
     def values(self, task: Task, states: list[int]) -> np.ndarray:
         """The network's estimate of the cost to the goal from each state."""
         torch = _torch_for_inference()

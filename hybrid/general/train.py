@@ -306,9 +306,11 @@ def train_general(
                 tasks[0].domain_name, unlabelled_sizes, unlabelled_count, seed, folder
             )
             unlabelled_tasks = [load_task(domain, problem) for problem in unlabelled + generated]
-        for problem, task in zip(unlabelled + generated, unlabelled_tasks, strict=True):
-            vocabulary.check(task, str(problem))
-        bellman = BellmanStates([ProblemGraphs(task, vocabulary) for task in unlabelled_tasks])
+            for problem, task in zip(unlabelled + generated, unlabelled_tasks, strict=True):
+                vocabulary.check(task, str(problem))
+            # inside the folder's life: a domain with static predicates (childsnack, visitall,
+            # logistics) reads their facts from the problem file again
+            bellman = BellmanStates([ProblemGraphs(task, vocabulary) for task in unlabelled_tasks])
     rng = random.Random(seed)
     generator = torch.Generator().manual_seed(seed)
     draws = np.random.default_rng(seed)
@@ -408,6 +410,7 @@ class BellmanStates:
     def refresh(self, network: RelationalNetwork, settings: GeneralOptions) -> None:
         if self._policy is None or self._policy.network is not network:
             self._policy = GeneralPolicy(network, "", choice="value", rounds=settings.test_rounds)
+            self._policy.share_graphs(self.graphs)
         states, bounds = [], []
         for problem, graphs in enumerate(self.graphs):
             task = graphs.task
