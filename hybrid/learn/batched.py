@@ -71,12 +71,17 @@ from hybrid.learn.memory import Batch, StackedReplay
 from hybrid.learn.nets import Workspace, denormals_flushed, stackable, stacked_forward
 from hybrid.learn.reference import References, environment_for
 from hybrid.learn.runs import Logger, NullRun
-from hybrid.learn.schedules import beta, epsilon_at
+from hybrid.learn.schedules import beta, epsilon
 from hybrid.learn.targets import (
+    COMPILED_LOSS_GROUPS,
     GroupIndex,
     agents_next_state_values,
+    compiled_loss_rows,
+    compiled_next_state_values,
     loss_and_priorities,
+    loss_gradient,
     margin_loss,
+    mean_absolute_errors,
     td_errors,
 )
 from hybrid.model.encode import pack_states, packed_to_vectors, words_for
@@ -379,14 +384,30 @@ class _Stacked:
     ) -> tuple[list[torch.Tensor], ...]:
         """What the fused Adam kernel steps for this parameter: the values, gradients, first and
         second moments and step counts of the agents' ``blocks`` (rows a..b-1 with the step count
-        ``steps[i]``), a tensor (a view) per block or (``split``) per row."""
-        columns: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
+        ``steps[i]``), a tensor (a view) per block or (``split``) per row. The views are kept
+        for the next call with the same blocks, steps and gradient tensor (the trainer's, until
+        agents join or leave; a workspace's gradient is the same tensor every update)."""
         tensors = (self.whole, gradient, self.exp_avg, self.exp_avg_sq)
+        kept = getattr(self, "_adam_views", None)
+        if (
+            kept is not None
+            and kept[0] is blocks
+            and kept[1] is steps
+            and all(mine is theirs for mine, theirs in zip(kept[2], tensors, strict=True))
+        ):
+            return kept[3]
+        columns: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
         for (a, b), step in zip(blocks, steps, strict=True):
             for column, tensor in zip(columns, tensors, strict=False):
                 column.extend(tensor[a:b].unbind(0) if self.split else (tensor[a:b],))
             columns[4].extend([step] * (b - a if self.split else 1))
+        self._adam_views = (blocks, steps, tensors, columns)
         return columns
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_adam_views", None)  # views, made again on the first step
+        return state
 
     def keep(self, index: torch.Tensor) -> None:
         """Keep the agents at ``index`` (values and moments)."""
@@ -706,6 +727,12 @@ class BatchedTrainer:
         self._caps = np.array([a.config.iterations for a in agents], dtype=np.int64)
         self._beta_start = np.array([a.config.beta_start for a in agents], dtype=np.float64)
         self._beta_end = np.array([a.config.beta_end for a in agents], dtype=np.float64)
+        self._epsilon = np.array([a.config.epsilon for a in agents], dtype=np.float64)
+        self._epsilon_start = np.array(
+            [np.nan if a.config.epsilon_start is None else a.config.epsilon_start for a in agents],
+            dtype=np.float64,
+        )
+        self._epsilon_decay = np.array([a.config.epsilon_decay for a in agents], dtype=np.int64)
         self._target_every = np.array(
             [a.config.target_update if a.config.source == "target" else 0 for a in agents], dtype=np.int64
         )
@@ -971,23 +998,69 @@ class BatchedTrainer:
                 with torch.no_grad():
                     q_target = self._forward(both[:, size:], target=True)
                 q_next = torch.where(self.is_target[:, None, None], q_target, q_next)
+        # the loss's gradient in Q written out (targets.loss_gradient) unless a network is trained
+        # as it is or DQfD's margin loss joins it: then autograd's, through the loss
+        margin = self.kept is not None and bool(self.shared.margin)
+        by_hand = activations is not None and not margin
+        if by_hand:
+            q = q.detach()
         flat = k * size
         q_flat = q.reshape(flat, -1)
         q_next_flat = q_next.reshape(flat, -1)
         online_flat = online.reshape(flat, -1) if online is not None else None
         actions_flat = actions.reshape(flat, -1)
         used_flat = used.reshape(flat, -1)
-        q_taken = self.index.taken(q_flat, actions_flat)
-        with torch.no_grad():
-            values = agents_next_state_values(
-                self.index,
-                q_next_flat,
-                used_flat,
-                [a.config.estimate for a in self.agents],
-                [a.config.double for a in self.agents],
-                online_flat,
-                self.schema_groups,
+        estimates = [a.config.estimate for a in self.agents]
+        compiled = (
+            by_hand
+            and compiled_loss_rows is not None
+            and device.type == "cpu"
+            and used.shape[-1] < COMPILED_LOSS_GROUPS
+            and rewards.dtype == weight.dtype == torch.float32
+        )
+        if compiled and not self.any_double and "mean" not in estimates:  # one compiled pass too
+            values = torch.empty(flat, used.shape[-1], dtype=q_next.dtype)
+            offsets = self.index.offsets.numpy()
+            compiled_next_state_values(
+                q_next.numpy(),
+                offsets,
+                np.diff(offsets, append=self.index.total),
+                used.numpy(),
+                np.array([estimate == "global" for estimate in estimates]),
+                values.numpy(),
             )
+        else:
+            with torch.no_grad():
+                values = agents_next_state_values(
+                    self.index,
+                    q_next_flat,
+                    used_flat,
+                    estimates,
+                    [a.config.double for a in self.agents],
+                    online_flat,
+                    self.schema_groups,
+                )
+        if compiled:  # td_errors, their priorities and the loss's gradient in one compiled pass
+            priorities = np.empty(flat, dtype=np.float32)
+            q_gradient = self._workspace().get(("loss", 0), tuple(q.shape), q)
+            compiled_loss_rows(
+                q.numpy(),
+                actions.numpy(),
+                self.index.offsets.numpy(),
+                used.numpy(),
+                rewards.numpy(),
+                terminated.numpy(),
+                values.numpy(),
+                weight.numpy(),
+                np.float32(self.shared.gamma),
+                priorities,
+                q_gradient.numpy(),
+            )
+            gradients = stacked_backward(self._live(), activations, q_gradient, self._workspace())
+            blocks, steps = self._adam_blocks(ready)
+            adam_step(self.params, gradients, self.shared.learning_rate, blocks, steps)
+            return priorities.reshape(k, size)
+        q_taken = self.index.taken(q_flat, actions_flat)
         errors = td_errors(
             q_taken,
             rewards.reshape(flat),
@@ -996,9 +1069,18 @@ class BatchedTrainer:
             used_flat,
             self.shared.gamma,
         )
+        if by_hand:  # the loss's gradient in Q, then the layers' (autograd's steps and products, its floats)
+            priorities = mean_absolute_errors(errors, used_flat)
+            q_gradient = loss_gradient(self.index, errors, used_flat, weight, actions_flat, agents=k)
+            gradients = stacked_backward(
+                self._live(), activations, q_gradient.reshape(q.shape), self._workspace()
+            )
+            blocks, steps = self._adam_blocks(ready)
+            adam_step(self.params, gradients, self.shared.learning_rate, blocks, steps)
+            return priorities.reshape(k, size).cpu().numpy()
         # the agents' losses summed: each agent's gradient is its own
         loss, priorities = loss_and_priorities(errors, used_flat, weight, agents=k)
-        if self.kept is not None and self.shared.margin:  # DQfD's margin loss on the demonstrations
+        if margin:  # DQfD's margin loss on the demonstrations
             q_demo, demo_actions, demo_used = (t[:, drawn:] for t in (q, actions, used))
             for agent in range(k):
                 loss = loss + self.shared.margin * margin_loss(
@@ -1008,7 +1090,7 @@ class BatchedTrainer:
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.optimizer.step()
-        else:  # the loss's gradient in Q, then the layers' by hand (autograd's products, its floats)
+        else:
             (q_gradient,) = torch.autograd.grad(loss, q)
             gradients = stacked_backward(self._live(), activations, q_gradient, self._workspace())
             blocks, steps = self._adam_blocks(ready)
@@ -1042,13 +1124,14 @@ class BatchedTrainer:
         """Each agent's epsilon-greedy action, as Agent.act chooses it."""
         k = len(self.agents)
         actions = np.zeros((k, self.n_groups), dtype=np.int64)
-        greedy_rows = [i for i in range(k) if not epsilon_draws[i]]
-        if greedy_rows:
+        random = np.array(epsilon_draws, dtype=bool)
+        greedy = ~random
+        if greedy.any():
             with torch.no_grad():
                 x = torch.from_numpy(self.encoder(self.current_bits)).to(self.device).float().unsqueeze(1)
                 q = self._forward(x)[:, 0].cpu().numpy()
-            vector_rows = [i for i in greedy_rows if self.unmasked[i]]
-            if vector_rows:  # the paper's unmasked choice for all of them at once
+            vector_rows = np.flatnonzero(greedy & self.unmasked)
+            if len(vector_rows):  # the paper's unmasked choice for all of them at once
                 padded = np.concatenate(
                     (q[vector_rows], np.full((len(vector_rows), 1), -np.inf, np.float32)), axis=1
                 )
@@ -1056,14 +1139,12 @@ class BatchedTrainer:
                 arity = self.chooser.arity[chosen[:, 0]]
                 chosen[np.arange(self.n_groups)[None, :] > arity[:, None]] = 0
                 actions[vector_rows] = chosen
-            for i in greedy_rows:
-                if not self.unmasked[i]:
-                    chooser = self.agents[i].agent.chooser
-                    actions[i] = chooser.greedy(q[i], chooser.allowed(self.masks[i]))
-        for i in range(k):
-            if epsilon_draws[i]:
+            for i in np.flatnonzero(greedy & ~self.unmasked).tolist():
                 chooser = self.agents[i].agent.chooser
-                actions[i] = chooser.random(self.agents[i].rng, chooser.allowed(self.masks[i]))
+                actions[i] = chooser.greedy(q[i], chooser.allowed(self.masks[i]))
+        for i in np.flatnonzero(random).tolist():
+            chooser = self.agents[i].agent.chooser
+            actions[i] = chooser.random(self.agents[i].rng, chooser.allowed(self.masks[i]))
         return actions
 
     # -- the loop ----------------------------------------------------------------------------
@@ -1132,10 +1213,13 @@ class BatchedTrainer:
         try:
             while self.agents:
                 k = len(self.agents)
-                epsilon_draws = []
-                for a in self.agents:  # one draw on each agent's own generator, as train makes it
-                    epsilon = epsilon_at(a.config, iteration - a.joined_at)
-                    epsilon_draws.append(epsilon > 0 and a.rng.random() < epsilon)
+                rates = epsilon(
+                    self._epsilon, self._epsilon_start, self._epsilon_decay, iteration - self._joined
+                )
+                epsilon_draws = [  # one draw on each agent's own generator, as train makes it
+                    rate > 0 and a.rng.random() < rate
+                    for a, rate in zip(self.agents, rates.tolist(), strict=True)
+                ]
                 actions = self._act(epsilon_draws)
                 used = np.zeros((k, self.n_groups), dtype=bool)
                 used[np.arange(self.n_groups)[None, :] <= self.chooser.arity[actions[:, 0]][:, None]] = True
@@ -1306,6 +1390,8 @@ class BatchedTrainer:
         state["_reported_at"] = now
         state["resumed"] = True
         self.__dict__.update(state)
+        if "_epsilon" not in state and self.agents:  # a checkpoint of the code before these arrays
+            self._refresh_flags()
 
     def resume(
         self,

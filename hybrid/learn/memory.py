@@ -114,7 +114,10 @@ class UniformReplay:
 
 try:
     from numba import njit
+
+    COMPILED = True
 except ImportError:  # numba comes with hybrid[learn]; without it the same code runs as Python
+    COMPILED = False
 
     def njit(*args, **kwargs):
         return args[0] if args and callable(args[0]) else (lambda function: function)
@@ -277,8 +280,33 @@ class RankHeaps:
         and weights."""
         rows = np.arange(len(self.alphas)) if rows is None else np.asarray(rows, dtype=np.int64)
         sizes = np.broadcast_to(np.asarray(n, dtype=np.int64), rows.shape)
-        ranks, weights = np.empty(uniforms.shape, dtype=np.int64), np.empty(uniforms.shape, dtype=np.float32)
         alphas = self.alphas[rows]
+        if COMPILED:  # the search, the weights and the slots in one compiled pass per alpha
+            slots = np.empty(uniforms.shape, dtype=np.int64)
+            weights = np.empty(uniforms.shape, dtype=np.float32)
+            betas = np.asarray(betas, dtype=np.float64)
+            for alpha, (rank_weight, cdf) in self._ranks.items():
+                mine = np.flatnonzero(alphas == alpha)
+                if len(mine) == len(rows):
+                    _rank_draws_rows(
+                        rank_weight, cdf, uniforms, sizes, betas, self.slots, rows, slots, weights
+                    )
+                elif len(mine):
+                    out_slots, out_weights = slots[mine], weights[mine]
+                    _rank_draws_rows(
+                        rank_weight,
+                        cdf,
+                        np.ascontiguousarray(uniforms[mine]),
+                        np.ascontiguousarray(sizes[mine]),
+                        betas[mine],
+                        self.slots,
+                        rows[mine],
+                        out_slots,
+                        out_weights,
+                    )
+                    slots[mine], weights[mine] = out_slots, out_weights
+            return slots, weights
+        ranks, weights = np.empty(uniforms.shape, dtype=np.int64), np.empty(uniforms.shape, dtype=np.float32)
         for alpha, (rank_weight, cdf) in self._ranks.items():
             mine = np.flatnonzero(alphas == alpha)
             if len(mine):
@@ -314,6 +342,34 @@ def _rank_weights(capacity: int, alpha: float) -> tuple[np.ndarray, np.ndarray]:
     """r^-alpha for ranks 1..capacity, and its running sum."""
     rank_weight = np.arange(1, capacity + 1, dtype=np.float64) ** -alpha
     return rank_weight, np.cumsum(rank_weight)
+
+
+@njit(cache=True)
+def _rank_draws_rows(rank_weight, cdf, uniforms, sizes, betas, heaps, rows, slots, weights):
+    """:func:`rank_draws` and the drawn ranks' slots for the heaps ``rows`` (one alpha's; row r's
+    memory holds ``sizes[r]`` transitions, its exponent ``betas[r]``, its numbers ``uniforms[r]``),
+    in one compiled pass: the same float64 operations in the same order, the rank search the
+    first cdf entry above the target (numpy's side="right"); writes ``slots`` and float32
+    ``weights`` (rows, batch)."""
+    size = uniforms.shape[1]
+    for r in range(uniforms.shape[0]):
+        n = sizes[r]
+        total = cdf[n - 1]
+        stratum = total / size
+        exponent = -betas[r]
+        floor = (n * rank_weight[n - 1] / total) ** exponent  # rank n has the largest weight
+        for j in range(size):
+            target = (j + uniforms[r, j]) * stratum
+            low, high = 0, cdf.shape[0]
+            while low < high:
+                middle = (low + high) >> 1
+                if cdf[middle] > target:
+                    high = middle
+                else:
+                    low = middle + 1
+            rank = min(low, n - 1)
+            weights[r, j] = np.float32((n * (rank_weight[rank] / total)) ** exponent / floor)
+            slots[r, j] = heaps[rows[r], rank]
 
 
 def rank_draws(
@@ -549,7 +605,9 @@ class StackedReplay:
         if self.heaps is not None and per.any():
             mine = np.flatnonzero(per)
             heap_rows = np.searchsorted(self.per_rows, rows[mine])  # their places among the heaps
-            uniforms = np.stack([rngs[i].random(batch_size) for i in mine])
+            uniforms = np.empty((len(mine), batch_size))
+            for j, i in enumerate(mine):  # each memory's own numbers, as its rng.random(batch_size)
+                rngs[i].random(out=uniforms[j])
             indices[mine], weights[mine] = self.heaps.draw(
                 uniforms, sizes[mine], [betas[i] for i in mine], heap_rows
             )

@@ -21,10 +21,16 @@ if TYPE_CHECKING:
 
 def epsilon_at(config: TrainConfig, iteration: int) -> float:
     """The exploration rate at an iteration (constant unless ``epsilon_start`` is set)."""
-    if config.epsilon_start is None or iteration >= config.epsilon_decay:
-        return config.epsilon
-    start = config.epsilon_start
-    return start + (config.epsilon - start) * iteration / config.epsilon_decay
+    start = np.nan if config.epsilon_start is None else config.epsilon_start
+    return float(epsilon(config.epsilon, start, config.epsilon_decay, iteration))
+
+
+def epsilon(final, start, decay, iteration):
+    """:func:`epsilon_at`'s formula on numbers or on numpy arrays (one value per agent; ``start``
+    NaN: constant), the same float operations either way."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        falling = start + (final - start) * iteration / np.maximum(decay, 1)
+    return np.where(np.isnan(start) | (iteration >= decay), final, falling)
 
 
 def beta_at(config: TrainConfig, iteration: int) -> float:

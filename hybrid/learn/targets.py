@@ -27,9 +27,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from hybrid.learn.config import ESTIMATES
+
+try:
+    from numba import njit
+except ImportError:  # numba comes with hybrid[learn]; without it the loss is torch's operations alone
+    njit = None
 
 DEMO_MARGIN = 0.8  # DQfD's margin l (Hester et al. 2018)
 
@@ -80,18 +86,18 @@ def next_state_values(
     if q_next_online is None:
         group_values = source.max(dim=2).values
         picker = group_values
-        schema = source[:, 0, :].argmax(dim=1)
     else:
         online = index.pad(q_next_online)
         choice = online.argmax(dim=2, keepdim=True)
         group_values = source.gather(2, choice).squeeze(2)
         picker = online.max(dim=2).values
-        schema = choice[:, 0, 0]
     if estimate == "local":
         return group_values
     if estimate == "mean":
         if schema_groups is None:
             raise ValueError("the mean estimate needs schema_groups")
+        # the greedy schema in s', by the online network under Double DQN
+        schema = source[:, 0, :].argmax(dim=1) if q_next_online is None else choice[:, 0, 0]
         taken = schema_groups[schema]
         mean = group_values.masked_fill(~taken, 0.0).sum(dim=1) / taken.sum(dim=1)
         return mean.unsqueeze(1).expand_as(group_values)
@@ -166,8 +172,120 @@ def loss_and_priorities(
     gradient is its own."""
     per_row = weights.reshape(-1) * errors.pow(2).sum(dim=1)
     loss = per_row.reshape(agents, -1).mean(dim=1).sum()
-    priorities = errors.detach().abs().sum(dim=1) / used.sum(dim=1).clamp(min=1)
-    return loss, priorities
+    return loss, mean_absolute_errors(errors.detach(), used)
+
+
+def mean_absolute_errors(errors: torch.Tensor, used: torch.Tensor) -> torch.Tensor:
+    """Each transition's TD error (eq. 10, its PER priority): the mean of |target_i - Q_i| over
+    its used groups."""
+    return errors.abs().sum(dim=1) / used.sum(dim=1).clamp(min=1)
+
+
+def loss_gradient(
+    index: GroupIndex,
+    errors: torch.Tensor,
+    used: torch.Tensor,
+    weights: torch.Tensor,
+    actions: torch.Tensor,
+    agents: int = 1,
+) -> torch.Tensor:
+    """The gradient in Q, (rows, total), of :func:`loss_and_priorities`' loss over the TD errors
+    of :func:`td_errors` whose Q_i(s, a_i) :meth:`GroupIndex.taken` read at ``actions``: autograd's
+    backward pass through those functions written out, each of its steps in its order (so its
+    floats, a test compares them), without a graph. From the loss back: the sum over the agents
+    (ones), each agent's mean over its rows (divided by their number), the weights' product, the
+    sum over the groups (each group the row's), the square (times 2 e), the used groups' product,
+    the difference's sign, and Q_i(s, a_i)'s gather (added into zeros at the taken columns)."""
+    rows = errors.shape[0]
+    size = rows // agents
+    ones = torch.ones(agents, 1, dtype=errors.dtype, device=errors.device)
+    per_row = (ones.expand(agents, size) / size).reshape(rows) * weights.reshape(-1)
+    per_group = per_row.unsqueeze(1).expand_as(errors) * (2.0 * errors)
+    taken = -(per_group * used.to(errors.dtype))
+    gradient = torch.zeros(rows, index.total, dtype=errors.dtype, device=errors.device)
+    return gradient.scatter_add_(1, actions + index.offsets, taken)
+
+
+def _loss_rows(q, actions, offsets, used, rewards, terminated, values, weights, gamma, priorities, gradient):
+    """:func:`td_errors`, :func:`mean_absolute_errors` and :func:`loss_gradient` for K agents'
+    batches, row by row in one compiled pass: q (K, rows, total) float32, the rest (K, rows, ...);
+    ``gamma`` a float32; writes ``priorities`` (K x rows,) and ``gradient`` (K, rows, total). Each
+    float comes from the same float32 operations in the same order as torch's (the sum over a
+    row's groups as torch's CPU kernel adds fewer than 8: four running sums, the rest into the
+    first, then the four added in turn)."""
+    agents, size, groups = actions.shape
+    zero, one, two = np.float32(0.0), np.float32(1.0), np.float32(2.0)
+    share = one / np.float32(size)  # each agent's mean over its rows
+    errors = np.empty(groups, dtype=np.float32)
+    for k in range(agents):
+        for i in range(size):
+            discount = gamma * (zero if terminated[k, i] else one)
+            per_row = share * weights[k, i]
+            gradient[k, i, :] = zero
+            count = 0
+            for g in range(groups):
+                mask = one if used[k, i, g] else zero
+                count += used[k, i, g]
+                column = offsets[g] + actions[k, i, g]
+                target = rewards[k, i] + discount * values[k * size + i, g]
+                error = (target - q[k, i, column]) * mask
+                errors[g] = error
+                gradient[k, i, column] = zero + -((per_row * (two * error)) * mask)
+            lanes = groups // 4
+            a0, a1, a2, a3 = zero, zero, zero, zero
+            for m in range(lanes):
+                a0 += abs(errors[4 * m])
+                a1 += abs(errors[4 * m + 1])
+                a2 += abs(errors[4 * m + 2])
+                a3 += abs(errors[4 * m + 3])
+            for g in range(4 * lanes, groups):
+                a0 += abs(errors[g])
+            priorities[k * size + i] = (((a0 + a1) + a2) + a3) / np.float32(max(count, 1))
+
+
+def _next_state_values_rows(q_next, offsets, sizes, used, global_agents, values):
+    """:func:`next_state_values` without Double DQN for K agents' batches, each agent's estimate
+    local or (``global_agents[k]``) global, in one compiled pass: q_next (K, rows, total), used
+    (K, rows, groups); writes ``values`` (K x rows, groups). Maxima are exact, so these are
+    torch's values: a group's largest Q (the first of equal ones, NaN if any is NaN, as torch's
+    max) and, for the global estimate, that of the first used group whose maximum is the
+    largest (torch's argmax)."""
+    agents, size, groups = used.shape
+    maxima = np.empty(groups, dtype=np.float32)
+    for k in range(agents):
+        for i in range(size):
+            for g in range(groups):
+                best = q_next[k, i, offsets[g]]
+                for j in range(offsets[g] + 1, offsets[g] + sizes[g]):
+                    value = q_next[k, i, j]
+                    if value > best or value != value:
+                        best = value
+                        if value != value:
+                            break
+                maxima[g] = best
+            row = k * size + i
+            if global_agents[k]:
+                chosen = -1
+                for g in range(groups):
+                    if used[k, i, g] and (
+                        chosen < 0
+                        or maxima[g] > maxima[chosen]
+                        or (maxima[g] != maxima[g] and maxima[chosen] == maxima[chosen])
+                    ):
+                        chosen = g
+                shared = maxima[chosen] if chosen >= 0 else maxima[0]
+                for g in range(groups):
+                    values[row, g] = shared
+            else:
+                for g in range(groups):
+                    values[row, g] = maxima[g]
+
+
+# the compiled passes (None without numba); the loss's reproduces torch's sum for rows of fewer than
+# 8 groups
+compiled_loss_rows = njit(cache=True)(_loss_rows) if njit is not None else None
+compiled_next_state_values = njit(cache=True)(_next_state_values_rows) if njit is not None else None
+COMPILED_LOSS_GROUPS = 8
 
 
 def margin_loss(

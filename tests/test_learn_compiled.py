@@ -1,0 +1,181 @@
+"""The learner's compiled and written-out passes against the torch and numpy operations they stand in
+for, bit for bit (signs of zero too): the loss's gradient against autograd's, the loss pass and the
+next-state values against targets.py's torch functions, rank-based PER's compiled draw against
+rank_draws, the epsilon schedule on arrays against epsilon_at. The engine's runs equal to the code
+before rest on these (and on tests/test_batched.py and the pinned runs of tests/test_learn.py)."""
+
+import numpy as np
+import pytest
+import torch
+
+from hybrid.learn import memory
+from hybrid.learn.config import TrainConfig
+from hybrid.learn.schedules import epsilon, epsilon_at
+from hybrid.learn.targets import (
+    GroupIndex,
+    agents_next_state_values,
+    compiled_loss_rows,
+    compiled_next_state_values,
+    loss_and_priorities,
+    loss_gradient,
+    mean_absolute_errors,
+    td_errors,
+)
+
+# (agents, rows a batch, group sizes): a power of two and other batch sizes, 1 to 7 groups
+SHAPES = [
+    (40, 32, (8, 6, 4, 2)),
+    (1, 32, (4, 9)),
+    (3, 30, (6, 6, 6, 2, 3)),
+    (2, 7, (3,)),
+    (2, 5, (1, 3, 4, 5, 6, 7, 8)),
+]
+
+
+def same_bits(a: torch.Tensor, b: torch.Tensor) -> bool:
+    return torch.equal(a, b) and torch.equal(torch.signbit(a), torch.signbit(b))
+
+
+def batches(seed: int, trials: int = 12):
+    """Random batches of every shape: Q over s and s' (K, 2 x rows, total), actions, used groups
+    (the first always), weights, rewards, ends and next-state values, at scales from 1e-6 to 100."""
+    generator = torch.Generator().manual_seed(seed)
+    for agents, size, sizes in SHAPES:
+        index = GroupIndex.of(sizes)
+        for _ in range(trials):
+            scale = 10.0 ** torch.randint(-6, 3, (1,), generator=generator).item()
+            q = torch.randn(agents, 2 * size, index.total, generator=generator) * scale
+            actions = torch.stack(
+                [torch.randint(0, s, (agents, size), generator=generator) for s in sizes], 2
+            )
+            used = torch.rand(agents, size, len(sizes), generator=generator) < 0.6
+            used[..., 0] = True
+            yield {
+                "index": index,
+                "sizes": sizes,
+                "q": q,
+                "actions": actions,
+                "used": used,
+                "weights": torch.rand(agents, size, generator=generator),
+                "rewards": torch.randn(agents, size, generator=generator),
+                "terminated": torch.rand(agents, size, generator=generator) < 0.2,
+                "values": torch.randn(agents * size, len(sizes), generator=generator) * scale,
+            }
+
+
+def test_the_written_out_loss_gradient_is_autograds():
+    for b in batches(0):
+        agents, size = b["actions"].shape[:2]
+        rows, index = agents * size, b["index"]
+        q = b["q"][:, :size].reshape(rows, -1).clone().requires_grad_()
+        actions, used = b["actions"].reshape(rows, -1), b["used"].reshape(rows, -1)
+        rewards, terminated = b["rewards"].reshape(rows), b["terminated"].reshape(rows)
+        errors = td_errors(index.taken(q, actions), rewards, terminated, b["values"], used, 0.99)
+        loss, _ = loss_and_priorities(errors, used, b["weights"], agents)
+        (expected,) = torch.autograd.grad(loss, q)
+        with torch.no_grad():
+            errors = td_errors(index.taken(q.detach(), actions), rewards, terminated, b["values"], used, 0.99)
+            assert same_bits(loss_gradient(index, errors, used, b["weights"], actions, agents), expected)
+
+
+@pytest.mark.skipif(compiled_loss_rows is None, reason="numba is not installed")
+def test_the_compiled_loss_pass_is_the_torch_functions():
+    for b in batches(1):
+        agents, size = b["actions"].shape[:2]
+        rows, index = agents * size, b["index"]
+        q = b["q"][:, :size]  # a view, as the engine's
+        actions, used = b["actions"].reshape(rows, -1), b["used"].reshape(rows, -1)
+        errors = td_errors(
+            index.taken(q.reshape(rows, -1), actions),
+            b["rewards"].reshape(rows),
+            b["terminated"].reshape(rows),
+            b["values"],
+            used,
+            0.99,
+        )
+        priorities = np.empty(rows, np.float32)
+        gradient = np.empty(tuple(q.shape), np.float32)
+        compiled_loss_rows(
+            q.numpy(),
+            b["actions"].numpy(),
+            index.offsets.numpy(),
+            b["used"].numpy(),
+            b["rewards"].numpy(),
+            b["terminated"].numpy(),
+            b["values"].numpy(),
+            b["weights"].numpy(),
+            np.float32(0.99),
+            priorities,
+            gradient,
+        )
+        assert same_bits(torch.from_numpy(priorities), mean_absolute_errors(errors, used))
+        expected = loss_gradient(index, errors, used, b["weights"], actions, agents).reshape(q.shape)
+        assert same_bits(torch.from_numpy(gradient), expected)
+
+
+@pytest.mark.skipif(compiled_next_state_values is None, reason="numba is not installed")
+def test_the_compiled_next_state_values_are_the_torch_functions():
+    generator = torch.Generator().manual_seed(2)
+    for trial, b in enumerate(batches(2)):
+        agents, size = b["actions"].shape[:2]
+        rows, index = agents * size, b["index"]
+        q_next = b["q"][:, size:]
+        if trial % 3 == 0:  # ties, +0 and -0 among them
+            q_next = q_next.round()
+        if trial % 10 == 1:
+            q_next[0, 0, 0] = float("nan")
+        estimates = [
+            "global" if torch.rand(1, generator=generator).item() < 0.5 else "local" for _ in range(agents)
+        ]
+        expected = agents_next_state_values(
+            index, q_next.reshape(rows, -1), b["used"].reshape(rows, -1), estimates, [False] * agents
+        )
+        values = np.empty((rows, len(b["sizes"])), np.float32)
+        compiled_next_state_values(
+            q_next.numpy(),
+            index.offsets.numpy(),
+            np.array(b["sizes"]),
+            b["used"].numpy(),
+            np.array([e == "global" for e in estimates]),
+            values,
+        )
+        got = torch.from_numpy(values)
+        assert same_bits(torch.nan_to_num(got, nan=7.5), torch.nan_to_num(expected, nan=7.5))
+
+
+@pytest.mark.skipif(not memory.COMPILED, reason="numba is not installed")
+def test_the_compiled_rank_draw_is_rank_draws(monkeypatch):
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        capacity = int(rng.integers(40, 3000))
+        k = int(rng.integers(1, 12))
+        heaps = memory.RankHeaps(capacity, [float(rng.choice([0.7, 0.5, 0.6])) for _ in range(k)], [1000] * k)
+        heaps.slots[:] = rng.integers(0, capacity, size=heaps.slots.shape)
+        rows = np.sort(rng.choice(k, size=int(rng.integers(1, k + 1)), replace=False))
+        sizes = rng.integers(1, capacity + 1, size=len(rows))
+        uniforms, betas = rng.random((len(rows), 32)), list(rng.random(len(rows)))
+        slots, weights = heaps.draw(uniforms, sizes, betas, rows)
+        monkeypatch.setattr(memory, "COMPILED", False)
+        expected_slots, expected_weights = heaps.draw(uniforms, sizes, betas, rows)
+        monkeypatch.setattr(memory, "COMPILED", True)
+        assert np.array_equal(slots, expected_slots)
+        assert weights.dtype == expected_weights.dtype and np.array_equal(weights, expected_weights)
+
+
+def test_the_epsilon_schedule_on_arrays_is_epsilon_at():
+    configs = [
+        TrainConfig(),
+        TrainConfig(epsilon_start=1.0, epsilon_decay=500),
+        TrainConfig(epsilon_start=0.7, epsilon_decay=333, epsilon=0.05),
+    ]
+    iterations = np.arange(1200)
+    for config in configs:
+        start = np.nan if config.epsilon_start is None else config.epsilon_start
+        rates = epsilon(
+            np.full(1200, config.epsilon),
+            np.full(1200, start),
+            np.full(1200, config.epsilon_decay),
+            iterations,
+        )
+        assert rates.tolist() == [epsilon_at(config, int(i)) for i in iterations]
+    assert epsilon_at(configs[1], 250) == 1.0 + (0.1 - 1.0) * 250 / 500
