@@ -13,9 +13,11 @@ pieces:
   ``torch.Generator``; flat networks' parameters are then stacked along a leading K axis and every
   layer is one ``torch.baddbmm`` over the K agents. An update runs the live networks once over
   the batch's s and s' rows together (each row's products do not depend on the others), without
-  autograd: autograd differentiates only the loss in Q (:mod:`hybrid.learn.targets`), and
-  :func:`stacked_backward` writes out the layers' backward pass (the products autograd's would
-  compute, so its floats, without its graph). :func:`adam_step` then calls torch's fused Adam
+  autograd: the loss's gradient in Q is written out (:func:`~hybrid.learn.targets.loss_gradient`;
+  on CPU one compiled pass gives the TD errors, their priorities and that gradient, another the
+  next-state values), and :func:`stacked_backward` writes out the layers' backward pass (the
+  products autograd's would compute, so its floats, without its graph); autograd's own pass stays
+  for DQfD's margin loss and for networks trained as one module. :func:`adam_step` then calls torch's fused Adam
   kernel once over all the stacks (``torch.optim.Adam(fused=True)``'s arithmetic without its
   per-tensor bookkeeping): Adam is elementwise, and the trainer keeps each agent's step count,
   stepping neighbouring rows with equal counts as one tensor, so each agent's slice gets exactly
@@ -33,7 +35,7 @@ pieces:
 * replay: the agents' ring memories side by side (:class:`~hybrid.learn.memory.StackedReplay`:
   states packed into words, so K large memories fit); uniform draws use each agent's generator;
   rank-based PER's heaps are rows of :class:`~hybrid.learn.memory.RankHeaps`, every heap operation
-  one compiled call over all of them; demonstrations (and DQfD's kept batch and margin) go in
+  (the draw's search and weights too) one compiled call over all of them; demonstrations (and DQfD's kept batch and margin) go in
   before the first step;
 * denormals: flushed to zero during the run unless ``flush_denormal=False`` (see :func:`train_batched`);
 * test episodes, stop rules and logs: an agent's stacked weights are copied into its ``Agent`` and
