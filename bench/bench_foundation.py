@@ -527,7 +527,16 @@ def main(argv=None) -> int:
         "--costs", action="store_true", help="the IPC optimal track's cost domains beside its unit-cost ones"
     )
     parser.add_argument("--only", help="--costs: these domains only (comma-separated; no docs written)")
+    parser.add_argument(
+        "--docs-only",
+        action="store_true",
+        help="--costs: rewrite the docs section from the results, run nothing",
+    )
     args = parser.parse_args(argv)
+    if args.costs and args.docs_only:
+        out = args.out if args.out != DEFAULT_OUT else ROOT / "bench/results/foundation-costs.json"
+        write_docs(cost_markdown(json.loads(out.read_text())), "foundation-costs")
+        return 0
     if args.costs:
         return run_costs(args)
     seconds, repeats = (0.2, 1) if args.quick else (1.0, 3)
