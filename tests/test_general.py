@@ -294,3 +294,19 @@ def test_generated_unlabelled_problems_of_a_domain_with_static_facts(tmp_path):
         unlabelled_sizes=[3], unlabelled_count=1, bellman_refresh=1, bellman_keep="all",
     )  # fmt: skip
     assert policy.config["training"]["unlabelled_states"] >= 1
+
+
+def test_a_refresh_stops_its_walks_at_the_training_budgets_end(blocks):
+    """A Bellman refresh whose CPU deadline has passed keeps each walk's first state only (with
+    bellman_keep "all"); without a deadline the walk goes on."""
+    from hybrid.general.train import BellmanStates, GeneralOptions
+
+    task = load_task(blocks / "domain.pddl", blocks / "test6" / "p0.pddl")
+    settings = GeneralOptions(bellman_weight=1.0, bellman_keep="all")
+    network = _network(task)
+    late = BellmanStates([ProblemGraphs(task, network.vocabulary)])
+    late.refresh(network, settings, deadline_cpu=0.0)
+    assert late.states == [(0, task.initial_state)]
+    walked = BellmanStates([ProblemGraphs(task, network.vocabulary)])
+    walked.refresh(network, settings)
+    assert len(walked.states) > 1

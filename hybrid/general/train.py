@@ -407,14 +407,19 @@ class BellmanStates:
         self.target: RelationalNetwork | None = None
         self._policy: GeneralPolicy | None = None
 
-    def refresh(self, network: RelationalNetwork, settings: GeneralOptions) -> None:
+    def refresh(
+        self, network: RelationalNetwork, settings: GeneralOptions, deadline_cpu: float | None = None
+    ) -> None:
+        """Walk every unlabelled problem again (see the class docstring); a walk still going when the
+        process's CPU time passes ``deadline_cpu`` (the training budget's end) stops there, short of
+        the goal, so a refresh never runs far past the budget."""
         if self._policy is None or self._policy.network is not network:
             self._policy = GeneralPolicy(network, "", choice="value", rounds=settings.test_rounds)
             self._policy.share_graphs(self.graphs)
         states, bounds = [], []
         for problem, graphs in enumerate(self.graphs):
             task = graphs.task
-            walked, costs = self._walk(task, settings.bellman_walk)
+            walked, costs = self._walk(task, settings.bellman_walk, deadline_cpu)
             reached = task.goal_reached(walked[-1])
             if settings.bellman_keep == "solved" and not reached:
                 continue
@@ -435,22 +440,27 @@ class BellmanStates:
             self.target.eval().requires_grad_(False)
         network.train()
 
-    def _walk(self, task: Task, walk: str) -> tuple[list[int], list[float]]:
+    def _walk(
+        self, task: Task, walk: str, deadline_cpu: float | None = None
+    ) -> tuple[list[int], list[float]]:
         """The states of one refresh's walk from ``task``'s initial state (see ``bellman_walk``) and
-        the cost of each step (one fewer)."""
+        the cost of each step (one fewer); the "unvisited" walk stops at ``deadline_cpu`` (process
+        CPU seconds)."""
         sim = simulator_of(task)
         state = task.initial_state
         cap = 10 * len(task.objects)
         costs = task.operator_costs
         if walk == "greedy":
             visited = [state]
-            plan = self._policy.rollout(task, cap=cap).plan
+            plan = self._policy.rollout(task, cap=cap).plan  # ends at its first cycle
             for op in plan:
                 state = sim.successor(state, op)
                 visited.append(state)
             return visited, [float(costs[op]) for op in plan]
         visited, seen, steps = [state], {state}, []
         while len(visited) <= cap and not task.goal_reached(state):
+            if deadline_cpu is not None and time.process_time() > deadline_cpu:
+                break
             ops = set_bits(sim.applicable_mask(state))
             fresh = [(op, after) for op in ops if (after := sim.successor(state, op)) not in seen]
             if not fresh:
@@ -554,7 +564,8 @@ def fit(
             )  # fmt: skip
             if bellman is not None and settings.bellman_weight:
                 if step % settings.bellman_refresh == 0:
-                    bellman.refresh(network, settings)
+                    deadline = None if budget_s is None else began_cpu + budget_s
+                    bellman.refresh(network, settings, deadline)
                 consistency = bellman.loss(network, settings.bellman_batch, draws, rounds, settings.loss)
                 if consistency is not None:
                     loss = loss + settings.bellman_weight * consistency
