@@ -771,6 +771,7 @@ class _Grounder:
         operators = []
         axioms = []
         names = [s.name for s in lifted.schemas]
+        cost_of = _action_costs(lifted) if lifted.metric else None
         strata = dict(lifted.strata)
         for s_index, args in sorted(found, key=lambda k: (k[0], tuple(object_order[a] for a in k[1]))):
             clauses, effects = found[(s_index, args)]
@@ -800,7 +801,8 @@ class _Grounder:
                         add |= bit
                     else:
                         delete |= bit
-                operators.append(Operator(names[s_index], args, pre, add, delete & ~add))
+                cost = cost_of(s_index, args) if cost_of is not None else 1
+                operators.append(Operator(names[s_index], args, pre, add, delete & ~add, (), cost))
                 continue
             add = delete = 0
             grouped: dict[tuple[int, int], list[int]] = {}
@@ -842,11 +844,11 @@ class _Grounder:
                     continue
                 conditional.append(ConditionalEffect(cpos, cneg, cadd, cdel))
             conditional.sort(key=lambda e: (e.condition_true, e.condition_false, e.add, e.delete))
-            schema = lifted.schemas[s_index]
-            operators.append(Operator(schema.name, args, pre, add, delete & ~add, tuple(conditional)))
+            cost = cost_of(s_index, args) if cost_of is not None else 1
+            operators.append(
+                Operator(names[s_index], args, pre, add, delete & ~add, tuple(conditional), cost)
+            )
 
-        if lifted.metric:
-            operators = _with_costs(lifted, operators)
         goal = _clean_clauses(masks(p, n) for p, n in goal_clauses)
         initial = 0
         for atom in self.init_fluents:
@@ -889,37 +891,45 @@ class _Grounder:
         )
 
 
-def _with_costs(lifted: LiftedProblem, operators: list[Operator]) -> list[Operator]:
-    """The operators with their action costs (under ``(:metric minimize (total-cost))``): the
-    sum of their schema's cost terms, a function term looked up in :init's values; a schema
-    without an increase costs 0, as in Fast Downward."""
+def _action_costs(lifted: LiftedProblem) -> Callable[[int, tuple[str, ...]], int]:
+    """A ground operator's action cost (under ``(:metric minimize (total-cost))``) from its schema's
+    index and its arguments: the sum of the schema's cost terms, a function term looked up in
+    :init's values; a schema without an increase costs 0, as in Fast Downward. Each schema's terms
+    are read once here (which of their arguments are parameters, at which position), so that an
+    operator's cost is a few lookups as it is built."""
     values = dict(lifted.function_values)
-    schemas = {schema.name: schema for schema in lifted.schemas}
-    out = []
-    for op in operators:
-        schema = schemas[op.schema]
-        cost = 0
-        if schema.cost:
-            binding = {name: arg for (name, _), arg in zip(schema.parameters, op.args, strict=True)}
-            for term in schema.cost:
-                if type(term) is int:
-                    cost += term
-                    continue
-                function, terms = term
-                key = (function, tuple(binding.get(t, t) for t in terms))
-                if key not in values:
-                    written = (
-                        f" (its cost is written at {schema.cost_location})" if schema.cost_location else ""
-                    )
-                    raise PDDLSemanticError(
-                        f"operator {op.name} costs ({function} {' '.join(key[1])}), which :init "
-                        f"gives no value{written}",
-                        location=lifted.init_location,
-                        hint=f"add (= ({function} {' '.join(key[1])}) N) to the problem's :init",
-                    )
-                cost += values[key]
-        out.append(op if cost == 1 else replace(op, cost=cost))
-    return out
+    plans: list[tuple[int, list[tuple[str, tuple[tuple[bool, object], ...]]]]] = []
+    for schema in lifted.schemas:
+        position = {name: i for i, (name, _) in enumerate(schema.parameters)}
+        constant, terms = 0, []
+        for term in schema.cost or ():
+            if type(term) is int:
+                constant += term
+                continue
+            function, arguments = term
+            terms.append((function, tuple((a in position, position.get(a, a)) for a in arguments)))
+        plans.append((constant, terms))
+
+    def cost_of(schema_index: int, args: tuple[str, ...]) -> int:
+        constant, terms = plans[schema_index]
+        cost = constant
+        for function, arguments in terms:
+            key = (function, tuple(args[at] if is_parameter else at for is_parameter, at in arguments))
+            value = values.get(key)
+            if value is None:
+                schema = lifted.schemas[schema_index]
+                written = f" (its cost is written at {schema.cost_location})" if schema.cost_location else ""
+                name = f"({' '.join((schema.name, *args))})"
+                raise PDDLSemanticError(
+                    f"operator {name} costs ({function} {' '.join(key[1])}), which :init "
+                    f"gives no value{written}",
+                    location=lifted.init_location,
+                    hint=f"add (= ({function} {' '.join(key[1])}) N) to the problem's :init",
+                )
+            cost += value
+        return cost
+
+    return cost_of
 
 
 def _collect_adds(ground: tuple, reached: set, new_atoms: set, pending: list) -> None:
