@@ -355,3 +355,14 @@ def test_running_out_of_memory_while_growing_stops_with_the_figures_so_far(monke
     result = compiled.astar(task, Limits(nodes=None, seconds=60))
     assert result.status is Status.LIMIT and result.message.startswith("out of memory after ")
     assert result.expanded > 0 and result.stats["memory_mb"]["states"] > 0
+
+
+def test_a_stopped_search_says_the_lower_bound_it_proved():
+    # the open list's least f when the node limit stops it: at most the optimum the full search finds
+    task = load_task(ROOT / "domains/kitchen/domain.pddl", ROOT / "domains/kitchen/problems/make-ramen.pddl")
+    optimum = compiled.astar(task, Limits(nodes=None, seconds=60)).cost
+    for nodes in (5, 20, 50):
+        stopped = compiled.astar(task, Limits(nodes=nodes, seconds=60))
+        assert stopped.status is Status.LIMIT
+        bound = int(stopped.message.rsplit("the optimal cost is at least ", 1)[1])
+        assert 0 < bound <= optimum

@@ -458,11 +458,19 @@ def compiled_astar(
             },
         )
 
+    def lower_bound() -> str:
+        """What a stopped search proved: the open list's least f, at most the optimal cost (h is
+        admissible and every state on an optimal path not yet expanded waits there)."""
+        if int(counters[_HEAP_SIZE]) == 0:
+            return ""
+        return f"; the optimal cost is at least {int(heap[0][0])}"
+
     def stopped():
         seconds = limits.clock() - began
         return result(
             Status.LIMIT,
-            message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} and {seconds:.2f} s (limit)",
+            message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} and {seconds:.2f} s (limit)"
+            + lower_bound(),
         )
 
     # an alarm that stops the search between two chunks takes the expansions counted so far
@@ -506,7 +514,8 @@ def compiled_astar(
             if outcome == _NODE_LIMIT:
                 return result(
                     Status.LIMIT,
-                    message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} (limit)",
+                    message=f"stopped after {count(int(counters[_EXPANDED]), 'expansion')} (limit)"
+                    + lower_bound(),
                 )
             try:
                 if outcome == _GROW_LANDMARKS:
