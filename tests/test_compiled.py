@@ -365,4 +365,4 @@ def test_a_stopped_search_says_the_lower_bound_it_proved():
         stopped = compiled.astar(task, Limits(nodes=nodes, seconds=60))
         assert stopped.status is Status.LIMIT
         bound = int(stopped.message.rsplit("the optimal cost is at least ", 1)[1])
-        assert 0 < bound <= optimum
+        assert 0 < bound <= optimum and stopped.stats["lower_bound"] == bound

@@ -304,7 +304,12 @@ def _projected(search, name: Callable[[Task, dict], str]):
                     rang.progress,
                     seconds=seconds,
                     message=f"stopped after {expanded} and {seconds:.2f} s "
-                    "(time limit, inside one step of the search)",
+                    "(time limit, inside one step of the search)"
+                    + (
+                        f"; the optimal cost is at least {rang.progress.stats['lower_bound']}"
+                        if "lower_bound" in rang.progress.stats
+                        else ""
+                    ),
                 )
             else:
                 result = PlanResult(

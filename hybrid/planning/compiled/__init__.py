@@ -453,17 +453,20 @@ def compiled_astar(
             {
                 "evaluations": int(counters[_EVALUATIONS]),
                 "core": "compiled",
+                **({"lower_bound": least_f()} if status is Status.LIMIT and least_f() is not None else {}),
                 **pruning_stats(),
                 "memory_mb": memory_mb(),
             },
         )
 
-    def lower_bound() -> str:
+    def least_f() -> int | None:
         """What a stopped search proved: the open list's least f, at most the optimal cost (h is
         admissible and every state on an optimal path not yet expanded waits there)."""
-        if int(counters[_HEAP_SIZE]) == 0:
-            return ""
-        return f"; the optimal cost is at least {int(heap[0][0])}"
+        return int(heap[0][0]) if int(counters[_HEAP_SIZE]) else None
+
+    def lower_bound() -> str:
+        bound = least_f()
+        return "" if bound is None else f"; the optimal cost is at least {bound}"
 
     def stopped():
         seconds = limits.clock() - began
