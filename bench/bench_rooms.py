@@ -351,6 +351,32 @@ def first_bad_decision(policy, goal) -> dict:
     return row
 
 
+def training_decisions(policy, goals, args, label_cache: Path) -> dict[str, dict]:
+    """Per objective, on its goals' labelled plan states (those with their successors labelled):
+    how often the agent's greedy choice (least cost + V) is one of the labels' optimal successors,
+    and its mean |V - V*| over those successors (underfitting: the network against its own labels)."""
+    import numpy as np
+
+    from hybrid.general.rooms import neighbourhood_labels
+
+    out: dict[str, dict] = {}
+    for goal in goals:
+        labels = neighbourhood_labels(goal, 0, args.seed, successors_of(args), args.limit, label_cache)
+        costs = goal.task.operator_costs
+        for state in labels:
+            if not (state.q_labels and state.successors):
+                continue
+            step = np.asarray([float(costs[op]) for op in state.operators])
+            values, labelled = policy.values(goal.task, list(state.successors)), np.asarray(state.q_labels)
+            entry = out.setdefault(goal.objective, {"decisions": 0, "right": 0, "errors": []})
+            entry["decisions"] += 1
+            entry["right"] += bool(labelled[int(np.argmin(step + values))] <= labelled.min() + 1e-9)
+            entry["errors"].append(float(np.abs(values - (labelled - step)).mean()))
+    for entry in out.values():
+        entry["mean_value_error"] = round(float(np.mean(entry.pop("errors"))), 3)
+    return dict(sorted(out.items()))
+
+
 def run_diagnose(args, work: Path) -> dict:
     """The first bad decision of ``--agent``'s greedy rollout on each test goal it fails (its
     check's rows) and on each training goal (``--diagnose-train``), rows to the agent's folder;
@@ -392,7 +418,12 @@ def run_diagnose(args, work: Path) -> dict:
     for entry in summary.values():
         steps = entry.pop("steps")
         entry["mean_step"] = round(sum(steps) / len(steps), 1) if steps else None
-    return {"agent": args.agent, "objectives": dict(sorted(summary.items()))}
+    report = {"agent": args.agent, "objectives": dict(sorted(summary.items()))}
+    if args.diagnose_decisions:
+        wanted = set(args.diagnose_decisions.split(","))
+        trained_on = [g for g in room_goals(imported, "train") if g.name in names and g.objective in wanted]
+        report["training_decisions"] = training_decisions(policy, trained_on, args, work / "veil500-labels")
+    return report
 
 
 ANSWERS = (  # (instruction, a room of the kitchen no objective of objectives.toml is set in)
@@ -526,6 +557,12 @@ def main(argv: list[str] | None = None) -> int:
         "--diagnose-train",
         action="store_true",
         help="diagnose: the agent's training goals too (underfitting)",
+    )
+    parser.add_argument(
+        "--diagnose-decisions",
+        metavar="OBJECTIVES",
+        help="diagnose: on these objectives' training goals (comma-separated), how often the greedy "
+        "choice at a labelled plan state is optimal, and V's error there",
     )
     parser.add_argument("--repeats", type=int, default=3, help="answer: measured calls per instruction")
     parser.add_argument("--steps", type=int, default=3000, help="training steps (default 3000)")

@@ -115,3 +115,18 @@ def test_the_first_bad_decision_of_a_rollout(kitchen_goals):
     assert row["chosen"] not in row["optimal_operators"] and row["step"] >= 1
     assert row["optimal_cost"] == astar(goal.task).cost
     assert set(row["values"]) == {row["chosen"], *row["optimal_operators"]}
+
+
+def test_the_greedy_choice_against_the_labels_of_its_training_goals(kitchen_goals, tmp_path):
+    from argparse import Namespace
+
+    from bench.bench_rooms import training_decisions
+
+    goal = by_name(kitchen_goals, "boil-water")
+    agent = train_room_agent([goal], seed=0, random_states=False, label_cache=tmp_path, **TINY_ROOM_AGENT)
+    args = Namespace(seed=0, successors="all", limit=5_000)
+    found = training_decisions(agent, [goal], args, tmp_path)
+    entry = found[goal.objective]
+    plan_states = [s for s in plan_neighbourhood(goal.task, 0, random.Random(0)) if s.q_labels]
+    assert entry["decisions"] == len(plan_states) and 0 <= entry["right"] <= entry["decisions"]
+    assert entry["mean_value_error"] > 0, "three steps of training do not fit the labels"
