@@ -76,6 +76,8 @@ def agent_folder(work: Path, part: str, goals: int, args) -> Path:
         options |= {"rollout_successors": args.rollout_successors}
     if args.decision_weight != 1:
         options |= {"decision_weight": args.decision_weight}
+    if args.hindsight:
+        options |= {"hindsight": args.hindsight}
     digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:10]
     return work / f"{part}-agent-{goals}-{args.successors}-{args.seed}-{digest}"
 
@@ -262,6 +264,21 @@ def run_veil500(args, work: Path) -> dict:
             for g in train_goals
             if (labels / f"{neighbourhood_key(g, args.seed, successors_of(args), args.limit)}.json").is_file()
         ]
+    if args.goals_of:  # exactly another agent's training goals (the same labels, one change at a time)
+        config = work / args.goals_of / "config.json"
+        if not config.is_file():
+            sys.exit(f"bench_rooms: no trained agent in {config.parent} (--goals-of)")
+        names = {g["name"] for g in json.loads(config.read_text())["training"]["goals"]}
+        train_goals = [g for g in train_goals if g.name in names]
+    if args.hindsight:  # goals beyond the corpus's, drawn in the training rooms (hindsight relabelling)
+        from hybrid.general.rooms import hindsight_goals, neighbourhood_key
+
+        extra = hindsight_goals(train_goals, args.hindsight, args.seed)
+        if args.labelled_only and not args.label_only:
+            labels = work / "veil500-labels"
+            key = lambda g: neighbourhood_key(g, args.seed, successors_of(args), args.limit)  # noqa: E731
+            extra = [g for g in extra if (labels / f"{key(g)}.json").is_file()]
+        train_goals = train_goals + extra
     rollout_goals = None
     if args.labelled_only and args.rollouts:  # and of those, the goals whose rollouts are labelled
         from hybrid.general.rooms import rollout_key
@@ -393,7 +410,11 @@ def run_diagnose(args, work: Path) -> dict:
     policy = RoomPolicy.load(folder, frozen=True)
     failing = {name for name, row in read_rows(folder / "rows.jsonl").items() if not row["solved"]}
     names = {g["name"] for g in json.loads((folder / "config.json").read_text())["training"]["goals"]}
-    goals = [("test", g) for g in room_goals(imported, "test") if g.name in failing]
+    goals = (
+        []
+        if args.decisions_only
+        else [("test", g) for g in room_goals(imported, "test") if g.name in failing]
+    )
     if args.diagnose_train:
         goals += [("train", g) for g in room_goals(imported, "train") if g.name in names]
     out_file = folder / "first-bad.jsonl"
@@ -564,6 +585,11 @@ def main(argv: list[str] | None = None) -> int:
         help="diagnose: on these objectives' training goals (comma-separated), how often the greedy "
         "choice at a labelled plan state is optimal, and V's error there",
     )
+    parser.add_argument(
+        "--decisions-only",
+        action="store_true",
+        help="diagnose: only --diagnose-decisions' figures, no first bad decisions searched",
+    )
     parser.add_argument("--repeats", type=int, default=3, help="answer: measured calls per instruction")
     parser.add_argument("--steps", type=int, default=3000, help="training steps (default 3000)")
     parser.add_argument("--layers", type=int, default=6, help="message-passing rounds (default 6)")
@@ -636,6 +662,20 @@ def main(argv: list[str] | None = None) -> int:
         "--labelled-only",
         action="store_true",
         help="VEIL-500: train on those of the chosen goals whose labels the work folder holds",
+    )
+    parser.add_argument(
+        "--hindsight",
+        type=int,
+        default=0,
+        metavar="N",
+        help="VEIL-500: N goals more per training room, drawn from walks there "
+        "(hybrid.general.rooms.hindsight_goals), labelled and trained on beside the corpus's",
+    )
+    parser.add_argument(
+        "--goals-of",
+        metavar="AGENT",
+        help="VEIL-500: train on those of the chosen goals that this agent (a folder of the work folder) "
+        "trained on, e.g. with --labelled-only: the same labels when more goals are labelled since",
     )
     parser.add_argument(
         "--label-only",

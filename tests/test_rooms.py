@@ -22,6 +22,7 @@ from hybrid.general.rooms import (
     check_goals,
     goal_atoms,
     goal_in_room,
+    hindsight_goals,
     plan_neighbourhood,
     train_room_agent,
 )
@@ -130,6 +131,31 @@ def test_a_sampled_neighbourhood_keeps_the_plans_next_step_and_the_step_back(kit
         assert path[i + 1] in by_state[state].successors
         if i and path[i - 1] in after:  # the step back, where there is one
             assert path[i - 1] in by_state[state].successors
+
+
+def test_hindsight_goals_are_reachable_changes_of_the_asked_predicates(kitchen_goals):
+    goals = hindsight_goals(kitchen_goals, 2, seed=0, walk_steps=12)
+    again = hindsight_goals(kitchen_goals, 2, seed=0, walk_steps=12)
+    assert [(g.name, goal_atoms(g.task)) for g in goals] == [(g.name, goal_atoms(g.task)) for g in again]
+    other = hindsight_goals(kitchen_goals, 2, seed=1, walk_steps=12)
+    assert [goal_atoms(g.task) for g in goals] != [goal_atoms(g.task) for g in other]
+    rooms = {g.room: g.task for g in kitchen_goals}
+    assert goals and {g.room for g in goals} <= set(rooms) and {g.objective for g in goals} == {"hindsight"}
+    asked = {
+        atom.strip("()").removeprefix("not (").split()[0]
+        for g in kitchen_goals
+        for atom in goal_atoms(g.task)
+    }
+    for goal in goals:
+        task = goal.task
+        assert task.initial_state == rooms[goal.room].initial_state
+        holds, forbidden = task.goal[0]
+        assert 1 <= (holds | forbidden).bit_count() <= 3
+        assert not task.initial_state & holds and task.initial_state & forbidden == forbidden  # all changed
+        assert {atom.strip("()").removeprefix("not (").split()[0] for atom in goal_atoms(task)} <= asked
+        assert astar(task, Limits(nodes=50_000, seconds=None)).plan is not None  # a walk reached it
+    with pytest.raises(UsageError, match="per_room >= 0"):
+        hindsight_goals(kitchen_goals, -1, seed=0)
 
 
 def test_same_seed_same_weights_and_a_saved_agent_loads_back(kitchen_goals, tmp_path):

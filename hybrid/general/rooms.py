@@ -272,6 +272,66 @@ def goal_in_room(objective_task: Task, room: Task, label: str = "objective") -> 
     return with_goal(room, *goal_masks(room, goal_atoms(objective_task), label))
 
 
+def hindsight_goals(
+    goals: Sequence[RoomGoal], per_room: int, seed: int, walk_steps: int = 30, max_atoms: int = 3
+) -> list[RoomGoal]:
+    """Goals beyond ``goals``, in their rooms (hindsight relabelling: a state a walk reached, read
+    as a goal; Andrychowicz et al. 2017): per room, ``per_room`` walks of ``walk_steps`` from its
+    initial state, each step an operator schema drawn uniformly among those applicable, then one of
+    its operators (a uniform draw over operators is mostly moves), and as the goal 1 to
+    ``max_atoms`` atoms drawn among those the walk changed, of the predicates ``goals`` ask: made
+    true, or made false where ``goals`` ask that predicate false somewhere. A goal's atoms can
+    combine predicates and objects no goal of ``goals`` asked together (an item in another
+    container, say). Named ``"<room> hindsight #k"``, objective ``"hindsight"``; the same seed
+    draws the same goals."""
+    if per_room < 0 or walk_steps < 1 or max_atoms < 1:
+        raise UsageError(
+            f"hindsight goals need per_room >= 0, walk_steps >= 1, max_atoms >= 1; got {per_room}, {walk_steps}, {max_atoms}"
+        )
+    asked_true: set[str] = set()
+    asked_false: set[str] = set()
+    rooms: dict[str, Task] = {}
+    for goal in sorted(goals, key=lambda g: g.name):
+        rooms.setdefault(goal.room, goal.task)
+        holds, forbidden = goal.task.goal[0]
+        asked_true |= {goal.task.atoms[i].predicate for i in set_bits(holds)}
+        asked_false |= {goal.task.atoms[i].predicate for i in set_bits(forbidden)}
+    out: list[RoomGoal] = []
+    for room, task in sorted(rooms.items()):
+        sim, rng = simulator_of(task), random.Random(f"{seed}:hindsight:{room}")
+        fluent = ~task.derived_atoms
+        may_hold = sum(1 << i for i, atom in enumerate(task.atoms) if atom.predicate in asked_true) & fluent
+        may_drop = sum(1 << i for i, atom in enumerate(task.atoms) if atom.predicate in asked_false) & fluent
+        by_schema: dict[str, list[int]] = {}
+        for index, op in enumerate(task.operators):
+            by_schema.setdefault(op.schema, []).append(index)
+        drawn: set[tuple[int, int]] = set()
+        for _ in range(per_room * 20):  # a walk that changed nothing asked is drawn again
+            if len(drawn) == per_room:
+                break
+            state = task.initial_state
+            for _ in range(walk_steps):
+                mask = sim.applicable_mask(state)
+                if not mask:
+                    break
+                schemas = sorted({task.operators[i].schema for i in set_bits(mask)})
+                chosen = rng.choice(schemas)
+                state = sim.successor(state, rng.choice([i for i in by_schema[chosen] if mask >> i & 1]))
+            changed = [(i, True) for i in set_bits(state & ~task.initial_state & may_hold)]
+            changed += [(i, False) for i in set_bits(task.initial_state & ~state & may_drop)]
+            if not changed:
+                continue
+            picked = rng.sample(changed, rng.randint(1, min(max_atoms, len(changed))))
+            masks = (sum(1 << i for i, true in picked if true), sum(1 << i for i, true in picked if not true))
+            if masks in drawn:
+                continue
+            drawn.add(masks)
+            out.append(
+                RoomGoal(f"{room} hindsight #{len(drawn)}", "hindsight", room, with_goal(task, *masks))
+            )
+    return out
+
+
 # -- labels ----------------------------------------------------------------------------------------
 class NeighbourhoodLabeller:
     """Optimal costs of a room's states and of their successors, for one task.
