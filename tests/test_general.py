@@ -296,17 +296,69 @@ def test_generated_unlabelled_problems_of_a_domain_with_static_facts(tmp_path):
     assert policy.config["training"]["unlabelled_states"] >= 1
 
 
-def test_a_refresh_stops_its_walks_at_the_training_budgets_end(blocks):
-    """A Bellman refresh whose CPU deadline has passed keeps each walk's first state only (with
-    bellman_keep "all"); without a deadline the walk goes on."""
+def test_a_walk_stopped_by_a_refresh_deadline_goes_on_at_the_next_refresh(blocks):
+    """A Bellman refresh whose CPU deadline has passed walks nothing and keeps what it had; a walk a
+    deadline stopped goes on from where it stopped, to the states a whole walk visits; the next
+    refresh walks that problem first, and without a deadline every walk ends."""
     from hybrid.general.train import BellmanStates, GeneralOptions
 
     task = load_task(blocks / "domain.pddl", blocks / "test6" / "p0.pddl")
     settings = GeneralOptions(bellman_weight=1.0, bellman_keep="all")
     network = _network(task)
-    late = BellmanStates([ProblemGraphs(task, network.vocabulary)])
-    late.refresh(network, settings, deadline_cpu=0.0)
-    assert late.states == [(0, task.initial_state)]
-    walked = BellmanStates([ProblemGraphs(task, network.vocabulary)])
-    walked.refresh(network, settings)
-    assert len(walked.states) > 1
+    graphs = [ProblemGraphs(task, network.vocabulary), ProblemGraphs(task, network.vocabulary)]
+    late = BellmanStates(graphs)
+    assert late.refresh(network, settings, deadline_cpu=0.0) is False and late.states == []
+    walked = BellmanStates(graphs)
+    assert walked.refresh(network, settings) is True
+    whole = [state for problem, state in walked.states if problem == 0]
+    assert len(whole) > 1 and [s for p, s in walked.states if p == 1] == whole
+    stopped, costs, cut = late._walk(task, "unvisited", deadline_cpu=0.0)
+    assert cut and stopped == [task.initial_state] and costs == []
+    resumed, costs, cut = late._walk(task, "unvisited", None, (stopped, costs))
+    assert not cut and resumed[: len(whole)] == whole and len(costs) == len(resumed) - 1
+    late._going, late._first = {1: ([task.initial_state], [])}, 1  # as a deadline leaves problem 1
+    assert late.refresh(network, settings) is True and late.states == walked.states and late._first == 0
+
+
+def test_the_first_refresh_waits_for_a_share_of_the_steps(tmp_path):
+    """Without a budget the first Bellman refresh comes after bellman_start of the steps (here 0.5
+    of 6: at step 3), then every bellman_refresh steps; bellman_start 0 refreshes at step 0; the
+    shares are checked."""
+    from hybrid.general.generators import domain_file, write_problems
+
+    problems = write_problems("gripper", 2, 1, seed=1, out=tmp_path / "train")
+    big = write_problems("gripper", 4, 1, seed=2, out=tmp_path / "big")
+
+    def refreshes(**options) -> dict:
+        policy = train_general(
+            domain_file("gripper"), problems, steps=6, width=8, layers=2, unlabelled=big,
+            bellman_refresh=2, bellman_keep="all", **options,
+        )  # fmt: skip
+        return {k: policy.config["training"][k] for k in ("refreshes", "first_refresh_step")}
+
+    assert refreshes(bellman_start=0.5) == {"refreshes": 2, "first_refresh_step": 3}
+    assert refreshes(bellman_start=0.0) == {"refreshes": 3, "first_refresh_step": 0}
+    with pytest.raises(UsageError, match=r"bellman_start must be in \[0, 1\), got 1.0"):
+        refreshes(bellman_start=1.0)
+    with pytest.raises(UsageError, match=r"bellman_share must be in \(0, 1\], got 0.0"):
+        refreshes(bellman_share=0.0)
+
+
+@pytest.mark.slow
+def test_big_unlabelled_problems_leave_training_most_of_the_budget(tmp_path):
+    """The recipe on 2-ball labels with a 30-ball unlabelled problem and 8 s of CPU: an untrained
+    network's walk there took most of such a budget (before the refresh schedule: 1 step, no state
+    kept). Now the first refresh waits, the refreshes take at most their share of the CPU (plus a
+    walk step), the walk goes on across refreshes to its end, and its states are kept."""
+    from hybrid.general.generators import domain_file, write_problems
+    from hybrid.general.train import RECIPES
+
+    problems = write_problems("gripper", 2, 2, seed=1, out=tmp_path / "train")
+    policy = train_general(
+        domain_file("gripper"), problems, steps=10**6, budget_s=8.0, unlabelled_sizes=[30],
+        unlabelled_count=1, **{**RECIPES["bellman"], "bellman_refresh": 20},
+    )  # fmt: skip
+    training = policy.config["training"]
+    assert training["first_refresh_step"] > 0 and training["refreshes"] >= 2
+    assert training["refresh_cpu_s"] <= 0.25 * training["cpu_s"] + 0.5
+    assert training["steps"] >= 40 and training["unlabelled_states"] > 0

@@ -18,7 +18,9 @@ differences the greedy policy compares, fitted directly. With
 ``curriculum`` the steps are split into stages by problem size, the smallest problems first, each
 stage adding the next size. With ``unlabelled`` problems and ``bellman_weight``, each step also fits V
 of a few states a walk of the network visits on those problems to min over their operators of cost +
-V(successor) (:class:`BellmanStates`): larger states than the labelled ones, without labels.
+V(successor) (:class:`BellmanStates`): larger states than the labelled ones, without labels. The
+walks wait until the network has trained on the labels a while and take at most a share of a CPU
+budget (:class:`RefreshSchedule`).
 Everything random is drawn from generators made from ``seed`` and torch runs on one thread, so the
 same seed gives the same weights on CPU (``budget_s``, a cap on the process's CPU seconds, stops at
 a step that depends on the machine's speed).
@@ -27,6 +29,7 @@ a step that depends on the machine's speed).
 from __future__ import annotations
 
 import copy
+import math
 import random
 import tempfile
 import time
@@ -122,6 +125,15 @@ class GeneralOptions:
     bellman_refresh: int = 250
     """steps between refreshes of the unlabelled states: each refresh walks the network being trained
     from every unlabelled problem's initial state (``bellman_walk``) and keeps the states it visits"""
+    bellman_start: float = 0.2
+    """the share of training on the labelled loss alone before the first refresh: of the CPU budget
+    left after labelling when there is a budget, else of ``steps`` (an untrained network's walks are
+    long and reach no goal; 0: the first refresh at step 0)"""
+    bellman_share: float = 0.25
+    """with a CPU budget, the most of training's CPU time the refreshes' walks take together: a
+    refresh stops walking where it would pass that share, and its walk still going goes on at the next
+    refresh (1: no cap but the budget's end); without a budget every walk runs to its end, so the same
+    seed gives the same weights"""
     bellman_walk: str = field(default="unvisited", metadata={"choices": BELLMAN_WALKS})
     """how a refresh walks: "greedy" (the policy's rollout, which ends at its first cycle) or
     "unvisited" (the least cost + V successor not yet visited, so the walk goes on past the policy's
@@ -149,6 +161,10 @@ class GeneralOptions:
         for name in ("q_weight", "edge_weight", "rank_weight", "bellman_weight"):
             if getattr(self, name) < 0:
                 raise UsageError(f"{name} must not be negative, got {getattr(self, name)}")
+        if not 0 <= self.bellman_start < 1:
+            raise UsageError(f"bellman_start must be in [0, 1), got {self.bellman_start}")
+        if not 0 < self.bellman_share <= 1:
+            raise UsageError(f"bellman_share must be in (0, 1], got {self.bellman_share}")
         for name, known in (
             ("loss", LOSSES), ("train_rounds", TRAIN_ROUNDS), ("test_rounds", ROUND_RULES),
             ("bellman_walk", BELLMAN_WALKS), ("bellman_target", BELLMAN_TARGETS),
@@ -338,6 +354,7 @@ def train_general(
             "unlabelled_sizes": unlabelled_sizes,
             "unlabelled_count": unlabelled_count if unlabelled_sizes else 0,
             "unlabelled_states": len(bellman.states) if bellman else 0,
+            **fitted.refreshes,
             "steps": step,
             "stopped": stopped,
             "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
@@ -406,46 +423,77 @@ class BellmanStates:
         self.bounds: list[float] = []  # each state's cost to the goal along its walk (inf: none)
         self.target: RelationalNetwork | None = None
         self._policy: GeneralPolicy | None = None
+        # per problem, the (states, bounds) its last finished walk gave
+        self._kept: list[tuple[list[int], list[float]]] = [([], []) for _ in graphs]
+        # per problem, a walk a deadline stopped: (its states, its steps' costs), taken up again
+        self._going: dict[int, tuple[list[int], list[float]]] = {}
+        self._first = 0  # the problem the next refresh walks first (the one a deadline stopped)
 
     def refresh(
         self, network: RelationalNetwork, settings: GeneralOptions, deadline_cpu: float | None = None
-    ) -> None:
-        """Walk every unlabelled problem again (see the class docstring); a walk still going when the
-        process's CPU time passes ``deadline_cpu`` (the training budget's end) stops there, short of
-        the goal, so a refresh never runs far past the budget."""
+    ) -> bool:
+        """Walk the unlabelled problems again (see the class docstring); whether every walk ended.
+        A walk still going when the process's CPU time passes ``deadline_cpu`` stops there and goes
+        on from where it stopped at the next refresh, which walks that problem first; a problem whose
+        walk has not ended (or that the deadline left unwalked) keeps the states of its last walk that
+        did."""
         if self._policy is None or self._policy.network is not network:
             self._policy = GeneralPolicy(network, "", choice="value", rounds=settings.test_rounds)
             self._policy.share_graphs(self.graphs)
-        states, bounds = [], []
-        for problem, graphs in enumerate(self.graphs):
-            task = graphs.task
-            walked, costs = self._walk(task, settings.bellman_walk, deadline_cpu)
-            reached = task.goal_reached(walked[-1])
-            if settings.bellman_keep == "solved" and not reached:
-                continue
-            if reached:  # each state's cost to the goal along the walk
-                to_goal = np.append(np.cumsum(np.asarray(costs)[::-1])[::-1], 0.0)
-            else:
-                to_goal = np.full(len(walked), np.inf)
-            kept = {}  # a greedy rollout's last state may repeat an earlier one: the first kept
-            for state, bound in zip(walked, to_goal, strict=True):
-                kept.setdefault(state, float(bound))
-            for state, bound in kept.items():
-                if not task.goal_reached(state):
-                    states.append((problem, state))
-                    bounds.append(bound)
-        self.states, self.bounds = states, bounds
+        count = len(self.graphs)
+        ended = True
+        for problem in [(self._first + k) % count for k in range(count)]:
+            if deadline_cpu is not None and time.process_time() > deadline_cpu:
+                self._first, ended = problem, False
+                break
+            task = self.graphs[problem].task
+            walked, costs, stopped = self._walk(
+                task, settings.bellman_walk, deadline_cpu, self._going.pop(problem, None)
+            )
+            if stopped:
+                self._going[problem] = (walked, costs)
+                self._first, ended = problem, False
+                break
+            self._kept[problem] = self._kept_states(task, walked, costs, settings.bellman_keep)
+        else:
+            self._first = 0
+        self.states = [(p, state) for p, (states, _) in enumerate(self._kept) for state in states]
+        self.bounds = [bound for _, bounds in self._kept for bound in bounds]
         self.target = network if settings.bellman_target == "self" else copy.deepcopy(network)
         if self.target is not network:
             self.target.eval().requires_grad_(False)
         network.train()
+        return ended
+
+    @staticmethod
+    def _kept_states(
+        task: Task, walked: list[int], costs: list[float], keep: str
+    ) -> tuple[list[int], list[float]]:
+        """The states of an ended walk the term reads (``bellman_keep``), goal states left out, and
+        each one's cost to the goal along the walk (inf where the walk did not reach it)."""
+        reached = task.goal_reached(walked[-1])
+        if keep == "solved" and not reached:
+            return [], []
+        if reached:  # each state's cost to the goal along the walk
+            to_goal = np.append(np.cumsum(np.asarray(costs)[::-1])[::-1], 0.0)
+        else:
+            to_goal = np.full(len(walked), np.inf)
+        kept: dict[int, float] = {}  # a greedy rollout's last state may repeat an earlier one: the first kept
+        for state, bound in zip(walked, to_goal, strict=True):
+            kept.setdefault(state, float(bound))
+        states = [state for state in kept if not task.goal_reached(state)]
+        return states, [kept[state] for state in states]
 
     def _walk(
-        self, task: Task, walk: str, deadline_cpu: float | None = None
-    ) -> tuple[list[int], list[float]]:
-        """The states of one refresh's walk from ``task``'s initial state (see ``bellman_walk``) and
-        the cost of each step (one fewer); the "unvisited" walk stops at ``deadline_cpu`` (process
-        CPU seconds)."""
+        self,
+        task: Task,
+        walk: str,
+        deadline_cpu: float | None = None,
+        going: tuple[list[int], list[float]] | None = None,
+    ) -> tuple[list[int], list[float], bool]:
+        """One refresh's walk from ``task``'s initial state (see ``bellman_walk``), or from the end of
+        ``going`` (a walk stopped before): its states, the cost of each step (one fewer) and whether
+        ``deadline_cpu`` (process CPU seconds) stopped it before its end ("unvisited" only)."""
         sim = simulator_of(task)
         state = task.initial_state
         cap = 10 * len(task.objects)
@@ -456,11 +504,12 @@ class BellmanStates:
             for op in plan:
                 state = sim.successor(state, op)
                 visited.append(state)
-            return visited, [float(costs[op]) for op in plan]
-        visited, seen, steps = [state], {state}, []
+            return visited, [float(costs[op]) for op in plan], False
+        visited, steps = going if going is not None else ([state], [])
+        state, seen = visited[-1], set(visited)
         while len(visited) <= cap and not task.goal_reached(state):
             if deadline_cpu is not None and time.process_time() > deadline_cpu:
-                break
+                return visited, steps, True
             ops = set_bits(sim.applicable_mask(state))
             fresh = [(op, after) for op in ops if (after := sim.successor(state, op)) not in seen]
             if not fresh:
@@ -472,7 +521,7 @@ class BellmanStates:
             visited.append(state)
             steps.append(float(costs[op]))
             seen.add(state)
-        return visited, steps
+        return visited, steps, False
 
     def loss(
         self, network: RelationalNetwork, count: int, draws: np.random.Generator,
@@ -509,11 +558,72 @@ class BellmanStates:
 
 @dataclass
 class Fitted:
-    """What :func:`fit` did: its steps, each step's loss, and why it stopped ("steps" or "budget")."""
+    """What :func:`fit` did: its steps, each step's loss, why it stopped ("steps" or "budget"), and
+    the Bellman term's refreshes (:class:`RefreshSchedule`'s figures; empty without the term)."""
 
     steps: int
     losses: list[float]
     stopped: str
+    refreshes: dict = field(default_factory=dict)
+
+
+class RefreshSchedule:
+    """When :func:`fit` refreshes the Bellman term's walks and until when a refresh may walk.
+
+    The first refresh waits until ``bellman_start`` of the training has gone to the labelled loss
+    alone (of the CPU budget left when fitting began, else of the steps), so the first walks are a
+    trained network's; then one every ``bellman_refresh`` steps. With a budget each refresh stops
+    walking at the budget's end, and where the refreshes' CPU time would pass ``bellman_share`` of
+    the time fitting has taken, so training keeps most of the budget: with R spent in refreshes after
+    E seconds of fitting, a refresh may take (share E - R) / (1 - share)."""
+
+    def __init__(
+        self, settings: GeneralOptions, budget_s: float | None, began_cpu: float, fitting_began: float
+    ):
+        self.every, self.share = settings.bellman_refresh, settings.bellman_share
+        self.fitting_began = fitting_began
+        self.budget_end = None if budget_s is None else began_cpu + budget_s
+        if self.budget_end is None:
+            self.first_step, self.first_cpu = math.ceil(settings.bellman_start * settings.steps), None
+        else:
+            left = max(0.0, self.budget_end - fitting_began)
+            self.first_step, self.first_cpu = None, fitting_began + settings.bellman_start * left
+        self.next_step: int | None = None
+        self.count, self.ended, self.cpu_s, self.first_at = 0, 0, 0.0, None
+
+    def due(self, step: int) -> bool:
+        """Whether a refresh is due before ``step``."""
+        if self.next_step is not None:
+            return step >= self.next_step
+        if self.first_cpu is not None:
+            return time.process_time() >= self.first_cpu
+        return step >= self.first_step
+
+    def refresh(
+        self, bellman: BellmanStates, network: RelationalNetwork, settings: GeneralOptions, step: int
+    ) -> None:
+        """Refresh ``bellman``'s walks at ``step`` under the deadline above."""
+        began = time.process_time()
+        deadline = None
+        if self.budget_end is not None:
+            allowed = math.inf
+            if self.share < 1:
+                allowed = (self.share * (began - self.fitting_began) - self.cpu_s) / (1 - self.share)
+            deadline = min(self.budget_end, began + max(0.0, allowed))
+        self.ended += bellman.refresh(network, settings, deadline)
+        self.cpu_s += time.process_time() - began
+        self.count += 1
+        self.first_at = step if self.first_at is None else self.first_at
+        self.next_step = step + self.every
+
+    def report(self) -> dict:
+        """The refreshes' figures for the run's training report."""
+        return {
+            "refreshes": self.count,
+            "refreshes_ended": self.ended,
+            "first_refresh_step": self.first_at,
+            "refresh_cpu_s": round(self.cpu_s, 3),
+        }
 
 
 def fit(
@@ -544,6 +654,9 @@ def fit(
         settings.steps // len(stages) + (i < settings.steps % len(stages)) for i in range(len(stages))
     ]
     step, losses, stopped = 0, [], "steps"
+    schedule = None
+    if bellman is not None and settings.bellman_weight:
+        schedule = RefreshSchedule(settings, budget_s, began_cpu, time.process_time())
     bar = tqdm(total=settings.steps, desc="training", unit="step", disable=not progress)
     network.train()
     for pool, count in zip(stages, per_stage, strict=True):
@@ -562,10 +675,9 @@ def fit(
                 network, graphs, chosen, settings.q_weight, settings.edge_weight, draws,
                 rounds=rounds, error=settings.loss, rank_weight=settings.rank_weight,
             )  # fmt: skip
-            if bellman is not None and settings.bellman_weight:
-                if step % settings.bellman_refresh == 0:
-                    deadline = None if budget_s is None else began_cpu + budget_s
-                    bellman.refresh(network, settings, deadline)
+            if schedule is not None:
+                if schedule.due(step):
+                    schedule.refresh(bellman, network, settings, step)
                 consistency = bellman.loss(network, settings.bellman_batch, draws, rounds, settings.loss)
                 if consistency is not None:
                     loss = loss + settings.bellman_weight * consistency
@@ -578,7 +690,7 @@ def fit(
         if stopped == "budget":
             break
     bar.close()
-    return Fitted(step, losses, stopped)
+    return Fitted(step, losses, stopped, schedule.report() if schedule is not None else {})
 
 
 def _error(predicted: torch.Tensor, target: torch.Tensor, error: str) -> torch.Tensor:
