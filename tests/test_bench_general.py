@@ -5,6 +5,8 @@ training) resumed from its saved learner and cells."""
 
 from __future__ import annotations
 
+import pytest
+
 from bench.bench_general import PRESETS, SYSTEMS, DomainPlan, _cell, run_domain, run_order, table
 
 
@@ -79,6 +81,7 @@ def test_the_first_problems_of_every_size_run_first():
     assert run_order(tests, None) == tests
 
 
+@pytest.mark.slow  # a real domain run: about 40 s under load
 def test_a_domain_resumes_from_its_saved_learner_and_cells(tmp_path):
     """A real run of one domain (hybrid's learner alone, 1 s of CPU), then a cell taken away: the
     resumed run loads the saved learner (the same training report) and runs that cell only."""
@@ -99,10 +102,10 @@ def test_a_domain_resumes_from_its_saved_learner_and_cells(tmp_path):
     assert again["finished"] and saved[-1] is again
 
 
+@pytest.mark.slow  # a real domain run: about 40 s under load
 def test_a_domain_plan_gives_hybrid_unlabelled_problems_of_its_sizes(tmp_path):
     """A domain plan's unlabelled sizes reach hybrid's training (the Bellman term on generated
-    problems) and the table's training column; a plain (train, test) pair still reads as a plan."""
-    assert DomainPlan(*([(3, 2)], [(4, 2)])).unlabelled == ()
+    problems) and the table's training column."""
     settings = _smoke_settings({"blocksworld": DomainPlan([(3, 2)], [(4, 1)], (5,), 1)})
     result = run_domain("blocksworld", settings, HYBRID_ONLY, tmp_path, lambda _: None)
     training = result["training"]["hybrid"]
@@ -112,5 +115,9 @@ def test_a_domain_plan_gives_hybrid_unlabelled_problems_of_its_sizes(tmp_path):
     text = table(_results("smoke", settings, {"blocksworld": result}))
     row = next(line for line in text.splitlines() if line.startswith("| blocksworld | 3x2"))
     assert row.startswith("| blocksworld | 3x2; unlabelled 5 x1 | 4 | 1 |")
+
+
+def test_a_plain_pair_reads_as_a_plan_and_the_issue_presets_have_its_domains():
+    assert DomainPlan(*([(3, 2)], [(4, 2)])).unlabelled == ()
     for preset in ("target", "table"):  # the issue's seven domains
         assert set(PRESETS[preset]["domains"]) == set(PRESETS["scale"]["domains"])
