@@ -335,6 +335,13 @@ def general_episode(
     return names, list(rollout.plan), {**summary, "kind": "general", "rollout_stopped": rollout.stopped}
 
 
+def compiled_astar(task, start: int):
+    """A* from ``start`` by the compiled core, the Python A*'s default limits (a policy check's search)."""
+    from hybrid.planning.compiled import run_astar
+
+    return run_astar(task, start=start)
+
+
 def check_room_agent(policy, goals: list, starts: int = 0, seed: int = 0, optimal_only: bool = True) -> dict:
     """A room agent on ``goals``: :func:`hybrid.general.rooms.check_goals` (the greedy policy from
     each goal's initial state against A*) and, with ``starts``, the policy check
@@ -344,7 +351,10 @@ def check_room_agent(policy, goals: list, starts: int = 0, seed: int = 0, optima
     the share it takes to the goal at all (``reaches_goal``). ``optimal_only`` (the default) stops
     each rollout at its first step off the optimal operators, so a start state costs at most its
     optimal number of the agent's steps (a failing VEIL-500 rollout otherwise cycles for hundreds
-    of steps of about 0.1-1 s each); ``reaches_goal`` is then None: not measured."""
+    of steps of about 0.1-1 s each); ``reaches_goal`` is then None: not measured. The costs from
+    the sampled states and their successors are A*'s by the compiled core (the Python A*'s set-up,
+    built again for every state searched, was most of a VEIL-500 pair's check), within the same
+    default limits as the Python A*'s."""
     from hybrid.general.rooms import check_goals, objective_summary
     from hybrid.validate import check_policy, start_states
 
@@ -353,7 +363,9 @@ def check_room_agent(policy, goals: list, starts: int = 0, seed: int = 0, optima
         row["policy_check"] = None
         if not starts:
             continue
-        found = start_states(goal.task, max_states=1, sample=starts, seed=seed)  # sampled, always
+        found = start_states(
+            goal.task, max_states=1, sample=starts, seed=seed, search=compiled_astar
+        )  # max_states=1: sampled
         task = goal.task
 
         def choose(state: int, task=task) -> int | None:

@@ -75,3 +75,26 @@ def test_the_policy_check_on_start_states_stops_at_the_first_step_off_the_optimu
     assert cut["reaches_goal"] is None
     summary = check_room_agent(agent, goals, starts=4, seed=0)["objectives"]["boil-water"]
     assert summary["policy_reaches_goal"] is None and summary["policy_optimal"] == cut["optimal"]
+
+
+@pytest.mark.slow  # about 20 s at a load of 6 on 2 cores
+def test_the_start_states_check_by_the_compiled_core_equals_the_python_astars(kitchen_goals, monkeypatch):
+    """check_room_agent searches the sampled states with the compiled A*: the same start states and
+    the same optimal share as with the Python A*, the reference."""
+    from hybrid import pipeline
+
+    goals = [kitchen_goals["boil-water"]]
+    agent = train_room_agent(goals, random_states=False, successors=1, steps=20, layers=2, width=8)
+    searched = []
+
+    def counted(task, start):
+        searched.append(start)
+        return compiled(task, start)
+
+    compiled = pipeline.compiled_astar
+    monkeypatch.setattr(pipeline, "compiled_astar", counted)
+    by_core = pipeline.check_room_agent(agent, goals, starts=4, seed=3)["goals"][0]
+    assert searched, "the sampled states are searched by compiled_astar"
+    monkeypatch.setattr(pipeline, "compiled_astar", lambda task, start: astar(task, start=start))
+    by_python = pipeline.check_room_agent(agent, goals, starts=4, seed=3)["goals"][0]
+    assert by_core["policy_check"] == by_python["policy_check"] and by_core["policy_check"]["states"] == 4
