@@ -5,6 +5,7 @@ Fast Downward (A* with LM-cut, or hmax with conditional effects), side by side i
     nice -n 10 .venv/bin/python -m bench.bench_planning --search [--rounds 3]
     nice -n 10 .venv/bin/python -m bench.bench_planning --switch-off
     nice -n 10 .venv/bin/python -m bench.bench_planning --before DIR [--rounds 5]   # DIR: earlier code
+    nice -n 10 .venv/bin/python -m bench.bench_planning --task-planner [--steps 40] [--seed 0] [--veil500]
 
 Every planner solves the same task (same files; the baselines through unified-planning). Times are
 medians of repeats of the planner call on an already parsed model; hybrid's grounding time is shown
@@ -26,6 +27,11 @@ machine is shared); the median over the rounds. Writes bench/results/planning_se
 ``--before DIR``: the compiled A* alone at blocks-12 and gripper-8, under a checkout of earlier
 code in DIR and under this code, a fresh process each in turn (a change to the core's kernels
 measured: the same expansions, the CPU ratio); writes bench/results/planning_before_after.json.
+
+``--task-planner``: the compiled A* from every state of a seeded random walk on each kitchen
+problem (with ``--veil500`` also on one VEIL-500 room search per objective), ``run_astar`` per start against one ``TaskPlanner`` per problem (its set-up built once),
+start by start in turn; writes bench/results/planning_task_planner.json and the
+"planning-task-planner" section of docs/planning.md.
 """
 
 from __future__ import annotations
@@ -547,6 +553,123 @@ def before_after_markdown(report: dict) -> str:
     return "\n".join(lines)
 
 
+TASK_PLANNER_STARTS = 40  # --task-planner: the states of a seeded random walk searched from
+
+
+def _task_planner_tasks(veil500: bool) -> list[tuple[str, object]]:
+    """The kitchen problems of domains/, and with ``veil500`` the first (room, goal) search of each
+    objective of VEIL-500 (the goals ``hybrid veil500 goals`` gives; skipped with a note when the
+    corpus is not there)."""
+    from hybrid.model import load_task
+
+    tasks = [
+        (
+            f"kitchen/{name}",
+            load_task(ROOT / "domains/kitchen/domain.pddl", ROOT / f"domains/kitchen/problems/{name}.pddl"),
+        )
+        for name in KITCHEN
+    ]
+    if not veil500:
+        return tasks
+    from bench.bench_veil500_planning import import_rooms
+    from bench.common import veil500_folder
+    from hybrid.objectives import with_goal
+
+    corpus = veil500_folder(None)
+    if not (corpus / "data.xml").is_file():
+        print(f"note: no VEIL-500 corpus at {corpus}; kitchen problems only", file=sys.stderr)
+        return tasks
+    _, replay, searches = import_rooms(corpus, Path(tempfile.mkdtemp(prefix="hybrid-bench-veil500-")))
+    first: dict[str, tuple[str, tuple[int, int]]] = {}
+    for (room, goal), objective in sorted(searches.items()):
+        first.setdefault(objective, (room, goal))
+    for objective, (room, goal) in sorted(first.items()):
+        tasks.append((f"veil500/{room}/{objective}", with_goal(replay.tasks[room], *goal)))
+    return tasks
+
+
+def measure_task_planner(steps: int, seed: int, veil500: bool = False) -> dict:
+    """The compiled A* from every state of a seeded random walk on each task of
+    :func:`_task_planner_tasks`, as a labelling pass runs it: ``run_astar`` per start (its set-up
+    built each call) and one :class:`hybrid.planning.compiled.TaskPlanner` per task (built once, its
+    construction and first call counted), start by start in turn; CPU seconds, and whether every
+    pair gave the same search."""
+    import random
+
+    from hybrid.planning.compiled import TaskPlanner, run_astar, warm_up
+    from hybrid.sim import simulator_of
+
+    warm_up()
+    limits = Limits(nodes=20_000, seconds=None)
+    rows = {}
+    for name, task in _task_planner_tasks(veil500):
+        sim, rng = simulator_of(task), random.Random(seed)
+        starts = [task.initial_state]
+        while len(starts) <= steps and (applicable := list(sim.applicable(starts[-1]))):
+            starts.append(sim.successor(starts[-1], rng.choice(applicable)))
+        planner, kept_s = _cpu(lambda task=task: TaskPlanner(task))
+        fresh_s, same, expanded, first_s = 0.0, True, 0, None
+        for start in starts:
+            fresh, seconds = _cpu(lambda task=task, start=start: run_astar(task, limits, start=start))
+            fresh_s += seconds
+            kept, seconds = _cpu(
+                lambda start=start, planner=planner: planner.plan(start=start, limits=limits)
+            )
+            kept_s += seconds
+            first_s = kept_s if first_s is None else first_s
+            same &= (fresh.status, fresh.plan, fresh.expanded, fresh.generated) == (
+                kept.status,
+                kept.plan,
+                kept.expanded,
+                kept.generated,
+            )
+            expanded += fresh.expanded or 0
+        rows[name] = {
+            "starts": len(starts),
+            "operators": len(task.operators),
+            "expanded": expanded,
+            "run_astar_cpu_s": round(fresh_s, 4),
+            "task_planner_cpu_s": round(kept_s, 4),
+            "task_planner_first_call_cpu_s": round(first_s or 0.0, 4),
+            "ratio": round(fresh_s / kept_s, 2) if kept_s else None,
+            "same_searches": same,
+        }
+        print(f"== {name}: {rows[name]}", file=sys.stderr, flush=True)
+    return {
+        "benchmark": "planning_task_planner",
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "command": f"python -m bench.bench_planning --task-planner --steps {steps} --seed {seed}"
+        + (" --veil500" if veil500 else ""),
+        "node_limit": limits.nodes,
+        "results": rows,
+    }
+
+
+def task_planner_markdown(report: dict) -> str:
+    lines = [
+        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
+        f"`{report['command']}`; raw figures in `bench/results/planning_task_planner.json`. The compiled "
+        "A* with LM-cut from every state of a seeded random walk (the initial state first), "
+        f"{report['node_limit']:,} expansions at most a search: CPU seconds of all the searches of a "
+        "task with `run_astar` (its set-up each call) and with one `TaskPlanner` (its construction and "
+        "first call, which builds the goal's set-up, included; that first call apart).",
+        "",
+        "| task | operators | starts | expansions, all | run_astar | TaskPlanner | its first call "
+        "| run_astar ÷ TaskPlanner | same searches |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, row in report["results"].items():
+        lines.append(
+            f"| {name} | {row['operators']:,} | {row['starts']} | {row['expanded']:,} | "
+            f"{row['run_astar_cpu_s']:.3f} | {row['task_planner_cpu_s']:.3f} | "
+            f"{row['task_planner_first_call_cpu_s']:.3f} | {row['ratio']:.1f}x | "
+            f"{'yes' if row['same_searches'] else 'NO'} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -564,7 +687,26 @@ def main(argv=None) -> int:
         help="only the compiled A* on SEARCH_CASES under a checkout of earlier code in DIR and under this "
         "code, a fresh process each in turn (--rounds); prints its table, writes no docs",
     )
+    parser.add_argument(
+        "--task-planner",
+        action="store_true",
+        help="only run_astar per start against one TaskPlanner per task (kitchen problems, a random walk's states)",
+    )
+    parser.add_argument("--steps", type=int, default=TASK_PLANNER_STARTS, help="--task-planner: walk steps")
+    parser.add_argument("--seed", type=int, default=0, help="--task-planner: the walk's seed")
+    parser.add_argument(
+        "--veil500", action="store_true", help="--task-planner: also one VEIL-500 search per objective"
+    )
     args = parser.parse_args(argv)
+    if args.task_planner:
+        report = measure_task_planner(args.steps, args.seed, args.veil500)
+        publish(
+            report,
+            args.out.with_name("planning_task_planner.json"),
+            task_planner_markdown(report),
+            None if args.no_docs else ("planning-task-planner", ROOT / "docs/planning.md"),
+        )
+        return 0
     if args.before is not None:
         report = measure_before_after(args.before, args.rounds, limit=120.0)
         publish(report, args.out.with_name("planning_before_after.json"), before_after_markdown(report))

@@ -366,3 +366,93 @@ def test_a_stopped_search_says_the_lower_bound_it_proved():
         assert stopped.status is Status.LIMIT
         bound = int(stopped.message.rsplit("the optimal cost is at least ", 1)[1])
         assert 0 < bound <= optimum and stopped.stats["lower_bound"] == bound
+
+
+def _walk_states(task, rng: random.Random, steps: int) -> list[int]:
+    """The initial state and the states of a seeded random walk from it (ending at dead ends)."""
+    from hybrid.sim import simulator_of
+
+    sim = simulator_of(task)
+    states = [task.initial_state]
+    for _ in range(steps):
+        applicable = list(sim.applicable(states[-1]))
+        if not applicable:
+            break
+        states.append(sim.successor(states[-1], rng.choice(applicable)))
+    return states
+
+
+def _same_result(kept, fresh) -> None:
+    assert (kept.status, kept.planner, kept.plan, kept.optimal, kept.cost) == (
+        fresh.status,
+        fresh.planner,
+        fresh.plan,
+        fresh.optimal,
+        fresh.cost,
+    )
+    assert (kept.expanded, kept.generated) == (fresh.expanded, fresh.generated)
+    drop = ("memory_mb",)
+    assert {k: v for k, v in kept.stats.items() if k not in drop} == {
+        k: v for k, v in fresh.stats.items() if k not in drop
+    }
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), axioms=st.booleans(), reduce=st.booleans())
+def test_a_task_planner_gives_what_run_astar_gives_from_every_start_and_for_every_goal(seed, axioms, reduce):
+    """TaskPlanner's kept set-up searches as run_astar's fresh one does: from the states of a walk
+    (which keep the implications the projection was built on), from an arbitrary state (which need
+    not: it gets a projection of its own), for the task's goal and another one, asked twice."""
+    rng = random.Random(seed)
+    task = random_task(rng, atoms=rng.randint(6, 12), operators=rng.randint(4, 24))
+    task = _with_axioms(task, rng) if axioms else _with_costs(task, rng)
+    compiled.warm_up()
+    planner = compiled.TaskPlanner(task, reduce=reduce)
+    limits = Limits(nodes=5_000, seconds=None)
+    starts = [*_walk_states(task, rng, 4), rng.getrandbits(len(task.atoms)) & ~task.derived_atoms]
+    other = (rng.getrandbits(len(task.atoms)) & rng.getrandbits(len(task.atoms)) & ~task.derived_atoms, 0)
+    for goal in (None, other, None):
+        searched = task if goal is None else replace(task, goal=(other,))
+        for start in starts:
+            kept = planner.plan(start=start, limits=limits, goal=goal)
+            _same_result(kept, compiled.run_astar(searched, limits, start=start, reduce=reduce))
+            if kept.status is Status.SOLVED:
+                _replays_from(searched, kept, start)
+    assert len(planner._kept) == len({task.goal, (other,)})  # one set-up per goal, kept
+
+
+def _replays_from(task, result, start: int) -> None:
+    states = execute(task, result.plan, start=task.derive(start))
+    assert task.goal_reached(states[-1])
+
+
+def test_a_task_planner_reuses_its_set_up_on_a_kitchen_and_keeps_the_last_goals():
+    from hybrid.domains import resolve
+    from hybrid.objectives import goal_masks
+
+    task = load_task(*resolve("kitchen", "make-ramen"))
+    compiled.warm_up()
+    planner = compiled.TaskPlanner(task, goals_kept=1)
+    states = _walk_states(task, random.Random(3), 6)
+    first = planner.plan(start=states[-1])
+    prepared = planner._kept[task.goal][2]
+    again = planner.plan(start=states[-1])
+    assert planner._kept[task.goal][2] is prepared  # the same set-up, not a new one
+    _same_result(again, first)
+    _same_result(first, compiled.run_astar(task, start=states[-1]))
+    assert first.status is Status.SOLVED and first.stats["core"] == "compiled"
+    water = goal_masks(task, ["(state bowl water)"])
+    small = planner.plan(goal=water)
+    assert small.status is Status.SOLVED and small.cost == len(small.plan) >= 1
+    assert list(planner._kept) == [(water,)]  # goals_kept=1: the older goal's set-up let go
+
+
+def test_a_task_planner_refuses_an_unknown_heuristic_and_runs_in_python_without_numba(monkeypatch):
+    from hybrid.errors import UsageError
+
+    task = _random(7)
+    with pytest.raises(UsageError, match="unknown heuristic 'ff' for the compiled A"):
+        compiled.TaskPlanner(task, heuristic="ff")
+    monkeypatch.setattr(compiled, "unavailable_reason", lambda: "numba is not installed (test)")
+    result = compiled.TaskPlanner(task).plan()
+    assert result.stats["core"] == "python" and result.stats["core_note"] == "numba is not installed (test)"

@@ -1,5 +1,6 @@
 """bench/bench_planning.py: every mode ends in one publish step (the JSON, the table printed, the
-docs section when asked), and --before runs the compiled A* under two checkouts side by side."""
+docs section when asked), --before runs the compiled A* under two checkouts side by side, and
+--task-planner sets run_astar per start beside one TaskPlanner."""
 
 from __future__ import annotations
 
@@ -7,7 +8,13 @@ import json
 
 import pytest
 
-from bench.bench_planning import before_after_markdown, measure_before_after, publish
+from bench.bench_planning import (
+    before_after_markdown,
+    measure_before_after,
+    measure_task_planner,
+    publish,
+    task_planner_markdown,
+)
 from bench.common import ROOT
 
 
@@ -36,3 +43,17 @@ def test_before_after_on_the_same_code_is_the_same_search():
     table = before_after_markdown(report)
     blocks = report["results"]["blocksworld-12"]["after"]
     assert f"| blocksworld-12 | {blocks['cost']} | {blocks['expanded']:,} |" in table
+
+
+def test_task_planner_mode_searches_alike_from_every_start_and_tables_each_problem():
+    pytest.importorskip("numba", reason="the compiled core needs numba (the 'learn' extra)")
+    report = measure_task_planner(steps=3, seed=0)
+    assert set(report["results"]) == {
+        f"kitchen/{name}"
+        for name in ("boil-water", "make-ramen", "make-affogato", "clean-kitchen", "make-breakfast")
+    }
+    for row in report["results"].values():
+        assert row["same_searches"] and row["starts"] == 4
+        assert 0 < row["task_planner_first_call_cpu_s"] <= row["task_planner_cpu_s"]
+    table = task_planner_markdown(report)
+    assert "--task-planner --steps 3 --seed 0`" in table and "| kitchen/boil-water | 14 | 4 |" in table

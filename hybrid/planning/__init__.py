@@ -12,12 +12,15 @@
 * :mod:`~hybrid.planning.pruning`: strong stubborn sets (partial-order reduction);
 * :mod:`~hybrid.planning.dominance`: dominance pruning on atoms only ever asked for true;
 * :mod:`~hybrid.planning.symmetry`: interchangeable objects, one state per orbit (orbit search);
-* :mod:`~hybrid.planning.exact`: the reachable state graph, true distances, optimal returns.
+* :mod:`~hybrid.planning.exact`: the reachable state graph, true distances, optimal returns;
+* :mod:`~hybrid.planning.compiled`: A* at compiled speed (numba); ``TaskPlanner``, its set-up built
+  once per task for many searches (from many start states, for several goals).
 
 Running a planner by name, hybrid's or a baseline's, is :func:`hybrid.registry.plan`: the registry
 sits above both this package and ``baselines/``, so neither imports the other's registry.
 """
 
+from hybrid.planning.compiled import TaskPlanner
 from hybrid.planning.planner import (
     PLANNERS,
     Limits,
@@ -36,6 +39,7 @@ __all__ = [
     "Limits",
     "PlanResult",
     "Status",
+    "TaskPlanner",
     "TimeLimit",
     "TimeUp",
     "astar",

@@ -31,7 +31,7 @@ from hybrid.model.task import Task
 from hybrid.planning.dominance import Dominance
 from hybrid.planning.heuristics import HEURISTICS, INF, heuristic_for
 from hybrid.planning.pruning import SWITCH_OFF, Pruning, StubbornSets, SwitchOff
-from hybrid.planning.relevance import relevant_projection, without_implied_clauses
+from hybrid.planning.relevance import Projection, relevant_projection, without_implied_clauses
 from hybrid.planning.symmetry import Symmetries, compose, inverse
 from hybrid.sim import simulator_of
 from hybrid.text import count
@@ -277,12 +277,24 @@ def reporting(progress: Callable[[], PlanResult]):
         raise
 
 
-def _projected(search, name: Callable[[Task, dict], str]):
+def project(task: Task, start: int | None = None) -> Projection:
+    """The task a search runs on: the relevant projection of ``task`` without its implied
+    precondition clauses (:mod:`hybrid.planning.relevance`), for a search from ``start``."""
+    return relevant_projection(without_implied_clauses(task, start))
+
+
+def _projected(
+    search,
+    name: Callable[[Task, dict], str],
+    projection_of: Callable[[Task, int | None], Projection] = project,
+):
     """Run ``search`` on the relevant projection of the task, without its implied precondition
     clauses, and map its plan back (see :mod:`hybrid.planning.relevance`: operators keep their
     indices); ``prune=False`` searches the whole task. The time limit counts from
     here: the projection's time is taken off what the search gets, and :func:`_alarm` stops the
-    whole call (projection included) when the search's own clock checks come too late."""
+    whole call (projection included) when the search's own clock checks come too late.
+    ``projection_of(task, start)`` gives the projection (:func:`project`; a caller that keeps one
+    per task, :class:`hybrid.planning.compiled.TaskPlanner`, gives its kept one)."""
 
     def run(task: Task, limits: Limits = Limits(), start: int | None = None, prune: bool = True, **options):
         began = limits.clock()
@@ -325,7 +337,7 @@ def _projected(search, name: Callable[[Task, dict], str]):
     def _run(task: Task, limits: Limits, start: int | None, prune: bool, began: float, options: dict):
         if not prune:
             return search(task, limits, start=start, **options)
-        projection = relevant_projection(without_implied_clauses(task, start))
+        projection = projection_of(task, start)
         if start is not None:
             start &= projection.relevant_atoms
         if limits.seconds is not None:

@@ -60,6 +60,7 @@ from hybrid.planning.compiled.codes import (
     UNKNOWN,
 )
 from hybrid.planning.pruning import SWITCH_OFF, SwitchOff
+from hybrid.planning.relevance import Projection, implied_atoms, relevant_projection, without_implied_clauses
 from hybrid.text import count
 
 CHUNK_EXPANSIONS = 4096  # expansions between two clock checks
@@ -230,11 +231,13 @@ def load_kernels():
 
 
 class CompiledSearch:
-    """One task's arrays and scratch space for the compiled core."""
+    """One task's arrays (``arrays``: given, or built here) and fresh scratch space for the
+    compiled core: one search's worth (the kernels stamp their marks with counters that start
+    again at every search, so scratch is never shared between two searches)."""
 
-    def __init__(self, task: Task):
+    def __init__(self, task: Task, arrays: CompiledTask | None = None):
         self.task = task
-        self.arrays = CompiledTask.of(task)
+        self.arrays = arrays if arrays is not None else CompiledTask.of(task)
         self.kernels = load_kernels()
         n_relaxed_atoms = int(self.arrays.relaxed[14][0])
         n_actions = len(self.arrays.relaxed[4])
@@ -349,6 +352,26 @@ def _operator_words(task: Task) -> int:
     return max(1, (len(task.operators) + 63) // 64)
 
 
+@dataclass(frozen=True)
+class PreparedTask:
+    """What the compiled A* builds for one task before its first expansion and never changes: the
+    task's arrays (:class:`CompiledTask`: operators, goal, the delete relaxation) and the stubborn
+    sets' tables (:func:`stubborn_tables`; None where the sets do not run). Built once by
+    :class:`TaskPlanner` and given to every search on the task."""
+
+    task: Task
+    arrays: CompiledTask
+    reduce: bool  # stubborn sets asked for and allowed (no axioms)
+    tables: tuple | None
+
+    @classmethod
+    def of(cls, task: Task, reduce: bool = True) -> PreparedTask:
+        from hybrid.planning.planner import prunes_with_axioms
+
+        reduce = prunes_with_axioms(task, reduce)  # no stubborn sets with axioms, as the Python A*
+        return cls(task, CompiledTask.of(task), reduce, stubborn_tables(task) if reduce else None)
+
+
 def compiled_astar(
     task: Task,
     limits,
@@ -356,10 +379,12 @@ def compiled_astar(
     start: int | None = None,
     reduce: bool = True,
     switch_off: SwitchOff | None = SWITCH_OFF,
+    prepared: PreparedTask | None = None,
 ):
     """A* with the compiled core on ``task`` (see the module docstring); a PlanResult. ``reduce``:
     expand strong stubborn sets only, as the Python A*'s ``reduce``, until ``switch_off`` (None:
-    never) stops them, as :class:`~hybrid.planning.pruning.Pruning` does."""
+    never) stops them, as :class:`~hybrid.planning.pruning.Pruning` does. ``prepared``: the task's
+    set-up built before (:class:`PreparedTask` of this ``task`` and ``reduce``), else built here."""
     from hybrid.planning.planner import PlanResult, Status, reporting
 
     began = limits.clock()
@@ -372,11 +397,12 @@ def compiled_astar(
             hint=f"choose one of {', '.join(HEURISTIC_KINDS)}",
         )
     planner = f"astar({name})"
-    from hybrid.planning.planner import prunes_with_axioms
-
-    reduce = prunes_with_axioms(task, reduce)  # no stubborn sets with axioms, as the Python A*
-    search = CompiledSearch(task)
-    tables = stubborn_tables(task) if reduce else None
+    if prepared is None:
+        prepared = PreparedTask.of(task, reduce)
+    elif prepared.task is not task or prepared.reduce != (reduce and not task.axioms):
+        raise ValueError("compiled_astar: the prepared set-up is another task's, or another reduce's")
+    reduce, tables = prepared.reduce, prepared.tables
+    search = CompiledSearch(task, prepared.arrays)
     width = _operator_words(task)
     if tables is None:
         tables = tuple(np.zeros((1, width), dtype=np.uint64) for _ in range(3))
@@ -554,8 +580,9 @@ def _astar_core(
     heuristic: str | None = None,
     reduce: bool = True,
     switch_off: SwitchOff | None = SWITCH_OFF,
+    prepared: PreparedTask | None = None,
 ):
-    return compiled_astar(task, limits, heuristic, start, reduce, switch_off)
+    return compiled_astar(task, limits, heuristic, start, reduce, switch_off, prepared)
 
 
 def _make_astar():
@@ -624,6 +651,115 @@ def run_astar(task: Task, limits=None, compiled: bool = True, **options):
     result = python_astar(task, limits, **options)
     stats = {**result.stats, "core": "python", **({"core_note": reason} if reason else {})}
     return replace(result, stats=stats)
+
+
+class TaskPlanner:
+    """hybrid's A* on the compiled core for many searches on one task: its set-up built once and
+    reused by every call, where :func:`run_astar` builds it again for each.
+
+    A search's set-up is the implied-clause pass and the relevance projection
+    (:func:`hybrid.planning.planner.project`), then the projected task's arrays, delete relaxation
+    and stubborn sets' tables (:class:`PreparedTask`): 50-70 ms on a VEIL-500 kitchen, where a
+    labelling search from a state near the goal takes a few milliseconds. :meth:`plan` gives what
+    ``run_astar(task, limits, start=start, ...)`` gives (the same plan, expansions and figures; ``tests/
+    test_compiled.py``), from the kept set-up:
+
+    * the implied-clause pass reads the task's operators and initial state, not the goal, so it runs
+      once; a start state that keeps its implications (every state reachable from the initial one
+      does: they are inductive) searches the same projection; another start gets its own, unkept;
+    * each goal asked for (``goal=(must_hold, must_not_hold)``, the task's own by default) keeps
+      its projection and prepared set-up, the last ``goals_kept`` of them.
+
+    Without numba every call runs the Python A*, which builds its set-up each time (``stats
+    ["core_note"]`` says why)::
+
+        planner = TaskPlanner(task)
+        for state in states:
+            result = planner.plan(start=state, limits=Limits(nodes=20_000, seconds=None))
+    """
+
+    def __init__(
+        self,
+        task: Task,
+        heuristic: str | None = None,
+        reduce: bool = True,
+        switch_off: SwitchOff | None = SWITCH_OFF,
+        goals_kept: int = 16,
+    ):
+        if heuristic is not None and heuristic not in HEURISTIC_KINDS:
+            from hybrid.errors import UsageError
+
+            raise UsageError(
+                f"unknown heuristic {heuristic!r} for the compiled A*",
+                hint=f"choose one of {', '.join(HEURISTIC_KINDS)}",
+            )
+        self.task = task
+        self.options = {
+            "reduce": reduce,
+            "switch_off": switch_off,
+            **({"heuristic": heuristic} if heuristic else {}),
+        }
+        self.goals_kept = goals_kept
+        self.reason = unavailable_reason()
+        self._implied = implied_atoms(task)  # what a start must keep to search the kept projection
+        self._without_implied = without_implied_clauses(task)
+        self._kept: dict[tuple, tuple] = {}  # goal -> (the task with it, its projection, its set-up)
+
+    def _keeps_implications(self, start: int) -> bool:
+        """Whether ``start`` holds every atom its atoms imply (:func:`~hybrid.planning.relevance.
+        implied_atoms`), so that the implied-clause pass from it is the one from the initial state."""
+        implied = self._implied
+        rest = start
+        while rest:
+            low = rest & -rest
+            rest ^= low
+            if implied[low.bit_length() - 1] & ~start:
+                return False
+        return True
+
+    def _task_for(self, goal: tuple[tuple[int, int], ...]) -> Task:
+        return self.task if goal == self.task.goal else replace(self.task, goal=goal)
+
+    def _for_goal(self, goal: tuple[tuple[int, int], ...]) -> tuple:
+        kept = self._kept.pop(goal, None)  # popped and put back: the most recent last
+        if kept is None:
+            task = self._task_for(goal)
+            projection = relevant_projection(replace(self._without_implied, goal=goal))
+            kept = (task, projection, PreparedTask.of(projection.task, self.options["reduce"]))
+            if len(self._kept) >= self.goals_kept:
+                self._kept.pop(next(iter(self._kept)))
+        self._kept[goal] = kept
+        return kept
+
+    def plan(self, start: int | None = None, limits=None, goal: tuple[int, int] | None = None):
+        """Optimal A* from ``start`` (the initial state by default) to ``goal`` (must-hold and
+        must-not-hold masks; the task's own goal by default) under ``limits``: a PlanResult, as
+        :func:`run_astar` gives it."""
+        from hybrid.planning.planner import Limits, _projected, project
+
+        limits = limits or Limits()
+        clauses = self.task.goal if goal is None else (tuple(goal),)
+        if self.reason is not None:
+            return run_astar(self._task_for(clauses), limits, start=start, **self.options)
+        task, projection, prepared = self._for_goal(clauses)
+        warm_up()
+
+        def projection_of(searched: Task, start: int | None) -> Projection:
+            if start is None or self._keeps_implications(start):
+                return projection
+            return project(searched, start)
+
+        def search(searched: Task, limits, start=None, **options):
+            kept = prepared if searched is prepared.task else None
+            return _astar_core(searched, limits, start, prepared=kept, **options)
+
+        name = f"astar({self.options.get('heuristic') or 'lmcut'})"
+        result = _projected(search, lambda task, options: name, projection_of)(
+            task, limits, start=start, **self.options
+        )
+        return (
+            result if "core" in result.stats else replace(result, stats={**result.stats, "core": "compiled"})
+        )
 
 
 @lru_cache(maxsize=1)
