@@ -357,6 +357,27 @@ def test_running_out_of_memory_while_growing_stops_with_the_figures_so_far(monke
     assert result.expanded > 0 and result.stats["memory_mb"]["states"] > 0
 
 
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1))
+def test_the_lower_bound_of_a_search_stopped_at_any_node_limit_is_at_most_the_optimum(seed):
+    """On both cores, whatever expansion the node limit stops at: the state taken last and not
+    expanded counts (before it was put back, the bound read from the open list could exceed the
+    optimum by one at the end of an f-layer: 51 of 400 seeded random tasks)."""
+    task = _random(seed)
+    compiled.warm_up()
+    full = compiled.astar(task, Limits(nodes=None, seconds=None))
+    if full.status is not Status.SOLVED:
+        return
+    for nodes in range(1, full.expanded + 1):
+        for result in (
+            compiled.astar(task, Limits(nodes=nodes, seconds=None)),
+            astar(task, Limits(nodes=nodes, seconds=None), **REFERENCE),
+        ):
+            if result.status is Status.LIMIT:
+                assert result.stats["lower_bound"] <= full.cost, (nodes, result)
+                assert result.message.endswith(f"the optimal cost is at least {result.stats['lower_bound']}")
+
+
 def test_a_stopped_search_says_the_lower_bound_it_proved():
     # the open list's least f when the node limit stops it: at most the optimum the full search finds
     task = load_task(ROOT / "domains/kitchen/domain.pddl", ROOT / "domains/kitchen/problems/make-ramen.pddl")

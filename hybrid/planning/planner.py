@@ -604,8 +604,15 @@ def _astar(
             **(prune.stats() if prune is not None else {}),
         }
 
+    taken: list[int] = []  # the key of the last entry taken from the open list
+
     def stopped() -> PlanResult:
+        """The search's figures at a limit, with the lower bound it proved: the key of the last entry
+        taken from the open list (keys are taken in order, each the least then, and the open list
+        always holds a state of every optimal path not yet expanded, with a key at most the optimum:
+        the heuristic is admissible), or the least key waiting where none was taken."""
         seconds = limits.clock() - began
+        bound = taken[-1] if taken else heap[0][0] if heap else None
         return PlanResult(
             Status.LIMIT,
             planner,
@@ -614,8 +621,9 @@ def _astar(
             expanded,
             len(best_g),
             seconds,
-            f"stopped after {count(expanded, 'expansion')} and {seconds:.2f} s (limit)",
-            statistics(),
+            f"stopped after {count(expanded, 'expansion')} and {seconds:.2f} s (limit)"
+            + ("" if bound is None else f"; the optimal cost is at least {bound}"),
+            {**statistics(), **({"lower_bound": bound} if bound is not None else {})},
         )
 
     if limits.clock() > deadline:  # the heuristic's and the simulator's set-up took the budget
@@ -623,6 +631,7 @@ def _astar(
     with reporting(stopped):  # an alarm stopping the search takes its figures so far
         while heap:
             key, negative_g, _, state = heapq.heappop(heap)
+            taken[:] = (key,)
             g = -negative_g
             if g > best_g[state]:
                 continue  # a stale entry: the state was reached more cheaply since

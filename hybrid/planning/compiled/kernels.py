@@ -878,6 +878,9 @@ def search(
         expanded += 1
         done += 1
         if expanded >= node_limit:
+            # back into the open list, unexpanded: its key may be the least f (the lower bound read
+            # from the open list after the stop), as the last state of an f-layer's is
+            size = heap_push(hk, hg, hc, hs, size, key, negative_g, entry, state)
             outcome = _NODE_LIMIT
             break
         child_key = max(key, g + estimate)
