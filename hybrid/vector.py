@@ -48,7 +48,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -59,6 +59,7 @@ from hybrid.env import INAPPLICABLE, INVALID_ACTIONS, NO_OPERATOR, NOT_GROUNDED,
 from hybrid.errors import UsageError
 from hybrid.model.encode import pack_states, packed_to_vectors
 from hybrid.model.task import Task
+from hybrid.rewards import SHAPED
 from hybrid.sim import simulator_of
 
 __all__ = ["INVALID_ACTIONS", "HybridVectorEnv"]  # INVALID_ACTIONS: HybridEnv's codes, the same here
@@ -72,6 +73,18 @@ def _pack_rows(bits: np.ndarray) -> np.ndarray:
     if pad:
         packed = np.concatenate((packed, np.zeros((len(packed), pad), dtype=np.uint8)), axis=1)
     return np.ascontiguousarray(packed).view(np.uint64)  # packbits keeps a transposed input's order
+
+
+class _Step(NamedTuple):
+    """What one step of all the copies gives (:meth:`HybridVectorEnv._advance`)."""
+
+    rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    success: np.ndarray  # the goal test of the states reached
+    applied: np.ndarray  # the ground operator applied, NO_OPERATOR for none
+    invalid: np.ndarray  # HybridEnv's invalid-action codes
+    reset_any: bool  # some copies started over (next-step autoreset)
 
 
 class HybridVectorEnv(VectorEnv):
@@ -197,6 +210,7 @@ class HybridVectorEnv(VectorEnv):
 
         n = num_envs
         self._states = self._initial.copy()
+        self._rows = np.arange(n)
         self._steps = np.zeros(n, dtype=np.int64)
         self._seen = np.zeros((n, words), dtype=np.uint64)
         self._paid = np.zeros(n, dtype=np.int64)
@@ -244,20 +258,61 @@ class HybridVectorEnv(VectorEnv):
 
     def step_operators(self, operators):
         """``step`` with each copy's ground operator index instead of a group vector (-1: none)."""
+        step = self._advance(operators)
+        n, applied, invalid = self.num_envs, step.applied, step.invalid
+        rewards, terminated, truncated = step.rewards, step.terminated, step.truncated
+        info_extra: dict[str, Any] = {}
+        ended = terminated | truncated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            if ended.any():
+                info_extra["final_obs"] = self._observations()
+                info_extra["_final_obs"] = ended.copy()
+                info_extra["final_info"] = {
+                    "is_success": step.success & ended,
+                    "goal_atoms": np.where(ended, self._count(self._states & self._goal_words), 0),
+                }
+                info_extra["_final_info"] = ended.copy()
+                self._reset_rows(ended, self._initial)
+                applied = np.where(ended, NO_OPERATOR, applied)  # these copies' info is their reset's
+                invalid[ended] = VALID
+            self._autoreset = np.zeros(n, dtype=bool)
+        else:
+            self._autoreset = ended
+        reset_any = step.reset_any or "final_obs" in info_extra
+        info = self._info(applied, invalid, None if reset_any else step.success)
+        info.update(info_extra)
+        return self._observations(), rewards, terminated, truncated, info
+
+    def step_rewards(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``step`` as a learner reads it, with autoreset disabled: the rewards, terminated and
+        truncated arrays only (no observations, no info); the copies' packed states and operator
+        masks are then :attr:`states` and :attr:`operator_masks`. The same step as :meth:`step`'s."""
+        if self.autoreset_mode != AutoresetMode.DISABLED:
+            raise UsageError("step_rewards needs autoreset_mode='Disabled'", hint="use step()")
+        step = self._advance(self.decode(actions))
+        self._autoreset = step.terminated | step.truncated
+        self._applicable = self.simulator.applicable_batch(self._states)
+        return step.rewards, step.terminated, step.truncated
+
+    def _advance(self, operators) -> _Step:
+        """The step itself: every copy's successor (or its next-step reset), reward, termination
+        and truncation; the copies' states, step counts and intermediate rewards move on."""
         if not self._started:
             raise UsageError("step before reset", hint="call reset() first")
         n = self.num_envs
         operators = np.asarray(operators, dtype=np.int64).reshape(n)
         resetting = self._autoreset
-        if self.autoreset_mode == AutoresetMode.DISABLED and resetting.any():
+        reset_any = bool(resetting.any())
+        if self.autoreset_mode == AutoresetMode.DISABLED and reset_any:
             raise UsageError(
                 f"copies {np.flatnonzero(resetting).tolist()} have ended and autoreset is disabled",
                 hint="reset them with reset(options={'reset_mask': ...})",
             )
-        rows = np.arange(n)
         known = (operators >= 0) & (operators < self.n_operators)
         safe = np.where(known, operators, 0)
-        valid = known & self._applicable[rows, safe] & ~resetting
+        valid = known & self._applicable[self._rows, safe]
+        if reset_any:
+            valid &= ~resetting
         invalid = np.where(known, INAPPLICABLE, NOT_GROUNDED).astype(np.int8)
         invalid[valid] = VALID
         before = self._states
@@ -267,8 +322,10 @@ class HybridVectorEnv(VectorEnv):
         success = self._goal_reached(after)
         terminated = valid & success
         goal = self._goal_words
-        goal_before = self._count(before & goal)
-        goal_after = self._count(after & goal)
+        potential_before = potential_after = 0.0  # read only by the shaped rewards
+        if self.rule.kind in SHAPED:
+            potential_before = self.rule.potential(self._count(before & goal))
+            potential_after = self.rule.potential(self._count(after & goal))
         paid = 0
         if self.reward_type == "intermediate":
             paying = valid & ~terminated
@@ -278,45 +335,18 @@ class HybridVectorEnv(VectorEnv):
             self._paid = self._paid + paid
         penalties = np.where(valid, self._costs[safe], 1) if self.cost_penalty else 1
         rewards = np.asarray(
-            self.rule.reward(
-                valid,
-                terminated,
-                self.rule.potential(goal_before),
-                self.rule.potential(goal_after),
-                paid,
-                penalties,
-            ),
+            self.rule.reward(valid, terminated, potential_before, potential_after, paid, penalties),
             dtype=np.float64,
         )
         truncated = ~terminated & (self._steps >= self.max_steps)
         applied = np.where(valid, operators, NO_OPERATOR)
-        info_extra: dict[str, Any] = {}
-        if resetting.any():  # next-step autoreset: these copies start over instead
+        if reset_any:  # next-step autoreset: these copies start over instead
             self._reset_rows(resetting, self._initial)
             rewards[resetting] = 0.0
             terminated = terminated & ~resetting
             truncated = truncated & ~resetting
             invalid[resetting] = VALID
-        ended = terminated | truncated
-        if self.autoreset_mode == AutoresetMode.SAME_STEP:
-            if ended.any():
-                info_extra["final_obs"] = self._observations()
-                info_extra["_final_obs"] = ended.copy()
-                info_extra["final_info"] = {
-                    "is_success": success & ended,
-                    "goal_atoms": np.where(ended, goal_after, 0),
-                }
-                info_extra["_final_info"] = ended.copy()
-                self._reset_rows(ended, self._initial)
-                applied = np.where(ended, NO_OPERATOR, applied)  # these copies' info is their reset's
-                invalid[ended] = VALID
-            self._autoreset = np.zeros(n, dtype=bool)
-        else:
-            self._autoreset = ended
-        reset_any = bool(resetting.any()) or "final_obs" in info_extra
-        info = self._info(applied, invalid, None if reset_any else success)
-        info.update(info_extra)
-        return self._observations(), rewards, terminated, truncated, info
+        return _Step(rewards, terminated, truncated, success, applied, invalid, reset_any)
 
     # -- the copies ---------------------------------------------------------------------------
     @property
@@ -362,6 +392,7 @@ class HybridVectorEnv(VectorEnv):
             self._copy_random = [self._copy_random[i] for i in index]
             self._copy_seeds = [self._copy_seeds[i] for i in index]
         self.num_envs = len(index)
+        self._rows = np.arange(self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 

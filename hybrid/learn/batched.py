@@ -282,7 +282,7 @@ def environment_copies(task: Task, config: TrainConfig, copies: int) -> HybridVe
 class EnvironmentCopies:
     """``copies`` :class:`~hybrid.env.HybridEnv` stepped one after another behind what the engine
     reads of a :class:`~hybrid.vector.HybridVectorEnv`: packed states (``_states``), operator masks
-    (``_applicable``), ``reset`` with a reset mask and start states, ``step``, ``keep``."""
+    (``_applicable``), ``reset`` with a reset mask and start states, ``step_rewards``, ``keep``."""
 
     def __init__(self, task: Task, config: TrainConfig, copies: int):
         self.copies = [environment_for(task, config) for _ in range(copies)]
@@ -306,14 +306,14 @@ class EnvironmentCopies:
             self.copies[i].reset(options=None if start is None else {"state": start})
             self._read(i)
 
-    def step(self, actions: np.ndarray) -> tuple:
+    def step_rewards(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
         for i, env in enumerate(self.copies):
             _, rewards[i], terminated[i], truncated[i], _ = env.step(actions[i])
             self._read(i)
-        return None, rewards, terminated, truncated, None
+        return rewards, terminated, truncated
 
     def keep(self, copies: Sequence[int]) -> None:
         self.copies = [self.copies[i] for i in copies]
@@ -735,6 +735,7 @@ class BatchedTrainer:
             dtype=np.float64,
         )
         self._epsilon_decay = np.array([a.config.epsilon_decay for a in agents], dtype=np.int64)
+        self._epsilon_constant = bool(np.isnan(self._epsilon_start).all())  # epsilon() gives _epsilon
         self._target_every = np.array(
             [a.config.target_update if a.config.source == "target" else 0 for a in agents], dtype=np.int64
         )
@@ -744,6 +745,12 @@ class BatchedTrainer:
             rows = np.array([i for i, a in enumerate(agents) if a.env_index == env_index], dtype=np.int64)
             if len(rows):
                 self._placed.append((env, rows, np.array([agents[i].copy for i in rows], dtype=np.int64)))
+        # one environment whose copies are the agents in order: stepped with the agents' actions as they are
+        self._one_env = len(self._placed) == 1 and all(
+            len(part) == len(agents) and (part == np.arange(len(agents))).all()
+            for part in self._placed[0][1:]
+        )
+        self._group_numbers = np.arange(self.n_groups)[None, :]  # a factored action uses groups 0..arity
         self.is_target = torch.tensor([a.config.source == "target" for a in agents], device=device)
         self.is_double = torch.tensor([a.config.double for a in agents], device=device)
         self.all_target = bool(self.is_target.all())
@@ -752,6 +759,15 @@ class BatchedTrainer:
         leading = flags.index(False) if False in flags else len(flags)
         self.target_prefix = leading if not any(flags[leading:]) else None
         self.any_double = bool(self.is_double.any())
+        # what each update's loss reads of the agents and the output groups
+        self._estimates = [a.config.estimate for a in agents]
+        offsets = self.index.offsets.cpu().numpy()
+        self._group_offsets = (
+            offsets,
+            np.diff(offsets, append=self.index.total),
+            np.array([estimate == "global" for estimate in self._estimates]),
+        )
+        self._gamma = np.float32(self.shared.gamma)
         # the paper's unmasked choice over shared heads, vectorised for those agents at once (flat
         # networks only: it reads the output group by group; another network's chooser decides alone)
         self.unmasked = np.array(
@@ -909,7 +925,7 @@ class BatchedTrainer:
         the agents not ``ready`` (a memory short of learning_starts) draw nothing and get slot 0
         and weight 0 (their rows are computed and not applied: :meth:`_learn`)."""
         k, size = len(self.agents), self.shared.batch_size
-        rows = np.flatnonzero(ready)
+        rows = ready.nonzero()[0]
         own = self.iteration - self._joined[rows]
         betas = beta(self._beta_start[rows], self._beta_end[rows], own, self._caps[rows])
         drawn = self.memory.draw([self.agents[i].rng for i in rows], size, betas.tolist(), rows)
@@ -1012,7 +1028,7 @@ class BatchedTrainer:
         online_flat = online.reshape(flat, -1) if online is not None else None
         actions_flat = actions.reshape(flat, -1)
         used_flat = used.reshape(flat, -1)
-        estimates = [a.config.estimate for a in self.agents]
+        estimates = self._estimates
         compiled = (
             by_hand
             and compiled_loss_rows is not None
@@ -1022,14 +1038,9 @@ class BatchedTrainer:
         )
         if compiled and not self.any_double and "mean" not in estimates:  # one compiled pass too
             values = torch.empty(flat, used.shape[-1], dtype=q_next.dtype)
-            offsets = self.index.offsets.numpy()
+            offsets, group_sizes, is_global = self._group_offsets
             compiled_next_state_values(
-                q_next.numpy(),
-                offsets,
-                np.diff(offsets, append=self.index.total),
-                used.numpy(),
-                np.array([estimate == "global" for estimate in estimates]),
-                values.numpy(),
+                q_next.numpy(), offsets, group_sizes, used.numpy(), is_global, values.numpy()
             )
         else:
             with torch.no_grad():
@@ -1048,13 +1059,13 @@ class BatchedTrainer:
             compiled_loss_rows(
                 q.numpy(),
                 actions.numpy(),
-                self.index.offsets.numpy(),
+                self._group_offsets[0],
                 used.numpy(),
                 rewards.numpy(),
                 terminated.numpy(),
                 values.numpy(),
                 weight.numpy(),
-                np.float32(self.shared.gamma),
+                self._gamma,
                 priorities,
                 q_gradient.numpy(),
             )
@@ -1132,19 +1143,19 @@ class BatchedTrainer:
             with torch.no_grad():
                 x = torch.from_numpy(self.encoder(self.current_bits)).to(self.device).float().unsqueeze(1)
                 q = self._forward(x)[:, 0].cpu().numpy()
-            vector_rows = np.flatnonzero(greedy & self.unmasked)
+            vector_rows = (greedy & self.unmasked).nonzero()[0]
             if len(vector_rows):  # the paper's unmasked choice for all of them at once
                 padded = np.concatenate(
                     (q[vector_rows], np.full((len(vector_rows), 1), -np.inf, np.float32)), axis=1
                 )
                 chosen = padded[:, self._padded].argmax(axis=2)
                 arity = self.chooser.arity[chosen[:, 0]]
-                chosen[np.arange(self.n_groups)[None, :] > arity[:, None]] = 0
+                chosen[self._group_numbers > arity[:, None]] = 0
                 actions[vector_rows] = chosen
-            for i in np.flatnonzero(greedy & ~self.unmasked).tolist():
+            for i in (greedy & ~self.unmasked).nonzero()[0].tolist():
                 chooser = self.agents[i].agent.chooser
                 actions[i] = chooser.greedy(q[i], chooser.allowed(self.masks[i]))
-        for i in np.flatnonzero(random).tolist():
+        for i in random.nonzero()[0].tolist():
             chooser = self.agents[i].agent.chooser
             actions[i] = chooser.random(self.agents[i].rng, chooser.allowed(self.masks[i]))
         return actions
@@ -1215,31 +1226,41 @@ class BatchedTrainer:
         try:
             while self.agents:
                 k = len(self.agents)
-                rates = epsilon(
-                    self._epsilon, self._epsilon_start, self._epsilon_decay, iteration - self._joined
+                rates = (
+                    self._epsilon
+                    if self._epsilon_constant
+                    else epsilon(
+                        self._epsilon, self._epsilon_start, self._epsilon_decay, iteration - self._joined
+                    )
                 )
                 epsilon_draws = [  # one draw on each agent's own generator, as train makes it
                     rate > 0 and a.rng.random() < rate
                     for a, rate in zip(self.agents, rates.tolist(), strict=True)
                 ]
                 actions = self._act(epsilon_draws)
-                used = np.zeros((k, self.n_groups), dtype=bool)
-                used[np.arange(self.n_groups)[None, :] <= self.chooser.arity[actions[:, 0]][:, None]] = True
-                rewards = np.zeros(k)
-                terminated = np.zeros(k, dtype=bool)
-                truncated = np.zeros(k, dtype=bool)
-                for env, rows, copies in self._placed:
-                    env_actions = np.zeros((env.num_envs, self.n_groups), dtype=np.int64)
-                    env_actions[copies] = actions[rows]
-                    _, r, term, trunc, _ = env.step(env_actions)
-                    rewards[rows], terminated[rows], truncated[rows] = r[copies], term[copies], trunc[copies]
+                used = self._group_numbers <= self.chooser.arity[actions[:, 0]][:, None]
+                if self._one_env:  # every agent's copy in one environment, in the agents' order
+                    rewards, terminated, truncated = self.envs[0].step_rewards(actions)
+                else:
+                    rewards = np.zeros(k)
+                    terminated = np.zeros(k, dtype=bool)
+                    truncated = np.zeros(k, dtype=bool)
+                    for env, rows, copies in self._placed:
+                        env_actions = np.zeros((env.num_envs, self.n_groups), dtype=np.int64)
+                        env_actions[copies] = actions[rows]
+                        r, term, trunc = env.step_rewards(env_actions)
+                        rewards[rows], terminated[rows], truncated[rows] = (
+                            r[copies],
+                            term[copies],
+                            trunc[copies],
+                        )
                 before = self.current
                 self._gather()
                 self.memory.add(before, actions, used, rewards, self.current, terminated)
                 iteration += 1
-                for i, a in enumerate(self.agents):
+                for a, reward in zip(self.agents, rewards.tolist(), strict=True):
                     a.steps += 1
-                    a.episode_reward += float(rewards[i])
+                    a.episode_reward += reward
                 self.iteration = iteration
                 ready = self.memory.sizes >= self.shared.learning_starts
                 if ready.all():
@@ -1253,14 +1274,14 @@ class BatchedTrainer:
                 own = iteration - self._joined  # each agent's own iterations
                 if self.uses_target:
                     every = self._target_every
-                    for i in np.flatnonzero((every > 0) & (own % np.maximum(every, 1) == 0)):
+                    for i in ((every > 0) & (own % np.maximum(every, 1) == 0)).nonzero()[0]:
                         self._sync_target(int(i))
                 bar.update(len(self.agents))
                 if self.on_progress is not None:
                     self._unreported += len(self.agents)
                     if time.perf_counter() - self._reported_at >= self.progress_every:
                         self._report_progress()
-                ended = np.flatnonzero(terminated | truncated | (own >= self._caps)).tolist()
+                ended = (terminated | truncated | (own >= self._caps)).nonzero()[0].tolist()
                 if ended:
                     leaving = [i for i in ended if self._end_episode(i, bool(terminated[i]))]
                     restart = [i for i in ended if i not in leaving]
@@ -1392,7 +1413,7 @@ class BatchedTrainer:
         state["_reported_at"] = now
         state["resumed"] = True
         self.__dict__.update(state)
-        if "_epsilon" not in state and self.agents:  # a checkpoint of the code before these arrays
+        if self.agents:  # the loop's arrays made again (a checkpoint of older code may lack some)
             self._refresh_flags()
 
     def resume(

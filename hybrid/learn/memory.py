@@ -248,7 +248,7 @@ class RankHeaps:
             self.max_priority,
         )
         self.additions += 1
-        for k in np.flatnonzero(self.additions % self.resort_every == 0):
+        for k in (self.additions % self.resort_every == 0).nonzero()[0]:
             live = self.slots[k, : self.heap_size[k]]
             live[:] = live[np.argsort(-self.priority[k, live], kind="stable")]
             self.position[k, live] = np.arange(self.heap_size[k])
@@ -286,7 +286,7 @@ class RankHeaps:
             weights = np.empty(uniforms.shape, dtype=np.float32)
             betas = np.asarray(betas, dtype=np.float64)
             for alpha, (rank_weight, cdf) in self._ranks.items():
-                mine = np.flatnonzero(alphas == alpha)
+                mine = (alphas == alpha).nonzero()[0]
                 if len(mine) == len(rows):
                     _rank_draws_rows(
                         rank_weight, cdf, uniforms, sizes, betas, self.slots, rows, slots, weights
@@ -600,10 +600,10 @@ class StackedReplay:
         indices = np.empty((len(rows), batch_size), dtype=np.int64)
         weights = np.ones((len(rows), batch_size), dtype=np.float32)
         per = self.prioritized[rows]
-        for i in np.flatnonzero(~per):
+        for i in (~per).nonzero()[0]:
             indices[i] = uniform_slots(rngs[i], sizes[i], batch_size)
         if self.heaps is not None and per.any():
-            mine = np.flatnonzero(per)
+            mine = per.nonzero()[0]
             heap_rows = np.searchsorted(self.per_rows, rows[mine])  # their places among the heaps
             uniforms = np.empty((len(mine), batch_size))
             for j, i in enumerate(mine):  # each memory's own numbers, as its rng.random(batch_size)
@@ -641,7 +641,7 @@ class StackedReplay:
         if self.heaps is None:
             return
         rows = np.arange(len(self.sizes)) if rows is None else np.asarray(rows, dtype=np.int64)
-        per = np.flatnonzero(self.prioritized[rows])
+        per = self.prioritized[rows].nonzero()[0]
         if not len(per):
             return
         heap_rows = np.searchsorted(self.per_rows, rows[per])  # their places among the heaps
