@@ -152,6 +152,10 @@ class HybridSide:
     message: str | None = None
     replays: bool | None = None  # the plan replayed on the task reaches the goal
     up_valid: bool | None = None  # unified-planning's validator (None: its reader refused the files)
+    # where up_valid is None: the plan replayed on Fast Downward's translation (hybrid.planning.sas;
+    # None: not checked, or the translation could not check it, sas_note says why)
+    sas_valid: bool | None = None
+    sas_note: str | None = None
     from_limit_s: float | None = None  # kept from the run at this lower limit (not run again)
     commit: str | None = None  # the commit of hybrid the search ran on (rows written since it is recorded)
 
@@ -355,7 +359,54 @@ def _hybrid(
             replays=task.goal_reached(states[-1]),
             up_valid=_validate(domain, problem, task, result.plan) if validate else None,
         )
+        if validate and side.up_valid is None:
+            side = replace(side, **_sas_check(domain, problem, task, result.plan, result.cost))
     return replace(row, hybrid=side)
+
+
+def _sas_check(domain: Path, problem: Path, task, plan, cost: int | None) -> dict:
+    """The plan replayed on Fast Downward's translation of the files (:mod:`hybrid.planning.sas`),
+    where unified-planning's reader does not take them: ``sas_valid`` (valid, and at the cost hybrid
+    claims) and ``sas_note`` (why not, or why unchecked)."""
+    from hybrid.planning.sas import check_plan
+
+    check = check_plan(domain, problem, [task.operators[op].name for op in plan])
+    if check.valid and check.cost != cost:
+        return {"sas_valid": False, "sas_note": f"cost {check.cost} there against hybrid's {cost}"}
+    return {"sas_valid": check.valid, "sas_note": check.message or None}
+
+
+def check_unvalidated(rows: dict[str, dict], folder: Path, limit: float) -> list[str]:
+    """The rows' solved cases that unified-planning's validator could not check (``up_valid`` None)
+    planned again by hybrid's A* (the same search; ``limit`` seconds of CPU, the plan only) and
+    checked on Fast Downward's translation (:func:`_sas_check`), their ``sas_valid`` and
+    ``sas_note`` set in place; the ids checked."""
+    from hybrid.planning.compiled import run_astar, warm_up
+    from hybrid.planning.planner import Limits, Status
+
+    warm_up()
+    cases = {case["id"]: case for case in read_cases(folder)}
+    checked = []
+    for case_id, row in sorted(rows.items()):
+        side = row.get("hybrid", {})
+        if side.get("status") != "solved" or side.get("up_valid") is not None or case_id not in cases:
+            continue
+        domain, problem = folder / cases[case_id]["domain"], folder / cases[case_id]["problem"]
+        task, _ = _load(domain, problem)
+        if task is None:
+            continue
+        result = run_astar(task, Limits(nodes=None, seconds=limit, cpu_time=True), heuristic="lmcut")
+        if result.status is not Status.SOLVED or result.cost != side.get("cost"):
+            side.update(sas_valid=None, sas_note=f"planned again: {result.status.value}, cost {result.cost}")
+        else:
+            side.update(_sas_check(domain, problem, task, result.plan, result.cost))
+        checked.append(case_id)
+        print(
+            f"{case_id}: sas_valid {side['sas_valid']} {side.get('sas_note') or ''}",
+            file=sys.stderr,
+            flush=True,
+        )
+    return checked
 
 
 def _child(
@@ -563,6 +614,8 @@ def summary(rows: dict[str, dict], limit: float | None) -> dict:
         "costs_agree": len([r for r in both if r["costs_agree"]]),
         "up_valid": len([r for r in solved_rows if r["hybrid"].get("up_valid") is True]),
         "up_invalid": len([r for r in solved_rows if r["hybrid"].get("up_valid") is False]),
+        "sas_valid": len([r for r in solved_rows if r["hybrid"].get("sas_valid") is True]),
+        "sas_invalid": len([r for r in solved_rows if r["hybrid"].get("sas_valid") is False]),
         "replay_failures": len([r for r in solved_rows if r["hybrid"].get("replays") is False]),
     }
 
@@ -609,7 +662,14 @@ def markdown(report: dict) -> str:
             "- hybrid's plans: every one replays to the goal on the task"
             + (f" except {s['replay_failures']}" if s["replay_failures"] else "")
             + f"; unified-planning's validator calls {s['up_valid']} valid and {s['up_invalid']} invalid "
-            "(the others: its reader does not take the files).",
+            "(the others: its reader does not take the files)"
+            + (
+                f"; of those, replayed on Fast Downward's translation of the files (hybrid.planning.sas), "
+                f"{s['sas_valid']} valid and {s['sas_invalid']} invalid"
+                if s.get("sas_valid") or s.get("sas_invalid")
+                else ""
+            )
+            + ".",
         ]
     if s["solve_cases"]:
         lines += [
@@ -957,6 +1017,13 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--docs-only", action="store_true", help="rewrite docs/ipc.md from the results, run nothing"
     )
+    parser.add_argument(
+        "--check-unvalidated",
+        action="store_true",
+        help="the results' solved cases unified-planning's validator could not check: planned again (the "
+        "plan only; twice --limit of CPU) and replayed on Fast Downward's translation (hybrid.planning.sas); "
+        "the results and docs rewritten, nothing else run",
+    )
     args = parser.parse_args(argv)
     compiled_run = args.core == "compiled" and not (args.satisficing or args.load_only)
     args.out = args.out or (
@@ -980,6 +1047,19 @@ def main(argv=None) -> int:
         render = survey_markdown
     if args.docs_only:
         write_docs(render(json.loads(args.out.read_text())), section=section, path=DOCS)
+        return 0
+    if args.check_unvalidated:
+        report = json.loads(args.out.read_text())
+        checked = check_unvalidated(report["cases"], args.cases, 2 * args.limit)
+        command = _in_repository(
+            "python -m bench.bench_ipc " + " ".join(argv if argv is not None else sys.argv[1:])
+        )
+        report["commands"] = [c for c in report.get("commands", []) if c != command] + [command]
+        report["summary"] = summary(report["cases"], report["limit_s"])
+        args.out.write_text(json.dumps(report, indent=1) + "\n")
+        print(f"bench_ipc: {len(checked)} plans checked on Fast Downward's translation", file=sys.stderr)
+        if not args.no_docs:
+            write_docs(render(report), section=section, path=DOCS)
         return 0
     chosen = select(read_cases(args.cases), args.domains, args.first)
     carried_rows = json.loads(args.reuse.read_text()).get("cases", {}) if args.reuse else {}
