@@ -32,6 +32,9 @@ Conventions (gymnasium 1.x):
   grounded, 2 inapplicable), ``cost`` (the action cost of the operator applied, 0 for none),
   ``goal_atoms`` and ``is_success``; with ``info=False`` only ``operator_mask``
   (what a learner reads), which is the fastest.
+* ``step_rewards(actions)`` (autoreset disabled): the same step giving only the rewards,
+  terminations and truncations, no observations and no info (the batched learner's step: it reads
+  the packed states and operator masks themselves).
 
 An action that names no ground operator, or an inapplicable one, leaves the copy unchanged and pays
 the step penalty, as in HybridEnv (there is no ``strict`` mode here).

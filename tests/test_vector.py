@@ -40,9 +40,7 @@ def compare_with_sync(task, reward: str, mode: AutoresetMode, steps: int, max_st
     tasks = task if isinstance(task, list) else [task]
     vector = HybridVectorEnv(task, n, autoreset_mode=mode, **kwargs)
     copies = [tasks[i % len(tasks)] for i in range(n)]
-    sync = SyncVectorEnv(
-        [lambda t=t: HybridEnv(t, **kwargs) for t in copies], autoreset_mode=mode
-    )
+    sync = SyncVectorEnv([lambda t=t: HybridEnv(t, **kwargs) for t in copies], autoreset_mode=mode)
     rng = np.random.default_rng(7)
     obs_v, info_v = vector.reset(seed=3)
     obs_s, info_s = sync.reset(seed=3)
@@ -208,3 +206,32 @@ def test_packed_rows_of_a_transposed_array_of_whole_words():
 
     bits = np.random.default_rng(0).random((190, 7)) < 0.5
     assert np.array_equal(_pack_rows(bits.T), _pack_rows(np.ascontiguousarray(bits.T)))
+
+
+@pytest.mark.parametrize("reward", ["intermediate", "potential"])
+def test_step_rewards_is_step_without_observations(ramen, reward):
+    """The learner's step (step_rewards) gives step's rewards, ends, states and masks, float for float."""
+    kwargs = {"reward": reward, "max_steps": 12, "autoreset_mode": "Disabled", "info": False}
+    full, lean = HybridVectorEnv(ramen, 5, **kwargs), HybridVectorEnv(ramen, 5, **kwargs)
+    full.reset(seed=1)
+    lean.reset(seed=1)
+    rng = np.random.default_rng(3)
+    ends = 0
+    for _ in range(40):
+        actions = random_actions(full, full.operator_masks, rng)
+        _, rewards, terminated, truncated, _ = full.step(actions)
+        lean_rewards, lean_terminated, lean_truncated = lean.step_rewards(actions)
+        assert np.array_equal(rewards, lean_rewards)
+        assert np.array_equal(terminated, lean_terminated) and np.array_equal(truncated, lean_truncated)
+        assert np.array_equal(full.states, lean.states)
+        assert np.array_equal(full.operator_masks, lean.operator_masks)
+        ended = terminated | truncated
+        ends += int(ended.sum())
+        if ended.any():
+            for env in (full, lean):
+                env.reset(options={"reset_mask": ended})
+    assert ends  # episodes ended and restarted on the way
+    with pytest.raises(UsageError, match="autoreset_mode='Disabled'"):
+        HybridVectorEnv(ramen, 2).step_rewards(
+            np.zeros((2, len(full.single_action_space.nvec)), dtype=np.int64)
+        )
