@@ -6,6 +6,7 @@ Fast Downward (A* with LM-cut, or hmax with conditional effects), side by side i
     nice -n 10 .venv/bin/python -m bench.bench_planning --switch-off
     nice -n 10 .venv/bin/python -m bench.bench_planning --before DIR [--rounds 5]   # DIR: earlier code
     nice -n 10 .venv/bin/python -m bench.bench_planning --task-planner [--steps 40] [--seed 0] [--veil500]
+    nice -n 10 .venv/bin/python -m bench.bench_planning --veil500-hardest
 
 Every planner solves the same task (same files; the baselines through unified-planning). Times are
 medians of repeats of the planner call on an already parsed model; hybrid's grounding time is shown
@@ -32,6 +33,12 @@ measured: the same expansions, the CPU ratio); writes bench/results/planning_bef
 problem (with ``--veil500`` also on one VEIL-500 room search per objective), ``run_astar`` per start against one ``TaskPlanner`` per problem (its set-up built once),
 start by start in turn; writes bench/results/planning_task_planner.json and the
 "planning-task-planner" section of docs/planning.md.
+
+``--veil500-hardest``: the VEIL-500 searches the compiled A* does not settle within 3,000
+expansions, profiled (the initial state's LM-cut against the cost gbfs finds, the f-layer reached
+after 300 to 10,000 expansions, the Python A* with orbit search beside it); writes
+bench/results/planning_veil500_hardest.json and the "planning-veil500-hardest" section of
+docs/planning.md.
 """
 
 from __future__ import annotations
@@ -670,6 +677,130 @@ def task_planner_markdown(report: dict) -> str:
     return "\n".join(lines)
 
 
+HARDEST_SCAN_NODES = 3000  # --veil500-hardest: a VEIL-500 search not settled within these is profiled
+HARDEST_NODE_LIMITS = (300, 1000, 3000, 10000)
+HARDEST_PYTHON_NODES = 1000  # the Python A* with orbit search, slower per state: this far
+
+
+def measure_veil500_hardest() -> dict:
+    """Where the expansions go on VEIL-500's hardest searches: every distinct (room, goal) search
+    planned by the compiled A* within :data:`HARDEST_SCAN_NODES` expansions, and each one it does not
+    settle profiled: LM-cut and hmax of the initial state against the cost gbfs finds (an upper bound
+    on the optimum), the lower bound the compiled A* has proved after each of
+    :data:`HARDEST_NODE_LIMITS` expansions (its f-layer) with its LM-cut evaluations and CPU, and the
+    same for the Python A* with orbit search (symmetry on, dominance off) after
+    :data:`HARDEST_PYTHON_NODES`, beside the largest class of interchangeable objects."""
+    from bench.bench_veil500_planning import import_rooms
+    from bench.common import veil500_folder
+    from hybrid.objectives import with_goal
+    from hybrid.planning.compiled import TaskPlanner, warm_up
+    from hybrid.planning.heuristics import RelaxedTask
+    from hybrid.planning.planner import project
+    from hybrid.planning.satisficing import gbfs
+    from hybrid.planning.symmetry import Symmetries
+
+    corpus = veil500_folder(None)
+    if not (corpus / "data.xml").is_file():
+        raise SystemExit(f"bench_planning --veil500-hardest: no VEIL-500 corpus at {corpus}")
+    warm_up()
+    _, replay, searches = import_rooms(corpus, Path(tempfile.mkdtemp(prefix="hybrid-bench-veil500-")))
+    hardest = []
+    for (room, goal), objective in sorted(searches.items()):
+        task = with_goal(replay.tasks[room], *goal)
+        result = TaskPlanner(task).plan(limits=Limits(nodes=HARDEST_SCAN_NODES, seconds=None))
+        if result.status is Status.LIMIT:
+            hardest.append((room, objective, goal, task))
+    rows = []
+    for room, objective, goal, task in hardest:
+        projection = project(task)
+        projected = projection.task
+        relaxed = RelaxedTask(projected)
+        planner = TaskPlanner(task)
+        ladder = []
+        for nodes in HARDEST_NODE_LIMITS:
+            result, seconds = _cpu(
+                lambda nodes=nodes, planner=planner: planner.plan(limits=Limits(nodes=nodes, seconds=None))
+            )
+            ladder.append(
+                {
+                    "expansions": nodes,
+                    "status": result.status.value,
+                    "lower_bound": result.stats.get("lower_bound", result.cost),
+                    "evaluations": result.stats.get("evaluations"),
+                    "generated": result.generated,
+                    "cpu_s": round(seconds, 3),
+                }
+            )
+        orbit, orbit_s = _cpu(
+            lambda task=task: astar(task, Limits(nodes=HARDEST_PYTHON_NODES, seconds=None), dominance=False)
+        )
+        satisficing = gbfs(task, Limits(nodes=None, seconds=10.0, cpu_time=True))
+        classes = Symmetries(projected).classes
+        rows.append(
+            {
+                "room": room,
+                "objective": objective,
+                "goal_atoms": goal[0].bit_count() + goal[1].bit_count(),
+                "relevant_atoms": projection.relevant_atoms.bit_count(),
+                "relevant_operators": len(projected.operators),
+                "lmcut_initial": relaxed.lmcut(projected.initial_state),
+                "hmax_initial": relaxed.hmax_value(projected.initial_state),
+                "gbfs_cost": satisficing.cost,
+                "compiled": ladder,
+                "orbit_search": {
+                    "expansions": HARDEST_PYTHON_NODES,
+                    "status": orbit.status.value,
+                    "lower_bound": orbit.stats.get("lower_bound", orbit.cost),
+                    "evaluations": orbit.stats.get("evaluations"),
+                    "generated": orbit.generated,
+                    "cpu_s": round(orbit_s, 3),
+                },
+                "largest_class": max((len(c) for c in classes), default=0),
+            }
+        )
+        print(f"== {room} {objective}: {rows[-1]}", file=sys.stderr, flush=True)
+    return {
+        "benchmark": "planning_veil500_hardest",
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "command": "python -m bench.bench_planning --veil500-hardest",
+        "searches": len(searches),
+        "scan_nodes": HARDEST_SCAN_NODES,
+        "results": rows,
+    }
+
+
+def veil500_hardest_markdown(report: dict) -> str:
+    lines = [
+        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
+        f"`{report['command']}`; raw figures in `bench/results/planning_veil500_hardest.json`. Of "
+        f"VEIL-500's {report['searches']} searches, those the compiled A* with LM-cut does not settle "
+        f"within {report['scan_nodes']:,} expansions: LM-cut and hmax of the initial state (relevance "
+        "projection) and the cost gbfs finds; the lower bound the compiled A* has proved after N "
+        "expansions (its f-layer), with its LM-cut evaluations and CPU seconds; the Python A* with orbit "
+        "search (dominance off) after as many, and the largest class of interchangeable objects.",
+        "",
+        "| room | objective | goal atoms | relevant operators | LM-cut / hmax at the start | gbfs cost "
+        + "".join(f"| compiled, {n:,} expansions: bound (evaluations, CPU s) " for n in HARDEST_NODE_LIMITS)
+        + f"| orbit search, {HARDEST_PYTHON_NODES:,} expansions | largest class |",
+        "|---|---|---|---|---|---|" + "---|" * len(HARDEST_NODE_LIMITS) + "---|---|",
+    ]
+    for row in report["results"]:
+
+        def cell(entry: dict) -> str:
+            bound = entry["lower_bound"] if entry["status"] != "solved" else f"solved {entry['lower_bound']}"
+            return f"{bound} ({entry['evaluations']:,}, {entry['cpu_s']:.2f})"
+
+        lines.append(
+            f"| {row['room']} | {row['objective']} | {row['goal_atoms']} | {row['relevant_operators']:,} | "
+            f"{row['lmcut_initial']:g} / {row['hmax_initial']:g} | {row['gbfs_cost']} | "
+            + " | ".join(cell(entry) for entry in row["compiled"])
+            + f" | {cell(row['orbit_search'])} | {row['largest_class']} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -697,7 +828,21 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--veil500", action="store_true", help="--task-planner: also one VEIL-500 search per objective"
     )
+    parser.add_argument(
+        "--veil500-hardest",
+        action="store_true",
+        help="only the VEIL-500 searches the compiled A* does not settle quickly, profiled (see the docstring)",
+    )
     args = parser.parse_args(argv)
+    if args.veil500_hardest:
+        report = measure_veil500_hardest()
+        publish(
+            report,
+            args.out.with_name("planning_veil500_hardest.json"),
+            veil500_hardest_markdown(report),
+            None if args.no_docs else ("planning-veil500-hardest", ROOT / "docs/planning.md"),
+        )
+        return 0
     if args.task_planner:
         report = measure_task_planner(args.steps, args.seed, args.veil500)
         publish(

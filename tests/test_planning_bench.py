@@ -57,3 +57,27 @@ def test_task_planner_mode_searches_alike_from_every_start_and_tables_each_probl
         assert 0 < row["task_planner_first_call_cpu_s"] <= row["task_planner_cpu_s"]
     table = task_planner_markdown(report)
     assert "--task-planner --steps 3 --seed 0`" in table and "| kitchen/boil-water | 14 | 4 |" in table
+
+
+def test_the_hardest_searches_table_has_a_row_per_search_and_a_cell_per_node_limit():
+    from bench.bench_planning import HARDEST_NODE_LIMITS, veil500_hardest_markdown
+
+    entry = {"status": "limit", "lower_bound": 9, "evaluations": 1870, "cpu_s": 0.33}
+    row = {
+        "room": "kitchen6",
+        "objective": "Making Affogato",
+        "goal_atoms": 3,
+        "relevant_operators": 1063,
+        "lmcut_initial": 6,
+        "hmax_initial": 4,
+        "gbfs_cost": 14,
+        "compiled": [entry] * len(HARDEST_NODE_LIMITS),
+        "orbit_search": {**entry, "status": "solved", "lower_bound": 14},
+        "largest_class": 10,
+    }
+    report = {"date": "d", "python": "p", "machine": "m", "command": "c", "searches": 268, "scan_nodes": 3000}
+    table = veil500_hardest_markdown({**report, "results": [row]})
+    last = table.splitlines()[-1]
+    assert last.startswith("| kitchen6 | Making Affogato | 3 | 1,063 | 6 / 4 | 14 | 9 (1,870, 0.33) |")
+    assert last.endswith("| solved 14 (1,870, 0.33) | 10 |")
+    assert last.count("|") == table.splitlines()[2].count("|")
