@@ -30,6 +30,10 @@ lazily: without it :func:`unavailable_reason` says why and :func:`run_astar` run
 first call in a fresh environment compiles the core (numba's ``cache=True`` keeps the machine code
 beside the kernels for later processes; docs/planning.md has the cost); :func:`warm_up` does it
 before a search's clock starts.
+
+Many searches on one task (from many start states, for several goals): :class:`TaskPlanner` builds
+the set-up that :func:`run_astar` builds on every call (the projection, :class:`PreparedTask`) once
+and gives the same results.
 """
 
 from __future__ import annotations
