@@ -1,7 +1,8 @@
 """The learner's compiled and written-out passes against the torch and numpy operations they stand in
 for, bit for bit (signs of zero too): the loss's gradient against autograd's, the loss pass and the
 next-state values against targets.py's torch functions, rank-based PER's compiled draw against
-rank_draws, the epsilon schedule on arrays against epsilon_at. The engine's runs equal to the code
+rank_draws, the epsilon schedule on arrays against epsilon_at, the agents' generators drawn in one
+call against their own rng.random() calls. The engine's runs equal to the code
 before rest on these (and on tests/test_batched.py and the pinned runs of tests/test_learn.py)."""
 
 import numpy as np
@@ -10,6 +11,7 @@ import torch
 
 from hybrid.learn import memory
 from hybrid.learn.config import TrainConfig
+from hybrid.learn.generators import Generators
 from hybrid.learn.schedules import epsilon, epsilon_at
 from hybrid.learn.targets import (
     GroupIndex,
@@ -179,3 +181,29 @@ def test_the_epsilon_schedule_on_arrays_is_epsilon_at():
         )
         assert rates.tolist() == [epsilon_at(config, int(i)) for i in iterations]
     assert epsilon_at(configs[1], 250) == 1.0 + (0.1 - 1.0) * 250 / 500
+
+
+@pytest.mark.parametrize("agents", [40, 3])  # compiled, and one call each below COMPILED_FROM
+def test_generators_draw_what_their_own_calls_draw(agents):
+    """Epsilon draws and PER's uniforms of K generators in one call: the numbers of each one's own
+    rng.random() calls, and each generator left where those calls leave it (integers drawn between)."""
+    import pickle
+
+    together = Generators([np.random.default_rng(seed) for seed in range(agents)])
+    alone = [np.random.default_rng(seed) for seed in range(agents)]
+    assert (together._states is not None) == (agents >= Generators.COMPILED_FROM)
+    rates = np.where(np.arange(agents) % 5 == 0, 0.0, 0.3)  # a rate of 0 draws nothing
+    for step in range(6):
+        explore = together.below(rates)
+        assert explore.tolist() == [
+            rate > 0 and rng.random() < rate for rng, rate in zip(alone, rates.tolist(), strict=True)
+        ]
+        which = np.arange(agents)[::2] if step % 2 else np.arange(agents)
+        uniforms = np.empty((len(which), 32))
+        (together.subset(which) if step % 2 else together).uniforms(uniforms, np.arange(len(which)))
+        assert np.array_equal(uniforms, np.stack([alone[i].random(32) for i in which.tolist()]))
+        for i in range(agents):  # another kind of draw between, on either side
+            assert together[i].integers(7) == alone[i].integers(7)
+        if step == 2:  # a pickled copy draws on as its generators do
+            together = pickle.loads(pickle.dumps(together))
+    assert [g.random() for g in together.rngs] == [g.random() for g in alone]

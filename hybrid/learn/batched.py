@@ -69,6 +69,7 @@ from hybrid.learn.agent import Agent
 from hybrid.learn.check import stop_rule_checker
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.episodes import EpisodeBook, TrainingStarts, TrainResult
+from hybrid.learn.generators import Generators
 from hybrid.learn.memory import Batch, StackedReplay
 from hybrid.learn.nets import Workspace, denormals_flushed, stackable, stacked_forward
 from hybrid.learn.reference import References, environment_for
@@ -751,6 +752,7 @@ class BatchedTrainer:
             for part in self._placed[0][1:]
         )
         self._group_numbers = np.arange(self.n_groups)[None, :]  # a factored action uses groups 0..arity
+        self.generators = Generators([a.rng for a in agents])  # the agents' own, drawn together
         self.is_target = torch.tensor([a.config.source == "target" for a in agents], device=device)
         self.is_double = torch.tensor([a.config.double for a in agents], device=device)
         self.all_target = bool(self.is_target.all())
@@ -928,7 +930,8 @@ class BatchedTrainer:
         rows = ready.nonzero()[0]
         own = self.iteration - self._joined[rows]
         betas = beta(self._beta_start[rows], self._beta_end[rows], own, self._caps[rows])
-        drawn = self.memory.draw([self.agents[i].rng for i in rows], size, betas.tolist(), rows)
+        generators = self.generators if len(rows) == k else self.generators.subset(rows)
+        drawn = self.memory.draw(generators, size, betas.tolist(), rows)
         if len(rows) == k:
             return drawn
         indices, weights = np.zeros((k, size), dtype=np.int64), np.zeros((k, size), dtype=np.float32)
@@ -1133,8 +1136,9 @@ class BatchedTrainer:
         return blocks, [self.adam_steps[a] for a, _ in blocks]
 
     # -- acting ------------------------------------------------------------------------------
-    def _act(self, epsilon_draws: list[bool]) -> np.ndarray:
-        """Each agent's epsilon-greedy action, as Agent.act chooses it."""
+    def _act(self, epsilon_draws: np.ndarray | list[bool]) -> np.ndarray:
+        """Each agent's epsilon-greedy action, as Agent.act chooses it (``epsilon_draws``: whose
+        choice is the random one)."""
         k = len(self.agents)
         actions = np.zeros((k, self.n_groups), dtype=np.int64)
         random = np.array(epsilon_draws, dtype=bool)
@@ -1233,11 +1237,8 @@ class BatchedTrainer:
                         self._epsilon, self._epsilon_start, self._epsilon_decay, iteration - self._joined
                     )
                 )
-                epsilon_draws = [  # one draw on each agent's own generator, as train makes it
-                    rate > 0 and a.rng.random() < rate
-                    for a, rate in zip(self.agents, rates.tolist(), strict=True)
-                ]
-                actions = self._act(epsilon_draws)
+                # one draw on each agent's own generator (where its rate is above 0), as train makes it
+                actions = self._act(self.generators.below(rates))
                 used = self._group_numbers <= self.chooser.arity[actions[:, 0]][:, None]
                 if self._one_env:  # every agent's copy in one environment, in the agents' order
                     rewards, terminated, truncated = self.envs[0].step_rewards(actions)

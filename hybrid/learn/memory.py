@@ -22,6 +22,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from hybrid.learn.generators import Generators
+
 
 class Batch(NamedTuple):
     """A sampled batch. ``actions`` holds each group's value (0 where unused), ``used`` which groups
@@ -588,13 +590,14 @@ class StackedReplay:
 
     def draw(
         self,
-        rngs: Sequence[np.random.Generator],
+        rngs: Sequence[np.random.Generator] | Generators,
         batch_size: int,
         betas: Sequence[float],
         rows: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The batches of agents ``rows`` (default all; ``rngs`` and ``betas`` theirs, in that
-        order): (rows, batch) slots and float32 importance weights (ones for UER)."""
+        order; :class:`~hybrid.learn.generators.Generators` draw PER's uniforms in one call):
+        (rows, batch) slots and float32 importance weights (ones for UER)."""
         rows = np.arange(len(self.sizes)) if rows is None else np.asarray(rows, dtype=np.int64)
         sizes = self.sizes[rows]
         indices = np.empty((len(rows), batch_size), dtype=np.int64)
@@ -605,9 +608,12 @@ class StackedReplay:
         if self.heaps is not None and per.any():
             mine = per.nonzero()[0]
             heap_rows = np.searchsorted(self.per_rows, rows[mine])  # their places among the heaps
-            uniforms = np.empty((len(mine), batch_size))
-            for j, i in enumerate(mine):  # each memory's own numbers, as its rng.random(batch_size)
-                rngs[i].random(out=uniforms[j])
+            uniforms = np.empty((len(mine), batch_size))  # each memory's own rng.random(batch_size)
+            if isinstance(rngs, Generators):
+                rngs.uniforms(uniforms, mine)
+            else:
+                for j, i in enumerate(mine):
+                    rngs[i].random(out=uniforms[j])
             indices[mine], weights[mine] = self.heaps.draw(
                 uniforms, sizes[mine], [betas[i] for i in mine], heap_rows
             )
