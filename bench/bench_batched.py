@@ -108,8 +108,9 @@ def flops_per_agent_iteration(trainer: BatchedTrainer) -> int:
 def batch_script(body: str, imports: str = "") -> str:
     """A script for a fresh process of either code (:func:`bench.common.subprocess_lines`, run with
     ``net agents iterations`` as its arguments): the set-up both ways share (one torch thread, the
-    K-agent PER batch's task and config, an untimed warm-up, since numba's compiled heap code loads
-    on its first call, a second or two once a process), then ``body``; ``imports``: more import
+    K-agent PER batch's task and config, an untimed warm-up of 8 agents, since numba's compiled code
+    loads on its first call, a second or two once a process: the heaps' from numba's cache, the
+    generators' draws compiled, which the engine uses from 8 agents on), then ``body``; ``imports``: more import
     lines first. Only the API both codes have (BatchedTrainer, TrainConfig) is used."""
     return (
         "import dataclasses, json, sys, time, torch\n"
@@ -122,7 +123,7 @@ torch.set_num_threads(1)
 net, agents, iterations = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 task = load_task(*resolve("kitchen", "make-ramen-paper"))
 base = TrainConfig(iterations=iterations, stop="none", checkpoint_every=10**9, memory="per", net=net)
-BatchedTrainer(task, [dataclasses.replace(base, seed=s, iterations=60) for s in range(2)]).run()
+BatchedTrainer(task, [dataclasses.replace(base, seed=s, iterations=60) for s in range(8)]).run()
 """
         + body
     )
@@ -225,6 +226,9 @@ def maths_shares(agents: int, iterations: int) -> dict:
             base = TrainConfig(
                 iterations=iterations, stop="none", checkpoint_every=10**9, memory="per", net=net
             )
+            if net == BEFORE_AFTER_NETS[0]:  # warm-up, untimed: numba's code loads on its first call
+                warm = [dataclasses.replace(base, seed=s, iterations=60) for s in range(8)]
+                BatchedTrainer(task, warm).run()
             trainer = BatchedTrainer(task, [dataclasses.replace(base, seed=s) for s in range(agents)])
             spent["maths"] = 0.0
             _, cpu, results = timed(trainer.run)

@@ -266,8 +266,9 @@ for task_name, net, agents in zip(wanted[::3], wanted[1::3], map(int, wanted[2::
     ]
     if task_name not in tasks:
         tasks[task_name] = load_task(*resolve(*task_name.split("/")))
-        # warm-up, untimed: numba's compiled heap code loads on its first call (once a process)
-        warm = [dataclasses.replace(c, iterations=60, memory="per") for c in configs[:2]]
+        # warm-up, untimed: numba's compiled code loads on its first call (once a process; the
+        # generators' draws from 8 agents on)
+        warm = [dataclasses.replace(c, iterations=60, memory="per") for c in configs[:8]]
         BatchedTrainer(tasks[task_name], warm).run()
     trainer = BatchedTrainer(tasks[task_name], configs)
     start = time.process_time()
@@ -481,8 +482,9 @@ task = load_task(*resolve(*task_name.split("/")))
 def configs_of(chosen, its):
     return [TrainConfig(**{**{k: v for k, v in r.config.items() if k in fields}, "iterations": its, "stop": "none"})
             for r in chosen]
-# warm-up, untimed: numba's compiled heap code loads on its first call (once a process)
-batched.BatchedTrainer(task, [dataclasses.replace(c, memory="per") for c in configs_of(group[0][:2], 60)]).run()
+# warm-up, untimed: numba's compiled code loads on its first call (once a process; the generators'
+# draws from 8 agents on)
+batched.BatchedTrainer(task, [dataclasses.replace(c, memory="per") for c in configs_of(group[0][:8], 60)]).run()
 for j in jobs:
     job = group[j]
     for size in sizes:
