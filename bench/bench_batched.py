@@ -166,6 +166,7 @@ for name, phase in (("_act", "act"), ("_sample", "replay sample"), ("_update", "
                     ("_finish", "results"), ("_sync_target", "target syncs")):
     clocked(BatchedTrainer, name, phase)
 clocked(vector.HybridVectorEnv, "step", "environment step")
+clocked(vector.HybridVectorEnv, "step_rewards", "environment step")  # the learner's step since ef602a2
 clocked(memory.StackedReplay, "add", "replay add")
 clocked(memory.StackedReplay, "draw", "replay sample")
 clocked(memory.StackedReplay, "update_priorities", "PER update")
