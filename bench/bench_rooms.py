@@ -78,6 +78,8 @@ def agent_folder(work: Path, part: str, goals: int, args) -> Path:
         options |= {"decision_weight": args.decision_weight}
     if args.hindsight:
         options |= {"hindsight": args.hindsight}
+    if args.substitute:
+        options |= {"substitute": True}
     digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:10]
     return work / f"{part}-agent-{goals}-{args.successors}-{args.seed}-{digest}"
 
@@ -270,10 +272,11 @@ def run_veil500(args, work: Path) -> dict:
             sys.exit(f"bench_rooms: no trained agent in {config.parent} (--goals-of)")
         names = {g["name"] for g in json.loads(config.read_text())["training"]["goals"]}
         train_goals = [g for g in train_goals if g.name in names]
-    if args.hindsight:  # goals beyond the corpus's, drawn in the training rooms (hindsight relabelling)
-        from hybrid.general.rooms import hindsight_goals, neighbourhood_key
+    if args.hindsight or args.substitute:  # goals beyond the corpus's, in the training rooms
+        from hybrid.general.rooms import hindsight_goals, neighbourhood_key, substituted_goals
 
-        extra = hindsight_goals(train_goals, args.hindsight, args.seed)
+        extra = hindsight_goals(train_goals, args.hindsight, args.seed) if args.hindsight else []
+        extra += substituted_goals(train_goals, args.seed) if args.substitute else []
         if args.labelled_only and not args.label_only:
             labels = work / "veil500-labels"
             key = lambda g: neighbourhood_key(g, args.seed, successors_of(args), args.limit)  # noqa: E731
@@ -670,6 +673,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="N",
         help="VEIL-500: N goals more per training room, drawn from walks there "
         "(hybrid.general.rooms.hindsight_goals), labelled and trained on beside the corpus's",
+    )
+    parser.add_argument(
+        "--substitute",
+        action="store_true",
+        help="VEIL-500: one goal more per training goal, an atom's object swapped for another of the "
+        "room (hybrid.general.rooms.substituted_goals), labelled and trained on beside the corpus's",
     )
     parser.add_argument(
         "--goals-of",

@@ -24,6 +24,7 @@ from hybrid.general.rooms import (
     goal_in_room,
     hindsight_goals,
     plan_neighbourhood,
+    substituted_goals,
     train_room_agent,
 )
 from hybrid.model import load_task
@@ -156,6 +157,27 @@ def test_hindsight_goals_are_reachable_changes_of_the_asked_predicates(kitchen_g
         assert astar(task, Limits(nodes=50_000, seconds=None)).plan is not None  # a walk reached it
     with pytest.raises(UsageError, match="per_room >= 0"):
         hindsight_goals(kitchen_goals, -1, seed=0)
+
+
+def test_a_substituted_goal_swaps_one_object_of_one_atom(kitchen_goals):
+    goals = substituted_goals(kitchen_goals, seed=0)
+    assert [goal_atoms(g.task) for g in goals] == [
+        goal_atoms(g.task) for g in substituted_goals(kitchen_goals, 0)
+    ]
+    originals = {g.name: g for g in kitchen_goals}
+    assert goals and {g.objective for g in goals} == {"substituted"}
+    for goal in goals:
+        original = originals[goal.name.removesuffix(" swapped")]
+        before, after = set(goal_atoms(original.task)), set(goal_atoms(goal.task))
+        (dropped,), (added,) = before - after, after - before
+        assert dropped.startswith("(not ") == added.startswith("(not ")  # asked as the original asks
+        old, new = (a.removeprefix("(not ").strip("()").split() for a in (dropped, added))
+        assert old[0] == new[0] and len(old) == len(new)
+        assert sum(x != y for x, y in zip(old[1:], new[1:], strict=True)) == 1
+        (holds, forbidden), (was_held, was_forbidden) = goal.task.goal[0], original.task.goal[0]
+        start = goal.task.initial_state
+        assert not start & holds & ~was_held  # the new atom is still to be done
+        assert start & forbidden & ~was_forbidden == forbidden & ~was_forbidden
 
 
 def test_same_seed_same_weights_and_a_saved_agent_loads_back(kitchen_goals, tmp_path):

@@ -332,6 +332,44 @@ def hindsight_goals(
     return out
 
 
+def substituted_goals(goals: Sequence[RoomGoal], seed: int) -> list[RoomGoal]:
+    """One goal more for each of ``goals``: one of its atoms, drawn, with one argument swapped for
+    another object of the room such that the room's task has that atom (an atom of the same
+    predicate, the same other arguments: ``(in icecream_1 fridge)`` -> ``(in mug_1 fridge)``),
+    asked as the original asks it (true, or false) and not already so in the initial state. So an
+    objective's goal atoms reach objects its own goals never named. Named ``"<goal> swapped"``,
+    objective ``"substituted"``; a goal with no such atom gives none. Whether the new goal can be
+    reached is left to the labelling's A*. The same seed draws the same goals."""
+    out: list[RoomGoal] = []
+    for goal in goals:
+        task, rng = goal.task, random.Random(f"{seed}:substituted:{goal.name}")
+        holds, forbidden = task.goal[0]
+        index = task.atom_index
+        choices = []
+        for bit, true in [(i, True) for i in set_bits(holds)] + [(i, False) for i in set_bits(forbidden)]:
+            atom = task.atoms[bit]
+            for position in range(len(atom.args)):
+                for other in task.atoms:
+                    if (
+                        other.predicate == atom.predicate
+                        and other.args[:position] + other.args[position + 1 :]
+                        == atom.args[:position] + atom.args[position + 1 :]
+                        and other.args[position] != atom.args[position]
+                        and not task.derived_atoms >> index[other] & 1
+                        and bool(task.initial_state >> index[other] & 1) != true
+                        and not (holds | forbidden) >> index[other] & 1
+                    ):
+                        choices.append((bit, true, index[other]))
+        if not choices:
+            continue
+        bit, true, swapped = rng.choice(choices)
+        new_holds = holds & ~(1 << bit) | ((1 << swapped) if true else 0)
+        new_forbidden = forbidden & ~(1 << bit) | (0 if true else (1 << swapped))
+        name = f"{goal.name} swapped"
+        out.append(RoomGoal(name, "substituted", goal.room, with_goal(task, new_holds, new_forbidden)))
+    return out
+
+
 # -- labels ----------------------------------------------------------------------------------------
 class NeighbourhoodLabeller:
     """Optimal costs of a room's states and of their successors, for one task.
