@@ -427,4 +427,4 @@ def test_bench_batch_scripts_run_in_a_fresh_process():
     assert one["agent_iterations"] == 240 and one["cpu"] > 0
     (phases,) = subprocess_lines(ROOT, PHASES, "drl1", 2, 120)
     assert phases["agent_iterations"] == 240
-    assert {"act", "forward", "backward", "Adam", "(the loop)"} <= set(phases["phases"])
+    assert {"act", "forward", "backward", "Adam", "environment step", "(the loop)"} <= set(phases["phases"])
