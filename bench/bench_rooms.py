@@ -744,7 +744,8 @@ def main(argv: list[str] | None = None) -> int:
         for data in results.values():
             data["command"] = public_command(data["command"])
         RESULT_FILE.write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
-    write_docs(docs_table(results), SECTION, DOCS_PAGE, heading="Rooms")
+    if not args.label_only:  # a labelling run's figures from its start would undo what others wrote since
+        write_docs(docs_table(results), SECTION, DOCS_PAGE, heading="Rooms")
     return 0
 
 
