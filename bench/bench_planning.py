@@ -54,7 +54,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench.common import BENCHMARKS_PAGE, ROOT, before_and_after, subprocess_lines, write_docs
+from bench.common import BENCHMARKS_PAGE, ROOT, before_and_after, subprocess_lines, timed, write_docs
 
 os.environ.setdefault("HYBRID_CACHE_DIR", tempfile.mkdtemp(prefix="hybrid-bench-cache-"))
 
@@ -196,12 +196,6 @@ def _search_tasks(folder: Path) -> list[tuple[str, Path, Path, bool]]:
     return out
 
 
-def _cpu(run):
-    began = time.process_time()
-    result = run()
-    return result, time.process_time() - began
-
-
 def _fast_downward(domain: Path, problem: Path, limit: float) -> dict:
     import resource
 
@@ -250,7 +244,7 @@ def measure_search(rounds: int, limit: float) -> dict:
                     ):
                         samples[key].append({"status": "not run"})
                         continue
-                    result, seconds = _cpu(lambda run=run, task=task: run(task))
+                    _, seconds, result = timed(lambda run=run, task=task: run(task))
                     samples[key].append(
                         {
                             "status": result.status.value,
@@ -411,7 +405,9 @@ def measure_switch_off(limit: float) -> dict:
         task = load_task(IPC_OPT / case["domain"], IPC_OPT / case["problem"])
         row = {}
         for way, options in ways.items():
-            result, seconds = _cpu(lambda options=options, task=task: compiled_astar(task, limits, **options))
+            _, seconds, result = timed(
+                lambda options=options, task=task: compiled_astar(task, limits, **options)
+            )
             row[way] = {
                 "status": result.status.value,
                 "cost": result.cost,
@@ -614,12 +610,12 @@ def measure_task_planner(steps: int, seed: int, veil500: bool = False) -> dict:
         starts = [task.initial_state]
         while len(starts) <= steps and (applicable := list(sim.applicable(starts[-1]))):
             starts.append(sim.successor(starts[-1], rng.choice(applicable)))
-        planner, kept_s = _cpu(lambda task=task: TaskPlanner(task))
+        _, kept_s, planner = timed(lambda task=task: TaskPlanner(task))
         fresh_s, same, expanded, first_s = 0.0, True, 0, None
         for start in starts:
-            fresh, seconds = _cpu(lambda task=task, start=start: run_astar(task, limits, start=start))
+            _, seconds, fresh = timed(lambda task=task, start=start: run_astar(task, limits, start=start))
             fresh_s += seconds
-            kept, seconds = _cpu(
+            _, seconds, kept = timed(
                 lambda start=start, planner=planner: planner.plan(start=start, limits=limits)
             )
             kept_s += seconds
@@ -718,7 +714,7 @@ def measure_veil500_hardest() -> dict:
         planner = TaskPlanner(task)
         ladder = []
         for nodes in HARDEST_NODE_LIMITS:
-            result, seconds = _cpu(
+            _, seconds, result = timed(
                 lambda nodes=nodes, planner=planner: planner.plan(limits=Limits(nodes=nodes, seconds=None))
             )
             ladder.append(
@@ -731,7 +727,7 @@ def measure_veil500_hardest() -> dict:
                     "cpu_s": round(seconds, 3),
                 }
             )
-        orbit, orbit_s = _cpu(
+        _, orbit_s, orbit = timed(
             lambda task=task: astar(task, Limits(nodes=HARDEST_PYTHON_NODES, seconds=None), dominance=False)
         )
         satisficing = gbfs(task, Limits(nodes=None, seconds=10.0, cpu_time=True))
