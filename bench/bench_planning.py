@@ -47,14 +47,22 @@ import argparse
 import csv
 import json
 import os
-import platform
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from bench.common import BENCHMARKS_PAGE, ROOT, before_and_after, subprocess_lines, timed, write_docs
+from bench.common import (
+    BENCHMARKS_PAGE,
+    ROOT,
+    before_and_after,
+    provenance,
+    run_line,
+    subprocess_lines,
+    timed,
+    write_docs,
+)
 
 os.environ.setdefault("HYBRID_CACHE_DIR", tempfile.mkdtemp(prefix="hybrid-bench-cache-"))
 
@@ -289,9 +297,7 @@ def measure_search(rounds: int, limit: float) -> dict:
     }
     return {
         "benchmark": "planning-search",
-        "date": time.strftime("%Y-%m-%d"),
-        "python": platform.python_version(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        **provenance(),
         "command": f"python -m bench.bench_planning --search --rounds {rounds}",
         "rounds": rounds,
         "jit_or_cache_load_s": round(jit_seconds, 2),
@@ -314,8 +320,8 @@ def search_markdown(report: dict) -> str:
         return f"{value:.3f}" if value is not None else "?"
 
     lines = [
-        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
-        f"`{report['command']}`; raw figures in `bench/results/planning_search.json`. A* with LM-cut; "
+        run_line(report)
+        + f"`{report['command']}`; raw figures in `bench/results/planning_search.json`. A* with LM-cut; "
         "hybrid's columns are CPU seconds of the search call, Fast Downward's its own search time (and the "
         f"CPU of its whole run, translator included); medians of {report['rounds']} interleaved rounds; "
         "expansions beside each.",
@@ -420,9 +426,7 @@ def measure_switch_off(limit: float) -> dict:
         print(f"switch-off {case_id}: " + json.dumps(row), file=sys.stderr, flush=True)
     return {
         "benchmark": "planning-switch-off",
-        "date": time.strftime("%Y-%m-%d"),
-        "python": platform.python_version(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        **provenance(),
         "command": "python -m bench.bench_planning --switch-off",
         "rule": {"after": SWITCH_OFF.after, "min_pruned": SWITCH_OFF.min_pruned},
         "results": rows,
@@ -432,8 +436,8 @@ def measure_switch_off(limit: float) -> dict:
 def switch_off_markdown(report: dict) -> str:
     rule = report["rule"]
     lines = [
-        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
-        f"`{report['command']}`; raw figures in `bench/results/planning_switch_off.json`. The compiled A* "
+        run_line(report)
+        + f"`{report['command']}`; raw figures in `bench/results/planning_switch_off.json`. The compiled A* "
         "with LM-cut, CPU seconds of the search call (expansions): without stubborn sets, with them "
         f"throughout, and stopped after {rule['after']:,} expansions; the share they pruned over those "
         f"expansions (the default rule stops them under {100 * rule['min_pruned']:.0f} %, so its search is "
@@ -528,9 +532,7 @@ def measure_before_after(before: Path, rounds: int, limit: float) -> dict:
         rows[case] = row
     return {
         "benchmark": "planning-before-after",
-        "date": time.strftime("%Y-%m-%d"),
-        "python": platform.python_version(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        **provenance(),
         "command": f"python -m bench.bench_planning --before DIR --rounds {rounds}",
         "rounds": rounds,
         "repeats": BEFORE_AFTER_REPEATS,
@@ -540,8 +542,8 @@ def measure_before_after(before: Path, rounds: int, limit: float) -> dict:
 
 def before_after_markdown(report: dict) -> str:
     lines = [
-        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
-        f"`{report['command']}`: the compiled A* with LM-cut, CPU seconds of the search call (the least "
+        run_line(report)
+        + f"`{report['command']}`: the compiled A* with LM-cut, CPU seconds of the search call (the least "
         f"of {report['repeats']} calls in a process), median of {report['rounds']} rounds of a fresh "
         "process of each code in turn.",
         "",
@@ -640,9 +642,7 @@ def measure_task_planner(steps: int, seed: int, veil500: bool = False) -> dict:
         print(f"== {name}: {rows[name]}", file=sys.stderr, flush=True)
     return {
         "benchmark": "planning_task_planner",
-        "date": time.strftime("%Y-%m-%d"),
-        "python": platform.python_version(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        **provenance(),
         "command": f"python -m bench.bench_planning --task-planner --steps {steps} --seed {seed}"
         + (" --veil500" if veil500 else ""),
         "node_limit": limits.nodes,
@@ -652,8 +652,8 @@ def measure_task_planner(steps: int, seed: int, veil500: bool = False) -> dict:
 
 def task_planner_markdown(report: dict) -> str:
     lines = [
-        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
-        f"`{report['command']}`; raw figures in `bench/results/planning_task_planner.json`. The compiled "
+        run_line(report)
+        + f"`{report['command']}`; raw figures in `bench/results/planning_task_planner.json`. The compiled "
         "A* with LM-cut from every state of a seeded random walk (the initial state first), "
         f"{report['node_limit']:,} expansions at most a search: CPU seconds of all the searches of a "
         "task with `run_astar` (its set-up each call) and with one `TaskPlanner` (its construction and "
@@ -757,9 +757,7 @@ def measure_veil500_hardest() -> dict:
         print(f"== {room} {objective}: {rows[-1]}", file=sys.stderr, flush=True)
     return {
         "benchmark": "planning_veil500_hardest",
-        "date": time.strftime("%Y-%m-%d"),
-        "python": platform.python_version(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        **provenance(),
         "command": "python -m bench.bench_planning --veil500-hardest",
         "searches": len(searches),
         "scan_nodes": HARDEST_SCAN_NODES,
@@ -769,8 +767,8 @@ def measure_veil500_hardest() -> dict:
 
 def veil500_hardest_markdown(report: dict) -> str:
     lines = [
-        f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
-        f"`{report['command']}`; raw figures in `bench/results/planning_veil500_hardest.json`. Of "
+        run_line(report)
+        + f"`{report['command']}`; raw figures in `bench/results/planning_veil500_hardest.json`. Of "
         f"VEIL-500's {report['searches']} searches, those the compiled A* with LM-cut does not settle "
         f"within {report['scan_nodes']:,} expansions: LM-cut and hmax of the initial state (relevance "
         "projection) and the cost gbfs finds; the lower bound the compiled A* has proved after N "
@@ -899,10 +897,8 @@ def main(argv=None) -> int:
     }
     report = {
         "benchmark": "planning",
-        "date": time.strftime("%Y-%m-%d"),
+        **provenance(),
         "quick": args.quick,
-        "python": platform.python_version(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
         "targets": TARGETS,
         "checks": checks,
         "results": rows,

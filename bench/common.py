@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import platform
 import statistics
 import sys
 import time
@@ -81,6 +82,20 @@ def best_of(run: Callable[[], object], repeats: int) -> float:
         run()
         times.append(time.process_time() - start)
     return min(times)
+
+
+def provenance() -> dict:
+    """The date, Python and machine every benchmark report opens with."""
+    return {
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+    }
+
+
+def run_line(report: dict) -> str:
+    """The opening words of a report's table: when, on which Python and machine."""
+    return f"Run {report['date']}, Python {report['python']}, {report['machine']} (shared); "
 
 
 def subprocess_lines(folder: Path, script: str, *arguments: object) -> list[dict]:
