@@ -42,6 +42,23 @@ class Landmark(NamedTuple):
     actions: int
 
 
+def negated_conditions(task: Task) -> int:
+    """The atoms whose negation a precondition, an effect condition, the goal or an axiom reads,
+    derived atoms left out ("a derived atom is false" is dropped: the module docstring): those the
+    delete relaxation gives an "is false" atom of their own."""
+    negated = 0
+    for op in task.operators:
+        for _, neg in op.preconditions:
+            negated |= neg
+        for effect in op.conditional:
+            negated |= effect.condition_false
+    for _, neg in task.goal:
+        negated |= neg
+    for axiom in task.axioms:
+        negated |= axiom.condition_false
+    return negated & ~task.derived_atoms
+
+
 class RelaxedTask:
     """The delete relaxation as index lists.
 
@@ -54,17 +71,7 @@ class RelaxedTask:
 
     def __init__(self, task: Task):
         n = len(task.atoms)
-        negated = 0  # atoms whose negation is read somewhere
-        for op in task.operators:
-            for _, neg in op.preconditions:
-                negated |= neg
-            for effect in op.conditional:
-                negated |= effect.condition_false
-        for _, neg in task.goal:
-            negated |= neg
-        for axiom in task.axioms:
-            negated |= axiom.condition_false
-        negated &= ~task.derived_atoms  # "a derived atom is false": dropped (the module docstring)
+        negated = negated_conditions(task)
         negated_atoms = set_bits(negated)
         self.negated = negated
         self.false_atom = {a: n + k for k, a in enumerate(negated_atoms)}  # atom -> its "is false" atom

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from hybrid.model.task import Atom, ConditionalEffect, Operator, Task, set_bits
+from hybrid.planning.heuristics import negated_conditions
 
 
 def delete_free(task: Task, state: int | None = None) -> Task:
@@ -32,14 +33,7 @@ def delete_free(task: Task, state: int | None = None) -> Task:
         raise ValueError("delete_free: tasks with derived predicates (axioms) are not supported")
     state = task.initial_state if state is None else state
     n = len(task.atoms)
-    negated = 0  # atoms whose negation is read somewhere
-    for op in task.operators:
-        for _, neg in op.preconditions:
-            negated |= neg
-        for effect in op.conditional:
-            negated |= effect.condition_false
-    for _, neg in task.goal:
-        negated |= neg
+    negated = negated_conditions(task)
     false_atom = {atom: n + k for k, atom in enumerate(set_bits(negated))}
 
     def as_false_atoms(mask: int) -> int:
