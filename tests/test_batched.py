@@ -428,3 +428,32 @@ def test_bench_batch_scripts_run_in_a_fresh_process():
     (phases,) = subprocess_lines(ROOT, PHASES, "drl1", 2, 120)
     assert phases["agent_iterations"] == 240
     assert {"act", "forward", "backward", "Adam", "environment step", "(the loop)"} <= set(phases["phases"])
+
+
+def test_a_batch_of_compiled_draws_and_passes_is_the_batch_without_them(paper_task, monkeypatch):
+    """Eight agents (the generators' draws compiled from 8 on), PER, epsilon decaying: the batch
+    with the compiled per-agent passes (the epsilon draws, the random and greedy actions, the
+    memories' writes and the unpacked gather) trains what the same batch does with numpy and one
+    call per generator: the same records and bit-identical weights."""
+    from hybrid.learn import batched, generators, memory
+
+    base = TrainConfig(
+        iterations=300,
+        stop="none",
+        test_every=2,
+        max_episode_steps=60,
+        memory="per",
+        epsilon_start=1.0,
+        epsilon_decay=200,
+    )
+    configs = [dataclasses.replace(base, seed=s) for s in range(8)]
+    runs = []
+    for compiled in (True, False):
+        if not compiled:
+            monkeypatch.setattr(generators.Generators, "COMPILED_FROM", 10**9)
+            monkeypatch.setattr(batched, "compiled_greedy_unmasked_rows", None)
+            monkeypatch.setattr(memory, "COMPILED", False)
+        logs = [MemoryLog() for _ in configs]
+        runs.append((train_batched(paper_task, configs, loggers=logs), logs))
+    for (a, log_a), (b, log_b) in zip(*(zip(*run, strict=True) for run in runs), strict=True):
+        assert_same_run(a, log_a.records, b, log_b.records)

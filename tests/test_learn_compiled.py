@@ -207,3 +207,92 @@ def test_generators_draw_what_their_own_calls_draw(agents):
         if step == 2:  # a pickled copy draws on as its generators do
             together = pickle.loads(pickle.dumps(together))
     assert [g.random() for g in together.rngs] == [g.random() for g in alone]
+
+
+@pytest.mark.skipif(not memory.COMPILED, reason="numba is not installed")
+def test_random_actions_drawn_together_are_each_choosers_own():
+    """The unmasked random actions of K generators in one compiled call (numpy's bounded integers:
+    sizes of 1 draw nothing, sizes near 2**32 reject often): each agent's ActionChooser.random with
+    its own generator, the same numbers and each generator left where those calls leave it."""
+    from hybrid.learn.policy import ActionChooser
+
+    agents = 12
+    for sizes, arity in (((5, 1, 3, 7), (3, 0, 1, 2, 3)), ((2, 4_000_000_001, 3_000_000_000), (2, 1))):
+        chooser_sizes, chooser_arity = np.array(sizes, dtype=np.int64), np.array(arity, dtype=np.int64)
+        together = Generators([np.random.default_rng(seed) for seed in range(agents)])
+        alone = [np.random.default_rng(seed) for seed in range(agents)]
+        chooser = ActionChooser.__new__(ActionChooser)  # the random choice reads only these
+        chooser.sizes, chooser.arity, chooser.n_groups, chooser.mask = (
+            chooser_sizes,
+            chooser_arity,
+            len(sizes),
+            "none",
+        )
+        for step in range(300):
+            rows = np.arange(agents)[step % 3 :: 2]
+            out = np.zeros((agents, len(sizes)), dtype=np.int64)
+            assert together.random_actions(rows, chooser_sizes, chooser_arity, out)
+            for i in range(agents):
+                expected = chooser.random(alone[i], None) if i in rows else np.zeros(len(sizes), np.int64)
+                assert out[i].tolist() == expected.tolist()
+        assert [g.random() for g in together.rngs] == [g.random() for g in alone]
+    few = Generators([np.random.default_rng(0)])  # below COMPILED_FROM: the caller draws
+    assert not few.random_actions(np.arange(1), np.array([3]), np.array([0]), np.zeros((1, 1), np.int64))
+
+
+def test_the_compiled_greedy_choice_is_numpys():
+    """The unmasked greedy choice over shared heads, compiled row by row, against numpy's argmax
+    over the padded groups: ties (the first), NaN (the first), -inf, an empty group."""
+    from hybrid.learn.policy import compiled_greedy_unmasked_rows, greedy_unmasked
+
+    if compiled_greedy_unmasked_rows is None:
+        pytest.skip("numba is not installed")
+    rng = np.random.default_rng(5)
+    for sizes in ((4, 6, 3, 2), (3, 0, 5), (1, 2), (7,)):
+        index = GroupIndex.of(sizes)
+        padded = index.padded.numpy()
+        arity = rng.integers(0, len(sizes), size=max(sizes[0], 1))
+        for _ in range(40):
+            q = rng.choice([-1.0, 0.0, 0.5, 2.0, -np.inf, np.nan], size=(30, index.total)).astype(np.float32)
+            q[:10] = rng.standard_normal((10, index.total))
+            rows = np.flatnonzero(rng.random(30) < 0.7)
+            out = np.zeros((30, len(sizes)), dtype=np.int64)
+            compiled_greedy_unmasked_rows(q, rows, padded, index.total, arity, out)
+            expected = np.zeros_like(out)
+            expected[rows] = greedy_unmasked(q[rows], padded, arity)
+            assert np.array_equal(out, expected)
+
+
+@pytest.mark.skipif(not memory.COMPILED, reason="numba is not installed")
+def test_the_stacked_memorys_compiled_add_and_gather_are_numpys(monkeypatch):
+    """StackedReplay.add in one compiled pass writes what numpy's indexed writes write, and
+    gather_unpacked gives gather's columns with the states' atoms unpacked as packed_to_vectors
+    unpacks them (states of two words), the states first, then the next states."""
+    from hybrid.model.encode import packed_to_vectors
+
+    rng = np.random.default_rng(2)
+    agents, capacity, words, groups, atoms = 5, 40, 2, 3, 100
+    both = [memory.StackedReplay(capacity, words, groups, [(0.7, 1000), None] * 2 + [None]) for _ in range(2)]
+    for _ in range(70):
+        columns = (
+            rng.integers(0, 2**63, (agents, words)).astype(np.uint64),
+            rng.integers(0, 9, (agents, groups)),
+            rng.random((agents, groups)) < 0.5,
+            rng.standard_normal(agents),  # float64, stored as float32
+            rng.integers(0, 2**63, (agents, words)).astype(np.uint64),
+            rng.random(agents) < 0.3,
+        )
+        both[0].add(*columns)
+        monkeypatch.setattr(memory, "COMPILED", False)
+        both[1].add(*columns)
+        monkeypatch.setattr(memory, "COMPILED", True)
+    for name in (*memory.StackedReplay.COLUMNS, "sizes", "next_slots"):
+        assert np.array_equal(getattr(both[0], name), getattr(both[1], name)), name
+    indices = rng.integers(0, capacity, (agents, 32))
+    states, next_states, *rest = both[0].gather(indices)
+    bits = np.full((agents, 64, atoms), 7.0, dtype=np.float32)
+    got = both[0].gather_unpacked(indices, atoms, bits)
+    packed = np.concatenate((states, next_states), axis=1).reshape(agents * 64, words)
+    assert np.array_equal(bits, packed_to_vectors(packed, atoms).reshape(agents, 64, atoms))
+    for a, b in zip(got, rest, strict=True):
+        assert a.dtype == b.dtype and np.array_equal(a, b)

@@ -72,6 +72,8 @@ from hybrid.learn.episodes import EpisodeBook, TrainingStarts, TrainResult
 from hybrid.learn.generators import Generators
 from hybrid.learn.memory import Batch, StackedReplay
 from hybrid.learn.nets import Workspace, denormals_flushed, stackable, stacked_forward
+from hybrid.learn.network_io import ObservationEncoder
+from hybrid.learn.policy import compiled_greedy_unmasked_rows, greedy_unmasked
 from hybrid.learn.reference import References, environment_for
 from hybrid.learn.runs import Logger, NullRun
 from hybrid.learn.schedules import beta, epsilon
@@ -778,6 +780,11 @@ class BatchedTrainer:
                 for a in agents
             ]
         )
+        # the input is the state's atoms as they are: the update unpacks them straight into floats
+        self._atoms_input = type(self.encoder) is ObservationEncoder and self.encoder.kind == "atoms"
+        self._float = torch.empty(0)  # the dtype and device of what the update unpacks into
+        # whose random choice is the unmasked one (any heads): drawn together (Generators.random_actions)
+        self._unmasked_random = np.array([a.agent.chooser.mask == "none" for a in agents])
 
     def _live(self) -> list[torch.Tensor]:
         return [p.value() for p in self.params]
@@ -944,9 +951,15 @@ class BatchedTrainer:
         """One gradient step for every agent (Agent.update, batched), or those ``ready``; returns
         (K, batch) priorities."""
         k, drawn = indices.shape
+        n_atoms = self.envs[0].n_atoms
+        if self.kept is None and self._atoms_input:  # the states' atoms are the input: unpacked as floats
+            both = self._workspace().get(("input", 0), (k, 2 * drawn, n_atoms), self._float)
+            gathered = self.memory.gather_unpacked(indices, n_atoms, both.numpy())
+            if gathered is not None:
+                return self._learn(both.to(self.device), *gathered, weights, ready)
         states, next_states, actions, used, rewards, terminated = self.memory.gather(indices)
         states = np.concatenate((states, next_states), axis=1)
-        bits = packed_to_vectors(states.reshape(k * 2 * drawn, -1), self.envs[0].n_atoms, dtype=np.uint8)
+        bits = packed_to_vectors(states.reshape(k * 2 * drawn, -1), n_atoms, dtype=np.uint8)
         encoded = self.encoder(bits).reshape(k, 2, drawn, -1)
         if self.kept is not None:  # the demonstrations drawn beside the batch, after it (DQfD's)
             demo = [
@@ -960,7 +973,8 @@ class BatchedTrainer:
             rewards = np.concatenate((rewards, stacked[3]), axis=1)
             terminated = np.concatenate((terminated, stacked[5]), axis=1)
             weights = np.concatenate((weights, stacked[6]), axis=1)
-        return self._learn(encoded, actions, used, rewards, terminated, weights, ready)[:, :drawn]
+        both = torch.from_numpy(encoded.reshape(k, -1, encoded.shape[-1])).to(self.device).float()
+        return self._learn(both, actions, used, rewards, terminated, weights, ready)[:, :drawn]
 
     def update(self, batches: Sequence[Batch]) -> np.ndarray:
         """One gradient step for every agent on its own batch of encoded transitions (a
@@ -969,16 +983,17 @@ class BatchedTrainer:
         columns = [np.stack([getattr(b, name) for b in batches]) for name in ("actions", "used", "rewards")]
         terminated = np.stack([b.terminated for b in batches])
         weights = np.stack([b.weights for b in batches])
-        return self._learn(encoded, *columns, terminated, weights)
+        both = torch.from_numpy(encoded.reshape(len(batches), -1, encoded.shape[-1])).to(self.device).float()
+        return self._learn(both, *columns, terminated, weights)
 
-    def _learn(self, encoded, actions, used, rewards, terminated, weights, ready=None) -> np.ndarray:
-        """The step itself on (K, 2, rows, inputs) encoded states and next states (the rest (K, rows, ...)),
-        the demonstrations' rows last where there are any; ``ready`` (default all): the agents whose
-        step is applied (the others' rows are computed, each agent's independent of the others')."""
-        k, size = encoded.shape[0], encoded.shape[2]
+    def _learn(self, both, actions, used, rewards, terminated, weights, ready=None) -> np.ndarray:
+        """The step itself on (K, 2 x rows, inputs) float encoded states, then next states, on the
+        engine's device (the rest numpy (K, rows, ...)), the demonstrations' rows last where there
+        are any; ``ready`` (default all): the agents whose step is applied (the others' rows are
+        computed, each agent's independent of the others')."""
+        k, size = both.shape[0], both.shape[1] // 2
         drawn = size - (self.shared.demo_batch if self.kept is not None else 0)
         device = self.device
-        both = torch.from_numpy(encoded.reshape(k, 2 * size, -1)).to(device).float()
         actions, used = self.heads.outputs(
             torch.from_numpy(actions.reshape(k * size, -1)), torch.from_numpy(used.reshape(k * size, -1))
         )
@@ -1138,7 +1153,9 @@ class BatchedTrainer:
     # -- acting ------------------------------------------------------------------------------
     def _act(self, epsilon_draws: np.ndarray | list[bool]) -> np.ndarray:
         """Each agent's epsilon-greedy action, as Agent.act chooses it (``epsilon_draws``: whose
-        choice is the random one)."""
+        choice is the random one). The unmasked choices over shared heads (the paper's), greedy
+        and random, are one compiled call each over those agents (the same argmax, the same
+        draws on each agent's own generator); the others' are their choosers'."""
         k = len(self.agents)
         actions = np.zeros((k, self.n_groups), dtype=np.int64)
         random = np.array(epsilon_draws, dtype=bool)
@@ -1148,18 +1165,22 @@ class BatchedTrainer:
                 x = torch.from_numpy(self.encoder(self.current_bits)).to(self.device).float().unsqueeze(1)
                 q = self._forward(x)[:, 0].cpu().numpy()
             vector_rows = (greedy & self.unmasked).nonzero()[0]
-            if len(vector_rows):  # the paper's unmasked choice for all of them at once
-                padded = np.concatenate(
-                    (q[vector_rows], np.full((len(vector_rows), 1), -np.inf, np.float32)), axis=1
+            if len(vector_rows) and compiled_greedy_unmasked_rows is not None:
+                compiled_greedy_unmasked_rows(
+                    q, vector_rows, self._padded, self.index.total, self.chooser.arity, actions
                 )
-                chosen = padded[:, self._padded].argmax(axis=2)
-                arity = self.chooser.arity[chosen[:, 0]]
-                chosen[self._group_numbers > arity[:, None]] = 0
-                actions[vector_rows] = chosen
+            elif len(vector_rows):  # the paper's unmasked choice for all of them at once
+                actions[vector_rows] = greedy_unmasked(q[vector_rows], self._padded, self.chooser.arity)
             for i in (greedy & ~self.unmasked).nonzero()[0].tolist():
                 chooser = self.agents[i].agent.chooser
                 actions[i] = chooser.greedy(q[i], chooser.allowed(self.masks[i]))
-        for i in random.nonzero()[0].tolist():
+        random_rows = random.nonzero()[0]
+        unmasked = random_rows[self._unmasked_random[random_rows]]
+        if len(unmasked) and self.generators.random_actions(
+            unmasked, self.chooser.sizes, self.chooser.arity, actions
+        ):
+            random_rows = random_rows[~self._unmasked_random[random_rows]]
+        for i in random_rows.tolist():
             chooser = self.agents[i].agent.chooser
             actions[i] = chooser.random(self.agents[i].rng, chooser.allowed(self.masks[i]))
         return actions

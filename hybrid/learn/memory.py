@@ -216,6 +216,47 @@ def _set_priorities_rows(heaps, positions, priorities, sizes, rows, slots, value
         )
 
 
+@njit(cache=True)
+def _add_rows(columns, slots, states, next_states, actions, used, rewards, terminated):
+    """Row k's transition into slot ``slots[k]`` of memory k, every row in one pass (``columns``:
+    the memory's, in :attr:`StackedReplay.COLUMNS`' order)."""
+    stored_states, stored_next, stored_actions, stored_used, stored_rewards, stored_terminated = columns
+    for k in range(slots.shape[0]):
+        slot = slots[k]
+        for w in range(states.shape[1]):
+            stored_states[k, slot, w] = states[k, w]
+            stored_next[k, slot, w] = next_states[k, w]
+        for g in range(actions.shape[1]):
+            stored_actions[k, slot, g] = actions[k, g]
+            stored_used[k, slot, g] = used[k, g]
+        stored_rewards[k, slot] = rewards[k]
+        stored_terminated[k, slot] = terminated[k]
+
+
+@njit(cache=True)
+def _gather_unpacked(columns, indices, n_atoms, bits, actions, used, rewards, terminated):
+    """The drawn transitions of every row (``indices`` (rows, batch) slots of each row's memory;
+    ``columns`` the memory's, in :attr:`StackedReplay.COLUMNS`' order): each state's atoms as 0/1
+    floats, ``bits[k, j]`` the state of draw j and ``bits[k, batch + j]`` its next state (bit i of
+    word w is atom 64 w + i, as packed_to_vectors reads them); the other columns (rows, batch, ...)
+    as they are stored (actions as int64)."""
+    states, next_states, stored_actions, stored_used, stored_rewards, stored_terminated = columns
+    drawn = indices.shape[1]
+    for k in range(indices.shape[0]):
+        for j in range(drawn):
+            slot = indices[k, j]
+            for w in range(states.shape[2]):
+                state, following = states[k, slot, w], next_states[k, slot, w]
+                for b in range(min(64, n_atoms - 64 * w)):
+                    bits[k, j, 64 * w + b] = (state >> np.uint64(b)) & np.uint64(1)
+                    bits[k, drawn + j, 64 * w + b] = (following >> np.uint64(b)) & np.uint64(1)
+            for g in range(stored_actions.shape[2]):
+                actions[k, j, g] = stored_actions[k, slot, g]
+                used[k, j, g] = stored_used[k, slot, g]
+            rewards[k, j] = stored_rewards[k, slot]
+            terminated[k, j] = stored_terminated[k, slot]
+
+
 class RankHeaps:
     """K rank-based PER heaps over the slots of one ring of ``capacity`` (the K-agent memory,
     :class:`StackedReplay`): each row is what a :class:`RankHeap` holds, and every heap operation
@@ -553,6 +594,8 @@ class StackedReplay:
     are :class:`RankHeaps` over the same slots). Each agent draws what its own
     :class:`UniformReplay` or :class:`RankBasedReplay` would draw with its generator."""
 
+    COLUMNS = ("states", "next_states", "actions", "used", "rewards", "terminated")
+
     def __init__(
         self, capacity: int, words: int, n_groups: int, prioritized: Sequence[tuple[float, int] | None]
     ):
@@ -571,17 +614,24 @@ class StackedReplay:
         self.sizes = np.zeros(k, dtype=np.int64)  # each memory's transitions
         self.next_slots = np.zeros(k, dtype=np.int64)  # each memory's oldest slot
 
+    def _compiled_columns(self) -> tuple[np.ndarray, ...]:
+        """The columns as the compiled passes take them, in :attr:`COLUMNS`' order."""
+        return tuple(getattr(self, name) for name in self.COLUMNS)
+
     def add(self, states, actions, used, rewards, next_states, terminated) -> np.ndarray:
         """One transition per agent (rows in the agents' order), each into its memory's oldest
         slot; the slots."""
         slots = self.next_slots
-        agents = np.arange(len(slots))
-        self.states[agents, slots] = states
-        self.next_states[agents, slots] = next_states
-        self.actions[agents, slots] = actions
-        self.used[agents, slots] = used
-        self.rewards[agents, slots] = rewards
-        self.terminated[agents, slots] = terminated
+        if COMPILED:
+            _add_rows(
+                self._compiled_columns(), slots, states, next_states, actions, used, rewards, terminated
+            )
+        else:
+            agents = np.arange(len(slots))
+            for name, column in zip(
+                self.COLUMNS, (states, next_states, actions, used, rewards, terminated), strict=True
+            ):
+                getattr(self, name)[agents, slots] = column
         if self.heaps is not None:
             self.heaps.enter_at_top(slots[self.per_rows])
         self.next_slots = (slots + 1) % self.capacity
@@ -640,6 +690,32 @@ class StackedReplay:
             take(self.terminated),
         )
 
+    def gather_unpacked(
+        self, indices: np.ndarray, n_atoms: int, bits: np.ndarray
+    ) -> tuple[np.ndarray, ...] | None:
+        """:meth:`gather` for every agent with the states' atoms unpacked, in one compiled pass:
+        ``bits`` (agents, 2 x batch, n_atoms) float32 gets each drawn state's 0/1 atoms, the
+        states first and then their next states; the actions (int64), used groups, rewards and
+        terminated (agents, batch, ...). None without numba (use :meth:`gather`)."""
+        if not COMPILED:
+            return None
+        k, drawn = indices.shape
+        actions = np.empty((k, drawn, self.actions.shape[2]), dtype=np.int64)
+        used = np.empty((k, drawn, self.used.shape[2]), dtype=bool)
+        rewards = np.empty((k, drawn), dtype=np.float32)
+        terminated = np.empty((k, drawn), dtype=bool)
+        _gather_unpacked(
+            self._compiled_columns(),
+            np.ascontiguousarray(indices, dtype=np.int64),
+            n_atoms,
+            bits,
+            actions,
+            used,
+            rewards,
+            terminated,
+        )
+        return actions, used, rewards, terminated
+
     def update_priorities(
         self, indices: np.ndarray, priorities: np.ndarray, rows: np.ndarray | None = None
     ) -> None:
@@ -672,16 +748,7 @@ class StackedReplay:
     def keep(self, rows: Sequence[int]) -> None:
         """Keep only the memories of agents ``rows`` (the others have left)."""
         keep = np.asarray(rows, dtype=np.int64)
-        for name in (
-            "states",
-            "next_states",
-            "actions",
-            "used",
-            "rewards",
-            "terminated",
-            "sizes",
-            "next_slots",
-        ):
+        for name in (*self.COLUMNS, "sizes", "next_slots"):
             setattr(self, name, getattr(self, name)[keep])
         if self.heaps is not None:
             kept_rows = keep[self.prioritized[keep]]

@@ -22,6 +22,11 @@ import numpy as np
 from hybrid.learn.config import MASKS
 from hybrid.model.encode import ActionGroups
 
+try:
+    from numba import njit
+except ImportError:  # numba comes with hybrid[learn]; without it the numpy way below is used
+    njit = None
+
 
 class ActionChooser:
     """Greedy and random factored actions for one task's :class:`ActionGroups`."""
@@ -141,3 +146,44 @@ class ActionChooser:
         if not len(allowed):
             return self.random(rng, None)
         return self.groups.encode(int(allowed[rng.integers(len(allowed))]))
+
+
+def _greedy_unmasked_rows(q, rows, padded, total, arity, out):
+    """The paper's unmasked greedy choice over shared heads for each row i of ``rows``: ``out[i]``
+    (zeroed beforehand) each group's first largest value of ``q[i]`` (numpy's argmax, a NaN first
+    where there is one) over that group's Q indices ``padded[g]`` (``total`` pads a shorter group
+    and is never chosen), the groups past the chosen schema's arity left 0. What
+    :func:`greedy_unmasked` computes with numpy, row by row."""
+    groups, width = padded.shape
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        for g in range(groups):
+            chosen = 0
+            best = q[i, padded[g, 0]] if padded[g, 0] != total else np.nan  # (an empty group: 0)
+            if best == best:  # not NaN
+                for c in range(1, width):
+                    column = padded[g, c]
+                    if column == total:
+                        break
+                    value = q[i, column]
+                    if value != value:
+                        chosen = c
+                        break
+                    if value > best:
+                        best, chosen = value, c
+            out[i, g] = chosen
+        for g in range(1 + arity[out[i, 0]], groups):
+            out[i, g] = 0
+
+
+compiled_greedy_unmasked_rows = njit(cache=True)(_greedy_unmasked_rows) if njit is not None else None
+
+
+def greedy_unmasked(q: np.ndarray, padded: np.ndarray, arity: np.ndarray) -> np.ndarray:
+    """The unmasked greedy choice of :meth:`ActionChooser.greedy` over shared heads for every row
+    of ``q`` (rows, outputs) at once: (rows, groups) actions; ``padded`` (groups, width) each
+    group's Q indices, padded with ``outputs`` (never chosen)."""
+    padded_q = np.concatenate((q, np.full((len(q), 1), -np.inf, q.dtype)), axis=1)
+    chosen = padded_q[:, padded].argmax(axis=2)
+    chosen[np.arange(padded.shape[0])[None, :] > arity[chosen[:, 0]][:, None]] = 0
+    return chosen
