@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import random
 import sys
 import time
@@ -257,6 +258,8 @@ def run_veil500(args, work: Path) -> dict:
         import_corpus(veil500_folder(args.corpus), imported)
     train_goals = room_goals(imported, "train")
     train_goals = first_per_objective(train_goals, args.train_goals or len(train_goals), args.seed)
+    if args.first_goals:  # a prefix of that order (the earlier agents' 202: all but its last 9)
+        train_goals = train_goals[: args.first_goals]
     if args.labelled_only:  # the goals --label-only shards have labelled so far
         from hybrid.general.rooms import neighbourhood_key
 
@@ -504,6 +507,147 @@ def run_answer(args, work: Path) -> dict:
     return {"agent": agent.name, "rows": rows}
 
 
+def run_steps(args, work: Path) -> dict:
+    """The greedy step of ``--agent`` on VEIL-500's test pairs, the code before against this code in
+    one process, goal by goal (which runs first alternates): before, every successor's graph
+    computed whole with numpy's BLAS on its default threads (``RoomPolicy.incremental = False``,
+    ``FrozenNetwork.blas_threads = None``: the numbers :meth:`FrozenNetwork.values` gave before);
+    now, :meth:`FrozenNetwork.values_near` on one BLAS thread. Each rollout from the goal's initial
+    state, at most ``--step-cap`` steps; per goal the CPU seconds of each and whether the two
+    plans are the same operators (the same decisions)."""
+    from tqdm import tqdm
+
+    from hybrid.general.rooms import RoomPolicy
+    from hybrid.veil500.room_goals import room_goals
+
+    if not args.agent:
+        sys.exit("bench_rooms: --part steps needs --agent")
+    folder, imported = work / args.agent, work / "veil500-import"
+    index, count = args.shard
+    goals = [g for k, g in enumerate(room_goals(imported, "test")) if count and k % count == index]
+    rows = []
+    for k, goal in enumerate(tqdm(goals, desc="greedy steps", unit="goal")):
+        timed = {}
+        for code in ("before", "this") if k % 2 == 0 else ("this", "before"):
+            policy = RoomPolicy.load(folder, frozen=True)
+            if code == "before":
+                policy.incremental, policy.frozen.blas_threads = False, None
+            began = time.process_time()
+            rollout = policy.rollout(goal.task, cap=args.step_cap)
+            timed[code] = (time.process_time() - began, rollout)
+        (before_s, before), (this_s, this) = timed["before"], timed["this"]
+        rows.append(
+            {
+                "objective": goal.objective,
+                "steps": len(this.plan),
+                "solved": this.solved,
+                "same_plan": before.plan == this.plan and before.stopped == this.stopped,
+                "before_cpu_s": round(before_s, 4),
+                "this_cpu_s": round(this_s, 4),
+            }
+        )
+    steps = sum(r["steps"] for r in rows)
+    before_s, this_s = sum(r["before_cpu_s"] for r in rows), sum(r["this_cpu_s"] for r in rows)
+    return {
+        "kind": "steps",
+        "agent": args.agent,
+        "step_cap": args.step_cap,
+        "goals": len(rows),
+        "steps": steps,
+        "same_plans": sum(r["same_plan"] for r in rows),
+        "before_cpu_s": round(before_s, 3),
+        "this_cpu_s": round(this_s, 3),
+        "before_ms_per_step": round(1000 * before_s / max(steps, 1), 1),
+        "this_ms_per_step": round(1000 * this_s / max(steps, 1), 1),
+        "ratio": round(before_s / this_s, 2) if this_s else None,
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+        # the per-goal rows name VEIL-500's rooms and goals: they stay out of rooms.json
+    }
+
+
+VEIL_ANSWERS = (  # (instruction, a test room of VEIL-500: environments 9 and 10, never trained on)
+    ("boil some water in the kettle", "kitchen9"),
+    ("boil some water in the kettle", "kitchen10"),
+    ("make me an affogato with ice cream and coffee", "kitchen9"),
+    ("make me an affogato with ice cream and coffee", "kitchen10"),
+    ("set up the room for game night with the xbox", "livingroom9"),
+    ("get the room ready for movie night", "livingroom9"),
+    ("clean up the living room", "livingroom10"),
+    ("prepare the room for a party", "livingroom10"),
+)
+
+
+def run_veil500_answer(args, work: Path) -> dict:
+    """``hybrid run INSTRUCTION --domain tellmedave --classifier VEIL --general AGENT --room ROOM
+    --json`` in fresh processes on VEIL-500's test rooms, ``--agent`` cached (a folder of the work
+    folder) and a classifier trained on VEIL-500 (``hybrid intent train --corpus``, kept in the work
+    folder): each answer's CPU and wall seconds (the process's, interpreter start included), what
+    answered, and the plan. With ``--before DIR`` (a checkout of the code before) each call runs
+    there too, alternating with this code's, and the two plans are compared. With ``--bytecode``
+    both keep compiled bytecode in the work folder (``PYTHONPYCACHEPREFIX``; without it a process
+    here compiles every module it imports, as this machine sets ``PYTHONDONTWRITEBYTECODE``)."""
+    import resource
+    import subprocess
+
+    if not args.agent:
+        sys.exit("bench_rooms: --part veil500-answer needs --agent")
+    agent, imported = work / args.agent, work / "veil500-import"
+    if not (agent / "done").is_file():
+        sys.exit(f"bench_rooms: no trained agent in {agent}")
+    classifier = work / "veil500-classifier.pt"
+    if not classifier.is_file():
+        subprocess.run([sys.executable, "-m", "hybrid.cli", "intent", "train", "--corpus",
+                        str(veil500_folder(args.corpus)), "--out", str(classifier)], cwd=ROOT, check=True)  # fmt: skip
+    codes = {"this": ROOT} | ({"before": Path(args.before)} if args.before else {})
+    env = dict(os.environ)
+    if args.bytecode:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(work / "pycache")
+
+    def call(code: str, instruction: str, room: str) -> dict:
+        command = [sys.executable, "-c", ANSWER_CHILD, "run", instruction, "--domain", "tellmedave"]
+        command += ["--classifier", str(classifier), "--general", str(agent)]
+        command += ["--room", str(imported / "problems" / f"{room}.pddl"), "--json"]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        began = time.perf_counter()
+        done = subprocess.run(command, cwd=codes[code], capture_output=True, text=True, check=False, env=env)
+        wall = time.perf_counter() - began
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        answer = json.loads(done.stdout) if done.stdout.strip() else {}
+        return {
+            "code": code,
+            "instruction": instruction,
+            "room": room,
+            "objective": answer.get("objective"),
+            "wall_s": round(wall, 3),
+            "cpu_s": round(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime, 3),
+            "exit": json.loads(done.stderr.strip().splitlines()[-1])["exit"] if done.stderr.strip() else None,
+            "source": answer.get("source"),
+            "plan_length": len(answer.get("plan") or []),
+            "learned_plan": answer.get("learned_plan"),
+            "optimal_length": answer.get("optimal_length"),
+            "fallback": answer.get("fallback"),
+        }
+
+    rows = []
+    for instruction, room in VEIL_ANSWERS:
+        for code in codes:  # the caches (the tasks, the classifier's numpy copy, bytecode) first
+            call(code, instruction, room)
+        for repeat in range(args.repeats):
+            order = list(codes) if repeat % 2 == 0 else list(codes)[::-1]
+            rows += [call(code, instruction, room) for code in order]
+    for row in rows:  # the same plan from both codes (the same decisions)
+        others = [r for r in rows if r["code"] != row["code"] and r["room"] == row["room"]
+                  and r["instruction"] == row["instruction"]]  # fmt: skip
+        row["same_plan_as_before"] = (
+            all(r["learned_plan"] == row["learned_plan"] for r in others) if others else None
+        )
+    for row in rows:
+        row.pop("learned_plan")
+    return {"kind": "veil500-answer", "agent": args.agent, "bytecode": args.bytecode, "load_average": [round(x, 2) for x in os.getloadavg()],
+            "rows": rows}  # fmt: skip
+
+
 def public_command(command: str) -> str:
     """The command as the docs show it: without ``--work FOLDER`` (a path of this machine)."""
     words = command.split()
@@ -522,7 +666,9 @@ def docs_table(results: dict) -> str:
         "veil500": "VEIL-500 9-10",
         "veil500-starts": "VEIL-500 9-10, the policy check on sampled start states (the pairs checked)",
     }
-    stored = [key for key in results if key not in titles and key != "answer"]  # --store-as NAME
+    stored = [  # --store-as NAME; the greedy step's and the VEIL-500 answer's figures below
+        key for key in results if key not in titles and key != "answer" and "training" in results[key]
+    ]
     for part, title in [*titles.items(), *((key, results[key].get("title", key)) for key in stored)]:
         data = results.get(part)
         if not data:
@@ -571,12 +717,66 @@ def docs_table(results: dict) -> str:
                 f"| {'yes' if row['torch_imported'] else 'no'} | {row['source']} | {row['plan_length']} |"
             )
         lines.append("")
+    for data in results.values():
+        if data.get("kind") == "steps":
+            lines += [steps_table(data), ""]
+        elif data.get("kind") == "veil500-answer":
+            lines += [veil500_answer_table(data), ""]
     return "\n".join(lines).rstrip()
+
+
+def steps_table(data: dict) -> str:
+    return (
+        f"**The greedy step, the code before and this code in one process** (`{data['command']}`, {data['date']}, "
+        f"load average {data['load_average'][0]:.1f}): {data['goals']} VEIL-500 test pairs, {data['steps']:,} steps "
+        f"(each rollout at most {data['step_cap']}); CPU before {data['before_cpu_s']:.1f} s "
+        f"({data['before_ms_per_step']:.1f} ms a step), this code {data['this_cpu_s']:.1f} s "
+        f"({data['this_ms_per_step']:.1f} ms a step): {data['ratio']:.1f}x; the same plan on "
+        f"{data['same_plans']} of {data['goals']} pairs."
+    )
+
+
+def veil500_answer_table(data: dict) -> str:
+    lines = [
+        f"**`hybrid run ... --domain tellmedave --classifier VEIL --general AGENT --room ROOM --json` on "
+        f"VEIL-500's test rooms, a fresh process each** (`{data['command']}`, {data['date']}, load average "
+        f"{data['load_average'][0]:.1f}{', bytecode kept' if data['bytecode'] else ', no bytecode cache'}; "
+        "CPU: the process's, interpreter start included; median of the calls):",
+        "",
+        "| instruction | room | code | objective | CPU s | wall s | answered by | plan steps | optimal | same plan |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    groups: dict[tuple, list] = {}
+    for row in data["rows"]:
+        groups.setdefault((row["instruction"], row["room"], row["code"]), []).append(row)
+    for (instruction, room, code), rows in groups.items():
+        cpu, wall = (sorted(r[key] for r in rows)[len(rows) // 2] for key in ("cpu_s", "wall_s"))
+        row = rows[0]
+        same = {True: "yes", False: "no", None: "–"}[row["same_plan_as_before"]]
+        lines.append(
+            f"| {instruction} | {room} | {code} | {row['objective']} | {cpu:.2f} | {wall:.2f} | {row['source']} "
+            f"| {row['plan_length']} | {row['optimal_length']} | {same} |"
+        )
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--part", choices=["kitchen", "veil500", "answer", "diagnose", "all"], default="all")
+    parser.add_argument(
+        "--part", choices=["kitchen", "veil500", "answer", "diagnose", "steps", "veil500-answer", "all"],
+        default="all",
+    )  # fmt: skip
+    parser.add_argument(
+        "--step-cap", type=int, default=60, help="steps: each rollout's step limit (default 60)"
+    )
+    parser.add_argument(
+        "--before", metavar="DIR", help="veil500-answer: a checkout of the code before, run beside this one"
+    )
+    parser.add_argument(
+        "--bytecode",
+        action="store_true",
+        help="veil500-answer: the processes keep compiled bytecode (in the work folder)",
+    )
     parser.add_argument(
         "--diagnose-train",
         action="store_true",
@@ -694,6 +894,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--train-goals", type=int, default=0, help="VEIL-500: at most this many goals per objective"
     )
+    parser.add_argument(
+        "--first-goals",
+        type=int,
+        default=0,
+        metavar="N",
+        help="VEIL-500: only the first N training goals of the interleaved order (first_per_objective)",
+    )
     parser.add_argument("--starts", type=int, default=100, help="policy check: sampled start states per goal")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -727,8 +934,10 @@ def main(argv: list[str] | None = None) -> int:
         ):  # VEIL-500's goals: its figures stay in the work folder, not in rooms.json
             print(json.dumps(run_diagnose(args, work), indent=1))
             return 0
-        for part, run in (("kitchen", run_kitchen), ("veil500", run_veil500), ("answer", run_answer)):
-            if args.part in (part, "all"):
+        parts = (("kitchen", run_kitchen), ("veil500", run_veil500), ("answer", run_answer))
+        parts += (("steps", run_steps), ("veil500-answer", run_veil500_answer))  # not in "all"
+        for part, run in parts:
+            if args.part == part or (args.part == "all" and part in ("kitchen", "veil500", "answer")):
                 data = run(args, work)
                 if args.label_only:
                     print(json.dumps({part: data}))

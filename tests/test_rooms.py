@@ -364,3 +364,59 @@ def test_veil500_room_goals_follow_the_corpus_split(tmp_path):
     assert {environment_of(g.room) for g in test} == {9, 10}
     assert len({g.name for g in train + test}) == len(train) + len(test)
     assert len(train) + len(test) == len(room_goals(tmp_path / "import", "all"))
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{"readout": "mlp"}, {"readout": "additive"}, {"readout": "additive", "nullary_to_objects": False}],
+)
+def test_a_greedy_steps_values_near_its_state_equal_the_whole_batchs(kitchen_goals, tmp_path, options):
+    """values_near computes again only what a step can change: the same values as values()."""
+    from hybrid.model.task import set_bits
+
+    goals = [by_name(kitchen_goals, "boil-water"), by_name(kitchen_goals, "clean-kitchen")]
+    train_room_agent(
+        goals, random_states=False, successors=1, out=tmp_path / "a", **options, **TINY_ROOM_AGENT
+    )
+    network = RoomPolicy.load(tmp_path / "a", frozen=True).frozen
+    checked = 0
+    for goal in goals:
+        task, sim = goal.task, simulator_of(goal.task)
+        graphs = RoomGraphs(task, network.vocabulary)
+        for state in sim.random_walk(random.Random(1), 12):
+            successors = [sim.successor(state, op) for op in set_bits(sim.applicable_mask(state))]
+            whole = network.values([(graphs, s) for s in successors])
+            near = network.values_near(graphs, state, successors)
+            assert near == pytest.approx(whole, abs=1e-5)
+            assert network.values_near(graphs, state, successors, 3) == pytest.approx(
+                network.values([(graphs, s) for s in successors], 3), abs=1e-5
+            )
+            checked += len(successors)
+    assert checked > 100
+
+
+def test_the_greedy_plan_is_the_same_by_either_forward_and_any_blas_threads(kitchen_goals, tmp_path):
+    """The greedy step by values_near on one BLAS thread takes the same operators as every successor
+    computed whole on BLAS's own threads (the code before), ties within the margin included."""
+    goals = [g for g in kitchen_goals if g.name in ("boil-water", "clean-kitchen", "make-breakfast")]
+    train_room_agent(goals, random_states=False, successors=1, out=tmp_path / "a", **TINY_ROOM_AGENT)
+    for goal in goals:
+        plans = []
+        for incremental, threads in ((True, 1), (False, None), (False, 1)):
+            policy = RoomPolicy.load(tmp_path / "a", frozen=True)
+            policy.incremental, policy.frozen.blas_threads = incremental, threads
+            rollout = policy.rollout(goal.task, cap=40)
+            plans.append((rollout.plan, rollout.stopped))
+        assert plans[0] == plans[1] == plans[2], goal.name
+
+
+def test_scores_within_the_tie_margin_go_to_the_first_operator():
+    import numpy as np
+
+    from hybrid.general.policy import greedy_choice
+
+    costs, values = np.ones(3), np.array([2.0 + 3e-7, 2.0, 5.0])
+    no_goal = np.zeros(3, dtype=bool)
+    assert greedy_choice(costs, no_goal, values, 1.0) == 1  # exact: the least, however little less
+    assert greedy_choice(costs, no_goal, values, 1.0, tie=1e-4) == 0  # within the margin: the first
+    assert greedy_choice(costs, no_goal, np.array([2.0 + 1e-3, 2.0, 5.0]), 1.0, tie=1e-4) == 1

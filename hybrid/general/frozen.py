@@ -19,6 +19,9 @@ torch's unpickler. This module itself imports numpy only; training stays in torc
 
 from __future__ import annotations
 
+import contextlib
+import functools
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +36,26 @@ def save_arrays(state_dict: dict, folder: Path) -> Path:
     path = Path(folder) / ARRAYS
     np.savez(path, **{name: tensor.detach().cpu().numpy() for name, tensor in state_dict.items()})
     return path
+
+
+@functools.cache
+def _blas_controller():
+    """threadpoolctl's view of the BLAS libraries loaded (None without threadpoolctl), found once."""
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:
+        return None
+    return ThreadpoolController()
+
+
+def blas_threads(count: int | None) -> contextlib.AbstractContextManager:
+    """A context in which numpy's BLAS computes on ``count`` threads (None: the library's own
+    choice, a thread per core). The forward pass's products are small (tens of rows by 32-64
+    columns), and OpenBLAS's threads wait on each other: on the 2 shared cores a greedy step of a
+    69-object VEIL-500 room took 13x the CPU with two threads (0.50 s against 0.037 s, measured).
+    A no-op without threadpoolctl."""
+    controller = _blas_controller() if count is not None else None
+    return contextlib.nullcontext() if controller is None else controller.limit(limits=count, user_api="blas")
 
 
 def _relu(x: np.ndarray) -> np.ndarray:
@@ -69,6 +92,8 @@ class FrozenNetwork:
         nullary_to_objects: bool = True,
     ):
         self.width, self.layers, self.readout_kind = width, layers, readout
+        self.blas_threads: int | None = 1
+        """numpy's BLAS threads while this network computes (None: the library's default)"""
         self.nullary_to_objects = nullary_to_objects
         self.vocabulary: Vocabulary | None = None
         """the vocabulary a policy reads the network with (set by the policy that loads it)"""
@@ -143,48 +168,176 @@ class FrozenNetwork:
     def values(self, items: list, rounds: int | None = None) -> np.ndarray:
         """V of each (ProblemGraphs, state) of ``items`` (float32), after ``rounds`` rounds
         (default: the training's ``layers``)."""
-        width = self.width
+        with blas_threads(self.blas_threads):
+            return self._value(*self._forward(items, rounds))
+
+    def values_near(self, graphs, parent: int, states: list[int], rounds: int | None = None) -> np.ndarray:
+        """V of ``states`` of one task (``graphs``: its ProblemGraphs), each a few atoms away from
+        ``parent`` (its successors, say), as :meth:`values` computes them, with only the
+        embeddings that can differ from the parent's computed again: the parent's embeddings are
+        computed once, round by round, and in a state an object's embedding after round r differs
+        from the parent's only where a fact within r - 1 facts of it differs (the state's own
+        facts: atoms, goal facts, and the nullary facts, which reach every object). So round r
+        takes the objects that are arguments of a changed atom (r = 1) and, after that, every
+        argument of a fact that has an argument taken in the round before; the other objects
+        keep the parent's rows, and so do their readout rows. The same operations on the same
+        numbers: equal to :meth:`values` within float32 rounding (a test holds them within 1e-5;
+        a greedy step on a 69-object VEIL-500 room computes about a tenth of the rows)."""
+        if not states:
+            return np.zeros(0, dtype=np.float32)
+        with blas_threads(self.blas_threads):
+            return self._values_near(graphs, parent, states, self.layers if rounds is None else rounds)
+
+    def _values_near(self, graphs, parent: int, states: list[int], rounds: int) -> np.ndarray:
+        trace: list[np.ndarray] = []  # the parent's embeddings, round by round
+        _, parent_nullary = self._forward([(graphs, parent)], rounds, trace)
+        items = [(graphs, state) for state in states]
+        batch = self._batch(items)
+        count, n_states = graphs.n_objects, len(states)
+        n = count * n_states
+        # round 1's objects: the arguments of the atoms that differ from the parent's
+        dirty = np.zeros(n, dtype=bool)
+        for k, state in enumerate(states):
+            changed = graphs.atom_args[graphs.true_atoms(parent ^ state)]
+            dirty[changed[changed >= 0] + k * count] = True
+        if self.nullary_to_objects:  # a nullary fact changed: every object of that state reads it
+            moved = np.flatnonzero((batch.nullary != parent_nullary[0]).any(axis=1))
+            dirty.reshape(n_states, count)[moved] = True
+        arg = batch.arg
+        valid = arg >= 0
+        safe = np.where(valid, arg, 0)
+        h = np.zeros((n, self.width), dtype=np.float32)
+        for r in range(1, rounds + 1):
+            if r > 1:  # every argument of a fact with an argument taken in the round before
+                touched = (dirty[safe] & valid).any(axis=1)
+                spread = arg[touched]
+                dirty[spread[spread >= 0]] = True
+            after = np.tile(trace[r], (n_states, 1))
+            rows = np.flatnonzero(dirty)
+            if rows.size:
+                active = (dirty[safe] & valid).any(axis=1)  # the facts that send to them
+                blocks = self._blocks(batch, active)
+                target = np.concatenate([a.reshape(-1) for _, a, _ in blocks]) if blocks else None
+                keep = dirty[target] if blocks else None  # the messages to the objects taken
+                groups = receiving(target[keep]) if blocks else []
+                incoming = self._incoming(h, blocks, groups, n, keep)
+                constant = self._constant(batch.graph_of_object[rows], batch.nullary)
+                after[rows] = self._update(h[rows], incoming[rows], constant)
+            h = after
+        readout = np.tile(self._readout_rows(trace[-1]), (n_states, 1))
+        rows = np.flatnonzero(dirty)
+        readout[rows] = self._readout_rows(h[rows])
+        return self._value(self._pooled(readout, batch, n_states), batch.nullary)
+
+    # -- the forward pass's parts (one place for values and values_near) --------------------------
+    def _batch(self, items: list) -> _Batch:
+        """The facts of ``items`` and what every round reads of them."""
         sizes, relation, arg, owner = gathered_facts(items)
-        n = int(sizes.sum())
         graph_of_object = np.repeat(np.arange(len(items)), sizes)
         arity_of = np.array([a for _, a in self.relations], dtype=np.int64)[relation]
-        nullary = np.zeros((len(items), width), dtype=np.float32)
+        nullary = np.zeros((len(items), self.width), dtype=np.float32)
         zero = arity_of == 0
         if zero.any():
             np.add.at(nullary, owner[zero], self.nullary[relation[zero]])
-        # per relation present: its stack's weights and its facts' argument rows
         bounds = np.searchsorted(relation, np.arange(len(self.relations) + 1))
+        return _Batch(int(sizes.sum()), graph_of_object, arg, nullary, bounds)
+
+    def _blocks(self, batch: _Batch, facts: np.ndarray | None = None) -> list:
+        """Per relation with facts (of ``facts``, a mask over the batch's facts; None: all): its
+        arity, its facts' argument rows and its MLP's weights."""
+        bounds = batch.bounds
+        present = np.flatnonzero(bounds[1:] > bounds[:-1])
+        if facts is not None:  # the relations with a fact of the mask
+            taken = np.concatenate([[0], np.cumsum(facts)])
+            present = present[taken[bounds[present + 1]] > taken[bounds[present]]]
         blocks = []
-        for r, (_, arity) in enumerate(self.relations):
+        for r in present.tolist():
+            arity = self.relations[r][1]
+            if arity == 0:
+                continue
             lo, hi = bounds[r], bounds[r + 1]
-            if hi > lo and arity > 0:
-                stack, row = self.stacks[arity], self.relation_row[r][1]
-                blocks.append((arity, arg[lo:hi, :arity], tuple(part[row] for part in stack)))
-        if blocks:  # each object's messages, found once for every round
-            by_in_degree = receiving(np.concatenate([a.reshape(-1) for _, a, _ in blocks]))
-        to_objects = nullary[graph_of_object] * np.float32(self.nullary_to_objects)
-        constant = to_objects @ self.update_nullary + self.update_bias
+            args = batch.arg[lo:hi, :arity] if facts is None else batch.arg[lo:hi, :arity][facts[lo:hi]]
+            stack, row = self.stacks[arity], self.relation_row[r][1]
+            blocks.append((arity, args, tuple(part[row] for part in stack)))
+        return blocks
+
+    def _messages(self, h: np.ndarray, blocks: list) -> np.ndarray:
+        """Every fact's message to each of its arguments, block by block (rows: fact by fact)."""
+        parts = []
+        for arity, fact_args, (first, first_bias, second, second_bias) in blocks:
+            x = h[fact_args].reshape(-1, arity * self.width)
+            hidden = _relu(x @ first + first_bias)
+            parts.append((hidden @ second + second_bias).reshape(-1, self.width))
+        return np.concatenate(parts)
+
+    def _incoming(
+        self, h: np.ndarray, blocks: list, groups: list, n: int, keep: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Each object's maximum message (zero without any) from the facts of ``blocks``:
+        ``groups`` is :func:`receiving` of the blocks' arguments, or of those ``keep`` masks."""
+        incoming = np.zeros((n, self.width), dtype=np.float32)
+        if blocks:
+            messages = self._messages(h, blocks)
+            if keep is not None:
+                messages = messages[keep]
+            for receivers, rows in groups:
+                incoming[receivers] = messages[rows].max(axis=1)
+        return incoming
+
+    def _constant(self, graph: np.ndarray, nullary: np.ndarray) -> np.ndarray:
+        """The update's first layer's nullary part and bias for objects of the graphs ``graph``
+        (the same every round)."""
+        to_objects = nullary[graph] * np.float32(self.nullary_to_objects)
+        return to_objects @ self.update_nullary + self.update_bias
+
+    def _update(self, h: np.ndarray, incoming: np.ndarray, constant: np.ndarray) -> np.ndarray:
+        """The residual update of the rows ``h`` (``constant``: theirs of :meth:`_constant`)."""
+        hidden = _relu(constant + np.concatenate([h, incoming], axis=1) @ self.update_recurrent)
         out_weight, out_bias = self.update_out
-        h = np.zeros((n, width), dtype=np.float32)
+        return h + hidden @ out_weight + out_bias
+
+    def _forward(self, items: list, rounds: int | None, trace: list | None = None):
+        """Every object's embedding after the rounds, the readout's sums and the nullary sums
+        (``trace``: a list given receives the embeddings before the first round and after each)."""
+        batch = self._batch(items)
+        blocks = self._blocks(batch)
+        groups = receiving(np.concatenate([a.reshape(-1) for _, a, _ in blocks])) if blocks else []
+        constant = self._constant(batch.graph_of_object, batch.nullary)
+        h = np.zeros((batch.objects, self.width), dtype=np.float32)
+        if trace is not None:
+            trace.append(h)
         for _ in range(self.layers if rounds is None else rounds):
-            incoming = np.zeros((n, width), dtype=np.float32)
-            if blocks:
-                parts = []
-                for arity, fact_args, (first, first_bias, second, second_bias) in blocks:
-                    x = h[fact_args].reshape(-1, arity * width)
-                    hidden = _relu(x @ first + first_bias)
-                    parts.append((hidden @ second + second_bias).reshape(-1, width))
-                messages = np.concatenate(parts)
-                for receivers, rows in by_in_degree:
-                    incoming[receivers] = messages[rows].max(axis=1)
-            hidden = _relu(constant + np.concatenate([h, incoming], axis=1) @ self.update_recurrent)
-            h = h + hidden @ out_weight + out_bias
+            h = self._update(h, self._incoming(h, blocks, groups, batch.objects), constant)
+            if trace is not None:
+                trace.append(h)
+        return self._pooled(self._readout_rows(h), batch, len(items)), batch.nullary
+
+    def _readout_rows(self, h: np.ndarray) -> np.ndarray:
         first, first_bias, second, second_bias = self.readout
-        pooled = np.zeros((len(items), width), dtype=np.float32)
-        np.add.at(pooled, graph_of_object, _relu(h @ first + first_bias) @ second + second_bias)
+        return _relu(h @ first + first_bias) @ second + second_bias
+
+    def _pooled(self, rows: np.ndarray, batch: _Batch, graphs: int) -> np.ndarray:
+        pooled = np.zeros((graphs, self.width), dtype=np.float32)
+        np.add.at(pooled, batch.graph_of_object, rows)
+        return pooled
+
+    def _value(self, pooled: np.ndarray, nullary: np.ndarray) -> np.ndarray:
         summary = np.concatenate([pooled, nullary], axis=1)
         if self.readout_kind == "mlp":
             first, first_bias, second, second_bias = self.value_head
             return (_relu(summary @ first + first_bias) @ second + second_bias)[:, 0]
         weight, bias = self.value_head
         return (summary @ weight + bias)[:, 0]
+
+
+@dataclass(frozen=True)
+class _Batch:
+    """The facts of a batch of states as the rounds read them: the object count, each object's
+    graph, every fact's arguments (-1 past its arity; facts sorted by relation), each graph's
+    nullary sum, and where each relation's facts begin (``bounds[r]``: relation r's first fact)."""
+
+    objects: int
+    graph_of_object: np.ndarray
+    arg: np.ndarray
+    nullary: np.ndarray
+    bounds: np.ndarray

@@ -59,7 +59,9 @@ def least_cost(task: Task) -> float:
     return float(costs.min()) if len(costs) else 0.0
 
 
-def greedy_choice(costs: np.ndarray, goal: np.ndarray, values: np.ndarray, floor: float) -> int:
+def greedy_choice(
+    costs: np.ndarray, goal: np.ndarray, values: np.ndarray, floor: float, tie: float = 0.0
+) -> int:
     """The greedy step among a state's successors: the index of least cost + V(successor), where a
     successor that reaches the goal (``goal``) is worth its cost alone and is taken whenever no other
     can be cheaper, that is, when its cost is at most every other's cost + ``floor`` (the least cost
@@ -67,13 +69,17 @@ def greedy_choice(costs: np.ndarray, goal: np.ndarray, values: np.ndarray, floor
     with the number of objects (the additive readout's small share per object: V about -3.6 one step
     from the goal at 50 blocks), which comparisons among successors cancel but the exact 0 of the
     goal does not: without the rule the policy steps past the goal into a cycle. Ties go to the
-    first index (the task's operator order)."""
+    first index (the task's operator order); with ``tie``, scores within it of the least are ties
+    too (float32 rounding: interchangeable objects' successors get the same value up to about 1e-6,
+    and which of them rounds lower depends on how the batch was computed)."""
     scores = costs + np.where(goal, 0.0, values)
     if goal.any():
         best_goal = int(np.argmin(np.where(goal, costs, np.inf)))
         others = costs + np.maximum(values, floor)
-        if not (~goal).any() or costs[best_goal] <= np.min(others[~goal]):
+        if not (~goal).any() or costs[best_goal] <= np.min(others[~goal]) + tie:
             return best_goal
+    if tie:
+        return int(np.flatnonzero(scores <= scores.min() + tie)[0])
     return int(np.argmin(scores))
 
 
@@ -115,6 +121,8 @@ class GeneralPolicy:
         self.choice = choice
         self.rounds = rounds
         """message-passing rounds on a problem: a rule of :func:`rounds_for` or a number"""
+        self.tie = 0.0
+        """the greedy step's tie margin (:func:`greedy_choice`)"""
         self._graphs: dict[int, ProblemGraphs] = {}
 
     # -- files ----------------------------------------------------------------------------------
@@ -217,6 +225,11 @@ class GeneralPolicy:
             rounds = rounds_for(self.rounds, self.network.layers, task)
             return self.network(batch_graphs([(graphs, s) for s in states]), rounds).numpy()
 
+    def successor_values(self, task: Task, state: int, successors: list[int]) -> np.ndarray:
+        """:meth:`values` of ``successors``, states one operator away from ``state`` (the greedy
+        step's batch; a policy that can reuse the state's own computation does)."""
+        return self.values(task, successors)
+
     def q_values(self, task: Task, state: int, operators: list[int]) -> np.ndarray:
         """The network's Q (estimated cost to the goal after applying the operator) of each operator."""
         torch = _torch_for_inference()
@@ -240,8 +253,8 @@ class GeneralPolicy:
             return ops[int(np.argmin(self.q_values(task, state, ops)))]
         successors = [sim.successor(state, op) for op in ops]
         goal = np.array([task.goal_reached(s) for s in successors])
-        values = self.values(task, successors)
-        return ops[greedy_choice(task.operator_costs[ops], goal, values, least_cost(task))]
+        values = self.successor_values(task, state, successors)
+        return ops[greedy_choice(task.operator_costs[ops], goal, values, least_cost(task), self.tie)]
 
     def rollout(self, task: Task, start: int | None = None, cap: int | None = None) -> Rollout:
         """The greedy policy from ``start`` (default: the initial state), no search."""

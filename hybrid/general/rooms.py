@@ -70,6 +70,12 @@ FORMAT = "hybrid-room-agent-1"
 OPTIMAL_LIMIT_NODES = 20_000
 """A*'s expansions for a goal's optimal cost in the check"""
 NEGATIVE_MARKS = ("goal-not", "done-not")
+TIE = 1e-4
+"""A room agent's greedy tie margin (:func:`~hybrid.general.policy.greedy_choice`): successors
+whose cost + V are this close are ties, taken in the task's operator order, so the choice between
+interchangeable objects (two stove knobs, two fridge doors) does not depend on float32 rounding,
+which differs with numpy's BLAS threads and with :meth:`FrozenNetwork.values_near` (without it,
+5 of 8 VEIL-500 test pairs' greedy plans changed, 3 of them by the BLAS threads alone)."""
 LABELS = "plan-neighbourhood-2"
 """the plan neighbourhood's labelling (2: successors settled by their bounds), in its cache key"""
 
@@ -138,6 +144,10 @@ class RoomPolicy(GeneralPolicy):
     def __init__(self, *args, frozen: FrozenNetwork | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.frozen = frozen
+        self.tie = TIE
+        self.incremental = True
+        """frozen: a greedy step's successors by ``values_near`` (False: each computed whole, as
+        :meth:`values` does; the same values within float32 rounding)"""
         self._known: dict[int, tuple[Task, dict[int, float], dict[int, int | None]]] = {}
 
     def graphs(self, task: Task, where: str = "the room agent") -> ProblemGraphs:
@@ -155,13 +165,24 @@ class RoomPolicy(GeneralPolicy):
         return found[1], found[2]
 
     def values(self, task: Task, states: list[int]) -> np.ndarray:
+        return self._values(task, states)
+
+    def successor_values(self, task: Task, state: int, successors: list[int]) -> np.ndarray:
+        """Frozen: by :meth:`~hybrid.general.frozen.FrozenNetwork.values_near`, which computes
+        again only the embeddings a step can change (equal within float32 rounding)."""
+        return self._values(task, successors, near=state if self.incremental else None)
+
+    def _values(self, task: Task, states: list[int], near: int | None = None) -> np.ndarray:
         known, _ = self._memory(task)
         missing = [s for s in dict.fromkeys(states) if s not in known]
         if missing:
             if self.frozen is not None:
                 graphs = self.graphs(task)
                 rounds = rounds_for(self.rounds, self.network.layers, task)
-                computed = self.frozen.values([(graphs, s) for s in missing], rounds)
+                if near is None:
+                    computed = self.frozen.values([(graphs, s) for s in missing], rounds)
+                else:
+                    computed = self.frozen.values_near(graphs, near, missing, rounds)
             else:
                 computed = super().values(task, missing)
             known.update(zip(missing, (float(v) for v in computed), strict=True))
