@@ -81,6 +81,8 @@ def agent_folder(work: Path, part: str, goals: int, args) -> Path:
         options |= {"hindsight": args.hindsight}
     if args.substitute:
         options |= {"substitute": True}
+    if args.cover:
+        options |= {"cover": args.cover}
     digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:10]
     return work / f"{part}-agent-{goals}-{args.successors}-{args.seed}-{digest}"
 
@@ -275,11 +277,12 @@ def run_veil500(args, work: Path) -> dict:
             sys.exit(f"bench_rooms: no trained agent in {config.parent} (--goals-of)")
         names = {g["name"] for g in json.loads(config.read_text())["training"]["goals"]}
         train_goals = [g for g in train_goals if g.name in names]
-    if args.hindsight or args.substitute:  # goals beyond the corpus's, in the training rooms
-        from hybrid.general.rooms import hindsight_goals, neighbourhood_key, substituted_goals
+    if args.hindsight or args.substitute or args.cover:  # goals beyond the corpus's, in the training rooms
+        from hybrid.general.rooms import covering_goals, hindsight_goals, neighbourhood_key, substituted_goals
 
         extra = hindsight_goals(train_goals, args.hindsight, args.seed) if args.hindsight else []
         extra += substituted_goals(train_goals, args.seed) if args.substitute else []
+        extra += covering_goals(train_goals, args.seed, args.cover) if args.cover else []
         if args.labelled_only and not args.label_only:
             labels = work / "veil500-labels"
             key = lambda g: neighbourhood_key(g, args.seed, successors_of(args), args.limit)  # noqa: E731
@@ -879,6 +882,14 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="VEIL-500: one goal more per training goal, an atom's object swapped for another of the "
         "room (hybrid.general.rooms.substituted_goals), labelled and trained on beside the corpus's",
+    )
+    parser.add_argument(
+        "--cover",
+        type=int,
+        default=0,
+        metavar="N",
+        help="VEIL-500: N goals more per kind of goal atom the training goals never ask in their rooms "
+        "(hybrid.general.rooms.covering_goals), labelled and trained on beside the corpus's",
     )
     parser.add_argument(
         "--goals-of",

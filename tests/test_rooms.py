@@ -420,3 +420,33 @@ def test_scores_within_the_tie_margin_go_to_the_first_operator():
     assert greedy_choice(costs, no_goal, values, 1.0) == 1  # exact: the least, however little less
     assert greedy_choice(costs, no_goal, values, 1.0, tie=1e-4) == 0  # within the margin: the first
     assert greedy_choice(costs, no_goal, np.array([2.0 + 1e-3, 2.0, 5.0]), 1.0, tie=1e-4) == 1
+
+
+def test_covering_goals_ask_one_kind_of_atom_the_goals_never_ask(kitchen_goals):
+    from hybrid.general.rooms import atom_class, covering_goals, object_profiles
+    from hybrid.model.task import set_bits
+
+    goals = covering_goals(kitchen_goals, seed=0)
+    assert goals and {g.objective for g in goals} == {"covering"}
+    assert [goal_atoms(g.task) for g in goals] == [
+        goal_atoms(g.task) for g in covering_goals(kitchen_goals, 0)
+    ]
+    assert covering_goals(kitchen_goals, 0, per_class=0) == []
+    asked = set()
+    for goal in kitchen_goals:
+        holds, forbidden = goal.task.goal[0]
+        profiles = object_profiles(goal.task)
+        asked |= {atom_class(goal.task, a, True, profiles) for a in set_bits(holds)}
+        asked |= {atom_class(goal.task, a, False, profiles) for a in set_bits(forbidden)}
+    originals = {g.name: g for g in kitchen_goals}
+    kinds = set()
+    for goal in goals:
+        original = originals[goal.name.split(" covering #")[0]]
+        (holds, forbidden), (was_held, was_forbidden) = goal.task.goal[0], original.task.goal[0]
+        assert holds & was_held == was_held and forbidden & was_forbidden == was_forbidden
+        (added,) = set_bits((holds & ~was_held) | (forbidden & ~was_forbidden))
+        true = bool(holds >> added & 1)
+        assert bool(goal.task.initial_state >> added & 1) != true  # still to be done
+        kind = atom_class(goal.task, added, true, object_profiles(goal.task))
+        assert kind not in asked and kind not in kinds  # a kind no goal asks, each once
+        kinds.add(kind)

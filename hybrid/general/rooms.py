@@ -391,6 +391,92 @@ def substituted_goals(goals: Sequence[RoomGoal], seed: int) -> list[RoomGoal]:
     return out
 
 
+def object_profiles(task: Task) -> dict[str, frozenset[str]]:
+    """What the network can tell an object by, beside the state: its types (``type:t`` up the
+    hierarchy) and the static facts it is in (a unary one by its predicate, another by predicate
+    and position, ``supports/1``). Objects of one profile look alike to the network's first round."""
+    from hybrid.general.graphs import ROOT_TYPE, static_facts
+
+    types, profile = dict(task.types), {name: set() for name, _ in task.objects}
+    for name, own in task.objects:
+        current: str | None = own
+        while current is not None and current != ROOT_TYPE:
+            profile[name].add(f"type:{current}")
+            current = types.get(current)
+    for predicate, args in static_facts(task):
+        for position, name in enumerate(args):
+            profile[name].add(predicate if len(args) == 1 else f"{predicate}/{position}")
+    return {name: frozenset(kinds) for name, kinds in profile.items()}
+
+
+def atom_class(task: Task, atom: int, true: bool, profiles: dict[str, frozenset[str]]) -> tuple:
+    """A goal atom's class: its predicate, whether it is asked true, and its arguments' profiles."""
+    found = task.atoms[atom]
+    return (found.predicate, true, tuple(profiles[name] for name in found.args))
+
+
+def covering_goals(goals: Sequence[RoomGoal], seed: int, per_class: int = 1) -> list[RoomGoal]:
+    """Goals that ask the kinds of atoms ``goals`` never ask, in their rooms: for every class of
+    atom (:func:`atom_class`: predicate, true or false, the arguments' :func:`object_profiles`) of
+    the predicates ``goals`` ask, with those polarities, that a room of ``goals`` has (an atom of the
+    task not derived and not already so in the initial state) and no goal of ``goals`` asks,
+    ``per_class`` goals: a goal of ``goals`` in such a room, drawn, with one such atom, drawn among
+    those whose first argument the goal does not name, asked beside its own. So the network's
+    ``p@goal`` relations meet every kind of object a room offers them (VEIL-500's training goals
+    ask ``in`` only of living-room objects, a test goal asks ``(in mug_1 fridge)``), in goals like
+    the corpus's. Named ``"<goal> covering #k"``, objective ``"covering"``; whether a goal can be
+    reached is left to the labelling's A*. The same seed draws the same goals."""
+    if per_class < 0:
+        raise UsageError(f"per_class must be at least 0, got {per_class}")
+    ordered = sorted(goals, key=lambda g: g.name)
+    profiles = {goal.room: object_profiles(goal.task) for goal in ordered}
+    asked, polarities = set(), set()
+    for goal in ordered:
+        holds, forbidden = goal.task.goal[0]
+        for bits, true in ((holds, True), (forbidden, False)):
+            for atom in set_bits(bits):
+                asked.add(atom_class(goal.task, atom, true, profiles[goal.room]))
+                polarities.add((goal.task.atoms[atom].predicate, true))
+    offered: dict[tuple, list[tuple[RoomGoal, int]]] = {}  # class -> (a goal of a room, its atom)
+    rooms = {goal.room: goal for goal in ordered}  # a room's task (its initial state, its atoms)
+    for room, first in sorted(rooms.items()):
+        task = first.task
+        for atom, found in enumerate(task.atoms):
+            if task.derived_atoms >> atom & 1:
+                continue
+            true = not task.initial_state >> atom & 1
+            if (found.predicate, true) not in polarities:
+                continue
+            kind = atom_class(task, atom, true, profiles[room])
+            if kind not in asked:
+                offered.setdefault(kind, []).append((first, atom))
+    by_room: dict[str, list[RoomGoal]] = {}
+    for goal in ordered:
+        by_room.setdefault(goal.room, []).append(goal)
+    rng, out = random.Random(f"{seed}:covering"), []
+    for kind in sorted(offered, key=repr):
+        for _ in range(per_class):
+            room_goal, atom = rng.choice(offered[kind])
+            candidates = []
+            for goal in by_room[room_goal.room]:
+                holds, forbidden = goal.task.goal[0]
+                named = {name for bit in set_bits(holds | forbidden) for name in goal.task.atoms[bit].args}
+                if goal.task.atoms[atom].args[:1] and goal.task.atoms[atom].args[0] in named:
+                    continue
+                candidates.append(goal)
+            if not candidates:
+                continue
+            goal = rng.choice(candidates)
+            holds, forbidden = goal.task.goal[0]
+            true = kind[1]
+            task = with_goal(
+                goal.task, holds | (1 << atom if true else 0), forbidden | (0 if true else 1 << atom)
+            )
+            name = f"{goal.name} covering #{len(out) + 1}"
+            out.append(RoomGoal(name, "covering", goal.room, task))
+    return out
+
+
 # -- labels ----------------------------------------------------------------------------------------
 class NeighbourhoodLabeller:
     """Optimal costs of a room's states and of their successors, for one task.
