@@ -50,7 +50,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from tqdm import tqdm
 
 from hybrid.errors import UsageError, read_text
 from hybrid.general.frozen import ARRAYS, FrozenNetwork, save_arrays
@@ -857,6 +856,7 @@ def train_room_agent(
     successors labelled (a decision: the ranking loss's pairs) is drawn into a batch than a state
     with its value alone (1: uniformly; a plan neighbourhood's states are about 3 % decisions)."""
     import torch
+    from tqdm import tqdm  # imported here: a room agent's answer (hybrid run --general) shows no bar
 
     from hybrid.general.train import GeneralOptions, fit, labelled_states, network_for
 
