@@ -257,9 +257,8 @@ class _AgentState:
     starts: TrainingStarts  # where its training episodes start
     env_index: int  # which vector environment
     copy: int  # which copy of it
-    book: EpisodeBook  # its episodes, tests, stop rules and result
-    episode_reward: float = 0.0
-    steps: int = 0
+    book: EpisodeBook  # its episodes, tests, stop rules and result (its episode's steps and
+    # reward so far are the trainer's arrays, a row an agent: BatchedTrainer.episode_steps, episode_rewards)
     result: TrainResult | None = None
     number: int = 0  # its place in the trainer's configurations
     joined_at: int = 0  # the batch's iteration when it joined (0: it started with the batch)
@@ -878,6 +877,10 @@ class BatchedTrainer:
         self.memory.keep(keep)
         self.current = self.current[cpu_keep]
         self.masks = self.masks[cpu_keep]
+        self.episode_steps, self.episode_rewards = (
+            self.episode_steps[cpu_keep],
+            self.episode_rewards[cpu_keep],
+        )
         self.agents = [self.agents[k] for k in keep]
         for env_index, env in enumerate(self.envs):  # the vector environments keep the agents' copies
             members = [a for a in self.agents if a.env_index == env_index]
@@ -994,11 +997,14 @@ class BatchedTrainer:
         k, size = both.shape[0], both.shape[1] // 2
         drawn = size - (self.shared.demo_batch if self.kept is not None else 0)
         device = self.device
-        actions, used = self.heads.outputs(
-            torch.from_numpy(actions.reshape(k * size, -1)), torch.from_numpy(used.reshape(k * size, -1))
-        )
-        actions = actions.reshape(k, size, -1).to(device)
-        used = used.reshape(k, size, -1).to(device)
+        if self.heads.used_by_schema is None:  # shared heads: the output groups are the action groups
+            actions, used = torch.from_numpy(actions).to(device), torch.from_numpy(used).to(device)
+        else:
+            actions, used = self.heads.outputs(
+                torch.from_numpy(actions.reshape(k * size, -1)), torch.from_numpy(used.reshape(k * size, -1))
+            )
+            actions = actions.reshape(k, size, -1).to(device)
+            used = used.reshape(k, size, -1).to(device)
         rewards = torch.from_numpy(rewards).to(device)
         terminated = torch.from_numpy(terminated).to(device)
         weight = torch.from_numpy(weights).to(device)
@@ -1041,11 +1047,6 @@ class BatchedTrainer:
         if by_hand:
             q = q.detach()
         flat = k * size
-        q_flat = q.reshape(flat, -1)
-        q_next_flat = q_next.reshape(flat, -1)
-        online_flat = online.reshape(flat, -1) if online is not None else None
-        actions_flat = actions.reshape(flat, -1)
-        used_flat = used.reshape(flat, -1)
         estimates = self._estimates
         compiled = (
             by_hand
@@ -1061,11 +1062,12 @@ class BatchedTrainer:
                 q_next.numpy(), offsets, group_sizes, used.numpy(), is_global, values.numpy()
             )
         else:
+            online_flat = online.reshape(flat, -1) if online is not None else None
             with torch.no_grad():
                 values = agents_next_state_values(
                     self.index,
-                    q_next_flat,
-                    used_flat,
+                    q_next.reshape(flat, -1),
+                    used.reshape(flat, -1),
                     estimates,
                     [a.config.double for a in self.agents],
                     online_flat,
@@ -1091,7 +1093,8 @@ class BatchedTrainer:
             blocks, steps = self._adam_blocks(ready)
             adam_step(self.params, gradients, self.shared.learning_rate, blocks, steps)
             return priorities.reshape(k, size)
-        q_taken = self.index.taken(q_flat, actions_flat)
+        actions_flat, used_flat = actions.reshape(flat, -1), used.reshape(flat, -1)
+        q_taken = self.index.taken(q.reshape(flat, -1), actions_flat)
         errors = td_errors(
             q_taken,
             rewards.reshape(flat),
@@ -1192,7 +1195,10 @@ class BatchedTrainer:
         for i in ks:
             a = self.agents[i]
             by_env.setdefault(a.env_index, {})[a.copy] = a.starts.next(a.rng)
-            a.episode_reward, a.steps = 0.0, 0
+        if len(getattr(self, "episode_steps", ())) != len(self.agents):  # a new batch: every row starts
+            self.episode_steps = np.zeros(len(self.agents), dtype=np.int64)
+            self.episode_rewards = np.zeros(len(self.agents), dtype=np.float64)
+        self.episode_steps[ks], self.episode_rewards[ks] = 0, 0.0
         for env_index, starts in by_env.items():
             env = self.envs[env_index]
             mask = np.zeros(env.num_envs, dtype=bool)
@@ -1280,9 +1286,8 @@ class BatchedTrainer:
                 self._gather()
                 self.memory.add(before, actions, used, rewards, self.current, terminated)
                 iteration += 1
-                for a, reward in zip(self.agents, rewards.tolist(), strict=True):
-                    a.steps += 1
-                    a.episode_reward += reward
+                self.episode_steps += 1  # every agent's episode, a row each (float64 sums, as train's)
+                self.episode_rewards += rewards
                 self.iteration = iteration
                 ready = self.memory.sizes >= self.shared.learning_starts
                 if ready.all():
@@ -1435,6 +1440,11 @@ class BatchedTrainer:
         state["_reported_at"] = now
         state["resumed"] = True
         self.__dict__.update(state)
+        if "episode_steps" not in state:  # a checkpoint of the code that kept them in each agent
+            self.episode_steps = np.array([getattr(a, "steps", 0) for a in self.agents], dtype=np.int64)
+            self.episode_rewards = np.array(
+                [getattr(a, "episode_reward", 0.0) for a in self.agents], dtype=np.float64
+            )
         if self.agents:  # the loop's arrays made again (a checkpoint of older code may lack some)
             self._refresh_flags()
 
@@ -1493,7 +1503,13 @@ class BatchedTrainer:
         a = self.agents[i]
         if a.book.test_due():
             self._copy_into_agent(i)  # the test episode reads the agent's own network
-        ended = a.book.end_episode(a.agent, self.own_iteration(a), a.episode_reward, a.steps, terminated)
+        ended = a.book.end_episode(
+            a.agent,
+            self.own_iteration(a),
+            float(self.episode_rewards[i]),
+            int(self.episode_steps[i]),
+            terminated,
+        )
         return ended is not None
 
     def _finish(self, i: int) -> None:
