@@ -83,6 +83,8 @@ def agent_folder(work: Path, part: str, goals: int, args) -> Path:
         options |= {"substitute": True}
     if args.cover:
         options |= {"cover": args.cover}
+    if args.relaxed_plan:
+        options |= {"relaxed_plan": True}
     digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:10]
     return work / f"{part}-agent-{goals}-{args.successors}-{args.seed}-{digest}"
 
@@ -146,6 +148,7 @@ def trained(
             rollout_successors=rollout_successors_of(args),
             rollout_goals=rollout_goals,
             decision_weight=args.decision_weight,
+            relaxed_plan=args.relaxed_plan,
             **training_options(args),
         )
         (folder / "done").write_text("\n", encoding="utf-8")
@@ -882,6 +885,12 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="VEIL-500: one goal more per training goal, an atom's object swapped for another of the "
         "room (hybrid.general.rooms.substituted_goals), labelled and trained on beside the corpus's",
+    )
+    parser.add_argument(
+        "--relaxed-plan",
+        action="store_true",
+        help="the graphs mark the objects of each goal's relaxed plan from the room's initial state "
+        "(train_room_agent's relaxed_plan: the @relaxed-plan relation)",
     )
     parser.add_argument(
         "--cover",

@@ -450,3 +450,26 @@ def test_covering_goals_ask_one_kind_of_atom_the_goals_never_ask(kitchen_goals):
         kind = atom_class(goal.task, added, true, object_profiles(goal.task))
         assert kind not in asked and kind not in kinds  # a kind no goal asks, each once
         kinds.add(kind)
+
+
+def test_the_relaxed_plans_objects_are_facts_of_every_state(kitchen_goals, tmp_path):
+    from hybrid.general.rooms import RELAXED_PLAN, relaxed_plan_objects
+
+    goal = by_name(kitchen_goals, "boil-water")
+    task = goal.task
+    marked = relaxed_plan_objects(task)
+    names = [name for name, _ in task.objects]
+    assert "kettle" in {names[o] for o in marked}  # the goal asks the kettle full and hot
+    plain, marking = RoomVocabulary.of(task), RoomVocabulary.of(task, relaxed_plan=True)
+    assert not plain.relaxed_plan and marking.relaxed_plan and marking.plain() == plain.plain()
+    relation = marking.relation_index[RELAXED_PLAN]
+    for state in simulator_of(task).random_walk(random.Random(2), 5):
+        relations, args = RoomGraphs(task, marking).facts(state)
+        assert sorted(args[relations == relation, 0]) == marked
+        assert len(relations) == len(RoomGraphs(task, plain).facts(state)[0]) + len(marked)
+    train_room_agent([goal], random_states=False, successors=1, out=tmp_path / "a", relaxed_plan=True,
+                     **TINY_ROOM_AGENT)  # fmt: skip
+    with_torch, with_numpy = RoomPolicy.load(tmp_path / "a"), RoomPolicy.load(tmp_path / "a", frozen=True)
+    assert with_numpy.vocabulary.relaxed_plan and with_torch.vocabulary.relaxed_plan
+    states = simulator_of(task).random_walk(random.Random(0), 10)
+    assert with_numpy.values(task, states) == pytest.approx(with_torch.values(task, states), abs=1e-5)

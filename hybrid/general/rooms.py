@@ -69,6 +69,8 @@ FORMAT = "hybrid-room-agent-1"
 OPTIMAL_LIMIT_NODES = 20_000
 """A*'s expansions for a goal's optimal cost in the check"""
 NEGATIVE_MARKS = ("goal-not", "done-not")
+RELAXED_PLAN = "@relaxed-plan"
+"""the relation of the objects of the initial state's relaxed plan (no predicate's relation begins with @)"""
 TIE = 1e-4
 """A room agent's greedy tie margin (:func:`~hybrid.general.policy.greedy_choice`): successors
 whose cost + V are this close are ties, taken in the task's operator order, so the choice between
@@ -85,19 +87,28 @@ class RoomVocabulary(Vocabulary):
     """The general vocabulary and, per predicate ``p``, ``p@goal-not`` and ``p@done-not``."""
 
     @classmethod
-    def of(cls, task: Task) -> RoomVocabulary:
+    def of(cls, task: Task, relaxed_plan: bool = False) -> RoomVocabulary:
+        """The task's domain's vocabulary; ``relaxed_plan``: also the unary relation
+        ``@relaxed-plan`` (:func:`relaxed_plan_objects`)."""
         base = Vocabulary.of(task)
         negative = tuple(
             (f"{name}@{mark}", len(parameter_types))
             for name, parameter_types in task.predicates
             for mark in NEGATIVE_MARKS
         )
-        return cls(base.domain, base.relations + negative, base.schemas)
+        marked = ((RELAXED_PLAN, 1),) if relaxed_plan else ()
+        return cls(base.domain, base.relations + negative + marked, base.schemas)
+
+    @property
+    def relaxed_plan(self) -> bool:
+        """Whether the vocabulary has the ``@relaxed-plan`` relation."""
+        return any(name == RELAXED_PLAN for name, _ in self.relations)
 
     def plain(self) -> Vocabulary:
-        """The general vocabulary under this one (without the negative goal relations)."""
+        """The general vocabulary under this one (without the negative goal relations and
+        ``@relaxed-plan``)."""
         marks = tuple(f"@{mark}" for mark in NEGATIVE_MARKS)
-        kept = tuple(r for r in self.relations if not r[0].endswith(marks))
+        kept = tuple(r for r in self.relations if not r[0].endswith(marks) and r[0] != RELAXED_PLAN)
         return Vocabulary(self.domain, kept, self.schemas)
 
     def check(self, task: Task, where: str) -> None:
@@ -106,13 +117,42 @@ class RoomVocabulary(Vocabulary):
         self.plain().check(task, where)
 
 
+def relaxed_plan_objects(task: Task) -> list[int]:
+    """The objects the operators of h_FF's relaxed plan from the task's initial state name
+    (:class:`~hybrid.planning.relaxed_plan.RelaxedPlanHeuristic`; object indices in the task's
+    order, none for a relaxed dead end): what the room offers the goal, once per task.
+
+    What for: a goal's atoms name what is to be done, not what it is done with. VEIL-500's
+    ``(state mug_1 icecream)`` names the substance ``icecream``, and no fact of any state links it
+    to the item ``icecream_1`` the scoop comes from (``add_scoop`` needs a spoon with scoops,
+    ``scoop`` an item with scoops left), so the network's messages never carry the goal to the ice
+    cream and moving to it looks no better than moving to the fridge. The relaxed plan names it
+    (``scoop spoon_1 icecream_1``)."""
+    from hybrid.planning.relaxed_plan import RelaxedPlanHeuristic
+
+    found = RelaxedPlanHeuristic(task).relaxed_plan(task.initial_state)
+    if found is None:
+        return []
+    index = {name: i for i, (name, _) in enumerate(task.objects)}
+    return sorted({index[name] for op in found[0] for name in task.operators[op].args})
+
+
 class RoomGraphs(ProblemGraphs):
     """A task's tables with its negative goal literals: each is a ``p@goal-not`` fact while the
-    atom holds and a ``p@done-not`` fact once it does not."""
+    atom holds and a ``p@done-not`` fact once it does not; with a vocabulary that has
+    ``@relaxed-plan``, each object of :func:`relaxed_plan_objects` is such a fact of every state."""
 
     def __init__(self, task: Task, vocabulary: Vocabulary):
         super().__init__(task, vocabulary)
         relation = vocabulary.relation_index
+        if isinstance(vocabulary, RoomVocabulary) and vocabulary.relaxed_plan:
+            marked = relaxed_plan_objects(task)
+            rows = np.full((len(marked), self.fixed_args.shape[1]), -1, dtype=np.int64)
+            rows[:, 0] = marked
+            self.fixed_relation = np.concatenate(
+                [self.fixed_relation, np.full(len(marked), relation[RELAXED_PLAN], dtype=np.int64)]
+            )
+            self.fixed_args = np.concatenate([self.fixed_args, rows])
         forbidden = 0
         for _, must_not in task.goal:
             forbidden |= must_not
@@ -837,6 +877,7 @@ def train_room_agent(
     rollout_successors: int | None = 6,
     rollout_goals: set[str] | None = None,
     decision_weight: int = 1,
+    relaxed_plan: bool = False,
     **options,
 ) -> RoomPolicy:
     """One relational agent for every goal of ``goals`` (see the module docstring). ``options``:
@@ -854,7 +895,9 @@ def train_room_agent(
     DAgger's aggregation per policy; ``rollout_goals``: the names of the goals whose rollouts are
     labelled (None: every goal's); ``decision_weight``: how many times more often a state with its
     successors labelled (a decision: the ranking loss's pairs) is drawn into a batch than a state
-    with its value alone (1: uniformly; a plan neighbourhood's states are about 3 % decisions)."""
+    with its value alone (1: uniformly; a plan neighbourhood's states are about 3 % decisions);
+    ``relaxed_plan``: the graphs mark the objects of the initial state's relaxed plan
+    (:func:`relaxed_plan_objects`, relation ``@relaxed-plan``)."""
     import torch
     from tqdm import tqdm  # imported here: a room agent's answer (hybrid run --general) shows no bar
 
@@ -870,7 +913,7 @@ def train_room_agent(
     torch.set_num_threads(1)
     began_cpu, began_wall = time.process_time(), time.perf_counter()
     tasks = [goal.task for goal in goals]
-    vocabulary = RoomVocabulary.of(tasks[0])
+    vocabulary = RoomVocabulary.of(tasks[0], relaxed_plan)
     for goal in goals:
         vocabulary.check(goal.task, goal.name)
     rng = random.Random(seed)
@@ -918,6 +961,7 @@ def train_room_agent(
             "rollout_labelled_states": visited,
             "decision_states": sum(decisions),
             "decision_weight": decision_weight,
+            "relaxed_plan": relaxed_plan,
             "steps": len(losses),
             "stopped": stopped,
             "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,

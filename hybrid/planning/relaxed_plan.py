@@ -37,6 +37,16 @@ class RelaxedPlanHeuristic:
         self._operator_cost = [op.cost for op in task.operators]
 
     def __call__(self, state: int) -> tuple[float, list[int]]:
+        found = self.relaxed_plan(state)
+        if found is None:
+            return INF, []
+        in_plan, preferred = found
+        operator_cost = self._operator_cost
+        return float(sum(operator_cost[o] for o in in_plan)), preferred
+
+    def relaxed_plan(self, state: int) -> tuple[set[int], list[int]] | None:
+        """The operators of the relaxed plan from ``state`` and those of them that apply there
+        (the preferred ones); None for a relaxed dead end."""
         relaxed = self._relaxed
         pre, add, consumers = relaxed.pre, relaxed.add, relaxed.consumers
         action_cost, operator_of = self._action_cost, self._operator_of
@@ -69,7 +79,7 @@ class RelaxedPlanHeuristic:
                         supporter[q] = a
                         heapq.heappush(heap, (reach, q))
         if cost[goal] == INF:
-            return INF, []
+            return None
         # the relaxed plan: best supporters back from the goal, each operator once
         in_plan: set[int] = set()
         preferred: list[int] = []
@@ -89,8 +99,7 @@ class RelaxedPlanHeuristic:
                 if p not in seen:
                     seen.add(p)
                     needed.append(p)
-        operator_cost = self._operator_cost
-        return float(sum(operator_cost[o] for o in in_plan)), preferred
+        return in_plan, preferred
 
     def value(self, state: int) -> float:
         """h_FF alone."""
