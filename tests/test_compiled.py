@@ -34,7 +34,7 @@ from hybrid.planning import compiled
 
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCE = {"dominance": False, "symmetry": False}  # the Python A* without what is not compiled
-HEURISTICS = ("blind", "hmax", "lmcut-plain", "lmcut")
+HEURISTICS = ("blind", "hmax", "lmcut-plain", "lmcut", "lmcut-facts")
 
 
 def _with_costs(task, rng: random.Random):
@@ -143,6 +143,7 @@ def test_compiled_heuristics_equal_the_python_ones_in_every_reachable_state(seed
     for state in explore(task, max_states=5000).states:
         assert search.heuristic("hmax", state) == relaxed.hmax_value(state)
         assert search.heuristic("lmcut-plain", state) == relaxed.lmcut(state)
+        assert search.heuristic("lmcut-facts", state) == relaxed.lmcut_facts(state)
 
 
 def _domain_problems():

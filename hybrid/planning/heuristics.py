@@ -394,6 +394,65 @@ class RelaxedTask:
         found: list[Landmark] = []
         return self._lmcut(state, list(self.budget), 0, found), found
 
+    def _reaches_goal_without(self, start: list[int], banned: int) -> tuple[bool, list[bool]]:
+        """Whether the artificial goal is reachable from the relaxed atoms ``start`` by relaxed
+        actions none of which adds atom ``banned`` (-1: none banned), and which atoms are reached."""
+        reached = [False] * (self.n_atoms + 2)
+        remaining = list(self.pre_count)
+        stack = []
+        for p in start:
+            if not reached[p]:
+                reached[p] = True
+                stack.append(p)
+        while stack:
+            p = stack.pop()
+            for a in self.consumers[p]:
+                remaining[a] -= 1
+                if remaining[a] or banned in self.add[a]:
+                    continue
+                for q in self.add[a]:
+                    if not reached[q]:
+                        reached[q] = True
+                        stack.append(q)
+        return reached[self.goal_atom], reached
+
+    def fact_landmarks(self, state: int) -> list[int] | None:
+        """The relaxed atoms false in ``state`` that every relaxed plan from it must make true (the
+        goal is unreachable by the relaxed actions that do not add it: exhaustive fact landmarks, as
+        Fast Downward's ``lm_exhaustive`` finds them), in ascending order; None: the goal is not
+        reachable at all."""
+        start = self.state_atoms(state)
+        reachable, reached = self._reaches_goal_without(start, -1)
+        if not reachable:
+            return None
+        true = set(start)
+        return [
+            p
+            for p in range(self.n_atoms)
+            if reached[p] and p not in true and not self._reaches_goal_without(start, p)[0]
+        ]
+
+    def lmcut_facts(self, state: int) -> float:
+        """The fact landmarks of ``state`` (:meth:`fact_landmarks`) with a greedy cost partitioning,
+        then LM-cut on the costs they leave: each landmark, those with the fewest owners of
+        achievers first (then by atom), costs the least budget left among its achievers' owners,
+        which each lose that much; the sum, plus :meth:`_lmcut` from the budgets left. Admissible:
+        every plan from the state applies an achiever of each landmark, and the two parts count
+        disjoint shares of each operator's cost (a cost partitioning)."""
+        landmarks = self.fact_landmarks(state)
+        if landmarks is None:
+            return INF
+        owners = [sorted({self.owner[a] for a in self.achievers[p]}) for p in landmarks]
+        order = sorted(range(len(landmarks)), key=lambda k: (len(owners[k]), landmarks[k]))
+        budget = list(self.budget)
+        total = 0
+        for k in order:
+            smallest = min(budget[o] for o in owners[k])
+            total += smallest
+            for o in owners[k]:
+                budget[o] -= smallest
+        return self._lmcut(state, budget, total, None)
+
     def _lmcut(self, state: int, budget: list[int], total: int, found: list | None) -> float:
         """The cuts from ``budget`` on, ``total`` already counted; each cut goes into ``found``."""
         owner, achievers = self.owner, self.achievers
@@ -547,6 +606,10 @@ def lmcut(task: Task) -> Heuristic:
     return RelaxedTask(task).lmcut
 
 
+def lmcut_facts(task: Task) -> Heuristic:
+    return RelaxedTask(task).lmcut_facts
+
+
 class IncrementalLMCut:
     """LM-cut that keeps every evaluated state's landmarks and starts a child's cuts from those of
     its parent that the operator applied does not touch (:meth:`RelaxedTask.lmcut_from`).
@@ -583,6 +646,8 @@ HEURISTICS: dict[str, Callable[[Task], Heuristic]] = {
     "hmax": hmax,
     "lmcut": IncrementalLMCut,  # A*'s default: same cuts, fewer of them per state
     "lmcut-plain": lmcut,  # every state's cuts from scratch (for comparisons)
+    # fact landmarks with a greedy cost partitioning, then LM-cut on the costs left (RelaxedTask.lmcut_facts)
+    "lmcut-facts": lmcut_facts,
 }
 
 

@@ -621,13 +621,137 @@ def incremental_lmcut(
 
 
 @jit
+def start_atoms(state, relaxed, out):
+    """The relaxed atoms true in ``state`` into ``out`` (RelaxedTask.state_atoms): their number."""
+    negated_source, negated_atom, sizes = relaxed[12], relaxed[13], relaxed[14]
+    n = 0
+    for word in range(state.shape[0]):
+        bits = state[word]
+        while bits:
+            low = bits & (~bits + one)
+            bits ^= low
+            out[n] = word * 64 + lowest_bit(low)
+            n += 1
+    for k in range(negated_source.shape[0]):
+        source = negated_source[k]
+        if not (state[source >> 6] >> np.uint64(source & 63)) & one:
+            out[n] = negated_atom[k]
+            n += 1
+    out[n] = sizes[2]
+    return n + 1
+
+
+@jit
+def reaches_goal_without(start, n_start, banned, relaxed, reached, remaining, stack):
+    """Whether the artificial goal is reachable from ``start[:n_start]`` by relaxed actions none of
+    which adds ``banned`` (-1: none), ``reached`` marking the atoms reached
+    (RelaxedTask._reaches_goal_without)."""
+    pre_start, add_start, add = relaxed[0], relaxed[2], relaxed[3]
+    consumers_start, consumers, sizes = relaxed[6], relaxed[7], relaxed[14]
+    for a in range(remaining.shape[0]):
+        remaining[a] = pre_start[a + 1] - pre_start[a]
+    reached[:] = False
+    top = 0
+    for i in range(n_start):
+        p = start[i]
+        if not reached[p]:
+            reached[p] = True
+            stack[top] = p
+            top += 1
+    while top:
+        top -= 1
+        p = stack[top]
+        for i in range(consumers_start[p], consumers_start[p + 1]):
+            a = consumers[i]
+            remaining[a] -= 1
+            if remaining[a]:
+                continue
+            adds_banned = False
+            for j in range(add_start[a], add_start[a + 1]):
+                if add[j] == banned:
+                    adds_banned = True
+                    break
+            if adds_banned:
+                continue
+            for j in range(add_start[a], add_start[a + 1]):
+                q = add[j]
+                if not reached[q]:
+                    reached[q] = True
+                    stack[top] = q
+                    top += 1
+    return reached[sizes[1]]
+
+
+@jit
+def lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks):
+    """Fact landmarks with a greedy cost partitioning, then LM-cut on the costs left
+    (RelaxedTask.lmcut_facts)."""
+    owner, achievers_start, achievers, sizes = relaxed[4], relaxed[8], relaxed[9], relaxed[14]
+    n_atoms, goal = sizes[0], sizes[1]
+    n_actions = owner.shape[0]
+    start = np.empty(n_atoms, dtype=np.int64)
+    stack = np.empty(n_atoms, dtype=np.int64)
+    remaining = np.empty(n_actions, dtype=np.int64)
+    reached = np.zeros(n_atoms, dtype=np.bool_)
+    true = np.zeros(n_atoms, dtype=np.bool_)
+    n_start = start_atoms(state, relaxed, start)
+    if not reaches_goal_without(start, n_start, -1, relaxed, reached, remaining, stack):
+        return INF
+    for i in range(n_start):
+        true[start[i]] = True
+    reachable = reached.copy()
+    found = np.empty(n_atoms, dtype=np.int64)
+    n_found = 0
+    for p in range(goal):
+        if (
+            reachable[p]
+            and not true[p]
+            and not reaches_goal_without(start, n_start, p, relaxed, reached, remaining, stack)
+        ):
+            found[n_found] = p
+            n_found += 1
+    budget = scratch[13]  # the operators' full costs, copied into scratch (no array made per call)
+    budget[:] = relaxed[5]
+    n_owners = budget.shape[0]
+    owner_stamp = np.zeros(n_owners, dtype=np.int64)
+    counts = np.zeros(n_found, dtype=np.int64)
+    for k in range(n_found):
+        p = found[k]
+        for i in range(achievers_start[p], achievers_start[p + 1]):
+            o = owner[achievers[i]]
+            if owner_stamp[o] != k + 1:
+                owner_stamp[o] = k + 1
+                counts[k] += 1
+    order = np.argsort(counts, kind="mergesort")  # stable: ties in atom order, as the Python sort
+    owner_stamp[:] = 0
+    total = 0
+    for rank in range(n_found):
+        k = order[rank]
+        p = found[k]
+        smallest = INF
+        for i in range(achievers_start[p], achievers_start[p + 1]):
+            smallest = min(smallest, budget[owner[achievers[i]]])
+        total += smallest
+        stamp = rank + 1
+        for i in range(achievers_start[p], achievers_start[p + 1]):
+            o = owner[achievers[i]]
+            if owner_stamp[o] != stamp:
+                owner_stamp[o] = stamp
+                budget[o] -= smallest
+    return cuts(state, relaxed, budget, total, cost, chosen, pre_max, scratch, landmarks, False)
+
+
+@jit
 def evaluate(kind, state, model, relaxed, cheapest, cost, chosen, pre_max, scratch, landmarks):
-    """blind (0), hmax (1) or LM-cut from scratch (2, and 3 where no parent's landmarks are at hand)."""
+    """blind (0), hmax (1), LM-cut from scratch (2, and 3 where no parent's landmarks are at hand)
+    or fact landmarks and LM-cut (4)."""
     if kind == 0:
         return 0 if goal_reached(state, model[11], model[12]) else cheapest
     if kind == 1:
         hmax_pass(state, relaxed, relaxed[5], cost, chosen, pre_max, scratch)
         return cost[relaxed[14][1]]
+    if kind == 4:
+        return lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
     return lmcut(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
 
 
