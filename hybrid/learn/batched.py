@@ -941,7 +941,7 @@ class BatchedTrainer:
         own = self.iteration - self._joined[rows]
         betas = beta(self._beta_start[rows], self._beta_end[rows], own, self._caps[rows])
         generators = self.generators if len(rows) == k else self.generators.subset(rows)
-        drawn = self.memory.draw(generators, size, betas.tolist(), rows)
+        drawn = self.memory.draw(generators, size, betas, rows)
         if len(rows) == k:
             return drawn
         indices, weights = np.zeros((k, size), dtype=np.int64), np.zeros((k, size), dtype=np.float32)

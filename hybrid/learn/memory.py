@@ -281,7 +281,9 @@ class RankHeaps:
 
     def enter_at_top(self, slot: int | np.ndarray) -> None:
         """:meth:`RankHeap.enter_at_top` for every heap: one slot for all, or one per heap."""
-        slots = np.broadcast_to(np.asarray(slot, dtype=np.int64), self.heap_size.shape)
+        slots = np.asarray(slot, dtype=np.int64)
+        if slots.shape != self.heap_size.shape:  # (numpy's broadcast_to costs more than the heaps' work)
+            slots = np.broadcast_to(slots, self.heap_size.shape)
         _enter_at_top_rows(
             self.slots,
             self.position,
@@ -322,7 +324,9 @@ class RankHeaps:
         memories of ``n`` transitions (one number, or one per drawing heap): (heaps, batch) slots
         and weights."""
         rows = np.arange(len(self.alphas)) if rows is None else np.asarray(rows, dtype=np.int64)
-        sizes = np.broadcast_to(np.asarray(n, dtype=np.int64), rows.shape)
+        sizes = np.asarray(n, dtype=np.int64)
+        if sizes.shape != rows.shape:
+            sizes = np.broadcast_to(sizes, rows.shape)
         alphas = self.alphas[rows]
         if COMPILED:  # the search, the weights and the slots in one compiled pass per alpha
             slots = np.empty(uniforms.shape, dtype=np.int64)
@@ -657,16 +661,17 @@ class StackedReplay:
             indices[i] = uniform_slots(rngs[i], sizes[i], batch_size)
         if self.heaps is not None and per.any():
             mine = per.nonzero()[0]
-            heap_rows = np.searchsorted(self.per_rows, rows[mine])  # their places among the heaps
             uniforms = np.empty((len(mine), batch_size))  # each memory's own rng.random(batch_size)
             if isinstance(rngs, Generators):
                 rngs.uniforms(uniforms, mine)
             else:
                 for j, i in enumerate(mine):
                     rngs[i].random(out=uniforms[j])
-            indices[mine], weights[mine] = self.heaps.draw(
-                uniforms, sizes[mine], [betas[i] for i in mine], heap_rows
-            )
+            betas = np.asarray(betas, dtype=np.float64)
+            drawn = self.heaps.draw(uniforms, sizes[mine], betas[mine], self._heap_rows(rows[mine]))
+            if len(mine) == len(rows):  # every row draws from its heap
+                return drawn
+            indices[mine], weights[mine] = drawn
         return indices, weights
 
     def gather(self, indices: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
@@ -726,8 +731,16 @@ class StackedReplay:
         per = self.prioritized[rows].nonzero()[0]
         if not len(per):
             return
-        heap_rows = np.searchsorted(self.per_rows, rows[per])  # their places among the heaps
-        self.heaps.update_priorities(indices[per], priorities[per], heap_rows)
+        if len(per) == len(rows):
+            self.heaps.update_priorities(indices, priorities, self._heap_rows(rows))
+        else:
+            self.heaps.update_priorities(indices[per], priorities[per], self._heap_rows(rows[per]))
+
+    def _heap_rows(self, rows: np.ndarray) -> np.ndarray:
+        """The PER memories ``rows``' places among the heaps (the rows themselves when every memory is PER)."""
+        if len(self.per_rows) == len(self.prioritized):
+            return rows
+        return np.searchsorted(self.per_rows, rows)
 
     def clear(self, row: int, prioritized: tuple[float, int] | None) -> None:
         """Memory ``row`` empty, for a run joining the batch in that row, with its own replay
