@@ -136,8 +136,11 @@ def prunes_with_axioms(task: Task, requested: bool) -> bool:
 
 def stubborn_pruning(task: Task, requested: bool, rule: SwitchOff | None = SWITCH_OFF) -> Pruning | None:
     """A search's strong stubborn sets as asked, with the switch-off ``rule``
-    (:class:`~hybrid.planning.pruning.Pruning`); None where none run (not asked, or axioms)."""
-    return Pruning(StubbornSets(task), rule) if prunes_with_axioms(task, requested) else None
+    (:class:`~hybrid.planning.pruning.Pruning`); None where none run (not asked, axioms, or no
+    operator to prune: as the compiled core, which then reports none)."""
+    return (
+        Pruning(StubbornSets(task), rule) if task.operators and prunes_with_axioms(task, requested) else None
+    )
 
 
 def _extract(parents: dict[int, tuple[int, int] | None], state: int) -> tuple[int, ...]:
