@@ -34,7 +34,7 @@ from hybrid.planning import compiled
 
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCE = {"dominance": False, "symmetry": False}  # the Python A* without what is not compiled
-HEURISTICS = ("blind", "hmax", "lmcut-plain", "lmcut", "lmcut-facts")
+HEURISTICS = ("blind", "hmax", "lmcut-plain", "lmcut", "lmcut-facts", "max-lmcut-facts")
 
 
 def _with_costs(task, rng: random.Random):

@@ -30,7 +30,7 @@ def _random(seed: int):
 def test_hplus_lies_between_lmcut_and_the_optimum_in_every_reachable_state(seed):
     task = _random(seed)
     relaxed = RelaxedTask(task)
-    for state in explore(task, max_states=200).states[:12]:
+    for state in explore(task, max_states=2000).states[:12]:
         optimum = astar(task, start=state, heuristic="blind", dominance=False, symmetry=False)
         h = hplus(task, state)
         assert h.status in (Status.SOLVED, Status.UNSOLVABLE)

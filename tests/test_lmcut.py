@@ -7,6 +7,8 @@ from __future__ import annotations
 import random
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hybrid.planning.exact import explore
 from hybrid.planning.heuristics import INF, RelaxedTask
@@ -240,3 +242,56 @@ def test_lmcut_finds_a_landmark_per_cell_in_visitall(tmp_path, width, height, st
     Fast Downward's LM-cut without its border detection gives 6 and 17 on the smaller two)."""
     task = _visitall(tmp_path, width, height, start)
     assert RelaxedTask(task).lmcut(task.initial_state) == width * height - 1
+
+
+def _reaches_goal_without(relaxed, start, banned):
+    """Whether the relaxed goal is reachable from ``start`` by relaxed actions none of which adds
+    ``banned`` (-1: none), and the atoms reached."""
+    reached = [False] * (relaxed.n_atoms + 2)
+    remaining = list(relaxed.pre_count)
+    stack = []
+    for p in start:
+        if not reached[p]:
+            reached[p] = True
+            stack.append(p)
+    while stack:
+        p = stack.pop()
+        for a in relaxed.consumers[p]:
+            remaining[a] -= 1
+            if remaining[a] or banned in relaxed.add[a]:
+                continue
+            for q in relaxed.add[a]:
+                if not reached[q]:
+                    reached[q] = True
+                    stack.append(q)
+    return reached[relaxed.goal_atom], reached
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_fact_landmarks_are_landmarks_the_goal_atoms_among_them(seed):
+    """Each atom ``fact_landmarks`` gives is a landmark (its achievers removed, the goal is out of
+    reach: removing each atom's achievers in turn finds them all), the goal's own false atoms among
+    them; lmcut_facts is admissible (at most h*)."""
+    rng = random.Random(seed)
+    task = random_task(rng, atoms=rng.randint(4, 10), operators=rng.randint(4, 18))
+    relaxed = RelaxedTask(task)
+    for state in explore(task, max_states=2000).states[:20]:
+        start = relaxed.state_atoms(state)
+        reachable, reached = _reaches_goal_without(relaxed, start, -1)
+        found = relaxed.fact_landmarks(state)
+        if not reachable:
+            assert found is None and relaxed.lmcut_facts(state) == float("inf")
+            continue
+        exhaustive = [
+            p
+            for p in range(relaxed.n_atoms)
+            if reached[p] and p not in start and not _reaches_goal_without(relaxed, start, p)[0]
+        ]
+        assert set(found) <= set(exhaustive)
+        if len(task.goal) == 1:  # the goal's own atoms, false in the state, are causal landmarks
+            (goal_action,) = relaxed.achievers[relaxed.goal_atom]
+            assert set(relaxed.pre[goal_action]) - set(start) <= set(found)
+        optimum = astar(task, start=state, heuristic="blind", dominance=False, symmetry=False)
+        if optimum.status is Status.SOLVED:
+            assert relaxed.lmcut_facts(state) <= optimum.cost

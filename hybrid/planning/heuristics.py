@@ -394,43 +394,53 @@ class RelaxedTask:
         found: list[Landmark] = []
         return self._lmcut(state, list(self.budget), 0, found), found
 
-    def _reaches_goal_without(self, start: list[int], banned: int) -> tuple[bool, list[bool]]:
-        """Whether the artificial goal is reachable from the relaxed atoms ``start`` by relaxed
-        actions none of which adds atom ``banned`` (-1: none banned), and which atoms are reached."""
-        reached = [False] * (self.n_atoms + 2)
-        remaining = list(self.pre_count)
-        stack = []
-        for p in start:
-            if not reached[p]:
-                reached[p] = True
-                stack.append(p)
-        while stack:
-            p = stack.pop()
-            for a in self.consumers[p]:
-                remaining[a] -= 1
-                if remaining[a] or banned in self.add[a]:
-                    continue
-                for q in self.add[a]:
-                    if not reached[q]:
-                        reached[q] = True
-                        stack.append(q)
-        return reached[self.goal_atom], reached
-
     def fact_landmarks(self, state: int) -> list[int] | None:
-        """The relaxed atoms false in ``state`` that every relaxed plan from it must make true (the
-        goal is unreachable by the relaxed actions that do not add it: exhaustive fact landmarks, as
-        Fast Downward's ``lm_exhaustive`` finds them), in ascending order; None: the goal is not
-        reachable at all."""
-        start = self.state_atoms(state)
-        reachable, reached = self._reaches_goal_without(start, -1)
-        if not reachable:
+        """Causal fact landmarks: the relaxed atoms false in ``state`` that every relaxed plan from
+        it needs as a precondition on its way to the goal, in ascending order (None: the goal is not
+        reachable at all). The greatest fixpoint of label(q) = {q} | the intersection, over the
+        reached actions a adding q, of the union of label(p) over a's preconditions p, from
+        label(p) = {p} for the state's atoms (Keyder, Richter and Helmert 2010), read at the
+        artificial goal. Every one is a landmark; an atom every relaxed plan only adds on the side
+        is not found (removing each atom's achievers in turn, as Fast Downward's ``lm_exhaustive``,
+        finds those too, at a reachability pass an atom: tests/test_lmcut.py)."""
+        n = self.n_atoms
+        label: list[int | None] = [None] * (n + 2)  # None: not reached (every atom)
+        queue = []
+        for p in self.state_atoms(state):
+            label[p] = 1 << p if p < n else 0
+            queue.append(p)
+        remaining = list(self.pre_count)
+        counted = [False] * (n + 2)  # whether an atom's consumers have counted it reached
+        pre, add, consumers = self.pre, self.add, self.consumers
+        head = 0
+        while head < len(queue):
+            p = queue[head]
+            head += 1
+            first = not counted[p]
+            counted[p] = True
+            for a in consumers[p]:
+                if first:
+                    remaining[a] -= 1
+                if remaining[a]:
+                    continue
+                action_label = 0
+                for r in pre[a]:
+                    action_label |= label[r]
+                for q in add[a]:
+                    old = label[q]
+                    new = action_label | (1 << q if q < n else 0)
+                    if old is not None:
+                        new &= old
+                    if new != old:
+                        label[q] = new
+                        queue.append(q)
+        goal = label[self.goal_atom]
+        if goal is None:
             return None
-        true = set(start)
-        return [
-            p
-            for p in range(self.n_atoms)
-            if reached[p] and p not in true and not self._reaches_goal_without(start, p)[0]
-        ]
+        true = 0
+        for p in self.state_atoms(state):
+            true |= 1 << p
+        return set_bits(goal & ~true)
 
     def lmcut_facts(self, state: int) -> float:
         """The fact landmarks of ``state`` (:meth:`fact_landmarks`) with a greedy cost partitioning,
@@ -641,6 +651,15 @@ class IncrementalLMCut:
         return value
 
 
+class MaxLMCutFacts(IncrementalLMCut):
+    """The larger of the incremental LM-cut (its landmarks kept for the children, as
+    :class:`IncrementalLMCut`'s) and :meth:`RelaxedTask.lmcut_facts` in each evaluated state."""
+
+    def __call__(self, state: int, parent: int | None = None, operator: int | None = None) -> float:
+        value = super().__call__(state, parent, operator)
+        return value if value == INF else max(value, self.relaxed.lmcut_facts(state))
+
+
 HEURISTICS: dict[str, Callable[[Task], Heuristic]] = {
     "blind": blind,
     "hmax": hmax,
@@ -648,6 +667,7 @@ HEURISTICS: dict[str, Callable[[Task], Heuristic]] = {
     "lmcut-plain": lmcut,  # every state's cuts from scratch (for comparisons)
     # fact landmarks with a greedy cost partitioning, then LM-cut on the costs left (RelaxedTask.lmcut_facts)
     "lmcut-facts": lmcut_facts,
+    "max-lmcut-facts": MaxLMCutFacts,  # the larger of the two, LM-cut's landmarks kept for the children
 }
 
 

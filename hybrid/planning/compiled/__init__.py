@@ -69,7 +69,15 @@ from hybrid.text import count
 
 CHUNK_EXPANSIONS = 4096  # expansions between two clock checks
 LANDMARK_STORE = (4096, 65536)  # the incremental LM-cut's first room: landmarks, list entries
-HEURISTIC_KINDS = {"blind": 0, "hmax": 1, "lmcut-plain": 2, "lmcut": 3, "lmcut-facts": 4}  # the Python names
+# the Python names
+HEURISTIC_KINDS = {
+    "blind": 0,
+    "hmax": 1,
+    "lmcut-plain": 2,
+    "lmcut": 3,
+    "lmcut-facts": 4,
+    "max-lmcut-facts": 5,
+}
 
 
 def unavailable_reason() -> str | None:

@@ -642,44 +642,78 @@ def start_atoms(state, relaxed, out):
 
 
 @jit
-def reaches_goal_without(start, n_start, banned, relaxed, reached, remaining, stack):
-    """Whether the artificial goal is reachable from ``start[:n_start]`` by relaxed actions none of
-    which adds ``banned`` (-1: none), ``reached`` marking the atoms reached
-    (RelaxedTask._reaches_goal_without)."""
-    pre_start, add_start, add = relaxed[0], relaxed[2], relaxed[3]
+def fact_landmarks(state, relaxed, found):
+    """The relaxed atoms false in ``state`` that every relaxed plan must make true, into ``found``
+    in ascending order (RelaxedTask.fact_landmarks, the same fixpoint over labels of ``W`` words);
+    their number, -1 where the goal is not reachable."""
+    pre_start, pre, add_start, add = relaxed[0], relaxed[1], relaxed[2], relaxed[3]
     consumers_start, consumers, sizes = relaxed[6], relaxed[7], relaxed[14]
+    n_total, n = sizes[0], sizes[1]
+    label = np.zeros((n_total, max(1, (n + 63) // 64)), dtype=np.uint64)
+    reached = np.zeros(n_total, dtype=np.bool_)
+    counted = np.zeros(n_total, dtype=np.bool_)
+    queued = np.zeros(n_total, dtype=np.bool_)
+    queue = np.empty(n_total, dtype=np.int64)  # a ring: an atom is in it at most once
+    remaining = np.empty(pre_start.shape[0] - 1, dtype=np.int64)
     for a in range(remaining.shape[0]):
         remaining[a] = pre_start[a + 1] - pre_start[a]
-    reached[:] = False
-    top = 0
+    start = np.empty(n_total, dtype=np.int64)
+    n_start = start_atoms(state, relaxed, start)
+    head, size = 0, 0
     for i in range(n_start):
         p = start[i]
-        if not reached[p]:
-            reached[p] = True
-            stack[top] = p
-            top += 1
-    while top:
-        top -= 1
-        p = stack[top]
+        reached[p] = True
+        if p < n:
+            label[p, p >> 6] = one << np.uint64(p & 63)
+        queue[(head + size) % n_total] = p
+        queued[p] = True
+        size += 1
+    action_label = np.zeros(label.shape[1], dtype=np.uint64)
+    while size:
+        p = queue[head]
+        head = (head + 1) % n_total
+        size -= 1
+        queued[p] = False
+        first = not counted[p]
+        counted[p] = True
         for i in range(consumers_start[p], consumers_start[p + 1]):
             a = consumers[i]
-            remaining[a] -= 1
+            if first:
+                remaining[a] -= 1
             if remaining[a]:
                 continue
-            adds_banned = False
-            for j in range(add_start[a], add_start[a + 1]):
-                if add[j] == banned:
-                    adds_banned = True
-                    break
-            if adds_banned:
-                continue
+            action_label[:] = 0
+            for j in range(pre_start[a], pre_start[a + 1]):
+                action_label |= label[pre[j]]
             for j in range(add_start[a], add_start[a + 1]):
                 q = add[j]
-                if not reached[q]:
-                    reached[q] = True
-                    stack[top] = q
-                    top += 1
-    return reached[sizes[1]]
+                changed = not reached[q]
+                for w in range(label.shape[1]):
+                    new = action_label[w]
+                    if q < n and w == q >> 6:
+                        new |= one << np.uint64(q & 63)
+                    if reached[q]:
+                        new &= label[q, w]
+                    if new != label[q, w]:
+                        changed = True
+                    label[q, w] = new
+                reached[q] = True
+                if changed and not queued[q]:
+                    queue[(head + size) % n_total] = q
+                    queued[q] = True
+                    size += 1
+    if not reached[n]:
+        return -1
+    for i in range(n_start):
+        p = start[i]
+        if p < n:
+            label[n, p >> 6] &= ~(one << np.uint64(p & 63))
+    n_found = 0
+    for p in range(n):
+        if (label[n, p >> 6] >> np.uint64(p & 63)) & one:
+            found[n_found] = p
+            n_found += 1
+    return n_found
 
 
 @jit
@@ -687,29 +721,10 @@ def lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks):
     """Fact landmarks with a greedy cost partitioning, then LM-cut on the costs left
     (RelaxedTask.lmcut_facts)."""
     owner, achievers_start, achievers, sizes = relaxed[4], relaxed[8], relaxed[9], relaxed[14]
-    n_atoms, goal = sizes[0], sizes[1]
-    n_actions = owner.shape[0]
-    start = np.empty(n_atoms, dtype=np.int64)
-    stack = np.empty(n_atoms, dtype=np.int64)
-    remaining = np.empty(n_actions, dtype=np.int64)
-    reached = np.zeros(n_atoms, dtype=np.bool_)
-    true = np.zeros(n_atoms, dtype=np.bool_)
-    n_start = start_atoms(state, relaxed, start)
-    if not reaches_goal_without(start, n_start, -1, relaxed, reached, remaining, stack):
+    found = np.empty(sizes[0], dtype=np.int64)
+    n_found = fact_landmarks(state, relaxed, found)
+    if n_found < 0:
         return INF
-    for i in range(n_start):
-        true[start[i]] = True
-    reachable = reached.copy()
-    found = np.empty(n_atoms, dtype=np.int64)
-    n_found = 0
-    for p in range(goal):
-        if (
-            reachable[p]
-            and not true[p]
-            and not reaches_goal_without(start, n_start, p, relaxed, reached, remaining, stack)
-        ):
-            found[n_found] = p
-            n_found += 1
     budget = scratch[13]  # the operators' full costs, copied into scratch (no array made per call)
     budget[:] = relaxed[5]
     n_owners = budget.shape[0]
@@ -743,8 +758,9 @@ def lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks):
 
 @jit
 def evaluate(kind, state, model, relaxed, cheapest, cost, chosen, pre_max, scratch, landmarks):
-    """blind (0), hmax (1), LM-cut from scratch (2, and 3 where no parent's landmarks are at hand)
-    or fact landmarks and LM-cut (4)."""
+    """blind (0), hmax (1), LM-cut from scratch (2, and 3 where no parent's landmarks are at hand),
+    fact landmarks and LM-cut (4), or the larger of LM-cut and that (5, where no parent's landmarks
+    are at hand)."""
     if kind == 0:
         return 0 if goal_reached(state, model[11], model[12]) else cheapest
     if kind == 1:
@@ -752,7 +768,10 @@ def evaluate(kind, state, model, relaxed, cheapest, cost, chosen, pre_max, scrat
         return cost[relaxed[14][1]]
     if kind == 4:
         return lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
-    return lmcut(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
+    value = lmcut(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
+    if kind == 5 and value < INF:
+        value = max(value, lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks))
+    return value
 
 
 # -- strong stubborn sets (StubbornSets.prune), over operator bitsets of ``OW`` words ------------------
@@ -955,7 +974,7 @@ def search(
             continue
         estimate = h_value[state]
         if estimate == UNKNOWN:
-            if kind == 3:
+            if kind == 3 or kind == 5:
                 came_from = parent[state]
                 from_list = 0 if came_from < 0 else list_count[came_from]
                 saved_0, saved_1 = landmark_counts[0], landmark_counts[1]
@@ -983,6 +1002,11 @@ def search(
                     break
                 list_start[state] = first
                 list_count[state] = length
+                if kind == 5 and estimate < INF:  # the larger of it and the fact landmarks' value
+                    estimate = max(
+                        estimate,
+                        lmcut_facts(pool[state], relaxed, cost, chosen, pre_max, lm_scratch, landmarks),
+                    )
             else:
                 estimate = evaluate(
                     kind, pool[state], model, relaxed, cheapest, cost, chosen, pre_max, lm_scratch, landmarks
@@ -1070,7 +1094,7 @@ def search(
                 known = h_value[child]
                 if known != UNKNOWN:
                     child_f = child_g + known
-                elif kind == 3:  # the parent's landmarks that the child keeps: no heuristic call
+                elif kind == 3 or kind == 5:  # the parent's landmarks the child keeps: no heuristic call
                     stamp += 1
                     _, inherited = kept_landmarks(
                         list_start[state],
