@@ -6,7 +6,7 @@ Fast Downward (A* with LM-cut, or hmax with conditional effects), side by side i
     nice -n 10 .venv/bin/python -m bench.bench_planning --switch-off
     nice -n 10 .venv/bin/python -m bench.bench_planning --before DIR [--rounds 5]   # DIR: earlier code
     nice -n 10 .venv/bin/python -m bench.bench_planning --task-planner [--steps 40] [--seed 0] [--veil500]
-    nice -n 10 .venv/bin/python -m bench.bench_planning --veil500-hardest
+    nice -n 10 .venv/bin/python -m bench.bench_planning --veil500-hardest [--add-heuristic lmcut-facts]
 
 Every planner solves the same task (same files; the baselines through unified-planning). Times are
 medians of repeats of the planner call on an already parsed model; hybrid's grounding time is shown
@@ -36,7 +36,9 @@ start by start in turn; writes bench/results/planning_task_planner.json and the
 
 ``--veil500-hardest``: the VEIL-500 searches the compiled A* does not settle within 3,000
 expansions, profiled (the initial state's LM-cut against the cost gbfs finds, the f-layer reached
-after 300 to 10,000 expansions, the Python A* with orbit search beside it); writes
+after 300 to 10,000 expansions, the Python A* with orbit search beside it; then each searched to its
+end, h+ of its initial state, and Fast Downward's optimal configurations on the same files;
+``--add-heuristic NAME`` adds the compiled A* with another heuristic to the committed report); writes
 bench/results/planning_veil500_hardest.json and the "planning-veil500-hardest" section of
 docs/planning.md.
 """
@@ -204,17 +206,18 @@ def _search_tasks(folder: Path) -> list[tuple[str, Path, Path, bool]]:
     return out
 
 
-def _fast_downward(domain: Path, problem: Path, limit: float) -> dict:
+def _fast_downward(domain: Path, problem: Path, limit: float, search: str = "astar(lmcut())") -> dict:
     import resource
 
     from hybrid.planning import downward
 
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    result = downward.run(domain, problem, search_seconds=limit, searches=("astar(lmcut())",))
+    result = downward.run(domain, problem, search_seconds=limit, searches=(search,))
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     child_cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     return {
         "status": result.status,
+        "message": result.message,
         "length": None if result.plan is None else len(result.plan),
         "cost": result.cost,
         "expanded": result.expanded,
@@ -676,6 +679,102 @@ def task_planner_markdown(report: dict) -> str:
 HARDEST_SCAN_NODES = 3000  # --veil500-hardest: a VEIL-500 search not settled within these is profiled
 HARDEST_NODE_LIMITS = (300, 1000, 3000, 10000)
 HARDEST_PYTHON_NODES = 1000  # the Python A* with orbit search, slower per state: this far
+HARDEST_SECONDS = 60.0  # the full searches (compiled A*, h+, each Fast Downward configuration): CPU s
+# Fast Downward's optimal configurations tried on each: its A* with LM-cut, the landmark cost
+# partitioning of its seq-opt-bjolp alias, merge-and-shrink (SCC-DFP, bisimulation, 50,000 states),
+# additive Cartesian abstractions (CEGAR), hmax and blind
+HARDEST_DOWNWARD = {
+    "lmcut": "astar(lmcut())",
+    "bjolp": "let(lmc, landmark_cost_partitioning(lm_reasonable_orders_hps(lm_merged([lm_rhw(),"
+    "lm_hm(m=1)]))),astar(lmc,lazy_evaluator=lmc))",
+    "merge-and-shrink": "astar(merge_and_shrink(shrink_strategy=shrink_bisimulation(greedy=false),"
+    "merge_strategy=merge_sccs(order_of_sccs=topological,merge_selector=score_based_filtering("
+    "scoring_functions=[goal_relevance(),dfp(),total_order()])),label_reduction=exact("
+    "before_shrinking=true,before_merging=false),max_states=50000,threshold_before_merge=1))",
+    "cegar": "astar(cegar())",
+    "hmax": "astar(hmax())",
+    "blind": "astar(blind())",
+}
+
+
+def _problem_with_goal(problem: Path, task, goal: tuple[int, int], out: Path) -> Path:
+    """``problem`` (a VEIL-500 room as the importer writes it, with an empty goal) with the goal
+    ``(must hold, must not hold)`` written in, for Fast Downward to read."""
+    from hybrid.model.task import set_bits
+
+    text = problem.read_text()
+    if text.count("(:goal (and))") != 1:
+        raise SystemExit(f"bench_planning: {problem} has no empty '(:goal (and))' to fill in")
+    atoms = [str(task.atoms[a]) for a in set_bits(goal[0])]
+    atoms += [f"(not {task.atoms[a]})" for a in set_bits(goal[1])]
+    out.write_text(text.replace("(:goal (and))", f"(:goal (and {' '.join(atoms)}))"))
+    return out
+
+
+def _veil500_hardest_searches() -> tuple[Path, dict, list]:
+    """VEIL-500 imported into a fresh folder, its distinct (room, goal) searches, and the
+    (room, objective, goal, task) of each that the compiled A* with LM-cut does not settle within
+    :data:`HARDEST_SCAN_NODES` expansions."""
+    from bench.bench_veil500_planning import import_rooms
+    from bench.common import veil500_folder
+    from hybrid.objectives import with_goal
+    from hybrid.planning.compiled import TaskPlanner, warm_up
+
+    corpus = veil500_folder(None)
+    if not (corpus / "data.xml").is_file():
+        raise SystemExit(f"bench_planning --veil500-hardest: no VEIL-500 corpus at {corpus}")
+    warm_up()
+    folder = Path(tempfile.mkdtemp(prefix="hybrid-bench-veil500-"))
+    _, replay, searches = import_rooms(corpus, folder)
+    hardest = []
+    for (room, goal), objective in sorted(searches.items()):
+        task = with_goal(replay.tasks[room], *goal)
+        result = TaskPlanner(task).plan(limits=Limits(nodes=HARDEST_SCAN_NODES, seconds=None))
+        if result.status is Status.LIMIT:
+            hardest.append((room, objective, goal, task))
+    return folder, searches, hardest
+
+
+def _full_search(planner) -> dict:
+    """One compiled A* to its end at :data:`HARDEST_SECONDS` of CPU."""
+    _, seconds, result = timed(
+        lambda: planner.plan(limits=Limits(nodes=None, seconds=HARDEST_SECONDS, cpu_time=True))
+    )
+    return {
+        "status": result.status.value,
+        "cost": result.cost,
+        "lower_bound": result.stats.get("lower_bound", result.cost),
+        "expanded": result.expanded,
+        "evaluations": result.stats.get("evaluations"),
+        "cpu_s": round(seconds, 3),
+    }
+
+
+def add_heuristic_to_veil500_hardest(path: Path, heuristic: str) -> dict:
+    """The report at ``path`` with each of its searches run again by the compiled A* with
+    ``heuristic`` to its end (:func:`_full_search`), in ``row["compiled_by_heuristic"]``; the same
+    searches found again (a SystemExit where they are not the report's)."""
+    from hybrid.planning.compiled import TaskPlanner
+
+    report = json.loads(path.read_text())
+    _, _, hardest = _veil500_hardest_searches()
+    if [(room, objective) for room, objective, _, _ in hardest] != [
+        (row["room"], row["objective"]) for row in report["results"]
+    ]:
+        raise SystemExit(f"bench_planning --add-heuristic: the hardest searches are not those of {path}")
+    for row, (_, _, _, task) in zip(report["results"], hardest, strict=True):
+        row.setdefault("compiled_by_heuristic", {})[heuristic] = _full_search(
+            TaskPlanner(task, heuristic=heuristic)
+        )
+        print(
+            f"== {row['room']} {row['objective']} {heuristic}: {row['compiled_by_heuristic']}",
+            file=sys.stderr,
+        )
+    report.setdefault("added", {})[heuristic] = {
+        **provenance(),
+        "command": f"python -m bench.bench_planning --veil500-hardest --add-heuristic {heuristic}",
+    }
+    return report
 
 
 def measure_veil500_hardest() -> dict:
@@ -685,27 +784,19 @@ def measure_veil500_hardest() -> dict:
     on the optimum), the lower bound the compiled A* has proved after each of
     :data:`HARDEST_NODE_LIMITS` expansions (its f-layer) with its LM-cut evaluations and CPU, and the
     same for the Python A* with orbit search (symmetry on, dominance off) after
-    :data:`HARDEST_PYTHON_NODES`, beside the largest class of interchangeable objects."""
-    from bench.bench_veil500_planning import import_rooms
-    from bench.common import veil500_folder
-    from hybrid.objectives import with_goal
-    from hybrid.planning.compiled import TaskPlanner, warm_up
+    :data:`HARDEST_PYTHON_NODES`, beside the largest class of interchangeable objects. Then, at
+    :data:`HARDEST_SECONDS` of CPU each: the compiled A* to its end, h+ of the initial state (the
+    optimal delete-relaxed cost, :func:`hybrid.planning.hplus.hplus`), and Fast Downward on the
+    same files with the goal written in, in each configuration of :data:`HARDEST_DOWNWARD`."""
+    from hybrid.planning.compiled import TaskPlanner
     from hybrid.planning.heuristics import RelaxedTask
+    from hybrid.planning.hplus import hplus
     from hybrid.planning.planner import project
     from hybrid.planning.satisficing import gbfs
     from hybrid.planning.symmetry import Symmetries
 
-    corpus = veil500_folder(None)
-    if not (corpus / "data.xml").is_file():
-        raise SystemExit(f"bench_planning --veil500-hardest: no VEIL-500 corpus at {corpus}")
-    warm_up()
-    _, replay, searches = import_rooms(corpus, Path(tempfile.mkdtemp(prefix="hybrid-bench-veil500-")))
-    hardest = []
-    for (room, goal), objective in sorted(searches.items()):
-        task = with_goal(replay.tasks[room], *goal)
-        result = TaskPlanner(task).plan(limits=Limits(nodes=HARDEST_SCAN_NODES, seconds=None))
-        if result.status is Status.LIMIT:
-            hardest.append((room, objective, goal, task))
+    folder, searches, hardest = _veil500_hardest_searches()
+    full = Limits(nodes=None, seconds=HARDEST_SECONDS, cpu_time=True)
     rows = []
     for room, objective, goal, task in hardest:
         projection = project(task)
@@ -732,6 +823,15 @@ def measure_veil500_hardest() -> dict:
         )
         satisficing = gbfs(task, Limits(nodes=None, seconds=10.0, cpu_time=True))
         classes = Symmetries(projected).classes
+        compiled_full = _full_search(planner)
+        _, hplus_s, relaxed_optimum = timed(lambda projected=projected: hplus(projected, limits=full))
+        problem = _problem_with_goal(
+            folder / "import" / "problems" / f"{room}.pddl", task, goal, folder / f"{room}-{len(rows)}.pddl"
+        )
+        downward_rows = {
+            name: _fast_downward(folder / "import" / "domain.pddl", problem, HARDEST_SECONDS, search)
+            for name, search in HARDEST_DOWNWARD.items()
+        }
         rows.append(
             {
                 "room": room,
@@ -752,6 +852,16 @@ def measure_veil500_hardest() -> dict:
                     "cpu_s": round(orbit_s, 3),
                 },
                 "largest_class": max((len(c) for c in classes), default=0),
+                "compiled_full": compiled_full,
+                "hplus_initial": {
+                    "status": relaxed_optimum.status.value,
+                    "value": relaxed_optimum.cost
+                    if relaxed_optimum.status is Status.SOLVED
+                    else relaxed_optimum.stats.get("lower_bound"),
+                    "expanded": relaxed_optimum.expanded,
+                    "cpu_s": round(hplus_s, 3),
+                },
+                "downward": downward_rows,
             }
         )
         print(f"== {room} {objective}: {rows[-1]}", file=sys.stderr, flush=True)
@@ -761,6 +871,8 @@ def measure_veil500_hardest() -> dict:
         "command": "python -m bench.bench_planning --veil500-hardest",
         "searches": len(searches),
         "scan_nodes": HARDEST_SCAN_NODES,
+        "full_search_cpu_s": HARDEST_SECONDS,
+        "downward_searches": HARDEST_DOWNWARD,
         "results": rows,
     }
 
@@ -791,6 +903,59 @@ def veil500_hardest_markdown(report: dict) -> str:
             f"{row['lmcut_initial']:g} / {row['hmax_initial']:g} | {row['gbfs_cost']} | "
             + " | ".join(cell(entry) for entry in row["compiled"])
             + f" | {cell(row['orbit_search'])} | {row['largest_class']} |"
+        )
+    if not all("downward" in row for row in report["results"]):
+        return "\n".join(lines)
+    limit = report["full_search_cpu_s"]
+    names = list(report["downward_searches"])
+    added = list(report.get("added", {}))  # heuristics run on these searches since (--add-heuristic)
+    lines += [
+        "",
+        f"The same searches to their end at {limit:g} s of CPU each, one process: hybrid's compiled A* with "
+        "LM-cut (cost or the bound it proved; expansions; CPU seconds); h+ of the initial state, the "
+        "optimal delete-relaxed cost (`hybrid.planning.hplus`, the compiled A* on the delete-free task); "
+        "Fast Downward on the same files with the goal written in (expansions, CPU seconds of its whole "
+        "run; *refused* where the configuration does not support the task, with its reason)."
+        + "".join(
+            f" The compiled A* with {name}: `{entry['command']}` ({entry['date']})."
+            for name, entry in report.get("added", {}).items()
+        ),
+        "",
+        "| room | objective | hybrid compiled A* | "
+        + "".join(f"hybrid compiled A*, {name} | " for name in added)
+        + "h+ at the start | "
+        + " | ".join(f"FD {name}" for name in names)
+        + " |",
+        "|---|---|---|---|" + "---|" * (len(names) + len(added)),
+    ]
+
+    def searched(entry: dict) -> str:
+        if entry["status"] == "solved":
+            return f"cost {entry['cost']}, {entry['expanded']:,} exp., {entry['cpu_s']:.2f} s"
+        return f"stopped at bound {entry['lower_bound']}, {entry['expanded']:,} exp., {entry['cpu_s']:.2f} s"
+
+    def downward_cell(entry: dict) -> str:
+        if entry["status"] == "unsupported":
+            reason = next((part for part in entry["message"].split(" | ") if "support" in part), "")
+            return f"refused ({reason.strip().rstrip('!.')})" if reason else "refused"
+        expanded = f"{entry['expanded']:,} exp., " if entry.get("expanded") is not None else ""
+        if entry["status"] == "solved":
+            return f"cost {entry['cost']}, {expanded}{entry['run_cpu_s']:.1f} s"
+        return f"{entry['status']}: {expanded}{entry['run_cpu_s']:.1f} s"
+
+    for row in report["results"]:
+        h = row["hplus_initial"]
+        hplus_cell = (
+            f"{h['value']} ({h['expanded']:,} exp., {h['cpu_s']:.1f} s)"
+            if h["status"] == "solved"
+            else f"at least {h['value']} (stopped, {h['cpu_s']:.1f} s)"
+        )
+        lines.append(
+            f"| {row['room']} | {row['objective']} | {searched(row['compiled_full'])} | "
+            + "".join(f"{searched(row['compiled_by_heuristic'][name])} | " for name in added)
+            + f"{hplus_cell} | "
+            + " | ".join(downward_cell(row["downward"][name]) for name in names)
+            + " |"
         )
     return "\n".join(lines)
 
@@ -827,12 +992,22 @@ def main(argv=None) -> int:
         action="store_true",
         help="only the VEIL-500 searches the compiled A* does not settle quickly, profiled (see the docstring)",
     )
+    parser.add_argument(
+        "--add-heuristic",
+        metavar="NAME",
+        help="--veil500-hardest: run the compiled A* with this heuristic on the searches of the committed "
+        "report and add its column (the rest of the report kept)",
+    )
     args = parser.parse_args(argv)
     if args.veil500_hardest:
-        report = measure_veil500_hardest()
+        path = args.out.with_name("planning_veil500_hardest.json")
+        if args.add_heuristic:
+            report = add_heuristic_to_veil500_hardest(path, args.add_heuristic)
+        else:
+            report = measure_veil500_hardest()
         publish(
             report,
-            args.out.with_name("planning_veil500_hardest.json"),
+            path,
             veil500_hardest_markdown(report),
             None if args.no_docs else ("planning-veil500-hardest", ROOT / "docs/planning.md"),
         )
