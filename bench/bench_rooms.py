@@ -577,9 +577,9 @@ VEIL_ANSWERS = (  # (instruction, a test room of VEIL-500: environments 9 and 10
     ("make me an affogato with ice cream and coffee", "kitchen9"),
     ("make me an affogato with ice cream and coffee", "kitchen10"),
     ("set up the room for game night with the xbox", "livingroom9"),
-    ("get the room ready for movie night", "livingroom9"),
+    ("set up the living room to watch a movie", "livingroom9"),
     ("clean up the living room", "livingroom10"),
-    ("prepare the room for a party", "livingroom10"),
+    ("get the room ready for a party with drinks and snacks", "livingroom10"),
 )
 
 
@@ -637,8 +637,7 @@ def run_veil500_answer(args, work: Path) -> dict:
 
     rows = []
     for instruction, room in VEIL_ANSWERS:
-        for code in codes:  # the caches (the tasks, the classifier's numpy copy, bytecode) first
-            call(code, instruction, room)
+        call("this", instruction, room)  # the caches (the tasks, the classifier's numpy copy, bytecode) first
         for repeat in range(args.repeats):
             order = list(codes) if repeat % 2 == 0 else list(codes)[::-1]
             rows += [call(code, instruction, room) for code in order]
@@ -655,10 +654,12 @@ def run_veil500_answer(args, work: Path) -> dict:
 
 
 def public_command(command: str) -> str:
-    """The command as the docs show it: without ``--work FOLDER`` (a path of this machine)."""
+    """The command as the docs show it: without ``--work FOLDER``, and ``--before DIR`` and
+    ``--corpus DIR`` with those words for their paths (paths of this machine)."""
     words = command.split()
     kept = [w for i, w in enumerate(words) if w != "--work" and (i == 0 or words[i - 1] != "--work")]
-    return " ".join(w for w in kept if not w.startswith("--work="))
+    kept = [w for w in kept if not w.startswith("--work=")]
+    return " ".join("DIR" if i and kept[i - 1] in ("--before", "--corpus") else w for i, w in enumerate(kept))
 
 
 def percent(value: float | None) -> str:
@@ -747,7 +748,7 @@ def veil500_answer_table(data: dict) -> str:
         f"**`hybrid run ... --domain tellmedave --classifier VEIL --general AGENT --room ROOM --json` on "
         f"VEIL-500's test rooms, a fresh process each** (`{data['command']}`, {data['date']}, load average "
         f"{data['load_average'][0]:.1f}{', bytecode kept' if data['bytecode'] else ', no bytecode cache'}; "
-        "CPU: the process's, interpreter start included; median of the calls):",
+        "CPU: the process's, interpreter start included; each call's):",
         "",
         "| instruction | room | code | objective | CPU s | wall s | answered by | plan steps | optimal | same plan |",
         "|---|---|---|---|---|---|---|---|---|---|",
@@ -756,11 +757,11 @@ def veil500_answer_table(data: dict) -> str:
     for row in data["rows"]:
         groups.setdefault((row["instruction"], row["room"], row["code"]), []).append(row)
     for (instruction, room, code), rows in groups.items():
-        cpu, wall = (sorted(r[key] for r in rows)[len(rows) // 2] for key in ("cpu_s", "wall_s"))
+        cpu, wall = (" / ".join(f"{r[key]:.2f}" for r in rows) for key in ("cpu_s", "wall_s"))
         row = rows[0]
         same = {True: "yes", False: "no", None: "–"}[row["same_plan_as_before"]]
         lines.append(
-            f"| {instruction} | {room} | {code} | {row['objective']} | {cpu:.2f} | {wall:.2f} | {row['source']} "
+            f"| {instruction} | {room} | {code} | {row['objective']} | {cpu} | {wall} | {row['source']} "
             f"| {row['plan_length']} | {row['optimal_length']} | {same} |"
         )
     return "\n".join(lines)
