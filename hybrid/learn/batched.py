@@ -27,13 +27,17 @@ pieces:
   trained as one module with autograd and ``torch.optim.Adam``, one agent a batch
   (:func:`batch_key`);
 * acting: one batched forward for the K current states; the unmasked greedy choice over shared
-  heads (the paper's) is vectorised, masked choices, per-schema heads and random actions use each
-  agent's :class:`ActionChooser` with the agent's own numpy Generator;
+  heads (the paper's) is one compiled pass over those agents, and so are the unmasked random
+  actions, each agent's groups drawn from its own numpy Generator as its :class:`ActionChooser`
+  draws them (:meth:`~hybrid.learn.generators.Generators.random_actions`); masked choices and
+  per-schema heads' greedy choices use each agent's chooser;
 * environments: one :class:`~hybrid.vector.HybridVectorEnv` per environment setting (reward kind),
   autoreset disabled (the heuristic reward, which it does not compute: :class:`EnvironmentCopies`);
   an agent's copy is reset when its episode ends, with its exploring start when it has one;
 * replay: the agents' ring memories side by side (:class:`~hybrid.learn.memory.StackedReplay`:
-  states packed into words, so K large memories fit); uniform draws use each agent's generator;
+  states packed into words, so K large memories fit), every agent's transition written in one
+  compiled pass and the drawn states unpacked straight into the update's float input in another;
+  uniform draws use each agent's generator;
   rank-based PER's heaps are rows of :class:`~hybrid.learn.memory.RankHeaps`, every heap operation
   (the draw's search and weights too) one compiled call over all of them; demonstrations (and DQfD's kept batch and margin) go in
   before the first step;
