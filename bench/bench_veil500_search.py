@@ -70,13 +70,13 @@ def baseline_planner(revision: str, folder: Path):
 class _CompiledCore:
     """The compiled core with the planner module's face (``astar``, ``Limits``)."""
 
-    def __init__(self):
+    def __init__(self, heuristic: str | None = None):
         from hybrid.planning.compiled import run_astar, warm_up
         from hybrid.planning.planner import Limits
 
         self.jit_seconds = warm_up()
         self.Limits = Limits
-        self.astar = run_astar
+        self.astar = lambda task, limits: run_astar(task, limits, heuristic=heuristic)
 
 
 def measure(
@@ -87,6 +87,7 @@ def measure(
     compiled: bool = False,
     rooms: set[str] | None = None,
     min_goal_atoms: int = 0,
+    heuristic: str | None = None,
 ) -> dict:
     from tqdm import tqdm
 
@@ -96,7 +97,7 @@ def measure(
     with tempfile.TemporaryDirectory(prefix="hybrid-veil500-search-") as folder:
         os.environ["HYBRID_CACHE_DIR"] = str(Path(folder) / "cache")
         if compiled:
-            old, current = current, _CompiledCore()
+            old, current = current, _CompiledCore(heuristic)
         else:
             old = baseline_planner(revision, Path(folder))
         cached_load, replay, searches = import_rooms(corpus, Path(folder))
@@ -162,6 +163,7 @@ def measure(
         + (" --compiled" if compiled else f" --baseline {revision}")
         + (f" --rooms {','.join(sorted(rooms))}" if rooms else "")
         + (f" --min-goal-atoms {min_goal_atoms}" if min_goal_atoms else "")
+        + (f" --heuristic {heuristic}" if heuristic else "")
     )
     return {
         "benchmark": "veil500_compiled" if compiled else "veil500_search",
@@ -194,15 +196,31 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--rooms", help="comma-separated rooms only (kitchen1,kitchen6)")
     parser.add_argument("--min-goal-atoms", type=int, default=0, help="goals of at least N atoms only")
+    parser.add_argument(
+        "--heuristic",
+        help="--compiled: the compiled core's A* heuristic (default lmcut; written to veil500_compiled_NAME.json)",
+    )
     parser.add_argument("--out", type=Path)
     args = parser.parse_args(argv)
-    args.out = args.out or (RESULTS.with_name("veil500_compiled.json") if args.compiled else RESULTS)
+    if args.heuristic and not args.compiled:
+        parser.error("--heuristic is for --compiled (the compiled core's heuristic)")
+    compiled_name = f"veil500_compiled_{args.heuristic}.json" if args.heuristic else "veil500_compiled.json"
+    args.out = args.out or (RESULTS.with_name(compiled_name) if args.compiled else RESULTS)
     corpus = veil500_folder(args.corpus)
     if not (corpus / "data.xml").is_file():
         print(f"no VEIL-500 corpus at {corpus} (give --corpus or ${ENVIRONMENT_VARIABLE})", file=sys.stderr)
         return 3
     rooms = set(args.rooms.split(",")) if args.rooms else None
-    report = measure(corpus, args.baseline, args.limit, args.only, args.compiled, rooms, args.min_goal_atoms)
+    report = measure(
+        corpus,
+        args.baseline,
+        args.limit,
+        args.only,
+        args.compiled,
+        rooms,
+        args.min_goal_atoms,
+        args.heuristic,
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     print(json.dumps({k: v for k, v in report.items() if k != "rows"}, indent=2))
