@@ -33,7 +33,7 @@ from pathlib import Path
 
 import torch
 
-from bench.common import RESULTS, cpu_description, write_docs
+from bench.common import RESULTS, cpu_description, cpu_per_call, timed, write_docs
 from hybrid.general.generators import domain_file, generate_problems
 from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs
 from hybrid.general.network import RelationalNetwork, initialise
@@ -62,15 +62,6 @@ def _problem(folder: Path, size: int, seed: int):
     path = folder / f"{problem.name}.pddl"
     path.write_text(problem.text)
     return load_task(domain_file("blocksworld"), path)
-
-
-def _cpu(run, seconds: float) -> float:
-    """CPU seconds per call of ``run``, over at least ``seconds`` of CPU."""
-    began, calls = time.process_time(), 0
-    while time.process_time() - began < seconds or calls < 2:
-        run()
-        calls += 1
-    return (time.process_time() - began) / calls
 
 
 def _successor_batches(task, count: int, seed: int) -> list[list[int]]:
@@ -112,7 +103,9 @@ def measure(rounds: int, seconds: float, expansions: int) -> dict:
                             network(batch_graphs([(graphs[size], s) for s in successors]))
 
                 record(
-                    f"value, {size} blocks (ms per state)", way, 1000 * _cpu(values, seconds) / len(states)
+                    f"value, {size} blocks (ms per state)",
+                    way,
+                    1000 * cpu_per_call(values, seconds) / len(states),
                 )
             network = networks[6, way]
             optimizer = torch.optim.Adam(network.parameters(), lr=1e-4)
@@ -123,12 +116,14 @@ def measure(rounds: int, seconds: float, expansions: int) -> dict:
                 loss.backward()
                 optimizer.step()
 
-            record("training step, 32 six-block states (ms)", way, 1000 * _cpu(step, seconds))
+            record("training step, 32 six-block states (ms)", way, 1000 * cpu_per_call(step, seconds))
             for size in (20, 50):
                 policy = GeneralPolicy(_network(tasks[size], way), "")
-                began = time.process_time()
-                result = gbfs_learned(tasks[size], Limits(nodes=expansions, seconds=None), model=policy)
-                cpu = time.process_time() - began
+                _, cpu, result = timed(
+                    lambda task=tasks[size], policy=policy: gbfs_learned(
+                        task, Limits(nodes=expansions, seconds=None), model=policy
+                    )
+                )
                 record(f"gbfs-learned, {size} blocks (ms per expansion)", way, 1000 * cpu / result.expanded)
                 record(f"gbfs-learned, {size} blocks: states generated", way, float(result.generated))
     for case, by_way in cases.items():

@@ -73,6 +73,16 @@ def timed(run: Callable[[], object]) -> tuple[float, float, object]:
     return time.perf_counter() - wall, time.process_time() - cpu, out
 
 
+def cpu_per_call(run: Callable[[], object], seconds: float) -> float:
+    """CPU seconds of this process per call of ``run``, called at least twice and until the calls
+    have taken ``seconds`` of CPU in all (each call timed by :func:`timed`)."""
+    spent, calls = 0.0, 0
+    while spent < seconds or calls < 2:
+        spent += timed(run)[1]
+        calls += 1
+    return spent / calls
+
+
 def best_of(run: Callable[[], object], repeats: int) -> float:
     """The least CPU time (``time.process_time``) of ``repeats`` runs: on a shared machine wall time
     mostly measures the neighbours."""

@@ -40,3 +40,18 @@ def test_before_and_after_with_one_item_by_default(tmp_path: Path) -> None:
     assert list(samples) == [None]
     assert samples[None]["before"] == [(tmp_path.resolve(), None)] * 3
     assert samples[None]["after"] == [(ROOT, None)] * 3
+
+
+def test_cpu_per_call_calls_until_the_seconds_are_spent() -> None:
+    """At least two calls, and calls until their CPU time reaches the seconds asked; the mean per call."""
+    from bench.common import cpu_per_call
+
+    calls = []
+
+    def burn() -> None:
+        calls.append(sum(i * i for i in range(20_000)))
+
+    per_call = cpu_per_call(burn, 0.02)
+    assert len(calls) >= 2 and per_call > 0
+    assert per_call * len(calls) >= 0.02
+    assert cpu_per_call(burn, 0.0) > 0 and len(calls) >= 4  # two more, however few the seconds
