@@ -24,7 +24,6 @@ import argparse
 import csv
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -33,7 +32,7 @@ import time
 import warnings
 from pathlib import Path
 
-from bench.common import ROOT, median_ms, quiet_stdout, write_docs
+from bench.common import ROOT, median_ms, provenance, quiet_stdout, write_docs
 
 IPC = ROOT.parent / "shared" / "data" / "ipc"
 KITCHEN = ["boil-water", "make-ramen", "make-affogato", "clean-kitchen", "make-breakfast"]
@@ -224,9 +223,7 @@ def main() -> int:
         <= TARGETS["inspect_process_s"],
     }
     report = {
-        "date": time.strftime("%Y-%m-%d"),
-        "python": platform.python_version(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        **provenance(),
         "load_average_1min": round(os.getloadavg()[0], 1),
         "repeats": args.repeats,
         "first_load_in_process_ms": round(first_load_ms, 3),

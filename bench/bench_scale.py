@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import re
 import subprocess
 import sys
@@ -33,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench.common import ROOT, best_of
+from bench.common import ROOT, best_of, provenance
 
 os.environ.setdefault("HYBRID_CACHE_DIR", "off")
 
@@ -307,10 +306,8 @@ def main(argv=None) -> int:
     folder = Path(tempfile.mkdtemp(prefix="hybrid-scale-"))
     report = {
         "benchmark": "scale",
-        "date": time.strftime("%Y-%m-%d"),
+        **provenance(),
         "quick": args.quick,
-        "python": platform.python_version(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
         "search_limit_s": args.limit,
         "targets": TARGETS,
     }
