@@ -15,6 +15,8 @@ from hybrid.planning.heuristics import INF, RelaxedTask
 from hybrid.planning.planner import Status, astar, bfs
 from hybrid.testing.generators import random_task
 
+from .test_compiled import _with_costs
+
 
 def _zone_choice(relaxed: RelaxedTask, action: int, supporter: int, zone: set, cost, budget, chosen) -> int:
     """The tie rule for a zero-cost action's precondition while the zone is marked, written out
@@ -272,9 +274,9 @@ def _reaches_goal_without(relaxed, start, banned):
 def test_fact_landmarks_are_landmarks_the_goal_atoms_among_them(seed):
     """Each atom ``fact_landmarks`` gives is a landmark (its achievers removed, the goal is out of
     reach: removing each atom's achievers in turn finds them all), the goal's own false atoms among
-    them; lmcut_facts is admissible (at most h*)."""
+    them; lmcut_facts is admissible (at most h*), action costs 0-5 included."""
     rng = random.Random(seed)
-    task = random_task(rng, atoms=rng.randint(4, 10), operators=rng.randint(4, 18))
+    task = _with_costs(random_task(rng, atoms=rng.randint(4, 10), operators=rng.randint(4, 18)), rng)
     relaxed = RelaxedTask(task)
     for state in explore(task, max_states=2000).states[:20]:
         start = relaxed.state_atoms(state)
