@@ -473,3 +473,29 @@ def test_the_relaxed_plans_objects_are_facts_of_every_state(kitchen_goals, tmp_p
     assert with_numpy.vocabulary.relaxed_plan and with_torch.vocabulary.relaxed_plan
     states = simulator_of(task).random_walk(random.Random(0), 10)
     assert with_numpy.values(task, states) == pytest.approx(with_torch.values(task, states), abs=1e-5)
+
+
+def test_covering_goals_do_not_depend_on_the_string_hash():
+    """The same seed draws the same goals in every process (PYTHONHASHSEED differs between them)."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+
+    child = (
+        "from hybrid.general.rooms import covering_goals, goal_atoms, objective_goals\n"
+        "print([(g.name, goal_atoms(g.task)) for g in covering_goals(objective_goals('kitchen'), 0)])"
+    )
+    outputs = {
+        subprocess.run(
+            [sys.executable, "-c", child],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "PYTHONHASHSEED": seed},
+        ).stdout
+        for seed in ("1", "2", "3")
+    }
+    assert len(outputs) == 1 and "covering #1" in outputs.pop()

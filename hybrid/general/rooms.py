@@ -493,7 +493,11 @@ def covering_goals(goals: Sequence[RoomGoal], seed: int, per_class: int = 1) -> 
     for goal in ordered:
         by_room.setdefault(goal.room, []).append(goal)
     rng, out = random.Random(f"{seed}:covering"), []
-    for kind in sorted(offered, key=repr):
+
+    def canonical(kind: tuple) -> tuple:  # frozensets' order follows the string hash: sort their members
+        return kind[0], kind[1], tuple(tuple(sorted(profile)) for profile in kind[2])
+
+    for kind in sorted(offered, key=canonical):
         for _ in range(per_class):
             room_goal, atom = rng.choice(offered[kind])
             candidates = []
