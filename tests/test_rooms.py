@@ -32,6 +32,9 @@ from hybrid.planning.planner import Limits, astar
 from hybrid.sim import simulator_of
 from tests.conftest import TINY_ROOM_AGENT, VEIL, by_name, project_paths
 
+FORWARDS = [{"readout": "mlp"}, {"readout": "additive"}, {"readout": "additive", "nullary_to_objects": False}]
+"""the network shapes the numpy forward passes are checked on"""
+
 
 def test_objective_goals_are_the_domains_objectives(kitchen_goals):
     names = [g.name for g in kitchen_goals]
@@ -247,10 +250,7 @@ def test_the_pipeline_keeps_the_planners_fallback_for_a_general_agent(kitchen_go
     assert moved.problem == "boil-water-paper" and moved.plan
 
 
-@pytest.mark.parametrize(
-    "options",
-    [{"readout": "mlp"}, {"readout": "additive"}, {"readout": "additive", "nullary_to_objects": False}],
-)
+@pytest.mark.parametrize("options", FORWARDS)
 def test_the_numpy_forward_equals_torchs(kitchen_goals, tmp_path, options):
     goals = [by_name(kitchen_goals, "boil-water"), by_name(kitchen_goals, "boil-water-paper-goal")]
     train_room_agent(
@@ -366,10 +366,7 @@ def test_veil500_room_goals_follow_the_corpus_split(tmp_path):
     assert len(train) + len(test) == len(room_goals(tmp_path / "import", "all"))
 
 
-@pytest.mark.parametrize(
-    "options",
-    [{"readout": "mlp"}, {"readout": "additive"}, {"readout": "additive", "nullary_to_objects": False}],
-)
+@pytest.mark.parametrize("options", FORWARDS)
 def test_a_greedy_steps_values_near_its_state_equal_the_whole_batchs(kitchen_goals, tmp_path, options):
     """values_near computes again only what a step can change: the same values as values()."""
     from hybrid.model.task import set_bits
