@@ -1001,7 +1001,7 @@ class BatchedTrainer:
         k, size = both.shape[0], both.shape[1] // 2
         drawn = size - (self.shared.demo_batch if self.kept is not None else 0)
         device = self.device
-        if self.heads.used_by_schema is None:  # shared heads: the output groups are the action groups
+        if self.heads.outputs_are_actions:  # shared heads: the output groups are the action groups
             actions, used = torch.from_numpy(actions).to(device), torch.from_numpy(used).to(device)
         else:
             actions, used = self.heads.outputs(

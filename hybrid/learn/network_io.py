@@ -103,6 +103,11 @@ class HeadLayout:
             out.append(own + [slices[0]] * (len(self.positions) - len(own)))
         return out
 
+    @property
+    def outputs_are_actions(self) -> bool:
+        """Whether :meth:`outputs` hands the action groups back as they are (the shared heads)."""
+        return self.used_by_schema is None
+
     def outputs(self, actions: torch.Tensor, used: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Action-group vectors and their used groups -> output-group indices and used groups."""
         if self.used_by_schema is None:

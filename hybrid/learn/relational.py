@@ -165,6 +165,10 @@ class OperatorHeads(HeadLayout):
             raise ValueError("an action that names no ground operator has no Q value here")
         return self.order[place]
 
+    @property
+    def outputs_are_actions(self) -> bool:  # one output group: the operator, not the action groups
+        return False
+
     def outputs(self, actions: torch.Tensor, used: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         operators = self.operators(actions.numpy(), used.numpy())
         return torch.from_numpy(operators).unsqueeze(1), torch.ones((len(operators), 1), dtype=torch.bool)
