@@ -208,3 +208,69 @@ def test_hybrid_generate_starts_without_torch(tmp_path):
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert len(list(tmp_path.glob("*.pddl"))) == 1
+
+
+def _count_of(text: str, type_name: str) -> int:
+    line = next(line for line in text.splitlines() if line.endswith(f" - {type_name}"))
+    return len(line.split()) - 2
+
+
+@pytest.mark.parametrize(
+    "domain, counted, type_name",
+    [
+        ("logistics", "cities", "city"),
+        ("logistics", "airplanes", "airplane"),
+        ("childsnack", "trays", "tray"),
+    ],
+)
+def test_counts_like_draws_the_structure_of_a_larger_size(domain, counted, type_name):
+    generator = GENERATORS[domain]
+    at_size, at_like = generator.counts[counted](2), generator.counts[counted](15)
+    problems = generate_problems(domain, 2, 40, seed=5, counts_like=15)
+    drawn = [_count_of(p.text, type_name) for p in problems]
+    assert min(drawn) == at_size and max(drawn) == at_like > at_size  # every count of the range is drawn
+    assert all(_count_of(p.text, SIZE_TYPE[domain]) == 2 for p in problems)  # the size stays the size
+    again = generate_problems(domain, 2, 40, seed=5, counts_like=15)
+    assert [p.text for p in again] == [p.text for p in problems]
+    fixed = generate_problems(domain, 2, 5, seed=5, counts_like=15, **{counted: 1})
+    assert all(_count_of(p.text, type_name) == 1 for p in fixed)  # an option given wins
+
+
+def test_counts_like_leaves_the_default_problems_and_domains_without_counts_alone(tmp_path):
+    assert generate_problems("logistics", 3, 2, seed=9, counts_like=None) == generate_problems(
+        "logistics", 3, 2, 9
+    )
+    plain = generate_problems("gripper", 3, 2, seed=9)
+    assert [p.text for p in generate_problems("gripper", 3, 2, seed=9, counts_like=30)] == [
+        p.text for p in plain
+    ]
+    problem = generate_problems("logistics", 2, 1, seed=4, counts_like=15)[0]
+    load_task(domain_file("logistics"), _write(tmp_path, problem), use_cache=False)  # valid PDDL
+    with pytest.raises(UsageError, match=r"counts like size 0: logistics sizes start at 1"):
+        generate_problems("logistics", 2, 1, seed=4, counts_like=0)
+
+
+def test_generate_cli_counts_like(tmp_path, capsys):
+    out = tmp_path / "train"
+    code = main(
+        [
+            "generate",
+            "childsnack",
+            "--size",
+            "2",
+            "--count",
+            "6",
+            "--seed",
+            "3",
+            "--counts-like",
+            "15",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
+    assert code == 0 and json.loads(capsys.readouterr().out)["counts_like"] == 15
+    texts = [path.read_text() for path in sorted(out.glob("*.pddl"))]
+    assert texts == [p.text for p in generate_problems("childsnack", 2, 6, seed=3, counts_like=15)]
+    assert len({_count_of(text, "tray") for text in texts}) > 1
+    assert main(["generate", "childsnack", "--size", "2", "--counts-like", "0", "--out", str(out)]) == 2

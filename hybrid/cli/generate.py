@@ -21,8 +21,9 @@ def cmd_generate(args) -> int:
     )
 
     check_size(args.domain, args.size)  # an unknown domain or a bad size: a UsageError, before any file
-    problems = generate_problems(args.domain, args.size, args.count, args.seed)
-    paths = write_problems(args.domain, args.size, args.count, args.seed, args.out)
+    like = args.counts_like
+    problems = generate_problems(args.domain, args.size, args.count, args.seed, counts_like=like)
+    paths = write_problems(args.domain, args.size, args.count, args.seed, args.out, counts_like=like)
     domain = domain_file(args.domain)
     if args.json:
         data = {
@@ -32,6 +33,7 @@ def cmd_generate(args) -> int:
             "size_meaning": GENERATORS[args.domain].size_meaning,
             "count": args.count,
             "seed": args.seed,
+            "counts_like": like,
             "problems": [
                 {"name": problem.name, "path": str(path), "optimal_length": problem.optimal_length}
                 for problem, path in zip(problems, paths, strict=True)
@@ -63,4 +65,13 @@ def add_commands(add, task_arguments) -> None:
     )
     p.add_argument("--count", type=int, default=1, help="how many problems (default 1)")
     p.add_argument("--seed", type=int, default=0, help="the generator's seed (default 0)")
+    p.add_argument(
+        "--counts-like",
+        type=int,
+        default=None,
+        metavar="M",
+        help="draw each problem's other counts (ferry locations, miconic floors, logistics cities and "
+        "airplanes, childsnack trays and tables) between their values at --size and at size M: small "
+        "problems with the structure of size-M ones (default: the values at --size)",
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="the folder to write the problems into")

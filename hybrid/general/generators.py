@@ -21,6 +21,13 @@ problems are plain STRIPS PDDL that hybrid's reader, unified-planning and Fast D
 * childsnack: ``size`` children at random tables, 40 % of them allergic to gluten, as many bread and
   content portions and sandwiches as children and gluten-free portions for the allergic ones.
 
+A size fixes the objects a domain counts by it; a generator's other counts (ferry locations, miconic
+floors, logistics cities and airplanes, childsnack trays and tables: ``ProblemGenerator.counts``)
+follow the size by default, so small problems have little structure (a 3-package logistics problem
+two cities and one airplane). ``counts_like=M`` draws each of them, per problem, uniformly between
+its value at the problem's size and its value at size M, for every domain alike: small training
+problems with the structure of size-M test problems (several cities and airplanes, several trays).
+
 ``write_problems`` is what ``hybrid generate`` runs (:mod:`hybrid.cli.generate`).
 """
 
@@ -29,7 +36,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 
@@ -200,8 +207,12 @@ def _gripper(size: int, rng: np.random.Generator, all_in_first_room: bool = Fals
 # --- ferry, miconic, visitall, logistics, childsnack ---------------------------------------------
 
 
+def _ferry_locations(size: int) -> int:
+    return max(2, (size + 1) // 2 + 1)
+
+
 def _ferry(size: int, rng: np.random.Generator, locations: int | None = None) -> _Problem:
-    places = _names("loc", locations if locations is not None else max(2, (size + 1) // 2 + 1))
+    places = _names("loc", locations if locations is not None else _ferry_locations(size))
     _at_least("ferry", "locations", len(places), 2)
     cars = _names("car", size)
     starts = [_pick(rng, places) for _ in cars]
@@ -211,8 +222,12 @@ def _ferry(size: int, rng: np.random.Generator, locations: int | None = None) ->
     return _Problem({"car": cars, "location": places}, init, goal)
 
 
+def _miconic_floors(size: int) -> int:
+    return max(2, size)
+
+
 def _miconic(size: int, rng: np.random.Generator, floors: int | None = None) -> _Problem:
-    levels = _names("f", floors if floors is not None else max(2, size))
+    levels = _names("f", floors if floors is not None else _miconic_floors(size))
     _at_least("miconic", "floors", len(levels), 2)
     passengers = _names("p", size)
     init = [f"(above {lower} {upper})" for i, lower in enumerate(levels) for upper in levels[i + 1 :]]
@@ -240,11 +255,19 @@ def _visitall(size: int, rng: np.random.Generator) -> _Problem:
     return _Problem({"place": places}, init, goal)
 
 
+def _logistics_cities(size: int) -> int:
+    return max(2, (size + 2) // 3)
+
+
+def _logistics_airplanes(size: int) -> int:
+    return 1 + size // 6
+
+
 def _logistics(
     size: int, rng: np.random.Generator, cities: int | None = None, airplanes: int | None = None
 ) -> _Problem:
-    city_names = _names("city", cities if cities is not None else max(2, (size + 2) // 3))
-    plane_names = _names("plane", airplanes if airplanes is not None else 1 + size // 6)
+    city_names = _names("city", cities if cities is not None else _logistics_cities(size))
+    plane_names = _names("plane", airplanes if airplanes is not None else _logistics_airplanes(size))
     _at_least("logistics", "cities", len(city_names), 1)
     _at_least("logistics", "airplanes", len(plane_names), 1)
     airports = [f"airport{i}" for i in range(1, len(city_names) + 1)]
@@ -279,11 +302,20 @@ GLUTEN_ALLERGIC_SHARE = (
 )
 
 
-def _childsnack(size: int, rng: np.random.Generator, trays: int | None = None, tables: int = 3) -> _Problem:
+CHILDSNACK_TABLES = 3
+
+
+def _childsnack_trays(size: int) -> int:
+    return max(1, (size + 3) // 4)
+
+
+def _childsnack(
+    size: int, rng: np.random.Generator, trays: int | None = None, tables: int | None = None
+) -> _Problem:
     children = _names("child", size)
     breads, contents, sandwiches = _names("bread", size), _names("content", size), _names("sandw", size)
-    tray_names = _names("tray", trays if trays is not None else max(1, (size + 3) // 4))
-    table_names = _names("table", tables)
+    tray_names = _names("tray", trays if trays is not None else _childsnack_trays(size))
+    table_names = _names("table", tables if tables is not None else CHILDSNACK_TABLES)
     _at_least("childsnack", "trays", len(tray_names), 1)
     _at_least("childsnack", "tables", len(table_names), 1)
     allergic_count = round(GLUTEN_ALLERGIC_SHARE * size)
@@ -323,24 +355,51 @@ def _at_least(domain: str, what: str, value: int, least: int) -> None:
 
 @dataclass(frozen=True)
 class ProblemGenerator:
-    """A domain's generator: what its size counts, the least size it accepts, and objects per unit
-    of size (to refuse sizes whose problems would be absurdly large)."""
+    """A domain's generator: what its size counts, the least size it accepts, objects per unit of
+    size (to refuse sizes whose problems would be absurdly large), and its other counts: each a
+    keyword of ``make`` and that count's default at a size (what ``counts_like`` draws between)."""
 
     domain: str
     size_meaning: str
     least_size: int
     objects_per_size: Callable[[int], int]
     make: Callable[..., _Problem]
+    counts: dict[str, Callable[[int], int]] = field(default_factory=dict)
+
+    def draw_counts(self, size: int, like: int, rng: np.random.Generator) -> dict[str, int]:
+        """Each other count drawn uniformly between its value at ``size`` and at ``like`` (in
+        keyword order, from ``rng``)."""
+        drawn = {}
+        for name, at_size in self.counts.items():
+            low, high = sorted((at_size(size), at_size(like)))
+            drawn[name] = int(rng.integers(low, high + 1))
+        return drawn
 
 
 GENERATORS: dict[str, ProblemGenerator] = {
     "blocksworld": ProblemGenerator("blocksworld", "blocks", 2, lambda n: n, _blocksworld),
     "gripper": ProblemGenerator("gripper", "balls", 1, lambda n: n + 4, _gripper),
-    "ferry": ProblemGenerator("ferry", "cars", 1, lambda n: 2 * n, _ferry),
-    "miconic": ProblemGenerator("miconic", "passengers", 1, lambda n: 2 * n, _miconic),
+    "ferry": ProblemGenerator("ferry", "cars", 1, lambda n: 2 * n, _ferry, {"locations": _ferry_locations}),
+    "miconic": ProblemGenerator(
+        "miconic", "passengers", 1, lambda n: 2 * n, _miconic, {"floors": _miconic_floors}
+    ),
     "visitall": ProblemGenerator("visitall", "cells per side of the grid", 2, lambda n: n * n, _visitall),
-    "logistics": ProblemGenerator("logistics", "packages", 1, lambda n: 3 * n, _logistics),
-    "childsnack": ProblemGenerator("childsnack", "children", 1, lambda n: 4 * n, _childsnack),
+    "logistics": ProblemGenerator(
+        "logistics",
+        "packages",
+        1,
+        lambda n: 3 * n,
+        _logistics,
+        {"cities": _logistics_cities, "airplanes": _logistics_airplanes},
+    ),
+    "childsnack": ProblemGenerator(
+        "childsnack",
+        "children",
+        1,
+        lambda n: 4 * n,
+        _childsnack,
+        {"trays": _childsnack_trays, "tables": lambda n: CHILDSNACK_TABLES},
+    ),
 }
 
 
@@ -389,26 +448,46 @@ def generate_problem(
     return GeneratedProblem(name, text, problem.optimal_length)
 
 
-def generate_problems(domain: str, size: int, count: int, seed: int, **options) -> list[GeneratedProblem]:
+def generate_problems(
+    domain: str, size: int, count: int, seed: int, counts_like: int | None = None, **options
+) -> list[GeneratedProblem]:
     """``count`` problems of one domain and size from one seeded generator: the same seed, the same
-    problems. Named ``DOMAIN-SIZE-INDEX`` (index from 1, three digits)."""
+    problems. Named ``DOMAIN-SIZE-INDEX`` (index from 1, three digits). With ``counts_like=M`` each
+    problem's other counts (``ProblemGenerator.counts``; those ``options`` fix excepted) are drawn
+    between their values at ``size`` and at M (:meth:`ProblemGenerator.draw_counts`); without it the
+    problems are those of earlier versions, draw for draw."""
     if count < 1:
         raise UsageError(f"the count must be at least 1, not {count}", hint="e.g. --count 10")
     if seed < 0:
         raise UsageError(f"the seed must be 0 or more, not {seed}", hint="e.g. --seed 0")
+    generator = generator_for(domain)
+    if counts_like is not None and (
+        isinstance(counts_like, bool)
+        or not isinstance(counts_like, int)
+        or counts_like < generator.least_size
+    ):
+        raise UsageError(
+            f"counts like size {counts_like!r}: {domain} sizes start at {generator.least_size} ({generator.size_meaning})",
+            hint=f"pass --counts-like {generator.least_size} or more (the test problems' size)",
+        )
     rng = np.random.default_rng(seed)
     width = max(3, len(str(count)))
-    return [
-        generate_problem(
-            domain,
-            size,
-            rng,
-            name=f"{domain}-{size}-{index:0{width}d}",
-            comment=f"seed {seed}, problem {index} of {count}",
-            **options,
+    problems = []
+    for index in range(1, count + 1):
+        drawn = {} if counts_like is None else generator.draw_counts(size, counts_like, rng)
+        counts = ", ".join(f"{name} {value}" for name, value in drawn.items())
+        problems.append(
+            generate_problem(
+                domain,
+                size,
+                rng,
+                name=f"{domain}-{size}-{index:0{width}d}",
+                comment=f"seed {seed}, problem {index} of {count}"
+                + (f", counts like size {counts_like}: {counts}" if drawn else ""),
+                **{**drawn, **options},
+            )
         )
-        for index in range(1, count + 1)
-    ]
+    return problems
 
 
 def domain_file(domain: str) -> Path:
@@ -419,10 +498,13 @@ def domain_file(domain: str) -> Path:
     return find_domain(domain).domain_file
 
 
-def write_problems(domain: str, size: int, count: int, seed: int, out: str | Path, **options) -> list[Path]:
-    """Write ``count`` generated problems into the folder ``out`` (made if missing) as
-    ``NAME.pddl``; the paths written. The domain file stays where it is (see :func:`domain_file`)."""
-    problems = generate_problems(domain, size, count, seed, **options)
+def write_problems(
+    domain: str, size: int, count: int, seed: int, out: str | Path, counts_like: int | None = None, **options
+) -> list[Path]:
+    """Write ``count`` generated problems (:func:`generate_problems`) into the folder ``out`` (made if
+    missing) as ``NAME.pddl``; the paths written. The domain file stays where it is (see
+    :func:`domain_file`)."""
+    problems = generate_problems(domain, size, count, seed, counts_like=counts_like, **options)
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
         raise InputFileError(
