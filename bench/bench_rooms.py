@@ -85,6 +85,8 @@ def agent_folder(work: Path, part: str, goals: int, args) -> Path:
         options |= {"cover": args.cover}
     if args.relaxed_plan:
         options |= {"relaxed_plan": True}
+    if args.data_seed != args.seed:  # the weights' seed varied on one labelling
+        options |= {"data_seed": args.data_seed}
     digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:10]
     return work / f"{part}-agent-{goals}-{args.successors}-{args.seed}-{digest}"
 
@@ -116,7 +118,7 @@ def rollout_known(goal, args, label_cache: Path) -> set[int]:
     """The states of the goal's plan neighbourhood whose successors are labelled (not again)."""
     from hybrid.general.rooms import neighbourhood_labels
 
-    labels = neighbourhood_labels(goal, 0, args.seed, successors_of(args), args.limit, label_cache)
+    labels = neighbourhood_labels(goal, 0, args.data_seed, successors_of(args), args.limit, label_cache)
     return {s.state for s in labels if s.q_labels is not None}
 
 
@@ -136,6 +138,7 @@ def trained(
         train_room_agent(
             goals,
             seed=args.seed,
+            label_seed=args.data_seed,
             budget_s=args.budget,
             out=folder,
             progress=True,
@@ -169,10 +172,10 @@ def label_only(goals, args, label_cache: Path) -> dict:
     for goal in tqdm(mine, desc="labelling", unit="goal"):
         if not agents:
             states += len(
-                neighbourhood_labels(goal, 0, args.seed, successors_of(args), args.limit, label_cache)
+                neighbourhood_labels(goal, 0, args.data_seed, successors_of(args), args.limit, label_cache)
             )
         for name, policy in agents:
-            found = rollout_labels(goal, 0, policy, name, args.seed, rollout_successors_of(args), args.limit,
+            found = rollout_labels(goal, 0, policy, name, args.data_seed, rollout_successors_of(args), args.limit,
                                    args.rollout_starts, rollout_known(goal, args, label_cache), label_cache)  # fmt: skip
             states += len(found)
     return {"goals": len(mine), "labelled_states": states, "cpu_s": round(time.process_time() - began, 1)}
@@ -224,7 +227,7 @@ def run_kitchen(args, work: Path) -> dict:
     if args.label_only:
         return {"labelling": label_only(goals, args, work / "kitchen-labels")}
     policy = trained(goals, folder, args, args.random_states, work / "kitchen-labels", domain="kitchen")
-    rows = checked(policy, goals, folder / "rows.jsonl", args.starts, args.seed, args.shard)
+    rows = checked(policy, goals, folder / "rows.jsonl", args.starts, args.data_seed, args.shard)
     return {
         "training": policy.config["training"] | {"goals": len(goals)},
         "options": policy.config["options"],
@@ -262,7 +265,7 @@ def run_veil500(args, work: Path) -> dict:
     if not (imported / "index.json").is_file():
         import_corpus(veil500_folder(args.corpus), imported)
     train_goals = room_goals(imported, "train")
-    train_goals = first_per_objective(train_goals, args.train_goals or len(train_goals), args.seed)
+    train_goals = first_per_objective(train_goals, args.train_goals or len(train_goals), args.data_seed)
     if args.first_goals:  # a prefix of that order (the earlier agents' 202: all but its last 9)
         train_goals = train_goals[: args.first_goals]
     if args.labelled_only:  # the goals --label-only shards have labelled so far
@@ -272,7 +275,7 @@ def run_veil500(args, work: Path) -> dict:
         train_goals = [
             g
             for g in train_goals
-            if (labels / f"{neighbourhood_key(g, args.seed, successors_of(args), args.limit)}.json").is_file()
+            if (labels / f"{neighbourhood_key(g, args.data_seed, successors_of(args), args.limit)}.json").is_file()
         ]
     if args.goals_of:  # exactly another agent's training goals (the same labels, one change at a time)
         config = work / args.goals_of / "config.json"
@@ -283,12 +286,12 @@ def run_veil500(args, work: Path) -> dict:
     if args.hindsight or args.substitute or args.cover:  # goals beyond the corpus's, in the training rooms
         from hybrid.general.rooms import covering_goals, hindsight_goals, neighbourhood_key, substituted_goals
 
-        extra = hindsight_goals(train_goals, args.hindsight, args.seed) if args.hindsight else []
-        extra += substituted_goals(train_goals, args.seed) if args.substitute else []
-        extra += covering_goals(train_goals, args.seed, args.cover) if args.cover else []
+        extra = hindsight_goals(train_goals, args.hindsight, args.data_seed) if args.hindsight else []
+        extra += substituted_goals(train_goals, args.data_seed) if args.substitute else []
+        extra += covering_goals(train_goals, args.data_seed, args.cover) if args.cover else []
         if args.labelled_only and not args.label_only:
             labels = work / "veil500-labels"
-            key = lambda g: neighbourhood_key(g, args.seed, successors_of(args), args.limit)  # noqa: E731
+            key = lambda g: neighbourhood_key(g, args.data_seed, successors_of(args), args.limit)  # noqa: E731
             extra = [g for g in extra if (labels / f"{key(g)}.json").is_file()]
         train_goals = train_goals + extra
     rollout_goals = None
@@ -300,7 +303,7 @@ def run_veil500(args, work: Path) -> dict:
 
         def labelled(goal, name: str) -> bool:
             known = rollout_known(goal, args, labels)
-            key = rollout_key(goal, name, args.seed, successors, args.limit, args.rollout_starts, known)
+            key = rollout_key(goal, name, args.data_seed, successors, args.limit, args.rollout_starts, known)
             return (labels / f"rollouts-{key}.json").is_file()
 
         rollout_goals = {g.name for g in train_goals if all(labelled(g, name) for name in names)}
@@ -318,11 +321,11 @@ def run_veil500(args, work: Path) -> dict:
     policy = trained(train_goals, folder, args, random_states=False, label_cache=work / "veil500-labels",
                      rollout_goals=rollout_goals)  # fmt: skip
     rows = checked(
-        policy, test_goals, folder / "rows.jsonl", args.starts, args.seed, args.shard, args.reverse
+        policy, test_goals, folder / "rows.jsonl", args.starts, args.data_seed, args.shard, args.reverse
     )
     own = {}  # --check-train: the agent on its own training goals, from their initial states
     if args.check_train:
-        trained_on = checked(policy, train_goals, folder / "rows-train.jsonl", 0, args.seed, (0, 1))
+        trained_on = checked(policy, train_goals, folder / "rows-train.jsonl", 0, args.data_seed, (0, 1))
         own = {
             "training_goals_checked": len(trained_on),
             "training_objectives": objective_summary(trained_on),
@@ -390,7 +393,7 @@ def training_decisions(policy, goals, args, label_cache: Path) -> dict[str, dict
 
     out: dict[str, dict] = {}
     for goal in goals:
-        labels = neighbourhood_labels(goal, 0, args.seed, successors_of(args), args.limit, label_cache)
+        labels = neighbourhood_labels(goal, 0, args.data_seed, successors_of(args), args.limit, label_cache)
         costs = goal.task.operator_costs
         for state in labels:
             if not (state.q_labels and state.successors):
@@ -923,7 +926,14 @@ def main(argv: list[str] | None = None) -> int:
         help="VEIL-500: only the first N training goals of the interleaved order (first_per_objective)",
     )
     parser.add_argument("--starts", type=int, default=100, help="policy check: sampled start states per goal")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="the weights' and the batches' seed (default 0)")
+    parser.add_argument(
+        "--data-seed",
+        type=int,
+        help="the seed of the rest: the training goals' order, the labels' draws (their cache keys) and "
+        "the policy check's start states (default: --seed); another --seed with --data-seed 0 trains "
+        "another network on seed 0's labels",
+    )
     parser.add_argument(
         "--shard",
         default="0/1",
@@ -941,6 +951,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--title", help="--store-as: the table's title in docs/general.md")
     parser.add_argument("--docs-only", action="store_true", help="write docs/general.md from rooms.json")
     args = parser.parse_args(argv)
+    args.data_seed = args.seed if args.data_seed is None else args.data_seed
     index, count = (int(part) for part in args.shard.split("/"))
     args.shard = (index, count)
     results = json.loads(RESULT_FILE.read_text()) if RESULT_FILE.is_file() else {}

@@ -882,6 +882,7 @@ def train_room_agent(
     rollout_goals: set[str] | None = None,
     decision_weight: int = 1,
     relaxed_plan: bool = False,
+    label_seed: int | None = None,
     **options,
 ) -> RoomPolicy:
     """One relational agent for every goal of ``goals`` (see the module docstring). ``options``:
@@ -901,7 +902,10 @@ def train_room_agent(
     successors labelled (a decision: the ranking loss's pairs) is drawn into a batch than a state
     with its value alone (1: uniformly; a plan neighbourhood's states are about 3 % decisions);
     ``relaxed_plan``: the graphs mark the objects of the initial state's relaxed plan
-    (:func:`relaxed_plan_objects`, relation ``@relaxed-plan``)."""
+    (:func:`relaxed_plan_objects`, relation ``@relaxed-plan``); ``label_seed``: the seed of the
+    labels' draws (the random walks', the neighbourhoods' and the rollouts'; the cached labels'
+    key), None: ``seed``, which always seeds the weights and the batches (so several weight seeds
+    can train on one labelling)."""
     import torch
     from tqdm import tqdm  # imported here: a room agent's answer (hybrid run --general) shows no bar
 
@@ -920,19 +924,20 @@ def train_room_agent(
     vocabulary = RoomVocabulary.of(tasks[0], relaxed_plan)
     for goal in goals:
         vocabulary.check(goal.task, goal.name)
-    rng = random.Random(seed)
+    labels_seed = seed if label_seed is None else label_seed
+    rng = random.Random(labels_seed)
     generator = torch.Generator().manual_seed(seed)
     draws = np.random.default_rng(seed)
     samples = labelled_states(tasks, settings, rng, progress) if random_states else []
     limit = settings.sample_limit_nodes
     visited = 0
     for i, goal in enumerate(tqdm(goals, desc="plan neighbourhoods", unit="goal", disable=not progress)):
-        around_plan = neighbourhood_labels(goal, i, seed, successors, limit, label_cache)
+        around_plan = neighbourhood_labels(goal, i, labels_seed, successors, limit, label_cache)
         samples += around_plan
         known = {s.state for s in around_plan if s.q_labels is not None}
         for name, policy in rollouts if rollout_goals is None or goal.name in rollout_goals else ():
-            found = rollout_labels(goal, i, policy, name, seed, rollout_successors, limit, rollout_starts,
-                                   known, label_cache)  # fmt: skip
+            found = rollout_labels(goal, i, policy, name, labels_seed, rollout_successors, limit,
+                                   rollout_starts, known, label_cache)  # fmt: skip
             visited += len(found)
             samples += found
     samples = merged(samples)
@@ -950,6 +955,7 @@ def train_room_agent(
     report = {
         "room_agent": FORMAT,
         "seed": seed,
+        "label_seed": labels_seed,
         "options": asdict(settings),
         "budget_s": budget_s,
         "training": {
