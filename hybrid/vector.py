@@ -34,7 +34,10 @@ Conventions (gymnasium 1.x):
   (what a learner reads), which is the fastest.
 * ``step_rewards(actions)`` (autoreset disabled): the same step giving only the rewards,
   terminations and truncations, no observations and no info (the batched learner's step: it reads
-  the packed states and operator masks themselves).
+  the packed states and operator masks themselves). Where numba is installed and the task fits
+  (no derived predicates, within the simulator's byte tables, decoding by one table lookup), it
+  is one compiled pass over the copies (:mod:`hybrid.vector_step`), the numpy step's numbers bit
+  for bit; otherwise the numpy step.
 
 An action that names no ground operator, or an inapplicable one, leaves the copy unchanged and pays
 the step penalty, as in HybridEnv (there is no ``strict`` mode here).
@@ -49,6 +52,7 @@ copy i is what a HybridEnv on its own task gives.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any, ClassVar, NamedTuple
@@ -76,6 +80,28 @@ def _pack_rows(bits: np.ndarray) -> np.ndarray:
     if pad:
         packed = np.concatenate((packed, np.zeros((len(packed), pad), dtype=np.uint8)), axis=1)
     return np.ascontiguousarray(packed).view(np.uint64)  # packbits keeps a transposed input's order
+
+
+@functools.cache  # once a process, on the first compiled step
+def _step_kernels():
+    """:mod:`hybrid.vector_step` (importing numba), or None without numba."""
+    try:
+        from hybrid import vector_step
+    except ImportError:  # numba comes with hybrid[learn]
+        return None
+    return vector_step
+
+
+class _StepTables(NamedTuple):
+    """What :func:`hybrid.vector_step.step_copies` reads besides the copies' rows: the
+    simulator's tables and the tasks' goal clauses, built once (:meth:`HybridVectorEnv._compiled_step`)."""
+
+    dense: np.ndarray
+    goal_true: np.ndarray
+    goal_false: np.ndarray
+    goal_clauses: np.ndarray
+    kind: int
+    cap: np.ndarray  # (1,) int64: the intermediate-reward cap of every copy, where they share one
 
 
 class _Step(NamedTuple):
@@ -292,10 +318,79 @@ class HybridVectorEnv(VectorEnv):
         masks are then :attr:`states` and :attr:`operator_masks`. The same step as :meth:`step`'s."""
         if self.autoreset_mode != AutoresetMode.DISABLED:
             raise UsageError("step_rewards needs autoreset_mode='Disabled'", hint="use step()")
+        tables = self._compiled_step()
+        if tables is not None:
+            stepped = self._step_compiled(tables, actions)
+            if stepped is not None:
+                return stepped
         step = self._advance(self.decode(actions))
         self._autoreset = step.terminated | step.truncated
         self._applicable = self.simulator.applicable_batch(self._states)
         return step.rewards, step.terminated, step.truncated
+
+    def _compiled_step(self) -> _StepTables | None:
+        """The compiled step's tables, built on first use; None where the numpy step serves (no
+        numba, derived predicates, no byte tables, no one-lookup decoding, the heuristic reward)."""
+        if getattr(self, "_step_tables", False) is not False:  # built (or refused) before
+            return self._step_tables
+        sim, kernels = self.simulator, _step_kernels()
+        self._step_tables = None
+        if kernels is None or sim.derives or sim._tables is None or self._dense is None:
+            return None
+        if self.reward_type not in kernels.REWARD_KINDS:
+            return None
+        words = self.n_words
+        goals = [test._goal_words for test in self._goal_tests]
+        clauses = max(len(g) for g in goals)
+        goal_true = np.zeros((len(goals), max(clauses, 1), words), dtype=np.uint64)
+        goal_false = np.zeros_like(goal_true)
+        for t, goal in enumerate(goals):
+            for c, (true, false) in enumerate(goal):
+                goal_true[t, c], goal_false[t, c] = true, false
+        counts = np.array([len(g) for g in goals], dtype=np.int64)
+        kind = kernels.REWARD_KINDS[self.reward_type]
+        cap = np.array([self.rule.cap if isinstance(self.rule.cap, int | np.integer) else 0], dtype=np.int64)
+        self._step_tables = _StepTables(
+            self._dense.astype(np.int64), goal_true, goal_false, counts, kind, cap
+        )
+        return self._step_tables
+
+    def _step_compiled(
+        self, tables: _StepTables, actions
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """:meth:`step_rewards` as one compiled pass (:mod:`hybrid.vector_step`); None, with nothing
+        changed, where a group value is out of range (the numpy step decodes those)."""
+        if not self._started:
+            raise UsageError("step before reset", hint="call reset() first")
+        n, sim, rule, kernels = self.num_envs, self.simulator, self.rule, _step_kernels()
+        actions = np.ascontiguousarray(actions, dtype=np.int64).reshape(n, len(self._sizes))
+        states = np.empty_like(self._states)
+        applicable = np.empty_like(self._applicable)
+        rewards = np.empty(n, dtype=np.float64)
+        terminated = np.empty(n, dtype=bool)
+        truncated = np.empty(n, dtype=bool)
+        caps = tables.cap if isinstance(rule.cap, int | np.integer) else rule.cap  # one for all, or a copy's
+        ended = self._autoreset.copy()
+        done = kernels.step_copies(
+            actions, self._rows, True, self._radix, self._sizes, tables.dense,
+            self._states, self._applicable, self._steps, self._seen, self._paid,
+            self._goal_words, self.task_of, tables.goal_true, tables.goal_false, tables.goal_clauses, caps,
+            sim.add_words, sim.delete_words, sim._cond_start, sim._cond_count,
+            sim.cond_true, sim.cond_false, sim.cond_add, sim.cond_delete,
+            sim._table_words, sim._table_bytes, sim.entry_operator_array,
+            tables.kind, float(rule.step_penalty), float(rule.atom_reward), float(rule.goal_reward),
+            float(rule.gamma), self.max_steps, self.cost_penalty, self._costs,
+            ended, states, applicable, rewards, terminated, truncated,
+        )  # fmt: skip
+        if done == kernels.OUT_OF_RANGE:
+            return None
+        if done == kernels.ENDED:  # as _advance refuses
+            raise UsageError(
+                f"copies {np.flatnonzero(self._autoreset).tolist()} have ended and autoreset is disabled",
+                hint="reset them with reset(options={'reset_mask': ...})",
+            )
+        self._states, self._applicable, self._autoreset = states, applicable, ended
+        return rewards, terminated, truncated
 
     def _advance(self, operators) -> _Step:
         """The step itself: every copy's successor (or its next-step reset), reward, termination

@@ -27,6 +27,7 @@ FLOORS = {
     "hybrid/env": 4,
     "hybrid/compare": 4,
     "hybrid/vector": 5,
+    "hybrid/vector_step": 4,  # the vector environment's compiled step (numba, imported on first use)
     "hybrid/plan_replay": 5,
     "baselines": 5,
     "hybrid/general": 4,  # one relational policy for a whole domain (issue 25); below baselines, registry and learn

@@ -235,3 +235,83 @@ def test_step_rewards_is_step_without_observations(ramen, reward):
         HybridVectorEnv(ramen, 2).step_rewards(
             np.zeros((2, len(full.single_action_space.nvec)), dtype=np.int64)
         )
+
+
+def _roads():
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parent / "pddl" / "roads"
+    return load_task(folder / "domain.pddl", folder / "problems" / "detour.pddl")
+
+
+@pytest.mark.parametrize(
+    ("case", "reward", "cost_penalty"),
+    [
+        ("ramen", "intermediate", False),
+        ("several goals", "terminal", False),
+        ("ramen", "potential", False),
+        ("several goals", "intermediate", False),
+        ("several goals", "potential", False),
+        ("two words", "intermediate", False),
+        ("roads", "intermediate", True),
+        ("roads", "potential", True),
+    ],
+)
+def test_the_compiled_step_is_the_numpy_step(ramen, paper_task, case, reward, cost_penalty):
+    """step_rewards' compiled pass (hybrid.vector_step) against the numpy step it stands in for:
+    the same rewards, ends, states, masks and episode counters, float for float, with group values
+    out of range now and then (those steps go the numpy way)."""
+    pytest.importorskip("numba")
+    task = {
+        "ramen": ramen,
+        "several goals": goals_of_one_problem(paper_task),
+        "two words": load_task(*project_paths("tellmedave", "kitchen")),
+        "roads": _roads(),
+    }[case]
+    kwargs = {"reward": reward, "max_steps": 9, "autoreset_mode": "Disabled", "info": False}
+    compiled = HybridVectorEnv(task, 7, cost_penalty=cost_penalty, **kwargs)
+    numpy_way = HybridVectorEnv(task, 7, cost_penalty=cost_penalty, **kwargs)
+    numpy_way._step_tables = None  # the numpy step only
+    assert compiled._compiled_step() is not None
+    for env in (compiled, numpy_way):
+        env.reset(seed=2)
+    rng = np.random.default_rng(5)
+    ends, rewards, passes = 0, set(), []
+    compiled_pass = compiled._step_compiled
+
+    def counted(tables, actions):
+        stepped = compiled_pass(tables, actions)
+        passes.append(stepped is not None)
+        return stepped
+
+    compiled._step_compiled = counted
+    for step in range(120):
+        actions = random_actions(compiled, compiled.operator_masks, rng)
+        if step % 17 == 5:
+            actions[step % 7, -1] = compiled.single_action_space.nvec[-1]  # out of range
+        got = compiled.step_rewards(actions)
+        expected = numpy_way.step_rewards(actions)
+        for a, b in zip(got, expected, strict=True):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        for name in ("_states", "_applicable", "_steps", "_seen", "_paid", "_autoreset"):
+            assert np.array_equal(getattr(compiled, name), getattr(numpy_way, name)), name
+        ended = got[1] | got[2]
+        ends += int(ended.sum())
+        rewards.update(got[0].tolist())
+        if ended.any():
+            for env in (compiled, numpy_way):
+                env.reset(options={"reset_mask": ended})
+    assert ends and len(rewards) > 1  # episodes ended; steps paid more than the penalty, or other costs
+    assert sum(passes) >= 100 and not all(passes)  # the compiled pass, and the numpy way out of range
+
+
+def test_the_compiled_step_refuses_what_the_numpy_step_refuses(ramen):
+    pytest.importorskip("numba")
+    env = HybridVectorEnv(ramen, 2, autoreset_mode="Disabled", info=False, max_steps=1)
+    actions = np.zeros((2, len(env.single_action_space.nvec)), dtype=np.int64)
+    with pytest.raises(UsageError, match="before reset"):
+        env.step_rewards(actions)
+    env.reset(seed=0)
+    env.step_rewards(actions)  # both copies truncated after one step
+    with pytest.raises(UsageError, match=r"copies \[0, 1\] have ended"):
+        env.step_rewards(actions)
