@@ -76,6 +76,7 @@ def _same_search(
     assert fast.planner == python.planner
     assert (fast.expanded, fast.generated) == (python.expanded, python.generated), (python, fast)
     assert fast.stats["evaluations"] == python.stats["evaluations"]
+    assert fast.stats.get("fact_landmark_evaluations") == python.stats.get("fact_landmark_evaluations")
     assert fast.plan == python.plan
     if fast.status is Status.SOLVED:
         assert fast.optimal and fast.cost == python.cost

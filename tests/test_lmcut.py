@@ -182,6 +182,49 @@ def test_astar_with_lmcut_is_as_short_as_breadth_first_search(seed):
                 assert result.length == expected.length, (task.operators, result.planner)
 
 
+@pytest.mark.parametrize("seed", range(2))
+def test_max_lmcut_facts_asks_for_the_fact_landmarks_only_where_lmcut_leaves_the_state_due(seed, monkeypatch):
+    """A* with max-lmcut-facts (lazy: the fact landmarks' pass only for a state that LM-cut alone
+    leaves at most its key) finds the cost-optimal plans, action costs 0-5 included; it expands no
+    state without the pass (the initial state's successors are asked for once before the search),
+    asks for it on no more states than it evaluates, and skips it on some."""
+    from hybrid.planning.heuristics import MaxLMCutFacts
+    from hybrid.sim import Simulator
+
+    completed: set[int] = set()
+    expanded: list[int] = []
+    second, applicable_mask = MaxLMCutFacts.second, Simulator.applicable_mask
+
+    def recorded_second(self, state):
+        completed.add(state)
+        return second(self, state)
+
+    def recorded_expansion(self, state):
+        expanded.append(state)
+        return applicable_mask(self, state)
+
+    asked = skipped = 0
+    rng = random.Random(seed + 40)
+    for task in _random_tasks(60, seed + 30):
+        task = _with_costs(task, rng)
+        expected = astar(task, heuristic="blind", dominance=False, symmetry=False)
+        completed.clear()
+        expanded.clear()
+        with monkeypatch.context() as patch:
+            patch.setattr(MaxLMCutFacts, "second", recorded_second)
+            patch.setattr(Simulator, "applicable_mask", recorded_expansion)
+            result = astar(task, heuristic="max-lmcut-facts", dominance=False, symmetry=False)
+        assert result.status is expected.status, (task.operators, result, expected)
+        if expected.status is Status.SOLVED:
+            assert result.cost == expected.cost, (task.operators, result, expected)
+        assert set(expanded[1:]) <= completed, task.operators
+        passes, evaluations = result.stats["fact_landmark_evaluations"], result.stats["evaluations"]
+        assert passes == len(completed) <= evaluations
+        asked += passes
+        skipped += evaluations - passes
+    assert asked > 0 and skipped > 0, (asked, skipped)
+
+
 def test_lmcut_is_exact_where_every_cut_is_forced():
     """A chain p0 -> p1 -> ... -> p5 (each operator needs the previous atom): LM-cut finds one
     landmark per link, 5, the true distance."""

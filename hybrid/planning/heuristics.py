@@ -653,11 +653,28 @@ class IncrementalLMCut:
 
 class MaxLMCutFacts(IncrementalLMCut):
     """The larger of the incremental LM-cut (its landmarks kept for the children, as
-    :class:`IncrementalLMCut`'s) and :meth:`RelaxedTask.lmcut_facts` in each evaluated state."""
+    :class:`IncrementalLMCut`'s) and :meth:`RelaxedTask.lmcut_facts` in each evaluated state.
+
+    A* asks for the two apart (``lazy``): :meth:`first` when a state is first taken from the open
+    list, :meth:`second` only when the first alone leaves the state's f at most its key, so that it
+    would be expanded now; otherwise the state goes back at the first's f and is asked for the second
+    when it is taken again (lazy A*'s rule for a maximum of heuristics, Tolpin et al. 2013). A state
+    is expanded only with the larger of the two, as when both are computed at once; a state whose
+    LM-cut alone sends it past the optimal cost never costs a fact-landmark pass."""
+
+    lazy = True
 
     def __call__(self, state: int, parent: int | None = None, operator: int | None = None) -> float:
-        value = super().__call__(state, parent, operator)
-        return value if value == INF else max(value, self.relaxed.lmcut_facts(state))
+        value = self.first(state, parent, operator)
+        return value if value == INF else max(value, self.second(state))
+
+    def first(self, state: int, parent: int | None = None, operator: int | None = None) -> float:
+        """The incremental LM-cut (the state's landmarks kept for its children)."""
+        return super().__call__(state, parent, operator)
+
+    def second(self, state: int) -> float:
+        """The fact landmarks' value, :meth:`RelaxedTask.lmcut_facts`."""
+        return self.relaxed.lmcut_facts(state)
 
 
 HEURISTICS: dict[str, Callable[[Task], Heuristic]] = {

@@ -573,6 +573,10 @@ def _astar(
         raise UsageError(f"unknown heuristic {name!r}", hint=f"choose one of {', '.join(HEURISTICS)}")
     h: Callable[..., float] = HEURISTICS[name](task)
     uses_parent = getattr(h, "uses_parent", False)  # h(state, parent, operator): see IncrementalLMCut
+    # the larger of two parts (MaxLMCutFacts), the second asked for only when the first alone does not
+    # send the state on to a later key
+    lazy = getattr(h, "lazy", False)
+    partial: set[int] = set()  # states whose first part is their h_value, the second not yet asked
     planner = f"astar({name})"
     sim = simulator_of(task)
     prune = stubborn_pruning(task, reduce, switch_off)
@@ -594,7 +598,7 @@ def _astar(
     h_value: dict[int, float] = {}
     counter = 0
     heap = [(0, 0, counter, initial)]
-    expanded = evaluations = 0
+    expanded = evaluations = second_evaluations = 0
     node_limit = limits.nodes if limits.nodes is not None else INF
     deadline = began + limits.seconds if limits.seconds is not None else INF
     applicable_mask, successor = sim.applicable_mask, sim.successor
@@ -603,6 +607,7 @@ def _astar(
     def statistics() -> dict:
         return {
             "evaluations": evaluations,
+            **({"fact_landmark_evaluations": second_evaluations} if lazy else {}),
             **({"dominated": dominating.pruned} if dominating else {}),
             **(prune.stats() if prune is not None else {}),
         }
@@ -639,16 +644,30 @@ def _astar(
             if g > best_g[state]:
                 continue  # a stale entry: the state was reached more cheaply since
             estimate = h_value.get(state)
-            if estimate is None:
+            if state in partial:  # its first part known, the second not yet: now it is needed
+                partial.discard(state)
+                estimate = h_value[state] = max(estimate, h.second(state))
+                second_evaluations += 1
+                if g + estimate > key:
+                    counter += 1
+                    heapq.heappush(heap, (g + estimate, negative_g, counter, state))
+                    continue
+            elif estimate is None:
                 if dominating is not None and dominating.dominated(state, g, best_g):
                     continue  # a state stored since holds more and was reached as cheaply
                 link = parents[state] if uses_parent and state not in renamed else None
-                estimate = h_value[state] = h(state) if link is None else h(state, *link)
+                first = h.first if lazy else h
+                estimate = h_value[state] = first(state) if link is None else first(state, *link)
                 evaluations += 1
                 if limits.clock() > deadline:  # one LM-cut call can take long on a big task
                     return stopped()
                 if estimate == INF:
                     continue  # no relaxed plan: no plan from here
+                if lazy and g + estimate <= key:
+                    estimate = h_value[state] = max(estimate, h.second(state))
+                    second_evaluations += 1
+                elif lazy:
+                    partial.add(state)
                 if g + estimate > key:
                     counter += 1
                     heapq.heappush(heap, (g + estimate, negative_g, counter, state))

@@ -58,6 +58,7 @@ from hybrid.planning.compiled.codes import (
     _PRUNE_APPLICABLE,
     _PRUNE_KEPT,
     _PRUNE_OFF_AFTER,
+    _SECOND_EVALUATIONS,
     _SOLVED,
     INF,
     N_COUNTERS,
@@ -490,6 +491,11 @@ def compiled_astar(
             message,
             {
                 "evaluations": int(counters[_EVALUATIONS]),
+                **(
+                    {"fact_landmark_evaluations": int(counters[_SECOND_EVALUATIONS])}
+                    if name == "max-lmcut-facts"
+                    else {}
+                ),
                 "core": "compiled",
                 **({"lower_bound": least_f()} if status is Status.LIMIT and least_f() is not None else {}),
                 **pruning_stats(),

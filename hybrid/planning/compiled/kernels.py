@@ -24,10 +24,12 @@ from hybrid.planning.compiled.codes import (
     _PRUNE_CALLS,
     _PRUNE_KEPT,
     _PRUNE_OFF_AFTER,
+    _SECOND_EVALUATIONS,
     _SOLVED,
     _STAMP,
     _TIME_CHECK,
     INF,
+    PARTIAL,
     UNKNOWN,
 )
 
@@ -948,6 +950,7 @@ def search(
     counter = counters[_COUNTER]
     expanded = counters[_EXPANDED]
     evaluations = counters[_EVALUATIONS]
+    second_evaluations = counters[_SECOND_EVALUATIONS]
     stamp = counters[_STAMP]
     fired_mark = lm_scratch[9]
     prune_calls = counters[_PRUNE_CALLS]
@@ -973,7 +976,18 @@ def search(
         if g > best_g[state]:
             continue
         estimate = h_value[state]
-        if estimate == UNKNOWN:
+        if estimate <= PARTIAL:  # kind 5: LM-cut known, the fact landmarks' value not yet
+            second_evaluations += 1
+            estimate = max(
+                PARTIAL - estimate,
+                lmcut_facts(pool[state], relaxed, cost, chosen, pre_max, lm_scratch, landmarks),
+            )
+            h_value[state] = estimate
+            if g + estimate > key:
+                counter += 1
+                size = heap_push(hk, hg, hc, hs, size, g + estimate, negative_g, counter, state)
+                continue
+        elif estimate == UNKNOWN:
             if kind == 3 or kind == 5:
                 came_from = parent[state]
                 from_list = 0 if came_from < 0 else list_count[came_from]
@@ -1002,7 +1016,14 @@ def search(
                     break
                 list_start[state] = first
                 list_count[state] = length
-                if kind == 5 and estimate < INF:  # the larger of it and the fact landmarks' value
+                if kind == 5 and estimate < INF:  # the larger of it and the fact landmarks' value,
+                    if g + estimate > key:  # the latter only once LM-cut alone does not send it on
+                        h_value[state] = PARTIAL - estimate
+                        evaluations += 1
+                        counter += 1
+                        size = heap_push(hk, hg, hc, hs, size, g + estimate, negative_g, counter, state)
+                        continue
+                    second_evaluations += 1
                     estimate = max(
                         estimate,
                         lmcut_facts(pool[state], relaxed, cost, chosen, pre_max, lm_scratch, landmarks),
@@ -1092,7 +1113,9 @@ def search(
                 parent[child] = state
                 parent_op[child] = op
                 known = h_value[child]
-                if known != UNKNOWN:
+                if known <= PARTIAL:
+                    child_f = child_g + PARTIAL - known
+                elif known != UNKNOWN:
                     child_f = child_g + known
                 elif kind == 3 or kind == 5:  # the parent's landmarks the child keeps: no heuristic call
                     stamp += 1
@@ -1118,6 +1141,7 @@ def search(
     counters[_COUNTER] = counter
     counters[_EXPANDED] = expanded
     counters[_EVALUATIONS] = evaluations
+    counters[_SECOND_EVALUATIONS] = second_evaluations
     counters[_STAMP] = stamp
     counters[_PRUNE_CALLS] = prune_calls
     counters[_PRUNE_APPLICABLE] = prune_applicable
