@@ -83,6 +83,8 @@ def agent_folder(work: Path, part: str, goals: int, args) -> Path:
         options |= {"substitute": True}
     if args.cover:
         options |= {"cover": args.cover}
+    if args.extra_label_searches:
+        options |= {"extra_label_searches": args.extra_label_searches}
     if args.relaxed_plan:
         options |= {"relaxed_plan": True}
     if args.data_seed != args.seed:  # the weights' seed varied on one labelling
@@ -275,7 +277,9 @@ def run_veil500(args, work: Path) -> dict:
         train_goals = [
             g
             for g in train_goals
-            if (labels / f"{neighbourhood_key(g, args.data_seed, successors_of(args), args.limit)}.json").is_file()
+            if (
+                labels / f"{neighbourhood_key(g, args.data_seed, successors_of(args), args.limit)}.json"
+            ).is_file()
         ]
     if args.goals_of:  # exactly another agent's training goals (the same labels, one change at a time)
         config = work / args.goals_of / "config.json"
@@ -289,6 +293,10 @@ def run_veil500(args, work: Path) -> dict:
         extra = hindsight_goals(train_goals, args.hindsight, args.data_seed) if args.hindsight else []
         extra += substituted_goals(train_goals, args.data_seed) if args.substitute else []
         extra += covering_goals(train_goals, args.data_seed, args.cover) if args.cover else []
+        if args.extra_label_searches:  # each extra goal's labelling bounded (the corpus's goals' as before)
+            from dataclasses import replace
+
+            extra = [replace(g, label_searches=args.extra_label_searches) for g in extra]
         if args.labelled_only and not args.label_only:
             labels = work / "veil500-labels"
             key = lambda g: neighbourhood_key(g, args.data_seed, successors_of(args), args.limit)  # noqa: E731
@@ -903,6 +911,14 @@ def main(argv: list[str] | None = None) -> int:
         metavar="N",
         help="VEIL-500: N goals more per kind of goal atom the training goals never ask in their rooms "
         "(hybrid.general.rooms.covering_goals), labelled and trained on beside the corpus's",
+    )
+    parser.add_argument(
+        "--extra-label-searches",
+        type=int,
+        default=0,
+        metavar="N",
+        help="VEIL-500: each goal of --hindsight, --substitute or --cover labelled with at most N A* "
+        "searches (RoomGoal.label_searches; default 0: no bound)",
     )
     parser.add_argument(
         "--goals-of",

@@ -203,6 +203,25 @@ def test_same_seed_same_weights_and_a_saved_agent_loads_back(kitchen_goals, tmp_
     assert all(row["optimal_length"] for row in report["goals"])
 
 
+def test_a_label_seed_keeps_the_labels_and_the_weights_seed_draws_other_weights(kitchen_goals, tmp_path):
+    """label_seed seeds the labels' draws (their cache keys) apart from the weights' seed: seeds 1
+    and 2 on seed 0's labels read the same cached labels and train other weights."""
+    goals = [by_name(kitchen_goals, "boil-water")]
+    options = {**TINY_ROOM_AGENT, "random_states": False, "successors": 1, "label_cache": tmp_path / "labels"}
+    zero = train_room_agent(goals, seed=0, **options)
+    cached = sorted((tmp_path / "labels").iterdir())
+    other = train_room_agent(goals, seed=1, label_seed=0, **options)
+    assert sorted((tmp_path / "labels").iterdir()) == cached  # no labels of another seed drawn
+    assert other.config["label_seed"] == 0 and other.config["seed"] == 1
+    assert other.config["training"]["labelled_states"] == zero.config["training"]["labelled_states"]
+    assert any(
+        not torch.equal(a, b)
+        for a, b in zip(zero.network.state_dict().values(), other.network.state_dict().values(), strict=True)
+    )
+    train_room_agent(goals, seed=1, **options)  # its own seed's labels: another cache file
+    assert len(list((tmp_path / "labels").iterdir())) == len(cached) + 1
+
+
 def test_decision_states_weighted_into_the_batches(kitchen_goals):
     goals = [by_name(kitchen_goals, "boil-water")]
     options = {**TINY_ROOM_AGENT, "random_states": False, "successors": 1, "seed": 3, "rank_weight": 1.0}
@@ -392,6 +411,30 @@ def test_a_greedy_steps_values_near_its_state_equal_the_whole_batchs(kitchen_goa
     assert checked > 100
 
 
+def test_values_near_takes_its_parents_embeddings_from_the_step_before(kitchen_goals, tmp_path):
+    """A walk's next state is one of the step's successors: values_near reads its embeddings as
+    the call before kept them (keep_traces) and gives the values a network without them gives."""
+    from hybrid.general.frozen import FrozenNetwork
+    from hybrid.model.task import set_bits
+
+    goals = [by_name(kitchen_goals, "clean-kitchen")]
+    train_room_agent(goals, random_states=False, successors=1, out=tmp_path / "a", **TINY_ROOM_AGENT)
+    kept = RoomPolicy.load(tmp_path / "a", frozen=True).frozen
+    fresh = RoomPolicy.load(tmp_path / "a", frozen=True).frozen
+    fresh.keep_traces = False
+    assert isinstance(kept, FrozenNetwork) and kept.keep_traces
+    task, sim = goals[0].task, simulator_of(goals[0].task)
+    graphs, reused = RoomGraphs(task, kept.vocabulary), 0
+    for state in sim.random_walk(random.Random(2), 15):
+        successors = [sim.successor(state, op) for op in set_bits(sim.applicable_mask(state))]
+        reused += kept._kept_trace(graphs, state, kept.layers) is not None
+        assert kept.values_near(graphs, state, successors) == pytest.approx(
+            fresh.values_near(graphs, state, successors), abs=1e-5
+        )
+        assert fresh._kept_trace(graphs, state, fresh.layers) is None
+    assert reused >= 10
+
+
 def test_the_greedy_plan_is_the_same_by_either_forward_and_any_blas_threads(kitchen_goals, tmp_path):
     """The greedy step by values_near on one BLAS thread takes the same operators as every successor
     computed whole on BLAS's own threads (the code before), ties within the margin included."""
@@ -420,10 +463,12 @@ def test_scores_within_the_tie_margin_go_to_the_first_operator():
 
 
 def test_covering_goals_ask_one_kind_of_atom_the_goals_never_ask(kitchen_goals):
-    from hybrid.general.rooms import atom_class, covering_goals, object_profiles
+    from hybrid.general.rooms import atom_class, covering_goals, object_profiles, shared_objects
     from hybrid.model.task import set_bits
 
     goals = covering_goals(kitchen_goals, seed=0)
+    named = shared_objects(kitchen_goals)  # what every room has, by name in the atoms' kinds
+    assert named == frozenset.intersection(*(frozenset(n for n, _ in g.task.objects) for g in kitchen_goals))
     assert goals and {g.objective for g in goals} == {"covering"}
     assert [goal_atoms(g.task) for g in goals] == [
         goal_atoms(g.task) for g in covering_goals(kitchen_goals, 0)
@@ -433,8 +478,8 @@ def test_covering_goals_ask_one_kind_of_atom_the_goals_never_ask(kitchen_goals):
     for goal in kitchen_goals:
         holds, forbidden = goal.task.goal[0]
         profiles = object_profiles(goal.task)
-        asked |= {atom_class(goal.task, a, True, profiles) for a in set_bits(holds)}
-        asked |= {atom_class(goal.task, a, False, profiles) for a in set_bits(forbidden)}
+        asked |= {atom_class(goal.task, a, True, profiles, named) for a in set_bits(holds)}
+        asked |= {atom_class(goal.task, a, False, profiles, named) for a in set_bits(forbidden)}
     originals = {g.name: g for g in kitchen_goals}
     kinds = set()
     for goal in goals:
@@ -444,9 +489,41 @@ def test_covering_goals_ask_one_kind_of_atom_the_goals_never_ask(kitchen_goals):
         (added,) = set_bits((holds & ~was_held) | (forbidden & ~was_forbidden))
         true = bool(holds >> added & 1)
         assert bool(goal.task.initial_state >> added & 1) != true  # still to be done
-        kind = atom_class(goal.task, added, true, object_profiles(goal.task))
+        kind = atom_class(goal.task, added, true, object_profiles(goal.task), named)
         assert kind not in asked and kind not in kinds  # a kind no goal asks, each once
         kinds.add(kind)
+
+
+def test_an_atoms_kind_names_the_objects_every_room_has(kitchen_goals):
+    """Two atoms whose arguments look alike differ in kind where an argument is named."""
+    from hybrid.general.rooms import atom_class, object_profiles
+
+    task = by_name(kitchen_goals, "boil-water").task
+    profiles = object_profiles(task)
+    by_profile = {}
+    for atom in range(len(task.atoms)):
+        plain = atom_class(task, atom, True, profiles)
+        by_profile.setdefault(plain, []).append(atom)
+    atoms = next(a for a in by_profile.values() if len({task.atoms[x].args for x in a}) > 1)
+    first, second = atoms[0], next(x for x in atoms if task.atoms[x].args != task.atoms[atoms[0]].args)
+    names = frozenset(task.atoms[first].args) | frozenset(task.atoms[second].args)
+    assert atom_class(task, first, True, profiles) == atom_class(task, second, True, profiles)
+    assert atom_class(task, first, True, profiles, names) != atom_class(task, second, True, profiles, names)
+
+
+def test_a_bounded_labelling_stops_searching_and_has_a_key_of_its_own(kitchen_goals, tmp_path):
+    from dataclasses import replace
+
+    from hybrid.general.rooms import neighbourhood_key, plan_neighbourhood
+
+    goal = by_name(kitchen_goals, "clean-kitchen")
+    assert replace(goal, label_searches=None) == goal
+    keys = {neighbourhood_key(replace(goal, label_searches=n), 0, None, 5_000) for n in (None, 1, 2)}
+    assert len(keys) == 3
+    whole = plan_neighbourhood(goal.task, 0, random.Random(0), None, 5_000)
+    bounded = plan_neighbourhood(goal.task, 0, random.Random(0), None, 5_000, searches=1)
+    assert 0 < len(bounded) < len(whole)  # the plan from the initial state, fewer successors labelled
+    assert plan_neighbourhood(goal.task, 0, random.Random(0), None, 5_000, searches=0) == []
 
 
 def test_the_relaxed_plans_objects_are_facts_of_every_state(kitchen_goals, tmp_path):

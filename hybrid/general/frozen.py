@@ -70,7 +70,8 @@ def receiving(target: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     order = np.argsort(target, kind="stable")
     receivers, starts, counts = np.unique(target[order], return_index=True, return_counts=True)
     groups = []
-    for count in np.unique(counts):
+    # the distinct counts by bincount: np.unique without return_* imports numpy.ma on first use
+    for count in np.flatnonzero(np.bincount(counts)).tolist():
         which = np.flatnonzero(counts == count)
         groups.append((receivers[which], order[starts[which][:, None] + np.arange(count)]))
     return groups
@@ -94,6 +95,10 @@ class FrozenNetwork:
         self.width, self.layers, self.readout_kind = width, layers, readout
         self.blas_threads: int | None = 1
         """numpy's BLAS threads while this network computes (None: the library's default)"""
+        self.keep_traces = True
+        """values_near keeps its states' embeddings, round by round, for the next call whose parent
+        is one of them (a greedy rollout's next step: its parent's own forward pass not run again)"""
+        self._traces: tuple | None = None  # (graphs, rounds, state -> index, per-round rows, nullary)
         self.nullary_to_objects = nullary_to_objects
         self.vocabulary: Vocabulary | None = None
         """the vocabulary a policy reads the network with (set by the policy that loads it)"""
@@ -189,12 +194,17 @@ class FrozenNetwork:
             return self._values_near(graphs, parent, states, self.layers if rounds is None else rounds)
 
     def _values_near(self, graphs, parent: int, states: list[int], rounds: int) -> np.ndarray:
-        trace: list[np.ndarray] = []  # the parent's embeddings, round by round
-        _, parent_nullary = self._forward([(graphs, parent)], rounds, trace)
-        items = [(graphs, state) for state in states]
-        batch = self._batch(items)
         count, n_states = graphs.n_objects, len(states)
         n = count * n_states
+        trace = self._kept_trace(graphs, parent, rounds)  # the parent's embeddings, round by round
+        if trace is None:
+            trace = []
+            _, parent_nullary = self._forward([(graphs, parent)], rounds, trace)
+        else:
+            trace, parent_nullary = trace
+        items = [(graphs, state) for state in states]
+        batch = self._batch(items)
+        kept = [np.zeros((n, self.width), dtype=np.float32)] if self.keep_traces else None
         # round 1's objects: the arguments of the atoms that differ from the parent's
         dirty = np.zeros(n, dtype=bool)
         for k, state in enumerate(states):
@@ -224,10 +234,24 @@ class FrozenNetwork:
                 constant = self._constant(batch.graph_of_object[rows], batch.nullary)
                 after[rows] = self._update(h[rows], incoming[rows], constant)
             h = after
+            if kept is not None:
+                kept.append(h)
+        if kept is not None:
+            self._traces = (graphs, rounds, {s: k for k, s in enumerate(states)}, kept, batch.nullary)
         readout = np.tile(self._readout_rows(trace[-1]), (n_states, 1))
         rows = np.flatnonzero(dirty)
         readout[rows] = self._readout_rows(h[rows])
         return self._value(self._pooled(readout, batch, n_states), batch.nullary)
+
+    def _kept_trace(self, graphs, parent: int, rounds: int) -> tuple[list, np.ndarray] | None:
+        """``parent``'s embeddings round by round and its nullary sum, as the last
+        :meth:`values_near` call computed them (``parent`` one of its states, on ``graphs``, with
+        as many rounds), else None."""
+        kept = self._traces
+        if kept is None or kept[0] is not graphs or kept[1] != rounds or parent not in kept[2]:
+            return None
+        k, count = kept[2][parent], graphs.n_objects
+        return [rows[k * count : (k + 1) * count] for rows in kept[3]], kept[4][k : k + 1]
 
     # -- the forward pass's parts (one place for values and values_near) --------------------------
     def _batch(self, items: list) -> _Batch:

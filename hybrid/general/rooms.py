@@ -309,6 +309,9 @@ class RoomGoal:
     objective: str
     room: str
     task: Task
+    label_searches: int | None = None
+    """the most A* searches its plan neighbourhood's labels may take (None: no bound); a state
+    left once they are spent is not labelled, so one goal cannot stall a labelling run"""
 
 
 def objective_goals(domain: str = "kitchen") -> list[RoomGoal]:
@@ -448,15 +451,34 @@ def object_profiles(task: Task) -> dict[str, frozenset[str]]:
     return {name: frozenset(kinds) for name, kinds in profile.items()}
 
 
-def atom_class(task: Task, atom: int, true: bool, profiles: dict[str, frozenset[str]]) -> tuple:
-    """A goal atom's class: its predicate, whether it is asked true, and its arguments' profiles."""
+def atom_class(
+    task: Task,
+    atom: int,
+    true: bool,
+    profiles: dict[str, frozenset[str]],
+    named: frozenset[str] = frozenset(),
+) -> tuple:
+    """A goal atom's class: its predicate, whether it is asked true, and its arguments' profiles,
+    an argument of ``named`` (say, the domain's constants) by its name instead."""
     found = task.atoms[atom]
-    return (found.predicate, true, tuple(profiles[name] for name in found.args))
+    return (
+        found.predicate,
+        true,
+        tuple(("name", name) if name in named else ("profile", profiles[name]) for name in found.args),
+    )
+
+
+def shared_objects(goals: Sequence[RoomGoal]) -> frozenset[str]:
+    """The objects every room of ``goals`` has: the domain's constants (VEIL-500's substances,
+    ``water`` and ``chips`` alike to the network's first round, but not alike as goals)."""
+    names = [frozenset(name for name, _ in goal.task.objects) for goal in goals]
+    return frozenset.intersection(*names) if names else frozenset()
 
 
 def covering_goals(goals: Sequence[RoomGoal], seed: int, per_class: int = 1) -> list[RoomGoal]:
     """Goals that ask the kinds of atoms ``goals`` never ask, in their rooms: for every class of
-    atom (:func:`atom_class`: predicate, true or false, the arguments' :func:`object_profiles`) of
+    atom (:func:`atom_class`: predicate, true or false, the arguments' :func:`object_profiles`, an
+    object every room has by its name: :func:`shared_objects`) of
     the predicates ``goals`` ask, with those polarities, that a room of ``goals`` has (an atom of the
     task not derived and not already so in the initial state) and no goal of ``goals`` asks,
     ``per_class`` goals: a goal of ``goals`` in such a room, drawn, with one such atom, drawn among
@@ -469,12 +491,13 @@ def covering_goals(goals: Sequence[RoomGoal], seed: int, per_class: int = 1) -> 
         raise UsageError(f"per_class must be at least 0, got {per_class}")
     ordered = sorted(goals, key=lambda g: g.name)
     profiles = {goal.room: object_profiles(goal.task) for goal in ordered}
+    named = shared_objects(ordered)
     asked, polarities = set(), set()
     for goal in ordered:
         holds, forbidden = goal.task.goal[0]
         for bits, true in ((holds, True), (forbidden, False)):
             for atom in set_bits(bits):
-                asked.add(atom_class(goal.task, atom, true, profiles[goal.room]))
+                asked.add(atom_class(goal.task, atom, true, profiles[goal.room], named))
                 polarities.add((goal.task.atoms[atom].predicate, true))
     offered: dict[tuple, list[tuple[RoomGoal, int]]] = {}  # class -> (a goal of a room, its atom)
     rooms = {goal.room: goal for goal in ordered}  # a room's task (its initial state, its atoms)
@@ -486,7 +509,7 @@ def covering_goals(goals: Sequence[RoomGoal], seed: int, per_class: int = 1) -> 
             true = not task.initial_state >> atom & 1
             if (found.predicate, true) not in polarities:
                 continue
-            kind = atom_class(task, atom, true, profiles[room])
+            kind = atom_class(task, atom, true, profiles[room], named)
             if kind not in asked:
                 offered.setdefault(kind, []).append((first, atom))
     by_room: dict[str, list[RoomGoal]] = {}
@@ -495,7 +518,11 @@ def covering_goals(goals: Sequence[RoomGoal], seed: int, per_class: int = 1) -> 
     rng, out = random.Random(f"{seed}:covering"), []
 
     def canonical(kind: tuple) -> tuple:  # frozensets' order follows the string hash: sort their members
-        return kind[0], kind[1], tuple(tuple(sorted(profile)) for profile in kind[2])
+        return (
+            kind[0],
+            kind[1],
+            tuple((how, tuple(sorted(x)) if how == "profile" else (x,)) for how, x in kind[2]),
+        )
 
     for kind in sorted(offered, key=canonical):
         for _ in range(per_class):
@@ -535,10 +562,15 @@ class NeighbourhoodLabeller:
     with its label and, for a state whose successors were labelled, their Q labels (cost + V*) and
     the successors themselves (the edges and ranking pairs of :func:`hybrid.general.train._loss`)."""
 
-    def __init__(self, task: Task, limit_nodes: int = 5_000, bounds: bool = True):
+    def __init__(
+        self, task: Task, limit_nodes: int = 5_000, bounds: bool = True, searches: int | None = None
+    ):
         from hybrid.planning.heuristics import RelaxedTask
         from hybrid.planning.relevance import relevant_projection
 
+        self.searches_left = searches
+        """A* searches left to this labeller (None: no bound); once none are, a state the bounds
+        do not settle is left unlabelled"""
         self.task = task
         self.sim = simulator_of(task)
         self.costs = task.operator_costs
@@ -604,6 +636,10 @@ class NeighbourhoodLabeller:
             value.setdefault(state, 0.0)
             self.rest.setdefault(state, [])
             return [state]
+        if self.searches_left is not None:  # a count, not seconds, for the same reason as the limit
+            if self.searches_left <= 0:
+                return None
+            self.searches_left -= 1
         # a node count, not seconds: under load a time limit drops labels, and the same seed
         # would no longer give the same training set
         result = run_astar(task, Limits(nodes=self.limit_nodes, seconds=None), start=state)
@@ -668,15 +704,17 @@ def plan_neighbourhood(
     successors: int | None = None,
     limit_nodes: int = 5_000,
     bounds: bool = True,
+    searches: int | None = None,
 ) -> list[LabelledState]:
     """The states along A*'s optimal plan from the initial state and their successors (all, or
     the plan's next state, the previous plan state and ``successors`` more drawn per plan state),
     labelled by a :class:`NeighbourhoodLabeller` (A* within ``limit_nodes`` expansions, successors
     settled by their bounds where they meet with ``bounds``, the default: the label is then the
-    optimal cost A* would give, tested). A plan state gets the Q labels (cost + V*) of its labelled
+    optimal cost A* would give, tested), at most ``searches`` A* searches in all (None: no bound).
+    A plan state gets the Q labels (cost + V*) of its labelled
     successors' operators, and those successors: all of its applicable operators where every
     successor was labelled."""
-    labeller = NeighbourhoodLabeller(task, limit_nodes, bounds)
+    labeller = NeighbourhoodLabeller(task, limit_nodes, bounds, searches)
     path = labeller.solve(task.initial_state)
     if not path:
         return []
@@ -763,6 +801,8 @@ def neighbourhood_key(goal: RoomGoal, seed: int, successors: int | None, limit_n
     task = goal.task
     parts = [FORMAT, LABELS, goal.room, *task.describe(task.initial_state), "|", *goal_atoms(task)]
     parts += [str(seed), str(successors), str(limit_nodes)]
+    if goal.label_searches is not None:  # a bounded labelling is another one (unbounded: the key as before)
+        parts.append(f"searches={goal.label_searches}")
     return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
 
 
@@ -780,7 +820,11 @@ def neighbourhood_labels(
     path = cache / f"{neighbourhood_key(goal, seed, successors, limit_nodes)}.json" if cache else None
     rng = random.Random(f"{seed}:{goal.name}")
     return cached_labels(
-        path, problem, lambda: plan_neighbourhood(goal.task, problem, rng, successors, limit_nodes)
+        path,
+        problem,
+        lambda: plan_neighbourhood(
+            goal.task, problem, rng, successors, limit_nodes, searches=goal.label_searches
+        ),
     )
 
 
