@@ -580,6 +580,8 @@ class BatchedTrainer:
             self.agents.append(self._new_agent(k, *placement[k], joined_at=self.iteration))
         prototype = self.agents[0].agent
         self.encoder = prototype.encoder
+        # the input is the state's atoms as they are: states are unpacked straight into floats
+        self._atoms_input = type(self.encoder) is ObservationEncoder and self.encoder.kind == "atoms"
         self.index = GroupIndex(
             prototype.index.offsets.to(self.device),
             prototype.index.padded.to(self.device),
@@ -783,8 +785,6 @@ class BatchedTrainer:
                 for a in agents
             ]
         )
-        # the input is the state's atoms as they are: the update unpacks them straight into floats
-        self._atoms_input = type(self.encoder) is ObservationEncoder and self.encoder.kind == "atoms"
         self._float = torch.empty(0)  # the dtype and device of what the update unpacks into
         # whose random choice is the unmasked one (any heads): drawn together (Generators.random_actions)
         self._unmasked_random = np.array([a.agent.chooser.mask == "none" for a in agents])
@@ -942,8 +942,11 @@ class BatchedTrainer:
         and weight 0 (their rows are computed and not applied: :meth:`_learn`)."""
         k, size = len(self.agents), self.shared.batch_size
         rows = ready.nonzero()[0]
-        own = self.iteration - self._joined[rows]
-        betas = beta(self._beta_start[rows], self._beta_end[rows], own, self._caps[rows])
+        if len(rows) == k:  # every agent (no gathers of the arrays)
+            betas = beta(self._beta_start, self._beta_end, self.iteration - self._joined, self._caps)
+        else:
+            own = self.iteration - self._joined[rows]
+            betas = beta(self._beta_start[rows], self._beta_end[rows], own, self._caps[rows])
         generators = self.generators if len(rows) == k else self.generators.subset(rows)
         drawn = self.memory.draw(generators, size, betas, rows)
         if len(rows) == k:
@@ -1139,7 +1142,11 @@ class BatchedTrainer:
         """Count this Adam step for the agents ``ready`` (default all) and give them as blocks of
         neighbouring rows with equal step counts, each with its count (a view of ``adam_steps``)."""
         if ready is None or ready.all():
-            self.adam_steps += 1
+            if self.adam_steps.device.type == "cpu":  # through numpy: the same float32 sums, cheaper
+                counts = self.adam_steps.numpy()
+                counts += 1
+            else:
+                self.adam_steps += 1
             self.step_counts += 1
             if self._blocks is None:  # the blocks change only as agents join or leave
                 self._blocks = self._blocks_of(np.arange(len(self.step_counts)))
@@ -1169,7 +1176,9 @@ class BatchedTrainer:
         greedy = ~random
         if greedy.any():
             with torch.no_grad():
-                x = torch.from_numpy(self.encoder(self.current_bits)).to(self.device).float().unsqueeze(1)
+                # the atoms as input: the bits are floats already (_gather)
+                bits = self.current_bits if self._atoms_input else self.encoder(self.current_bits)
+                x = torch.from_numpy(bits).to(self.device).float().unsqueeze(1)
                 q = self._forward(x)[:, 0].cpu().numpy()
             vector_rows = (greedy & self.unmasked).nonzero()[0]
             if len(vector_rows) and compiled_greedy_unmasked_rows is not None:
@@ -1219,7 +1228,9 @@ class BatchedTrainer:
         for env, rows, copies in self._placed:
             self.current[rows] = env._states[copies]
             self.masks[rows] = env._applicable[copies]
-        self.current_bits = packed_to_vectors(self.current, self.envs[0].n_atoms, dtype=np.uint8)
+        self.current_bits = packed_to_vectors(  # the atoms as input: floats at once
+            self.current, self.envs[0].n_atoms, dtype=np.float32 if self._atoms_input else np.uint8
+        )
 
     def run(
         self, progress: bool = False, flush_denormal: bool = True, pause_at: int | None = None
