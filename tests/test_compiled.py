@@ -34,7 +34,15 @@ from hybrid.planning import compiled
 
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCE = {"dominance": False, "symmetry": False}  # the Python A* without what is not compiled
-HEURISTICS = ("blind", "hmax", "lmcut-plain", "lmcut", "lmcut-facts", "max-lmcut-facts")
+HEURISTICS = (
+    "blind",
+    "hmax",
+    "lmcut-plain",
+    "lmcut",
+    "lmcut-facts",
+    "max-lmcut-facts",
+    "lmcut-facts-incremental",
+)
 
 
 def _with_costs(task, rng: random.Random):
@@ -127,12 +135,19 @@ def test_stubborn_sets_stopped_by_the_rule_keep_the_optimal_cost(seed, switch_of
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(seed=st.integers(0, 2**32 - 1), store=st.sampled_from(((2, 4), (512, 4), (2, 4096))))
-def test_the_landmark_store_grown_from_almost_nothing_gives_the_same_search(monkeypatch, seed, store):
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    store=st.sampled_from(((2, 4), (512, 4), (2, 4096))),
+    heuristic=st.sampled_from(("lmcut", "lmcut-facts-incremental")),
+)
+def test_the_landmark_store_grown_from_almost_nothing_gives_the_same_search(
+    monkeypatch, seed, store, heuristic
+):
     """The incremental LM-cut's store starts with room for a few landmarks or entries, so nearly
-    every search overflows some part of it and only the full parts grow: the same search all the same."""
+    every search overflows some part of it (a cut or, with lmcut-facts-incremental, a fact landmark
+    being recorded) and only the full parts grow: the same search all the same."""
     monkeypatch.setattr(compiled, "LANDMARK_STORE", store)
-    _same_search(_random(seed), "lmcut", prune=False)
+    _same_search(_random(seed), heuristic, prune=False)
 
 
 @settings(max_examples=40, deadline=None)
@@ -145,6 +160,7 @@ def test_compiled_heuristics_equal_the_python_ones_in_every_reachable_state(seed
         assert search.heuristic("hmax", state) == relaxed.hmax_value(state)
         assert search.heuristic("lmcut-plain", state) == relaxed.lmcut(state)
         assert search.heuristic("lmcut-facts", state) == relaxed.lmcut_facts(state)
+        assert search.heuristic("lmcut-facts-incremental", state) == relaxed.lmcut_facts_landmarks(state)[0]
 
 
 def _domain_problems():

@@ -134,21 +134,27 @@ def _goal_reachable_without_actions(relaxed: RelaxedTask, state: int, actions: i
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_incremental_lmcut_inherits_landmarks_of_the_child(seed):
+@pytest.mark.parametrize("facts", [False, True], ids=["lmcut", "lmcut-facts"])
+def test_incremental_lmcut_inherits_landmarks_of_the_child(seed, facts):
     """Every cut a child inherits from its parent (and every cut it adds) is a landmark of the
     child's relaxed task: without its relaxed actions the goal is out of reach. The value stays
-    at most the true distance."""
+    at most the true distance. With ``facts`` (lmcut-facts-incremental) the fact landmarks are
+    landmarks of their achievers, inherited alike, and the value from scratch is lmcut_facts'."""
     checked = 0
     for task in _random_tasks(50, seed + 20):
         relaxed = RelaxedTask(task)
         space = explore(task)
         index = space.index
+        from_scratch = relaxed.lmcut_facts_landmarks if facts else relaxed.lmcut_landmarks
+        from_parent = relaxed.lmcut_facts_from if facts else relaxed.lmcut_from
         for source, operator, target in space.edges:
             parent, child = space.states[source], space.states[target]
-            value, landmarks = relaxed.lmcut_landmarks(parent)
+            value, landmarks = from_scratch(parent)
+            if facts:
+                assert value == relaxed.lmcut_facts(parent)
             if value == INF:
                 continue
-            child_value, child_landmarks = relaxed.lmcut_from(child, landmarks, operator, parent)
+            child_value, child_landmarks = from_parent(child, landmarks, operator, parent)
             assert (child_value == INF) == (relaxed.lmcut(child) == INF)
             if child_value == INF:
                 continue

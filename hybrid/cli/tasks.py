@@ -26,7 +26,15 @@ from hybrid.errors import (
 from hybrid.text import count as _count
 
 # hybrid.planning.heuristics.HEURISTICS' keys, not imported at start (a test keeps them equal)
-HEURISTIC_NAMES = ("lmcut", "lmcut-plain", "hmax", "blind", "lmcut-facts", "max-lmcut-facts")
+HEURISTIC_NAMES = (
+    "lmcut",
+    "lmcut-plain",
+    "hmax",
+    "blind",
+    "lmcut-facts",
+    "max-lmcut-facts",
+    "lmcut-facts-incremental",
+)
 
 PAPER_PLAN = Path("plans") / "boil-water.paper.plan"
 SIGPIPE_EXIT = 141  # 128 + SIGPIPE, what a shell reports for a Unix tool whose reader went away
@@ -551,7 +559,9 @@ def add_commands(add, task_arguments) -> None:
         choices=(*HEURISTIC_NAMES, "ff"),
         help="for --planner astar or astar-python (default lmcut; lmcut-plain: LM-cut from scratch in "
         "every state, for comparisons; lmcut-facts: fact landmarks, then LM-cut on the costs left; "
-        "max-lmcut-facts: the larger of lmcut and lmcut-facts) or wastar (default ff, the FF heuristic)",
+        "max-lmcut-facts: the larger of lmcut and lmcut-facts; lmcut-facts-incremental: lmcut-facts with "
+        "each state's landmarks kept for its children, as lmcut keeps its cuts) or wastar (default ff, "
+        "the FF heuristic)",
     )
     p.add_argument("--weight", type=float, help="for --planner wastar: f = g + W h (default 3)")
     p.add_argument(

@@ -449,19 +449,65 @@ class RelaxedTask:
         which each lose that much; the sum, plus :meth:`_lmcut` from the budgets left. Admissible:
         every plan from the state applies an achiever of each landmark, and the two parts count
         disjoint shares of each operator's cost (a cost partitioning)."""
+        budget = list(self.budget)
+        total = self._charge_fact_landmarks(state, budget, None)
+        return INF if total == INF else self._lmcut(state, budget, total, None)
+
+    def _charge_fact_landmarks(self, state: int, budget: list[int], found: list | None) -> float:
+        """The fact landmarks of ``state`` charged from ``budget`` (in place) as :meth:`lmcut_facts`
+        charges them: their total (INF: the goal is out of reach). Each charged more than 0 goes into
+        ``found`` as a :class:`Landmark` (its achievers' owners and relaxed actions): every relaxed
+        plan applies one of those actions, so it is an action landmark like a cut."""
         landmarks = self.fact_landmarks(state)
         if landmarks is None:
             return INF
         owners = [sorted({self.owner[a] for a in self.achievers[p]}) for p in landmarks]
         order = sorted(range(len(landmarks)), key=lambda k: (len(owners[k]), landmarks[k]))
-        budget = list(self.budget)
         total = 0
         for k in order:
             smallest = min(budget[o] for o in owners[k])
+            if not smallest:
+                continue
             total += smallest
             for o in owners[k]:
                 budget[o] -= smallest
-        return self._lmcut(state, budget, total, None)
+            if found is not None:
+                actions = sum(1 << a for a in self.achievers[landmarks[k]])
+                found.append(Landmark(tuple(owners[k]), smallest, actions))
+        return total
+
+    def lmcut_facts_from(
+        self, state: int, parent_landmarks: list[Landmark], operator: int, parent: int
+    ) -> tuple[float, list[Landmark]]:
+        """:meth:`lmcut_facts` of ``state``, reached by ``operator`` from ``parent``, after the
+        landmarks of the parent that ``state`` keeps (:meth:`lmcut_from`'s rule), and the landmarks
+        of ``state``: those kept at their costs, then its fact landmarks (each as a landmark of the
+        achievers' relaxed actions, charged from what the kept ones leave), then the cuts.
+
+        A fact landmark of the parent is kept like a cut: a relaxed plan from ``state`` after the
+        actions ``operator`` fires makes one from the parent, which applies an achiever of the atom;
+        where ``operator`` fires none, the plan from ``state`` does. So a child's key starts from most
+        of the parent's value, not only its LM-cut part (lmcut-facts-incremental)."""
+        kept = self.kept(parent_landmarks, self.fired(parent, operator))
+        return self._facts_and_cuts(state, kept)
+
+    def lmcut_facts_landmarks(self, state: int) -> tuple[float, list[Landmark]]:
+        """:meth:`lmcut_facts` of ``state`` (the same value) and its landmarks: the fact landmarks
+        charged, then the cuts."""
+        return self._facts_and_cuts(state, [])
+
+    def _facts_and_cuts(self, state: int, kept: list[Landmark]) -> tuple[float, list[Landmark]]:
+        budget = list(self.budget)
+        total = 0
+        for landmark in kept:
+            total += landmark.cost
+            for o in landmark.owners:
+                budget[o] -= landmark.cost
+        found = list(kept)
+        charged = self._charge_fact_landmarks(state, budget, found)
+        if charged == INF:
+            return INF, found
+        return self._lmcut(state, budget, total + charged, found), found
 
     def _lmcut(self, state: int, budget: list[int], total: int, found: list | None) -> float:
         """The cuts from ``budget`` on, ``total`` already counted; each cut goes into ``found``."""
@@ -677,6 +723,22 @@ class MaxLMCutFacts(IncrementalLMCut):
         return self.relaxed.lmcut_facts(state)
 
 
+class IncrementalLMCutFacts(IncrementalLMCut):
+    """lmcut-facts with every evaluated state's landmarks kept (its fact landmarks among them) and a
+    child's value started from those of its parent that the operator applied does not touch
+    (:meth:`RelaxedTask.lmcut_facts_from`); a child's key on the open list gets the cost of those
+    kept, as with :class:`IncrementalLMCut`."""
+
+    def __call__(self, state: int, parent: int | None = None, operator: int | None = None) -> float:
+        known = self.landmarks.get(parent) if parent is not None else None
+        if known is None:
+            value, found = self.relaxed.lmcut_facts_landmarks(state)
+        else:
+            value, found = self.relaxed.lmcut_facts_from(state, known, operator, parent)
+        self.landmarks[state] = tuple(found)
+        return value
+
+
 HEURISTICS: dict[str, Callable[[Task], Heuristic]] = {
     "blind": blind,
     "hmax": hmax,
@@ -685,6 +747,8 @@ HEURISTICS: dict[str, Callable[[Task], Heuristic]] = {
     # fact landmarks with a greedy cost partitioning, then LM-cut on the costs left (RelaxedTask.lmcut_facts)
     "lmcut-facts": lmcut_facts,
     "max-lmcut-facts": MaxLMCutFacts,  # the larger of the two, LM-cut's landmarks kept for the children
+    # lmcut-facts with the landmarks (fact landmarks among them) kept for the children
+    "lmcut-facts-incremental": IncrementalLMCutFacts,
 }
 
 

@@ -78,6 +78,7 @@ HEURISTIC_KINDS = {
     "lmcut": 3,
     "lmcut-facts": 4,
     "max-lmcut-facts": 5,
+    "lmcut-facts-incremental": 6,
 }
 
 

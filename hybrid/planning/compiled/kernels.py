@@ -588,12 +588,26 @@ def kept_landmarks(
 
 @jit
 def incremental_lmcut(
-    state, parent, operator, list_start, list_count, relaxed, cost, chosen, pre_max, scratch, landmarks, stamp
+    state,
+    parent,
+    operator,
+    list_start,
+    list_count,
+    relaxed,
+    cost,
+    chosen,
+    pre_max,
+    scratch,
+    landmarks,
+    stamp,
+    facts=False,
 ):
     """LM-cut of ``state`` reached from ``parent`` by ``operator`` (``list_count`` 0: from scratch),
     starting from the parent's landmarks the operator leaves intact (RelaxedTask.lmcut_from); the
     state's landmarks are appended to the pool. The value (-1: the landmark arrays are full; the
-    caller grows them and asks again), and where the state's landmark list starts and its length."""
+    caller grows them and asks again), and where the state's landmark list starts and its length.
+    ``facts``: the state's fact landmarks charged and recorded between the kept landmarks and the
+    cuts (RelaxedTask.lmcut_facts_from, lmcut-facts-incremental)."""
     lm_cost, lm_owner_start, lm_owners, pool, counts = (
         landmarks[0],
         landmarks[1],
@@ -618,6 +632,13 @@ def incremental_lmcut(
             for j in range(lm_owner_start[number], lm_owner_start[number + 1]):
                 budget[lm_owners[j]] -= lm_cost[number]
         counts[3] = start + n_kept
+    if facts:
+        charged = charge_fact_landmarks(state, relaxed, budget, landmarks, True)
+        if charged < 0:
+            return -1, start, 0
+        if charged >= INF:
+            return INF, start, counts[3] - start
+        total += charged
     value = cuts(state, relaxed, budget, total, cost, chosen, pre_max, scratch, landmarks, True)
     return value, start, counts[3] - start
 
@@ -719,27 +740,30 @@ def fact_landmarks(state, relaxed, found):
 
 
 @jit
-def lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks):
-    """Fact landmarks with a greedy cost partitioning, then LM-cut on the costs left
-    (RelaxedTask.lmcut_facts)."""
+def charge_fact_landmarks(state, relaxed, budget, landmarks, record):
+    """The fact landmarks of ``state`` charged from ``budget`` (in place), those with the fewest
+    owners of achievers first, each the least budget left among those owners
+    (RelaxedTask._charge_fact_landmarks): their total, INF where the goal is not reachable. With
+    ``record``, each charged more than 0 goes into ``landmarks`` (the owners and relaxed actions of
+    its achievers) and onto the list being built, as :func:`cuts` records a cut; -1 when those arrays
+    are full (the overflow count set)."""
     owner, achievers_start, achievers, sizes = relaxed[4], relaxed[8], relaxed[9], relaxed[14]
+    lm_cost, lm_owner_start, lm_owners, lm_action_start, lm_actions, pool, counts = landmarks
     found = np.empty(sizes[0], dtype=np.int64)
     n_found = fact_landmarks(state, relaxed, found)
     if n_found < 0:
         return INF
-    budget = scratch[13]  # the operators' full costs, copied into scratch (no array made per call)
-    budget[:] = relaxed[5]
     n_owners = budget.shape[0]
     owner_stamp = np.zeros(n_owners, dtype=np.int64)
-    counts = np.zeros(n_found, dtype=np.int64)
+    owner_counts = np.zeros(n_found, dtype=np.int64)
     for k in range(n_found):
         p = found[k]
         for i in range(achievers_start[p], achievers_start[p + 1]):
             o = owner[achievers[i]]
             if owner_stamp[o] != k + 1:
                 owner_stamp[o] = k + 1
-                counts[k] += 1
-    order = np.argsort(counts, kind="mergesort")  # stable: ties in atom order, as the Python sort
+                owner_counts[k] += 1
+    order = np.argsort(owner_counts, kind="mergesort")  # stable: ties in atom order, as the Python sort
     owner_stamp[:] = 0
     total = 0
     for rank in range(n_found):
@@ -748,27 +772,63 @@ def lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks):
         smallest = INF
         for i in range(achievers_start[p], achievers_start[p + 1]):
             smallest = min(smallest, budget[owner[achievers[i]]])
+        if smallest == 0:
+            continue
         total += smallest
         stamp = rank + 1
+        number, n_entries, n_actions, n_pool = counts[0], counts[1], counts[2], counts[3]
+        n_new = achievers_start[p + 1] - achievers_start[p]
+        if record and (
+            number + 1 >= lm_cost.shape[0]
+            or n_entries + n_new > lm_owners.shape[0]
+            or n_actions + n_new > lm_actions.shape[0]
+            or n_pool + 1 > pool.shape[0]
+        ):
+            counts[4] = 1
+            return -1
         for i in range(achievers_start[p], achievers_start[p + 1]):
             o = owner[achievers[i]]
             if owner_stamp[o] != stamp:
                 owner_stamp[o] = stamp
                 budget[o] -= smallest
+                if record:
+                    lm_owners[n_entries] = o
+                    n_entries += 1
+            if record:
+                lm_actions[n_actions] = achievers[i]
+                n_actions += 1
+        if record:
+            lm_cost[number] = smallest
+            lm_owner_start[number + 1] = n_entries
+            lm_action_start[number + 1] = n_actions
+            pool[n_pool] = number
+            counts[0], counts[1], counts[2], counts[3] = number + 1, n_entries, n_actions, n_pool + 1
+    return total
+
+
+@jit
+def lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks):
+    """Fact landmarks with a greedy cost partitioning, then LM-cut on the costs left
+    (RelaxedTask.lmcut_facts)."""
+    budget = scratch[13]  # the operators' full costs, copied into scratch (no array made per call)
+    budget[:] = relaxed[5]
+    total = charge_fact_landmarks(state, relaxed, budget, landmarks, False)
+    if total >= INF:
+        return INF
     return cuts(state, relaxed, budget, total, cost, chosen, pre_max, scratch, landmarks, False)
 
 
 @jit
 def evaluate(kind, state, model, relaxed, cheapest, cost, chosen, pre_max, scratch, landmarks):
     """blind (0), hmax (1), LM-cut from scratch (2, and 3 where no parent's landmarks are at hand),
-    fact landmarks and LM-cut (4), or the larger of LM-cut and that (5, where no parent's landmarks
-    are at hand)."""
+    fact landmarks and LM-cut (4, and 6 where no parent's landmarks are at hand), or the larger of
+    LM-cut and that (5, where no parent's landmarks are at hand)."""
     if kind == 0:
         return 0 if goal_reached(state, model[11], model[12]) else cheapest
     if kind == 1:
         hmax_pass(state, relaxed, relaxed[5], cost, chosen, pre_max, scratch)
         return cost[relaxed[14][1]]
-    if kind == 4:
+    if kind == 4 or kind == 6:
         return lmcut_facts(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
     value = lmcut(state, relaxed, cost, chosen, pre_max, scratch, landmarks)
     if kind == 5 and value < INF:
@@ -988,7 +1048,7 @@ def search(
                 size = heap_push(hk, hg, hc, hs, size, g + estimate, negative_g, counter, state)
                 continue
         elif estimate == UNKNOWN:
-            if kind == 3 or kind == 5:
+            if kind == 3 or kind == 5 or kind == 6:
                 came_from = parent[state]
                 from_list = 0 if came_from < 0 else list_count[came_from]
                 saved_0, saved_1 = landmark_counts[0], landmark_counts[1]
@@ -1007,6 +1067,7 @@ def search(
                     lm_scratch,
                     landmarks,
                     stamp,
+                    kind == 6,
                 )
                 if estimate == -1:  # the landmark arrays are full: grow them, then evaluate again
                     landmark_counts[0], landmark_counts[1] = saved_0, saved_1
@@ -1117,7 +1178,7 @@ def search(
                     child_f = child_g + PARTIAL - known
                 elif known != UNKNOWN:
                     child_f = child_g + known
-                elif kind == 3 or kind == 5:  # the parent's landmarks the child keeps: no heuristic call
+                elif kind == 3 or kind == 5 or kind == 6:  # the parent's landmarks the child keeps
                     stamp += 1
                     _, inherited = kept_landmarks(
                         list_start[state],
