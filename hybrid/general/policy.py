@@ -113,6 +113,7 @@ class GeneralPolicy:
         config: dict | None = None,
         choice: str = "value",
         rounds: int | str = "fixed",
+        tie: float = 0.0,
     ):
         self.network = network
         self.vocabulary = network.vocabulary
@@ -121,7 +122,7 @@ class GeneralPolicy:
         self.choice = choice
         self.rounds = rounds
         """message-passing rounds on a problem: a rule of :func:`rounds_for` or a number"""
-        self.tie = 0.0
+        self.tie = tie
         """the greedy step's tie margin (:func:`greedy_choice`)"""
         self._graphs: dict[int, ProblemGraphs] = {}
 

@@ -180,10 +180,9 @@ class RoomPolicy(GeneralPolicy):
     With ``frozen`` (a :class:`~hybrid.general.frozen.FrozenNetwork`) the values come from numpy;
     loaded frozen, the frozen network is the policy's network and torch is never imported."""
 
-    def __init__(self, *args, frozen: FrozenNetwork | None = None, **kwargs):
-        super().__init__(*args, **kwargs)
+    def __init__(self, *args, frozen: FrozenNetwork | None = None, tie: float = TIE, **kwargs):
+        super().__init__(*args, tie=tie, **kwargs)
         self.frozen = frozen
-        self.tie = TIE
         self.incremental = True
         """frozen: a greedy step's successors by ``values_near`` (False: each computed whole, as
         :meth:`values` does; the same values within float32 rounding)"""
