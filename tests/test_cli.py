@@ -319,6 +319,23 @@ def test_the_heuristic_choices_are_the_planners_heuristics():
     assert set(HEURISTIC_NAMES) == set(HEURISTICS)
 
 
+def test_the_planner_choices_are_the_registrys_and_the_parser_leaves_it_unimported():
+    """The parser lists the registry's planners in its order without importing it (or the model)."""
+    import subprocess
+    import sys
+
+    from hybrid.cli.tasks import PLANNER_NAMES
+    from hybrid.registry import PLANNER_NAMES as REGISTERED
+
+    assert PLANNER_NAMES == REGISTERED
+    probe = (
+        "import sys; from hybrid.cli import build_parser; build_parser(); "
+        "print(sorted(m for m in ('hybrid.registry', 'hybrid.model.task', 'numpy') if m in sys.modules))"
+    )
+    loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert loaded.stdout.strip() == "[]"
+
+
 def test_check_sample_sets_the_policy_checks_sample_and_is_checked(tmp_path, capsys):
     """--check-sample on train and check: a bad value is a usage error (exit 2, no traceback); on
     a task too large to enumerate (forced here with a low state limit) it is the sample's size."""

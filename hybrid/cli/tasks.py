@@ -36,6 +36,21 @@ HEURISTIC_NAMES = (
     "lmcut-facts-incremental",
 )
 
+# hybrid.registry.PLANNER_NAMES in its order, not imported while the parser is built (the registry
+# imports the model and the planners, about 0.15 s a command; a test keeps them equal)
+PLANNER_NAMES = (
+    "bfs",
+    "astar",
+    "astar-python",
+    "gbfs",
+    "wastar",
+    "anytime",
+    "gbfs-learned",
+    "pyperplan",
+    "pyperplan-astar",
+    "fd",
+)
+
 PAPER_PLAN = Path("plans") / "boil-water.paper.plan"
 SIGPIPE_EXIT = 141  # 128 + SIGPIPE, what a shell reports for a Unix tool whose reader went away
 
@@ -535,8 +550,6 @@ def add_commands(add, task_arguments) -> None:
     p.add_argument("problem")
     p.add_argument("plan", help="a plan in IPC format, one (action arg ...) per line")
     p.add_argument("--reward", choices=["intermediate", "terminal"], default="intermediate")
-
-    from hybrid.registry import PLANNER_NAMES
 
     planners = list(PLANNER_NAMES)
 
