@@ -124,7 +124,7 @@ def test_the_greedy_choice_against_the_labels_of_its_training_goals(kitchen_goal
 
     goal = by_name(kitchen_goals, "boil-water")
     agent = train_room_agent([goal], seed=0, random_states=False, label_cache=tmp_path, **TINY_ROOM_AGENT)
-    args = Namespace(seed=0, successors="all", limit=5_000)
+    args = Namespace(seed=0, data_seed=0, successors="all", limit=5_000)
     found = training_decisions(agent, [goal], args, tmp_path)
     entry = found[goal.objective]
     plan_states = [s for s in plan_neighbourhood(goal.task, 0, random.Random(0)) if s.q_labels]
