@@ -31,6 +31,27 @@ def test_named_flags_and_option_pairs_reach_the_runs_config(capsys, tmp_path):
     assert json.loads((run / "config.json").read_text())["options"] == options
 
 
+def test_a_diverging_training_is_reported_and_its_json_stays_json(capsys, tmp_path):
+    """A learning rate of 5 drives the loss to NaN: the run is kept, stderr warns with a way out,
+    and --json says "diverged": true with the losses as null (JSON has no NaN)."""
+    write_problems("blocksworld", 3, 3, seed=1, out=tmp_path / "train")
+    argv = ["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational"]
+    argv += ["--steps", "120", "--layers", "2", "--option", "learning_rate=5", "--seed", "0"]
+    assert main([*argv, "--out", str(tmp_path / "run"), "--json"]) == 0
+    captured = capsys.readouterr()
+    def no_constants(name):
+        raise AssertionError(f"{name} in the JSON")
+
+    training = json.loads(captured.out, parse_constant=no_constants)["training"]
+    assert training["diverged"] is True and training["final_loss"] is None
+    assert "training diverged" in captured.err and "learning_rate" in captured.err
+    assert (tmp_path / "run" / "config.json").is_file()
+    sane = ["--steps", "3", "--seed", "0", "--json"]
+    assert main(["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational", *sane]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["training"]["diverged"] is False and "diverged" not in captured.err
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [

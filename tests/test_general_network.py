@@ -295,6 +295,41 @@ def test_the_bellman_target_is_the_least_cost_plus_successor_value(tmp_path):
     assert loss.item() == pytest.approx(abs(predicted - target), abs=1e-5)
 
 
+def test_a_bellman_target_is_never_below_zero(tmp_path):
+    """A network whose values lie far below zero (as a diverging run's did) gets targets of 0, not
+    cost + V(successor): no cost to go is negative, so the term pulls V back up to 0."""
+    import numpy as np
+
+    from hybrid.general.policy import GeneralPolicy
+    from hybrid.general.train import BellmanStates, GeneralOptions
+
+    (tmp_path / "domain.pddl").write_text(blocksworld_domain())
+    (tmp_path / "p.pddl").write_text(blocksworld_problem(5, seed=3))
+    task = load_task(tmp_path / "domain.pddl", tmp_path / "p.pddl")
+    vocabulary = Vocabulary.of(task)
+    network = RelationalNetwork(vocabulary, width=8, layers=3, readout="mlp")
+    initialise(network, torch.Generator().manual_seed(4))
+    with torch.no_grad():
+        network.value_head[-1].bias -= 1000.0
+    states = BellmanStates([ProblemGraphs(task, vocabulary)])
+    states.refresh(network, GeneralOptions(bellman_keep="all"))
+    assert states.states
+    states.states, states.bounds = states.states[:1], [float("inf")]
+    predicted = float(GeneralPolicy(network, "").values(task, [states.states[0][1]])[0])
+    assert predicted < -900
+    loss = states.loss(network, 1, np.random.default_rng(0), None, "l1")
+    assert loss.item() == pytest.approx(abs(predicted), rel=1e-6)
+
+
+def test_a_fit_whose_loss_grows_a_hundredfold_is_called_diverged():
+    from hybrid.general.train import diverged
+
+    assert not diverged([]) and not diverged([50.0] * 60 + [0.5] * 50)
+    assert diverged([50.0] * 60 + [1e22] * 50) and diverged([2.0] * 60 + [float("nan")] * 50)
+    assert not diverged([0.001] * 60 + [90.0] * 50)  # against a first loss of at least 1
+    assert diverged([0.001] * 60 + [101.0] * 50)
+
+
 def test_a_solved_walk_caps_each_target_by_its_own_cost_to_the_goal(tmp_path):
     """bellman_keep "solved": only the states of walks that reached the goal, each with the walk's
     cost from it to the goal (falling by one a step in blocksworld), and the target is capped there."""

@@ -327,10 +327,17 @@ def train_command(args) -> int:
         **options,
     )
     data = {"domain": str(domain), "run_dir": None if out is None else str(out), **policy.config}
+    training = data["training"]
+    if training.get("diverged"):
+        print(
+            f"hybrid: warning: training diverged (loss {_loss_text(training['final_loss'])} over the "
+            f"last 50 steps against {_loss_text(training['first_loss'])} over the first 50): the "
+            "policy's values are not to be trusted; try another --seed, or --option learning_rate=0.0003",
+            file=sys.stderr,
+        )
     if args.json:
         print(json.dumps(data, indent=2))
     else:
-        training = data["training"]
         print(
             f"{policy.vocabulary.domain}: a relational policy trained on {len(problems)} problems "
             f"({min(training['objects'])}-{max(training['objects'])} objects), {training['labelled_states']:,} "
@@ -400,3 +407,7 @@ def _summary_line(row: dict) -> str:
         else ""
     )
     return f"{outcome}; {reference}{shares}"
+
+
+def _loss_text(loss: float | None) -> str:
+    return "not finite" if loss is None else f"{loss:.3g}"

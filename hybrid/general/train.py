@@ -357,7 +357,9 @@ def train_general(
             **fitted.refreshes,
             "steps": step,
             "stopped": stopped,
-            "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
+            "final_loss": _mean_loss(losses[-50:]),
+            "first_loss": _mean_loss(losses[:50]),
+            "diverged": diverged(losses),
             "labelling_cpu_s": round(labelling_s, 3),
             "cpu_s": round(time.process_time() - began_cpu, 3),
             "wall_s": round(time.perf_counter() - began_wall, 3),
@@ -405,6 +407,25 @@ def network_for(vocabulary, settings: GeneralOptions, generator: torch.Generator
     )
     initialise(network, generator)
     return network
+
+
+DIVERGED_FACTOR = 100.0  # a final loss this many times the first steps' (or not finite): diverged
+
+
+def diverged(losses: list[float]) -> bool:
+    """Whether a fit's losses say it diverged: the mean of its last 50 not finite, or more than
+    :data:`DIVERGED_FACTOR` times the mean of its first 50 (at least 1)."""
+    if not losses:
+        return False
+    first, last = float(np.mean(losses[:50])), float(np.mean(losses[-50:]))
+    return not math.isfinite(last) or last > DIVERGED_FACTOR * max(first, 1.0)
+
+
+def _mean_loss(losses: list[float]) -> float | None:
+    """The mean of ``losses`` to 6 places; None where there are none or it is not finite (JSON
+    has no NaN; :func:`diverged` says why)."""
+    mean = float(np.mean(losses)) if losses else math.nan
+    return round(mean, 6) if math.isfinite(mean) else None
 
 
 class BellmanStates:
@@ -549,6 +570,11 @@ class BellmanStates:
         totals = torch.tensor(costs) + torch.where(torch.tensor(reached), 0.0, values)
         bounds = torch.tensor([self.bounds[i] for i in rows], dtype=torch.float32)
         targets = bounds.scatter_reduce(0, torch.tensor(owners), totals, reduce="amin")
+        # No cost to go is negative (operators cost at least 0). Where a successor's V fell below
+        # minus its cost the target would follow it down and pull the next states' targets after
+        # it: a run of 4,600 steps on blocksworld ended at V about -1e10 and a loss of 1e22 that
+        # way. Clamped at 0, the targets lie between 0 and the walk's bound; a sane V never hits it.
+        targets = targets.clamp(min=0.0)
         has = torch.isfinite(targets)  # a dead end (no operator) has no target
         if not bool(has.any()):
             return None
