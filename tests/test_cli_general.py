@@ -39,6 +39,7 @@ def test_a_diverging_training_is_reported_and_its_json_stays_json(capsys, tmp_pa
     argv += ["--steps", "120", "--layers", "2", "--option", "learning_rate=5", "--seed", "0"]
     assert main([*argv, "--out", str(tmp_path / "run"), "--json"]) == 0
     captured = capsys.readouterr()
+
     def no_constants(name):
         raise AssertionError(f"{name} in the JSON")
 
@@ -47,7 +48,9 @@ def test_a_diverging_training_is_reported_and_its_json_stays_json(capsys, tmp_pa
     assert "training diverged" in captured.err and "learning_rate" in captured.err
     assert (tmp_path / "run" / "config.json").is_file()
     sane = ["--steps", "3", "--seed", "0", "--json"]
-    assert main(["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational", *sane]) == 0
+    assert (
+        main(["train", DOMAIN, "--problems", str(tmp_path / "train"), "--policy", "relational", *sane]) == 0
+    )
     captured = capsys.readouterr()
     assert json.loads(captured.out)["training"]["diverged"] is False and "diverged" not in captured.err
 

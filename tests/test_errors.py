@@ -165,7 +165,10 @@ CASES = [
     (
         "functions",
         UnsupportedFeatureError,
-        ("(carry ?b - ball ?g - gripper))", "(carry ?b - ball ?g - gripper)) (:functions (held-by ?b - ball) - gripper)"),
+        (
+            "(carry ?b - ball ?g - gripper))",
+            "(carry ?b - ball ?g - gripper)) (:functions (held-by ?b - ball) - gripper)",
+        ),
         None,
         r"object fluents \(a function of type gripper\)",
         "domain",

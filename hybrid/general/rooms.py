@@ -952,7 +952,7 @@ def train_room_agent(
     import torch
     from tqdm import tqdm  # imported here: a room agent's answer (hybrid run --general) shows no bar
 
-    from hybrid.general.train import GeneralOptions, fit, labelled_states, network_for
+    from hybrid.general.train import GeneralOptions, diverged, fit, labelled_states, mean_loss, network_for
 
     settings = GeneralOptions.from_options(options)
     if not goals:
@@ -1017,7 +1017,8 @@ def train_room_agent(
             "relaxed_plan": relaxed_plan,
             "steps": len(losses),
             "stopped": stopped,
-            "final_loss": round(float(np.mean(losses[-50:])), 6) if losses else None,
+            "final_loss": mean_loss(losses[-50:]),
+            "diverged": diverged(losses),
             "labelling_cpu_s": round(labelling_s, 3),
             "cpu_s": round(time.process_time() - began_cpu, 3),
             "wall_s": round(time.perf_counter() - began_wall, 3),

@@ -357,8 +357,8 @@ def train_general(
             **fitted.refreshes,
             "steps": step,
             "stopped": stopped,
-            "final_loss": _mean_loss(losses[-50:]),
-            "first_loss": _mean_loss(losses[:50]),
+            "final_loss": mean_loss(losses[-50:]),
+            "first_loss": mean_loss(losses[:50]),
             "diverged": diverged(losses),
             "labelling_cpu_s": round(labelling_s, 3),
             "cpu_s": round(time.process_time() - began_cpu, 3),
@@ -421,7 +421,7 @@ def diverged(losses: list[float]) -> bool:
     return not math.isfinite(last) or last > DIVERGED_FACTOR * max(first, 1.0)
 
 
-def _mean_loss(losses: list[float]) -> float | None:
+def mean_loss(losses: list[float]) -> float | None:
     """The mean of ``losses`` to 6 places; None where there are none or it is not finite (JSON
     has no NaN; :func:`diverged` says why)."""
     mean = float(np.mean(losses)) if losses else math.nan
