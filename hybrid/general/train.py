@@ -573,7 +573,8 @@ class BellmanStates:
         # No cost to go is negative (operators cost at least 0). Where a successor's V fell below
         # minus its cost the target would follow it down and pull the next states' targets after
         # it: a run of 4,600 steps on blocksworld ended at V about -1e10 and a loss of 1e22 that
-        # way. Clamped at 0, the targets lie between 0 and the walk's bound; a sane V never hits it.
+        # way. Clamped at 0, the targets lie between 0 and the walk's bound (it acts in healthy runs
+        # too: seed 1 of that recipe ended at loss 0.19 with it, 1.02 without, other weights).
         targets = targets.clamp(min=0.0)
         has = torch.isfinite(targets)  # a dead end (no operator) has no target
         if not bool(has.any()):
