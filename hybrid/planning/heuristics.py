@@ -690,11 +690,19 @@ class IncrementalLMCut:
     def __call__(self, state: int, parent: int | None = None, operator: int | None = None) -> float:
         known = self.landmarks.get(parent) if parent is not None else None
         if known is None:
-            value, found = self.relaxed.lmcut_landmarks(state)
+            value, found = self._fresh(state)
         else:
-            value, found = self.relaxed.lmcut_from(state, known, operator, parent)
+            value, found = self._from_parent(state, known, operator, parent)
         self.landmarks[state] = tuple(found)
         return value
+
+    def _fresh(self, state: int):
+        """The state's value and landmarks from nothing."""
+        return self.relaxed.lmcut_landmarks(state)
+
+    def _from_parent(self, state: int, known, operator: int, parent: int):
+        """The state's value and landmarks, started from its parent's ``known`` landmarks."""
+        return self.relaxed.lmcut_from(state, known, operator, parent)
 
 
 class MaxLMCutFacts(IncrementalLMCut):
@@ -729,14 +737,11 @@ class IncrementalLMCutFacts(IncrementalLMCut):
     (:meth:`RelaxedTask.lmcut_facts_from`); a child's key on the open list gets the cost of those
     kept, as with :class:`IncrementalLMCut`."""
 
-    def __call__(self, state: int, parent: int | None = None, operator: int | None = None) -> float:
-        known = self.landmarks.get(parent) if parent is not None else None
-        if known is None:
-            value, found = self.relaxed.lmcut_facts_landmarks(state)
-        else:
-            value, found = self.relaxed.lmcut_facts_from(state, known, operator, parent)
-        self.landmarks[state] = tuple(found)
-        return value
+    def _fresh(self, state: int):
+        return self.relaxed.lmcut_facts_landmarks(state)
+
+    def _from_parent(self, state: int, known, operator: int, parent: int):
+        return self.relaxed.lmcut_facts_from(state, known, operator, parent)
 
 
 HEURISTICS: dict[str, Callable[[Task], Heuristic]] = {
