@@ -182,3 +182,35 @@ def test_the_bellman_recipe_is_one_flag_its_values_overridable_and_needs_unlabel
     assert main(argv) == UsageError.exit_code
     err = capsys.readouterr().err
     assert "needs both bellman_weight > 0 and unlabelled problems" in err and "Traceback" not in err
+
+
+def test_training_and_checking_into_a_pipe_print_progress_lines(tmp_path):
+    """stderr not a terminal: `hybrid train --policy relational` and `hybrid check --problems` show
+    their bars as plain lines (no carriage returns), as the factored `hybrid train` does."""
+    import subprocess
+    import sys
+
+    train = write_problems("blocksworld", 3, 2, seed=1, out=tmp_path / "train")
+    test = write_problems("blocksworld", 4, 1, seed=2, out=tmp_path / "test")
+    hybrid = [sys.executable, "-m", "hybrid.cli"]
+    run = tmp_path / "run"
+    done = subprocess.run(
+        [*hybrid, "train", str(domain_file("blocksworld")), "--problems", *map(str, train)]
+        + ["--policy", "relational", "--steps", "20", "--out", str(run)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    lines = done.stderr.splitlines()
+    assert any(line.startswith("labelling: 100% 2/2") for line in lines), lines
+    assert any(line.startswith("training: 100% 20/20") for line in lines), lines
+    assert "\r" not in done.stderr
+    done = subprocess.run(
+        [*hybrid, "check", str(run), "--problems", *map(str, test), "--optimal-limit", "5"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode in (0, 15), done.stderr
+    assert "\r" not in done.stderr and "coverage" in done.stdout

@@ -8,6 +8,8 @@ import pytest
 
 from hybrid.cli import main
 
+from .conftest import write_lock_task
+
 
 def _run(capsys, *args) -> tuple[int, str, str]:
     code = main(list(args))
@@ -98,6 +100,48 @@ def test_train_bad_options_are_clear_errors(capsys, args, message, exit_code):
     assert message in err
     assert "Traceback" not in err
     assert code != 0 and (exit_code is None or code == exit_code)
+
+
+def test_train_plans_its_reference_first_and_says_so(capsys):
+    code, _, err = _run(
+        capsys, "train", "kitchen", "boil-water-paper", "--iterations", "50", "--stop", "none"
+    )
+    assert code in (0, 12)
+    lines = err.splitlines()
+    assert lines[1] == "planning the reference: hybrid's A* (LM-cut), at most 300 s ..."
+    assert lines[2].startswith("reference: an optimal plan of 7 steps (")
+
+
+def test_train_refuses_a_task_beyond_the_planner_before_training(capsys, tmp_path):
+    """No optimal plan within --reference-limit: exit 11 at once, with what to do, and no run
+    folder; a goal no plan reaches: exit 10."""
+    code, _, _ = _run(
+        capsys, "generate", "blocksworld", "--size", "20", "--count", "1", "--out", str(tmp_path / "p")
+    )
+    assert code == 0
+    (problem,) = sorted((tmp_path / "p").glob("*.pddl"))
+    out_dir = tmp_path / "run"
+    code, out, err = _run(
+        capsys,
+        "train",
+        "blocksworld",
+        str(problem),
+        "--reference-limit",
+        "0.2",
+        "--out",
+        str(out_dir),
+        "--json",
+    )
+    assert code == 11 and "Traceback" not in err
+    data = json.loads(out)
+    assert data["exit_code"] == 11 and "no optimal plan within 0.2 s" in data["message"]
+    assert "--reference-limit" in data["hint"] and "--policy relational" in data["hint"]
+    assert not out_dir.exists()
+    domain, locked = write_lock_task(tmp_path)
+    code, _, err = _run(capsys, "train", str(domain), str(locked))
+    assert code == 10 and "no plan reaches the goal" in err and "training:" not in err
+    code, _, err = _run(capsys, "train", "kitchen", "boil-water-paper", "--reference-limit", "0")
+    assert code == 2 and "--reference-limit must be a positive number" in err
 
 
 def test_check_names_a_missing_run(capsys, tmp_path):
@@ -196,7 +240,7 @@ def test_train_preset_paper_trains_the_papers_configuration(capsys):
 def test_progress_lines_show_the_bars_state_as_lines_and_pass_other_text():
     import io
 
-    from hybrid.cli.learn import ProgressLines
+    from hybrid.cli.progress import ProgressLines
 
     out = io.StringIO()
     lines = ProgressLines(out, every=3600.0)

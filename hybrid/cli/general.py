@@ -14,6 +14,7 @@ import sys
 from dataclasses import fields
 from pathlib import Path
 
+from hybrid.cli.progress import progress_display
 from hybrid.errors import POLICY_CHECK_FAILED, UsageError
 
 POLICIES = ("factored", "relational")
@@ -314,18 +315,20 @@ def train_command(args) -> int:
     GeneralOptions.from_options(options)  # refused before the problems are loaded
     domain, problems = _domain_file(args.domain), problem_paths(args.problems)
     out = Path(args.out) if args.out else None
-    policy = train_general(
-        domain,
-        problems,
-        seed=args.seed or 0,
-        budget_s=args.budget,
-        out=out,
-        progress=not args.json and sys.stderr.isatty(),
-        unlabelled=problem_paths(args.unlabelled) if args.unlabelled else None,
-        unlabelled_sizes=args.unlabelled_sizes,
-        **({} if args.unlabelled_count is None else {"unlabelled_count": args.unlabelled_count}),
-        **options,
-    )
+    progress, drawn_on = progress_display(args.json)
+    with drawn_on:
+        policy = train_general(
+            domain,
+            problems,
+            seed=args.seed or 0,
+            budget_s=args.budget,
+            out=out,
+            progress=progress,
+            unlabelled=problem_paths(args.unlabelled) if args.unlabelled else None,
+            unlabelled_sizes=args.unlabelled_sizes,
+            **({} if args.unlabelled_count is None else {"unlabelled_count": args.unlabelled_count}),
+            **options,
+        )
     data = {"domain": str(domain), "run_dir": None if out is None else str(out), **policy.config}
     training = data["training"]
     if training.get("diverged"):
@@ -364,17 +367,19 @@ def check_command(args) -> int:
     from hybrid.general.policy import DOMAIN, GeneralPolicy
 
     policy = GeneralPolicy.load(args.run)
-    result = evaluate(
-        policy,
-        Path(args.run) / DOMAIN,
-        args.problems,
-        plans_dir=Path(args.plans) if args.plans else None,
-        optimal_limit_s=args.optimal_limit,
-        satisficing_limit_s=args.satisficing_limit,
-        policy_check_starts=args.policy_check,
-        seed=args.seed,
-        progress=not args.json and sys.stderr.isatty(),
-    )
+    progress, drawn_on = progress_display(args.json)
+    with drawn_on:
+        result = evaluate(
+            policy,
+            Path(args.run) / DOMAIN,
+            args.problems,
+            plans_dir=Path(args.plans) if args.plans else None,
+            optimal_limit_s=args.optimal_limit,
+            satisficing_limit_s=args.satisficing_limit,
+            policy_check_starts=args.policy_check,
+            seed=args.seed,
+            progress=progress,
+        )
     if args.json:
         print(json.dumps(result, indent=2))
     else:

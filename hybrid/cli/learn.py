@@ -7,10 +7,7 @@ prints text or, with ``--json``, one JSON object.
 from __future__ import annotations
 
 import json
-import re
 import sys
-import time
-from contextlib import nullcontext, redirect_stderr
 from dataclasses import fields, replace
 from pathlib import Path
 
@@ -21,6 +18,7 @@ from hybrid.cli.general import (
     refuse_general_run,
     room_check_command,
 )
+from hybrid.cli.progress import progress_display
 from hybrid.errors import INTERRUPTED, PLAN_NOT_VALID, POLICY_CHECK_FAILED, UsageError
 from hybrid.learn.config import DEFAULT_PRESET, PRESETS, TrainConfig
 from hybrid.text import abridge, count
@@ -139,60 +137,6 @@ def stop_rule_text(config: TrainConfig) -> str:
         "none": "none, it runs to the cap",
     }[config.stop]
     return f"stop rule: {rule}; cap {config.iterations:,} iterations"
-
-
-class ProgressLines:
-    """Stands in for stderr while a tqdm bar draws on a pipe or a file: the bar's latest state as
-    one plain line every ``every`` seconds and when it closes (the drawn bar left out); any other
-    text passes through."""
-
-    encoding = "utf-8"
-
-    def __init__(self, stream, every: float = 5.0):
-        self.stream, self.every = stream, every
-        self.latest: str | None = None  # the bar's state, not shown yet
-        self.shown: str | None = None
-        self.shown_at = float("-inf")
-        self.drawing = False  # the last text written was the bar's
-
-    def write(self, text: str) -> int:
-        if not text:
-            return 0
-        if text.startswith("\r"):  # tqdm redraws its status line
-            self.latest = re.sub(r"\|[^|]*\| ?", " ", text[1:]).rstrip() or None
-            self.drawing = True
-            if time.monotonic() - self.shown_at >= self.every:
-                self._show()
-        elif text == "\n" and self.drawing:  # the bar closes: its last state
-            self._show()
-            self.drawing = False
-        else:
-            self.stream.write(text)
-            self.drawing = False
-        return len(text)
-
-    def _show(self) -> None:
-        if self.latest and self.latest != self.shown:
-            self.stream.write(self.latest + "\n")
-            self.stream.flush()
-            self.shown = self.latest
-        self.shown_at = time.monotonic()
-
-    def flush(self) -> None:
-        self.stream.flush()
-
-    def isatty(self) -> bool:
-        return False
-
-
-def progress_display(json_output: bool):
-    """(whether to draw progress, the stderr to draw it on): a tqdm bar on a terminal, a line every
-    few seconds into a pipe or a file; nothing with --json."""
-    if json_output:
-        return False, nullcontext()
-    if sys.stderr.isatty():
-        return True, nullcontext()
-    return True, redirect_stderr(ProgressLines(sys.stderr))
 
 
 def _summary(task, result, verdict, policy, preset: str | None = None) -> dict:
@@ -368,6 +312,51 @@ def _task_flags(args) -> str:
     return ""
 
 
+REFERENCE_LIMIT_S = 300.0
+
+
+def planned_references(task, seconds: float, name: str, quiet: bool):
+    """The task's reference for ``hybrid train``: hybrid's A* within ``seconds``, announced on
+    stderr (unless ``quiet``), so that a task beyond the planner is refused at once with what to do
+    instead of training for minutes towards nothing (the demonstrations, the stop rule and the
+    verdict all read the optimal plan). Raises UnsolvableError or SearchLimitError."""
+    from hybrid.errors import SearchLimitError, UnsolvableError
+    from hybrid.learn.reference import References
+    from hybrid.planning.planner import Limits, Status
+    from hybrid.registry import plan
+
+    if seconds <= 0:
+        raise UsageError(f"--reference-limit must be a positive number of seconds, not {seconds:g}")
+    if not quiet:
+        print(
+            f"planning the reference: hybrid's A* (LM-cut), at most {seconds:g} s ...",
+            file=sys.stderr,
+            flush=True,
+        )
+    result = plan(task, "astar", Limits(seconds=seconds))
+    if result.status is Status.UNSOLVABLE:
+        raise UnsolvableError(
+            f"{name}: the planner proved that no plan reaches the goal, so there is nothing to train towards",
+            hint="check the goal: `hybrid plan` on the same task says the same; --goal replaces it",
+        )
+    if result.plan is None:
+        searched = f" ({result.expanded:,} states expanded)" if result.expanded is not None else ""
+        raise SearchLimitError(
+            f"{name}: hybrid's A* found no optimal plan within {seconds:g} s{searched}; "
+            "hybrid train judges every run against that plan (stop rule, demonstrations, verdict), "
+            "so nothing was trained",
+            hint="raise --reference-limit SECONDS, train on a smaller problem, or learn one policy for the "
+            "domain from small problems (hybrid generate; hybrid train DOMAIN --problems DIR --policy relational)",
+        )
+    if not quiet:
+        print(
+            f"reference: an optimal plan of {count(len(result.plan), 'step')} ({result.seconds:.1f} s)",
+            file=sys.stderr,
+            flush=True,
+        )
+    return References(task, (list(result.plan), len(result.plan)))
+
+
 def cmd_train(args) -> int:
     from hybrid.objectives import task_named
 
@@ -410,8 +399,14 @@ def cmd_train(args) -> int:
         )
     from hybrid.learn.dqn import train
 
+    references = None  # a resumed run's engine has its own, in the checkpoint
+    if not args.resume:
+        name = with_pddl_name(typed_name(task, args), task.name)
+        references = planned_references(task, args.reference_limit, name, quiet=args.json)
     with drawn_on:
-        result = train(task, config, out=args.out, resume=args.resume, progress=progress)
+        result = train(
+            task, config, out=args.out, resume=args.resume, progress=progress, references=references
+        )
     if result.stopped == "interrupted":
         where = f" --out {args.out} --resume" if args.out else " --out DIR (to keep a run that can go on)"
         print(
@@ -561,6 +556,15 @@ def add_commands(add, task_arguments) -> None:
     _config_arguments(p)
     p.add_argument("--out", help="the run folder (config, metrics, checkpoint, plan, verdict)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument(
+        "--reference-limit",
+        type=float,
+        default=REFERENCE_LIMIT_S,
+        metavar="SECONDS",
+        help="the optimal plan every run is judged against (its stop rule, demonstrations and verdict) is "
+        f"planned first, by hybrid's A* within this many seconds (default {REFERENCE_LIMIT_S:g}, as `hybrid plan`'s); "
+        "a task beyond it is refused with exit code 11 before any training",
+    )
     _check_sample_argument(p, f"{TrainConfig.preset().check_sample:,}")
     add_train_arguments(p)  # --problems, --policy relational: a general policy (hybrid.cli.general)
 

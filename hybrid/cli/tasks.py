@@ -268,7 +268,7 @@ def cmd_demo(args) -> int:
         "its own optimum (not kitchen/boil-water's above):",
         flush=True,
     )
-    from hybrid.cli.learn import progress_display
+    from hybrid.cli.progress import progress_display
 
     progress, drawn_on = progress_display(False)  # a bar on a terminal, a line every few seconds into a pipe
     with drawn_on:

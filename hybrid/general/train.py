@@ -225,7 +225,11 @@ def _enumerated(task: Task, problem: int, space) -> list[LabelledState]:
     return out
 
 
-def _sampled(task: Task, problem: int, options: GeneralOptions, rng: random.Random) -> list[LabelledState]:
+def _sampled(
+    task: Task, problem: int, options: GeneralOptions, rng: random.Random, bar=None
+) -> list[LabelledState]:
+    """Sampled states of a problem too large to enumerate, each labelled by an A* search (the slow
+    part of training on a large problem: ``bar``, the labelling's bar, says how far it is)."""
     sim = simulator_of(task)
     out, seen = [], set()
     walk = max(5, 2 * len(task.objects))
@@ -240,6 +244,8 @@ def _sampled(task: Task, problem: int, options: GeneralOptions, rng: random.Rand
         if result.status is Status.SOLVED:
             ops = [op for op in range(len(task.operators)) if sim.applicable_mask(state) >> op & 1]
             out.append(LabelledState(problem, state, float(result.cost), ops, None))
+            if bar is not None:
+                bar.set_postfix_str(f"{task.name}: {len(out)}/{options.samples} sampled states labelled")
     return out
 
 
@@ -248,11 +254,12 @@ def labelled_states(
 ) -> list[LabelledState]:
     """Every training problem's states with their labels (see the module docstring)."""
     out: list[LabelledState] = []
-    for i, task in enumerate(tqdm(tasks, desc="labelling", unit="problem", disable=not progress)):
+    bar = tqdm(tasks, desc="labelling", unit="problem", disable=not progress)
+    for i, task in enumerate(bar):
         try:
             space = explore(task, max_states=options.max_states)
         except SearchLimitError:
-            out += _sampled(task, i, options, rng)
+            out += _sampled(task, i, options, rng, bar if progress else None)
         else:
             out += _enumerated(task, i, space)
     return out

@@ -903,7 +903,10 @@ class BatchedTrainer:
             return []
         from hybrid.learn.demos import demonstrated_transitions, demonstration_plans, kept_demonstrations
 
-        plans = demonstration_plans(task, self.shared.demonstrations, self.shared.seed)
+        # the reference planned once: its plan is the first demonstration ([] where there is none)
+        plans = demonstration_plans(
+            task, self.shared.demonstrations, self.shared.seed, reference=self.references.plan or []
+        )
         words = self.envs[0].n_words
         out = []
         for a in self.agents:

@@ -37,18 +37,25 @@ if TYPE_CHECKING:
 
 
 def demonstration_plans(
-    task: Task, count: int, seed: int = 0, starts: StartStates | None = None
+    task: Task,
+    count: int,
+    seed: int = 0,
+    starts: StartStates | None = None,
+    reference: list[int] | None = None,
 ) -> list[tuple[int, list[int]]]:
     """Up to ``count`` (start state, optimal operator sequence) pairs, the initial state's first.
     ``starts``: the run's start states (:func:`hybrid.learn.check.start_states` with its seed;
-    found, or taken from its process's earlier call, when None)."""
+    found, or taken from its process's earlier call, when None). ``reference``: the optimal plan
+    from the initial state when the caller has it (the engine's reference; [] for none), else
+    the planner is asked."""
     from hybrid.learn.check import StartStates, start_states
     from hybrid.registry import plan
 
     if count < 1:
         return []
     out = []
-    reference = plan(task, "astar").plan
+    if reference is None:
+        reference = plan(task, "astar").plan
     if reference:
         out.append((task.initial_state, list(reference)))
     if count > len(out):
