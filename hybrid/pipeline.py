@@ -218,6 +218,35 @@ def domain_labels(domain: str, labels: Collection[str]) -> set[str]:
     return {label for label in labels if label in keys or label.strip().lower() in keys}
 
 
+def refuse_foreign_classifier(domain: str, classifier: str | Path | None) -> None:
+    """Raise the UsageError for a classifier none of whose labels names an objective of
+    ``domain``: the domain has no objectives at all, or the classifier was trained for another
+    (the built-in one knows the kitchen's). Without it every instruction would be read as one of
+    the other domain's objectives and refused as unlikely, which says nothing of the cause."""
+    from hybrid.domains import available_domains, find_domain
+    from hybrid.objectives import load_objectives
+
+    objectives = load_objectives(find_domain(domain))
+    if not objectives:
+        with_objectives = [name for name, entry in available_domains().items() if load_objectives(entry)]
+        raise UsageError(
+            f"domain {domain!r} has no objectives, so no instruction can name one",
+            hint="hybrid run maps an instruction to one of a domain's objectives, listed in the objectives.toml "
+            f"beside its domain.pddl (docs/pipeline.md); domains with objectives: {', '.join(with_objectives)}; "
+            "a goal of your own: hybrid plan DOMAIN PROBLEM, or hybrid train DOMAIN PROBLEM --goal ATOM ...",
+        )
+    which = (
+        "the built-in classifier, trained on the kitchen's instructions,"
+        if classifier is None
+        else f"{classifier}"
+    )
+    raise UsageError(
+        f"{which} knows none of {domain}'s objectives ({', '.join(objectives)}): it was trained for another domain",
+        hint="train a classifier on instructions for this domain (hybrid intent train ... --out FILE) and give it "
+        "with --classifier FILE; VEIL-500's for tellmedave: docs/pipeline.md",
+    )
+
+
 # -- 2. the objective's task ---------------------------------------------------------------------
 
 
@@ -406,7 +435,10 @@ def run_pipeline(
     seconds: dict[str, float] = {}
     started = time.perf_counter()
     model = load_classifier(classifier, notify)
-    intent = classify(model, instruction, domain_labels(domain, model.labels))
+    allowed = domain_labels(domain, model.labels)
+    if not allowed:
+        refuse_foreign_classifier(domain, classifier)
+    intent = classify(model, instruction, allowed)
     seconds["classify"] = time.perf_counter() - started
     result = PipelineResult(
         instruction=instruction,

@@ -226,3 +226,17 @@ def test_a_veil500_classifier_names_kitchen_objectives_through_their_veil500_key
     )
     assert result.understood and result.objective == "boil-water" and result.closest[0][0] == "Boiling Water"
     assert result.source == "planner" and result.fallback == "the learned plan does not reach the goal"
+
+
+def test_a_domain_without_objectives_or_a_classifier_of_another_domain_is_said_so(cache, capsys):
+    """`hybrid run --domain D` where D has no objectives.toml: exit 2 naming the cause, not an
+    instruction "not understood"; where the classifier's best reading is another domain's objective
+    (the built-in kitchen classifier on tellmedave), the story says so beside exit 13."""
+    code, out, err = _run(capsys, "run", "boil some water", "--domain", "blocksworld")
+    assert code == 2 and "domain 'blocksworld' has no objectives" in err and "Traceback" not in err
+    assert "kitchen, tellmedave" in err
+    code, out, _ = _run(capsys, "run", "boil some water", "--domain", "tellmedave")
+    assert code == 13
+    assert "boil-water, the classifier's best reading, is no objective of tellmedave" in out
+    with pytest.raises(pipeline.UsageError, match="knows none of tellmedave's objectives"):
+        pipeline.refuse_foreign_classifier("tellmedave", "other.pt")

@@ -310,6 +310,14 @@ def print_story(result, instruction: str) -> int:
             why = "no objective is likely enough"
         print(f"I could not tell what {instruction!r} asks for: {why}.")
         print(f"The closest objectives: {closest}.")
+        from hybrid.pipeline import domain_labels
+
+        foreign = [name for name, _ in result.closest[:1] if not domain_labels(result.domain, [name])]
+        if foreign:  # the classifier's best reading names no objective here: another domain's classifier
+            print(
+                f"({foreign[0]}, the classifier's best reading, is no objective of {result.domain}: a classifier "
+                f"trained on this domain's instructions reads it better; --classifier FILE, `hybrid intent train`.)"
+            )
         return LOW_CONFIDENCE
     print(f"{instruction!r}: that is {result.objective} ({result.confidence:.0%} sure; next: {others}).")
     print(f"Goal ({result.domain}, problem {result.problem}): {' '.join(result.goal)}")
