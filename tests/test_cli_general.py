@@ -194,9 +194,9 @@ def test_training_and_checking_into_a_pipe_print_progress_lines(tmp_path):
     test = write_problems("blocksworld", 4, 1, seed=2, out=tmp_path / "test")
     hybrid = [sys.executable, "-m", "hybrid.cli"]
     run = tmp_path / "run"
+    flags = ["--policy", "relational", "--steps", "20", "--out", str(run)]
     done = subprocess.run(
-        [*hybrid, "train", str(domain_file("blocksworld")), "--problems", *map(str, train)]
-        + ["--policy", "relational", "--steps", "20", "--out", str(run)],
+        [*hybrid, "train", str(domain_file("blocksworld")), "--problems", *map(str, train), *flags],
         capture_output=True,
         text=True,
         timeout=300,
