@@ -362,3 +362,52 @@ def test_big_unlabelled_problems_leave_training_most_of_the_budget(tmp_path):
     assert training["first_refresh_step"] > 0 and training["refreshes"] >= 2
     assert training["refresh_cpu_s"] <= 0.25 * training["cpu_s"] + 0.5
     assert training["steps"] >= 40 and training["unlabelled_states"] > 0
+
+
+def test_an_ensemble_acts_on_its_members_mean_value(blocks, trained, tmp_path, capsys):
+    """`hybrid train --ensemble 2`: members of seeds S and S + 1 in OUT/member-I, the ensemble's V
+    (greedy step, gbfs-learned) the mean of theirs, its folder read back by GeneralPolicy.load and
+    hybrid check; a factored run refuses --ensemble, a DQN command the ensemble's folder."""
+    from hybrid.general import PolicyEnsemble
+
+    run = tmp_path / "ens"
+    problems = [str(p) for p in sorted(blocks.glob("train-*.pddl"))]
+    fast = ["--steps", "30", "--layers", "3", "--learning-rate", "0.005"]
+    code = main(["train", str(blocks / "domain.pddl"), "--problems", *problems, "--policy", "relational",
+                 *fast, "--ensemble", "2", "--seed", "4", "--out", str(run), "--json"])  # fmt: skip
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["ensemble"] == 2 and data["seeds"] == [4, 5]
+    assert [m["seed"] for m in data["members"]] == [4, 5]
+    ensemble = GeneralPolicy.load(run)
+    assert isinstance(ensemble, PolicyEnsemble) and len(ensemble.members) == 2
+    members = [GeneralPolicy.load(run / f"member-{i}") for i in range(2)]
+    task = load_task(blocks / "domain.pddl", blocks / "test6" / "p1.pddl")
+    sim = simulator_of(task)
+    states = [task.initial_state] + [
+        sim.successor(task.initial_state, op) for op in set_bits(sim.applicable_mask(task.initial_state))
+    ]
+    mean = (members[0].values(task, states) + members[1].values(task, states)) / 2
+    assert ensemble.values(task, states) == pytest.approx(mean, abs=1e-6)
+    assert members[0].values(task, states) != pytest.approx(mean, abs=1e-6)  # the members differ
+    saved = PolicyEnsemble(members, {"seeds": [4, 5]}).save(tmp_path / "again")
+    assert GeneralPolicy.load(saved).values(task, states) == pytest.approx(mean, abs=1e-6)
+    result = gbfs_learned(task, Limits(nodes=2_000, seconds=60), model=run)
+    assert result.status is Status.SOLVED and task.goal_reached(execute(task, result.plan)[-1])
+    assert main(["check", str(run), "--problems", str(blocks / "test6"), "--json"]) in (0, 15)
+    assert len(json.loads(capsys.readouterr().out)["problems"]) == 5
+    assert main(["check", str(run)]) == UsageError.exit_code
+    assert main(["train", str(blocks / "domain.pddl"), "--problems", *problems, "--policy", "relational",
+                 "--ensemble", "0"]) == UsageError.exit_code  # fmt: skip
+    assert main(["train", "blocksworld", "sussman", "--ensemble", "2"]) == UsageError.exit_code
+    assert "--ensemble" in capsys.readouterr().err
+    (tmp_path / "gripper.pddl").write_text(gripper_domain())
+    (tmp_path / "g2.pddl").write_text(gripper_problem(2))
+    other = train_general(tmp_path / "gripper.pddl", [tmp_path / "g2.pddl"], seed=0, steps=2, layers=2)
+    with pytest.raises(InputFileError, match="different vocabularies"):
+        PolicyEnsemble([members[0], other])
+
+
+def test_a_dqn_command_refuses_a_folder_that_is_no_run(tmp_path, capsys):
+    (tmp_path / "config.json").write_text('{"a": 1}')
+    assert main(["check", str(tmp_path)]) == InputFileError.exit_code
+    assert "is not the config of a run" in capsys.readouterr().err

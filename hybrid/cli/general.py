@@ -35,6 +35,13 @@ def add_train_arguments(p) -> None:
         help="factored: the paper's DQN on one problem (the default); relational: one general policy "
         "for the domain, trained on --problems (docs/general.md)",
     )
+    p.add_argument(
+        "--ensemble",
+        type=int,
+        metavar="K",
+        help="with --policy relational: train K policies, seeds --seed to --seed + K - 1, each into "
+        "OUT/member-I, and act on the mean of their values (default 1: one policy)",
+    )
     p.add_argument("--steps", type=int, help="with --policy relational: gradient steps (default 3,000)")
     p.add_argument("--layers", type=int, help="with --policy relational: message-passing rounds (default 12)")
     p.add_argument(
@@ -225,7 +232,7 @@ def refuse_general_run(run: str | None, command: str) -> None:
         kind = json.loads((Path(run) / "config.json").read_text(encoding="utf-8")).get("kind")
     except (OSError, ValueError, AttributeError):
         return
-    if kind == "relational":
+    if kind in ("relational", "relational-ensemble"):  # hybrid.general.policy's kinds (it imports torch)
         raise UsageError(
             f"{run} holds a general policy (--policy relational), which hybrid {command} RUNDIR does not take",
             hint=f"check it on problems: hybrid check {run} --problems P.pddl ... | DIR",
@@ -315,22 +322,70 @@ def train_command(args) -> int:
     GeneralOptions.from_options(options)  # refused before the problems are loaded
     domain, problems = _domain_file(args.domain), problem_paths(args.problems)
     out = Path(args.out) if args.out else None
+    size = 1 if args.ensemble is None else args.ensemble
+    if size < 1:
+        raise UsageError(f"--ensemble must be at least 1, got {size}")
+    seeds = [(args.seed or 0) + i for i in range(size)]
     progress, drawn_on = progress_display(args.json)
-    with drawn_on:
-        policy = train_general(
-            domain,
-            problems,
-            seed=args.seed or 0,
-            budget_s=args.budget,
-            out=out,
-            progress=progress,
-            unlabelled=problem_paths(args.unlabelled) if args.unlabelled else None,
-            unlabelled_sizes=args.unlabelled_sizes,
-            **({} if args.unlabelled_count is None else {"unlabelled_count": args.unlabelled_count}),
-            **options,
+    members = []
+    for i, seed in enumerate(seeds):
+        if size > 1 and not args.json:
+            print(f"member {i + 1} of {size}: seed {seed}", file=sys.stderr, flush=True)
+        with drawn_on:
+            members.append(
+                train_general(
+                    domain,
+                    problems,
+                    seed=seed,
+                    budget_s=args.budget,
+                    out=None if out is None else out / f"member-{i}" if size > 1 else out,
+                    progress=progress,
+                    unlabelled=problem_paths(args.unlabelled) if args.unlabelled else None,
+                    unlabelled_sizes=args.unlabelled_sizes,
+                    **({} if args.unlabelled_count is None else {"unlabelled_count": args.unlabelled_count}),
+                    **options,
+                )
+            )
+        _warn_if_diverged(members[-1].config["training"])
+    if size > 1:
+        from hybrid.general.policy import PolicyEnsemble
+
+        ensemble = PolicyEnsemble(members, {"seeds": seeds})
+        if out is not None:
+            ensemble.save(out, members_saved=True)
+        data = {
+            "domain": str(domain),
+            "run_dir": None if out is None else str(out),
+            "ensemble": size,
+            "seeds": seeds,
+            "members": [
+                {"run_dir": None if out is None else str(out / f"member-{i}"), **member.config}
+                for i, member in enumerate(members)
+            ],
+        }
+    else:
+        data = {"domain": str(domain), "run_dir": None if out is None else str(out), **members[0].config}
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    for member in members:
+        training = member.config["training"]
+        print(
+            f"{member.vocabulary.domain}: a relational policy (seed {member.config['seed']}) trained on "
+            f"{len(problems)} problems ({min(training['objects'])}-{max(training['objects'])} objects), "
+            f"{training['labelled_states']:,} labelled states, {training['steps']:,} steps in "
+            f"{training['cpu_s']:.1f} CPU s (stopped: {training['stopped']}; loss {training['final_loss']})"
         )
-    data = {"domain": str(domain), "run_dir": None if out is None else str(out), **policy.config}
-    training = data["training"]
+    if size > 1:
+        print(f"  an ensemble of {size}: their mean value chooses each step")
+    if options:
+        print("  options: " + ", ".join(f"{k} {v}" for k, v in sorted(options.items())))
+    if out is not None:
+        print(f"  run folder: {out}  (hybrid check {out} --problems DIR)")
+    return 0
+
+
+def _warn_if_diverged(training: dict) -> None:
     if training.get("diverged"):
         print(
             f"hybrid: warning: training diverged (loss {_loss_text(training['final_loss'])} over the "
@@ -338,20 +393,6 @@ def train_command(args) -> int:
             "policy's values are not to be trusted; try another --seed, or --option learning_rate=0.0003",
             file=sys.stderr,
         )
-    if args.json:
-        print(json.dumps(data, indent=2))
-    else:
-        print(
-            f"{policy.vocabulary.domain}: a relational policy trained on {len(problems)} problems "
-            f"({min(training['objects'])}-{max(training['objects'])} objects), {training['labelled_states']:,} "
-            f"labelled states, {training['steps']:,} steps in {training['cpu_s']:.1f} CPU s "
-            f"(stopped: {training['stopped']}; loss {training['final_loss']})"
-        )
-        if options:
-            print("  options: " + ", ".join(f"{k} {v}" for k, v in sorted(options.items())))
-        if out is not None:
-            print(f"  run folder: {out}  (hybrid check {out} --problems DIR)")
-    return 0
 
 
 def check_command(args) -> int:

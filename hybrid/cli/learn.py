@@ -370,6 +370,7 @@ def cmd_train(args) -> int:
             ("--unlabelled", args.unlabelled),
             ("--unlabelled-sizes", args.unlabelled_sizes),
             ("--recipe", args.recipe),
+            ("--ensemble", args.ensemble),
             ("--option", args.general_options),
         )
         if value

@@ -28,6 +28,7 @@ if TYPE_CHECKING:  # torch is imported where the network computes: a frozen room
     from hybrid.general.network import RelationalNetwork
 
 CONFIG = "config.json"
+ENSEMBLE_KIND = "relational-ensemble"  # a run folder of several policies whose values are averaged
 WEIGHTS = "weights.pt"
 DOMAIN = "domain.pddl"
 CHOICES = ("value", "q")
@@ -157,6 +158,8 @@ class GeneralPolicy:
         folder = Path(run_dir)
         config_path = folder / CONFIG
         data, domain_text = read_run_folder(folder)
+        if data.get("kind") == ENSEMBLE_KIND and cls is GeneralPolicy:
+            return PolicyEnsemble.load(folder)
         if data.get("kind") != "relational":
             raise InputFileError(
                 f"{folder} holds a run of another kind (not --policy relational)",
@@ -276,6 +279,84 @@ class GeneralPolicy:
                 return Rollout(plan, False, "cycle")
             seen.add(state)
         return Rollout(plan, True, None)
+
+
+class PolicyEnsemble(GeneralPolicy):
+    """Several general policies of one domain (the same recipe under other seeds, say) acting as
+    one: every value and Q is the mean of the members' (:meth:`values`, :meth:`successor_values`,
+    :meth:`q_values`), so the greedy step, the rollout and gbfs-learned read the mean. A seed's
+    network errs where another's need not (docs/general.md: three blocks seeds alone 59, 59 and 50
+    of 60 problems, their mean 59), at K times the training and the evaluation.
+
+    Saved as a run folder whose ``config.json`` has ``kind`` "relational-ensemble" and the members'
+    folder names (``member-0``...), each a whole run folder of its own beside it;
+    :meth:`GeneralPolicy.load` reads either kind."""
+
+    def __init__(self, members: list[GeneralPolicy], config: dict | None = None):
+        if not members:
+            raise ValueError("an ensemble needs at least one policy")
+        first = members[0]
+        for member in members[1:]:
+            if member.vocabulary.to_dict() != first.vocabulary.to_dict():
+                raise InputFileError(
+                    "the ensemble's policies read different vocabularies (another domain, or other "
+                    "training problems' predicates): their values cannot be averaged",
+                    hint="ensemble runs trained on the same domain and problems",
+                )
+        super().__init__(first.network, first.domain_text, config, first.choice, first.rounds, first.tie)
+        self.members = list(members)
+
+    def save(self, run_dir: str | Path, members_saved: bool = False) -> Path:
+        """The ensemble's run folder; ``members_saved``: the members' folders (``member-I``) are
+        there already (training wrote them), so only the ensemble's config is written."""
+        folder = Path(run_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+        names = [f"member-{i}" for i in range(len(self.members))]
+        if not members_saved:
+            for name, member in zip(names, self.members, strict=True):
+                member.save(folder / name)
+        data = {"kind": ENSEMBLE_KIND, "members": names, **self.config}
+        (folder / CONFIG).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+        (folder / DOMAIN).write_text(self.domain_text, encoding="utf-8")
+        return folder
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> PolicyEnsemble:
+        folder = Path(run_dir)
+        data, _ = read_run_folder(folder)
+        names = data.get("members")
+        if data.get("kind") != ENSEMBLE_KIND or not isinstance(names, list) or not names:
+            raise InputFileError(
+                f"{folder} is not an ensemble of general policies (no members listed)",
+                location=Location(str(folder / CONFIG)),
+                hint="give a folder written by `hybrid train ... --policy relational --ensemble K --out DIR`",
+            )
+        members = [GeneralPolicy.load(folder / str(name)) for name in names]
+        config = {k: v for k, v in data.items() if k not in ("kind", "members")}
+        return cls(members, config)
+
+    def graphs(self, task: Task, where: str = "the policy") -> ProblemGraphs:
+        found = super().graphs(task, where)
+        for member in self.members:  # one set of tables for all (they read one vocabulary)
+            member.share_graphs([found])
+        return found
+
+    def share_graphs(self, graphs: list[ProblemGraphs]) -> None:
+        super().share_graphs(graphs)
+        for member in self.members:
+            member.share_graphs(graphs)
+
+    def values(self, task: Task, states: list[int]) -> np.ndarray:
+        self.graphs(task)
+        return np.mean([member.values(task, states) for member in self.members], axis=0)
+
+    def successor_values(self, task: Task, state: int, successors: list[int]) -> np.ndarray:
+        self.graphs(task)
+        return np.mean([member.successor_values(task, state, successors) for member in self.members], axis=0)
+
+    def q_values(self, task: Task, state: int, operators: list[int]) -> np.ndarray:
+        self.graphs(task)
+        return np.mean([member.q_values(task, state, operators) for member in self.members], axis=0)
 
 
 def read_run_folder(

@@ -15,6 +15,8 @@ import heapq
 import math
 from pathlib import Path
 
+import numpy as np
+
 from hybrid.errors import UsageError
 from hybrid.general.frozen import FrozenNetwork
 from hybrid.general.policy import GeneralPolicy, rounds_for
@@ -40,13 +42,18 @@ def gbfs_learned(
         )
     policy = model if isinstance(model, GeneralPolicy) else GeneralPolicy.load(model)
     graphs = policy.graphs(task, task.source.get("problem", task.name))
-    network = (
-        policy.network if isinstance(policy.network, FrozenNetwork) else FrozenNetwork.of(policy.network)
-    )
-    rounds = rounds_for(policy.rounds, network.layers, task)
+    # an ensemble's value is its members' mean (hybrid.general.policy.PolicyEnsemble)
+    networks = [
+        member.network if isinstance(member.network, FrozenNetwork) else FrozenNetwork.of(member.network)
+        for member in getattr(policy, "members", [policy])
+    ]
+    rounds = rounds_for(policy.rounds, networks[0].layers, task)
 
     def values(states: list[int]):
-        return network.values([(graphs, state) for state in states], rounds)
+        batch = [(graphs, state) for state in states]
+        if len(networks) == 1:
+            return networks[0].values(batch, rounds)
+        return np.mean([network.values(batch, rounds) for network in networks], axis=0)
 
     began = limits.clock()
     sim = simulator_of(task)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import torch
 
-from hybrid.errors import UsageError
+from hybrid.errors import InputFileError, Location, UsageError
 from hybrid.learn.agent import Agent
 from hybrid.learn.batched import BatchedTrainer
 from hybrid.learn.config import TrainConfig
@@ -138,6 +138,14 @@ def load_run(run_dir: str | Path):
 
     folder = Path(run_dir)
     saved = read_json(folder / "config.json", "its config")
+    missing = [key for key in ("config", "source") if not isinstance(saved, dict) or key not in saved]
+    if missing:
+        raise InputFileError(
+            f"no {' or '.join(repr(k) for k in missing)} here: this is not the config of a run of "
+            "`hybrid train DOMAIN PROBLEM --out DIR`",
+            location=Location(str(folder / "config.json")),
+            hint="give the folder that `hybrid train --out` wrote",
+        )
     config = TrainConfig.from_dict(saved["config"])
     source = saved["source"]
     task = load_task(source["domain"], source["problem"])
