@@ -641,3 +641,20 @@ def test_the_page_draws_the_latest_choice_when_an_earlier_answer_comes_later(bro
     finally:
         page.close()
         slow.stop()
+
+
+def test_an_ensemble_folder_is_listed_and_steps_as_a_general_policy(runs, tmp_path):
+    """`hybrid train --ensemble K`'s folder: listed as a general policy of its domain, and its
+    step is the ensemble's mean-value choice."""
+    from hybrid.general import GeneralPolicy, PolicyEnsemble
+    from hybrid.view.data import GeneralView, _is_general, _run_summary
+
+    member = GeneralPolicy.load(runs / "general")
+    folder = PolicyEnsemble([member, member]).save(tmp_path / "ens")
+    assert _is_general(folder) and not _is_general(runs / "bw")
+    summary = _run_summary(folder)
+    assert summary["kind"] == "relational" and "blocksworld, an ensemble of 2" in summary["task"]
+    view = Catalog().task_view(domain="blocksworld", problem="sussman")
+    task = view.task
+    choose = GeneralView(folder).chooser(task)
+    assert choose(task.initial_state).operator == member.choose(task, task.initial_state)

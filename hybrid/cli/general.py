@@ -232,7 +232,9 @@ def refuse_general_run(run: str | None, command: str) -> None:
         kind = json.loads((Path(run) / "config.json").read_text(encoding="utf-8")).get("kind")
     except (OSError, ValueError, AttributeError):
         return
-    if kind in ("relational", "relational-ensemble"):  # hybrid.general.policy's kinds (it imports torch)
+    from hybrid.general.policy import ENSEMBLE_KIND
+
+    if kind in ("relational", ENSEMBLE_KIND):
         raise UsageError(
             f"{run} holds a general policy (--policy relational), which hybrid {command} RUNDIR does not take",
             hint=f"check it on problems: hybrid check {run} --problems P.pddl ... | DIR",

@@ -716,6 +716,13 @@ def _run_summary(folder: Path) -> dict:
             "task": f"general policy ({saved.get('vocabulary', {}).get('domain', 'its domain')})",
             "kind": "relational",
         }
+    from hybrid.general.policy import ENSEMBLE_KIND
+
+    if saved.get("kind") == ENSEMBLE_KIND:  # its members are general policies' run folders
+        members = saved.get("members") or []
+        first = _read_json(folder / str(members[0]) / "config.json") if members else {}
+        domain = first.get("vocabulary", {}).get("domain", "its domain")
+        return {"task": f"general policy ({domain}, an ensemble of {len(members)})", "kind": "relational"}
     result = _read_json(folder / "result.json")
     check = _read_json(folder / "check.json")  # the policy check hybrid train wrote
     source = saved.get("source", {})
@@ -737,10 +744,15 @@ def _run_summary(folder: Path) -> dict:
 
 
 def _is_general(folder: Path | None) -> bool:
-    """A general policy's run folder (``hybrid train --policy relational``), not a factored DQN's."""
-    return (
-        folder is not None and (folder / "weights.pt").is_file() and not (folder / "checkpoint.pt").is_file()
-    )
+    """A general policy's run folder (``hybrid train --policy relational``, ``--ensemble K`` too),
+    not a factored DQN's."""
+    if folder is None:
+        return False
+    if (folder / "weights.pt").is_file() and not (folder / "checkpoint.pt").is_file():
+        return True
+    from hybrid.general.policy import ENSEMBLE_KIND
+
+    return _read_json(folder / "config.json").get("kind") == ENSEMBLE_KIND
 
 
 def _read_json(path: Path) -> dict:
