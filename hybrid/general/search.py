@@ -42,18 +42,17 @@ def gbfs_learned(
         )
     policy = model if isinstance(model, GeneralPolicy) else GeneralPolicy.load(model)
     graphs = policy.graphs(task, task.source.get("problem", task.name))
-    # an ensemble's value is its members' mean (hybrid.general.policy.PolicyEnsemble)
-    networks = [
-        member.network if isinstance(member.network, FrozenNetwork) else FrozenNetwork.of(member.network)
-        for member in getattr(policy, "members", [policy])
-    ]
-    rounds = rounds_for(policy.rounds, networks[0].layers, task)
+    # an ensemble's value is its members' mean (hybrid.general.policy.PolicyEnsemble), each
+    # member's network run with its own rounds
+    networks = []
+    for member in getattr(policy, "members", [policy]):
+        network = member.network
+        frozen = network if isinstance(network, FrozenNetwork) else FrozenNetwork.of(network)
+        networks.append((frozen, rounds_for(member.rounds, frozen.layers, task)))
 
     def values(states: list[int]):
         batch = [(graphs, state) for state in states]
-        if len(networks) == 1:
-            return networks[0].values(batch, rounds)
-        return np.mean([network.values(batch, rounds) for network in networks], axis=0)
+        return np.mean([network.values(batch, rounds) for network, rounds in networks], axis=0)
 
     began = limits.clock()
     sim = simulator_of(task)
