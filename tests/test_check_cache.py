@@ -54,3 +54,27 @@ def test_exit_prints_nothing_after_start_states_were_found():
         done = subprocess.run([sys.executable, "-c", text], capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr
         assert "Exception ignored" not in done.stderr and "Traceback" not in done.stderr, done.stderr
+
+
+def test_sampled_start_states_search_on_one_kept_planner():
+    """A sampled pool's searches (PlannerSearch: the compiled core's set-up built once for the
+    task) give the Python A*'s optimal costs and valid plans, state by state; the search pickles
+    without its kept set-up (a checkpoint holds the pool) and searches again after."""
+    import pickle
+
+    from hybrid.planning.planner import astar
+    from hybrid.sim import simulator_of
+
+    task = load_task(*PAPER)
+    pool = check.start_states(task, max_states=50, sample=12, seed=5)
+    assert pool.sampled and len(pool.states) == 12
+    sim = simulator_of(task)
+    for state, plan, distance in zip(pool.states, pool.plans, pool.distances, strict=True):
+        assert distance == astar(task, start=state).cost
+        for op in plan:
+            state = sim.successor(state, op)
+        assert task.goal_reached(state)
+    search = check.PlannerSearch()
+    first = search(task, pool.states[0])
+    copy = pickle.loads(pickle.dumps(search))
+    assert copy._planner is None and copy(task, pool.states[0]).cost == first.cost

@@ -514,13 +514,13 @@ def test_hybrid_runs_find_their_start_states_once(task, monkeypatch):
     from hybrid.learn.demos import demonstration_plans
 
     searched = []
-    real = check.registry_astar
+    real = check.PlannerSearch.__call__
 
-    def counting(task, start):
+    def counting(self, task, start):
         searched.append(start)
-        return real(task, start)
+        return real(self, task, start)
 
-    monkeypatch.setattr(check, "registry_astar", counting)
+    monkeypatch.setattr(check.PlannerSearch, "__call__", counting)
     fresh = load_task(*PAPER)  # a task object no earlier test has asked about
     pool = check.start_states(fresh, max_states=50, sample=20, seed=2)
     assert pool.sampled and len(searched) == len(set(searched)) >= 20

@@ -6,7 +6,7 @@ sample of them where the task has more than ``max_states``) and reports the shar
 goal, the share that reaches it in the optimal number of steps, and the mean excess length over
 the optimum. Which states, and their distances, is :func:`hybrid.validate.start_states`' rule (the
 one every policy check uses): exact distances from :mod:`hybrid.planning.exact` (breadth-first
-over the whole state graph) or, for sampled states, the registry's A*. A greedy policy is
+over the whole state graph) or, for sampled states, hybrid's compiled A* (:class:`PlannerSearch`). A greedy policy is
 deterministic: a state visited twice is a cycle, and the rollout fails there.
 
 A run needs the same start states several times: the optimal-policy stop rule's check, the
@@ -93,12 +93,29 @@ class StartStates:
         )
 
 
-def registry_astar(task: Task, start: int):
-    """The optimal search of a sampled start state: the registry's ``astar`` (the Python A*, then
-    the compiled core past its first expansions; the same plans)."""
-    from hybrid.registry import plan
+class PlannerSearch:
+    """The optimal search of a pool's sampled start states, ``search(task, start=state)``: hybrid's
+    A* on the compiled core with its set-up built once for the task and kept for every state
+    (:class:`~hybrid.planning.compiled.TaskPlanner`; numba's start is paid at the first search, so
+    an enumerated task never pays it). A pool searches hundreds to thousands of states, most of
+    them a few expansions from their end or dead ends, where the registry's ``astar`` by name
+    (the Python A* first, its set-up built per call) spent most of each call in set-up and in the
+    Python LM-cut: 0.17 s a state on citycar's first IPC problem against 0.025 s. Without numba
+    each call runs the Python A*. A checkpoint pickles it without the kept set-up (built again
+    at the next search)."""
 
-    return plan(task, "astar", start=start)
+    def __init__(self) -> None:
+        self._planner = None
+
+    def __call__(self, task: Task, start: int):
+        if self._planner is None or self._planner.task is not task:
+            from hybrid.planning.compiled import TaskPlanner
+
+            self._planner = TaskPlanner(task)
+        return self._planner.plan(start=start)
+
+    def __getstate__(self) -> dict:
+        return {"_planner": None}
 
 
 KEPT_TASKS = 8  # the tasks whose start states a process keeps (a benchmark worker trains many in turn)
@@ -113,7 +130,7 @@ def start_states(
     """Every reachable state from which the goal can be reached and does not hold yet, with its
     exact distance; on a task with more than ``max_states`` states, a seeded sample of ``sample``
     states at the ends of random walks, with the planner's distances and plans
-    (:func:`hybrid.validate.start_states` with the registry's A*; found once per process, see
+    (:func:`hybrid.validate.start_states` with :class:`PlannerSearch`; found once per process, see
     the module docstring; ``progress``: a bar over the sampled states' searches)."""
     key = id(task)
     entry = _FOUND.get(key)
@@ -125,7 +142,7 @@ def start_states(
     known = entry[1].get((max_states, seed))
     if known is not None and (not known[1].sampled or sample <= known[0]):
         return StartStates.of(known[1].first(sample))
-    pool = find_start_states(task, max_states, sample, seed, search=registry_astar, progress=progress)
+    pool = find_start_states(task, max_states, sample, seed, search=PlannerSearch(), progress=progress)
     entry[1][(max_states, seed)] = (sample, pool)
     return StartStates.of(pool)
 
