@@ -47,7 +47,7 @@ from hybrid.general.policy import CHOICES, ROUND_RULES, GeneralPolicy, greedy_ch
 from hybrid.model import load_task
 from hybrid.model.task import Task, set_bits
 from hybrid.planning.exact import explore
-from hybrid.planning.planner import Limits, Status, astar
+from hybrid.planning.planner import Limits, Status
 from hybrid.sim import simulator_of
 
 LOSSES = ("mse", "l1")
@@ -229,8 +229,16 @@ def _sampled(
     task: Task, problem: int, options: GeneralOptions, rng: random.Random, bar=None
 ) -> list[LabelledState]:
     """Sampled states of a problem too large to enumerate, each labelled by an A* search (the slow
-    part of training on a large problem: ``bar``, the labelling's bar, says how far it is)."""
+    part of training on a large problem: ``bar``, the labelling's bar, says how far it is): hybrid's
+    A* on the compiled core, its set-up built once for the problem
+    (:class:`~hybrid.planning.compiled.TaskPlanner`; the Python A* where numba is missing), the
+    same optimal costs as the Python A* at 10-40x less CPU a state (visitall, logistics, elevators;
+    docs/general.md)."""
+    from hybrid.planning.compiled import TaskPlanner
+
     sim = simulator_of(task)
+    planner = TaskPlanner(task)
+    limits = Limits(nodes=options.sample_limit_nodes, seconds=None)
     out, seen = [], set()
     walk = max(5, 2 * len(task.objects))
     attempts = 0
@@ -240,7 +248,7 @@ def _sampled(
         if state in seen:
             continue
         seen.add(state)
-        result = astar(task, Limits(nodes=options.sample_limit_nodes, seconds=None), start=state)
+        result = planner.plan(start=state, limits=limits)
         if result.status is Status.SOLVED:
             ops = [op for op in range(len(task.operators)) if sim.applicable_mask(state) >> op & 1]
             out.append(LabelledState(problem, state, float(result.cost), ops, None))
