@@ -202,12 +202,38 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
 
 
 # -- the distances -------------------------------------------------------------------------------
+class PlannerSearch:
+    """The optimal search of a pool's sampled start states, ``search(task, start=state)``: hybrid's
+    A* on the compiled core with its set-up built once for the task and kept for every state
+    (:class:`~hybrid.planning.compiled.TaskPlanner`; numba's start is paid at the first search, so
+    an enumerated task never pays it). A pool searches hundreds to thousands of states, most of
+    them a few expansions from their end or dead ends, where a search built per state (the
+    registry's ``astar`` by name: the Python A* first) spent most of each call in set-up and in the
+    Python LM-cut: 0.17 s a state on citycar's first IPC problem against 0.025 s. The default of
+    :class:`Distances` and so of every policy check. Without numba
+    each call runs the Python A*. A checkpoint pickles it without the kept set-up (built again
+    at the next search)."""
+
+    def __init__(self) -> None:
+        self._planner = None
+
+    def __call__(self, task: Task, start: int):
+        if self._planner is None or self._planner.task is not task:
+            from hybrid.planning.compiled import TaskPlanner
+
+            self._planner = TaskPlanner(task)
+        return self._planner.plan(start=start)
+
+    def __getstate__(self) -> dict:
+        return {"_planner": None}
+
+
 class Distances:
     """Cost-to-go and shortest lengths: exact over the state graph, or A*'s, cached, beyond it.
 
     ``search``: the optimal search run from a state beyond the graph, a function of the task and
-    a ``start`` keyword giving a PlanResult (default: :func:`hybrid.planning.planner.astar`;
-    hybrid's learner passes the registry's ``astar``, the same plans with the compiled core)."""
+    a ``start`` keyword giving a PlanResult (default: a :class:`PlannerSearch`, the compiled A*
+    with its set-up kept for the task)."""
 
     def __init__(self, task: Task, space: StateSpace | None = None, search: Callable | None = None):
         self.task = task
@@ -223,11 +249,8 @@ class Distances:
             if self.space is not None:
                 return None  # not reachable from the initial state: no policy gets there
             if self.search is None:
-                from hybrid.planning.planner import astar
-
-                result = astar(self.task, start=state)
-            else:
-                result = self.search(self.task, start=state)
+                self.search = PlannerSearch()
+            result = self.search(self.task, start=state)
             self._costs[state] = result.cost if result.plan is not None else None
             if result.plan is not None:
                 self.plans[state] = tuple(result.plan)

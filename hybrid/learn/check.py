@@ -30,7 +30,7 @@ import numpy as np
 from hybrid.model.encode import state_to_vector
 from hybrid.model.task import Task
 from hybrid.sim import simulator_of
-from hybrid.validate import Starts
+from hybrid.validate import PlannerSearch, Starts
 from hybrid.validate import start_states as find_start_states
 
 
@@ -91,31 +91,6 @@ class StartStates:
             [self.plans[i] for i in kept] if self.plans is not None else None,
             self.pool.subset(keep) if self.pool is not None else None,
         )
-
-
-class PlannerSearch:
-    """The optimal search of a pool's sampled start states, ``search(task, start=state)``: hybrid's
-    A* on the compiled core with its set-up built once for the task and kept for every state
-    (:class:`~hybrid.planning.compiled.TaskPlanner`; numba's start is paid at the first search, so
-    an enumerated task never pays it). A pool searches hundreds to thousands of states, most of
-    them a few expansions from their end or dead ends, where the registry's ``astar`` by name
-    (the Python A* first, its set-up built per call) spent most of each call in set-up and in the
-    Python LM-cut: 0.17 s a state on citycar's first IPC problem against 0.025 s. Without numba
-    each call runs the Python A*. A checkpoint pickles it without the kept set-up (built again
-    at the next search)."""
-
-    def __init__(self) -> None:
-        self._planner = None
-
-    def __call__(self, task: Task, start: int):
-        if self._planner is None or self._planner.task is not task:
-            from hybrid.planning.compiled import TaskPlanner
-
-            self._planner = TaskPlanner(task)
-        return self._planner.plan(start=start)
-
-    def __getstate__(self) -> dict:
-        return {"_planner": None}
 
 
 KEPT_TASKS = 8  # the tasks whose start states a process keeps (a benchmark worker trains many in turn)
