@@ -275,6 +275,31 @@ def test_train_into_a_pipe_says_its_stop_rule_then_prints_progress_lines():
     assert "the policy: optimal from" in done.stdout and "reachable states" in done.stdout
 
 
+def test_train_on_a_task_too_large_to_enumerate_shows_its_sampled_start_states(tmp_path):
+    """A task of more than 20,000 states: the policy check's sampled start states are each an A*
+    search before the first iteration, and a pipe gets a progress line for them (it was silent)."""
+    import subprocess
+    import sys
+
+    from hybrid.general.generators import domain_file, write_problems
+
+    # 7 blocks: 37,633 arrangements of the table, more with a block held
+    (problem,) = write_problems("blocksworld", 7, 1, 1, tmp_path)
+    command = [sys.executable, "-m", "hybrid.cli", "train", str(domain_file("blocksworld")), str(problem)]
+    done = subprocess.run(
+        [*command, "--iterations", "30", "--check-sample", "20", "--demonstrations", "5"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode in (0, 12), done.stderr
+    err = done.stderr.splitlines()
+    assert "a sample of 20 on a task of more than 20,000" in err[0]
+    sampled = [line for line in err if line.startswith("policy check: optimal plans from sampled states")]
+    assert sampled and "20/20" in sampled[-1], err
+    assert err.index(sampled[-1]) < next(i for i, line in enumerate(err) if line.startswith("training:"))
+
+
 @pytest.mark.parametrize(
     ("command", "message"),
     [
