@@ -529,8 +529,8 @@ def covering_goals(goals: Sequence[RoomGoal], seed: int, per_class: int = 1) -> 
             candidates = []
             for goal in by_room[room_goal.room]:
                 holds, forbidden = goal.task.goal[0]
-                named = {name for bit in set_bits(holds | forbidden) for name in goal.task.atoms[bit].args}
-                if goal.task.atoms[atom].args[:1] and goal.task.atoms[atom].args[0] in named:
+                in_goal = {name for bit in set_bits(holds | forbidden) for name in goal.task.atoms[bit].args}
+                if goal.task.atoms[atom].args[:1] and goal.task.atoms[atom].args[0] in in_goal:
                     continue
                 candidates.append(goal)
             if not candidates:
