@@ -74,7 +74,9 @@ def test_sampled_start_states_search_on_one_kept_planner():
         for op in plan:
             state = sim.successor(state, op)
         assert task.goal_reached(state)
-    search = check.PlannerSearch()
+    from hybrid.validate import PlannerSearch
+
+    search = PlannerSearch()
     first = search(task, pool.states[0])
     copy = pickle.loads(pickle.dumps(search))
     assert copy._planner is None and copy(task, pool.states[0]).cost == first.cost

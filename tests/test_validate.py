@@ -511,16 +511,17 @@ def test_hybrid_runs_find_their_start_states_once(task, monkeypatch):
     """The policy check's start states are found once per task, limit and seed in a process: the
     learner's pool, its demonstrations and the final check share one pool's searches."""
     import hybrid.learn.check as check
+    import hybrid.validate as validate
     from hybrid.learn.demos import demonstration_plans
 
     searched = []
-    real = check.PlannerSearch.__call__
+    real = validate.PlannerSearch.__call__
 
     def counting(self, task, start):
         searched.append(start)
         return real(self, task, start)
 
-    monkeypatch.setattr(check.PlannerSearch, "__call__", counting)
+    monkeypatch.setattr(validate.PlannerSearch, "__call__", counting)
     fresh = load_task(*PAPER)  # a task object no earlier test has asked about
     pool = check.start_states(fresh, max_states=50, sample=20, seed=2)
     assert pool.sampled and len(searched) == len(set(searched)) >= 20

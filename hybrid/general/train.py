@@ -250,7 +250,7 @@ def _sampled(
         seen.add(state)
         result = planner.plan(start=state, limits=limits)
         if result.status is Status.SOLVED:
-            ops = [op for op in range(len(task.operators)) if sim.applicable_mask(state) >> op & 1]
+            ops = set_bits(sim.applicable_mask(state))
             out.append(LabelledState(problem, state, float(result.cost), ops, None))
             if bar is not None:
                 bar.set_postfix_str(f"{task.name}: {len(out)}/{options.samples} sampled states labelled")

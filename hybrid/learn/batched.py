@@ -70,7 +70,7 @@ from tqdm import tqdm
 
 from hybrid.errors import UsageError
 from hybrid.learn.agent import Agent
-from hybrid.learn.check import stop_rule_checker
+from hybrid.learn.check import needs_start_states, start_states, stop_rule_checker
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.episodes import EpisodeBook, TrainingStarts, TrainResult
 from hybrid.learn.generators import Generators
@@ -677,9 +677,7 @@ class BatchedTrainer:
         generator = torch.Generator().manual_seed(config.seed)
         rng = np.random.default_rng(config.seed)
         pool = (config.seed, config.check_sample)
-        if (config.starts == "reachable" or config.stop == "optimal-policy") and pool not in self._pools:
-            from hybrid.learn.check import start_states
-
+        if needs_start_states(config) and pool not in self._pools:
             self._pools[pool] = start_states(
                 task, sample=config.check_sample, seed=config.seed
             )  # as train does

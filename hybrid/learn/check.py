@@ -6,7 +6,8 @@ sample of them where the task has more than ``max_states``) and reports the shar
 goal, the share that reaches it in the optimal number of steps, and the mean excess length over
 the optimum. Which states, and their distances, is :func:`hybrid.validate.start_states`' rule (the
 one every policy check uses): exact distances from :mod:`hybrid.planning.exact` (breadth-first
-over the whole state graph) or, for sampled states, hybrid's compiled A* (:class:`PlannerSearch`). A greedy policy is
+over the whole state graph) or, for sampled states, hybrid's compiled A*
+(:class:`hybrid.validate.PlannerSearch`). A greedy policy is
 deterministic: a state visited twice is a cycle, and the rollout fails there.
 
 A run needs the same start states several times: the optimal-policy stop rule's check, the
@@ -30,7 +31,7 @@ import numpy as np
 from hybrid.model.encode import state_to_vector
 from hybrid.model.task import Task
 from hybrid.sim import simulator_of
-from hybrid.validate import PlannerSearch, Starts
+from hybrid.validate import Starts
 from hybrid.validate import start_states as find_start_states
 
 
@@ -93,6 +94,12 @@ class StartStates:
         )
 
 
+def needs_start_states(config) -> bool:
+    """Whether a run of ``config`` (a TrainConfig) reads the policy check's start states before it
+    trains: its ``reachable`` training starts or its optimal-policy stop rule."""
+    return config.starts == "reachable" or config.stop == "optimal-policy"
+
+
 KEPT_TASKS = 8  # the tasks whose start states a process keeps (a benchmark worker trains many in turn)
 # id(task) -> (the task itself, {(max_states, seed): (sample, Starts)}), least recently asked first;
 # holding the task keeps its id from being reused by another task while the entry lives
@@ -105,7 +112,7 @@ def start_states(
     """Every reachable state from which the goal can be reached and does not hold yet, with its
     exact distance; on a task with more than ``max_states`` states, a seeded sample of ``sample``
     states at the ends of random walks, with the planner's distances and plans
-    (:func:`hybrid.validate.start_states` with :class:`PlannerSearch`; found once per process, see
+    (:func:`hybrid.validate.start_states`, its default search; found once per process, see
     the module docstring; ``progress``: a bar over the sampled states' searches)."""
     key = id(task)
     entry = _FOUND.get(key)
@@ -117,7 +124,7 @@ def start_states(
     known = entry[1].get((max_states, seed))
     if known is not None and (not known[1].sampled or sample <= known[0]):
         return StartStates.of(known[1].first(sample))
-    pool = find_start_states(task, max_states, sample, seed, search=PlannerSearch(), progress=progress)
+    pool = find_start_states(task, max_states, sample, seed, progress=progress)
     entry[1][(max_states, seed)] = (sample, pool)
     return StartStates.of(pool)
 

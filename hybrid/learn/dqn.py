@@ -30,6 +30,7 @@ import torch
 from hybrid.errors import InputFileError, Location, UsageError
 from hybrid.learn.agent import Agent
 from hybrid.learn.batched import BatchedTrainer
+from hybrid.learn.check import needs_start_states, start_states
 from hybrid.learn.config import TrainConfig
 from hybrid.learn.episodes import Episode, TrainResult, greedy_episode, state_values
 from hybrid.learn.reference import (
@@ -91,11 +92,9 @@ def train(
         engine.resume(loggers=[run], configs=[config])
         run.truncate_metrics(engine.iteration)
     else:
-        if progress and (config.starts == "reachable" or config.stop == "optimal-policy"):
+        if progress and needs_start_states(config):
             # the policy check's start states, found once per process: on a task too large to
             # enumerate each is an A* search, so the engine's call below finds them with a bar drawn
-            from hybrid.learn.check import start_states
-
             start_states(task, sample=config.check_sample, seed=config.seed, progress=True)
         # a single run's memory is memory_size slots whatever its iterations, so that a resumed run
         # may be given more of them
