@@ -109,6 +109,15 @@ def add_train_arguments(p) -> None:
         help="with --unlabelled-sizes: problems of each size (default 6)",
     )
     p.add_argument(
+        "--validate",
+        nargs="+",
+        metavar="P.pddl|DIR",
+        help="with --policy relational: problems on which the greedy policy is run every "
+        "validation_every steps (--option; default 500) from validation_start of the steps (default "
+        "0.5) and after the last; the snapshot that solves the most, then in the fewest steps, is "
+        "kept. Never labelled or trained on: take other problems than the test's",
+    )
+    p.add_argument(
         "--option",
         action="append",
         default=[],
@@ -345,6 +354,7 @@ def train_command(args) -> int:
                     unlabelled=problem_paths(args.unlabelled) if args.unlabelled else None,
                     unlabelled_sizes=args.unlabelled_sizes,
                     **({} if args.unlabelled_count is None else {"unlabelled_count": args.unlabelled_count}),
+                    validation=problem_paths(args.validate) if args.validate else None,
                     **options,
                 )
             )
@@ -378,6 +388,13 @@ def train_command(args) -> int:
             f"{training['labelled_states']:,} labelled states, {training['steps']:,} steps in "
             f"{training['cpu_s']:.1f} CPU s (stopped: {training['stopped']}; loss {training['final_loss']})"
         )
+        if training.get("validations"):
+            kept = next(v for v in training["validations"] if v["step"] == training["kept_step"])
+            print(
+                f"  validated {len(training['validations'])} times on {training['validation_problems']} "
+                f"problems ({training['validation_cpu_s']:.1f} CPU s): kept the weights of step "
+                f"{kept['step']:,}, {kept['solved']} of {training['validation_problems']} solved"
+            )
     if size > 1:
         print(f"  an ensemble of {size}: their mean value chooses each step")
     if options:

@@ -369,6 +369,7 @@ def cmd_train(args) -> int:
         for flag, value in (
             ("--unlabelled", args.unlabelled),
             ("--unlabelled-sizes", args.unlabelled_sizes),
+            ("--validate", args.validate),
             ("--recipe", args.recipe),
             ("--ensemble", args.ensemble),
             ("--option", args.general_options),

@@ -44,6 +44,7 @@ from hybrid.errors import SearchLimitError, UsageError, read_text
 from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, operator_inputs
 from hybrid.general.network import READOUTS, RelationalNetwork, initialise
 from hybrid.general.policy import CHOICES, ROUND_RULES, GeneralPolicy, greedy_choice, least_cost
+from hybrid.general.selection import Validation
 from hybrid.model import load_task
 from hybrid.model.task import Task, set_bits
 from hybrid.planning.exact import explore
@@ -148,11 +149,17 @@ class GeneralOptions:
     target network: one backup a refresh, too few to carry the goal's 0 back at 250 steps a refresh)"""
     choice: str = field(default="value", metadata={"choices": CHOICES})
     """the greedy policy: "value" (the successor of least cost + V) or "q" (the operator of least Q)"""
+    validation_every: int = 500
+    """with validation problems (``train_general``'s ``validation``): steps between two validations
+    of the greedy policy on them (:mod:`hybrid.general.selection`)"""
+    validation_start: float = 0.5
+    """with validation problems: the share of ``steps`` trained before the first validation (one more
+    runs after the last step; the best snapshot is kept)"""
 
     def __post_init__(self) -> None:
         for name in (
             "width", "layers", "steps", "batch_size", "max_states", "samples", "sample_limit_nodes",
-            "bellman_batch", "bellman_refresh",
+            "bellman_batch", "bellman_refresh", "validation_every",
         ):  # fmt: skip
             if getattr(self, name) < 1:
                 raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -163,6 +170,8 @@ class GeneralOptions:
                 raise UsageError(f"{name} must not be negative, got {getattr(self, name)}")
         if not 0 <= self.bellman_start < 1:
             raise UsageError(f"bellman_start must be in [0, 1), got {self.bellman_start}")
+        if not 0 <= self.validation_start < 1:
+            raise UsageError(f"validation_start must be in [0, 1), got {self.validation_start}")
         if not 0 < self.bellman_share <= 1:
             raise UsageError(f"bellman_share must be in (0, 1], got {self.bellman_share}")
         for name, known in (
@@ -302,6 +311,7 @@ def train_general(
     unlabelled: list[Path] | None = None,
     unlabelled_sizes: list[int] | None = None,
     unlabelled_count: int = 6,
+    validation: list[Path] | None = None,
     **options,
 ) -> GeneralPolicy:
     """Train one relational policy for ``domain`` on ``problems`` (see the module docstring); with
@@ -309,8 +319,9 @@ def train_general(
     Bellman term reads, never labelled; ``unlabelled_sizes``: more such problems, ``unlabelled_count``
     of each size drawn by the domain's generator (:func:`generated_unlabelled`, seeded by ``seed``;
     kept in the run folder's ``unlabelled/``). With either, ``bellman_weight`` is 1 unless given;
-    a ``bellman_weight`` > 0 without them is refused. ``options``: the fields of
-    :class:`GeneralOptions`."""
+    a ``bellman_weight`` > 0 without them is refused. ``validation``: problems of the domain on which
+    the greedy policy chooses the snapshot the run keeps (:mod:`hybrid.general.selection`), never
+    labelled or trained on. ``options``: the fields of :class:`GeneralOptions`."""
     unlabelled = [Path(p) for p in unlabelled or []]
     unlabelled_sizes = list(unlabelled_sizes or [])
     if (unlabelled or unlabelled_sizes) and "bellman_weight" not in options:
@@ -342,6 +353,17 @@ def train_general(
             # inside the folder's life: a domain with static predicates (childsnack, visitall,
             # logistics) reads their facts from the problem file again
             bellman = BellmanStates([ProblemGraphs(task, vocabulary) for task in unlabelled_tasks])
+    validating = None
+    if validation:
+        validation = [Path(p) for p in validation]
+        validation_tasks = [load_task(domain, problem) for problem in validation]
+        for problem, task in zip(validation, validation_tasks, strict=True):
+            vocabulary.check(task, str(problem))
+        validating = Validation(
+            [ProblemGraphs(task, vocabulary) for task in validation_tasks],
+            settings.validation_every, settings.validation_start, settings.steps,
+            settings.choice, settings.test_rounds,
+        )  # fmt: skip
     rng = random.Random(seed)
     generator = torch.Generator().manual_seed(seed)
     draws = np.random.default_rng(seed)
@@ -355,6 +377,7 @@ def train_general(
     fitted = fit(
         network, graphs, samples, settings, draws, _stages(tasks, samples, settings.curriculum),
         budget_s=budget_s, began_cpu=began_cpu, progress=progress, bellman=bellman,
+        validation=validating,
     )  # fmt: skip
     step, losses, stopped = fitted.steps, fitted.losses, fitted.stopped
     report = {
@@ -370,6 +393,8 @@ def train_general(
             "unlabelled_count": unlabelled_count if unlabelled_sizes else 0,
             "unlabelled_states": len(bellman.states) if bellman else 0,
             **fitted.refreshes,
+            "validation": [str(p) for p in validation or []],
+            **fitted.validation,
             "steps": step,
             "stopped": stopped,
             "final_loss": mean_loss(losses[-50:]),
@@ -600,13 +625,15 @@ class BellmanStates:
 
 @dataclass
 class Fitted:
-    """What :func:`fit` did: its steps, each step's loss, why it stopped ("steps" or "budget"), and
-    the Bellman term's refreshes (:class:`RefreshSchedule`'s figures; empty without the term)."""
+    """What :func:`fit` did: its steps, each step's loss, why it stopped ("steps" or "budget"), the
+    Bellman term's refreshes (:class:`RefreshSchedule`'s figures; empty without the term) and the
+    validations (:meth:`Validation.report`; empty without validation problems)."""
 
     steps: int
     losses: list[float]
     stopped: str
     refreshes: dict = field(default_factory=dict)
+    validation: dict = field(default_factory=dict)
 
 
 class RefreshSchedule:
@@ -680,6 +707,7 @@ def fit(
     began_cpu: float | None = None,
     progress: bool = False,
     bellman: BellmanStates | None = None,
+    validation: Validation | None = None,
 ) -> Fitted:
     """Fit ``network`` to labelled states (``samples[i].problem`` indexes ``graphs``): Adam with
     ``settings``' rate, ``settings.steps`` minibatches of ``settings.batch_size`` states drawn by
@@ -687,8 +715,10 @@ def fit(
     loss of :func:`_loss` with ``settings``' weights, error and rounds. ``budget_s`` caps this
     process's CPU seconds counted from ``began_cpu`` (default: now). With ``bellman`` and
     ``settings.bellman_weight``, each step adds the Bellman term on its unlabelled states
-    (:class:`BellmanStates`, refreshed every ``settings.bellman_refresh`` steps). The public entry
-    for any labelled states (the general recipe's, a room agent's plan neighbourhoods)."""
+    (:class:`BellmanStates`, refreshed every ``settings.bellman_refresh`` steps). With
+    ``validation``, the greedy policy is validated as it says and the network ends with the best
+    snapshot's weights. The public entry for any labelled states (the general recipe's, a room
+    agent's plan neighbourhoods)."""
     began_cpu = time.process_time() if began_cpu is None else began_cpu
     stages = [np.arange(len(samples))] if stages is None else stages
     optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
@@ -706,6 +736,8 @@ def fit(
             if budget_s is not None and time.process_time() - began_cpu > budget_s:
                 stopped = "budget"
                 break
+            if validation is not None and validation.due(step):
+                validation.run(network, step)
             chosen = [
                 samples[i]
                 for i in draws.choice(pool, size=min(settings.batch_size, len(pool)), replace=False)
@@ -732,7 +764,15 @@ def fit(
         if stopped == "budget":
             break
     bar.close()
-    return Fitted(step, losses, stopped, schedule.report() if schedule is not None else {})
+    if validation is not None:
+        validation.finish(network, step)
+    return Fitted(
+        step,
+        losses,
+        stopped,
+        schedule.report() if schedule is not None else {},
+        validation.report() if validation is not None else {},
+    )
 
 
 def _error(predicted: torch.Tensor, target: torch.Tensor, error: str) -> torch.Tensor:

@@ -1,0 +1,136 @@
+"""Choosing a general policy's snapshot on validation problems (hybrid.general.selection): the best
+snapshot is the one kept, the training itself does not change, and `hybrid train --validate`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from hybrid.cli import main
+from hybrid.errors import UsageError
+from hybrid.general import GeneralPolicy, train_general
+from hybrid.general.graphs import ProblemGraphs
+from hybrid.general.selection import Validation
+from hybrid.model import load_task
+from hybrid.testing.generators import blocksworld_domain, blocksworld_problem
+
+FAST = {"steps": 100, "layers": 4, "width": 32, "learning_rate": 5e-3}
+
+
+@pytest.fixture(scope="module")
+def blocks(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("blocks")
+    (folder / "domain.pddl").write_text(blocksworld_domain())
+    for n in (3, 4):
+        for seed in range(3):
+            (folder / f"train-{n}-{seed}.pddl").write_text(blocksworld_problem(n, seed=100 + seed))
+    (folder / "valid").mkdir()
+    for seed in range(3):
+        (folder / "valid" / f"v{seed}.pddl").write_text(blocksworld_problem(5, seed=2000 + seed))
+    return folder
+
+
+def _train(blocks: Path, **options) -> GeneralPolicy:
+    return train_general(
+        blocks / "domain.pddl", sorted(blocks.glob("train-*.pddl")), seed=0, **FAST, **options
+    )
+
+
+def _weights(policy: GeneralPolicy) -> dict:
+    return {k: v.clone() for k, v in policy.network.state_dict().items()}
+
+
+def test_validation_changes_only_which_snapshot_is_kept(blocks):
+    plain = _train(blocks)
+    # validated only after the last step: the same weights as without validation
+    once = _train(blocks, validation=sorted((blocks / "valid").glob("*.pddl")), validation_start=0.995)
+    training = once.config["training"]
+    assert [v["step"] for v in training["validations"]] == [100]
+    assert training["validation_problems"] == 3 and training["kept_step"] == 100
+    for key, value in _weights(plain).items():
+        assert torch.equal(value, once.network.state_dict()[key]), key
+    # validated along the way too: the training's draws are untouched, so the last step's weights
+    # are the same again, whichever snapshot is kept
+    along = _train(blocks, validation=sorted((blocks / "valid").glob("*.pddl")), validation_every=20)
+    assert [v["step"] for v in along.config["training"]["validations"]] == [50, 70, 90, 100]
+    last = along.config["training"]["validations"][-1]
+    assert last == once.config["training"]["validations"][-1] | {"cpu_s": last["cpu_s"]}
+
+
+def test_the_best_snapshot_is_restored_and_the_kept_one_scores_as_recorded(blocks):
+    policy = _train(blocks)
+    network = policy.network
+    problems = sorted(blocks.glob("train-*.pddl"))  # the policy solves the problems it was trained on
+    tasks = [load_task(blocks / "domain.pddl", p) for p in problems]
+    validation = Validation(
+        [ProblemGraphs(t, policy.vocabulary) for t in tasks], every=1, start=0.0, steps=10,
+        choice=policy.choice, rounds=policy.rounds,
+    )  # fmt: skip
+    good = validation.run(network, 0)
+    assert good.solved > 0
+    trained = _weights(policy)
+    with torch.no_grad():  # every value alike: the first operator each step, a cycle at once
+        for parameter in network.parameters():
+            parameter.zero_()
+    worse = validation.run(network, 1)
+    assert worse.solved < good.solved
+    assert network.training  # left ready for the next step
+    validation.finish(network, 1)
+    assert validation.best.step == 0
+    for key, value in trained.items():
+        assert torch.equal(value, network.state_dict()[key]), key
+    again = GeneralPolicy(network, policy.domain_text, choice=policy.choice, rounds=policy.rounds)
+    rollouts = [again.rollout(t) for t in tasks]
+    assert sum(r.solved for r in rollouts) == good.solved
+    assert sum(len(r.plan) for r in rollouts if r.solved) == good.length
+
+
+def test_ties_keep_the_later_snapshot(blocks):
+    policy = _train(blocks)
+    task = load_task(blocks / "domain.pddl", sorted(blocks.glob("train-*.pddl"))[0])
+    validation = Validation(
+        [ProblemGraphs(task, policy.vocabulary)], every=5, start=0.5, steps=10,
+        choice=policy.choice, rounds=policy.rounds,
+    )  # fmt: skip
+    assert [s for s in range(12) if validation.due(s)] == [5, 10]
+    validation.run(policy.network, 5)
+    validation.run(policy.network, 10)
+    assert validation.best.step == 10
+
+
+def test_hybrid_train_validate(blocks, tmp_path, capsys):
+    run = tmp_path / "run"
+    argv = [
+        "train",
+        str(blocks / "domain.pddl"),
+        "--problems",
+        *map(str, sorted(blocks.glob("train-*.pddl"))),
+    ]
+    argv += ["--policy", "relational", "--steps", "40", "--layers", "3", "--validate", str(blocks / "valid")]
+    argv += ["--option", "validation_every=10", "--out", str(run)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "validated 3 times on 3 problems" in out  # steps 20 and 30, then after step 40
+    training = json.loads((run / "config.json").read_text())["training"]
+    assert [v["step"] for v in training["validations"]] == [20, 30, 40]
+    assert training["kept_step"] in (20, 30, 40)
+    # a validation problem of another domain is refused before training
+    other = tmp_path / "other.pddl"
+    other.write_text("(define (problem p) (:domain gripper) (:objects) (:init) (:goal (and)))")
+    assert main([*argv[:-2], "--validate", str(other), "--out", str(tmp_path / "x")]) != 0
+    assert "other.pddl" in capsys.readouterr().err
+
+
+def test_bad_validation_options_are_refused(blocks):
+    with pytest.raises(UsageError, match="validation_start"):
+        _train(blocks, validation=[blocks / "valid" / "v0.pddl"], validation_start=1.0)
+    with pytest.raises(UsageError, match="validation_every"):
+        _train(blocks, validation=[blocks / "valid" / "v0.pddl"], validation_every=0)
+
+
+def test_a_dqn_run_refuses_validate(capsys):
+    assert main(["train", "kitchen", "boil-water-paper", "--validate", "x.pddl"]) == 2
+    assert "--validate" in capsys.readouterr().err
