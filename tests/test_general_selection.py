@@ -63,20 +63,22 @@ def test_validation_changes_only_which_snapshot_is_kept(blocks):
 def test_the_best_snapshot_is_restored_and_the_kept_one_scores_as_recorded(blocks):
     policy = _train(blocks)
     network = policy.network
-    problems = sorted(blocks.glob("train-*.pddl"))  # the policy solves the problems it was trained on
-    tasks = [load_task(blocks / "domain.pddl", p) for p in problems]
+    tasks = [load_task(blocks / "domain.pddl", p) for p in sorted(blocks.glob("train-*.pddl"))]
+    tasks = [t for t in tasks if policy.rollout(t).solved]  # those the trained policy solves
+    assert len(tasks) >= 2
     validation = Validation(
         [ProblemGraphs(t, policy.vocabulary) for t in tasks], every=1, start=0.0, steps=10,
         choice=policy.choice, rounds=policy.rounds,
     )  # fmt: skip
     good = validation.run(network, 0)
-    assert good.solved > 0
+    assert good.solved == len(tasks) and good.complete
     trained = _weights(policy)
     with torch.no_grad():  # every value alike: the first operator each step, a cycle at once
         for parameter in network.parameters():
             parameter.zero_()
     worse = validation.run(network, 1)
-    assert worse.solved < good.solved
+    # its first problem failed: it can no longer solve them all, so it stops there
+    assert (worse.solved, worse.complete) == (0, False)
     assert network.training  # left ready for the next step
     validation.finish(network, 1)
     assert validation.best.step == 0

@@ -8,8 +8,10 @@ run: every ``validation_every`` steps from ``validation_start`` of the steps on,
 last step, the greedy policy of the network being trained runs from each validation problem's
 initial state (no search; a cycle, a dead end or the step cap is a failure, as ``hybrid check``
 counts them), and the snapshot that solves the most, then with the fewest steps over those it
-solves, then the latest, is the one the run keeps. The validation problems are never labelled and
-never trained on; they should be other problems than the test's.
+solves, then the latest, is the one the run keeps. A validation stops as soon as it can no longer
+solve as many as the best so far (``complete`` false: its count is then of the problems it ran).
+The validation problems are never labelled and never trained on; they should be other problems
+than the test's.
 
 Nothing random is drawn and the training's generators are not touched, so the same seed trains the
 same weights with and without validation; only which snapshot is kept differs.
@@ -30,12 +32,14 @@ from hybrid.model.task import Task
 @dataclass
 class Validated:
     """One validation: the step it ran before, the problems solved, the steps of those plans
-    together, and its CPU seconds."""
+    together, its CPU seconds, and whether it ran every problem (false: stopped once it could not
+    reach the best so far)."""
 
     step: int
     solved: int
     length: int
     cpu_s: float
+    complete: bool = True
 
     def score(self) -> tuple[int, int, int]:
         """Most solved, then fewest steps, then latest: the larger the better."""
@@ -71,13 +75,18 @@ class Validation:
         policy = GeneralPolicy(network, "", choice=self.choice, rounds=self.rounds)
         policy.share_graphs(self.graphs)
         solved = length = 0
-        for task in self.tasks:
+        tasks = self.tasks
+        complete = True
+        for i, task in enumerate(tasks):
+            if self.best is not None and solved + len(tasks) - i < self.best.solved:
+                complete = False
+                break
             rollout = policy.rollout(task)
             if rollout.solved:
                 solved += 1
                 length += int(task.plan_cost(rollout.plan))
         network.train()
-        done = Validated(step, solved, length, round(time.process_time() - began, 3))
+        done = Validated(step, solved, length, round(time.process_time() - began, 3), complete)
         self.history.append(done)
         if self.best is None or done.score() > self.best.score():
             self.best = done
