@@ -35,7 +35,7 @@ def blocks(tmp_path_factory) -> Path:
 
 def _train(blocks: Path, **options) -> GeneralPolicy:
     return train_general(
-        blocks / "domain.pddl", sorted(blocks.glob("train-*.pddl")), seed=0, **FAST, **options
+        blocks / "domain.pddl", sorted(blocks.glob("train-*.pddl")), seed=0, **{**FAST, **options}
     )
 
 
@@ -136,3 +136,39 @@ def test_bad_validation_options_are_refused(blocks):
 def test_a_dqn_run_refuses_validate(capsys):
     assert main(["train", "kitchen", "boil-water-paper", "--validate", "x.pddl"]) == 2
     assert "--validate" in capsys.readouterr().err
+
+
+def test_the_weight_average_is_the_mean_of_the_weights_along_the_run(blocks):
+    # without the Bellman term or a curriculum a run's first N steps are the N-step run
+    along = [_weights(_train(blocks, steps=n)) for n in (50, 75, 100)]
+    averaged = _train(blocks, steps=100, average_start=0.5, average_every=25)
+    training = averaged.config["training"]
+    assert (training["averaged"], training["averaged_from_step"]) == (3, 50)
+    for key, value in averaged.network.state_dict().items():
+        mean = sum(w[key] for w in along) / 3
+        assert torch.allclose(value, mean, atol=1e-6), key
+    assert not torch.equal(averaged.network.state_dict()[key], along[-1][key])
+    # off by default: the last step's weights
+    plain = _train(blocks, steps=100)
+    assert "averaged" not in plain.config["training"]
+    for key, value in along[-1].items():
+        assert torch.equal(value, plain.network.state_dict()[key]), key
+
+
+def test_a_validation_judges_the_average_once_it_has_begun(blocks):
+    valid = sorted((blocks / "valid").glob("*.pddl"))
+    both = _train(
+        blocks, steps=100, average_start=0.5, average_every=25, validation=valid, validation_start=0.995
+    )
+    alone = _train(blocks, steps=100, average_start=0.5, average_every=25)
+    # the one validation, after the last step, judged the mean: the weights kept are the mean's
+    assert both.config["training"]["kept_step"] == 100
+    for key, value in alone.network.state_dict().items():
+        assert torch.equal(value, both.network.state_dict()[key]), key
+
+
+def test_bad_average_options_are_refused(blocks):
+    with pytest.raises(UsageError, match="average_start"):
+        _train(blocks, average_start=1.5)
+    with pytest.raises(UsageError, match="average_every"):
+        _train(blocks, average_start=0.5, average_every=0)

@@ -15,6 +15,15 @@ than the test's.
 
 Nothing random is drawn and the training's generators are not touched, so the same seed trains the
 same weights with and without validation; only which snapshot is kept differs.
+
+:class:`WeightAverage` keeps instead the mean of the weights along the run's last part (stochastic
+weight averaging: Izmailov et al. 2018): from ``average_start`` of the steps on, the weights after
+every ``average_every`` steps join a running mean, and the run ends with that mean. A network whose
+greedy policy on problems far larger than the labelled ones swings from one snapshot to the next
+(docs/general.md: blocks at 50 blocks) is steadier averaged; the training itself does not change,
+the averaged weights are never trained on. With both, a
+validation judges the weights the run would keep if it ended there: the mean so far once averaging
+has begun.
 """
 
 from __future__ import annotations
@@ -107,3 +116,42 @@ class Validation:
             "kept_step": None if self.best is None else self.best.step,
             "validation_cpu_s": round(sum(v.cpu_s for v in self.history), 3),
         }
+
+
+class WeightAverage:
+    """The running mean of a network's weights from ``start`` of ``steps`` on, every ``every`` steps
+    (see the module docstring)."""
+
+    def __init__(self, every: int, start: float, steps: int):
+        self.every = every
+        self.first = math.ceil(start * steps)
+        self.count = 0
+        self.first_step: int | None = None
+        self._mean: dict | None = None
+
+    def due(self, step: int) -> bool:
+        """Whether the weights after ``step`` steps join the mean."""
+        return step >= self.first and (step - self.first) % self.every == 0
+
+    def add(self, network, step: int) -> None:
+        """Add ``network``'s weights now (after ``step`` steps) to the mean."""
+        import torch
+
+        with torch.no_grad():
+            weights = network.state_dict()
+            if self._mean is None:
+                self._mean = {name: value.detach().clone() for name, value in weights.items()}
+                self.first_step = step
+            else:
+                for name, value in weights.items():
+                    mean = self._mean[name]
+                    if mean.is_floating_point():
+                        mean += (value - mean) / (self.count + 1)
+            self.count += 1
+
+    def weights(self) -> dict | None:
+        """The mean so far (None before the first weights joined)."""
+        return self._mean
+
+    def report(self) -> dict:
+        return {"averaged": self.count, "averaged_from_step": self.first_step}

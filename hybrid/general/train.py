@@ -44,7 +44,7 @@ from hybrid.errors import SearchLimitError, UsageError, read_text
 from hybrid.general.graphs import ProblemGraphs, Vocabulary, batch_graphs, operator_inputs
 from hybrid.general.network import READOUTS, RelationalNetwork, initialise
 from hybrid.general.policy import CHOICES, ROUND_RULES, GeneralPolicy, greedy_choice, least_cost
-from hybrid.general.selection import Validation
+from hybrid.general.selection import Validation, WeightAverage
 from hybrid.model import load_task
 from hybrid.model.task import Task, set_bits
 from hybrid.planning.exact import explore
@@ -155,11 +155,16 @@ class GeneralOptions:
     validation_start: float = 0.5
     """with validation problems: the share of ``steps`` trained before the first validation (one more
     runs after the last step; the best snapshot is kept)"""
+    average_start: float = 1.0
+    """the share of ``steps`` after which the weights are averaged (:class:`WeightAverage`): the run
+    ends with the mean of the weights after every ``average_every`` steps from there (1: off)"""
+    average_every: int = 50
+    """with ``average_start`` < 1: steps between two weights that join the mean"""
 
     def __post_init__(self) -> None:
         for name in (
             "width", "layers", "steps", "batch_size", "max_states", "samples", "sample_limit_nodes",
-            "bellman_batch", "bellman_refresh", "validation_every",
+            "bellman_batch", "bellman_refresh", "validation_every", "average_every",
         ):  # fmt: skip
             if getattr(self, name) < 1:
                 raise UsageError(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -170,6 +175,8 @@ class GeneralOptions:
                 raise UsageError(f"{name} must not be negative, got {getattr(self, name)}")
         if not 0 <= self.bellman_start < 1:
             raise UsageError(f"bellman_start must be in [0, 1), got {self.bellman_start}")
+        if not 0 <= self.average_start <= 1:
+            raise UsageError(f"average_start must be in [0, 1] (1: off), got {self.average_start}")
         if not 0 <= self.validation_start < 1:
             raise UsageError(f"validation_start must be in [0, 1), got {self.validation_start}")
         if not 0 < self.bellman_share <= 1:
@@ -395,6 +402,7 @@ def train_general(
             **fitted.refreshes,
             "validation": [str(p) for p in validation or []],
             **fitted.validation,
+            **fitted.averaged,
             "steps": step,
             "stopped": stopped,
             "final_loss": mean_loss(losses[-50:]),
@@ -627,13 +635,15 @@ class BellmanStates:
 class Fitted:
     """What :func:`fit` did: its steps, each step's loss, why it stopped ("steps" or "budget"), the
     Bellman term's refreshes (:class:`RefreshSchedule`'s figures; empty without the term) and the
-    validations (:meth:`Validation.report`; empty without validation problems)."""
+    validations (:meth:`Validation.report`; empty without validation problems) and the weight
+    average's (:meth:`WeightAverage.report`; empty without it)."""
 
     steps: int
     losses: list[float]
     stopped: str
     refreshes: dict = field(default_factory=dict)
     validation: dict = field(default_factory=dict)
+    averaged: dict = field(default_factory=dict)
 
 
 class RefreshSchedule:
@@ -717,8 +727,9 @@ def fit(
     ``settings.bellman_weight``, each step adds the Bellman term on its unlabelled states
     (:class:`BellmanStates`, refreshed every ``settings.bellman_refresh`` steps). With
     ``validation``, the greedy policy is validated as it says and the network ends with the best
-    snapshot's weights. The public entry for any labelled states (the general recipe's, a room
-    agent's plan neighbourhoods)."""
+    snapshot's weights; with ``settings.average_start`` < 1 it ends with the mean of its weights
+    from there on (:class:`WeightAverage`), which a validation then judges. The public entry for any
+    labelled states (the general recipe's, a room agent's plan neighbourhoods)."""
     began_cpu = time.process_time() if began_cpu is None else began_cpu
     stages = [np.arange(len(samples))] if stages is None else stages
     optimizer = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
@@ -729,6 +740,9 @@ def fit(
     schedule = None
     if bellman is not None and settings.bellman_weight:
         schedule = RefreshSchedule(settings, budget_s, began_cpu, time.process_time())
+    averaging = None
+    if settings.average_start < 1:
+        averaging = WeightAverage(settings.average_every, settings.average_start, settings.steps)
     bar = tqdm(total=settings.steps, desc="training", unit="step", disable=not progress)
     network.train()
     for pool, count in zip(stages, per_stage, strict=True):
@@ -737,7 +751,7 @@ def fit(
                 stopped = "budget"
                 break
             if validation is not None and validation.due(step):
-                validation.run(network, step)
+                _validate(validation, network, step, averaging)
             chosen = [
                 samples[i]
                 for i in draws.choice(pool, size=min(settings.batch_size, len(pool)), replace=False)
@@ -760,10 +774,14 @@ def fit(
             optimizer.step()
             losses.append(loss.item())
             step += 1
+            if averaging is not None and averaging.due(step):
+                averaging.add(network, step)
             bar.update(1)
         if stopped == "budget":
             break
     bar.close()
+    if averaging is not None and averaging.weights() is not None:
+        network.load_state_dict(averaging.weights())
     if validation is not None:
         validation.finish(network, step)
     return Fitted(
@@ -772,7 +790,23 @@ def fit(
         stopped,
         schedule.report() if schedule is not None else {},
         validation.report() if validation is not None else {},
+        averaging.report() if averaging is not None else {},
     )
+
+
+def _validate(validation: Validation, network, step: int, averaging: WeightAverage | None) -> None:
+    """A validation of the weights the run would keep if it ended now: the mean so far once
+    averaging has begun (the training's own weights put back after), else the network's."""
+    mean = averaging.weights() if averaging is not None else None
+    if mean is None:
+        validation.run(network, step)
+        return
+    live = copy.deepcopy(network.state_dict())
+    network.load_state_dict(mean)
+    try:
+        validation.run(network, step)
+    finally:
+        network.load_state_dict(live)
 
 
 def _error(predicted: torch.Tensor, target: torch.Tensor, error: str) -> torch.Tensor:
