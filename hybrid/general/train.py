@@ -20,7 +20,8 @@ stage adding the next size. With ``unlabelled`` problems and ``bellman_weight``,
 of a few states a walk of the network visits on those problems to min over their operators of cost +
 V(successor) (:class:`BellmanStates`): larger states than the labelled ones, without labels. The
 walks wait until the network has trained on the labels a while and take at most a share of a CPU
-budget (:class:`RefreshSchedule`).
+budget (:class:`RefreshSchedule`). With validation problems or weight averaging the run keeps other
+weights than the last step's (:mod:`hybrid.general.selection`).
 Everything random is drawn from generators made from ``seed`` and torch runs on one thread, so the
 same seed gives the same weights on CPU (``budget_s``, a cap on the process's CPU seconds, stops at
 a step that depends on the machine's speed).
