@@ -1,4 +1,5 @@
-"""Shared fixtures: the project's domains, the ../shared IPC cases (skipped when absent)."""
+"""Shared fixtures: the project's domains, the ../shared IPC cases (skipped when absent), random
+blocksworld problems for the general policy's tests."""
 
 from __future__ import annotations
 
@@ -109,3 +110,20 @@ def wait_for(predicate, timeout: float, what: str) -> None:
         if time.monotonic() > deadline:
             pytest.fail(f"timed out waiting for {what}")
         time.sleep(0.1)
+
+
+@pytest.fixture(scope="module")
+def blocks(tmp_path_factory) -> Path:
+    """Random blocksworld problems: train-3-*, train-4-*, test6/ (six blocks) and valid/ (five)."""
+    from hybrid.testing.generators import blocksworld_domain, blocksworld_problem
+
+    folder = tmp_path_factory.mktemp("blocks")
+    (folder / "domain.pddl").write_text(blocksworld_domain())
+    for n in (3, 4):
+        for seed in range(3):
+            (folder / f"train-{n}-{seed}.pddl").write_text(blocksworld_problem(n, seed=100 + seed))
+    for name, prefix, n, first, count in (("test6", "p", 6, 1000, 5), ("valid", "v", 5, 2000, 3)):
+        (folder / name).mkdir()
+        for seed in range(count):
+            (folder / name / f"{prefix}{seed}.pddl").write_text(blocksworld_problem(n, seed=first + seed))
+    return folder

@@ -21,23 +21,9 @@ from hybrid.planning.planner import Limits, Status, execute
 from hybrid.plans import read_plan
 from hybrid.registry import plan
 from hybrid.sim import simulator_of
-from hybrid.testing.generators import blocksworld_domain, blocksworld_problem, gripper_domain, gripper_problem
+from hybrid.testing.generators import blocksworld_problem, gripper_domain, gripper_problem
 
 FAST = {"steps": 100, "layers": 4, "width": 32, "learning_rate": 5e-3}  # about 2 s of CPU
-
-
-@pytest.fixture(scope="module")
-def blocks(tmp_path_factory) -> Path:
-    """Random blocksworld problems: train-3-*, train-4-* and test6/ (six blocks)."""
-    folder = tmp_path_factory.mktemp("blocks")
-    (folder / "domain.pddl").write_text(blocksworld_domain())
-    for n in (3, 4):
-        for seed in range(3):
-            (folder / f"train-{n}-{seed}.pddl").write_text(blocksworld_problem(n, seed=100 + seed))
-    (folder / "test6").mkdir()
-    for seed in range(5):
-        (folder / "test6" / f"p{seed}.pddl").write_text(blocksworld_problem(6, seed=1000 + seed))
-    return folder
 
 
 @pytest.fixture(scope="module")

@@ -15,22 +15,8 @@ from hybrid.general import GeneralPolicy, train_general
 from hybrid.general.graphs import ProblemGraphs
 from hybrid.general.selection import Validation
 from hybrid.model import load_task
-from hybrid.testing.generators import blocksworld_domain, blocksworld_problem
 
 FAST = {"steps": 100, "layers": 4, "width": 32, "learning_rate": 5e-3}
-
-
-@pytest.fixture(scope="module")
-def blocks(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("blocks")
-    (folder / "domain.pddl").write_text(blocksworld_domain())
-    for n in (3, 4):
-        for seed in range(3):
-            (folder / f"train-{n}-{seed}.pddl").write_text(blocksworld_problem(n, seed=100 + seed))
-    (folder / "valid").mkdir()
-    for seed in range(3):
-        (folder / "valid" / f"v{seed}.pddl").write_text(blocksworld_problem(5, seed=2000 + seed))
-    return folder
 
 
 def _train(blocks: Path, **options) -> GeneralPolicy:
