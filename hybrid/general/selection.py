@@ -7,8 +7,8 @@ R-GNN papers keep the best of several on a validation set). :class:`Validation` 
 run: every ``validation_every`` steps from ``validation_start`` of the steps on, and once after the
 last step, the greedy policy of the network being trained runs from each validation problem's
 initial state (no search; a cycle, a dead end or the step cap is a failure, as ``hybrid check``
-counts them), and the snapshot that solves the most, then with the fewest steps over those it
-solves, then the latest, is the one the run keeps. A validation stops as soon as it can no longer
+counts them), and the snapshot that solves the most, then at the least cost (with unit costs: the
+fewest steps) over those it solves, then the latest, is the one the run keeps. A validation stops as soon as it can no longer
 solve as many as the best so far (``complete`` false: its count is then of the problems it ran).
 The validation problems are never labelled and never trained on; they should be other problems
 than the test's.
@@ -40,9 +40,9 @@ from hybrid.model.task import Task
 
 @dataclass
 class Validated:
-    """One validation: the step it ran before, the problems solved, the steps of those plans
-    together, its CPU seconds, and whether it ran every problem (false: stopped once it could not
-    reach the best so far)."""
+    """One validation: the step it ran before, the problems solved, the cost of those plans
+    together (``length``: their steps where costs are unit), its CPU seconds, and whether it ran
+    every problem (false: stopped once it could not reach the best so far)."""
 
     step: int
     solved: int
@@ -51,7 +51,7 @@ class Validated:
     complete: bool = True
 
     def score(self) -> tuple[int, int, int]:
-        """Most solved, then fewest steps, then latest: the larger the better."""
+        """Most solved, then least cost, then latest: the larger the better."""
         return (self.solved, -self.length, self.step)
 
 
