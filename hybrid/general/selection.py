@@ -38,6 +38,18 @@ from hybrid.general.policy import GeneralPolicy
 from hybrid.model.task import Task
 
 
+class Every:
+    """Every ``every`` steps from ``start`` of ``steps`` on: when validations run and weights join
+    the mean."""
+
+    def __init__(self, every: int, start: float, steps: int):
+        self.every = every
+        self.first = math.ceil(start * steps)
+
+    def due(self, step: int) -> bool:
+        return step >= self.first and (step - self.first) % self.every == 0
+
+
 @dataclass
 class Validated:
     """One validation: the step it ran before, the problems solved, the cost of those plans
@@ -62,8 +74,7 @@ class Validation:
         if not graphs:
             raise ValueError("a validation needs at least one problem")
         self.graphs = graphs
-        self.every = every
-        self.first = math.ceil(start * steps)
+        self.schedule = Every(every, start, steps)
         self.choice, self.rounds = choice, rounds
         self.history: list[Validated] = []
         self.best: Validated | None = None
@@ -75,7 +86,7 @@ class Validation:
 
     def due(self, step: int) -> bool:
         """Whether a validation runs before ``step``."""
-        return step >= self.first and (step - self.first) % self.every == 0
+        return self.schedule.due(step)
 
     def run(self, network, step: int) -> Validated:
         """The greedy policy of ``network`` now on every validation problem; its weights kept when
@@ -123,15 +134,14 @@ class WeightAverage:
     (see the module docstring)."""
 
     def __init__(self, every: int, start: float, steps: int):
-        self.every = every
-        self.first = math.ceil(start * steps)
+        self.schedule = Every(every, start, steps)
         self.count = 0
         self.first_step: int | None = None
         self._mean: dict | None = None
 
     def due(self, step: int) -> bool:
         """Whether the weights after ``step`` steps join the mean."""
-        return step >= self.first and (step - self.first) % self.every == 0
+        return self.schedule.due(step)
 
     def add(self, network, step: int) -> None:
         """Add ``network``'s weights now (after ``step`` steps) to the mean."""
