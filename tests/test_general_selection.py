@@ -158,3 +158,38 @@ def test_bad_average_options_are_refused(blocks):
         _train(blocks, average_start=1.5)
     with pytest.raises(UsageError, match="average_every"):
         _train(blocks, average_start=0.5, average_every=0)
+
+
+def test_the_learning_rate_falls_from_the_decay_start_to_zero():
+    from hybrid.general.train import GeneralOptions, learning_rate_at
+
+    for decay, middle in (("linear", 5e-4), ("cosine", 5e-4)):
+        options = GeneralOptions(learning_rate=1e-3, lr_decay=decay, lr_decay_start=0.5)
+        assert learning_rate_at(options, 0.0) == learning_rate_at(options, 0.5) == 1e-3
+        assert learning_rate_at(options, 0.75) == pytest.approx(middle)
+        assert learning_rate_at(options, 1.0) == pytest.approx(0.0, abs=1e-12)
+    cosine = GeneralOptions(learning_rate=1e-3, lr_decay="cosine")
+    assert learning_rate_at(cosine, 0.25) == pytest.approx(1e-3 * (2 + 2**0.5) / 4)  # above the line's
+    assert learning_rate_at(GeneralOptions(learning_rate=1e-3), 0.9) == 1e-3  # off by default
+
+
+def test_a_decayed_run_keeps_the_plain_run_until_the_decay_starts(blocks):
+    plain = _weights(_train(blocks, steps=100))
+    # a start the run never passes (step 99 of 100 is at 0.99): every step at the plain rate
+    late = _train(blocks, steps=100, lr_decay="linear", lr_decay_start=0.99)
+    for key, value in plain.items():
+        assert torch.equal(value, late.network.state_dict()[key]), key
+    decayed = _train(blocks, steps=100, lr_decay="cosine", lr_decay_start=0.5)
+    assert decayed.config["options"]["lr_decay"] == "cosine"
+    assert any(not torch.equal(v, decayed.network.state_dict()[k]) for k, v in plain.items())
+    # the decayed run's last half moves the weights less than the plain run's does
+    half = _weights(_train(blocks, steps=50))
+    moved = {
+        name: sum((w[k] - half[k]).abs().sum().item() for k in half)
+        for name, w in (("plain", plain), ("decayed", _weights(decayed)))
+    }
+    assert moved["decayed"] < moved["plain"]
+    with pytest.raises(UsageError, match="lr_decay_start"):
+        _train(blocks, lr_decay="linear", lr_decay_start=1.0)
+    with pytest.raises(UsageError, match="lr_decay"):
+        _train(blocks, lr_decay="step")

@@ -57,6 +57,7 @@ TRAIN_ROUNDS = ("fixed", "random")
 BELLMAN_WALKS = ("greedy", "unvisited")
 BELLMAN_TARGETS = ("frozen", "self")
 BELLMAN_KEEPS = ("solved", "all")
+LR_DECAYS = ("none", "linear", "cosine")
 
 
 # named sets of training options, ``hybrid train ... --recipe NAME``; a flag or ``--option`` given
@@ -93,6 +94,13 @@ class GeneralOptions:
     batch_size: int = 32
     """labelled states per step"""
     learning_rate: float = 1e-3
+    lr_decay: str = field(default="none", metadata={"choices": LR_DECAYS})
+    """how Adam's rate falls over the run's last part: "none" (``learning_rate`` throughout),
+    "linear" or "cosine" from ``learning_rate`` at ``lr_decay_start`` to 0 at the last step
+    (:func:`learning_rate_at`)"""
+    lr_decay_start: float = 0.0
+    """with ``lr_decay``: the share of the training after which the rate begins to fall (of
+    ``steps``, or of the CPU budget where that ends the run first)"""
     q_weight: float = 1.0
     """weight of the Q loss beside the V loss (0: value only)"""
     edge_weight: float = 0.0
@@ -178,6 +186,8 @@ class GeneralOptions:
             raise UsageError(f"bellman_start must be in [0, 1), got {self.bellman_start}")
         if not 0 <= self.average_start <= 1:
             raise UsageError(f"average_start must be in [0, 1] (1: off), got {self.average_start}")
+        if not 0 <= self.lr_decay_start < 1:
+            raise UsageError(f"lr_decay_start must be in [0, 1), got {self.lr_decay_start}")
         if not 0 <= self.validation_start < 1:
             raise UsageError(f"validation_start must be in [0, 1), got {self.validation_start}")
         if not 0 < self.bellman_share <= 1:
@@ -185,7 +195,7 @@ class GeneralOptions:
         for name, known in (
             ("loss", LOSSES), ("train_rounds", TRAIN_ROUNDS), ("test_rounds", ROUND_RULES),
             ("bellman_walk", BELLMAN_WALKS), ("bellman_target", BELLMAN_TARGETS),
-            ("bellman_keep", BELLMAN_KEEPS),
+            ("bellman_keep", BELLMAN_KEEPS), ("lr_decay", LR_DECAYS),
         ):  # fmt: skip
             if getattr(self, name) not in known:
                 raise UsageError(
@@ -770,6 +780,12 @@ def fit(
                 consistency = bellman.loss(network, settings.bellman_batch, draws, rounds, settings.loss)
                 if consistency is not None:
                     loss = loss + settings.bellman_weight * consistency
+            if settings.lr_decay != "none":
+                progress = step / settings.steps
+                if budget_s is not None:
+                    progress = max(progress, (time.process_time() - began_cpu) / budget_s)
+                for group in optimizer.param_groups:
+                    group["lr"] = learning_rate_at(settings, progress)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -793,6 +809,21 @@ def fit(
         validation.report() if validation is not None else {},
         averaging.report() if averaging is not None else {},
     )
+
+
+def learning_rate_at(settings: GeneralOptions, progress: float) -> float:
+    """Adam's rate at ``progress`` (the share of the training done, 0 to 1) under
+    ``settings.lr_decay``: ``learning_rate`` until ``lr_decay_start``, then falling to 0 at the end,
+    in a line ("linear") or half a cosine ("cosine", the schedule of Loshchilov and Hutter 2017
+    without restarts), so that the last steps move the weights little: one run's greedy policy on
+    large problems swings from snapshot to snapshot at a constant rate (docs/general.md)."""
+    start = settings.lr_decay_start
+    if settings.lr_decay == "none" or progress <= start:
+        return settings.learning_rate
+    share = min(1.0, (progress - start) / (1.0 - start))
+    if settings.lr_decay == "linear":
+        return settings.learning_rate * (1.0 - share)
+    return settings.learning_rate * 0.5 * (1.0 + math.cos(math.pi * share))
 
 
 def _validate(validation: Validation, network, step: int, averaging: WeightAverage | None) -> None:
