@@ -14,6 +14,7 @@ from hybrid.errors import UsageError
 from hybrid.general import GeneralPolicy, train_general
 from hybrid.general.graphs import ProblemGraphs
 from hybrid.general.selection import Validation
+from hybrid.general.train import GeneralOptions, learning_rate_at
 from hybrid.model import load_task
 
 FAST = {"steps": 100, "layers": 4, "width": 32, "learning_rate": 5e-3}
@@ -161,8 +162,6 @@ def test_bad_average_options_are_refused(blocks):
 
 
 def test_the_learning_rate_falls_from_the_decay_start_to_zero():
-    from hybrid.general.train import GeneralOptions, learning_rate_at
-
     for decay, middle in (("linear", 5e-4), ("cosine", 5e-4)):
         options = GeneralOptions(learning_rate=1e-3, lr_decay=decay, lr_decay_start=0.5)
         assert learning_rate_at(options, 0.0) == learning_rate_at(options, 0.5) == 1e-3
